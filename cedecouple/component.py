@@ -1,0 +1,285 @@
+"""Components: parameters, variables, states, ports, events and equations.
+
+A component class declares its interface as class attributes and writes its equations
+in residual form on CasADi symbols::
+
+    class Mass(Component):
+        m = Parameter(1.0, unit="kg", doc="mass", positive=True)
+        s = State(start=0.0, unit="m", doc="position of the centre")
+        v = State(start=0.0, unit="m/s", doc="velocity")
+        flange_a = Flange()
+        flange_b = Flange()
+
+        def equations(self, x):
+            return {
+                "kinematics": x.der(x.s) - x.v,
+                "newton": x.m * x.der(x.v) - (x.flange_a.f + x.flange_b.f),
+                ...
+            }
+
+``x`` is a :class:`Scope`: its attributes are the symbols of this instance (dotted flat
+names such as ``robot.mass.s``), created when the system is flattened.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import casadi as ca
+
+from .errors import ModelError, ParameterError, suggest
+from .ports import Port
+
+__all__ = [
+    "Parameter",
+    "Option",
+    "Variable",
+    "State",
+    "Event",
+    "Component",
+    "Scope",
+    "PortScope",
+]
+
+
+class Parameter:
+    """A symbolic parameter: default value, unit, bounds and a one-line doc.
+
+    ``positive`` / ``nonnegative`` / ``min`` / ``max`` are checked on every numeric value
+    the parameter takes, with an error that names the flattened parameter.
+    """
+
+    def __init__(self, default: float | None = None, unit: str = "1", doc: str = "", *,
+                 min: float | None = None, max: float | None = None,
+                 positive: bool = False, nonnegative: bool = False):
+        self.default = default
+        self.unit = unit
+        self.doc = doc
+        self.min = min
+        self.max = max
+        self.positive = positive
+        self.nonnegative = nonnegative
+        self.name = ""
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def check(self, flat_name: str, value: float) -> None:
+        """Raise ParameterError if ``value`` violates this parameter's bounds."""
+        v = float(value)
+        if math.isnan(v):
+            raise ParameterError(f"parameter '{flat_name}' is NaN")
+        if self.positive and not v > 0:
+            raise ParameterError(f"parameter '{flat_name}' must be positive, got {v:g} {self.unit}")
+        if self.nonnegative and not v >= 0:
+            raise ParameterError(f"parameter '{flat_name}' must be non-negative, got {v:g} {self.unit}")
+        if self.min is not None and v < self.min:
+            raise ParameterError(f"parameter '{flat_name}' must be >= {self.min:g} {self.unit}, got {v:g}")
+        if self.max is not None and v > self.max:
+            raise ParameterError(f"parameter '{flat_name}' must be <= {self.max:g} {self.unit}, got {v:g}")
+
+    def describe(self) -> str:
+        d = "required" if self.default is None else f"{self.default:g}"
+        return f"{self.name} = {d} [{self.unit}] {self.doc}".rstrip()
+
+
+class Option:
+    """A structural, non-symbolic setting (a flag, a function of time, a direction).
+
+    Options change the equations, so changing one means recompiling; parameters do not.
+    """
+
+    def __init__(self, default: Any = None, doc: str = ""):
+        self.default = default
+        self.doc = doc
+        self.name = ""
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+
+class Variable:
+    """An algebraic unknown; ``start`` is the initial guess where one is needed."""
+
+    is_state = False
+
+    def __init__(self, unit: str = "1", doc: str = "", start: float | str = 0.0):
+        self.unit = unit
+        self.doc = doc
+        self.start = start
+        self.name = ""
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+
+class State(Variable):
+    """A differential state; ``start`` is its initial value, a number or a parameter name."""
+
+    is_state = True
+
+
+class Event:
+    """A state event that fires once, when ``condition`` crosses zero in ``direction``.
+
+    The component returns the condition from :meth:`Component.conditions`. In the
+    equations the event's name gives its time symbol: ``+inf`` (in practice 1e30 s)
+    until the event fires, then the time at which it fired. Equations that depend on it
+    change behaviour after the event without any Python in the right-hand side.
+    """
+
+    NOT_FIRED = 1e30
+
+    def __init__(self, direction: int = 1, doc: str = ""):
+        if direction not in (-1, 0, 1):
+            raise ModelError(f"Event direction must be -1, 0 or +1, got {direction!r}")
+        self.direction = direction
+        self.doc = doc
+        self.name = ""
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+
+class PortScope:
+    """The symbols of one port of an instance: attribute access by variable name."""
+
+    def __init__(self, path: str, symbols: dict[str, ca.SX]):
+        self._path = path
+        self._symbols = symbols
+
+    def __getattr__(self, name):
+        try:
+            return self.__dict__["_symbols"][name]
+        except KeyError:
+            raise AttributeError(
+                f"port '{self._path}' has no variable '{name}'."
+                + suggest(name, self._symbols)) from None
+
+
+class Scope:
+    """Symbols of one component instance, handed to its ``equations`` method."""
+
+    def __init__(self, path: str, symbols: dict[str, Any], ders: dict[str, ca.SX],
+                 time: ca.SX, options: dict[str, Any]):
+        self._path = path
+        self._symbols = symbols
+        self._ders = ders
+        self.time = time
+        self.options = options
+
+    def __getattr__(self, name):
+        d = self.__dict__
+        if name in d["_symbols"]:
+            return d["_symbols"][name]
+        if name in d["options"]:
+            return d["options"][name]
+        raise AttributeError(f"component '{self._path}' has no symbol '{name}'."
+                             + suggest(name, list(self._symbols) + list(self.options)))
+
+    def der(self, state: ca.SX) -> ca.SX:
+        """Time derivative of one of this component's states."""
+        for name, sym in self._symbols.items():
+            if isinstance(sym, ca.SX) and name in self._ders and ca.is_equal(sym, state):
+                return self._ders[name]
+        raise ModelError(f"component '{self._path}': der() of {state} which is not one of its "
+                         f"states ({', '.join(self._ders) or 'it has none'})")
+
+
+def _collect(cls, kind) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for klass in reversed(cls.__mro__):
+        for name, value in vars(klass).items():
+            if isinstance(value, kind):
+                out[name] = value
+    return out
+
+
+class Component:
+    """Base class of every leaf component.
+
+    Subclasses declare :class:`Parameter`, :class:`Option`, :class:`Variable`,
+    :class:`State`, :class:`Event` and :class:`~cedecouple.ports.Port` class attributes and
+    implement :meth:`equations`. Instantiate with parameter values and options as keywords:
+    numbers (SI), or CasADi expressions of the enclosing system's parameters.
+    """
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls._parameters = _collect(cls, Parameter)
+        cls._options = _collect(cls, Option)
+        cls._variables = {k: v for k, v in _collect(cls, Variable).items()}
+        cls._ports = _collect(cls, Port)
+        cls._events = _collect(cls, Event)
+
+    def __init__(self, **values):
+        self.values: dict[str, Any] = {}
+        self.option_values: dict[str, Any] = {k: o.default for k, o in self._options.items()}
+        for key, value in values.items():
+            if key in self._parameters:
+                self.values[key] = _check_value(type(self).__name__, key, value)
+                if isinstance(self.values[key], float):
+                    self._parameters[key].check(f"{type(self).__name__}.{key}", self.values[key])
+            elif key in self._options:
+                self.option_values[key] = value
+            else:
+                raise ParameterError(
+                    f"{type(self).__name__} has no parameter or option '{key}'."
+                    + suggest(key, list(self._parameters) + list(self._options)))
+        self.validate_options()
+
+    # -- hooks for subclasses ------------------------------------------------------
+    def validate_options(self) -> None:
+        """Check option values; raise ModelError naming the option. Default: nothing."""
+
+    def equations(self, x: Scope):
+        """Return the residuals: a dict label -> SX expression, or a list of them."""
+        raise NotImplementedError(f"{type(self).__name__} does not define equations()")
+
+    def conditions(self, x: Scope) -> dict[str, ca.SX]:
+        """Zero-crossing function of each declared Event (name -> SX)."""
+        return {}
+
+    def time_events(self, x: Scope) -> list[ca.SX]:
+        """Times [s] known in advance (expressions of parameters and event times) at
+        which the equations change form; integration restarts there."""
+        return []
+
+    def invariants(self, x: Scope) -> dict[str, ca.SX]:
+        """Quantities that must stay positive (message -> SX). If one reaches zero the
+        simulation stops with an error naming the component, the message and the time."""
+        return {}
+
+    def check_parameters(self, values: dict[str, float], path: str) -> None:
+        """Cross-parameter checks on numeric values (name -> value); raise ParameterError."""
+
+    # -- introspection -------------------------------------------------------------
+    @classmethod
+    def describe(cls) -> str:
+        """A multi-line summary of the interface, for ``cedecouple components``."""
+        lines = [cls.__name__ + ": " + (cls.__doc__ or "").strip().splitlines()[0]]
+        for p in cls._parameters.values():
+            lines.append("  param  " + p.describe())
+        for o in cls._options.values():
+            lines.append(f"  option {o.name} = {o.default!r} {o.doc}".rstrip())
+        for n, p in cls._ports.items():
+            lines.append(f"  port   {n}: {p.describe()}")
+        return "\n".join(lines)
+
+
+def _check_value(owner: str, key: str, value: Any):
+    if isinstance(value, bool):
+        raise ParameterError(f"{owner}.{key}: a boolean is not a parameter value")
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, (ca.SX, ca.DM)):
+        if value.numel() != 1:
+            raise ParameterError(f"{owner}.{key}: parameter values are scalars")
+        if isinstance(value, ca.DM) or value.is_constant():
+            return float(ca.DM(value))
+        return value
+    if hasattr(value, "__float__"):
+        return float(value)
+    raise ParameterError(f"{owner}.{key}: expected a number or a CasADi expression of system "
+                         f"parameters, got {type(value).__name__} {value!r}")

@@ -1,0 +1,59 @@
+"""Project exception classes.
+
+Every class subclasses a built-in exception, so ``except ValueError`` still catches a
+bad model or parameter, and every message names the offender (a dotted component,
+port, variable or parameter name) and, where possible, the fix.
+"""
+
+from __future__ import annotations
+
+import difflib
+
+__all__ = [
+    "CedecoupleError",
+    "ModelError",
+    "PortConnectionError",
+    "WellPosednessError",
+    "StructuralSingularityError",
+    "ParameterError",
+    "SimulationError",
+    "suggest",
+]
+
+
+class CedecoupleError(Exception):
+    """Base class of every error raised by cedecouple."""
+
+
+class ModelError(CedecoupleError, ValueError):
+    """A component or system is described wrongly (unknown name, duplicate, bad type)."""
+
+
+class PortConnectionError(ModelError):
+    """A connection is invalid: unknown port, mismatched domains, or a port connected twice."""
+
+
+class WellPosednessError(ModelError):
+    """The flattened system does not have as many independent equations as unknowns."""
+
+
+class StructuralSingularityError(WellPosednessError):
+    """A subset of equations cannot determine its unknowns, whatever the parameter values."""
+
+
+class ParameterError(CedecoupleError, ValueError):
+    """A parameter value is missing, unknown, out of its bounds or of the wrong kind."""
+
+
+class SimulationError(CedecoupleError, RuntimeError):
+    """The integrator failed; the message gives the time reached and the likely cause."""
+
+
+def suggest(name: str, candidates) -> str:
+    """Return ``" Did you mean 'x'?"`` for the closest candidate, or an empty string."""
+    close = difflib.get_close_matches(name, list(candidates), n=3, cutoff=0.6)
+    if not close:
+        return ""
+    if len(close) == 1:
+        return f" Did you mean '{close[0]}'?"
+    return " Did you mean one of " + ", ".join(f"'{c}'" for c in close) + "?"

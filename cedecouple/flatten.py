@@ -1,0 +1,302 @@
+"""Stage 2: flatten a hierarchical system into dotted-name symbols and equations.
+
+The result, a :class:`FlatModel`, is plain data: parameters, variables (states and
+algebraic unknowns, port variables included), residual equations labelled with the
+component that wrote them, connection equations (across equal, through sum to zero,
+unconnected through zero), state events and time events.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+
+from .component import Component, Event, Parameter, Scope, PortScope
+from .errors import ModelError, ParameterError, PortConnectionError, suggest
+from .system import System
+
+__all__ = ["FlatParameter", "FlatVariable", "FlatEquation", "FlatEvent", "FlatModel", "flatten"]
+
+
+@dataclass
+class FlatParameter:
+    """A parameter with its dotted name; ``expr`` is set when it is bound to others."""
+
+    name: str
+    symbol: ca.SX
+    decl: Parameter
+    value: float | None = None
+    expr: ca.SX | None = None
+    owner: str = ""
+
+    @property
+    def is_free(self) -> bool:
+        return self.expr is None
+
+
+@dataclass
+class FlatVariable:
+    """An unknown of the flat model. ``der`` is the derivative symbol of a state.
+
+    ``derivative_of`` (flange velocities) names the variable whose time derivative this
+    one is; the compiler uses it where no component equation defines the velocity.
+    """
+
+    name: str
+    symbol: ca.SX
+    unit: str
+    is_state: bool
+    start: Any = 0.0
+    der: ca.SX | None = None
+    doc: str = ""
+    owner: str = ""
+    derivative_of: str | None = None
+    port: str | None = None
+
+
+@dataclass
+class FlatEquation:
+    """A residual equation ``residual = 0`` and where it came from."""
+
+    residual: ca.SX
+    owner: str
+    label: str
+
+    def describe(self) -> str:
+        return f"{self.owner}: {self.label}"
+
+
+@dataclass
+class FlatEvent:
+    """A once-firing state event: its time symbol, zero-crossing function and direction."""
+
+    name: str
+    symbol: ca.SX
+    condition: ca.SX
+    direction: int
+    owner: str
+    doc: str = ""
+
+
+@dataclass
+class FlatModel:
+    """Everything the compiler needs, with dotted names."""
+
+    name: str
+    time: ca.SX
+    parameters: dict[str, FlatParameter] = field(default_factory=dict)
+    variables: dict[str, FlatVariable] = field(default_factory=dict)
+    equations: list[FlatEquation] = field(default_factory=list)
+    events: dict[str, FlatEvent] = field(default_factory=dict)
+    time_events: list[tuple[str, ca.SX]] = field(default_factory=list)
+    invariants: list[tuple[str, str, ca.SX]] = field(default_factory=list)
+    leaves: dict[str, Component] = field(default_factory=dict)
+    port_symbols: dict[str, dict[str, ca.SX]] = field(default_factory=dict)
+    port_decls: dict[str, Any] = field(default_factory=dict)
+    connection_sets: list[list[str]] = field(default_factory=list)
+    outputs: dict[str, Any] = field(default_factory=dict)
+    metrics: dict[str, Any] = field(default_factory=dict)
+    source: str | None = None
+
+
+def flatten(system: System) -> FlatModel:
+    """Flatten ``system``: instantiate every symbol and expand every connection."""
+    fm = FlatModel(system.name, ca.SX.sym("time"))
+    fm.source = system.source
+    connections: list[tuple[str, str]] = []
+    _flatten_system(system, "", {}, fm, connections)
+    _expand_connections(fm, connections)
+    fm.outputs = dict(system.outputs)
+    fm.metrics = dict(system.metrics)
+    return fm
+
+
+def _subst(value, subs: dict):
+    """Translate a value that may be an expression of template symbols to flat symbols."""
+    if isinstance(value, ca.SX) and subs:
+        keys = list(subs)
+        value = ca.substitute(value, ca.vertcat(*keys), ca.vertcat(*[subs[k] for k in keys]))
+    return value
+
+
+def _flatten_system(sys: System, prefix: str, overrides: dict[str, Any], fm: FlatModel,
+                    connections: list[tuple[str, str]], outer: dict | None = None) -> None:
+    overrides = dict(overrides)
+    local: dict = {}  # template symbol (as key object) -> flat symbol
+    keys, flats = [], []
+    for pname, decl in sys.parameters.items():
+        flat_name = prefix + pname
+        sym = ca.SX.sym(flat_name)
+        if pname in overrides:
+            value = overrides.pop(pname)
+        else:
+            value = sys.parameter_values.get(pname)
+            value = _subst(value, dict(zip(keys, flats)))
+        _add_param(fm, flat_name, sym, decl, value, prefix.rstrip("."))
+        keys.append(sys.parameter_symbols[pname])
+        flats.append(sym)
+    local = dict(zip(keys, flats))
+
+    for cname, comp in sys.components.items():
+        path = prefix + cname
+        inner = {k[len(cname) + 1:]: v for k, v in overrides.items() if k.startswith(cname + ".")}
+        for k in [k for k in overrides if k.startswith(cname + ".")]:
+            del overrides[k]
+        at_add = {k: _subst(v, local) for k, v in sys.overrides.get(cname, {}).items()}
+        merged = {**at_add, **inner}
+        if isinstance(comp, System):
+            _flatten_system(comp, path + ".", merged, fm, connections)
+        else:
+            _instantiate(comp, path, merged, local, fm)
+    if overrides:
+        name = next(iter(overrides))
+        known = list(sys.parameters) + [f"{c}.{p}" for c, comp in sys.components.items()
+                                        for p in (comp._parameters if isinstance(comp, Component)
+                                                  else comp.parameters)]
+        where = f"system '{prefix.rstrip('.') or sys.name}'"
+        raise ParameterError(f"{where} has no parameter '{name}'." + suggest(name, known))
+
+    for a, b in sys.connections:
+        connections.append((prefix + sys.resolve_port(a), prefix + sys.resolve_port(b)))
+
+
+def _add_param(fm: FlatModel, name: str, sym, decl: Parameter, value, owner: str) -> None:
+    if value is None:
+        value = decl.default
+    if value is None:
+        raise ParameterError(f"parameter '{name}' has no value and no default; set it")
+    fp = FlatParameter(name, sym, decl, owner=owner)
+    if isinstance(value, ca.SX) and not value.is_constant():
+        fp.expr = value
+    else:
+        fp.value = float(ca.DM(value)) if isinstance(value, ca.SX) else float(value)
+        decl.check(name, fp.value)
+    fm.parameters[name] = fp
+
+
+def _instantiate(comp: Component, path: str, overrides: dict[str, Any], local: dict,
+                 fm: FlatModel) -> None:
+    cls = type(comp)
+    for key in overrides:
+        if key not in cls._parameters:
+            raise ParameterError(f"{cls.__name__} '{path}' has no parameter '{key}'."
+                                 + suggest(key, cls._parameters))
+    fm.leaves[path] = comp
+    symbols: dict[str, Any] = {}
+    for pname, decl in cls._parameters.items():
+        flat_name = f"{path}.{pname}"
+        sym = ca.SX.sym(flat_name)
+        value = overrides[pname] if pname in overrides else _subst(comp.values.get(pname), local)
+        _add_param(fm, flat_name, sym, decl, value, path)
+        symbols[pname] = sym
+    ders: dict[str, ca.SX] = {}
+    for vname, decl in cls._variables.items():
+        flat_name = f"{path}.{vname}"
+        sym = ca.SX.sym(flat_name)
+        start = decl.start
+        if isinstance(start, str):
+            if start not in cls._parameters:
+                raise ModelError(f"{cls.__name__}.{vname}: start refers to unknown parameter "
+                                 f"'{start}'." + suggest(start, cls._parameters))
+            start = symbols[start]
+        fv = FlatVariable(flat_name, sym, decl.unit, decl.is_state, start, doc=decl.doc, owner=path)
+        if decl.is_state:
+            fv.der = ca.SX.sym(f"der({flat_name})")
+            ders[vname] = fv.der
+        fm.variables[flat_name] = fv
+        symbols[vname] = sym
+    for pname, pdecl in cls._ports.items():
+        port_path = f"{path}.{pname}"
+        psyms = {}
+        for pv in pdecl.ptype.variables:
+            flat_name = f"{port_path}.{pv.name}"
+            sym = ca.SX.sym(flat_name)
+            unit = pdecl.unit if (pv.kind == "signal" and pdecl.unit) else pv.unit
+            derivative_of = f"{port_path}.{pv.derivative_of}" if pv.derivative_of else None
+            fm.variables[flat_name] = FlatVariable(flat_name, sym, unit, False, 0.0, doc=pv.doc,
+                                                   owner=path, derivative_of=derivative_of,
+                                                   port=port_path)
+            psyms[pv.name] = sym
+        fm.port_symbols[port_path] = psyms
+        fm.port_decls[port_path] = pdecl
+        symbols[pname] = PortScope(port_path, psyms)
+    for ename, edecl in cls._events.items():
+        sym = ca.SX.sym(f"{path}.{ename}")
+        symbols[ename] = sym
+        fm.events[f"{path}.{ename}"] = FlatEvent(f"{path}.{ename}", sym, ca.SX(0), edecl.direction,
+                                                 path, edecl.doc)
+    scope = Scope(path, symbols, ders, fm.time, dict(comp.option_values))
+    eqs = comp.equations(scope)
+    items = eqs.items() if isinstance(eqs, dict) else enumerate(eqs, 1)
+    for label, res in items:
+        res = ca.SX(res)
+        if res.numel() != 1:
+            for k in range(res.numel()):
+                fm.equations.append(FlatEquation(res[k], path, f"{label}[{k}]"))
+        else:
+            fm.equations.append(FlatEquation(res, path, str(label)))
+    conds = comp.conditions(scope)
+    for ename in cls._events:
+        if ename not in conds:
+            raise ModelError(f"{cls.__name__} '{path}': event '{ename}' has no condition")
+        fm.events[f"{path}.{ename}"].condition = ca.SX(conds[ename])
+    for message, expr in comp.invariants(scope).items():
+        fm.invariants.append((path, message, ca.SX(expr)))
+    for k, te in enumerate(comp.time_events(scope)):
+        fm.time_events.append((f"{path}#{k}", ca.SX(te)))
+
+
+def _expand_connections(fm: FlatModel, connections: list[tuple[str, str]]) -> None:
+    parent: dict[str, str] = {p: p for p in fm.port_symbols}
+
+    def find(p):
+        while parent[p] != p:
+            parent[p] = parent[parent[p]]
+            p = parent[p]
+        return p
+
+    for a, b in connections:
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[rb] = ra
+    sets: dict[str, list[str]] = {}
+    for p in fm.port_symbols:  # insertion order: deterministic
+        sets.setdefault(find(p), []).append(p)
+    for members in sets.values():
+        fm.connection_sets.append(members)
+        decl0 = fm.port_decls[members[0]]
+        ptype = decl0.ptype
+        if len(members) == 1:
+            p = members[0]
+            if decl0.required:
+                raise PortConnectionError(f"port '{p}' is not connected; connect it "
+                                          f"({type(decl0).__name__} ports are required)")
+            for pv in ptype.variables:
+                if pv.kind == "through":
+                    fm.equations.append(FlatEquation(fm.port_symbols[p][pv.name], "connection",
+                                                     f"unconnected port {p}: {pv.name} = 0"))
+            continue
+        if ptype.domain == "signal":
+            outs = [m for m in members if fm.port_decls[m].ptype.direction == "out"]
+            if len(outs) != 1:
+                what = "no output" if not outs else f"{len(outs)} outputs ({', '.join(outs)})"
+                raise PortConnectionError(f"signal connection {', '.join(members)} has {what}; "
+                                          "exactly one output must drive the inputs")
+            src = fm.port_symbols[outs[0]]["u"]
+            for m in members:
+                if m != outs[0]:
+                    fm.equations.append(FlatEquation(fm.port_symbols[m]["u"] - src, "connection",
+                                                     f"{m}.u = {outs[0]}.u"))
+            continue
+        names = ", ".join(members)
+        for pv in ptype.variables:
+            syms = [fm.port_symbols[m][pv.name] for m in members]
+            if pv.kind == "across":
+                for m, s in zip(members[1:], syms[1:]):
+                    fm.equations.append(FlatEquation(s - syms[0], "connection",
+                                                     f"{m}.{pv.name} = {members[0]}.{pv.name}"))
+            elif pv.kind == "through":
+                fm.equations.append(FlatEquation(ca.sum1(ca.vertcat(*syms)), "connection",
+                                                 f"sum of {pv.name} at ({names}) = 0"))

@@ -1,0 +1,319 @@
+"""Stage 6: simulate a compiled model with CasADi's integrators.
+
+CVODES integrates ODE models, IDAS semi-explicit DAE models. Integration is split at
+every time event (times known in advance, such as the drive's phase changes), so no step
+straddles a kink. State events (sensor triggers) are detected on the output grid (refined
+to ``event_dt``) and located by Brent's method on a time-scaled copy of the integrator,
+to 1e-12 s; integration then restarts from the exact event state with the event's time
+known to the equations. Invariants (a gas volume that must stay positive) are located the
+same way and end the simulation with a :class:`~cedecouple.errors.SimulationError`.
+"""
+
+from __future__ import annotations
+
+import time as _time
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import brentq
+
+from .component import Event
+from .errors import ParameterError, SimulationError
+from .result import Result
+
+__all__ = ["Simulator", "SIMULATE_OPTIONS"]
+
+#: Keyword options of Model.simulate beyond params, t_end, t_eval, rtol, atol.
+SIMULATE_OPTIONS = {
+    "n_out": "number of output points when t_eval is not given (default 501)",
+    "event_dt": "largest spacing [s] of the points on which state events are detected "
+                "(default: the output spacing, at most 1 ms)",
+    "max_step": "largest integrator step [s] (default: unlimited)",
+    "max_num_steps": "largest number of integrator steps between two output points (default 100000)",
+}
+
+_STAT_KEYS = ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "nncfails")
+
+
+class Simulator:
+    """Integrates one Model; holds its integrators so repeated runs do not rebuild them."""
+
+    def __init__(self, model):
+        self.model = model
+        self.plugin = "idas" if model.is_dae else "cvodes"
+        m = model
+        tau, t0, T = ca.SX.sym("tau"), ca.SX.sym("t0"), ca.SX.sym("T")
+        t_of_tau = t0 + tau * T
+        ode = ca.substitute(m.ode_expr, m.t, t_of_tau)
+        alg = ca.substitute(m.alg_expr, m.t, t_of_tau)
+        self.bridge_dae = {"x": m.X, "z": m.Z, "p": ca.vertcat(m.P, m.E, t0, T), "t": tau,
+                           "ode": T * ode, "alg": alg}
+        u = ca.SX(0, 1)
+        empty = ca.SX(0, 1)
+        self._dae_fn = ca.Function("dae", [m.t, m.X, m.Z, ca.vertcat(m.P, m.E), u],
+                                   [m.ode_expr, m.alg_expr, empty, empty], ca.dyn_in(), ca.dyn_out())
+        self._bridge_fn = ca.Function("bridge_dae", [tau, m.X, m.Z, self.bridge_dae["p"], u],
+                                      [T * ode, alg, empty, empty], ca.dyn_in(), ca.dyn_out())
+        self._grid_cache: dict = {}
+        self._bridge_cache: dict = {}
+
+    # -- integrators ----------------------------------------------------------------
+    def _opts(self, rtol, atol, max_step, max_num_steps):
+        o = {"abstol": atol, "reltol": rtol, "max_num_steps": int(max_num_steps)}
+        if max_step:
+            o["max_step_size"] = float(max_step)
+        return o
+
+    def grid_integrator(self, t0, grid, key_opts):
+        key = (float(t0), tuple(np.round(grid, 15)), key_opts)
+        f = self._grid_cache.get(key)
+        if f is None:
+            if len(self._grid_cache) > 256:
+                self._grid_cache.clear()
+            f = ca.integrator("segment", self.plugin, self._dae_fn, float(t0), list(map(float, grid)),
+                              self._opts(*key_opts))
+            self._grid_cache[key] = f
+        return f
+
+    def bridge(self, key_opts):
+        """Integrator from t0 over a duration T (both inputs), in scaled time tau in [0, 1]."""
+        f = self._bridge_cache.get(key_opts)
+        if f is None:
+            f = ca.integrator("bridge", self.plugin, self._bridge_fn, 0.0, [1.0], self._opts(*key_opts))
+            self._bridge_cache[key_opts] = f
+        return f
+
+    # -- one run ----------------------------------------------------------------------
+    def run(self, params, t_end, t_eval, rtol, atol, n_out=501, event_dt=None, max_step=None,
+            max_num_steps=100000) -> Result:
+        m = self.model
+        wall = _time.perf_counter()
+        if t_eval is None:
+            if t_end is None or not t_end > 0:
+                raise ParameterError("simulate needs t_end > 0 [s] or an output grid t_eval")
+            grid = np.linspace(0.0, float(t_end), int(n_out))
+        else:
+            grid = np.asarray(t_eval, dtype=float).ravel()
+            if grid.size < 2 or np.any(np.diff(grid) <= 0):
+                raise ParameterError("t_eval must hold at least two strictly increasing times [s]")
+        if not (rtol > 0 and atol > 0):
+            raise ParameterError(f"tolerances must be positive, got rtol={rtol}, atol={atol}")
+        p = m.parameter_vector(params)
+        key_opts = (float(rtol), float(atol), max_step, max_num_steps)
+        # detection points: output grid refined to event_dt where there are conditions
+        n_cond = len(m.event_names) + len(m.invariants)
+        if event_dt is None:
+            event_dt = min(float(np.max(np.diff(grid))), 1e-3)
+        det = grid
+        if n_cond and np.max(np.diff(grid)) > event_dt:
+            n_fine = int(np.ceil((grid[-1] - grid[0]) / event_dt)) + 1
+            det = np.union1d(grid, np.linspace(grid[0], grid[-1], n_fine))
+        is_out = np.isin(det, grid)
+
+        nx, nz = m.n_states, len(m.alg_names)
+        e = m.no_events()
+        x = np.asarray(m.f_x0(p)).ravel()
+        z = np.asarray(m.f_z0(p)).ravel()
+        if not np.all(np.isfinite(x)):
+            raise SimulationError(f"initial state of '{m.name}' is not finite: "
+                                  + ", ".join(f"{n}={v}" for n, v in zip(m.state_names, x)))
+        n = len(det)
+        XS, ZS, ES = np.zeros((n, nx)), np.zeros((n, nz)), np.zeros((n, len(e)))
+        XS[0], ZS[0], ES[0] = x, z, e
+        stats = {k: 0 for k in _STAT_KEYS}
+        stats.update(segments=0, integrator_calls=0, root_findings=0)
+        tc, k_done, t_final = det[0], 0, det[-1]
+        while tc < t_final:
+            te = np.asarray(m.f_time_events(p, e)).ravel()
+            te = te[(te > tc + 1e-12) & (te < t_final - 1e-12)]
+            t_stop = float(te.min()) if te.size else t_final
+            idx = np.flatnonzero((det > tc + 1e-13) & (det <= t_stop + 1e-13))
+            seg = det[idx]
+            if seg.size == 0 or seg[-1] < t_stop - 1e-13:
+                seg = np.append(seg, t_stop)
+            xs, zs = self._integrate(tc, seg, x, z, p, e, key_opts, stats)
+            # state events and invariants on the segment's points
+            hit = self._first_crossing(tc, x, z, seg, xs, zs, p, e)
+            if hit is not None:
+                j = hit
+                t_prev = tc if j == 0 else seg[j - 1]
+                x_prev = x if j == 0 else xs[:, j - 1]
+                z_prev = z if j == 0 else zs[:, j - 1]
+                t_ev, which, x_ev, z_ev = self._locate(t_prev, seg[j], x_prev, z_prev, p, e, key_opts, stats)
+                keep = [i for i in range(j) if seg[i] < t_ev]
+                for i in keep:
+                    pos = self._pos(det, seg[i])
+                    if pos is not None:
+                        XS[pos], ZS[pos], ES[pos] = xs[:, i], zs[:, i], e
+                if which >= len(m.event_names):
+                    owner, message = m.invariants[which - len(m.event_names)][:2]
+                    raise SimulationError(f"{owner}: {message} at t = {t_ev:.9g} s; the simulation "
+                                          "stops there")
+                e = e.copy()
+                e[which] = t_ev
+                x, z, tc = x_ev, z_ev, t_ev
+                pos = self._pos(det, t_ev)
+                if pos is not None:
+                    XS[pos], ZS[pos], ES[pos] = x, z, e
+                continue
+            for i, ti in enumerate(seg):
+                pos = self._pos(det, ti)
+                if pos is not None:
+                    XS[pos], ZS[pos], ES[pos] = xs[:, i], zs[:, i], e
+            x, z, tc = xs[:, -1], zs[:, -1], float(seg[-1])
+            stats["segments"] += 1
+        out = is_out
+        t_out = det[out]
+        Xo, Zo, Eo = XS[out], ZS[out], ES[out]
+        values = self.evaluate(t_out, Xo, Zo, p, Eo)
+        events = {name: (float(e[i]) if e[i] < Event.NOT_FIRED else None)
+                  for i, name in enumerate(m.event_names)}
+        stats["wall_time"] = _time.perf_counter() - wall
+        stats["integrator"] = self.plugin
+        stats["rtol"], stats["atol"] = rtol, atol
+        return Result(t_out, values, events, m.all_parameters(p), stats, model_name=m.name)
+
+    @staticmethod
+    def _pos(det, ti):
+        k = int(np.searchsorted(det, ti - 1e-13))
+        if k < len(det) and abs(det[k] - ti) <= 1e-13:
+            return k
+        return None
+
+    def evaluate(self, t, X, Z, p, E) -> dict[str, np.ndarray]:
+        """Every variable and output on the samples (rows of X, Z, E at times t)."""
+        m = self.model
+        n = len(t)
+        P = np.repeat(p[:, None], n, axis=1)
+        V = np.asarray(m.f_vars.map(n)(t[None, :], X.T, Z.T, P, E.T))
+        values = {name: V[i] for i, name in enumerate(m.var_names)}
+        if m.out_names:
+            Y = np.asarray(m.f_out.map(n)(t[None, :], X.T, Z.T, P, E.T))
+            values.update({name: Y[i] for i, name in enumerate(m.out_names)})
+        return values
+
+    def _integrate(self, t0, seg, x, z, p, e, key_opts, stats):
+        F = self.grid_integrator(t0, seg, key_opts)
+        pe = np.concatenate([p, e])
+        try:
+            r = F(x0=x, z0=z, p=pe)
+        except RuntimeError as err:
+            raise self._failure(t0, seg, x, z, p, e, key_opts, err) from None
+        self._count(F, stats)
+        xs = np.asarray(r["xf"]).reshape(len(x), -1)
+        zs = np.asarray(r["zf"]).reshape(len(z), -1) if len(z) else np.zeros((0, len(seg)))
+        if not np.all(np.isfinite(xs)):
+            bad = np.flatnonzero(~np.all(np.isfinite(xs), axis=0))[0]
+            raise SimulationError(f"'{self.model.name}': the state became NaN or infinite near "
+                                  f"t = {seg[bad]:.6g} s; a quantity left its valid range "
+                                  "(negative volume or gap, unbounded force?)")
+        return xs, zs
+
+    def _count(self, F, stats):
+        stats["integrator_calls"] += 1
+        try:
+            st = F.stats()
+        except RuntimeError:
+            return
+        for k in _STAT_KEYS:
+            if k in st:
+                stats[k] += int(st[k])
+
+    def _failure(self, t0, seg, x, z, p, e, key_opts, err) -> SimulationError:
+        """Step through the segment point by point to report the time reached."""
+        m = self.model
+        reached, xr, zr = t0, x, z
+        for t1 in seg:
+            try:
+                F = self.grid_integrator(reached, [t1], key_opts)
+                r = F(x0=xr, z0=zr, p=np.concatenate([p, e]))
+            except RuntimeError:
+                break
+            reached, xr = float(t1), np.asarray(r["xf"]).ravel()
+            zr = np.asarray(r["zf"]).ravel()
+        # invariants at the last good state
+        if m.invariants:
+            g = np.asarray(m.f_cond(reached, xr, zr, p, e)).ravel()[len(m.event_names):]
+            for (owner, message, *_), gi in zip(m.invariants, g):
+                if gi <= 0:
+                    return SimulationError(f"{owner}: {message} at t = {reached:.6g} s")
+        msg = str(err).strip().splitlines()[-1][:300]
+        return SimulationError(
+            f"'{m.name}': integration failed after t = {reached:.6g} s (segment {t0:.6g} to "
+            f"{seg[-1]:.6g} s). Likely cause: a very stiff or discontinuous force (contact "
+            "stiffness, end-stop) or a quantity leaving its valid range; try a smaller max_step "
+            f"or different tolerances. Integrator said: {msg}")
+
+    # -- state events -------------------------------------------------------------
+    def _signs(self, t, x, z, p, e):
+        return np.asarray(self.model.f_cond(t, x, z, p, e)).ravel()
+
+    def _active(self, e):
+        m = self.model
+        act = [i for i in range(len(m.event_names)) if e[i] >= Event.NOT_FIRED]
+        act += [len(m.event_names) + k for k in range(len(m.invariants))]
+        return act
+
+    def _crossed(self, i, g0, g1):
+        m = self.model
+        if i >= len(m.event_names):  # invariant: must stay > 0
+            return g0 > 0 >= g1
+        d = m.event_directions[i]
+        if d > 0:
+            return g0 < 0 <= g1
+        if d < 0:
+            return g0 > 0 >= g1
+        return (g0 < 0 <= g1) or (g0 > 0 >= g1)
+
+    def _first_crossing(self, tc, x, z, seg, xs, zs, p, e):
+        m = self.model
+        act = self._active(e)
+        if not act:
+            return None
+        n = len(seg)
+        P = np.repeat(p[:, None], n, axis=1)
+        E = np.repeat(e[:, None], n, axis=1)
+        G = np.asarray(m.f_cond.map(n)(seg[None, :], xs, zs, P, E))
+        g_prev = self._signs(tc, x, z, p, e)
+        for j in range(n):
+            for i in act:
+                if self._crossed(i, g_prev[i], G[i, j]):
+                    return j
+            g_prev = G[:, j]
+        return None
+
+    def _locate(self, ta, tb, xa, za, p, e, key_opts, stats):
+        """Earliest crossing in (ta, tb]: (time, condition index, state, algebraic state)."""
+        B = self.bridge(key_opts)
+        m = self.model
+
+        def state(T):
+            r = B(x0=xa, z0=za, p=np.concatenate([p, e, [ta, T]]))
+            return np.asarray(r["xf"]).ravel(), np.asarray(r["zf"]).ravel()
+
+        def g(T):
+            xT, zT = state(T)
+            return self._signs(ta + T, xT, zT, p, e)
+
+        g0 = self._signs(ta, xa, za, p, e)
+        h = tb - ta
+        g1 = g(h)
+        best = None
+        for i in self._active(e):
+            if not self._crossed(i, g0[i], g1[i]):
+                continue
+            stats["root_findings"] += 1
+            if g1[i] == 0:
+                T = h
+            else:
+                T = brentq(lambda s: g(s)[i], 0.0, h, xtol=1e-13, rtol=1e-15, maxiter=200)
+                # make sure the state at T is on the far side of the crossing (or on it)
+                if not self._crossed(i, g0[i], g(T)[i]):
+                    T = min(h, T + 1e-13)
+            if best is None or T < best[0]:
+                best = (T, i)
+        if best is None:  # the grid saw a crossing that the bridge does not: take the end point
+            best = (h, next(i for i in self._active(e)))
+        T, i = best
+        xT, zT = state(T)
+        return ta + T, i, xT, zT

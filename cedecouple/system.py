@@ -1,0 +1,166 @@
+"""Systems: components and subsystems wired by dotted port names.
+
+A :class:`System` holds named components (leaf components or other systems), the
+connections between their ports, its own parameters (CasADi symbols that component
+parameters may be expressions of), and the inner ports and parameters it exposes when it
+is used as a component of a larger system.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+
+from .component import Component, Parameter, _check_value
+from .errors import ModelError, ParameterError, PortConnectionError, suggest
+
+__all__ = ["System"]
+
+_NAME_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_")
+
+
+def _check_name(kind: str, name: str) -> None:
+    if not name or not set(name) <= _NAME_CHARS or name[0].isdigit():
+        raise ModelError(f"{kind} name '{name}' must be a Python-style identifier "
+                         "(letters, digits and underscores, not starting with a digit)")
+
+
+class System:
+    """A graph of components, usable as a component itself.
+
+    >>> from cedecouple.library import Mass, Spring, Fixed
+    >>> s = System("oscillator")
+    >>> m = s.parameter("m", 1.0, unit="kg", doc="moving mass")
+    >>> _ = s.add("mass", Mass(m=m))
+    >>> _ = s.add("spring", Spring(c=100.0))
+    >>> _ = s.add("wall", Fixed())
+    >>> s.connect("wall.flange", "spring.flange_a")
+    >>> s.connect("spring.flange_b", "mass.flange_a")
+    """
+
+    def __init__(self, name: str = "system", doc: str = ""):
+        self.name = name
+        self.doc = doc
+        self.components: dict[str, Component | System] = {}
+        self.overrides: dict[str, dict[str, Any]] = {}
+        self.connections: list[tuple[str, str]] = []
+        self.parameters: dict[str, Parameter] = {}
+        self.parameter_symbols: dict[str, ca.SX] = {}
+        self.parameter_values: dict[str, Any] = {}
+        self.exposed_ports: dict[str, str] = {}
+        self.outputs: dict[str, Any] = {}
+        self.metrics: dict[str, Any] = {}
+        self.source: str | None = None  # where the system was described (YAML file)
+
+    # -- building ------------------------------------------------------------------
+    def parameter(self, name: str, default: float | None, unit: str = "1", doc: str = "", **bounds):
+        """Declare a system parameter and return its symbol, to use in component values."""
+        _check_name("parameter", name)
+        if name in self.parameters:
+            raise ModelError(f"system '{self.name}': parameter '{name}' is declared twice")
+        p = Parameter(default, unit=unit, doc=doc, **bounds)
+        p.name = name
+        self.parameters[name] = p
+        sym = ca.SX.sym(f"{self.name}:{name}")
+        self.parameter_symbols[name] = sym
+        if default is not None:
+            self.parameter_values[name] = _check_value(self.name, name, default)
+        return sym
+
+    def add(self, name: str, component: Component | System, params: dict[str, Any] | None = None):
+        """Add ``component`` under ``name``. For a subsystem, ``params`` overrides its
+        parameters (its own names, or dotted paths of its inner parameters)."""
+        _check_name("component", name)
+        if name in self.components:
+            raise ModelError(f"system '{self.name}': a component named '{name}' exists already")
+        if not isinstance(component, (Component, System)):
+            raise ModelError(f"system '{self.name}': '{name}' must be a Component or a System, "
+                             f"got {type(component).__name__}")
+        if params and not isinstance(component, System):
+            raise ModelError(f"'{name}': pass a leaf component's parameter values to its "
+                             "constructor, not to add()")
+        self.components[name] = component
+        self.overrides[name] = {k: _check_value(name, k, v) for k, v in (params or {}).items()}
+        return component
+
+    def connect(self, a: str, b: str) -> None:
+        """Connect two ports given by dotted names, e.g. ``"robot.flange"``."""
+        pa, pb = self.port(a), self.port(b)
+        if pa.ptype.domain != pb.ptype.domain:
+            raise PortConnectionError(
+                f"system '{self.name}': cannot connect '{a}' ({pa.ptype.domain}) to "
+                f"'{b}' ({pb.ptype.domain}): ports of different domains")
+        if pa.ptype.domain == "signal" and pa.ptype.direction == pb.ptype.direction == "out":
+            raise PortConnectionError(f"system '{self.name}': cannot connect output '{a}' "
+                                      f"to output '{b}'; an output drives inputs only")
+        if a == b:
+            raise PortConnectionError(f"system '{self.name}': port '{a}' connected to itself")
+        self.connections.append((a, b))
+
+    def expose(self, name: str, inner: str) -> None:
+        """Make the inner port ``inner`` (dotted) available as this system's port ``name``."""
+        _check_name("port", name)
+        self.port(inner)
+        if name in self.exposed_ports:
+            raise ModelError(f"system '{self.name}': port '{name}' is exposed twice")
+        self.exposed_ports[name] = inner
+
+    # -- lookup --------------------------------------------------------------------
+    def port(self, path: str):
+        """The port declaration behind a dotted path; raise naming the offender."""
+        comp_name, _, port_name = path.partition(".")
+        if not port_name:
+            if comp_name in self.exposed_ports:
+                return self.port(self.exposed_ports[comp_name])
+            raise PortConnectionError(f"system '{self.name}': '{path}' is not a port path; "
+                                      "write component.port")
+        if comp_name not in self.components:
+            raise PortConnectionError(f"system '{self.name}': no component '{comp_name}' "
+                                      f"(in port '{path}')." + suggest(comp_name, self.components))
+        comp = self.components[comp_name]
+        if isinstance(comp, System):
+            if port_name not in comp.exposed_ports:
+                raise PortConnectionError(
+                    f"system '{self.name}': subsystem '{comp_name}' exposes no port "
+                    f"'{port_name}'." + suggest(port_name, comp.exposed_ports)
+                    + f" Exposed: {', '.join(comp.exposed_ports) or 'none'}")
+            return comp.port(comp.exposed_ports[port_name])
+        ports = type(comp)._ports
+        if port_name not in ports:
+            raise PortConnectionError(
+                f"system '{self.name}': {type(comp).__name__} '{comp_name}' has no port "
+                f"'{port_name}'." + suggest(port_name, ports)
+                + f" Ports: {', '.join(ports)}")
+        return ports[port_name]
+
+    def resolve_port(self, path: str) -> str:
+        """The leaf port's dotted path relative to this system (following exposed ports)."""
+        comp_name, _, port_name = path.partition(".")
+        if not port_name:
+            return self.resolve_port(self.exposed_ports[comp_name])
+        comp = self.components[comp_name]
+        if isinstance(comp, System):
+            return comp_name + "." + comp.resolve_port(comp.exposed_ports[port_name])
+        return path
+
+    def connection_table(self) -> str:
+        """The connections as a printable table."""
+        if not self.connections:
+            return "(no connections)"
+        w = max(len(a) for a, _ in self.connections)
+        return "\n".join(f"{a:<{w}}  <->  {b}" for a, b in self.connections)
+
+    def compile(self, **options):
+        """Flatten, check, simplify and generate: return a :class:`~cedecouple.model.Model`."""
+        from .compiler import compile_system
+        return compile_system(self, **options)
+
+    def flatten(self):
+        """The flat model (dotted names, connection equations); see :mod:`cedecouple.flatten`."""
+        from .flatten import flatten
+        return flatten(self)
+
+    def __repr__(self):
+        return (f"System({self.name!r}: {len(self.components)} components, "
+                f"{len(self.connections)} connections)")
