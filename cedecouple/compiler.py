@@ -42,6 +42,17 @@ def compile_system(system, **options) -> Model:
     return compile_flat(flatten(system), **options)
 
 
+def _lin(a, ka, b, kb, c):
+    """a + ka*b + kb*c for optional (None = zero) SX terms and unit coefficients."""
+    out = a
+    for coef, term in ((ka, b), (kb, c)):
+        if term is None or coef == 0.0:
+            continue
+        t = term if coef == 1.0 else -term
+        out = t if out is None else out + t
+    return out
+
+
 def _sample_fn(args, expr):
     return ca.Function("sample", args, [expr])
 
@@ -112,17 +123,24 @@ class _Compiler:
         self.alive = [True] * len(self.R)
 
     def find(self, u: int):
-        """(root, sign, offset): variable u = sign * root + offset (root KNOWN: u = offset)."""
-        s, o = 1.0, ca.SX(0)
+        """(root, sign, offset): variable u = sign * root + offset (root KNOWN: u = offset).
+
+        The offset is None when it is zero, to keep alias chains free of arithmetic."""
+        s, o = 1.0, None
         while u in self.parent:
             p, sp, op = self.parent[u]
-            # u = sp * p + op ; p = ...
-            o = o + s * op
+            if op is not None:
+                term = op if s == 1.0 else -op
+                o = term if o is None else o + term
             s = s * sp
             u = p
             if u == KNOWN:
                 break
         return u, s, o
+
+    @staticmethod
+    def _off(o):
+        return ca.SX(0) if o is None else o
 
     def _rank(self, r):
         if r == KNOWN:
@@ -198,29 +216,28 @@ class _Compiler:
                 else:
                     (a, ca_), (b, cb) = coeffs
                     k_coef = -cb / ca_
-                c0 = -r0 / ca_
+                c0 = None if ca.SX(r0).is_zero() else (-r0 if ca_ == 1.0 else r0)
                 # a = k_coef * b + c0
                 ra, sa, oa = self.find(a)
                 if b == KNOWN:
-                    rb, sb, ob = KNOWN, 1.0, ca.SX(0)
+                    rb, sb, ob = KNOWN, 1.0, None
                 else:
                     rb, sb, ob = self.find(b)
                 # sa*ra + oa = k*(sb*rb + ob) + c0
+                rest = _lin(oa, -k_coef, ob, -1.0, c0)  # oa - k*ob - c0
                 if ra == rb:
-                    if (ra == KNOWN or sa == k_coef * sb) and self._is_zero(oa - k_coef * ob - c0):
+                    if (ra == KNOWN or sa == k_coef * sb) and (rest is None or self._is_zero(rest)):
                         self.alive[k] = False  # redundant: implied by earlier aliases
                         changed = True
                     continue
                 if self._rank(ra) <= self._rank(rb):
-                    # rb becomes a child of ra: rb = (sa*ra + oa - k*ob - c0) / (k*sb)
+                    # rb becomes a child of ra: rb = (sa*ra + rest) / (k*sb)
                     f = k_coef * sb
-                    self.parent[rb] = (ra, sa / f, (oa - k_coef * ob - c0) / f)
+                    self.parent[rb] = (ra, sa * f, None if rest is None else (rest if f == 1.0 else -rest))
                 else:
-                    # ra becomes a child of rb: ra = (k*sb*rb + k*ob + c0 - oa) / sa
-                    if rb == KNOWN:
-                        self.parent[ra] = (KNOWN, 0.0, (k_coef * ob + c0 - oa) / sa)
-                    else:
-                        self.parent[ra] = (rb, k_coef * sb / sa, (k_coef * ob + c0 - oa) / sa)
+                    # ra becomes a child of rb: ra = (k*sb*rb - rest) / sa
+                    neg = None if rest is None else (-rest if sa == 1.0 else rest)
+                    self.parent[ra] = (rb, 0.0 if rb == KNOWN else k_coef * sb * sa, neg)
                 self.alive[k] = False
                 changed = True
             if not changed:
@@ -230,8 +247,9 @@ class _Compiler:
     def alias_expr(self, u: int):
         r, s, o = self.find(u)
         if r == KNOWN:
-            return o
-        return s * self.sym[r] + o
+            return self._off(o)
+        e = self.sym[r] if s == 1.0 else -self.sym[r]
+        return e if o is None else e + o
 
     def substitute_aliases(self):
         elim = [u for u in range(len(self.sym)) if u in self.parent]
@@ -242,9 +260,13 @@ class _Compiler:
         for u in elim:
             if self.is_state[u]:
                 r, s, o = self.find(u)
-                d = ca.jacobian(o, self.t)
+                d = None if o is None else ca.jacobian(o, self.t)
                 old.append(self.der[u])
-                new.append(d if r == KNOWN else s * self.der[r] + d)
+                if r == KNOWN:
+                    new.append(self._off(d))
+                else:
+                    e = self.der[r] if s == 1.0 else -self.der[r]
+                    new.append(e if d is None else e + d)
         idx = [k for k in range(len(self.R)) if self.alive[k]]
         if not idx:
             return
@@ -335,7 +357,7 @@ class _Compiler:
         u = self.unk_var[j]
         s_index = self.index[self.vars[u].derivative_of]
         rs, ss, os_ = self.find(s_index)
-        dt_off = ca.jacobian(os_, self.t)
+        dt_off = ca.jacobian(self._off(os_), self.t)
         if rs == KNOWN:
             d = dt_off
         else:
@@ -510,7 +532,7 @@ class _Compiler:
             u = self.unk_var[j]
             s_index = self.index[self.vars[u].derivative_of]
             rs, ss, os_ = self.find(s_index)
-            d = ca.jacobian(os_, self.t)
+            d = ca.jacobian(self._off(os_), self.t)
             if rs != KNOWN:
                 s_expr = root_vals.get(rs)
                 if s_expr is None:
@@ -526,9 +548,11 @@ class _Compiler:
         for u in range(len(self.sym)):
             r, s, o = self.find(u)
             if r == KNOWN:
-                all_exprs.append(o)
+                all_exprs.append(self._off(o))
             else:
-                all_exprs.append(s * (self.sym[r] if self.is_state[r] else root_vals[r]) + o)
+                e = self.sym[r] if self.is_state[r] else root_vals[r]
+                e = e if s == 1.0 else -e
+                all_exprs.append(e if o is None else e + o)
         allv = ca.densify(ca.vertcat(*all_exprs))
         if root_syms:  # optional velocities may refer to other roots
             allv = ca.substitute(allv, ca.vertcat(*root_syms), ca.densify(ca.vertcat(*root_exprs)))
