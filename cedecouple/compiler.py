@@ -558,7 +558,12 @@ class _Compiler:
             allv = ca.substitute(allv, ca.vertcat(*root_syms), ca.densify(ca.vertcat(*root_exprs)))
         # outputs declared on the system (expressions of flat variable symbols)
         out_names = list(fm.outputs)
-        outs = [self.free_params(ca.SX(fm.outputs[n])) for n in out_names]
+        done: dict = {}
+        outs = []
+        for n in out_names:
+            expr = self.free_params(self.output_expr(n, fm.outputs[n], done))
+            done[n] = expr
+            outs.append(expr)
         if outs:
             outs = ca.substitute(ca.vertcat(*outs), ca.vertcat(*self.sym), allv)
         cond = [self.free_params(e.condition) for e in self.events]
@@ -588,6 +593,27 @@ class _Compiler:
             promoted=[self.names[u] for u in self.promoted],
             invariants=[(owner, message) for owner, message, _ in fm.invariants],
         )
+
+    def output_expr(self, name, spec, done=None):
+        """An output: ``(prefix, spec)`` with spec an SX expression of flat symbols, or
+        text naming variables, parameters and earlier outputs relative to the prefix."""
+        prefix, spec = spec if isinstance(spec, tuple) else ("", spec)
+        if not isinstance(spec, str):
+            return ca.SX(spec)
+        from .expressions import parse_expression
+        if not hasattr(self, "_name_table"):
+            table = {n: v.symbol for n, v in self.fm.variables.items()}
+            table.update({n: p.symbol for n, p in self.fm.parameters.items()})
+            table.update({e.name: e.symbol for e in self.events})
+            self._name_table = table
+        table = dict(self._name_table)
+        table.update(done or {})
+        names = {"time": self.t}
+        if prefix:
+            names.update({n[len(prefix):]: v for n, v in table.items() if n.startswith(prefix)})
+        else:
+            names.update(table)
+        return parse_expression(spec, names, what=f"output '{name}'")
 
     def run(self) -> Model:
         self.parameters()

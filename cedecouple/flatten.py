@@ -108,9 +108,22 @@ def flatten(system: System) -> FlatModel:
     connections: list[tuple[str, str]] = []
     _flatten_system(system, "", {}, fm, connections)
     _expand_connections(fm, connections)
-    fm.outputs = dict(system.outputs)
-    fm.metrics = dict(system.metrics)
+    _collect_outputs(system, "", fm)
     return fm
+
+
+def _collect_outputs(sys: System, prefix: str, fm: FlatModel) -> None:
+    """Outputs and metrics of every (sub)system, as (prefix, spec) under dotted names.
+
+    A subsystem's output refers to names relative to that subsystem; the prefix lets the
+    compiler resolve them."""
+    for cname, comp in sys.components.items():
+        if isinstance(comp, System):
+            _collect_outputs(comp, prefix + cname + ".", fm)
+    for name, spec in sys.outputs.items():
+        fm.outputs[prefix + name] = (prefix, spec)
+    for name, spec in sys.metrics.items():
+        fm.metrics[prefix + name] = (prefix, spec)
 
 
 def _subst(value, subs: dict):

@@ -142,4 +142,8 @@ class Model:
         from .simulate import Simulator
         if self._simulator is None:
             self._simulator = Simulator(self)
-        return self._simulator.run(params, t_end, t_eval, rtol, atol, **options)
+        result = self._simulator.run(params, t_end, t_eval, rtol, atol, **options)
+        if self.flat.metrics:
+            from .metrics import evaluate_metrics
+            result.metrics = evaluate_metrics(result, self.flat.metrics)
+        return result
