@@ -34,6 +34,8 @@ class Result:
         self.stats = dict(stats or {})
         self.metrics = dict(metrics or {})
         self.model_name = model_name
+        self.event_values: dict[str, dict[str, float]] = {}  # every variable at each event
+        self.plan = None  # what the integrator did (for cedecouple.sensitivity)
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name in ("t", "time"):

@@ -35,6 +35,31 @@ SIMULATE_OPTIONS = {
 _STAT_KEYS = ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "nncfails")
 
 
+class Plan:
+    """What one run integrated: segments between fixed times, time events and state
+    events, with the detection grid and the trajectory. Rebuilt symbolically by
+    :mod:`cedecouple.sensitivity`."""
+
+    def __init__(self, steps, det, is_out, p, key_opts, XS, ZS, ES):
+        self.steps = steps
+        self.det = det
+        self.is_out = is_out
+        self.p = p
+        self.key_opts = key_opts
+        self.XS, self.ZS, self.ES = XS, ZS, ES
+
+    def signature(self) -> tuple:
+        """Steps without numeric values: equal signatures can share one graph."""
+        sig = []
+        for st in self.steps:
+            if st[0] == "seg":
+                sig.append(("seg", st[1][:2] if st[1][0] != "c" else ("c", st[1][1]),
+                            tuple(st[2][:-1]), st[3][:2] if st[3][0] != "c" else ("c", st[3][1])))
+            else:
+                sig.append(("event", st[1], st[2][:2]))
+        return tuple(sig)
+
+
 class Simulator:
     """Integrates one Model; holds its integrators so repeated runs do not rebuild them."""
 
@@ -122,15 +147,25 @@ class Simulator:
         XS[0], ZS[0], ES[0] = x, z, e
         stats = {k: 0 for k in _STAT_KEYS}
         stats.update(segments=0, integrator_calls=0, root_findings=0)
-        tc, k_done, t_final = det[0], 0, det[-1]
+        tc, t_final = det[0], det[-1]
+        # the plan records what was integrated, so that the same simulation can be
+        # rebuilt as a differentiable CasADi graph (see cedecouple.sensitivity)
+        plan: list[tuple] = []
+        event_values: dict[str, dict] = {}
+        tc_ref: tuple = ("c", float(tc))
         while tc < t_final:
-            te = np.asarray(m.f_time_events(p, e)).ravel()
-            te = te[(te > tc + 1e-12) & (te < t_final - 1e-12)]
-            t_stop = float(te.min()) if te.size else t_final
-            idx = np.flatnonzero((det > tc + 1e-13) & (det <= t_stop + 1e-13))
-            seg = det[idx]
-            if seg.size == 0 or seg[-1] < t_stop - 1e-13:
-                seg = np.append(seg, t_stop)
+            te_all = np.asarray(m.f_time_events(p, e)).ravel()
+            ok = (te_all > tc + 1e-12) & (te_all < t_final - 1e-12)
+            if ok.any():
+                k_te = int(np.flatnonzero(ok)[np.argmin(te_all[ok])])
+                t_stop = float(te_all[k_te])
+                end_ref = ("tev", k_te, t_stop)
+            else:
+                t_stop = t_final
+                end_ref = ("c", float(t_final))
+            # detection points strictly inside, then the segment's end (which may be a
+            # time event that depends on the parameters)
+            seg = np.append(det[(det > tc + 1e-13) & (det < t_stop - 1e-13)], t_stop)
             xs, zs = self._integrate(tc, seg, x, z, p, e, key_opts, stats)
             # state events and invariants on the segment's points
             hit = self._first_crossing(tc, x, z, seg, xs, zs, p, e)
@@ -140,6 +175,11 @@ class Simulator:
                 x_prev = x if j == 0 else xs[:, j - 1]
                 z_prev = z if j == 0 else zs[:, j - 1]
                 t_ev, which, x_ev, z_ev = self._locate(t_prev, seg[j], x_prev, z_prev, p, e, key_opts, stats)
+                if j > 0:
+                    plan.append(("seg", tc_ref, seg[:j].copy(), ("c", float(seg[j - 1]))))
+                    tc_ref = ("c", float(seg[j - 1]))
+                plan.append(("event", which, tc_ref, t_ev - t_prev))
+                tc_ref = ("ev", which, t_ev)
                 keep = [i for i in range(j) if seg[i] < t_ev]
                 for i in keep:
                     pos = self._pos(det, seg[i])
@@ -152,6 +192,8 @@ class Simulator:
                 e = e.copy()
                 e[which] = t_ev
                 x, z, tc = x_ev, z_ev, t_ev
+                event_values[m.event_names[which]] = self.evaluate(
+                    np.array([t_ev]), x[None, :], z[None, :], p, e[None, :])
                 pos = self._pos(det, t_ev)
                 if pos is not None:
                     XS[pos], ZS[pos], ES[pos] = x, z, e
@@ -160,6 +202,8 @@ class Simulator:
                 pos = self._pos(det, ti)
                 if pos is not None:
                     XS[pos], ZS[pos], ES[pos] = xs[:, i], zs[:, i], e
+            plan.append(("seg", tc_ref, seg.copy(), end_ref))
+            tc_ref = end_ref
             x, z, tc = xs[:, -1], zs[:, -1], float(seg[-1])
             stats["segments"] += 1
         out = is_out
@@ -171,7 +215,11 @@ class Simulator:
         stats["wall_time"] = _time.perf_counter() - wall
         stats["integrator"] = self.plugin
         stats["rtol"], stats["atol"] = rtol, atol
-        return Result(t_out, values, events, m.all_parameters(p), stats, model_name=m.name)
+        result = Result(t_out, values, events, m.all_parameters(p), stats, model_name=m.name)
+        result.plan = Plan(plan, det, is_out, p, key_opts, XS, ZS, ES)
+        result.event_values = {k: {n: float(v[0]) for n, v in vals.items()}
+                               for k, vals in event_values.items()}
+        return result
 
     @staticmethod
     def _pos(det, ti):

@@ -189,7 +189,7 @@ class PositionSensor(Component):
     s = RealOutput("measured position [m]", unit="m")
 
     def equations(self, x):
-        return {"s = flange.s": x.s.u - x.flange.s}
+        return {"s = flange.s": x.s.u - x.flange.s, "flange.f = 0": x.flange.f}
 
 
 class RelativePositionSensor(Component):
@@ -200,4 +200,8 @@ class RelativePositionSensor(Component):
     s_rel = RealOutput("flange_b.s - flange_a.s [m]", unit="m")
 
     def equations(self, x):
-        return {"s_rel = flange_b.s - flange_a.s": x.s_rel.u - (x.flange_b.s - x.flange_a.s)}
+        return {
+            "s_rel = flange_b.s - flange_a.s": x.s_rel.u - (x.flange_b.s - x.flange_a.s),
+            "flange_a.f = 0": x.flange_a.f,
+            "flange_b.f = 0": x.flange_b.f,
+        }

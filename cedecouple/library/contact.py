@@ -1,0 +1,116 @@
+"""Unilateral contacts (1-D): Hunt-Crossley impact law and Kelvin-Voigt end-stop.
+
+Convention, common to every contact here. ``flange_a`` belongs to the body on the -x
+side of the contact and ``flange_b`` to the body on the +x side. The penetration
+[m] and its rate [m/s] are
+
+    d  = (flange_a.s - flange_b.s) - gap
+    d' = flange_a.v - flange_b.v
+
+so the bodies touch when flange_a has advanced ``gap`` beyond flange_b. ``gap`` [m] is
+the clearance between the two contact surfaces when the two flange positions coincide
+(the clearance is ``flange_b.s - flange_a.s + gap``; it may be of either sign):
+
+* gripper-object contact: flange_a = gripper front, flange_b = object surface, gap = 0,
+  so d = x_t - x_p as in eq. (6) of the paper;
+* back end-stop of an end-effector whose gripper sits at the robot flange position when
+  on its forward stop: flange_a = robot flange (housing), flange_b = gripper, gap = the
+  stroke L, so d = (x_r - x_t) - L, positive once the gripper has been pushed back by more
+  than L;
+* forward end-stop: flange_a = gripper, flange_b = robot flange, gap = 0, so d = x_t - x_r.
+
+The contact force ``F`` [N] is compressive and never negative: it pushes the bodies
+apart, flange_b's body in +x and flange_a's body in -x. In the port convention (force
+on the component, positive in +x) ``flange_a.f = F`` and ``flange_b.f = -F``; in the
+sign convention of :mod:`~cedecouple.library.translational` this is a two-flange element
+with ``f = -F``. For d <= 0 the force is exactly zero.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from ..component import Component, Option, Parameter, Variable
+from ..errors import ModelError
+from ..ports import Flange
+
+__all__ = ["HuntCrossleyContact", "KelvinVoigtStop"]
+
+
+class _Contact(Component):
+    """Two flanges, penetration ``d``, its rate and the compressive force ``F``."""
+
+    gap = Parameter(0.0, unit="m", doc="clearance between the contact surfaces when the flanges coincide")
+    flange_a = Flange("body on the -x side of the contact")
+    flange_b = Flange("body on the +x side of the contact")
+    d = Variable(unit="m", doc="penetration (flange_a.s - flange_b.s) - gap; contact when > 0")
+    F = Variable(unit="N", doc="contact force >= 0, pushing the flanges apart")
+
+    def contact_force(self, x, d, d_dot):
+        raise NotImplementedError
+
+    def equations(self, x):
+        d_dot = x.flange_a.v - x.flange_b.v
+        return {
+            "d = (flange_a.s - flange_b.s) - gap": x.d - ((x.flange_a.s - x.flange_b.s) - x.gap),
+            "F = contact law": x.F - self.contact_force(x, x.d, d_dot),
+            "flange_a.f = F": x.flange_a.f - x.F,
+            "flange_b.f = -F": x.flange_b.f + x.F,
+        }
+
+
+class HuntCrossleyContact(_Contact):
+    """Hunt-Crossley contact: F = max(0, k d^n + chi d^n d') for d > 0, else 0 [N].
+
+    ``d`` [m] is the penetration and ``d'`` [m/s] its rate (see the module docstring for
+    the flange convention and ``gap``). The law is written as
+    ``F = fmax(0, fmax(d, 0)^n (k + chi d'))``: zero for d <= 0, continuous at first touch
+    (n >= 1; with n = 1.5 its derivative with respect to d is continuous as well), and
+    clamped so that it never pulls. For a free body bouncing off a wall the clamp never
+    acts (1 + (chi/k) d' stays positive). Writing chi = (3/2) alpha k gives Hunt and
+    Crossley's damping factor alpha [s/m].
+
+    Units: k [N/m^n] (N/m^1.5 for n = 1.5), chi [N.s/m^(n+1)] (N.s/m^2.5). The defaults are
+    the paper's gripper-object values (Table III).
+    """
+
+    k = Parameter(0.6e6, unit="N/m^1.5", doc="contact stiffness (N/m^n)", positive=True)
+    chi = Parameter(1.35e6, unit="N.s/m^2.5", doc="hysteresis damping (N.s/m^(n+1))", nonnegative=True)
+    n = Parameter(1.5, unit="1", doc="exponent of the penetration (>= 1)", min=1.0)
+
+    def contact_force(self, x, d, d_dot):
+        dn = ca.fmax(d, 0) ** x.n
+        return ca.fmax(0, dn * (x.k + x.chi * d_dot))
+
+
+class KelvinVoigtStop(_Contact):
+    """Kelvin-Voigt end-stop: F = max(0, k d + c d') for d > 0, else 0 [N].
+
+    ``d`` [m] is the penetration and ``d'`` [m/s] its rate (see the module docstring).
+    Default (``continuous=False``): the paper's law, clamped so that it never pulls; the
+    force jumps from 0 to c d' at first touch. The integrator handles the jump by
+    shortening its step; no event is needed.
+
+    ``continuous=True``: the damping part is bounded by the elastic part, as Modelica's
+    ElastoGap does: F = k d + min(max(c d', -k d), k d) for d > 0, so F is continuous at
+    first touch, never pulls (0 <= F <= 2 k d) and equals the paper's law while
+    |c d'| <= k d.
+
+    Units: k [N/m], c [N.s/m]. The defaults are the paper's forward end-stop (Table III).
+    """
+
+    k = Parameter(1.0e6, unit="N/m", doc="stiffness", positive=True)
+    c = Parameter(200.0, unit="N.s/m", doc="damping coefficient", nonnegative=True)
+    continuous = Option(False, "bound the damping force by the elastic force (ElastoGap)")
+
+    def validate_options(self):
+        if not isinstance(self.option_values["continuous"], bool):
+            raise ModelError("KelvinVoigtStop: option 'continuous' must be True or False, got "
+                             f"{self.option_values['continuous']!r}")
+
+    def contact_force(self, x, d, d_dot):
+        f_c = x.k * ca.fmax(d, 0)
+        f_d = x.c * d_dot
+        if x.options["continuous"]:
+            return f_c + ca.fmin(ca.fmax(f_d, -f_c), f_c)
+        return ca.if_else(d > 0, ca.fmax(0, f_c + f_d), 0)
