@@ -75,12 +75,6 @@ class Graph:
         return m.f_out(t_ev, x, z, self.P, e)[k - len(m.var_names)]
 
 
-def _bridge(sim, key_opts, x, z, P, E, t0, T):
-    B = sim.bridge(key_opts)
-    r = B(x0=x, z0=z, p=ca.vertcat(P, E, t0, T))
-    return r["xf"], r["zf"]
-
-
 def _condition_fns(sim, key_opts, i):
     """G(T, x0, z0, p, e, t0) = condition i after bridging over T, and its T-derivative."""
     cache = sim.__dict__.setdefault("_cond_fns", {})
@@ -93,7 +87,7 @@ def _condition_fns(sim, key_opts, i):
         P = ca.MX.sym("p", len(m.parameter_names))
         E = ca.MX.sym("e", len(m.event_names))
         t0 = ca.MX.sym("t0")
-        xb, zb = _bridge(sim, key_opts, x0, z0, P, E, t0, T)
+        xb, zb = sim.bridge_call(x0, z0, ca.vertcat(P, E), t0, T, key_opts)
         g = m.f_cond(t0 + T, xb, zb, P, E)[i]
         G = ca.Function("G", [T, x0, z0, P, E, t0], [g])
         GT = ca.Function("GT", [T, x0, z0, P, E, t0], [ca.jacobian(g, T)])
@@ -134,29 +128,12 @@ def build_graph(model, plan) -> Graph:
     for step in plan.steps:
         if step[0] == "seg":
             _, sref, pts, eref = step
-            cur = t_of(sref)
-            inner = [float(v) for v in pts[:-1]]
-            if inner and sref[0] != "c":
-                x, z = _bridge(sim, ko, x, z, P, Ev(), cur, inner[0] - cur)
-                record(inner[0], x, z)
-                cur, inner = inner[0], inner[1:]
-            if inner:
-                F = sim.grid_integrator(cur, inner, ko)
-                r = F(x0=x, z0=z, p=ca.vertcat(P, Ev()))
-                xs, zs = r["xf"], r["zf"]
-                for k, tk in enumerate(inner):
-                    record(tk, xs[:, k], zs[:, k] if zs.numel() else z)
-                x = xs[:, -1]
-                z = zs[:, -1] if zs.numel() else z
-                cur = inner[-1]
-            t_end = t_of(eref)
-            if eref[0] == "c" and isinstance(cur, float):
-                F = sim.grid_integrator(cur, [t_end], ko)
-                r = F(x0=x, z0=z, p=ca.vertcat(P, Ev()))
-                x, z = r["xf"], r["zf"]
-            else:
-                x, z = _bridge(sim, ko, x, z, P, Ev(), cur, t_end - cur)
-            record(float(eref[-1]), x, z)
+            t_a, t_b = t_of(sref), t_of(eref)
+            out = sim.advance(x, z, ca.vertcat(P, Ev()), t_a, sref[0] == "c", pts[:-1], t_b,
+                              eref[0] == "c", ko)
+            for (xk, zk), tk in zip(out, list(pts[:-1]) + [eref[-1]]):
+                record(float(tk), xk, zk)
+            x, z = out[-1]
         else:
             _, i, fref, T_num = step
             t_a = t_of(fref)
@@ -167,7 +144,7 @@ def build_graph(model, plan) -> Graph:
                 raise SimulationError(f"event '{m.event_names[i]}' is tangential at "
                                       f"t = {fref[-1] + T_num:.9g} s: its time is not differentiable")
             T = T_num - G(T_num, x, z, P, Ev(), t_a) / slope
-            x, z = _bridge(sim, ko, x, z, P, Ev(), t_a, T)
+            x, z = sim.bridge_call(x, z, ca.vertcat(P, Ev()), t_a, T, ko)
             E[i] = t_a + T
             events[i] = (E[i], x, z, Ev())
             record(float(fref[-1]) + float(T_num), x, z)

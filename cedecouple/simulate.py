@@ -165,43 +165,41 @@ class Simulator:
                 end_ref = ("c", float(t_final))
             # detection points strictly inside, then the segment's end (which may be a
             # time event that depends on the parameters)
-            seg = np.append(det[(det > tc + 1e-13) & (det < t_stop - 1e-13)], t_stop)
-            xs, zs = self._integrate(tc, seg, x, z, p, e, key_opts, stats)
+            inner = det[(det > tc + 1e-13) & (det < t_stop - 1e-13)]
+            seg = np.append(inner, t_stop)
+            xs, zs = self._advance_numeric(x, z, p, e, tc_ref, inner, end_ref, key_opts, stats)
             # state events and invariants on the segment's points
             hit = self._first_crossing(tc, x, z, seg, xs, zs, p, e)
             if hit is not None:
                 j = hit
-                t_prev = tc if j == 0 else seg[j - 1]
-                x_prev = x if j == 0 else xs[:, j - 1]
-                z_prev = z if j == 0 else zs[:, j - 1]
-                t_ev, which, x_ev, z_ev = self._locate(t_prev, seg[j], x_prev, z_prev, p, e, key_opts, stats)
                 if j > 0:
-                    plan.append(("seg", tc_ref, seg[:j].copy(), ("c", float(seg[j - 1]))))
-                    tc_ref = ("c", float(seg[j - 1]))
-                plan.append(("event", which, tc_ref, t_ev - t_prev))
-                tc_ref = ("ev", which, t_ev)
-                keep = [i for i in range(j) if seg[i] < t_ev]
-                for i in keep:
-                    pos = self._pos(det, seg[i])
-                    if pos is not None:
-                        XS[pos], ZS[pos], ES[pos] = xs[:, i], zs[:, i], e
+                    # integrate again up to the last point before the crossing, exactly as
+                    # the differentiable replay will, so both see the same trajectory
+                    end_j = ("c", float(seg[j - 1]))
+                    xs, zs = self._advance_numeric(x, z, p, e, tc_ref, seg[:j - 1], end_j, key_opts, stats)
+                    plan.append(("seg", tc_ref, seg[:j].copy(), end_j))
+                    tc_ref = end_j
+                    for i in range(j):
+                        self._store(det, seg[i], xs[:, i], zs[:, i], e, XS, ZS, ES)
+                    x_prev, z_prev, t_prev = xs[:, j - 1], zs[:, j - 1], float(seg[j - 1])
+                else:
+                    x_prev, z_prev, t_prev = x, z, tc
+                t_ev, which, x_ev, z_ev = self._locate(t_prev, seg[j], x_prev, z_prev, p, e, key_opts, stats)
                 if which >= len(m.event_names):
                     owner, message = m.invariants[which - len(m.event_names)][:2]
                     raise SimulationError(f"{owner}: {message} at t = {t_ev:.9g} s; the simulation "
                                           "stops there")
+                plan.append(("event", which, tc_ref, t_ev - t_prev))
+                tc_ref = ("ev", which, t_ev)
                 e = e.copy()
                 e[which] = t_ev
                 x, z, tc = x_ev, z_ev, t_ev
                 event_values[m.event_names[which]] = self.evaluate(
                     np.array([t_ev]), x[None, :], z[None, :], p, e[None, :])
-                pos = self._pos(det, t_ev)
-                if pos is not None:
-                    XS[pos], ZS[pos], ES[pos] = x, z, e
+                self._store(det, t_ev, x, z, e, XS, ZS, ES)
                 continue
             for i, ti in enumerate(seg):
-                pos = self._pos(det, ti)
-                if pos is not None:
-                    XS[pos], ZS[pos], ES[pos] = xs[:, i], zs[:, i], e
+                self._store(det, ti, xs[:, i], zs[:, i], e, XS, ZS, ES)
             plan.append(("seg", tc_ref, seg.copy(), end_ref))
             tc_ref = end_ref
             x, z, tc = xs[:, -1], zs[:, -1], float(seg[-1])
@@ -240,22 +238,64 @@ class Simulator:
             values.update({name: Y[i] for i, name in enumerate(m.out_names)})
         return values
 
-    def _integrate(self, t0, seg, x, z, p, e, key_opts, stats):
-        F = self.grid_integrator(t0, seg, key_opts)
+    def advance(self, x, z, pe, t_a, a_fixed: bool, inner, t_b, b_fixed: bool, key_opts, stats=None):
+        """Integrate from t_a over the fixed times ``inner`` to t_b; states at each point.
+
+        A start or end that is not fixed (an event time, a time event that depends on the
+        parameters) is bridged by the time-scaled integrator; fixed points go through one
+        grid integrator. Works on numbers and on CasADi MX alike (the replay uses it)."""
+        out = []
+        pts = [float(v) for v in inner] + ([float(t_b)] if b_fixed else [])
+        cur, fixed = t_a, a_fixed
+        if pts and not fixed:
+            x, z = self.bridge_call(x, z, pe, cur, pts[0] - cur, key_opts, stats)
+            out.append((x, z))
+            cur, fixed, pts = pts[0], True, pts[1:]
+        if pts:
+            F = self.grid_integrator(cur, pts, key_opts)
+            r = F(x0=x, z0=z, p=pe)
+            if stats is not None:
+                self._count(F, stats)
+            for k in range(len(pts)):
+                out.append((r["xf"][:, k], r["zf"][:, k]))
+            x, z = out[-1]
+            cur = pts[-1]
+        if not b_fixed:
+            x, z = self.bridge_call(x, z, pe, cur, t_b - cur, key_opts, stats)
+            out.append((x, z))
+        return out
+
+    def bridge_call(self, x, z, pe, t0, T, key_opts, stats=None):
+        B = self.bridge(key_opts)
+        r = B(x0=x, z0=z, p=ca.vertcat(pe, t0, T))
+        if stats is not None:
+            self._count(B, stats)
+        return r["xf"], r["zf"]
+
+    def _advance_numeric(self, x, z, p, e, start_ref, inner, end_ref, key_opts, stats):
+        t_a, t_b = float(start_ref[-1]), float(end_ref[-1])
         pe = np.concatenate([p, e])
         try:
-            r = F(x0=x, z0=z, p=pe)
+            out = self.advance(x, z, pe, t_a, start_ref[0] == "c", inner, t_b, end_ref[0] == "c",
+                               key_opts, stats)
         except RuntimeError as err:
-            raise self._failure(t0, seg, x, z, p, e, key_opts, err) from None
-        self._count(F, stats)
-        xs = np.asarray(r["xf"]).reshape(len(x), -1)
-        zs = np.asarray(r["zf"]).reshape(len(z), -1) if len(z) else np.zeros((0, len(seg)))
+            seg = np.append(inner, t_b)
+            raise self._failure(t_a, seg, x, z, p, e, key_opts, err) from None
+        xs = np.column_stack([np.asarray(a).ravel() for a, _ in out]) if out else np.zeros((len(x), 0))
+        zs = (np.column_stack([np.asarray(b).ravel() for _, b in out]) if len(z)
+              else np.zeros((0, len(out))))
         if not np.all(np.isfinite(xs)):
             bad = np.flatnonzero(~np.all(np.isfinite(xs), axis=0))[0]
+            seg = np.append(inner, t_b)
             raise SimulationError(f"'{self.model.name}': the state became NaN or infinite near "
                                   f"t = {seg[bad]:.6g} s; a quantity left its valid range "
                                   "(negative volume or gap, unbounded force?)")
         return xs, zs
+
+    def _store(self, det, ti, x, z, e, XS, ZS, ES):
+        pos = self._pos(det, ti)
+        if pos is not None:
+            XS[pos], ZS[pos], ES[pos] = x, z, e
 
     def _count(self, F, stats):
         stats["integrator_calls"] += 1
@@ -332,12 +372,11 @@ class Simulator:
 
     def _locate(self, ta, tb, xa, za, p, e, key_opts, stats):
         """Earliest crossing in (ta, tb]: (time, condition index, state, algebraic state)."""
-        B = self.bridge(key_opts)
-        m = self.model
+        pe = np.concatenate([p, e])
 
         def state(T):
-            r = B(x0=xa, z0=za, p=np.concatenate([p, e, [ta, T]]))
-            return np.asarray(r["xf"]).ravel(), np.asarray(r["zf"]).ravel()
+            xT, zT = self.bridge_call(xa, za, pe, ta, T, key_opts)
+            return np.asarray(xT).ravel(), np.asarray(zT).ravel()
 
         def g(T):
             xT, zT = state(T)

@@ -1,0 +1,410 @@
+"""Physical units: parse quantities such as ``"8 mm"`` or ``"2.19e5 N/m"``, convert them
+to SI and check their dimension against a parameter's declared unit.
+
+Dimensions are exponents of the base dimensions mass [kg], length [m] and time [s]
+(fractions allowed: a Hunt-Crossley stiffness is N/m^1.5). Units are written as products
+and quotients of symbols, each with an optional SI prefix and exponent:
+
+``N/m``, ``N.s/m``, ``N*s/m``, ``kg m^-7`` (a space multiplies too), ``m^3/s``,
+``N.s/m^2.5``, ``m/s^2``, ``kg/(m.s)``, ``1/s``, ``1`` (dimensionless).
+Products and quotients are read left to right (``N/m.s`` is ``(N/m).s``); write
+``N/(m.s)`` for the other meaning.
+
+Symbols: ``kg g m s N Pa J W Hz L bar rad deg`` and ``1``; prefixes
+``G M k c m u µ n`` (``mm``, ``ms``, ``kPa``, ``MPa``, ``um``, ``µm``, ``mg``...).
+
+>>> to_si("8 mm", "m")
+0.008
+>>> to_si("70 ms", "s")
+0.07
+>>> to_si("1 kPa", "Pa")
+1000.0
+>>> to_si(5, "m/s^2")
+5.0
+>>> format_dimension(parse_unit("N.s/m^2.5").dims)
+'kg/(m^1.5.s)'
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from fractions import Fraction
+
+from .errors import ParameterError, suggest
+
+__all__ = [
+    "UnitError",
+    "DimensionError",
+    "Unit",
+    "DIMENSIONLESS",
+    "parse_unit",
+    "parse_quantity",
+    "is_quantity",
+    "to_si",
+    "si_unit",
+    "format_dimension",
+    "describe_dimension",
+    "unit_dimension",
+]
+
+
+class UnitError(ParameterError):
+    """A unit or quantity could not be read (unknown symbol, bad syntax)."""
+
+
+class DimensionError(UnitError):
+    """A value has a dimension other than the one expected."""
+
+
+Dims = tuple  # (kg, m, s) exponents as Fractions
+
+
+@dataclass(frozen=True)
+class Unit:
+    """A unit: ``factor`` to SI, ``dims`` exponents of (kg, m, s), and the SI-coherent
+    text (prefixes removed, e.g. ``"mm"`` -> ``"m"``) in ``si_text``."""
+
+    factor: float
+    dims: Dims
+    si_text: str = "1"
+
+    @property
+    def dimensionless(self) -> bool:
+        return all(d == 0 for d in self.dims)
+
+
+_Z = Fraction(0)
+DIMENSIONLESS: Dims = (_Z, _Z, _Z)
+
+
+def _d(kg=0, m=0, s=0) -> Dims:
+    return (Fraction(kg), Fraction(m), Fraction(s))
+
+
+# symbol -> (factor to SI, dims, SI-coherent replacement text, prefixable)
+_SYMBOLS: dict[str, tuple[float, Dims, str, bool]] = {
+    "kg": (1.0, _d(kg=1), "kg", False),
+    "g": (1e-3, _d(kg=1), "kg", True),
+    "m": (1.0, _d(m=1), "m", True),
+    "s": (1.0, _d(s=1), "s", True),
+    "N": (1.0, _d(kg=1, m=1, s=-2), "N", True),
+    "Pa": (1.0, _d(kg=1, m=-1, s=-2), "Pa", True),
+    "J": (1.0, _d(kg=1, m=2, s=-2), "J", True),
+    "W": (1.0, _d(kg=1, m=2, s=-3), "W", True),
+    "Hz": (1.0, _d(s=-1), "Hz", True),
+    "L": (1e-3, _d(m=3), "m^3", True),
+    "bar": (1e5, _d(kg=1, m=-1, s=-2), "Pa", True),
+    "rad": (1.0, DIMENSIONLESS, "rad", True),
+    "deg": (math.pi / 180.0, DIMENSIONLESS, "rad", False),
+}
+_PREFIXES = {"G": 1e9, "M": 1e6, "k": 1e3, "c": 1e-2, "m": 1e-3, "u": 1e-6, "µ": 1e-6,
+             "μ": 1e-6, "n": 1e-9}
+
+# dimensions with a name, for messages
+_NAMED = {
+    DIMENSIONLESS: "dimensionless",
+    _d(m=1): "length",
+    _d(s=1): "time",
+    _d(kg=1): "mass",
+    _d(m=1, s=-1): "velocity",
+    _d(m=1, s=-2): "acceleration",
+    _d(kg=1, m=1, s=-2): "force",
+    _d(kg=1, m=-1, s=-2): "pressure",
+    _d(kg=1, m=2, s=-2): "energy",
+    _d(kg=1, m=2, s=-3): "power",
+    _d(kg=1, s=-2): "stiffness",
+    _d(kg=1, s=-1): "damping",
+    _d(m=2): "area",
+    _d(m=3): "volume",
+    _d(m=3, s=-1): "volumetric flow",
+    _d(kg=1, m=-3): "density",
+    _d(s=-1): "frequency",
+}
+_BASE_NAMES = ("kg", "m", "s")
+
+_NUMBER = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
+_NUMBER_RE = re.compile(r"\s*(" + _NUMBER + r")\s*(.*?)\s*$", re.S)
+_TOKEN_RE = re.compile(r"\s*(?:(?P<num>[+-]?\d+(?:\.\d+)?(?:/\d+)?)|(?P<sym>[A-Za-zµμ]+)|(?P<op>[./*^()])|(?P<pow>\*\*))")
+
+
+class _UnitParser:
+    """Recursive descent over: product := power (('.'|'*'|'/'|' ') power)*;
+    power := atom ('^' number)?; atom := symbol | '1' | '(' product ')'."""
+
+    def __init__(self, text: str):
+        self.text = text
+        self.toks: list[tuple[str, str]] = []
+        pos = 0
+        s = text.strip()
+        while pos < len(s):
+            if s.startswith("**", pos):
+                self.toks.append(("op", "^"))
+                pos += 2
+                continue
+            if s[pos].isspace():
+                # a space between two atoms multiplies
+                while pos < len(s) and s[pos].isspace():
+                    pos += 1
+                self.toks.append(("space", " "))
+                continue
+            m = re.match(r"[+-]?\d+(?:\.\d+)?(?:/\d+)?|[A-Za-zµμ]+|[./*^()]", s[pos:])
+            if not m:
+                raise UnitError(f"unit '{text}': unexpected character '{s[pos]}'")
+            tok = m.group(0)
+            kind = "sym" if tok[0].isalpha() or tok[0] in "µμ" else ("op" if tok in "./*^()" else "num")
+            self.toks.append((kind, tok))
+            pos += len(tok)
+        self.i = 0
+
+    def peek(self):
+        # spaces next to an operator carry no meaning
+        while self.i < len(self.toks) and self.toks[self.i][0] == "space":
+            nxt = self.toks[self.i + 1] if self.i + 1 < len(self.toks) else None
+            prv = self.toks[self.i - 1] if self.i > 0 else None
+            if (nxt is None or nxt[0] == "op" and nxt[1] in "./*^)"
+                    or prv is None or prv[0] == "op" and prv[1] in "./*^("):
+                self.i += 1
+                continue
+            break
+        return self.toks[self.i] if self.i < len(self.toks) else None
+
+    def take(self):
+        tok = self.peek()
+        self.i += 1
+        return tok
+
+    def parse(self):
+        factor, dims, parts = self.product()
+        if self.peek() is not None:
+            raise UnitError(f"unit '{self.text}': unexpected '{self.peek()[1]}'")
+        return factor, dims, parts
+
+    def product(self):
+        factor, dims, parts = self.power()
+        while True:
+            tok = self.peek()
+            if tok is None or tok == ("op", ")"):
+                return factor, dims, parts
+            if tok in (("op", "."), ("op", "*"), ("space", " ")):
+                self.take()
+                f2, d2, p2 = self.power()
+                factor, dims, parts = factor * f2, _add(dims, d2), parts + p2
+            elif tok == ("op", "/"):
+                self.take()
+                f2, d2, p2 = self.power()
+                factor, dims = factor / f2, _add(dims, d2, -1)
+                parts = parts + [(s, -e) for s, e in p2]
+            else:
+                raise UnitError(f"unit '{self.text}': unexpected '{tok[1]}'")
+
+    def power(self):
+        factor, dims, parts = self.atom()
+        tok = self.peek()
+        if tok == ("op", "^"):
+            self.take()
+            num = self.take()
+            if num is None or num[0] != "num":
+                raise UnitError(f"unit '{self.text}': '^' must be followed by a number")
+            e = Fraction(num[1]) if "/" in num[1] else Fraction(num[1]).limit_denominator(1000)
+            factor = factor ** float(e)
+            dims = tuple(d * e for d in dims)
+            parts = [(s, x * e) for s, x in parts]
+        return factor, dims, parts
+
+    def atom(self):
+        tok = self.take()
+        if tok is None:
+            raise UnitError(f"unit '{self.text}' ends too early")
+        kind, val = tok
+        if tok == ("op", "("):
+            out = self.product()
+            if self.take() != ("op", ")"):
+                raise UnitError(f"unit '{self.text}': missing ')'")
+            return out
+        if kind == "num":
+            if val != "1":
+                raise UnitError(f"unit '{self.text}': a number ({val}) may appear only as an "
+                                "exponent or as '1'")
+            return 1.0, DIMENSIONLESS, []
+        if kind == "sym":
+            factor, dims, si = _symbol(val, self.text)
+            return factor, dims, [(si, Fraction(1))]
+        raise UnitError(f"unit '{self.text}': unexpected '{val}'")
+
+
+def _add(a: Dims, b: Dims, sign: int = 1) -> Dims:
+    return tuple(x + sign * y for x, y in zip(a, b))
+
+
+def _symbol(sym: str, text: str):
+    if sym in _SYMBOLS:
+        f, d, si, _ = _SYMBOLS[sym]
+        return f, d, si
+    if len(sym) > 1 and sym[0] in _PREFIXES and sym[1:] in _SYMBOLS and _SYMBOLS[sym[1:]][3]:
+        f, d, si, _ = _SYMBOLS[sym[1:]]
+        return _PREFIXES[sym[0]] * f, d, si
+    known = list(_SYMBOLS) + ["mm", "ms", "kPa", "MPa", "um"]
+    hint = suggest(sym, known)
+    if not hint and len(sym) > 1 and all(c in "kgmsNJWPa" for c in sym):
+        hint = " Separate the symbols of a product with '.' or '*' (e.g. 'N.s')."
+    raise UnitError(f"unknown unit '{sym}' in '{text}'.{hint} Known symbols: "
+                    + ", ".join(_SYMBOLS) + "; prefixes: " + ", ".join(k for k in _PREFIXES if k != "μ"))
+
+
+def _render(parts) -> str:
+    """SI-coherent text from (symbol, exponent) factors, merging equal symbols."""
+    acc: dict[str, Fraction] = {}
+    for s, e in parts:
+        if s == "m^3":
+            s, e = "m", e * 3
+        acc[s] = acc.get(s, Fraction(0)) + e
+    num = [(s, e) for s, e in acc.items() if e > 0]
+    den = [(s, -e) for s, e in acc.items() if e < 0]
+
+    def one(s, e):
+        return s if e == 1 else f"{s}^{_fmt_exp(e)}"
+
+    text = ".".join(one(s, e) for s, e in num) or "1"
+    if den:
+        d = ".".join(one(s, e) for s, e in den)
+        text += "/" + (f"({d})" if len(den) > 1 else d)
+    return text
+
+
+def _fmt_exp(e: Fraction) -> str:
+    if e.denominator == 1:
+        return str(e.numerator)
+    f = float(e)
+    return f"{f:g}" if f == round(f, 6) else f"{e.numerator}/{e.denominator}"
+
+
+_UNIT_CACHE: dict[str, Unit] = {}
+
+
+def parse_unit(text: str) -> Unit:
+    """Parse a unit string into a :class:`Unit` (factor to SI and dimension).
+
+    >>> parse_unit("kPa").factor
+    1000.0
+    >>> parse_unit("N/m^1.5").si_text
+    'N/m^1.5'
+    """
+    if not isinstance(text, str):
+        raise UnitError(f"a unit must be text, got {text!r}")
+    key = text.strip()
+    if key in _UNIT_CACHE:
+        return _UNIT_CACHE[key]
+    if key in ("", "1", "-"):
+        u = Unit(1.0, DIMENSIONLESS, "1")
+    else:
+        factor, dims, parts = _UnitParser(key).parse()
+        u = Unit(float(factor), tuple(Fraction(d) for d in dims), _render(parts))
+    _UNIT_CACHE[key] = u
+    return u
+
+
+def unit_dimension(text: str | None) -> Dims | None:
+    """The dimension of a declared unit, or None if it is empty/unchecked or unreadable."""
+    if text is None or not str(text).strip() or str(text).strip() in ("?", "any"):
+        return None
+    try:
+        return parse_unit(text).dims
+    except UnitError:
+        return None
+
+
+def parse_quantity(text) -> tuple[float, Unit | None]:
+    """Split ``"8 mm"`` into (8.0, Unit(mm)); a plain number has unit None.
+
+    >>> parse_quantity("2.19e5 N/m")[0]
+    219000.0
+    >>> parse_quantity("3")
+    (3.0, None)
+    """
+    if isinstance(text, bool):
+        raise UnitError(f"expected a number or a quantity with a unit, got the boolean {text}")
+    if isinstance(text, (int, float)):
+        return float(text), None
+    if not isinstance(text, str):
+        raise UnitError(f"expected a number or a quantity such as '8 mm', got {text!r}")
+    m = _NUMBER_RE.match(text)
+    if not m:
+        raise UnitError(f"'{text}' is not a number or a quantity such as '8 mm'")
+    value = float(m.group(1))
+    rest = m.group(2)
+    if not rest:
+        return value, None
+    return value, parse_unit(rest)
+
+
+def is_quantity(text) -> bool:
+    """True if ``text`` reads as a number with an optional unit."""
+    try:
+        parse_quantity(text)
+        return True
+    except UnitError:
+        return False
+
+
+def format_dimension(dims: Dims) -> str:
+    """An SI-base text for a dimension, e.g. ``kg.m/s^2``."""
+    num = [(n, e) for n, e in zip(_BASE_NAMES, dims) if e > 0]
+    den = [(n, -e) for n, e in zip(_BASE_NAMES, dims) if e < 0]
+
+    def one(n, e):
+        return n if e == 1 else f"{n}^{_fmt_exp(e)}"
+
+    text = ".".join(one(n, e) for n, e in num) or "1"
+    if den:
+        d = ".".join(one(n, e) for n, e in den)
+        text += "/" + (f"({d})" if len(den) > 1 else d)
+    return text
+
+
+def describe_dimension(dims: Dims, unit_text: str | None = None) -> str:
+    """``"N/m (stiffness, kg/s^2)"``-style text for messages."""
+    base = format_dimension(dims)
+    name = _NAMED.get(tuple(dims))
+    if unit_text and unit_text.strip() not in (base,):
+        inner = ", ".join(x for x in (name, base) if x)
+        return f"{unit_text} ({inner})"
+    return f"{base} ({name})" if name and name != base else base
+
+
+def si_unit(text: str) -> str:
+    """The SI-coherent unit text of a unit (``"mm"`` -> ``"m"``, ``"kPa"`` -> ``"Pa"``)."""
+    return parse_unit(text).si_text
+
+
+def to_si(value, unit: str | None = None, what: str = "value") -> float:
+    """Convert a number or quantity text into the declared unit ``unit``.
+
+    A plain number is already in the declared unit. A quantity with a unit is converted
+    (the library declares SI units, so this is the SI value) after checking that its
+    dimension is the declared one; ``unit`` None, ``""`` or ``"any"`` accepts any
+    dimension (the SI value is returned). ``what`` names the value in error messages.
+
+    >>> to_si("1.35e6 N.s/m^2.5", "N.s/m^2.5")
+    1350000.0
+    >>> to_si("7.63e-5 m^3", "m^3")
+    7.63e-05
+    """
+    try:
+        number, qunit = parse_quantity(value)
+    except UnitError as err:
+        raise UnitError(f"{what}: {err}") from None
+    if qunit is None:
+        return number
+    expected = unit_dimension(unit)
+    if expected is None:
+        if unit is not None and str(unit).strip() not in ("", "?", "any"):
+            # declared unit unreadable: accept only plain numbers
+            parse_unit(unit)  # raises a UnitError naming the bad declared unit
+        return number * qunit.factor
+    if tuple(qunit.dims) != tuple(expected):
+        raise DimensionError(
+            f"{what}: '{value}' has dimension {describe_dimension(qunit.dims)}, expected "
+            f"{describe_dimension(expected, unit)}")
+    return number * qunit.factor / parse_unit(unit).factor
