@@ -1,0 +1,130 @@
+"""The hydraulic end-effector on the compliant robot, from the Python modelling API.
+
+Builds the paper's hydraulic end-effector (piston, orifice, adiabatic gas chamber,
+end-stops, piston friction, impact sensor) as a subsystem, mounts it on the 1-DOF
+compliant robot (trapezoidal drive, k_r, c_r, flange mass m_r), and simulates the impact
+on a small free object with a 70 ms reaction dead time (paper Figs. 4 and 5, parameters
+from shared NOTES.md). Writes a plot of the velocities, the force on the robot flange
+(positive when it pushes the robot back) and the gas pressure.
+
+    python examples/hydraulic_effector.py [OUT.png]
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import cedecouple as cd
+from cedecouple.library import (AdiabaticGasChamber, Damper, Fixed, Friction, HuntCrossleyContact,
+                                HydraulicCylinder, KelvinVoigtStop, Mass, Orifice,
+                                RelativePositionSensor, Spring, ThresholdSensor, TrapezoidalDrive)
+
+
+def robot(a=5.0, d=9.0, v_cruise=1.0) -> cd.System:
+    """Slider driven by the trapezoidal profile, k_r and c_r in parallel, flange mass m_r.
+
+    Ports: ``flange`` (the robot flange) and ``trigger`` (the drive's trigger input)."""
+    s = cd.System("robot")
+    dead_time = s.parameter("dead_time", 0.07, unit="s", doc="reaction dead time")
+    s.add("drive", TrapezoidalDrive(a=a, d=d, v_cruise=v_cruise, dead_time=dead_time))
+    s.add("k_r", Spring(c=2.19e5))
+    s.add("c_r", Damper(d=64.7))
+    s.add("mass", Mass(m=5.2))
+    for a_, b_ in [("drive.flange", "k_r.flange_a"), ("drive.flange", "c_r.flange_a"),
+                   ("k_r.flange_b", "mass.flange_a"), ("c_r.flange_b", "mass.flange_a")]:
+        s.connect(a_, b_)
+    s.expose("flange", "mass.flange_b")
+    s.expose("trigger", "drive.trigger")
+    return s
+
+
+def hydraulic_effector() -> cd.System:
+    """Gripper on a piston; oil through an orifice into a gas-charged chamber.
+
+    Ports: ``mount`` (housing, to the robot flange), ``tool`` (gripper front),
+    ``detect`` (time the impact sensor fired)."""
+    s = cd.System("hydraulic")
+    R_o = s.parameter("orifice_radius", 0.008, unit="m", doc="orifice radius", positive=True)
+    p0 = s.parameter("gas_preload", 1000.0, unit="Pa", doc="gas pressure at the forward stop",
+                     positive=True)
+    R_p, L = 0.020, 0.023
+    s.add("gripper", Mass(m=0.048))
+    s.add("cylinder", HydraulicCylinder(R_p=R_p))
+    s.add("orifice", Orifice(R_o=R_o, rho=864.0, Cd=1.0))
+    s.add("gas", AdiabaticGasChamber(p0=p0, V0=7.63e-5, kappa=1.4, V_stroke=math.pi * R_p ** 2 * L))
+    s.add("friction", Friction(b=0.5, d=0.0))
+    s.add("forward_stop", KelvinVoigtStop(k=1e6, c=200.0))
+    s.add("back_stop", HuntCrossleyContact(k=1e6, chi=3.5e6, gap=L))
+    s.add("stroke", RelativePositionSensor())
+    s.add("sensor", ThresholdSensor(threshold=-0.0015, direction="falling"))
+    for a_, b_ in [
+        ("cylinder.flange_b", "gripper.flange_a"),
+        ("cylinder.port", "orifice.port_a"), ("orifice.port_b", "gas.port"),
+        ("cylinder.flange_a", "friction.flange_a"), ("friction.flange_b", "gripper.flange_a"),
+        # forward stop: the gripper (-x side) meets the housing (+x side) at x_t = x_r
+        ("gripper.flange_a", "forward_stop.flange_a"), ("cylinder.flange_a", "forward_stop.flange_b"),
+        # back stop: the housing (-x side) meets the gripper after a push-back of L
+        ("cylinder.flange_a", "back_stop.flange_a"), ("gripper.flange_a", "back_stop.flange_b"),
+        ("cylinder.flange_a", "stroke.flange_a"), ("gripper.flange_a", "stroke.flange_b"),
+        ("stroke.s_rel", "sensor.u"),
+    ]:
+        s.connect(a_, b_)
+    s.expose("mount", "cylinder.flange_a")
+    s.expose("tool", "gripper.flange_b")
+    s.expose("detect", "sensor.fired_at")
+    return s
+
+
+def small_object_scenario(effector: cd.System, dead_time=0.07) -> cd.System:
+    """The effector on the robot hits a free 0.246 kg object 0.2 m ahead (Tables I-III)."""
+    s = cd.System("small_object")
+    dt = s.parameter("dead_time", dead_time, unit="s", doc="reaction dead time")
+    s.add("robot", robot(a=5.0, d=9.0, v_cruise=1.0), params={"dead_time": dt})
+    s.add("effector", effector)
+    s.add("object", Mass(m=0.246, s0=0.2))
+    s.add("contact", HuntCrossleyContact(k=0.6e6, chi=1.35e6))
+    s.connect("robot.flange", "effector.mount")
+    s.connect("effector.detect", "robot.trigger")
+    s.connect("effector.tool", "contact.flange_a")
+    s.connect("contact.flange_b", "object.flange_a")
+    return s
+
+
+def main(out="hydraulic_effector.png"):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    model = small_object_scenario(hydraulic_effector()).compile()
+    print(model)
+    r = model.simulate(t_end=0.55, n_out=2201, rtol=1e-8, atol=1e-10)
+    t_det = r.events["effector.sensor.fired"]
+    print(f"impact detected at {t_det:.4f} s; {r.stats['nsteps']} steps, "
+          f"{r.stats['wall_time'] * 1e3:.0f} ms")
+    push = -r["robot.mass.flange_b.f"]  # force of the effector on the flange, push positive
+    print(f"peak push {push.max():.1f} N, peak pull {max(0.0, -push.min()):.1f} N, "
+          f"object final velocity {r['object.v'][-1]:.3f} m/s, "
+          f"peak gas pressure {r['effector.gas.port.p'].max() / 1e3:.1f} kPa")
+    fig, ax = plt.subplots(3, 1, sharex=True, figsize=(8, 8))
+    for name, label in [("robot.drive.flange.v", "commanded slider"), ("robot.mass.v", "robot flange"),
+                        ("effector.gripper.v", "gripper"), ("object.v", "object")]:
+        ax[0].plot(r.t, r[name], label=label)
+    ax[0].set_ylabel("velocity [m/s]")
+    ax[1].plot(r.t, push)
+    ax[1].set_ylabel("force on flange [N]\n(push positive)")
+    ax[2].plot(r.t, r["effector.gas.port.p"] / 1e3)
+    ax[2].set_ylabel("gas pressure [kPa]")
+    ax[2].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True)
+        a.axvline(t_det, color="0.6", lw=0.8, ls=":")
+    ax[0].legend(fontsize=8)
+    ax[0].set_title("hydraulic end-effector, small object, DT = 70 ms")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])
