@@ -568,6 +568,7 @@ class _Compiler:
             outs = ca.substitute(ca.vertcat(*outs), ca.vertcat(*self.sym), allv)
         cond = [self.free_params(e.condition) for e in self.events]
         cond += [self.free_params(expr) for _, _, expr in fm.invariants]
+        cond += [self.free_params(expr) for _, expr, _ in fm.switches]
         cond_v = ca.substitute(ca.vertcat(*cond), ca.vertcat(*self.sym), allv) if cond else ca.SX(0, 1)
         tev = [self.free_params(te) for _, te in fm.time_events]
         tev_v = ca.substitute(ca.vertcat(*tev), ca.vertcat(*self.sym), allv) if tev else ca.SX(0, 1)
@@ -592,6 +593,7 @@ class _Compiler:
                     and u in self.parent],
             promoted=[self.names[u] for u in self.promoted],
             invariants=[(owner, message) for owner, message, _ in fm.invariants],
+            switches=[(name, direction) for name, _, direction in fm.switches],
         )
 
     def output_expr(self, name, spec, done=None):

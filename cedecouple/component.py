@@ -251,6 +251,12 @@ class Component:
         simulation stops with an error naming the component, the message and the time."""
         return {}
 
+    def switches(self, x: Scope) -> dict[str, tuple]:
+        """Surfaces where the equations are discontinuous (a force that jumps at first
+        touch): name -> (zero-crossing SX, direction +1/-1/0). The simulator restarts the
+        integration exactly there and the sensitivities include the jump they cause."""
+        return {}
+
     def check_parameters(self, values: dict[str, float], path: str) -> None:
         """Cross-parameter checks on numeric values (name -> value); raise ParameterError."""
 

@@ -92,6 +92,7 @@ class FlatModel:
     events: dict[str, FlatEvent] = field(default_factory=dict)
     time_events: list[tuple[str, ca.SX]] = field(default_factory=list)
     invariants: list[tuple[str, str, ca.SX]] = field(default_factory=list)
+    switches: list[tuple[str, ca.SX, int]] = field(default_factory=list)
     leaves: dict[str, Component] = field(default_factory=dict)
     port_symbols: dict[str, dict[str, ca.SX]] = field(default_factory=dict)
     port_decls: dict[str, Any] = field(default_factory=dict)
@@ -255,6 +256,8 @@ def _instantiate(comp: Component, path: str, overrides: dict[str, Any], local: d
         if ename not in conds:
             raise ModelError(f"{cls.__name__} '{path}': event '{ename}' has no condition")
         fm.events[f"{path}.{ename}"].condition = ca.SX(conds[ename])
+    for sname, (expr, direction) in comp.switches(scope).items():
+        fm.switches.append((f"{path}.{sname}", ca.SX(expr), int(direction)))
     for message, expr in comp.invariants(scope).items():
         fm.invariants.append((path, message, ca.SX(expr)))
     for k, te in enumerate(comp.time_events(scope)):

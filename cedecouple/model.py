@@ -30,7 +30,7 @@ class Model:
     def __init__(self, *, name, fm, t, X, Z, P, E, ode, alg, state_names, alg_names,
                  var_names, var_exprs, out_names, out_exprs, conditions, time_events, x0, z0,
                  free_params, dep_params, dep_exprs, events, jit=False, merged=(), promoted=(),
-                 invariants=None):
+                 invariants=None, switches=None):
         self.name = name
         self.flat = fm
         self.t, self.X, self.Z, self.P, self.E = t, X, Z, P, E
@@ -48,7 +48,9 @@ class Model:
         self.merged_states = list(merged)
         self.promoted_states = list(promoted)
         self.jit = jit
-        self.invariants = invariants or []  # (owner, message, index into inv function)
+        # conditions, in this order: events, invariants (owner, message), switches (name, dir)
+        self.invariants = invariants or []
+        self.switches = switches or []
         args = [t, X, Z, P, E]
         names = ["t", "x", "z", "p", "e"]
         opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}} if jit else {}
@@ -130,6 +132,17 @@ class Model:
         return np.asarray(self.f_x0(self.parameter_vector(params))).ravel()
 
     # -- simulation -----------------------------------------------------------------
+    def sensitivities(self, metrics=None, wrt=None, params=None, t_end=None, **options):
+        """Metric values and gradients by forward AD through the simulation and its events.
+
+        metrics: names of the model's metrics (default: all), or ``{name: spec}`` for
+        ad-hoc ones such as ``{"x_end": {"final": "mass.s"}}``; wrt: free parameter names
+        (default: all); params, t_end and options as in :meth:`simulate`. Returns a
+        :class:`~cedecouple.sensitivity.Sensitivities`.
+        """
+        from .sensitivity import sensitivities
+        return sensitivities(self, metrics, wrt, params, t_end, **options)
+
     def simulate(self, params: dict[str, float] | None = None, t_end: float | None = None,
                  t_eval=None, rtol: float = 1e-8, atol: float = 1e-10, **options: Any):
         """Simulate and return a :class:`~cedecouple.result.Result`.

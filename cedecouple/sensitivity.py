@@ -113,11 +113,15 @@ def build_graph(model, plan) -> Graph:
     def Ev():
         return ca.vertcat(*E) if E else ca.MX(0, 1)
 
+    step_times: dict[int, ca.MX] = {}
+
     def t_of(ref):
         if ref[0] == "c":
             return float(ref[1])
         if ref[0] == "tev":
             return m.f_time_events(P, Ev())[ref[1]]
+        if ref[0] == "step":
+            return step_times[ref[1]]
         return E[ref[1]]
 
     def record(t_num, x, z):
@@ -125,7 +129,7 @@ def build_graph(model, plan) -> Graph:
         if pos is not None:
             rec[pos] = (x, z, Ev())
 
-    for step in plan.steps:
+    for step_no, step in enumerate(plan.steps):
         if step[0] == "seg":
             _, sref, pts, eref = step
             t_a, t_b = t_of(sref), t_of(eref)
@@ -141,12 +145,14 @@ def build_graph(model, plan) -> Graph:
             # numeric slope at the nominal point (a constant: see the module docstring)
             slope = float(_numeric(GT, plan, model, T_num, x, z, P, Ev(), t_a))
             if slope == 0.0:
-                raise SimulationError(f"event '{m.event_names[i]}' is tangential at "
+                raise SimulationError(f"condition {i} ({step[0]}) is tangential at "
                                       f"t = {fref[-1] + T_num:.9g} s: its time is not differentiable")
             T = T_num - G(T_num, x, z, P, Ev(), t_a) / slope
             x, z = sim.bridge_call(x, z, ca.vertcat(P, Ev()), t_a, T, ko)
-            E[i] = t_a + T
-            events[i] = (E[i], x, z, Ev())
+            step_times[step_no] = t_a + T
+            if step[0] == "event":
+                E[i] = t_a + T
+                events[i] = (E[i], x, z, Ev())
             record(float(fref[-1]) + float(T_num), x, z)
     out_pos = np.flatnonzero(plan.is_out)
     missing = [int(k) for k in out_pos if int(k) not in rec]
@@ -163,3 +169,210 @@ def _numeric(fn, plan, model, T_num, x, z, P, E, t_a):
     args = [ca.MX(T_num), x, z, P, E, ca.MX(t_a) if isinstance(t_a, float) else t_a]
     f = ca.Function("nominal", [P], [fn(*args)])
     return f(plan.p)
+
+
+# ---------------------------------------------------------------------------- metrics
+
+def _samples(result, spec, event_time) -> np.ndarray:
+    """Indices of the samples a reduction runs over (window, after an event)."""
+    t = result.t
+    mask = np.ones(t.shape, dtype=bool)
+    if spec.get("window") is not None:
+        t0, t1 = spec["window"]
+        mask &= (t >= float(t0)) & (t <= float(t1))
+    if spec.get("after") is not None:
+        te = event_time(spec["after"])
+        mask &= (t >= te) if te is not None else np.zeros_like(mask)
+    return np.flatnonzero(mask)
+
+
+REDUCTIONS = ("max", "min", "final", "event", "at_event", "ks_max", "ks_min")
+
+
+def metric_kind(spec: dict) -> str:
+    kinds = [k for k in REDUCTIONS if k in spec]
+    if len(kinds) != 1:
+        from .errors import ModelError, suggest
+        raise ModelError(f"metric {spec!r} needs exactly one of {', '.join(REDUCTIONS)}"
+                         + (suggest(next(iter(spec), ""), REDUCTIONS) if not kinds else ""))
+    return kinds[0]
+
+
+def metric_expression(graph: Graph, result, prefix: str, spec: dict):
+    """The metric as an MX expression of ``graph.P`` (NaN constant if it is undefined).
+
+    A max or min is the sampled extreme, differentiated at its active sample (where the
+    extreme is attained on the output grid); ``ks_max`` / ``ks_min`` is the smooth
+    Kreisselmeier-Steinhauser aggregate (1/rho) log(sum exp(rho v_k)) with sharpness
+    ``rho`` (spec key ``sharpness``, in the inverse unit of the quantity) over the same
+    samples, normalised by the number of samples so that it tends to the max from below.
+    """
+    m = graph.model
+    kind = metric_kind(spec)
+
+    def event_index(name):
+        full = prefix + name
+        if full not in m.event_names:
+            from .errors import ModelError, suggest
+            raise ModelError(f"no event '{full}'." + suggest(full, m.event_names))
+        return m.event_names.index(full)
+
+    def event_time(name):
+        return result.events.get(prefix + name)
+
+    if kind == "event":
+        i = event_index(spec["event"])
+        if result.events[m.event_names[i]] is None:
+            return ca.MX(np.nan)
+        return graph.final_e[i]
+    if kind == "at_event":
+        i = event_index(spec["at_event"])
+        if result.events[m.event_names[i]] is None:
+            return ca.MX(np.nan)
+        return graph.at_event(i, prefix + spec["of"])
+    name = prefix + spec[kind]
+    row = graph.row(name)
+    V = graph.variables()[row, :]
+    idx = _samples(result, spec, event_time)
+    if idx.size == 0:
+        return ca.MX(np.nan)
+    vals = result[name][idx]
+    if kind == "final":
+        return V[int(idx[-1])]
+    if kind in ("max", "min"):
+        k = int(idx[np.argmax(vals)] if kind == "max" else idx[np.argmin(vals)])
+        return V[k]
+    rho = float(spec.get("sharpness", 100.0))
+    sign = 1.0 if kind == "ks_max" else -1.0
+    ref = float(np.max(sign * vals))
+    sel = ca.horzcat(*[V[int(k)] for k in idx])
+    return sign * (ref + ca.log(ca.sum2(ca.exp(rho * (sign * sel - ref))) / idx.size) / rho)
+
+
+def metric_value(result, prefix: str, spec: dict) -> float:
+    """The metric on a numeric Result, with the same rules as :func:`metric_expression`."""
+    kind = metric_kind(spec)
+    if kind == "event":
+        te = result.events.get(prefix + spec["event"])
+        return float("nan") if te is None else float(te)
+    if kind == "at_event":
+        vals = result.event_values.get(prefix + spec["at_event"])
+        return float("nan") if vals is None else float(vals[prefix + spec["of"]])
+    name = prefix + spec[kind]
+    idx = _samples(result, spec, lambda n: result.events.get(prefix + n))
+    if idx.size == 0:
+        return float("nan")
+    vals = result[name][idx]
+    if kind == "final":
+        return float(vals[-1])
+    if kind == "max":
+        return float(vals.max())
+    if kind == "min":
+        return float(vals.min())
+    rho = float(spec.get("sharpness", 100.0))
+    sign = 1.0 if kind == "ks_max" else -1.0
+    ref = float(np.max(sign * vals))
+    return float(sign * (ref + np.log(np.sum(np.exp(rho * (sign * vals - ref))) / idx.size) / rho))
+
+
+# ---------------------------------------------------------------------------- API
+
+class Sensitivities:
+    """Metric values and their gradients with respect to chosen parameters.
+
+    ``values[metric]`` (SI) and ``gradient[metric][param]`` (unit of the metric per unit
+    of the parameter); ``result`` is the simulation they were computed on.
+    """
+
+    def __init__(self, values, gradient, wrt, result, wall_time):
+        self.values = values
+        self.gradient = gradient
+        self.wrt = list(wrt)
+        self.result = result
+        self.wall_time = wall_time
+
+    def to_dict(self) -> dict:
+        clean = lambda v: None if v is None or not np.isfinite(v) else float(v)  # noqa: E731
+        return {"values": {k: clean(v) for k, v in self.values.items()},
+                "gradient": {k: {p: clean(g) for p, g in row.items()} for k, row in self.gradient.items()},
+                "wrt": self.wrt}
+
+    def table(self) -> str:
+        """A printable table: one row per metric, one column per parameter."""
+        w = max([len(k) for k in self.values] + [6])
+        head = f"{'metric':<{w}}  {'value':>12}  " + "  ".join(f"{'d/d ' + p:>22}" for p in self.wrt)
+        lines = [head, "-" * len(head)]
+        for k, v in self.values.items():
+            lines.append(f"{k:<{w}}  {v:>12.5g}  " + "  ".join(f"{self.gradient[k][p]:>22.6g}"
+                                                               for p in self.wrt))
+        return "\n".join(lines)
+
+
+def resolve_metrics(model, metrics) -> dict[str, tuple[str, dict]]:
+    """Metric names (the model's own) or ad-hoc specs {name: spec} -> (prefix, spec)."""
+    from .errors import ModelError, suggest
+    declared = {name: _as_spec(v) for name, v in model.flat.metrics.items()}
+    if metrics is None:
+        return declared
+    if isinstance(metrics, str):
+        metrics = [metrics]
+    out = {}
+    items = metrics.items() if isinstance(metrics, dict) else [(m, None) for m in metrics]
+    for name, spec in items:
+        if spec is None:
+            if name not in declared:
+                raise ModelError(f"model '{model.name}' has no metric '{name}'."
+                                 + suggest(name, declared)
+                                 + (f" Metrics: {', '.join(declared)}" if declared else ""))
+            out[name] = declared[name]
+        else:
+            out[name] = ("", dict(spec))
+    return out
+
+
+def _as_spec(v):
+    """(prefix, spec) where spec is a dict, whatever object the loader stored."""
+    prefix, spec = v if isinstance(v, tuple) else ("", v)
+    if hasattr(spec, "to_spec"):
+        spec = spec.to_spec()
+    return prefix, dict(spec)
+
+
+def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, **sim_options) -> Sensitivities:
+    """Metrics and their exact gradients by forward AD through the simulation.
+
+    One numeric run fixes the plan (segments, events, active samples of max/min); the
+    run is rebuilt as a CasADi graph (:func:`build_graph`) and differentiated in forward
+    mode, one direction per parameter in ``wrt``, through the integrators' sensitivity
+    equations and the event times.
+    """
+    import time as _time
+    from .errors import ParameterError, suggest
+    wall = _time.perf_counter()
+    specs = resolve_metrics(model, metrics)
+    if not specs:
+        from .errors import ModelError
+        raise ModelError(f"model '{model.name}' declares no metrics; pass metrics={{name: spec}}")
+    wrt = list(model.parameter_names if wrt is None else ([wrt] if isinstance(wrt, str) else wrt))
+    for p in wrt:
+        if p not in model.parameter_names:
+            if p in model.dep_params:
+                raise ParameterError(f"cannot differentiate with respect to '{p}': it is bound to "
+                                     f"other parameters ({model.dep_params[p].expr}); use those")
+            raise ParameterError(f"model '{model.name}' has no parameter '{p}'."
+                                 + suggest(p, model.parameter_names))
+    result = model.simulate(params=params, t_end=t_end, **sim_options)
+    graph = build_graph(model, result.plan)
+    names = list(specs)
+    exprs = [metric_expression(graph, result, *specs[n]) for n in names]
+    values = [metric_value(result, *specs[n]) for n in names]
+    F = ca.vertcat(*exprs)
+    seeds = np.zeros((len(model.parameter_names), len(wrt)))
+    for j, p in enumerate(wrt):
+        seeds[model.parameter_names.index(p), j] = 1.0
+    J = ca.jtimes(F, graph.P, ca.DM(seeds), False)  # forward mode, one direction per parameter
+    fn = ca.Function("metric_gradients", [graph.P], [J])
+    Jv = np.asarray(fn(result.plan.p)).reshape(len(names), len(wrt))
+    gradient = {n: {p: float(Jv[i, j]) if np.isfinite(values[i]) else float("nan")
+                    for j, p in enumerate(wrt)} for i, n in enumerate(names)}
+    return Sensitivities(dict(zip(names, values)), gradient, wrt, result, _time.perf_counter() - wall)

@@ -126,7 +126,7 @@ class Simulator:
         p = m.parameter_vector(params)
         key_opts = (float(rtol), float(atol), max_step, max_num_steps)
         # detection points: output grid refined to event_dt where there are conditions
-        n_cond = len(m.event_names) + len(m.invariants)
+        n_cond = len(m.event_names) + len(m.invariants) + len(m.switches)
         if event_dt is None:
             event_dt = min(float(np.max(np.diff(grid))), 1e-3)
         det = grid
@@ -146,7 +146,7 @@ class Simulator:
         XS, ZS, ES = np.zeros((n, nx)), np.zeros((n, nz)), np.zeros((n, len(e)))
         XS[0], ZS[0], ES[0] = x, z, e
         stats = {k: 0 for k in _STAT_KEYS}
-        stats.update(segments=0, integrator_calls=0, root_findings=0)
+        stats.update(segments=0, integrator_calls=0, root_findings=0, switches=0)
         tc, t_final = det[0], det[-1]
         # the plan records what was integrated, so that the same simulation can be
         # rebuilt as a differentiable CasADi graph (see cedecouple.sensitivity)
@@ -185,10 +185,18 @@ class Simulator:
                 else:
                     x_prev, z_prev, t_prev = x, z, tc
                 t_ev, which, x_ev, z_ev = self._locate(t_prev, seg[j], x_prev, z_prev, p, e, key_opts, stats)
-                if which >= len(m.event_names):
-                    owner, message = m.invariants[which - len(m.event_names)][:2]
+                n_ev, n_inv = len(m.event_names), len(m.invariants)
+                if n_ev <= which < n_ev + n_inv:
+                    owner, message = m.invariants[which - n_ev][:2]
                     raise SimulationError(f"{owner}: {message} at t = {t_ev:.9g} s; the simulation "
                                           "stops there")
+                if which >= n_ev + n_inv:  # a switch: restart there, nothing else changes
+                    plan.append(("switch", which, tc_ref, t_ev - t_prev))
+                    tc_ref = ("step", len(plan) - 1, t_ev)
+                    x, z, tc = x_ev, z_ev, t_ev
+                    stats["switches"] += 1
+                    self._store(det, t_ev, x, z, e, XS, ZS, ES)
+                    continue
                 plan.append(("event", which, tc_ref, t_ev - t_prev))
                 tc_ref = ("ev", which, t_ev)
                 e = e.copy()
@@ -338,15 +346,17 @@ class Simulator:
 
     def _active(self, e):
         m = self.model
-        act = [i for i in range(len(m.event_names)) if e[i] >= Event.NOT_FIRED]
-        act += [len(m.event_names) + k for k in range(len(m.invariants))]
+        n_ev, n_inv = len(m.event_names), len(m.invariants)
+        act = [i for i in range(n_ev) if e[i] >= Event.NOT_FIRED]
+        act += list(range(n_ev, n_ev + n_inv + len(m.switches)))
         return act
 
     def _crossed(self, i, g0, g1):
         m = self.model
-        if i >= len(m.event_names):  # invariant: must stay > 0
+        n_ev, n_inv = len(m.event_names), len(m.invariants)
+        if n_ev <= i < n_ev + n_inv:  # invariant: must stay > 0
             return g0 > 0 >= g1
-        d = m.event_directions[i]
+        d = m.event_directions[i] if i < n_ev else m.switches[i - n_ev - n_inv][1]
         if d > 0:
             return g0 < 0 <= g1
         if d < 0:

@@ -79,7 +79,9 @@ class HuntCrossleyContact(_Contact):
     n = Parameter(1.5, unit="1", doc="exponent of the penetration (>= 1)", min=1.0)
 
     def contact_force(self, x, d, d_dot):
-        dn = ca.fmax(d, 0) ** x.n
+        # d^n only where d > 0: the derivative of d^n with respect to n is log(d) d^n,
+        # NaN at d = 0, and if_else keeps that NaN out of the sensitivity equations
+        dn = ca.if_else(d > 0, ca.fmax(d, 1e-300) ** x.n, 0)
         return ca.fmax(0, dn * (x.k + x.chi * d_dot))
 
 
@@ -88,8 +90,9 @@ class KelvinVoigtStop(_Contact):
 
     ``d`` [m] is the penetration and ``d'`` [m/s] its rate (see the module docstring).
     Default (``continuous=False``): the paper's law, clamped so that it never pulls; the
-    force jumps from 0 to c d' at first touch. The integrator handles the jump by
-    shortening its step; no event is needed.
+    force jumps from 0 to c d' at first touch. First touch (d crossing zero upward) is a
+    *switch*: the simulator locates it, restarts the integration there, and the
+    sensitivities include the jump it causes.
 
     ``continuous=True``: the damping part is bounded by the elastic part, as Modelica's
     ElastoGap does: F = k d + min(max(c d', -k d), k d) for d > 0, so F is continuous at
@@ -107,6 +110,11 @@ class KelvinVoigtStop(_Contact):
         if not isinstance(self.option_values["continuous"], bool):
             raise ModelError("KelvinVoigtStop: option 'continuous' must be True or False, got "
                              f"{self.option_values['continuous']!r}")
+
+    def switches(self, x):
+        if x.options["continuous"]:
+            return {}
+        return {"touch": (x.d, +1)}
 
     def contact_force(self, x, d, d_dot):
         f_c = x.k * ca.fmax(d, 0)
