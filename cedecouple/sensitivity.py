@@ -133,11 +133,11 @@ def build_graph(model, plan) -> Graph:
         if step[0] == "seg":
             _, sref, pts, eref = step
             t_a, t_b = t_of(sref), t_of(eref)
-            out = sim.advance(x, z, ca.vertcat(P, Ev()), t_a, sref[0] == "c", pts[:-1], t_b,
-                              eref[0] == "c", ko)
-            for (xk, zk), tk in zip(out, list(pts[:-1]) + [eref[-1]]):
-                record(float(tk), xk, zk)
-            x, z = out[-1]
+            xs, zs = sim.advance(x, z, ca.vertcat(P, Ev()), t_a, sref[0] == "c", pts[:-1], t_b,
+                                 eref[0] == "c", ko)
+            for k, tk in enumerate(list(pts[:-1]) + [eref[-1]]):
+                record(float(tk), xs[:, k], zs[:, k])
+            x, z = xs[:, -1], zs[:, -1]
         else:
             _, i, fref, T_num = step
             t_a = t_of(fref)

@@ -132,7 +132,10 @@ class Simulator:
         det = grid
         if n_cond and np.max(np.diff(grid)) > event_dt:
             n_fine = int(np.ceil((grid[-1] - grid[0]) / event_dt)) + 1
-            det = np.union1d(grid, np.linspace(grid[0], grid[-1], n_fine))
+            fine = np.linspace(grid[0], grid[-1], n_fine)
+            k = np.clip(np.searchsorted(grid, fine), 1, len(grid) - 1)
+            gap = np.minimum(np.abs(fine - grid[k - 1]), np.abs(fine - grid[k]))
+            det = np.union1d(grid, fine[gap > 1e-9 * (grid[-1] - grid[0])])
         is_out = np.isin(det, grid)
 
         nx, nz = m.n_states, len(m.alg_names)
@@ -145,6 +148,8 @@ class Simulator:
         n = len(det)
         XS, ZS, ES = np.zeros((n, nx)), np.zeros((n, nz)), np.zeros((n, len(e)))
         XS[0], ZS[0], ES[0] = x, z, e
+        self._filled = np.zeros(n, dtype=bool)
+        self._filled[0] = True
         stats = {k: 0 for k in _STAT_KEYS}
         stats.update(segments=0, integrator_calls=0, root_findings=0, switches=0)
         tc, t_final = det[0], det[-1]
@@ -213,6 +218,9 @@ class Simulator:
             x, z, tc = xs[:, -1], zs[:, -1], float(seg[-1])
             stats["segments"] += 1
         out = is_out
+        if not self._filled[out].all():  # never hand back samples that were not computed
+            missing = det[out][~self._filled[out]]
+            raise SimulationError(f"internal: output samples at t = {missing[:3]} s were not computed")
         t_out = det[out]
         Xo, Zo, Eo = XS[out], ZS[out], ES[out]
         values = self.evaluate(t_out, Xo, Zo, p, Eo)
@@ -234,15 +242,23 @@ class Simulator:
             return k
         return None
 
+    def mapped(self, f, n: int):
+        """``f.map(n)``, built once per (function, n)."""
+        key = (f.name(), n)
+        cache = self.__dict__.setdefault("_maps", {})
+        if key not in cache:
+            cache[key] = f.map(n)
+        return cache[key]
+
     def evaluate(self, t, X, Z, p, E) -> dict[str, np.ndarray]:
         """Every variable and output on the samples (rows of X, Z, E at times t)."""
         m = self.model
         n = len(t)
         P = np.repeat(p[:, None], n, axis=1)
-        V = np.asarray(m.f_vars.map(n)(t[None, :], X.T, Z.T, P, E.T))
+        V = np.asarray(self.mapped(m.f_vars, n)(t[None, :], X.T, Z.T, P, E.T))
         values = {name: V[i] for i, name in enumerate(m.var_names)}
         if m.out_names:
-            Y = np.asarray(m.f_out.map(n)(t[None, :], X.T, Z.T, P, E.T))
+            Y = np.asarray(self.mapped(m.f_out, n)(t[None, :], X.T, Z.T, P, E.T))
             values.update({name: Y[i] for i, name in enumerate(m.out_names)})
         return values
 
@@ -251,27 +267,36 @@ class Simulator:
 
         A start or end that is not fixed (an event time, a time event that depends on the
         parameters) is bridged by the time-scaled integrator; fixed points go through one
-        grid integrator. Works on numbers and on CasADi MX alike (the replay uses it)."""
-        out = []
+        grid integrator. Works on numbers and on CasADi MX alike (the replay uses it).
+        Returns the states and algebraic states at the points, one column each."""
+        xb, zb = [], []
         pts = [float(v) for v in inner] + ([float(t_b)] if b_fixed else [])
         cur, fixed = t_a, a_fixed
         if pts and not fixed:
             x, z = self.bridge_call(x, z, pe, cur, pts[0] - cur, key_opts, stats)
-            out.append((x, z))
+            xb.append(x)
+            zb.append(z)
             cur, fixed, pts = pts[0], True, pts[1:]
         if pts:
             F = self.grid_integrator(cur, pts, key_opts)
             r = F(x0=x, z0=z, p=pe)
             if stats is not None:
                 self._count(F, stats)
-            for k in range(len(pts)):
-                out.append((r["xf"][:, k], r["zf"][:, k]))
-            x, z = out[-1]
+            xb.append(r["xf"])
+            zb.append(r["zf"])
+            x, z = r["xf"][:, -1], r["zf"][:, -1]
             cur = pts[-1]
         if not b_fixed:
             x, z = self.bridge_call(x, z, pe, cur, t_b - cur, key_opts, stats)
-            out.append((x, z))
-        return out
+            xb.append(x)
+            zb.append(z)
+        if isinstance(x, ca.MX):
+            return ca.horzcat(*xb), ca.horzcat(*zb)
+        nx, nz = self.model.n_states, len(self.model.alg_names)
+        xs = np.hstack([np.asarray(b).reshape(nx, -1) for b in xb])
+        zs = (np.hstack([np.asarray(b).reshape(nz, -1) for b in zb]) if nz
+              else np.zeros((0, xs.shape[1])))
+        return xs, zs
 
     def bridge_call(self, x, z, pe, t0, T, key_opts, stats=None):
         B = self.bridge(key_opts)
@@ -284,14 +309,11 @@ class Simulator:
         t_a, t_b = float(start_ref[-1]), float(end_ref[-1])
         pe = np.concatenate([p, e])
         try:
-            out = self.advance(x, z, pe, t_a, start_ref[0] == "c", inner, t_b, end_ref[0] == "c",
-                               key_opts, stats)
+            xs, zs = self.advance(x, z, pe, t_a, start_ref[0] == "c", inner, t_b, end_ref[0] == "c",
+                                  key_opts, stats)
         except RuntimeError as err:
             seg = np.append(inner, t_b)
             raise self._failure(t_a, seg, x, z, p, e, key_opts, err) from None
-        xs = np.column_stack([np.asarray(a).ravel() for a, _ in out]) if out else np.zeros((len(x), 0))
-        zs = (np.column_stack([np.asarray(b).ravel() for _, b in out]) if len(z)
-              else np.zeros((0, len(out))))
         if not np.all(np.isfinite(xs)):
             bad = np.flatnonzero(~np.all(np.isfinite(xs), axis=0))[0]
             seg = np.append(inner, t_b)
@@ -304,6 +326,7 @@ class Simulator:
         pos = self._pos(det, ti)
         if pos is not None:
             XS[pos], ZS[pos], ES[pos] = x, z, e
+            self._filled[pos] = True
 
     def _count(self, F, stats):
         stats["integrator_calls"] += 1
@@ -371,7 +394,7 @@ class Simulator:
         n = len(seg)
         P = np.repeat(p[:, None], n, axis=1)
         E = np.repeat(e[:, None], n, axis=1)
-        G = np.asarray(m.f_cond.map(n)(seg[None, :], xs, zs, P, E))
+        G = np.asarray(self.mapped(m.f_cond, n)(seg[None, :], xs, zs, P, E))
         g_prev = self._signs(tc, x, z, p, e)
         for j in range(n):
             for i in act:

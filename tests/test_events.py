@@ -108,3 +108,13 @@ def test_sensitivity_through_the_event_matches_central_differences(param):
     assert np.all(np.abs(dval - fd) <= 1e-5 * scale + 1e-9), (dval, fd)
     if param in ("spring.c", "sensor.threshold", "mass.m"):
         assert abs(dval[2]) > 1e-6  # the event time does depend on it
+
+
+def test_output_spacing_just_above_the_event_resolution_fills_every_sample():
+    # regression: the refined detection grid once held near-duplicates of output times,
+    # leaving output samples at zero (an infinite gas pressure in a sweep)
+    m = pushed_mass()
+    r = m.simulate(t_end=0.55, n_out=501, **TOL)  # spacing 1.1 ms > event_dt 1 ms
+    r_fine = m.simulate(t_eval=r.t, event_dt=1e-4, **TOL)
+    assert np.all(np.isfinite(r["mass.s"])) and np.all(r["mass.s"][1:] > 0)
+    np.testing.assert_allclose(r["mass.s"], r_fine["mass.s"], rtol=1e-6, atol=1e-9)

@@ -1,0 +1,362 @@
+"""Parameter sweeps: one compiled model evaluated over many parameter sets.
+
+Every point is an ordinary :meth:`Model.simulate` with the parameters as numbers, on the
+model compiled once. Workers hold the compiled model: ``backend="process"`` forks
+worker processes that inherit it (CasADi keeps Python's global interpreter lock while it
+integrates, so threads barely overlap; processes scale with the cores),
+``backend="thread"`` uses a thread pool, ``"serial"`` runs in this process, and
+``scheduler=`` sends the points to a Dask cluster (``"local"`` starts a LocalCluster),
+whose workers compile the model once each from its YAML file or a ``builder``.
+
+Rows are appended to the CSV as points finish, so an interrupted sweep keeps its
+finished points; ``resume=True`` computes only the points missing from the file. A point
+that fails is recorded with its error and does not stop the sweep.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .errors import CedecoupleError, ParameterError
+
+__all__ = ["sweep", "SweepResult", "grid_points", "parse_range"]
+
+
+def parse_range(text: str) -> tuple[str, np.ndarray]:
+    """``NAME=START:STOP:N[:log]`` -> (name, values); START/STOP may carry units later."""
+    name, sep, spec = text.partition("=")
+    parts = spec.split(":")
+    if not sep or len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
+        raise ParameterError(f"'{text}': write NAME=START:STOP:N or NAME=START:STOP:N:log")
+    try:
+        start, stop, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise ParameterError(f"'{text}': START and STOP must be numbers and N an integer") from None
+    if n < 1:
+        raise ParameterError(f"'{text}': N must be at least 1")
+    if len(parts) == 4:
+        if start <= 0 or stop <= 0:
+            raise ParameterError(f"'{text}': a log range needs positive START and STOP")
+        return name.strip(), np.geomspace(start, stop, n)
+    return name.strip(), np.linspace(start, stop, n)
+
+
+def grid_points(grid: dict[str, Any]) -> list[dict[str, float]]:
+    """Cartesian product of ``{name: values}``; the first name varies slowest."""
+    names = list(grid)
+    return [dict(zip(names, map(float, combo)))
+            for combo in itertools.product(*[np.atleast_1d(grid[n]) for n in names])]
+
+
+class SweepResult:
+    """Rows of a sweep: ``params`` and ``metrics`` names, ``rows`` (dicts with an
+    ``index``, the parameter values, the metric values and ``error``)."""
+
+    def __init__(self, params, metrics, rows, grid=None, wall_time=0.0, computed=0):
+        self.params = list(params)
+        self.metrics = list(metrics)
+        self.rows = sorted(rows, key=lambda r: r["index"])
+        self.grid = grid
+        self.wall_time = wall_time
+        self.computed = computed
+
+    def __len__(self):
+        return len(self.rows)
+
+    @property
+    def failed(self) -> list[dict]:
+        return [r for r in self.rows if r.get("error")]
+
+    def column(self, name: str) -> np.ndarray:
+        return np.array([float(r[name]) if r.get(name) not in (None, "") else np.nan for r in self.rows])
+
+    def array(self, metric: str) -> np.ndarray:
+        """The metric reshaped to the grid (first parameter along axis 0)."""
+        vals = self.column(metric)
+        if self.grid is None:
+            return vals
+        return vals.reshape([len(np.atleast_1d(v)) for v in self.grid.values()])
+
+    def plot(self, metric: str, path=None, ax=None):
+        """Line plot over one parameter, heat map over two."""
+        import matplotlib
+        if path is not None:
+            matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        own = ax is None
+        if own:
+            fig, ax = plt.subplots(figsize=(7, 5))
+        if self.grid is not None and len(self.grid) == 2:
+            (n1, v1), (n2, v2) = self.grid.items()
+            A = self.array(metric)
+            mesh = ax.pcolormesh(np.asarray(v2), np.asarray(v1), A, shading="nearest")
+            ax.figure.colorbar(mesh, ax=ax, label=metric)
+            ax.set_xlabel(n2)
+            ax.set_ylabel(n1)
+            if _is_log(v1):
+                ax.set_yscale("log")
+            if _is_log(v2):
+                ax.set_xscale("log")
+        else:
+            x = self.column(self.params[0])
+            ax.plot(x, self.column(metric), "o-")
+            ax.set_xlabel(self.params[0])
+            ax.set_ylabel(metric)
+            if self.grid is not None and _is_log(list(self.grid.values())[0]):
+                ax.set_xscale("log")
+            ax.grid(True)
+        ax.set_title(f"{metric} ({len(self.rows) - len(self.failed)} points"
+                     + (f", {len(self.failed)} failed" if self.failed else "") + ")")
+        if own and path is not None:
+            ax.figure.tight_layout()
+            ax.figure.savefig(path, dpi=120)
+            plt.close(ax.figure)
+        return ax
+
+
+def _is_log(values) -> bool:
+    v = np.asarray(values, dtype=float)
+    return v.size > 2 and np.all(v > 0) and np.allclose(np.diff(np.log(v)), np.log(v[1] / v[0]))
+
+
+# -------------------------------------------------------------------- workers
+
+_WORKER: dict[str, Any] = {}
+
+
+def _evaluate(model, specs, point, sim_options) -> dict:
+    from .sensitivity import metric_value
+    try:
+        r = model.simulate(params=point, **sim_options)
+        vals = {n: metric_value(r, *specs[n]) for n in specs}
+        return {"metrics": vals, "error": ""}
+    except (CedecoupleError, RuntimeError, ValueError, ArithmeticError) as err:
+        return {"metrics": {n: float("nan") for n in specs}, "error": f"{type(err).__name__}: {err}"}
+
+
+def _forked(args):
+    index, point = args
+    out = _evaluate(_WORKER["model"], _WORKER["specs"], point, _WORKER["options"])
+    return index, out
+
+
+def _dask_task(recipe, index, point, metric_names, sim_options):
+    """Runs on a Dask worker: compile once per worker process, then simulate."""
+    key = repr(recipe)
+    cache = _WORKER.setdefault("dask", {})
+    if key not in cache:
+        kind, what = recipe
+        if kind == "yaml":
+            from .yamlio import load
+            model = load(what).compile()
+        else:
+            model = what().compile()
+        cache[key] = model
+    model = cache[key]
+    from .sensitivity import resolve_metrics
+    specs = resolve_metrics(model, metric_names)
+    return index, _evaluate(model, specs, point, sim_options)
+
+
+class _Progress:
+    def __init__(self, total, enabled, stream=None):
+        self.total, self.enabled = total, enabled
+        self.stream = stream or sys.stderr
+        self.t0 = time.perf_counter()
+        self.done = 0
+        self.last = 0.0
+
+    def step(self, n=1, force=False):
+        self.done += n
+        now = time.perf_counter()
+        if not self.enabled or (now - self.last < 0.2 and not force and self.done < self.total):
+            return
+        self.last = now
+        el = now - self.t0
+        rate = self.done / el if el > 0 else 0.0
+        left = (self.total - self.done) / rate if rate > 0 else float("inf")
+        width = 30
+        fill = int(width * self.done / max(self.total, 1))
+        eta = "--:--" if not math.isfinite(left) else f"{int(left) // 60:02d}:{int(left) % 60:02d}"
+        self.stream.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} "
+                          f"{rate:6.1f} pts/s  left {eta}")
+        if self.done >= self.total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _read_done(path: Path, params, metric_names) -> dict[int, dict]:
+    done = {}
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        expected = ["index"] + list(params) + list(metric_names) + ["error"]
+        if reader.fieldnames != expected:
+            raise ParameterError(f"cannot resume from '{path}': its columns {reader.fieldnames} "
+                                 f"differ from this sweep's {expected}")
+        for row in reader:
+            try:
+                done[int(row["index"])] = row
+            except (KeyError, ValueError):
+                continue  # a torn last line from an interrupted run
+    return done
+
+
+def sweep(model, grid: dict | None = None, points: list[dict] | None = None, metrics=None, *,
+          workers: int = 1, backend: str = "process", scheduler: str | None = None,
+          builder: Callable | None = None, out=None, resume: bool = False,
+          progress: bool | None = None, **sim_options) -> SweepResult:
+    """Simulate ``model`` at every point and reduce each run to its metrics.
+
+    grid: ``{name: values}`` (Cartesian product) or points: a list of ``{name: value}``.
+    metrics: names of the model's metrics (default: all) or ``{name: spec}``. workers,
+    backend ("process", "thread", "serial") or scheduler (Dask: "local" or an address).
+    out: CSV path written row by row; resume: skip points already in ``out``.
+    sim_options: t_end, n_out, rtol, atol, ... as for :meth:`Model.simulate`.
+    """
+    from .sensitivity import resolve_metrics
+    if (grid is None) == (points is None):
+        raise ParameterError("sweep needs either grid={name: values} or points=[{name: value}, ...]")
+    pts = grid_points(grid) if grid is not None else [dict(p) for p in points]
+    if not pts:
+        raise ParameterError("sweep: no points")
+    params = list(pts[0])
+    for p in pts:
+        if list(p) != params:
+            raise ParameterError("sweep: every point must set the same parameters")
+    for name in params:  # unknown or bound names: an error with a suggestion, before any work
+        if name not in model.defaults:
+            model.parameter_vector({name: 0.0})
+    specs = resolve_metrics(model, metrics)
+    metric_names = list(specs)
+    if backend not in ("process", "thread", "serial"):
+        raise ParameterError(f"sweep: backend must be 'process', 'thread' or 'serial', got {backend!r}")
+    if progress is None:
+        progress = sys.stderr.isatty()
+    rows: dict[int, dict] = {}
+    path = Path(out) if out is not None else None
+    fieldnames = ["index"] + params + metric_names + ["error"]
+    if path is not None and resume and path.exists():
+        rows = {i: _typed(r, params, metric_names) for i, r in _read_done(path, params, metric_names).items()}
+        fh = open(path, "a", newline="", encoding="utf-8")
+        writer = csv.DictWriter(fh, fieldnames=fieldnames)
+    elif path is not None:
+        fh = open(path, "w", newline="", encoding="utf-8")
+        writer = csv.DictWriter(fh, fieldnames=fieldnames)
+        writer.writeheader()
+        fh.flush()
+    else:
+        fh = writer = None
+    todo = [(i, p) for i, p in enumerate(pts) if i not in rows]
+    bar = _Progress(len(todo), progress)
+    wall = time.perf_counter()
+
+    def accept(index, res):
+        row = {"index": index, **pts[index], **res["metrics"], "error": res["error"]}
+        rows[index] = row
+        if writer is not None:
+            writer.writerow({k: (_fmt(v) if k != "error" else v) for k, v in row.items()})
+            fh.flush()
+        bar.step()
+
+    try:
+        if scheduler is not None:
+            _run_dask(model, builder, scheduler, todo, metric_names, sim_options, accept)
+        elif backend == "serial" or workers <= 1 or len(todo) <= 1:
+            for i, p in todo:
+                accept(i, _evaluate(model, specs, p, sim_options))
+        elif backend == "thread":
+            from concurrent.futures import ThreadPoolExecutor
+            from .simulate import Simulator
+            local = __import__("threading").local()
+
+            def run(item):
+                i, p = item
+                if not hasattr(local, "model"):  # one simulator (integrator set) per thread
+                    local.model = _ThreadModel(model, Simulator(model))
+                return i, _evaluate(local.model, specs, p, sim_options)
+
+            with ThreadPoolExecutor(workers) as ex:
+                for i, res in ex.map(run, todo):
+                    accept(i, res)
+        else:
+            import multiprocessing as mp
+            if "fork" not in mp.get_all_start_methods():
+                raise ParameterError("backend='process' needs fork (Linux, macOS); use 'thread'")
+            _WORKER.update(model=model, specs=specs, options=sim_options)
+            ctx = mp.get_context("fork")
+            chunk = max(1, len(todo) // (workers * 8))
+            with ctx.Pool(workers) as pool:
+                for i, res in pool.imap_unordered(_forked, todo, chunksize=chunk):
+                    accept(i, res)
+    finally:
+        if fh is not None:
+            fh.close()
+    return SweepResult(params, metric_names, list(rows.values()), grid, time.perf_counter() - wall,
+                       computed=len(todo))
+
+
+class _ThreadModel:
+    """The model with a simulator of its own (integrator objects are not shared)."""
+
+    def __init__(self, model, simulator):
+        self._model, self._sim = model, simulator
+
+    def simulate(self, params=None, t_end=None, t_eval=None, rtol=1e-8, atol=1e-10, **options):
+        return self._sim.run(params, t_end, t_eval, rtol, atol, **options)
+
+
+def _run_dask(model, builder, scheduler, todo, metric_names, sim_options, accept):
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ParameterError("the Dask scheduler needs the optional extra: "
+                             "pip install \"cedecouple[dask]\"") from None
+    if builder is not None:
+        recipe = ("builder", builder)
+    elif model.flat.source:
+        recipe = ("yaml", str(Path(model.flat.source).resolve()))
+    else:
+        raise ParameterError("a Dask sweep needs the model's YAML file or builder=<function "
+                             "returning the System>, so that each worker compiles it once")
+    cluster = None
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=min(2, os.cpu_count() or 1), threads_per_worker=1,
+                               processes=True, dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        futures = [client.submit(_dask_task, recipe, i, p, metric_names, sim_options, pure=False)
+                   for i, p in todo]
+        for fut in as_completed(futures):
+            i, res = fut.result()
+            accept(i, res)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return repr(v)
+    return v
+
+
+def _typed(row, params, metric_names):
+    out = {"index": int(row["index"]), "error": row.get("error", "")}
+    for k in params + metric_names:
+        try:
+            out[k] = float(row[k])
+        except (TypeError, ValueError):
+            out[k] = float("nan")
+    return out
