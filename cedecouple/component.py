@@ -68,16 +68,17 @@ class Parameter:
     def check(self, flat_name: str, value: float) -> None:
         """Raise ParameterError if ``value`` violates this parameter's bounds."""
         v = float(value)
+        unit = "" if self.unit in ("1", "") else f" {self.unit}"
         if math.isnan(v):
             raise ParameterError(f"parameter '{flat_name}' is NaN")
         if self.positive and not v > 0:
-            raise ParameterError(f"parameter '{flat_name}' must be positive, got {v:g} {self.unit}")
+            raise ParameterError(f"parameter '{flat_name}' must be positive, got {v:g}{unit}")
         if self.nonnegative and not v >= 0:
-            raise ParameterError(f"parameter '{flat_name}' must be non-negative, got {v:g} {self.unit}")
+            raise ParameterError(f"parameter '{flat_name}' must be non-negative, got {v:g}{unit}")
         if self.min is not None and v < self.min:
-            raise ParameterError(f"parameter '{flat_name}' must be >= {self.min:g} {self.unit}, got {v:g}")
+            raise ParameterError(f"parameter '{flat_name}' must be >= {self.min:g}{unit}, got {v:g}{unit}")
         if self.max is not None and v > self.max:
-            raise ParameterError(f"parameter '{flat_name}' must be <= {self.max:g} {self.unit}, got {v:g}")
+            raise ParameterError(f"parameter '{flat_name}' must be <= {self.max:g}{unit}, got {v:g}{unit}")
 
     def describe(self) -> str:
         d = "required" if self.default is None else f"{self.default:g}"

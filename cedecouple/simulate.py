@@ -82,6 +82,74 @@ class Simulator:
         self._grid_cache: dict = {}
         self._bridge_cache: dict = {}
 
+    def _run_static(self, grid, p, rtol, atol, wall) -> Result:
+        """A model without states: every variable is a function of time (and of the
+        algebraic states, solved at each sample). State events are located on time."""
+        m = self.model
+        e = m.no_events()
+        Z = np.zeros((len(grid), len(m.alg_names)))
+        E = np.zeros((len(grid), len(e)))
+        z = np.asarray(m.f_z0(p)).ravel()
+        x = np.zeros(0)
+        g_prev = None
+        for k, tk in enumerate(grid):
+            z = self.consistent_z(float(tk), x, z, p, e)
+            g = np.asarray(m.f_cond(tk, x, z, p, e)).ravel()
+            if g_prev is not None:
+                for i in range(len(m.event_names)):
+                    if e[i] >= Event.NOT_FIRED and self._crossed(i, g_prev[i], g[i]):
+                        zk = z
+                        e = e.copy()
+                        e[i] = brentq(lambda s: float(m.f_cond(s, x, self.consistent_z(s, x, zk, p, e),
+                                                               p, e)[i]), grid[k - 1], tk, xtol=1e-13)
+                        g = np.asarray(m.f_cond(tk, x, z, p, e)).ravel()
+            Z[k], E[k] = z, e
+            g_prev = g
+        values = self.evaluate(grid, np.zeros((len(grid), 0)), Z, p, E)
+        events = {name: (float(e[i]) if e[i] < Event.NOT_FIRED else None)
+                  for i, name in enumerate(m.event_names)}
+        stats = {"integrator": "none (no states)", "rtol": rtol, "atol": atol,
+                 "wall_time": _time.perf_counter() - wall}
+        return Result(grid, values, events, m.all_parameters(p), stats, model_name=m.name)
+
+    def consistent_z(self, t0, x, z_guess, p, e):
+        """Algebraic states that satisfy the algebraic equations at (t0, x).
+
+        Levenberg-Marquardt from the declared starts (robust where Newton's Jacobian is
+        singular, e.g. an orifice law at zero flow); the guess is kept if it fails."""
+        from scipy.optimize import root
+        m = self.model
+        if not len(z_guess):
+            return z_guess
+        if not hasattr(self, "_z_fun"):
+            zs = ca.SX.sym("z", len(z_guess))
+            args = ca.SX.sym("a", 1 + m.n_states + len(m.parameter_names) + len(m.event_names))
+            t_, x_ = args[0], args[1:1 + m.n_states]
+            p_ = args[1 + m.n_states:1 + m.n_states + len(m.parameter_names)]
+            e_ = args[1 + m.n_states + len(m.parameter_names):]
+            g = m.f_alg(t_, x_, zs, p_, e_)
+            self._z_fun = ca.Function("g", [zs, args], [g, ca.jacobian(g, zs)])
+        a = np.concatenate([[t0], x, p, e])
+
+        def fun(z):
+            g, J = self._z_fun(z, a)
+            return np.asarray(g).ravel(), np.asarray(J)
+
+        guess = np.asarray(z_guess, dtype=float)
+        best, best_res = guess, np.inf
+        # a singular Jacobian at the guess (q|q| at q = 0) stalls the solver: try nearby starts
+        for delta in (0.0, 1e-6, -1e-6, 1e-3, -1e-3, 1.0, -1.0):
+            start = guess + delta * np.maximum(1.0, np.abs(guess))
+            with np.errstate(all="ignore"):
+                sol = root(fun, start, jac=True, method="lm", options={"xtol": 1e-15, "ftol": 1e-15})
+                z = np.asarray(sol.x).ravel()
+                res = np.max(np.abs(fun(z)[0])) if np.all(np.isfinite(z)) else np.inf
+            if res < best_res:
+                best, best_res = z, res
+            if best_res <= 1e-10 * max(1.0, float(np.max(np.abs(fun(guess)[0])))):
+                break
+        return best if np.isfinite(best_res) else guess
+
     # -- integrators ----------------------------------------------------------------
     def _opts(self, rtol, atol, max_step, max_num_steps):
         o = {"abstol": atol, "reltol": rtol, "max_num_steps": int(max_num_steps)}
@@ -139,9 +207,11 @@ class Simulator:
         is_out = np.isin(det, grid)
 
         nx, nz = m.n_states, len(m.alg_names)
+        if nx == 0:
+            return self._run_static(grid, p, rtol, atol, wall)
         e = m.no_events()
         x = np.asarray(m.f_x0(p)).ravel()
-        z = np.asarray(m.f_z0(p)).ravel()
+        z = self.consistent_z(float(det[0]), x, np.asarray(m.f_z0(p)).ravel(), p, e)
         if not np.all(np.isfinite(x)):
             raise SimulationError(f"initial state of '{m.name}' is not finite: "
                                   + ", ".join(f"{n}={v}" for n, v in zip(m.state_names, x)))

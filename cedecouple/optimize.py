@@ -1,0 +1,279 @@
+"""Design optimisation with IPOPT and exact gradients from the sensitivities.
+
+Design variables are shared by several scenarios (models, each with its own fixed
+parameter values). Each is scaled to [0, 1] over its bounds, so a radius in metres and a
+pressure in pascals are of the same size to the solver. The objective is the worst case
+over the scenarios (an epigraph variable ``tau`` with ``f_s <= tau``) or a weighted sum;
+constraints ``metric <= value`` hold in every scenario. Each function evaluation is one
+simulation per scenario with forward-AD sensitivities of the metrics it needs
+(:func:`cedecouple.sensitivity.sensitivities`); IPOPT gets those exact gradients through
+a CasADi callback and approximates the Hessian (L-BFGS).
+
+A max or min metric is differentiable only piecewise (its active sample can jump);
+prefer the smooth ``ks_max`` aggregate for objectives and constraints.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .errors import ParameterError
+
+__all__ = ["Scenario", "optimize", "OptimizationResult", "parse_constraint"]
+
+
+@dataclass
+class Scenario:
+    """A compiled model with its own fixed parameter values and simulation settings."""
+
+    model: object
+    params: dict = field(default_factory=dict)
+    options: dict = field(default_factory=dict)
+    name: str = ""
+    metrics: dict | None = None  # ad-hoc metric specs {name: spec}, else the model's own
+
+
+def parse_constraint(text: str) -> tuple[str, float]:
+    """``"METRIC <= VALUE"`` -> (metric, value)."""
+    if "<=" not in text:
+        raise ParameterError(f"constraint '{text}': write \"METRIC <= VALUE\"")
+    name, _, value = text.partition("<=")
+    try:
+        return name.strip(), float(value)
+    except ValueError:
+        raise ParameterError(f"constraint '{text}': the bound must be a number") from None
+
+
+class OptimizationResult:
+    """Optimum, metrics before and after (per scenario), active constraints, status."""
+
+    def __init__(self, **kw):
+        self.__dict__.update(kw)
+
+    @property
+    def success(self) -> bool:
+        return self.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+    def to_dict(self) -> dict:
+        keys = ("optimum", "initial", "metrics", "metrics_initial", "objective", "iterations",
+                "status", "active_constraints", "evaluations", "wall_time", "bounds")
+        return {k: getattr(self, k) for k in keys}
+
+    def report(self) -> str:
+        lines = [f"status: {self.status} after {self.iterations} iterations "
+                 f"({self.evaluations} simulations per scenario, {self.wall_time:.1f} s)"]
+        w = max(len(n) for n in self.optimum)
+        for n, v in self.optimum.items():
+            lo, hi = self.bounds[n]
+            at = " (at lower bound)" if np.isclose(v, lo, rtol=1e-6) else \
+                 " (at upper bound)" if np.isclose(v, hi, rtol=1e-6) else ""
+            lines.append(f"  {n:<{w}} = {v:.6g}   (initial {self.initial[n]:.6g}, bounds {lo:g}..{hi:g}){at}")
+        lines.append("metrics (initial -> optimum):")
+        for s, vals in self.metrics.items():
+            for k, v in vals.items():
+                lines.append(f"  {s}: {k} = {self.metrics_initial[s][k]:.6g} -> {v:.6g}")
+        if self.active_constraints:
+            lines.append("active constraints: " + ", ".join(self.active_constraints))
+        return "\n".join(lines)
+
+
+class _Evaluator:
+    """Metric values and gradients of every scenario at a design point, cached."""
+
+    def __init__(self, scenarios, names, lo, hi, needed, log):
+        self.scenarios, self.names, self.lo, self.hi = scenarios, names, lo, hi
+        self.needed = needed
+        self.log = log
+        self.cache: dict[bytes, tuple] = {}
+        self.count = 0
+
+    def design(self, u):
+        return self.lo + np.asarray(u, dtype=float).ravel() * (self.hi - self.lo)
+
+    def __call__(self, u):
+        key = np.asarray(u, dtype=float).tobytes()
+        if key not in self.cache:
+            x = self.design(u)
+            vals, grads = [], []
+            for sc in self.scenarios:
+                params = {**sc.params, **dict(zip(self.names, x))}
+                S = sc.model.sensitivities(metrics=self._specs(sc), wrt=self.names, params=params,
+                                           **sc.options)
+                for m in self.needed:
+                    vals.append(S.values[m])
+                    grads.append([S.gradient[m][n] * (h - l) for n, l, h in zip(self.names, self.lo, self.hi)])
+            self.count += 1
+            v, g = np.array(vals), np.array(grads)
+            if self.log:
+                print(f"  evaluation {self.count}: " + ", ".join(f"{n}={val:.6g}" for n, val in zip(self.names, x))
+                      + " -> " + ", ".join(f"{val:.6g}" for val in v), file=sys.stderr)
+            if len(self.cache) > 64:
+                self.cache.clear()
+            self.cache[key] = (v, g)
+        return self.cache[key]
+
+    def _specs(self, sc):
+        if sc.metrics is None:
+            return list(self.needed)
+        return {m: sc.metrics[m] for m in self.needed}
+
+
+class _Fun(ca.Callback):
+    def __init__(self, ev, n_in, n_out):
+        ca.Callback.__init__(self)
+        self.ev, self.n_in, self.n_out = ev, n_in, n_out
+        self.construct("metrics", {"enable_fd": False})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.n_in, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(self.n_out, 1)
+
+    def eval(self, args):
+        return [ca.DM(self.ev(np.asarray(args[0]))[0])]
+
+    def has_jacobian(self):
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._jac = _Jac(self.ev, self.n_in, self.n_out, name, opts)
+        return self._jac
+
+
+class _Jac(ca.Callback):
+    def __init__(self, ev, n_in, n_out, name, opts):
+        ca.Callback.__init__(self)
+        self.ev, self.n_in, self.n_out = ev, n_in, n_out
+        self.construct(name, opts)
+
+    def get_n_in(self):
+        return 2
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.n_in, 1) if i == 0 else ca.Sparsity.dense(self.n_out, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(self.n_out, self.n_in)
+
+    def eval(self, args):
+        return [ca.DM(self.ev(np.asarray(args[0]))[1])]
+
+
+def optimize(scenarios, vary: dict[str, tuple[float, float]], minimize: str, subject_to=(),
+             worst_case: bool = True, weights=None, initial: dict | None = None,
+             max_iter: int = 50, tol: float = 1e-6, log: bool = True) -> OptimizationResult:
+    """Minimise ``minimize`` over the design variables ``vary`` ({name: (lo, hi)}).
+
+    scenarios: Scenario objects (or compiled models) sharing the design variables.
+    subject_to: ``[("metric", bound), ...]`` or strings ``"metric <= value"``, in every
+    scenario. worst_case (default) minimises the largest objective over the scenarios;
+    otherwise the weighted sum with ``weights`` (default equal). initial: starting design
+    (default: the first scenario's parameter values).
+    """
+    wall = time.perf_counter()
+    scenarios = [s if isinstance(s, Scenario) else Scenario(s) for s in scenarios]
+    if not scenarios:
+        raise ParameterError("optimize needs at least one scenario")
+    for k, sc in enumerate(scenarios):
+        sc.name = sc.name or f"{sc.model.name}" + (f"[{k}]" if len(scenarios) > 1 else "")
+    names = list(vary)
+    if not names:
+        raise ParameterError("optimize needs at least one design variable (vary={name: (lo, hi)})")
+    lo = np.array([float(vary[n][0]) for n in names])
+    hi = np.array([float(vary[n][1]) for n in names])
+    if np.any(hi <= lo):
+        bad = names[int(np.flatnonzero(hi <= lo)[0])]
+        raise ParameterError(f"design variable '{bad}': the upper bound must exceed the lower one")
+    for sc in scenarios:
+        for n in names:
+            if n not in sc.model.parameter_names:
+                sc.model.parameter_vector({n: 1.0})  # raises with a suggestion
+    cons = [parse_constraint(c) if isinstance(c, str) else (c[0], float(c[1])) for c in subject_to]
+    needed = [minimize] + [c for c, _ in cons if c != minimize]
+    ns, nm = len(scenarios), len(needed)
+    if weights is None:
+        weights = np.ones(ns) / ns
+    weights = np.asarray(weights, dtype=float)
+    if weights.size != ns:
+        raise ParameterError(f"{ns} scenarios but {weights.size} weights")
+    x0 = np.array([float((initial or {}).get(n, scenarios[0].model.all_parameters(
+        scenarios[0].model.parameter_vector(scenarios[0].params))[n])) for n in names])
+    u0 = np.clip((x0 - lo) / (hi - lo), 0.0, 1.0)
+    ev = _Evaluator(scenarios, names, lo, hi, needed, log)
+    v0, _ = ev(u0)
+    metrics_initial = _per_scenario(v0, scenarios, needed)
+    scale = max(abs(v0[0::nm]).max(), 1e-12)  # objective scale: initial magnitude
+    F = _Fun(ev, len(names), ns * nm)
+    u = ca.MX.sym("u", len(names))
+    vals = F(u)
+    obj_s = [vals[s * nm] / scale for s in range(ns)]
+    g, lbg, ubg = [], [], []
+    if worst_case and ns > 1:
+        tau = ca.MX.sym("tau")
+        xvar = ca.vertcat(u, tau)
+        f = tau
+        for o in obj_s:
+            g.append(o - tau)
+            lbg.append(-np.inf)
+            ubg.append(0.0)
+        x_init = np.append(u0, max(v0[0::nm]) / scale)
+        lbx, ubx = np.append(np.zeros(len(names)), -np.inf), np.append(np.ones(len(names)), np.inf)
+    else:
+        xvar = u
+        f = sum(w * o for w, o in zip(weights, obj_s))
+        x_init, lbx, ubx = u0, np.zeros(len(names)), np.ones(len(names))
+    for s in range(ns):
+        for cname, bound in cons:
+            k = needed.index(cname)
+            cs = max(abs(bound), 1e-12)
+            g.append((vals[s * nm + k] - bound) / cs)
+            lbg.append(-np.inf)
+            ubg.append(0.0)
+    nlp = {"x": xvar, "f": f, "g": ca.vertcat(*g) if g else ca.MX(0, 1)}
+    opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
+            "ipopt.tol": tol, "ipopt.print_level": 5 if log else 0, "print_time": False,
+            "ipopt.sb": "yes"}
+    solver = ca.nlpsol("design", "ipopt", nlp, opts)
+    sol = solver(x0=x_init, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    st = solver.stats()
+    u_opt = np.clip(np.asarray(sol["x"]).ravel()[:len(names)], 0.0, 1.0)
+    v_opt, _ = ev(u_opt)
+    x_opt = ev.design(u_opt)
+    metrics_opt = _per_scenario(v_opt, scenarios, needed)
+    active = []
+    for s, sc in enumerate(scenarios):
+        for cname, bound in cons:
+            val = v_opt[s * nm + needed.index(cname)]
+            if val >= bound - 1e-4 * max(abs(bound), 1e-12):
+                active.append(f"{sc.name}: {cname} <= {bound:g} (value {val:.6g})")
+    for n, v, l_, h_ in zip(names, x_opt, lo, hi):
+        if np.isclose(v, l_, rtol=1e-6) or np.isclose(v, h_, rtol=1e-6):
+            active.append(f"bound on {n}")
+    return OptimizationResult(
+        optimum=dict(zip(names, map(float, x_opt))), initial=dict(zip(names, map(float, x0))),
+        bounds={n: (float(l_), float(h_)) for n, l_, h_ in zip(names, lo, hi)},
+        metrics=metrics_opt, metrics_initial=metrics_initial,
+        objective=float(max(v_opt[0::nm]) if worst_case else np.dot(weights, v_opt[0::nm])),
+        iterations=int(st.get("iter_count", 0)), status=str(st.get("return_status", "unknown")),
+        active_constraints=active, evaluations=ev.count, wall_time=time.perf_counter() - wall)
+
+
+def _per_scenario(v, scenarios, needed):
+    nm = len(needed)
+    return {sc.name: {m: float(v[s * nm + k]) for k, m in enumerate(needed)}
+            for s, sc in enumerate(scenarios)}

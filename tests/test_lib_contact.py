@@ -1,0 +1,221 @@
+"""Contact laws against closed forms: Hunt-Crossley restitution, Kelvin-Voigt half-oscillation.
+
+A mass on the -x side of the contact (flange_a) hits a fixed wall (flange_b) with the
+velocity v_in; its penetration is d = s - s_wall and d' = v.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+from scipy.optimize import brentq
+
+from cedecouple import ParameterError, System
+from cedecouple.library import Fixed, HuntCrossleyContact, KelvinVoigtStop, Mass, Position
+
+RTOL, ATOL = 1e-10, 1e-12
+D0 = 1e-4  # initial clearance [m]: first touch at t = D0 / v_in
+
+
+def impact(contact, m, v_in, t_end, n_out=4001, wall=0.0):
+    """A mass flying at v_in toward a wall at ``wall`` through ``contact``; result."""
+    s = System("impact")
+    s.add("mass", Mass(m=m, s0=wall - D0, v0=v_in))
+    s.add("c", contact)
+    s.add("wall", Fixed(s0=wall))
+    s.connect("mass.flange_b", "c.flange_a")
+    s.connect("c.flange_b", "wall.flange")
+    model = s.compile()
+    return model.simulate(t_end=t_end, n_out=n_out, rtol=RTOL, atol=ATOL)
+
+
+# ---------------------------------------------------------------- Hunt-Crossley
+def hc_exit_velocity(lam, v_in):
+    """Exact exit velocity of m d'' = -k d^n (1 + lam d') from d = 0, d' = v_in > 0.
+
+    In the phase plane m v dv/dd = -k d^n (1 + lam v), so
+    m g(v) + k d^(n+1)/(n+1) is constant with g(v) = v/lam - ln(1 + lam v)/lam^2;
+    at exit d = 0 again: g(v_out) = g(v_in) with -1/lam < v_out < 0.
+    """
+    def g(v):
+        return v / lam - math.log1p(lam * v) / lam ** 2
+
+    target = g(v_in)
+    return brentq(lambda v: g(v) - target, -(1 - 1e-12) / lam, -1e-15, xtol=1e-16, rtol=1e-15)
+
+
+@pytest.mark.parametrize("lam_v", [0.1, 0.5, 2.0])
+def test_hunt_crossley_restitution_exact(lam_v):
+    m, k, v_in, n = 0.05, 1e6, 0.5, 1.5
+    lam = lam_v / v_in
+    r = impact(HuntCrossleyContact(k=k, chi=lam * k, n=n), m, v_in, t_end=0.012)
+    v_out = hc_exit_velocity(lam, v_in)
+    assert r["c.d"][-1] < 0, "the mass must have left the wall"
+    assert r["mass.v"][-1] == pytest.approx(v_out, rel=1e-6)
+    e = -v_out / v_in
+    assert 0 < e < 1
+
+
+def test_hunt_crossley_small_damping_matches_hunt_crossley_relation():
+    # Hunt & Crossley (1975): chi = (3/2) alpha k with alpha = (1 - e)/v_in for e near 1,
+    # i.e. 1 - e = (2/3) (chi/k) v_in to first order in (chi/k) v_in
+    m, k, v_in = 0.05, 1e6, 0.5
+    lam = 0.006 / v_in
+    r = impact(HuntCrossleyContact(k=k, chi=lam * k), m, v_in, t_end=0.012)
+    e = -r["mass.v"][-1] / v_in
+    assert (1 - e) == pytest.approx(2 / 3 * lam * v_in, rel=0.01)
+
+
+def test_hunt_crossley_law_sign_and_dissipated_energy():
+    m, k, n, v_in = 0.05, 1e6, 1.5, 0.5
+    chi = 1.0 * k
+    t_end = 0.012
+    r = impact(HuntCrossleyContact(k=k, chi=chi, n=n), m, v_in, t_end=t_end, n_out=40001)
+    d, v, F = r["c.d"], r["mass.v"], r["c.F"]
+    inside = d > 0
+    assert inside.sum() > 1000
+    # the law itself, at every sample, and exactly zero outside contact
+    law = k * d[inside] ** n + chi * d[inside] ** n * v[inside]
+    np.testing.assert_allclose(F[inside], law, rtol=1e-9, atol=1e-9 * F.max())
+    assert np.all(F[~inside] == 0.0)
+    assert F.min() >= 0.0
+    # it pushes the flanges apart: the mass (on flange_a) is pushed in -x
+    np.testing.assert_allclose(r["c.flange_a.f"], F, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r["mass.flange_b.f"], -F, rtol=0, atol=1e-12)
+    # dissipated energy = integral of the damping force times d' = loss of kinetic energy
+    p_diss = np.where(inside, chi * np.maximum(d, 0) ** n * v ** 2, 0.0)
+    dissipated = np.trapezoid(p_diss, r.t)
+    ke_loss = 0.5 * m * (v_in ** 2 - r["mass.v"][-1] ** 2)
+    assert ke_loss > 0.1 * 0.5 * m * v_in ** 2
+    assert dissipated == pytest.approx(ke_loss, rel=1e-6)
+
+
+def test_hunt_crossley_gap_and_clamp():
+    # a wall at 0.3 m, and a gap of 2 mm: first touch when the mass reaches 0.302 m
+    m, k, v_in, gap = 0.05, 1e6, 0.5, 0.002
+    s = System("gap")
+    s.add("mass", Mass(m=m, s0=0.3, v0=v_in))
+    s.add("c", HuntCrossleyContact(k=k, chi=0.0, gap=gap))
+    s.add("wall", Fixed(s0=0.3))
+    s.connect("mass.flange_b", "c.flange_a")
+    s.connect("c.flange_b", "wall.flange")
+    r = s.compile().simulate(t_end=0.012, n_out=6001, rtol=RTOL, atol=ATOL)
+    first = np.flatnonzero(r["c.F"] > 0)[0]
+    assert r.t[first - 1] - 1e-12 <= gap / v_in <= r.t[first] + 1e-12
+    assert r["mass.v"][-1] == pytest.approx(-v_in, rel=1e-7)  # elastic: e = 1
+
+
+def test_hunt_crossley_never_pulls():
+    # the wall withdraws faster than 1/lam: k + chi d' < 0 while d > 0; the force is 0
+    m, k, lam = 0.05, 1e6, 2.0
+    s = System("pull")
+    s.add("mass", Mass(m=m, s0=0.0))
+    s.add("c", HuntCrossleyContact(k=k, chi=lam * k))
+    s.add("wall", Position(function=lambda t: -1e-3 + 1.0 * t))  # d = 1e-3 - t, d' = -1
+    s.connect("mass.flange_b", "c.flange_a")
+    s.connect("c.flange_b", "wall.flange")
+    r = s.compile().simulate(t_end=2e-3, n_out=201, rtol=RTOL, atol=ATOL)
+    d = r["c.d"]
+    unclamped = k * np.maximum(d, 0) ** 1.5 * (1 + lam * (r["mass.v"] - 1.0))
+    assert np.any((d > 0) & (unclamped < 0))
+    assert np.all(r["c.F"] == 0.0)
+    np.testing.assert_allclose(r["mass.s"], 0.0, atol=1e-15)
+
+
+# ---------------------------------------------------------------- Kelvin-Voigt
+def kv_closed_form(m, k, c, v_in):
+    """Half-oscillation of m d'' = -(k d + c d') from d = 0, d' = v_in, until the force
+    k d + c d' reaches zero (the stop cannot pull): end time, d and d' there."""
+    w0 = math.sqrt(k / m)
+    sigma = c / (2 * m)
+    wd = math.sqrt(w0 ** 2 - sigma ** 2)
+    # k d + c d' = 0  <=>  (k - c sigma) sin(wd t) + c wd cos(wd t) = 0
+    t_end = (math.pi - math.atan2(c * wd, k - c * sigma)) / wd
+    ex = math.exp(-sigma * t_end)
+    d = v_in / wd * ex * math.sin(wd * t_end)
+    v = v_in * ex * (math.cos(wd * t_end) - sigma / wd * math.sin(wd * t_end))
+    return t_end, d, v
+
+
+def test_kelvin_voigt_contact_duration_and_exit_velocity():
+    m, k, c, v_in = 0.1, 1e5, 20.0, 0.5
+    t_touch = D0 / v_in
+    t_f, d_f, v_out = kv_closed_form(m, k, c, v_in)
+    assert d_f > 0 and v_out < 0  # the force vanishes before the mass leaves
+    t_sep = t_f + d_f / -v_out  # afterwards the mass flies free at v_out
+    r = impact(KelvinVoigtStop(k=k, c=c), m, v_in, t_end=0.006, n_out=6001)
+    assert r["mass.v"][-1] == pytest.approx(v_out, rel=1e-6)
+    # the force jumps to c v_in at first touch (paper's law)
+    first = np.flatnonzero(r["c.F"] > 0)[0]
+    assert r.t[first - 1] - 1e-12 <= t_touch <= r.t[first] + 1e-12
+    assert r["c.F"][first] == pytest.approx(c * v_in, rel=0.05)
+    # end of the force: last sample with F > 0, first with F = 0
+    last = np.flatnonzero(r["c.F"] > 0)[-1]
+    assert r.t[last] <= t_touch + t_f <= r.t[last + 1]
+    # separation: d is linear in t after the force vanished, so interpolation is exact
+    d = r["c.d"]
+    j = np.flatnonzero((d[:-1] > 0) & (d[1:] <= 0))[-1]
+    t_zero = r.t[j] + d[j] / (d[j] - d[j + 1]) * (r.t[j + 1] - r.t[j])
+    assert t_zero == pytest.approx(t_touch + t_sep, rel=1e-7)
+    assert r["c.F"].min() >= 0.0
+
+
+def test_kelvin_voigt_continuous_variant():
+    """ElastoGap-style bound: F = 2 k d while c d' > k d, then k d + c d' until it is 0."""
+    m, k, c, v_in = 0.1, 1e5, 20.0, 0.5
+    # phase 1: m d'' = -2 k d until c d' = k d
+    w1 = math.sqrt(2 * k / m)
+    t1 = math.atan(c * w1 / k) / w1
+    y1 = np.array([v_in / w1 * math.sin(w1 * t1), v_in * math.cos(w1 * t1)])
+    # phase 2: m d'' = -(k d + c d') until k d + c d' = 0
+    A = np.array([[0.0, 1.0], [-k / m, -c / m]])
+
+    def force(tau):
+        y = expm(A * tau) @ y1
+        return k * y[0] + c * y[1]
+
+    t2 = brentq(force, 1e-6, math.pi / math.sqrt(k / m), xtol=1e-15)
+    v_out = (expm(A * t2) @ y1)[1]
+
+    r = impact(KelvinVoigtStop(k=k, c=c, continuous=True), m, v_in, t_end=0.006, n_out=6001)
+    assert r["mass.v"][-1] == pytest.approx(v_out, rel=1e-6)
+    F, d = r["c.F"], r["c.d"]
+    first = np.flatnonzero(F > 0)[0]
+    # no jump at first touch: the force at the first sample in contact is small
+    assert F[first] < 0.02 * c * v_in
+    assert np.all(F <= 2 * k * np.maximum(d, 0) * (1 + 1e-12) + 1e-12)
+    assert F.min() >= 0.0
+    # it differs from the paper's law (which is the default)
+    r0 = impact(KelvinVoigtStop(k=k, c=c), m, v_in, t_end=0.006, n_out=6001)
+    assert abs(r0["mass.v"][-1] - r["mass.v"][-1]) > 1e-3
+
+
+# ---------------------------------------------------------------- parameters
+@pytest.mark.parametrize("cls,kw,name", [
+    (HuntCrossleyContact, {"k": 0.0}, "k"),
+    (HuntCrossleyContact, {"chi": -1.0}, "chi"),
+    (HuntCrossleyContact, {"n": 0.5}, "n"),
+    (KelvinVoigtStop, {"k": -1.0}, "k"),
+    (KelvinVoigtStop, {"c": -1.0}, "c"),
+])
+def test_contact_parameter_errors_name_the_parameter(cls, kw, name):
+    with pytest.raises(ParameterError, match=rf"\.{name}'"):
+        cls(**kw)
+
+
+def test_contact_parameter_error_at_simulation_names_the_flat_parameter():
+    s = System("impact")
+    s.add("mass", Mass(m=0.1, s0=-D0, v0=0.5))
+    s.add("stop", KelvinVoigtStop())
+    s.add("wall", Fixed())
+    s.connect("mass.flange_b", "stop.flange_a")
+    s.connect("stop.flange_b", "wall.flange")
+    model = s.compile()
+    with pytest.raises(ParameterError, match=r"'stop\.k' must be positive"):
+        model.simulate({"stop.k": 0.0}, t_end=1e-3)
+
+
+def test_kelvin_voigt_option_must_be_boolean():
+    with pytest.raises(ValueError, match="continuous"):
+        KelvinVoigtStop(continuous="yes")
