@@ -12,6 +12,7 @@ from .model import Model
 from .result import Result
 from .system import System
 from . import library
+from .yamlio import load
 
 __version__ = "0.1.0"
 
@@ -19,5 +20,5 @@ __all__ = [
     "System", "Component", "Parameter", "Option", "Variable", "State", "Event", "Model",
     "Result", "library", "CedecoupleError", "ModelError", "ParameterError",
     "PortConnectionError", "SimulationError", "StructuralSingularityError",
-    "WellPosednessError", "__version__",
+    "WellPosednessError", "load", "__version__",
 ]

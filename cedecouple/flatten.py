@@ -8,6 +8,8 @@ unconnected through zero), state events and time events.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -102,14 +104,31 @@ class FlatModel:
     source: str | None = None
 
 
+@contextlib.contextmanager
+def gc_paused():
+    """Pause Python's cyclic garbage collector while a model is built.
+
+    Flattening and compiling create hundreds of thousands of small, acyclic objects
+    (CasADi proxies); without the pause, full collections make the build time grow
+    faster than the model size. The previous state is restored on exit."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def flatten(system: System) -> FlatModel:
     """Flatten ``system``: instantiate every symbol and expand every connection."""
-    fm = FlatModel(system.name, ca.SX.sym("time"))
-    fm.source = system.source
-    connections: list[tuple[str, str]] = []
-    _flatten_system(system, "", {}, fm, connections)
-    _expand_connections(fm, connections)
-    _collect_outputs(system, "", fm)
+    with gc_paused():
+        fm = FlatModel(system.name, ca.SX.sym("time"))
+        fm.source = system.source
+        connections: list[tuple[str, str]] = []
+        _flatten_system(system, "", {}, fm, connections)
+        _expand_connections(fm, connections)
+        _collect_outputs(system, "", fm)
     return fm
 
 
@@ -183,11 +202,27 @@ def _add_param(fm: FlatModel, name: str, sym, decl: Parameter, value, owner: str
         raise ParameterError(f"parameter '{name}' has no value and no default; set it")
     fp = FlatParameter(name, sym, decl, owner=owner)
     if isinstance(value, ca.SX) and not value.is_constant():
+        _check_bound(fm, name, value, owner)
         fp.expr = value
     else:
         fp.value = float(ca.DM(value)) if isinstance(value, ca.SX) else float(value)
         decl.check(name, fp.value)
     fm.parameters[name] = fp
+
+
+def _check_bound(fm: FlatModel, name: str, value: ca.SX, owner: str) -> None:
+    """A bound parameter may refer only to parameters flattened before it."""
+    for s in ca.symvar(value):
+        fp = fm.parameters.get(s.name())
+        if fp is not None and fp.symbol.element_hash() == s.element_hash():
+            continue
+        sys_name, colon, pname = s.name().partition(":")
+        what = (f"parameter '{pname}' of system '{sys_name}'" if colon else f"the symbol '{s.name()}'")
+        raise ModelError(
+            f"parameter '{name}' is set to {value}, which uses {what}, not a parameter of "
+            "the system that holds it. A value may use only the parameters of its own system "
+            "(declared before it, with System.parameter); pass an outer parameter down "
+            "with add(name, subsystem, params={...})")
 
 
 def _instantiate(comp: Component, path: str, overrides: dict[str, Any], local: dict,
@@ -245,7 +280,8 @@ def _instantiate(comp: Component, path: str, overrides: dict[str, Any], local: d
     eqs = comp.equations(scope)
     items = eqs.items() if isinstance(eqs, dict) else enumerate(eqs, 1)
     for label, res in items:
-        res = ca.SX(res)
+        if not isinstance(res, ca.SX):
+            res = ca.SX(res)
         if res.numel() != 1:
             for k in range(res.numel()):
                 fm.equations.append(FlatEquation(res[k], path, f"{label}[{k}]"))
@@ -280,6 +316,10 @@ def _expand_connections(fm: FlatModel, connections: list[tuple[str, str]]) -> No
     sets: dict[str, list[str]] = {}
     for p in fm.port_symbols:  # insertion order: deterministic
         sets.setdefault(find(p), []).append(p)
+    # equations are listed in order now and their residuals computed at the end, all
+    # differences in one vector operation and all sums in one sparse product
+    diff_eqs, diff_a, diff_b = [], [], []
+    sum_eqs, sum_rows, sum_syms = [], [], []
     for members in sets.values():
         fm.connection_sets.append(members)
         decl0 = fm.port_decls[members[0]]
@@ -303,16 +343,35 @@ def _expand_connections(fm: FlatModel, connections: list[tuple[str, str]]) -> No
             src = fm.port_symbols[outs[0]]["u"]
             for m in members:
                 if m != outs[0]:
-                    fm.equations.append(FlatEquation(fm.port_symbols[m]["u"] - src, "connection",
-                                                     f"{m}.u = {outs[0]}.u"))
+                    eq = FlatEquation(None, "connection", f"{m}.u = {outs[0]}.u")
+                    fm.equations.append(eq)
+                    diff_eqs.append(eq)
+                    diff_a.append(fm.port_symbols[m]["u"])
+                    diff_b.append(src)
             continue
         names = ", ".join(members)
         for pv in ptype.variables:
             syms = [fm.port_symbols[m][pv.name] for m in members]
             if pv.kind == "across":
                 for m, s in zip(members[1:], syms[1:]):
-                    fm.equations.append(FlatEquation(s - syms[0], "connection",
-                                                     f"{m}.{pv.name} = {members[0]}.{pv.name}"))
+                    eq = FlatEquation(None, "connection", f"{m}.{pv.name} = {members[0]}.{pv.name}")
+                    fm.equations.append(eq)
+                    diff_eqs.append(eq)
+                    diff_a.append(s)
+                    diff_b.append(syms[0])
             elif pv.kind == "through":
-                fm.equations.append(FlatEquation(ca.sum1(ca.vertcat(*syms)), "connection",
-                                                 f"sum of {pv.name} at ({names}) = 0"))
+                eq = FlatEquation(None, "connection", f"sum of {pv.name} at ({names}) = 0")
+                fm.equations.append(eq)
+                sum_rows.extend([len(sum_eqs)] * len(syms))
+                sum_eqs.append(eq)
+                sum_syms.extend(syms)
+    if diff_eqs:
+        res = ca.vertsplit(ca.vertcat(*diff_a) - ca.vertcat(*diff_b))
+        for eq, r in zip(diff_eqs, res):
+            eq.residual = r
+    if sum_eqs:
+        S = ca.DM(ca.Sparsity.triplet(len(sum_eqs), len(sum_syms), sum_rows,
+                                      list(range(len(sum_syms)))), 1.0)
+        res = ca.vertsplit(ca.mtimes(S, ca.vertcat(*sum_syms)))
+        for eq, r in zip(sum_eqs, res):
+            eq.residual = r

@@ -147,7 +147,10 @@ def build_graph(model, plan) -> Graph:
             if slope == 0.0:
                 raise SimulationError(f"condition {i} ({step[0]}) is tangential at "
                                       f"t = {fref[-1] + T_num:.9g} s: its time is not differentiable")
-            T = T_num - G(T_num, x, z, P, Ev(), t_a) / slope
+            # the nominal residual is subtracted so that the value is the located time
+            # exactly (strictly past the crossing); the derivative is the IFT one
+            g_nom = float(_numeric(G, plan, model, T_num, x, z, P, Ev(), t_a))
+            T = T_num - (G(T_num, x, z, P, Ev(), t_a) - g_nom) / slope
             x, z = sim.bridge_call(x, z, ca.vertcat(P, Ev()), t_a, T, ko)
             step_times[step_no] = t_a + T
             if step[0] == "event":
@@ -173,106 +176,47 @@ def _numeric(fn, plan, model, T_num, x, z, P, E, t_a):
 
 # ---------------------------------------------------------------------------- metrics
 
-def _samples(result, spec, event_time) -> np.ndarray:
-    """Indices of the samples a reduction runs over (window, after an event)."""
-    t = result.t
-    mask = np.ones(t.shape, dtype=bool)
-    if spec.get("window") is not None:
-        t0, t1 = spec["window"]
-        mask &= (t >= float(t0)) & (t <= float(t1))
-    if spec.get("after") is not None:
-        te = event_time(spec["after"])
-        mask &= (t >= te) if te is not None else np.zeros_like(mask)
-    return np.flatnonzero(mask)
+def metric_expression(graph: Graph, result, metric):
+    """A :class:`~cedecouple.metrics.Metric` as an MX expression of ``graph.P``.
 
-
-REDUCTIONS = ("max", "min", "final", "event", "at_event", "ks_max", "ks_min")
-
-
-def metric_kind(spec: dict) -> str:
-    kinds = [k for k in REDUCTIONS if k in spec]
-    if len(kinds) != 1:
-        from .errors import ModelError, suggest
-        raise ModelError(f"metric {spec!r} needs exactly one of {', '.join(REDUCTIONS)}"
-                         + (suggest(next(iter(spec), ""), REDUCTIONS) if not kinds else ""))
-    return kinds[0]
-
-
-def metric_expression(graph: Graph, result, prefix: str, spec: dict):
-    """The metric as an MX expression of ``graph.P`` (NaN constant if it is undefined).
-
-    A max or min is the sampled extreme, differentiated at its active sample (where the
-    extreme is attained on the output grid); ``ks_max`` / ``ks_min`` is the smooth
-    Kreisselmeier-Steinhauser aggregate (1/rho) log(sum exp(rho v_k)) with sharpness
-    ``rho`` (spec key ``sharpness``, in the inverse unit of the quantity) over the same
-    samples, normalised by the number of samples so that it tends to the max from below.
+    Same rules as :func:`cedecouple.metrics.evaluate_metric` (NaN constant where it is
+    undefined). A max or min is the sampled extreme, differentiated at its active sample
+    (the output sample where the extreme is attained), so its gradient is that of a
+    fixed sample; where the active sample jumps when a parameter changes, the metric is
+    not differentiable. ``ks_max`` / ``ks_min`` is the smooth Kreisselmeier-Steinhauser
+    aggregate over the same samples.
     """
+    from .metrics import DEFAULT_SHARPNESS, sample_indices
     m = graph.model
-    kind = metric_kind(spec)
-
-    def event_index(name):
-        full = prefix + name
-        if full not in m.event_names:
-            from .errors import ModelError, suggest
-            raise ModelError(f"no event '{full}'." + suggest(full, m.event_names))
-        return m.event_names.index(full)
-
-    def event_time(name):
-        return result.events.get(prefix + name)
-
-    if kind == "event":
-        i = event_index(spec["event"])
-        if result.events[m.event_names[i]] is None:
+    kind = metric.kind
+    if kind in ("event", "at_event"):
+        i = m.event_names.index(metric.event)
+        if result.events[metric.event] is None:
             return ca.MX(np.nan)
-        return graph.final_e[i]
-    if kind == "at_event":
-        i = event_index(spec["at_event"])
-        if result.events[m.event_names[i]] is None:
+        return graph.final_e[i] if kind == "event" else graph.at_event(i, metric.of)
+    V = graph.variables()[graph.row(metric.of), :]
+    t = np.asarray(result.t)
+    if kind == "at_time":
+        if not t[0] - 1e-12 <= metric.time <= t[-1] + 1e-12:
             return ca.MX(np.nan)
-        return graph.at_event(i, prefix + spec["of"])
-    name = prefix + spec[kind]
-    row = graph.row(name)
-    V = graph.variables()[row, :]
-    idx = _samples(result, spec, event_time)
+        k = int(np.clip(np.searchsorted(t, metric.time) - 1, 0, len(t) - 2))
+        w = (metric.time - t[k]) / (t[k + 1] - t[k])
+        return (1 - w) * V[k] + w * V[k + 1]
+    idx = sample_indices(metric, result)
     if idx.size == 0:
         return ca.MX(np.nan)
-    vals = result[name][idx]
+    vals = np.asarray(result[metric.of])[idx]
     if kind == "final":
         return V[int(idx[-1])]
+    if kind == "initial":
+        return V[int(idx[0])]
     if kind in ("max", "min"):
-        k = int(idx[np.argmax(vals)] if kind == "max" else idx[np.argmin(vals)])
-        return V[k]
-    rho = float(spec.get("sharpness", 100.0))
+        return V[int(idx[np.argmax(vals)] if kind == "max" else idx[np.argmin(vals)])]
+    rho = metric.sharpness or DEFAULT_SHARPNESS
     sign = 1.0 if kind == "ks_max" else -1.0
     ref = float(np.max(sign * vals))
     sel = ca.horzcat(*[V[int(k)] for k in idx])
     return sign * (ref + ca.log(ca.sum2(ca.exp(rho * (sign * sel - ref))) / idx.size) / rho)
-
-
-def metric_value(result, prefix: str, spec: dict) -> float:
-    """The metric on a numeric Result, with the same rules as :func:`metric_expression`."""
-    kind = metric_kind(spec)
-    if kind == "event":
-        te = result.events.get(prefix + spec["event"])
-        return float("nan") if te is None else float(te)
-    if kind == "at_event":
-        vals = result.event_values.get(prefix + spec["at_event"])
-        return float("nan") if vals is None else float(vals[prefix + spec["of"]])
-    name = prefix + spec[kind]
-    idx = _samples(result, spec, lambda n: result.events.get(prefix + n))
-    if idx.size == 0:
-        return float("nan")
-    vals = result[name][idx]
-    if kind == "final":
-        return float(vals[-1])
-    if kind == "max":
-        return float(vals.max())
-    if kind == "min":
-        return float(vals.min())
-    rho = float(spec.get("sharpness", 100.0))
-    sign = 1.0 if kind == "ks_max" else -1.0
-    ref = float(np.max(sign * vals))
-    return float(sign * (ref + np.log(np.sum(np.exp(rho * (sign * vals - ref))) / idx.size) / rho))
 
 
 # ---------------------------------------------------------------------------- API
@@ -308,34 +252,32 @@ class Sensitivities:
         return "\n".join(lines)
 
 
-def resolve_metrics(model, metrics) -> dict[str, tuple[str, dict]]:
-    """Metric names (the model's own) or ad-hoc specs {name: spec} -> (prefix, spec)."""
+def resolve_metrics(model, metrics) -> dict:
+    """Metric names (the model's own) or ad-hoc specs ``{name: spec}`` -> Metric objects,
+    checked against the model's variables, outputs and events."""
     from .errors import ModelError, suggest
-    declared = {name: _as_spec(v) for name, v in model.flat.metrics.items()}
+    from .metrics import check_metric, parse_metric, parse_metrics
+    declared = parse_metrics(model.flat.metrics)
     if metrics is None:
-        return declared
-    if isinstance(metrics, str):
-        metrics = [metrics]
-    out = {}
-    items = metrics.items() if isinstance(metrics, dict) else [(m, None) for m in metrics]
-    for name, spec in items:
-        if spec is None:
-            if name not in declared:
-                raise ModelError(f"model '{model.name}' has no metric '{name}'."
-                                 + suggest(name, declared)
-                                 + (f" Metrics: {', '.join(declared)}" if declared else ""))
-            out[name] = declared[name]
-        else:
-            out[name] = ("", dict(spec))
-    return out
-
-
-def _as_spec(v):
-    """(prefix, spec) where spec is a dict, whatever object the loader stored."""
-    prefix, spec = v if isinstance(v, tuple) else ("", v)
-    if hasattr(spec, "to_spec"):
-        spec = spec.to_spec()
-    return prefix, dict(spec)
+        chosen = declared
+    else:
+        if isinstance(metrics, str):
+            metrics = [metrics]
+        chosen = {}
+        items = metrics.items() if isinstance(metrics, dict) else [(m, None) for m in metrics]
+        for name, spec in items:
+            if spec is None:
+                if name not in declared:
+                    raise ModelError(f"model '{model.name}' has no metric '{name}'."
+                                     + suggest(name, declared)
+                                     + (f" Metrics: {', '.join(declared)}" if declared else ""))
+                chosen[name] = declared[name]
+            else:
+                chosen[name] = parse_metric(name, spec)
+    names = set(model.var_names) | set(model.out_names)
+    for metric in chosen.values():
+        check_metric(metric, names, model.event_names)
+    return chosen
 
 
 def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, **sim_options) -> Sensitivities:
@@ -363,9 +305,10 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, **sim_
                                  + suggest(p, model.parameter_names))
     result = model.simulate(params=params, t_end=t_end, **sim_options)
     graph = build_graph(model, result.plan)
+    from .metrics import evaluate_metric
     names = list(specs)
-    exprs = [metric_expression(graph, result, *specs[n]) for n in names]
-    values = [metric_value(result, *specs[n]) for n in names]
+    exprs = [metric_expression(graph, result, specs[n]) for n in names]
+    values = [evaluate_metric(specs[n], result) for n in names]
     F = ca.vertcat(*exprs)
     seeds = np.zeros((len(model.parameter_names), len(wrt)))
     for j, p in enumerate(wrt):

@@ -456,6 +456,9 @@ class Simulator:
             return g0 > 0 >= g1
         return (g0 < 0 <= g1) or (g0 > 0 >= g1)
 
+    def _strictly_past(self, i, g0, g1):
+        return self._crossed(i, g0, g1) and g1 != 0.0
+
     def _first_crossing(self, tc, x, z, seg, xs, zs, p, e):
         m = self.model
         act = self._active(e)
@@ -497,9 +500,13 @@ class Simulator:
                 T = h
             else:
                 T = brentq(lambda s: g(s)[i], 0.0, h, xtol=1e-13, rtol=1e-15, maxiter=200)
-                # make sure the state at T is on the far side of the crossing (or on it)
-                if not self._crossed(i, g0[i], g(T)[i]):
-                    T = min(h, T + 1e-13)
+                # step strictly past the crossing (by at most ~1e-11 s), so that the
+                # equations after it (a contact force, an event's effect) hold at the
+                # restart state itself
+                bump = 1e-15 * max(1.0, abs(ta))
+                while not self._strictly_past(i, g0[i], g(T)[i]) and bump < 1e-11 and T < h:
+                    T = min(h, T + bump)
+                    bump *= 4.0
             if best is None or T < best[0]:
                 best = (T, i)
         if best is None:  # the grid saw a crossing that the bridge does not: take the end point

@@ -11,7 +11,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import maximum_bipartite_matching
 
-__all__ = ["Matching", "match", "underdetermined", "overdetermined", "blt"]
+__all__ = ["Matching", "match", "columns", "reach_from_unknowns", "underdetermined", "overdetermined", "blt"]
 
 
 class Matching:
@@ -53,7 +53,8 @@ def match(rows: list[set[int]], n_unknowns: int) -> Matching:
     return Matching(eq_of, unk_of)
 
 
-def _columns(rows: list[set[int]], n_unknowns: int) -> list[list[int]]:
+def columns(rows: list[set[int]], n_unknowns: int) -> list[list[int]]:
+    """The equations each unknown appears in (the transpose of ``rows``)."""
     cols: list[list[int]] = [[] for _ in range(n_unknowns)]
     for e, r in enumerate(rows):
         for u in r:
@@ -63,8 +64,16 @@ def _columns(rows: list[set[int]], n_unknowns: int) -> list[list[int]]:
 
 def underdetermined(rows: list[set[int]], n_unknowns: int, m: Matching) -> tuple[set[int], set[int]]:
     """Unknowns and equations reachable by alternating paths from unmatched unknowns."""
-    cols = _columns(rows, n_unknowns)
-    unks = set(m.unmatched_unknowns)
+    return reach_from_unknowns(columns(rows, n_unknowns), m, m.unmatched_unknowns)
+
+
+def reach_from_unknowns(cols: list[list[int]], m: Matching, start) -> tuple[set[int], set[int]]:
+    """Unknowns and equations reachable by alternating paths from the ``start`` unknowns.
+
+    ``cols`` is :func:`columns` of the incidence. From an unknown, every equation it
+    appears in is reached, and from an equation the unknown matched to it.
+    """
+    unks = set(int(u) for u in start)
     eqs: set[int] = set()
     stack = list(unks)
     while stack:

@@ -134,10 +134,10 @@ _WORKER: dict[str, Any] = {}
 
 
 def _evaluate(model, specs, point, sim_options) -> dict:
-    from .sensitivity import metric_value
+    from .metrics import evaluate_metric
     try:
         r = model.simulate(params=point, **sim_options)
-        vals = {n: metric_value(r, *specs[n]) for n in specs}
+        vals = {n: evaluate_metric(specs[n], r) for n in specs}
         return {"metrics": vals, "error": ""}
     except (CedecoupleError, RuntimeError, ValueError, ArithmeticError) as err:
         return {"metrics": {n: float("nan") for n in specs}, "error": f"{type(err).__name__}: {err}"}
@@ -203,10 +203,12 @@ def _read_done(path: Path, params, metric_names) -> dict[int, dict]:
             raise ParameterError(f"cannot resume from '{path}': its columns {reader.fieldnames} "
                                  f"differ from this sweep's {expected}")
         for row in reader:
+            if None in row.values() or None in row:
+                continue  # a torn last line from an interrupted run
             try:
                 done[int(row["index"])] = row
-            except (KeyError, ValueError):
-                continue  # a torn last line from an interrupted run
+            except (KeyError, ValueError, TypeError):
+                continue
     return done
 
 
@@ -245,7 +247,16 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
     path = Path(out) if out is not None else None
     fieldnames = ["index"] + params + metric_names + ["error"]
     if path is not None and resume and path.exists():
-        rows = {i: _typed(r, params, metric_names) for i, r in _read_done(path, params, metric_names).items()}
+        kept = _read_done(path, params, metric_names)
+        rows = {i: _typed(r, params, metric_names) for i, r in kept.items()}
+        # rewrite the finished rows (dropping a torn line), then append to that file
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "w", newline="", encoding="utf-8") as out_fh:
+            w = csv.DictWriter(out_fh, fieldnames=fieldnames)
+            w.writeheader()
+            for i in sorted(kept):
+                w.writerow(kept[i])
+        tmp.replace(path)
         fh = open(path, "a", newline="", encoding="utf-8")
         writer = csv.DictWriter(fh, fieldnames=fieldnames)
     elif path is not None:

@@ -47,6 +47,8 @@ __all__ = [
     "format_dimension",
     "describe_dimension",
     "unit_dimension",
+    "dimension_name",
+    "unit_text",
 ]
 
 
@@ -126,7 +128,6 @@ _BASE_NAMES = ("kg", "m", "s")
 
 _NUMBER = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
 _NUMBER_RE = re.compile(r"\s*(" + _NUMBER + r")\s*(.*?)\s*$", re.S)
-_TOKEN_RE = re.compile(r"\s*(?:(?P<num>[+-]?\d+(?:\.\d+)?(?:/\d+)?)|(?P<sym>[A-Za-zµμ]+)|(?P<op>[./*^()])|(?P<pow>\*\*))")
 
 
 class _UnitParser:
@@ -245,12 +246,27 @@ def _symbol(sym: str, text: str):
     if len(sym) > 1 and sym[0] in _PREFIXES and sym[1:] in _SYMBOLS and _SYMBOLS[sym[1:]][3]:
         f, d, si, _ = _SYMBOLS[sym[1:]]
         return _PREFIXES[sym[0]] * f, d, si
-    known = list(_SYMBOLS) + ["mm", "ms", "kPa", "MPa", "um"]
-    hint = suggest(sym, known)
-    if not hint and len(sym) > 1 and all(c in "kgmsNJWPa" for c in sym):
-        hint = " Separate the symbols of a product with '.' or '*' (e.g. 'N.s')."
+    split = _split_product(sym)
+    if split:
+        hint = f" Separate the symbols of a product with '.' or '*': '{split}'."
+    else:
+        hint = suggest(sym, list(_SYMBOLS) + ["mm", "ms", "kPa", "MPa", "um"])
     raise UnitError(f"unknown unit '{sym}' in '{text}'.{hint} Known symbols: "
                     + ", ".join(_SYMBOLS) + "; prefixes: " + ", ".join(k for k in _PREFIXES if k != "μ"))
+
+
+def _known_symbol(sym: str) -> bool:
+    return sym in _SYMBOLS or (len(sym) > 1 and sym[0] in _PREFIXES and sym[1:] in _SYMBOLS
+                               and _SYMBOLS[sym[1:]][3])
+
+
+def _split_product(sym: str) -> str | None:
+    """'Ns' -> 'N.s' when a run of letters is two known symbols written together."""
+    for k in range(1, len(sym)):
+        a, b = sym[:k], sym[k:]
+        if _known_symbol(a) and _known_symbol(b) and _symbol(a, "")[1] != _symbol(b, "")[1]:
+            return a + "." + b   # two symbols of different dimensions: a product ('Ns')
+    return None
 
 
 def _render(parts) -> str:
@@ -363,6 +379,29 @@ def format_dimension(dims: Dims) -> str:
     return text
 
 
+_PREFERRED = ("N", "Pa", "J", "W", "m", "s", "kg", "m/s", "m/s^2", "m^2", "m^3", "m^3/s", "N/m",
+              "N.s/m", "kg/m^3", "1/s", "1")
+
+
+def unit_text(dims) -> str:
+    """A readable SI unit for a dimension: ``N`` rather than ``kg.m/s^2``; "" if None.
+
+    >>> unit_text(parse_unit("kg.m/s^2").dims)
+    'N'
+    """
+    if dims is None:
+        return ""
+    for u in _PREFERRED:
+        if parse_unit(u).dims == tuple(dims):
+            return u
+    return format_dimension(dims)
+
+
+def dimension_name(dims) -> str:
+    """The name of a dimension ("force", "velocity"...), or "" if it has none here."""
+    return "" if dims is None else _NAMED.get(tuple(dims), "")
+
+
 def describe_dimension(dims: Dims, unit_text: str | None = None) -> str:
     """``"N/m (stiffness, kg/s^2)"``-style text for messages."""
     base = format_dimension(dims)
@@ -384,7 +423,8 @@ def to_si(value, unit: str | None = None, what: str = "value") -> float:
     A plain number is already in the declared unit. A quantity with a unit is converted
     (the library declares SI units, so this is the SI value) after checking that its
     dimension is the declared one; ``unit`` None, ``""`` or ``"any"`` accepts any
-    dimension (the SI value is returned). ``what`` names the value in error messages.
+    dimension (the SI value is returned). ``what`` names the value in error messages
+    (``"parameter 'mass.m'"``).
 
     >>> to_si("1.35e6 N.s/m^2.5", "N.s/m^2.5")
     1350000.0
@@ -394,7 +434,10 @@ def to_si(value, unit: str | None = None, what: str = "value") -> float:
     try:
         number, qunit = parse_quantity(value)
     except UnitError as err:
-        raise UnitError(f"{what}: {err}") from None
+        text = str(err)
+        if text.startswith(f"'{value}' "):
+            raise UnitError(f"{what} {text}") from None
+        raise UnitError(f"{what} '{value}': {text}") from None
     if qunit is None:
         return number
     expected = unit_dimension(unit)
@@ -405,6 +448,6 @@ def to_si(value, unit: str | None = None, what: str = "value") -> float:
         return number * qunit.factor
     if tuple(qunit.dims) != tuple(expected):
         raise DimensionError(
-            f"{what}: '{value}' has dimension {describe_dimension(qunit.dims)}, expected "
+            f"{what} '{value}' has dimension {describe_dimension(qunit.dims)}, expected "
             f"{describe_dimension(expected, unit)}")
     return number * qunit.factor / parse_unit(unit).factor

@@ -14,7 +14,7 @@ __all__ = ["ThresholdSensor", "Constant"]
 class Constant(Component):
     """Constant signal source: y = k."""
 
-    k = Parameter(0.0, unit="1", doc="value of the signal")
+    k = Parameter(0.0, unit="", doc="value of the signal (any dimension)")
     y = RealOutput("the constant")
 
     def equations(self, x):
@@ -31,7 +31,7 @@ class ThresholdSensor(Component):
     at t = 0 does not fire.
     """
 
-    threshold = Parameter(0.0, unit="1", doc="threshold, in the unit of u")
+    threshold = Parameter(0.0, unit="", doc="threshold, in the unit of u (any dimension)")
     direction = Option("falling", "'falling' or 'rising'")
     u = RealInput("measured quantity")
     fired_at = RealOutput("time at which the sensor fired [s], 1e30 before", unit="s")

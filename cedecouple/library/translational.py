@@ -115,12 +115,13 @@ class Fixed(Component):
 
 
 class Force(Component):
-    """Force source: pushes ``flange`` with f [N] in +x (flange.f = -f).
+    """Force source: pushes ``flange`` with f [N] in +x (flange.f = -f), as Modelica's Force.
 
-    The force is the input signal ``f_in`` if connected through a signal source, the
-    ``function`` option (a Python function of the CasADi time symbol, evaluated once when
-    the system is flattened, so the right-hand side holds no Python), or the constant
-    parameter ``F``.
+    The force is the ``function`` option (a Python function of the CasADi time symbol,
+    evaluated once when the system is flattened, so the right-hand side holds no Python)
+    or, without a function, the constant parameter ``F``. A positive f accelerates a mass
+    driven at either flange in +x. There is no support flange: the reaction goes to the
+    inertial frame.
     """
 
     F = Parameter(0.0, unit="N", doc="constant force (used when no function is given)")

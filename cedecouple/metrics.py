@@ -1,0 +1,318 @@
+"""Metrics: named reductions of a simulation's outputs and variables.
+
+A metric is declared as a small mapping (the YAML form)::
+
+    peak_push_force: {max: push_force}                    # largest sample
+    lowest_gap:      {min: contact.d, window: [0.3, 0.4]} # within a time window [s]
+    final_speed:     {final: object.v}                    # value at the last sample
+    start_speed:     {initial: object.v}                  # value at the first sample
+    detection_time:  {event: sensor.fired}                # time the event fired (NaN if not)
+    speed_at_detect: {at_event: sensor.fired, of: object.v}  # value at the event
+    speed_at_0_3:    {at_time: 0.3 s, of: object.v}       # value at a given time
+    peak_after:      {max: push_force, after: sensor.fired}  # only after the event
+    smooth_peak:     {ks_max: push_force, sharpness: 0.5} # smooth max (1/N: sharpness)
+
+Names are relative to the system that declares the metric (its prefix). Options for
+``max``, ``min``, ``final``, ``initial``, ``ks_max`` and ``ks_min``: ``window: [t0, t1]``
+(numbers in s, or quantities such as ``"300 ms"``) and ``after: EVENT``.
+
+Rules (the same as the differentiable metrics of :mod:`cedecouple.sensitivity`):
+
+- the reductions run over the output samples with ``t0 <= t <= t1`` and, with ``after``,
+  ``t >= t_event`` (:func:`sample_indices`); no sample, or an ``after`` event that did not
+  fire, gives NaN;
+- ``max``/``min`` are the extreme samples, ``final``/``initial`` the last/first selected
+  sample; ``ks_max``/``ks_min`` the Kreisselmeier-Steinhauser aggregate
+  ``(1/rho) log(mean(exp(rho v)))`` with ``rho = sharpness`` (default 100, in the inverse
+  unit of the quantity);
+- ``event`` is the event time, NaN if it did not fire; ``at_event`` the value at the event
+  (exact, from ``result.event_values``, else interpolated linearly); ``at_time`` the value
+  interpolated linearly at that time (NaN outside the result).
+
+Two separate steps, so that the same :class:`Metric` objects can be evaluated on other
+things than a :class:`~cedecouple.result.Result` (a differentiable simulation):
+
+1. :func:`parse_metric` turns a spec into a :class:`Metric` with flat (dotted) names and
+   SI numbers; :func:`check_metric` checks its names against the available variables
+   and events; :meth:`Metric.to_spec` gives back the normalised mapping.
+2. :func:`evaluate_metric` reduces a Result.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Collection, Mapping
+
+import numpy as np
+
+from .errors import ModelError, suggest
+from .units import UnitError, to_si
+
+__all__ = [
+    "MetricError",
+    "Metric",
+    "KINDS",
+    "parse_metric",
+    "normalize_spec",
+    "sample_indices",
+    "parse_metrics",
+    "check_metric",
+    "evaluate_metric",
+    "evaluate_metrics",
+]
+
+
+class MetricError(ModelError):
+    """A metric spec is malformed or names an unknown variable, output or event."""
+
+
+#: kind -> (what the kind key names, extra keys it needs, optional keys it accepts)
+KINDS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
+    "max": ("variable", (), ("window", "after")),
+    "min": ("variable", (), ("window", "after")),
+    "final": ("variable", (), ("window", "after")),
+    "initial": ("variable", (), ("window", "after")),
+    "ks_max": ("variable", (), ("window", "after", "sharpness")),
+    "ks_min": ("variable", (), ("window", "after", "sharpness")),
+    "event": ("event", (), ()),
+    "at_event": ("event", ("of",), ()),
+    "at_time": ("time", ("of",), ()),
+}
+_OPTIONAL = ("window", "after", "sharpness", "doc", "unit")
+DEFAULT_SHARPNESS = 100.0
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One metric, with flat (dotted, prefix included) names and SI numbers.
+
+    kind: one of :data:`KINDS`. ``of``: the reduced variable or output (None for
+    ``event``). ``event``: the event of ``event`` and ``at_event``. ``time``: the time [s]
+    of ``at_time``. ``window``: (t0, t1) [s] or None. ``after``: an event name or None.
+    ``sharpness``: rho of ``ks_max``/``ks_min`` (None: the default 100).
+    """
+
+    name: str
+    kind: str
+    of: str | None = None
+    event: str | None = None
+    time: float | None = None
+    window: tuple[float, float] | None = None
+    after: str | None = None
+    doc: str = ""
+    sharpness: float | None = None
+
+    def to_spec(self) -> dict:
+        """The normalised mapping form (names as stored here, SI numbers)."""
+        target = KINDS[self.kind][0]
+        spec: dict[str, Any] = {self.kind: {"variable": self.of, "event": self.event,
+                                            "time": self.time}[target]}
+        if self.kind in ("at_event", "at_time"):
+            spec["of"] = self.of
+        if self.window is not None:
+            spec["window"] = [self.window[0], self.window[1]]
+        if self.after is not None:
+            spec["after"] = self.after
+        if self.sharpness is not None:
+            spec["sharpness"] = self.sharpness
+        if self.doc:
+            spec["doc"] = self.doc
+        return spec
+
+    def names(self) -> list[str]:
+        """Variables/outputs this metric reads."""
+        return [self.of] if self.of else []
+
+    def events(self) -> list[str]:
+        """Events this metric reads."""
+        return [e for e in (self.event, self.after) if e]
+
+
+def _name(value, key: str, where: str) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise MetricError(f"{where}: '{key}' must name a variable, output or event, got {value!r}")
+    v = value.strip()
+    if not all(part.isidentifier() for part in v.split(".")):
+        raise MetricError(f"{where}: '{key}: {v}' is not a (dotted) name; metrics reduce a "
+                          "variable or an output: declare an output for an expression")
+    return v
+
+
+def _time(value, where: str) -> float:
+    try:
+        return float(to_si(value, "s", what=where))
+    except UnitError as err:
+        raise MetricError(str(err)) from None
+
+
+def parse_metric(name: str, spec, prefix: str = "") -> Metric:
+    """Turn a spec mapping (or a :class:`Metric` with relative names) into a Metric.
+
+    ``prefix`` (``"effector."``) is prepended to every name the spec refers to, and to
+    the metric's own name.
+    """
+    where = f"metric '{prefix}{name}'"
+    if isinstance(spec, Metric):
+        return Metric(prefix + name, spec.kind, _pre(prefix, spec.of), _pre(prefix, spec.event),
+                      spec.time, spec.window, _pre(prefix, spec.after), spec.doc, spec.sharpness)
+    if not isinstance(spec, Mapping):
+        raise MetricError(f"{where}: expected a mapping such as {{max: NAME}}, got {spec!r}. "
+                          f"Kinds: {', '.join(KINDS)}")
+    kinds = [k for k in spec if k in KINDS]
+    unknown = [k for k in spec if k not in KINDS and k not in _OPTIONAL and k != "of"]
+    if unknown:
+        k = unknown[0]
+        raise MetricError(f"{where}: unknown key '{k}'." + suggest(str(k), list(KINDS) + list(_OPTIONAL) + ["of"])
+                          + f" Kinds: {', '.join(KINDS)}; options: window, after, of")
+    if len(kinds) != 1:
+        what = "no kind" if not kinds else f"several kinds ({', '.join(kinds)})"
+        raise MetricError(f"{where}: {what}; give exactly one of {', '.join(KINDS)}")
+    kind = kinds[0]
+    target, needs, accepts = KINDS[kind]
+    for key in spec:
+        if key in (kind, "doc", "unit") or key in needs or key in accepts:
+            continue
+        raise MetricError(f"{where}: '{key}' does not apply to a '{kind}' metric"
+                          + (f" (it accepts {', '.join(needs + accepts)})" if needs + accepts else ""))
+    for key in needs:
+        if key not in spec:
+            raise MetricError(f"{where}: a '{kind}' metric needs '{key}', e.g. "
+                              f"{{{kind}: ..., {key}: object.v}}")
+    of = event = time = None
+    if target == "variable":
+        of = prefix + _name(spec[kind], kind, where)
+    elif target == "event":
+        event = prefix + _name(spec[kind], kind, where)
+    else:
+        time = _time(spec[kind], where + ": time")
+    if "of" in spec:
+        of = prefix + _name(spec["of"], "of", where)
+    window = None
+    if "window" in spec:
+        w = spec["window"]
+        if not isinstance(w, (list, tuple)) or len(w) != 2:
+            raise MetricError(f"{where}: window must be [t0, t1] (two times), got {w!r}")
+        t0, t1 = _time(w[0], where + ": window"), _time(w[1], where + ": window")
+        if not t1 > t0:
+            raise MetricError(f"{where}: window [{t0:g}, {t1:g}] s is empty; t1 must exceed t0")
+        window = (t0, t1)
+    after = prefix + _name(spec["after"], "after", where) if "after" in spec else None
+    sharpness = None
+    if "sharpness" in spec:
+        rho = spec["sharpness"]
+        if isinstance(rho, bool) or not isinstance(rho, (int, float)) or not rho > 0:
+            raise MetricError(f"{where}: sharpness must be a positive number, got {rho!r}")
+        sharpness = float(rho)
+    doc = spec.get("doc", "")
+    return Metric(prefix + name, kind, of, event, time, window, after, str(doc or ""), sharpness)
+
+
+def normalize_spec(name: str, spec) -> dict:
+    """Check a spec and return its normalised mapping (SI numbers, relative names)."""
+    return parse_metric(name, spec).to_spec()
+
+
+def _pre(prefix, name):
+    return None if name is None else prefix + name
+
+
+def parse_metrics(metrics: Mapping[str, Any]) -> dict[str, Metric]:
+    """Parse a mapping of metric name -> ``(prefix, spec)`` (``FlatModel.metrics``), or
+    name -> spec (no prefix), or name -> Metric."""
+    out = {}
+    for name, item in metrics.items():
+        if isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], str):
+            prefix, spec = item
+            rel = name[len(prefix):] if name.startswith(prefix) else name
+            out[name] = parse_metric(rel, spec, prefix)
+        elif isinstance(item, Metric) and item.name == name:
+            out[name] = item
+        else:
+            out[name] = parse_metric(name, item)
+    return out
+
+
+def check_metric(metric: Metric, names: Collection[str], events: Collection[str]) -> None:
+    """Raise :class:`MetricError` if the metric names an unknown variable or event."""
+    where = f"metric '{metric.name}'"
+    for n in metric.names():
+        if n not in names:
+            hint = suggest(n, names)
+            if n in events:
+                hint = f" '{n}' is an event; use {{event: {n}}} or {{at_event: {n}, of: ...}}"
+            raise MetricError(f"{where}: no variable or output '{n}'." + hint)
+    for e in metric.events():
+        if e not in events:
+            hint = suggest(e, events) or (f" Events: {', '.join(events)}" if events else
+                                          " The model has no events")
+            raise MetricError(f"{where}: no event '{e}'." + hint)
+
+
+def _interp(t, y, at) -> float:
+    return float(np.interp(at, t, y))
+
+
+def _event_time(result, name) -> float:
+    value = result.events[name]
+    return math.nan if value is None else float(value)
+
+
+def sample_indices(metric: Metric, result) -> np.ndarray:
+    """Indices of the output samples a reduction runs over (window, after an event)."""
+    t = np.asarray(result.t, dtype=float)
+    mask = np.ones(t.shape, dtype=bool)
+    if metric.window is not None:
+        mask &= (t >= metric.window[0]) & (t <= metric.window[1])
+    if metric.after is not None:
+        te = result.events.get(metric.after)
+        mask &= (t >= te) if te is not None else np.zeros_like(mask)
+    return np.flatnonzero(mask)
+
+
+def evaluate_metric(metric: Metric, result) -> float:
+    """The metric's value on a :class:`~cedecouple.result.Result` (NaN where undefined:
+    an event that did not fire, a window without samples)."""
+    t = np.asarray(result.t, dtype=float)
+    kind = metric.kind
+    if kind == "event":
+        return _event_time(result, metric.event)
+    if kind == "at_event":
+        te = _event_time(result, metric.event)
+        if math.isnan(te):
+            return math.nan
+        exact = (getattr(result, "event_values", None) or {}).get(metric.event)
+        if exact and metric.of in exact:
+            return float(exact[metric.of])
+        return _interp(t, result[metric.of], te)
+    if kind == "at_time":
+        if not t[0] - 1e-12 <= metric.time <= t[-1] + 1e-12:
+            return math.nan
+        return _interp(t, result[metric.of], metric.time)
+    idx = sample_indices(metric, result)
+    if idx.size == 0:
+        return math.nan
+    vals = np.asarray(result[metric.of], dtype=float)[idx]
+    if kind == "final":
+        return float(vals[-1])
+    if kind == "initial":
+        return float(vals[0])
+    if kind == "max":
+        return float(vals.max())
+    if kind == "min":
+        return float(vals.min())
+    rho = metric.sharpness or DEFAULT_SHARPNESS
+    sign = 1.0 if kind == "ks_max" else -1.0
+    ref = float(np.max(sign * vals))
+    return float(sign * (ref + np.log(np.mean(np.exp(rho * (sign * vals - ref)))) / rho))
+
+
+def evaluate_metrics(result, metrics: Mapping[str, Any]) -> dict[str, float]:
+    """Every metric on ``result``: ``metrics`` as for :func:`parse_metrics`
+    (``Model.flat.metrics``: name -> ``(prefix, spec)``). Names are checked first."""
+    parsed = parse_metrics(metrics)
+    names = set(result.values)
+    events = set(result.events)
+    for m in parsed.values():
+        check_metric(m, names, events)
+    return {name: evaluate_metric(m, result) for name, m in parsed.items()}

@@ -1,0 +1,102 @@
+"""The bi-stable (chevron spring) end-effector on the compliant robot, from the Python API.
+
+Builds the paper's bi-stable end-effector (Section 3, Table V): the gripper slides on a
+guide in the housing, held by a chevron spring that is bi-stable about its neutral
+position; Coulomb friction on the guide proportional to the spring's unbalanced
+perpendicular force; a forward end-stop (Kelvin-Voigt), a back end-stop (Hunt-Crossley)
+after the stroke C = 47 mm, and the impact sensor 1.5 mm behind the forward stop. It
+mounts the effector on the same compliant robot as ``hydraulic_effector.py`` and
+simulates the impact on a small free object with a 70 ms dead time (paper Fig. 6).
+
+Geometry (NOTES.md): the slider coordinate x is measured from the spring's neutral
+position; x = C1 = 23.5 mm on the forward stop, x = -C2 = -23.5 mm on the back stop. The
+gripper sits at the robot flange position on its forward stop, so the neutral point is
+23.5 mm behind the flange: ``x_offset = -0.0235``.
+
+    python examples/bistable_effector.py [OUT.png]
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import cedecouple as cd
+from cedecouple.library import (ChevronSpring, HuntCrossleyContact, KelvinVoigtStop, Mass,
+                                NormalForceFriction, RelativePositionSensor, ThresholdSensor)
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from hydraulic_effector import small_object_scenario  # noqa: E402
+
+C1 = C2 = 0.0235   # forward and back half-strokes from the neutral position [m]
+C = C1 + C2        # stroke between the stops [m]
+
+
+def bistable_effector() -> cd.System:
+    """Gripper on a chevron-spring slider with guide friction and two end-stops.
+
+    Ports: ``mount`` (housing, to the robot flange), ``tool`` (gripper front),
+    ``detect`` (time the impact sensor fired)."""
+    s = cd.System("bistable")
+    s.add("gripper", Mass(m=0.048))
+    s.add("chevron", ChevronSpring(N=1.0, k_b=490.0, L0=0.062, H=0.05, x_offset=-C1))
+    s.add("friction", NormalForceFriction(mu=0.12))
+    s.add("forward_stop", KelvinVoigtStop(k=1e6, c=200.0))
+    s.add("back_stop", HuntCrossleyContact(k=1e6, chi=3.5e6, gap=C))
+    s.add("stroke", RelativePositionSensor())
+    s.add("sensor", ThresholdSensor(threshold=-0.0015, direction="falling"))
+    for a_, b_ in [
+        ("chevron.flange_b", "gripper.flange_a"),
+        ("chevron.flange_a", "friction.flange_a"), ("friction.flange_b", "gripper.flange_a"),
+        ("chevron.normal_force", "friction.normal_force"),
+        # forward stop: the gripper (-x side) meets the housing (+x side) at x_t = x_r
+        ("gripper.flange_a", "forward_stop.flange_a"), ("chevron.flange_a", "forward_stop.flange_b"),
+        # back stop: the housing (-x side) meets the gripper after a push-back of C
+        ("chevron.flange_a", "back_stop.flange_a"), ("gripper.flange_a", "back_stop.flange_b"),
+        ("chevron.flange_a", "stroke.flange_a"), ("gripper.flange_a", "stroke.flange_b"),
+        ("stroke.s_rel", "sensor.u"),
+    ]:
+        s.connect(a_, b_)
+    s.expose("mount", "chevron.flange_a")
+    s.expose("tool", "gripper.flange_b")
+    s.expose("detect", "sensor.fired_at")
+    return s
+
+
+def main(out="bistable_effector.png"):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    model = small_object_scenario(bistable_effector()).compile()
+    print(model)
+    r = model.simulate(t_end=0.55, n_out=2201, rtol=1e-8, atol=1e-10)
+    t_det = r.events["effector.sensor.fired"]
+    print(f"impact detected at {t_det:.4f} s; {r.stats['nsteps']} steps, "
+          f"{r.stats['wall_time'] * 1e3:.0f} ms")
+    push = -r["robot.mass.flange_b.f"]  # force of the effector on the flange, push positive
+    print(f"peak push {push.max():.1f} N, peak pull {max(0.0, -push.min()):.1f} N, "
+          f"max stroke {-r['effector.stroke.s_rel.u'].min() * 1e3:.1f} mm, "
+          f"object final velocity {r['object.v'][-1]:.3f} m/s")
+    fig, ax = plt.subplots(3, 1, sharex=True, figsize=(8, 8))
+    for name, label in [("robot.drive.flange.v", "commanded slider"), ("robot.mass.v", "robot flange"),
+                        ("effector.gripper.v", "gripper"), ("object.v", "object")]:
+        ax[0].plot(r.t, r[name], label=label)
+    ax[0].set_ylabel("velocity [m/s]")
+    ax[1].plot(r.t, push)
+    ax[1].set_ylabel("force on flange [N]\n(push positive)")
+    ax[2].plot(r.t, -r["effector.stroke.s_rel.u"] * 1e3)
+    ax[2].set_ylabel("push-back of the gripper [mm]")
+    ax[2].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True)
+        a.axvline(t_det, color="0.6", lw=0.8, ls=":")
+    ax[0].legend(fontsize=8)
+    ax[0].set_title("bi-stable end-effector, small object, DT = 70 ms")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])

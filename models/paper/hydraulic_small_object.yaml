@@ -1,0 +1,37 @@
+# The paper's hydraulic end-effector on the compliant robot hits a free 0.246 kg object 0.2 m ahead (Tables I, II, III);
+# Figs. 4, 5 and 7 of the paper. Parameters and conventions: shared/paper/NOTES.md.
+name: hydraulic_small_object
+doc: hydraulic end-effector, impact on a small object
+parameters:
+  dead_time: {value: 70 ms, nonnegative: true, doc: reaction dead time DT}
+  orifice_radius: {value: 8 mm, positive: true, doc: orifice radius R_o}
+  gas_preload: {value: 1000 Pa, positive: true, doc: gas pressure p10 at the forward end-stop}
+subsystems:
+  robot: {file: ../robots/compliant_robot.yaml, parameters: {dead_time: dead_time, a_c: 5 m/s^2, d_c: 9 m/s^2, v_c: 1 m/s}}
+  effector: {file: ../effectors/hydraulic.yaml, parameters: {orifice_radius: orifice_radius, gas_preload: gas_preload, k_fe: 1e6 N/m, c_fe: 200 N.s/m, k_be: 1e6 N/m^1.5, chi_be: 3.5e6 N.s/m^2.5}}
+components:
+  object: {type: Mass, m: 0.246 kg, s0: 0.2 m}
+  contact: {type: HuntCrossleyContact, k: 0.6e6 N/m^1.5, chi: 1.35e6 N.s/m^2.5}
+connections:
+  - [robot.flange, effector.mount]
+  - [effector.detect, robot.trigger]
+  - [effector.tool, contact.flange_a]
+  - [contact.flange_b, object.flange_a]
+outputs:
+  flange_force: {expr: robot.flange.f, unit: N, doc: force of the end-effector on the robot flange (+x pulls it forward)}
+  push_force: {expr: -flange_force, unit: N, doc: "force on the robot flange, positive when it pushes the robot back"}
+  commanded_velocity: {expr: robot.commanded_velocity, unit: m/s}
+  flange_velocity: {expr: robot.flange_velocity, unit: m/s}
+  gripper_velocity: {expr: effector.gripper_velocity, unit: m/s}
+  object_velocity: {expr: object.v, unit: m/s}
+  gas_pressure: {expr: effector.gas_pressure, unit: Pa}
+  push_force_nonneg: {expr: "max(push_force, 0)", unit: N}
+  pull_force_nonneg: {expr: "max(flange_force, 0)", unit: N}
+metrics:
+  detection_time: {event: effector.sensor.fired}
+  peak_push_force: {max: push_force_nonneg}
+  peak_pull_force: {max: pull_force_nonneg}
+  max_stroke: {max: effector.stroke}
+  object_final_velocity: {final: object.v}
+  peak_gas_pressure: {max: gas_pressure}
+simulation: {t_end: 0.55 s, dt: 0.5 ms, rtol: 1e-8, atol: 1e-10}

@@ -1,0 +1,175 @@
+"""The command line: simulate, validate, components, plot; errors and exit status."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cedecouple.cli import COMMANDS, main
+from cedecouple.result import Result
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "models" / "examples"
+PUSH = str(EXAMPLES / "robot_pushes_mass.yaml")
+OSC = str(EXAMPLES / "oscillator.yaml")
+
+
+def test_simulate_writes_json_csv_and_plot(tmp_path, capsys):
+    out_json, out_csv, out_png = tmp_path / "r.json", tmp_path / "r.csv", tmp_path / "r.png"
+    rc = main(["simulate", PUSH, "--set", "dead_time=10ms", "buffer_stiffness=3e3",
+               "--json", str(out_json), "--csv", str(out_csv), "--plot", str(out_png)])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "detection_time" in printed and "peak_push_force" in printed and " N\n" in printed
+    data = json.loads(out_json.read_text())
+    for key in ("metrics", "parameters", "solver", "events", "simulation", "units"):
+        assert key in data
+    assert data["parameters"]["dead_time"] == pytest.approx(0.01)
+    assert data["parameters"]["robot.drive.dead_time"] == pytest.approx(0.01)   # bound, SI
+    assert data["parameters"]["buffer_stiffness"] == 3000.0
+    assert data["parameters"]["robot.arm.c"] == 2.19e5
+    assert data["events"]["sensor.fired"] == data["metrics"]["detection_time"] > 0
+    assert data["solver"]["integrator"] == "cvodes" and data["solver"]["nsteps"] > 0
+    assert data["units"]["metrics"]["peak_push_force"] == "N"
+    assert data["units"]["metrics"]["detection_time"] == "s"
+    assert data["simulation"] == {"t_end": 0.6, "n_out": 601}
+    result = Result.from_csv(out_csv)
+    assert len(result.t) == 601 and "push_force" in result.names
+    assert result.metrics["peak_push_force"] == pytest.approx(data["metrics"]["peak_push_force"])
+    assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_set_accepts_dotted_paths_and_units_and_overrides_the_end_time(tmp_path):
+    out = tmp_path / "o.json"
+    assert main(["simulate", OSC, "--set", "body.L=2 mm", "--set", "spring.s_rel0=0.001",
+                 "--t-end", "500 ms", "--dt", "10ms", "--json", str(out), "-q"]) == 0
+    data = json.loads(out.read_text())
+    assert data["parameters"]["body.L"] == pytest.approx(0.002)
+    assert data["parameters"]["spring.s_rel0"] == 0.001
+    assert data["simulation"]["t_end"] == 0.5 and data["simulation"]["n_out"] == 51
+
+
+def test_nan_metrics_are_written_as_null(tmp_path):
+    model = tmp_path / "m.yaml"
+    text = (EXAMPLES / "robot_pushes_mass.yaml").read_text().replace(
+        "threshold: -0.0015", "threshold: -1.0")          # never fires
+    model.write_text(text)
+    (tmp_path / "robot.yaml").write_text((EXAMPLES / "robot.yaml").read_text())
+    out = tmp_path / "o.json"
+    assert main(["simulate", str(model), "--t-end", "0.1", "--json", str(out), "-q"]) == 0
+    data = json.loads(out.read_text())
+    assert data["events"]["sensor.fired"] is None
+    assert data["metrics"]["detection_time"] is None
+    assert data["metrics"]["peak_push_after_detection"] is None
+    assert data["metrics"]["peak_push_force"] is not None
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["simulate", OSC, "--set", "stifness=3"], "no parameter 'stifness'. Did you mean 'stiffness'?"),
+    (["simulate", OSC, "--set", "stiffness=3 m"], "'3 m' has dimension m (length), expected N/m"),
+    (["simulate", OSC, "--set", "stiffness"], "expected NAME=VALUE"),
+    (["simulate", OSC, "--set", "body.m=2"], "bound to an expression"),
+    (["simulate", OSC, "--t-end", "1 m"], "expected s (time)"),
+    (["simulate", "missing.yaml"], "missing.yaml: no such file"),
+    (["validate", "missing.yaml"], "no such file"),
+    (["plot", "missing.csv", "-o", "x.png"], "no such file"),
+    (["components", "Mas"], "Did you mean 'Mass'?"),
+])
+def test_errors_go_to_stderr_with_a_nonzero_status(args, fragment, capsys):
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("cedecouple: error: ") and fragment in err
+    assert "Traceback" not in err
+
+
+def test_an_error_in_the_file_names_file_and_line(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("components:\n  body: {type: Mas}\n")
+    assert main(["validate", str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert f"{os.path.normpath(str(bad))}:2: components.body.type: unknown component type 'Mas'" in err
+
+
+def test_a_well_posedness_error_is_reported_at_its_component(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(textwrap.dedent("""\
+        components:
+          wall: {type: Fixed}
+          body: {type: Mass}
+          pin: {type: Fixed}
+        connections:
+          - [wall.flange, body.flange_a]
+          - [body.flange_b, pin.flange]
+        """))
+    assert main(["validate", str(bad)]) == 1
+    err = capsys.readouterr().err
+    # the compiler's message, at the YAML line of the first component it names
+    assert err.startswith(f"cedecouple: error: {os.path.normpath(str(bad))}:")
+    assert ": components." in err
+
+
+def test_validate_prints_a_summary(capsys):
+    assert main(["validate", PUSH, "--parameters"]) == 0
+    out = capsys.readouterr().out
+    assert "OK" in out and "sensor.fired" in out and "dead_time" in out and "N/m" in out
+    assert main(["validate", str(EXAMPLES / "robot.yaml"), "--no-compile"]) == 0
+    assert "ports: flange, trigger" in capsys.readouterr().out
+
+
+def test_components_lists_the_library(capsys):
+    assert main(["components"]) == 0
+    out = capsys.readouterr().out
+    assert "Mass: " in out and "param  m = 1 [kg]" in out and "TrapezoidalDrive" in out
+    assert main(["components", "Spring", "--markdown"]) == 0
+    md = capsys.readouterr().out
+    assert md.startswith("### Spring") and "| `c` | 1 | N/m |" in md
+
+
+def test_plot_replots_a_saved_result(tmp_path, capsys):
+    csv = tmp_path / "r.csv"
+    assert main(["simulate", OSC, "--csv", str(csv), "-q"]) == 0
+    png = tmp_path / "p.png"
+    assert main(["plot", str(csv), "--y", "body.s", "body.v", "-o", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert main(["plot", str(csv), "-o", str(tmp_path / "d.svg")]) == 0   # default: outputs
+    assert (tmp_path / "d.svg").read_text().lstrip().startswith("<?xml")
+    assert main(["plot", str(csv), "--y", "body.vv", "-o", str(png)]) == 1
+    assert "Did you mean one of 'body.v'" in capsys.readouterr().err
+
+
+def test_a_failed_write_keeps_the_earlier_file(tmp_path, capsys):
+    png = tmp_path / "p.png"
+    png.write_bytes(b"old")
+    assert main(["simulate", OSC, "--t-end", "0.1", "--plot", str(png), "--y", "nothing", "-q"]) == 1
+    assert png.read_bytes() == b"old"
+
+
+@pytest.mark.parametrize("command", [[]] + [[c] for c in COMMANDS])
+def test_every_command_has_help(command, capsys):
+    assert main(command + ["--help"]) == 0
+    assert "usage: cedecouple" in capsys.readouterr().out
+
+
+def test_usage_errors_exit_with_status_2(capsys):
+    assert main(["simulate"]) == 2
+    assert main(["frobnicate"]) == 2
+    assert main([]) == 2
+
+
+def test_the_console_command_runs_in_a_subprocess(tmp_path):
+    out = tmp_path / "o.json"
+    env = dict(os.environ, MPLBACKEND="Agg")
+    done = subprocess.run([sys.executable, "-m", "cedecouple.cli", "simulate", OSC, "--t-end", "0.2",
+                           "--json", str(out)], capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "peak_wall_force" in done.stdout
+    assert json.loads(out.read_text())["metrics"]["peak_wall_force"] > 0
+    bad = subprocess.run([sys.executable, "-m", "cedecouple.cli", "validate", str(tmp_path / "no.yaml")],
+                         capture_output=True, text=True, env=env, timeout=120)
+    assert bad.returncode == 1 and "no such file" in bad.stderr and "Traceback" not in bad.stderr

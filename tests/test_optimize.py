@@ -1,0 +1,89 @@
+"""Design optimisation: a known optimum, the gradient IPOPT gets, an infeasible request."""
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+import cedecouple as cd
+from cedecouple.library import Damper, Fixed, Mass, Spring
+from cedecouple.optimize import Scenario, optimize, parse_constraint
+from cedecouple.metrics import evaluate_metric, parse_metric
+
+
+def value_of(result, spec):
+    """A metric spec evaluated on a Result."""
+    return evaluate_metric(parse_metric("metric", spec), result)
+
+M, K, V0 = 1.0, 100.0, 1.0
+OPTS = dict(t_end=0.4, n_out=4001, rtol=1e-10, atol=1e-12)
+SPECS = {"stroke": {"max": "mass.s"}, "damping": {"final": "damping"}}
+
+
+@pytest.fixture(scope="module")
+def model():
+    """A mass launched at V0 from a wall, held by a spring and a damper."""
+    s = cd.System("launch")
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=K))
+    s.add("damper", Damper(d=2.0))
+    s.add("mass", Mass(m=M, v0=V0))
+    for a, b in [("wall.flange", "spring.flange_a"), ("wall.flange", "damper.flange_a"),
+                 ("spring.flange_b", "mass.flange_a"), ("damper.flange_b", "mass.flange_a")]:
+        s.connect(a, b)
+    s.outputs["damping"] = "damper.d"  # the design variable itself, as an objective
+    return s.compile()
+
+
+def peak_stroke(d):
+    """Closed form of the first maximum of the under-damped oscillator launched at V0."""
+    w = np.sqrt(K / M)
+    z = d / (2 * np.sqrt(K * M))
+    r = np.sqrt(1 - z * z)
+    return V0 / w * np.exp(-z / r * np.arctan(r / z))
+
+
+def test_smallest_damper_that_meets_a_target_stroke(model):
+    target = 0.06
+    d_star = brentq(lambda d: peak_stroke(d) - target, 0.1, 19.9, xtol=1e-12)
+    res = optimize([Scenario(model, options=OPTS, metrics=SPECS)], vary={"damper.d": (0.5, 15.0)},
+                   minimize="damping", subject_to=[f"stroke <= {target}"], log=False)
+    # the stroke falls as d grows: the least damping that meets the target is d_star
+    assert res.success, res.status
+    assert res.optimum["damper.d"] == pytest.approx(d_star, rel=1e-5)
+    assert res.metrics["launch"]["stroke"] == pytest.approx(target, rel=1e-6)
+    assert any("stroke" in a for a in res.active_constraints)
+    assert set(res.to_dict()) >= {"optimum", "metrics", "initial", "iterations", "status"}
+
+
+def test_gradient_handed_to_ipopt_matches_differences(model):
+    S = model.sensitivities(metrics=SPECS, wrt=["damper.d"], params={"damper.d": 3.0}, **OPTS)
+    h = 1e-5
+    rp = model.simulate(params={"damper.d": 3.0 + h}, **OPTS)
+    rm = model.simulate(params={"damper.d": 3.0 - h}, **OPTS)
+    fd = (value_of(rp, SPECS["stroke"]) - value_of(rm, SPECS["stroke"])) / (2 * h)
+    assert S.gradient["stroke"]["damper.d"] == pytest.approx(fd, rel=1e-4)
+    w = np.sqrt(K / M)
+    dd = 1e-6  # and both agree with the closed form's derivative
+    exact = (peak_stroke(3.0 + dd) - peak_stroke(3.0 - dd)) / (2 * dd)
+    assert S.gradient["stroke"]["damper.d"] == pytest.approx(exact, rel=1e-3)
+    assert w > 0
+
+
+def test_infeasible_request_ends_with_a_clear_status(model):
+    res = optimize([Scenario(model, options=dict(OPTS, n_out=801), metrics=SPECS)],
+                   vary={"damper.d": (0.5, 2.0)}, minimize="damping",
+                   subject_to=["stroke <= 0.001"], log=False, max_iter=30)
+    assert not res.success
+    assert res.status in ("Infeasible_Problem_Detected", "Maximum_Iterations_Exceeded",
+                          "Restoration_Failed", "Converged_To_Infeasible_Point",
+                          "Search_Direction_Becomes_Too_Small")
+    assert "status:" in res.report()
+
+
+def test_constraint_parsing_and_bad_bounds(model):
+    assert parse_constraint("peak_push_force <= 150") == ("peak_push_force", 150.0)
+    with pytest.raises(cd.ParameterError, match="METRIC <= VALUE"):
+        parse_constraint("a >= 1")
+    with pytest.raises(cd.ParameterError, match="damper.d"):
+        optimize([Scenario(model, options=OPTS, metrics=SPECS)], vary={"damper.d": (2.0, 1.0)},
+                 minimize="damping", log=False)

@@ -1,0 +1,110 @@
+"""Model.sensitivities: forward AD through integrators and events vs central differences."""
+
+import numpy as np
+import pytest
+
+import cedecouple as cd
+from cedecouple.library import (Damper, Fixed, HuntCrossleyContact, KelvinVoigtStop, Mass,
+                                RelativePositionSensor, Spring, ThresholdSensor, TrapezoidalDrive)
+from cedecouple.metrics import evaluate_metric, parse_metric
+
+
+def value_of(result, spec):
+    """A metric spec evaluated on a Result."""
+    return evaluate_metric(parse_metric("metric", spec), result)
+
+TOL = dict(rtol=1e-10, atol=1e-12)
+
+
+def triggered_stop_system():
+    """A drive pushes a mass through a spring onto a Kelvin-Voigt stop; a sensor on the
+    spring deflection triggers the braking. Exercises time events, a state event and a
+    switch (the stop's first touch)."""
+    s = cd.System("triggered_stop")
+    s.parameter("dead_time", 0.02, unit="s")
+    s.add("drive", TrapezoidalDrive(a=5.0, d=9.0, v_cruise=1.0,
+                                    dead_time=s.parameter_symbols["dead_time"]))
+    s.add("spring", Spring(c=400.0))
+    s.add("damper", Damper(d=4.0))
+    s.add("mass", Mass(m=0.5))
+    s.add("stop", KelvinVoigtStop(k=2e4, c=30.0))
+    s.add("wall", Fixed(s0=0.12))
+    s.add("rel", RelativePositionSensor())
+    s.add("sensor", ThresholdSensor(threshold=-0.03, direction="falling"))
+    for a, b in [("drive.flange", "spring.flange_a"), ("spring.flange_b", "mass.flange_a"),
+                 ("drive.flange", "damper.flange_a"), ("damper.flange_b", "mass.flange_a"),
+                 ("mass.flange_b", "stop.flange_a"), ("wall.flange", "stop.flange_b"),
+                 ("drive.flange", "rel.flange_a"), ("mass.flange_a", "rel.flange_b"),
+                 ("rel.s_rel", "sensor.u"), ("sensor.fired_at", "drive.trigger")]:
+        s.connect(a, b)
+    return s
+
+
+SPECS = {
+    "t_det": {"event": "sensor.fired"},
+    "x_end": {"final": "mass.s"},
+    "v_end": {"final": "mass.v"},
+    "stop_peak": {"max": "stop.F"},
+    "spring_ks": {"ks_max": "spring.f", "sharpness": 0.05},
+    "x_at_det": {"at_event": "sensor.fired", "of": "mass.s"},
+    "x_late": {"max": "mass.s", "after": "sensor.fired", "window": [0.3, 0.5]},
+}
+
+
+@pytest.fixture(scope="module")
+def model():
+    return triggered_stop_system().compile()
+
+
+@pytest.fixture(scope="module")
+def sens(model):
+    return model.sensitivities(metrics=SPECS, wrt=["dead_time", "spring.c", "stop.c", "mass.m"],
+                               t_end=0.5, n_out=1001, **TOL)
+
+
+def test_values_equal_the_simulation(model, sens):
+    r = model.simulate(t_end=0.5, n_out=1001, **TOL)
+    assert r.stats["switches"] >= 1 and r.events["sensor.fired"] is not None
+    for name, spec in SPECS.items():
+        assert sens.values[name] == pytest.approx(value_of(r, spec), rel=1e-12, abs=1e-14)
+
+
+@pytest.mark.parametrize("param", ["dead_time", "spring.c", "stop.c", "mass.m"])
+def test_gradients_match_central_differences(model, sens, param):
+    p0 = sens.result.parameters[param]
+    h = 1e-3 * abs(p0)  # truncation error ~h^2 stays below the integrator noise / h
+    rp = model.simulate(params={param: p0 + h}, t_end=0.5, n_out=1001, **TOL)
+    rm = model.simulate(params={param: p0 - h}, t_end=0.5, n_out=1001, **TOL)
+    for name, spec in SPECS.items():
+        if name in ("stop_peak", "x_late"):
+            # sampled extremes: differentiated at their active sample, which moves with the
+            # parameters, so differences of the sampled max do not converge (see docs)
+            continue
+        fd = (value_of(rp, spec) - value_of(rm, spec)) / (2 * h)
+        ad = sens.gradient[name][param]
+        noise = 1e-9 * max(abs(sens.values[name]), 1e-3) / h
+        assert abs(ad - fd) <= 2e-4 * abs(fd) + noise, (name, param, ad, fd)
+
+
+def test_unknown_metric_and_parameter_are_named(model):
+    with pytest.raises(cd.ParameterError, match="spring.cc"):
+        model.sensitivities(metrics=SPECS, wrt=["spring.cc"], t_end=0.1)
+    with pytest.raises(cd.ModelError, match="no metric 'nope'"):
+        model.sensitivities(metrics=["nope"], t_end=0.1)
+
+
+def test_hunt_crossley_exit_velocity_gradient_in_closed_form():
+    # a mass bouncing off a Hunt-Crossley wall with chi = 0: elastic, e = 1, so the exit
+    # velocity is -v_in whatever k, and d(v_exit)/dk = 0 while d(v_exit)/d(v0) = -1
+    s = cd.System("bounce")
+    s.add("mass", Mass(m=0.1, v0=1.0))
+    s.add("wall", Fixed(s0=0.05))
+    s.add("hc", HuntCrossleyContact(k=1e6, chi=0.0))
+    s.connect("mass.flange_b", "hc.flange_a")
+    s.connect("wall.flange", "hc.flange_b")
+    m = s.compile()
+    S = m.sensitivities(metrics={"v": {"final": "mass.v"}}, wrt=["hc.k", "mass.v0"], t_end=0.1,
+                        n_out=201, **TOL)
+    assert S.values["v"] == pytest.approx(-1.0, rel=1e-7)
+    assert abs(S.gradient["v"]["hc.k"]) < 1e-12
+    assert S.gradient["v"]["mass.v0"] == pytest.approx(-1.0, rel=1e-6)

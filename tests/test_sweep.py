@@ -1,0 +1,98 @@
+"""Sweeps: every point equals an individual simulate; failures isolated; resume."""
+
+import csv
+
+import numpy as np
+import pytest
+
+import cedecouple as cd
+from cedecouple.library import Damper, Fixed, Mass, Spring
+from cedecouple.metrics import evaluate_metric, parse_metric
+from cedecouple.sweep import grid_points, parse_range, sweep
+
+
+def value_of(result, spec):
+    """A metric spec evaluated on a Result."""
+    return evaluate_metric(parse_metric("metric", spec), result)
+
+SPECS = {"x_end": {"final": "mass.s"}, "x_max": {"max": "mass.s"}}
+OPTS = dict(t_end=0.5, n_out=201, rtol=1e-9, atol=1e-11)
+
+
+@pytest.fixture(scope="module")
+def model():
+    s = cd.System("osc")
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=100.0))
+    s.add("damper", Damper(d=1.0))
+    s.add("mass", Mass(m=1.0, v0=1.0))
+    for a, b in [("wall.flange", "spring.flange_a"), ("wall.flange", "damper.flange_a"),
+                 ("spring.flange_b", "mass.flange_a"), ("damper.flange_b", "mass.flange_a")]:
+        s.connect(a, b)
+    return s.compile()
+
+
+def test_parse_range_and_grid():
+    name, v = parse_range("spring.c=1:100:3:log")
+    assert name == "spring.c" and np.allclose(v, [1, 10, 100])
+    assert np.allclose(parse_range("a=0:1:5")[1], [0, 0.25, 0.5, 0.75, 1])
+    pts = grid_points({"a": [1, 2], "b": [3, 4, 5]})
+    assert len(pts) == 6 and pts[0] == {"a": 1.0, "b": 3.0} and pts[-1] == {"a": 2.0, "b": 5.0}
+    with pytest.raises(cd.ParameterError, match="NAME=START:STOP:N"):
+        parse_range("a=1:2")
+
+
+@pytest.mark.parametrize("backend,workers", [("serial", 1), ("process", 2), ("thread", 2)])
+def test_every_point_equals_an_individual_simulation(model, backend, workers, tmp_path):
+    grid = {"spring.c": [50.0, 100.0, 200.0], "damper.d": [0.5, 2.0]}
+    res = sweep(model, grid=grid, metrics=SPECS, workers=workers, backend=backend,
+                out=tmp_path / "s.csv", progress=False, **OPTS)
+    assert len(res) == 6 and not res.failed
+    for row in res.rows:
+        r = model.simulate(params={"spring.c": row["spring.c"], "damper.d": row["damper.d"]}, **OPTS)
+        for name, spec in SPECS.items():
+            assert row[name] == pytest.approx(value_of(r, spec), rel=1e-12, abs=1e-15)
+    # the CSV holds the same rows, written as they finished
+    with open(tmp_path / "s.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 6 and set(rows[0]) == {"index", "spring.c", "damper.d", "x_end", "x_max", "error"}
+    assert res.array("x_max").shape == (3, 2)
+
+
+def test_a_failing_point_is_isolated(model, tmp_path):
+    pts = [{"mass.m": 1.0}, {"mass.m": -1.0}, {"mass.m": 2.0}]  # a negative mass is refused
+    res = sweep(model, points=pts, metrics=SPECS, out=tmp_path / "f.csv", progress=False, **OPTS)
+    assert len(res) == 3 and len(res.failed) == 1
+    bad = res.failed[0]
+    assert bad["index"] == 1 and "mass.m" in bad["error"] and np.isnan(bad["x_end"])
+    assert np.isfinite(res.rows[0]["x_end"]) and np.isfinite(res.rows[2]["x_end"])
+
+
+def test_resume_computes_only_missing_points(model, tmp_path):
+    grid = {"spring.c": [50.0, 100.0, 150.0, 200.0]}
+    path = tmp_path / "r.csv"
+    full = sweep(model, grid=grid, metrics=SPECS, out=path, progress=False, **OPTS)
+    # simulate an interruption: keep the header and two rows, plus a torn line
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines[:3]) + "\n2,15")
+    again = sweep(model, grid=grid, metrics=SPECS, out=path, resume=True, progress=False, **OPTS)
+    assert again.computed == 2
+    assert [r["index"] for r in again.rows] == [0, 1, 2, 3]
+    for a, b in zip(full.rows, again.rows):
+        assert a["x_end"] == pytest.approx(b["x_end"], rel=1e-12)
+
+
+def test_sweep_errors_name_the_offender(model):
+    with pytest.raises(cd.ParameterError, match="spring.cc"):
+        sweep(model, grid={"spring.cc": [1.0]}, metrics=SPECS, progress=False, **OPTS)
+    with pytest.raises(cd.ParameterError, match="backend"):
+        sweep(model, grid={"spring.c": [1.0]}, metrics=SPECS, backend="gpu", progress=False, **OPTS)
+
+
+def test_heat_map_and_line_plot(model, tmp_path):
+    res = sweep(model, grid={"spring.c": [50.0, 100.0], "damper.d": [0.5, 1.0, 2.0]}, metrics=SPECS,
+                progress=False, **OPTS)
+    res.plot("x_max", tmp_path / "heat.png")
+    line = sweep(model, grid={"spring.c": [50.0, 100.0, 200.0]}, metrics=SPECS, progress=False, **OPTS)
+    line.plot("x_max", tmp_path / "line.png")
+    assert (tmp_path / "heat.png").stat().st_size > 1000 and (tmp_path / "line.png").stat().st_size > 1000

@@ -1,0 +1,61 @@
+"""docs/yaml.md cannot drift: its component reference is generated, its worked example is
+the example file, and it documents every key the loader accepts."""
+
+import importlib.util
+import re
+from pathlib import Path
+
+from cedecouple import registry
+from cedecouple.metrics import KINDS
+from cedecouple.yamlio import SIMULATION_KEYS, TOP_KEYS
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "yaml.md"
+
+
+def gen_module():
+    spec = importlib.util.spec_from_file_location("gen_components", ROOT / "docs" / "gen_components.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_component_reference_is_up_to_date():
+    gen = gen_module()
+    text = DOC.read_text(encoding="utf-8")
+    assert gen.update(text) == text, ("docs/yaml.md is out of date with the library: "
+                                      "run python docs/gen_components.py")
+    for name in registry.component_types():
+        assert f"\n### {name}\n" in text
+
+
+def test_the_worked_example_is_the_example_file():
+    text = DOC.read_text(encoding="utf-8")
+    blocks = re.findall(r"```yaml\n(.*?)```", text, re.S)
+    shown = {re.match(r"name: (\w+)", b).group(1): b for b in blocks if b.startswith("name: ")}
+    assert {"robot", "robot_pushes_mass"} <= set(shown)
+    for name, block in shown.items():
+        source = (ROOT / "models" / "examples" / f"{name}.yaml").read_text(encoding="utf-8")
+        body = "".join(line for line in source.splitlines(keepends=True)
+                       if not line.startswith("#"))
+        assert block == body, f"docs/yaml.md shows an outdated models/examples/{name}.yaml"
+
+
+def test_every_key_is_documented():
+    text = DOC.read_text(encoding="utf-8")
+    for key in list(TOP_KEYS) + list(SIMULATION_KEYS) + list(KINDS) + ["window", "after", "of"]:
+        assert f"`{key}`" in text or f"{key}:" in text, key
+
+
+def test_the_snippets_of_the_format_description_load():
+    """Each YAML fragment of docs/yaml.md is valid on its own (names not checked)."""
+    from cedecouple.yamlio import loads
+    text = DOC.read_text(encoding="utf-8")
+    blocks = re.findall(r"```yaml\n(.*?)```", text, re.S)
+    tried = 0
+    for block in blocks:
+        if block.startswith(("name: ", "connections:")) or "file:" in block:
+            continue  # whole files (tested above) and fragments naming absent components
+        loads(block, filename="snippet.yaml", check=False)
+        tried += 1
+    assert tried >= 5
