@@ -6,6 +6,7 @@
     cedecouple validate FILE
     cedecouple components [NAME ...] [--markdown]
     cedecouple plot RESULT.csv [--y NAME ...] -o OUT.png
+    cedecouple sensitivity | sweep | optimize ...   (see cedecouple.cli_analysis)
 
 Every command has ``--help``. The exit status is 0 on success, 1 on any error (the
 message goes to stderr, without a traceback for cedecouple's own errors) and 2 on a
@@ -428,7 +429,15 @@ COMMANDS: dict[str, Callable] = {
 }
 
 
+def _analysis_commands() -> None:
+    from .cli_analysis import add_optimize, add_sensitivity, add_sweep
+    COMMANDS.setdefault("sensitivity", add_sensitivity)
+    COMMANDS.setdefault("sweep", add_sweep)
+    COMMANDS.setdefault("optimize", add_optimize)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    _analysis_commands()
     from . import __version__
     parser = argparse.ArgumentParser(
         prog="cedecouple",

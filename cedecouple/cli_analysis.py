@@ -1,0 +1,238 @@
+"""Command-line analysis: ``sensitivity``, ``sweep`` and ``optimize``.
+
+::
+
+    cedecouple sensitivity FILE --wrt NAME[,NAME...] [--metric NAME ...] [--set NAME=VALUE ...] [--json OUT]
+    cedecouple sweep FILE --param NAME=START:STOP:N[:log] [--param ...] [--metric NAME ...] --out results.csv
+                     [--plot OUT.png] [--threads N] [--backend process|thread|serial]
+                     [--scheduler local|ADDRESS] [--resume]
+    cedecouple optimize FILE [FILE ...] --vary NAME=LO:HI [--vary ...] --minimize METRIC
+                     [--subject-to "METRIC <= VALUE" ...] [--each NAME=V1,V2] [--worst-case | --weights W,...]
+                     [--json OUT] [--plot OUT.png]
+
+START, STOP, LO, HI and the --each values may carry units (``4mm``, ``10ms``), converted to
+the parameter's declared unit.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from .cli import (CliError, compile_system, load_system, parse_sets, simulate_args, write_json)
+from .units import UnitError, to_si
+
+__all__ = ["add_sensitivity", "add_sweep", "add_optimize"]
+
+
+def _value(model, name, text, what):
+    if name not in model.free_params:
+        parse_sets(model, [f"{name}=0"])  # raises naming the parameter, with a suggestion
+    try:
+        return float(to_si(text, model.free_params[name].decl.unit, what=what))
+    except UnitError as err:
+        raise CliError(str(err)) from None
+
+
+def _sim_args(system, args):
+    return simulate_args(system, args)
+
+
+def _common(p, metric_help="metrics to evaluate (default: all the model's metrics)"):
+    p.add_argument("--metric", dest="metrics", action="extend", nargs="+", metavar="NAME", help=metric_help)
+    p.add_argument("--set", dest="sets", metavar="NAME=VALUE", action="extend", nargs="+",
+                   help="parameter values (top-level or dotted paths, with or without units)")
+    p.add_argument("--t-end", metavar="T", help="end time (s, or a quantity such as 550ms)")
+    p.add_argument("--dt", metavar="DT", help="output step (s, or a quantity such as 1ms)")
+
+
+# ---------------------------------------------------------------------------- sensitivity
+
+def add_sensitivity(sub) -> None:
+    p = sub.add_parser("sensitivity", help="metrics and their exact gradients (forward AD)",
+                       description="Simulate once and differentiate the metrics with respect to "
+                                   "the given parameters by forward AD through the integrators and "
+                                   "the event times.")
+    p.add_argument("file", metavar="FILE", help="YAML system file")
+    p.add_argument("--wrt", required=True, action="extend", nargs="+", metavar="NAME[,NAME...]",
+                   help="parameters to differentiate with respect to")
+    _common(p)
+    p.add_argument("--json", metavar="OUT", help="write values and gradient as JSON")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+    p.set_defaults(func=run_sensitivity)
+
+
+def run_sensitivity(args) -> int:
+    system = load_system(args.file)
+    model = compile_system(system)
+    params = parse_sets(model, args.sets)
+    wrt = [w.strip() for item in args.wrt for w in item.split(",") if w.strip()]
+    for w in wrt:
+        if w not in model.free_params:
+            parse_sets(model, [f"{w}=0"])
+    S = model.sensitivities(metrics=args.metrics, wrt=wrt, params=params, **_sim_args(system, args))
+    if args.json:
+        write_json(args.json, {"model": model.name, "file": str(args.file), **S.to_dict(),
+                               "parameters": {w: S.result.parameters[w] for w in wrt},
+                               "events": S.result.events, "wall_time": S.wall_time})
+    if not args.quiet:
+        print(S.table())
+        print(f"({S.wall_time:.3g} s for one simulation and {len(wrt)} forward directions)")
+        if args.json:
+            print(f"wrote {args.json}")
+    return 0
+
+
+# ---------------------------------------------------------------------------- sweep
+
+def _range(model, text):
+    name, sep, spec = text.partition("=")
+    parts = spec.split(":")
+    name = name.strip()
+    if not sep or len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
+        raise CliError(f"--param '{text}': write NAME=START:STOP:N or NAME=START:STOP:N:log")
+    lo = _value(model, name, parts[0], f"--param {name} START")
+    hi = _value(model, name, parts[1], f"--param {name} STOP")
+    try:
+        n = int(parts[2])
+    except ValueError:
+        raise CliError(f"--param '{text}': N must be an integer") from None
+    if n < 1:
+        raise CliError(f"--param '{text}': N must be at least 1")
+    if len(parts) == 4:
+        if lo <= 0 or hi <= 0:
+            raise CliError(f"--param '{text}': a log range needs positive START and STOP")
+        return name, np.geomspace(lo, hi, n)
+    return name, np.linspace(lo, hi, n)
+
+
+def add_sweep(sub) -> None:
+    p = sub.add_parser("sweep", help="simulate over a grid of parameter values",
+                       description="Evaluate the metrics on a grid (Cartesian product of the "
+                                   "--param ranges) with the model compiled once. Rows are "
+                                   "written to the CSV as they finish; --resume computes only "
+                                   "the missing ones.")
+    p.add_argument("file", metavar="FILE", help="YAML system file")
+    p.add_argument("--param", dest="params", required=True, action="append",
+                   metavar="NAME=START:STOP:N[:log]", help="a swept parameter (repeat for a grid)")
+    _common(p)
+    p.add_argument("--out", required=True, metavar="results.csv", help="CSV file, one row per point")
+    p.add_argument("--plot", metavar="OUT.png", help="line plot (one parameter) or heat map (two)")
+    p.add_argument("--plot-metric", metavar="NAME", help="metric to plot (default: the first)")
+    p.add_argument("--threads", type=int, default=1, metavar="N", help="number of workers")
+    p.add_argument("--backend", choices=("process", "thread", "serial"), default="process",
+                   help="workers: forked processes (default; CasADi holds Python's lock while it "
+                        "integrates, so threads overlap little), threads, or none")
+    p.add_argument("--scheduler", metavar="local|ADDRESS",
+                   help="run on Dask: 'local' starts a LocalCluster, else a scheduler address "
+                        "(needs pip install \"cedecouple[dask]\")")
+    p.add_argument("--resume", action="store_true", help="keep the rows already in --out")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run_sweep)
+
+
+def run_sweep(args) -> int:
+    from .sweep import sweep
+    system = load_system(args.file)
+    model = compile_system(system)
+    fixed = parse_sets(model, args.sets)
+    grid = dict(_range(model, t) for t in args.params)
+    sim = _sim_args(system, args)
+    if fixed:
+        # fixed values enter every point; they are not columns of the grid
+        points = [{**fixed, **pt} for pt in _grid(grid)]
+        res = sweep(model, points=points, metrics=args.metrics, workers=args.threads,
+                    backend=args.backend, scheduler=args.scheduler, out=args.out, resume=args.resume,
+                    progress=not args.no_progress, **sim)
+        res.grid = grid
+    else:
+        res = sweep(model, grid=grid, metrics=args.metrics, workers=args.threads, backend=args.backend,
+                    scheduler=args.scheduler, out=args.out, resume=args.resume,
+                    progress=not args.no_progress, **sim)
+    print(f"{model.name}: {len(res)} points ({res.computed} computed, {len(res.failed)} failed) "
+          f"in {res.wall_time:.3g} s -> {args.out}")
+    for row in res.failed[:5]:
+        print(f"  point {row['index']} failed: {row['error']}", file=sys.stderr)
+    if args.plot:
+        metric = args.plot_metric or res.metrics[0]
+        if metric not in res.metrics:
+            raise CliError(f"--plot-metric {metric}: not a swept metric ({', '.join(res.metrics)})")
+        if fixed:
+            res.params = list(grid)
+        res.plot(metric, args.plot)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _grid(grid):
+    from .sweep import grid_points
+    return grid_points(grid)
+
+
+# ---------------------------------------------------------------------------- optimize
+
+def add_optimize(sub) -> None:
+    p = sub.add_parser("optimize", help="optimise design parameters over one or more scenarios",
+                       description="IPOPT with exact gradients from the sensitivities. Several "
+                                   "scenario files share the design variables; the objective is "
+                                   "their worst case (default) or a weighted sum.")
+    p.add_argument("files", nargs="+", metavar="FILE", help="YAML scenario files")
+    p.add_argument("--vary", required=True, action="append", metavar="NAME=LO:HI",
+                   help="a design variable and its bounds (repeat)")
+    p.add_argument("--minimize", required=True, metavar="METRIC", help="the metric to minimise")
+    p.add_argument("--subject-to", dest="constraints", action="append", default=[],
+                   metavar='"METRIC <= VALUE"', help="a constraint, in every scenario (repeat)")
+    p.add_argument("--each", metavar="NAME=V1,V2,...",
+                   help="run every file once per value (e.g. dead_time=70ms,10ms)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--worst-case", action="store_true", help="minimise the worst scenario (default)")
+    g.add_argument("--weights", metavar="W1,W2,...", help="minimise the weighted sum instead")
+    p.add_argument("--set", dest="sets", metavar="NAME=VALUE", action="extend", nargs="+",
+                   help="fixed parameter values in every scenario")
+    p.add_argument("--max-iter", type=int, default=30, metavar="N", help="IPOPT iterations (30)")
+    p.add_argument("--json", metavar="OUT", help="write optimum, metrics, initial, iterations, status")
+    p.add_argument("--quiet-solver", action="store_true", help="hide IPOPT's iteration log")
+    p.set_defaults(func=run_optimize)
+
+
+def run_optimize(args) -> int:
+    from .optimize import Scenario, optimize
+    from .yamlio import simulation_options
+    scenarios = []
+    for f in args.files:
+        system = load_system(f)
+        model = compile_system(system)
+        fixed = parse_sets(model, args.sets)
+        sim = simulation_options(system)
+        if args.each:
+            name, _, values = args.each.partition("=")
+            name = name.strip()
+            for v in [v for v in values.split(",") if v.strip()]:
+                val = _value(model, name, v.strip(), f"--each {name}")
+                scenarios.append(Scenario(model, {**fixed, name: val}, sim, name=f"{model.name}[{name}={v.strip()}]"))
+        else:
+            scenarios.append(Scenario(model, fixed, sim, name=model.name))
+    m0 = scenarios[0].model
+    vary = {}
+    for item in args.vary:
+        name, sep, rng = item.partition("=")
+        lo, sep2, hi = rng.partition(":")
+        name = name.strip()
+        if not sep or not sep2:
+            raise CliError(f"--vary '{item}': write NAME=LO:HI")
+        vary[name] = (_value(m0, name, lo, f"--vary {name} LO"), _value(m0, name, hi, f"--vary {name} HI"))
+    weights = None
+    if args.weights:
+        try:
+            weights = [float(w) for w in args.weights.split(",")]
+        except ValueError:
+            raise CliError(f"--weights {args.weights}: expected numbers separated by commas") from None
+    res = optimize(scenarios, vary, args.minimize, subject_to=args.constraints,
+                   worst_case=weights is None, weights=weights, max_iter=args.max_iter,
+                   log=not args.quiet_solver)
+    print(res.report())
+    if args.json:
+        write_json(args.json, res.to_dict())
+        print(f"wrote {args.json}")
+    return 0 if res.success else 1
