@@ -248,9 +248,12 @@ def plot_result(result, names: list[str], path, units: dict[str, str] | None = N
 
 
 def _default_plot_names(model) -> list[str]:
-    """The outputs (the file's own first, then its subsystems'), else the states."""
-    outs = list(model.out_names)
-    return [n for n in outs if "." not in n] + [n for n in outs if "." in n] or list(model.state_names)
+    """The file's own outputs (its subsystems' if it has none), else the states.
+
+    Outputs that only restate another one for a metric (``max(x, 0)``) are left out."""
+    outs = [n for n in model.out_names if "." not in n] or list(model.out_names)
+    helpers = {n for n in outs if n.endswith(("_nonneg", "_clamped"))}
+    return [n for n in outs if n not in helpers] or list(model.state_names)
 
 
 def _fmt(v) -> str:

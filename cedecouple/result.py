@@ -35,6 +35,7 @@ class Result:
         self.metrics = dict(metrics or {})
         self.model_name = model_name
         self.event_values: dict[str, dict[str, float]] = {}  # every variable at each event
+        self.units: dict[str, str] = {}  # unit of each variable or output, where known
         self.plan = None  # what the integrator did (for cedecouple.sensitivity)
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -73,7 +74,8 @@ class Result:
         """Write time and every variable as columns; metadata in a leading comment line."""
         path = Path(path)
         meta = {"model": self.model_name, "events": self.events, "parameters": self.parameters,
-                "stats": _jsonable(self.stats), "metrics": self.metrics}
+                "stats": _jsonable(self.stats), "metrics": _jsonable(self.metrics),
+                "units": self.units, "event_values": self.event_values}
         names = list(self.values)
         data = np.column_stack([self.t] + [self.values[n] for n in names])
         tmp = path.with_name(path.name + ".tmp")
@@ -99,8 +101,12 @@ class Result:
             names = [h.strip().strip('"') for h in header.strip().split(",")]
             data = np.loadtxt(fh, delimiter=",", ndmin=2)
         values = {n: data[:, k + 1] for k, n in enumerate(names[1:])}
-        return cls(data[:, 0], values, meta.get("events"), meta.get("parameters"),
-                   meta.get("stats"), meta.get("metrics"), meta.get("model", ""))
+        metrics = {k: (float("nan") if v is None else v) for k, v in (meta.get("metrics") or {}).items()}
+        result = cls(data[:, 0], values, meta.get("events"), meta.get("parameters"),
+                     meta.get("stats"), metrics, meta.get("model", ""))
+        result.units = dict(meta.get("units") or {})
+        result.event_values = dict(meta.get("event_values") or {})
+        return result
 
     def __repr__(self):
         return (f"Result({self.model_name!r}: {len(self.t)} samples from {self.t[0]:g} to "
@@ -114,8 +120,8 @@ def _jsonable(obj):
         return [_jsonable(v) for v in obj]
     if isinstance(obj, (np.integer,)):
         return int(obj)
-    if isinstance(obj, (np.floating,)):
-        return float(obj)
+    if isinstance(obj, (np.floating, float)):
+        return None if not np.isfinite(obj) else float(obj)
     if isinstance(obj, (int, float, str, bool)) or obj is None:
         return obj
     return str(obj)

@@ -313,9 +313,18 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, **sim_
     seeds = np.zeros((len(model.parameter_names), len(wrt)))
     for j, p in enumerate(wrt):
         seeds[model.parameter_names.index(p), j] = 1.0
-    J = ca.jtimes(F, graph.P, ca.DM(seeds), False)  # forward mode, one direction per parameter
-    fn = ca.Function("metric_gradients", [graph.P], [J])
-    Jv = np.asarray(fn(result.plan.p)).reshape(len(names), len(wrt))
+    try:  # forward mode, all directions in one sensitivity integration
+        J = ca.jtimes(F, graph.P, ca.DM(seeds), False)
+        fn = ca.Function("metric_gradients", [graph.P], [J])
+        Jv = np.asarray(fn(result.plan.p)).reshape(len(names), len(wrt))
+    except RuntimeError:
+        # CVODES can stall on the combined sensitivity system right after a contact switch
+        # (CV_TOO_MUCH_WORK) where each direction alone integrates fine: one at a time
+        cols = []
+        for j in range(len(wrt)):
+            Jj = ca.jtimes(F, graph.P, ca.DM(seeds[:, j]), False)
+            cols.append(np.asarray(ca.Function("metric_gradient", [graph.P], [Jj])(result.plan.p)).ravel())
+        Jv = np.column_stack(cols)
     gradient = {n: {p: float(Jv[i, j]) if np.isfinite(values[i]) else float("nan")
                     for j, p in enumerate(wrt)} for i, n in enumerate(names)}
     return Sensitivities(dict(zip(names, values)), gradient, wrt, result, _time.perf_counter() - wall)

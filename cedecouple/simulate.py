@@ -152,7 +152,11 @@ class Simulator:
 
     # -- integrators ----------------------------------------------------------------
     def _opts(self, rtol, atol, max_step, max_num_steps):
-        o = {"abstol": atol, "reltol": rtol, "max_num_steps": int(max_num_steps)}
+        # forward sensitivities are not part of the error test: across a contact switch
+        # they can be large while the states are smooth, and including them stalls the
+        # step size (CV_TOO_MUCH_WORK); their accuracy is checked against differences
+        o = {"abstol": atol, "reltol": rtol, "max_num_steps": int(max_num_steps),
+             "fsens_err_con": False}
         if max_step:
             o["max_step_size"] = float(max_step)
         return o

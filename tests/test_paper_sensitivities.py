@@ -1,0 +1,42 @@
+"""Gradients of the paper models' metrics by forward AD against central differences."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cedecouple
+from cedecouple.yamlio import simulation_options
+
+PAPER = Path(__file__).resolve().parent.parent / "models" / "paper"
+# A sampled extreme at a stiff impact (a force spike at an end-stop or at the first impact,
+# the slider's deepest point on the back stop) is differentiated at its active sample; the
+# trajectory is so steep there that the sampled value carries the integrator's error,
+# amplified (documented in docs/analysis.md): a looser, stated tolerance.
+SPIKY = {"peak_push_force", "peak_pull_force", "min_slider_x"}
+
+
+@pytest.mark.parametrize("name,dead_time", [
+    ("hydraulic_small_object", 0.07), ("hydraulic_small_object", 0.01),
+    ("hydraulic_fixed_obstacle", 0.07), ("hydraulic_fixed_obstacle", 0.01),
+    ("bistable_small_object", 0.07), ("bistable_small_object", 0.01),
+    ("bistable_fixed_obstacle", 0.07), ("bistable_fixed_obstacle", 0.01),
+])
+def test_metric_gradients_match_central_differences(name, dead_time):
+    system = cedecouple.load(PAPER / f"{name}.yaml")
+    model = system.compile()
+    opts = dict(simulation_options(system), rtol=1e-10, atol=1e-12)
+    wrt = ["dead_time"] + (["orifice_radius", "gas_preload"] if name.startswith("hydraulic") else [])
+    S = model.sensitivities(wrt=wrt, params={"dead_time": dead_time}, **opts)
+    assert set(S.values) == set(model.flat.metrics)
+    for p in wrt:
+        p0 = S.result.parameters[p]
+        h = 1e-4 * p0
+        rp = model.simulate(params={"dead_time": dead_time, p: p0 + h}, **opts)
+        rm = model.simulate(params={"dead_time": dead_time, p: p0 - h}, **opts)
+        for metric, value in S.values.items():
+            fd = (rp.metrics[metric] - rm.metrics[metric]) / (2 * h)
+            ad = S.gradient[metric][p]
+            noise = 1e-9 * max(abs(value), 1e-3) / h  # integrator noise in the difference
+            tol = 3e-3 if metric in SPIKY else 1e-4
+            assert abs(ad - fd) <= tol * abs(fd) + noise, (metric, p, ad, fd)
