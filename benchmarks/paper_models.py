@@ -208,39 +208,47 @@ NUMPY_OPS = (None, max, abs, math.sqrt, math.tanh, min)
 SX_OPS = (ca.if_else, ca.fmax, ca.fabs, ca.sqrt, ca.tanh, ca.fmin)
 
 
-def metrics_from_states(eq: _Equations, t, Y, t_det) -> dict[str, float]:
-    """The six compared quantities from states Y (rows: samples) on the output grid."""
-    t_brake = t_det + 0.07 if t_det is not None else 1e30
-    F, pg = [], []
-    for tk, yk in zip(t, Y):
-        _, F_robot, p_gas = eq.forces(float(tk), list(yk), t_brake, NUMPY_OPS)
-        F.append(F_robot)
-        pg.append(p_gas)
-    push = -np.array(F)
+def metrics_from_outputs(t, Y, F_robot, p_gas, t_det, kind) -> dict[str, float]:
+    """The six compared quantities from the states Y (rows: samples), the force of the
+    effector on the robot flange (+x) and the gas pressure on the output grid."""
+    push = -np.asarray(F_robot)
     return {
         "t_det": t_det,
         "peak_push": float(push.max()),
         "peak_pull": float(max(0.0, -push.min())),
         "max_stroke": float(np.max(Y[:, 0] - Y[:, 2])),
         "v_object": float(Y[-1, 5]),
-        "peak_gas": float(np.max(pg)) if eq.kind == "hydraulic" else float("nan"),
+        "peak_gas": float(np.max(p_gas)) if kind == "hydraulic" else float("nan"),
     }
+
+
+class Budget(Exception):
+    """The right-hand side was evaluated more often than allowed."""
 
 
 # ------------------------------------------------------------------- scipy baseline
 class ScipyBaseline:
     """solve_ivp on a numpy right-hand side; the sensor is a terminal event, after which
-    the integration restarts from the event state with the braking profile."""
+    the integration restarts from the event state with the braking profile. The force on
+    the robot and the gas pressure are evaluated afterwards on the output grid.
+
+    ``max_step`` is passed to solve_ivp; ``max_fev`` aborts a run (raises :class:`Budget`)
+    after that many right-hand side evaluations."""
 
     def __init__(self, kind: str, dead_time: float = 0.07):
         self.eq = _Equations(kind)
         self.dead_time = dead_time
 
-    def run(self, grid, method="LSODA", rtol=1e-8, atol=1e-10):
+    def run(self, grid, method="LSODA", rtol=1e-8, atol=1e-10, max_step=np.inf, max_fev=None):
         eq = self.eq
         t_brake = [1e30]
+        count = [0, 0.0]
 
         def rhs(t, y):
+            count[0] += 1
+            count[1] = t
+            if max_fev is not None and count[0] > max_fev:
+                raise Budget(f"{count[0] - 1} evaluations, t = {t:.6g} s reached")
             return eq.forces(t, y, t_brake[0], NUMPY_OPS)[0]
 
         def sensor(t, y):  # push-back of the gripper beyond 1.5 mm
@@ -248,10 +256,8 @@ class ScipyBaseline:
         sensor.terminal = True
         sensor.direction = 1
 
-        nfev = 0
         sol = solve_ivp(rhs, (grid[0], grid[-1]), eq.x0(), method=method, t_eval=grid,
-                        events=sensor, rtol=rtol, atol=atol)
-        nfev += sol.nfev
+                        events=sensor, rtol=rtol, atol=atol, max_step=max_step)
         T, Y = [sol.t], [sol.y.T]
         t_det = None
         if sol.status == 1:  # the sensor fired: restart with the braking profile
@@ -259,13 +265,17 @@ class ScipyBaseline:
             t_brake[0] = t_det + self.dead_time
             rest = grid[grid > t_det]
             sol2 = solve_ivp(rhs, (t_det, grid[-1]), sol.y_events[0][0], method=method,
-                             t_eval=rest, rtol=rtol, atol=atol)
-            nfev += sol2.nfev
+                             t_eval=rest, rtol=rtol, atol=atol, max_step=max_step)
             T.append(sol2.t)
             Y.append(sol2.y.T)
         t_out, Y = np.concatenate(T), np.vstack(Y)
-        assert len(t_out) == len(grid), "solve_ivp did not reach the end"
-        return t_out, Y, t_det, {"nfev": nfev}
+        if len(t_out) != len(grid):
+            raise RuntimeError(f"solve_ivp ({method}) stopped early: {sol.message}")
+        F, pg = np.zeros(len(t_out)), np.zeros(len(t_out))
+        for k, (tk, yk) in enumerate(zip(t_out, Y)):
+            _, F[k], pg[k] = eq.forces(float(tk), list(yk), t_brake[0], NUMPY_OPS)
+        self.nfev = count[0]
+        return metrics_from_outputs(t_out, Y, F, pg, t_det, eq.kind)
 
 
 # ------------------------------------------------------------------- CasADi baseline
@@ -276,23 +286,30 @@ class CasadiBaseline:
     braking, stop) and at the sensor event, so that no step straddles a kink. The sensor
     is checked on the output grid; its crossing is located by Brent's method on a
     time-scaled copy of the integrator (tau in [0, 1], t = t0 + tau T), and the
-    integration restarts from the event state. Integrators are built once per
-    (start, output times) and reused across runs."""
+    integration restarts from the event state. With ``switches=True`` the first touch of
+    the forward end-stop (where the Kelvin-Voigt force jumps by c d') is located and
+    restarted from in the same way, as cedecouple does. Integrators are built once per
+    (start, output times) and reused across runs; the force on the robot and the gas
+    pressure come from one mapped CasADi function on the output grid."""
 
-    def __init__(self, kind: str, dead_time: float = 0.07, rtol=1e-8, atol=1e-10):
+    def __init__(self, kind: str, dead_time: float = 0.07, rtol=1e-8, atol=1e-10, switches=False):
         eq = self.eq = _Equations(kind)
         self.dead_time = dead_time
+        self.switches = switches
         x = ca.SX.sym("x", eq.nx)
         t = ca.SX.sym("t")
         tb = ca.SX.sym("t_brake")
-        ode = ca.vertcat(*eq.forces(t, [x[i] for i in range(eq.nx)], tb, SX_OPS)[0])
+        rhs, F_robot, p_gas = eq.forces(t, [x[i] for i in range(eq.nx)], tb, SX_OPS)
+        ode = ca.vertcat(*rhs)
         self.dae = {"x": x, "t": t, "p": tb, "ode": ode}
         tau, t0, T = ca.SX.sym("tau"), ca.SX.sym("t0"), ca.SX.sym("T")
         self.bridge_dae = {"x": x, "t": tau, "p": ca.vertcat(tb, t0, T),
                            "ode": T * ca.substitute(ode, t, t0 + tau * T)}
         self.opts = {"reltol": rtol, "abstol": atol, "max_num_steps": 100000}
         self.bridge = ca.integrator("bridge", "cvodes", self.bridge_dae, 0.0, 1.0, self.opts)
+        self.f_out = ca.Function("outputs", [t, x, tb], [ca.vertcat(F_robot, p_gas)])
         self.cache = {}
+        self.maps = {}
         self.calls = 0
 
     def integrator(self, t0, tout):
@@ -302,8 +319,13 @@ class CasadiBaseline:
             F = self.cache[key] = ca.integrator("F", "cvodes", self.dae, t0, list(tout), self.opts)
         return F
 
-    def g(self, x):  # sensor condition: > 0 once the gripper is 1.5 mm behind the stop
-        return (x[0] - x[2]) - SENSOR
+    def conditions(self, X, fired):
+        """Rows: sensor (> 0 once the gripper is 1.5 mm behind the stop), forward-stop
+        penetration x_t - x_r (touch when it becomes > 0). X: states, one column each."""
+        rows = [] if fired else [(X[0] - X[2]) - SENSOR]
+        if self.switches:
+            rows.append(X[2] - X[0])
+        return np.array(rows)
 
     def run(self, grid):
         P = self.eq.P
@@ -325,28 +347,49 @@ class CasadiBaseline:
             tout = list(grid[idx]) + [t_stop]
             r = self.integrator(tc, tout)(x0=x, p=t_brake)
             self.calls += 1
-            xs = np.asarray(r["xf"]).T
-            if t_det is None:
-                gs = self.g(xs.T)
-                hit = np.flatnonzero(gs >= 0)
-                if hit.size:  # the sensor fired between two output points: locate it
+            xs = np.asarray(r["xf"])
+            g_start = self.conditions(x, t_det is not None)
+            if len(g_start):
+                G = self.conditions(xs, t_det is not None)
+                G0 = np.column_stack([g_start, G[:, :-1]])
+                cross = (G0 < 0) & (G >= 0)       # both conditions cross upward
+                hit = np.flatnonzero(cross.any(axis=0))
+                if hit.size:  # locate the crossing between two output points
                     j = int(hit[0])
-                    X[idx[:j]] = xs[:j]
-                    ta, xa = (tc, x) if j == 0 else (tout[j - 1], xs[j - 1])
+                    X[idx[:j]] = xs[:, :j].T
+                    ta, xa = (tc, x) if j == 0 else (tout[j - 1], xs[:, j - 1])
+                    ga = G0[:, j]
+                    memo = {}
 
-                    def cond(T):
-                        self.calls += 1
-                        return self.g(np.asarray(self.bridge(x0=xa, p=[t_brake, ta, T])["xf"]).ravel())
-                    T = brentq(cond, 0.0, tout[j] - ta, xtol=1e-13, rtol=1e-15, maxiter=200)
-                    x = np.asarray(self.bridge(x0=xa, p=[t_brake, ta, T])["xf"]).ravel()
-                    self.calls += 1
-                    t_det = tc = ta + T
-                    t_brake = t_det + self.dead_time
+                    def state(T):
+                        if T not in memo:
+                            self.calls += 1
+                            memo[T] = np.asarray(self.bridge(x0=xa, p=[t_brake, ta, T])["xf"]).ravel()
+                        return memo[T]
+                    best = None
+                    for i in np.flatnonzero(cross[:, j]):
+                        T = brentq(lambda T: self.conditions(state(T), t_det is not None)[i],
+                                   0.0, tout[j] - ta, xtol=1e-13, rtol=1e-15, maxiter=200)
+                        if self.conditions(state(T), t_det is not None)[i] <= 0:  # step past it
+                            T = min(tout[j] - ta, T + 1e-13)
+                        if best is None or T < best[0]:
+                            best = (T, i)
+                    T, i = best
+                    x = state(T)
+                    tc = ta + T
+                    if t_det is None and i == 0:  # the sensor fired
+                        t_det = tc
+                        t_brake = t_det + self.dead_time
                     continue
-            X[idx] = xs[:len(idx)]
-            x, tc = xs[-1], t_stop
+            X[idx] = xs[:, :len(idx)].T
+            x, tc = xs[:, -1], t_stop
             X[np.abs(grid - t_stop) < 1e-13] = x  # a phase change on an output point
-        return grid, X, t_det, {"calls": self.calls}
+        n = len(grid)
+        fm = self.maps.get(n)
+        if fm is None:
+            fm = self.maps[n] = self.f_out.map(n)
+        out = np.asarray(fm(grid[None, :], X.T, t_brake))
+        return metrics_from_outputs(grid, X, out[0], out[1], t_det, self.eq.kind)
 
 
 # ------------------------------------------------------------------- comparison

@@ -143,6 +143,12 @@ class Model:
         from .sensitivity import sensitivities
         return sensitivities(self, metrics, wrt, params, t_end, **options)
 
+    def sweep(self, grid=None, points=None, metrics=None, **options):
+        """Simulate over a grid ``{name: values}`` or a list of points; see
+        :func:`cedecouple.sweep.sweep` (workers, backend, out CSV, resume, progress)."""
+        from .sweep import sweep
+        return sweep(self, grid=grid, points=points, metrics=metrics, **options)
+
     def simulate(self, params: dict[str, float] | None = None, t_end: float | None = None,
                  t_eval=None, rtol: float = 1e-8, atol: float = 1e-10, **options: Any):
         """Simulate and return a :class:`~cedecouple.result.Result`.

@@ -258,8 +258,7 @@ class Simulator:
                     xs, zs = self._advance_numeric(x, z, p, e, tc_ref, seg[:j - 1], end_j, key_opts, stats)
                     plan.append(("seg", tc_ref, seg[:j].copy(), end_j))
                     tc_ref = end_j
-                    for i in range(j):
-                        self._store(det, seg[i], xs[:, i], zs[:, i], e, XS, ZS, ES)
+                    self._store_many(det, seg[:j], xs[:, :j], zs[:, :j], e, XS, ZS, ES)
                     x_prev, z_prev, t_prev = xs[:, j - 1], zs[:, j - 1], float(seg[j - 1])
                 else:
                     x_prev, z_prev, t_prev = x, z, tc
@@ -285,8 +284,7 @@ class Simulator:
                     np.array([t_ev]), x[None, :], z[None, :], p, e[None, :])
                 self._store(det, t_ev, x, z, e, XS, ZS, ES)
                 continue
-            for i, ti in enumerate(seg):
-                self._store(det, ti, xs[:, i], zs[:, i], e, XS, ZS, ES)
+            self._store_many(det, seg, xs, zs, e, XS, ZS, ES)
             plan.append(("seg", tc_ref, seg.copy(), end_ref))
             tc_ref = end_ref
             x, z, tc = xs[:, -1], zs[:, -1], float(seg[-1])
@@ -324,15 +322,36 @@ class Simulator:
             cache[key] = f.map(n)
         return cache[key]
 
+    @staticmethod
+    def call_numeric(f, *args) -> np.ndarray:
+        """The first output of ``f`` as a numpy array. Dense inputs and output go through
+        ``Function.buffer`` (numpy memory in and out, no DM conversion); anything else
+        through an ordinary call."""
+        arrs = [np.asarray(a, dtype=float) for a in args]
+        if not (f.sparsity_out(0).is_dense()
+                and all(a.size == f.nnz_in(i) and f.sparsity_in(i).is_dense()
+                        for i, a in enumerate(arrs))):
+            return np.asarray(f(*args) if f.n_out() == 1 else f(*args)[0])
+        buf, run = f.buffer()
+        keep = []  # the buffer holds pointers: keep the arrays alive until run()
+        for i, a in enumerate(arrs):
+            a = np.ascontiguousarray(a.reshape(f.size_in(i)).ravel(order="F"))
+            keep.append(a)
+            buf.set_arg(i, memoryview(a))
+        out = np.empty(f.nnz_out(0))
+        buf.set_res(0, memoryview(out))
+        run()
+        return out.reshape(f.size_out(0), order="F")
+
     def evaluate(self, t, X, Z, p, E) -> dict[str, np.ndarray]:
         """Every variable and output on the samples (rows of X, Z, E at times t)."""
         m = self.model
         n = len(t)
         P = np.repeat(p[:, None], n, axis=1)
-        V = np.asarray(self.mapped(m.f_vars, n)(t[None, :], X.T, Z.T, P, E.T))
+        V = self.call_numeric(self.mapped(m.f_vars, n), t[None, :], X.T, Z.T, P, E.T)
         values = {name: V[i] for i, name in enumerate(m.var_names)}
         if m.out_names:
-            Y = np.asarray(self.mapped(m.f_out, n)(t[None, :], X.T, Z.T, P, E.T))
+            Y = self.call_numeric(self.mapped(m.f_out, n), t[None, :], X.T, Z.T, P, E.T)
             values.update({name: Y[i] for i, name in enumerate(m.out_names)})
         return values
 
@@ -374,7 +393,11 @@ class Simulator:
 
     def bridge_call(self, x, z, pe, t0, T, key_opts, stats=None):
         B = self.bridge(key_opts)
-        r = B(x0=x, z0=z, p=ca.vertcat(pe, t0, T))
+        if isinstance(pe, np.ndarray) and isinstance(t0, float) and isinstance(T, float):
+            pp = np.concatenate([pe, [t0, T]])
+        else:
+            pp = ca.vertcat(pe, t0, T)
+        r = B(x0=x, z0=z, p=pp)
         if stats is not None:
             self._count(B, stats)
         return r["xf"], r["zf"]
@@ -395,6 +418,16 @@ class Simulator:
                                   f"t = {seg[bad]:.6g} s; a quantity left its valid range "
                                   "(negative volume or gap, unbounded force?)")
         return xs, zs
+
+    def _store_many(self, det, ts, xs, zs, e, XS, ZS, ES):
+        """:meth:`_store` for the columns of xs, zs at the times ts (vectorised)."""
+        ts = np.asarray(ts, dtype=float)
+        k = np.searchsorted(det, ts - 1e-13)
+        kc = np.minimum(k, len(det) - 1)
+        ok = (k < len(det)) & (np.abs(det[kc] - ts) <= 1e-13)
+        pos = kc[ok]
+        XS[pos], ZS[pos], ES[pos] = xs[:, ok].T, zs[:, ok].T, e
+        self._filled[pos] = True
 
     def _store(self, det, ti, x, z, e, XS, ZS, ES):
         pos = self._pos(det, ti)
@@ -439,7 +472,7 @@ class Simulator:
 
     # -- state events -------------------------------------------------------------
     def _signs(self, t, x, z, p, e):
-        return np.asarray(self.model.f_cond(t, x, z, p, e)).ravel()
+        return self.call_numeric(self.model.f_cond, t, x, z, p, e).ravel()
 
     def _active(self, e):
         m = self.model
@@ -471,28 +504,46 @@ class Simulator:
         n = len(seg)
         P = np.repeat(p[:, None], n, axis=1)
         E = np.repeat(e[:, None], n, axis=1)
-        G = np.asarray(self.mapped(m.f_cond, n)(seg[None, :], xs, zs, P, E))
-        g_prev = self._signs(tc, x, z, p, e)
-        for j in range(n):
-            for i in act:
-                if self._crossed(i, g_prev[i], G[i, j]):
-                    return j
-            g_prev = G[:, j]
-        return None
+        G = self.call_numeric(self.mapped(m.f_cond, n), seg[None, :], xs, zs, P, E)
+        G0 = np.column_stack([self._signs(tc, x, z, p, e), G[:, :-1]])  # value before each point
+        first = n
+        for i in act:
+            hit = np.flatnonzero(self._crossed_vec(i, G0[i], G[i]))
+            if hit.size:
+                first = min(first, int(hit[0]))
+        return None if first == n else first
+
+    def _crossed_vec(self, i, g0, g1):
+        """:meth:`_crossed` on arrays of (before, after) values."""
+        m = self.model
+        n_ev, n_inv = len(m.event_names), len(m.invariants)
+        if n_ev <= i < n_ev + n_inv:
+            return (g0 > 0) & (g1 <= 0)
+        d = m.event_directions[i] if i < n_ev else m.switches[i - n_ev - n_inv][1]
+        up, down = (g0 < 0) & (g1 >= 0), (g0 > 0) & (g1 <= 0)
+        return up if d > 0 else down if d < 0 else up | down
 
     def _locate(self, ta, tb, xa, za, p, e, key_opts, stats):
         """Earliest crossing in (ta, tb]: (time, condition index, state, algebraic state)."""
         pe = np.concatenate([p, e])
+        memo: dict = {}  # duration T -> (x, z, conditions): one bridge integration per T
+
+        def evaluated(T):
+            hit = memo.get(T)
+            if hit is None:
+                xT, zT = self.bridge_call(xa, za, pe, ta, T, key_opts)
+                xT, zT = np.asarray(xT).ravel(), np.asarray(zT).ravel()
+                hit = memo[T] = (xT, zT, self._signs(ta + T, xT, zT, p, e))
+            return hit
 
         def state(T):
-            xT, zT = self.bridge_call(xa, za, pe, ta, T, key_opts)
-            return np.asarray(xT).ravel(), np.asarray(zT).ravel()
+            return evaluated(T)[:2]
 
         def g(T):
-            xT, zT = state(T)
-            return self._signs(ta + T, xT, zT, p, e)
+            return evaluated(T)[2]
 
         g0 = self._signs(ta, xa, za, p, e)
+        memo[0.0] = (np.asarray(xa, dtype=float).ravel(), np.asarray(za, dtype=float).ravel(), g0)
         h = tb - ta
         g1 = g(h)
         best = None

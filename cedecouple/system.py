@@ -80,6 +80,9 @@ class System:
         if params and not isinstance(component, System):
             raise ModelError(f"'{name}': pass a leaf component's parameter values to its "
                              "constructor, not to add()")
+        if isinstance(component, System) and (component is self or component._contains(self)):
+            raise ModelError(f"system '{self.name}': adding '{name}' ({component.name}) would "
+                             "make the system contain itself")
         self.components[name] = component
         self.overrides[name] = {k: _check_value(name, k, v) for k, v in (params or {}).items()}
         return component
@@ -105,6 +108,11 @@ class System:
         if name in self.exposed_ports:
             raise ModelError(f"system '{self.name}': port '{name}' is exposed twice")
         self.exposed_ports[name] = inner
+
+    def _contains(self, other: System) -> bool:
+        """True if ``other`` is one of this system's subsystems, at any depth."""
+        return any(c is other or c._contains(other) for c in self.components.values()
+                   if isinstance(c, System))
 
     # -- lookup --------------------------------------------------------------------
     def port(self, path: str):

@@ -178,7 +178,9 @@ def test_maxwell_element_matches_closed_form():
 
 def test_force_through_a_damper_integrates_the_free_flange():
     """wall - damper - force: no component positions the driven flange, its velocity is
-    F/d, so the compiler makes its position a state and s = F t / d."""
+    F/d, so the compiler makes its position a state and s = F t / d.
+
+    Regression: rejected as 'unknown d.flange_b.s appears in no equation'."""
     F, d = 2.0, 8.0
     s = System("creep")
     s.add("wall", Fixed())

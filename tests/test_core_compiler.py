@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 
-from cedecouple import System
+from cedecouple import Component, Parameter, State, System, Variable
 from cedecouple.compiler import compile_flat
-from cedecouple.library import Fixed, Force, Mass, Spring, SpringDamper
+from cedecouple.library import Damper, Fixed, Force, Mass, Position, Spring, SpringDamper
+from cedecouple.ports import Flange
 
 from conftest import mass_spring_chain
 
@@ -187,3 +189,106 @@ def test_compile_flat_is_deterministic():
     assert a.state_names == b.state_names
     assert a.parameter_names == b.parameter_names
     assert a.var_names == b.var_names
+
+
+class Stroke(Component):
+    """Prescribed stroke between two flanges: flange_b.s = flange_a.s + A sin(w t)."""
+
+    A = Parameter(0.1, unit="m", doc="stroke amplitude")
+    w = Parameter(3.0, unit="rad/s", doc="stroke frequency")
+    flange_a = Flange("first end")
+    flange_b = Flange("second end")
+
+    def equations(self, x):
+        return {"flange_b.s = flange_a.s + u(t)": x.flange_b.s - x.flange_a.s - x.A * ca.sin(x.w * x.time),
+                "flange_a.f + flange_b.f = 0": x.flange_a.f + x.flange_b.f}
+
+
+@pytest.mark.parametrize("element", ["damper", "spring"])
+def test_velocity_through_a_time_varying_offset(element):
+    """mass - stroke - element - wall: the velocity of the stroke's far end is
+    v_mass + A w cos(w t), whether the element needs it (damper) or not (spring)."""
+    A, w, m = 0.1, 3.0, 2.0
+    s = System("stroke")
+    s.add("mass", Mass(m=m, L=0.2))
+    s.add("act", Stroke(A=A, w=w))
+    s.add("el", Damper(d=4.0) if element == "damper" else Spring(c=50.0, s_rel0=1.0))
+    s.add("wall", Fixed(s0=1.1))
+    s.connect("mass.flange_b", "act.flange_a")
+    s.connect("act.flange_b", "el.flange_a")
+    s.connect("el.flange_b", "wall.flange")
+    model = s.compile()
+    assert model.n_states == 2
+    r = model.simulate(t_end=2.0, n_out=201, **TOL)
+    du = A * w * np.cos(w * r.t)
+    np.testing.assert_allclose(r["act.flange_b.v"], r["mass.v"] + du, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r["el.flange_a.s"], r["mass.s"] + 0.1 + A * np.sin(w * r.t),
+                               rtol=0, atol=1e-12)
+    if element == "damper":  # m v' = -d (v + u'), v(0) = 0
+        lam = 4.0 / m
+        k = lam * A * w / (lam ** 2 + w ** 2)
+        v = -(k * (lam * np.cos(w * r.t) + w * np.sin(w * r.t)) - lam * k * np.exp(-lam * r.t))
+        np.testing.assert_allclose(r["mass.v"], v, rtol=0, atol=1e-6)
+
+
+class Loops(Component):
+    """A linear algebraic loop (a, b) and a nonlinear one (y) driving one state each."""
+
+    k = Parameter(2.0)
+    x = State(start=1.0)
+    z = State(start=2.0)
+    a = Variable()
+    b = Variable()
+    y = Variable(start=1.0)
+
+    def equations(self, x):
+        return {"a + b = x": x.a + x.b - x.x, "a = k b": x.a - x.k * x.b,
+                "der(x) = -a": x.der(x.x) + x.a,
+                "y^3 + y = z": x.y ** 3 + x.y - x.z, "der(z) = -y": x.der(x.z) + x.y}
+
+
+def test_algebraic_loops():
+    s = System("loops")
+    s.add("c", Loops())
+    model = s.compile()
+    assert model.state_names == ["c.x", "c.z"]
+    assert model.alg_names == ["c.y"]  # the nonlinear loop stays implicit (IDAS)
+    r = model.simulate(t_end=1.0, n_out=51, **TOL)
+    np.testing.assert_allclose(r["c.x"], np.exp(-2.0 / 3.0 * r.t), rtol=0, atol=1e-7)
+    np.testing.assert_allclose(r["c.a"], 2.0 / 3.0 * r["c.x"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r["c.y"] ** 3 + r["c.y"], r["c.z"], rtol=0, atol=1e-8)
+    # z' = -y with y^3 + y = z: t = int_z^2 (3y^2 + 1)/y dy
+    y = r["c.y"]
+    t_of_y = 1.5 * (1.0 - y ** 2) - np.log(y)
+    np.testing.assert_allclose(t_of_y, r.t, rtol=0, atol=1e-6)
+    # without symbolic solution of linear blocks, the linear loop is implicit too
+    implicit = s.compile(max_linear_block=1)
+    assert sorted(implicit.alg_names) == ["c.a", "c.b", "c.y"]
+    r2 = implicit.simulate(t_end=1.0, n_out=51, **TOL)
+    np.testing.assert_allclose(r2["c.x"], r["c.x"], rtol=0, atol=1e-7)
+
+
+class Drag(Component):
+    """Viscous drag on one flange through its own velocity variable: f = d vel."""
+
+    d = Parameter(2.0, unit="N.s/m")
+    vel = Variable(unit="m/s")
+    flange = Flange("dragged flange")
+
+    def equations(self, x):
+        return {"vel = flange.v": x.vel - x.flange.v, "flange.f = d vel": x.flange.f - x.d * x.vel}
+
+
+@pytest.mark.parametrize("drag_first", [True, False])
+def test_flange_velocity_behind_a_component_variable(drag_first):
+    """Regression: when a component's own variable was the representative of a flange
+    velocity (it was declared first), v = ds/dt was never added and the system was
+    reported under-determined; the result depended on the order of add()."""
+    s = System("drag")
+    parts = [("drag", Drag()), ("src", Position(function=lambda t: 0.5 * t ** 2))]
+    for name, comp in (parts if drag_first else parts[::-1]):
+        s.add(name, comp)
+    s.connect("src.flange", "drag.flange")
+    r = s.compile().simulate(t_end=1.0, n_out=11, **TOL)
+    np.testing.assert_allclose(r["drag.vel"], r.t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r["src.flange.f"], -2.0 * r.t, rtol=0, atol=1e-12)

@@ -118,6 +118,8 @@ def test_subsystem_port_must_be_exposed():
 
 # -- well-posedness --------------------------------------------------------------
 def test_two_fixed_points_on_one_mass_are_over_determined():
+    """Regression: only 'unknown w1.flange.f appears in no equation' was reported, not the
+    equation that cannot hold."""
     s = System("over")
     s.add("w1", Fixed(s0=0.0))
     s.add("w2", Fixed(s0=0.0))
@@ -228,7 +230,8 @@ def test_unknown_in_no_equation():
 
 def test_velocity_of_a_constrained_node_needs_index_reduction():
     """wall - spring - node - damper - force: the node position is fixed by the spring
-    (c s = F), so its velocity is the derivative of that equation."""
+    (c s = F), so its velocity is the derivative of that equation. Regression: reported
+    as 'unknown d.flange_b.s appears in no equation'."""
     s = System("creep")
     s.add("wall", Fixed())
     s.add("k", Spring(c=100.0))
@@ -261,7 +264,9 @@ def test_cancelling_unknown_leaves_an_impossible_equation():
 
 def test_dependent_equations_are_singular():
     class Dependent(Component):
-        """Two equations for a and b that say the same thing."""
+        """Two equations for a and b that say the same thing.
+
+        Regression: the singular 2x2 block was "solved" symbolically into inf/NaN."""
         x = State(start=1.0)
         a = Variable()
         b = Variable()
@@ -281,6 +286,7 @@ def test_dependent_equations_are_singular():
 
 # -- symbols that do not belong to the model -------------------------------------
 def test_parameter_from_an_outer_system_is_refused():
+    """Regression: a raw CasADi 'variables [top:k] are free' RuntimeError at generation."""
     top = System("top")
     k = top.parameter("k", 50.0)
     sub = System("cell")
@@ -296,6 +302,7 @@ def test_parameter_from_an_outer_system_is_refused():
 
 
 def test_foreign_symbol_in_an_equation_is_refused():
+    """Regression: a raw CasADi 'free variables' RuntimeError at generation."""
     stray = ca.SX.sym("stray")
 
     class Leaky(Component):
@@ -377,3 +384,14 @@ def test_result_csv_round_trip(tmp_path):
     assert back.parameters == r.parameters
     assert back.model_name == "pushed"
     assert not (tmp_path / "run.csv.tmp").exists()
+
+
+def test_a_system_cannot_contain_itself():
+    """Regression: compiling such a system ended in a RecursionError."""
+    inner = System("inner")
+    outer = System("outer")
+    outer.add("inner", inner)
+    with pytest.raises(ModelError, match="contain itself"):
+        inner.add("outer", outer)
+    with pytest.raises(ModelError, match="contain itself"):
+        outer.add("me", outer)

@@ -71,7 +71,7 @@ def test_a_failing_point_is_isolated(model, tmp_path):
 def test_resume_computes_only_missing_points(model, tmp_path):
     grid = {"spring.c": [50.0, 100.0, 150.0, 200.0]}
     path = tmp_path / "r.csv"
-    full = sweep(model, grid=grid, metrics=SPECS, out=path, progress=False, **OPTS)
+    full = model.sweep(grid=grid, metrics=SPECS, out=path, progress=False, **OPTS)
     # simulate an interruption: keep the header and two rows, plus a torn line
     lines = path.read_text().splitlines()
     path.write_text("\n".join(lines[:3]) + "\n2,15")
@@ -96,3 +96,20 @@ def test_heat_map_and_line_plot(model, tmp_path):
     line = sweep(model, grid={"spring.c": [50.0, 100.0, 200.0]}, metrics=SPECS, progress=False, **OPTS)
     line.plot("x_max", tmp_path / "line.png")
     assert (tmp_path / "heat.png").stat().st_size > 1000 and (tmp_path / "line.png").stat().st_size > 1000
+
+
+def test_dask_local_cluster_equals_the_threaded_sweep(tmp_path):
+    pytest.importorskip("distributed")
+    from pathlib import Path
+    model = cd.load(Path(__file__).resolve().parent.parent / "models" / "examples" / "oscillator.yaml").compile()
+    grid = {"stiffness": [200.0, 400.0, 800.0], "mass": [0.5, 1.0]}
+    opts = dict(t_end=0.5, n_out=201, rtol=1e-9, atol=1e-11)
+    threaded = model.sweep(grid=grid, metrics=["peak_wall_force", "final_position"], workers=2,
+                           backend="thread", progress=False, **opts)
+    dask = model.sweep(grid=grid, metrics=["peak_wall_force", "final_position"], scheduler="local",
+                       out=tmp_path / "dask.csv", progress=False, **opts)
+    assert len(dask) == len(threaded) == 6 and not dask.failed
+    for a, b in zip(threaded.rows, dask.rows):
+        assert a["index"] == b["index"]
+        for k in ("peak_wall_force", "final_position"):
+            assert a[k] == pytest.approx(b[k], rel=1e-12, abs=1e-15)
