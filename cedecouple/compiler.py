@@ -398,7 +398,8 @@ class _Compiler:
         self.labels = [self.eq_info[k] for k in self.eqs]
         self.rows = self._incidence(res_vec, _vcat(self.unk_syms), len(self.res))
         self.promoted: list[int] = []
-        self.constrained: list[tuple[int, int]] = []  # (promoted root, equation left without unknown)
+        # (promoted root, equation left without unknown, velocity unknown that needed it)
+        self.constrained: list[tuple[int, int, int]] = []
         # velocity roots: the root of an alias set holding a flange velocity -> that member
         self.vel_member: dict[int, int] = {}
         for w in self.deriv_pos:
@@ -582,9 +583,9 @@ class _Compiler:
             "on two sides (two fixed points or sources on one node)?")
 
     def _raise_constrained(self):
-        r, e = self.constrained[0]
+        r, e, j = self.constrained[0]
         users = [self.labels[k].describe() for k, row in enumerate(self.rows)
-                 if self.col_of[r] in row and self.eqs[k] >= 0]
+                 if j in row and self.eqs[k] >= 0]
         raise StructuralSingularityError(
             f"the velocity of '{self.names[r]}' is needed"
             + (f" (by {self._group(users)})" if users else "")
@@ -605,7 +606,7 @@ class _Compiler:
             d = dt_off
         else:
             if not self.is_state[rs]:
-                self.promote(rs)
+                self.promote(rs, j)
             d = (self.der[rs] if ss == 1.0 else -self.der[rs]) + dt_off
             row.add(self.col_of[rs])
         res = self.alias_expr(w) - d
@@ -616,8 +617,9 @@ class _Compiler:
         self.eqs.append(-1)
         self.rows.append(row)
 
-    def promote(self, r: int):
-        """Make the algebraic root r a state (massless node whose velocity is needed)."""
+    def promote(self, r: int, j_vel: int):
+        """Make the algebraic root r a state (massless node whose velocity, unknown j_vel,
+        is needed)."""
         j_old = self.col_of[r]
         self.is_state[r] = True
         self.der[r] = ca.SX.sym(f"der({self.names[r]})")
@@ -629,7 +631,7 @@ class _Compiler:
             if j_old in row:
                 row.discard(j_old)
                 if not row:
-                    self.constrained.append((r, e))
+                    self.constrained.append((r, e, j_vel))
 
     def _count_text(self) -> str:
         n_eq = len(self.res)
@@ -873,7 +875,14 @@ class _Compiler:
                 d_parts.append(d)
             if alg_k:
                 S = self.solved_vector(alg_k)
-                dS = _split(ca.jtimes(S, self.X, ode_v) + ca.jacobian(S, self.t))
+                dS = ca.jtimes(S, self.X, ode_v) + ca.jacobian(S, self.t)
+                if Zalg.numel() and ca.depends_on(S, Zalg):
+                    # dz/dt from the time derivative of the algebraic equations g = 0
+                    g = self.alg_res
+                    zdot = -ca.solve(ca.jacobian(g, Zalg),
+                                     ca.jtimes(g, self.X, ode_v) + ca.jacobian(g, self.t))
+                    dS = dS + ca.jtimes(S, Zalg, zdot)
+                dS = _split(dS)
                 for (n, ss), ds in zip(alg_pos, dS):
                     d_parts[n] = d_parts[n] + (ds if ss == 1.0 else -ds)
             for j, d in zip(opt, d_parts):

@@ -66,6 +66,19 @@ class Model:
         self.conditions_expr = conditions
         self.dae = {"x": X, "z": Z, "p": ca.vertcat(P, E), "t": t, "ode": ode, "alg": alg}
         self._simulator = None
+        self.metrics = self._checked_metrics()
+
+    def _checked_metrics(self):
+        """The declared metrics as Metric objects, their names checked now (at compile
+        time) rather than after a simulation."""
+        if not self.flat.metrics:
+            return {}
+        from .metrics import check_metric, parse_metrics
+        parsed = parse_metrics(self.flat.metrics)
+        names = set(self.var_names) | set(self.out_names)
+        for metric in parsed.values():
+            check_metric(metric, names, self.event_names)
+        return parsed
 
     # -- layout -------------------------------------------------------------------
     @property

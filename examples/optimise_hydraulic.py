@@ -32,6 +32,7 @@ METRICS = {
     "pull_ks": {"ks_max": "flange_force", "sharpness": 1.0},    # ~max pull force [N]
 }
 PULL_LIMIT = 40.0  # N: no design may pull the robot harder than the paper's design does
+WORST_CASE = False  # False: the mean over the scenarios (see the note in main)
 
 
 def scenarios():
@@ -50,7 +51,8 @@ def main(out="optimise_hydraulic"):
     out.mkdir(parents=True, exist_ok=True)
     sc = scenarios()
     res = optimize(sc, vary={"orifice_radius": (0.002, 0.012), "gas_preload": (500.0, 4e5)},
-                   minimize="push_ks", subject_to=[f"pull_ks <= {PULL_LIMIT}"], max_iter=25)
+                   minimize="push_ks", subject_to=[f"pull_ks <= {PULL_LIMIT}"], max_iter=25,
+                   worst_case=WORST_CASE)
     print(res.report())
     (out / "optimum.json").write_text(json.dumps(res.to_dict(), indent=2, default=float))
     fig, axes = plt.subplots(len(sc), 1, figsize=(8, 2.4 * len(sc)))

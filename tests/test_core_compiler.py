@@ -292,3 +292,37 @@ def test_flange_velocity_behind_a_component_variable(drag_first):
     r = s.compile().simulate(t_end=1.0, n_out=11, **TOL)
     np.testing.assert_allclose(r["drag.vel"], r.t, rtol=0, atol=1e-12)
     np.testing.assert_allclose(r["src.flange.f"], -2.0 * r.t, rtol=0, atol=1e-12)
+
+
+class Cubic(Component):
+    """Hardening spring: f = c (s_rel + s_rel^3) [N] (a nonlinear algebraic loop)."""
+
+    c = Parameter(10.0, unit="N/m")
+    flange_a = Flange("first end")
+    flange_b = Flange("second end")
+
+    def equations(self, x):
+        s_rel = x.flange_b.s - x.flange_a.s
+        return {"flange_b.f = c (s + s^3)": x.flange_b.f - x.c * (s_rel + s_rel ** 3),
+                "flange_a.f + flange_b.f = 0": x.flange_a.f + x.flange_b.f}
+
+
+def test_velocity_of_an_algebraic_node():
+    """wall - cubic spring - node - force sin(t): the node position z solves
+    c (z + z^3) = sin t, so its velocity is cos t / (c (1 + 3 z^2)).
+
+    Regression: the chain rule ignored the dependence on the algebraic state (v = 0)."""
+    s = System("dae")
+    s.add("wall", Fixed())
+    s.add("k", Cubic(c=10.0))
+    s.add("push", Force(function=lambda t: ca.sin(t)))
+    s.connect("wall.flange", "k.flange_a")
+    s.connect("k.flange_b", "push.flange")
+    s.add("m", Mass(v0=1.0))  # a state, so that the model is a DAE
+    model = s.compile()
+    assert model.alg_names == ["k.flange_b.s"]
+    r = model.simulate(t_end=2.0, n_out=41, **TOL)
+    z = r["k.flange_b.s"]
+    np.testing.assert_allclose(10.0 * (z + z ** 3), np.sin(r.t), rtol=0, atol=1e-8)
+    np.testing.assert_allclose(r["push.flange.v"], np.cos(r.t) / (10.0 * (1.0 + 3.0 * z ** 2)),
+                               rtol=0, atol=1e-8)

@@ -243,7 +243,8 @@ def test_velocity_of_a_constrained_node_needs_index_reduction():
     with pytest.raises(StructuralSingularityError) as err:
         s.compile()
     msg = str(err.value)
-    assert "velocity of 'k.flange_b.s'" in msg and "k: force law" in msg and "mass" in msg
+    assert "velocity of 'k.flange_b.s' is needed (by d: force law)" in msg
+    assert "fixed by the equation k: force law" in msg and "mass" in msg
 
 
 def test_cancelling_unknown_leaves_an_impossible_equation():

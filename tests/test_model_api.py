@@ -1,0 +1,64 @@
+"""Model-level behaviour: metric names checked at compile time, models without states,
+consistent algebraic initial values, saved results that keep units and event values."""
+
+import numpy as np
+import pytest
+
+import cedecouple as cd
+from cedecouple.library import (AdiabaticGasChamber, Fixed, Mass, Orifice, Position,
+                                 PressureSource, Spring)
+
+
+def test_a_metric_typo_is_reported_when_compiling():
+    s = cd.System("typo")
+    s.add("m", Mass(v0=1.0))
+    s.metrics["speed"] = {"max": "m.vv"}
+    with pytest.raises(cd.ModelError, match=r"metric 'speed'.*'m\.vv'.*Did you mean 'm\.v'"):
+        s.compile()
+
+
+def test_a_model_without_states_is_evaluated_on_the_grid():
+    # regression: CVODES refused a model with no states ("Ill-posed ODE - no state")
+    s = cd.System("nostate")
+    s.add("drive", Position(function=lambda t: 0.5 * t ** 2))
+    s.add("k", Spring(c=10.0))
+    s.add("ground", Fixed())
+    s.connect("ground.flange", "k.flange_a")
+    s.connect("k.flange_b", "drive.flange")
+    m = s.compile()
+    assert m.n_states == 0
+    r = m.simulate(t_end=1.0, n_out=5)
+    np.testing.assert_allclose(r["k.f"], 10.0 * 0.5 * r.t ** 2, rtol=1e-14)
+    np.testing.assert_allclose(r["drive.flange.v"], r.t, rtol=1e-14)  # derived by the compiler
+
+
+def test_algebraic_states_are_consistent_at_the_first_sample():
+    # regression: the first sample held the initial guess (q = 0) instead of the orifice flow
+    s = cd.System("charge")
+    s.add("src", PressureSource(p=2e5))
+    s.add("orifice", Orifice(R_o=5e-4))
+    s.add("gas", AdiabaticGasChamber(p0=1e5, V0=1e-4))
+    s.connect("src.port", "orifice.port_a")
+    s.connect("orifice.port_b", "gas.port")
+    m = s.compile()
+    assert m.is_dae
+    r = m.simulate(t_end=0.1, n_out=3)
+    K = 864.0 / (2 * (np.pi * 5e-4 ** 2) ** 2)
+    q0 = np.sqrt((2e5 - 1e5) / K)  # dp = K q^2 at t = 0
+    assert r["orifice.q"][0] == pytest.approx(q0, rel=1e-9)
+
+
+def test_saved_results_keep_units_events_and_event_values(tmp_path):
+    s = cd.System("fall")
+    s.add("m", Mass(v0=-1.0))
+    m = s.compile()
+    r = m.simulate(t_end=0.2, n_out=11)
+    r.units = {"m.s": "m", "m.v": "m/s"}
+    r.event_values = {"e": {"m.s": -0.1}}
+    r.metrics = {"a": 1.5, "b": float("nan")}
+    q = cd.Result.from_csv(r.to_csv(tmp_path / "r.csv"))
+    np.testing.assert_array_equal(q["m.s"], r["m.s"])
+    assert q.units == r.units and q.event_values == r.event_values
+    assert q.metrics["a"] == 1.5 and np.isnan(q.metrics["b"])
+    with pytest.raises(KeyError, match="Did you mean 'm.s'"):
+        q["m.ss"]
