@@ -2,7 +2,8 @@
 
 Design variables are shared by several scenarios (models, each with its own fixed
 parameter values). Each is scaled to [0, 1] over its bounds, so a radius in metres and a
-pressure in pascals are of the same size to the solver. The objective is the worst case
+pressure in pascals are of the same size to the solver; a variable whose bounds span two
+decades or more (a gas preload from 500 Pa to 400 kPa) is scaled logarithmically. The objective is the worst case
 over the scenarios (an epigraph variable ``tau`` with ``f_s <= tau``) or a weighted sum;
 constraints ``metric <= value`` hold in every scenario. Each function evaluation is one
 simulation per scenario with forward-AD sensitivities of the metrics it needs
@@ -87,13 +88,30 @@ class _Evaluator:
 
     def __init__(self, scenarios, names, lo, hi, needed, log):
         self.scenarios, self.names, self.lo, self.hi = scenarios, names, lo, hi
+        self.logscale = (lo > 0) & (hi >= 100 * lo)
         self.needed = needed
         self.log = log
         self.cache: dict[bytes, tuple] = {}
         self.count = 0
 
     def design(self, u):
-        return self.lo + np.asarray(u, dtype=float).ravel() * (self.hi - self.lo)
+        u = np.asarray(u, dtype=float).ravel()
+        lin = self.lo + u * (self.hi - self.lo)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            log = self.lo * (self.hi / self.lo) ** u
+        return np.where(self.logscale, log, lin)
+
+    def scaled(self, x):
+        x = np.asarray(x, dtype=float)
+        lin = (x - self.lo) / (self.hi - self.lo)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            log = np.log(x / self.lo) / np.log(self.hi / self.lo)
+        return np.clip(np.where(self.logscale, log, lin), 0.0, 1.0)
+
+    def dx_du(self, x):
+        """Derivative of the design with respect to its scaled variable."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.logscale, x * np.log(self.hi / self.lo), self.hi - self.lo)
 
     def __call__(self, u):
         key = np.asarray(u, dtype=float).tobytes()
@@ -104,9 +122,10 @@ class _Evaluator:
                 params = {**sc.params, **dict(zip(self.names, x))}
                 S = sc.model.sensitivities(metrics=self._specs(sc), wrt=self.names, params=params,
                                            **sc.options)
+                du = self.dx_du(x)
                 for m in self.needed:
                     vals.append(S.values[m])
-                    grads.append([S.gradient[m][n] * (h - l) for n, l, h in zip(self.names, self.lo, self.hi)])
+                    grads.append([S.gradient[m][n] * d for n, d in zip(self.names, du)])
             self.count += 1
             v, g = np.array(vals), np.array(grads)
             if self.log:
@@ -213,8 +232,8 @@ def optimize(scenarios, vary: dict[str, tuple[float, float]], minimize: str, sub
         raise ParameterError(f"{ns} scenarios but {weights.size} weights")
     x0 = np.array([float((initial or {}).get(n, scenarios[0].model.all_parameters(
         scenarios[0].model.parameter_vector(scenarios[0].params))[n])) for n in names])
-    u0 = np.clip((x0 - lo) / (hi - lo), 0.0, 1.0)
     ev = _Evaluator(scenarios, names, lo, hi, needed, log)
+    u0 = ev.scaled(x0)
     v0, _ = ev(u0)
     metrics_initial = _per_scenario(v0, scenarios, needed)
     scale = max(abs(v0[0::nm]).max(), 1e-12)  # objective scale: initial magnitude
@@ -247,7 +266,9 @@ def optimize(scenarios, vary: dict[str, tuple[float, float]], minimize: str, sub
     nlp = {"x": xvar, "f": f, "g": ca.vertcat(*g) if g else ca.MX(0, 1)}
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
             "ipopt.tol": tol, "ipopt.print_level": 5 if log else 0, "print_time": False,
-            "ipopt.sb": "yes"}
+            "ipopt.sb": "yes",
+            # start exactly at the given design (IPOPT would push it away from the bounds)
+            "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8}
     solver = ca.nlpsol("design", "ipopt", nlp, opts)
     sol = solver(x0=x_init, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     st = solver.stats()
