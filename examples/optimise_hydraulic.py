@@ -1,10 +1,18 @@
 """A robust orifice radius and gas preload for the hydraulic end-effector.
 
 Four scenarios share the design: the small object and the fixed obstacle, each with a
-70 ms and a 10 ms reaction dead time. The objective is the worst case, over the four, of
-the largest force on the robot flange, pushing or pulling (smooth Kreisselmeier-Steinhauser
-maxima, so IPOPT sees differentiable functions: the push force is the objective, the pull
-force is bounded by the same level through a constraint). Gradients are
+70 ms and a 10 ms reaction dead time. The objective is the mean, over the four, of the
+largest force pushing the robot back; the force pulling it forward (the forward-stop
+impact) is bounded by 40 N in every scenario. Both are smooth Kreisselmeier-Steinhauser
+maxima (sharpness 5/N: within ln(N)/5 ~ 1.5 N of the sampled max), so IPOPT sees
+differentiable functions.
+
+Why the mean and not the worst case: the worst scenario is the fixed obstacle with 70 ms,
+where the gripper bottoms on its back end-stop whatever the orifice and the preload (the
+robot travels about 35 mm after the impact, the stroke is 23 mm: see
+docs/paper-reproduction.md, claim 16). Its force hardly depends on the design, so a
+worst-case objective is flat; set WORST_CASE = True (or use ``cedecouple optimize
+--worst-case``) to see it. Gradients are
 exact (forward AD through the simulations and the sensor events). Writes the optimum as
 JSON and a before/after plot of the force on the flange.
 
@@ -28,11 +36,11 @@ from cedecouple.yamlio import simulation_options  # noqa: E402
 
 PAPER = Path(__file__).resolve().parent.parent / "models" / "paper"
 METRICS = {
-    "push_ks": {"ks_max": "push_force", "sharpness": 1.0},      # ~max push force [N]
-    "pull_ks": {"ks_max": "flange_force", "sharpness": 1.0},    # ~max pull force [N]
+    "push_ks": {"ks_max": "push_force", "sharpness": 5.0},      # max push force [N], within 1.5 N
+    "pull_ks": {"ks_max": "flange_force", "sharpness": 5.0},    # max pull force [N], within 1.5 N
 }
 PULL_LIMIT = 40.0  # N: no design may pull the robot harder than the paper's design does
-WORST_CASE = False  # False: the mean over the scenarios (see the note in main)
+WORST_CASE = False  # False: the mean over the scenarios; True: the worst one
 
 
 def scenarios():
