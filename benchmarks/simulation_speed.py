@@ -161,103 +161,123 @@ def timing(kind, impls, ok, failed, reps_fast, reps_slow):
     return med
 
 
+def _instrumented(run, patch, unpatch, n=7):
+    """Median over n runs of each category's time and steps, and of the wall time."""
+    per_run, walls = [], []
+    for _ in range(n):
+        log = []
+        patch(log)
+        try:
+            t0 = time.perf_counter()
+            out = run()
+            walls.append(time.perf_counter() - t0)
+        finally:
+            unpatch()
+        per_run.append(log)
+    cats = sorted({(e[0], e[1]) for log in per_run for e in log})
+    med = {}
+    for c in cats:
+        sel = [[e for e in log if (e[0], e[1]) == c] for log in per_run]
+        med[c] = (int(np.median([len(s) for s in sel])), float(np.median([sum(e[2] for e in s) for s in sel])),
+                  int(np.median([sum(e[3] for e in s) for s in sel])))
+    return med, float(np.median(walls)), out
+
+
+class _Timed:
+    """A CasADi integrator wrapper that logs (kind, phase, seconds, steps) per call."""
+
+    def __init__(self, F, label, log, phase):
+        self.F, self.label, self.log, self.phase = F, label, log, phase
+
+    def __call__(self, **kw):
+        t0 = time.perf_counter()
+        r = self.F(**kw)
+        self.log.append((self.label, self.phase[0], time.perf_counter() - t0, self.F.stats().get("nsteps", 0)))
+        return r
+
+    def stats(self):
+        return self.F.stats()
+
+
 def profile(kind):
-    """Where cedecouple's time goes: integrator calls by kind, Brent, the rest."""
+    """Where the time goes: integrator calls by kind (segments, bridges at segment ends,
+    Brent iterations) and the rest, for cedecouple and for the hand-written CasADi."""
     from cedecouple.simulate import Simulator
     model = cedecouple_model(kind)
     model.simulate(t_eval=GRID)
-    log = []
-    orig_grid, orig_bridge, orig_locate = Simulator.grid_integrator, Simulator.bridge_call, Simulator._locate
+    orig = (Simulator.grid_integrator, Simulator.bridge_call, Simulator._locate)
     phase = ["segment"]
 
-    class Timed:
-        def __init__(self, F, label):
-            self.F, self.label = F, label
+    def patch(log):
+        def grid(self, t0, pts, ko):
+            return _Timed(orig[0](self, t0, pts, ko), "grid", log, phase)
 
-        def __call__(self, **kw):
-            t0 = time.perf_counter()
-            r = self.F(**kw)
-            log.append((self.label, phase[0], time.perf_counter() - t0, self.F.stats().get("nsteps", 0)))
+        def bridge_call(self, x, z, pe, t0, T, ko, stats=None):
+            t1 = time.perf_counter()
+            r = orig[1](self, x, z, pe, t0, T, ko, stats)
+            log.append(("bridge", phase[0], time.perf_counter() - t1, self.bridge(ko).stats().get("nsteps", 0)))
             return r
 
-        def stats(self):
-            return self.F.stats()
+        def locate(self, *a, **k):
+            phase[0] = "root finding"
+            try:
+                return orig[2](self, *a, **k)
+            finally:
+                phase[0] = "segment"
+        Simulator.grid_integrator, Simulator.bridge_call, Simulator._locate = grid, bridge_call, locate
 
-    def grid(self, t0, pts, ko):
-        return Timed(orig_grid(self, t0, pts, ko), "grid")
+    def unpatch():
+        Simulator.grid_integrator, Simulator.bridge_call, Simulator._locate = orig
 
-    def bridge_call(self, x, z, pe, t0, T, ko, stats=None):
-        t1 = time.perf_counter()
-        r = orig_bridge(self, x, z, pe, t0, T, ko, stats)
-        log.append(("bridge", phase[0], time.perf_counter() - t1, self.bridge(ko).stats().get("nsteps", 0)))
-        return r
+    med, wall, r = _instrumented(lambda: model.simulate(t_eval=GRID), patch, unpatch)
+    print(f"\n== {kind}: where the time goes (instrumented; medians of 7 runs)")
+    print(f"cedecouple: {sum(v is not None for v in r.events.values())} event, {r.stats['switches']} switches, "
+          f"{r.stats['root_findings']} root findings, {sum(s[0] == 'seg' for s in r.plan.steps)} planned segments")
+    names = {("grid", "segment"): "grid integrator (segments)",
+             ("bridge", "segment"): "bridge (segment starts/ends)",
+             ("bridge", "root finding"): "bridge (Brent iterations)",
+             ("grid", "root finding"): "grid (root finding)"}
 
-    def locate(self, *a, **k):
-        phase[0] = "root finding"
-        try:
-            return orig_locate(self, *a, **k)
-        finally:
-            phase[0] = "segment"
-
-    Simulator.grid_integrator, Simulator.bridge_call, Simulator._locate = grid, bridge_call, locate
-    try:
-        walls = []
-        for _ in range(5):
-            log.clear()
-            t0 = time.perf_counter()
-            r = model.simulate(t_eval=GRID)
-            walls.append(time.perf_counter() - t0)
-    finally:
-        Simulator.grid_integrator, Simulator.bridge_call, Simulator._locate = orig_grid, orig_bridge, orig_locate
-    wall = float(np.median(walls))
-    print(f"\n== {kind}: profile of one cedecouple run (last of 5; wall median {wall * 1e3:.1f} ms, "
-          f"instrumented)")
-    print(f"events {sum(v is not None for v in r.events.values())}, switches {r.stats['switches']}, "
-          f"root findings {r.stats['root_findings']}, segments in the plan "
-          f"{sum(s[0] == 'seg' for s in r.plan.steps)}")
-    print(f"{'integrator calls':<34} {'calls':>6} {'time [ms]':>10} {'steps':>7}")
-    total = 0.0
-    for label, ph in [("grid", "segment"), ("bridge", "segment"), ("bridge", "root finding")]:
-        sel = [e for e in log if e[0] == label and e[1] == ph]
-        tt = sum(e[2] for e in sel)
-        total += tt
-        what = {"grid": "grid integrator (segments)", "bridge": "bridge (segment ends/starts)"}[label] \
-            if ph == "segment" else "bridge (Brent iterations)"
-        print(f"{what:<34} {len(sel):>6} {tt * 1e3:>10.2f} {sum(e[3] for e in sel):>7}")
-    print(f"{'rest (Python, conditions, outputs)':<34} {'':>6} {(walls[-1] - total) * 1e3:>10.2f}")
-    # the redundant part: grid calls whose end lies beyond the crossing they found
-    seg_steps = [s for s in r.plan.steps if s[0] == "seg"]
-    print(f"grid integrator calls {sum(e[0] == 'grid' for e in log)} for {len(seg_steps)} planned segments: "
-          "a segment that finds a crossing is integrated again up to the point before it")
-    # the same counts for the hand-written CasADi with the same restarts
+    def table(label, med, wall):
+        print(f"  {label:<34} {'calls':>6} {'time [ms]':>10} {'steps':>7}")
+        tot_t = tot_s = 0
+        for c, (nc, tt, st) in med.items():
+            print(f"  {names.get(c, str(c)):<34} {nc:>6} {tt * 1e3:>10.2f} {st:>7}")
+            tot_t += tt
+            tot_s += st
+        print(f"  {'integrators, total':<34} {'':>6} {tot_t * 1e3:>10.2f} {tot_s:>7}")
+        print(f"  {'rest (Python, conditions, outputs)':<34} {'':>6} {(wall - tot_t) * 1e3:>10.2f}")
+        print(f"  {'wall (instrumented)':<34} {'':>6} {wall * 1e3:>10.2f}")
+    table("cedecouple", med, wall)
     for sw in (False, True):
         cb = CasadiBaseline(kind, rtol=RTOL, atol=ATOL, switches=sw)
         cb.run(GRID)
-        hl = []
         integ, bridge = cb.integrator, cb.bridge
+        mode = ["segment"]
 
-        def timed_integrator(t0, tout, integ=integ):
-            return Timed(integ(t0, tout), "grid")
-        cb.integrator = timed_integrator
-        cb.bridge = Timed(bridge, "bridge")
-        log.clear()
-        t0 = time.perf_counter()
-        cb.run(GRID)
-        wall_h = time.perf_counter() - t0
-        hl = list(log)
-        print(f"CasADi by hand{' +switches' if sw else ''}: {sum(e[0] == 'grid' for e in hl)} grid calls "
-              f"({sum(e[2] for e in hl if e[0] == 'grid') * 1e3:.2f} ms, "
-              f"{sum(e[3] for e in hl if e[0] == 'grid')} steps), {sum(e[0] == 'bridge' for e in hl)} bridge "
-              f"calls ({sum(e[2] for e in hl if e[0] == 'bridge') * 1e3:.2f} ms, "
-              f"{sum(e[3] for e in hl if e[0] == 'bridge')} steps), rest "
-              f"{(wall_h - sum(e[2] for e in hl)) * 1e3:.2f} ms")
+        def patch_h(log, cb=cb, integ=integ, bridge=bridge):
+            cb.integrator = lambda t0, tout: _Timed(integ(t0, tout), "grid", log, mode)
+            cb.bridge = _Timed(bridge, "bridge", log, ["root finding"])
+
+        def unpatch_h(cb=cb, integ=integ, bridge=bridge):
+            cb.integrator, cb.bridge = integ, bridge
+        med_h, wall_h, _ = _instrumented(lambda: cb.run(GRID), patch_h, unpatch_h)
+        table("CasADi by hand" + (" +switches" if sw else ""), med_h, wall_h)
+    import casadi as ca
+    cb = CasadiBaseline(kind)
+    h = ca.Function("h", [cb.dae["t"], cb.dae["x"], cb.dae["p"]], [cb.dae["ode"]])
+    hj = ca.Function("hj", [cb.dae["t"], cb.dae["x"], cb.dae["p"]], [ca.jacobian(cb.dae["ode"], cb.dae["x"])])
+    cj = ca.Function("cj", [model.t, model.X, model.P, model.E], [ca.jacobian(model.ode_expr, model.X)])
+    print(f"  right-hand side: {model._simulator._dae_fn.n_instructions()} SX instructions in cedecouple "
+          f"(parameters are inputs), {h.n_instructions()} by hand (numbers folded in); Jacobian "
+          f"{cj.n_instructions()} vs {hj.n_instructions()}")
     prof = cProfile.Profile()
     prof.enable()
     for _ in range(5):
         model.simulate(t_eval=GRID)
     prof.disable()
-    print("cProfile, 5 runs, by internal time:")
-    pstats.Stats(prof).sort_stats("tottime").print_stats(8)
+    print("  cProfile of 5 cedecouple runs, by internal time:")
+    pstats.Stats(prof).sort_stats("tottime").print_stats(6)
 
 
 def main(argv=None):

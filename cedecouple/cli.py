@@ -264,12 +264,8 @@ def _fmt(v) -> str:
 
 # ---------------------------------------------------------------------------- commands
 
-def add_simulate(sub) -> None:
-    p = sub.add_parser("simulate", help="simulate a YAML model, print its metrics, write results",
-                       description="Load FILE, compile it, simulate it with the settings of its "
-                       "'simulation' section (overridden by the options below), print the "
-                       "metrics, and write the results.")
-    p.add_argument("file", metavar="FILE", help="YAML system file")
+def add_run_arguments(p) -> None:
+    """--set and the simulation settings, shared by every command that simulates."""
     p.add_argument("--set", dest="sets", metavar="NAME=VALUE", action="extend", nargs="+",
                    default=[], help="set a parameter: a top-level name or a dotted path, the "
                    "value a number in the parameter's unit or a quantity (--set dead_time=10ms)")
@@ -278,6 +274,15 @@ def add_simulate(sub) -> None:
     p.add_argument("--n-out", type=int, metavar="N", help="number of output points")
     p.add_argument("--rtol", type=float, help="relative tolerance of the integrator")
     p.add_argument("--atol", type=float, help="absolute tolerance of the integrator")
+
+
+def add_simulate(sub) -> None:
+    p = sub.add_parser("simulate", help="simulate a YAML model, print its metrics, write results",
+                       description="Load FILE, compile it, simulate it with the settings of its "
+                       "'simulation' section (overridden by the options below), print the "
+                       "metrics, and write the results.")
+    p.add_argument("file", metavar="FILE", help="YAML system file")
+    add_run_arguments(p)
     p.add_argument("--json", metavar="OUT", help="write metrics, parameters, events and solver "
                    "statistics as JSON")
     p.add_argument("--csv", metavar="OUT", help="write every variable and output as CSV")

@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import sys
 
-import numpy as np
 
-from .cli import (CliError, compile_system, load_system, parse_sets, simulate_args, write_json)
+from .cli import (CliError, add_run_arguments, compile_system, load_system, parse_sets,
+                  simulate_args, write_json)
 from .units import UnitError, to_si
 
 __all__ = ["add_sensitivity", "add_sweep", "add_optimize"]
@@ -41,10 +41,7 @@ def _sim_args(system, args):
 
 def _common(p, metric_help="metrics to evaluate (default: all the model's metrics)"):
     p.add_argument("--metric", dest="metrics", action="extend", nargs="+", metavar="NAME", help=metric_help)
-    p.add_argument("--set", dest="sets", metavar="NAME=VALUE", action="extend", nargs="+",
-                   help="parameter values (top-level or dotted paths, with or without units)")
-    p.add_argument("--t-end", metavar="T", help="end time (s, or a quantity such as 550ms)")
-    p.add_argument("--dt", metavar="DT", help="output step (s, or a quantity such as 1ms)")
+    add_run_arguments(p)
 
 
 # ---------------------------------------------------------------------------- sensitivity
@@ -87,24 +84,8 @@ def run_sensitivity(args) -> int:
 # ---------------------------------------------------------------------------- sweep
 
 def _range(model, text):
-    name, sep, spec = text.partition("=")
-    parts = spec.split(":")
-    name = name.strip()
-    if not sep or len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
-        raise CliError(f"--param '{text}': write NAME=START:STOP:N or NAME=START:STOP:N:log")
-    lo = _value(model, name, parts[0], f"--param {name} START")
-    hi = _value(model, name, parts[1], f"--param {name} STOP")
-    try:
-        n = int(parts[2])
-    except ValueError:
-        raise CliError(f"--param '{text}': N must be an integer") from None
-    if n < 1:
-        raise CliError(f"--param '{text}': N must be at least 1")
-    if len(parts) == 4:
-        if lo <= 0 or hi <= 0:
-            raise CliError(f"--param '{text}': a log range needs positive START and STOP")
-        return name, np.geomspace(lo, hi, n)
-    return name, np.linspace(lo, hi, n)
+    from .sweep import parse_range
+    return parse_range(text, lambda name, value, what: _value(model, name, value, f"--param {what}"))
 
 
 def add_sweep(sub) -> None:

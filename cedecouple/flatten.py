@@ -15,7 +15,7 @@ from typing import Any
 
 import casadi as ca
 
-from .component import Component, Event, Parameter, Scope, PortScope
+from .component import Component, Parameter, PortScope, Scope
 from .errors import ModelError, ParameterError, PortConnectionError, suggest
 from .system import System
 

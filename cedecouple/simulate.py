@@ -11,6 +11,7 @@ same way and end the simulation with a :class:`~cedecouple.errors.SimulationErro
 
 from __future__ import annotations
 
+import threading
 import time as _time
 
 import casadi as ca
@@ -322,26 +323,33 @@ class Simulator:
             cache[key] = f.map(n)
         return cache[key]
 
-    @staticmethod
-    def call_numeric(f, *args) -> np.ndarray:
+    def call_numeric(self, f, *args) -> np.ndarray:
         """The first output of ``f`` as a numpy array. Dense inputs and output go through
-        ``Function.buffer`` (numpy memory in and out, no DM conversion); anything else
-        through an ordinary call."""
+        ``Function.buffer`` (numpy memory in and out, no DM conversion; the buffer and the
+        shapes are kept per function and per thread); anything else through an ordinary
+        call."""
+        cache = self.__dict__.setdefault("_buffers", {})
+        key = (id(f), threading.get_ident())
+        entry = cache.get(key)
+        if entry is None or entry[0] is not f:
+            dense = f.sparsity_out(0).is_dense() and all(f.sparsity_in(i).is_dense()
+                                                         for i in range(f.n_in()))
+            buf, run = f.buffer() if dense else (None, None)
+            entry = cache[key] = (f, dense, [f.size_in(i) for i in range(f.n_in())],
+                                    f.size_out(0), buf, run)
+        _, dense, sizes, size_out, buf, run = entry
         arrs = [np.asarray(a, dtype=float) for a in args]
-        if not (f.sparsity_out(0).is_dense()
-                and all(a.size == f.nnz_in(i) and f.sparsity_in(i).is_dense()
-                        for i, a in enumerate(arrs))):
+        if not dense or any(a.size != sz[0] * sz[1] for a, sz in zip(arrs, sizes)):
             return np.asarray(f(*args) if f.n_out() == 1 else f(*args)[0])
-        buf, run = f.buffer()
         keep = []  # the buffer holds pointers: keep the arrays alive until run()
-        for i, a in enumerate(arrs):
-            a = np.ascontiguousarray(a.reshape(f.size_in(i)).ravel(order="F"))
+        for i, (a, sz) in enumerate(zip(arrs, sizes)):
+            a = np.ascontiguousarray(a.reshape(sz).ravel(order="F"))
             keep.append(a)
             buf.set_arg(i, memoryview(a))
-        out = np.empty(f.nnz_out(0))
+        out = np.empty(size_out[0] * size_out[1])
         buf.set_res(0, memoryview(out))
         run()
-        return out.reshape(f.size_out(0), order="F")
+        return out.reshape(size_out, order="F")
 
     def evaluate(self, t, X, Z, p, E) -> dict[str, np.ndarray]:
         """Every variable and output on the samples (rows of X, Z, E at times t)."""

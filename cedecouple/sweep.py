@@ -31,14 +31,23 @@ from .errors import CedecoupleError, ParameterError
 __all__ = ["sweep", "SweepResult", "grid_points", "parse_range"]
 
 
-def parse_range(text: str) -> tuple[str, np.ndarray]:
-    """``NAME=START:STOP:N[:log]`` -> (name, values); START/STOP may carry units later."""
+def parse_range(text: str, convert: Callable | None = None) -> tuple[str, np.ndarray]:
+    """``NAME=START:STOP:N[:log]`` -> (name, values).
+
+    ``convert(name, text, what)`` turns START and STOP into numbers (the command line
+    converts quantities such as ``4mm``); by default they must be plain numbers."""
     name, sep, spec = text.partition("=")
+    name = name.strip()
     parts = spec.split(":")
     if not sep or len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
         raise ParameterError(f"'{text}': write NAME=START:STOP:N or NAME=START:STOP:N:log")
     try:
-        start, stop, n = float(parts[0]), float(parts[1]), int(parts[2])
+        if convert is None:
+            start, stop = float(parts[0]), float(parts[1])
+        else:
+            start = convert(name, parts[0], f"{name} START")
+            stop = convert(name, parts[1], f"{name} STOP")
+        n = int(parts[2])
     except ValueError:
         raise ParameterError(f"'{text}': START and STOP must be numbers and N an integer") from None
     if n < 1:
@@ -46,8 +55,8 @@ def parse_range(text: str) -> tuple[str, np.ndarray]:
     if len(parts) == 4:
         if start <= 0 or stop <= 0:
             raise ParameterError(f"'{text}': a log range needs positive START and STOP")
-        return name.strip(), np.geomspace(start, stop, n)
-    return name.strip(), np.linspace(start, stop, n)
+        return name, np.geomspace(start, stop, n)
+    return name, np.linspace(start, stop, n)
 
 
 def grid_points(grid: dict[str, Any]) -> list[dict[str, float]]:
@@ -341,7 +350,7 @@ def _run_dask(model, builder, scheduler, todo, metric_names, sim_options, accept
     cluster = None
     if scheduler == "local":
         cluster = LocalCluster(n_workers=min(2, os.cpu_count() or 1), threads_per_worker=1,
-                               processes=True, dashboard_address=None)
+                               processes=True, dashboard_address=":0")
         client = Client(cluster)
     else:
         client = Client(scheduler)

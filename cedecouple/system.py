@@ -13,7 +13,7 @@ from typing import Any
 import casadi as ca
 
 from .component import Component, Parameter, _check_value
-from .errors import ModelError, ParameterError, PortConnectionError, suggest
+from .errors import ModelError, PortConnectionError, suggest
 
 __all__ = ["System"]
 

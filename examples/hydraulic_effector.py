@@ -16,7 +16,7 @@ import math
 import sys
 
 import cedecouple as cd
-from cedecouple.library import (AdiabaticGasChamber, Damper, Fixed, Friction, HuntCrossleyContact,
+from cedecouple.library import (AdiabaticGasChamber, Damper, Friction, HuntCrossleyContact,
                                 HydraulicCylinder, KelvinVoigtStop, Mass, Orifice,
                                 RelativePositionSensor, Spring, ThresholdSensor, TrapezoidalDrive)
 

@@ -1,14 +1,12 @@
 """The command line: simulate, validate, components, plot; errors and exit status."""
 
 import json
-import math
 import os
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from cedecouple.cli import COMMANDS, main

@@ -1,6 +1,5 @@
 """Model.sensitivities: forward AD through integrators and events vs central differences."""
 
-import numpy as np
 import pytest
 
 import cedecouple as cd

@@ -14,7 +14,7 @@ import casadi as ca
 
 from ..component import Component, Option, Parameter, State, Variable
 from ..errors import ModelError
-from ..ports import Flange, RealInput, RealOutput
+from ..ports import Flange, RealOutput
 
 __all__ = [
     "Mass", "Spring", "Damper", "SpringDamper", "Fixed", "Force", "ConstantForce",

@@ -1,0 +1,460 @@
+"""Build a :class:`~cedecouple.system.System` from the nodes of one YAML file.
+
+One :class:`SystemBuilder` reads one file, section by section (parameters, components
+and subsystems in the order of the file, ports, connections, outputs, metrics,
+simulation), recording the line of every definition in ``system.yaml_lines``. A
+subsystem file is read by a builder of its own; a cyclic include is an error.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+
+from . import registry
+from .component import Parameter
+from .errors import CedecoupleError, ModelError, ParameterError, suggest
+from .expressions import ExpressionError, expression_names, infer_dimension, rewrite_names
+from .metrics import KINDS, MetricError, normalize_spec
+from .system import System
+from .units import (DimensionError, UnitError, is_quantity, parse_unit, to_si, unit_dimension,
+                    unit_text)
+from .yamlnodes import Node, NodeReader, read_nodes
+from .yamlvalues import ValueReader, _plain_number, _unit_part
+
+__all__ = ["SystemBuilder", "SIMULATION_KEYS", "TOP_KEYS"]
+
+#: top-level keys of a system file
+TOP_KEYS = ("name", "doc", "parameters", "components", "subsystems", "connections", "expose",
+            "ports", "outputs", "metrics", "simulation")
+#: keys of the ``simulation`` section -> unit ("" for counts and tolerances)
+SIMULATION_KEYS = {"t_end": "s", "dt": "s", "n_out": "", "rtol": "", "atol": "", "event_dt": "s",
+                   "max_step": "s", "max_num_steps": ""}
+_PARAM_KEYS = ("value", "unit", "doc", "min", "max", "positive", "nonnegative")
+_SUBSYSTEM_KEYS = ("file", "parameters", "doc")
+_OUTPUT_KEYS = ("expr", "unit", "doc")
+
+
+def _show(path: Path) -> str:
+    return os.path.normpath(str(path))
+
+
+class SystemBuilder(NodeReader):
+    """Builds the System of one file; ``stack`` holds the files that include it."""
+
+    def __init__(self, file: str, base: Path, stack: list[str]):
+        super().__init__(file)
+        self.base = base
+        self.stack = stack
+
+    def load(self, text: str, default_name: str) -> System:
+        root = read_nodes(text, self.file)
+        if root is None:
+            raise self.err(1, "", "the file is empty; a system file needs at least 'components'")
+        top = self.expect_map(root, "", "a mapping of sections (components, connections, ...)")
+        self.check_keys(root, TOP_KEYS, "", "a system file")
+        name = top["name"].value if "name" in top else default_name
+        if not isinstance(name, str) or not name:
+            raise self.err(top["name"].line, "name", f"the name must be text, got {name!r}")
+        doc = top["doc"].value if "doc" in top else ""
+        system = System(str(name), doc=str(doc or ""))
+        self.system = system
+        self.values = ValueReader(self.file, system)
+        self.lines: dict[tuple[str, str], int] = {}
+        system.yaml_file = self.file
+        system.yaml_lines = self.lines
+        system.output_units = {}
+        system.output_docs = {}
+        system.simulation = {}
+        for section in list(top):  # an empty section ("outputs:" with nothing under it)
+            if section not in ("name", "doc") and top[section].kind == "scalar" \
+                    and top[section].value is None:
+                del top[section]
+        if "parameters" in top:
+            self.parameters(top["parameters"])
+        for section in top:  # components and subsystems in the order of the file
+            if section == "components":
+                self.components(top["components"])
+            elif section == "subsystems":
+                self.subsystems(top["subsystems"])
+        for section in ("expose", "ports"):
+            if section in top:
+                self.expose(top[section], section)
+        if "connections" in top:
+            self.connections(top["connections"])
+        if "outputs" in top:
+            self.outputs(top["outputs"])
+        if "metrics" in top:
+            self.metrics(top["metrics"])
+        if "simulation" in top:
+            self.simulation(top["simulation"])
+        for pname in self.values.unknown_unit:  # never given a unit nor used by a component
+            system.parameters[pname].unit = ""
+        return system
+
+    def parameters(self, node: Node):
+        entries = self.expect_map(node, "parameters", "a mapping name -> value")
+        sys = self.system
+        for pname, pnode in entries.items():
+            key = f"parameters.{pname}"
+            line = node.key_lines[pname]
+            self.check_identifier(line, key, "parameter", pname)
+            self.lines[("parameters", pname)] = line
+            unit, doc, bounds, vnode = None, "", {}, pnode
+            factor = 1.0  # a plain number in {value: 23, unit: mm} is in mm: stored as SI
+            if pnode.kind == "map":
+                self.check_keys(pnode, _PARAM_KEYS, key, "a parameter")
+                spec = pnode.value
+                if "unit" in spec:
+                    unit = spec["unit"].value
+                    if not isinstance(unit, (str, int)):
+                        raise self.err(spec["unit"].line, key + ".unit", "a unit must be text")
+                    try:
+                        parsed = parse_unit(str(unit))
+                    except UnitError as err:
+                        raise self.err(spec["unit"].line, key + ".unit", str(err)) from None
+                    unit, factor = parsed.si_text, parsed.factor
+                doc = str(spec["doc"].value) if "doc" in spec and spec["doc"].value is not None else ""
+                vnode = spec.get("value")
+                for b in ("positive", "nonnegative"):
+                    if b in spec:
+                        if not isinstance(spec[b].value, bool):
+                            raise self.err(spec[b].line, f"{key}.{b}", "expected true or false")
+                        bounds[b] = spec[b].value
+            value = None
+            if vnode is not None and not (vnode.kind == "scalar" and vnode.value is None):
+                if unit is None and vnode.kind == "scalar" and isinstance(vnode.value, str) \
+                        and is_quantity(vnode.value) and _unit_part(vnode.value):
+                    unit = parse_unit(_unit_part(vnode.value)).si_text  # "8 mm" declares m
+                value = self.values.value(vnode, unit, key if pnode.kind != "map" else key + ".value",
+                                   dict(sys.parameter_symbols), dict(self.values.param_dims))
+                if _plain_number(vnode):
+                    value = value * factor
+                if unit is None and isinstance(value, ca.SX):
+                    try:
+                        got = infer_dimension(str(vnode.value), self.values.param_dims)
+                    except DimensionError:
+                        got = None
+                    if got is not None:
+                        unit = unit_text(got)  # "pi * radius**2" declares m^2
+            if pnode.kind == "map":
+                for b in ("min", "max"):
+                    if b in pnode.value:
+                        bnode = pnode.value[b]
+                        bounds[b] = self.values.value(bnode, unit, f"{key}.{b}", {}, {})
+                        if _plain_number(bnode):
+                            bounds[b] *= factor
+            try:
+                if value is not None and not isinstance(value, ca.SX):
+                    Parameter(value, unit=unit or "", **bounds).check(pname, value)
+                sys.parameter(pname, value, unit=unit or "1", doc=doc, **bounds)
+            except CedecoupleError as err:
+                raise self.err(line, key, str(err)) from None
+            if unit is not None:
+                self.values.param_dims[pname] = unit_dimension(unit)
+            elif pname not in self.values.param_dims:
+                self.values.param_dims[pname] = None
+                self.values.unknown_unit.add(pname)
+
+    # -- components -------------------------------------------------------------------
+    def new_name(self, line, key, kind, name):
+        self.check_identifier(line, key, kind, name)
+        if name in self.system.components:
+            first = self.lines.get(("components", name)) or self.lines.get(("subsystems", name))
+            raise self.err(line, key, f"duplicate name '{name}': a component or subsystem of this "
+                           f"name is defined already (line {first})")
+
+    def components(self, node: Node):
+        entries = self.expect_map(node, "components", "a mapping name -> {type: ..., parameters}")
+        for cname, cnode in entries.items():
+            key = f"components.{cname}"
+            line = node.key_lines[cname]
+            self.new_name(line, key, "component", cname)
+            spec = self.expect_map(cnode, key, "a mapping such as {type: Mass, m: 1 kg}")
+            if "type" not in spec:
+                if "file" in spec:
+                    raise self.err(line, key, "a component from another file belongs under "
+                                   "'subsystems' (name -> {file: ..., parameters: ...})")
+                raise self.err(line, key, "missing 'type' (the component type, e.g. Mass)."
+                               " Run 'cedecouple components' for the list")
+            tnode = spec["type"]
+            tname = tnode.value
+            try:
+                cls = registry.get_component_type(tname)
+            except ModelError as err:
+                raise self.err(tnode.line, key + ".type", str(err)) from None
+            kwargs: dict[str, Any] = {}
+            for pk, pnode in spec.items():
+                if pk in ("type", "doc") and pk not in cls._parameters:
+                    continue
+                pkey = f"{key}.{pk}"
+                pline = cnode.key_lines[pk]
+                if pk in cls._parameters:
+                    decl = cls._parameters[pk]
+                    value = self.values.value(pnode, decl.unit, pkey, dict(self.system.parameter_symbols),
+                                       dict(self.values.param_dims))
+                    if isinstance(value, float):
+                        try:
+                            decl.check(f"{cname}.{pk}", value)
+                        except ParameterError as err:
+                            raise self.err(pnode.line, pkey, str(err)) from None
+                    kwargs[pk] = value
+                elif pk in cls._options:
+                    kwargs[pk] = self.values.option(pnode, pkey)
+                else:
+                    known = list(cls._parameters) + list(cls._options)
+                    raise self.err(pline, pkey, f"{cls.__name__} has no parameter or option "
+                                   f"'{pk}'." + suggest(pk, known)
+                                   + (f" Parameters: {', '.join(cls._parameters) or 'none'}"
+                                      + (f"; options: {', '.join(cls._options)}" if cls._options else "")))
+            try:
+                comp = cls(**kwargs)
+                self.system.add(cname, comp)
+            except CedecoupleError as err:
+                raise self.err(line, key, str(err)) from None
+            self.lines[("components", cname)] = line
+
+
+    def subsystems(self, node: Node):
+        entries = self.expect_map(node, "subsystems", "a mapping name -> {file: ..., parameters: ...}")
+        for sname, snode in entries.items():
+            key = f"subsystems.{sname}"
+            line = node.key_lines[sname]
+            self.new_name(line, key, "subsystem", sname)
+            spec = self.expect_map(snode, key, "a mapping such as {file: other.yaml}")
+            self.check_keys(snode, _SUBSYSTEM_KEYS, key, "a subsystem")
+            if "file" not in spec:
+                raise self.err(line, key, "missing 'file' (the YAML file of the subsystem, "
+                               "relative to this file)")
+            fnode = spec["file"]
+            if not isinstance(fnode.value, str):
+                raise self.err(fnode.line, key + ".file", "expected a file name")
+            sub_path = Path(fnode.value)
+            if not sub_path.is_absolute():
+                sub_path = self.base / sub_path
+            absolute = os.path.abspath(sub_path)
+            if absolute in self.stack:
+                chain = [_show(Path(p)) for p in self.stack[self.stack.index(absolute):]]
+                chain.append(_show(sub_path))
+                raise self.err(fnode.line, key + ".file", "cyclic include: "
+                               + " -> ".join(chain))
+            if not sub_path.is_file():
+                near = ""
+                if sub_path.parent.is_dir():
+                    near = suggest(sub_path.name, [p.name for p in sub_path.parent.glob("*.yaml")])
+                raise self.err(fnode.line, key + ".file", f"no such file '{_show(sub_path)}'" + near)
+            text = sub_path.read_text(encoding="utf-8")
+            sub = SystemBuilder(_show(sub_path), sub_path.parent, self.stack + [absolute]).load(
+                text, sub_path.stem)
+            sub.source = str(sub_path)
+            overrides: dict[str, Any] = {}
+            if "parameters" in spec:
+                pnode = spec["parameters"]
+                pentries = self.expect_map(pnode, key + ".parameters", "a mapping name -> value")
+                for pk, vnode in pentries.items():
+                    pkey = f"{key}.parameters.{pk}"
+                    decl = _find_parameter(sub, pk)
+                    if decl is None:
+                        known = _parameter_paths(sub)
+                        raise self.err(pnode.key_lines[pk], pkey,
+                                       f"subsystem '{sname}' ({_show(sub_path)}) has no parameter "
+                                       f"'{pk}'." + suggest(pk, known)
+                                       + (f" Its own parameters: {', '.join(sub.parameters)}"
+                                          if sub.parameters else ""))
+                    value = self.values.value(vnode, decl.unit, pkey, dict(self.system.parameter_symbols),
+                                       dict(self.values.param_dims))
+                    if isinstance(value, float):
+                        try:
+                            decl.check(f"{sname}.{pk}", value)
+                        except ParameterError as err:
+                            raise self.err(vnode.line, pkey, str(err)) from None
+                    overrides[pk] = value
+            try:
+                self.system.add(sname, sub, params=overrides)
+            except CedecoupleError as err:
+                raise self.err(line, key, str(err)) from None
+            self.lines[("subsystems", sname)] = line
+
+    # -- ports and connections ----------------------------------------------------------
+    def expose(self, node: Node, section: str):
+        entries = self.expect_map(node, section, "a mapping port name -> inner port (component.port)")
+        for pname, pnode in entries.items():
+            key = f"{section}.{pname}"
+            line = node.key_lines[pname]
+            if not isinstance(pnode.value, str):
+                raise self.err(pnode.line, key, "expected an inner port name such as mass.flange_a")
+            self.check_identifier(line, key, "port", pname)
+            try:
+                self.system.expose(pname, pnode.value.strip())
+            except CedecoupleError as err:
+                raise self.err(pnode.line, key, _strip_system(str(err))) from None
+            self.lines[("ports", pname)] = line
+
+    def connections(self, node: Node):
+        if node.kind != "seq":
+            raise self.err(node.line, "connections", "expected a list of [port, port] pairs")
+        for i, item in enumerate(node.value):
+            key = f"connections[{i}]"
+            ports = item.value if item.kind == "seq" else None
+            if ports is None or len(ports) < 2 or any(p.kind != "scalar" or not isinstance(p.value, str)
+                                                      for p in ports):
+                raise self.err(item.line, key, "expected a list of two (or more) dotted port "
+                               "names, e.g. [spring.flange_b, mass.flange_a]")
+            names = [p.value.strip() for p in ports]
+            for p, pnode in zip(names, ports):
+                try:
+                    self.system.port(p)
+                except CedecoupleError as err:
+                    raise self.err(pnode.line, key, _strip_system(str(err))) from None
+            for other in names[1:]:
+                try:
+                    self.system.connect(names[0], other)
+                except CedecoupleError as err:
+                    raise self.err(item.line, key, _strip_system(str(err))) from None
+
+    # -- outputs, metrics, simulation ---------------------------------------------------
+    def outputs(self, node: Node):
+        entries = self.expect_map(node, "outputs", "a mapping name -> expression")
+        for oname, onode in entries.items():
+            key = f"outputs.{oname}"
+            line = node.key_lines[oname]
+            self.check_identifier(line, key, "output", oname)
+            if oname in self.system.components or oname in self.system.parameters:
+                raise self.err(line, key, f"the output name '{oname}' is already the name of a "
+                               "component, subsystem or parameter")
+            unit = doc = None
+            enode = onode
+            if onode.kind == "map":
+                self.check_keys(onode, _OUTPUT_KEYS, key, "an output")
+                if "expr" not in onode.value:
+                    raise self.err(line, key, "missing 'expr' (the expression)")
+                enode = onode.value["expr"]
+                if "unit" in onode.value:
+                    unit = str(onode.value["unit"].value)
+                    try:
+                        parse_unit(unit)
+                    except UnitError as err:
+                        raise self.err(onode.value["unit"].line, key + ".unit", str(err)) from None
+                if "doc" in onode.value:
+                    doc = str(onode.value["doc"].value)
+            if enode.kind != "scalar" or enode.value is None or isinstance(enode.value, bool):
+                raise self.err(enode.line, key, "expected an expression such as -robot.flange.f")
+            text = str(enode.value)
+            try:
+                used = expression_names(text, what=f"output '{oname}'")
+            except ExpressionError as err:
+                raise self.err(enode.line, key, str(err)) from None
+            aliases = {n: a for n in used if (a := _alias(self.system, n))}
+            if aliases:
+                text = rewrite_names(text, aliases)
+            self.system.outputs[oname] = text
+            if unit:
+                self.system.output_units[oname] = unit
+            if doc:
+                self.system.output_docs[oname] = doc
+            self.lines[("outputs", oname)] = line
+
+    def metrics(self, node: Node):
+        entries = self.expect_map(node, "metrics", "a mapping name -> {max: NAME} etc.")
+        for mname, mnode in entries.items():
+            key = f"metrics.{mname}"
+            line = node.key_lines[mname]
+            self.check_identifier(line, key, "metric", mname)
+            try:
+                spec = normalize_spec(mname, self.plain(mnode, key))  # SI numbers, checked keys
+            except MetricError as err:
+                bad = _metric_key_line(mnode, str(err))
+                raise self.err(bad or line, key, _strip_metric(str(err))) from None
+            for k in list(spec):
+                if (k in KINDS and KINDS[k][0] in ("variable", "event")) or k in ("of", "after"):
+                    if isinstance(spec[k], str):
+                        spec[k] = _alias(self.system, spec[k].strip()) or spec[k].strip()
+            self.system.metrics[mname] = spec
+            self.lines[("metrics", mname)] = line
+
+    def simulation(self, node: Node):
+        entries = self.expect_map(node, "simulation", "a mapping of settings (t_end, dt, ...)")
+        self.check_keys(node, list(SIMULATION_KEYS), "simulation", "the simulation settings")
+        out: dict[str, Any] = {}
+        for k, vnode in entries.items():
+            key = f"simulation.{k}"
+            unit = SIMULATION_KEYS[k]
+            v = vnode.value
+            if vnode.kind != "scalar" or v is None or isinstance(v, bool):
+                raise self.err(vnode.line, key, "expected a number" + (" or a time such as '1 ms'"
+                                                                       if unit else ""))
+            try:
+                value = to_si(v, unit or "1", what="value")
+            except UnitError as err:
+                raise self.err(vnode.line, key, str(err)) from None
+            if k in ("n_out", "max_num_steps"):
+                if value != int(value) or value < 2:
+                    raise self.err(vnode.line, key, f"expected a whole number >= 2, got {v!r}")
+                value = int(value)
+            elif not value > 0:
+                raise self.err(vnode.line, key, f"must be positive, got {v!r}")
+            out[k] = value
+        if "dt" in out and "n_out" in out:
+            raise self.err(node.line, "simulation", "give either dt or n_out, not both")
+        self.system.simulation = out
+        self.lines[("simulation", "")] = node.line
+
+
+def _strip_system(msg: str) -> str:
+    return re.sub(r"^system '[^']*': ", "", msg)
+
+
+def _strip_metric(msg: str) -> str:
+    return re.sub(r"^metric '[^']*': ", "", msg)
+
+
+def _metric_key_line(mnode: Node, msg: str):
+    if mnode.kind != "map":
+        return mnode.line
+    for k, line in mnode.key_lines.items():
+        if f"'{k}'" in msg:
+            return line
+    return None
+
+
+def _alias(system: System, name: str) -> str | None:
+    """Resolve a dotted name through the exposed ports of subsystems:
+    ``robot.flange.f`` -> ``robot.mass.flange_b.f``; None if nothing to resolve."""
+    parts = name.split(".")
+    if len(parts) < 3 or parts[0] not in system.components:
+        return None
+    comp = system.components[parts[0]]
+    if not isinstance(comp, System):
+        return None
+    if parts[1] in comp.exposed_ports:
+        inner = comp.resolve_port(parts[1])
+        return f"{parts[0]}.{inner}." + ".".join(parts[2:])
+    inner = _alias(comp, ".".join(parts[1:]))
+    return f"{parts[0]}.{inner}" if inner else None
+
+
+def _find_parameter(system: System, dotted: str):
+    """The Parameter declaration behind a subsystem override key, or None."""
+    head, _, rest = dotted.partition(".")
+    if not rest:
+        return system.parameters.get(head)
+    comp = system.components.get(head)
+    if comp is None:
+        return None
+    if isinstance(comp, System):
+        return _find_parameter(comp, rest)
+    return type(comp)._parameters.get(rest)
+
+
+def _parameter_paths(system: System, prefix: str = "") -> list[str]:
+    out = [prefix + p for p in system.parameters]
+    for cname, comp in system.components.items():
+        if isinstance(comp, System):
+            out += _parameter_paths(comp, f"{prefix}{cname}.")
+        else:
+            out += [f"{prefix}{cname}.{p}" for p in type(comp)._parameters]
+    return out

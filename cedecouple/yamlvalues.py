@@ -1,0 +1,116 @@
+"""Parameter values of a YAML file: numbers, quantities and expressions, in SI.
+
+A value is a number, a quantity such as ``8 mm`` (converted to the declared unit's SI
+form) or an expression of the top-level parameters, checked against the declared
+dimension. A top-level parameter declared without a unit adopts the unit of its first
+use as a component parameter. Options may be ``{expression: ...}`` functions of time.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+import casadi as ca
+
+from .expressions import ExpressionError, infer_dimension, parse_expression, time_function
+from .system import System
+from .units import (DimensionError, UnitError, describe_dimension, is_quantity, to_si,
+                    unit_dimension, unit_text)
+from .yamlnodes import Node, NodeReader
+
+__all__ = ["ValueReader"]
+
+
+class ValueReader(NodeReader):
+    """Values and units of one file; tracks the dimensions of its top-level parameters."""
+
+    def __init__(self, file: str, system: System):
+        super().__init__(file)
+        self.system = system
+        self.param_dims: dict[str, Any] = {}  # top-level parameter -> dimension (None: unknown)
+        self.unknown_unit: set[str] = set()  # top-level parameters without a unit so far
+
+    def value(self, node: Node, unit: str | None, key: str, names: dict, dims: dict):
+        """A parameter value: number, quantity text or an expression of ``names``.
+
+        Returns a float (SI, in ``unit``) or an SX of the system parameter symbols."""
+        if node.kind != "scalar":
+            raise self.err(node.line, key, "expected a number, a quantity such as '8 mm' or an "
+                           "expression of the top-level parameters")
+        v = node.value
+        if v is None:
+            raise self.err(node.line, key, "no value given")
+        if isinstance(v, bool):
+            raise self.err(node.line, key, f"a boolean ({v}) is not a parameter value")
+        if isinstance(v, (int, float)):
+            return float(v)
+        text = str(v)
+        if is_quantity(text):
+            try:
+                return to_si(text, unit, what="value")
+            except UnitError as err:
+                hint = "" if isinstance(err, DimensionError) else _unit_hint(unit)
+                raise self.err(node.line, key, str(err) + hint) from None
+        # an expression of the top-level parameters
+        try:
+            expr = parse_expression(text, names, what="value")
+        except ExpressionError as err:
+            msg = str(err).removeprefix("value: ")
+            if _looks_like_bad_quantity(text):
+                try:
+                    to_si(text, unit, what="value")
+                except UnitError as uerr:
+                    msg = str(uerr)
+            raise self.err(node.line, key, msg + (" (top-level parameters: "
+                           + ", ".join(names) + ")" if names and "unknown name" in msg else "")) from None
+        expected = unit_dimension(unit)
+        if expected is not None:
+            try:
+                got = infer_dimension(text, dims, what="value")
+            except DimensionError as err:
+                raise self.err(node.line, key, str(err).removeprefix("value: ")) from None
+            if got is not None and tuple(got) != tuple(expected):
+                raise self.err(node.line, key, f"value '{text}' has dimension "
+                               f"{describe_dimension(got, unit_text(got))}, expected "
+                               f"{describe_dimension(expected, unit)}")
+        bare = text.strip()
+        if bare in self.unknown_unit and unit is not None:
+            self.system.parameters[bare].unit = unit  # adopts the unit of its first use
+            self.param_dims[bare] = expected
+            self.unknown_unit.discard(bare)
+        if isinstance(expr, ca.SX) and expr.is_constant():
+            return float(ca.DM(expr))
+        return expr
+
+    def option(self, node: Node, key: str):
+        if node.kind == "map" and set(node.value) == {"expression"}:
+            text = node.value["expression"].value
+            try:
+                return time_function(text, what="option")
+            except ExpressionError as err:
+                raise self.err(node.line, key, str(err) + " (an option expression may use only "
+                               "'time' and numbers)") from None
+        return self.plain(node, key)
+
+
+def _plain_number(node: Node) -> bool:
+    v = node.value
+    if isinstance(v, bool):
+        return False
+    if isinstance(v, (int, float)):
+        return True
+    return isinstance(v, str) and is_quantity(v) and not _unit_part(v)
+
+
+def _unit_part(text: str) -> str:
+    m = re.match(r"\s*[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?\s*(.*)$", text)
+    return m.group(1) if m else ""
+
+
+def _looks_like_bad_quantity(text: str) -> bool:
+    return bool(re.match(r"\s*[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?\s*[A-Za-zµμ]", text))
+
+
+def _unit_hint(unit):
+    return f" (the declared unit is {unit})" if unit and unit not in ("1", "") else ""
