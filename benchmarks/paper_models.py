@@ -413,3 +413,24 @@ def median_time(fn, repeats: int) -> tuple[float, list[float]]:
         fn()
         ts.append(time.perf_counter() - t0)
     return float(np.median(ts)), ts
+
+
+# ------------------------------------------------------------------- sweeps
+SWEEP_METRICS = {
+    "v_object": {"final": "object.v"},
+    "peak_gas": {"max": "effector.gas.port.p"},
+    "t_det": {"event": "effector.sensor.fired"},
+    "min_flange_force": {"min": "robot.mass.flange_b.f"},  # -(peak push on the robot)
+}
+
+
+def sweep_system():
+    """The hydraulic small-object System with SWEEP_METRICS declared on it.
+
+    A builder for Dask workers: defined in an importable module, it is pickled by
+    reference, so every task of a worker sees the same function (and the worker's cache
+    of compiled models, keyed on the builder, hits); a function of the benchmark script
+    itself is pickled by value, a new object per task."""
+    s = paper_system("hydraulic", "small_object", 0.07)
+    s.metrics.update(SWEEP_METRICS)
+    return s

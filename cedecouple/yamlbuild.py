@@ -17,7 +17,7 @@ import casadi as ca
 
 from . import registry
 from .component import Parameter
-from .errors import CedecoupleError, ModelError, ParameterError, suggest
+from .errors import CedecoupleError, ModelError, suggest
 from .expressions import ExpressionError, expression_names, infer_dimension, rewrite_names
 from .metrics import KINDS, MetricError, normalize_spec
 from .system import System
@@ -131,7 +131,7 @@ class SystemBuilder(NodeReader):
                         and is_quantity(vnode.value) and _unit_part(vnode.value):
                     unit = parse_unit(_unit_part(vnode.value)).si_text  # "8 mm" declares m
                 value = self.values.value(vnode, unit, key if pnode.kind != "map" else key + ".value",
-                                   dict(sys.parameter_symbols), dict(self.values.param_dims))
+                                          dict(sys.parameter_symbols), dict(self.values.param_dims))
                 if _plain_number(vnode):
                     value = value * factor
                 if unit is None and isinstance(value, ca.SX):
@@ -195,14 +195,7 @@ class SystemBuilder(NodeReader):
                 pline = cnode.key_lines[pk]
                 if pk in cls._parameters:
                     decl = cls._parameters[pk]
-                    value = self.values.value(pnode, decl.unit, pkey, dict(self.system.parameter_symbols),
-                                       dict(self.values.param_dims))
-                    if isinstance(value, float):
-                        try:
-                            decl.check(f"{cname}.{pk}", value)
-                        except ParameterError as err:
-                            raise self.err(pnode.line, pkey, str(err)) from None
-                    kwargs[pk] = value
+                    kwargs[pk] = self.values.declared_value(pnode, decl, pkey, f"{cname}.{pk}")
                 elif pk in cls._options:
                     kwargs[pk] = self.values.option(pnode, pkey)
                 else:
@@ -217,7 +210,6 @@ class SystemBuilder(NodeReader):
             except CedecoupleError as err:
                 raise self.err(line, key, str(err)) from None
             self.lines[("components", cname)] = line
-
 
     def subsystems(self, node: Node):
         entries = self.expect_map(node, "subsystems", "a mapping name -> {file: ..., parameters: ...}")
@@ -265,14 +257,7 @@ class SystemBuilder(NodeReader):
                                        f"'{pk}'." + suggest(pk, known)
                                        + (f" Its own parameters: {', '.join(sub.parameters)}"
                                           if sub.parameters else ""))
-                    value = self.values.value(vnode, decl.unit, pkey, dict(self.system.parameter_symbols),
-                                       dict(self.values.param_dims))
-                    if isinstance(value, float):
-                        try:
-                            decl.check(f"{sname}.{pk}", value)
-                        except ParameterError as err:
-                            raise self.err(vnode.line, pkey, str(err)) from None
-                    overrides[pk] = value
+                    overrides[pk] = self.values.declared_value(vnode, decl, pkey, f"{sname}.{pk}")
             try:
                 self.system.add(sname, sub, params=overrides)
             except CedecoupleError as err:

@@ -13,6 +13,7 @@ from typing import Any
 
 import casadi as ca
 
+from .errors import ParameterError
 from .expressions import ExpressionError, infer_dimension, parse_expression, time_function
 from .system import System
 from .units import (DimensionError, UnitError, describe_dimension, is_quantity, to_si,
@@ -82,6 +83,18 @@ class ValueReader(NodeReader):
         if isinstance(expr, ca.SX) and expr.is_constant():
             return float(ca.DM(expr))
         return expr
+
+    def declared_value(self, node: Node, decl, key: str, name: str):
+        """The value of the declared parameter ``name`` (of a component or a subsystem):
+        :meth:`value` in the declared unit, a number also checked against the declaration."""
+        value = self.value(node, decl.unit, key, dict(self.system.parameter_symbols),
+                           dict(self.param_dims))
+        if isinstance(value, float):
+            try:
+                decl.check(name, value)
+            except ParameterError as err:
+                raise self.err(node.line, key, str(err)) from None
+        return value
 
     def option(self, node: Node, key: str):
         if node.kind == "map" and set(node.value) == {"expression"}:
