@@ -199,6 +199,22 @@ class _Timed:
         return self.F.stats()
 
 
+def folded_simulator(model):
+    """A Simulator of ``model`` whose DAE functions have the default parameter values
+    substituted for the parameter symbols (same signatures; an experiment only: such a
+    simulator ignores parameter changes)."""
+    import casadi as ca
+    from cedecouple.simulate import Simulator
+    sim = Simulator(model)
+    pv = ca.DM(model.parameter_vector())
+    for attr in ("_dae_fn", "_bridge_fn"):
+        f = getattr(sim, attr)
+        ins = [f.sx_in(i) for i in range(f.n_in())]
+        outs = [ca.substitute(o, model.P, pv) for o in f.call(ins)]
+        setattr(sim, attr, ca.Function(f.name(), ins, outs, f.name_in(), f.name_out()))
+    return sim
+
+
 def profile(kind):
     """Where the time goes: integrator calls by kind (segments, bridges at segment ends,
     Brent iterations) and the rest, for cedecouple and for the hand-written CasADi."""
@@ -271,6 +287,20 @@ def profile(kind):
     print(f"  right-hand side: {model._simulator._dae_fn.n_instructions()} SX instructions in cedecouple "
           f"(parameters are inputs), {h.n_instructions()} by hand (numbers folded in); Jacobian "
           f"{cj.n_instructions()} vs {hj.n_instructions()}")
+    # experiment: the same simulator with the parameter values folded into its two DAE
+    # functions (what the hand-written code does by writing numbers), 15 interleaved runs
+    folded = cedecouple_model(kind)
+    folded._simulator = folded_simulator(folded)
+    ts = {"cedecouple": [], "parameters folded": []}
+    folded.simulate(t_eval=GRID)
+    for _ in range(15):
+        for key, mm in (("cedecouple", model), ("parameters folded", folded)):
+            t0 = time.perf_counter()
+            mm.simulate(t_eval=GRID)
+            ts[key].append(time.perf_counter() - t0)
+    a, b = (float(np.median(ts[k])) for k in ts)
+    print(f"  experiment, parameters folded into the DAE ({folded._simulator._dae_fn.n_instructions()} "
+          f"instructions): {b * 1e3:.2f} ms against {a * 1e3:.2f} ms (median of 15 interleaved runs)")
     prof = cProfile.Profile()
     prof.enable()
     for _ in range(5):

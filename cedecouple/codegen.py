@@ -281,6 +281,10 @@ class CodeGenerator(StructuralAnalysis):
             table = {n: v.symbol for n, v in self.fm.variables.items()}
             table.update({n: p.symbol for n, p in self.fm.parameters.items()})
             table.update({e.name: e.symbol for e in self.events})
+            # names through exposed ports: robot.flange.f for robot.mass.flange_b.f
+            for alias, leaf in self.fm.port_aliases.items():
+                for var, sym in self.fm.port_symbols[leaf].items():
+                    table.setdefault(f"{alias}.{var}", sym)
             self._name_table = table
         table = dict(self._name_table)
         table.update(done or {})

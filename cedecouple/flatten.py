@@ -94,6 +94,7 @@ class FlatModel:
     events: dict[str, FlatEvent] = field(default_factory=dict)
     time_events: list[tuple[str, ca.SX]] = field(default_factory=list)
     invariants: list[tuple[str, str, ca.SX]] = field(default_factory=list)
+    port_aliases: dict[str, str] = field(default_factory=dict)  # exposed port -> leaf port
     switches: list[tuple[str, ca.SX, int]] = field(default_factory=list)
     leaves: dict[str, Component] = field(default_factory=dict)
     port_symbols: dict[str, dict[str, ca.SX]] = field(default_factory=dict)
@@ -181,6 +182,8 @@ def _flatten_system(sys: System, prefix: str, overrides: dict[str, Any], fm: Fla
         merged = {**at_add, **inner}
         if isinstance(comp, System):
             _flatten_system(comp, path + ".", merged, fm, connections)
+            for exposed, inner in comp.exposed_ports.items():
+                fm.port_aliases[f"{path}.{exposed}"] = f"{path}.{comp.resolve_port(inner)}"
         else:
             _instantiate(comp, path, merged, local, fm)
     if overrides:

@@ -67,6 +67,9 @@ class Model:
         self.dae = {"x": X, "z": Z, "p": ca.vertcat(P, E), "t": t, "ode": ode, "alg": alg}
         self._simulator = None
         self.metrics = self._checked_metrics()
+        # bound parameters (a mass given as an expression of system parameters) are only
+        # known now: check the defaults at compile time rather than at the first simulate
+        self.check_parameters(np.array([self.defaults[n] for n in self.parameter_names], dtype=float))
 
     def _checked_metrics(self):
         """The declared metrics as Metric objects, their names checked now (at compile

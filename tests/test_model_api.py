@@ -62,3 +62,27 @@ def test_saved_results_keep_units_events_and_event_values(tmp_path):
     assert q.metrics["a"] == 1.5 and np.isnan(q.metrics["b"])
     with pytest.raises(KeyError, match="Did you mean 'm.s'"):
         q["m.ss"]
+
+
+def test_outputs_may_name_variables_through_exposed_ports():
+    inner = cd.System("arm")
+    inner.add("mass", Mass(m=2.0, v0=1.0))
+    inner.expose("tip", "mass.flange_b")
+    s = cd.System("outer")
+    s.add("arm", inner)
+    s.add("wall", Fixed(s0=0.5))
+    s.add("k", Spring(c=50.0, s_rel0=0.5))
+    s.connect("arm.tip", "k.flange_a")
+    s.connect("k.flange_b", "wall.flange")
+    s.outputs["tip_force"] = "-arm.tip.f"  # the exposed name, not arm.mass.flange_b.f
+    r = s.compile().simulate(t_end=0.3, n_out=31)
+    np.testing.assert_array_equal(r["tip_force"], -r["arm.mass.flange_b.f"])
+    assert np.abs(r["tip_force"]).max() > 0
+
+
+def test_a_bound_parameter_out_of_its_bounds_is_refused_when_compiling():
+    s = cd.System("neg")
+    mass = s.parameter("mass", -2.0, unit="kg")
+    s.add("m", Mass(m=mass))
+    with pytest.raises(cd.ParameterError, match="'m.m' must be positive"):
+        s.compile()
