@@ -246,6 +246,7 @@ class CodeGenerator(StructuralAnalysis):
                              "parameters and event times")
         x0 = self.free_params(self._start_vector([self.vars[u].start for u in self.state_vars]))
         z0 = self.free_params(self._start_vector(self.alg_start))
+        start_checks = self._merged_start_checks()
         args = [self.t, self.X, Zalg, self.P, self.E]
         self._check_free("output", out_names, outs, args)
         self._check_free("condition", cond_names, cond_v, args)
@@ -268,7 +269,26 @@ class CodeGenerator(StructuralAnalysis):
             promoted=[self.names[u] for u in self.promoted],
             invariants=[(owner, message) for owner, message, _ in fm.invariants],
             switches=[(name, direction) for name, _, direction in fm.switches],
+            start_checks=start_checks,
         )
+
+    def _merged_start_checks(self):
+        """For each state merged into another (rigidly joined masses): its name, the
+        representative's, the start parameter it declared, and the mismatch of its own
+        start with the position the joint imposes (an expression of the parameters)."""
+        checks = []
+        for u in range(len(self.names)):
+            if not (self.is_state[u] and u in self.parent):
+                continue
+            r, s, o = self.find(u)
+            if r == KNOWN or not self.is_state[r]:
+                continue
+            imposed = (s * ca.SX(self.vars[r].start)) + (0 if o is None else o)
+            mismatch = self.free_params(ca.SX(self.vars[u].start) - imposed)
+            decl = type(self.fm.leaves[self.vars[u].owner])._variables[self.names[u].rsplit(".", 1)[1]]
+            param = f"{self.vars[u].owner}.{decl.start}" if isinstance(decl.start, str) else None
+            checks.append((self.names[u], self.names[r], param, mismatch))
+        return checks
 
     def output_expr(self, name, spec, done=None):
         """An output: ``(prefix, spec)`` with spec an SX expression of flat symbols, or

@@ -30,7 +30,7 @@ class Model:
     def __init__(self, *, name, fm, t, X, Z, P, E, ode, alg, state_names, alg_names,
                  var_names, var_exprs, out_names, out_exprs, conditions, time_events, x0, z0,
                  free_params, dep_params, dep_exprs, events, jit=False, merged=(), promoted=(),
-                 invariants=None, switches=None):
+                 invariants=None, switches=None, start_checks=()):
         self.name = name
         self.flat = fm
         self.t, self.X, self.Z, self.P, self.E = t, X, Z, P, E
@@ -67,6 +67,10 @@ class Model:
         self.dae = {"x": X, "z": Z, "p": ca.vertcat(P, E), "t": t, "ode": ode, "alg": alg}
         self._simulator = None
         self.metrics = self._checked_metrics()
+        self.start_checks = [(child, rep, param) for child, rep, param, _ in start_checks]
+        self.f_start_mismatch = ca.Function(
+            "start_mismatch", [P], [ca.vertcat(*[ca.SX(m) for *_, m in start_checks])
+                                    if start_checks else ca.SX(0, 1)])
         # bound parameters (a mass given as an expression of system parameters) are only
         # known now: check the defaults at compile time rather than at the first simulate
         self.check_parameters(np.array([self.defaults[n] for n in self.parameter_names], dtype=float))
@@ -143,6 +147,23 @@ class Model:
 
     def no_events(self) -> np.ndarray:
         return np.full(len(self.event_names), Event.NOT_FIRED)
+
+    def warn_start_mismatch(self, pvec) -> None:
+        """Warn when a state merged into another (rigidly joined masses) was given a start
+        value that the joint overrides: the representative's start is the one used."""
+        if not self.start_checks:
+            return
+        import warnings
+        mismatch = np.asarray(self.f_start_mismatch(pvec)).ravel()
+        values = self.all_parameters(pvec)
+        for (child, rep, param), d in zip(self.start_checks, mismatch):
+            fp = self.free_params.get(param) or self.dep_params.get(param) if param else None
+            explicit = fp is not None and values.get(param) != fp.decl.default
+            if explicit and abs(d) > 1e-12 * max(1.0, abs(values.get(param, 0.0))):
+                warnings.warn(f"'{child}' is joined rigidly to '{rep}', so it starts where the "
+                              f"joint puts it ({values[param] - d:g}), not at {param} = "
+                              f"{values[param]:g}; set the start of '{rep}' instead",
+                              UserWarning, stacklevel=3)
 
     def initial_state(self, params: dict | None = None) -> np.ndarray:
         return np.asarray(self.f_x0(self.parameter_vector(params))).ravel()

@@ -197,6 +197,7 @@ class Simulator:
         if not (rtol > 0 and atol > 0):
             raise ParameterError(f"tolerances must be positive, got rtol={rtol}, atol={atol}")
         p = m.parameter_vector(params)
+        m.warn_start_mismatch(p)
         key_opts = (float(rtol), float(atol), max_step, max_num_steps)
         # detection points: output grid refined to event_dt where there are conditions
         n_cond = len(m.event_names) + len(m.invariants) + len(m.switches)

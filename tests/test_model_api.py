@@ -86,3 +86,17 @@ def test_a_bound_parameter_out_of_its_bounds_is_refused_when_compiling():
     s.add("m", Mass(m=mass))
     with pytest.raises(cd.ParameterError, match="'m.m' must be positive"):
         s.compile()
+
+
+def test_a_start_value_overridden_by_a_rigid_joint_is_warned_about():
+    from cedecouple.library import Force
+    s = cd.System("two")
+    s.add("push", Force(F=1.0))
+    s.add("m1", Mass(L=1.0, s0=0.0))
+    s.add("m2", Mass(L=1.0, s0=5.0))  # the joint puts it at 1.0
+    s.connect("push.flange", "m1.flange_a")
+    s.connect("m1.flange_b", "m2.flange_a")
+    m = s.compile()
+    with pytest.warns(UserWarning, match=r"'m2.s' is joined rigidly to 'm1.s'.*m2.s0 = 5"):
+        r = m.simulate(t_end=1.0, n_out=2)
+    assert r["m2.s"][0] == pytest.approx(1.0)
