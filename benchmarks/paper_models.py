@@ -358,7 +358,6 @@ class CasadiBaseline:
                     j = int(hit[0])
                     X[idx[:j]] = xs[:, :j].T
                     ta, xa = (tc, x) if j == 0 else (tout[j - 1], xs[:, j - 1])
-                    ga = G0[:, j]
                     memo = {}
 
                     def state(T):

@@ -19,8 +19,8 @@ Every figure is a median of repeated runs in this process; ratios are of those m
 
 Usage::
 
-    python benchmarks/simulation_speed.py            # full run (~1-2 min)
-    python benchmarks/simulation_speed.py --quick    # fewer repetitions (~30 s)
+    python benchmarks/simulation_speed.py            # full run (~40 s)
+    python benchmarks/simulation_speed.py --quick    # fewer repetitions (~15 s)
     python benchmarks/simulation_speed.py --profile  # also: where cedecouple's time goes
     python benchmarks/simulation_speed.py --lsoda-full  # let LSODA finish the hydraulic model (~10 min)
 """
