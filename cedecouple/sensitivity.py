@@ -131,25 +131,29 @@ def build_graph(model, plan) -> Graph:
 
     for step_no, step in enumerate(plan.steps):
         if step[0] == "seg":
-            _, sref, pts, eref = step
+            _, sref, pts, eref = step[:4]
+            keep = step[4] if len(step) > 4 else len(pts)  # points up to a crossing
             t_a, t_b = t_of(sref), t_of(eref)
             xs, zs = sim.advance(x, z, ca.vertcat(P, Ev()), t_a, sref[0] == "c", pts[:-1], t_b,
                                  eref[0] == "c", ko)
-            for k, tk in enumerate(list(pts[:-1]) + [eref[-1]]):
-                record(float(tk), xs[:, k], zs[:, k])
-            x, z = xs[:, -1], zs[:, -1]
+            times = list(pts[:-1]) + [eref[-1]]
+            for k in range(keep):
+                record(float(times[k]), xs[:, k], zs[:, k])
+            x, z = xs[:, keep - 1], zs[:, keep - 1]
         else:
-            _, i, fref, T_num = step
+            _, i, fref, T_num, (x_num, z_num, e_num, t_num) = step
             t_a = t_of(fref)
             G, GT = _condition_fns(sim, ko, i)
-            # numeric slope at the nominal point (a constant: see the module docstring)
-            slope = float(_numeric(GT, plan, model, T_num, x, z, P, Ev(), t_a))
+            # slope and residual at the nominal point, from the numeric run's own state
+            # (constants: see the module docstring)
+            nominal = (T_num, x_num, z_num, plan.p, e_num, t_num)
+            slope = float(GT(*nominal))
             if slope == 0.0:
                 raise SimulationError(f"condition {i} ({step[0]}) is tangential at "
                                       f"t = {fref[-1] + T_num:.9g} s: its time is not differentiable")
             # the nominal residual is subtracted so that the value is the located time
             # exactly (strictly past the crossing); the derivative is the IFT one
-            g_nom = float(_numeric(G, plan, model, T_num, x, z, P, Ev(), t_a))
+            g_nom = float(G(*nominal))
             T = T_num - (G(T_num, x, z, P, Ev(), t_a) - g_nom) / slope
             x, z = sim.bridge_call(x, z, ca.vertcat(P, Ev()), t_a, T, ko)
             step_times[step_no] = t_a + T
@@ -165,13 +169,6 @@ def build_graph(model, plan) -> Graph:
     Z = ca.horzcat(*[rec[int(k)][1] for k in out_pos]) if m.alg_names else ca.MX(0, len(out_pos))
     Ecols = ca.horzcat(*[rec[int(k)][2] for k in out_pos]) if E else ca.MX(0, len(out_pos))
     return Graph(model, P, det[out_pos], X, Z, Ecols, events, Ev())
-
-
-def _numeric(fn, plan, model, T_num, x, z, P, E, t_a):
-    """Evaluate fn numerically at the nominal parameters (x, z, E, t_a are MX of P)."""
-    args = [ca.MX(T_num), x, z, P, E, ca.MX(t_a) if isinstance(t_a, float) else t_a]
-    f = ca.Function("nominal", [P], [fn(*args)])
-    return f(plan.p)
 
 
 # ---------------------------------------------------------------------------- metrics

@@ -255,7 +255,10 @@ class Simulator:
                 j = hit
                 if j > 0:
                     # integrate again up to the last point before the crossing, exactly as
-                    # the differentiable replay will, so both see the same trajectory
+                    # the differentiable replay will, so both see the same trajectory (the
+                    # replay cannot integrate past the crossing: CVODES's sensitivities
+                    # stall on a discontinuity, and CVODES interpolates inner points, so
+                    # a shorter call differs from the first pass by ~1e-10)
                     end_j = ("c", float(seg[j - 1]))
                     xs, zs = self._advance_numeric(x, z, p, e, tc_ref, seg[:j - 1], end_j, key_opts, stats)
                     plan.append(("seg", tc_ref, seg[:j].copy(), end_j))
@@ -264,20 +267,24 @@ class Simulator:
                     x_prev, z_prev, t_prev = xs[:, j - 1], zs[:, j - 1], float(seg[j - 1])
                 else:
                     x_prev, z_prev, t_prev = x, z, tc
-                t_ev, which, x_ev, z_ev = self._locate(t_prev, seg[j], x_prev, z_prev, p, e, key_opts, stats)
+                # T: the duration from t_prev, exactly as integrated ((t_prev + T) - t_prev
+                # may differ from T in the last bit, and stiff contacts amplify that)
+                t_ev, which, x_ev, z_ev, T_ev = self._locate(t_prev, seg[j], x_prev, z_prev, p, e,
+                                                             key_opts, stats)
                 n_ev, n_inv = len(m.event_names), len(m.invariants)
                 if n_ev <= which < n_ev + n_inv:
                     owner, message = m.invariants[which - n_ev][:2]
                     raise SimulationError(f"{owner}: {message} at t = {t_ev:.9g} s; the simulation "
                                           "stops there")
+                at = (x_prev.copy(), z_prev.copy(), e.copy(), t_prev)  # numeric start of the search
                 if which >= n_ev + n_inv:  # a switch: restart there, nothing else changes
-                    plan.append(("switch", which, tc_ref, t_ev - t_prev))
+                    plan.append(("switch", which, tc_ref, T_ev, at))
                     tc_ref = ("step", len(plan) - 1, t_ev)
                     x, z, tc = x_ev, z_ev, t_ev
                     stats["switches"] += 1
                     self._store(det, t_ev, x, z, e, XS, ZS, ES)
                     continue
-                plan.append(("event", which, tc_ref, t_ev - t_prev))
+                plan.append(("event", which, tc_ref, T_ev, at))
                 tc_ref = ("ev", which, t_ev)
                 e = e.copy()
                 e[which] = t_ev
@@ -577,4 +584,4 @@ class Simulator:
             best = (h, next(i for i in self._active(e)))
         T, i = best
         xT, zT = state(T)
-        return ta + T, i, xT, zT
+        return ta + T, i, xT, zT, T

@@ -39,3 +39,18 @@ def test_metric_gradients_match_central_differences(name, dead_time):
             noise = 1e-9 * max(abs(value), 1e-3) / h  # integrator noise in the difference
             tol = 3e-3 if metric in SPIKY else 1e-4
             assert abs(ad - fd) <= tol * abs(fd) + noise, (metric, p, ad, fd)
+
+
+def test_the_replay_reproduces_the_simulation_exactly():
+    # regression: the plan once stored an event's duration as (t_prev + T) - t_prev, one ulp
+    # off; the stiff contacts amplified that to 1e-7 between the run and its replay
+    import casadi as ca
+    import numpy as np
+    from cedecouple.sensitivity import build_graph
+    system = cedecouple.load(PAPER / "hydraulic_small_object.yaml")
+    model = system.compile()
+    r = model.simulate(**dict(simulation_options(system), rtol=1e-10, atol=1e-12))
+    assert r.stats["switches"] >= 1 and r.events["effector.sensor.fired"] is not None
+    g = build_graph(model, r.plan)
+    X = np.asarray(ca.Function("X", [g.P], [g.X])(r.plan.p))
+    np.testing.assert_allclose(X, r.plan.XS[r.plan.is_out].T, rtol=1e-13, atol=1e-15)
