@@ -158,22 +158,24 @@ def _forked(args):
     return index, out
 
 
-def _dask_task(recipe, index, point, metric_names, sim_options):
-    """Runs on a Dask worker: compile once per worker process, then simulate."""
-    key = repr(recipe)
+def _dask_task(recipe, index, point, specs, sim_options):
+    """Runs on a Dask worker: compile once per worker process, then simulate.
+
+    ``specs`` are the parsed Metric objects (ad-hoc ones included); the cache key names
+    the YAML file or the builder by module and qualified name, so a builder defined in a
+    script is compiled once per worker too."""
+    kind, what = recipe
+    key = (kind, what if kind == "yaml" else (getattr(what, "__module__", ""),
+                                               getattr(what, "__qualname__", repr(what))))
     cache = _WORKER.setdefault("dask", {})
     if key not in cache:
-        kind, what = recipe
         if kind == "yaml":
             from .yamlio import load
             model = load(what).compile()
         else:
             model = what().compile()
         cache[key] = model
-    model = cache[key]
-    from .sensitivity import resolve_metrics
-    specs = resolve_metrics(model, metric_names)
-    return index, _evaluate(model, specs, point, sim_options)
+    return index, _evaluate(cache[key], specs, point, sim_options)
 
 
 class _Progress:
@@ -289,7 +291,7 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
 
     try:
         if scheduler is not None:
-            _run_dask(model, builder, scheduler, todo, metric_names, sim_options, accept)
+            _run_dask(model, builder, scheduler, todo, specs, sim_options, accept)
         elif backend == "serial" or workers <= 1 or len(todo) <= 1:
             for i, p in todo:
                 accept(i, _evaluate(model, specs, p, sim_options))
@@ -334,7 +336,7 @@ class _ThreadModel:
         return self._sim.run(params, t_end, t_eval, rtol, atol, **options)
 
 
-def _run_dask(model, builder, scheduler, todo, metric_names, sim_options, accept):
+def _run_dask(model, builder, scheduler, todo, specs, sim_options, accept):
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:
@@ -355,7 +357,7 @@ def _run_dask(model, builder, scheduler, todo, metric_names, sim_options, accept
     else:
         client = Client(scheduler)
     try:
-        futures = [client.submit(_dask_task, recipe, i, p, metric_names, sim_options, pure=False)
+        futures = [client.submit(_dask_task, recipe, i, p, specs, sim_options, pure=False)
                    for i, p in todo]
         for fut in as_completed(futures):
             i, res = fut.result()

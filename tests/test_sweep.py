@@ -113,3 +113,8 @@ def test_dask_local_cluster_equals_the_threaded_sweep(tmp_path):
         assert a["index"] == b["index"]
         for k in ("peak_wall_force", "final_position"):
             assert a[k] == pytest.approx(b[k], rel=1e-12, abs=1e-15)
+    # ad-hoc metric specs reach the workers too (regression: only names were sent)
+    adhoc = model.sweep(grid={"stiffness": [300.0]}, metrics={"v_end": {"final": "body.v"}},
+                        scheduler="local", progress=False, **opts)
+    r = model.simulate(params={"stiffness": 300.0}, **opts)
+    assert adhoc.rows[0]["v_end"] == pytest.approx(r["body.v"][-1], rel=1e-12)
