@@ -99,6 +99,10 @@ def build_graph(model, plan) -> Graph:
     """Replay ``plan`` (from ``result.plan``) as a differentiable graph of the parameters."""
     if model._simulator is None:
         raise SimulationError("build_graph needs a plan from model.simulate()")
+    if not plan.exact:
+        raise SimulationError("build_graph needs the plan of a run made with "
+                              "simulate(..., exact_plan=True), whose trajectory the replay "
+                              "reproduces exactly")
     sim = model._simulator
     m = model
     ko = plan.key_opts
@@ -300,7 +304,7 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, **sim_
                                      f"other parameters ({model.dep_params[p].expr}); use those")
             raise ParameterError(f"model '{model.name}' has no parameter '{p}'."
                                  + suggest(p, model.parameter_names))
-    result = model.simulate(params=params, t_end=t_end, **sim_options)
+    result = model.simulate(params=params, t_end=t_end, exact_plan=True, **sim_options)
     graph = build_graph(model, result.plan)
     from .metrics import evaluate_metric
     names = list(specs)

@@ -31,6 +31,9 @@ SIMULATE_OPTIONS = {
                 "(default: the output spacing, at most 1 ms)",
     "max_step": "largest integrator step [s] (default: unlimited)",
     "max_num_steps": "largest number of integrator steps between two output points (default 100000)",
+    "exact_plan": "integrate again up to each located crossing, so that the run and its "
+                  "differentiable replay are bitwise equal (default False; "
+                  "Model.sensitivities sets it)",
 }
 
 _STAT_KEYS = ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "nncfails")
@@ -41,7 +44,8 @@ class Plan:
     events, with the detection grid and the trajectory. Rebuilt symbolically by
     :mod:`cedecouple.sensitivity`."""
 
-    def __init__(self, steps, det, is_out, p, key_opts, XS, ZS, ES):
+    def __init__(self, steps, det, is_out, p, key_opts, XS, ZS, ES, exact=True):
+        self.exact = exact  # the run integrated exactly what the replay integrates
         self.steps = steps
         self.det = det
         self.is_out = is_out
@@ -183,7 +187,7 @@ class Simulator:
 
     # -- one run ----------------------------------------------------------------------
     def run(self, params, t_end, t_eval, rtol, atol, n_out=501, event_dt=None, max_step=None,
-            max_num_steps=100000) -> Result:
+            max_num_steps=100000, exact_plan=False) -> Result:
         m = self.model
         wall = _time.perf_counter()
         if t_eval is None:
@@ -254,13 +258,14 @@ class Simulator:
             if hit is not None:
                 j = hit
                 if j > 0:
-                    # integrate again up to the last point before the crossing, exactly as
-                    # the differentiable replay will, so both see the same trajectory (the
-                    # replay cannot integrate past the crossing: CVODES's sensitivities
-                    # stall on a discontinuity, and CVODES interpolates inner points, so
-                    # a shorter call differs from the first pass by ~1e-10)
+                    # the replay integrates up to the last point before the crossing (past
+                    # it, CVODES's sensitivities stall on the discontinuity); CVODES
+                    # interpolates inner points, so the first pass differs from that by
+                    # ~1e-10. exact_plan integrates again to be bitwise equal.
                     end_j = ("c", float(seg[j - 1]))
-                    xs, zs = self._advance_numeric(x, z, p, e, tc_ref, seg[:j - 1], end_j, key_opts, stats)
+                    if exact_plan:
+                        xs, zs = self._advance_numeric(x, z, p, e, tc_ref, seg[:j - 1], end_j,
+                                                       key_opts, stats)
                     plan.append(("seg", tc_ref, seg[:j].copy(), end_j))
                     tc_ref = end_j
                     self._store_many(det, seg[:j], xs[:, :j], zs[:, :j], e, XS, ZS, ES)
@@ -311,7 +316,7 @@ class Simulator:
         stats["integrator"] = self.plugin
         stats["rtol"], stats["atol"] = rtol, atol
         result = Result(t_out, values, events, m.all_parameters(p), stats, model_name=m.name)
-        result.plan = Plan(plan, det, is_out, p, key_opts, XS, ZS, ES)
+        result.plan = Plan(plan, det, is_out, p, key_opts, XS, ZS, ES, exact=bool(exact_plan))
         result.event_values = {k: {n: float(v[0]) for n, v in vals.items()}
                                for k, vals in event_values.items()}
         return result

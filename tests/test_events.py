@@ -91,7 +91,7 @@ def test_trigger_that_never_fires():
 def test_sensitivity_through_the_event_matches_central_differences(param):
     m = pushed_mass()
     t_end, n = 0.6, 601
-    r = m.simulate(t_end=t_end, n_out=n, **TOL)
+    r = m.simulate(t_end=t_end, n_out=n, exact_plan=True, **TOL)
     g = build_graph(m, r.plan)
     out = ca.vertcat(g.X[:, -1], g.final_e)
     k = m.parameter_names.index(param)

@@ -49,8 +49,22 @@ def test_the_replay_reproduces_the_simulation_exactly():
     from cedecouple.sensitivity import build_graph
     system = cedecouple.load(PAPER / "hydraulic_small_object.yaml")
     model = system.compile()
-    r = model.simulate(**dict(simulation_options(system), rtol=1e-10, atol=1e-12))
+    r = model.simulate(exact_plan=True, **dict(simulation_options(system), rtol=1e-10, atol=1e-12))
     assert r.stats["switches"] >= 1 and r.events["effector.sensor.fired"] is not None
     g = build_graph(model, r.plan)
     X = np.asarray(ca.Function("X", [g.P], [g.X])(r.plan.p))
     np.testing.assert_allclose(X, r.plan.XS[r.plan.is_out].T, rtol=1e-13, atol=1e-15)
+
+
+def test_a_plain_run_agrees_with_the_exact_one_and_refuses_a_replay():
+    import numpy as np
+    from cedecouple.errors import SimulationError
+    from cedecouple.sensitivity import build_graph
+    system = cedecouple.load(PAPER / "hydraulic_small_object.yaml")
+    model = system.compile()
+    opts = simulation_options(system)
+    fast, exact = model.simulate(**opts), model.simulate(exact_plan=True, **opts)
+    for name, value in exact.metrics.items():  # the same run to integration accuracy
+        assert fast.metrics[name] == pytest.approx(value, rel=1e-5, abs=1e-9), name
+    with pytest.raises(SimulationError, match="exact_plan=True"):
+        build_graph(model, fast.plan)

@@ -62,7 +62,7 @@ def sens(model):
 
 
 def test_values_equal_the_simulation(model, sens):
-    r = model.simulate(t_end=0.5, n_out=1001, **TOL)
+    r = model.simulate(t_end=0.5, n_out=1001, exact_plan=True, **TOL)
     assert r.stats["switches"] >= 1 and r.events["sensor.fired"] is not None
     for name, spec in SPECS.items():
         assert sens.values[name] == pytest.approx(value_of(r, spec), rel=1e-12, abs=1e-14)
