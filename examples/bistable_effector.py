@@ -26,7 +26,7 @@ from cedecouple.library import (ChevronSpring, HuntCrossleyContact, KelvinVoigtS
                                 NormalForceFriction, RelativePositionSensor, ThresholdSensor)
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from hydraulic_effector import small_object_scenario  # noqa: E402
+from hydraulic_effector import plot_impact, small_object_scenario  # noqa: E402
 
 C1 = C2 = 0.0235   # forward and back half-strokes from the neutral position [m]
 C = C1 + C2        # stroke between the stops [m]
@@ -64,38 +64,17 @@ def bistable_effector() -> cd.System:
 
 
 def main(out="bistable_effector.png"):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     model = small_object_scenario(bistable_effector()).compile()
     print(model)
     r = model.simulate(t_end=0.55, n_out=2201, rtol=1e-8, atol=1e-10)
-    t_det = r.events["effector.sensor.fired"]
-    print(f"impact detected at {t_det:.4f} s; {r.stats['nsteps']} steps, "
-          f"{r.stats['wall_time'] * 1e3:.0f} ms")
+    print(f"impact detected at {r.events['effector.sensor.fired']:.4f} s; {r.stats['nsteps']} "
+          f"steps, {r.stats['wall_time'] * 1e3:.0f} ms")
     push = -r["robot.mass.flange_b.f"]  # force of the effector on the flange, push positive
     print(f"peak push {push.max():.1f} N, peak pull {max(0.0, -push.min()):.1f} N, "
           f"max stroke {-r['effector.stroke.s_rel.u'].min() * 1e3:.1f} mm, "
           f"object final velocity {r['object.v'][-1]:.3f} m/s")
-    fig, ax = plt.subplots(3, 1, sharex=True, figsize=(8, 8))
-    for name, label in [("robot.drive.flange.v", "commanded slider"), ("robot.mass.v", "robot flange"),
-                        ("effector.gripper.v", "gripper"), ("object.v", "object")]:
-        ax[0].plot(r.t, r[name], label=label)
-    ax[0].set_ylabel("velocity [m/s]")
-    ax[1].plot(r.t, push)
-    ax[1].set_ylabel("force on flange [N]\n(push positive)")
-    ax[2].plot(r.t, -r["effector.stroke.s_rel.u"] * 1e3)
-    ax[2].set_ylabel("push-back of the gripper [mm]")
-    ax[2].set_xlabel("time [s]")
-    for a in ax:
-        a.grid(True)
-        a.axvline(t_det, color="0.6", lw=0.8, ls=":")
-    ax[0].legend(fontsize=8)
-    ax[0].set_title("bi-stable end-effector, small object, DT = 70 ms")
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    print(f"wrote {out}")
+    plot_impact(r, lambda r: -r["effector.stroke.s_rel.u"] * 1e3, "push-back of the gripper [mm]",
+                "bi-stable end-effector, small object, DT = 70 ms", out)
 
 
 if __name__ == "__main__":

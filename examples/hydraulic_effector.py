@@ -91,39 +91,49 @@ def small_object_scenario(effector: cd.System, dead_time=0.07) -> cd.System:
     return s
 
 
-def main(out="hydraulic_effector.png"):
+def plot_impact(r, third, third_label, title, out):
+    """Velocities, force on the flange (push positive) and one more trace, to ``out``.
+
+    third: a function of the Result giving the third panel's trace."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    model = small_object_scenario(hydraulic_effector()).compile()
-    print(model)
-    r = model.simulate(t_end=0.55, n_out=2201, rtol=1e-8, atol=1e-10)
     t_det = r.events["effector.sensor.fired"]
-    print(f"impact detected at {t_det:.4f} s; {r.stats['nsteps']} steps, "
-          f"{r.stats['wall_time'] * 1e3:.0f} ms")
-    push = -r["robot.mass.flange_b.f"]  # force of the effector on the flange, push positive
-    print(f"peak push {push.max():.1f} N, peak pull {max(0.0, -push.min()):.1f} N, "
-          f"object final velocity {r['object.v'][-1]:.3f} m/s, "
-          f"peak gas pressure {r['effector.gas.port.p'].max() / 1e3:.1f} kPa")
     fig, ax = plt.subplots(3, 1, sharex=True, figsize=(8, 8))
     for name, label in [("robot.drive.flange.v", "commanded slider"), ("robot.mass.v", "robot flange"),
                         ("effector.gripper.v", "gripper"), ("object.v", "object")]:
         ax[0].plot(r.t, r[name], label=label)
     ax[0].set_ylabel("velocity [m/s]")
-    ax[1].plot(r.t, push)
+    ax[1].plot(r.t, -r["robot.mass.flange_b.f"])
     ax[1].set_ylabel("force on flange [N]\n(push positive)")
-    ax[2].plot(r.t, r["effector.gas.port.p"] / 1e3)
-    ax[2].set_ylabel("gas pressure [kPa]")
+    ax[2].plot(r.t, third(r))
+    ax[2].set_ylabel(third_label)
     ax[2].set_xlabel("time [s]")
     for a in ax:
         a.grid(True)
-        a.axvline(t_det, color="0.6", lw=0.8, ls=":")
+        if t_det is not None:
+            a.axvline(t_det, color="0.6", lw=0.8, ls=":")
     ax[0].legend(fontsize=8)
-    ax[0].set_title("hydraulic end-effector, small object, DT = 70 ms")
+    ax[0].set_title(title)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
+    plt.close(fig)
     print(f"wrote {out}")
+
+
+def main(out="hydraulic_effector.png"):
+    model = small_object_scenario(hydraulic_effector()).compile()
+    print(model)
+    r = model.simulate(t_end=0.55, n_out=2201, rtol=1e-8, atol=1e-10)
+    print(f"impact detected at {r.events['effector.sensor.fired']:.4f} s; {r.stats['nsteps']} "
+          f"steps, {r.stats['wall_time'] * 1e3:.0f} ms")
+    push = -r["robot.mass.flange_b.f"]  # force of the effector on the flange, push positive
+    print(f"peak push {push.max():.1f} N, peak pull {max(0.0, -push.min()):.1f} N, "
+          f"object final velocity {r['object.v'][-1]:.3f} m/s, "
+          f"peak gas pressure {r['effector.gas.port.p'].max() / 1e3:.1f} kPa")
+    plot_impact(r, lambda r: r["effector.gas.port.p"] / 1e3, "gas pressure [kPa]",
+                "hydraulic end-effector, small object, DT = 70 ms", out)
 
 
 if __name__ == "__main__":
