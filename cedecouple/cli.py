@@ -293,10 +293,15 @@ def add_simulate(sub) -> None:
     p.set_defaults(func=run_simulate)
 
 
-def run_simulate(args) -> int:
+def prepare(args):
+    """The command's FILE loaded and compiled, and its --set values: (system, model, params)."""
     system = load_system(args.file)
     model = compile_system(system)
-    params = parse_sets(model, args.sets)
+    return system, model, parse_sets(model, args.sets)
+
+
+def run_simulate(args) -> int:
+    system, model, params = prepare(args)
     kwargs = simulate_args(system, args)
     result = model.simulate(params=params, **kwargs)
     units = result_units(model, system)

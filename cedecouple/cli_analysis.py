@@ -20,7 +20,7 @@ import sys
 
 
 from .cli import (CliError, add_run_arguments, compile_system, load_system, parse_sets,
-                  simulate_args, write_json)
+                  prepare, simulate_args, write_json)
 from .units import UnitError, to_si
 
 __all__ = ["add_sensitivity", "add_sweep", "add_optimize"]
@@ -61,9 +61,7 @@ def add_sensitivity(sub) -> None:
 
 
 def run_sensitivity(args) -> int:
-    system = load_system(args.file)
-    model = compile_system(system)
-    params = parse_sets(model, args.sets)
+    system, model, params = prepare(args)
     wrt = [w.strip() for item in args.wrt for w in item.split(",") if w.strip()]
     for w in wrt:
         if w not in model.free_params:
@@ -115,9 +113,7 @@ def add_sweep(sub) -> None:
 
 def run_sweep(args) -> int:
     from .sweep import sweep
-    system = load_system(args.file)
-    model = compile_system(system)
-    fixed = parse_sets(model, args.sets)
+    system, model, fixed = prepare(args)
     grid = dict(_range(model, t) for t in args.params)
     sim = _sim_args(system, args)
     if fixed:
