@@ -195,7 +195,11 @@ class Model:
         (increasing times [s], first one the start time). ``rtol``, ``atol``: integrator
         tolerances. Options: see :data:`cedecouple.simulate.SIMULATE_OPTIONS`.
         """
-        from .simulate import Simulator
+        from .simulate import SIMULATE_OPTIONS, Simulator
+        for key in options:
+            if key not in SIMULATE_OPTIONS:
+                raise ParameterError(f"simulate has no option '{key}'." + suggest(key, SIMULATE_OPTIONS)
+                                     + f" Options: t_end, t_eval, rtol, atol, {', '.join(SIMULATE_OPTIONS)}")
         if self._simulator is None:
             self._simulator = Simulator(self)
         result = self._simulator.run(params, t_end, t_eval, rtol, atol, **options)

@@ -27,6 +27,7 @@ __all__ = ["Simulator", "SIMULATE_OPTIONS"]
 #: Keyword options of Model.simulate beyond params, t_end, t_eval, rtol, atol.
 SIMULATE_OPTIONS = {
     "n_out": "number of output points when t_eval is not given (default 501)",
+    "dt": "output step [s] when t_eval is not given (instead of n_out)",
     "event_dt": "largest spacing [s] of the points on which state events are detected "
                 "(default: the output spacing, at most 1 ms)",
     "max_step": "largest integrator step [s] (default: unlimited)",
@@ -187,12 +188,16 @@ class Simulator:
 
     # -- one run ----------------------------------------------------------------------
     def run(self, params, t_end, t_eval, rtol, atol, n_out=501, event_dt=None, max_step=None,
-            max_num_steps=100000, exact_plan=False) -> Result:
+            max_num_steps=100000, exact_plan=False, dt=None) -> Result:
         m = self.model
         wall = _time.perf_counter()
         if t_eval is None:
             if t_end is None or not t_end > 0:
                 raise ParameterError("simulate needs t_end > 0 [s] or an output grid t_eval")
+            if dt is not None:
+                if not dt > 0:
+                    raise ParameterError(f"dt must be positive, got {dt}")
+                n_out = int(round(float(t_end) / float(dt))) + 1
             grid = np.linspace(0.0, float(t_end), int(n_out))
         else:
             grid = np.asarray(t_eval, dtype=float).ravel()

@@ -100,3 +100,13 @@ def test_a_start_value_overridden_by_a_rigid_joint_is_warned_about():
     with pytest.warns(UserWarning, match=r"'m2.s' is joined rigidly to 'm1.s'.*m2.s0 = 5"):
         r = m.simulate(t_end=1.0, n_out=2)
     assert r["m2.s"][0] == pytest.approx(1.0)
+
+
+def test_simulate_options_dt_and_unknown_keywords():
+    s = cd.System("free")
+    s.add("m", Mass(v0=1.0))
+    m = s.compile()
+    r = m.simulate(t_end=0.5, dt=0.01)
+    assert len(r.t) == 51 and r.t[1] == pytest.approx(0.01)
+    with pytest.raises(cd.ParameterError, match="no option 'n_outt'.*Did you mean 'n_out'"):
+        m.simulate(t_end=0.5, n_outt=10)
