@@ -36,7 +36,9 @@ __all__ = ["compile_system", "compile_flat", "COMPILE_OPTIONS"]
 #: Options accepted by System.compile, with their meaning.
 COMPILE_OPTIONS = {
     "max_linear_block": "largest linear block solved symbolically (larger ones become algebraic states)",
-    "jit": "compile the right-hand side with CasADi's just-in-time C compiler (needs a C compiler)",
+    "jit": "compile Model.f_ode (Model.rhs, baselines) with CasADi's just-in-time C compiler "
+           "(needs a C compiler); the integrators build their own functions and are not "
+           "affected: measured in docs/performance.md, JIT does not pay for simulation",
 }
 
 
