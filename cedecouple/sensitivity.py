@@ -37,12 +37,23 @@ class Graph:
     ``t`` (one column each); ``events[i]`` = (time, x, z, e) just after event i fired.
     """
 
-    def __init__(self, model, P, t, X, Z, E, events, final_e):
+    def __init__(self, model, P, t, X, Z, E, events, final_e, K=None, k_values=None):
         self.model = model
         self.P, self.t, self.X, self.Z, self.E = P, t, X, Z, E
+        # the plan's numeric constants (each crossing's duration, slope and residual), as
+        # symbols: the same graph serves every run with the same plan structure
+        self.K = ca.MX(0, 1) if K is None else K
+        self.k_values = np.zeros(0) if k_values is None else np.asarray(k_values, dtype=float)
         self.events = events
         self.final_e = final_e
         self._V = None
+
+    def function(self, name: str, outputs) -> ca.Function:
+        """A CasADi Function of the free parameters alone, with this run's constants K."""
+        outputs = outputs if isinstance(outputs, (list, tuple)) else [outputs]
+        full = ca.Function(name + "_pk", [self.P, self.K], list(outputs))
+        p = ca.MX.sym("p", self.P.numel())
+        return ca.Function(name, [p], full.call([p, ca.MX(ca.DM(self.k_values))]))
 
     def variables(self) -> ca.MX:
         """Every variable and output (rows: ``model.var_names + model.out_names``)."""
@@ -95,6 +106,26 @@ def _condition_fns(sim, key_opts, i):
     return cache[key]
 
 
+def plan_constants(model, plan) -> np.ndarray:
+    """The plan's numeric constants, in the order the graph's ``K`` takes them: for each
+    crossing its duration T from the search start, the slope g_T and the residual g(T),
+    from the numeric run's own state (see the module docstring)."""
+    sim = model._simulator
+    out = []
+    for st in plan.steps:
+        if st[0] == "seg":
+            continue
+        _, i, fref, T_num, (x_num, z_num, e_num, t_num) = st
+        G, GT = _condition_fns(sim, plan.key_opts, i)
+        nominal = (T_num, x_num, z_num, plan.p, e_num, t_num)
+        slope = float(GT(*nominal))
+        if slope == 0.0:
+            raise SimulationError(f"condition {i} ({st[0]}) is tangential at "
+                                  f"t = {fref[-1] + T_num:.9g} s: its time is not differentiable")
+        out.extend([float(T_num), slope, float(G(*nominal))])
+    return np.array(out, dtype=float)
+
+
 def build_graph(model, plan) -> Graph:
     """Replay ``plan`` (from ``result.plan``) as a differentiable graph of the parameters."""
     if model._simulator is None:
@@ -107,6 +138,9 @@ def build_graph(model, plan) -> Graph:
     m = model
     ko = plan.key_opts
     P = ca.MX.sym("p", len(m.parameter_names))
+    k_values = plan_constants(model, plan)
+    K = ca.MX.sym("k", len(k_values))
+    crossing = 0
     E = [ca.MX(v) for v in m.no_events()]
     x = m.f_x0(P)
     z = m.f_z0(P)
@@ -145,20 +179,17 @@ def build_graph(model, plan) -> Graph:
                 record(float(times[k]), xs[:, k], zs[:, k])
             x, z = xs[:, keep - 1], zs[:, keep - 1]
         else:
-            _, i, fref, T_num, (x_num, z_num, e_num, t_num) = step
+            _, i, fref, T_num = step[:4]
             t_a = t_of(fref)
-            G, GT = _condition_fns(sim, ko, i)
-            # slope and residual at the nominal point, from the numeric run's own state
-            # (constants: see the module docstring)
-            nominal = (T_num, x_num, z_num, plan.p, e_num, t_num)
-            slope = float(GT(*nominal))
-            if slope == 0.0:
-                raise SimulationError(f"condition {i} ({step[0]}) is tangential at "
-                                      f"t = {fref[-1] + T_num:.9g} s: its time is not differentiable")
-            # the nominal residual is subtracted so that the value is the located time
-            # exactly (strictly past the crossing); the derivative is the IFT one
-            g_nom = float(G(*nominal))
-            T = T_num - (G(T_num, x, z, P, Ev(), t_a) - g_nom) / slope
+            G, _ = _condition_fns(sim, ko, i)
+            # duration, slope and residual of the crossing at the nominal point are the
+            # constants K (plan_constants); the nominal residual is subtracted so that the
+            # value is the located time exactly (strictly past the crossing), and the
+            # derivative is the implicit-function one
+            c = 3 * crossing
+            crossing += 1
+            T_sym, slope_sym, g_nom_sym = K[c], K[c + 1], K[c + 2]
+            T = T_sym - (G(T_sym, x, z, P, Ev(), t_a) - g_nom_sym) / slope_sym
             x, z = sim.bridge_call(x, z, ca.vertcat(P, Ev()), t_a, T, ko)
             step_times[step_no] = t_a + T
             if step[0] == "event":
@@ -172,12 +203,12 @@ def build_graph(model, plan) -> Graph:
     X = ca.horzcat(*[rec[int(k)][0] for k in out_pos])
     Z = ca.horzcat(*[rec[int(k)][1] for k in out_pos]) if m.alg_names else ca.MX(0, len(out_pos))
     Ecols = ca.horzcat(*[rec[int(k)][2] for k in out_pos]) if E else ca.MX(0, len(out_pos))
-    return Graph(model, P, det[out_pos], X, Z, Ecols, events, Ev())
+    return Graph(model, P, det[out_pos], X, Z, Ecols, events, Ev(), K, k_values)
 
 
 # ---------------------------------------------------------------------------- metrics
 
-def metric_expression(graph: Graph, result, metric):
+def metric_expression(graph: Graph, result, metric, consts: list | None = None):
     """A :class:`~cedecouple.metrics.Metric` as an MX expression of ``graph.P``.
 
     Same rules as :func:`cedecouple.metrics.evaluate_metric` (NaN constant where it is
@@ -185,7 +216,9 @@ def metric_expression(graph: Graph, result, metric):
     (the output sample where the extreme is attained), so its gradient is that of a
     fixed sample; where the active sample jumps when a parameter changes, the metric is
     not differentiable. ``ks_max`` / ``ks_min`` is the smooth Kreisselmeier-Steinhauser
-    aggregate over the same samples.
+    aggregate over the same samples; its numeric shift (the largest sample, which cancels
+    mathematically) becomes a symbol appended to ``consts`` when that list is given, so
+    the expression does not depend on this run's values (see :func:`metric_constants`).
     """
     from .metrics import DEFAULT_SHARPNESS, sample_indices
     m = graph.model
@@ -216,8 +249,47 @@ def metric_expression(graph: Graph, result, metric):
     rho = metric.sharpness or DEFAULT_SHARPNESS
     sign = 1.0 if kind == "ks_max" else -1.0
     ref = float(np.max(sign * vals))
+    if consts is not None:
+        sym = ca.MX.sym(f"shift{len(consts)}")
+        consts.append(sym)
+        ref = sym
     sel = ca.horzcat(*[V[int(k)] for k in idx])
     return sign * (ref + ca.log(ca.sum2(ca.exp(rho * (sign * sel - ref))) / idx.size) / rho)
+
+
+def metric_constants(result, metric) -> list[float]:
+    """The numeric constants :func:`metric_expression` turns into symbols (KS shifts)."""
+    from .metrics import sample_indices
+    if metric.kind not in ("ks_max", "ks_min"):
+        return []
+    idx = sample_indices(metric, result)
+    if idx.size == 0:
+        return []
+    sign = 1.0 if metric.kind == "ks_max" else -1.0
+    return [float(np.max(sign * np.asarray(result[metric.of])[idx]))]
+
+
+def metric_structure(result, metric) -> tuple:
+    """What :func:`metric_expression` builds from the run, as a hashable: the samples a
+    reduction reads (the active one of a max or min), whether an event fired."""
+    from .metrics import sample_indices
+    kind = metric.kind
+    base = (kind, metric.of, metric.event, metric.time, metric.sharpness)
+    if kind in ("event", "at_event"):
+        return base + (result.events[metric.event] is None,)
+    if kind == "at_time":
+        return base
+    idx = sample_indices(metric, result)
+    if idx.size == 0:
+        return base + ("empty",)
+    vals = np.asarray(result[metric.of])[idx]
+    if kind == "final":
+        return base + (int(idx[-1]),)
+    if kind == "initial":
+        return base + (int(idx[0]),)
+    if kind in ("max", "min"):
+        return base + (int(idx[np.argmax(vals)] if kind == "max" else idx[np.argmin(vals)]),)
+    return base + (tuple(int(k) for k in idx),)
 
 
 # ---------------------------------------------------------------------------- API
@@ -305,27 +377,40 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, **sim_
             raise ParameterError(f"model '{model.name}' has no parameter '{p}'."
                                  + suggest(p, model.parameter_names))
     result = model.simulate(params=params, t_end=t_end, exact_plan=True, **sim_options)
-    graph = build_graph(model, result.plan)
     from .metrics import evaluate_metric
     names = list(specs)
-    exprs = [metric_expression(graph, result, specs[n]) for n in names]
     values = [evaluate_metric(specs[n], result) for n in names]
-    F = ca.vertcat(*exprs)
-    seeds = np.zeros((len(model.parameter_names), len(wrt)))
-    for j, p in enumerate(wrt):
-        seeds[model.parameter_names.index(p), j] = 1.0
+    structure = tuple(metric_structure(result, specs[n]) for n in names)
+    key = (result.plan.signature(), tuple(wrt), tuple(names), structure)
+    cache = model._simulator.__dict__.setdefault("_gradient_cache", {})
+    k_values = plan_constants(model, result.plan)
+    c_values = np.array([c for n in names for c in metric_constants(result, specs[n])], dtype=float)
+    fns = cache.get(key)
+    if fns is None:
+        # the graph and its forward derivative, built once per plan structure: runs whose
+        # crossings fall in the same output intervals reuse them with their own constants
+        graph = build_graph(model, result.plan)
+        consts: list[ca.MX] = []
+        F = ca.vertcat(*[metric_expression(graph, result, specs[n], consts) for n in names])
+        C = ca.vertcat(*consts) if consts else ca.MX(0, 1)
+        seeds = np.zeros((len(model.parameter_names), len(wrt)))
+        for j, p in enumerate(wrt):
+            seeds[model.parameter_names.index(p), j] = 1.0
+        args = [graph.P, graph.K, C]
+        all_dirs = ca.Function("metric_gradients", args, [ca.jtimes(F, graph.P, ca.DM(seeds), False)])
+        one_dir = [ca.Function(f"metric_gradient_{j}", args,
+                               [ca.jtimes(F, graph.P, ca.DM(seeds[:, j]), False)]) for j in range(len(wrt))]
+        fns = cache[key] = (all_dirs, one_dir)
+        if len(cache) > 32:
+            cache.pop(next(iter(cache)))
+    all_dirs, one_dir = fns
+    inputs = (result.plan.p, k_values, c_values)
     try:  # forward mode, all directions in one sensitivity integration
-        J = ca.jtimes(F, graph.P, ca.DM(seeds), False)
-        fn = ca.Function("metric_gradients", [graph.P], [J])
-        Jv = np.asarray(fn(result.plan.p)).reshape(len(names), len(wrt))
+        Jv = np.asarray(all_dirs(*inputs)).reshape(len(names), len(wrt))
     except RuntimeError:
         # CVODES can stall on the combined sensitivity system right after a contact switch
         # (CV_TOO_MUCH_WORK) where each direction alone integrates fine: one at a time
-        cols = []
-        for j in range(len(wrt)):
-            Jj = ca.jtimes(F, graph.P, ca.DM(seeds[:, j]), False)
-            cols.append(np.asarray(ca.Function("metric_gradient", [graph.P], [Jj])(result.plan.p)).ravel())
-        Jv = np.column_stack(cols)
+        Jv = np.column_stack([np.asarray(f(*inputs)).ravel() for f in one_dir])
     gradient = {n: {p: float(Jv[i, j]) if np.isfinite(values[i]) else float("nan")
                     for j, p in enumerate(wrt)} for i, n in enumerate(names)}
     return Sensitivities(dict(zip(names, values)), gradient, wrt, result, _time.perf_counter() - wall)

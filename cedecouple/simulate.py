@@ -55,14 +55,20 @@ class Plan:
         self.XS, self.ZS, self.ES = XS, ZS, ES
 
     def signature(self) -> tuple:
-        """Steps without numeric values: equal signatures can share one graph."""
-        sig = []
+        """The plan's structure without its numeric values: runs with equal signatures
+        are replayed by the same graph (``cedecouple.sensitivity`` caches it)."""
+        def ref(r):
+            return ("c", r[1]) if r[0] == "c" else tuple(r[:2])
+
+        sig = [self.key_opts, hash((self.det.tobytes(), self.is_out.tobytes()))]
         for st in self.steps:
             if st[0] == "seg":
-                sig.append(("seg", st[1][:2] if st[1][0] != "c" else ("c", st[1][1]),
-                            tuple(st[2][:-1]), st[3][:2] if st[3][0] != "c" else ("c", st[3][1])))
+                sig.append(("seg", ref(st[1]), tuple(st[2][:-1]), ref(st[3])))
             else:
-                sig.append(("event", st[1], st[2][:2]))
+                t_cross = float(st[2][-1]) + float(st[3])
+                k = int(np.searchsorted(self.det, t_cross - 1e-13))
+                on_grid = k < len(self.det) and abs(self.det[k] - t_cross) <= 1e-13
+                sig.append((st[0], st[1], ref(st[2]), k if on_grid else None))
         return tuple(sig)
 
 

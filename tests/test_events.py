@@ -95,7 +95,7 @@ def test_sensitivity_through_the_event_matches_central_differences(param):
     g = build_graph(m, r.plan)
     out = ca.vertcat(g.X[:, -1], g.final_e)
     k = m.parameter_names.index(param)
-    F = ca.Function("F", [g.P], [out, ca.jacobian(out, g.P)[:, k]])
+    F = g.function("F", [out, ca.jacobian(out, g.P)[:, k]])
     val, dval = (np.asarray(v).ravel() for v in F(r.plan.p))
     np.testing.assert_allclose(val[:2], [r["mass.s"][-1], r["mass.v"][-1]], rtol=1e-12)
     p0 = r.plan.p[k]

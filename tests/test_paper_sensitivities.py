@@ -52,7 +52,7 @@ def test_the_replay_reproduces_the_simulation_exactly():
     r = model.simulate(exact_plan=True, **dict(simulation_options(system), rtol=1e-10, atol=1e-12))
     assert r.stats["switches"] >= 1 and r.events["effector.sensor.fired"] is not None
     g = build_graph(model, r.plan)
-    X = np.asarray(ca.Function("X", [g.P], [g.X])(r.plan.p))
+    X = np.asarray(g.function("X", g.X)(r.plan.p))
     np.testing.assert_allclose(X, r.plan.XS[r.plan.is_out].T, rtol=1e-13, atol=1e-15)
 
 

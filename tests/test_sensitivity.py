@@ -107,3 +107,18 @@ def test_hunt_crossley_exit_velocity_gradient_in_closed_form():
     assert S.values["v"] == pytest.approx(-1.0, rel=1e-7)
     assert abs(S.gradient["v"]["hc.k"]) < 1e-12
     assert S.gradient["v"]["mass.v0"] == pytest.approx(-1.0, rel=1e-6)
+
+
+def test_the_gradient_graph_is_reused_for_runs_of_the_same_structure(model):
+    wrt = ["spring.c", "stop.c"]
+    model.sensitivities(metrics=SPECS, wrt=wrt, t_end=0.5, n_out=1001, **TOL)
+    cache = model._simulator._gradient_cache
+    n_cached = len(cache)
+    nearby = {"spring.c": 400.0 * (1 + 1e-7)}  # moves no crossing to another interval
+    reused = model.sensitivities(metrics=SPECS, wrt=wrt, params=nearby, t_end=0.5, n_out=1001, **TOL)
+    assert len(cache) == n_cached  # no new graph was built
+    cache.clear()
+    fresh = model.sensitivities(metrics=SPECS, wrt=wrt, params=nearby, t_end=0.5, n_out=1001, **TOL)
+    for name in SPECS:
+        for p in wrt:
+            assert reused.gradient[name][p] == pytest.approx(fresh.gradient[name][p], rel=1e-12, abs=1e-15)
