@@ -2,7 +2,8 @@
 
 An acausal component-modelling framework: wire components into a :class:`System`,
 compile it into a :class:`Model` (CasADi functions with symbolic parameters), simulate it
-into a :class:`Result`.
+into a :class:`Result`. ``cedecouple.load(path)`` reads a YAML system;
+``Model.sensitivities``, ``Model.sweep`` and ``cedecouple.optimize`` analyse it.
 """
 
 from .component import Component, Event, Option, Parameter, State, Variable
@@ -13,6 +14,7 @@ from .result import Result
 from .system import System
 from . import library
 from .yamlio import load
+from .optimize import Scenario, optimize  # noqa: E402  (the function shadows the module name)
 
 __version__ = "0.1.0"
 
@@ -20,5 +22,5 @@ __all__ = [
     "System", "Component", "Parameter", "Option", "Variable", "State", "Event", "Model",
     "Result", "library", "CedecoupleError", "ModelError", "ParameterError",
     "PortConnectionError", "SimulationError", "StructuralSingularityError",
-    "WellPosednessError", "load", "__version__",
+    "WellPosednessError", "load", "optimize", "Scenario", "__version__",
 ]

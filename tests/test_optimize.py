@@ -45,8 +45,8 @@ def peak_stroke(d):
 def test_smallest_damper_that_meets_a_target_stroke(model):
     target = 0.06
     d_star = brentq(lambda d: peak_stroke(d) - target, 0.1, 19.9, xtol=1e-12)
-    res = optimize([Scenario(model, options=OPTS, metrics=SPECS)], vary={"damper.d": (0.5, 15.0)},
-                   minimize="damping", subject_to=[f"stroke <= {target}"], log=False)
+    res = cd.optimize([cd.Scenario(model, options=OPTS, metrics=SPECS)], vary={"damper.d": (0.5, 15.0)},
+                      minimize="damping", subject_to=[f"stroke <= {target}"], log=False)
     # the stroke falls as d grows: the least damping that meets the target is d_star
     assert res.success, res.status
     assert res.optimum["damper.d"] == pytest.approx(d_star, rel=1e-5)
