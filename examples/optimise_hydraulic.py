@@ -5,7 +5,10 @@ Four scenarios share the design: the small object and the fixed obstacle, each w
 largest force pushing the robot back; the force pulling it forward (the forward-stop
 impact) is bounded by 40 N in every scenario. Both are smooth Kreisselmeier-Steinhauser
 maxima (sharpness 5/N: within ln(N)/5 ~ 1.5 N of the sampled max), so IPOPT sees
-differentiable functions.
+differentiable functions. The scenarios are integrated at rtol 1e-10: the forward-stop
+impact is a sharp spike, and at the models' default 1e-8 its sampled values carry enough
+integration noise to make IPOPT wander (measured: 25 iterations without converging,
+against 14 to convergence at 1e-10).
 
 Why the mean and not the worst case: the worst scenario is the fixed obstacle with 70 ms,
 where the gripper bottoms on its back end-stop whatever the orifice and the preload (the
@@ -49,7 +52,7 @@ def scenarios():
         system = cedecouple.load(PAPER / f"{name}.yaml")
         model = system.compile()
         for dt in (0.07, 0.01):
-            out.append(Scenario(model, {"dead_time": dt}, simulation_options(system),
+            out.append(Scenario(model, {"dead_time": dt}, simulation_options(system, rtol=1e-10, atol=1e-12),
                                 name=f"{name} DT={dt * 1e3:.0f}ms", metrics=METRICS))
     return out
 
