@@ -110,3 +110,18 @@ def test_simulate_options_dt_and_unknown_keywords():
     assert len(r.t) == 51 and r.t[1] == pytest.approx(0.01)
     with pytest.raises(cd.ParameterError, match="no option 'n_outt'.*Did you mean 'n_out'"):
         m.simulate(t_end=0.5, n_outt=10)
+
+
+def test_an_integration_failure_names_the_time_reached_and_a_likely_cause():
+    s = cd.System("stiff")
+    s.add("wall", Fixed())
+    s.add("k", Spring(c=1e8))
+    s.add("m", Mass(m=1e-3, s0=0.01))
+    s.connect("wall.flange", "k.flange_a")
+    s.connect("k.flange_b", "m.flange_a")
+    m = s.compile()
+    with pytest.raises(cd.SimulationError) as err:
+        m.simulate(t_end=1.0, n_out=11, max_num_steps=20)  # far too few steps per output
+    msg = str(err.value)
+    assert "'stiff': integration failed after t = " in msg and "Likely cause" in msg
+    assert "Integrator said" in msg
