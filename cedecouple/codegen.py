@@ -221,6 +221,19 @@ class CodeGenerator(StructuralAnalysis):
             else:
                 pos[u] = n_var + n_sol + self.alg_pos[j]
         allv = self._alias_vectors(list(range(n_var)), src, pos.__getitem__)
+        # variables of exposed ports under their exposed names too (robot.flange.f for
+        # robot.mass.flange_b.f), so results, metrics and plots accept either name
+        var_names = list(self.names)
+        index = {n: k for k, n in enumerate(self.names)}
+        extra = []
+        for alias, leaf in fm.port_aliases.items():
+            for var in fm.port_symbols[leaf]:
+                name = f"{alias}.{var}"
+                if name not in index:
+                    index[name] = len(var_names)
+                    var_names.append(name)
+                    extra.append(index[f"{leaf}.{var}"])
+        all_named = ca.vertcat(allv, allv[extra]) if extra else allv
         # outputs declared on the system (expressions of flat variable symbols)
         out_names = list(fm.outputs)
         outs = ca.SX(0, 1)
@@ -258,7 +271,7 @@ class CodeGenerator(StructuralAnalysis):
             ode=ode_v, alg=alg_v,
             state_names=[self.names[u] for u in self.state_vars],
             alg_names=[str(s) for s in self.alg_syms],
-            var_names=self.names, var_exprs=allv,
+            var_names=var_names, var_exprs=all_named,
             out_names=out_names, out_exprs=outs,
             conditions=cond_v, time_events=tev_v,
             x0=x0, z0=z0,

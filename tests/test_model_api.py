@@ -75,8 +75,11 @@ def test_outputs_may_name_variables_through_exposed_ports():
     s.connect("arm.tip", "k.flange_a")
     s.connect("k.flange_b", "wall.flange")
     s.outputs["tip_force"] = "-arm.tip.f"  # the exposed name, not arm.mass.flange_b.f
+    s.metrics["peak_tip"] = {"max": "arm.tip.f"}  # metrics and results accept it too
     r = s.compile().simulate(t_end=0.3, n_out=31)
     np.testing.assert_array_equal(r["tip_force"], -r["arm.mass.flange_b.f"])
+    np.testing.assert_array_equal(r["arm.tip.f"], r["arm.mass.flange_b.f"])
+    assert r.metrics["peak_tip"] == r["arm.mass.flange_b.f"].max()
     assert np.abs(r["tip_force"]).max() > 0
 
 
