@@ -276,8 +276,14 @@ def _render(parts) -> str:
         if s == "m^3":
             s, e = "m", e * 3
         acc[s] = acc.get(s, Fraction(0)) + e
-    num = [(s, e) for s, e in acc.items() if e > 0]
-    den = [(s, -e) for s, e in acc.items() if e < 0]
+    return _powers_text(acc.items())
+
+
+def _powers_text(pairs) -> str:
+    """``kg.m/s^2`` from (symbol, exponent) pairs; zero exponents are left out."""
+    pairs = list(pairs)
+    num = [(s, e) for s, e in pairs if e > 0]
+    den = [(s, -e) for s, e in pairs if e < 0]
 
     def one(s, e):
         return s if e == 1 else f"{s}^{_fmt_exp(e)}"
@@ -366,17 +372,7 @@ def is_quantity(text) -> bool:
 
 def format_dimension(dims: Dims) -> str:
     """An SI-base text for a dimension, e.g. ``kg.m/s^2``."""
-    num = [(n, e) for n, e in zip(_BASE_NAMES, dims) if e > 0]
-    den = [(n, -e) for n, e in zip(_BASE_NAMES, dims) if e < 0]
-
-    def one(n, e):
-        return n if e == 1 else f"{n}^{_fmt_exp(e)}"
-
-    text = ".".join(one(n, e) for n, e in num) or "1"
-    if den:
-        d = ".".join(one(n, e) for n, e in den)
-        text += "/" + (f"({d})" if len(den) > 1 else d)
-    return text
+    return _powers_text(zip(_BASE_NAMES, dims))
 
 
 _PREFERRED = ("N", "Pa", "J", "W", "m", "s", "kg", "m/s", "m/s^2", "m^2", "m^3", "m^3/s", "N/m",

@@ -22,11 +22,11 @@ import os
 import sys
 
 import cedecouple as cd
-from cedecouple.library import (ChevronSpring, HuntCrossleyContact, KelvinVoigtStop, Mass,
-                                NormalForceFriction, RelativePositionSensor, ThresholdSensor)
+from cedecouple.library import ChevronSpring, NormalForceFriction
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from hydraulic_effector import plot_impact, small_object_scenario  # noqa: E402
+from hydraulic_effector import (add_gripper_stops_and_sensor, plot_impact,  # noqa: E402
+                                small_object_scenario)
 
 C1 = C2 = 0.0235   # forward and back half-strokes from the neutral position [m]
 C = C1 + C2        # stroke between the stops [m]
@@ -38,28 +38,15 @@ def bistable_effector() -> cd.System:
     Ports: ``mount`` (housing, to the robot flange), ``tool`` (gripper front),
     ``detect`` (time the impact sensor fired)."""
     s = cd.System("bistable")
-    s.add("gripper", Mass(m=0.048))
     s.add("chevron", ChevronSpring(N=1.0, k_b=490.0, L0=0.062, H=0.05, x_offset=-C1))
+    add_gripper_stops_and_sensor(s, "chevron.flange_a", stroke=C)
     s.add("friction", NormalForceFriction(mu=0.12))
-    s.add("forward_stop", KelvinVoigtStop(k=1e6, c=200.0))
-    s.add("back_stop", HuntCrossleyContact(k=1e6, chi=3.5e6, gap=C))
-    s.add("stroke", RelativePositionSensor())
-    s.add("sensor", ThresholdSensor(threshold=-0.0015, direction="falling"))
     for a_, b_ in [
         ("chevron.flange_b", "gripper.flange_a"),
         ("chevron.flange_a", "friction.flange_a"), ("friction.flange_b", "gripper.flange_a"),
         ("chevron.normal_force", "friction.normal_force"),
-        # forward stop: the gripper (-x side) meets the housing (+x side) at x_t = x_r
-        ("gripper.flange_a", "forward_stop.flange_a"), ("chevron.flange_a", "forward_stop.flange_b"),
-        # back stop: the housing (-x side) meets the gripper after a push-back of C
-        ("chevron.flange_a", "back_stop.flange_a"), ("gripper.flange_a", "back_stop.flange_b"),
-        ("chevron.flange_a", "stroke.flange_a"), ("gripper.flange_a", "stroke.flange_b"),
-        ("stroke.s_rel", "sensor.u"),
     ]:
         s.connect(a_, b_)
-    s.expose("mount", "chevron.flange_a")
-    s.expose("tool", "gripper.flange_b")
-    s.expose("detect", "sensor.fired_at")
     return s
 
 

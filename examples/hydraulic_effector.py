@@ -39,6 +39,31 @@ def robot(a=5.0, d=9.0, v_cruise=1.0) -> cd.System:
     return s
 
 
+def add_gripper_stops_and_sensor(s: cd.System, housing: str, stroke: float) -> None:
+    """What both end-effectors share: the gripper, the forward Kelvin-Voigt end-stop, the
+    back Hunt-Crossley end-stop ``stroke`` [m] behind it, the impact sensor (1.5 mm of
+    push-back relative to the housing), and the ports mount / tool / detect.
+
+    ``housing`` is the port on the robot-flange side."""
+    s.add("gripper", Mass(m=0.048))
+    s.add("forward_stop", KelvinVoigtStop(k=1e6, c=200.0))
+    s.add("back_stop", HuntCrossleyContact(k=1e6, chi=3.5e6, gap=stroke))
+    s.add("stroke", RelativePositionSensor())
+    s.add("sensor", ThresholdSensor(threshold=-0.0015, direction="falling"))
+    for a_, b_ in [
+        # forward stop: the gripper (-x side) meets the housing (+x side) at x_t = x_r
+        ("gripper.flange_a", "forward_stop.flange_a"), (housing, "forward_stop.flange_b"),
+        # back stop: the housing (-x side) meets the gripper after a push-back of `stroke`
+        (housing, "back_stop.flange_a"), ("gripper.flange_a", "back_stop.flange_b"),
+        (housing, "stroke.flange_a"), ("gripper.flange_a", "stroke.flange_b"),
+        ("stroke.s_rel", "sensor.u"),
+    ]:
+        s.connect(a_, b_)
+    s.expose("mount", housing)
+    s.expose("tool", "gripper.flange_b")
+    s.expose("detect", "sensor.fired_at")
+
+
 def hydraulic_effector() -> cd.System:
     """Gripper on a piston; oil through an orifice into a gas-charged chamber.
 
@@ -49,30 +74,17 @@ def hydraulic_effector() -> cd.System:
     p0 = s.parameter("gas_preload", 1000.0, unit="Pa", doc="gas pressure at the forward stop",
                      positive=True)
     R_p, L = 0.020, 0.023
-    s.add("gripper", Mass(m=0.048))
     s.add("cylinder", HydraulicCylinder(R_p=R_p))
+    add_gripper_stops_and_sensor(s, "cylinder.flange_a", stroke=L)
     s.add("orifice", Orifice(R_o=R_o, rho=864.0, Cd=1.0))
     s.add("gas", AdiabaticGasChamber(p0=p0, V0=7.63e-5, kappa=1.4, V_stroke=math.pi * R_p ** 2 * L))
     s.add("friction", Friction(b=0.5, d=0.0))
-    s.add("forward_stop", KelvinVoigtStop(k=1e6, c=200.0))
-    s.add("back_stop", HuntCrossleyContact(k=1e6, chi=3.5e6, gap=L))
-    s.add("stroke", RelativePositionSensor())
-    s.add("sensor", ThresholdSensor(threshold=-0.0015, direction="falling"))
     for a_, b_ in [
         ("cylinder.flange_b", "gripper.flange_a"),
         ("cylinder.port", "orifice.port_a"), ("orifice.port_b", "gas.port"),
         ("cylinder.flange_a", "friction.flange_a"), ("friction.flange_b", "gripper.flange_a"),
-        # forward stop: the gripper (-x side) meets the housing (+x side) at x_t = x_r
-        ("gripper.flange_a", "forward_stop.flange_a"), ("cylinder.flange_a", "forward_stop.flange_b"),
-        # back stop: the housing (-x side) meets the gripper after a push-back of L
-        ("cylinder.flange_a", "back_stop.flange_a"), ("gripper.flange_a", "back_stop.flange_b"),
-        ("cylinder.flange_a", "stroke.flange_a"), ("gripper.flange_a", "stroke.flange_b"),
-        ("stroke.s_rel", "sensor.u"),
     ]:
         s.connect(a_, b_)
-    s.expose("mount", "cylinder.flange_a")
-    s.expose("tool", "gripper.flange_b")
-    s.expose("detect", "sensor.fired_at")
     return s
 
 
