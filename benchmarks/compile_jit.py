@@ -85,7 +85,7 @@ def compiled_external(f: ca.Function, workdir: str) -> ca.Function:
 
 def jit_simulator(model, workdir):
     """A Simulator of ``model`` whose integrators evaluate compiled C right-hand sides."""
-    from cedecouple.simulate import Simulator
+    from cedecouple.simulate.simulator import Simulator
     sim = Simulator(model)
     t0 = time.perf_counter()
     sim._dae_fn = compiled_external(sim._dae_fn, workdir)

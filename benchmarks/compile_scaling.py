@@ -27,7 +27,7 @@ import sys
 import time
 
 from cedecouple import System
-from cedecouple.compiler import compile_flat
+from cedecouple.compiler.pipeline import compile_flat
 from cedecouple.library import Damper, Fixed, Force, Mass, Spring
 
 SIZES = (10, 100, 300, 1000, 2000)

@@ -66,7 +66,7 @@ TIGHT = dict(SIM, rtol=1e-11, atol=1e-13)
 def central_difference(model, metric_spec, name, rel=1e-4):
     """Central difference at tight tolerances (rtol 1e-11): with rtol 1e-8 the metric's
     integration error (~1e-9 s on t_det) swamps a small step's difference."""
-    from cedecouple.metrics import evaluate_metrics
+    from cedecouple.analysis.metrics import evaluate_metrics
     p0 = model.defaults[name]
     h = rel * max(abs(p0), 1e-3)
     vals = []
@@ -105,7 +105,7 @@ def main(argv=None):
             model.simulate = timed_simulate
             # and how much goes to replaying the plan as a graph and to the AD construction
             import casadi as ca
-            from cedecouple import sensitivity as sm
+            from cedecouple.analysis import sensitivity as sm
             parts = {"graph": [], "jtimes": []}
             orig_graph, orig_jtimes = sm.build_graph, ca.jtimes
 

@@ -204,7 +204,7 @@ def folded_simulator(model):
     substituted for the parameter symbols (same signatures; an experiment only: such a
     simulator ignores parameter changes)."""
     import casadi as ca
-    from cedecouple.simulate import Simulator
+    from cedecouple.simulate.simulator import Simulator
     sim = Simulator(model)
     pv = ca.DM(model.parameter_vector())
     for attr in ("_dae_fn", "_bridge_fn"):
@@ -218,7 +218,7 @@ def folded_simulator(model):
 def profile(kind):
     """Where the time goes: integrator calls by kind (segments, bridges at segment ends,
     Brent iterations) and the rest, for cedecouple and for the hand-written CasADi."""
-    from cedecouple.simulate import Simulator
+    from cedecouple.simulate.simulator import Simulator
     model = cedecouple_model(kind)
     model.simulate(t_eval=GRID)
     orig = (Simulator.grid_integrator, Simulator.bridge_call, Simulator._locate)

@@ -3,7 +3,7 @@
 A grid of orifice radius x gas preload (25 x 40 = 1000 points, ``--quick``: 10 x 10) on
 the hydraulic effector hitting the small object (dead time 70 ms, t_end 0.55 s, output
 every 1 ms, rtol 1e-8, atol 1e-10), each point reduced to four declared metrics, run
-through ``cedecouple.sweep.sweep`` with
+through ``cedecouple.analysis.sweep.sweep`` with
 
 * 1 worker (``workers=1``: sweep runs the points in this process),
 * the process backend with 2 workers (forked, each inherits the compiled model),
@@ -36,7 +36,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from paper_models import SWEEP_METRICS, sweep_system  # noqa: E402
 
-from cedecouple.sweep import grid_points, sweep  # noqa: E402
+from cedecouple.analysis.sweep import grid_points, sweep  # noqa: E402
 
 SIM = dict(t_end=0.55, n_out=551, rtol=1e-8, atol=1e-10)
 

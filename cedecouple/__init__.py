@@ -3,18 +3,18 @@
 An acausal component-modelling framework: wire components into a :class:`System`,
 compile it into a :class:`Model` (CasADi functions with symbolic parameters), simulate it
 into a :class:`Result`. ``cedecouple.load(path)`` reads a YAML system;
-``Model.sensitivities``, ``Model.sweep`` and ``cedecouple.optimize`` analyse it.
+``Model.sensitivities``, ``Model.sweep`` and ``cedecouple.analysis.optimize`` analyse it.
 """
 
-from .component import Component, Event, Option, Parameter, State, Variable
+from .core.component import Component, Event, Option, Parameter, State, Variable
 from .errors import (CedecoupleError, ModelError, ParameterError, PortConnectionError,
                      SimulationError, StructuralSingularityError, WellPosednessError)
 from .model import Model
-from .result import Result
-from .system import System
+from .simulate.result import Result
+from .core.system import System
 from . import library
-from .yamlio import load
-from .optimize import Scenario, optimize  # noqa: E402  (the function shadows the module name)
+from .io.yamlio import load
+from .analysis.optimize import Scenario, optimize  # noqa: E402  (the function shadows the module name)
 
 __version__ = "0.1.0"
 

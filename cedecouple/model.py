@@ -1,25 +1,25 @@
-"""Stage 5 output: the compiled model with a fixed, named layout.
+"""The user's compiled model: a :class:`~cedecouple.compiler.compiled.CompiledModel`
+with simulation, metrics and analysis on top.
 
-A :class:`Model` holds CasADi functions of ``(t, x, z, p, e)``: time [s], differential
-states, algebraic states (nonlinear loops), free parameters, and event times (``1e30``
-until the event fires). Parameters are symbolic inputs, so a new parameter value never
-recompiles anything.
+This module sits above the pipeline stages: it imports the simulator and the analysis
+functions, and registers itself with :class:`~cedecouple.core.system.System` so that
+``System.compile()`` returns a :class:`Model` without the core importing the compiler.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-import casadi as ca
-import numpy as np
-
-from .component import Event
+from .compiler.compiled import CompiledModel
+from .compiler.flatten import flatten
+from .compiler.pipeline import compile_flat
+from .core import system as _system
 from .errors import ParameterError, suggest
 
 __all__ = ["Model"]
 
 
-class Model:
+class Model(CompiledModel):
     """A compiled system. Build it with :meth:`cedecouple.System.compile`.
 
     Layout: ``state_names`` (x), ``alg_names`` (z), ``parameter_names`` (p, the free
@@ -27,146 +27,22 @@ class Model:
     ``var_names`` (every flattened variable, available in results).
     """
 
-    def __init__(self, *, name, fm, t, X, Z, P, E, ode, alg, state_names, alg_names,
-                 var_names, var_exprs, out_names, out_exprs, conditions, time_events, x0, z0,
-                 free_params, dep_params, dep_exprs, events, jit=False, merged=(), promoted=(),
-                 invariants=None, switches=None, start_checks=()):
-        self.name = name
-        self.flat = fm
-        self.t, self.X, self.Z, self.P, self.E = t, X, Z, P, E
-        self.ode_expr, self.alg_expr = ode, alg
-        self.state_names = list(state_names)
-        self.alg_names = list(alg_names)
-        self.var_names = list(var_names)
-        self.out_names = list(out_names)
-        self.event_names = [e.name for e in events]
-        self.event_directions = [e.direction for e in events]
-        self.parameter_names = [p.name for p in free_params]
-        self.defaults = {p.name: p.value for p in free_params}
-        self.free_params = {p.name: p for p in free_params}
-        self.dep_params = {p.name: p for p in dep_params}
-        self.merged_states = list(merged)
-        self.promoted_states = list(promoted)
-        self.jit = jit
-        # conditions, in this order: events, invariants (owner, message), switches (name, dir)
-        self.invariants = invariants or []
-        self.switches = switches or []
-        args = [t, X, Z, P, E]
-        names = ["t", "x", "z", "p", "e"]
-        opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}} if jit else {}
-        self.f_ode = ca.Function("ode", args, [ode], names, ["xdot"], opts)
-        self.f_alg = ca.Function("alg", args, [alg], names, ["res"])
-        self.f_vars = ca.Function("variables", args, [var_exprs], names, ["v"])
-        self.f_out = ca.Function("outputs", args, [out_exprs], names, ["y"])
-        self.f_cond = ca.Function("conditions", args, [conditions], names, ["g"])
-        self.f_time_events = ca.Function("time_events", [P, E], [time_events], ["p", "e"], ["te"])
-        self.f_x0 = ca.Function("x0", [P], [x0], ["p"], ["x0"])
-        self.f_z0 = ca.Function("z0", [P], [z0], ["p"], ["z0"])
-        self.f_dep = ca.Function("bound_parameters", [P], [dep_exprs], ["p"], ["pb"])
-        self.conditions_expr = conditions
-        self.dae = {"x": X, "z": Z, "p": ca.vertcat(P, E), "t": t, "ode": ode, "alg": alg}
+    def __init__(self, **fields):
+        super().__init__(**fields)
         self._simulator = None
         self.metrics = self._checked_metrics()
-        self.start_checks = [(child, rep, param) for child, rep, param, _ in start_checks]
-        self.f_start_mismatch = ca.Function(
-            "start_mismatch", [P], [ca.vertcat(*[ca.SX(m) for *_, m in start_checks])
-                                    if start_checks else ca.SX(0, 1)])
-        # bound parameters (a mass given as an expression of system parameters) are only
-        # known now: check the defaults at compile time rather than at the first simulate
-        self.check_parameters(np.array([self.defaults[n] for n in self.parameter_names], dtype=float))
 
     def _checked_metrics(self):
         """The declared metrics as Metric objects, their names checked now (at compile
         time) rather than after a simulation."""
         if not self.flat.metrics:
             return {}
-        from .metrics import check_metric, parse_metrics
+        from .analysis.metrics import check_metric, parse_metrics
         parsed = parse_metrics(self.flat.metrics)
         names = set(self.var_names) | set(self.out_names)
         for metric in parsed.values():
             check_metric(metric, names, self.event_names)
         return parsed
-
-    # -- layout -------------------------------------------------------------------
-    @property
-    def n_states(self) -> int:
-        return len(self.state_names)
-
-    @property
-    def is_dae(self) -> bool:
-        return len(self.alg_names) > 0
-
-    def __repr__(self):
-        return (f"Model({self.name!r}: {self.n_states} states, {len(self.alg_names)} algebraic, "
-                f"{len(self.parameter_names)} parameters, {len(self.event_names)} events)")
-
-    # -- parameters ---------------------------------------------------------------
-    def parameter_vector(self, params: dict[str, float] | None = None) -> np.ndarray:
-        """Free parameter values (defaults, overridden by ``params``), checked."""
-        p = dict(self.defaults)
-        for key, value in (params or {}).items():
-            if key not in p:
-                if key in self.dep_params:
-                    raise ParameterError(
-                        f"parameter '{key}' is bound to an expression of other parameters "
-                        f"({self.dep_params[key].expr}); set those instead")
-                raise ParameterError(f"model '{self.name}' has no parameter '{key}'."
-                                     + suggest(key, list(p)))
-            try:
-                p[key] = float(value)
-            except (TypeError, ValueError):
-                raise ParameterError(f"parameter '{key}': expected a number, got {value!r}") from None
-        vec = np.array([p[n] for n in self.parameter_names], dtype=float)
-        self.check_parameters(vec)
-        return vec
-
-    def all_parameters(self, pvec) -> dict[str, float]:
-        """Every parameter value (free and bound), by flattened name."""
-        out = dict(zip(self.parameter_names, map(float, pvec)))
-        if self.dep_params:
-            dep = np.asarray(self.f_dep(pvec)).ravel()
-            out.update(zip(self.dep_params, map(float, dep)))
-        return out
-
-    def check_parameters(self, pvec) -> None:
-        """Bounds of every parameter and each component's own cross-checks."""
-        values = self.all_parameters(pvec)
-        for name, fp in {**self.free_params, **self.dep_params}.items():
-            fp.decl.check(name, values[name])
-        for path, comp in self.flat.leaves.items():
-            local = {pn: values[f"{path}.{pn}"] for pn in type(comp)._parameters}
-            comp.check_parameters(local, path)
-
-    # -- evaluation -----------------------------------------------------------------
-    def rhs(self, t: float, x, params: dict | None = None, events=None, z=None) -> np.ndarray:
-        """The state derivative at (t, x) for given parameters (tests, baselines)."""
-        p = self.parameter_vector(params)
-        e = self.no_events() if events is None else np.asarray(events, dtype=float)
-        z = np.zeros(len(self.alg_names)) if z is None else z
-        return np.asarray(self.f_ode(t, x, z, p, e)).ravel()
-
-    def no_events(self) -> np.ndarray:
-        return np.full(len(self.event_names), Event.NOT_FIRED)
-
-    def warn_start_mismatch(self, pvec) -> None:
-        """Warn when a state merged into another (rigidly joined masses) was given a start
-        value that the joint overrides: the representative's start is the one used."""
-        if not self.start_checks:
-            return
-        import warnings
-        mismatch = np.asarray(self.f_start_mismatch(pvec)).ravel()
-        values = self.all_parameters(pvec)
-        for (child, rep, param), d in zip(self.start_checks, mismatch):
-            fp = self.free_params.get(param) or self.dep_params.get(param) if param else None
-            explicit = fp is not None and values.get(param) != fp.decl.default
-            if explicit and abs(d) > 1e-12 * max(1.0, abs(values.get(param, 0.0))):
-                warnings.warn(f"'{child}' is joined rigidly to '{rep}', so it starts where the "
-                              f"joint puts it ({values[param] - d:g}), not at {param} = "
-                              f"{values[param]:g}; set the start of '{rep}' instead",
-                              UserWarning, stacklevel=3)
-
-    def initial_state(self, params: dict | None = None) -> np.ndarray:
-        return np.asarray(self.f_x0(self.parameter_vector(params))).ravel()
 
     # -- simulation -----------------------------------------------------------------
     def sensitivities(self, metrics=None, wrt=None, params=None, t_end=None, **options):
@@ -175,27 +51,27 @@ class Model:
         metrics: names of the model's metrics (default: all), or ``{name: spec}`` for
         ad-hoc ones such as ``{"x_end": {"final": "mass.s"}}``; wrt: free parameter names
         (default: all); params, t_end and options as in :meth:`simulate`. Returns a
-        :class:`~cedecouple.sensitivity.Sensitivities`.
+        :class:`~cedecouple.analysis.sensitivity.Sensitivities`.
         """
-        from .sensitivity import sensitivities
+        from .analysis.sensitivity import sensitivities
         return sensitivities(self, metrics, wrt, params, t_end, **options)
 
     def sweep(self, grid=None, points=None, metrics=None, **options):
         """Simulate over a grid ``{name: values}`` or a list of points; see
-        :func:`cedecouple.sweep.sweep` (workers, backend, out CSV, resume, progress)."""
-        from .sweep import sweep
+        :func:`cedecouple.analysis.sweep.sweep` (workers, backend, out CSV, resume, progress)."""
+        from .analysis.sweep import sweep
         return sweep(self, grid=grid, points=points, metrics=metrics, **options)
 
     def simulate(self, params: dict[str, float] | None = None, t_end: float | None = None,
                  t_eval=None, rtol: float = 1e-8, atol: float = 1e-10, **options: Any):
-        """Simulate and return a :class:`~cedecouple.result.Result`.
+        """Simulate and return a :class:`~cedecouple.simulate.result.Result`.
 
         params: free parameter values by flattened name (SI); the rest keep defaults.
         t_end [s] with an output grid of ``n_out`` points (default 501), or ``t_eval``
         (increasing times [s], first one the start time). ``rtol``, ``atol``: integrator
-        tolerances. Options: see :data:`cedecouple.simulate.SIMULATE_OPTIONS`.
+        tolerances. Options: see :data:`cedecouple.simulate.simulator.SIMULATE_OPTIONS`.
         """
-        from .simulate import SIMULATE_OPTIONS, Simulator
+        from .simulate.simulator import SIMULATE_OPTIONS, Simulator
         for key in options:
             if key not in SIMULATE_OPTIONS:
                 raise ParameterError(f"simulate has no option '{key}'." + suggest(key, SIMULATE_OPTIONS)
@@ -204,6 +80,14 @@ class Model:
             self._simulator = Simulator(self)
         result = self._simulator.run(params, t_end, t_eval, rtol, atol, **options)
         if self.flat.metrics:
-            from .metrics import evaluate_metrics
+            from .analysis.metrics import evaluate_metrics
             result.metrics = evaluate_metrics(result, self.flat.metrics)
         return result
+
+
+def compile_system(system, **options) -> Model:
+    """Flatten and compile a System into a :class:`Model`; options: ``COMPILE_OPTIONS``."""
+    return compile_flat(flatten(system), model_class=Model, **options)
+
+
+_system.register_pipeline(compile=compile_system, flatten=flatten)

@@ -7,7 +7,7 @@ Usage::
     python docs/gen_components.py --check  # exit 1 if the section is out of date
 
 The section is the output of ``cedecouple components --markdown``
-(:func:`cedecouple.registry.markdown`), so it cannot drift from the code: a test fails
+(:func:`cedecouple.core.registry.markdown`), so it cannot drift from the code: a test fails
 when it does.
 """
 
@@ -23,7 +23,7 @@ DOC = Path(__file__).resolve().parent / "yaml.md"
 
 
 def generated() -> str:
-    from cedecouple import registry
+    from cedecouple.core import registry
     return registry.markdown(heading="###")
 
 

@@ -34,8 +34,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import cedecouple  # noqa: E402
-from cedecouple.optimize import Scenario, optimize  # noqa: E402
-from cedecouple.yamlio import simulation_options  # noqa: E402
+from cedecouple.analysis.optimize import Scenario, optimize  # noqa: E402
+from cedecouple.io.yamlio import simulation_options  # noqa: E402
 
 PAPER = Path(__file__).resolve().parent.parent / "models" / "paper"
 METRICS = {

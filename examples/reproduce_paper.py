@@ -20,7 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import cedecouple  # noqa: E402
-from cedecouple.yamlio import simulation_options  # noqa: E402
+from cedecouple.io.yamlio import simulation_options  # noqa: E402
 
 MODELS = Path(__file__).resolve().parent.parent / "models" / "paper"
 

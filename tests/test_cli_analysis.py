@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from cedecouple.cli import main
+from cedecouple.cli.main import main
 
 OSC = str(Path(__file__).resolve().parent.parent / "models" / "examples" / "oscillator.yaml")
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from cedecouple import Component, Parameter, State, System, Variable
-from cedecouple.compiler import compile_flat
+from cedecouple.compiler.pipeline import compile_flat
 from cedecouple.library import Damper, Fixed, Force, Mass, Position, Spring
-from cedecouple.ports import Flange
+from cedecouple.core.ports import Flange
 
 from conftest import mass_spring_chain
 

@@ -12,7 +12,7 @@ from cedecouple import (Component, ModelError, Parameter, ParameterError, PortCo
                         Result, State, StructuralSingularityError, System, Variable,
                         WellPosednessError)
 from cedecouple.library import Damper, Fixed, Force, Mass, Position, Spring
-from cedecouple.ports import Flange, HydraulicPort, RealInput
+from cedecouple.core.ports import Flange, HydraulicPort, RealInput
 
 
 class Chamber(Component):

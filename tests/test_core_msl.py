@@ -13,7 +13,7 @@ import pytest
 
 from cedecouple import Component, Parameter, System
 from cedecouple.library import Damper, Fixed, Force, Mass, Spring, SpringDamper
-from cedecouple.ports import Flange
+from cedecouple.core.ports import Flange
 
 from conftest import read_reference
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cedecouple import structure
+from cedecouple.compiler import structure
 
 
 def test_perfect_matching():

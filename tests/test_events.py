@@ -8,7 +8,7 @@ import cedecouple as cd
 from cedecouple.library import (Constant, Damper, Mass, RelativePositionSensor, Spring,
                                 ThresholdSensor, TrapezoidalDrive)
 from cedecouple.library.drive import trapezoid
-from cedecouple.sensitivity import build_graph
+from cedecouple.analysis.sensitivity import build_graph
 
 A, D, VC, DT = 5.0, 9.0, 1.0, 0.07
 TOL = dict(rtol=1e-10, atol=1e-12)

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from cedecouple.errors import ModelError
-from cedecouple.expressions import (ExpressionError, expression_names, infer_dimension,
+from cedecouple.core.expressions import (ExpressionError, expression_names, infer_dimension,
                                     parse_expression, rewrite_names, time_function)
-from cedecouple.units import DIMENSIONLESS, DimensionError, parse_unit
+from cedecouple.core.units import DIMENSIONLESS, DimensionError, parse_unit
 
 X, Y = ca.SX.sym("x"), ca.SX.sym("y")
 NAMES = {"a.x": X, "b.y": Y, "x": X, "time": ca.SX.sym("t")}

@@ -7,9 +7,9 @@ import pytest
 
 import cedecouple as cd
 from cedecouple.library import Damper, Fixed, Mass, Spring
-from cedecouple.metrics import (Metric, MetricError, check_metric, evaluate_metric,
+from cedecouple.analysis.metrics import (Metric, MetricError, check_metric, evaluate_metric,
                                 evaluate_metrics, normalize_spec, parse_metric, parse_metrics)
-from cedecouple.result import Result
+from cedecouple.simulate.result import Result
 
 T = np.linspace(0.0, 1.0, 101)          # samples every 10 ms
 Y = np.sin(2 * np.pi * T)               # max 1 at 0.25 s, min -1 at 0.75 s
@@ -58,7 +58,7 @@ def test_smooth_extremes():
     assert 1.0 - 0.05 < ks < 1.0                  # tends to the max from below
     assert value({"ks_max": "y", "sharpness": 2000}) > ks
     assert value({"ks_min": "y"}) == pytest.approx(-1.0, abs=0.05)
-    # the same formula as cedecouple.sensitivity's differentiable version
+    # the same formula as cedecouple.analysis.sensitivity's differentiable version
     rho, v = 200.0, Y
     ref = np.log(np.mean(np.exp(rho * (v - v.max())))) / rho + v.max()
     assert ks == pytest.approx(ref, rel=1e-14)

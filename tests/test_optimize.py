@@ -6,8 +6,8 @@ from scipy.optimize import brentq
 
 import cedecouple as cd
 from cedecouple.library import Damper, Fixed, Mass, Spring
-from cedecouple.optimize import Scenario, optimize, parse_constraint
-from cedecouple.metrics import evaluate_metric, parse_metric
+from cedecouple.analysis.optimize import Scenario, optimize, parse_constraint
+from cedecouple.analysis.metrics import evaluate_metric, parse_metric
 
 
 def value_of(result, spec):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import cedecouple
-from cedecouple.yamlio import simulation_options
+from cedecouple.io.yamlio import simulation_options
 
 PAPER = Path(__file__).resolve().parent.parent / "models" / "paper"
 NAMES = ["hydraulic_small_object", "hydraulic_fixed_obstacle", "bistable_small_object",

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 import cedecouple
-from cedecouple.yamlio import simulation_options
+from cedecouple.io.yamlio import simulation_options
 
 PAPER = Path(__file__).resolve().parent.parent / "models" / "paper"
 # A sampled extreme at a stiff impact (a force spike at an end-stop or at the first impact,
@@ -46,7 +46,7 @@ def test_the_replay_reproduces_the_simulation_exactly():
     # off; the stiff contacts amplified that to 1e-7 between the run and its replay
     import casadi as ca
     import numpy as np
-    from cedecouple.sensitivity import build_graph
+    from cedecouple.analysis.sensitivity import build_graph
     system = cedecouple.load(PAPER / "hydraulic_small_object.yaml")
     model = system.compile()
     r = model.simulate(exact_plan=True, **dict(simulation_options(system), rtol=1e-10, atol=1e-12))
@@ -59,7 +59,7 @@ def test_the_replay_reproduces_the_simulation_exactly():
 def test_a_plain_run_agrees_with_the_exact_one_and_refuses_a_replay():
     import numpy as np
     from cedecouple.errors import SimulationError
-    from cedecouple.sensitivity import build_graph
+    from cedecouple.analysis.sensitivity import build_graph
     system = cedecouple.load(PAPER / "hydraulic_small_object.yaml")
     model = system.compile()
     opts = simulation_options(system)

@@ -5,7 +5,7 @@ import pytest
 import cedecouple as cd
 from cedecouple.library import (Damper, Fixed, HuntCrossleyContact, KelvinVoigtStop, Mass,
                                 RelativePositionSensor, Spring, ThresholdSensor, TrapezoidalDrive)
-from cedecouple.metrics import evaluate_metric, parse_metric
+from cedecouple.analysis.metrics import evaluate_metric, parse_metric
 
 
 def value_of(result, spec):

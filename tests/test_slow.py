@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import cedecouple
-from cedecouple.yamlio import simulation_options
+from cedecouple.io.yamlio import simulation_options
 from conftest import mass_spring_chain
 
 PAPER = Path(__file__).resolve().parent.parent / "models" / "paper"

@@ -7,8 +7,8 @@ import pytest
 
 import cedecouple as cd
 from cedecouple.library import Damper, Fixed, Mass, Spring
-from cedecouple.metrics import evaluate_metric, parse_metric
-from cedecouple.sweep import grid_points, parse_range, sweep
+from cedecouple.analysis.metrics import evaluate_metric, parse_metric
+from cedecouple.analysis.sweep import grid_points, parse_range, sweep
 
 
 def value_of(result, spec):

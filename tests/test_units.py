@@ -4,9 +4,9 @@ import math
 
 import pytest
 
-from cedecouple import registry
+from cedecouple.core import registry
 from cedecouple.errors import ParameterError
-from cedecouple.units import (DIMENSIONLESS, DimensionError, UnitError, describe_dimension,
+from cedecouple.core.units import (DIMENSIONLESS, DimensionError, UnitError, describe_dimension,
                               format_dimension, is_quantity, parse_quantity, parse_unit, si_unit,
                               to_si)
 

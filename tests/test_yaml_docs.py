@@ -5,9 +5,9 @@ import importlib.util
 import re
 from pathlib import Path
 
-from cedecouple import registry
-from cedecouple.metrics import KINDS
-from cedecouple.yamlio import SIMULATION_KEYS, TOP_KEYS
+from cedecouple.core import registry
+from cedecouple.analysis.metrics import KINDS
+from cedecouple.io.yamlio import SIMULATION_KEYS, TOP_KEYS
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "yaml.md"
@@ -49,7 +49,7 @@ def test_every_key_is_documented():
 
 def test_the_snippets_of_the_format_description_load():
     """Each YAML fragment of docs/yaml.md is valid on its own (names not checked)."""
-    from cedecouple.yamlio import loads
+    from cedecouple.io.yamlio import loads
     text = DOC.read_text(encoding="utf-8")
     blocks = re.findall(r"```yaml\n(.*?)```", text, re.S)
     tried = 0

@@ -7,11 +7,11 @@ import textwrap
 
 import pytest
 
-from cedecouple import registry
-from cedecouple.component import Component, Parameter
+from cedecouple.core import registry
+from cedecouple.core.component import Component, Parameter
 from cedecouple.errors import ModelError
-from cedecouple.ports import Flange
-from cedecouple.yamlio import YamlError, load
+from cedecouple.core.ports import Flange
+from cedecouple.io.yamlio import YamlError, load
 
 BASE = """\
 parameters:

@@ -10,7 +10,7 @@ import pytest
 
 import cedecouple as cd
 from cedecouple.library import Damper, Fixed, Mass, Position, Spring
-from cedecouple.yamlio import load, loads, simulation_options
+from cedecouple.io.yamlio import load, loads, simulation_options
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "models" / "examples"
 TOP_FILES = ["oscillator.yaml", "two_masses.yaml", "robot_pushes_mass.yaml"]
@@ -274,7 +274,7 @@ def test_metrics_are_stored_normalised_in_si(tmp_path):
 
 
 def test_result_metrics_agree_with_the_differentiable_metrics():
-    """result.metrics (cedecouple.metrics) and Model.sensitivities (cedecouple.sensitivity)
+    """result.metrics (cedecouple.analysis.metrics) and Model.sensitivities (cedecouple.analysis.sensitivity)
     evaluate the same specs with the same rules."""
     system = load(EXAMPLES / "robot_pushes_mass.yaml")
     model = system.compile()

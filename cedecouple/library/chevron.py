@@ -29,9 +29,9 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..component import Component, Parameter, Variable
+from ..core.component import Component, Parameter, Variable
 from ..errors import ParameterError
-from ..ports import Flange, RealOutput
+from ..core.ports import Flange, RealOutput
 
 __all__ = ["ChevronSpring"]
 

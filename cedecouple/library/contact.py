@@ -30,9 +30,9 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..component import Component, Option, Parameter, Variable
+from ..core.component import Component, Option, Parameter, Variable
 from ..errors import ModelError
-from ..ports import Flange
+from ..core.ports import Flange
 
 __all__ = ["HuntCrossleyContact", "KelvinVoigtStop"]
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..component import Component, Parameter
-from ..ports import Flange, RealInput
+from ..core.component import Component, Parameter
+from ..core.ports import Flange, RealInput
 
 __all__ = ["TrapezoidalDrive", "trapezoid"]
 

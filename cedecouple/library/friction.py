@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..component import Component, Parameter, Variable
-from ..ports import Flange, RealInput
+from ..core.component import Component, Parameter, Variable
+from ..core.ports import Flange, RealInput
 
 __all__ = ["Friction", "NormalForceFriction"]
 

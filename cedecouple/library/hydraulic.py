@@ -28,9 +28,9 @@ import math
 
 import casadi as ca
 
-from ..component import Component, Option, Parameter, State, Variable
+from ..core.component import Component, Option, Parameter, State, Variable
 from ..errors import ModelError, ParameterError
-from ..ports import Flange, HydraulicPort
+from ..core.ports import Flange, HydraulicPort
 
 __all__ = ["HydraulicCylinder", "Orifice", "AdiabaticGasChamber", "PressureSource"]
 

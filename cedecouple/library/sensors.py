@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..component import Component, Event, Option, Parameter
+from ..core.component import Component, Event, Option, Parameter
 from ..errors import ModelError
-from ..ports import RealInput, RealOutput
+from ..core.ports import RealInput, RealOutput
 
 __all__ = ["ThresholdSensor", "Constant"]
 

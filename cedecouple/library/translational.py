@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..component import Component, Option, Parameter, State, Variable
+from ..core.component import Component, Option, Parameter, State, Variable
 from ..errors import ModelError
-from ..ports import Flange, RealOutput
+from ..core.ports import Flange, RealOutput
 
 __all__ = [
     "Mass", "Spring", "Damper", "SpringDamper", "Fixed", "Force", "ConstantForce",

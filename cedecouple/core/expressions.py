@@ -29,7 +29,7 @@ from typing import Callable, Mapping
 
 import casadi as ca
 
-from .errors import ModelError, suggest
+from ..errors import ModelError, suggest
 from .units import DIMENSIONLESS, DimensionError, describe_dimension
 
 __all__ = [
@@ -335,7 +335,7 @@ def infer_dimension(text, dims: Mapping[str, tuple | None], what: str = "express
 
     ``dims`` maps names to dimensions (None: unknown). Numbers are dimensionless in
     products and fit any dimension in sums (``x + 1``). Raises
-    :class:`~cedecouple.units.DimensionError` on a sum of two different known dimensions
+    :class:`~cedecouple.core.units.DimensionError` on a sum of two different known dimensions
     or a dimensional argument of exp/log/sin/cos/tan/tanh/atan.
     """
     tree = _Tree(text, what)

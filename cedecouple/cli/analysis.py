@@ -19,9 +19,9 @@ from __future__ import annotations
 import sys
 
 
-from .cli import (CliError, add_run_arguments, compile_system, load_system, parse_sets,
+from .common import (CliError, add_run_arguments, compile_system, load_system, parse_sets,
                   prepare, simulate_args, write_json)
-from .units import UnitError, to_si
+from ..core.units import UnitError, to_si
 
 __all__ = ["add_sensitivity", "add_sweep", "add_optimize"]
 
@@ -82,7 +82,7 @@ def run_sensitivity(args) -> int:
 # ---------------------------------------------------------------------------- sweep
 
 def _range(model, text):
-    from .sweep import parse_range
+    from ..analysis.sweep import parse_range
     return parse_range(text, lambda name, value, what: _value(model, name, value, f"--param {what}"))
 
 
@@ -112,7 +112,7 @@ def add_sweep(sub) -> None:
 
 
 def run_sweep(args) -> int:
-    from .sweep import sweep
+    from ..analysis.sweep import sweep
     system, model, fixed = prepare(args)
     grid = dict(_range(model, t) for t in args.params)
     sim = _sim_args(system, args)
@@ -143,7 +143,7 @@ def run_sweep(args) -> int:
 
 
 def _grid(grid):
-    from .sweep import grid_points
+    from ..analysis.sweep import grid_points
     return grid_points(grid)
 
 
@@ -174,8 +174,8 @@ def add_optimize(sub) -> None:
 
 
 def run_optimize(args) -> int:
-    from .optimize import Scenario, optimize
-    from .yamlio import simulation_options
+    from ..analysis.optimize import Scenario, optimize
+    from ..io.yamlio import simulation_options
     scenarios = []
     for f in args.files:
         system = load_system(f)

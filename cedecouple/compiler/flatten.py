@@ -15,9 +15,9 @@ from typing import Any
 
 import casadi as ca
 
-from .component import Component, Parameter, PortScope, Scope
-from .errors import ModelError, ParameterError, PortConnectionError, suggest
-from .system import System
+from ..core.component import Component, Parameter, PortScope, Scope
+from ..errors import ModelError, ParameterError, PortConnectionError, suggest
+from ..core.system import System
 
 __all__ = ["FlatParameter", "FlatVariable", "FlatEquation", "FlatEvent", "FlatModel", "flatten"]
 
@@ -103,6 +103,7 @@ class FlatModel:
     outputs: dict[str, Any] = field(default_factory=dict)
     metrics: dict[str, Any] = field(default_factory=dict)
     source: str | None = None
+    builder: Any = None  # System.builder: rebuilds the system in a worker process
 
 
 @contextlib.contextmanager
@@ -126,6 +127,7 @@ def flatten(system: System) -> FlatModel:
     with gc_paused():
         fm = FlatModel(system.name, ca.SX.sym("time"))
         fm.source = system.source
+        fm.builder = system.builder
         connections: list[tuple[str, str]] = []
         _flatten_system(system, "", {}, fm, connections)
         _expand_connections(fm, connections)

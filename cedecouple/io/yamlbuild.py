@@ -1,4 +1,4 @@
-"""Build a :class:`~cedecouple.system.System` from the nodes of one YAML file.
+"""Build a :class:`~cedecouple.core.system.System` from the nodes of one YAML file.
 
 One :class:`SystemBuilder` reads one file, section by section (parameters, components
 and subsystems in the order of the file, ports, connections, outputs, metrics,
@@ -15,13 +15,13 @@ from typing import Any
 
 import casadi as ca
 
-from . import registry
-from .component import Parameter
-from .errors import CedecoupleError, ModelError, suggest
-from .expressions import ExpressionError, expression_names, infer_dimension, rewrite_names
-from .metrics import KINDS, MetricError, normalize_spec
-from .system import System
-from .units import (DimensionError, UnitError, is_quantity, parse_unit, to_si, unit_dimension,
+from ..core import registry
+from ..core.component import Parameter
+from ..errors import CedecoupleError, ModelError, suggest
+from ..core.expressions import ExpressionError, expression_names, infer_dimension, rewrite_names
+from ..analysis.metrics import KINDS, MetricError, normalize_spec
+from ..core.system import System
+from ..core.units import (DimensionError, UnitError, is_quantity, parse_unit, to_si, unit_dimension,
                     unit_text)
 from .yamlnodes import Node, NodeReader, read_nodes
 from .yamlvalues import ValueReader, _plain_number, _unit_part

@@ -32,7 +32,7 @@ import re
 from dataclasses import dataclass
 from fractions import Fraction
 
-from .errors import ParameterError, suggest
+from ..errors import ParameterError, suggest
 
 __all__ = [
     "UnitError",

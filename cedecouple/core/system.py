@@ -13,9 +13,19 @@ from typing import Any
 import casadi as ca
 
 from .component import Component, Parameter, _check_value
-from .errors import ModelError, PortConnectionError, suggest
+from ..errors import ModelError, PortConnectionError, suggest
 
-__all__ = ["System"]
+__all__ = ["System", "register_pipeline"]
+
+#: The later stages, registered by :mod:`cedecouple.model` when the package is imported:
+#: ``compile`` (System -> Model) and ``flatten`` (System -> FlatModel). The core never
+#: imports the compiler; this is how ``System.compile()`` reaches it.
+_PIPELINE: dict = {}
+
+
+def register_pipeline(*, compile, flatten) -> None:
+    """Install the functions behind :meth:`System.compile` and :meth:`System.flatten`."""
+    _PIPELINE.update(compile=compile, flatten=flatten)
 
 _NAME_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_")
 
@@ -52,6 +62,9 @@ class System:
         self.outputs: dict[str, Any] = {}
         self.metrics: dict[str, Any] = {}
         self.source: str | None = None  # where the system was described (YAML file)
+        #: a picklable function returning this system anew (set by the YAML loader), so
+        #: that a worker process can rebuild the model; ``None`` for a system built in code
+        self.builder = None
 
     # -- building ------------------------------------------------------------------
     def parameter(self, name: str, default: float | None, unit: str = "1", doc: str = "", **bounds):
@@ -161,13 +174,11 @@ class System:
 
     def compile(self, **options):
         """Flatten, check, simplify and generate: return a :class:`~cedecouple.model.Model`."""
-        from .compiler import compile_system
-        return compile_system(self, **options)
+        return _PIPELINE["compile"](self, **options)
 
     def flatten(self):
-        """The flat model (dotted names, connection equations); see :mod:`cedecouple.flatten`."""
-        from .flatten import flatten
-        return flatten(self)
+        """The flat model (dotted names, connection equations); see :mod:`cedecouple.compiler.flatten`."""
+        return _PIPELINE["flatten"](self)
 
     def __repr__(self):
         return (f"System({self.name!r}: {len(self.components)} components, "

@@ -4,7 +4,7 @@ CVODES integrates ODE models, IDAS semi-explicit DAE models. Integration is spli
 every time event (times known in advance, such as the drive's phase changes), so no step
 straddles a kink. State events (sensor triggers) are detected on the output grid (refined
 to ``event_dt``) and located on a time-scaled copy of the integrator
-(:mod:`cedecouple.crossings`); integration then restarts from the exact event state with
+(:mod:`cedecouple.simulate.crossings`); integration then restarts from the exact event state with
 the event's time known to the equations. Invariants (a gas volume that must stay positive) are located the
 same way and end the simulation with a :class:`~cedecouple.errors.SimulationError`.
 """
@@ -18,9 +18,9 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import brentq
 
-from .component import Event
+from ..core.component import Event
 from .crossings import CrossingLocator
-from .errors import ParameterError, SimulationError
+from ..errors import ParameterError, SimulationError
 from .plan import Plan
 from .result import Result
 
@@ -215,7 +215,7 @@ class Simulator(CrossingLocator):
         stats.update(segments=0, integrator_calls=0, root_findings=0, switches=0)
         tc, t_final = det[0], det[-1]
         # the plan records what was integrated, so that the same simulation can be
-        # rebuilt as a differentiable CasADi graph (see cedecouple.sensitivity)
+        # rebuilt as a differentiable CasADi graph (see cedecouple.analysis.sensitivity)
         plan: list[tuple] = []
         event_values: dict[str, dict] = {}
         tc_ref: tuple = ("c", float(tc))

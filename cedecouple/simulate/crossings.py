@@ -11,13 +11,13 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .component import Event
+from ..core.component import Event
 
 __all__ = ["CrossingLocator"]
 
 
 class CrossingLocator:
-    """Methods of :class:`~cedecouple.simulate.Simulator` that find crossings (it
+    """Methods of :class:`~cedecouple.simulate.simulator.Simulator` that find crossings (it
     provides ``model``, ``call_numeric``, ``mapped`` and ``bridge_call``)."""
 
     def _signs(self, t, x, z, p, e):

@@ -8,8 +8,8 @@ its position a state. A maximum matching then finds the equations left without a
 unknown and the under- and over-determined subsets, reported by component and variable
 (with the aliases that tied the variables together).
 
-Builds on :class:`~cedecouple.aliases.AliasElimination`; used by
-:class:`~cedecouple.codegen.CodeGenerator`.
+Builds on :class:`~cedecouple.compiler.aliases.AliasElimination`; used by
+:class:`~cedecouple.compiler.codegen.CodeGenerator`.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import casadi as ca
 
 from . import structure
 from .aliases import KNOWN, AliasElimination
-from .errors import ModelError, StructuralSingularityError, WellPosednessError
+from ..errors import ModelError, StructuralSingularityError, WellPosednessError
 from .flatten import FlatEquation
 from .sxvectors import _foreign, _index, _split, _vcat
 
@@ -28,7 +28,7 @@ __all__ = ["StructuralAnalysis"]
 
 
 class StructuralAnalysis(AliasElimination):
-    """Step 3 of :mod:`cedecouple.compiler`: unknowns, matching, states, well-posedness."""
+    """Step 3 of :mod:`cedecouple.compiler.pipeline`: unknowns, matching, states, well-posedness."""
 
     def check_symbols(self, Rv):
         """Every symbol of every equation must belong to the flat model."""

@@ -1,6 +1,6 @@
 """The component types a YAML file can name, and their reference documentation.
 
-Every :class:`~cedecouple.component.Component` subclass exported by
+Every :class:`~cedecouple.core.component.Component` subclass exported by
 ``cedecouple.library.__all__`` is a type, found when the registry is asked (so a
 component added to the library later is available without touching this module).
 Types defined elsewhere are added with :func:`register`. YAML files can name only
@@ -13,7 +13,7 @@ import importlib
 import inspect
 
 from .component import Component
-from .errors import ModelError, suggest
+from ..errors import ModelError, suggest
 
 __all__ = ["component_types", "get_component_type", "register", "unregister", "markdown",
            "text_reference"]

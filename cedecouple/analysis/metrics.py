@@ -16,7 +16,7 @@ Names are relative to the system that declares the metric (its prefix). Options 
 ``max``, ``min``, ``final``, ``initial``, ``ks_max`` and ``ks_min``: ``window: [t0, t1]``
 (numbers in s, or quantities such as ``"300 ms"``) and ``after: EVENT``.
 
-Rules (the same as the differentiable metrics of :mod:`cedecouple.sensitivity`):
+Rules (the same as the differentiable metrics of :mod:`cedecouple.analysis.sensitivity`):
 
 - the reductions run over the output samples with ``t0 <= t <= t1`` and, with ``after``,
   ``t >= t_event`` (:func:`sample_indices`); no sample, or an ``after`` event that did not
@@ -30,7 +30,7 @@ Rules (the same as the differentiable metrics of :mod:`cedecouple.sensitivity`):
   interpolated linearly at that time (NaN outside the result).
 
 Two separate steps, so that the same :class:`Metric` objects can be evaluated on other
-things than a :class:`~cedecouple.result.Result` (a differentiable simulation):
+things than a :class:`~cedecouple.simulate.result.Result` (a differentiable simulation):
 
 1. :func:`parse_metric` turns a spec into a :class:`Metric` with flat (dotted) names and
    SI numbers; :func:`check_metric` checks its names against the available variables
@@ -46,8 +46,8 @@ from typing import Any, Collection, Mapping
 
 import numpy as np
 
-from .errors import ModelError, suggest
-from .units import UnitError, to_si
+from ..errors import ModelError, suggest
+from ..core.units import UnitError, to_si
 
 __all__ = [
     "MetricError",
@@ -271,7 +271,7 @@ def sample_indices(metric: Metric, result) -> np.ndarray:
 
 
 def evaluate_metric(metric: Metric, result) -> float:
-    """The metric's value on a :class:`~cedecouple.result.Result` (NaN where undefined:
+    """The metric's value on a :class:`~cedecouple.simulate.result.Result` (NaN where undefined:
     an event that did not fire, a window without samples)."""
     t = np.asarray(result.t, dtype=float)
     kind = metric.kind

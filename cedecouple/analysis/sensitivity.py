@@ -1,6 +1,6 @@
 """Differentiable simulation: one run rebuilt as a CasADi graph of the parameters.
 
-A numeric run (:mod:`cedecouple.simulate`) records its *plan*: the segments it
+A numeric run (:mod:`cedecouple.simulate.simulator`) records its *plan*: the segments it
 integrated, the time events that split them and the state events it located. This module
 replays the plan symbolically, with the free parameters ``p`` as an MX symbol:
 
@@ -25,7 +25,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .errors import SimulationError
+from ..errors import SimulationError
 
 __all__ = ["Graph", "build_graph"]
 
@@ -73,7 +73,7 @@ class Graph:
         try:
             return names.index(name)
         except ValueError:
-            from .errors import suggest
+            from ..errors import suggest
             raise KeyError(f"no variable or output '{name}'." + suggest(name, names)) from None
 
     def at_event(self, i: int, name: str):
@@ -209,9 +209,9 @@ def build_graph(model, plan) -> Graph:
 # ---------------------------------------------------------------------------- metrics
 
 def metric_expression(graph: Graph, result, metric, consts: list | None = None):
-    """A :class:`~cedecouple.metrics.Metric` as an MX expression of ``graph.P``.
+    """A :class:`~cedecouple.analysis.metrics.Metric` as an MX expression of ``graph.P``.
 
-    Same rules as :func:`cedecouple.metrics.evaluate_metric` (NaN constant where it is
+    Same rules as :func:`cedecouple.analysis.metrics.evaluate_metric` (NaN constant where it is
     undefined). A max or min is the sampled extreme, differentiated at its active sample
     (the output sample where the extreme is attained), so its gradient is that of a
     fixed sample; where the active sample jumps when a parameter changes, the metric is
@@ -328,7 +328,7 @@ class Sensitivities:
 def resolve_metrics(model, metrics) -> dict:
     """Metric names (the model's own) or ad-hoc specs ``{name: spec}`` -> Metric objects,
     checked against the model's variables, outputs and events."""
-    from .errors import ModelError, suggest
+    from ..errors import ModelError, suggest
     from .metrics import check_metric, parse_metric, parse_metrics
     declared = parse_metrics(model.flat.metrics)
     if metrics is None:
@@ -362,11 +362,11 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, **sim_
     equations and the event times.
     """
     import time as _time
-    from .errors import ParameterError, suggest
+    from ..errors import ParameterError, suggest
     wall = _time.perf_counter()
     specs = resolve_metrics(model, metrics)
     if not specs:
-        from .errors import ModelError
+        from ..errors import ModelError
         raise ModelError(f"model '{model.name}' declares no metrics; pass metrics={{name: spec}}")
     wrt = list(model.parameter_names if wrt is None else ([wrt] if isinstance(wrt, str) else wrt))
     for p in wrt:

@@ -26,7 +26,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .errors import CedecoupleError, ParameterError
+from ..errors import CedecoupleError, ParameterError
 
 __all__ = ["sweep", "SweepResult", "grid_points", "parse_range"]
 
@@ -158,23 +158,19 @@ def _forked(args):
     return index, out
 
 
-def _dask_task(recipe, index, point, specs, sim_options):
+def _dask_task(builder, index, point, specs, sim_options):
     """Runs on a Dask worker: compile once per worker process, then simulate.
 
     ``specs`` are the parsed Metric objects (ad-hoc ones included); the cache key names
-    the YAML file or the builder by module and qualified name, so a builder defined in a
-    script is compiled once per worker too."""
-    kind, what = recipe
-    key = (kind, what if kind == "yaml" else (getattr(what, "__module__", ""),
-                                               getattr(what, "__qualname__", repr(what))))
+    the builder by module, qualified name and bound arguments (a YAML file's builder is
+    ``load`` bound to its path), so a builder defined in a script is compiled once per
+    worker too."""
+    func = getattr(builder, "func", builder)
+    key = (getattr(func, "__module__", ""), getattr(func, "__qualname__", repr(func)),
+           repr(getattr(builder, "args", ())))
     cache = _WORKER.setdefault("dask", {})
     if key not in cache:
-        if kind == "yaml":
-            from .yamlio import load
-            model = load(what).compile()
-        else:
-            model = what().compile()
-        cache[key] = model
+        cache[key] = builder().compile()
     return index, _evaluate(cache[key], specs, point, sim_options)
 
 
@@ -297,7 +293,7 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
                 accept(i, _evaluate(model, specs, p, sim_options))
         elif backend == "thread":
             from concurrent.futures import ThreadPoolExecutor
-            from .simulate import Simulator
+            from ..simulate.simulator import Simulator
             local = __import__("threading").local()
 
             def run(item):
@@ -342,11 +338,8 @@ def _run_dask(model, builder, scheduler, todo, specs, sim_options, accept):
     except ImportError:
         raise ParameterError("the Dask scheduler needs the optional extra: "
                              "pip install \"cedecouple[dask]\"") from None
-    if builder is not None:
-        recipe = ("builder", builder)
-    elif model.flat.source:
-        recipe = ("yaml", str(Path(model.flat.source).resolve()))
-    else:
+    builder = builder or model.flat.builder
+    if builder is None:
         raise ParameterError("a Dask sweep needs the model's YAML file or builder=<function "
                              "returning the System>, so that each worker compiles it once")
     cluster = None
@@ -357,7 +350,7 @@ def _run_dask(model, builder, scheduler, todo, specs, sim_options, accept):
     else:
         client = Client(scheduler)
     try:
-        futures = [client.submit(_dask_task, recipe, i, p, specs, sim_options, pure=False)
+        futures = [client.submit(_dask_task, builder, i, p, specs, sim_options, pure=False)
                    for i, p in todo]
         for fut in as_completed(futures):
             i, res = fut.result()

@@ -25,13 +25,14 @@ Only plain YAML is read (the node level of ``yaml.SafeLoader``: any tag such as
 starts with ``file:line:`` and names the key, with the closest valid name for a typo.
 
 This module keeps the public API and the checks that need the whole hierarchy; the
-reading is done by :mod:`cedecouple.yamlnodes` (safe nodes with their lines),
-:mod:`cedecouple.yamlvalues` (values and units) and :mod:`cedecouple.yamlbuild`
+reading is done by :mod:`cedecouple.io.yamlnodes` (safe nodes with their lines),
+:mod:`cedecouple.io.yamlvalues` (values and units) and :mod:`cedecouple.io.yamlbuild`
 (one System per file).
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 from pathlib import Path
@@ -39,10 +40,10 @@ from typing import Any
 
 import casadi as ca
 
-from .errors import CedecoupleError, ParameterError, suggest
-from .expressions import ExpressionError, parse_expression
-from .metrics import MetricError, check_metric, parse_metrics
-from .system import System
+from ..errors import CedecoupleError, ParameterError, suggest
+from ..core.expressions import ExpressionError, parse_expression
+from ..analysis.metrics import MetricError, check_metric, parse_metrics
+from ..core.system import System
 from .yamlbuild import SIMULATION_KEYS, TOP_KEYS, SystemBuilder, _show, _strip_metric
 from .yamlnodes import YamlError
 
@@ -70,6 +71,8 @@ def load(path, check: bool = True) -> System:
         raise YamlError(file, 0, "", f"cannot read the file: {err}") from None
     system = SystemBuilder(file, path.parent, [os.path.abspath(path)]).load(text, path.stem)
     system.source = str(path)
+    # how a worker process rebuilds this system (a Dask sweep): a picklable call
+    system.builder = functools.partial(load, os.path.abspath(path))
     if check:
         _check_system(system)
     return system
@@ -149,7 +152,7 @@ def _check_required(system: System, inherited: dict[str, Any]):
 
 def _check_system(system: System) -> None:
     """Whole-hierarchy checks: required parameters, flattening, outputs and metrics."""
-    from .flatten import flatten
+    from ..compiler.flatten import flatten
     _check_required(system, {})
     try:
         fm = flatten(system)

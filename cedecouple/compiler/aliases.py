@@ -7,8 +7,8 @@ variables form a forest: :meth:`AliasElimination.find` gives each variable as
 States tied rigidly together (two masses connected directly) merge into one state; a
 state tied to a known expression stops being a state.
 
-Builds on :class:`~cedecouple.knowns.Knowns`; used by
-:class:`~cedecouple.wellposed.StructuralAnalysis`.
+Builds on :class:`~cedecouple.compiler.knowns.Knowns`; used by
+:class:`~cedecouple.compiler.wellposed.StructuralAnalysis`.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def _lin(a, ka, b, kb, c):
 
 
 class AliasElimination(Knowns):
-    """Step 2 of :mod:`cedecouple.compiler`: the variable table and the alias forest."""
+    """Step 2 of :mod:`cedecouple.compiler.pipeline`: the variable table and the alias forest."""
 
     def setup_variables(self):
         fm = self.fm

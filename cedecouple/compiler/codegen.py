@@ -7,8 +7,8 @@ DAE for IDAS). Every variable, output, condition, time event and start value is 
 expressed in the states, algebraic states, parameters, event times and time, and the
 :class:`~cedecouple.model.Model` is built from these expressions.
 
-Builds on :class:`~cedecouple.wellposed.StructuralAnalysis`; used by
-:mod:`cedecouple.compiler`.
+Builds on :class:`~cedecouple.compiler.wellposed.StructuralAnalysis`; used by
+:mod:`cedecouple.compiler.pipeline`.
 """
 
 from __future__ import annotations
@@ -20,9 +20,8 @@ import numpy as np
 
 from . import structure
 from .aliases import KNOWN
-from .errors import ModelError
+from ..errors import ModelError
 from .flatten import FlatModel
-from .model import Model
 from .sxvectors import _foreign, _index, _split, _vcat
 from .wellposed import StructuralAnalysis
 
@@ -30,7 +29,7 @@ __all__ = ["CodeGenerator"]
 
 
 class CodeGenerator(StructuralAnalysis):
-    """Step 4 of :mod:`cedecouple.compiler`: block solving, then the Model."""
+    """Step 4 of :mod:`cedecouple.compiler.pipeline`: block solving, then the Model."""
 
     def __init__(self, fm: FlatModel, max_linear_block: int = 24, jit: bool = False):
         if isinstance(max_linear_block, bool) or not isinstance(max_linear_block, (int, np.integer)) \
@@ -165,7 +164,7 @@ class CodeGenerator(StructuralAnalysis):
                          "which the model cannot compute (not a variable, parameter, event time "
                          "or the time)")
 
-    def build(self) -> Model:
+    def build(self, model_class):
         fm = self.fm
         n_var = len(self.sym)
         ode_v = self.solved_vector([self.col_of[u] for u in self.state_vars])
@@ -266,7 +265,7 @@ class CodeGenerator(StructuralAnalysis):
         self._check_free("time event", [n for n, _ in fm.time_events], tev_v, [self.P, self.E])
         self._check_free("start value of", [self.names[u] for u in self.state_vars], x0, [self.P])
         self._check_free("start value of", [str(z) for z in self.alg_syms], z0, [self.P])
-        return Model(
+        return model_class(
             name=fm.name, fm=fm, t=self.t, X=self.X, Z=Zalg, P=self.P, E=self.E,
             ode=ode_v, alg=alg_v,
             state_names=[self.names[u] for u in self.state_vars],
@@ -309,7 +308,7 @@ class CodeGenerator(StructuralAnalysis):
         prefix, spec = spec if isinstance(spec, tuple) else ("", spec)
         if not isinstance(spec, str):
             return ca.SX(spec)
-        from .expressions import parse_expression
+        from ..core.expressions import parse_expression
         if not hasattr(self, "_name_table"):
             table = {n: v.symbol for n, v in self.fm.variables.items()}
             table.update({n: p.symbol for n, p in self.fm.parameters.items()})

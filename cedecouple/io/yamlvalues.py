@@ -13,10 +13,10 @@ from typing import Any
 
 import casadi as ca
 
-from .errors import ParameterError
-from .expressions import ExpressionError, infer_dimension, parse_expression, time_function
-from .system import System
-from .units import (DimensionError, UnitError, describe_dimension, is_quantity, to_si,
+from ..errors import ParameterError
+from ..core.expressions import ExpressionError, infer_dimension, parse_expression, time_function
+from ..core.system import System
+from ..core.units import (DimensionError, UnitError, describe_dimension, is_quantity, to_si,
                     unit_dimension, unit_text)
 from .yamlnodes import Node, NodeReader
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import suggest
+from ..errors import suggest
 
 __all__ = ["Result"]
 
@@ -36,7 +36,7 @@ class Result:
         self.model_name = model_name
         self.event_values: dict[str, dict[str, float]] = {}  # every variable at each event
         self.units: dict[str, str] = {}  # unit of each variable or output, where known
-        self.plan = None  # what the integrator did (for cedecouple.sensitivity)
+        self.plan = None  # what the integrator did (for cedecouple.analysis.sensitivity)
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name in ("t", "time"):

@@ -7,7 +7,7 @@ decades or more (a gas preload from 500 Pa to 400 kPa) is scaled logarithmically
 over the scenarios (an epigraph variable ``tau`` with ``f_s <= tau``) or a weighted sum;
 constraints ``metric <= value`` hold in every scenario. Each function evaluation is one
 simulation per scenario with forward-AD sensitivities of the metrics it needs
-(:func:`cedecouple.sensitivity.sensitivities`); IPOPT gets those exact gradients through
+(:func:`cedecouple.analysis.sensitivity.sensitivities`); IPOPT gets those exact gradients through
 a CasADi callback and approximates the Hessian (L-BFGS).
 
 A max or min metric is differentiable only piecewise (its active sample can jump);
@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .errors import ParameterError
+from ..errors import ParameterError
 
 __all__ = ["Scenario", "optimize", "OptimizationResult", "parse_constraint"]
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import yaml
 
-from .errors import ModelError, suggest
+from ..errors import ModelError, suggest
 
 __all__ = ["YamlError", "Node", "NodeReader", "read_nodes", "MAX_VALUE_NODES"]
 

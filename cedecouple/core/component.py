@@ -28,7 +28,7 @@ from typing import Any
 
 import casadi as ca
 
-from .errors import ModelError, ParameterError, suggest
+from ..errors import ModelError, ParameterError, suggest
 from .ports import Port
 
 __all__ = [
@@ -201,7 +201,7 @@ class Component:
     """Base class of every leaf component.
 
     Subclasses declare :class:`Parameter`, :class:`Option`, :class:`Variable`,
-    :class:`State`, :class:`Event` and :class:`~cedecouple.ports.Port` class attributes and
+    :class:`State`, :class:`Event` and :class:`~cedecouple.core.ports.Port` class attributes and
     implement :meth:`equations`. Instantiate with parameter values and options as keywords:
     numbers (SI), or CasADi expressions of the enclosing system's parameters.
     """

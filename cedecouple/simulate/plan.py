@@ -10,7 +10,7 @@ __all__ = ["Plan"]
 class Plan:
     """What one run integrated: segments between fixed times, time events and state
     events, with the detection grid and the trajectory. Rebuilt symbolically by
-    :mod:`cedecouple.sensitivity`."""
+    :mod:`cedecouple.analysis.sensitivity`."""
 
     def __init__(self, steps, det, is_out, p, key_opts, XS, ZS, ES, exact=True):
         self.exact = exact  # the run integrated exactly what the replay integrates
@@ -23,7 +23,7 @@ class Plan:
 
     def signature(self) -> tuple:
         """The plan's structure without its numeric values: runs with equal signatures
-        are replayed by the same graph (``cedecouple.sensitivity`` caches it)."""
+        are replayed by the same graph (``cedecouple.analysis.sensitivity`` caches it)."""
         def ref(r):
             return ("c", r[1]) if r[0] == "c" else tuple(r[:2])
 

@@ -6,7 +6,7 @@ resolved into expressions of the free ones (:meth:`Knowns.parameters`,
 is decided on random samples (one seeded generator for the whole compilation, so a
 model always compiles the same way).
 
-Base of the compiler stages: :class:`~cedecouple.aliases.AliasElimination` builds on it.
+Base of the compiler stages: :class:`~cedecouple.compiler.aliases.AliasElimination` builds on it.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .errors import ModelError
+from ..errors import ModelError
 from .flatten import FlatModel
 from .sxvectors import _foreign, _vcat
 
@@ -22,7 +22,7 @@ __all__ = ["Knowns"]
 
 
 class Knowns:
-    """Step 1 of :mod:`cedecouple.compiler`: parameters, event times, time."""
+    """Step 1 of :mod:`cedecouple.compiler.pipeline`: parameters, event times, time."""
 
     def __init__(self, fm: FlatModel):
         self.fm = fm

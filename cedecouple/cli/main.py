@@ -1,0 +1,233 @@
+"""The ``cedecouple`` command line.
+
+::
+
+    cedecouple simulate FILE [--set NAME=VALUE ...] [--t-end T] [--json OUT] [--csv OUT] [--plot OUT.png]
+    cedecouple validate FILE
+    cedecouple components [NAME ...] [--markdown]
+    cedecouple plot RESULT.csv [--y NAME ...] -o OUT.png
+    cedecouple sensitivity | sweep | optimize ...   (see cedecouple.cli.analysis)
+
+Every command has ``--help``. The exit status is 0 on success, 1 on any error (the
+message goes to stderr, without a traceback for cedecouple's own errors) and 2 on a
+command-line usage error.
+
+Adding a command: write ``add_NAME(subparsers)`` that creates its parser and sets
+``func`` to a ``run_NAME(args) -> int``, and list it in :data:`COMMANDS`. The helpers in
+:mod:`cedecouple.cli.common` (:func:`load_system`, :func:`compile_system`, :func:`parse_sets`, :func:`simulate_args`
+and :func:`write_json`) are shared by the commands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Callable
+
+from ..core import registry
+from ..errors import CedecoupleError
+
+from .analysis import add_optimize, add_sensitivity, add_sweep
+from .common import (CliError, _default_plot_names, _fmt, add_run_arguments, compile_system, load_system,
+                     metric_units, plot_result, prepare, result_units, simulate_args, write_json)
+
+__all__ = ["main", "build_parser", "COMMANDS"]
+
+
+def add_simulate(sub) -> None:
+    p = sub.add_parser("simulate", help="simulate a YAML model, print its metrics, write results",
+                       description="Load FILE, compile it, simulate it with the settings of its "
+                       "'simulation' section (overridden by the options below), print the "
+                       "metrics, and write the results.")
+    p.add_argument("file", metavar="FILE", help="YAML system file")
+    add_run_arguments(p)
+    p.add_argument("--json", metavar="OUT", help="write metrics, parameters, events and solver "
+                   "statistics as JSON")
+    p.add_argument("--csv", metavar="OUT", help="write every variable and output as CSV")
+    p.add_argument("--plot", metavar="OUT.png", help="write a plot (the outputs, or the states "
+                   "if there are none; see --y)")
+    p.add_argument("--y", nargs="+", metavar="NAME", help="what to plot (variables or outputs)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+    p.set_defaults(func=run_simulate)
+
+
+def run_simulate(args) -> int:
+    system, model, params = prepare(args)
+    kwargs = simulate_args(system, args)
+    result = model.simulate(params=params, **kwargs)
+    units = result_units(model, system)
+    m_units = metric_units(model, units)
+    result.units = units  # kept with the CSV once Result persists units (see plot)
+    if args.csv:
+        result.to_csv(args.csv)
+    if args.json:
+        write_json(args.json, {
+            "model": model.name,
+            "file": str(args.file),
+            "metrics": result.metrics,
+            "parameters": result.parameters,
+            "events": result.events,
+            "solver": result.stats,
+            "simulation": kwargs,
+            "set": params,
+            "units": {"metrics": m_units,
+                      "parameters": {n: units.get(n, "") for n in result.parameters}},
+        })
+    if args.plot:
+        names = args.y or _default_plot_names(model)
+        plot_result(result, names, args.plot, units, title=model.name)
+    if not args.quiet:
+        print(f"{model.name}: simulated 0 to {result.t[-1]:g} s ({len(result.t)} points, "
+              f"{result.stats.get('nsteps', '?')} steps, {result.stats.get('wall_time', 0):.3g} s)")
+        for name, te in result.events.items():
+            print(f"  event  {name}: " + (f"t = {te:.6g} s" if te is not None else "did not fire"))
+        if result.metrics:
+            w = max(len(n) for n in result.metrics)
+            for name, v in result.metrics.items():
+                u = m_units.get(name, "")
+                print(f"  {name:<{w}}  {_fmt(v)}" + (f" {u}" if u and _fmt(v) != "n/a" else ""))
+        for what, path in (("csv", args.csv), ("json", args.json), ("plot", args.plot)):
+            if path:
+                print(f"  wrote {path}")
+    return 0
+
+
+def add_validate(sub) -> None:
+    p = sub.add_parser("validate", help="check a YAML model (load and compile it)",
+                       description="Load FILE and compile it: report the first error with "
+                       "file, line and key, or a summary of the model.")
+    p.add_argument("file", metavar="FILE", help="YAML system file")
+    p.add_argument("--parameters", action="store_true",
+                   help="also list the free parameters with their values and units")
+    p.add_argument("--no-compile", action="store_true",
+                   help="only load the file (for a file meant to be used as a subsystem)")
+    p.set_defaults(func=run_validate)
+
+
+def run_validate(args) -> int:
+    system = load_system(args.file, check=not args.no_compile)
+    if args.no_compile:
+        print(f"{args.file}: OK (loaded: {len(system.components)} components, "
+              f"{len(system.connections)} connections, ports: "
+              f"{', '.join(system.exposed_ports) or 'none'})")
+        return 0
+    model = compile_system(system)
+    print(f"{args.file}: OK")
+    print(f"  {model}")
+    print(f"  states: {', '.join(model.state_names) or 'none'}")
+    if model.alg_names:
+        print(f"  algebraic: {', '.join(model.alg_names)}")
+    print(f"  outputs: {', '.join(model.out_names) or 'none'}")
+    print(f"  metrics: {', '.join(model.flat.metrics) or 'none'}")
+    print(f"  events: {', '.join(model.event_names) or 'none'}")
+    if args.parameters:
+        units = result_units(model, system)
+        w = max((len(n) for n in model.parameter_names), default=0)
+        print("  parameters:")
+        for n in model.parameter_names:
+            u = units.get(n, "")
+            print(f"    {n:<{w}}  {model.defaults[n]:.6g}" + (f" {u}" if u and u != "1" else ""))
+    return 0
+
+
+def add_components(sub) -> None:
+    p = sub.add_parser("components", help="list the component types with parameters, units, "
+                       "defaults and ports",
+                       description="The component library: every type a YAML file can name.")
+    p.add_argument("names", nargs="*", metavar="NAME", help="only these types")
+    p.add_argument("--markdown", action="store_true", help="Markdown (as in docs/yaml.md)")
+    p.set_defaults(func=run_components)
+
+
+def run_components(args) -> int:
+    types = registry.component_types()
+    if args.names:
+        chosen = {}
+        for n in args.names:
+            try:
+                registry.get_component_type(n)
+            except CedecoupleError as err:
+                raise CliError(str(err)) from None
+            chosen[n] = types[n]
+        types = chosen
+    text = registry.markdown(types) if args.markdown else registry.text_reference(types)
+    sys.stdout.write(text)
+    return 0
+
+
+def add_plot(sub) -> None:
+    p = sub.add_parser("plot", help="plot a result saved with 'simulate --csv'",
+                       description="Replot a CSV result written by 'cedecouple simulate --csv'.")
+    p.add_argument("result", metavar="RESULT.csv", help="CSV file written by simulate --csv")
+    p.add_argument("--y", nargs="+", metavar="NAME", help="variables or outputs to plot "
+                   "(default: the top-level outputs, names without a dot)")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.png", help="image file to write")
+    p.add_argument("--title", help="figure title (default: the model name)")
+    p.set_defaults(func=run_plot)
+
+
+def run_plot(args) -> int:
+    from ..simulate.result import Result
+    path = Path(args.result)
+    if not path.is_file():
+        raise CliError(f"{path}: no such file")
+    try:
+        result = Result.from_csv(path)
+    except (ValueError, OSError, IndexError) as err:
+        raise CliError(f"{path}: not a result CSV ({err})") from None
+    names = args.y or [n for n in result.names if "." not in n]
+    if not names:
+        raise CliError(f"{path}: give the names to plot with --y (e.g. --y {result.names[0]})")
+    units = dict(getattr(result, "units", {}) or {})
+    plot_result(result, names, args.output, units, title=args.title)
+    print(f"wrote {args.output}")
+    return 0
+
+
+#: command name -> function adding its subparser (sets ``func``)
+COMMANDS: dict[str, Callable] = {
+    "simulate": add_simulate,
+    "validate": add_validate,
+    "components": add_components,
+    "plot": add_plot,
+    "sensitivity": add_sensitivity,
+    "sweep": add_sweep,
+    "optimize": add_optimize,
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .. import __version__
+    parser = argparse.ArgumentParser(
+        prog="cedecouple",
+        description="Dynamics of collision-decoupling robot end-effectors: simulate YAML models.")
+    parser.add_argument("--version", action="version", version=f"cedecouple {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for add in COMMANDS.values():
+        add(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; return the exit status (0 success, 1 error, 2 usage)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, usage errors
+        return int(exc.code or 0)
+    try:
+        return int(args.func(args) or 0)
+    except CedecoupleError as err:
+        print(f"cedecouple: error: {err}", file=sys.stderr)
+        return 1
+    except OSError as err:
+        print(f"cedecouple: error: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("cedecouple: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
