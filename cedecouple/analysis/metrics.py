@@ -35,19 +35,23 @@ things than a :class:`~cedecouple.simulate.result.Result` (a differentiable simu
 1. :func:`parse_metric` turns a spec into a :class:`Metric` with flat (dotted) names and
    SI numbers; :func:`check_metric` checks its names against the available variables
    and events; :meth:`Metric.to_spec` gives back the normalised mapping.
-2. :func:`evaluate_metric` reduces a Result.
+2. :func:`evaluate_metric` reduces a Result; the differentiable replay reduces its graph
+   with the same rules. Both reductions of each kind sit side by side in the table of
+   :mod:`cedecouple.analysis.metric_kinds` (:data:`KINDS`), where a new kind is added.
+
+:func:`resolve_metrics` turns what a caller asks for (the model's metric names or ad-hoc
+specs) into checked Metric objects, for sweeps, sensitivities and the optimiser.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, Collection, Mapping
 
-import numpy as np
 
 from ..errors import ModelError, suggest
 from ..core.units import UnitError, to_si
+from .metric_kinds import DEFAULT_SHARPNESS, KINDS, RunNeeds, sample_indices, unmet_needs
 
 __all__ = [
     "MetricError",
@@ -60,6 +64,9 @@ __all__ = [
     "check_metric",
     "evaluate_metric",
     "evaluate_metrics",
+    "resolve_metrics",
+    "metric_unit",
+    "DEFAULT_SHARPNESS",
 ]
 
 
@@ -67,27 +74,20 @@ class MetricError(ModelError):
     """A metric spec is malformed or names an unknown variable, output or event."""
 
 
-#: kind -> (what the kind key names, extra keys it needs, optional keys it accepts)
-KINDS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
-    "max": ("variable", (), ("window", "after")),
-    "min": ("variable", (), ("window", "after")),
-    "final": ("variable", (), ("window", "after")),
-    "initial": ("variable", (), ("window", "after")),
-    "ks_max": ("variable", (), ("window", "after", "sharpness")),
-    "ks_min": ("variable", (), ("window", "after", "sharpness")),
-    "event": ("event", (), ()),
-    "at_event": ("event", ("of",), ()),
-    "at_time": ("time", ("of",), ()),
-}
-_OPTIONAL = ("window", "after", "sharpness", "doc", "unit")
-DEFAULT_SHARPNESS = 100.0
+_GENERAL = ("doc", "unit")  # keys every metric accepts
+
+
+def _option_keys() -> list[str]:
+    """Every key some kind needs or accepts (besides the kind keys themselves)."""
+    keys = [k for kind in KINDS.values() for k in kind.needs + kind.accepts]
+    return list(dict.fromkeys(keys + list(_GENERAL)))
 
 
 @dataclass(frozen=True)
 class Metric:
     """One metric, with flat (dotted, prefix included) names and SI numbers.
 
-    kind: one of :data:`KINDS`. ``of``: the reduced variable or output (None for
+    kind: a key of :data:`~cedecouple.analysis.metric_kinds.KINDS`. ``of``: the reduced variable or output (None for
     ``event``). ``event``: the event of ``event`` and ``at_event``. ``time``: the time [s]
     of ``at_time``. ``window``: (t0, t1) [s] or None. ``after``: an event name or None.
     ``sharpness``: rho of ``ks_max``/``ks_min`` (None: the default 100).
@@ -105,10 +105,8 @@ class Metric:
 
     def to_spec(self) -> dict:
         """The normalised mapping form (names as stored here, SI numbers)."""
-        target = KINDS[self.kind][0]
-        spec: dict[str, Any] = {self.kind: {"variable": self.of, "event": self.event,
-                                            "time": self.time}[target]}
-        if self.kind in ("at_event", "at_time"):
+        spec: dict[str, Any] = {self.kind: getattr(self, _TARGETS[KINDS[self.kind].target][0])}
+        if "of" in KINDS[self.kind].needs:
             spec["of"] = self.of
         if self.window is not None:
             spec["window"] = [self.window[0], self.window[1]]
@@ -146,6 +144,14 @@ def _time(value, where: str) -> float:
         raise MetricError(str(err)) from None
 
 
+#: what a kind key names -> (the Metric field it fills, the parser of its value)
+_TARGETS = {
+    "variable": ("of", lambda value, key, where, prefix: prefix + _name(value, key, where)),
+    "event": ("event", lambda value, key, where, prefix: prefix + _name(value, key, where)),
+    "time": ("time", lambda value, key, where, prefix: _time(value, where + ": time")),
+}
+
+
 def parse_metric(name: str, spec, prefix: str = "") -> Metric:
     """Turn a spec mapping (or a :class:`Metric` with relative names) into a Metric.
 
@@ -156,22 +162,42 @@ def parse_metric(name: str, spec, prefix: str = "") -> Metric:
     if isinstance(spec, Metric):
         return Metric(prefix + name, spec.kind, _pre(prefix, spec.of), _pre(prefix, spec.event),
                       spec.time, spec.window, _pre(prefix, spec.after), spec.doc, spec.sharpness)
+    kind = _spec_kind(spec, where)
+    field_name, parse = _TARGETS[KINDS[kind].target]
+    fields: dict[str, Any] = {field_name: parse(spec[kind], kind, where, prefix)}
+    if "of" in spec:
+        fields["of"] = prefix + _name(spec["of"], "of", where)
+    if "window" in spec:
+        fields["window"] = _window(spec["window"], where)
+    if "after" in spec:
+        fields["after"] = prefix + _name(spec["after"], "after", where)
+    if "sharpness" in spec:
+        rho = spec["sharpness"]
+        if isinstance(rho, bool) or not isinstance(rho, (int, float)) or not rho > 0:
+            raise MetricError(f"{where}: sharpness must be a positive number, got {rho!r}")
+        fields["sharpness"] = float(rho)
+    return Metric(prefix + name, kind, doc=str(spec.get("doc", "") or ""), **fields)
+
+
+def _spec_kind(spec, where: str) -> str:
+    """The spec's one kind key, its other keys checked against what that kind takes."""
     if not isinstance(spec, Mapping):
         raise MetricError(f"{where}: expected a mapping such as {{max: NAME}}, got {spec!r}. "
                           f"Kinds: {', '.join(KINDS)}")
+    options = _option_keys()
     kinds = [k for k in spec if k in KINDS]
-    unknown = [k for k in spec if k not in KINDS and k not in _OPTIONAL and k != "of"]
+    unknown = [k for k in spec if k not in KINDS and k not in options]
     if unknown:
         k = unknown[0]
-        raise MetricError(f"{where}: unknown key '{k}'." + suggest(str(k), list(KINDS) + list(_OPTIONAL) + ["of"])
+        raise MetricError(f"{where}: unknown key '{k}'." + suggest(str(k), list(KINDS) + options)
                           + f" Kinds: {', '.join(KINDS)}; options: window, after, of")
     if len(kinds) != 1:
         what = "no kind" if not kinds else f"several kinds ({', '.join(kinds)})"
         raise MetricError(f"{where}: {what}; give exactly one of {', '.join(KINDS)}")
     kind = kinds[0]
-    target, needs, accepts = KINDS[kind]
+    needs, accepts = KINDS[kind].needs, KINDS[kind].accepts
     for key in spec:
-        if key in (kind, "doc", "unit") or key in needs or key in accepts:
+        if key in (kind, *_GENERAL) or key in needs or key in accepts:
             continue
         raise MetricError(f"{where}: '{key}' does not apply to a '{kind}' metric"
                           + (f" (it accepts {', '.join(needs + accepts)})" if needs + accepts else ""))
@@ -179,33 +205,16 @@ def parse_metric(name: str, spec, prefix: str = "") -> Metric:
         if key not in spec:
             raise MetricError(f"{where}: a '{kind}' metric needs '{key}', e.g. "
                               f"{{{kind}: ..., {key}: object.v}}")
-    of = event = time = None
-    if target == "variable":
-        of = prefix + _name(spec[kind], kind, where)
-    elif target == "event":
-        event = prefix + _name(spec[kind], kind, where)
-    else:
-        time = _time(spec[kind], where + ": time")
-    if "of" in spec:
-        of = prefix + _name(spec["of"], "of", where)
-    window = None
-    if "window" in spec:
-        w = spec["window"]
-        if not isinstance(w, (list, tuple)) or len(w) != 2:
-            raise MetricError(f"{where}: window must be [t0, t1] (two times), got {w!r}")
-        t0, t1 = _time(w[0], where + ": window"), _time(w[1], where + ": window")
-        if not t1 > t0:
-            raise MetricError(f"{where}: window [{t0:g}, {t1:g}] s is empty; t1 must exceed t0")
-        window = (t0, t1)
-    after = prefix + _name(spec["after"], "after", where) if "after" in spec else None
-    sharpness = None
-    if "sharpness" in spec:
-        rho = spec["sharpness"]
-        if isinstance(rho, bool) or not isinstance(rho, (int, float)) or not rho > 0:
-            raise MetricError(f"{where}: sharpness must be a positive number, got {rho!r}")
-        sharpness = float(rho)
-    doc = spec.get("doc", "")
-    return Metric(prefix + name, kind, of, event, time, window, after, str(doc or ""), sharpness)
+    return kind
+
+
+def _window(w, where: str) -> tuple[float, float]:
+    if not isinstance(w, (list, tuple)) or len(w) != 2:
+        raise MetricError(f"{where}: window must be [t0, t1] (two times), got {w!r}")
+    t0, t1 = _time(w[0], where + ": window"), _time(w[1], where + ": window")
+    if not t1 > t0:
+        raise MetricError(f"{where}: window [{t0:g}, {t1:g}] s is empty; t1 must exceed t0")
+    return (t0, t1)
 
 
 def normalize_spec(name: str, spec) -> dict:
@@ -249,62 +258,16 @@ def check_metric(metric: Metric, names: Collection[str], events: Collection[str]
             raise MetricError(f"{where}: no event '{e}'." + hint)
 
 
-def _interp(t, y, at) -> float:
-    return float(np.interp(at, t, y))
-
-
-def _event_time(result, name) -> float:
-    value = result.events[name]
-    return math.nan if value is None else float(value)
-
-
-def sample_indices(metric: Metric, result) -> np.ndarray:
-    """Indices of the output samples a reduction runs over (window, after an event)."""
-    t = np.asarray(result.t, dtype=float)
-    mask = np.ones(t.shape, dtype=bool)
-    if metric.window is not None:
-        mask &= (t >= metric.window[0]) & (t <= metric.window[1])
-    if metric.after is not None:
-        te = result.events.get(metric.after)
-        mask &= (t >= te) if te is not None else np.zeros_like(mask)
-    return np.flatnonzero(mask)
-
-
 def evaluate_metric(metric: Metric, result) -> float:
     """The metric's value on a :class:`~cedecouple.simulate.result.Result` (NaN where undefined:
-    an event that did not fire, a window without samples)."""
-    t = np.asarray(result.t, dtype=float)
-    kind = metric.kind
-    if kind == "event":
-        return _event_time(result, metric.event)
-    if kind == "at_event":
-        te = _event_time(result, metric.event)
-        if math.isnan(te):
-            return math.nan
-        exact = (getattr(result, "event_values", None) or {}).get(metric.event)
-        if exact and metric.of in exact:
-            return float(exact[metric.of])
-        return _interp(t, result[metric.of], te)
-    if kind == "at_time":
-        if not t[0] - 1e-12 <= metric.time <= t[-1] + 1e-12:
-            return math.nan
-        return _interp(t, result[metric.of], metric.time)
-    idx = sample_indices(metric, result)
-    if idx.size == 0:
-        return math.nan
-    vals = np.asarray(result[metric.of], dtype=float)[idx]
-    if kind == "final":
-        return float(vals[-1])
-    if kind == "initial":
-        return float(vals[0])
-    if kind == "max":
-        return float(vals.max())
-    if kind == "min":
-        return float(vals.min())
-    rho = metric.sharpness or DEFAULT_SHARPNESS
-    sign = 1.0 if kind == "ks_max" else -1.0
-    ref = float(np.max(sign * vals))
-    return float(sign * (ref + np.log(np.mean(np.exp(rho * (sign * vals - ref)))) / rho))
+    an event that did not fire, a window without samples); see the kind's
+    :meth:`~cedecouple.analysis.metric_kinds.MetricKind.value`."""
+    return KINDS[metric.kind].value(metric, result)
+
+
+def metric_unit(metric: Metric, units: Mapping[str, str]) -> str:
+    """The metric's unit from the variables' units (``Result.units``); "" if unknown."""
+    return KINDS[metric.kind].unit(metric, units)
 
 
 def evaluate_metrics(result, metrics: Mapping[str, Any]) -> dict[str, float]:
@@ -316,3 +279,39 @@ def evaluate_metrics(result, metrics: Mapping[str, Any]) -> dict[str, float]:
     for m in parsed.values():
         check_metric(m, names, events)
     return {name: evaluate_metric(m, result) for name, m in parsed.items()}
+
+
+def resolve_metrics(model, metrics=None) -> dict[str, Metric]:
+    """Metric names (the model's own; None: all of them) or ad-hoc specs ``{name: spec}``
+    -> Metric objects, checked against the model's variables, outputs and events and
+    against what a run provides (:func:`~cedecouple.analysis.metric_kinds.unmet_needs`)."""
+    declared = parse_metrics(model.flat.metrics)
+    if metrics is None:
+        chosen = declared
+    else:
+        if isinstance(metrics, str):
+            metrics = [metrics]
+        chosen = {}
+        items = metrics.items() if isinstance(metrics, Mapping) else [(m, None) for m in metrics]
+        for name, spec in items:
+            if spec is None:
+                if name not in declared:
+                    raise ModelError(f"model '{model.name}' has no metric '{name}'."
+                                     + suggest(name, declared)
+                                     + (f" Metrics: {', '.join(declared)}" if declared else ""))
+                chosen[name] = declared[name]
+            else:
+                chosen[name] = parse_metric(name, spec)
+    names = set(model.var_names) | set(model.out_names)
+    for metric in chosen.values():
+        check_metric(metric, names, model.event_names)
+    for name, need in unmet_needs(chosen.values()):
+        raise MetricError(f"metric '{name}' needs {_describe(need)} from the simulation, "
+                          "which the simulator does not provide")
+    return chosen
+
+
+def _describe(need: RunNeeds) -> str:
+    parts = [f"the integral of {q}" for q in need.quadratures]
+    parts += [f"the located extrema of {v}" for v in need.located]
+    return ", ".join(parts) or "the event states"

@@ -219,9 +219,7 @@ def optimize(scenarios, vary: dict[str, tuple[float, float]], minimize: str, sub
         bad = names[int(np.flatnonzero(hi <= lo)[0])]
         raise ParameterError(f"design variable '{bad}': the upper bound must exceed the lower one")
     for sc in scenarios:
-        for n in names:
-            if n not in sc.model.parameter_names:
-                sc.model.parameter_vector({n: 1.0})  # raises with a suggestion
+        sc.model.check_free_parameters(names)
     cons = [parse_constraint(c) if isinstance(c, str) else (c[0], float(c[1])) for c in subject_to]
     needed = [minimize] + [c for c, _ in cons if c != minimize]
     ns, nm = len(scenarios), len(needed)

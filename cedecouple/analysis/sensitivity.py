@@ -26,6 +26,9 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SimulationError
+from ..simulate.result import json_safe
+from .metric_kinds import metric_constants, metric_expression, metric_structure
+from .metrics import evaluate_metric, resolve_metrics
 
 __all__ = ["Graph", "build_graph"]
 
@@ -206,92 +209,6 @@ def build_graph(model, plan) -> Graph:
     return Graph(model, P, det[out_pos], X, Z, Ecols, events, Ev(), K, k_values)
 
 
-# ---------------------------------------------------------------------------- metrics
-
-def metric_expression(graph: Graph, result, metric, consts: list | None = None):
-    """A :class:`~cedecouple.analysis.metrics.Metric` as an MX expression of ``graph.P``.
-
-    Same rules as :func:`cedecouple.analysis.metrics.evaluate_metric` (NaN constant where it is
-    undefined). A max or min is the sampled extreme, differentiated at its active sample
-    (the output sample where the extreme is attained), so its gradient is that of a
-    fixed sample; where the active sample jumps when a parameter changes, the metric is
-    not differentiable. ``ks_max`` / ``ks_min`` is the smooth Kreisselmeier-Steinhauser
-    aggregate over the same samples; its numeric shift (the largest sample, which cancels
-    mathematically) becomes a symbol appended to ``consts`` when that list is given, so
-    the expression does not depend on this run's values (see :func:`metric_constants`).
-    """
-    from .metrics import DEFAULT_SHARPNESS, sample_indices
-    m = graph.model
-    kind = metric.kind
-    if kind in ("event", "at_event"):
-        i = m.event_names.index(metric.event)
-        if result.events[metric.event] is None:
-            return ca.MX(np.nan)
-        return graph.final_e[i] if kind == "event" else graph.at_event(i, metric.of)
-    V = graph.variables()[graph.row(metric.of), :]
-    t = np.asarray(result.t)
-    if kind == "at_time":
-        if not t[0] - 1e-12 <= metric.time <= t[-1] + 1e-12:
-            return ca.MX(np.nan)
-        k = int(np.clip(np.searchsorted(t, metric.time) - 1, 0, len(t) - 2))
-        w = (metric.time - t[k]) / (t[k + 1] - t[k])
-        return (1 - w) * V[k] + w * V[k + 1]
-    idx = sample_indices(metric, result)
-    if idx.size == 0:
-        return ca.MX(np.nan)
-    vals = np.asarray(result[metric.of])[idx]
-    if kind == "final":
-        return V[int(idx[-1])]
-    if kind == "initial":
-        return V[int(idx[0])]
-    if kind in ("max", "min"):
-        return V[int(idx[np.argmax(vals)] if kind == "max" else idx[np.argmin(vals)])]
-    rho = metric.sharpness or DEFAULT_SHARPNESS
-    sign = 1.0 if kind == "ks_max" else -1.0
-    ref = float(np.max(sign * vals))
-    if consts is not None:
-        sym = ca.MX.sym(f"shift{len(consts)}")
-        consts.append(sym)
-        ref = sym
-    sel = ca.horzcat(*[V[int(k)] for k in idx])
-    return sign * (ref + ca.log(ca.sum2(ca.exp(rho * (sign * sel - ref))) / idx.size) / rho)
-
-
-def metric_constants(result, metric) -> list[float]:
-    """The numeric constants :func:`metric_expression` turns into symbols (KS shifts)."""
-    from .metrics import sample_indices
-    if metric.kind not in ("ks_max", "ks_min"):
-        return []
-    idx = sample_indices(metric, result)
-    if idx.size == 0:
-        return []
-    sign = 1.0 if metric.kind == "ks_max" else -1.0
-    return [float(np.max(sign * np.asarray(result[metric.of])[idx]))]
-
-
-def metric_structure(result, metric) -> tuple:
-    """What :func:`metric_expression` builds from the run, as a hashable: the samples a
-    reduction reads (the active one of a max or min), whether an event fired."""
-    from .metrics import sample_indices
-    kind = metric.kind
-    base = (kind, metric.of, metric.event, metric.time, metric.sharpness)
-    if kind in ("event", "at_event"):
-        return base + (result.events[metric.event] is None,)
-    if kind == "at_time":
-        return base
-    idx = sample_indices(metric, result)
-    if idx.size == 0:
-        return base + ("empty",)
-    vals = np.asarray(result[metric.of])[idx]
-    if kind == "final":
-        return base + (int(idx[-1]),)
-    if kind == "initial":
-        return base + (int(idx[0]),)
-    if kind in ("max", "min"):
-        return base + (int(idx[np.argmax(vals)] if kind == "max" else idx[np.argmin(vals)]),)
-    return base + (tuple(int(k) for k in idx),)
-
-
 # ---------------------------------------------------------------------------- API
 
 class Sensitivities:
@@ -309,10 +226,8 @@ class Sensitivities:
         self.wall_time = wall_time
 
     def to_dict(self) -> dict:
-        clean = lambda v: None if v is None or not np.isfinite(v) else float(v)  # noqa: E731
-        return {"values": {k: clean(v) for k, v in self.values.items()},
-                "gradient": {k: {p: clean(g) for p, g in row.items()} for k, row in self.gradient.items()},
-                "wrt": self.wrt}
+        """Values, gradient and ``wrt``, JSON-safe (NaN and infinities as None)."""
+        return json_safe({"values": self.values, "gradient": self.gradient, "wrt": self.wrt})
 
     def table(self) -> str:
         """A printable table: one row per metric, one column per parameter."""
@@ -325,34 +240,6 @@ class Sensitivities:
         return "\n".join(lines)
 
 
-def resolve_metrics(model, metrics) -> dict:
-    """Metric names (the model's own) or ad-hoc specs ``{name: spec}`` -> Metric objects,
-    checked against the model's variables, outputs and events."""
-    from ..errors import ModelError, suggest
-    from .metrics import check_metric, parse_metric, parse_metrics
-    declared = parse_metrics(model.flat.metrics)
-    if metrics is None:
-        chosen = declared
-    else:
-        if isinstance(metrics, str):
-            metrics = [metrics]
-        chosen = {}
-        items = metrics.items() if isinstance(metrics, dict) else [(m, None) for m in metrics]
-        for name, spec in items:
-            if spec is None:
-                if name not in declared:
-                    raise ModelError(f"model '{model.name}' has no metric '{name}'."
-                                     + suggest(name, declared)
-                                     + (f" Metrics: {', '.join(declared)}" if declared else ""))
-                chosen[name] = declared[name]
-            else:
-                chosen[name] = parse_metric(name, spec)
-    names = set(model.var_names) | set(model.out_names)
-    for metric in chosen.values():
-        check_metric(metric, names, model.event_names)
-    return chosen
-
-
 def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, **sim_options) -> Sensitivities:
     """Metrics and their exact gradients by forward AD through the simulation.
 
@@ -362,22 +249,14 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, **sim_
     equations and the event times.
     """
     import time as _time
-    from ..errors import ParameterError, suggest
     wall = _time.perf_counter()
     specs = resolve_metrics(model, metrics)
     if not specs:
         from ..errors import ModelError
         raise ModelError(f"model '{model.name}' declares no metrics; pass metrics={{name: spec}}")
     wrt = list(model.parameter_names if wrt is None else ([wrt] if isinstance(wrt, str) else wrt))
-    for p in wrt:
-        if p not in model.parameter_names:
-            if p in model.dep_params:
-                raise ParameterError(f"cannot differentiate with respect to '{p}': it is bound to "
-                                     f"other parameters ({model.dep_params[p].expr}); use those")
-            raise ParameterError(f"model '{model.name}' has no parameter '{p}'."
-                                 + suggest(p, model.parameter_names))
+    model.check_free_parameters(wrt, action="differentiate with respect to")
     result = model.simulate(params=params, t_end=t_end, exact_plan=True, **sim_options)
-    from .metrics import evaluate_metric
     names = list(specs)
     values = [evaluate_metric(specs[n], result) for n in names]
     structure = tuple(metric_structure(result, specs[n]) for n in names)

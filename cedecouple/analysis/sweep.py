@@ -231,7 +231,7 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
     out: CSV path written row by row; resume: skip points already in ``out``.
     sim_options: t_end, n_out, rtol, atol, ... as for :meth:`Model.simulate`.
     """
-    from .sensitivity import resolve_metrics
+    from .metrics import resolve_metrics
     if (grid is None) == (points is None):
         raise ParameterError("sweep needs either grid={name: values} or points=[{name: value}, ...]")
     pts = grid_points(grid) if grid is not None else [dict(p) for p in points]
@@ -241,9 +241,7 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
     for p in pts:
         if list(p) != params:
             raise ParameterError("sweep: every point must set the same parameters")
-    for name in params:  # unknown or bound names: an error with a suggestion, before any work
-        if name not in model.defaults:
-            model.parameter_vector({name: 0.0})
+    model.check_free_parameters(params)  # before any work
     specs = resolve_metrics(model, metrics)
     metric_names = list(specs)
     if backend not in ("process", "thread", "serial"):

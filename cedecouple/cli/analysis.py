@@ -4,7 +4,7 @@
 
     cedecouple sensitivity FILE --wrt NAME[,NAME...] [--metric NAME ...] [--set NAME=VALUE ...] [--json OUT]
     cedecouple sweep FILE --param NAME=START:STOP:N[:log] [--param ...] [--metric NAME ...] --out results.csv
-                     [--plot OUT.png] [--threads N] [--backend process|thread|serial]
+                     [--plot OUT.png] [--workers N] [--backend process|thread|serial] [--threads N]
                      [--scheduler local|ADDRESS] [--resume]
     cedecouple optimize FILE [FILE ...] --vary NAME=LO:HI [--vary ...] --minimize METRIC
                      [--subject-to "METRIC <= VALUE" ...] [--each NAME=V1,V2] [--worst-case | --weights W,...]
@@ -19,16 +19,15 @@ from __future__ import annotations
 import sys
 
 
-from .common import (CliError, add_run_arguments, compile_system, load_system, parse_sets,
-                  prepare, simulate_args, write_json)
+from .common import (CliError, add_run_arguments, check_parameter, compile_system, load_system,
+                     parse_sets, prepare, simulate_args, write_json)
 from ..core.units import UnitError, to_si
 
 __all__ = ["add_sensitivity", "add_sweep", "add_optimize"]
 
 
 def _value(model, name, text, what):
-    if name not in model.free_params:
-        parse_sets(model, [f"{name}=0"])  # raises naming the parameter, with a suggestion
+    check_parameter(model, name, what.split()[0])
     try:
         return float(to_si(text, model.free_params[name].decl.unit, what=what))
     except UnitError as err:
@@ -64,8 +63,7 @@ def run_sensitivity(args) -> int:
     system, model, params = prepare(args)
     wrt = [w.strip() for item in args.wrt for w in item.split(",") if w.strip()]
     for w in wrt:
-        if w not in model.free_params:
-            parse_sets(model, [f"{w}=0"])
+        check_parameter(model, w, "--wrt")
     S = model.sensitivities(metrics=args.metrics, wrt=wrt, params=params, **_sim_args(system, args))
     if args.json:
         write_json(args.json, {"model": model.name, "file": str(args.file), **S.to_dict(),
@@ -99,10 +97,13 @@ def add_sweep(sub) -> None:
     p.add_argument("--out", required=True, metavar="results.csv", help="CSV file, one row per point")
     p.add_argument("--plot", metavar="OUT.png", help="line plot (one parameter) or heat map (two)")
     p.add_argument("--plot-metric", metavar="NAME", help="metric to plot (default: the first)")
-    p.add_argument("--threads", type=int, default=1, metavar="N", help="number of workers")
-    p.add_argument("--backend", choices=("process", "thread", "serial"), default="process",
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="number of workers of the --backend (default 1: in this process)")
+    p.add_argument("--backend", choices=("process", "thread", "serial"),
                    help="workers: forked processes (default; CasADi holds Python's lock while it "
                         "integrates, so threads overlap little), threads, or none")
+    p.add_argument("--threads", type=int, metavar="N",
+                   help="N worker threads: the same as --backend thread --workers N")
     p.add_argument("--scheduler", metavar="local|ADDRESS",
                    help="run on Dask: 'local' starts a LocalCluster, else a scheduler address "
                         "(needs pip install \"cedecouple[dask]\")")
@@ -111,22 +112,30 @@ def add_sweep(sub) -> None:
     p.set_defaults(func=run_sweep)
 
 
+def _workers(args) -> tuple[str, int]:
+    """(backend, workers) from --backend, --workers and --threads."""
+    if args.threads is None:
+        return args.backend or "process", args.workers
+    if args.backend not in (None, "thread"):
+        raise CliError(f"--threads runs worker threads; it contradicts --backend {args.backend} "
+                       "(use --workers N with --backend)")
+    return "thread", args.threads
+
+
 def run_sweep(args) -> int:
     from ..analysis.sweep import sweep
     system, model, fixed = prepare(args)
     grid = dict(_range(model, t) for t in args.params)
-    sim = _sim_args(system, args)
+    backend, workers = _workers(args)
+    options = dict(metrics=args.metrics, workers=workers, backend=backend, scheduler=args.scheduler,
+                   out=args.out, resume=args.resume, progress=not args.no_progress,
+                   **_sim_args(system, args))
     if fixed:
         # fixed values enter every point; they are not columns of the grid
-        points = [{**fixed, **pt} for pt in _grid(grid)]
-        res = sweep(model, points=points, metrics=args.metrics, workers=args.threads,
-                    backend=args.backend, scheduler=args.scheduler, out=args.out, resume=args.resume,
-                    progress=not args.no_progress, **sim)
+        res = sweep(model, points=[{**fixed, **pt} for pt in _grid(grid)], **options)
         res.grid = grid
     else:
-        res = sweep(model, grid=grid, metrics=args.metrics, workers=args.threads, backend=args.backend,
-                    scheduler=args.scheduler, out=args.out, resume=args.resume,
-                    progress=not args.no_progress, **sim)
+        res = sweep(model, grid=grid, **options)
     print(f"{model.name}: {len(res)} points ({res.computed} computed, {len(res.failed)} failed) "
           f"in {res.wall_time:.3g} s -> {args.out}")
     for row in res.failed[:5]:

@@ -8,13 +8,13 @@ import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
 from ..errors import CedecoupleError, ParameterError, suggest
+from ..simulate.result import json_safe
 from ..core.expressions import ExpressionError, infer_dimension
 from ..core.units import DimensionError, UnitError, dimension_name, to_si, unit_dimension, unit_text
 
-__all__ = ["CliError", "load_system", "compile_system", "parse_sets", "simulate_args",
+__all__ = ["CliError", "load_system", "compile_system", "parse_sets", "check_parameter", "simulate_args",
            "write_json", "result_units", "plot_result", "add_run_arguments", "prepare"]
 
 
@@ -56,20 +56,25 @@ def parse_sets(model, sets: list[str] | None) -> dict[str, float]:
             hint = (" (give FILE before --set, or end the list with --)"
                     if item.endswith((".yaml", ".yml")) else "")
             raise CliError(f"--set '{item}': expected NAME=VALUE, e.g. --set dead_time=10ms" + hint)
-        if name in model.dep_params:
-            fp = model.dep_params[name]
-            raise CliError(f"--set {name}: this parameter is bound to an expression of other "
-                           f"parameters ({fp.expr}); set those instead")
-        if name not in model.free_params:
-            raise CliError(f"--set {name}: the model has no parameter '{name}'."
-                           + suggest(name, model.parameter_names)
-                           + " Run 'cedecouple validate FILE --parameters' for the list")
+        check_parameter(model, name, "--set")
         decl = model.free_params[name].decl
         try:
             out[name] = to_si(value, decl.unit, what=f"--set {name}")
         except UnitError as err:
             raise CliError(str(err)) from None
     return out
+
+
+def check_parameter(model, name: str, option: str) -> None:
+    """Raise :class:`CliError` (naming ``option``) unless ``name`` is a free parameter."""
+    if name in model.free_params:
+        return
+    if name in model.dep_params:
+        raise CliError(f"{option} {name}: this parameter is bound to an expression of other "
+                       f"parameters ({model.dep_params[name].expr}); set those instead")
+    raise CliError(f"{option} {name}: the model has no parameter '{name}'."
+                   + suggest(name, model.parameter_names)
+                   + " Run 'cedecouple validate FILE --parameters' for the list")
 
 
 def simulate_args(system, args) -> dict[str, Any]:
@@ -93,29 +98,13 @@ def simulate_args(system, args) -> dict[str, Any]:
         raise CliError(str(err)) from None
 
 
-def _clean(obj):
-    """JSON-safe: NaN and infinities become null, numpy scalars plain numbers."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    if isinstance(obj, (int, str, bool)) or obj is None:
-        return obj
-    return str(obj)
-
-
 def write_json(path, data) -> Path:
     """Write JSON atomically (a temporary file then a rename), so a failure never leaves
     a half-written file or destroys an earlier one."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(_clean(data), fh, indent=2, allow_nan=False)
+        json.dump(json_safe(data), fh, indent=2, allow_nan=False)
         fh.write("\n")
     tmp.replace(path)
     return path

@@ -91,13 +91,7 @@ class CompiledModel:
         """Free parameter values (defaults, overridden by ``params``), checked."""
         p = dict(self.defaults)
         for key, value in (params or {}).items():
-            if key not in p:
-                if key in self.dep_params:
-                    raise ParameterError(
-                        f"parameter '{key}' is bound to an expression of other parameters "
-                        f"({self.dep_params[key].expr}); set those instead")
-                raise ParameterError(f"model '{self.name}' has no parameter '{key}'."
-                                     + suggest(key, list(p)))
+            self.check_free_parameters([key])
             try:
                 p[key] = float(value)
             except (TypeError, ValueError):
@@ -105,6 +99,20 @@ class CompiledModel:
         vec = np.array([p[n] for n in self.parameter_names], dtype=float)
         self.check_parameters(vec)
         return vec
+
+    def check_free_parameters(self, names, action: str = "set") -> None:
+        """Raise :class:`ParameterError` for the first name that is not a free parameter:
+        a bound one (``action`` those it is bound to instead) or an unknown one (with a
+        suggestion)."""
+        for name in names:
+            if name in self.free_params:
+                continue
+            if name in self.dep_params:
+                raise ParameterError(
+                    f"parameter '{name}' is bound to an expression of other parameters "
+                    f"({self.dep_params[name].expr}); {action} those instead")
+            raise ParameterError(f"model '{self.name}' has no parameter '{name}'."
+                                 + suggest(name, self.parameter_names))
 
     def all_parameters(self, pvec) -> dict[str, float]:
         """Every parameter value (free and bound), by flattened name."""

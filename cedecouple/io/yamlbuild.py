@@ -355,7 +355,7 @@ class SystemBuilder(NodeReader):
                 bad = _metric_key_line(mnode, str(err))
                 raise self.err(bad or line, key, _strip_metric(str(err))) from None
             for k in list(spec):
-                if (k in KINDS and KINDS[k][0] in ("variable", "event")) or k in ("of", "after"):
+                if (k in KINDS and KINDS[k].target in ("variable", "event")) or k in ("of", "after"):
                     if isinstance(spec[k], str):
                         spec[k] = _alias(self.system, spec[k].strip()) or spec[k].strip()
             self.system.metrics[mname] = spec

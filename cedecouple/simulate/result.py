@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import suggest
 
-__all__ = ["Result"]
+__all__ = ["Result", "json_safe"]
 
 _MAGIC = "# cedecouple-result "
 
@@ -74,7 +74,7 @@ class Result:
         """Write time and every variable as columns; metadata in a leading comment line."""
         path = Path(path)
         meta = {"model": self.model_name, "events": self.events, "parameters": self.parameters,
-                "stats": _jsonable(self.stats), "metrics": _jsonable(self.metrics),
+                "stats": json_safe(self.stats), "metrics": json_safe(self.metrics),
                 "units": self.units, "event_values": self.event_values}
         names = list(self.values)
         data = np.column_stack([self.t] + [self.values[n] for n in names])
@@ -113,15 +113,19 @@ class Result:
                 f"{self.t[-1]:g} s, {len(self.values)} variables)")
 
 
-def _jsonable(obj):
+def json_safe(obj):
+    """``obj`` made JSON-safe: NaN and infinities become None, numpy scalars and arrays
+    plain numbers and lists, mapping keys text, anything else its ``str``."""
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, (np.integer,)):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, np.ndarray)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, np.integer):
         return int(obj)
-    if isinstance(obj, (np.floating, float)):
-        return None if not np.isfinite(obj) else float(obj)
-    if isinstance(obj, (int, float, str, bool)) or obj is None:
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, (int, str)) or obj is None:
         return obj
     return str(obj)
