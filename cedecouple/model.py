@@ -79,6 +79,7 @@ class Model(CompiledModel):
         if self._simulator is None:
             self._simulator = Simulator(self)
         result = self._simulator.run(params, t_end, t_eval, rtol, atol, **options)
+        result.units = dict(self.units)
         if self.flat.metrics:
             from .analysis.metrics import evaluate_metrics
             result.metrics = evaluate_metrics(result, self.flat.metrics)

@@ -1,4 +1,4 @@
-"""Shared builders and data readers for the core tests (no fixtures with side effects)."""
+"""Shared builders, data readers and helpers for the tests (no fixtures with side effects)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from cedecouple import System
-from cedecouple.library import Fixed, Mass, Spring, SpringDamper
+from cedecouple.analysis.metrics import evaluate_metric, parse_metric
+from cedecouple.library import (Damper, Fixed, KelvinVoigtStop, Mass, RelativePositionSensor,
+                                Spring, SpringDamper, ThresholdSensor, TrapezoidalDrive)
 
 DATA = Path(__file__).parent / "data"
 
@@ -43,4 +45,33 @@ def mass_spring_chain(n: int, damped: bool = False, name: str = "chain") -> Syst
         s.connect(prev, f"spring{i}.flange_a")
         s.connect(f"spring{i}.flange_b", f"mass{i}.flange_a")
         prev = f"mass{i}.flange_b"
+    return s
+
+
+def value_of(result, spec) -> float:
+    """A metric spec (a mapping such as ``{"max": "mass.s"}``) evaluated on a Result."""
+    return evaluate_metric(parse_metric("metric", spec), result)
+
+
+def triggered_stop_system():
+    """A drive pushes a mass through a spring onto a Kelvin-Voigt stop; a sensor on the
+    spring deflection triggers the braking. Exercises time events, a state event and a
+    switch (the stop's first touch)."""
+    s = System("triggered_stop")
+    s.parameter("dead_time", 0.02, unit="s")
+    s.add("drive", TrapezoidalDrive(a=5.0, d=9.0, v_cruise=1.0,
+                                    dead_time=s.parameter_symbols["dead_time"]))
+    s.add("spring", Spring(c=400.0))
+    s.add("damper", Damper(d=4.0))
+    s.add("mass", Mass(m=0.5))
+    s.add("stop", KelvinVoigtStop(k=2e4, c=30.0))
+    s.add("wall", Fixed(s0=0.12))
+    s.add("rel", RelativePositionSensor())
+    s.add("sensor", ThresholdSensor(threshold=-0.03, direction="falling"))
+    for a, b in [("drive.flange", "spring.flange_a"), ("spring.flange_b", "mass.flange_a"),
+                 ("drive.flange", "damper.flange_a"), ("damper.flange_b", "mass.flange_a"),
+                 ("mass.flange_b", "stop.flange_a"), ("wall.flange", "stop.flange_b"),
+                 ("drive.flange", "rel.flange_a"), ("mass.flange_a", "rel.flange_b"),
+                 ("rel.s_rel", "sensor.u"), ("sensor.fired_at", "drive.trigger")]:
+        s.connect(a, b)
     return s

@@ -6,7 +6,9 @@ from pathlib import Path
 
 import pytest
 
+import cedecouple as cd
 from cedecouple.cli.main import main
+from cedecouple.io.yamlio import simulation_options
 
 OSC = str(Path(__file__).resolve().parent.parent / "models" / "examples" / "oscillator.yaml")
 
@@ -44,15 +46,42 @@ def test_sweep_command_writes_rows_and_a_heat_map(tmp_path):
     assert len(list(csv.DictReader(open(out)))) == 6
 
 
+def _optimize(out, bound):
+    return main(["optimize", OSC, "--vary", "stiffness=50:1000", "--minimize", "final_position",
+                 "--subject-to", f"peak_wall_force <= {bound}", "--json", str(out),
+                 "--quiet-solver", "--max-iter", "40"])
+
+
 def test_optimize_command_reports_and_writes_json(tmp_path, capsys):
     out = tmp_path / "o.json"
-    # the softest spring that keeps the wall force below 3 N: a binding constraint
-    code = main(["optimize", OSC, "--vary", "stiffness=50:1000", "--minimize", "final_position",
-                 "--subject-to", "peak_wall_force <= 3", "--json", str(out), "--quiet-solver",
-                 "--max-iter", "40"])
+    # the stiffness that leaves the mass lowest after 2 s, with the wall force below 3 N
+    assert _optimize(out, 3) == 0
     data = json.loads(out.read_text())
     assert set(data) >= {"optimum", "metrics", "initial", "iterations", "status"}
-    assert code == (0 if data["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level") else 1)
+    assert data["status"] == "Solve_Succeeded"
+    assert "status: Solve_Succeeded" in capsys.readouterr().out
+    k = data["optimum"]["stiffness"]
+    at = data["metrics"]["oscillator"]
+    assert 50 < k < 1000 and at["peak_wall_force"] <= 3
+    # checked by independent simulations: the reported value, and a local minimum in k
+    system = cd.load(OSC)
+    model = system.compile()
+    options = simulation_options(system)
+
+    def final_position(stiffness):
+        return model.simulate(params={"stiffness": stiffness}, **options).metrics["final_position"]
+
+    assert final_position(k) == pytest.approx(at["final_position"], rel=1e-9)
+    assert final_position(k) < min(final_position(0.99 * k), final_position(1.01 * k))
+
+
+def test_optimize_command_exits_1_when_the_request_is_infeasible(tmp_path, capsys):
+    out = tmp_path / "o.json"
+    # even the softest spring pulls 50 N/m * 10 mm = 0.5 N on the wall at release
+    assert _optimize(out, 0.1) == 1
+    data = json.loads(out.read_text())
+    assert data["status"] not in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert data["metrics"]["oscillator"]["peak_wall_force"] > 0.1
     assert "status:" in capsys.readouterr().out
 
 

@@ -64,7 +64,7 @@ def test_drive_profile_closed_form_values():
 def test_sensor_event_is_located_on_the_trajectory():
     m = pushed_mass()
     r = m.simulate(t_end=0.6, n_out=601, **TOL)
-    t_ev = r.events["pushed_mass" and "sensor.fired"]
+    t_ev = r.events["sensor.fired"]
     assert t_ev is not None and 0.05 < t_ev < 0.3
     at = r.event_values["sensor.fired"]
     # the relative position at the located time equals the threshold; its rate there is

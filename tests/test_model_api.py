@@ -1,6 +1,8 @@
 """Model-level behaviour: metric names checked at compile time, models without states,
 consistent algebraic initial values, saved results that keep units and event values."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -128,3 +130,27 @@ def test_an_integration_failure_names_the_time_reached_and_a_likely_cause():
     msg = str(err.value)
     assert "'stiff': integration failed after t = " in msg and "Likely cause" in msg
     assert "Integrator said" in msg
+
+
+def test_result_units_are_filled_from_python():
+    """Units are the model's (declared, else inferred from the expression), not the CLI's."""
+    from cedecouple.core.units import unit_dimension
+    s = cd.System("launch")
+    k = s.parameter("k", 100.0, unit="N/m")
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=k))
+    s.add("mass", Mass(m=2.0, v0=1.0))
+    s.connect("wall.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "mass.flange_a")
+    s.outputs["power"] = "spring.f * mass.v"
+    s.outputs["stiffness_times_time"] = "k * time"
+    r = s.compile().simulate(t_end=0.1, n_out=3)
+    assert (r.units["mass.s"], r.units["mass.v"], r.units["k"]) == ("m", "m/s", "N/m")
+    assert unit_dimension(r.units["power"]) == unit_dimension("W")
+    assert unit_dimension(r.units["stiffness_times_time"]) == unit_dimension("N*s/m")
+    examples = Path(__file__).resolve().parent.parent / "models" / "examples"
+    yaml = cd.load(examples / "oscillator.yaml").compile().simulate(t_end=0.05, n_out=3)
+    assert yaml.units["wall_force"] == "N"                              # declared
+    assert unit_dimension(yaml.units["energy"]) == unit_dimension("J")  # inferred
+    nested = cd.load(examples / "two_masses.yaml").compile()
+    assert unit_dimension(nested.units["upper.force"]) == unit_dimension("N")  # a subsystem's

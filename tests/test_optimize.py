@@ -7,12 +7,9 @@ from scipy.optimize import brentq
 import cedecouple as cd
 from cedecouple.library import Damper, Fixed, Mass, Spring
 from cedecouple.analysis.optimize import Scenario, optimize, parse_constraint
-from cedecouple.analysis.metrics import evaluate_metric, parse_metric
 
+from conftest import value_of
 
-def value_of(result, spec):
-    """A metric spec evaluated on a Result."""
-    return evaluate_metric(parse_metric("metric", spec), result)
 
 M, K, V0 = 1.0, 100.0, 1.0
 OPTS = dict(t_end=0.4, n_out=4001, rtol=1e-10, atol=1e-12)
@@ -62,11 +59,9 @@ def test_gradient_handed_to_ipopt_matches_differences(model):
     rm = model.simulate(params={"damper.d": 3.0 - h}, **OPTS)
     fd = (value_of(rp, SPECS["stroke"]) - value_of(rm, SPECS["stroke"])) / (2 * h)
     assert S.gradient["stroke"]["damper.d"] == pytest.approx(fd, rel=1e-4)
-    w = np.sqrt(K / M)
     dd = 1e-6  # and both agree with the closed form's derivative
     exact = (peak_stroke(3.0 + dd) - peak_stroke(3.0 - dd)) / (2 * dd)
     assert S.gradient["stroke"]["damper.d"] == pytest.approx(exact, rel=1e-3)
-    assert w > 0
 
 
 def test_infeasible_request_ends_with_a_clear_status(model):

@@ -3,40 +3,12 @@
 import pytest
 
 import cedecouple as cd
-from cedecouple.library import (Damper, Fixed, HuntCrossleyContact, KelvinVoigtStop, Mass,
-                                RelativePositionSensor, Spring, ThresholdSensor, TrapezoidalDrive)
-from cedecouple.analysis.metrics import evaluate_metric, parse_metric
+from cedecouple.library import Fixed, HuntCrossleyContact, Mass
 
+from conftest import triggered_stop_system, value_of
 
-def value_of(result, spec):
-    """A metric spec evaluated on a Result."""
-    return evaluate_metric(parse_metric("metric", spec), result)
 
 TOL = dict(rtol=1e-10, atol=1e-12)
-
-
-def triggered_stop_system():
-    """A drive pushes a mass through a spring onto a Kelvin-Voigt stop; a sensor on the
-    spring deflection triggers the braking. Exercises time events, a state event and a
-    switch (the stop's first touch)."""
-    s = cd.System("triggered_stop")
-    s.parameter("dead_time", 0.02, unit="s")
-    s.add("drive", TrapezoidalDrive(a=5.0, d=9.0, v_cruise=1.0,
-                                    dead_time=s.parameter_symbols["dead_time"]))
-    s.add("spring", Spring(c=400.0))
-    s.add("damper", Damper(d=4.0))
-    s.add("mass", Mass(m=0.5))
-    s.add("stop", KelvinVoigtStop(k=2e4, c=30.0))
-    s.add("wall", Fixed(s0=0.12))
-    s.add("rel", RelativePositionSensor())
-    s.add("sensor", ThresholdSensor(threshold=-0.03, direction="falling"))
-    for a, b in [("drive.flange", "spring.flange_a"), ("spring.flange_b", "mass.flange_a"),
-                 ("drive.flange", "damper.flange_a"), ("damper.flange_b", "mass.flange_a"),
-                 ("mass.flange_b", "stop.flange_a"), ("wall.flange", "stop.flange_b"),
-                 ("drive.flange", "rel.flange_a"), ("mass.flange_a", "rel.flange_b"),
-                 ("rel.s_rel", "sensor.u"), ("sensor.fired_at", "drive.trigger")]:
-        s.connect(a, b)
-    return s
 
 
 SPECS = {

@@ -7,13 +7,10 @@ import pytest
 
 import cedecouple as cd
 from cedecouple.library import Damper, Fixed, Mass, Spring
-from cedecouple.analysis.metrics import evaluate_metric, parse_metric
 from cedecouple.analysis.sweep import grid_points, parse_range, sweep
 
+from conftest import value_of
 
-def value_of(result, spec):
-    """A metric spec evaluated on a Result."""
-    return evaluate_metric(parse_metric("metric", spec), result)
 
 SPECS = {"x_end": {"final": "mass.s"}, "x_max": {"max": "mass.s"}}
 OPTS = dict(t_end=0.5, n_out=201, rtol=1e-9, atol=1e-11)

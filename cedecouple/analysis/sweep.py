@@ -232,15 +232,7 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
     sim_options: t_end, n_out, rtol, atol, ... as for :meth:`Model.simulate`.
     """
     from .metrics import resolve_metrics
-    if (grid is None) == (points is None):
-        raise ParameterError("sweep needs either grid={name: values} or points=[{name: value}, ...]")
-    pts = grid_points(grid) if grid is not None else [dict(p) for p in points]
-    if not pts:
-        raise ParameterError("sweep: no points")
-    params = list(pts[0])
-    for p in pts:
-        if list(p) != params:
-            raise ParameterError("sweep: every point must set the same parameters")
+    pts, params = _sweep_points(grid, points)
     model.check_free_parameters(params)  # before any work
     specs = resolve_metrics(model, metrics)
     metric_names = list(specs)
@@ -248,29 +240,8 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
         raise ParameterError(f"sweep: backend must be 'process', 'thread' or 'serial', got {backend!r}")
     if progress is None:
         progress = sys.stderr.isatty()
-    rows: dict[int, dict] = {}
-    path = Path(out) if out is not None else None
-    fieldnames = ["index"] + params + metric_names + ["error"]
-    if path is not None and resume and path.exists():
-        kept = _read_done(path, params, metric_names)
-        rows = {i: _typed(r, params, metric_names) for i, r in kept.items()}
-        # rewrite the finished rows (dropping a torn line), then append to that file
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "w", newline="", encoding="utf-8") as out_fh:
-            w = csv.DictWriter(out_fh, fieldnames=fieldnames)
-            w.writeheader()
-            for i in sorted(kept):
-                w.writerow(kept[i])
-        tmp.replace(path)
-        fh = open(path, "a", newline="", encoding="utf-8")
-        writer = csv.DictWriter(fh, fieldnames=fieldnames)
-    elif path is not None:
-        fh = open(path, "w", newline="", encoding="utf-8")
-        writer = csv.DictWriter(fh, fieldnames=fieldnames)
-        writer.writeheader()
-        fh.flush()
-    else:
-        fh = writer = None
+    csv_out = _RowFile(out, params, metric_names, resume)
+    rows = csv_out.open()
     todo = [(i, p) for i, p in enumerate(pts) if i not in rows]
     bar = _Progress(len(todo), progress)
     wall = time.perf_counter()
@@ -278,9 +249,7 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
     def accept(index, res):
         row = {"index": index, **pts[index], **res["metrics"], "error": res["error"]}
         rows[index] = row
-        if writer is not None:
-            writer.writerow({k: (_fmt(v) if k != "error" else v) for k, v in row.items()})
-            fh.flush()
+        csv_out.write(row)
         bar.step()
 
     try:
@@ -290,34 +259,102 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
             for i, p in todo:
                 accept(i, _evaluate(model, specs, p, sim_options))
         elif backend == "thread":
-            from concurrent.futures import ThreadPoolExecutor
-            from ..simulate.simulator import Simulator
-            local = __import__("threading").local()
-
-            def run(item):
-                i, p = item
-                if not hasattr(local, "model"):  # one simulator (integrator set) per thread
-                    local.model = _ThreadModel(model, Simulator(model))
-                return i, _evaluate(local.model, specs, p, sim_options)
-
-            with ThreadPoolExecutor(workers) as ex:
-                for i, res in ex.map(run, todo):
-                    accept(i, res)
+            _run_threads(model, workers, todo, specs, sim_options, accept)
         else:
-            import multiprocessing as mp
-            if "fork" not in mp.get_all_start_methods():
-                raise ParameterError("backend='process' needs fork (Linux, macOS); use 'thread'")
-            _WORKER.update(model=model, specs=specs, options=sim_options)
-            ctx = mp.get_context("fork")
-            chunk = max(1, len(todo) // (workers * 8))
-            with ctx.Pool(workers) as pool:
-                for i, res in pool.imap_unordered(_forked, todo, chunksize=chunk):
-                    accept(i, res)
+            _run_processes(model, workers, todo, specs, sim_options, accept)
     finally:
-        if fh is not None:
-            fh.close()
+        csv_out.close()
     return SweepResult(params, metric_names, list(rows.values()), grid, time.perf_counter() - wall,
                        computed=len(todo))
+
+
+def _sweep_points(grid, points) -> tuple[list[dict[str, float]], list[str]]:
+    """The points of a sweep and the names they set (the same in every point)."""
+    if (grid is None) == (points is None):
+        raise ParameterError("sweep needs either grid={name: values} or points=[{name: value}, ...]")
+    pts = grid_points(grid) if grid is not None else [dict(p) for p in points]
+    if not pts:
+        raise ParameterError("sweep: no points")
+    params = list(pts[0])
+    for p in pts:
+        if list(p) != params:
+            raise ParameterError("sweep: every point must set the same parameters")
+    return pts, params
+
+
+class _RowFile:
+    """The sweep's CSV (or nothing, for ``path=None``): one row per point, appended and
+    flushed as points finish. With ``resume``, the finished rows of an existing file are
+    kept (a torn last line dropped) and returned by :meth:`open`."""
+
+    def __init__(self, path, params, metric_names, resume: bool):
+        self.path = Path(path) if path is not None else None
+        self.params, self.metric_names, self.resume = list(params), list(metric_names), resume
+        self.fieldnames = ["index"] + self.params + self.metric_names + ["error"]
+        self.fh = self.writer = None
+
+    def open(self) -> dict[int, dict]:
+        """Open the file for writing; the rows already done (typed), by point index."""
+        if self.path is None:
+            return {}
+        if self.resume and self.path.exists():
+            kept = _read_done(self.path, self.params, self.metric_names)
+            # rewrite the finished rows (dropping a torn line), then append to that file
+            tmp = self.path.with_name(self.path.name + ".tmp")
+            with open(tmp, "w", newline="", encoding="utf-8") as out_fh:
+                w = csv.DictWriter(out_fh, fieldnames=self.fieldnames)
+                w.writeheader()
+                for i in sorted(kept):
+                    w.writerow(kept[i])
+            tmp.replace(self.path)
+            self.fh = open(self.path, "a", newline="", encoding="utf-8")
+            self.writer = csv.DictWriter(self.fh, fieldnames=self.fieldnames)
+            return {i: _typed(r, self.params, self.metric_names) for i, r in kept.items()}
+        self.fh = open(self.path, "w", newline="", encoding="utf-8")
+        self.writer = csv.DictWriter(self.fh, fieldnames=self.fieldnames)
+        self.writer.writeheader()
+        self.fh.flush()
+        return {}
+
+    def write(self, row: dict) -> None:
+        if self.writer is not None:
+            self.writer.writerow({k: (_fmt(v) if k != "error" else v) for k, v in row.items()})
+            self.fh.flush()
+
+    def close(self) -> None:
+        if self.fh is not None:
+            self.fh.close()
+
+
+def _run_threads(model, workers, todo, specs, sim_options, accept):
+    """A thread pool, one simulator (integrator set) per thread."""
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+    from ..simulate.simulator import Simulator
+    local = threading.local()
+
+    def run(item):
+        i, p = item
+        if not hasattr(local, "model"):
+            local.model = _ThreadModel(model, Simulator(model))
+        return i, _evaluate(local.model, specs, p, sim_options)
+
+    with ThreadPoolExecutor(workers) as ex:
+        for i, res in ex.map(run, todo):
+            accept(i, res)
+
+
+def _run_processes(model, workers, todo, specs, sim_options, accept):
+    """Forked worker processes that inherit the compiled model."""
+    import multiprocessing as mp
+    if "fork" not in mp.get_all_start_methods():
+        raise ParameterError("backend='process' needs fork (Linux, macOS); use 'thread'")
+    _WORKER.update(model=model, specs=specs, options=sim_options)
+    ctx = mp.get_context("fork")
+    chunk = max(1, len(todo) // (workers * 8))
+    with ctx.Pool(workers) as pool:
+        for i, res in pool.imap_unordered(_forked, todo, chunksize=chunk):
+            accept(i, res)
 
 
 class _ThreadModel:

@@ -11,11 +11,10 @@ from typing import Any
 
 from ..errors import CedecoupleError, ParameterError, suggest
 from ..simulate.result import json_safe
-from ..core.expressions import ExpressionError, infer_dimension
-from ..core.units import DimensionError, UnitError, dimension_name, to_si, unit_dimension, unit_text
+from ..core.units import UnitError, dimension_name, to_si, unit_dimension
 
 __all__ = ["CliError", "load_system", "compile_system", "parse_sets", "check_parameter", "simulate_args",
-           "write_json", "result_units", "plot_result", "add_run_arguments", "prepare"]
+           "write_json", "metric_units", "plot_result", "add_run_arguments", "prepare"]
 
 
 class CliError(CedecoupleError, ValueError):
@@ -110,50 +109,10 @@ def write_json(path, data) -> Path:
     return path
 
 
-def _system_at(system, prefix: str):
-    cur = system
-    for part in [p for p in prefix.split(".") if p]:
-        cur = cur.components.get(part, cur)
-    return cur
-
-
-def result_units(model, system=None) -> dict[str, str]:
-    """The unit of every variable, output and parameter of a model, by flat name.
-
-    Output units are the declared ones (``unit:`` in YAML) or inferred from the
-    expression; "" where unknown."""
-    fm = model.flat
-    units = {n: v.unit for n, v in fm.variables.items()}
-    units.update({n: p.decl.unit for n, p in fm.parameters.items()})
-    units.update({n: "s" for n in fm.events})
-    dims = {n: unit_dimension(u) for n, u in units.items()}
-    for name, (prefix, spec) in fm.outputs.items():
-        rel = name[len(prefix):]
-        declared = None
-        if system is not None:
-            declared = getattr(_system_at(system, prefix), "output_units", {}).get(rel)
-        if declared:
-            units[name] = declared
-        elif isinstance(spec, str):
-            local = {"time": unit_dimension("s")}
-            local.update({n[len(prefix):]: d for n, d in dims.items() if n.startswith(prefix)})
-            try:
-                units[name] = unit_text(infer_dimension(spec, local))
-            except (DimensionError, ExpressionError):
-                units[name] = ""
-        else:
-            units[name] = ""
-        dims[name] = unit_dimension(units[name])
-    return units
-
-
 def metric_units(model, units: dict[str, str]) -> dict[str, str]:
-    """The unit of each metric: seconds for ``event``, else the unit of what it reduces."""
-    from ..analysis.metrics import parse_metrics
-    out = {}
-    for name, m in parse_metrics(model.flat.metrics).items():
-        out[name] = "s" if m.kind == "event" else units.get(m.of or "", "")
-    return out
+    """The unit of each of the model's metrics, from the units of what it reduces."""
+    from ..analysis.metrics import metric_unit, parse_metrics
+    return {name: metric_unit(m, units) for name, m in parse_metrics(model.flat.metrics).items()}
 
 
 def _label(name: str, unit: str) -> str:

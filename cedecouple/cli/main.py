@@ -30,7 +30,7 @@ from ..errors import CedecoupleError
 
 from .analysis import add_optimize, add_sensitivity, add_sweep
 from .common import (CliError, _default_plot_names, _fmt, add_run_arguments, compile_system, load_system,
-                     metric_units, plot_result, prepare, result_units, simulate_args, write_json)
+                     metric_units, plot_result, prepare, simulate_args, write_json)
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
@@ -56,9 +56,8 @@ def run_simulate(args) -> int:
     system, model, params = prepare(args)
     kwargs = simulate_args(system, args)
     result = model.simulate(params=params, **kwargs)
-    units = result_units(model, system)
+    units = result.units  # model.units: declared or inferred once per model
     m_units = metric_units(model, units)
-    result.units = units  # kept with the CSV once Result persists units (see plot)
     if args.csv:
         result.to_csv(args.csv)
     if args.json:
@@ -122,7 +121,7 @@ def run_validate(args) -> int:
     print(f"  metrics: {', '.join(model.flat.metrics) or 'none'}")
     print(f"  events: {', '.join(model.event_names) or 'none'}")
     if args.parameters:
-        units = result_units(model, system)
+        units = model.units
         w = max((len(n) for n in model.parameter_names), default=0)
         print("  parameters:")
         for n in model.parameter_names:

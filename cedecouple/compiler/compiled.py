@@ -75,6 +75,15 @@ class CompiledModel:
 
     # -- layout -------------------------------------------------------------------
     @property
+    def units(self) -> dict[str, str]:
+        """The unit of every variable, output, parameter and event by flat name ("" where
+        unknown), inferred once (:func:`~cedecouple.compiler.variable_units.variable_units`)."""
+        if getattr(self, "_units", None) is None:
+            from .variable_units import variable_units
+            self._units = variable_units(self.flat)
+        return self._units
+
+    @property
     def n_states(self) -> int:
         return len(self.state_names)
 

@@ -101,6 +101,7 @@ class FlatModel:
     port_decls: dict[str, Any] = field(default_factory=dict)
     connection_sets: list[list[str]] = field(default_factory=list)
     outputs: dict[str, Any] = field(default_factory=dict)
+    output_units: dict[str, str] = field(default_factory=dict)  # declared ones, by flat name
     metrics: dict[str, Any] = field(default_factory=dict)
     source: str | None = None
     builder: Any = None  # System.builder: rebuilds the system in a worker process
@@ -145,6 +146,8 @@ def _collect_outputs(sys: System, prefix: str, fm: FlatModel) -> None:
             _collect_outputs(comp, prefix + cname + ".", fm)
     for name, spec in sys.outputs.items():
         fm.outputs[prefix + name] = (prefix, spec)
+        if sys.output_units.get(name):
+            fm.output_units[prefix + name] = sys.output_units[name]
     for name, spec in sys.metrics.items():
         fm.metrics[prefix + name] = (prefix, spec)
 

@@ -60,6 +60,7 @@ class System:
         self.parameter_values: dict[str, Any] = {}
         self.exposed_ports: dict[str, str] = {}
         self.outputs: dict[str, Any] = {}
+        self.output_units: dict[str, str] = {}  # declared unit of an output, by name
         self.metrics: dict[str, Any] = {}
         self.source: str | None = None  # where the system was described (YAML file)
         #: a picklable function returning this system anew (set by the YAML loader), so
