@@ -31,6 +31,21 @@ class Model(CompiledModel):
         super().__init__(**fields)
         self._simulator = None
         self.metrics = self._checked_metrics()
+        #: top-level signal inputs (System.input): parameters whose value is set while the
+        #: model runs; without a signal they keep their start values (``defaults``)
+        self.input_names = [n for n, fp in self.free_params.items() if fp.decl.is_input]
+        self.bound_inputs: dict = {}
+        self._with_inputs: tuple | None = None
+
+    def with_inputs(self, signals: dict) -> "Model":
+        """A copy of this model whose inputs follow ``signals``: ``{name: function of the
+        CasADi time symbol, number, or table (times [s], values)}``; tables are linear
+        between their points and held outside them. See :mod:`cedecouple.simulate.inputs`."""
+        from .simulate.inputs import bind_inputs
+        key = tuple((n, id(s)) for n, s in signals.items())
+        if self._with_inputs is None or self._with_inputs[0] != key:
+            self._with_inputs = (key, bind_inputs(self, signals), signals)
+        return self._with_inputs[1]
 
     def _checked_metrics(self):
         """The declared metrics as Metric objects, their names checked now (at compile
@@ -63,14 +78,19 @@ class Model(CompiledModel):
         return sweep(self, grid=grid, points=points, metrics=metrics, **options)
 
     def simulate(self, params: dict[str, float] | None = None, t_end: float | None = None,
-                 t_eval=None, rtol: float = 1e-8, atol: float = 1e-10, **options: Any):
+                 t_eval=None, rtol: float = 1e-8, atol: float = 1e-10, inputs: dict | None = None,
+                 **options: Any):
         """Simulate and return a :class:`~cedecouple.simulate.result.Result`.
 
         params: free parameter values by flattened name (SI); the rest keep defaults.
         t_end [s] with an output grid of ``n_out`` points (default 501), or ``t_eval``
         (increasing times [s], first one the start time). ``rtol``, ``atol``: integrator
-        tolerances. Options: see :data:`cedecouple.simulate.simulator.SIMULATE_OPTIONS`.
+        tolerances. ``inputs``: signals of the model's inputs, as for :meth:`with_inputs`
+        (inputs not given keep their start values). Options: see
+        :data:`cedecouple.simulate.simulator.SIMULATE_OPTIONS`.
         """
+        if inputs:
+            return self.with_inputs(inputs).simulate(params, t_end, t_eval, rtol, atol, **options)
         from .simulate.simulator import SIMULATE_OPTIONS, Simulator
         for key in options:
             if key not in SIMULATE_OPTIONS:

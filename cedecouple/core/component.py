@@ -61,6 +61,9 @@ class Parameter:
         self.positive = positive
         self.nonnegative = nonnegative
         self.name = ""
+        #: True for a top-level signal input (:meth:`cedecouple.System.input`): a value
+        #: that another tool (or a function of time, a table) sets while the model runs
+        self.is_input = False
 
     def __set_name__(self, owner, name):
         self.name = name

@@ -13,9 +13,10 @@ from typing import Any
 import casadi as ca
 
 from .component import Component, Parameter, _check_value
+from .ports import RealOutput
 from ..errors import ModelError, PortConnectionError, suggest
 
-__all__ = ["System", "register_pipeline"]
+__all__ = ["System", "SignalSource", "register_pipeline"]
 
 #: The later stages, registered by :mod:`cedecouple.model` when the package is imported:
 #: ``compile`` (System -> Model) and ``flatten`` (System -> FlatModel). The core never
@@ -34,6 +35,17 @@ def _check_name(kind: str, name: str) -> None:
     if not name or not set(name) <= _NAME_CHARS or name[0].isdigit():
         raise ModelError(f"{kind} name '{name}' must be a Python-style identifier "
                          "(letters, digits and underscores, not starting with a digit)")
+
+
+class SignalSource(Component):
+    """The signal of a top-level input (:meth:`System.input`): ``y = u``, where ``u`` is
+    bound to the input's symbol."""
+
+    u = Parameter(0.0, unit="", doc="the input's value (any dimension)")
+    y = RealOutput("the input's signal")
+
+    def equations(self, x):
+        return {"y = input": x.y.u - x.u}
 
 
 class System:
@@ -61,6 +73,7 @@ class System:
         self.exposed_ports: dict[str, str] = {}
         self.outputs: dict[str, Any] = {}
         self.output_units: dict[str, str] = {}  # declared unit of an output, by name
+        self.inputs: dict[str, str] = {}  # input name -> its signal port (name.y)
         self.metrics: dict[str, Any] = {}
         self.source: str | None = None  # where the system was described (YAML file)
         #: a picklable function returning this system anew (set by the YAML loader), so
@@ -80,6 +93,27 @@ class System:
         self.parameter_symbols[name] = sym
         if default is not None:
             self.parameter_values[name] = _check_value(self.name, name, default)
+        return sym
+
+    def input(self, name: str, start: float = 0.0, unit: str = "1", doc: str = ""):
+        """Declare a top-level signal input and return its symbol.
+
+        The input is a parameter marked as an input (so it stays symbolic and its value is
+        set while the model runs: by another tool through an FMU, or by ``inputs=`` of
+        :meth:`cedecouple.Model.simulate` as a function of time or a table) and the
+        signal port ``name`` (or ``name.y``) to connect to a component's input. ``start``
+        is its value when nothing drives it, in SI units of ``unit``. Its time
+        derivative is not known to the model: to impose a motion, give the position and
+        the velocity as two inputs (:class:`~cedecouple.library.PrescribedMotion`).
+        """
+        sym = self.parameter(name, float(start), unit=unit, doc=doc)
+        self.parameters[name].is_input = True
+        try:
+            self.add(name, SignalSource(u=sym))
+        except ModelError:
+            del self.parameters[name], self.parameter_symbols[name], self.parameter_values[name]
+            raise
+        self.inputs[name] = f"{name}.y"
         return sym
 
     def add(self, name: str, component: Component | System, params: dict[str, Any] | None = None):
@@ -133,6 +167,8 @@ class System:
         """The port declaration behind a dotted path; raise naming the offender."""
         comp_name, _, port_name = path.partition(".")
         if not port_name:
+            if comp_name in self.inputs:
+                return self.port(self.inputs[comp_name])
             if comp_name in self.exposed_ports:
                 return self.port(self.exposed_ports[comp_name])
             raise PortConnectionError(f"system '{self.name}': '{path}' is not a port path; "
@@ -160,7 +196,7 @@ class System:
         """The leaf port's dotted path relative to this system (following exposed ports)."""
         comp_name, _, port_name = path.partition(".")
         if not port_name:
-            return self.resolve_port(self.exposed_ports[comp_name])
+            return self.resolve_port(self.inputs.get(comp_name) or self.exposed_ports[comp_name])
         comp = self.components[comp_name]
         if isinstance(comp, System):
             return comp_name + "." + comp.resolve_port(comp.exposed_ports[port_name])

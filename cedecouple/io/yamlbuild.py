@@ -29,7 +29,7 @@ from .yamlvalues import ValueReader, _plain_number, _unit_part
 __all__ = ["SystemBuilder", "SIMULATION_KEYS", "TOP_KEYS"]
 
 #: top-level keys of a system file
-TOP_KEYS = ("name", "doc", "parameters", "components", "subsystems", "connections", "expose",
+TOP_KEYS = ("name", "doc", "parameters", "inputs", "components", "subsystems", "connections", "expose",
             "ports", "outputs", "metrics", "simulation")
 #: keys of the ``simulation`` section -> unit ("" for counts and tolerances)
 SIMULATION_KEYS = {"t_end": "s", "dt": "s", "n_out": "", "rtol": "", "atol": "", "event_dt": "s",
@@ -37,6 +37,7 @@ SIMULATION_KEYS = {"t_end": "s", "dt": "s", "n_out": "", "rtol": "", "atol": "",
 _PARAM_KEYS = ("value", "unit", "doc", "min", "max", "positive", "nonnegative")
 _SUBSYSTEM_KEYS = ("file", "parameters", "doc")
 _OUTPUT_KEYS = ("expr", "unit", "doc")
+_INPUT_KEYS = ("start", "unit", "doc")
 
 
 def _show(path: Path) -> str:
@@ -76,6 +77,8 @@ class SystemBuilder(NodeReader):
                 del top[section]
         if "parameters" in top:
             self.parameters(top["parameters"])
+        if "inputs" in top:
+            self.inputs(top["inputs"])
         for section in top:  # components and subsystems in the order of the file
             if section == "components":
                 self.components(top["components"])
@@ -159,6 +162,41 @@ class SystemBuilder(NodeReader):
             elif pname not in self.values.param_dims:
                 self.values.param_dims[pname] = None
                 self.values.unknown_unit.add(pname)
+
+    def inputs(self, node: Node):
+        """``name: {start: 0 m, unit: m, doc: ...}`` (or ``name: 0 m``): top-level signal
+        inputs, connected by their name (``[mount_s, motion.s]``)."""
+        entries = self.expect_map(node, "inputs", "a mapping name -> {start, unit, doc}")
+        for iname, inode in entries.items():
+            key = f"inputs.{iname}"
+            line = node.key_lines[iname]
+            self.check_identifier(line, key, "input", iname)
+            spec = {"start": inode} if inode.kind != "map" else inode.value
+            if inode.kind == "map":
+                self.check_keys(inode, _INPUT_KEYS, key, "an input")
+            unit = None
+            if "unit" in spec:
+                try:
+                    unit = parse_unit(str(spec["unit"].value)).si_text
+                except UnitError as err:
+                    raise self.err(spec["unit"].line, key + ".unit", str(err)) from None
+            snode = spec.get("start")
+            if unit is None and snode is not None and isinstance(snode.value, str) \
+                    and is_quantity(snode.value) and _unit_part(snode.value):
+                unit = parse_unit(_unit_part(snode.value)).si_text  # "0 m" declares m
+            start = 0.0
+            if snode is not None and snode.value is not None:
+                start = self.values.value(snode, unit, key + (".start" if inode.kind == "map" else ""),
+                                          {}, {})
+                if isinstance(start, ca.SX):
+                    raise self.err(snode.line, key, "the start value of an input must be a number")
+            doc = str(spec["doc"].value) if "doc" in spec and spec["doc"].value is not None else ""
+            try:
+                self.system.input(iname, float(start), unit=unit or "1", doc=doc)
+            except CedecoupleError as err:
+                raise self.err(line, key, str(err)) from None
+            self.values.param_dims[iname] = unit_dimension(unit or "1")
+            self.lines[("inputs", iname)] = line
 
     # -- components -------------------------------------------------------------------
     def new_name(self, line, key, kind, name):

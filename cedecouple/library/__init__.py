@@ -1,6 +1,7 @@
 """The component library."""
 
 from .translational import (ConstantForce, Damper, Fixed, Force, ForceSensor, Mass, Position,
+                            PrescribedMotion,
                             PositionSensor, RelativePositionSensor, Spring, SpringDamper)
 from .drive import TrapezoidalDrive
 from .sensors import Constant, ThresholdSensor
@@ -14,5 +15,5 @@ __all__ = [
     "HydraulicCylinder", "Orifice", "AdiabaticGasChamber", "PressureSource", "ChevronSpring",
     "TrapezoidalDrive", "ThresholdSensor", "Constant",
     "Mass", "Spring", "Damper", "SpringDamper", "Fixed", "Force", "ConstantForce", "Position",
-    "ForceSensor", "PositionSensor", "RelativePositionSensor",
+    "PrescribedMotion", "ForceSensor", "PositionSensor", "RelativePositionSensor",
 ]

@@ -14,11 +14,11 @@ import casadi as ca
 
 from ..core.component import Component, Option, Parameter, State, Variable
 from ..errors import ModelError
-from ..core.ports import Flange, RealOutput
+from ..core.ports import Flange, RealInput, RealOutput
 
 __all__ = [
     "Mass", "Spring", "Damper", "SpringDamper", "Fixed", "Force", "ConstantForce",
-    "Position", "ForceSensor", "PositionSensor", "RelativePositionSensor",
+    "Position", "PrescribedMotion", "ForceSensor", "PositionSensor", "RelativePositionSensor",
 ]
 
 
@@ -162,6 +162,22 @@ class Position(Component):
 
     def equations(self, x):
         return {"flange.s = s0 + s_ref(t)": x.flange.s - (x.s0 + ca.SX(x.options["function"](x.time)))}
+
+
+class PrescribedMotion(Component):
+    """Motion source driven by signals: flange.s = s [m], flange.v = v [m/s].
+
+    Both the position and the velocity are inputs (top-level inputs of an exported FMU,
+    or signals of other components): the model never differentiates a signal, so a
+    source that needs ``v`` gets it as its own signal. They should agree (v = ds/dt).
+    """
+
+    s = RealInput("imposed position [m]", unit="m")
+    v = RealInput("imposed velocity [m/s]", unit="m/s")
+    flange = Flange("driven flange")
+
+    def equations(self, x):
+        return {"flange.s = s": x.flange.s - x.s.u, "flange.v = v": x.flange.v - x.v.u}
 
 
 class ForceSensor(Component):

@@ -1,0 +1,129 @@
+"""Top-level signal inputs: declared in Python and YAML, driven by functions of time or
+tables, checked against a closed form and against the full model they were cut from."""
+
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import cedecouple as cd
+from cedecouple.errors import ParameterError, PortConnectionError
+from cedecouple.io.yamlio import YamlError, loads
+from cedecouple.library import Mass, PrescribedMotion, Spring
+
+ROOT = Path(__file__).resolve().parents[1]
+M, K, A, W = 0.5, 200.0, 0.01, 7.0  # kg, N/m, m, rad/s
+W0 = np.sqrt(K / M)
+
+
+def base_driven_oscillator():
+    """A mass on a spring whose other end follows the input motion (s, v)."""
+    s = cd.System("driven")
+    s.input("base_s", 0.0, unit="m", doc="base position")
+    s.input("base_v", 0.0, unit="m/s", doc="base velocity")
+    s.add("base", PrescribedMotion())
+    s.add("spring", Spring(c=K))
+    s.add("mass", Mass(m=M))
+    s.connect("base_s", "base.s")
+    s.connect("base_v.y", "base.v")
+    s.connect("base.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "mass.flange_a")
+    return s.compile()
+
+
+def closed_form(t):
+    """x'' + w0^2 x = w0^2 A sin(w t) from rest at 0."""
+    return A * W0 ** 2 / (W0 ** 2 - W ** 2) * (np.sin(W * t) - W / W0 * np.sin(W0 * t))
+
+
+@pytest.fixture(scope="module")
+def oscillator():
+    return base_driven_oscillator()
+
+
+def test_inputs_are_listed_with_unit_and_start(oscillator):
+    assert oscillator.input_names == ["base_s", "base_v"]
+    assert oscillator.free_params["base_v"].decl.unit == "m/s"
+    assert oscillator.defaults["base_s"] == 0.0
+
+
+def test_input_functions_of_time_match_the_closed_form(oscillator):
+    t = np.linspace(0, 2.0, 401)
+    r = oscillator.simulate(t_eval=t, rtol=1e-10, atol=1e-12,
+                            inputs={"base_s": lambda t: A * ca.sin(W * t),
+                                    "base_v": lambda t: A * W * ca.cos(W * t)})
+    assert np.max(np.abs(r["mass.s"] - closed_form(t))) < 1e-8
+    assert np.allclose(r["base.flange.s"], A * np.sin(W * t), atol=1e-15)
+
+
+def test_input_tables_are_linear_between_points(oscillator):
+    """A table of the same motion: the error is that of linear interpolation, O(h^2)."""
+    t = np.linspace(0, 2.0, 401)
+    errors = []
+    for n in (201, 801):
+        tt = np.linspace(0, 2.0, n)
+        r = oscillator.simulate(t_eval=t, inputs={"base_s": (tt, A * np.sin(W * tt)),
+                                                  "base_v": np.column_stack([tt, A * W * np.cos(W * tt)])})
+        errors.append(np.max(np.abs(r["mass.s"] - closed_form(t))))
+    assert errors[1] < errors[0] / 8  # second order: 16x smaller for 4x the points
+    assert errors[1] < 2e-6
+
+
+def test_an_input_without_signal_keeps_its_start_value(oscillator):
+    r = oscillator.simulate(params={"base_s": 0.02}, t_end=0.5)
+    # the base jumps to 2 cm at t = 0: the mass oscillates about it, from 0
+    assert np.allclose(r["mass.s"], 0.02 * (1 - np.cos(W0 * r.t)), atol=1e-7)
+
+
+def test_unknown_input_and_bad_tables_are_refused(oscillator):
+    with pytest.raises(ParameterError, match="no input 'base_x'.*base_s"):
+        oscillator.simulate(t_end=0.1, inputs={"base_x": 1.0})
+    with pytest.raises(ParameterError, match="strictly increasing"):
+        oscillator.simulate(t_end=0.1, inputs={"base_s": ([0.0, 0.0], [1.0, 2.0])})
+
+
+def test_input_names_clash_with_components():
+    s = cd.System("clash")
+    s.add("mass", Mass(m=1.0))
+    with pytest.raises(Exception, match="mass"):
+        s.input("mass")
+    assert "mass" not in s.parameters
+    s.input("u")
+    with pytest.raises(PortConnectionError):
+        s.connect("u", "mass.flange_a")
+
+
+def test_yaml_inputs_section():
+    text = """
+name: pushed
+inputs:
+  push: {start: 2 N, doc: force on the mass}
+  other: 0
+components:
+  mass: {type: Mass, m: 1 kg}
+  force: {type: Force, F: push}
+connections:
+  - [force.flange, mass.flange_a]
+"""
+    model = loads(text).compile()
+    assert model.input_names == ["push", "other"]
+    assert model.free_params["push"].decl.unit == "N"
+    r = model.simulate(t_end=1.0, inputs={"push": lambda t: 3.0 * t})
+    assert np.isclose(r["mass.s"][-1], 3.0 / 6.0, rtol=1e-7)  # s = t^3 / 2 for a = 3 t
+    with pytest.raises(YamlError, match=r"inputs.push.*'strat'"):
+        loads(text.replace("start: 2 N", "strat: 2 N"))
+
+
+def test_the_driven_effector_reproduces_the_full_model():
+    """The end-effector alone, its mount following the robot flange of the full paper
+    model, gives the same force on the mount (to 1e-2 of its peak) and the same metrics."""
+    full = cd.load(ROOT / "models/paper/hydraulic_small_object.yaml").compile()
+    driven = cd.load(ROOT / "models/examples/hydraulic_effector_driven.yaml").compile()
+    r = full.simulate(t_end=0.55, dt=1e-4)
+    rd = driven.simulate(t_eval=r.t, inputs={"mount_s": (r.t, r["robot.flange.s"]),
+                                             "mount_v": (r.t, r["robot.flange.v"])})
+    peak = np.max(np.abs(r["flange_force"]))
+    assert np.max(np.abs(rd["flange_force"] - r["flange_force"])) < 1e-2 * peak
+    assert rd.metrics["detection_time"] == pytest.approx(r.metrics["detection_time"], rel=1e-6)
+    assert rd.metrics["max_stroke"] == pytest.approx(r.metrics["max_stroke"], rel=1e-4)
