@@ -1,12 +1,13 @@
 """Design optimisation: a known optimum, the gradient IPOPT gets, an infeasible request."""
 
+import casadi as ca
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
 import cedecouple as cd
 from cedecouple.library import Damper, Fixed, Mass, Spring
-from cedecouple.analysis.optimize import Scenario, optimize, parse_constraint
+from cedecouple.analysis.optimize import Scenario, design_problem, optimize, parse_constraint
 
 from conftest import value_of
 
@@ -82,3 +83,38 @@ def test_constraint_parsing_and_bad_bounds(model):
     with pytest.raises(cd.ParameterError, match="damper.d"):
         optimize([Scenario(model, options=OPTS, metrics=SPECS)], vary={"damper.d": (2.0, 1.0)},
                  minimize="damping", log=False)
+
+
+def test_scaled_design_and_the_callback_jacobian_match_finite_differences(model):
+    """What IPOPT sees: the scaling of the design to [0, 1] (linear, and logarithmic over
+    two decades or more) and the Jacobian of objective and constraints that the callback
+    returns, against central differences of the same NLP functions (two scenarios, a
+    worst case with its epigraph variable, one constraint per scenario)."""
+    smooth = {"stroke": {"ks_max": "mass.s", "sharpness": 500.0}, "v_end": {"final": "mass.v"}}
+    options = dict(t_end=0.4, n_out=401, rtol=1e-11, atol=1e-13)
+    scenarios = [Scenario(model, params={"mass.m": m}, options=options, metrics=smooth)
+                 for m in (1.0, 1.5)]
+    pb = design_problem(scenarios, vary={"damper.d": (0.5, 15.0), "spring.c": (10.0, 2000.0)},
+                        minimize="stroke", subject_to=["v_end <= 0.05"],
+                        initial={"damper.d": 3.0, "spring.c": 150.0})
+    ev = pb.evaluator
+    assert list(ev.logscale) == [False, True]       # 30x: linear; 200x: logarithmic
+    x = np.array([3.0, 150.0])
+    u = ev.scaled(x)
+    np.testing.assert_allclose(u, [2.5 / 14.5, np.log(15.0) / np.log(200.0)], rtol=1e-14)
+    np.testing.assert_allclose(ev.design(u), x, rtol=1e-14)
+    du = 1e-6
+    np.testing.assert_allclose(ev.dx_du(x), (ev.design(u + du) - ev.design(u - du)) / (2 * du),
+                               rtol=1e-8)
+    xs = pb.nlp["x"]
+    fg = ca.Function("fg", [xs], [ca.vertcat(pb.nlp["f"], pb.nlp["g"])])
+    jac = ca.Function("nlp_jacobian", [xs], [ca.jacobian(ca.vertcat(pb.nlp["f"], pb.nlp["g"]), xs)])
+    x0 = np.asarray(pb.x0, dtype=float)
+    assert x0.size == 3 and fg(x0).numel() == 1 + 2 + 2   # f = tau; 2 epigraph rows, 2 constraints
+    ad = np.asarray(jac(x0))
+    h = 1e-5
+    fd = np.column_stack([(np.asarray(fg(x0 + h * e)) - np.asarray(fg(x0 - h * e))).ravel() / (2 * h)
+                          for e in np.eye(x0.size)])
+    assert np.abs(ad).max() > 0.1      # the scaled gradients are of order one
+    np.testing.assert_allclose(ad, fd, rtol=1e-5, atol=1e-6)
+

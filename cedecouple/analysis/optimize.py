@@ -25,7 +25,8 @@ import numpy as np
 
 from ..errors import ParameterError
 
-__all__ = ["Scenario", "optimize", "OptimizationResult", "parse_constraint"]
+__all__ = ["Scenario", "optimize", "OptimizationResult", "parse_constraint", "design_problem",
+           "DesignProblem"]
 
 
 @dataclass
@@ -193,6 +194,105 @@ class _Jac(ca.Callback):
         return [ca.DM(self.ev(np.asarray(args[0]))[1])]
 
 
+@dataclass
+class DesignProblem:
+    """The NLP that :func:`optimize` hands to IPOPT, in the scaled design ``u`` in [0, 1].
+
+    ``nlp``: CasADi's ``{"x", "f", "g"}`` (``x`` is ``u``, with the epigraph variable
+    ``tau`` appended for a worst case over several scenarios); ``x0``, ``lbx``, ``ubx``,
+    ``lbg``, ``ubg``: its start and bounds. ``evaluator`` maps ``u`` to the metrics of every
+    scenario and their gradients in ``u`` (``callback`` is the CasADi function over it,
+    kept alive here). ``scale``: the objective's scale (its initial magnitude).
+    """
+
+    names: list
+    lo: np.ndarray
+    hi: np.ndarray
+    scenarios: list
+    needed: list
+    constraints: list
+    weights: np.ndarray
+    worst_case: bool
+    evaluator: "_Evaluator"
+    callback: "_Fun"
+    nlp: dict
+    x0: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: list
+    ubg: list
+    scale: float
+    start: np.ndarray  # the starting design, unscaled
+    metrics_initial: dict
+
+
+def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: str, subject_to=(),
+                   worst_case: bool = True, weights=None, initial: dict | None = None,
+                   log: bool = False) -> DesignProblem:
+    """The scaled NLP of :func:`optimize` (same arguments), evaluated once at the start."""
+    scenarios = _named_scenarios(scenarios)
+    names, lo, hi = _design_bounds(vary)
+    for sc in scenarios:
+        sc.model.check_free_parameters(names)
+    cons = [parse_constraint(c) if isinstance(c, str) else (c[0], float(c[1])) for c in subject_to]
+    needed = [minimize] + [c for c, _ in cons if c != minimize]
+    ns = len(scenarios)
+    weights = np.ones(ns) / ns if weights is None else np.asarray(weights, dtype=float)
+    if weights.size != ns:
+        raise ParameterError(f"{ns} scenarios but {weights.size} weights")
+    first = scenarios[0]
+    defaults = first.model.all_parameters(first.model.parameter_vector(first.params))
+    x0 = np.array([float((initial or {}).get(n, defaults[n])) for n in names])
+    ev = _Evaluator(scenarios, names, lo, hi, needed, log)
+    u0 = ev.scaled(x0)
+    v0, _ = ev(u0)
+    nm = len(needed)
+    scale = max(abs(v0[0::nm]).max(), 1e-12)  # objective scale: initial magnitude
+    F = _Fun(ev, len(names), ns * nm)
+    u = ca.MX.sym("u", len(names))
+    vals = F(u)
+    obj_s = [vals[s * nm] / scale for s in range(ns)]
+    g, lbg, ubg = [], [], []
+    if worst_case and ns > 1:
+        tau = ca.MX.sym("tau")
+        xvar, f = ca.vertcat(u, tau), tau
+        for o in obj_s:
+            g.append(o - tau)
+        x_init = np.append(u0, max(v0[0::nm]) / scale)
+        lbx, ubx = np.append(np.zeros(len(names)), -np.inf), np.append(np.ones(len(names)), np.inf)
+    else:
+        xvar, f = u, sum(w * o for w, o in zip(weights, obj_s))
+        x_init, lbx, ubx = u0, np.zeros(len(names)), np.ones(len(names))
+    for s in range(ns):
+        for cname, bound in cons:
+            g.append((vals[s * nm + needed.index(cname)] - bound) / max(abs(bound), 1e-12))
+    lbg, ubg = [-np.inf] * len(g), [0.0] * len(g)
+    nlp = {"x": xvar, "f": f, "g": ca.vertcat(*g) if g else ca.MX(0, 1)}
+    return DesignProblem(names, lo, hi, scenarios, needed, cons, weights, worst_case, ev, F, nlp,
+                         x_init, lbx, ubx, lbg, ubg, scale, x0, _per_scenario(v0, scenarios, needed))
+
+
+def _named_scenarios(scenarios) -> list[Scenario]:
+    scenarios = [s if isinstance(s, Scenario) else Scenario(s) for s in scenarios]
+    if not scenarios:
+        raise ParameterError("optimize needs at least one scenario")
+    for k, sc in enumerate(scenarios):
+        sc.name = sc.name or f"{sc.model.name}" + (f"[{k}]" if len(scenarios) > 1 else "")
+    return scenarios
+
+
+def _design_bounds(vary) -> tuple[list[str], np.ndarray, np.ndarray]:
+    names = list(vary)
+    if not names:
+        raise ParameterError("optimize needs at least one design variable (vary={name: (lo, hi)})")
+    lo = np.array([float(vary[n][0]) for n in names])
+    hi = np.array([float(vary[n][1]) for n in names])
+    if np.any(hi <= lo):
+        bad = names[int(np.flatnonzero(hi <= lo)[0])]
+        raise ParameterError(f"design variable '{bad}': the upper bound must exceed the lower one")
+    return names, lo, hi
+
+
 def optimize(scenarios, vary: dict[str, tuple[float, float]], minimize: str, subject_to=(),
              worst_case: bool = True, weights=None, initial: dict | None = None,
              max_iter: int = 50, tol: float = 1e-6, log: bool = True) -> OptimizationResult:
@@ -205,91 +305,42 @@ def optimize(scenarios, vary: dict[str, tuple[float, float]], minimize: str, sub
     (default: the first scenario's parameter values).
     """
     wall = time.perf_counter()
-    scenarios = [s if isinstance(s, Scenario) else Scenario(s) for s in scenarios]
-    if not scenarios:
-        raise ParameterError("optimize needs at least one scenario")
-    for k, sc in enumerate(scenarios):
-        sc.name = sc.name or f"{sc.model.name}" + (f"[{k}]" if len(scenarios) > 1 else "")
-    names = list(vary)
-    if not names:
-        raise ParameterError("optimize needs at least one design variable (vary={name: (lo, hi)})")
-    lo = np.array([float(vary[n][0]) for n in names])
-    hi = np.array([float(vary[n][1]) for n in names])
-    if np.any(hi <= lo):
-        bad = names[int(np.flatnonzero(hi <= lo)[0])]
-        raise ParameterError(f"design variable '{bad}': the upper bound must exceed the lower one")
-    for sc in scenarios:
-        sc.model.check_free_parameters(names)
-    cons = [parse_constraint(c) if isinstance(c, str) else (c[0], float(c[1])) for c in subject_to]
-    needed = [minimize] + [c for c, _ in cons if c != minimize]
-    ns, nm = len(scenarios), len(needed)
-    if weights is None:
-        weights = np.ones(ns) / ns
-    weights = np.asarray(weights, dtype=float)
-    if weights.size != ns:
-        raise ParameterError(f"{ns} scenarios but {weights.size} weights")
-    x0 = np.array([float((initial or {}).get(n, scenarios[0].model.all_parameters(
-        scenarios[0].model.parameter_vector(scenarios[0].params))[n])) for n in names])
-    ev = _Evaluator(scenarios, names, lo, hi, needed, log)
-    u0 = ev.scaled(x0)
-    v0, _ = ev(u0)
-    metrics_initial = _per_scenario(v0, scenarios, needed)
-    scale = max(abs(v0[0::nm]).max(), 1e-12)  # objective scale: initial magnitude
-    F = _Fun(ev, len(names), ns * nm)
-    u = ca.MX.sym("u", len(names))
-    vals = F(u)
-    obj_s = [vals[s * nm] / scale for s in range(ns)]
-    g, lbg, ubg = [], [], []
-    if worst_case and ns > 1:
-        tau = ca.MX.sym("tau")
-        xvar = ca.vertcat(u, tau)
-        f = tau
-        for o in obj_s:
-            g.append(o - tau)
-            lbg.append(-np.inf)
-            ubg.append(0.0)
-        x_init = np.append(u0, max(v0[0::nm]) / scale)
-        lbx, ubx = np.append(np.zeros(len(names)), -np.inf), np.append(np.ones(len(names)), np.inf)
-    else:
-        xvar = u
-        f = sum(w * o for w, o in zip(weights, obj_s))
-        x_init, lbx, ubx = u0, np.zeros(len(names)), np.ones(len(names))
-    for s in range(ns):
-        for cname, bound in cons:
-            k = needed.index(cname)
-            cs = max(abs(bound), 1e-12)
-            g.append((vals[s * nm + k] - bound) / cs)
-            lbg.append(-np.inf)
-            ubg.append(0.0)
-    nlp = {"x": xvar, "f": f, "g": ca.vertcat(*g) if g else ca.MX(0, 1)}
+    pb = design_problem(scenarios, vary, minimize, subject_to, worst_case, weights, initial, log)
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
             "ipopt.tol": tol, "ipopt.print_level": 5 if log else 0, "print_time": False,
             "ipopt.sb": "yes",
             # start exactly at the given design (IPOPT would push it away from the bounds)
             "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8}
-    solver = ca.nlpsol("design", "ipopt", nlp, opts)
-    sol = solver(x0=x_init, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    solver = ca.nlpsol("design", "ipopt", pb.nlp, opts)
+    sol = solver(x0=pb.x0, lbx=pb.lbx, ubx=pb.ubx, lbg=pb.lbg, ubg=pb.ubg)
     st = solver.stats()
-    u_opt = np.clip(np.asarray(sol["x"]).ravel()[:len(names)], 0.0, 1.0)
-    v_opt, _ = ev(u_opt)
-    x_opt = ev.design(u_opt)
-    metrics_opt = _per_scenario(v_opt, scenarios, needed)
+    u_opt = np.clip(np.asarray(sol["x"]).ravel()[:len(pb.names)], 0.0, 1.0)
+    v_opt, _ = pb.evaluator(u_opt)
+    x_opt = pb.evaluator.design(u_opt)
+    nm = len(pb.needed)
+    return OptimizationResult(
+        optimum=dict(zip(pb.names, map(float, x_opt))), initial=dict(zip(pb.names, map(float, pb.start))),
+        bounds={n: (float(l_), float(h_)) for n, l_, h_ in zip(pb.names, pb.lo, pb.hi)},
+        metrics=_per_scenario(v_opt, pb.scenarios, pb.needed), metrics_initial=pb.metrics_initial,
+        objective=float(max(v_opt[0::nm]) if worst_case else np.dot(pb.weights, v_opt[0::nm])),
+        iterations=int(st.get("iter_count", 0)), status=str(st.get("return_status", "unknown")),
+        active_constraints=_active(pb, v_opt, x_opt), evaluations=pb.evaluator.count,
+        wall_time=time.perf_counter() - wall)
+
+
+def _active(pb: DesignProblem, v_opt, x_opt) -> list[str]:
+    """Constraints within 1e-4 (relative) of their bound, and design variables at a bound."""
     active = []
-    for s, sc in enumerate(scenarios):
-        for cname, bound in cons:
-            val = v_opt[s * nm + needed.index(cname)]
+    nm = len(pb.needed)
+    for s, sc in enumerate(pb.scenarios):
+        for cname, bound in pb.constraints:
+            val = v_opt[s * nm + pb.needed.index(cname)]
             if val >= bound - 1e-4 * max(abs(bound), 1e-12):
                 active.append(f"{sc.name}: {cname} <= {bound:g} (value {val:.6g})")
-    for n, v, l_, h_ in zip(names, x_opt, lo, hi):
+    for n, v, l_, h_ in zip(pb.names, x_opt, pb.lo, pb.hi):
         if np.isclose(v, l_, rtol=1e-6) or np.isclose(v, h_, rtol=1e-6):
             active.append(f"bound on {n}")
-    return OptimizationResult(
-        optimum=dict(zip(names, map(float, x_opt))), initial=dict(zip(names, map(float, x0))),
-        bounds={n: (float(l_), float(h_)) for n, l_, h_ in zip(names, lo, hi)},
-        metrics=metrics_opt, metrics_initial=metrics_initial,
-        objective=float(max(v_opt[0::nm]) if worst_case else np.dot(weights, v_opt[0::nm])),
-        iterations=int(st.get("iter_count", 0)), status=str(st.get("return_status", "unknown")),
-        active_constraints=active, evaluations=ev.count, wall_time=time.perf_counter() - wall)
+    return active
 
 
 def _per_scenario(v, scenarios, needed):
