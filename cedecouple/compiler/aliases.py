@@ -1,31 +1,45 @@
-"""Alias elimination: equations ``a = +-b + c`` remove variables before matching.
+"""The alias forest: variables tied by equations ``a = +-b + c`` (``c`` known).
 
-Every equation of the form ``a = +-b + c`` (or ``a = c``) where ``c`` is known
-(parameters, time, event times) is used to eliminate a variable. The eliminated
-variables form a forest: :meth:`AliasElimination.find` gives each variable as
-``sign * root + offset``, the root being ``KNOWN`` for a variable fixed by the knowns.
-States tied rigidly together (two masses connected directly) merge into one state; a
-state tied to a known expression stops being a state.
-
-Builds on :class:`~cedecouple.compiler.knowns.Knowns`; used by
-:class:`~cedecouple.compiler.wellposed.StructuralAnalysis`.
+An :class:`AliasForest` holds every eliminated variable as ``sign * root + offset``, the
+root being another variable or :data:`KNOWN` (a variable fixed by the knowns: the
+parameters, the time, the event times). Relating two variables (:meth:`AliasForest.relate`)
+merges their trees, or finds the relation redundant, contradicting, or an ordinary
+equation (it fixes the root). States are preferred as roots, so states tied rigidly
+together (two masses connected directly) merge into one state; a state tied to a known
+expression stops being a state. The class knows nothing of equations beyond their
+number; :mod:`cedecouple.compiler.elimination` finds the alias equations.
 """
 
 from __future__ import annotations
 
+import enum
 from collections import defaultdict
+from typing import Callable
 
 import casadi as ca
-import numpy as np
 
-from .knowns import Knowns
-from .sxvectors import _index, _split, _vcat
+from .sxvectors import _vcat
 
-__all__ = ["AliasElimination", "KNOWN"]
+__all__ = ["AliasForest", "AliasOutcome", "KNOWN"]
 
 KNOWN = -1
+"""The root of the variables fixed by the knowns (``u = offset``)."""
 _ZERO = ca.SX(0)  # shared constant (SX values are immutable)
-_MAX_ALIAS_ROUNDS = 50
+
+
+class AliasOutcome(enum.Enum):
+    """What :meth:`AliasForest.relate` made of a relation."""
+
+    MERGED = "merged"
+    """The two trees became one: the relation eliminated a variable."""
+    REDUNDANT = "redundant"
+    """Earlier relations imply it (a closed loop that holds)."""
+    CONTRADICTION = "contradiction"
+    """A closed loop that does not hold: the offsets differ (two fixed points at
+    different positions), whatever the values of the knowns; the equation stays."""
+    FIXES_ROOT = "fixes root"
+    """A loop with opposite signs (a = b and a = -b): it determines the root, so it is
+    an ordinary equation and stays."""
 
 
 def _lin(a, ka, b, kb, c):
@@ -39,29 +53,33 @@ def _lin(a, ka, b, kb, c):
     return out
 
 
-class AliasElimination(Knowns):
-    """Step 2 of :mod:`cedecouple.compiler.pipeline`: the variable table and the alias forest."""
+class AliasForest:
+    """Variables 0..n-1 as ``sign * root + offset`` (sign +-1, offset an SX of the knowns).
 
-    def setup_variables(self):
-        fm = self.fm
-        self.names = list(fm.variables)
-        self.index = {n: i for i, n in enumerate(self.names)}
-        self.vars = [fm.variables[n] for n in self.names]
-        self.sym = [v.symbol for v in self.vars]
-        self.V = _vcat(self.sym)
-        self.der = {i: v.der for i, v in enumerate(self.vars) if v.is_state}
-        self.is_state = [v.is_state for v in self.vars]
+    ``prefer_as_root[u]`` (states) makes u win over other variables as a root, then the
+    lower index; :data:`KNOWN` wins over every variable. ``is_zero(expr)`` decides whether
+    an offset vanishes for all values of the knowns (used only for closed loops).
+    """
+
+    def __init__(self, prefer_as_root: list[bool], is_zero: Callable[[ca.SX], bool]):
+        self.prefer_as_root = list(prefer_as_root)
+        self.is_zero = is_zero
         self.parent: dict[int, tuple[int, float, ca.SX | None]] = {}
-        self._pending: list[int] = []  # eliminated, not yet substituted into the equations
-        self.alias_eq: dict[int, int] = {}  # eliminated variable -> the equation that did it
-        self.link: dict[int, int] = {}  # eliminated variable -> its first parent (for messages)
-        self.known_via: dict[int, int] = {}  # made known by an alias of this known variable
-        # velocity variable -> index of the position it is the derivative of
-        self.deriv_pos = {i: self.index[v.derivative_of] for i, v in enumerate(self.vars)
-                          if v.derivative_of and v.derivative_of in self.index}
-        self.eq_info = list(fm.equations)
-        self.Rv = ca.densify(self.free_params(_vcat([e.residual for e in self.eq_info])))
-        self.alive = [True] * self.Rv.numel()
+        """Eliminated u -> (parent, sign, offset): u = sign * parent + offset (None: 0);
+        path-compressed by :meth:`find`."""
+        self.equation_of: dict[int, int] = {}
+        """Eliminated u -> the number of the equation that eliminated it."""
+        self.first_parent: dict[int, int] = {}
+        """Eliminated u -> the root it was first tied to (for messages: the chain of ties)."""
+        self.known_via: dict[int, int] = {}
+        """u fixed by tying it to this variable that was already fixed (for messages)."""
+        self.pending: list[int] = []
+        """Eliminated, not yet substituted into the equations (:meth:`take_pending`)."""
+        self._members: dict[int, list[int]] | None = None
+
+    def __contains__(self, u: int) -> bool:
+        """Is u eliminated (not a root)?"""
+        return u in self.parent
 
     def find(self, u: int):
         """(root, sign, offset): variable u = sign * root + offset (root KNOWN: u = offset).
@@ -85,111 +103,71 @@ class AliasElimination(Knowns):
         parent[u] = (r, s, o)
         return r, s, o
 
-    @staticmethod
-    def _off(o):
+    def offset(self, u: int) -> ca.SX:
+        """The offset of u to its root (an SX zero when there is none)."""
+        o = self.find(u)[2]
         return _ZERO if o is None else o
 
     def _rank(self, r):
         if r == KNOWN:
             return (0, 0)
-        return (1 if self.is_state[r] else 2, r)
+        return (1 if self.prefer_as_root[r] else 2, r)
 
-    def eliminate_aliases(self):
-        """Use equations a = +-b + c, a = c to eliminate variables; iterate to a fixed point."""
-        for _round in range(_MAX_ALIAS_ROUNDS):
-            idx = [k for k in range(len(self.alive)) if self.alive[k]]
-            if not idx or not self.sym:
-                return
-            Rk = _index(self.Rv, idx)
-            J = ca.jacobian(Rk, self.V)
-            ders = [d for u, d in self.der.items() if u not in self.parent]
-            has_der = np.zeros(len(idx), dtype=bool)
-            if ders:
-                has_der[ca.jacobian_sparsity(Rk, _vcat(ders)).get_triplet()[0]] = True
-            rows, cols = J.sparsity().get_triplet()
-            rows_np = np.asarray(rows, dtype=np.int64)
-            count = np.bincount(rows_np, minlength=len(idx))
-            # only rows with one or two entries and no derivative can be aliases
-            ok_row = (count >= 1) & (count <= 2) & ~has_der
-            sel = np.flatnonzero(ok_row[rows_np]).tolist() if rows else []
-            entries: dict[int, list] = defaultdict(list)
-            if sel:
-                for n, e in zip(sel, J.nz[sel].nonzeros()):
-                    entries[rows[n]].append((cols[n], e))
-            cand = []
-            for r in sorted(entries):
-                coeffs = []
-                for c, e in entries[r]:
-                    if e.is_one():
-                        coeffs.append((c, 1.0))
-                    elif e.is_minus_one():
-                        coeffs.append((c, -1.0))
-                    else:
-                        break
-                else:
-                    cand.append((r, coeffs))
-            if not cand:
-                return
-            R0 = _split(ca.substitute(Rk[[r for r, _ in cand]], self.V, ca.DM.zeros(self.V.numel())))
-            changed = False
-            for (r, coeffs), r0 in zip(cand, R0):
-                k = idx[r]
-                if len(coeffs) == 1:
-                    (a, ca_), = coeffs
-                    b, k_coef = KNOWN, 0.0
-                else:
-                    (a, ca_), (b, cb) = coeffs
-                    k_coef = -cb / ca_
-                c0 = None if r0.is_zero() else (-r0 if ca_ == 1.0 else r0)
-                # a = k_coef * b + c0
-                ra, sa, oa = self.find(a)
-                if b == KNOWN:
-                    rb, sb, ob = KNOWN, 1.0, None
-                else:
-                    rb, sb, ob = self.find(b)
-                # sa*ra + oa = k*(sb*rb + ob) + c0
-                rest = _lin(oa, -k_coef, ob, -1.0, c0)  # oa - k*ob - c0
-                if ra == rb:
-                    if (ra == KNOWN or sa == k_coef * sb) and (rest is None or self._is_zero(rest)):
-                        self.alive[k] = False  # redundant: implied by earlier aliases
-                        changed = True
-                    continue
-                if self._rank(ra) <= self._rank(rb):
-                    # rb becomes a child of ra: rb = (sa*ra + rest) / (k*sb)
-                    f = k_coef * sb
-                    self.parent[rb] = (ra, sa * f, None if rest is None else (rest if f == 1.0 else -rest))
-                    self._pending.append(rb)
-                    self.alias_eq[rb] = k
-                    self.link[rb] = ra
-                    if ra == KNOWN:
-                        self.known_via[rb] = a
-                else:
-                    # ra becomes a child of rb: ra = (k*sb*rb - rest) / sa
-                    neg = None if rest is None else (-rest if sa == 1.0 else rest)
-                    self.parent[ra] = (rb, 0.0 if rb == KNOWN else k_coef * sb * sa, neg)
-                    self._pending.append(ra)
-                    self.alias_eq[ra] = k
-                    self.link[ra] = rb
-                    if rb == KNOWN and b != KNOWN:
-                        self.known_via[ra] = b
-                self.alive[k] = False
-                changed = True
-            if not changed:
-                return
-            self.substitute_aliases()
+    def relate(self, a: int, k: float, b: int, c: ca.SX | None, equation: int) -> AliasOutcome:
+        """Record ``a = k * b + c`` (k = +-1; b = KNOWN with k = 0 for ``a = c``), the
+        relation given by equation number ``equation``. ``c`` None means zero."""
+        ra, sa, oa = self.find(a)
+        if b == KNOWN:
+            rb, sb, ob = KNOWN, 1.0, None
+        else:
+            rb, sb, ob = self.find(b)
+        # sa*ra + oa = k*(sb*rb + ob) + c
+        rest = _lin(oa, -k, ob, -1.0, c)  # oa - k*ob - c
+        if ra == rb:
+            if not (ra == KNOWN or sa == k * sb):
+                return AliasOutcome.FIXES_ROOT
+            if rest is None or self.is_zero(rest):
+                return AliasOutcome.REDUNDANT
+            return AliasOutcome.CONTRADICTION
+        if self._rank(ra) <= self._rank(rb):
+            # rb becomes a child of ra: rb = (sa*ra + rest) / (k*sb)
+            f = k * sb
+            self._attach(rb, ra, sa * f, None if rest is None else (rest if f == 1.0 else -rest), equation)
+            if ra == KNOWN:
+                self.known_via[rb] = a
+        else:
+            # ra becomes a child of rb: ra = (k*sb*rb - rest) / sa
+            neg = None if rest is None else (-rest if sa == 1.0 else rest)
+            self._attach(ra, rb, 0.0 if rb == KNOWN else k * sb * sa, neg, equation)
+            if rb == KNOWN and b != KNOWN:
+                self.known_via[ra] = b
+        return AliasOutcome.MERGED
 
-    def alias_expr(self, u: int):
+    def _attach(self, child: int, root: int, sign: float, offset, equation: int) -> None:
+        self.parent[child] = (root, sign, offset)
+        self.pending.append(child)
+        self.equation_of[child] = equation
+        self.first_parent[child] = root
+        self._members = None
+
+    def take_pending(self) -> list[int]:
+        """The variables eliminated since the last call."""
+        out, self.pending = self.pending, []
+        return out
+
+    def expression(self, u: int, symbols: list[ca.SX]) -> ca.SX:
+        """u as an expression of its root's symbol (``symbols[root]``) and the knowns."""
         r, s, o = self.find(u)
         if r == KNOWN:
-            return self._off(o)
-        e = self.sym[r] if s == 1.0 else -self.sym[r]
+            return _ZERO if o is None else o
+        e = symbols[r] if s == 1.0 else -symbols[r]
         return e if o is None else e + o
 
-    def _alias_vectors(self, us: list[int], values: ca.SX, pos_of_root) -> ca.SX:
-        """sign * root value + offset for each variable in ``us``, as one vector.
+    def values(self, us: list[int], root_values: ca.SX, position_of_root) -> ca.SX:
+        """sign * root value + offset for each variable in ``us``, as one dense vector.
 
-        ``values`` holds the value of every root at ``pos_of_root(root)``."""
-        vals = ca.vertcat(values, _ZERO)
+        ``root_values`` holds the value of every root r at ``position_of_root(r)``."""
+        vals = ca.vertcat(root_values, _ZERO)
         zero = vals.numel() - 1
         ridx, sign, off_rows, off_vals = [], [], [], []
         for i, u in enumerate(us):
@@ -198,7 +176,7 @@ class AliasElimination(Knowns):
                 ridx.append(zero)
                 sign.append(0.0)
             else:
-                ridx.append(pos_of_root(r))
+                ridx.append(position_of_root(r))
                 sign.append(s)
             if o is not None:
                 off_rows.append(i)
@@ -211,24 +189,47 @@ class AliasElimination(Knowns):
                               _vcat(off_vals))
         return ca.densify(out)
 
-    def substitute_aliases(self):
-        """Replace the variables eliminated since the last call (and the derivatives of
-        eliminated states) in the equations: one substitution for all."""
-        elim, self._pending = self._pending, []
-        if not elim:
-            return
-        old = _index(self.V, elim)
-        new = self._alias_vectors(elim, self.V, lambda r: r)
-        states = [u for u in elim if self.is_state[u]]
-        if states:
-            old = ca.vertcat(old, _vcat([self.der[u] for u in states]))
-            offs = _vcat([self._off(self.find(u)[2]) for u in states])
-            d_off = ca.densify(ca.jacobian(offs, self.t))
-            sign = []
-            base = []
-            for u in states:
-                r, s, _ = self.find(u)
-                sign.append(0.0 if r == KNOWN else s)
-                base.append(_ZERO if r == KNOWN else self.der[r])
-            new = ca.vertcat(new, ca.DM(sign) * _vcat(base) + d_off)
-        self.Rv = ca.substitute(self.Rv, old, ca.densify(new))
+    def members(self, root: int) -> list[int]:
+        """The eliminated variables whose root is ``root`` (KNOWN: the fixed ones)."""
+        if self._members is None:
+            m: dict[int, list[int]] = defaultdict(list)
+            for v in sorted(self.parent):
+                m[self.find(v)[0]].append(v)
+            self._members = m
+        return self._members.get(root, [])
+
+    def chain(self, u: int) -> list[tuple[int, int]]:
+        """How u was tied to its root: (variable, equation) pairs along the first ties,
+        from u up; a KNOWN link continues through the variable that was already fixed."""
+        out, seen = [], set()
+        while u in self.first_parent and u not in seen:
+            seen.add(u)
+            out.append((u, self.equation_of[u]))
+            nxt = self.first_parent[u]
+            if nxt == KNOWN:
+                if u not in self.known_via:
+                    break
+                nxt = self.known_via[u]
+            u = nxt
+        return out
+
+    def fixed_by(self, u: int) -> int | None:
+        """The equation that first made the tree of u known (a source or a fixed point)."""
+        seen = set()
+        while u in self.first_parent and u not in seen:
+            seen.add(u)
+            if self.first_parent[u] == KNOWN:
+                if u in self.known_via:
+                    u = self.known_via[u]
+                    continue
+                return self.equation_of[u]
+            u = self.first_parent[u]
+        return None
+
+    def loop(self, a: int, b: int) -> list[int]:
+        """The equations tying a and b together (a closed loop with the relation between
+        them): those along the chains of a and of b to their common root."""
+        eqs_a = [e for _, e in self.chain(a)]
+        eqs_b = [e for _, e in self.chain(b)]
+        common = set(eqs_a) & set(eqs_b)
+        return [e for e in eqs_a if e not in common] + [e for e in eqs_b if e not in common]

@@ -1,342 +1,295 @@
-"""Block solving and code generation: from the matched equations to a :class:`Model`.
+"""Stage 5: code generation. From the solved system to the compiled model.
 
-The matched equations are ordered block-lower-triangular; blocks of one BLT level are
-solved together. Linear blocks are solved symbolically, nonlinear blocks (and linear
-ones larger than ``max_linear_block``) become algebraic states (a semi-explicit index-1
-DAE for IDAS). Every variable, output, condition, time event and start value is then
-expressed in the states, algebraic states, parameters, event times and time, and the
-:class:`~cedecouple.model.Model` is built from these expressions.
-
-Builds on :class:`~cedecouple.compiler.wellposed.StructuralAnalysis`; used by
-:mod:`cedecouple.compiler.pipeline`.
+Every variable, output, condition, time event and start value is expressed in the
+states, the algebraic states, the parameters, the event times and the time (a
+:class:`ModelExpressions` record), checked to depend on nothing else, and the model
+class (:class:`~cedecouple.compiler.compiled.CompiledModel` or the caller's subclass)
+is built from these expressions.
 """
 
 from __future__ import annotations
 
-from collections import defaultdict
+from dataclasses import dataclass
 
 import casadi as ca
-import numpy as np
 
-from . import structure
+from ..core.expressions import parse_expression
 from .aliases import KNOWN
+from .blocks import SolvedSystem
 from ..errors import ModelError
 from .flatten import FlatModel
-from .sxvectors import _foreign, _index, _split, _vcat
-from .wellposed import StructuralAnalysis
+from .knowns import Knowns
+from .sxvectors import _foreign, _split, _vcat
+from .wellposed import StructuralState
 
-__all__ = ["CodeGenerator"]
+__all__ = ["ModelExpressions", "model_expressions", "build_model"]
 
 
-class CodeGenerator(StructuralAnalysis):
-    """Step 4 of :mod:`cedecouple.compiler.pipeline`: block solving, then the Model."""
+@dataclass
+class ModelExpressions:
+    """The expressions of the compiled model, of (t, x, z, p, e) unless noted."""
 
-    def __init__(self, fm: FlatModel, max_linear_block: int = 24, jit: bool = False):
-        if isinstance(max_linear_block, bool) or not isinstance(max_linear_block, (int, np.integer)) \
-                or max_linear_block < 0:
-            raise ModelError(f"compile option max_linear_block must be a non-negative integer, "
-                             f"got {max_linear_block!r}")
-        if not isinstance(jit, bool):
-            raise ModelError(f"compile option jit must be True or False, got {jit!r}")
-        super().__init__(fm)
-        self.max_linear_block = int(max_linear_block)
-        self.jit = jit
+    ode: ca.SX
+    """der(x) (n_x x 1)."""
+    variable_names: list[str]
+    """Every flat variable, then the exposed-port names of port variables."""
+    variable_values: ca.SX
+    """The value of each of ``variable_names`` (n_names x 1)."""
+    output_names: list[str]
+    """The outputs declared on the systems (dotted names)."""
+    outputs: ca.SX
+    """Their values (n_out x 1)."""
+    conditions: ca.SX
+    """Zero-crossing functions, in this order: events, invariants, switches (n_c x 1)."""
+    condition_names: list[str]
+    """Name of each condition: the event, ``owner: message`` of an invariant, the switch."""
+    time_events: ca.SX
+    """Times [s] known in advance, of (p, e) only (n_te x 1)."""
+    x0: ca.SX
+    """Start of the states, of p only (n_x x 1)."""
+    z0: ca.SX
+    """Start guess of the algebraic states, of p only (n_z x 1)."""
+    start_checks: list[tuple[str, str, str | None, ca.SX]]
+    """Merged states: (state, representative, its start parameter, mismatch of p)."""
 
-    def solve(self):
-        m = self.matching
-        unk_of = m.unk_of
-        matched = [e for e in range(len(self.res)) if unk_of[e] >= 0]
-        blocks = structure.blt(self.rows, m, matched)
-        self._res_vec = _vcat(self.res)
-        self._unk_vec = _vcat(self.unk_syms)
-        # level of a block: one more than the deepest block it depends on
-        block_of_unk: dict[int, int] = {}
-        levels: dict[int, list[int]] = defaultdict(list)
-        level_of: list[int] = []
-        for b, block in enumerate(blocks):
-            lv = 0
-            for e in block:
-                for k in self.rows[e]:
-                    bb = block_of_unk.get(k)
-                    if bb is not None:
-                        lv = max(lv, level_of[bb] + 1)
-            level_of.append(lv)
-            levels[lv].append(b)
-            for e in block:
-                block_of_unk[int(unk_of[e])] = b
-        order_k: list[int] = []  # solved unknowns, dependencies first
-        order_x: list[ca.SX] = []  # vectors of their solutions, in terms of earlier unknowns
-        alg: list[tuple[int, int]] = []  # (unknown, equation) pairs kept as algebraic states
-        for lv in sorted(levels):
-            scalar = [blocks[b][0] for b in levels[lv] if len(blocks[b]) == 1]
-            if scalar:
-                self._solve_scalars(scalar, order_k, order_x, alg)
-            for b in levels[lv]:
-                if len(blocks[b]) > 1:
-                    self._solve_block(blocks[b], order_k, order_x, alg)
-        self.alg_syms = [self.unk_syms[k] for k, _ in alg]
-        self.alg_start = [0.0 if self.unk_is_der[k] else self.vars[self.unk_var[k]].start
-                          for k, _ in alg]
-        alg_res = _index(self._res_vec, [e for _, e in alg])
-        red = _index(self._res_vec, self.redundant_candidates)
-        # resolve the solutions into each other: explicit in states, algebraic states,
-        # parameters, event times and time
-        if order_k:
-            vdef, ex = ca.substitute_inplace([_index(self._unk_vec, order_k)], [ca.vertcat(*order_x)],
-                                             [alg_res, red], False)
-            self.sol_vec = vdef[0]
-            alg_res, red = ex
-        else:
-            self.sol_vec = ca.SX(0, 1)
-        self.sol_pos = {k: i for i, k in enumerate(order_k)}
-        self.alg_pos = {k: i for i, (k, _) in enumerate(alg)}
-        self.alg_res = alg_res
-        self.Zalg = _vcat(self.alg_syms)
-        self.check_redundant(_split(red), self.Zalg)
 
-    def solved_vector(self, ks: list[int]) -> ca.SX:
-        """The solutions of unknowns ks (algebraic states stand for themselves)."""
-        src = ca.vertcat(self.sol_vec, self.Zalg)
-        n = self.sol_vec.numel()
-        return _index(src, [self.sol_pos[k] if k in self.sol_pos else n + self.alg_pos[k] for k in ks])
+def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
+                      solved: SolvedSystem) -> ModelExpressions:
+    """Every expression of the compiled model, checked to depend only on its inputs."""
+    unk = st.unknowns
+    ode = solved.solved([unk.column_of_root[u] for u in st.states])
+    values = _variable_values(st, solved, *_optional_velocities(st, solved, ode, knowns))
+    variable_names, variable_values = _with_exposed_names(fm, st.variables.names, values)
 
-    def _solve_scalars(self, eqs: list[int], order_k, order_x, alg):
-        """One BLT level of single-equation blocks: independent of each other, solved at once."""
-        ks = [int(self.matching.unk_of[e]) for e in eqs]
-        res = _index(self._res_vec, eqs)
-        U = _index(self._unk_vec, ks)
-        dg = ca.diag(ca.jacobian(res, U))  # each equation holds only its own unknown of U
-        present = set(dg.sparsity().row())
-        for i, e in enumerate(eqs):
-            if i not in present:
-                self._singular([e], [ks[i]])
-        dg = ca.densify(dg)
-        if self.max_linear_block >= 1:
-            nonlin = set(ca.jacobian_sparsity(dg, U).get_triplet()[0])
-        else:
-            nonlin = set(range(len(eqs)))
-        lin = [i for i in range(len(eqs)) if i not in nonlin]
-        if lin:
-            r_lin, U_lin, d_lin = (res, U, dg) if len(lin) == len(eqs) else (res[lin], U[lin], dg[lin])
-            r0 = ca.substitute(r_lin, U_lin, ca.DM.zeros(len(lin)))
-            order_k.extend(ks[i] for i in lin)
-            order_x.append(-r0 / d_lin)
-        for i in sorted(nonlin):
-            alg.append((ks[i], eqs[i]))
+    def in_model_inputs(vec):
+        return ca.substitute(knowns.in_free_parameters(vec), st.variables.vector, values)
 
-    def _solve_block(self, block: list[int], order_k, order_x, alg):
-        unks = [int(self.matching.unk_of[e]) for e in block]
-        res = _index(self._res_vec, block)
-        U = _index(self._unk_vec, unks)
-        J = ca.jacobian(res, U)
-        if not ca.depends_on(J, U) and len(unks) <= self.max_linear_block:
-            if ca.sprank(J.sparsity()) < len(unks) or self._always_singular(J):
-                self._singular(block, unks)
-            r0 = ca.substitute(res, U, ca.DM.zeros(len(unks)))
-            order_k.extend(unks)
-            order_x.append(ca.solve(J, -r0))
-        else:
-            alg.extend(zip(unks, block))
+    output_names, outputs = _outputs(fm, knowns, st.variables.vector, values)
+    condition_names, conditions = _conditions(fm, knowns, in_model_inputs)
+    time_events = _time_events(fm, knowns, st, solved, in_model_inputs)
+    x0 = knowns.in_free_parameters(_start_vector([st.variables.variables[u].start for u in st.states]))
+    z0 = knowns.in_free_parameters(_start_vector(solved.algebraic_start))
+    start_checks = _merged_start_checks(fm, knowns, st)
+    args = [knowns.time, st.state_vector, solved.algebraic_vector, knowns.parameters, knowns.event_times]
+    _check_free("output", output_names, outputs, args)
+    _check_free("condition", condition_names, conditions, args)
+    _check_free("time event", [n for n, _ in fm.time_events], time_events,
+                [knowns.parameters, knowns.event_times])
+    _check_free("start value of", [st.variables.names[u] for u in st.states], x0, [knowns.parameters])
+    _check_free("start value of", [str(unk.symbols[k]) for k in solved.algebraic], z0, [knowns.parameters])
+    return ModelExpressions(ode, variable_names, variable_values, output_names, outputs, conditions,
+                            condition_names, time_events, x0, z0, start_checks)
 
-    def _always_singular(self, J: ca.SX) -> bool:
-        """Is the square matrix J (of knowns and earlier unknowns) rank deficient at
-        three random points? (Then it is singular whatever the values.)"""
-        n = J.size1()
-        syms = ca.symvar(J)
-        if not syms:
-            return np.linalg.matrix_rank(np.array(ca.DM(ca.evalf(J)))) < n
-        f = ca.Function("block_jacobian", [_vcat(syms)], [ca.densify(J)])
-        for _ in range(3):
-            Jn = np.array(f(self.rng.uniform(0.5, 2.0, len(syms))))
-            if not np.all(np.isfinite(Jn)) or np.linalg.matrix_rank(Jn) == n:
-                return False
-        return True
 
-    @staticmethod
-    def _check_free(what: str, names: list[str], vec: ca.SX, args) -> None:
-        """Generated expressions may only depend on the function inputs."""
-        foreign = _foreign(vec, args)
-        if not foreign:
-            return
-        rows = sorted(set(ca.jacobian_sparsity(vec, _vcat(foreign)).get_triplet()[0]))
-        shown = ", ".join(f"'{names[r]}'" for r in rows[:6])
-        raise ModelError(f"{what} {shown} depend(s) on {', '.join(sorted({s.name() for s in foreign})[:6])}, "
-                         "which the model cannot compute (not a variable, parameter, event time "
-                         "or the time)")
+def build_model(model_class, fm: FlatModel, knowns: Knowns, st: StructuralState,
+                solved: SolvedSystem, ex: ModelExpressions, jit: bool):
+    """The compiled model: ``model_class`` built from the expressions and their layout."""
+    names = st.variables.names
+    return model_class(
+        name=fm.name, fm=fm, t=knowns.time, X=st.state_vector, Z=solved.algebraic_vector,
+        P=knowns.parameters, E=knowns.event_times,
+        ode=ex.ode, alg=solved.algebraic_residuals,
+        state_names=[names[u] for u in st.states],
+        alg_names=[str(st.unknowns.symbols[k]) for k in solved.algebraic],
+        var_names=ex.variable_names, var_exprs=ex.variable_values,
+        out_names=ex.output_names, out_exprs=ex.outputs,
+        conditions=ex.conditions, time_events=ex.time_events,
+        x0=ex.x0, z0=ex.z0,
+        free_params=knowns.free_parameters, dep_params=knowns.bound_parameters,
+        dep_exprs=knowns.bound_values,
+        events=knowns.events, jit=jit,
+        merged=[names[u] for u in range(len(names)) if st.is_state[u] and u in st.forest],
+        promoted=[names[u] for u in st.promoted],
+        invariants=[(owner, message) for owner, message, _ in fm.invariants],
+        switches=[(name, direction) for name, _, direction in fm.switches],
+        start_checks=ex.start_checks,
+    )
 
-    def build(self, model_class):
-        fm = self.fm
-        n_var = len(self.sym)
-        ode_v = self.solved_vector([self.col_of[u] for u in self.state_vars])
-        Zalg = self.Zalg
-        alg_v = self.alg_res
-        # the value of every root: states stand for themselves, the others are solved,
-        # optional flange velocities follow by the chain rule
-        opt = sorted(self.optional)
-        opt_vals: list[ca.SX] = []
-        if opt:
-            state_pos = {u: i for i, u in enumerate(self.state_vars)}
-            d_parts, alg_pos, alg_k = [], [], []
-            for n, j in enumerate(opt):
-                w = self.vel_member[self.unk_var[j]]
-                rs, ss, os_ = self.find(self.deriv_pos[w])
-                d = ca.jacobian(self._off(os_), self.t)
-                if rs != KNOWN:
-                    if self.is_state[rs]:
-                        d = d + (ode_v[state_pos[rs]] if ss == 1.0 else -ode_v[state_pos[rs]])
-                    else:
-                        alg_pos.append((n, ss))
-                        alg_k.append(self.col_of[rs])
-                d_parts.append(d)
-            if alg_k:
-                S = self.solved_vector(alg_k)
-                dS = ca.jtimes(S, self.X, ode_v) + ca.jacobian(S, self.t)
-                if Zalg.numel() and ca.depends_on(S, Zalg):
-                    # dz/dt from the time derivative of the algebraic equations g = 0
-                    g = self.alg_res
-                    zdot = -ca.solve(ca.jacobian(g, Zalg),
-                                     ca.jtimes(g, self.X, ode_v) + ca.jacobian(g, self.t))
-                    dS = dS + ca.jtimes(S, Zalg, zdot)
-                dS = _split(dS)
-                for (n, ss), ds in zip(alg_pos, dS):
-                    d_parts[n] = d_parts[n] + (ds if ss == 1.0 else -ds)
-            for j, d in zip(opt, d_parts):
-                _, sw, ow = self.find(self.vel_member[self.unk_var[j]])  # member = sw * root + ow
-                val = d if ow is None else d - ow
-                opt_vals.append(val if sw == 1.0 else -val)
-        # one source vector: [variables; solutions; algebraic states; optional velocities]
-        n_sol = self.sol_vec.numel()
-        n_alg = Zalg.numel()
-        src = ca.vertcat(self.V, self.sol_vec, Zalg, _vcat(opt_vals))
-        opt_pos = {j: n for n, j in enumerate(opt)}
-        pos: dict[int, int] = {}
-        for j, u in enumerate(self.unk_var):
-            if self.is_state[u]:
-                pos[u] = u
-            elif j in opt_pos:
-                pos[u] = n_var + n_sol + n_alg + opt_pos[j]
-            elif j in self.sol_pos:
-                pos[u] = n_var + self.sol_pos[j]
+
+def _optional_velocities(st: StructuralState, solved: SolvedSystem, ode: ca.SX, knowns: Knowns):
+    """The flange velocities no equation needs, by the chain rule: (unknowns j, values)."""
+    opt = sorted(st.optional)
+    opt_vals: list[ca.SX] = []
+    if not opt:
+        return opt, opt_vals
+    forest, unk, pos_of = st.forest, st.unknowns, st.variables.position_of_velocity
+    X, t = st.state_vector, knowns.time
+    state_row = {u: i for i, u in enumerate(st.states)}
+    d_parts, alg_rows, alg_k = [], [], []
+    for n, j in enumerate(opt):
+        p = pos_of[st.velocity_member[unk.variable[j]]]
+        rs, ss, _ = forest.find(p)
+        d = ca.jacobian(forest.offset(p), t)
+        if rs != KNOWN:
+            if st.is_state[rs]:
+                d = d + (ode[state_row[rs]] if ss == 1.0 else -ode[state_row[rs]])
             else:
-                pos[u] = n_var + n_sol + self.alg_pos[j]
-        allv = self._alias_vectors(list(range(n_var)), src, pos.__getitem__)
-        # variables of exposed ports under their exposed names too (robot.flange.f for
-        # robot.mass.flange_b.f), so results, metrics and plots accept either name
-        var_names = list(self.names)
-        index = {n: k for k, n in enumerate(self.names)}
-        extra = []
-        for alias, leaf in fm.port_aliases.items():
-            for var in fm.port_symbols[leaf]:
-                name = f"{alias}.{var}"
-                if name not in index:
-                    index[name] = len(var_names)
-                    var_names.append(name)
-                    extra.append(index[f"{leaf}.{var}"])
-        all_named = ca.vertcat(allv, allv[extra]) if extra else allv
-        # outputs declared on the system (expressions of flat variable symbols)
-        out_names = list(fm.outputs)
-        outs = ca.SX(0, 1)
-        if out_names:
-            done: dict = {}
-            out_list = []
-            for n in out_names:
-                expr = self.free_params(self.output_expr(n, fm.outputs[n], done))
-                done[n] = expr
-                out_list.append(expr)
-            outs = ca.substitute(_vcat(out_list), self.V, allv)
-        # conditions, in this order: events, invariants, switches
-        cond = [e.condition for e in self.events] + [expr for _, _, expr in fm.invariants]
-        cond += [expr for _, expr, _ in fm.switches]
-        cond_names = [e.name for e in self.events] + [f"{o}: {msg}" for o, msg, _ in fm.invariants]
-        cond_names += [name for name, _, _ in fm.switches]
-        cond_v = ca.substitute(self.free_params(_vcat([ca.SX(c) for c in cond])), self.V, allv) \
-            if cond else ca.SX(0, 1)
-        tev = [ca.SX(te) for _, te in fm.time_events]
-        tev_v = ca.substitute(self.free_params(_vcat(tev)), self.V, allv) if tev else ca.SX(0, 1)
-        if tev and ca.depends_on(tev_v, ca.vertcat(self.X, Zalg, self.t)):
-            raise ModelError("a time event depends on a variable; it may depend only on "
-                             "parameters and event times")
-        x0 = self.free_params(self._start_vector([self.vars[u].start for u in self.state_vars]))
-        z0 = self.free_params(self._start_vector(self.alg_start))
-        start_checks = self._merged_start_checks()
-        args = [self.t, self.X, Zalg, self.P, self.E]
-        self._check_free("output", out_names, outs, args)
-        self._check_free("condition", cond_names, cond_v, args)
-        self._check_free("time event", [n for n, _ in fm.time_events], tev_v, [self.P, self.E])
-        self._check_free("start value of", [self.names[u] for u in self.state_vars], x0, [self.P])
-        self._check_free("start value of", [str(z) for z in self.alg_syms], z0, [self.P])
-        return model_class(
-            name=fm.name, fm=fm, t=self.t, X=self.X, Z=Zalg, P=self.P, E=self.E,
-            ode=ode_v, alg=alg_v,
-            state_names=[self.names[u] for u in self.state_vars],
-            alg_names=[str(s) for s in self.alg_syms],
-            var_names=var_names, var_exprs=all_named,
-            out_names=out_names, out_exprs=outs,
-            conditions=cond_v, time_events=tev_v,
-            x0=x0, z0=z0,
-            free_params=self.free, dep_params=self.dep,
-            dep_exprs=_vcat(self.dep_exprs),
-            events=self.events, jit=self.jit,
-            merged=[self.names[u] for u in range(n_var) if self.is_state[u] and u in self.parent],
-            promoted=[self.names[u] for u in self.promoted],
-            invariants=[(owner, message) for owner, message, _ in fm.invariants],
-            switches=[(name, direction) for name, _, direction in fm.switches],
-            start_checks=start_checks,
-        )
+                alg_rows.append((n, ss))
+                alg_k.append(unk.column_of_root[rs])
+        d_parts.append(d)
+    if alg_k:
+        S = solved.solved(alg_k)
+        dS = ca.jtimes(S, X, ode) + ca.jacobian(S, t)
+        Z = solved.algebraic_vector
+        if Z.numel() and ca.depends_on(S, Z):
+            # dz/dt from the time derivative of the algebraic equations g = 0
+            g = solved.algebraic_residuals
+            zdot = -ca.solve(ca.jacobian(g, Z), ca.jtimes(g, X, ode) + ca.jacobian(g, t))
+            dS = dS + ca.jtimes(S, Z, zdot)
+        for (n, ss), ds in zip(alg_rows, _split(dS)):
+            d_parts[n] = d_parts[n] + (ds if ss == 1.0 else -ds)
+    for j, d in zip(opt, d_parts):
+        _, sw, ow = forest.find(st.velocity_member[unk.variable[j]])  # member = sw * root + ow
+        val = d if ow is None else d - ow
+        opt_vals.append(val if sw == 1.0 else -val)
+    return opt, opt_vals
 
-    def _merged_start_checks(self):
-        """For each state merged into another (rigidly joined masses): its name, the
-        representative's, the start parameter it declared, and the mismatch of its own
-        start with the position the joint imposes (an expression of the parameters)."""
-        checks = []
-        for u in range(len(self.names)):
-            if not (self.is_state[u] and u in self.parent):
-                continue
-            r, s, o = self.find(u)
-            if r == KNOWN or not self.is_state[r]:
-                continue
-            imposed = (s * ca.SX(self.vars[r].start)) + (0 if o is None else o)
-            mismatch = self.free_params(ca.SX(self.vars[u].start) - imposed)
-            decl = type(self.fm.leaves[self.vars[u].owner])._variables[self.names[u].rsplit(".", 1)[1]]
-            param = f"{self.vars[u].owner}.{decl.start}" if isinstance(decl.start, str) else None
-            checks.append((self.names[u], self.names[r], param, mismatch))
-        return checks
 
-    def output_expr(self, name, spec, done=None):
-        """An output: ``(prefix, spec)`` with spec an SX expression of flat symbols, or
-        text naming variables, parameters and earlier outputs relative to the prefix."""
-        prefix, spec = spec if isinstance(spec, tuple) else ("", spec)
-        if not isinstance(spec, str):
-            return ca.SX(spec)
-        from ..core.expressions import parse_expression
-        if not hasattr(self, "_name_table"):
-            table = {n: v.symbol for n, v in self.fm.variables.items()}
-            table.update({n: p.symbol for n, p in self.fm.parameters.items()})
-            table.update({e.name: e.symbol for e in self.events})
-            # names through exposed ports: robot.flange.f for robot.mass.flange_b.f
-            for alias, leaf in self.fm.port_aliases.items():
-                for var, sym in self.fm.port_symbols[leaf].items():
-                    table.setdefault(f"{alias}.{var}", sym)
-            self._name_table = table
-        table = dict(self._name_table)
-        table.update(done or {})
-        names = {"time": self.t}
-        if prefix:
-            names.update({n[len(prefix):]: v for n, v in table.items() if n.startswith(prefix)})
+def _variable_values(st: StructuralState, solved: SolvedSystem, opt: list[int],
+                     opt_vals: list[ca.SX]) -> ca.SX:
+    """The value of every flat variable (n_var x 1) in the model inputs: states stand for
+    themselves, the other roots are solved, optional velocities follow by the chain rule,
+    eliminated variables follow their roots."""
+    n_var = len(st.variables)
+    n_sol = solved.solutions.numel()
+    n_alg = solved.algebraic_vector.numel()
+    # one source vector: [variables; solutions; algebraic states; optional velocities]
+    src = ca.vertcat(st.variables.vector, solved.solutions, solved.algebraic_vector, _vcat(opt_vals))
+    opt_row = {j: n for n, j in enumerate(opt)}
+    pos: dict[int, int] = {}
+    for j, u in enumerate(st.unknowns.variable):
+        if st.is_state[u]:
+            pos[u] = u
+        elif j in opt_row:
+            pos[u] = n_var + n_sol + n_alg + opt_row[j]
+        elif j in solved.solution_row:
+            pos[u] = n_var + solved.solution_row[j]
         else:
-            names.update(table)
-        return parse_expression(spec, names, what=f"output '{name}'")
+            pos[u] = n_var + n_sol + solved.algebraic_row[j]
+    return st.forest.values(list(range(n_var)), src, pos.__getitem__)
 
-    @staticmethod
-    def _start_vector(starts) -> ca.SX:
-        consts: dict[float, ca.SX] = {}
-        items = []
-        for s in starts:
-            if isinstance(s, ca.SX):
-                items.append(s)
-            else:
-                v = float(s)
-                if v not in consts:
-                    consts[v] = ca.SX(v)
-                items.append(consts[v])
-        return _vcat(items)
+
+def _with_exposed_names(fm: FlatModel, names: list[str], values: ca.SX) -> tuple[list[str], ca.SX]:
+    """Variables of exposed ports under their exposed names too (robot.flange.f for
+    robot.mass.flange_b.f), so results, metrics and plots accept either name."""
+    var_names = list(names)
+    index = {n: k for k, n in enumerate(names)}
+    extra = []
+    for alias, leaf in fm.port_aliases.items():
+        for var in fm.port_symbols[leaf]:
+            name = f"{alias}.{var}"
+            if name not in index:
+                index[name] = len(var_names)
+                var_names.append(name)
+                extra.append(index[f"{leaf}.{var}"])
+    return var_names, (ca.vertcat(values, values[extra]) if extra else values)
+
+
+def _outputs(fm: FlatModel, knowns: Knowns, V: ca.SX, values: ca.SX) -> tuple[list[str], ca.SX]:
+    """The outputs declared on the system (expressions of flat variable symbols)."""
+    out_names = list(fm.outputs)
+    if not out_names:
+        return out_names, ca.SX(0, 1)
+    table = _name_table(fm, knowns)
+    done: dict = {}
+    out_list = []
+    for n in out_names:
+        expr = knowns.in_free_parameters(output_expr(n, fm.outputs[n], table, knowns.time, done))
+        done[n] = expr
+        out_list.append(expr)
+    return out_names, ca.substitute(_vcat(out_list), V, values)
+
+
+def _conditions(fm: FlatModel, knowns: Knowns, in_model_inputs) -> tuple[list[str], ca.SX]:
+    """Zero-crossing functions, in this order: events, invariants, switches."""
+    cond = [e.condition for e in knowns.events] + [expr for _, _, expr in fm.invariants]
+    cond += [expr for _, expr, _ in fm.switches]
+    cond_names = [e.name for e in knowns.events] + [f"{o}: {msg}" for o, msg, _ in fm.invariants]
+    cond_names += [name for name, _, _ in fm.switches]
+    cond_v = in_model_inputs(_vcat([ca.SX(c) for c in cond])) if cond else ca.SX(0, 1)
+    return cond_names, cond_v
+
+
+def _time_events(fm: FlatModel, knowns: Knowns, st: StructuralState, solved: SolvedSystem,
+                 in_model_inputs) -> ca.SX:
+    """Times known in advance; they may depend only on parameters and event times."""
+    tev = [ca.SX(te) for _, te in fm.time_events]
+    tev_v = in_model_inputs(_vcat(tev)) if tev else ca.SX(0, 1)
+    if tev and ca.depends_on(tev_v, ca.vertcat(st.state_vector, solved.algebraic_vector, knowns.time)):
+        raise ModelError("a time event depends on a variable; it may depend only on "
+                         "parameters and event times")
+    return tev_v
+
+
+def _check_free(what: str, names: list[str], vec: ca.SX, args) -> None:
+    """Generated expressions may only depend on the function inputs."""
+    foreign = _foreign(vec, args)
+    if not foreign:
+        return
+    rows = sorted(set(ca.jacobian_sparsity(vec, _vcat(foreign)).get_triplet()[0]))
+    shown = ", ".join(f"'{names[r]}'" for r in rows[:6])
+    raise ModelError(f"{what} {shown} depend(s) on {', '.join(sorted({s.name() for s in foreign})[:6])}, "
+                     "which the model cannot compute (not a variable, parameter, event time "
+                     "or the time)")
+
+
+def _merged_start_checks(fm: FlatModel, knowns: Knowns, st: StructuralState):
+    """For each state merged into another (rigidly joined masses): its name, the
+    representative's, the start parameter it declared, and the mismatch of its own
+    start with the position the joint imposes (an expression of the parameters)."""
+    checks = []
+    names, variables, forest = st.variables.names, st.variables.variables, st.forest
+    for u in range(len(names)):
+        if not (st.is_state[u] and u in forest):
+            continue
+        r, s, o = forest.find(u)
+        if r == KNOWN or not st.is_state[r]:
+            continue
+        imposed = (s * ca.SX(variables[r].start)) + (0 if o is None else o)
+        mismatch = knowns.in_free_parameters(ca.SX(variables[u].start) - imposed)
+        decl = type(fm.leaves[variables[u].owner])._variables[names[u].rsplit(".", 1)[1]]
+        param = f"{variables[u].owner}.{decl.start}" if isinstance(decl.start, str) else None
+        checks.append((names[u], names[r], param, mismatch))
+    return checks
+
+
+def _name_table(fm: FlatModel, knowns: Knowns) -> dict:
+    """Every name an output may use: variables, parameters, events, exposed-port names."""
+    table = {n: v.symbol for n, v in fm.variables.items()}
+    table.update({n: p.symbol for n, p in fm.parameters.items()})
+    table.update({e.name: e.symbol for e in knowns.events})
+    # names through exposed ports: robot.flange.f for robot.mass.flange_b.f
+    for alias, leaf in fm.port_aliases.items():
+        for var, sym in fm.port_symbols[leaf].items():
+            table.setdefault(f"{alias}.{var}", sym)
+    return table
+
+
+def output_expr(name, spec, table: dict, time: ca.SX, done=None):
+    """An output: ``(prefix, spec)`` with spec an SX expression of flat symbols, or
+    text naming variables, parameters and earlier outputs relative to the prefix."""
+    prefix, spec = spec if isinstance(spec, tuple) else ("", spec)
+    if not isinstance(spec, str):
+        return ca.SX(spec)
+    table = dict(table)
+    table.update(done or {})
+    names = {"time": time}
+    if prefix:
+        names.update({n[len(prefix):]: v for n, v in table.items() if n.startswith(prefix)})
+    else:
+        names.update(table)
+    return parse_expression(spec, names, what=f"output '{name}'")
+
+
+def _start_vector(starts) -> ca.SX:
+    consts: dict[float, ca.SX] = {}
+    items = []
+    for s in starts:
+        if isinstance(s, ca.SX):
+            items.append(s)
+        else:
+            v = float(s)
+            if v not in consts:
+                consts[v] = ca.SX(v)
+            items.append(consts[v])
+    return _vcat(items)

@@ -1,25 +1,44 @@
-"""Stages 3-5: check well-posedness, simplify and generate CasADi functions.
+"""The compiler: the stages from a flat model to a compiled model, and the records
+passed between them.
 
-Input: a :class:`~cedecouple.compiler.flatten.FlatModel`. Output: a :class:`~cedecouple.compiler.compiled.CompiledModel` (or the
-``model_class`` the caller passes: :func:`cedecouple.model.compile_system` passes
-:class:`cedecouple.Model`).
+Input: a :class:`~cedecouple.compiler.flatten.FlatModel`. Output: a
+:class:`~cedecouple.compiler.compiled.CompiledModel` (or the ``model_class`` the caller
+passes: :func:`cedecouple.model.compile_system` passes :class:`cedecouple.Model`).
+
+=====================================  ===========================================  ======================
+stage                                  does                                         returns
+=====================================  ===========================================  ======================
+:func:`~.knowns.resolve_knowns`        bound parameters as expressions of the free  :class:`~.knowns.Knowns`
+:func:`~.variables.number_model`       numbers the variables, one residual vector   :class:`~.variables.VariableTable`,
+                                                                                    :class:`~.variables.FlatResiduals`
+:func:`~.variables.check_symbols`      no symbol from elsewhere in an equation      (raises)
+:func:`~.elimination.eliminate_aliases` ``a = +-b + c`` removes a variable          :class:`~.elimination.ReducedEquations`
+                                       (:class:`~.aliases.AliasForest`)
+:func:`~.wellposed.analyse_structure`  unknowns, v = ds/dt, matching, states,       :class:`~.wellposed.StructuralState`
+                                       well-posedness messages
+:func:`~.blocks.solve_blocks`          BLT blocks solved or kept algebraic          :class:`~.blocks.SolvedSystem`
+:func:`~.codegen.model_expressions`    every output in the model's inputs           :class:`~.codegen.ModelExpressions`
+:func:`~.codegen.build_model`          CasADi functions                             the model
+=====================================  ===========================================  ======================
+
+Whether an expression vanishes for all values of the knowns is decided on random
+samples by one :class:`~.knowns.Identities` shared by all stages (seeded: a model
+always compiles the same way).
 
 1. Bound parameters are substituted by expressions of the free ones. Every symbol in an
-   equation must be a variable, a derivative, a free parameter, an event time or the time
-   (:mod:`cedecouple.compiler.knowns`).
+   equation must be a variable, a derivative, a free parameter, an event time or the time.
 2. Alias elimination: every equation of the form ``a = +-b + c`` (or ``a = c``) where
    ``c`` is known (parameters, time, event times) is used to eliminate a variable. States
    tied rigidly together (two masses connected directly) merge into one state; a state
-   tied to a known expression stops being a state (:mod:`cedecouple.compiler.aliases`).
+   tied to a known expression stops being a state.
 3. Structural matching. A flange velocity that no component defines gets ``v = ds/dt``,
    with ``ds/dt`` from the state derivatives or from differentiating a known expression
    of time (a position source), or, for a massless node or a flange whose position no
    equation uses, by making its position a state. Equations left without an unknown,
-   under- and over-determined subsets are reported by component and variable
-   (:mod:`cedecouple.compiler.wellposed`).
+   under- and over-determined subsets are reported by component and variable.
 4. Block-lower-triangular ordering; linear blocks are solved symbolically, nonlinear
-   blocks become algebraic states (a semi-explicit index-1 DAE for IDAS); the Model is
-   built from the solved expressions (:mod:`cedecouple.compiler.codegen`).
+   blocks become algebraic states (a semi-explicit index-1 DAE for IDAS).
+5. The model is built from the solved expressions.
 
 Cost: every stage works on whole vectors of equations (one CasADi call for the Jacobian,
 the substitution or the solution of all equations of a BLT level), so compile time grows
@@ -28,10 +47,17 @@ about linearly with the number of equations.
 
 from __future__ import annotations
 
-from .codegen import CodeGenerator
+import numpy as np
+
 from ..errors import ModelError, suggest
+from .blocks import solve_blocks
+from .codegen import build_model, model_expressions
 from .compiled import CompiledModel
+from .elimination import eliminate_aliases
 from .flatten import FlatModel, flatten, gc_paused
+from .knowns import Identities, resolve_knowns
+from .variables import check_symbols, number_model
+from .wellposed import analyse_structure
 
 __all__ = ["compile_system", "compile_flat", "COMPILE_OPTIONS"]
 
@@ -49,20 +75,14 @@ def compile_system(system, model_class=CompiledModel, **options):
     return compile_flat(flatten(system), model_class, **options)
 
 
-class _Compiler(CodeGenerator):
-    """The compiler stages, run in order on one flat model."""
-
-    def run(self, model_class):
-        self.parameters()
-        self.setup_variables()
-        self.check_symbols(self.Rv)
-        self.eliminate_aliases()
-        self.substitute_aliases()
-        self.unknowns()
-        self.check_and_match()
-        self.states()
-        self.solve()
-        return self.build(model_class)
+def _checked_options(max_linear_block: int = 24, jit: bool = False) -> tuple[int, bool]:
+    if isinstance(max_linear_block, bool) or not isinstance(max_linear_block, (int, np.integer)) \
+            or max_linear_block < 0:
+        raise ModelError(f"compile option max_linear_block must be a non-negative integer, "
+                         f"got {max_linear_block!r}")
+    if not isinstance(jit, bool):
+        raise ModelError(f"compile option jit must be True or False, got {jit!r}")
+    return int(max_linear_block), jit
 
 
 def compile_flat(fm: FlatModel, model_class=CompiledModel, **options):
@@ -72,5 +92,14 @@ def compile_flat(fm: FlatModel, model_class=CompiledModel, **options):
         if key not in COMPILE_OPTIONS:
             raise ModelError(f"unknown compile option '{key}'." + suggest(key, COMPILE_OPTIONS)
                              + f" Options: {', '.join(COMPILE_OPTIONS)}")
+    max_linear_block, jit = _checked_options(**options)
     with gc_paused():
-        return _Compiler(fm, **options).run(model_class)
+        knowns = resolve_knowns(fm)
+        identities = Identities(knowns)
+        variables, flat = number_model(fm, knowns)
+        check_symbols(variables, flat, knowns)
+        reduced = eliminate_aliases(variables, flat, identities)
+        structural = analyse_structure(variables, reduced, knowns, identities)
+        solved = solve_blocks(structural, identities, max_linear_block)
+        expressions = model_expressions(fm, knowns, structural, solved)
+        return build_model(model_class, fm, knowns, structural, solved, expressions, jit)
