@@ -13,7 +13,7 @@ number; :mod:`cedecouple.compiler.elimination` finds the alias equations.
 from __future__ import annotations
 
 import enum
-from collections import defaultdict
+from collections import defaultdict, deque
 from typing import Callable
 
 import casadi as ca
@@ -73,6 +73,9 @@ class AliasForest:
         """Eliminated u -> the root it was first tied to (for messages: the chain of ties)."""
         self.known_via: dict[int, int] = {}
         """u fixed by tying it to this variable that was already fixed (for messages)."""
+        self.ties: list[tuple[int, int, int]] = []
+        """(a, b, equation) of every relation that merged two trees (b may be KNOWN):
+        a spanning forest of the relations, for :meth:`loop`."""
         self.pending: list[int] = []
         """Eliminated, not yet substituted into the equations (:meth:`take_pending`)."""
         self._members: dict[int, list[int]] | None = None
@@ -135,12 +138,14 @@ class AliasForest:
             self._attach(rb, ra, sa * f, None if rest is None else (rest if f == 1.0 else -rest), equation)
             if ra == KNOWN:
                 self.known_via[rb] = a
+            self.ties.append((a, b, equation))
         else:
             # ra becomes a child of rb: ra = (k*sb*rb - rest) / sa
             neg = None if rest is None else (-rest if sa == 1.0 else rest)
             self._attach(ra, rb, 0.0 if rb == KNOWN else k * sb * sa, neg, equation)
             if rb == KNOWN and b != KNOWN:
                 self.known_via[ra] = b
+            self.ties.append((a, b, equation))
         return AliasOutcome.MERGED
 
     def _attach(self, child: int, root: int, sign: float, offset, equation: int) -> None:
@@ -198,21 +203,6 @@ class AliasForest:
             self._members = m
         return self._members.get(root, [])
 
-    def chain(self, u: int) -> list[tuple[int, int]]:
-        """How u was tied to its root: (variable, equation) pairs along the first ties,
-        from u up; a KNOWN link continues through the variable that was already fixed."""
-        out, seen = [], set()
-        while u in self.first_parent and u not in seen:
-            seen.add(u)
-            out.append((u, self.equation_of[u]))
-            nxt = self.first_parent[u]
-            if nxt == KNOWN:
-                if u not in self.known_via:
-                    break
-                nxt = self.known_via[u]
-            u = nxt
-        return out
-
     def fixed_by(self, u: int) -> int | None:
         """The equation that first made the tree of u known (a source or a fixed point)."""
         seen = set()
@@ -227,9 +217,24 @@ class AliasForest:
         return None
 
     def loop(self, a: int, b: int) -> list[int]:
-        """The equations tying a and b together (a closed loop with the relation between
-        them): those along the chains of a and of b to their common root."""
-        eqs_a = [e for _, e in self.chain(a)]
-        eqs_b = [e for _, e in self.chain(b)]
-        common = set(eqs_a) & set(eqs_b)
-        return [e for e in eqs_a if e not in common] + [e for e in eqs_b if e not in common]
+        """The equations that tie a to b (b may be KNOWN), in order along the path: with
+        a relation between a and b, the loop it closes. Empty if they are not tied."""
+        adjacent: dict[int, list[tuple[int, int]]] = defaultdict(list)
+        for x, y, e in self.ties:
+            adjacent[x].append((y, e))
+            adjacent[y].append((x, e))
+        came_from: dict[int, tuple[int, int] | None] = {a: None}
+        queue = deque([a])
+        while queue and b not in came_from:
+            x = queue.popleft()
+            for y, e in adjacent[x]:
+                if y not in came_from:
+                    came_from[y] = (x, e)
+                    queue.append(y)
+        if b not in came_from or a == b:
+            return []
+        out, x = [], b
+        while came_from[x] is not None:
+            x, e = came_from[x]
+            out.append(e)
+        return out[::-1]

@@ -70,6 +70,14 @@ def _known_text(st, e: int) -> str:
     return f" [{'; '.join(parts[:4])}]" if parts else ""
 
 
+def _loop_text(st, e: int) -> str:
+    """For an equation that contradicts the aliases: the loop of equations it closes."""
+    loop = st.alias_loops.get(st.equations.origin[e])
+    if not loop:
+        return ""
+    return f" (closes a loop with: {group([st.flat[k].describe() for k in loop])})"
+
+
 def _count_text(st) -> str:
     n_eq = len(st.equations)
     n_unk = len(st.unknowns) - len(st.optional)
@@ -86,7 +94,8 @@ def raise_unused(st, bad: list[str]) -> None:
 def raise_conflicting(st, conflicting: list[int], used: set[int]) -> None:
     """Equations e without unknowns that do not hold for all parameter values."""
     unk = st.unknowns
-    eq_text = [st.equations.labels[e].describe() + _known_text(st, e) for e in conflicting]
+    eq_text = [st.equations.labels[e].describe() + _known_text(st, e) + _loop_text(st, e)
+               for e in conflicting]
     unused = [unknown_label(st, j) for j in range(len(unk)) if j not in used
               and not (not unk.is_derivative[j] and unk.variable[j] in st.velocity_member)]
     more = ""

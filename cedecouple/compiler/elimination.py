@@ -33,6 +33,9 @@ class ReducedEquations:
     flat: FlatResiduals
     """The residuals with the eliminated variables substituted; the equations that
     defined an alias (or were implied by others) are no longer alive."""
+    loops: dict[int, list[int]]
+    """Flat equation k that contradicts the aliases before it -> the equations of the
+    loop it closes (for the over-determination message)."""
 
 
 @dataclass
@@ -55,6 +58,7 @@ def eliminate_aliases(variables: VariableTable, flat: FlatResiduals, identities:
     """Use equations a = +-b + c, a = c to eliminate variables; iterate to a fixed point."""
     reduced = FlatResiduals(flat.equations, flat.residuals, list(flat.alive))
     forest = AliasForest(variables.declared_state, identities.is_zero)
+    loops: dict[int, list[int]] = {}
     for _round in range(_MAX_ALIAS_ROUNDS):
         candidates = _alias_candidates(variables, reduced, forest)
         if not candidates:
@@ -65,10 +69,12 @@ def eliminate_aliases(variables: VariableTable, flat: FlatResiduals, identities:
             if outcome in (AliasOutcome.MERGED, AliasOutcome.REDUNDANT):
                 reduced.alive[cand.equation] = False
                 changed = True
+            elif outcome is AliasOutcome.CONTRADICTION:
+                loops[cand.equation] = forest.loop(cand.a, cand.b)
         if not changed:
             break
         substitute_aliases(variables, reduced, forest, identities.knowns)
-    return ReducedEquations(forest, reduced)
+    return ReducedEquations(forest, reduced, loops)
 
 
 def _alias_candidates(variables: VariableTable, flat: FlatResiduals, forest: AliasForest) -> list[AliasCandidate]:

@@ -97,6 +97,8 @@ class StructuralState:
     """The equations, with the compiler's v = ds/dt added."""
     velocity_member: dict[int, int]
     """Root u of an alias tree that holds a flange velocity -> that velocity variable."""
+    alias_loops: dict[int, list[int]] = field(default_factory=dict)
+    """Flat equation k contradicting the aliases -> the equations of the loop it closes."""
     optional: set[int] = field(default_factory=set)
     """Unknowns j (flange velocities) no equation needs: computed afterwards by the chain
     rule, not solved for."""
@@ -156,7 +158,7 @@ def _unknowns(variables: VariableTable, reduced: ReducedEquations) -> Structural
         if r != KNOWN and not is_state[r]:
             velocity_member.setdefault(r, w)
     return StructuralState(variables, forest, flat.equations, is_state, der, unknowns, equations,
-                           velocity_member)
+                           velocity_member, dict(reduced.loops))
 
 
 def _incidence(res: ca.SX, unk: ca.SX, n: int) -> list[set[int]]:
