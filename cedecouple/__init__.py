@@ -8,7 +8,8 @@ into a :class:`Result`. ``cedecouple.load(path)`` reads a YAML system;
 
 from .core.component import Component, Event, Option, Parameter, State, Variable
 from .errors import (CedecoupleError, ModelError, ParameterError, PortConnectionError,
-                     SimulationError, StructuralSingularityError, WellPosednessError)
+                     SimulationError, StructuralSingularityError, UnknownNameError,
+                     WellPosednessError)
 from .model import Model
 from .simulate.result import Result
 from .core.system import System
@@ -22,5 +23,5 @@ __all__ = [
     "System", "Component", "Parameter", "Option", "Variable", "State", "Event", "Model",
     "Result", "library", "CedecoupleError", "ModelError", "ParameterError",
     "PortConnectionError", "SimulationError", "StructuralSingularityError",
-    "WellPosednessError", "load", "optimize", "Scenario", "__version__",
+    "WellPosednessError", "UnknownNameError", "load", "optimize", "Scenario", "__version__",
 ]

@@ -17,6 +17,7 @@ __all__ = [
     "StructuralSingularityError",
     "ParameterError",
     "SimulationError",
+    "UnknownNameError",
     "suggest",
 ]
 
@@ -47,6 +48,13 @@ class ParameterError(CedecoupleError, ValueError):
 
 class SimulationError(CedecoupleError, RuntimeError):
     """The integrator failed; the message gives the time reached and the likely cause."""
+
+
+class UnknownNameError(CedecoupleError, KeyError):
+    """A result, a metric or a plot asked for a name the model does not have."""
+
+    def __str__(self):  # KeyError would print the message in quotes
+        return str(self.args[0]) if self.args else ""
 
 
 def suggest(name: str, candidates) -> str:

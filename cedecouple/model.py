@@ -15,6 +15,7 @@ from .compiler.flatten import flatten
 from .compiler.pipeline import compile_flat
 from .core import system as _system
 from .errors import ParameterError, suggest
+from .simulate.plotting import default_plot_names
 
 __all__ = ["Model"]
 
@@ -46,6 +47,9 @@ class Model(CompiledModel):
         if self._with_inputs is None or self._with_inputs[0] != key:
             self._with_inputs = (key, bind_inputs(self, signals), signals)
         return self._with_inputs[1]
+        #: settings of :meth:`simulate` when a call does not give them (t_end, dt or
+        #: n_out, rtol, atol, ...): the ``simulation`` section of the YAML file
+        self.simulation_defaults: dict[str, Any] = {}
 
     def _checked_metrics(self):
         """The declared metrics as Metric objects, their names checked now (at compile
@@ -58,6 +62,25 @@ class Model(CompiledModel):
         for metric in parsed.values():
             check_metric(metric, names, self.event_names)
         return parsed
+
+    # -- display ----------------------------------------------------------------------
+    def summary(self) -> list[tuple[str, str]]:
+        """(label, text) rows describing the model: layout, parameters with their values
+        and units, metrics, events, default simulation settings."""
+        from .simulate.plotting import format_quantity
+        rows = [("model", self.name), ("layout", repr(self)[len("Model(") + len(repr(self.name)) + 2:-1])]
+        for name in self.parameter_names:
+            rows.append((f"parameter {name}", format_quantity(self.defaults[name],
+                                                              self.free_params[name].decl.unit)))
+        rows += [("metrics", ", ".join(self.flat.metrics) or "none"),
+                 ("events", ", ".join(self.event_names) or "none")]
+        if self.simulation_defaults:
+            rows.append(("simulation", ", ".join(f"{k} = {v:g}" for k, v in self.simulation_defaults.items())))
+        return rows
+
+    def _repr_html_(self):
+        from .simulate.result import html_table
+        return html_table("Model", self.summary())
 
     # -- simulation -----------------------------------------------------------------
     def sensitivities(self, metrics=None, wrt=None, params=None, t_end=None, **options):
@@ -77,17 +100,31 @@ class Model(CompiledModel):
         from .analysis.sweep import sweep
         return sweep(self, grid=grid, points=points, metrics=metrics, **options)
 
-    def simulate(self, params: dict[str, float] | None = None, t_end: float | None = None,
-                 t_eval=None, rtol: float = 1e-8, atol: float = 1e-10, inputs: dict | None = None,
-                 **options: Any):
+    def simulation_settings(self, **given) -> dict[str, Any]:
+        """The settings a call to :meth:`simulate` uses: the model's
+        ``simulation_defaults`` (a YAML file's ``simulation`` section) updated by the
+        ``given`` keyword arguments that are not None (see
+        :mod:`cedecouple.simulate.settings`), with the tolerances defaulting to
+        ``rtol=1e-8``, ``atol=1e-10``."""
+        from .simulate.settings import merge_settings
+        settings = merge_settings({"rtol": 1e-8, "atol": 1e-10}, **self.simulation_defaults)
+        return merge_settings(settings, **given)
+
+    def simulate(self, params: dict[str, float | str] | None = None, t_end: float | None = None,
+                 t_eval=None, rtol: float | None = None, atol: float | None = None,
+                 inputs: dict | None = None, **options: Any):
         """Simulate and return a :class:`~cedecouple.simulate.result.Result`.
 
-        params: free parameter values by flattened name (SI); the rest keep defaults.
-        t_end [s] with an output grid of ``n_out`` points (default 501), or ``t_eval``
-        (increasing times [s], first one the start time). ``rtol``, ``atol``: integrator
-        tolerances. ``inputs``: signals of the model's inputs, as for :meth:`with_inputs`
-        (inputs not given keep their start values). Options: see
-        :data:`cedecouple.simulate.simulator.SIMULATE_OPTIONS`.
+        params: free parameter values by flattened name, numbers (in the parameter's
+        declared unit, SI for the library) or quantities such as ``"10 ms"``; the rest keep
+        their defaults. Every setting not given here comes from ``simulation_defaults``
+        (for a model loaded from YAML: the file's ``simulation`` section, so the same run
+        as ``cedecouple simulate FILE``): t_end [s] with an output grid of ``n_out`` points
+        (default 501) or a step ``dt`` [s], or ``t_eval`` (increasing times [s], first one
+        the start time); ``rtol``, ``atol``: integrator tolerances (1e-8, 1e-10). Options:
+        see :data:`cedecouple.simulate.simulator.SIMULATE_OPTIONS`. ``inputs``: signals of
+        the model's inputs, as for :meth:`with_inputs` (inputs not given keep their start
+        values).
         """
         if inputs:
             return self.with_inputs(inputs).simulate(params, t_end, t_eval, rtol, atol, **options)
@@ -96,10 +133,17 @@ class Model(CompiledModel):
             if key not in SIMULATE_OPTIONS:
                 raise ParameterError(f"simulate has no option '{key}'." + suggest(key, SIMULATE_OPTIONS)
                                      + f" Options: t_end, t_eval, rtol, atol, {', '.join(SIMULATE_OPTIONS)}")
+        settings = self.simulation_settings(t_end=t_end, t_eval=t_eval, rtol=rtol, atol=atol, **options)
+        if settings.get("t_end") is None and settings.get("t_eval") is None:
+            raise ParameterError(f"model '{self.name}' has no end time: give simulate(t_end=...) "
+                                 "(or t_eval), or a simulation: {t_end: ...} section in its file")
         if self._simulator is None:
             self._simulator = Simulator(self)
-        result = self._simulator.run(params, t_end, t_eval, rtol, atol, **options)
+        result = self._simulator.run(params, settings.pop("t_end", None), settings.pop("t_eval", None),
+                                     settings.pop("rtol"), settings.pop("atol"), **settings)
         result.units = dict(self.units)
+        result.overrides = {k: self.parameter_value(k, v) for k, v in (params or {}).items()}
+        result.plot_names = default_plot_names(self.var_names, self.out_names, self.state_names)
         if self.flat.metrics:
             from .analysis.metrics import evaluate_metrics
             result.metrics = evaluate_metrics(result, self.flat.metrics)
@@ -108,7 +152,9 @@ class Model(CompiledModel):
 
 def compile_system(system, **options) -> Model:
     """Flatten and compile a System into a :class:`Model`; options: ``COMPILE_OPTIONS``."""
-    return compile_flat(flatten(system), model_class=Model, **options)
+    model = compile_flat(flatten(system), model_class=Model, **options)
+    model.simulation_defaults = dict(getattr(system, "simulation", None) or {})
+    return model
 
 
 _system.register_pipeline(compile=compile_system, flatten=flatten)

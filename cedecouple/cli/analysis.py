@@ -19,8 +19,9 @@ from __future__ import annotations
 import sys
 
 
-from .common import (CliError, add_run_arguments, check_parameter, compile_system, load_system,
-                     parse_sets, prepare, simulate_args, write_json)
+from .common import (CliError, ListOption, add_file_argument, add_run_arguments, add_set_argument,
+                     check_parameter, compile_system, load_system, parse_sets, prepare, simulate_args,
+                     write_json)
 from ..core.units import UnitError, to_si
 
 __all__ = ["add_sensitivity", "add_sweep", "add_optimize"]
@@ -39,7 +40,7 @@ def _sim_args(system, args):
 
 
 def _common(p, metric_help="metrics to evaluate (default: all the model's metrics)"):
-    p.add_argument("--metric", dest="metrics", action="extend", nargs="+", metavar="NAME", help=metric_help)
+    p.add_argument("--metric", dest="metrics", action=ListOption, metavar="NAME", help=metric_help)
     add_run_arguments(p)
 
 
@@ -50,9 +51,9 @@ def add_sensitivity(sub) -> None:
                        description="Simulate once and differentiate the metrics with respect to "
                                    "the given parameters by forward AD through the integrators and "
                                    "the event times.")
-    p.add_argument("file", metavar="FILE", help="YAML system file")
-    p.add_argument("--wrt", required=True, action="extend", nargs="+", metavar="NAME[,NAME...]",
-                   help="parameters to differentiate with respect to")
+    add_file_argument(p)
+    p.add_argument("--wrt", required=True, action=ListOption, metavar="NAME",
+                   help="parameters to differentiate with respect to (--wrt a b or --wrt a,b)")
     _common(p)
     p.add_argument("--json", metavar="OUT", help="write values and gradient as JSON")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
@@ -61,7 +62,7 @@ def add_sensitivity(sub) -> None:
 
 def run_sensitivity(args) -> int:
     system, model, params = prepare(args)
-    wrt = [w.strip() for item in args.wrt for w in item.split(",") if w.strip()]
+    wrt = args.wrt
     for w in wrt:
         check_parameter(model, w, "--wrt")
     S = model.sensitivities(metrics=args.metrics, wrt=wrt, params=params, **_sim_args(system, args))
@@ -90,9 +91,9 @@ def add_sweep(sub) -> None:
                                    "--param ranges) with the model compiled once. Rows are "
                                    "written to the CSV as they finish; --resume computes only "
                                    "the missing ones.")
-    p.add_argument("file", metavar="FILE", help="YAML system file")
-    p.add_argument("--param", dest="params", required=True, action="append",
-                   metavar="NAME=START:STOP:N[:log]", help="a swept parameter (repeat for a grid)")
+    add_file_argument(p)
+    p.add_argument("--param", dest="params", required=True, action=ListOption, need_equals=True,
+                   metavar="NAME=START:STOP:N[:log]", help="the swept parameters (several give a grid)")
     _common(p)
     p.add_argument("--out", required=True, metavar="results.csv", help="CSV file, one row per point")
     p.add_argument("--plot", metavar="OUT.png", help="line plot (one parameter) or heat map (two)")
@@ -163,23 +164,32 @@ def add_optimize(sub) -> None:
                        description="IPOPT with exact gradients from the sensitivities. Several "
                                    "scenario files share the design variables; the objective is "
                                    "their worst case (default) or a weighted sum.")
-    p.add_argument("files", nargs="+", metavar="FILE", help="YAML scenario files")
-    p.add_argument("--vary", required=True, action="append", metavar="NAME=LO:HI",
-                   help="a design variable and its bounds (repeat)")
+    add_file_argument(p, help="YAML scenario files", many=True, dest="files")
+    p.add_argument("--vary", required=True, action=ListOption, need_equals=True, metavar="NAME=LO:HI",
+                   help="the design variables and their bounds")
     p.add_argument("--minimize", required=True, metavar="METRIC", help="the metric to minimise")
-    p.add_argument("--subject-to", dest="constraints", action="append", default=[],
-                   metavar='"METRIC <= VALUE"', help="a constraint, in every scenario (repeat)")
-    p.add_argument("--each", metavar="NAME=V1,V2,...",
-                   help="run every file once per value (e.g. dead_time=70ms,10ms)")
+    p.add_argument("--subject-to", dest="constraints", action=ListOption, split=None, default=[],
+                   metavar='"METRIC <= VALUE"', help="constraints, in every scenario")
+    p.add_argument("--each", action=ListOption, split=None, metavar="NAME=V1,V2,...",
+                   help="run every file once per value (dead_time=70ms,10ms or dead_time=70ms 10ms)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--worst-case", action="store_true", help="minimise the worst scenario (default)")
-    g.add_argument("--weights", metavar="W1,W2,...", help="minimise the weighted sum instead")
-    p.add_argument("--set", dest="sets", metavar="NAME=VALUE", action="extend", nargs="+",
-                   help="fixed parameter values in every scenario")
+    g.add_argument("--weights", action=ListOption, metavar="W", help="minimise the weighted sum "
+                   "instead (one weight per scenario: --weights 1 2 or --weights 1,2)")
+    add_set_argument(p, "fixed parameter values in every scenario")
     p.add_argument("--max-iter", type=int, default=30, metavar="N", help="IPOPT iterations (30)")
     p.add_argument("--json", metavar="OUT", help="write optimum, metrics, initial, iterations, status")
     p.add_argument("--quiet-solver", action="store_true", help="hide IPOPT's iteration log")
     p.set_defaults(func=run_optimize)
+
+
+def _each(items: list[str]) -> tuple[str, list[str]]:
+    """``["dead_time=70ms,10ms"]`` or ``["dead_time=70ms", "10ms"]`` -> (name, values)."""
+    name, sep, first = items[0].partition("=")
+    values = [v.strip() for item in [first] + items[1:] for v in item.split(",") if v.strip()]
+    if not sep or not name.strip() or not values or any("=" in v for v in values):
+        raise CliError(f"--each {' '.join(items)}: write NAME=V1,V2 (one parameter)")
+    return name.strip(), values
 
 
 def run_optimize(args) -> int:
@@ -192,9 +202,8 @@ def run_optimize(args) -> int:
         fixed = parse_sets(model, args.sets)
         sim = simulation_options(system)
         if args.each:
-            name, _, values = args.each.partition("=")
-            name = name.strip()
-            for v in [v for v in values.split(",") if v.strip()]:
+            name, values = _each(args.each)
+            for v in values:
                 val = _value(model, name, v.strip(), f"--each {name}")
                 scenarios.append(Scenario(model, {**fixed, name: val}, sim, name=f"{model.name}[{name}={v.strip()}]"))
         else:
@@ -211,9 +220,9 @@ def run_optimize(args) -> int:
     weights = None
     if args.weights:
         try:
-            weights = [float(w) for w in args.weights.split(",")]
+            weights = [float(w) for w in args.weights]
         except ValueError:
-            raise CliError(f"--weights {args.weights}: expected numbers separated by commas") from None
+            raise CliError(f"--weights {' '.join(args.weights)}: expected numbers") from None
     res = optimize(scenarios, vary, args.minimize, subject_to=args.constraints,
                    worst_case=weights is None, weights=weights, max_iter=args.max_iter,
                    log=not args.quiet_solver)

@@ -3,18 +3,22 @@ plots. Both :mod:`cedecouple.cli.main` and :mod:`cedecouple.cli.analysis` import
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
 
 from ..errors import CedecoupleError, ParameterError, suggest
 from ..simulate.result import json_safe
-from ..core.units import UnitError, dimension_name, to_si, unit_dimension
+from ..simulate.plotting import plot_result  # noqa: F401  (kept for the commands' imports)
+from ..core.units import UnitError, to_si
 
 __all__ = ["CliError", "load_system", "compile_system", "parse_sets", "check_parameter", "simulate_args",
-           "write_json", "metric_units", "plot_result", "add_run_arguments", "prepare"]
+           "write_json", "metric_units", "plot_result", "add_run_arguments", "add_set_argument",
+           "add_file_argument", "place_files", "file_backend", "ListOption", "CommandParser", "prepare"]
 
 
 class CliError(CedecoupleError, ValueError):
@@ -52,9 +56,7 @@ def parse_sets(model, sets: list[str] | None) -> dict[str, float]:
         name, sep, value = item.partition("=")
         name, value = name.strip(), value.strip()
         if not sep or not name or not value:
-            hint = (" (give FILE before --set, or end the list with --)"
-                    if item.endswith((".yaml", ".yml")) else "")
-            raise CliError(f"--set '{item}': expected NAME=VALUE, e.g. --set dead_time=10ms" + hint)
+            raise CliError(f"--set '{item}': expected NAME=VALUE, e.g. --set dead_time=10ms")
         check_parameter(model, name, "--set")
         decl = model.free_params[name].decl
         try:
@@ -115,73 +117,10 @@ def metric_units(model, units: dict[str, str]) -> dict[str, str]:
     return {name: metric_unit(m, units) for name, m in parse_metrics(model.flat.metrics).items()}
 
 
-def _label(name: str, unit: str) -> str:
-    return f"{name} [{unit}]" if unit else name
-
-
-def plot_result(result, names: list[str], path, units: dict[str, str] | None = None,
-                title: str | None = None) -> Path:
-    """Plot ``names`` against time, one panel per unit, event times as dashed lines;
-    written atomically to ``path`` (format from its suffix)."""
+def file_backend() -> None:
+    """Draw plots for files (matplotlib's Agg backend): the command line has no display."""
     import matplotlib
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    units = units or {}
-    for n in names:
-        if n not in result:
-            raise CliError(f"result has no variable or output '{n}'." + suggest(n, result.names))
-    groups: dict[str, list[str]] = {}
-    for n in names:
-        groups.setdefault(units.get(n, ""), []).append(n)
-    if len(groups) > 6:  # too many units for one panel each: one panel per name group
-        keys = list(groups)
-        merged = {k: groups[k] for k in keys[:5]}
-        merged["(other)"] = [n for k in keys[5:] for n in groups[k]]
-        groups = merged
-    fig, axes = plt.subplots(len(groups), 1, sharex=True, squeeze=False,
-                             figsize=(8, 2.2 + 2.0 * len(groups)))
-    for ax, (unit, members) in zip(axes[:, 0], groups.items()):
-        for n in members:
-            u = units.get(n, "")
-            ax.plot(result.t, result[n], label=n if unit != "(other)" else _label(n, u))
-        if unit and unit != "(other)":
-            name = dimension_name(unit_dimension(unit))
-            ax.set_ylabel(f"{name} [{unit}]" if name else f"[{unit}]")
-        else:
-            ax.set_ylabel("value")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
-        for ename, te in (result.events or {}).items():
-            if te is not None:
-                ax.axvline(te, color="0.4", linestyle="--", linewidth=0.8)
-    for ename, te in (result.events or {}).items():
-        if te is not None:
-            axes[0, 0].annotate(ename, (te, 1.0), xycoords=("data", "axes fraction"),
-                                fontsize="x-small", rotation=90, va="top", ha="right", color="0.3")
-    axes[-1, 0].set_xlabel("time [s]")
-    fig.suptitle(title or result.model_name or "")
-    fig.tight_layout()
-    path = Path(path)
-    fmt = path.suffix.lstrip(".").lower() or "png"
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        fig.savefig(tmp, format=fmt, dpi=120)
-    except ValueError as err:
-        plt.close(fig)
-        raise CliError(f"{path}: cannot write this format ({err})") from None
-    plt.close(fig)
-    tmp.replace(path)
-    return path
-
-
-def _default_plot_names(model) -> list[str]:
-    """The file's own outputs (its subsystems' if it has none), else the states.
-
-    Outputs that only restate another one for a metric (``max(x, 0)``) are left out."""
-    outs = [n for n in model.out_names if "." not in n] or list(model.out_names)
-    helpers = {n for n in outs if n.endswith(("_nonneg", "_clamped"))}
-    return [n for n in outs if n not in helpers] or list(model.state_names)
 
 
 def _fmt(v) -> str:
@@ -192,11 +131,111 @@ def _fmt(v) -> str:
 
 # ---------------------------------------------------------------------------- commands
 
+_FILE_SUFFIXES = (".yaml", ".yml", ".csv")
+
+
+def _is_file_token(token: str) -> bool:
+    return token.endswith(_FILE_SUFFIXES) or "/" in token or "\\" in token
+
+
+class ListOption(argparse.Action):
+    """A list-valued option with one syntax everywhere: ``--x a b``, ``--x a,b`` and
+    ``--x a --x b`` all give ``[a, b]``.
+
+    ``split``: "," splits every value at its commas; "assignments" splits only before
+    a ``NAME=`` (``--set a=1,b=2``; a value may hold commas, as in ``--each``); None keeps
+    each value whole (a constraint such as ``"max(a, b) <= 1"``). A token that is a file
+    (ends with .yaml, .yml, .csv or holds a path separator) and, with ``need_equals``,
+    a token without ``=``, is not an item but the command's FILE, handed back to it: so
+    options may come before FILE (``simulate --set dead_time=10ms FILE``)."""
+
+    def __init__(self, option_strings, dest, split: str | None = ",", need_equals=False, **kwargs):
+        kwargs.setdefault("nargs", "+")
+        super().__init__(option_strings, dest, **kwargs)
+        self.split = split
+        self.need_equals = need_equals
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        items = list(getattr(namespace, self.dest, None) or [])
+        stray = list(getattr(namespace, "_stray", None) or [])
+        taken = 0
+        for value in values:
+            if taken and (_is_file_token(value) or (self.need_equals and "=" not in value)):
+                stray.append(value)
+                continue
+            taken += 1
+            items.extend(_split_list(value, self.split))
+        setattr(namespace, self.dest, items)
+        namespace._stray = stray
+
+
+def _split_list(value: str, how: str | None) -> list[str]:
+    if how == ",":
+        return [v.strip() for v in value.split(",") if v.strip()]
+    if how == "assignments":
+        return [v.strip() for v in re.split(r",(?=\s*[A-Za-z_][\w.]*\s*=)", value) if v.strip()]
+    return [value]
+
+
+def add_file_argument(p, metavar: str = "FILE", help: str = "YAML system file", many: bool = False,
+                      dest: str = "file") -> None:
+    """The command's positional FILE (or FILE ...), which may come after its options;
+    see :class:`ListOption` and :func:`place_files`."""
+    p.add_argument(dest, metavar=metavar, nargs="*" if many else "?", help=help)
+    p.set_defaults(_file_argument=(dest, metavar, many), _parser=p)
+
+
+def place_files(args) -> None:
+    """Give the command its FILE when a list option took it (options before FILE);
+    a usage error (exit status 2) if FILE is missing or a token is left over."""
+    stray = args.__dict__.pop("_stray", None) or []
+    spec = args.__dict__.pop("_file_argument", None)
+    parser = args.__dict__.pop("_parser", None)
+    if spec is None:
+        return
+    dest, metavar, many = spec
+    current = getattr(args, dest)
+    if many:
+        current = list(current or []) + stray
+        stray = []
+    elif current is None and stray:
+        current = stray.pop(0)
+    if stray:
+        parser.error(f"unrecognized arguments: {' '.join(stray)}")
+    if not current:
+        parser.error(f"the following arguments are required: {metavar}")
+    setattr(args, dest, current)
+
+
+class CommandParser(argparse.ArgumentParser):
+    """A subcommand's parser: its FILE, optional for argparse (see :func:`place_files`),
+    is shown as required in the usage line."""
+
+    def _required(self, text: str) -> str:
+        spec = self._defaults.get("_file_argument")
+        if spec:
+            mv = spec[1]
+            text = text.replace(f"[{mv} ...]", f"{mv} [{mv} ...]").replace(f"[{mv}]", mv)
+        return text
+
+    def format_usage(self):
+        return self._required(super().format_usage())
+
+    def format_help(self):
+        return self._required(super().format_help())
+
+
+def add_set_argument(p, help_text: str | None = None) -> None:
+    p.add_argument("--set", dest="sets", metavar="NAME=VALUE", action=ListOption, split="assignments",
+                   need_equals=True, default=[],
+                   help=help_text or "set parameters: a top-level name or a dotted path, the value "
+                   "a number in the parameter's unit or a quantity (--set dead_time=10ms "
+                   "orifice_radius=6mm, or comma-separated)")
+
+
 def add_run_arguments(p) -> None:
     """--set and the simulation settings, shared by every command that simulates."""
-    p.add_argument("--set", dest="sets", metavar="NAME=VALUE", action="extend", nargs="+",
-                   default=[], help="set a parameter: a top-level name or a dotted path, the "
-                   "value a number in the parameter's unit or a quantity (--set dead_time=10ms)")
+    add_set_argument(p)
     p.add_argument("--t-end", metavar="T", help="end time (s, or a quantity such as 550ms)")
     p.add_argument("--dt", metavar="DT", help="output step (s, or a quantity such as 1ms)")
     p.add_argument("--n-out", type=int, metavar="N", help="number of output points")

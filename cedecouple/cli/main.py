@@ -29,8 +29,9 @@ from ..core import registry
 from ..errors import CedecoupleError
 
 from .analysis import add_optimize, add_sensitivity, add_sweep
-from .common import (CliError, _default_plot_names, _fmt, add_run_arguments, compile_system, load_system,
-                     metric_units, plot_result, prepare, simulate_args, write_json)
+from .common import (CliError, CommandParser, ListOption, _fmt, add_file_argument, add_run_arguments,
+                     compile_system, file_backend, load_system, metric_units, place_files, prepare,
+                     simulate_args, write_json)
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
@@ -40,14 +41,17 @@ def add_simulate(sub) -> None:
                        description="Load FILE, compile it, simulate it with the settings of its "
                        "'simulation' section (overridden by the options below), print the "
                        "metrics, and write the results.")
-    p.add_argument("file", metavar="FILE", help="YAML system file")
+    add_file_argument(p)
     add_run_arguments(p)
     p.add_argument("--json", metavar="OUT", help="write metrics, parameters, events and solver "
                    "statistics as JSON")
-    p.add_argument("--csv", metavar="OUT", help="write every variable and output as CSV")
+    p.add_argument("--csv", metavar="OUT", help="write the variables and outputs as a plain CSV "
+                   "table (metadata beside it in OUT-metadata.json; see --columns)")
+    p.add_argument("--columns", action=ListOption, metavar="NAME", help="the CSV's columns: "
+                   "names or patterns such as 'effector.*' (default: every variable)")
     p.add_argument("--plot", metavar="OUT.png", help="write a plot (the outputs, or the states "
                    "if there are none; see --y)")
-    p.add_argument("--y", nargs="+", metavar="NAME", help="what to plot (variables or outputs)")
+    p.add_argument("--y", action=ListOption, metavar="NAME", help="what to plot (variables or outputs)")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=run_simulate)
 
@@ -59,7 +63,7 @@ def run_simulate(args) -> int:
     units = result.units  # model.units: declared or inferred once per model
     m_units = metric_units(model, units)
     if args.csv:
-        result.to_csv(args.csv)
+        result.to_csv(args.csv, columns=args.columns)
     if args.json:
         write_json(args.json, {
             "model": model.name,
@@ -74,8 +78,8 @@ def run_simulate(args) -> int:
                       "parameters": {n: units.get(n, "") for n in result.parameters}},
         })
     if args.plot:
-        names = args.y or _default_plot_names(model)
-        plot_result(result, names, args.plot, units, title=model.name)
+        file_backend()
+        result.plot(args.y or None, args.plot)
     if not args.quiet:
         print(f"{model.name}: simulated 0 to {result.t[-1]:g} s ({len(result.t)} points, "
               f"{result.stats.get('nsteps', '?')} steps, {result.stats.get('wall_time', 0):.3g} s)")
@@ -96,7 +100,7 @@ def add_validate(sub) -> None:
     p = sub.add_parser("validate", help="check a YAML model (load and compile it)",
                        description="Load FILE and compile it: report the first error with "
                        "file, line and key, or a summary of the model.")
-    p.add_argument("file", metavar="FILE", help="YAML system file")
+    add_file_argument(p)
     p.add_argument("--parameters", action="store_true",
                    help="also list the free parameters with their values and units")
     p.add_argument("--no-compile", action="store_true",
@@ -158,9 +162,9 @@ def run_components(args) -> int:
 def add_plot(sub) -> None:
     p = sub.add_parser("plot", help="plot a result saved with 'simulate --csv'",
                        description="Replot a CSV result written by 'cedecouple simulate --csv'.")
-    p.add_argument("result", metavar="RESULT.csv", help="CSV file written by simulate --csv")
-    p.add_argument("--y", nargs="+", metavar="NAME", help="variables or outputs to plot "
-                   "(default: the top-level outputs, names without a dot)")
+    add_file_argument(p, "RESULT.csv", "CSV file written by simulate --csv", dest="result")
+    p.add_argument("--y", action=ListOption, metavar="NAME", help="variables or outputs to plot "
+                   "(default: the model's top-level outputs)")
     p.add_argument("-o", "--output", required=True, metavar="OUT.png", help="image file to write")
     p.add_argument("--title", help="figure title (default: the model name)")
     p.set_defaults(func=run_plot)
@@ -175,11 +179,11 @@ def run_plot(args) -> int:
         result = Result.from_csv(path)
     except (ValueError, OSError, IndexError) as err:
         raise CliError(f"{path}: not a result CSV ({err})") from None
-    names = args.y or [n for n in result.names if "." not in n]
+    names = args.y or result.plot_names or [n for n in result.names if "." not in n]
     if not names:
         raise CliError(f"{path}: give the names to plot with --y (e.g. --y {result.names[0]})")
-    units = dict(getattr(result, "units", {}) or {})
-    plot_result(result, names, args.output, units, title=args.title)
+    file_backend()
+    result.plot(names, args.output, title=args.title)
     print(f"wrote {args.output}")
     return 0
 
@@ -202,7 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="cedecouple",
         description="Dynamics of collision-decoupling robot end-effectors: simulate YAML models.")
     parser.add_argument("--version", action="version", version=f"cedecouple {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
+                                parser_class=CommandParser)
     for add in COMMANDS.values():
         add(sub)
     return parser
@@ -213,6 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        place_files(args)
     except SystemExit as exc:  # --help, --version, usage errors
         return int(exc.code or 0)
     try:

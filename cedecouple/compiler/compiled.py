@@ -12,6 +12,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.component import Event
+from ..core.units import to_si
 from ..errors import ParameterError, suggest
 
 __all__ = ["CompiledModel"]
@@ -101,10 +102,7 @@ class CompiledModel:
         p = dict(self.defaults)
         for key, value in (params or {}).items():
             self.check_free_parameters([key])
-            try:
-                p[key] = float(value)
-            except (TypeError, ValueError):
-                raise ParameterError(f"parameter '{key}': expected a number, got {value!r}") from None
+            p[key] = self.parameter_value(key, value)
         vec = np.array([p[n] for n in self.parameter_names], dtype=float)
         self.check_parameters(vec)
         return vec
@@ -122,6 +120,19 @@ class CompiledModel:
                     f"({self.dep_params[name].expr}); {action} those instead")
             raise ParameterError(f"model '{self.name}' has no parameter '{name}'."
                                  + suggest(name, self.parameter_names))
+
+    def parameter_value(self, name: str, value) -> float:
+        """``value`` of the parameter ``name`` as a number in its declared unit (SI for the
+        library): a number is taken as it is, a quantity text such as ``"10 ms"`` is
+        converted after checking its dimension."""
+        decl = (self.free_params.get(name) or self.dep_params[name]).decl
+        if isinstance(value, str):
+            return float(to_si(value, decl.unit, what=f"parameter '{name}'"))
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            raise ParameterError(f"parameter '{name}': expected a number or a quantity such "
+                                 f"as '10 ms', got {value!r}") from None
 
     def all_parameters(self, pvec) -> dict[str, float]:
         """Every parameter value (free and bound), by flattened name."""

@@ -75,6 +75,9 @@ class System:
         self.output_units: dict[str, str] = {}  # declared unit of an output, by name
         self.inputs: dict[str, str] = {}  # input name -> its signal port (name.y)
         self.metrics: dict[str, Any] = {}
+        #: default settings of ``Model.simulate`` for the compiled system (t_end [s], dt
+        #: [s] or n_out, rtol, atol, ...); a YAML file's ``simulation`` section
+        self.simulation: dict[str, Any] = {}
         self.source: str | None = None  # where the system was described (YAML file)
         #: a picklable function returning this system anew (set by the YAML loader), so
         #: that a worker process can rebuild the model; ``None`` for a system built in code

@@ -44,6 +44,7 @@ from ..errors import CedecoupleError, ParameterError, suggest
 from ..core.expressions import ExpressionError, parse_expression
 from ..analysis.metrics import MetricError, check_metric, parse_metrics
 from ..core.system import System
+from ..simulate.settings import merge_settings
 from .yamlbuild import SIMULATION_KEYS, TOP_KEYS, SystemBuilder, _show, _strip_metric
 from .yamlnodes import YamlError
 
@@ -188,19 +189,14 @@ def simulation_options(system: System, **overrides) -> dict[str, Any]:
     """Keyword arguments of :meth:`Model.simulate` from the file's ``simulation``
     section, updated by ``overrides`` (t_end, dt, n_out, rtol, atol, ...; None ignored).
 
-    ``dt`` becomes ``n_out = round(t_end / dt) + 1``.
+    ``dt`` becomes ``n_out = round(t_end / dt) + 1``. ``Model.simulate`` applies the
+    same settings by itself to a model compiled from the file (see
+    :mod:`cedecouple.simulate.settings`).
     """
-    s = dict(getattr(system, "simulation", {}) or {})
     for k, v in overrides.items():
-        if v is None:
-            continue
-        if k not in SIMULATION_KEYS:
+        if v is not None and k not in SIMULATION_KEYS:
             raise ParameterError(f"unknown simulation setting '{k}'." + suggest(k, SIMULATION_KEYS))
-        if k == "dt":
-            s.pop("n_out", None)
-        if k == "n_out":
-            s.pop("dt", None)
-        s[k] = v
+    s = merge_settings(getattr(system, "simulation", None), **overrides)
     if "t_end" not in s:
         raise ParameterError("no end time: give simulation: {t_end: ...} in the file "
                              "(or --t-end on the command line)")

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import fnmatch
+import html as _html
 import json
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import suggest
+from ..errors import UnknownNameError, suggest
 
-__all__ = ["Result", "json_safe"]
+__all__ = ["Result", "json_safe", "metadata_path", "html_table"]
 
 _MAGIC = "# cedecouple-result "
 
@@ -37,6 +39,8 @@ class Result:
         self.event_values: dict[str, dict[str, float]] = {}  # every variable at each event
         self.units: dict[str, str] = {}  # unit of each variable or output, where known
         self.plan = None  # what the integrator did (for cedecouple.analysis.sensitivity)
+        self.overrides: dict[str, float] = {}  # the parameters the run set (others: defaults)
+        self.plot_names: list[str] = []  # what plot() shows by default (the model's outputs)
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name in ("t", "time"):
@@ -44,7 +48,7 @@ class Result:
         try:
             return self.values[name]
         except KeyError:
-            raise KeyError(f"result has no variable '{name}'." + suggest(name, self.values)) from None
+            raise UnknownNameError(f"result has no variable '{name}'." + suggest(name, self.values)) from None
 
     def __contains__(self, name: str) -> bool:
         return name in self.values or name in ("t", "time")
@@ -69,30 +73,72 @@ class Result:
             return self.events[hits[0]]
         raise KeyError(f"no event '{name}'." + suggest(name, self.events))
 
+    # -- plots ----------------------------------------------------------------------
+    def plot(self, names=None, path=None, title=None):
+        """Plot ``names`` (a name or a list; default: the model's top-level outputs)
+        against time, one panel per unit, events as dashed lines, the parameters the run
+        set in the title. Returns the matplotlib Figure, or writes it to ``path`` (PNG,
+        PDF, SVG by suffix); see :func:`cedecouple.simulate.plotting.plot_result`."""
+        from .plotting import plot_result
+        return plot_result(self, names, path, title=title)
+
     # -- persistence ----------------------------------------------------------------
-    def to_csv(self, path) -> Path:
-        """Write time and every variable as columns; metadata in a leading comment line."""
+    def columns(self, patterns=None) -> list[str]:
+        """The variable names matching ``patterns`` (names or shell-style patterns such
+        as ``"effector.*"``), in the order asked; every name if ``patterns`` is None."""
+        if patterns is None:
+            return list(self.values)
+        patterns = [patterns] if isinstance(patterns, str) else list(patterns)
+        chosen: list[str] = []
+        for pat in patterns:
+            if pat in ("t", "time"):
+                continue
+            hits = [pat] if pat in self.values else fnmatch.filter(self.values, pat)
+            if not hits:
+                raise UnknownNameError(f"result has no variable '{pat}'." + suggest(pat, self.values))
+            chosen += [h for h in hits if h not in chosen]
+        return chosen
+
+    def metadata(self, columns=None) -> dict:
+        """What :meth:`to_csv` writes beside the table (JSON-safe): model, events,
+        parameters, overrides, solver statistics, metrics, units, event values."""
+        names = self.columns(columns)
+        return json_safe({
+            "model": self.model_name, "columns": ["time"] + names,
+            "units": {"time": "s", **self.units}, "events": self.events,
+            "parameters": self.parameters, "overrides": self.overrides, "metrics": self.metrics,
+            "stats": self.stats, "event_values": self.event_values, "plot_names": self.plot_names,
+        })
+
+    def to_csv(self, path, columns=None) -> Path:
+        """Write time and the chosen variables (default: all; see :meth:`columns`) as a
+        plain CSV table, and the metadata (:meth:`metadata`) beside it in
+        ``PATH-metadata.json`` (the sidecar name of the W3C CSV-on-the-Web convention).
+
+        The table has one header line (``time`` and the names) and is read as it is by
+        ``pandas.read_csv(path)`` and ``numpy.genfromtxt(path, delimiter=",",
+        names=True)``. A signal that holds an event time is ``nan`` until the event fires
+        (the model uses 1e30 s for "not yet"). Both files are written atomically.
+        """
         path = Path(path)
-        meta = {"model": self.model_name, "events": self.events, "parameters": self.parameters,
-                "stats": json_safe(self.stats), "metrics": json_safe(self.metrics),
-                "units": self.units, "event_values": self.event_values}
-        names = list(self.values)
+        names = self.columns(columns)
         data = np.column_stack([self.t] + [self.values[n] for n in names])
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(_MAGIC + json.dumps(meta) + "\n")
-            fh.write(",".join(["time"] + names) + "\n")
-            np.savetxt(fh, data, delimiter=",", fmt="%.17g")
-        tmp.replace(path)  # never leave a half-written file behind
+        data = np.where(data >= _NOT_FIRED, np.nan, data)
+        _write_atomic(path, lambda fh: (fh.write(",".join(["time"] + names) + "\n"),
+                                        np.savetxt(fh, data, delimiter=",", fmt="%.17g")))
+        meta = self.metadata(columns)
+        _write_atomic(metadata_path(path), lambda fh: json.dump(meta, fh, indent=1, allow_nan=False))
         return path
 
     @classmethod
     def from_csv(cls, path) -> "Result":
-        """Read a file written by :meth:`to_csv` (or any CSV whose first column is time)."""
+        """Read a file written by :meth:`to_csv` with its sidecar metadata, a file of the
+        earlier format (metadata in a leading ``# cedecouple-result`` line), or any CSV
+        whose first column is time."""
         path = Path(path)
+        meta = {}
         with open(path, encoding="utf-8") as fh:
             first = fh.readline()
-            meta = {}
             if first.startswith(_MAGIC):
                 meta = json.loads(first[len(_MAGIC):])
                 header = fh.readline()
@@ -100,17 +146,66 @@ class Result:
                 header = first
             names = [h.strip().strip('"') for h in header.strip().split(",")]
             data = np.loadtxt(fh, delimiter=",", ndmin=2)
+        side = metadata_path(path)
+        if not meta and side.is_file():
+            meta = json.loads(side.read_text(encoding="utf-8"))
         values = {n: data[:, k + 1] for k, n in enumerate(names[1:])}
         metrics = {k: (float("nan") if v is None else v) for k, v in (meta.get("metrics") or {}).items()}
         result = cls(data[:, 0], values, meta.get("events"), meta.get("parameters"),
                      meta.get("stats"), metrics, meta.get("model", ""))
-        result.units = dict(meta.get("units") or {})
+        result.units = {k: v for k, v in (meta.get("units") or {}).items() if k != "time"}
         result.event_values = dict(meta.get("event_values") or {})
+        result.overrides = dict(meta.get("overrides") or {})
+        result.plot_names = list(meta.get("plot_names") or [])
         return result
+
+    # -- display --------------------------------------------------------------------
+    def summary(self) -> list[tuple[str, str]]:
+        """(label, text) lines describing the run: grid, events, metrics, solver."""
+        from .plotting import format_quantity, run_title
+        rows = [("model", run_title(self) or "?"),
+                ("grid", f"{len(self.t)} samples from {self.t[0]:g} to {self.t[-1]:g} s, "
+                         f"{len(self.values)} variables")]
+        for name, te in self.events.items():
+            rows.append((f"event {name}", "did not fire" if te is None else format_quantity(te, "s")))
+        for name, v in self.metrics.items():
+            unit = (getattr(self, "metric_units", None) or {}).get(name, "")
+            rows.append((name, "n/a" if v is None or v != v else format_quantity(v, unit)))
+        if self.stats:
+            rows.append(("solver", ", ".join(f"{k} {self.stats[k]}" for k in ("integrator", "nsteps")
+                                             if k in self.stats)))
+        return rows
 
     def __repr__(self):
         return (f"Result({self.model_name!r}: {len(self.t)} samples from {self.t[0]:g} to "
-                f"{self.t[-1]:g} s, {len(self.values)} variables)")
+                f"{self.t[-1]:g} s, {len(self.values)} variables"
+                + (f", {len(self.metrics)} metrics" if self.metrics else "") + ")")
+
+    def _repr_html_(self):
+        return html_table("Result", self.summary())
+
+
+_NOT_FIRED = 1e30  # the model's "event has not fired" time (core.component.Event.NOT_FIRED)
+
+
+def metadata_path(csv_path) -> Path:
+    """The sidecar of a result CSV: ``run.csv`` -> ``run.csv-metadata.json``."""
+    csv_path = Path(csv_path)
+    return csv_path.with_name(csv_path.name + "-metadata.json")
+
+
+def _write_atomic(path: Path, write) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8", newline="") as fh:
+        write(fh)
+    tmp.replace(path)  # never leave a half-written file behind
+
+
+def html_table(title: str, rows) -> str:
+    """A small HTML table of (label, text) rows, for notebooks."""
+    cells = "".join(f"<tr><th style='text-align:left'>{_html.escape(str(k))}</th>"
+                    f"<td style='text-align:left'>{_html.escape(str(v))}</td></tr>" for k, v in rows)
+    return f"<table><caption style='text-align:left'><b>{_html.escape(title)}</b></caption>{cells}</table>"
 
 
 def json_safe(obj):

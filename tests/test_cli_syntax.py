@@ -1,0 +1,71 @@
+"""The command line in a subprocess, as a user types it: options before or after FILE,
+and one list syntax everywhere (``--x a b``, ``--x a,b``, ``--x a --x b``)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "models" / "examples"
+PUSH = EXAMPLES / "robot_pushes_mass.yaml"
+
+
+def cli(*args, cwd=None):
+    env = dict(os.environ, MPLBACKEND="Agg")
+    return subprocess.run([sys.executable, "-m", "cedecouple.cli.main", *map(str, args)],
+                          capture_output=True, text=True, env=env, timeout=300, cwd=cwd)
+
+
+def test_options_may_come_before_the_file(tmp_path):
+    before, after = tmp_path / "before.json", tmp_path / "after.json"
+    a = cli("simulate", "--set", "dead_time=10ms", "buffer_stiffness=3e3", PUSH, "--json", before, "-q")
+    b = cli("simulate", PUSH, "--set", "dead_time=10ms,buffer_stiffness=3 kN/m", "--json", after, "-q")
+    assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
+    ja, jb = json.loads(before.read_text()), json.loads(after.read_text())
+    assert ja["set"] == jb["set"] == {"dead_time": 0.01, "buffer_stiffness": 3000.0}
+    assert ja["metrics"] == jb["metrics"]
+
+
+def test_every_list_option_takes_both_forms(tmp_path):
+    spaced = cli("sensitivity", "--wrt", "dead_time", "buffer_stiffness", "--metric", "peak_push_force",
+                 "detection_time", PUSH, "--json", tmp_path / "a.json", "-q")
+    commas = cli("sensitivity", PUSH, "--wrt", "dead_time,buffer_stiffness",
+                 "--metric", "peak_push_force,detection_time", "--json", tmp_path / "b.json", "-q")
+    repeated = cli("sensitivity", PUSH, "--wrt", "dead_time", "--wrt", "buffer_stiffness",
+                   "--metric", "peak_push_force", "--metric", "detection_time",
+                   "--json", tmp_path / "c.json", "-q")
+    for done in (spaced, commas, repeated):
+        assert done.returncode == 0, done.stderr
+    a, b, c = (json.loads((tmp_path / f"{k}.json").read_text()) for k in "abc")
+    assert set(a["gradient"]) == {"peak_push_force", "detection_time"}
+    assert set(a["gradient"]["peak_push_force"]) == {"dead_time", "buffer_stiffness"}
+    assert a["gradient"] == b["gradient"] == c["gradient"]
+
+
+def test_plot_takes_its_csv_after_the_names(tmp_path):
+    csv = tmp_path / "r.csv"
+    assert cli("simulate", PUSH, "--csv", csv, "--columns", "push_force", "load.*", "-q").returncode == 0
+    done = cli("plot", "--y", "push_force", "load.v", csv, "-o", tmp_path / "p.png")
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "p.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("args, message", [
+    (["simulate", "--set", "dead_time=10ms"], "the following arguments are required: FILE"),
+    (["simulate", PUSH, "other.yaml"], "unrecognized arguments: other.yaml"),
+    (["simulate", PUSH, "--set", "dead_time"], "--set 'dead_time': expected NAME=VALUE"),
+])
+def test_a_misplaced_or_missing_file_is_a_usage_error(args, message):
+    done = cli(*args)
+    assert done.returncode in (1, 2) and message in done.stderr and "Traceback" not in done.stderr
+
+
+def test_the_usage_line_shows_file_as_required():
+    done = cli("simulate", "--help")
+    assert done.returncode == 0
+    usage = done.stdout.split("\n\n")[0]
+    assert usage.rstrip().endswith(" FILE") and "[FILE]" not in usage
+    assert "FILE [FILE ...]" in cli("optimize", "--help").stdout

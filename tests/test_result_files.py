@@ -1,0 +1,114 @@
+"""Results as files and figures: a plain CSV that pandas and NumPy read as they are, its
+metadata beside it, chosen columns, the earlier format still read; Result.plot."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cedecouple as cd
+from cedecouple.simulate.result import metadata_path
+
+MODELS = Path(__file__).resolve().parents[1] / "models"
+PUSH = MODELS / "examples" / "robot_pushes_mass.yaml"
+
+
+@pytest.fixture(scope="module")
+def run():
+    """robot_pushes_mass, the sensor firing at ~28 ms: event-time signals are 1e30 before."""
+    return cd.load(PUSH).compile().simulate(params={"dead_time": "10 ms"})
+
+
+def test_the_csv_is_read_by_plain_pandas_and_numpy(run, tmp_path):
+    pd = pytest.importorskip("pandas")
+    path = run.to_csv(tmp_path / "r.csv")
+    table = pd.read_csv(path)                                # no comment=, no skiprows=
+    assert list(table.columns) == ["time"] + run.names
+    np.testing.assert_array_equal(table["time"].to_numpy(), run.t)
+    np.testing.assert_array_equal(table["load.v"].to_numpy(), run["load.v"])  # 17 digits: exact
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    assert data.shape == (len(run.t), len(run.names) + 1)
+    named = np.genfromtxt(path, delimiter=",", names=True, deletechars="")
+    np.testing.assert_array_equal(named["push_force"], run["push_force"])
+
+
+def test_an_event_that_has_not_fired_is_nan_in_the_csv(run, tmp_path):
+    pd = pytest.importorskip("pandas")
+    te = run.events["sensor.fired"]
+    assert te is not None and 0.01 < te < 0.5
+    held = [n for n in run.names if np.any(run[n] >= 1e30)]   # the signals carrying the event time
+    assert "sensor.fired_at.u" in held
+    table = pd.read_csv(run.to_csv(tmp_path / "r.csv"))
+    column = table["sensor.fired_at.u"].to_numpy()
+    before = run["sensor.fired_at.u"] >= 1e30
+    assert np.all(np.isnan(column[before])) and before.sum() > 10
+    np.testing.assert_array_equal(column[~before], te)
+    assert float(np.nanmax(table.drop(columns="time").to_numpy())) < 1e29
+
+
+def test_the_metadata_sits_beside_the_table_and_round_trips(run, tmp_path):
+    path = run.to_csv(tmp_path / "r.csv")
+    side = metadata_path(path)
+    assert side.name == "r.csv-metadata.json"
+    meta = json.loads(side.read_text())
+    assert meta["model"] == "robot_pushes_mass" and meta["overrides"] == {"dead_time": 0.01}
+    assert meta["columns"][0] == "time" and meta["events"]["sensor.fired"] == run.events["sensor.fired"]
+    back = cd.Result.from_csv(path)
+    assert back.metrics == run.metrics and back.events == run.events
+    assert back.parameters == run.parameters and back.overrides == run.overrides
+    assert back.plot_names == run.plot_names == ["push_force", "compression"]
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_to_csv_writes_the_chosen_columns_in_the_order_asked(run, tmp_path):
+    pd = pytest.importorskip("pandas")
+    path = run.to_csv(tmp_path / "few.csv", columns=["push_force", "load.*"])
+    table = pd.read_csv(path)
+    load = [n for n in run.names if n.startswith("load.")]
+    assert list(table.columns) == ["time", "push_force"] + load and len(load) >= 3
+    with pytest.raises(cd.UnknownNameError, match=r"no variable 'push_forse'.*Did you mean 'push_force'"):
+        run.to_csv(tmp_path / "bad.csv", columns=["push_forse"])
+    assert not (tmp_path / "bad.csv").exists()
+
+
+def test_a_csv_of_the_earlier_format_is_still_read(tmp_path):
+    old = tmp_path / "old.csv"
+    meta = {"model": "m", "events": {"e": None}, "parameters": {"k": 2.0}, "stats": {},
+            "metrics": {"a": 1.5, "b": None}, "units": {"x": "m"}, "event_values": {}}
+    old.write_text("# cedecouple-result " + json.dumps(meta) + "\ntime,x\n0,1\n0.5,2\n")
+    r = cd.Result.from_csv(old)
+    np.testing.assert_array_equal(r["x"], [1.0, 2.0])
+    assert r.units == {"x": "m"} and r.parameters == {"k": 2.0} and np.isnan(r.metrics["b"])
+
+
+def test_result_plot_draws_one_labelled_panel_per_unit(run, tmp_path):
+    import copy
+    import matplotlib
+    matplotlib.use("Agg")
+    run = copy.copy(run)
+    run.units = {"push_force": "N", "compression": "m", "load.v": "m/s", "robot.flange.v": "m/s",
+                 "dead_time": "s"}
+    fig = run.plot(["push_force", "load.v", "robot.flange.v", "compression"])
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    assert labels == ["force [N]", "velocity [m/s]", "length [m]"]
+    assert [len(ax.get_lines()) for ax in fig.axes] == [1 + 1, 2 + 1, 1 + 1]  # traces + event line
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert any(t.startswith("event sensor.fired (") for t in legend)   # in the legend, not on a trace
+    assert fig._suptitle.get_text() == "robot_pushes_mass (dead_time = 10 ms)"
+    out = run.plot(path=tmp_path / "p.png")                            # default: the outputs
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(cd.UnknownNameError, match="Did you mean 'push_force'"):
+        run.plot("push_forse")
+    import matplotlib.pyplot as plt
+    plt.close("all")
+
+
+def test_reprs_name_what_a_notebook_user_looks_for(run):
+    model = cd.load(PUSH).compile()
+    assert repr(model).startswith("Model('robot_pushes_mass': ")
+    html = model._repr_html_()
+    assert "dead_time" in html and "<table" in html
+    assert "6 metrics" in repr(run)
+    html = run._repr_html_()
+    assert "sensor.fired" in html and "peak_push_force" in html and "dead_time = " in html
