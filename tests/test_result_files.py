@@ -111,4 +111,4 @@ def test_reprs_name_what_a_notebook_user_looks_for(run):
     assert "dead_time" in html and "<table" in html
     assert "6 metrics" in repr(run)
     html = run._repr_html_()
-    assert "sensor.fired" in html and "peak_push_force" in html and "dead_time = " in html
+    assert "sensor.fired" in html and "peak_push_force" in html and "dead_time = 10 ms" in html
