@@ -172,15 +172,14 @@ def build_graph(model, plan) -> Graph:
 
     for step_no, step in enumerate(plan.steps):
         if step[0] == "seg":
-            _, sref, pts, eref = step[:4]
-            keep = step[4] if len(step) > 4 else len(pts)  # points up to a crossing
+            _, sref, pts, eref = step  # a segment cut at a crossing ends at its last point
             t_a, t_b = t_of(sref), t_of(eref)
             xs, zs = sim.advance(x, z, ca.vertcat(P, Ev()), t_a, sref[0] == "c", pts[:-1], t_b,
                                  eref[0] == "c", ko)
             times = list(pts[:-1]) + [eref[-1]]
-            for k in range(keep):
+            for k in range(len(pts)):
                 record(float(times[k]), xs[:, k], zs[:, k])
-            x, z = xs[:, keep - 1], zs[:, keep - 1]
+            x, z = xs[:, -1], zs[:, -1]
         else:
             _, i, fref, T_num = step[:4]
             t_a = t_of(fref)

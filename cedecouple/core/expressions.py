@@ -337,13 +337,27 @@ def infer_dimension(text, dims: Mapping[str, tuple | None], what: str = "express
     products and fit any dimension in sums (``x + 1``). Raises
     :class:`~cedecouple.core.units.DimensionError` on a sum of two different known dimensions
     or a dimensional argument of exp/log/sin/cos/tan/tanh/atan.
+
+    >>> infer_dimension("0.5 * m * v**2", {"m": (1, 0, 0), "v": (0, 1, -1)}) == (1, 2, -2)
+    True
     """
-    tree = _Tree(text, what)
+    rules = _DimensionRules(_Tree(text, what), dims, what)
+    tree = rules.tree
+    out = tree.walk(tree.root, rules.name, lambda v: _ANY, rules.binop, lambda op, a: a, rules.call,
+                    rules.compare, lambda c, a, b: rules.same(a, b, "if ... else"))
+    return DIMENSIONLESS if out is _ANY else out
 
-    def norm(d):
-        return DIMENSIONLESS if d is _ANY else d
 
-    def same(a, b, op):
+class _DimensionRules:
+    """How each node of an expression combines dimensions (for :func:`infer_dimension`).
+
+    A dimension is a tuple of exponents, None (unknown) or ``_ANY`` (a plain number)."""
+
+    def __init__(self, tree: _Tree, dims: Mapping[str, tuple | None], what: str):
+        self.tree, self.dims, self.what = tree, dims, what
+
+    def same(self, a, b, op):
+        """Operands that must agree (a sum, a comparison, min/max): their dimension."""
         if a is _ANY:
             return b
         if b is _ANY:
@@ -351,47 +365,52 @@ def infer_dimension(text, dims: Mapping[str, tuple | None], what: str = "express
         if a is None or b is None:
             return None
         if tuple(a) != tuple(b):
-            raise DimensionError(f"{what}: '{op}' of {describe_dimension(a)} and "
-                                 f"{describe_dimension(b)} in '{tree.text}'")
+            raise DimensionError(f"{self.what}: '{op}' of {describe_dimension(a)} and "
+                                 f"{describe_dimension(b)} in '{self.tree.text}'")
         return a
 
-    def name(n, node):
-        if n in dims:
-            return dims[n]
+    def name(self, n, node):
+        if n in self.dims:
+            return self.dims[n]
         if n in CONSTANTS:
             return _ANY
         return None
 
-    def binop(op, a, b, node):
+    def binop(self, op, a, b, node):
         if op in "+-":
-            return same(a, b, op)
+            return self.same(a, b, op)
         if op == "**":
-            e = _const_value(node.right)
-            if a is _ANY:
-                return _ANY
-            if a is None:
-                return None
-            if e is None:
-                return DIMENSIONLESS if tuple(a) == DIMENSIONLESS else None
-            from fractions import Fraction
-            fe = Fraction(e).limit_denominator(1000)
-            return tuple(x * fe for x in a)
+            return self.power(a, node)
         if a is None or b is None:
             return None
         if a is _ANY and b is _ANY:
             return _ANY
-        a, b = norm(a), norm(b)
+        a, b = _as_dimension(a), _as_dimension(b)
         sign = 1 if op == "*" else -1
         return tuple(x + sign * y for x, y in zip(a, b))
 
-    def call(f, args):
+    def power(self, a, node):
+        """``a ** e``: exponents times a constant ``e``; unknown for a variable exponent of
+        a dimensional base."""
+        e = _const_value(node.right)
+        if a is _ANY:
+            return _ANY
+        if a is None:
+            return None
+        if e is None:
+            return DIMENSIONLESS if tuple(a) == DIMENSIONLESS else None
+        from fractions import Fraction
+        fe = Fraction(e).limit_denominator(1000)
+        return tuple(x * fe for x in a)
+
+    def call(self, f, args):
         if f in ("min", "max"):
             out = args[0]
             for a in args[1:]:
-                out = same(out, a, f)
+                out = self.same(out, a, f)
             return out
         if f == "if_else":
-            return same(args[1], args[2], "if_else")
+            return self.same(args[1], args[2], "if_else")
         a = args[0]
         if f == "abs":
             return a
@@ -402,17 +421,18 @@ def infer_dimension(text, dims: Mapping[str, tuple | None], what: str = "express
         if f == "sign":
             return DIMENSIONLESS
         if a is not None and a is not _ANY and tuple(a) != DIMENSIONLESS:
-            raise DimensionError(f"{what}: the argument of '{f}' must be dimensionless, not "
-                                 f"{describe_dimension(a)}, in '{tree.text}'")
+            raise DimensionError(f"{self.what}: the argument of '{f}' must be dimensionless, not "
+                                 f"{describe_dimension(a)}, in '{self.tree.text}'")
         return DIMENSIONLESS
 
-    def compare(op, a, b):
-        same(a, b, op)
+    def compare(self, op, a, b):
+        self.same(a, b, op)
         return DIMENSIONLESS
 
-    out = tree.walk(tree.root, name, lambda v: _ANY, binop, lambda op, a: a, call, compare,
-                    lambda c, a, b: same(a, b, "if ... else"))
-    return DIMENSIONLESS if out is _ANY else out
+
+def _as_dimension(d):
+    """A plain number's dimension in a product: dimensionless."""
+    return DIMENSIONLESS if d is _ANY else d
 
 
 def time_function(text, what: str = "expression") -> Callable[[ca.SX], ca.SX]:
