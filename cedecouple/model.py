@@ -110,6 +110,15 @@ class Model(CompiledModel):
         settings = merge_settings({"rtol": 1e-8, "atol": 1e-10}, **self.simulation_defaults)
         return merge_settings(settings, **given)
 
+    def _check_metric_times(self, settings) -> None:
+        """Every metric's window and time within the run (else its value would be NaN)."""
+        from .analysis.metrics import check_metric_times
+        t_eval = settings.get("t_eval")
+        span = (0.0, float(settings["t_end"])) if t_eval is None else (float(t_eval[0]),
+                                                                        float(t_eval[-1]))
+        for metric in self.metrics.values():
+            check_metric_times(metric, *span)
+
     def simulate(self, params: dict[str, float | str] | None = None, t_end: float | None = None,
                  t_eval=None, rtol: float | None = None, atol: float | None = None,
                  inputs: dict | None = None, **options: Any):
@@ -128,6 +137,7 @@ class Model(CompiledModel):
         """
         if inputs:
             return self.with_inputs(inputs).simulate(params, t_end, t_eval, rtol, atol, **options)
+        from .simulate.settings import check_settings
         from .simulate.simulator import SIMULATE_OPTIONS, Simulator
         for key in options:
             if key not in SIMULATE_OPTIONS:
@@ -137,6 +147,9 @@ class Model(CompiledModel):
         if settings.get("t_end") is None and settings.get("t_eval") is None:
             raise ParameterError(f"model '{self.name}' has no end time: give simulate(t_end=...) "
                                  "(or t_eval), or a simulation: {t_end: ...} section in its file")
+        conditions = len(self.event_names) + len(self.invariants) + len(self.switches)
+        check_settings(has_conditions=conditions > 0, **settings)
+        self._check_metric_times(settings)
         if self._simulator is None:
             self._simulator = Simulator(self)
         result = self._simulator.run(params, settings.pop("t_end", None), settings.pop("t_eval", None),

@@ -62,6 +62,7 @@ __all__ = [
     "sample_indices",
     "parse_metrics",
     "check_metric",
+    "check_metric_times",
     "evaluate_metric",
     "evaluate_metrics",
     "resolve_metrics",
@@ -256,6 +257,18 @@ def check_metric(metric: Metric, names: Collection[str], events: Collection[str]
             hint = suggest(e, events) or (f" Events: {', '.join(events)}" if events else
                                           " The model has no events")
             raise MetricError(f"{where}: no event '{e}'." + hint)
+
+
+def check_metric_times(metric: Metric, t_start: float, t_end: float) -> None:
+    """Raise :class:`MetricError` if the metric's window or time lies outside the run
+    [t_start, t_end] [s] (its value would be NaN whatever the model does)."""
+    where = f"metric '{metric.name}'"
+    if metric.window is not None and (metric.window[0] >= t_end or metric.window[1] <= t_start):
+        raise MetricError(f"{where}: the window [{metric.window[0]:g}, {metric.window[1]:g}] s "
+                          f"lies outside the run ({t_start:g} to {t_end:g} s)")
+    if metric.time is not None and not t_start <= metric.time <= t_end:
+        raise MetricError(f"{where}: the time {metric.time:g} s lies outside the run "
+                          f"({t_start:g} to {t_end:g} s)")
 
 
 def evaluate_metric(metric: Metric, result) -> float:

@@ -243,6 +243,7 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
     first = scenarios[0]
     defaults = first.model.all_parameters(first.model.parameter_vector(first.params))
     x0 = np.array([float((initial or {}).get(n, defaults[n])) for n in names])
+    _check_start(names, x0, lo, hi, initial or {})
     ev = _Evaluator(scenarios, names, lo, hi, needed, log)
     u0 = ev.scaled(x0)
     v0, _ = ev(u0)
@@ -291,6 +292,17 @@ def _design_bounds(vary) -> tuple[list[str], np.ndarray, np.ndarray]:
         bad = names[int(np.flatnonzero(hi <= lo)[0])]
         raise ParameterError(f"design variable '{bad}': the upper bound must exceed the lower one")
     return names, lo, hi
+
+
+def _check_start(names, x0, lo, hi, initial) -> None:
+    """The starting design must lie within the bounds (else the report would be false)."""
+    outside = np.flatnonzero((x0 < lo) | (x0 > hi))
+    if outside.size:
+        k = int(outside[0])
+        source = "given" if names[k] in initial else "the model's value"
+        raise ParameterError(f"design variable '{names[k]}': the initial value {x0[k]:g} ({source}) "
+                             f"lies outside its bounds {lo[k]:g}..{hi[k]:g}; widen the bounds or "
+                             "start inside them (initial=..., or --set on the command line)")
 
 
 def optimize(scenarios, vary: dict[str, tuple[float, float]], minimize: str, subject_to=(),

@@ -82,7 +82,21 @@ def run_sensitivity(args) -> int:
 
 def _range(model, text):
     from ..analysis.sweep import parse_range
+    name = text.partition("=")[0].strip()
+    if "=" in text:
+        check_parameter(model, name, "--param")
     return parse_range(text, lambda name, value, what: _value(model, name, value, f"--param {what}"))
+
+
+def _grid_of(model, texts) -> dict:
+    """The ``--param`` ranges by name; a parameter given twice is an error."""
+    grid = {}
+    for text in texts:
+        name, values = _range(model, text)
+        if name in grid:
+            raise CliError(f"--param {name} is given twice; give each swept parameter once")
+        grid[name] = values
+    return grid
 
 
 def add_sweep(sub) -> None:
@@ -126,7 +140,7 @@ def _workers(args) -> tuple[str, int]:
 def run_sweep(args) -> int:
     from ..analysis.sweep import sweep
     system, model, fixed = prepare(args)
-    grid = dict(_range(model, t) for t in args.params)
+    grid = _grid_of(model, args.params)
     backend, workers = _workers(args)
     options = dict(metrics=args.metrics, workers=workers, backend=backend, scheduler=args.scheduler,
                    out=args.out, resume=args.resume, progress=not args.no_progress,

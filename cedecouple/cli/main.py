@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 from typing import Callable
 
@@ -176,9 +177,14 @@ def run_plot(args) -> int:
     if not path.is_file():
         raise CliError(f"{path}: no such file")
     try:
-        result = Result.from_csv(path)
-    except (ValueError, OSError, IndexError) as err:
-        raise CliError(f"{path}: not a result CSV ({err})") from None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # numpy's "empty input file": reported below
+            result = Result.from_csv(path)
+    except (ValueError, OSError, IndexError, KeyError, TypeError) as err:
+        raise CliError(f"{path}: not a result CSV ({str(err)[:200]})") from None
+    if not result.names or len(result.t) < 1:
+        raise CliError(f"{path}: nothing to plot: the file has no data columns besides time, "
+                       "or no rows (write it with 'cedecouple simulate --csv')")
     names = args.y or result.plot_names or [n for n in result.names if "." not in n]
     if not names:
         raise CliError(f"{path}: give the names to plot with --y (e.g. --y {result.names[0]})")

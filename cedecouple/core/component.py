@@ -74,6 +74,8 @@ class Parameter:
         unit = "" if self.unit in ("1", "") else f" {self.unit}"
         if math.isnan(v):
             raise ParameterError(f"parameter '{flat_name}' is NaN")
+        if math.isinf(v):
+            raise ParameterError(f"parameter '{flat_name}' is infinite ({v}); give a finite value")
         if self.positive and not v > 0:
             raise ParameterError(f"parameter '{flat_name}' must be positive, got {v:g}{unit}")
         if self.nonnegative and not v >= 0:

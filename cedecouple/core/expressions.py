@@ -42,8 +42,12 @@ __all__ = [
     "time_function",
 ]
 
+#: longest expression text, in characters
 MAX_LENGTH = 10000
+#: most syntax-tree nodes in one expression
 MAX_NODES = 5000
+#: deepest nesting of operations in one expression (``-`` repeated, parentheses)
+MAX_DEPTH = 200
 
 
 class ExpressionError(ModelError):
@@ -105,9 +109,14 @@ class _Tree:
         if isinstance(text, bool):
             raise ExpressionError(f"{what}: expected an expression, got the boolean {text}")
         if isinstance(text, (int, float)):
-            text = repr(float(text))
+            try:
+                text = repr(float(text))
+            except OverflowError:
+                raise ExpressionError(f"{what}: the number {_excerpt(str(text), 30)} is not "
+                                      "finite (the largest is about 1.8e308)") from None
         if not isinstance(text, str):
-            raise ExpressionError(f"{what}: expected an expression (text), got {text!r}")
+            raise ExpressionError(f"{what}: expected an expression (text), got "
+                                  f"{_excerpt(repr(text))}")
         self.text = text
         self.what = what
         if len(text) > MAX_LENGTH:
@@ -118,27 +127,47 @@ class _Tree:
             tree = ast.parse(text.strip(), mode="eval")
         except SyntaxError as err:
             col = f" at column {err.offset}" if err.offset else ""
-            raise ExpressionError(f"{what}: invalid expression '{text}'{col}: "
+            raise ExpressionError(f"{what}: invalid expression '{_excerpt(text)}'{col}: "
                                   f"{err.msg}") from None
         except (RecursionError, MemoryError, ValueError):
             raise ExpressionError(f"{what}: expression '{text[:60]}...' is too deeply nested "
                                   "or not valid") from None
         self.root = tree.body
         self.names: list[tuple[str, ast.AST]] = []
-        n = 0
-        for node in ast.walk(tree):
-            n += 1
-            if n > MAX_NODES:
-                raise ExpressionError(f"{what}: expression too large")
+        self._check_size(tree.body)
         self._check(self.root)
 
+    def _check_size(self, root):
+        """At most MAX_NODES nodes nested at most MAX_DEPTH deep (checked without recursion)."""
+        stack, n = [(root, 1)], 0
+        while stack:
+            node, depth = stack.pop()
+            n += 1
+            if n > MAX_NODES:
+                raise ExpressionError(f"{self.what}: expression too large (more than {MAX_NODES} "
+                                      "terms, the limit MAX_NODES)")
+            if depth > MAX_DEPTH:
+                raise ExpressionError(f"{self.what}: expression nested more than {MAX_DEPTH} levels "
+                                      "deep (the limit MAX_DEPTH)")
+            stack.extend((child, depth + 1) for child in ast.iter_child_nodes(node))
+
     def error(self, msg):
-        return ExpressionError(f"{self.what}: in '{self.text}': {msg}")
+        return ExpressionError(f"{self.what}: in '{_excerpt(self.text)}': {msg}")
 
     def _check(self, node):
         if isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
-                raise self.error(f"the constant {node.value!r} is not allowed (numbers only)")
+                shown = repr(node.value)
+                shown = shown if len(shown) <= 40 else shown[:37] + "..."
+                raise self.error(f"the constant {shown} is not allowed (numbers only)")
+            try:
+                finite = math.isfinite(float(node.value))
+            except OverflowError:
+                finite = False
+            if not finite:
+                shown = ast.get_source_segment(self.text.strip(), node) or "given"
+                raise self.error(f"the number {_excerpt(shown, 30)} is not finite (the largest "
+                                 "is about 1.8e308)")
             return
         if isinstance(node, (ast.Name, ast.Attribute)):
             name = _dotted(node)
@@ -212,6 +241,11 @@ class _Tree:
         return go(node)
 
 
+def _excerpt(text: str, limit: int = 80) -> str:
+    """The text, cut to about ``limit`` characters for a message."""
+    return text if len(text) <= limit else f"{text[:limit - 20]}...({len(text)} characters)"
+
+
 def _const_value(node) -> float | None:
     """The value of a sub-expression made of numbers only (an exponent), else None."""
     if isinstance(node, ast.Constant):
@@ -225,10 +259,11 @@ def _const_value(node) -> float | None:
             return None
         op = _BINOPS[type(node.op)]
         try:
-            return {"+": a + b, "-": a - b, "*": a * b, "/": a / b if b else None,
-                    "**": a ** b}[op]
+            out = {"+": a + b, "-": a - b, "*": a * b, "/": a / b if b else None,
+                   "**": a ** b}[op]
         except (OverflowError, ZeroDivisionError, TypeError):
             return None
+        return out if isinstance(out, float) else None  # a complex power: unknown
     return None
 
 
@@ -245,7 +280,7 @@ def parse_expression(text, names: Mapping[str, ca.SX], what: str = "expression")
             return ca.SX(names[n])
         if n in CONSTANTS:
             return ca.SX(CONSTANTS[n])
-        raise ExpressionError(f"{what}: in '{tree.text}': unknown name '{n}'."
+        raise ExpressionError(f"{what}: in '{_excerpt(tree.text)}': unknown name '{n}'."
                               + _suggest_name(n, names))
 
     def binop(op, a, b, node):
@@ -366,7 +401,7 @@ class _DimensionRules:
             return None
         if tuple(a) != tuple(b):
             raise DimensionError(f"{self.what}: '{op}' of {describe_dimension(a)} and "
-                                 f"{describe_dimension(b)} in '{self.tree.text}'")
+                                 f"{describe_dimension(b)} in '{_excerpt(self.tree.text)}'")
         return a
 
     def name(self, n, node):
@@ -397,7 +432,7 @@ class _DimensionRules:
             return _ANY
         if a is None:
             return None
-        if e is None:
+        if e is None or not math.isfinite(e):
             return DIMENSIONLESS if tuple(a) == DIMENSIONLESS else None
         from fractions import Fraction
         fe = Fraction(e).limit_denominator(1000)
@@ -422,7 +457,7 @@ class _DimensionRules:
             return DIMENSIONLESS
         if a is not None and a is not _ANY and tuple(a) != DIMENSIONLESS:
             raise DimensionError(f"{self.what}: the argument of '{f}' must be dimensionless, not "
-                                 f"{describe_dimension(a)}, in '{self.tree.text}'")
+                                 f"{describe_dimension(a)}, in '{_excerpt(self.tree.text)}'")
         return DIMENSIONLESS
 
     def compare(self, op, a, b):

@@ -77,6 +77,11 @@ class Unit:
         return all(d == 0 for d in self.dims)
 
 
+#: largest magnitude of a unit exponent (``m^24``); larger ones overflow the factor
+MAX_UNIT_EXPONENT = 24
+#: longest unit or quantity text read
+MAX_UNIT_LENGTH = 200
+
 _Z = Fraction(0)
 DIMENSIONLESS: Dims = (_Z, _Z, _Z)
 
@@ -209,6 +214,9 @@ class _UnitParser:
             if num is None or num[0] != "num":
                 raise UnitError(f"unit '{self.text}': '^' must be followed by a number")
             e = Fraction(num[1]) if "/" in num[1] else Fraction(num[1]).limit_denominator(1000)
+            if abs(e) > MAX_UNIT_EXPONENT:
+                raise UnitError(f"unit '{self.text}': the exponent {num[1]} is larger than "
+                                f"{MAX_UNIT_EXPONENT} in magnitude (the limit of a unit exponent)")
             factor = factor ** float(e)
             dims = tuple(d * e for d in dims)
             parts = [(s, x * e) for s, x in parts]
@@ -321,7 +329,12 @@ def parse_unit(text: str) -> Unit:
     if key in ("", "1", "-"):
         u = Unit(1.0, DIMENSIONLESS, "1")
     else:
+        if len(key) > MAX_UNIT_LENGTH:
+            raise UnitError(f"unit '{key[:40]}...' is longer than {MAX_UNIT_LENGTH} characters")
         factor, dims, parts = _UnitParser(key).parse()
+        if not (math.isfinite(factor) and factor > 0):
+            raise UnitError(f"unit '{key}': its factor to SI ({factor:g}) is out of the range "
+                            "of floating-point numbers")
         u = Unit(float(factor), tuple(Fraction(d) for d in dims), _render(parts))
     _UNIT_CACHE[key] = u
     return u
@@ -348,17 +361,43 @@ def parse_quantity(text) -> tuple[float, Unit | None]:
     if isinstance(text, bool):
         raise UnitError(f"expected a number or a quantity with a unit, got the boolean {text}")
     if isinstance(text, (int, float)):
-        return float(text), None
+        return _finite(text, text), None
     if not isinstance(text, str):
-        raise UnitError(f"expected a number or a quantity such as '8 mm', got {text!r}")
+        raise UnitError(f"expected a number or a quantity such as '8 mm', got {_short(text)}")
+    if len(text) > MAX_UNIT_LENGTH:
+        raise UnitError(f"'{text[:40]}...' is longer than {MAX_UNIT_LENGTH} characters, "
+                        "not a number or a quantity")
     m = _NUMBER_RE.match(text)
     if not m:
         raise UnitError(f"'{text}' is not a number or a quantity such as '8 mm'")
-    value = float(m.group(1))
+    value = _finite(m.group(1), text)
     rest = m.group(2)
     if not rest:
         return value, None
     return value, parse_unit(rest)
+
+
+def _finite(number, shown) -> float:
+    """``float(number)``, refusing infinities, NaN and integers beyond the float range."""
+    try:
+        value = float(number)
+    except OverflowError:
+        value = math.inf
+    if not math.isfinite(value):
+        raise UnitError(f"'{_cut(shown)}' is not a finite number (the largest is about 1.8e308)")
+    return value
+
+
+def _cut(value, limit: int = 40) -> str:
+    """``str(value)`` shortened to about ``limit`` characters, for messages."""
+    text = str(value)
+    return text if len(text) <= limit else f"{text[:limit // 2]}...({len(text)} characters)"
+
+
+def _short(value, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters, for messages."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def is_quantity(text) -> bool:
@@ -431,9 +470,9 @@ def to_si(value, unit: str | None = None, what: str = "value") -> float:
         number, qunit = parse_quantity(value)
     except UnitError as err:
         text = str(err)
-        if text.startswith(f"'{value}' "):
+        if text.startswith(f"'{value}' ") or text.startswith(f"'{_cut(value)}' "):
             raise UnitError(f"{what} {text}") from None
-        raise UnitError(f"{what} '{value}': {text}") from None
+        raise UnitError(f"{what} '{_cut(value)}': {text}") from None
     if qunit is None:
         return number
     expected = unit_dimension(unit)
@@ -441,9 +480,16 @@ def to_si(value, unit: str | None = None, what: str = "value") -> float:
         if unit is not None and str(unit).strip() not in ("", "?", "any"):
             # declared unit unreadable: accept only plain numbers
             parse_unit(unit)  # raises a UnitError naming the bad declared unit
-        return number * qunit.factor
+        return _in_range(number * qunit.factor, what, value)
     if tuple(qunit.dims) != tuple(expected):
         raise DimensionError(
             f"{what} '{value}' has dimension {describe_dimension(qunit.dims)}, expected "
             f"{describe_dimension(expected, unit)}")
-    return number * qunit.factor / parse_unit(unit).factor
+    return _in_range(number * qunit.factor / parse_unit(unit).factor, what, value)
+
+
+def _in_range(si: float, what: str, value) -> float:
+    if not math.isfinite(si):
+        raise UnitError(f"{what} '{value}' is out of the range of floating-point numbers "
+                        "once converted")
+    return si

@@ -21,10 +21,11 @@ from ..errors import CedecoupleError, ModelError, suggest
 from ..core.expressions import ExpressionError, expression_names, infer_dimension, rewrite_names
 from ..analysis.metrics import KINDS, MetricError, normalize_spec
 from ..core.system import System
+from ..simulate.settings import check_settings
 from ..core.units import (DimensionError, UnitError, is_quantity, parse_unit, to_si, unit_dimension,
                     unit_text)
-from .yamlnodes import Node, NodeReader, read_nodes
-from .yamlvalues import ValueReader, _plain_number, _unit_part
+from .yamlnodes import Node, NodeReader, read_nodes, read_text
+from .yamlvalues import ValueReader, _find_parameter, _parameter_paths, _plain_number, _unit_part
 
 __all__ = ["SystemBuilder", "SIMULATION_KEYS", "TOP_KEYS"]
 
@@ -34,6 +35,9 @@ TOP_KEYS = ("name", "doc", "parameters", "inputs", "components", "subsystems", "
 #: keys of the ``simulation`` section -> unit ("" for counts and tolerances)
 SIMULATION_KEYS = {"t_end": "s", "dt": "s", "n_out": "", "rtol": "", "atol": "", "event_dt": "s",
                    "max_step": "s", "max_num_steps": ""}
+#: most components and subsystem instances in one loaded hierarchy (a file that includes
+#: another twice, which includes the next twice..., grows exponentially)
+MAX_INSTANCES = 20000
 _PARAM_KEYS = ("value", "unit", "doc", "min", "max", "positive", "nonnegative")
 _SUBSYSTEM_KEYS = ("file", "parameters", "doc")
 _OUTPUT_KEYS = ("expr", "unit", "doc")
@@ -47,10 +51,18 @@ def _show(path: Path) -> str:
 class SystemBuilder(NodeReader):
     """Builds the System of one file; ``stack`` holds the files that include it."""
 
-    def __init__(self, file: str, base: Path, stack: list[str]):
+    def __init__(self, file: str, base: Path, stack: list[str], count: list[int] | None = None):
         super().__init__(file)
         self.base = base
         self.stack = stack
+        self.count = [0] if count is None else count  # instances so far, shared by the hierarchy
+
+    def count_instance(self, line: int, key: str):
+        self.count[0] += 1
+        if self.count[0] > MAX_INSTANCES:
+            raise self.err(line, key, f"the model has more than {MAX_INSTANCES} components and "
+                           "subsystem instances (the limit MAX_INSTANCES); does a file include "
+                           "another several times in a chain?")
 
     def load(self, text: str, default_name: str) -> System:
         root = read_nodes(text, self.file)
@@ -60,7 +72,9 @@ class SystemBuilder(NodeReader):
         self.check_keys(root, TOP_KEYS, "", "a system file")
         name = top["name"].value if "name" in top else default_name
         if not isinstance(name, str) or not name:
-            raise self.err(top["name"].line, "name", f"the name must be text, got {name!r}")
+            raise self.err(top["name"].line, "name", f"the name must be text, got {top['name']!r}")
+        if "doc" in top and top["doc"].kind != "scalar":
+            raise self.err(top["doc"].line, "doc", "the doc must be text")
         doc = top["doc"].value if "doc" in top else ""
         system = System(str(name), doc=str(doc or ""))
         self.system = system
@@ -121,7 +135,7 @@ class SystemBuilder(NodeReader):
                     except UnitError as err:
                         raise self.err(spec["unit"].line, key + ".unit", str(err)) from None
                     unit, factor = parsed.si_text, parsed.factor
-                doc = str(spec["doc"].value) if "doc" in spec and spec["doc"].value is not None else ""
+                doc = self.text(spec["doc"], key + ".doc") if "doc" in spec else ""
                 vnode = spec.get("value")
                 for b in ("positive", "nonnegative"):
                     if b in spec:
@@ -220,7 +234,8 @@ class SystemBuilder(NodeReader):
                 raise self.err(line, key, "missing 'type' (the component type, e.g. Mass)."
                                " Run 'cedecouple components' for the list")
             tnode = spec["type"]
-            tname = tnode.value
+            tname = self.text(tnode, key + ".type")
+            self.count_instance(line, key)
             try:
                 cls = registry.get_component_type(tname)
             except ModelError as err:
@@ -272,14 +287,15 @@ class SystemBuilder(NodeReader):
                 chain.append(_show(sub_path))
                 raise self.err(fnode.line, key + ".file", "cyclic include: "
                                + " -> ".join(chain))
-            if not sub_path.is_file():
+            if not sub_path.exists():
                 near = ""
                 if sub_path.parent.is_dir():
                     near = suggest(sub_path.name, [p.name for p in sub_path.parent.glob("*.yaml")])
                 raise self.err(fnode.line, key + ".file", f"no such file '{_show(sub_path)}'" + near)
-            text = sub_path.read_text(encoding="utf-8")
-            sub = SystemBuilder(_show(sub_path), sub_path.parent, self.stack + [absolute]).load(
-                text, sub_path.stem)
+            self.count_instance(line, key)
+            text = read_text(sub_path, self.file, fnode.line, key + ".file")
+            sub = SystemBuilder(_show(sub_path), sub_path.parent, self.stack + [absolute],
+                                self.count).load(text, sub_path.stem)
             sub.source = str(sub_path)
             overrides: dict[str, Any] = {}
             if "parameters" in spec:
@@ -357,13 +373,13 @@ class SystemBuilder(NodeReader):
                     raise self.err(line, key, "missing 'expr' (the expression)")
                 enode = onode.value["expr"]
                 if "unit" in onode.value:
-                    unit = str(onode.value["unit"].value)
+                    unit = self.text(onode.value["unit"], key + ".unit")
                     try:
                         parse_unit(unit)
                     except UnitError as err:
                         raise self.err(onode.value["unit"].line, key + ".unit", str(err)) from None
                 if "doc" in onode.value:
-                    doc = str(onode.value["doc"].value)
+                    doc = self.text(onode.value["doc"], key + ".doc")
             if enode.kind != "scalar" or enode.value is None or isinstance(enode.value, bool):
                 raise self.err(enode.line, key, "expected an expression such as -robot.flange.f")
             text = str(enode.value)
@@ -423,6 +439,12 @@ class SystemBuilder(NodeReader):
             out[k] = value
         if "dt" in out and "n_out" in out:
             raise self.err(node.line, "simulation", "give either dt or n_out, not both")
+        try:
+            check_settings(**{"t_end": out.get("dt", 1.0), **out}, has_conditions=False)
+        except CedecoupleError as err:
+            bad = next((k for k in out if str(err).startswith(k)), None)
+            line = node.key_lines[bad] if bad else node.line
+            raise self.err(line, f"simulation.{bad}" if bad else "simulation", str(err)) from None
         self.system.simulation = out
         self.lines[("simulation", "")] = node.line
 
@@ -458,26 +480,3 @@ def _alias(system: System, name: str) -> str | None:
         return f"{parts[0]}.{inner}." + ".".join(parts[2:])
     inner = _alias(comp, ".".join(parts[1:]))
     return f"{parts[0]}.{inner}" if inner else None
-
-
-def _find_parameter(system: System, dotted: str):
-    """The Parameter declaration behind a subsystem override key, or None."""
-    head, _, rest = dotted.partition(".")
-    if not rest:
-        return system.parameters.get(head)
-    comp = system.components.get(head)
-    if comp is None:
-        return None
-    if isinstance(comp, System):
-        return _find_parameter(comp, rest)
-    return type(comp)._parameters.get(rest)
-
-
-def _parameter_paths(system: System, prefix: str = "") -> list[str]:
-    out = [prefix + p for p in system.parameters]
-    for cname, comp in system.components.items():
-        if isinstance(comp, System):
-            out += _parameter_paths(comp, f"{prefix}{cname}.")
-        else:
-            out += [f"{prefix}{cname}.{p}" for p in type(comp)._parameters]
-    return out

@@ -41,11 +41,12 @@ from typing import Any
 import casadi as ca
 
 from ..errors import CedecoupleError, ParameterError, suggest
-from ..core.expressions import ExpressionError, parse_expression
-from ..analysis.metrics import MetricError, check_metric, parse_metrics
+from ..core.expressions import ExpressionError, infer_dimension, parse_expression
+from ..core.units import DimensionError, describe_dimension, unit_dimension
+from ..analysis.metrics import MetricError, check_metric, check_metric_times, parse_metrics
 from ..core.system import System
-from ..simulate.settings import merge_settings
-from .yamlbuild import SIMULATION_KEYS, TOP_KEYS, SystemBuilder, _show, _strip_metric
+from ..simulate.settings import check_settings, merge_settings
+from .yamlbuild import SIMULATION_KEYS, TOP_KEYS, SystemBuilder, _show, _strip_metric, read_text
 from .yamlnodes import YamlError
 
 __all__ = ["YamlError", "load", "loads", "simulation_options", "locate_error", "SIMULATION_KEYS",
@@ -64,12 +65,7 @@ def load(path, check: bool = True) -> System:
     """
     path = Path(path)
     file = _show(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise YamlError(file, 0, "", "no such file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise YamlError(file, 0, "", f"cannot read the file: {err}") from None
+    text = read_text(path, file)
     system = SystemBuilder(file, path.parent, [os.path.abspath(path)]).load(text, path.stem)
     system.source = str(path)
     # how a worker process rebuilds this system (a Dask sweep): a picklable call
@@ -151,9 +147,25 @@ def _check_required(system: System, inherited: dict[str, Any]):
                     + "; set it here or from the including file")
 
 
+def _check_declared_unit(system: System, name: str, prefix: str, got, what: str) -> None:
+    """An output's declared ``unit:`` must have the dimension of its expression."""
+    owner = system
+    for part in [p for p in prefix.split(".") if p]:
+        owner = owner.components.get(part, owner)
+    unit = getattr(owner, "output_units", {}).get(name[len(prefix):])
+    expected = unit_dimension(unit)
+    if got is not None and expected is not None and tuple(got) != tuple(expected):
+        raise DimensionError(f"{what}: the expression has dimension {describe_dimension(got)}, "
+                             f"but the declared unit is {describe_dimension(expected, unit)}")
+
+
 def _check_system(system: System) -> None:
     """Whole-hierarchy checks: required parameters, flattening, outputs and metrics."""
     from ..compiler.flatten import flatten
+    if not system.components:
+        raise YamlError(getattr(system, "yaml_file", system.source or "<string>"), 1, "",
+                        "the file defines no components: a system file needs 'components' "
+                        "(or 'subsystems')")
     _check_required(system, {})
     try:
         fm = flatten(system)
@@ -162,13 +174,22 @@ def _check_system(system: System) -> None:
     table = {n: v.symbol for n, v in fm.variables.items()}
     table.update({n: p.symbol for n, p in fm.parameters.items()})
     table.update({n: e.symbol for n, e in fm.events.items()})
+    dims = {n: unit_dimension(v.unit) for n, v in fm.variables.items()}
+    dims.update({n: unit_dimension(p.decl.unit) for n, p in fm.parameters.items()})
+    dims.update({n: unit_dimension("s") for n in fm.events})
     for name, (prefix, spec) in fm.outputs.items():
+        dims[name] = None
         if isinstance(spec, str):
             names = {"time": fm.time}
             names.update({n[len(prefix):]: v for n, v in table.items() if n.startswith(prefix)})
+            local = {"time": unit_dimension("s")}
+            local.update({n[len(prefix):]: d for n, d in dims.items() if n.startswith(prefix)})
+            what = f"output '{name[len(prefix):]}'"
             try:
-                parse_expression(spec, names, what=f"output '{name[len(prefix):]}'")
-            except ExpressionError as err:
+                parse_expression(spec, names, what=what)
+                dims[name] = infer_dimension(spec, local, what=what)
+                _check_declared_unit(system, name, prefix, dims[name], what)
+            except (ExpressionError, DimensionError) as err:
                 file, line, key = _location(system, name, ("outputs",))
                 raise YamlError(file, line, key, str(err)) from None
         table[name] = ca.SX.sym(name)
@@ -179,6 +200,8 @@ def _check_system(system: System) -> None:
         try:
             m = parse_metrics({name: (prefix, spec)})[name]
             check_metric(m, values, events)
+            if "t_end" in (getattr(system, "simulation", None) or {}):
+                check_metric_times(m, 0.0, system.simulation["t_end"])
         except MetricError as err:
             raise YamlError(file, line, key, _strip_metric(str(err))) from None
 
@@ -200,6 +223,7 @@ def simulation_options(system: System, **overrides) -> dict[str, Any]:
     if "t_end" not in s:
         raise ParameterError("no end time: give simulation: {t_end: ...} in the file "
                              "(or --t-end on the command line)")
+    check_settings(has_conditions=False, **s)
     dt = s.pop("dt", None)
     if dt is not None:
         s["n_out"] = int(round(s["t_end"] / dt)) + 1

@@ -8,15 +8,23 @@ error is a :class:`YamlError` whose message starts with ``file:line:``.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import yaml
 
 from ..errors import ModelError, suggest
 
-__all__ = ["YamlError", "Node", "NodeReader", "read_nodes", "MAX_VALUE_NODES"]
+__all__ = ["YamlError", "Node", "NodeReader", "read_nodes", "excerpt", "MAX_VALUE_NODES",
+           "MAX_YAML_DEPTH", "MAX_FILE_BYTES", "read_text"]
 
 _STD = "tag:yaml.org,2002:"
 _SCALAR_TAGS = {_STD + t for t in ("null", "bool", "int", "float", "str", "timestamp")}
 MAX_VALUE_NODES = 10000  # largest option or metric value, aliases expanded
+#: deepest nesting of lists and mappings in a YAML file
+MAX_YAML_DEPTH = 50
+#: largest system file read, in bytes
+MAX_FILE_BYTES = 5_000_000
 
 
 class YamlError(ModelError):
@@ -36,6 +44,10 @@ class Node:
 
     def __init__(self, kind, value, line, key_lines=None):
         self.kind, self.value, self.line, self.key_lines = kind, value, line, key_lines or {}
+
+    def __repr__(self):
+        """A short excerpt of the YAML value (messages never show object addresses)."""
+        return excerpt(self.python() if self.kind != "scalar" else self.value)
 
     def expanded_size(self, _memo=None) -> int:
         """The number of nodes with every alias expanded (computed without expanding)."""
@@ -66,42 +78,87 @@ class Node:
 _CONSTRUCTOR = yaml.constructor.SafeConstructor()
 
 
+def read_text(path: Path, file: str, line: int = 0, key: str = "") -> str:
+    """The text of a system file: a regular file of at most MAX_FILE_BYTES, UTF-8 (a FIFO
+    or a device is refused instead of blocking; errors at ``file:line: key``)."""
+    if not path.exists():
+        raise YamlError(file, line, key, f"no such file '{os.path.normpath(str(path))}'")
+    if not path.is_file():
+        raise YamlError(file, line, key, f"'{os.path.normpath(str(path))}' is not a regular file")
+    size = path.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise YamlError(file, line, key, f"'{os.path.normpath(str(path))}' is {size} bytes, larger than a system "
+                        f"file may be ({MAX_FILE_BYTES} bytes, the limit MAX_FILE_BYTES)")
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise YamlError(file, line, key, f"'{os.path.normpath(str(path))}' is not UTF-8 text (byte {err.start}: "
+                        f"{err.reason})") from None
+    except OSError as err:
+        raise YamlError(file, line, key, f"cannot read '{os.path.normpath(str(path))}': "
+                        f"{err.strerror or err}") from None
+
+
+def excerpt(value, limit: int = 60) -> str:
+    """``repr(value)`` cut to about ``limit`` characters: what a message quotes of a value."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit - 20]}...({len(text)} characters)"
+
+
 def read_nodes(text: str, file: str) -> Node | None:
     """The root node of a YAML text (None for an empty document)."""
+    loader = yaml.SafeLoader(text)
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        root = loader.get_single_node()
+    except RecursionError:
+        mark = loader.get_mark()
+        raise YamlError(file, mark.line + 1, "", f"nested more than {MAX_YAML_DEPTH} levels deep "
+                        "(the limit MAX_YAML_DEPTH)") from None
     except yaml.MarkedYAMLError as err:
         mark = err.problem_mark or err.context_mark
         line = mark.line + 1 if mark else 1
         raise YamlError(file, line, "", f"YAML syntax error: {err.problem or err}"
                         + (f" ({err.context})" if err.context else "")) from None
     except yaml.YAMLError as err:
-        raise YamlError(file, 1, "", f"YAML error: {err}") from None
+        raise YamlError(file, 1, "", f"YAML error: {excerpt(str(err), 200)}") from None
+    finally:
+        loader.dispose()
     if root is None:
         return None
-    return _wrap(root, file, {}, "")
+    return _wrap(root, file, {}, "", 0)
 
 
-def _wrap(node, file: str, memo: dict, path: str) -> Node:
+def _scalar(node, file: str, line: int, path: str, tag: str):
+    """The Python value of a plain scalar node (a tag that fails to convert is an error)."""
+    if tag not in _SCALAR_TAGS:
+        raise _tag_error(file, line, path, tag)
+    if tag.endswith(":timestamp"):
+        return node.value
+    try:
+        return _CONSTRUCTOR.construct_object(node, deep=True)
+    except (ValueError, OverflowError, TypeError, yaml.YAMLError):
+        raise YamlError(file, line, path, f"'{excerpt(node.value)[1:-1]}' cannot be read as "
+                        f"{tag.replace(_STD, '!!')}") from None
+
+
+def _wrap(node, file: str, memo: dict, path: str, depth: int) -> Node:
     key = id(node)
     if key in memo:  # an alias: share the wrapped node (no exponential blow-up)
         return memo[key]
     line = node.start_mark.line + 1
+    if depth > MAX_YAML_DEPTH:
+        raise YamlError(file, line, path, f"nested more than {MAX_YAML_DEPTH} levels deep (the "
+                        "limit MAX_YAML_DEPTH)")
     tag = node.tag or ""
     if isinstance(node, yaml.ScalarNode):
-        if tag not in _SCALAR_TAGS:
-            raise _tag_error(file, line, path, tag)
-        if tag.endswith(":timestamp"):
-            value = node.value
-        else:
-            value = _CONSTRUCTOR.construct_object(node, deep=True)
-        out = Node("scalar", value, line)
+        out = Node("scalar", _scalar(node, file, line, path, tag), line)
     elif isinstance(node, yaml.SequenceNode):
         if tag != _STD + "seq":
             raise _tag_error(file, line, path, tag)
         out = Node("seq", [], line)
         memo[key] = out
-        out.value.extend(_wrap(n, file, memo, f"{path}[{i}]") for i, n in enumerate(node.value))
+        out.value.extend(_wrap(n, file, memo, f"{path}[{i}]", depth + 1)
+                         for i, n in enumerate(node.value))
     elif isinstance(node, yaml.MappingNode):
         if tag != _STD + "map":
             raise _tag_error(file, line, path, tag)
@@ -121,7 +178,7 @@ def _wrap(node, file: str, memo: dict, path: str) -> Node:
             if k in out.value:
                 raise YamlError(file, kline, kpath, f"duplicate key '{k}' (first given at line "
                                 f"{out.key_lines[k]})")
-            out.value[k] = _wrap(vnode, file, memo, kpath)
+            out.value[k] = _wrap(vnode, file, memo, kpath, depth + 1)
             out.key_lines[k] = kline
     else:  # pragma: no cover - yaml has no other node kinds
         raise YamlError(file, line, path, f"unsupported YAML node {type(node).__name__}")
@@ -146,7 +203,7 @@ class NodeReader:
 
     def expect_map(self, node: Node, key: str, what: str) -> dict[str, Node]:
         if node.kind != "map":
-            got = "a list" if node.kind == "seq" else repr(node.value)
+            got = "a list" if node.kind == "seq" else excerpt(node.value)
             raise self.err(node.line, key, f"expected {what}, got {got}")
         return node.value
 
@@ -165,6 +222,13 @@ class NodeReader:
         if not name.isidentifier() or name.startswith("__"):
             raise self.err(line, key, f"{kind} name '{name}' must be a Python-style identifier "
                            "(letters, digits and underscores, not starting with a digit)")
+
+    def text(self, node: Node, key: str) -> str:
+        """A scalar as text ("" for an empty value); a list or a mapping is an error."""
+        if node.kind != "scalar":
+            got = "a list" if node.kind == "seq" else "a mapping"
+            raise self.err(node.line, key, f"expected text, got {got}")
+        return "" if node.value is None else str(node.value)
 
     def plain(self, node: Node, key: str):
         """The Python value of a node, refusing values that aliases blow up."""

@@ -45,7 +45,10 @@ class ValueReader(NodeReader):
         if isinstance(v, bool):
             raise self.err(node.line, key, f"a boolean ({v}) is not a parameter value")
         if isinstance(v, (int, float)):
-            return float(v)
+            try:
+                return to_si(v, unit, what="value")
+            except UnitError as err:
+                raise self.err(node.line, key, str(err)) from None
         text = str(v)
         if is_quantity(text):
             try:
@@ -127,3 +130,26 @@ def _looks_like_bad_quantity(text: str) -> bool:
 
 def _unit_hint(unit):
     return f" (the declared unit is {unit})" if unit and unit not in ("1", "") else ""
+
+
+def _find_parameter(system: System, dotted: str):
+    """The Parameter declaration behind a subsystem override key, or None."""
+    head, _, rest = dotted.partition(".")
+    if not rest:
+        return system.parameters.get(head)
+    comp = system.components.get(head)
+    if comp is None:
+        return None
+    if isinstance(comp, System):
+        return _find_parameter(comp, rest)
+    return type(comp)._parameters.get(rest)
+
+
+def _parameter_paths(system: System, prefix: str = "") -> list[str]:
+    out = [prefix + p for p in system.parameters]
+    for cname, comp in system.components.items():
+        if isinstance(comp, System):
+            out += _parameter_paths(comp, f"{prefix}{cname}.")
+        else:
+            out += [f"{prefix}{cname}.{p}" for p in type(comp)._parameters]
+    return out

@@ -10,13 +10,38 @@ explicit ``t_eval`` replaces ``t_end``, ``dt`` and ``n_out``.
 {'t_end': 0.3, 'dt': 0.0005, 'rtol': 1e-08}
 >>> merge_settings({"t_end": 1.0, "dt": 0.01}, n_out=11)
 {'t_end': 1.0, 'n_out': 11}
+
+Checks of the simulation settings, before any work: every setting finite and in its
+range, and the work and memory a run asks for bounded by named limits.
+
+:func:`check_settings` is called by ``Model.simulate``, by the YAML ``simulation``
+section and by the command line, so that a bad setting is an error naming the setting
+(and the limit), never a crash, a hang or a silently wrong result.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
-__all__ = ["merge_settings", "GRID_KEYS"]
+import numpy as np
+
+from ..errors import ParameterError
+
+__all__ = ["merge_settings", "GRID_KEYS", "check_settings", "MAX_OUTPUT_POINTS",
+           "MAX_DETECTION_POINTS", "MAX_RTOL", "MAX_NUM_STEPS", "DEFAULT_EVENT_DT"]
+
+#: most output samples one run stores (n_out, t_end / dt, or len(t_eval))
+MAX_OUTPUT_POINTS = 1_000_000
+#: most points on which state events are looked for (t_end / event_dt, plus the outputs)
+MAX_DETECTION_POINTS = 1_000_000
+#: loosest relative tolerance accepted: above it the contact peaks are wrong by far
+#: (rtol 0.5 gives a pull peak of 0.93 N instead of 57 N on the hydraulic model)
+MAX_RTOL = 1e-3
+#: largest max_num_steps (integrator steps between two output points)
+MAX_NUM_STEPS = 10**9
+#: the detection spacing [s] when event_dt is not given: the output spacing, at most this
+DEFAULT_EVENT_DT = 1e-3
 
 #: the settings that define the output grid
 GRID_KEYS = ("t_end", "dt", "n_out", "t_eval")
@@ -35,3 +60,92 @@ def merge_settings(defaults: dict[str, Any] | None, **given: Any) -> dict[str, A
                 out.pop(other, None)
         out[key] = value
     return out
+
+
+def _positive(name: str, value, unit: str = " [s]") -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v) or not v > 0:
+        raise ParameterError(f"{name} must be a positive finite number{unit}, got {value!r}")
+    return v
+
+
+def _whole(name: str, value, low: int, high: int) -> int:
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"{name} must be a whole number, got {value!r}") from None
+    if not math.isfinite(v) or v != int(v) or not low <= v:
+        raise ParameterError(f"{name} must be a whole number >= {low}, got {value!r}")
+    if v > high:
+        raise ParameterError(f"{name} = {int(v)} is above the limit {high}")
+    return int(v)
+
+
+def _output_grid(t_end, t_eval, n_out, dt):
+    """(start, end, number of samples, largest spacing) of the output grid."""
+    if t_eval is not None:
+        try:
+            grid = np.asarray(t_eval, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise ParameterError("t_eval must be a list of times [s]") from None
+        if grid.size > MAX_OUTPUT_POINTS:
+            raise ParameterError(f"t_eval has {grid.size} times, more than MAX_OUTPUT_POINTS = "
+                                 f"{MAX_OUTPUT_POINTS}")
+        if not np.all(np.isfinite(grid)):
+            raise ParameterError("t_eval holds NaN or infinite times")
+        if grid.size < 2 or np.any(np.diff(grid) <= 0):
+            raise ParameterError("t_eval must hold at least two strictly increasing times [s]")
+        return float(grid[0]), float(grid[-1]), int(grid.size), float(np.max(np.diff(grid)))
+    if t_end is None:
+        raise ParameterError("simulate needs t_end > 0 [s] or an output grid t_eval")
+    t_end = _positive("t_end", t_end)
+    if dt is not None:
+        dt = _positive("dt", dt)
+        if dt > t_end:
+            raise ParameterError(f"dt = {dt:g} s is larger than t_end = {t_end:g} s")
+        n = t_end / dt + 1
+        if n > MAX_OUTPUT_POINTS:
+            raise ParameterError(f"t_end / dt asks for {n:.3g} output samples, more than "
+                                 f"MAX_OUTPUT_POINTS = {MAX_OUTPUT_POINTS}; use a larger dt")
+        n_out = int(round(n))
+    else:
+        n_out = _whole("n_out", 501 if n_out is None else n_out, 2, MAX_OUTPUT_POINTS)
+    return 0.0, t_end, n_out, t_end / (n_out - 1)
+
+
+def check_settings(t_end=None, t_eval=None, rtol=1e-8, atol=1e-10, *, has_conditions=True,
+                   n_out=None, dt=None, event_dt=None, max_step=None, max_num_steps=None,
+                   **_other) -> None:
+    """Raise a :class:`~cedecouple.errors.ParameterError` naming the first bad setting.
+
+    t_end, dt, event_dt, max_step [s]; n_out, max_num_steps counts; rtol, atol
+    tolerances. ``has_conditions``: the model has state events, invariants or switches,
+    so that detection points are counted against MAX_DETECTION_POINTS. Other keywords
+    (checked by their users) are ignored.
+    """
+    start, end, n, spacing = _output_grid(t_end, t_eval, n_out, dt)
+    for name, value in (("rtol", rtol), ("atol", atol)):
+        _positive(name, value, unit="")
+    if float(rtol) > MAX_RTOL:
+        raise ParameterError(f"rtol = {rtol:g} is above the loosest accepted tolerance "
+                             f"MAX_RTOL = {MAX_RTOL:g}: contact forces would be wrong by far "
+                             "(use 1e-6 for a quick run)")
+    if max_step is not None:
+        _positive("max_step", max_step)
+    if max_num_steps is not None:
+        _whole("max_num_steps", max_num_steps, 1, MAX_NUM_STEPS)
+    if event_dt is not None:
+        event_dt = _positive("event_dt", event_dt)
+    if not has_conditions:
+        return
+    step = min(spacing, DEFAULT_EVENT_DT) if event_dt is None else event_dt
+    if spacing > step:
+        n_det = (end - start) / step + n
+        if n_det > MAX_DETECTION_POINTS:
+            raise ParameterError(
+                f"the run would look for state events on {n_det:.3g} points (t_end / event_dt "
+                f"= {end - start:g} s / {step:g} s), more than MAX_DETECTION_POINTS = "
+                f"{MAX_DETECTION_POINTS}; shorten t_end or give a larger event_dt")

@@ -1,0 +1,228 @@
+"""Bad inputs end in a project error naming file, line and key (never a raw traceback),
+and nonsense is refused rather than silently accepted (issue 13, items 5, 6 and 8)."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from cedecouple.cli.main import main
+from cedecouple.core.units import MAX_UNIT_EXPONENT, UnitError, to_si
+from cedecouple.errors import CedecoupleError, ParameterError
+from cedecouple.io.yamlio import YamlError, load, loads
+from cedecouple.simulate.settings import (MAX_DETECTION_POINTS, MAX_OUTPUT_POINTS, MAX_RTOL,
+                                          check_settings)
+
+BASE = """\
+name: osc
+parameters:
+  k: 100 N/m
+components:
+  wall: {type: Fixed}
+  spring: {type: Spring, c: k}
+  body: {type: Mass, m: 1 kg, s0: 10 mm}
+connections:
+  - [wall.flange, spring.flange_a]
+  - [spring.flange_b, body.flange_a]
+outputs:
+  f: -wall.flange.f
+metrics:
+  peak: {max: f}
+simulation: {t_end: 1 s, dt: 1 ms}
+"""
+
+
+def yaml_error(text: str) -> YamlError:
+    with pytest.raises(YamlError) as err:
+        loads(text, "m.yaml")
+    return err.value
+
+
+# (what the issue lists, replaced text, replacement, line, key, words of the message)
+BAD_FILES = [
+    ("a float tag that does not convert", "k: 100 N/m", "k: !!float 5 kg", 3, "parameters.k",
+     "cannot be read as !!float"),
+    ("an int tag that does not convert", "k: 100 N/m", "k: !!int 1.5", 3, "parameters.k",
+     "cannot be read as !!int"),
+    ("an infinite integer setting", "dt: 1 ms", "n_out: .inf", 15, "simulation.n_out", "finite"),
+    ("a NaN step count", "dt: 1 ms", "dt: 1 ms, max_num_steps: .nan", 15,
+     "simulation.max_num_steps", "finite"),
+    ("a 500-digit value", "k: 100 N/m", "k: " + "9" * 500, 3, "parameters.k", "finite"),
+    ("a 500-digit number in an expression", "c: k", "c: '2*" + "9" * 500 + "'", 6,
+     "components.spring.c", "not finite"),
+    ("a unit power that overflows", "k: 100 N/m", "k: 1 kN^200", 3, "parameters.k",
+     f"larger than {MAX_UNIT_EXPONENT}"),
+    ("an infinite exponent", "c: k", "c: 'k ** 1e309'", 6, "components.spring.c", "not finite"),
+    ("'-' repeated 1000 times", "c: k", "c: '" + "-" * 1000 + "k'", 6, "components.spring.c",
+     "MAX_DEPTH"),
+    ("event_dt = 0", "dt: 1 ms", "dt: 1 ms, event_dt: 0", 15, "simulation.event_dt", "positive"),
+    ("an infinite parameter", "k: 100 N/m", "k: .inf", 3, "parameters.k", "finite"),
+    ("1e999", "k: 100 N/m", "k: 1e999 N/m", 3, "parameters.k", "finite"),
+    ("t_end: .inf", "t_end: 1 s", "t_end: .inf", 15, "simulation.t_end", "finite"),
+    ("t_end: 1e400", "t_end: 1 s", "t_end: 1e400", 15, "simulation.t_end", "finite"),
+    ("dt larger than t_end", "dt: 1 ms", "dt: 5 s", 15, "simulation.dt", "larger than t_end"),
+    ("rtol 0.5", "dt: 1 ms", "dt: 1 ms, rtol: 0.5", 15, "simulation.rtol", "MAX_RTOL"),
+    ("a window outside the run", "peak: {max: f}", "peak: {max: f, window: [2 s, 3 s]}", 14,
+     "metrics.peak", "outside the run"),
+    ("a time outside the run", "peak: {max: f}", "peak: {at_time: 5 s, of: f}", 14,
+     "metrics.peak", "outside the run"),
+    ("a sum of a length and a velocity", "f: -wall.flange.f", "f: body.s + body.v", 12,
+     "outputs.f", "'+' of m (length) and m/s (velocity)"),
+    ("the sine of a length", "f: -wall.flange.f", "f: sin(body.s)", 12, "outputs.f",
+     "must be dimensionless"),
+    ("a declared unit the expression does not have", "f: -wall.flange.f",
+     "f: {expr: body.s, unit: N}", 12, "outputs.f", "declared unit is N"),
+    ("a name that is a mapping", "name: osc", "name: {a: 1}", 1, "name", "{'a': 1}"),
+]
+
+
+@pytest.mark.parametrize("what, old, new, line, key, words", BAD_FILES, ids=[c[0] for c in BAD_FILES])
+def test_a_bad_file_is_an_error_at_its_line_and_key(what, old, new, line, key, words):
+    assert old in BASE
+    err = yaml_error(BASE.replace(old, new, 1))
+    assert (err.file, err.line, err.key) == ("m.yaml", line, key), str(err)
+    assert words in str(err)
+    assert "object at 0x" not in str(err)
+    assert len(str(err)) < 400, "the message quotes the whole value"
+
+
+def test_deeply_nested_yaml_is_an_error_not_a_recursion_error():
+    err = yaml_error(BASE + "doc: " + "[" * 2000 + "]" * 2000 + "\n")
+    assert err.line == 16 and "MAX_YAML_DEPTH" in str(err)
+    err = yaml_error(BASE + "doc: " + "[" * 60 + "]" * 60 + "\n")
+    assert err.line == 16 and "MAX_YAML_DEPTH" in str(err)
+
+
+def test_an_empty_model_does_not_validate():
+    err = yaml_error("{}")
+    assert "defines no components" in str(err)
+    loads("{}", "fragment.yaml", check=False)  # a fragment may be empty
+
+
+def test_a_non_utf8_subsystem_file_names_the_including_line(tmp_path):
+    (tmp_path / "sub.yaml").write_bytes(b"components: {m: {type: Mass}}\n# \xff\xfe\n")
+    main_file = tmp_path / "main.yaml"
+    main_file.write_text("components: {wall: {type: Fixed}}\nsubsystems:\n  s: {file: sub.yaml}\n",
+                         encoding="utf-8")
+    with pytest.raises(YamlError) as err:
+        load(main_file, check=False)
+    assert err.value.line == 3 and err.value.key == "subsystems.s.file"
+    assert "sub.yaml" in str(err.value) and "UTF-8" in str(err.value)
+
+
+def test_an_included_text_file_is_quoted_by_a_short_excerpt(tmp_path):
+    (tmp_path / "notes.txt").write_text("word " * 5000, encoding="utf-8")
+    main_file = tmp_path / "main.yaml"
+    main_file.write_text("components: {wall: {type: Fixed}}\nsubsystems:\n  s: {file: notes.txt}\n",
+                         encoding="utf-8")
+    with pytest.raises(YamlError) as err:
+        load(main_file, check=False)
+    assert "notes.txt:1:" in str(err.value) and len(str(err.value)) < 300
+
+
+def test_a_fifo_given_as_the_file_is_refused_without_blocking(tmp_path):
+    import os
+    fifo = tmp_path / "model.yaml"
+    os.mkfifo(fifo)
+    with pytest.raises(YamlError, match="not a regular file"):
+        load(fifo)
+
+
+# ------------------------------------------------------------------ settings and values
+
+@pytest.mark.parametrize("settings, words", [
+    ({"t_end": 1.0, "dt": 0.0}, "dt must be a positive"),
+    ({"t_end": 1.0, "dt": 2.0}, "larger than t_end"),
+    ({"t_end": 1.0, "n_out": 1}, "n_out must be a whole number >= 2"),
+    ({"t_end": math.inf}, "t_end must be a positive finite"),
+    ({"t_end": 1.0, "event_dt": 0.0}, "event_dt must be a positive"),
+    ({"t_end": 1.0, "max_num_steps": math.nan}, "max_num_steps must be a whole number"),
+    ({"t_end": 1.0, "rtol": 0.5}, f"MAX_RTOL = {MAX_RTOL:g}"),
+    ({"t_eval": [0.0, math.nan, 1.0]}, "NaN"),
+    ({"t_end": 1e6, "dt": 1e-3}, "MAX_OUTPUT_POINTS"),
+    ({"t_end": 1e6, "n_out": 1001}, "MAX_DETECTION_POINTS"),
+])
+def test_bad_simulation_settings_name_the_setting(settings, words):
+    with pytest.raises(ParameterError, match=re.escape(words)):
+        check_settings(**settings)
+
+
+def test_the_limits_bound_what_a_run_would_allocate():
+    """At the limits, the detection grid stays within a few tens of MB per state."""
+    check_settings(t_end=MAX_DETECTION_POINTS * 1e-3 * 0.99, n_out=1001)
+    check_settings(t_end=1.0, n_out=MAX_OUTPUT_POINTS, has_conditions=False)
+    assert MAX_DETECTION_POINTS * 8 < 100e6 and MAX_OUTPUT_POINTS * 8 < 100e6
+
+
+def test_the_simulator_refuses_the_settings_before_running():
+    model = loads(BASE, "m.yaml").compile()
+    for kwargs in ({"t_end": 1.0, "rtol": 0.5}, {"t_end": 1.0, "dt": 0.0},
+                   {"t_eval": np.array([0.0, np.nan, 1.0])}, {"t_end": 0.5, "n_out": 1}):
+        with pytest.raises(ParameterError):
+            model.simulate(**kwargs)
+    with pytest.raises(CedecoupleError, match="outside the run"):  # the metric window
+        loads(BASE.replace("peak: {max: f}", "peak: {max: f, window: [0.5 s, 0.6 s]}"),
+              "m.yaml").compile().simulate(t_end=0.2)
+
+
+@pytest.mark.parametrize("value", ["1e999", 10 ** 400, math.inf, "-1e400 m", "1e300 GPa"])
+def test_values_out_of_the_float_range_are_refused(value):
+    with pytest.raises(UnitError, match="finite|range"):
+        to_si(value, "Pa")
+
+
+def test_model_parameters_must_be_finite():
+    model = loads(BASE, "m.yaml").compile()
+    with pytest.raises(ParameterError, match="infinite"):
+        model.simulate(params={"k": math.inf}, t_end=0.1)
+
+
+# ------------------------------------------------------------------ command line
+
+@pytest.mark.parametrize("args, words", [
+    (["--dt", "0"], "dt must be a positive"),
+    (["--dt", "5"], "larger than t_end"),
+    (["--n-out", "1"], "n_out must be a whole number >= 2"),
+    (["--t-end", "1e400"], "not a finite number"),
+    (["--rtol", "0.5"], "MAX_RTOL"),
+    (["--t-end", "1e6"], "MAX_OUTPUT_POINTS"),
+])
+def test_bad_settings_on_the_command_line(tmp_path, capsys, args, words):
+    path = tmp_path / "m.yaml"
+    path.write_text(BASE, encoding="utf-8")
+    assert main(["simulate", str(path), "-q", *args]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("cedecouple: error:") and words in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("content, words", [
+    ("time\n0\n1\n", "nothing to plot"),
+    ("", "nothing to plot"),
+    ("time,a\n0,1,2\nx\n", "not a result CSV"),
+])
+def test_plot_of_a_csv_without_data_is_an_error(tmp_path, capsys, content, words):
+    path = tmp_path / "r.csv"
+    path.write_text(content, encoding="utf-8")
+    assert main(["plot", str(path), "-o", str(tmp_path / "x.png")]) == 1
+    err = capsys.readouterr().err
+    assert words in err and str(path) in err
+
+
+def test_sweep_names_an_unknown_or_repeated_parameter(tmp_path, capsys):
+    path = tmp_path / "m.yaml"
+    path.write_text(BASE, encoding="utf-8")
+    out = str(tmp_path / "s.csv")
+    assert main(["sweep", str(path), "--param", "kk=1:2:3", "--out", out]) == 1
+    assert "--param kk: the model has no parameter 'kk'. Did you mean 'k'?" in capsys.readouterr().err
+    assert main(["sweep", str(path), "--param", "k=1:2:3", "--param", "k=3:4:2", "--out", out]) == 1
+    assert "--param k is given twice" in capsys.readouterr().err
+
+
+def test_optimisation_bounds_that_exclude_the_start_are_refused():
+    from cedecouple.analysis.optimize import Scenario, optimize
+    model = loads(BASE, "m.yaml").compile()
+    with pytest.raises(ParameterError, match=r"initial value 100 \(the model's value\) lies outside"):
+        optimize([Scenario(model, {}, {"t_end": 0.1})], {"k": (200.0, 300.0)}, "peak", log=False)
