@@ -18,6 +18,7 @@ import casadi as ca
 from ..core.component import Component, Parameter, PortScope, Scope
 from ..errors import ModelError, ParameterError, PortConnectionError, suggest
 from ..core.system import System
+from .labels import check_labels, generated_label
 
 __all__ = ["FlatParameter", "FlatVariable", "FlatEquation", "FlatEvent", "FlatModel", "flatten"]
 
@@ -286,15 +287,17 @@ def _instantiate(comp: Component, path: str, overrides: dict[str, Any], local: d
                                                  path, edecl.doc)
     scope = Scope(path, symbols, ders, fm.time, dict(comp.option_values))
     eqs = comp.equations(scope)
-    items = eqs.items() if isinstance(eqs, dict) else enumerate(eqs, 1)
+    items = [(label, res if isinstance(res, ca.SX) else ca.SX(res)) for label, res in
+             (eqs.items() if isinstance(eqs, dict) else ((None, res) for res in eqs))]
+    check_labels(comp, path, [(str(lb), res) for lb, res in items if lb is not None], symbols, ders, fm.time)
     for label, res in items:
-        if not isinstance(res, ca.SX):
-            res = ca.SX(res)
         if res.numel() != 1:
             for k in range(res.numel()):
-                fm.equations.append(FlatEquation(res[k], path, f"{label}[{k}]"))
+                text = generated_label(res[k], path) if label is None else f"{label}[{k}]"
+                fm.equations.append(FlatEquation(res[k], path, text))
         else:
-            fm.equations.append(FlatEquation(res, path, str(label)))
+            fm.equations.append(FlatEquation(res, path, generated_label(res, path) if label is None
+                                             else str(label)))
     conds = comp.conditions(scope)
     for ename in cls._events:
         if ename not in conds:

@@ -109,7 +109,7 @@ class Orifice(Component):
         return {
             "port_a.q = q": x.port_a.q - x.q,
             "port_b.q = -q": x.port_b.q + x.q,
-            "dp = p_a - p_b": x.dp - (x.port_a.p - x.port_b.p),
+            "dp = port_a.p - port_b.p": x.dp - (x.port_a.p - x.port_b.p),
             "dp = K q (|q| + q_lam)": x.dp - K * x.q * (ca.fabs(x.q) + x.q_lam),
         }
 

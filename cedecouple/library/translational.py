@@ -42,7 +42,7 @@ class Mass(Component):
         return {
             "der(s) = v": x.der(x.s) - x.v,
             "der(v) = a": x.der(x.v) - x.a,
-            "m a = f_a + f_b": x.m * x.a - (x.flange_a.f + x.flange_b.f),
+            "m*a = flange_a.f + flange_b.f": x.m * x.a - (x.flange_a.f + x.flange_b.f),
             "flange_a.s = s - L/2": x.flange_a.s - (x.s - x.L / 2),
             "flange_b.s = s + L/2": x.flange_b.s - (x.s + x.L / 2),
             "flange_a.v = v": x.flange_a.v - x.v,
