@@ -46,6 +46,34 @@ def test_sweep_command_writes_rows_and_a_heat_map(tmp_path):
     assert len(list(csv.DictReader(open(out)))) == 6
 
 
+@pytest.mark.parametrize("options, expected", [
+    ([], ("process", 1)),
+    (["--workers", "2"], ("process", 2)),
+    (["--workers", "2", "--backend", "thread"], ("thread", 2)),
+    (["--threads", "2"], ("thread", 2)),               # threads, never a process pool
+    (["--threads", "3", "--backend", "thread"], ("thread", 3)),
+])
+def test_sweep_workers_and_backend(tmp_path, monkeypatch, options, expected):
+    import cedecouple.analysis.sweep as sweep_module
+    seen = {}
+    real = sweep_module.sweep
+
+    def spy(model, **kw):
+        seen.update(backend=kw["backend"], workers=kw["workers"])
+        return real(model, **dict(kw, backend="serial"))
+
+    monkeypatch.setattr(sweep_module, "sweep", spy)
+    assert main(["sweep", OSC, "--param", "stiffness=200:800:2", "--metric", "peak_wall_force",
+                 "--out", str(tmp_path / "s.csv"), "--no-progress", "--t-end", "0.1", *options]) == 0
+    assert (seen["backend"], seen["workers"]) == expected
+
+
+def test_sweep_threads_with_the_process_backend_is_refused(tmp_path, capsys):
+    assert main(["sweep", OSC, "--param", "stiffness=200:800:2", "--out", str(tmp_path / "s.csv"),
+                 "--threads", "2", "--backend", "process"]) == 1
+    assert "--threads runs worker threads" in capsys.readouterr().err
+
+
 def _optimize(out, bound):
     return main(["optimize", OSC, "--vary", "stiffness=50:1000", "--minimize", "final_position",
                  "--subject-to", f"peak_wall_force <= {bound}", "--json", str(out),

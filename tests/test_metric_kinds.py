@@ -164,6 +164,10 @@ def test_a_kind_the_simulator_cannot_serve_is_refused_by_name(model):
         assert unmet_needs([metric]) == [("impulse", RunNeeds(quadratures=("stop.F",)))]
         with pytest.raises(MetricError, match=r"metric 'impulse' needs the integral of stop\.F"):
             model.sensitivities(metrics={"impulse": {"test_integral": "stop.F"}}, t_end=0.1)
+        declared = triggered_stop_system()
+        declared.metrics["impulse"] = {"test_integral": "stop.F"}
+        with pytest.raises(MetricError, match=r"metric 'impulse' needs the integral of stop\.F"):
+            declared.compile()                  # a declared one: when the model is compiled
     finally:
         del KINDS["test_integral"]
     assert unmet_needs([parse_metric(k, s) for k, s in CASES.items()]) == []

@@ -244,7 +244,8 @@ def parse_metrics(metrics: Mapping[str, Any]) -> dict[str, Metric]:
 
 
 def check_metric(metric: Metric, names: Collection[str], events: Collection[str]) -> None:
-    """Raise :class:`MetricError` if the metric names an unknown variable or event."""
+    """Raise :class:`MetricError` if the metric names an unknown variable or event, or
+    needs from the run what the simulator does not provide (``MetricKind.run_needs``)."""
     where = f"metric '{metric.name}'"
     for n in metric.names():
         if n not in names:
@@ -257,6 +258,9 @@ def check_metric(metric: Metric, names: Collection[str], events: Collection[str]
             hint = suggest(e, events) or (f" Events: {', '.join(events)}" if events else
                                           " The model has no events")
             raise MetricError(f"{where}: no event '{e}'." + hint)
+    for _, need in unmet_needs([metric]):
+        raise MetricError(f"{where} needs {_describe(need)} from the simulation, "
+                          "which the simulator does not provide")
 
 
 def check_metric_times(metric: Metric, t_start: float, t_end: float) -> None:
@@ -297,7 +301,7 @@ def evaluate_metrics(result, metrics: Mapping[str, Any]) -> dict[str, float]:
 def resolve_metrics(model, metrics=None) -> dict[str, Metric]:
     """Metric names (the model's own; None: all of them) or ad-hoc specs ``{name: spec}``
     -> Metric objects, checked against the model's variables, outputs and events and
-    against what a run provides (:func:`~cedecouple.analysis.metric_kinds.unmet_needs`)."""
+    against what a run provides (:func:`check_metric`)."""
     declared = parse_metrics(model.flat.metrics)
     if metrics is None:
         chosen = declared
@@ -318,9 +322,6 @@ def resolve_metrics(model, metrics=None) -> dict[str, Metric]:
     names = set(model.var_names) | set(model.out_names)
     for metric in chosen.values():
         check_metric(metric, names, model.event_names)
-    for name, need in unmet_needs(chosen.values()):
-        raise MetricError(f"metric '{name}' needs {_describe(need)} from the simulation, "
-                          "which the simulator does not provide")
     return chosen
 
 
