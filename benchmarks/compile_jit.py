@@ -88,8 +88,8 @@ def jit_simulator(model, workdir):
     from cedecouple.simulate.simulator import Simulator
     sim = Simulator(model)
     t0 = time.perf_counter()
-    sim._dae_fn = compiled_external(sim._dae_fn, workdir)
-    sim._bridge_fn = compiled_external(sim._bridge_fn, workdir)
+    sim.dae_function = compiled_external(sim.dae_function, workdir)
+    sim.bridge_function = compiled_external(sim.bridge_function, workdir)
     return sim, time.perf_counter() - t0
 
 
@@ -122,7 +122,7 @@ def measure(kind, scenario, n_compile, n_sim, workdir):
     return dict(states=model.n_states, compile=t_compile, compile_jit=t_compile_jit, first=t_first,
                 sim=med["plain"], sim_jitmodel=med["jit"], sim_jitrhs=med["jitrhs"],
                 jit_rhs_cost=t_jit_rhs, dev=dev,
-                instr=model._simulator._dae_fn.n_instructions())
+                instr=model.simulator.dae_function.n_instructions())
 
 
 def breakeven(cost, saving):

@@ -207,7 +207,7 @@ def folded_simulator(model):
     from cedecouple.simulate.simulator import Simulator
     sim = Simulator(model)
     pv = ca.DM(model.parameter_vector())
-    for attr in ("_dae_fn", "_bridge_fn"):
+    for attr in ("dae_function", "bridge_function"):
         f = getattr(sim, attr)
         ins = [f.sx_in(i) for i in range(f.n_in())]
         outs = [ca.substitute(o, model.P, pv) for o in f.call(ins)]
@@ -221,17 +221,18 @@ def profile(kind):
     from cedecouple.simulate.simulator import Simulator
     model = cedecouple_model(kind)
     model.simulate(t_eval=GRID)
-    orig = (Simulator.grid_integrator, Simulator.bridge_call, Simulator._locate)
+    orig = (Simulator.create_integrator, Simulator.bridge, Simulator.locate_crossing)
     phase = ["segment"]
 
     def patch(log):
-        def grid(self, t0, pts, ko):
-            return _Timed(orig[0](self, t0, pts, ko), "grid", log, phase)
+        def grid(self, t0, pts, settings):
+            return _Timed(orig[0](self, t0, pts, settings), "grid", log, phase)
 
-        def bridge_call(self, x, z, pe, t0, T, ko, stats=None):
+        def bridge(self, x, z, pe, t0, T, settings, stats=None):
             t1 = time.perf_counter()
-            r = orig[1](self, x, z, pe, t0, T, ko, stats)
-            log.append(("bridge", phase[0], time.perf_counter() - t1, self.bridge(ko).stats().get("nsteps", 0)))
+            r = orig[1](self, x, z, pe, t0, T, settings, stats)
+            log.append(("bridge", phase[0], time.perf_counter() - t1,
+                        self.create_bridge(settings).stats().get("nsteps", 0)))
             return r
 
         def locate(self, *a, **k):
@@ -240,15 +241,15 @@ def profile(kind):
                 return orig[2](self, *a, **k)
             finally:
                 phase[0] = "segment"
-        Simulator.grid_integrator, Simulator.bridge_call, Simulator._locate = grid, bridge_call, locate
+        Simulator.create_integrator, Simulator.bridge, Simulator.locate_crossing = grid, bridge, locate
 
     def unpatch():
-        Simulator.grid_integrator, Simulator.bridge_call, Simulator._locate = orig
+        Simulator.create_integrator, Simulator.bridge, Simulator.locate_crossing = orig
 
     med, wall, r = _instrumented(lambda: model.simulate(t_eval=GRID), patch, unpatch)
     print(f"\n== {kind}: where the time goes (instrumented; medians of 7 runs)")
     print(f"cedecouple: {sum(v is not None for v in r.events.values())} event, {r.stats['switches']} switches, "
-          f"{r.stats['root_findings']} root findings, {sum(s[0] == 'seg' for s in r.plan.steps)} planned segments")
+          f"{r.stats['root_findings']} root findings, {len(r.plan.segments)} planned segments")
     names = {("grid", "segment"): "grid integrator (segments)",
              ("bridge", "segment"): "bridge (segment starts/ends)",
              ("bridge", "root finding"): "bridge (Brent iterations)",
@@ -284,7 +285,7 @@ def profile(kind):
     h = ca.Function("h", [cb.dae["t"], cb.dae["x"], cb.dae["p"]], [cb.dae["ode"]])
     hj = ca.Function("hj", [cb.dae["t"], cb.dae["x"], cb.dae["p"]], [ca.jacobian(cb.dae["ode"], cb.dae["x"])])
     cj = ca.Function("cj", [model.t, model.X, model.P, model.E], [ca.jacobian(model.ode_expr, model.X)])
-    print(f"  right-hand side: {model._simulator._dae_fn.n_instructions()} SX instructions in cedecouple "
+    print(f"  right-hand side: {model.simulator.dae_function.n_instructions()} SX instructions in cedecouple "
           f"(parameters are inputs), {h.n_instructions()} by hand (numbers folded in); Jacobian "
           f"{cj.n_instructions()} vs {hj.n_instructions()}")
     # experiment: the same simulator with the parameter values folded into its two DAE
@@ -299,7 +300,7 @@ def profile(kind):
             mm.simulate(t_eval=GRID)
             ts[key].append(time.perf_counter() - t0)
     a, b = (float(np.median(ts[k])) for k in ts)
-    print(f"  experiment, parameters folded into the DAE ({folded._simulator._dae_fn.n_instructions()} "
+    print(f"  experiment, parameters folded into the DAE ({folded.simulator.dae_function.n_instructions()} "
           f"instructions): {b * 1e3:.2f} ms against {a * 1e3:.2f} ms (median of 15 interleaved runs)")
     prof = cProfile.Profile()
     prof.enable()

@@ -8,6 +8,7 @@ functions, and registers itself with :class:`~cedecouple.core.system.System` so 
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 from .compiler.compiled import CompiledModel
@@ -26,17 +27,29 @@ class Model(CompiledModel):
     Layout: ``state_names`` (x), ``alg_names`` (z), ``parameter_names`` (p, the free
     parameters with their defaults in ``defaults``), ``event_names`` (e), and
     ``var_names`` (every flattened variable, available in results).
+
+    Thread safety: one Model may be simulated (:meth:`simulate`, :meth:`sensitivities`,
+    a thread-pool :meth:`sweep`) from several threads at once, with results bitwise equal
+    to the same runs made one after the other. Each run keeps its state to itself; the
+    CasADi integrators, which cannot be called from two threads at once, are built once
+    per thread (the first run in a new thread pays for building them, ~20-50 ms for the
+    paper models). CasADi holds Python's global interpreter lock for part of each run,
+    so threads overlap only partly; processes (``sweep(backend="process")``) scale better.
     """
 
     def __init__(self, **fields):
         super().__init__(**fields)
         self._simulator = None
+        self._simulator_lock = threading.Lock()
         self.metrics = self._checked_metrics()
         #: top-level signal inputs (System.input): parameters whose value is set while the
         #: model runs; without a signal they keep their start values (``defaults``)
         self.input_names = [n for n, fp in self.free_params.items() if fp.decl.is_input]
         self.bound_inputs: dict = {}
         self._with_inputs: tuple | None = None
+        #: settings of :meth:`simulate` when a call does not give them (t_end, dt or
+        #: n_out, rtol, atol, ...): the ``simulation`` section of the YAML file
+        self.simulation_defaults: dict[str, Any] = {}
 
     def with_inputs(self, signals: dict) -> "Model":
         """A copy of this model whose inputs follow ``signals``: ``{name: function of the
@@ -44,12 +57,21 @@ class Model(CompiledModel):
         between their points and held outside them. See :mod:`cedecouple.simulate.inputs`."""
         from .simulate.inputs import bind_inputs
         key = tuple((n, id(s)) for n, s in signals.items())
-        if self._with_inputs is None or self._with_inputs[0] != key:
-            self._with_inputs = (key, bind_inputs(self, signals), signals)
-        return self._with_inputs[1]
-        #: settings of :meth:`simulate` when a call does not give them (t_end, dt or
-        #: n_out, rtol, atol, ...): the ``simulation`` section of the YAML file
-        self.simulation_defaults: dict[str, Any] = {}
+        cached = self._with_inputs  # one read: another thread may replace it meanwhile
+        if cached is None or cached[0] != key:
+            cached = self._with_inputs = (key, bind_inputs(self, signals), signals)
+        return cached[1]
+
+    @property
+    def simulator(self):
+        """The model's :class:`~cedecouple.simulate.simulator.Simulator` (built on first
+        use; shared by every thread)."""
+        if self._simulator is None:
+            from .simulate.simulator import Simulator
+            with self._simulator_lock:
+                if self._simulator is None:
+                    self._simulator = Simulator(self)
+        return self._simulator
 
     def _checked_metrics(self):
         """The declared metrics as Metric objects, their names checked now (at compile
@@ -138,7 +160,7 @@ class Model(CompiledModel):
         if inputs:
             return self.with_inputs(inputs).simulate(params, t_end, t_eval, rtol, atol, **options)
         from .simulate.settings import check_settings
-        from .simulate.simulator import SIMULATE_OPTIONS, Simulator
+        from .simulate.simulator import SIMULATE_OPTIONS
         for key in options:
             if key not in SIMULATE_OPTIONS:
                 raise ParameterError(f"simulate has no option '{key}'." + suggest(key, SIMULATE_OPTIONS)
@@ -147,13 +169,10 @@ class Model(CompiledModel):
         if settings.get("t_end") is None and settings.get("t_eval") is None:
             raise ParameterError(f"model '{self.name}' has no end time: give simulate(t_end=...) "
                                  "(or t_eval), or a simulation: {t_end: ...} section in its file")
-        conditions = len(self.event_names) + len(self.invariants) + len(self.switches)
-        check_settings(has_conditions=conditions > 0, **settings)
+        check_settings(has_conditions=bool(self.crossings), **settings)
         self._check_metric_times(settings)
-        if self._simulator is None:
-            self._simulator = Simulator(self)
-        result = self._simulator.run(params, settings.pop("t_end", None), settings.pop("t_eval", None),
-                                     settings.pop("rtol"), settings.pop("atol"), **settings)
+        result = self.simulator.run(params, settings.pop("t_end", None), settings.pop("t_eval", None),
+                                    settings.pop("rtol"), settings.pop("atol"), **settings)
         result.units = dict(self.units)
         result.overrides = {k: self.parameter_value(k, v) for k, v in (params or {}).items()}
         result.plot_names = default_plot_names(self.var_names, self.out_names, self.state_names)

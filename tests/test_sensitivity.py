@@ -84,7 +84,7 @@ def test_hunt_crossley_exit_velocity_gradient_in_closed_form():
 def test_the_gradient_graph_is_reused_for_runs_of_the_same_structure(model):
     wrt = ["spring.c", "stop.c"]
     model.sensitivities(metrics=SPECS, wrt=wrt, t_end=0.5, n_out=1001, **TOL)
-    cache = model._simulator._gradient_cache
+    cache = model.simulator.thread_cache("gradients")  # this thread's graphs
     n_cached = len(cache)
     nearby = {"spring.c": 400.0 * (1 + 1e-7)}  # moves no crossing to another interval
     reused = model.sensitivities(metrics=SPECS, wrt=wrt, params=nearby, t_end=0.5, n_out=1001, **TOL)

@@ -26,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SimulationError
+from ..simulate.plan import CrossingStep, Plan, Segment, TimeRef, grid_index
 from ..simulate.result import json_safe
 from .metric_kinds import metric_constants, metric_expression, metric_structure
 from .metrics import evaluate_metric, resolve_metrics
@@ -89,10 +90,11 @@ class Graph:
         return m.f_out(t_ev, x, z, self.P, e)[k - len(m.var_names)]
 
 
-def _condition_fns(sim, key_opts, i):
-    """G(T, x0, z0, p, e, t0) = condition i after bridging over T, and its T-derivative."""
-    cache = sim.__dict__.setdefault("_cond_fns", {})
-    key = (key_opts, i)
+def _condition_fns(sim, settings, i):
+    """G(T, x0, z0, p, e, t0) = condition i after bridging over T, and its T-derivative
+    (they call an integrator: kept per thread)."""
+    cache = sim.thread_cache("condition_functions")
+    key = (settings, i)
     if key not in cache:
         m = sim.model
         T = ca.MX.sym("T")
@@ -101,7 +103,7 @@ def _condition_fns(sim, key_opts, i):
         P = ca.MX.sym("p", len(m.parameter_names))
         E = ca.MX.sym("e", len(m.event_names))
         t0 = ca.MX.sym("t0")
-        xb, zb = sim.bridge_call(x0, z0, ca.vertcat(P, E), t0, T, key_opts)
+        xb, zb = sim.bridge(x0, z0, ca.vertcat(P, E), t0, T, settings)
         g = m.f_cond(t0 + T, xb, zb, P, E)[i]
         G = ca.Function("G", [T, x0, z0, P, E, t0], [g])
         GT = ca.Function("GT", [T, x0, z0, P, E, t0], [ca.jacobian(g, T)])
@@ -113,99 +115,105 @@ def plan_constants(model, plan) -> np.ndarray:
     """The plan's numeric constants, in the order the graph's ``K`` takes them: for each
     crossing its duration T from the search start, the slope g_T and the residual g(T),
     from the numeric run's own state (see the module docstring)."""
-    sim = model._simulator
+    sim = model.simulator
     out = []
-    for st in plan.steps:
-        if st[0] == "seg":
-            continue
-        _, i, fref, T_num, (x_num, z_num, e_num, t_num) = st
-        G, GT = _condition_fns(sim, plan.key_opts, i)
-        nominal = (T_num, x_num, z_num, plan.p, e_num, t_num)
+    for st in plan.crossing_steps:
+        G, GT = _condition_fns(sim, plan.settings, st.crossing.index)
+        nominal = (st.duration, st.x0, st.z0, plan.p, st.e0, st.start.t)
         slope = float(GT(*nominal))
         if slope == 0.0:
-            raise SimulationError(f"condition {i} ({st[0]}) is tangential at "
-                                  f"t = {fref[-1] + T_num:.9g} s: its time is not differentiable")
-        out.extend([float(T_num), slope, float(G(*nominal))])
+            raise SimulationError(f"{st.crossing.kind.value} '{st.crossing.name}' is tangential at "
+                                  f"t = {st.time:.9g} s: its time is not differentiable")
+        out.extend([float(st.duration), slope, float(G(*nominal))])
     return np.array(out, dtype=float)
+
+
+class _Replay:
+    """A plan's steps on CasADi MX: the states, event times and crossing times as
+    expressions of the free parameters ``P`` and the plan's constants ``K``."""
+
+    def __init__(self, model, plan, P, K):
+        self.model, self.plan, self.P, self.K = model, plan, P, K
+        self.sim = model.simulator
+        self.E = [ca.MX(v) for v in model.no_events()]
+        self.x, self.z = model.f_x0(P), model.f_z0(P)
+        self.samples: dict[int, tuple] = {0: (self.x, self.z, self.e())}  # detection point ->
+        self.events: dict[int, tuple] = {}  # event slot -> (time, x, z, e) just after it
+        self.crossing_times: dict[int, ca.MX] = {}  # plan step -> located time
+        self.n_crossings = 0
+
+    def e(self) -> ca.MX:
+        return ca.vertcat(*self.E) if self.E else ca.MX(0, 1)
+
+    def time(self, ref: TimeRef):
+        """A time reference as a number (fixed) or an expression of P."""
+        if ref.is_fixed:
+            return float(ref.t)
+        if ref.kind == "time_event":
+            return self.model.f_time_events(self.P, self.e())[ref.index]
+        return self.crossing_times[ref.index]
+
+    def record(self, t_num: float, x, z) -> None:
+        pos = grid_index(self.plan.det, t_num)
+        if pos is not None:
+            self.samples[pos] = (x, z, self.e())
+
+    def segment(self, seg: Segment) -> None:
+        xs, zs = self.sim.advance(self.x, self.z, ca.vertcat(self.P, self.e()), seg,
+                                  self.plan.settings, t_start=self.time(seg.start),
+                                  t_end=self.time(seg.end))
+        n = len(seg.inner) + 1
+        for k, t in enumerate(seg.times):
+            self.record(float(t), xs[:, k], zs[:, k])
+        self.x, self.z = xs[:, n - 1], zs[:, n - 1]
+
+    def crossing(self, step_no: int, st: CrossingStep) -> None:
+        """The located time ``t* = T - (g(T) - g_nom) / g_T`` (T, g_T, g_nom: constants
+        K): its value is the located time exactly (strictly past the crossing), its
+        derivative the implicit-function one."""
+        t_a = self.time(st.start)
+        G, _ = _condition_fns(self.sim, self.plan.settings, st.crossing.index)
+        c = 3 * self.n_crossings
+        self.n_crossings += 1
+        T_sym, slope_sym, g_nom_sym = self.K[c], self.K[c + 1], self.K[c + 2]
+        T = T_sym - (G(T_sym, self.x, self.z, self.P, self.e(), t_a) - g_nom_sym) / slope_sym
+        self.x, self.z = self.sim.bridge(self.x, self.z, ca.vertcat(self.P, self.e()), t_a, T,
+                                         self.plan.settings)
+        t_cross = self.crossing_times[step_no] = t_a + T
+        slot = st.crossing.event_slot
+        if slot is not None:
+            self.E[slot] = t_cross
+            self.events[slot] = (t_cross, self.x, self.z, self.e())
+        self.record(float(st.start.t) + float(st.duration), self.x, self.z)
 
 
 def build_graph(model, plan) -> Graph:
     """Replay ``plan`` (from ``result.plan``) as a differentiable graph of the parameters."""
-    if model._simulator is None:
-        raise SimulationError("build_graph needs a plan from model.simulate()")
+    if not isinstance(plan, Plan):
+        raise SimulationError("build_graph needs a plan from model.simulate() (result.plan)")
     if not plan.exact:
         raise SimulationError("build_graph needs the plan of a run made with "
                               "simulate(..., exact_plan=True), whose trajectory the replay "
                               "reproduces exactly")
-    sim = model._simulator
-    m = model
-    ko = plan.key_opts
-    P = ca.MX.sym("p", len(m.parameter_names))
+    P = ca.MX.sym("p", len(model.parameter_names))
     k_values = plan_constants(model, plan)
     K = ca.MX.sym("k", len(k_values))
-    crossing = 0
-    E = [ca.MX(v) for v in m.no_events()]
-    x = m.f_x0(P)
-    z = m.f_z0(P)
-    det = plan.det
-    rec: dict[int, tuple] = {0: (x, z, ca.vertcat(*E) if E else ca.MX(0, 1))}
-    events: dict[int, tuple] = {}
-
-    def Ev():
-        return ca.vertcat(*E) if E else ca.MX(0, 1)
-
-    step_times: dict[int, ca.MX] = {}
-
-    def t_of(ref):
-        if ref[0] == "c":
-            return float(ref[1])
-        if ref[0] == "tev":
-            return m.f_time_events(P, Ev())[ref[1]]
-        if ref[0] == "step":
-            return step_times[ref[1]]
-        return E[ref[1]]
-
-    def record(t_num, x, z):
-        pos = sim._pos(det, t_num)
-        if pos is not None:
-            rec[pos] = (x, z, Ev())
-
+    replay = _Replay(model, plan, P, K)
     for step_no, step in enumerate(plan.steps):
-        if step[0] == "seg":
-            _, sref, pts, eref = step  # a segment cut at a crossing ends at its last point
-            t_a, t_b = t_of(sref), t_of(eref)
-            xs, zs = sim.advance(x, z, ca.vertcat(P, Ev()), t_a, sref[0] == "c", pts[:-1], t_b,
-                                 eref[0] == "c", ko)
-            times = list(pts[:-1]) + [eref[-1]]
-            for k in range(len(pts)):
-                record(float(times[k]), xs[:, k], zs[:, k])
-            x, z = xs[:, -1], zs[:, -1]
+        if isinstance(step, Segment):
+            replay.segment(step)
         else:
-            _, i, fref, T_num = step[:4]
-            t_a = t_of(fref)
-            G, _ = _condition_fns(sim, ko, i)
-            # duration, slope and residual of the crossing at the nominal point are the
-            # constants K (plan_constants); the nominal residual is subtracted so that the
-            # value is the located time exactly (strictly past the crossing), and the
-            # derivative is the implicit-function one
-            c = 3 * crossing
-            crossing += 1
-            T_sym, slope_sym, g_nom_sym = K[c], K[c + 1], K[c + 2]
-            T = T_sym - (G(T_sym, x, z, P, Ev(), t_a) - g_nom_sym) / slope_sym
-            x, z = sim.bridge_call(x, z, ca.vertcat(P, Ev()), t_a, T, ko)
-            step_times[step_no] = t_a + T
-            if step[0] == "event":
-                E[i] = t_a + T
-                events[i] = (E[i], x, z, Ev())
-            record(float(fref[-1]) + float(T_num), x, z)
+            replay.crossing(step_no, step)
     out_pos = np.flatnonzero(plan.is_out)
+    rec = replay.samples
     missing = [int(k) for k in out_pos if int(k) not in rec]
     if missing:
         raise SimulationError(f"internal: the plan does not cover output sample {missing[0]}")
+    n_out = len(out_pos)
     X = ca.horzcat(*[rec[int(k)][0] for k in out_pos])
-    Z = ca.horzcat(*[rec[int(k)][1] for k in out_pos]) if m.alg_names else ca.MX(0, len(out_pos))
-    Ecols = ca.horzcat(*[rec[int(k)][2] for k in out_pos]) if E else ca.MX(0, len(out_pos))
-    return Graph(model, P, det[out_pos], X, Z, Ecols, events, Ev(), K, k_values)
+    Z = ca.horzcat(*[rec[int(k)][1] for k in out_pos]) if model.alg_names else ca.MX(0, n_out)
+    E = ca.horzcat(*[rec[int(k)][2] for k in out_pos]) if replay.E else ca.MX(0, n_out)
+    return Graph(model, P, plan.det[out_pos], X, Z, E, replay.events, replay.e(), K, k_values)
 
 
 # ---------------------------------------------------------------------------- API
@@ -260,7 +268,7 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, **sim_
     values = [evaluate_metric(specs[n], result) for n in names]
     structure = tuple(metric_structure(result, specs[n]) for n in names)
     key = (result.plan.signature(), tuple(wrt), tuple(names), structure)
-    cache = model._simulator.__dict__.setdefault("_gradient_cache", {})
+    cache = model.simulator.thread_cache("gradients")  # the graphs call integrators
     k_values = plan_constants(model, result.plan)
     c_values = np.array([c for n in names for c in metric_constants(result, specs[n])], dtype=float)
     fns = cache.get(key)

@@ -16,6 +16,7 @@ import casadi as ca
 from ..core.expressions import parse_expression
 from .aliases import KNOWN
 from .blocks import SolvedSystem
+from .conditions import Crossing, collect_crossings
 from ..errors import ModelError
 from .flatten import FlatModel
 from .knowns import Knowns
@@ -41,8 +42,8 @@ class ModelExpressions:
     """Their values (n_out x 1)."""
     conditions: ca.SX
     """Zero-crossing functions, in this order: events, invariants, switches (n_c x 1)."""
-    condition_names: list[str]
-    """Name of each condition: the event, ``owner: message`` of an invariant, the switch."""
+    crossings: list[Crossing]
+    """One named record per condition (:mod:`~cedecouple.compiler.conditions`)."""
     time_events: ca.SX
     """Times [s] known in advance, of (p, e) only (n_te x 1)."""
     x0: ca.SX
@@ -65,20 +66,20 @@ def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
         return ca.substitute(knowns.in_free_parameters(vec), st.variables.vector, values)
 
     output_names, outputs = _outputs(fm, knowns, st.variables.vector, values)
-    condition_names, conditions = _conditions(fm, knowns, in_model_inputs)
+    crossings, conditions = _conditions(fm, knowns, in_model_inputs)
     time_events = _time_events(fm, knowns, st, solved, in_model_inputs)
     x0 = knowns.in_free_parameters(_start_vector([st.variables.variables[u].start for u in st.states]))
     z0 = knowns.in_free_parameters(_start_vector(solved.algebraic_start))
     start_checks = _merged_start_checks(fm, knowns, st)
     args = [knowns.time, st.state_vector, solved.algebraic_vector, knowns.parameters, knowns.event_times]
     _check_free("output", output_names, outputs, args)
-    _check_free("condition", condition_names, conditions, args)
+    _check_free("condition", [c.name for c in crossings], conditions, args)
     _check_free("time event", [n for n, _ in fm.time_events], time_events,
                 [knowns.parameters, knowns.event_times])
     _check_free("start value of", [st.variables.names[u] for u in st.states], x0, [knowns.parameters])
     _check_free("start value of", [str(unk.symbols[k]) for k in solved.algebraic], z0, [knowns.parameters])
     return ModelExpressions(ode, variable_names, variable_values, output_names, outputs, conditions,
-                            condition_names, time_events, x0, z0, start_checks)
+                            crossings, time_events, x0, z0, start_checks)
 
 
 def build_model(model_class, fm: FlatModel, knowns: Knowns, st: StructuralState,
@@ -100,8 +101,7 @@ def build_model(model_class, fm: FlatModel, knowns: Knowns, st: StructuralState,
         events=knowns.events, jit=jit,
         merged=[names[u] for u in range(len(names)) if st.is_state[u] and u in st.forest],
         promoted=[names[u] for u in st.promoted],
-        invariants=[(owner, message) for owner, message, _ in fm.invariants],
-        switches=[(name, direction) for name, _, direction in fm.switches],
+        crossings=ex.crossings,
         start_checks=ex.start_checks,
     )
 
@@ -200,14 +200,11 @@ def _outputs(fm: FlatModel, knowns: Knowns, V: ca.SX, values: ca.SX) -> tuple[li
     return out_names, ca.substitute(_vcat(out_list), V, values)
 
 
-def _conditions(fm: FlatModel, knowns: Knowns, in_model_inputs) -> tuple[list[str], ca.SX]:
-    """Zero-crossing functions, in this order: events, invariants, switches."""
-    cond = [e.condition for e in knowns.events] + [expr for _, _, expr in fm.invariants]
-    cond += [expr for _, expr, _ in fm.switches]
-    cond_names = [e.name for e in knowns.events] + [f"{o}: {msg}" for o, msg, _ in fm.invariants]
-    cond_names += [name for name, _, _ in fm.switches]
-    cond_v = in_model_inputs(_vcat([ca.SX(c) for c in cond])) if cond else ca.SX(0, 1)
-    return cond_names, cond_v
+def _conditions(fm: FlatModel, knowns: Knowns, in_model_inputs) -> tuple[list[Crossing], ca.SX]:
+    """Zero-crossing functions, one named Crossing each: events, invariants, switches."""
+    crossings, cond = collect_crossings(knowns.events, fm.invariants, fm.switches)
+    cond_v = in_model_inputs(_vcat(cond)) if cond else ca.SX(0, 1)
+    return crossings, cond_v
 
 
 def _time_events(fm: FlatModel, knowns: Knowns, st: StructuralState, solved: SolvedSystem,

@@ -12,10 +12,11 @@ import casadi as ca
 import numpy as np
 
 from ..core.component import Event
+from .conditions import Crossing
 from ..core.units import to_si
 from ..errors import ParameterError, suggest
 
-__all__ = ["CompiledModel"]
+__all__ = ["CompiledModel", "Crossing"]
 
 
 class CompiledModel:
@@ -23,14 +24,15 @@ class CompiledModel:
     :class:`cedecouple.Model` adds simulation and analysis on top.
 
     Layout: ``state_names`` (x), ``alg_names`` (z), ``parameter_names`` (p, the free
-    parameters with their defaults in ``defaults``), ``event_names`` (e), and
-    ``var_names`` (every flattened variable, available in results).
+    parameters with their defaults in ``defaults``), ``event_names`` (e),
+    ``var_names`` (every flattened variable, available in results), and ``crossings``
+    (one :class:`~cedecouple.compiler.conditions.Crossing` per row of ``f_cond``).
     """
 
     def __init__(self, *, name, fm, t, X, Z, P, E, ode, alg, state_names, alg_names,
                  var_names, var_exprs, out_names, out_exprs, conditions, time_events, x0, z0,
                  free_params, dep_params, dep_exprs, events, jit=False, merged=(), promoted=(),
-                 invariants=None, switches=None, start_checks=()):
+                 crossings=(), start_checks=()):
         self.name = name
         self.flat = fm
         self.t, self.X, self.Z, self.P, self.E = t, X, Z, P, E
@@ -48,9 +50,8 @@ class CompiledModel:
         self.merged_states = list(merged)
         self.promoted_states = list(promoted)
         self.jit = jit
-        # conditions, in this order: events, invariants (owner, message), switches (name, dir)
-        self.invariants = invariants or []
-        self.switches = switches or []
+        #: one Crossing per row of the conditions vector f_cond (events, invariants, switches)
+        self.crossings: list[Crossing] = list(crossings)
         args = [t, X, Z, P, E]
         names = ["t", "x", "z", "p", "e"]
         opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}} if jit else {}

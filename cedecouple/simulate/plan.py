@@ -1,39 +1,204 @@
-"""What one simulation integrated, so that it can be replayed as a differentiable graph."""
+"""What one simulation integrated, as typed steps, so that it can be replayed.
+
+A run (:class:`~cedecouple.simulate.simulator.Simulator`) integrates from one
+:class:`TimeRef` to the next. It records a :class:`Plan`: a list of steps, each either a
+:class:`Segment` (integration between two time references over fixed detection points,
+no crossing inside) or a :class:`CrossingStep` (a located event or switch: the bridge
+integrator run for a duration T from the point before it). The sensitivity replay
+(:mod:`cedecouple.analysis.sensitivity`) rebuilds the same steps as a CasADi graph of the
+parameters; the time references say which times are numbers and which are expressions
+of the parameters (a time event, a crossing located earlier).
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
-__all__ = ["Plan"]
+from ..compiler.conditions import Crossing
+
+__all__ = ["TimeRef", "Segment", "CrossingStep", "Plan", "IntegratorSettings", "Trajectory",
+           "grid_index"]
+
+#: two times closer than this [s] are the same detection point
+TIME_MATCH = 1e-13
 
 
+def grid_index(grid: np.ndarray, t: float) -> int | None:
+    """Position of time ``t`` [s] in the sorted ``grid`` (within 1e-13 s), or None."""
+    k = int(np.searchsorted(grid, t - TIME_MATCH))
+    if k < len(grid) and abs(grid[k] - t) <= TIME_MATCH:
+        return k
+    return None
+
+
+@dataclass(frozen=True)
+class TimeRef:
+    """A time at which an integration starts or stops, and what it depends on.
+
+    ``kind``: ``"fixed"`` (a number: the start, an output or detection point, the end),
+    ``"time_event"`` (the model's time event ``index``, an expression of p and e), or
+    ``"crossing"`` (the located time of plan step ``index``). ``t``: its value [s] in
+    the run. Only fixed times are integrated to directly; the others are bridged by the
+    time-scaled integrator, so the replay can differentiate them.
+    """
+
+    kind: str
+    t: float
+    index: int | None = None
+
+    @classmethod
+    def fixed(cls, t: float) -> TimeRef:
+        return cls("fixed", float(t))
+
+    @classmethod
+    def time_event(cls, index: int, t: float) -> TimeRef:
+        return cls("time_event", float(t), int(index))
+
+    @classmethod
+    def crossing(cls, step: int, t: float) -> TimeRef:
+        return cls("crossing", float(t), int(step))
+
+    @property
+    def is_fixed(self) -> bool:
+        return self.kind == "fixed"
+
+    def key(self) -> tuple:
+        """The reference without its run-dependent value (a fixed time keeps its value)."""
+        return ("fixed", self.t) if self.is_fixed else (self.kind, self.index)
+
+
+@dataclass(frozen=True, eq=False)
+class Segment:
+    """Integration from ``start`` over the fixed detection times ``inner`` [s] (strictly
+    between the two ends) to ``end``; no crossing inside. Its states are stored at
+    :attr:`times`."""
+
+    start: TimeRef
+    inner: np.ndarray
+    end: TimeRef
+
+    @property
+    def times(self) -> np.ndarray:
+        """Every point the segment stops at: the inner times, then the end [s]."""
+        return np.append(self.inner, self.end.t)
+
+    def key(self) -> tuple:
+        return ("segment", self.start.key(), tuple(self.inner), self.end.key())
+
+
+@dataclass(frozen=True, eq=False)
+class CrossingStep:
+    """A located crossing (an event or a switch; an invariant ends the run instead).
+
+    The bridge integrator ran from ``start`` for ``duration`` T [s] to just past the
+    root; ``x0``, ``z0``, ``e0`` are the numeric states and event times at ``start``
+    (the replay evaluates the crossing's constants there)."""
+
+    crossing: Crossing
+    start: TimeRef
+    duration: float
+    x0: np.ndarray
+    z0: np.ndarray
+    e0: np.ndarray
+
+    @property
+    def time(self) -> float:
+        """The located time [s] (the restart time after the crossing)."""
+        return self.start.t + self.duration
+
+    def key(self, grid: np.ndarray) -> tuple:
+        """Kind, condition, start and the detection point it landed on (if any)."""
+        return (self.crossing.kind.value, self.crossing.index, self.start.key(),
+                grid_index(grid, float(self.start.t) + float(self.duration)))
+
+
+@dataclass(frozen=True)
+class IntegratorSettings:
+    """What the CasADi integrators are built with (hashable: a cache key)."""
+
+    rtol: float
+    atol: float
+    max_step: float | None = None   #: largest step [s]; None: unlimited
+    max_num_steps: int = 100000     #: largest number of steps between two output points
+
+    def options(self) -> dict:
+        """The CVODES/IDAS options. Forward sensitivities are not part of the error
+        test: across a contact switch they can be large while the states are smooth,
+        and including them stalls the step size (CV_TOO_MUCH_WORK); their accuracy is
+        checked against finite differences."""
+        o = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": int(self.max_num_steps),
+             "fsens_err_con": False}
+        if self.max_step:
+            o["max_step_size"] = float(self.max_step)
+        return o
+
+
+class Trajectory:
+    """States ``X``, algebraic states ``Z`` and event times ``E`` (one row per point of
+    the detection grid ``grid``), filled in as a run proceeds; ``filled`` marks the rows
+    computed."""
+
+    def __init__(self, grid: np.ndarray, nx: int, nz: int, ne: int):
+        n = len(grid)
+        self.grid = grid
+        self.X, self.Z, self.E = np.zeros((n, nx)), np.zeros((n, nz)), np.zeros((n, ne))
+        self.filled = np.zeros(n, dtype=bool)
+
+    def store(self, t: float, x, z, e) -> None:
+        """The state at time ``t`` [s], if ``t`` is a detection point."""
+        pos = grid_index(self.grid, t)
+        if pos is not None:
+            self.X[pos], self.Z[pos], self.E[pos] = x, z, e
+            self.filled[pos] = True
+
+    def store_many(self, ts, xs, zs, e) -> None:
+        """:meth:`store` for the columns of xs, zs at the times ts (vectorised)."""
+        ts = np.asarray(ts, dtype=float)
+        det = self.grid
+        k = np.searchsorted(det, ts - TIME_MATCH)
+        kc = np.minimum(k, len(det) - 1)
+        ok = (k < len(det)) & (np.abs(det[kc] - ts) <= TIME_MATCH)
+        pos = kc[ok]
+        self.X[pos], self.Z[pos], self.E[pos] = xs[:, ok].T, zs[:, ok].T, e
+        self.filled[pos] = True
+
+
+@dataclass(eq=False)
 class Plan:
-    """What one run integrated: segments between fixed times, time events and state
-    events, with the detection grid and the trajectory. Rebuilt symbolically by
-    :mod:`cedecouple.analysis.sensitivity`."""
+    """What one run integrated, for its differentiable replay.
 
-    def __init__(self, steps, det, is_out, p, key_opts, XS, ZS, ES, exact=True):
-        self.exact = exact  # the run integrated exactly what the replay integrates
-        self.steps = steps
-        self.det = det
-        self.is_out = is_out
-        self.p = p
-        self.key_opts = key_opts
-        self.XS, self.ZS, self.ES = XS, ZS, ES
+    ``steps``: :class:`Segment` and :class:`CrossingStep` in order; ``det``: the
+    detection grid [s] (the output grid refined to ``event_dt``); ``is_out``: which
+    detection points are output samples; ``p``: the free parameter values;
+    ``settings``: the integrators' :class:`IntegratorSettings`; ``XS``, ``ZS``, ``ES``:
+    the run's states, algebraic states and event times on ``det``; ``exact``: the run
+    integrated exactly what the replay integrates (``simulate(..., exact_plan=True)``).
+    """
+
+    steps: list = field(default_factory=list)
+    det: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    is_out: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    p: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    settings: IntegratorSettings | None = None
+    XS: np.ndarray | None = None
+    ZS: np.ndarray | None = None
+    ES: np.ndarray | None = None
+    exact: bool = True
+
+    @property
+    def segments(self) -> list[Segment]:
+        return [s for s in self.steps if isinstance(s, Segment)]
+
+    @property
+    def crossing_steps(self) -> list[CrossingStep]:
+        return [s for s in self.steps if isinstance(s, CrossingStep)]
 
     def signature(self) -> tuple:
         """The plan's structure without its numeric values: runs with equal signatures
         are replayed by the same graph (``cedecouple.analysis.sensitivity`` caches it)."""
-        def ref(r):
-            return ("c", r[1]) if r[0] == "c" else tuple(r[:2])
-
-        sig = [self.key_opts, hash((self.det.tobytes(), self.is_out.tobytes()))]
+        sig = [self.settings, hash((self.det.tobytes(), self.is_out.tobytes()))]
         for st in self.steps:
-            if st[0] == "seg":
-                sig.append(("seg", ref(st[1]), tuple(st[2][:-1]), ref(st[3])))
-            else:
-                t_cross = float(st[2][-1]) + float(st[3])
-                k = int(np.searchsorted(self.det, t_cross - 1e-13))
-                on_grid = k < len(self.det) and abs(self.det[k] - t_cross) <= 1e-13
-                sig.append((st[0], st[1], ref(st[2]), k if on_grid else None))
+            sig.append(st.key() if isinstance(st, Segment) else st.key(self.det))
         return tuple(sig)

@@ -1,0 +1,260 @@
+"""One numeric simulation in progress: its state, its steps, what it records.
+
+:class:`Run` integrates from one :class:`~cedecouple.simulate.plan.TimeRef` to the next
+with the public steps of :class:`~cedecouple.simulate.simulator.Simulator`: advance over
+a segment up to the next time event, look for a crossing on the segment's detection
+points, locate it, apply it (an event fires, a switch restarts, an invariant stops the
+run). Each step is recorded in the run's :class:`~cedecouple.simulate.plan.Plan`. A Run
+is used by one thread; nothing of it is kept on the shared simulator.
+"""
+
+from __future__ import annotations
+
+import time as _time
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ..compiler.conditions import CrossingKind
+from ..core.component import Event
+from ..errors import ParameterError, SimulationError
+from .crossings import Located, active_crossings, first_crossing
+from .plan import CrossingStep, Plan, Segment, TimeRef, Trajectory
+from .result import Result
+
+__all__ = ["Run", "output_grid", "detection_grid", "run_static", "count_integration"]
+
+#: solver statistics summed over a run's integrator calls, then the run's own counts
+STAT_KEYS = ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "nncfails")
+_RUN_STATS = ("segments", "integrator_calls", "root_findings", "switches")
+
+
+def count_integration(F, stats: dict) -> None:
+    """Add one integrator call and its solver statistics to ``stats``."""
+    stats["integrator_calls"] += 1
+    try:
+        st = F.stats()
+    except RuntimeError:
+        return
+    for k in STAT_KEYS:
+        if k in st:
+            stats[k] += int(st[k])
+
+
+def output_grid(t_eval, t_end, n_out, dt) -> np.ndarray:
+    """The output times [s]: ``t_eval``, or ``n_out`` points (or a step ``dt``) to t_end."""
+    if t_eval is None:
+        if t_end is None or not t_end > 0:
+            raise ParameterError("simulate needs t_end > 0 [s] or an output grid t_eval")
+        if dt is not None:
+            if not dt > 0:
+                raise ParameterError(f"dt must be positive, got {dt}")
+            n_out = int(round(float(t_end) / float(dt))) + 1
+        return np.linspace(0.0, float(t_end), int(n_out))
+    grid = np.asarray(t_eval, dtype=float).ravel()
+    if grid.size < 2 or np.any(np.diff(grid) <= 0):
+        raise ParameterError("t_eval must hold at least two strictly increasing times [s]")
+    return grid
+
+
+def detection_grid(grid: np.ndarray, event_dt, watched: bool) -> np.ndarray:
+    """The points on which crossings are detected: the output grid, refined to spacing
+    ``event_dt`` [s] (default: the output spacing, at most 1 ms) when there are
+    conditions to watch."""
+    if event_dt is None:
+        event_dt = min(float(np.max(np.diff(grid))), 1e-3)
+    det = grid
+    if watched and np.max(np.diff(grid)) > event_dt:
+        n_fine = int(np.ceil((grid[-1] - grid[0]) / event_dt)) + 1
+        fine = np.linspace(grid[0], grid[-1], n_fine)
+        k = np.clip(np.searchsorted(grid, fine), 1, len(grid) - 1)
+        gap = np.minimum(np.abs(fine - grid[k - 1]), np.abs(fine - grid[k]))
+        det = np.union1d(grid, fine[gap > 1e-9 * (grid[-1] - grid[0])])
+    return det
+
+
+class Run:
+    """The state of one simulation: the current time reference ``now``, states ``x``,
+    ``z``, event times ``e``; the :class:`~cedecouple.simulate.plan.Trajectory` on the
+    detection grid, the plan ``steps``, solver ``stats`` and the variables at each
+    fired event (``event_values``)."""
+
+    def __init__(self, sim, p, det, is_out, settings, exact: bool):
+        m = sim.model
+        self.sim, self.model, self.p, self.settings, self.exact = sim, m, p, settings, exact
+        self.is_out = is_out
+        self.e = m.no_events()
+        self.x = np.asarray(m.f_x0(p)).ravel()
+        self.z = sim.consistent_z(float(det[0]), self.x, np.asarray(m.f_z0(p)).ravel(), p, self.e)
+        if not np.all(np.isfinite(self.x)):
+            raise SimulationError(f"initial state of '{m.name}' is not finite: "
+                                  + ", ".join(f"{n}={v}" for n, v in zip(m.state_names, self.x)))
+        self.traj = Trajectory(det, m.n_states, len(m.alg_names), len(self.e))
+        self.traj.X[0], self.traj.Z[0], self.traj.E[0] = self.x, self.z, self.e
+        self.traj.filled[0] = True
+        self.stats = {k: 0 for k in (*STAT_KEYS, *_RUN_STATS)}
+        self.steps: list = []
+        self.event_values: dict[str, dict] = {}
+        self.now = TimeRef.fixed(det[0])
+
+    # -- the loop -------------------------------------------------------------------------
+    def integrate(self) -> None:
+        """Integrate to the end of the detection grid."""
+        t_final = self.traj.grid[-1]
+        while self.now.t < t_final:
+            self.step(t_final)
+
+    def step(self, t_final) -> None:
+        """Advance to the next time event (or the end), or to the first crossing before it."""
+        stop = self.next_stop(t_final)
+        det, tc = self.traj.grid, self.now.t
+        # detection points strictly inside, then the segment's end (which may be a time
+        # event that depends on the parameters)
+        segment = Segment(self.now, det[(det > tc + 1e-13) & (det < stop.t - 1e-13)], stop)
+        xs, zs = self.advance(segment)
+        j = self.first_crossing(segment.times, xs, zs)
+        if j is None:
+            self.traj.store_many(segment.times, xs, zs, self.e)
+            self.steps.append(segment)
+            self.now = stop
+            self.x, self.z = xs[:, -1], zs[:, -1]
+            self.stats["segments"] += 1
+        else:
+            self.cross(segment, xs, zs, j)
+
+    def next_stop(self, t_final) -> TimeRef:
+        """The earliest time event after now and before the end, or the end."""
+        te_all = np.asarray(self.model.f_time_events(self.p, self.e)).ravel()
+        tc = self.now.t
+        ok = (te_all > tc + 1e-12) & (te_all < t_final - 1e-12)
+        if ok.any():
+            k = int(np.flatnonzero(ok)[np.argmin(te_all[ok])])
+            return TimeRef.time_event(k, te_all[k])
+        return TimeRef.fixed(t_final)
+
+    def advance(self, segment: Segment):
+        """:meth:`Simulator.advance` on numbers, with an error that names the time reached."""
+        pe = np.concatenate([self.p, self.e])
+        try:
+            xs, zs = self.sim.advance(self.x, self.z, pe, segment, self.settings, self.stats)
+        except RuntimeError as err:
+            raise self.sim.integration_failure(segment.start.t, segment.times, self.x, self.z,
+                                               self.p, self.e, self.settings, err) from None
+        if not np.all(np.isfinite(xs)):
+            bad = np.flatnonzero(~np.all(np.isfinite(xs), axis=0))[0]
+            raise SimulationError(f"'{self.model.name}': the state became NaN or infinite near "
+                                  f"t = {segment.times[bad]:.6g} s; a quantity left its valid range "
+                                  "(negative volume or gap, unbounded force?)")
+        return xs, zs
+
+    def first_crossing(self, ts, xs, zs) -> int | None:
+        """The first of the points ``ts`` (states xs, zs) past a watched crossing."""
+        active = active_crossings(self.model.crossings, self.e)
+        if not active:
+            return None
+        n, p, e = len(ts), self.p, self.e
+        P, E = np.repeat(p[:, None], n, axis=1), np.repeat(e[:, None], n, axis=1)
+        G = self.sim.call_numeric(self.sim.mapped(self.model.f_cond, n), ts[None, :], xs, zs, P, E)
+        return first_crossing(active, self.sim.conditions(self.now.t, self.x, self.z, p, e), G)
+
+    def cross(self, segment: Segment, xs, zs, j: int) -> None:
+        """Keep the segment up to the last point before the crossing at point j, then
+        locate and apply the crossing."""
+        seg = segment.times
+        if j > 0:
+            # the replay integrates up to the last point before the crossing (past it,
+            # CVODES's sensitivities stall on the discontinuity); CVODES interpolates inner
+            # points, so the first pass differs from that by ~1e-10. exact_plan
+            # integrates again to be bitwise equal.
+            cut = Segment(self.now, seg[:j - 1], TimeRef.fixed(seg[j - 1]))
+            if self.exact:
+                xs, zs = self.advance(cut)
+            self.steps.append(cut)
+            self.now = cut.end
+            self.traj.store_many(seg[:j], xs[:, :j], zs[:, :j], self.e)
+            xa, za = xs[:, j - 1], zs[:, j - 1]
+        else:
+            xa, za = self.x, self.z
+        active = active_crossings(self.model.crossings, self.e)
+        located = self.sim.locate_crossing(active, self.now.t, seg[j], xa, za, self.p, self.e,
+                                           self.settings, self.stats)
+        self.apply(located, xa, za)
+
+    def apply(self, located: Located, xa, za) -> None:
+        """Restart just past a located crossing (an event fires first; an invariant
+        raises). ``xa``, ``za``: the states where its search started."""
+        c = located.crossing
+        if c.kind is CrossingKind.INVARIANT:
+            raise SimulationError(f"{c.owner}: {c.message} at t = {located.time:.9g} s; the "
+                                  "simulation stops there")
+        self.steps.append(CrossingStep(c, self.now, located.duration, xa.copy(), za.copy(),
+                                       self.e.copy()))
+        self.now = TimeRef.crossing(len(self.steps) - 1, located.time)
+        self.x, self.z = located.x, located.z
+        if c.kind is CrossingKind.EVENT:
+            self.e = self.e.copy()
+            self.e[c.event_slot] = located.time
+            self.event_values[c.name] = self.sim.evaluate(
+                np.array([located.time]), self.x[None, :], self.z[None, :], self.p, self.e[None, :])
+        else:
+            self.stats["switches"] += 1
+        self.traj.store(located.time, self.x, self.z, self.e)
+
+    # -- the result -----------------------------------------------------------------------
+    def result(self, wall: float) -> Result:
+        """The output samples, events, statistics and plan (``wall``: the start time)."""
+        m, traj, out = self.model, self.traj, self.is_out
+        if not traj.filled[out].all():  # never hand back samples that were not computed
+            missing = traj.grid[out][~traj.filled[out]]
+            raise SimulationError(f"internal: output samples at t = {missing[:3]} s were not computed")
+        t_out = traj.grid[out]
+        values = self.sim.evaluate(t_out, traj.X[out], traj.Z[out], self.p, traj.E[out])
+        stats = self.stats
+        stats["wall_time"] = _time.perf_counter() - wall
+        stats["integrator"] = self.sim.plugin
+        stats["rtol"], stats["atol"] = self.settings.rtol, self.settings.atol
+        result = Result(t_out, values, fired_events(m, self.e), m.all_parameters(self.p), stats,
+                        model_name=m.name)
+        result.plan = Plan(self.steps, traj.grid, out, self.p, self.settings, traj.X, traj.Z,
+                           traj.E, exact=self.exact)
+        result.event_values = {k: {n: float(v[0]) for n, v in vals.items()}
+                               for k, vals in self.event_values.items()}
+        return result
+
+
+def fired_events(model, e) -> dict[str, float | None]:
+    """Each event's time [s], None where it did not fire."""
+    return {name: (float(e[i]) if e[i] < Event.NOT_FIRED else None)
+            for i, name in enumerate(model.event_names)}
+
+
+def run_static(sim, grid, p, rtol, atol, wall) -> Result:
+    """A model without states: every variable is a function of time (and of the
+    algebraic states, solved at each sample). State events are located on time."""
+    m = sim.model
+    e = m.no_events()
+    Z = np.zeros((len(grid), len(m.alg_names)))
+    E = np.zeros((len(grid), len(e)))
+    z = np.asarray(m.f_z0(p)).ravel()
+    x = np.zeros(0)
+    events = [c for c in m.crossings if c.kind is CrossingKind.EVENT]
+    g_prev = None
+    for k, tk in enumerate(grid):
+        z = sim.consistent_z(float(tk), x, z, p, e)
+        g = np.asarray(m.f_cond(tk, x, z, p, e)).ravel()
+        if g_prev is not None:
+            for c in events:
+                i = c.index
+                if e[c.event_slot] >= Event.NOT_FIRED and c.crossed(g_prev[i], g[i]):
+                    zk = z
+                    e = e.copy()
+                    e[c.event_slot] = brentq(
+                        lambda s: float(m.f_cond(s, x, sim.consistent_z(s, x, zk, p, e), p, e)[i]),
+                        grid[k - 1], tk, xtol=1e-13)
+                    g = np.asarray(m.f_cond(tk, x, z, p, e)).ravel()
+        Z[k], E[k] = z, e
+        g_prev = g
+    values = sim.evaluate(grid, np.zeros((len(grid), 0)), Z, p, E)
+    stats = {"integrator": "none (no states)", "rtol": rtol, "atol": atol,
+             "wall_time": _time.perf_counter() - wall}
+    return Result(grid, values, fired_events(m, e), m.all_parameters(p), stats, model_name=m.name)
