@@ -154,3 +154,17 @@ def test_result_units_are_filled_from_python():
     assert unit_dimension(yaml.units["energy"]) == unit_dimension("J")  # inferred
     nested = cd.load(examples / "two_masses.yaml").compile()
     assert unit_dimension(nested.units["upper.force"]) == unit_dimension("N")  # a subsystem's
+
+
+def test_json_safe_is_the_one_sanitiser():
+    """Results, sensitivities and the CLI's JSON all go through json_safe."""
+    import json
+    from cedecouple.simulate.result import json_safe
+    data = {"nan": float("nan"), "inf": np.float64(np.inf), "n": np.int64(3), "x": np.float32(0.5),
+            "flag": np.bool_(True), "vec": np.array([1.0, np.nan]), "nested": [(1, None, "a")],
+            2: "key"}
+    clean = json_safe(data)
+    assert clean == {"nan": None, "inf": None, "n": 3, "x": 0.5, "flag": True, "vec": [1.0, None],
+                     "nested": [[1, None, "a"]], "2": "key"}
+    assert json.loads(json.dumps(clean, allow_nan=False)) == clean
+    assert type(clean["n"]) is int and type(clean["flag"]) is bool

@@ -23,8 +23,11 @@ loader, sweeps, sensitivities and the optimiser take it from the table.
 What a run must provide: the sampled kinds read only the output samples, the event kinds
 also ``Result.events``/``Result.event_values``. A kind that needs more from the simulator
 (an integral as a CasADi quadrature, an extremum located between samples) declares it in
-:meth:`MetricKind.run_needs` (a :class:`RunNeeds`); the simulator and the replay are the
-places that provide it, and :func:`unmet_needs` is where a caller checks it.
+:meth:`MetricKind.run_needs` (a :class:`RunNeeds`). Providing it takes three steps: the
+simulator records it in the Result (``value`` reads it there), the replay exposes it as an
+expression (an accessor next to :func:`_trajectory`, which ``expression`` calls), and
+:data:`PROVIDED` says it is available. Until then :func:`unmet_needs` reports such a
+metric and :func:`~cedecouple.analysis.metrics.check_metric` refuses it by name.
 """
 
 from __future__ import annotations
