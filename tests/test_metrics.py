@@ -58,7 +58,7 @@ def test_smooth_extremes():
     assert 1.0 - 0.05 < ks < 1.0                  # tends to the max from below
     assert value({"ks_max": "y", "sharpness": 2000}) > ks
     assert value({"ks_min": "y"}) == pytest.approx(-1.0, abs=0.05)
-    # the same formula as cedecouple.analysis.sensitivity's differentiable version
+    # the same formula as the differentiable version (metric_kinds.KsMax.reduce_symbolic)
     rho, v = 200.0, Y
     ref = np.log(np.mean(np.exp(rho * (v - v.max())))) / rho + v.max()
     assert ks == pytest.approx(ref, rel=1e-14)

@@ -16,7 +16,7 @@ Names are relative to the system that declares the metric (its prefix). Options 
 ``max``, ``min``, ``final``, ``initial``, ``ks_max`` and ``ks_min``: ``window: [t0, t1]``
 (numbers in s, or quantities such as ``"300 ms"``) and ``after: EVENT``.
 
-Rules (the same as the differentiable metrics of :mod:`cedecouple.analysis.sensitivity`):
+Rules (each kind in :mod:`cedecouple.analysis.metric_kinds`, numeric and differentiable alike):
 
 - the reductions run over the output samples with ``t0 <= t <= t1`` and, with ``after``,
   ``t >= t_event`` (:func:`sample_indices`); no sample, or an ``after`` event that did not
