@@ -57,6 +57,10 @@ class UnknownNameError(CedecoupleError, KeyError):
         return str(self.args[0]) if self.args else ""
 
 
+class OutputFileError(CedecoupleError, OSError):
+    """A result file cannot be written; the message starts with the file's name."""
+
+
 def suggest(name: str, candidates) -> str:
     """Return ``" Did you mean 'x'?"`` for the closest candidate, or an empty string."""
     close = difflib.get_close_matches(name, list(candidates), n=3, cutoff=0.6)

@@ -127,8 +127,11 @@ class SweepResult:
                      + (f", {len(self.failed)} failed" if self.failed else "") + ")")
         if own and path is not None:
             ax.figure.tight_layout()
-            ax.figure.savefig(path, dpi=120)
-            plt.close(ax.figure)
+            from ..simulate.plotting import save_figure
+            try:
+                save_figure(ax.figure, path)
+            finally:
+                plt.close(ax.figure)
         return ax
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 
+from ..files import atomic_write
 from ..errors import CedecoupleError, ParameterError, suggest
 from ..simulate.result import json_safe
 from ..simulate.plotting import plot_result  # noqa: F401  (kept for the commands' imports)
@@ -103,11 +104,9 @@ def write_json(path, data) -> Path:
     """Write JSON atomically (a temporary file then a rename), so a failure never leaves
     a half-written file or destroys an earlier one."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
+    with atomic_write(path) as fh:
         json.dump(json_safe(data), fh, indent=2, allow_nan=False)
         fh.write("\n")
-    tmp.replace(path)
     return path
 
 

@@ -233,7 +233,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cedecouple: error: {err}", file=sys.stderr)
         return 1
     except OSError as err:
-        print(f"cedecouple: error: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"cedecouple: error: {where}{err.strerror or err}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("cedecouple: interrupted", file=sys.stderr)

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from ..core.units import dimension_name, unit_dimension
 from ..errors import ParameterError, UnknownNameError, suggest
+from ..files import atomic_path
 
 __all__ = ["plot_result", "format_quantity", "run_title", "default_plot_names", "save_figure"]
 
@@ -122,11 +123,9 @@ def save_figure(fig, path) -> Path:
     failure never leaves a half-written image or destroys an earlier one."""
     path = Path(path)
     fmt = path.suffix.lstrip(".").lower() or "png"
-    tmp = path.with_name(path.name + ".tmp")
     try:
-        fig.savefig(tmp, format=fmt, dpi=120)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format=fmt, dpi=120)
     except ValueError as err:
-        tmp.unlink(missing_ok=True)
         raise ParameterError(f"{path}: cannot write this format ({err})") from None
-    tmp.replace(path)
     return path

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import atomic_write
 from ..errors import UnknownNameError, suggest
 
 __all__ = ["Result", "json_safe", "metadata_path", "html_table"]
@@ -195,10 +196,10 @@ def metadata_path(csv_path) -> Path:
 
 
 def _write_atomic(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8", newline="") as fh:
+    """``write(fh)`` into ``path`` through :func:`cedecouple.files.atomic_write`: never a
+    half-written file, errors naming the file."""
+    with atomic_write(path, newline="") as fh:
         write(fh)
-    tmp.replace(path)  # never leave a half-written file behind
 
 
 def html_table(title: str, rows) -> str:

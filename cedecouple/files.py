@@ -1,0 +1,153 @@
+"""Writing result files safely: the one helper every writer uses (CSV, JSON, plots,
+sweep rows).
+
+- :func:`atomic_path` / :func:`atomic_write`: the content goes to a temporary file with
+  a unique name in the target's folder, renamed over the target only once complete, so
+  two runs writing the same file never collide, a failed write leaves neither a
+  half-written file nor a temporary behind, and an earlier file survives a failure.
+- A symbolic link is written through (its target is replaced, the link stays); a
+  character device such as ``/dev/null`` is written directly; a directory, a FIFO, a
+  socket or a block device is refused.
+- :func:`open_output` opens a file to write or append in place (a sweep's rows, written
+  as they finish), with the same checks.
+- Every error is an :class:`~cedecouple.errors.OutputFileError` whose message starts with
+  the file's name (``out.csv: cannot write: No space left on device``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import stat
+import tempfile
+from pathlib import Path
+from typing import IO, Iterator
+
+from .errors import OutputFileError
+
+__all__ = ["atomic_path", "atomic_write", "open_output", "check_output"]
+
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
+
+def check_output(path) -> tuple[Path, bool]:
+    """(the real file to write, True if it is a character device written directly).
+
+    Follows symbolic links; refuses a directory, FIFO, socket or block device, and a
+    folder that does not exist."""
+    shown = str(path)
+    real = Path(os.path.realpath(path))
+    try:
+        mode = os.stat(real).st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as err:
+        raise OutputFileError(f"{shown}: cannot write: {err.strerror or err}") from None
+    if mode is not None and not stat.S_ISREG(mode):
+        if stat.S_ISCHR(mode):
+            return real, True
+        kind = ("a directory" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
+                else "a socket" if stat.S_ISSOCK(mode) else "a special file")
+        raise OutputFileError(f"{shown}: is {kind}, not a regular file; give a file name")
+    if not real.parent.is_dir():
+        raise OutputFileError(f"{shown}: cannot write: the folder '{real.parent}' does not exist")
+    return real, False
+
+
+@contextlib.contextmanager
+def atomic_path(path) -> Iterator[str]:
+    """A temporary file name to write, renamed over ``path`` when the block ends without
+    an error (removed otherwise); a character device's own name is given instead."""
+    shown = str(path)
+    real, direct = check_output(path)
+    if direct:
+        try:
+            yield str(real)
+        except OutputFileError:
+            raise
+        except OSError as err:
+            raise OutputFileError(f"{shown}: cannot write: {err.strerror or err}") from None
+        return
+    try:
+        fd, tmp = tempfile.mkstemp(dir=real.parent, prefix=f".{real.name}.", suffix=".tmp")
+        os.close(fd)
+    except OSError as err:
+        raise OutputFileError(f"{shown}: cannot write in '{real.parent}': "
+                              f"{err.strerror or err}") from None
+    try:
+        yield tmp
+        keep = os.stat(real).st_mode & 0o7777 if real.exists() else 0o666 & ~_UMASK
+        os.chmod(tmp, keep)
+        os.replace(tmp, real)
+    except OutputFileError:
+        _remove(tmp)
+        raise
+    except OSError as err:
+        _remove(tmp)
+        raise OutputFileError(f"{shown}: cannot write: {err.strerror or err}") from None
+    except BaseException:
+        _remove(tmp)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_write(path, mode: str = "w", encoding: str | None = "utf-8",
+                 newline: str | None = None) -> Iterator[IO]:
+    """An open file (text, or binary with ``mode="wb"``) that replaces ``path`` once the
+    block ends without an error; see :func:`atomic_path`."""
+    shown = str(path)
+    binary = "b" in mode
+    with atomic_path(path) as tmp:
+        try:
+            with open(tmp, mode, encoding=None if binary else encoding,
+                      newline=None if binary else newline) as fh:
+                yield fh
+        except OutputFileError:
+            raise
+        except OSError as err:
+            raise OutputFileError(f"{shown}: cannot write: {err.strerror or err}") from None
+
+
+def open_output(path, mode: str = "w", encoding: str = "utf-8", newline: str | None = "") -> IO:
+    """``path`` opened in place to write (``"w"``) or append (``"a"``), checked as by
+    :func:`check_output`; a write error later names the file too (see :class:`_Named`)."""
+    shown = str(path)
+    real, _ = check_output(path)
+    try:
+        return _Named(open(real, mode, encoding=encoding, newline=newline), shown)
+    except OSError as err:
+        raise OutputFileError(f"{shown}: cannot open: {err.strerror or err}") from None
+
+
+class _Named:
+    """A text file whose write, flush and close errors name the file."""
+
+    def __init__(self, fh, shown: str):
+        self._fh, self.name = fh, shown
+
+    def _call(self, method, *args):
+        try:
+            return getattr(self._fh, method)(*args)
+        except OSError as err:
+            raise OutputFileError(f"{self.name}: cannot write: {err.strerror or err}") from None
+
+    def write(self, text):
+        return self._call("write", text)
+
+    def flush(self):
+        return self._call("flush")
+
+    def close(self):
+        return self._call("close")
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _remove(tmp: str) -> None:
+    with contextlib.suppress(OSError):
+        os.unlink(tmp)
