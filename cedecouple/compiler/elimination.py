@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -38,8 +39,7 @@ class ReducedEquations:
     loop it closes (for the over-determination message)."""
 
 
-@dataclass
-class AliasCandidate:
+class AliasCandidate(NamedTuple):
     """An equation ``a = k * b + c`` found by the Jacobian scan (b KNOWN for ``a = c``)."""
 
     equation: int
@@ -54,30 +54,34 @@ class AliasCandidate:
     """The known part (None: zero)."""
 
 
-def eliminate_aliases(variables: VariableTable, flat: FlatResiduals, identities: Identities) -> ReducedEquations:
+def eliminate_aliases(variables: VariableTable, flat: FlatResiduals,
+                      identities: Identities) -> ReducedEquations:
     """Use equations a = +-b + c, a = c to eliminate variables; iterate to a fixed point."""
     reduced = FlatResiduals(flat.equations, flat.residuals, list(flat.alive))
     forest = AliasForest(variables.declared_state, identities.is_zero)
     loops: dict[int, list[int]] = {}
+    merged, redundant = AliasOutcome.MERGED, AliasOutcome.REDUNDANT
+    contradiction = AliasOutcome.CONTRADICTION
     for _round in range(_MAX_ALIAS_ROUNDS):
         candidates = _alias_candidates(variables, reduced, forest)
         if not candidates:
             break
         changed = False
-        for cand in candidates:
-            outcome = forest.relate(cand.a, cand.k, cand.b, cand.c, cand.equation)
-            if outcome in (AliasOutcome.MERGED, AliasOutcome.REDUNDANT):
-                reduced.alive[cand.equation] = False
+        for equation, a, k, b, c in candidates:
+            outcome = forest.relate(a, k, b, c, equation)
+            if outcome is merged or outcome is redundant:
+                reduced.alive[equation] = False
                 changed = True
-            elif outcome is AliasOutcome.CONTRADICTION:
-                loops[cand.equation] = forest.loop(cand.a, cand.b)
+            elif outcome is contradiction:
+                loops[equation] = forest.loop(a, b)
         if not changed:
             break
         substitute_aliases(variables, reduced, forest, identities.knowns)
     return ReducedEquations(forest, reduced, loops)
 
 
-def _alias_candidates(variables: VariableTable, flat: FlatResiduals, forest: AliasForest) -> list[AliasCandidate]:
+def _alias_candidates(variables: VariableTable, flat: FlatResiduals,
+                      forest: AliasForest) -> list[AliasCandidate]:
     """The alive equations of the form a = +-b + c or a = c (no derivative in them)."""
     idx = flat.alive_indices()
     if not idx or not variables.symbols:

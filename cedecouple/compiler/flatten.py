@@ -286,6 +286,24 @@ def _instantiate(comp: Component, path: str, overrides: dict[str, Any], local: d
         fm.events[f"{path}.{ename}"] = FlatEvent(f"{path}.{ename}", sym, ca.SX(0), edecl.direction,
                                                  path, edecl.doc)
     scope = Scope(path, symbols, ders, fm.time, dict(comp.option_values))
+    _add_equations(comp, path, scope, symbols, ders, fm)
+    conds = comp.conditions(scope)
+    for ename in cls._events:
+        if ename not in conds:
+            raise ModelError(f"{cls.__name__} '{path}': event '{ename}' has no condition")
+        fm.events[f"{path}.{ename}"].condition = ca.SX(conds[ename])
+    for sname, (expr, direction) in comp.switches(scope).items():
+        fm.switches.append((f"{path}.{sname}", ca.SX(expr), int(direction)))
+    for message, expr in comp.invariants(scope).items():
+        fm.invariants.append((path, message, ca.SX(expr)))
+    for k, te in enumerate(comp.time_events(scope)):
+        fm.time_events.append((f"{path}#{k}", ca.SX(te)))
+
+
+def _add_equations(comp: Component, path: str, scope: Scope, symbols: dict, ders: dict,
+                   fm: FlatModel) -> None:
+    """The component's residuals as flat equations: labels checked where they state an
+    equation, generated where the component gives none (a list)."""
     eqs = comp.equations(scope)
     items = [(label, res if isinstance(res, ca.SX) else ca.SX(res)) for label, res in
              (eqs.items() if isinstance(eqs, dict) else ((None, res) for res in eqs))]
@@ -298,17 +316,6 @@ def _instantiate(comp: Component, path: str, overrides: dict[str, Any], local: d
         else:
             fm.equations.append(FlatEquation(res, path, generated_label(res, path) if label is None
                                              else str(label)))
-    conds = comp.conditions(scope)
-    for ename in cls._events:
-        if ename not in conds:
-            raise ModelError(f"{cls.__name__} '{path}': event '{ename}' has no condition")
-        fm.events[f"{path}.{ename}"].condition = ca.SX(conds[ename])
-    for sname, (expr, direction) in comp.switches(scope).items():
-        fm.switches.append((f"{path}.{sname}", ca.SX(expr), int(direction)))
-    for message, expr in comp.invariants(scope).items():
-        fm.invariants.append((path, message, ca.SX(expr)))
-    for k, te in enumerate(comp.time_events(scope)):
-        fm.time_events.append((f"{path}#{k}", ca.SX(te)))
 
 
 def _expand_connections(fm: FlatModel, connections: list[tuple[str, str]]) -> None:

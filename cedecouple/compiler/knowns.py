@@ -101,6 +101,7 @@ class Identities:
     def __init__(self, knowns: Knowns, seed: int = 12345):
         self.knowns = knowns
         self.rng = np.random.default_rng(seed)
+        self._known_symbols = knowns.symbols
 
     def is_zero(self, expr) -> bool:
         """Is an expression of parameters, time and event times zero for all values?"""
@@ -108,7 +109,7 @@ class Identities:
         expr = ca.SX(expr)
         if expr.is_zero():
             return True
-        if not ca.depends_on(expr, kn.symbols):
+        if not ca.depends_on(expr, self._known_symbols):
             return abs(float(ca.DM(ca.evalf(expr)))) < 1e-12
         f = ca.Function("sample", [kn.parameters, kn.event_times, kn.time], [expr], {"allow_free": True})
         if f.has_free():

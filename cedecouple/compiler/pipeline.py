@@ -5,21 +5,19 @@ Input: a :class:`~cedecouple.compiler.flatten.FlatModel`. Output: a
 :class:`~cedecouple.compiler.compiled.CompiledModel` (or the ``model_class`` the caller
 passes: :func:`cedecouple.model.compile_system` passes :class:`cedecouple.Model`).
 
-=====================================  ===========================================  ======================
-stage                                  does                                         returns
-=====================================  ===========================================  ======================
-:func:`~.knowns.resolve_knowns`        bound parameters as expressions of the free  :class:`~.knowns.Knowns`
-:func:`~.variables.number_model`       numbers the variables, one residual vector   :class:`~.variables.VariableTable`,
-                                                                                    :class:`~.variables.FlatResiduals`
-:func:`~.variables.check_symbols`      no symbol from elsewhere in an equation      (raises)
-:func:`~.elimination.eliminate_aliases` ``a = +-b + c`` removes a variable          :class:`~.elimination.ReducedEquations`
-                                       (:class:`~.aliases.AliasForest`)
-:func:`~.wellposed.analyse_structure`  unknowns, v = ds/dt, matching, states,       :class:`~.wellposed.StructuralState`
-                                       well-posedness messages
-:func:`~.blocks.solve_blocks`          BLT blocks solved or kept algebraic          :class:`~.blocks.SolvedSystem`
-:func:`~.codegen.model_expressions`    every output in the model's inputs           :class:`~.codegen.ModelExpressions`
-:func:`~.codegen.build_model`          CasADi functions                             the model
-=====================================  ===========================================  ======================
+The stages, each a function of the records before it (module: function -> record):
+
+- ``knowns``: :func:`~.knowns.resolve_knowns` -> :class:`~.knowns.Knowns` (free and
+  bound parameters, event times, time);
+- ``variables``: :func:`~.variables.number_model` -> :class:`~.variables.VariableTable`
+  and :class:`~.variables.FlatResiduals`; :func:`~.variables.check_symbols` (raises);
+- ``elimination``: :func:`~.elimination.eliminate_aliases` ->
+  :class:`~.elimination.ReducedEquations` (holding the :class:`~.aliases.AliasForest`);
+- ``wellposed``: :func:`~.wellposed.analyse_structure` -> :class:`~.wellposed.StructuralState`
+  (unknowns, equations, matching, states; messages from :mod:`~.diagnostics`);
+- ``blocks``: :func:`~.blocks.solve_blocks` -> :class:`~.blocks.SolvedSystem`;
+- ``codegen``: :func:`~.codegen.model_expressions` -> :class:`~.codegen.ModelExpressions`,
+  then :func:`~.codegen.build_model` -> the model.
 
 Whether an expression vanishes for all values of the knowns is decided on random
 samples by one :class:`~.knowns.Identities` shared by all stages (seeded: a model
