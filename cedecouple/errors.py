@@ -18,6 +18,7 @@ __all__ = [
     "ParameterError",
     "SimulationError",
     "UnknownNameError",
+    "ExportError",
     "suggest",
 ]
 
@@ -59,6 +60,11 @@ class UnknownNameError(CedecoupleError, KeyError):
 
 class OutputFileError(CedecoupleError, OSError):
     """A result file cannot be written; the message starts with the file's name."""
+
+
+class ExportError(CedecoupleError, RuntimeError):
+    """A model cannot be exported (an FMU): what is not supported, or the C compiler
+    that is missing or failed."""
 
 
 def suggest(name: str, candidates) -> str:

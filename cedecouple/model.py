@@ -116,6 +116,17 @@ class Model(CompiledModel):
         from .analysis.sensitivity import sensitivities
         return sensitivities(self, metrics, wrt, params, t_end, **options)
 
+    def export_fmu(self, path, params: dict[str, float] | None = None, experiment: dict | None = None):
+        """Write an FMI 2.0 Model Exchange FMU of this model to ``path`` (Linux x86-64; the
+        binary is built now with the system's C compiler). params: parameter start values
+        (SI), overriding the defaults; experiment: default ``t_end``, ``rtol``, ``dt`` [s]
+        (default: ``simulation_defaults``, a YAML file's ``simulation`` section). See
+        docs/fmu.md."""
+        from .export import export_fmu
+        if experiment is None:
+            experiment = dict(self.simulation_defaults)
+        return export_fmu(self, path, params=params, experiment=experiment)
+
     def sweep(self, grid=None, points=None, metrics=None, **options):
         """Simulate over a grid ``{name: values}`` or a list of points; see
         :func:`cedecouple.analysis.sweep.sweep` (workers, backend, out CSV, resume, progress)."""

@@ -7,6 +7,7 @@
     cedecouple components [NAME ...] [--markdown]
     cedecouple plot RESULT.csv [--y NAME ...] -o OUT.png
     cedecouple sensitivity | sweep | optimize ...   (see cedecouple.cli.analysis)
+    cedecouple export FILE --fmu OUT.fmu [--set NAME=VALUE ...]   (see cedecouple.cli.export)
 
 Every command has ``--help``. The exit status is 0 on success, 1 on any error (the
 message goes to stderr, without a traceback for cedecouple's own errors) and 2 on a
@@ -33,6 +34,7 @@ from .analysis import add_optimize, add_sensitivity, add_sweep
 from .common import (CliError, CommandParser, ListOption, _fmt, add_file_argument, add_run_arguments,
                      compile_system, file_backend, load_system, metric_units, place_files, prepare,
                      simulate_args, write_json)
+from .export import add_export
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
@@ -203,6 +205,7 @@ COMMANDS: dict[str, Callable] = {
     "sensitivity": add_sensitivity,
     "sweep": add_sweep,
     "optimize": add_optimize,
+    "export": add_export,
 }
 
 

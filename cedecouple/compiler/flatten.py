@@ -103,6 +103,7 @@ class FlatModel:
     connection_sets: list[list[str]] = field(default_factory=list)
     outputs: dict[str, Any] = field(default_factory=dict)
     output_units: dict[str, str] = field(default_factory=dict)  # declared ones, by flat name
+    output_docs: dict[str, str] = field(default_factory=dict)  # declared ones, by flat name
     metrics: dict[str, Any] = field(default_factory=dict)
     source: str | None = None
     builder: Any = None  # System.builder: rebuilds the system in a worker process
@@ -149,6 +150,8 @@ def _collect_outputs(sys: System, prefix: str, fm: FlatModel) -> None:
         fm.outputs[prefix + name] = (prefix, spec)
         if sys.output_units.get(name):
             fm.output_units[prefix + name] = sys.output_units[name]
+        if getattr(sys, "output_docs", {}).get(name):
+            fm.output_docs[prefix + name] = sys.output_docs[name]
     for name, spec in sys.metrics.items():
         fm.metrics[prefix + name] = (prefix, spec)
 

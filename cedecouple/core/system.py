@@ -73,6 +73,7 @@ class System:
         self.exposed_ports: dict[str, str] = {}
         self.outputs: dict[str, Any] = {}
         self.output_units: dict[str, str] = {}  # declared unit of an output, by name
+        self.output_docs: dict[str, str] = {}  # one-line description of an output, by name
         self.inputs: dict[str, str] = {}  # input name -> its signal port (name.y)
         self.metrics: dict[str, Any] = {}
         #: default settings of ``Model.simulate`` for the compiled system (t_end [s], dt

@@ -1,0 +1,503 @@
+/* FMI 2.0 Model Exchange interface of a cedecouple model (written by cedecouple.export).
+ *
+ * The model's functions are in model.c, written by CasADi's code generator; their
+ * layout is (t, x, z, p, e): time [s], continuous states, algebraic states (none in an
+ * exported model), parameters and inputs, event times (1e30 until the event fires).
+ * This file keeps one instance's values and maps FMI calls onto those functions:
+ *   - event indicators: the model's conditions (sensor events, invariants, switches);
+ *     a fired event's indicator is held at 1;
+ *   - event mode: a sensor event whose condition crossed in its direction records the
+ *     time in e; an invariant that crossed to <= 0 ends the run with an error naming
+ *     its component; a switch (a contact closing) only restarts the integration;
+ *   - nextEventTime: the earliest of the model's time events (drive phases, the dead
+ *     time after a detection) after the current time.
+ * The numbers below (sizes, value references, bounds) are filled in by the exporter.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "model.h"
+
+#ifdef CDC_USE_FMI_HEADERS
+#include "fmi2Functions.h"
+#define CDC_EXPORT
+#else
+#define CDC_EXPORT __attribute__((visibility("default")))
+typedef void* fmi2Component;
+typedef void* fmi2ComponentEnvironment;
+typedef void* fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef double fmi2Real;
+typedef int fmi2Integer;
+typedef int fmi2Boolean;
+typedef char fmi2Char;
+typedef const fmi2Char* fmi2String;
+typedef char fmi2Byte;
+#define fmi2True 1
+#define fmi2False 0
+typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
+typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String,
+                                   fmi2String, ...);
+typedef void* (*fmi2CallbackAllocateMemory)(size_t, size_t);
+typedef void (*fmi2CallbackFreeMemory)(void*);
+typedef void (*fmi2StepFinished)(fmi2ComponentEnvironment, fmi2Status);
+typedef struct {
+    const fmi2CallbackLogger logger;
+    const fmi2CallbackAllocateMemory allocateMemory;
+    const fmi2CallbackFreeMemory freeMemory;
+    const fmi2StepFinished stepFinished;
+    const fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+typedef struct {
+    fmi2Boolean newDiscreteStatesNeeded;
+    fmi2Boolean terminateSimulation;
+    fmi2Boolean nominalsOfContinuousStatesChanged;
+    fmi2Boolean valuesOfContinuousStatesChanged;
+    fmi2Boolean nextEventTimeDefined;
+    fmi2Real nextEventTime;
+} fmi2EventInfo;
+#endif
+
+/* @@DEFINES@@ */
+
+#define ALLOC(n) ((n) > 0 ? (n) : 1)
+#define NOT_FIRED 1e30
+
+typedef int (*cdc_fn)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
+
+typedef enum { MODE_INSTANTIATED, MODE_INIT, MODE_EVENT, MODE_CONTINUOUS, MODE_TERMINATED,
+               MODE_ERROR } Mode;
+
+typedef struct {
+    double time;
+    double x[ALLOC(NX)];
+    double z[ALLOC(NZ)];
+    double p[ALLOC(NP)];
+    double e[ALLOC(NE)];
+    double g_pre[ALLOC(NG)];   /* conditions when the last event (or the start) ended */
+    double values[ALLOC(NV)];  /* variables and outputs, valid when !dirty */
+    double bound[ALLOC(NB)];   /* bound (calculated) parameters */
+    double xdot[ALLOC(NX)];
+    int dirty;
+    Mode mode;
+    int logging;
+    char* name;
+    fmi2CallbackFunctions cb;
+    casadi_int iw[ALLOC(SZ_IW)];
+    casadi_real w[ALLOC(SZ_W)];
+} Instance;
+
+/* @@TABLES@@ */
+
+static void logmsg(Instance* c, fmi2Status status, const char* category, const char* fmt, ...) {
+    char buf[1024];
+    va_list ap;
+    if (c == NULL || c->cb.logger == NULL) return;
+    if (status == fmi2OK && !c->logging) return;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    c->cb.logger(c->cb.componentEnvironment, c->name, status, category, "%s", buf);
+}
+
+static int eval_txzpe(Instance* c, cdc_fn f, double* out) {
+    const casadi_real* arg[ALLOC(SZ_ARG)] = {0};
+    casadi_real* res[ALLOC(SZ_RES)] = {0};
+    double t = c->time;
+    arg[0] = &t; arg[1] = c->x; arg[2] = c->z; arg[3] = c->p; arg[4] = c->e;
+    res[0] = out;
+    return f(arg, res, c->iw, c->w, 0);
+}
+
+static int eval_pe(Instance* c, cdc_fn f, double* out) {
+    const casadi_real* arg[ALLOC(SZ_ARG)] = {0};
+    casadi_real* res[ALLOC(SZ_RES)] = {0};
+    arg[0] = c->p; arg[1] = c->e;
+    res[0] = out;
+    return f(arg, res, c->iw, c->w, 0);
+}
+
+/* every value from the current (t, x, p, e); the model has no algebraic states */
+static void update(Instance* c) {
+    if (!c->dirty) return;
+    if (NX > 0) eval_txzpe(c, cdc_ode, c->xdot);
+    if (NV > 0) eval_txzpe(c, cdc_values, c->values);
+    if (NB > 0) eval_pe(c, cdc_bound, c->bound);
+    c->dirty = 0;
+}
+
+static void conditions(Instance* c, double* g) {
+    if (NG > 0) eval_txzpe(c, cdc_conditions, g);
+}
+
+static int crossed(int direction, double g0, double g1) {
+    if (direction > 0) return g0 < 0 && g1 >= 0;
+    if (direction < 0) return g0 > 0 && g1 <= 0;
+    return (g0 < 0 && g1 >= 0) || (g0 > 0 && g1 <= 0);
+}
+
+/* the earliest time event after the current time; 0 if none */
+static int next_time_event(Instance* c, double* when) {
+    double te[ALLOC(NT)];
+    double best = NOT_FIRED;
+    int k;
+    if (NT == 0) return 0;
+    eval_pe(c, cdc_time_events, te);
+    for (k = 0; k < NT; k++) {
+        if (te[k] > c->time + 1e-12 * (1.0 + fabs(c->time)) && te[k] < best) best = te[k];
+    }
+    if (best >= 0.5 * NOT_FIRED) return 0;
+    *when = best;
+    return 1;
+}
+
+/* bounds of the parameters (positive, nonnegative, min, max): 0 when all hold */
+static int check_parameters(Instance* c) {
+    int k;
+    update(c);
+    for (k = 0; k < N_CHECKS; k++) {
+        const double v = CHECK_IS_BOUND[k] ? c->bound[CHECK_INDEX[k]] : c->p[CHECK_INDEX[k]];
+        const double b = CHECK_VALUE[k];
+        int ok = 1;
+        switch (CHECK_KIND[k]) {
+            case 0: ok = v > b; break;   /* positive (b = 0) */
+            case 1: ok = v >= b; break;  /* nonnegative, min */
+            case 2: ok = v <= b; break;  /* max */
+        }
+        if (!ok || isnan(v)) {
+            logmsg(c, fmi2Error, "logStatusError", "parameter '%s' must be %s %g, got %g",
+                   CHECK_NAME[k], CHECK_KIND[k] == 0 ? ">" : CHECK_KIND[k] == 1 ? ">=" : "<=", b, v);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static void start_values(Instance* c) {
+    int k;
+    for (k = 0; k < NP; k++) c->p[k] = P_START[k];
+    for (k = 0; k < NE; k++) c->e[k] = NOT_FIRED;
+    c->time = 0.0;
+    c->dirty = 1;
+}
+
+static void initial_state(Instance* c) {
+    const casadi_real* arg[ALLOC(SZ_ARG)] = {0};
+    casadi_real* res[ALLOC(SZ_RES)] = {0};
+    arg[0] = c->p;
+    res[0] = c->x;
+    if (NX > 0) cdc_x0(arg, res, c->iw, c->w, 0);
+    c->dirty = 1;
+}
+
+/* ------------------------------------------------------------------ FMI functions */
+
+CDC_EXPORT const char* fmi2GetTypesPlatform(void) { return "default"; }
+CDC_EXPORT const char* fmi2GetVersion(void) { return "2.0"; }
+
+CDC_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
+                                         fmi2String fmuGUID, fmi2String resourceLocation,
+                                         const fmi2CallbackFunctions* functions,
+                                         fmi2Boolean visible, fmi2Boolean loggingOn) {
+    Instance* c;
+    (void)resourceLocation; (void)visible;
+    if (functions == NULL || instanceName == NULL) return NULL;
+    if (fmuType != fmi2ModelExchange || fmuGUID == NULL || strcmp(fmuGUID, MODEL_GUID) != 0) {
+        if (functions->logger)
+            functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
+                              "logStatusError", fmuType != fmi2ModelExchange
+                              ? "this FMU supports Model Exchange only"
+                              : "the GUID does not match the modelDescription.xml of this binary");
+        return NULL;
+    }
+    c = (Instance*)calloc(1, sizeof(Instance));
+    if (c == NULL) return NULL;
+    memcpy((void*)&c->cb, functions, sizeof(fmi2CallbackFunctions));
+    c->name = (char*)malloc(strlen(instanceName) + 1);
+    strcpy(c->name, instanceName);
+    c->logging = loggingOn;
+    c->mode = MODE_INSTANTIATED;
+    start_values(c);
+    initial_state(c);
+    return c;
+}
+
+CDC_EXPORT void fmi2FreeInstance(fmi2Component comp) {
+    Instance* c = (Instance*)comp;
+    if (c == NULL) return;
+    free(c->name);
+    free(c);
+}
+
+CDC_EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t n,
+                                          const fmi2String categories[]) {
+    (void)n; (void)categories;
+    ((Instance*)comp)->logging = loggingOn;
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
+                                          fmi2Real tolerance, fmi2Real startTime,
+                                          fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    Instance* c = (Instance*)comp;
+    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    c->time = startTime;
+    c->dirty = 1;
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
+    Instance* c = (Instance*)comp;
+    c->mode = MODE_INIT;
+    initial_state(c);
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
+    Instance* c = (Instance*)comp;
+    int k;
+    initial_state(c);
+    for (k = 0; k < NE; k++) c->e[k] = NOT_FIRED;
+    if (check_parameters(c)) { c->mode = MODE_ERROR; return fmi2Error; }
+    for (k = 0; k < NX; k++) {
+        if (!isfinite(c->x[k])) {
+            logmsg(c, fmi2Error, "logStatusError", "the initial state %s is not finite",
+                   STATE_NAME[k]);
+            c->mode = MODE_ERROR;
+            return fmi2Error;
+        }
+    }
+    conditions(c, c->g_pre);
+    c->mode = MODE_EVENT;
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2Terminate(fmi2Component comp) {
+    ((Instance*)comp)->mode = MODE_TERMINATED;
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2Reset(fmi2Component comp) {
+    Instance* c = (Instance*)comp;
+    c->mode = MODE_INSTANTIATED;
+    start_values(c);
+    initial_state(c);
+    return fmi2OK;
+}
+
+/* value references: states, derivatives, parameters and inputs (p), event times (e),
+   variables and outputs, bound parameters; see VR_* in the defines */
+CDC_EXPORT fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                                  fmi2Real value[]) {
+    Instance* c = (Instance*)comp;
+    size_t i;
+    if (c->mode == MODE_INIT || c->mode == MODE_INSTANTIATED) initial_state(c);
+    update(c);
+    for (i = 0; i < nvr; i++) {
+        const fmi2ValueReference r = vr[i];
+        if (r < VR_DER) value[i] = c->x[r - VR_STATE];
+        else if (r < VR_P) value[i] = c->xdot[r - VR_DER];
+        else if (r < VR_E) value[i] = c->p[r - VR_P];
+        else if (r < VR_V) value[i] = c->e[r - VR_E];
+        else if (r < VR_B) value[i] = c->values[r - VR_V];
+        else if (r < VR_END) value[i] = c->bound[r - VR_B];
+        else {
+            logmsg(c, fmi2Error, "logStatusError", "fmi2GetReal: unknown value reference %u", r);
+            return fmi2Error;
+        }
+    }
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                                  const fmi2Real value[]) {
+    Instance* c = (Instance*)comp;
+    size_t i;
+    for (i = 0; i < nvr; i++) {
+        const fmi2ValueReference r = vr[i];
+        if (r < VR_P || r >= VR_E) {
+            logmsg(c, fmi2Error, "logStatusError",
+                   "fmi2SetReal: value reference %u is not a parameter or an input", r);
+            return fmi2Error;
+        }
+        c->p[r - VR_P] = value[i];
+    }
+    c->dirty = 1;
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                     fmi2Integer value[]) {
+    (void)c; (void)vr; (void)value;
+    return nvr == 0 ? fmi2OK : fmi2Error;
+}
+CDC_EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                     fmi2Boolean value[]) {
+    (void)c; (void)vr; (void)value;
+    return nvr == 0 ? fmi2OK : fmi2Error;
+}
+CDC_EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                    fmi2String value[]) {
+    (void)c; (void)vr; (void)value;
+    return nvr == 0 ? fmi2OK : fmi2Error;
+}
+CDC_EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                     const fmi2Integer value[]) {
+    (void)c; (void)vr; (void)value;
+    return nvr == 0 ? fmi2OK : fmi2Error;
+}
+CDC_EXPORT fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                     const fmi2Boolean value[]) {
+    (void)c; (void)vr; (void)value;
+    return nvr == 0 ? fmi2OK : fmi2Error;
+}
+CDC_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                    const fmi2String value[]) {
+    (void)c; (void)vr; (void)value;
+    return nvr == 0 ? fmi2OK : fmi2Error;
+}
+
+/* not supported (canGetAndSetFMUstate, canSerializeFMUstate and
+   providesDirectionalDerivative are false in modelDescription.xml) */
+CDC_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) {
+    (void)c; (void)s; return fmi2Error;
+}
+CDC_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
+    (void)c; (void)s; return fmi2Error;
+}
+CDC_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* s) {
+    (void)c; (void)s; return fmi2Error;
+}
+CDC_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t* n) {
+    (void)c; (void)s; (void)n; return fmi2Error;
+}
+CDC_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[],
+                                            size_t n) {
+    (void)c; (void)s; (void)b; (void)n; return fmi2Error;
+}
+CDC_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n,
+                                              fmi2FMUstate* s) {
+    (void)c; (void)b; (void)n; (void)s; return fmi2Error;
+}
+CDC_EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c,
+                                                   const fmi2ValueReference vu[], size_t nu,
+                                                   const fmi2ValueReference vk[], size_t nk,
+                                                   const fmi2Real dvk[], fmi2Real dvu[]) {
+    (void)c; (void)vu; (void)nu; (void)vk; (void)nk; (void)dvk; (void)dvu; return fmi2Error;
+}
+
+/* ------------------------------------------------------------------ Model Exchange */
+
+CDC_EXPORT fmi2Status fmi2EnterEventMode(fmi2Component comp) {
+    ((Instance*)comp)->mode = MODE_EVENT;
+    return fmi2OK;
+}
+
+/* the effect of the crossings since the last event: fired sensor events record their
+   time; a crossed invariant is an error; then the next time event */
+CDC_EXPORT fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo* info) {
+    Instance* c = (Instance*)comp;
+    double g[ALLOC(NG)];
+    int k;
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = fmi2False;
+    conditions(c, g);
+    for (k = NE; k < NE + NI; k++) {
+        if (c->g_pre[k] > 0 && g[k] <= 0) {
+            logmsg(c, fmi2Error, "logStatusError", "%s: %s at t = %.9g s; the simulation stops there",
+                   COND_OWNER[k], COND_MESSAGE[k], c->time);
+            info->terminateSimulation = fmi2True;
+            c->mode = MODE_ERROR;
+            return fmi2Error;
+        }
+    }
+    for (k = 0; k < NE; k++) {
+        if (c->e[k] >= NOT_FIRED && crossed(COND_DIRECTION[k], c->g_pre[k], g[k])) {
+            c->e[k] = c->time;
+            c->dirty = 1;
+            logmsg(c, fmi2OK, "logEvents", "%s fired at t = %.12g s", COND_OWNER[k], c->time);
+        }
+    }
+    for (k = NE + NI; k < NG; k++) {
+        if (crossed(COND_DIRECTION[k], c->g_pre[k], g[k]))
+            logmsg(c, fmi2OK, "logEvents", "switch %s at t = %.12g s", COND_OWNER[k], c->time);
+    }
+    conditions(c, c->g_pre);
+    info->nextEventTimeDefined = (fmi2Boolean)next_time_event(c, &info->nextEventTime);
+    if (!info->nextEventTimeDefined) info->nextEventTime = 0.0;
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp) {
+    ((Instance*)comp)->mode = MODE_CONTINUOUS;
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp,
+                                                  fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                                  fmi2Boolean* enterEventMode,
+                                                  fmi2Boolean* terminateSimulation) {
+    (void)comp; (void)noSetFMUStatePriorToCurrentPoint;
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time) {
+    Instance* c = (Instance*)comp;
+    c->time = time;
+    c->dirty = 1;
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_t nx) {
+    Instance* c = (Instance*)comp;
+    if (nx != NX) return fmi2Error;
+    memcpy(c->x, x, nx * sizeof(double));
+    c->dirty = 1;
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t nx) {
+    Instance* c = (Instance*)comp;
+    if (nx != NX) return fmi2Error;
+    update(c);
+    memcpy(derivatives, c->xdot, nx * sizeof(double));
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real indicators[], size_t ni) {
+    Instance* c = (Instance*)comp;
+    double g[ALLOC(NG)];
+    size_t k;
+    if (ni != NG) return fmi2Error;
+    conditions(c, g);
+    for (k = 0; k < ni; k++) {
+        /* a fired event cannot fire again: its indicator stays away from zero */
+        indicators[k] = ((int)k < NE && c->e[k] < NOT_FIRED) ? 1.0 : g[k];
+    }
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx) {
+    Instance* c = (Instance*)comp;
+    if (nx != NX) return fmi2Error;
+    if (c->mode == MODE_INIT || c->mode == MODE_INSTANTIATED) initial_state(c);
+    memcpy(x, c->x, nx * sizeof(double));
+    return fmi2OK;
+}
+
+CDC_EXPORT fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real x_nominal[],
+                                                        size_t nx) {
+    size_t k;
+    (void)comp;
+    if (nx != NX) return fmi2Error;
+    for (k = 0; k < nx; k++) x_nominal[k] = X_NOMINAL[k];
+    return fmi2OK;
+}

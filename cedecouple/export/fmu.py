@@ -1,0 +1,72 @@
+"""Export a compiled model as an FMI 2.0 Model Exchange FMU for Linux x86-64.
+
+The FMU holds ``modelDescription.xml``, the shared library
+``binaries/linux64/<id>.so`` built at export time with the system's C compiler, and its
+C sources (``sources/``, so it can be rebuilt elsewhere). See docs/fmu.md.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import platform
+import re
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+
+from ..errors import ExportError
+from ..files import atomic_path
+from .csource import build_library, write_sources
+from .description import model_description
+from .layout import functions_of, layout_of
+
+__all__ = ["export_fmu", "model_identifier"]
+
+
+def model_identifier(name: str) -> str:
+    """A C identifier from the model's name (the FMU's library and function prefix)."""
+    ident = re.sub(r"\W", "_", name, flags=re.ASCII) or "model"
+    return ident if not ident[0].isdigit() else "m_" + ident
+
+
+def _check_platform() -> None:
+    if platform.system() != "Linux" or platform.machine() not in ("x86_64", "AMD64"):
+        raise ExportError(f"FMU export builds a Linux x86-64 binary (binaries/linux64); this "
+                          f"machine is {platform.system()} {platform.machine()}. The FMU's C "
+                          "sources can be built elsewhere by hand (docs/fmu.md)")
+
+
+def export_fmu(model, path, params: dict | None = None, experiment: dict | None = None,
+               description: str = "") -> Path:
+    """Write the FMU of ``model`` (a compiled :class:`~cedecouple.Model`) to ``path``.
+
+    params: parameter start values by flat name (SI), overriding the defaults;
+    experiment: the default experiment (``t_end``, ``rtol``, ``dt`` [s]); description:
+    one line for the modelDescription. Returns the path. Raises
+    :class:`~cedecouple.errors.ExportError` naming what is missing (a C compiler) or not
+    supported (algebraic states)."""
+    _check_platform()
+    path = Path(path)
+    lay = layout_of(model, params)
+    funcs = functions_of(model, lay)
+    ident = model_identifier(model.name)
+    with tempfile.TemporaryDirectory(prefix="cedecouple_fmu_") as tmp:
+        build = Path(tmp)
+        placeholder = "@@GUID@@"
+        sources = write_sources(build, lay, funcs, placeholder, model.state_names)
+        xml = model_description(lay, ident, placeholder, description, experiment, sources)
+        digest = hashlib.sha256(xml.split("generationDateAndTime")[0].encode()
+                                + (build / "model.c").read_bytes()).hexdigest()
+        guid = "{" + str(uuid.UUID(digest[:32])) + "}"
+        xml = xml.replace(placeholder, guid)
+        fmu_c = build / "fmu.c"
+        fmu_c.write_text(fmu_c.read_text(encoding="utf-8").replace(placeholder, guid), encoding="utf-8")
+        library = build / f"{ident}.so"
+        build_library(build, library)
+        with atomic_path(path) as tmp_fmu, zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("modelDescription.xml", xml)
+            zf.write(library, f"binaries/linux64/{ident}.so")
+            for name in sources:
+                zf.write(build / name, f"sources/{name}")
+    return path

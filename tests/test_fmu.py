@@ -1,0 +1,234 @@
+"""FMI 2.0 Model Exchange export, checked with FMPy: the FMUs validate, and FMPy's CVode
+runs reproduce cedecouple's own runs on the same output grid (metrics of the paper
+models, with changed start values too; the end-effector driven through its inputs by
+the mount motion of the full model). Each FMU is built once per module."""
+
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cedecouple as cd
+from cedecouple.cli import main
+from cedecouple.core.component import Component, State, Variable
+from cedecouple.errors import ExportError
+from cedecouple.export.csource import find_compiler
+from cedecouple.library import AdiabaticGasChamber, Fixed, HydraulicCylinder, Orifice, Position
+
+fmpy = pytest.importorskip("fmpy", reason="FMPy is needed to check the FMUs (pip install -e '.[test]')")
+from fmpy import extract, instantiate_fmu, read_model_description  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ["hydraulic_small_object", "hydraulic_fixed_obstacle", "bistable_small_object",
+         "bistable_fixed_obstacle"]
+DRIVEN = ROOT / "models/examples/hydraulic_effector_driven.yaml"
+
+try:
+    find_compiler()
+    NO_COMPILER = ""
+except ExportError as err:
+    NO_COMPILER = str(err)
+needs_cc = pytest.mark.skipif(bool(NO_COMPILER), reason=f"FMU build tests skipped: {NO_COMPILER}")
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """name -> (model, FMU path), each model compiled and exported once."""
+    out_dir = tmp_path_factory.mktemp("fmus")
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            path = DRIVEN if name == "driven" else ROOT / "models/paper" / f"{name}.yaml"
+            model = cd.load(path).compile()
+            cache[name] = (model, model.export_fmu(out_dir / f"{name}.fmu"))
+        return cache[name]
+    return get
+
+
+@needs_cc
+@pytest.mark.parametrize("name", PAPER + ["driven"])
+def test_fmpy_finds_no_problem(built, name):
+    _, fmu = built(name)
+    assert validate_fmu(str(fmu)) == []
+    md = read_model_description(str(fmu))
+    model, _ = built(name)
+    assert md.numberOfEventIndicators == len(model.event_names) + len(model.invariants) + len(model.switches)
+    assert [v.name for v in md.modelVariables if v.derivative is not None] == \
+        [f"der({n})" for n in model.state_names]
+    by_name = {v.name: v for v in md.modelVariables}
+    assert by_name[model.state_names[0]].unit == "m"
+    tunable = [v for v in md.modelVariables if v.causality == "parameter"]
+    assert all(v.variability == "tunable" for v in tunable)
+    assert len(tunable) == len(model.parameter_names) - len(model.input_names)
+
+
+def _fmpy_run(fmu, start_values):
+    md = read_model_description(str(fmu))
+    out = ["effector.stroke", "effector.sensor.fired", "push_force_nonneg"]
+    if any(v.name == "object.v" for v in md.modelVariables):
+        out.append("object.v")
+    # FMPy's defaults: the tolerance and stop time of the FMU's default experiment
+    return fmpy.simulate_fmu(str(fmu), output_interval=5e-4, output=out, start_values=start_values)
+
+
+def _metrics(t_final, stroke, fired, force, velocity):
+    m = {"max_stroke": np.max(stroke), "detection_time": fired, "peak_push_force": np.max(force)}
+    if velocity is not None:
+        m["object_final_velocity"] = velocity[-1]
+    return m, t_final
+
+
+@needs_cc
+@pytest.mark.parametrize("name,params", [(n, {}) for n in PAPER]
+                         + [("hydraulic_small_object", {"orifice_radius": 0.006}),
+                            ("hydraulic_fixed_obstacle", {"orifice_radius": 0.006}),
+                            ("bistable_small_object", {"dead_time": 0.01})])
+def test_fmpy_reproduces_the_paper_metrics(built, name, params):
+    """Object's final velocity, maximum stroke and detection time to 1e-3 relative, peak
+    force on the robot to 1e-2, against cedecouple on FMPy's output grid."""
+    model, fmu = built(name)
+    r = _fmpy_run(fmu, params)
+    grid = np.unique(r["time"])
+    ref = model.simulate(params=params, t_eval=grid)
+    got, t_got = _metrics(r["time"][-1], r["effector.stroke"], r["effector.sensor.fired"][-1],
+                          r["push_force_nonneg"], r["object.v"] if "object.v" in r.dtype.names else None)
+    want, t_want = _metrics(ref.t[-1], ref["effector.stroke"], ref.events["effector.sensor.fired"],
+                            ref["push_force_nonneg"], ref["object.v"] if "object.v" in ref else None)
+    assert t_got == pytest.approx(t_want, abs=1e-12)
+    assert set(got) == set(want)
+    for key in got:
+        rel = 1e-2 if key == "peak_push_force" else 1e-3
+        assert got[key] == pytest.approx(want[key], rel=rel), key
+    assert 0.1 < want["detection_time"] < t_want and want["max_stroke"] > 1e-3  # a real impact
+
+
+def _drive_on_set_time(fmu, md, t, signals):
+    """FMPy 0.3 sets a Model Exchange FMU's inputs in its root function and after steps,
+    not in the right-hand side; inputs that are stiffly coupled (a position through an
+    end-stop) then stall CVode. Applying them on every fmi2SetTime gives CVode the input
+    at the time it evaluates."""
+    vrs = {v.name: v.valueReference for v in md.modelVariables}
+    refs, columns = [vrs[n] for n in signals], list(signals.values())
+    set_time = fmu.setTime
+
+    def set_time_and_inputs(time):
+        set_time(time)
+        fmu.setReal(refs, [float(np.interp(time, t, c)) for c in columns])
+    fmu.setTime = set_time_and_inputs
+
+
+@needs_cc
+def test_the_driven_end_effector_fmu_reproduces_the_full_model(built):
+    """The end-effector FMU, driven by FMPy with the robot flange's motion from a run of
+    the full paper model, gives that run's force on the mount to 1e-2 of its peak."""
+    _, fmu = built("driven")
+    full = cd.load(ROOT / "models/paper/hydraulic_small_object.yaml").compile()
+    run = full.simulate(t_end=0.55, dt=1e-4)
+    md = read_model_description(str(fmu))
+    instance = instantiate_fmu(extract(str(fmu)), md, "ModelExchange")
+    _drive_on_set_time(instance, md, run.t, {"mount_s": run["robot.flange.s"],
+                                             "mount_v": run["robot.flange.v"]})
+    r = fmpy.simulate_fmu(str(fmu), model_description=md, fmu_instance=instance, stop_time=0.55,
+                          output_interval=1e-4, output=["flange_force", "effector.sensor.fired"])
+    instance.freeInstance()
+    t, first = np.unique(r["time"], return_index=True)
+    on_grid = np.isin(t, run.t)
+    want = np.interp(t[on_grid], run.t, run["flange_force"])
+    peak = np.max(np.abs(run["flange_force"]))
+    assert np.max(np.abs(r["flange_force"][first][on_grid] - want)) < 1e-2 * peak
+    assert r["effector.sensor.fired"][-1] == pytest.approx(run.events["effector.sensor.fired"], rel=1e-6)
+
+
+@needs_cc
+def test_export_command_sets_start_values_and_declares_inputs(tmp_path, capsys):
+    out = tmp_path / "driven.fmu"
+    assert main(["export", str(DRIVEN), "--fmu", str(out), "--set", "orifice_radius=6mm"]) == 0
+    assert "2 inputs" in capsys.readouterr().out
+    md = read_model_description(str(out))
+    by_name = {v.name: v for v in md.modelVariables}
+    assert float(by_name["orifice_radius"].start) == pytest.approx(0.006)
+    assert by_name["orifice_radius"].unit == "m" and by_name["orifice_radius"].description
+    assert {v.name for v in md.modelVariables if v.causality == "input"} == {"mount_s", "mount_v"}
+    assert by_name["flange_force"].causality == "output" and by_name["flange_force"].unit == "N"
+    assert float(md.defaultExperiment.stopTime) == pytest.approx(0.55)
+    assert main(["export", str(DRIVEN), "--fmu", str(out), "--set", "nothing=1"]) == 1
+    assert "no parameter 'nothing'" in capsys.readouterr().err
+
+
+@needs_cc
+def test_the_fmi_functions_match_the_standard_headers(built, tmp_path):
+    """fmu.c compiled against the FMI 2.0 headers shipped with FMPy: every function has
+    the standard's signature."""
+    _, fmu = built("bistable_fixed_obstacle")
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(tmp_path)
+    headers = Path(fmpy.__file__).parent / "c-code"
+    proc = subprocess.run(find_compiler().split() + ["-fsyntax-only", "-Wall", "-Werror",
+                                                     "-DCDC_USE_FMI_HEADERS", f"-I{headers}", "fmu.c"],
+                          cwd=tmp_path / "sources", capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+
+
+@needs_cc
+def test_an_invariant_ends_the_fmu_run_with_an_error_naming_it(tmp_path):
+    """The gas chamber squeezed to zero volume: cedecouple stops with an error there, so
+    does the FMU (its logger names the chamber and the time)."""
+    u = 0.5
+    s = cd.System("squeezed")
+    s.add("drive", Position(function=lambda t: u * t))
+    s.add("cyl", HydraulicCylinder(R_p=0.02))
+    s.add("ground", Fixed())
+    s.add("orifice", Orifice())
+    s.add("gas", AdiabaticGasChamber())
+    s.connect("drive.flange", "cyl.flange_a")
+    s.connect("cyl.flange_b", "ground.flange")
+    s.connect("cyl.port", "orifice.port_a")
+    s.connect("orifice.port_b", "gas.port")
+    model = s.compile()
+    t_zero = 7.63e-5 / (np.pi * 0.02 ** 2 * u)
+    fmu = model.export_fmu(tmp_path / "squeezed.fmu", experiment={"t_end": 0.2, "rtol": 1e-10})
+    messages = []
+    with pytest.raises(Exception, match="fmi2NewDiscreteStates"):
+        fmpy.simulate_fmu(str(fmu), output_interval=1e-3,
+                          logger=lambda env, name, status, category, msg: messages.append(msg.decode()))
+    text = " ".join(messages)
+    assert "gas: gas volume V reached zero" in text
+    assert float(text.split("t = ")[1].split(" s")[0]) == pytest.approx(t_zero, rel=1e-6)
+
+
+class CubicLoop(Component):
+    """y^3 + y = x, der(x) = -y: a nonlinear loop the compiler keeps as an algebraic state."""
+
+    x = State(start=2.0)
+    y = Variable(start=1.0)
+
+    def equations(self, x):
+        return {"y^3 + y = x": x.y ** 3 + x.y - x.x, "der(x) = -y": x.der(x.x) + x.y}
+
+
+def test_models_with_algebraic_states_are_refused_by_name(tmp_path):
+    s = cd.System("loop")
+    s.add("c", CubicLoop())
+    model = s.compile()
+    assert model.alg_names == ["c.y"]
+    with pytest.raises(ExportError, match=r"algebraic states \(c\.y\)"):
+        model.export_fmu(tmp_path / "loop.fmu")
+    assert not (tmp_path / "loop.fmu").exists()
+
+
+def test_a_missing_c_compiler_is_named(tmp_path, monkeypatch):
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setenv("PATH", str(tmp_path))
+    s = cd.System("one")
+    from cedecouple.library import Mass
+    s.add("m", Mass(m=1.0))
+    with pytest.raises(ExportError, match=r"no C compiler found \(looked for \$CC, cc, gcc and clang"):
+        s.compile().export_fmu(tmp_path / "one.fmu")
+    monkeypatch.setenv("CC", "no-such-cc")
+    with pytest.raises(ExportError, match=r"CC \('no-such-cc'\) was not found"):
+        find_compiler()
+    assert not (tmp_path / "one.fmu").exists()
