@@ -56,7 +56,7 @@ def test_fmpy_finds_no_problem(built, name):
     assert validate_fmu(str(fmu)) == []
     md = read_model_description(str(fmu))
     model, _ = built(name)
-    assert md.numberOfEventIndicators == len(model.event_names) + len(model.invariants) + len(model.switches)
+    assert md.numberOfEventIndicators == len(model.crossings) >= 2  # the sensor, a contact switch
     assert [v.name for v in md.modelVariables if v.derivative is not None] == \
         [f"der({n})" for n in model.state_names]
     by_name = {v.name: v for v in md.modelVariables}

@@ -31,6 +31,6 @@ def run_export(args) -> int:
         n_in = len(model.input_names)
         print(f"wrote {path}: {model.n_states} states, {len(model.parameter_names) - n_in} "
               f"parameters, {n_in} inputs, {len(model.out_names)} outputs, "
-              f"{len(model.event_names) + len(model.invariants) + len(model.switches)} "
+              f"{len(model.crossings)} "
               "event indicators")
     return 0

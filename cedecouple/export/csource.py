@@ -18,6 +18,8 @@ from .layout import FmuLayout
 __all__ = ["write_sources", "find_compiler", "build_library"]
 
 TEMPLATE = Path(__file__).with_name("fmi2_template.c")
+#: CrossingKind value -> the code in fmu.c's COND_KIND
+KIND_CODES = {"event": 0, "invariant": 1, "switch": 2}
 
 
 def c_string(text: str) -> str:
@@ -40,14 +42,11 @@ def _array(ctype: str, name: str, size: str, items: list[str]) -> str:
 
 
 def _defines(lay: FmuLayout, funcs: list[ca.Function], guid: str) -> str:
-    counts = {"event": 0, "invariant": 0, "switch": 0}
-    for c in lay.crossings:
-        counts[c.kind] += 1
     sizes = {"SZ_ARG": max(f.sz_arg() for f in funcs), "SZ_RES": max(f.sz_res() for f in funcs),
              "SZ_IW": max(f.sz_iw() for f in funcs), "SZ_W": max(f.sz_w() for f in funcs)}
     lines = [f"#define MODEL_GUID {c_string(guid)}",
              f"#define NX {lay.nx}", "#define NZ 0", f"#define NP {lay.n_p}", f"#define NE {lay.ne}",
-             f"#define NI {counts['invariant']}", f"#define NG {len(lay.crossings)}",
+             f"#define NG {len(lay.crossings)}",
              f"#define NV {len(lay.value_names)}", f"#define NB {len(lay.bound_names)}",
              f"#define NT {funcs[3].size1_out(0)}", f"#define N_CHECKS {len(lay.checks)}"]
     lines += [f"#define {k} {v}" for k, v in sizes.items()]
@@ -61,8 +60,10 @@ def _tables(lay: FmuLayout, state_names: list[str]) -> str:
         _array("double", "P_START", "NP", [r(float(v)) for v in lay.p_start]),
         _array("double", "X_NOMINAL", "NX", [r(float(v)) for v in lay.x_nominal]),
         _array("char*", "STATE_NAME", "NX", [c_string(n) for n in state_names]),
-        _array("char*", "COND_OWNER", "NG", [c_string(c.name) for c in lay.crossings]),
-        _array("char*", "COND_MESSAGE", "NG", [c_string(c.message) for c in lay.crossings]),
+        _array("char*", "COND_NAME", "NG", [c_string(c.name) for c in lay.crossings]),
+        _array("int", "COND_KIND", "NG", [str(KIND_CODES[c.kind.value]) for c in lay.crossings]),
+        _array("int", "COND_SLOT", "NG", [str(-1 if c.event_slot is None else c.event_slot)
+                                          for c in lay.crossings]),
         _array("int", "COND_DIRECTION", "NG", [str(c.direction) for c in lay.crossings]),
         _array("char*", "CHECK_NAME", "N_CHECKS", [c_string(c[0]) for c in lay.checks]),
         _array("int", "CHECK_IS_BOUND", "N_CHECKS", [str(c[1]) for c in lay.checks]),

@@ -66,6 +66,9 @@ typedef struct {
 
 #define ALLOC(n) ((n) > 0 ? (n) : 1)
 #define NOT_FIRED 1e30
+#define KIND_EVENT 0      /* a sensor event: fires once, its time goes into e */
+#define KIND_INVARIANT 1  /* must stay > 0: reaching zero ends the run with an error */
+#define KIND_SWITCH 2     /* the equations jump there: the integration restarts */
 
 typedef int (*cdc_fn)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
 
@@ -408,25 +411,24 @@ CDC_EXPORT fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo* i
     info->nominalsOfContinuousStatesChanged = fmi2False;
     info->valuesOfContinuousStatesChanged = fmi2False;
     conditions(c, g);
-    for (k = NE; k < NE + NI; k++) {
-        if (c->g_pre[k] > 0 && g[k] <= 0) {
-            logmsg(c, fmi2Error, "logStatusError", "%s: %s at t = %.9g s; the simulation stops there",
-                   COND_OWNER[k], COND_MESSAGE[k], c->time);
+    for (k = 0; k < NG; k++) {
+        if (COND_KIND[k] == KIND_INVARIANT && c->g_pre[k] > 0 && g[k] <= 0) {
+            logmsg(c, fmi2Error, "logStatusError", "%s at t = %.9g s; the simulation stops there",
+                   COND_NAME[k], c->time);
             info->terminateSimulation = fmi2True;
             c->mode = MODE_ERROR;
             return fmi2Error;
         }
     }
-    for (k = 0; k < NE; k++) {
-        if (c->e[k] >= NOT_FIRED && crossed(COND_DIRECTION[k], c->g_pre[k], g[k])) {
-            c->e[k] = c->time;
+    for (k = 0; k < NG; k++) {
+        if (!crossed(COND_DIRECTION[k], c->g_pre[k], g[k])) continue;
+        if (COND_KIND[k] == KIND_EVENT && c->e[COND_SLOT[k]] >= NOT_FIRED) {
+            c->e[COND_SLOT[k]] = c->time;
             c->dirty = 1;
-            logmsg(c, fmi2OK, "logEvents", "%s fired at t = %.12g s", COND_OWNER[k], c->time);
+            logmsg(c, fmi2OK, "logEvents", "%s fired at t = %.12g s", COND_NAME[k], c->time);
+        } else if (COND_KIND[k] == KIND_SWITCH) {
+            logmsg(c, fmi2OK, "logEvents", "switch %s at t = %.12g s", COND_NAME[k], c->time);
         }
-    }
-    for (k = NE + NI; k < NG; k++) {
-        if (crossed(COND_DIRECTION[k], c->g_pre[k], g[k]))
-            logmsg(c, fmi2OK, "logEvents", "switch %s at t = %.12g s", COND_OWNER[k], c->time);
     }
     conditions(c, c->g_pre);
     info->nextEventTimeDefined = (fmi2Boolean)next_time_event(c, &info->nextEventTime);
@@ -480,7 +482,8 @@ CDC_EXPORT fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real indica
     conditions(c, g);
     for (k = 0; k < ni; k++) {
         /* a fired event cannot fire again: its indicator stays away from zero */
-        indicators[k] = ((int)k < NE && c->e[k] < NOT_FIRED) ? 1.0 : g[k];
+        const int fired = COND_KIND[k] == KIND_EVENT && c->e[COND_SLOT[k]] < NOT_FIRED;
+        indicators[k] = fired ? 1.0 : g[k];
     }
     return fmi2OK;
 }

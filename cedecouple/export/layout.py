@@ -17,7 +17,7 @@ import numpy as np
 from ..core.units import parse_unit, unit_text, unit_dimension
 from ..errors import ExportError
 
-__all__ = ["ScalarVariable", "Crossing", "FmuLayout", "layout_of"]
+__all__ = ["ScalarVariable", "FmuLayout", "layout_of", "functions_of", "unit_definitions"]
 
 
 @dataclass
@@ -39,18 +39,6 @@ class ScalarVariable:
 
 
 @dataclass
-class Crossing:
-    """A condition of the model behind one event indicator: ``kind`` is ``event``
-    (a sensor, fires once, its time is recorded), ``invariant`` (must stay > 0) or
-    ``switch`` (a contact closing: the integration restarts)."""
-
-    name: str
-    kind: str
-    direction: int
-    message: str = ""
-
-
-@dataclass
 class FmuLayout:
     """Blocks of values (sizes and offsets), the variables, the crossings and checks."""
 
@@ -61,7 +49,7 @@ class FmuLayout:
     value_names: list[str]
     bound_names: list[str]
     variables: list[ScalarVariable] = field(default_factory=list)
-    crossings: list[Crossing] = field(default_factory=list)
+    crossings: list = field(default_factory=list)  # the model's Crossing records
     checks: list[tuple] = field(default_factory=list)  # (name, is_bound, index, kind, value)
     p_start: np.ndarray | None = None
     x_nominal: np.ndarray | None = None
@@ -91,15 +79,6 @@ def derivative_unit(unit: str) -> str:
         return ""
     kg, m, s = dims
     return unit_text((kg, m, s - 1))
-
-
-def crossings_of(model) -> list[Crossing]:
-    """The conditions in the order of the model's condition vector: events, invariants,
-    switches."""
-    out = [Crossing(n, "event", int(d)) for n, d in zip(model.event_names, model.event_directions)]
-    out += [Crossing(inv[0], "invariant", -1, inv[1]) for inv in model.invariants]
-    out += [Crossing(sw[0], "switch", int(sw[1])) for sw in model.switches]
-    return out
 
 
 def _metric_names(model) -> set[str]:
@@ -139,7 +118,10 @@ def layout_of(model, params: dict | None = None) -> FmuLayout:
     value_names = [n for n in model.var_names if n not in set(states)] + list(model.out_names)
     lay = FmuLayout(model.name, len(states), len(p), len(model.event_names), value_names,
                     list(model.dep_params))
-    lay.crossings = crossings_of(model)
+    lay.crossings = list(model.crossings)
+    if [c.index for c in lay.crossings] != list(range(len(lay.crossings))):
+        raise ExportError(f"model '{model.name}': the crossings are not numbered as the rows "
+                          "of the conditions vector")
     lay.p_start = p
     x0 = np.asarray(model.f_x0(p)).ravel()
     lay.x_nominal = np.where((np.abs(x0) > 0) & (np.abs(x0) < 1), np.abs(x0), 1.0)

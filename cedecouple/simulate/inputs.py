@@ -13,6 +13,7 @@ t = 0.
 from __future__ import annotations
 
 import copy
+import threading
 
 import casadi as ca
 import numpy as np
@@ -80,6 +81,8 @@ def bind_inputs(model, signals: dict):
     for attr in ("_simulator", "_with_inputs"):
         if hasattr(bound, attr):
             setattr(bound, attr, None)
+    if hasattr(bound, "_simulator_lock"):
+        bound._simulator_lock = threading.Lock()
     return bound
 
 
