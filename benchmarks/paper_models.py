@@ -3,7 +3,7 @@
 * :func:`cedecouple_model` builds one of the four paper models (hydraulic / bi-stable
   effector x small object / fixed obstacle) with the Python API and compiles it.
 * :class:`ScipyBaseline` and :class:`CasadiBaseline` are the small-object models written
-  by hand, the way a researcher would without cedecouple: the same equations (NOTES.md,
+  by hand, the way a researcher would without cedecouple: the same equations (docs/modelling.md,
   the component docstrings of the library), one right-hand side, the sensor as an event,
   a restart with the braking profile once it fires.
 * :func:`metrics_from_states` and :func:`cedecouple_metrics` reduce a run to the six

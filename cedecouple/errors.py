@@ -19,6 +19,8 @@ __all__ = [
     "SimulationError",
     "UnknownNameError",
     "ExportError",
+    "ParameterWarning",
+    "StartWarning",
     "suggest",
 ]
 
@@ -65,6 +67,14 @@ class OutputFileError(CedecoupleError, OSError):
 class ExportError(CedecoupleError, RuntimeError):
     """A model cannot be exported (an FMU): what is not supported, or the C compiler
     that is missing or failed."""
+
+
+class ParameterWarning(UserWarning):
+    """A parameter value is allowed but outside the range its declaration calls typical."""
+
+
+class StartWarning(UserWarning):
+    """A run starts in a state that is allowed but probably not meant (bodies inside each other)."""
 
 
 def suggest(name: str, candidates) -> str:

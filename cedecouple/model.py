@@ -9,13 +9,15 @@ functions, and registers itself with :class:`~cedecouple.core.system.System` so 
 from __future__ import annotations
 
 import threading
+import warnings
 from typing import Any
 
 from .compiler.compiled import CompiledModel
 from .compiler.flatten import flatten
 from .compiler.pipeline import compile_flat
 from .core import system as _system
-from .errors import ParameterError, suggest
+from .core.component import Component
+from .errors import ParameterError, StartWarning, suggest
 from .simulate.plotting import default_plot_names
 
 __all__ = ["Model"]
@@ -187,10 +189,26 @@ class Model(CompiledModel):
         result.units = dict(self.units)
         result.overrides = {k: self.parameter_value(k, v) for k, v in (params or {}).items()}
         result.plot_names = default_plot_names(self.var_names, self.out_names, self.state_names)
+        self._warn_start(result)
         if self.flat.metrics:
             from .analysis.metrics import evaluate_metrics
             result.metrics = evaluate_metrics(result, self.flat.metrics)
         return result
+
+
+    def _warn_start(self, result) -> None:
+        """Each component's :meth:`~cedecouple.core.component.Component.start_warnings`
+        about the first sample of ``result`` (a contact that starts penetrated)."""
+        for path, comp in self.flat.leaves.items():
+            if type(comp).start_warnings is Component.start_warnings:
+                continue
+
+            def value(name, path=path):
+                key = f"{path}.{name}"
+                return float(result.values[key][0]) if key in result.values else float(result.parameters[key])
+
+            for message in comp.start_warnings(value, path):
+                warnings.warn(message, StartWarning, stacklevel=3)
 
 
 def compile_system(system, **options) -> Model:

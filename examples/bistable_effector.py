@@ -8,7 +8,7 @@ after the stroke C = 47 mm, and the impact sensor 1.5 mm behind the forward stop
 mounts the effector on the same compliant robot as ``hydraulic_effector.py`` and
 simulates the impact on a small free object with a 70 ms dead time (paper Fig. 6).
 
-Geometry (NOTES.md): the slider coordinate x is measured from the spring's neutral
+Geometry (docs/modelling.md): the slider coordinate x is measured from the spring's neutral
 position; x = C1 = 23.5 mm on the forward stop, x = -C2 = -23.5 mm on the back stop. The
 gripper sits at the robot flange position on its forward stop, so the neutral point is
 23.5 mm behind the flange: ``x_offset = -0.0235``.

@@ -4,7 +4,7 @@ Builds the paper's hydraulic end-effector (piston, orifice, adiabatic gas chambe
 end-stops, piston friction, impact sensor) as a subsystem, mounts it on the 1-DOF
 compliant robot (trapezoidal drive, k_r, c_r, flange mass m_r), and simulates the impact
 on a small free object with a 70 ms reaction dead time (paper Figs. 4 and 5, parameters
-from shared NOTES.md). Writes a plot of the velocities, the force on the robot flange
+from docs/modelling.md). Writes a plot of the velocities, the force on the robot flange
 (positive when it pushes the robot back) and the gas pressure.
 
     python examples/hydraulic_effector.py [OUT.png]

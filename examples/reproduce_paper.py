@@ -59,6 +59,18 @@ def _window(r):
 
 
 def figure(number, r, out: Path) -> Path:
+    """Draw the paper's figure ``number`` from the run ``r`` into ``out``; its path."""
+    name, dt, _ = FIGURES[number]
+    fig = draw_figure(number, r)
+    path = out / f"fig{number:02d}_{name}_{int(dt * 1e3)}ms{'_pressure' if number == 5 else ''}.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def draw_figure(number, r):
+    """The matplotlib Figure of the paper's figure ``number``: velocities, force on the
+    flange and stroke (or the gas pressure for Fig. 5), from 50 ms before the impact."""
     name, dt, what = FIGURES[number]
     lo, hi = _window(r)
     title = f"Fig. {number}: {name.replace('_', ' ')}, DT = {dt * 1e3:.0f} ms"
@@ -68,7 +80,7 @@ def figure(number, r, out: Path) -> Path:
         ax.set_ylabel("gas pressure [kPa]")
         axes = [ax]
     else:
-        fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
+        fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7, 8))
         for key, label, color in VELOCITIES:
             if key in r:
                 axes[0].plot(r.t, r[key], label=label, color=color, lw=1.2)
@@ -76,6 +88,7 @@ def figure(number, r, out: Path) -> Path:
         axes[0].legend(fontsize=8, loc="best")
         axes[1].plot(r.t, r["push_force"], color="C2", lw=1.0)
         axes[1].set_ylabel("force on flange [N]\n(positive pushes the robot)")
+        stroke_panel(axes[2], r)
     for ax in axes:
         ax.set_xlim(lo, hi)
         ax.grid(True, alpha=0.4)
@@ -86,10 +99,19 @@ def figure(number, r, out: Path) -> Path:
     axes[0].set_title(title, fontsize=10)
     axes[-1].set_xlabel("time [s]  (dotted: detection, dashed: braking starts)")
     fig.tight_layout()
-    path = out / f"fig{number:02d}_{name}_{int(dt * 1e3)}ms{'_pressure' if number == 5 else ''}.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return fig
+
+
+def stroke_panel(ax, r):
+    """The gripper's push-back from its forward stop [mm], with the back stop's position."""
+    ax.plot(r.t, r["stroke"] * 1e3, color="C4", lw=1.0)
+    back = r.parameters.get("effector.back_stop.gap")
+    if back is not None:
+        ax.axhline(back * 1e3, color="C4", ls="--", lw=0.8, alpha=0.7)
+        ax.annotate("back end-stop", (0.01, back * 1e3), xycoords=("axes fraction", "data"),
+                    va="bottom", fontsize=8, color="C4")
+        ax.set_ylim(top=back * 1e3 * 1.15)
+    ax.set_ylabel("stroke [mm]\n(push-back)")
 
 
 METRICS = ["detection_time", "peak_push_force", "peak_pull_force", "max_stroke",
@@ -97,10 +119,21 @@ METRICS = ["detection_time", "peak_push_force", "peak_pull_force", "max_stroke",
 
 
 def table(results) -> list[dict]:
-    rows = []
-    for (name, dt), r in sorted(results.items(), key=lambda kv: (kv[0][0], -kv[0][1])):
-        rows.append({"model": name, "dead_time_ms": round(dt * 1e3), **{m: r.metrics.get(m) for m in METRICS}})
+    """One row per simulation, in the order of the paper's figures."""
+    rows, seen = [], set()
+    for number, (name, dt, _) in FIGURES.items():
+        if (name, dt) in seen:
+            continue
+        seen.add((name, dt))
+        r = results[(name, dt)]
+        rows.append({"figures": figures_of(name, dt), "model": name, "dead_time_ms": round(dt * 1e3),
+                     **{m: r.metrics.get(m) for m in METRICS}})
     return rows
+
+
+def figures_of(name, dt) -> str:
+    """The paper's figures that show the simulation ``(name, dt)``: ``"4, 5"``."""
+    return ", ".join(str(n) for n, (f, d, _) in FIGURES.items() if (f, d) == (name, dt))
 
 
 def write_table(rows, out: Path) -> str:
@@ -113,14 +146,15 @@ def write_table(rows, out: Path) -> str:
            "object_final_velocity": ("v_obj [m/s]", "{:.3f}"), "peak_gas_pressure": ("p_gas [kPa]", "{:.3f}"),
            "min_slider_x": ("min x [mm]", "{:.2f}")}
     scale = {"max_stroke": 1e3, "peak_gas_pressure": 1e-3, "min_slider_x": 1e3}
-    head = "| model | DT [ms] | " + " | ".join(fmt[m][0] for m in METRICS) + " |"
-    lines = [head, "|" + "---|" * (len(METRICS) + 2)]
+    head = "| Fig. | model | DT [ms] | " + " | ".join(fmt[m][0] for m in METRICS) + " |"
+    lines = [head, "|" + "---|" * (len(METRICS) + 3)]
     for row in rows:
         cells = []
         for m in METRICS:
             v = row[m]
             cells.append("-" if v is None else fmt[m][1].format(v * scale.get(m, 1.0)))
-        lines.append(f"| {row['model']} | {row['dead_time_ms']} | " + " | ".join(cells) + " |")
+        lines.append(f"| {row['figures']} | {row['model']} | {row['dead_time_ms']} | "
+                     + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
     (out / "metrics.md").write_text(text)
     return text

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..core import registry
+from ..core.units import format_quantity
 from ..errors import CedecoupleError
 
 from .analysis import add_optimize, add_sensitivity, add_sweep
@@ -133,7 +134,10 @@ def run_validate(args) -> int:
         print("  parameters:")
         for n in model.parameter_names:
             u = units.get(n, "")
-            print(f"    {n:<{w}}  {model.defaults[n]:.6g}" + (f" {u}" if u and u != "1" else ""))
+            typical = model.free_params[n].decl.typical
+            print(f"    {n:<{w}}  {model.defaults[n]:.6g}" + (f" {u}" if u and u != "1" else "")
+                  + (f"  (typical {format_quantity(typical[0], u)} to {format_quantity(typical[1], u)})"
+                     if typical else ""))
     return 0
 
 
@@ -222,6 +226,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning as one line on stderr, without the source line Python would show."""
+    print(f"cedecouple: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status (0 success, 1 error, 2 usage)."""
     parser = build_parser()
@@ -231,7 +240,9 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version, usage errors
         return int(exc.code or 0)
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return int(args.func(args) or 0)
     except CedecoupleError as err:
         print(f"cedecouple: error: {err}", file=sys.stderr)
         return 1

@@ -8,13 +8,15 @@ recompiles anything.
 
 from __future__ import annotations
 
+import warnings
+
 import casadi as ca
 import numpy as np
 
 from ..core.component import Event
 from .conditions import Crossing
 from ..core.units import to_si
-from ..errors import ParameterError, suggest
+from ..errors import ParameterError, ParameterWarning, suggest
 
 __all__ = ["CompiledModel", "Crossing"]
 
@@ -73,7 +75,10 @@ class CompiledModel:
                                     if start_checks else ca.SX(0, 1)])
         # bound parameters (a mass given as an expression of system parameters) are only
         # known now: check the defaults at compile time rather than at the first simulate
-        self.check_parameters(np.array([self.defaults[n] for n in self.parameter_names], dtype=float))
+        p0 = np.array([self.defaults[n] for n in self.parameter_names], dtype=float)
+        self.check_parameters(p0)
+        self._atypical_warned: set = set()
+        self.warn_atypical(self.all_parameters(p0))
 
     # -- layout -------------------------------------------------------------------
     @property
@@ -106,7 +111,19 @@ class CompiledModel:
             p[key] = self.parameter_value(key, value)
         vec = np.array([p[n] for n in self.parameter_names], dtype=float)
         self.check_parameters(vec)
+        if params:
+            self.warn_atypical({k: p[k] for k in params}, stacklevel=5)  # the caller of simulate
         return vec
+
+    def warn_atypical(self, values: dict[str, float], stacklevel: int = 3) -> None:
+        """A :class:`~cedecouple.errors.ParameterWarning` for each value outside its
+        parameter's ``typical`` range (once per parameter and value)."""
+        for name, value in values.items():
+            fp = self.free_params.get(name) or self.dep_params.get(name)
+            message = fp.decl.atypical(name, value) if fp is not None else None
+            if message and (name, value) not in self._atypical_warned:
+                self._atypical_warned.add((name, value))
+                warnings.warn(message, ParameterWarning, stacklevel=stacklevel)
 
     def check_free_parameters(self, names, action: str = "set") -> None:
         """Raise :class:`ParameterError` for the first name that is not a free parameter:

@@ -47,12 +47,16 @@ class Parameter:
     """A symbolic parameter: default value, unit, bounds and a one-line doc.
 
     ``positive`` / ``nonnegative`` / ``min`` / ``max`` are checked on every numeric value
-    the parameter takes, with an error that names the flattened parameter.
+    the parameter takes, with an error that names the flattened parameter. ``typical``
+    ``(low, high)`` [declared unit] is the range a designer expects: a value outside it is
+    allowed, with a :class:`~cedecouple.errors.ParameterWarning` (a bare number is in the
+    declared unit, so ``orifice_radius = 8`` means 8 m).
     """
 
     def __init__(self, default: float | None = None, unit: str = "1", doc: str = "", *,
                  min: float | None = None, max: float | None = None,
-                 positive: bool = False, nonnegative: bool = False):
+                 positive: bool = False, nonnegative: bool = False,
+                 typical: tuple[float, float] | None = None):
         self.default = default
         self.unit = unit
         self.doc = doc
@@ -60,6 +64,12 @@ class Parameter:
         self.max = max
         self.positive = positive
         self.nonnegative = nonnegative
+        if typical is not None:
+            lo, hi = (float(v) for v in typical)
+            if not lo <= hi:
+                raise ParameterError(f"typical range [{lo:g}, {hi:g}]: low must not exceed high")
+            typical = (lo, hi)
+        self.typical = typical
         self.name = ""
         #: True for a top-level signal input (:meth:`cedecouple.System.input`): a value
         #: that another tool (or a function of time, a table) sets while the model runs
@@ -84,6 +94,21 @@ class Parameter:
             raise ParameterError(f"parameter '{flat_name}' must be >= {self.min:g}{unit}, got {v:g}{unit}")
         if self.max is not None and v > self.max:
             raise ParameterError(f"parameter '{flat_name}' must be <= {self.max:g}{unit}, got {v:g}{unit}")
+
+    def atypical(self, flat_name: str, value: float) -> str | None:
+        """The warning for a ``value`` outside the ``typical`` range, or None."""
+        if self.typical is None:
+            return None
+        lo, hi = self.typical
+        v = float(value)
+        if lo <= v <= hi:
+            return None
+        from .units import format_quantity
+        unit = "" if self.unit in ("1", "") else self.unit
+        hint = (f"; a bare number is in {unit}: did you mean {format_quantity(v * 1e-3, unit)}?"
+                if unit and lo <= v * 1e-3 <= hi else "")
+        return (f"parameter '{flat_name}' = {format_quantity(v, unit)} is outside its typical range "
+                f"{format_quantity(lo, unit)} to {format_quantity(hi, unit)}" + hint)
 
     def describe(self) -> str:
         d = "required" if self.default is None else f"{self.default:g}"
@@ -265,6 +290,12 @@ class Component:
 
     def check_parameters(self, values: dict[str, float], path: str) -> None:
         """Cross-parameter checks on numeric values (name -> value); raise ParameterError."""
+
+    def start_warnings(self, value, path: str) -> list[str]:
+        """Warnings about the state this component starts in: ``value(name)`` gives one of
+        its variables (a local name such as ``"d"``) at the first sample of a run; ``path``
+        is its dotted name. Default: none."""
+        return []
 
     # -- introspection -------------------------------------------------------------
     @classmethod

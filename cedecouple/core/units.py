@@ -493,3 +493,18 @@ def _in_range(si: float, what: str, value) -> float:
         raise UnitError(f"{what} '{value}' is out of the range of floating-point numbers "
                         "once converted")
     return si
+
+
+def format_quantity(value: float, unit: str = "") -> str:
+    """``0.01, "s"`` -> ``"10 ms"``: an SI prefix for a simple unit (matplotlib's
+    ``EngFormatter``), else ``%.4g unit``.
+
+    >>> format_quantity(0.008, "m"), format_quantity(2.19e5, "N/m"), format_quantity(0.048, "kg")
+    ('8 mm', '219 kN/m', '0.048 kg')
+    """
+    v = float(value)
+    plain = unit in ("", "1") or unit.startswith(("kg", "1/")) or "^" in unit.split("/")[0]
+    if plain or not math.isfinite(v):
+        return f"{v:.4g}" + ("" if unit in ("", "1") else f" {unit}")
+    from matplotlib.ticker import EngFormatter
+    return EngFormatter(unit=unit, places=None, sep=" ")(v).replace("\u2212", "-")

@@ -38,7 +38,7 @@ SIMULATION_KEYS = {"t_end": "s", "dt": "s", "n_out": "", "rtol": "", "atol": "",
 #: most components and subsystem instances in one loaded hierarchy (a file that includes
 #: another twice, which includes the next twice..., grows exponentially)
 MAX_INSTANCES = 20000
-_PARAM_KEYS = ("value", "unit", "doc", "min", "max", "positive", "nonnegative")
+_PARAM_KEYS = ("value", "unit", "doc", "min", "max", "positive", "nonnegative", "typical")
 _SUBSYSTEM_KEYS = ("file", "parameters", "doc")
 _OUTPUT_KEYS = ("expr", "unit", "doc")
 _INPUT_KEYS = ("start", "unit", "doc")
@@ -165,6 +165,8 @@ class SystemBuilder(NodeReader):
                         bounds[b] = self.values.value(bnode, unit, f"{key}.{b}", {}, {})
                         if _plain_number(bnode):
                             bounds[b] *= factor
+                if "typical" in pnode.value:
+                    bounds["typical"] = self.typical_range(pnode.value["typical"], unit, factor, key)
             try:
                 if value is not None and not isinstance(value, ca.SX):
                     Parameter(value, unit=unit or "", **bounds).check(pname, value)
@@ -176,6 +178,17 @@ class SystemBuilder(NodeReader):
             elif pname not in self.values.param_dims:
                 self.values.param_dims[pname] = None
                 self.values.unknown_unit.add(pname)
+
+    def typical_range(self, node: Node, unit, factor: float, key: str) -> tuple[float, float]:
+        """``typical: [1 mm, 50 mm]``: (low, high) in the parameter's unit."""
+        if node.kind != "seq" or len(node.value) != 2:
+            raise self.err(node.line, f"{key}.typical", "expected a list of two values, "
+                           "e.g. typical: [1 mm, 50 mm]")
+        lo, hi = (self.values.value(n, unit, f"{key}.typical", {}, {}) * (factor if _plain_number(n) else 1.0)
+                  for n in node.value)
+        if not lo <= hi:
+            raise self.err(node.line, f"{key}.typical", f"the low end ({lo:g}) exceeds the high end ({hi:g})")
+        return lo, hi
 
     def inputs(self, node: Node):
         """``name: {start: 0 m, unit: m, doc: ...}`` (or ``name: 0 m``): top-level signal

@@ -1,6 +1,7 @@
 """Unilateral contacts (1-D): Hunt-Crossley impact law and Kelvin-Voigt end-stop.
 
-Convention, common to every contact here. ``flange_a`` belongs to the body on the -x
+Convention, common to every contact here (with a picture in docs/modelling.md,
+'Contacts'). ``flange_a`` belongs to the body on the -x
 side of the contact and ``flange_b`` to the body on the +x side. The penetration
 [m] and its rate [m/s] are
 
@@ -38,7 +39,13 @@ __all__ = ["HuntCrossleyContact", "KelvinVoigtStop"]
 
 
 class _Contact(Component):
-    """Two flanges, penetration ``d``, its rate and the compressive force ``F``."""
+    """Two flanges, penetration ``d``, its rate and the compressive force ``F``.
+
+    A run that starts with ``d`` above :attr:`START_TOLERANCE` warns: the bodies start
+    inside each other, usually because ``gap`` has the wrong sign."""
+
+    #: penetration [m] at the start of a run above which the contact warns
+    START_TOLERANCE = 1e-5
 
     gap = Parameter(0.0, unit="m", doc="clearance between the contact surfaces when the flanges coincide")
     flange_a = Flange("body on the -x side of the contact")
@@ -48,6 +55,15 @@ class _Contact(Component):
 
     def contact_force(self, x, d, d_dot):
         raise NotImplementedError
+
+    def start_warnings(self, value, path: str) -> list[str]:
+        d0 = value("d")
+        if not d0 > self.START_TOLERANCE:
+            return []
+        return [f"contact '{path}' starts with its bodies {d0 * 1e3:.4g} mm inside each other "
+                f"(force {value('F'):.4g} N at t = 0): check the sign of its gap "
+                f"(gap = {value('gap') * 1e3:.4g} mm; the bodies touch when flange_a has advanced "
+                "gap beyond flange_b, see docs/modelling.md, 'Contacts')"]
 
     def equations(self, x):
         d_dot = x.flange_a.v - x.flange_b.v
@@ -62,8 +78,8 @@ class _Contact(Component):
 class HuntCrossleyContact(_Contact):
     """Hunt-Crossley contact: F = max(0, k d^n + chi d^n d') for d > 0, else 0 [N].
 
-    ``d`` [m] is the penetration and ``d'`` [m/s] its rate (see the module docstring for
-    the flange convention and ``gap``). The law is written as
+    ``d`` [m] is the penetration and ``d'`` [m/s] its rate (see docs/modelling.md, 'Contacts',
+    for the flange convention, ``gap`` and a picture). The law is written as
     ``F = fmax(0, fmax(d, 0)^n (k + chi d'))``: zero for d <= 0, continuous at first touch
     (n >= 1; with n = 1.5 its derivative with respect to d is continuous as well), and
     clamped so that it never pulls. For a free body bouncing off a wall the clamp never
@@ -88,7 +104,7 @@ class HuntCrossleyContact(_Contact):
 class KelvinVoigtStop(_Contact):
     """Kelvin-Voigt end-stop: F = max(0, k d + c d') for d > 0, else 0 [N].
 
-    ``d`` [m] is the penetration and ``d'`` [m/s] its rate (see the module docstring).
+    ``d`` [m] is the penetration and ``d'`` [m/s] its rate (see docs/modelling.md, 'Contacts').
     Default (``continuous=False``): the paper's law, clamped so that it never pulls; the
     force jumps from 0 to c d' at first touch. First touch (d crossing zero upward) is a
     *switch*: the simulator locates it, restarts the integration there, and the

@@ -82,7 +82,7 @@ class Orifice(Component):
     ``q`` [m^3/s] flows from port_a to port_b (``port_a.q = q``, ``port_b.q = -q``). The law
     is written as ``K q fabs(q)``: continuously differentiable, with derivative 2 K |q|.
     The paper's C = 16875 kg/m^7 multiplies the squared relative piston velocity, i.e.
-    dp = (C / A_p^2) Q|Q| (see NOTES.md), which is this law with R_o = 8 mm,
+    dp = (C / A_p^2) Q|Q| (see docs/modelling.md, "Hydraulic end-effector"), which is this law with R_o = 8 mm,
     rho = 864 kg/m^3 and Cd = 1.
 
     Where the flow is fixed by the kinematics (a cylinder), dp is explicit. Where both

@@ -9,10 +9,9 @@ by matplotlib's ``EngFormatter``.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
-from ..core.units import dimension_name, unit_dimension
+from ..core.units import dimension_name, format_quantity, unit_dimension
 from ..errors import ParameterError, UnknownNameError, suggest
 from ..files import atomic_path
 
@@ -21,18 +20,6 @@ __all__ = ["plot_result", "format_quantity", "run_title", "default_plot_names", 
 #: outputs that only restate another one for a metric (``max(x, 0)``), left out by default
 _HELPER_SUFFIXES = ("_nonneg", "_clamped")
 _MAX_PANELS = 6
-
-
-def format_quantity(value: float, unit: str = "") -> str:
-    """``0.01, "s"`` -> ``"10 ms"``: an SI prefix for a simple unit, else ``%g unit``."""
-    v = float(value)
-    if not math.isfinite(v):
-        return f"{v:g} {unit}".rstrip()
-    simple = unit and unit not in ("1",) and not unit.startswith(("kg", "1/")) and "^" not in unit.split("/")[0]
-    if not simple:
-        return f"{v:.4g} {unit}".rstrip() if unit not in ("", "1") else f"{v:.4g}"
-    from matplotlib.ticker import EngFormatter
-    return EngFormatter(unit=unit, places=None, sep=" ")(v).replace("\u2212", "-")
 
 
 def run_title(result) -> str:

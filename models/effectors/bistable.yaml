@@ -1,17 +1,17 @@
-# The bi-stable end-effector (paper Section 3, Table V; NOTES.md). The gripper sits on a
+# The bi-stable end-effector (paper Section 3, Table V; conventions in docs/modelling.md). The gripper sits on a
 # slider held by a chevron spring, eq. (10)-(11), with x = C1 at the forward end-stop and
 # x = -C2 at the back end-stop. The spring's unbalanced perpendicular force presses the
 # slider on its guide (friction mu). Same coordinates and sensor as the hydraulic one.
 name: bistable
 doc: gripper on a slider held by a bi-stable chevron spring
 parameters:
-  C1: {value: 23.5 mm, positive: true, doc: neutral position to the forward end-stop}
-  C2: {value: 23.5 mm, positive: true, doc: neutral position to the back end-stop}
-  H: {value: 0.05 m, positive: true, doc: offset of the spring anchors from the guide (not in the paper)}
-  L0: {value: 62 mm, positive: true, doc: free length of the spring}
-  k_b: {value: 490 N/m, positive: true, doc: stiffness of the spring}
+  C1: {value: 23.5 mm, positive: true, typical: [5 mm, 100 mm], doc: neutral position to the forward end-stop}
+  C2: {value: 23.5 mm, positive: true, typical: [5 mm, 100 mm], doc: neutral position to the back end-stop}
+  H: {value: 0.05 m, positive: true, typical: [5 mm, 200 mm], doc: offset of the spring anchors from the guide (not in the paper)}
+  L0: {value: 62 mm, positive: true, typical: [10 mm, 300 mm], doc: free length of the spring}
+  k_b: {value: 490 N/m, positive: true, typical: [10 N/m, 100 kN/m], doc: stiffness of the spring}
   N: {value: 1, positive: true, doc: number of springs}
-  mu: {value: 0.12, nonnegative: true, doc: friction coefficient of the slider on its guide}
+  mu: {value: 0.12, nonnegative: true, typical: [0, 1], doc: friction coefficient of the slider on its guide}
   v_s: {value: 1 mm/s, positive: true, doc: velocity scale of the regularised friction sign}
   m_t: {value: 0.048 kg, positive: true, doc: mass of the slider and gripper}
   k_fe: {value: 1e6 N/m, doc: forward end-stop stiffness}

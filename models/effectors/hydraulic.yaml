@@ -1,4 +1,4 @@
-# The hydraulic end-effector (paper Section 2, Table IV; NOTES.md). The gripper sits on
+# The hydraulic end-effector (paper Section 2, Table IV; conventions in docs/modelling.md). The gripper sits on
 # the piston of the main cylinder, whose oil escapes through the orifice into the oil
 # side of an auxiliary cylinder; a floating piston separates it from a gas charge that
 # follows p V^k = p10 V_g0^k. Coordinates: the gripper's flange is at the robot flange's
@@ -8,11 +8,11 @@
 name: hydraulic
 doc: gripper on a hydraulic piston, orifice, gas-charged auxiliary cylinder
 parameters:
-  orifice_radius: {value: 8 mm, positive: true, doc: radius R_o of the orifice}
-  gas_preload: {value: 1000 Pa, positive: true, doc: gas pressure p10 at the forward end-stop}
-  V_g0: {value: 7.63e-5 m^3, positive: true, doc: gas volume at the forward end-stop}
-  R_p: {value: 20 mm, positive: true, doc: radius of the main cylinder}
-  L: {value: 23 mm, positive: true, doc: stroke between the end-stops}
+  orifice_radius: {value: 8 mm, positive: true, typical: [1 mm, 20 mm], doc: radius R_o of the orifice}
+  gas_preload: {value: 1000 Pa, positive: true, typical: [100 Pa, 1 MPa], doc: gas pressure p10 at the forward end-stop}
+  V_g0: {value: 7.63e-5 m^3, positive: true, typical: [1e-6 m^3, 1e-3 m^3], doc: gas volume at the forward end-stop}
+  R_p: {value: 20 mm, positive: true, typical: [5 mm, 100 mm], doc: radius of the main cylinder}
+  L: {value: 23 mm, positive: true, typical: [5 mm, 100 mm], doc: stroke between the end-stops}
   m_t: {value: 0.048 kg, positive: true, doc: mass of the piston and gripper}
   k_fe: {value: 1e6 N/m, doc: forward end-stop stiffness}
   c_fe: {value: 200 N.s/m, doc: forward end-stop damping}

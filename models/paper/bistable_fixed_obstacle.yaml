@@ -1,9 +1,9 @@
 # The paper's bistable end-effector on the compliant robot hits a fixed obstacle 0.2 m ahead (Tables II, VI, VII);
-# Figs. 10 and 12 of the paper. Parameters and conventions: shared/paper/NOTES.md.
+# Figs. 10 and 12 of the paper. Parameters and conventions: docs/modelling.md.
 name: bistable_fixed_obstacle
 doc: bistable end-effector, impact on a fixed obstacle
 parameters:
-  dead_time: {value: 70 ms, nonnegative: true, doc: reaction dead time DT}
+  dead_time: {value: 70 ms, nonnegative: true, typical: [0 ms, 200 ms], doc: reaction dead time DT}
 subsystems:
   robot: {file: ../robots/compliant_robot.yaml, parameters: {dead_time: dead_time, a_c: 1 m/s^2, d_c: 2 m/s^2, v_c: 0.25 m/s}}
   effector: {file: ../effectors/bistable.yaml, parameters: {k_fe: 2.25e6 N/m, c_fe: 235 N.s/m, k_be: 2.25e6 N/m^1.5, chi_be: 3.15e7 N.s/m^2.5}}
@@ -22,6 +22,7 @@ outputs:
   flange_velocity: {expr: robot.flange_velocity, unit: m/s}
   gripper_velocity: {expr: effector.gripper_velocity, unit: m/s}
   slider_x: {expr: effector.slider_x, unit: m, doc: slider position from the neutral position}
+  stroke: {expr: effector.stroke, unit: m, doc: push-back of the gripper from its forward end-stop}
   push_force_nonneg: {expr: "max(push_force, 0)", unit: N}
   pull_force_nonneg: {expr: "max(flange_force, 0)", unit: N}
 metrics:

@@ -1,9 +1,9 @@
 # The paper's bistable end-effector on the compliant robot hits a free 0.246 kg object 0.2 m ahead (Tables I, II, III);
-# Figs. 6 and 8 of the paper. Parameters and conventions: shared/paper/NOTES.md.
+# Figs. 6 and 8 of the paper. Parameters and conventions: docs/modelling.md.
 name: bistable_small_object
 doc: bistable end-effector, impact on a small object
 parameters:
-  dead_time: {value: 70 ms, nonnegative: true, doc: reaction dead time DT}
+  dead_time: {value: 70 ms, nonnegative: true, typical: [0 ms, 200 ms], doc: reaction dead time DT}
 subsystems:
   robot: {file: ../robots/compliant_robot.yaml, parameters: {dead_time: dead_time, a_c: 5 m/s^2, d_c: 9 m/s^2, v_c: 1 m/s}}
   effector: {file: ../effectors/bistable.yaml, parameters: {k_fe: 1e6 N/m, c_fe: 200 N.s/m, k_be: 1e6 N/m^1.5, chi_be: 3.5e6 N.s/m^2.5}}
@@ -23,6 +23,7 @@ outputs:
   gripper_velocity: {expr: effector.gripper_velocity, unit: m/s}
   object_velocity: {expr: object.v, unit: m/s}
   slider_x: {expr: effector.slider_x, unit: m, doc: slider position from the neutral position}
+  stroke: {expr: effector.stroke, unit: m, doc: push-back of the gripper from its forward end-stop}
   push_force_nonneg: {expr: "max(push_force, 0)", unit: N}
   pull_force_nonneg: {expr: "max(flange_force, 0)", unit: N}
 metrics:

@@ -1,11 +1,11 @@
 # The paper's hydraulic end-effector on the compliant robot hits a fixed obstacle 0.2 m ahead (Tables II, VI, VII);
-# Figs. 9 and 11 of the paper. Parameters and conventions: shared/paper/NOTES.md.
+# Figs. 9 and 11 of the paper. Parameters and conventions: docs/modelling.md.
 name: hydraulic_fixed_obstacle
 doc: hydraulic end-effector, impact on a fixed obstacle
 parameters:
-  dead_time: {value: 70 ms, nonnegative: true, doc: reaction dead time DT}
-  orifice_radius: {value: 8 mm, positive: true, doc: orifice radius R_o}
-  gas_preload: {value: 1000 Pa, positive: true, doc: gas pressure p10 at the forward end-stop}
+  dead_time: {value: 70 ms, nonnegative: true, typical: [0 ms, 200 ms], doc: reaction dead time DT}
+  orifice_radius: {value: 8 mm, positive: true, typical: [1 mm, 20 mm], doc: orifice radius R_o}
+  gas_preload: {value: 1000 Pa, positive: true, typical: [100 Pa, 1 MPa], doc: gas pressure p10 at the forward end-stop}
 subsystems:
   robot: {file: ../robots/compliant_robot.yaml, parameters: {dead_time: dead_time, a_c: 1 m/s^2, d_c: 2 m/s^2, v_c: 0.25 m/s}}
   effector: {file: ../effectors/hydraulic.yaml, parameters: {orifice_radius: orifice_radius, gas_preload: gas_preload, k_fe: 2.25e6 N/m, c_fe: 235 N.s/m, k_be: 2.25e6 N/m^1.5, chi_be: 3.15e7 N.s/m^2.5}}
@@ -24,6 +24,7 @@ outputs:
   flange_velocity: {expr: robot.flange_velocity, unit: m/s}
   gripper_velocity: {expr: effector.gripper_velocity, unit: m/s}
   gas_pressure: {expr: effector.gas_pressure, unit: Pa}
+  stroke: {expr: effector.stroke, unit: m, doc: push-back of the gripper from its forward end-stop}
   push_force_nonneg: {expr: "max(push_force, 0)", unit: N}
   pull_force_nonneg: {expr: "max(flange_force, 0)", unit: N}
 metrics:

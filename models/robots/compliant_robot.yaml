@@ -1,11 +1,11 @@
-# The 1-DOF compliant robot of the paper (Section 2, Tables I, II, VI; NOTES.md):
+# The 1-DOF compliant robot of the paper (Section 2, Tables I, II, VI; conventions in docs/modelling.md):
 # the control system imposes a trapezoidal position x_c(t) on a slider, connected to the
 # flange mass m_r by the lumped spring k_r and damper c_r in parallel. The drive cruises
 # until the trigger time + dead_time, then brakes at d_c to rest and holds.
 name: compliant_robot
 doc: Omron Adept Viper s650 in the approach direction, with its trapezoidal drive
 parameters:
-  dead_time: {value: 70 ms, nonnegative: true, doc: delay between the impact detection and braking}
+  dead_time: {value: 70 ms, nonnegative: true, typical: [0 ms, 200 ms], doc: delay between the impact detection and braking}
   a_c: {value: 5 m/s^2, positive: true, doc: acceleration of the commanded profile}
   d_c: {value: 9 m/s^2, positive: true, doc: deceleration after the dead time}
   v_c: {value: 1 m/s, positive: true, doc: cruise (impact) speed}
