@@ -12,6 +12,7 @@ from scipy.linalg import expm
 from scipy.optimize import brentq
 
 from cedecouple import ParameterError, System
+from cedecouple.errors import StartWarning
 from cedecouple.library import Fixed, HuntCrossleyContact, KelvinVoigtStop, Mass, Position
 
 RTOL, ATOL = 1e-10, 1e-12
@@ -115,7 +116,8 @@ def test_hunt_crossley_never_pulls():
     s.add("wall", Position(function=lambda t: -1e-3 + 1.0 * t))  # d = 1e-3 - t, d' = -1
     s.connect("mass.flange_b", "c.flange_a")
     s.connect("c.flange_b", "wall.flange")
-    r = s.compile().simulate(t_end=2e-3, n_out=201, rtol=RTOL, atol=ATOL)
+    with pytest.warns(StartWarning, match="starts with its bodies 1 mm inside"):  # on purpose here
+        r = s.compile().simulate(t_end=2e-3, n_out=201, rtol=RTOL, atol=ATOL)
     d = r["c.d"]
     unclamped = k * np.maximum(d, 0) ** 1.5 * (1 + lam * (r["mass.v"] - 1.0))
     assert np.any((d > 0) & (unclamped < 0))
