@@ -14,6 +14,11 @@ replays the plan symbolically, with the free parameters ``p`` as an MX symbol:
   derivative ``dt*/dp = -(dg/dp) / g_T`` is the implicit-function-theorem derivative
   of the event time: sensitivities pass through the event.
 
+* a transition's action (new modes, reset states) is applied to the symbolic state at
+  its time: x+ = h(t*, x-, p, e), and the next segment starts at t*, so the
+  sensitivities jump by dh/dx dx-/dp + dh/dp + (dh/dt + dh/dx f- - f+) dt*/dp, the
+  classical jump condition, without being written out.
+
 CasADi's algorithmic differentiation then runs through the integrators (their forward
 sensitivity equations) and through the event times. The graph is exact for the plan it
 came from; a parameter change that moves an event to another output interval needs a
@@ -26,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SimulationError
-from ..simulate.plan import CrossingStep, Plan, Segment, TimeRef, grid_index
+from ..simulate.plan import ActionStep, CrossingStep, Plan, Segment, TimeRef, grid_index
 from ..simulate.result import json_safe
 from .metric_kinds import metric_constants, metric_expression, metric_structure
 from .metrics import evaluate_metric, resolve_metrics
@@ -101,7 +106,7 @@ def _condition_fns(sim, settings, i):
         x0 = ca.MX.sym("x0", m.n_states)
         z0 = ca.MX.sym("z0", len(m.alg_names))
         P = ca.MX.sym("p", len(m.parameter_names))
-        E = ca.MX.sym("e", len(m.event_names))
+        E = ca.MX.sym("e", len(m.discrete_names))
         t0 = ca.MX.sym("t0")
         xb, zb = sim.bridge(x0, z0, ca.vertcat(P, E), t0, T, settings)
         g = m.f_cond(t0 + T, xb, zb, P, E)[i]
@@ -184,7 +189,23 @@ class _Replay:
         if slot is not None:
             self.E[slot] = t_cross
             self.events[slot] = (t_cross, self.x, self.z, self.e())
+        if st.crossing.action is not None:
+            self.act(st.crossing, t_cross)
         self.record(float(st.start.t) + float(st.duration), self.x, self.z)
+
+    def act(self, crossing, t) -> None:
+        """A transition's action on the symbolic state at time ``t`` (a number or the
+        crossing's time as an expression of P): the states after a reset are the reset
+        expressions of the states before it, so the sensitivities jump with them; the
+        next segment starts at ``t``, which adds the change of the rate times dt/dp."""
+        x_new, e_new = self.model.f_actions[crossing.action](t, self.x, self.z, self.P, self.e())
+        self.x = x_new
+        self.E = ca.vertsplit(e_new)
+
+    def action(self, st: ActionStep) -> None:
+        """A transition that held where it became watched: its action, where it stands."""
+        self.act(st.crossing, self.time(st.at))
+        self.record(float(st.at.t), self.x, self.z)
 
 
 def build_graph(model, plan) -> Graph:
@@ -202,6 +223,8 @@ def build_graph(model, plan) -> Graph:
     for step_no, step in enumerate(plan.steps):
         if isinstance(step, Segment):
             replay.segment(step)
+        elif isinstance(step, ActionStep):
+            replay.action(step)
         else:
             replay.crossing(step_no, step)
     out_pos = np.flatnonzero(plan.is_out)

@@ -9,7 +9,7 @@ is built from these expressions.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 
@@ -20,6 +20,7 @@ from .conditions import Crossing, collect_crossings
 from ..errors import ModelError
 from .flatten import FlatModel
 from .knowns import Knowns
+from .modes import action_expressions
 from .sxvectors import _foreign, _split, _vcat
 from .wellposed import StructuralState
 
@@ -41,7 +42,8 @@ class ModelExpressions:
     outputs: ca.SX
     """Their values (n_out x 1)."""
     conditions: ca.SX
-    """Zero-crossing functions, in this order: events, invariants, switches (n_c x 1)."""
+    """Zero-crossing functions, in this order: events, invariants, switches, transitions
+    (n_c x 1)."""
     crossings: list[Crossing]
     """One named record per condition (:mod:`~cedecouple.compiler.conditions`)."""
     time_events: ca.SX
@@ -52,6 +54,8 @@ class ModelExpressions:
     """Start guess of the algebraic states, of p only (n_z x 1)."""
     start_checks: list[tuple[str, str, str | None, ca.SX]]
     """Merged states: (state, representative, its start parameter, mismatch of p)."""
+    actions: list = field(default_factory=list)
+    """Each transition's action: (x after, e after) (:mod:`~cedecouple.compiler.modes`)."""
 
 
 def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
@@ -65,8 +69,14 @@ def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
     def in_model_inputs(vec):
         return ca.substitute(knowns.in_free_parameters(vec), st.variables.vector, values)
 
+    mode_names = [md.name for md in knowns.modes]
+    variable_names = variable_names + mode_names
+    variable_values = ca.vertcat(variable_values, *[md.symbol for md in knowns.modes])
     output_names, outputs = _outputs(fm, knowns, st.variables.vector, values)
     crossings, conditions = _conditions(fm, knowns, in_model_inputs)
+    mode_slots = {name: len(knowns.events) + k for k, name in enumerate(mode_names)}
+    actions = action_expressions(fm.transitions, [st.variables.names[u] for u in st.states],
+                                 st.state_vector, knowns.event_times, mode_slots, in_model_inputs)
     time_events = _time_events(fm, knowns, st, solved, in_model_inputs)
     x0 = knowns.in_free_parameters(_start_vector([st.variables.variables[u].start for u in st.states]))
     z0 = knowns.in_free_parameters(_start_vector(solved.algebraic_start))
@@ -78,8 +88,11 @@ def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
                 [knowns.parameters, knowns.event_times])
     _check_free("start value of", [st.variables.names[u] for u in st.states], x0, [knowns.parameters])
     _check_free("start value of", [str(unk.symbols[k]) for k in solved.algebraic], z0, [knowns.parameters])
+    for k, (x_new, e_new) in enumerate(actions):
+        both = ca.vertcat(x_new, e_new)
+        _check_free("action of", [fm.transitions[k].name] * both.numel(), both, args)
     return ModelExpressions(ode, variable_names, variable_values, output_names, outputs, conditions,
-                            crossings, time_events, x0, z0, start_checks)
+                            crossings, time_events, x0, z0, start_checks, actions)
 
 
 def build_model(model_class, fm: FlatModel, knowns: Knowns, st: StructuralState,
@@ -103,6 +116,7 @@ def build_model(model_class, fm: FlatModel, knowns: Knowns, st: StructuralState,
         promoted=[names[u] for u in st.promoted],
         crossings=ex.crossings,
         start_checks=ex.start_checks,
+        modes=knowns.modes, actions=ex.actions,
     )
 
 
@@ -202,7 +216,9 @@ def _outputs(fm: FlatModel, knowns: Knowns, V: ca.SX, values: ca.SX) -> tuple[li
 
 def _conditions(fm: FlatModel, knowns: Knowns, in_model_inputs) -> tuple[list[Crossing], ca.SX]:
     """Zero-crossing functions, one named Crossing each: events, invariants, switches."""
-    crossings, cond = collect_crossings(knowns.events, fm.invariants, fm.switches)
+    slots = {md.name: len(knowns.events) + k for k, md in enumerate(knowns.modes)}
+    crossings, cond = collect_crossings(knowns.events, fm.invariants, fm.switches,
+                                        fm.transitions, slots)
     cond_v = in_model_inputs(_vcat(cond)) if cond else ca.SX(0, 1)
     return crossings, cond_v
 
@@ -255,6 +271,7 @@ def _name_table(fm: FlatModel, knowns: Knowns) -> dict:
     table = {n: v.symbol for n, v in fm.variables.items()}
     table.update({n: p.symbol for n, p in fm.parameters.items()})
     table.update({e.name: e.symbol for e in knowns.events})
+    table.update({md.name: md.symbol for md in knowns.modes})
     # names through exposed ports: robot.flange.f for robot.mass.flange_b.f
     for alias, leaf in fm.port_aliases.items():
         for var, sym in fm.port_symbols[leaf].items():

@@ -1,9 +1,10 @@
 """Stage 5 output: the compiled model with a fixed, named layout (no simulation yet).
 
 A :class:`Model` holds CasADi functions of ``(t, x, z, p, e)``: time [s], differential
-states, algebraic states (nonlinear loops), free parameters, and event times (``1e30``
-until the event fires). Parameters are symbolic inputs, so a new parameter value never
-recompiles anything.
+states, algebraic states (nonlinear loops), free parameters, and discrete variables:
+event times (``1e30`` until the event fires), then modes (changed only by
+transitions). Parameters are symbolic inputs, so a new parameter value never recompiles
+anything.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ class CompiledModel:
     :class:`cedecouple.Model` adds simulation and analysis on top.
 
     Layout: ``state_names`` (x), ``alg_names`` (z), ``parameter_names`` (p, the free
-    parameters with their defaults in ``defaults``), ``event_names`` (e),
+    parameters with their defaults in ``defaults``), ``discrete_names`` (e: the
+    ``event_names``, then the ``mode_names``),
     ``var_names`` (every flattened variable, available in results), and ``crossings``
     (one :class:`~cedecouple.compiler.conditions.Crossing` per row of ``f_cond``).
     """
@@ -34,7 +36,7 @@ class CompiledModel:
     def __init__(self, *, name, fm, t, X, Z, P, E, ode, alg, state_names, alg_names,
                  var_names, var_exprs, out_names, out_exprs, conditions, time_events, x0, z0,
                  free_params, dep_params, dep_exprs, events, jit=False, merged=(), promoted=(),
-                 crossings=(), start_checks=()):
+                 crossings=(), start_checks=(), modes=(), actions=()):
         self.name = name
         self.flat = fm
         self.t, self.X, self.Z, self.P, self.E = t, X, Z, P, E
@@ -45,6 +47,9 @@ class CompiledModel:
         self.out_names = list(out_names)
         self.event_names = [e.name for e in events]
         self.event_directions = [e.direction for e in events]
+        #: the discrete modes, after the event times in e (start values in mode_starts)
+        self.mode_names = [md.name for md in modes]
+        self.mode_starts = [float(md.start) for md in modes]
         self.parameter_names = [p.name for p in free_params]
         self.defaults = {p.name: p.value for p in free_params}
         self.free_params = {p.name: p for p in free_params}
@@ -62,6 +67,9 @@ class CompiledModel:
         self.f_vars = ca.Function("variables", args, [var_exprs], names, ["v"])
         self.f_out = ca.Function("outputs", args, [out_exprs], names, ["y"])
         self.f_cond = ca.Function("conditions", args, [conditions], names, ["g"])
+        #: each transition's action (Crossing.action): (t, x, z, p, e) -> (x after, e after)
+        self.f_actions = [ca.Function(f"action_{k}", args, [xa, ea], names, ["x_after", "e_after"])
+                          for k, (xa, ea) in enumerate(actions)]
         self.f_time_events = ca.Function("time_events", [P, E], [time_events], ["p", "e"], ["te"])
         self.f_x0 = ca.Function("x0", [P], [x0], ["p"], ["x0"])
         self.f_z0 = ca.Function("z0", [P], [z0], ["p"], ["z0"])
@@ -177,8 +185,14 @@ class CompiledModel:
         z = np.zeros(len(self.alg_names)) if z is None else z
         return np.asarray(self.f_ode(t, x, z, p, e)).ravel()
 
+    @property
+    def discrete_names(self) -> list[str]:
+        """The rows of the discrete vector e: the event times, then the modes."""
+        return self.event_names + self.mode_names
+
     def no_events(self) -> np.ndarray:
-        return np.full(len(self.event_names), Event.NOT_FIRED)
+        """The discrete vector e at the start: no event fired, every mode at its start."""
+        return np.concatenate([np.full(len(self.event_names), Event.NOT_FIRED), self.mode_starts])
 
     def warn_start_mismatch(self, pvec) -> None:
         """Warn when a state merged into another (rigidly joined masses) was given a start

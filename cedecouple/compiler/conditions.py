@@ -2,8 +2,9 @@
 
 Components declare three kinds of conditions (:class:`CrossingKind`): state events
 (:class:`~cedecouple.core.component.Event`, fire once, their time enters the equations),
-invariants (quantities that must stay positive) and switches (surfaces where the
-equations are discontinuous). The compiler joins their expressions into one conditions
+invariants (quantities that must stay positive), switches (surfaces where the
+equations are discontinuous) and transitions (located changes of modes and resets of
+states, :class:`~cedecouple.core.component.Transition`). The compiler joins their expressions into one conditions
 vector (``CompiledModel.f_cond``); :func:`collect_crossings` names every row of it with a
 :class:`Crossing`, so that the simulator and the sensitivity replay never count offsets.
 """
@@ -15,6 +16,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from ..core.component import Event
+
 __all__ = ["Crossing", "CrossingKind", "collect_crossings"]
 
 
@@ -24,6 +27,7 @@ class CrossingKind(str, enum.Enum):
     EVENT = "event"          #: fires once; its time becomes an entry of the event-time vector e
     INVARIANT = "invariant"  #: must stay > 0; reaching zero stops the run with a SimulationError
     SWITCH = "switch"        #: the equations jump there; the integration restarts on it
+    TRANSITION = "transition"  #: watched while its guard holds; its action sets modes, resets states
 
 
 @dataclass(frozen=True)
@@ -35,7 +39,9 @@ class Crossing:
     ``"owner: message"``); ``owner``: the component's path; ``direction``: +1 when it
     counts only upward crossings (g from < 0 to >= 0), -1 only downward (g from > 0 to
     <= 0; every invariant), 0 both; ``message``: the event's doc or the invariant's
-    message; ``event_slot``: for an event, its position in the event-time vector e.
+    message; ``event_slot``: for an event, its position in the event-time vector e;
+    ``guard``: for a transition, the (slot of e, value) pairs that must all hold for it
+    to be watched; ``action``: for a transition, its row in ``CompiledModel.f_actions``.
     """
 
     index: int
@@ -45,6 +51,19 @@ class Crossing:
     direction: int
     message: str = ""
     event_slot: int | None = None
+    guard: tuple = ()
+    action: int | None = None
+
+    def watched(self, e) -> bool:
+        """Is it watched with discrete variables ``e``? An event until it has fired, a
+        transition while its guard holds, every invariant and switch."""
+        if self.event_slot is not None:
+            return bool(e[self.event_slot] >= Event.NOT_FIRED)
+        return all(e[slot] == value for slot, value in self.guard)
+
+    def holds(self, g) -> bool:
+        """Is the condition strictly on its far side (``direction * g > 0``)?"""
+        return bool(self.direction * g > 0)
 
     def crossed(self, g0, g1):
         """Did the condition cross from ``g0`` to ``g1`` in this crossing's direction?
@@ -57,20 +76,24 @@ class Crossing:
         return bool(self.crossed(g0, g1)) and g1 != 0.0
 
 
-def collect_crossings(events, invariants, switches) -> tuple[list[Crossing], list[ca.SX]]:
+def collect_crossings(events, invariants, switches, transitions=(),
+                      mode_slots=None) -> tuple[list[Crossing], list[ca.SX]]:
     """The crossings and their condition expressions, in the order of the conditions
     vector: the events (in the order of the event-time vector), then the invariants,
-    then the switches.
+    then the switches, then the transitions (their actions numbered in that order).
 
     events: the flat events (``name``, ``owner``, ``direction``, ``doc``, ``condition``);
     invariants: ``(owner, message, expression)``; switches: ``(name, expression,
-    direction)`` as :class:`~cedecouple.compiler.flatten.FlatModel` holds them.
+    direction)``; transitions: :class:`~cedecouple.compiler.modes.FlatTransition`, as
+    :class:`~cedecouple.compiler.flatten.FlatModel` holds them; ``mode_slots``: flat
+    mode name -> its slot in e.
     """
     crossings: list[Crossing] = []
     exprs: list[ca.SX] = []
 
-    def add(name, owner, kind, direction, message, expr, slot=None):
-        crossings.append(Crossing(len(crossings), name, owner, kind, int(direction), message, slot))
+    def add(name, owner, kind, direction, message, expr, slot=None, guard=(), action=None):
+        crossings.append(Crossing(len(crossings), name, owner, kind, int(direction), message,
+                                  slot, guard, action))
         exprs.append(ca.SX(expr))
 
     for slot, ev in enumerate(events):
@@ -79,4 +102,8 @@ def collect_crossings(events, invariants, switches) -> tuple[list[Crossing], lis
         add(f"{owner}: {message}", owner, CrossingKind.INVARIANT, -1, message, expr)
     for name, expr, direction in switches:
         add(name, name.rpartition(".")[0], CrossingKind.SWITCH, direction, "", expr)
+    for k, tr in enumerate(transitions):
+        guard = tuple((mode_slots[m], v) for m, v in tr.guard.items())
+        add(tr.name, tr.owner, CrossingKind.TRANSITION, tr.direction, tr.doc, tr.condition,
+            guard=guard, action=k)
     return crossings, exprs

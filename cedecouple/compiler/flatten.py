@@ -3,7 +3,7 @@
 The result, a :class:`FlatModel`, is plain data: parameters, variables (states and
 algebraic unknowns, port variables included), residual equations labelled with the
 component that wrote them, connection equations (across equal, through sum to zero,
-unconnected through zero), state events and time events.
+unconnected through zero), state events, time events, modes and transitions.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from ..core.component import Component, Parameter, PortScope, Scope
 from ..errors import ModelError, ParameterError, PortConnectionError, suggest
 from ..core.system import System
 from .labels import check_labels, generated_label
+from .modes import FlatMode, FlatTransition, declare_modes, flat_transitions
 
 __all__ = ["FlatParameter", "FlatVariable", "FlatEquation", "FlatEvent", "FlatModel", "flatten"]
 
@@ -97,6 +98,8 @@ class FlatModel:
     invariants: list[tuple[str, str, ca.SX]] = field(default_factory=list)
     port_aliases: dict[str, str] = field(default_factory=dict)  # exposed port -> leaf port
     switches: list[tuple[str, ca.SX, int]] = field(default_factory=list)
+    modes: dict[str, FlatMode] = field(default_factory=dict)
+    transitions: list[FlatTransition] = field(default_factory=list)
     leaves: dict[str, Component] = field(default_factory=dict)
     port_symbols: dict[str, dict[str, ca.SX]] = field(default_factory=dict)
     port_decls: dict[str, Any] = field(default_factory=dict)
@@ -288,19 +291,10 @@ def _instantiate(comp: Component, path: str, overrides: dict[str, Any], local: d
         symbols[ename] = sym
         fm.events[f"{path}.{ename}"] = FlatEvent(f"{path}.{ename}", sym, ca.SX(0), edecl.direction,
                                                  path, edecl.doc)
+    declare_modes(comp, path, symbols, fm.modes)
     scope = Scope(path, symbols, ders, fm.time, dict(comp.option_values))
     _add_equations(comp, path, scope, symbols, ders, fm)
-    conds = comp.conditions(scope)
-    for ename in cls._events:
-        if ename not in conds:
-            raise ModelError(f"{cls.__name__} '{path}': event '{ename}' has no condition")
-        fm.events[f"{path}.{ename}"].condition = ca.SX(conds[ename])
-    for sname, (expr, direction) in comp.switches(scope).items():
-        fm.switches.append((f"{path}.{sname}", ca.SX(expr), int(direction)))
-    for message, expr in comp.invariants(scope).items():
-        fm.invariants.append((path, message, ca.SX(expr)))
-    for k, te in enumerate(comp.time_events(scope)):
-        fm.time_events.append((f"{path}#{k}", ca.SX(te)))
+    _crossings_of(comp, path, scope, fm)
 
 
 def _add_equations(comp: Component, path: str, scope: Scope, symbols: dict, ders: dict,
@@ -319,6 +313,23 @@ def _add_equations(comp: Component, path: str, scope: Scope, symbols: dict, ders
         else:
             fm.equations.append(FlatEquation(res, path, generated_label(res, path) if label is None
                                              else str(label)))
+
+
+def _crossings_of(comp: Component, path: str, scope: Scope, fm: FlatModel) -> None:
+    """The component's event conditions, switches, invariants, time events, transitions."""
+    cls = type(comp)
+    conds = comp.conditions(scope)
+    for ename in cls._events:
+        if ename not in conds:
+            raise ModelError(f"{cls.__name__} '{path}': event '{ename}' has no condition")
+        fm.events[f"{path}.{ename}"].condition = ca.SX(conds[ename])
+    for sname, (expr, direction) in comp.switches(scope).items():
+        fm.switches.append((f"{path}.{sname}", ca.SX(expr), int(direction)))
+    for message, expr in comp.invariants(scope).items():
+        fm.invariants.append((path, message, ca.SX(expr)))
+    for k, te in enumerate(comp.time_events(scope)):
+        fm.time_events.append((f"{path}#{k}", ca.SX(te)))
+    fm.transitions.extend(flat_transitions(comp, path, scope))
 
 
 def _expand_connections(fm: FlatModel, connections: list[tuple[str, str]]) -> None:

@@ -1,6 +1,7 @@
 """Stage 1: the knowns of a flat model, and identities decided by sampling them.
 
-The knowns are the free parameters, the event times and the time. Bound parameters are
+The knowns are the free parameters, the discrete variables (event times, modes) and the
+time. Bound parameters are
 resolved into expressions of the free ones (:func:`resolve_knowns` gives a
 :class:`Knowns` record). Whether an expression of the knowns vanishes for all values is
 decided on random samples by :class:`Identities` (one seeded generator for the whole
@@ -9,7 +10,7 @@ compilation, so a model always compiles the same way).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -40,8 +41,11 @@ class Knowns:
     events: list[FlatEvent]
     """The once-firing state events, in the order of ``event_times``."""
     event_times: ca.SX
-    """Symbols of the event times [s] (n_e x 1): the input ``e`` of the model
-    (``Event.NOT_FIRED`` until the event fires)."""
+    """Symbols of the discrete variables (n_e x 1), the input ``e`` of the model: the
+    event times [s] (``Event.NOT_FIRED`` until the event fires), then the modes."""
+    modes: list = field(default_factory=list)
+    """The discrete modes (:class:`~cedecouple.compiler.modes.FlatMode`), after the
+    events in ``event_times``."""
 
     @property
     def symbols(self) -> ca.SX:
@@ -87,7 +91,9 @@ def resolve_knowns(fm: FlatModel) -> Knowns:
         time=fm.time, free_parameters=free, parameters=_vcat([p.symbol for p in free]),
         bound_parameters=bound, bound_symbols=_vcat(bound_syms),
         bound_values=ca.densify(_vcat(bound_exprs)),
-        events=events, event_times=_vcat([e.symbol for e in events]))
+        events=events, event_times=_vcat([e.symbol for e in events]
+                                         + [md.symbol for md in fm.modes.values()]),
+        modes=list(fm.modes.values()))
 
 
 class Identities:

@@ -37,6 +37,8 @@ __all__ = [
     "Variable",
     "State",
     "Event",
+    "Mode",
+    "Transition",
     "Component",
     "Scope",
     "PortScope",
@@ -173,6 +175,55 @@ class Event:
         self.name = name
 
 
+class Mode:
+    """A discrete variable (a friction state, a gear): piecewise constant in time.
+
+    It changes only when one of the component's :class:`Transition` s fires; between
+    crossings it is an input of the equations, like an event time, so equations written
+    with ``if_else`` on it keep one fixed structure in every mode. ``start`` is its value
+    at t = 0 before the transitions that already hold there have fired.
+    """
+
+    def __init__(self, start: float = 0.0, doc: str = ""):
+        if isinstance(start, bool) or not isinstance(start, (int, float)):
+            raise ModelError(f"Mode start must be a number, got {start!r}")
+        self.start = float(start)
+        self.doc = doc
+        self.name = ""
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+
+class Transition:
+    """A located change of discrete variables and a reset of states (``reinit``).
+
+    Fires when ``condition`` crosses zero in ``direction`` (+1: from < 0 to >= 0, -1:
+    from > 0 to <= 0), but only while every mode in ``when`` (mode name -> value) has
+    that value. Firing sets the modes in ``set`` (mode name -> expression) and the
+    states in ``reset`` (state name -> expression); the expressions are evaluated just
+    before the transition (states, variables, parameters, time). A transition that
+    holds already (``direction * condition > 0``) when it becomes watched, because
+    another one changed a mode at that instant or at t = 0, fires at once (event
+    iteration); more than :data:`MAX_CASCADE` at one instant is an error (chattering).
+    """
+
+    MAX_CASCADE = 20
+
+    def __init__(self, condition, direction: int = 1, *, when: dict | None = None,
+                 set: dict | None = None, reset: dict | None = None, doc: str = ""):
+        if direction not in (-1, 1):
+            raise ModelError(f"Transition direction must be -1 or +1, got {direction!r}")
+        if not set and not reset:
+            raise ModelError("a Transition must set a mode or reset a state")
+        self.condition = condition
+        self.direction = direction
+        self.when = dict(when or {})
+        self.set = dict(set or {})
+        self.reset = dict(reset or {})
+        self.doc = doc
+
+
 class PortScope:
     """The symbols of one port of an instance: attribute access by variable name."""
 
@@ -231,7 +282,7 @@ class Component:
     """Base class of every leaf component.
 
     Subclasses declare :class:`Parameter`, :class:`Option`, :class:`Variable`,
-    :class:`State`, :class:`Event` and :class:`~cedecouple.core.ports.Port` class attributes and
+    :class:`State`, :class:`Event`, :class:`Mode` and :class:`~cedecouple.core.ports.Port` class attributes and
     implement :meth:`equations`. Instantiate with parameter values and options as keywords:
     numbers (SI), or CasADi expressions of the enclosing system's parameters.
     """
@@ -243,6 +294,7 @@ class Component:
         cls._variables = {k: v for k, v in _collect(cls, Variable).items()}
         cls._ports = _collect(cls, Port)
         cls._events = _collect(cls, Event)
+        cls._modes = _collect(cls, Mode)
 
     def __init__(self, **values):
         self.values: dict[str, Any] = {}
@@ -286,6 +338,11 @@ class Component:
         """Surfaces where the equations are discontinuous (a force that jumps at first
         touch): name -> (zero-crossing SX, direction +1/-1/0). The simulator restarts the
         integration exactly there and the sensitivities include the jump they cause."""
+        return {}
+
+    def transitions(self, x: Scope) -> dict[str, Transition]:
+        """The component's :class:`Transition` s (name -> Transition): mode changes and
+        state resets at located crossings."""
         return {}
 
     def check_parameters(self, values: dict[str, float], path: str) -> None:

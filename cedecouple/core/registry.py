@@ -159,6 +159,10 @@ def markdown(types: dict[str, type] | None = None, heading: str = "###") -> str:
             lines.append("Events: " + "; ".join(f"`{n}` {_cell(e.doc)}".rstrip()
                                                  for n, e in cls._events.items()) + ".")
             lines.append("")
+        if cls._modes:
+            lines.append("Modes: " + "; ".join(f"`{n}` (start {md.start:g}) {_cell(md.doc)}".rstrip()
+                                                for n, md in cls._modes.items()) + ".")
+            lines.append("")
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -182,5 +186,7 @@ def text_reference(types: dict[str, type] | None = None) -> str:
                          + (f"  {v.doc}" if v.doc else ""))
         for n, e in cls._events.items():
             lines.append(f"  event  {n}" + (f"  {e.doc}" if e.doc else ""))
+        for n, md in cls._modes.items():
+            lines.append(f"  mode   {n} = {md.start:g}" + (f"  {md.doc}" if md.doc else ""))
         blocks.append("\n".join(lines))
     return "\n\n".join(blocks) + "\n"

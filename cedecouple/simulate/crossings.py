@@ -18,8 +18,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..compiler.conditions import Crossing, CrossingKind
-from ..core.component import Event
+from ..compiler.conditions import Crossing
 
 __all__ = ["Located", "active_crossings", "first_crossing", "locate_crossing"]
 
@@ -42,10 +41,9 @@ class Located:
 
 
 def active_crossings(crossings: list[Crossing], e: np.ndarray) -> list[Crossing]:
-    """The crossings still watched with event times ``e``: the events not yet fired,
-    every invariant and switch."""
-    return [c for c in crossings
-            if c.kind is not CrossingKind.EVENT or e[c.event_slot] >= Event.NOT_FIRED]
+    """The crossings still watched with discrete variables ``e``: the events not yet
+    fired, the transitions whose guard holds, every invariant and switch."""
+    return [c for c in crossings if c.watched(e)]
 
 
 def first_crossing(active: list[Crossing], g_start: np.ndarray, G: np.ndarray) -> int | None:

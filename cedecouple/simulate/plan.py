@@ -18,7 +18,7 @@ import numpy as np
 
 from ..compiler.conditions import Crossing
 
-__all__ = ["TimeRef", "Segment", "CrossingStep", "Plan", "IntegratorSettings", "Trajectory",
+__all__ = ["TimeRef", "Segment", "CrossingStep", "ActionStep", "Plan", "IntegratorSettings", "Trajectory",
            "grid_index"]
 
 #: two times closer than this [s] are the same detection point
@@ -114,6 +114,23 @@ class CrossingStep:
                 grid_index(grid, float(self.start.t) + float(self.duration)))
 
 
+@dataclass(frozen=True, eq=False)
+class ActionStep:
+    """A transition fired without being located: it held already when it became
+    watched at time ``at`` (at t = 0, or right after another transition changed a mode
+    there). Its action is applied to the states ``x0``, ``z0`` and discrete variables
+    ``e0`` it found."""
+
+    crossing: Crossing
+    at: TimeRef
+    x0: np.ndarray
+    z0: np.ndarray
+    e0: np.ndarray
+
+    def key(self) -> tuple:
+        return ("action", self.crossing.index, self.at.key())
+
+
 @dataclass(frozen=True)
 class IntegratorSettings:
     """What the CasADi integrators are built with (hashable: a cache key)."""
@@ -169,7 +186,7 @@ class Trajectory:
 class Plan:
     """What one run integrated, for its differentiable replay.
 
-    ``steps``: :class:`Segment` and :class:`CrossingStep` in order; ``det``: the
+    ``steps``: :class:`Segment`, :class:`CrossingStep` and :class:`ActionStep` in order; ``det``: the
     detection grid [s] (the output grid refined to ``event_dt``); ``is_out``: which
     detection points are output samples; ``p``: the free parameter values;
     ``settings``: the integrators' :class:`IntegratorSettings`; ``XS``, ``ZS``, ``ES``:
@@ -200,5 +217,5 @@ class Plan:
         are replayed by the same graph (``cedecouple.analysis.sensitivity`` caches it)."""
         sig = [self.settings, hash((self.det.tobytes(), self.is_out.tobytes()))]
         for st in self.steps:
-            sig.append(st.key() if isinstance(st, Segment) else st.key(self.det))
+            sig.append(st.key(self.det) if isinstance(st, CrossingStep) else st.key())
         return tuple(sig)

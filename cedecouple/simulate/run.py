@@ -3,8 +3,8 @@
 :class:`Run` integrates from one :class:`~cedecouple.simulate.plan.TimeRef` to the next
 with the public steps of :class:`~cedecouple.simulate.simulator.Simulator`: advance over
 a segment up to the next time event, look for a crossing on the segment's detection
-points, locate it, apply it (an event fires, a switch restarts, an invariant stops the
-run). Each step is recorded in the run's :class:`~cedecouple.simulate.plan.Plan`. A Run
+points, locate it, apply it (an event fires, a switch restarts, a transition changes modes
+and resets states, an invariant stops the run). Each step is recorded in the run's :class:`~cedecouple.simulate.plan.Plan`. A Run
 is used by one thread; nothing of it is kept on the shared simulator.
 """
 
@@ -16,17 +16,17 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..compiler.conditions import CrossingKind
-from ..core.component import Event
+from ..core.component import Event, Transition
 from ..errors import ParameterError, SimulationError
 from .crossings import Located, active_crossings, first_crossing
-from .plan import CrossingStep, Plan, Segment, TimeRef, Trajectory
+from .plan import ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory
 from .result import Result
 
 __all__ = ["Run", "output_grid", "detection_grid", "run_static", "count_integration"]
 
 #: solver statistics summed over a run's integrator calls, then the run's own counts
 STAT_KEYS = ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "nncfails")
-_RUN_STATS = ("segments", "integrator_calls", "root_findings", "switches")
+_RUN_STATS = ("segments", "integrator_calls", "root_findings", "switches", "transitions")
 
 
 def count_integration(F, stats: dict) -> None:
@@ -90,12 +90,13 @@ class Run:
             raise SimulationError(f"initial state of '{m.name}' is not finite: "
                                   + ", ".join(f"{n}={v}" for n, v in zip(m.state_names, self.x)))
         self.traj = Trajectory(det, m.n_states, len(m.alg_names), len(self.e))
-        self.traj.X[0], self.traj.Z[0], self.traj.E[0] = self.x, self.z, self.e
-        self.traj.filled[0] = True
         self.stats = {k: 0 for k in (*STAT_KEYS, *_RUN_STATS)}
         self.steps: list = []
         self.event_values: dict[str, dict] = {}
         self.now = TimeRef.fixed(det[0])
+        self.cascade(watched_before=set())  # the transitions that hold at the start
+        self.traj.X[0], self.traj.Z[0], self.traj.E[0] = self.x, self.z, self.e
+        self.traj.filled[0] = True
 
     # -- the loop -------------------------------------------------------------------------
     def integrate(self) -> None:
@@ -196,9 +197,52 @@ class Run:
             self.e[c.event_slot] = located.time
             self.event_values[c.name] = self.sim.evaluate(
                 np.array([located.time]), self.x[None, :], self.z[None, :], self.p, self.e[None, :])
+        elif c.kind is CrossingKind.TRANSITION:
+            before = self.watched_transitions()
+            self.act(c)
+            self.cascade(before)
         else:
             self.stats["switches"] += 1
         self.traj.store(located.time, self.x, self.z, self.e)
+
+    # -- transitions ----------------------------------------------------------------------
+    def watched_transitions(self) -> set[int]:
+        """Indices of the transitions watched with the current discrete variables."""
+        return {c.index for c in self.model.crossings
+                if c.kind is CrossingKind.TRANSITION and c.watched(self.e)}
+
+    def act(self, c) -> None:
+        """Apply transition ``c``'s action to the current state: new modes, reset states,
+        algebraic states made consistent again."""
+        xn, en = self.model.f_actions[c.action](self.now.t, self.x, self.z, self.p, self.e)
+        self.x, self.e = np.asarray(xn, dtype=float).ravel(), np.asarray(en, dtype=float).ravel()
+        self.z = self.sim.consistent_z(self.now.t, self.x, self.z, self.p, self.e)
+        self.stats["transitions"] += 1
+
+    def cascade(self, watched_before: set[int]) -> None:
+        """Event iteration at the current instant: fire, one at a time and in order, the
+        transitions that have just become watched and hold already (each recorded as an
+        :class:`~cedecouple.simulate.plan.ActionStep`), until none does."""
+        fired: list[str] = []
+        watched = self.watched_transitions()
+        pending = watched - watched_before
+        while pending:
+            g = self.sim.conditions(self.now.t, self.x, self.z, self.p, self.e)
+            c = next((c for c in self.model.crossings
+                      if c.index in pending and c.holds(g[c.index])), None)
+            if c is None:
+                return
+            fired.append(c.name)
+            if len(fired) > Transition.MAX_CASCADE:
+                raise SimulationError(
+                    f"'{self.model.name}': transitions chatter at t = {self.now.t:.9g} s "
+                    f"({', '.join(fired[-6:])}, ...): more than {Transition.MAX_CASCADE} at "
+                    "one instant; check their guards and hysteresis")
+            self.steps.append(ActionStep(c, self.now, self.x.copy(), self.z.copy(), self.e.copy()))
+            self.act(c)
+            now_watched = self.watched_transitions()
+            pending = ((pending - {c.index}) & now_watched) | (now_watched - watched)
+            watched = now_watched
 
     # -- the result -----------------------------------------------------------------------
     def result(self, wall: float) -> Result:

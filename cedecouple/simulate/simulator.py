@@ -288,7 +288,7 @@ class Simulator:
         """(z, [t; x; p; e]) -> (algebraic residual, its Jacobian in z)."""
         m = self.model
         zs = ca.SX.sym("z", nz)
-        args = ca.SX.sym("a", 1 + m.n_states + len(m.parameter_names) + len(m.event_names))
+        args = ca.SX.sym("a", 1 + m.n_states + len(m.parameter_names) + len(m.discrete_names))
         t_, x_ = args[0], args[1:1 + m.n_states]
         p_ = args[1 + m.n_states:1 + m.n_states + len(m.parameter_names)]
         e_ = args[1 + m.n_states + len(m.parameter_names):]
