@@ -113,6 +113,11 @@ def layout_of(model, params: dict | None = None) -> FmuLayout:
             f"model '{model.name}' has algebraic states ({', '.join(model.alg_names[:5])}): "
             "a nonlinear loop the compiler could not solve explicitly. FMU export supports "
             "ODE models only; the paper models have none")
+    if getattr(model, "mode_names", None):
+        raise ExportError(
+            f"model '{model.name}' has discrete modes ({', '.join(model.mode_names[:5])}) "
+            "changed by transitions (stick-slip friction, hard stops): the FMU export does "
+            "not carry transitions and their resets yet")
     p = model.parameter_vector(params)
     states, inputs = list(model.state_names), set(getattr(model, "input_names", []))
     value_names = [n for n in model.var_names if n not in set(states)] + list(model.out_names)
