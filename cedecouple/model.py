@@ -34,9 +34,9 @@ class Model(CompiledModel):
     a thread-pool :meth:`sweep`) from several threads at once, with results bitwise equal
     to the same runs made one after the other. Each run keeps its state to itself; the
     CasADi integrators, which cannot be called from two threads at once, are built once
-    per thread (the first run in a new thread pays for building them, ~20-50 ms for the
-    paper models). CasADi holds Python's global interpreter lock for part of each run,
-    so threads overlap only partly; processes (``sweep(backend="process")``) scale better.
+    per thread (the first run in a new thread costs about 2-3 warm runs of a paper model).
+    Threads overlap little (most of a run holds Python's global interpreter lock);
+    processes (``sweep(backend="process")``) scale with the cores.
     """
 
     def __init__(self, **fields):

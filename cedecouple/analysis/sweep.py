@@ -330,17 +330,13 @@ class _RowFile:
 
 
 def _run_threads(model, workers, todo, specs, sim_options, accept):
-    """A thread pool, one simulator (integrator set) per thread."""
-    import threading
+    """A thread pool sharing the model (thread-safe: each thread builds its own
+    integrators on its first point)."""
     from concurrent.futures import ThreadPoolExecutor
-    from ..simulate.simulator import Simulator
-    local = threading.local()
 
     def run(item):
         i, p = item
-        if not hasattr(local, "model"):
-            local.model = _ThreadModel(model, Simulator(model))
-        return i, _evaluate(local.model, specs, p, sim_options)
+        return i, _evaluate(model, specs, p, sim_options)
 
     with ThreadPoolExecutor(workers) as ex:
         for i, res in ex.map(run, todo):
@@ -358,16 +354,6 @@ def _run_processes(model, workers, todo, specs, sim_options, accept):
     with ctx.Pool(workers) as pool:
         for i, res in pool.imap_unordered(_forked, todo, chunksize=chunk):
             accept(i, res)
-
-
-class _ThreadModel:
-    """The model with a simulator of its own (integrator objects are not shared)."""
-
-    def __init__(self, model, simulator):
-        self._model, self._sim = model, simulator
-
-    def simulate(self, params=None, t_end=None, t_eval=None, rtol=1e-8, atol=1e-10, **options):
-        return self._sim.run(params, t_end, t_eval, rtol, atol, **options)
 
 
 def _run_dask(model, builder, scheduler, todo, specs, sim_options, accept):

@@ -1,0 +1,106 @@
+"""One compiled Model used from several threads at once: no crash, results bitwise equal
+to the same runs made one after the other (issue 13.1)."""
+
+import threading
+
+import numpy as np
+
+import cedecouple as cd
+from cedecouple.library import AdiabaticGasChamber, Orifice, PressureSource
+from conftest import triggered_stop_system
+
+N_THREADS, RUNS_PER_THREAD = 4, 3
+
+
+def concurrently(job, n_threads=N_THREADS):
+    """Run ``job(thread_no)`` in n_threads threads released together; their return values
+    (an exception is re-raised here)."""
+    barrier = threading.Barrier(n_threads)
+    out, errors = [None] * n_threads, []
+
+    def work(k):
+        try:
+            barrier.wait()
+            out[k] = job(k)
+        except BaseException as err:  # noqa: BLE001 - handed to the main thread
+            errors.append(err)
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(n_threads)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    if errors:
+        raise errors[0]
+    return out
+
+
+def assert_bitwise_equal(a, b):
+    assert a.events == b.events and a.stats["nsteps"] == b.stats["nsteps"]
+    assert list(a.values) == list(b.values)
+    for name in a.values:
+        assert np.array_equal(a.values[name], b.values[name], equal_nan=True), name
+    assert a.event_values == b.event_values
+    assert np.array_equal(a.plan.XS, b.plan.XS) and len(a.plan.steps) == len(b.plan.steps)
+
+
+def check_threads_match_sequential(model, param_sets, **options):
+    """Each thread runs every parameter set, each thread in another order, so that the
+    runs overlapping in time use different parameters."""
+    sequential = [model.simulate(params=p, **options) for p in param_sets]
+    n = len(param_sets)
+
+    def job(k):
+        order = [(k + i) % n for i in range(RUNS_PER_THREAD)]
+        return [(i, model.simulate(params=param_sets[i], **options)) for i in order]
+
+    for runs in concurrently(job):
+        for i, result in runs:
+            assert_bitwise_equal(result, sequential[i])
+
+
+def test_paper_model_from_four_threads_equals_sequential_runs():
+    # events, an invariant, end-stop switches and parameter-dependent time events (CVODES)
+    model = cd.load("models/paper/hydraulic_small_object.yaml").compile()
+    param_sets = [{"dead_time": dt, "orifice_radius": r}
+                  for dt, r in [(0.07, 8e-3), (0.01, 6e-3), (0.04, 1e-2), (0.02, 7e-3)]]
+    check_threads_match_sequential(model, param_sets, t_end=0.55, n_out=551)
+
+
+def test_dae_model_from_four_threads_equals_sequential_runs():
+    # IDAS with an algebraic state solved for consistency at the start of every run
+    s = cd.System("charge")
+    s.add("src", PressureSource(p=2e5))
+    s.add("orifice", Orifice(R_o=5e-4))
+    s.add("gas", AdiabaticGasChamber(p0=1e5, V0=1e-4))
+    s.connect("src.port", "orifice.port_a")
+    s.connect("orifice.port_b", "gas.port")
+    model = s.compile()
+    assert model.is_dae
+    param_sets = [{"src.p": p} for p in (1.5e5, 2e5, 3e5, 4e5)]
+    check_threads_match_sequential(model, param_sets, t_end=0.2, n_out=101)
+
+
+def test_sensitivities_from_threads_equal_sequential_ones():
+    model = triggered_stop_system().compile()
+    metrics = {"peak": {"max": "stop.F"}, "end": {"final": "mass.s"}}
+    param_sets = [{"dead_time": dt} for dt in (0.01, 0.02, 0.03, 0.015)]
+    options = dict(metrics=metrics, wrt=["spring.c", "dead_time"], t_end=0.5, n_out=501,
+                   rtol=1e-10, atol=1e-12)
+    sequential = [model.sensitivities(params=p, **options) for p in param_sets]
+    results = concurrently(lambda k: model.sensitivities(params=param_sets[k], **options))
+    for got, want in zip(results, sequential):
+        assert got.values == want.values and got.gradient == want.gradient
+
+
+def test_thread_sweep_shares_the_model_and_its_settings():
+    # the thread backend runs Model.simulate itself: the model's own simulation settings
+    # (a YAML file's simulation section) apply as in a serial sweep, bit for bit
+    model = triggered_stop_system().compile()
+    model.simulation_defaults = {"t_end": 0.3, "n_out": 301}
+    grid = {"dead_time": [0.01, 0.02, 0.03, 0.04]}
+    metrics = {"peak": {"max": "stop.F"}}
+    serial = model.sweep(grid=grid, metrics=metrics, backend="serial", progress=False)
+    threaded = model.sweep(grid=grid, metrics=metrics, backend="thread", workers=4, progress=False)
+    assert not serial.failed and not threaded.failed
+    assert [r["peak"] for r in threaded.rows] == [r["peak"] for r in serial.rows]
