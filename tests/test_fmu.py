@@ -9,13 +9,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 import cedecouple as cd
 from cedecouple.cli import main
 from cedecouple.core.component import Component, State, Variable
 from cedecouple.errors import ExportError
 from cedecouple.export.csource import find_compiler
-from cedecouple.library import AdiabaticGasChamber, Fixed, HydraulicCylinder, Orifice, Position
+from cedecouple.library import (AdiabaticGasChamber, Fixed, HydraulicCylinder, Orifice, Position,
+                                PressureSource)
 
 fmpy = pytest.importorskip("fmpy", reason="FMPy is needed to check the FMUs (pip install -e '.[test]')")
 from fmpy import extract, instantiate_fmu, read_model_description  # noqa: E402
@@ -210,14 +212,46 @@ class CubicLoop(Component):
         return {"y^3 + y = x": x.y ** 3 + x.y - x.x, "der(x) = -y": x.der(x.x) + x.y}
 
 
-def test_models_with_algebraic_states_are_refused_by_name(tmp_path):
+@needs_cc
+def test_algebraic_states_are_solved_in_the_fmu(tmp_path):
     s = cd.System("loop")
     s.add("c", CubicLoop())
     model = s.compile()
     assert model.alg_names == ["c.y"]
-    with pytest.raises(ExportError, match=r"algebraic states \(c\.y\)"):
-        model.export_fmu(tmp_path / "loop.fmu")
-    assert not (tmp_path / "loop.fmu").exists()
+    fmu = model.export_fmu(tmp_path / "loop.fmu", experiment={"t_end": 3.0, "rtol": 1e-10})
+    assert validate_fmu(str(fmu)) == []
+    r = fmpy.simulate_fmu(str(fmu), output_interval=0.01, output=["c.x", "c.y"])
+    np.testing.assert_allclose(r["c.y"] ** 3 + r["c.y"], r["c.x"], rtol=0, atol=1e-12)
+    ref = model.simulate(t_eval=r["time"], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(r["c.x"], ref["c.x"], rtol=0, atol=1e-7)
+
+
+@needs_cc
+@pytest.mark.parametrize("q_lam", [0.0, 2e-6])
+def test_an_orifice_loop_is_solved_in_the_fmu(tmp_path, q_lam):
+    """A pressure source charges a gas chamber through an orifice: the flow is an
+    algebraic state (its law is singular at zero flow for q_lam = 0, where the solve
+    starts); the gas volume follows the closed-form flow law."""
+    p_src, p0, V0, R_o, kappa = 2e5, 1e5, 1e-4, 5e-4, 1.4
+    s = cd.System("charge")
+    s.add("src", PressureSource(p=p_src))
+    s.add("orifice", Orifice(R_o=R_o, q_lam=q_lam))
+    s.add("gas", AdiabaticGasChamber(p0=p0, V0=V0))
+    s.connect("src.port", "orifice.port_a")
+    s.connect("orifice.port_b", "gas.port")
+    model = s.compile()
+    assert len(model.alg_names) == 1
+    fmu = model.export_fmu(tmp_path / "charge.fmu", experiment={"t_end": 0.5, "rtol": 1e-10})
+    r = fmpy.simulate_fmu(str(fmu), output_interval=2.5e-3, output=["gas.V", "orifice.q"])
+    K = 864.0 / (2 * (np.pi * R_o ** 2) ** 2)
+
+    def rhs(t, y):  # dV/dt = -q, K q (q + q_lam) = p_src - p0 (V0/V)^kappa
+        dp = p_src - p0 * (V0 / y[0]) ** kappa
+        return [-(-q_lam + np.sqrt(q_lam ** 2 + 4 * dp / K)) / 2]
+
+    ref = solve_ivp(rhs, (0, 0.5), [V0], t_eval=r["time"], rtol=1e-12, atol=1e-16, method="LSODA")
+    np.testing.assert_allclose(r["gas.V"], ref.y[0], rtol=1e-7)
+    assert np.all(r["orifice.q"][1:] > 0)
 
 
 def test_a_missing_c_compiler_is_named(tmp_path, monkeypatch):

@@ -18,6 +18,7 @@ from .layout import FmuLayout
 __all__ = ["write_sources", "find_compiler", "build_library"]
 
 TEMPLATE = Path(__file__).with_name("fmi2_template.c")
+ALGEBRAIC = Path(__file__).with_name("fmi2_algebraic.c")
 #: CrossingKind value -> the code in fmu.c's COND_KIND
 KIND_CODES = {"event": 0, "invariant": 1, "switch": 2}
 
@@ -45,7 +46,7 @@ def _defines(lay: FmuLayout, funcs: list[ca.Function], guid: str) -> str:
     sizes = {"SZ_ARG": max(f.sz_arg() for f in funcs), "SZ_RES": max(f.sz_res() for f in funcs),
              "SZ_IW": max(f.sz_iw() for f in funcs), "SZ_W": max(f.sz_w() for f in funcs)}
     lines = [f"#define MODEL_GUID {c_string(guid)}",
-             f"#define NX {lay.nx}", "#define NZ 0", f"#define NP {lay.n_p}", f"#define NE {lay.ne}",
+             f"#define NX {lay.nx}", f"#define NZ {len(lay.alg_names)}", f"#define NP {lay.n_p}", f"#define NE {lay.ne}",
              f"#define NG {len(lay.crossings)}",
              f"#define NV {len(lay.value_names)}", f"#define NB {len(lay.bound_names)}",
              f"#define NT {funcs[3].size1_out(0)}", f"#define N_CHECKS {len(lay.checks)}"]
@@ -60,6 +61,7 @@ def _tables(lay: FmuLayout, state_names: list[str]) -> str:
         _array("double", "P_START", "NP", [r(float(v)) for v in lay.p_start]),
         _array("double", "X_NOMINAL", "NX", [r(float(v)) for v in lay.x_nominal]),
         _array("char*", "STATE_NAME", "NX", [c_string(n) for n in state_names]),
+        _array("char*", "ALG_NAME", "NZ", [c_string(n) for n in lay.alg_names]),
         _array("char*", "COND_NAME", "NG", [c_string(c.name) for c in lay.crossings]),
         _array("int", "COND_KIND", "NG", [str(KIND_CODES[c.kind.value]) for c in lay.crossings]),
         _array("int", "COND_SLOT", "NG", [str(-1 if c.event_slot is None else c.event_slot)
@@ -85,6 +87,7 @@ def write_sources(directory: Path, lay: FmuLayout, funcs: list[ca.Function], gui
     text = TEMPLATE.read_text(encoding="utf-8")
     text = text.replace("/* @@DEFINES@@ */", _defines(lay, funcs, guid))
     text = text.replace("/* @@TABLES@@ */", _tables(lay, state_names))
+    text = text.replace("/* @@ALGEBRAIC@@ */", ALGEBRAIC.read_text(encoding="utf-8"))
     (directory / "fmu.c").write_text(text, encoding="utf-8")
     return ["fmu.c", "model.c", "model.h"]
 

@@ -1,8 +1,9 @@
 /* FMI 2.0 Model Exchange interface of a cedecouple model (written by cedecouple.export).
  *
  * The model's functions are in model.c, written by CasADi's code generator; their
- * layout is (t, x, z, p, e): time [s], continuous states, algebraic states (none in an
- * exported model), parameters and inputs, event times (1e30 until the event fires).
+ * layout is (t, x, z, p, e): time [s], continuous states, algebraic states (solved by
+ * Newton's method, see fmi2_algebraic.c), parameters and inputs, event times (1e30 until
+ * the event fires).
  * This file keeps one instance's values and maps FMI calls onto those functions:
  *   - event indicators: the model's conditions (sensor events, invariants, switches);
  *     a fired event's indicator is held at 1;
@@ -124,9 +125,12 @@ static int eval_pe(Instance* c, cdc_fn f, double* out) {
     return f(arg, res, c->iw, c->w, 0);
 }
 
-/* every value from the current (t, x, p, e); the model has no algebraic states */
+/* @@ALGEBRAIC@@ */
+
+/* every value from the current (t, x, p, e), the algebraic states solved first */
 static void update(Instance* c) {
     if (!c->dirty) return;
+    solve_z(c);
     if (NX > 0) eval_txzpe(c, cdc_ode, c->xdot);
     if (NV > 0) eval_txzpe(c, cdc_values, c->values);
     if (NB > 0) eval_pe(c, cdc_bound, c->bound);
@@ -134,6 +138,7 @@ static void update(Instance* c) {
 }
 
 static void conditions(Instance* c, double* g) {
+    if (NZ > 0 && c->dirty) solve_z(c);
     if (NG > 0) eval_txzpe(c, cdc_conditions, g);
 }
 
@@ -194,6 +199,7 @@ static void initial_state(Instance* c) {
     arg[0] = c->p;
     res[0] = c->x;
     if (NX > 0) cdc_x0(arg, res, c->iw, c->w, 0);
+    start_z(c);
     c->dirty = 1;
 }
 
@@ -333,36 +339,18 @@ CDC_EXPORT fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference v
     return fmi2OK;
 }
 
-CDC_EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                     fmi2Integer value[]) {
-    (void)c; (void)vr; (void)value;
-    return nvr == 0 ? fmi2OK : fmi2Error;
-}
-CDC_EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                     fmi2Boolean value[]) {
-    (void)c; (void)vr; (void)value;
-    return nvr == 0 ? fmi2OK : fmi2Error;
-}
-CDC_EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                    fmi2String value[]) {
-    (void)c; (void)vr; (void)value;
-    return nvr == 0 ? fmi2OK : fmi2Error;
-}
-CDC_EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                     const fmi2Integer value[]) {
-    (void)c; (void)vr; (void)value;
-    return nvr == 0 ? fmi2OK : fmi2Error;
-}
-CDC_EXPORT fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                     const fmi2Boolean value[]) {
-    (void)c; (void)vr; (void)value;
-    return nvr == 0 ? fmi2OK : fmi2Error;
-}
-CDC_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                    const fmi2String value[]) {
-    (void)c; (void)vr; (void)value;
-    return nvr == 0 ? fmi2OK : fmi2Error;
-}
+/* the model has no Integer, Boolean or String variables */
+#define NO_VARIABLES(fn, type)                                                              \
+    CDC_EXPORT fmi2Status fn(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, type) { \
+        (void)c; (void)vr; (void)value;                                                      \
+        return nvr == 0 ? fmi2OK : fmi2Error;                                                \
+    }
+NO_VARIABLES(fmi2GetInteger, fmi2Integer value[])
+NO_VARIABLES(fmi2GetBoolean, fmi2Boolean value[])
+NO_VARIABLES(fmi2GetString, fmi2String value[])
+NO_VARIABLES(fmi2SetInteger, const fmi2Integer value[])
+NO_VARIABLES(fmi2SetBoolean, const fmi2Boolean value[])
+NO_VARIABLES(fmi2SetString, const fmi2String value[])
 
 /* not supported (canGetAndSetFMUstate, canSerializeFMUstate and
    providesDirectionalDerivative are false in modelDescription.xml) */

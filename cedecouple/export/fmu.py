@@ -44,8 +44,8 @@ def export_fmu(model, path, params: dict | None = None, experiment: dict | None 
     params: parameter start values by flat name (SI), overriding the defaults;
     experiment: the default experiment (``t_end``, ``rtol``, ``dt`` [s]); description:
     one line for the modelDescription. Returns the path. Raises
-    :class:`~cedecouple.errors.ExportError` naming what is missing (a C compiler) or not
-    supported (algebraic states)."""
+    :class:`~cedecouple.errors.ExportError` naming what is missing (a C compiler) or what
+    failed (the compiler's own messages)."""
     _check_platform()
     path = Path(path)
     lay = layout_of(model, params)

@@ -48,6 +48,7 @@ class FmuLayout:
     ne: int
     value_names: list[str]
     bound_names: list[str]
+    alg_names: list[str] = field(default_factory=list)  # algebraic states, solved in the FMU
     variables: list[ScalarVariable] = field(default_factory=list)
     crossings: list = field(default_factory=list)  # the model's Crossing records
     checks: list[tuple] = field(default_factory=list)  # (name, is_bound, index, kind, value)
@@ -108,21 +109,19 @@ def _checks(model, pnames: list[str], bnames: list[str]) -> list[tuple]:
 
 def layout_of(model, params: dict | None = None) -> FmuLayout:
     """The FMU layout of ``model``; ``params`` override parameter start values."""
-    if model.alg_names:
-        raise ExportError(
-            f"model '{model.name}' has algebraic states ({', '.join(model.alg_names[:5])}): "
-            "a nonlinear loop the compiler could not solve explicitly. FMU export supports "
-            "ODE models only; the paper models have none")
     if getattr(model, "mode_names", None):
         raise ExportError(
             f"model '{model.name}' has discrete modes ({', '.join(model.mode_names[:5])}) "
             "changed by transitions (stick-slip friction, hard stops): the FMU export does "
             "not carry transitions and their resets yet")
+    if model.E.numel() != len(model.event_names):
+        raise ExportError(f"model '{model.name}': its event vector holds more than the event "
+                          "times; the FMU export does not carry those values")
     p = model.parameter_vector(params)
     states, inputs = list(model.state_names), set(getattr(model, "input_names", []))
     value_names = [n for n in model.var_names if n not in set(states)] + list(model.out_names)
     lay = FmuLayout(model.name, len(states), len(p), len(model.event_names), value_names,
-                    list(model.dep_params))
+                    list(model.dep_params), list(model.alg_names))
     lay.crossings = list(model.crossings)
     if [c.index for c in lay.crossings] != list(range(len(lay.crossings))):
         raise ExportError(f"model '{model.name}': the crossings are not numbered as the rows "
@@ -197,6 +196,7 @@ def functions_of(model, lay: FmuLayout) -> list[ca.Function]:
     rows = [var_index[n] for n in lay.value_names if n in var_index]
     values = ca.vertcat(vs[rows] if rows else ca.SX(0, 1), outs)
     pe = [P, E]
+    alg = model.f_alg(*args)
     return [
         ca.Function("cdc_ode", args, [model.f_ode(*args)], names, ["xdot"]),
         ca.Function("cdc_values", args, [values], names, ["v"]),
@@ -204,6 +204,8 @@ def functions_of(model, lay: FmuLayout) -> list[ca.Function]:
         ca.Function("cdc_time_events", pe, [model.f_time_events(*pe)], ["p", "e"], ["te"]),
         ca.Function("cdc_x0", [P], [model.f_x0(P)], ["p"], ["x0"]),
         ca.Function("cdc_bound", pe, [model.f_dep(P)], ["p", "e"], ["pb"]),
+        ca.Function("cdc_algebraic", args, [alg, ca.densify(ca.jacobian(alg, Z))], names, ["res", "jac"]),
+        ca.Function("cdc_z0", [P], [model.f_z0(P)], ["p"], ["z0"]),
     ]
 
 
