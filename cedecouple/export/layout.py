@@ -123,6 +123,10 @@ def layout_of(model, params: dict | None = None) -> FmuLayout:
     lay = FmuLayout(model.name, len(states), len(p), len(model.event_names), value_names,
                     list(model.dep_params), list(model.alg_names))
     lay.crossings = list(model.crossings)
+    other = [c.name for c in lay.crossings if c.kind.value not in ("event", "invariant", "switch")]
+    if other:
+        raise ExportError(f"model '{model.name}': the FMU export does not carry the transitions "
+                          f"{', '.join(other[:5])} yet")
     if [c.index for c in lay.crossings] != list(range(len(lay.crossings))):
         raise ExportError(f"model '{model.name}': the crossings are not numbered as the rows "
                           "of the conditions vector")
