@@ -21,6 +21,8 @@ __all__ = [
     "ExportError",
     "ParameterWarning",
     "StartWarning",
+    "OutputFileError",
+    "Interrupted",
     "suggest",
 ]
 
@@ -75,6 +77,12 @@ class ParameterWarning(UserWarning):
 
 class StartWarning(UserWarning):
     """A run starts in a state that is allowed but probably not meant (bodies inside each other)."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a command; the message says what was kept and how to resume.
+
+    A KeyboardInterrupt (not an Exception), so that no ``except Exception`` swallows it."""
 
 
 def suggest(name: str, candidates) -> str:

@@ -18,6 +18,7 @@ from .compiler.pipeline import compile_flat
 from .core import system as _system
 from .core.component import Component
 from .errors import ParameterError, StartWarning, suggest
+from .interrupts import watch
 from .simulate.plotting import default_plot_names
 
 __all__ = ["Model"]
@@ -116,7 +117,8 @@ class Model(CompiledModel):
         :class:`~cedecouple.analysis.sensitivity.Sensitivities`.
         """
         from .analysis.sensitivity import sensitivities
-        return sensitivities(self, metrics, wrt, params, t_end, **options)
+        with watch():
+            return sensitivities(self, metrics, wrt, params, t_end, **options)
 
     def export_fmu(self, path, params: dict[str, float] | None = None, experiment: dict | None = None):
         """Write an FMI 2.0 Model Exchange FMU of this model to ``path`` (Linux x86-64; the
@@ -184,8 +186,10 @@ class Model(CompiledModel):
                                  "(or t_eval), or a simulation: {t_end: ...} section in its file")
         check_settings(has_conditions=bool(self.crossings), **settings)
         self._check_metric_times(settings)
-        result = self.simulator.run(params, settings.pop("t_end", None), settings.pop("t_eval", None),
-                                    settings.pop("rtol"), settings.pop("atol"), **settings)
+        with watch():  # Ctrl-C inside CasADi ends in KeyboardInterrupt, never a failed run
+            result = self.simulator.run(params, settings.pop("t_end", None),
+                                        settings.pop("t_eval", None), settings.pop("rtol"),
+                                        settings.pop("atol"), **settings)
         result.units = dict(self.units)
         result.overrides = {k: self.parameter_value(k, v) for k, v in (params or {}).items()}
         result.plot_names = default_plot_names(self.var_names, self.out_names, self.state_names)

@@ -9,24 +9,26 @@ integrates, so threads barely overlap; processes scale with the cores),
 whose workers compile the model once each from its YAML file or a ``builder``.
 
 Rows are appended to the CSV as points finish, so an interrupted sweep keeps its
-finished points; ``resume=True`` computes only the points missing from the file. A point
-that fails is recorded with its error and does not stop the sweep.
+finished points; ``resume=True`` computes only the points missing from the file (or
+failed there), after checking that the file holds the same study
+(:mod:`cedecouple.analysis.sweepfile`). A point that fails is recorded with its error and
+does not stop the sweep; Ctrl-C stops it (never recorded as a failed point).
 """
 
 from __future__ import annotations
 
-import csv
 import itertools
 import math
 import os
 import sys
 import time
-from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-from ..errors import CedecoupleError, ParameterError
+from ..errors import CedecoupleError, Interrupted, ParameterError
+from ..interrupts import ignore_in_worker, interrupted, watch
+from .sweepfile import RowFile, fingerprint
 
 __all__ = ["sweep", "SweepResult", "grid_points", "parse_range"]
 
@@ -151,7 +153,9 @@ def _evaluate(model, specs, point, sim_options) -> dict:
         r = model.simulate(params=point, **sim_options)
         vals = {n: evaluate_metric(specs[n], r) for n in specs}
         return {"metrics": vals, "error": ""}
-    except (CedecoupleError, RuntimeError, ValueError, ArithmeticError) as err:
+    except (CedecoupleError, RuntimeError, ValueError, ArithmeticError, SystemError) as err:
+        if interrupted():  # Ctrl-C inside CasADi: not a failed point
+            raise KeyboardInterrupt from None
         return {"metrics": {n: float("nan") for n in specs}, "error": f"{type(err).__name__}: {err}"}
 
 
@@ -204,35 +208,21 @@ class _Progress:
         self.stream.flush()
 
 
-def _read_done(path: Path, params, metric_names) -> dict[int, dict]:
-    done = {}
-    with open(path, newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
-        expected = ["index"] + list(params) + list(metric_names) + ["error"]
-        if reader.fieldnames != expected:
-            raise ParameterError(f"cannot resume from '{path}': its columns {reader.fieldnames} "
-                                 f"differ from this sweep's {expected}")
-        for row in reader:
-            if None in row.values() or None in row:
-                continue  # a torn last line from an interrupted run
-            try:
-                done[int(row["index"])] = row
-            except (KeyError, ValueError, TypeError):
-                continue
-    return done
-
-
 def sweep(model, grid: dict | None = None, points: list[dict] | None = None, metrics=None, *,
           workers: int = 1, backend: str = "process", scheduler: str | None = None,
-          builder: Callable | None = None, out=None, resume: bool = False,
-          progress: bool | None = None, **sim_options) -> SweepResult:
+          builder: Callable | None = None, out=None, resume: bool = False, force: bool = False,
+          files=(), progress: bool | None = None, **sim_options) -> SweepResult:
     """Simulate ``model`` at every point and reduce each run to its metrics.
 
     grid: ``{name: values}`` (Cartesian product) or points: a list of ``{name: value}``.
     metrics: names of the model's metrics (default: all) or ``{name: spec}``. workers,
     backend ("process", "thread", "serial") or scheduler (Dask: "local" or an address).
-    out: CSV path written row by row; resume: skip points already in ``out``.
-    sim_options: t_end, n_out, rtol, atol, ... as for :meth:`Model.simulate`.
+    out: CSV path written row by row, with its fingerprint beside it
+    (:mod:`cedecouple.analysis.sweepfile`); resume: keep the good rows of ``out`` if it
+    holds the same study (else an error naming what differs); force: replace an existing
+    ``out``; files: the model's source files, part of the fingerprint. sim_options:
+    t_end, n_out, rtol, atol, ... as for :meth:`Model.simulate`. Ctrl-C raises
+    :class:`~cedecouple.errors.Interrupted` saying what was kept.
     """
     from .metrics import resolve_metrics
     pts, params = _sweep_points(grid, points)
@@ -243,7 +233,8 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
         raise ParameterError(f"sweep: backend must be 'process', 'thread' or 'serial', got {backend!r}")
     if progress is None:
         progress = sys.stderr.isatty()
-    csv_out = _RowFile(out, params, metric_names, resume)
+    study = fingerprint(model, pts, specs, sim_options, files) if out is not None else None
+    csv_out = RowFile(out, params, metric_names, resume, force, study)
     rows = csv_out.open()
     todo = [(i, p) for i, p in enumerate(pts) if i not in rows]
     bar = _Progress(len(todo), progress)
@@ -256,19 +247,30 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
         bar.step()
 
     try:
-        if scheduler is not None:
-            _run_dask(model, builder, scheduler, todo, specs, sim_options, accept)
-        elif backend == "serial" or workers <= 1 or len(todo) <= 1:
-            for i, p in todo:
-                accept(i, _evaluate(model, specs, p, sim_options))
-        elif backend == "thread":
-            _run_threads(model, workers, todo, specs, sim_options, accept)
-        else:
-            _run_processes(model, workers, todo, specs, sim_options, accept)
+        with watch():
+            _run(model, workers, backend, scheduler, builder, todo, specs, sim_options, accept)
+    except KeyboardInterrupt:
+        kept = sum(1 for r in rows.values() if not r.get("error"))
+        raise Interrupted(f"{kept} of {len(pts)} points done" + (
+            f" and kept in {out}; run the same sweep with --resume (resume=True) to compute the "
+            "rest" if out is not None else " (nothing written: no out file)")) from None
     finally:
         csv_out.close()
     return SweepResult(params, metric_names, list(rows.values()), grid, time.perf_counter() - wall,
                        computed=len(todo))
+
+
+def _run(model, workers, backend, scheduler, builder, todo, specs, sim_options, accept):
+    """Evaluate the points ``todo`` on the chosen workers, ``accept`` each as it finishes."""
+    if scheduler is not None:
+        _run_dask(model, builder, scheduler, todo, specs, sim_options, accept)
+    elif backend == "serial" or workers <= 1 or len(todo) <= 1:
+        for i, p in todo:
+            accept(i, _evaluate(model, specs, p, sim_options))
+    elif backend == "thread":
+        _run_threads(model, workers, todo, specs, sim_options, accept)
+    else:
+        _run_processes(model, workers, todo, specs, sim_options, accept)
 
 
 def _sweep_points(grid, points) -> tuple[list[dict[str, float]], list[str]]:
@@ -285,62 +287,22 @@ def _sweep_points(grid, points) -> tuple[list[dict[str, float]], list[str]]:
     return pts, params
 
 
-class _RowFile:
-    """The sweep's CSV (or nothing, for ``path=None``): one row per point, appended and
-    flushed as points finish. With ``resume``, the finished rows of an existing file are
-    kept (a torn last line dropped) and returned by :meth:`open`."""
-
-    def __init__(self, path, params, metric_names, resume: bool):
-        self.path = Path(path) if path is not None else None
-        self.params, self.metric_names, self.resume = list(params), list(metric_names), resume
-        self.fieldnames = ["index"] + self.params + self.metric_names + ["error"]
-        self.fh = self.writer = None
-
-    def open(self) -> dict[int, dict]:
-        """Open the file for writing; the rows already done (typed), by point index."""
-        if self.path is None:
-            return {}
-        if self.resume and self.path.exists():
-            kept = _read_done(self.path, self.params, self.metric_names)
-            # rewrite the finished rows (dropping a torn line), then append to that file
-            tmp = self.path.with_name(self.path.name + ".tmp")
-            with open(tmp, "w", newline="", encoding="utf-8") as out_fh:
-                w = csv.DictWriter(out_fh, fieldnames=self.fieldnames)
-                w.writeheader()
-                for i in sorted(kept):
-                    w.writerow(kept[i])
-            tmp.replace(self.path)
-            self.fh = open(self.path, "a", newline="", encoding="utf-8")
-            self.writer = csv.DictWriter(self.fh, fieldnames=self.fieldnames)
-            return {i: _typed(r, self.params, self.metric_names) for i, r in kept.items()}
-        self.fh = open(self.path, "w", newline="", encoding="utf-8")
-        self.writer = csv.DictWriter(self.fh, fieldnames=self.fieldnames)
-        self.writer.writeheader()
-        self.fh.flush()
-        return {}
-
-    def write(self, row: dict) -> None:
-        if self.writer is not None:
-            self.writer.writerow({k: (_fmt(v) if k != "error" else v) for k, v in row.items()})
-            self.fh.flush()
-
-    def close(self) -> None:
-        if self.fh is not None:
-            self.fh.close()
-
-
 def _run_threads(model, workers, todo, specs, sim_options, accept):
     """A thread pool sharing the model (thread-safe: each thread builds its own
-    integrators on its first point)."""
+    integrators on its first point); on Ctrl-C the points not started are cancelled and
+    the running ones end with their current simulation."""
     from concurrent.futures import ThreadPoolExecutor
 
     def run(item):
         i, p = item
         return i, _evaluate(model, specs, p, sim_options)
 
-    with ThreadPoolExecutor(workers) as ex:
+    ex = ThreadPoolExecutor(workers)
+    try:
         for i, res in ex.map(run, todo):
             accept(i, res)
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
 
 
 def _run_processes(model, workers, todo, specs, sim_options, accept):
@@ -351,7 +313,7 @@ def _run_processes(model, workers, todo, specs, sim_options, accept):
     _WORKER.update(model=model, specs=specs, options=sim_options)
     ctx = mp.get_context("fork")
     chunk = max(1, len(todo) // (workers * 8))
-    with ctx.Pool(workers) as pool:
+    with ctx.Pool(workers, initializer=ignore_in_worker) as pool:  # Ctrl-C: the parent ends it
         for i, res in pool.imap_unordered(_forked, todo, chunksize=chunk):
             accept(i, res)
 
@@ -383,19 +345,3 @@ def _run_dask(model, builder, scheduler, todo, specs, sim_options, accept):
         client.close()
         if cluster is not None:
             cluster.close()
-
-
-def _fmt(v):
-    if isinstance(v, float):
-        return repr(v)
-    return v
-
-
-def _typed(row, params, metric_names):
-    out = {"index": int(row["index"]), "error": row.get("error", "")}
-    for k in params + metric_names:
-        try:
-            out[k] = float(row[k])
-        except (TypeError, ValueError):
-            out[k] = float("nan")
-    return out

@@ -122,7 +122,10 @@ def add_sweep(sub) -> None:
     p.add_argument("--scheduler", metavar="local|ADDRESS",
                    help="run on Dask: 'local' starts a LocalCluster, else a scheduler address "
                         "(needs pip install \"cedecouple[dask]\")")
-    p.add_argument("--resume", action="store_true", help="keep the rows already in --out")
+    p.add_argument("--resume", action="store_true", help="keep the rows already in --out if it "
+                   "holds the same study (model files, points, metrics, settings); failed rows "
+                   "are computed again")
+    p.add_argument("--force", action="store_true", help="replace an existing --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_sweep)
 
@@ -139,11 +142,13 @@ def _workers(args) -> tuple[str, int]:
 
 def run_sweep(args) -> int:
     from ..analysis.sweep import sweep
+    from ..io.yamlio import source_files
     system, model, fixed = prepare(args)
     grid = _grid_of(model, args.params)
     backend, workers = _workers(args)
     options = dict(metrics=args.metrics, workers=workers, backend=backend, scheduler=args.scheduler,
-                   out=args.out, resume=args.resume, progress=not args.no_progress,
+                   out=args.out, resume=args.resume, force=args.force,
+                   files=source_files(system), progress=not args.no_progress,
                    **_sim_args(system, args))
     if fixed:
         # fixed values enter every point; they are not columns of the grid

@@ -22,6 +22,7 @@ and :func:`write_json`) are shared by the commands.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import warnings
 from pathlib import Path
@@ -30,6 +31,7 @@ from typing import Callable
 from ..core import registry
 from ..core.units import format_quantity
 from ..errors import CedecoupleError
+from ..interrupts import watch
 
 from .analysis import add_optimize, add_sensitivity, add_sweep
 from .common import (CliError, CommandParser, ListOption, _fmt, add_file_argument, add_run_arguments,
@@ -63,6 +65,9 @@ def add_simulate(sub) -> None:
 def run_simulate(args) -> int:
     system, model, params = prepare(args)
     kwargs = simulate_args(system, args)
+    if not args.quiet:  # on stderr: stdout stays the report; says the run has started
+        print(f"{model.name}: simulating 0 to {kwargs['t_end']:g} s (Ctrl-C stops)",
+              file=sys.stderr, flush=True)
     result = model.simulate(params=params, **kwargs)
     units = result.units  # model.units: declared or inferred once per model
     m_units = metric_units(model, units)
@@ -231,6 +236,20 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"cedecouple: warning: {message}", file=sys.stderr)
 
 
+def _report_interrupt(err: KeyboardInterrupt) -> None:
+    """What was kept and how to resume; a second Ctrl-C meanwhile is ignored."""
+    import threading
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+    try:
+        print("cedecouple: interrupted" + (f": {err}" if str(err) else
+                                           "; no output file was written (run the command again)"),
+              file=sys.stderr)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGINT, previous)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status (0 success, 1 error, 2 usage)."""
     parser = build_parser()
@@ -240,9 +259,12 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version, usage errors
         return int(exc.code or 0)
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), watch():  # watch: Ctrl-C anywhere gives exit 130
             warnings.showwarning = _show_warning
             return int(args.func(args) or 0)
+    except KeyboardInterrupt as err:
+        _report_interrupt(err)
+        return 130
     except CedecoupleError as err:
         print(f"cedecouple: error: {err}", file=sys.stderr)
         return 1
@@ -250,9 +272,6 @@ def main(argv: list[str] | None = None) -> int:
         where = f"{err.filename}: " if err.filename else ""
         print(f"cedecouple: error: {where}{err.strerror or err}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("cedecouple: interrupted", file=sys.stderr)
-        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -49,8 +49,8 @@ from ..simulate.settings import check_settings, merge_settings
 from .yamlbuild import SIMULATION_KEYS, TOP_KEYS, SystemBuilder, _show, _strip_metric, read_text
 from .yamlnodes import YamlError
 
-__all__ = ["YamlError", "load", "loads", "simulation_options", "locate_error", "SIMULATION_KEYS",
-           "TOP_KEYS"]
+__all__ = ["YamlError", "load", "loads", "simulation_options", "locate_error", "source_files",
+           "SIMULATION_KEYS", "TOP_KEYS"]
 
 
 # ---------------------------------------------------------------------------- loading
@@ -82,6 +82,15 @@ def loads(text: str, filename: str = "<string>", base_dir=".", check: bool = Tru
     if check:
         _check_system(system)
     return system
+
+
+def source_files(system: System) -> list[str]:
+    """The YAML files a loaded system was read from: its own and every included one."""
+    out = [system.source] if system.source else []
+    for comp in system.components.values():
+        if isinstance(comp, System):
+            out += [f for f in source_files(comp) if f not in out]
+    return out
 
 
 # ---------------------------------------------------------------------------- checks

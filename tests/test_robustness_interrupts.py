@@ -1,0 +1,107 @@
+"""Ctrl-C stops a running command promptly with status 130, a message saying what was
+kept and how to resume, no traceback, and no failed row (issue 13, item 2).
+
+The interrupt is sent to a real ``cedecouple`` subprocess once it reports that it is
+running (the sweep's progress bar, the simulate command's start line), so that it
+arrives inside CasADi's integrator, where it used to become a failed point."""
+
+from __future__ import annotations
+
+import csv
+import os
+import select
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from cedecouple.interrupts import interrupted, watch
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "models" / "paper" / "hydraulic_small_object.yaml"
+PROMPT_S = 15.0  # "promptly": the largest time from SIGINT to exit accepted here
+
+
+def interrupt_when(args, marker: bytes, delay: float = 0.3, timeout: float = 240.0):
+    """Run ``cedecouple ARGS``, send SIGINT ``delay`` s after ``marker`` appears on its
+    stderr; (exit status, stderr text, seconds from SIGINT to exit)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    proc = subprocess.Popen([sys.executable, "-m", "cedecouple.cli.main", *map(str, args)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    seen, t0 = b"", time.monotonic()
+    try:
+        while marker not in seen:
+            assert time.monotonic() - t0 < timeout, f"no {marker!r} from the command: {seen!r}"
+            assert proc.poll() is None, f"the command ended before the interrupt: {seen!r}"
+            ready, _, _ = select.select([proc.stderr], [], [], 1.0)
+            if ready:
+                seen += os.read(proc.stderr.fileno(), 4096)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        sent = time.monotonic()
+        _, rest = proc.communicate(timeout=120)
+        return proc.returncode, (seen + rest).decode("utf-8", "replace"), time.monotonic() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def csv_rows(path):
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.mark.parametrize("backend", [["--backend", "serial"], ["--threads", "2"],
+                                     ["--backend", "process", "--workers", "2"]],
+                         ids=["serial", "threads", "processes"])
+def test_ctrl_c_stops_a_sweep_without_a_failed_row(tmp_path, backend):
+    out = tmp_path / "sweep.csv"
+    status, err, took = interrupt_when(
+        ["sweep", PAPER, "--param", "orifice_radius=4mm:12mm:200", "--out", out, *backend],
+        marker=b"pts/s")
+    assert status == 130, err
+    assert "Traceback" not in err and "SystemError" not in err
+    assert "cedecouple: interrupted:" in err and f"kept in {out}" in err and "--resume" in err
+    assert took < PROMPT_S
+    rows = csv_rows(out)
+    assert 1 <= len(rows) < 200
+    assert all(r["error"] == "" for r in rows), [r["error"] for r in rows if r["error"]]
+    assert all(float(r["peak_push_force"]) > 0 for r in rows)
+
+
+def test_ctrl_c_stops_a_simulation_and_writes_nothing(tmp_path):
+    out = tmp_path / "run.csv"
+    status, err, took = interrupt_when(
+        ["simulate", PAPER, "--t-end", "400", "--dt", "1ms", "--csv", out], marker=b"simulating",
+        delay=1.0)
+    assert status == 130, err
+    assert "Traceback" not in err and "integration failed" not in err
+    assert "cedecouple: interrupted; no output file was written" in err
+    assert took < PROMPT_S
+    assert not out.exists()
+
+
+def test_an_error_after_an_interrupt_becomes_the_interrupt():
+    """The record a SIGINT leaves turns a failure (CasADi's CV_RHSFUNC_FAIL) or a normal end
+    of the block into KeyboardInterrupt, and is cleared when the outer block ends."""
+    with pytest.raises(KeyboardInterrupt):
+        with watch():
+            try:
+                signal.raise_signal(signal.SIGINT)
+            except KeyboardInterrupt:
+                pass  # what CasADi does: the interrupt becomes a failed integration...
+            raise RuntimeError("CV_RHSFUNC_FAIL")  # ...reported as an error
+    assert not interrupted()
+    with pytest.raises(KeyboardInterrupt):
+        with watch():
+            try:
+                signal.raise_signal(signal.SIGINT)
+            except KeyboardInterrupt:
+                pass  # recovered silently: the result after it is not used either
+    with watch():
+        pass  # no interrupt: nothing raised
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
