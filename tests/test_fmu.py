@@ -13,7 +13,7 @@ from scipy.integrate import solve_ivp
 
 import cedecouple as cd
 from cedecouple.cli import main
-from cedecouple.core.component import Component, State, Variable
+from cedecouple.core.component import Component, Mode, State, Transition, Variable
 from cedecouple.errors import ExportError
 from cedecouple.export.csource import find_compiler
 from cedecouple.library import (AdiabaticGasChamber, Fixed, HydraulicCylinder, Orifice, Position,
@@ -22,6 +22,8 @@ from cedecouple.library import (AdiabaticGasChamber, Fixed, HydraulicCylinder, O
 fmpy = pytest.importorskip("fmpy", reason="FMPy is needed to check the FMUs (pip install -e '.[test]')")
 from fmpy import extract, instantiate_fmu, read_model_description  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
+
+from test_transitions import Toggle, ball_closed_form, ball_model  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ["hydraulic_small_object", "hydraulic_fixed_obstacle", "bistable_small_object",
@@ -252,6 +254,52 @@ def test_an_orifice_loop_is_solved_in_the_fmu(tmp_path, q_lam):
     ref = solve_ivp(rhs, (0, 0.5), [V0], t_eval=r["time"], rtol=1e-12, atol=1e-16, method="LSODA")
     np.testing.assert_allclose(r["gas.V"], ref.y[0], rtol=1e-7)
     assert np.all(r["orifice.q"][1:] > 0)
+
+
+class Relay(Component):
+    """x rises at 1/s while heating, falls at 1/s otherwise; heating stops at x = 1 and
+    starts again at x = 0: a triangle wave of period 2 s."""
+
+    x = State(start=0.0)
+    heating = Mode(1.0, doc="1 while heating")
+
+    def equations(self, x):
+        return {"rate set by the mode": x.der(x.x) - (2 * x.heating - 1)}
+
+    def transitions(self, x):
+        return {"off": Transition(x.x - 1.0, 1, when={"heating": 1}, set={"heating": 0}),
+                "on": Transition(x.x, -1, when={"heating": 0}, set={"heating": 1})}
+
+
+@needs_cc
+def test_transitions_set_modes_and_reset_states_in_the_fmu(tmp_path):
+    """The bouncing ball (a reset of the velocity at each bounce) against its closed form,
+    and a relay whose guarded transitions make a triangle wave."""
+    ball = ball_model()
+    fmu = ball.export_fmu(tmp_path / "ball.fmu", experiment={"t_end": 2.0, "rtol": 1e-10})
+    assert validate_fmu(str(fmu)) == []
+    r = fmpy.simulate_fmu(str(fmu), output_interval=5e-3, output=["ball.h", "ball.bounces"])
+    expected = np.array([ball_closed_form(t)[0] for t in r["time"]])
+    assert np.max(np.abs(r["ball.h"] - expected)) < 1e-7
+    assert r["ball.bounces"][-1] == ball_closed_form(2.0)[1] == 3
+    s = cd.System("relay")
+    s.add("relay", Relay())
+    fmu = s.compile().export_fmu(tmp_path / "relay.fmu", experiment={"t_end": 5.0, "rtol": 1e-10})
+    r = fmpy.simulate_fmu(str(fmu), output_interval=0.01, output=["relay.x", "relay.heating"])
+    triangle = 1 - np.abs(np.mod(r["time"], 2.0) - 1)
+    assert np.max(np.abs(r["relay.x"] - triangle)) < 1e-8
+    assert set(np.unique(r["relay.heating"])) == {0.0, 1.0}
+
+
+@needs_cc
+def test_chattering_transitions_end_the_fmu_run(tmp_path):
+    s = cd.System("toggle")
+    s.add("t", Toggle())
+    fmu = s.compile().export_fmu(tmp_path / "toggle.fmu", experiment={"t_end": 1.0})
+    messages = []
+    with pytest.raises(Exception, match="fmi2NewDiscreteStates"):
+        fmpy.simulate_fmu(str(fmu), logger=lambda *args: messages.append(args[-1].decode()))
+    assert any("transitions chatter at t = 0 s" in m for m in messages)
 
 
 def test_a_missing_c_compiler_is_named(tmp_path, monkeypatch):

@@ -19,8 +19,9 @@ __all__ = ["write_sources", "find_compiler", "build_library"]
 
 TEMPLATE = Path(__file__).with_name("fmi2_template.c")
 ALGEBRAIC = Path(__file__).with_name("fmi2_algebraic.c")
+TRANSITIONS = Path(__file__).with_name("fmi2_transitions.c")
 #: CrossingKind value -> the code in fmu.c's COND_KIND
-KIND_CODES = {"event": 0, "invariant": 1, "switch": 2}
+KIND_CODES = {"event": 0, "invariant": 1, "switch": 2, "transition": 3}
 
 
 def c_string(text: str) -> str:
@@ -47,6 +48,8 @@ def _defines(lay: FmuLayout, funcs: list[ca.Function], guid: str) -> str:
              "SZ_IW": max(f.sz_iw() for f in funcs), "SZ_W": max(f.sz_w() for f in funcs)}
     lines = [f"#define MODEL_GUID {c_string(guid)}",
              f"#define NX {lay.nx}", f"#define NZ {len(lay.alg_names)}", f"#define NP {lay.n_p}", f"#define NE {lay.ne}",
+             f"#define NE_ALL {len(lay.e_start)}", f"#define NA {lay.n_actions}",
+             f"#define MAX_CASCADE {lay.max_cascade}",
              f"#define NG {len(lay.crossings)}",
              f"#define NV {len(lay.value_names)}", f"#define NB {len(lay.bound_names)}",
              f"#define NT {funcs[3].size1_out(0)}", f"#define N_CHECKS {len(lay.checks)}"]
@@ -67,6 +70,11 @@ def _tables(lay: FmuLayout, state_names: list[str]) -> str:
         _array("int", "COND_SLOT", "NG", [str(-1 if c.event_slot is None else c.event_slot)
                                           for c in lay.crossings]),
         _array("int", "COND_DIRECTION", "NG", [str(c.direction) for c in lay.crossings]),
+        _array("int", "COND_ACTION", "NG", [str(-1 if c.action is None else c.action)
+                                            for c in lay.crossings]),
+        _array("double", "E_START", "NE_ALL", [r(float(v)) for v in lay.e_start]),
+        *_guard_tables(lay),
+        _array("cdc_fn", "ACTIONS", "NA", [f"cdc_action_{k}" for k in range(lay.n_actions)]),
         _array("char*", "CHECK_NAME", "N_CHECKS", [c_string(c[0]) for c in lay.checks]),
         _array("int", "CHECK_IS_BOUND", "N_CHECKS", [str(c[1]) for c in lay.checks]),
         _array("int", "CHECK_INDEX", "N_CHECKS", [str(c[2]) for c in lay.checks]),
@@ -74,6 +82,19 @@ def _tables(lay: FmuLayout, state_names: list[str]) -> str:
         _array("double", "CHECK_VALUE", "N_CHECKS", [r(float(c[4])) for c in lay.checks]),
     ]
     return "\n".join(rows)
+
+
+def _guard_tables(lay: FmuLayout) -> list[str]:
+    """Each transition's guard, (slot of e, value) pairs, as one flat table."""
+    starts, counts, slots, values = [], [], [], []
+    for c in lay.crossings:
+        starts.append(str(len(slots)))
+        counts.append(str(len(c.guard)))
+        slots += [str(int(slot)) for slot, _ in c.guard]
+        values += [repr(float(v)) for _, v in c.guard]
+    return [_array("int", "GUARD_START", "NG", starts), _array("int", "GUARD_COUNT", "NG", counts),
+            _array("int", "GUARD_SLOT", str(len(slots)), slots),
+            _array("double", "GUARD_VALUE", str(len(values)), values)]
 
 
 def write_sources(directory: Path, lay: FmuLayout, funcs: list[ca.Function], guid: str,
@@ -88,6 +109,7 @@ def write_sources(directory: Path, lay: FmuLayout, funcs: list[ca.Function], gui
     text = text.replace("/* @@DEFINES@@ */", _defines(lay, funcs, guid))
     text = text.replace("/* @@TABLES@@ */", _tables(lay, state_names))
     text = text.replace("/* @@ALGEBRAIC@@ */", ALGEBRAIC.read_text(encoding="utf-8"))
+    text = text.replace("/* @@TRANSITIONS@@ */", TRANSITIONS.read_text(encoding="utf-8"))
     (directory / "fmu.c").write_text(text, encoding="utf-8")
     return ["fmu.c", "model.c", "model.h"]
 

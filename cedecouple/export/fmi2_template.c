@@ -70,6 +70,7 @@ typedef struct {
 #define KIND_EVENT 0      /* a sensor event: fires once, its time goes into e */
 #define KIND_INVARIANT 1  /* must stay > 0: reaching zero ends the run with an error */
 #define KIND_SWITCH 2     /* the equations jump there: the integration restarts */
+#define KIND_TRANSITION 3 /* sets modes and resets states (see fmi2_transitions.c) */
 
 typedef int (*cdc_fn)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
 
@@ -81,7 +82,7 @@ typedef struct {
     double x[ALLOC(NX)];
     double z[ALLOC(NZ)];
     double p[ALLOC(NP)];
-    double e[ALLOC(NE)];
+    double e[ALLOC(NE_ALL)];  /* event times (1e30 before), then the modes */
     double g_pre[ALLOC(NG)];   /* conditions when the last event (or the start) ended */
     double values[ALLOC(NV)];  /* variables and outputs, valid when !dirty */
     double bound[ALLOC(NB)];   /* bound (calculated) parameters */
@@ -89,6 +90,7 @@ typedef struct {
     int dirty;
     Mode mode;
     int logging;
+    int initial_event;  /* the first event iteration (transitions that hold at the start) */
     char* name;
     fmi2CallbackFunctions cb;
     casadi_int iw[ALLOC(SZ_IW)];
@@ -148,6 +150,8 @@ static int crossed(int direction, double g0, double g1) {
     return (g0 < 0 && g1 >= 0) || (g0 > 0 && g1 <= 0);
 }
 
+/* @@TRANSITIONS@@ */
+
 /* the earliest time event after the current time; 0 if none */
 static int next_time_event(Instance* c, double* when) {
     double te[ALLOC(NT)];
@@ -188,7 +192,7 @@ static int check_parameters(Instance* c) {
 static void start_values(Instance* c) {
     int k;
     for (k = 0; k < NP; k++) c->p[k] = P_START[k];
-    for (k = 0; k < NE; k++) c->e[k] = NOT_FIRED;
+    for (k = 0; k < NE_ALL; k++) c->e[k] = E_START[k];
     c->time = 0.0;
     c->dirty = 1;
 }
@@ -270,7 +274,8 @@ CDC_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     Instance* c = (Instance*)comp;
     int k;
     initial_state(c);
-    for (k = 0; k < NE; k++) c->e[k] = NOT_FIRED;
+    for (k = 0; k < NE_ALL; k++) c->e[k] = E_START[k];
+    c->initial_event = 1;
     if (check_parameters(c)) { c->mode = MODE_ERROR; return fmi2Error; }
     for (k = 0; k < NX; k++) {
         if (!isfinite(c->x[k])) {
@@ -410,7 +415,7 @@ CDC_EXPORT fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo* i
     }
     for (k = 0; k < NG; k++) {
         if (!crossed(COND_DIRECTION[k], c->g_pre[k], g[k])) continue;
-        if (COND_KIND[k] == KIND_EVENT && c->e[COND_SLOT[k]] >= NOT_FIRED) {
+        if (COND_KIND[k] == KIND_EVENT && watched(c, k)) {
             c->e[COND_SLOT[k]] = c->time;
             c->dirty = 1;
             logmsg(c, fmi2OK, "logEvents", "%s fired at t = %.12g s", COND_NAME[k], c->time);
@@ -418,6 +423,14 @@ CDC_EXPORT fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo* i
             logmsg(c, fmi2OK, "logEvents", "switch %s at t = %.12g s", COND_NAME[k], c->time);
         }
     }
+    k = transitions(c, g, c->initial_event);
+    c->initial_event = 0;
+    if (k < 0) {
+        info->terminateSimulation = fmi2True;
+        c->mode = MODE_ERROR;
+        return fmi2Error;
+    }
+    info->valuesOfContinuousStatesChanged = k > 0 ? fmi2True : fmi2False;
     conditions(c, c->g_pre);
     info->nextEventTimeDefined = (fmi2Boolean)next_time_event(c, &info->nextEventTime);
     if (!info->nextEventTimeDefined) info->nextEventTime = 0.0;
@@ -469,9 +482,8 @@ CDC_EXPORT fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real indica
     if (ni != NG) return fmi2Error;
     conditions(c, g);
     for (k = 0; k < ni; k++) {
-        /* a fired event cannot fire again: its indicator stays away from zero */
-        const int fired = COND_KIND[k] == KIND_EVENT && c->e[COND_SLOT[k]] < NOT_FIRED;
-        indicators[k] = fired ? 1.0 : g[k];
+        /* a fired event, a transition whose guard does not hold: away from zero */
+        indicators[k] = watched(c, (int)k) ? g[k] : 1.0;
     }
     return fmi2OK;
 }

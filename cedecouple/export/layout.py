@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.units import parse_unit, unit_text, unit_dimension
+from ..core.component import Transition
 from ..errors import ExportError
 
 __all__ = ["ScalarVariable", "FmuLayout", "layout_of", "functions_of", "unit_definitions"]
@@ -53,6 +54,9 @@ class FmuLayout:
     crossings: list = field(default_factory=list)  # the model's Crossing records
     checks: list[tuple] = field(default_factory=list)  # (name, is_bound, index, kind, value)
     p_start: np.ndarray | None = None
+    e_start: np.ndarray | None = None  # event times (1e30), then the modes' start values
+    n_actions: int = 0  # transitions' actions (CompiledModel.f_actions)
+    max_cascade: int = Transition.MAX_CASCADE
     x_nominal: np.ndarray | None = None
 
     @property
@@ -109,24 +113,17 @@ def _checks(model, pnames: list[str], bnames: list[str]) -> list[tuple]:
 
 def layout_of(model, params: dict | None = None) -> FmuLayout:
     """The FMU layout of ``model``; ``params`` override parameter start values."""
-    if getattr(model, "mode_names", None):
-        raise ExportError(
-            f"model '{model.name}' has discrete modes ({', '.join(model.mode_names[:5])}) "
-            "changed by transitions (stick-slip friction, hard stops): the FMU export does "
-            "not carry transitions and their resets yet")
-    if model.E.numel() != len(model.event_names):
-        raise ExportError(f"model '{model.name}': its event vector holds more than the event "
-                          "times; the FMU export does not carry those values")
     p = model.parameter_vector(params)
     states, inputs = list(model.state_names), set(getattr(model, "input_names", []))
     value_names = [n for n in model.var_names if n not in set(states)] + list(model.out_names)
     lay = FmuLayout(model.name, len(states), len(p), len(model.event_names), value_names,
                     list(model.dep_params), list(model.alg_names))
     lay.crossings = list(model.crossings)
-    other = [c.name for c in lay.crossings if c.kind.value not in ("event", "invariant", "switch")]
-    if other:
-        raise ExportError(f"model '{model.name}': the FMU export does not carry the transitions "
-                          f"{', '.join(other[:5])} yet")
+    lay.e_start = np.asarray(model.no_events(), dtype=float).ravel()
+    lay.n_actions = len(getattr(model, "f_actions", []))
+    if lay.e_start.size != model.E.numel():
+        raise ExportError(f"model '{model.name}': its discrete vector e has {model.E.numel()} "
+                          f"rows but {lay.e_start.size} start values")
     if [c.index for c in lay.crossings] != list(range(len(lay.crossings))):
         raise ExportError(f"model '{model.name}': the crossings are not numbered as the rows "
                           "of the conditions vector")
@@ -210,7 +207,8 @@ def functions_of(model, lay: FmuLayout) -> list[ca.Function]:
         ca.Function("cdc_bound", pe, [model.f_dep(P)], ["p", "e"], ["pb"]),
         ca.Function("cdc_algebraic", args, [alg, ca.densify(ca.jacobian(alg, Z))], names, ["res", "jac"]),
         ca.Function("cdc_z0", [P], [model.f_z0(P)], ["p"], ["z0"]),
-    ]
+    ] + [ca.Function(f"cdc_action_{k}", args, f.call(args), names, ["x_after", "e_after"])
+         for k, f in enumerate(getattr(model, "f_actions", []))]
 
 
 def unit_definitions(lay: FmuLayout) -> dict[str, tuple | None]:
