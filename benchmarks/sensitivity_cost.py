@@ -1,154 +1,171 @@
-"""Cost of metrics plus their gradients (forward AD) relative to one simulation.
+"""Cost of metrics plus their gradients relative to one simulation, in the same run.
 
-On the paper's small-object models (dead time 70 ms, t_end 0.55 s, output every 1 ms,
-rtol 1e-8, atol 1e-10), ``Model.sensitivities`` computes ad-hoc metrics and their
-gradient with respect to 2 and to 5 free parameters: one numeric run fixes the plan, the
-run is replayed as a CasADi MX graph and differentiated in forward mode through the
-CVODES sensitivity equations and the event times. The table gives the median time of a
-call, split into its numeric simulation and the rest (graph, AD, evaluation), and its
-ratio to the median time of one plain simulation. For reference, a central-difference
-gradient needs 2 n + 1 simulations (ratio 5 for n = 2, 11 for n = 5); its values are
-shown beside the AD gradient of one metric as a check.
+On the paper's small-object models with the files' own settings (t_end 0.55 s, output
+every 0.5 ms, rtol 1e-8, atol 1e-10), ``Model.sensitivities`` computes four ad-hoc metrics
+and their gradient with respect to 2 and to 5 free parameters, by both methods:
+
+* ``tangents`` (the default): one plain run fixes the plan, the plan's steps are
+  integrated again with the sensitivity equations and the event-time corrections are
+  chained numerically (:mod:`cedecouple.analysis.tangents`);
+* ``replay``: the run (with ``exact_plan``) rebuilt as a CasADi graph and differentiated
+  by CasADi's forward AD, the graph cached per plan structure.
+
+Plain simulations and the sensitivity calls are interleaved (one of each in turn, several
+rounds), so that the load of the machine hits all of them alike; each ratio is the median
+time of a call over the median time of a plain simulation in the same rounds. The goals of
+issue 15: values + gradient for 2 parameters at most 2.5 simulations, for 5 at most 4.
+The check compares the two methods' gradients and, for ``t_det``, central differences at
+rtol 1e-11.
 
 Usage::
 
-    python benchmarks/sensitivity_cost.py          # 5 calls per case (~1-2 min)
-    python benchmarks/sensitivity_cost.py --quick  # 2 calls per case, hydraulic only
+    python benchmarks/sensitivity_cost.py          # 7 rounds (~1-2 min)
+    python benchmarks/sensitivity_cost.py --quick  # 3 rounds, hydraulic only
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from paper_models import cedecouple_model  # noqa: E402
+import cedecouple as cd
+from cedecouple.analysis import sensitivity as sm
+from cedecouple.analysis.metrics import evaluate_metrics
 
-SIM = dict(t_end=0.55, n_out=551, rtol=1e-8, atol=1e-10)
-
+PAPER = Path(__file__).resolve().parent.parent / "models" / "paper"
 CASES = {
     "hydraulic": dict(
         metrics={"vfinal": {"final": "object.v"},
                  "peak_gas": {"max": "effector.gas.port.p"},
                  "t_det": {"event": "effector.sensor.fired"},
-                 "min_flange_force": {"min": "robot.mass.flange_b.f"}},
-        wrt={2: ["effector.orifice_radius", "effector.gas_preload"],
-             5: ["effector.orifice_radius", "effector.gas_preload", "dead_time",
-                 "robot.k_r.c", "object.m"]}),
+                 "min_flange_force": {"min": "robot.flange.flange_b.f"}},
+        wrt=["orifice_radius", "gas_preload", "dead_time", "robot.k_r", "object.m"]),
     "bistable": dict(
         metrics={"vfinal": {"final": "object.v"},
-                 "max_stroke": {"min": "effector.stroke.s_rel.u"},
+                 "max_stroke": {"min": "effector.stroke_sensor.s_rel.u"},
                  "t_det": {"event": "effector.sensor.fired"},
-                 "min_flange_force": {"min": "robot.mass.flange_b.f"}},
-        wrt={2: ["effector.chevron.k_b", "effector.friction.mu"],
-             5: ["effector.chevron.k_b", "effector.friction.mu", "dead_time",
-                 "robot.k_r.c", "object.m"]}),
+                 "min_flange_force": {"min": "robot.flange.flange_b.f"}},
+        wrt=["effector.k_b", "effector.mu", "dead_time", "robot.k_r", "object.m"]),
 }
+GOAL = {2: 2.5, 5: 4.0}
 CHECK = "t_det"   # the metric whose gradient is compared with central differences
 
 
-def median_time(fn, n):
-    ts, out = [], None
-    for _ in range(n):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts)), out
+class Parts:
+    """Times of the numeric run and of the tangent integration inside the calls."""
+
+    def __init__(self, model):
+        self.model, self.sim, self.tangents = model, [], []
+
+    def __enter__(self):
+        orig_sim, orig_tan = self.model.simulate, sm.run_tangents
+
+        def simulate(*a, **kw):
+            t0 = time.perf_counter()
+            out = orig_sim(*a, **kw)
+            self.sim.append(time.perf_counter() - t0)
+            return out
+
+        def tangents(*a, **kw):
+            t0 = time.perf_counter()
+            out = orig_tan(*a, **kw)
+            self.tangents.append(time.perf_counter() - t0)
+            return out
+        self._orig = orig_tan
+        self.model.simulate, sm.run_tangents = simulate, tangents
+        return self
+
+    def __exit__(self, *exc):
+        del self.model.simulate
+        sm.run_tangents = self._orig
 
 
-TIGHT = dict(SIM, rtol=1e-11, atol=1e-13)
-
-
-def central_difference(model, metric_spec, name, rel=1e-4):
-    """Central difference at tight tolerances (rtol 1e-11): with rtol 1e-8 the metric's
-    integration error (~1e-9 s on t_det) swamps a small step's difference."""
-    from cedecouple.analysis.metrics import evaluate_metrics
+def central_difference(model, spec, name, rel=1e-4):
+    """Central difference at rtol 1e-11 (at 1e-8 the integration error of the metric,
+    ~1e-9 s on t_det, swamps a small step's difference)."""
     p0 = model.defaults[name]
     h = rel * max(abs(p0), 1e-3)
-    vals = []
-    for s in (+1, -1):
-        r = model.simulate(params={name: p0 + s * h}, **TIGHT)
-        vals.append(evaluate_metrics(r, {CHECK: ("", metric_spec)})[CHECK])
+    vals = [evaluate_metrics(model.simulate(params={name: p0 + s * h}, rtol=1e-11, atol=1e-13),
+                             {CHECK: ("", spec)})[CHECK] for s in (+1, -1)]
     return (vals[0] - vals[1]) / (2 * h)
+
+
+def measure(kind: str, rounds: int):
+    case = CASES[kind]
+    model = cd.load(PAPER / f"{kind}_small_object.yaml").compile()
+    metrics, wrt = case["metrics"], case["wrt"]
+    calls = {"sim": lambda: model.simulate()}
+    for n in (2, 5):
+        calls[f"tangents {n}"] = lambda n=n: model.sensitivities(metrics, wrt[:n])
+        calls[f"replay {n}"] = lambda n=n: model.sensitivities(metrics, wrt[:n], method="replay")
+    for f in calls.values():  # warm-up: integrators, caches
+        f()
+    times = {k: [] for k in calls}
+    parts = {k: ([], []) for k in calls}  # its simulation, its tangents
+    for _ in range(rounds):
+        for k, f in calls.items():
+            with Parts(model) as p:
+                t0 = time.perf_counter()
+                f()
+                times[k].append(time.perf_counter() - t0)
+            parts[k][0].extend(p.sim)
+            parts[k][1].extend(p.tangents)
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    rows = []
+    for k in calls:
+        if k == "sim":
+            continue
+        n = int(k.split()[1])
+        p_sim, p_tan = parts[k]
+        t_sim = float(np.median(p_sim)) if p_sim else float("nan")
+        t_tan = float(np.median(p_tan)) if p_tan else float("nan")
+        rows.append((kind, k, med["sim"], med[k], med[k] / med["sim"], GOAL[n], t_sim, t_tan))
+    St = model.sensitivities(metrics, wrt)
+    Sr = model.sensitivities(metrics, wrt, method="replay")
+    agree = max(abs(St.gradient[m][q] - Sr.gradient[m][q])
+                / max(max(abs(Sr.gradient[m][r]) for r in wrt), 1e-300) for m in metrics for q in wrt)
+    tight = model.sensitivities({CHECK: metrics[CHECK]}, wrt, rtol=1e-11, atol=1e-13)
+    checks = [(kind, q, St.gradient[CHECK][q], tight.gradient[CHECK][q],
+               central_difference(model, metrics[CHECK], q)) for q in wrt]
+    return rows, agree, checks
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true")
     a = ap.parse_args(argv)
-    n_rep, n_sim = (2, 5) if a.quick else (5, 15)
+    rounds = 3 if a.quick else 7
     kinds = ["hydraulic"] if a.quick else list(CASES)
-    print(f"sensitivity cost: t_end {SIM['t_end']} s, {SIM['n_out']} output points, rtol {SIM['rtol']:g}, "
-          f"atol {SIM['atol']:g}; medians of {n_rep} sensitivity calls and {n_sim} simulations; nproc "
-          f"{os.cpu_count()}, load {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
-    rows, checks = [], []
+    print(f"sensitivity cost: file settings, {rounds} interleaved rounds; nproc {os.cpu_count()}, "
+          f"load {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    rows, agreements, checks = [], {}, []
     for kind in kinds:
-        case = CASES[kind]
-        model = cedecouple_model(kind)
-        model.simulate(**SIM)
-        t_sim, _ = median_time(lambda: model.simulate(**SIM), n_sim)
-        for n, wrt in case["wrt"].items():
-            model.sensitivities(case["metrics"], wrt, **SIM)  # warm-up: integrators, caches
-            # split: how much of a call is its own numeric simulation
-            inner = []
-            orig = model.simulate
-
-            def timed_simulate(*args, **kw):
-                t0 = time.perf_counter()
-                r = orig(*args, **kw)
-                inner.append(time.perf_counter() - t0)
-                return r
-            model.simulate = timed_simulate
-            # and how much goes to replaying the plan as a graph and to the AD construction
-            import casadi as ca
-            from cedecouple.analysis import sensitivity as sm
-            parts = {"graph": [], "jtimes": []}
-            orig_graph, orig_jtimes = sm.build_graph, ca.jtimes
-
-            def timed(fn, key):
-                def wrapper(*args, **kw):
-                    t0 = time.perf_counter()
-                    out = fn(*args, **kw)
-                    parts[key].append(time.perf_counter() - t0)
-                    return out
-                return wrapper
-            sm.build_graph, ca.jtimes = timed(orig_graph, "graph"), timed(orig_jtimes, "jtimes")
-            try:
-                t_sens, S = median_time(lambda: model.sensitivities(case["metrics"], wrt, **SIM), n_rep)
-            finally:
-                del model.simulate
-                sm.build_graph, ca.jtimes = orig_graph, orig_jtimes
-            t_inner = float(np.median(inner))
-            t_graph = float(np.sum(parts["graph"]) / n_rep)
-            t_jt = float(np.sum(parts["jtimes"]) / n_rep)
-            rows.append((kind, n, len(case["metrics"]), t_sim, t_sens, t_inner, t_graph, t_jt))
-            if n == max(case["wrt"]):
-                St = model.sensitivities({CHECK: case["metrics"][CHECK]}, wrt, **TIGHT)
-                for p in wrt:
-                    fd = central_difference(model, case["metrics"][CHECK], p)
-                    checks.append((kind, p, S.gradient[CHECK][p], St.gradient[CHECK][p], fd))
-    print()
-    head = (f"{'model':<10} {'params':>6} {'metrics':>7} {'1 sim [ms]':>11} {'values+gradient [ms]':>21} "
-            f"{'ratio to 1 sim':>15} {'central diff. ratio':>20} | {'its sim':>8} {'graph':>7} "
-            f"{'jtimes':>7} {'build+eval':>10} [ms]")
-    print(head)
-    print("-" * len(head))
-    for kind, n, nm, ts, tg, ti, tgr, tj in rows:
-        print(f"{kind:<10} {n:>6} {nm:>7} {ts * 1e3:>11.1f} {tg * 1e3:>21.1f} {tg / ts:>15.1f} "
-              f"{2 * n + 1:>20} | {ti * 1e3:>8.1f} {tgr * 1e3:>7.1f} {tj * 1e3:>7.1f} "
-              f"{(tg - ti - tgr - tj) * 1e3:>10.1f}")
-    print("its sim: the numeric run inside the call; graph: the plan replayed as an MX graph "
-          "(with one numeric slope per event/switch); jtimes: forward-mode AD of that graph; "
-          "build+eval: the gradient Function built and evaluated (CVODES with forward sensitivities)")
-    print(f"\ncheck: d {CHECK} / d p by forward AD (at rtol 1e-8 as timed, and at rtol 1e-11) against "
-          "central differences (rtol 1e-11, relative step 1e-4)")
-    for kind, p, ad, adt, fd in checks:
+        r, agree, c = measure(kind, rounds)
+        rows += r
+        agreements[kind] = agree
+        checks += c
+    head = (f"{'model':<10} {'method / params':<16} {'1 sim [ms]':>10} {'call [ms]':>10} {'ratio':>6} "
+            f"{'goal':>5} {'ok':>3} | {'its sim':>8} {'tangents':>9} [ms]")
+    print("\n" + head + "\n" + "-" * len(head))
+    for kind, k, ts, tc, ratio, goal, t_sim, t_tan in rows:
+        ok = "yes" if ratio <= goal else "no"
+        print(f"{kind:<10} {k:<16} {ts * 1e3:>10.1f} {tc * 1e3:>10.1f} {ratio:>6.2f} {goal:>5.1f} {ok:>3} | "
+              f"{t_sim * 1e3:>8.1f} {t_tan * 1e3:>9.1f}")
+    print("its sim: the numeric run inside the call (exact_plan for the replay); tangents: the "
+          "tangent integration of the plan (tangents method only); the rest is the metric "
+          "function and its derivative (tangents) or the graph's evaluation (replay)")
+    for kind, agree in agreements.items():
+        print(f"{kind}: tangents vs replay, largest gradient difference / largest gradient of "
+              f"that metric: {agree:.1e}")
+    print(f"\ncheck: d {CHECK} / d p (tangents, at rtol 1e-8 and 1e-11) against central differences "
+          "(rtol 1e-11, relative step 1e-4)")
+    for kind, q, ad, adt, fd in checks:
         rd = lambda v: abs(v - fd) / max(abs(fd), 1e-300)  # noqa: E731
-        print(f"  {kind:<10} {p:<26} AD {ad:+.6e} ({rd(ad):.0e})  AD tight {adt:+.6e} ({rd(adt):.0e})  "
+        print(f"  {kind:<10} {q:<22} {ad:+.6e} ({rd(ad):.0e})  tight {adt:+.6e} ({rd(adt):.0e})  "
               f"FD {fd:+.6e}")
 
 

@@ -34,7 +34,8 @@ def sens(model):
 
 
 def test_values_equal_the_simulation(model, sens):
-    r = model.simulate(t_end=0.5, n_out=1001, exact_plan=True, **TOL)
+    # the tangent method differentiates an ordinary run: its values are that run's
+    r = model.simulate(t_end=0.5, n_out=1001, **TOL)
     assert r.stats["switches"] >= 1 and r.events["sensor.fired"] is not None
     for name, spec in SPECS.items():
         assert sens.values[name] == pytest.approx(value_of(r, spec), rel=1e-12, abs=1e-14)
@@ -83,14 +84,15 @@ def test_hunt_crossley_exit_velocity_gradient_in_closed_form():
 
 def test_the_gradient_graph_is_reused_for_runs_of_the_same_structure(model):
     wrt = ["spring.c", "stop.c"]
-    model.sensitivities(metrics=SPECS, wrt=wrt, t_end=0.5, n_out=1001, **TOL)
+    opts = dict(t_end=0.5, n_out=1001, method="replay", **TOL)
+    model.sensitivities(metrics=SPECS, wrt=wrt, **opts)
     cache = model.simulator.thread_cache("gradients")  # this thread's graphs
     n_cached = len(cache)
     nearby = {"spring.c": 400.0 * (1 + 1e-7)}  # moves no crossing to another interval
-    reused = model.sensitivities(metrics=SPECS, wrt=wrt, params=nearby, t_end=0.5, n_out=1001, **TOL)
+    reused = model.sensitivities(metrics=SPECS, wrt=wrt, params=nearby, **opts)
     assert len(cache) == n_cached  # no new graph was built
     cache.clear()
-    fresh = model.sensitivities(metrics=SPECS, wrt=wrt, params=nearby, t_end=0.5, n_out=1001, **TOL)
+    fresh = model.sensitivities(metrics=SPECS, wrt=wrt, params=nearby, **opts)
     for name in SPECS:
         for p in wrt:
             assert reused.gradient[name][p] == pytest.approx(fresh.gradient[name][p], rel=1e-12, abs=1e-15)

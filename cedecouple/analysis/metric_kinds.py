@@ -125,7 +125,7 @@ def register(cls: type[MetricKind]) -> type[MetricKind]:
 
 def _trajectory(graph, name: str):
     """Row of ``name`` over the output samples (1 x n MX)."""
-    return graph.variables()[graph.row(name), :]
+    return graph.trajectory(name)
 
 
 def _event_time(graph, index: int):

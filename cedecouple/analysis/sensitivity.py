@@ -35,6 +35,7 @@ from ..simulate.plan import ActionStep, CrossingStep, Plan, Segment, TimeRef, gr
 from ..simulate.result import json_safe
 from .metric_kinds import metric_constants, metric_expression, metric_structure
 from .metrics import evaluate_metric, resolve_metrics
+from .tangents import SampleGraph, direction_seeds, row_trajectory, run_tangents
 
 __all__ = ["Graph", "build_graph"]
 
@@ -46,8 +47,9 @@ class Graph:
     ``t`` (one column each); ``events[i]`` = (time, x, z, e) just after event i fired.
     """
 
-    def __init__(self, model, P, t, X, Z, E, events, final_e, K=None, k_values=None):
+    def __init__(self, model, P, t, X, Z, E, events, final_e, K=None, k_values=None, rows=None):
         self.model = model
+        self._rows = rows  # (graph, name) -> one trajectory; None: a row of variables()
         self.P, self.t, self.X, self.Z, self.E = P, t, X, Z, E
         # the plan's numeric constants (each crossing's duration, slope and residual), as
         # symbols: the same graph serves every run with the same plan structure
@@ -75,6 +77,12 @@ class Graph:
                 V = ca.vertcat(V, m.f_out.map(n)(ca.DM(self.t).T, self.X, self.Z, Pm, self.E))
             self._V = V
         return self._V
+
+    def trajectory(self, name: str) -> ca.MX:
+        """One variable or output over the output samples (1 x n)."""
+        if self._rows is not None:
+            return self._rows(self, name)
+        return self.variables()[self.row(name), :]
 
     def row(self, name: str) -> int:
         m = self.model
@@ -270,13 +278,16 @@ class Sensitivities:
         return "\n".join(lines)
 
 
-def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, **sim_options) -> Sensitivities:
-    """Metrics and their exact gradients by forward AD through the simulation.
+def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, method="tangents",
+                  **sim_options) -> Sensitivities:
+    """Metrics and their exact gradients by forward sensitivities through the simulation.
 
-    One numeric run fixes the plan (segments, events, active samples of max/min); the
-    run is rebuilt as a CasADi graph (:func:`build_graph`) and differentiated in forward
-    mode, one direction per parameter in ``wrt``, through the integrators' sensitivity
-    equations and the event times.
+    One numeric run fixes the plan (segments, events, active samples of max/min). With
+    ``method="tangents"`` (the default) the plan's steps are integrated again with the
+    sensitivity equations, one direction per parameter in ``wrt``, and the event-time
+    corrections are chained numerically (:mod:`cedecouple.analysis.tangents`); with
+    ``method="replay"`` the run is rebuilt as a CasADi graph (:func:`build_graph`) and
+    differentiated by CasADi's forward AD. Both differentiate the same steps.
     """
     import time as _time
     wall = _time.perf_counter()
@@ -284,23 +295,69 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, **sim_
     if not specs:
         from ..errors import ModelError
         raise ModelError(f"model '{model.name}' declares no metrics; pass metrics={{name: spec}}")
+    if method not in ("tangents", "replay"):
+        raise ValueError(f"sensitivities: method must be 'tangents' or 'replay', got {method!r}")
     wrt = list(model.parameter_names if wrt is None else ([wrt] if isinstance(wrt, str) else wrt))
     model.check_free_parameters(wrt, action="differentiate with respect to")
-    result = model.simulate(params=params, t_end=t_end, exact_plan=True, **sim_options)
+    result = model.simulate(params=params, t_end=t_end, exact_plan=method == "replay", **sim_options)
     names = list(specs)
     values = [evaluate_metric(specs[n], result) for n in names]
-    structure = tuple(metric_structure(result, specs[n]) for n in names)
+    gradient_of = _tangent_gradient if method == "tangents" else _replay_gradient
+    Jv = gradient_of(model, result, [specs[n] for n in names], wrt)
+    gradient = {n: {p: float(Jv[i, j]) if np.isfinite(values[i]) else float("nan")
+                    for j, p in enumerate(wrt)} for i, n in enumerate(names)}
+    return Sensitivities(dict(zip(names, values)), gradient, wrt, result, _time.perf_counter() - wall)
+
+
+def _tangent_gradient(model, result, specs, wrt) -> np.ndarray:
+    """d metrics / d wrt (metrics x parameters) from the plan's tangents: the metrics as a
+    CasADi function of the sampled states (built once per metric structure), its forward
+    derivative evaluated with the tangents of :func:`tangents.run_tangents`."""
+    plan = result.plan
+    dP, scale = direction_seeds(model, wrt, plan.p)
+    tr = run_tangents(model, plan, dP)
+    out_pos = np.flatnonzero(plan.is_out)
+    if not tr.filled[out_pos].all():
+        k = int(out_pos[~tr.filled[out_pos]][0])
+        raise SimulationError(f"internal: the plan does not cover output sample {k}")
+    fired = tuple(sorted(tr.events))
+    t_out = plan.det[out_pos]
+    structure = tuple(metric_structure(result, s) for s in specs)
+    key = ("metric_function", tuple(s.name for s in specs), structure, fired,
+           hash(t_out.tobytes()))
+
+    def build():
+        sg = SampleGraph(model, t_out, fired)
+        graph = Graph(*sg.graph_args, rows=row_trajectory)
+        consts: list[ca.MX] = []
+        F = ca.vertcat(*[metric_expression(graph, result, s, consts) for s in specs])
+        C = ca.vertcat(*consts) if consts else ca.MX(0, 1)
+        return sg, ca.Function("metrics", sg.inputs() + [C], [F])
+    sg, fn = model.simulator.shared_function(key, build)
+    fwd = model.simulator.shared_function(key + (len(wrt),), lambda: fn.forward(len(wrt)))
+    c_values = np.array([c for s in specs for c in metric_constants(result, s)], dtype=float)
+    nominal, tangents = sg.values(tr, plan, out_pos)
+    F0 = fn(*nominal, c_values)
+    dF = fwd(*nominal, c_values, F0, *tangents, np.zeros((len(c_values), len(wrt))))
+    return np.asarray(dF).reshape(len(specs), len(wrt)) / scale[None, :]
+
+
+def _replay_gradient(model, result, specs, wrt) -> np.ndarray:
+    """d metrics / d wrt by CasADi's forward AD of the replayed run (:func:`build_graph`),
+    the graph and its derivative cached per plan structure."""
+    names = [s.name for s in specs]
+    structure = tuple(metric_structure(result, s) for s in specs)
     key = (result.plan.signature(), tuple(wrt), tuple(names), structure)
     cache = model.simulator.thread_cache("gradients")  # the graphs call integrators
     k_values = plan_constants(model, result.plan)
-    c_values = np.array([c for n in names for c in metric_constants(result, specs[n])], dtype=float)
+    c_values = np.array([c for s in specs for c in metric_constants(result, s)], dtype=float)
     fns = cache.get(key)
     if fns is None:
         # the graph and its forward derivative, built once per plan structure: runs whose
         # crossings fall in the same output intervals reuse them with their own constants
         graph = build_graph(model, result.plan)
         consts: list[ca.MX] = []
-        F = ca.vertcat(*[metric_expression(graph, result, specs[n], consts) for n in names])
+        F = ca.vertcat(*[metric_expression(graph, result, s, consts) for s in specs])
         C = ca.vertcat(*consts) if consts else ca.MX(0, 1)
         seeds = np.zeros((len(model.parameter_names), len(wrt)))
         for j, p in enumerate(wrt):
@@ -315,11 +372,8 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, **sim_
     all_dirs, one_dir = fns
     inputs = (result.plan.p, k_values, c_values)
     try:  # forward mode, all directions in one sensitivity integration
-        Jv = np.asarray(all_dirs(*inputs)).reshape(len(names), len(wrt))
+        return np.asarray(all_dirs(*inputs)).reshape(len(names), len(wrt))
     except RuntimeError:
         # CVODES can stall on the combined sensitivity system right after a contact switch
         # (CV_TOO_MUCH_WORK) where each direction alone integrates fine: one at a time
-        Jv = np.column_stack([np.asarray(f(*inputs)).ravel() for f in one_dir])
-    gradient = {n: {p: float(Jv[i, j]) if np.isfinite(values[i]) else float("nan")
-                    for j, p in enumerate(wrt)} for i, n in enumerate(names)}
-    return Sensitivities(dict(zip(names, values)), gradient, wrt, result, _time.perf_counter() - wall)
+        return np.column_stack([np.asarray(f(*inputs)).ravel() for f in one_dir])

@@ -73,11 +73,14 @@ class TimeRef:
 class Segment:
     """Integration from ``start`` over the fixed detection times ``inner`` [s] (strictly
     between the two ends) to ``end``; no crossing inside. Its states are stored at
-    :attr:`times`."""
+    :attr:`times`; ``x0``, ``z0``: the run's states at ``start`` (the tangent replay
+    integrates its sensitivities from there)."""
 
     start: TimeRef
     inner: np.ndarray
     end: TimeRef
+    x0: np.ndarray | None = None
+    z0: np.ndarray | None = None
 
     @property
     def times(self) -> np.ndarray:

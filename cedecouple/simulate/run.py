@@ -111,7 +111,8 @@ class Run:
         det, tc = self.traj.grid, self.now.t
         # detection points strictly inside, then the segment's end (which may be a time
         # event that depends on the parameters)
-        segment = Segment(self.now, det[(det > tc + 1e-13) & (det < stop.t - 1e-13)], stop)
+        segment = Segment(self.now, det[(det > tc + 1e-13) & (det < stop.t - 1e-13)], stop,
+                          self.x, self.z)
         xs, zs = self.advance(segment)
         j = self.first_crossing(segment.times, xs, zs)
         if j is None:
@@ -167,7 +168,7 @@ class Run:
             # CVODES's sensitivities stall on the discontinuity); CVODES interpolates inner
             # points, so the first pass differs from that by ~1e-10. exact_plan
             # integrates again to be bitwise equal.
-            cut = Segment(self.now, seg[:j - 1], TimeRef.fixed(seg[j - 1]))
+            cut = Segment(self.now, seg[:j - 1], TimeRef.fixed(seg[j - 1]), self.x, self.z)
             if self.exact:
                 xs, zs = self.advance(cut)
             self.steps.append(cut)

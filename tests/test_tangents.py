@@ -1,0 +1,83 @@
+"""The tangent method (numeric forward sensitivities, plan step by plan step) against the
+symbolic replay differentiated by CasADi, against central differences on a DAE model,
+and its pieces against closed forms."""
+
+import numpy as np
+import pytest
+
+import cedecouple as cd
+from cedecouple.analysis.metrics import evaluate_metrics
+from cedecouple.analysis.tangents import direction_seeds, run_tangents
+from cedecouple.library import AdiabaticGasChamber, Mass, Orifice, PressureSource
+
+from conftest import triggered_stop_system
+from test_sensitivity import SPECS, TOL
+
+WRT = ["dead_time", "spring.c", "stop.c", "mass.m"]
+
+
+@pytest.fixture(scope="module")
+def model():
+    return triggered_stop_system().compile()
+
+
+def test_tangents_agree_with_the_replay(model):
+    # Both integrate the same steps' sensitivity equations; they differ by the integrators'
+    # own error on the sensitivities (the replay leaves them out of the error test, the
+    # tangents include them), far below the tolerance of the central-difference checks
+    opts = dict(metrics=SPECS, wrt=WRT, t_end=0.5, n_out=1001, **TOL)
+    tangents = model.sensitivities(**opts)
+    replay = model.sensitivities(method="replay", **opts)
+    for name in SPECS:
+        scale = max(abs(replay.gradient[name][p]) for p in WRT)
+        for p in WRT:
+            assert tangents.gradient[name][p] == pytest.approx(replay.gradient[name][p],
+                                                               abs=1e-6 * scale + 1e-14), (name, p)
+
+
+def test_state_tangents_equal_the_closed_form_of_a_free_mass():
+    # a free mass: s = s0 + v0 t, so ds/dv0 = t at every detection point and dv/dv0 = 1
+    # (the direction is scaled by |v0|, see direction_seeds)
+    s = cd.System("free")
+    s.add("mass", Mass(m=0.5, s0=0.1, v0=2.0))
+    model = s.compile()
+    r = model.simulate(t_end=0.3, n_out=31, **TOL)
+    dP, scale = direction_seeds(model, ["mass.v0"], r.plan.p)
+    tr = run_tangents(model, r.plan, dP)
+    ks, kv = model.state_names.index("mass.s"), model.state_names.index("mass.v")
+    assert tr.filled.all()
+    np.testing.assert_allclose(tr.DX[:, ks, 0] / scale[0], r.plan.det, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(tr.DX[:, kv, 0] / scale[0], 1.0, rtol=1e-9)
+    S = model.sensitivities(metrics={"s": {"final": "mass.s"}}, wrt=["mass.v0", "mass.s0", "mass.m"],
+                            t_end=0.3, n_out=31, **TOL)
+    assert S.gradient["s"]["mass.v0"] == pytest.approx(0.3, rel=1e-9)
+    assert S.gradient["s"]["mass.s0"] == pytest.approx(1.0, rel=1e-9)
+    assert abs(S.gradient["s"]["mass.m"]) < 1e-12
+
+
+def _charging():
+    s = cd.System("charge")
+    s.add("src", PressureSource(p=2e5))
+    s.add("orifice", Orifice(R_o=5e-4, q_lam=2e-6))
+    s.add("gas", AdiabaticGasChamber(p0=1e5, V0=1e-4))
+    s.connect("src.port", "orifice.port_a")
+    s.connect("orifice.port_b", "gas.port")
+    return s.compile()
+
+
+def test_dae_gradients_match_central_differences():
+    model = _charging()
+    assert model.is_dae
+    metrics = {"V_end": {"final": "gas.V"}, "q_mid": {"at_time": 0.25, "of": "orifice.q"}}
+    wrt = ["orifice.R_o", "gas.V0"]
+    S = model.sensitivities(metrics=metrics, wrt=wrt, t_end=0.5, n_out=201, **TOL)
+    for p in wrt:
+        p0 = S.result.parameters[p]
+        h = 1e-5 * p0
+        rp = model.simulate(params={p: p0 + h}, t_end=0.5, n_out=201, **TOL)
+        rm = model.simulate(params={p: p0 - h}, t_end=0.5, n_out=201, **TOL)
+        vp = evaluate_metrics(rp, {k: ("", v) for k, v in metrics.items()})
+        vm = evaluate_metrics(rm, {k: ("", v) for k, v in metrics.items()})
+        for name in metrics:
+            fd = (vp[name] - vm[name]) / (2 * h)
+            assert S.gradient[name][p] == pytest.approx(fd, rel=1e-5, abs=1e-9 * abs(S.values[name]) / h), (name, p)
