@@ -138,6 +138,16 @@ class Tangents:
         fwd = fwd[0] if isinstance(fwd, (list, tuple)) else fwd
         return np.asarray(nominal, dtype=float).ravel(), np.asarray(fwd, dtype=float).reshape(rows, self.n)
 
+    def directional_all(self, f, args, seeds) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Every output of ``f`` (a vector each) with its tangents (rows x n)."""
+        nominal = f(*args)
+        nominal = list(nominal) if isinstance(nominal, (list, tuple)) else [nominal]
+        fwd = _forward(self.sim, f, self.n)(*args, *nominal, *seeds)
+        fwd = list(fwd) if isinstance(fwd, (list, tuple)) else [fwd]
+        return [(np.asarray(v, dtype=float).ravel(),
+                 np.asarray(d, dtype=float).reshape(f.size1_out(k), self.n))
+                for k, (v, d) in enumerate(zip(nominal, fwd))]
+
     def snapshot(self) -> tuple:
         return (self.x.copy(), self.z.copy(), self.e.copy(), self.dx.copy(), self.dz.copy(),
                 self.de.copy())
@@ -269,7 +279,28 @@ class Tangents:
             self.e, self.de = self.e.copy(), self.de.copy()
             self.e[slot], self.de[slot] = t_cross, dt_cross
             self.events[slot] = (t_cross, dt_cross) + self.snapshot()
+        if getattr(st.crossing, "action", None) is not None:
+            self.act(st.crossing, t_cross, dt_cross)
         pos = grid_index(self.plan.det, t_cross)
+        if pos is not None:
+            self.store(pos)
+
+    def act(self, crossing, t: float, dt: np.ndarray) -> None:
+        """A transition's action x+, e+ = h(t, x, z, p, e) with its tangents (the next
+        segment starts at t, so the change of the rate enters through dt as in the
+        replay); the algebraic states keep their tangents, as in the replay."""
+        f = self.model.f_actions[crossing.action]
+        (x, dx), (e, de) = self.directional_all(
+            f, [t, self.x, self.z, self.p, self.e], [dt[None, :], self.dx, self.dz, self.dP, self.de])
+        self.x, self.dx, self.e, self.de = x, dx, e, de
+
+    def action(self, st) -> None:
+        """A transition that held where it became watched (an ActionStep)."""
+        self.restart(st.x0, st.z0)
+        self.e = np.asarray(st.e0, dtype=float)
+        t, dt = self.time(st.at)
+        self.act(st.crossing, t, dt)
+        pos = grid_index(self.plan.det, t)
         if pos is not None:
             self.store(pos)
 
@@ -280,8 +311,10 @@ def run_tangents(model, plan, dP: np.ndarray) -> Tangents:
     for step_no, step in enumerate(plan.steps):
         if isinstance(step, Segment):
             tr.segment(step)
-        else:
+        elif isinstance(step, CrossingStep):
             tr.crossing(step_no, step)
+        else:  # an ActionStep
+            tr.action(step)
     return tr
 
 
@@ -314,7 +347,7 @@ class SampleGraph:
 
     def __init__(self, model, t_out: np.ndarray, fired: tuple[int, ...]):
         m = model
-        nx, nz, ne, n = m.n_states, len(m.alg_names), len(m.event_names), len(t_out)
+        nx, nz, ne, n = m.n_states, len(m.alg_names), len(m.no_events()), len(t_out)
         self.P = ca.MX.sym("p", len(m.parameter_names))
         self.X, self.Z, self.E = ca.MX.sym("X", nx, n), ca.MX.sym("Z", nz, n), ca.MX.sym("E", ne, n)
         self.final_e = ca.MX.sym("e", ne)
