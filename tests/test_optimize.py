@@ -49,7 +49,8 @@ def test_smallest_damper_that_meets_a_target_stroke(model):
     assert res.success, res.status
     assert res.optimum["damper.d"] == pytest.approx(d_star, rel=1e-5)
     assert res.metrics["launch"]["stroke"] == pytest.approx(target, rel=1e-6)
-    assert any("stroke" in a for a in res.active_constraints)
+    assert [a["constraint"] for a in res.active_constraints] == [f"stroke <= {target:g}"]
+    assert res.feasible and not res.violated_constraints
     assert set(res.to_dict()) >= {"optimum", "metrics", "initial", "iterations", "status"}
 
 

@@ -24,6 +24,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ParameterError
+from .design_report import OptimizationResult, IterationLog, default_stream, design_point, per_scenario
 
 __all__ = ["Scenario", "optimize", "OptimizationResult", "parse_constraint", "design_problem",
            "DesignProblem"]
@@ -51,39 +52,6 @@ def parse_constraint(text: str) -> tuple[str, float]:
         raise ParameterError(f"constraint '{text}': the bound must be a number") from None
 
 
-class OptimizationResult:
-    """Optimum, metrics before and after (per scenario), active constraints, status."""
-
-    def __init__(self, **kw):
-        self.__dict__.update(kw)
-
-    @property
-    def success(self) -> bool:
-        return self.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-
-    def to_dict(self) -> dict:
-        keys = ("optimum", "initial", "metrics", "metrics_initial", "objective", "iterations",
-                "status", "active_constraints", "evaluations", "wall_time", "bounds")
-        return {k: getattr(self, k) for k in keys}
-
-    def report(self) -> str:
-        lines = [f"status: {self.status} after {self.iterations} iterations "
-                 f"({self.evaluations} simulations per scenario, {self.wall_time:.1f} s)"]
-        w = max(len(n) for n in self.optimum)
-        for n, v in self.optimum.items():
-            lo, hi = self.bounds[n]
-            at = " (at lower bound)" if np.isclose(v, lo, rtol=1e-6) else \
-                 " (at upper bound)" if np.isclose(v, hi, rtol=1e-6) else ""
-            lines.append(f"  {n:<{w}} = {v:.6g}   (initial {self.initial[n]:.6g}, bounds {lo:g}..{hi:g}){at}")
-        lines.append("metrics (initial -> optimum):")
-        for s, vals in self.metrics.items():
-            for k, v in vals.items():
-                lines.append(f"  {s}: {k} = {self.metrics_initial[s][k]:.6g} -> {v:.6g}")
-        if self.active_constraints:
-            lines.append("active constraints: " + ", ".join(self.active_constraints))
-        return "\n".join(lines)
-
-
 class _Evaluator:
     """Metric values and gradients of every scenario at a design point, cached."""
 
@@ -94,6 +62,7 @@ class _Evaluator:
         self.log = log
         self.cache: dict[bytes, tuple] = {}
         self.count = 0
+        self.interrupted = False
 
     def design(self, u):
         u = np.asarray(u, dtype=float).ravel()
@@ -137,6 +106,15 @@ class _Evaluator:
             self.cache[key] = (v, g)
         return self.cache[key]
 
+    def checked(self, u):
+        """:meth:`__call__` from inside the solver, which swallows exceptions: an
+        interrupt (Ctrl-C) is remembered so that :func:`optimize` can raise it again."""
+        try:
+            return self(u)
+        except KeyboardInterrupt:
+            self.interrupted = True
+            raise
+
     def _specs(self, sc):
         if sc.metrics is None:
             return list(self.needed)
@@ -162,7 +140,7 @@ class _Fun(ca.Callback):
         return ca.Sparsity.dense(self.n_out, 1)
 
     def eval(self, args):
-        return [ca.DM(self.ev(np.asarray(args[0]))[0])]
+        return [ca.DM(self.ev.checked(np.asarray(args[0]))[0])]
 
     def has_jacobian(self):
         return True
@@ -191,7 +169,7 @@ class _Jac(ca.Callback):
         return ca.Sparsity.dense(self.n_out, self.n_in)
 
     def eval(self, args):
-        return [ca.DM(self.ev(np.asarray(args[0]))[1])]
+        return [ca.DM(self.ev.checked(np.asarray(args[0]))[1])]
 
 
 @dataclass
@@ -231,7 +209,7 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
                    log: bool = False) -> DesignProblem:
     """The scaled NLP of :func:`optimize` (same arguments), evaluated once at the start."""
     scenarios = _named_scenarios(scenarios)
-    names, lo, hi = _design_bounds(vary)
+    names, lo, hi = _design_bounds(vary, scenarios[0].model)
     for sc in scenarios:
         sc.model.check_free_parameters(names)
     cons = [parse_constraint(c) if isinstance(c, str) else (c[0], float(c[1])) for c in subject_to]
@@ -270,7 +248,7 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
     lbg, ubg = [-np.inf] * len(g), [0.0] * len(g)
     nlp = {"x": xvar, "f": f, "g": ca.vertcat(*g) if g else ca.MX(0, 1)}
     return DesignProblem(names, lo, hi, scenarios, needed, cons, weights, worst_case, ev, F, nlp,
-                         x_init, lbx, ubx, lbg, ubg, scale, x0, _per_scenario(v0, scenarios, needed))
+                         x_init, lbx, ubx, lbg, ubg, scale, x0, per_scenario(v0, scenarios, needed))
 
 
 def _named_scenarios(scenarios) -> list[Scenario]:
@@ -282,12 +260,20 @@ def _named_scenarios(scenarios) -> list[Scenario]:
     return scenarios
 
 
-def _design_bounds(vary) -> tuple[list[str], np.ndarray, np.ndarray]:
+def _number(model, name, value) -> float:
+    """A bound: a number, or a quantity text converted to the parameter's unit."""
+    if isinstance(value, str) and model is not None:
+        model.check_free_parameters([name])
+        return model.parameter_value(name, value)
+    return float(value)
+
+
+def _design_bounds(vary, model=None) -> tuple[list[str], np.ndarray, np.ndarray]:
     names = list(vary)
     if not names:
         raise ParameterError("optimize needs at least one design variable (vary={name: (lo, hi)})")
-    lo = np.array([float(vary[n][0]) for n in names])
-    hi = np.array([float(vary[n][1]) for n in names])
+    lo = np.array([_number(model, n, vary[n][0]) for n in names])
+    hi = np.array([_number(model, n, vary[n][1]) for n in names])
     if np.any(hi <= lo):
         bad = names[int(np.flatnonzero(hi <= lo)[0])]
         raise ParameterError(f"design variable '{bad}': the upper bound must exceed the lower one")
@@ -305,57 +291,64 @@ def _check_start(names, x0, lo, hi, initial) -> None:
                              "start inside them (initial=..., or --set on the command line)")
 
 
-def optimize(scenarios, vary: dict[str, tuple[float, float]], minimize: str, subject_to=(),
+def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
              worst_case: bool = True, weights=None, initial: dict | None = None,
-             max_iter: int = 50, tol: float = 1e-6, log: bool = True) -> OptimizationResult:
-    """Minimise ``minimize`` over the design variables ``vary`` ({name: (lo, hi)}).
+             max_iter: int = 50, tol: float = 1e-6, log: bool | None = None, *,
+             progress: bool | None = None, solver_log: bool = False, out=None) -> OptimizationResult:
+    """Minimise ``minimize`` over the design variables ``vary`` ({name: (lo, hi)}, numbers
+    in the parameters' units or quantities such as ``"3 mm"``).
 
     scenarios: Scenario objects (or compiled models) sharing the design variables.
     subject_to: ``[("metric", bound), ...]`` or strings ``"metric <= value"``, in every
     scenario. worst_case (default) minimises the largest objective over the scenarios;
     otherwise the weighted sum with ``weights`` (default equal). initial: starting design
-    (default: the first scenario's parameter values).
+    (default: the first scenario's parameter values). progress: print a table of the
+    iterations (iteration, objective, worst relative constraint violation, each design
+    variable, feasibility) on stderr (default: when it is a terminal); solver_log: show
+    IPOPT's own log (``log`` is its former name). out: a JSON file rewritten after every
+    iteration (``status: "running"``, the current and the best feasible design) and at
+    the end, so that an interrupted run keeps its best feasible point.
     """
     wall = time.perf_counter()
-    pb = design_problem(scenarios, vary, minimize, subject_to, worst_case, weights, initial, log)
+    if log is not None:
+        solver_log = log
+    pb = design_problem(scenarios, vary, minimize, subject_to, worst_case, weights, initial, False)
+    fields = {"initial": dict(zip(pb.names, map(float, pb.start))),
+              "bounds": {n: (float(l_), float(h_)) for n, l_, h_ in zip(pb.names, pb.lo, pb.hi)},
+              "metrics_initial": pb.metrics_initial, "units": _units(pb), "wall_time": 0.0}
+    hook = IterationLog(pb, fields, out=out, stream=default_stream(progress))
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
-            "ipopt.tol": tol, "ipopt.print_level": 5 if log else 0, "print_time": False,
-            "ipopt.sb": "yes",
+            "ipopt.tol": tol, "ipopt.print_level": 5 if solver_log else 0, "print_time": False,
+            "ipopt.sb": "yes", "iteration_callback": hook,
             # start exactly at the given design (IPOPT would push it away from the bounds)
             "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8}
     solver = ca.nlpsol("design", "ipopt", pb.nlp, opts)
-    sol = solver(x0=pb.x0, lbx=pb.lbx, ubx=pb.ubx, lbg=pb.lbg, ubg=pb.ubg)
+    try:
+        sol = solver(x0=pb.x0, lbx=pb.lbx, ubx=pb.ubx, lbg=pb.lbg, ubg=pb.ubg)
+    except KeyboardInterrupt:
+        pb.evaluator.interrupted = True
+    if pb.evaluator.interrupted:  # the checkpoint says so, with the best feasible point
+        if out is not None and hook.last is not None:
+            hook.result(hook.last, status="interrupted", finished=False,
+                        wall_time=time.perf_counter() - wall).write(out)
+        raise KeyboardInterrupt("optimisation interrupted" + (f"; {out} holds the best feasible "
+                                                              "point so far" if out else ""))
     st = solver.stats()
-    u_opt = np.clip(np.asarray(sol["x"]).ravel()[:len(pb.names)], 0.0, 1.0)
-    v_opt, _ = pb.evaluator(u_opt)
-    x_opt = pb.evaluator.design(u_opt)
-    nm = len(pb.needed)
-    return OptimizationResult(
-        optimum=dict(zip(pb.names, map(float, x_opt))), initial=dict(zip(pb.names, map(float, pb.start))),
-        bounds={n: (float(l_), float(h_)) for n, l_, h_ in zip(pb.names, pb.lo, pb.hi)},
-        metrics=_per_scenario(v_opt, pb.scenarios, pb.needed), metrics_initial=pb.metrics_initial,
-        objective=float(max(v_opt[0::nm]) if worst_case else np.dot(pb.weights, v_opt[0::nm])),
-        iterations=int(st.get("iter_count", 0)), status=str(st.get("return_status", "unknown")),
-        active_constraints=_active(pb, v_opt, x_opt), evaluations=pb.evaluator.count,
-        wall_time=time.perf_counter() - wall)
+    u_opt = np.asarray(sol["x"]).ravel()[:len(pb.names)]  # as evaluated: in the cache
+    point = design_point(pb, u_opt, iteration=int(st.get("iter_count", 0)))
+    if point["feasible"] and (hook.best is None or point["objective"] <= hook.best["objective"]):
+        hook.best = {k: v for k, v in point.items() if k != "_values"}
+    result = hook.result(point, status=str(st.get("return_status", "unknown")), finished=True,
+                         iterations=int(st.get("iter_count", 0)), wall_time=time.perf_counter() - wall)
+    if out is not None:
+        result.write(out)
+    return result
 
 
-def _active(pb: DesignProblem, v_opt, x_opt) -> list[str]:
-    """Constraints within 1e-4 (relative) of their bound, and design variables at a bound."""
-    active = []
-    nm = len(pb.needed)
-    for s, sc in enumerate(pb.scenarios):
-        for cname, bound in pb.constraints:
-            val = v_opt[s * nm + pb.needed.index(cname)]
-            if val >= bound - 1e-4 * max(abs(bound), 1e-12):
-                active.append(f"{sc.name}: {cname} <= {bound:g} (value {val:.6g})")
-    for n, v, l_, h_ in zip(pb.names, x_opt, pb.lo, pb.hi):
-        if np.isclose(v, l_, rtol=1e-6) or np.isclose(v, h_, rtol=1e-6):
-            active.append(f"bound on {n}")
-    return active
-
-
-def _per_scenario(v, scenarios, needed):
-    nm = len(needed)
-    return {sc.name: {m: float(v[s * nm + k]) for k, m in enumerate(needed)}
-            for s, sc in enumerate(scenarios)}
+def _units(pb) -> dict:
+    """Units of the design variables and of the metrics (first scenario's model)."""
+    from .metrics import metric_unit, resolve_metrics
+    model = pb.scenarios[0].model
+    specs = resolve_metrics(model, pb.evaluator._specs(pb.scenarios[0]))
+    return {"design": {n: model.units.get(n, "") for n in pb.names},
+            "metrics": {m: metric_unit(spec, model.units) for m, spec in specs.items()}}

@@ -16,6 +16,7 @@ the parameter's declared unit.
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 
@@ -197,8 +198,11 @@ def add_optimize(sub) -> None:
                    "instead (one weight per scenario: --weights 1 2 or --weights 1,2)")
     add_set_argument(p, "fixed parameter values in every scenario")
     p.add_argument("--max-iter", type=int, default=30, metavar="N", help="IPOPT iterations (30)")
-    p.add_argument("--json", metavar="OUT", help="write optimum, metrics, initial, iterations, status")
-    p.add_argument("--quiet-solver", action="store_true", help="hide IPOPT's iteration log")
+    p.add_argument("--json", metavar="OUT", help="write the result as JSON, rewritten after every "
+                   "iteration (status 'running', the current and the best feasible design)")
+    p.add_argument("--solver-log", action="store_true", help="also show IPOPT's own log")
+    p.add_argument("--quiet-solver", action="store_true", help=argparse.SUPPRESS)  # the former default
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress table")
     p.set_defaults(func=run_optimize)
 
 
@@ -244,9 +248,8 @@ def run_optimize(args) -> int:
             raise CliError(f"--weights {' '.join(args.weights)}: expected numbers") from None
     res = optimize(scenarios, vary, args.minimize, subject_to=args.constraints,
                    worst_case=weights is None, weights=weights, max_iter=args.max_iter,
-                   log=not args.quiet_solver)
+                   progress=not args.quiet, solver_log=args.solver_log, out=args.json)
     print(res.report())
     if args.json:
-        write_json(args.json, res.to_dict())
         print(f"wrote {args.json}")
     return 0 if res.success else 1

@@ -1,0 +1,249 @@
+"""What an optimisation reports: feasibility, violated and active constraints, the
+iterations as a table, the best feasible point, and a JSON checkpoint after every
+iteration (so an interrupted run keeps its best feasible design).
+
+:class:`IterationLog` is IPOPT's iteration callback (through CasADi's
+``iteration_callback``): at every iterate it reads the metrics the solver has just
+evaluated (no extra simulation), prints one row of the progress table, and rewrites the
+checkpoint. :class:`OptimizationResult` is the final answer, with the same fields as the
+checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import casadi as ca
+import numpy as np
+
+from ..core.units import format_quantity
+from ..files import atomic_write
+from ..simulate.result import html_table, json_safe
+
+__all__ = ["OptimizationResult", "IterationLog", "FEASIBILITY_TOL", "ACTIVE_TOL"]
+
+#: a constraint ``value <= bound`` holds when value <= bound + FEASIBILITY_TOL * |bound|
+FEASIBILITY_TOL = 1e-6
+#: ... and is active when it also lies within ACTIVE_TOL * |bound| of its bound
+ACTIVE_TOL = 1e-4
+
+_CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def design_point(pb, u, iteration=None) -> dict:
+    """The metrics of every scenario at the scaled design ``u`` (the evaluator's cache:
+    the solver has evaluated them), reduced to objective, worst violation, feasibility."""
+    v, _ = pb.evaluator(u)
+    nm = len(pb.needed)
+    objectives = v[0::nm]
+    objective = float(max(objectives) if pb.worst_case else np.dot(pb.weights, objectives))
+    checks = constraint_checks(pb, v)
+    worst = max([c["violation"] for c in checks], default=0.0)
+    point = {"design": dict(zip(pb.names, map(float, pb.evaluator.design(u)))), "objective": objective,
+             "worst_violation": worst, "feasible": worst <= FEASIBILITY_TOL,
+             "metrics": per_scenario(v, pb.scenarios, pb.needed), "_values": v}
+    if iteration is not None:
+        point = {"iteration": int(iteration), **point}
+    return point
+
+
+def constraint_checks(pb, v) -> list[dict]:
+    """Every constraint in every scenario: value, bound and relative violation (>= 0)."""
+    out = []
+    nm = len(pb.needed)
+    for s, sc in enumerate(pb.scenarios):
+        for name, bound in pb.constraints:
+            value = float(v[s * nm + pb.needed.index(name)])
+            violation = max(0.0, (value - bound) / max(abs(bound), 1e-12))
+            out.append({"scenario": sc.name, "constraint": f"{name} <= {bound:g}", "value": value,
+                        "bound": bound, "violation": violation,
+                        "active": value >= bound - ACTIVE_TOL * max(abs(bound), 1e-12)})
+    return out
+
+
+def per_scenario(v, scenarios, needed) -> dict:
+    nm = len(needed)
+    return {sc.name: {m: float(v[s * nm + k]) for k, m in enumerate(needed)}
+            for s, sc in enumerate(scenarios)}
+
+
+class OptimizationResult:
+    """An optimisation's answer (or, while it runs, its checkpoint).
+
+    ``optimum`` (the final iterate's design), ``objective``, ``metrics`` per scenario;
+    ``feasible`` (every constraint holds within :data:`FEASIBILITY_TOL`), ``converged``
+    (IPOPT's ``status`` says so), ``success`` (both); ``violated_constraints`` and
+    ``active_constraints`` (satisfied, within :data:`ACTIVE_TOL` of their bound) as
+    dicts; ``at_bounds``: design variables at a bound; ``best_feasible``: the feasible
+    iterate with the lowest objective (None if none was feasible); ``history``: one row per
+    iteration; ``units`` of the design variables and metrics.
+    """
+
+    KEYS = ("status", "finished", "converged", "feasible", "success", "optimum", "objective",
+            "metrics", "violated_constraints", "active_constraints", "at_bounds", "best_feasible",
+            "initial", "metrics_initial", "bounds", "iterations", "evaluations", "wall_time",
+            "units", "history")
+
+    def __init__(self, **kw):
+        self.__dict__.update(kw)
+
+    @property
+    def converged(self) -> bool:
+        return self.status in _CONVERGED
+
+    @property
+    def success(self) -> bool:
+        return self.converged and self.feasible
+
+    def to_dict(self) -> dict:
+        return json_safe({k: getattr(self, k) for k in self.KEYS})
+
+    def write(self, path) -> None:
+        """Write :meth:`to_dict` as JSON, atomically."""
+        with atomic_write(path) as fh:
+            json.dump(self.to_dict(), fh, indent=2, allow_nan=False)
+            fh.write("\n")
+
+    def _q(self, name, value) -> str:
+        return format_quantity(value, (self.units.get("design", {}) | self.units.get("metrics", {})).get(name, ""))
+
+    def report(self) -> str:
+        verdict = ("converged, feasible" if self.success else
+                   f"{'converged' if self.converged else 'not converged'}, "
+                   f"{'feasible' if self.feasible else 'INFEASIBLE'}")
+        lines = [f"status: {self.status} ({verdict}) after {self.iterations} iterations "
+                 f"({self.evaluations} simulations per scenario, {self.wall_time:.1f} s)"]
+        w = max(len(n) for n in self.optimum)
+        for n, v in self.optimum.items():
+            lo, hi = self.bounds[n]
+            at = " (at a bound)" if n in self.at_bounds else ""
+            lines.append(f"  {n:<{w}} = {self._q(n, v)}   (initial {self._q(n, self.initial[n])}, "
+                         f"bounds {self._q(n, lo)} to {self._q(n, hi)}){at}")
+        lines.append("metrics (initial -> optimum):")
+        for s, vals in self.metrics.items():
+            for k, v in vals.items():
+                lines.append(f"  {s}: {k} = {self._q(k, self.metrics_initial[s][k])} -> {self._q(k, v)}")
+        for title, rows in (("violated constraints", self.violated_constraints),
+                            ("active constraints", self.active_constraints)):
+            if rows:
+                lines.append(f"{title}:")
+                lines += [f"  {c['scenario']}: {c['constraint']} (value {c['value']:.6g})" for c in rows]
+        if not self.feasible and self.best_feasible:
+            b = self.best_feasible
+            lines.append(f"best feasible point (iteration {b['iteration']}): objective "
+                         f"{b['objective']:.6g}, " + ", ".join(f"{n} = {self._q(n, v)}"
+                                                               for n, v in b["design"].items()))
+        elif not self.feasible:
+            lines.append("no iterate was feasible")
+        return "\n".join(lines)
+
+    def __repr__(self):
+        return (f"OptimizationResult({self.status}: objective {self.objective:.6g}, "
+                f"{'feasible' if self.feasible else 'infeasible'}, {self.iterations} iterations, "
+                + ", ".join(f"{n}={v:.6g}" for n, v in self.optimum.items()) + ")")
+
+    def _repr_html_(self):
+        return html_table("OptimizationResult", [line.split(": ", 1) if ": " in line else (line, "")
+                                                 for line in self.report().splitlines()])
+
+
+class IterationLog(ca.Callback):
+    """IPOPT's iteration callback: a table row per iterate, and the checkpoint JSON."""
+
+    def __init__(self, pb, result_fields, out=None, stream=None):
+        ca.Callback.__init__(self)
+        self.pb, self.fields, self.out = pb, result_fields, out
+        self.stream = stream
+        self.nx = int(pb.nlp["x"].numel())
+        self.ng = int(pb.nlp["g"].numel())
+        self.history: list[dict] = []
+        self.best: dict | None = None  # the best feasible iterate
+        self.last: dict | None = None  # the latest iterate
+        self.construct("iteration_log", {})
+
+    # CasADi's callback interface: the solver's outputs in, 0 (continue) out
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        n = {"f": 1, "x": self.nx, "lam_x": self.nx, "g": self.ng, "lam_g": self.ng}.get(name)
+        return ca.Sparsity.dense(n, 1) if n is not None else ca.Sparsity(0, 0)
+
+    def eval(self, args):
+        # the iterate exactly as the solver evaluated it: its metrics are in the cache
+        self.record(np.asarray(args[0]).ravel()[:len(self.pb.names)])
+        return [0]
+
+    def record(self, u) -> dict:
+        """Add the iterate ``u`` (scaled design) to the history, print and checkpoint."""
+        point = self.last = design_point(self.pb, u, iteration=len(self.history))
+        self.history.append({k: point[k] for k in ("iteration", "objective", "worst_violation",
+                                                   "feasible", "design")})
+        new_best = point["feasible"] and (self.best is None or point["objective"] < self.best["objective"])
+        if new_best:
+            self.best = {k: v for k, v in point.items() if k != "_values"}
+        if self.stream is not None:
+            if len(self.history) == 1:
+                self.stream.write(self.header() + "\n")
+            self.stream.write(self.row(point, new_best) + "\n")
+            self.stream.flush()
+        if self.out is not None:
+            self.result(point, status="running", finished=False).write(self.out)
+        return point
+
+    def result(self, point, status, finished, **extra) -> OptimizationResult:
+        """The result (or checkpoint) with ``point`` as the current design."""
+        pb = self.pb
+        checks = constraint_checks(pb, point["_values"])
+        at_bounds = [n for n, x, lo, hi in zip(pb.names, point["design"].values(), pb.lo, pb.hi)
+                     if np.isclose(x, lo, rtol=1e-6) or np.isclose(x, hi, rtol=1e-6)]
+        fields = dict(self.fields)
+        fields.update(status=status, finished=finished, optimum=point["design"],
+                      objective=point["objective"], metrics=point["metrics"],
+                      feasible=point["feasible"],
+                      violated_constraints=[_public(c) for c in checks if c["violation"] > FEASIBILITY_TOL],
+                      active_constraints=[_public(c) for c in checks
+                                          if c["active"] and c["violation"] <= FEASIBILITY_TOL],
+                      at_bounds=at_bounds, best_feasible=self.best, history=self.history,
+                      iterations=max(len(self.history) - 1, 0), evaluations=pb.evaluator.count)
+        fields.update(extra)
+        return OptimizationResult(**fields)
+
+    def header(self) -> str:
+        units = self.fields["units"]
+        obj = units["metrics"].get(self.pb.needed[0], "")
+        cols = ["iter", f"objective [{obj}]" if obj else "objective", "violation [rel.]"]
+        cols += [f"{n} [{units['design'].get(n, '')}]".replace(" []", "") for n in self.pb.names]
+        self.widths = [max(len(c), 12) for c in cols]
+        self.widths[0] = 4
+        head = "  ".join(f"{c:>{w}}" for c, w in zip(cols, self.widths))
+        return head + "  feasible\n" + "-" * (len(head) + 10)
+
+    def row(self, point, new_best) -> str:
+        cells = [f"{point['iteration']:>4}", f"{point['objective']:>{self.widths[1]}.6g}",
+                 f"{point['worst_violation']:>{self.widths[2]}.3g}"]
+        cells += [f"{point['design'][n]:>{w}.6g}" for n, w in zip(self.pb.names, self.widths[3:])]
+        mark = ("yes, best so far" if new_best else "yes") if point["feasible"] else "no"
+        return "  ".join(cells) + f"  {mark}"
+
+
+def _public(check: dict) -> dict:
+    return {k: check[k] for k in ("scenario", "constraint", "value", "bound", "violation")}
+
+
+def default_stream(progress: bool | None):
+    """Where the progress table goes: stderr when asked (default: when it is a terminal)."""
+    if progress is None:
+        progress = sys.stderr.isatty()
+    return sys.stderr if progress else None
