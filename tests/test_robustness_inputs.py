@@ -226,3 +226,17 @@ def test_optimisation_bounds_that_exclude_the_start_are_refused():
     model = loads(BASE, "m.yaml").compile()
     with pytest.raises(ParameterError, match=r"initial value 100 \(the model's value\) lies outside"):
         optimize([Scenario(model, {}, {"t_end": 0.1})], {"k": (200.0, 300.0)}, "peak", log=False)
+
+
+def test_a_chain_of_double_includes_stops_at_the_instance_limit(tmp_path):
+    """21 files, each including the next twice: 2^21 instances, refused at MAX_INSTANCES."""
+    from cedecouple.io.yamlbuild import MAX_INSTANCES
+    n = 21
+    for i in range(n):
+        sub = "" if i == n - 1 else (f"subsystems:\n  a: {{file: f{i + 1}.yaml}}\n"
+                                     f"  b: {{file: f{i + 1}.yaml}}\n")
+        (tmp_path / f"f{i}.yaml").write_text("components:\n  m: {type: Mass}\n" + sub,
+                                             encoding="utf-8")
+    with pytest.raises(YamlError, match=f"more than {MAX_INSTANCES} components") as err:
+        load(tmp_path / "f0.yaml", check=False)
+    assert err.value.file.endswith(".yaml") and err.value.line >= 1

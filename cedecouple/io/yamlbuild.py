@@ -51,11 +51,13 @@ def _show(path: Path) -> str:
 class SystemBuilder(NodeReader):
     """Builds the System of one file; ``stack`` holds the files that include it."""
 
-    def __init__(self, file: str, base: Path, stack: list[str], count: list[int] | None = None):
+    def __init__(self, file: str, base: Path, stack: list[str], count: list[int] | None = None,
+                 parsed: dict | None = None):
         super().__init__(file)
         self.base = base
         self.stack = stack
         self.count = [0] if count is None else count  # instances so far, shared by the hierarchy
+        self.parsed = {} if parsed is None else parsed  # file -> its nodes, read once (shared)
 
     def count_instance(self, line: int, key: str):
         self.count[0] += 1
@@ -64,8 +66,9 @@ class SystemBuilder(NodeReader):
                            "subsystem instances (the limit MAX_INSTANCES); does a file include "
                            "another several times in a chain?")
 
-    def load(self, text: str, default_name: str) -> System:
-        root = read_nodes(text, self.file)
+    def load(self, text: str, default_name: str, root=None) -> System:
+        """The System of the file's ``text`` (or of its nodes ``root``, already read)."""
+        root = read_nodes(text, self.file) if root is None else root
         if root is None:
             raise self.err(1, "", "the file is empty; a system file needs at least 'components'")
         top = self.expect_map(root, "", "a mapping of sections (components, connections, ...)")
@@ -85,10 +88,8 @@ class SystemBuilder(NodeReader):
         system.output_units = {}
         system.output_docs = {}
         system.simulation = {}
-        for section in list(top):  # an empty section ("outputs:" with nothing under it)
-            if section not in ("name", "doc") and top[section].kind == "scalar" \
-                    and top[section].value is None:
-                del top[section]
+        top = {k: v for k, v in top.items()  # an empty section ("outputs:" with nothing under it)
+               if k in ("name", "doc") or v.kind != "scalar" or v.value is not None}
         if "parameters" in top:
             self.parameters(top["parameters"])
         if "inputs" in top:
@@ -306,9 +307,12 @@ class SystemBuilder(NodeReader):
                     near = suggest(sub_path.name, [p.name for p in sub_path.parent.glob("*.yaml")])
                 raise self.err(fnode.line, key + ".file", f"no such file '{_show(sub_path)}'" + near)
             self.count_instance(line, key)
-            text = read_text(sub_path, self.file, fnode.line, key + ".file")
+            if absolute not in self.parsed:  # a file included many times is read once
+                text = read_text(sub_path, self.file, fnode.line, key + ".file")
+                self.parsed[absolute] = read_nodes(text, _show(sub_path))
             sub = SystemBuilder(_show(sub_path), sub_path.parent, self.stack + [absolute],
-                                self.count).load(text, sub_path.stem)
+                                self.count, self.parsed).load("", sub_path.stem,
+                                                              self.parsed[absolute])
             sub.source = str(sub_path)
             overrides: dict[str, Any] = {}
             if "parameters" in spec:

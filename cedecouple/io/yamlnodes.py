@@ -107,7 +107,11 @@ def excerpt(value, limit: int = 60) -> str:
 
 def read_nodes(text: str, file: str) -> Node | None:
     """The root node of a YAML text (None for an empty document)."""
-    loader = yaml.SafeLoader(text)
+    try:
+        loader = yaml.SafeLoader(text)
+    except yaml.reader.ReaderError as err:  # a control character: not YAML text
+        raise YamlError(file, text[:err.position].count("\n") + 1, "", "not YAML text: "
+                        f"character {err.character!r} is not allowed") from None
     try:
         root = loader.get_single_node()
     except RecursionError:
@@ -119,6 +123,9 @@ def read_nodes(text: str, file: str) -> Node | None:
         line = mark.line + 1 if mark else 1
         raise YamlError(file, line, "", f"YAML syntax error: {err.problem or err}"
                         + (f" ({err.context})" if err.context else "")) from None
+    except yaml.reader.ReaderError as err:
+        raise YamlError(file, text[:err.position].count("\n") + 1, "", "not YAML text: "
+                        f"character {err.character!r} is not allowed") from None
     except yaml.YAMLError as err:
         raise YamlError(file, 1, "", f"YAML error: {excerpt(str(err), 200)}") from None
     finally:
