@@ -77,10 +77,8 @@ class Unit:
         return all(d == 0 for d in self.dims)
 
 
-#: largest magnitude of a unit exponent (``m^24``); larger ones overflow the factor
-MAX_UNIT_EXPONENT = 24
-#: longest unit or quantity text read
-MAX_UNIT_LENGTH = 200
+MAX_UNIT_EXPONENT = 24  #: largest magnitude of a unit exponent (``m^24``)
+MAX_UNIT_LENGTH = 200  #: longest unit or quantity text read
 
 _Z = Fraction(0)
 DIMENSIONLESS: Dims = (_Z, _Z, _Z)
@@ -363,7 +361,7 @@ def parse_quantity(text) -> tuple[float, Unit | None]:
     if isinstance(text, (int, float)):
         return _finite(text, text), None
     if not isinstance(text, str):
-        raise UnitError(f"expected a number or a quantity such as '8 mm', got {_short(text)}")
+        raise UnitError(f"expected a number or a quantity such as '8 mm', got {_cut(repr(text))}")
     if len(text) > MAX_UNIT_LENGTH:
         raise UnitError(f"'{text[:40]}...' is longer than {MAX_UNIT_LENGTH} characters, "
                         "not a number or a quantity")
@@ -379,10 +377,8 @@ def parse_quantity(text) -> tuple[float, Unit | None]:
 
 def _finite(number, shown) -> float:
     """``float(number)``, refusing infinities, NaN and integers beyond the float range."""
-    try:
-        value = float(number)
-    except OverflowError:
-        value = math.inf
+    big = isinstance(number, int) and abs(number) > int(1.7976931348623157e308)  # float max
+    value = math.inf if big else float(number)
     if not math.isfinite(value):
         raise UnitError(f"'{_cut(shown)}' is not a finite number (the largest is about 1.8e308)")
     return value
@@ -392,12 +388,6 @@ def _cut(value, limit: int = 40) -> str:
     """``str(value)`` shortened to about ``limit`` characters, for messages."""
     text = str(value)
     return text if len(text) <= limit else f"{text[:limit // 2]}...({len(text)} characters)"
-
-
-def _short(value, limit: int = 60) -> str:
-    """``repr(value)`` cut to ``limit`` characters, for messages."""
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def is_quantity(text) -> bool:
@@ -489,10 +479,9 @@ def to_si(value, unit: str | None = None, what: str = "value") -> float:
 
 
 def _in_range(si: float, what: str, value) -> float:
-    if not math.isfinite(si):
-        raise UnitError(f"{what} '{value}' is out of the range of floating-point numbers "
-                        "once converted")
-    return si
+    if math.isfinite(si):
+        return si
+    raise UnitError(f"{what} '{value}' is out of the float range once converted")
 
 
 def format_quantity(value: float, unit: str = "") -> str:
