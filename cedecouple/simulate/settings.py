@@ -35,8 +35,8 @@ __all__ = ["merge_settings", "GRID_KEYS", "check_settings", "MAX_OUTPUT_POINTS",
 MAX_OUTPUT_POINTS = 1_000_000
 #: most points on which state events are looked for (t_end / event_dt, plus the outputs)
 MAX_DETECTION_POINTS = 1_000_000
-#: loosest relative tolerance accepted: above it the contact peaks are wrong by far
-#: (rtol 0.5 gives a pull peak of 0.93 N instead of 57 N on the hydraulic model)
+#: loosest relative tolerance accepted: above it the contact peaks are wrong (rtol 0.5:
+#: a pull peak of 63.5 N instead of 57.0 N on the hydraulic model, output every 0.1 ms)
 MAX_RTOL = 1e-3
 #: largest max_num_steps (integrator steps between two output points)
 MAX_NUM_STEPS = 10**9
@@ -131,7 +131,7 @@ def check_settings(t_end=None, t_eval=None, rtol=1e-8, atol=1e-10, *, has_condit
         _positive(name, value, unit="")
     if float(rtol) > MAX_RTOL:
         raise ParameterError(f"rtol = {rtol:g} is above the loosest accepted tolerance "
-                             f"MAX_RTOL = {MAX_RTOL:g}: contact forces would be wrong by far "
+                             f"MAX_RTOL = {MAX_RTOL:g}: contact forces would be wrong "
                              "(use 1e-6 for a quick run)")
     if max_step is not None:
         _positive("max_step", max_step)
