@@ -81,6 +81,14 @@ def test_dae_model_from_four_threads_equals_sequential_runs():
     check_threads_match_sequential(model, param_sets, t_end=0.2, n_out=101)
 
 
+def test_model_with_modes_from_four_threads_equals_sequential_runs():
+    # transitions: located mode changes and state resets (a bouncing ball)
+    from test_transitions import ball_model
+    model = ball_model()
+    param_sets = [{"ball.e": e} for e in (0.5, 0.6, 0.7, 0.8)]
+    check_threads_match_sequential(model, param_sets, t_end=2.0, n_out=201)
+
+
 def test_sensitivities_from_threads_equal_sequential_ones():
     model = triggered_stop_system().compile()
     metrics = {"peak": {"max": "stop.F"}, "end": {"final": "mass.s"}}
