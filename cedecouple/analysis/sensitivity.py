@@ -30,11 +30,12 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..core.units import unit_quotient
 from ..errors import SimulationError
 from ..simulate.plan import ActionStep, CrossingStep, Plan, Segment, TimeRef, grid_index
 from ..simulate.result import json_safe
 from .metric_kinds import metric_constants, metric_expression, metric_structure
-from .metrics import evaluate_metric, resolve_metrics
+from .metrics import evaluate_metric, metric_unit, resolve_metrics
 from .tangents import SampleGraph, direction_seeds, row_trajectory, run_tangents
 
 __all__ = ["Graph", "build_graph"]
@@ -256,26 +257,44 @@ class Sensitivities:
     of the parameter); ``result`` is the simulation they were computed on.
     """
 
-    def __init__(self, values, gradient, wrt, result, wall_time):
+    def __init__(self, values, gradient, wrt, result, wall_time, units=None):
         self.values = values
         self.gradient = gradient
         self.wrt = list(wrt)
         self.result = result
         self.wall_time = wall_time
+        #: ``{"values": {metric: unit}, "parameters": {param: unit},
+        #: "gradient": {metric: {param: unit}}}`` ("" where unknown)
+        self.units = units or {"values": {}, "parameters": {}, "gradient": {}}
 
     def to_dict(self) -> dict:
-        """Values, gradient and ``wrt``, JSON-safe (NaN and infinities as None)."""
-        return json_safe({"values": self.values, "gradient": self.gradient, "wrt": self.wrt})
+        """Values, gradient, ``wrt`` and units, JSON-safe (NaN and infinities as None)."""
+        return json_safe({"values": self.values, "gradient": self.gradient, "wrt": self.wrt,
+                          "units": self.units})
 
     def table(self) -> str:
-        """A printable table: one row per metric, one column per parameter."""
+        """A printable table: one row per metric (its value with its unit), one column per
+        parameter (the gradient, in the metric's unit per the parameter's unit)."""
+        vu, gu = self.units.get("values", {}), self.units.get("gradient", {})
         w = max([len(k) for k in self.values] + [6])
-        head = f"{'metric':<{w}}  {'value':>12}  " + "  ".join(f"{'d/d ' + p:>22}" for p in self.wrt)
+        uw = max([len(u) for u in vu.values()] + [4])
+        heads = [f"d/d {p}" for p in self.wrt]
+        cw = [max(14, len(h)) for h in heads]
+        head = f"{'metric':<{w}}  {'value':>12} {'unit':<{uw}}  " + "  ".join(f"{h:>{c}}" for h, c in zip(heads, cw))
         lines = [head, "-" * len(head)]
         for k, v in self.values.items():
-            lines.append(f"{k:<{w}}  {v:>12.5g}  " + "  ".join(f"{self.gradient[k][p]:>22.6g}"
-                                                               for p in self.wrt))
+            lines.append(f"{k:<{w}}  {_g(v, 5):>12} {vu.get(k, ''):<{uw}}  "
+                         + "  ".join(f"{_g(self.gradient[k][p], 6):>{c}}" for p, c in zip(self.wrt, cw)))
+            units = [gu.get(k, {}).get(p, "") for p in self.wrt]
+            if any(units):
+                lines.append(f"{'':<{w}}  {'':>12} {'':<{uw}}  "
+                             + "  ".join(f"{'[' + u + ']' if u else '':>{c}}" for u, c in zip(units, cw)))
         return "\n".join(lines)
+
+
+def _g(v: float, digits: int) -> str:
+    """``%g`` without a negative zero."""
+    return f"{v + 0.0:.{digits}g}"
 
 
 def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, method="tangents",
@@ -306,7 +325,16 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, method
     Jv = gradient_of(model, result, [specs[n] for n in names], wrt)
     gradient = {n: {p: float(Jv[i, j]) if np.isfinite(values[i]) else float("nan")
                     for j, p in enumerate(wrt)} for i, n in enumerate(names)}
-    return Sensitivities(dict(zip(names, values)), gradient, wrt, result, _time.perf_counter() - wall)
+    return Sensitivities(dict(zip(names, values)), gradient, wrt, result, _time.perf_counter() - wall,
+                         units=_units(specs, wrt, result.units))
+
+
+def _units(specs, wrt, units) -> dict:
+    """The units of the metric values, the parameters and each gradient."""
+    values = {n: metric_unit(spec, units) for n, spec in specs.items()}
+    params = {p: units.get(p, "") for p in wrt}
+    return {"values": values, "parameters": params,
+            "gradient": {n: {p: unit_quotient(values[n], params[p]) for p in wrt} for n in specs}}
 
 
 def _tangent_gradient(model, result, specs, wrt) -> np.ndarray:

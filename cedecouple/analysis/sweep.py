@@ -29,6 +29,7 @@ import numpy as np
 from ..errors import CedecoupleError, Interrupted, ParameterError
 from ..interrupts import ignore_in_worker, interrupted, watch
 from .sweepfile import RowFile, fingerprint
+from .sweepresult import SweepResult
 
 __all__ = ["sweep", "SweepResult", "grid_points", "parse_range"]
 
@@ -66,80 +67,6 @@ def grid_points(grid: dict[str, Any]) -> list[dict[str, float]]:
     names = list(grid)
     return [dict(zip(names, map(float, combo)))
             for combo in itertools.product(*[np.atleast_1d(grid[n]) for n in names])]
-
-
-class SweepResult:
-    """Rows of a sweep: ``params`` and ``metrics`` names, ``rows`` (dicts with an
-    ``index``, the parameter values, the metric values and ``error``)."""
-
-    def __init__(self, params, metrics, rows, grid=None, wall_time=0.0, computed=0):
-        self.params = list(params)
-        self.metrics = list(metrics)
-        self.rows = sorted(rows, key=lambda r: r["index"])
-        self.grid = grid
-        self.wall_time = wall_time
-        self.computed = computed
-
-    def __len__(self):
-        return len(self.rows)
-
-    @property
-    def failed(self) -> list[dict]:
-        return [r for r in self.rows if r.get("error")]
-
-    def column(self, name: str) -> np.ndarray:
-        return np.array([float(r[name]) if r.get(name) not in (None, "") else np.nan for r in self.rows])
-
-    def array(self, metric: str) -> np.ndarray:
-        """The metric reshaped to the grid (first parameter along axis 0)."""
-        vals = self.column(metric)
-        if self.grid is None:
-            return vals
-        return vals.reshape([len(np.atleast_1d(v)) for v in self.grid.values()])
-
-    def plot(self, metric: str, path=None, ax=None):
-        """Line plot over one parameter, heat map over two."""
-        import matplotlib
-        if path is not None:
-            matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        own = ax is None
-        if own:
-            fig, ax = plt.subplots(figsize=(7, 5))
-        if self.grid is not None and len(self.grid) == 2:
-            (n1, v1), (n2, v2) = self.grid.items()
-            A = self.array(metric)
-            mesh = ax.pcolormesh(np.asarray(v2), np.asarray(v1), A, shading="nearest")
-            ax.figure.colorbar(mesh, ax=ax, label=metric)
-            ax.set_xlabel(n2)
-            ax.set_ylabel(n1)
-            if _is_log(v1):
-                ax.set_yscale("log")
-            if _is_log(v2):
-                ax.set_xscale("log")
-        else:
-            x = self.column(self.params[0])
-            ax.plot(x, self.column(metric), "o-")
-            ax.set_xlabel(self.params[0])
-            ax.set_ylabel(metric)
-            if self.grid is not None and _is_log(list(self.grid.values())[0]):
-                ax.set_xscale("log")
-            ax.grid(True)
-        ax.set_title(f"{metric} ({len(self.rows) - len(self.failed)} points"
-                     + (f", {len(self.failed)} failed" if self.failed else "") + ")")
-        if own and path is not None:
-            ax.figure.tight_layout()
-            from ..simulate.plotting import save_figure
-            try:
-                save_figure(ax.figure, path)
-            finally:
-                plt.close(ax.figure)
-        return ax
-
-
-def _is_log(values) -> bool:
-    v = np.asarray(values, dtype=float)
-    return v.size > 2 and np.all(v > 0) and np.allclose(np.diff(np.log(v)), np.log(v[1] / v[0]))
 
 
 # -------------------------------------------------------------------- workers
@@ -224,9 +151,11 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
     t_end, n_out, rtol, atol, ... as for :meth:`Model.simulate`. Ctrl-C raises
     :class:`~cedecouple.errors.Interrupted` saying what was kept.
     """
-    from .metrics import resolve_metrics
+    from .metrics import metric_unit, resolve_metrics
+    grid, points = _in_units(model, grid, points)
     pts, params = _sweep_points(grid, points)
     model.check_free_parameters(params)  # before any work
+    sim_options = model.simulation_settings(**sim_options)  # the file's settings, as simulate
     specs = resolve_metrics(model, metrics)
     metric_names = list(specs)
     if backend not in ("process", "thread", "serial"):
@@ -256,8 +185,34 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
             "rest" if out is not None else " (nothing written: no out file)")) from None
     finally:
         csv_out.close()
+    csv_out.rewrite_in_order(rows)  # complete: the rows in grid order, not completion order
+    units = {**{p: model.units.get(p, "") for p in params},
+             **{m: metric_unit(specs[m], model.units) for m in metric_names}}
     return SweepResult(params, metric_names, list(rows.values()), grid, time.perf_counter() - wall,
-                       computed=len(todo))
+                       computed=len(todo), units=units, model_name=model.name)
+
+
+def _in_units(model, grid, points):
+    """Grid values and point values as numbers: quantities such as ``"4 mm"`` converted to
+    the parameter's unit; a grid entry may also be a range text ``"4mm:12mm:9[:log]"``."""
+    def number(name, value):
+        if isinstance(value, str):
+            model.check_free_parameters([name])
+            return model.parameter_value(name, value)
+        return value
+
+    if grid is not None:
+        converted = {}
+        for name, values in grid.items():
+            if isinstance(values, str) and ":" in values:
+                converted[name] = parse_range(f"{name}={values}",
+                                              lambda n, v, what: float(number(n, v)))[1]
+            else:
+                converted[name] = [number(name, v) for v in np.atleast_1d(np.asarray(values, dtype=object))]
+        grid = converted
+    if points is not None:
+        points = [{n: number(n, v) for n, v in p.items()} for p in points]
+    return grid, points
 
 
 def _run(model, workers, backend, scheduler, builder, todo, specs, sim_options, accept):

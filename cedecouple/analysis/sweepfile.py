@@ -172,6 +172,17 @@ class RowFile:
         if self.fh is not None:
             self.fh.close()
 
+    def rewrite_in_order(self, rows: dict[int, dict]) -> None:
+        """Rewrite the finished file with its rows sorted by point index (grid order);
+        atomically, so the rows written as points finished survive a failure here."""
+        if self.path is None:
+            return
+        with atomic_write(self.path, newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=self.fieldnames)
+            w.writeheader()
+            for i in sorted(rows):
+                w.writerow({k: (_fmt(v) if k != "error" else v) for k, v in rows[i].items()})
+
 
 def _read_done(path: Path, fieldnames) -> dict[int, dict]:
     done = {}

@@ -21,7 +21,7 @@ import sys
 
 
 from .common import (CliError, ListOption, add_file_argument, add_run_arguments, add_set_argument,
-                     check_parameter, compile_system, load_system, parse_sets, prepare, simulate_args,
+                     check_parameter, compile_system, file_backend, load_system, parse_sets, prepare, simulate_args,
                      write_json)
 from ..core.units import UnitError, to_si
 
@@ -111,8 +111,10 @@ def add_sweep(sub) -> None:
                    metavar="NAME=START:STOP:N[:log]", help="the swept parameters (several give a grid)")
     _common(p)
     p.add_argument("--out", required=True, metavar="results.csv", help="CSV file, one row per point")
-    p.add_argument("--plot", metavar="OUT.png", help="line plot (one parameter) or heat map (two)")
-    p.add_argument("--plot-metric", metavar="NAME", help="metric to plot (default: the first)")
+    p.add_argument("--plot", metavar="OUT.png", help="one panel per metric: a line plot (one "
+                   "parameter) or a heat map (two), with units")
+    p.add_argument("--plot-metric", action=ListOption, metavar="NAME",
+                   help="the metrics to plot (default: every swept metric)")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="number of workers of the --backend (default 1: in this process)")
     p.add_argument("--backend", choices=("process", "thread", "serial"),
@@ -162,12 +164,13 @@ def run_sweep(args) -> int:
     for row in res.failed[:5]:
         print(f"  point {row['index']} failed: {row['error']}", file=sys.stderr)
     if args.plot:
-        metric = args.plot_metric or res.metrics[0]
-        if metric not in res.metrics:
-            raise CliError(f"--plot-metric {metric}: not a swept metric ({', '.join(res.metrics)})")
+        for metric in args.plot_metric or []:
+            if metric not in res.metrics:
+                raise CliError(f"--plot-metric {metric}: not a swept metric ({', '.join(res.metrics)})")
         if fixed:
             res.params = list(grid)
-        res.plot(metric, args.plot)
+        file_backend()
+        res.plot(args.plot_metric or None, args.plot)
         print(f"wrote {args.plot}")
     return 0
 

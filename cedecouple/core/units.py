@@ -497,3 +497,32 @@ def format_quantity(value: float, unit: str = "") -> str:
         return f"{v:.4g}" + ("" if unit in ("", "1") else f" {unit}")
     from matplotlib.ticker import EngFormatter
     return EngFormatter(unit=unit, places=None, sep=" ")(v).replace("\u2212", "-")
+
+
+def unit_quotient(numerator: str, denominator: str) -> str:
+    """The unit of a derivative d(numerator)/d(denominator), as a reader writes it: "1"
+    for equal dimensions, ``N/Pa`` for two plain units, a named unit for a compound
+    quotient that has one, else the two texts divided; "" if either is unknown.
+
+    >>> unit_quotient("N", "m"), unit_quotient("N", "Pa"), unit_quotient("s", "s"), unit_quotient("m/s", "Pa")
+    ('N/m', 'N/Pa', '1', '(m/s)/Pa')
+    """
+    num, den = unit_dimension(numerator or None), unit_dimension(denominator or None)
+    if num is None or den is None:
+        return ""
+    dims = tuple(a - b for a, b in zip(num, den))
+    if dims == DIMENSIONLESS:
+        return "1"
+    if den == DIMENSIONLESS:
+        return numerator
+    if num != DIMENSIONLESS and _simple(numerator) and _simple(denominator):
+        return f"{numerator}/{denominator}"
+    named = unit_text(dims)
+    if named in _PREFERRED:
+        return named
+    top = "1" if num == DIMENSIONLESS else numerator if "/" not in numerator else f"({numerator})"
+    return f"{top}/{denominator}" if _simple(denominator) else f"{top}/({denominator})"
+
+
+def _simple(unit: str) -> bool:
+    return not any(c in unit for c in "/.*^")

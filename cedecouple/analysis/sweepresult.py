@@ -1,0 +1,142 @@
+"""The answer of a sweep: its rows in grid order, arrays over the grid, units, plots.
+
+A plot has one panel per metric: a line over one swept parameter, a heat map over two;
+every axis and colour bar is labelled with its name and unit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import UnknownNameError, suggest
+from ..simulate.result import html_table
+
+__all__ = ["SweepResult"]
+
+
+class SweepResult:
+    """Rows of a sweep: ``params`` and ``metrics`` names, ``rows`` (dicts with an
+    ``index``, the parameter values, the metric values and ``error``) in grid order;
+    ``units`` of the parameters and metrics ("" where unknown)."""
+
+    def __init__(self, params, metrics, rows, grid=None, wall_time=0.0, computed=0, units=None,
+                 model_name=""):
+        self.params = list(params)
+        self.metrics = list(metrics)
+        self.rows = sorted(rows, key=lambda r: r["index"])
+        self.grid = grid
+        self.wall_time = wall_time
+        self.computed = computed
+        self.units = dict(units or {})
+        self.model_name = model_name
+
+    def __len__(self):
+        return len(self.rows)
+
+    @property
+    def failed(self) -> list[dict]:
+        return [r for r in self.rows if r.get("error")]
+
+    def column(self, name: str) -> np.ndarray:
+        return np.array([float(r[name]) if r.get(name) not in (None, "") else np.nan for r in self.rows])
+
+    def array(self, metric: str) -> np.ndarray:
+        """The metric reshaped to the grid (first parameter along axis 0)."""
+        vals = self.column(metric)
+        if self.grid is None:
+            return vals
+        return vals.reshape([len(np.atleast_1d(v)) for v in self.grid.values()])
+
+    def label(self, name: str) -> str:
+        """``name [unit]`` (or the name alone when its unit is unknown or 1)."""
+        unit = self.units.get(name, "")
+        return f"{name} [{unit}]" if unit and unit != "1" else name
+
+    def plot(self, metrics=None, path=None, ax=None):
+        """One panel per metric (a name or a list; default: every metric): a line plot
+        over one parameter, a heat map over two, axes and colour bars with their units.
+        Returns the Figure, or writes it to ``path`` and returns the path; ``ax`` draws a
+        single metric into an existing Axes."""
+        import matplotlib.pyplot as plt
+        names = self.metrics if metrics is None else [metrics] if isinstance(metrics, str) else list(metrics)
+        for m in names:
+            if m not in self.metrics:
+                raise UnknownNameError(f"'{m}' is not a metric of this sweep ({', '.join(self.metrics)})."
+                                       + suggest(m, self.metrics))
+        if ax is not None:
+            if len(names) != 1:
+                raise UnknownNameError("plot(ax=...) draws one metric; give its name")
+            self._panel(ax, names[0])
+            return ax
+        cols = 1 if len(names) == 1 else 2
+        nrows = -(-len(names) // cols)
+        fig, axes = plt.subplots(nrows, cols, figsize=(7 * cols, 5 * nrows), squeeze=False)
+        for a, m in zip(axes.ravel(), names):
+            self._panel(a, m)
+        for a in axes.ravel()[len(names):]:
+            a.set_visible(False)
+        fig.suptitle(f"{self.model_name}: {len(self.rows) - len(self.failed)} points"
+                     + (f", {len(self.failed)} failed" if self.failed else ""))
+        fig.tight_layout()
+        if path is None:
+            return fig
+        from ..simulate.plotting import save_figure
+        try:
+            return save_figure(fig, path)
+        finally:
+            plt.close(fig)
+
+    def _panel(self, ax, metric):
+        if self.grid is not None and len(self.grid) == 2:
+            (n1, v1), (n2, v2) = self.grid.items()
+            # cell edges halfway between the points (geometrically on a log axis)
+            mesh = ax.pcolormesh(_edges(v2), _edges(v1), self.array(metric), shading="flat")
+            ax.figure.colorbar(mesh, ax=ax, label=self.label(metric))
+            ax.set_xlabel(self.label(n2))
+            ax.set_ylabel(self.label(n1))
+            if _is_log(v1):
+                ax.set_yscale("log")
+            if _is_log(v2):
+                ax.set_xscale("log")
+        else:
+            x = self.column(self.params[0])
+            ax.plot(x, self.column(metric), "o-")
+            ax.set_xlabel(self.label(self.params[0]))
+            ax.set_ylabel(self.label(metric))
+            if self.grid is not None and _is_log(list(self.grid.values())[0]):
+                ax.set_xscale("log")
+            ax.grid(True)
+        ax.set_title(metric)
+
+    # -- display --------------------------------------------------------------------
+    def summary(self) -> list[tuple[str, str]]:
+        shape = " x ".join(str(len(np.atleast_1d(v))) for v in self.grid.values()) if self.grid else ""
+        return [("model", self.model_name or "?"),
+                ("points", f"{len(self.rows)} ({shape} grid)" if shape else str(len(self.rows))),
+                ("parameters", ", ".join(self.label(p) for p in self.params)),
+                ("metrics", ", ".join(self.label(m) for m in self.metrics)),
+                ("computed", f"{self.computed} in {self.wall_time:.3g} s, {len(self.failed)} failed")]
+
+    def __repr__(self):
+        return (f"SweepResult({self.model_name!r}: {len(self.rows)} points over "
+                f"{', '.join(self.params)}; metrics {', '.join(self.metrics)}; "
+                f"{len(self.failed)} failed)")
+
+    def _repr_html_(self):
+        return html_table("SweepResult", self.summary())
+
+
+def _edges(values) -> np.ndarray:
+    """The edges of the cells around grid ``values`` (midpoints; geometric means if log)."""
+    v = np.asarray(values, dtype=float)
+    if v.size == 1:
+        return np.array([v[0] * 0.9, v[0] * 1.1]) if v[0] else np.array([-0.5, 0.5])
+    w = np.log(v) if _is_log(v) else v
+    mid = (w[1:] + w[:-1]) / 2
+    e = np.concatenate([[w[0] - (mid[0] - w[0])], mid, [w[-1] + (w[-1] - mid[-1])]])
+    return np.exp(e) if _is_log(v) else e
+
+
+def _is_log(values) -> bool:
+    v = np.asarray(values, dtype=float)
+    return v.size > 2 and np.all(v > 0) and np.allclose(np.diff(np.log(v)), np.log(v[1] / v[0]))
