@@ -67,7 +67,7 @@ def test_an_interrupted_study_resumes_its_missing_and_failed_rows(tmp_path, mode
     ({"grid": {"k": np.linspace(100.0, 400.0, 5)}}, "number of points: 4 -> 5"),
     ({"grid": {"k": np.linspace(100.0, 500.0, 4)}}, "point values"),
     ({"t_end": 0.3}, "settings t_end: 0.2 -> 0.3"),
-    ({"rtol": 1e-6}, "settings rtol: (not given) -> 1e-06"),
+    ({"rtol": 1e-6}, "settings rtol: 1e-08 -> 1e-06"),  # the default the first run used
     ({"metrics": {"low": {"min": "body.s"}}}, "metrics low"),
 ])
 def test_resuming_another_study_is_refused_naming_what_differs(tmp_path, model_file, change, words):

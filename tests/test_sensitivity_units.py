@@ -10,7 +10,7 @@ import pytest
 
 import cedecouple as cd
 from cedecouple.analysis.sensitivity import Sensitivities
-from cedecouple.core.units import unit_quotient
+from cedecouple.core.unitformat import unit_quotient
 
 OSC = Path(__file__).resolve().parents[1] / "models" / "examples" / "oscillator.yaml"
 

@@ -17,7 +17,7 @@ import sys
 import casadi as ca
 import numpy as np
 
-from ..core.units import format_quantity
+from ..core.unitformat import format_quantity
 from ..files import atomic_write
 from ..simulate.result import html_table, json_safe
 

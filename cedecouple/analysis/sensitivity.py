@@ -30,7 +30,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..core.units import unit_quotient
+from ..core.unitformat import unit_quotient
 from ..errors import SimulationError
 from ..simulate.plan import ActionStep, CrossingStep, Plan, Segment, TimeRef, grid_index
 from ..simulate.result import json_safe

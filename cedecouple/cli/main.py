@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..core import registry
-from ..core.units import format_quantity
+from ..core.unitformat import format_quantity
 from ..errors import CedecoupleError
 from ..interrupts import watch
 

@@ -105,7 +105,7 @@ class Parameter:
         v = float(value)
         if lo <= v <= hi:
             return None
-        from .units import format_quantity
+        from .unitformat import format_quantity
         unit = "" if self.unit in ("1", "") else self.unit
         hint = (f"; a bare number is in {unit}: did you mean {format_quantity(v * 1e-3, unit)}?"
                 if unit and lo <= v * 1e-3 <= hi else "")

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..core.units import dimension_name, format_quantity, unit_dimension
+from ..core.unitformat import format_quantity
+from ..core.units import dimension_name, unit_dimension
 from ..errors import ParameterError, UnknownNameError, suggest
 from ..files import atomic_path
 

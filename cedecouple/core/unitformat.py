@@ -1,0 +1,54 @@
+"""Units as a reader wants them: a quantity with an SI prefix (``10 ms``) and the unit
+of a derivative (``N/m`` for d force / d length), both on top of :mod:`cedecouple.core.units`."""
+
+from __future__ import annotations
+
+import math
+
+from .units import _PREFERRED, DIMENSIONLESS, unit_dimension, unit_text
+
+__all__ = ["format_quantity", "unit_quotient"]
+
+
+def format_quantity(value: float, unit: str = "") -> str:
+    """``0.01, "s"`` -> ``"10 ms"``: an SI prefix for a simple unit (matplotlib's
+    ``EngFormatter``), else ``%.4g unit``.
+
+    >>> format_quantity(0.008, "m"), format_quantity(2.19e5, "N/m"), format_quantity(0.048, "kg")
+    ('8 mm', '219 kN/m', '0.048 kg')
+    """
+    v = float(value)
+    plain = unit in ("", "1") or unit.startswith(("kg", "1/")) or "^" in unit.split("/")[0]
+    if plain or not math.isfinite(v):
+        return f"{v:.4g}" + ("" if unit in ("", "1") else f" {unit}")
+    from matplotlib.ticker import EngFormatter
+    return EngFormatter(unit=unit, places=None, sep=" ")(v).replace("\u2212", "-")
+
+
+def unit_quotient(numerator: str, denominator: str) -> str:
+    """The unit of a derivative d(numerator)/d(denominator), as a reader writes it: "1"
+    for equal dimensions, ``N/Pa`` for two plain units, a named unit for a compound
+    quotient that has one, else the two texts divided; "" if either is unknown.
+
+    >>> unit_quotient("N", "m"), unit_quotient("N", "Pa"), unit_quotient("s", "s"), unit_quotient("m/s", "Pa")
+    ('N/m', 'N/Pa', '1', '(m/s)/Pa')
+    """
+    num, den = unit_dimension(numerator or None), unit_dimension(denominator or None)
+    if num is None or den is None:
+        return ""
+    dims = tuple(a - b for a, b in zip(num, den))
+    if dims == DIMENSIONLESS:
+        return "1"
+    if den == DIMENSIONLESS:
+        return numerator
+    if num != DIMENSIONLESS and _simple(numerator) and _simple(denominator):
+        return f"{numerator}/{denominator}"
+    named = unit_text(dims)
+    if named in _PREFERRED:
+        return named
+    top = "1" if num == DIMENSIONLESS else numerator if "/" not in numerator else f"({numerator})"
+    return f"{top}/{denominator}" if _simple(denominator) else f"{top}/({denominator})"
+
+
+def _simple(unit: str) -> bool:
+    return not any(c in unit for c in "/.*^")
