@@ -114,5 +114,5 @@ def test_a_reset_of_a_variable_that_is_not_a_state_is_refused():
 
     s = cd.System("bad")
     s.add("ball", Bad())
-    with pytest.raises(ModelError, match="'a', which is not a state"):
+    with pytest.raises(ModelError, match="'a', which is not a state nor a flange velocity"):
         s.compile()

@@ -56,13 +56,16 @@ def _lin(a, ka, b, kb, c):
 class AliasForest:
     """Variables 0..n-1 as ``sign * root + offset`` (sign +-1, offset an SX of the knowns).
 
-    ``prefer_as_root[u]`` (states) makes u win over other variables as a root, then the
-    lower index; :data:`KNOWN` wins over every variable. ``is_zero(expr)`` decides whether
+    ``prefer_as_root[u]`` (states) makes u win over other variables as a root, except
+    that a state in ``follows`` yields to the other states, then the lower index;
+    :data:`KNOWN` wins over every variable. ``is_zero(expr)`` decides whether
     an offset vanishes for all values of the knowns (used only for closed loops).
     """
 
-    def __init__(self, prefer_as_root: list[bool], is_zero: Callable[[ca.SX], bool]):
+    def __init__(self, prefer_as_root: list[bool], is_zero: Callable[[ca.SX], bool],
+                 follows: set[int] = frozenset()):
         self.prefer_as_root = list(prefer_as_root)
+        self.follows = set(follows)  # states that yield to other states as roots
         self.is_zero = is_zero
         self.parent: dict[int, tuple[int, float, ca.SX | None]] = {}
         """Eliminated u -> (parent, sign, offset): u = sign * parent + offset (None: 0);
@@ -114,7 +117,9 @@ class AliasForest:
     def _rank(self, r):
         if r == KNOWN:
             return (0, 0)
-        return (1 if self.prefer_as_root[r] else 2, r)
+        if not self.prefer_as_root[r]:
+            return (2, r)
+        return (1.5 if r in self.follows else 1, r)
 
     def relate(self, a: int, k: float, b: int, c: ca.SX | None, equation: int) -> AliasOutcome:
         """Record ``a = k * b + c`` (k = +-1; b = KNOWN with k = 0 for ``a = c``), the

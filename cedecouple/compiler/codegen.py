@@ -20,7 +20,7 @@ from .conditions import Crossing, collect_crossings
 from ..errors import ModelError
 from .flatten import FlatModel
 from .knowns import Knowns
-from .modes import action_expressions
+from .modes import action_expressions, held_rates
 from .sxvectors import _foreign, _split, _vcat
 from .wellposed import StructuralState
 
@@ -63,6 +63,7 @@ def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
     """Every expression of the compiled model, checked to depend only on its inputs."""
     unk = st.unknowns
     ode = solved.solved([unk.column_of_root[u] for u in st.states])
+    ode = held_rates(fm.holds, ode, knowns.time, _state_target(st))
     values = _variable_values(st, solved, *_optional_velocities(st, solved, ode, knowns))
     variable_names, variable_values = _with_exposed_names(fm, st.variables.names, values)
 
@@ -75,8 +76,8 @@ def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
     output_names, outputs = _outputs(fm, knowns, st.variables.vector, values)
     crossings, conditions = _conditions(fm, knowns, in_model_inputs)
     mode_slots = {name: len(knowns.events) + k for k, name in enumerate(mode_names)}
-    actions = action_expressions(fm.transitions, [st.variables.names[u] for u in st.states],
-                                 st.state_vector, knowns.event_times, mode_slots, in_model_inputs)
+    actions = action_expressions(fm.transitions, st.state_vector, knowns.event_times, mode_slots,
+                                 in_model_inputs, _state_target(st))
     time_events = _time_events(fm, knowns, st, solved, in_model_inputs)
     x0 = knowns.in_free_parameters(_start_vector([st.variables.variables[u].start for u in st.states]))
     z0 = knowns.in_free_parameters(_start_vector(solved.algebraic_start))
@@ -118,6 +119,22 @@ def build_model(model_class, fm: FlatModel, knowns: Knowns, st: StructuralState,
         start_checks=ex.start_checks,
         modes=knowns.modes, actions=ex.actions,
     )
+
+
+def _state_target(st: StructuralState):
+    """name -> (row in x, sign, offset) of the state that a variable is (or is joined
+    to: variable = sign * state + offset), None if it is none (for the resets)."""
+    row_of = {u: i for i, u in enumerate(st.states)}
+
+    def target(name: str):
+        u = st.variables.index.get(name)
+        if u is None:
+            return None
+        root, sign, offset = st.forest.find(u)
+        if root not in row_of:
+            return None
+        return row_of[root], sign, ca.SX(0) if offset is None else offset
+    return target
 
 
 def _optional_velocities(st: StructuralState, solved: SolvedSystem, ode: ca.SX, knowns: Knowns):

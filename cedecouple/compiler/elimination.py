@@ -58,7 +58,8 @@ def eliminate_aliases(variables: VariableTable, flat: FlatResiduals,
                       identities: Identities) -> ReducedEquations:
     """Use equations a = +-b + c, a = c to eliminate variables; iterate to a fixed point."""
     reduced = FlatResiduals(flat.equations, flat.residuals, list(flat.alive))
-    forest = AliasForest(variables.declared_state, identities.is_zero)
+    forest = AliasForest(variables.declared_state, identities.is_zero,
+                         follows={u for u, v in enumerate(variables.variables) if v.follows})
     loops: dict[int, list[int]] = {}
     merged, redundant = AliasOutcome.MERGED, AliasOutcome.REDUNDANT
     contradiction = AliasOutcome.CONTRADICTION
@@ -74,10 +75,29 @@ def eliminate_aliases(variables: VariableTable, flat: FlatResiduals,
                 changed = True
             elif outcome is contradiction:
                 loops[equation] = forest.loop(a, b)
+        changed = _known_velocities(variables, forest, identities.knowns) or changed
         if not changed:
             break
         substitute_aliases(variables, reduced, forest, identities.knowns)
     return ReducedEquations(forest, reduced, loops)
+
+
+def _known_velocities(variables: VariableTable, forest: AliasForest, knowns) -> bool:
+    """A flange velocity that no equation defines and whose position is known (a Fixed
+    flange, a prescribed position) is known too: the time derivative of that position.
+    Recorded in the forest (on the equation that fixed the position), so that a relation
+    through it (a brake's v_rel = flange_b.v - flange_a.v) is an alias. True if any."""
+    found = False
+    for w, p in variables.position_of_velocity.items():
+        if w in forest or p not in forest:
+            continue
+        root, _, _ = forest.find(p)
+        if root != KNOWN:
+            continue
+        rate = ca.jacobian(forest.offset(p), knowns.time)
+        forest.relate(w, 0.0, KNOWN, None if rate.is_zero() else rate, forest.equation_of[p])
+        found = True
+    return found
 
 
 def _alias_candidates(variables: VariableTable, flat: FlatResiduals,

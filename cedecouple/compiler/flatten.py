@@ -58,6 +58,7 @@ class FlatVariable:
     owner: str = ""
     derivative_of: str | None = None
     port: str | None = None
+    follows: bool = False  #: a state that yields to the state it is joined to (State.follows)
 
 
 @dataclass
@@ -100,6 +101,7 @@ class FlatModel:
     switches: list[tuple[str, ca.SX, int]] = field(default_factory=list)
     modes: dict[str, FlatMode] = field(default_factory=dict)
     transitions: list[FlatTransition] = field(default_factory=list)
+    holds: list[tuple[str, ca.SX]] = field(default_factory=list)  # (flat state, held while > 0)
     leaves: dict[str, Component] = field(default_factory=dict)
     port_symbols: dict[str, dict[str, ca.SX]] = field(default_factory=dict)
     port_decls: dict[str, Any] = field(default_factory=dict)
@@ -265,7 +267,8 @@ def _instantiate(comp: Component, path: str, overrides: dict[str, Any], local: d
                 raise ModelError(f"{cls.__name__}.{vname}: start refers to unknown parameter "
                                  f"'{start}'." + suggest(start, cls._parameters))
             start = symbols[start]
-        fv = FlatVariable(flat_name, sym, decl.unit, decl.is_state, start, doc=decl.doc, owner=path)
+        fv = FlatVariable(flat_name, sym, decl.unit, decl.is_state, start, doc=decl.doc, owner=path,
+                          follows=getattr(decl, "follows", False))
         if decl.is_state:
             fv.der = ca.SX.sym(f"der({flat_name})")
             ders[vname] = fv.der
@@ -330,6 +333,7 @@ def _crossings_of(comp: Component, path: str, scope: Scope, fm: FlatModel) -> No
     for k, te in enumerate(comp.time_events(scope)):
         fm.time_events.append((f"{path}#{k}", ca.SX(te)))
     fm.transitions.extend(flat_transitions(comp, path, scope))
+    fm.holds.extend((f"{path}.{name}", ca.SX(expr)) for name, expr in comp.holds(scope).items())
 
 
 def _expand_connections(fm: FlatModel, connections: list[tuple[str, str]]) -> None:

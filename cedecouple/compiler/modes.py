@@ -34,7 +34,8 @@ class FlatMode:
 class FlatTransition:
     """A transition with flat names: it fires when ``condition`` crosses zero in
     ``direction`` while every mode in ``guard`` (flat name -> value) has that value, and
-    then sets ``sets`` (flat mode name -> SX) and ``resets`` (flat state name -> SX)."""
+    then sets ``sets`` (flat mode name -> SX) and ``resets`` (flat name of a state or a
+    flange velocity -> SX)."""
 
     name: str
     owner: str
@@ -57,7 +58,7 @@ def declare_modes(comp: Component, path: str, symbols: dict, modes: dict) -> Non
 
 def flat_transitions(comp: Component, path: str, scope) -> list[FlatTransition]:
     """The component's transitions with flat names, checked: guards and sets name its
-    modes (numeric guard values), resets name its states."""
+    modes (numeric guard values), resets name its states or flange velocities."""
     cls = type(comp)
     out = []
     for tname, tr in comp.transitions(scope).items():
@@ -69,10 +70,11 @@ def flat_transitions(comp: Component, path: str, scope) -> list[FlatTransition]:
                 raise ModelError(f"{where}: '{key}' is not a mode." + suggest(key, cls._modes))
         for key in tr.reset:
             decl = cls._variables.get(key)
-            if decl is None or not decl.is_state:
+            port, _, var = key.partition(".")
+            if (decl is None or not decl.is_state) and not (port in cls._ports and var == "v"):
                 states = [n for n, v in cls._variables.items() if v.is_state]
-                raise ModelError(f"{where}: reset of '{key}', which is not a state."
-                                 + suggest(key, states))
+                raise ModelError(f"{where}: reset of '{key}', which is not a state nor a "
+                                 "flange velocity." + suggest(key, states))
         try:
             guard = {f"{path}.{k}": float(v) for k, v in tr.when.items()}
         except (TypeError, ValueError):
@@ -84,24 +86,45 @@ def flat_transitions(comp: Component, path: str, scope) -> list[FlatTransition]:
     return out
 
 
-def action_expressions(transitions: list[FlatTransition], state_names: list[str],
-                       X: ca.SX, E: ca.SX, mode_slots: dict[str, int],
-                       in_model_inputs) -> list[tuple[ca.SX, ca.SX]]:
+def action_expressions(transitions: list[FlatTransition], X: ca.SX, E: ca.SX,
+                       mode_slots: dict[str, int], in_model_inputs,
+                       state_target) -> list[tuple[ca.SX, ca.SX]]:
     """Each transition's action as (x after, e after): the state vector ``X`` with the
-    resets in place, the discrete vector ``E`` with the new mode values;
-    ``in_model_inputs`` turns an expression of flat symbols into one of (t, x, z, p, e).
-    A reset of a state that the compiler merged into another one is refused."""
-    row_of = {name: i for i, name in enumerate(state_names)}
+    resets in place, the discrete vector ``E`` with the new mode values.
+
+    ``in_model_inputs`` turns an expression of flat symbols into one of (t, x, z, p, e);
+    ``state_target(name)`` gives the state a reset target stands for: (row in X, sign,
+    offset) with target = sign * state + offset (a flange velocity is an alias of the
+    velocity of the mass it is joined to), or None if it stands for none."""
     out = []
     for tr in transitions:
         x_new, e_new = ca.vertsplit(X) if X.numel() else [], ca.vertsplit(E)
         for name, expr in tr.resets.items():
-            if name not in row_of:
-                raise ModelError(f"transition '{tr.name}' resets '{name}', which the compiler "
-                                 "merged into another state (a rigid connection); reset the "
-                                 "state it is joined to instead")
-            x_new[row_of[name]] = in_model_inputs(expr)
+            target = state_target(name)
+            if target is None:
+                raise ModelError(f"transition '{tr.name}' resets '{name}', which is not a state "
+                                 "of the compiled model nor joined to one (connect that flange "
+                                 "to a body that has a velocity state)")
+            row, sign, offset = target
+            x_new[row] = in_model_inputs((expr - offset) / sign)
         for name, expr in tr.sets.items():
             e_new[mode_slots[name]] = in_model_inputs(expr)
         out.append((ca.vertcat(*x_new) if x_new else ca.SX(0, 1), ca.vertcat(*e_new)))
     return out
+
+
+def held_rates(holds: list[tuple[str, ca.SX]], ode: ca.SX, time: ca.SX, state_target) -> ca.SX:
+    """der(x) with the held states' rates exactly zero while their condition is > 0
+    (``Component.holds``); for a held alias ``target = sign * state + offset`` the state's
+    rate is the one that keeps the target constant, ``-d(offset)/dt / sign``."""
+    if not holds:
+        return ode
+    rates = ca.vertsplit(ode)
+    for name, condition in holds:
+        target = state_target(name)
+        if target is None:
+            raise ModelError(f"'{name}' is held by its component but is not a state of the "
+                             "compiled model nor joined to one")
+        row, sign, offset = target
+        rates[row] = ca.if_else(condition > 0, -ca.jacobian(offset, time) / sign, rates[row])
+    return ca.vertcat(*rates)

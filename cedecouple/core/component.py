@@ -148,9 +148,19 @@ class Variable:
 
 
 class State(Variable):
-    """A differential state; ``start`` is its initial value, a number or a parameter name."""
+    """A differential state; ``start`` is its initial value, a number or a parameter name.
+
+    ``follows=True``: a state of an element that has no inertia of its own (a brake's
+    relative velocity): where the compiler joins it to another state (the velocity of
+    the body the element is connected to), that other state is kept, with its start.
+    """
 
     is_state = True
+
+    def __init__(self, unit: str = "1", doc: str = "", start: float | str = 0.0, *,
+                 follows: bool = False):
+        super().__init__(unit, doc, start)
+        self.follows = follows
 
 
 class Event:
@@ -343,6 +353,13 @@ class Component:
     def transitions(self, x: Scope) -> dict[str, Transition]:
         """The component's :class:`Transition` s (name -> Transition): mode changes and
         state resets at located crossings."""
+        return {}
+
+    def holds(self, x: Scope) -> dict[str, ca.SX]:
+        """States (or flange velocities) held constant while an expression is > 0
+        (name -> SX), e.g. a stuck friction's velocity. The equations must make the
+        derivative zero there already; this makes it exactly zero, free of the rounding
+        of the linear solve, so that a stuck body never creeps."""
         return {}
 
     def check_parameters(self, values: dict[str, float], path: str) -> None:

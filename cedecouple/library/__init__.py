@@ -1,10 +1,11 @@
 """The component library."""
 
 from .translational import (ConstantForce, Damper, Fixed, Force, ForceSensor, Mass, Position,
-                            PrescribedMotion,
+                            PrescribedMotion, SignalForce,
                             PositionSensor, RelativePositionSensor, Spring, SpringDamper)
 from .drive import TrapezoidalDrive
-from .sensors import Constant, ThresholdSensor
+from .sensors import Constant, Ramp, Sine, Step, ThresholdSensor
+from .stickslip import Brake, MassWithStopAndFriction, SupportFriction
 from .contact import HuntCrossleyContact, KelvinVoigtStop
 from .friction import Friction, NormalForceFriction
 from .hydraulic import AdiabaticGasChamber, HydraulicCylinder, Orifice, PressureSource
@@ -13,7 +14,8 @@ from .chevron import ChevronSpring
 __all__ = [
     "HuntCrossleyContact", "KelvinVoigtStop", "Friction", "NormalForceFriction",
     "HydraulicCylinder", "Orifice", "AdiabaticGasChamber", "PressureSource", "ChevronSpring",
-    "TrapezoidalDrive", "ThresholdSensor", "Constant",
+    "TrapezoidalDrive", "ThresholdSensor", "Constant", "Step", "Ramp", "Sine",
+    "MassWithStopAndFriction", "SupportFriction", "Brake", "SignalForce",
     "Mass", "Spring", "Damper", "SpringDamper", "Fixed", "Force", "ConstantForce", "Position",
     "PrescribedMotion", "ForceSensor", "PositionSensor", "RelativePositionSensor",
 ]

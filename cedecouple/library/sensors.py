@@ -8,7 +8,7 @@ from ..core.component import Component, Event, Option, Parameter
 from ..errors import ModelError
 from ..core.ports import RealInput, RealOutput
 
-__all__ = ["ThresholdSensor", "Constant"]
+__all__ = ["ThresholdSensor", "Constant", "Step", "Ramp", "Sine"]
 
 
 class Constant(Component):
@@ -19,6 +19,61 @@ class Constant(Component):
 
     def equations(self, x):
         return {"y = k": x.y.u - x.k}
+
+
+class Step(Component):
+    """Step signal source: y = offset, then offset + height from t = start_time [s] on.
+
+    The jump is a time event: the integration restarts exactly there.
+    """
+
+    height = Parameter(1.0, unit="", doc="height of the step (any dimension)")
+    offset = Parameter(0.0, unit="", doc="value before the step")
+    start_time = Parameter(0.0, unit="s", doc="time of the step")
+    y = RealOutput("the step")
+
+    def time_events(self, x):
+        return [x.start_time]
+
+    def equations(self, x):
+        return {"y = offset + step": x.y.u - (x.offset + ca.if_else(x.time >= x.start_time, x.height, 0))}
+
+
+class Ramp(Component):
+    """Ramp signal source: offset until start_time, then rising linearly by ``height``
+    over ``duration`` [s], then constant (Modelica's Ramp). The kinks are time events."""
+
+    height = Parameter(1.0, unit="", doc="total rise (any dimension)")
+    duration = Parameter(1.0, unit="s", doc="duration of the rise", positive=True)
+    offset = Parameter(0.0, unit="", doc="value before the ramp")
+    start_time = Parameter(0.0, unit="s", doc="start of the rise")
+    y = RealOutput("the ramp")
+
+    def time_events(self, x):
+        return [x.start_time, x.start_time + x.duration]
+
+    def equations(self, x):
+        progress = ca.fmin(ca.fmax((x.time - x.start_time) / x.duration, 0), 1)
+        return {"y = offset + height * progress": x.y.u - (x.offset + x.height * progress)}
+
+
+class Sine(Component):
+    """Sine signal source: y = offset + amplitude sin(2 pi f (t - start_time) + phase)
+    from start_time [s] on, offset before (Modelica's Sine); f [Hz], phase [rad]."""
+
+    amplitude = Parameter(1.0, unit="", doc="amplitude (any dimension)")
+    f = Parameter(1.0, unit="Hz", doc="frequency", positive=True)
+    phase = Parameter(0.0, unit="rad", doc="phase at start_time")
+    offset = Parameter(0.0, unit="", doc="offset of the signal")
+    start_time = Parameter(0.0, unit="s", doc="start of the oscillation")
+    y = RealOutput("the sine")
+
+    def time_events(self, x):
+        return [x.start_time]
+
+    def equations(self, x):
+        wave = x.amplitude * ca.sin(2 * ca.pi * x.f * (x.time - x.start_time) + x.phase)
+        return {"y = offset + sine": x.y.u - (x.offset + ca.if_else(x.time >= x.start_time, wave, 0))}
 
 
 class ThresholdSensor(Component):

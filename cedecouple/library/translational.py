@@ -17,7 +17,7 @@ from ..errors import ModelError
 from ..core.ports import Flange, RealInput, RealOutput
 
 __all__ = [
-    "Mass", "Spring", "Damper", "SpringDamper", "Fixed", "Force", "ConstantForce",
+    "Mass", "Spring", "Damper", "SpringDamper", "Fixed", "Force", "ConstantForce", "SignalForce",
     "Position", "PrescribedMotion", "ForceSensor", "PositionSensor", "RelativePositionSensor",
 ]
 
@@ -138,6 +138,17 @@ class Force(Component):
 
     def equations(self, x):
         return {"flange.f = -f(t)": x.flange.f + self.force(x)}
+
+
+class SignalForce(Component):
+    """Force source driven by a signal, as Modelica's Force: pushes ``flange`` with the
+    input ``f`` [N] in +x (flange.f = -f); the reaction goes to the inertial frame."""
+
+    f = RealInput("the force [N], positive in +x", unit="N")
+    flange = Flange("driven flange")
+
+    def equations(self, x):
+        return {"flange.f = -f": x.flange.f + x.f.u}
 
 
 class ConstantForce(Force):
