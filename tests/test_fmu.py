@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicHermiteSpline
 
 import cedecouple as cd
 from cedecouple.cli import main
@@ -110,32 +111,35 @@ def test_fmpy_reproduces_the_paper_metrics(built, name, params):
     assert 0.1 < want["detection_time"] < t_want and want["max_stroke"] > 1e-3  # a real impact
 
 
-def _drive_on_set_time(fmu, md, t, signals):
+def _drive_on_set_time(fmu, md, signals):
     """FMPy 0.3 sets a Model Exchange FMU's inputs in its root function and after steps,
     not in the right-hand side; inputs that are stiffly coupled (a position through an
     end-stop) then stall CVode. Applying them on every fmi2SetTime gives CVode the input
-    at the time it evaluates."""
+    at the time it evaluates. ``signals``: input name -> function of time."""
     vrs = {v.name: v.valueReference for v in md.modelVariables}
-    refs, columns = [vrs[n] for n in signals], list(signals.values())
+    refs, functions = [vrs[n] for n in signals], list(signals.values())
     set_time = fmu.setTime
 
     def set_time_and_inputs(time):
         set_time(time)
-        fmu.setReal(refs, [float(np.interp(time, t, c)) for c in columns])
+        fmu.setReal(refs, [float(f(time)) for f in functions])
     fmu.setTime = set_time_and_inputs
 
 
 @needs_cc
 def test_the_driven_end_effector_fmu_reproduces_the_full_model(built):
     """The end-effector FMU, driven by FMPy with the robot flange's motion from a run of
-    the full paper model, gives that run's force on the mount to 1e-2 of its peak."""
+    the full paper model, gives that run's force on the mount to 1e-2 of its peak. The
+    motion is interpolated smoothly (cubic Hermite: the position with the velocity as its
+    slope), so that CVode need not stop at every sample's kink."""
     _, fmu = built("driven")
     full = cd.load(ROOT / "models/paper/hydraulic_small_object.yaml").compile()
     run = full.simulate(t_end=0.55, dt=1e-4)
+    s, v = run["robot.flange.s"], run["robot.flange.v"]
     md = read_model_description(str(fmu))
     instance = instantiate_fmu(extract(str(fmu)), md, "ModelExchange")
-    _drive_on_set_time(instance, md, run.t, {"mount_s": run["robot.flange.s"],
-                                             "mount_v": run["robot.flange.v"]})
+    _drive_on_set_time(instance, md, {"mount_s": CubicHermiteSpline(run.t, s, v),
+                                      "mount_v": CubicHermiteSpline(run.t, v, np.gradient(v, run.t))})
     r = fmpy.simulate_fmu(str(fmu), model_description=md, fmu_instance=instance, stop_time=0.55,
                           output_interval=1e-4, output=["flange_force", "effector.sensor.fired"])
     instance.freeInstance()

@@ -359,20 +359,13 @@ NO_VARIABLES(fmi2SetString, const fmi2String value[])
 
 /* not supported (canGetAndSetFMUstate, canSerializeFMUstate and
    providesDirectionalDerivative are false in modelDescription.xml) */
-CDC_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) {
-    (void)c; (void)s; return fmi2Error;
-}
-CDC_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
-    (void)c; (void)s; return fmi2Error;
-}
-CDC_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* s) {
-    (void)c; (void)s; return fmi2Error;
-}
+CDC_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) { (void)c; (void)s; return fmi2Error; }
+CDC_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { (void)c; (void)s; return fmi2Error; }
+CDC_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* s) { (void)c; (void)s; return fmi2Error; }
 CDC_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t* n) {
     (void)c; (void)s; (void)n; return fmi2Error;
 }
-CDC_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[],
-                                            size_t n) {
+CDC_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) {
     (void)c; (void)s; (void)b; (void)n; return fmi2Error;
 }
 CDC_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n,
