@@ -150,11 +150,13 @@ def test_bad_simulation_settings_name_the_setting(settings, words):
         check_settings(**settings)
 
 
-def test_the_limits_bound_what_a_run_would_allocate():
-    """At the limits, the detection grid stays within a few tens of MB per state."""
+def test_runs_just_within_the_limits_are_accepted():
     check_settings(t_end=MAX_DETECTION_POINTS * 1e-3 * 0.99, n_out=1001)
+    with pytest.raises(ParameterError, match="MAX_DETECTION_POINTS"):
+        check_settings(t_end=MAX_DETECTION_POINTS * 1e-3 * 1.01, n_out=1001)
     check_settings(t_end=1.0, n_out=MAX_OUTPUT_POINTS, has_conditions=False)
-    assert MAX_DETECTION_POINTS * 8 < 100e6 and MAX_OUTPUT_POINTS * 8 < 100e6
+    with pytest.raises(ParameterError, match="MAX_OUTPUT_POINTS"):
+        check_settings(t_end=1.0, n_out=MAX_OUTPUT_POINTS + 1, has_conditions=False)
 
 
 def test_the_simulator_refuses_the_settings_before_running():

@@ -32,9 +32,10 @@ __all__ = ["merge_settings", "GRID_KEYS", "check_settings", "MAX_OUTPUT_POINTS",
            "MAX_DETECTION_POINTS", "MAX_RTOL", "MAX_NUM_STEPS", "DEFAULT_EVENT_DT"]
 
 #: most output samples one run stores (n_out, t_end / dt, or len(t_eval))
-MAX_OUTPUT_POINTS = 1_000_000
-#: most points on which state events are looked for (t_end / event_dt, plus the outputs)
-MAX_DETECTION_POINTS = 1_000_000
+MAX_OUTPUT_POINTS = 500_000
+#: most points on which state events are looked for (t_end / event_dt, plus the outputs);
+#: 300,000 of them take about 1.1 GB on the hydraulic paper model (t_end 300 s, dt 1 s)
+MAX_DETECTION_POINTS = 300_000
 #: loosest relative tolerance accepted: above it the contact peaks are wrong (rtol 0.5:
 #: a pull peak of 63.5 N instead of 57.0 N on the hydraulic model, output every 0.1 ms)
 MAX_RTOL = 1e-3
@@ -72,7 +73,7 @@ def _positive(name: str, value, unit: str = " [s]") -> float:
     return v
 
 
-def _whole(name: str, value, low: int, high: int) -> int:
+def _whole(name: str, value, low: int, high: int, limit: str) -> int:
     try:
         v = float(value)
     except (TypeError, ValueError, OverflowError):
@@ -80,7 +81,7 @@ def _whole(name: str, value, low: int, high: int) -> int:
     if not math.isfinite(v) or v != int(v) or not low <= v:
         raise ParameterError(f"{name} must be a whole number >= {low}, got {value!r}")
     if v > high:
-        raise ParameterError(f"{name} = {int(v)} is above the limit {high}")
+        raise ParameterError(f"{name} = {int(v)} is above the limit {limit} = {high}")
     return int(v)
 
 
@@ -112,7 +113,8 @@ def _output_grid(t_end, t_eval, n_out, dt):
                                  f"MAX_OUTPUT_POINTS = {MAX_OUTPUT_POINTS}; use a larger dt")
         n_out = int(round(n))
     else:
-        n_out = _whole("n_out", 501 if n_out is None else n_out, 2, MAX_OUTPUT_POINTS)
+        n_out = _whole("n_out", 501 if n_out is None else n_out, 2, MAX_OUTPUT_POINTS,
+                       "MAX_OUTPUT_POINTS")
     return 0.0, t_end, n_out, t_end / (n_out - 1)
 
 
@@ -136,7 +138,7 @@ def check_settings(t_end=None, t_eval=None, rtol=1e-8, atol=1e-10, *, has_condit
     if max_step is not None:
         _positive("max_step", max_step)
     if max_num_steps is not None:
-        _whole("max_num_steps", max_num_steps, 1, MAX_NUM_STEPS)
+        _whole("max_num_steps", max_num_steps, 1, MAX_NUM_STEPS, "MAX_NUM_STEPS")
     if event_dt is not None:
         event_dt = _positive("event_dt", event_dt)
     if not has_conditions:
