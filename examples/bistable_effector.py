@@ -53,7 +53,9 @@ def bistable_effector() -> cd.System:
 def main(out="bistable_effector.png"):
     model = small_object_scenario(bistable_effector()).compile()
     print(model)
-    r = model.simulate(t_end=0.55, n_out=2201, rtol=1e-8, atol=1e-10)
+    # the settings of the YAML model (models/paper/*_small_object.yaml), so that the figures
+    # printed here are the ones `cedecouple simulate` prints for it
+    r = model.simulate(t_end=0.55, dt=5e-4, rtol=1e-8, atol=1e-10)
     print(f"impact detected at {r.events['effector.sensor.fired']:.4f} s; {r.stats['nsteps']} "
           f"steps, {r.stats['wall_time'] * 1e3:.0f} ms")
     push = -r["robot.mass.flange_b.f"]  # force of the effector on the flange, push positive

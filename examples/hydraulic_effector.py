@@ -137,7 +137,9 @@ def plot_impact(r, third, third_label, title, out):
 def main(out="hydraulic_effector.png"):
     model = small_object_scenario(hydraulic_effector()).compile()
     print(model)
-    r = model.simulate(t_end=0.55, n_out=2201, rtol=1e-8, atol=1e-10)
+    # the settings of the YAML model (models/paper/*_small_object.yaml), so that the figures
+    # printed here are the ones `cedecouple simulate` prints for it
+    r = model.simulate(t_end=0.55, dt=5e-4, rtol=1e-8, atol=1e-10)
     print(f"impact detected at {r.events['effector.sensor.fired']:.4f} s; {r.stats['nsteps']} "
           f"steps, {r.stats['wall_time'] * 1e3:.0f} ms")
     push = -r["robot.mass.flange_b.f"]  # force of the effector on the flange, push positive

@@ -79,3 +79,16 @@ def test_the_paper_figures_show_the_stroke_against_the_back_stop():
             and len(set(line.get_ydata())) == 1]
     assert any(abs(line.get_ydata()[0] - 23.0) < 1e-9 for line in stop)   # L = 23 mm
     plt.close(fig)
+
+
+def test_a_csv_written_from_python_replots_with_its_units(tmp_path):
+    # Result.units are filled from Python, kept beside the CSV, and used by 'cedecouple plot'
+    r = cd.load(PAPER / "hydraulic_small_object.yaml").compile().simulate(t_end=0.4)
+    assert r.units["push_force"] == "N" and r.units["gas_pressure"] == "Pa"
+    csv = r.to_csv(tmp_path / "run.csv", columns=["push_force", "gas_pressure", "stroke"])
+    out = tmp_path / "replot.svg"
+    done = subprocess.run([sys.executable, "-m", "cedecouple", "plot", str(csv), "-o", str(out)],
+                          capture_output=True, text=True, env=dict(os.environ, MPLBACKEND="Agg"), timeout=300)
+    assert done.returncode == 0, done.stderr
+    texts = _svg_texts(out)
+    assert {"force [N]", "pressure [Pa]", "length [m]"} <= set(texts) and "value" not in texts

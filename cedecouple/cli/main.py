@@ -196,7 +196,7 @@ def run_plot(args) -> int:
     if not result.names or len(result.t) < 1:
         raise CliError(f"{path}: nothing to plot: the file has no data columns besides time, "
                        "or no rows (write it with 'cedecouple simulate --csv')")
-    names = args.y or result.plot_names or [n for n in result.names if "." not in n]
+    names = args.y or [n for n in result.plot_names if n in result] or [n for n in result.names if "." not in n]
     if not names:
         raise CliError(f"{path}: give the names to plot with --y (e.g. --y {result.names[0]})")
     file_backend()

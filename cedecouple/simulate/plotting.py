@@ -73,7 +73,8 @@ def plot_result(result, names=None, path=None, units=None, title=None):
 
     units = dict(result.units if units is None else units)
     if names is None:
-        names = getattr(result, "plot_names", None) or default_plot_names(result.names)
+        names = [n for n in (getattr(result, "plot_names", None) or []) if n in result] \
+            or default_plot_names(result.names)
     names = [names] if isinstance(names, str) else list(names)
     if not names:
         raise ParameterError("nothing to plot: give the names, e.g. "

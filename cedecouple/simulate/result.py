@@ -108,7 +108,8 @@ class Result:
             "model": self.model_name, "columns": ["time"] + names,
             "units": {"time": "s", **self.units}, "events": self.events,
             "parameters": self.parameters, "overrides": self.overrides, "metrics": self.metrics,
-            "stats": self.stats, "event_values": self.event_values, "plot_names": self.plot_names,
+            "stats": self.stats, "event_values": self.event_values,
+            "plot_names": [n for n in self.plot_names if n in names],
         })
 
     def to_csv(self, path, columns=None) -> Path:
