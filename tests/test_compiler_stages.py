@@ -174,3 +174,41 @@ def test_stage_records_of_an_oscillator():
     assert d == 0.3
     expected = [x[1], (-c * (x[0] - 0.0) - d * x[1] + 1.0) / m]  # spring s_rel0 = 0
     np.testing.assert_allclose(np.asarray(xdot).ravel(), expected, rtol=1e-12, atol=1e-12)
+
+
+def test_structural_state_of_massless_nodes():
+    """Spring - node - damper - mass: the node's position is made a state (its velocity is
+    needed by the damper and no equation defines it), and the system solves."""
+    s = System("maxwell")
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=100.0))
+    s.add("damper", Damper(d=2.0))
+    s.add("mass", Mass(m=1.0))
+    s.connect("wall.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "damper.flange_a")
+    s.connect("damper.flange_b", "mass.flange_a")
+    fm = flatten(s)
+    knowns = resolve_knowns(fm)
+    ids = Identities(knowns)
+    variables, flat = number_model(fm, knowns)
+    st = analyse_structure(variables, eliminate_aliases(variables, flat, ids), knowns, ids)
+    promoted = [variables.names[u] for u in st.promoted]
+    assert len(promoted) == 1 and promoted[0] in ("spring.flange_b.s", "damper.flange_a.s")
+    assert len(st.states) == 3 and st.state_vector.numel() == 3
+    added = [st.equations.labels[e].label for e in range(len(st.equations)) if st.equations.origin[e] < 0]
+    assert len(added) == len(st.derivative_added) >= 1
+    assert all(" = d/dt " in text for text in added)
+    # spring force = damper force at the node: ds_node/dt = c (s_node - 0) / d ... checked
+    # through the solution: der(node) = -c s_node / d + v_mass
+    solved = solve_blocks(st, ids, 24)
+    ode = solved.solved([st.unknowns.column_of_root[u] for u in st.states])
+    f = ca.Function("ode", [st.state_vector, knowns.parameters], [ode])
+    pvals = [p.value for p in knowns.free_parameters]
+    names = [variables.names[u] for u in st.states]
+    x = np.array([0.03, -0.02, 0.5])
+    xdot = dict(zip(names, np.asarray(f(x, pvals)).ravel()))
+    values = dict(zip(names, x))
+    node = promoted[0]
+    f_spring = 100.0 * values[node]
+    assert xdot[node] == pytest.approx(values["mass.v"] - f_spring / 2.0, rel=1e-12)
+    assert xdot["mass.v"] == pytest.approx(-f_spring / 1.0, rel=1e-12)

@@ -30,8 +30,8 @@ def variable_label(st, u: int, why: bool = False) -> str:
     eqs = []
     for v in members:
         k = st.forest.equation_of.get(v)
-        if k is not None and st.flat[k].describe() not in eqs:
-            eqs.append(st.flat[k].describe())
+        if k is not None and st.flat_equations[k].describe() not in eqs:
+            eqs.append(st.flat_equations[k].describe())
     by = f" by {'; '.join(eqs[:3])}" + ("; ..." if len(eqs) > 3 else "") if eqs else ""
     return f"'{names[u]}' (tied to {shown}{by})"
 
@@ -49,7 +49,7 @@ def _known_text(st, e: int) -> str:
     k = st.equations.origin[e]
     if k < 0:
         return ""
-    res = st.flat[k].residual
+    res = st.flat_equations[k].residual
     names, forest = st.variables.names, st.forest
     parts = []
     for s in (ca.symvar(res) if isinstance(res, ca.SX) else []):
@@ -59,7 +59,7 @@ def _known_text(st, e: int) -> str:
         r, _, o = forest.find(u)
         if r == KNOWN:
             k_by = forest.fixed_by(u)
-            by = None if k_by is None else st.flat[k_by].describe()
+            by = None if k_by is None else st.flat_equations[k_by].describe()
             value = str(forest.offset(u))
             if len(value) <= 30:
                 parts.append(f"{names[u]} = {value}" + (f", by '{by}'" if by else ""))
@@ -75,7 +75,7 @@ def _loop_text(st, e: int) -> str:
     loop = st.alias_loops.get(st.equations.origin[e])
     if not loop:
         return ""
-    return f" (closes a loop with: {group([st.flat[k].describe() for k in loop])})"
+    return f" (closes a loop with: {group([st.flat_equations[k].describe() for k in loop])})"
 
 
 def _count_text(st) -> str:

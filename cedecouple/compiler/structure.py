@@ -7,6 +7,8 @@ strongly connected components, dependencies first).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import maximum_bipartite_matching
@@ -14,12 +16,14 @@ from scipy.sparse.csgraph import maximum_bipartite_matching
 __all__ = ["Matching", "match", "columns", "reach_from_unknowns", "underdetermined", "overdetermined", "blt"]
 
 
+@dataclass
 class Matching:
-    """eq_of[u] is the equation matched to unknown u (or -1); unk_of[e] likewise."""
+    """A matching of equations to unknowns."""
 
-    def __init__(self, eq_of: np.ndarray, unk_of: np.ndarray):
-        self.eq_of = eq_of
-        self.unk_of = unk_of
+    eq_of: np.ndarray
+    """The equation matched to unknown u, or -1 (int array, n_unknowns)."""
+    unk_of: np.ndarray
+    """The unknown matched to equation e, or -1 (int array, n_equations)."""
 
     @property
     def unmatched_unknowns(self) -> list[int]:

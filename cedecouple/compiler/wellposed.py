@@ -84,8 +84,8 @@ class StructuralState:
     """The numbered flat variables."""
     forest: AliasForest
     """The eliminated variables as sign * root + offset."""
-    flat: list[FlatEquation]
-    """Flat equation k (owner and label), for messages."""
+    flat_equations: list[FlatEquation]
+    """Flat equation k (owner, label, residual as written), for messages."""
     is_state: list[bool]
     """Whether variable u is a state: declared, or promoted (a massless node whose
     velocity is needed)."""
