@@ -263,3 +263,29 @@ def test_yaml_example_brakes_to_the_closed_form_and_the_slider_rests_stuck():
     assert r["slider.mode"][-1] == 0 and r["slider.v"][-1] == 0.0
     assert abs(r["spring.f"][-1]) <= 1.001 * 8.0
     assert r.metrics["slider_lowest"] >= -0.4 - 1e-12
+
+
+@pytest.mark.parametrize("a_guide", [0.5, 2.0])
+def test_slider_on_an_accelerating_guide_sticks_or_slides_as_the_closed_form(a_guide):
+    """A 1 kg slider pressed on a guide (mu |N| = 1 N) that accelerates at a_guide from
+    rest: below 1 m/s^2 it stays stuck and moves with the guide; above, it slides
+    back relative to the guide, accelerated by the friction alone (1 m/s^2)."""
+    from cedecouple.library import NormalForceStickSlip, Position
+    s = cd.System("guide")
+    s.add("guide", Position(function=lambda t: a_guide * t ** 2 / 2))
+    s.add("slider", Mass(m=1.0))
+    s.add("friction", NormalForceStickSlip(mu=0.5))
+    s.add("press", Constant(k=2.0))
+    s.connect("guide.flange", "friction.flange_a")
+    s.connect("friction.flange_b", "slider.flange_a")
+    s.connect("press.y", "friction.normal_force")
+    r = s.compile().simulate(t_end=1.0, n_out=101)
+    if a_guide < 1.0:
+        assert np.all(r["friction.mode"] == 0)
+        # the slider's velocity is integrated at the guide's acceleration exactly, so
+        # v_rel stays within the rounding of the integration (on a fixed support: 0)
+        assert np.max(np.abs(r["friction.v_rel"])) < 1e-12
+        assert np.max(np.abs(r["slider.v"] - a_guide * r.t)) < 1e-12
+    else:
+        assert np.all(r["friction.mode"][1:] == -1)
+        assert np.max(np.abs(r["slider.v"] - 1.0 * r.t)) < 1e-8

@@ -63,7 +63,7 @@ def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
     """Every expression of the compiled model, checked to depend only on its inputs."""
     unk = st.unknowns
     ode = solved.solved([unk.column_of_root[u] for u in st.states])
-    ode = held_rates(fm.holds, ode, knowns.time, _state_target(st))
+    ode = held_rates(fm.holds, ode, knowns.time, _state_target(st), _state_target(st, known=True))
     values = _variable_values(st, solved, *_optional_velocities(st, solved, ode, knowns))
     variable_names, variable_values = _with_exposed_names(fm, st.variables.names, values)
 
@@ -121,9 +121,10 @@ def build_model(model_class, fm: FlatModel, knowns: Knowns, st: StructuralState,
     )
 
 
-def _state_target(st: StructuralState):
+def _state_target(st: StructuralState, known: bool = False):
     """name -> (row in x, sign, offset) of the state that a variable is (or is joined
-    to: variable = sign * state + offset), None if it is none (for the resets)."""
+    to: variable = sign * state + offset), None if it is none (for the resets); with
+    ``known``, a variable that is a known expression gives (None, 0, that expression)."""
     row_of = {u: i for i, u in enumerate(st.states)}
 
     def target(name: str):
@@ -131,9 +132,10 @@ def _state_target(st: StructuralState):
         if u is None:
             return None
         root, sign, offset = st.forest.find(u)
+        offset = ca.SX(0) if offset is None else offset
         if root not in row_of:
-            return None
-        return row_of[root], sign, ca.SX(0) if offset is None else offset
+            return (None, 0.0, offset) if known and root == KNOWN else None
+        return row_of[root], sign, offset
     return target
 
 

@@ -89,11 +89,10 @@ def _known_velocities(variables: VariableTable, forest: AliasForest, knowns) -> 
     through it (a brake's v_rel = flange_b.v - flange_a.v) is an alias. True if any."""
     found = False
     for w, p in variables.position_of_velocity.items():
-        if w in forest or p not in forest:
+        if p not in forest or forest.find(w)[0] == KNOWN or forest.find(p)[0] != KNOWN:
             continue
-        root, _, _ = forest.find(p)
-        if root != KNOWN:
-            continue
+        if w in forest and not variables.declared_state[forest.find(w)[0]]:
+            continue  # joined to a variable that an equation defines
         rate = ca.jacobian(forest.offset(p), knowns.time)
         forest.relate(w, 0.0, KNOWN, None if rate.is_zero() else rate, forest.equation_of[p])
         found = True

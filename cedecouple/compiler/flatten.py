@@ -101,7 +101,7 @@ class FlatModel:
     switches: list[tuple[str, ca.SX, int]] = field(default_factory=list)
     modes: dict[str, FlatMode] = field(default_factory=dict)
     transitions: list[FlatTransition] = field(default_factory=list)
-    holds: list[tuple[str, ca.SX]] = field(default_factory=list)  # (flat state, held while > 0)
+    holds: list[tuple] = field(default_factory=list)  # (flat state, held while > 0, rate of)
     leaves: dict[str, Component] = field(default_factory=dict)
     port_symbols: dict[str, dict[str, ca.SX]] = field(default_factory=dict)
     port_decls: dict[str, Any] = field(default_factory=dict)
@@ -333,7 +333,10 @@ def _crossings_of(comp: Component, path: str, scope: Scope, fm: FlatModel) -> No
     for k, te in enumerate(comp.time_events(scope)):
         fm.time_events.append((f"{path}#{k}", ca.SX(te)))
     fm.transitions.extend(flat_transitions(comp, path, scope))
-    fm.holds.extend((f"{path}.{name}", ca.SX(expr)) for name, expr in comp.holds(scope).items())
+    for name, held in comp.holds(scope).items():
+        condition, other = held if isinstance(held, tuple) else (held, None)
+        fm.holds.append((f"{path}.{name}", ca.SX(condition),
+                         None if other is None else f"{path}.{other}"))
 
 
 def _expand_connections(fm: FlatModel, connections: list[tuple[str, str]]) -> None:

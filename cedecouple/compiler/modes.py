@@ -113,18 +113,25 @@ def action_expressions(transitions: list[FlatTransition], X: ca.SX, E: ca.SX,
     return out
 
 
-def held_rates(holds: list[tuple[str, ca.SX]], ode: ca.SX, time: ca.SX, state_target) -> ca.SX:
-    """der(x) with the held states' rates exactly zero while their condition is > 0
-    (``Component.holds``); for a held alias ``target = sign * state + offset`` the state's
-    rate is the one that keeps the target constant, ``-d(offset)/dt / sign``."""
+def held_rates(holds: list, ode: ca.SX, time: ca.SX, state_target, variable_target) -> ca.SX:
+    """der(x) with the held states' rates set exactly (``Component.holds``) while their
+    condition is > 0: zero, or the rate of another variable (``(condition, other)``).
+    For a held alias ``target = sign * state + offset`` the state's rate is the one that
+    gives the target that rate. ``variable_target(name)``: (row or None when the variable
+    is known, sign, offset)."""
     if not holds:
         return ode
     rates = ca.vertsplit(ode)
-    for name, condition in holds:
+    for name, condition, other in holds:
         target = state_target(name)
         if target is None:
             raise ModelError(f"'{name}' is held by its component but is not a state of the "
                              "compiled model nor joined to one")
         row, sign, offset = target
-        rates[row] = ca.if_else(condition > 0, -ca.jacobian(offset, time) / sign, rates[row])
+        goal = ca.SX(0)
+        if other is not None:
+            o_row, o_sign, o_offset = variable_target(other)
+            goal = ca.jacobian(o_offset, time) + (0 if o_row is None else o_sign * ode[o_row])
+        rate = (goal - ca.jacobian(offset, time)) / sign
+        rates[row] = ca.if_else(condition > 0, rate, rates[row])
     return ca.vertcat(*rates)

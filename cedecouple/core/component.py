@@ -355,11 +355,11 @@ class Component:
         state resets at located crossings."""
         return {}
 
-    def holds(self, x: Scope) -> dict[str, ca.SX]:
-        """States (or flange velocities) held constant while an expression is > 0
-        (name -> SX), e.g. a stuck friction's velocity. The equations must make the
-        derivative zero there already; this makes it exactly zero, free of the rounding
-        of the linear solve, so that a stuck body never creeps."""
+    def holds(self, x: Scope) -> dict:
+        """States held while an expression is > 0 (name -> SX: rate zero; name ->
+        (SX, other): rate that of the variable ``other``), e.g. a stuck friction's
+        velocity. The equations must give that rate there already; this makes it exact,
+        free of the rounding of the linear solve, so that a stuck body never creeps."""
         return {}
 
     def check_parameters(self, values: dict[str, float], path: str) -> None:

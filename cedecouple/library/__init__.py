@@ -5,7 +5,7 @@ from .translational import (ConstantForce, Damper, Fixed, Force, ForceSensor, Ma
                             PositionSensor, RelativePositionSensor, Spring, SpringDamper)
 from .drive import TrapezoidalDrive
 from .sensors import Constant, Ramp, Sine, Step, ThresholdSensor
-from .stickslip import Brake, MassWithStopAndFriction, SupportFriction
+from .stickslip import Brake, MassWithStopAndFriction, NormalForceStickSlip, SupportFriction
 from .contact import HuntCrossleyContact, KelvinVoigtStop
 from .friction import Friction, NormalForceFriction
 from .hydraulic import AdiabaticGasChamber, HydraulicCylinder, Orifice, PressureSource
@@ -15,7 +15,7 @@ __all__ = [
     "HuntCrossleyContact", "KelvinVoigtStop", "Friction", "NormalForceFriction",
     "HydraulicCylinder", "Orifice", "AdiabaticGasChamber", "PressureSource", "ChevronSpring",
     "TrapezoidalDrive", "ThresholdSensor", "Constant", "Step", "Ramp", "Sine",
-    "MassWithStopAndFriction", "SupportFriction", "Brake", "SignalForce",
+    "MassWithStopAndFriction", "SupportFriction", "Brake", "NormalForceStickSlip", "SignalForce",
     "Mass", "Spring", "Damper", "SpringDamper", "Fixed", "Force", "ConstantForce", "Position",
     "PrescribedMotion", "ForceSensor", "PositionSensor", "RelativePositionSensor",
 ]

@@ -31,16 +31,17 @@ from ..core.component import Component, Mode, Option, Parameter, State, Transiti
 from ..core.ports import Flange, RealInput
 from ..errors import ModelError
 
-__all__ = ["MassWithStopAndFriction", "SupportFriction", "Brake"]
+__all__ = ["MassWithStopAndFriction", "SupportFriction", "Brake", "NormalForceStickSlip"]
 
 #: Modelica's static limit of MassWithStopAndFriction: f0_max = 1.001 f0
 STATIC_PEAK = 1.001
 
 
-def stick_slip_transitions(x, v, f, f0_max, reset, can_forward=None, can_backward=None) -> dict:
+def stick_slip_transitions(x, v, f, f0_max, reset, can_forward=None, can_backward=None,
+                           reset_value=0.0) -> dict:
     """The transitions of the friction state machine for a relative velocity ``v``
     [m/s] and friction force ``f`` [N] (the variable of the element), with static limit
-    ``f0_max`` [N]; ``reset``: the state (name) to set to 0 when sticking;
+    ``f0_max`` [N]; ``reset``: the state (name) set to ``reset_value`` when sticking;
     ``can_forward``/``can_backward``: expressions > 0 where breaking away that way is
     possible (a body on its upper stop cannot break away forward)."""
     fwd = f - f0_max if can_forward is None else ca.if_else(can_forward > 0, f - f0_max, -1.0)
@@ -54,10 +55,10 @@ def stick_slip_transitions(x, v, f, f0_max, reset, can_forward=None, can_backwar
                                     doc="the holding force exceeds the static limit forward"),
         "break_backward": Transition(bwd, +1, when={"mode": 0}, set={"mode": -1},
                                      doc="the holding force exceeds the static limit backward"),
-        "stick_forward": Transition(v, -1, when={"mode": 1}, set={"mode": 0}, reset={reset: 0.0},
-                                    doc="forward sliding comes to rest"),
-        "stick_backward": Transition(v, +1, when={"mode": -1}, set={"mode": 0}, reset={reset: 0.0},
-                                     doc="backward sliding comes to rest"),
+        "stick_forward": Transition(v, -1, when={"mode": 1}, set={"mode": 0},
+                                    reset={reset: reset_value}, doc="forward sliding comes to rest"),
+        "stick_backward": Transition(v, +1, when={"mode": -1}, set={"mode": 0},
+                                     reset={reset: reset_value}, doc="backward sliding comes to rest"),
     }
 
 
@@ -141,11 +142,19 @@ class MassWithStopAndFriction(Component):
 
 
 class _TwoFlangeStickSlip(Component):
-    """Two flanges with stick-slip friction between them (see the module docstring)."""
+    """Two flanges with stick-slip friction between them (see the module docstring).
+
+    ``v_a``, ``v_b`` are the flange velocities as states that follow the bodies they are
+    joined to (so their derivatives, the flange accelerations, are known to the element);
+    sticking resets the body on flange_b to the velocity of flange_a, and while stuck
+    its acceleration is that of flange_a exactly.
+    """
 
     flange_a = Flange("reference side (the support, the brake housing)")
     flange_b = Flange("sliding side (the body)")
-    v_rel = State(unit="m/s", doc="relative velocity flange_b.v - flange_a.v", follows=True)
+    v_a = State(unit="m/s", doc="velocity of flange_a (the body's there)", follows=True)
+    v_b = State(unit="m/s", doc="velocity of flange_b (the body's there)", follows=True)
+    v_rel = Variable(unit="m/s", doc="relative velocity flange_b.v - flange_a.v")
     a_rel = Variable(unit="m/s^2", doc="relative acceleration")
     f = Variable(unit="N", doc="friction force: flange_b.f = f, flange_a.f = -f")
     mode = Mode(0.0, doc="-1 sliding backward, 0 stuck, +1 sliding forward")
@@ -158,8 +167,10 @@ class _TwoFlangeStickSlip(Component):
 
     def equations(self, x):
         return {
-            "v_rel = flange_b.v - flange_a.v": x.v_rel - (x.flange_b.v - x.flange_a.v),
-            "der(v_rel) = a_rel": x.der(x.v_rel) - x.a_rel,
+            "v_a = flange_a.v": x.v_a - x.flange_a.v,
+            "v_b = flange_b.v": x.v_b - x.flange_b.v,
+            "v_rel = v_b - v_a": x.v_rel - (x.v_b - x.v_a),
+            "a_rel = der(v_b) - der(v_a)": x.a_rel - (x.der(x.v_b) - x.der(x.v_a)),
             "stuck: a_rel = 0, sliding: f = friction law": held_or_sliding(
                 x.mode, x.a_rel, x.f, self.sliding_force(x)),
             "flange_b.f = f": x.flange_b.f - x.f,
@@ -167,10 +178,11 @@ class _TwoFlangeStickSlip(Component):
         }
 
     def transitions(self, x):
-        return stick_slip_transitions(x, x.v_rel, x.f, self.static_limit(x), "v_rel")
+        return stick_slip_transitions(x, x.v_rel, x.f, self.static_limit(x), "v_b",
+                                      reset_value=x.v_a)
 
     def holds(self, x):
-        return {"v_rel": ca.if_else(x.mode == 0, 1.0, 0.0)}
+        return {"v_b": (ca.if_else(x.mode == 0, 1.0, 0.0), "v_a")}
 
 
 def _table_law(table, v):
@@ -240,3 +252,26 @@ class Brake(_TwoFlangeStickSlip):
 
     def static_limit(self, x):
         return x.peak * x.mu * self.normal_force(x)
+
+
+class NormalForceStickSlip(_TwoFlangeStickSlip):
+    """Coulomb friction pressed by a normal force signal, with sticking: the slider on
+    its guide of :class:`~cedecouple.library.friction.NormalForceFriction` without the
+    regularisation.
+
+    Sliding, ``f = mu |N| sign(v_rel) + b v_rel`` [N] (N [N] the input ``normal_force``);
+    stuck, the slider moves with the guide exactly and f holds it, up to ``mu |N|``
+    (times ``peak``). Flange convention as NormalForceFriction: flange_a the guide,
+    flange_b the slider.
+    """
+
+    mu = Parameter(0.12, unit="1", doc="friction coefficient", nonnegative=True)
+    b = Parameter(0.0, unit="N.s/m", doc="viscous friction coefficient", nonnegative=True)
+    peak = Parameter(1.0, unit="1", doc="static limit as a multiple of mu |N|", min=1.0)
+    normal_force = RealInput("normal force pressing the surfaces together [N]", unit="N")
+
+    def sliding_force(self, x):
+        return x.mode * x.mu * ca.fabs(x.normal_force.u) + x.b * x.v_rel
+
+    def static_limit(self, x):
+        return x.peak * x.mu * ca.fabs(x.normal_force.u)
