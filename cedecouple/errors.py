@@ -15,6 +15,7 @@ __all__ = [
     "PortConnectionError",
     "WellPosednessError",
     "StructuralSingularityError",
+    "InitializationError",
     "ParameterError",
     "SimulationError",
     "UnknownNameError",
@@ -45,6 +46,11 @@ class WellPosednessError(ModelError):
 
 class StructuralSingularityError(WellPosednessError):
     """A subset of equations cannot determine its unknowns, whatever the parameter values."""
+
+
+class InitializationError(WellPosednessError):
+    """The declared initialization is over- or under-specified (names the states and the
+    equations), refers to an unknown name, or Newton's method finds no consistent start."""
 
 
 class ParameterError(CedecoupleError, ValueError):

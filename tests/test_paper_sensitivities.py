@@ -24,7 +24,10 @@ SPIKY = {"peak_push_force", "peak_pull_force", "min_slider_x"}
 def test_metric_gradients_match_central_differences(name, dead_time):
     system = cedecouple.load(PAPER / f"{name}.yaml")
     model = system.compile()
-    opts = dict(simulation_options(system), rtol=1e-10, atol=1e-12)
+    # tight tolerances: the models start at rest, so the fixed-obstacle runs' pull-force
+    # peak is a small force (0.04 N) of a stop compressed by ~1e-8 m, and atol 1e-12 m on
+    # a 2.25e6 N/m stop would leave its central differences dominated by integrator noise
+    opts = dict(simulation_options(system), rtol=1e-12, atol=1e-15)
     wrt = ["dead_time"] + (["orifice_radius", "gas_preload"] if name.startswith("hydraulic") else [])
     S = model.sensitivities(wrt=wrt, params={"dead_time": dead_time}, **opts)
     assert set(S.values) == set(model.flat.metrics)
@@ -36,7 +39,9 @@ def test_metric_gradients_match_central_differences(name, dead_time):
         for metric, value in S.values.items():
             fd = (rp.metrics[metric] - rm.metrics[metric]) / (2 * h)
             ad = S.gradient[metric][p]
-            noise = 1e-9 * max(abs(value), 1e-3) / h  # integrator noise in the difference
+            # integrator noise in the difference: measured 6e-9 of the value on the
+            # fixed-obstacle pull-force peak (whose true gradient is ~0) at these tolerances
+            noise = 1e-8 * max(abs(value), 1e-3) / h
             tol = 3e-3 if metric in SPIKY else 1e-4
             assert abs(ad - fd) <= tol * abs(fd) + noise, (metric, p, ad, fd)
 

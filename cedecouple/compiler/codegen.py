@@ -97,8 +97,9 @@ def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
 
 
 def build_model(model_class, fm: FlatModel, knowns: Knowns, st: StructuralState,
-                solved: SolvedSystem, ex: ModelExpressions, jit: bool):
-    """The compiled model: ``model_class`` built from the expressions and their layout."""
+                solved: SolvedSystem, ex: ModelExpressions, jit: bool, initialization=None):
+    """The compiled model: ``model_class`` built from the expressions and their layout
+    (``initialization``: an :class:`~.initialization.InitializationSystem` or ``None``)."""
     names = st.variables.names
     return model_class(
         name=fm.name, fm=fm, t=knowns.time, X=st.state_vector, Z=solved.algebraic_vector,
@@ -117,7 +118,7 @@ def build_model(model_class, fm: FlatModel, knowns: Knowns, st: StructuralState,
         promoted=[names[u] for u in st.promoted],
         crossings=ex.crossings,
         start_checks=ex.start_checks,
-        modes=knowns.modes, actions=ex.actions,
+        modes=knowns.modes, actions=ex.actions, initialization=initialization,
     )
 
 

@@ -36,7 +36,7 @@ class CompiledModel:
     def __init__(self, *, name, fm, t, X, Z, P, E, ode, alg, state_names, alg_names,
                  var_names, var_exprs, out_names, out_exprs, conditions, time_events, x0, z0,
                  free_params, dep_params, dep_exprs, events, jit=False, merged=(), promoted=(),
-                 crossings=(), start_checks=(), modes=(), actions=()):
+                 crossings=(), start_checks=(), modes=(), actions=(), initialization=None):
         self.name = name
         self.flat = fm
         self.t, self.X, self.Z, self.P, self.E = t, X, Z, P, E
@@ -71,8 +71,15 @@ class CompiledModel:
         self.f_actions = [ca.Function(f"action_{k}", args, [xa, ea], names, ["x_after", "e_after"])
                           for k, (xa, ea) in enumerate(actions)]
         self.f_time_events = ca.Function("time_events", [P, E], [time_events], ["p", "e"], ["te"])
-        self.f_x0 = ca.Function("x0", [P], [x0], ["p"], ["x0"])
-        self.f_z0 = ca.Function("z0", [P], [z0], ["p"], ["z0"])
+        #: the initialization system (:mod:`~.initialization`) or None (start values only);
+        #: with one, f_x0 and f_z0 solve it with a Newton rootfinder (differentiable in p)
+        self.initialization = initialization
+        if initialization is None:
+            self.f_x0 = ca.Function("x0", [P], [x0], ["p"], ["x0"])
+            self.f_z0 = ca.Function("z0", [P], [z0], ["p"], ["z0"])
+        else:
+            from .initialization import start_functions
+            self.f_x0, self.f_z0 = start_functions(initialization, P)
         self.f_dep = ca.Function("bound_parameters", [P], [dep_exprs], ["p"], ["pb"])
         self.conditions_expr = conditions
         self.dae = {"x": X, "z": Z, "p": ca.vertcat(P, E), "t": t, "ode": ode, "alg": alg}

@@ -110,6 +110,10 @@ class FlatModel:
     output_units: dict[str, str] = field(default_factory=dict)  # declared ones, by flat name
     output_docs: dict[str, str] = field(default_factory=dict)  # declared ones, by flat name
     metrics: dict[str, Any] = field(default_factory=dict)
+    #: the declared initialization of every (sub)system, flat: steady prefixes ("" for
+    #: all), (prefix, equation text), free state names
+    initial: dict[str, list] = field(default_factory=lambda: {"steady": [], "equations": [],
+                                                              "free": []})
     source: str | None = None
     builder: Any = None  # System.builder: rebuilds the system in a worker process
 
@@ -140,7 +144,20 @@ def flatten(system: System) -> FlatModel:
         _flatten_system(system, "", {}, fm, connections)
         _expand_connections(fm, connections)
         _collect_outputs(system, "", fm)
+        _collect_initial(system, "", fm)
     return fm
+
+
+def _collect_initial(sys: System, prefix: str, fm: FlatModel) -> None:
+    """The ``System.initial`` declarations of every (sub)system under flat names."""
+    for cname, comp in sys.components.items():
+        if isinstance(comp, System):
+            _collect_initial(comp, prefix + cname + ".", fm)
+    decl = getattr(sys, "initialization", None) or {}
+    for path in decl.get("steady", []):
+        fm.initial["steady"].append(prefix if path == "all" else prefix + path + ".")
+    fm.initial["equations"].extend((prefix, text) for text in decl.get("equations", []))
+    fm.initial["free"].extend(prefix + name for name in decl.get("free", []))
 
 
 def _collect_outputs(sys: System, prefix: str, fm: FlatModel) -> None:

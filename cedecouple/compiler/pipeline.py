@@ -16,8 +16,10 @@ The stages, each a function of the records before it (module: function -> record
 - ``wellposed``: :func:`~.wellposed.analyse_structure` -> :class:`~.wellposed.StructuralState`
   (unknowns, equations, matching, states; messages from :mod:`~.diagnostics`);
 - ``blocks``: :func:`~.blocks.solve_blocks` -> :class:`~.blocks.SolvedSystem`;
-- ``codegen``: :func:`~.codegen.model_expressions` -> :class:`~.codegen.ModelExpressions`,
-  then :func:`~.codegen.build_model` -> the model.
+- ``codegen``: :func:`~.codegen.model_expressions` -> :class:`~.codegen.ModelExpressions`;
+- ``initialization``: :func:`~.initialization.initialization_system` ->
+  :class:`~.initialization.InitializationSystem` (or ``None``: start values only);
+- ``codegen``: :func:`~.codegen.build_model` -> the model.
 
 Whether an expression vanishes for all values of the knowns is decided on random
 samples by one :class:`~.knowns.Identities` shared by all stages (seeded: a model
@@ -53,6 +55,7 @@ from .codegen import build_model, model_expressions
 from .compiled import CompiledModel
 from .elimination import eliminate_aliases
 from .flatten import FlatModel, flatten, gc_paused
+from .initialization import initialization_system
 from .knowns import Identities, resolve_knowns
 from .variables import check_symbols, number_model
 from .wellposed import analyse_structure
@@ -100,4 +103,7 @@ def compile_flat(fm: FlatModel, model_class=CompiledModel, **options):
         structural = analyse_structure(variables, reduced, knowns, identities)
         solved = solve_blocks(structural, identities, max_linear_block)
         expressions = model_expressions(fm, knowns, structural, solved)
-        return build_model(model_class, fm, knowns, structural, solved, expressions, jit)
+        initial = initialization_system(fm, knowns, structural, solved, expressions.ode,
+                                        expressions.variable_names, expressions.variable_values,
+                                        expressions.x0, expressions.z0)
+        return build_model(model_class, fm, knowns, structural, solved, expressions, jit, initial)

@@ -83,6 +83,8 @@ class System:
         #: a picklable function returning this system anew (set by the YAML loader), so
         #: that a worker process can rebuild the model; ``None`` for a system built in code
         self.builder = None
+        #: the declared initialization (:meth:`initial`): steady paths, equations, free states
+        self.initialization: dict[str, list[str]] = {"steady": [], "equations": [], "free": []}
 
     # -- building ------------------------------------------------------------------
     def parameter(self, name: str, default: float | None, unit: str = "1", doc: str = "", **bounds):
@@ -98,6 +100,25 @@ class System:
         if default is not None:
             self.parameter_values[name] = _check_value(self.name, name, default)
         return sym
+
+    def initial(self, steady=(), equations=(), free=()) -> None:
+        """Declare how the system starts, in addition to the start values.
+
+        ``steady``: subsystem or component paths (dotted, relative to this system), or
+        ``"all"``: the start values of their states are released and all their
+        derivatives are zero at t = 0. ``equations``: initial equations as text, e.g.
+        ``"der(gripper.v) = 0"`` or ``"stroke_sensor.s_rel.u = -1 mm"``-style expressions
+        of variables and parameters (``der(name)`` is the time derivative of a variable).
+        ``free``: state names whose start value is released (one more equation each).
+        Calls accumulate; the compiler solves the initialization system with Newton's
+        method from the start values (:mod:`cedecouple.compiler.initialization`)."""
+        for key, items in (("steady", steady), ("equations", equations), ("free", free)):
+            items = [items] if isinstance(items, str) else list(items)
+            for item in items:
+                if not isinstance(item, str) or not item.strip():
+                    raise ModelError(f"system '{self.name}': initial {key} entries must be "
+                                     f"non-empty text, got {item!r}")
+                self.initialization[key].append(item.strip())
 
     def input(self, name: str, start: float = 0.0, unit: str = "1", doc: str = ""):
         """Declare a top-level signal input and return its symbol.

@@ -186,6 +186,23 @@ def _add_variables(lay: FmuLayout, model, inputs: set, metric_names: set) -> Non
         seen[v.name] = v
 
 
+def _start_expressions(model, lay: FmuLayout) -> tuple[ca.SX, ca.SX]:
+    """x0 and z0 of p as SX. With an initialization system, Newton's steps are written
+    out (the rootfinder has no C code); checked against the model at the start values."""
+    P = model.P
+    if getattr(model, "initialization", None) is None:
+        return model.f_x0(P), model.f_z0(P)
+    from ..compiler.initialization import unrolled_start
+    x0, z0 = unrolled_start(model.initialization, P)
+    got = np.asarray(ca.Function("x0", [P], [x0])(lay.p_start)).ravel()
+    want = np.asarray(model.f_x0(lay.p_start)).ravel()
+    if not np.allclose(got, want, rtol=1e-10, atol=1e-14):
+        raise ExportError(f"model '{model.name}': its initialization system "
+                          f"({', '.join(model.initialization.unknown_names)}) does not converge "
+                          "in the generated code's Newton steps; the FMU cannot start it")
+    return x0, z0
+
+
 def functions_of(model, lay: FmuLayout) -> list[ca.Function]:
     """The CasADi functions the C code calls, named ``cdc_*``; layouts (t, x, z, p, e),
     (p, e) or (p)."""
@@ -198,15 +215,16 @@ def functions_of(model, lay: FmuLayout) -> list[ca.Function]:
     values = ca.vertcat(vs[rows] if rows else ca.SX(0, 1), outs)
     pe = [P, E]
     alg = model.f_alg(*args)
+    x0, z0 = _start_expressions(model, lay)
     return [
         ca.Function("cdc_ode", args, [model.f_ode(*args)], names, ["xdot"]),
         ca.Function("cdc_values", args, [values], names, ["v"]),
         ca.Function("cdc_conditions", args, [model.f_cond(*args)], names, ["g"]),
         ca.Function("cdc_time_events", pe, [model.f_time_events(*pe)], ["p", "e"], ["te"]),
-        ca.Function("cdc_x0", [P], [model.f_x0(P)], ["p"], ["x0"]),
+        ca.Function("cdc_x0", [P], [x0], ["p"], ["x0"]),
         ca.Function("cdc_bound", pe, [model.f_dep(P)], ["p", "e"], ["pb"]),
         ca.Function("cdc_algebraic", args, [alg, ca.densify(ca.jacobian(alg, Z))], names, ["res", "jac"]),
-        ca.Function("cdc_z0", [P], [model.f_z0(P)], ["p"], ["z0"]),
+        ca.Function("cdc_z0", [P], [z0], ["p"], ["z0"]),
     ] + [ca.Function(f"cdc_action_{k}", args, f.call(args), names, ["x_after", "e_after"])
          for k, f in enumerate(getattr(model, "f_actions", []))]
 

@@ -1,10 +1,9 @@
 """Build a :class:`~cedecouple.core.system.System` from the nodes of one YAML file.
 
-One :class:`SystemBuilder` reads one file, section by section (parameters, components
-and subsystems in the order of the file, ports, connections, outputs, metrics,
-simulation), recording the line of every definition in ``system.yaml_lines``. A
-subsystem file is read by a builder of its own; a cyclic include is an error.
-"""
+One :class:`SystemBuilder` reads one file, section by section (parameters, components and
+subsystems in the order of the file, ports, connections, outputs, metrics, simulation,
+initial), recording the line of every definition in ``system.yaml_lines``. A subsystem
+file is read by a builder of its own; a cyclic include is an error."""
 
 from __future__ import annotations
 
@@ -22,8 +21,8 @@ from ..core.expressions import ExpressionError, expression_names, infer_dimensio
 from ..analysis.metrics import KINDS, MetricError, normalize_spec
 from ..core.system import System
 from ..simulate.settings import check_settings
-from ..core.units import (DimensionError, UnitError, is_quantity, parse_unit, to_si, unit_dimension,
-                    unit_text)
+from ..core.units import DimensionError, UnitError, is_quantity, parse_unit, to_si, unit_dimension, unit_text
+from .yamlinitial import read_initial
 from .yamlnodes import Node, NodeReader, read_nodes, read_text
 from .yamlvalues import ValueReader, _find_parameter, _parameter_paths, _plain_number, _unit_part
 
@@ -31,7 +30,7 @@ __all__ = ["SystemBuilder", "SIMULATION_KEYS", "TOP_KEYS"]
 
 #: top-level keys of a system file
 TOP_KEYS = ("name", "doc", "parameters", "inputs", "components", "subsystems", "connections", "expose",
-            "ports", "outputs", "metrics", "simulation")
+            "ports", "outputs", "metrics", "simulation", "initial")
 #: keys of the ``simulation`` section -> unit ("" for counts and tolerances)
 SIMULATION_KEYS = {"t_end": "s", "dt": "s", "n_out": "", "rtol": "", "atol": "", "event_dt": "s",
                    "max_step": "s", "max_num_steps": ""}
@@ -110,6 +109,8 @@ class SystemBuilder(NodeReader):
             self.metrics(top["metrics"])
         if "simulation" in top:
             self.simulation(top["simulation"])
+        if "initial" in top:
+            read_initial(self, system, top["initial"], self.lines)
         for pname in self.values.unknown_unit:  # never given a unit nor used by a component
             system.parameters[pname].unit = ""
         return system

@@ -32,3 +32,6 @@ metrics:
   max_stroke: {max: effector.stroke}
   min_slider_x: {min: slider_x}
 simulation: {t_end: 1.35 s, dt: 0.5 ms, rtol: 1e-8, atol: 1e-10}
+# Start at static equilibrium: the effector's states (gripper on its forward stop, the stop
+# compressed by the gas preload) are released and solved for der(state) = 0 at t = 0.
+initial: {steady: [effector]}

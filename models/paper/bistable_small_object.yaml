@@ -34,3 +34,6 @@ metrics:
   object_final_velocity: {final: object.v}
   min_slider_x: {min: slider_x}
 simulation: {t_end: 0.55 s, dt: 0.5 ms, rtol: 1e-8, atol: 1e-10}
+# Start at static equilibrium: the effector's states (gripper on its forward stop, the stop
+# compressed by the gas preload) are released and solved for der(state) = 0 at t = 0.
+initial: {steady: [effector]}

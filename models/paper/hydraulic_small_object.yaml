@@ -36,3 +36,11 @@ metrics:
   object_final_velocity: {final: object.v}
   peak_gas_pressure: {max: gas_pressure}
 simulation: {t_end: 0.55 s, dt: 0.5 ms, rtol: 1e-8, atol: 1e-10}
+# Start at static equilibrium: the gripper's position and velocity are released and solved
+# for der(s) = der(v) = 0 at t = 0 (it rests on its forward stop, the stop compressed by the
+# gas preload force); the gas volume follows the stroke (V = V_g0 at the stop's contact
+# point, pushed oil compresses the gas), so it is consistent with the released position.
+initial:
+  steady: [effector.gripper]
+  free: [effector.gas.V]
+  equations: ["effector.gas.V = effector.V_g0 + pi * effector.R_p**2 * effector.stroke_sensor.s_rel.u"]

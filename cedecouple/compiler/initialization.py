@@ -1,0 +1,223 @@
+"""Stage 6: the initialization system (Modelica's initial equations).
+
+By default every state starts at its start value. ``System.initial`` (YAML
+``initial:``) releases start values and adds equations at t = 0 (no event fired, every
+mode at its start):
+
+- ``steady`` on a path: the states under it are released, and their derivatives
+  (rows of the ODE) are zero;
+- ``equations``: ``lhs = rhs`` of variables and parameters; ``der(name)`` is the time
+  derivative of a variable by the chain rule on the compiled expressions;
+- ``free``: a state's start value is released.
+
+The unknowns are the released start values (and the algebraic states, with their
+residuals, when the model has any). The system is checked structurally (as many
+equations as unknowns, and a complete matching of the incidence), then solved by a
+CasADi ``rootfinder`` (Newton) from the start values, so the start state stays a
+differentiable function of the parameters (implicit function theorem):
+:func:`start_functions` returns ``p -> x0`` and ``p -> z0``.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import maximum_bipartite_matching
+
+from ..core.component import Event
+from ..core.expressions import parse_expression
+from ..errors import InitializationError, suggest
+from .blocks import SolvedSystem
+from .flatten import FlatModel
+from .knowns import Knowns
+from .sxvectors import _foreign, _vcat
+from .wellposed import StructuralState
+
+__all__ = ["InitializationSystem", "initialization_system", "start_functions"]
+
+_DER = re.compile(r"der\(\s*([A-Za-z_][A-Za-z0-9_.]*)\s*\)")
+
+
+@dataclass
+class InitializationSystem:
+    """The initialization problem ``residual(w, p) = 0`` in the unknowns ``w``."""
+
+    unknown_names: list[str]
+    """The released states, then the algebraic states (n_w)."""
+    unknowns: ca.SX
+    """Their symbols (n_w x 1)."""
+    guess: ca.SX
+    """The start values, of p (n_w x 1): Newton's first iterate."""
+    equation_labels: list[str]
+    """One label per residual row: ``der(state) = 0``, the user's text, ``algebraic``."""
+    residual: ca.SX
+    """The residuals, of (w, p) (n_w x 1)."""
+    start: ca.SX
+    """The full start state x0, of (w, p) (n_x x 1)."""
+    algebraic: ca.SX
+    """The algebraic states z at t = 0, of (w, p) (n_z x 1)."""
+
+
+def initialization_system(fm: FlatModel, knowns: Knowns, st: StructuralState,
+                          solved: SolvedSystem, ode: ca.SX, names: list[str],
+                          values: ca.SX, x0: ca.SX, z0: ca.SX) -> InitializationSystem | None:
+    """The initialization system of the declared ``fm.initial``, checked structurally;
+    ``None`` when nothing is declared (the start values are the start). ``names`` and
+    ``values``: every variable and its expression of (t, x, z, p, e)."""
+    decl = fm.initial
+    if not (decl["steady"] or decl["equations"] or decl["free"]):
+        return None
+    state_names = [st.variables.names[u] for u in st.states]
+    steady_rows = _steady_rows(decl["steady"], state_names)
+    released = sorted(set(steady_rows) | set(_free_rows(decl["free"], state_names)))
+    X, Z = st.state_vector, solved.algebraic_vector
+    W = ca.vertcat(*[ca.SX.sym(f"init:{state_names[r]}") for r in released], Z) if (released or Z.numel()) \
+        else ca.SX(0, 1)
+    n_rel = len(released)
+    x_start = ca.SX(x0)
+    for k, r in enumerate(released):
+        x_start[r] = W[k]
+    rows = [ode[r] for r in steady_rows]
+    labels = [f"der({state_names[r]}) = 0" for r in steady_rows]
+    table = _names(fm, knowns, names, values)
+    for prefix, text in decl["equations"]:
+        rows.append(_user_equation(prefix, text, table, knowns, st, solved, ode))
+        labels.append(text if not prefix else f"{text} (in {prefix[:-1]})")
+    if Z.numel():
+        rows.append(solved.algebraic_residuals)
+        labels += [f"algebraic state {Z[k].name()}" for k in range(Z.numel())]
+    e0 = ca.DM(np.concatenate([np.full(len(knowns.events), Event.NOT_FIRED),
+                               [float(md.start) for md in knowns.modes]]))
+    res = knowns.in_free_parameters(_vcat([ca.SX(r) for r in rows]))
+    res = ca.substitute(res, ca.vertcat(knowns.time, X, knowns.event_times),
+                        ca.vertcat(ca.SX(0), x_start, e0)) if res.numel() else ca.SX(0, 1)
+    res = ca.substitute(res, Z, W[n_rel:]) if Z.numel() else res
+    unknown_names = [state_names[r] for r in released] + [Z[k].name() for k in range(Z.numel())]
+    foreign = _foreign(res, [W, knowns.parameters])
+    if foreign:
+        raise InitializationError(f"initial equations depend on {', '.join(s.name() for s in foreign[:6])}, "
+                                  "which is not a variable, parameter or the time")
+    _check_structure(unknown_names, labels, res, W)
+    return InitializationSystem(unknown_names, W, ca.vertcat(x0[released], z0) if W.numel() else ca.SX(0, 1),
+                                labels, res, x_start, W[n_rel:])
+
+
+def start_functions(init: InitializationSystem, P: ca.SX) -> tuple[ca.Function, ca.Function]:
+    """``p -> x0`` and ``p -> z0`` through a Newton rootfinder (differentiable in p)."""
+    residual = ca.Function("initialization_residual", [init.unknowns, P], [init.residual])
+    solver = ca.rootfinder("initialization", "newton", residual,
+                           {"abstol": 1e-12, "abstolStep": 1e-17, "max_iter": 100,
+                            "error_on_fail": True})
+    guess = ca.Function("initialization_guess", [P], [init.guess])
+    start = ca.Function("initialization_start", [init.unknowns, P], [init.start, init.algebraic])
+    Pm = ca.MX.sym("p", P.numel())
+    w = solver(guess(Pm), Pm)
+    x0, z0 = start(w, Pm)
+    return ca.Function("x0", [Pm], [x0], ["p"], ["x0"]), ca.Function("z0", [Pm], [z0], ["p"], ["z0"])
+
+
+def _steady_rows(prefixes: list[str], state_names: list[str]) -> list[int]:
+    rows: list[int] = []
+    for prefix in prefixes:
+        hit = [r for r, n in enumerate(state_names) if n.startswith(prefix)]
+        if not hit:
+            raise InitializationError(f"initial steady '{prefix[:-1] or 'all'}': no state under "
+                                      f"this path. States: {', '.join(state_names) or 'none'}")
+        rows += [r for r in hit if r not in rows]
+    return rows
+
+
+def _free_rows(free: list[str], state_names: list[str]) -> list[int]:
+    rows = []
+    for name in free:
+        if name not in state_names:
+            raise InitializationError(f"initial free '{name}' is not a state."
+                                      + suggest(name, state_names)
+                                      + f" States: {', '.join(state_names)}")
+        rows.append(state_names.index(name))
+    return rows
+
+
+def _names(fm: FlatModel, knowns: Knowns, names: list[str], values: ca.SX) -> dict:
+    table = {n: p.symbol for n, p in fm.parameters.items()}
+    table.update({n: values[k] for k, n in enumerate(names)})
+    table.update({md.name: md.symbol for md in knowns.modes})
+    return table
+
+
+def _user_equation(prefix: str, text: str, table: dict, knowns: Knowns, st: StructuralState,
+                   solved: SolvedSystem, ode: ca.SX) -> ca.SX:
+    """``lhs - rhs`` of an initial equation, of (t, x, z, p, e)."""
+    if text.count("=") != 1:
+        raise InitializationError(f"initial equation '{text}': write one 'lhs = rhs'")
+    local = {n[len(prefix):]: v for n, v in table.items() if n.startswith(prefix)}
+    derivatives = {}
+    for k, name in enumerate(dict.fromkeys(_DER.findall(text))):
+        if name not in local:
+            raise InitializationError(f"initial equation '{text}': unknown variable '{name}' in "
+                                      f"der()." + suggest(name, local))
+        derivatives[f"der__{k}"] = _time_derivative(local[name], knowns, st, solved, ode)
+    mapping = {name: f"der__{k}" for k, name in enumerate(dict.fromkeys(_DER.findall(text)))}
+    body = _DER.sub(lambda m: mapping[m.group(1)], text)
+    lhs, rhs = body.split("=")
+    what = f"initial equation '{text}'"
+    names = {**local, **derivatives, "time": knowns.time}
+    return parse_expression(lhs, names, what) - parse_expression(rhs, names, what)
+
+
+def _time_derivative(value: ca.SX, knowns: Knowns, st: StructuralState, solved: SolvedSystem,
+                     ode: ca.SX) -> ca.SX:
+    """d/dt of an expression of (t, x, z, p, e): dz/dt from the algebraic residuals."""
+    X, Z, t = st.state_vector, solved.algebraic_vector, knowns.time
+    d = ca.jtimes(value, X, ode) + ca.jacobian(value, t)
+    if Z.numel() and ca.depends_on(value, Z):
+        g = solved.algebraic_residuals
+        zdot = -ca.solve(ca.jacobian(g, Z), ca.jtimes(g, X, ode) + ca.jacobian(g, t))
+        d = d + ca.jtimes(value, Z, zdot)
+    return d
+
+
+def _check_structure(unknowns: list[str], labels: list[str], res: ca.SX, W: ca.SX) -> None:
+    """As many equations as unknowns and a complete matching, else a named error."""
+    n_eq, n_w = res.numel(), W.numel()
+    if n_eq == 0 and n_w == 0:
+        return
+    sp = ca.jacobian_sparsity(res, W) if n_w else ca.Sparsity(n_eq, 0)
+    rows, cols = sp.get_triplet()
+    graph = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n_eq, n_w))
+    match = maximum_bipartite_matching(graph, perm_type="column") if n_eq and n_w \
+        else np.full(n_eq, -1)
+    unmatched_eq = [labels[e] for e in range(n_eq) if match[e] < 0]
+    matched_w = {int(c) for c in match if c >= 0}
+    unmatched_w = [unknowns[j] for j in range(n_w) if j not in matched_w]
+    if n_eq > n_w or (unmatched_eq and not unmatched_w):
+        raise InitializationError(
+            f"initialization over-specified: {n_eq} equation(s) for {n_w} released start "
+            f"value(s) ({', '.join(unknowns) or 'none'}); equation(s) left without an unknown: "
+            f"{'; '.join(unmatched_eq)}. Release a state with free=, or drop an equation")
+    if unmatched_w:
+        raise InitializationError(
+            f"initialization under-specified: {n_eq} equation(s) for {n_w} released start "
+            f"value(s); no equation determines {', '.join(unmatched_w)}"
+            + (f" (equations not matched: {'; '.join(unmatched_eq)})" if unmatched_eq else "")
+            + ". Add an initial equation or keep their start values")
+
+
+def unrolled_start(init: InitializationSystem, P: ca.SX, iterations: int = 40) -> tuple[ca.SX, ca.SX]:
+    """x0 and z0 of p by a fixed number of Newton steps written out as SX expressions
+    (for generated C code: CasADi cannot generate code for its Newton rootfinder). Agrees
+    with :func:`start_functions` wherever Newton converges within ``iterations`` steps."""
+    residual = ca.Function("initialization_residual", [init.unknowns, P], [init.residual])
+    jac = ca.Function("initialization_jacobian", [init.unknowns, P],
+                      [ca.jacobian(init.residual, init.unknowns)])
+    guess = ca.Function("initialization_guess", [P], [init.guess])
+    start = ca.Function("initialization_start", [init.unknowns, P], [init.start, init.algebraic])
+    w = guess(P)
+    for _ in range(iterations):
+        w = w - ca.solve(jac(w, P), residual(w, P))
+    x0, z0 = start(w, P)
+    return ca.SX(x0), ca.SX(z0)

@@ -1,0 +1,138 @@
+"""The initialization system (System.initial / YAML initial:): closed-form equilibria,
+named errors for over- and under-specified starts, differentiable start states."""
+
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import cedecouple as cd
+from cedecouple import System
+from cedecouple.errors import InitializationError
+from cedecouple.library import ConstantForce, Fixed, Mass, Spring
+
+M, C, L0, G = 0.5, 200.0, 0.3, 9.81
+
+
+def hanging(**initial) -> System:
+    """A mass on a spring (unstretched length L0) from a wall at 0, under its weight in -x;
+    it starts at s0 = 1 m, v0 = 0.2 m/s unless the initialization says otherwise."""
+    s = System("hanging")
+    weight = s.parameter("weight", M * G, unit="N", doc="weight of the mass")
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=C, s_rel0=L0))
+    s.add("mass", Mass(m=M, s0=1.0, v0=0.2))
+    s.add("gravity", ConstantForce(F=-weight))
+    s.connect("wall.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "mass.flange_a")
+    s.connect("gravity.flange", "mass.flange_b")
+    if initial:
+        s.initial(**initial)
+    return s
+
+
+def static_deflection(weight: float) -> float:
+    return L0 - weight / C
+
+
+def test_steady_mass_starts_at_the_static_deflection_and_stays_there():
+    model = hanging(steady=["mass"]).compile()
+    x0 = dict(zip(model.state_names, model.initial_state()))
+    assert x0["mass.s"] == pytest.approx(static_deflection(M * G), abs=1e-12)
+    assert x0["mass.v"] == pytest.approx(0.0, abs=1e-12)
+    res = model.simulate(t_end=1.0, dt=0.01, rtol=1e-10, atol=1e-12)
+    assert np.max(np.abs(res["mass.s"] - static_deflection(M * G))) < 1e-9
+    # another weight: the same compiled model, a new equilibrium
+    x1 = dict(zip(model.state_names, model.initial_state({"weight": 3.0})))
+    assert x1["mass.s"] == pytest.approx(static_deflection(3.0), abs=1e-12)
+
+
+def test_start_state_is_differentiable_in_the_parameters():
+    """d s0 / d weight = -1/c by the implicit function theorem through the rootfinder."""
+    model = hanging(steady="all").compile()
+    P = ca.MX.sym("p", len(model.parameter_names))
+    jac = ca.Function("j", [P], [ca.jacobian(model.f_x0(P), P)])
+    p = model.parameter_vector()
+    row = model.state_names.index("mass.s")
+    col = model.parameter_names.index("weight")
+    assert float(jac(p)[row, col]) == pytest.approx(-1.0 / C, rel=1e-10)
+
+
+def test_initial_equations_with_der_and_free_states():
+    """der(mass.v) = 0 with the position released gives the static deflection while the
+    velocity keeps its start value 0.2 m/s."""
+    model = hanging(equations=["der(mass.v) = 0"], free=["mass.s"]).compile()
+    x0 = dict(zip(model.state_names, model.initial_state()))
+    assert x0["mass.s"] == pytest.approx(static_deflection(M * G), abs=1e-12)
+    assert x0["mass.v"] == pytest.approx(0.2, abs=1e-15)
+    # an equation of variables and a parameter: the spring stretched by 1 cm beyond its rest length
+    model = hanging(equations=["spring.flange_b.s - spring.flange_a.s = spring.s_rel0 + 0.01"], free=["mass.s"]).compile()
+    x0 = dict(zip(model.state_names, model.initial_state()))
+    assert x0["mass.s"] == pytest.approx(L0 + 0.01, abs=1e-12)
+
+
+def test_over_specified_initialization_names_the_equations():
+    with pytest.raises(InitializationError, match=r"over-specified.*mass\.s.*mass\.v.*"
+                                                   r"spring\.f = 0"):
+        hanging(steady=["mass"], equations=["spring.f = 0"]).compile()
+
+
+def test_under_specified_initialization_names_the_state():
+    with pytest.raises(InitializationError, match=r"under-specified.*mass\.v"):
+        hanging(free=["mass.s", "mass.v"], equations=["der(mass.v) = 0"]).compile()
+
+
+def test_unknown_names_are_reported():
+    with pytest.raises(InitializationError, match="'mass.x' is not a state"):
+        hanging(free=["mass.x"]).compile()
+    with pytest.raises(InitializationError, match="no state under"):
+        hanging(steady=["wall"]).compile()
+
+
+PAPER = sorted((Path(__file__).resolve().parents[1] / "models/paper").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", PAPER, ids=lambda p: p.stem)
+def test_paper_models_start_at_static_equilibrium(path):
+    """The force on the robot at t = 0 vanishes (it used to be p0 A_p: 1.26 N, 125.7 N at
+    1e5 Pa, or the chevron's 1.41 N), whatever the gas preload."""
+    model = cd.load(path).compile()
+    cases = [{}] + ([{"gas_preload": 1e5}] if "gas_preload" in model.parameter_names else [])
+    for params in cases:
+        p = model.parameter_vector(params)
+        x0, z0 = model.f_x0(p), model.f_z0(p)
+        y = np.asarray(model.f_out(0.0, x0, z0, p, model.no_events())).ravel()
+        assert abs(y[model.out_names.index("push_force")]) <= 1e-6, params
+        xdot = np.asarray(model.f_ode(0.0, x0, z0, p, model.no_events())).ravel()
+        rows = [i for i, n in enumerate(model.state_names) if n.startswith("effector.gripper.")]
+        assert np.max(np.abs(xdot[rows])) <= 1e-6, params
+
+
+HANGING_YAML = """
+name: hanging
+parameters:
+  weight: {value: 4.905 N, doc: weight of the mass}
+components:
+  wall: {type: Fixed}
+  spring: {type: Spring, c: 200 N/m, s_rel0: 0.3 m}
+  mass: {type: Mass, m: 0.5 kg, s0: 1 m}
+  gravity: {type: ConstantForce, F: -weight}
+connections:
+  - [wall.flange, spring.flange_a]
+  - [spring.flange_b, mass.flange_a]
+  - [gravity.flange, mass.flange_b]
+initial: {steady: [mass]}
+"""
+
+
+def test_yaml_initial_section():
+    from cedecouple.io.yamlio import loads
+    model = loads(HANGING_YAML).compile()
+    x0 = dict(zip(model.state_names, model.initial_state({"weight": 2.0})))
+    assert x0["mass.s"] == pytest.approx(static_deflection(2.0), abs=1e-12)
+    model = loads(HANGING_YAML.replace("initial: {steady: [mass]}", "initial: steady")).compile()
+    assert model.initial_state()[model.state_names.index("mass.s")] == pytest.approx(
+        static_deflection(4.905), abs=1e-12)
+    with pytest.raises(cd.errors.CedecoupleError, match=r"initial.*stedy"):
+        loads(HANGING_YAML.replace("{steady: [mass]}", "{stedy: [mass]}"))
