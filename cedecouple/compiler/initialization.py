@@ -221,3 +221,9 @@ def unrolled_start(init: InitializationSystem, P: ca.SX, iterations: int = 40) -
         w = w - ca.solve(jac(w, P), residual(w, P))
     x0, z0 = start(w, P)
     return ca.SX(x0), ca.SX(z0)
+
+
+def declared_start(init: InitializationSystem) -> ca.SX:
+    """The start values as declared, of p (n_x x 1): Newton's first iterate, a scale of
+    the states that does not depend on how exactly the start was solved."""
+    return ca.substitute(init.start, init.unknowns, init.guess)

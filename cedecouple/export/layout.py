@@ -129,6 +129,10 @@ def layout_of(model, params: dict | None = None) -> FmuLayout:
                           "of the conditions vector")
     lay.p_start = p
     x0 = np.asarray(model.f_x0(p)).ravel()
+    if getattr(model, "initialization", None) is not None:  # scale of the declared starts (a
+        # solved start value at rest may be 1e-26 m/s instead of 0: no scale of a velocity)
+        from ..compiler.initialization import declared_start
+        x0 = np.asarray(ca.Function("x0", [model.P], [declared_start(model.initialization)])(p)).ravel()
     lay.x_nominal = np.where((np.abs(x0) > 0) & (np.abs(x0) < 1), np.abs(x0), 1.0)
     lay.checks = _checks(model, list(model.parameter_names), lay.bound_names)
     _add_variables(lay, model, inputs, _metric_names(model))

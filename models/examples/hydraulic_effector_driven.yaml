@@ -33,3 +33,9 @@ metrics:
   max_stroke: {max: effector.stroke}
   object_final_velocity: {final: object.v}
 simulation: {t_end: 0.55 s, dt: 0.5 ms, rtol: 1e-8, atol: 1e-10}
+# Starts at static equilibrium as the paper models do (docs/yaml.md, Initialization): the
+# gripper at rest on its forward stop, the gas volume following the gripper's position.
+initial:
+  steady: [effector.gripper]
+  free: [effector.gas.V]
+  equations: ["effector.gas.V = effector.V_g0 + pi * effector.R_p**2 * effector.stroke_sensor.s_rel.u"]
