@@ -202,7 +202,11 @@ class Model(CompiledModel):
 
     def _warn_start(self, result) -> None:
         """Each component's :meth:`~cedecouple.core.component.Component.start_warnings`
-        about the first sample of ``result`` (a contact that starts penetrated)."""
+        about the first sample of ``result`` (a contact that starts penetrated); none for
+        a model with an initialization system (``System.initial``): its start is solved,
+        so a contact compressed at t = 0 is what the declared equilibrium requires."""
+        if getattr(self, "initialization", None) is not None:
+            return
         for path, comp in self.flat.leaves.items():
             if type(comp).start_warnings is Component.start_warnings:
                 continue
