@@ -81,3 +81,28 @@ def test_dae_gradients_match_central_differences():
         for name in metrics:
             fd = (vp[name] - vm[name]) / (2 * h)
             assert S.gradient[name][p] == pytest.approx(fd, rel=1e-5, abs=1e-9 * abs(S.values[name]) / h), (name, p)
+
+
+def test_a_sweep_adds_the_gradients_of_every_point(model):
+    from cedecouple.analysis.sweep import gradient_column, sweep
+    metrics = {"t_det": SPECS["t_det"], "x_end": SPECS["x_end"]}
+    wrt = ["spring.c", "mass.m"]
+    opts = dict(t_end=0.5, n_out=501, **TOL)
+    res = sweep(model, grid={"spring.c": [350.0, 450.0]}, metrics=metrics, wrt=wrt, backend="serial",
+                progress=False, **opts)
+    assert not res.failed
+    for row in res.rows:
+        S = model.sensitivities(metrics=metrics, wrt=wrt, params={"spring.c": row["spring.c"]}, **opts)
+        for name in metrics:
+            assert row[name] == S.values[name]
+            for p in wrt:
+                assert row[gradient_column(name, p)] == pytest.approx(S.gradient[name][p], rel=1e-12)
+    # and the gradient columns are the derivatives: central differences of the metric columns
+    h = 1e-3 * 400.0
+    fd = sweep(model, grid={"spring.c": [400.0 - h, 400.0 + h]}, metrics=metrics, backend="serial",
+               progress=False, **opts)
+    mid = sweep(model, grid={"spring.c": [400.0]}, metrics=metrics, wrt=wrt, backend="serial",
+                progress=False, **opts)
+    for name in metrics:
+        diff = (fd.rows[1][name] - fd.rows[0][name]) / (2 * h)
+        assert mid.rows[0][gradient_column(name, "spring.c")] == pytest.approx(diff, rel=1e-4)

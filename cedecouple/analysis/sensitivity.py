@@ -35,7 +35,7 @@ from ..errors import SimulationError
 from ..simulate.plan import ActionStep, CrossingStep, Plan, Segment, TimeRef, grid_index
 from ..simulate.result import json_safe
 from .metric_kinds import metric_constants, metric_expression, metric_structure
-from .metrics import evaluate_metric, metric_unit, resolve_metrics
+from .metrics import Metric, evaluate_metric, metric_unit, resolve_metrics
 from .tangents import SampleGraph, direction_seeds, row_trajectory, run_tangents
 
 __all__ = ["Graph", "build_graph"]
@@ -310,7 +310,10 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, method
     """
     import time as _time
     wall = _time.perf_counter()
-    specs = resolve_metrics(model, metrics)
+    if isinstance(metrics, dict) and metrics and all(isinstance(v, Metric) for v in metrics.values()):
+        specs = dict(metrics)  # already resolved (a sweep's)
+    else:
+        specs = resolve_metrics(model, metrics)
     if not specs:
         from ..errors import ModelError
         raise ModelError(f"model '{model.name}' declares no metrics; pass metrics={{name: spec}}")

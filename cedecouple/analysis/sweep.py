@@ -74,16 +74,36 @@ def grid_points(grid: dict[str, Any]) -> list[dict[str, float]]:
 _WORKER: dict[str, Any] = {}
 
 
+def gradient_column(metric: str, param: str) -> str:
+    """The sweep column of d metric / d param."""
+    return f"d({metric})/d({param})"
+
+
+def _columns(specs, wrt) -> list[str]:
+    """The metric columns, then the gradient columns (with ``wrt``)."""
+    return list(specs) + [gradient_column(n, p) for n in specs for p in (wrt or ())]
+
+
 def _evaluate(model, specs, point, sim_options) -> dict:
+    """One point: its metrics, and with ``sim_options["wrt"]`` their gradients by
+    :meth:`Model.sensitivities` (one run and its tangents)."""
     from .metrics import evaluate_metric
+    options = dict(sim_options)
+    wrt = options.pop("wrt", None)
     try:
-        r = model.simulate(params=point, **sim_options)
-        vals = {n: evaluate_metric(specs[n], r) for n in specs}
+        if wrt:
+            S = model.sensitivities(metrics=specs, wrt=list(wrt), params=point, **options)
+            vals = dict(S.values)
+            vals.update({gradient_column(n, p): S.gradient[n][p] for n in specs for p in wrt})
+        else:
+            r = model.simulate(params=point, **options)
+            vals = {n: evaluate_metric(specs[n], r) for n in specs}
         return {"metrics": vals, "error": ""}
     except (CedecoupleError, RuntimeError, ValueError, ArithmeticError, SystemError) as err:
         if interrupted():  # Ctrl-C inside CasADi: not a failed point
             raise KeyboardInterrupt from None
-        return {"metrics": {n: float("nan") for n in specs}, "error": f"{type(err).__name__}: {err}"}
+        return {"metrics": {n: float("nan") for n in _columns(specs, wrt)},
+                "error": f"{type(err).__name__}: {err}"}
 
 
 def _forked(args):
@@ -148,7 +168,9 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
     (:mod:`cedecouple.analysis.sweepfile`); resume: keep the good rows of ``out`` if it
     holds the same study (else an error naming what differs); force: replace an existing
     ``out``; files: the model's source files, part of the fingerprint. sim_options:
-    t_end, n_out, rtol, atol, ... as for :meth:`Model.simulate`. Ctrl-C raises
+    t_end, n_out, rtol, atol, ... as for :meth:`Model.simulate`, and ``wrt``: parameter
+    names whose gradients every point adds (columns ``d(metric)/d(param)``, from
+    :meth:`Model.sensitivities`). Ctrl-C raises
     :class:`~cedecouple.errors.Interrupted` saying what was kept.
     """
     from .metrics import metric_unit, resolve_metrics
@@ -157,7 +179,9 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
     model.check_free_parameters(params)  # before any work
     sim_options = model.simulation_settings(**sim_options)  # the file's settings, as simulate
     specs = resolve_metrics(model, metrics)
-    metric_names = list(specs)
+    if sim_options.get("wrt"):
+        model.check_free_parameters(list(sim_options["wrt"]), action="differentiate with respect to")
+    metric_names = _columns(specs, sim_options.get("wrt"))
     if backend not in ("process", "thread", "serial"):
         raise ParameterError(f"sweep: backend must be 'process', 'thread' or 'serial', got {backend!r}")
     if progress is None:
