@@ -46,6 +46,20 @@ def test_sweep_command_writes_rows_and_a_heat_map(tmp_path):
     assert len(list(csv.DictReader(open(out)))) == 6
 
 
+def test_sweep_command_adds_gradients(tmp_path):
+    out = tmp_path / "g.csv"
+    assert main(["sweep", OSC, "--param", "stiffness=400:600:2", "--metric", "final_position",
+                 "--wrt", "stiffness", "--out", str(out), "--no-progress", "--backend", "serial",
+                 "--t-end", "0.5"]) == 0
+    rows = list(csv.DictReader(open(out)))
+    model = cd.load(OSC).compile()
+    for r in rows:
+        S = model.sensitivities(metrics=["final_position"], wrt=["stiffness"],
+                                params={"stiffness": float(r["stiffness"])}, t_end=0.5)
+        assert float(r["d(final_position)/d(stiffness)"]) == pytest.approx(
+            S.gradient["final_position"]["stiffness"], rel=1e-9)
+
+
 @pytest.mark.parametrize("options, expected", [
     ([], ("process", 1)),
     (["--workers", "2"], ("process", 2)),

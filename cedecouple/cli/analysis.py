@@ -130,6 +130,9 @@ def add_sweep(sub) -> None:
                    "are computed again")
     p.add_argument("--force", action="store_true", help="replace an existing --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--wrt", action=ListOption, metavar="NAME", default=None,
+                   help="also the gradient of every metric with respect to these parameters at "
+                        "every point (columns d(metric)/d(param); --wrt a b or --wrt a,b)")
     p.set_defaults(func=run_sweep)
 
 
@@ -149,10 +152,13 @@ def run_sweep(args) -> int:
     system, model, fixed = prepare(args)
     grid = _grid_of(model, args.params)
     backend, workers = _workers(args)
+    for w in args.wrt or ():
+        check_parameter(model, w, "--wrt")
+    gradients = {"wrt": list(args.wrt)} if args.wrt else {}
     options = dict(metrics=args.metrics, workers=workers, backend=backend, scheduler=args.scheduler,
                    out=args.out, resume=args.resume, force=args.force,
                    files=source_files(system), progress=not args.no_progress,
-                   **_sim_args(system, args))
+                   **gradients, **_sim_args(system, args))
     if fixed:
         # fixed values enter every point; they are not columns of the grid
         res = sweep(model, points=[{**fixed, **pt} for pt in _grid(grid)], **options)
