@@ -26,6 +26,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..core.unitformat import unit_quotient
 from ..errors import CedecoupleError, Interrupted, ParameterError
 from ..interrupts import ignore_in_worker, interrupted, watch
 from .sweepfile import RowFile, fingerprint
@@ -211,7 +212,10 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
         csv_out.close()
     csv_out.rewrite_in_order(rows)  # complete: the rows in grid order, not completion order
     units = {**{p: model.units.get(p, "") for p in params},
-             **{m: metric_unit(specs[m], model.units) for m in metric_names}}
+             **{m: metric_unit(specs[m], model.units) for m in specs}}
+    for m in specs:  # gradient columns: metric unit per parameter unit
+        for p in sim_options.get("wrt") or ():
+            units[gradient_column(m, p)] = unit_quotient(units[m], model.units.get(p, ""))
     return SweepResult(params, metric_names, list(rows.values()), grid, time.perf_counter() - wall,
                        computed=len(todo), units=units, model_name=model.name)
 

@@ -46,15 +46,20 @@ def direction_seeds(model, wrt, p) -> tuple[np.ndarray, np.ndarray]:
     return seeds, scale
 
 
-def _sensitivity_dae(dae: ca.Function, n: int) -> ca.Function:
+def _sensitivity_dae(dae: ca.Function, n: int, active: tuple[int, ...]) -> ca.Function:
     """The DAE ``(t, x, z, q)`` with ``n`` directions: states ``[x; vec(Sx)]``,
-    algebraic states ``[z; vec(Sz)]``, parameters ``[q; vec(Sq)]``."""
+    algebraic states ``[z; vec(Sz)]``, parameters ``[q; vec(Sq)]``, where ``Sq`` holds the
+    tangents of the ``active`` rows of q only (the others are zero in every direction:
+    leaving them out keeps the right-hand side and its Jacobian small)."""
     t = ca.SX.sym("t")
     nx, nz, nq = dae.size1_in(1), dae.size1_in(2), dae.size1_in(3)
     x, z, q = ca.SX.sym("x", nx), ca.SX.sym("z", nz), ca.SX.sym("q", nq)
-    Sx, Sz, Sq = ca.SX.sym("Sx", nx, n), ca.SX.sym("Sz", nz, n), ca.SX.sym("Sq", nq, n)
+    Sx, Sz, Sq = ca.SX.sym("Sx", nx, n), ca.SX.sym("Sz", nz, n), ca.SX.sym("Sq", len(active), n)
+    Sq_all = ca.SX(nq, n)
+    for k, i in enumerate(active):
+        Sq_all[i, :] = Sq[k, :]
     out = dae(t=t, x=x, z=z, p=q, u=ca.SX(0, 1))
-    w, dw = ca.vertcat(x, z, q), ca.vertcat(Sx, Sz, Sq)
+    w, dw = ca.vertcat(x, z, q), ca.vertcat(Sx, Sz, Sq_all)
     dode = ca.jtimes(out["ode"], w, dw) if nx else ca.SX(0, n)
     dalg = ca.jtimes(out["alg"], w, dw) if nz else ca.SX(0, n)
     empty = ca.SX(0, 1)
@@ -71,27 +76,28 @@ class _Integrators:
     def __init__(self, sim):
         self.sim = sim
 
-    def dae(self, kind: str, n: int) -> ca.Function:
+    def dae(self, kind: str, n: int, active) -> ca.Function:
         base = self.sim.bridge_function if kind == "bridge" else self.sim.dae_function
-        return self.sim.shared_function(("sensitivity_dae", kind, n), lambda: _sensitivity_dae(base, n))
+        return self.sim.shared_function(("sensitivity_dae", kind, n, active),
+                                        lambda: _sensitivity_dae(base, n, active))
 
-    def grid(self, t0: float, grid, settings, n: int) -> ca.Function:
+    def grid(self, t0: float, grid, settings, n: int, active) -> ca.Function:
         cache = self.sim.thread_cache("tangent_integrators")
-        key = ("grid", float(t0), tuple(np.round(grid, 15)), settings, n)
+        key = ("grid", float(t0), tuple(np.round(grid, 15)), settings, n, active)
         F = cache.get(key)
         if F is None:
             if len(cache) > 256:
                 cache.clear()
-            F = cache[key] = ca.integrator("segment_sens", self.sim.plugin, self.dae("grid", n),
+            F = cache[key] = ca.integrator("segment_sens", self.sim.plugin, self.dae("grid", n, active),
                                            float(t0), [float(v) for v in grid], settings.options())
         return F
 
-    def bridge(self, settings, n: int) -> ca.Function:
+    def bridge(self, settings, n: int, active) -> ca.Function:
         cache = self.sim.thread_cache("tangent_integrators")
-        key = ("bridge", settings, n)
+        key = ("bridge", settings, n, active)
         F = cache.get(key)
         if F is None:
-            F = cache[key] = ca.integrator("bridge_sens", self.sim.plugin, self.dae("bridge", n),
+            F = cache[key] = ca.integrator("bridge_sens", self.sim.plugin, self.dae("bridge", n, active),
                                            0.0, [1.0], settings.options())
         return F
 
@@ -114,6 +120,9 @@ class Tangents:
         self.ints = _Integrators(self.sim)
         self.p, self.dP, self.n = plan.p, dP, dP.shape[1]
         m = model
+        # rows of q = [p; e] whose tangents can be nonzero: the seeded parameters, e
+        self.active = tuple(int(i) for i in np.flatnonzero(np.any(dP != 0, axis=1))) + \
+            tuple(range(len(plan.p), len(plan.p) + len(m.no_events())))
         self.nx, self.nz = m.n_states, len(m.alg_names)
         self.e = m.no_events().astype(float)
         self.de = np.zeros((len(self.e), self.n))
@@ -181,7 +190,8 @@ class Tangents:
 
     # -- integration ----------------------------------------------------------------------
     def _integrate(self, F, q, dq, dx, dz, n_out):
-        """Call a sensitivity integrator: (x, dx, z, dz) at each of its n_out points."""
+        """Call a sensitivity integrator: (x, dx, z, dz) at each of its n_out points
+        (``dq``: the tangents of q's active rows)."""
         n = dx.shape[1]
         r = F(x0=np.concatenate([self.x, dx.ravel(order="F")]),
               z0=np.concatenate([self.z, dz.ravel(order="F")]),
@@ -192,9 +202,10 @@ class Tangents:
         return (X[:nx], X[nx:].reshape(nx, n, n_out, order="F"),
                 Z[:nz], Z[nz:].reshape(nz, n, n_out, order="F"))
 
-    def _call(self, build, q, dq, dx, dz, n_out):
+    def _call(self, build, q, dq, dx, dz, n_out, active):
         """All directions in one integration; one at a time if that fails (the combined
         error control can stall right after a switch where each direction alone passes)."""
+        dq = dq[list(active)]
         try:
             return self._integrate(build(dx.shape[1]), q, dq, dx, dz, n_out)
         except RuntimeError:
@@ -217,7 +228,9 @@ class Tangents:
             dx = np.hstack([dx, np.zeros((self.nx, 1))])
             dz = np.hstack([dz, np.zeros((self.nz, 1))])
         q = np.concatenate([self.p, self.e, [t0, T]])
-        x, dxs, z, dzs = self._call(lambda n: self.ints.bridge(self.plan.settings, n), q, dq, dx, dz, 1)
+        active = self.active + (len(q) - 2, len(q) - 1)
+        x, dxs, z, dzs = self._call(lambda n: self.ints.bridge(self.plan.settings, n, active),
+                                    q, dq, dx, dz, 1, active)
         return x[:, 0], dxs[:, :, 0], z[:, 0], dzs[:, :, 0]
 
     def segment(self, seg: Segment) -> None:
@@ -232,9 +245,9 @@ class Tangents:
             self.at_detection_point(pts[0])
             cur, dcur, pts = pts[0], np.zeros(self.n), pts[1:]
         if pts:
-            F = lambda n: self.ints.grid(cur, pts, self.plan.settings, n)  # noqa: E731
+            F = lambda n: self.ints.grid(cur, pts, self.plan.settings, n, self.active)  # noqa: E731
             q, dq = np.concatenate([self.p, self.e]), np.vstack([self.dP, self.de])
-            X, dX, Z, dZ = self._call(F, q, dq, self.dx, self.dz, len(pts))
+            X, dX, Z, dZ = self._call(F, q, dq, self.dx, self.dz, len(pts), self.active)
             pos = np.searchsorted(self.plan.det, np.asarray(pts) - TIME_MATCH)
             self.DX[pos], self.DZ[pos] = dX.transpose(2, 0, 1), dZ.transpose(2, 0, 1)
             self.DE[pos] = self.de
