@@ -81,15 +81,16 @@ def cedecouple_model(kind: str, scenario: str = "small_object", dead_time: float
 
 def cedecouple_metrics(r, kind: str) -> dict[str, float]:
     """The six compared quantities from a cedecouple Result."""
-    push = -np.asarray(r["robot.mass.flange_b.f"])  # force of the effector on the flange, push > 0
+    on = r.is_sample  # the output samples, as the baselines have them (not the crossings' sides)
+    push = -np.asarray(r["robot.mass.flange_b.f"])[on]  # force of the effector on the flange, push > 0
     out = {
         "t_det": r.events["effector.sensor.fired"],
         "peak_push": float(push.max()),
         "peak_pull": float(max(0.0, -push.min())),
-        "max_stroke": float(-np.min(r["effector.stroke.s_rel.u"])),
+        "max_stroke": float(-np.min(r["effector.stroke.s_rel.u"][on])),
         "v_object": float(r["object.v"][-1]) if "object.v" in r.values else float("nan"),
     }
-    out["peak_gas"] = float(np.max(r["effector.gas.port.p"])) if kind == "hydraulic" else float("nan")
+    out["peak_gas"] = float(np.max(r["effector.gas.port.p"][on])) if kind == "hydraulic" else float("nan")
     return out
 
 

@@ -158,7 +158,7 @@ class Model(CompiledModel):
 
     def simulate(self, params: dict[str, float | str] | None = None, t_end: float | None = None,
                  t_eval=None, rtol: float | None = None, atol: float | None = None,
-                 inputs: dict | None = None, **options: Any):
+                 inputs: dict | None = None, metrics=None, **options: Any):
         """Simulate and return a :class:`~cedecouple.simulate.result.Result`.
 
         params: free parameter values by flattened name, numbers (in the parameter's
@@ -170,10 +170,14 @@ class Model(CompiledModel):
         the start time); ``rtol``, ``atol``: integrator tolerances (1e-8, 1e-10). Options:
         see :data:`cedecouple.simulate.simulator.SIMULATE_OPTIONS`. ``inputs``: signals of
         the model's inputs, as for :meth:`with_inputs` (inputs not given keep their start
-        values).
+        values). ``metrics``: the metrics to evaluate into ``result.metrics``, as for
+        :meth:`sensitivities` (names of the model's metrics or ad-hoc specs
+        ``{name: spec}``; default: the model's own); the run integrates what they need
+        along (located extrema, integrals).
         """
         if inputs:
-            return self.with_inputs(inputs).simulate(params, t_end, t_eval, rtol, atol, **options)
+            return self.with_inputs(inputs).simulate(params, t_end, t_eval, rtol, atol,
+                                                     metrics=metrics, **options)
         from .simulate.settings import check_settings
         from .simulate.simulator import SIMULATE_OPTIONS
         for key in options:
@@ -186,17 +190,19 @@ class Model(CompiledModel):
                                  "(or t_eval), or a simulation: {t_end: ...} section in its file")
         check_settings(has_conditions=bool(self.crossings), **settings)
         self._check_metric_times(settings)
+        from .analysis.metric_kinds import run_watch
+        from .analysis.metrics import evaluate_metric, resolve_metrics
+        specs = resolve_metrics(self, metrics) if (metrics is not None or self.flat.metrics) else {}
         with watch():  # Ctrl-C inside CasADi ends in KeyboardInterrupt, never a failed run
             result = self.simulator.run(params, settings.pop("t_end", None),
                                         settings.pop("t_eval", None), settings.pop("rtol"),
-                                        settings.pop("atol"), **settings)
+                                        settings.pop("atol"), watch=run_watch(specs.values()),
+                                        **settings)
         result.units = dict(self.units)
         result.overrides = {k: self.parameter_value(k, v) for k, v in (params or {}).items()}
         result.plot_names = default_plot_names(self.var_names, self.out_names, self.state_names)
         self._warn_start(result)
-        if self.flat.metrics:
-            from .analysis.metrics import evaluate_metrics
-            result.metrics = evaluate_metrics(result, self.flat.metrics)
+        result.metrics = {name: evaluate_metric(m, result) for name, m in specs.items()}
         return result
 
 

@@ -3,6 +3,8 @@
 import json
 import os
 import subprocess
+
+import numpy as np
 import sys
 import textwrap
 from pathlib import Path
@@ -37,7 +39,10 @@ def test_simulate_writes_json_csv_and_plot(tmp_path, capsys):
     assert data["units"]["metrics"]["detection_time"] == "s"
     assert data["simulation"] == {"t_end": 0.6, "n_out": 601}
     result = Result.from_csv(out_csv)
-    assert len(result.t) == 601 and "push_force" in result.names
+    # the output samples, and both sides of each crossing (the time repeated to 1e-12 s)
+    crossings = data["solver"]["switches"] + sum(v is not None for v in data["events"].values())
+    assert len(result.t) == 601 + 2 * crossings and "push_force" in result.names
+    assert 1 + np.sum(np.diff(result.t) > 1e-9) == 601 + crossings  # each side pair: one time
     assert result.metrics["peak_push_force"] == pytest.approx(data["metrics"]["peak_push_force"])
     assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(tmp_path.glob("*.tmp"))

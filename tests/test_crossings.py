@@ -35,8 +35,10 @@ def test_every_condition_row_has_one_crossing_record(paper):
     k = np.flatnonzero(plan.is_out)[::50]
     g = np.array([model.simulator.conditions(plan.det[i], plan.XS[i], plan.ZS[i], plan.p, plan.ES[i])
                   for i in k])
-    np.testing.assert_allclose(g[:, inv.index], r["effector.gas.V"][::50], rtol=1e-14, atol=0)
-    np.testing.assert_allclose(g[:, sw.index], r["effector.forward_stop.d"][::50], rtol=1e-14, atol=0)
+    samples = r.is_sample  # the output samples (the others: both sides of each crossing)
+    np.testing.assert_allclose(g[:, inv.index], r["effector.gas.V"][samples][::50], rtol=1e-14, atol=0)
+    np.testing.assert_allclose(g[:, sw.index], r["effector.forward_stop.d"][samples][::50], rtol=1e-14,
+                               atol=0)
 
 
 @pytest.mark.parametrize("direction, expected", [(1, [True, False, False, True]),

@@ -115,6 +115,7 @@ def test_output_spacing_just_above_the_event_resolution_fills_every_sample():
     # leaving output samples at zero (an infinite gas pressure in a sweep)
     m = pushed_mass()
     r = m.simulate(t_end=0.55, n_out=501, **TOL)  # spacing 1.1 ms > event_dt 1 ms
-    r_fine = m.simulate(t_eval=r.t, event_dt=1e-4, **TOL)
+    r_fine = m.simulate(t_eval=r.t[r.is_sample], event_dt=1e-4, **TOL)
     assert np.all(np.isfinite(r["mass.s"])) and np.all(r["mass.s"][1:] > 0)
-    np.testing.assert_allclose(r["mass.s"], r_fine["mass.s"], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(r["mass.s"][r.is_sample], r_fine["mass.s"][r_fine.is_sample],
+                               rtol=1e-6, atol=1e-9)

@@ -121,9 +121,10 @@ def test_the_driven_effector_reproduces_the_full_model():
     full = cd.load(ROOT / "models/paper/hydraulic_small_object.yaml").compile()
     driven = cd.load(ROOT / "models/examples/hydraulic_effector_driven.yaml").compile()
     r = full.simulate(t_end=0.55, dt=1e-4)
-    rd = driven.simulate(t_eval=r.t, inputs={"mount_s": (r.t, r["robot.flange.s"]),
-                                             "mount_v": (r.t, r["robot.flange.v"])})
+    t, on = r.t[r.is_sample], r.is_sample  # the output samples (not the crossings' sides)
+    rd = driven.simulate(t_eval=t, inputs={"mount_s": (t, r["robot.flange.s"][on]),
+                                           "mount_v": (t, r["robot.flange.v"][on])})
     peak = np.max(np.abs(r["flange_force"]))
-    assert np.max(np.abs(rd["flange_force"] - r["flange_force"])) < 1e-2 * peak
+    assert np.max(np.abs(rd["flange_force"][rd.is_sample] - r["flange_force"][on])) < 1e-2 * peak
     assert rd.metrics["detection_time"] == pytest.approx(r.metrics["detection_time"], rel=1e-6)
     assert rd.metrics["max_stroke"] == pytest.approx(r.metrics["max_stroke"], rel=1e-4)

@@ -11,7 +11,7 @@ import pytest
 from cedecouple.analysis.metric_kinds import (KINDS, MetricKind, RunNeeds, SampledKind,
                                               metric_expression, register, sample_indices,
                                               unmet_needs)
-from cedecouple.analysis.metrics import MetricError, evaluate_metric, parse_metric
+from cedecouple.analysis.metrics import evaluate_metric, parse_metric
 from cedecouple.analysis.sensitivity import build_graph
 
 from conftest import triggered_stop_system, value_of
@@ -32,6 +32,8 @@ CASES = {
     "event": {"event": "sensor.fired"},
     "at_event": {"at_event": "sensor.fired", "of": "mass.v"},
     "at_time": {"at_time": "253.7 ms", "of": "spring.f"},
+    # from the event (a crossing's knot) to a time between two samples (a bridge)
+    "integral": {"integral": "stop.F", "after": "sensor.fired", "window": [0.0, 0.45371]},
 }
 
 
@@ -42,7 +44,7 @@ def model():
 
 @pytest.fixture(scope="module")
 def run(model):
-    r = model.simulate(exact_plan=True, **RUN)
+    r = model.simulate(exact_plan=True, metrics=CASES, **RUN)
     assert r.events["sensor.fired"] is not None and r.stats["switches"] >= 1
     return r
 
@@ -92,28 +94,17 @@ def _copy_without_event(result, name):
     return r
 
 
-def _active_sample(metric, run) -> int | None:
-    """The output sample a one-sample kind reads (its gradient is that sample's)."""
-    kind = KINDS[metric.kind]
-    if not hasattr(kind, "pick"):
-        return None
-    idx = sample_indices(metric, run)
-    return int(idx[kind.pick(np.asarray(run[metric.of])[idx])])
-
-
 @pytest.mark.parametrize("param", WRT)
 def test_gradients_equal_central_differences_for_every_kind(model, run, sens, param):
+    # every kind is differentiable here: a max or min is the located extremum of the
+    # continuous trajectory (its derivative: the variable's at the located time), an
+    # integral the quadrature's
     p0 = sens.result.parameters[param]
     h = 1e-3 * abs(p0)
-    rp = model.simulate(params={param: p0 + h}, **RUN)
-    rm = model.simulate(params={param: p0 - h}, **RUN)
-    for kind, spec in CASES.items():
-        metric = parse_metric(kind, spec)
-        k = _active_sample(metric, run)
-        if k is None:
-            fd = (value_of(rp, spec) - value_of(rm, spec)) / (2 * h)
-        else:  # a max or min: the derivative of its active sample, held fixed
-            fd = (rp[metric.of][k] - rm[metric.of][k]) / (2 * h)
+    rp = model.simulate(params={param: p0 + h}, metrics=CASES, **RUN)
+    rm = model.simulate(params={param: p0 - h}, metrics=CASES, **RUN)
+    for kind in CASES:
+        fd = (rp.metrics[kind] - rm.metrics[kind]) / (2 * h)
         ad = sens.gradient[kind][param]
         noise = 1e-9 * max(abs(sens.values[kind]), 1e-3) / h
         assert abs(ad - fd) <= 2e-4 * abs(fd) + noise, (kind, param, ad, fd)
@@ -151,6 +142,8 @@ def test_a_new_kind_fits_in_one_place(model, run, graph):
 
 
 def test_a_kind_the_simulator_cannot_serve_is_refused_by_name(model):
+    """A kind states what it needs from the run; the needs are checked against what the
+    simulator provides (today: event states, any integral, any located extremum)."""
 
     class Integral(MetricKind):
         name, doc = "test_integral", "needs a quadrature"
@@ -161,13 +154,10 @@ def test_a_kind_the_simulator_cannot_serve_is_refused_by_name(model):
     register(Integral)
     try:
         metric = parse_metric("impulse", {"test_integral": "stop.F"})
-        assert unmet_needs([metric]) == [("impulse", RunNeeds(quadratures=("stop.F",)))]
-        with pytest.raises(MetricError, match=r"metric 'impulse' needs the integral of stop\.F"):
-            model.sensitivities(metrics={"impulse": {"test_integral": "stop.F"}}, t_end=0.1)
-        declared = triggered_stop_system()
-        declared.metrics["impulse"] = {"test_integral": "stop.F"}
-        with pytest.raises(MetricError, match=r"metric 'impulse' needs the integral of stop\.F"):
-            declared.compile()                  # a declared one: when the model is compiled
+        assert unmet_needs([metric]) == []
+        # a simulator without quadratures would refuse it by name
+        assert unmet_needs([metric], RunNeeds(event_values=True)) == [
+            ("impulse", RunNeeds(quadratures=("stop.F",)))]
     finally:
         del KINDS["test_integral"]
     assert unmet_needs([parse_metric(k, s) for k, s in CASES.items()]) == []

@@ -38,7 +38,7 @@ def test_python_and_the_command_line_give_the_same_run(tmp_path):
     assert done.returncode == 0, done.stderr
     cli = json.loads((tmp_path / "o.json").read_text())
     r = cd.load(PUSH).compile().simulate(params={"dead_time": "10 ms"})
-    assert len(r.t) == cli["simulation"]["n_out"] == 601
+    assert len(r.t[r.is_sample]) == cli["simulation"]["n_out"] == 601
     for name, value in cli["metrics"].items():
         assert r.metrics[name] == value, name              # same settings: the same numbers
 

@@ -143,7 +143,7 @@ def test_a_fifo_given_as_the_file_is_refused_without_blocking(tmp_path):
     ({"t_end": 1.0, "rtol": 0.5}, f"MAX_RTOL = {MAX_RTOL:g}"),
     ({"t_eval": [0.0, math.nan, 1.0]}, "NaN"),
     ({"t_end": 1e6, "dt": 1e-3}, "MAX_OUTPUT_POINTS"),
-    ({"t_end": 1e6, "n_out": 1001}, "MAX_DETECTION_POINTS"),
+    ({"t_end": 1e6, "n_out": 1001, "event_dt": 1e-3}, "MAX_DETECTION_POINTS"),
 ])
 def test_bad_simulation_settings_name_the_setting(settings, words):
     with pytest.raises(ParameterError, match=re.escape(words)):
@@ -151,9 +151,10 @@ def test_bad_simulation_settings_name_the_setting(settings, words):
 
 
 def test_runs_just_within_the_limits_are_accepted():
-    check_settings(t_end=MAX_DETECTION_POINTS * 1e-3 * 0.99, n_out=1001)
+    check_settings(t_end=MAX_DETECTION_POINTS * 1e-3 * 0.99, n_out=1001, event_dt=1e-3)
     with pytest.raises(ParameterError, match="MAX_DETECTION_POINTS"):
-        check_settings(t_end=MAX_DETECTION_POINTS * 1e-3 * 1.01, n_out=1001)
+        check_settings(t_end=MAX_DETECTION_POINTS * 1e-3 * 1.01, n_out=1001, event_dt=1e-3)
+    check_settings(t_end=1e6, n_out=1001)  # without event_dt no detection grid: accepted
     check_settings(t_end=1.0, n_out=MAX_OUTPUT_POINTS, has_conditions=False)
     with pytest.raises(ParameterError, match="MAX_OUTPUT_POINTS"):
         check_settings(t_end=1.0, n_out=MAX_OUTPUT_POINTS + 1, has_conditions=False)

@@ -172,7 +172,9 @@ def test_outputs_may_pass_through_exposed_ports():
     r = system.compile().simulate(**simulation_options(system))
     np.testing.assert_array_equal(r["push_force"], -r["robot.flange.flange_b.f"])
     assert r.metrics["detection_time"] == r.events["sensor.fired"]
-    assert r.metrics["peak_push_force"] == pytest.approx(np.max(r["push_force"]), rel=1e-12)
+    # the located peak of the continuous trajectory: at least the largest sample
+    sampled = np.max(r["push_force"])
+    assert sampled <= r.metrics["peak_push_force"] <= sampled * (1 + 1e-3)
     t = r.metrics["detection_time"]
     assert r.metrics["load_speed_at_detection"] == pytest.approx(np.interp(t, r.t, r["load.v"]),
                                                                   rel=1e-3)

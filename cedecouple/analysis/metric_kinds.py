@@ -40,7 +40,7 @@ import numpy as np
 
 __all__ = ["MetricKind", "SampledKind", "RunNeeds", "KINDS", "register", "sample_indices",
            "DEFAULT_SHARPNESS", "metric_expression", "metric_constants", "metric_structure",
-           "unmet_needs"]
+           "unmet_needs", "run_watch"]
 
 DEFAULT_SHARPNESS = 100.0
 
@@ -66,8 +66,9 @@ class RunNeeds:
 
 
 SAMPLES_ONLY = RunNeeds()
-#: what the simulator provides today (a run with a plan, its events and event states)
-PROVIDED = RunNeeds(event_values=True)
+#: what the simulator provides: a run with a plan, its events and event states, the
+#: integral of any variable and the located extrema of any variable ("*")
+PROVIDED = RunNeeds(event_values=True, quadratures=("*",), located=("*",))
 
 
 class MetricKind:
@@ -136,11 +137,28 @@ def _at_event(graph, index: int, name: str):
     return graph.at_event(index, name)
 
 
+def _value_at(graph, ref: tuple, tau, name: str):
+    return graph.value_at(ref, tau, name)
+
+
+def _integral_to(graph, ref: tuple, tau, name: str):
+    return graph.integral_to(ref, tau, name)
+
+
 # ---------------------------------------------------------------------------- sampled kinds
 
+def sampled(result, name: str) -> np.ndarray:
+    """``name`` at the output samples only (a Result also holds both sides of every
+    crossing; the replay's trajectories are over the samples)."""
+    values = np.asarray(result[name], dtype=float)
+    on = getattr(result, "is_sample", None)
+    return values if on is None else values[on]
+
+
 def sample_indices(metric, result) -> np.ndarray:
-    """Indices of the output samples a reduction runs over (window, after an event)."""
-    t = np.asarray(result.t, dtype=float)
+    """Indices, among the output samples, of those a reduction runs over (window, after
+    an event)."""
+    t = sampled(result, "t")
     mask = np.ones(t.shape, dtype=bool)
     if metric.window is not None:
         mask &= (t >= metric.window[0]) & (t <= metric.window[1])
@@ -168,13 +186,13 @@ class SampledKind(MetricKind):
         idx = sample_indices(metric, result)
         if idx.size == 0:
             return math.nan
-        return self.reduce(metric, np.asarray(result[metric.of], dtype=float)[idx], result)
+        return self.reduce(metric, sampled(result, metric.of)[idx], result)
 
     def expression(self, metric, result, graph, shifts=None):
         idx = sample_indices(metric, result)
         if idx.size == 0:
             return ca.MX(np.nan)
-        samples = np.asarray(result[metric.of], dtype=float)[idx]
+        samples = sampled(result, metric.of)[idx]
         return self.reduce_symbolic(metric, _trajectory(graph, metric.of), idx, samples, shifts)
 
     def selected(self, metric, result, idx: np.ndarray) -> tuple:
@@ -202,27 +220,8 @@ class OneSampleKind(SampledKind):
         return row[int(idx[self.pick(samples)])]
 
     def selected(self, metric, result, idx):
-        samples = np.asarray(result[metric.of], dtype=float)[idx]
+        samples = sampled(result, metric.of)[idx]
         return (int(idx[self.pick(samples)]),)
-
-
-@register
-class Max(OneSampleKind):
-    """The largest selected sample; differentiated at that (active) sample, so it is not
-    differentiable where the active sample jumps."""
-
-    name, doc = "max", "largest sample"
-
-    def pick(self, samples):
-        return int(np.argmax(samples))
-
-
-@register
-class Min(OneSampleKind):
-    name, doc = "min", "smallest sample"
-
-    def pick(self, samples):
-        return int(np.argmin(samples))
 
 
 @register
@@ -272,7 +271,7 @@ class KsMax(SampledKind):
         idx = sample_indices(metric, result)
         if idx.size == 0:
             return []
-        return [self.shift(np.asarray(result[metric.of], dtype=float)[idx])]
+        return [self.shift(sampled(result, metric.of)[idx])]
 
 
 @register
@@ -338,7 +337,7 @@ class AtEvent(EventKind):
         exact = (getattr(result, "event_values", None) or {}).get(metric.event)
         if exact and metric.of in exact:
             return float(exact[metric.of])
-        return float(np.interp(te, np.asarray(result.t, dtype=float), result[metric.of]))
+        return float(np.interp(te, sampled(result, "t"), sampled(result, metric.of)))
 
     def at_fired(self, metric, graph, index):
         return _at_event(graph, index, metric.of)
@@ -356,13 +355,13 @@ class AtTime(MetricKind):
         return t[0] - 1e-12 <= metric.time <= t[-1] + 1e-12
 
     def value(self, metric, result):
-        t = np.asarray(result.t, dtype=float)
+        t = sampled(result, "t")
         if not self._inside(metric, t):
             return math.nan
-        return float(np.interp(metric.time, t, result[metric.of]))
+        return float(np.interp(metric.time, t, sampled(result, metric.of)))
 
     def expression(self, metric, result, graph, shifts=None):
-        t = np.asarray(result.t, dtype=float)
+        t = sampled(result, "t")
         if not self._inside(metric, t):
             return ca.MX(np.nan)
         k = int(np.clip(np.searchsorted(t, metric.time) - 1, 0, len(t) - 2))
@@ -372,6 +371,8 @@ class AtTime(MetricKind):
 
 
 # ---------------------------------------------------------------------------- entry points
+# the kinds that read the continuous trajectory (max, min, integral) are registered by
+# cedecouple.analysis.continuous_kinds, which cedecouple.analysis.metrics imports
 
 def metric_expression(graph, result, metric, shifts: list | None = None):
     """``metric`` as an MX expression of ``graph.P`` (see :meth:`MetricKind.expression`)."""
@@ -393,6 +394,19 @@ def unmet_needs(metrics, provided: RunNeeds = PROVIDED) -> list[tuple[str, RunNe
     out = []
     for metric in metrics:
         need = KINDS[metric.kind].run_needs(metric)
-        if (need | provided) != provided:
+        lacking = (need.event_values and not provided.event_values
+                   or "*" not in provided.quadratures and not set(need.quadratures) <= set(provided.quadratures)
+                   or "*" not in provided.located and not set(need.located) <= set(provided.located))
+        if lacking:
             out.append((metric.name, need))
     return out
+
+
+def run_watch(metrics):
+    """What a run must integrate along for ``metrics`` (a
+    :class:`~cedecouple.simulate.watch.Watch`: located variables, integrands)."""
+    from ..simulate.watch import Watch
+    need = RunNeeds()
+    for metric in metrics:
+        need = need | KINDS[metric.kind].run_needs(metric)
+    return Watch(False, need.located, need.quadratures)

@@ -51,6 +51,7 @@ from typing import Any, Collection, Mapping
 
 from ..errors import ModelError, suggest
 from ..core.units import UnitError, to_si
+from . import continuous_kinds  # noqa: F401  (registers max, min and integral in KINDS)
 from .metric_kinds import DEFAULT_SHARPNESS, KINDS, RunNeeds, sample_indices, unmet_needs
 
 __all__ = [
@@ -311,7 +312,9 @@ def resolve_metrics(model, metrics=None) -> dict[str, Metric]:
         chosen = {}
         items = metrics.items() if isinstance(metrics, Mapping) else [(m, None) for m in metrics]
         for name, spec in items:
-            if spec is None:
+            if isinstance(spec, Metric):
+                chosen[name] = spec
+            elif spec is None:
                 if name not in declared:
                     raise ModelError(f"model '{model.name}' has no metric '{name}'."
                                      + suggest(name, declared)

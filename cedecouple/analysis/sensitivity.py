@@ -34,8 +34,9 @@ from ..core.unitformat import unit_quotient
 from ..errors import SimulationError
 from ..simulate.plan import ActionStep, CrossingStep, Plan, Segment, TimeRef, grid_index
 from ..simulate.result import json_safe
-from .metric_kinds import metric_constants, metric_expression, metric_structure
-from .metrics import Metric, evaluate_metric, metric_unit, resolve_metrics
+from ..simulate.watch import Watch
+from .metric_kinds import metric_constants, metric_expression, metric_structure, run_watch
+from .metrics import Metric, metric_unit, resolve_metrics
 from .tangents import SampleGraph, direction_seeds, row_trajectory, run_tangents
 
 __all__ = ["Graph", "build_graph"]
@@ -48,8 +49,10 @@ class Graph:
     ``t`` (one column each); ``events[i]`` = (time, x, z, e) just after event i fired.
     """
 
-    def __init__(self, model, P, t, X, Z, E, events, final_e, K=None, k_values=None, rows=None):
+    def __init__(self, model, P, t, X, Z, E, events, final_e, K=None, k_values=None, rows=None,
+                 replay=None):
         self.model = model
+        self.replay = replay  # the run's knots (value_at, integral_to); None on tangents
         self._rows = rows  # (graph, name) -> one trajectory; None: a row of variables()
         self.P, self.t, self.X, self.Z, self.E = P, t, X, Z, E
         # the plan's numeric constants (each crossing's duration, slope and residual), as
@@ -104,6 +107,37 @@ class Graph:
         return m.f_out(t_ev, x, z, self.P, e)[k - len(m.var_names)]
 
 
+    def _evaluate(self, name: str, t, x, z, e):
+        m = self.model
+        k = self.row(name)
+        if k < len(m.var_names):
+            return m.f_vars(t, x, z, self.P, e)[k]
+        return m.f_out(t, x, z, self.P, e)[k - len(m.var_names)]
+
+    def knot(self, ref: tuple):
+        """(time, x, z, e, integrals from the start) at a knot of the run
+        (:mod:`cedecouple.simulate.knots`)."""
+        return self.replay.knot(ref)
+
+    def value_at(self, ref: tuple, tau, name: str):
+        """``name`` at a duration tau [s] (a number or MX) from the knot ``ref``."""
+        t, x, z, e, _ = self.knot(ref)
+        if isinstance(tau, (int, float)) and tau == 0:
+            return self._evaluate(name, t, x, z, e)
+        xb, zb = self.replay.sim.bridge(x, z, ca.vertcat(self.P, e), t, tau, self.replay.plan.settings)
+        return self._evaluate(name, t + tau, xb, zb, e)
+
+    def integral_to(self, ref: tuple, tau, name: str):
+        """The integral of ``name`` from the start to a duration tau [s] from a knot."""
+        rep = self.replay
+        t, x, z, e, q = self.knot(ref)
+        row = rep.watch.integral_row(name, len(self.model.crossings))
+        if isinstance(tau, (int, float)) and tau == 0:
+            return q[row]
+        qb = rep.sim.bridge(x, z, ca.vertcat(self.P, e), t, tau, rep.plan.settings, watch=rep.watch)[2]
+        return q[row] + qb[row]
+
+
 def _condition_fns(sim, settings, i):
     """G(T, x0, z0, p, e, t0) = condition i after bridging over T, and its T-derivative
     (they call an integrator: kept per thread)."""
@@ -146,11 +180,17 @@ class _Replay:
     """A plan's steps on CasADi MX: the states, event times and crossing times as
     expressions of the free parameters ``P`` and the plan's constants ``K``."""
 
-    def __init__(self, model, plan, P, K):
+    def __init__(self, model, plan, P, K, integrands=()):
         self.model, self.plan, self.P, self.K = model, plan, P, K
         self.sim = model.simulator
+        self.watch = Watch(False, (), tuple(integrands)) if integrands else None
         self.E = [ca.MX(v) for v in model.no_events()]
         self.x, self.z = model.f_x0(P), model.f_z0(P)
+        self.q = ca.MX.zeros(len(integrands), 1)
+        self.knots: dict[tuple, tuple] = {}  # knot reference -> (t, x, z, e, q)
+        self.last = ("start",)  # the latest knot (an action at its instant updates it)
+        self.knots[self.last] = (ca.MX(float(plan.det[0])), self.x, self.z, self.e(), self.q)
+        self.starts: dict[int, tuple] = {}  # crossing step -> (t, x, z, e, q, T) at its start
         self.samples: dict[int, tuple] = {0: (self.x, self.z, self.e())}  # detection point ->
         self.events: dict[int, tuple] = {}  # event slot -> (time, x, z, e) just after it
         self.crossing_times: dict[int, ca.MX] = {}  # plan step -> located time
@@ -172,14 +212,20 @@ class _Replay:
         if pos is not None:
             self.samples[pos] = (x, z, self.e())
 
-    def segment(self, seg: Segment) -> None:
-        xs, zs = self.sim.advance(self.x, self.z, ca.vertcat(self.P, self.e()), seg,
-                                  self.plan.settings, t_start=self.time(seg.start),
-                                  t_end=self.time(seg.end))
+    def segment(self, step_no: int, seg: Segment) -> None:
+        t_b = self.time(seg.end)
+        out = self.sim.advance(self.x, self.z, ca.vertcat(self.P, self.e()), seg,
+                               self.plan.settings, t_start=self.time(seg.start), t_end=t_b,
+                               watch=self.watch)
+        xs, zs = out[0], out[1]
+        qs = out[2] if self.watch is not None else ca.MX(0, xs.shape[1])
         n = len(seg.inner) + 1
         for k, t in enumerate(seg.times):
             self.record(float(t), xs[:, k], zs[:, k])
-        self.x, self.z = xs[:, n - 1], zs[:, n - 1]
+            tk = t_b if k == n - 1 else ca.MX(float(t))
+            self.last = ("seg", step_no, k)
+            self.knots[self.last] = (tk, xs[:, k], zs[:, k], self.e(), self.q + qs[:, k])
+        self.x, self.z, self.q = xs[:, n - 1], zs[:, n - 1], self.q + qs[:, n - 1]
 
     def crossing(self, step_no: int, st: CrossingStep) -> None:
         """The located time ``t* = T - (g(T) - g_nom) / g_T`` (T, g_T, g_nom: constants
@@ -191,8 +237,12 @@ class _Replay:
         self.n_crossings += 1
         T_sym, slope_sym, g_nom_sym = self.K[c], self.K[c + 1], self.K[c + 2]
         T = T_sym - (G(T_sym, self.x, self.z, self.P, self.e(), t_a) - g_nom_sym) / slope_sym
-        self.x, self.z = self.sim.bridge(self.x, self.z, ca.vertcat(self.P, self.e()), t_a, T,
-                                         self.plan.settings)
+        self.starts[step_no] = (t_a, self.x, self.z, self.e(), self.q, T)
+        out = self.sim.bridge(self.x, self.z, ca.vertcat(self.P, self.e()), t_a, T,
+                              self.plan.settings, watch=self.watch)
+        self.x, self.z = out[0], out[1]
+        if self.watch is not None:
+            self.q = self.q + out[2]
         t_cross = self.crossing_times[step_no] = t_a + T
         slot = st.crossing.event_slot
         if slot is not None:
@@ -201,6 +251,24 @@ class _Replay:
         if st.crossing.action is not None:
             self.act(st.crossing, t_cross)
         self.record(float(st.start.t) + float(st.duration), self.x, self.z)
+        self.last = ("after", step_no)
+        self.knots[self.last] = (t_cross, self.x, self.z, self.e(), self.q)
+
+    def knot(self, ref: tuple):
+        """A knot's (t, x, z, e, q); the side before a crossing is integrated when first
+        asked for (to the same distance short of the located time as in the run)."""
+        hit = self.knots.get(ref)
+        if hit is None and ref[0] == "before":
+            s = ref[1]
+            t_a, x, z, e, q, T = self.starts[s]
+            shortfall = float(self.plan.steps[s].duration) - float(self.plan.before[s])
+            out = self.sim.bridge(x, z, ca.vertcat(self.P, e), t_a, T - shortfall,
+                                  self.plan.settings, watch=self.watch)
+            qb = out[2] if self.watch is not None else ca.MX(0, 1)
+            hit = self.knots[ref] = (t_a + T - shortfall, out[0], out[1], e, q + qb)
+        if hit is None:
+            raise SimulationError(f"internal: the replay has no knot {ref}")
+        return hit
 
     def act(self, crossing, t) -> None:
         """A transition's action on the symbolic state at time ``t`` (a number or the
@@ -215,10 +283,15 @@ class _Replay:
         """A transition that held where it became watched: its action, where it stands."""
         self.act(st.crossing, self.time(st.at))
         self.record(float(st.at.t), self.x, self.z)
+        t, _, _, _, q = self.knots[self.last]  # the run keeps the state after the actions
+        self.knots[self.last] = (t, self.x, self.z, self.e(), q)
 
 
-def build_graph(model, plan) -> Graph:
-    """Replay ``plan`` (from ``result.plan``) as a differentiable graph of the parameters."""
+def build_graph(model, plan, integrands=None) -> Graph:
+    """Replay ``plan`` (from ``result.plan``) as a differentiable graph of the parameters,
+    with the integrals of ``integrands`` (variable names; default: those of the run)."""
+    if integrands is None:
+        integrands = getattr(plan, "integrands", ())
     if not isinstance(plan, Plan):
         raise SimulationError("build_graph needs a plan from model.simulate() (result.plan)")
     if not plan.exact:
@@ -228,10 +301,10 @@ def build_graph(model, plan) -> Graph:
     P = ca.MX.sym("p", len(model.parameter_names))
     k_values = plan_constants(model, plan)
     K = ca.MX.sym("k", len(k_values))
-    replay = _Replay(model, plan, P, K)
+    replay = _Replay(model, plan, P, K, integrands)
     for step_no, step in enumerate(plan.steps):
         if isinstance(step, Segment):
-            replay.segment(step)
+            replay.segment(step_no, step)
         elif isinstance(step, ActionStep):
             replay.action(step)
         else:
@@ -245,7 +318,8 @@ def build_graph(model, plan) -> Graph:
     X = ca.horzcat(*[rec[int(k)][0] for k in out_pos])
     Z = ca.horzcat(*[rec[int(k)][1] for k in out_pos]) if model.alg_names else ca.MX(0, n_out)
     E = ca.horzcat(*[rec[int(k)][2] for k in out_pos]) if replay.E else ca.MX(0, n_out)
-    return Graph(model, P, plan.det[out_pos], X, Z, E, replay.events, replay.e(), K, k_values)
+    return Graph(model, P, plan.det[out_pos], X, Z, E, replay.events, replay.e(), K, k_values,
+                 replay=replay)
 
 
 # ---------------------------------------------------------------------------- API
@@ -321,9 +395,13 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, method
         raise ValueError(f"sensitivities: method must be 'tangents' or 'replay', got {method!r}")
     wrt = list(model.parameter_names if wrt is None else ([wrt] if isinstance(wrt, str) else wrt))
     model.check_free_parameters(wrt, action="differentiate with respect to")
-    result = model.simulate(params=params, t_end=t_end, exact_plan=method == "replay", **sim_options)
+    needs = run_watch(specs.values())
+    if needs.located or needs.integrands:
+        method = "replay"  # located extrema and integrals are read on the replay's knots
+    result = model.simulate(params=params, t_end=t_end, exact_plan=method == "replay",
+                            metrics=specs, **sim_options)
     names = list(specs)
-    values = [evaluate_metric(specs[n], result) for n in names]
+    values = [result.metrics[n] for n in names]
     gradient_of = _tangent_gradient if method == "tangents" else _replay_gradient
     Jv = gradient_of(model, result, [specs[n] for n in names], wrt)
     gradient = {n: {p: float(Jv[i, j]) if np.isfinite(values[i]) else float("nan")
@@ -386,7 +464,7 @@ def _replay_gradient(model, result, specs, wrt) -> np.ndarray:
     if fns is None:
         # the graph and its forward derivative, built once per plan structure: runs whose
         # crossings fall in the same output intervals reuse them with their own constants
-        graph = build_graph(model, result.plan)
+        graph = build_graph(model, result.plan, run_watch(specs).integrands)
         consts: list[ca.MX] = []
         F = ca.vertcat(*[metric_expression(graph, result, s, consts) for s in specs])
         C = ca.vertcat(*consts) if consts else ca.MX(0, 1)

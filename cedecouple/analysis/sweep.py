@@ -88,7 +88,6 @@ def _columns(specs, wrt) -> list[str]:
 def _evaluate(model, specs, point, sim_options) -> dict:
     """One point: its metrics, and with ``sim_options["wrt"]`` their gradients by
     :meth:`Model.sensitivities` (one run and its tangents)."""
-    from .metrics import evaluate_metric
     options = dict(sim_options)
     wrt = options.pop("wrt", None)
     try:
@@ -97,8 +96,8 @@ def _evaluate(model, specs, point, sim_options) -> dict:
             vals = dict(S.values)
             vals.update({gradient_column(n, p): S.gradient[n][p] for n in specs for p in wrt})
         else:
-            r = model.simulate(params=point, **options)
-            vals = {n: evaluate_metric(specs[n], r) for n in specs}
+            r = model.simulate(params=point, metrics=specs, **options)
+            vals = {n: r.metrics[n] for n in specs}
         return {"metrics": vals, "error": ""}
     except (CedecoupleError, RuntimeError, ValueError, ArithmeticError, SystemError) as err:
         if interrupted():  # Ctrl-C inside CasADi: not a failed point

@@ -20,7 +20,14 @@ import numpy as np
 
 from ..compiler.conditions import Crossing
 
-__all__ = ["Located", "active_crossings", "first_crossing", "locate_crossing"]
+__all__ = ["Located", "active_crossings", "first_crossing", "locate_crossing", "suspicious",
+           "find_excursion", "before_duration", "PROBE_POINTS"]
+
+#: points per probe of an interval that hides an excursion (:func:`find_excursion`)
+PROBE_POINTS = 16
+#: probes nested at most this deep (an excursion narrower than 16^-6 of an interval is
+#: taken for a graze)
+PROBE_DEPTH = 6
 
 #: T -> (x, z): the states after bridging over a duration T [s] from the search start
 Bridge = Callable[[float], tuple]
@@ -146,3 +153,73 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
     T, c = best
     xT, zT = state(T)
     return Located(c, T, ta + T, xT, zT)
+
+
+def suspicious(active: list[Crossing], G0: np.ndarray, G: np.ndarray, up: np.ndarray,
+               down: np.ndarray) -> np.ndarray:
+    """Which intervals (columns: from G0 to G) hide an excursion of an ``active``
+    condition: both ends on one side of zero, and a positive integral of the condition's
+    other side over the interval (``up``: of max(0, g), ``down``: of max(0, -g); see
+    :mod:`cedecouple.simulate.watch`), in a direction the crossing counts."""
+    hit = np.zeros(G.shape[1], dtype=bool)
+    for c in active:
+        i = c.index
+        a, b = G0[i], G[i]
+        if c.direction >= 0:
+            hit |= (a < 0) & (b < 0) & (up[i] > 0)
+        if c.direction <= 0:
+            hit |= (a > 0) & (b > 0) & (down[i] > 0)
+    return hit
+
+
+def find_excursion(sim, active, t_a: float, T: float, x_a, z_a, pe, settings, watch, stats,
+                   depth: int = 0):
+    """The first sign change of an ``active`` condition in (t_a, t_a + T], looked for on
+    :data:`PROBE_POINTS` points of one bridge integration from (x_a, z_a), then inside
+    the first probe interval that still hides an excursion, up to :data:`PROBE_DEPTH`
+    deep: (t_lo, x_lo, z_lo, q_lo, t_hi) with the quadratures q_lo from t_a, or None."""
+    m = sim.model
+    n = PROBE_POINTS
+    xs, zs, qs = (np.asarray(v, dtype=float) for v in
+                  sim.bridge(x_a, z_a, pe, t_a, T, settings, stats, watch, n_points=n))
+    xs, zs, qs = xs.reshape(m.n_states, n), zs.reshape(-1, n), qs.reshape(-1, n)
+    ts = t_a + T * np.arange(1, n + 1) / n
+    n_p = len(m.parameter_names)
+    p, e = pe[:n_p], pe[n_p:]
+    G = sim.call_numeric(sim.mapped(m.f_cond, n), ts[None, :], xs, zs, np.repeat(p[:, None], n, 1),
+                         np.repeat(e[:, None], n, 1))
+    g_a = sim.conditions(t_a, x_a, z_a, p, e)
+    j = first_crossing(active, g_a, G)
+    if j is not None:
+        if j == 0:
+            return t_a, np.asarray(x_a, dtype=float), np.asarray(z_a, dtype=float), np.zeros(qs.shape[0]), ts[0]
+        return ts[j - 1], xs[:, j - 1], zs[:, j - 1], qs[:, j - 1], ts[j]
+    if depth >= PROBE_DEPTH or T / n < 1e-12:
+        return None
+    q_prev = np.column_stack([np.zeros(qs.shape[0]), qs[:, :-1]])
+    rows = watch.indicator_rows(len(m.crossings))
+    dq = qs - q_prev
+    G0 = np.column_stack([g_a, G[:, :-1]])
+    for k in np.flatnonzero(suspicious(active, G0, G, dq[rows[0]], dq[rows[1]])):
+        xk, zk, tk = (x_a, z_a, t_a) if k == 0 else (xs[:, k - 1], zs[:, k - 1], ts[k - 1])
+        found = find_excursion(sim, active, float(tk), T / n, xk, zk, pe, settings, watch, stats, depth + 1)
+        if found is not None:
+            t_lo, x_lo, z_lo, q_lo, t_hi = found
+            return t_lo, x_lo, z_lo, q_prev[:, k] + q_lo, t_hi
+    return None
+
+
+def before_duration(step, T: float, bridge: Bridge, conditions: Conditions, t_a: float) -> float:
+    """A duration just short of the located root of ``step`` (a CrossingStep) from its
+    search start, where its condition is still on the side it came from (within ~1e-9 s
+    of the root)."""
+    c = step.crossing
+    g0 = conditions(t_a, np.asarray(step.x0), np.asarray(step.z0))[c.index]
+    delta = 4e-13 * max(1.0, abs(t_a + T))
+    while delta < min(T, 1e-9):
+        xb, zb = bridge(T - delta)
+        gb = conditions(t_a + T - delta, np.asarray(xb).ravel(), np.asarray(zb).ravel())[c.index]
+        if not c.crossed(g0, gb):
+            return T - delta
+        delta *= 4.0
+    return max(0.0, T - min(T, 1e-9))

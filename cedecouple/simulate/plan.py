@@ -143,13 +143,18 @@ class IntegratorSettings:
     max_step: float | None = None   #: largest step [s]; None: unlimited
     max_num_steps: int = 100000     #: largest number of steps between two output points
 
-    def options(self) -> dict:
+    def options(self, watch=None) -> dict:
         """The CVODES/IDAS options. Forward sensitivities are not part of the error
         test: across a contact switch they can be large while the states are smooth,
         and including them stalls the step size (CV_TOO_MUCH_WORK); their accuracy is
-        checked against finite differences."""
+        checked against finite differences. Quadratures (``watch``) are not part of it
+        either: the steps are the states' own (:mod:`cedecouple.simulate.watch`)."""
         o = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": int(self.max_num_steps),
              "fsens_err_con": False}
+        if watch is not None and not watch.empty:
+            # integrands are integrated to the tolerances, on their own; indicators and
+            # variations leave the states' steps as they are (cedecouple.simulate.watch)
+            o["quad_err_con"] = bool(watch.integrands)
         if self.max_step:
             o["max_step_size"] = float(self.max_step)
         return o
@@ -206,6 +211,13 @@ class Plan:
     ZS: np.ndarray | None = None
     ES: np.ndarray | None = None
     exact: bool = True
+    #: the knots the Result shows, in order (:mod:`cedecouple.simulate.knots`)
+    columns: list = field(default_factory=list)
+    #: crossing step -> duration [s] from its start to the knot just before its root
+    before: dict = field(default_factory=dict)
+    #: the variables the run integrated along (integral metrics), and all its quadratures
+    integrands: tuple = ()
+    watch: object = None
 
     @property
     def segments(self) -> list[Segment]:
@@ -218,7 +230,7 @@ class Plan:
     def signature(self) -> tuple:
         """The plan's structure without its numeric values: runs with equal signatures
         are replayed by the same graph (``cedecouple.analysis.sensitivity`` caches it)."""
-        sig = [self.settings, hash((self.det.tobytes(), self.is_out.tobytes()))]
+        sig = [self.settings, hash((self.det.tobytes(), self.is_out.tobytes())), tuple(self.columns)]
         for st in self.steps:
             sig.append(st.key(self.det) if isinstance(st, CrossingStep) else st.key())
         return tuple(sig)

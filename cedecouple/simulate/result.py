@@ -18,9 +18,12 @@ _MAGIC = "# cedecouple-result "
 
 
 class Result:
-    """Trajectories on the output grid, by flattened name.
+    """Trajectories on the output grid and at every event and switch, by flattened name.
 
-    ``result.t`` is the time [s]; ``result["mass.s"]`` any flattened variable (states,
+    ``result.t`` is the time [s]: the output samples, and at each event and switch two
+    columns, just before and just past it (their times 1e-12 s apart), so that a jump or
+    a peak at the switch is in the table; ``result.is_sample`` marks the output samples.
+    ``result["mass.s"]`` any flattened variable (states,
     algebraic and port variables) or declared output; ``result.events`` maps each
     state event to the time it fired, or ``None`` if it did not occur;
     ``result.parameters`` holds every parameter value used (SI); ``result.stats`` the
@@ -42,6 +45,10 @@ class Result:
         self.plan = None  # what the integrator did (for cedecouple.analysis.sensitivity)
         self.overrides: dict[str, float] = {}  # the parameters the run set (others: defaults)
         self.plot_names: list[str] = []  # what plot() shows by default (the model's outputs)
+        #: which columns are output samples; the others are the two sides of an event or
+        #: switch (time repeated: just before and just past it)
+        self.is_sample = np.ones(self.t.shape, dtype=bool)
+        self.knots = self.watch = self.simulator = None  # the run's knots (simulate/knots.py)
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name in ("t", "time"):

@@ -18,9 +18,11 @@ from scipy.optimize import brentq
 from ..compiler.conditions import CrossingKind
 from ..core.component import Event, Transition
 from ..errors import ParameterError, SimulationError
-from .crossings import Located, active_crossings, first_crossing
-from .plan import ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory
+from .crossings import Located, active_crossings, before_duration, find_excursion, first_crossing, suspicious
+from .knots import Knots
+from .plan import TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index
 from .result import Result
+from .watch import Watch
 
 __all__ = ["Run", "output_grid", "detection_grid", "run_static", "count_integration"]
 
@@ -58,12 +60,12 @@ def output_grid(t_eval, t_end, n_out, dt) -> np.ndarray:
 
 
 def detection_grid(grid: np.ndarray, event_dt, watched: bool) -> np.ndarray:
-    """The points on which crossings are detected: the output grid, refined to spacing
-    ``event_dt`` [s] (default: the output spacing, at most 1 ms) when there are
-    conditions to watch."""
-    if event_dt is None:
-        event_dt = min(float(np.max(np.diff(grid))), 1e-3)
+    """The points the run integrates to: the output grid, refined to spacing
+    ``event_dt`` [s] when it is given and there are conditions to watch (crossings
+    between two points are found without it: :meth:`Run.excursion`)."""
     det = grid
+    if event_dt is None:
+        return det
     if watched and np.max(np.diff(grid)) > event_dt:
         n_fine = int(np.ceil((grid[-1] - grid[0]) / event_dt)) + 1
         fine = np.linspace(grid[0], grid[-1], n_fine)
@@ -75,14 +77,19 @@ def detection_grid(grid: np.ndarray, event_dt, watched: bool) -> np.ndarray:
 
 class Run:
     """The state of one simulation: the current time reference ``now``, states ``x``,
-    ``z``, event times ``e``; the :class:`~cedecouple.simulate.plan.Trajectory` on the
-    detection grid, the plan ``steps``, solver ``stats`` and the variables at each
-    fired event (``event_values``)."""
+    ``z``, event times ``e``, quadratures ``q`` accumulated from the start; the
+    :class:`~cedecouple.simulate.plan.Trajectory` on the detection grid, the
+    :class:`~cedecouple.simulate.knots.Knots`, the plan ``steps``, solver ``stats`` and
+    the variables at each fired event (``event_values``).
 
-    def __init__(self, sim, p, det, is_out, settings, exact: bool):
+    ``watch`` (:class:`~cedecouple.simulate.watch.Watch`): the quadratures integrated
+    along; with ``indicators``, an excursion of a condition between two points is found
+    and located (:meth:`excursion`), however brief."""
+
+    def __init__(self, sim, p, det, is_out, settings, exact: bool, watch: Watch | None = None):
         m = sim.model
         self.sim, self.model, self.p, self.settings, self.exact = sim, m, p, settings, exact
-        self.is_out = is_out
+        self.is_out, self.watch = is_out, watch or Watch()
         self.e = m.no_events()
         self.x = np.asarray(m.f_x0(p)).ravel()
         self.z = sim.consistent_z(float(det[0]), self.x, np.asarray(m.f_z0(p)).ravel(), p, self.e)
@@ -92,11 +99,15 @@ class Run:
         self.traj = Trajectory(det, m.n_states, len(m.alg_names), len(self.e))
         self.stats = {k: 0 for k in (*STAT_KEYS, *_RUN_STATS)}
         self.steps: list = []
+        self.before: dict[int, float] = {}  # crossing step -> duration to its 'before' knot
         self.event_values: dict[str, dict] = {}
         self.now = TimeRef.fixed(det[0])
         self.cascade(watched_before=set())  # the transitions that hold at the start
         self.traj.X[0], self.traj.Z[0], self.traj.E[0] = self.x, self.z, self.e
         self.traj.filled[0] = True
+        self.q = np.zeros(self.watch.size(len(m.crossings)))
+        self.knots = Knots(self.q.size)
+        self.knots.add(det[0], self.x, self.z, self.e, self.q, ("start",), False, True)
 
     # -- the loop -------------------------------------------------------------------------
     def integrate(self) -> None:
@@ -104,6 +115,7 @@ class Run:
         t_final = self.traj.grid[-1]
         while self.now.t < t_final:
             self.step(t_final)
+        self.knots.freeze()
 
     def step(self, t_final) -> None:
         """Advance to the next time event (or the end), or to the first crossing before it."""
@@ -113,16 +125,22 @@ class Run:
         # event that depends on the parameters)
         segment = Segment(self.now, det[(det > tc + 1e-13) & (det < stop.t - 1e-13)], stop,
                           self.x, self.z)
-        xs, zs = self.advance(segment)
-        j = self.first_crossing(segment.times, xs, zs)
-        if j is None:
-            self.traj.store_many(segment.times, xs, zs, self.e)
-            self.steps.append(segment)
+        xs, zs, qs = self.advance(segment)
+        ts = segment.times
+        G = self.condition_values(ts, xs, zs)
+        j = None if G is None else first_crossing(self.active(), self.g_now(), G)
+        bracket = self.excursion(ts, xs, zs, qs, G, j)
+        if bracket is None and j is not None:
+            t_lo = ts[j - 1] if j > 0 else tc
+            x_lo, z_lo, q_lo = ((xs[:, j - 1], zs[:, j - 1], qs[:, j - 1]) if j > 0
+                                else (self.x, self.z, np.zeros_like(self.q)))
+            bracket = (j, t_lo, x_lo, z_lo, q_lo, ts[j])
+        if bracket is None:
+            self.keep(segment, xs, zs, qs)
             self.now = stop
-            self.x, self.z = xs[:, -1], zs[:, -1]
             self.stats["segments"] += 1
         else:
-            self.cross(segment, xs, zs, j)
+            self.cross(segment, xs, zs, qs, *bracket)
 
     def next_stop(self, t_final) -> TimeRef:
         """The earliest time event after now and before the end, or the end."""
@@ -135,10 +153,12 @@ class Run:
         return TimeRef.fixed(t_final)
 
     def advance(self, segment: Segment):
-        """:meth:`Simulator.advance` on numbers, with an error that names the time reached."""
+        """:meth:`Simulator.advance` on numbers, with an error that names the time reached;
+        (states, algebraic states, quadratures from the segment's start)."""
         pe = np.concatenate([self.p, self.e])
         try:
-            xs, zs = self.sim.advance(self.x, self.z, pe, segment, self.settings, self.stats)
+            xs, zs, qs = self.sim.advance(self.x, self.z, pe, segment, self.settings, self.stats,
+                                          watch=self.watch)
         except RuntimeError as err:
             raise self.sim.integration_failure(segment.start.t, segment.times, self.x, self.z,
                                                self.p, self.e, self.settings, err) from None
@@ -147,40 +167,88 @@ class Run:
             raise SimulationError(f"'{self.model.name}': the state became NaN or infinite near "
                                   f"t = {segment.times[bad]:.6g} s; a quantity left its valid range "
                                   "(negative volume or gap, unbounded force?)")
-        return xs, zs
+        return xs, zs, qs
 
-    def first_crossing(self, ts, xs, zs) -> int | None:
-        """The first of the points ``ts`` (states xs, zs) past a watched crossing."""
-        active = active_crossings(self.model.crossings, self.e)
-        if not active:
+    def keep(self, segment: Segment, xs, zs, qs) -> None:
+        """Record a segment without crossing: trajectory, knots, plan step, state."""
+        ts = segment.times
+        self.traj.store_many(ts, xs, zs, self.e)
+        self.steps.append(segment)
+        s = len(self.steps) - 1
+        det = self.traj.grid
+        k = np.minimum(np.searchsorted(det, ts - TIME_MATCH), len(det) - 1)
+        shown = (np.abs(det[k] - ts) <= TIME_MATCH) & self.is_out[k]
+        n = len(ts)
+        self.knots.add_block(ts, xs.T, zs.T, self.e, (self.q[:, None] + qs).T,
+                             [("seg", s, i) for i in range(n)], np.ones(n, dtype=bool), shown)
+        self.x, self.z = xs[:, -1], zs[:, -1]
+        self.q = self.q + qs[:, -1]
+
+    # -- crossings ------------------------------------------------------------------------
+    def active(self):
+        return active_crossings(self.model.crossings, self.e)
+
+    def g_now(self):
+        return self.sim.conditions(self.now.t, self.x, self.z, self.p, self.e)
+
+    def condition_values(self, ts, xs, zs):
+        """The conditions at the points ``ts`` (one column each); None if none is watched."""
+        if not self.active():
             return None
         n, p, e = len(ts), self.p, self.e
         P, E = np.repeat(p[:, None], n, axis=1), np.repeat(e[:, None], n, axis=1)
-        G = self.sim.call_numeric(self.sim.mapped(self.model.f_cond, n), ts[None, :], xs, zs, P, E)
-        return first_crossing(active, self.sim.conditions(self.now.t, self.x, self.z, p, e), G)
+        return self.sim.call_numeric(self.sim.mapped(self.model.f_cond, n), ts[None, :], xs, zs, P, E)
 
-    def cross(self, segment: Segment, xs, zs, j: int) -> None:
-        """Keep the segment up to the last point before the crossing at point j, then
-        locate and apply the crossing."""
+    def excursion(self, ts, xs, zs, qs, G, j):
+        """A crossing that the points ``ts`` do not show (the condition past zero and back
+        between two of them) before point j: (point k, t_lo, x_lo, z_lo, q_lo, t_hi), the
+        bracket (t_lo, t_hi] of its first sign change found by :func:`find_excursion`."""
+        if G is None or not self.watch.indicators:
+            return None
+        n_last = len(ts) if j is None else j
+        t_prev = np.concatenate([[self.now.t], ts[:-1]])
+        x_prev = np.column_stack([self.x, xs[:, :-1]])
+        z_prev = np.column_stack([self.z, zs[:, :-1]])
+        q_prev = np.column_stack([np.zeros_like(self.q), qs[:, :-1]])
+        G0 = np.column_stack([self.g_now(), G[:, :-1]])
+        dq = qs - q_prev
+        rows = self.watch.indicator_rows(len(self.model.crossings))
+        for k in np.flatnonzero(suspicious(self.active(), G0, G, dq[rows[0]], dq[rows[1]])):
+            if k >= n_last:
+                break
+            pe = np.concatenate([self.p, self.e])
+            found = find_excursion(self.sim, self.active(), float(t_prev[k]), float(ts[k] - t_prev[k]),
+                                   x_prev[:, k], z_prev[:, k], pe, self.settings, self.watch, self.stats)
+            if found is not None:
+                t_lo, x_lo, z_lo, q_lo, t_hi = found
+                return (int(k), t_lo, x_lo, z_lo, q_prev[:, k] + q_lo, t_hi)
+        return None
+
+    def cross(self, segment: Segment, xs, zs, qs, k, t_lo, x_lo, z_lo, q_lo, t_hi) -> None:
+        """Keep the segment up to t_lo (in the interval before point k), then locate and
+        apply the first crossing in (t_lo, t_hi]."""
         seg = segment.times
-        if j > 0:
-            # the replay integrates up to the last point before the crossing (past it,
-            # CVODES's sensitivities stall on the discontinuity); CVODES interpolates inner
-            # points, so the first pass differs from that by ~1e-10. exact_plan
-            # integrates again to be bitwise equal.
-            cut = Segment(self.now, seg[:j - 1], TimeRef.fixed(seg[j - 1]), self.x, self.z)
+        at_point = k > 0 and abs(t_lo - seg[k - 1]) <= TIME_MATCH
+        if at_point or t_lo > self.now.t + TIME_MATCH:
+            inner = seg[:k - 1] if at_point else seg[:k]
+            cut = Segment(self.now, inner, TimeRef.fixed(t_lo), self.x, self.z)
             if self.exact:
-                xs, zs = self.advance(cut)
-            self.steps.append(cut)
+                # the replay integrates up to the last point before the crossing (past it,
+                # CVODES's sensitivities stall on the discontinuity); CVODES interpolates
+                # inner points, so the first pass differs from that by ~1e-10. exact_plan
+                # integrates again to be bitwise equal.
+                xs, zs, qs = self.advance(cut)
+                x_lo, z_lo, q_lo = xs[:, -1], zs[:, -1], qs[:, -1]
+            else:
+                n = len(inner)
+                xs = np.column_stack([xs[:, :n], x_lo])
+                zs = np.column_stack([zs[:, :n], z_lo])
+                qs = np.column_stack([qs[:, :n], q_lo])
+            self.keep(cut, xs, zs, qs)
             self.now = cut.end
-            self.traj.store_many(seg[:j], xs[:, :j], zs[:, :j], self.e)
-            xa, za = xs[:, j - 1], zs[:, j - 1]
-        else:
-            xa, za = self.x, self.z
-        active = active_crossings(self.model.crossings, self.e)
-        located = self.sim.locate_crossing(active, self.now.t, seg[j], xa, za, self.p, self.e,
-                                           self.settings, self.stats)
-        self.apply(located, xa, za)
+        located = self.sim.locate_crossing(self.active(), self.now.t, t_hi, x_lo, z_lo, self.p,
+                                           self.e, self.settings, self.stats)
+        self.apply(located, np.asarray(x_lo, dtype=float), np.asarray(z_lo, dtype=float))
 
     def apply(self, located: Located, xa, za) -> None:
         """Restart just past a located crossing (an event fires first; an invariant
@@ -189,8 +257,10 @@ class Run:
         if c.kind is CrossingKind.INVARIANT:
             raise SimulationError(f"{c.owner}: {c.message} at t = {located.time:.9g} s; the "
                                   "simulation stops there")
-        self.steps.append(CrossingStep(c, self.now, located.duration, xa.copy(), za.copy(),
-                                       self.e.copy()))
+        step = CrossingStep(c, self.now, located.duration, xa.copy(), za.copy(), self.e.copy())
+        self.steps.append(step)
+        s = len(self.steps) - 1
+        self.record_sides(step, s)
         self.now = TimeRef.crossing(len(self.steps) - 1, located.time)
         self.x, self.z = located.x, located.z
         if c.kind is CrossingKind.EVENT:
@@ -205,6 +275,28 @@ class Run:
         else:
             self.stats["switches"] += 1
         self.traj.store(located.time, self.x, self.z, self.e)
+        self.knots.add(located.time, self.x, self.z, self.e, self.q, ("after", s),
+                       False, True)
+
+    def record_sides(self, step: CrossingStep, s: int) -> None:
+        """The knot just before the crossing (the same bridge, stopped short of the root)
+        and the quadratures up to its far side (``self.q``)."""
+        pe = np.concatenate([self.p, self.e])
+        t_a, T = float(step.start.t), float(step.duration)
+        T_before = before_duration(step, T, lambda tb: self.sim.bridge(
+            step.x0, step.z0, pe, t_a, tb, self.settings), lambda t, x, z: self.sim.conditions(
+                t, x, z, self.p, self.e), t_a)
+        # the indicators' integrals at the knots are not read (only their increments over
+        # a segment's points): without variations or integrands, no quadrature is needed
+        watch = self.watch if (self.watch.located or self.watch.integrands) else None
+        q_start = self.q
+        out = self.sim.bridge(step.x0, step.z0, pe, t_a, T_before, self.settings, self.stats, watch)
+        self.before[s] = T_before
+        self.knots.add(t_a + T_before, out[0], out[1], self.e,
+                       q_start + (np.asarray(out[2]).ravel() if watch else 0.0), ("before", s), True, True)
+        if watch is not None:
+            qa = self.sim.bridge(step.x0, step.z0, pe, t_a, T, self.settings, self.stats, watch)[2]
+            self.q = q_start + np.asarray(qa).ravel()
 
     # -- transitions ----------------------------------------------------------------------
     def watched_transitions(self) -> set[int]:
@@ -247,21 +339,29 @@ class Run:
 
     # -- the result -----------------------------------------------------------------------
     def result(self, wall: float) -> Result:
-        """The output samples, events, statistics and plan (``wall``: the start time)."""
+        """The output samples and crossing instants, events, statistics and plan (``wall``:
+        the start time)."""
         m, traj, out = self.model, self.traj, self.is_out
         if not traj.filled[out].all():  # never hand back samples that were not computed
             missing = traj.grid[out][~traj.filled[out]]
             raise SimulationError(f"internal: output samples at t = {missing[:3]} s were not computed")
-        t_out = traj.grid[out]
-        values = self.sim.evaluate(t_out, traj.X[out], traj.Z[out], self.p, traj.E[out])
+        kn = self.knots
+        shown = kn.shown_arr
+        values = self.sim.evaluate(kn.t[shown], kn.X[shown], kn.Z[shown], self.p, kn.E[shown])
         stats = self.stats
         stats["wall_time"] = _time.perf_counter() - wall
         stats["integrator"] = self.sim.plugin
         stats["rtol"], stats["atol"] = self.settings.rtol, self.settings.atol
-        result = Result(t_out, values, fired_events(m, self.e), m.all_parameters(self.p), stats,
+        result = Result(kn.t[shown], values, fired_events(m, self.e), m.all_parameters(self.p), stats,
                         model_name=m.name)
         result.plan = Plan(self.steps, traj.grid, out, self.p, self.settings, traj.X, traj.Z,
                            traj.E, exact=self.exact)
+        result.plan.columns = [r for r, sh in zip(kn.refs, shown) if sh]
+        result.plan.before = dict(self.before)
+        result.plan.integrands, result.plan.watch = self.watch.integrands, self.watch
+        result.knots, result.watch, result.simulator = kn, self.watch, self.sim
+        # which columns are output samples (the others: the two sides of a crossing)
+        result.is_sample = np.array([r[0] in ("seg", "start") for r in result.plan.columns])
         result.event_values = {k: {n: float(v[0]) for n, v in vals.items()}
                                for k, vals in self.event_values.items()}
         return result

@@ -33,15 +33,17 @@ __all__ = ["merge_settings", "GRID_KEYS", "check_settings", "MAX_OUTPUT_POINTS",
 
 #: most output samples one run stores (n_out, t_end / dt, or len(t_eval))
 MAX_OUTPUT_POINTS = 500_000
-#: most points on which state events are looked for (t_end / event_dt, plus the outputs);
-#: 300,000 of them take about 1.1 GB on the hydraulic paper model (t_end 300 s, dt 1 s)
+#: most points on which state events are also checked when event_dt is given
+#: (t_end / event_dt, plus the outputs); 300,000 of them take about 1.1 GB on the
+#: hydraulic paper model (t_end 300 s, dt 1 s)
 MAX_DETECTION_POINTS = 300_000
 #: loosest relative tolerance accepted: above it the contact peaks are wrong (rtol 0.5:
 #: a pull peak of 63.5 N instead of 57.0 N on the hydraulic model, output every 0.1 ms)
 MAX_RTOL = 1e-3
 #: largest max_num_steps (integrator steps between two output points)
 MAX_NUM_STEPS = 10**9
-#: the detection spacing [s] when event_dt is not given: the output spacing, at most this
+#: the detection spacing [s] the simulator once used when event_dt was not given (kept
+#: for reference: crossings are now found between any two points, simulate/watch.py)
 DEFAULT_EVENT_DT = 1e-3
 
 #: the settings that define the output grid
@@ -141,9 +143,9 @@ def check_settings(t_end=None, t_eval=None, rtol=1e-8, atol=1e-10, *, has_condit
         _whole("max_num_steps", max_num_steps, 1, MAX_NUM_STEPS, "MAX_NUM_STEPS")
     if event_dt is not None:
         event_dt = _positive("event_dt", event_dt)
-    if not has_conditions:
-        return
-    step = min(spacing, DEFAULT_EVENT_DT) if event_dt is None else event_dt
+    if not has_conditions or event_dt is None:
+        return  # crossings are found between any two points without extra ones
+    step = event_dt
     if spacing > step:
         n_det = (end - start) / step + n
         if n_det > MAX_DETECTION_POINTS:

@@ -2,8 +2,10 @@
 
 CVODES integrates ODE models, IDAS semi-explicit DAE models. Integration is split at
 every time event (times known in advance, such as the drive's phase changes), so no step
-straddles a kink. State events (sensor triggers) are detected on the output grid (refined
-to ``event_dt``) and located on a time-scaled copy of the integrator
+straddles a kink. State events (sensor triggers), invariants and switches are detected
+between any two output points, however briefly a condition changes sign, by indicator
+quadratures (:mod:`cedecouple.simulate.watch`), and located on a time-scaled copy of the
+integrator
 (:mod:`cedecouple.simulate.crossings`); integration then restarts from the exact event
 state with the event's time known to the equations. Invariants (a gas volume that must
 stay positive) are located the same way and end the simulation with a
@@ -30,6 +32,7 @@ from .crossings import Located, locate_crossing
 from .plan import IntegratorSettings, Plan, Segment
 from .result import Result
 from .run import Run, count_integration, detection_grid, output_grid, run_static
+from .watch import Watch, quadrature_expression
 
 __all__ = ["Simulator", "SIMULATE_OPTIONS", "Plan"]
 
@@ -37,8 +40,9 @@ __all__ = ["Simulator", "SIMULATE_OPTIONS", "Plan"]
 SIMULATE_OPTIONS = {
     "n_out": "number of output points when t_eval is not given (default 501)",
     "dt": "output step [s] when t_eval is not given (instead of n_out)",
-    "event_dt": "largest spacing [s] of the points on which state events are detected "
-                "(default: the output spacing, at most 1 ms)",
+    "event_dt": "largest spacing [s] of extra points on which state events are also "
+                "checked (default: none; crossings are found between any two points by the "
+                "integrator's own steps, see cedecouple.simulate.watch)",
     "max_step": "largest integrator step [s] (default: unlimited)",
     "max_num_steps": "largest number of integrator steps between two output points (default 100000)",
     "exact_plan": "integrate again up to each located crossing, so that the run and its "
@@ -81,6 +85,26 @@ class Simulator:
                                            [T * ode, alg, empty, empty], ca.dyn_in(), ca.dyn_out())
         self._local = threading.local()
         self._shared: dict = {}  # functions built on first use, evaluated by every thread
+        self._t_of_tau = (tau, t0, T, t_of_tau)
+
+    def dae_functions(self, watch: Watch | None):
+        """(dae, bridge_dae) with the quadratures of ``watch`` (None: the plain ones)."""
+        if watch is None or watch.empty:
+            return self.dae_function, self.bridge_function
+
+        def build():
+            m = self.model
+            tau, t0, T, t_of_tau = self._t_of_tau
+            q = quadrature_expression(m, watch)
+            ode, alg = self.dae_function(m.t, m.X, m.Z, ca.vertcat(m.P, m.E), ca.SX(0, 1))[:2]
+            u, empty = ca.SX(0, 1), ca.SX(0, 1)
+            dae = ca.Function("dae_q", [m.t, m.X, m.Z, ca.vertcat(m.P, m.E), u], [ode, alg, q, empty],
+                              ca.dyn_in(), ca.dyn_out())
+            sub = lambda ex: ca.substitute(ex, m.t, t_of_tau)
+            bridge = ca.Function("bridge_dae_q", [tau, m.X, m.Z, ca.vertcat(m.P, m.E, t0, T), u],
+                                 [T * sub(ode), sub(alg), T * sub(q), empty], ca.dyn_in(), ca.dyn_out())
+            return dae, bridge
+        return self.shared_function(("dae", watch), build)
 
     # -- what is kept between runs ------------------------------------------------------
     def thread_cache(self, name: str) -> dict:
@@ -101,49 +125,74 @@ class Simulator:
         return f
 
     # -- integrators ----------------------------------------------------------------------
-    def create_integrator(self, t0: float, grid, settings: IntegratorSettings) -> ca.Function:
-        """The integrator from the fixed time t0 [s] to the fixed times ``grid`` [s]
-        (built once per thread and (t0, grid, settings))."""
+    def create_integrator(self, t0: float, grid, settings: IntegratorSettings,
+                          watch: Watch | None = None) -> ca.Function:
+        """The integrator from the fixed time t0 [s] to the fixed times ``grid`` [s], with
+        the quadratures of ``watch`` (built once per thread and (t0, grid, settings, watch))."""
         cache = self.thread_cache("grid_integrators")
-        key = (float(t0), tuple(np.round(grid, 15)), settings)
+        key = (float(t0), tuple(np.round(grid, 15)), settings, watch)
         f = cache.get(key)
         if f is None:
             if len(cache) > 256:
                 cache.clear()
             with _BUILD_LOCK:
-                f = ca.integrator("segment", self.plugin, self.dae_function, float(t0),
-                                  list(map(float, grid)), settings.options())
+                f = ca.integrator("segment", self.plugin, self.dae_functions(watch)[0], float(t0),
+                                  list(map(float, grid)), settings.options(watch))
             cache[key] = f
         return f
 
-    def create_bridge(self, settings: IntegratorSettings) -> ca.Function:
+    def create_bridge(self, settings: IntegratorSettings, watch: Watch | None = None,
+                      n_points: int = 1) -> ca.Function:
         """The integrator from t0 over a duration T (both inputs), in scaled time
-        tau in [0, 1] (built once per thread and settings)."""
+        tau in [0, 1], to the ``n_points`` points tau = k / n_points (built once per
+        thread, settings, watch and n_points)."""
         cache = self.thread_cache("bridges")
-        f = cache.get(settings)
+        key = (settings, watch, n_points)
+        f = cache.get(key)
         if f is None:
+            grid = [k / n_points for k in range(1, n_points + 1)]
             with _BUILD_LOCK:
-                f = ca.integrator("bridge", self.plugin, self.bridge_function, 0.0, [1.0],
-                                  settings.options())
-            cache[settings] = f
+                f = ca.integrator("bridge", self.plugin, self.dae_functions(watch)[1], 0.0, grid,
+                                  settings.options(watch))
+            cache[key] = f
         return f
 
-    def bridge(self, x, z, pe, t0, T, settings: IntegratorSettings, stats=None):
-        """States after a duration T [s] from (t0, x, z); numbers or CasADi MX."""
-        B = self.create_bridge(settings)
+    def bridge(self, x, z, pe, t0, T, settings: IntegratorSettings, stats=None,
+               watch: Watch | None = None, n_points: int = 1):
+        """States after a duration T [s] from (t0, x, z); numbers or CasADi MX. With a
+        ``watch``: (states, algebraic states, quadratures from t0); ``n_points`` > 1:
+        at the n_points times t0 + k T / n_points, one column each."""
+        free, controlled = watch.split() if watch is not None else (None, None)
         if isinstance(pe, np.ndarray) and isinstance(t0, float) and isinstance(T, float):
             pp = np.concatenate([pe, [t0, T]])
         else:
             pp = ca.vertcat(pe, t0, T)
-        r = B(x0=x, z0=z, p=pp)
+        return self._integrate(lambda w: self.create_bridge(settings, w, n_points), x, z, pp,
+                               watch, free, controlled, stats)
+
+    def _integrate(self, make, x, z, p, watch, free, controlled, stats):
+        """Call the integrator ``make(free)`` (states and free quadratures) and, for the
+        integrands, ``make(controlled)`` from the same start (see :meth:`Watch.split`)."""
+        F = make(free)
+        r = F(x0=x, z0=z, p=p)
         if stats is not None:
-            count_integration(B, stats)
-        return r["xf"], r["zf"]
+            count_integration(F, stats)
+        if watch is None:
+            return r["xf"], r["zf"]
+        q = r["qf"]
+        if controlled is not None:
+            F2 = make(controlled)
+            q2 = F2(x0=x, z0=z, p=p)["qf"]
+            if stats is not None:
+                count_integration(F2, stats)
+            q = ca.vertcat(q, q2) if free is not None else q2
+        return r["xf"], r["zf"], q
 
     def advance(self, x, z, pe, segment: Segment, settings: IntegratorSettings, stats=None,
-                t_start=None, t_end=None):
+                t_start=None, t_end=None, watch: Watch | None = None):
         """Integrate over ``segment`` from (x, z) with ``pe`` = [p; e]; the states and
-        algebraic states at ``segment.times``, one column each.
+        algebraic states at ``segment.times``, one column each (with a ``watch``, also
+        its quadratures from the segment's start).
 
         A start or end that is not fixed (a time event that depends on the parameters,
         a crossing) is bridged by the time-scaled integrator; fixed points go through
@@ -152,34 +201,57 @@ class Simulator:
         t_a = segment.start.t if t_start is None else t_start
         t_b = segment.end.t if t_end is None else t_end
         b_fixed = segment.end.is_fixed
-        xb, zb = [], []
+        cols: list = []  # (x, z, q) blocks; q from the segment's start
+        q0 = 0.0
         pts = [float(v) for v in segment.inner] + ([float(t_b)] if b_fixed else [])
         cur = t_a
+
+        def push(r, key_x, key_z, key_q):
+            nonlocal q0
+            q = None
+            if watch is not None:
+                q = r[key_q]
+                if isinstance(q, ca.MX):
+                    q = q + ca.repmat(q0, 1, q.shape[1]) if isinstance(q0, ca.MX) else q
+                else:
+                    q = np.asarray(q) + np.reshape(q0, (-1, 1))
+            cols.append((r[key_x], r[key_z], q))
+            if watch is not None:
+                q0 = q[:, -1]
+            return r[key_x][:, -1], r[key_z][:, -1]
+
+        def bridged(x, z, T):
+            out = self.bridge(x, z, pe, cur, T, settings, stats, watch)
+            return push(dict(zip("xzq", out)) if watch is not None else dict(zip("xz", out)),
+                        "x", "z", "q")
         if pts and not segment.start.is_fixed:
-            x, z = self.bridge(x, z, pe, cur, pts[0] - cur, settings, stats)
-            xb.append(x)
-            zb.append(z)
+            x, z = bridged(x, z, pts[0] - cur)
             cur, pts = pts[0], pts[1:]
         if pts:
-            F = self.create_integrator(cur, pts, settings)
-            r = F(x0=x, z0=z, p=pe)
-            if stats is not None:
-                count_integration(F, stats)
-            xb.append(r["xf"])
-            zb.append(r["zf"])
-            x, z = r["xf"][:, -1], r["zf"][:, -1]
+            free, controlled = watch.split() if watch is not None else (None, None)
+            out = self._integrate(lambda w: self.create_integrator(cur, pts, settings, w), x, z, pe,
+                                  watch, free, controlled, stats)
+            x, z = push(dict(zip(("xf", "zf", "qf"), out)), "xf", "zf", "qf")
             cur = pts[-1]
         if not b_fixed:
-            x, z = self.bridge(x, z, pe, cur, t_b - cur, settings, stats)
-            xb.append(x)
-            zb.append(z)
-        if isinstance(x, ca.MX):
-            return ca.horzcat(*xb), ca.horzcat(*zb)
+            bridged(x, z, t_b - cur)
+        return self._joined(cols, watch)
+
+    def _joined(self, cols, watch):
+        """The blocks of :meth:`advance` side by side (numbers or MX)."""
+        if isinstance(cols[0][0], ca.MX):
+            xs, zs = ca.horzcat(*[c[0] for c in cols]), ca.horzcat(*[c[1] for c in cols])
+            return (xs, zs) if watch is None else (xs, zs, ca.horzcat(*[c[2] for c in cols]))
         nx, nz = self.model.n_states, len(self.model.alg_names)
-        xs = np.hstack([np.asarray(b).reshape(nx, -1) for b in xb])
-        zs = (np.hstack([np.asarray(b).reshape(nz, -1) for b in zb]) if nz
+        xs = np.hstack([np.asarray(c[0]).reshape(nx, -1) for c in cols])
+        zs = (np.hstack([np.asarray(c[1]).reshape(nz, -1) for c in cols]) if nz
               else np.zeros((0, xs.shape[1])))
-        return xs, zs
+        if watch is None:
+            return xs, zs
+        nq = watch.size(len(self.model.crossings))
+        qs = (np.hstack([np.asarray(c[2]).reshape(nq, -1) for c in cols]) if nq
+              else np.zeros((0, xs.shape[1])))
+        return xs, zs, qs
 
     # -- crossings ------------------------------------------------------------------------
     def conditions(self, t, x, z, p, e) -> np.ndarray:
@@ -297,9 +369,11 @@ class Simulator:
 
     # -- one run --------------------------------------------------------------------------
     def run(self, params, t_end, t_eval, rtol, atol, n_out=501, event_dt=None, max_step=None,
-            max_num_steps=100000, exact_plan=False, dt=None) -> Result:
+            max_num_steps=100000, exact_plan=False, dt=None, watch: Watch | None = None) -> Result:
         """One simulation (arguments as :meth:`cedecouple.Model.simulate`); the result
-        carries its :class:`~cedecouple.simulate.plan.Plan` in ``result.plan``."""
+        carries its :class:`~cedecouple.simulate.plan.Plan` in ``result.plan``. ``watch``:
+        the variables whose extrema are located and whose integrals are metrics (the
+        condition indicators are added whenever the model has conditions)."""
         m = self.model
         wall = _time.perf_counter()
         grid = output_grid(t_eval, t_end, n_out, dt)
@@ -311,9 +385,22 @@ class Simulator:
         det = detection_grid(grid, event_dt, bool(m.crossings))
         if m.n_states == 0:
             return run_static(self, grid, p, rtol, atol, wall)
-        run = Run(self, p, det, np.isin(det, grid), settings, exact=bool(exact_plan))
+        w = watch or Watch()
+        w = Watch(bool(m.crossings), w.located, w.integrands)
+        run = Run(self, p, det, np.isin(det, grid), settings, exact=bool(exact_plan), watch=w)
         run.integrate()
         return run.result(wall)
+
+    def rerun(self, result, watch: Watch) -> Result:
+        """The run of ``result`` again (same parameters, points and settings), with the
+        quadratures of ``watch`` as well: the same steps and knots, for a metric that
+        needs what the first run did not integrate along."""
+        plan, old = result.plan, result.watch
+        w = Watch(old.indicators, tuple(dict.fromkeys(old.located + watch.located)),
+                  tuple(dict.fromkeys(old.integrands + watch.integrands)))
+        run = Run(self, plan.p, plan.det, plan.is_out, plan.settings, exact=plan.exact, watch=w)
+        run.integrate()
+        return run.result(_time.perf_counter())
 
     def integration_failure(self, t0, seg, x, z, p, e, settings, err) -> SimulationError:
         """The error for an integration that failed on the points ``seg`` after t0: steps

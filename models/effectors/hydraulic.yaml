@@ -48,3 +48,4 @@ outputs:
   gas_pressure: {expr: gas.port.p, unit: Pa, doc: pressure p_1 in the gas chamber}
   oil_pressure: {expr: cylinder.port.p, unit: Pa, doc: pressure p_1 + dp in the main cylinder}
   gripper_velocity: {expr: gripper.v, unit: m/s}
+  orifice_power: {expr: orifice.dp * orifice.q, unit: W, doc: power dissipated in the orifice (dp q >= 0)}

@@ -1,0 +1,166 @@
+"""The metric kinds that read the run's continuous trajectory, not only its samples.
+
+``max`` and ``min`` are the located extrema of the trajectory
+(:func:`cedecouple.simulate.extrema.located_extremum`), ``integral`` the time integral
+from the run's quadratures (:mod:`cedecouple.simulate.watch`). They are registered in the
+table of :mod:`cedecouple.analysis.metric_kinds` like every kind; each says in
+:meth:`~cedecouple.analysis.metric_kinds.MetricKind.run_needs` what the run integrates
+along for it, and reads the replay through the accessors ``_value_at`` and
+``_integral_to`` (``Graph.value_at``, ``Graph.integral_to``). The duration from the knot
+where the point is reached is a constant of the graph (``constants``), the knot itself
+part of its structure.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from .metric_kinds import (MetricKind, OneSampleKind, RunNeeds, _integral_to, _value_at,
+                           register)
+
+__all__ = ["metric_window", "ExtremumKind", "Max", "Min", "Integral"]
+
+
+def metric_window(metric, result) -> tuple[float, float] | None:
+    """The time span [s] a metric reduces over: the run, cut to ``window`` and to after
+    the ``after`` event; None where it is empty (or the event did not fire)."""
+    t = np.asarray(result.t, dtype=float)
+    t0, t1 = float(t[0]), float(t[-1])
+    if metric.window is not None:
+        t0, t1 = max(t0, metric.window[0]), min(t1, metric.window[1])
+    if metric.after is not None:
+        te = result.events.get(metric.after)
+        if te is None:
+            return None
+        t0 = max(t0, float(te))
+    return (t0, t1) if t0 <= t1 else None
+
+
+def _located(metric, result, sense: float):
+    """The located extremum (:func:`~cedecouple.simulate.extrema.located_extremum`) of
+    the metric's variable over its window, kept on the result; None without a window."""
+    from ..simulate.extrema import located_extremum
+    window = metric_window(metric, result)
+    if window is None:
+        return None
+    cache = result.__dict__.setdefault("located", {})
+    key = (metric.of, sense, window)
+    if key not in cache:
+        cache[key] = located_extremum(result, metric.of, sense, window)
+    return cache[key]
+
+
+class ExtremumKind(OneSampleKind):
+    """The extremum of the continuous trajectory over the window: the largest
+    (``sense`` +1) or smallest (-1) of the values at the run's knots (output samples,
+    both sides of every event and switch, segment ends), at the window's edges and at
+    the located interior extrema (:mod:`cedecouple.simulate.extrema`). Differentiated
+    at that point (envelope theorem: the parameter derivative of the variable there), so
+    not differentiable where the active extremum jumps from one peak to another.
+    A result without knots (read from a file) falls back to the samples."""
+
+    sense = 1.0
+
+    def run_needs(self, metric):
+        return RunNeeds(located=(metric.of,))
+
+    @staticmethod
+    def _has_knots(result) -> bool:
+        return getattr(result, "knots", None) is not None
+
+    def pick(self, samples):
+        return int(np.argmax(self.sense * samples))
+
+    def value(self, metric, result):
+        if not self._has_knots(result):
+            return super().value(metric, result)
+        found = _located(metric, result, self.sense)
+        return math.nan if found is None else found.value
+
+    def expression(self, metric, result, graph, shifts=None):
+        if not self._has_knots(result):
+            return super().expression(metric, result, graph, shifts)
+        found = _located(metric, result, self.sense)
+        if found is None:
+            return ca.MX(np.nan)
+        tau = found.tau
+        if shifts is not None and tau != 0:
+            tau = ca.MX.sym(f"tau{len(shifts)}")
+            shifts.append(tau)
+        return _value_at(graph, result.knots.refs[found.knot], tau, metric.of)
+
+    def constants(self, metric, result):
+        if not self._has_knots(result):
+            return []
+        found = _located(metric, result, self.sense)
+        return [] if found is None or found.tau == 0 else [found.tau]
+
+    def structure(self, metric, result):
+        if not self._has_knots(result):
+            return super().structure(metric, result)
+        found = _located(metric, result, self.sense)
+        where = None if found is None else (result.knots.refs[found.knot], found.tau == 0)
+        return MetricKind.structure(self, metric, result) + (metric.window, metric.after, where)
+
+
+@register
+class Max(ExtremumKind):
+    name, doc = "max", "largest value of the continuous trajectory (located)"
+
+
+@register
+class Min(ExtremumKind):
+    name, doc = "min", "smallest value of the continuous trajectory (located)"
+    sense = -1.0
+
+
+@register
+class Integral(MetricKind):
+    """The time integral over the window, from the run's quadratures (integrated along
+    with the states, on their steps; :mod:`cedecouple.simulate.watch`). Its gradient is
+    the replay's quadrature sensitivity; NaN for an empty window."""
+
+    name, doc = "integral", "time integral over the run or the window"
+    accepts = ("window", "after")
+
+    def run_needs(self, metric):
+        return RunNeeds(quadratures=(metric.of,))
+
+    def unit(self, metric, units):
+        u = units.get(metric.of or "", "")
+        return f"{u}.s" if u and u != "1" else "s"
+
+    def _ends(self, metric, result):
+        from ..simulate.extrema import point_integral
+        window = metric_window(metric, result)
+        if window is None:
+            return None
+        return [point_integral(result, metric.of, t) for t in window]
+
+    def value(self, metric, result):
+        ends = self._ends(metric, result)
+        return math.nan if ends is None else ends[1][0] - ends[0][0]
+
+    def expression(self, metric, result, graph, shifts=None):
+        ends = self._ends(metric, result)
+        if ends is None:
+            return ca.MX(np.nan)
+        parts = []
+        for _, knot, tau in ends:
+            if shifts is not None and tau != 0:
+                tau = ca.MX.sym(f"tau{len(shifts)}")
+                shifts.append(tau)
+            parts.append(_integral_to(graph, result.knots.refs[knot], tau, metric.of))
+        return parts[1] - parts[0]
+
+    def constants(self, metric, result):
+        ends = self._ends(metric, result)
+        return [] if ends is None else [tau for _, _, tau in ends if tau != 0]
+
+    def structure(self, metric, result):
+        ends = self._ends(metric, result)
+        where = None if ends is None else tuple((result.knots.refs[k], tau == 0) for _, k, tau in ends)
+        return super().structure(metric, result) + (metric.window, metric.after, where)

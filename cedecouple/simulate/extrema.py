@@ -1,0 +1,209 @@
+"""The extremum of a variable over the continuous trajectory of a run, located.
+
+The candidates are the run's knots (output samples, both sides of every event and
+switch, the ends of segments) inside the window, the window's edges, and the interior
+points where dy/dt changes sign. An interior extremum is looked for only where it can
+beat the best candidate so far: over a smooth interval from knot a to knot b, y stays
+below (y_a + y_b + V) / 2, with V the total variation of y over the interval (the
+integral of |dy/dt|, a quadrature of the run, :mod:`cedecouple.simulate.watch`). Such
+an interval is probed on :data:`PROBE_POINTS` points of one bridge integration (nested
+where needed), and the sign change of dy/dt is located by Brent's method on the bridge
+from knot a, to 1e-13 s.
+
+Each located point is given as (knot, tau): a duration tau [s] from a knot, so the
+differentiable replay reaches the same point (``Graph.value_at``); its parameter
+derivative there is the envelope theorem's (dy/dt = 0 at an interior extremum).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import brentq
+
+from .watch import rate_expression, variable_expression
+
+__all__ = ["Extremum", "located_extremum", "point_integral", "watched", "PROBE_POINTS"]
+
+PROBE_POINTS = 16
+PROBE_DEPTH = 5
+
+
+@dataclass(frozen=True)
+class Extremum:
+    """The extremum's value, its time [s], and where the replay finds it: ``tau`` [s]
+    from knot ``knot`` (0: the knot itself)."""
+
+    value: float
+    time: float
+    knot: int
+    tau: float
+
+
+def _value_and_rate(sim, name: str) -> ca.Function:
+    """(t, x, z, p, e) -> [y; dy/dt], shared by every thread."""
+    def build():
+        m = sim.model
+        y = variable_expression(m, name)
+        label = "rate_" + "".join(ch if ch.isalnum() else "_" for ch in name)
+        return ca.Function(label, [m.t, m.X, m.Z, m.P, m.E], [ca.vertcat(y, rate_expression(m, y))])
+    return sim.shared_function(("value_and_rate", name), build)
+
+
+def _bound(va, vb, ra, rb, tv) -> np.ndarray:
+    """Upper bounds of s y over intervals from its values va, vb, rates ra, rb at the ends
+    and its variation tv: (va + vb + tv) / 2, widened by a quarter of tv because the
+    quadrature at output points is interpolated (measured within ~10 % of the variation
+    next to a kink of |dy/dt|); where s dy/dt falls through zero, max(va, vb) + tv."""
+    bound = 0.5 * (va + vb + tv) + 0.25 * tv
+    fall = (ra > 0) & (rb < 0)
+    bound[fall] = np.maximum(bound[fall], np.maximum(va, vb)[fall] + tv[fall])
+    return bound
+
+
+class _Search:
+    """One extremum search (``sense`` +1: max, -1: min) over the window [t0, t1]."""
+
+    def __init__(self, result, name: str, sense: float, t0: float, t1: float):
+        self.sim, self.kn, self.name, self.s = result.simulator, result.knots, name, float(sense)
+        self.p, self.settings, self.t0, self.t1 = result.plan.p, result.plan.settings, t0, t1
+        self.f = _value_and_rate(self.sim, name)
+        watch = result.watch
+        self.row = (watch.variation_row(name, len(self.sim.model.crossings))
+                    if name in watch.located else None)
+        self.watch = watch
+        kn = self.kn
+        n = len(kn)
+        P = np.repeat(self.p[:, None], n, 1)
+        YR = self.sim.call_numeric(self.sim.mapped(self.f, n), kn.t[None, :], kn.X.T, kn.Z.T, P, kn.E.T)
+        self.V, self.R = self.s * YR[0], self.s * YR[1]
+        self.best = Extremum(-np.inf, np.nan, 0, 0.0)
+
+    def offer(self, v: float, knot: int, tau: float) -> None:
+        t = float(self.kn.t[knot] + tau)
+        if self.t0 - 1e-13 <= t <= self.t1 + 1e-13 and v > self.best.value:
+            self.best = Extremum(v, t, knot, tau)
+
+    def tol(self) -> float:
+        return 1e-9 * max(abs(self.best.value), 1e-12)
+
+    def at(self, knot: int, tau: float):
+        """(s y, s dy/dt) at tau [s] from a knot (a bridge when tau > 0)."""
+        kn = self.kn
+        x, z = kn.X[knot], kn.Z[knot]
+        pe = np.concatenate([self.p, kn.E[knot]])
+        if tau > 0:
+            xb, zb = self.sim.bridge(x, z, pe, float(kn.t[knot]), float(tau), self.settings)
+            x, z = np.asarray(xb).ravel(), np.asarray(zb).ravel()
+        yr = np.asarray(self.f(kn.t[knot] + tau, x, z, self.p, kn.E[knot])).ravel()
+        return self.s * yr[0], self.s * yr[1]
+
+    def run(self) -> Extremum:
+        kn, t0, t1 = self.kn, self.t0, self.t1
+        inside = (kn.t >= t0 - 1e-13) & (kn.t <= t1 + 1e-13)
+        for i in np.flatnonzero(inside):
+            self.offer(self.V[i], int(i), 0.0)
+        for edge in (t0, t1):  # window edges between knots
+            k = kn.index_after(edge)
+            if edge - kn.t[k] > 1e-13:
+                self.offer(self.at(k, edge - kn.t[k])[0], k, edge - kn.t[k])
+        if self.row is None:
+            return self.best
+        i = np.arange(1, len(kn))
+        ok = kn.joins_arr[1:] & (kn.t[1:] > t0) & (kn.t[:-1] < t1)
+        i = i[ok]
+        tv = kn.Q[i, self.row] - kn.Q[i - 1, self.row]
+        bound = _bound(self.V[i - 1], self.V[i], self.R[i - 1], self.R[i], tv)
+        for k in np.argsort(-bound):
+            if bound[k] <= self.best.value + self.tol():
+                break
+            a = int(i[k] - 1)
+            self.probe(a, 0.0, float(kn.t[a + 1] - kn.t[a]), None, 0)
+        return self.best
+
+    def probe(self, a: int, s0: float, s1: float, start, depth: int) -> None:
+        """Look inside (s0, s1] [s from knot a]; ``start``: (x, z, s y, s dy/dt) at s0
+        (None: the knot)."""
+        kn, n = self.kn, PROBE_POINTS
+        ta = float(kn.t[a])
+        x0, z0 = (kn.X[a], kn.Z[a]) if start is None else start[:2]
+        v0, r0 = self.at(a, 0.0) if start is None else start[2:]
+        pe = np.concatenate([self.p, kn.E[a]])
+        xs, zs, qs = (np.asarray(v, dtype=float) for v in self.sim.bridge(
+            x0, z0, pe, ta + s0, s1 - s0, self.settings, None, self.watch, n_points=n))
+        xs, zs, qs = xs.reshape(len(x0), n), zs.reshape(len(z0), n), qs.reshape(-1, n)
+        taus = s0 + (s1 - s0) * np.arange(1, n + 1) / n
+        P, E = np.repeat(self.p[:, None], n, 1), np.repeat(kn.E[a][:, None], n, 1)
+        YR = self.sim.call_numeric(self.sim.mapped(self.f, n), (ta + taus)[None, :], xs, zs, P, E)
+        V, R = self.s * YR[0], self.s * YR[1]
+        for m in range(n):
+            self.offer(V[m], a, float(taus[m]))
+        Vp, Rp = np.concatenate([[v0], V[:-1]]), np.concatenate([[r0], R[:-1]])
+        tv = qs[self.row] - np.concatenate([[0.0], qs[self.row, :-1]])
+        bound = _bound(Vp, V, Rp, R, tv)
+        lo = np.concatenate([[s0], taus[:-1]])
+        for m in np.argsort(-bound):
+            if bound[m] <= self.best.value + self.tol():
+                break
+            if ta + taus[m] < self.t0 or ta + lo[m] > self.t1:
+                continue
+            if Rp[m] > 0 > R[m]:
+                self.root(a, float(lo[m]), float(taus[m]))
+            elif depth < PROBE_DEPTH and tv[m] > abs(V[m] - Vp[m]) * (1 + 1e-9):
+                st = None if m == 0 and start is None else (
+                    (x0, z0, v0, r0) if m == 0 else (xs[:, m - 1], zs[:, m - 1], Vp[m], Rp[m]))
+                self.probe(a, float(lo[m]), float(taus[m]), st, depth + 1)
+
+
+    def root(self, a: int, lo: float, hi: float) -> None:
+        """The interior extremum where s dy/dt falls through zero in (lo, hi] [s from knot
+        a], each evaluation a bridge from the knot (as the replay computes it)."""
+        rate = lambda T: self.at(a, T)[1]
+        if not rate(lo) > 0 > rate(hi):  # the probe's own integration saw it differently
+            return
+        tau = brentq(rate, lo, hi, xtol=1e-13, rtol=1e-15)
+        self.offer(self.at(a, tau)[0], a, float(tau))
+
+
+def watched(result, located=(), integrands=()):
+    """``result`` if its run integrated what is asked along, else the same run again
+    with it (:meth:`Simulator.rerun`, same steps and knots; kept on the result)."""
+    w = result.watch
+    if set(located) <= set(w.located) and set(integrands) <= set(w.integrands):
+        return result
+    from .watch import Watch
+    again = result.simulator.rerun(result, Watch(False, tuple(located), tuple(integrands)))
+    result.watch, result.knots = again.watch, again.knots
+    return result
+
+
+def located_extremum(result, name: str, sense: float = 1.0, window=None) -> Extremum:
+    """The largest (``sense`` +1) or smallest (-1) value of ``name`` over the run's
+    continuous trajectory within ``window`` = (t0, t1) [s] (default: the whole run);
+    the value is returned with its sign (``sense * value`` is the maximised one)."""
+    result = watched(result, located=(name,))
+    kn = result.knots
+    t0, t1 = (float(kn.t[0]), float(kn.t[-1])) if window is None else map(float, window)
+    best = _Search(result, name, sense, t0, t1).run()
+    return Extremum(float(sense * best.value), best.time, best.knot, best.tau)
+
+
+def point_integral(result, name: str, time: float) -> tuple[float, int, float]:
+    """(integral of ``name`` from the start to ``time`` [s], knot, tau): from the knot at
+    or before the time (at a crossing: the one past it) and a bridge over tau [s]."""
+    result = watched(result, integrands=(name,))
+    kn, watch = result.knots, result.watch
+    row = watch.integral_row(name, len(result.simulator.model.crossings))
+    k = kn.index_after(time)
+    tau = max(0.0, float(time) - float(kn.t[k]))
+    q = float(kn.Q[k, row])
+    if tau > 1e-13:
+        pe = np.concatenate([result.plan.p, kn.E[k]])
+        qb = result.simulator.bridge(kn.X[k], kn.Z[k], pe, float(kn.t[k]), tau, result.plan.settings,
+                                     None, watch)[2]
+        q += float(np.asarray(qb).ravel()[row])
+    else:
+        tau = 0.0
+    return q, k, tau
