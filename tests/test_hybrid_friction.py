@@ -59,7 +59,14 @@ def friction_example():
 @lru_cache(maxsize=None)
 def friction_run():
     t_ref, ref = read_reference("Friction")
-    return t_ref, ref, friction_example().simulate(t_eval=t_ref, rtol=1e-8, atol=1e-10)
+    return t_ref, ref, samples_only(friction_example().simulate(t_eval=t_ref, rtol=1e-8, atol=1e-10))
+
+
+def samples_only(r):
+    """The Result at its output samples (without the two sides of each crossing)."""
+    from cedecouple.simulate.result import Result
+    on = r.is_sample
+    return Result(r.t[on], {k: v[on] for k, v in r.values.items()}, r.events)
 
 
 def reference_event_times(t_ref, ref):
@@ -262,7 +269,8 @@ def test_yaml_example_brakes_to_the_closed_form_and_the_slider_rests_stuck():
     assert np.all(r["body.v"][r.t > 0.4 + 1e-6] == 0.0)
     assert r["slider.mode"][-1] == 0 and r["slider.v"][-1] == 0.0
     assert abs(r["spring.f"][-1]) <= 1.001 * 8.0
-    assert r.metrics["slider_lowest"] >= -0.4 - 1e-12
+    # the located minimum of the trajectory: at the stop, to its crossing's location (1e-9 s)
+    assert r.metrics["slider_lowest"] >= -0.4 - 1e-8
 
 
 @pytest.mark.parametrize("a_guide", [0.5, 2.0])

@@ -129,7 +129,7 @@ def test_a_new_kind_fits_in_one_place(model, run, graph):
         metric = parse_metric("m", spec)
         numeric = evaluate_metric(metric, run)
         idx = sample_indices(metric, run)
-        assert numeric == pytest.approx(np.mean(run["mass.s"][idx]), rel=1e-14)
+        assert numeric == pytest.approx(np.mean(run["mass.s"][run.is_sample][idx]), rel=1e-14)
         f = graph.function("m", metric_expression(graph, run, metric))
         assert float(f(model.parameter_vector())) == pytest.approx(numeric, rel=1e-12)
         S = model.sensitivities(metrics={"m": spec}, wrt=["spring.c"], **RUN)

@@ -34,11 +34,13 @@ def sens(model):
 
 
 def test_values_equal_the_simulation(model, sens):
-    # the tangent method differentiates an ordinary run: its values are that run's
-    r = model.simulate(t_end=0.5, n_out=1001, **TOL)
+    # located extrema are differentiated on the replay of an exact_plan run: its values
+    # are that run's
+    r = model.simulate(t_end=0.5, n_out=1001, exact_plan=True, metrics=SPECS, **TOL)
     assert r.stats["switches"] >= 1 and r.events["sensor.fired"] is not None
     for name, spec in SPECS.items():
-        assert sens.values[name] == pytest.approx(value_of(r, spec), rel=1e-12, abs=1e-14)
+        assert sens.values[name] == pytest.approx(r.metrics[name], rel=1e-12, abs=1e-14)
+        assert r.metrics[name] == pytest.approx(value_of(r, spec), rel=1e-12, abs=1e-14)
 
 
 @pytest.mark.parametrize("param", ["dead_time", "spring.c", "stop.c", "mass.m"])

@@ -361,7 +361,15 @@ class Run:
         result.plan.integrands, result.plan.watch = self.watch.integrands, self.watch
         result.knots, result.watch, result.simulator = kn, self.watch, self.sim
         # which columns are output samples (the others: the two sides of a crossing)
-        result.is_sample = np.array([r[0] in ("seg", "start") for r in result.plan.columns])
+        # (a crossing exactly at an output time: its far side is that sample)
+        det = traj.grid
+
+        def is_sample(ref, t):
+            if ref[0] in ("seg", "start"):
+                return True
+            pos = grid_index(det, float(t)) if ref[0] == "after" else None
+            return pos is not None and bool(out[pos])
+        result.is_sample = np.array([is_sample(r, t) for r, t in zip(result.plan.columns, result.t)])
         result.event_values = {k: {n: float(v[0]) for n, v in vals.items()}
                                for k, vals in self.event_values.items()}
         return result
