@@ -55,12 +55,16 @@ def main(out="bistable_effector.png"):
     print(model)
     # the settings of the YAML model (models/paper/*_small_object.yaml), so that the figures
     # printed here are the ones `cedecouple simulate` prints for it
-    r = model.simulate(t_end=0.55, dt=5e-4, rtol=1e-8, atol=1e-10)
+    # extrema of the continuous trajectory (located between the samples), as the YAML
+    # model's metrics
+    peaks = {"f_min": {"min": "robot.mass.flange_b.f"}, "f_max": {"max": "robot.mass.flange_b.f"},
+             "stroke": {"min": "effector.stroke.s_rel.u"}}
+    r = model.simulate(t_end=0.55, dt=5e-4, rtol=1e-8, atol=1e-10, metrics=peaks)
     print(f"impact detected at {r.events['effector.sensor.fired']:.4f} s; {r.stats['nsteps']} "
           f"steps, {r.stats['wall_time'] * 1e3:.0f} ms")
-    push = -r["robot.mass.flange_b.f"]  # force of the effector on the flange, push positive
-    print(f"peak push {push.max():.1f} N, peak pull {max(0.0, -push.min()):.1f} N, "
-          f"max stroke {-r['effector.stroke.s_rel.u'].min() * 1e3:.1f} mm, "
+    m = r.metrics
+    print(f"peak push {max(0.0, -m['f_min']):.1f} N, peak pull {max(0.0, m['f_max']):.1f} N, "
+          f"max stroke {-m['stroke'] * 1e3:.1f} mm, "
           f"object final velocity {r['object.v'][-1]:.3f} m/s")
     plot_impact(r, lambda r: -r["effector.stroke.s_rel.u"] * 1e3, "push-back of the gripper [mm]",
                 "bi-stable end-effector, small object, DT = 70 ms", out)

@@ -139,13 +139,17 @@ def main(out="hydraulic_effector.png"):
     print(model)
     # the settings of the YAML model (models/paper/*_small_object.yaml), so that the figures
     # printed here are the ones `cedecouple simulate` prints for it
-    r = model.simulate(t_end=0.55, dt=5e-4, rtol=1e-8, atol=1e-10)
+    # extrema of the continuous trajectory (located between the samples), as the YAML
+    # model's metrics; the flange force: the effector's on the flange, the push negative
+    peaks = {"f_min": {"min": "robot.mass.flange_b.f"}, "f_max": {"max": "robot.mass.flange_b.f"},
+             "gas": {"max": "effector.gas.port.p"}}
+    r = model.simulate(t_end=0.55, dt=5e-4, rtol=1e-8, atol=1e-10, metrics=peaks)
     print(f"impact detected at {r.events['effector.sensor.fired']:.4f} s; {r.stats['nsteps']} "
           f"steps, {r.stats['wall_time'] * 1e3:.0f} ms")
-    push = -r["robot.mass.flange_b.f"]  # force of the effector on the flange, push positive
-    print(f"peak push {push.max():.1f} N, peak pull {max(0.0, -push.min()):.1f} N, "
+    m = r.metrics
+    print(f"peak push {max(0.0, -m['f_min']):.1f} N, peak pull {max(0.0, m['f_max']):.1f} N, "
           f"object final velocity {r['object.v'][-1]:.3f} m/s, "
-          f"peak gas pressure {r['effector.gas.port.p'].max() / 1e3:.1f} kPa")
+          f"peak gas pressure {m['gas'] / 1e3:.1f} kPa")
     plot_impact(r, lambda r: r["effector.gas.port.p"] / 1e3, "gas pressure [kPa]",
                 "hydraulic end-effector, small object, DT = 70 ms", out)
 

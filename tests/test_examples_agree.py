@@ -47,18 +47,17 @@ def test_the_bistable_example_prints_the_yaml_models_figures(tmp_path, yaml_metr
 
 def test_on_the_same_grid_the_python_and_yaml_models_agree_closely(yaml_metrics):
     # the same equations assembled in another order: the integrator's steps differ, so the
-    # sampled extrema agree to the integration tolerance, not bitwise (exact extrema would
-    # make them independent of the grid)
+    # located extrema agree to the integration tolerance, not bitwise
     sys.path.insert(0, str(ROOT / "examples"))
     try:
         import hydraulic_effector as ex
     finally:
         sys.path.pop(0)
     model = ex.small_object_scenario(ex.hydraulic_effector()).compile()
-    r = model.simulate(t_end=0.55, dt=5e-4, rtol=1e-8, atol=1e-10)
+    peaks = {"f_min": {"min": "robot.mass.flange_b.f"}, "f_max": {"max": "robot.mass.flange_b.f"}}
+    r = model.simulate(t_end=0.55, dt=5e-4, rtol=1e-8, atol=1e-10, metrics=peaks)
     m = yaml_metrics["hydraulic_small_object"]
-    push = -r["robot.mass.flange_b.f"]
     assert r.events["effector.sensor.fired"] == pytest.approx(m["detection_time"], rel=1e-7)
-    assert push.max() == pytest.approx(m["peak_push_force"], rel=1e-5)
-    assert -push.min() == pytest.approx(m["peak_pull_force"], rel=1e-4)   # a 0.1 ms spike
+    assert -r.metrics["f_min"] == pytest.approx(m["peak_push_force"], rel=1e-5)
+    assert r.metrics["f_max"] == pytest.approx(m["peak_pull_force"], rel=1e-4)
     assert r["object.v"][-1] == pytest.approx(m["object_final_velocity"], rel=1e-6)
