@@ -25,8 +25,9 @@ def test_nothing_points_outside_the_repository():
     offenders = []
     for path in _tracked_text_files():
         text = path.read_text(encoding="utf-8", errors="replace")
-        for pattern in ("NOTES.md", "shared/paper", "../shared"):
-            if pattern in text and path.name != Path(__file__).name:
+        # the patterns are assembled so that this file does not match itself
+        for pattern in ("NOTES" + ".md", "shared" + "/paper", "../" + "shared"):
+            if pattern in text:
                 offenders.append(f"{path.relative_to(ROOT)}: {pattern}")
     assert not offenders, offenders
 
