@@ -8,8 +8,9 @@ import numpy as np
 
 from cedecouple import System
 from cedecouple.analysis.metrics import evaluate_metric, parse_metric
-from cedecouple.library import (Damper, Fixed, KelvinVoigtStop, Mass, RelativePositionSensor,
-                                Spring, SpringDamper, ThresholdSensor, TrapezoidalDrive)
+from cedecouple.library import (AdiabaticGasChamber, Damper, Fixed, KelvinVoigtStop, Mass, RelativePositionSensor,
+                                Orifice, PressureSource, Spring, SpringDamper, ThresholdSensor,
+                                TrapezoidalDrive)
 
 DATA = Path(__file__).parent / "data"
 
@@ -74,4 +75,16 @@ def triggered_stop_system():
                  ("drive.flange", "rel.flange_a"), ("mass.flange_a", "rel.flange_b"),
                  ("rel.s_rel", "sensor.u"), ("sensor.fired_at", "drive.trigger")]:
         s.connect(a, b)
+    return s
+
+
+def charging_system() -> System:
+    """A gas chamber charged through an orifice from a pressure source: a DAE (the
+    orifice flow is an algebraic state)."""
+    s = System("charge")
+    s.add("src", PressureSource(p=2e5))
+    s.add("orifice", Orifice(R_o=5e-4))
+    s.add("gas", AdiabaticGasChamber(p0=1e5, V0=1e-4))
+    s.connect("src.port", "orifice.port_a")
+    s.connect("orifice.port_b", "gas.port")
     return s

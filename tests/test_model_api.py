@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import cedecouple as cd
-from cedecouple.library import (AdiabaticGasChamber, Fixed, Mass, Orifice, Position,
-                                 PressureSource, Spring)
+from conftest import charging_system
+from cedecouple.library import Fixed, Mass, Position, Spring
 
 
 def test_a_metric_typo_is_reported_when_compiling():
@@ -36,12 +36,7 @@ def test_a_model_without_states_is_evaluated_on_the_grid():
 
 def test_algebraic_states_are_consistent_at_the_first_sample():
     # regression: the first sample held the initial guess (q = 0) instead of the orifice flow
-    s = cd.System("charge")
-    s.add("src", PressureSource(p=2e5))
-    s.add("orifice", Orifice(R_o=5e-4))
-    s.add("gas", AdiabaticGasChamber(p0=1e5, V0=1e-4))
-    s.connect("src.port", "orifice.port_a")
-    s.connect("orifice.port_b", "gas.port")
+    s = charging_system()
     m = s.compile()
     assert m.is_dae
     r = m.simulate(t_end=0.1, n_out=3)

@@ -6,8 +6,7 @@ import threading
 import numpy as np
 
 import cedecouple as cd
-from cedecouple.library import AdiabaticGasChamber, Orifice, PressureSource
-from conftest import triggered_stop_system
+from conftest import charging_system, triggered_stop_system
 
 N_THREADS, RUNS_PER_THREAD = 4, 3
 
@@ -69,12 +68,7 @@ def test_paper_model_from_four_threads_equals_sequential_runs():
 
 def test_dae_model_from_four_threads_equals_sequential_runs():
     # IDAS with an algebraic state solved for consistency at the start of every run
-    s = cd.System("charge")
-    s.add("src", PressureSource(p=2e5))
-    s.add("orifice", Orifice(R_o=5e-4))
-    s.add("gas", AdiabaticGasChamber(p0=1e5, V0=1e-4))
-    s.connect("src.port", "orifice.port_a")
-    s.connect("orifice.port_b", "gas.port")
+    s = charging_system()
     model = s.compile()
     assert model.is_dae
     param_sets = [{"src.p": p} for p in (1.5e5, 2e5, 3e5, 4e5)]

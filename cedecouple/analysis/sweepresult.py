@@ -78,13 +78,8 @@ class SweepResult:
         fig.suptitle(f"{self.model_name}: {len(self.rows) - len(self.failed)} points"
                      + (f", {len(self.failed)} failed" if self.failed else ""))
         fig.tight_layout()
-        if path is None:
-            return fig
-        from ..simulate.plotting import save_figure
-        try:
-            return save_figure(fig, path)
-        finally:
-            plt.close(fig)
+        from ..simulate.plotting import figure_or_file
+        return figure_or_file(fig, path)
 
     def _panel(self, ax, metric):
         if self.grid is not None and len(self.grid) == 2:

@@ -16,7 +16,8 @@ from ..core.units import dimension_name, unit_dimension
 from ..errors import ParameterError, UnknownNameError, suggest
 from ..files import atomic_path
 
-__all__ = ["plot_result", "format_quantity", "run_title", "default_plot_names", "save_figure"]
+__all__ = ["plot_result", "format_quantity", "run_title", "default_plot_names", "save_figure",
+           "figure_or_file"]
 
 #: outputs that only restate another one for a metric (``max(x, 0)``), left out by default
 _HELPER_SUFFIXES = ("_nonneg", "_clamped")
@@ -99,8 +100,15 @@ def plot_result(result, names=None, path=None, units=None, title=None):
     axes[-1, 0].set_xlabel("time [s]")
     fig.suptitle(run_title(result) if title is None else title)
     fig.tight_layout()
+    return figure_or_file(fig, path)
+
+
+def figure_or_file(fig, path):
+    """``fig`` itself when ``path`` is None; else ``fig`` written to ``path`` and closed
+    (the path returned)."""
     if path is None:
         return fig
+    import matplotlib.pyplot as plt
     try:
         return save_figure(fig, path)
     finally:
