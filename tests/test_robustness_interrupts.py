@@ -105,3 +105,59 @@ def test_an_error_after_an_interrupt_becomes_the_interrupt():
     with watch():
         pass  # no interrupt: nothing raised
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_an_interrupted_integration_is_not_diagnosed_as_a_failure(monkeypatch):
+    """Ctrl-C inside CasADi's right-hand side comes out as a failed integration; the run
+    stops at once with KeyboardInterrupt instead of stepping through the rest of the
+    segment to report where it failed (which, over 400 s at 1 ms, took minutes)."""
+    import cedecouple as cd
+    from cedecouple.library import Mass
+    from cedecouple.simulate.simulator import Simulator
+
+    def advance_interrupted(self, *args, **kwargs):
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            pass
+        raise RuntimeError("rhs failed: KeyboardInterrupt")
+
+    def no_diagnosis(self, *args, **kwargs):
+        raise AssertionError("an interrupted run was diagnosed as a failed integration")
+
+    s = cd.System("free")
+    s.add("m", Mass(v0=1.0))
+    model = s.compile()
+    monkeypatch.setattr(Simulator, "advance", advance_interrupted)
+    monkeypatch.setattr(Simulator, "integration_failure", no_diagnosis)
+    with pytest.raises(KeyboardInterrupt):
+        model.simulate(t_end=1.0, n_out=11)
+
+
+def test_a_failure_on_a_long_segment_is_diagnosed_in_a_few_integrator_calls(monkeypatch):
+    """The time reached is found by bisection over the segment's points, not point by
+    point: a failure at t = 0.7 s among 100001 output points costs ~2 log2(n) calls."""
+    import cedecouple as cd
+    from cedecouple.library import Mass
+    from cedecouple.simulate.simulator import Simulator
+
+    s = cd.System("free")
+    s.add("m", Mass(v0=1.0))
+    model = s.compile()
+    calls = []
+    create = Simulator.create_integrator
+
+    def failing_after(self, t0, grid, *args, **kwargs):
+        calls.append(t0)
+        F = create(self, t0, grid, *args, **kwargs)
+        if max(grid) <= 0.7 + 1e-12:
+            return F
+
+        def fails(**kw):
+            raise RuntimeError("CV_CONV_FAILURE")
+        return fails
+
+    monkeypatch.setattr(Simulator, "create_integrator", failing_after)
+    with pytest.raises(cd.SimulationError, match="integration failed after t = 0.7 s"):
+        model.simulate(t_end=1.0, n_out=100001)
+    assert len(calls) < 60

@@ -18,6 +18,7 @@ from scipy.optimize import brentq
 from ..compiler.conditions import CrossingKind
 from ..core.component import Event, Transition
 from ..errors import ParameterError, SimulationError
+from ..interrupts import interrupted
 from .crossings import Located, active_crossings, before_duration, find_excursion, first_crossing, suspicious
 from .knots import Knots
 from .plan import TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index
@@ -160,6 +161,8 @@ class Run:
             xs, zs, qs = self.sim.advance(self.x, self.z, pe, segment, self.settings, self.stats,
                                           watch=self.watch)
         except RuntimeError as err:
+            if interrupted():  # Ctrl-C inside CasADi: stop now, do not diagnose a failure
+                raise KeyboardInterrupt from None
             raise self.sim.integration_failure(segment.start.t, segment.times, self.x, self.z,
                                                self.p, self.e, self.settings, err) from None
         if not np.all(np.isfinite(xs)):

@@ -403,18 +403,23 @@ class Simulator:
         return run.result(_time.perf_counter())
 
     def integration_failure(self, t0, seg, x, z, p, e, settings, err) -> SimulationError:
-        """The error for an integration that failed on the points ``seg`` after t0: steps
-        through them one by one to report the time reached (or a violated invariant)."""
+        """The error for an integration that failed on the points ``seg`` after t0: finds
+        the last point reached by bisection (a few integrator calls however long ``seg``)
+        to report the time reached (or a violated invariant)."""
         m = self.model
         reached, xr, zr = t0, x, z
-        for t1 in seg:
+        lo, hi = 0, len(seg)  # seg[:lo] reached; seg[hi - 1] and beyond not known to be
+        while lo < hi:
+            mid = (lo + hi + 1) // 2
             try:
-                F = self.create_integrator(reached, [t1], settings)
+                F = self.create_integrator(reached, [seg[mid - 1]], settings)
                 r = F(x0=xr, z0=zr, p=np.concatenate([p, e]))
             except RuntimeError:
-                break
-            reached, xr = float(t1), np.asarray(r["xf"]).ravel()
+                hi = mid - 1
+                continue
+            reached, xr = float(seg[mid - 1]), np.asarray(r["xf"]).ravel()
             zr = np.asarray(r["zf"]).ravel()
+            lo = mid
         invariants = [c for c in m.crossings if c.kind is CrossingKind.INVARIANT]
         if invariants:  # at the last good state
             g = np.asarray(m.f_cond(reached, xr, zr, p, e)).ravel()
