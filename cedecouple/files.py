@@ -10,6 +10,8 @@ sweep rows).
   socket or a block device is refused.
 - :func:`open_output` opens a file to write or append in place (a sweep's rows, written
   as they finish), with the same checks.
+- :func:`metadata_path`: the sidecar of a CSV (``run.csv`` -> ``run.csv-metadata.json``,
+  the W3C CSV-on-the-Web name), the same for results and sweeps.
 - Every error is an :class:`~cedecouple.errors.OutputFileError` whose message starts with
   the file's name (``out.csv: cannot write: No space left on device``).
 """
@@ -25,7 +27,7 @@ from typing import IO, Iterator
 
 from .errors import OutputFileError
 
-__all__ = ["atomic_path", "atomic_write", "open_output", "check_output"]
+__all__ = ["atomic_path", "atomic_write", "open_output", "check_output", "metadata_path"]
 
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
@@ -151,3 +153,9 @@ class _Named:
 def _remove(tmp: str) -> None:
     with contextlib.suppress(OSError):
         os.unlink(tmp)
+
+
+def metadata_path(csv_path) -> Path:
+    """The sidecar of a CSV file, results or sweep: ``run.csv`` -> ``run.csv-metadata.json``."""
+    csv_path = Path(csv_path)
+    return csv_path.with_name(csv_path.name + "-metadata.json")

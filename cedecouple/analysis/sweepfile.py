@@ -19,15 +19,9 @@ import os
 from pathlib import Path
 
 from ..errors import ParameterError
-from ..files import atomic_write, open_output
+from ..files import atomic_write, metadata_path, open_output
 
 __all__ = ["RowFile", "fingerprint", "metadata_path"]
-
-
-def metadata_path(csv_path) -> Path:
-    """``results.csv`` -> ``results.csv-metadata.json``."""
-    csv_path = Path(csv_path)
-    return csv_path.with_name(csv_path.name + "-metadata.json")
 
 
 def _digest(*parts) -> str:

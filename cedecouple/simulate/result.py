@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import atomic_write
+from ..files import atomic_write, metadata_path
 from ..errors import UnknownNameError, suggest
 
 __all__ = ["Result", "json_safe", "metadata_path", "html_table"]
@@ -195,12 +195,6 @@ class Result:
 
 
 _NOT_FIRED = 1e30  # the model's "event has not fired" time (core.component.Event.NOT_FIRED)
-
-
-def metadata_path(csv_path) -> Path:
-    """The sidecar of a result CSV: ``run.csv`` -> ``run.csv-metadata.json``."""
-    csv_path = Path(csv_path)
-    return csv_path.with_name(csv_path.name + "-metadata.json")
 
 
 def _write_atomic(path: Path, write) -> None:
