@@ -116,11 +116,8 @@ class SystemBuilder(NodeReader):
         return system
 
     def parameters(self, node: Node):
-        entries = self.expect_map(node, "parameters", "a mapping name -> value")
         sys = self.system
-        for pname, pnode in entries.items():
-            key = f"parameters.{pname}"
-            line = node.key_lines[pname]
+        for pname, pnode, key, line in self.entries(node, "parameters", "a mapping name -> value"):
             self.check_identifier(line, key, "parameter", pname)
             self.lines[("parameters", pname)] = line
             unit, doc, bounds, vnode = None, "", {}, pnode
@@ -195,10 +192,8 @@ class SystemBuilder(NodeReader):
     def inputs(self, node: Node):
         """``name: {start: 0 m, unit: m, doc: ...}`` (or ``name: 0 m``): top-level signal
         inputs, connected by their name (``[mount_s, motion.s]``)."""
-        entries = self.expect_map(node, "inputs", "a mapping name -> {start, unit, doc}")
-        for iname, inode in entries.items():
-            key = f"inputs.{iname}"
-            line = node.key_lines[iname]
+        for iname, inode, key, line in self.entries(
+                node, "inputs", "a mapping name -> {start, unit, doc}"):
             self.check_identifier(line, key, "input", iname)
             spec = {"start": inode} if inode.kind != "map" else inode.value
             if inode.kind == "map":
@@ -236,10 +231,8 @@ class SystemBuilder(NodeReader):
                            f"name is defined already (line {first})")
 
     def components(self, node: Node):
-        entries = self.expect_map(node, "components", "a mapping name -> {type: ..., parameters}")
-        for cname, cnode in entries.items():
-            key = f"components.{cname}"
-            line = node.key_lines[cname]
+        for cname, cnode, key, line in self.entries(
+                node, "components", "a mapping name -> {type: ..., parameters}"):
             self.new_name(line, key, "component", cname)
             spec = self.expect_map(cnode, key, "a mapping such as {type: Mass, m: 1 kg}")
             if "type" not in spec:
@@ -280,10 +273,8 @@ class SystemBuilder(NodeReader):
             self.lines[("components", cname)] = line
 
     def subsystems(self, node: Node):
-        entries = self.expect_map(node, "subsystems", "a mapping name -> {file: ..., parameters: ...}")
-        for sname, snode in entries.items():
-            key = f"subsystems.{sname}"
-            line = node.key_lines[sname]
+        for sname, snode, key, line in self.entries(
+                node, "subsystems", "a mapping name -> {file: ..., parameters: ...}"):
             self.new_name(line, key, "subsystem", sname)
             spec = self.expect_map(snode, key, "a mapping such as {file: other.yaml}")
             self.check_keys(snode, _SUBSYSTEM_KEYS, key, "a subsystem")
@@ -338,10 +329,8 @@ class SystemBuilder(NodeReader):
 
     # -- ports and connections ----------------------------------------------------------
     def expose(self, node: Node, section: str):
-        entries = self.expect_map(node, section, "a mapping port name -> inner port (component.port)")
-        for pname, pnode in entries.items():
-            key = f"{section}.{pname}"
-            line = node.key_lines[pname]
+        for pname, pnode, key, line in self.entries(
+                node, section, "a mapping port name -> inner port (component.port)"):
             if not isinstance(pnode.value, str):
                 raise self.err(pnode.line, key, "expected an inner port name such as mass.flange_a")
             self.check_identifier(line, key, "port", pname)
@@ -375,10 +364,8 @@ class SystemBuilder(NodeReader):
 
     # -- outputs, metrics, simulation ---------------------------------------------------
     def outputs(self, node: Node):
-        entries = self.expect_map(node, "outputs", "a mapping name -> expression")
-        for oname, onode in entries.items():
-            key = f"outputs.{oname}"
-            line = node.key_lines[oname]
+        for oname, onode, key, line in self.entries(
+                node, "outputs", "a mapping name -> expression"):
             self.check_identifier(line, key, "output", oname)
             if oname in self.system.components or oname in self.system.parameters:
                 raise self.err(line, key, f"the output name '{oname}' is already the name of a "
@@ -416,10 +403,8 @@ class SystemBuilder(NodeReader):
             self.lines[("outputs", oname)] = line
 
     def metrics(self, node: Node):
-        entries = self.expect_map(node, "metrics", "a mapping name -> {max: NAME} etc.")
-        for mname, mnode in entries.items():
-            key = f"metrics.{mname}"
-            line = node.key_lines[mname]
+        for mname, mnode, key, line in self.entries(
+                node, "metrics", "a mapping name -> {max: NAME} etc."):
             self.check_identifier(line, key, "metric", mname)
             try:
                 spec = normalize_spec(mname, self.plain(mnode, key))  # SI numbers, checked keys

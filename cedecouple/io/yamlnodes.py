@@ -214,6 +214,12 @@ class NodeReader:
             raise self.err(node.line, key, f"expected {what}, got {got}")
         return node.value
 
+    def entries(self, node: Node, section: str, what: str):
+        """The entries of the mapping ``section`` (else an error saying ``what`` it should
+        be): (name, node, key ``section.name``, line of the name)."""
+        for name, sub in self.expect_map(node, section, what).items():
+            yield name, sub, f"{section}.{name}", node.key_lines[name]
+
     def check_keys(self, node: Node, allowed, key: str, what: str):
         for k in node.value:
             if k not in allowed:
