@@ -131,3 +131,8 @@ def _check_grid_independence(scenario, dead_time, grids):
                 assert abs(got - value) <= 1e-7, (grid, name, got, value)
             else:
                 assert got == pytest.approx(value, rel=1e-3, abs=1e-12), (grid, name, got, value)
+        for event, te in ref.events.items():  # every event, also those no metric reads
+            if te is None:
+                assert r.events[event] is None, (grid, event)
+            else:
+                assert abs(r.events[event] - te) <= 1e-7, (grid, event, r.events[event], te)

@@ -58,10 +58,14 @@ def test_smooth_extremes():
     assert 1.0 - 0.05 < ks < 1.0                  # tends to the max from below
     assert value({"ks_max": "y", "sharpness": 2000}) > ks
     assert value({"ks_min": "y"}) == pytest.approx(-1.0, abs=0.05)
-    # the same formula as the differentiable version (metric_kinds.KsMax.reduce_symbolic)
+    # a Result without knots (read from a file): the trapezoidal time mean of the samples
+    # (continuous_kinds.KsMax._sample_mean), near the time mean of the continuous sine,
+    # (1/rho) log(I0(rho)) over a whole period
+    from scipy.special import i0e
     rho, v = 200.0, Y
-    ref = np.log(np.mean(np.exp(rho * (v - v.max())))) / rho + v.max()
+    ref = np.log(np.trapezoid(np.exp(rho * (v - v.max())), T) / (T[-1] - T[0])) / rho + v.max()
     assert ks == pytest.approx(ref, rel=1e-14)
+    assert ks == pytest.approx(1.0 + np.log(i0e(rho)) / rho, rel=1e-3)
 
 
 def test_event_metrics():

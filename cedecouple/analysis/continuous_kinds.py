@@ -2,7 +2,9 @@
 
 ``max`` and ``min`` are the located extrema of the trajectory
 (:func:`cedecouple.simulate.extrema.located_extremum`), ``integral`` the time integral
-from the run's quadratures (:mod:`cedecouple.simulate.watch`). They are registered in the
+from the run's quadratures (:mod:`cedecouple.simulate.watch`), ``ks_max`` and ``ks_min``
+the Kreisselmeier-Steinhauser aggregates as time integrals over the window
+(:mod:`cedecouple.simulate.smoothmax`). They are registered in the
 table of :mod:`cedecouple.analysis.metric_kinds` like every kind; each says in
 :meth:`~cedecouple.analysis.metric_kinds.MetricKind.run_needs` what the run integrates
 along for it, and reads the replay through the accessors ``_value_at`` and
@@ -18,10 +20,11 @@ import math
 import casadi as ca
 import numpy as np
 
-from .metric_kinds import (MetricKind, OneSampleKind, RunNeeds, _integral_to, _value_at,
-                           register)
+from .metric_kinds import (DEFAULT_SHARPNESS, MetricKind, OneSampleKind, RunNeeds, SampledKind,
+                           _bridge, _integral_to, _knot, _value_at, register, sample_indices,
+                           sampled)
 
-__all__ = ["metric_window", "ExtremumKind", "Max", "Min", "Integral"]
+__all__ = ["metric_window", "ExtremumKind", "Max", "Min", "Integral", "KsMax", "KsMin"]
 
 
 def metric_window(metric, result) -> tuple[float, float] | None:
@@ -164,3 +167,129 @@ class Integral(MetricKind):
         ends = self._ends(metric, result)
         where = None if ends is None else tuple((result.knots.refs[k], tau == 0) for _, k, tau in ends)
         return super().structure(metric, result) + (metric.window, metric.after, where)
+
+
+@register
+class KsMax(SampledKind):
+    """Kreisselmeier-Steinhauser aggregate over the window [t0, t1], a smooth maximum:
+    ``(1/rho) log((1/T) int exp(rho y) dt)``, T = t1 - t0, rho = ``sharpness`` (default
+    100, inverse unit of the quantity). A time mean, so it does not depend on the output
+    grid: the integral is error-controlled, cut at the run's crossings and time events
+    (:mod:`cedecouple.simulate.smoothmax`). The shift (the located maximum, less a margin)
+    cancels mathematically, so it is a constant of the graph and its gradient needs no
+    derivative of it. A result without knots (read from a file) takes the trapezoidal
+    time mean of its samples."""
+
+    name, doc = "ks_max", "smooth maximum (1/rho) log((1/T) int exp(rho v) dt)"
+    accepts = ("window", "after", "sharpness")
+    sign = 1.0
+
+    def run_needs(self, metric):
+        return RunNeeds(located=(metric.of,))
+
+    def _plan(self, metric, result):
+        """(stretches, rho c, rho) over the metric's window; None where it is empty."""
+        from ..simulate.smoothmax import MARGIN, stretches
+        window = metric_window(metric, result)
+        if window is None or not window[1] > window[0]:
+            return None
+        parts = stretches(result, *window)
+        if not parts:
+            return None
+        found = _located(metric, result, self.sign)
+        rho = float(metric.sharpness or DEFAULT_SHARPNESS)
+        return parts, rho * self.sign * found.value - MARGIN, rho
+
+    def _integrator(self, metric, result, rho):
+        from ..simulate.smoothmax import exp_integrator
+        return exp_integrator(result.simulator, metric.of, self.sign, rho, result.plan.settings)
+
+    def value(self, metric, result):
+        if getattr(result, "knots", None) is None:
+            return self._sample_mean(metric, result)
+        plan = self._plan(metric, result)
+        if plan is None:
+            return math.nan
+        from ..simulate.smoothmax import window_integral
+        parts, shift, rho = plan
+        kn, sim, p, settings = result.knots, result.simulator, result.plan.p, result.plan.settings
+        integral, span = window_integral(
+            self._integrator(metric, result, rho), parts,
+            lambda k: (float(kn.t[k]), kn.X[k], kn.Z[k], kn.E[k]),
+            lambda x, z, e, t, tau: sim.bridge(x, z, np.concatenate([p, e]), float(t), float(tau),
+                                               settings), p, shift)
+        return self.sign * (shift + math.log(float(integral) / span)) / rho
+
+    def expression(self, metric, result, graph, shifts=None):
+        if getattr(result, "knots", None) is None:
+            return self._sample_mean(metric, result, graph.trajectory(metric.of), shifts)
+        plan = self._plan(metric, result)
+        if plan is None:
+            return ca.MX(np.nan)
+        from ..simulate.smoothmax import window_integral
+        parts, shift, rho = plan
+
+        def symbol(v, always=False):
+            if shifts is None or (v == 0 and not always):
+                return v
+            shifts.append(ca.MX.sym(f"ks{len(shifts)}"))
+            return shifts[-1]
+        shift = symbol(shift, always=True)
+        parts = [(a, symbol(ta), b, symbol(tb)) for a, ta, b, tb in parts]
+        refs = result.knots.refs
+        integral, span = window_integral(
+            self._integrator(metric, result, rho), parts, lambda k: _knot(graph, refs[k]),
+            lambda x, z, e, t, tau: _bridge(graph, x, z, e, t, tau), graph.P, shift)
+        return self.sign * (shift + ca.log(integral / span)) / rho
+
+    def constants(self, metric, result):
+        if getattr(result, "knots", None) is None:
+            idx, _, v = self._sampled(metric, result)
+            return [float(np.max(self.sign * v))] if idx.size > 1 else []
+        plan = self._plan(metric, result)
+        if plan is None:
+            return []
+        parts, shift, _ = plan
+        return [shift] + [v for a, ta, b, tb in parts for v in (ta, tb) if v != 0]
+
+    def structure(self, metric, result):
+        base = MetricKind.structure(self, metric, result) + (metric.window, metric.after)
+        if getattr(result, "knots", None) is None:
+            return base + ("samples",) + super().structure(metric, result)
+        plan = self._plan(metric, result)
+        refs = result.knots.refs
+        return base + (None if plan is None else tuple(
+            (refs[a], ta == 0, refs[b], tb == 0) for a, ta, b, tb in plan[0]),)
+
+    # a result without knots: the trapezoidal time mean of the selected samples
+    def _sampled(self, metric, result):
+        idx = sample_indices(metric, result)
+        return idx, sampled(result, "t")[idx], sampled(result, metric.of)[idx]
+
+    def _sample_mean(self, metric, result, row=None, shifts=None):
+        """The aggregate of the samples (``row``: their MX row, else numbers)."""
+        idx, t, v = self._sampled(metric, result)
+        if idx.size == 0:
+            return math.nan if row is None else ca.MX(np.nan)
+        if idx.size == 1:
+            return float(v[0]) if row is None else row[int(idx[0])]
+        rho, s = float(metric.sharpness or DEFAULT_SHARPNESS), self.sign
+        ref = float(np.max(s * v))
+        if row is not None:
+            v = ca.horzcat(*[row[int(k)] for k in idx])
+            if shifts is not None:
+                shifts.append(ca.MX.sym(f"shift{len(shifts)}"))
+                ref = shifts[-1]
+        w = np.zeros(idx.size)  # trapezoid weights / T
+        w[1:] += 0.5 * np.diff(t)
+        w[:-1] += 0.5 * np.diff(t)
+        w /= t[-1] - t[0]
+        if row is None:
+            return float(s * (ref + np.log(np.dot(w, np.exp(rho * (s * v - ref)))) / rho))
+        return s * (ref + ca.log(ca.mtimes(ca.exp(rho * (s * v - ref)), ca.DM(w))) / rho)
+
+
+@register
+class KsMin(KsMax):
+    name, doc = "ks_min", "smooth minimum, -ks_max of -v"
+    sign = -1.0

@@ -145,6 +145,17 @@ def _integral_to(graph, ref: tuple, tau, name: str):
     return graph.integral_to(ref, tau, name)
 
 
+def _knot(graph, ref: tuple):
+    """(t, x, z, e) at a knot of the run."""
+    return graph.knot(ref)[:4]
+
+
+def _bridge(graph, x, z, e, t, tau):
+    """The states a duration tau [s] after (t, x, z) with event times e."""
+    rep = graph.replay
+    return rep.sim.bridge(x, z, ca.vertcat(graph.P, e), t, tau, rep.plan.settings)
+
+
 # ---------------------------------------------------------------------------- sampled kinds
 
 def sampled(result, name: str) -> np.ndarray:
@@ -238,46 +249,6 @@ class Initial(OneSampleKind):
 
     def pick(self, samples):
         return 0
-
-
-@register
-class KsMax(SampledKind):
-    """Kreisselmeier-Steinhauser aggregate ``(1/rho) log(mean(exp(rho v)))`` (a smooth
-    max), ``rho = sharpness`` (default 100, inverse unit of the quantity). The numeric
-    shift (the largest sample, which cancels mathematically) is a symbol of the graph."""
-
-    name, doc = "ks_max", "smooth maximum (1/rho) log(mean(exp(rho v)))"
-    accepts = ("window", "after", "sharpness")
-    sign = 1.0
-
-    def shift(self, samples) -> float:
-        return float(np.max(self.sign * samples))
-
-    def reduce(self, metric, samples, result):
-        rho = metric.sharpness or DEFAULT_SHARPNESS
-        s, ref = self.sign, self.shift(samples)
-        return float(s * (ref + np.log(np.mean(np.exp(rho * (s * samples - ref)))) / rho))
-
-    def reduce_symbolic(self, metric, row, idx, samples, shifts):
-        rho = metric.sharpness or DEFAULT_SHARPNESS
-        s, ref = self.sign, self.shift(samples)
-        if shifts is not None:
-            ref = ca.MX.sym(f"shift{len(shifts)}")
-            shifts.append(ref)
-        sel = ca.horzcat(*[row[int(k)] for k in idx])
-        return s * (ref + ca.log(ca.sum2(ca.exp(rho * (s * sel - ref))) / idx.size) / rho)
-
-    def constants(self, metric, result):
-        idx = sample_indices(metric, result)
-        if idx.size == 0:
-            return []
-        return [self.shift(sampled(result, metric.of)[idx])]
-
-
-@register
-class KsMin(KsMax):
-    name, doc = "ks_min", "smooth minimum, -ks_max of -v"
-    sign = -1.0
 
 
 # ---------------------------------------------------------------------------- events, times

@@ -2,7 +2,7 @@
 
 A metric is declared as a small mapping (the YAML form)::
 
-    peak_push_force: {max: push_force}                    # largest sample
+    peak_push_force: {max: push_force}                    # largest value (located)
     lowest_gap:      {min: contact.d, window: [0.3, 0.4]} # within a time window [s]
     final_speed:     {final: object.v}                    # value at the last sample
     start_speed:     {initial: object.v}                  # value at the first sample
@@ -18,13 +18,13 @@ Names are relative to the system that declares the metric (its prefix). Options 
 
 Rules (each kind in :mod:`cedecouple.analysis.metric_kinds`, numeric and differentiable alike):
 
-- the reductions run over the output samples with ``t0 <= t <= t1`` and, with ``after``,
-  ``t >= t_event`` (:func:`sample_indices`); no sample, or an ``after`` event that did not
-  fire, gives NaN;
-- ``max``/``min`` are the extreme samples, ``final``/``initial`` the last/first selected
-  sample; ``ks_max``/``ks_min`` the Kreisselmeier-Steinhauser aggregate
-  ``(1/rho) log(mean(exp(rho v)))`` with ``rho = sharpness`` (default 100, in the inverse
-  unit of the quantity);
+- the reductions run over ``t0 <= t <= t1`` and, with ``after``, ``t >= t_event``; an
+  empty span, or an ``after`` event that did not fire, gives NaN;
+- ``max``/``min`` are the extremes of the continuous trajectory (located),
+  ``final``/``initial`` the last/first selected output sample; ``ks_max``/``ks_min`` the
+  Kreisselmeier-Steinhauser aggregate as a time mean,
+  ``(1/rho) log((1/T) int exp(rho v) dt)`` with ``rho = sharpness`` (default 100, in the
+  inverse unit of the quantity); ``integral`` the time integral;
 - ``event`` is the event time, NaN if it did not fire; ``at_event`` the value at the event
   (exact, from ``result.event_values``, else interpolated linearly); ``at_time`` the value
   interpolated linearly at that time (NaN outside the result).

@@ -1,0 +1,116 @@
+"""The time integral behind the smooth maximum: the integral of exp(rho (s y - c)) over a
+window of a run, with error control, for ``ks_max`` / ``ks_min``.
+
+The Kreisselmeier-Steinhauser aggregate of a variable y over [t0, t1] is
+``s (c + (1/rho) log((1/T) int exp(rho (s y - c)) dt))``, T = t1 - t0, s = +1 (max) or -1
+(min). It is the same number for every shift c; the kinds take c from the located
+extremum of s y over the window minus :data:`MARGIN` / rho, so that the integrand stays
+below exp(MARGIN) (no overflow) and the integral is far above the integrator's absolute
+tolerance (an integral of a peak 1e-8 s wide is still 1e4).
+
+The window is cut into *stretches* at every crossing (an event or switch: the variable
+may jump there) and at every time event (a kink of the drive), so that no integration
+runs over one. Each stretch is one bridge integration (the time-scaled integrator of
+:class:`~cedecouple.simulate.simulator.Simulator`) from a knot of the run with the
+integrand as its only quadrature, in the error test. The integral does not accumulate
+from the start of the run (an integral before the window would set the error test's
+scale), and a stretch is given as knots and durations from them, so the differentiable
+replay integrates the same stretches (:func:`window_integral` takes numbers or MX).
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from .plan import Segment
+from .watch import variable_expression
+
+__all__ = ["MARGIN", "Stretch", "stretches", "window_integral", "exp_integrator"]
+
+#: log of the largest value of the integrand (see the module docstring)
+MARGIN = 12 * math.log(10.0)
+
+
+class Stretch(tuple):
+    """(a, tau_a, b, tau_b): from tau_a [s] past knot a to tau_b [s] past knot b, with no
+    crossing or time event between."""
+
+    __slots__ = ()
+
+
+def _ends_a_time_event_segment(ref: tuple, plan) -> bool:
+    """Knot ``ref`` is the end of a segment that stops at a time event."""
+    if ref[0] != "seg":
+        return False
+    step = plan.steps[ref[1]]
+    return isinstance(step, Segment) and ref[2] == len(step.inner) and not step.end.is_fixed
+
+
+def stretches(result, t0: float, t1: float) -> list[Stretch]:
+    """The stretches that cover [t0, t1] [s] (see the module docstring)."""
+    kn, plan = result.knots, result.plan
+    a = kn.index_after(t0)
+    tau_a = float(t0 - kn.t[a]) if t0 - kn.t[a] > 1e-13 else 0.0
+    b = kn.index_after(t1)
+    tau_b = float(t1 - kn.t[b]) if t1 - kn.t[b] > 1e-13 else 0.0
+    out: list[Stretch] = []
+    start, tau_start = a, tau_a
+    for j in range(a + 1, b + 1):
+        if not kn.joins_arr[j]:  # a crossing between knot j - 1 (before) and j (after)
+            out.append(Stretch((start, tau_start, j - 1, 0.0)))
+            start, tau_start = j, 0.0
+        elif j < b and _ends_a_time_event_segment(kn.refs[j], plan):
+            out.append(Stretch((start, tau_start, j, 0.0)))
+            start, tau_start = j, 0.0
+    out.append(Stretch((start, tau_start, b, tau_b)))
+    t = kn.t
+    return [s for s in out if (t[s[2]] + s[3]) - (t[s[0]] + s[1]) > 1e-13]
+
+
+def exp_integrator(sim, name: str, sense: float, rho: float, settings) -> ca.Function:
+    """The bridge integrator (x0, z0, p = [P; E; t0; T; c]) whose one quadrature is the
+    integral of exp(rho (s y - c)) over [t0, t0 + T] (error-controlled), built once per
+    thread, variable, sense, rho and settings."""
+    cache = sim.thread_cache("exp_integrators")
+    key = (name, float(sense), float(rho), settings)
+    f = cache.get(key)
+    if f is None:
+        from .simulator import _BUILD_LOCK
+        m = sim.model
+        tau, t0, T, c = ca.SX.sym("tau"), ca.SX.sym("t0"), ca.SX.sym("T"), ca.SX.sym("c")
+        t_of_tau = t0 + tau * T
+        ode, alg = sim.dae_function(m.t, m.X, m.Z, ca.vertcat(m.P, m.E), ca.SX(0, 1))[:2]
+        q = ca.exp(rho * (sense * variable_expression(m, name)) - c)
+        sub = lambda ex: ca.substitute(ex, m.t, t_of_tau)
+        dae = ca.Function("exp_bridge_dae", [tau, m.X, m.Z, ca.vertcat(m.P, m.E, t0, T, c), ca.SX(0, 1)],
+                          [T * sub(ode), sub(alg), T * sub(q), ca.SX(0, 1)], ca.dyn_in(), ca.dyn_out())
+        options = dict(settings.options(), quad_err_con=True)
+        with _BUILD_LOCK:
+            f = ca.integrator("exp_bridge", sim.plugin, dae, 0.0, [1.0], options)
+        cache[key] = f
+    return f
+
+
+def window_integral(F, parts, knot, bridge, p, shift):
+    """The sum over stretches of the integral of exp(rho (s y) - shift) (numbers or MX).
+
+    ``parts``: (start knot, tau_a, end knot, tau_b) per stretch, where a knot is what
+    ``knot(k)`` returns, (t, x, z, e); ``bridge(x, z, e, t, tau)``: the states a duration
+    tau later; ``F``: :func:`exp_integrator`; ``shift``: rho c (a number or a symbol).
+    Returns (integral, window length: the end of the last stretch minus the start of the
+    first)."""
+    total, first, last = 0.0, None, None
+    for a, tau_a, b, tau_b in parts:
+        t, x, z, e = knot(a)
+        if not (isinstance(tau_a, (int, float)) and tau_a == 0):
+            x, z = bridge(x, z, e, t, tau_a)
+            t = t + tau_a
+        t_end = knot(b)[0] + tau_b
+        r = F(x0=x, z0=z, p=ca.vertcat(p, e, t, t_end - t, shift))
+        total = total + r["qf"]
+        first = t if first is None else first
+        last = t_end
+    return total, last - first

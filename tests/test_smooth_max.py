@@ -1,0 +1,116 @@
+"""ks_max / ks_min as time integrals: (1/rho) log((1/T) int exp(rho y) dt) over the window,
+independent of the output grid; checked against closed forms (a harmonic oscillator, a
+ramp), a fine-output run and central differences of tight-tolerance runs."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.special import i0e, i1e
+
+import cedecouple as cd
+from cedecouple.library import Fixed, Mass, Spring
+
+from test_exact import TIGHT, hunt_crossley_wall
+
+OMEGA = 20.0  # rad/s: k = 400 N/m, m = 1 kg
+PERIOD = 2 * math.pi / OMEGA
+
+
+@pytest.fixture(scope="module")
+def oscillator():
+    """x = A cos(20 t), undamped, A = 0.1 m (a parameter)."""
+    s = cd.System("oscillator")
+    A = s.parameter("A", 0.1, unit="m")
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=400.0))
+    s.add("mass", Mass(m=1.0, s0=A))
+    s.connect("wall.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "mass.flange_a")
+    return s.compile()
+
+
+def log_i0(x):
+    return math.log(i0e(x)) + x
+
+
+def test_ks_of_a_cosine_over_whole_periods_is_the_bessel_closed_form(oscillator):
+    # (1/T) int_0^T exp(rho A cos(w t)) dt = I0(rho A) over whole periods
+    rho, A = 50.0, 0.1  # 1/m
+    specs = {"ks": {"ks_max": "mass.s", "sharpness": rho},
+             "ks_min": {"ks_min": "mass.s", "sharpness": rho},
+             "ks_win": {"ks_max": "mass.s", "sharpness": rho, "window": [PERIOD, 3 * PERIOD]}}
+    r = oscillator.simulate(t_end=3 * PERIOD, n_out=7, metrics=specs, **TIGHT)
+    # to the integrator's accuracy (at rtol 1e-10 the phase drifts by ~3e-9 over 3 periods)
+    assert r.metrics["ks"] == pytest.approx(log_i0(rho * A) / rho, rel=3e-8)
+    assert r.metrics["ks_min"] == pytest.approx(-log_i0(rho * A) / rho, rel=3e-8)
+    assert r.metrics["ks_win"] == pytest.approx(log_i0(rho * A) / rho, rel=3e-8)
+    # its gradient: d/dA (1/rho) log I0(rho A) = I1(rho A) / I0(rho A)
+    S = oscillator.sensitivities(metrics=specs, wrt=["A"], t_end=3 * PERIOD, n_out=7, **TIGHT)
+    bessel = i1e(rho * A) / i0e(rho * A)
+    assert S.gradient["ks"]["A"] == pytest.approx(bessel, rel=1e-6)
+    assert S.gradient["ks_min"]["A"] == pytest.approx(-bessel, rel=1e-6)
+    assert S.gradient["ks_win"]["A"] == pytest.approx(bessel, rel=1e-6)
+
+
+def test_ks_of_a_ramp():
+    """A free body at 2 m/s: y = 2 t, (1/rho) log((exp(rho v T) - 1) / (rho v T))."""
+    s = cd.System("coasting")
+    s.add("body", Mass(m=1.0, s0=0.0, v0=2.0))
+    model = s.compile()
+    rho, v, t0, t1 = 3.0, 2.0, 0.25, 1.0
+    r = model.simulate(t_end=1.0, n_out=3, metrics={
+        "ks": {"ks_max": "body.s", "sharpness": rho, "window": [t0, t1]}}, **TIGHT)
+    a, b = rho * v * t0, rho * v * t1
+    expected = (b + math.log((1 - math.exp(a - b)) / (b - a))) / rho
+    assert r.metrics["ks"] == pytest.approx(expected, rel=1e-9)
+
+
+SPECS = {"ks_F": {"ks_max": "contact.F", "sharpness": 1.0},        # 1/N; peak 114 N
+         "ks_a": {"ks_min": "body.a", "sharpness": 0.01},          # s^2/m
+         "ks_v": {"ks_max": "body.v", "sharpness": 10.0, "window": [0.0113, 0.0117]}}
+
+
+@pytest.fixture(scope="module")
+def wall():
+    return hunt_crossley_wall()
+
+
+def test_ks_does_not_depend_on_the_output_grid(wall):
+    """The 0.35 ms impact falls between two samples of the 2 ms grid."""
+    coarse = wall.simulate(t_end=0.02, dt=2e-3, metrics=SPECS, **TIGHT)
+    fine = wall.simulate(t_end=0.02, dt=5e-6, metrics=SPECS, **TIGHT)
+    for name in SPECS:
+        assert coarse.metrics[name] == pytest.approx(fine.metrics[name], rel=1e-6), name
+    # a sharp aggregate is just below the located peak
+    peak = wall.simulate(t_end=0.02, dt=2e-3, metrics={"p": {"max": "contact.F"}}, **TIGHT).metrics["p"]
+    assert peak - 10.0 < coarse.metrics["ks_F"] < peak
+
+
+def test_ks_gradients_equal_central_differences(wall):
+    S = wall.sensitivities(metrics=SPECS, wrt=["m"], t_end=0.02, dt=2e-3, **TIGHT)
+    h = 1e-5  # kg, of 0.01 kg
+    rp = wall.simulate(params={"m": 0.01 + h}, t_end=0.02, dt=2e-3, metrics=SPECS, **TIGHT)
+    rm = wall.simulate(params={"m": 0.01 - h}, t_end=0.02, dt=2e-3, metrics=SPECS, **TIGHT)
+    for name in SPECS:
+        fd = (rp.metrics[name] - rm.metrics[name]) / (2 * h)
+        assert S.gradient[name]["m"] == pytest.approx(fd, rel=1e-5), name
+
+
+def test_ks_after_an_event_across_a_switch_equals_central_differences():
+    """The triggered stop: the window starts at the sensor event (its time moves with the
+    parameters) and the stop's force jumps at first touch (the stretch ends move too)."""
+    from conftest import triggered_stop_system
+    model = triggered_stop_system().compile()
+    specs = {"ks": {"ks_max": "stop.F", "sharpness": 0.5, "after": "sensor.fired"},
+             "ks_v": {"ks_min": "mass.v", "sharpness": 20.0, "after": "sensor.fired"}}
+    run = dict(t_end=0.5, n_out=51, rtol=1e-12, atol=1e-14)  # rtol 1e-10: FD noise ~1e-4
+    S = model.sensitivities(metrics=specs, wrt=["dead_time", "mass.m"], **run)
+    for param in S.wrt:
+        p0 = S.result.parameters[param]
+        h = 1e-3 * abs(p0)  # smaller steps: the runs' noise (~1e-9 of the value) shows
+        rp = model.simulate(params={param: p0 + h}, metrics=specs, **run)
+        rm = model.simulate(params={param: p0 - h}, metrics=specs, **run)
+        for name in specs:
+            fd = (rp.metrics[name] - rm.metrics[name]) / (2 * h)
+            assert S.gradient[name][param] == pytest.approx(fd, rel=1e-5), (name, param)
