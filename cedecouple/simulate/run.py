@@ -129,8 +129,9 @@ class Run:
         xs, zs, qs = self.advance(segment)
         ts = segment.times
         G = self.condition_values(ts, xs, zs)
-        j = None if G is None else first_crossing(self.active(), self.g_now(), G)
-        bracket = self.excursion(ts, xs, zs, qs, G, j)
+        g0 = None if G is None else self.g_now()
+        j = None if G is None else first_crossing(self.active(), g0, G)
+        bracket = self.excursion(ts, xs, zs, qs, G, j, g0)
         if bracket is None and j is not None:
             t_lo = ts[j - 1] if j > 0 else tc
             x_lo, z_lo, q_lo = ((xs[:, j - 1], zs[:, j - 1], qs[:, j - 1]) if j > 0
@@ -145,7 +146,7 @@ class Run:
 
     def next_stop(self, t_final) -> TimeRef:
         """The earliest time event after now and before the end, or the end."""
-        te_all = np.asarray(self.model.f_time_events(self.p, self.e)).ravel()
+        te_all = self.sim.call_numeric(self.model.f_time_events, self.p, self.e).ravel()
         tc = self.now.t
         ok = (te_all > tc + 1e-12) & (te_all < t_final - 1e-12)
         if ok.any():
@@ -202,10 +203,11 @@ class Run:
         P, E = np.repeat(p[:, None], n, axis=1), np.repeat(e[:, None], n, axis=1)
         return self.sim.call_numeric(self.sim.mapped(self.model.f_cond, n), ts[None, :], xs, zs, P, E)
 
-    def excursion(self, ts, xs, zs, qs, G, j):
+    def excursion(self, ts, xs, zs, qs, G, j, g0):
         """A crossing that the points ``ts`` do not show (the condition past zero and back
         between two of them) before point j: (point k, t_lo, x_lo, z_lo, q_lo, t_hi), the
-        bracket (t_lo, t_hi] of its first sign change found by :func:`find_excursion`."""
+        bracket (t_lo, t_hi] of its first sign change found by :func:`find_excursion`
+        (``g0``: the conditions at the segment's start)."""
         if G is None or not self.watch.indicators:
             return None
         n_last = len(ts) if j is None else j
@@ -213,7 +215,7 @@ class Run:
         x_prev = np.column_stack([self.x, xs[:, :-1]])
         z_prev = np.column_stack([self.z, zs[:, :-1]])
         q_prev = np.column_stack([np.zeros_like(self.q), qs[:, :-1]])
-        G0 = np.column_stack([self.g_now(), G[:, :-1]])
+        G0 = np.column_stack([g0, G[:, :-1]])
         dq = qs - q_prev
         rows = self.watch.indicator_rows(len(self.model.crossings))
         for k in np.flatnonzero(suspicious(self.active(), G0, G, dq[rows[0]], dq[rows[1]])):
@@ -286,14 +288,21 @@ class Run:
         and the quadratures up to its far side (``self.q``)."""
         pe = np.concatenate([self.p, self.e])
         t_a, T = float(step.start.t), float(step.duration)
-        T_before = before_duration(step, T, lambda tb: self.sim.bridge(
-            step.x0, step.z0, pe, t_a, tb, self.settings), lambda t, x, z: self.sim.conditions(
-                t, x, z, self.p, self.e), t_a)
+        tried: dict = {}  # duration -> the bridge's states (the last one tried is kept)
+
+        def bridge(tb):
+            tried[tb] = self.sim.bridge(step.x0, step.z0, pe, t_a, tb, self.settings)
+            return tried[tb]
+        T_before = before_duration(step, T, bridge, lambda t, x, z: self.sim.conditions(
+            t, x, z, self.p, self.e), t_a)
         # the indicators' integrals at the knots are not read (only their increments over
         # a segment's points): without variations or integrands, no quadrature is needed
         watch = self.watch if (self.watch.located or self.watch.integrands) else None
         q_start = self.q
-        out = self.sim.bridge(step.x0, step.z0, pe, t_a, T_before, self.settings, self.stats, watch)
+        if watch is None and T_before in tried:  # the same integration, already made
+            out = tried[T_before]
+        else:
+            out = self.sim.bridge(step.x0, step.z0, pe, t_a, T_before, self.settings, self.stats, watch)
         self.before[s] = T_before
         self.knots.add(t_a + T_before, out[0], out[1], self.e,
                        q_start + (np.asarray(out[2]).ravel() if watch else 0.0), ("before", s), True, True)

@@ -28,6 +28,7 @@ import numpy as np
 
 from ..compiler.conditions import CrossingKind
 from ..errors import ParameterError, SimulationError
+from .buffers import Evaluator, IntegratorCall
 from .crossings import Located, locate_crossing
 from .plan import IntegratorSettings, Plan, Segment
 from .result import Result
@@ -173,20 +174,38 @@ class Simulator:
     def _integrate(self, make, x, z, p, watch, free, controlled, stats):
         """Call the integrator ``make(free)`` (states and free quadratures) and, for the
         integrands, ``make(controlled)`` from the same start (see :meth:`Watch.split`)."""
+        call = self._caller(x, z, p)
         F = make(free)
-        r = F(x0=x, z0=z, p=p)
+        r = call(F)
         if stats is not None:
-            count_integration(F, stats)
+            count_integration(r.get("stats", F), stats)
         if watch is None:
             return r["xf"], r["zf"]
         q = r["qf"]
         if controlled is not None:
             F2 = make(controlled)
-            q2 = F2(x0=x, z0=z, p=p)["qf"]
+            r2 = call(F2)
+            q2 = r2["qf"]
             if stats is not None:
-                count_integration(F2, stats)
-            q = ca.vertcat(q, q2) if free is not None else q2
+                count_integration(r2.get("stats", F2), stats)
+            q = (ca.vertcat(q, q2) if isinstance(q, ca.MX) else np.vstack([q, q2])) if free is not None else q2
         return r["xf"], r["zf"], q
+
+    def _caller(self, x, z, p):
+        """F -> F's outputs from (x, z, p): through a buffer for numbers
+        (:class:`~cedecouple.simulate.buffers.IntegratorCall`), else an ordinary call."""
+        if any(isinstance(v, (ca.MX, ca.SX, ca.DM)) for v in (x, z, p)):
+            return lambda F: F(x0=x, z0=z, p=p)
+        calls = self.thread_cache("integrator_calls")
+
+        def call(F):
+            c = calls.get(id(F))
+            if c is None or c.F is not F:
+                c = calls[id(F)] = IntegratorCall(F)
+            res = c(x, z, p)
+            res["stats"] = c
+            return res
+        return call
 
     def advance(self, x, z, pe, segment: Segment, settings: IntegratorSettings, stats=None,
                 t_start=None, t_end=None, watch: Watch | None = None):
@@ -288,31 +307,14 @@ class Simulator:
         return self.shared_function(("map", f.name(), n), lambda: f.map(n))
 
     def call_numeric(self, f, *args) -> np.ndarray:
-        """The first output of ``f`` as a numpy array. Dense inputs and output go through
-        ``Function.buffer`` (numpy memory in and out, no DM conversion; the buffer and the
-        shapes are kept per function and per thread); anything else through an ordinary
-        call."""
+        """The first output of ``f`` as a numpy array, through ``Function.buffer`` where
+        its inputs and output are dense (:class:`~cedecouple.simulate.buffers.Evaluator`,
+        kept per function and per thread); anything else through an ordinary call."""
         cache = self.thread_cache("buffers")
-        entry = cache.get(id(f))
-        if entry is None or entry[0] is not f:
-            dense = f.sparsity_out(0).is_dense() and all(f.sparsity_in(i).is_dense()
-                                                         for i in range(f.n_in()))
-            buf, run = f.buffer() if dense else (None, None)
-            entry = cache[id(f)] = (f, dense, [f.size_in(i) for i in range(f.n_in())],
-                                    f.size_out(0), buf, run)
-        _, dense, sizes, size_out, buf, run = entry
-        arrs = [np.asarray(a, dtype=float) for a in args]
-        if not dense or any(a.size != sz[0] * sz[1] for a, sz in zip(arrs, sizes)):
-            return np.asarray(f(*args) if f.n_out() == 1 else f(*args)[0])
-        keep = []  # the buffer holds pointers: keep the arrays alive until run()
-        for i, (a, sz) in enumerate(zip(arrs, sizes)):
-            a = np.ascontiguousarray(a.reshape(sz).ravel(order="F"))
-            keep.append(a)
-            buf.set_arg(i, memoryview(a))
-        out = np.empty(size_out[0] * size_out[1])
-        buf.set_res(0, memoryview(out))
-        run()
-        return out.reshape(size_out, order="F")
+        ev = cache.get(id(f))
+        if ev is None or ev.f is not f:
+            ev = cache[id(f)] = Evaluator(f)
+        return ev(*args)
 
     def evaluate(self, t, X, Z, p, E) -> dict[str, np.ndarray]:
         """Every variable and output on the samples (rows of X, Z, E at times t)."""
