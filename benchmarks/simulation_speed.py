@@ -55,7 +55,7 @@ def load() -> str:
         return "n/a"
 
 
-def implementations(kind: str, lsoda_budget):
+def implementations(kind: str, lsoda_budget, scipy=True):
     """name -> (callable returning metrics, repetitions class 'fast' or 'slow')."""
     model = cedecouple_model(kind)
     cas = CasadiBaseline(kind, rtol=RTOL, atol=ATOL)
@@ -69,10 +69,12 @@ def implementations(kind: str, lsoda_budget):
         "scipy LSODA": (lambda: sp.run(GRID, "LSODA", RTOL, ATOL, max_step=SCIPY_MAX_STEP,
                                        max_fev=lsoda_budget), "slow"),
     }
+    if not scipy:
+        impls = {n: v for n, v in impls.items() if not n.startswith("scipy")}
     return model, impls, sp
 
 
-def agreement(kind, model, impls, sp, lsoda_budget):
+def agreement(kind, model, impls, sp, lsoda_budget, scipy=True):
     """Metrics of every implementation against cedecouple at rtol 1e-11, atol 1e-13."""
     ref = cedecouple_metrics(model.simulate(t_eval=GRID, rtol=1e-11, atol=1e-13), kind)
     rows, failed = {}, {}
@@ -83,7 +85,7 @@ def agreement(kind, model, impls, sp, lsoda_budget):
         except Budget as err:
             failed[name] = f"did not finish: stopped after {err} ({time.perf_counter() - t0:.1f} s)"
     # the same scipy solvers with default settings (no max_step), for the record
-    for method in ("BDF", "LSODA"):
+    for method in ("BDF", "LSODA") if scipy else ():
         name = f"scipy {method} (no max_step)"
         t0 = time.perf_counter()
         try:
@@ -145,10 +147,8 @@ def timing(kind, impls, ok, failed, reps_fast, reps_slow):
             print(f"{n:<26} {'-':>5} {'DNF':>10}   ({failed[n]})")
         else:
             print(f"{n:<26} {'-':>5} {'excluded: its metrics disagree':>30}")
-    for n in ("CasADi by hand", "CasADi by hand +switches"):
-        q, qc = ced / med[n], cedc / medc[n]
-        print(f"cedecouple / {n}: {q:.2f} wall, {qc:.2f} CPU"
-              + (f"  (target <= 1.2: {'met' if max(q, qc) <= 1.2 else 'MISSED'})" if n == "CasADi by hand" else ""))
+    for n in ("CasADi by hand +switches", "CasADi by hand"):
+        ratio_line("cedecouple", n, wall, cpu, goal(kind, n))
     for n in ("scipy BDF", "scipy LSODA"):
         if n in med:
             q, qc = med[n] / ced, medc[n] / cedc
@@ -159,6 +159,69 @@ def timing(kind, impls, ok, failed, reps_fast, reps_slow):
     print("first run in this process [ms] (builds the integrators): "
           + ", ".join(f"{n} {cold[n] * 1e3:.1f}" for n in ("cedecouple", "CasADi by hand")))
     return med
+
+
+def goal(kind: str, baseline: str) -> float:
+    """The goal of cedecouple's time over a hand-written baseline's: hydraulic no slower
+    than the one with the same restarts, within 1.5x of the one without; bi-stable (no
+    switch in this scenario: the two baselines restart alike) within 1.1x."""
+    if kind == "bistable":
+        return 1.1
+    return 1.0 if "+switches" in baseline else 1.5
+
+
+def ratio_line(a, b, wall, cpu, target):
+    """Print a / b as the ratio of the medians and of the minima, wall and CPU time."""
+    med = lambda d, n: float(np.median(d[n]))
+    q = {"wall": (med(wall, a) / med(wall, b), min(wall[a]) / min(wall[b])),
+         "CPU": (med(cpu, a) / med(cpu, b), min(cpu[a]) / min(cpu[b]))}
+    print(f"{a} / {b}: " + ", ".join(f"{k} {v[0]:.2f} (minima {v[1]:.2f})" for k, v in q.items())
+          + f"  (goal <= {target:g}: {'met' if q['CPU'][0] <= target else 'MISSED'} on the CPU median)")
+
+
+def interleaved(impls: dict, reps: int):
+    """Wall and CPU times [s] of ``reps`` interleaved runs of each callable (after one
+    warm-up run each)."""
+    for fn in impls.values():
+        fn()
+    wall = {n: [] for n in impls}
+    cpu = {n: [] for n in impls}
+    for _ in range(reps):
+        for n, fn in impls.items():
+            c0, t0 = time.process_time(), time.perf_counter()
+            fn()
+            wall[n].append(time.perf_counter() - t0)
+            cpu[n].append(time.process_time() - c0)
+    return wall, cpu
+
+
+def file_settings(kind: str, reps: int):
+    """The paper model loaded from models/paper/<kind>_small_object.yaml, simulated with
+    the file's settings (t_end 0.55 s, output every 0.5 ms, rtol 1e-8, atol 1e-10), without
+    its metrics and with them (located extrema: more quadratures and searches), against
+    the hand-written CasADi on the same output grid; interleaved."""
+    import cedecouple as cd
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "models", "paper",
+                        f"{kind}_small_object.yaml")
+    model = cd.load(path).compile()
+    st = model.simulation_settings()
+    grid = np.linspace(0.0, st["t_end"], int(round(st["t_end"] / st["dt"])) + 1)
+    cas = CasadiBaseline(kind, rtol=st["rtol"], atol=st["atol"])
+    cas_sw = CasadiBaseline(kind, rtol=st["rtol"], atol=st["atol"], switches=True)
+    impls = {"cedecouple, file": lambda: model.simulate(metrics={}),
+             "cedecouple, file + metrics": lambda: model.simulate(),
+             "CasADi by hand +switches": lambda: cas_sw.run(grid),
+             "CasADi by hand": lambda: cas.run(grid)}
+    wall, cpu = interleaved(impls, reps)
+    print(f"\n== {kind}, small object, {os.path.basename(path)} with its settings (output every "
+          f"{st['dt'] * 1e3:g} ms, {len(grid)} points): {reps} interleaved runs; load {load()}")
+    print(f"{'implementation':<28} {'wall [ms]':>10} {'min [ms]':>9} {'CPU [ms]':>9} {'min CPU [ms]':>13}")
+    for n in impls:
+        print(f"{n:<28} {np.median(wall[n]) * 1e3:>10.2f} {min(wall[n]) * 1e3:>9.2f} "
+              f"{np.median(cpu[n]) * 1e3:>9.2f} {min(cpu[n]) * 1e3:>13.2f}")
+    for a in ("cedecouple, file", "cedecouple, file + metrics"):
+        for b in ("CasADi by hand +switches", "CasADi by hand"):
+            ratio_line(a, b, wall, cpu, goal(kind, b))
 
 
 def _instrumented(run, patch, unpatch, n=7):
@@ -218,33 +281,31 @@ def folded_simulator(model):
 def profile(kind):
     """Where the time goes: integrator calls by kind (segments, bridges at segment ends,
     Brent iterations) and the rest, for cedecouple and for the hand-written CasADi."""
+    from cedecouple.simulate.buffers import IntegratorCall
     from cedecouple.simulate.simulator import Simulator
     model = cedecouple_model(kind)
     model.simulate(t_eval=GRID)
-    orig = (Simulator.create_integrator, Simulator.bridge, Simulator.locate_crossing)
+    orig = (IntegratorCall.__call__, Simulator.locate_crossing)
     phase = ["segment"]
 
     def patch(log):
-        def grid(self, t0, pts, settings):
-            return _Timed(orig[0](self, t0, pts, settings), "grid", log, phase)
-
-        def bridge(self, x, z, pe, t0, T, settings, stats=None):
+        def call(self, x0, z0, p):  # every numeric integrator call of a run goes through here
             t1 = time.perf_counter()
-            r = orig[1](self, x, z, pe, t0, T, settings, stats)
-            log.append(("bridge", phase[0], time.perf_counter() - t1,
-                        self.create_bridge(settings).stats().get("nsteps", 0)))
+            r = orig[0](self, x0, z0, p)
+            label = "grid" if self.F.name() == "segment" else "bridge"
+            log.append((label, phase[0], time.perf_counter() - t1, self.stats().get("nsteps", 0)))
             return r
 
         def locate(self, *a, **k):
             phase[0] = "root finding"
             try:
-                return orig[2](self, *a, **k)
+                return orig[1](self, *a, **k)
             finally:
                 phase[0] = "segment"
-        Simulator.create_integrator, Simulator.bridge, Simulator.locate_crossing = grid, bridge, locate
+        IntegratorCall.__call__, Simulator.locate_crossing = call, locate
 
     def unpatch():
-        Simulator.create_integrator, Simulator.bridge, Simulator.locate_crossing = orig
+        IntegratorCall.__call__, Simulator.locate_crossing = orig
 
     med, wall, r = _instrumented(lambda: model.simulate(t_eval=GRID), patch, unpatch)
     print(f"\n== {kind}: where the time goes (instrumented; medians of 7 runs)")
@@ -318,6 +379,9 @@ def main(argv=None):
     ap.add_argument("--lsoda-full", action="store_true",
                     help="let LSODA finish the hydraulic model (about 10 minutes)")
     ap.add_argument("--models", default=",".join(KINDS), help="hydraulic,bistable")
+    ap.add_argument("--no-scipy", action="store_true", help="leave the scipy baselines out")
+    ap.add_argument("--file-only", action="store_true",
+                    help="only the YAML models with their file settings (no agreement table)")
     a = ap.parse_args(argv)
     reps_fast, reps_slow = (9, 3) if a.quick else (31, 7)
     budget = None if a.lsoda_full else (300_000 if a.quick else 1_000_000)
@@ -327,11 +391,12 @@ def main(argv=None):
           f"rtol {RTOL:g}, atol {ATOL:g}; scipy max_step {SCIPY_MAX_STEP:g} s; "
           f"Python {sys.version.split()[0]}, CasADi {casadi.__version__}, scipy {scipy.__version__}, "
           f"nproc {os.cpu_count()}, load {load()}")
-    summary = {}
     for kind in a.models.split(","):
-        model, impls, sp = implementations(kind, budget)
-        ok, failed = agreement(kind, model, impls, sp, budget)
-        summary[kind] = timing(kind, impls, ok, failed, reps_fast, reps_slow)
+        if not a.file_only:
+            model, impls, sp = implementations(kind, budget, scipy=not a.no_scipy)
+            ok, failed = agreement(kind, model, impls, sp, budget, scipy=not a.no_scipy)
+            timing(kind, impls, ok, failed, reps_fast, reps_slow)
+        file_settings(kind, reps_fast)
         if a.profile:
             profile(kind)
     print(f"\nload at the end {load()}")

@@ -199,8 +199,12 @@ class Simulator:
         calls = self.thread_cache("integrator_calls")
 
         def call(F):
+            if not isinstance(F, ca.Function):  # a stand-in (tests): called as a function
+                return F(x0=x, z0=z, p=p)
             c = calls.get(id(F))
             if c is None or c.F is not F:
+                if len(calls) > 512:  # as the integrators' own caches: bounded
+                    calls.clear()
                 c = calls[id(F)] = IntegratorCall(F)
             res = c(x, z, p)
             res["stats"] = c
