@@ -35,6 +35,7 @@ from ..errors import SimulationError
 from ..simulate.plan import ActionStep, CrossingStep, Plan, Segment, TimeRef, grid_index
 from ..simulate.result import json_safe
 from ..simulate.watch import Watch
+from .consistent import consistent_z_expression, run_z_after
 from .metric_kinds import metric_constants, metric_expression, metric_structure, run_watch
 from .metrics import Metric, metric_unit, resolve_metrics
 from .tangents import SampleGraph, direction_seeds, row_trajectory, run_tangents
@@ -249,7 +250,7 @@ class _Replay:
             self.E[slot] = t_cross
             self.events[slot] = (t_cross, self.x, self.z, self.e())
         if st.crossing.action is not None:
-            self.act(st.crossing, t_cross)
+            self.act(st.crossing, t_cross, run_z_after(self.plan, step_no))
         self.record(float(st.start.t) + float(st.duration), self.x, self.z)
         self.last = ("after", step_no)
         self.knots[self.last] = (t_cross, self.x, self.z, self.e(), self.q)
@@ -270,18 +271,21 @@ class _Replay:
             raise SimulationError(f"internal: the replay has no knot {ref}")
         return hit
 
-    def act(self, crossing, t) -> None:
+    def act(self, crossing, t, z_guess) -> None:
         """A transition's action on the symbolic state at time ``t`` (a number or the
         crossing's time as an expression of P): the states after a reset are the reset
         expressions of the states before it, so the sensitivities jump with them; the
-        next segment starts at ``t``, which adds the change of the rate times dt/dp."""
+        next segment starts at ``t``, which adds the change of the rate times dt/dp. The
+        algebraic states are solved again at the new state (from ``z_guess``: the run's)."""
         x_new, e_new = self.model.f_actions[crossing.action](t, self.x, self.z, self.P, self.e())
         self.x = x_new
         self.E = ca.vertsplit(e_new)
+        if z_guess is not None:
+            self.z = consistent_z_expression(self.model, t, self.x, z_guess, self.P, self.e())
 
-    def action(self, st: ActionStep) -> None:
+    def action(self, step_no: int, st: ActionStep) -> None:
         """A transition that held where it became watched: its action, where it stands."""
-        self.act(st.crossing, self.time(st.at))
+        self.act(st.crossing, self.time(st.at), run_z_after(self.plan, step_no))
         self.record(float(st.at.t), self.x, self.z)
         t, _, _, _, q = self.knots[self.last]  # the run keeps the state after the actions
         self.knots[self.last] = (t, self.x, self.z, self.e(), q)
@@ -306,7 +310,7 @@ def build_graph(model, plan, integrands=None) -> Graph:
         if isinstance(step, Segment):
             replay.segment(step_no, step)
         elif isinstance(step, ActionStep):
-            replay.action(step)
+            replay.action(step_no, step)
         else:
             replay.crossing(step_no, step)
     out_pos = np.flatnonzero(plan.is_out)

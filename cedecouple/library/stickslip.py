@@ -14,7 +14,10 @@ Each element has a friction ``mode`` (a :class:`~cedecouple.core.component.Mode`
   body is held beyond the limit at the instant it sticks, the event iteration takes it
   straight into sliding the other way. The sliding force at zero speed (f0) is below
   f0_max (hysteresis), so a body that broke away accelerates and there is no chattering.
-  A body that starts with v != 0 starts sliding that way.
+  A body that starts with v != 0 starts sliding that way, at the start only (as
+  Modelica's ``initial() and v > 0``): the mode ``started`` is 0 until the start's event
+  iteration is over, then 1. While stuck on a moving support, v is held at zero only up
+  to the rounding of the integration (~1e-18 m/s), which must not start a slide.
 
 Sign convention, as the rest of the translational library: a flange force is positive
 into the element. For the two-flange elements ``v_rel = flange_b.v - flange_a.v`` [m/s],
@@ -43,13 +46,15 @@ def stick_slip_transitions(x, v, f, f0_max, reset, can_forward=None, can_backwar
     [m/s] and friction force ``f`` [N] (the variable of the element), with static limit
     ``f0_max`` [N]; ``reset``: the state (name) set to ``reset_value`` when sticking;
     ``can_forward``/``can_backward``: expressions > 0 where breaking away that way is
-    possible (a body on its upper stop cannot break away forward)."""
+    possible (a body on its upper stop cannot break away forward). The start
+    transitions are watched only before ``started`` (the last transition, which fires in
+    the start's event iteration after the others had their turn) is set."""
     fwd = f - f0_max if can_forward is None else ca.if_else(can_forward > 0, f - f0_max, -1.0)
     bwd = -f - f0_max if can_backward is None else ca.if_else(can_backward > 0, -f - f0_max, -1.0)
     return {
-        "start_forward": Transition(v, +1, when={"mode": 0}, set={"mode": 1},
+        "start_forward": Transition(v, +1, when={"mode": 0, "started": 0}, set={"mode": 1},
                                     doc="stuck with a forward velocity (at the start): slide"),
-        "start_backward": Transition(-v, +1, when={"mode": 0}, set={"mode": -1},
+        "start_backward": Transition(-v, +1, when={"mode": 0, "started": 0}, set={"mode": -1},
                                      doc="stuck with a backward velocity (at the start): slide"),
         "break_forward": Transition(fwd, +1, when={"mode": 0}, set={"mode": 1},
                                     doc="the holding force exceeds the static limit forward"),
@@ -60,6 +65,13 @@ def stick_slip_transitions(x, v, f, f0_max, reset, can_forward=None, can_backwar
         "stick_backward": Transition(v, +1, when={"mode": -1}, set={"mode": 0},
                                      reset={reset: reset_value}, doc="backward sliding comes to rest"),
     }
+
+
+def started_transition() -> Transition:
+    """The end of the start: fires at once in the start's event iteration (its condition
+    holds), after every transition declared before it, and ends the start transitions."""
+    return Transition(1.0, +1, when={"started": 0}, set={"started": 1},
+                      doc="the start's event iteration is over (start transitions no longer watched)")
 
 
 def held_or_sliding(mode, a, f, f_slide):
@@ -98,6 +110,7 @@ class MassWithStopAndFriction(Component):
     a = Variable(unit="m/s^2", doc="acceleration")
     f = Variable(unit="N", doc="friction force of the ground, against the motion")
     mode = Mode(0.0, doc="-1 sliding backward, 0 stuck (or held at a stop), +1 sliding forward")
+    started = Mode(0.0, doc="0 during the start's event iteration, then 1")
     flange_a = Flange("left end")
     flange_b = Flange("right end")
 
@@ -138,6 +151,7 @@ class MassWithStopAndFriction(Component):
         out["hit_lower_stop"] = Transition(lower - x.s, +1, when={"mode": -1}, set={"mode": 0},
                                            reset={"s": lower, "v": 0.0},
                                            doc="the centre reaches smin + L/2")
+        out["started"] = started_transition()
         return out
 
 
@@ -158,6 +172,7 @@ class _TwoFlangeStickSlip(Component):
     a_rel = Variable(unit="m/s^2", doc="relative acceleration")
     f = Variable(unit="N", doc="friction force: flange_b.f = f, flange_a.f = -f")
     mode = Mode(0.0, doc="-1 sliding backward, 0 stuck, +1 sliding forward")
+    started = Mode(0.0, doc="0 during the start's event iteration, then 1")
 
     def sliding_force(self, x):
         raise NotImplementedError
@@ -178,8 +193,10 @@ class _TwoFlangeStickSlip(Component):
         }
 
     def transitions(self, x):
-        return stick_slip_transitions(x, x.v_rel, x.f, self.static_limit(x), "v_b",
-                                      reset_value=x.v_a)
+        out = stick_slip_transitions(x, x.v_rel, x.f, self.static_limit(x), "v_b",
+                                     reset_value=x.v_a)
+        out["started"] = started_transition()
+        return out
 
     def holds(self, x):
         return {"v_b": (ca.if_else(x.mode == 0, 1.0, 0.0), "v_a")}

@@ -20,8 +20,8 @@ import numpy as np
 
 from ..compiler.conditions import Crossing
 
-__all__ = ["Located", "active_crossings", "first_crossing", "locate_crossing", "suspicious",
-           "find_excursion", "before_duration", "PROBE_POINTS"]
+__all__ = ["Located", "active_crossings", "first_crossing", "crossed_between", "locate_crossing",
+           "suspicious", "find_excursion", "before_duration", "PROBE_POINTS"]
 
 #: points per probe of an interval that hides an excursion (:func:`find_excursion`)
 PROBE_POINTS = 16
@@ -65,6 +65,12 @@ def first_crossing(active: list[Crossing], g_start: np.ndarray, G: np.ndarray) -
         if hit.size:
             first = min(first, int(hit[0]))
     return None if first == n else first
+
+
+def crossed_between(active: list[Crossing], g0: np.ndarray, g1: np.ndarray) -> tuple[Crossing, ...]:
+    """The ``active`` crossings whose condition crossed from ``g0`` to ``g1`` (one value
+    per crossing each): what a detection saw at the end of a bracket."""
+    return tuple(c for c in active if c.crossed(g0[c.index], g1[c.index]))
 
 
 def _safeguarded_newton(i, g, state, ga, gb, h, ta, rates: Conditions, tol=1e-13):
@@ -111,11 +117,16 @@ def _past_root(c: Crossing, g, g0, T, h, ta):
 
 
 def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge: Bridge,
-                    conditions: Conditions, rates: Conditions, stats: dict) -> Located:
+                    conditions: Conditions, rates: Conditions, stats: dict,
+                    seen: tuple[Crossing, ...] = ()) -> Located:
     """The earliest of the ``active`` crossings in (ta, ta + h] [s], from the state
     ``xa``, ``za`` at ``ta``. ``bridge(T)``: the states after a duration T;
     ``conditions(t, x, z)`` and ``rates(t, x, z)``: every condition and its time
-    derivative. Counts each root finding in ``stats["root_findings"]``."""
+    derivative. Counts each root finding in ``stats["root_findings"]``. ``seen``: the
+    crossings the detection saw at ta + h; where the bridge sees none of the crossings
+    there (the condition within the integration error of zero at the bracket's end),
+    the first of them is taken at ta + h (never another one: the sensor of a model
+    once fired for a friction mode's rounding-level crossing)."""
     memo: dict = {}  # duration T -> (x, z, conditions): one bridge integration per T
 
     def evaluated(T):
@@ -149,7 +160,7 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
         if best is None or T < best[0]:
             best = (T, c)
     if best is None:  # the grid saw a crossing that the bridge does not: take the end point
-        best = (h, active[0])
+        best = (h, (seen or active)[0])
     T, c = best
     xT, zT = state(T)
     return Located(c, T, ta + T, xT, zT)
@@ -157,18 +168,24 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
 
 def suspicious(active: list[Crossing], G0: np.ndarray, G: np.ndarray, up: np.ndarray,
                down: np.ndarray) -> np.ndarray:
-    """Which intervals (columns: from G0 to G) hide an excursion of an ``active``
-    condition: both ends on one side of zero, and a positive integral of the condition's
-    other side over the interval (``up``: of max(0, g), ``down``: of max(0, -g); see
-    :mod:`cedecouple.simulate.watch`), in a direction the crossing counts."""
+    """Which intervals (columns: from G0 to G) hide a crossing of an ``active``
+    condition: both ends on one side of the crossing, and a positive integral of the
+    condition's other side over the interval (``up``: of max(0, g), ``down``: of
+    max(0, -g); see :mod:`cedecouple.simulate.watch`). The sides are those of
+    :meth:`Crossing.crossed`: an upward crossing goes from < 0 to >= 0, so two ends
+    >= 0 with a negative stretch between them hide one (g dipped and came back), as do
+    two ends < 0 with a positive stretch; downward likewise from > 0 to <= 0 (a
+    condition that starts on zero, rises and ends <= 0 has crossed downward)."""
     hit = np.zeros(G.shape[1], dtype=bool)
     for c in active:
         i = c.index
         a, b = G0[i], G[i]
         if c.direction >= 0:
             hit |= (a < 0) & (b < 0) & (up[i] > 0)
+            hit |= (a >= 0) & (b >= 0) & (down[i] > 0)
         if c.direction <= 0:
             hit |= (a > 0) & (b > 0) & (down[i] > 0)
+            hit |= (a <= 0) & (b <= 0) & (up[i] > 0)
     return hit
 
 
@@ -177,7 +194,8 @@ def find_excursion(sim, active, t_a: float, T: float, x_a, z_a, pe, settings, wa
     """The first sign change of an ``active`` condition in (t_a, t_a + T], looked for on
     :data:`PROBE_POINTS` points of one bridge integration from (x_a, z_a), then inside
     the first probe interval that still hides an excursion, up to :data:`PROBE_DEPTH`
-    deep: (t_lo, x_lo, z_lo, q_lo, t_hi) with the quadratures q_lo from t_a, or None."""
+    deep: (t_lo, x_lo, z_lo, q_lo, t_hi, seen) with the quadratures q_lo from t_a and the
+    crossings seen at t_hi, or None."""
     m = sim.model
     n = PROBE_POINTS
     xs, zs, qs = (np.asarray(v, dtype=float) for v in
@@ -191,9 +209,11 @@ def find_excursion(sim, active, t_a: float, T: float, x_a, z_a, pe, settings, wa
     g_a = sim.conditions(t_a, x_a, z_a, p, e)
     j = first_crossing(active, g_a, G)
     if j is not None:
+        seen = crossed_between(active, g_a if j == 0 else G[:, j - 1], G[:, j])
         if j == 0:
-            return t_a, np.asarray(x_a, dtype=float), np.asarray(z_a, dtype=float), np.zeros(qs.shape[0]), ts[0]
-        return ts[j - 1], xs[:, j - 1], zs[:, j - 1], qs[:, j - 1], ts[j]
+            return (t_a, np.asarray(x_a, dtype=float), np.asarray(z_a, dtype=float),
+                    np.zeros(qs.shape[0]), ts[0], seen)
+        return ts[j - 1], xs[:, j - 1], zs[:, j - 1], qs[:, j - 1], ts[j], seen
     if depth >= PROBE_DEPTH or T / n < 1e-12:
         return None
     q_prev = np.column_stack([np.zeros(qs.shape[0]), qs[:, :-1]])
@@ -204,8 +224,8 @@ def find_excursion(sim, active, t_a: float, T: float, x_a, z_a, pe, settings, wa
         xk, zk, tk = (x_a, z_a, t_a) if k == 0 else (xs[:, k - 1], zs[:, k - 1], ts[k - 1])
         found = find_excursion(sim, active, float(tk), T / n, xk, zk, pe, settings, watch, stats, depth + 1)
         if found is not None:
-            t_lo, x_lo, z_lo, q_lo, t_hi = found
-            return t_lo, x_lo, z_lo, q_prev[:, k] + q_lo, t_hi
+            t_lo, x_lo, z_lo, q_lo, t_hi, seen = found
+            return t_lo, x_lo, z_lo, q_prev[:, k] + q_lo, t_hi, seen
     return None
 
 

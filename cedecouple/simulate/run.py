@@ -19,7 +19,8 @@ from ..compiler.conditions import CrossingKind
 from ..core.component import Event, Transition
 from ..errors import ParameterError, SimulationError
 from ..interrupts import interrupted
-from .crossings import Located, active_crossings, before_duration, find_excursion, first_crossing, suspicious
+from .crossings import (Located, active_crossings, before_duration, crossed_between, find_excursion,
+                        first_crossing, suspicious)
 from .knots import Knots
 from .plan import TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index
 from .result import Result
@@ -136,7 +137,8 @@ class Run:
             t_lo = ts[j - 1] if j > 0 else tc
             x_lo, z_lo, q_lo = ((xs[:, j - 1], zs[:, j - 1], qs[:, j - 1]) if j > 0
                                 else (self.x, self.z, np.zeros_like(self.q)))
-            bracket = (j, t_lo, x_lo, z_lo, q_lo, ts[j])
+            seen = crossed_between(self.active(), G[:, j - 1] if j > 0 else g0, G[:, j])
+            bracket = (j, t_lo, x_lo, z_lo, q_lo, ts[j], seen)
         if bracket is None:
             self.keep(segment, xs, zs, qs)
             self.now = stop
@@ -205,12 +207,14 @@ class Run:
 
     def excursion(self, ts, xs, zs, qs, G, j, g0):
         """A crossing that the points ``ts`` do not show (the condition past zero and back
-        between two of them) before point j: (point k, t_lo, x_lo, z_lo, q_lo, t_hi), the
-        bracket (t_lo, t_hi] of its first sign change found by :func:`find_excursion`
-        (``g0``: the conditions at the segment's start)."""
+        between two of them) up to point j: (point k, t_lo, x_lo, z_lo, q_lo, t_hi, seen),
+        the bracket (t_lo, t_hi] of its first sign change found by :func:`find_excursion`
+        and the crossings seen at t_hi (``g0``: the conditions at the segment's start)."""
         if G is None or not self.watch.indicators:
             return None
-        n_last = len(ts) if j is None else j
+        # the interval of the points' own first crossing (j) too: another condition may
+        # cross and come back earlier inside it
+        n_last = len(ts) - 1 if j is None else j
         t_prev = np.concatenate([[self.now.t], ts[:-1]])
         x_prev = np.column_stack([self.x, xs[:, :-1]])
         z_prev = np.column_stack([self.z, zs[:, :-1]])
@@ -219,19 +223,21 @@ class Run:
         dq = qs - q_prev
         rows = self.watch.indicator_rows(len(self.model.crossings))
         for k in np.flatnonzero(suspicious(self.active(), G0, G, dq[rows[0]], dq[rows[1]])):
-            if k >= n_last:
+            if k > n_last:
                 break
             pe = np.concatenate([self.p, self.e])
             found = find_excursion(self.sim, self.active(), float(t_prev[k]), float(ts[k] - t_prev[k]),
                                    x_prev[:, k], z_prev[:, k], pe, self.settings, self.watch, self.stats)
             if found is not None:
-                t_lo, x_lo, z_lo, q_lo, t_hi = found
-                return (int(k), t_lo, x_lo, z_lo, q_prev[:, k] + q_lo, t_hi)
+                t_lo, x_lo, z_lo, q_lo, t_hi, seen = found
+                if k == j and set(seen) <= set(crossed_between(self.active(), G0[:, k], G[:, k])):
+                    return None  # the points' own crossing: located from the points
+                return (int(k), t_lo, x_lo, z_lo, q_prev[:, k] + q_lo, t_hi, seen)
         return None
 
-    def cross(self, segment: Segment, xs, zs, qs, k, t_lo, x_lo, z_lo, q_lo, t_hi) -> None:
+    def cross(self, segment: Segment, xs, zs, qs, k, t_lo, x_lo, z_lo, q_lo, t_hi, seen) -> None:
         """Keep the segment up to t_lo (in the interval before point k), then locate and
-        apply the first crossing in (t_lo, t_hi]."""
+        apply the first crossing in (t_lo, t_hi] (``seen``: the crossings detected at t_hi)."""
         seg = segment.times
         at_point = k > 0 and abs(t_lo - seg[k - 1]) <= TIME_MATCH
         if at_point or t_lo > self.now.t + TIME_MATCH:
@@ -252,7 +258,7 @@ class Run:
             self.keep(cut, xs, zs, qs)
             self.now = cut.end
         located = self.sim.locate_crossing(self.active(), self.now.t, t_hi, x_lo, z_lo, self.p,
-                                           self.e, self.settings, self.stats)
+                                           self.e, self.settings, self.stats, seen)
         self.apply(located, np.asarray(x_lo, dtype=float), np.asarray(z_lo, dtype=float))
 
     def apply(self, located: Located, xa, za) -> None:
