@@ -228,25 +228,6 @@ def test_unknown_in_no_equation():
         s.compile()
 
 
-def test_velocity_of_a_constrained_node_needs_index_reduction():
-    """wall - spring - node - damper - force: the node position is fixed by the spring
-    (c s = F), so its velocity is the derivative of that equation. Regression: reported
-    as 'unknown d.flange_b.s appears in no equation'."""
-    s = System("creep")
-    s.add("wall", Fixed())
-    s.add("k", Spring(c=100.0))
-    s.add("d", Damper(d=5.0))
-    s.add("push", Force(F=1.0))
-    s.connect("wall.flange", "k.flange_a")
-    s.connect("k.flange_b", "d.flange_a")
-    s.connect("d.flange_b", "push.flange")
-    with pytest.raises(StructuralSingularityError) as err:
-        s.compile()
-    msg = str(err.value)
-    assert "velocity of 'k.flange_b.s' is needed (by d: force law)" in msg
-    assert "fixed by the equation k: force law" in msg and "mass" in msg
-
-
 def test_cancelling_unknown_leaves_an_impossible_equation():
     class Cancel(Component):
         """x cancels out of its only equation."""

@@ -136,3 +136,41 @@ def test_yaml_initial_section():
         static_deflection(4.905), abs=1e-12)
     with pytest.raises(cd.errors.CedecoupleError, match=r"initial.*stedy"):
         loads(HANGING_YAML.replace("{steady: [mass]}", "{stedy: [mass]}"))
+
+
+def test_relative_start_of_a_spring():
+    """spring.s_rel = s_rel0 + 0.02 at t = 0 with the mass's position released: the spring
+    starts stretched 2 cm beyond its rest length (wall at 0), the mass at its declared
+    velocity; it then oscillates about the static deflection (closed form)."""
+    model = hanging(equations=["spring.s_rel = spring.s_rel0 + 0.02"], free=["mass.s"]).compile()
+    x0 = dict(zip(model.state_names, model.initial_state()))
+    assert x0["mass.s"] == pytest.approx(L0 + 0.02, abs=1e-12)
+    assert x0["mass.v"] == pytest.approx(0.2, abs=1e-15)
+    r = model.simulate(t_end=0.5, dt=0.05, rtol=1e-10, atol=1e-12)
+    w, s_eq = np.sqrt(C / M), static_deflection(M * G)
+    expected = s_eq + (L0 + 0.02 - s_eq) * np.cos(w * r.t) + 0.2 / w * np.sin(w * r.t)
+    assert np.max(np.abs(r["mass.s"] - expected)) < 1e-8
+    # the relative velocity too: the mass starts at rest relative to the wall
+    model = hanging(equations=["spring.v_rel = 0"], free=["mass.v"]).compile()
+    assert model.initial_state()[model.state_names.index("mass.v")] == pytest.approx(0.0, abs=1e-15)
+
+
+def test_relative_start_in_yaml_and_of_a_contact():
+    from cedecouple.io.yamlio import loads
+    from cedecouple.library import KelvinVoigtStop
+    text = HANGING_YAML.replace("initial: {steady: [mass]}",
+                                'initial: {equations: ["spring.s_rel = 0.25"], free: [mass.s]}')
+    model = loads(text).compile()
+    assert model.initial_state()[model.state_names.index("mass.s")] == pytest.approx(0.25, abs=1e-12)
+    with pytest.raises(cd.errors.CedecoupleError, match=r"unknown name 'spring\.s_rl'.*'spring\.s_rel'"):
+        loads(text.replace("spring.s_rel =", "spring.s_rl =")).compile()
+    # a contact: a mass on the -x side of a stop at the wall, 5 cm away from it
+    s = System("stop")
+    s.add("wall", Fixed())
+    s.add("stop", KelvinVoigtStop())
+    s.add("mass", Mass(m=M, s0=-1.0))
+    s.connect("mass.flange_b", "stop.flange_a")
+    s.connect("stop.flange_b", "wall.flange")
+    s.initial(equations=["stop.s_rel = 0.05"], free=["mass.s"])
+    model = s.compile()
+    assert model.initial_state()[model.state_names.index("mass.s")] == pytest.approx(-0.05, abs=1e-12)

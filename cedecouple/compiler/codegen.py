@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
+from ..core.component import Event
 from ..core.expressions import parse_expression
 from .aliases import KNOWN
 from .blocks import SolvedSystem
@@ -81,7 +82,8 @@ def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
     time_events = _time_events(fm, knowns, st, solved, in_model_inputs)
     x0 = knowns.in_free_parameters(_start_vector([st.variables.variables[u].start for u in st.states]))
     z0 = knowns.in_free_parameters(_start_vector(solved.algebraic_start))
-    start_checks = _merged_start_checks(fm, knowns, st)
+    start_checks = _merged_start_checks(fm, knowns, st) + _demoted_start_checks(
+        fm, knowns, st, solved, values, x0, z0)
     args = [knowns.time, st.state_vector, solved.algebraic_vector, knowns.parameters, knowns.event_times]
     _check_free("output", output_names, outputs, args)
     _check_free("condition", [c.name for c in crossings], conditions, args)
@@ -191,7 +193,7 @@ def _variable_values(st: StructuralState, solved: SolvedSystem, opt: list[int],
     src = ca.vertcat(st.variables.vector, solved.solutions, solved.algebraic_vector, _vcat(opt_vals))
     opt_row = {j: n for n, j in enumerate(opt)}
     pos: dict[int, int] = {}
-    for j, u in enumerate(st.unknowns.variable):
+    for u, j in st.unknowns.column_of_root.items():
         if st.is_state[u]:
             pos[u] = u
         elif j in opt_row:
@@ -283,6 +285,29 @@ def _merged_start_checks(fm: FlatModel, knowns: Knowns, st: StructuralState):
         decl = type(fm.leaves[variables[u].owner])._variables[names[u].rsplit(".", 1)[1]]
         param = f"{variables[u].owner}.{decl.start}" if isinstance(decl.start, str) else None
         checks.append((names[u], names[r], param, mismatch))
+    return checks
+
+
+def _demoted_start_checks(fm: FlatModel, knowns: Knowns, st: StructuralState, solved: SolvedSystem,
+                          values: ca.SX, x0: ca.SX, z0: ca.SX):
+    """For each state that index reduction made algebraic: its name, the states that
+    determine it, its start parameter, and the mismatch of that start with the value the
+    constraint gives at t = 0 (an expression of the parameters; skipped where the value
+    needs the algebraic states)."""
+    checks = []
+    names, variables = st.variables.names, st.variables.variables
+    e0 = ca.DM([Event.NOT_FIRED] * len(knowns.events) + [float(md.start) for md in knowns.modes])
+    for u in st.demoted:
+        value = values[u]
+        if solved.algebraic_vector.numel() and ca.depends_on(value, solved.algebraic_vector):
+            continue
+        at_start = ca.substitute(value, ca.vertcat(knowns.time, st.state_vector, knowns.event_times),
+                                 ca.vertcat(ca.SX(0), x0, e0))
+        by = [names[v] for v in st.states if ca.depends_on(value, st.variables.symbols[v])]
+        decl = type(fm.leaves[variables[u].owner])._variables[names[u].rsplit(".", 1)[1]]
+        param = f"{variables[u].owner}.{decl.start}" if isinstance(decl.start, str) else None
+        mismatch = knowns.in_free_parameters(ca.SX(variables[u].start)) - at_start
+        checks.append((names[u], ", ".join(by) or "the constraint", param, mismatch))
     return checks
 
 

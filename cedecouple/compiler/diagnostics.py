@@ -15,7 +15,8 @@ from ..errors import StructuralSingularityError, WellPosednessError
 from .variables import group
 
 __all__ = ["variable_label", "unknown_label", "report_structure", "raise_conflicting",
-           "raise_unused", "raise_constrained", "raise_singular", "check_redundant"]
+           "raise_unused", "raise_constrained", "raise_singular", "check_redundant",
+           "raise_index_failure", "raise_not_differentiable", "raise_no_dummies", "raise_new_state"]
 
 
 def variable_label(st, u: int, why: bool = False) -> str:
@@ -40,7 +41,7 @@ def unknown_label(st, j: int) -> str:
     """Unknown j for messages: der(state) or the variable with its aliases."""
     u = st.unknowns.variable[j]
     if st.unknowns.is_derivative[j]:
-        return f"der({st.variables.names[u]})"
+        return str(st.unknowns.symbols[j])
     return variable_label(st, u)
 
 
@@ -124,9 +125,10 @@ def raise_constrained(st) -> None:
         "a component that defines its velocity")
 
 
-def report_structure(st) -> None:
+def report_structure(st, note: str = "") -> None:
     """Raise if the matching leaves unknowns without an equation (under-determined or
-    structurally singular), naming the unknowns and equations involved."""
+    structurally singular), naming the unknowns and equations involved (``note``: why
+    index reduction did not help)."""
     m, unk = st.matching, st.unknowns
     free_unk = [j for j in m.unmatched_unknowns if j not in st.optional]
     if not free_unk:
@@ -147,7 +149,7 @@ def report_structure(st) -> None:
               f"{len(free_unk)} more equation(s) needed to determine the unknowns "
               f"{group(unk_text, len(su))}"
               + (f". Equations involved: {group(eqs, len(se))}" if eqs else "")
-              + promoted
+              + promoted + note
               + ". Is a port left unconnected, or a source or mass missing?")
 
 
@@ -177,3 +179,49 @@ def check_redundant(st, identities, redundant: list, Zalg: ca.SX) -> None:
         + (f"; unknowns involved: {group(unk_text, len(su))}" if unk_text else
            "; they involve no unknown at all")
         + ". Is a variable given twice, or a position imposed on two sides?")
+
+
+def raise_index_failure(st, equations: list[int]) -> None:
+    """Pantelides' algorithm gave up: the equations stay over-determined however often
+    they are differentiated."""
+    from .pantelides import MAX_DIFFERENTIATIONS
+    eqs = [st.equations.labels[e].describe() for e in equations[:12]]
+    report_structure(st, note=(
+        f". Index reduction did not help: differentiating the equations {group(eqs, len(equations))} "
+        f"(up to {MAX_DIFFERENTIATIONS} times) gives them no unknown of their own, so they "
+        "over-determine their variables while the unknowns above have no equation: the "
+        "system is structurally singular, not of higher index"))
+    raise StructuralSingularityError("index reduction failed")  # not reached
+
+
+def raise_not_differentiable(st, e: int, label, operations: list[str]) -> None:
+    """Index reduction would differentiate an equation that is not differentiable."""
+    raise StructuralSingularityError(
+        f"index reduction must differentiate the equation {label.describe()} (it constrains "
+        "variables whose derivatives are fixed elsewhere: a constraint between states), but "
+        f"it holds {', '.join(operations)}: "
+        + ("the model never differentiates a top-level input (give its derivative as an "
+           "input of its own, as PrescribedMotion does)" if any(o.startswith("the input") for o in operations)
+           else "a non-smooth function of variables or the time has no derivative where it "
+           "switches")
+        + ". Write the constraint with smooth functions, or give the joint some "
+        "compliance (a stiff spring instead of a rigid constraint)")
+
+
+def raise_no_dummies(st, labels: list, columns: list[str]) -> None:
+    """No nonsingular choice of dummy derivatives: the differentiated equations are
+    dependent in their highest derivatives."""
+    raise StructuralSingularityError(
+        "index reduction found no independent dummy derivatives: the differentiated "
+        f"equations {group([lab.describe() for lab in labels])} are singular in "
+        f"{', '.join(columns[:12])} (their Jacobian has rank below {len(labels)} for all "
+        "values): the constraints are dependent or contradict each other")
+
+
+def raise_new_state(st, u: int) -> None:
+    """The reduction would need a derivative of a variable as a state of its own."""
+    raise StructuralSingularityError(
+        f"index reduction would make the derivative of '{st.variables.names[u]}' a state of "
+        "its own (its second derivative is needed and no dummy derivative could be chosen "
+        "for it); cedecouple does not support that: give the variable's owner a velocity "
+        "state, or relax the constraint")

@@ -59,6 +59,7 @@ class FlatVariable:
     derivative_of: str | None = None
     port: str | None = None
     follows: bool = False  #: a state that yields to the state it is joined to (State.follows)
+    prefer: bool = False  #: a state index reduction keeps as long as it can (State.prefer)
 
 
 @dataclass
@@ -285,7 +286,8 @@ def _instantiate(comp: Component, path: str, overrides: dict[str, Any], local: d
                                  f"'{start}'." + suggest(start, cls._parameters))
             start = symbols[start]
         fv = FlatVariable(flat_name, sym, decl.unit, decl.is_state, start, doc=decl.doc, owner=path,
-                          follows=getattr(decl, "follows", False))
+                          follows=getattr(decl, "follows", False),
+                          prefer=getattr(decl, "prefer", False))
         if decl.is_state:
             fv.der = ca.SX.sym(f"der({flat_name})")
             ders[vname] = fv.der

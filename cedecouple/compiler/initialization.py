@@ -73,7 +73,8 @@ def initialization_system(fm: FlatModel, knowns: Knowns, st: StructuralState,
         return None
     state_names = [st.variables.names[u] for u in st.states]
     steady_rows = _steady_rows(decl["steady"], state_names)
-    released = sorted(set(steady_rows) | set(_free_rows(decl["free"], state_names)))
+    demoted = [st.variables.names[u] for u in st.demoted]
+    released = sorted(set(steady_rows) | set(_free_rows(decl["free"], state_names, demoted)))
     X, Z = st.state_vector, solved.algebraic_vector
     W = ca.vertcat(*[ca.SX.sym(f"init:{state_names[r]}") for r in released], Z) if (released or Z.numel()) \
         else ca.SX(0, 1)
@@ -131,9 +132,14 @@ def _steady_rows(prefixes: list[str], state_names: list[str]) -> list[int]:
     return rows
 
 
-def _free_rows(free: list[str], state_names: list[str]) -> list[int]:
+def _free_rows(free: list[str], state_names: list[str], demoted: list[str]) -> list[int]:
     rows = []
     for name in free:
+        if name in demoted:
+            raise InitializationError(
+                f"initial free '{name}': index reduction made it an algebraic variable (a "
+                "constraint determines it from the states kept), so it has no start value to "
+                f"release; release one of the states it follows instead. States: {', '.join(state_names)}")
         if name not in state_names:
             raise InitializationError(f"initial free '{name}' is not a state."
                                       + suggest(name, state_names)
@@ -143,10 +149,30 @@ def _free_rows(free: list[str], state_names: list[str]) -> list[int]:
 
 
 def _names(fm: FlatModel, knowns: Knowns, names: list[str], values: ca.SX) -> dict:
+    """Every name an initial equation may use: parameters, variables, modes, and the
+    relative quantities of two-flange elements (:func:`relative_quantities`)."""
     table = {n: p.symbol for n, p in fm.parameters.items()}
     table.update({n: values[k] for k, n in enumerate(names)})
     table.update({md.name: md.symbol for md in knowns.modes})
+    for name, (b, a) in relative_quantities(fm).items():
+        table.setdefault(name, table[b] - table[a])
     return table
+
+
+def relative_quantities(fm: FlatModel) -> dict[str, tuple[str, str]]:
+    """``path.s_rel`` -> (flange_b.s, flange_a.s) and ``path.v_rel`` -> (flange_b.v,
+    flange_a.v) for every component with two translational flanges named flange_a and
+    flange_b (springs, dampers, contacts, end-stops, rods): the relative position [m] and
+    velocity [m/s] as the translational library defines them, for initial equations
+    such as ``spring.s_rel = 0.01`` (a component's own variable of that name wins)."""
+    out = {}
+    for path in fm.leaves:
+        a, b = fm.port_symbols.get(f"{path}.flange_a"), fm.port_symbols.get(f"{path}.flange_b")
+        if a is None or b is None or "s" not in a or "s" not in b:
+            continue
+        for q in ("s", "v"):
+            out[f"{path}.{q}_rel"] = (f"{path}.flange_b.{q}", f"{path}.flange_a.{q}")
+    return out
 
 
 def _user_equation(prefix: str, text: str, table: dict, knowns: Knowns, st: StructuralState,

@@ -14,7 +14,10 @@ The stages, each a function of the records before it (module: function -> record
 - ``elimination``: :func:`~.elimination.eliminate_aliases` ->
   :class:`~.elimination.ReducedEquations` (holding the :class:`~.aliases.AliasForest`);
 - ``wellposed``: :func:`~.wellposed.analyse_structure` -> :class:`~.wellposed.StructuralState`
-  (unknowns, equations, matching, states; messages from :mod:`~.diagnostics`);
+  (unknowns, equations, matching, states; messages from :mod:`~.diagnostics`); when the
+  matching fails on a higher-index model it calls ``indexreduction``:
+  :func:`~.indexreduction.reduce_index` (Pantelides, dummy derivatives), which rebuilds
+  the same record;
 - ``blocks``: :func:`~.blocks.solve_blocks` -> :class:`~.blocks.SolvedSystem`;
 - ``codegen``: :func:`~.codegen.model_expressions` -> :class:`~.codegen.ModelExpressions`;
 - ``initialization``: :func:`~.initialization.initialization_system` ->
@@ -35,7 +38,10 @@ always compiles the same way).
    with ``ds/dt`` from the state derivatives or from differentiating a known expression
    of time (a position source), or, for a massless node or a flange whose position no
    equation uses, by making its position a state. Equations left without an unknown,
-   under- and over-determined subsets are reported by component and variable.
+   under- and over-determined subsets are reported by component and variable. A model
+   of higher index (unknowns without an equation and as many equations without an
+   unknown) is reduced first: equations are differentiated (Pantelides) and dummy
+   derivatives chosen, so that some states become algebraic (docs/compiler.md).
 4. Block-lower-triangular ordering; linear blocks are solved symbolically, nonlinear
    blocks become algebraic states (a semi-explicit index-1 DAE for IDAS).
 5. The model is built from the solved expressions.

@@ -19,6 +19,7 @@ from . import diagnostics, structure
 from .aliases import KNOWN, AliasForest
 from .elimination import ReducedEquations
 from .flatten import FlatEquation
+from .indexreduction import needs_reduction, reduce_index
 from .knowns import Identities, Knowns
 from .sxvectors import _index, _split, _vcat
 from .variables import VariableTable
@@ -109,6 +110,15 @@ class StructuralState:
     constrained: list[tuple[int, int, int]] = field(default_factory=list)
     """(promoted root, equation left without unknown, velocity unknown that needed it):
     a velocity needed of a position an equation fixes (needs index reduction)."""
+    constraints: list[int] = field(default_factory=list)
+    """Equations e without unknowns that depend on states (a constraint between states:
+    index reduction differentiates them; without it they over-determine)."""
+    differentiated: dict[int, int] = field(default_factory=dict)
+    """Equation e written by index reduction -> the equation it is the time derivative of."""
+    dummies: list[int] = field(default_factory=list)
+    """Unknowns j that index reduction made dummy derivatives (algebraic, not integrated)."""
+    demoted: list[int] = field(default_factory=list)
+    """Declared states u that index reduction made algebraic (their derivative is a dummy)."""
     matching: structure.Matching | None = None
     """Maximum matching of equations to unknowns (set by :func:`analyse_structure`)."""
     redundant_candidates: list[int] = field(default_factory=list)
@@ -133,8 +143,14 @@ def analyse_structure(variables: VariableTable, reduced: ReducedEquations, known
     _drop_identities(st, identities)
     _integrate_unused_positions(st, knowns)
     _match(st, knowns)
+    reduced = needs_reduction(st) and reduce_index(st, knowns, identities)
+    if st.constraints and not reduced:
+        diagnostics.raise_conflicting(st, st.constraints, _used(st))
+    if st.constrained and not reduced:
+        diagnostics.raise_constrained(st)
     diagnostics.report_structure(st)
-    st.states = [u for u in st.unknowns.variable if st.is_state[u]]
+    unk = st.unknowns
+    st.states = [u for j, u in enumerate(unk.variable) if st.is_state[u] and unk.column_of_root[u] == j]
     st.state_vector = _vcat([variables.symbols[u] for u in st.states])
     return st
 
@@ -178,15 +194,23 @@ def _used(st: StructuralState) -> set[int]:
 
 
 def _drop_identities(st: StructuralState, identities: Identities) -> None:
-    """Equations with no unknown left: identities are dropped, the others over-determine."""
+    """Equations with no unknown left: identities are dropped, those of the knowns alone
+    over-determine, those of states are kept as constraints (for index reduction)."""
     eqs = st.equations
     empty = [e for e, r in enumerate(eqs.incidence) if not r]
     if empty:
-        bad_eq = identities.nonzero_rows([eqs.residuals[e] for e in empty], st.root_state_vector())
+        X = st.root_state_vector()
+        bad_eq = identities.nonzero_rows([eqs.residuals[e] for e in empty], X)
         conflicting = [empty[i] for i in bad_eq]
-        if conflicting:
-            diagnostics.raise_conflicting(st, conflicting, _used(st))
-        eqs.drop(set(empty))
+        keep = []
+        if conflicting and X.numel():  # depend on the states for all values, not just in form
+            J = ca.jacobian(_vcat([eqs.residuals[e] for e in conflicting]), X)
+            moving = identities.nonzero_rows([ca.sumsqr(J[i, :]) for i in range(len(conflicting))], X)
+            keep = [conflicting[i] for i in moving]
+        if len(keep) < len(conflicting):
+            diagnostics.raise_conflicting(st, [e for e in conflicting if e not in keep], _used(st))
+        eqs.drop(set(empty) - set(keep))
+        st.constraints = [e - sum(1 for d in empty if d < e and d not in keep) for e in keep]
 
 
 def _integrate_unused_positions(st: StructuralState, knowns: Knowns) -> None:
@@ -220,8 +244,6 @@ def _integrate_unused_positions(st: StructuralState, knowns: Knowns) -> None:
     for j in integrate:
         if j not in st.derivative_added:
             add_derivative_equation(st, j, knowns)
-    if st.constrained:
-        diagnostics.raise_constrained(st)
 
 
 def _match(st: StructuralState, knowns: Knowns) -> None:
@@ -248,8 +270,6 @@ def _match(st: StructuralState, knowns: Knowns) -> None:
             break
         for j in picks:
             add_derivative_equation(st, j, knowns)
-        if st.constrained:
-            diagnostics.raise_constrained(st)
     st.matching = m
     # unmatched equations may be redundant (consistent duplicates, e.g. two rigidly
     # joined masses); decided after solving the rest

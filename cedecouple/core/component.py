@@ -153,14 +153,18 @@ class State(Variable):
     ``follows=True``: a state of an element that has no inertia of its own (a brake's
     relative velocity): where the compiler joins it to another state (the velocity of
     the body the element is connected to), that other state is kept, with its start.
+    ``prefer=True`` (Modelica's ``stateSelect=prefer``): where index reduction must make
+    one of several constrained states algebraic, this one is kept as a state (and its
+    start value used) as long as another can go instead.
     """
 
     is_state = True
 
     def __init__(self, unit: str = "1", doc: str = "", start: float | str = 0.0, *,
-                 follows: bool = False):
+                 follows: bool = False, prefer: bool = False):
         super().__init__(unit, doc, start)
         self.follows = follows
+        self.prefer = prefer
 
 
 class Event:

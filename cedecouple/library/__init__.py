@@ -1,7 +1,7 @@
 """The component library."""
 
-from .translational import (ConstantForce, Damper, Fixed, Force, ForceSensor, Mass, Position,
-                            PrescribedMotion, SignalForce,
+from .translational import (Accelerate, ConstantForce, Damper, Fixed, Force, ForceSensor, Mass,
+                            Position, PrescribedMotion, Rod, SignalForce,
                             PositionSensor, RelativePositionSensor, Spring, SpringDamper)
 from .drive import TrapezoidalDrive
 from .sensors import Constant, Ramp, Sine, Step, ThresholdSensor
@@ -17,5 +17,5 @@ __all__ = [
     "TrapezoidalDrive", "ThresholdSensor", "Constant", "Step", "Ramp", "Sine",
     "MassWithStopAndFriction", "SupportFriction", "Brake", "NormalForceStickSlip", "SignalForce",
     "Mass", "Spring", "Damper", "SpringDamper", "Fixed", "Force", "ConstantForce", "Position",
-    "PrescribedMotion", "ForceSensor", "PositionSensor", "RelativePositionSensor",
+    "PrescribedMotion", "Accelerate", "Rod", "ForceSensor", "PositionSensor", "RelativePositionSensor",
 ]

@@ -18,7 +18,8 @@ from ..core.ports import Flange, RealInput, RealOutput
 
 __all__ = [
     "Mass", "Spring", "Damper", "SpringDamper", "Fixed", "Force", "ConstantForce", "SignalForce",
-    "Position", "PrescribedMotion", "ForceSensor", "PositionSensor", "RelativePositionSensor",
+    "Position", "PrescribedMotion", "Accelerate", "Rod", "ForceSensor", "PositionSensor",
+    "RelativePositionSensor",
 ]
 
 
@@ -189,6 +190,42 @@ class PrescribedMotion(Component):
 
     def equations(self, x):
         return {"flange.s = s": x.flange.s - x.s.u, "flange.v = v": x.flange.v - x.v.u}
+
+
+class Accelerate(Component):
+    """Acceleration source with its own states, as Modelica's Sources.Accelerate:
+    der(s) = v, der(v) = a_ref [m/s^2], flange.s = s.
+
+    The flange moves as the integral of the input, whatever is attached: driving a mass
+    (or a body joined rigidly to it) makes the model of higher index, and the compiler's
+    index reduction keeps ``s`` and ``v`` as the states (``State(prefer=True)``); the
+    mass's own position and velocity follow them.
+    """
+
+    s0 = Parameter(0.0, unit="m", doc="initial position")
+    v0 = Parameter(0.0, unit="m/s", doc="initial velocity")
+    a_ref = RealInput("imposed acceleration [m/s^2]", unit="m/s^2")
+    s = State(unit="m", doc="position of the flange", start="s0", prefer=True)
+    v = State(unit="m/s", doc="velocity of the flange", start="v0", prefer=True)
+    flange = Flange("driven flange")
+
+    def equations(self, x):
+        return {"der(s) = v": x.der(x.s) - x.v, "der(v) = a_ref": x.der(x.v) - x.a_ref.u,
+                "flange.s = s": x.flange.s - x.s}
+
+
+class Rod(Component):
+    """Rigid massless rod, as Modelica's Components.Rod: flange_b.s = flange_a.s + L [m],
+    flange_a.f + flange_b.f = 0 [N]. Joining two bodies that have their own states makes
+    the model of higher index (one velocity follows the other: index reduction)."""
+
+    L = Parameter(0.0, unit="m", doc="length (flange_b.s - flange_a.s)", nonnegative=True)
+    flange_a = Flange("first end")
+    flange_b = Flange("second end")
+
+    def equations(self, x):
+        return {"flange_b.s = flange_a.s + L": x.flange_b.s - (x.flange_a.s + x.L),
+                "flange_a.f + flange_b.f = 0": x.flange_a.f + x.flange_b.f}
 
 
 class ForceSensor(Component):
