@@ -15,7 +15,7 @@ from ..errors import StructuralSingularityError, WellPosednessError
 from .variables import group
 
 __all__ = ["variable_label", "unknown_label", "report_structure", "raise_conflicting",
-           "raise_unused", "raise_constrained", "raise_singular", "check_redundant",
+           "raise_unused", "raise_singular", "check_redundant",
            "raise_index_failure", "raise_not_differentiable", "raise_no_dummies", "raise_new_state"]
 
 
@@ -108,21 +108,6 @@ def raise_conflicting(st, conflicting: list[int], used: set[int]) -> None:
         f"involve no unknown and do not hold for all parameter values: "
         f"{group(eq_text)}{more}. Is a variable given twice, or a position imposed "
         "on two sides (two fixed points or sources on one node)?")
-
-
-def raise_constrained(st) -> None:
-    """A velocity is needed of a position that an equation fixes (index reduction)."""
-    r, e, j = st.constrained[0]
-    eqs = st.equations
-    users = [eqs.labels[k].describe() for k, row in enumerate(eqs.incidence)
-             if j in row and eqs.origin[k] >= 0]
-    raise StructuralSingularityError(
-        f"the velocity of '{st.variables.names[r]}' is needed"
-        + (f" (by {group(users)})" if users else "")
-        + f", but its position is fixed by the equation {eqs.labels[e].describe()}: "
-        "the velocity would be the time derivative of that equation, and cedecouple does "
-        "not differentiate equations (index reduction). Give the node a mass, or connect "
-        "a component that defines its velocity")
 
 
 def report_structure(st, note: str = "") -> None:

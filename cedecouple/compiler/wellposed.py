@@ -6,7 +6,10 @@ state derivatives or from differentiating a known expression of time (a position
 source), or, for a massless node or a flange whose position no equation uses, by making
 its position a state. A maximum matching then finds the equations left without an
 unknown and the under- and over-determined subsets, reported by component and variable
-(:mod:`cedecouple.compiler.diagnostics`). The result is a :class:`StructuralState`.
+(:mod:`cedecouple.compiler.diagnostics`). A matching that leaves unknowns without an
+equation and as many equations without an unknown (a higher-index model) goes through
+:func:`~cedecouple.compiler.indexreduction.reduce_index` first. The result is a
+:class:`StructuralState`.
 """
 
 from __future__ import annotations
@@ -109,7 +112,8 @@ class StructuralState:
     """Unknowns j given an equation v = ds/dt."""
     constrained: list[tuple[int, int, int]] = field(default_factory=list)
     """(promoted root, equation left without unknown, velocity unknown that needed it):
-    a velocity needed of a position an equation fixes (needs index reduction)."""
+    a velocity needed of a position an equation fixes (index reduction differentiates
+    that equation)."""
     constraints: list[int] = field(default_factory=list)
     """Equations e without unknowns that depend on states (a constraint between states:
     index reduction differentiates them; without it they over-determine)."""
@@ -143,11 +147,9 @@ def analyse_structure(variables: VariableTable, reduced: ReducedEquations, known
     _drop_identities(st, identities)
     _integrate_unused_positions(st, knowns)
     _match(st, knowns)
-    reduced = needs_reduction(st) and reduce_index(st, knowns, identities)
-    if st.constraints and not reduced:
+    differentiated = needs_reduction(st) and reduce_index(st, knowns, identities)
+    if st.constraints and not differentiated:
         diagnostics.raise_conflicting(st, st.constraints, _used(st))
-    if st.constrained and not reduced:
-        diagnostics.raise_constrained(st)
     diagnostics.report_structure(st)
     unk = st.unknowns
     st.states = [u for j, u in enumerate(unk.variable) if st.is_state[u] and unk.column_of_root[u] == j]
