@@ -63,6 +63,8 @@ def implementations(kind: str, lsoda_budget, scipy=True):
     sp = ScipyBaseline(kind)
     impls = {
         "cedecouple": (lambda: cedecouple_metrics(model.simulate(t_eval=GRID, rtol=RTOL, atol=ATOL), kind), "fast"),
+        "cedecouple, ind. states": (lambda: cedecouple_metrics(model.simulate(
+            t_eval=GRID, rtol=RTOL, atol=ATOL, indicator_states=True), kind), "fast"),
         "CasADi by hand": (lambda: cas.run(GRID), "fast"),
         "CasADi by hand +switches": (lambda: cas_sw.run(GRID), "fast"),
         "scipy BDF": (lambda: sp.run(GRID, "BDF", RTOL, ATOL, max_step=SCIPY_MAX_STEP), "slow"),
@@ -147,8 +149,10 @@ def timing(kind, impls, ok, failed, reps_fast, reps_slow):
             print(f"{n:<26} {'-':>5} {'DNF':>10}   ({failed[n]})")
         else:
             print(f"{n:<26} {'-':>5} {'excluded: its metrics disagree':>30}")
-    for n in ("CasADi by hand +switches", "CasADi by hand"):
-        ratio_line("cedecouple", n, wall, cpu, goal(kind, n))
+    for a in ("cedecouple", "cedecouple, ind. states"):
+        for n in ("CasADi by hand +switches", "CasADi by hand"):
+            if a in wall:
+                ratio_line(a, n, wall, cpu, goal(kind, n))
     for n in ("scipy BDF", "scipy LSODA"):
         if n in med:
             q, qc = med[n] / ced, medc[n] / cedc
@@ -210,16 +214,17 @@ def file_settings(kind: str, reps: int):
     cas_sw = CasadiBaseline(kind, rtol=st["rtol"], atol=st["atol"], switches=True)
     impls = {"cedecouple, file": lambda: model.simulate(metrics={}),
              "cedecouple, file + metrics": lambda: model.simulate(),
+             "cedecouple, file, ind. states": lambda: model.simulate(metrics={}, indicator_states=True),
              "CasADi by hand +switches": lambda: cas_sw.run(grid),
              "CasADi by hand": lambda: cas.run(grid)}
     wall, cpu = interleaved(impls, reps)
     print(f"\n== {kind}, small object, {os.path.basename(path)} with its settings (output every "
           f"{st['dt'] * 1e3:g} ms, {len(grid)} points): {reps} interleaved runs; load {load()}")
-    print(f"{'implementation':<28} {'wall [ms]':>10} {'min [ms]':>9} {'CPU [ms]':>9} {'min CPU [ms]':>13}")
+    print(f"{'implementation':<30} {'wall [ms]':>10} {'min [ms]':>9} {'CPU [ms]':>9} {'min CPU [ms]':>13}")
     for n in impls:
-        print(f"{n:<28} {np.median(wall[n]) * 1e3:>10.2f} {min(wall[n]) * 1e3:>9.2f} "
+        print(f"{n:<30} {np.median(wall[n]) * 1e3:>10.2f} {min(wall[n]) * 1e3:>9.2f} "
               f"{np.median(cpu[n]) * 1e3:>9.2f} {min(cpu[n]) * 1e3:>13.2f}")
-    for a in ("cedecouple, file", "cedecouple, file + metrics"):
+    for a in ("cedecouple, file", "cedecouple, file + metrics", "cedecouple, file, ind. states"):
         for b in ("CasADi by hand +switches", "CasADi by hand"):
             ratio_line(a, b, wall, cpu, goal(kind, b))
 

@@ -218,6 +218,9 @@ class Plan:
     #: the variables the run integrated along (integral metrics), and all its quadratures
     integrands: tuple = ()
     watch: object = None
+    #: the grid integrators carried the condition indicators as states (a plain run's
+    #: option, :mod:`cedecouple.simulate.indicators`)
+    indicator_states: bool = False
 
     @property
     def segments(self) -> list[Segment]:

@@ -88,9 +88,11 @@ class Run:
     along; with ``indicators``, an excursion of a condition between two points is found
     and located (:meth:`excursion`), however brief."""
 
-    def __init__(self, sim, p, det, is_out, settings, exact: bool, watch: Watch | None = None):
+    def __init__(self, sim, p, det, is_out, settings, exact: bool, watch: Watch | None = None,
+                 indicator_states: bool = False):
         m = sim.model
         self.sim, self.model, self.p, self.settings, self.exact = sim, m, p, settings, exact
+        self.indicator_states = indicator_states and not exact
         self.is_out, self.watch = is_out, watch or Watch()
         self.e = m.no_events()
         self.x = np.asarray(m.f_x0(p)).ravel()
@@ -162,7 +164,7 @@ class Run:
         pe = np.concatenate([self.p, self.e])
         try:
             xs, zs, qs = self.sim.advance(self.x, self.z, pe, segment, self.settings, self.stats,
-                                          watch=self.watch)
+                                          watch=self.watch, indicator_states=self.indicator_states)
         except RuntimeError as err:
             if interrupted():  # Ctrl-C inside CasADi: stop now, do not diagnose a failure
                 raise KeyboardInterrupt from None
@@ -377,6 +379,7 @@ class Run:
         result.plan.columns = [r for r, sh in zip(kn.refs, shown) if sh]
         result.plan.before = dict(self.before)
         result.plan.integrands, result.plan.watch = self.watch.integrands, self.watch
+        result.plan.indicator_states = self.indicator_states
         result.knots, result.watch, result.simulator = kn, self.watch, self.sim
         # which columns are output samples (the others: the two sides of a crossing)
         # (a crossing exactly at an output time: its far side is that sample)

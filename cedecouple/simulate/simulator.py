@@ -30,6 +30,7 @@ from ..compiler.conditions import CrossingKind
 from ..errors import ParameterError, SimulationError
 from .buffers import Evaluator, IntegratorCall
 from .crossings import Located, locate_crossing
+from .indicators import SCALE, indicator_dae, n_indicators, state_tolerances
 from .plan import IntegratorSettings, Plan, Segment
 from .result import Result
 from .run import Run, count_integration, detection_grid, output_grid, run_static
@@ -49,6 +50,12 @@ SIMULATE_OPTIONS = {
     "exact_plan": "integrate again up to each located crossing, so that the run and its "
                   "differentiable replay are bitwise equal (default False; "
                   "Model.sensitivities sets it)",
+    "indicator_states": "carry the condition indicators as states of the grid integrator "
+                        "instead of quadratures: ~1 us less per integrator step (10-25 % "
+                        "faster on the paper models), but the steps are no longer exactly "
+                        "those of a run without them, so results move within the integration "
+                        "error (default False; ignored with exact_plan; see "
+                        "cedecouple.simulate.indicators)",
 }
 
 # CasADi builds integrators (derivatives, code) one at a time in this process: building
@@ -127,18 +134,23 @@ class Simulator:
 
     # -- integrators ----------------------------------------------------------------------
     def create_integrator(self, t0: float, grid, settings: IntegratorSettings,
-                          watch: Watch | None = None) -> ca.Function:
+                          watch: Watch | None = None, indicator_states: bool = False) -> ca.Function:
         """The integrator from the fixed time t0 [s] to the fixed times ``grid`` [s], with
-        the quadratures of ``watch`` (built once per thread and (t0, grid, settings, watch))."""
+        the quadratures of ``watch`` (built once per thread and (t0, grid, settings, watch));
+        ``indicator_states``: the condition indicators as states after the model's own
+        (:mod:`cedecouple.simulate.indicators`; ``watch`` then names the other quadratures)."""
         cache = self.thread_cache("grid_integrators")
-        key = (float(t0), tuple(np.round(grid, 15)), settings, watch)
+        key = (float(t0), tuple(np.round(grid, 15)), settings, watch, indicator_states)
         f = cache.get(key)
         if f is None:
             if len(cache) > 256:
                 cache.clear()
+            dae, options = self.dae_functions(watch)[0], settings.options(watch)
+            if indicator_states:
+                dae = indicator_dae(self, watch)
+                options = state_tolerances(options, self.model.n_states, n_indicators(self.model))
             with _BUILD_LOCK:
-                f = ca.integrator("segment", self.plugin, self.dae_functions(watch)[0], float(t0),
-                                  list(map(float, grid)), settings.options(watch))
+                f = ca.integrator("segment", self.plugin, dae, float(t0), list(map(float, grid)), options)
             cache[key] = f
         return f
 
@@ -212,7 +224,7 @@ class Simulator:
         return call
 
     def advance(self, x, z, pe, segment: Segment, settings: IntegratorSettings, stats=None,
-                t_start=None, t_end=None, watch: Watch | None = None):
+                t_start=None, t_end=None, watch: Watch | None = None, indicator_states=False):
         """Integrate over ``segment`` from (x, z) with ``pe`` = [p; e]; the states and
         algebraic states at ``segment.times``, one column each (with a ``watch``, also
         its quadratures from the segment's start).
@@ -220,7 +232,9 @@ class Simulator:
         A start or end that is not fixed (a time event that depends on the parameters,
         a crossing) is bridged by the time-scaled integrator; fixed points go through
         one grid integrator. ``t_start``, ``t_end``: the ends' values (default: the
-        run's numbers); the replay passes CasADi MX and gets MX back."""
+        run's numbers); the replay passes CasADi MX and gets MX back. ``indicator_states``
+        (numbers only): the grid integrator carries the condition indicators as states
+        (:mod:`cedecouple.simulate.indicators`; a plain run's choice)."""
         t_a = segment.start.t if t_start is None else t_start
         t_b = segment.end.t if t_end is None else t_end
         b_fixed = segment.end.is_fixed
@@ -250,7 +264,12 @@ class Simulator:
         if pts and not segment.start.is_fixed:
             x, z = bridged(x, z, pts[0] - cur)
             cur, pts = pts[0], pts[1:]
-        if pts:
+        if pts and indicator_states and watch is not None and watch.indicators \
+                and n_indicators(self.model):
+            out = self._integrate_indicator_states(cur, pts, x, z, pe, settings, watch, stats)
+            x, z = push(dict(zip(("xf", "zf", "qf"), out)), "xf", "zf", "qf")
+            cur = pts[-1]
+        elif pts:
             free, controlled = watch.split() if watch is not None else (None, None)
             out = self._integrate(lambda w: self.create_integrator(cur, pts, settings, w), x, z, pe,
                                   watch, free, controlled, stats)
@@ -259,6 +278,25 @@ class Simulator:
         if not b_fixed:
             bridged(x, z, t_b - cur)
         return self._joined(cols, watch)
+
+    def _integrate_indicator_states(self, t0, pts, x, z, pe, settings, watch, stats):
+        """:meth:`_integrate` over the grid ``pts`` from t0 with the condition indicators
+        as states (numbers): (states, algebraic states, every quadrature of ``watch``)."""
+        nx = self.model.n_states
+        free, controlled = watch.split()
+        rest = Watch(False, free.located, ()) if free.located else None
+        xq = np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(n_indicators(self.model))])
+        xs, zs, *q_rest = self._integrate(
+            lambda w: self.create_integrator(t0, pts, settings, w, indicator_states=True), xq, z, pe,
+            rest, rest, None, stats)
+        parts = [xs[nx:] / SCALE] + q_rest
+        if controlled is not None:  # the integrands, error-controlled, on their own
+            F = self.create_integrator(t0, pts, settings, controlled)
+            r = self._caller(x, z, pe)(F)
+            if stats is not None:
+                count_integration(r.get("stats", F), stats)
+            parts.append(r["qf"])
+        return xs[:nx], zs, np.vstack(parts)
 
     def _joined(self, cols, watch):
         """The blocks of :meth:`advance` side by side (numbers or MX)."""
@@ -376,7 +414,8 @@ class Simulator:
 
     # -- one run --------------------------------------------------------------------------
     def run(self, params, t_end, t_eval, rtol, atol, n_out=501, event_dt=None, max_step=None,
-            max_num_steps=100000, exact_plan=False, dt=None, watch: Watch | None = None) -> Result:
+            max_num_steps=100000, exact_plan=False, dt=None, watch: Watch | None = None,
+            indicator_states=False) -> Result:
         """One simulation (arguments as :meth:`cedecouple.Model.simulate`); the result
         carries its :class:`~cedecouple.simulate.plan.Plan` in ``result.plan``. ``watch``:
         the variables whose extrema are located and whose integrals are metrics (the
@@ -394,7 +433,8 @@ class Simulator:
             return run_static(self, grid, p, rtol, atol, wall)
         w = watch or Watch()
         w = Watch(bool(m.crossings), w.located, w.integrands)
-        run = Run(self, p, det, np.isin(det, grid), settings, exact=bool(exact_plan), watch=w)
+        run = Run(self, p, det, np.isin(det, grid), settings, exact=bool(exact_plan), watch=w,
+                  indicator_states=bool(indicator_states) and not exact_plan)
         run.integrate()
         return run.result(wall)
 
@@ -405,7 +445,8 @@ class Simulator:
         plan, old = result.plan, result.watch
         w = Watch(old.indicators, tuple(dict.fromkeys(old.located + watch.located)),
                   tuple(dict.fromkeys(old.integrands + watch.integrands)))
-        run = Run(self, plan.p, plan.det, plan.is_out, plan.settings, exact=plan.exact, watch=w)
+        run = Run(self, plan.p, plan.det, plan.is_out, plan.settings, exact=plan.exact, watch=w,
+                  indicator_states=plan.indicator_states)
         run.integrate()
         return run.result(_time.perf_counter())
 

@@ -1,0 +1,60 @@
+"""The condition indicators as extra states of the grid integrator (an option).
+
+The indicators (:mod:`cedecouple.simulate.watch`: the integrals of max(0, g) and
+max(0, -g) of every condition) are CVODES quadratures in general. A quadrature costs one
+more function call per integrator step, and CasADi times every call it makes inside an
+integrator with two CPU-clock reads (system calls, ~0.4 us each on the benchmark
+machine): ~1 us per step, 25-30 % of the paper models' runs. As states of the ODE,
+dq/dt = SCALE * [max(0, g); max(0, -g)], the indicators are evaluated with the
+right-hand side at no extra call.
+
+Scaled by :data:`SCALE`, their contribution to the error test's weighted RMS norm is
+below rounding; the norm averages over all states, so the tolerances are tightened by
+sqrt(n / (n + k)) (:func:`state_tolerances`) to keep the states' own error test that of
+the user's tolerances. The steps are then no longer bitwise those of a run without
+indicators: the results move within the integration error (up to ~1e-6 relative on the
+small-object paper models' metrics, 3e-5 on the 0.04 N pull peak of the fixed obstacle,
+against an rtol 1e-12 reference as close as before). That is why it is an option,
+``simulate(..., indicator_states=True)``, of plain runs only: a run with ``exact_plan``
+(which its replay must reproduce bitwise) keeps the quadratures. The bridges (segment
+ends at parameter-dependent times, probes) keep them too: they are short.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["SCALE", "indicator_dae", "state_tolerances", "n_indicators"]
+
+#: factor of the indicator states' rates: their local errors stay ~1e-30 of the states'
+SCALE = 1e-30
+
+
+def n_indicators(model) -> int:
+    """Number of indicator rows: two per condition."""
+    return 2 * int(model.conditions_expr.numel())
+
+
+def indicator_dae(sim, watch_rest) -> ca.Function:
+    """The DAE (t, [x; q], z, [p; e], u) -> (ode with the indicator rates appended, alg,
+    the quadratures of ``watch_rest`` (variations, no indicators), -), shared by every
+    thread."""
+    def build():
+        from .watch import quadrature_expression
+        m = sim.model
+        g = m.conditions_expr
+        q = ca.SX.sym("indicators", n_indicators(m))
+        ode, alg = sim.dae_function(m.t, m.X, m.Z, ca.vertcat(m.P, m.E), ca.SX(0, 1))[:2]
+        rates = SCALE * ca.vertcat(ca.fmax(0, g), ca.fmax(0, -g))
+        quad = quadrature_expression(m, watch_rest) if watch_rest is not None else ca.SX(0, 1)
+        return ca.Function("dae_ind", [m.t, ca.vertcat(m.X, q), m.Z, ca.vertcat(m.P, m.E), ca.SX(0, 1)],
+                           [ca.vertcat(ode, rates), alg, quad, ca.SX(0, 1)], ca.dyn_in(), ca.dyn_out())
+    return sim.shared_function(("dae_ind", watch_rest), build)
+
+
+def state_tolerances(options: dict, n_states: int, n_extra: int) -> dict:
+    """``options`` with rtol and atol scaled by sqrt(n / (n + k)): the weighted RMS
+    norm over n states and k negligible indicators is that over the n states alone."""
+    f = float(np.sqrt(n_states / (n_states + n_extra)))
+    return dict(options, reltol=options["reltol"] * f, abstol=options["abstol"] * f)

@@ -1,0 +1,64 @@
+"""The condition indicators carried as states of the grid integrator
+(``simulate(..., indicator_states=True)``, cedecouple.simulate.indicators): the same
+crossings, however brief, and the same results within the integration error."""
+
+import os
+
+import pytest
+
+import cedecouple as cd
+from cedecouple.library import Fixed, KelvinVoigtStop, Mass
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+MODEL = os.path.join(HERE, "..", "models", "paper", "hydraulic_small_object.yaml")
+
+
+def stop_impact():
+    """A 0.01 kg body at 1 m/s onto a Kelvin-Voigt stop (k = 1e6 N/m, c = 5 N.s/m) 11.3 mm
+    ahead: a touch switch at 11.3 ms and a contact of about 0.31 ms, between two samples
+    of a 2 ms grid."""
+    s = cd.System("stop_impact")
+    s.add("body", Mass(m=0.01, s0=0.0, v0=1.0))
+    s.add("stop", KelvinVoigtStop(k=1e6, c=5.0))
+    s.add("wall", Fixed(s0=0.0113))
+    s.connect("body.flange_b", "stop.flange_a")
+    s.connect("stop.flange_b", "wall.flange")
+    return s.compile()
+
+
+def test_a_contact_between_two_samples_is_found_with_indicator_states():
+    model = stop_impact()
+    opts = dict(t_end=0.02, dt=2e-3, rtol=1e-10, atol=1e-12, metrics={})
+    quad = model.simulate(**opts)
+    fast = model.simulate(indicator_states=True, **opts)
+    assert fast.plan.indicator_states
+    assert max(fast["stop.F"][fast.is_sample]) == 0.0  # no sample sees the contact
+    assert fast.stats["switches"] == 1  # the touch, found between the samples at 10 and 12 ms
+    touch = fast.t[~fast.is_sample]
+    assert touch == pytest.approx([0.0113, 0.0113], abs=1e-12)  # 11.3 mm at 1 m/s
+    # the rebound as with the quadrature indicators, and below 1 m/s (the damper)
+    assert fast["body.v"][-1] == pytest.approx(quad["body.v"][-1], rel=1e-7)
+    assert -1.0 < fast["body.v"][-1] < -0.5
+
+
+def test_paper_metrics_agree_with_the_quadrature_indicators_within_the_integration_error():
+    model = cd.load(MODEL).compile()
+    tight = model.simulate(rtol=1e-12, atol=1e-14).metrics
+    plain = model.simulate()
+    fast = model.simulate(indicator_states=True)
+    assert fast.plan.indicator_states and not plain.plan.indicator_states
+    assert fast.stats["switches"] == plain.stats["switches"]
+    for name, ref in tight.items():
+        err_plain = abs(plain.metrics[name] - ref) / abs(ref)
+        err_fast = abs(fast.metrics[name] - ref) / abs(ref)
+        # both as close to the tight run as the tolerances allow (measured: <= 3.4e-6)
+        assert err_fast <= 2e-5 and err_plain <= 2e-5, (name, err_plain, err_fast)
+    assert abs(fast.metrics["detection_time"] - tight["detection_time"]) < 1e-8  # [s]
+
+
+def test_an_exact_plan_keeps_the_quadratures():
+    model = cd.load(MODEL).compile()
+    a = model.simulate(exact_plan=True, indicator_states=True, metrics={})
+    b = model.simulate(exact_plan=True, metrics={})
+    assert not a.plan.indicator_states
+    assert (a["stroke"] == b["stroke"]).all()  # bitwise: the same integration
