@@ -226,7 +226,12 @@ def _independent(identities: Identities, rows: list, cols: list) -> list[int]:
     J = ca.jacobian(_vcat(rows), _vcat(cols))
     syms = ca.symvar(J)
     f = ca.Function("dummy_jacobian", [_vcat(syms)], [ca.densify(J)])
-    Jn = np.array(f(identities.rng.uniform(0.5, 2.0, len(syms))))
+    for _ in range(3):  # a sample where the Jacobian is finite; else its pattern
+        Jn = np.array(f(identities.rng.uniform(0.5, 2.0, len(syms))))
+        if np.all(np.isfinite(Jn)):
+            break
+    else:
+        Jn = np.array(ca.DM(J.sparsity(), 1.0))
     chosen: list[int] = []
     for i in range(len(cols)):
         if np.linalg.matrix_rank(Jn[:, chosen + [i]]) == len(chosen) + 1:
