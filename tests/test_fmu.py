@@ -10,11 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 from scipy.interpolate import CubicHermiteSpline
 
 import cedecouple as cd
 from cedecouple.cli import main
-from cedecouple.core.component import Component, Mode, State, Transition, Variable
+from cedecouple.core.component import Component, Mode, Parameter, State, Transition, Variable
 from cedecouple.errors import ExportError
 from cedecouple.export.csource import find_compiler
 from cedecouple.library import (AdiabaticGasChamber, Fixed, HydraulicCylinder, Orifice, Position,
@@ -318,3 +319,62 @@ def test_a_missing_c_compiler_is_named(tmp_path, monkeypatch):
     with pytest.raises(ExportError, match=r"CC \('no-such-cc'\) was not found"):
         find_compiler()
     assert not (tmp_path / "one.fmu").exists()
+
+
+def _fmu_start(fmu, names, start_values):
+    """The FMU's states at t = 0 after its initialization, by FMPy."""
+    r = fmpy.simulate_fmu(str(fmu), stop_time=1e-6, output_interval=1e-6, output=list(names),
+                          start_values=start_values)
+    return np.array([r[n][0] for n in names])
+
+
+@needs_cc
+@pytest.mark.parametrize("preload", [1e5, 1e6])
+def test_an_fmu_with_a_gas_preload_starts_where_the_model_does(built, preload):
+    """The exported paper model solves its initialization (static equilibrium on the
+    forward stop, compressed by p0 A_p) at a preload it was not exported with: the same
+    start state as Model.simulate to 1e-9, the stop's deflection as the closed form."""
+    model, fmu = built("hydraulic_small_object")
+    got = _fmu_start(fmu, model.state_names, {"gas_preload": preload})
+    ref = model.simulate(params={"gas_preload": preload}, t_end=1e-3, n_out=2)
+    want = np.array([ref[n][0] for n in model.state_names])
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-15)
+    # the closed form: k_fe d = p0 (V0 / (V0 + A_p d))^kappa A_p (the gas expands by A_p d)
+    A_p, V0 = np.pi * 0.02 ** 2, 7.63e-5
+    d = brentq(lambda d: 1e6 * d - preload * (V0 / (V0 + A_p * d)) ** 1.4 * A_p, 0.0, 1e-2, xtol=1e-16)
+    assert got[model.state_names.index("effector.gripper.s")] == pytest.approx(d, rel=1e-12)
+
+
+class Hardening(Component):
+    """der(y) = a - y^9: steady at y = a^(1/9); from a start far above it, Newton takes
+    about 8/9 of y per step (about 65 steps from y = 1000)."""
+
+    y0 = Parameter(1000.0)
+    a = Parameter(1.0)
+    y = State(start="y0")
+
+    def equations(self, x):
+        return {"der(y) = a - y^9": x.der(x.y) - (x.a - x.y ** 9)}
+
+
+@needs_cc
+def test_the_fmu_iterates_its_initialization_to_convergence_or_refuses_to_start(tmp_path):
+    """A steady start that Newton reaches in about 65 steps (more than the 40 steps the
+    generated code used to write out): the FMU starts at y = a^(1/9) for any a; from a
+    start 1e8 (about 160 steps) it refuses to start, as Model.simulate does."""
+    s = cd.System("hard")
+    s.add("h", Hardening())
+    s.initial(steady="all")
+    model = s.compile()
+    fmu = model.export_fmu(tmp_path / "hard.fmu", experiment={"t_end": 1.0})
+    for a in (1.0, 2.0, 512.0):
+        got = _fmu_start(fmu, ["h.y"], {"h.a": a})[0]
+        assert got == pytest.approx(a ** (1 / 9), rel=1e-12)
+        assert got == pytest.approx(model.simulate(params={"h.a": a}, t_end=1.0)["h.y"][0], rel=1e-12)
+    with pytest.raises(Exception):
+        model.simulate(params={"h.y0": 1e8}, t_end=1.0)
+    messages = []  # (FMPy's default logger crashed here after other FMUs in the process)
+    with pytest.raises(Exception, match="fmi2ExitInitializationMode"):
+        fmpy.simulate_fmu(str(fmu), stop_time=1e-6, output_interval=1e-6, start_values={"h.y0": 1e8},
+                          logger=lambda env, name, status, category, msg: messages.append(msg.decode()))
+    assert "initialization system (h.y) did not converge in 100 Newton steps" in " ".join(messages)

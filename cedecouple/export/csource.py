@@ -20,6 +20,7 @@ __all__ = ["write_sources", "find_compiler", "build_library"]
 TEMPLATE = Path(__file__).with_name("fmi2_template.c")
 ALGEBRAIC = Path(__file__).with_name("fmi2_algebraic.c")
 TRANSITIONS = Path(__file__).with_name("fmi2_transitions.c")
+INITIAL = Path(__file__).with_name("fmi2_initial.c")
 #: CrossingKind value -> the code in fmu.c's COND_KIND
 KIND_CODES = {"event": 0, "invariant": 1, "switch": 2, "transition": 3}
 
@@ -49,6 +50,8 @@ def _defines(lay: FmuLayout, funcs: list[ca.Function], guid: str) -> str:
     lines = [f"#define MODEL_GUID {c_string(guid)}",
              f"#define NX {lay.nx}", f"#define NZ {len(lay.alg_names)}", f"#define NP {lay.n_p}", f"#define NE {lay.ne}",
              f"#define NE_ALL {len(lay.e_start)}", f"#define NA {lay.n_actions}",
+             f"#define NW {len(lay.init_unknowns)}",
+             f"#define INIT_UNKNOWNS {c_string(', '.join(lay.init_unknowns) or 'none')}",
              f"#define MAX_CASCADE {lay.max_cascade}",
              f"#define NG {len(lay.crossings)}",
              f"#define NV {len(lay.value_names)}", f"#define NB {len(lay.bound_names)}",
@@ -110,6 +113,7 @@ def write_sources(directory: Path, lay: FmuLayout, funcs: list[ca.Function], gui
     text = text.replace("/* @@TABLES@@ */", _tables(lay, state_names))
     text = text.replace("/* @@ALGEBRAIC@@ */", ALGEBRAIC.read_text(encoding="utf-8"))
     text = text.replace("/* @@TRANSITIONS@@ */", TRANSITIONS.read_text(encoding="utf-8"))
+    text = text.replace("/* @@INITIAL@@ */", INITIAL.read_text(encoding="utf-8"))
     (directory / "fmu.c").write_text(text, encoding="utf-8")
     return ["fmu.c", "model.c", "model.h"]
 

@@ -89,15 +89,6 @@ static void solve_z(Instance* c) {
     logmsg(c, fmi2Warning, "logStatusError", "the algebraic states (%s...) were not found at t = %g s",
            ALG_NAME[0], c->time);
 }
-
-static void start_z(Instance* c) {
-    const casadi_real* arg[ALLOC(SZ_ARG)] = {0};
-    casadi_real* res[ALLOC(SZ_RES)] = {0};
-    arg[0] = c->p;
-    res[0] = c->z;
-    cdc_z0(arg, res, c->iw, c->w, 0);
-}
 #else
 static void solve_z(Instance* c) { (void)c; }
-static void start_z(Instance* c) { (void)c; }
 #endif

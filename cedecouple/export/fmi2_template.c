@@ -79,6 +79,7 @@ typedef enum { MODE_INSTANTIATED, MODE_INIT, MODE_EVENT, MODE_CONTINUOUS, MODE_T
 
 typedef struct {
     double time;
+    double init_residual;     /* |F(w)|_inf of the initialization system, last Newton step */
     double x[ALLOC(NX)];
     double z[ALLOC(NZ)];
     double p[ALLOC(NP)];
@@ -197,15 +198,7 @@ static void start_values(Instance* c) {
     c->dirty = 1;
 }
 
-static void initial_state(Instance* c) {
-    const casadi_real* arg[ALLOC(SZ_ARG)] = {0};
-    casadi_real* res[ALLOC(SZ_RES)] = {0};
-    arg[0] = c->p;
-    res[0] = c->x;
-    if (NX > 0) cdc_x0(arg, res, c->iw, c->w, 0);
-    start_z(c);
-    c->dirty = 1;
-}
+/* @@INITIAL@@ */
 
 /* ------------------------------------------------------------------ FMI functions */
 
@@ -273,10 +266,17 @@ CDC_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
 CDC_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     Instance* c = (Instance*)comp;
     int k;
-    initial_state(c);
+    const int failed = initial_state(c);
     for (k = 0; k < NE_ALL; k++) c->e[k] = E_START[k];
     c->initial_event = 1;
     if (check_parameters(c)) { c->mode = MODE_ERROR; return fmi2Error; }
+    if (failed) {
+        logmsg(c, fmi2Error, "logStatusError", "the initialization system (%s) did not converge "
+               "in %d Newton steps from the start values: residual %g", INIT_UNKNOWNS,
+               INIT_MAX_STEPS, c->init_residual);
+        c->mode = MODE_ERROR;
+        return fmi2Error;
+    }
     for (k = 0; k < NX; k++) {
         if (!isfinite(c->x[k])) {
             logmsg(c, fmi2Error, "logStatusError", "the initial state %s is not finite",

@@ -18,7 +18,8 @@ from ..core.units import parse_unit, unit_text, unit_dimension
 from ..core.component import Transition
 from ..errors import ExportError
 
-__all__ = ["ScalarVariable", "FmuLayout", "layout_of", "functions_of", "unit_definitions"]
+__all__ = ["ScalarVariable", "FmuLayout", "layout_of", "functions_of", "unit_definitions",
+           "generated_start"]
 
 
 @dataclass
@@ -58,6 +59,7 @@ class FmuLayout:
     n_actions: int = 0  # transitions' actions (CompiledModel.f_actions)
     max_cascade: int = Transition.MAX_CASCADE
     x_nominal: np.ndarray | None = None
+    init_unknowns: list[str] = field(default_factory=list)  # the initialization system's
 
     @property
     def offsets(self) -> dict[str, int]:
@@ -128,6 +130,8 @@ def layout_of(model, params: dict | None = None) -> FmuLayout:
         raise ExportError(f"model '{model.name}': the crossings are not numbered as the rows "
                           "of the conditions vector")
     lay.p_start = p
+    init = getattr(model, "initialization", None)
+    lay.init_unknowns = list(init.unknown_names) if init is not None else []
     x0 = np.asarray(model.f_x0(p)).ravel()
     if getattr(model, "initialization", None) is not None:  # scale of the declared starts (a
         # solved start value at rest may be 1e-26 m/s instead of 0: no scale of a velocity)
@@ -190,21 +194,69 @@ def _add_variables(lay: FmuLayout, model, inputs: set, metric_names: set) -> Non
         seen[v.name] = v
 
 
-def _start_expressions(model, lay: FmuLayout) -> tuple[ca.SX, ca.SX]:
-    """x0 and z0 of p as SX. With an initialization system, Newton's steps are written
-    out (the rootfinder has no C code); checked against the model at the start values."""
+#: the generated C code's Newton iteration on the initialization system (fmi2_initial.c):
+#: at most this many steps, stopping when |F(w)|_inf <= INIT_TOL or every step is below
+#: INIT_STEP_TOL relative to its unknown (after that test, the step is taken too)
+INIT_MAX_STEPS, INIT_TOL, INIT_STEP_TOL = 100, 1e-12, 1e-15
+
+
+def _start_functions(model) -> list[ca.Function]:
+    """The generated start: ``cdc_init_guess`` (p -> w, the declared starts of the
+    initialization unknowns), ``cdc_init_step`` ((w, p) -> (w - J^-1 F, |F(w)|_inf)), and
+    ``cdc_x0``, ``cdc_z0`` ((w, p) -> x0, z0). Without an initialization system w is empty
+    and x0, z0 are the start values."""
     P = model.P
-    if getattr(model, "initialization", None) is None:
-        return model.f_x0(P), model.f_z0(P)
-    from ..compiler.initialization import unrolled_start
-    x0, z0 = unrolled_start(model.initialization, P)
-    got = np.asarray(ca.Function("x0", [P], [x0])(lay.p_start)).ravel()
+    init = getattr(model, "initialization", None)
+    if init is None:
+        W = ca.SX.sym("w", 0)
+        guess, step, norm = ca.SX(0, 1), ca.SX(0, 1), ca.SX(0.0)
+        x0, z0 = model.f_x0(P), model.f_z0(P)
+    else:
+        W, F = init.unknowns, init.residual
+        guess, x0, z0 = init.guess, init.start, init.algebraic
+        step = W - ca.solve(ca.jacobian(F, W), F)
+        norm = ca.norm_inf(F)
+    wp, names = [W, P], ["w", "p"]
+    return [ca.Function("cdc_init_guess", [P], [guess], ["p"], ["w"]),
+            ca.Function("cdc_init_step", wp, [step, norm], names, ["w_next", "residual"]),
+            ca.Function("cdc_x0", wp, [ca.SX(x0)], names, ["x0"]),
+            ca.Function("cdc_z0", wp, [ca.SX(z0)], names, ["z0"])]
+
+
+def generated_start(start: list[ca.Function], p) -> tuple[np.ndarray, np.ndarray] | None:
+    """The start state (x0, z0) that the generated C code computes from the parameter
+    vector ``p`` (the same Newton iteration, in Python), or None where it does not
+    converge."""
+    guess, step, x0_fn, z0_fn = start
+    w = np.asarray(guess(p), dtype=float).ravel()
+    converged = not w.size
+    for _ in range(INIT_MAX_STEPS if w.size else 0):
+        w_next, residual = step(w, p)
+        w_next, residual = np.asarray(w_next, dtype=float).ravel(), float(residual)
+        small = bool(np.all(np.abs(w_next - w) <= INIT_STEP_TOL * np.abs(w_next)))
+        w = w_next
+        if not np.isfinite(residual):
+            break
+        if residual <= INIT_TOL or small:
+            converged = True
+            break
+    if not converged:
+        return None
+    return np.asarray(x0_fn(w, p)).ravel(), np.asarray(z0_fn(w, p)).ravel()
+
+
+def _checked_start(model, lay: FmuLayout) -> list[ca.Function]:
+    """:func:`_start_functions`, checked against the model's own start at the FMU's start
+    values."""
+    start = _start_functions(model)
+    got = generated_start(start, lay.p_start)
     want = np.asarray(model.f_x0(lay.p_start)).ravel()
-    if not np.allclose(got, want, rtol=1e-10, atol=1e-14):
-        raise ExportError(f"model '{model.name}': its initialization system "
-                          f"({', '.join(model.initialization.unknown_names)}) does not converge "
-                          "in the generated code's Newton steps; the FMU cannot start it")
-    return x0, z0
+    if got is None or not np.allclose(got[0], want, rtol=1e-10, atol=1e-14):
+        unknowns = ", ".join(model.initialization.unknown_names)
+        raise ExportError(f"model '{model.name}': its initialization system ({unknowns}) "
+                          f"does not converge in the generated code's {INIT_MAX_STEPS} Newton "
+                          "steps at the start values; the FMU cannot start it")
+    return start
 
 
 def functions_of(model, lay: FmuLayout) -> list[ca.Function]:
@@ -219,17 +271,14 @@ def functions_of(model, lay: FmuLayout) -> list[ca.Function]:
     values = ca.vertcat(vs[rows] if rows else ca.SX(0, 1), outs)
     pe = [P, E]
     alg = model.f_alg(*args)
-    x0, z0 = _start_expressions(model, lay)
     return [
         ca.Function("cdc_ode", args, [model.f_ode(*args)], names, ["xdot"]),
         ca.Function("cdc_values", args, [values], names, ["v"]),
         ca.Function("cdc_conditions", args, [model.f_cond(*args)], names, ["g"]),
         ca.Function("cdc_time_events", pe, [model.f_time_events(*pe)], ["p", "e"], ["te"]),
-        ca.Function("cdc_x0", [P], [x0], ["p"], ["x0"]),
         ca.Function("cdc_bound", pe, [model.f_dep(P)], ["p", "e"], ["pb"]),
         ca.Function("cdc_algebraic", args, [alg, ca.densify(ca.jacobian(alg, Z))], names, ["res", "jac"]),
-        ca.Function("cdc_z0", [P], [z0], ["p"], ["z0"]),
-    ] + [ca.Function(f"cdc_action_{k}", args, f.call(args), names, ["x_after", "e_after"])
+    ] + _checked_start(model, lay) + [ca.Function(f"cdc_action_{k}", args, f.call(args), names, ["x_after", "e_after"])
          for k, f in enumerate(getattr(model, "f_actions", []))]
 
 

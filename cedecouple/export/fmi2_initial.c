@@ -1,0 +1,52 @@
+/* The start state. With an initialization system (a steady start, initial equations),
+ * its unknowns w solve F(w, p) = 0: Newton's method from the declared start values
+ * (cdc_init_guess), one generated step at a time (cdc_init_step: w - J(w)^-1 F(w), and
+ * |F(w)|_inf), until the residual is at most INIT_TOL or every step is below
+ * INIT_STEP_TOL relative to its unknown (the step that passes the test is taken too),
+ * at most INIT_MAX_STEPS steps: the same iteration as the exporter's check
+ * (cedecouple.export.layout.generated_start). Then x0 and z0 of (w, p).
+ * Inserted into fmu.c by the exporter. */
+#define INIT_MAX_STEPS 100
+#define INIT_TOL 1e-12
+#define INIT_STEP_TOL 1e-15
+
+/* the unknowns into w; 0 when converged, else 1 (residual: the last |F(w)|_inf) */
+static int solve_initialization(Instance* c, double* w, double* residual) {
+    const casadi_real* arg[ALLOC(SZ_ARG)] = {0};
+    casadi_real* res[ALLOC(SZ_RES)] = {0};
+    double w_next[ALLOC(NW)];
+    int it, k, small;
+    *residual = 0.0;
+    if (NW == 0) return 0;
+    arg[0] = c->p;
+    res[0] = w;
+    cdc_init_guess(arg, res, c->iw, c->w, 0);
+    for (it = 0; it < INIT_MAX_STEPS; it++) {
+        arg[0] = w; arg[1] = c->p;
+        res[0] = w_next; res[1] = residual;
+        cdc_init_step(arg, res, c->iw, c->w, 0);
+        small = 1;
+        for (k = 0; k < NW; k++) {
+            if (!(fabs(w_next[k] - w[k]) <= INIT_STEP_TOL * fabs(w_next[k]))) small = 0;
+            w[k] = w_next[k];
+        }
+        if (!isfinite(*residual)) return 1;
+        if (*residual <= INIT_TOL || small) return 0;
+    }
+    return 1;
+}
+
+/* x0 and z0; 0 when the initialization converged (see solve_initialization) */
+static int initial_state(Instance* c) {
+    const casadi_real* arg[ALLOC(SZ_ARG)] = {0};
+    casadi_real* res[ALLOC(SZ_RES)] = {0};
+    double w[ALLOC(NW)];
+    const int failed = solve_initialization(c, w, &c->init_residual);
+    arg[0] = w; arg[1] = c->p;
+    res[0] = c->x;
+    if (NX > 0) cdc_x0(arg, res, c->iw, c->w, 0);
+    res[0] = c->z;
+    if (NZ > 0) cdc_z0(arg, res, c->iw, c->w, 0);
+    c->dirty = 1;
+    return failed;
+}
