@@ -34,9 +34,9 @@ def sens(model):
 
 
 def test_values_equal_the_simulation(model, sens):
-    # located extrema are differentiated on the replay of an exact_plan run: its values
-    # are that run's
-    r = model.simulate(t_end=0.5, n_out=1001, exact_plan=True, metrics=SPECS, **TOL)
+    # the tangents (the default, also for located extrema and integrals) differentiate a
+    # plain run: its values are that run's
+    r = model.simulate(t_end=0.5, n_out=1001, metrics=SPECS, **TOL)
     assert r.stats["switches"] >= 1 and r.events["sensor.fired"] is not None
     for name, spec in SPECS.items():
         assert sens.values[name] == pytest.approx(r.metrics[name], rel=1e-12, abs=1e-14)

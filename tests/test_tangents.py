@@ -68,7 +68,10 @@ def _charging():
 def test_dae_gradients_match_central_differences():
     model = _charging()
     assert model.is_dae
-    metrics = {"V_end": {"final": "gas.V"}, "q_mid": {"at_time": 0.25, "of": "orifice.q"}}
+    metrics = {"V_end": {"final": "gas.V"}, "q_mid": {"at_time": 0.25, "of": "orifice.q"},
+               # IDAS with the integrand and its tangents as quadratures, a located extremum
+               "inflow": {"integral": "orifice.q", "window": [0.0, 0.3337]},
+               "q_min": {"min": "orifice.q", "window": [0.1234, 0.5]}}
     wrt = ["orifice.R_o", "gas.V0"]
     S = model.sensitivities(metrics=metrics, wrt=wrt, t_end=0.5, n_out=201, **TOL)
     for p in wrt:
@@ -106,3 +109,21 @@ def test_a_sweep_adds_the_gradients_of_every_point(model):
     for name in metrics:
         diff = (fd.rows[1][name] - fd.rows[0][name]) / (2 * h)
         assert mid.rows[0][gradient_column(name, "spring.c")] == pytest.approx(diff, rel=1e-4)
+
+
+def test_located_extrema_and_integrals_have_tangents_that_agree_with_the_replay(model):
+    # every metric kind (located max/min, integrals from an event to a point between
+    # samples, ...) is differentiated by the tangents, on a plain run (no exact_plan), and
+    # agrees with the replay of the exact run to the integrators' accuracy
+    from test_metric_kinds import CASES, RUN
+    wrt = ["dead_time", "spring.c", "mass.m"]
+    tangents = model.sensitivities(metrics=CASES, wrt=wrt, **RUN)
+    assert not tangents.result.plan.exact
+    replay = model.sensitivities(metrics=CASES, wrt=wrt, method="replay", **RUN)
+    assert replay.result.plan.exact
+    for name in CASES:
+        scale = max(abs(replay.gradient[name][p]) for p in wrt)
+        assert scale > 0, name
+        for p in wrt:
+            assert tangents.gradient[name][p] == pytest.approx(replay.gradient[name][p],
+                                                               abs=1e-6 * scale), (name, p)

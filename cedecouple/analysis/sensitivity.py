@@ -38,105 +38,10 @@ from ..simulate.watch import Watch
 from .consistent import consistent_z_expression, run_z_after
 from .metric_kinds import metric_constants, metric_expression, metric_structure, run_watch
 from .metrics import Metric, metric_unit, resolve_metrics
-from .tangents import SampleGraph, direction_seeds, row_trajectory, run_tangents
+from .graph import Graph
+from .tangent_metrics import tangent_gradient
 
-__all__ = ["Graph", "build_graph"]
-
-
-class Graph:
-    """A run as MX expressions of the free parameters ``P``.
-
-    ``X``, ``Z``, ``E``: states, algebraic states and event times at the output times
-    ``t`` (one column each); ``events[i]`` = (time, x, z, e) just after event i fired.
-    """
-
-    def __init__(self, model, P, t, X, Z, E, events, final_e, K=None, k_values=None, rows=None,
-                 replay=None):
-        self.model = model
-        self.replay = replay  # the run's knots (value_at, integral_to); None on tangents
-        self._rows = rows  # (graph, name) -> one trajectory; None: a row of variables()
-        self.P, self.t, self.X, self.Z, self.E = P, t, X, Z, E
-        # the plan's numeric constants (each crossing's duration, slope and residual), as
-        # symbols: the same graph serves every run with the same plan structure
-        self.K = ca.MX(0, 1) if K is None else K
-        self.k_values = np.zeros(0) if k_values is None else np.asarray(k_values, dtype=float)
-        self.events = events
-        self.final_e = final_e
-        self._V = None
-
-    def function(self, name: str, outputs) -> ca.Function:
-        """A CasADi Function of the free parameters alone, with this run's constants K."""
-        outputs = outputs if isinstance(outputs, (list, tuple)) else [outputs]
-        full = ca.Function(name + "_pk", [self.P, self.K], list(outputs))
-        p = ca.MX.sym("p", self.P.numel())
-        return ca.Function(name, [p], full.call([p, ca.MX(ca.DM(self.k_values))]))
-
-    def variables(self) -> ca.MX:
-        """Every variable and output (rows: ``model.var_names + model.out_names``)."""
-        if self._V is None:
-            m = self.model
-            n = len(self.t)
-            Pm = ca.repmat(self.P, 1, n)
-            V = m.f_vars.map(n)(ca.DM(self.t).T, self.X, self.Z, Pm, self.E)
-            if m.out_names:
-                V = ca.vertcat(V, m.f_out.map(n)(ca.DM(self.t).T, self.X, self.Z, Pm, self.E))
-            self._V = V
-        return self._V
-
-    def trajectory(self, name: str) -> ca.MX:
-        """One variable or output over the output samples (1 x n)."""
-        if self._rows is not None:
-            return self._rows(self, name)
-        return self.variables()[self.row(name), :]
-
-    def row(self, name: str) -> int:
-        m = self.model
-        names = m.var_names + m.out_names
-        try:
-            return names.index(name)
-        except ValueError:
-            from ..errors import suggest
-            raise KeyError(f"no variable or output '{name}'." + suggest(name, names)) from None
-
-    def at_event(self, i: int, name: str):
-        """A variable's value at the state just after event i (exact, not interpolated)."""
-        m = self.model
-        t_ev, x, z, e = self.events[i]
-        k = self.row(name)
-        if k < len(m.var_names):
-            return m.f_vars(t_ev, x, z, self.P, e)[k]
-        return m.f_out(t_ev, x, z, self.P, e)[k - len(m.var_names)]
-
-
-    def _evaluate(self, name: str, t, x, z, e):
-        m = self.model
-        k = self.row(name)
-        if k < len(m.var_names):
-            return m.f_vars(t, x, z, self.P, e)[k]
-        return m.f_out(t, x, z, self.P, e)[k - len(m.var_names)]
-
-    def knot(self, ref: tuple):
-        """(time, x, z, e, integrals from the start) at a knot of the run
-        (:mod:`cedecouple.simulate.knots`)."""
-        return self.replay.knot(ref)
-
-    def value_at(self, ref: tuple, tau, name: str):
-        """``name`` at a duration tau [s] (a number or MX) from the knot ``ref``."""
-        t, x, z, e, _ = self.knot(ref)
-        if isinstance(tau, (int, float)) and tau == 0:
-            return self._evaluate(name, t, x, z, e)
-        xb, zb = self.replay.sim.bridge(x, z, ca.vertcat(self.P, e), t, tau, self.replay.plan.settings)
-        return self._evaluate(name, t + tau, xb, zb, e)
-
-    def integral_to(self, ref: tuple, tau, name: str):
-        """The integral of ``name`` from the start to a duration tau [s] from a knot."""
-        rep = self.replay
-        t, x, z, e, q = self.knot(ref)
-        row = rep.watch.integral_row(name, len(self.model.crossings))
-        if isinstance(tau, (int, float)) and tau == 0:
-            return q[row]
-        qb = rep.sim.bridge(x, z, ca.vertcat(self.P, e), t, tau, rep.plan.settings, watch=rep.watch)[2]
-        return q[row] + qb[row]
+__all__ = ["Graph", "build_graph", "Sensitivities", "sensitivities"]
 
 
 def _condition_fns(sim, settings, i):
@@ -399,14 +304,11 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, method
         raise ValueError(f"sensitivities: method must be 'tangents' or 'replay', got {method!r}")
     wrt = list(model.parameter_names if wrt is None else ([wrt] if isinstance(wrt, str) else wrt))
     model.check_free_parameters(wrt, action="differentiate with respect to")
-    needs = run_watch(specs.values())
-    if needs.located or needs.integrands:
-        method = "replay"  # located extrema and integrals are read on the replay's knots
     result = model.simulate(params=params, t_end=t_end, exact_plan=method == "replay",
                             metrics=specs, **sim_options)
     names = list(specs)
     values = [result.metrics[n] for n in names]
-    gradient_of = _tangent_gradient if method == "tangents" else _replay_gradient
+    gradient_of = tangent_gradient if method == "tangents" else _replay_gradient
     Jv = gradient_of(model, result, [specs[n] for n in names], wrt)
     gradient = {n: {p: float(Jv[i, j]) if np.isfinite(values[i]) else float("nan")
                     for j, p in enumerate(wrt)} for i, n in enumerate(names)}
@@ -420,39 +322,6 @@ def _units(specs, wrt, units) -> dict:
     params = {p: units.get(p, "") for p in wrt}
     return {"values": values, "parameters": params,
             "gradient": {n: {p: unit_quotient(values[n], params[p]) for p in wrt} for n in specs}}
-
-
-def _tangent_gradient(model, result, specs, wrt) -> np.ndarray:
-    """d metrics / d wrt (metrics x parameters) from the plan's tangents: the metrics as a
-    CasADi function of the sampled states (built once per metric structure), its forward
-    derivative evaluated with the tangents of :func:`tangents.run_tangents`."""
-    plan = result.plan
-    dP, scale = direction_seeds(model, wrt, plan.p)
-    tr = run_tangents(model, plan, dP)
-    out_pos = np.flatnonzero(plan.is_out)
-    if not tr.filled[out_pos].all():
-        k = int(out_pos[~tr.filled[out_pos]][0])
-        raise SimulationError(f"internal: the plan does not cover output sample {k}")
-    fired = tuple(sorted(tr.events))
-    t_out = plan.det[out_pos]
-    structure = tuple(metric_structure(result, s) for s in specs)
-    key = ("metric_function", tuple(s.name for s in specs), structure, fired,
-           hash(t_out.tobytes()))
-
-    def build():
-        sg = SampleGraph(model, t_out, fired)
-        graph = Graph(*sg.graph_args, rows=row_trajectory)
-        consts: list[ca.MX] = []
-        F = ca.vertcat(*[metric_expression(graph, result, s, consts) for s in specs])
-        C = ca.vertcat(*consts) if consts else ca.MX(0, 1)
-        return sg, ca.Function("metrics", sg.inputs() + [C], [F])
-    sg, fn = model.simulator.shared_function(key, build)
-    fwd = model.simulator.shared_function(key + (len(wrt),), lambda: fn.forward(len(wrt)))
-    c_values = np.array([c for s in specs for c in metric_constants(result, s)], dtype=float)
-    nominal, tangents = sg.values(tr, plan, out_pos)
-    F0 = fn(*nominal, c_values)
-    dF = fwd(*nominal, c_values, F0, *tangents, np.zeros((len(c_values), len(wrt))))
-    return np.asarray(dF).reshape(len(specs), len(wrt)) / scale[None, :]
 
 
 def _replay_gradient(model, result, specs, wrt) -> np.ndarray:

@@ -15,12 +15,19 @@ directions (one per parameter in ``wrt``) next to the states:
   (``T`` itself) that gives both the slope dg/dT and the move of the end state, so the
   state just after the crossing gets ``dx = S dp + (dx/dT) dT``.
 
+Integral metrics add their integrands as quadratures (and the quadratures' tangents,
+``dq' = y_x S + y_z S_z + y_q S_q``, in the error test as in the run). The tangents are
+kept at every knot of the run (:mod:`cedecouple.simulate.knots`), so a located extremum
+or an integral reached at a duration tau from a knot is differentiated by one bridge
+over tau from there (:meth:`Tangents.value_at`, :meth:`Tangents.integral_to`): the envelope theorem's dy/dp at the
+located time, and the tangent of the quadrature.
+
 The tangent directions are scaled by the parameter's magnitude (d/d ln p), so that the
 integrator's error control, which includes the sensitivities, works on numbers of the
 size of the states. The metrics are then differentiated by a small CasADi function of
-the sampled states alone (:class:`SampleGraph`, built once per metric structure and
-cached): no integrator is part of any graph, so nothing is rebuilt per plan except the
-integrators for new grids, which the run needs too.
+the sampled states alone (:mod:`cedecouple.analysis.tangent_metrics`): no integrator is
+part of any graph, so nothing is rebuilt per plan except the integrators for new grids,
+which the run needs too.
 """
 
 from __future__ import annotations
@@ -30,8 +37,9 @@ import numpy as np
 
 from ..errors import SimulationError
 from ..simulate.plan import TIME_MATCH, CrossingStep, Segment, grid_index
+from ..simulate.watch import Watch
 
-__all__ = ["Tangents", "run_tangents", "direction_seeds", "SampleGraph", "row_trajectory"]
+__all__ = ["Tangents", "run_tangents", "direction_seeds", "variable_row"]
 
 
 def direction_seeds(model, wrt, p) -> tuple[np.ndarray, np.ndarray]:
@@ -48,9 +56,10 @@ def direction_seeds(model, wrt, p) -> tuple[np.ndarray, np.ndarray]:
 
 def _sensitivity_dae(dae: ca.Function, n: int, active: tuple[int, ...]) -> ca.Function:
     """The DAE ``(t, x, z, q)`` with ``n`` directions: states ``[x; vec(Sx)]``,
-    algebraic states ``[z; vec(Sz)]``, parameters ``[q; vec(Sq)]``, where ``Sq`` holds the
-    tangents of the ``active`` rows of q only (the others are zero in every direction:
-    leaving them out keeps the right-hand side and its Jacobian small)."""
+    algebraic states ``[z; vec(Sz)]``, parameters ``[q; vec(Sq)]``, quadratures
+    ``[y; vec(Sy)]`` (when ``dae`` has some), where ``Sq`` holds the tangents of the
+    ``active`` rows of q only (the others are zero in every direction: leaving them out
+    keeps the right-hand side and its Jacobian small)."""
     t = ca.SX.sym("t")
     nx, nz, nq = dae.size1_in(1), dae.size1_in(2), dae.size1_in(3)
     x, z, q = ca.SX.sym("x", nx), ca.SX.sym("z", nz), ca.SX.sym("q", nq)
@@ -62,48 +71,63 @@ def _sensitivity_dae(dae: ca.Function, n: int, active: tuple[int, ...]) -> ca.Fu
     w, dw = ca.vertcat(x, z, q), ca.vertcat(Sx, Sz, Sq_all)
     dode = ca.jtimes(out["ode"], w, dw) if nx else ca.SX(0, n)
     dalg = ca.jtimes(out["alg"], w, dw) if nz else ca.SX(0, n)
+    quad = out["quad"]
+    dquad = ca.jtimes(quad, w, dw) if quad.numel() else ca.SX(0, n)
     empty = ca.SX(0, 1)
     return ca.Function(dae.name() + f"_sens{n}",
                        [t, ca.vertcat(x, ca.vec(Sx)), ca.vertcat(z, ca.vec(Sz)),
                         ca.vertcat(q, ca.vec(Sq)), empty],
                        [ca.vertcat(out["ode"], ca.vec(dode)), ca.vertcat(out["alg"], ca.vec(dalg)),
-                        empty, empty], ca.dyn_in(), ca.dyn_out())
+                        ca.vertcat(quad, ca.vec(dquad)), empty], ca.dyn_in(), ca.dyn_out())
 
 
 class _Integrators:
-    """Sensitivity integrators of one simulator, per thread (they hold CVODES memory)."""
+    """Sensitivity integrators of one simulator, per thread (they hold CVODES memory);
+    ``watch``: the integrands integrated along (None: none)."""
 
-    def __init__(self, sim):
-        self.sim = sim
+    def __init__(self, sim, watch: Watch | None):
+        self.sim, self.watch = sim, watch
 
     def dae(self, kind: str, n: int, active) -> ca.Function:
-        base = self.sim.bridge_function if kind == "bridge" else self.sim.dae_function
-        return self.sim.shared_function(("sensitivity_dae", kind, n, active),
+        dae, bridge = self.sim.dae_functions(self.watch)
+        base = bridge if kind == "bridge" else dae
+        return self.sim.shared_function(("sensitivity_dae", kind, n, active, self.watch),
                                         lambda: _sensitivity_dae(base, n, active))
 
     def grid(self, t0: float, grid, settings, n: int, active) -> ca.Function:
         cache = self.sim.thread_cache("tangent_integrators")
-        key = ("grid", float(t0), tuple(np.round(grid, 15)), settings, n, active)
+        key = ("grid", float(t0), tuple(np.round(grid, 15)), settings, n, active, self.watch)
         F = cache.get(key)
         if F is None:
             if len(cache) > 256:
                 cache.clear()
             F = cache[key] = ca.integrator("segment_sens", self.sim.plugin, self.dae("grid", n, active),
-                                           float(t0), [float(v) for v in grid], settings.options())
+                                           float(t0), [float(v) for v in grid],
+                                           settings.options(self.watch))
         return F
 
     def bridge(self, settings, n: int, active) -> ca.Function:
         cache = self.sim.thread_cache("tangent_integrators")
-        key = ("bridge", settings, n, active)
+        key = ("bridge", settings, n, active, self.watch)
         F = cache.get(key)
         if F is None:
             F = cache[key] = ca.integrator("bridge_sens", self.sim.plugin, self.dae("bridge", n, active),
-                                           0.0, [1.0], settings.options())
+                                           0.0, [1.0], settings.options(self.watch))
         return F
 
 
 def _forward(sim, f: ca.Function, n: int) -> ca.Function:
     return sim.shared_function(("forward", f.name(), n), lambda: f.forward(n))
+
+
+class _State:
+    """A point of the walk: values (t, x, z, e) and tangents (dt, dx, dz, de, dq)."""
+
+    __slots__ = ("t", "x", "z", "e", "dt", "dx", "dz", "de", "dq")
+
+    def __init__(self, t, x, z, e, dt, dx, dz, de, dq):
+        self.t, self.x, self.z, self.e = t, x, z, e
+        self.dt, self.dx, self.dz, self.de, self.dq = dt, dx, dz, de, dq
 
 
 class Tangents:
@@ -112,13 +136,18 @@ class Tangents:
     After :func:`run_tangents`: ``DX``, ``DZ``, ``DE`` (detection points x rows x
     directions) hold the tangents of the states, algebraic states and event times at the
     detection points that ``filled`` marks (their values are the run's ``plan.XS``, ...);
-    ``events[slot]`` = (t, dt, x, z, e, dx, dz, de) just after the event in that slot.
-    Tangents are per unit of the scaled directions (see :func:`direction_seeds`)."""
+    ``events[slot]`` = (t, dt, x, z, e, dx, dz, de) just after the event in that slot;
+    :meth:`knot` gives the tangents at any knot of the run, :meth:`value_at` and
+    :meth:`integral_to` at a duration from one. Tangents are per unit of the scaled directions (see :func:`direction_seeds`).
+    ``integrands``: the variables whose integrals (and their tangents) are carried."""
 
-    def __init__(self, model, plan, dP: np.ndarray):
+    def __init__(self, model, plan, dP: np.ndarray, integrands=(), result=None):
         self.model, self.plan, self.sim = model, plan, model.simulator
-        self.ints = _Integrators(self.sim)
+        self.watch = Watch(False, (), tuple(integrands)) if integrands else None
+        self.ints = _Integrators(self.sim, self.watch)
         self.p, self.dP, self.n = plan.p, dP, dP.shape[1]
+        self.nq = len(integrands)
+        self.result = result
         m = model
         # rows of q = [p; e] whose tangents can be nonzero: the seeded parameters, e
         self.active = tuple(int(i) for i in np.flatnonzero(np.any(dP != 0, axis=1))) + \
@@ -126,6 +155,7 @@ class Tangents:
         self.nx, self.nz = m.n_states, len(m.alg_names)
         self.e = m.no_events().astype(float)
         self.de = np.zeros((len(self.e), self.n))
+        self.dq = np.zeros((self.nq, self.n))
         self.x, self.dx = self.directional(m.f_x0, [self.p], [dP])
         z0, self.dz = self.directional(m.f_z0, [self.p], [dP])
         self.z = plan.ZS[0] if plan.ZS is not None else z0
@@ -137,6 +167,14 @@ class Tangents:
         self.store(0)
         self.events: dict[int, tuple] = {}
         self.crossing_times: dict[int, tuple] = {}
+        # tangents at the knots: (dt, dx, dz, de, dq) by reference; a segment's columns as
+        # one block (dts, DX, DZ, de, DQ); a crossing's start, for its 'before' knot
+        zero = np.zeros(self.n)
+        self.last = ("start",)
+        self.knot_tangents: dict[tuple, tuple] = {self.last: (zero, self.dx, self.dz, self.de, self.dq)}
+        self.blocks: dict[int, tuple] = {}
+        self.starts: dict[int, tuple] = {}
+        self._knot_index: dict[tuple, int] | None = None
 
     # -- helpers --------------------------------------------------------------------------
     def directional(self, f, args, seeds):
@@ -189,75 +227,98 @@ class Tangents:
             self.x, self.z = np.asarray(x0, dtype=float), np.asarray(z0, dtype=float)
 
     # -- integration ----------------------------------------------------------------------
-    def _integrate(self, F, q, dq, dx, dz, n_out):
-        """Call a sensitivity integrator: (x, dx, z, dz) at each of its n_out points
-        (``dq``: the tangents of q's active rows)."""
+    def _integrate(self, F, x, z, q, dq, dx, dz, n_out):
+        """Call a sensitivity integrator from (x, z): (x, dx, z, dz, dquad) at each of its
+        n_out points (``dq``: the tangents of q's active rows; dquad: the tangents of the
+        quadratures from the start, nq x n x n_out)."""
         n = dx.shape[1]
-        r = F(x0=np.concatenate([self.x, dx.ravel(order="F")]),
-              z0=np.concatenate([self.z, dz.ravel(order="F")]),
+        r = F(x0=np.concatenate([x, dx.ravel(order="F")]),
+              z0=np.concatenate([z, dz.ravel(order="F")]),
               p=np.concatenate([q, dq.ravel(order="F")]))
         X = np.asarray(r["xf"]).reshape(self.nx * (1 + n), n_out, order="F")
         Z = np.asarray(r["zf"]).reshape(self.nz * (1 + n), n_out, order="F")
-        nx, nz = self.nx, self.nz
+        nx, nz, nq = self.nx, self.nz, self.nq
+        if nq:
+            Q = np.asarray(r["qf"]).reshape(nq * (1 + n), n_out, order="F")[nq:]
+            dQ = Q.reshape(nq, n, n_out, order="F")
+        else:
+            dQ = np.zeros((0, n, n_out))
         return (X[:nx], X[nx:].reshape(nx, n, n_out, order="F"),
-                Z[:nz], Z[nz:].reshape(nz, n, n_out, order="F"))
+                Z[:nz], Z[nz:].reshape(nz, n, n_out, order="F"), dQ)
 
-    def _call(self, build, q, dq, dx, dz, n_out, active):
+    def _call(self, build, x, z, q, dq, dx, dz, n_out, active):
         """All directions in one integration; one at a time if that fails (the combined
         error control can stall right after a switch where each direction alone passes)."""
         dq = dq[list(active)]
         try:
-            return self._integrate(build(dx.shape[1]), q, dq, dx, dz, n_out)
+            return self._integrate(build(dx.shape[1]), x, z, q, dq, dx, dz, n_out)
         except RuntimeError:
             if dx.shape[1] == 1:
                 raise
-        parts = [self._integrate(build(1), q, dq[:, j:j + 1], dx[:, j:j + 1], dz[:, j:j + 1], n_out)
+        parts = [self._integrate(build(1), x, z, q, dq[:, j:j + 1], dx[:, j:j + 1], dz[:, j:j + 1], n_out)
                  for j in range(dx.shape[1])]
         return (parts[0][0], np.concatenate([pt[1] for pt in parts], axis=1),
-                parts[0][2], np.concatenate([pt[3] for pt in parts], axis=1))
+                parts[0][2], np.concatenate([pt[3] for pt in parts], axis=1),
+                np.concatenate([pt[4] for pt in parts], axis=1))
 
-    def bridge(self, t0, dt0, T, dT, extra_T: bool = False):
-        """Bridge over a duration T from t0 (with tangents dt0, dT); with ``extra_T`` one
-        more direction: the derivative in T itself (last column)."""
-        dq = np.vstack([self.dP, self.de, dt0[None, :], dT[None, :]])
-        dx, dz = self.dx, self.dz
+    def bridge_from(self, s: _State, T: float, dT, extra_T: bool = False):
+        """Bridge over a duration T from the point ``s`` (tangents ``s.dt``, ``dT``);
+        with ``extra_T`` one more direction: the derivative in T itself (last column).
+        Returns (x, dx, z, dz, dquad) at the end (dquad: of the quadratures over T)."""
+        dq = np.vstack([self.dP, s.de, s.dt[None, :], dT[None, :]])
+        dx, dz = s.dx, s.dz
         if extra_T:
             unit = np.zeros((dq.shape[0], 1))
             unit[-1] = 1.0
             dq = np.hstack([dq, unit])
             dx = np.hstack([dx, np.zeros((self.nx, 1))])
             dz = np.hstack([dz, np.zeros((self.nz, 1))])
-        q = np.concatenate([self.p, self.e, [t0, T]])
+        q = np.concatenate([self.p, s.e, [s.t, T]])
         active = self.active + (len(q) - 2, len(q) - 1)
-        x, dxs, z, dzs = self._call(lambda n: self.ints.bridge(self.plan.settings, n, active),
-                                    q, dq, dx, dz, 1, active)
-        return x[:, 0], dxs[:, :, 0], z[:, 0], dzs[:, :, 0]
+        x, dxs, z, dzs, dQ = self._call(lambda n: self.ints.bridge(self.plan.settings, n, active),
+                                        s.x, s.z, q, dq, dx, dz, 1, active)
+        return x[:, 0], dxs[:, :, 0], z[:, 0], dzs[:, :, 0], dQ[:, :, 0]
 
-    def segment(self, seg: Segment) -> None:
+    def bridge(self, t0, dt0, T, dT, extra_T: bool = False):
+        """:meth:`bridge_from` the current point at time t0 (tangent dt0)."""
+        here = _State(t0, self.x, self.z, self.e, dt0, self.dx, self.dz, self.de, self.dq)
+        return self.bridge_from(here, T, dT, extra_T)
+
+    def segment(self, step_no: int, seg: Segment) -> None:
         """One segment: the same pieces as :meth:`Simulator.advance`."""
         self.restart(seg.x0, seg.z0)
         ta, dta = self.time(seg.start)
         tb, dtb = self.time(seg.end)
         pts = [float(v) for v in seg.inner] + ([tb] if seg.end.is_fixed else [])
         cur, dcur = ta, dta
+        cols = []  # (dt, dx, dz, dq) at each column of seg.times, in blocks
         if pts and not seg.start.is_fixed:
-            self.x, self.dx, self.z, self.dz = self.bridge(cur, dcur, pts[0] - cur, -dcur)
+            self.x, self.dx, self.z, self.dz, dqb = self.bridge(cur, dcur, pts[0] - cur, -dcur)
+            self.dq = self.dq + dqb
+            cols.append((np.zeros((1, self.n)), self.dx[None], self.dz[None], self.dq[None]))
             self.at_detection_point(pts[0])
             cur, dcur, pts = pts[0], np.zeros(self.n), pts[1:]
         if pts:
             F = lambda n: self.ints.grid(cur, pts, self.plan.settings, n, self.active)  # noqa: E731
             q, dq = np.concatenate([self.p, self.e]), np.vstack([self.dP, self.de])
-            X, dX, Z, dZ = self._call(F, q, dq, self.dx, self.dz, len(pts), self.active)
+            X, dX, Z, dZ, dQ = self._call(F, self.x, self.z, q, dq, self.dx, self.dz, len(pts),
+                                          self.active)
             pos = np.searchsorted(self.plan.det, np.asarray(pts) - TIME_MATCH)
             self.DX[pos], self.DZ[pos] = dX.transpose(2, 0, 1), dZ.transpose(2, 0, 1)
             self.DE[pos] = self.de
             self.filled[pos] = True
-            self.dx, self.dz = dX[:, :, -1], dZ[:, :, -1]
+            DQ = self.dq[None] + dQ.transpose(2, 0, 1)
+            cols.append((np.zeros((len(pts), self.n)), dX.transpose(2, 0, 1), dZ.transpose(2, 0, 1), DQ))
+            self.dx, self.dz, self.dq = dX[:, :, -1], dZ[:, :, -1], DQ[-1]
             self.x, self.z = self.plan.XS[pos[-1]], self.plan.ZS[pos[-1]]
             cur, dcur = pts[-1], np.zeros(self.n)
         if not seg.end.is_fixed:
-            self.x, self.dx, self.z, self.dz = self.bridge(cur, dcur, tb - cur, dtb - dcur)
+            self.x, self.dx, self.z, self.dz, dqb = self.bridge(cur, dcur, tb - cur, dtb - dcur)
+            self.dq = self.dq + dqb
+            cols.append((dtb[None], self.dx[None], self.dz[None], self.dq[None]))
             self.at_detection_point(tb)
+        self.blocks[step_no] = tuple(np.concatenate(c) for c in zip(*cols)) + (self.de,)
+        self.last = ("seg", step_no, len(seg.times) - 1)
 
     def crossing(self, step_no: int, st: CrossingStep) -> None:
         """A located crossing: the implicit-function derivative of its time, the state
@@ -265,8 +326,9 @@ class Tangents:
         self.restart(st.x0, st.z0)
         ta, dta = self.time(st.start)
         T = float(st.duration)
-        xb, dxb, zb, dzb = self.bridge(ta, dta, T, np.zeros(self.n), extra_T=True)
-        sx, sz = dxb[:, -1:], dzb[:, -1:]
+        start = _State(ta, self.x, self.z, self.e, dta, self.dx, self.dz, self.de, self.dq)
+        xb, dxb, zb, dzb, dqb = self.bridge_from(start, T, np.zeros(self.n), extra_T=True)
+        sx, sz, sq = dxb[:, -1:], dzb[:, -1:], dqb[:, -1:]
         m = self.model
         seeds = [np.append(dta, 1.0)[None, :], dxb, dzb,
                  np.hstack([self.dP, np.zeros((len(self.p), 1))]),
@@ -282,9 +344,11 @@ class Tangents:
             raise SimulationError(f"{st.crossing.kind.value} '{st.crossing.name}' is tangential at "
                                   f"t = {st.time:.9g} s: its time is not differentiable")
         dT = -dg[i, :-1] / slope
+        self.starts[step_no] = (start, dT)
         self.x, self.z = xb, zb
         self.dx = dxb[:, :-1] + sx @ dT[None, :]
         self.dz = dzb[:, :-1] + sz @ dT[None, :]
+        self.dq = self.dq + dqb[:, :-1] + sq @ dT[None, :]
         t_cross, dt_cross = ta + T, dta + dT
         self.crossing_times[step_no] = (t_cross, dt_cross)
         slot = st.crossing.event_slot
@@ -297,6 +361,8 @@ class Tangents:
         pos = grid_index(self.plan.det, t_cross)
         if pos is not None:
             self.store(pos)
+        self.last = ("after", step_no)
+        self.knot_tangents[self.last] = (dt_cross, self.dx, self.dz, self.de, self.dq)
 
     def act(self, crossing, t: float, dt: np.ndarray) -> None:
         """A transition's action x+, e+ = h(t, x, z, p, e) with its tangents (the next
@@ -316,24 +382,69 @@ class Tangents:
         pos = grid_index(self.plan.det, t)
         if pos is not None:
             self.store(pos)
+        # the run keeps the state after the actions at its latest knot
+        self.knot_tangents[self.last] = (self._knot_tangents(self.last)[0], self.dx, self.dz,
+                                         self.de, self.dq)
+
+    # -- knots and points between them ----------------------------------------------------
+    def _knot_tangents(self, ref: tuple) -> tuple:
+        """(dt, dx, dz, de, dq) at the knot ``ref``; the side before a crossing is
+        integrated when first asked for (a bridge from the crossing's start over the
+        run's duration to it, a duration that moves with the crossing time)."""
+        hit = self.knot_tangents.get(ref)
+        if hit is None and ref[0] == "seg":
+            dts, DX, DZ, DQ, de = self.blocks[ref[1]]
+            k = ref[2]
+            hit = (dts[k], DX[k], DZ[k], de, DQ[k])
+        elif hit is None and ref[0] == "before":
+            start, dT = self.starts[ref[1]]
+            _, dx, _, dz, dqb = self.bridge_from(start, float(self.plan.before[ref[1]]), dT)
+            hit = self.knot_tangents[ref] = (start.dt + dT, dx, dz, start.de, start.dq + dqb)
+        if hit is None:
+            raise SimulationError(f"internal: the tangents have no knot {ref}")
+        return hit
+
+    def knot(self, ref: tuple) -> _State:
+        """Values (the run's, :attr:`Result.knots`) and tangents at the knot ``ref``."""
+        kn = self.result.knots
+        if self._knot_index is None:
+            self._knot_index = {r: i for i, r in enumerate(kn.refs)}
+        i = self._knot_index[ref]
+        return _State(float(kn.t[i]), kn.X[i], kn.Z[i], kn.E[i], *self._knot_tangents(ref))
+
+    def value_at(self, ref: tuple, tau: float, name: str) -> tuple[float, np.ndarray]:
+        """``name`` at a duration tau [s] from the knot ``ref`` and its tangents: at a
+        located extremum, the envelope theorem's dy/dp (one bridge over tau)."""
+        s = self.knot(ref)
+        x, dx, z, dz = s.x, s.dx, s.z, s.dz
+        if tau > 0:
+            x, dx, z, dz, _ = self.bridge_from(s, float(tau), np.zeros(self.n))
+        v, dv = self.directional(variable_row(self.model, name), [s.t + tau, x, z, self.p, s.e],
+                                 [s.dt[None, :], dx, dz, self.dP, s.de])
+        return float(v[0]), dv[0]
+
+    def integral_to(self, ref: tuple, tau: float, name: str) -> tuple[float, np.ndarray]:
+        """The integral of ``name`` from the start to a duration tau [s] from the knot
+        ``ref`` (the run's value, as :func:`~cedecouple.simulate.extrema.point_integral`)
+        and its tangents."""
+        s = self.knot(ref)
+        res = self.result
+        run_row = res.watch.integral_row(name, len(self.model.crossings))
+        row = self.watch.integrands.index(name)
+        value, dv = float(res.knots.Q[self._knot_index[ref], run_row]), s.dq[row]
+        if tau > 0:
+            dv = dv + self.bridge_from(s, float(tau), np.zeros(self.n))[4][row]
+            pe = np.concatenate([self.p, s.e])
+            qb = self.sim.bridge(s.x, s.z, pe, s.t, float(tau), self.plan.settings, None, res.watch)[2]
+            value += float(np.asarray(qb).ravel()[run_row])
+        return value, dv
 
 
-def run_tangents(model, plan, dP: np.ndarray) -> Tangents:
-    """Walk ``plan`` with the tangent directions ``dP`` (parameters x directions)."""
-    tr = Tangents(model, plan, dP)
-    for step_no, step in enumerate(plan.steps):
-        if isinstance(step, Segment):
-            tr.segment(step)
-        elif isinstance(step, CrossingStep):
-            tr.crossing(step_no, step)
-        else:  # an ActionStep
-            tr.action(step)
-    return tr
-
-
-def _variable_row(model, k: int) -> ca.Function:
-    """Variable (or output) row k of ``model.f_vars`` / ``f_out`` alone, same inputs."""
+def variable_row(model, name: str) -> ca.Function:
+    """The variable (or output) ``name`` alone, with the inputs of ``model.f_vars``."""
     nv = len(model.var_names)
+    names = model.var_names + model.out_names
+    k = names.index(name)
     f, i = (model.f_vars, k) if k < nv else (model.f_out, k - nv)
 
     def build():
@@ -342,48 +453,16 @@ def _variable_row(model, k: int) -> ca.Function:
     return model.simulator.shared_function(("variable_row", k), build)
 
 
-def row_trajectory(graph, name: str) -> ca.MX:
-    """One variable of ``graph`` over its output samples, computed alone (a metric reads
-    a few rows; ``Graph.variables`` evaluates them all): a ``Graph`` ``rows`` hook."""
-    n = len(graph.t)
-    f = _variable_row(graph.model, graph.row(name))
-    return f.map(n)(ca.DM(graph.t).T, graph.X, graph.Z, ca.repmat(graph.P, 1, n), graph.E)
-
-
-class SampleGraph:
-    """What the metrics read from a run, as free MX symbols: the parameters, the states
-    at the output samples, the final event times and the states just after each fired
-    event. A :class:`~cedecouple.analysis.sensitivity.Graph` built on these symbols
-    (``graph``) serves the metric kinds' symbolic reductions unchanged; the metrics as a
-    function of the symbols are differentiated numerically with the tangents.
-    ``graph_args``: the arguments of a ``Graph`` on these symbols."""
-
-    def __init__(self, model, t_out: np.ndarray, fired: tuple[int, ...]):
-        m = model
-        nx, nz, ne, n = m.n_states, len(m.alg_names), len(m.no_events()), len(t_out)
-        self.P = ca.MX.sym("p", len(m.parameter_names))
-        self.X, self.Z, self.E = ca.MX.sym("X", nx, n), ca.MX.sym("Z", nz, n), ca.MX.sym("E", ne, n)
-        self.final_e = ca.MX.sym("e", ne)
-        self.fired = fired
-        self.event_syms = {s: (ca.MX.sym(f"t{s}"), ca.MX.sym(f"x{s}", nx), ca.MX.sym(f"z{s}", nz),
-                               ca.MX.sym(f"e{s}", ne)) for s in fired}
-        self.graph_args = (m, self.P, t_out, self.X, self.Z, self.E, self.event_syms, self.final_e)
-
-    def inputs(self) -> list:
-        ev = [v for s in self.fired for v in self.event_syms[s]]
-        return [self.P, self.X, self.Z, self.E, self.final_e] + ev
-
-    def values(self, tr: Tangents, plan, out_pos: np.ndarray) -> tuple[list, list]:
-        """Numeric inputs and their tangents (CasADi forward-seed layout), in the order
-        of :meth:`inputs`."""
-        def tangent(D):  # (points x rows x n) -> (rows x n_out*n), direction-major columns
-            return D[out_pos].transpose(1, 0, 2).reshape(D.shape[1], len(out_pos) * tr.n, order="F")
-        X, Z, E = plan.XS[out_pos].T, plan.ZS[out_pos].T, plan.ES[out_pos].T
-        dX, dZ, dE = tangent(tr.DX), tangent(tr.DZ), tangent(tr.DE)
-        nominal = [plan.p, X, Z, E, tr.e]
-        tangents = [tr.dP, dX, dZ, dE, tr.de]
-        for s in self.fired:
-            t, dt, x, z, e, dx, dz, de = tr.events[s]
-            nominal += [t, x, z, e]
-            tangents += [dt[None, :], dx, dz, de]
-        return nominal, tangents
+def run_tangents(model, plan, dP: np.ndarray, integrands=(), result=None) -> Tangents:
+    """Walk ``plan`` with the tangent directions ``dP`` (parameters x directions), with
+    the integrals of ``integrands``; ``result``: the run (its knots, for the points
+    between them: :meth:`Tangents.value_at`, :meth:`Tangents.integral_to`)."""
+    tr = Tangents(model, plan, dP, integrands, result)
+    for step_no, step in enumerate(plan.steps):
+        if isinstance(step, Segment):
+            tr.segment(step_no, step)
+        elif isinstance(step, CrossingStep):
+            tr.crossing(step_no, step)
+        else:  # an ActionStep
+            tr.action(step)
+    return tr

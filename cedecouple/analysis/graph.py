@@ -1,0 +1,119 @@
+"""A run as CasADi expressions of its free parameters: what the metric kinds reduce.
+
+:class:`Graph` is what :meth:`~cedecouple.analysis.metric_kinds.MetricKind.expression`
+reads: the states at the output samples, the event times and the states just after each
+event, and the points between the run's knots (``value_at``, ``integral_to``). The replay
+(:func:`cedecouple.analysis.sensitivity.build_graph`) fills it with the run's steps on
+CasADi MX; the tangent method (:mod:`cedecouple.analysis.tangent_metrics`) with free
+symbols whose tangents it computes numerically (``rows`` and ``points`` hooks).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["Graph"]
+
+
+class Graph:
+    """A run as MX expressions of the free parameters ``P``.
+
+    ``X``, ``Z``, ``E``: states, algebraic states and event times at the output times
+    ``t`` (one column each); ``events[i]`` = (time, x, z, e) just after event i fired.
+    """
+
+    def __init__(self, model, P, t, X, Z, E, events, final_e, K=None, k_values=None, rows=None,
+                 replay=None, points=None):
+        self.model = model
+        self.replay = replay  # the run's knots (value_at, integral_to); None on tangents
+        self._rows = rows  # (graph, name) -> one trajectory; None: a row of variables()
+        # an object with value_at(ref, tau, name) and integral_to(ref, tau, name) that
+        # stands in for the replay's knots (the tangent method's symbols); None: the replay
+        self._points = points
+        self.P, self.t, self.X, self.Z, self.E = P, t, X, Z, E
+        # the plan's numeric constants (each crossing's duration, slope and residual), as
+        # symbols: the same graph serves every run with the same plan structure
+        self.K = ca.MX(0, 1) if K is None else K
+        self.k_values = np.zeros(0) if k_values is None else np.asarray(k_values, dtype=float)
+        self.events = events
+        self.final_e = final_e
+        self._V = None
+
+    def function(self, name: str, outputs) -> ca.Function:
+        """A CasADi Function of the free parameters alone, with this run's constants K."""
+        outputs = outputs if isinstance(outputs, (list, tuple)) else [outputs]
+        full = ca.Function(name + "_pk", [self.P, self.K], list(outputs))
+        p = ca.MX.sym("p", self.P.numel())
+        return ca.Function(name, [p], full.call([p, ca.MX(ca.DM(self.k_values))]))
+
+    def variables(self) -> ca.MX:
+        """Every variable and output (rows: ``model.var_names + model.out_names``)."""
+        if self._V is None:
+            m = self.model
+            n = len(self.t)
+            Pm = ca.repmat(self.P, 1, n)
+            V = m.f_vars.map(n)(ca.DM(self.t).T, self.X, self.Z, Pm, self.E)
+            if m.out_names:
+                V = ca.vertcat(V, m.f_out.map(n)(ca.DM(self.t).T, self.X, self.Z, Pm, self.E))
+            self._V = V
+        return self._V
+
+    def trajectory(self, name: str) -> ca.MX:
+        """One variable or output over the output samples (1 x n)."""
+        if self._rows is not None:
+            return self._rows(self, name)
+        return self.variables()[self.row(name), :]
+
+    def row(self, name: str) -> int:
+        m = self.model
+        names = m.var_names + m.out_names
+        try:
+            return names.index(name)
+        except ValueError:
+            from ..errors import suggest
+            raise KeyError(f"no variable or output '{name}'." + suggest(name, names)) from None
+
+    def at_event(self, i: int, name: str):
+        """A variable's value at the state just after event i (exact, not interpolated)."""
+        m = self.model
+        t_ev, x, z, e = self.events[i]
+        k = self.row(name)
+        if k < len(m.var_names):
+            return m.f_vars(t_ev, x, z, self.P, e)[k]
+        return m.f_out(t_ev, x, z, self.P, e)[k - len(m.var_names)]
+
+
+    def _evaluate(self, name: str, t, x, z, e):
+        m = self.model
+        k = self.row(name)
+        if k < len(m.var_names):
+            return m.f_vars(t, x, z, self.P, e)[k]
+        return m.f_out(t, x, z, self.P, e)[k - len(m.var_names)]
+
+    def knot(self, ref: tuple):
+        """(time, x, z, e, integrals from the start) at a knot of the run
+        (:mod:`cedecouple.simulate.knots`)."""
+        return self.replay.knot(ref)
+
+    def value_at(self, ref: tuple, tau, name: str):
+        """``name`` at a duration tau [s] (a number or MX) from the knot ``ref``."""
+        if self._points is not None:
+            return self._points.value_at(ref, tau, name)
+        t, x, z, e, _ = self.knot(ref)
+        if isinstance(tau, (int, float)) and tau == 0:
+            return self._evaluate(name, t, x, z, e)
+        xb, zb = self.replay.sim.bridge(x, z, ca.vertcat(self.P, e), t, tau, self.replay.plan.settings)
+        return self._evaluate(name, t + tau, xb, zb, e)
+
+    def integral_to(self, ref: tuple, tau, name: str):
+        """The integral of ``name`` from the start to a duration tau [s] from a knot."""
+        if self._points is not None:
+            return self._points.integral_to(ref, tau, name)
+        rep = self.replay
+        t, x, z, e, q = self.knot(ref)
+        row = rep.watch.integral_row(name, len(self.model.crossings))
+        if isinstance(tau, (int, float)) and tau == 0:
+            return q[row]
+        qb = rep.sim.bridge(x, z, ca.vertcat(self.P, e), t, tau, rep.plan.settings, watch=rep.watch)[2]
+        return q[row] + qb[row]
