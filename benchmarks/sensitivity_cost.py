@@ -1,21 +1,27 @@
 """Cost of metrics plus their gradients relative to one simulation, in the same run.
 
 On the paper's small-object models with the files' own settings (t_end 0.55 s, output
-every 0.5 ms, rtol 1e-8, atol 1e-10), ``Model.sensitivities`` computes four ad-hoc metrics
-and their gradient with respect to 2 and to 5 free parameters, by both methods:
+every 0.5 ms, rtol 1e-8, atol 1e-10) and the files' own metrics (detection time, the
+located maxima of the push and pull forces, the stroke and the gas pressure or the
+slider's located minimum, the object's final velocity), ``Model.sensitivities`` computes
+the metrics and their gradient with respect to 2 and to 5 free parameters, by both
+methods:
 
 * ``tangents`` (the default): one plain run fixes the plan, the plan's steps are
-  integrated again with the sensitivity equations and the event-time corrections are
-  chained numerically (:mod:`cedecouple.analysis.tangents`);
+  integrated again with the sensitivity equations, the event-time corrections are
+  chained numerically, and each located extremum is differentiated at its located time
+  (:mod:`cedecouple.analysis.tangents`);
 * ``replay``: the run (with ``exact_plan``) rebuilt as a CasADi graph and differentiated
   by CasADi's forward AD, the graph cached per plan structure.
 
-Plain simulations and the sensitivity calls are interleaved (one of each in turn, several
-rounds), so that the load of the machine hits all of them alike; each ratio is the median
-time of a call over the median time of a plain simulation in the same rounds. The goals of
-issue 15: values + gradient for 2 parameters at most 2.5 simulations, for 5 at most 4.
-The check compares the two methods' gradients and, for ``t_det``, central differences at
-rtol 1e-11.
+The baseline is one plain simulation that evaluates the same metrics (``model.simulate()``,
+which locates the extrema too). Plain simulations and the sensitivity calls are
+interleaved (one of each in turn, several rounds), so that the load of the machine hits
+all of them alike; each ratio is the median time of a call over the median time of a
+plain simulation in the same rounds. The goals of issue 15: values + gradient for 2
+parameters at most 2.5 simulations, for 5 at most 4. The check compares the two methods'
+gradients and, for ``t_det``, central differences at rtol 1e-11
+(``benchmarks/gradient_accuracy.py`` compares every metric with tight references).
 
 Usage::
 
@@ -33,26 +39,17 @@ from pathlib import Path
 import numpy as np
 
 import cedecouple as cd
-from cedecouple.analysis import sensitivity as sm
-from cedecouple.analysis.metrics import evaluate_metrics
+from cedecouple.analysis import tangent_metrics as sm
 
 PAPER = Path(__file__).resolve().parent.parent / "models" / "paper"
-CASES = {
-    "hydraulic": dict(
-        metrics={"vfinal": {"final": "object.v"},
-                 "peak_gas": {"max": "effector.gas.port.p"},
-                 "t_det": {"event": "effector.sensor.fired"},
-                 "min_flange_force": {"min": "robot.flange.flange_b.f"}},
-        wrt=["orifice_radius", "gas_preload", "dead_time", "robot.k_r", "object.m"]),
-    "bistable": dict(
-        metrics={"vfinal": {"final": "object.v"},
-                 "max_stroke": {"min": "effector.stroke_sensor.s_rel.u"},
-                 "t_det": {"event": "effector.sensor.fired"},
-                 "min_flange_force": {"min": "robot.flange.flange_b.f"}},
-        wrt=["effector.k_b", "effector.mu", "dead_time", "robot.k_r", "object.m"]),
+CASES = {  # the files' own metrics (metrics=None)
+    "hydraulic": dict(metrics=None,
+                      wrt=["orifice_radius", "gas_preload", "dead_time", "robot.k_r", "object.m"]),
+    "bistable": dict(metrics=None,
+                     wrt=["effector.k_b", "effector.mu", "dead_time", "robot.k_r", "object.m"]),
 }
 GOAL = {2: 2.5, 5: 4.0}
-CHECK = "t_det"   # the metric whose gradient is compared with central differences
+CHECK = "detection_time"   # the metric whose gradient is compared with central differences
 
 
 class Parts:
@@ -84,13 +81,13 @@ class Parts:
         sm.run_tangents = self._orig
 
 
-def central_difference(model, spec, name, rel=1e-4):
-    """Central difference at rtol 1e-11 (at 1e-8 the integration error of the metric,
-    ~1e-9 s on t_det, swamps a small step's difference)."""
+def central_difference(model, name, rel=1e-4):
+    """Central difference of ``CHECK`` at rtol 1e-11 (at 1e-8 the integration error of
+    the metric, ~1e-9 s on the detection time, swamps a small step's difference)."""
     p0 = model.defaults[name]
     h = rel * max(abs(p0), 1e-3)
-    vals = [evaluate_metrics(model.simulate(params={name: p0 + s * h}, rtol=1e-11, atol=1e-13),
-                             {CHECK: ("", spec)})[CHECK] for s in (+1, -1)]
+    vals = [model.simulate(params={name: p0 + s * h}, rtol=1e-11, atol=1e-13).metrics[CHECK]
+            for s in (+1, -1)]
     return (vals[0] - vals[1]) / (2 * h)
 
 
@@ -127,10 +124,10 @@ def measure(kind: str, rounds: int):
     St = model.sensitivities(metrics, wrt)
     Sr = model.sensitivities(metrics, wrt, method="replay")
     agree = max(abs(St.gradient[m][q] - Sr.gradient[m][q])
-                / max(max(abs(Sr.gradient[m][r]) for r in wrt), 1e-300) for m in metrics for q in wrt)
-    tight = model.sensitivities({CHECK: metrics[CHECK]}, wrt, rtol=1e-11, atol=1e-13)
+                / max(max(abs(Sr.gradient[m][r]) for r in wrt), 1e-300) for m in St.values for q in wrt)
+    tight = model.sensitivities([CHECK], wrt, rtol=1e-11, atol=1e-13)
     checks = [(kind, q, St.gradient[CHECK][q], tight.gradient[CHECK][q],
-               central_difference(model, metrics[CHECK], q)) for q in wrt]
+               central_difference(model, q)) for q in wrt]
     return rows, agree, checks
 
 
