@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from .metric_kinds import (DEFAULT_SHARPNESS, MetricKind, OneSampleKind, RunNeeds, SampledKind,
-                           _bridge, _integral_to, _knot, _value_at, register, sample_indices,
+                           _integral_to, _value_at, _window_integral, register, sample_indices,
                            sampled)
 
 __all__ = ["metric_window", "ExtremumKind", "Max", "Min", "Integral", "KsMax", "KsMin"]
@@ -226,7 +226,6 @@ class KsMax(SampledKind):
         plan = self._plan(metric, result)
         if plan is None:
             return ca.MX(np.nan)
-        from ..simulate.smoothmax import window_integral
         parts, shift, rho = plan
 
         def symbol(v, always=False):
@@ -237,9 +236,9 @@ class KsMax(SampledKind):
         shift = symbol(shift, always=True)
         parts = [(a, symbol(ta), b, symbol(tb)) for a, ta, b, tb in parts]
         refs = result.knots.refs
-        integral, span = window_integral(
-            self._integrator(metric, result, rho), parts, lambda k: _knot(graph, refs[k]),
-            lambda x, z, e, t, tau: _bridge(graph, x, z, e, t, tau), graph.P, shift)
+        parts = [(refs[a], ta, refs[b], tb) for a, ta, b, tb in parts]
+        integral, span = _window_integral(graph, self._integrator(metric, result, rho), parts, shift,
+                                          (metric.of, self.sign, rho))
         return self.sign * (shift + ca.log(integral / span)) / rho
 
     def constants(self, metric, result):

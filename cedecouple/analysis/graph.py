@@ -117,3 +117,18 @@ class Graph:
             return q[row]
         qb = rep.sim.bridge(x, z, ca.vertcat(self.P, e), t, tau, rep.plan.settings, watch=rep.watch)[2]
         return q[row] + qb[row]
+
+    def window_integral(self, F, parts, shift, integrand):
+        """(integral, window length [s]) of exp(rho (s y) - shift) over the stretches
+        ``parts`` = (knot ref, tau_a, knot ref, tau_b), ``integrand`` = (y, s, rho), ``F``:
+        the stretch integrator (:func:`cedecouple.simulate.smoothmax.window_integral`)."""
+        if self._points is not None:
+            return self._points.window_integral(F, parts, shift, integrand)
+        from ..simulate.smoothmax import window_integral
+        rep = self.replay
+
+        def bridge(x, z, e, t, tau):
+            return rep.sim.bridge(x, z, ca.vertcat(self.P, e), t, tau, rep.plan.settings)
+        refs = [ref for a, _, b, _ in parts for ref in (a, b)]
+        flat = [(2 * k, ta, 2 * k + 1, tb) for k, (_, ta, _, tb) in enumerate(parts)]
+        return window_integral(F, flat, lambda k: self.knot(refs[k])[:4], bridge, self.P, shift)

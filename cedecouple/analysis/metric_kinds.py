@@ -145,15 +145,11 @@ def _integral_to(graph, ref: tuple, tau, name: str):
     return graph.integral_to(ref, tau, name)
 
 
-def _knot(graph, ref: tuple):
-    """(t, x, z, e) at a knot of the run."""
-    return graph.knot(ref)[:4]
-
-
-def _bridge(graph, x, z, e, t, tau):
-    """The states a duration tau [s] after (t, x, z) with event times e."""
-    rep = graph.replay
-    return rep.sim.bridge(x, z, ca.vertcat(graph.P, e), t, tau, rep.plan.settings)
+def _window_integral(graph, F, parts, shift, integrand):
+    """(integral, window length) of exp(rho (s y) - shift) over the stretches ``parts``
+    (knot reference, tau_a, knot reference, tau_b), ``integrand`` = (y, s, rho), ``F`` its
+    stretch integrator (:mod:`cedecouple.simulate.smoothmax`)."""
+    return graph.window_integral(F, parts, shift, integrand)
 
 
 # ---------------------------------------------------------------------------- sampled kinds

@@ -32,12 +32,21 @@ def row_trajectory(graph, name: str) -> ca.MX:
     return f.map(n)(ca.DM(graph.t).T, graph.X, graph.Z, ca.repmat(graph.P, 1, n), graph.E)
 
 
+class _Constant:
+    """An argument of a point that is the metric constant ``index``."""
+
+    __slots__ = ("index",)
+
+    def __init__(self, index: int):
+        self.index = index
+
+
 class SampleGraph:
     """What the metrics read from a run, as free MX symbols: the parameters, the states
     at the output samples, the final event times, the states just after each fired
     event, and the points between knots the kinds ask for (``value_at``,
-    ``integral_to``: the ``points`` hook of :class:`Graph`, each a new scalar symbol,
-    recorded in ``requests``). ``graph``: the :class:`Graph` on these symbols."""
+    ``integral_to``, ``window_integral``: the ``points`` hook of :class:`Graph`, each a
+    new scalar symbol, recorded in ``requests``). ``graph``: the :class:`Graph` on these symbols."""
 
     def __init__(self, model, t_out: np.ndarray, fired: tuple[int, ...]):
         m = model
@@ -48,16 +57,16 @@ class SampleGraph:
         self.fired = fired
         self.event_syms = {s: (ca.MX.sym(f"t{s}"), ca.MX.sym(f"x{s}", nx), ca.MX.sym(f"z{s}", nz),
                                ca.MX.sym(f"e{s}", ne)) for s in fired}
-        #: (what, knot ref, tau: a number or the index of its symbol among the metric
-        #: constants, variable name) per point symbol, in the order of ``point_syms``
-        self.requests: list[list] = []
+        #: (what, arguments) per point symbol, in the order of ``point_syms``; an argument
+        #: that is a constant of the metrics (a symbol of theirs) is a :class:`_Constant`
+        self.requests: list[tuple[str, list]] = []
         self.point_syms: list[ca.MX] = []
         self.graph = Graph(m, self.P, t_out, self.X, self.Z, self.E, self.event_syms, self.final_e,
                            rows=row_trajectory, points=self)
 
-    def _point(self, what: str, ref: tuple, tau, name: str) -> ca.MX:
+    def _point(self, what: str, *args) -> ca.MX:
         sym = ca.MX.sym(f"{what}{len(self.point_syms)}")
-        self.requests.append([what, ref, tau, name])
+        self.requests.append((what, list(args)))
         self.point_syms.append(sym)
         return sym
 
@@ -67,15 +76,24 @@ class SampleGraph:
     def integral_to(self, ref, tau, name):
         return self._point("integral", ref, tau, name)
 
-    def resolve_taus(self, consts: list) -> None:
-        """Replace each symbolic tau by its index among the metric constants."""
-        for req in self.requests:
-            tau = req[2]
-            if isinstance(tau, ca.MX):
-                req[2] = next(k for k, c in enumerate(consts) if c is tau or
-                              (c.is_symbolic() and c.name() == tau.name()))
-            else:
-                req[2] = float(tau)
+    def window_integral(self, F, parts, shift, integrand):
+        """A smooth maximum's integral: one symbol per stretch, and the window's length
+        from the times of its first and last knots (symbols too: they move with a
+        crossing)."""
+        total = sum(self._point("exp", a, ta, b, tb, shift, tuple(integrand)) for a, ta, b, tb in parts)
+        first = self._point("time", parts[0][0]) + parts[0][1]
+        last = self._point("time", parts[-1][2]) + parts[-1][3]
+        return total, last - first
+
+    def resolve_constants(self, consts: list) -> None:
+        """Mark each argument that is one of the metric constants ``consts`` (by index)."""
+        def resolve(arg):
+            if not isinstance(arg, ca.MX):
+                return arg
+            return _Constant(next(k for k, c in enumerate(consts) if c is arg or
+                                  (c.is_symbolic() and arg.is_symbolic() and c.name() == arg.name())))
+        for _, args in self.requests:
+            args[:] = [resolve(a) for a in args]
 
     def inputs(self) -> list:
         ev = [v for s in self.fired for v in self.event_syms[s]]
@@ -83,7 +101,9 @@ class SampleGraph:
         return [self.P, self.X, self.Z, self.E, self.final_e] + ev + [points]
 
     def integrands(self) -> tuple[str, ...]:
-        return tuple(dict.fromkeys(r[3] for r in self.requests if r[0] == "integral"))
+        return tuple(dict.fromkeys(args[2] for what, args in self.requests if what == "integral"))
+
+    _GET = {"value": Tangents.value_at, "integral": Tangents.integral_to, "exp": Tangents.exp_integral}
 
     def values(self, tr: Tangents, plan, out_pos: np.ndarray, c_values: np.ndarray) -> tuple[list, list]:
         """Numeric inputs and their tangents (CasADi forward-seed layout), in the order
@@ -99,10 +119,13 @@ class SampleGraph:
             nominal += [t, x, z, e]
             tangents += [dt[None, :], dx, dz, de]
         pv, pd = np.zeros(len(self.requests)), np.zeros((len(self.requests), tr.n))
-        for k, (what, ref, tau, name) in enumerate(self.requests):
-            tau = c_values[tau] if isinstance(tau, int) else tau
-            get = tr.value_at if what == "value" else tr.integral_to
-            pv[k], pd[k] = get(ref, tau, name)
+        for k, (what, args) in enumerate(self.requests):
+            args = [c_values[a.index] if isinstance(a, _Constant) else a for a in args]
+            if what == "time":
+                knot = tr.knot(args[0])
+                pv[k], pd[k] = knot.t, knot.dt
+            else:
+                pv[k], pd[k] = self._GET[what](tr, *args)
         return nominal + [pv], tangents + [pd]
 
 
@@ -124,7 +147,7 @@ def tangent_gradient(model, result, specs, wrt) -> np.ndarray:
         consts: list[ca.MX] = []
         F = ca.vertcat(*[metric_expression(sg.graph, result, s, consts) for s in specs])
         C = ca.vertcat(*consts) if consts else ca.MX(0, 1)
-        sg.resolve_taus(consts)
+        sg.resolve_constants(consts)
         return sg, ca.Function("metrics", sg.inputs() + [C], [F])
     sg, fn = model.simulator.shared_function(key, build)
     fwd = model.simulator.shared_function(key + (len(wrt),), lambda: fn.forward(len(wrt)))

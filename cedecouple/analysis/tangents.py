@@ -37,6 +37,7 @@ import numpy as np
 
 from ..errors import SimulationError
 from ..simulate.plan import TIME_MATCH, CrossingStep, Segment, grid_index
+from ..simulate.smoothmax import exp_dae, exp_options
 from ..simulate.watch import Watch
 
 __all__ = ["Tangents", "run_tangents", "direction_seeds", "variable_row"]
@@ -104,6 +105,20 @@ class _Integrators:
             F = cache[key] = ca.integrator("segment_sens", self.sim.plugin, self.dae("grid", n, active),
                                            float(t0), [float(v) for v in grid],
                                            settings.options(self.watch))
+        return F
+
+    def exp(self, integrand, settings, n: int, active) -> ca.Function:
+        """The stretch integrator of a smooth maximum (:mod:`cedecouple.simulate.smoothmax`,
+        ``integrand`` = (y, s, rho)) with ``n`` directions."""
+        cache = self.sim.thread_cache("tangent_integrators")
+        key = ("exp", integrand, settings, n, active)
+        F = cache.get(key)
+        if F is None:
+            dae = self.sim.shared_function(
+                ("sensitivity_dae", "exp", integrand, n, active),
+                lambda: _sensitivity_dae(exp_dae(self.sim, *integrand), n, active))
+            F = cache[key] = ca.integrator("exp_sens", self.sim.plugin, dae, 0.0, [1.0],
+                                           exp_options(settings))
         return F
 
     def bridge(self, settings, n: int, active) -> ca.Function:
@@ -438,6 +453,27 @@ class Tangents:
             qb = self.sim.bridge(s.x, s.z, pe, s.t, float(tau), self.plan.settings, None, res.watch)[2]
             value += float(np.asarray(qb).ravel()[run_row])
         return value, dv
+
+    def exp_integral(self, a: tuple, tau_a: float, b: tuple, tau_b: float, shift: float,
+                     integrand: tuple) -> tuple[float, np.ndarray]:
+        """A smooth maximum's stretch, from tau_a [s] past knot ``a`` to tau_b [s] past knot
+        ``b``: the integral of exp(rho (s y) - shift) (``integrand`` = (y, s, rho)) and its
+        tangents (the shift is a constant: it cancels in the aggregate)."""
+        s = self.knot(a)
+        if tau_a > 0:
+            x, dx, z, dz, _ = self.bridge_from(s, float(tau_a), np.zeros(self.n))
+            s = _State(s.t + tau_a, x, z, s.e, s.dt, dx, dz, s.de, s.dq)
+        end = self.knot(b)
+        T, dT = end.t + tau_b - s.t, end.dt - s.dt
+        q = np.concatenate([self.p, s.e, [s.t, T, shift]])
+        dq = np.vstack([self.dP, s.de, s.dt[None, :], dT[None, :], np.zeros((1, self.n))])
+        active = self.active + (len(q) - 3, len(q) - 2)
+        F = self.ints.exp(tuple(integrand), self.plan.settings, self.n, active)
+        r = F(x0=np.concatenate([s.x, s.dx.ravel(order="F")]),
+              z0=np.concatenate([s.z, s.dz.ravel(order="F")]),
+              p=np.concatenate([q, dq[list(active)].ravel(order="F")]))
+        Q = np.asarray(r["qf"], dtype=float).ravel()
+        return float(Q[0]), Q[1:]
 
 
 def variable_row(model, name: str) -> ca.Function:

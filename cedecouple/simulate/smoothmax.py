@@ -28,7 +28,8 @@ import numpy as np
 from .plan import Segment
 from .watch import variable_expression
 
-__all__ = ["MARGIN", "Stretch", "stretches", "window_integral", "exp_integrator"]
+__all__ = ["MARGIN", "Stretch", "stretches", "window_integral", "exp_integrator", "exp_dae",
+           "exp_options"]
 
 #: log of the largest value of the integrand (see the module docstring)
 MARGIN = 12 * math.log(10.0)
@@ -70,6 +71,21 @@ def stretches(result, t0: float, t1: float) -> list[Stretch]:
     return [s for s in out if (t[s[2]] + s[3]) - (t[s[0]] + s[1]) > 1e-13]
 
 
+def exp_dae(sim, name: str, sense: float, rho: float) -> ca.Function:
+    """The time-scaled DAE (tau, x, z, p = [P; E; t0; T; c]) whose one quadrature is
+    exp(rho (s y) - c) (shared by every thread)."""
+    def build():
+        m = sim.model
+        tau, t0, T, c = ca.SX.sym("tau"), ca.SX.sym("t0"), ca.SX.sym("T"), ca.SX.sym("c")
+        t_of_tau = t0 + tau * T
+        ode, alg = sim.dae_function(m.t, m.X, m.Z, ca.vertcat(m.P, m.E), ca.SX(0, 1))[:2]
+        q = ca.exp(rho * (sense * variable_expression(m, name)) - c)
+        sub = lambda ex: ca.substitute(ex, m.t, t_of_tau)
+        return ca.Function("exp_bridge_dae", [tau, m.X, m.Z, ca.vertcat(m.P, m.E, t0, T, c), ca.SX(0, 1)],
+                           [T * sub(ode), sub(alg), T * sub(q), ca.SX(0, 1)], ca.dyn_in(), ca.dyn_out())
+    return sim.shared_function(("exp_dae", name, float(sense), float(rho)), build)
+
+
 def exp_integrator(sim, name: str, sense: float, rho: float, settings) -> ca.Function:
     """The bridge integrator (x0, z0, p = [P; E; t0; T; c]) whose one quadrature is the
     integral of exp(rho (s y - c)) over [t0, t0 + T] (error-controlled), built once per
@@ -79,19 +95,16 @@ def exp_integrator(sim, name: str, sense: float, rho: float, settings) -> ca.Fun
     f = cache.get(key)
     if f is None:
         from .simulator import _BUILD_LOCK
-        m = sim.model
-        tau, t0, T, c = ca.SX.sym("tau"), ca.SX.sym("t0"), ca.SX.sym("T"), ca.SX.sym("c")
-        t_of_tau = t0 + tau * T
-        ode, alg = sim.dae_function(m.t, m.X, m.Z, ca.vertcat(m.P, m.E), ca.SX(0, 1))[:2]
-        q = ca.exp(rho * (sense * variable_expression(m, name)) - c)
-        sub = lambda ex: ca.substitute(ex, m.t, t_of_tau)
-        dae = ca.Function("exp_bridge_dae", [tau, m.X, m.Z, ca.vertcat(m.P, m.E, t0, T, c), ca.SX(0, 1)],
-                          [T * sub(ode), sub(alg), T * sub(q), ca.SX(0, 1)], ca.dyn_in(), ca.dyn_out())
-        options = dict(settings.options(), quad_err_con=True)
+        dae = exp_dae(sim, name, sense, rho)
         with _BUILD_LOCK:
-            f = ca.integrator("exp_bridge", sim.plugin, dae, 0.0, [1.0], options)
+            f = ca.integrator("exp_bridge", sim.plugin, dae, 0.0, [1.0], exp_options(settings))
         cache[key] = f
     return f
+
+
+def exp_options(settings) -> dict:
+    """The integrator options of a stretch: the run's, with the quadrature in the error test."""
+    return dict(settings.options(), quad_err_con=True)
 
 
 def window_integral(F, parts, knot, bridge, p, shift):
