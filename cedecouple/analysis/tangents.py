@@ -37,8 +37,8 @@ import numpy as np
 
 from ..errors import SimulationError
 from ..simulate.plan import TIME_MATCH, CrossingStep, Segment, grid_index
-from ..simulate.smoothmax import exp_dae, exp_options
 from ..simulate.watch import Watch
+from .tangent_integrators import Integrators, forward
 
 __all__ = ["Tangents", "run_tangents", "direction_seeds", "variable_row"]
 
@@ -53,86 +53,6 @@ def direction_seeds(model, wrt, p) -> tuple[np.ndarray, np.ndarray]:
         scale[j] = abs(float(p[k])) or 1.0
         seeds[k, j] = scale[j]
     return seeds, scale
-
-
-def _sensitivity_dae(dae: ca.Function, n: int, active: tuple[int, ...]) -> ca.Function:
-    """The DAE ``(t, x, z, q)`` with ``n`` directions: states ``[x; vec(Sx)]``,
-    algebraic states ``[z; vec(Sz)]``, parameters ``[q; vec(Sq)]``, quadratures
-    ``[y; vec(Sy)]`` (when ``dae`` has some), where ``Sq`` holds the tangents of the
-    ``active`` rows of q only (the others are zero in every direction: leaving them out
-    keeps the right-hand side and its Jacobian small)."""
-    t = ca.SX.sym("t")
-    nx, nz, nq = dae.size1_in(1), dae.size1_in(2), dae.size1_in(3)
-    x, z, q = ca.SX.sym("x", nx), ca.SX.sym("z", nz), ca.SX.sym("q", nq)
-    Sx, Sz, Sq = ca.SX.sym("Sx", nx, n), ca.SX.sym("Sz", nz, n), ca.SX.sym("Sq", len(active), n)
-    Sq_all = ca.SX(nq, n)
-    for k, i in enumerate(active):
-        Sq_all[i, :] = Sq[k, :]
-    out = dae(t=t, x=x, z=z, p=q, u=ca.SX(0, 1))
-    w, dw = ca.vertcat(x, z, q), ca.vertcat(Sx, Sz, Sq_all)
-    dode = ca.jtimes(out["ode"], w, dw) if nx else ca.SX(0, n)
-    dalg = ca.jtimes(out["alg"], w, dw) if nz else ca.SX(0, n)
-    quad = out["quad"]
-    dquad = ca.jtimes(quad, w, dw) if quad.numel() else ca.SX(0, n)
-    empty = ca.SX(0, 1)
-    return ca.Function(dae.name() + f"_sens{n}",
-                       [t, ca.vertcat(x, ca.vec(Sx)), ca.vertcat(z, ca.vec(Sz)),
-                        ca.vertcat(q, ca.vec(Sq)), empty],
-                       [ca.vertcat(out["ode"], ca.vec(dode)), ca.vertcat(out["alg"], ca.vec(dalg)),
-                        ca.vertcat(quad, ca.vec(dquad)), empty], ca.dyn_in(), ca.dyn_out())
-
-
-class _Integrators:
-    """Sensitivity integrators of one simulator, per thread (they hold CVODES memory);
-    ``watch``: the integrands integrated along (None: none)."""
-
-    def __init__(self, sim, watch: Watch | None):
-        self.sim, self.watch = sim, watch
-
-    def dae(self, kind: str, n: int, active) -> ca.Function:
-        dae, bridge = self.sim.dae_functions(self.watch)
-        base = bridge if kind == "bridge" else dae
-        return self.sim.shared_function(("sensitivity_dae", kind, n, active, self.watch),
-                                        lambda: _sensitivity_dae(base, n, active))
-
-    def grid(self, t0: float, grid, settings, n: int, active) -> ca.Function:
-        cache = self.sim.thread_cache("tangent_integrators")
-        key = ("grid", float(t0), tuple(np.round(grid, 15)), settings, n, active, self.watch)
-        F = cache.get(key)
-        if F is None:
-            if len(cache) > 256:
-                cache.clear()
-            F = cache[key] = ca.integrator("segment_sens", self.sim.plugin, self.dae("grid", n, active),
-                                           float(t0), [float(v) for v in grid],
-                                           settings.options(self.watch))
-        return F
-
-    def exp(self, integrand, settings, n: int, active) -> ca.Function:
-        """The stretch integrator of a smooth maximum (:mod:`cedecouple.simulate.smoothmax`,
-        ``integrand`` = (y, s, rho)) with ``n`` directions."""
-        cache = self.sim.thread_cache("tangent_integrators")
-        key = ("exp", integrand, settings, n, active)
-        F = cache.get(key)
-        if F is None:
-            dae = self.sim.shared_function(
-                ("sensitivity_dae", "exp", integrand, n, active),
-                lambda: _sensitivity_dae(exp_dae(self.sim, *integrand), n, active))
-            F = cache[key] = ca.integrator("exp_sens", self.sim.plugin, dae, 0.0, [1.0],
-                                           exp_options(settings))
-        return F
-
-    def bridge(self, settings, n: int, active) -> ca.Function:
-        cache = self.sim.thread_cache("tangent_integrators")
-        key = ("bridge", settings, n, active, self.watch)
-        F = cache.get(key)
-        if F is None:
-            F = cache[key] = ca.integrator("bridge_sens", self.sim.plugin, self.dae("bridge", n, active),
-                                           0.0, [1.0], settings.options(self.watch))
-        return F
-
-
-def _forward(sim, f: ca.Function, n: int) -> ca.Function:
-    return sim.shared_function(("forward", f.name(), n), lambda: f.forward(n))
 
 
 class _State:
@@ -159,7 +79,7 @@ class Tangents:
     def __init__(self, model, plan, dP: np.ndarray, integrands=(), result=None):
         self.model, self.plan, self.sim = model, plan, model.simulator
         self.watch = Watch(False, (), tuple(integrands)) if integrands else None
-        self.ints = _Integrators(self.sim, self.watch)
+        self.ints = Integrators(self.sim, self.watch)
         self.p, self.dP, self.n = plan.p, dP, dP.shape[1]
         self.nq = len(integrands)
         self.result = result
@@ -196,7 +116,7 @@ class Tangents:
         """The first output of ``f`` and its tangents (rows x n) for input tangents ``seeds``."""
         rows = f.size1_out(0)
         nominal = self.sim.call_numeric(f, *args)
-        fwd = _forward(self.sim, f, self.n)(*args, nominal, *seeds)
+        fwd = forward(self.sim, f, self.n)(*args, nominal, *seeds)
         fwd = fwd[0] if isinstance(fwd, (list, tuple)) else fwd
         return np.asarray(nominal, dtype=float).ravel(), np.asarray(fwd, dtype=float).reshape(rows, self.n)
 
@@ -204,7 +124,7 @@ class Tangents:
         """Every output of ``f`` (a vector each) with its tangents (rows x n)."""
         nominal = f(*args)
         nominal = list(nominal) if isinstance(nominal, (list, tuple)) else [nominal]
-        fwd = _forward(self.sim, f, self.n)(*args, *nominal, *seeds)
+        fwd = forward(self.sim, f, self.n)(*args, *nominal, *seeds)
         fwd = list(fwd) if isinstance(fwd, (list, tuple)) else [fwd]
         return [(np.asarray(v, dtype=float).ravel(),
                  np.asarray(d, dtype=float).reshape(f.size1_out(k), self.n))

@@ -1,0 +1,98 @@
+"""The sensitivity DAE of a model and its integrators (used by :mod:`.tangents`).
+
+The sensitivity DAE is the model's DAE together with its directional derivatives in ``n``
+directions, ``S' = f_x S + f_z S_z + f_q S_q`` (and the same for its quadratures), as one
+SX function that plain CVODES/IDAS integrate (the sensitivities are states, so they are
+part of the error test). Grid integrators (a segment's output points), time-scaled
+bridges and the stretch integrators of a smooth maximum are built once per thread.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..simulate.smoothmax import exp_dae, exp_options
+from ..simulate.watch import Watch
+
+__all__ = ["sensitivity_dae", "Integrators", "forward"]
+
+
+def sensitivity_dae(dae: ca.Function, n: int, active: tuple[int, ...]) -> ca.Function:
+    """The DAE ``(t, x, z, q)`` with ``n`` directions: states ``[x; vec(Sx)]``,
+    algebraic states ``[z; vec(Sz)]``, parameters ``[q; vec(Sq)]``, quadratures
+    ``[y; vec(Sy)]`` (when ``dae`` has some), where ``Sq`` holds the tangents of the
+    ``active`` rows of q only (the others are zero in every direction: leaving them out
+    keeps the right-hand side and its Jacobian small)."""
+    t = ca.SX.sym("t")
+    nx, nz, nq = dae.size1_in(1), dae.size1_in(2), dae.size1_in(3)
+    x, z, q = ca.SX.sym("x", nx), ca.SX.sym("z", nz), ca.SX.sym("q", nq)
+    Sx, Sz, Sq = ca.SX.sym("Sx", nx, n), ca.SX.sym("Sz", nz, n), ca.SX.sym("Sq", len(active), n)
+    Sq_all = ca.SX(nq, n)
+    for k, i in enumerate(active):
+        Sq_all[i, :] = Sq[k, :]
+    out = dae(t=t, x=x, z=z, p=q, u=ca.SX(0, 1))
+    w, dw = ca.vertcat(x, z, q), ca.vertcat(Sx, Sz, Sq_all)
+    dode = ca.jtimes(out["ode"], w, dw) if nx else ca.SX(0, n)
+    dalg = ca.jtimes(out["alg"], w, dw) if nz else ca.SX(0, n)
+    quad = out["quad"]
+    dquad = ca.jtimes(quad, w, dw) if quad.numel() else ca.SX(0, n)
+    empty = ca.SX(0, 1)
+    return ca.Function(dae.name() + f"_sens{n}",
+                       [t, ca.vertcat(x, ca.vec(Sx)), ca.vertcat(z, ca.vec(Sz)),
+                        ca.vertcat(q, ca.vec(Sq)), empty],
+                       [ca.vertcat(out["ode"], ca.vec(dode)), ca.vertcat(out["alg"], ca.vec(dalg)),
+                        ca.vertcat(quad, ca.vec(dquad)), empty], ca.dyn_in(), ca.dyn_out())
+
+
+class Integrators:
+    """Sensitivity integrators of one simulator, per thread (they hold CVODES memory);
+    ``watch``: the integrands integrated along (None: none)."""
+
+    def __init__(self, sim, watch: Watch | None):
+        self.sim, self.watch = sim, watch
+
+    def dae(self, kind: str, n: int, active) -> ca.Function:
+        dae, bridge = self.sim.dae_functions(self.watch)
+        base = bridge if kind == "bridge" else dae
+        return self.sim.shared_function(("sensitivity_dae", kind, n, active, self.watch),
+                                        lambda: sensitivity_dae(base, n, active))
+
+    def grid(self, t0: float, grid, settings, n: int, active) -> ca.Function:
+        cache = self.sim.thread_cache("tangent_integrators")
+        key = ("grid", float(t0), tuple(np.round(grid, 15)), settings, n, active, self.watch)
+        F = cache.get(key)
+        if F is None:
+            if len(cache) > 256:
+                cache.clear()
+            F = cache[key] = ca.integrator("segment_sens", self.sim.plugin, self.dae("grid", n, active),
+                                           float(t0), [float(v) for v in grid],
+                                           settings.options(self.watch))
+        return F
+
+    def exp(self, integrand, settings, n: int, active) -> ca.Function:
+        """The stretch integrator of a smooth maximum (:mod:`cedecouple.simulate.smoothmax`,
+        ``integrand`` = (y, s, rho)) with ``n`` directions."""
+        cache = self.sim.thread_cache("tangent_integrators")
+        key = ("exp", integrand, settings, n, active)
+        F = cache.get(key)
+        if F is None:
+            dae = self.sim.shared_function(
+                ("sensitivity_dae", "exp", integrand, n, active),
+                lambda: sensitivity_dae(exp_dae(self.sim, *integrand), n, active))
+            F = cache[key] = ca.integrator("exp_sens", self.sim.plugin, dae, 0.0, [1.0],
+                                           exp_options(settings))
+        return F
+
+    def bridge(self, settings, n: int, active) -> ca.Function:
+        cache = self.sim.thread_cache("tangent_integrators")
+        key = ("bridge", settings, n, active, self.watch)
+        F = cache.get(key)
+        if F is None:
+            F = cache[key] = ca.integrator("bridge_sens", self.sim.plugin, self.dae("bridge", n, active),
+                                           0.0, [1.0], settings.options(self.watch))
+        return F
+
+
+def forward(sim, f: ca.Function, n: int) -> ca.Function:
+    return sim.shared_function(("forward", f.name(), n), lambda: f.forward(n))
