@@ -127,3 +127,40 @@ def test_located_extrema_and_integrals_have_tangents_that_agree_with_the_replay(
         for p in wrt:
             assert tangents.gradient[name][p] == pytest.approx(replay.gradient[name][p],
                                                                abs=1e-6 * scale), (name, p)
+
+
+def test_a_smooth_max_up_to_a_contact_switch_matches_central_differences(model):
+    # the stop force jumps at the switch (Kelvin-Voigt: c d' at first touch); the stretch
+    # of the ks integral that ends on the side before it stops short and finishes with a
+    # trapezoid, in the value and in the tangents alike (else the second integration,
+    # 1e-13 s from the root, can step past it into an exponentially large integrand)
+    metrics = {"ks_stop": {"ks_max": "stop.F", "sharpness": 0.5}}
+    S = model.sensitivities(metrics=metrics, wrt=WRT, t_end=0.5, n_out=1001, **TOL)
+    for p in WRT:
+        p0 = S.result.parameters[p]
+        h = 1e-3 * abs(p0)
+        v = [model.simulate(params={p: p0 + k * h}, metrics=metrics, t_end=0.5, n_out=1001,
+                            **TOL).metrics["ks_stop"] for k in (1, -1)]
+        fd = (v[0] - v[1]) / (2 * h)
+        noise = 1e-9 * abs(S.values["ks_stop"]) / h
+        assert abs(S.gradient["ks_stop"][p] - fd) <= 2e-4 * abs(fd) + noise, (p, S.gradient["ks_stop"][p], fd)
+
+
+@pytest.mark.slow
+def test_the_smooth_pull_force_of_the_paper_model_has_a_gradient():
+    # regression: at rtol 1e-10 the stretch of the pull force's ks integral that ends just
+    # before the forward stop's first touch (t = 0.429 s) stalled CVODES (CV_TOO_MUCH_WORK)
+    # in the value at a perturbed design and in the tangents: the second integration
+    # stepped past the root, where the stop force jumps and exp(5/N * F) explodes
+    from pathlib import Path
+    from cedecouple.io.yamlio import simulation_options
+    system = cd.load(Path(__file__).resolve().parent.parent / "models/paper/hydraulic_small_object.yaml")
+    model = system.compile()
+    opts = simulation_options(system, rtol=1e-10, atol=1e-12)
+    metrics = {"pull_ks": {"ks_max": "flange_force", "sharpness": 5.0}}
+    S = model.sensitivities(metrics=metrics, wrt=["orifice_radius"], **opts)
+    p0 = S.result.parameters["orifice_radius"]
+    h = 1e-4 * p0
+    v = [model.simulate(params={"orifice_radius": p0 + k * h}, metrics=metrics, **opts).metrics["pull_ks"]
+         for k in (1, -1)]
+    assert S.gradient["pull_ks"]["orifice_radius"] == pytest.approx((v[0] - v[1]) / (2 * h), rel=1e-4)

@@ -210,14 +210,17 @@ class KsMax(SampledKind):
         plan = self._plan(metric, result)
         if plan is None:
             return math.nan
-        from ..simulate.smoothmax import window_integral
+        from ..simulate.smoothmax import exp_integrand, window_integral
         parts, shift, rho = plan
         kn, sim, p, settings = result.knots, result.simulator, result.plan.p, result.plan.settings
+        g = exp_integrand(sim, metric.of, self.sign, rho)
         integral, span = window_integral(
             self._integrator(metric, result, rho), parts,
             lambda k: (float(kn.t[k]), kn.X[k], kn.Z[k], kn.E[k]),
             lambda x, z, e, t, tau: sim.bridge(x, z, np.concatenate([p, e]), float(t), float(tau),
-                                               settings), p, shift)
+                                               settings), p, shift,
+            ends_before=lambda k: kn.refs[k][0] == "before",
+            integrand=lambda *args: float(np.asarray(g(*args)).ravel()[0]))
         return self.sign * (shift + math.log(float(integral) / span)) / rho
 
     def expression(self, metric, result, graph, shifts=None):

@@ -124,11 +124,13 @@ class Graph:
         the stretch integrator (:func:`cedecouple.simulate.smoothmax.window_integral`)."""
         if self._points is not None:
             return self._points.window_integral(F, parts, shift, integrand)
-        from ..simulate.smoothmax import window_integral
+        from ..simulate.smoothmax import exp_integrand, window_integral
         rep = self.replay
 
         def bridge(x, z, e, t, tau):
             return rep.sim.bridge(x, z, ca.vertcat(self.P, e), t, tau, rep.plan.settings)
         refs = [ref for a, _, b, _ in parts for ref in (a, b)]
         flat = [(2 * k, ta, 2 * k + 1, tb) for k, (_, ta, _, tb) in enumerate(parts)]
-        return window_integral(F, flat, lambda k: self.knot(refs[k])[:4], bridge, self.P, shift)
+        g = exp_integrand(rep.sim, *integrand)
+        return window_integral(F, flat, lambda k: self.knot(refs[k])[:4], bridge, self.P, shift,
+                               ends_before=lambda k: refs[k][0] == "before", integrand=g)

@@ -70,18 +70,19 @@ class Integrators:
                                            settings.options(self.watch))
         return F
 
-    def exp(self, integrand, settings, n: int, active) -> ca.Function:
+    def exp(self, integrand, settings, n: int, active, controlled: bool = True) -> ca.Function:
         """The stretch integrator of a smooth maximum (:mod:`cedecouple.simulate.smoothmax`,
-        ``integrand`` = (y, s, rho)) with ``n`` directions."""
+        ``integrand`` = (y, s, rho)) with ``n`` directions; ``controlled``: its quadratures
+        in the error test (as the run's)."""
         cache = self.sim.thread_cache("tangent_integrators")
-        key = ("exp", integrand, settings, n, active)
+        key = ("exp", integrand, settings, n, active, controlled)
         F = cache.get(key)
         if F is None:
             dae = self.sim.shared_function(
                 ("sensitivity_dae", "exp", integrand, n, active),
                 lambda: sensitivity_dae(exp_dae(self.sim, *integrand), n, active))
-            F = cache[key] = ca.integrator("exp_sens", self.sim.plugin, dae, 0.0, [1.0],
-                                           exp_options(settings))
+            opts = exp_options(settings) if controlled else settings.options()
+            F = cache[key] = ca.integrator("exp_sens", self.sim.plugin, dae, 0.0, [1.0], opts)
         return F
 
     def bridge(self, settings, n: int, active) -> ca.Function:

@@ -37,6 +37,7 @@ import numpy as np
 
 from ..errors import SimulationError
 from ..simulate.plan import TIME_MATCH, CrossingStep, Segment, grid_index
+from ..simulate.smoothmax import SHORT_OF_CROSSING
 from ..simulate.watch import Watch
 from .tangent_integrators import Integrators, forward
 
@@ -378,22 +379,51 @@ class Tangents:
                      integrand: tuple) -> tuple[float, np.ndarray]:
         """A smooth maximum's stretch, from tau_a [s] past knot ``a`` to tau_b [s] past knot
         ``b``: the integral of exp(rho (s y) - shift) (``integrand`` = (y, s, rho)) and its
-        tangents (the shift is a constant: it cancels in the aggregate)."""
+        tangents (the shift is a constant: it cancels in the aggregate).
+
+        A stretch that ends on the side before a crossing stops
+        :data:`~cedecouple.simulate.smoothmax.SHORT_OF_CROSSING` of its length earlier and
+        the rest is a trapezoid, as in the run (``smoothmax.window_integral``)."""
         s = self.knot(a)
         if tau_a > 0:
             x, dx, z, dz, _ = self.bridge_from(s, float(tau_a), np.zeros(self.n))
             s = _State(s.t + tau_a, x, z, s.e, s.dt, dx, dz, s.de, s.dq)
         end = self.knot(b)
         T, dT = end.t + tau_b - s.t, end.dt - s.dt
-        q = np.concatenate([self.p, s.e, [s.t, T, shift]])
+        short = SHORT_OF_CROSSING * T if (b[0] == "before" and tau_b == 0) else 0.0
+        q = np.concatenate([self.p, s.e, [s.t, T - short, shift]])
         dq = np.vstack([self.dP, s.de, s.dt[None, :], dT[None, :], np.zeros((1, self.n))])
         active = self.active + (len(q) - 3, len(q) - 2)
-        F = self.ints.exp(tuple(integrand), self.plan.settings, self.n, active)
-        r = F(x0=np.concatenate([s.x, s.dx.ravel(order="F")]),
-              z0=np.concatenate([s.z, s.dz.ravel(order="F")]),
-              p=np.concatenate([q, dq[list(active)].ravel(order="F")]))
+        args = dict(x0=np.concatenate([s.x, s.dx.ravel(order="F")]),
+                    z0=np.concatenate([s.z, s.dz.ravel(order="F")]),
+                    p=np.concatenate([q, dq[list(active)].ravel(order="F")]))
+        try:
+            r = self.ints.exp(tuple(integrand), self.plan.settings, self.n, active)(**args)
+        except RuntimeError:
+            # the quadratures' tangents in the error test can stall CVODES where the
+            # integrand is a large exponential of a force held by a stiff stop (measured:
+            # the fixed obstacle's pull force, 0.04 N of a stop compressed by 1e-8 m);
+            # then on the steps of the states and their tangents alone
+            r = self.ints.exp(tuple(integrand), self.plan.settings, self.n, active, False)(**args)
         Q = np.asarray(r["qf"], dtype=float).ravel()
-        return float(Q[0]), Q[1:]
+        value, tangent = float(Q[0]), Q[1:]
+        if short:
+            X, Z = np.asarray(r["xf"]).ravel(), np.asarray(r["zf"]).ravel()
+            nx, nz = self.nx, self.nz
+            near = _State(end.t - short, X[:nx], Z[:nz], s.e, end.dt, X[nx:].reshape(nx, self.n, order="F"),
+                          Z[nz:].reshape(nz, self.n, order="F"), s.de, s.dq)
+            (g0, dg0), (g1, dg1) = (self._exp_integrand(pt, shift, integrand) for pt in (near, end))
+            value += 0.5 * short * (g0 + g1)
+            tangent = tangent + 0.5 * short * (dg0 + dg1)
+        return value, tangent
+
+    def _exp_integrand(self, s: _State, shift: float, integrand: tuple):
+        """exp(rho (s y) - shift) at the point ``s`` and its tangents."""
+        name, sense, rho = integrand
+        y, dy = self.directional(variable_row(self.model, name), [s.t, s.x, s.z, self.p, s.e],
+                                 [s.dt[None, :], s.dx, s.dz, self.dP, s.de])
+        g = float(np.exp(rho * sense * y[0] - shift))  # as smoothmax.exp_integrand
+        return g, rho * sense * g * dy[0]
 
 
 def variable_row(model, name: str) -> ca.Function:

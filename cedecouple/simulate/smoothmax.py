@@ -29,7 +29,7 @@ from .plan import Segment
 from .watch import variable_expression
 
 __all__ = ["MARGIN", "Stretch", "stretches", "window_integral", "exp_integrator", "exp_dae",
-           "exp_options"]
+           "exp_options", "exp_integrand", "SHORT_OF_CROSSING"]
 
 #: log of the largest value of the integrand (see the module docstring)
 MARGIN = 12 * math.log(10.0)
@@ -107,12 +107,31 @@ def exp_options(settings) -> dict:
     return dict(settings.options(), quad_err_con=True)
 
 
-def window_integral(F, parts, knot, bridge, p, shift):
+def exp_integrand(sim, name: str, sense: float, rho: float) -> ca.Function:
+    """(t, x, z, p, e, c) -> exp(rho (s y) - c), the stretch integrand (numbers or MX)."""
+    def build():
+        m = sim.model
+        c = ca.SX.sym("c")
+        g = ca.exp(rho * (sense * variable_expression(m, name)) - c)
+        return ca.Function("exp_integrand", [m.t, m.X, m.Z, m.P, m.E, c], [g])
+    return sim.shared_function(("exp_integrand", name, float(sense), float(rho)), build)
+
+
+#: the fraction of a stretch that ends just before a crossing left to a trapezoid
+SHORT_OF_CROSSING = 1e-6
+
+
+def window_integral(F, parts, knot, bridge, p, shift, ends_before=None, integrand=None):
     """The sum over stretches of the integral of exp(rho (s y) - shift) (numbers or MX).
 
     ``parts``: (start knot, tau_a, end knot, tau_b) per stretch, where a knot is what
     ``knot(k)`` returns, (t, x, z, e); ``bridge(x, z, e, t, tau)``: the states a duration
     tau later; ``F``: :func:`exp_integrator`; ``shift``: rho c (a number or a symbol).
+    ``ends_before(k)``: knot k is the side just before a crossing (1e-13 s before its
+    root, closer than a second integration follows the run's trajectory: past the root the
+    integrand can jump by a factor the exponential makes enormous, and CVODES stalls
+    there); such a stretch stops :data:`SHORT_OF_CROSSING` of its length earlier and the
+    rest is a trapezoid with ``integrand`` (:func:`exp_integrand`) at both ends.
     Returns (integral, window length: the end of the last stretch minus the start of the
     first)."""
     total, first, last = 0.0, None, None
@@ -121,9 +140,16 @@ def window_integral(F, parts, knot, bridge, p, shift):
         if not (isinstance(tau_a, (int, float)) and tau_a == 0):
             x, z = bridge(x, z, e, t, tau_a)
             t = t + tau_a
-        t_end = knot(b)[0] + tau_b
-        r = F(x0=x, z0=z, p=ca.vertcat(p, e, t, t_end - t, shift))
+        tb, xb, zb, eb = knot(b)
+        t_end = tb + tau_b
+        short = 0.0
+        if ends_before is not None and ends_before(b) and isinstance(tau_b, (int, float)) and tau_b == 0:
+            short = SHORT_OF_CROSSING * (t_end - t)
+        r = F(x0=x, z0=z, p=ca.vertcat(p, e, t, t_end - t - short, shift))
         total = total + r["qf"]
+        if ends_before is not None and ends_before(b) and isinstance(tau_b, (int, float)) and tau_b == 0:
+            g_near = integrand(t_end - short, r["xf"], r["zf"], p, e, shift)
+            total = total + 0.5 * short * (g_near + integrand(tb, xb, zb, p, eb, shift))
         first = t if first is None else first
         last = t_end
     return total, last - first
