@@ -397,14 +397,13 @@ class Tangents:
         args = dict(x0=np.concatenate([s.x, s.dx.ravel(order="F")]),
                     z0=np.concatenate([s.z, s.dz.ravel(order="F")]),
                     p=np.concatenate([q, dq[list(active)].ravel(order="F")]))
-        try:
-            r = self.ints.exp(tuple(integrand), self.plan.settings, self.n, active)(**args)
-        except RuntimeError:
-            # the quadratures' tangents in the error test can stall CVODES where the
-            # integrand is a large exponential of a force held by a stiff stop (measured:
-            # the fixed obstacle's pull force, 0.04 N of a stop compressed by 1e-8 m);
-            # then on the steps of the states and their tangents alone
-            r = self.ints.exp(tuple(integrand), self.plan.settings, self.n, active, False)(**args)
+        # on the steps of the states and their tangents (the run's value has the
+        # quadrature in the error test): with the quadrature's tangents in it as well,
+        # CVODES took up to 100 000 steps and stalled where the integrand is a large
+        # exponential of a force held by a stiff stop (the fixed obstacle's pull force,
+        # 0.04 N of a stop compressed by 1e-8 m); without, the gradients of the example's
+        # smooth maxima changed by ~1e-6 relative and cost 0.5 s less per evaluation
+        r = self.ints.exp(tuple(integrand), self.plan.settings, self.n, active, False)(**args)
         Q = np.asarray(r["qf"], dtype=float).ravel()
         value, tangent = float(Q[0]), Q[1:]
         if short:
