@@ -39,6 +39,7 @@ from ..errors import SimulationError
 from ..simulate.plan import TIME_MATCH, CrossingStep, Segment, grid_index
 from ..simulate.smoothmax import SHORT_OF_CROSSING
 from ..simulate.watch import Watch
+from .consistent import run_z_after
 from .tangent_integrators import Integrators, forward
 
 __all__ = ["Tangents", "run_tangents", "direction_seeds", "variable_row"]
@@ -293,28 +294,44 @@ class Tangents:
             self.e[slot], self.de[slot] = t_cross, dt_cross
             self.events[slot] = (t_cross, dt_cross) + self.snapshot()
         if getattr(st.crossing, "action", None) is not None:
-            self.act(st.crossing, t_cross, dt_cross)
+            self.act(st.crossing, t_cross, dt_cross, step_no)
         pos = grid_index(self.plan.det, t_cross)
         if pos is not None:
             self.store(pos)
         self.last = ("after", step_no)
         self.knot_tangents[self.last] = (dt_cross, self.dx, self.dz, self.de, self.dq)
 
-    def act(self, crossing, t: float, dt: np.ndarray) -> None:
+    def act(self, crossing, t: float, dt: np.ndarray, step_no: int) -> None:
         """A transition's action x+, e+ = h(t, x, z, p, e) with its tangents (the next
         segment starts at t, so the change of the rate enters through dt as in the
-        replay); the algebraic states keep their tangents, as in the replay."""
+        replay); the algebraic states are the run's after the reset, with the
+        implicit-function tangents dz+ = -A_z^-1 (A_t dt + A_x dx+ + A_p dp + A_e de+)."""
         f = self.model.f_actions[crossing.action]
         (x, dx), (e, de) = self.directional_all(
             f, [t, self.x, self.z, self.p, self.e], [dt[None, :], self.dx, self.dz, self.dP, self.de])
         self.x, self.dx, self.e, self.de = x, dx, e, de
+        if self.nz:
+            self.z = np.asarray(run_z_after(self.plan, step_no), dtype=float)
+            args = [t, self.x, self.z, self.p, self.e]
+            _, dA = self.directional(self.model.f_alg, args, [dt[None, :], self.dx,
+                                                              np.zeros((self.nz, self.n)), self.dP, self.de])
+            self.dz = -np.linalg.solve(self._alg_jacobian(*args), dA)
 
-    def action(self, st) -> None:
+    def _alg_jacobian(self, *args) -> np.ndarray:
+        """dA/dz of the algebraic equations at (t, x, z, p, e)."""
+        m = self.model
+
+        def build():
+            ins = m.f_alg.sx_in()
+            return ca.Function("alg_jac_z", ins, [ca.jacobian(m.f_alg.call(ins)[0], ins[2])])
+        return np.asarray(self.sim.shared_function(("alg_jacobian_z",), build)(*args), dtype=float)
+
+    def action(self, step_no: int, st) -> None:
         """A transition that held where it became watched (an ActionStep)."""
         self.restart(st.x0, st.z0)
         self.e = np.asarray(st.e0, dtype=float)
         t, dt = self.time(st.at)
-        self.act(st.crossing, t, dt)
+        self.act(st.crossing, t, dt, step_no)
         pos = grid_index(self.plan.det, t)
         if pos is not None:
             self.store(pos)
@@ -449,5 +466,5 @@ def run_tangents(model, plan, dP: np.ndarray, integrands=(), result=None) -> Tan
         elif isinstance(step, CrossingStep):
             tr.crossing(step_no, step)
         else:  # an ActionStep
-            tr.action(step)
+            tr.action(step_no, step)
     return tr
