@@ -102,16 +102,19 @@ def measure(kind: str, rounds: int):
     for f in calls.values():  # warm-up: integrators, caches
         f()
     times = {k: [] for k in calls}
+    cpu = {k: [] for k in calls}
     parts = {k: ([], []) for k in calls}  # its simulation, its tangents
     for _ in range(rounds):
         for k, f in calls.items():
             with Parts(model) as p:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 f()
                 times[k].append(time.perf_counter() - t0)
+                cpu[k].append(time.process_time() - c0)
             parts[k][0].extend(p.sim)
             parts[k][1].extend(p.tangents)
     med = {k: float(np.median(v)) for k, v in times.items()}
+    med_cpu = {k: float(np.median(v)) for k, v in cpu.items()}
     rows = []
     for k in calls:
         if k == "sim":
@@ -120,7 +123,8 @@ def measure(kind: str, rounds: int):
         p_sim, p_tan = parts[k]
         t_sim = float(np.median(p_sim)) if p_sim else float("nan")
         t_tan = float(np.median(p_tan)) if p_tan else float("nan")
-        rows.append((kind, k, med["sim"], med[k], med[k] / med["sim"], GOAL[n], t_sim, t_tan))
+        rows.append((kind, k, med["sim"], med[k], med[k] / med["sim"], GOAL[n], t_sim, t_tan,
+                     med_cpu[k] / med_cpu["sim"]))
     St = model.sensitivities(metrics, wrt)
     Sr = model.sensitivities(metrics, wrt, method="replay")
     agree = max(abs(St.gradient[m][q] - Sr.gradient[m][q])
@@ -146,12 +150,15 @@ def main(argv=None):
         agreements[kind] = agree
         checks += c
     head = (f"{'model':<10} {'method / params':<16} {'1 sim [ms]':>10} {'call [ms]':>10} {'ratio':>6} "
-            f"{'goal':>5} {'ok':>3} | {'its sim':>8} {'tangents':>9} [ms]")
+            f"{'goal':>5} {'ok':>3} {'CPU ratio':>9} | {'its sim':>8} {'tangents':>9} [ms]")
     print("\n" + head + "\n" + "-" * len(head))
-    for kind, k, ts, tc, ratio, goal, t_sim, t_tan in rows:
+    for kind, k, ts, tc, ratio, goal, t_sim, t_tan, cpu_ratio in rows:
         ok = "yes" if ratio <= goal else "no"
-        print(f"{kind:<10} {k:<16} {ts * 1e3:>10.1f} {tc * 1e3:>10.1f} {ratio:>6.2f} {goal:>5.1f} {ok:>3} | "
+        print(f"{kind:<10} {k:<16} {ts * 1e3:>10.1f} {tc * 1e3:>10.1f} {ratio:>6.2f} {goal:>5.1f} {ok:>3} "
+              f"{cpu_ratio:>9.2f} | "
               f"{t_sim * 1e3:>8.1f} {t_tan * 1e3:>9.1f}")
+    print("ratio: of the median wall times; CPU ratio: of the median CPU times (the same on a "
+          "quiet machine, steadier on a loaded one)")
     print("its sim: the numeric run inside the call (exact_plan for the replay); tangents: the "
           "tangent integration of the plan (tangents method only); the rest is the metric "
           "function and its derivative (tangents) or the graph's evaluation (replay)")

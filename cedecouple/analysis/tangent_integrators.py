@@ -15,7 +15,11 @@ import numpy as np
 from ..simulate.smoothmax import exp_dae, exp_options
 from ..simulate.watch import Watch
 
-__all__ = ["sensitivity_dae", "Integrators", "forward"]
+__all__ = ["sensitivity_dae", "Integrators", "forward", "STALL_STEPS"]
+
+#: steps after which a smooth maximum's stretch with its quadrature tangents in the error
+#: test is given up (the whole run takes ~10 000 at rtol 1e-10)
+STALL_STEPS = 10000
 
 
 def sensitivity_dae(dae: ca.Function, n: int, active: tuple[int, ...]) -> ca.Function:
@@ -81,7 +85,8 @@ class Integrators:
             dae = self.sim.shared_function(
                 ("sensitivity_dae", "exp", integrand, n, active),
                 lambda: sensitivity_dae(exp_dae(self.sim, *integrand), n, active))
-            opts = exp_options(settings) if controlled else settings.options()
+            # controlled: a stall is given up after 10 000 steps (the fallback takes over)
+            opts = dict(exp_options(settings), max_num_steps=STALL_STEPS) if controlled else settings.options()
             F = cache[key] = ca.integrator("exp_sens", self.sim.plugin, dae, 0.0, [1.0], opts)
         return F
 

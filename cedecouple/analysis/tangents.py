@@ -414,13 +414,22 @@ class Tangents:
         args = dict(x0=np.concatenate([s.x, s.dx.ravel(order="F")]),
                     z0=np.concatenate([s.z, s.dz.ravel(order="F")]),
                     p=np.concatenate([q, dq[list(active)].ravel(order="F")]))
-        # on the steps of the states and their tangents (the run's value has the
-        # quadrature in the error test): with the quadrature's tangents in it as well,
-        # CVODES took up to 100 000 steps and stalled where the integrand is a large
-        # exponential of a force held by a stiff stop (the fixed obstacle's pull force,
-        # 0.04 N of a stop compressed by 1e-8 m); without, the gradients of the example's
-        # smooth maxima changed by ~1e-6 relative and cost 0.5 s less per evaluation
-        r = self.ints.exp(tuple(integrand), self.plan.settings, self.n, active, False)(**args)
+        # the quadrature and its tangents in the error test, as the run's value. That can
+        # stall CVODES where the integrand is a large exponential of a force held by a
+        # stiff stop (the fixed obstacle's pull force, 0.04 N of a stop compressed by 1e-8
+        # m): then on the steps of the states and their tangents (the example's gradients
+        # changed by ~1e-6 relative; elsewhere by up to 2.5e-4, so only as a fallback),
+        # remembered for the same stretch of later runs (an optimiser's iterations)
+        stalled = self.sim.thread_cache("stalled_stretches")
+        key = (tuple(integrand), a, b, self.plan.settings)
+        r = None
+        if key not in stalled:
+            try:
+                r = self.ints.exp(tuple(integrand), self.plan.settings, self.n, active)(**args)
+            except RuntimeError:
+                stalled[key] = True
+        if r is None:
+            r = self.ints.exp(tuple(integrand), self.plan.settings, self.n, active, False)(**args)
         Q = np.asarray(r["qf"], dtype=float).ravel()
         value, tangent = float(Q[0]), Q[1:]
         if short:
