@@ -132,8 +132,13 @@ class Integral(MetricKind):
     def run_needs(self, metric):
         return RunNeeds(quadratures=(metric.of,))
 
+    #: units whose product with the second has a name of its own
+    NAMED = {"W": "J", "J/s": "J", "Pa.m^3/s": "J", "m/s": "m", "m^3/s": "m^3"}
+
     def unit(self, metric, units):
         u = units.get(metric.of or "", "")
+        if u in self.NAMED:
+            return self.NAMED[u]
         return f"{u}.s" if u and u != "1" else "s"
 
     def _ends(self, metric, result):

@@ -31,6 +31,7 @@ metrics:
   peak_pull_force: {max: pull_force_nonneg}
   max_stroke: {max: effector.stroke}
   min_slider_x: {min: slider_x}
+  impulse_on_robot: {integral: push_force}  # N.s, the push on the robot flange integrated over the run (a pull counts negative)
 simulation: {t_end: 1.35 s, dt: 0.5 ms, rtol: 1e-8, atol: 1e-10}
 # Start at static equilibrium: the effector's states (gripper on its forward stop, the stop
 # compressed by the gas preload) are released and solved for der(state) = 0 at t = 0.

@@ -33,6 +33,8 @@ metrics:
   peak_pull_force: {max: pull_force_nonneg}
   max_stroke: {max: effector.stroke}
   peak_gas_pressure: {max: gas_pressure}
+  impulse_on_robot: {integral: push_force}  # N.s, the push on the robot flange integrated over the run (a pull counts negative)
+  orifice_energy: {integral: effector.orifice_power}  # J, the energy dissipated in the orifice
 simulation: {t_end: 1.35 s, dt: 0.5 ms, rtol: 1e-8, atol: 1e-10}
 # Start at static equilibrium: the gripper's position and velocity are released and solved
 # for der(s) = der(v) = 0 at t = 0 (it rests on its forward stop, the stop compressed by the
