@@ -7,6 +7,7 @@ import subprocess
 import zipfile
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -378,3 +379,34 @@ def test_the_fmu_iterates_its_initialization_to_convergence_or_refuses_to_start(
         fmpy.simulate_fmu(str(fmu), stop_time=1e-6, output_interval=1e-6, start_values={"h.y0": 1e8},
                           logger=lambda env, name, status, category, msg: messages.append(msg.decode()))
     assert "initialization system (h.y) did not converge in 100 Newton steps" in " ".join(messages)
+
+
+class Rebound(Component):
+    """w = sin(2 pi t); at the start a transition arms the mode (0 -> 1), and the armed
+    mode ends when w crosses downward (at 0.5 s): a condition watched from t = 0 on zero,
+    as the sticking guide's slider that breaks away at t = 0 and sticks again."""
+
+    w = State(start=0.0)
+    phase = Mode(0.0)
+
+    def equations(self, x):
+        return {"der(w) = 2 pi cos(2 pi t)": x.der(x.w) - 2 * ca.pi * ca.cos(2 * ca.pi * x.time)}
+
+    def transitions(self, x):
+        return {"arm": Transition(1.0, +1, when={"phase": 0}, set={"phase": 1}),
+                "fall": Transition(x.w, -1, when={"phase": 1}, set={"phase": 2})}
+
+
+@needs_cc
+def test_a_downward_crossing_of_a_condition_that_starts_on_zero_fires_in_the_fmu(tmp_path):
+    """The FMU ends the armed phase at 0.5 s, as cedecouple's simulator does (it missed
+    it: the condition was on zero when the start's event iteration ended)."""
+    s = cd.System("rebound")
+    s.add("r", Rebound())
+    model = s.compile()
+    ref = model.simulate(t_end=1.0, n_out=101, rtol=1e-10, atol=1e-12)
+    assert ref["r.phase"][-1] == 2 and ref.t[np.argmax(ref["r.phase"] == 2)] == pytest.approx(0.5, abs=1e-8)
+    fmu = model.export_fmu(tmp_path / "rebound.fmu", experiment={"t_end": 1.0, "rtol": 1e-10})
+    r = fmpy.simulate_fmu(str(fmu), output_interval=0.01, output=["r.phase", "r.w"])
+    assert r["r.phase"][-1] == 2
+    assert r["time"][np.argmax(r["r.phase"] == 2)] == pytest.approx(0.5, abs=1e-8)

@@ -1,9 +1,9 @@
 /* The start state. With an initialization system (a steady start, initial equations),
  * its unknowns w solve F(w, p) = 0: Newton's method from the declared start values
  * (cdc_init_guess), one generated step at a time (cdc_init_step: w - J(w)^-1 F(w), and
- * |F(w)|_inf), until the residual is at most INIT_TOL or every step is below
- * INIT_STEP_TOL relative to its unknown (the step that passes the test is taken too),
- * at most INIT_MAX_STEPS steps: the same iteration as the exporter's check
+ * |F(w)|_inf), until a w with a residual of at most INIT_TOL, or after a step below
+ * INIT_STEP_TOL relative to every unknown, at most INIT_MAX_STEPS steps, as CasADi's
+ * Newton rootfinder that Model.simulate uses; the same iteration as the exporter's check
  * (cedecouple.export.layout.generated_start). Then x0 and z0 of (w, p).
  * Inserted into fmu.c by the exporter. */
 #define INIT_MAX_STEPS 100
@@ -25,13 +25,15 @@ static int solve_initialization(Instance* c, double* w, double* residual) {
         arg[0] = w; arg[1] = c->p;
         res[0] = w_next; res[1] = residual;
         cdc_init_step(arg, res, c->iw, c->w, 0);
+        if (!isfinite(*residual)) return 1;
+        /* w solves F (its Jacobian may be singular there: a stuck slider rests anywhere) */
+        if (*residual <= INIT_TOL) return 0;
         small = 1;
         for (k = 0; k < NW; k++) {
             if (!(fabs(w_next[k] - w[k]) <= INIT_STEP_TOL * fabs(w_next[k]))) small = 0;
             w[k] = w_next[k];
         }
-        if (!isfinite(*residual)) return 1;
-        if (*residual <= INIT_TOL || small) return 0;
+        if (small) return 0;
     }
     return 1;
 }

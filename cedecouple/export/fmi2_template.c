@@ -474,6 +474,7 @@ CDC_EXPORT fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real indica
     size_t k;
     if (ni != NG) return fmi2Error;
     conditions(c, g);
+    leave_surfaces(c, g);
     for (k = 0; k < ni; k++) {
         /* a fired event, a transition whose guard does not hold: away from zero */
         indicators[k] = watched(c, (int)k) ? g[k] : 1.0;

@@ -80,3 +80,12 @@ static int transitions(Instance* c, const double* g, int initial) {
     return 0;
 }
 #endif
+
+/* Where the importer reads the event indicators g (at its steps), a condition that stood
+ * on zero when the last event (or the start) ended takes the side it has moved to: a
+ * crossing back is then seen as one (a slider that breaks away at t = 0 with v_rel = 0
+ * and sticks again), as cedecouple's simulator finds it from its indicator integrals. */
+static void leave_surfaces(Instance* c, const double* g) {
+    int k;
+    for (k = 0; k < NG; k++) if (c->g_pre[k] == 0.0 && g[k] != 0.0) c->g_pre[k] = g[k];
+}

@@ -194,9 +194,9 @@ def _add_variables(lay: FmuLayout, model, inputs: set, metric_names: set) -> Non
         seen[v.name] = v
 
 
-#: the generated C code's Newton iteration on the initialization system (fmi2_initial.c):
-#: at most this many steps, stopping when |F(w)|_inf <= INIT_TOL or every step is below
-#: INIT_STEP_TOL relative to its unknown (after that test, the step is taken too)
+#: the generated C code's Newton iteration on the initialization system (fmi2_initial.c),
+#: CasADi's Newton rootfinder's: at most this many steps, stopping at a w with
+#: |F(w)|_inf <= INIT_TOL, or after a step below INIT_STEP_TOL relative to every unknown
 INIT_MAX_STEPS, INIT_TOL, INIT_STEP_TOL = 100, 1e-12, 1e-15
 
 
@@ -233,11 +233,14 @@ def generated_start(start: list[ca.Function], p) -> tuple[np.ndarray, np.ndarray
     for _ in range(INIT_MAX_STEPS if w.size else 0):
         w_next, residual = step(w, p)
         w_next, residual = np.asarray(w_next, dtype=float).ravel(), float(residual)
-        small = bool(np.all(np.abs(w_next - w) <= INIT_STEP_TOL * np.abs(w_next)))
-        w = w_next
         if not np.isfinite(residual):
             break
-        if residual <= INIT_TOL or small:
+        if residual <= INIT_TOL:  # w solves F (its Jacobian may be singular: a stuck slider)
+            converged = True
+            break
+        small = bool(np.all(np.abs(w_next - w) <= INIT_STEP_TOL * np.abs(w_next)))
+        w = w_next
+        if small:
             converged = True
             break
     if not converged:
