@@ -44,12 +44,14 @@ def model():
     return m
 
 
+@pytest.mark.parametrize("method", ["replay", "tangents"])
 @pytest.mark.parametrize("param", ["ball.e", "ball.h0", "ball.c"])
-def test_sensitivity_through_a_reset_of_a_dae_matches_central_differences(model, param):
+def test_sensitivity_through_a_reset_of_a_dae_matches_central_differences(model, param, method):
     """w jumps from -1.42 to 1.29 m/s at the bounce (0.46 s): its largest value is the one
-    just after the reset, so the replay (the located maximum) must solve w again there;
-    before, it kept w before the bounce and its integrator failed to start from it."""
-    S = model.sensitivities(metrics=METRICS, wrt=[param], t_end=0.8, n_out=81, rtol=1e-10, atol=1e-12)
+    just after the reset, so the replay (and the tangents) must solve w again there; the
+    replay kept w before the bounce and its integrator failed to start from it."""
+    S = model.sensitivities(metrics=METRICS, wrt=[param], t_end=0.8, n_out=81, rtol=1e-10, atol=1e-12,
+                            method=method)
     assert S.result.stats["transitions"] == 1
     assert S.values["w_max"] == pytest.approx(1.29, abs=0.01)
     d = 1e-4 * max(1.0, abs(model.defaults[param]))
