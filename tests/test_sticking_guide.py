@@ -51,8 +51,9 @@ def test_sticking_guide_fires_the_sensor_at_the_impact_on_any_grid(variant):
     assert coarse.metrics["detection_time"] == pytest.approx(0.3027, abs=1e-4)
     assert_same_metrics(coarse, default, "1 ms vs default")
     # the guide's rounding never starts a slide: the start transitions fire at t = 0 only
-    assert all(getattr(s, "at", None) is None or s.at.t == 0.0 or "start_" not in s.crossing.name
-               for s in coarse.plan.steps)
+    starts = [s.at.t if hasattr(s, "at") else s.time for s in coarse.plan.steps
+              if getattr(s, "crossing", None) is not None and ".start_" in s.crossing.name]
+    assert all(t == 0.0 for t in starts), starts
 
 
 @pytest.mark.slow
