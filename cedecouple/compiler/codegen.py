@@ -294,20 +294,27 @@ def _demoted_start_checks(fm: FlatModel, knowns: Knowns, st: StructuralState, so
     determine it, its start parameter, and the mismatch of that start with the value the
     constraint gives at t = 0 (an expression of the parameters; skipped where the value
     needs the algebraic states)."""
-    checks = []
-    names, variables = st.variables.names, st.variables.variables
+    names, variables, Z = st.variables.names, st.variables.variables, solved.algebraic_vector
+    if not st.demoted:
+        return []
+    with_z = set(ca.jacobian_sparsity(values[st.demoted], Z).get_triplet()[0]) if Z.numel() else set()
+    demoted = [u for i, u in enumerate(st.demoted) if i not in with_z]
+    if not demoted:
+        return []
+    value = values[demoted]
     e0 = ca.DM([Event.NOT_FIRED] * len(knowns.events) + [float(md.start) for md in knowns.modes])
-    for u in st.demoted:
-        value = values[u]
-        if solved.algebraic_vector.numel() and ca.depends_on(value, solved.algebraic_vector):
-            continue
-        at_start = ca.substitute(value, ca.vertcat(knowns.time, st.state_vector, knowns.event_times),
-                                 ca.vertcat(ca.SX(0), x0, e0))
-        by = [names[v] for v in st.states if ca.depends_on(value, st.variables.symbols[v])]
+    at_start = ca.substitute(value, ca.vertcat(knowns.time, st.state_vector, knowns.event_times),
+                             ca.vertcat(ca.SX(0), x0, e0))
+    by: list[list[str]] = [[] for _ in demoted]
+    if st.state_vector.numel():
+        for r, c in zip(*ca.jacobian_sparsity(value, st.state_vector).get_triplet()):
+            by[r].append(names[st.states[c]])
+    checks = []
+    for i, u in enumerate(demoted):
         decl = type(fm.leaves[variables[u].owner])._variables[names[u].rsplit(".", 1)[1]]
         param = f"{variables[u].owner}.{decl.start}" if isinstance(decl.start, str) else None
-        mismatch = knowns.in_free_parameters(ca.SX(variables[u].start)) - at_start
-        checks.append((names[u], ", ".join(by) or "the constraint", param, mismatch))
+        mismatch = knowns.in_free_parameters(ca.SX(variables[u].start)) - at_start[i]
+        checks.append((names[u], ", ".join(by[i]) or "the constraint", param, mismatch))
     return checks
 
 

@@ -31,11 +31,13 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
 
 from . import diagnostics, structure
 from .flatten import FlatEquation
 from .knowns import Identities, Knowns
-from .pantelides import DerivativeGraph, PantelidesFailure
+from .pantelides import DerivativeGraph, PantelidesFailure, transversal
 from .sxvectors import _vcat
 
 __all__ = ["needs_reduction", "reduce_index", "NON_SMOOTH"]
@@ -81,22 +83,34 @@ def reduce_index(st, knowns: Knowns, identities: Identities) -> bool:
 
 def _repeated(st, identities: Identities, unmatched: list[int]) -> set[int]:
     """Unmatched equations that say exactly what another equation with the same unknowns
-    says (+- the same residual): redundant, not constraints."""
+    says (+- the same residual, on two random samples of every symbol): redundant, not
+    constraints."""
     eqs = st.equations
     by_row: dict[frozenset, list[int]] = {}
     for e, row in enumerate(eqs.incidence):
         by_row.setdefault(frozenset(row), []).append(e)
-    X = ca.vertcat(_vcat(list(st.unknowns.symbols)), st.root_state_vector())
     repeats: set[int] = set()
-    for e in unmatched:
-        others = [f for f in by_row[frozenset(eqs.incidence[e])] if f != e and f not in repeats]
-        if not others:
+    for group in {frozenset(eqs.incidence[e]) for e in unmatched}:
+        members = by_row[group]
+        if len(members) < 2:
             continue
-        diffs = [eqs.residuals[e] - eqs.residuals[f] for f in others] + \
-                [eqs.residuals[e] + eqs.residuals[f] for f in others]
-        if len(identities.nonzero_rows(diffs, X)) < len(diffs):
-            repeats.add(e)
+        values = _samples(identities, [eqs.residuals[e] for e in members])
+        at = {e: i for i, e in enumerate(members)}
+        for e in (e for e in unmatched if e in at):
+            same = np.all(np.isclose(values, values[at[e]], rtol=1e-9, atol=1e-12), axis=1)
+            same |= np.all(np.isclose(values, -values[at[e]], rtol=1e-9, atol=1e-12), axis=1)
+            same[[at[f] for f in repeats if f in at] + [at[e]]] = False
+            if same.any():
+                repeats.add(e)
     return repeats
+
+
+def _samples(identities: Identities, exprs: list) -> np.ndarray:
+    """The expressions at two random samples of all their symbols (n x 2)."""
+    vec = _vcat(exprs)
+    syms = ca.symvar(vec)
+    f = ca.Function("repeat_check", [_vcat(syms)], [vec])
+    return np.hstack([np.array(f(identities.rng.uniform(0.5, 2.0, len(syms)))) for _ in range(2)])
 
 
 def _graph(st) -> tuple[DerivativeGraph, list[ca.SX]]:
@@ -221,22 +235,53 @@ def _dummy_derivatives(st, graph: DerivativeGraph, symbols: list, residuals: lis
 
 
 def _independent(identities: Identities, rows: list, cols: list) -> list[int]:
-    """Greedy choice of columns (in the given order) with a full-rank Jacobian block, as
-    many as rows, decided at a random sample point."""
+    """The first columns (in the given order) that make a nonsingular Jacobian block, as
+    many as rows: the structural greedy choice (augmenting paths), checked on a random
+    sample point (sparse LU); where the sample finds it singular, the numeric greedy
+    choice (Gram-Schmidt, dense)."""
     J = ca.jacobian(_vcat(rows), _vcat(cols))
+    r_idx, c_idx = J.sparsity().get_triplet()
+    chosen = transversal(len(rows), list(zip(r_idx, c_idx)), len(cols))
     syms = ca.symvar(J)
-    f = ca.Function("dummy_jacobian", [_vcat(syms)], [ca.densify(J)])
+    f = ca.Function("dummy_jacobian", [_vcat(syms)], [J])
     for _ in range(3):  # a sample where the Jacobian is finite; else its pattern
-        Jn = np.array(f(identities.rng.uniform(0.5, 2.0, len(syms))))
-        if np.all(np.isfinite(Jn)):
+        values = np.array(ca.DM(f(identities.rng.uniform(0.5, 2.0, len(syms)))).nonzeros())
+        if np.all(np.isfinite(values)):
             break
     else:
-        Jn = np.array(ca.DM(J.sparsity(), 1.0))
+        values = np.ones(len(r_idx))
+    Jn = sp.csc_matrix((values, (r_idx, c_idx)), shape=(len(rows), len(cols)))
+    if len(chosen) == len(rows) and _nonsingular(Jn[:, chosen]):
+        return chosen
+    return _numeric_greedy(Jn.toarray(), len(rows))
+
+
+def _nonsingular(block) -> bool:
+    try:
+        lu = splu(sp.csc_matrix(block))
+    except RuntimeError:  # exactly singular
+        return False
+    d = np.abs(lu.U.diagonal())
+    return bool(d.min() > 1e-10 * max(d.max(), 1e-300))
+
+
+def _numeric_greedy(Jn: np.ndarray, n_rows: int) -> list[int]:
+    """Gram-Schmidt on the columns in order: a column is taken if it is not (to 1e-9 of
+    its norm) in the span of those taken before."""
+    basis = np.zeros((Jn.shape[0], n_rows))
     chosen: list[int] = []
-    for i in range(len(cols)):
-        if np.linalg.matrix_rank(Jn[:, chosen + [i]]) == len(chosen) + 1:
+    for i in range(Jn.shape[1]):
+        v = Jn[:, i]
+        norm = np.linalg.norm(v)
+        if norm == 0.0:
+            continue
+        Q = basis[:, :len(chosen)]
+        for _ in range(2):  # twice is enough (Kahan)
+            v = v - Q @ (Q.T @ v)
+        if np.linalg.norm(v) > 1e-9 * norm:
+            basis[:, len(chosen)] = v / np.linalg.norm(v)
             chosen.append(i)
-            if len(chosen) == len(rows):
+            if len(chosen) == n_rows:
                 break
     return chosen
 

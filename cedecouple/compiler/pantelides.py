@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-__all__ = ["MAX_DIFFERENTIATIONS", "DerivativeGraph", "PantelidesFailure"]
+__all__ = ["MAX_DIFFERENTIATIONS", "DerivativeGraph", "PantelidesFailure", "transversal"]
 
 #: how often one equation may be differentiated before the system is declared
 #: structurally singular (mechanical systems need at most 2; a position constraint of
@@ -169,3 +169,44 @@ class DerivativeGraph:
                     self.assign[cands[pos - 1]] = e_path
                 return True, eqs, cols
         return False, eqs, cols
+
+
+def transversal(n_rows: int, entries: list[tuple[int, int]], n_cols: int) -> list[int]:
+    """The first columns, in index order, that can be matched to distinct rows (the
+    greedy basis of the transversal matroid: each column is kept if an augmenting path
+    from it reaches a free row); stops at ``n_rows`` columns."""
+    rows_of: list[list[int]] = [[] for _ in range(n_cols)]
+    for r, c in entries:
+        rows_of[c].append(r)
+    col_of_row: dict[int, int] = {}
+    row_of_col: dict[int, int] = {}
+    chosen: list[int] = []
+    for c0 in range(n_cols):
+        if len(chosen) == n_rows:
+            break
+        via: dict[int, int] = {}  # row -> the column it was reached from
+        stack, seen = [c0], set()
+        free = -1
+        while stack and free < 0:
+            c = stack.pop()
+            for r in rows_of[c]:
+                if r in seen:
+                    continue
+                seen.add(r)
+                via[r] = c
+                if r not in col_of_row:
+                    free = r
+                    break
+                stack.append(col_of_row[r])
+        if free < 0:
+            continue
+        r = free
+        while True:  # flip the path back to c0: each column takes the row it reached
+            c = via[r]
+            previous = row_of_col.get(c, -1)  # the row c was matched to (reached through)
+            col_of_row[r], row_of_col[c] = c, r
+            if c == c0:
+                break
+            r = previous
+        chosen.append(c0)
+    return chosen

@@ -71,13 +71,17 @@ def underdetermined(rows: list[set[int]], n_unknowns: int, m: Matching) -> tuple
     return reach_from_unknowns(columns(rows, n_unknowns), m, m.unmatched_unknowns)
 
 
-def reach_from_unknowns(cols: list[list[int]], m: Matching, start) -> tuple[set[int], set[int]]:
+def reach_from_unknowns(cols: list[list[int]], m: Matching, start,
+                        avoid: set[int] | None = None) -> tuple[set[int], set[int]] | None:
     """Unknowns and equations reachable by alternating paths from the ``start`` unknowns.
 
     ``cols`` is :func:`columns` of the incidence. From an unknown, every equation it
-    appears in is reached, and from an equation the unknown matched to it.
+    appears in is reached, and from an equation the unknown matched to it. With
+    ``avoid``: None as soon as one of those unknowns is reached.
     """
     unks = set(int(u) for u in start)
+    if avoid and unks & avoid:
+        return None
     eqs: set[int] = set()
     stack = list(unks)
     while stack:
@@ -87,6 +91,8 @@ def reach_from_unknowns(cols: list[list[int]], m: Matching, start) -> tuple[set[
                 eqs.add(e)
                 v = int(m.unk_of[e])
                 if v >= 0 and v not in unks:
+                    if avoid and v in avoid:
+                        return None
                     unks.add(v)
                     stack.append(v)
     return unks, eqs

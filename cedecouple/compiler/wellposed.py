@@ -257,15 +257,19 @@ def _match(st: StructuralState, knowns: Knowns) -> None:
         free_unk = [j for j in m.unmatched_unknowns if j not in st.optional]
         if not free_unk:
             break
+        candidate = {j for j in range(len(unk)) if j not in st.optional and not unk.is_derivative[j]
+                     and unk.variable[j] in st.velocity_member and j not in st.derivative_added}
+        if not candidate:
+            break  # no flange velocity left to define (a model of higher index: reduction)
         cols = structure.columns(rows, len(unk))
         picks, seen = [], set()
         for u0 in free_unk:
-            reach, _ = structure.reach_from_unknowns(cols, m, [u0])
-            if reach & seen:
+            found = structure.reach_from_unknowns(cols, m, [u0], avoid=seen)
+            if found is None:
                 continue  # shares its alternating tree with an earlier pick: next round
+            reach = found[0]
             seen |= reach
-            cands = [j for j in sorted(reach) if j not in st.optional and not unk.is_derivative[j]
-                     and unk.variable[j] in st.velocity_member and j not in st.derivative_added]
+            cands = sorted(reach & candidate)
             if cands:
                 picks.append(cands[0])
         if not picks:
