@@ -7,8 +7,9 @@ generation) and prints the wall-clock times (best of ``--repeat`` runs) and the 
 of states, which is checked against the expected count.
 
 Other families stress other compiler paths: ``maxwell`` (wall, then N spring - damper -
-mass triples: every massless node's position becomes a state) and ``rigid`` (a force
-pushing N masses in direct contact: they merge into one body, 2 states).
+mass triples: every massless node's position becomes a state), ``rigid`` (a force
+pushing N masses in direct contact: they merge into one body, 2 states) and ``rods``
+(a spring, then N masses joined by N - 1 rods: index reduction leaves 2 states).
 
 Usage::
 
@@ -28,7 +29,7 @@ import time
 
 from cedecouple import System
 from cedecouple.compiler.pipeline import compile_flat
-from cedecouple.library import Damper, Fixed, Force, Mass, Spring
+from cedecouple.library import Damper, Fixed, Force, Mass, Rod, Spring
 
 SIZES = (10, 100, 300, 1000, 2000)
 
@@ -75,11 +76,29 @@ def rigid_body(n: int) -> System:
     return s
 
 
+def rod_chain(n: int) -> System:
+    """Wall - spring - mass1 = rod = mass2 = ... = massN (a higher-index model)."""
+    s = System(f"rods{n}")
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=100.0))
+    s.connect("wall.flange", "spring.flange_a")
+    prev = "spring.flange_b"
+    for i in range(1, n + 1):
+        s.add(f"mass{i}", Mass(m=1.0, s0=0.1 * (i - 1)))
+        s.connect(prev, f"mass{i}.flange_a")
+        if i < n:
+            s.add(f"rod{i}", Rod(L=0.1))
+            s.connect(f"mass{i}.flange_b", f"rod{i}.flange_a")
+            prev = f"rod{i}.flange_b"
+    return s
+
+
 #: family -> (builder, expected number of states for size n)
 FAMILIES = {
     "chain": (chain, lambda n: 2 * n),
     "maxwell": (maxwell_chain, lambda n: 3 * n),
     "rigid": (rigid_body, lambda n: 2),
+    "rods": (rod_chain, lambda n: 2),
 }
 
 
