@@ -4,6 +4,8 @@ functions stay short enough to read."""
 import ast
 from pathlib import Path
 
+import pytest
+
 PACKAGE = Path(__file__).resolve().parent.parent / "cedecouple"
 MAX_MODULE_LINES = 500
 MAX_FUNCTION_LINES = 79
@@ -93,3 +95,21 @@ def test_modules_and_functions_are_short():
                 if node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES:
                     long_functions.append(f"{name}.{node.name}")
     assert long_modules == [] and long_functions == []
+
+
+def test_every_data_file_of_the_package_is_declared_package_data():
+    """A non-editable install ships only .py files and the declared package data: every
+    other file in the package (the FMU's C sources) must match a package-data pattern."""
+    import fnmatch
+    tomllib = pytest.importorskip("tomllib")
+    conf = tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text(encoding="utf-8"))
+    declared = conf["tool"]["setuptools"].get("package-data", {})
+    missing = []
+    for path in PACKAGE.rglob("*"):
+        if path.is_dir() or path.suffix in (".py", ".pyc") or "__pycache__" in path.parts:
+            continue
+        owner = ".".join(path.parent.relative_to(PACKAGE.parent).parts)
+        patterns = declared.get(owner, []) + declared.get("*", [])
+        if not any(fnmatch.fnmatch(path.name, pat) for pat in patterns):
+            missing.append(str(path.relative_to(PACKAGE.parent)))
+    assert not missing, f"not declared in pyproject.toml [tool.setuptools.package-data]: {missing}"
