@@ -251,3 +251,30 @@ def test_initialization_of_a_reduced_model():
     s.initial(free=["m2.v"], equations=["m2.v = 0"])
     with pytest.raises(InitializationError, match=r"'m2\.v': index reduction made it an algebraic"):
         s.compile()
+
+
+ACCELERATED_YAML = """
+name: accelerated
+components:
+  a_ref: {type: Constant, k: 2.0}
+  src: {type: Accelerate, v0: 0.4 m/s}
+  mass: {type: Mass, m: 3 kg}
+  rod: {type: Rod, L: 0.2 m}
+  m2: {type: Mass, m: 1 kg, s0: 0.2 m, v0: 0.4 m/s}
+connections:
+  - [a_ref.y, src.a_ref]
+  - [src.flange, mass.flange_a]
+  - [mass.flange_b, rod.flange_a]
+  - [rod.flange_b, m2.flange_a]
+"""
+
+
+def test_accelerate_and_rod_from_yaml():
+    """The source moves the mass and, through the rod, a second mass: both follow
+    s = 0.4 t + t^2 (the rod 0.2 m ahead); the source pushes (3 + 1) kg * 2 m/s^2."""
+    from cedecouple.io.yamlio import loads
+    model = loads(ACCELERATED_YAML).compile()
+    assert model.state_names == ["src.s", "src.v"]
+    r = model.simulate(t_end=1.0, dt=0.1, **TIGHT)
+    assert np.max(np.abs(r["m2.s"] - (0.2 + 0.4 * r.t + r.t**2))) < 1e-9
+    assert np.max(np.abs(r["src.flange.f"] + 8.0)) < 1e-8
