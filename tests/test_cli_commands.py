@@ -168,11 +168,11 @@ def test_usage_errors_exit_with_status_2(capsys):
 def test_the_console_command_runs_in_a_subprocess(tmp_path):
     out = tmp_path / "o.json"
     env = dict(os.environ, MPLBACKEND="Agg")
-    done = subprocess.run([sys.executable, "-m", "cedecouple.cli.main", "simulate", OSC, "--t-end", "0.2",
+    done = subprocess.run([sys.executable, "-m", "cedecouple", "simulate", OSC, "--t-end", "0.2",
                            "--json", str(out)], capture_output=True, text=True, env=env, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "peak_wall_force" in done.stdout
     assert json.loads(out.read_text())["metrics"]["peak_wall_force"] > 0
-    bad = subprocess.run([sys.executable, "-m", "cedecouple.cli.main", "validate", str(tmp_path / "no.yaml")],
+    bad = subprocess.run([sys.executable, "-m", "cedecouple", "validate", str(tmp_path / "no.yaml")],
                          capture_output=True, text=True, env=env, timeout=120)
     assert bad.returncode == 1 and "no such file" in bad.stderr and "Traceback" not in bad.stderr

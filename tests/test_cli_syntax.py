@@ -15,7 +15,7 @@ PUSH = EXAMPLES / "robot_pushes_mass.yaml"
 
 def cli(*args, cwd=None):
     env = dict(os.environ, MPLBACKEND="Agg")
-    return subprocess.run([sys.executable, "-m", "cedecouple.cli.main", *map(str, args)],
+    return subprocess.run([sys.executable, "-m", "cedecouple", *map(str, args)],
                           capture_output=True, text=True, env=env, timeout=300, cwd=cwd)
 
 

@@ -24,7 +24,7 @@ def _svg_texts(path: Path) -> list[str]:
 def test_simulate_plot_has_a_stroke_panel_and_the_set_values_in_its_title(tmp_path):
     out = tmp_path / "h.svg"
     env = dict(os.environ, MPLBACKEND="Agg")
-    done = subprocess.run([sys.executable, "-m", "cedecouple.cli.main", "simulate",
+    done = subprocess.run([sys.executable, "-m", "cedecouple", "simulate",
                            str(PAPER / "hydraulic_small_object.yaml"), "--set", "dead_time=10ms",
                            "orifice_radius=6 mm", "--plot", str(out), "-q"],
                           capture_output=True, text=True, env=env, timeout=300)

@@ -20,7 +20,7 @@ PUSH = MODELS / "examples" / "robot_pushes_mass.yaml"  # simulation: {t_end: 0.6
 
 def _cli(*args, cwd=None):
     env = dict(os.environ, MPLBACKEND="Agg")
-    return subprocess.run([sys.executable, "-m", "cedecouple.cli.main", *map(str, args)],
+    return subprocess.run([sys.executable, "-m", "cedecouple", *map(str, args)],
                           capture_output=True, text=True, env=env, timeout=300, cwd=cwd)
 
 

@@ -29,7 +29,7 @@ def interrupt_when(args, marker: bytes, delay: float = 0.3, timeout: float = 240
     """Run ``cedecouple ARGS``, send SIGINT ``delay`` s after ``marker`` appears on its
     stderr; (exit status, stderr text, seconds from SIGINT to exit)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
-    proc = subprocess.Popen([sys.executable, "-m", "cedecouple.cli.main", *map(str, args)],
+    proc = subprocess.Popen([sys.executable, "-m", "cedecouple", *map(str, args)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     seen, t0 = b"", time.monotonic()
     try:
