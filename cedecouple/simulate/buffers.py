@@ -34,6 +34,9 @@ class Evaluator:
             self.ins = [np.zeros(f.size_in(i), order="F") for i in range(f.n_in())]
             for i, a in enumerate(self.ins):
                 self.buf.set_arg(i, memoryview(a.ravel(order="F")))
+            # bound once too (a set_res costs ~7 us, more than a copy of the result)
+            self.out = np.zeros(self.shape_out, order="F")
+            self.buf.set_res(0, memoryview(self.out.ravel(order="F")))
 
     def __call__(self, *args) -> np.ndarray:
         if not self.dense:
@@ -43,10 +46,8 @@ class Evaluator:
             if a.size != dst.size:
                 return self.fallback(args)
             dst[...] = a.reshape(dst.shape)
-        out = np.empty(self.shape_out, order="F")
-        self.buf.set_res(0, memoryview(out.ravel(order="F")))
         self.run()
-        return out
+        return self.out.copy(order="F")
 
     def fallback(self, args) -> np.ndarray:
         f = self.f
@@ -67,20 +68,19 @@ class IntegratorCall:
             self.ins.append(a)
             if a.size:
                 self.buf.set_arg(F.index_in(name), memoryview(a))
-        self.outs = [(key, F.index_out(name), F.size_out(name))
-                     for key, name in (("xf", "xf"), ("zf", "zf"), ("qf", "qf"))]
+        self.outs = []  # (key, array bound to the output once)
+        for key in ("xf", "zf", "qf"):
+            out = np.zeros(F.size_out(key), order="F")
+            if out.size:
+                self.buf.set_res(F.index_out(key), memoryview(out.ravel(order="F")))
+            self.outs.append((key, out))
 
     def __call__(self, x0, z0, p) -> dict[str, np.ndarray]:
         for dst, a in zip(self.ins, (x0, z0, p)):
             if dst.size:
                 dst[:] = np.asarray(a, dtype=float).ravel()
-        res = {}
-        for key, i, shape in self.outs:
-            out = res[key] = np.empty(shape, order="F")
-            if out.size:
-                self.buf.set_res(i, memoryview(out.ravel(order="F")))
         self.run()
-        return res
+        return {key: out.copy(order="F") for key, out in self.outs}
 
     def stats(self) -> dict:
         return self.buf.stats()
