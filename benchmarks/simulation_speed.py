@@ -23,6 +23,13 @@ Usage::
     python benchmarks/simulation_speed.py --quick    # fewer repetitions (~15 s)
     python benchmarks/simulation_speed.py --profile  # also: where cedecouple's time goes
     python benchmarks/simulation_speed.py --lsoda-full  # let LSODA finish the hydraulic model (~10 min)
+    python benchmarks/simulation_speed.py --quick --no-scipy   # CasADi baselines only
+    python benchmarks/simulation_speed.py --file-only  # the YAML files with their own settings
+
+Every ratio is printed as the ratio of the medians and of the minima, of wall and of CPU
+time (on a shared machine, CPU time is the one to read), against the hand-written CasADi
+with the same restarts (+switches) and without them. cedecouple runs twice: with its
+defaults and with ``indicator_states=True`` (cedecouple.simulate.indicators).
 """
 
 from __future__ import annotations

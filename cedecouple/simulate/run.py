@@ -194,7 +194,11 @@ class Run:
 
     # -- crossings ------------------------------------------------------------------------
     def active(self):
-        return active_crossings(self.model.crossings, self.e)
+        """The crossings watched with the current discrete variables (kept per ``e``)."""
+        key = self.e.tobytes()
+        if getattr(self, "_active_key", None) != key:
+            self._active, self._active_key = active_crossings(self.model.crossings, self.e), key
+        return self._active
 
     def g_now(self):
         return self.sim.conditions(self.now.t, self.x, self.z, self.p, self.e)
@@ -384,13 +388,12 @@ class Run:
         # which columns are output samples (the others: the two sides of a crossing)
         # (a crossing exactly at an output time: its far side is that sample)
         det = traj.grid
-
-        def is_sample(ref, t):
-            if ref[0] in ("seg", "start"):
-                return True
-            pos = grid_index(det, float(t)) if ref[0] == "after" else None
-            return pos is not None and bool(out[pos])
-        result.is_sample = np.array([is_sample(r, t) for r, t in zip(result.plan.columns, result.t)])
+        kinds = [ref[0] for ref in result.plan.columns]
+        is_sample = np.array([k in ("seg", "start") for k in kinds], dtype=bool)
+        for i in (i for i, k in enumerate(kinds) if k == "after"):
+            pos = grid_index(det, float(result.t[i]))
+            is_sample[i] = pos is not None and bool(out[pos])
+        result.is_sample = is_sample
         result.event_values = {k: {n: float(v[0]) for n, v in vals.items()}
                                for k, vals in self.event_values.items()}
         return result
