@@ -72,13 +72,14 @@ def main(argv=None):
     print(f"optimisation cost; nproc {os.cpu_count()}, load {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     for s in scenarios:  # warm-up: integrators of the plain runs
         s.model.simulate(params=s.params, **s.options)
-    rounds = []
+    rounds, rounds_cpu = [], []
     for _ in range(3):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for s in scenarios:
             s.model.simulate(params=s.params, **s.options)
         rounds.append(time.perf_counter() - t0)
-    prof = cProfile.Profile() if a.profile else None
+        rounds_cpu.append(time.process_time() - c0)
+    prof = cProfile.Profile(time.process_time) if a.profile else None
     with Counter(models) as c:
         w0, c0 = time.perf_counter(), time.process_time()
         if prof:
@@ -87,15 +88,16 @@ def main(argv=None):
         if prof:
             prof.disable()
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
-    plain = float(np.median(rounds))
+    plain, plain_cpu = float(np.median(rounds)), float(np.median(rounds_cpu))
     print(f"status {res.status}, iterations {res.iterations}, evaluations {res.evaluations} "
           f"(each: every scenario once, with gradients), simulations {c.count}")
     print(f"optimum: " + ", ".join(f"{k} = {v:.6g}" for k, v in res.optimum.items())
           + f"; objective {res.objective:.6g}")
-    print(f"wall {wall:.1f} s, CPU {cpu:.1f} s; one plain round of the {len(scenarios)} scenarios "
-          f"{plain:.2f} s, so the optimisation costs {wall / plain:.1f} rounds (goal: < 10 s)")
+    print(f"wall {wall:.1f} s, CPU {cpu:.1f} s (goal: < 10 s); one plain round of the {len(scenarios)} "
+          f"scenarios {plain:.2f} s wall, {plain_cpu:.2f} s CPU, so the optimisation costs "
+          f"{wall / plain:.1f} rounds (wall), {cpu / plain_cpu:.1f} (CPU)")
     if prof:
-        pstats.Stats(prof).sort_stats("cumulative").print_stats(25)
+        pstats.Stats(prof).sort_stats("cumulative").print_stats(40)
 
 
 if __name__ == "__main__":

@@ -193,7 +193,15 @@ class KsMax(SampledKind):
         return RunNeeds(located=(metric.of,))
 
     def _plan(self, metric, result):
-        """(stretches, rho c, rho) over the metric's window; None where it is empty."""
+        """(stretches, rho c, rho) over the metric's window; None where it is empty (kept
+        on the result: value, structure, constants and expression all ask for it)."""
+        cache = result.__dict__.setdefault("ks_plans", {})
+        key = (metric.of, self.sign, metric.sharpness, metric.window, metric.after)
+        if key not in cache:
+            cache[key] = self._make_plan(metric, result)
+        return cache[key]
+
+    def _make_plan(self, metric, result):
         from ..simulate.smoothmax import MARGIN, stretches
         window = metric_window(metric, result)
         if window is None or not window[1] > window[0]:

@@ -42,30 +42,35 @@ class Stretch(tuple):
     __slots__ = ()
 
 
-def _ends_a_time_event_segment(ref: tuple, plan) -> bool:
-    """Knot ``ref`` is the end of a segment that stops at a time event."""
-    if ref[0] != "seg":
-        return False
-    step = plan.steps[ref[1]]
-    return isinstance(step, Segment) and ref[2] == len(step.inner) and not step.end.is_fixed
+def _cuts(result) -> tuple[np.ndarray, np.ndarray]:
+    """Knot indices j with a crossing between knots j - 1 and j, and of the ends of the
+    segments that stop at a time event (kept on the result)."""
+    cached = result.__dict__.get("_stretch_cuts")
+    if cached is None:
+        kn, plan = result.knots, result.plan
+        ends = {("seg", s, len(st.inner)) for s, st in enumerate(plan.steps)
+                if isinstance(st, Segment) and not st.end.is_fixed}
+        events = np.array([i for i, ref in enumerate(kn.refs) if ref in ends], dtype=int)
+        cached = result.__dict__["_stretch_cuts"] = (np.flatnonzero(~kn.joins_arr), events)
+    return cached
 
 
 def stretches(result, t0: float, t1: float) -> list[Stretch]:
     """The stretches that cover [t0, t1] [s] (see the module docstring)."""
-    kn, plan = result.knots, result.plan
+    kn = result.knots
     a = kn.index_after(t0)
     tau_a = float(t0 - kn.t[a]) if t0 - kn.t[a] > 1e-13 else 0.0
     b = kn.index_after(t1)
     tau_b = float(t1 - kn.t[b]) if t1 - kn.t[b] > 1e-13 else 0.0
+    crossings, events = _cuts(result)
+    cuts = sorted([(int(j), True) for j in crossings[(crossings > a) & (crossings <= b)]]
+                  + [(int(j), False) for j in events[(events > a) & (events < b)]])
     out: list[Stretch] = []
     start, tau_start = a, tau_a
-    for j in range(a + 1, b + 1):
-        if not kn.joins_arr[j]:  # a crossing between knot j - 1 (before) and j (after)
-            out.append(Stretch((start, tau_start, j - 1, 0.0)))
-            start, tau_start = j, 0.0
-        elif j < b and _ends_a_time_event_segment(kn.refs[j], plan):
-            out.append(Stretch((start, tau_start, j, 0.0)))
-            start, tau_start = j, 0.0
+    for j, crossing in cuts:
+        # a crossing between knot j - 1 (before) and j (after); or j ends at a time event
+        out.append(Stretch((start, tau_start, j - 1 if crossing else j, 0.0)))
+        start, tau_start = j, 0.0
     out.append(Stretch((start, tau_start, b, tau_b)))
     t = kn.t
     return [s for s in out if (t[s[2]] + s[3]) - (t[s[0]] + s[1]) > 1e-13]
