@@ -1,22 +1,28 @@
-"""The command line in a subprocess, as a user types it: options before or after FILE,
-and one list syntax everywhere (``--x a b``, ``--x a,b``, ``--x a --x b``)."""
+"""The command line as a user types it: options before or after FILE, and one list
+syntax everywhere (``--x a b``, ``--x a,b``, ``--x a --x b``). The words go through
+:func:`cedecouple.cli.main.main` in this process (a real subprocess is
+``test_cli_commands.test_the_console_command_runs_in_a_subprocess``)."""
 
+import contextlib
+import io
 import json
-import os
-import subprocess
-import sys
+import types
 from pathlib import Path
 
 import pytest
+
+from cedecouple.cli.main import main
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "models" / "examples"
 PUSH = EXAMPLES / "robot_pushes_mass.yaml"
 
 
-def cli(*args, cwd=None):
-    env = dict(os.environ, MPLBACKEND="Agg")
-    return subprocess.run([sys.executable, "-m", "cedecouple", *map(str, args)],
-                          capture_output=True, text=True, env=env, timeout=300, cwd=cwd)
+def cli(*args):
+    """``cedecouple ARGS``: its exit status, stdout and stderr."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main([str(a) for a in args])
+    return types.SimpleNamespace(returncode=status, stdout=out.getvalue(), stderr=err.getvalue())
 
 
 def test_options_may_come_before_the_file(tmp_path):

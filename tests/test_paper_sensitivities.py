@@ -15,11 +15,14 @@ PAPER = Path(__file__).resolve().parent.parent / "models" / "paper"
 SPIKY = {"peak_push_force", "peak_pull_force", "min_slider_x"}
 
 
+SLOW = pytest.mark.slow  # the default run keeps one model of each effector and obstacle
+
+
 @pytest.mark.parametrize("name,dead_time", [
-    ("hydraulic_small_object", 0.07), ("hydraulic_small_object", 0.01),
-    ("hydraulic_fixed_obstacle", 0.07), ("hydraulic_fixed_obstacle", 0.01),
-    ("bistable_small_object", 0.07), ("bistable_small_object", 0.01),
-    ("bistable_fixed_obstacle", 0.07), ("bistable_fixed_obstacle", 0.01),
+    ("hydraulic_small_object", 0.07), pytest.param("hydraulic_small_object", 0.01, marks=SLOW),
+    pytest.param("hydraulic_fixed_obstacle", 0.07, marks=SLOW), ("hydraulic_fixed_obstacle", 0.01),
+    pytest.param("bistable_small_object", 0.07, marks=SLOW), ("bistable_small_object", 0.01),
+    ("bistable_fixed_obstacle", 0.07), pytest.param("bistable_fixed_obstacle", 0.01, marks=SLOW),
 ])
 def test_metric_gradients_match_central_differences(name, dead_time):
     system = cedecouple.load(PAPER / f"{name}.yaml")

@@ -36,11 +36,12 @@ EXAMPLES = sorted((ROOT / "models" / "examples").glob("*.yaml"))
 
 
 def sized(n: int):
-    """Settings of the default run (n cases) and of the large one (10 n, ``-m slow``)."""
+    """Settings of the default run (n / 2 cases: the default suite's time budget) and of
+    the large one (10 n, ``-m slow``)."""
     common = dict(derandomize=True, deadline=None, database=None, print_blob=True,
                   suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                          HealthCheck.filter_too_much])
-    return settings(max_examples=n, **common), settings(max_examples=10 * n, **common)
+    return settings(max_examples=max(n // 2, 10), **common), settings(max_examples=10 * n, **common)
 
 
 # ----------------------------------------------------------------------- YAML documents
