@@ -46,7 +46,7 @@ def _located(metric, result, sense: float):
     """The located extremum (:func:`~cedecouple.simulate.extrema.located_extremum`) of
     the metric's variable over its window, kept on the result; None without a window."""
     from ..simulate.extrema import located_extremum
-    window = metric_window(metric, result)
+    window = peak_window(metric, result, sense)
     if window is None:
         return None
     cache = result.__dict__.setdefault("located", {})
@@ -54,6 +54,22 @@ def _located(metric, result, sense: float):
     if key not in cache:
         cache[key] = located_extremum(result, metric.of, sense, window)
     return cache[key]
+
+
+def peak_window(metric, result, sense: float):
+    """The metric's window, or with ``peak``/``level`` the span of its peak-th excursion
+    beyond the level inside it (:func:`~cedecouple.simulate.extrema.excursions`); None
+    where it is empty or there are fewer excursions."""
+    window = metric_window(metric, result)
+    if window is None or getattr(metric, "peak", None) is None:
+        return window
+    from ..simulate.extrema import excursions
+    cache = result.__dict__.setdefault("excursions", {})
+    key = (metric.of, sense, metric.level, window)
+    if key not in cache:
+        cache[key] = excursions(result, metric.of, sense, metric.level, window)
+    runs = cache[key]
+    return runs[metric.peak - 1] if len(runs) >= metric.peak else None
 
 
 class ExtremumKind(OneSampleKind):
@@ -66,6 +82,7 @@ class ExtremumKind(OneSampleKind):
     A result without knots (read from a file) falls back to the samples."""
 
     sense = 1.0
+    accepts = ("window", "after", "peak", "level")
 
     def run_needs(self, metric):
         return RunNeeds(located=(metric.of,))
@@ -77,14 +94,35 @@ class ExtremumKind(OneSampleKind):
     def pick(self, samples):
         return int(np.argmax(self.sense * samples))
 
+    def _sample_peak(self, metric, result):
+        """Without knots, with ``peak``: the index of the extreme sample of the peak-th
+        run of samples beyond the level (None: fewer runs)."""
+        from ..simulate.extrema import level_runs
+        idx = sample_indices(metric, result)
+        if idx.size == 0:
+            return None
+        t, v = sampled(result, "t")[idx], self.sense * sampled(result, metric.of)[idx]
+        runs = level_runs(t, v, self.sense * metric.level, float(t[0]), float(t[-1]))
+        if len(runs) < metric.peak:
+            return None
+        a, b = runs[metric.peak - 1]
+        inside = np.flatnonzero((t > a) & (t < b) | ((t == a) & (a == t[0])) | ((t == b) & (b == t[-1])))
+        return int(idx[inside[np.argmax(v[inside])]])
+
     def value(self, metric, result):
         if not self._has_knots(result):
+            if metric.peak is not None:
+                k = self._sample_peak(metric, result)
+                return math.nan if k is None else float(sampled(result, metric.of)[k])
             return super().value(metric, result)
         found = _located(metric, result, self.sense)
         return math.nan if found is None else found.value
 
     def expression(self, metric, result, graph, shifts=None):
         if not self._has_knots(result):
+            if metric.peak is not None:
+                k = self._sample_peak(metric, result)
+                return ca.MX(np.nan) if k is None else graph.trajectory(metric.of)[k]
             return super().expression(metric, result, graph, shifts)
         found = _located(metric, result, self.sense)
         if found is None:
@@ -103,10 +141,13 @@ class ExtremumKind(OneSampleKind):
 
     def structure(self, metric, result):
         if not self._has_knots(result):
-            return super().structure(metric, result)
+            extra = () if metric.peak is None else (metric.peak, metric.level,
+                                                    self._sample_peak(metric, result))
+            return super().structure(metric, result) + extra
         found = _located(metric, result, self.sense)
         where = None if found is None else (result.knots.refs[found.knot], found.tau == 0)
-        return MetricKind.structure(self, metric, result) + (metric.window, metric.after, where)
+        return MetricKind.structure(self, metric, result) + (metric.window, metric.after, where,
+                                                             metric.peak, metric.level)
 
 
 @register

@@ -10,6 +10,7 @@ A metric is declared as a small mapping (the YAML form)::
     speed_at_detect: {at_event: sensor.fired, of: object.v}  # value at the event
     speed_at_0_3:    {at_time: 0.3 s, of: object.v}       # value at a given time
     peak_after:      {max: push_force, after: sensor.fired}  # only after the event
+    second_impact:   {max: push_force, peak: 2, level: 1.0}  # of the 2nd excursion above 1 N
     smooth_peak:     {ks_max: push_force, sharpness: 0.5} # smooth max (1/N: sharpness)
 
 Names are relative to the system that declares the metric (its prefix). Options for
@@ -47,6 +48,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Any, Collection, Mapping
+
+import numpy as np
 
 
 from ..errors import ModelError, suggest
@@ -92,7 +95,8 @@ class Metric:
     kind: a key of :data:`~cedecouple.analysis.metric_kinds.KINDS`. ``of``: the reduced variable or output (None for
     ``event``). ``event``: the event of ``event`` and ``at_event``. ``time``: the time [s]
     of ``at_time``. ``window``: (t0, t1) [s] or None. ``after``: an event name or None.
-    ``sharpness``: rho of ``ks_max``/``ks_min`` (None: the default 100).
+    ``sharpness``: rho of ``ks_max``/``ks_min`` (None: the default 100). ``peak``,
+    ``level``: a ``max``/``min`` over the peak-th excursion above (below) the level only.
     """
 
     name: str
@@ -104,6 +108,8 @@ class Metric:
     after: str | None = None
     doc: str = ""
     sharpness: float | None = None
+    peak: int | None = None
+    level: float | None = None
 
     def to_spec(self) -> dict:
         """The normalised mapping form (names as stored here, SI numbers)."""
@@ -116,6 +122,8 @@ class Metric:
             spec["after"] = self.after
         if self.sharpness is not None:
             spec["sharpness"] = self.sharpness
+        if self.peak is not None:
+            spec["peak"], spec["level"] = self.peak, self.level
         if self.doc:
             spec["doc"] = self.doc
         return spec
@@ -163,7 +171,8 @@ def parse_metric(name: str, spec, prefix: str = "") -> Metric:
     where = f"metric '{prefix}{name}'"
     if isinstance(spec, Metric):
         return Metric(prefix + name, spec.kind, _pre(prefix, spec.of), _pre(prefix, spec.event),
-                      spec.time, spec.window, _pre(prefix, spec.after), spec.doc, spec.sharpness)
+                      spec.time, spec.window, _pre(prefix, spec.after), spec.doc, spec.sharpness,
+                      spec.peak, spec.level)
     kind = _spec_kind(spec, where)
     field_name, parse = _TARGETS[KINDS[kind].target]
     fields: dict[str, Any] = {field_name: parse(spec[kind], kind, where, prefix)}
@@ -178,6 +187,7 @@ def parse_metric(name: str, spec, prefix: str = "") -> Metric:
         if isinstance(rho, bool) or not isinstance(rho, (int, float)) or not rho > 0:
             raise MetricError(f"{where}: sharpness must be a positive number, got {rho!r}")
         fields["sharpness"] = float(rho)
+    fields.update(_peak(spec, where))
     return Metric(prefix + name, kind, doc=str(spec.get("doc", "") or ""), **fields)
 
 
@@ -208,6 +218,21 @@ def _spec_kind(spec, where: str) -> str:
             raise MetricError(f"{where}: a '{kind}' metric needs '{key}', e.g. "
                               f"{{{kind}: ..., {key}: object.v}}")
     return kind
+
+
+def _peak(spec, where: str) -> dict:
+    """``peak`` (a whole number >= 1) and ``level`` (a number, SI), given together."""
+    if "peak" not in spec and "level" not in spec:
+        return {}
+    if "peak" not in spec or "level" not in spec:
+        raise MetricError(f"{where}: 'peak' and 'level' go together: {{max: F, peak: 1, level: 5}} "
+                          "is the largest value of the first excursion of F above 5")
+    k, level = spec["peak"], spec["level"]
+    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+        raise MetricError(f"{where}: peak must be a whole number >= 1 (1: the first excursion), got {k!r}")
+    if isinstance(level, bool) or not isinstance(level, (int, float)) or not np.isfinite(level):
+        raise MetricError(f"{where}: level must be a number (in the unit of the variable, SI), got {level!r}")
+    return {"peak": int(k), "level": float(level)}
 
 
 def _window(w, where: str) -> tuple[float, float]:

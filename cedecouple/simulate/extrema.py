@@ -25,7 +25,8 @@ from scipy.optimize import brentq
 
 from .watch import rate_expression, variable_expression
 
-__all__ = ["Extremum", "located_extremum", "point_integral", "watched", "PROBE_POINTS"]
+__all__ = ["Extremum", "located_extremum", "point_integral", "watched", "PROBE_POINTS",
+           "excursions", "level_runs"]
 
 PROBE_POINTS = 16
 PROBE_DEPTH = 5
@@ -165,6 +166,99 @@ class _Search:
             return
         tau = brentq(rate, lo, hi, xtol=1e-13, rtol=1e-15)
         self.offer(self.at(a, tau)[0], a, float(tau))
+
+
+def level_runs(times, values, threshold: float, t0: float, t1: float) -> list[tuple[float, float]]:
+    """The spans of consecutive points with ``values > threshold`` (in time order), each
+    from the last point before it (or t0) to the first point after it (or t1) [s]."""
+    order = np.argsort(times, kind="stable")
+    t, v = np.asarray(times, dtype=float)[order], np.asarray(values, dtype=float)[order]
+    runs, start = [], None
+    for k in range(len(t)):
+        if v[k] > threshold and start is None:
+            start = float(t[k - 1]) if k > 0 else t0
+        elif not v[k] > threshold and start is not None:
+            runs.append((start, float(t[k])))
+            start = None
+    if start is not None:
+        runs.append((start, t1))
+    return runs
+
+
+class _Levels(_Search):
+    """The excursions of s y above a threshold over [t0, t1]: every smooth interval
+    between two knots is probed (nested, as the extremum search) until the variation
+    bound decides it: no excursion inside (both ends below and the bound below the
+    threshold), no dip inside (both ends above and the lower bound above it), or a single
+    crossing (monotone: the variation equals the change)."""
+
+    def __init__(self, result, name, sense, t0, t1, threshold):
+        super().__init__(result, name, sense, t0, t1)
+        self.thr = float(threshold)
+        self.points: list[tuple[float, float]] = []
+
+    def decided(self, v0, v1, r0, r1, tv) -> bool:
+        a0, a1 = v0 > self.thr, v1 > self.thr
+        if a0 and a1:
+            return 0.5 * (v0 + v1 - tv) - 0.25 * tv > self.thr
+        if not (a0 or a1):
+            return float(_bound(*(np.array([u]) for u in (v0, v1, r0, r1, tv)))[0]) <= self.thr
+        return tv <= abs(v1 - v0) * (1 + 1e-9)
+
+    def runs(self) -> list[tuple[float, float]]:
+        kn, t0, t1 = self.kn, self.t0, self.t1
+        for i in np.flatnonzero((kn.t >= t0 - 1e-13) & (kn.t <= t1 + 1e-13)):
+            self.points.append((float(kn.t[i]), float(self.V[i])))
+        for i in range(1, len(kn)):
+            if not (kn.joins_arr[i] and kn.t[i] > t0 and kn.t[i - 1] < t1):
+                continue
+            tv = float(kn.Q[i, self.row] - kn.Q[i - 1, self.row])
+            self.refine(i - 1, 0.0, float(kn.t[i] - kn.t[i - 1]), None,
+                        (self.V[i - 1], self.R[i - 1], self.V[i], self.R[i], tv), 0)
+        inside = [(t, v) for t, v in self.points if t0 - 1e-13 <= t <= t1 + 1e-13]
+        for edge in (t0, t1):  # the window's edges between knots
+            k = kn.index_after(edge)
+            if edge - kn.t[k] > 1e-13:
+                inside.append((edge, self.at(k, edge - kn.t[k])[0]))
+        t, v = zip(*inside)
+        return level_runs(t, v, self.thr, t0, t1)
+
+    def refine(self, a: int, s0: float, s1: float, start, ends, depth: int) -> None:
+        """Probe (s0, s1] [s from knot a] until :meth:`decided`; ``ends``: (s y, s dy/dt)
+        at both ends and the variation between; ``start``: (x, z) at s0 (None: the knot)."""
+        v0, r0, v1, r1, tv = ends
+        if depth > PROBE_DEPTH or self.decided(v0, v1, r0, r1, tv):
+            return
+        kn, n = self.kn, PROBE_POINTS
+        ta = float(kn.t[a])
+        x0, z0 = (kn.X[a], kn.Z[a]) if start is None else start
+        pe = np.concatenate([self.p, kn.E[a]])
+        xs, zs, qs = (np.asarray(u, dtype=float) for u in self.sim.bridge(
+            x0, z0, pe, ta + s0, s1 - s0, self.settings, None, self.watch, n_points=n))
+        xs, zs, qs = xs.reshape(len(x0), n), zs.reshape(len(z0), n), qs.reshape(-1, n)
+        taus = s0 + (s1 - s0) * np.arange(1, n + 1) / n
+        P, E = np.repeat(self.p[:, None], n, 1), np.repeat(kn.E[a][:, None], n, 1)
+        YR = self.sim.call_numeric(self.sim.mapped(self.f, n), (ta + taus)[None, :], xs, zs, P, E)
+        V, R = self.s * YR[0], self.s * YR[1]
+        self.points.extend((ta + float(u), float(w)) for u, w in zip(taus[:-1], V[:-1]))
+        Vp, Rp = np.concatenate([[v0], V[:-1]]), np.concatenate([[r0], R[:-1]])
+        dq = qs[self.row] - np.concatenate([[0.0], qs[self.row, :-1]])
+        lo = np.concatenate([[s0], taus[:-1]])
+        for m in range(n):
+            st = start if m == 0 else (xs[:, m - 1], zs[:, m - 1])
+            self.refine(a, float(lo[m]), float(taus[m]), st, (Vp[m], Rp[m], V[m], R[m], float(dq[m])),
+                        depth + 1)
+
+
+def excursions(result, name: str, sense: float, level: float, window=None) -> list[tuple[float, float]]:
+    """The spans [s] of the continuous trajectory where ``sense * name`` exceeds
+    ``sense * level`` (a max's peaks above a level, a min's below it), in time order, each
+    widened to the last point seen on the other side of the level before it and the first
+    after it (or the window's edges), so a located extremum over it is that peak's."""
+    result = watched(result, located=(name,))
+    kn = result.knots
+    t0, t1 = (float(kn.t[0]), float(kn.t[-1])) if window is None else map(float, window)
+    return _Levels(result, name, sense, t0, t1, sense * level).runs()
 
 
 def watched(result, located=(), integrands=()):
