@@ -3,21 +3,28 @@
 Four scenarios share the design: the small object and the fixed obstacle, each with a
 70 ms and a 10 ms reaction dead time. The objective is the mean, over the four, of the
 largest force pushing the robot back; the force pulling it forward (the forward-stop
-impact) is bounded by 40 N in every scenario. Both are smooth Kreisselmeier-Steinhauser
-maxima (sharpness 5/N: within ln(N)/5 ~ 1.5 N of the sampled max), so IPOPT sees
-differentiable functions. The scenarios are integrated at rtol 1e-10: the forward-stop
-impact is a sharp spike, and at the models' default 1e-8 its sampled values carry enough
-integration noise to make IPOPT wander (measured: 25 iterations without converging,
-against 14 to convergence at 1e-10).
+impact, a spike shorter than a millisecond) may not exceed PULL_LIMIT = 57 N in any
+scenario, which is what the paper's design (8 mm, 1 kPa) pulls with at 70 ms (57.03 N).
+
+Both are located maxima of the continuous trajectory (``{max: ...}``), not maxima of the
+output samples: they do not depend on the output grid, and a design that meets the
+constraint here meets it on a run with output every 10 us (tests/test_optimise_example.py
+checks the optimum that way). Their gradients are exact (the envelope theorem: the
+parameter derivative of the force at the located peak, by forward AD through the
+simulations and the sensor events); a max is differentiable as long as the same peak
+stays the largest, which holds along this optimisation. The smooth ``ks_max`` would not do
+for the constraint: it lies below the max (by up to ln(T/w)/rho for a peak of width w in
+a run of length T), so ``ks_max <= 57`` does not bound the peak. The scenarios are
+integrated at rtol 1e-10, so that the gradients are accurate enough for IPOPT's line
+search.
 
 Why the mean and not the worst case: the worst scenario is the fixed obstacle with 70 ms,
 where the gripper bottoms on its back end-stop whatever the orifice and the preload (the
 robot travels about 35 mm after the impact, the stroke is 23 mm: see
 docs/paper-reproduction.md, claim 16). Its force hardly depends on the design, so a
 worst-case objective is flat; set WORST_CASE = True (or use ``cedecouple optimize
---worst-case``) to see it. Gradients are
-exact (forward AD through the simulations and the sensor events). Writes the optimum as
-JSON and a before/after plot of the force on the flange.
+--worst-case``) to see it. Writes the optimum as JSON and a before/after plot of the force
+on the flange.
 
     python examples/optimise_hydraulic.py [OUT_DIR]       # default: optimise_hydraulic/
 """
@@ -39,10 +46,10 @@ from cedecouple.io.yamlio import simulation_options  # noqa: E402
 
 PAPER = Path(__file__).resolve().parent.parent / "models" / "paper"
 METRICS = {
-    "push_ks": {"ks_max": "push_force", "sharpness": 5.0},      # max push force [N], within 1.5 N
-    "pull_ks": {"ks_max": "flange_force", "sharpness": 5.0},    # max pull force [N], within 1.5 N
+    "peak_push": {"max": "push_force"},     # largest force pushing the robot back [N]
+    "peak_pull": {"max": "flange_force"},   # largest force pulling it forward [N]
 }
-PULL_LIMIT = 40.0  # N: no design may pull the robot harder than the paper's design does
+PULL_LIMIT = 57.0  # N: no design may pull the robot harder than the paper's design does
 WORST_CASE = False  # False: the mean over the scenarios; True: the worst one
 
 
@@ -62,17 +69,17 @@ def main(out="optimise_hydraulic"):
     out.mkdir(parents=True, exist_ok=True)
     sc = scenarios()
     res = optimize(sc, vary={"orifice_radius": (0.002, 0.012), "gas_preload": (500.0, 4e5)},
-                   minimize="push_ks", subject_to=[f"pull_ks <= {PULL_LIMIT}"], max_iter=25,
+                   minimize="peak_push", subject_to=[f"peak_pull <= {PULL_LIMIT}"], max_iter=25,
                    worst_case=WORST_CASE)
     print(res.report())
     (out / "optimum.json").write_text(json.dumps(res.to_dict(), indent=2, default=float))
     fig, axes = plt.subplots(len(sc), 1, figsize=(8, 2.4 * len(sc)))
     for ax, s in zip(axes, sc):
         for label, design in (("initial", res.initial), ("optimum", res.optimum)):
-            r = s.model.simulate(params={**s.params, **design}, **s.options)
+            r = s.model.simulate(params={**s.params, **design}, metrics=METRICS, **s.options)
             t0 = r.events["effector.sensor.fired"] or 0.0
             keep = r.t >= t0 - 0.02
-            ax.plot(r.t[keep], r["push_force"][keep], label=f"{label}: max {r['push_force'].max():.1f} N")
+            ax.plot(r.t[keep], r["push_force"][keep], label=f"{label}: max {r.metrics['peak_push']:.1f} N")
         ax.set_title(s.name, fontsize=9)
         ax.set_ylabel("push force [N]")
         ax.grid(True, alpha=0.4)
