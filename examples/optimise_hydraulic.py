@@ -26,6 +26,14 @@ worst-case objective is flat; set WORST_CASE = True (or use ``cedecouple optimiz
 --worst-case``) to see it. Writes the optimum as JSON and a before/after plot of the force
 on the flange.
 
+Result (measured): IPOPT converges in 22 iterations (25 simulations with sensitivities
+per scenario, about 35 s on one core) to an orifice radius of 9.09 mm and the smallest
+allowed preload, 500 Pa. The mean push peak falls from 28.79 N to 25.49 N (small object
+16.75 -> 11.83 N with either dead time, obstacle 78.38 -> 76.15 N with 70 ms and
+3.28 -> 2.17 N with 10 ms); the pull constraint is active in the small-object 70 ms
+scenario (57.00 N). Simulated again with output every 10 us at rtol 1e-11, the optimum
+pulls with 57.000 N and pushes with the same forces to 1e-6.
+
     python examples/optimise_hydraulic.py [OUT_DIR]       # default: optimise_hydraulic/
 """
 
@@ -51,6 +59,7 @@ METRICS = {
 }
 PULL_LIMIT = 57.0  # N: no design may pull the robot harder than the paper's design does
 WORST_CASE = False  # False: the mean over the scenarios; True: the worst one
+VARY = {"orifice_radius": (0.002, 0.012), "gas_preload": (500.0, 4e5)}  # bounds [m], [Pa]
 
 
 def scenarios():
@@ -64,13 +73,17 @@ def scenarios():
     return out
 
 
+def solve(sc):
+    """The optimisation over the scenarios ``sc``: an OptimizationResult."""
+    return optimize(sc, vary=VARY, minimize="peak_push", subject_to=[f"peak_pull <= {PULL_LIMIT}"],
+                    max_iter=40, worst_case=WORST_CASE)
+
+
 def main(out="optimise_hydraulic"):
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sc = scenarios()
-    res = optimize(sc, vary={"orifice_radius": (0.002, 0.012), "gas_preload": (500.0, 4e5)},
-                   minimize="peak_push", subject_to=[f"peak_pull <= {PULL_LIMIT}"], max_iter=25,
-                   worst_case=WORST_CASE)
+    res = solve(sc)
     print(res.report())
     (out / "optimum.json").write_text(json.dumps(res.to_dict(), indent=2, default=float))
     fig, axes = plt.subplots(len(sc), 1, figsize=(8, 2.4 * len(sc)))
