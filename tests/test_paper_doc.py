@@ -111,6 +111,20 @@ def test_the_claim_28_reversal_is_reported(rp, results):
     assert row[2] == "partly" and "reversed" in row[3]
 
 
+def test_the_numbers_quoted_outside_the_tables_are_in_them(rp):
+    """The doc's "What changed" paragraph and the README quote metrics (two decimals):
+    each of them is in the generated metrics table."""
+    doc = DOC.read_text(encoding="utf-8")
+    table = rp.generated_part(doc, "metrics")
+    changed = doc.split("**What changed", 1)[1].split("\n\n", 1)[0]
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    quoted = re.findall(r"\b\d+\.\d\d\b", changed) + re.findall(r"(\d+\.\d\d) N, than the bi-stable", readme)
+    quoted += re.findall(r"bi-stable one pushes it, (\d+\.\d\d) N", readme)
+    assert len(quoted) >= 7
+    for number in quoted:
+        assert f"| {number} |" in table, f"{number} is quoted but not in the metrics table; {REGENERATE}"
+
+
 @pytest.mark.slow
 def test_the_doc_holds_on_a_finer_output_grid(rp):
     """The same doc from runs with output every 0.1 ms instead of the files' 0.5 ms."""
