@@ -476,5 +476,10 @@ def _abstract(R, _):
                   f"end-effector, {h:.2f} N ({hdir}{', the forward-stop impact' if hdir == 'pull' else ''}) vs "
                   f"{b:.2f} N ({bdir}), "
                   f"{100 * (h / b - 1):.0f} % more; only the push force is smaller ({hp:.2f} vs {bp:.2f} N)")
-    return v_, (f"{force_text}. Object velocities: {hv:.3f} vs {bv:.3f} m/s "
+    impulse = ""
+    if "impulse_on_robot" in R(HS, 70).metrics:
+        hi, bi = R.metric(HS, 70, "impulse_on_robot"), R.metric(BS, 70, "impulse_on_robot")
+        impulse = (f" The impulse on the robot over the run is {'smaller' if hi < bi else 'larger'} with the "
+                   f"hydraulic end-effector: {hi:.4f} vs {bi:.4f} N.s.")
+    return v_, (f"{force_text}.{impulse} Object velocities: {hv:.3f} vs {bv:.3f} m/s "
                 f"({'smaller, as claimed' if speeds else 'not smaller'}).")

@@ -137,7 +137,8 @@ METRICS = ["detection_time", "peak_push_force", "peak_pull_force", "max_stroke",
 FORMATS = {"detection_time": ("t_det [s]", "{:.4f}", 1.0), "peak_push_force": ("push [N]", "{:.2f}", 1.0),
            "peak_pull_force": ("pull [N]", "{:.2f}", 1.0), "max_stroke": ("stroke [mm]", "{:.2f}", 1e3),
            "object_final_velocity": ("v_obj [m/s]", "{:.3f}", 1.0),
-           "peak_gas_pressure": ("p_gas [kPa]", "{:.3f}", 1e-3), "min_slider_x": ("min x [mm]", "{:.2f}", 1e3)}
+           "peak_gas_pressure": ("p_gas [kPa]", "{:.3f}", 1e-3), "min_slider_x": ("min x [mm]", "{:.2f}", 1e3),
+           "impulse_on_robot": ("impulse [N.s]", "{:.4f}", 1.0), "orifice_energy": ("E_orifice [mJ]", "{:.2f}", 1e3)}
 
 
 def columns(results) -> list[str]:

@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parent.parent
 DOC = ROOT / "docs" / "paper-reproduction.md"
 NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?")
 #: unit in a column heading -> factor from SI
-SCALE = {"s": 1.0, "N": 1.0, "mm": 1e3, "m/s": 1.0, "kPa": 1e-3}
+SCALE = {"s": 1.0, "N": 1.0, "mm": 1e3, "m/s": 1.0, "kPa": 1e-3, "N.s": 1.0, "mJ": 1e3}
 REGENERATE = "run python examples/reproduce_paper.py --doc"
 
 
