@@ -57,9 +57,9 @@ class Counter:
 
 
 def run(ex, scenarios):
-    return optimize(scenarios, vary={"orifice_radius": (0.002, 0.012), "gas_preload": (500.0, 4e5)},
-                    minimize="push_ks", subject_to=[f"pull_ks <= {ex.PULL_LIMIT}"], max_iter=25,
-                    worst_case=ex.WORST_CASE, progress=False)
+    """The example's own optimisation (``solve``: its metrics, bounds and constraint)."""
+    return optimize(scenarios, vary=ex.VARY, minimize="peak_push", subject_to=[f"peak_pull <= {ex.PULL_LIMIT}"],
+                    max_iter=40, worst_case=ex.WORST_CASE, progress=False)
 
 
 def main(argv=None):
