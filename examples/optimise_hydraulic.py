@@ -26,8 +26,9 @@ worst-case objective is flat; set WORST_CASE = True (or use ``cedecouple optimiz
 --worst-case``) to see it. Writes the optimum as JSON and a before/after plot of the force
 on the flange.
 
-Result (measured): IPOPT converges in 22 iterations (25 simulations with sensitivities
-per scenario, about 35 s on one core) to an orifice radius of 9.09 mm and the smallest
+Result (measured): IPOPT converges in 37 iterations (43 simulations with sensitivities
+per scenario, about 21 s on one core; 22 iterations with the earlier replay gradients,
+to the same point) to an orifice radius of 9.09 mm and the smallest
 allowed preload, 500 Pa. The mean push peak falls from 28.79 N to 25.49 N (small object
 16.75 -> 11.83 N with either dead time, obstacle 78.38 -> 76.15 N with 70 ms and
 3.28 -> 2.17 N with 10 ms); the pull constraint is active in the small-object 70 ms
