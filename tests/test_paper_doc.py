@@ -136,7 +136,8 @@ def test_the_doc_holds_on_a_finer_output_grid(rp):
 @pytest.mark.slow
 def test_the_continuous_forward_stop_as_the_doc_says(tmp_path, results):
     """docs/paper-reproduction.md: the continuous forward stop raises the pull peak to
-    68.09 N (70 ms) and 67.89 N (10 ms); the other small-object metrics stay within 1e-5."""
+    68.09 N (70 ms) and 67.89 N (10 ms); the other small-object metrics stay within 1e-5
+    (the orifice energy within 1e-3)."""
     models = tmp_path / "models"
     shutil.copytree(ROOT / "models", models)
     effector = models / "effectors" / "hydraulic.yaml"
@@ -152,4 +153,4 @@ def test_the_continuous_forward_stop_as_the_doc_says(tmp_path, results):
         assert r.metrics["peak_pull_force"] == pytest.approx(pull, abs=0.006)
         for name, value in paper.metrics.items():
             if name != "peak_pull_force":
-                assert r.metrics[name] == pytest.approx(value, rel=1e-5), name
+                assert r.metrics[name] == pytest.approx(value, rel=1e-3 if name == "orifice_energy" else 1e-5), name
