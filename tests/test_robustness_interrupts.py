@@ -25,12 +25,19 @@ PAPER = ROOT / "models" / "paper" / "hydraulic_small_object.yaml"
 PROMPT_S = 15.0  # "promptly": the largest time from SIGINT to exit accepted here
 
 
+def _default_sigint():
+    """In the child: Ctrl-C as a terminal gives it, even where pytest itself was started
+    with SIGINT ignored (in the background without job control)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def interrupt_when(args, marker: bytes, delay: float = 0.3, timeout: float = 240.0):
     """Run ``cedecouple ARGS``, send SIGINT ``delay`` s after ``marker`` appears on its
     stderr; (exit status, stderr text, seconds from SIGINT to exit)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
     proc = subprocess.Popen([sys.executable, "-m", "cedecouple", *map(str, args)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                            preexec_fn=_default_sigint)
     seen, t0 = b"", time.monotonic()
     try:
         while marker not in seen:

@@ -10,8 +10,11 @@ simulation per scenario with forward-AD sensitivities of the metrics it needs
 (:func:`cedecouple.analysis.sensitivity.sensitivities`); IPOPT gets those exact gradients through
 a CasADi callback and approximates the Hessian (L-BFGS).
 
-A max or min metric is differentiable only piecewise (its active sample can jump);
-prefer the smooth ``ks_max`` aggregate for objectives and constraints.
+A max or min metric is the located extremum of the continuous trajectory, differentiable
+except where the active peak changes from one local peak to another; there, bound each
+peak (``{max: NAME, peak: K, level: L}``, the epigraph form) or use the smooth ``ks_max``
+for an objective. ``ks_max`` lies below the true peak, so a constraint on it does not
+bound the peak (docs/analysis.md).
 """
 
 from __future__ import annotations
