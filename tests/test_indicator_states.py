@@ -62,3 +62,14 @@ def test_an_exact_plan_keeps_the_quadratures():
     b = model.simulate(exact_plan=True, metrics={})
     assert not a.plan.indicator_states
     assert (a["stroke"] == b["stroke"]).all()  # bitwise: the same integration
+
+
+def test_sensitivities_ignore_the_plain_run_option_and_match_the_closed_form():
+    """``indicator_states`` is an option of plain runs; passed to sensitivities it is left
+    out (the tangents read the indicators as quadratures), not a CasADi index error. A body
+    sliding to rest by friction: d s_end / d v0 = v0 m / F_Coulomb = 1.8 at v0 = 0.9."""
+    from test_hybrid_friction import sliding_body
+    S = sliding_body().sensitivities(
+        metrics={"s_end": {"final": "body.s"}}, wrt=["body.v0"], t_end=3.0, n_out=301,
+        params={"body.v0": 0.9, "body.smax": 5.0}, rtol=1e-11, atol=1e-13, indicator_states=True)
+    assert S.gradient["s_end"]["body.v0"] == pytest.approx(1.8, rel=1e-7)
