@@ -124,21 +124,27 @@ class _Search:
             self.probe(a, 0.0, float(kn.t[a + 1] - kn.t[a]), None, 0)
         return self.best
 
-    def probe(self, a: int, s0: float, s1: float, start, depth: int) -> None:
-        """Look inside (s0, s1] [s from knot a]; ``start``: (x, z, s y, s dy/dt) at s0
-        (None: the knot)."""
+    def sample(self, a: int, s0: float, s1: float, x0, z0):
+        """PROBE_POINTS points evenly in (s0, s1] [s from knot a], by one bridge from
+        (x0, z0) at s0: their offsets, states, algebraic states, quadratures, s y, s dy/dt."""
         kn, n = self.kn, PROBE_POINTS
         ta = float(kn.t[a])
-        x0, z0 = (kn.X[a], kn.Z[a]) if start is None else start[:2]
-        v0, r0 = self.at(a, 0.0) if start is None else start[2:]
         pe = np.concatenate([self.p, kn.E[a]])
-        xs, zs, qs = (np.asarray(v, dtype=float) for v in self.sim.bridge(
+        xs, zs, qs = (np.asarray(u, dtype=float) for u in self.sim.bridge(
             x0, z0, pe, ta + s0, s1 - s0, self.settings, None, self.watch, n_points=n))
         xs, zs, qs = xs.reshape(len(x0), n), zs.reshape(len(z0), n), qs.reshape(-1, n)
         taus = s0 + (s1 - s0) * np.arange(1, n + 1) / n
         P, E = np.repeat(self.p[:, None], n, 1), np.repeat(kn.E[a][:, None], n, 1)
         YR = self.sim.call_numeric(self.sim.mapped(self.f, n), (ta + taus)[None, :], xs, zs, P, E)
-        V, R = self.s * YR[0], self.s * YR[1]
+        return taus, xs, zs, qs, self.s * YR[0], self.s * YR[1]
+
+    def probe(self, a: int, s0: float, s1: float, start, depth: int) -> None:
+        """Look inside (s0, s1] [s from knot a]; ``start``: (x, z, s y, s dy/dt) at s0
+        (None: the knot)."""
+        n, ta = PROBE_POINTS, float(self.kn.t[a])
+        x0, z0 = (self.kn.X[a], self.kn.Z[a]) if start is None else start[:2]
+        v0, r0 = self.at(a, 0.0) if start is None else start[2:]
+        taus, xs, zs, qs, V, R = self.sample(a, s0, s1, x0, z0)
         for m in range(n):
             self.offer(V[m], a, float(taus[m]))
         Vp, Rp = np.concatenate([[v0], V[:-1]]), np.concatenate([[r0], R[:-1]])
@@ -156,7 +162,6 @@ class _Search:
                 st = None if m == 0 and start is None else (
                     (x0, z0, v0, r0) if m == 0 else (xs[:, m - 1], zs[:, m - 1], Vp[m], Rp[m]))
                 self.probe(a, float(lo[m]), float(taus[m]), st, depth + 1)
-
 
     def root(self, a: int, lo: float, hi: float) -> None:
         """The interior extremum where s dy/dt falls through zero in (lo, hi] [s from knot
@@ -229,17 +234,9 @@ class _Levels(_Search):
         v0, r0, v1, r1, tv = ends
         if depth > PROBE_DEPTH or self.decided(v0, v1, r0, r1, tv):
             return
-        kn, n = self.kn, PROBE_POINTS
-        ta = float(kn.t[a])
-        x0, z0 = (kn.X[a], kn.Z[a]) if start is None else start
-        pe = np.concatenate([self.p, kn.E[a]])
-        xs, zs, qs = (np.asarray(u, dtype=float) for u in self.sim.bridge(
-            x0, z0, pe, ta + s0, s1 - s0, self.settings, None, self.watch, n_points=n))
-        xs, zs, qs = xs.reshape(len(x0), n), zs.reshape(len(z0), n), qs.reshape(-1, n)
-        taus = s0 + (s1 - s0) * np.arange(1, n + 1) / n
-        P, E = np.repeat(self.p[:, None], n, 1), np.repeat(kn.E[a][:, None], n, 1)
-        YR = self.sim.call_numeric(self.sim.mapped(self.f, n), (ta + taus)[None, :], xs, zs, P, E)
-        V, R = self.s * YR[0], self.s * YR[1]
+        n, ta = PROBE_POINTS, float(self.kn.t[a])
+        x0, z0 = (self.kn.X[a], self.kn.Z[a]) if start is None else start
+        taus, xs, zs, qs, V, R = self.sample(a, s0, s1, x0, z0)
         self.points.extend((ta + float(u), float(w)) for u, w in zip(taus[:-1], V[:-1]))
         Vp, Rp = np.concatenate([[v0], V[:-1]]), np.concatenate([[r0], R[:-1]])
         dq = qs[self.row] - np.concatenate([[0.0], qs[self.row, :-1]])
