@@ -106,3 +106,29 @@ def test_thread_sweep_shares_the_model_and_its_settings():
     threaded = model.sweep(grid=grid, metrics=metrics, backend="thread", workers=4, progress=False)
     assert not serial.failed and not threaded.failed
     assert [r["peak"] for r in threaded.rows] == [r["peak"] for r in serial.rows]
+
+
+def test_shared_functions_are_bounded_oldest_first(monkeypatch):
+    """A long optimisation builds one shared function per metric structure: the cache
+    keeps the newest MAX_SHARED_FUNCTIONS and rebuilds an evicted one on demand."""
+    import casadi as ca
+    from cedecouple.library import Mass
+    from cedecouple.simulate import simulator as simulator_module
+    monkeypatch.setattr(simulator_module, "MAX_SHARED_FUNCTIONS", 3)
+    s = cd.System("free")
+    s.add("m", Mass(v0=1.0))
+    sim = s.compile().simulator
+    builds = []
+
+    def builder(k):
+        def build():
+            builds.append(k)
+            x = ca.SX.sym("x")
+            return ca.Function(f"f{k}", [x], [k * x])
+        return build
+
+    made = [sim.shared_function(("test", k), builder(k)) for k in range(5)]
+    assert builds == [0, 1, 2, 3, 4]
+    assert sim.shared_function(("test", 4), builder(4)) is made[4]  # kept: not rebuilt
+    assert float(sim.shared_function(("test", 0), builder(0))(2.0)) == 0.0 and builds[-1] == 0
+    assert sum(1 for key in sim._shared if key[0] == "test") <= 3

@@ -61,6 +61,8 @@ SIMULATE_OPTIONS = {
 # CasADi builds integrators (derivatives, code) one at a time in this process: building
 # is rare (cached per thread), calling is what runs concurrently
 _BUILD_LOCK = threading.RLock()
+#: functions kept by :meth:`Simulator.shared_function`; the oldest go first beyond this
+MAX_SHARED_FUNCTIONS = 1024
 
 
 class Simulator:
@@ -123,12 +125,15 @@ class Simulator:
 
     def shared_function(self, key, build) -> ca.Function:
         """The function ``build()`` made once for all threads (integrator-free functions
-        only: CasADi evaluates those concurrently, each call with its own memory)."""
+        only: CasADi evaluates those concurrently, each call with its own memory); at most
+        MAX_SHARED_FUNCTIONS are kept (a long optimisation builds one per metric structure)."""
         f = self._shared.get(key)
         if f is None:
             with _BUILD_LOCK:
                 f = self._shared.get(key)
                 if f is None:
+                    while len(self._shared) >= MAX_SHARED_FUNCTIONS:
+                        self._shared.pop(next(iter(self._shared)))
                     f = self._shared[key] = build()
         return f
 
