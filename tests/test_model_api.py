@@ -163,3 +163,12 @@ def test_json_safe_is_the_one_sanitiser():
                      "nested": [[1, None, "a"]], "2": "key"}
     assert json.loads(json.dumps(clean, allow_nan=False)) == clean
     assert type(clean["n"]) is int and type(clean["flag"]) is bool
+
+
+def test_a_failed_integration_while_locating_a_metric_names_the_metric():
+    """The run succeeds with 10 steps per output, but locating the wall force's peak
+    integrates again from a knot and runs out of steps: a SimulationError naming the
+    metric, not CasADi's RuntimeError (found by the large Hypothesis profile)."""
+    model = cd.load(Path(__file__).resolve().parents[1] / "models" / "examples" / "oscillator.yaml").compile()
+    with pytest.raises(cd.SimulationError, match="metric 'peak_wall_force': the integration that locates"):
+        model.simulate(t_end=0.5, rtol=1e-3, event_dt=1e-4, max_num_steps=10, max_step=0.01)

@@ -52,7 +52,8 @@ from typing import Any, Collection, Mapping
 import numpy as np
 
 
-from ..errors import ModelError, suggest
+from ..errors import ModelError, SimulationError, suggest
+from ..interrupts import interrupted
 from ..core.units import UnitError, to_si
 from . import continuous_kinds  # noqa: F401  (registers max, min and integral in KINDS)
 from .metric_kinds import DEFAULT_SHARPNESS, KINDS, RunNeeds, sample_indices, unmet_needs
@@ -304,8 +305,18 @@ def check_metric_times(metric: Metric, t_start: float, t_end: float) -> None:
 def evaluate_metric(metric: Metric, result) -> float:
     """The metric's value on a :class:`~cedecouple.simulate.result.Result` (NaN where undefined:
     an event that did not fire, a window without samples); see the kind's
-    :meth:`~cedecouple.analysis.metric_kinds.MetricKind.value`."""
-    return KINDS[metric.kind].value(metric, result)
+    :meth:`~cedecouple.analysis.metric_kinds.MetricKind.value`. A located kind integrates
+    again from the run's knots; where that integration fails the error names the metric."""
+    try:
+        return KINDS[metric.kind].value(metric, result)
+    except RuntimeError as err:  # CasADi's integrator, on a bridge from a knot
+        if interrupted():
+            raise KeyboardInterrupt from None
+        said = str(err).strip().splitlines()[-1][:200]
+        raise SimulationError(
+            f"metric '{metric.name}': the integration that locates its {metric.kind} failed "
+            f"(the run itself succeeded); try a larger max_num_steps or a smaller max_step. "
+            f"Integrator said: {said}") from None
 
 
 def metric_unit(metric: Metric, units: Mapping[str, str]) -> str:
