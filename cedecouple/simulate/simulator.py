@@ -351,7 +351,8 @@ class Simulator:
 
     # -- numeric evaluation -------------------------------------------------------------
     def mapped(self, f, n: int) -> ca.Function:
-        """``f.map(n)``, built once per (function, n)."""
+        """``f.map(n)``, built once per (function name, n): ``f``'s name must identify it
+        among the simulator's functions."""
         return self.shared_function(("map", f.name(), n), lambda: f.map(n))
 
     def call_numeric(self, f, *args) -> np.ndarray:
