@@ -19,10 +19,16 @@ from typing import Callable
 import numpy as np
 
 from ..compiler.conditions import Crossing
+from .indicators import condition_tolerance
 
 __all__ = ["Located", "active_crossings", "first_crossing", "crossed_between", "locate_crossing",
-           "suspicious", "find_excursion", "before_duration", "PROBE_POINTS"]
+           "suspicious", "condition_tolerances", "noise_floor", "hidden_crossings", "find_excursion",
+           "before_duration", "PROBE_POINTS", "NOISE_FACTOR"]
 
+#: an interval's one-sided integral of a condition up to this many times the condition's
+#: tolerance times the interval's length is noise (:func:`noise_floor`): the mean of that
+#: side over the interval is then below what the integration tells from zero
+NOISE_FACTOR = 1.0
 #: points per probe of an interval that hides an excursion (:func:`find_excursion`)
 PROBE_POINTS = 16
 #: probes nested at most this deep (an excursion narrower than 16^-6 of an interval is
@@ -167,26 +173,76 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
 
 
 def suspicious(active: list[Crossing], G0: np.ndarray, G: np.ndarray, up: np.ndarray,
-               down: np.ndarray) -> np.ndarray:
+               down: np.ndarray, floor=0.0) -> np.ndarray:
     """Which intervals (columns: from G0 to G) hide a crossing of an ``active``
-    condition: both ends on one side of the crossing, and a positive integral of the
-    condition's other side over the interval (``up``: of max(0, g), ``down``: of
-    max(0, -g); see :mod:`cedecouple.simulate.watch`). The sides are those of
+    condition: both ends on one side of the crossing, and an integral of the condition's
+    other side over the interval above ``floor`` (``up``: of max(0, g), ``down``: of
+    max(0, -g); see :mod:`cedecouple.simulate.watch`; ``floor``: a number or one per
+    condition and interval, :func:`noise_floor`). The sides are those of
     :meth:`Crossing.crossed`: an upward crossing goes from < 0 to >= 0, so two ends
     >= 0 with a negative stretch between them hide one (g dipped and came back), as do
     two ends < 0 with a positive stretch; downward likewise from > 0 to <= 0 (a
     condition that starts on zero, rises and ends <= 0 has crossed downward)."""
     hit = np.zeros(G.shape[1], dtype=bool)
+    floor = np.broadcast_to(floor, G.shape)
     for c in active:
         i = c.index
-        a, b = G0[i], G[i]
+        a, b, over, under = G0[i], G[i], up[i] > floor[i], down[i] > floor[i]
         if c.direction >= 0:
-            hit |= (a < 0) & (b < 0) & (up[i] > 0)
-            hit |= (a >= 0) & (b >= 0) & (down[i] > 0)
+            hit |= (a < 0) & (b < 0) & over
+            hit |= (a >= 0) & (b >= 0) & under
         if c.direction <= 0:
-            hit |= (a > 0) & (b > 0) & (down[i] > 0)
-            hit |= (a <= 0) & (b <= 0) & (up[i] > 0)
+            hit |= (a > 0) & (b > 0) & under
+            hit |= (a <= 0) & (b <= 0) & over
     return hit
+
+
+def condition_tolerances(sim, p, e, settings) -> Conditions:
+    """(t, x, z) -> every condition's tolerance there, with parameters p, event times e
+    and the run's ``settings`` (:func:`~cedecouple.simulate.indicators.condition_tolerance`)."""
+    return lambda t, x, z: condition_tolerance(sim, t, x, z, p, e, settings.rtol, settings.atol)
+
+
+def noise_floor(tolerance: Conditions, t0, x0, z0, t1, x1, z1) -> np.ndarray:
+    """The integral of one side of every condition [unit of g times s] that an interval
+    from (t0, x0, z0) to (t1, x1, z1) shows as noise: :data:`NOISE_FACTOR` times the
+    condition's tolerance (``tolerance(t, x, z)``, the larger of the two ends'; the
+    states' tolerances carried into g, :func:`~cedecouple.simulate.indicators.condition_tolerance`)
+    times the interval's length. A condition within that of zero is within the
+    integration error of zero; see :func:`hidden_crossings`."""
+    eps = np.maximum(tolerance(t0, x0, z0), tolerance(t1, x1, z1))
+    return NOISE_FACTOR * eps * (t1 - t0)
+
+
+def hidden_crossings(active: list[Crossing], t0s, ts, X0, X, Z0, Z, G0, G, up, down,
+                     tolerance: Conditions, stats: dict | None = None, last: int | None = None) -> np.ndarray:
+    """The intervals (columns: from (t0s, X0, Z0) to (ts, X, Z), conditions G0 to G,
+    one-sided integrals ``up``, ``down``; up to column ``last``) that hide a crossing
+    (:func:`suspicious`) with an integral above the :func:`noise_floor` (evaluated at
+    the candidates only): their indices. Counts the intervals taken for noise in
+    ``stats["excursions_ignored"]``.
+
+    Between two points whose conditions lie on one side, the integral of the other side
+    should be zero; the integrator leaves noise on it where a condition sat past zero
+    earlier in the same integration (the quadrature's multistep history rings on for a
+    few steps: ~1e-13 m s over 1 ms after a forward-stop contact on the hydraulic model,
+    ~1e-11 with :mod:`~cedecouple.simulate.indicators` states, while the condition is
+    -7e-5 m at both ends). What is missed: an excursion whose integral is below the
+    floor, e.g. past zero by d during w with (2/3) d w (a parabolic graze) below the
+    condition's tolerance times the interval: with a tolerance of 1e-9 m on a 2 ms
+    interval, 2e-12 m s, a graze of 1e-7 m for 30 us."""
+    candidates = np.flatnonzero(suspicious(active, G0, G, up, down))
+    if last is not None:
+        candidates = candidates[candidates <= last]
+    kept = []
+    for k in candidates:
+        floor = noise_floor(tolerance, t0s[k], X0[:, k], Z0[:, k], ts[k], X[:, k], Z[:, k])
+        col = slice(k, k + 1)
+        if suspicious(active, G0[:, col], G[:, col], up[:, col], down[:, col], floor[:, None])[0]:
+            kept.append(int(k))
+        elif stats is not None:
+            stats["excursions_ignored"] = stats.get("excursions_ignored", 0) + 1
+    return np.asarray(kept, dtype=int)
 
 
 def find_excursion(sim, active, t_a: float, T: float, x_a, z_a, pe, settings, watch, stats,
@@ -198,6 +254,7 @@ def find_excursion(sim, active, t_a: float, T: float, x_a, z_a, pe, settings, wa
     crossings seen at t_hi, or None."""
     m = sim.model
     n = PROBE_POINTS
+    stats["excursion_probes"] = stats.get("excursion_probes", 0) + 1
     xs, zs, qs = (np.asarray(v, dtype=float) for v in
                   sim.bridge(x_a, z_a, pe, t_a, T, settings, stats, watch, n_points=n))
     xs, zs, qs = xs.reshape(m.n_states, n), zs.reshape(-1, n), qs.reshape(-1, n)
@@ -220,8 +277,12 @@ def find_excursion(sim, active, t_a: float, T: float, x_a, z_a, pe, settings, wa
     rows = watch.indicator_rows(len(m.crossings))
     dq = qs - q_prev
     G0 = np.column_stack([g_a, G[:, :-1]])
-    for k in np.flatnonzero(suspicious(active, G0, G, dq[rows[0]], dq[rows[1]])):
-        xk, zk, tk = (x_a, z_a, t_a) if k == 0 else (xs[:, k - 1], zs[:, k - 1], ts[k - 1])
+    X0, Z0 = np.column_stack([x_a, xs[:, :-1]]), np.column_stack([z_a, zs[:, :-1]])
+    t0s = np.concatenate([[t_a], ts[:-1]])
+    tolerance = condition_tolerances(sim, p, e, settings)
+    for k in hidden_crossings(active, t0s, ts, X0, xs, Z0, zs, G0, G, dq[rows[0]], dq[rows[1]],
+                              tolerance, stats):
+        xk, zk, tk = X0[:, k], Z0[:, k], t0s[k]
         found = find_excursion(sim, active, float(tk), T / n, xk, zk, pe, settings, watch, stats, depth + 1)
         if found is not None:
             t_lo, x_lo, z_lo, q_lo, t_hi, seen = found

@@ -25,7 +25,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-__all__ = ["SCALE", "indicator_dae", "state_tolerances", "n_indicators"]
+__all__ = ["SCALE", "indicator_dae", "state_tolerances", "n_indicators", "condition_tolerance"]
 
 #: factor of the indicator states' rates: their local errors stay ~1e-30 of the states'
 SCALE = 1e-30
@@ -58,3 +58,20 @@ def state_tolerances(options: dict, n_states: int, n_extra: int) -> dict:
     norm over n states and k negligible indicators is that over the n states alone."""
     f = float(np.sqrt(n_states / (n_states + n_extra)))
     return dict(options, reltol=options["reltol"] * f, abstol=options["abstol"] * f)
+
+
+def condition_tolerance(sim, t, x, z, p, e, rtol: float, atol: float) -> np.ndarray:
+    """How far each condition may be off where the states are off by their tolerances
+    (atol + rtol |x| each, as the integrator's error test takes them): |dg/dx| (atol +
+    rtol |x|) + |dg/dz| (atol + rtol |z|) at one point [unit of g]."""
+    def build():
+        m = sim.model
+        g = m.conditions_expr
+        tx, tz = ca.SX.sym("tol_x", m.X.numel()), ca.SX.sym("tol_z", m.Z.numel())
+        eps = ca.mtimes(ca.fabs(ca.jacobian(g, m.X)), tx)
+        if m.Z.numel():
+            eps = eps + ca.mtimes(ca.fabs(ca.jacobian(g, m.Z)), tz)
+        return ca.Function("condition_tolerance", [m.t, m.X, m.Z, m.P, m.E, tx, tz], [eps])
+    x, z = np.asarray(x, dtype=float).ravel(), np.asarray(z, dtype=float).ravel()
+    f = sim.shared_function("condition_tolerance", build)
+    return sim.call_numeric(f, t, x, z, p, e, atol + rtol * np.abs(x), atol + rtol * np.abs(z)).ravel()

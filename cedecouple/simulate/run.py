@@ -19,8 +19,8 @@ from ..compiler.conditions import CrossingKind
 from ..core.component import Event, Transition
 from ..errors import ParameterError, SimulationError
 from ..interrupts import interrupted
-from .crossings import (Located, active_crossings, before_duration, crossed_between, find_excursion,
-                        first_crossing, suspicious)
+from .crossings import (Located, active_crossings, before_duration, condition_tolerances, crossed_between,
+                        find_excursion, first_crossing, hidden_crossings)
 from .knots import Knots
 from .plan import TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index
 from .result import Result
@@ -30,7 +30,8 @@ __all__ = ["Run", "output_grid", "detection_grid", "run_static", "count_integrat
 
 #: solver statistics summed over a run's integrator calls, then the run's own counts
 STAT_KEYS = ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "nncfails")
-_RUN_STATS = ("segments", "integrator_calls", "root_findings", "switches", "transitions")
+_RUN_STATS = ("segments", "integrator_calls", "root_findings", "switches", "transitions",
+              "excursion_probes", "excursions_ignored")
 
 
 def count_integration(F, stats: dict) -> None:
@@ -228,9 +229,9 @@ class Run:
         G0 = np.column_stack([g0, G[:, :-1]])
         dq = qs - q_prev
         rows = self.watch.indicator_rows(len(self.model.crossings))
-        for k in np.flatnonzero(suspicious(self.active(), G0, G, dq[rows[0]], dq[rows[1]])):
-            if k > n_last:
-                break
+        tolerance = condition_tolerances(self.sim, self.p, self.e, self.settings)
+        for k in hidden_crossings(self.active(), t_prev, ts, x_prev, xs, z_prev, zs, G0, G,
+                                  dq[rows[0]], dq[rows[1]], tolerance, self.stats, last=n_last):
             pe = np.concatenate([self.p, self.e])
             found = find_excursion(self.sim, self.active(), float(t_prev[k]), float(ts[k] - t_prev[k]),
                                    x_prev[:, k], z_prev[:, k], pe, self.settings, self.watch, self.stats)

@@ -5,9 +5,11 @@ one SX vector of (t, x, z, p, e), in this order:
 
 * condition indicators (when ``indicators``): for every condition g, the integrals of
   max(0, g) and of max(0, -g) [unit of g times s]. Over an interval whose two ends lie
-  on the same side of zero, a positive integral of the other side reveals an excursion
-  past zero between the two points however brief it was (as long as the integrator
-  stepped into it, which it does where the excursion changes the dynamics);
+  on the same side of zero, an integral of the other side above a noise floor (the
+  condition's tolerance times the interval,
+  :func:`~cedecouple.simulate.crossings.noise_floor`) reveals an excursion past zero
+  between the two points however brief it was (as long as the integrator stepped into
+  it, which it does where the excursion changes the dynamics);
 * total variations (``located``): for every variable y whose extrema are located, the
   integral of |dy/dt|. Over an interval from a to b the values stay within
   [(y_a + y_b - V)/2, (y_a + y_b + V)/2] (V: the variation), which bounds the interior
