@@ -332,7 +332,7 @@ class KsMax(SampledKind):
         rho, s = float(metric.sharpness or DEFAULT_SHARPNESS), self.sign
         ref = float(np.max(s * v))
         if row is not None:
-            v = ca.horzcat(*[row[int(k)] for k in idx])
+            v = ca.reshape(row[idx.tolist()], 1, idx.size)
             if shifts is not None:
                 shifts.append(ca.MX.sym(f"shift{len(shifts)}"))
                 ref = shifts[-1]

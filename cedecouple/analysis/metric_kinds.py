@@ -204,7 +204,7 @@ class SampledKind(MetricKind):
 
     def selected(self, metric, result, idx: np.ndarray) -> tuple:
         """The samples the expression reads, for :meth:`structure`."""
-        return tuple(int(k) for k in idx)
+        return tuple(idx.tolist())
 
     def structure(self, metric, result) -> tuple:
         idx = sample_indices(metric, result)

@@ -57,6 +57,27 @@ def _value_and_rate(sim, name: str) -> ca.Function:
     return sim.shared_function(("value_and_rate", name), build)
 
 
+def _knot_values(sim, kn, f, p, name: str) -> np.ndarray:
+    """[y; dy/dt] at every knot (2 x n), by one mapped call of ``f``; kept on the knots
+    (the searches of one run over the same variable share it)."""
+    cache = kn.__dict__.setdefault("value_rate", {})
+    YR = cache.get(name)
+    if YR is None:
+        n = len(kn)
+        P = np.repeat(p[:, None], n, 1)
+        YR = cache[name] = sim.call_numeric(sim.mapped(f, n), kn.t[None, :], kn.X.T, kn.Z.T, P, kn.E.T)
+    return YR
+
+
+def _first_best(values: np.ndarray, best: float) -> int | None:
+    """The position of the first of the largest ``values`` above ``best`` (NaN never
+    counts), as offering them one by one keeps it; None if none is above."""
+    above = values > best
+    if not above.any():
+        return None
+    return int(np.flatnonzero(above & (values == np.max(values[above])))[0])
+
+
 def _bound(va, vb, ra, rb, tv) -> np.ndarray:
     """Upper bounds of s y over intervals from its values va, vb, rates ra, rb at the ends
     and its variation tv: (va + vb + tv) / 2, widened by a quarter of tv because the
@@ -79,10 +100,7 @@ class _Search:
         self.row = (watch.variation_row(name, len(self.sim.model.crossings))
                     if name in watch.located else None)
         self.watch = watch
-        kn = self.kn
-        n = len(kn)
-        P = np.repeat(self.p[:, None], n, 1)
-        YR = self.sim.call_numeric(self.sim.mapped(self.f, n), kn.t[None, :], kn.X.T, kn.Z.T, P, kn.E.T)
+        YR = _knot_values(self.sim, self.kn, self.f, self.p, name)
         self.V, self.R = self.s * YR[0], self.s * YR[1]
         self.best = Extremum(-np.inf, np.nan, 0, 0.0)
 
@@ -90,6 +108,14 @@ class _Search:
         t = float(self.kn.t[knot] + tau)
         if self.t0 - 1e-13 <= t <= self.t1 + 1e-13 and v > self.best.value:
             self.best = Extremum(v, t, knot, tau)
+
+    def offer_knots(self, idx: np.ndarray) -> None:
+        """:meth:`offer` the knots ``idx`` (inside the window, in order) at once: the
+        first of the largest wins, NaN never."""
+        k = _first_best(self.V[idx], self.best.value)
+        if k is not None:
+            i = int(idx[k])
+            self.best = Extremum(self.V[i], float(self.kn.t[i] + 0.0), i, 0.0)
 
     def tol(self) -> float:
         return 1e-9 * max(abs(self.best.value), 1e-12)
@@ -107,9 +133,7 @@ class _Search:
 
     def run(self) -> Extremum:
         kn, t0, t1 = self.kn, self.t0, self.t1
-        inside = (kn.t >= t0 - 1e-13) & (kn.t <= t1 + 1e-13)
-        for i in np.flatnonzero(inside):
-            self.offer(self.V[i], int(i), 0.0)
+        self.offer_knots(np.flatnonzero((kn.t >= t0 - 1e-13) & (kn.t <= t1 + 1e-13)))
         for edge in (t0, t1):  # window edges between knots
             k = kn.index_after(edge)
             if edge - kn.t[k] > 1e-13:
@@ -178,20 +202,28 @@ class _Search:
 
 
 def level_runs(times, values, threshold: float, t0: float, t1: float) -> list[tuple[float, float]]:
-    """The spans of consecutive points with ``values > threshold`` (in time order), each
-    from the last point before it (or t0) to the first point after it (or t1) [s]."""
+    """The spans of consecutive points with ``values > threshold`` (in time order, equal
+    times in their given order), each from the last point before it (or t0) to the first
+    point after it (or t1) [s]."""
     order = np.argsort(times, kind="stable")
     t, v = np.asarray(times, dtype=float)[order], np.asarray(values, dtype=float)[order]
-    runs, start = [], None
-    for k in range(len(t)):
-        if v[k] > threshold and start is None:
-            start = float(t[k - 1]) if k > 0 else t0
-        elif not v[k] > threshold and start is not None:
-            runs.append((start, float(t[k])))
-            start = None
-    if start is not None:
-        runs.append((start, t1))
-    return runs
+    above = np.concatenate([[False], v > threshold, [False]])
+    first = np.flatnonzero(above[1:] & ~above[:-1])  # each run's first point
+    after = np.flatnonzero(above[:-1] & ~above[1:])  # the first point past it (len(t): none)
+    return [(t0 if a == 0 else float(t[a - 1]), t1 if b == len(t) else float(t[b]))
+            for a, b in zip(first, after)]
+
+
+def _decided(threshold: float, v0, v1, r0, r1, tv) -> np.ndarray:
+    """For intervals (arrays: s y and s dy/dt at both ends, the variation of y between):
+    whether the variation bound decides each against the threshold: both ends above and
+    the lower bound above (no dip), both at or below and the upper bound :func:`_bound`
+    at or below (no excursion), one on each side and monotone (one crossing)."""
+    a0, a1 = v0 > threshold, v1 > threshold
+    no_dip = 0.5 * (v0 + v1 - tv) - 0.25 * tv > threshold
+    no_peak = _bound(v0, v1, r0, r1, tv) <= threshold
+    monotone = tv <= np.abs(v1 - v0) * (1 + 1e-9)
+    return np.where(a0 & a1, no_dip, np.where(a0 | a1, monotone, no_peak))
 
 
 class _Levels(_Search):
@@ -199,53 +231,51 @@ class _Levels(_Search):
     between two knots is probed (nested, as the extremum search) until the variation
     bound decides it: no excursion inside (both ends below and the bound below the
     threshold), no dip inside (both ends above and the lower bound above it), or a single
-    crossing (monotone: the variation equals the change)."""
+    crossing (monotone: the variation equals the change). The intervals between knots
+    are decided all at once; only the few undecided ones are probed."""
 
     def __init__(self, result, name, sense, t0, t1, threshold):
         super().__init__(result, name, sense, t0, t1)
         self.thr = float(threshold)
-        self.points: list[tuple[float, float]] = []
-
-    def decided(self, v0, v1, r0, r1, tv) -> bool:
-        a0, a1 = v0 > self.thr, v1 > self.thr
-        if a0 and a1:
-            return 0.5 * (v0 + v1 - tv) - 0.25 * tv > self.thr
-        if not (a0 or a1):
-            return float(_bound(*(np.array([u]) for u in (v0, v1, r0, r1, tv)))[0]) <= self.thr
-        return tv <= abs(v1 - v0) * (1 + 1e-9)
+        self.times: list[np.ndarray] = []  # the points seen [s], in the order found
+        self.values: list[np.ndarray] = []  # s y there
 
     def runs(self) -> list[tuple[float, float]]:
         kn, t0, t1 = self.kn, self.t0, self.t1
-        for i in np.flatnonzero((kn.t >= t0 - 1e-13) & (kn.t <= t1 + 1e-13)):
-            self.points.append((float(kn.t[i]), float(self.V[i])))
-        for i in range(1, len(kn)):
-            if not (kn.joins_arr[i] and kn.t[i] > t0 and kn.t[i - 1] < t1):
-                continue
-            tv = float(kn.Q[i, self.row] - kn.Q[i - 1, self.row])
-            self.refine(i - 1, 0.0, float(kn.t[i] - kn.t[i - 1]), None,
-                        (self.V[i - 1], self.R[i - 1], self.V[i], self.R[i], tv), 0)
-        inside = [(t, v) for t, v in self.points if t0 - 1e-13 <= t <= t1 + 1e-13]
+        knots = np.flatnonzero((kn.t >= t0 - 1e-13) & (kn.t <= t1 + 1e-13))
+        self.times, self.values = [kn.t[knots]], [self.V[knots]]
+        i = np.flatnonzero(kn.joins_arr[1:] & (kn.t[1:] > t0) & (kn.t[:-1] < t1)) + 1
+        ends = (self.V[i - 1], self.R[i - 1], self.V[i], self.R[i], kn.Q[i, self.row] - kn.Q[i - 1, self.row])
+        v0, r0, v1, r1, tv = ends
+        for k in np.flatnonzero(~_decided(self.thr, v0, v1, r0, r1, tv)):
+            a = int(i[k] - 1)
+            self.refine(a, 0.0, float(kn.t[a + 1] - kn.t[a]), None, tuple(u[k] for u in ends), 0)
+        t, v = np.concatenate(self.times), np.concatenate(self.values)
+        keep = (t >= t0 - 1e-13) & (t <= t1 + 1e-13)
+        t, v = list(t[keep]), list(v[keep])
         for edge in (t0, t1):  # the window's edges between knots
             k = kn.index_after(edge)
             if edge - kn.t[k] > 1e-13:
-                inside.append((edge, self.at(k, edge - kn.t[k])[0]))
-        t, v = zip(*inside)
+                t.append(edge)
+                v.append(self.at(k, edge - kn.t[k])[0])
         return level_runs(t, v, self.thr, t0, t1)
 
     def refine(self, a: int, s0: float, s1: float, start, ends, depth: int) -> None:
-        """Probe (s0, s1] [s from knot a] until :meth:`decided`; ``ends``: (s y, s dy/dt)
-        at both ends and the variation between; ``start``: (x, z) at s0 (None: the knot)."""
-        v0, r0, v1, r1, tv = ends
-        if depth > PROBE_DEPTH or self.decided(v0, v1, r0, r1, tv):
-            return
-        n, ta = PROBE_POINTS, float(self.kn.t[a])
+        """Probe (s0, s1] [s from knot a], undecided, and its undecided parts in turn (to
+        depth :data:`PROBE_DEPTH`); ``ends``: (s y, s dy/dt) at both ends and the
+        variation between; ``start``: (x, z) at s0 (None: the knot)."""
+        v0, r0 = ends[:2]
+        ta = float(self.kn.t[a])
         x0, z0 = (self.kn.X[a], self.kn.Z[a]) if start is None else start
         taus, xs, zs, qs, V, R = self.sample(a, s0, s1, x0, z0)
-        self.points.extend((ta + float(u), float(w)) for u, w in zip(taus[:-1], V[:-1]))
+        self.times.append(ta + taus[:-1])
+        self.values.append(V[:-1])
+        if depth >= PROBE_DEPTH:
+            return
         Vp, Rp = np.concatenate([[v0], V[:-1]]), np.concatenate([[r0], R[:-1]])
         dq = qs[self.row] - np.concatenate([[0.0], qs[self.row, :-1]])
         lo = np.concatenate([[s0], taus[:-1]])
-        for m in range(n):
+        for m in np.flatnonzero(~_decided(self.thr, Vp, V, Rp, R, dq)):
             st = start if m == 0 else (xs[:, m - 1], zs[:, m - 1])
             self.refine(a, float(lo[m]), float(taus[m]), st, (Vp[m], Rp[m], V[m], R[m], float(dq[m])),
                         depth + 1)
