@@ -20,22 +20,25 @@ every restart of the hand-written baselines an indicator:
 
 It prints (1) the six metrics against cedecouple at rtol 1e-11 (on-sample values as in
 benchmarks/simulation_speed.py, and the located peaks against cedecouple's located
-maxima), (2) CPU time ratios against the hand-written CasADi with and without the switch
-restarts and against cedecouple, interleaved in one process, (3) the 0.3 ms Hunt-Crossley
-contact between two output points 2 ms apart (found or not, its peak against the closed
-form), (4) forward sensitivities through the events (``nfwd`` and ``ca.jacobian``)
-against central differences.
+maxima) for cvodes, rosenbrock and erk, and cvodes on finer output grids; (2) CPU time
+ratios against the hand-written CasADi with and without the switch restarts (and with
+rosenbrock in CVODES's place) and against cedecouple, interleaved in one process; (3)
+the small cases of native_small_cases.py: the 0.3 ms Hunt-Crossley contact between two
+output points 2 ms apart, a bouncing ball against its closed form, excursions shorter
+than a step against cedecouple; (4) sensitivities through the events (``ca.jacobian``
+and ``nfwd``) against central differences and cedecouple's, and their cost; (5) what an
+indicator that jumps through zero does. docs/performance.md (section 1) has the numbers
+and the verdict.
 
 Usage::
 
-    python benchmarks/native_events.py            # full run (~1-2 min)
-    python benchmarks/native_events.py --quick    # fewer repetitions (~30 s)
+    python benchmarks/native_events.py            # full run (~20-40 s)
+    python benchmarks/native_events.py --quick    # fewer repetitions (~10-20 s)
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import time
@@ -46,14 +49,13 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import casadi as ca  # noqa: E402
 from paper_models import (METRICS, SENSOR, SX_OPS, CasadiBaseline, _Equations,  # noqa: E402
                           cedecouple_metrics, cedecouple_model, metrics_from_outputs, rel_dev)
+from native_small_cases import (PLUGINS, TIGHT_EVENTS, bouncing_ball, discontinuous_indicator,  # noqa: E402
+                                oscillator_excursions, quiet_integrator, quietly, short_contacts)
 
 T_END, DT_OUT, RTOL, ATOL = 0.55, 1e-3, 1e-8, 1e-10
 GRID = np.linspace(0.0, T_END, int(round(T_END / DT_OUT)) + 1)
 DEAD_TIME = 0.07
 NOT_FIRED = 1e30          # t_brake before the sensor fired [s]
-PLUGINS = ("cvodes", "rosenbrock", "erk")
-#: event location: CasADi's defaults are event_tol 1e-6 s, max_event_iter 3
-TIGHT_EVENTS = {"event_tol": 1e-13, "max_event_iter": 60}
 #: located metrics of cedecouple, by the names of paper_models.METRICS
 LOCATED = {"peak_push": {"min": "robot.mass.flange_b.f"}, "peak_pull": {"max": "robot.mass.flange_b.f"},
            "max_stroke": {"min": "effector.stroke.s_rel.u"}, "peak_gas": {"max": "effector.gas.port.p"}}
@@ -63,27 +65,6 @@ PEAKS = ("peak_push", "peak_pull", "max_stroke", "peak_gas")
 
 def load() -> str:
     return " ".join(f"{v:.2f}" for v in os.getloadavg())
-
-
-def quietly(fn, *args, **kw):
-    """fn(*args, **kw) with file descriptor 1 sent to /dev/null: CasADi prints its
-    "Event support is experimental" warning, and the inputs of a failed integrator call,
-    on stdout (CVODES's own messages go to stderr and are left there)."""
-    fd = os.dup(1)
-    null = os.open(os.devnull, os.O_WRONLY)
-    try:
-        sys.stdout.flush()
-        os.dup2(null, 1)
-        return fn(*args, **kw)
-    finally:
-        os.dup2(fd, 1)
-        os.close(null)
-        os.close(fd)
-
-
-def quiet_integrator(*args):
-    """ca.integrator without its warning on stdout."""
-    return quietly(ca.integrator, *args)
 
 
 class NativeHydraulic:
@@ -239,33 +220,77 @@ def agreement(ref):
     print(f"{'worst deviation':<20} {'':>16} " + " ".join(f"{worst[n]:>{w}.1e}" for n in names))
     for n, msg in failed.items():
         print(f"  {n}: FAILED: {msg}")
+    cvodes_fine_grids(ref)
     return rows, failed
 
 
+def cvodes_fine_grids(ref, steps=(1e-4, 2e-5)):
+    """CVODES's events are located on the output grid: does it work once the grid is fine?"""
+    for dt in steps:
+        grid = np.linspace(0.0, T_END, int(round(T_END / dt)) + 1)
+        for label, ev in (("default events", None), ("tight events", TIGHT_EVENTS)):
+            c0 = time.process_time()
+            try:
+                m = quietly(NativeHydraulic("cvodes", grid=grid, events=ev).run)
+            except RuntimeError as err:
+                print(f"  cvodes, {label}, output every {dt * 1e6:g} us: FAILED: "
+                      f"{str(err).strip().splitlines()[-1][:70]}")
+                continue
+            print(f"  cvodes, {label}, output every {dt * 1e6:g} us: runs ({(time.process_time() - c0) * 1e3:.0f} ms "
+                  f"CPU with the build); t_det {m['t_det']:.10f} s ({rel_dev(m['t_det'], ref['t_det']):.0e}), "
+                  f"peak pull on its samples {m['peak_pull']:.6g} N, touches {m['touches']}")
+
+
 # ----------------------------------------------------------------------------- 2. timing
+class PluginBaseline(CasadiBaseline):
+    """The hand-written CasADi baseline (restarts, Brent on a time-scaled bridge) with
+    another integrator plugin: separates the solver's share of a difference from the
+    events' share."""
+
+    def __init__(self, plugin, **kw):
+        super().__init__("hydraulic", **kw)
+        self.plugin = plugin
+        self.bridge = ca.integrator("bridge", plugin, self.bridge_dae, 0.0, 1.0, self.opts)
+
+    def integrator(self, t0, tout):
+        key = (t0, tuple(tout))
+        if key not in self.cache:
+            self.cache[key] = ca.integrator("F", self.plugin, self.dae, t0, list(tout), self.opts)
+        return self.cache[key]
+
+
 def timing(model, reps):
     """CPU time of interleaved runs: the native variants that work, the hand-written
-    CasADi with and without the switch restarts, cedecouple (default, indicator_states)."""
+    CasADi with and without the switch restarts (CVODES, and rosenbrock in their place),
+    cedecouple (default, indicator_states, with the four located peaks)."""
     cas = CasadiBaseline("hydraulic", rtol=RTOL, atol=ATOL)
     cas_sw = CasadiBaseline("hydraulic", rtol=RTOL, atol=ATOL, switches=True)
+    ros_sw = PluginBaseline("rosenbrock", rtol=RTOL, atol=ATOL, switches=True)
     impls = {"CasADi by hand +switches": lambda: cas_sw.run(GRID),
              "CasADi by hand": lambda: cas.run(GRID),
+             "by hand +switches, rosenbrock": lambda: ros_sw.run(GRID),
              "cedecouple": lambda: cedecouple_metrics(model.simulate(t_eval=GRID, rtol=RTOL, atol=ATOL),
                                                       "hydraulic"),
              "cedecouple, ind. states": lambda: cedecouple_metrics(model.simulate(
-                 t_eval=GRID, rtol=RTOL, atol=ATOL, indicator_states=True), "hydraulic")}
+                 t_eval=GRID, rtol=RTOL, atol=ATOL, indicator_states=True), "hydraulic"),
+             "cedecouple + 4 located peaks": lambda: model.simulate(t_eval=GRID, rtol=RTOL, atol=ATOL,
+                                                                   metrics=LOCATED).metrics}
     natives = {"rosenbrock, switches": dict(plugin="rosenbrock"),
                "rosenbrock, no switches": dict(plugin="rosenbrock", switches=False),
                "rosenbrock, +3 peaks": dict(plugin="rosenbrock", extrema=("peak_pull", "max_stroke", "peak_gas")),
                "rosenbrock, parameters": dict(plugin="rosenbrock", symbolic=True),
                "erk, switches": dict(plugin="erk"),
                "erk, no switches": dict(plugin="erk", switches=False),
+               "erk, +3 peaks": dict(plugin="erk", extrema=("peak_pull", "max_stroke", "peak_gas")),
                "cvodes, switches": dict(plugin="cvodes")}
+    steps = {}
     for name, kw in natives.items():
         n = NativeHydraulic(events=TIGHT_EVENTS, **kw)
         try:
             quietly(n.run)
             impls["native " + name] = n.run
+            st = n.F.stats()
+            steps["native " + name] = f"{st['n_steps']} steps, {st['n_reject']} rejected, {st['n_events']} events"
         except RuntimeError:
             print(f"  native {name}: fails (section 1), not timed")
     for fn in impls.values():   # warm-up: integrators built, caches filled
@@ -284,104 +309,8 @@ def timing(model, reps):
           f"{'/ cedecouple':>13}")
     for n in impls:
         print(f"{n:<36} {med[n] * 1e3:>9.2f} {min(cpu[n]) * 1e3:>9.2f} {med[n] / base:>14.2f} "
-              f"{med[n] / base0:>10.2f} {med[n] / ced:>13.2f}")
+              f"{med[n] / base0:>10.2f} {med[n] / ced:>13.2f}  {steps.get(n, '')}")
     return med
-
-
-# ----------------------------------------------------------------------------- 3. short contacts
-def wall_integrator(plugin, accel, grid, events=None):
-    """A 0.01 kg body onto a Hunt-Crossley wall (k = 1e8 N/m^1.5, no damping), pushed by
-    a constant acceleration ``accel`` [m/s^2]. State: s [m], v [m/s], touches, time of the
-    first touch [s], held peak force [N]; indicators: the gap (a touch) and dF/dt (a
-    force maximum, whose transition holds the largest force)."""
-    x, t, p = ca.SX.sym("x", 5), ca.SX.sym("t"), ca.SX.sym("p", 2)   # p: mass [kg], wall [m]
-    d = x[0] - p[1]
-    F = ca.if_else(d > 0, 1e8 * ca.fmax(d, 1e-300) ** 1.5, 0)
-    ode = ca.vertcat(x[1], accel - F / p[0], 0, 0, 0)
-    idx = ca.SX.sym("index")
-    post = ca.vertcat(x[0], x[1], x[2] + (idx == 0), ca.if_else(ca.logic_and(idx == 0, x[2] == 0), t, x[3]),
-                      ca.if_else(idx == 1, ca.fmax(x[4], F), x[4]))
-    empty = ca.SX(0, 1)
-    tr = ca.Function("transition", [idx, t, x, empty, p, empty], [post, empty], ca.event_in(), ca.event_out())
-    opts = {"transition": tr, "reltol": 1e-10, "abstol": 1e-12, "max_events": 10000}
-    opts.update(events or {})
-    dae = {"x": x, "t": t, "p": p, "ode": ode, "zero": ca.vertcat(p[1] - x[0], ca.jtimes(F, x, ode))}
-    return quiet_integrator("wall", plugin, dae, 0.0, list(grid), opts)
-
-
-def closed_form_peak(m=0.01, v=1.0, k=1e8):
-    """Undamped Hunt-Crossley impact at v: m v^2 / 2 = (2/5) k d^2.5 at the deepest point [N]."""
-    return k * (5 * m * v ** 2 / (4 * k)) ** 0.6
-
-
-def short_contacts():
-    """The 0.3 ms contact between two output points 2 ms apart: (a) at 1 m/s from 11.3 mm
-    (issue 9's case; the approach is uniform, so a linear extrapolation of the gap from
-    the last output point predicts the touch), (b) from rest, 0.5 mm from the wall,
-    pushed at 1000 m/s^2 (touch at 1 ms at 1 m/s, then bounces every 2 ms; the
-    extrapolation from an output point at rest predicts nothing)."""
-    grid = np.arange(1, 11) * 2e-3
-    print("\n== 3. a 0.01 kg body onto a Hunt-Crossley wall (k = 1e8 N/m^1.5), output every 2 ms, "
-          "t_end 20 ms, rtol 1e-10")
-    print(f"{'case':<28} {'plugin':<11} {'touches':>8} {'first touch [s]':>17} {'held peak [N]':>15} "
-          f"{'peak error':>11} {'v at 20 ms':>12}")
-    cases = (("(a) 1 m/s from 11.3 mm", 0.0, [0.0, 1.0], 0.0113, 0.0113, closed_form_peak()),
-             ("(b) from rest, 1000 m/s^2", 1000.0, [0.0, 0.0], 0.0005, 1e-3, None))
-    for label, accel, x0, wall, t_touch, peak in cases:
-        for plugin in PLUGINS:
-            try:
-                X = np.asarray(quietly(wall_integrator(plugin, accel, grid, TIGHT_EVENTS),
-                                       x0=x0 + [0, 0, 0], p=[0.01, wall])["xf"])
-            except RuntimeError as err:
-                print(f"{label:<28} {plugin:<11} FAILED: {str(err).strip().splitlines()[-1][:90]}")
-                continue
-            err = f"{abs(X[4, -1] / peak - 1):.1e}" if peak else "-"
-            print(f"{label:<28} {plugin:<11} {X[2, -1]:>8.0f} {X[3, -1]:>17.12f} {X[4, -1]:>15.8g} "
-                  f"{err:>11} {X[1, -1]:>12.9f}")
-        print(f"{'':<28} {'exact':<11} {'':>8} {t_touch:>17.12f} "
-              f"{(f'{peak:.8g}' if peak else ''):>15}")
-
-
-def bouncing_ball(plugins=PLUGINS + ("idas",)):
-    """A ball dropped from 1 m (g = 9.81), restitution e: closed-form bounce times and
-    state at 2 s, and their derivative with respect to e (ca.jacobian through the
-    integrator), output every 0.25 s; events between the outputs."""
-    g, h0, e0, T = 9.81, 1.0, 0.8, 2.0
-    x, t, e = ca.SX.sym("x", 2), ca.SX.sym("t"), ca.SX.sym("e")
-    idx = ca.SX.sym("index")
-    empty = ca.SX(0, 1)
-    tr = ca.Function("transition", [idx, t, x, empty, e, empty], [ca.vertcat(x[0], -e * x[1]), empty],
-                     ca.event_in(), ca.event_out())
-    dae = {"x": x, "t": t, "p": e, "ode": ca.vertcat(x[1], -g), "zero": x[0]}
-    grid = list(np.arange(1, 9) * 0.25)
-
-    def exact(e):
-        """Height and velocity at T, by the bounce times t_k (v just after: e^k v1)."""
-        v, tk = math.sqrt(2 * g * h0), math.sqrt(2 * h0 / g)
-        while True:
-            v *= e
-            if tk + 2 * v / g > T:
-                tau = T - tk
-                return np.array([v * tau - 0.5 * g * tau ** 2, v - g * tau])
-            tk += 2 * v / g
-    ex = exact(e0)
-    dex = (exact(e0 + 1e-7) - exact(e0 - 1e-7)) / 2e-7   # of a closed form: smooth in e
-    print(f"\n== 3b. bouncing ball, closed form: height {ex[0]:.10f} m, velocity {ex[1]:.10f} m/s at 2 s; "
-          f"d/de {dex[0]:.8f}, {dex[1]:.8f}")
-    for plugin in plugins:
-        for label, ev in (("default events", None), ("tight events", TIGHT_EVENTS)):
-            opts = {"transition": tr, "reltol": 1e-10, "abstol": 1e-12}
-            opts.update(ev or {})
-            try:
-                F = quiet_integrator("ball", plugin, dae, 0.0, grid, opts)
-                em = ca.MX.sym("e")
-                xf = F(x0=[h0, 0], p=em)["xf"][:, -1]
-                J = ca.Function("J", [em], [xf, ca.jacobian(xf, em)])
-                v, dv = (np.asarray(a).ravel() for a in quietly(J, e0))
-                print(f"  {plugin:<11} {label:<15} state error {np.max(np.abs(v - ex)):.1e}, "
-                      f"d/de error {np.max(np.abs(dv - dex) / np.abs(dex)):.1e} (relative)")
-            except RuntimeError as err:
-                print(f"  {plugin:<11} {label:<15} FAILED: {str(err).strip().splitlines()[-1][:100]}")
 
 
 # ----------------------------------------------------------------------------- 4. sensitivities
@@ -405,7 +334,7 @@ def row_error(a, b) -> float:
     return float(np.max(np.abs(a - b) / np.maximum(np.abs(b), floor)))
 
 
-def sensitivities(plugins=PLUGINS[1:], rel_h=1e-5):
+def sensitivities(plugins=PLUGINS[1:], rel_h=1e-4):
     """Jacobian of four outputs w.r.t. (R_o, p10, dead_time): native (ca.jacobian and
     nfwd) against central differences of the same native runs (rtol 1e-11) and against
     cedecouple's sensitivities (checked against differences in its own tests)."""
@@ -415,8 +344,9 @@ def sensitivities(plugins=PLUGINS[1:], rel_h=1e-5):
     S = model.sensitivities(metrics=specs, wrt=list(SENS_P), t_eval=GRID, rtol=1e-11, atol=1e-13)
     sign = {"located_max_stroke": -1.0}
     ced = np.array([[sign.get(m, 1.0) * S.gradient[m][p] for p in SENS_P] for m in SENS_OUT])
-    print(f"\n== 4. sensitivities through the events, w.r.t. {', '.join(SENS_P)} (rtol 1e-11); "
-          f"relative error of each entry")
+    print(f"\n== 4. sensitivities through the events, w.r.t. {', '.join(SENS_P)} (rtol 1e-11): native, "
+          f"central differences of the native (step {rel_h:g} relative), cedecouple")
+    gradient_cost(model, specs)
     for plugin in plugins:
         n = NativeHydraulic(plugin, symbolic=True, events=TIGHT_EVENTS, rtol=1e-11, atol=1e-13,
                             extrema=("peak_pull", "max_stroke"))
@@ -445,6 +375,26 @@ def sensitivities(plugins=PLUGINS[1:], rel_h=1e-5):
         forward_cost(plugin, p0, jac)
 
 
+def gradient_cost(model, specs, reps=3):
+    """cedecouple's values + gradient of the same four metrics w.r.t. the same three
+    parameters, over one simulation with those metrics (CPU, interleaved)."""
+    runs = {"plain": lambda: model.simulate(t_eval=GRID, rtol=RTOL, atol=ATOL, metrics=specs),
+            "gradient": lambda: model.sensitivities(metrics=specs, wrt=list(SENS_P), t_eval=GRID,
+                                                    rtol=RTOL, atol=ATOL)}
+    cpu = {k: [] for k in runs}
+    for fn in runs.values():
+        fn()
+    for _ in range(reps):
+        for k, fn in runs.items():
+            c0 = time.process_time()
+            fn()
+            cpu[k].append(time.process_time() - c0)
+    print(f"  cedecouple at rtol {RTOL:g}: values + gradient w.r.t. 3 parameters cost "
+          f"{np.median(cpu['gradient']) / np.median(cpu['plain']):.2f} runs with the same metrics "
+          f"({np.median(cpu['gradient']) * 1e3:.0f} ms against {np.median(cpu['plain']) * 1e3:.1f} ms CPU, "
+          f"{reps} interleaved)")
+
+
 def forward_cost(plugin, p0, jac, reps=5):
     """nfwd = 3 (forward sensitivities built into the integrator): the same Jacobian as
     ca.jacobian? Its CPU time over one plain run of the same integrator, interleaved."""
@@ -469,7 +419,8 @@ def forward_cost(plugin, p0, jac, reps=5):
             cpu[k].append(time.process_time() - c0)
     ratio = np.median(cpu["nfwd"]) / np.median(cpu["plain"])
     print(f"    nfwd=3 at rtol 1e-11: largest difference to ca.jacobian {np.max(np.abs(fwd - jac)):.1e}; at rtol "
-          f"{RTOL:g} values + 3 directions cost {ratio:.2f} plain runs (CPU, {reps} interleaved)")
+          f"{RTOL:g} values + 3 directions cost {ratio:.2f} plain runs ({np.median(cpu['nfwd']) * 1e3:.0f} ms "
+          f"against {np.median(cpu['plain']) * 1e3:.1f} ms CPU, {reps} interleaved)")
 
 
 def main(argv=None):
@@ -483,7 +434,9 @@ def main(argv=None):
     timing(model, 7 if a.quick else 21)
     short_contacts()
     bouncing_ball()
+    oscillator_excursions()
     sensitivities()
+    discontinuous_indicator()
     print(f"\nload at the end {load()}")
 
 
