@@ -26,14 +26,15 @@ rosenbrock in CVODES's place) and against cedecouple, interleaved in one process
 the small cases of native_small_cases.py: the 0.3 ms Hunt-Crossley contact between two
 output points 2 ms apart, a bouncing ball against its closed form, excursions shorter
 than a step against cedecouple; (4) sensitivities through the events (``ca.jacobian``
-and ``nfwd``) against central differences and cedecouple's, and their cost; (5) what an
-indicator that jumps through zero does. docs/performance.md (section 1) has the numbers
+and ``nfwd``) against central differences and cedecouple's, and their cost, a value held
+at a switch against its closed form, the located push peak at the first touch; (5) what
+an indicator that jumps through zero does. docs/performance.md (section 1) has the numbers
 and the verdict.
 
 Usage::
 
     python benchmarks/native_events.py            # full run (~20-40 s)
-    python benchmarks/native_events.py --quick    # fewer repetitions (~10-20 s)
+    python benchmarks/native_events.py --quick    # fewer repetitions (~15-25 s)
 """
 
 from __future__ import annotations
@@ -50,7 +51,8 @@ import casadi as ca  # noqa: E402
 from paper_models import (METRICS, SENSOR, SX_OPS, CasadiBaseline, _Equations,  # noqa: E402
                           cedecouple_metrics, cedecouple_model, metrics_from_outputs, rel_dev)
 from native_small_cases import (PLUGINS, TIGHT_EVENTS, bouncing_ball, discontinuous_indicator,  # noqa: E402
-                                oscillator_excursions, quiet_integrator, quietly, short_contacts)
+                                kelvin_voigt_held_force, oscillator_excursions, quiet_integrator, quietly,
+                                short_contacts)
 
 T_END, DT_OUT, RTOL, ATOL = 0.55, 1e-3, 1e-8, 1e-10
 GRID = np.linspace(0.0, T_END, int(round(T_END / DT_OUT)) + 1)
@@ -423,6 +425,25 @@ def forward_cost(plugin, p0, jac, reps=5):
           f"against {np.median(cpu['plain']) * 1e3:.1f} ms CPU, {reps} interleaved)")
 
 
+def push_peak_jump(plugin="erk"):
+    """What the located push peak does at the first touch (t = 0.42927 s): erk with and
+    without the push-peak indicator, output every 2 us over 0.428-0.4305 s; the largest
+    change of the gripper's push-back x_r - x_t between two outputs without it, and the
+    first change 3 times larger than that with it."""
+    grid = np.concatenate([GRID[GRID < 0.428], np.arange(0.428, 0.4305, 2e-6)])
+    fine = grid >= 0.428
+    steps = []
+    for ex in ((), ("peak_push",)):
+        X = quietly(NativeHydraulic(plugin, grid=grid, events=TIGHT_EVENTS, extrema=ex).states)
+        steps.append(np.abs(np.diff((X[:, 0] - X[:, 2])[fine])))
+    limit = 3 * steps[0].max()
+    k = int(np.flatnonzero(steps[1] > limit)[0])
+    print(f"\n== 4c. the push-peak indicator at the first touch ({plugin}, output every 2 us from 0.428 s)")
+    print(f"  without it the push-back changes by at most {steps[0].max() * 1e6:.3g} um in 2 us; with it by "
+          f"{steps[1][k] * 1e6:.3g} um between {grid[fine][k]:.6f} and {grid[fine][k + 1]:.6f} s (the first change "
+          f"above {limit * 1e6:.3g} um), then by up to {steps[1].max() * 1e6:.3g} um")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions")
@@ -436,6 +457,8 @@ def main(argv=None):
     bouncing_ball()
     oscillator_excursions()
     sensitivities()
+    kelvin_voigt_held_force()
+    push_peak_jump()
     discontinuous_indicator()
     print(f"\nload at the end {load()}")
 

@@ -216,3 +216,32 @@ def discontinuous_indicator(jumps=(0.0, 1e-3, 1e-2)):
                 continue
             print(f"  jump {J:g}, {plugin:<10}: {X[2, -1]:.0f} events, largest state error {np.max(np.abs(X[:2] - ref[:2])):.1e}, "
                   f"x(0.5 s) = {X[0, 4]:.9f} m")
+
+
+def kelvin_voigt_held_force(a0=10.0):
+    """The derivative of a value held at a switch: a 0.1 kg body pushed from rest at a
+    [m/s^2] onto a Kelvin-Voigt wall 10 mm ahead (k 1e4 N/m, c 50 N s/m: the force jumps
+    to c v at the touch); the transition holds the one-sided force c v. Exact: c v =
+    c sqrt(2 a w), d/da = c w / sqrt(2 a w). Run with and without an extra constant
+    state (the same model otherwise), rtol 1e-11."""
+    k, c, m, w = 1e4, 50.0, 0.1, 0.01
+    exact = c * w / math.sqrt(2 * a0 * w)
+    print(f"\n== 4b. a value held at a switch: d(c v at the touch)/da, exact {exact:.10f}")
+    for extra in (0, 1):
+        x, t, a = ca.SX.sym("x", 3 + extra), ca.SX.sym("t"), ca.SX.sym("a")
+        d = x[0] - w
+        force = ca.if_else(d > 0, ca.fmax(0, k * d + c * x[1]), 0)
+        ode = ca.vertcat(x[1], a - force / m, ca.SX.zeros(1 + extra))
+        idx, empty = ca.SX.sym("index"), ca.SX(0, 1)
+        held = ca.fmax(x[2], ca.fmax(0, k * ca.fmax(d, 0) + c * x[1]))
+        post = ca.vertcat(x[0], x[1], held, *[x[3 + i] for i in range(extra)])
+        tr = ca.Function("transition", [idx, t, x, empty, a, empty], [post, empty], ca.event_in(), ca.event_out())
+        for plugin in PLUGINS[1:]:
+            F = quiet_integrator("kv", plugin, {"x": x, "t": t, "p": a, "ode": ode, "zero": w - x[0]}, 0.0,
+                                 [0.05, 0.1], {"transition": tr, "reltol": 1e-11, "abstol": 1e-13, **TIGHT_EVENTS})
+            am = ca.MX.sym("a")
+            out = F(x0=[0.0] * (3 + extra), p=am)["xf"][2, -1]
+            J = ca.Function("J", [am], [out, ca.jacobian(out, am)])
+            value, deriv = (float(v) for v in quietly(J, a0))
+            print(f"  {3 + extra} states, {plugin:<10}: held {value:.8f} N (exact {c * math.sqrt(2 * a0 * w):.8f}), "
+                  f"d/da {deriv:.10f} (error {deriv / exact - 1:.1e})")
