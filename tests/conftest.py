@@ -54,6 +54,39 @@ def value_of(result, spec) -> float:
     return evaluate_metric(parse_metric("metric", spec), result)
 
 
+def damped_oscillator(k: float = 400.0, m: float = 1.0, d: float = 2.0, s0: float = 0.1) -> System:
+    """A mass m [kg] on a spring k [N/m] and a damper to a wall, released at rest from
+    s0 [m]; the damping d [N.s/m] is the system's parameter ``d``."""
+    s = System("damped")
+    damping = s.parameter("d", d, unit="N.s/m")
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=k))
+    s.add("damper", Damper(d=damping))
+    s.add("mass", Mass(m=m, s0=s0))
+    for a, b in [("wall.flange", "spring.flange_a"), ("wall.flange", "damper.flange_a"),
+                 ("spring.flange_b", "mass.flange_a"), ("damper.flange_b", "mass.flange_a")]:
+        s.connect(a, b)
+    return s
+
+
+def damped_touch_system(m: float = 0.5, v0: float = 1.0, d: float = 1.0, c: float = 30.0, k: float = 100.0,
+                        gap: float = 0.1) -> System:
+    """A body (mass m [kg], the system's parameter ``m``) leaves at v0 [m/s], slowed by a
+    damper d [N.s/m] to the ground, and hits a Kelvin-Voigt stop (k [N/m], c [N.s/m])
+    ``gap`` [m] ahead: the stop force jumps from 0 to c v at first touch (a switch)."""
+    s = System("damped_touch")
+    mass = s.parameter("m", m, unit="kg")
+    s.add("ground", Fixed())
+    s.add("drag", Damper(d=d))
+    s.add("body", Mass(m=mass, s0=0.0, v0=v0))
+    s.add("stop", KelvinVoigtStop(k=k, c=c))
+    s.add("wall", Fixed(s0=gap))
+    for a, b in [("ground.flange", "drag.flange_a"), ("drag.flange_b", "body.flange_a"),
+                 ("body.flange_b", "stop.flange_a"), ("stop.flange_b", "wall.flange")]:
+        s.connect(a, b)
+    return s
+
+
 def triggered_stop_system():
     """A drive pushes a mass through a spring onto a Kelvin-Voigt stop; a sensor on the
     spring deflection triggers the braking. Exercises time events, a state event and a

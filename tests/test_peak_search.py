@@ -10,11 +10,10 @@ import math
 import numpy as np
 import pytest
 
-import cedecouple as cd
-from cedecouple.library import Damper, Fixed, KelvinVoigtStop, Mass, Spring
 from cedecouple.simulate import extrema
 from cedecouple.simulate.extrema import (PROBE_DEPTH, PROBE_POINTS, _Search, excursions, level_runs,
                                          located_extremum, watched)
+from conftest import damped_oscillator, damped_touch_system
 
 TIGHT = dict(rtol=1e-10, atol=1e-12)
 
@@ -165,31 +164,14 @@ def test_the_first_best_equals_offering_one_by_one():
 @pytest.fixture(scope="module")
 def oscillator():
     """A damped oscillator from 0.1 m (zeta omega = 1/s, period 0.315 s)."""
-    s = cd.System("ringing")
-    s.add("wall", Fixed())
-    s.add("spring", Spring(c=400.0))
-    s.add("damper", Damper(d=2.0))
-    s.add("mass", Mass(m=1.0, s0=0.1))
-    for a, b in [("wall.flange", "spring.flange_a"), ("wall.flange", "damper.flange_a"),
-                 ("spring.flange_b", "mass.flange_a"), ("damper.flange_b", "mass.flange_a")]:
-        s.connect(a, b)
-    return s.compile()
+    return damped_oscillator().compile()
 
 
 @pytest.fixture(scope="module")
 def stop():
     """A body slowed by a damper onto a Kelvin-Voigt stop: the stop force jumps from 0 to
-    c v at the switch (first touch, t ~ 0.125 s) and is exactly 0 before."""
-    s = cd.System("touch")
-    s.add("ground", Fixed())
-    s.add("drag", Damper(d=1.0))
-    s.add("body", Mass(m=0.5, s0=0.0, v0=1.0))
-    s.add("stop", KelvinVoigtStop(k=100.0, c=30.0))
-    s.add("wall", Fixed(s0=0.1))
-    for a, b in [("ground.flange", "drag.flange_a"), ("drag.flange_b", "body.flange_a"),
-                 ("body.flange_b", "stop.flange_a"), ("stop.flange_b", "wall.flange")]:
-        s.connect(a, b)
-    return s.compile()
+    c v at the switch (first touch, t ~ 0.11 s) and is exactly 0 before."""
+    return damped_touch_system().compile()
 
 
 def test_the_search_equals_the_reference_on_a_ringing_signal(oscillator):

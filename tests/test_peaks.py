@@ -10,7 +10,7 @@ import pytest
 
 import cedecouple as cd
 from cedecouple.analysis.metrics import MetricError, parse_metric
-from cedecouple.library import Damper, Fixed, Mass, Spring
+from conftest import damped_oscillator
 
 TIGHT = dict(rtol=1e-11, atol=1e-13)
 K, M, D = 400.0, 1.0, 2.0  # N/m, kg, N.s/m: zeta omega = 1/s, omega_d = sqrt(399) rad/s
@@ -18,16 +18,7 @@ K, M, D = 400.0, 1.0, 2.0  # N/m, kg, N.s/m: zeta omega = 1/s, omega_d = sqrt(39
 
 @pytest.fixture(scope="module")
 def damped():
-    s = cd.System("damped")
-    d = s.parameter("d", D, unit="N.s/m")
-    s.add("wall", Fixed())
-    s.add("spring", Spring(c=K))
-    s.add("damper", Damper(d=d))
-    s.add("mass", Mass(m=M, s0=0.1))
-    for a, b in [("wall.flange", "spring.flange_a"), ("wall.flange", "damper.flange_a"),
-                 ("spring.flange_b", "mass.flange_a"), ("damper.flange_b", "mass.flange_a")]:
-        s.connect(a, b)
-    return s.compile()
+    return damped_oscillator(k=K, m=M, d=D, s0=0.1).compile()
 
 
 PEAKS = {f"top{k}": {"max": "mass.s", "peak": k, "level": 0.0} for k in (1, 2, 3, 4)}

@@ -35,13 +35,16 @@ PARTS = sorted((ROOT / "models" / "effectors").glob("*.yaml")) + sorted(
 EXAMPLES = sorted((ROOT / "models" / "examples").glob("*.yaml"))
 
 
-def sized(n: int):
-    """Settings of the default run (n / 2 cases: the default suite's time budget) and of
-    the large one (10 n, ``-m slow``)."""
+def sizes(n: int):
+    """Run a property test twice, with its Hypothesis ``settings`` as the argument
+    ``size``: on n / 2 cases in the default suite (``[default]``: its time budget) and on
+    10 n under ``-m slow`` (``[large]``). The test applies ``size`` to its property."""
     common = dict(derandomize=True, deadline=None, database=None, print_blob=True,
                   suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                          HealthCheck.filter_too_much])
-    return settings(max_examples=max(n // 2, 10), **common), settings(max_examples=10 * n, **common)
+    return pytest.mark.parametrize("size", [
+        pytest.param(settings(max_examples=max(n // 2, 10), **common), id="default"),
+        pytest.param(settings(max_examples=10 * n, **common), id="large", marks=pytest.mark.slow)])
 
 
 # ----------------------------------------------------------------------- YAML documents
@@ -108,39 +111,24 @@ def load_text(text: str, base: Path, check: bool) -> None:
         check_yaml_error(err, "m.yaml")
 
 
-PAPER_FAST, PAPER_LARGE = sized(120)
-PARTS_FAST, PARTS_LARGE = sized(400)
-DOC_FAST, DOC_LARGE = sized(500)
+@sizes(120)
+def test_mutated_paper_models_load_or_fail_at_a_line(size):
+    @size
+    @given(mutated(PAPER + EXAMPLES))
+    def holds(case):
+        path, text = case
+        load_text(text, path.parent, check=True)
+    holds()
 
 
-@PAPER_FAST
-@given(mutated(PAPER + EXAMPLES))
-def test_mutated_paper_models_load_or_fail_at_a_line(case):
-    path, text = case
-    load_text(text, path.parent, check=True)
-
-
-@pytest.mark.slow
-@PAPER_LARGE
-@given(mutated(PAPER + EXAMPLES))
-def test_mutated_paper_models_load_or_fail_at_a_line_large(case):
-    path, text = case
-    load_text(text, path.parent, check=True)
-
-
-@PARTS_FAST
-@given(mutated(PARTS + EXAMPLES))
-def test_mutated_subsystem_files_load_or_fail_at_a_line(case):
-    path, text = case
-    load_text(text, path.parent, check=False)
-
-
-@pytest.mark.slow
-@PARTS_LARGE
-@given(mutated(PARTS + EXAMPLES))
-def test_mutated_subsystem_files_load_or_fail_at_a_line_large(case):
-    path, text = case
-    load_text(text, path.parent, check=False)
+@sizes(400)
+def test_mutated_subsystem_files_load_or_fail_at_a_line(size):
+    @size
+    @given(mutated(PARTS + EXAMPLES))
+    def holds(case):
+        path, text = case
+        load_text(text, path.parent, check=False)
+    holds()
 
 
 def dump(doc) -> str:
@@ -148,17 +136,13 @@ def dump(doc) -> str:
     return yaml.safe_dump(doc, allow_unicode=True) if not isinstance(doc, str) else doc
 
 
-@DOC_FAST
-@given(documents)
-def test_generated_documents_load_or_fail_at_a_line(doc):
-    load_text(dump(doc), ROOT / "models" / "paper", check=True)
-
-
-@pytest.mark.slow
-@DOC_LARGE
-@given(documents)
-def test_generated_documents_load_or_fail_at_a_line_large(doc):
-    load_text(dump(doc), ROOT / "models" / "paper", check=True)
+@sizes(500)
+def test_generated_documents_load_or_fail_at_a_line(size):
+    @size
+    @given(documents)
+    def holds(doc):
+        load_text(dump(doc), ROOT / "models" / "paper", check=True)
+    holds()
 
 
 # ----------------------------------------------------------------------- units
@@ -170,7 +154,6 @@ unit_texts = st.one_of(
         st.sampled_from(SYMBOLS), st.sampled_from([".", "*", "/", " ", "^", "(", ")", "**"]),
         st.builds(str, st.integers(-400, 400)), st.builds(str, st.floats(-30, 30))), max_size=7)),
     st.text(max_size=10))
-UNIT_FAST, UNIT_LARGE = sized(800)
 
 
 def check_unit(text: str, value: float) -> None:
@@ -189,17 +172,9 @@ def check_unit(text: str, value: float) -> None:
     assert to_si(f"{value!r} {text}", text) == pytest.approx(value, rel=1e-12, abs=1e-300)
 
 
-@UNIT_FAST
-@given(unit_texts, st.floats(-1e6, 1e6, allow_nan=False))
-def test_units_read_or_fail_cleanly_and_convert_back(text, value):
-    check_unit(text, value)
-
-
-@pytest.mark.slow
-@UNIT_LARGE
-@given(unit_texts, st.floats(-1e6, 1e6, allow_nan=False))
-def test_units_read_or_fail_cleanly_and_convert_back_large(text, value):
-    check_unit(text, value)
+@sizes(800)
+def test_units_read_or_fail_cleanly_and_convert_back(size):
+    size(given(unit_texts, st.floats(-1e6, 1e6, allow_nan=False))(check_unit))()
 
 
 # ----------------------------------------------------------------------- expressions
@@ -218,7 +193,6 @@ def expressions(names):
         .map(lambda t: f"{t[0]}({', '.join(t[1])})")), max_leaves=30)
 
 
-EXPR_FAST, EXPR_LARGE = sized(700)
 SYMS = {"a.x": ca.SX.sym("a_x"), "k": ca.SX.sym("k")}
 DIMS = {"a.x": parse_unit("m").dims, "k": parse_unit("N/m").dims}
 
@@ -232,23 +206,15 @@ def check_expression(text: str) -> None:
             pass
 
 
-@EXPR_FAST
-@given(st.one_of(expressions(["a.x", "k", "nosuch", "time"]), st.text(max_size=30)))
-def test_expressions_parse_or_fail_cleanly(text):
-    check_expression(text)
-
-
-@pytest.mark.slow
-@EXPR_LARGE
-@given(st.one_of(expressions(["a.x", "k", "nosuch", "time"]), st.text(max_size=30)))
-def test_expressions_parse_or_fail_cleanly_large(text):
-    check_expression(text)
+@sizes(700)
+def test_expressions_parse_or_fail_cleanly(size):
+    texts = st.one_of(expressions(["a.x", "k", "nosuch", "time"]), st.text(max_size=30))
+    size(given(texts)(check_expression))()
 
 
 arithmetic = st.recursive(st.integers(1, 9).map(str), lambda e: st.tuples(
     e, st.sampled_from(["+", "-", "*", "/"]), e).map(lambda t: f"({t[0]} {t[1]} {t[2]})"),
     max_leaves=12)
-ARITH_FAST, ARITH_LARGE = sized(300)
 
 
 def check_arithmetic(text: str) -> None:
@@ -261,17 +227,9 @@ def check_arithmetic(text: str) -> None:
     assert got == pytest.approx(expected, rel=1e-12, abs=1e-12)
 
 
-@ARITH_FAST
-@given(arithmetic)
-def test_accepted_arithmetic_has_pythons_value(text):
-    check_arithmetic(text)
-
-
-@pytest.mark.slow
-@ARITH_LARGE
-@given(arithmetic)
-def test_accepted_arithmetic_has_pythons_value_large(text):
-    check_arithmetic(text)
+@sizes(300)
+def test_accepted_arithmetic_has_pythons_value(size):
+    size(given(arithmetic)(check_arithmetic))()
 
 
 # ----------------------------------------------------------------------- --set values
@@ -289,7 +247,6 @@ set_values = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr),
                        st.sampled_from(NASTY), st.text(max_size=12))
 set_names = st.sampled_from(["stiffness", "mass", "release", "body.m", "spring.c", "nosuch",
                              "", "=", "stiffness=1"])
-SET_FAST, SET_LARGE = sized(500)
 
 
 def check_set(model, name: str, value: str) -> None:
@@ -304,17 +261,13 @@ def check_set(model, name: str, value: str) -> None:
         pass
 
 
-@SET_FAST
-@given(set_names, set_values)
-def test_set_values_parse_or_fail_cleanly(oscillator, name, value):
-    check_set(oscillator, name, value)
-
-
-@pytest.mark.slow
-@SET_LARGE
-@given(set_names, set_values)
-def test_set_values_parse_or_fail_cleanly_large(oscillator, name, value):
-    check_set(oscillator, name, value)
+@sizes(500)
+def test_set_values_parse_or_fail_cleanly(size, oscillator):
+    @size
+    @given(set_names, set_values)
+    def holds(name, value):
+        check_set(oscillator, name, value)
+    holds()
 
 
 # ----------------------------------------------------------------------- simulation settings
@@ -324,7 +277,6 @@ anything = st.one_of(st.none(), st.floats(allow_nan=True, allow_infinity=True),
 setting_dicts = st.fixed_dictionaries({}, optional={
     k: anything for k in ("t_end", "dt", "n_out", "rtol", "atol", "event_dt", "max_step",
                           "max_num_steps")} | {"t_eval": st.lists(anything, max_size=5)})
-SETTINGS_FAST, SETTINGS_LARGE = sized(800)
 
 
 def check_setting_dict(options: dict) -> None:
@@ -334,17 +286,9 @@ def check_setting_dict(options: dict) -> None:
         pass
 
 
-@SETTINGS_FAST
-@given(setting_dicts)
-def test_simulation_settings_are_accepted_or_named(options):
-    check_setting_dict(options)
-
-
-@pytest.mark.slow
-@SETTINGS_LARGE
-@given(setting_dicts)
-def test_simulation_settings_are_accepted_or_named_large(options):
-    check_setting_dict(options)
+@sizes(800)
+def test_simulation_settings_are_accepted_or_named(size):
+    size(given(setting_dicts)(check_setting_dict))()
 
 
 small_runs = st.fixed_dictionaries({"t_end": st.floats(1e-3, 0.5)}, optional={
@@ -353,7 +297,6 @@ small_runs = st.fixed_dictionaries({"t_end": st.floats(1e-3, 0.5)}, optional={
     "max_step": st.sampled_from([1e-4, 1e-2, 0.0, -1.0, math.nan]),
     "max_num_steps": st.sampled_from([1, 10, 1000, 0, 1.5, math.nan]),
     "event_dt": st.sampled_from([1e-4, 1e-3, 0.0, math.inf])})
-RUN_FAST, RUN_LARGE = sized(40)
 
 
 def check_run(model, options: dict) -> None:
@@ -366,14 +309,10 @@ def check_run(model, options: dict) -> None:
     assert np.all(np.isfinite(r["body.s"]))
 
 
-@RUN_FAST
-@given(small_runs)
-def test_runs_with_random_small_settings(oscillator, options):
-    check_run(oscillator, options)
-
-
-@pytest.mark.slow
-@RUN_LARGE
-@given(small_runs)
-def test_runs_with_random_small_settings_large(oscillator, options):
-    check_run(oscillator, options)
+@sizes(40)
+def test_runs_with_random_small_settings(size, oscillator):
+    @size
+    @given(small_runs)
+    def holds(options):
+        check_run(oscillator, options)
+    holds()

@@ -5,8 +5,7 @@ differences of tight-tolerance runs."""
 
 import pytest
 
-import cedecouple as cd
-from cedecouple.library import Damper, Fixed, KelvinVoigtStop, Mass
+from conftest import damped_touch_system
 
 TIGHT = dict(rtol=1e-11, atol=1e-13)
 V0, D, C, K, GAP = 1.0, 1.0, 30.0, 100.0, 0.1  # m/s, N.s/m, N.s/m, N/m, m
@@ -15,18 +14,7 @@ V0, D, C, K, GAP = 1.0, 1.0, 30.0, 100.0, 0.1  # m/s, N.s/m, N.s/m, N/m, m
 @pytest.fixture(scope="module")
 def stop_model():
     """m v' = -D v (v = V0 - D x / m in free flight), then the stop at x = GAP."""
-    s = cd.System("damped_touch")
-    m = s.parameter("m", 0.5, unit="kg")
-    s.add("ground", Fixed())
-    s.add("drag", Damper(d=D))
-    s.add("body", Mass(m=m, s0=0.0, v0=V0))
-    s.add("stop", KelvinVoigtStop(k=K, c=C))
-    s.add("wall", Fixed(s0=GAP))
-    s.connect("ground.flange", "drag.flange_a")
-    s.connect("drag.flange_b", "body.flange_a")
-    s.connect("body.flange_b", "stop.flange_a")
-    s.connect("stop.flange_b", "wall.flange")
-    return s.compile()
+    return damped_touch_system(m=0.5, v0=V0, d=D, c=C, k=K, gap=GAP).compile()
 
 
 SPECS = {"peak_force": {"max": "stop.F"}, "deceleration": {"min": "body.a"}}

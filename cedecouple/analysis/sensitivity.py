@@ -39,6 +39,7 @@ from .consistent import consistent_z_expression, run_z_after
 from .metric_kinds import metric_constants, metric_expression, metric_structure, run_watch
 from .metrics import Metric, metric_unit, resolve_metrics
 from .graph import Graph
+from .plan_walk import walk_plan
 from .tangent_metrics import tangent_gradient
 
 __all__ = ["Graph", "build_graph", "Sensitivities", "sensitivities"]
@@ -210,14 +211,7 @@ def build_graph(model, plan, integrands=None) -> Graph:
     P = ca.MX.sym("p", len(model.parameter_names))
     k_values = plan_constants(model, plan)
     K = ca.MX.sym("k", len(k_values))
-    replay = _Replay(model, plan, P, K, integrands)
-    for step_no, step in enumerate(plan.steps):
-        if isinstance(step, Segment):
-            replay.segment(step_no, step)
-        elif isinstance(step, ActionStep):
-            replay.action(step_no, step)
-        else:
-            replay.crossing(step_no, step)
+    replay = walk_plan(plan, _Replay(model, plan, P, K, integrands))
     out_pos = np.flatnonzero(plan.is_out)
     rec = replay.samples
     missing = [int(k) for k in out_pos if int(k) not in rec]

@@ -40,6 +40,7 @@ from ..simulate.plan import TIME_MATCH, CrossingStep, Segment, grid_index
 from ..simulate.smoothmax import SHORT_OF_CROSSING
 from ..simulate.watch import Watch
 from .consistent import run_z_after
+from .plan_walk import walk_plan
 from .tangent_integrators import Integrators, forward
 
 __all__ = ["Tangents", "run_tangents", "direction_seeds", "variable_row"]
@@ -468,12 +469,4 @@ def run_tangents(model, plan, dP: np.ndarray, integrands=(), result=None) -> Tan
     """Walk ``plan`` with the tangent directions ``dP`` (parameters x directions), with
     the integrals of ``integrands``; ``result``: the run (its knots, for the points
     between them: :meth:`Tangents.value_at`, :meth:`Tangents.integral_to`)."""
-    tr = Tangents(model, plan, dP, integrands, result)
-    for step_no, step in enumerate(plan.steps):
-        if isinstance(step, Segment):
-            tr.segment(step_no, step)
-        elif isinstance(step, CrossingStep):
-            tr.crossing(step_no, step)
-        else:  # an ActionStep
-            tr.action(step_no, step)
-    return tr
+    return walk_plan(plan, Tangents(model, plan, dP, integrands, result))
