@@ -1,14 +1,18 @@
 """Wall time, iterations and simulations of the design optimisation of the paper's
 hydraulic model (``examples/optimise_hydraulic.py``: 2 design variables, 4 scenarios).
 
-Runs the example's problem exactly as the example states it (its scenarios, bounds,
-objective and constraint, imported from the example), without the plot, and reports
-IPOPT's iterations, the evaluations (one simulation with its tangents per scenario
-each), the simulations, the wall and CPU time, and one plain round of the 4 scenarios
-measured in the same run (the time of one evaluation without gradients). Issue 15 asks
-for under 10 s on this 2-core machine.
+Runs the example's problem as the example states it (its scenarios, bounds, objective,
+constraint and workers, imported from the example), without the plot, once with the
+scenarios in this process (``workers=1``) and once on the example's worker processes,
+interleaved (``--pairs N``: N of each, alternating), and reports for each IPOPT's
+iterations, the evaluations (every scenario once, with gradients), the simulations
+(counted in the workers too), the wall time, the CPU time (this process and its
+workers), the load average before and after, and the ratio to one plain round of the 4
+scenarios measured in the same run (the time of an evaluation without gradients). A
+pure-Python control measures how much of the second core the shared machine gives (2.0
+when it is free). Issue 15 asks for under 10 s on this 2-core machine.
 
-    python benchmarks/optimisation_cost.py [--profile]
+    python benchmarks/optimisation_cost.py [--pairs N] [--rtol R] [--profile]
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import importlib.util
+import multiprocessing as mp
 import os
 import pstats
 import time
@@ -24,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from cedecouple.analysis.optimize import optimize
+from sweep_throughput import parallel_control
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "optimise_hydraulic.py"
 
@@ -36,17 +42,23 @@ def load_example():
 
 
 class Counter:
-    """Counts the simulations of the scenarios' models."""
+    """Counts the simulations of the scenarios' models, in this process and in forked
+    workers (a shared counter)."""
 
     def __init__(self, models):
-        self.models, self.count = models, 0
+        self.models, self.shared = models, mp.get_context("fork").Value("i", 0)
+
+    @property
+    def count(self) -> int:
+        return self.shared.value
 
     def __enter__(self):
         for m in self.models:
             orig = m.simulate
 
             def counted(*a, _orig=orig, **kw):
-                self.count += 1
+                with self.shared.get_lock():
+                    self.shared.value += 1
                 return _orig(*a, **kw)
             m.simulate = counted
         return self
@@ -56,46 +68,97 @@ class Counter:
             del m.simulate
 
 
-def run(ex, scenarios):
+def load() -> str:
+    return " ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
+def cpu_now() -> float:
+    """CPU time of this process and of its finished children (the pool's workers) [s]."""
+    t = os.times()
+    return time.process_time() + t.children_user + t.children_system
+
+
+def run(ex, scenarios, workers):
     """The example's own optimisation (``solve``: its metrics, bounds and constraint)."""
     return optimize(scenarios, vary=ex.VARY, minimize="peak_push", subject_to=[f"peak_pull <= {ex.PULL_LIMIT}"],
-                    max_iter=40, worst_case=ex.WORST_CASE, progress=False)
+                    max_iter=ex.MAX_ITER, worst_case=ex.WORST_CASE, progress=False, workers=workers)
+
+
+def plain_round(scenarios, reps=3, metrics=None) -> tuple[float, float]:
+    """Median wall and CPU time of one plain simulation of every scenario (with the files'
+    metrics, or ``metrics``)."""
+    kw = {} if metrics is None else {"metrics": metrics}
+    for s in scenarios:  # warm-up: integrators of the plain runs
+        s.model.simulate(params=s.params, **s.options, **kw)
+    walls, cpus = [], []
+    for _ in range(reps):
+        t0, c0 = time.perf_counter(), time.process_time()
+        for s in scenarios:
+            s.model.simulate(params=s.params, **s.options, **kw)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return float(np.median(walls)), float(np.median(cpus))
+
+
+def measured(ex, scenarios, models, workers, prof=None) -> dict:
+    before = load()
+    with Counter(models) as c:
+        w0, c0 = time.perf_counter(), cpu_now()
+        if prof:
+            prof.enable()
+        res = run(ex, scenarios, workers)
+        if prof:
+            prof.disable()
+        wall, cpu = time.perf_counter() - w0, cpu_now() - c0
+    return {"workers": workers, "res": res, "wall": wall, "cpu": cpu, "sims": c.count,
+            "load": f"{before} -> {load()}"}
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--profile", action="store_true", help="cProfile the optimisation")
+    ap.add_argument("--pairs", type=int, default=1, help="runs of each variant, alternating (1)")
+    ap.add_argument("--rtol", type=float, help="integrate the scenarios at this rtol (atol = rtol/100) "
+                    "instead of the example's")
+    ap.add_argument("--profile", action="store_true", help="cProfile the serial optimisation")
     a = ap.parse_args(argv)
     ex = load_example()
     scenarios = ex.scenarios()
-    models = list({id(s.model): s.model for s in scenarios}.values())
-    print(f"optimisation cost; nproc {os.cpu_count()}, load {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
-    for s in scenarios:  # warm-up: integrators of the plain runs
-        s.model.simulate(params=s.params, **s.options)
-    rounds, rounds_cpu = [], []
-    for _ in range(3):
-        t0, c0 = time.perf_counter(), time.process_time()
+    if a.rtol:
         for s in scenarios:
-            s.model.simulate(params=s.params, **s.options)
-        rounds.append(time.perf_counter() - t0)
-        rounds_cpu.append(time.process_time() - c0)
+            s.options = {**s.options, "rtol": a.rtol, "atol": a.rtol / 100}
+    models = list({id(s.model): s.model for s in scenarios}.values())
+    print(f"optimisation cost; nproc {os.cpu_count()}, load {load()}, rtol {scenarios[0].options['rtol']:g}")
+    plain, plain_cpu = plain_round(scenarios)
+    own, own_cpu = plain_round(scenarios, metrics=ex.METRICS)
+    control = parallel_control()
+    print(f"one plain round of the {len(scenarios)} scenarios: {plain:.3f} s wall, {plain_cpu:.3f} s CPU "
+          f"with the files' metrics (the 'rounds' below); {own:.3f} s wall, {own_cpu:.3f} s CPU with the "
+          f"example's 2 metrics; 2-process control speed-up {control:.2f} (2.0: the second core is free)")
     prof = cProfile.Profile(time.process_time) if a.profile else None
-    with Counter(models) as c:
-        w0, c0 = time.perf_counter(), time.process_time()
-        if prof:
-            prof.enable()
-        res = run(ex, scenarios)
-        if prof:
-            prof.disable()
-        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
-    plain, plain_cpu = float(np.median(rounds)), float(np.median(rounds_cpu))
-    print(f"status {res.status}, iterations {res.iterations}, evaluations {res.evaluations} "
-          f"(each: every scenario once, with gradients), simulations {c.count}")
-    print(f"optimum: " + ", ".join(f"{k} = {v:.6g}" for k, v in res.optimum.items())
-          + f"; objective {res.objective:.6g}")
-    print(f"wall {wall:.1f} s, CPU {cpu:.1f} s (goal: < 10 s); one plain round of the {len(scenarios)} "
-          f"scenarios {plain:.2f} s wall, {plain_cpu:.2f} s CPU, so the optimisation costs "
-          f"{wall / plain:.1f} rounds (wall), {cpu / plain_cpu:.1f} (CPU)")
+    rows = []
+    for _ in range(a.pairs):
+        for workers in (1, ex.WORKERS):
+            rows.append(measured(ex, scenarios, models, workers, prof if workers == 1 else None))
+    print(f"\n| workers | status | iterations | evaluations | simulations | wall [s] | CPU [s] | "
+          f"rounds (wall) | rounds (CPU) | load before -> after |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for r in rows:
+        res = r["res"]
+        print(f"| {r['workers']} | {res.status} | {res.iterations} | {res.evaluations} | {r['sims']} | "
+              f"{r['wall']:.1f} | {r['cpu']:.1f} | {r['wall'] / plain:.1f} | {r['cpu'] / plain_cpu:.1f} | "
+              f"{r['load']} |")
+    same = all(r["res"].history == rows[0]["res"].history for r in rows)
+    res = rows[-1]["res"]
+    print(f"\noptimum: " + ", ".join(f"{k} = {v:.6g}" for k, v in res.optimum.items())
+          + f"; objective {res.objective:.6g}; every run the same iterates: {same}")
+    for w in sorted({r["workers"] for r in rows}):
+        walls = [r["wall"] for r in rows if r["workers"] == w]
+        cpus = [r["cpu"] for r in rows if r["workers"] == w]
+        n = rows[0]["res"].evaluations
+        print(f"workers {w}: median wall {np.median(walls):.1f} s (goal: < 10 s), CPU {np.median(cpus):.1f} s; "
+              f"per evaluation {np.median(walls) / n:.3f} s wall = {np.median(walls) / n / own:.2f} plain "
+              f"rounds with the example's metrics, {np.median(cpus) / n / own_cpu:.2f} in CPU")
+    print(f"2-process control at the end: {parallel_control():.2f}; load {load()}")
     if prof:
         pstats.Stats(prof).sort_stats("cumulative").print_stats(40)
 

@@ -61,6 +61,8 @@ METRICS = {
 PULL_LIMIT = 57.0  # N: no design may pull the robot harder than the paper's design does
 WORST_CASE = False  # False: the mean over the scenarios; True: the worst one
 VARY = {"orifice_radius": (0.002, 0.012), "gas_preload": (500.0, 4e5)}  # bounds [m], [Pa]
+MAX_ITER = 40
+WORKERS = 2  # the scenarios of each design point on 2 forked processes (the same result as 1)
 
 
 def scenarios():
@@ -77,7 +79,7 @@ def scenarios():
 def solve(sc):
     """The optimisation over the scenarios ``sc``: an OptimizationResult."""
     return optimize(sc, vary=VARY, minimize="peak_push", subject_to=[f"peak_pull <= {PULL_LIMIT}"],
-                    max_iter=40, worst_case=WORST_CASE)
+                    max_iter=MAX_ITER, worst_case=WORST_CASE, workers=WORKERS)
 
 
 def main(out="optimise_hydraulic"):

@@ -117,6 +117,23 @@ def test_optimize_command_reports_and_writes_json(tmp_path, capsys):
     assert final_position(k) < min(final_position(0.99 * k), final_position(1.01 * k))
 
 
+def test_optimize_command_on_worker_processes_writes_the_serial_result(tmp_path):
+    """--workers 2: the scenarios of --each on two forked processes; the JSON (iterates,
+    metrics, optimum) is the one of --workers 1 but for the wall time."""
+    results = []
+    for workers in ("1", "2"):
+        out = tmp_path / f"o{workers}.json"
+        main(["optimize", OSC, "--vary", "stiffness=50:1000", "--minimize", "final_position",
+              "--subject-to", "peak_wall_force <= 3", "--each", "mass=1kg,2kg", "--json", str(out),
+              "--max-iter", "4", "-q", "--workers", workers])
+        data = json.loads(out.read_text())
+        data.pop("wall_time")
+        results.append(data)
+    assert results[0] == results[1] and len(results[0]["history"]) == 5
+    assert main(["optimize", OSC, "--vary", "stiffness=50:1000", "--minimize", "final_position",
+                 "--workers", "0"]) == 1
+
+
 def test_optimize_command_exits_1_when_the_request_is_infeasible(tmp_path, capsys):
     out = tmp_path / "o.json"
     # even the softest spring pulls 50 N/m * 10 mm = 0.5 N on the wall at release

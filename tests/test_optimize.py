@@ -1,5 +1,7 @@
 """Design optimisation: a known optimum, the gradient IPOPT gets, an infeasible request."""
 
+import os
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -119,3 +121,69 @@ def test_scaled_design_and_the_callback_jacobian_match_finite_differences(model)
     assert np.abs(ad).max() > 0.1      # the scaled gradients are of order one
     np.testing.assert_allclose(ad, fd, rtol=1e-5, atol=1e-6)
 
+
+
+def _pid_log(monkeypatch, path):
+    """Record the process id of every scenario evaluation (in this process or a worker)."""
+    from cedecouple.analysis import optimize as module
+    scenario = module._Evaluator.scenario
+
+    def logged(self, k, x):
+        with open(path, "a") as fh:
+            fh.write(f"{os.getpid()}\n")
+        return scenario(self, k, x)
+    monkeypatch.setattr(module._Evaluator, "scenario", logged)
+
+
+def test_scenarios_on_worker_processes_give_the_serial_result_bitwise(model, monkeypatch, tmp_path):
+    """workers=2: the same iterates, metrics and optimum as workers=1, to the last bit, and
+    the scenarios were simulated in other processes (after the first, serial, point)."""
+    scenarios = [Scenario(model, params={"mass.m": m}, options=dict(OPTS, n_out=801), metrics=SPECS)
+                 for m in (1.0, 1.3, 1.6)]
+    kw = dict(vary={"damper.d": (0.5, 15.0)}, minimize="stroke", subject_to=["damping <= 6"],
+              worst_case=False, max_iter=8, progress=False)
+    serial = optimize(scenarios, **kw)
+    _pid_log(monkeypatch, tmp_path / "pids")
+    pooled = optimize(scenarios, workers=2, **kw)
+    assert pooled.history == serial.history and len(serial.history) > 3
+    assert pooled.optimum == serial.optimum and pooled.metrics == serial.metrics
+    assert (pooled.iterations, pooled.evaluations) == (serial.iterations, serial.evaluations)
+    pids = [int(p) for p in (tmp_path / "pids").read_text().split()]
+    assert pids[:3] == [os.getpid()] * 3                         # the first point: here
+    assert len(set(pids[3:]) - {os.getpid()}) == 2                # the rest: on 2 workers
+    assert len(pids) == 3 * pooled.evaluations                   # every point simulated once
+
+
+def test_a_failed_scenario_on_a_worker_is_raised_for_the_solver(model, monkeypatch):
+    """An error of one scenario on a worker comes back as the same exception (IPOPT then
+    treats the point as failed, as in one process); one that does not pickle as a
+    RuntimeError naming it; workers must be a whole number >= 1."""
+    from cedecouple.analysis import optimize as module
+    scenarios = [Scenario(model, params={"mass.m": m}, options=dict(OPTS, n_out=401), metrics=SPECS)
+                 for m in (1.0, 1.5)]
+    pb = design_problem(scenarios, vary={"damper.d": (0.5, 15.0)}, minimize="stroke")
+    scenario = module._Evaluator.scenario
+
+    class Unpicklable(ValueError):
+        def __reduce__(self):
+            raise TypeError("no pickling")
+
+    def failing(self, k, x):
+        if k == 1 and x[0] > 10:
+            raise cd.SimulationError(f"scenario {k} failed at d = {x[0]}")
+        if k == 1 and x[0] > 5:
+            raise Unpicklable("held a CasADi object")
+        return scenario(self, k, x)
+    monkeypatch.setattr(module._Evaluator, "scenario", failing)
+    with module.scenario_workers(pb.evaluator, 2):
+        with pytest.raises(cd.SimulationError, match="scenario 1 failed at d = 12"):
+            pb.evaluator(pb.evaluator.scaled([12.0]))
+        with pytest.raises(RuntimeError, match="Unpicklable: held a CasADi object"):
+            pb.evaluator(pb.evaluator.scaled([7.0]))
+        v, _ = pb.evaluator(pb.evaluator.scaled([2.0]))
+    assert pb.evaluator.map == pb.evaluator.serial
+    expected = [val for vals, _ in pb.evaluator.serial(np.array([2.0])) for val in vals]
+    np.testing.assert_array_equal(v, expected)
+    for bad in (0, 1.5, True):
+        with pytest.raises(cd.ParameterError, match="workers"):
+            optimize(scenarios, vary={"damper.d": (0.5, 15.0)}, minimize="stroke", workers=bad, progress=False)

@@ -7,8 +7,11 @@ decades or more (a gas preload from 500 Pa to 400 kPa) is scaled logarithmically
 over the scenarios (an epigraph variable ``tau`` with ``f_s <= tau``) or a weighted sum;
 constraints ``metric <= value`` hold in every scenario. Each function evaluation is one
 simulation per scenario with forward-AD sensitivities of the metrics it needs
-(:func:`cedecouple.analysis.sensitivity.sensitivities`); IPOPT gets those exact gradients through
-a CasADi callback and approximates the Hessian (L-BFGS).
+(:func:`cedecouple.analysis.sensitivity.sensitivities`), cached per design point (IPOPT's
+objective, constraint and gradient calls at a point share one evaluation); with
+``workers=N`` the scenarios of a point run on N forked processes kept for the whole
+optimisation. IPOPT gets those exact gradients through a CasADi callback and approximates
+the Hessian (L-BFGS).
 
 A max or min metric is the located extremum of the continuous trajectory, differentiable
 except where the active peak changes from one local peak to another; there, bound each
@@ -19,14 +22,18 @@ bound the peak (docs/analysis.md).
 
 from __future__ import annotations
 
+import contextlib
+import pickle
 import sys
 import time
 from dataclasses import dataclass, field
+from typing import Iterator
 
 import casadi as ca
 import numpy as np
 
 from ..errors import ParameterError
+from .sweep import _WORKER, forked_pool
 from .design_report import OptimizationResult, IterationLog, default_stream, design_point, per_scenario
 
 __all__ = ["Scenario", "optimize", "OptimizationResult", "parse_constraint", "design_problem",
@@ -56,7 +63,10 @@ def parse_constraint(text: str) -> tuple[str, float]:
 
 
 class _Evaluator:
-    """Metric values and gradients of every scenario at a design point, cached."""
+    """Metric values and gradients of every scenario at a design point, cached: IPOPT asks
+    for the objective, the constraints and their gradients at an iterate separately, and
+    each of its points is simulated once. ``map`` evaluates the scenarios (in this
+    process, or on the forked workers of :func:`optimize`'s ``workers``)."""
 
     def __init__(self, scenarios, names, lo, hi, needed, log):
         self.scenarios, self.names, self.lo, self.hi = scenarios, names, lo, hi
@@ -66,6 +76,7 @@ class _Evaluator:
         self.cache: dict[bytes, tuple] = {}
         self.count = 0
         self.interrupted = False
+        self.map = self.serial
 
     def design(self, u):
         u = np.asarray(u, dtype=float).ravel()
@@ -86,21 +97,27 @@ class _Evaluator:
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(self.logscale, x * np.log(self.hi / self.lo), self.hi - self.lo)
 
+    def scenario(self, k, x) -> tuple[list, list]:
+        """Scenario ``k`` at the design ``x`` (unscaled): the needed metrics' values and
+        their gradients with respect to the design variables (one run and its tangents)."""
+        sc = self.scenarios[k]
+        params = {**sc.params, **dict(zip(self.names, x))}
+        S = sc.model.sensitivities(metrics=self._specs(sc), wrt=self.names, params=params, **sc.options)
+        return ([S.values[m] for m in self.needed],
+                [[S.gradient[m][n] for n in self.names] for m in self.needed])
+
+    def serial(self, x) -> list:
+        return [self.scenario(k, x) for k in range(len(self.scenarios))]
+
     def __call__(self, u):
         key = np.asarray(u, dtype=float).tobytes()
         if key not in self.cache:
             x = self.design(u)
-            vals, grads = [], []
-            for sc in self.scenarios:
-                params = {**sc.params, **dict(zip(self.names, x))}
-                S = sc.model.sensitivities(metrics=self._specs(sc), wrt=self.names, params=params,
-                                           **sc.options)
-                du = self.dx_du(x)
-                for m in self.needed:
-                    vals.append(S.values[m])
-                    grads.append([S.gradient[m][n] * d for n, d in zip(self.names, du)])
+            rows = self.map(x)
+            du = self.dx_du(x)
+            v = np.array([val for vals, _ in rows for val in vals])
+            g = np.array([grad for _, grads in rows for grad in grads]) * du
             self.count += 1
-            v, g = np.array(vals), np.array(grads)
             if self.log:
                 print(f"  evaluation {self.count}: " + ", ".join(f"{n}={val:.6g}" for n, val in zip(self.names, x))
                       + " -> " + ", ".join(f"{val:.6g}" for val in v), file=sys.stderr)
@@ -297,7 +314,8 @@ def _check_start(names, x0, lo, hi, initial) -> None:
 def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
              worst_case: bool = True, weights=None, initial: dict | None = None,
              max_iter: int = 50, tol: float = 1e-6, log: bool | None = None, *,
-             progress: bool | None = None, solver_log: bool = False, out=None) -> OptimizationResult:
+             progress: bool | None = None, solver_log: bool = False, out=None,
+             workers: int = 1) -> OptimizationResult:
     """Minimise ``minimize`` over the design variables ``vary`` ({name: (lo, hi)}, numbers
     in the parameters' units or quantities such as ``"3 mm"``).
 
@@ -310,9 +328,13 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
     variable, feasibility) on stderr (default: when it is a terminal); solver_log: show
     IPOPT's own log (``log`` is its former name). out: a JSON file rewritten after every
     iteration (``status: "running"``, the current and the best feasible design) and at
-    the end, so that an interrupted run keeps its best feasible point.
+    the end, so that an interrupted run keeps its best feasible point. workers: evaluate
+    the scenarios of each design point in this many forked processes (default 1: in this
+    process; at most one per scenario), started once after the first point and kept for
+    the whole optimisation, each holding the compiled models; the result is the same.
     """
     wall = time.perf_counter()
+    workers = _worker_count(workers)
     if log is not None:
         solver_log = log
     pb = design_problem(scenarios, vary, minimize, subject_to, worst_case, weights, initial, False)
@@ -327,7 +349,8 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
             "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8}
     solver = ca.nlpsol("design", "ipopt", pb.nlp, opts)
     try:
-        sol = solver(x0=pb.x0, lbx=pb.lbx, ubx=pb.ubx, lbg=pb.lbg, ubg=pb.ubg)
+        with scenario_workers(pb.evaluator, workers):
+            sol = solver(x0=pb.x0, lbx=pb.lbx, ubx=pb.ubx, lbg=pb.lbg, ubg=pb.ubg)
     except KeyboardInterrupt:
         pb.evaluator.interrupted = True
     if pb.evaluator.interrupted:  # the checkpoint says so, with the best feasible point
@@ -346,6 +369,46 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
     if out is not None:
         result.write(out)
     return result
+
+
+def _worker_count(workers) -> int:
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ParameterError(f"optimize: workers must be a whole number >= 1, got {workers!r}")
+    return int(workers)
+
+
+def _pooled(task) -> tuple[list, list]:
+    """In a forked worker: :meth:`_Evaluator.scenario` of the inherited evaluator. An
+    error goes back to the parent, which raises it for the solver (a failed point);
+    one that does not pickle as a RuntimeError naming it."""
+    k, x = task
+    try:
+        return _WORKER["design_evaluator"].scenario(k, x)
+    except Exception as err:
+        try:
+            pickle.dumps(err)
+        except Exception:
+            raise RuntimeError(f"{type(err).__name__}: {err}") from None
+        raise
+
+
+@contextlib.contextmanager
+def scenario_workers(evaluator: _Evaluator, workers: int) -> Iterator[None]:
+    """Within the block, ``evaluator`` runs the scenarios of a design point on ``workers``
+    forked processes (:func:`~cedecouple.analysis.sweep.forked_pool`: they inherit the
+    compiled models, and their integrators built by the evaluations so far); each point's
+    scenarios go out as one task each, the results come back in scenario order."""
+    workers = min(workers, len(evaluator.scenarios))
+    if workers <= 1:
+        yield
+        return
+    ks = range(len(evaluator.scenarios))
+    with forked_pool(workers, design_evaluator=evaluator) as pool:
+        evaluator.map = lambda x: pool.map(_pooled, [(k, x) for k in ks], chunksize=1)
+        try:
+            yield
+        finally:
+            evaluator.map = evaluator.serial
 
 
 def _units(pb) -> dict:

@@ -17,12 +17,13 @@ does not stop the sweep; Ctrl-C stops it (never recorded as a failed point).
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
 import os
 import sys
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -287,15 +288,36 @@ def _run_threads(model, workers, todo, specs, sim_options, accept):
         ex.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_processes(model, workers, todo, specs, sim_options, accept):
-    """Forked worker processes that inherit the compiled model."""
+@contextlib.contextmanager
+def forked_pool(workers: int, **state) -> Iterator:
+    """A ``multiprocessing`` pool of ``workers`` forked processes that inherit the caller's
+    compiled models and ``state`` (module-level ``_WORKER[key]`` in the workers), so
+    nothing is compiled or pickled per task; Ctrl-C is left to the parent, which ends the
+    pool. A normal exit lets the workers finish (their CPU time is then counted in
+    ``os.times()``'s children); an error terminates them. Sweeps and
+    :func:`~cedecouple.analysis.optimize.optimize` (``workers=``) share it."""
     import multiprocessing as mp
     if "fork" not in mp.get_all_start_methods():
-        raise ParameterError("backend='process' needs fork (Linux, macOS); use 'thread'")
-    _WORKER.update(model=model, specs=specs, options=sim_options)
-    ctx = mp.get_context("fork")
+        raise ParameterError("worker processes need fork (Linux, macOS); use 1 worker (or threads)")
+    _WORKER.update(state)
+    pool = mp.get_context("fork").Pool(workers, initializer=ignore_in_worker)
+    try:
+        yield pool
+    except BaseException:
+        pool.terminate()
+        raise
+    else:
+        pool.close()
+    finally:
+        pool.join()
+        for key in state:
+            _WORKER.pop(key, None)
+
+
+def _run_processes(model, workers, todo, specs, sim_options, accept):
+    """Forked worker processes that inherit the compiled model."""
     chunk = max(1, len(todo) // (workers * 8))
-    with ctx.Pool(workers, initializer=ignore_in_worker) as pool:  # Ctrl-C: the parent ends it
+    with forked_pool(workers, model=model, specs=specs, options=sim_options) as pool:
         for i, res in pool.imap_unordered(_forked, todo, chunksize=chunk):
             accept(i, res)
 

@@ -8,7 +8,7 @@
                      [--scheduler local|ADDRESS] [--resume]
     cedecouple optimize FILE [FILE ...] --vary NAME=LO:HI [--vary ...] --minimize METRIC
                      [--subject-to "METRIC <= VALUE" ...] [--each NAME=V1,V2] [--worst-case | --weights W,...]
-                     [--json OUT] [--plot OUT.png]
+                     [--json OUT] [--plot OUT.png] [--workers N]
 
 START, STOP, LO, HI and the --each values may carry units (``4mm``, ``10ms``), converted to
 the parameter's declared unit.
@@ -207,6 +207,10 @@ def add_optimize(sub) -> None:
                    "instead (one weight per scenario: --weights 1 2 or --weights 1,2)")
     add_set_argument(p, "fixed parameter values in every scenario")
     p.add_argument("--max-iter", type=int, default=30, metavar="N", help="IPOPT iterations (30)")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="simulate the scenarios of each design point in N forked processes, "
+                        "started once and kept for the whole optimisation (default 1: in this "
+                        "process; at most one per scenario); the result is the same")
     p.add_argument("--json", metavar="OUT", help="write the result as JSON, rewritten after every "
                    "iteration (status 'running', the current and the best feasible design)")
     p.add_argument("--solver-log", action="store_true", help="also show IPOPT's own log")
@@ -257,7 +261,8 @@ def run_optimize(args) -> int:
             raise CliError(f"--weights {' '.join(args.weights)}: expected numbers") from None
     res = optimize(scenarios, vary, args.minimize, subject_to=args.constraints,
                    worst_case=weights is None, weights=weights, max_iter=args.max_iter,
-                   progress=not args.quiet, solver_log=args.solver_log, out=args.json)
+                   progress=not args.quiet, solver_log=args.solver_log, out=args.json,
+                   workers=args.workers)
     print(res.report())
     if args.json:
         print(f"wrote {args.json}")
