@@ -81,7 +81,7 @@ class NativeHydraulic:
     N_PHYS = 7
 
     def __init__(self, plugin="cvodes", grid=GRID, rtol=RTOL, atol=ATOL, switches=True,
-                 extrema=False, events=None, symbolic=False, nfwd=0, dead_time=DEAD_TIME):
+                 extrema=False, events=None, symbolic=False, nfwd=0, nadj=0, dead_time=DEAD_TIME):
         self.eq = eq = _Equations("hydraulic")
         self.plugin, self.extrema, self.switches = plugin, extrema, switches
         self.grid = np.asarray(grid, float)
@@ -136,13 +136,17 @@ class NativeHydraulic:
                 "max_num_steps": 100000}
         if events:
             opts.update(events)
-        if nfwd:
-            opts["nfwd"] = nfwd
+        if nfwd or nadj:
+            opts.update(nfwd=nfwd, nadj=nadj)
         self.opts = opts
         self.F = quiet_integrator("native", plugin, self.dae, float(self.grid[0]), list(self.grid[1:]), opts)
         self.f_out = ca.Function("outputs", [t, x, p], [ca.vertcat(F_robot, p_gas)]).map(len(self.grid))
-        x0 = list(_Equations("hydraulic").x0()) + [NOT_FIRED, 0.0] + [-NOT_FIRED] * n_held
-        self.x0 = np.array(x0)
+        self.x0 = self.x0_default(n_held)
+
+    @staticmethod
+    def x0_default(n_held=2):
+        """Initial state: the hand-written model's, no brake, no touch, held values -1e30."""
+        return np.array(list(_Equations("hydraulic").x0()) + [NOT_FIRED, 0.0] + [-NOT_FIRED] * n_held)
 
     def states(self, p=None):
         """States on the grid (rows: samples, the initial state first)."""
@@ -397,32 +401,49 @@ def gradient_cost(model, specs, reps=3):
           f"{reps} interleaved)")
 
 
+def adjoint_seeds(n, outputs=(7, 5, 9, 10)):
+    """adj_xf of an integrator with nadj = len(outputs): one seed per direction on the
+    last output time (columns: per output time, the directions side by side)."""
+    nt = len(n.grid) - 1
+    seeds = np.zeros((len(n.x0), nt * len(outputs)))
+    for j, row in enumerate(outputs):
+        seeds[row, (nt - 1) * len(outputs) + j] = 1.0
+    return seeds
+
+
 def forward_cost(plugin, p0, jac, reps=5):
-    """nfwd = 3 (forward sensitivities built into the integrator): the same Jacobian as
-    ca.jacobian? Its CPU time over one plain run of the same integrator, interleaved."""
+    """The sensitivities built into the integrator, nfwd = 3 and nadj = 4: the same
+    Jacobian as ca.jacobian (at rtol 1e-11)? Their CPU time over one plain run of the same
+    integrator at rtol 1e-8, interleaved."""
     kw = dict(symbolic=True, events=TIGHT_EVENTS, extrema=("peak_pull", "max_stroke"))
-    plain = NativeHydraulic(plugin, **kw)
+    x0 = np.hstack([NativeHydraulic.x0_default()[:, None], np.zeros((11, 3))])
+    pp = np.hstack([p0[:, None], np.eye(3)])
+    shift = np.array([[0, 0, 1.0], [0, 0, 0], [0, 0, 0], [0, 0, 0]])   # t_det = t_brake - dead time
     try:
-        nf = NativeHydraulic(plugin, nfwd=3, **kw)
-        x0 = np.hstack([nf.x0[:, None], np.zeros((len(nf.x0), 3))])
-        pp = np.hstack([p0[:, None], np.eye(3)])
         tight = NativeHydraulic(plugin, nfwd=3, rtol=1e-11, atol=1e-13, **kw)
-        last = np.asarray(tight.F(x0=x0, p=pp)["xf"])[:, -4:]
+        fwd = np.asarray(tight.F(x0=x0, p=pp)["xf"])[:, -4:][[7, 5, 9, 10], 1:] - shift
+        tight = NativeHydraulic(plugin, nadj=4, rtol=1e-11, atol=1e-13, **kw)
+        adj = np.asarray(quietly(tight.F, x0=tight.x0, p=p0, adj_xf=adjoint_seeds(tight))["adj_p"]).T - shift
+        plain, nf, na = (NativeHydraulic(plugin, **kw), NativeHydraulic(plugin, nfwd=3, **kw),
+                         NativeHydraulic(plugin, nadj=4, **kw))
     except RuntimeError as err:
-        print(f"    nfwd=3: FAILED: {str(err).strip().splitlines()[-1][:110]}")
+        print(f"    nfwd / nadj: FAILED: {str(err).strip().splitlines()[-1][:110]}")
         return
-    fwd = last[[7, 5, 9, 10], 1:] - np.array([[0, 0, 1.0], [0, 0, 0], [0, 0, 0], [0, 0, 0]])
-    runs = {"plain": lambda: plain.F(x0=plain.x0, p=p0), "nfwd": lambda: nf.F(x0=x0, p=pp)}
+    seeds = adjoint_seeds(na)
+    runs = {"plain": lambda: plain.F(x0=plain.x0, p=p0), "nfwd": lambda: nf.F(x0=x0, p=pp),
+            "nadj": lambda: na.F(x0=na.x0, p=p0, adj_xf=seeds)}
     cpu = {k: [] for k in runs}
     for _ in range(reps):
         for k, fn in runs.items():
             c0 = time.process_time()
-            fn()
+            quietly(fn)
             cpu[k].append(time.process_time() - c0)
-    ratio = np.median(cpu["nfwd"]) / np.median(cpu["plain"])
-    print(f"    nfwd=3 at rtol 1e-11: largest difference to ca.jacobian {np.max(np.abs(fwd - jac)):.1e}; at rtol "
-          f"{RTOL:g} values + 3 directions cost {ratio:.2f} plain runs ({np.median(cpu['nfwd']) * 1e3:.0f} ms "
-          f"against {np.median(cpu['plain']) * 1e3:.1f} ms CPU, {reps} interleaved)")
+    med = {k: float(np.median(v)) for k, v in cpu.items()}
+    print(f"    at rtol 1e-11, largest difference to ca.jacobian: nfwd=3 {np.max(np.abs(fwd - jac)):.1e}, nadj=4 "
+          f"{max(row_error(adj[k] * p0, jac[k] * p0) for k in range(len(jac))):.1e} (relative, as above); at rtol {RTOL:g} "
+          f"values + 3 forward directions cost {med['nfwd'] / med['plain']:.2f} plain runs, values + 4 adjoint "
+          f"directions {med['nadj'] / med['plain']:.2f} ({med['nfwd'] * 1e3:.0f} and {med['nadj'] * 1e3:.0f} ms "
+          f"against {med['plain'] * 1e3:.1f} ms CPU, {reps} interleaved)")
 
 
 def push_peak_jump(plugin="erk"):
