@@ -123,31 +123,57 @@ class Run:
         self.knots.freeze()
 
     def step(self, t_final) -> None:
-        """Advance to the next time event (or the end), or to the first crossing before it."""
+        """Advance to the next time event (or the end), or to the first crossing before it.
+
+        Before a time event that depends on the parameters (bridged), the detection points
+        are integrated and checked first: a crossing on them makes that bridge useless."""
         stop = self.next_stop(t_final)
         det, tc = self.traj.grid, self.now.t
         # detection points strictly inside, then the segment's end (which may be a time
         # event that depends on the parameters)
-        segment = Segment(self.now, det[(det > tc + 1e-13) & (det < stop.t - 1e-13)], stop,
-                          self.x, self.z)
-        xs, zs, qs = self.advance(segment)
-        ts = segment.times
-        G = self.condition_values(ts, xs, zs)
-        g0 = None if G is None else self.g_now()
-        j = None if G is None else first_crossing(self.active(), g0, G)
-        bracket = self.excursion(ts, xs, zs, qs, G, j, g0)
-        if bracket is None and j is not None:
-            t_lo = ts[j - 1] if j > 0 else tc
-            x_lo, z_lo, q_lo = ((xs[:, j - 1], zs[:, j - 1], qs[:, j - 1]) if j > 0
-                                else (self.x, self.z, np.zeros_like(self.q)))
-            seen = crossed_between(self.active(), G[:, j - 1] if j > 0 else g0, G[:, j])
-            bracket = (j, t_lo, x_lo, z_lo, q_lo, ts[j], seen)
+        inner = det[(det > tc + 1e-13) & (det < stop.t - 1e-13)]
+        segment = Segment(self.now, inner, stop, self.x, self.z)
+        if stop.is_fixed or not len(inner) or not self.active():
+            xs, zs, qs = self.advance(segment)
+            bracket = self.detect(segment.times, xs, zs, qs)[0]
+        else:
+            head = Segment(self.now, inner[:-1], TimeRef.fixed(inner[-1]), self.x, self.z)
+            xs, zs, qs = self.advance(head, report=segment)
+            bracket, G = self.detect(head.times, xs, zs, qs)
+            if bracket is None:  # the last interval, up to the time event
+                tail = Segment(head.end, inner[:0], stop)
+                xe, ze, qe = self.advance(tail, xs[:, -1], zs[:, -1], report=segment)
+                xs, zs = np.hstack([xs, xe]), np.hstack([zs, ze])
+                qs = np.hstack([qs, qe + qs[:, -1:]])
+                bracket = self.detect(segment.times, xs, zs, qs, G)[0]
         if bracket is None:
             self.keep(segment, xs, zs, qs)
             self.now = stop
             self.stats["segments"] += 1
         else:
             self.cross(segment, xs, zs, qs, *bracket)
+
+    def detect(self, ts, xs, zs, qs, G_known=None):
+        """The first crossing on the points ``ts`` (states xs, zs, quadratures qs from
+        now), or hidden between two of them: (bracket for :meth:`cross` or None, the
+        conditions at the points or None). ``G_known``: the conditions at the first
+        points, already checked (no crossing among them)."""
+        if not self.active():
+            return None, None
+        known = 0 if G_known is None else G_known.shape[1]
+        G = self.condition_values(ts[known:], xs[:, known:], zs[:, known:])
+        if known:
+            G = np.hstack([G_known, G])
+        g0 = self.g_now()
+        j = first_crossing(self.active(), g0, G)
+        bracket = self.excursion(ts, xs, zs, qs, G, j, g0, first=known)
+        if bracket is None and j is not None:
+            t_lo = ts[j - 1] if j > 0 else self.now.t
+            x_lo, z_lo, q_lo = ((xs[:, j - 1], zs[:, j - 1], qs[:, j - 1]) if j > 0
+                                else (self.x, self.z, np.zeros_like(self.q)))
+            seen = crossed_between(self.active(), G[:, j - 1] if j > 0 else g0, G[:, j])
+            bracket = (j, t_lo, x_lo, z_lo, q_lo, ts[j], seen)
+        return bracket, G
 
     def next_stop(self, t_final) -> TimeRef:
         """The earliest time event after now and before the end, or the end."""
@@ -159,17 +185,22 @@ class Run:
             return TimeRef.time_event(k, te_all[k])
         return TimeRef.fixed(t_final)
 
-    def advance(self, segment: Segment):
-        """:meth:`Simulator.advance` on numbers, with an error that names the time reached;
-        (states, algebraic states, quadratures from the segment's start)."""
+    def advance(self, segment: Segment, x=None, z=None, report: Segment | None = None):
+        """:meth:`Simulator.advance` on numbers from (x, z) (default: the run's states), with
+        an error that names the time reached on ``report`` (default: ``segment``)
+        integrated from the run's states; (states, algebraic states, quadratures from the
+        segment's start)."""
         pe = np.concatenate([self.p, self.e])
+        x = self.x if x is None else x
+        z = self.z if z is None else z
         try:
-            xs, zs, qs = self.sim.advance(self.x, self.z, pe, segment, self.settings, self.stats,
+            xs, zs, qs = self.sim.advance(x, z, pe, segment, self.settings, self.stats,
                                           watch=self.watch, indicator_states=self.indicator_states)
         except RuntimeError as err:
             if interrupted():  # Ctrl-C inside CasADi: stop now, do not diagnose a failure
                 raise KeyboardInterrupt from None
-            raise self.sim.integration_failure(segment.start.t, segment.times, self.x, self.z,
+            rep = report or segment
+            raise self.sim.integration_failure(rep.start.t, rep.times, self.x, self.z,
                                                self.p, self.e, self.settings, err) from None
         if not np.all(np.isfinite(xs)):
             bad = np.flatnonzero(~np.all(np.isfinite(xs), axis=0))[0]
@@ -212,11 +243,12 @@ class Run:
         P, E = np.repeat(p[:, None], n, axis=1), np.repeat(e[:, None], n, axis=1)
         return self.sim.call_numeric(self.sim.mapped(self.model.f_cond, n), ts[None, :], xs, zs, P, E)
 
-    def excursion(self, ts, xs, zs, qs, G, j, g0):
+    def excursion(self, ts, xs, zs, qs, G, j, g0, first: int = 0):
         """A crossing that the points ``ts`` do not show (the condition past zero and back
         between two of them) up to point j: (point k, t_lo, x_lo, z_lo, q_lo, t_hi, seen),
         the bracket (t_lo, t_hi] of its first sign change found by :func:`find_excursion`
-        and the crossings seen at t_hi (``g0``: the conditions at the segment's start)."""
+        and the crossings seen at t_hi (``g0``: the conditions at the segment's start;
+        the intervals before point ``first`` were looked at already)."""
         if G is None or not self.watch.indicators:
             return None
         # the interval of the points' own first crossing (j) too: another condition may
@@ -230,8 +262,11 @@ class Run:
         dq = qs - q_prev
         rows = self.watch.indicator_rows(len(self.model.crossings))
         tolerance = condition_tolerances(self.sim, self.p, self.e, self.settings)
-        for k in hidden_crossings(self.active(), t_prev, ts, x_prev, xs, z_prev, zs, G0, G,
-                                  dq[rows[0]], dq[rows[1]], tolerance, self.stats, last=n_last):
+        rest = slice(first, None)  # the intervals before point ``first`` were looked at already
+        for k in first + hidden_crossings(self.active(), t_prev[rest], ts[rest], x_prev[:, rest], xs[:, rest],
+                                          z_prev[:, rest], zs[:, rest], G0[:, rest], G[:, rest],
+                                          dq[rows[0]][:, rest], dq[rows[1]][:, rest], tolerance,
+                                          self.stats, last=n_last - first):
             pe = np.concatenate([self.p, self.e])
             found = find_excursion(self.sim, self.active(), float(t_prev[k]), float(ts[k] - t_prev[k]),
                                    x_prev[:, k], z_prev[:, k], pe, self.settings, self.watch, self.stats)
