@@ -63,6 +63,8 @@ SIMULATE_OPTIONS = {
 _BUILD_LOCK = threading.RLock()
 #: functions kept by :meth:`Simulator.shared_function`; the oldest go first beyond this
 MAX_SHARED_FUNCTIONS = 1024
+#: CasADi types: integrator inputs of these are called symbolically (the replay)
+_SYMBOLIC = (ca.MX, ca.SX, ca.DM)
 
 
 class Simulator:
@@ -211,7 +213,7 @@ class Simulator:
     def _caller(self, x, z, p):
         """F -> F's outputs from (x, z, p): through a buffer for numbers
         (:class:`~cedecouple.simulate.buffers.IntegratorCall`), else an ordinary call."""
-        if any(isinstance(v, (ca.MX, ca.SX, ca.DM)) for v in (x, z, p)):
+        if isinstance(x, _SYMBOLIC) or isinstance(z, _SYMBOLIC) or isinstance(p, _SYMBOLIC):
             return lambda F: F(x0=x, z0=z, p=p)
         calls = self.thread_cache("integrator_calls")
 

@@ -29,6 +29,7 @@ agree to 1e-6.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import casadi as ca
 
@@ -62,13 +63,19 @@ class Watch:
         the states and left out of the error test (the steps stay the states' own), the
         second in an integration of its own with its quadratures in the error test (an
         integral metric to the tolerances); None for an empty part."""
-        free = Watch(self.indicators, self.located, ())
-        controlled = Watch(False, (), self.integrands)
-        return (None if free.empty else free), (None if controlled.empty else controlled)
+        return _split(self)
 
     @property
     def empty(self) -> bool:
         return not (self.indicators or self.located or self.integrands)
+
+
+@lru_cache(maxsize=256)
+def _split(watch: Watch) -> tuple[Watch | None, Watch | None]:
+    """:meth:`Watch.split`, made once per watch (it is asked on every integrator call)."""
+    free = Watch(watch.indicators, watch.located, ())
+    controlled = Watch(False, (), watch.integrands)
+    return (None if free.empty else free), (None if controlled.empty else controlled)
 
 
 def variable_expression(model, name: str) -> ca.SX:
