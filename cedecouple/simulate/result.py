@@ -10,9 +10,10 @@ from pathlib import Path
 import numpy as np
 
 from ..files import atomic_write, metadata_path
+from .samples import Samples
 from ..errors import UnknownNameError, suggest
 
-__all__ = ["Result", "json_safe", "metadata_path", "html_table"]
+__all__ = ["Result", "Samples", "json_safe", "metadata_path", "html_table"]
 
 _MAGIC = "# cedecouple-result "
 
@@ -34,7 +35,9 @@ class Result:
                  parameters: dict[str, float] | None = None, stats: dict | None = None,
                  metrics: dict[str, float] | None = None, model_name: str = ""):
         self.t = np.asarray(t, dtype=float)
-        self.values = {k: np.asarray(v, dtype=float) for k, v in values.items()}
+        #: name -> values; a run's are :class:`Samples` (evaluated when first read)
+        self.values = (values if isinstance(values, Samples)
+                       else {k: np.asarray(v, dtype=float) for k, v in values.items()})
         self.events = dict(events or {})
         self.parameters = dict(parameters or {})
         self.stats = dict(stats or {})

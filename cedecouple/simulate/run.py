@@ -407,7 +407,7 @@ class Run:
             raise SimulationError(f"internal: output samples at t = {missing[:3]} s were not computed")
         kn = self.knots
         shown = kn.shown_arr
-        values = self.sim.evaluate(kn.t[shown], kn.X[shown], kn.Z[shown], self.p, kn.E[shown])
+        values = self.sim.samples(kn.t[shown], kn.X[shown], kn.Z[shown], self.p, kn.E[shown])
         stats = self.stats
         stats["wall_time"] = _time.perf_counter() - wall
         stats["integrator"] = self.sim.plugin

@@ -33,6 +33,7 @@ from .crossings import Located, locate_crossing
 from .indicators import SCALE, indicator_dae, n_indicators, state_tolerances
 from .plan import IntegratorSettings, Plan, Segment
 from .result import Result
+from .samples import Samples, run_samples
 from .run import Run, count_integration, detection_grid, output_grid, run_static
 from .watch import Watch, quadrature_expression
 
@@ -378,6 +379,11 @@ class Simulator:
             Y = self.call_numeric(self.mapped(m.f_out, n), t[None, :], X.T, Z.T, P, E.T)
             values.update({name: Y[i] for i, name in enumerate(m.out_names)})
         return values
+
+    def samples(self, t, X, Z, p, E) -> Samples:
+        """:meth:`evaluate`, each variable when it is first read (a
+        :class:`~cedecouple.simulate.samples.Samples`; a run's result reads a few)."""
+        return run_samples(self, t, X, Z, p, E)
 
     def consistent_z(self, t0, x, z_guess, p, e):
         """Algebraic states that satisfy the algebraic equations at (t0, x).
