@@ -117,47 +117,53 @@ def measured(ex, scenarios, models, workers, prof=None) -> dict:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--pairs", type=int, default=1, help="runs of each variant, alternating (1)")
-    ap.add_argument("--rtol", type=float, help="integrate the scenarios at this rtol (atol = rtol/100) "
-                    "instead of the example's")
+    ap.add_argument("--rtol", type=float, nargs="+", help="also (or only) integrate the scenarios at "
+                    "these rtol (atol = rtol/100); default: the example's")
     ap.add_argument("--profile", action="store_true", help="cProfile the serial optimisation")
     a = ap.parse_args(argv)
     ex = load_example()
     scenarios = ex.scenarios()
-    if a.rtol:
-        for s in scenarios:
-            s.options = {**s.options, "rtol": a.rtol, "atol": a.rtol / 100}
     models = list({id(s.model): s.model for s in scenarios}.values())
-    print(f"optimisation cost; nproc {os.cpu_count()}, load {load()}, rtol {scenarios[0].options['rtol']:g}")
+    tolerances = a.rtol or [scenarios[0].options["rtol"]]
+    print(f"optimisation cost; nproc {os.cpu_count()}, load {load()}, the example's rtol "
+          f"{scenarios[0].options['rtol']:g}")
     plain, plain_cpu = plain_round(scenarios)
     own, own_cpu = plain_round(scenarios, metrics=ex.METRICS)
     control = parallel_control()
     print(f"one plain round of the {len(scenarios)} scenarios: {plain:.3f} s wall, {plain_cpu:.3f} s CPU "
-          f"with the files' metrics (the 'rounds' below); {own:.3f} s wall, {own_cpu:.3f} s CPU with the "
+          f"with the files' metrics (the 'rounds' below, at the example's rtol); {own:.3f} s wall, {own_cpu:.3f} s CPU with the "
           f"example's 2 metrics; 2-process control speed-up {control:.2f} (2.0: the second core is free)")
     prof = cProfile.Profile(time.process_time) if a.profile else None
     rows = []
     for _ in range(a.pairs):
-        for workers in (1, ex.WORKERS):
-            rows.append(measured(ex, scenarios, models, workers, prof if workers == 1 else None))
-    print(f"\n| workers | status | iterations | evaluations | simulations | wall [s] | CPU [s] | "
+        for rtol in tolerances:
+            for sc in scenarios:
+                sc.options = {**sc.options, "rtol": rtol, "atol": rtol / 100}
+            for workers in (1, ex.WORKERS):
+                profiled = prof if workers == 1 and rtol == tolerances[0] else None
+                rows.append({**measured(ex, scenarios, models, workers, profiled), "rtol": rtol})
+    print(f"\n| rtol | workers | status | iterations | evaluations | simulations | wall [s] | CPU [s] | "
           f"rounds (wall) | rounds (CPU) | load before -> after |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
         res = r["res"]
-        print(f"| {r['workers']} | {res.status} | {res.iterations} | {res.evaluations} | {r['sims']} | "
+        print(f"| {r['rtol']:g} | {r['workers']} | {res.status} | {res.iterations} | {res.evaluations} | {r['sims']} | "
               f"{r['wall']:.1f} | {r['cpu']:.1f} | {r['wall'] / plain:.1f} | {r['cpu'] / plain_cpu:.1f} | "
               f"{r['load']} |")
-    same = all(r["res"].history == rows[0]["res"].history for r in rows)
-    res = rows[-1]["res"]
-    print(f"\noptimum: " + ", ".join(f"{k} = {v:.6g}" for k, v in res.optimum.items())
-          + f"; objective {res.objective:.6g}; every run the same iterates: {same}")
-    for w in sorted({r["workers"] for r in rows}):
-        walls = [r["wall"] for r in rows if r["workers"] == w]
-        cpus = [r["cpu"] for r in rows if r["workers"] == w]
-        n = rows[0]["res"].evaluations
-        print(f"workers {w}: median wall {np.median(walls):.1f} s (goal: < 10 s), CPU {np.median(cpus):.1f} s; "
-              f"per evaluation {np.median(walls) / n:.3f} s wall = {np.median(walls) / n / own:.2f} plain "
-              f"rounds with the example's metrics, {np.median(cpus) / n / own_cpu:.2f} in CPU")
+    print()
+    for rtol in tolerances:
+        same = [r for r in rows if r["rtol"] == rtol]
+        res = same[-1]["res"]
+        print(f"rtol {rtol:g}: optimum " + ", ".join(f"{k} = {v:.6g}" for k, v in res.optimum.items())
+              + f"; objective {res.objective:.7g}; the same iterates in every run: "
+              f"{all(r['res'].history == same[0]['res'].history for r in same)}")
+        n = res.evaluations
+        for w in (1, ex.WORKERS):
+            walls = [r["wall"] for r in same if r["workers"] == w]
+            cpus = [r["cpu"] for r in same if r["workers"] == w]
+            print(f"  workers {w}: median wall {np.median(walls):.1f} s (goal: < 10 s), CPU {np.median(cpus):.1f} s; "
+                  f"per evaluation {np.median(walls) / n:.3f} s wall = {np.median(walls) / n / own:.2f} plain "
+                  f"rounds with the example's metrics, {np.median(cpus) / n / own_cpu:.2f} in CPU")
     print(f"2-process control at the end: {parallel_control():.2f}; load {load()}")
     if prof:
         pstats.Stats(prof).sort_stats("cumulative").print_stats(40)

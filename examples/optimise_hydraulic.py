@@ -12,11 +12,17 @@ constraint here meets it on a run with output every 10 us (tests/test_optimise_e
 checks the optimum that way). Their gradients are exact (the envelope theorem: the
 parameter derivative of the force at the located peak, by forward AD through the
 simulations and the sensor events); a max is differentiable as long as the same peak
-stays the largest, which holds along this optimisation. The smooth ``ks_max`` would not do
-for the constraint: it lies below the max (by up to ln(T/w)/rho for a peak of width w in
-a run of length T), so ``ks_max <= 57`` does not bound the peak. The scenarios are
-integrated at rtol 1e-10, so that the gradients are accurate enough for IPOPT's line
-search.
+stays the largest, which holds along this optimisation (the pull peak is the first
+forward-stop impact throughout). It is not smooth, though: at 500 Pa that impact comes
+2.6 ms earlier between 8.875 and 8.925 mm and the pull's slope in the radius then
+quadruples, so IPOPT's first steps overshoot into designs that pull harder than the
+limit and a restoration phase brings it back: most of the iterations below. The smooth
+``ks_max`` would not do for the constraint: it lies below the max (by up to
+ln(T/w)/rho for a peak of width w in a run of length T), so ``ks_max <= 57`` does not
+bound the peak. The scenarios are integrated at RTOL = 1e-9: gradients to about 6e-5
+relative, which IPOPT's line search needs here (at 1e-8, 6e-4, it took 53 iterations;
+at 1e-10 the same optimum in 37, each evaluation 15 % dearer). WORKERS = 2 simulates
+the four scenarios of each design point on two processes (the same iterates, bitwise).
 
 Why the mean and not the worst case: the worst scenario is the fixed obstacle with 70 ms,
 where the gripper bottoms on its back end-stop whatever the orifice and the preload (the
@@ -26,9 +32,9 @@ worst-case objective is flat; set WORST_CASE = True (or use ``cedecouple optimiz
 --worst-case``) to see it. Writes the optimum as JSON and a before/after plot of the force
 on the flange.
 
-Result (measured): IPOPT converges in 37 iterations (43 simulations with sensitivities
-per scenario, about 21 s on one core; 22 iterations with the earlier replay gradients,
-to the same point) to an orifice radius of 9.09 mm and the smallest
+Result (measured): IPOPT converges in 29 iterations (35 evaluations, each a simulation
+with sensitivities of every scenario; 16 s of CPU time, 25 s of wall time with 2 workers
+on the shared machine at load 4: docs/performance.md) to an orifice radius of 9.09 mm and the smallest
 allowed preload, 500 Pa. The mean push peak falls from 28.79 N to 25.49 N (small object
 16.75 -> 11.83 N with either dead time, obstacle 78.38 -> 76.15 N with 70 ms and
 3.28 -> 2.17 N with 10 ms); the pull constraint is active in the small-object 70 ms
@@ -62,6 +68,7 @@ PULL_LIMIT = 57.0  # N: no design may pull the robot harder than the paper's des
 WORST_CASE = False  # False: the mean over the scenarios; True: the worst one
 VARY = {"orifice_radius": (0.002, 0.012), "gas_preload": (500.0, 4e5)}  # bounds [m], [Pa]
 MAX_ITER = 40
+RTOL = 1e-9  # gradients to ~6e-5 relative: enough for IPOPT here (1e-8 doubled the iterations)
 WORKERS = 2  # the scenarios of each design point on 2 forked processes (the same result as 1)
 
 
@@ -71,7 +78,7 @@ def scenarios():
         system = cedecouple.load(PAPER / f"{name}.yaml")
         model = system.compile()
         for dt in (0.07, 0.01):
-            out.append(Scenario(model, {"dead_time": dt}, simulation_options(system, rtol=1e-10, atol=1e-12),
+            out.append(Scenario(model, {"dead_time": dt}, simulation_options(system, rtol=RTOL, atol=RTOL / 100),
                                 name=f"{name} DT={dt * 1e3:.0f}ms", metrics=METRICS))
     return out
 

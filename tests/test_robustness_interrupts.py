@@ -168,3 +168,48 @@ def test_a_failure_on_a_long_segment_is_diagnosed_in_a_few_integrator_calls(monk
     with pytest.raises(cd.SimulationError, match="integration failed after t = 0.7 s"):
         model.simulate(t_end=1.0, n_out=100001)
     assert len(calls) < 60
+
+
+def _children(pid: int) -> list[int]:
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return [int(c) for c in path.read_text().split()] if path.exists() else []
+
+
+def test_ctrl_c_stops_an_optimisation_on_worker_processes(tmp_path):
+    """``optimize --workers 2``: Ctrl-C (to the parent only; the workers ignore it) ends the
+    command with 130, the checkpoint says 'interrupted', and the workers are gone."""
+    out = tmp_path / "optimum.json"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    args = ["optimize", PAPER, "--each", "dead_time=70ms,10ms", "--vary", "orifice_radius=3mm:15mm",
+            "gas_preload=500Pa:200kPa", "--minimize", "peak_push_force", "--subject-to",
+            "max_stroke <= 0.02", "--json", out, "--workers", "2"]
+    proc = subprocess.Popen([sys.executable, "-m", "cedecouple", *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=env, preexec_fn=_default_sigint)
+    try:
+        seen, t0 = b"", time.monotonic()
+        while seen.count(b"\n") < 3:  # the table's header, its rule and the first row
+            assert time.monotonic() - t0 < 240 and proc.poll() is None, seen
+            if select.select([proc.stderr], [], [], 1.0)[0]:
+                seen += os.read(proc.stderr.fileno(), 4096)
+        workers = []
+        while len(workers) < 2 and time.monotonic() - t0 < 240:  # forked after the first point
+            workers = _children(proc.pid)
+            time.sleep(0.05)
+        time.sleep(0.3)
+        proc.send_signal(signal.SIGINT)
+        sent = time.monotonic()
+        _, rest = proc.communicate(timeout=120)
+        took = time.monotonic() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    err = (seen + rest).decode("utf-8", "replace")
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "cedecouple: interrupted" in err and took < PROMPT_S
+    data = __import__("json").loads(out.read_text())
+    assert data["status"] == "interrupted" and data["finished"] is False
+    assert len(workers) == 2
+    time.sleep(0.5)
+    for pid in workers:
+        assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text().split()[2], pid
