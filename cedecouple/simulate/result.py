@@ -11,6 +11,7 @@ import numpy as np
 
 from ..files import atomic_write, metadata_path
 from .samples import Samples
+from .stats import RunStats
 from ..errors import UnknownNameError, suggest
 
 __all__ = ["Result", "Samples", "json_safe", "metadata_path", "html_table"]
@@ -40,7 +41,9 @@ class Result:
                        else {k: np.asarray(v, dtype=float) for k, v in values.items()})
         self.events = dict(events or {})
         self.parameters = dict(parameters or {})
-        self.stats = dict(stats or {})
+        #: a run's are a :class:`~cedecouple.simulate.stats.RunStats` (the solver's counts
+        #: read when asked for)
+        self.stats = stats if isinstance(stats, RunStats) else dict(stats or {})
         self.metrics = dict(metrics or {})
         self.model_name = model_name
         self.event_values: dict[str, dict[str, float]] = {}  # every variable at each event

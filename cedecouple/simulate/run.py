@@ -11,6 +11,7 @@ is used by one thread; nothing of it is kept on the shared simulator.
 from __future__ import annotations
 
 import time as _time
+from functools import partial
 
 import numpy as np
 from scipy.optimize import brentq
@@ -24,26 +25,10 @@ from .crossings import (Located, active_crossings, before_duration, condition_to
 from .knots import Knots
 from .plan import TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index
 from .result import Result
+from .stats import RUN_STATS, STAT_KEYS, RunStats
 from .watch import Watch
 
-__all__ = ["Run", "output_grid", "detection_grid", "run_static", "count_integration"]
-
-#: solver statistics summed over a run's integrator calls, then the run's own counts
-STAT_KEYS = ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "nncfails")
-_RUN_STATS = ("segments", "integrator_calls", "root_findings", "switches", "transitions",
-              "excursion_probes", "excursions_ignored")
-
-
-def count_integration(F, stats: dict) -> None:
-    """Add one integrator call and its solver statistics to ``stats``."""
-    stats["integrator_calls"] += 1
-    try:
-        st = F.stats()
-    except RuntimeError:
-        return
-    for k in STAT_KEYS:
-        if k in st:
-            stats[k] += int(st[k])
+__all__ = ["Run", "output_grid", "detection_grid", "run_static", "solver_counts"]
 
 
 def output_grid(t_eval, t_end, n_out, dt) -> np.ndarray:
@@ -90,7 +75,7 @@ class Run:
     and located (:meth:`excursion`), however brief."""
 
     def __init__(self, sim, p, det, is_out, settings, exact: bool, watch: Watch | None = None,
-                 indicator_states: bool = False):
+                 indicator_states: bool = False, solver_stats: bool = False):
         m = sim.model
         self.sim, self.model, self.p, self.settings, self.exact = sim, m, p, settings, exact
         self.indicator_states = indicator_states and not exact
@@ -102,7 +87,9 @@ class Run:
             raise SimulationError(f"initial state of '{m.name}' is not finite: "
                                   + ", ".join(f"{n}={v}" for n, v in zip(m.state_names, self.x)))
         self.traj = Trajectory(det, m.n_states, len(m.alg_names), len(self.e))
-        self.stats = {k: 0 for k in (*STAT_KEYS, *_RUN_STATS)}
+        # the solver's counts only when asked for (simulate/stats.py)
+        self.stats = RunStats({k: 0 for k in ((*STAT_KEYS, *RUN_STATS) if solver_stats else RUN_STATS)},
+                              solver=solver_stats)
         self.steps: list = []
         self.before: dict[int, float] = {}  # crossing step -> duration to its 'before' knot
         self.event_values: dict[str, dict] = {}
@@ -432,7 +419,18 @@ class Run:
         result.is_sample = is_sample
         result.event_values = {k: {n: float(v[0]) for n, v in vals.items()}
                                for k, vals in self.event_values.items()}
+        if not stats.solver:
+            stats._fill = partial(solver_counts, self.sim, result.plan, self.watch)
         return result
+
+
+def solver_counts(sim, plan: Plan, watch: Watch) -> dict[str, int]:
+    """The solver statistics of the run of ``plan`` (with the quadratures of ``watch``):
+    the same run integrated again with the integrators' statistics read."""
+    run = Run(sim, plan.p, plan.det, plan.is_out, plan.settings, exact=plan.exact, watch=watch,
+              indicator_states=plan.indicator_states, solver_stats=True)
+    run.integrate()
+    return {k: run.stats[k] for k in STAT_KEYS}
 
 
 def fired_events(model, e) -> dict[str, float | None]:

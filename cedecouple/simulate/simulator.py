@@ -34,7 +34,8 @@ from .indicators import SCALE, indicator_dae, n_indicators, state_tolerances
 from .plan import IntegratorSettings, Plan, Segment
 from .result import Result
 from .samples import Samples, run_samples
-from .run import Run, count_integration, detection_grid, output_grid, run_static
+from .run import Run, detection_grid, output_grid, run_static
+from .stats import count_integration
 from .watch import Watch, quadrature_expression
 
 __all__ = ["Simulator", "SIMULATE_OPTIONS", "Plan"]
