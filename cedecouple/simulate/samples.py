@@ -1,11 +1,13 @@
 """A run's variables on its samples, each evaluated when it is first read.
 
 Evaluating every variable of a model on every sample (one mapped call of the model's
-``f_vars``) costs about as much as the Python side of a whole run on the paper models
-(0.5 ms for 117 variables on 559 samples), and a run's result is mostly read for a few
-of them (metrics, a plot). :class:`Samples` evaluates a variable on first reading from
-its own expression (:func:`sample_function`: the same operations on the same inputs, so
-the numbers are those of ``f_vars``, bit for bit).
+``f_vars``, sample by sample) cost 0.6 ms on the hydraulic paper model (117 variables,
+559 samples), a fifth of the Python side of its run, and a result is mostly read for a
+few variables (metrics, a plot, the contacts' start warnings). :class:`Samples`
+evaluates a variable on first reading from its own expression, :data:`BLOCK` samples per
+call (:func:`on_samples`): the same operations on the same inputs, so the numbers are
+those of ``f_vars``, bit for bit. Seven variables of that model: 0.22 ms; all of them,
+blocked: 0.40 ms.
 """
 
 from __future__ import annotations
@@ -18,7 +20,14 @@ import numpy as np
 
 from .watch import variable_expression
 
-__all__ = ["Samples", "run_samples", "sample_function"]
+__all__ = ["Samples", "Columns", "run_samples", "on_samples", "block_function", "BLOCK"]
+
+#: samples per call of a variable's function: a serial map costs ~0.12 us per call, more
+#: than a small variable's own arithmetic (2 instructions for a velocity), so each call
+#: evaluates this many samples (its function unrolled B times)
+BLOCK = 16
+#: a function larger than this many instructions unrolled is mapped sample by sample
+MAX_BLOCK_INSTRUCTIONS = 20000
 
 
 class Samples(Mapping):
@@ -74,24 +83,74 @@ class Samples(Mapping):
         return [self._cache[k] for k in self._names]
 
 
-def sample_function(sim, name: str, n: int) -> ca.Function:
-    """The variable or output ``name`` of ``sim``'s model on n samples: (t [1 x n], X, Z,
-    p (one column, shared), E) -> [1 x n], built once per name and n."""
+def _label(name: str) -> str:
+    """A function name for the variable ``name``: readable, unique by its digest."""
+    digest = hashlib.sha1(name.encode("utf-8")).hexdigest()[:10]
+    return "sample_" + "".join(ch if ch.isalnum() else "_" for ch in name) + "_" + digest
+
+
+def block_function(sim, key, build_one) -> tuple[ca.Function, int]:
+    """(``f`` on :data:`BLOCK` samples at once: (t [1 x B], X, Z, p (shared), E) -> one
+    column per sample, B), with ``f = build_one()`` a function of (t, x, z, p, e); B = 1
+    where B copies of f would exceed :data:`MAX_BLOCK_INSTRUCTIONS`. Built once per key."""
     def build():
         m = sim.model
-        digest = hashlib.sha1(name.encode("utf-8")).hexdigest()[:10]
-        label = "sample_" + "".join(ch if ch.isalnum() else "_" for ch in name) + "_" + digest
-        f = ca.Function(label, [m.t, m.X, m.Z, m.P, m.E], [variable_expression(m, name)])
-        return f.map(n, [False, False, False, True, False], [False])
-    return sim.shared_function(("sample", name, n), build)
+        f = build_one()
+        n = BLOCK if f.n_instructions() * BLOCK <= MAX_BLOCK_INSTRUCTIONS else 1
+        tb, Xb = ca.SX.sym("t", 1, n), ca.SX.sym("x", m.n_states, n)
+        Zb, Eb = ca.SX.sym("z", len(m.alg_names), n), ca.SX.sym("e", len(m.discrete_names), n)
+        cols = [f(tb[i], Xb[:, i], Zb[:, i], m.P, Eb[:, i]) for i in range(n)]
+        return ca.Function(f.name() + "_block", [tb, Xb, Zb, m.P, Eb], [ca.horzcat(*cols)]), n
+    return sim.shared_function(("sample_block", key), build)
+
+
+class Columns:
+    """The samples' inputs, filled up to whole blocks of B (copies of the last sample) once
+    for all the variables read: times t [s], rows of X, Z, E; p the parameters."""
+
+    def __init__(self, t, X, Z, p, E):
+        self.n, self.p = len(t), p
+        self.raw = [np.asarray(a, dtype=float) for a in (np.reshape(t, (1, -1)), X.T, Z.T, E.T)]
+        self.filled: dict[int, list] = {}
+
+    def blocks(self, B: int) -> list:
+        args = self.filled.get(B)
+        if args is None:
+            extra = -self.n % B
+            args = self.filled[B] = (self.raw if not extra else
+                                     [np.hstack([a, np.repeat(a[:, -1:], extra, axis=1)]) for a in self.raw])
+        return args
+
+
+def on_samples(sim, key, build_one, cols: Columns) -> np.ndarray:
+    """``build_one()``'s function (see :func:`block_function`) at the samples ``cols``,
+    one column per sample."""
+    f, B = block_function(sim, key, build_one)
+    x = cols.blocks(B)
+    n_blocks = x[0].shape[1] // B
+    mapped = sim.shared_function(("sample_map", key, n_blocks),
+                                 lambda: f.map(n_blocks, [False, False, False, True, False], [False]))
+    out = sim.call_numeric(mapped, x[0], x[1], x[2], cols.p, x[3])
+    return out[:, :cols.n] if out.shape[1] != cols.n else out
 
 
 def run_samples(sim, t, X, Z, p, E) -> Samples:
     """Every variable and output of ``sim``'s model at times t [s] (rows of X, Z, E: the
     states, algebraic states and event times there; p: the parameters), by name, each
-    evaluated when first read; all at once by :meth:`Simulator.evaluate`."""
-    m, n = sim.model, len(t)
-    args = (t[None, :], X.T, Z.T, p, E.T)
-    return Samples(m.var_names + m.out_names,
-                   lambda name: sim.call_numeric(sample_function(sim, name, n), *args).ravel(),
-                   lambda: sim.evaluate(t, X, Z, p, E))
+    evaluated when first read, or all together."""
+    m = sim.model
+    cols = Columns(t, X, Z, p, E)
+
+    def one(name):
+        build = lambda: ca.Function(_label(name), [m.t, m.X, m.Z, m.P, m.E], [variable_expression(m, name)])
+        return on_samples(sim, ("one", name), build, cols).ravel()
+
+    def every():
+        V = on_samples(sim, ("vars",), lambda: m.f_vars, cols)
+        values = {name: V[i] for i, name in enumerate(m.var_names)}
+        if m.out_names:
+            Y = on_samples(sim, ("outs",), lambda: m.f_out, cols)
+            values.update({name: Y[i] for i, name in enumerate(m.out_names)})
+        return values
+
+    return Samples(m.var_names + m.out_names, one, every)
