@@ -29,7 +29,8 @@ Usage::
 Every ratio is printed as the ratio of the medians and of the minima, of wall and of CPU
 time (on a shared machine, CPU time is the one to read), against the hand-written CasADi
 with the same restarts (+switches) and without them. cedecouple runs twice: with its
-defaults and with ``indicator_states=True`` (cedecouple.simulate.indicators).
+defaults (the condition indicators as states, cedecouple.simulate.indicators) and with
+``indicator_states=False`` (the indicators as CVODES quadratures).
 """
 
 from __future__ import annotations
@@ -70,8 +71,8 @@ def implementations(kind: str, lsoda_budget, scipy=True):
     sp = ScipyBaseline(kind)
     impls = {
         "cedecouple": (lambda: cedecouple_metrics(model.simulate(t_eval=GRID, rtol=RTOL, atol=ATOL), kind), "fast"),
-        "cedecouple, ind. states": (lambda: cedecouple_metrics(model.simulate(
-            t_eval=GRID, rtol=RTOL, atol=ATOL, indicator_states=True), kind), "fast"),
+        "cedecouple, quad. ind.": (lambda: cedecouple_metrics(model.simulate(
+            t_eval=GRID, rtol=RTOL, atol=ATOL, indicator_states=False), kind), "fast"),
         "CasADi by hand": (lambda: cas.run(GRID), "fast"),
         "CasADi by hand +switches": (lambda: cas_sw.run(GRID), "fast"),
         "scipy BDF": (lambda: sp.run(GRID, "BDF", RTOL, ATOL, max_step=SCIPY_MAX_STEP), "slow"),
@@ -156,7 +157,7 @@ def timing(kind, impls, ok, failed, reps_fast, reps_slow):
             print(f"{n:<26} {'-':>5} {'DNF':>10}   ({failed[n]})")
         else:
             print(f"{n:<26} {'-':>5} {'excluded: its metrics disagree':>30}")
-    for a in ("cedecouple", "cedecouple, ind. states"):
+    for a in ("cedecouple", "cedecouple, quad. ind."):
         for n in ("CasADi by hand +switches", "CasADi by hand"):
             if a in wall:
                 ratio_line(a, n, wall, cpu, goal(kind, n))
@@ -221,7 +222,7 @@ def file_settings(kind: str, reps: int):
     cas_sw = CasadiBaseline(kind, rtol=st["rtol"], atol=st["atol"], switches=True)
     impls = {"cedecouple, file": lambda: model.simulate(metrics={}),
              "cedecouple, file + metrics": lambda: model.simulate(),
-             "cedecouple, file, ind. states": lambda: model.simulate(metrics={}, indicator_states=True),
+             "cedecouple, file, quad. ind.": lambda: model.simulate(metrics={}, indicator_states=False),
              "CasADi by hand +switches": lambda: cas_sw.run(grid),
              "CasADi by hand": lambda: cas.run(grid)}
     wall, cpu = interleaved(impls, reps)
@@ -231,7 +232,7 @@ def file_settings(kind: str, reps: int):
     for n in impls:
         print(f"{n:<30} {np.median(wall[n]) * 1e3:>10.2f} {min(wall[n]) * 1e3:>9.2f} "
               f"{np.median(cpu[n]) * 1e3:>9.2f} {min(cpu[n]) * 1e3:>13.2f}")
-    for a in ("cedecouple, file", "cedecouple, file + metrics", "cedecouple, file, ind. states"):
+    for a in ("cedecouple, file", "cedecouple, file + metrics", "cedecouple, file, quad. ind."):
         for b in ("CasADi by hand +switches", "CasADi by hand"):
             ratio_line(a, b, wall, cpu, goal(kind, b))
 

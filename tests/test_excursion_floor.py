@@ -74,26 +74,30 @@ def test_an_integral_counts_only_above_the_floor():
     assert list(kept) == [0, 2] and stats["excursions_ignored"] == 1
 
 
-@pytest.mark.parametrize("scenario,grid", [("hydraulic_small_object", dict(dt=1e-3)),
-                                           ("hydraulic_small_object", dict(dt=1e-4)),
-                                           ("bistable_small_object", dict(n_out=501))])
-def test_the_false_alarms_are_gone_and_nothing_else_changes(scenario, grid, monkeypatch):
+@pytest.mark.parametrize("scenario,grid,states", [("hydraulic_small_object", dict(dt=1e-3), False),
+                                                  ("hydraulic_small_object", dict(dt=1e-3), True),
+                                                  ("hydraulic_small_object", dict(dt=1e-4), True),
+                                                  ("bistable_small_object", dict(n_out=501), True)])
+def test_the_false_alarms_are_gone_and_nothing_else_changes(scenario, grid, states, monkeypatch):
     """The paper runs probe fewer intervals than without the floor (every interval the
     floor drops was a false alarm: the results are bitwise those of the run without it).
-    The hydraulic model at 1 ms probed 3 intervals where the forward-stop condition is
-    -7e-5 m at both ends and its integral of max(0, g) grew by 1e-18..1e-13 m s."""
+    The hydraulic model at 1 ms with quadrature indicators probed 3 intervals where the
+    forward-stop condition is -7e-5 m at both ends and its integral of max(0, g) grew by
+    1e-18..1e-13 m s; with indicator states 4 (the noise there: up to 1e-11 m s)."""
     model = cd.load(MODELS / f"{scenario}.yaml").compile()
-    floored = model.simulate(t_end=0.55, **grid)
+    opts = dict(t_end=0.55, indicator_states=states, **grid)
+    floored = model.simulate(**opts)
     monkeypatch.setattr(crossings, "NOISE_FACTOR", 0.0)
-    bare = model.simulate(t_end=0.55, **grid)
+    bare = model.simulate(**opts)
     assert bare.stats["excursions_ignored"] == 0
     assert floored.stats["excursions_ignored"] > 0
     assert floored.stats["excursion_probes"] < bare.stats["excursion_probes"]
     assert floored.stats["excursion_probes"] + floored.stats["excursions_ignored"] >= bare.stats["excursion_probes"]
     assert floored.metrics == bare.metrics and floored.events == bare.events
     assert np.array_equal(floored.t, bare.t) and np.array_equal(floored["stroke"], bare["stroke"])
-    if grid == dict(dt=1e-3) and scenario.startswith("hydraulic"):
-        assert bare.stats["excursion_probes"] == 3 and floored.stats["excursion_probes"] == 0
+    if grid == dict(dt=1e-3):
+        assert bare.stats["excursion_probes"] == (4 if states else 3)
+        assert floored.stats["excursion_probes"] == 0
 
 
 K, M, V = 1e6, 0.01, 1.0  # stop stiffness [N/m], body mass [kg], speed [m/s]

@@ -76,7 +76,11 @@ def test_the_pull_force_peaks_of_the_hydraulic_model():
     fine = model.simulate(metrics=specs, dt=1e-5)
     assert coarse.metrics["pull1"] > coarse.metrics["pull2"] > coarse.metrics["pull3"] > 1.0
     for name in specs:
-        assert coarse.metrics[name] == pytest.approx(fine.metrics[name], rel=1e-4), name
+        # the 1.9 N peak is within 1-2e-4 of an rtol 1e-12 run on either grid (measured:
+        # 1 ms 1.97e-4, 10 us 0.93e-4 low; with quadrature indicators 1.95e-4, 1.09e-4): the
+        # integration error at rtol 1e-8, so the grids agree to 3e-4 there, 1e-4 elsewhere
+        rel = 3e-4 if name == "pull3" else 1e-4
+        assert coarse.metrics[name] == pytest.approx(fine.metrics[name], rel=rel), name
     S = model.sensitivities(metrics=specs, wrt=["orifice_radius"], dt=1e-3, rtol=1e-10, atol=1e-12)
     p0 = S.result.parameters["orifice_radius"]
     h = 1e-4 * p0

@@ -298,7 +298,6 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, method
         raise ValueError(f"sensitivities: method must be 'tangents' or 'replay', got {method!r}")
     wrt = list(model.parameter_names if wrt is None else ([wrt] if isinstance(wrt, str) else wrt))
     model.check_free_parameters(wrt, action="differentiate with respect to")
-    sim_options.pop("indicator_states", None)  # a plain run's option: tangents read quadratures
     result = model.simulate(params=params, t_end=t_end, exact_plan=method == "replay",
                             metrics=specs, **sim_options)
     names = list(specs)

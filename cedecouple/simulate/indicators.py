@@ -1,7 +1,7 @@
-"""The condition indicators as extra states of the grid integrator (an option).
+"""The condition indicators as extra states of the grid integrator (the default).
 
 The indicators (:mod:`cedecouple.simulate.watch`: the integrals of max(0, g) and
-max(0, -g) of every condition) are CVODES quadratures in general. A quadrature costs one
+max(0, -g) of every condition) could be CVODES quadratures. A quadrature costs one
 more function call per integrator step, and CasADi times every call it makes inside an
 integrator with two CPU-clock reads (system calls, ~0.4 us each on the benchmark
 machine): ~1 us per step, 25-30 % of the paper models' runs. As states of the ODE,
@@ -12,12 +12,15 @@ Scaled by :data:`SCALE`, their contribution to the error test's weighted RMS nor
 below rounding; the norm averages over all states, so the tolerances are tightened by
 sqrt(n / (n + k)) (:func:`state_tolerances`) to keep the states' own error test that of
 the user's tolerances. The steps are then no longer bitwise those of a run without
-indicators: the results move within the integration error (up to ~1e-6 relative on the
-small-object paper models' metrics, 3e-5 on the 0.04 N pull peak of the fixed obstacle,
-against an rtol 1e-12 reference as close as before). That is why it is an option,
-``simulate(..., indicator_states=True)``, of plain runs only: a run with ``exact_plan``
-(which its replay must reproduce bitwise) keeps the quadratures. The bridges (segment
-ends at parameter-dependent times, probes) keep them too: they are short.
+indicators: the results differ from a run with quadrature indicators within the
+integration error (up to ~6e-7 relative on the small-object paper models' metrics,
+1.8e-5 on the 0.04 N pull peak of the fixed obstacle, against an rtol 1e-12 reference as
+close as before). ``simulate(..., indicator_states=False)`` takes quadratures; so does
+every run with ``exact_plan`` (which its differentiable replay, integrating the model's
+DAE alone, must reproduce bitwise). The bridges (segment ends at parameter-dependent
+times, probes) keep quadratures too: they are short. :func:`condition_tolerance` gives
+the conditions' tolerances that set the noise floor of the excursion test
+(:func:`~cedecouple.simulate.crossings.noise_floor`).
 """
 
 from __future__ import annotations

@@ -416,6 +416,8 @@ class Run:
         for i in (i for i, k in enumerate(kinds) if k == "after"):
             pos = grid_index(det, float(result.t[i]))
             is_sample[i] = pos is not None and bool(out[pos])
+            if is_sample[i]:  # a segment that ended on that sample, ulps before the root:
+                is_sample[:i] &= np.abs(result.t[:i] - det[pos]) > TIME_MATCH  # a side now
         result.is_sample = is_sample
         result.event_values = {k: {n: float(v[0]) for n, v in vals.items()}
                                for k, vals in self.event_values.items()}

@@ -53,11 +53,11 @@ SIMULATE_OPTIONS = {
                   "differentiable replay are bitwise equal (default False; "
                   "Model.sensitivities sets it)",
     "indicator_states": "carry the condition indicators as states of the grid integrator "
-                        "instead of quadratures: ~1 us less per integrator step (10-25 % "
-                        "faster on the paper models), but the steps are no longer exactly "
-                        "those of a run without them, so results move within the integration "
-                        "error (default False; ignored with exact_plan; see "
-                        "cedecouple.simulate.indicators)",
+                        "(default True): ~1 us less per integrator step than as quadratures "
+                        "(10-25 % faster on the paper models); False: quadratures, whose "
+                        "steps are exactly those of the model alone (results differ within "
+                        "the integration error, ~1e-6); exact_plan always uses quadratures "
+                        "(see cedecouple.simulate.indicators)",
 }
 
 # CasADi builds integrators (derivatives, code) one at a time in this process: building
@@ -430,7 +430,7 @@ class Simulator:
     # -- one run --------------------------------------------------------------------------
     def run(self, params, t_end, t_eval, rtol, atol, n_out=501, event_dt=None, max_step=None,
             max_num_steps=100000, exact_plan=False, dt=None, watch: Watch | None = None,
-            indicator_states=False) -> Result:
+            indicator_states=True) -> Result:
         """One simulation (arguments as :meth:`cedecouple.Model.simulate`); the result
         carries its :class:`~cedecouple.simulate.plan.Plan` in ``result.plan``. ``watch``:
         the variables whose extrema are located and whose integrals are metrics (the
