@@ -7,7 +7,7 @@ import pytest
 
 from conftest import charging_system, triggered_stop_system
 from cedecouple.errors import UnknownNameError
-from cedecouple.simulate.samples import Samples
+from cedecouple.simulate.samples import Samples, run_samples
 
 
 def columns(result):
@@ -23,7 +23,7 @@ def all_at_once(result):
 
 def fresh(result) -> Samples:
     """The result's variables again, none evaluated yet."""
-    return result.simulator.samples(*columns(result))
+    return run_samples(result.simulator, *columns(result))
 
 
 @pytest.fixture(scope="module", params=["triggered_stop", "charging"])

@@ -25,6 +25,7 @@ from .crossings import (Located, active_crossings, before_duration, condition_to
 from .knots import Knots
 from .plan import TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index
 from .result import Result
+from .samples import conditions_at, run_samples
 from .stats import RUN_STATS, STAT_KEYS, RunStats
 from .watch import Watch
 
@@ -81,8 +82,8 @@ class Run:
         self.indicator_states = indicator_states and not exact
         self.is_out, self.watch = is_out, watch or Watch()
         self.e = m.no_events()
-        self.x = np.asarray(m.f_x0(p)).ravel()
-        self.z = sim.consistent_z(float(det[0]), self.x, np.asarray(m.f_z0(p)).ravel(), p, self.e)
+        self.x = np.asarray(sim.call_numeric(m.f_x0, p), dtype=float).ravel()
+        self.z = sim.consistent_z(float(det[0]), self.x, np.asarray(sim.call_numeric(m.f_z0, p)).ravel(), p, self.e)
         if not np.all(np.isfinite(self.x)):
             raise SimulationError(f"initial state of '{m.name}' is not finite: "
                                   + ", ".join(f"{n}={v}" for n, v in zip(m.state_names, self.x)))
@@ -164,7 +165,10 @@ class Run:
 
     def next_stop(self, t_final) -> TimeRef:
         """The earliest time event after now and before the end, or the end."""
-        te_all = self.sim.call_numeric(self.model.f_time_events, self.p, self.e).ravel()
+        key = self.e.tobytes()  # the time events depend on p and e only
+        if getattr(self, "_time_events", (None,))[0] != key:
+            self._time_events = (key, self.sim.call_numeric(self.model.f_time_events, self.p, self.e).ravel())
+        te_all = self._time_events[1]
         tc = self.now.t
         ok = (te_all > tc + 1e-12) & (te_all < t_final - 1e-12)
         if ok.any():
@@ -226,9 +230,7 @@ class Run:
         """The conditions at the points ``ts`` (one column each); None if none is watched."""
         if not self.active():
             return None
-        n, p, e = len(ts), self.p, self.e
-        P, E = np.repeat(p[:, None], n, axis=1), np.repeat(e[:, None], n, axis=1)
-        return self.sim.call_numeric(self.sim.mapped(self.model.f_cond, n), ts[None, :], xs, zs, P, E)
+        return conditions_at(self.sim, ts, xs, zs, self.p, self.e)
 
     def excursion(self, ts, xs, zs, qs, G, j, g0, first: int = 0):
         """A crossing that the points ``ts`` do not show (the condition past zero and back
@@ -394,7 +396,7 @@ class Run:
             raise SimulationError(f"internal: output samples at t = {missing[:3]} s were not computed")
         kn = self.knots
         shown = kn.shown_arr
-        values = self.sim.samples(kn.t[shown], kn.X[shown], kn.Z[shown], self.p, kn.E[shown])
+        values = run_samples(self.sim, kn.t[shown], kn.X[shown], kn.Z[shown], self.p, kn.E[shown])
         stats = self.stats
         stats["wall_time"] = _time.perf_counter() - wall
         stats["integrator"] = self.sim.plugin

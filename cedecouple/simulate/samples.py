@@ -20,7 +20,7 @@ import numpy as np
 
 from .watch import variable_expression
 
-__all__ = ["Samples", "Columns", "run_samples", "on_samples", "block_function", "BLOCK"]
+__all__ = ["Samples", "Columns", "run_samples", "on_samples", "conditions_at", "block_function", "BLOCK"]
 
 #: samples per call of a variable's function: a serial map costs ~0.12 us per call, more
 #: than a small variable's own arithmetic (2 instructions for a velocity), so each call
@@ -105,12 +105,13 @@ def block_function(sim, key, build_one) -> tuple[ca.Function, int]:
 
 
 class Columns:
-    """The samples' inputs, filled up to whole blocks of B (copies of the last sample) once
-    for all the variables read: times t [s], rows of X, Z, E; p the parameters."""
+    """Samples as function inputs, filled up to whole blocks of B (copies of the last
+    sample) once for every function evaluated on them: times t [s], columns of X, Z, E
+    (one per sample), p the parameters."""
 
     def __init__(self, t, X, Z, p, E):
         self.n, self.p = len(t), p
-        self.raw = [np.asarray(a, dtype=float) for a in (np.reshape(t, (1, -1)), X.T, Z.T, E.T)]
+        self.raw = [np.asarray(a, dtype=float) for a in (np.reshape(t, (1, -1)), X, Z, E)]
         self.filled: dict[int, list] = {}
 
     def blocks(self, B: int) -> list:
@@ -134,12 +135,19 @@ def on_samples(sim, key, build_one, cols: Columns) -> np.ndarray:
     return out[:, :cols.n] if out.shape[1] != cols.n else out
 
 
+def conditions_at(sim, t, X, Z, p, e) -> np.ndarray:
+    """Every condition of ``sim``'s model (rows) at the times t [s] with states X, Z (one
+    column each), parameters p and event times e: ``model.f_cond`` mapped, bit for bit."""
+    E = np.repeat(np.reshape(e, (-1, 1)), len(t), axis=1)
+    return on_samples(sim, ("conditions",), lambda: sim.model.f_cond, Columns(t, X, Z, p, E))
+
+
 def run_samples(sim, t, X, Z, p, E) -> Samples:
     """Every variable and output of ``sim``'s model at times t [s] (rows of X, Z, E: the
     states, algebraic states and event times there; p: the parameters), by name, each
     evaluated when first read, or all together."""
     m = sim.model
-    cols = Columns(t, X, Z, p, E)
+    cols = Columns(t, X.T, Z.T, p, E.T)
 
     def one(name):
         build = lambda: ca.Function(_label(name), [m.t, m.X, m.Z, m.P, m.E], [variable_expression(m, name)])

@@ -33,7 +33,6 @@ from .crossings import Located, locate_crossing
 from .indicators import SCALE, indicator_dae, n_indicators, state_tolerances
 from .plan import IntegratorSettings, Plan, Segment
 from .result import Result
-from .samples import Samples, run_samples
 from .run import Run, detection_grid, output_grid, run_static
 from .stats import count_integration
 from .watch import Watch, quadrature_expression
@@ -149,7 +148,8 @@ class Simulator:
         ``indicator_states``: the condition indicators as states after the model's own
         (:mod:`cedecouple.simulate.indicators`; ``watch`` then names the other quadratures)."""
         cache = self.thread_cache("grid_integrators")
-        key = (float(t0), tuple(np.round(grid, 15)), settings, watch, indicator_states)
+        key = (float(t0), np.round(np.asarray(grid, dtype=float), 15).tobytes(), settings, watch,
+               indicator_states)
         f = cache.get(key)
         if f is None:
             if len(cache) > 256:
@@ -249,7 +249,8 @@ class Simulator:
         b_fixed = segment.end.is_fixed
         cols: list = []  # (x, z, q) blocks; q from the segment's start
         q0 = 0.0
-        pts = [float(v) for v in segment.inner] + ([float(t_b)] if b_fixed else [])
+        inner = np.asarray(segment.inner, dtype=float)
+        pts = np.append(inner, float(t_b)) if b_fixed else inner
         cur = t_a
 
         def push(r, key_x, key_z, key_q):
@@ -270,20 +271,20 @@ class Simulator:
             out = self.bridge(x, z, pe, cur, T, settings, stats, watch)
             return push(dict(zip("xzq", out)) if watch is not None else dict(zip("xz", out)),
                         "x", "z", "q")
-        if pts and not segment.start.is_fixed:
-            x, z = bridged(x, z, pts[0] - cur)
-            cur, pts = pts[0], pts[1:]
-        if pts and indicator_states and watch is not None and watch.indicators \
+        if len(pts) and not segment.start.is_fixed:
+            x, z = bridged(x, z, float(pts[0]) - cur)
+            cur, pts = float(pts[0]), pts[1:]
+        if len(pts) and indicator_states and watch is not None and watch.indicators \
                 and n_indicators(self.model):
             out = self._integrate_indicator_states(cur, pts, x, z, pe, settings, watch, stats)
             x, z = push(dict(zip(("xf", "zf", "qf"), out)), "xf", "zf", "qf")
-            cur = pts[-1]
-        elif pts:
+            cur = float(pts[-1])
+        elif len(pts):
             free, controlled = watch.split() if watch is not None else (None, None)
             out = self._integrate(lambda w: self.create_integrator(cur, pts, settings, w), x, z, pe,
                                   watch, free, controlled, stats)
             x, z = push(dict(zip(("xf", "zf", "qf"), out)), "xf", "zf", "qf")
-            cur = pts[-1]
+            cur = float(pts[-1])
         if not b_fixed:
             bridged(x, z, t_b - cur)
         return self._joined(cols, watch)
@@ -381,11 +382,6 @@ class Simulator:
             values.update({name: Y[i] for i, name in enumerate(m.out_names)})
         return values
 
-    def samples(self, t, X, Z, p, E) -> Samples:
-        """:meth:`evaluate`, each variable when it is first read (a
-        :class:`~cedecouple.simulate.samples.Samples`; a run's result reads a few)."""
-        return run_samples(self, t, X, Z, p, E)
-
     def consistent_z(self, t0, x, z_guess, p, e):
         """Algebraic states that satisfy the algebraic equations at (t0, x).
 
@@ -448,7 +444,8 @@ class Simulator:
             return run_static(self, grid, p, rtol, atol, wall)
         w = watch or Watch()
         w = Watch(bool(m.crossings), w.located, w.integrands)
-        run = Run(self, p, det, np.isin(det, grid), settings, exact=bool(exact_plan), watch=w,
+        is_out = np.ones(len(det), dtype=bool) if det is grid else np.isin(det, grid)
+        run = Run(self, p, det, is_out, settings, exact=bool(exact_plan), watch=w,
                   indicator_states=bool(indicator_states) and not exact_plan)
         run.integrate()
         return run.result(wall)
