@@ -15,7 +15,7 @@ import cedecouple as cd
 import cedecouple.simulate.crossings as crossings
 from cedecouple.compiler.conditions import Crossing, CrossingKind
 from cedecouple.core.component import Component, Event, State
-from cedecouple.library import (Fixed, HuntCrossleyContact, KelvinVoigtStop, Mass, PositionSensor,
+from cedecouple.library import (ConstantForce, Fixed, HuntCrossleyContact, KelvinVoigtStop, Mass, PositionSensor,
                                 ThresholdSensor)
 from cedecouple.simulate.crossings import hidden_crossings, noise_floor, suspicious
 from cedecouple.simulate.indicators import condition_tolerance
@@ -174,3 +174,53 @@ def test_a_contact_below_the_floor_is_not_seen_as_documented():
     assert r["body.v"][-1] == pytest.approx(-V, rel=1e-4)
     finer = model.simulate(t_end=0.04, dt=2e-3, rtol=RTOL, atol=ATOL, metrics={})
     assert finer.events["sensor.fired"] == pytest.approx(0.0113, abs=1e-9)
+
+
+A, VT, V0 = 1.0, 0.01, 0.1513  # deceleration [m/s^2], touch speed [m/s], start speed [m/s]
+
+
+def graze(offset: float = 0.0):
+    """A 0.01 kg body at 0.1513 m/s, decelerated at 1 m/s^2 by a constant force, grazes an
+    elastic Kelvin-Voigt stop (k = 1e6 N/m) placed so that it arrives at 10 mm/s: the touch
+    at (v0 - v_t) / a = 0.1413 s, 1 um deep for 0.314 ms, peak force sqrt(m k) v_t - m a.
+    After 0.14 s of free flight the grid integrator's steps are far longer than the
+    contact and step over it; the bridge from the last point sees it."""
+    L = (V0 ** 2 - VT ** 2) / (2 * A)
+    s = cd.System("graze")
+    v0 = s.parameter("v0", V0, unit="m/s")
+    s.add("body", Mass(m=M, s0=offset, v0=v0))
+    s.add("push", ConstantForce(F=-M * A))
+    s.add("stop", KelvinVoigtStop(k=K, c=0.0))
+    s.add("wall", Fixed(s0=offset + L))
+    s.connect("push.flange", "body.flange_a")
+    s.connect("body.flange_b", "stop.flange_a")
+    s.connect("stop.flange_b", "wall.flange")
+    return s.compile()
+
+
+@pytest.mark.parametrize("offset,dt", [(0.0, 1e-3), (0.0, 2e-2), (20.0, 2e-2)])
+def test_a_graze_the_points_step_over_is_located_at_its_touch(offset, dt):
+    """The touch at its closed-form time on a 1 ms and a 20 ms grid, also 20 m from the
+    origin where its integral (2 / pi) d w = 2e-10 m s is 5 times the floor (it was taken
+    at the end of its output interval: 18.7 ms late on the 20 ms grid)."""
+    margin = (2 / math.pi) * (VT / math.sqrt(K / M)) * W / ((ATOL + RTOL * offset) * dt)
+    assert margin > 3
+    r = graze(offset).simulate(t_end=0.3, dt=dt, rtol=RTOL, atol=ATOL, metrics={"peak": {"max": "stop.F"}})
+    assert r.stats["switches"] == 1
+    touch = r.t[~r.is_sample]
+    # to the position's tolerance over the touch speed (2e-9 m / 0.01 m/s at 20 m)
+    assert touch == pytest.approx([(V0 - VT) / A] * 2, abs=max(1e-9, 10 * (ATOL + RTOL * offset) / VT))
+    assert r.metrics["peak"] == pytest.approx(math.sqrt(M * K) * VT - M * A, rel=1e-4)
+
+
+def test_the_peak_of_a_graze_has_the_closed_form_gradient():
+    """d peak / d v0 = sqrt(m k) v0 / v_t (v_t = sqrt(v0^2 - 2 a L)): 1513 N s/m, against
+    central differences too (20 ms output)."""
+    model = graze()
+    opts = dict(t_end=0.3, dt=2e-2, rtol=RTOL, atol=ATOL)
+    spec = {"peak": {"max": "stop.F"}}
+    S = model.sensitivities(metrics=spec, wrt=["v0"], **opts)
+    assert S.gradient["peak"]["v0"] == pytest.approx(math.sqrt(M * K) * V0 / VT, rel=1e-3)
+    h = 1e-6
+    rp, rm = (model.simulate(params={"v0": V0 + d}, metrics=spec, **opts).metrics["peak"] for d in (h, -h))
+    assert S.gradient["peak"]["v0"] == pytest.approx((rp - rm) / (2 * h), rel=1e-4)

@@ -51,6 +51,9 @@ class Located:
     time: float
     x: np.ndarray
     z: np.ndarray
+    #: False where the bridge does not show the crossing the detection saw, which is then
+    #: taken at the bracket's end (see :func:`locate_crossing`)
+    confirmed: bool = True
 
 
 def active_crossings(crossings: list[Crossing], e: np.ndarray) -> list[Crossing]:
@@ -165,11 +168,12 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
             T = _past_root(c, g, g0[i], T, h, ta)
         if best is None or T < best[0]:
             best = (T, c)
+    confirmed = best is not None
     if best is None:  # the grid saw a crossing that the bridge does not: take the end point
         best = (h, (seen or active)[0])
     T, c = best
     xT, zT = state(T)
-    return Located(c, T, ta + T, xT, zT)
+    return Located(c, T, ta + T, xT, zT, confirmed)
 
 
 def suspicious(active: list[Crossing], G0: np.ndarray, G: np.ndarray, up: np.ndarray,

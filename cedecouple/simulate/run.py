@@ -290,6 +290,15 @@ class Run:
             self.now = cut.end
         located = self.sim.locate_crossing(self.active(), self.now.t, t_hi, x_lo, z_lo, self.p,
                                            self.e, self.settings, self.stats, seen)
+        if not located.confirmed and self.watch.indicators:
+            # the points' integration stepped over what the bridge sees (a graze after a
+            # long free flight): the bridge's own first crossing, probed as an excursion
+            pe = np.concatenate([self.p, self.e])
+            found = find_excursion(self.sim, self.active(), self.now.t, t_hi - self.now.t, x_lo, z_lo,
+                                   pe, self.settings, self.watch, self.stats)
+            if found is not None and found[4] < t_hi - TIME_MATCH:
+                located = self.sim.locate_crossing(self.active(), self.now.t, found[4], x_lo, z_lo,
+                                                   self.p, self.e, self.settings, self.stats, found[5])
         self.apply(located, np.asarray(x_lo, dtype=float), np.asarray(z_lo, dtype=float))
 
     def apply(self, located: Located, xa, za) -> None:

@@ -4,7 +4,8 @@ CVODES integrates ODE models, IDAS semi-explicit DAE models. Integration is spli
 every time event (times known in advance, such as the drive's phase changes), so no step
 straddles a kink. State events (sensor triggers), invariants and switches are detected
 between any two output points, however briefly a condition changes sign, by indicator
-quadratures (:mod:`cedecouple.simulate.watch`), and located on a time-scaled copy of the
+integrals (:mod:`cedecouple.simulate.watch`; states of the integrator by default,
+:mod:`cedecouple.simulate.indicators`), and located on a time-scaled copy of the
 integrator
 (:mod:`cedecouple.simulate.crossings`); integration then restarts from the exact event
 state with the event's time known to the equations. Invariants (a gas volume that must

@@ -18,7 +18,11 @@ one SX vector of (t, x, z, p, e), in this order:
 
 The indicators and variations are not part of the integrator's error test: the steps
 are those of the states alone, so a run with them takes exactly the steps of one without
-(the differentiable replay integrates without them and reproduces it bitwise). The
+(the differentiable replay integrates without them and reproduces an ``exact_plan`` run
+bitwise). By default the grid integrators carry the indicators as states instead
+(:mod:`cedecouple.simulate.indicators`: no quadrature call per step, steps equal to the
+states' own only within the integration error); the bridges and ``exact_plan`` runs
+integrate them as the quadratures described here. The
 integrands are integrated in a second integration of each stretch from the same states,
 with their quadratures in the error test (:meth:`Watch.split`): without it, an integral
 across a contact's kink was off by ~1e-4 relative and its central differences by 6 %
