@@ -268,7 +268,8 @@ class PluginBaseline(CasadiBaseline):
 def timing(model, reps):
     """CPU time of interleaved runs: the native variants that work, the hand-written
     CasADi with and without the switch restarts (CVODES, and rosenbrock in their place),
-    cedecouple (default, indicator_states, with the four located peaks)."""
+    cedecouple (default: indicator states; with ``indicator_states=False``, the indicators
+    as quadratures; with the four located peaks)."""
     cas = CasadiBaseline("hydraulic", rtol=RTOL, atol=ATOL)
     cas_sw = CasadiBaseline("hydraulic", rtol=RTOL, atol=ATOL, switches=True)
     ros_sw = PluginBaseline("rosenbrock", rtol=RTOL, atol=ATOL, switches=True)
@@ -277,8 +278,8 @@ def timing(model, reps):
              "by hand +switches, rosenbrock": lambda: ros_sw.run(GRID),
              "cedecouple": lambda: cedecouple_metrics(model.simulate(t_eval=GRID, rtol=RTOL, atol=ATOL),
                                                       "hydraulic"),
-             "cedecouple, ind. states": lambda: cedecouple_metrics(model.simulate(
-                 t_eval=GRID, rtol=RTOL, atol=ATOL, indicator_states=True), "hydraulic"),
+             "cedecouple, quad. indicators": lambda: cedecouple_metrics(model.simulate(
+                 t_eval=GRID, rtol=RTOL, atol=ATOL, indicator_states=False), "hydraulic"),
              "cedecouple + 4 located peaks": lambda: model.simulate(t_eval=GRID, rtol=RTOL, atol=ATOL,
                                                                    metrics=LOCATED).metrics}
     natives = {"rosenbrock, switches": dict(plugin="rosenbrock"),
