@@ -33,8 +33,9 @@ worst-case objective is flat; set WORST_CASE = True (or use ``cedecouple optimiz
 on the flange.
 
 Result (measured): IPOPT converges in 29 iterations (35 evaluations, each a simulation
-with sensitivities of every scenario; 16 s of CPU time, 25 s of wall time with 2 workers
-on the shared machine at load 4: docs/performance.md) to an orifice radius of 9.09 mm and the smallest
+with sensitivities of every scenario: 13-15 s of CPU time; 7.4 s of wall time with 2
+workers when the second core was free, 13-14 s when another job held it, 19-25 s at load
+4-5: docs/performance.md) to an orifice radius of 9.09 mm and the smallest
 allowed preload, 500 Pa. The mean push peak falls from 28.79 N to 25.49 N (small object
 16.75 -> 11.83 N with either dead time, obstacle 78.38 -> 76.15 N with 70 ms and
 3.28 -> 2.17 N with 10 ms); the pull constraint is active in the small-object 70 ms
