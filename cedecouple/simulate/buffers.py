@@ -82,5 +82,19 @@ class IntegratorCall:
         self.run()
         return {key: out.copy(order="F") for key, out in self.outs}
 
+    def until_stopped(self, x0, z0, p) -> tuple[dict[str, np.ndarray], int]:
+        """:meth:`__call__` for an integration that may stop with an error part of the way
+        (:mod:`cedecouple.simulate.lookahead`): its outputs and how many output times
+        were reached (the first columns, written before the error; NaN after them)."""
+        for _, out in self.outs:
+            out[...] = np.nan
+        try:
+            res = self(x0, z0, p)
+        except RuntimeError:
+            res = {key: out.copy(order="F") for key, out in self.outs}
+        xf = res["xf"]
+        bad = np.flatnonzero(~np.all(np.isfinite(xf), axis=0)) if xf.size else []
+        return res, int(bad[0]) if len(bad) else (xf.shape[1] if xf.ndim == 2 else 0)
+
     def stats(self) -> dict:
         return self.buf.stats()

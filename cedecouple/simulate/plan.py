@@ -221,6 +221,8 @@ class Plan:
     #: the grid integrators carried the condition indicators as states (a plain run's
     #: option, :mod:`cedecouple.simulate.indicators`)
     indicator_states: bool = False
+    #: the crossing times [s] the run integrated ahead to (:mod:`cedecouple.simulate.lookahead`)
+    hints: tuple = ()
 
     @property
     def segments(self) -> list[Segment]:

@@ -23,6 +23,7 @@ from ..interrupts import interrupted
 from .crossings import (Located, active_crossings, before_duration, condition_tolerances, crossed_between,
                         find_excursion, first_crossing, hidden_crossings)
 from .knots import Knots
+from .lookahead import ahead_count, integrate_ahead
 from .plan import TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index
 from .result import Result
 from .samples import conditions_at, run_samples
@@ -76,11 +77,12 @@ class Run:
     and located (:meth:`excursion`), however brief."""
 
     def __init__(self, sim, p, det, is_out, settings, exact: bool, watch: Watch | None = None,
-                 indicator_states: bool = False, solver_stats: bool = False):
+                 indicator_states: bool = False, solver_stats: bool = False, hints=None):
         m = sim.model
         self.sim, self.model, self.p, self.settings, self.exact = sim, m, p, settings, exact
         self.indicator_states = indicator_states and not exact
         self.is_out, self.watch = is_out, watch or Watch()
+        self.hints = tuple(sim.thread_cache("hints").get("last", ()) if hints is None else hints)
         self.e = m.no_events()
         self.x = np.asarray(sim.call_numeric(m.f_x0, p), dtype=float).ravel()
         self.z = sim.consistent_z(float(det[0]), self.x, np.asarray(sim.call_numeric(m.f_z0, p)).ravel(), p, self.e)
@@ -109,6 +111,9 @@ class Run:
         while self.now.t < t_final:
             self.step(t_final)
         self.knots.freeze()
+        # where this run's crossings are: the next run's guess (simulate/lookahead.py)
+        self.sim.thread_cache("hints")["last"] = tuple(st.time for st in self.steps
+                                                       if isinstance(st, CrossingStep))
 
     def step(self, t_final) -> None:
         """Advance to the next time event (or the end), or to the first crossing before it.
@@ -121,13 +126,17 @@ class Run:
         # event that depends on the parameters)
         inner = det[(det > tc + 1e-13) & (det < stop.t - 1e-13)]
         segment = Segment(self.now, inner, stop, self.x, self.z)
+        ahead, G = self.look_ahead(segment)
+        if ahead is not None:
+            self.cross(segment, *ahead)
+            return
         if stop.is_fixed or not len(inner) or not self.active():
             xs, zs, qs = self.advance(segment)
-            bracket = self.detect(segment.times, xs, zs, qs)[0]
+            bracket = self.detect(segment.times, xs, zs, qs, G)[0]
         else:
             head = Segment(self.now, inner[:-1], TimeRef.fixed(inner[-1]), self.x, self.z)
             xs, zs, qs = self.advance(head, report=segment)
-            bracket, G = self.detect(head.times, xs, zs, qs)
+            bracket, G = self.detect(head.times, xs, zs, qs, G)
             if bracket is None:  # the last interval, up to the time event
                 tail = Segment(head.end, inner[:0], stop)
                 xe, ze, qe = self.advance(tail, xs[:, -1], zs[:, -1], report=segment)
@@ -140,6 +149,21 @@ class Run:
             self.stats["segments"] += 1
         else:
             self.cross(segment, xs, zs, qs, *bracket)
+
+    def look_ahead(self, segment: Segment):
+        """The first points of ``segment`` integrated ahead to just past the crossing the
+        previous run found in it (:mod:`cedecouple.simulate.lookahead`): (states and the
+        bracket of a crossing on them, for :meth:`cross`, or None; their conditions or None)."""
+        k = ahead_count(self.hints, segment.inner, self.now.t, segment.end.t) if self.active() else None
+        ahead = None if k is None else integrate_ahead(
+            self.sim, self.x, self.z, np.concatenate([self.p, self.e]), segment, k, self.settings,
+            self.stats, self.watch, self.indicator_states)
+        if interrupted():
+            raise KeyboardInterrupt
+        if ahead is None:
+            return None, None
+        bracket, G = self.detect(segment.times[:ahead[0].shape[1]], *ahead)
+        return ((*ahead, *bracket) if bracket is not None else None), G
 
     def detect(self, ts, xs, zs, qs, G_known=None):
         """The first crossing on the points ``ts`` (states xs, zs, quadratures qs from
@@ -417,7 +441,7 @@ class Run:
         result.plan.columns = [r for r, sh in zip(kn.refs, shown) if sh]
         result.plan.before = dict(self.before)
         result.plan.integrands, result.plan.watch = self.watch.integrands, self.watch
-        result.plan.indicator_states = self.indicator_states
+        result.plan.indicator_states, result.plan.hints = self.indicator_states, self.hints
         result.knots, result.watch, result.simulator = kn, self.watch, self.sim
         # which columns are output samples (the others: the two sides of a crossing)
         # (a crossing exactly at an output time: its far side is that sample)
@@ -441,7 +465,7 @@ def solver_counts(sim, plan: Plan, watch: Watch) -> dict[str, int]:
     """The solver statistics of the run of ``plan`` (with the quadratures of ``watch``):
     the same run integrated again with the integrators' statistics read."""
     run = Run(sim, plan.p, plan.det, plan.is_out, plan.settings, exact=plan.exact, watch=watch,
-              indicator_states=plan.indicator_states, solver_stats=True)
+              indicator_states=plan.indicator_states, solver_stats=True, hints=plan.hints)
     run.integrate()
     return {k: run.stats[k] for k in STAT_KEYS}
 

@@ -143,14 +143,15 @@ class Simulator:
 
     # -- integrators ----------------------------------------------------------------------
     def create_integrator(self, t0: float, grid, settings: IntegratorSettings,
-                          watch: Watch | None = None, indicator_states: bool = False) -> ca.Function:
+                          watch: Watch | None = None, indicator_states: bool = False,
+                          max_steps: int | None = None) -> ca.Function:
         """The integrator from the fixed time t0 [s] to the fixed times ``grid`` [s], with
         the quadratures of ``watch`` (built once per thread and (t0, grid, settings, watch));
         ``indicator_states``: the condition indicators as states after the model's own
         (:mod:`cedecouple.simulate.indicators`; ``watch`` then names the other quadratures)."""
         cache = self.thread_cache("grid_integrators")
         key = (float(t0), np.round(np.asarray(grid, dtype=float), 15).tobytes(), settings, watch,
-               indicator_states)
+               indicator_states, max_steps)
         f = cache.get(key)
         if f is None:
             if len(cache) > 256:
@@ -159,6 +160,8 @@ class Simulator:
             if indicator_states:
                 dae = indicator_dae(self, watch)
                 options = state_tolerances(options, self.model.n_states, n_indicators(self.model))
+            if max_steps:  # a look-ahead integration that stops there (simulate/lookahead.py)
+                options = dict(options, max_num_steps=int(max_steps), disable_internal_warnings=True)
             with _BUILD_LOCK:
                 f = ca.integrator("segment", self.plugin, dae, float(t0), list(map(float, grid)), options)
             cache[key] = f
@@ -214,24 +217,27 @@ class Simulator:
         return r["xf"], r["zf"], q
 
     def _caller(self, x, z, p):
-        """F -> F's outputs from (x, z, p): through a buffer for numbers
-        (:class:`~cedecouple.simulate.buffers.IntegratorCall`), else an ordinary call."""
+        """F -> F's outputs from (x, z, p): through a buffer for numbers, else an ordinary call."""
         if isinstance(x, _SYMBOLIC) or isinstance(z, _SYMBOLIC) or isinstance(p, _SYMBOLIC):
             return lambda F: F(x0=x, z0=z, p=p)
-        calls = self.thread_cache("integrator_calls")
 
         def call(F):
             if not isinstance(F, ca.Function):  # a stand-in (tests): called as a function
                 return F(x0=x, z0=z, p=p)
-            c = calls.get(id(F))
-            if c is None or c.F is not F:
-                if len(calls) > 512:  # as the integrators' own caches: bounded
-                    calls.clear()
-                c = calls[id(F)] = IntegratorCall(F)
+            c = self.integrator_call(F)
             res = c(x, z, p)
             res["stats"] = c
             return res
         return call
+
+    def integrator_call(self, F: ca.Function) -> IntegratorCall:
+        calls = self.thread_cache("integrator_calls")  # the calling thread's, one per F
+        c = calls.get(id(F))
+        if c is None or c.F is not F:
+            if len(calls) > 512:  # as the integrators' own caches: bounded
+                calls.clear()
+            c = calls[id(F)] = IntegratorCall(F)
+        return c
 
     def advance(self, x, z, pe, segment: Segment, settings: IntegratorSettings, stats=None,
                 t_start=None, t_end=None, watch: Watch | None = None, indicator_states=False):
@@ -239,12 +245,11 @@ class Simulator:
         algebraic states at ``segment.times``, one column each (with a ``watch``, also
         its quadratures from the segment's start).
 
-        A start or end that is not fixed (a time event that depends on the parameters,
-        a crossing) is bridged by the time-scaled integrator; fixed points go through
-        one grid integrator. ``t_start``, ``t_end``: the ends' values (default: the
-        run's numbers); the replay passes CasADi MX and gets MX back. ``indicator_states``
-        (numbers only): the grid integrator carries the condition indicators as states
-        (:mod:`cedecouple.simulate.indicators`; a plain run's choice)."""
+        A start or end that is not fixed (a time event that depends on the parameters, a
+        crossing) is bridged by the time-scaled integrator; fixed points go through one grid
+        integrator. ``t_start``, ``t_end``: the ends' values (default: the run's numbers; the
+        replay passes MX and gets MX back). ``indicator_states`` (numbers only): the grid
+        integrator carries the condition indicators as states (simulate/indicators.py)."""
         t_a = segment.start.t if t_start is None else t_start
         t_b = segment.end.t if t_end is None else t_end
         b_fixed = segment.end.is_fixed

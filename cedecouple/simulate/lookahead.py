@@ -1,0 +1,104 @@
+"""Integrating a segment only up to the crossing the previous run found, bit for bit.
+
+A run integrates each segment to its end (the next time event, or the end of the run)
+before it looks at the segment's points; when a crossing lies early in the segment the
+rest is thrown away: on the paper models ~1/4 of a run's integration. A run therefore
+first integrates ahead to a little past the first crossing the previous run of the same
+simulator located in the segment (its ``hints``; sweeps and optimisations repeat nearby
+runs), and only if no crossing shows there integrates the whole segment.
+
+The look-ahead must give the numbers of the whole integration, not merely close ones.
+An integrator over fewer points would end earlier, and CasADi sets CVODES's stop time to
+its last output: the last steps would be clipped and the outputs near that end would
+differ. So the look-ahead integrator has the segment's own points up to the look-ahead
+point and then the segment's last point (the same stop time, hence the same steps), and
+at most :data:`LOOKAHEAD_STEPS` steps between two outputs: CVODES stops in the long last
+interval (``CV_TOO_MUCH_WORK``, silently), and every output written before is that of
+the whole integration (the step limit does not change a step). An earlier interval that
+needs more steps stops it earlier: fewer points, still exact.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .indicators import SCALE, n_indicators
+from .stats import count_integration
+from .watch import Watch
+
+__all__ = ["LOOKAHEAD_STEPS", "ahead_count", "integrate_ahead"]
+
+#: steps the look-ahead integration may take in its last, long interval, wasted there
+#: (the paper models need up to ~140 in one 1 ms output interval of a contact; with 150
+#: the hydraulic run fell back more often, with 300 or 400 it wasted more)
+LOOKAHEAD_STEPS = 200
+#: output points past the hinted crossing integrated as well, at least
+MARGIN = 2
+#: the look-ahead ends on a multiple of this many points: each end is an integrator of
+#: its own (built once, ~4 ms), so a sweep whose crossings move a little reuses it
+QUANTUM = 8
+#: the look-ahead is made only where it leaves at least this many points out
+MIN_LEFT_OUT = 8
+
+
+def ahead_count(hints, inner: np.ndarray, t_now: float, t_stop: float) -> int | None:
+    """How many of a segment's inner points (times ``inner`` [s], from ``t_now`` to
+    ``t_stop``) to integrate ahead: up to :data:`MARGIN` points past the first hinted
+    crossing time in the segment; None where there is none or little would be left out."""
+    h = next((h for h in hints if t_now < h < t_stop), None)
+    if h is None:
+        return None
+    k = int(np.searchsorted(inner, h, side="right")) + MARGIN
+    k = -(-k // QUANTUM) * QUANTUM  # a crossing that moves a little keeps its integrator
+    return k if len(inner) - k >= MIN_LEFT_OUT else None
+
+
+def integrate_ahead(sim, x, z, pe, segment, k: int, settings, stats, watch: Watch | None,
+                    indicator_states: bool):
+    """The first n <= k points of ``segment`` (numbers): (states, algebraic states,
+    quadratures from the segment's start), one column per point, the numbers of
+    :meth:`Simulator.advance` over the whole segment bit for bit; None where the
+    look-ahead does not apply (integrand quadratures, which take an integration of their
+    own, or no point reached)."""
+    free, controlled = watch.split() if watch is not None else (None, None)
+    if controlled is not None:
+        return None
+    m = sim.model
+    nx, nz = m.n_states, len(m.alg_names)
+    inner = np.asarray(segment.inner, dtype=float)
+    pts = np.append(inner, float(segment.end.t)) if segment.end.is_fixed else inner
+    cur, blocks, q0 = segment.start.t, [], 0.0
+    if not segment.start.is_fixed:  # the same bridge to the first point as advance
+        out = sim.bridge(x, z, pe, cur, float(pts[0]) - cur, settings, stats, watch)
+        q = None if watch is None else np.asarray(out[2]) + np.reshape(q0, (-1, 1))
+        blocks.append((np.asarray(out[0]).reshape(nx, 1), np.asarray(out[1]).reshape(nz, 1), q))
+        x, z = blocks[-1][0][:, -1], blocks[-1][1][:, -1]
+        q0 = None if q is None else q[:, -1]
+        cur, pts, k = float(pts[0]), pts[1:], k - 1
+    if k < 1 or len(pts) - k < 2:
+        return None
+    grid = np.append(pts[:k], pts[-1])
+    states = indicator_states and watch is not None and watch.indicators and n_indicators(m)
+    rest = (Watch(False, free.located, ()) if free.located else None) if states else free
+    F = sim.create_integrator(cur, grid, settings, rest, indicator_states=bool(states),
+                              max_steps=LOOKAHEAD_STEPS)
+    x_in = np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(n_indicators(m))]) if states else x
+    res, n = sim.integrator_call(F).until_stopped(x_in, z, pe)
+    if stats is not None:
+        count_integration(sim.integrator_call(F), stats)
+    n = min(n, k)
+    if n < 1:
+        return None
+    if stats is not None:
+        stats["lookaheads"] = stats.get("lookaheads", 0) + 1
+    xf, zf = res["xf"][:, :n], res["zf"][:, :n]
+    q = None
+    if watch is not None:
+        parts = ([xf[nx:] / SCALE] + ([res["qf"][:, :n]] if rest is not None else [])) if states \
+            else [res["qf"][:, :n]]
+        q = np.vstack(parts) + np.reshape(q0, (-1, 1))
+    blocks.append((xf[:nx], zf, q))
+    xs = np.hstack([b[0] for b in blocks])
+    zs = np.hstack([b[1] for b in blocks])
+    qs = np.hstack([b[2] for b in blocks]) if watch is not None else None
+    return xs, zs, qs

@@ -1,0 +1,71 @@
+"""Integrating ahead to the crossing the previous run found (cedecouple.simulate.lookahead)
+must not change a run: with any hints, right, wrong or none, every number of the result
+is the same bit for bit, only the integration work differs."""
+
+import numpy as np
+import pytest
+
+import cedecouple as cd
+from conftest import damped_touch_system, triggered_stop_system
+from cedecouple.simulate.plan import CrossingStep
+from test_dae_reset import DragBall
+
+#: the model and its output grid [s]: time events, a state event and switches (ODE); a
+#: switch; transitions of a DAE (IDAS), the ball bouncing at 0.46 s and after
+CASES = {"triggered_stop": (triggered_stop_system, np.linspace(0.0, 0.3, 301)),
+         "damped_touch": (damped_touch_system, np.linspace(0.0, 0.3, 601)),
+         "dragball_dae": (None, np.linspace(0.0, 2.0, 401))}
+
+
+def dragball():
+    s = cd.System("dragball")
+    s.add("ball", DragBall())
+    return s
+
+
+@pytest.fixture(scope="module", params=list(CASES))
+def model(request):
+    build, grid = CASES[request.param]
+    m = (dragball() if request.param == "dragball_dae" else build()).compile()
+    m.test_grid = grid
+    return m
+
+
+def run_with_hints(model, hints, **options):
+    model.simulator.thread_cache("hints")["last"] = tuple(hints)
+    return model.simulate(t_eval=model.test_grid, **options)
+
+
+def assert_same(a, b):
+    assert np.array_equal(a.t, b.t) and a.events == b.events
+    assert list(a.values) == list(b.values)
+    for name, values in a.values.items():
+        assert np.array_equal(values, b[name], equal_nan=True), name
+    assert a.event_values == b.event_values and a.metrics == b.metrics
+    assert np.array_equal(a.plan.XS, b.plan.XS) and len(a.plan.steps) == len(b.plan.steps)
+    for sa, sb in zip(a.plan.steps, b.plan.steps):
+        assert type(sa) is type(sb) and sa.start == sb.start
+        if isinstance(sa, CrossingStep):
+            assert sa.duration == sb.duration and np.array_equal(sa.x0, sb.x0)
+
+
+@pytest.mark.parametrize("options", [{}, {"indicator_states": False}, {"exact_plan": True}])
+def test_hints_change_no_number(model, options):
+    plain = run_with_hints(model, (), **options)
+    crossings = [s.time for s in plain.plan.steps if isinstance(s, CrossingStep)]
+    assert crossings and plain.stats["lookaheads"] == 0
+    right = run_with_hints(model, crossings, **options)
+    assert right.stats["lookaheads"] > 0  # the look-ahead was made
+    assert_same(plain, right)
+    # crossings expected where there are none, or too late: the segment integrated in full
+    wrong = run_with_hints(model, [t + 0.004 for t in crossings] + [0.001, 0.0213, 0.1], **options)
+    assert_same(plain, wrong)
+    # the solver's counts filled in later are those of the run as it was made
+    assert right.stats["nsteps"] == run_with_hints(model, crossings, **options).stats["nsteps"]
+
+
+def test_a_run_leaves_its_crossings_as_the_next_runs_hints(model):
+    r = run_with_hints(model, ())
+    assert model.simulator.thread_cache("hints")["last"] == tuple(
+        s.time for s in r.plan.steps if isinstance(s, CrossingStep))
+    assert r.plan.hints == ()
