@@ -12,7 +12,12 @@ scenarios measured in the same run (the time of an evaluation without gradients)
 pure-Python control measures how much of the second core the shared machine gives (2.0
 when it is free). Issue 15 asks for under 10 s on this 2-core machine.
 
-    python benchmarks/optimisation_cost.py [--pairs N] [--rtol R] [--profile]
+    python benchmarks/optimisation_cost.py [--pairs N] [--rtol R ...] [--profile]
+        [--ipopt NAME=VALUE ...] [--initial NAME=VALUE ...]
+
+``--ipopt`` and ``--initial`` (IPOPT options, a starting design in SI units) reproduce the
+comparisons of IPOPT's options and starts in docs/performance.md, e.g. ``--ipopt
+limited_memory_update_type=sr1 --initial orifice_radius=0.005 gas_preload=2e4``.
 """
 
 from __future__ import annotations
@@ -78,10 +83,23 @@ def cpu_now() -> float:
     return time.process_time() + t.children_user + t.children_system
 
 
-def run(ex, scenarios, workers):
+def run(ex, scenarios, workers, initial=None, solver_options=None):
     """The example's own optimisation (``solve``: its metrics, bounds and constraint)."""
     return optimize(scenarios, vary=ex.VARY, minimize="peak_push", subject_to=[f"peak_pull <= {ex.PULL_LIMIT}"],
-                    max_iter=ex.MAX_ITER, worst_case=ex.WORST_CASE, progress=False, workers=workers)
+                    max_iter=ex.MAX_ITER, worst_case=ex.WORST_CASE, progress=False, workers=workers,
+                    initial=initial, solver_options=solver_options)
+
+
+def assignments(items) -> dict:
+    """``["name=value", ...]`` -> {name: number or text}."""
+    out = {}
+    for item in items or ():
+        name, _, text = item.partition("=")
+        try:
+            out[name] = int(text) if text.lstrip("-").isdigit() else float(text)
+        except ValueError:
+            out[name] = text
+    return out
 
 
 def plain_round(scenarios, reps=3, metrics=None) -> tuple[float, float]:
@@ -100,13 +118,13 @@ def plain_round(scenarios, reps=3, metrics=None) -> tuple[float, float]:
     return float(np.median(walls)), float(np.median(cpus))
 
 
-def measured(ex, scenarios, models, workers, prof=None) -> dict:
+def measured(ex, scenarios, models, workers, prof=None, **kw) -> dict:
     before = load()
     with Counter(models) as c:
         w0, c0 = time.perf_counter(), cpu_now()
         if prof:
             prof.enable()
-        res = run(ex, scenarios, workers)
+        res = run(ex, scenarios, workers, **kw)
         if prof:
             prof.disable()
         wall, cpu = time.perf_counter() - w0, cpu_now() - c0
@@ -120,13 +138,17 @@ def main(argv=None):
     ap.add_argument("--rtol", type=float, nargs="+", help="also (or only) integrate the scenarios at "
                     "these rtol (atol = rtol/100); default: the example's")
     ap.add_argument("--profile", action="store_true", help="cProfile the serial optimisation")
+    ap.add_argument("--ipopt", nargs="+", metavar="NAME=VALUE", help="IPOPT options (solver_options)")
+    ap.add_argument("--initial", nargs="+", metavar="NAME=VALUE", help="starting design (SI units)")
     a = ap.parse_args(argv)
+    kw = {"initial": assignments(a.initial) or None, "solver_options": assignments(a.ipopt) or None}
     ex = load_example()
     scenarios = ex.scenarios()
     models = list({id(s.model): s.model for s in scenarios}.values())
     tolerances = a.rtol or [scenarios[0].options["rtol"]]
     print(f"optimisation cost; nproc {os.cpu_count()}, load {load()}, the example's rtol "
-          f"{scenarios[0].options['rtol']:g}")
+          f"{scenarios[0].options['rtol']:g}; start {kw['initial'] or 'as the example'}, IPOPT options "
+          f"{kw['solver_options'] or 'the defaults'}")
     plain, plain_cpu = plain_round(scenarios)
     own, own_cpu = plain_round(scenarios, metrics=ex.METRICS)
     control = parallel_control()
@@ -141,7 +163,7 @@ def main(argv=None):
                 sc.options = {**sc.options, "rtol": rtol, "atol": rtol / 100}
             for workers in (1, ex.WORKERS):
                 profiled = prof if workers == 1 and rtol == tolerances[0] else None
-                rows.append({**measured(ex, scenarios, models, workers, profiled), "rtol": rtol})
+                rows.append({**measured(ex, scenarios, models, workers, profiled, **kw), "rtol": rtol})
     print(f"\n| rtol | workers | status | iterations | evaluations | simulations | wall [s] | CPU [s] | "
           f"rounds (wall) | rounds (CPU) | load before -> after |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")

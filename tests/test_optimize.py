@@ -187,3 +187,12 @@ def test_a_failed_scenario_on_a_worker_is_raised_for_the_solver(model, monkeypat
     for bad in (0, 1.5, True):
         with pytest.raises(cd.ParameterError, match="workers"):
             optimize(scenarios, vary={"damper.d": (0.5, 15.0)}, minimize="stroke", workers=bad, progress=False)
+
+
+def test_solver_options_reach_ipopt(model):
+    """solver_options override the defaults: one iteration allowed is one iteration made."""
+    kw = dict(vary={"damper.d": (0.5, 15.0)}, minimize="damping", subject_to=["stroke <= 0.06"], progress=False)
+    sc = [Scenario(model, options=dict(OPTS, n_out=801), metrics=SPECS)]
+    res = optimize(sc, solver_options={"max_iter": 1}, **kw)
+    assert res.iterations == 1 and res.status == "Maximum_Iterations_Exceeded"
+    assert optimize(sc, max_iter=3, **kw).iterations > 1

@@ -315,7 +315,7 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
              worst_case: bool = True, weights=None, initial: dict | None = None,
              max_iter: int = 50, tol: float = 1e-6, log: bool | None = None, *,
              progress: bool | None = None, solver_log: bool = False, out=None,
-             workers: int = 1) -> OptimizationResult:
+             workers: int = 1, solver_options: dict | None = None) -> OptimizationResult:
     """Minimise ``minimize`` over the design variables ``vary`` ({name: (lo, hi)}, numbers
     in the parameters' units or quantities such as ``"3 mm"``).
 
@@ -332,6 +332,8 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
     the scenarios of each design point in this many forked processes (default 1: in this
     process; at most one per scenario), started once after the first point and kept for
     the whole optimisation, each holding the compiled models; the result is the same.
+    solver_options: IPOPT options by name (``{"limited_memory_update_type": "sr1"}``),
+    over the defaults (L-BFGS, ``tol``, ``max_iter``, the start kept at the given design).
     """
     wall = time.perf_counter()
     workers = _worker_count(workers)
@@ -347,6 +349,7 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
             "ipopt.sb": "yes", "iteration_callback": hook,
             # start exactly at the given design (IPOPT would push it away from the bounds)
             "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8}
+    opts.update({f"ipopt.{name}": value for name, value in (solver_options or {}).items()})
     solver = ca.nlpsol("design", "ipopt", pb.nlp, opts)
     try:
         with scenario_workers(pb.evaluator, workers):
