@@ -22,11 +22,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..interrupts import interrupted
 from .indicators import SCALE, n_indicators
 from .stats import count_integration
 from .watch import Watch
 
-__all__ = ["LOOKAHEAD_STEPS", "ahead_count", "integrate_ahead"]
+__all__ = ["LOOKAHEAD_STEPS", "ahead_count", "integrate_ahead", "look_ahead"]
 
 #: steps the look-ahead integration may take in its last, long interval, wasted there
 #: (the paper models need up to ~140 in one 1 ms output interval of a contact; with 150
@@ -102,3 +103,20 @@ def integrate_ahead(sim, x, z, pe, segment, k: int, settings, stats, watch: Watc
     zs = np.hstack([b[1] for b in blocks])
     qs = np.hstack([b[2] for b in blocks]) if watch is not None else None
     return xs, zs, qs
+
+
+def look_ahead(run, segment):
+    """The first points of ``segment`` of a :class:`~cedecouple.simulate.run.Run`,
+    integrated ahead to just past the crossing its previous run found there: (states and
+    the bracket of a crossing on them, for ``Run.cross``, or None; their conditions, or
+    None)."""
+    k = ahead_count(run.hints, segment.inner, run.now.t, segment.end.t) if run.active() else None
+    ahead = None if k is None else integrate_ahead(
+        run.sim, run.x, run.z, np.concatenate([run.p, run.e]), segment, k, run.settings, run.stats,
+        run.watch, run.indicator_states)
+    if interrupted():  # Ctrl-C inside CasADi stops the look-ahead too
+        raise KeyboardInterrupt
+    if ahead is None:
+        return None, None
+    bracket, G = run.detect(segment.times[:ahead[0].shape[1]], *ahead)
+    return ((*ahead, *bracket) if bracket is not None else None), G

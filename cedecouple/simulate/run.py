@@ -23,7 +23,7 @@ from ..interrupts import interrupted
 from .crossings import (Located, active_crossings, before_duration, condition_tolerances, crossed_between,
                         find_excursion, first_crossing, hidden_crossings)
 from .knots import Knots
-from .lookahead import ahead_count, integrate_ahead
+from .lookahead import look_ahead
 from .plan import TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index
 from .result import Result
 from .samples import conditions_at, run_samples
@@ -126,7 +126,7 @@ class Run:
         # event that depends on the parameters)
         inner = det[(det > tc + 1e-13) & (det < stop.t - 1e-13)]
         segment = Segment(self.now, inner, stop, self.x, self.z)
-        ahead, G = self.look_ahead(segment)
+        ahead, G = look_ahead(self, segment)
         if ahead is not None:
             self.cross(segment, *ahead)
             return
@@ -149,21 +149,6 @@ class Run:
             self.stats["segments"] += 1
         else:
             self.cross(segment, xs, zs, qs, *bracket)
-
-    def look_ahead(self, segment: Segment):
-        """The first points of ``segment`` integrated ahead to just past the crossing the
-        previous run found in it (:mod:`cedecouple.simulate.lookahead`): (states and the
-        bracket of a crossing on them, for :meth:`cross`, or None; their conditions or None)."""
-        k = ahead_count(self.hints, segment.inner, self.now.t, segment.end.t) if self.active() else None
-        ahead = None if k is None else integrate_ahead(
-            self.sim, self.x, self.z, np.concatenate([self.p, self.e]), segment, k, self.settings,
-            self.stats, self.watch, self.indicator_states)
-        if interrupted():
-            raise KeyboardInterrupt
-        if ahead is None:
-            return None, None
-        bracket, G = self.detect(segment.times[:ahead[0].shape[1]], *ahead)
-        return ((*ahead, *bracket) if bracket is not None else None), G
 
     def detect(self, ts, xs, zs, qs, G_known=None):
         """The first crossing on the points ``ts`` (states xs, zs, quadratures qs from

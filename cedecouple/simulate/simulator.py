@@ -6,8 +6,7 @@ straddles a kink. State events (sensor triggers), invariants and switches are de
 between any two output points, however briefly a condition changes sign, by indicator
 integrals (:mod:`cedecouple.simulate.watch`; states of the integrator by default,
 :mod:`cedecouple.simulate.indicators`), and located on a time-scaled copy of the
-integrator
-(:mod:`cedecouple.simulate.crossings`); integration then restarts from the exact event
+integrator (:mod:`cedecouple.simulate.crossings`); integration then restarts from the exact event
 state with the event's time known to the equations. Invariants (a gas volume that must
 stay positive) are located the same way and end the simulation with a
 :class:`~cedecouple.errors.SimulationError`.
