@@ -20,8 +20,8 @@ limit and a restoration phase brings it back: most of the iterations below. The 
 ``ks_max`` would not do for the constraint: it lies below the max (by up to
 ln(T/w)/rho for a peak of width w in a run of length T), so ``ks_max <= 57`` does not
 bound the peak. The scenarios are integrated at RTOL = 1e-9: gradients to about 6e-5
-relative, which IPOPT's line search needs here (at 1e-8, 6e-4, it took 53 iterations;
-at 1e-10 the same optimum in 37, each evaluation 15 % dearer). WORKERS = 2 simulates
+relative, which IPOPT's line search needs here (at 1e-8, 6e-4, it does not converge
+within MAX_ITER; at 1e-10 it takes the same path, each evaluation 15 % dearer). WORKERS = 2 simulates
 the four scenarios of each design point on two processes (the same iterates, bitwise).
 
 Why the mean and not the worst case: the worst scenario is the fixed obstacle with 70 ms,
@@ -32,10 +32,10 @@ worst-case objective is flat; set WORST_CASE = True (or use ``cedecouple optimiz
 --worst-case``) to see it. Writes the optimum as JSON and a before/after plot of the force
 on the flange.
 
-Result (measured): IPOPT converges in 29 iterations (35 evaluations, each a simulation
-with sensitivities of every scenario: 13-15 s of CPU time; 7.4 s of wall time with 2
-workers when the second core was free, 13-14 s when another job held it, 19-25 s at load
-4-5: docs/performance.md) to an orifice radius of 9.09 mm and the smallest
+Result (measured): IPOPT converges in 23 iterations (26 evaluations, each a simulation
+with sensitivities of every scenario: 9.3-10.5 s of CPU time; 7.5-10.5 s of wall time
+with 2 workers and 9.4-10.1 s in one process at load 2.2-2.6, the workers gaining only
+when the second core is free: docs/performance.md) to an orifice radius of 9.09 mm and the smallest
 allowed preload, 500 Pa. The mean push peak falls from 28.79 N to 25.49 N (small object
 16.75 -> 11.83 N with either dead time, obstacle 78.38 -> 76.15 N with 70 ms and
 3.28 -> 2.17 N with 10 ms); the pull constraint is active in the small-object 70 ms
