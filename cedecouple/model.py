@@ -167,9 +167,10 @@ class Model(CompiledModel):
         (for a model loaded from YAML: the file's ``simulation`` section, so the same run
         as ``cedecouple simulate FILE``): t_end [s] with an output grid of ``n_out`` points
         (default 501) or a step ``dt`` [s], or ``t_eval`` (increasing times [s], first one
-        the start time); ``rtol``, ``atol``: integrator tolerances (1e-8, 1e-10). Options:
-        see :data:`cedecouple.simulate.simulator.SIMULATE_OPTIONS`. ``inputs``: signals of
-        the model's inputs, as for :meth:`with_inputs` (inputs not given keep their start
+        the start time; times within 1e-13 s of the previous are one sample); ``rtol``,
+        ``atol``: integrator tolerances (1e-8, 1e-10). Options: see
+        :data:`cedecouple.simulate.simulator.SIMULATE_OPTIONS`. ``inputs``: signals of the
+        model's inputs, as for :meth:`with_inputs` (inputs not given keep their start
         values). ``metrics``: the metrics to evaluate into ``result.metrics``, as for
         :meth:`sensitivities` (names of the model's metrics or ad-hoc specs
         ``{name: spec}``; default: the model's own); the run integrates what they need

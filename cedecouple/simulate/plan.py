@@ -19,7 +19,7 @@ import numpy as np
 from ..compiler.conditions import Crossing
 
 __all__ = ["TimeRef", "Segment", "CrossingStep", "ActionStep", "Plan", "IntegratorSettings", "Trajectory",
-           "grid_index"]
+           "grid_index", "merge_close"]
 
 #: two times closer than this [s] are the same detection point
 TIME_MATCH = 1e-13
@@ -31,6 +31,24 @@ def grid_index(grid: np.ndarray, t: float) -> int | None:
     if k < len(grid) and abs(grid[k] - t) <= TIME_MATCH:
         return k
     return None
+
+
+def merge_close(grid: np.ndarray) -> np.ndarray:
+    """The increasing times ``grid`` [s] without those within TIME_MATCH of the previous
+    one kept: one sample at the first of them (the last time stays the end). A grid
+    joined from two, such as ``np.unique`` of a ``linspace`` and an ``arange``, holds
+    times a few ulps apart, which one detection point cannot tell apart."""
+    if np.min(np.diff(grid)) > TIME_MATCH:
+        return grid
+    keep = np.ones(len(grid), dtype=bool)
+    last = grid[0]
+    for i in range(1, len(grid)):
+        keep[i] = grid[i] - last > TIME_MATCH
+        if keep[i]:
+            last = grid[i]
+    if not keep[-1]:  # the end of the run stays the requested end
+        keep[np.flatnonzero(keep)[-1]], keep[-1] = False, True
+    return grid[keep]
 
 
 @dataclass(frozen=True)

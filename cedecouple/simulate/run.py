@@ -24,7 +24,8 @@ from .crossings import (Located, active_crossings, before_duration, condition_to
                         find_excursion, first_crossing, hidden_crossings)
 from .knots import Knots
 from .lookahead import look_ahead
-from .plan import TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index
+from .plan import (TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index,
+                   merge_close)
 from .result import Result
 from .samples import conditions_at, run_samples
 from .stats import RUN_STATS, STAT_KEYS, RunStats
@@ -34,7 +35,8 @@ __all__ = ["Run", "output_grid", "detection_grid", "run_static", "solver_counts"
 
 
 def output_grid(t_eval, t_end, n_out, dt) -> np.ndarray:
-    """The output times [s]: ``t_eval``, or ``n_out`` points (or a step ``dt``) to t_end."""
+    """The output times [s]: ``t_eval``, or ``n_out`` points (or a step ``dt``) to t_end.
+    Times within 1e-13 s of the previous one are one output time (:func:`merge_close`)."""
     if t_eval is None:
         if t_end is None or not t_end > 0:
             raise ParameterError("simulate needs t_end > 0 [s] or an output grid t_eval")
@@ -46,6 +48,9 @@ def output_grid(t_eval, t_end, n_out, dt) -> np.ndarray:
     grid = np.asarray(t_eval, dtype=float).ravel()
     if grid.size < 2 or np.any(np.diff(grid) <= 0):
         raise ParameterError("t_eval must hold at least two strictly increasing times [s]")
+    grid = merge_close(grid)
+    if grid.size < 2:
+        raise ParameterError("t_eval must span more than 1e-13 s")
     return grid
 
 
