@@ -8,7 +8,7 @@
                      [--scheduler local|ADDRESS] [--resume]
     cedecouple optimize FILE [FILE ...] --vary NAME=LO:HI [--vary ...] --minimize METRIC
                      [--subject-to "METRIC <= VALUE" ...] [--each NAME=V1,V2] [--worst-case | --weights W,...]
-                     [--json OUT] [--plot OUT.png] [--workers N]
+                     [--set NAME=VALUE ...] [--max-iter N] [--workers N] [--json OUT] [--solver-log] [-q]
 
 START, STOP, LO, HI and the --each values may carry units (``4mm``, ``10ms``), converted to
 the parameter's declared unit.
