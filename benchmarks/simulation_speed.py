@@ -63,6 +63,14 @@ def load() -> str:
         return "n/a"
 
 
+def _without_hint(model):
+    """``model`` with its simulator's look-ahead hints forgotten: the next run is timed as
+    the first run of a simulator (or a run whose crossings all moved), which integrates
+    every segment to its end before looking at its points (``simulate/lookahead.py``)."""
+    model.simulator.thread_cache("hints").clear()
+    return model
+
+
 def implementations(kind: str, lsoda_budget, scipy=True):
     """name -> (callable returning metrics, repetitions class 'fast' or 'slow')."""
     model = cedecouple_model(kind)
@@ -71,6 +79,8 @@ def implementations(kind: str, lsoda_budget, scipy=True):
     sp = ScipyBaseline(kind)
     impls = {
         "cedecouple": (lambda: cedecouple_metrics(model.simulate(t_eval=GRID, rtol=RTOL, atol=ATOL), kind), "fast"),
+        "cedecouple, no hint": (lambda: cedecouple_metrics(_without_hint(model).simulate(
+            t_eval=GRID, rtol=RTOL, atol=ATOL), kind), "fast"),
         "cedecouple, quad. ind.": (lambda: cedecouple_metrics(model.simulate(
             t_eval=GRID, rtol=RTOL, atol=ATOL, indicator_states=False), kind), "fast"),
         "CasADi by hand": (lambda: cas.run(GRID), "fast"),
@@ -157,7 +167,7 @@ def timing(kind, impls, ok, failed, reps_fast, reps_slow):
             print(f"{n:<26} {'-':>5} {'DNF':>10}   ({failed[n]})")
         else:
             print(f"{n:<26} {'-':>5} {'excluded: its metrics disagree':>30}")
-    for a in ("cedecouple", "cedecouple, quad. ind."):
+    for a in ("cedecouple", "cedecouple, no hint", "cedecouple, quad. ind."):
         for n in ("CasADi by hand +switches", "CasADi by hand"):
             if a in wall:
                 ratio_line(a, n, wall, cpu, goal(kind, n))
