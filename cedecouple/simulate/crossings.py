@@ -23,7 +23,7 @@ from .indicators import condition_tolerance
 
 __all__ = ["Located", "active_crossings", "first_crossing", "crossed_between", "locate_crossing",
            "suspicious", "condition_tolerances", "noise_floor", "hidden_crossings", "find_excursion",
-           "before_duration", "PROBE_POINTS", "NOISE_FACTOR"]
+           "before_duration", "first_in_bracket", "PROBE_POINTS", "NOISE_FACTOR", "EARLIER_ROOT_GAP"]
 
 #: an interval's one-sided integral of a condition up to this many times the condition's
 #: tolerance times the interval's length is noise (:func:`noise_floor`): the mean of that
@@ -34,6 +34,10 @@ PROBE_POINTS = 16
 #: probes nested at most this deep (an excursion narrower than 16^-6 of an interval is
 #: taken for a graze)
 PROBE_DEPTH = 6
+
+#: a located root is checked for an earlier crossing up to this long [s] before it
+#: (:func:`first_in_bracket`)
+EARLIER_ROOT_GAP = 1e-9
 
 #: T -> (x, z): the states after bridging over a duration T [s] from the search start
 Bridge = Callable[[float], tuple]
@@ -254,8 +258,8 @@ def find_excursion(sim, active, t_a: float, T: float, x_a, z_a, pe, settings, wa
     """The first sign change of an ``active`` condition in (t_a, t_a + T], looked for on
     :data:`PROBE_POINTS` points of one bridge integration from (x_a, z_a), then inside
     the first probe interval that still hides an excursion, up to :data:`PROBE_DEPTH`
-    deep: (t_lo, x_lo, z_lo, q_lo, t_hi, seen) with the quadratures q_lo from t_a and the
-    crossings seen at t_hi, or None."""
+    deep (an interval before the points' first crossing too): (t_lo, x_lo, z_lo, q_lo,
+    t_hi, seen) with the quadratures q_lo from t_a and the crossings seen at t_hi, or None."""
     m = sim.model
     n = PROBE_POINTS
     stats["excursion_probes"] = stats.get("excursion_probes", 0) + 1
@@ -269,29 +273,48 @@ def find_excursion(sim, active, t_a: float, T: float, x_a, z_a, pe, settings, wa
                          np.repeat(e[:, None], n, 1))
     g_a = sim.conditions(t_a, x_a, z_a, p, e)
     j = first_crossing(active, g_a, G)
+    # an excursion hidden in an interval before the points' own first crossing comes first
+    if (j is None or j > 0) and depth < PROBE_DEPTH and T / n >= 1e-12:
+        q_prev = np.column_stack([np.zeros(qs.shape[0]), qs[:, :-1]])
+        rows = watch.indicator_rows(len(m.crossings))
+        dq = qs - q_prev
+        G0 = np.column_stack([g_a, G[:, :-1]])
+        X0, Z0 = np.column_stack([x_a, xs[:, :-1]]), np.column_stack([z_a, zs[:, :-1]])
+        t0s = np.concatenate([[t_a], ts[:-1]])
+        tolerance = condition_tolerances(sim, p, e, settings)
+        for k in hidden_crossings(active, t0s, ts, X0, xs, Z0, zs, G0, G, dq[rows[0]], dq[rows[1]],
+                                  tolerance, stats, last=None if j is None else j - 1):
+            xk, zk, tk = X0[:, k], Z0[:, k], t0s[k]
+            found = find_excursion(sim, active, float(tk), T / n, xk, zk, pe, settings, watch, stats, depth + 1)
+            if found is not None:
+                t_lo, x_lo, z_lo, q_lo, t_hi, seen = found
+                return t_lo, x_lo, z_lo, q_prev[:, k] + q_lo, t_hi, seen
     if j is not None:
         seen = crossed_between(active, g_a if j == 0 else G[:, j - 1], G[:, j])
         if j == 0:
             return (t_a, np.asarray(x_a, dtype=float), np.asarray(z_a, dtype=float),
                     np.zeros(qs.shape[0]), ts[0], seen)
         return ts[j - 1], xs[:, j - 1], zs[:, j - 1], qs[:, j - 1], ts[j], seen
-    if depth >= PROBE_DEPTH or T / n < 1e-12:
-        return None
-    q_prev = np.column_stack([np.zeros(qs.shape[0]), qs[:, :-1]])
-    rows = watch.indicator_rows(len(m.crossings))
-    dq = qs - q_prev
-    G0 = np.column_stack([g_a, G[:, :-1]])
-    X0, Z0 = np.column_stack([x_a, xs[:, :-1]]), np.column_stack([z_a, zs[:, :-1]])
-    t0s = np.concatenate([[t_a], ts[:-1]])
-    tolerance = condition_tolerances(sim, p, e, settings)
-    for k in hidden_crossings(active, t0s, ts, X0, xs, Z0, zs, G0, G, dq[rows[0]], dq[rows[1]],
-                              tolerance, stats):
-        xk, zk, tk = X0[:, k], Z0[:, k], t0s[k]
-        found = find_excursion(sim, active, float(tk), T / n, xk, zk, pe, settings, watch, stats, depth + 1)
-        if found is not None:
-            t_lo, x_lo, z_lo, q_lo, t_hi, seen = found
-            return t_lo, x_lo, z_lo, q_prev[:, k] + q_lo, t_hi, seen
     return None
+
+
+def first_in_bracket(sim, active, located: Located, t_a: float, t_hi: float, x_a, z_a, pe, settings, watch,
+                     stats, locate) -> Located:
+    """The first crossing in (t_a, t_hi] [s]: ``located`` (by Newton from (x_a, z_a) at
+    t_a), or one that :func:`find_excursion` finds before it on the bridge, relocated by
+    ``locate(t_end, seen)`` in (t_a, t_end]. Newton lands on any root of a bracket with
+    several sign changes (a contact that begins, ends and begins again inside one output
+    interval: the first touch, with the peak force just after it, was skipped), so the
+    span before the root, up to :data:`EARLIER_ROOT_GAP`, is probed too (one bridge of
+    :data:`PROBE_POINTS` points per crossing); where the bridge did not confirm the
+    detection, the whole bracket is."""
+    end = located.time - EARLIER_ROOT_GAP if located.confirmed else t_hi
+    if end - t_a <= EARLIER_ROOT_GAP:
+        return located
+    found = find_excursion(sim, active, t_a, end - t_a, x_a, z_a, pe, settings, watch, stats)
+    if found is None or found[4] >= min(end, t_hi - 1e-13):
+        return located
+    return locate(found[4], found[5])
 
 
 def before_duration(step, T: float, bridge: Bridge, conditions: Conditions, t_a: float) -> float:

@@ -21,7 +21,7 @@ from ..core.component import Event, Transition
 from ..errors import ParameterError, SimulationError
 from ..interrupts import interrupted
 from .crossings import (Located, active_crossings, before_duration, condition_tolerances, crossed_between,
-                        find_excursion, first_crossing, hidden_crossings)
+                        find_excursion, first_crossing, first_in_bracket, hidden_crossings)
 from .knots import Knots
 from .lookahead import look_ahead
 from .plan import (TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index,
@@ -304,15 +304,13 @@ class Run:
             self.now = cut.end
         located = self.sim.locate_crossing(self.active(), self.now.t, t_hi, x_lo, z_lo, self.p,
                                            self.e, self.settings, self.stats, seen)
-        if not located.confirmed and self.watch.indicators:
-            # the points' integration stepped over what the bridge sees (a graze after a
-            # long free flight): the bridge's own first crossing, probed as an excursion
-            pe = np.concatenate([self.p, self.e])
-            found = find_excursion(self.sim, self.active(), self.now.t, t_hi - self.now.t, x_lo, z_lo,
-                                   pe, self.settings, self.watch, self.stats)
-            if found is not None and found[4] < t_hi - TIME_MATCH:
-                located = self.sim.locate_crossing(self.active(), self.now.t, found[4], x_lo, z_lo,
-                                                   self.p, self.e, self.settings, self.stats, found[5])
+        if self.watch.indicators:
+            # an earlier crossing hidden before the root found, or (not confirmed) the
+            # points stepped over what the bridge sees (a graze after a long free flight)
+            located = first_in_bracket(
+                self.sim, self.active(), located, self.now.t, t_hi, x_lo, z_lo, np.concatenate([self.p, self.e]),
+                self.settings, self.watch, self.stats, lambda t_end, seen: self.sim.locate_crossing(
+                    self.active(), self.now.t, t_end, x_lo, z_lo, self.p, self.e, self.settings, self.stats, seen))
         self.apply(located, np.asarray(x_lo, dtype=float), np.asarray(z_lo, dtype=float))
 
     def apply(self, located: Located, xa, za) -> None:
