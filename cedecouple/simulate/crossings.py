@@ -254,15 +254,16 @@ def hidden_crossings(active: list[Crossing], t0s, ts, X0, X, Z0, Z, G0, G, up, d
 
 
 def find_excursion(sim, active, t_a: float, T: float, x_a, z_a, pe, settings, watch, stats,
-                   depth: int = 0):
+                   depth: int = 0, counter: str = "excursion_probes"):
     """The first sign change of an ``active`` condition in (t_a, t_a + T], looked for on
     :data:`PROBE_POINTS` points of one bridge integration from (x_a, z_a), then inside
     the first probe interval that still hides an excursion, up to :data:`PROBE_DEPTH`
     deep (an interval before the points' first crossing too): (t_lo, x_lo, z_lo, q_lo,
-    t_hi, seen) with the quadratures q_lo from t_a and the crossings seen at t_hi, or None."""
+    t_hi, seen) with the quadratures q_lo from t_a and the crossings seen at t_hi, or None.
+    Each probe integration counts one in ``stats[counter]``."""
     m = sim.model
     n = PROBE_POINTS
-    stats["excursion_probes"] = stats.get("excursion_probes", 0) + 1
+    stats[counter] = stats.get(counter, 0) + 1
     xs, zs, qs = (np.asarray(v, dtype=float) for v in
                   sim.bridge(x_a, z_a, pe, t_a, T, settings, stats, watch, n_points=n))
     xs, zs, qs = xs.reshape(m.n_states, n), zs.reshape(-1, n), qs.reshape(-1, n)
@@ -285,7 +286,8 @@ def find_excursion(sim, active, t_a: float, T: float, x_a, z_a, pe, settings, wa
         for k in hidden_crossings(active, t0s, ts, X0, xs, Z0, zs, G0, G, dq[rows[0]], dq[rows[1]],
                                   tolerance, stats, last=None if j is None else j - 1):
             xk, zk, tk = X0[:, k], Z0[:, k], t0s[k]
-            found = find_excursion(sim, active, float(tk), T / n, xk, zk, pe, settings, watch, stats, depth + 1)
+            found = find_excursion(sim, active, float(tk), T / n, xk, zk, pe, settings, watch, stats, depth + 1,
+                                   counter)
             if found is not None:
                 t_lo, x_lo, z_lo, q_lo, t_hi, seen = found
                 return t_lo, x_lo, z_lo, q_prev[:, k] + q_lo, t_hi, seen
@@ -306,12 +308,13 @@ def first_in_bracket(sim, active, located: Located, t_a: float, t_hi: float, x_a
     several sign changes (a contact that begins, ends and begins again inside one output
     interval: the first touch, with the peak force just after it, was skipped), so the
     span before the root, up to :data:`EARLIER_ROOT_GAP`, is probed too (one bridge of
-    :data:`PROBE_POINTS` points per crossing); where the bridge did not confirm the
-    detection, the whole bracket is."""
+    :data:`PROBE_POINTS` points per crossing, counted in ``stats["first_checks"]``); where
+    the bridge did not confirm the detection, the whole bracket is (an excursion probe)."""
     end = located.time - EARLIER_ROOT_GAP if located.confirmed else t_hi
     if end - t_a <= EARLIER_ROOT_GAP:
         return located
-    found = find_excursion(sim, active, t_a, end - t_a, x_a, z_a, pe, settings, watch, stats)
+    found = find_excursion(sim, active, t_a, end - t_a, x_a, z_a, pe, settings, watch, stats,
+                           counter="first_checks" if located.confirmed else "excursion_probes")
     if found is None or found[4] >= min(end, t_hi - 1e-13):
         return located
     return locate(found[4], found[5])
