@@ -75,3 +75,18 @@ def test_located_pull_peak_is_the_same_on_any_output_grid():
         got = model.simulate(DESIGN, metrics=spec, **grid, **TIGHT)
         assert got.stats["switches"] == fine.stats["switches"], grid
         assert got.metrics["pull"] == pytest.approx(fine.metrics["pull"], rel=1e-6), grid
+
+
+def test_earlier_crossing_probed_only_where_the_indicators_show_one():
+    # Newton's bridges carry the condition indicators: with one sign change in [0, 0.15]
+    # the sensor's condition was never below LEVEL before the root (no probe); with three
+    # in [0, 0.47] Newton lands on a later one, the indicators show the earlier stretch
+    # below LEVEL, and the probe finds the first
+    first = brentq(lambda t: position(t) - LEVEL, 0.10, 0.157, xtol=1e-15)
+    model = ringing()
+    one = model.simulate(t_eval=[0.0, 0.15], **TIGHT)
+    assert one.events["sensor.fired"] == pytest.approx(first, abs=1e-9)
+    assert one.stats["first_checks"] == 0
+    three = model.simulate(t_eval=[0.0, 0.47], **TIGHT)
+    assert three.events["sensor.fired"] == pytest.approx(first, abs=1e-9)
+    assert three.stats["first_checks"] >= 1

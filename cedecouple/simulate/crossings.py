@@ -23,7 +23,8 @@ from .indicators import condition_tolerance
 
 __all__ = ["Located", "active_crossings", "first_crossing", "crossed_between", "locate_crossing",
            "suspicious", "condition_tolerances", "noise_floor", "hidden_crossings", "find_excursion",
-           "before_duration", "first_in_bracket", "PROBE_POINTS", "NOISE_FACTOR", "EARLIER_ROOT_GAP"]
+           "before_duration", "first_in_bracket", "earlier_crossing_possible", "PROBE_POINTS", "NOISE_FACTOR",
+           "EARLIER_ROOT_GAP"]
 
 #: an interval's one-sided integral of a condition up to this many times the condition's
 #: tolerance times the interval's length is noise (:func:`noise_floor`): the mean of that
@@ -58,6 +59,9 @@ class Located:
     #: False where the bridge does not show the crossing the detection saw, which is then
     #: taken at the bracket's end (see :func:`locate_crossing`)
     confirmed: bool = True
+    #: the quadratures from the search start to ``time`` of a bridge that carries them
+    #: (the condition indicators first, see :func:`earlier_crossing_possible`), else None
+    q: np.ndarray | None = None
 
 
 def active_crossings(crossings: list[Crossing], e: np.ndarray) -> list[Crossing]:
@@ -140,14 +144,15 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
     there (the condition within the integration error of zero at the bracket's end),
     the first of them is taken at ta + h (never another one: the sensor of a model
     once fired for a friction mode's rounding-level crossing)."""
-    memo: dict = {}  # duration T -> (x, z, conditions): one bridge integration per T
+    memo: dict = {}  # duration T -> (x, z, conditions, quadratures): one bridge integration per T
 
     def evaluated(T):
         hit = memo.get(T)
         if hit is None:
-            xT, zT = bridge(T)
-            xT, zT = np.asarray(xT).ravel(), np.asarray(zT).ravel()
-            hit = memo[T] = (xT, zT, conditions(ta + T, xT, zT))
+            out = bridge(T)
+            xT, zT = np.asarray(out[0]).ravel(), np.asarray(out[1]).ravel()
+            qT = np.asarray(out[2], dtype=float).ravel() if len(out) > 2 else None
+            hit = memo[T] = (xT, zT, conditions(ta + T, xT, zT), qT)
         return hit
 
     def state(T):
@@ -157,7 +162,7 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
         return evaluated(T)[2]
 
     g0 = conditions(ta, xa, za)
-    memo[0.0] = (np.asarray(xa, dtype=float).ravel(), np.asarray(za, dtype=float).ravel(), g0)
+    memo[0.0] = (np.asarray(xa, dtype=float).ravel(), np.asarray(za, dtype=float).ravel(), g0, None)
     g1 = g(h)
     best = None
     for c in active:
@@ -176,8 +181,8 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
     if best is None:  # the grid saw a crossing that the bridge does not: take the end point
         best = (h, (seen or active)[0])
     T, c = best
-    xT, zT = state(T)
-    return Located(c, T, ta + T, xT, zT, confirmed)
+    xT, zT, _, qT = evaluated(T)
+    return Located(c, T, ta + T, xT, zT, confirmed, qT)
 
 
 def suspicious(active: list[Crossing], G0: np.ndarray, G: np.ndarray, up: np.ndarray,
@@ -309,15 +314,52 @@ def first_in_bracket(sim, active, located: Located, t_a: float, t_hi: float, x_a
     interval: the first touch, with the peak force just after it, was skipped), so the
     span before the root, up to :data:`EARLIER_ROOT_GAP`, is probed too (one bridge of
     :data:`PROBE_POINTS` points per crossing, counted in ``stats["first_checks"]``); where
-    the bridge did not confirm the detection, the whole bracket is (an excursion probe)."""
+    the bridge did not confirm the detection, the whole bracket is (an excursion probe).
+    Where Newton's last bridge carried the condition indicators (``located.q``) and they
+    show no condition on its other side before the root (:func:`earlier_crossing_possible`),
+    the probe is left out."""
     end = located.time - EARLIER_ROOT_GAP if located.confirmed else t_hi
     if end - t_a <= EARLIER_ROOT_GAP:
+        return located
+    if located.confirmed and located.q is not None and not earlier_crossing_possible(
+            sim, active, located, t_a, x_a, z_a, pe, settings, watch):
         return located
     found = find_excursion(sim, active, t_a, end - t_a, x_a, z_a, pe, settings, watch, stats,
                            counter="first_checks" if located.confirmed else "excursion_probes")
     if found is None or found[4] >= min(end, t_hi - 1e-13):
         return located
     return locate(found[4], found[5])
+
+
+def earlier_crossing_possible(sim, active, located: Located, t_a: float, x_a, z_a, pe, settings,
+                              watch) -> bool:
+    """Whether a crossing may come before ``located`` (from (x_a, z_a) at t_a [s]), told
+    from the condition indicators of Newton's last bridge (``located.q``, integrals from
+    t_a to the root, no integration of its own): an ``active`` condition other than the
+    located one already crossed at the root, one that starts on zero, or one whose
+    integral of the side opposite to its start is above the :func:`noise_floor` of the
+    span (it was on its other side before the root: for the located one, a touch before
+    the one Newton found)."""
+    m = sim.model
+    n_p = len(m.parameter_names)
+    p, e = pe[:n_p], pe[n_p:]
+    up_rows, down_rows = watch.indicator_rows(len(m.crossings))
+    up, down = located.q[up_rows], located.q[down_rows]
+    g0 = sim.conditions(t_a, x_a, z_a, p, e)
+    gr = sim.conditions(located.time, located.x, located.z, p, e)
+    floor = None
+    for c in active:
+        i = c.index
+        if g0[i] == 0 or (c is not located.crossing and c.crossed(g0[i], gr[i])):
+            return True
+        other = up[i] if g0[i] < 0 else down[i]
+        if other > 0:
+            if floor is None:
+                floor = noise_floor(condition_tolerances(sim, p, e, settings), t_a, x_a, z_a,
+                                    located.time, located.x, located.z)
+            if other > floor[i]:
+                return True
+    return False
 
 
 def before_duration(step, T: float, bridge: Bridge, conditions: Conditions, t_a: float) -> float:

@@ -31,6 +31,9 @@ from .samples import conditions_at, run_samples
 from .stats import RUN_STATS, STAT_KEYS, RunStats
 from .watch import Watch
 
+#: the bridges of a root finding carry the condition indicators (first_in_bracket's test)
+INDICATORS = Watch(indicators=True)
+
 __all__ = ["Run", "output_grid", "detection_grid", "run_static", "solver_counts"]
 
 
@@ -302,8 +305,9 @@ class Run:
                 qs = np.column_stack([qs[:, :n], q_lo])
             self.keep(cut, xs, zs, qs)
             self.now = cut.end
-        located = self.sim.locate_crossing(self.active(), self.now.t, t_hi, x_lo, z_lo, self.p,
-                                           self.e, self.settings, self.stats, seen)
+        bridge_watch = INDICATORS if self.watch.indicators else None
+        located = self.sim.locate_crossing(self.active(), self.now.t, t_hi, x_lo, z_lo, self.p, self.e,
+                                           self.settings, self.stats, seen, bridge_watch)
         if self.watch.indicators:
             # an earlier crossing hidden before the root found, or (not confirmed) the
             # points stepped over what the bridge sees (a graze after a long free flight)
