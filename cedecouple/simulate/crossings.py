@@ -135,7 +135,7 @@ def _past_root(c: Crossing, g, g0, T, h, ta):
 
 def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge: Bridge,
                     conditions: Conditions, rates: Conditions, stats: dict,
-                    seen: tuple[Crossing, ...] = ()) -> Located:
+                    seen: tuple[Crossing, ...] = (), bridge_q: Bridge | None = None) -> Located:
     """The earliest of the ``active`` crossings in (ta, ta + h] [s], from the state
     ``xa``, ``za`` at ``ta``. ``bridge(T)``: the states after a duration T;
     ``conditions(t, x, z)`` and ``rates(t, x, z)``: every condition and its time
@@ -143,13 +143,15 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
     crossings the detection saw at ta + h; where the bridge sees none of the crossings
     there (the condition within the integration error of zero at the bracket's end),
     the first of them is taken at ta + h (never another one: the sensor of a model
-    once fired for a friction mode's rounding-level crossing)."""
+    once fired for a friction mode's rounding-level crossing). ``bridge_q(T)``: (x, z,
+    quadratures) after T, taken for Newton's iterates (the bracket's end has no
+    quadratures: the :class:`Located`'s ``q`` is None where the end is the one located)."""
     memo: dict = {}  # duration T -> (x, z, conditions, quadratures): one bridge integration per T
 
-    def evaluated(T):
+    def evaluated(T, quadratures=True):
         hit = memo.get(T)
         if hit is None:
-            out = bridge(T)
+            out = (bridge_q if quadratures and bridge_q is not None else bridge)(T)
             xT, zT = np.asarray(out[0]).ravel(), np.asarray(out[1]).ravel()
             qT = np.asarray(out[2], dtype=float).ravel() if len(out) > 2 else None
             hit = memo[T] = (xT, zT, conditions(ta + T, xT, zT), qT)
@@ -163,7 +165,7 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
 
     g0 = conditions(ta, xa, za)
     memo[0.0] = (np.asarray(xa, dtype=float).ravel(), np.asarray(za, dtype=float).ravel(), g0, None)
-    g1 = g(h)
+    g1 = evaluated(h, quadratures=False)[2]
     best = None
     for c in active:
         i = c.index

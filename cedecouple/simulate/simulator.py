@@ -351,11 +351,12 @@ class Simulator:
                         stats: dict, seen=(), watch: Watch | None = None) -> Located:
         """The earliest of the ``active`` crossings in (t_a, t_b] [s], from (x, z) at t_a
         with parameters p and event times e; ``seen``: the crossings detected at t_b (see
-        :func:`crossings.locate_crossing`); ``watch``: quadratures the bridges carry."""
+        :func:`crossings.locate_crossing`); ``watch``: quadratures of Newton's last bridge."""
         pe = np.concatenate([p, e])
         return locate_crossing(
             active, t_a, t_b - t_a, x, z,
-            bridge=lambda T: self.bridge(x, z, pe, t_a, T, settings, watch=watch),
+            bridge=lambda T: self.bridge(x, z, pe, t_a, T, settings),
+            bridge_q=None if watch is None else lambda T: self.bridge(x, z, pe, t_a, T, settings, watch=watch),
             conditions=lambda t, xt, zt: self.conditions(t, xt, zt, p, e),
             rates=lambda t, xt, zt: self.condition_rates(t, xt, zt, p, e), stats=stats, seen=seen)
 
