@@ -90,10 +90,13 @@ def crossed_between(active: list[Crossing], g0: np.ndarray, g1: np.ndarray) -> t
     return tuple(c for c in active if c.crossed(g0[c.index], g1[c.index]))
 
 
-def _safeguarded_newton(i, g, state, ga, gb, h, ta, rates: Conditions, tol=1e-13):
+def _safeguarded_newton(i, g, state, ga, gb, h, ta, rates: Conditions, tol=1e-13, g_near=None):
     """Root of condition i in (0, h): Newton steps with the exact slope dg/dT, kept in
     the bracket (bisection where a step would leave it). About 3 integrations per
-    crossing where Brent needed 7-13."""
+    crossing where Brent needed 7-13. ``g_near``: g for an iterate that a step below
+    3 sqrt(tol h) reached (Newton's last one, as a rule; default ``g``)."""
+    g_near = g_near or g
+    near = 3.0 * np.sqrt(tol * h)
     lo, hi = 0.0, h
     T = h * ga / (ga - gb) if ga != gb else 0.5 * h  # secant on the grid points
     T = min(max(T, 0.01 * h), 0.99 * h)
@@ -115,10 +118,12 @@ def _safeguarded_newton(i, g, state, ga, gb, h, ta, rates: Conditions, tol=1e-13
             # converged: hand back a point just past the root (the far side is at
             # larger T), so the restart state is past the crossing
             past = min(h, max(T, T_new) + 2 * tol)
-            if past >= hi or (g(past)[i] > 0) != (ga > 0):
+            if past >= hi or (g_near(past)[i] > 0) != (ga > 0):
                 return min(past, hi)
             lo, T = past, past
             continue
+        if abs(T_new - T) <= near:
+            g_near(T_new)
         T = T_new
     return hi
 
@@ -144,11 +149,11 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
     there (the condition within the integration error of zero at the bracket's end),
     the first of them is taken at ta + h (never another one: the sensor of a model
     once fired for a friction mode's rounding-level crossing). ``bridge_q(T)``: (x, z,
-    quadratures) after T, taken for Newton's iterates (the bracket's end has no
-    quadratures: the :class:`Located`'s ``q`` is None where the end is the one located)."""
+    quadratures) after T, taken for Newton's last iterates (the :class:`Located`'s ``q``,
+    None where the point located was integrated without them)."""
     memo: dict = {}  # duration T -> (x, z, conditions, quadratures): one bridge integration per T
 
-    def evaluated(T, quadratures=True):
+    def evaluated(T, quadratures=False):
         hit = memo.get(T)
         if hit is None:
             out = (bridge_q if quadratures and bridge_q is not None else bridge)(T)
@@ -163,9 +168,12 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
     def g(T):
         return evaluated(T)[2]
 
+    def g_near(T):
+        return evaluated(T, True)[2]
+
     g0 = conditions(ta, xa, za)
     memo[0.0] = (np.asarray(xa, dtype=float).ravel(), np.asarray(za, dtype=float).ravel(), g0, None)
-    g1 = evaluated(h, quadratures=False)[2]
+    g1 = g(h)
     best = None
     for c in active:
         i = c.index
@@ -175,7 +183,7 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
         if g1[i] == 0:
             T = h
         else:
-            T = _safeguarded_newton(i, g, state, g0[i], g1[i], h, ta, rates)
+            T = _safeguarded_newton(i, g, state, g0[i], g1[i], h, ta, rates, g_near=g_near)
             T = _past_root(c, g, g0[i], T, h, ta)
         if best is None or T < best[0]:
             best = (T, c)
