@@ -140,7 +140,7 @@ def _past_root(c: Crossing, g, g0, T, h, ta):
 
 def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge: Bridge,
                     conditions: Conditions, rates: Conditions, stats: dict,
-                    seen: tuple[Crossing, ...] = (), bridge_q: Bridge | None = None) -> Located:
+                    seen: tuple[Crossing, ...] = (), watch=None) -> Located:
     """The earliest of the ``active`` crossings in (ta, ta + h] [s], from the state
     ``xa``, ``za`` at ``ta``. ``bridge(T)``: the states after a duration T;
     ``conditions(t, x, z)`` and ``rates(t, x, z)``: every condition and its time
@@ -148,15 +148,16 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
     crossings the detection saw at ta + h; where the bridge sees none of the crossings
     there (the condition within the integration error of zero at the bracket's end),
     the first of them is taken at ta + h (never another one: the sensor of a model
-    once fired for a friction mode's rounding-level crossing). ``bridge_q(T)``: (x, z,
-    quadratures) after T, taken for Newton's last iterates (the :class:`Located`'s ``q``,
-    None where the point located was integrated without them)."""
+    once fired for a friction mode's rounding-level crossing). ``watch``: quadratures
+    that ``bridge(T, watch)`` integrates too (outside the error test: the states are
+    bitwise those without), on Newton's last iterates only (a quadrature costs one call
+    per step; :class:`Located`'s ``q``, None where the point located has none)."""
     memo: dict = {}  # duration T -> (x, z, conditions, quadratures): one bridge integration per T
 
     def evaluated(T, quadratures=False):
         hit = memo.get(T)
         if hit is None:
-            out = (bridge_q if quadratures and bridge_q is not None else bridge)(T)
+            out = bridge(T, watch) if quadratures and watch is not None else bridge(T)
             xT, zT = np.asarray(out[0]).ravel(), np.asarray(out[1]).ravel()
             qT = np.asarray(out[2], dtype=float).ravel() if len(out) > 2 else None
             hit = memo[T] = (xT, zT, conditions(ta + T, xT, zT), qT)
@@ -327,7 +328,7 @@ def first_in_bracket(sim, active, located: Located, t_a: float, t_hi: float, x_a
     the bridge did not confirm the detection, the whole bracket is (an excursion probe).
     Where Newton's last bridge carried the condition indicators (``located.q``) and they
     show no condition on its other side before the root (:func:`earlier_crossing_possible`),
-    the probe is left out."""
+    the probe is left out (on the paper runs: every one, ~2.5 % of a hydraulic run)."""
     end = located.time - EARLIER_ROOT_GAP if located.confirmed else t_hi
     if end - t_a <= EARLIER_ROOT_GAP:
         return located

@@ -355,8 +355,7 @@ class Simulator:
         pe = np.concatenate([p, e])
         return locate_crossing(
             active, t_a, t_b - t_a, x, z,
-            bridge=lambda T: self.bridge(x, z, pe, t_a, T, settings),
-            bridge_q=None if watch is None else lambda T: self.bridge(x, z, pe, t_a, T, settings, watch=watch),
+            bridge=lambda T, w=None: self.bridge(x, z, pe, t_a, T, settings, watch=w), watch=watch,
             conditions=lambda t, xt, zt: self.conditions(t, xt, zt, p, e),
             rates=lambda t, xt, zt: self.condition_rates(t, xt, zt, p, e), stats=stats, seen=seen)
 
