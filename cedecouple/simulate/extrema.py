@@ -17,14 +17,13 @@ derivative there is the envelope theorem's (dy/dt = 0 at an interior extremum).
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 from scipy.optimize import brentq
 
-from .watch import rate_expression, variable_expression
+from .watch import function_label, rate_expression, variable_expression
 
 __all__ = ["Extremum", "located_extremum", "point_integral", "watched", "PROBE_POINTS",
            "excursions", "level_runs"]
@@ -49,11 +48,8 @@ def _value_and_rate(sim, name: str) -> ca.Function:
     def build():
         m = sim.model
         y = variable_expression(m, name)
-        # the label keys Simulator.mapped: readable, and unique by the name's digest
-        # (``m.s`` and an output ``m_s`` must not share a mapped function)
-        digest = hashlib.sha1(name.encode("utf-8")).hexdigest()[:10]
-        label = "rate_" + "".join(ch if ch.isalnum() else "_" for ch in name) + "_" + digest
-        return ca.Function(label, [m.t, m.X, m.Z, m.P, m.E], [ca.vertcat(y, rate_expression(m, y))])
+        return ca.Function(function_label("rate", name), [m.t, m.X, m.Z, m.P, m.E],
+                           [ca.vertcat(y, rate_expression(m, y))])
     return sim.shared_function(("value_and_rate", name), build)
 
 

@@ -12,13 +12,12 @@ blocked: 0.40 ms.
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Mapping
 
 import casadi as ca
 import numpy as np
 
-from .watch import variable_expression
+from .watch import function_label, variable_expression
 
 __all__ = ["Samples", "Columns", "run_samples", "on_samples", "conditions_at", "block_function", "BLOCK"]
 
@@ -83,12 +82,6 @@ class Samples(Mapping):
         return [self._cache[k] for k in self._names]
 
 
-def _label(name: str) -> str:
-    """A function name for the variable ``name``: readable, unique by its digest."""
-    digest = hashlib.sha1(name.encode("utf-8")).hexdigest()[:10]
-    return "sample_" + "".join(ch if ch.isalnum() else "_" for ch in name) + "_" + digest
-
-
 def block_function(sim, key, build_one) -> tuple[ca.Function, int]:
     """(``f`` on :data:`BLOCK` samples at once: (t [1 x B], X, Z, p (shared), E) -> one
     column per sample, B), with ``f = build_one()`` a function of (t, x, z, p, e); B = 1
@@ -150,7 +143,7 @@ def run_samples(sim, t, X, Z, p, E) -> Samples:
     cols = Columns(t, X.T, Z.T, p, E.T)
 
     def one(name):
-        build = lambda: ca.Function(_label(name), [m.t, m.X, m.Z, m.P, m.E], [variable_expression(m, name)])
+        build = lambda: ca.Function(function_label("sample", name), [m.t, m.X, m.Z, m.P, m.E], [variable_expression(m, name)])
         return on_samples(sim, ("one", name), build, cols).ravel()
 
     def every():

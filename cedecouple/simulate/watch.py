@@ -33,11 +33,12 @@ agree to 1e-6.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import hashlib
 from functools import lru_cache
 
 import casadi as ca
 
-__all__ = ["Watch", "quadrature_expression", "variable_expression", "rate_expression"]
+__all__ = ["Watch", "quadrature_expression", "variable_expression", "rate_expression", "function_label"]
 
 
 @dataclass(frozen=True)
@@ -80,6 +81,14 @@ def _split(watch: Watch) -> tuple[Watch | None, Watch | None]:
     free = Watch(watch.indicators, watch.located, ())
     controlled = Watch(False, (), watch.integrands)
     return (None if free.empty else free), (None if controlled.empty else controlled)
+
+
+def function_label(prefix: str, name: str) -> str:
+    """A CasADi function name for the variable ``name``: readable, and unique by the name's
+    digest (``m.s`` and an output ``m_s`` must not share a function: Simulator.mapped keys
+    its mapped functions by name)."""
+    digest = hashlib.sha1(name.encode("utf-8")).hexdigest()[:10]
+    return f"{prefix}_" + "".join(ch if ch.isalnum() else "_" for ch in name) + "_" + digest
 
 
 def variable_expression(model, name: str) -> ca.SX:
