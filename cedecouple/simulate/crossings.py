@@ -23,7 +23,7 @@ from .indicators import condition_tolerance
 
 __all__ = ["Located", "active_crossings", "first_crossing", "crossed_between", "locate_crossing",
            "suspicious", "condition_tolerances", "noise_floor", "hidden_crossings", "find_excursion",
-           "before_duration", "first_in_bracket", "earlier_crossing_possible", "PROBE_POINTS", "NOISE_FACTOR",
+           "first_in_bracket", "earlier_crossing_possible", "PROBE_POINTS", "NOISE_FACTOR",
            "EARLIER_ROOT_GAP"]
 
 #: an interval's one-sided integral of a condition up to this many times the condition's
@@ -371,19 +371,3 @@ def earlier_crossing_possible(sim, active, located: Located, t_a: float, x_a, z_
             if other > floor[i]:
                 return True
     return False
-
-
-def before_duration(step, T: float, bridge: Bridge, conditions: Conditions, t_a: float) -> float:
-    """A duration just short of the located root of ``step`` (a CrossingStep) from its
-    search start, where its condition is still on the side it came from (within ~1e-9 s
-    of the root)."""
-    c = step.crossing
-    g0 = conditions(t_a, np.asarray(step.x0), np.asarray(step.z0))[c.index]
-    delta = 4e-13 * max(1.0, abs(t_a + T))
-    while delta < min(T, 1e-9):
-        xb, zb = bridge(T - delta)
-        gb = conditions(t_a + T - delta, np.asarray(xb).ravel(), np.asarray(zb).ravel())[c.index]
-        if not c.crossed(g0, gb):
-            return T - delta
-        delta *= 4.0
-    return max(0.0, T - min(T, 1e-9))

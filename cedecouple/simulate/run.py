@@ -20,14 +20,15 @@ from ..compiler.conditions import CrossingKind
 from ..core.component import Event, Transition
 from ..errors import ParameterError, SimulationError
 from ..interrupts import interrupted
-from .crossings import (Located, active_crossings, before_duration, condition_tolerances, crossed_between,
-                        find_excursion, first_crossing, first_in_bracket, hidden_crossings)
+from .crossings import (Located, active_crossings, condition_tolerances, crossed_between, find_excursion,
+                        first_crossing, first_in_bracket, hidden_crossings)
 from .knots import Knots
 from .lookahead import look_ahead
 from .plan import (TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index,
                    merge_close)
 from .result import Result
 from .samples import conditions_at, run_samples
+from .sides import record_sides
 from .stats import RUN_STATS, STAT_KEYS, RunStats
 from .watch import Watch
 
@@ -327,7 +328,7 @@ class Run:
         step = CrossingStep(c, self.now, located.duration, xa.copy(), za.copy(), self.e.copy())
         self.steps.append(step)
         s = len(self.steps) - 1
-        self.record_sides(step, s)
+        record_sides(self, step, s)
         self.now = TimeRef.crossing(len(self.steps) - 1, located.time)
         self.x, self.z = located.x, located.z
         if c.kind is CrossingKind.EVENT:
@@ -344,33 +345,6 @@ class Run:
         self.traj.store(located.time, self.x, self.z, self.e)
         self.knots.add(located.time, self.x, self.z, self.e, self.q, ("after", s),
                        False, True)
-
-    def record_sides(self, step: CrossingStep, s: int) -> None:
-        """The knot just before the crossing (the same bridge, stopped short of the root)
-        and the quadratures up to its far side (``self.q``)."""
-        pe = np.concatenate([self.p, self.e])
-        t_a, T = float(step.start.t), float(step.duration)
-        tried: dict = {}  # duration -> the bridge's states (the last one tried is kept)
-
-        def bridge(tb):
-            tried[tb] = self.sim.bridge(step.x0, step.z0, pe, t_a, tb, self.settings)
-            return tried[tb]
-        T_before = before_duration(step, T, bridge, lambda t, x, z: self.sim.conditions(
-            t, x, z, self.p, self.e), t_a)
-        # the indicators' integrals at the knots are not read (only their increments over
-        # a segment's points): without variations or integrands, no quadrature is needed
-        watch = self.watch if (self.watch.located or self.watch.integrands) else None
-        q_start = self.q
-        if watch is None and T_before in tried:  # the same integration, already made
-            out = tried[T_before]
-        else:
-            out = self.sim.bridge(step.x0, step.z0, pe, t_a, T_before, self.settings, self.stats, watch)
-        self.before[s] = T_before
-        self.knots.add(t_a + T_before, out[0], out[1], self.e,
-                       q_start + (np.asarray(out[2]).ravel() if watch else 0.0), ("before", s), True, True)
-        if watch is not None:
-            qa = self.sim.bridge(step.x0, step.z0, pe, t_a, T, self.settings, self.stats, watch)[2]
-            self.q = q_start + np.asarray(qa).ravel()
 
     # -- transitions ----------------------------------------------------------------------
     def watched_transitions(self) -> set[int]:
