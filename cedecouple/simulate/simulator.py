@@ -26,10 +26,11 @@ import time as _time
 import casadi as ca
 import numpy as np
 
-from ..compiler.conditions import CrossingKind
 from ..errors import ParameterError, SimulationError
+from .algebraic import consistent_z
 from .buffers import Evaluator, IntegratorCall
 from .crossings import Located, locate_crossing
+from .failure import integration_failure
 from .indicators import SCALE, indicator_dae, n_indicators, state_tolerances
 from .plan import IntegratorSettings, Plan, Segment
 from .result import Result
@@ -388,45 +389,9 @@ class Simulator:
         return values
 
     def consistent_z(self, t0, x, z_guess, p, e):
-        """Algebraic states that satisfy the algebraic equations at (t0, x).
-
-        Levenberg-Marquardt from the declared starts (robust where Newton's Jacobian is
-        singular, e.g. an orifice law at zero flow); the guess is kept if it fails."""
-        from scipy.optimize import root
-        if not len(z_guess):
-            return z_guess
-        z_fun = self.shared_function("consistent_z", lambda: self._algebraic_residual(len(z_guess)))
-        a = np.concatenate([[t0], x, p, e])
-
-        def fun(z):
-            g, J = z_fun(z, a)
-            return np.asarray(g).ravel(), np.asarray(J)
-
-        guess = np.asarray(z_guess, dtype=float)
-        best, best_res = guess, np.inf
-        # a singular Jacobian at the guess (q|q| at q = 0) stalls the solver: try nearby starts
-        for delta in (0.0, 1e-6, -1e-6, 1e-3, -1e-3, 1.0, -1.0):
-            start = guess + delta * np.maximum(1.0, np.abs(guess))
-            with np.errstate(all="ignore"):
-                sol = root(fun, start, jac=True, method="lm", options={"xtol": 1e-15, "ftol": 1e-15})
-                z = np.asarray(sol.x).ravel()
-                res = np.max(np.abs(fun(z)[0])) if np.all(np.isfinite(z)) else np.inf
-            if res < best_res:
-                best, best_res = z, res
-            if best_res <= 1e-10 * max(1.0, float(np.max(np.abs(fun(guess)[0])))):
-                break
-        return best if np.isfinite(best_res) else guess
-
-    def _algebraic_residual(self, nz: int) -> ca.Function:
-        """(z, [t; x; p; e]) -> (algebraic residual, its Jacobian in z)."""
-        m = self.model
-        zs = ca.SX.sym("z", nz)
-        args = ca.SX.sym("a", 1 + m.n_states + len(m.parameter_names) + len(m.discrete_names))
-        t_, x_ = args[0], args[1:1 + m.n_states]
-        p_ = args[1 + m.n_states:1 + m.n_states + len(m.parameter_names)]
-        e_ = args[1 + m.n_states + len(m.parameter_names):]
-        g = m.f_alg(t_, x_, zs, p_, e_)
-        return ca.Function("g", [zs, args], [g, ca.jacobian(g, zs)])
+        """Algebraic states that satisfy the algebraic equations at (t0, x)
+        (:func:`cedecouple.simulate.algebraic.consistent_z`)."""
+        return consistent_z(self, t0, x, z_guess, p, e)
 
     # -- one run --------------------------------------------------------------------------
     def run(self, params, t_end, t_eval, rtol, atol, n_out=501, event_dt=None, max_step=None,
@@ -468,33 +433,6 @@ class Simulator:
         return run.result(_time.perf_counter())
 
     def integration_failure(self, t0, seg, x, z, p, e, settings, err) -> SimulationError:
-        """The error for an integration that failed on the points ``seg`` after t0: finds
-        the last point reached by bisection (a few integrator calls however long ``seg``)
-        to report the time reached (or a violated invariant)."""
-        m = self.model
-        reached, xr, zr = t0, x, z
-        lo, hi = 0, len(seg)  # seg[:lo] reached; seg[hi - 1] and beyond not known to be
-        while lo < hi:
-            mid = (lo + hi + 1) // 2
-            try:
-                F = self.create_integrator(reached, [seg[mid - 1]], settings)
-                r = F(x0=xr, z0=zr, p=np.concatenate([p, e]))
-            except RuntimeError:
-                hi = mid - 1
-                continue
-            reached, xr = float(seg[mid - 1]), np.asarray(r["xf"]).ravel()
-            zr = np.asarray(r["zf"]).ravel()
-            lo = mid
-        invariants = [c for c in m.crossings if c.kind is CrossingKind.INVARIANT]
-        if invariants:  # at the last good state
-            g = np.asarray(m.f_cond(reached, xr, zr, p, e)).ravel()
-            for c in invariants:
-                if g[c.index] <= 0:
-                    return SimulationError(f"{c.owner}: {c.message} at t = {reached:.6g} s")
-        msg = str(err).strip().splitlines()[-1][:300]
-        return SimulationError(
-            f"'{m.name}': integration failed after t = {reached:.6g} s (segment {t0:.6g} to "
-            f"{seg[-1]:.6g} s). Likely cause: a very stiff or discontinuous force (contact "
-            "stiffness, end-stop) or a quantity leaving its valid range; try a smaller max_step "
-            f"or different tolerances. Integrator said: {msg}")
-
+        """The error for an integration that failed on the points ``seg`` after t0
+        (:func:`cedecouple.simulate.failure.integration_failure`)."""
+        return integration_failure(self, t0, seg, x, z, p, e, settings, err)

@@ -1,0 +1,43 @@
+"""The error of an integration that failed: how far it got, and why it likely failed."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..compiler.conditions import CrossingKind
+from ..errors import SimulationError
+
+__all__ = ["integration_failure"]
+
+
+def integration_failure(sim, t0, seg, x, z, p, e, settings, err) -> SimulationError:
+    """The error for an integration of ``sim`` that failed on the points ``seg`` [s]
+    after t0 [s] from (x, z): finds the last point reached by bisection (a few
+    integrator calls however long ``seg``) to report the time reached (or a violated
+    invariant); ``err``: the integrator's exception."""
+    m = sim.model
+    reached, xr, zr = t0, x, z
+    lo, hi = 0, len(seg)  # seg[:lo] reached; seg[hi - 1] and beyond not known to be
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        try:
+            F = sim.create_integrator(reached, [seg[mid - 1]], settings)
+            r = F(x0=xr, z0=zr, p=np.concatenate([p, e]))
+        except RuntimeError:
+            hi = mid - 1
+            continue
+        reached, xr = float(seg[mid - 1]), np.asarray(r["xf"]).ravel()
+        zr = np.asarray(r["zf"]).ravel()
+        lo = mid
+    invariants = [c for c in m.crossings if c.kind is CrossingKind.INVARIANT]
+    if invariants:  # at the last good state
+        g = np.asarray(m.f_cond(reached, xr, zr, p, e)).ravel()
+        for c in invariants:
+            if g[c.index] <= 0:
+                return SimulationError(f"{c.owner}: {c.message} at t = {reached:.6g} s")
+    msg = str(err).strip().splitlines()[-1][:300]
+    return SimulationError(
+        f"'{m.name}': integration failed after t = {reached:.6g} s (segment {t0:.6g} to "
+        f"{seg[-1]:.6g} s). Likely cause: a very stiff or discontinuous force (contact "
+        "stiffness, end-stop) or a quantity leaving its valid range; try a smaller max_step "
+        f"or different tolerances. Integrator said: {msg}")
