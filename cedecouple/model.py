@@ -220,7 +220,10 @@ class Model(CompiledModel):
 
             def value(name, path=path):
                 key = f"{path}.{name}"
-                return float(result.values[key][0]) if key in result.values else float(result.parameters[key])
+                if key not in result.values:
+                    return float(result.parameters[key])
+                first = getattr(result.values, "first", None)  # a run's Samples: that sample alone
+                return first(key) if first is not None else float(result.values[key][0])
 
             for message in comp.start_warnings(value, path):
                 warnings.warn(message, StartWarning, stacklevel=3)

@@ -70,8 +70,11 @@ def test_an_integral_counts_only_above_the_floor():
     tol = lambda t, x, z: np.array([1e-9])  # 1e-9 times 1 ms: 1e-12
     t0s, ts = np.array([0.0, 1e-3, 2e-3]), np.array([1e-3, 2e-3, 3e-3])
     stats = {}
-    kept = hidden_crossings([up], t0s, ts, X, X, X[:0], X[:0], g0, g1, pos, neg, tol, stats)
+    floor_at = lambda k: noise_floor(tol, t0s[k], X[:, k], X[:0, k], ts[k], X[:, k], X[:0, k])
+    kept = hidden_crossings([up], g0, g1, pos, neg, floor_at, stats)
     assert list(kept) == [0, 2] and stats["excursions_ignored"] == 1
+    assert hidden_crossings([up], g0, g1, pos, neg, floor_at, first=1) == [2]
+    assert hidden_crossings([up], g0, g1, pos, neg, floor_at, last=1) == [0]
 
 
 @pytest.mark.parametrize("scenario,grid,states", [("hydraulic_small_object", dict(dt=1e-3), False),

@@ -168,21 +168,31 @@ class CompiledModel:
                                  f"as '10 ms', got {value!r}") from None
 
     def all_parameters(self, pvec) -> dict[str, float]:
-        """Every parameter value (free and bound), by flattened name."""
-        out = dict(zip(self.parameter_names, map(float, pvec)))
-        if self.dep_params:
-            dep = np.asarray(self.f_dep(pvec)).ravel()
-            out.update(zip(self.dep_params, map(float, dep)))
-        return out
+        """Every parameter value (free and bound), by flattened name (a new dict each
+        time; those of the last vector asked for are kept: a run asks twice)."""
+        key = np.asarray(pvec, dtype=float).tobytes()
+        last = getattr(self, "_last_parameters", None)
+        if last is None or last[0] != key:
+            out = dict(zip(self.parameter_names, map(float, pvec)))
+            if self.dep_params:
+                dep = np.asarray(self.f_dep(pvec)).ravel()
+                out.update(zip(self.dep_params, map(float, dep)))
+            self._last_parameters = last = (key, out)
+        return dict(last[1])
 
     def check_parameters(self, pvec) -> None:
-        """Bounds of every parameter and each component's own cross-checks."""
+        """Bounds of every parameter and each component's own cross-checks (the vector
+        last found valid is not checked again: repeated runs, a sweep's workers)."""
+        key = np.asarray(pvec, dtype=float).tobytes()
+        if getattr(self, "_checked_parameters", None) == key:
+            return
         values = self.all_parameters(pvec)
         for name, fp in {**self.free_params, **self.dep_params}.items():
             fp.decl.check(name, values[name])
         for path, comp in self.flat.leaves.items():
             local = {pn: values[f"{path}.{pn}"] for pn in type(comp)._parameters}
             comp.check_parameters(local, path)
+        self._checked_parameters = key
 
     # -- evaluation -----------------------------------------------------------------
     def rhs(self, t: float, x, params: dict | None = None, events=None, z=None) -> np.ndarray:

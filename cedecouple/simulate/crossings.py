@@ -21,7 +21,7 @@ import numpy as np
 from ..compiler.conditions import Crossing
 from .indicators import condition_tolerance
 
-__all__ = ["Located", "active_crossings", "first_crossing", "crossed_between", "locate_crossing",
+__all__ = ["Located", "active_crossings", "before_each", "first_crossing", "crossed_between", "locate_crossing",
            "suspicious", "condition_tolerances", "noise_floor", "hidden_crossings", "find_excursion",
            "first_in_bracket", "earlier_crossing_possible", "PROBE_POINTS", "NOISE_FACTOR",
            "EARLIER_ROOT_GAP"]
@@ -70,18 +70,23 @@ def active_crossings(crossings: list[Crossing], e: np.ndarray) -> list[Crossing]
     return [c for c in crossings if c.watched(e)]
 
 
-def first_crossing(active: list[Crossing], g_start: np.ndarray, G: np.ndarray) -> int | None:
+def before_each(g_start: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """The columns before each of ``G``'s (one per point): ``g_start`` (a vector, at the
+    start), then G's own but the last."""
+    return np.concatenate([np.reshape(g_start, (-1, 1)), G[:, :-1]], axis=1)
+
+
+def first_crossing(active: list[Crossing], G0: np.ndarray, G: np.ndarray) -> int | None:
     """Index of the first column of ``G`` (conditions at a segment's points, one column
-    each) at which one of ``active`` has crossed, from ``g_start`` at the segment's
-    start; None if none has."""
-    n = G.shape[1]
-    G0 = np.column_stack([g_start, G[:, :-1]])  # value before each point
-    first = n
+    each) at which one of ``active`` has crossed from ``G0`` (the conditions before each
+    point, :func:`before_each`); None if none has."""
+    first = None
     for c in active:
-        hit = np.flatnonzero(c.crossed(G0[c.index], G[c.index]))
-        if hit.size:
-            first = min(first, int(hit[0]))
-    return None if first == n else first
+        hit = c.crossed(G0[c.index], G[c.index])
+        if hit.any():
+            k = int(hit.argmax())
+            first = k if first is None else min(first, k)
+    return first
 
 
 def crossed_between(active: list[Crossing], g0: np.ndarray, g1: np.ndarray) -> tuple[Crossing, ...]:
@@ -208,10 +213,11 @@ def suspicious(active: list[Crossing], G0: np.ndarray, G: np.ndarray, up: np.nda
     two ends < 0 with a positive stretch; downward likewise from > 0 to <= 0 (a
     condition that starts on zero, rises and ends <= 0 has crossed downward)."""
     hit = np.zeros(G.shape[1], dtype=bool)
-    floor = np.broadcast_to(floor, G.shape)
+    scalar = np.isscalar(floor)
     for c in active:
         i = c.index
-        a, b, over, under = G0[i], G[i], up[i] > floor[i], down[i] > floor[i]
+        f = floor if scalar else floor[i]
+        a, b, over, under = G0[i], G[i], up[i] > f, down[i] > f
         if c.direction >= 0:
             hit |= (a < 0) & (b < 0) & over
             hit |= (a >= 0) & (b >= 0) & under
@@ -238,13 +244,13 @@ def noise_floor(tolerance: Conditions, t0, x0, z0, t1, x1, z1) -> np.ndarray:
     return NOISE_FACTOR * eps * (t1 - t0)
 
 
-def hidden_crossings(active: list[Crossing], t0s, ts, X0, X, Z0, Z, G0, G, up, down,
-                     tolerance: Conditions, stats: dict | None = None, last: int | None = None) -> np.ndarray:
-    """The intervals (columns: from (t0s, X0, Z0) to (ts, X, Z), conditions G0 to G,
-    one-sided integrals ``up``, ``down``; up to column ``last``) that hide a crossing
-    (:func:`suspicious`) with an integral above the :func:`noise_floor` (evaluated at
-    the candidates only): their indices. Counts the intervals taken for noise in
-    ``stats["excursions_ignored"]``.
+def hidden_crossings(active: list[Crossing], G0, G, up, down, floor_at: Callable[[int], np.ndarray],
+                     stats: dict | None = None, first: int = 0, last: int | None = None) -> list[int]:
+    """The intervals (columns: conditions from G0 to G, one-sided integrals ``up``,
+    ``down``; from column ``first`` to column ``last``) that hide a crossing
+    (:func:`suspicious`) with an integral above the :func:`noise_floor` of interval k,
+    ``floor_at(k)`` (evaluated at the candidates only): their indices. Counts the
+    intervals taken for noise in ``stats["excursions_ignored"]``.
 
     Between two points whose conditions lie on one side, the integral of the other side
     should be zero; the integrator leaves noise on it where a condition sat past zero
@@ -255,18 +261,19 @@ def hidden_crossings(active: list[Crossing], t0s, ts, X0, X, Z0, Z, G0, G, up, d
     floor, e.g. past zero by d during w with (2/3) d w (a parabolic graze) below the
     condition's tolerance times the interval: with a tolerance of 1e-9 m on a 2 ms
     interval, 2e-12 m s, a graze of 1e-7 m for 30 us."""
-    candidates = np.flatnonzero(suspicious(active, G0, G, up, down))
+    candidates = suspicious(active, G0, G, up, down)
+    candidates[:first] = False
     if last is not None:
-        candidates = candidates[candidates <= last]
+        candidates[last + 1:] = False
     kept = []
-    for k in candidates:
-        floor = noise_floor(tolerance, t0s[k], X0[:, k], Z0[:, k], ts[k], X[:, k], Z[:, k])
+    for k in map(int, np.flatnonzero(candidates)):
+        floor = floor_at(k)
         col = slice(k, k + 1)
         if suspicious(active, G0[:, col], G[:, col], up[:, col], down[:, col], floor[:, None])[0]:
-            kept.append(int(k))
+            kept.append(k)
         elif stats is not None:
             stats["excursions_ignored"] = stats.get("excursions_ignored", 0) + 1
-    return np.asarray(kept, dtype=int)
+    return kept
 
 
 def find_excursion(sim, active, t_a: float, T: float, x_a, z_a, pe, settings, watch, stats,
@@ -289,18 +296,19 @@ def find_excursion(sim, active, t_a: float, T: float, x_a, z_a, pe, settings, wa
     G = sim.call_numeric(sim.mapped(m.f_cond, n), ts[None, :], xs, zs, np.repeat(p[:, None], n, 1),
                          np.repeat(e[:, None], n, 1))
     g_a = sim.conditions(t_a, x_a, z_a, p, e)
-    j = first_crossing(active, g_a, G)
+    G0 = before_each(g_a, G)
+    j = first_crossing(active, G0, G)
     # an excursion hidden in an interval before the points' own first crossing comes first
     if (j is None or j > 0) and depth < PROBE_DEPTH and T / n >= 1e-12:
-        q_prev = np.column_stack([np.zeros(qs.shape[0]), qs[:, :-1]])
+        q_prev = before_each(np.zeros(qs.shape[0]), qs)
         rows = watch.indicator_rows(len(m.crossings))
         dq = qs - q_prev
-        G0 = np.column_stack([g_a, G[:, :-1]])
-        X0, Z0 = np.column_stack([x_a, xs[:, :-1]]), np.column_stack([z_a, zs[:, :-1]])
+        X0, Z0 = before_each(x_a, xs), before_each(z_a, zs)
         t0s = np.concatenate([[t_a], ts[:-1]])
         tolerance = condition_tolerances(sim, p, e, settings)
-        for k in hidden_crossings(active, t0s, ts, X0, xs, Z0, zs, G0, G, dq[rows[0]], dq[rows[1]],
-                                  tolerance, stats, last=None if j is None else j - 1):
+        floor_at = lambda k: noise_floor(tolerance, t0s[k], X0[:, k], Z0[:, k], ts[k], xs[:, k], zs[:, k])
+        for k in hidden_crossings(active, G0, G, dq[rows[0]], dq[rows[1]], floor_at, stats,
+                                  last=None if j is None else j - 1):
             xk, zk, tk = X0[:, k], Z0[:, k], t0s[k]
             found = find_excursion(sim, active, float(tk), T / n, xk, zk, pe, settings, watch, stats, depth + 1,
                                    counter)

@@ -24,12 +24,15 @@ __all__ = ["Knots"]
 
 class Knots:
     """Knots appended as a run proceeds (in blocks); arrays ``t``, ``X``, ``Z``, ``E``,
-    ``Q`` (one row per knot), ``joins_arr`` and ``shown_arr`` after :meth:`freeze`."""
+    ``Q`` (one row per knot), ``joins_arr``, ``shown_arr`` and ``kind_arr`` (each knot's
+    kind, the first entry of its reference: "start", "seg", "before", "after") after
+    :meth:`freeze`."""
 
     def __init__(self, nq: int):
         self.nq = nq
         self.blocks: list[tuple] = []
         self.refs: list[tuple] = []
+        self.kinds: list[str] = []  # one per block
 
     def add(self, t, x, z, e, q, ref: tuple, joins: bool, shown: bool) -> None:
         """One knot."""
@@ -38,21 +41,24 @@ class Knots:
 
     def add_block(self, ts, X, Z, e, Q, refs, joins, shown) -> None:
         """Knots at the times ``ts`` with states X, Z (one row each), event times e (one
-        vector for all), quadratures Q (rows; None: zeros)."""
+        vector for all), quadratures Q (rows; None: zeros), references ``refs`` (of one
+        kind)."""
         n = len(ts)
         Q = np.zeros((n, self.nq)) if Q is None else np.asarray(Q, dtype=float).reshape(n, self.nq)
         self.blocks.append((np.asarray(ts, dtype=float), np.asarray(X, dtype=float).reshape(n, -1),
                             np.asarray(Z, dtype=float).reshape(n, -1),
-                            np.repeat(np.asarray(e, dtype=float).reshape(1, -1), n, axis=0), Q,
+                            np.asarray(e, dtype=float).reshape(1, -1).repeat(n, axis=0), Q,
                             np.asarray(joins, dtype=bool), np.asarray(shown, dtype=bool)))
         self.refs.extend(refs)
+        self.kinds.append(refs[0][0])
 
     def freeze(self) -> "Knots":
         """Stack the blocks into arrays (once, when the run ends)."""
         parts = list(zip(*self.blocks))
         self.t, self.X, self.Z, self.E, self.Q, self.joins_arr, self.shown_arr = (
             np.concatenate(p) for p in parts)
-        del self.blocks
+        self.kind_arr = np.repeat(self.kinds, [len(t) for t in parts[0]])
+        del self.blocks, self.kinds
         return self
 
     def __len__(self) -> int:

@@ -13,6 +13,7 @@ of the parameters (a time event, a crossing located earlier).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -100,7 +101,7 @@ class Segment:
     x0: np.ndarray | None = None
     z0: np.ndarray | None = None
 
-    @property
+    @cached_property
     def times(self) -> np.ndarray:
         """Every point the segment stops at: the inner times, then the end [s]."""
         return np.append(self.inner, self.end.t)
@@ -196,8 +197,9 @@ class Trajectory:
             self.X[pos], self.Z[pos], self.E[pos] = x, z, e
             self.filled[pos] = True
 
-    def store_many(self, ts, xs, zs, e) -> None:
-        """:meth:`store` for the columns of xs, zs at the times ts (vectorised)."""
+    def store_many(self, ts, xs, zs, e) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`store` for the columns of xs, zs at the times ts (vectorised): (each
+        time's position on the grid, whether it is a detection point)."""
         ts = np.asarray(ts, dtype=float)
         det = self.grid
         k = np.searchsorted(det, ts - TIME_MATCH)
@@ -206,6 +208,7 @@ class Trajectory:
         pos = kc[ok]
         self.X[pos], self.Z[pos], self.E[pos] = xs[:, ok].T, zs[:, ok].T, e
         self.filled[pos] = True
+        return kc, ok
 
 
 @dataclass(eq=False)

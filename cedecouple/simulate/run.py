@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time as _time
 from functools import partial
+from itertools import compress, repeat
 
 import numpy as np
 from scipy.optimize import brentq
@@ -20,8 +21,8 @@ from ..compiler.conditions import CrossingKind
 from ..core.component import Event, Transition
 from ..errors import ParameterError, SimulationError
 from ..interrupts import interrupted
-from .crossings import (Located, active_crossings, condition_tolerances, crossed_between, find_excursion,
-                        first_crossing, first_in_bracket, hidden_crossings)
+from .crossings import (Located, active_crossings, before_each, condition_tolerances, crossed_between,
+                        find_excursion, first_crossing, first_in_bracket, hidden_crossings, noise_floor)
 from .knots import Knots
 from .lookahead import look_ahead
 from .plan import (TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index,
@@ -129,11 +130,11 @@ class Run:
 
         Before a time event that depends on the parameters (bridged), the detection points
         are integrated and checked first: a crossing on them makes that bridge useless."""
-        stop = self.next_stop(t_final)
+        stop, self._g_now = self.next_stop(t_final), None
         det, tc = self.traj.grid, self.now.t
         # detection points strictly inside, then the segment's end (which may be a time
         # event that depends on the parameters)
-        inner = det[(det > tc + 1e-13) & (det < stop.t - 1e-13)]
+        inner = det[det.searchsorted(tc + 1e-13, "right"):det.searchsorted(stop.t - 1e-13)]
         segment = Segment(self.now, inner, stop, self.x, self.z)
         ahead, G = look_ahead(self, segment)
         if ahead is not None:
@@ -170,16 +171,19 @@ class Run:
         G = self.condition_values(ts[known:], xs[:, known:], zs[:, known:])
         if known:
             G = np.hstack([G_known, G])
-        g0 = self.g_now()
-        j = first_crossing(self.active(), g0, G)
-        bracket = self.excursion(ts, xs, zs, qs, G, j, g0, first=known)
+        G0 = before_each(self.g_now(), G)  # the conditions before each point
+        j = first_crossing(self.active(), G0, G)
+        bracket = self.excursion(ts, xs, zs, qs, G0, G, j, first=known)
         if bracket is None and j is not None:
-            t_lo = ts[j - 1] if j > 0 else self.now.t
-            x_lo, z_lo, q_lo = ((xs[:, j - 1], zs[:, j - 1], qs[:, j - 1]) if j > 0
-                                else (self.x, self.z, np.zeros_like(self.q)))
-            seen = crossed_between(self.active(), G[:, j - 1] if j > 0 else g0, G[:, j])
-            bracket = (j, t_lo, x_lo, z_lo, q_lo, ts[j], seen)
+            bracket = (j, *self.interval_start(j, ts, xs, zs, qs), ts[j],
+                       crossed_between(self.active(), G0[:, j], G[:, j]))
         return bracket, G
+
+    def interval_start(self, k: int, ts, xs, zs, qs) -> tuple:
+        """(t, x, z, q) where the interval before point k of ``ts`` starts (``qs``: from now)."""
+        if k == 0:
+            return self.now.t, self.x, self.z, np.zeros_like(self.q)
+        return ts[k - 1], xs[:, k - 1], zs[:, k - 1], qs[:, k - 1]
 
     def next_stop(self, t_final) -> TimeRef:
         """The earliest time event after now and before the end, or the end."""
@@ -190,7 +194,7 @@ class Run:
         tc = self.now.t
         ok = (te_all > tc + 1e-12) & (te_all < t_final - 1e-12)
         if ok.any():
-            k = int(np.flatnonzero(ok)[np.argmin(te_all[ok])])
+            k = int(np.where(ok, te_all, np.inf).argmin())
             return TimeRef.time_event(k, te_all[k])
         return TimeRef.fixed(t_final)
 
@@ -211,7 +215,7 @@ class Run:
             rep = report or segment
             raise self.sim.integration_failure(rep.start.t, rep.times, self.x, self.z,
                                                self.p, self.e, self.settings, err) from None
-        if not np.all(np.isfinite(xs)):
+        if not np.isfinite(xs).all():
             bad = np.flatnonzero(~np.all(np.isfinite(xs), axis=0))[0]
             raise SimulationError(f"'{self.model.name}': the state became NaN or infinite near "
                                   f"t = {segment.times[bad]:.6g} s; a quantity left its valid range "
@@ -221,15 +225,12 @@ class Run:
     def keep(self, segment: Segment, xs, zs, qs) -> None:
         """Record a segment without crossing: trajectory, knots, plan step, state."""
         ts = segment.times
-        self.traj.store_many(ts, xs, zs, self.e)
+        k, on_grid = self.traj.store_many(ts, xs, zs, self.e)
+        shown = on_grid & self.is_out[k]
         self.steps.append(segment)
-        s = len(self.steps) - 1
-        det = self.traj.grid
-        k = np.minimum(np.searchsorted(det, ts - TIME_MATCH), len(det) - 1)
-        shown = (np.abs(det[k] - ts) <= TIME_MATCH) & self.is_out[k]
-        n = len(ts)
+        s, n = len(self.steps) - 1, len(ts)
         self.knots.add_block(ts, xs.T, zs.T, self.e, (self.q[:, None] + qs).T,
-                             [("seg", s, i) for i in range(n)], np.ones(n, dtype=bool), shown)
+                             list(zip(repeat("seg"), repeat(s), range(n))), np.ones(n, dtype=bool), shown)
         self.x, self.z = xs[:, -1], zs[:, -1]
         self.q = self.q + qs[:, -1]
 
@@ -242,7 +243,10 @@ class Run:
         return self._active
 
     def g_now(self):
-        return self.sim.conditions(self.now.t, self.x, self.z, self.p, self.e)
+        """The conditions now (evaluated once per step: now and the states move at its end)."""
+        if self._g_now is None:
+            self._g_now = self.sim.conditions(self.now.t, self.x, self.z, self.p, self.e)
+        return self._g_now
 
     def condition_values(self, ts, xs, zs):
         """The conditions at the points ``ts`` (one column each); None if none is watched."""
@@ -250,38 +254,31 @@ class Run:
             return None
         return conditions_at(self.sim, ts, xs, zs, self.p, self.e)
 
-    def excursion(self, ts, xs, zs, qs, G, j, g0, first: int = 0):
+    def excursion(self, ts, xs, zs, qs, G0, G, j, first: int = 0):
         """A crossing that the points ``ts`` do not show (the condition past zero and back
         between two of them) up to point j: (point k, t_lo, x_lo, z_lo, q_lo, t_hi, seen),
         the bracket (t_lo, t_hi] of its first sign change found by :func:`find_excursion`
-        and the crossings seen at t_hi (``g0``: the conditions at the segment's start;
-        the intervals before point ``first`` were looked at already)."""
+        and the crossings seen at t_hi (``G0``, ``G``: the conditions before and at each
+        point; the intervals before point ``first`` were looked at already)."""
         if G is None or not self.watch.indicators:
             return None
+        up, down = self.watch.indicator_rows(len(self.model.crossings))
+        dq = qs[:down.stop] - before_each(np.zeros(down.stop), qs[:down.stop])  # over each interval
+        tolerance = condition_tolerances(self.sim, self.p, self.e, self.settings)
+        floor_at = lambda k: noise_floor(tolerance, *self.interval_start(k, ts, xs, zs, qs)[:3],
+                                         ts[k], xs[:, k], zs[:, k])
         # the interval of the points' own first crossing (j) too: another condition may
         # cross and come back earlier inside it
-        n_last = len(ts) - 1 if j is None else j
-        t_prev = np.concatenate([[self.now.t], ts[:-1]])
-        x_prev = np.column_stack([self.x, xs[:, :-1]])
-        z_prev = np.column_stack([self.z, zs[:, :-1]])
-        q_prev = np.column_stack([np.zeros_like(self.q), qs[:, :-1]])
-        G0 = np.column_stack([g0, G[:, :-1]])
-        dq = qs - q_prev
-        rows = self.watch.indicator_rows(len(self.model.crossings))
-        tolerance = condition_tolerances(self.sim, self.p, self.e, self.settings)
-        rest = slice(first, None)  # the intervals before point ``first`` were looked at already
-        for k in first + hidden_crossings(self.active(), t_prev[rest], ts[rest], x_prev[:, rest], xs[:, rest],
-                                          z_prev[:, rest], zs[:, rest], G0[:, rest], G[:, rest],
-                                          dq[rows[0]][:, rest], dq[rows[1]][:, rest], tolerance,
-                                          self.stats, last=n_last - first):
-            pe = np.concatenate([self.p, self.e])
-            found = find_excursion(self.sim, self.active(), float(t_prev[k]), float(ts[k] - t_prev[k]),
-                                   x_prev[:, k], z_prev[:, k], pe, self.settings, self.watch, self.stats)
+        for k in hidden_crossings(self.active(), G0, G, dq[up], dq[down], floor_at, self.stats,
+                                  first=first, last=j):
+            t_a, x_a, z_a, q_a = self.interval_start(k, ts, xs, zs, qs)
+            found = find_excursion(self.sim, self.active(), float(t_a), float(ts[k] - t_a), x_a, z_a,
+                                   np.concatenate([self.p, self.e]), self.settings, self.watch, self.stats)
             if found is not None:
                 t_lo, x_lo, z_lo, q_lo, t_hi, seen = found
                 if k == j and set(seen) <= set(crossed_between(self.active(), G0[:, k], G[:, k])):
                     return None  # the points' own crossing: located from the points
-                return (int(k), t_lo, x_lo, z_lo, q_prev[:, k] + q_lo, t_hi, seen)
+                return (k, t_lo, x_lo, z_lo, q_a + q_lo, t_hi, seen)
         return None
 
     def cross(self, segment: Segment, xs, zs, qs, k, t_lo, x_lo, z_lo, q_lo, t_hi, seen) -> None:
@@ -404,7 +401,7 @@ class Run:
                         model_name=m.name)
         result.plan = Plan(self.steps, traj.grid, out, self.p, self.settings, traj.X, traj.Z,
                            traj.E, exact=self.exact)
-        result.plan.columns = [r for r, sh in zip(kn.refs, shown) if sh]
+        result.plan.columns = list(compress(kn.refs, shown))
         result.plan.before = dict(self.before)
         result.plan.integrands, result.plan.watch = self.watch.integrands, self.watch
         result.plan.indicator_states, result.plan.hints = self.indicator_states, self.hints
@@ -412,9 +409,9 @@ class Run:
         # which columns are output samples (the others: the two sides of a crossing)
         # (a crossing exactly at an output time: its far side is that sample)
         det = traj.grid
-        kinds = [ref[0] for ref in result.plan.columns]
-        is_sample = np.array([k in ("seg", "start") for k in kinds], dtype=bool)
-        for i in (i for i, k in enumerate(kinds) if k == "after"):
+        kinds = kn.kind_arr[shown]
+        is_sample = (kinds == "seg") | (kinds == "start")
+        for i in np.flatnonzero(kinds == "after"):
             pos = grid_index(det, float(result.t[i]))
             is_sample[i] = pos is not None and bool(out[pos])
             if is_sample[i]:  # a segment that ended on that sample, ulps before the root:

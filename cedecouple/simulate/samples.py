@@ -40,11 +40,23 @@ class Samples(Mapping):
     #: names evaluated one at a time before the rest are evaluated together
     ONE_BY_ONE = 8
 
-    def __init__(self, names, one, every):
+    def __init__(self, names, one, every, first=None):
         self._names = list(dict.fromkeys(names))
         self._known = set(self._names)
-        self._one, self._every = one, every
+        self._one, self._every, self._first = one, every, first
         self._cache: dict[str, np.ndarray] = {}
+        self._start: dict | None = None
+
+    def first(self, name: str) -> float:
+        """The value at the first sample; ``first()`` (every variable there, by name)
+        evaluates that sample alone unless the variable was read already."""
+        if name in self._cache or self._first is None:
+            return float(self[name][0])
+        if name not in self._known:
+            raise KeyError(name)
+        if self._start is None:
+            self._start = self._first()
+        return float(self._start[name])
 
     def __getitem__(self, name: str) -> np.ndarray:
         v = self._cache.get(name)
@@ -111,8 +123,8 @@ class Columns:
         args = self.filled.get(B)
         if args is None:
             extra = -self.n % B
-            args = self.filled[B] = (self.raw if not extra else
-                                     [np.hstack([a, np.repeat(a[:, -1:], extra, axis=1)]) for a in self.raw])
+            last = np.minimum(np.arange(self.n + extra), self.n - 1)  # the last sample repeated
+            args = self.filled[B] = self.raw if not extra else [a[:, last] for a in self.raw]
         return args
 
 
@@ -154,4 +166,5 @@ def run_samples(sim, t, X, Z, p, E) -> Samples:
             values.update({name: Y[i] for i, name in enumerate(m.out_names)})
         return values
 
-    return Samples(m.var_names + m.out_names, one, every)
+    return Samples(m.var_names + m.out_names, one, every,
+                   lambda: {k: v[0] for k, v in sim.evaluate(t[:1], X[:1], Z[:1], p, E[:1]).items()})

@@ -259,40 +259,32 @@ class Simulator:
         pts = np.append(inner, float(t_b)) if b_fixed else inner
         cur = t_a
 
-        def push(r, key_x, key_z, key_q):
+        def push(out):  # a block (x, z[, q]); its last states
             nonlocal q0
             q = None
             if watch is not None:
-                q = r[key_q]
+                q = out[2]
                 if isinstance(q, ca.MX):
                     q = q + ca.repmat(q0, 1, q.shape[1]) if isinstance(q0, ca.MX) else q
                 else:
                     q = np.asarray(q) + np.reshape(q0, (-1, 1))
-            cols.append((r[key_x], r[key_z], q))
-            if watch is not None:
                 q0 = q[:, -1]
-            return r[key_x][:, -1], r[key_z][:, -1]
-
-        def bridged(x, z, T):
-            out = self.bridge(x, z, pe, cur, T, settings, stats, watch)
-            return push(dict(zip("xzq", out)) if watch is not None else dict(zip("xz", out)),
-                        "x", "z", "q")
+            cols.append((out[0], out[1], q))
+            return out[0][:, -1], out[1][:, -1]
         if len(pts) and not segment.start.is_fixed:
-            x, z = bridged(x, z, float(pts[0]) - cur)
+            x, z = push(self.bridge(x, z, pe, cur, float(pts[0]) - cur, settings, stats, watch))
             cur, pts = float(pts[0]), pts[1:]
         if len(pts) and indicator_states and watch is not None and watch.indicators \
                 and n_indicators(self.model):
-            out = self._integrate_indicator_states(cur, pts, x, z, pe, settings, watch, stats)
-            x, z = push(dict(zip(("xf", "zf", "qf"), out)), "xf", "zf", "qf")
+            x, z = push(self._integrate_indicator_states(cur, pts, x, z, pe, settings, watch, stats))
             cur = float(pts[-1])
         elif len(pts):
             free, controlled = watch.split() if watch is not None else (None, None)
-            out = self._integrate(lambda w: self.create_integrator(cur, pts, settings, w), x, z, pe,
-                                  watch, free, controlled, stats)
-            x, z = push(dict(zip(("xf", "zf", "qf"), out)), "xf", "zf", "qf")
+            x, z = push(self._integrate(lambda w: self.create_integrator(cur, pts, settings, w), x, z, pe,
+                                        watch, free, controlled, stats))
             cur = float(pts[-1])
         if not b_fixed:
-            bridged(x, z, t_b - cur)
+            push(self.bridge(x, z, pe, cur, t_b - cur, settings, stats, watch))
         return self._joined(cols, watch)
 
     def _integrate_indicator_states(self, t0, pts, x, z, pe, settings, watch, stats):
@@ -319,16 +311,17 @@ class Simulator:
         if isinstance(cols[0][0], ca.MX):
             xs, zs = ca.horzcat(*[c[0] for c in cols]), ca.horzcat(*[c[1] for c in cols])
             return (xs, zs) if watch is None else (xs, zs, ca.horzcat(*[c[2] for c in cols]))
+        def join(k, n):  # part k of every block, n rows
+            if len(cols) == 1:
+                return np.asarray(cols[0][k]).reshape(n, -1)
+            return np.hstack([np.asarray(c[k]).reshape(n, -1) for c in cols])
         nx, nz = self.model.n_states, len(self.model.alg_names)
-        xs = np.hstack([np.asarray(c[0]).reshape(nx, -1) for c in cols])
-        zs = (np.hstack([np.asarray(c[1]).reshape(nz, -1) for c in cols]) if nz
-              else np.zeros((0, xs.shape[1])))
+        xs = join(0, nx)
+        zs = join(1, nz) if nz else np.zeros((0, xs.shape[1]))
         if watch is None:
             return xs, zs
         nq = watch.size(len(self.model.crossings))
-        qs = (np.hstack([np.asarray(c[2]).reshape(nq, -1) for c in cols]) if nq
-              else np.zeros((0, xs.shape[1])))
-        return xs, zs, qs
+        return xs, zs, (join(2, nq) if nq else np.zeros((0, xs.shape[1])))
 
     # -- crossings ------------------------------------------------------------------------
     def conditions(self, t, x, z, p, e) -> np.ndarray:
