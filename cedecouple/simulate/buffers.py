@@ -57,7 +57,10 @@ class Evaluator:
 class IntegratorCall:
     """One CasADi integrator called on numbers: (x0, z0, p) -> {"xf", "zf", "qf"} as
     numpy arrays (one column per output time), like ``F(x0=..., z0=..., p=...)``;
-    :meth:`stats` are those of the last call."""
+    :meth:`stats` are those of the last call. For a
+    :class:`~cedecouple.simulate.hoist.HoistedIntegrator` p is the DAE's own: the
+    extender's buffer reads its first entries from, and writes D into, the integrator's
+    input (no copy)."""
 
     def __init__(self, F: ca.Function):
         self.F = F
@@ -68,6 +71,15 @@ class IntegratorCall:
             self.ins.append(a)
             if a.size:
                 self.buf.set_arg(F.index_in(name), memoryview(a))
+        self.extend = None
+        extender = getattr(F, "extender", None)
+        if extender is not None:
+            p = self.ins[2]
+            ext_buf, self.extend = extender.buffer()
+            ext_buf.set_arg(0, memoryview(p[:F.n_hoist]))
+            ext_buf.set_res(0, memoryview(p[F.n_p:]))
+            self._ext_buf = ext_buf  # kept alive with the views it holds
+            self.ins[2] = p[:F.n_p]
         self.outs = []  # (key, array bound to the output once)
         for key in ("xf", "zf", "qf"):
             out = np.zeros(F.size_out(key), order="F")
@@ -79,6 +91,8 @@ class IntegratorCall:
         for dst, a in zip(self.ins, (x0, z0, p)):
             if dst.size:
                 dst[:] = np.asarray(a, dtype=float).ravel()
+        if self.extend is not None:
+            self.extend()
         self.run()
         return {key: out.copy(order="F") for key, out in self.outs}
 

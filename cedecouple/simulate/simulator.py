@@ -31,6 +31,7 @@ from .algebraic import consistent_z
 from .buffers import Evaluator, IntegratorCall
 from .crossings import Located, locate_crossing
 from .failure import integration_failure
+from .hoist import HoistedIntegrator, hoisted_dae
 from .indicators import SCALE, indicator_dae, n_indicators, state_tolerances
 from .plan import IntegratorSettings, Plan, Segment
 from .result import Result
@@ -79,8 +80,13 @@ class Simulator:
 
     ``dae_function`` (t, x, z, [p; e]) and ``bridge_function`` (tau, x, z, [p; e; t0; T],
     the same DAE in scaled time tau in [0, 1] over a duration T) are what the
-    integrators are built from; a benchmark may replace them before the first run.
+    integrators are built from (by :meth:`integrator`, with the parameter-only
+    subexpressions hoisted out); a benchmark may replace them before the first run.
     """
+
+    #: hoist the parameter-only subexpressions out of the integrators' DAE (an experiment
+    #: may set it False before the first run)
+    hoist = True
 
     def __init__(self, model):
         self.model = model
@@ -162,9 +168,7 @@ class Simulator:
                 options = state_tolerances(options, self.model.n_states, n_indicators(self.model))
             if max_steps:  # a look-ahead integration that stops there (simulate/lookahead.py)
                 options = dict(options, max_num_steps=int(max_steps), disable_internal_warnings=True)
-            with _BUILD_LOCK:
-                f = ca.integrator("segment", self.plugin, dae, float(t0), list(map(float, grid)), options)
-            cache[key] = f
+            f = cache[key] = self.integrator("segment", dae, t0, grid, options)
         return f
 
     def create_bridge(self, settings: IntegratorSettings, watch: Watch | None = None,
@@ -177,11 +181,22 @@ class Simulator:
         f = cache.get(key)
         if f is None:
             grid = [k / n_points for k in range(1, n_points + 1)]
-            with _BUILD_LOCK:
-                f = ca.integrator("bridge", self.plugin, self.dae_functions(watch)[1], 0.0, grid,
-                                  settings.options(watch))
-            cache[key] = f
+            f = cache[key] = self.integrator("bridge", self.dae_functions(watch)[1], 0.0, grid,
+                                             settings.options(watch))
         return f
+
+    def integrator(self, name: str, dae: ca.Function, t0: float, grid, options: dict) -> ca.Function:
+        """``ca.integrator(name, plugin, dae, t0, grid, options)`` for a DAE whose p starts
+        with [P; E]: what depends on P and E alone is computed once per call, not in every
+        evaluation (unless ``hoist`` is False; :mod:`cedecouple.simulate.hoist`). It is
+        called with the DAE's own p, numbers or symbols."""
+        n_pe = self.model.P.numel() + self.model.E.numel()
+        key = ("hoisted", id(dae))  # the entry holds dae: its id is not reused meanwhile
+        dae_h, extender = self.shared_function(key, lambda: (dae, *hoisted_dae(dae, n_pe)))[1:] \
+            if self.hoist else (dae, None)
+        with _BUILD_LOCK:
+            F = ca.integrator(name, self.plugin, dae_h, float(t0), [float(v) for v in grid], options)
+        return F if extender is None else HoistedIntegrator(F, extender, n_pe)
 
     def bridge(self, x, z, pe, t0, T, settings: IntegratorSettings, stats=None,
                watch: Watch | None = None, n_points: int = 1):

@@ -99,11 +99,8 @@ def exp_integrator(sim, name: str, sense: float, rho: float, settings) -> ca.Fun
     key = (name, float(sense), float(rho), settings)
     f = cache.get(key)
     if f is None:
-        from .simulator import _BUILD_LOCK
-        dae = exp_dae(sim, name, sense, rho)
-        with _BUILD_LOCK:
-            f = ca.integrator("exp_bridge", sim.plugin, dae, 0.0, [1.0], exp_options(settings))
-        cache[key] = f
+        f = cache[key] = sim.integrator("exp_bridge", exp_dae(sim, name, sense, rho), 0.0, [1.0],
+                                        exp_options(settings))
     return f
 
 
