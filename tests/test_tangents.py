@@ -100,15 +100,19 @@ def test_a_sweep_adds_the_gradients_of_every_point(model):
             assert row[name] == S.values[name]
             for p in wrt:
                 assert row[gradient_column(name, p)] == pytest.approx(S.gradient[name][p], rel=1e-12)
-    # and the gradient columns are the derivatives: central differences of the metric columns
+    # and the gradient columns are the derivatives: fourth-order central differences of the
+    # metric columns of tight runs (at the gradient's tolerance, the runs' own noise, ~2e-11 s
+    # on the detection time after two contacts, and the second-order stencil's truncation,
+    # ~4e-5, leave ~1e-4: no test of the gradient)
     h = 1e-3 * 400.0
-    fd = sweep(model, grid={"spring.c": [400.0 - h, 400.0 + h]}, metrics=metrics, backend="serial",
-               progress=False, **opts)
+    fd = sweep(model, grid={"spring.c": [400.0 + k * h for k in (-2, -1, 1, 2)]}, metrics=metrics,
+               backend="serial", progress=False, **dict(opts, rtol=1e-12, atol=1e-14))
     mid = sweep(model, grid={"spring.c": [400.0]}, metrics=metrics, wrt=wrt, backend="serial",
                 progress=False, **opts)
     for name in metrics:
-        diff = (fd.rows[1][name] - fd.rows[0][name]) / (2 * h)
-        assert mid.rows[0][gradient_column(name, "spring.c")] == pytest.approx(diff, rel=1e-4)
+        v = [row[name] for row in fd.rows]
+        diff = (8.0 * (v[2] - v[1]) - (v[3] - v[0])) / (12.0 * h)
+        assert mid.rows[0][gradient_column(name, "spring.c")] == pytest.approx(diff, rel=1e-5)
 
 
 def test_located_extrema_and_integrals_have_tangents_that_agree_with_the_replay(model):

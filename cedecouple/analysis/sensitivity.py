@@ -69,17 +69,21 @@ def _condition_fns(sim, settings, i):
 def plan_constants(model, plan) -> np.ndarray:
     """The plan's numeric constants, in the order the graph's ``K`` takes them: for each
     crossing its duration T from the search start, the slope g_T and the residual g(T),
-    from the numeric run's own state (see the module docstring)."""
+    from the numeric run's own state (see the module docstring), and the shortfall [s]
+    of the knot before it (run to run a different bridge of the root finding)."""
     sim = model.simulator
     out = []
-    for st in plan.crossing_steps:
+    for s, st in enumerate(plan.steps):
+        if not isinstance(st, CrossingStep):
+            continue
         G, GT = _condition_fns(sim, plan.settings, st.crossing.index)
         nominal = (st.duration, st.x0, st.z0, plan.p, st.e0, st.start.t)
         slope = float(GT(*nominal))
         if slope == 0.0:
             raise SimulationError(f"{st.crossing.kind.value} '{st.crossing.name}' is tangential at "
                                   f"t = {st.time:.9g} s: its time is not differentiable")
-        out.extend([float(st.duration), slope, float(G(*nominal))])
+        shortfall = float(st.duration) - float(plan.before[s])
+        out.extend([float(st.duration), slope, float(G(*nominal)), shortfall])
     return np.array(out, dtype=float)
 
 
@@ -102,6 +106,7 @@ class _Replay:
         self.events: dict[int, tuple] = {}  # event slot -> (time, x, z, e) just after it
         self.crossing_times: dict[int, ca.MX] = {}  # plan step -> located time
         self.n_crossings = 0
+        self.shortfalls: dict[int, ca.MX] = {}  # crossing step -> its before knot's shortfall (in K)
 
     def e(self) -> ca.MX:
         return ca.vertcat(*self.E) if self.E else ca.MX(0, 1)
@@ -140,9 +145,10 @@ class _Replay:
         derivative the implicit-function one."""
         t_a = self.time(st.start)
         G, _ = _condition_fns(self.sim, self.plan.settings, st.crossing.index)
-        c = 3 * self.n_crossings
+        c = 4 * self.n_crossings
         self.n_crossings += 1
         T_sym, slope_sym, g_nom_sym = self.K[c], self.K[c + 1], self.K[c + 2]
+        self.shortfalls[step_no] = self.K[c + 3]
         T = T_sym - (G(T_sym, self.x, self.z, self.P, self.e(), t_a) - g_nom_sym) / slope_sym
         self.starts[step_no] = (t_a, self.x, self.z, self.e(), self.q, T)
         out = self.sim.bridge(self.x, self.z, ca.vertcat(self.P, self.e()), t_a, T,
@@ -168,7 +174,7 @@ class _Replay:
         if hit is None and ref[0] == "before":
             s = ref[1]
             t_a, x, z, e, q, T = self.starts[s]
-            shortfall = float(self.plan.steps[s].duration) - float(self.plan.before[s])
+            shortfall = self.shortfalls[s]
             out = self.sim.bridge(x, z, ca.vertcat(self.P, e), t_a, T - shortfall,
                                   self.plan.settings, watch=self.watch)
             qb = out[2] if self.watch is not None else ca.MX(0, 1)

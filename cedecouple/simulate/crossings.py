@@ -14,6 +14,7 @@ conditions and their rates as callables (the simulator binds them to one run).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 from typing import Callable
 
 import numpy as np
@@ -24,7 +25,7 @@ from .indicators import condition_tolerance
 __all__ = ["Located", "active_crossings", "before_each", "first_crossing", "crossed_between", "locate_crossing",
            "suspicious", "condition_tolerances", "noise_floor", "hidden_crossings", "find_excursion",
            "first_in_bracket", "earlier_crossing_possible", "PROBE_POINTS", "NOISE_FACTOR",
-           "EARLIER_ROOT_GAP"]
+           "EARLIER_ROOT_GAP", "NEAR_SIDE", "hermite_start"]
 
 #: an interval's one-sided integral of a condition up to this many times the condition's
 #: tolerance times the interval's length is noise (:func:`noise_floor`): the mean of that
@@ -39,6 +40,10 @@ PROBE_DEPTH = 6
 #: a located root is checked for an earlier crossing up to this long [s] before it
 #: (:func:`first_in_bracket`)
 EARLIER_ROOT_GAP = 1e-9
+
+#: a bridge of the root finding at most this long [s] short of the located root, on the
+#: condition's start side, is the knot before the crossing (:mod:`cedecouple.simulate.sides`)
+NEAR_SIDE = 1e-9
 
 #: T -> (x, z): the states after bridging over a duration T [s] from the search start
 Bridge = Callable[[float], tuple]
@@ -62,6 +67,9 @@ class Located:
     #: the quadratures from the search start to ``time`` of a bridge that carries them
     #: (the condition indicators first, see :func:`earlier_crossing_possible`), else None
     q: np.ndarray | None = None
+    #: (duration [s], x, z) of a bridge on the side the condition came from, within
+    #: :data:`NEAR_SIDE` of the root (the knot before the crossing), else None
+    near: tuple | None = None
 
 
 def active_crossings(crossings: list[Crossing], e: np.ndarray) -> list[Crossing]:
@@ -95,16 +103,47 @@ def crossed_between(active: list[Crossing], g0: np.ndarray, g1: np.ndarray) -> t
     return tuple(c for c in active if c.crossed(g0[c.index], g1[c.index]))
 
 
-def _safeguarded_newton(i, g, state, ga, gb, h, ta, rates: Conditions, tol=1e-13, g_near=None):
+def hermite_start(ga: float, gb: float, ra: float, rb: float, h: float) -> float | None:
+    """The first root in (0, h) [s] of the cubic Hermite interpolant of a condition with
+    the values ga, gb and the rates ra, rb [unit of g per s] at the two ends of a bracket
+    h long: Newton's start where the condition bends inside the bracket (the secant on the
+    values alone started 0.7 ms past a root 0.27 ms into a 1 ms bracket); None where the
+    cubic has no root there or a value is not finite."""
+    if not np.all(np.isfinite((ga, gb, ra, rb))):
+        return None
+    a, b = h * ra, h * rb  # the rates in the bracket's scaled time s = T / h
+    roots = np.roots([2.0 * ga + a - 2.0 * gb + b, -3.0 * ga - 2.0 * a + 3.0 * gb - b, a, ga])
+    s = roots.real[np.abs(roots.imag) <= 1e-9]
+    s = s[(s > 0.0) & (s < 1.0)]
+    return float(h * s.min()) if s.size else None
+
+
+def _safeguarded_newton(i, g, state, ga, gb, h, ta, rates: Conditions, tol=1e-13, g_near=None, start=None,
+                        confirm=None):
     """Root of condition i in (0, h): Newton steps with the exact slope dg/dT, kept in
-    the bracket (bisection where a step would leave it). About 3 integrations per
-    crossing where Brent needed 7-13. ``g_near``: g for an iterate that a step below
-    3 sqrt(tol h) reached (Newton's last one, as a rule; default ``g``)."""
+    the bracket (bisection where a step would leave it), from ``start`` (default: the
+    secant on the bracket's ends); None where ``confirm`` says the bridge does not cross.
+    ``g_near``: g for an iterate that a step below 3 sqrt(tol h) reached (Newton's last
+    ones, as a rule; default ``g``). ``confirm``: where ``gb`` is another integration's
+    value at h (the detection's), () -> the bridge's own value at h, or None where it
+    does not cross there; asked only where the iteration leans on that end (a step past
+    it, a bisection, a root at it).
+
+    Where the steps shrink quadratically (the next one, C s_k^2 with C ~ s_k / s_(k-1)^2,
+    predicted below tol), the iterate they lead to is not integrated: the point 2 tol
+    past it is, and is taken where it lies past the root by at most 3 tol (its own
+    Newton step tells), else the iteration goes on from it."""
     g_near = g_near or g
     near = 3.0 * np.sqrt(tol * h)
     lo, hi = 0.0, h
-    T = h * ga / (ga - gb) if ga != gb else 0.5 * h  # secant on the grid points
-    T = min(max(T, 0.01 * h), 0.99 * h)
+    open_end = confirm is not None  # hi = h, not yet seen past the root by the bridge itself
+
+    def end():  # hi, where the root is found at it (None where the bridge does not cross at h)
+        return hi if not open_end or confirm() is not None else None
+    if start is None:
+        start = h * ga / (ga - gb) if ga != gb else 0.5 * h  # secant on the bracket's ends
+    T = min(max(start, 0.01 * h), 0.99 * h)
+    prev, predicted = None, False  # the last Newton step's length; T 2 tol past a predicted root
     for _ in range(100):
         gT = g(T)[i]
         if gT == 0.0:
@@ -112,25 +151,46 @@ def _safeguarded_newton(i, g, state, ga, gb, h, ta, rates: Conditions, tol=1e-13
         if (gT > 0) == (ga > 0):
             lo = T
         else:
-            hi = T
+            hi, open_end = T, False
         xT, zT = state(T)
         d = rates(ta + T, xT, zT)[i]
         step = gT / d if d != 0.0 and np.isfinite(d) else np.inf
+        if predicted and hi == T and abs(step) <= 3.0 * tol:
+            return T
+        predicted = False
         T_new = T - step
-        if not lo < T_new < hi:
+        newton = lo < T_new < hi
+        if not newton:
+            if open_end:
+                gh = confirm()
+                if gh is None:
+                    return None
+                if gh == 0.0:
+                    return h
+                open_end = False
             T_new = 0.5 * (lo + hi)
-        if abs(T_new - T) <= tol or hi - lo <= tol:
+        s = abs(T_new - T)
+        if s <= tol or hi - lo <= tol:
             # converged: hand back a point just past the root (the far side is at
             # larger T), so the restart state is past the crossing
             past = min(h, max(T, T_new) + 2 * tol)
-            if past >= hi or (g_near(past)[i] > 0) != (ga > 0):
-                return min(past, hi)
-            lo, T = past, past
+            if past >= hi:
+                return end()
+            if (g_near(past)[i] > 0) != (ga > 0):
+                return past
+            lo, T, prev = past, past, None
             continue
-        if abs(T_new - T) <= near:
+        if newton and prev is not None and s <= near and s ** 3 <= tol * prev ** 2:
+            if T_new + 2 * tol >= hi:
+                return end()
+            T, predicted, prev = T_new + 2 * tol, True, None
+            g_near(T)
+            continue
+        prev = s if newton else None
+        if s <= near:
             g_near(T_new)
         T = T_new
-    return hi
+    return end()
 
 
 def _past_root(c: Crossing, g, g0, T, h, ta):
@@ -145,7 +205,7 @@ def _past_root(c: Crossing, g, g0, T, h, ta):
 
 def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge: Bridge,
                     conditions: Conditions, rates: Conditions, stats: dict,
-                    seen: tuple[Crossing, ...] = (), watch=None) -> Located:
+                    seen: tuple[Crossing, ...] = (), watch=None, end=None) -> Located:
     """The earliest of the ``active`` crossings in (ta, ta + h] [s], from the state
     ``xa``, ``za`` at ``ta``. ``bridge(T)``: the states after a duration T;
     ``conditions(t, x, z)`` and ``rates(t, x, z)``: every condition and its time
@@ -156,7 +216,15 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
     once fired for a friction mode's rounding-level crossing). ``watch``: quadratures
     that ``bridge(T, watch)`` integrates too (outside the error test: the states are
     bitwise those without), on Newton's last iterates only (a quadrature costs one call
-    per step; :class:`Located`'s ``q``, None where the point located has none)."""
+    per step; :class:`Located`'s ``q``, None where the point located has none).
+
+    ``end``: the states (x, z) at ta + h of the detection's own integration, or None.
+    With them, the crossings searched for are those these states show, Newton starts
+    from their conditions and rates (:func:`hermite_start`) and the bridge over the
+    whole bracket (the longest of a root finding, far past the root in a stiff contact)
+    is integrated only where the iteration needs the bridge's own sign at the end;
+    without them it is integrated first. :class:`Located`'s ``near``: the iterate on
+    the start side closest to the root, within :data:`NEAR_SIDE` of it, or None."""
     memo: dict = {}  # duration T -> (x, z, conditions, quadratures): one bridge integration per T
 
     def evaluated(T, quadratures=False):
@@ -179,17 +247,27 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
 
     g0 = conditions(ta, xa, za)
     memo[0.0] = (np.asarray(xa, dtype=float).ravel(), np.asarray(za, dtype=float).ravel(), g0, None)
-    g1 = g(h)
-    best = None
+    if end is None:
+        (xh, zh), g1 = state(h), g(h)
+    else:
+        xh, zh = (np.asarray(v, dtype=float).ravel() for v in end)
+        g1 = conditions(ta + h, xh, zh)
+    best, r0, r1 = None, None, None
     for c in active:
         i = c.index
         if not c.crossed(g0[i], g1[i]):
             continue
         stats["root_findings"] += 1
-        if g1[i] == 0:
+        if g1[i] == 0 and end is None:
             T = h
         else:
-            T = _safeguarded_newton(i, g, state, g0[i], g1[i], h, ta, rates, g_near=g_near)
+            if r0 is None:
+                r0, r1 = rates(ta, memo[0.0][0], memo[0.0][1]), rates(ta + h, xh, zh)
+            confirm = None if end is None else partial(_crossed_at, c, g0[i], lambda: g(h))
+            T = _safeguarded_newton(i, g, state, g0[i], g1[i], h, ta, rates, g_near=g_near, confirm=confirm,
+                                    start=hermite_start(g0[i], g1[i], r0[i], r1[i], h))
+            if T is None:  # the bridge does not cross at the end: as for g1 on its side
+                continue
             T = _past_root(c, g, g0[i], T, h, ta)
         if best is None or T < best[0]:
             best = (T, c)
@@ -198,7 +276,28 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
         best = (h, (seen or active)[0])
     T, c = best
     xT, zT, _, qT = evaluated(T)
-    return Located(c, T, ta + T, xT, zT, confirmed, qT)
+    return Located(c, T, ta + T, xT, zT, confirmed, qT, _near_side(memo, c, g0[c.index], T, ta) if confirmed
+                   else None)
+
+
+def _crossed_at(c: Crossing, g_start: float, values) -> float | None:
+    """Crossing c's condition in ``values()`` where it crossed from ``g_start``, else None."""
+    v = values()[c.index]
+    return v if c.crossed(g_start, v) else None
+
+
+def _near_side(memo: dict, c: Crossing, g_start: float, T: float, ta: float):
+    """(duration, x, z) of the bridged duration in ``memo`` closest below T [s] on crossing
+    c's start side, at least 2e-13 s (relative to the time ta + T: twice the times that
+    are one, :data:`~cedecouple.simulate.plan.TIME_MATCH`) and at most :data:`NEAR_SIDE`
+    short of T; None where there is none."""
+    gap = 2e-13 * max(1.0, abs(ta + T))
+    fit = [t for t, v in memo.items()
+           if 0.0 < t and gap <= T - t <= NEAR_SIDE and not c.crossed(g_start, v[2][c.index])]
+    if not fit:
+        return None
+    t = max(fit)
+    return t, memo[t][0], memo[t][1]
 
 
 def suspicious(active: list[Crossing], G0: np.ndarray, G: np.ndarray, up: np.ndarray,

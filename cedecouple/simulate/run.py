@@ -176,7 +176,7 @@ class Run:
         bracket = self.excursion(ts, xs, zs, qs, G0, G, j, first=known)
         if bracket is None and j is not None:
             bracket = (j, *self.interval_start(j, ts, xs, zs, qs), ts[j],
-                       crossed_between(self.active(), G0[:, j], G[:, j]))
+                       crossed_between(self.active(), G0[:, j], G[:, j]), (xs[:, j], zs[:, j]))
         return bracket, G
 
     def interval_start(self, k: int, ts, xs, zs, qs) -> tuple:
@@ -281,9 +281,10 @@ class Run:
                 return (k, t_lo, x_lo, z_lo, q_a + q_lo, t_hi, seen)
         return None
 
-    def cross(self, segment: Segment, xs, zs, qs, k, t_lo, x_lo, z_lo, q_lo, t_hi, seen) -> None:
+    def cross(self, segment: Segment, xs, zs, qs, k, t_lo, x_lo, z_lo, q_lo, t_hi, seen, end=None) -> None:
         """Keep the segment up to t_lo (in the interval before point k), then locate and
-        apply the first crossing in (t_lo, t_hi] (``seen``: the crossings detected at t_hi)."""
+        apply the first crossing in (t_lo, t_hi] (``seen``: the crossings detected at t_hi;
+        ``end``: the states there, where t_hi is point k)."""
         seg = segment.times
         at_point = k > 0 and abs(t_lo - seg[k - 1]) <= TIME_MATCH
         if at_point or t_lo > self.now.t + TIME_MATCH:
@@ -305,7 +306,7 @@ class Run:
             self.now = cut.end
         bridge_watch = INDICATORS if self.watch.indicators else None
         located = self.sim.locate_crossing(self.active(), self.now.t, t_hi, x_lo, z_lo, self.p, self.e,
-                                           self.settings, self.stats, seen, bridge_watch)
+                                           self.settings, self.stats, seen, bridge_watch, end)
         if self.watch.indicators:
             # an earlier crossing hidden before the root found, or (not confirmed) the
             # points stepped over what the bridge sees (a graze after a long free flight)
@@ -325,7 +326,7 @@ class Run:
         step = CrossingStep(c, self.now, located.duration, xa.copy(), za.copy(), self.e.copy())
         self.steps.append(step)
         s = len(self.steps) - 1
-        record_sides(self, step, s)
+        record_sides(self, step, s, located.near)
         self.now = TimeRef.crossing(len(self.steps) - 1, located.time)
         self.x, self.z = located.x, located.z
         if c.kind is CrossingKind.EVENT:

@@ -3,8 +3,9 @@ quadratures up to its far side.
 
 A crossing step is integrated (the bridge from its search start) to just past the root,
 the restart state; the knot on the side it came from is the same bridge stopped short
-of the root, where the condition is still on its start side (:func:`before_duration`),
-within ~1e-9 s of the root. The replay (:mod:`cedecouple.analysis.sensitivity`) and the
+of the root, where the condition is still on its start side, within ~1e-9 s of the
+root: one of the root finding's own bridges where there is one
+(:attr:`~cedecouple.simulate.crossings.Located.near`), else found by :func:`before_duration`. The replay (:mod:`cedecouple.analysis.sensitivity`) and the
 tangents integrate it again over the same shortfall.
 """
 
@@ -34,10 +35,13 @@ def before_duration(step, T: float, bridge: Bridge, conditions: Conditions, t_a:
     return max(0.0, T - min(T, 1e-9))
 
 
-def record_sides(run, step: CrossingStep, s: int) -> None:
+def record_sides(run, step: CrossingStep, s: int, near: tuple | None = None) -> None:
     """The knot of :class:`~cedecouple.simulate.run.Run` ``run`` just before the crossing
     that is plan step ``s`` (the same bridge, stopped short of the root), recorded in
-    ``run.knots`` and ``run.before``, and the quadratures up to its far side (``run.q``)."""
+    ``run.knots`` and ``run.before``, and the quadratures up to its far side (``run.q``).
+    ``near``: (duration, x, z) of a bridge that the root finding integrated on the start
+    side within ~1e-9 s of the root (:attr:`~cedecouple.simulate.crossings.Located.near`),
+    taken for that knot instead of one more bridge; None: searched by :func:`before_duration`."""
     sim, settings = run.sim, run.settings
     pe = np.concatenate([run.p, run.e])
     t_a, T = float(step.start.t), float(step.duration)
@@ -46,7 +50,10 @@ def record_sides(run, step: CrossingStep, s: int) -> None:
     def bridge(tb):
         tried[tb] = sim.bridge(step.x0, step.z0, pe, t_a, tb, settings)
         return tried[tb]
-    T_before = before_duration(step, T, bridge, lambda t, x, z: sim.conditions(t, x, z, run.p, run.e), t_a)
+    if near is not None:
+        T_before, tried[near[0]] = near[0], near[1:]
+    else:
+        T_before = before_duration(step, T, bridge, lambda t, x, z: sim.conditions(t, x, z, run.p, run.e), t_a)
     # the indicators' integrals at the knots are not read (only their increments over
     # a segment's points): without variations or integrands, no quadrature is needed
     watch = run.watch if (run.watch.located or run.watch.integrands) else None
@@ -56,7 +63,8 @@ def record_sides(run, step: CrossingStep, s: int) -> None:
     else:
         out = sim.bridge(step.x0, step.z0, pe, t_a, T_before, settings, run.stats, watch)
     run.before[s] = T_before
-    run.knots.add(t_a + T_before, out[0], out[1], run.e,
+    # the knot's time as the replay computes it (the crossing's time less the shortfall)
+    run.knots.add((t_a + T) - (T - T_before), out[0], out[1], run.e,
                   q_start + (np.asarray(out[2]).ravel() if watch else 0.0), ("before", s), True, True)
     if watch is not None:
         qa = sim.bridge(step.x0, step.z0, pe, t_a, T, settings, run.stats, watch)[2]

@@ -1,0 +1,94 @@
+"""Locating a crossing in a bracket (simulate/crossings.py) against closed forms: the
+Hermite start, Newton from the detection's own end state without the bridge over the
+whole bracket, the bridge's own sign asked for where the detection and the bridge
+disagree, the knot before the root taken from the root finding's own bridges."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cedecouple.compiler.conditions import Crossing, CrossingKind
+from cedecouple.simulate.crossings import NEAR_SIDE, hermite_start, locate_crossing
+
+H = 1e-3  # the bracket [s]
+ROOT = 0.37e-3  # x(T) = exp(lam T) reaches 2 here [s]
+LAM = math.log(2.0) / ROOT  # [1/s]
+
+
+def test_the_hermite_start_is_the_root_of_a_cubic():
+    # g(T) = (T - 0.3)(T + 1)(T - 2) on (0, 1): the cubic interpolant is g itself
+    g = lambda T: (T - 0.3) * (T + 1.0) * (T - 2.0)
+    dg = lambda T: (T + 1.0) * (T - 2.0) + (T - 0.3) * (T - 2.0) + (T - 0.3) * (T + 1.0)
+    assert hermite_start(g(0.0), g(1.0), dg(0.0), dg(1.0), 1.0) == pytest.approx(0.3, abs=1e-12)
+    # scaled to a 1 ms bracket: the same point of it
+    k = 1e-3
+    assert hermite_start(g(0.0), g(1.0), dg(0.0) / k, dg(1.0) / k, k) == pytest.approx(0.3e-3, abs=1e-15)
+
+
+def test_the_hermite_start_follows_a_condition_that_bends():
+    # g(T) = cos T - 0.9 on (0, 1): the root acos(0.9) = 0.451; the cubic's error in g is
+    # at most max|g''''| h^4 / 384 = 1/384, so its root is within (1/384) / min|g'| near
+    # the root (sin > 0.38 on [0.39, 0.52]) of the true one; the secant is 0.23 off
+    root = math.acos(0.9)
+    g0, g1 = math.cos(0.0) - 0.9, math.cos(1.0) - 0.9
+    start = hermite_start(g0, g1, -math.sin(0.0), -math.sin(1.0), 1.0)
+    assert abs(start - root) <= (1.0 / 384.0) / 0.38
+    assert abs(g0 / (g0 - g1) - root) > 0.2
+    assert hermite_start(g0, g1, float("nan"), -math.sin(1.0), 1.0) is None
+
+
+def _exponential(calls: list):
+    """The closed-form bridge of dx/dt = lam x from x = 1, the condition x - 2 and its rate."""
+    def bridge(T, watch=None):
+        calls.append(T)
+        return np.array([math.exp(LAM * T)]), np.zeros(0)
+    conditions = lambda t, x, z: np.array([x[0] - 2.0])
+    rates = lambda t, x, z: np.array([LAM * x[0]])
+    return bridge, conditions, rates
+
+
+@pytest.mark.parametrize("with_end", [True, False])
+def test_a_root_from_the_detections_end_state(with_end):
+    calls: list = []
+    bridge, conditions, rates = _exponential(calls)
+    up = Crossing(0, "reach", "probe", CrossingKind.SWITCH, +1)
+    end = (np.array([math.exp(LAM * H)]), np.zeros(0)) if with_end else None
+    stats = {"root_findings": 0}
+    located = locate_crossing([up], 0.0, H, np.array([1.0]), np.zeros(0), bridge, conditions, rates, stats,
+                              seen=(up,), end=end)
+    assert located.confirmed and located.crossing is up and stats["root_findings"] == 1
+    # just past the root (restart state on the far side), within 3e-13 s
+    assert 0.0 < located.duration - ROOT <= 3e-13
+    assert located.x[0] > 2.0
+    # with the detection's end state the bridge over the whole bracket is not integrated
+    assert (H in calls) != with_end
+    # Hermite's start 2e-5 s off, two Newton steps, the point 2e-13 s past the third
+    # step's end (predicted below 1e-13 s: not integrated itself)
+    assert len(calls) == (4 if with_end else 5)
+    # the knot before: one of the bridges, on the start side, within NEAR_SIDE of the root
+    if located.near is not None:
+        T_near, x_near, _ = located.near
+        assert T_near in calls and 2e-13 <= located.duration - T_near <= NEAR_SIDE
+        assert x_near[0] < 2.0
+
+
+def test_where_the_bridge_does_not_reach_the_detections_crossing_its_own_end_is_asked():
+    """The detection's integration ends 1e-15 past zero, the bridge 1e-15 short of it
+    (x = 1 + v T, condition x - 2, v = 1000/s): no root on the bridge; the bracket's end
+    is integrated once to see that, and the crossing seen is taken there, unconfirmed."""
+    calls = []
+    v = 1000.0 * (1.0 - 1e-15)
+
+    def bridge(T, watch=None):
+        calls.append(T)
+        return np.array([1.0 + v * T]), np.zeros(0)
+    up = Crossing(0, "reach", "probe", CrossingKind.SWITCH, +1)
+    located = locate_crossing([up], 0.0, H, np.array([1.0]), np.zeros(0), bridge,
+                              conditions=lambda t, x, z: np.array([x[0] - 2.0]),
+                              rates=lambda t, x, z: np.array([v]), stats={"root_findings": 0},
+                              seen=(up,), end=(np.array([2.0 + 1e-15]), np.zeros(0)))
+    assert not located.confirmed and located.crossing is up and located.duration == H
+    assert H in calls and located.near is None
