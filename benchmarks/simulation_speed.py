@@ -288,7 +288,8 @@ class _Timed:
 def folded_simulator(model):
     """A Simulator of ``model`` whose DAE functions have the default parameter values
     substituted for the parameter symbols (same signatures; an experiment only: such a
-    simulator ignores parameter changes)."""
+    simulator ignores parameter changes). Its integrators still hoist what depends on the
+    event times alone (cedecouple.simulate.hoist)."""
     import casadi as ca
     from cedecouple.simulate.simulator import Simulator
     sim = Simulator(model)
@@ -368,24 +369,38 @@ def profile(kind):
     cb = CasadiBaseline(kind)
     h = ca.Function("h", [cb.dae["t"], cb.dae["x"], cb.dae["p"]], [cb.dae["ode"]])
     hj = ca.Function("hj", [cb.dae["t"], cb.dae["x"], cb.dae["p"]], [ca.jacobian(cb.dae["ode"], cb.dae["x"])])
-    cj = ca.Function("cj", [model.t, model.X, model.P, model.E], [ca.jacobian(model.ode_expr, model.X)])
-    print(f"  right-hand side: {model.simulator.dae_function.n_instructions()} SX instructions in cedecouple "
-          f"(parameters are inputs), {h.n_instructions()} by hand (numbers folded in); Jacobian "
-          f"{cj.n_instructions()} vs {hj.n_instructions()}")
-    # experiment: the same simulator with the parameter values folded into its two DAE
-    # functions (what the hand-written code does by writing numbers), 15 interleaved runs
+    from cedecouple.simulate.hoist import hoisted_dae
+    dae = model.simulator.dae_function
+    hoisted, extender = hoisted_dae(dae, model.P.numel() + model.E.numel())
+    jac = lambda f: ca.Function("j", [f.sx_in(i) for i in range(f.n_in())], [ca.jacobian(
+        f.call([f.sx_in(i) for i in range(f.n_in())])[0], f.sx_in(1))]).n_instructions()
+    n_d = 0 if extender is None else extender.nnz_out(0)
+    print(f"  right-hand side: {hoisted.n_instructions()} SX instructions in cedecouple (parameters are "
+          f"inputs; {n_d} parameter-only values hoisted out, computed once per integrator call; "
+          f"{dae.n_instructions()} unhoisted), {h.n_instructions()} by hand (numbers folded in); "
+          f"Jacobian {jac(hoisted)} ({jac(dae)} unhoisted) vs {hj.n_instructions()}")
+    # experiment: the same simulator without the hoisting, and with the parameter values
+    # folded into its two DAE functions (what the hand-written code does by writing
+    # numbers; the event times are still hoisted), 15 interleaved runs
+    plain = cedecouple_model(kind)
+    plain.simulator.hoist = False
     folded = cedecouple_model(kind)
     folded._simulator = folded_simulator(folded)
-    ts = {"cedecouple": [], "parameters folded": []}
+    variants = (("cedecouple", model), ("not hoisted", plain), ("parameters folded", folded))
+    ts = {key: [] for key, _ in variants}
+    plain.simulate(t_eval=GRID)
     folded.simulate(t_eval=GRID)
     for _ in range(15):
-        for key, mm in (("cedecouple", model), ("parameters folded", folded)):
-            t0 = time.perf_counter()
+        for key, mm in variants:
+            t0 = time.process_time()
             mm.simulate(t_eval=GRID)
-            ts[key].append(time.perf_counter() - t0)
-    a, b = (float(np.median(ts[k])) for k in ts)
-    print(f"  experiment, parameters folded into the DAE ({folded.simulator.dae_function.n_instructions()} "
-          f"instructions): {b * 1e3:.2f} ms against {a * 1e3:.2f} ms (median of 15 interleaved runs)")
+            ts[key].append(time.process_time() - t0)
+    a, b, c = (float(np.median(ts[k])) for k in ts)
+    folded_dae = folded.simulator.dae_function
+    print(f"  experiment (CPU, median of 15 interleaved runs): cedecouple {a * 1e3:.2f} ms, parameter-only "
+          f"values not hoisted {b * 1e3:.2f} ms, parameters folded into the DAE ({folded_dae.n_instructions()} "
+          f"instructions, {hoisted_dae(folded_dae, model.P.numel() + model.E.numel())[0].n_instructions()} with "
+          f"the event times' values hoisted) {c * 1e3:.2f} ms")
     prof = cProfile.Profile()
     prof.enable()
     for _ in range(5):
