@@ -152,3 +152,26 @@ def test_a_compiled_or_parameter_free_dae_is_left_alone():
     mx = ca.MX.sym("x")
     wrapped = ca.Function("w", [mx], [2 * mx])
     assert hoisted_dae(wrapped, 1)[1] is None
+
+
+@pytest.mark.parametrize("source", [charging_system, triggered_stop_system], ids=["dae", "triggered_stop"])
+def test_tangent_gradients_are_bitwise_those_of_the_unhoisted_sensitivity_dae(source):
+    """The tangent walk's sensitivity integrators (grid, bridges, a smooth maximum's
+    stretches) are hoisted after differentiation: the gradients and values are those of
+    the unsplit sensitivity DAE bit for bit (tests/test_tangents.py checks them against
+    central differences and the replay)."""
+    from test_sensitivity import SPECS
+    hoisted, plain = _model(True, source), _model(False, source)
+    if source is charging_system:
+        metrics = {"V_end": {"final": "gas.V"}, "inflow": {"integral": "orifice.q", "window": [0.0, 0.2]},
+                   "q_max": {"ks_max": "orifice.q", "sharpness": 0.05}}
+        wrt = ["orifice.R_o", "gas.V0"]
+    else:
+        metrics, wrt = SPECS, ["dead_time", "spring.c", "stop.c"]
+    options = dict(metrics=metrics, wrt=wrt, t_end=0.3, n_out=301, rtol=1e-10, atol=1e-12)
+    a, b = hoisted.sensitivities(**options), plain.sensitivities(**options)
+    assert set(a.gradient) == set(metrics) and a.gradient == b.gradient and a.values == b.values
+    ints = hoisted.simulator.thread_cache("tangent_integrators").values()
+    names = {F.name() for F in ints}
+    assert {"segment_sens", "bridge_sens", "exp_sens"} <= names or source is charging_system
+    assert ints and all(isinstance(F, HoistedIntegrator) for F in ints)

@@ -4,7 +4,11 @@ The sensitivity DAE is the model's DAE together with its directional derivatives
 directions, ``S' = f_x S + f_z S_z + f_q S_q`` (and the same for its quadratures), as one
 SX function that plain CVODES/IDAS integrate (the sensitivities are states, so they are
 part of the error test). Grid integrators (a segment's output points), time-scaled
-bridges and the stretch integrators of a smooth maximum are built once per thread.
+bridges and the stretch integrators of a smooth maximum are built once per thread, by
+:meth:`Simulator.integrator <cedecouple.simulate.simulator.Simulator.integrator>`: the
+parameter-only parts of the sensitivity DAE (whose p starts with [P; E] too) are split off
+after differentiation and computed once per call (:mod:`cedecouple.simulate.hoist`), the
+same operations, so the tangents are bitwise those of the unsplit DAE.
 """
 
 from __future__ import annotations
@@ -69,9 +73,8 @@ class Integrators:
         if F is None:
             if len(cache) > 256:
                 cache.clear()
-            F = cache[key] = ca.integrator("segment_sens", self.sim.plugin, self.dae("grid", n, active),
-                                           float(t0), [float(v) for v in grid],
-                                           settings.options(self.watch))
+            F = cache[key] = self.sim.integrator("segment_sens", self.dae("grid", n, active), t0, grid,
+                                                 settings.options(self.watch))
         return F
 
     def exp(self, integrand, settings, n: int, active, controlled: bool = True) -> ca.Function:
@@ -87,7 +90,7 @@ class Integrators:
                 lambda: sensitivity_dae(exp_dae(self.sim, *integrand), n, active))
             # controlled: a stall is given up after 10 000 steps (the fallback takes over)
             opts = dict(exp_options(settings), max_num_steps=STALL_STEPS) if controlled else settings.options()
-            F = cache[key] = ca.integrator("exp_sens", self.sim.plugin, dae, 0.0, [1.0], opts)
+            F = cache[key] = self.sim.integrator("exp_sens", dae, 0.0, [1.0], opts)
         return F
 
     def bridge(self, settings, n: int, active) -> ca.Function:
@@ -95,8 +98,8 @@ class Integrators:
         key = ("bridge", settings, n, active, self.watch)
         F = cache.get(key)
         if F is None:
-            F = cache[key] = ca.integrator("bridge_sens", self.sim.plugin, self.dae("bridge", n, active),
-                                           0.0, [1.0], settings.options(self.watch))
+            F = cache[key] = self.sim.integrator("bridge_sens", self.dae("bridge", n, active), 0.0, [1.0],
+                                                 settings.options(self.watch))
         return F
 
 
