@@ -6,9 +6,11 @@ SX function that plain CVODES/IDAS integrate (the sensitivities are states, so t
 part of the error test). Grid integrators (a segment's output points), time-scaled
 bridges and the stretch integrators of a smooth maximum are built once per thread, by
 :meth:`Simulator.integrator <cedecouple.simulate.simulator.Simulator.integrator>`: the
-parameter-only parts of the sensitivity DAE (whose p starts with [P; E] too) are split off
-after differentiation and computed once per call (:mod:`cedecouple.simulate.hoist`), the
-same operations, so the tangents are bitwise those of the unsplit DAE.
+parts of the sensitivity DAE that depend on its p alone (the parameters, event times, the
+bridge's t0 and T and the parameters' tangents, all constant within a call) are split off
+after differentiation and computed once per call (:mod:`cedecouple.simulate.hoist`; with 5
+directions a fifth of the right-hand side), the same operations, so the tangents are
+bitwise those of the unsplit DAE.
 """
 
 from __future__ import annotations
@@ -73,8 +75,9 @@ class Integrators:
         if F is None:
             if len(cache) > 256:
                 cache.clear()
-            F = cache[key] = self.sim.integrator("segment_sens", self.dae("grid", n, active), t0, grid,
-                                                 settings.options(self.watch))
+            dae = self.dae("grid", n, active)
+            F = cache[key] = self.sim.integrator("segment_sens", dae, t0, grid, settings.options(self.watch),
+                                                 n_hoist=dae.nnz_in(3))
         return F
 
     def exp(self, integrand, settings, n: int, active, controlled: bool = True) -> ca.Function:
@@ -90,7 +93,7 @@ class Integrators:
                 lambda: sensitivity_dae(exp_dae(self.sim, *integrand), n, active))
             # controlled: a stall is given up after 10 000 steps (the fallback takes over)
             opts = dict(exp_options(settings), max_num_steps=STALL_STEPS) if controlled else settings.options()
-            F = cache[key] = self.sim.integrator("exp_sens", dae, 0.0, [1.0], opts)
+            F = cache[key] = self.sim.integrator("exp_sens", dae, 0.0, [1.0], opts, n_hoist=dae.nnz_in(3))
         return F
 
     def bridge(self, settings, n: int, active) -> ca.Function:
@@ -98,8 +101,9 @@ class Integrators:
         key = ("bridge", settings, n, active, self.watch)
         F = cache.get(key)
         if F is None:
-            F = cache[key] = self.sim.integrator("bridge_sens", self.dae("bridge", n, active), 0.0, [1.0],
-                                                 settings.options(self.watch))
+            dae = self.dae("bridge", n, active)
+            F = cache[key] = self.sim.integrator("bridge_sens", dae, 0.0, [1.0], settings.options(self.watch),
+                                                 n_hoist=dae.nnz_in(3))
         return F
 
 

@@ -185,18 +185,20 @@ class Simulator:
                                              settings.options(watch))
         return f
 
-    def integrator(self, name: str, dae: ca.Function, t0: float, grid, options: dict) -> ca.Function:
+    def integrator(self, name: str, dae: ca.Function, t0: float, grid, options: dict,
+                   n_hoist: int | None = None) -> ca.Function:
         """``ca.integrator(name, plugin, dae, t0, grid, options)`` for a DAE whose p starts
-        with [P; E]: what depends on P and E alone is computed once per call, not in every
-        evaluation (unless ``hoist`` is False; :mod:`cedecouple.simulate.hoist`). It is
-        called with the DAE's own p, numbers or symbols."""
-        n_pe = self.model.P.numel() + self.model.E.numel()
-        key = ("hoisted", id(dae))  # the entry holds dae: its id is not reused meanwhile
-        dae_h, extender = self.shared_function(key, lambda: (dae, *hoisted_dae(dae, n_pe)))[1:] \
+        with [P; E]: what depends on P and E alone (or on the first ``n_hoist`` entries of
+        p, all constant within a call) is computed once per call, not in every evaluation
+        (unless ``hoist`` is False; :mod:`cedecouple.simulate.hoist`). It is called with
+        the DAE's own p, numbers or symbols."""
+        n = self.model.P.numel() + self.model.E.numel() if n_hoist is None else int(n_hoist)
+        key = ("hoisted", id(dae), n)  # the entry holds dae: its id is not reused meanwhile
+        dae_h, extender = self.shared_function(key, lambda: (dae, *hoisted_dae(dae, n)))[1:] \
             if self.hoist else (dae, None)
         with _BUILD_LOCK:
             F = ca.integrator(name, self.plugin, dae_h, float(t0), [float(v) for v in grid], options)
-        return F if extender is None else HoistedIntegrator(F, extender, n_pe)
+        return F if extender is None else HoistedIntegrator(F, extender, n)
 
     def bridge(self, x, z, pe, t0, T, settings: IntegratorSettings, stats=None,
                watch: Watch | None = None, n_points: int = 1):
