@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from cedecouple.compiler.conditions import Crossing, CrossingKind
-from cedecouple.simulate.crossings import NEAR_SIDE, hermite_start, locate_crossing
+from cedecouple.simulate.crossings import NEAR_SIDE, hermite_start, locate_crossing, newton_start
 
 H = 1e-3  # the bracket [s]
 ROOT = 0.37e-3  # x(T) = exp(lam T) reaches 2 here [s]
@@ -38,6 +38,24 @@ def test_the_hermite_start_follows_a_condition_that_bends():
     assert abs(start - root) <= (1.0 / 384.0) / 0.38
     assert abs(g0 / (g0 - g1) - root) > 0.2
     assert hermite_start(g0, g1, float("nan"), -math.sin(1.0), 1.0) is None
+
+
+def test_a_condition_that_turns_back_past_the_root_starts_from_the_start_side():
+    # a gap closing at v = 0.28 m/s until T0, then a contact that pushes it back:
+    # g = v (T - T0) - k max(0, T - T0)^2 (k = 300 m/s^2): positive at the bracket's end
+    # but falling there; the cubic through that end is 0.02 ms off, Newton's step from
+    # the start (linear up to the root) is the root
+    v, T0, k = 0.28, 0.2687e-3, 300.0
+    g = lambda T: v * (T - T0) - k * max(0.0, T - T0) ** 2
+    dg = lambda T: v - 2.0 * k * max(0.0, T - T0)
+    assert g(H) > 0 and dg(H) < 0
+    assert newton_start(g(0.0), g(H), dg(0.0), dg(H), H) == pytest.approx(T0, abs=1e-15)
+    assert abs(hermite_start(g(0.0), g(H), dg(0.0), dg(H), H) - T0) > 2e-5
+    # a condition still moving on at the end: the cubic's root (exact on a cubic)
+    c = lambda T: (T / H - 0.3) * (T / H + 1.0) * (2.0 - T / H)
+    dc = lambda T, e=1e-9: (c(T + e) - c(T - e)) / (2 * e)
+    assert dc(H) * (c(H) - c(0.0)) > 0
+    assert newton_start(c(0.0), c(H), dc(0.0), dc(H), H) == pytest.approx(0.3 * H, rel=1e-6)
 
 
 def _exponential(calls: list):

@@ -25,7 +25,7 @@ from .indicators import condition_tolerance
 __all__ = ["Located", "active_crossings", "before_each", "first_crossing", "crossed_between", "locate_crossing",
            "suspicious", "condition_tolerances", "noise_floor", "hidden_crossings", "find_excursion",
            "first_in_bracket", "earlier_crossing_possible", "PROBE_POINTS", "NOISE_FACTOR",
-           "EARLIER_ROOT_GAP", "NEAR_SIDE", "hermite_start"]
+           "EARLIER_ROOT_GAP", "NEAR_SIDE", "hermite_start", "newton_start"]
 
 #: an interval's one-sided integral of a condition up to this many times the condition's
 #: tolerance times the interval's length is noise (:func:`noise_floor`): the mean of that
@@ -116,6 +116,18 @@ def hermite_start(ga: float, gb: float, ra: float, rb: float, h: float) -> float
     s = roots.real[np.abs(roots.imag) <= 1e-9]
     s = s[(s > 0.0) & (s < 1.0)]
     return float(h * s.min()) if s.size else None
+
+
+def newton_start(ga: float, gb: float, ra: float, rb: float, h: float) -> float | None:
+    """Newton's first iterate in a bracket h long [s] from the condition's values ga, gb
+    and rates ra, rb at its ends: :func:`hermite_start`, except where the end's rate
+    points back to the start side (the condition turned inside the bracket: a contact
+    that bounces back, whose far side follows other equations; the cubic through it
+    bends the wrong way, 0.13 ms past a root 0.27 ms into the bracket): there the
+    Newton step from the start, where it stays inside. None: no start (the secant)."""
+    if rb * (gb - ga) < 0 < ra * (gb - ga) and 0.0 < -ga / ra < h:
+        return -ga / ra
+    return hermite_start(ga, gb, ra, rb, h)
 
 
 def _safeguarded_newton(i, g, state, ga, gb, h, ta, rates: Conditions, tol=1e-13, g_near=None, start=None,
@@ -265,7 +277,7 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
                 r0, r1 = rates(ta, memo[0.0][0], memo[0.0][1]), rates(ta + h, xh, zh)
             confirm = None if end is None else partial(_crossed_at, c, g0[i], lambda: g(h))
             T = _safeguarded_newton(i, g, state, g0[i], g1[i], h, ta, rates, g_near=g_near, confirm=confirm,
-                                    start=hermite_start(g0[i], g1[i], r0[i], r1[i], h))
+                                    start=newton_start(g0[i], g1[i], r0[i], r1[i], h))
             if T is None:  # the bridge does not cross at the end: as for g1 on its side
                 continue
             T = _past_root(c, g, g0[i], T, h, ta)
