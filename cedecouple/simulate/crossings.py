@@ -81,7 +81,7 @@ def active_crossings(crossings: list[Crossing], e: np.ndarray) -> list[Crossing]
 def before_each(g_start: np.ndarray, G: np.ndarray) -> np.ndarray:
     """The columns before each of ``G``'s (one per point): ``g_start`` (a vector, at the
     start), then G's own but the last."""
-    return np.concatenate([np.reshape(g_start, (-1, 1)), G[:, :-1]], axis=1)
+    return np.concatenate([np.asarray(g_start).reshape(-1, 1), G[:, :-1]], axis=1)
 
 
 def first_crossing(active: list[Crossing], G0: np.ndarray, G: np.ndarray) -> int | None:

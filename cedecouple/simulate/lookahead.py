@@ -66,27 +66,27 @@ def integrate_ahead(sim, x, z, pe, segment, k: int, settings, stats, watch: Watc
         return None
     m = sim.model
     nx, nz = m.n_states, len(m.alg_names)
-    inner = np.asarray(segment.inner, dtype=float)
-    pts = np.append(inner, float(segment.end.t)) if segment.end.is_fixed else inner
+    pts = segment.times if segment.end.is_fixed else np.asarray(segment.inner, dtype=float)
     cur, blocks, q0 = segment.start.t, [], 0.0
     if not segment.start.is_fixed:  # the same bridge to the first point as advance
         out = sim.bridge(x, z, pe, cur, float(pts[0]) - cur, settings, stats, watch)
-        q = None if watch is None else np.asarray(out[2]) + np.reshape(q0, (-1, 1))
+        q = None if watch is None else np.asarray(out[2]) + q0
         blocks.append((np.asarray(out[0]).reshape(nx, 1), np.asarray(out[1]).reshape(nz, 1), q))
         x, z = blocks[-1][0][:, -1], blocks[-1][1][:, -1]
         q0 = None if q is None else q[:, -1]
         cur, pts, k = float(pts[0]), pts[1:], k - 1
     if k < 1 or len(pts) - k < 2:
         return None
-    grid = np.append(pts[:k], pts[-1])
+    grid = np.concatenate([pts[:k], pts[-1:]])
     states = indicator_states and watch is not None and watch.indicators and n_indicators(m)
     rest = (Watch(False, free.located, ()) if free.located else None) if states else free
     F = sim.create_integrator(cur, grid, settings, rest, indicator_states=bool(states),
                               max_steps=LOOKAHEAD_STEPS)
     x_in = np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(n_indicators(m))]) if states else x
-    res, n = sim.integrator_call(F).until_stopped(x_in, z, pe)
+    call = sim.integrator_call(F)
+    res, n = call.until_stopped(x_in, z, pe)
     if stats is not None:
-        count_integration(sim.integrator_call(F), stats)
+        count_integration(call, stats)
     n = min(n, k)
     if n < 1:
         return None
@@ -97,7 +97,7 @@ def integrate_ahead(sim, x, z, pe, segment, k: int, settings, stats, watch: Watc
     if watch is not None:
         parts = ([xf[nx:] / SCALE] + ([res["qf"][:, :n]] if rest is not None else [])) if states \
             else [res["qf"][:, :n]]
-        q = np.vstack(parts) + np.reshape(q0, (-1, 1))
+        q = (np.vstack(parts) if len(parts) > 1 else parts[0]) + np.asarray(q0).reshape(-1, 1)
     blocks.append((xf[:nx], zf, q))
     xs = np.hstack([b[0] for b in blocks])
     zs = np.hstack([b[1] for b in blocks])

@@ -104,7 +104,7 @@ class Segment:
     @cached_property
     def times(self) -> np.ndarray:
         """Every point the segment stops at: the inner times, then the end [s]."""
-        return np.append(self.inner, self.end.t)
+        return np.concatenate((self.inner, (self.end.t,)))
 
     def key(self) -> tuple:
         return ("segment", self.start.key(), tuple(self.inner), self.end.key())

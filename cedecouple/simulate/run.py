@@ -165,18 +165,19 @@ class Run:
         now), or hidden between two of them: (bracket for :meth:`cross` or None, the
         conditions at the points or None). ``G_known``: the conditions at the first
         points, already checked (no crossing among them)."""
-        if not self.active():
+        active = self.active()
+        if not active:
             return None, None
         known = 0 if G_known is None else G_known.shape[1]
-        G = self.condition_values(ts[known:], xs[:, known:], zs[:, known:])
+        G = conditions_at(self.sim, ts[known:], xs[:, known:], zs[:, known:], self.p, self.e)
         if known:
             G = np.hstack([G_known, G])
         G0 = before_each(self.g_now(), G)  # the conditions before each point
-        j = first_crossing(self.active(), G0, G)
+        j = first_crossing(active, G0, G)
         bracket = self.excursion(ts, xs, zs, qs, G0, G, j, first=known)
         if bracket is None and j is not None:
             bracket = (j, *self.interval_start(j, ts, xs, zs, qs), ts[j],
-                       crossed_between(self.active(), G0[:, j], G[:, j]), (xs[:, j], zs[:, j]))
+                       crossed_between(active, G0[:, j], G[:, j]), (xs[:, j], zs[:, j]))
         return bracket, G
 
     def interval_start(self, k: int, ts, xs, zs, qs) -> tuple:
@@ -248,20 +249,15 @@ class Run:
             self._g_now = self.sim.conditions(self.now.t, self.x, self.z, self.p, self.e)
         return self._g_now
 
-    def condition_values(self, ts, xs, zs):
-        """The conditions at the points ``ts`` (one column each); None if none is watched."""
-        if not self.active():
-            return None
-        return conditions_at(self.sim, ts, xs, zs, self.p, self.e)
-
     def excursion(self, ts, xs, zs, qs, G0, G, j, first: int = 0):
         """A crossing that the points ``ts`` do not show (the condition past zero and back
         between two of them) up to point j: (point k, t_lo, x_lo, z_lo, q_lo, t_hi, seen),
         the bracket (t_lo, t_hi] of its first sign change found by :func:`find_excursion`
         and the crossings seen at t_hi (``G0``, ``G``: the conditions before and at each
         point; the intervals before point ``first`` were looked at already)."""
-        if G is None or not self.watch.indicators:
+        if not self.watch.indicators:
             return None
+        active = self.active()
         up, down = self.watch.indicator_rows(len(self.model.crossings))
         dq = qs[:down.stop] - before_each(np.zeros(down.stop), qs[:down.stop])  # over each interval
         tolerance = condition_tolerances(self.sim, self.p, self.e, self.settings)
@@ -269,14 +265,13 @@ class Run:
                                          ts[k], xs[:, k], zs[:, k])
         # the interval of the points' own first crossing (j) too: another condition may
         # cross and come back earlier inside it
-        for k in hidden_crossings(self.active(), G0, G, dq[up], dq[down], floor_at, self.stats,
-                                  first=first, last=j):
+        for k in hidden_crossings(active, G0, G, dq[up], dq[down], floor_at, self.stats, first=first, last=j):
             t_a, x_a, z_a, q_a = self.interval_start(k, ts, xs, zs, qs)
-            found = find_excursion(self.sim, self.active(), float(t_a), float(ts[k] - t_a), x_a, z_a,
+            found = find_excursion(self.sim, active, float(t_a), float(ts[k] - t_a), x_a, z_a,
                                    np.concatenate([self.p, self.e]), self.settings, self.watch, self.stats)
             if found is not None:
                 t_lo, x_lo, z_lo, q_lo, t_hi, seen = found
-                if k == j and set(seen) <= set(crossed_between(self.active(), G0[:, k], G[:, k])):
+                if k == j and set(seen) <= set(crossed_between(active, G0[:, k], G[:, k])):
                     return None  # the points' own crossing: located from the points
                 return (k, t_lo, x_lo, z_lo, q_a + q_lo, t_hi, seen)
         return None

@@ -116,7 +116,7 @@ class Columns:
 
     def __init__(self, t, X, Z, p, E):
         self.n, self.p = len(t), p
-        self.raw = [np.asarray(a, dtype=float) for a in (np.reshape(t, (1, -1)), X, Z, E)]
+        self.raw = [np.asarray(a, dtype=float) for a in (np.asarray(t, dtype=float).reshape(1, -1), X, Z, E)]
         self.filled: dict[int, list] = {}
 
     def blocks(self, B: int) -> list:
@@ -143,7 +143,7 @@ def on_samples(sim, key, build_one, cols: Columns) -> np.ndarray:
 def conditions_at(sim, t, X, Z, p, e) -> np.ndarray:
     """Every condition of ``sim``'s model (rows) at the times t [s] with states X, Z (one
     column each), parameters p and event times e: ``model.f_cond`` mapped, bit for bit."""
-    E = np.repeat(np.reshape(e, (-1, 1)), len(t), axis=1)
+    E = np.asarray(e, dtype=float).reshape(-1, 1).repeat(len(t), axis=1)
     return on_samples(sim, ("conditions",), lambda: sim.model.f_cond, Columns(t, X, Z, p, E))
 
 

@@ -97,11 +97,12 @@ def _output_grid(t_end, t_eval, n_out, dt):
         if grid.size > MAX_OUTPUT_POINTS:
             raise ParameterError(f"t_eval has {grid.size} times, more than MAX_OUTPUT_POINTS = "
                                  f"{MAX_OUTPUT_POINTS}")
-        if not np.all(np.isfinite(grid)):
+        if not np.isfinite(grid).all():
             raise ParameterError("t_eval holds NaN or infinite times")
-        if grid.size < 2 or np.any(np.diff(grid) <= 0):
+        steps = np.diff(grid)
+        if grid.size < 2 or (steps <= 0).any():
             raise ParameterError("t_eval must hold at least two strictly increasing times [s]")
-        return float(grid[0]), float(grid[-1]), int(grid.size), float(np.max(np.diff(grid)))
+        return float(grid[0]), float(grid[-1]), int(grid.size), float(steps.max())
     if t_end is None:
         raise ParameterError("simulate needs t_end > 0 [s] or an output grid t_eval")
     t_end = _positive("t_end", t_end)

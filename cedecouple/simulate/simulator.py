@@ -284,7 +284,7 @@ class Simulator:
                 if isinstance(q, ca.MX):
                     q = q + ca.repmat(q0, 1, q.shape[1]) if isinstance(q0, ca.MX) else q
                 else:
-                    q = np.asarray(q) + np.reshape(q0, (-1, 1))
+                    q = np.asarray(q) + np.asarray(q0).reshape(-1, 1)
                 q0 = q[:, -1]
             cols.append((out[0], out[1], q))
             return out[0][:, -1], out[1][:, -1]
@@ -321,7 +321,7 @@ class Simulator:
             if stats is not None:
                 count_integration(r.get("stats", F), stats)
             parts.append(r["qf"])
-        return xs[:nx], zs, np.vstack(parts)
+        return xs[:nx], zs, (np.vstack(parts) if len(parts) > 1 else parts[0])
 
     def _joined(self, cols, watch):
         """The blocks of :meth:`advance` side by side (numbers or MX)."""

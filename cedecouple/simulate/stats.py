@@ -42,10 +42,10 @@ class RunStats(dict):
             super().update(data)
         return self
 
-    def __getitem__(self, key):
-        if key in STAT_KEYS:
-            self.complete()
-        return super().__getitem__(key)
+    def __missing__(self, key):  # dict's own lookup first: a run counting pays nothing
+        if key in STAT_KEYS and self._fill is not None:
+            return self.complete()[key]
+        raise KeyError(key)
 
     def get(self, key, default=None):
         if key in STAT_KEYS:
