@@ -48,15 +48,16 @@ class Samples(Mapping):
         self._start: dict | None = None
 
     def first(self, name: str) -> float:
-        """The value at the first sample; ``first()`` (every variable there, by name)
-        evaluates that sample alone unless the variable was read already."""
+        """The value at the first sample; ``first()`` (every variable there, by name, an
+        array of one sample each) evaluates that sample alone unless the variable was
+        read already."""
         if name in self._cache or self._first is None:
             return float(self[name][0])
         if name not in self._known:
             raise KeyError(name)
         if self._start is None:
             self._start = self._first()
-        return float(self._start[name])
+        return float(self._start[name][0])
 
     def __getitem__(self, name: str) -> np.ndarray:
         v = self._cache.get(name)
@@ -166,5 +167,4 @@ def run_samples(sim, t, X, Z, p, E) -> Samples:
             values.update({name: Y[i] for i, name in enumerate(m.out_names)})
         return values
 
-    return Samples(m.var_names + m.out_names, one, every,
-                   lambda: {k: v[0] for k, v in sim.evaluate(t[:1], X[:1], Z[:1], p, E[:1]).items()})
+    return Samples(m.var_names + m.out_names, one, every, lambda: sim.evaluate(t[:1], X[:1], Z[:1], p, E[:1]))

@@ -392,10 +392,10 @@ class Simulator:
         n = len(t)
         P = np.repeat(p[:, None], n, axis=1)
         V = self.call_numeric(self.mapped(m.f_vars, n), t[None, :], X.T, Z.T, P, E.T)
-        values = {name: V[i] for i, name in enumerate(m.var_names)}
+        values = dict(zip(m.var_names, V))
         if m.out_names:
             Y = self.call_numeric(self.mapped(m.f_out, n), t[None, :], X.T, Z.T, P, E.T)
-            values.update({name: Y[i] for i, name in enumerate(m.out_names)})
+            values.update(zip(m.out_names, Y))
         return values
 
     def consistent_z(self, t0, x, z_guess, p, e):
