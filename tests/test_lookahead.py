@@ -69,3 +69,18 @@ def test_a_run_leaves_its_crossings_as_the_next_runs_hints(model):
     assert model.simulator.thread_cache("hints")["last"] == tuple(
         s.time for s in r.plan.steps if isinstance(s, CrossingStep))
     assert r.plan.hints == ()
+
+
+def test_hints_change_no_number_with_integral_metrics(model):
+    """A run with an integral metric integrates its integrand in a second,
+    error-controlled integration: integrated ahead too, the knots' quadratures, the
+    metrics and every sample stay bit for bit those of the run without a look-ahead."""
+    s, v = model.state_names[:2]
+    metrics = {"area": {"integral": v}, "top": {"max": s}, "low": {"min": v}}
+    plain = run_with_hints(model, (), metrics=metrics)
+    crossings = [st.time for st in plain.plan.steps if isinstance(st, CrossingStep)]
+    right = run_with_hints(model, crossings, metrics=metrics)
+    assert right.stats["lookaheads"] > 0
+    assert_same(plain, right)
+    assert np.array_equal(plain.knots.Q, right.knots.Q) and np.array_equal(plain.knots.t, right.knots.t)
+    assert plain.knots.Q.shape[1] > 1 and all(np.isfinite(list(plain.metrics.values())))

@@ -97,10 +97,10 @@ class ReferenceLevels(_Search):
             self.points.append((ta + float(taus[m]), float(V[m])))
         for m in range(PROBE_POINTS):
             lo = s0 if m == 0 else float(taus[m - 1])
-            prev = (v0, r0, 0.0) if m == 0 else (V[m - 1], R[m - 1], qs[self.row, m - 1])
+            prev = (v0, r0, 0.0) if m == 0 else (V[m - 1], R[m - 1], qs[0, m - 1])
             st = start if m == 0 else (xs[:, m - 1], zs[:, m - 1])
             self.refine(a, lo, float(taus[m]), st,
-                        (prev[0], prev[1], V[m], R[m], float(qs[self.row, m] - prev[2])), depth + 1)
+                        (prev[0], prev[1], V[m], R[m], float(qs[0, m] - prev[2])), depth + 1)
 
 
 def reference_excursions(result, name, sense, level, window=None):

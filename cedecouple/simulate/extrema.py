@@ -23,7 +23,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import brentq
 
-from .watch import function_label, rate_expression, variable_expression
+from .watch import Watch, function_label, rate_expression, variable_expression
 
 __all__ = ["Extremum", "located_extremum", "point_integral", "watched", "PROBE_POINTS",
            "excursions", "level_runs"]
@@ -95,7 +95,10 @@ class _Search:
         watch = result.watch
         self.row = (watch.variation_row(name, len(self.sim.model.crossings))
                     if name in watch.located else None)
-        self.watch = watch
+        # a probe integrates this variation alone (no indicators, no integrands: those
+        # take an integration of their own); free quadratures leave the steps and each
+        # other's numbers as they are
+        self.probe_watch = Watch(False, (name,), ())
         YR = _knot_values(self.sim, self.kn, self.f, self.p, name)
         self.V, self.R = self.s * YR[0], self.s * YR[1]
         self.best = Extremum(-np.inf, np.nan, 0, 0.0)
@@ -150,12 +153,13 @@ class _Search:
 
     def sample(self, a: int, s0: float, s1: float, x0, z0):
         """PROBE_POINTS points evenly in (s0, s1] [s from knot a], by one bridge from
-        (x0, z0) at s0: their offsets, states, algebraic states, quadratures, s y, s dy/dt."""
+        (x0, z0) at s0: their offsets, states, algebraic states, the variation of y from
+        s0 (one row), s y, s dy/dt."""
         kn, n = self.kn, PROBE_POINTS
         ta = float(kn.t[a])
         pe = np.concatenate([self.p, kn.E[a]])
         xs, zs, qs = (np.asarray(u, dtype=float) for u in self.sim.bridge(
-            x0, z0, pe, ta + s0, s1 - s0, self.settings, None, self.watch, n_points=n))
+            x0, z0, pe, ta + s0, s1 - s0, self.settings, None, self.probe_watch, n_points=n))
         xs, zs, qs = xs.reshape(len(x0), n), zs.reshape(len(z0), n), qs.reshape(-1, n)
         taus = s0 + (s1 - s0) * np.arange(1, n + 1) / n
         P, E = np.repeat(self.p[:, None], n, 1), np.repeat(kn.E[a][:, None], n, 1)
@@ -172,7 +176,7 @@ class _Search:
         for m in range(n):
             self.offer(V[m], a, float(taus[m]))
         Vp, Rp = np.concatenate([[v0], V[:-1]]), np.concatenate([[r0], R[:-1]])
-        tv = qs[self.row] - np.concatenate([[0.0], qs[self.row, :-1]])
+        tv = qs[0] - np.concatenate([[0.0], qs[0, :-1]])
         bound = _bound(Vp, V, Rp, R, tv)
         lo = np.concatenate([[s0], taus[:-1]])
         for m in np.argsort(-bound):
@@ -269,7 +273,7 @@ class _Levels(_Search):
         if depth >= PROBE_DEPTH:
             return
         Vp, Rp = np.concatenate([[v0], V[:-1]]), np.concatenate([[r0], R[:-1]])
-        dq = qs[self.row] - np.concatenate([[0.0], qs[self.row, :-1]])
+        dq = qs[0] - np.concatenate([[0.0], qs[0, :-1]])
         lo = np.concatenate([[s0], taus[:-1]])
         for m in np.flatnonzero(~_decided(self.thr, Vp, V, Rp, R, dq)):
             st = start if m == 0 else (xs[:, m - 1], zs[:, m - 1])
@@ -294,7 +298,6 @@ def watched(result, located=(), integrands=()):
     w = result.watch
     if set(located) <= set(w.located) and set(integrands) <= set(w.integrands):
         return result
-    from .watch import Watch
     again = result.simulator.rerun(result, Watch(False, tuple(located), tuple(integrands)))
     result.watch, result.knots = again.watch, again.knots
     return result

@@ -16,6 +16,11 @@ at most :data:`LOOKAHEAD_STEPS` steps between two outputs: CVODES stops in the l
 interval (``CV_TOO_MUCH_WORK``, silently), and every output written before is that of
 the whole integration (the step limit does not change a step). An earlier interval that
 needs more steps stops it earlier: fewer points, still exact.
+
+A run with integral metrics integrates their integrands in a second, error-controlled
+integration from the same states (:meth:`~cedecouple.simulate.watch.Watch.split`); it is
+integrated ahead the same way (the same points, the same stop time and step limit), and
+the look-ahead keeps the points both integrations reached.
 """
 
 from __future__ import annotations
@@ -58,12 +63,9 @@ def integrate_ahead(sim, x, z, pe, segment, k: int, settings, stats, watch: Watc
                     indicator_states: bool):
     """The first n <= k points of ``segment`` (numbers): (states, algebraic states,
     quadratures from the segment's start), one column per point, the numbers of
-    :meth:`Simulator.advance` over the whole segment bit for bit; None where the
-    look-ahead does not apply (integrand quadratures, which take an integration of their
-    own, or no point reached)."""
+    :meth:`Simulator.advance` over the whole segment bit for bit; None where no point
+    is reached."""
     free, controlled = watch.split() if watch is not None else (None, None)
-    if controlled is not None:
-        return None
     m = sim.model
     nx, nz = m.n_states, len(m.alg_names)
     pts = segment.times if segment.end.is_fixed else np.asarray(segment.inner, dtype=float)
@@ -80,13 +82,11 @@ def integrate_ahead(sim, x, z, pe, segment, k: int, settings, stats, watch: Watc
     grid = np.concatenate([pts[:k], pts[-1:]])
     states = indicator_states and watch is not None and watch.indicators and n_indicators(m)
     rest = (Watch(False, free.located, ()) if free.located else None) if states else free
-    F = sim.create_integrator(cur, grid, settings, rest, indicator_states=bool(states),
-                              max_steps=LOOKAHEAD_STEPS)
     x_in = np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(n_indicators(m))]) if states else x
-    call = sim.integrator_call(F)
-    res, n = call.until_stopped(x_in, z, pe)
-    if stats is not None:
-        count_integration(call, stats)
+    res, n = _ahead(sim, cur, grid, settings, rest, bool(states), x_in, z, pe, stats)
+    if n >= 1 and controlled is not None:  # the integrands' own integration, as far
+        res_q, n_q = _ahead(sim, cur, grid, settings, controlled, False, x, z, pe, stats)
+        n = min(n, n_q)
     n = min(n, k)
     if n < 1:
         return None
@@ -96,13 +96,27 @@ def integrate_ahead(sim, x, z, pe, segment, k: int, settings, stats, watch: Watc
     q = None
     if watch is not None:
         parts = ([xf[nx:] / SCALE] + ([res["qf"][:, :n]] if rest is not None else [])) if states \
-            else [res["qf"][:, :n]]
+            else ([res["qf"][:, :n]] if free is not None else [])
+        if controlled is not None:
+            parts.append(res_q["qf"][:, :n])
         q = (np.vstack(parts) if len(parts) > 1 else parts[0]) + np.asarray(q0).reshape(-1, 1)
     blocks.append((xf[:nx], zf, q))
     xs = np.hstack([b[0] for b in blocks])
     zs = np.hstack([b[1] for b in blocks])
     qs = np.hstack([b[2] for b in blocks]) if watch is not None else None
     return xs, zs, qs
+
+
+def _ahead(sim, t0: float, grid, settings, watch: Watch | None, indicator_states: bool, x, z, pe, stats):
+    """One look-ahead integration from t0 to ``grid`` (at most :data:`LOOKAHEAD_STEPS`
+    steps between two points): its outputs and how many points it reached."""
+    F = sim.create_integrator(t0, grid, settings, watch, indicator_states=indicator_states,
+                              max_steps=LOOKAHEAD_STEPS)
+    call = sim.integrator_call(F)
+    res, n = call.until_stopped(x, z, pe)
+    if stats is not None:
+        count_integration(call, stats)
+    return res, n
 
 
 def look_ahead(run, segment):
