@@ -127,7 +127,7 @@ class _Search:
         if tau > 0:
             xb, zb = self.sim.bridge(x, z, pe, float(kn.t[knot]), float(tau), self.settings)
             x, z = np.asarray(xb).ravel(), np.asarray(zb).ravel()
-        yr = np.asarray(self.f(kn.t[knot] + tau, x, z, self.p, kn.E[knot])).ravel()
+        yr = self.sim.call_numeric(self.f, kn.t[knot] + tau, x, z, self.p, kn.E[knot]).ravel()
         return self.s * yr[0], self.s * yr[1]
 
     def run(self) -> Extremum:
