@@ -110,3 +110,29 @@ def test_where_the_bridge_does_not_reach_the_detections_crossing_its_own_end_is_
                               seen=(up,), end=(np.array([2.0 + 1e-15]), np.zeros(0)))
     assert not located.confirmed and located.crossing is up and located.duration == H
     assert H in calls and located.near is None
+
+
+def test_long_steps_take_the_curvature_of_the_rates_on_their_side():
+    """A gap that first opens (rate -7.2e-3 m/s), turns and closes (a parabola up to
+    its root R), then meets a stiff contact past it (curvature 2e4 m/s^2 more): Newton
+    from past the root would halve its distance per step (the far side bends ~1600
+    times more than the slope there); a long step takes the curvature from the secant
+    of the rates with the last point on the same side (exact on a parabola)."""
+    c0, c1, c2, A = -1.836e-6, -7.19e-3, 14.95, 2e4
+    R = (-c1 + math.sqrt(c1 * c1 - 4 * c2 * c0)) / (2 * c2)
+    rR = c1 + 2 * c2 * R
+    g = lambda T: c0 + c1 * T + c2 * T * T if T <= R else rR * (T - R) + 0.5 * A * (T - R) ** 2
+    dg = lambda T: c1 + 2 * c2 * T if T <= R else rR + A * (T - R)
+    calls = []
+
+    def bridge(T, watch=None):  # the state is the time itself
+        calls.append(T)
+        return np.array([T]), np.zeros(0)
+    up = Crossing(0, "touch", "probe", CrossingKind.SWITCH, +1)
+    located = locate_crossing([up], 0.0, H, np.array([0.0]), np.zeros(0), bridge,
+                              conditions=lambda t, x, z: np.array([g(x[0])]),
+                              rates=lambda t, x, z: np.array([dg(x[0])]), stats={"root_findings": 0},
+                              seen=(up,), end=(np.array([H]), np.zeros(0)))
+    assert 0.0 < located.duration - R <= 3e-13 and g(located.x[0]) > 0
+    # the Hermite start and one Newton step past the root, then the far side's parabola
+    assert calls[0] > calls[1] > R and len(calls) == 3

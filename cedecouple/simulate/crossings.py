@@ -3,7 +3,7 @@
 A crossing is seen as a sign change of a condition between two detection points
 (:func:`first_crossing`) and located on the time-scaled bridge integrator from the point
 before it (:func:`locate_crossing`): Newton steps with the exact slope
-dg/dT = dg/dx f + dg/dt, kept inside the bracket, to 1e-13 s, ending just past the root
+dg/dT = dg/dx f + dg/dt (:mod:`cedecouple.simulate.newton`), kept inside the bracket, to 1e-13 s, ending just past the root
 so that the equations after the crossing hold at the restart state.
 
 The functions take everything they use as arguments: the model's
@@ -21,6 +21,7 @@ import numpy as np
 
 from ..compiler.conditions import Crossing
 from .indicators import condition_tolerance
+from .newton import hermite_start, newton_start, past_root, safeguarded_newton
 
 __all__ = ["Located", "active_crossings", "before_each", "first_crossing", "crossed_between", "locate_crossing",
            "suspicious", "condition_tolerances", "noise_floor", "hidden_crossings", "find_excursion",
@@ -103,118 +104,6 @@ def crossed_between(active: list[Crossing], g0: np.ndarray, g1: np.ndarray) -> t
     return tuple(c for c in active if c.crossed(g0[c.index], g1[c.index]))
 
 
-def hermite_start(ga: float, gb: float, ra: float, rb: float, h: float) -> float | None:
-    """The first root in (0, h) [s] of the cubic Hermite interpolant of a condition with
-    the values ga, gb and the rates ra, rb [unit of g per s] at the two ends of a bracket
-    h long: Newton's start where the condition bends inside the bracket (the secant on the
-    values alone started 0.7 ms past a root 0.27 ms into a 1 ms bracket); None where the
-    cubic has no root there or a value is not finite."""
-    if not np.all(np.isfinite((ga, gb, ra, rb))):
-        return None
-    a, b = h * ra, h * rb  # the rates in the bracket's scaled time s = T / h
-    roots = np.roots([2.0 * ga + a - 2.0 * gb + b, -3.0 * ga - 2.0 * a + 3.0 * gb - b, a, ga])
-    s = roots.real[np.abs(roots.imag) <= 1e-9]
-    s = s[(s > 0.0) & (s < 1.0)]
-    return float(h * s.min()) if s.size else None
-
-
-def newton_start(ga: float, gb: float, ra: float, rb: float, h: float) -> float | None:
-    """Newton's first iterate in a bracket h long [s] from the condition's values ga, gb
-    and rates ra, rb at its ends: :func:`hermite_start`, except where the end's rate
-    points back to the start side (the condition turned inside the bracket: a contact
-    that bounces back, whose far side follows other equations; the cubic through it
-    bends the wrong way, 0.13 ms past a root 0.27 ms into the bracket): there the
-    Newton step from the start, where it stays inside. None: no start (the secant)."""
-    if rb * (gb - ga) < 0 < ra * (gb - ga) and 0.0 < -ga / ra < h:
-        return -ga / ra
-    return hermite_start(ga, gb, ra, rb, h)
-
-
-def _safeguarded_newton(i, g, state, ga, gb, h, ta, rates: Conditions, tol=1e-13, g_near=None, start=None,
-                        confirm=None):
-    """Root of condition i in (0, h): Newton steps with the exact slope dg/dT, kept in
-    the bracket (bisection where a step would leave it), from ``start`` (default: the
-    secant on the bracket's ends); None where ``confirm`` says the bridge does not cross.
-    ``g_near``: g for an iterate that a step below 3 sqrt(tol h) reached (Newton's last
-    ones, as a rule; default ``g``). ``confirm``: where ``gb`` is another integration's
-    value at h (the detection's), () -> the bridge's own value at h, or None where it
-    does not cross there; asked only where the iteration leans on that end (a step past
-    it, a bisection, a root at it).
-
-    Where the steps shrink quadratically (the next one, C s_k^2 with C ~ s_k / s_(k-1)^2,
-    predicted below tol), the iterate they lead to is not integrated: the point 2 tol
-    past it is, and is taken where it lies past the root by at most 3 tol (its own
-    Newton step tells), else the iteration goes on from it."""
-    g_near = g_near or g
-    near = 3.0 * np.sqrt(tol * h)
-    lo, hi = 0.0, h
-    open_end = confirm is not None  # hi = h, not yet seen past the root by the bridge itself
-
-    def end():  # hi, where the root is found at it (None where the bridge does not cross at h)
-        return hi if not open_end or confirm() is not None else None
-    if start is None:
-        start = h * ga / (ga - gb) if ga != gb else 0.5 * h  # secant on the bracket's ends
-    T = min(max(start, 0.01 * h), 0.99 * h)
-    prev, predicted = None, False  # the last Newton step's length; T 2 tol past a predicted root
-    for _ in range(100):
-        gT = g(T)[i]
-        if gT == 0.0:
-            return T
-        if (gT > 0) == (ga > 0):
-            lo = T
-        else:
-            hi, open_end = T, False
-        xT, zT = state(T)
-        d = rates(ta + T, xT, zT)[i]
-        step = gT / d if d != 0.0 and np.isfinite(d) else np.inf
-        if predicted and hi == T and abs(step) <= 3.0 * tol:
-            return T
-        predicted = False
-        T_new = T - step
-        newton = lo < T_new < hi
-        if not newton:
-            if open_end:
-                gh = confirm()
-                if gh is None:
-                    return None
-                if gh == 0.0:
-                    return h
-                open_end = False
-            T_new = 0.5 * (lo + hi)
-        s = abs(T_new - T)
-        if s <= tol or hi - lo <= tol:
-            # converged: hand back a point just past the root (the far side is at
-            # larger T), so the restart state is past the crossing
-            past = min(h, max(T, T_new) + 2 * tol)
-            if past >= hi:
-                return end()
-            if (g_near(past)[i] > 0) != (ga > 0):
-                return past
-            lo, T, prev = past, past, None
-            continue
-        if newton and prev is not None and s <= near and s ** 3 <= tol * prev ** 2:
-            if T_new + 2 * tol >= hi:
-                return end()
-            T, predicted, prev = T_new + 2 * tol, True, None
-            g_near(T)
-            continue
-        prev = s if newton else None
-        if s <= near:
-            g_near(T_new)
-        T = T_new
-    return end()
-
-
-def _past_root(c: Crossing, g, g0, T, h, ta):
-    """Step T strictly past the crossing (by at most ~1e-11 s), so that the equations
-    after it (a contact force, an event's effect) hold at the restart state itself."""
-    bump = 1e-15 * max(1.0, abs(ta))
-    while not c.strictly_past(g0, g(T)[c.index]) and bump < 1e-11 and T < h:
-        T = min(h, T + bump)
-        bump *= 4.0
-    return T
-
-
 def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge: Bridge,
                     conditions: Conditions, rates: Conditions, stats: dict,
                     seen: tuple[Crossing, ...] = (), watch=None, end=None) -> Located:
@@ -276,11 +165,11 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
             if r0 is None:
                 r0, r1 = rates(ta, memo[0.0][0], memo[0.0][1]), rates(ta + h, xh, zh)
             confirm = None if end is None else partial(_crossed_at, c, g0[i], lambda: g(h))
-            T = _safeguarded_newton(i, g, state, g0[i], g1[i], h, ta, rates, g_near=g_near, confirm=confirm,
-                                    start=newton_start(g0[i], g1[i], r0[i], r1[i], h))
+            T = safeguarded_newton(i, g, state, g0[i], g1[i], h, ta, rates, g_near=g_near, confirm=confirm,
+                                    start=newton_start(g0[i], g1[i], r0[i], r1[i], h), ra=r0[i])
             if T is None:  # the bridge does not cross at the end: as for g1 on its side
                 continue
-            T = _past_root(c, g, g0[i], T, h, ta)
+            T = past_root(c, g_near, g0[i], T, h, ta)  # the indicators where it steps on
         if best is None or T < best[0]:
             best = (T, c)
     confirmed = best is not None
