@@ -126,59 +126,98 @@ def locate_crossing(active: list[Crossing], ta: float, h: float, xa, za, bridge:
     is integrated only where the iteration needs the bridge's own sign at the end;
     without them it is integrated first. :class:`Located`'s ``near``: the iterate on
     the start side closest to the root, within :data:`NEAR_SIDE` of it, or None."""
-    memo: dict = {}  # duration T -> (x, z, conditions, quadratures): one bridge integration per T
-
-    def evaluated(T, quadratures=False):
-        hit = memo.get(T)
-        if hit is None:
-            out = bridge(T, watch) if quadratures and watch is not None else bridge(T)
-            xT, zT = np.asarray(out[0]).ravel(), np.asarray(out[1]).ravel()
-            qT = np.asarray(out[2], dtype=float).ravel() if len(out) > 2 else None
-            hit = memo[T] = (xT, zT, conditions(ta + T, xT, zT), qT)
-        return hit
-
-    def state(T):
-        return evaluated(T)[:2]
-
-    def g(T):
-        return evaluated(T)[2]
-
-    def g_near(T):
-        return evaluated(T, True)[2]
-
-    g0 = conditions(ta, xa, za)
-    memo[0.0] = (np.asarray(xa, dtype=float).ravel(), np.asarray(za, dtype=float).ravel(), g0, None)
-    if end is None:
-        (xh, zh), g1 = state(h), g(h)
-    else:
-        xh, zh = (np.asarray(v, dtype=float).ravel() for v in end)
-        g1 = conditions(ta + h, xh, zh)
-    best, r0, r1 = None, None, None
+    bracket = _Bracket(ta, h, xa, za, bridge, conditions, rates, watch, end)
+    best = None  # (T, crossing) of the earliest root so far
     for c in active:
-        i = c.index
-        if not c.crossed(g0[i], g1[i]):
+        if not c.crossed(bracket.g0[c.index], bracket.g1[c.index]):
             continue
         stats["root_findings"] += 1
-        if g1[i] == 0 and end is None:
-            T = h
-        else:
-            if r0 is None:
-                r0, r1 = rates(ta, memo[0.0][0], memo[0.0][1]), rates(ta + h, xh, zh)
-            confirm = None if end is None else partial(_crossed_at, c, g0[i], lambda: g(h))
-            T = safeguarded_newton(i, g, state, g0[i], g1[i], h, ta, rates, g_near=g_near, confirm=confirm,
-                                    start=newton_start(g0[i], g1[i], r0[i], r1[i], h), ra=r0[i])
-            if T is None:  # the bridge does not cross at the end: as for g1 on its side
-                continue
-            T = past_root(c, g_near, g0[i], T, h, ta)  # the indicators where it steps on
-        if best is None or T < best[0]:
+        T = _root(c, bracket)
+        if T is not None and (best is None or T < best[0]):
             best = (T, c)
+    return _located(bracket, best, seen or active)
+
+
+class _Bracket:
+    """The bracket (ta, ta + h] [s] of a root finding on the bridge from (xa, za) at ta
+    (see :func:`locate_crossing` for the arguments): the bridge, integrated once per
+    duration T [s] (``memo``: T -> x, z, conditions, quadratures), the conditions g0
+    and g1 at both ends (at the end, of the detection's states ``end`` where given) and
+    the rates there (computed where first asked for)."""
+
+    def __init__(self, ta, h, xa, za, bridge, conditions, rates, watch, end):
+        self.ta, self.h, self.watch = ta, h, watch
+        self.bridge, self.conditions, self.rates = bridge, conditions, rates
+        self.detected_end = end is not None  # g1 from the detection's states: the bridge at h only where needed
+        self.memo: dict = {}
+        self.g0 = conditions(ta, xa, za)
+        x0, z0 = np.asarray(xa, dtype=float).ravel(), np.asarray(za, dtype=float).ravel()
+        self.memo[0.0] = (x0, z0, self.g0, None)
+        if end is None:
+            (self.xh, self.zh), self.g1 = self.state(h), self.g(h)
+        else:
+            self.xh, self.zh = (np.asarray(v, dtype=float).ravel() for v in end)
+            self.g1 = conditions(ta + h, self.xh, self.zh)
+        self._end_rates = None
+
+    def evaluated(self, T, quadratures=False):
+        """(x, z, conditions, quadratures or None) after the bridge over T [s], the
+        quadratures (``watch``) integrated too where asked for and not yet bridged."""
+        hit = self.memo.get(T)
+        if hit is None:
+            out = self.bridge(T, self.watch) if quadratures and self.watch is not None else self.bridge(T)
+            xT, zT = np.asarray(out[0]).ravel(), np.asarray(out[1]).ravel()
+            qT = np.asarray(out[2], dtype=float).ravel() if len(out) > 2 else None
+            hit = self.memo[T] = (xT, zT, self.conditions(self.ta + T, xT, zT), qT)
+        return hit
+
+    def state(self, T):
+        """(x, z) after the bridge over T [s]."""
+        return self.evaluated(T)[:2]
+
+    def g(self, T):
+        """Every condition after the bridge over T [s]."""
+        return self.evaluated(T)[2]
+
+    def g_near(self, T):
+        """Every condition after the bridge over T [s], an iterate near the root: the
+        quadratures too."""
+        return self.evaluated(T, True)[2]
+
+    def end_rates(self):
+        """Every condition's rate [unit of g per s] at the bracket's start and end."""
+        if self._end_rates is None:
+            x0, z0 = self.memo[0.0][:2]
+            self._end_rates = self.rates(self.ta, x0, z0), self.rates(self.ta + self.h, self.xh, self.zh)
+        return self._end_rates
+
+
+def _root(c: Crossing, bracket: _Bracket) -> float | None:
+    """Duration T [s] just past crossing c's root in the bracket (Newton's, from the
+    start :func:`newton_start`), or None where the bridge does not cross at the end (as
+    for g1 on its side: the detection's end states saw it within the integration error)."""
+    i, h, g0, g1 = c.index, bracket.h, bracket.g0, bracket.g1
+    if g1[i] == 0 and not bracket.detected_end:
+        return h
+    r0, r1 = bracket.end_rates()
+    confirm = partial(_crossed_at, c, g0[i], lambda: bracket.g(h)) if bracket.detected_end else None
+    start = newton_start(g0[i], g1[i], r0[i], r1[i], h)
+    T = safeguarded_newton(i, bracket.g, bracket.state, g0[i], g1[i], h, bracket.ta, bracket.rates,
+                           g_near=bracket.g_near, confirm=confirm, start=start, ra=r0[i])
+    if T is None:
+        return None
+    return past_root(c, bracket.g_near, g0[i], T, h, bracket.ta)  # the indicators where it steps on
+
+
+def _located(bracket: _Bracket, best: tuple | None, fallback) -> Located:
+    """The :class:`Located` of ``best`` ((T, crossing) of the earliest root), or where
+    there is none (the grid saw a crossing that the bridge does not) the first of
+    ``fallback`` at the bracket's end, unconfirmed."""
     confirmed = best is not None
-    if best is None:  # the grid saw a crossing that the bridge does not: take the end point
-        best = (h, (seen or active)[0])
-    T, c = best
-    xT, zT, _, qT = evaluated(T)
-    return Located(c, T, ta + T, xT, zT, confirmed, qT, _near_side(memo, c, g0[c.index], T, ta) if confirmed
-                   else None)
+    T, c = best if confirmed else (bracket.h, fallback[0])
+    xT, zT, _, qT = bracket.evaluated(T)
+    near = _near_side(bracket.memo, c, bracket.g0[c.index], T, bracket.ta) if confirmed else None
+    return Located(c, T, bracket.ta + T, xT, zT, confirmed, qT, near)
 
 
 def _crossed_at(c: Crossing, g_start: float, values) -> float | None:

@@ -3,11 +3,14 @@
 The end state of a bridge over a duration T moves with dx/dT = f, so a condition's
 slope dg/dT = dg/dx f + dg/dt is exact and cheap: Newton's steps, kept inside the
 bracket, from a start interpolated on the bracket's ends (:func:`newton_start`), to a
-point just past the root (:func:`past_root`). Used by
-:func:`cedecouple.simulate.crossings.locate_crossing`, which binds the bridge.
+point just past the root (:func:`past_root`); the iteration's steps and state are
+:class:`_Iteration`'s. Used by :func:`cedecouple.simulate.crossings.locate_crossing`,
+which binds the bridge (:class:`cedecouple.simulate.crossings._Bracket`).
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
@@ -44,7 +47,7 @@ def newton_start(ga: float, gb: float, ra: float, rb: float, h: float) -> float 
 
 
 def safeguarded_newton(i, g, state, ga, gb, h, ta, rates, tol=1e-13, g_near=None, start=None,
-                        confirm=None, ra=None):
+                       confirm=None, ra=None):
     """Root of condition i in (0, h) [s]: Newton steps with the exact slope dg/dT, kept
     in the bracket (bisection where a step would leave it), from ``start`` (default: the
     secant); None where ``confirm`` says the bridge does not cross. ``g_near``: g for an
@@ -58,69 +61,122 @@ def safeguarded_newton(i, g, state, ga, gb, h, ta, rates, tol=1e-13, g_near=None
     the steps shrink quadratically (the next, C s_k^2 with C ~ s_k / s_(k-1)^2, predicted
     below tol), the iterate they lead to is not integrated: the point 2 tol past it is,
     taken where its own Newton step puts it at most 3 tol past the root."""
-    g_near = g_near or g
-    near = 3.0 * np.sqrt(tol * h)
-    lo, hi = 0.0, h
-    open_end = confirm is not None  # hi = h, not yet seen past the root by the bridge itself
-
-    def end():  # hi, where the root is found at it (None where the bridge does not cross at h)
-        return hi if not open_end or confirm() is not None else None
+    iteration = _Iteration(i, g, g_near or g, state, rates, ga, h, ta, tol, confirm, ra)
     if start is None:
         start = h * ga / (ga - gb) if ga != gb else 0.5 * h  # secant on the bracket's ends
     T = min(max(start, 0.01 * h), 0.99 * h)
-    prev, predicted = None, False  # the last Newton step's length; T 2 tol past a predicted root
-    last = {False: None if ra is None else (0.0, ra), True: None}  # (T, rate) last seen on each side
     for _ in range(100):
-        gT = g(T)[i]
+        T = iteration.iterate(T)
+        if isinstance(T, _Root):
+            return T.T
+    return iteration.end()
+
+
+class _Root(NamedTuple):
+    """The iteration's answer: the root's duration T [s], or None (no crossing at h)."""
+
+    T: float | None
+
+
+class _Iteration:
+    """Newton's iteration for the root of condition i in the bracket (0, h) [s] of a
+    bridge from ta (see :func:`safeguarded_newton` for the arguments), and its state: the
+    bracket (lo, hi) [s], whether hi = h is still open (not yet seen past the root by the
+    bridge itself), the last (T, rate) seen on each side of the root, the length [s] of
+    the last Newton step and whether the current iterate is 2 tol past a predicted root."""
+
+    def __init__(self, i, g, g_near, state, rates, ga, h, ta, tol, confirm, ra):
+        self.i, self.g, self.g_near, self.state, self.rates = i, g, g_near, state, rates
+        self.ga, self.h, self.ta, self.tol, self.confirm = ga, h, ta, tol, confirm
+        self.near = 3.0 * np.sqrt(tol * h)  # a step below this: an iterate near the root
+        self.lo, self.hi = 0.0, h
+        self.open_end = confirm is not None
+        self.prev, self.predicted = None, False
+        self.last = {False: None if ra is None else (0.0, ra), True: None}  # (T, rate) last seen: True past the root
+
+    def end(self):
+        """hi, where the root is found at it (None where the bridge does not cross at h)."""
+        return self.hi if not self.open_end or self.confirm() is not None else None
+
+    def iterate(self, T):
+        """One step from the iterate T [s]: the next iterate, or the :class:`_Root`."""
+        gT = self.g(T)[self.i]
         if gT == 0.0:
-            return T
-        if (gT > 0) == (ga > 0):
-            lo = T
-        else:
-            hi, open_end = T, False
-        xT, zT = state(T)
-        d = rates(ta + T, xT, zT)[i]
-        step = gT / d if d != 0.0 and np.isfinite(d) else np.inf
-        side = hi == T
-        other, last[side] = last[side], (T, d)
-        if other is not None and near < abs(step) < np.inf:  # a long step: the curvature too
-            step = _curved_step(gT, d, (d - other[1]) / (T - other[0]), step)
-        if predicted and hi == T and abs(step) <= 3.0 * tol:
-            return T
-        predicted = False
+            return _Root(T)
+        self.narrow(T, gT)
+        step = self.step(T, gT)
+        if self.predicted and self.hi == T and abs(step) <= 3.0 * self.tol:
+            return _Root(T)  # the point past a predicted root is at most 3 tol past it
+        self.predicted = False
         T_new = T - step
-        newton = lo < T_new < hi
+        newton = self.lo < T_new < self.hi
         if not newton:
-            if open_end:
-                gh = confirm()
-                if gh is None:
-                    return None
-                if gh == 0.0:
-                    return h
-                open_end = False
-            T_new = 0.5 * (lo + hi)
+            T_new = self.bisection()
+            if isinstance(T_new, _Root):
+                return T_new
         s = abs(T_new - T)
-        if s <= tol or hi - lo <= tol:
-            # converged: hand back a point just past the root (the far side is at
-            # larger T), so the restart state is past the crossing
-            past = min(h, max(T, T_new) + 2 * tol)
-            if past >= hi:
-                return end()
-            if (g_near(past)[i] > 0) != (ga > 0):
-                return past
-            lo, T, prev = past, past, None
-            continue
-        if newton and prev is not None and s <= near and s ** 3 <= tol * prev ** 2:
-            if T_new + 2 * tol >= hi:
-                return end()
-            T, predicted, prev = T_new + 2 * tol, True, None
-            g_near(T)
-            continue
-        prev = s if newton else None
-        if s <= near:
-            g_near(T_new)
-        T = T_new
-    return end()
+        if s <= self.tol or self.hi - self.lo <= self.tol:
+            return self.converged(T, T_new)
+        if newton and self.prev is not None and s <= self.near and s ** 3 <= self.tol * self.prev ** 2:
+            return self.skip_to_predicted(T_new)
+        self.prev = s if newton else None
+        if s <= self.near:
+            self.g_near(T_new)
+        return T_new
+
+    def narrow(self, T, gT):
+        """Move the bracket's end on the side of g(T) = gT to T [s]."""
+        if (gT > 0) == (self.ga > 0):
+            self.lo = T
+        else:
+            self.hi, self.open_end = T, False
+
+    def step(self, T, gT):
+        """Newton's step [s] at T, with the exact slope dg/dT (inf where it is 0 or not
+        finite); a long one (above ``near``) with the curvature of the rates at T and at
+        the last iterate on the same side of the root."""
+        xT, zT = self.state(T)
+        d = self.rates(self.ta + T, xT, zT)[self.i]
+        step = gT / d if d != 0.0 and np.isfinite(d) else np.inf
+        side = self.hi == T
+        other, self.last[side] = self.last[side], (T, d)
+        if other is not None and self.near < abs(step) < np.inf:  # a long step: the curvature too
+            step = _curved_step(gT, d, (d - other[1]) / (T - other[0]), step)
+        return step
+
+    def bisection(self):
+        """The bracket's midpoint [s], where a step would leave it; first, while hi = h is
+        open, the bridge's own value at h: the :class:`_Root` where it does not cross
+        there (None) or is zero there (h)."""
+        if self.open_end:
+            gh = self.confirm()
+            if gh is None:
+                return _Root(None)
+            if gh == 0.0:
+                return _Root(self.h)
+            self.open_end = False
+        return 0.5 * (self.lo + self.hi)
+
+    def converged(self, T, T_new):
+        """Converged at T or T_new [s]: the point 2 tol past both as the :class:`_Root`
+        where it is past the root (so that the restart state is past the crossing), hi
+        where it is not inside the bracket, else the next iterate (the new lo)."""
+        past = min(self.h, max(T, T_new) + 2 * self.tol)
+        if past >= self.hi:
+            return _Root(self.end())
+        if (self.g_near(past)[self.i] > 0) != (self.ga > 0):
+            return _Root(past)
+        self.lo, self.prev = past, None
+        return past
+
+    def skip_to_predicted(self, T_new):
+        """The steps shrink quadratically to below tol: the next iterate [s] is 2 tol past
+        T_new, integrated with g_near (hi, as the :class:`_Root`, where it is not inside)."""
+        if T_new + 2 * self.tol >= self.hi:
+            return _Root(self.end())
+        T, self.predicted, self.prev = T_new + 2 * self.tol, True, None
+        self.g_near(T)
+        return T
 
 
 def _curved_step(g: float, d: float, a: float, step: float) -> float:
