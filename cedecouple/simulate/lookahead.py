@@ -41,7 +41,7 @@ LOOKAHEAD_STEPS = 200
 #: output points past the hinted crossing integrated as well, at least
 MARGIN = 2
 #: the look-ahead ends on a multiple of this many points: each end is an integrator of
-#: its own (built once, ~4 ms), so a sweep whose crossings move a little reuses it
+#: its own (built once, ~1 ms), so a sweep whose crossings move a little reuses it
 QUANTUM = 8
 #: the look-ahead is made only where it leaves at least this many points out
 MIN_LEFT_OUT = 8
