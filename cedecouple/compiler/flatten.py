@@ -359,6 +359,28 @@ def _crossings_of(comp: Component, path: str, scope: Scope, fm: FlatModel) -> No
 
 
 def _expand_connections(fm: FlatModel, connections: list[tuple[str, str]]) -> None:
+    """The connection equations of every connection set, in the order of the ports.
+
+    A port alone in its set has its through variables set to zero (a required port may
+    not be alone); a signal set makes its one output drive the inputs; a physical set
+    equates the across variables and sums the through variables to zero. The residuals
+    are computed together at the end (:class:`_ConnectionResiduals`)."""
+    pending = _ConnectionResiduals(fm)
+    for members in _connection_sets(fm, connections).values():
+        fm.connection_sets.append(members)
+        ptype = fm.port_decls[members[0]].ptype
+        if len(members) == 1:
+            _unconnected_port(fm, members[0])
+        elif ptype.domain == "signal":
+            _signal_connection(fm, members, pending)
+        else:
+            _physical_connection(fm, members, ptype, pending)
+    pending.compute()
+
+
+def _connection_sets(fm: FlatModel, connections: list[tuple[str, str]]) -> dict[str, list[str]]:
+    """The ports joined by ``connections`` (union-find): root port -> its set, the sets
+    and their members in the order of ``fm.port_symbols`` (deterministic)."""
     parent: dict[str, str] = {p: p for p in fm.port_symbols}
 
     def find(p):
@@ -374,62 +396,84 @@ def _expand_connections(fm: FlatModel, connections: list[tuple[str, str]]) -> No
     sets: dict[str, list[str]] = {}
     for p in fm.port_symbols:  # insertion order: deterministic
         sets.setdefault(find(p), []).append(p)
-    # equations are listed in order now and their residuals computed at the end, all
-    # differences in one vector operation and all sums in one sparse product
-    diff_eqs, diff_a, diff_b = [], [], []
-    sum_eqs, sum_rows, sum_syms = [], [], []
-    for members in sets.values():
-        fm.connection_sets.append(members)
-        decl0 = fm.port_decls[members[0]]
-        ptype = decl0.ptype
-        if len(members) == 1:
-            p = members[0]
-            if decl0.required:
-                raise PortConnectionError(f"port '{p}' is not connected; connect it "
-                                          f"({type(decl0).__name__} ports are required)")
-            for pv in ptype.variables:
-                if pv.kind == "through":
-                    fm.equations.append(FlatEquation(fm.port_symbols[p][pv.name], "connection",
-                                                     f"unconnected port {p}: {pv.name} = 0"))
-            continue
-        if ptype.domain == "signal":
-            outs = [m for m in members if fm.port_decls[m].ptype.direction == "out"]
-            if len(outs) != 1:
-                what = "no output" if not outs else f"{len(outs)} outputs ({', '.join(outs)})"
-                raise PortConnectionError(f"signal connection {', '.join(members)} has {what}; "
-                                          "exactly one output must drive the inputs")
-            src = fm.port_symbols[outs[0]]["u"]
-            for m in members:
-                if m != outs[0]:
-                    eq = FlatEquation(None, "connection", f"{m}.u = {outs[0]}.u")
-                    fm.equations.append(eq)
-                    diff_eqs.append(eq)
-                    diff_a.append(fm.port_symbols[m]["u"])
-                    diff_b.append(src)
-            continue
-        names = ", ".join(members)
-        for pv in ptype.variables:
-            syms = [fm.port_symbols[m][pv.name] for m in members]
-            if pv.kind == "across":
-                for m, s in zip(members[1:], syms[1:]):
-                    eq = FlatEquation(None, "connection", f"{m}.{pv.name} = {members[0]}.{pv.name}")
-                    fm.equations.append(eq)
-                    diff_eqs.append(eq)
-                    diff_a.append(s)
-                    diff_b.append(syms[0])
-            elif pv.kind == "through":
-                eq = FlatEquation(None, "connection", f"sum of {pv.name} at ({names}) = 0")
-                fm.equations.append(eq)
-                sum_rows.extend([len(sum_eqs)] * len(syms))
-                sum_eqs.append(eq)
-                sum_syms.extend(syms)
-    if diff_eqs:
-        res = ca.vertsplit(ca.vertcat(*diff_a) - ca.vertcat(*diff_b))
-        for eq, r in zip(diff_eqs, res):
-            eq.residual = r
-    if sum_eqs:
-        S = ca.DM(ca.Sparsity.triplet(len(sum_eqs), len(sum_syms), sum_rows,
-                                      list(range(len(sum_syms)))), 1.0)
-        res = ca.vertsplit(ca.mtimes(S, ca.vertcat(*sum_syms)))
-        for eq, r in zip(sum_eqs, res):
-            eq.residual = r
+    return sets
+
+
+class _ConnectionResiduals:
+    """Connection equations listed in order now, their residuals computed at the end: all
+    differences in one vector operation and all sums in one sparse product."""
+
+    def __init__(self, fm: FlatModel):
+        self.fm = fm
+        self.diff_eqs, self.diff_a, self.diff_b = [], [], []
+        self.sum_eqs, self.sum_rows, self.sum_syms = [], [], []
+
+    def equal(self, a: ca.SX, b: ca.SX, label: str) -> None:
+        """The equation ``a = b`` (residual ``a - b``), appended to the model's equations."""
+        eq = FlatEquation(None, "connection", label)
+        self.fm.equations.append(eq)
+        self.diff_eqs.append(eq)
+        self.diff_a.append(a)
+        self.diff_b.append(b)
+
+    def zero_sum(self, syms: list[ca.SX], label: str) -> None:
+        """The equation ``sum(syms) = 0``, appended to the model's equations."""
+        eq = FlatEquation(None, "connection", label)
+        self.fm.equations.append(eq)
+        self.sum_rows.extend([len(self.sum_eqs)] * len(syms))
+        self.sum_eqs.append(eq)
+        self.sum_syms.extend(syms)
+
+    def compute(self) -> None:
+        """Set the residual of every equation listed."""
+        if self.diff_eqs:
+            res = ca.vertsplit(ca.vertcat(*self.diff_a) - ca.vertcat(*self.diff_b))
+            for eq, r in zip(self.diff_eqs, res):
+                eq.residual = r
+        if self.sum_eqs:
+            n = len(self.sum_syms)
+            S = ca.DM(ca.Sparsity.triplet(len(self.sum_eqs), n, self.sum_rows, list(range(n))), 1.0)
+            res = ca.vertsplit(ca.mtimes(S, ca.vertcat(*self.sum_syms)))
+            for eq, r in zip(self.sum_eqs, res):
+                eq.residual = r
+
+
+def _unconnected_port(fm: FlatModel, p: str) -> None:
+    """A port connected to nothing: an error if it is required, else its through
+    variables are zero (nothing flows out of an open flange)."""
+    decl = fm.port_decls[p]
+    if decl.required:
+        raise PortConnectionError(f"port '{p}' is not connected; connect it "
+                                  f"({type(decl).__name__} ports are required)")
+    for pv in decl.ptype.variables:
+        if pv.kind == "through":
+            fm.equations.append(FlatEquation(fm.port_symbols[p][pv.name], "connection",
+                                             f"unconnected port {p}: {pv.name} = 0"))
+
+
+def _signal_connection(fm: FlatModel, members: list[str], pending: _ConnectionResiduals) -> None:
+    """A set of signal ports: exactly one output, whose value ``u`` every input takes."""
+    outs = [m for m in members if fm.port_decls[m].ptype.direction == "out"]
+    if len(outs) != 1:
+        what = "no output" if not outs else f"{len(outs)} outputs ({', '.join(outs)})"
+        raise PortConnectionError(f"signal connection {', '.join(members)} has {what}; "
+                                  "exactly one output must drive the inputs")
+    src = fm.port_symbols[outs[0]]["u"]
+    for m in members:
+        if m != outs[0]:
+            pending.equal(fm.port_symbols[m]["u"], src, f"{m}.u = {outs[0]}.u")
+
+
+def _physical_connection(fm: FlatModel, members: list[str], ptype,
+                         pending: _ConnectionResiduals) -> None:
+    """A set of physical ports: each across variable (a position [m], a pressure [Pa])
+    equal to the first member's, each through variable (a force [N], a flow [m^3/s])
+    summing to zero over the set."""
+    names = ", ".join(members)
+    for pv in ptype.variables:
+        syms = [fm.port_symbols[m][pv.name] for m in members]
+        if pv.kind == "across":
+            for m, s in zip(members[1:], syms[1:]):
+                pending.equal(s, syms[0], f"{m}.{pv.name} = {members[0]}.{pv.name}")
+        elif pv.kind == "through":
+            pending.zero_sum(syms, f"sum of {pv.name} at ({names}) = 0")
