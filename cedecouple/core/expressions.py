@@ -155,71 +155,82 @@ class _Tree:
         return ExpressionError(f"{self.what}: in '{_excerpt(self.text)}': {msg}")
 
     def _check(self, node):
+        """Raise unless ``node`` and everything under it is whitelisted; collect the names."""
         if isinstance(node, ast.Constant):
-            if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
-                shown = repr(node.value)
-                shown = shown if len(shown) <= 40 else shown[:37] + "..."
-                raise self.error(f"the constant {shown} is not allowed (numbers only)")
-            try:
-                finite = math.isfinite(float(node.value))
-            except OverflowError:
-                finite = False
-            if not finite:
-                shown = ast.get_source_segment(self.text.strip(), node) or "given"
-                raise self.error(f"the number {_excerpt(shown, 30)} is not finite (the largest "
-                                 "is about 1.8e308)")
-            return
-        if isinstance(node, (ast.Name, ast.Attribute)):
-            name = _dotted(node)
-            if name is None:
-                raise self.error("attribute access is allowed only on dotted names")
-            if any(part.startswith("__") for part in name.split(".")):
-                raise self.error(f"the name '{name}' is not allowed")
-            self.names.append((name, node))
-            return
+            self._check_number(node)
+        elif isinstance(node, (ast.Name, ast.Attribute)):
+            self._check_name(node)
+        else:
+            for operand in self._operands(node):
+                self._check(operand)
+
+    def _check_number(self, node: ast.Constant):
+        """A constant must be a finite int or float (no text, booleans, None or inf)."""
+        if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+            shown = repr(node.value)
+            shown = shown if len(shown) <= 40 else shown[:37] + "..."
+            raise self.error(f"the constant {shown} is not allowed (numbers only)")
+        try:
+            finite = math.isfinite(float(node.value))
+        except OverflowError:
+            finite = False
+        if not finite:
+            shown = ast.get_source_segment(self.text.strip(), node) or "given"
+            raise self.error(f"the number {_excerpt(shown, 30)} is not finite (the largest "
+                             "is about 1.8e308)")
+
+    def _check_name(self, node):
+        """A name or dotted name without dunder parts, recorded in ``self.names``."""
+        name = _dotted(node)
+        if name is None:
+            raise self.error("attribute access is allowed only on dotted names")
+        if any(part.startswith("__") for part in name.split(".")):
+            raise self.error(f"the name '{name}' is not allowed")
+        self.names.append((name, node))
+
+    def _operands(self, node):
+        """The operands of an allowed operator, comparison, conditional or call, after
+        checking the node itself; any other kind of node is an error."""
         if isinstance(node, ast.BinOp):
             if type(node.op) not in _BINOPS:
                 raise self.error(f"the operator {type(node.op).__name__} is not allowed "
                                  "(use + - * / **)")
-            self._check(node.left)
-            self._check(node.right)
-            return
+            return node.left, node.right
         if isinstance(node, ast.UnaryOp):
             if not isinstance(node.op, (ast.USub, ast.UAdd)):
                 raise self.error(f"the operator {type(node.op).__name__} is not allowed")
-            self._check(node.operand)
-            return
+            return (node.operand,)
         if isinstance(node, ast.Compare):
             if len(node.ops) != 1 or type(node.ops[0]) not in _CMPOPS:
                 raise self.error("only single comparisons < <= > >= are allowed")
-            self._check(node.left)
-            self._check(node.comparators[0])
-            return
+            return node.left, node.comparators[0]
         if isinstance(node, ast.IfExp):
-            for sub in (node.test, node.body, node.orelse):
-                self._check(sub)
-            return
+            return node.test, node.body, node.orelse
         if isinstance(node, ast.Call):
-            fname = node.func.id if isinstance(node.func, ast.Name) else _dotted(node.func)
-            if fname is None or not isinstance(node.func, ast.Name) or fname not in FUNCTIONS:
-                shown = fname or ast.unparse(node.func)
-                raise self.error(f"the function '{shown}' is not allowed."
-                                 + suggest(shown, FUNCTIONS)
-                                 + f" Functions: {', '.join(FUNCTIONS)}")
-            if node.keywords:
-                raise self.error(f"'{fname}' takes no keyword arguments")
-            lo, hi, _ = FUNCTIONS[fname]
-            n = len(node.args)
-            if n < lo or (hi is not None and n > hi):
-                want = str(lo) if lo == hi else (f"{lo} or more" if hi is None else f"{lo} to {hi}")
-                raise self.error(f"'{fname}' takes {want} argument(s), got {n}")
-            for a in node.args:
-                if isinstance(a, ast.Starred):
-                    raise self.error("'*' arguments are not allowed")
-                self._check(a)
-            return
+            return self._call_arguments(node)
         kind = type(node).__name__
         raise self.error(f"{_NODE_WORDS.get(kind, kind)} not allowed")
+
+    def _call_arguments(self, node: ast.Call):
+        """The arguments of a call of a function of FUNCTIONS with its number of arguments
+        and no keywords, one by one (a generator: an argument is checked before the next
+        one is refused for a ``*``)."""
+        fname = node.func.id if isinstance(node.func, ast.Name) else _dotted(node.func)
+        if fname is None or not isinstance(node.func, ast.Name) or fname not in FUNCTIONS:
+            shown = fname or ast.unparse(node.func)
+            raise self.error(f"the function '{shown}' is not allowed."
+                             + suggest(shown, FUNCTIONS) + f" Functions: {', '.join(FUNCTIONS)}")
+        if node.keywords:
+            raise self.error(f"'{fname}' takes no keyword arguments")
+        lo, hi, _ = FUNCTIONS[fname]
+        n = len(node.args)
+        if n < lo or (hi is not None and n > hi):
+            want = str(lo) if lo == hi else (f"{lo} or more" if hi is None else f"{lo} to {hi}")
+            raise self.error(f"'{fname}' takes {want} argument(s), got {n}")
+        for a in node.args:
+            if isinstance(a, ast.Starred):
+                raise self.error("'*' arguments are not allowed")
+            yield a
 
     def walk(self, node, leaf_name, leaf_const, binop, unary, call, compare, ifexp):
         def go(n):
