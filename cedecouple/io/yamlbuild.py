@@ -17,14 +17,14 @@ import casadi as ca
 from ..core import registry
 from ..core.component import Parameter
 from ..errors import CedecoupleError, ModelError, suggest
-from ..core.expressions import ExpressionError, expression_names, infer_dimension, rewrite_names
+from ..core.expressions import ExpressionError, expression_names, rewrite_names
 from ..analysis.metrics import KINDS, MetricError, normalize_spec
 from ..core.system import System
 from ..simulate.settings import check_settings
-from ..core.units import DimensionError, UnitError, is_quantity, parse_unit, to_si, unit_dimension, unit_text
+from ..core.units import UnitError, is_quantity, parse_unit, to_si, unit_dimension
 from .yamlinitial import read_initial
 from .yamlnodes import Node, NodeReader, read_nodes, read_text
-from .yamlvalues import ValueReader, _find_parameter, _parameter_paths, _plain_number, _unit_part
+from .yamlvalues import ValueReader, _find_parameter, _parameter_paths, _unit_part
 
 __all__ = ["SystemBuilder", "SIMULATION_KEYS", "TOP_KEYS"]
 
@@ -116,78 +116,37 @@ class SystemBuilder(NodeReader):
         return system
 
     def parameters(self, node: Node):
-        sys = self.system
+        """The ``parameters`` section: each entry a value (number, quantity or expression of
+        the parameters above it) or a mapping with value, unit, doc, bounds and typical range."""
         for pname, pnode, key, line in self.entries(node, "parameters", "a mapping name -> value"):
             self.check_identifier(line, key, "parameter", pname)
             self.lines[("parameters", pname)] = line
-            unit, doc, bounds, vnode = None, "", {}, pnode
-            factor = 1.0  # a plain number in {value: 23, unit: mm} is in mm: stored as SI
             if pnode.kind == "map":
                 self.check_keys(pnode, _PARAM_KEYS, key, "a parameter")
-                spec = pnode.value
-                if "unit" in spec:
-                    unit = spec["unit"].value
-                    if not isinstance(unit, (str, int)):
-                        raise self.err(spec["unit"].line, key + ".unit", "a unit must be text")
-                    try:
-                        parsed = parse_unit(str(unit))
-                    except UnitError as err:
-                        raise self.err(spec["unit"].line, key + ".unit", str(err)) from None
-                    unit, factor = parsed.si_text, parsed.factor
-                doc = self.text(spec["doc"], key + ".doc") if "doc" in spec else ""
-                vnode = spec.get("value")
-                for b in ("positive", "nonnegative"):
-                    if b in spec:
-                        if not isinstance(spec[b].value, bool):
-                            raise self.err(spec[b].line, f"{key}.{b}", "expected true or false")
-                        bounds[b] = spec[b].value
-            value = None
-            if vnode is not None and not (vnode.kind == "scalar" and vnode.value is None):
-                if unit is None and vnode.kind == "scalar" and isinstance(vnode.value, str) \
-                        and is_quantity(vnode.value) and _unit_part(vnode.value):
-                    unit = parse_unit(_unit_part(vnode.value)).si_text  # "8 mm" declares m
-                value = self.values.value(vnode, unit, key if pnode.kind != "map" else key + ".value",
-                                          dict(sys.parameter_symbols), dict(self.values.param_dims))
-                if _plain_number(vnode):
-                    value = value * factor
-                if unit is None and isinstance(value, ca.SX):
-                    try:
-                        got = infer_dimension(str(vnode.value), self.values.param_dims)
-                    except DimensionError:
-                        got = None
-                    if got is not None:
-                        unit = unit_text(got)  # "pi * radius**2" declares m^2
-            if pnode.kind == "map":
-                for b in ("min", "max"):
-                    if b in pnode.value:
-                        bnode = pnode.value[b]
-                        bounds[b] = self.values.value(bnode, unit, f"{key}.{b}", {}, {})
-                        if _plain_number(bnode):
-                            bounds[b] *= factor
-                if "typical" in pnode.value:
-                    bounds["typical"] = self.typical_range(pnode.value["typical"], unit, factor, key)
-            try:
-                if value is not None and not isinstance(value, ca.SX):
-                    Parameter(value, unit=unit or "", **bounds).check(pname, value)
-                sys.parameter(pname, value, unit=unit or "1", doc=doc, **bounds)
-            except CedecoupleError as err:
-                raise self.err(line, key, str(err)) from None
-            if unit is not None:
-                self.values.param_dims[pname] = unit_dimension(unit)
-            elif pname not in self.values.param_dims:
-                self.values.param_dims[pname] = None
-                self.values.unknown_unit.add(pname)
+                unit, factor, doc, bounds, vnode = self.values.parameter_spec(pnode.value, key)
+                value, unit = self.values.parameter_value(vnode, unit, factor, key + ".value")
+                self.values.parameter_bounds(pnode.value, unit, factor, key, bounds)
+            else:
+                unit, doc, bounds = None, "", {}
+                value, unit = self.values.parameter_value(pnode, None, 1.0, key)
+            self.declare_parameter(pname, value, unit, doc, bounds, line, key)
 
-    def typical_range(self, node: Node, unit, factor: float, key: str) -> tuple[float, float]:
-        """``typical: [1 mm, 50 mm]``: (low, high) in the parameter's unit."""
-        if node.kind != "seq" or len(node.value) != 2:
-            raise self.err(node.line, f"{key}.typical", "expected a list of two values, "
-                           "e.g. typical: [1 mm, 50 mm]")
-        lo, hi = (self.values.value(n, unit, f"{key}.typical", {}, {}) * (factor if _plain_number(n) else 1.0)
-                  for n in node.value)
-        if not lo <= hi:
-            raise self.err(node.line, f"{key}.typical", f"the low end ({lo:g}) exceeds the high end ({hi:g})")
-        return lo, hi
+    def declare_parameter(self, pname: str, value, unit: str | None, doc: str, bounds: dict,
+                          line: int, key: str):
+        """Declare the top-level parameter ``pname`` on the system (a number is checked
+        against its bounds first) and record its dimension; one without a unit is unknown
+        until a component parameter gives it one (else dimensionless, at the end)."""
+        try:
+            if value is not None and not isinstance(value, ca.SX):
+                Parameter(value, unit=unit or "", **bounds).check(pname, value)
+            self.system.parameter(pname, value, unit=unit or "1", doc=doc, **bounds)
+        except CedecoupleError as err:
+            raise self.err(line, key, str(err)) from None
+        if unit is not None:
+            self.values.param_dims[pname] = unit_dimension(unit)
+        elif pname not in self.values.param_dims:
+            self.values.param_dims[pname] = None
+            self.values.unknown_unit.add(pname)
 
     def inputs(self, node: Node):
         """``name: {start: 0 m, unit: m, doc: ...}`` (or ``name: 0 m``): top-level signal

@@ -16,8 +16,8 @@ import casadi as ca
 from ..errors import ParameterError
 from ..core.expressions import ExpressionError, infer_dimension, parse_expression, time_function
 from ..core.system import System
-from ..core.units import (DimensionError, UnitError, describe_dimension, is_quantity, to_si,
-                    unit_dimension, unit_text)
+from ..core.units import (DimensionError, UnitError, describe_dimension, is_quantity, parse_unit,
+                    to_si, unit_dimension, unit_text)
 from .yamlnodes import Node, NodeReader
 
 __all__ = ["ValueReader"]
@@ -86,6 +86,76 @@ class ValueReader(NodeReader):
         if isinstance(expr, ca.SX) and expr.is_constant():
             return float(ca.DM(expr))
         return expr
+
+    def parameter_spec(self, spec: dict[str, Node], key: str):
+        """The parts of a top-level parameter written as a mapping (``{value: 23, unit: mm,
+        doc: ..., positive: true}``): (its SI unit or None, the factor from the declared
+        unit to SI for a plain number, doc, the sign bounds, the value node or None)."""
+        unit, factor, bounds = None, 1.0, {}
+        if "unit" in spec:
+            unit = spec["unit"].value
+            if not isinstance(unit, (str, int)):
+                raise self.err(spec["unit"].line, key + ".unit", "a unit must be text")
+            try:
+                parsed = parse_unit(str(unit))
+            except UnitError as err:
+                raise self.err(spec["unit"].line, key + ".unit", str(err)) from None
+            unit, factor = parsed.si_text, parsed.factor
+        doc = self.text(spec["doc"], key + ".doc") if "doc" in spec else ""
+        vnode = spec.get("value")
+        for b in ("positive", "nonnegative"):
+            if b in spec:
+                if not isinstance(spec[b].value, bool):
+                    raise self.err(spec[b].line, f"{key}.{b}", "expected true or false")
+                bounds[b] = spec[b].value
+        return unit, factor, doc, bounds, vnode
+
+    def parameter_value(self, vnode: Node | None, unit: str | None, factor: float, key: str):
+        """A top-level parameter's value (None if not given: a free parameter without a
+        default) and its unit: the declared one, else that of a quantity ("8 mm" declares
+        m) or the dimension of an expression ("pi * radius**2" declares m^2), else None.
+        A plain number is in the declared unit: times ``factor`` to SI."""
+        value = None
+        if vnode is not None and not (vnode.kind == "scalar" and vnode.value is None):
+            if unit is None and vnode.kind == "scalar" and isinstance(vnode.value, str) \
+                    and is_quantity(vnode.value) and _unit_part(vnode.value):
+                unit = parse_unit(_unit_part(vnode.value)).si_text  # "8 mm" declares m
+            value = self.value(vnode, unit, key, dict(self.system.parameter_symbols),
+                               dict(self.param_dims))
+            if _plain_number(vnode):
+                value = value * factor
+            if unit is None and isinstance(value, ca.SX):
+                try:
+                    got = infer_dimension(str(vnode.value), self.param_dims)
+                except DimensionError:
+                    got = None
+                if got is not None:
+                    unit = unit_text(got)  # "pi * radius**2" declares m^2
+        return value, unit
+
+    def parameter_bounds(self, spec: dict[str, Node], unit, factor: float, key: str,
+                         bounds: dict) -> None:
+        """Add the ``min``, ``max`` and ``typical`` entries of a parameter mapping to
+        ``bounds``, in SI (a plain number is in the declared unit: times ``factor``)."""
+        for b in ("min", "max"):
+            if b in spec:
+                bnode = spec[b]
+                bounds[b] = self.value(bnode, unit, f"{key}.{b}", {}, {})
+                if _plain_number(bnode):
+                    bounds[b] *= factor
+        if "typical" in spec:
+            bounds["typical"] = self.typical_range(spec["typical"], unit, factor, key)
+
+    def typical_range(self, node: Node, unit, factor: float, key: str) -> tuple[float, float]:
+        """``typical: [1 mm, 50 mm]``: (low, high) in the parameter's unit."""
+        if node.kind != "seq" or len(node.value) != 2:
+            raise self.err(node.line, f"{key}.typical", "expected a list of two values, "
+                           "e.g. typical: [1 mm, 50 mm]")
+        lo, hi = (self.value(n, unit, f"{key}.typical", {}, {}) * (factor if _plain_number(n) else 1.0)
+                  for n in node.value)
+        if not lo <= hi:
+            raise self.err(node.line, f"{key}.typical", f"the low end ({lo:g}) exceeds the high end ({hi:g})")
+        return lo, hi
 
     def declared_value(self, node: Node, decl, key: str, name: str):
         """The value of the declared parameter ``name`` (of a component or a subsystem):
