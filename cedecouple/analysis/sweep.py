@@ -174,17 +174,8 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
     :meth:`Model.sensitivities`). Ctrl-C raises
     :class:`~cedecouple.errors.Interrupted` saying what was kept.
     """
-    from .metrics import metric_unit, resolve_metrics
-    grid, points = _in_units(model, grid, points)
-    pts, params = _sweep_points(grid, points)
-    model.check_free_parameters(params)  # before any work
-    sim_options = model.simulation_settings(**sim_options)  # the file's settings, as simulate
-    specs = resolve_metrics(model, metrics)
-    if sim_options.get("wrt"):
-        model.check_free_parameters(list(sim_options["wrt"]), action="differentiate with respect to")
-    metric_names = _columns(specs, sim_options.get("wrt"))
-    if backend not in ("process", "thread", "serial"):
-        raise ParameterError(f"sweep: backend must be 'process', 'thread' or 'serial', got {backend!r}")
+    grid, pts, params, specs, sim_options, metric_names = _sweep_study(
+        model, grid, points, metrics, backend, sim_options)
     if progress is None:
         progress = sys.stderr.isatty()
     study = fingerprint(model, pts, specs, sim_options, files) if out is not None else None
@@ -204,20 +195,51 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
         with watch():
             _run(model, workers, backend, scheduler, builder, todo, specs, sim_options, accept)
     except KeyboardInterrupt:
-        kept = sum(1 for r in rows.values() if not r.get("error"))
-        raise Interrupted(f"{kept} of {len(pts)} points done" + (
-            f" and kept in {out}; run the same sweep with --resume (resume=True) to compute the "
-            "rest" if out is not None else " (nothing written: no out file)")) from None
+        raise _interrupted(rows, len(pts), out) from None
     finally:
         csv_out.close()
     csv_out.rewrite_in_order(rows)  # complete: the rows in grid order, not completion order
+    units = _sweep_units(model, params, specs, sim_options)
+    return SweepResult(params, metric_names, list(rows.values()), grid, time.perf_counter() - wall,
+                       computed=len(todo), units=units, model_name=model.name)
+
+
+def _sweep_study(model, grid, points, metrics, backend, sim_options):
+    """The study of a sweep, checked before any work: (the grid and the points with
+    values in the parameters' units, the parameter names they set, the metric specs, the
+    simulation settings with the file's own, the metric columns with any gradient ones)."""
+    from .metrics import resolve_metrics
+    grid, points = _in_units(model, grid, points)
+    pts, params = _sweep_points(grid, points)
+    model.check_free_parameters(params)  # before any work
+    sim_options = model.simulation_settings(**sim_options)  # the file's settings, as simulate
+    specs = resolve_metrics(model, metrics)
+    if sim_options.get("wrt"):
+        model.check_free_parameters(list(sim_options["wrt"]), action="differentiate with respect to")
+    metric_names = _columns(specs, sim_options.get("wrt"))
+    if backend not in ("process", "thread", "serial"):
+        raise ParameterError(f"sweep: backend must be 'process', 'thread' or 'serial', got {backend!r}")
+    return grid, pts, params, specs, sim_options, metric_names
+
+
+def _interrupted(rows: dict, total: int, out) -> Interrupted:
+    """The error of a sweep stopped by Ctrl-C, saying how many points were kept and where."""
+    kept = sum(1 for r in rows.values() if not r.get("error"))
+    return Interrupted(f"{kept} of {total} points done" + (
+        f" and kept in {out}; run the same sweep with --resume (resume=True) to compute the "
+        "rest" if out is not None else " (nothing written: no out file)"))
+
+
+def _sweep_units(model, params, specs, sim_options) -> dict[str, str]:
+    """The unit of every column: the parameters', the metrics', and a gradient column's
+    metric unit per parameter unit (``d(peak_force)/d(radius)`` in N/m)."""
+    from .metrics import metric_unit
     units = {**{p: model.units.get(p, "") for p in params},
              **{m: metric_unit(specs[m], model.units) for m in specs}}
     for m in specs:  # gradient columns: metric unit per parameter unit
         for p in sim_options.get("wrt") or ():
             units[gradient_column(m, p)] = unit_quotient(units[m], model.units.get(p, ""))
-    return SweepResult(params, metric_names, list(rows.values()), grid, time.perf_counter() - wall,
-                       computed=len(todo), units=units, model_name=model.name)
+    return units
 
 
 def _in_units(model, grid, points):
