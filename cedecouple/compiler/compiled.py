@@ -41,6 +41,27 @@ class CompiledModel:
         self.flat = fm
         self.t, self.X, self.Z, self.P, self.E = t, X, Z, P, E
         self.ode_expr, self.alg_expr = ode, alg
+        self._store_layout(state_names, alg_names, var_names, out_names, events, modes,
+                           free_params, dep_params, merged, promoted, jit, crossings)
+        self._build_functions(ode, alg, var_exprs, out_exprs, conditions, actions, time_events,
+                              x0, z0, dep_exprs, initialization)
+        self.metrics = {}
+        self.start_checks = [(child, rep, param) for child, rep, param, _ in start_checks]
+        self.f_start_mismatch = ca.Function(
+            "start_mismatch", [P], [ca.vertcat(*[ca.SX(m) for *_, m in start_checks])
+                                    if start_checks else ca.SX(0, 1)])
+        # bound parameters (a mass given as an expression of system parameters) are only
+        # known now: check the defaults at compile time rather than at the first simulate
+        p0 = np.array([self.defaults[n] for n in self.parameter_names], dtype=float)
+        self.check_parameters(p0)
+        self._atypical_warned: set = set()
+        self.warn_atypical(self.all_parameters(p0))
+
+    def _store_layout(self, state_names, alg_names, var_names, out_names, events, modes,
+                      free_params, dep_params, merged, promoted, jit, crossings) -> None:
+        """The names of x, z, the variables, outputs, events, modes and parameters (with
+        their defaults, SI), the states merged or promoted by the compiler, and the
+        crossings, one per row of ``f_cond``."""
         self.state_names = list(state_names)
         self.alg_names = list(alg_names)
         self.var_names = list(var_names)
@@ -59,9 +80,17 @@ class CompiledModel:
         self.jit = jit
         #: one Crossing per row of the conditions vector f_cond (events, invariants, switches)
         self.crossings: list[Crossing] = list(crossings)
+
+    def _build_functions(self, ode, alg, var_exprs, out_exprs, conditions, actions, time_events,
+                         x0, z0, dep_exprs, initialization) -> None:
+        """The CasADi functions of ``(t, x, z, p, e)`` (JIT-compiled if ``self.jit``), the
+        time events of ``(p, e)``, the start values and bound parameters of ``p``, and
+        the DAE of the integrators (its p: the parameters, then e)."""
+        t, X, Z, P, E = self.t, self.X, self.Z, self.P, self.E
         args = [t, X, Z, P, E]
         names = ["t", "x", "z", "p", "e"]
-        opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}} if jit else {}
+        jit_opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}}
+        opts = jit_opts if self.jit else {}
         self.f_ode = ca.Function("ode", args, [ode], names, ["xdot"], opts)
         self.f_alg = ca.Function("alg", args, [alg], names, ["res"])
         self.f_vars = ca.Function("variables", args, [var_exprs], names, ["v"])
@@ -83,17 +112,6 @@ class CompiledModel:
         self.f_dep = ca.Function("bound_parameters", [P], [dep_exprs], ["p"], ["pb"])
         self.conditions_expr = conditions
         self.dae = {"x": X, "z": Z, "p": ca.vertcat(P, E), "t": t, "ode": ode, "alg": alg}
-        self.metrics = {}
-        self.start_checks = [(child, rep, param) for child, rep, param, _ in start_checks]
-        self.f_start_mismatch = ca.Function(
-            "start_mismatch", [P], [ca.vertcat(*[ca.SX(m) for *_, m in start_checks])
-                                    if start_checks else ca.SX(0, 1)])
-        # bound parameters (a mass given as an expression of system parameters) are only
-        # known now: check the defaults at compile time rather than at the first simulate
-        p0 = np.array([self.defaults[n] for n in self.parameter_names], dtype=float)
-        self.check_parameters(p0)
-        self._atypical_warned: set = set()
-        self.warn_atypical(self.all_parameters(p0))
 
     # -- layout -------------------------------------------------------------------
     @property
