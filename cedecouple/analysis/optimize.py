@@ -344,13 +344,29 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
               "bounds": {n: (float(l_), float(h_)) for n, l_, h_ in zip(pb.names, pb.lo, pb.hi)},
               "metrics_initial": pb.metrics_initial, "units": _units(pb), "wall_time": 0.0}
     hook = IterationLog(pb, fields, out=out, stream=default_stream(progress))
+    opts = _ipopt_options(hook, max_iter, tol, solver_log, solver_options)
+    solver = ca.nlpsol("design", "ipopt", pb.nlp, opts)
+    sol = _solve(solver, pb, hook, workers, out, wall)
+    return _final_result(solver, sol, pb, hook, out, wall)
+
+
+def _ipopt_options(hook, max_iter: int, tol: float, solver_log: bool,
+                   solver_options: dict | None) -> dict:
+    """The nlpsol options: L-BFGS, ``tol``, ``max_iter``, the iteration callback ``hook``,
+    the start kept at the given design, then the user's ``solver_options`` over them."""
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
             "ipopt.tol": tol, "ipopt.print_level": 5 if solver_log else 0, "print_time": False,
             "ipopt.sb": "yes", "iteration_callback": hook,
             # start exactly at the given design (IPOPT would push it away from the bounds)
             "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8}
     opts.update({f"ipopt.{name}": value for name, value in (solver_options or {}).items()})
-    solver = ca.nlpsol("design", "ipopt", pb.nlp, opts)
+    return opts
+
+
+def _solve(solver, pb: DesignProblem, hook, workers: int, out, wall: float) -> dict:
+    """Run IPOPT from the start design, the scenarios on ``workers`` processes. Ctrl-C
+    (here or in an evaluation) writes the last iteration to ``out`` as ``"interrupted"``
+    and raises KeyboardInterrupt; ``wall``: perf_counter() at the start [s]."""
     try:
         with scenario_workers(pb.evaluator, workers):
             sol = solver(x0=pb.x0, lbx=pb.lbx, ubx=pb.ubx, lbg=pb.lbg, ubg=pb.ubg)
@@ -362,6 +378,13 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
                         wall_time=time.perf_counter() - wall).write(out)
         raise KeyboardInterrupt("optimisation interrupted" + (f"; {out} holds the best feasible "
                                                               "point so far" if out else ""))
+    return sol
+
+
+def _final_result(solver, sol: dict, pb: DesignProblem, hook, out,
+                  wall: float) -> OptimizationResult:
+    """The result at IPOPT's final design (also the best feasible point if it is feasible
+    and no worse), written to ``out`` if given; ``wall``: perf_counter() at the start [s]."""
     st = solver.stats()
     u_opt = np.asarray(sol["x"]).ravel()[:len(pb.names)]  # as evaluated: in the cache
     point = design_point(pb, u_opt, iteration=int(st.get("iter_count", 0)))
