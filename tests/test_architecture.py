@@ -8,7 +8,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / "cedecouple"
 MAX_MODULE_LINES = 500
-MAX_FUNCTION_LINES = 79
+MAX_FUNCTION_LINES = 60
 
 
 def _modules():
