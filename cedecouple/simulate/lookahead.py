@@ -7,19 +7,18 @@ first integrates ahead to a little past the first crossing the previous run of t
 simulator located in the segment (its ``hints``; sweeps and optimisations repeat nearby
 runs), and only if no crossing shows there integrates the whole segment.
 
-The look-ahead must give the numbers of the whole integration, not merely close ones.
-An integrator over fewer points would end earlier, and CasADi sets CVODES's stop time to
-its last output: the last steps would be clipped and the outputs near that end would
-differ. So the look-ahead integrator has the segment's own points up to the look-ahead
-point and then the segment's last point (the same stop time, hence the same steps), and
-at most :data:`LOOKAHEAD_STEPS` steps between two outputs: CVODES stops in the long last
-interval (``CV_TOO_MUCH_WORK``, silently), and every output written before is that of
-the whole integration (the step limit does not change a step). An earlier interval that
-needs more steps stops it earlier: fewer points, still exact.
+The look-ahead must give the numbers of the whole integration, not merely close ones. It
+integrates over the segment's own output points (the same stop time, hence the same
+steps) and stops at the first step past a time t_stop, an input
+(:mod:`cedecouple.simulate.stopping`): every output written before is that of the whole
+integration, bit for bit, and one integrator serves every look-ahead of the segment,
+wherever its crossing moves between runs. A step that cannot be taken before t_stop (or any
+other failure of the stopping integration) gives fewer points, still exact; where they
+do not show the crossing, the whole segment is integrated as without a hint.
 
 A run with integral metrics integrates their integrands in a second, error-controlled
 integration from the same states (:meth:`~cedecouple.simulate.watch.Watch.split`); it is
-integrated ahead the same way (the same points, the same stop time and step limit), and
+integrated ahead the same way (the same points and t_stop), and
 the look-ahead keeps the points both integrations reached.
 """
 
@@ -30,19 +29,13 @@ import numpy as np
 from ..interrupts import interrupted
 from .indicators import SCALE, n_indicators
 from .stats import count_integration
+from .stopping import quiet_stderr
 from .watch import Watch
 
-__all__ = ["LOOKAHEAD_STEPS", "ahead_count", "integrate_ahead", "look_ahead"]
+__all__ = ["ahead_count", "integrate_ahead", "look_ahead"]
 
-#: steps the look-ahead integration may take in its last, long interval, wasted there
-#: (the paper models need up to ~140 in one 1 ms output interval of a contact; with 150
-#: the hydraulic run fell back more often, with 300 or 400 it wasted more)
-LOOKAHEAD_STEPS = 200
-#: output points past the hinted crossing integrated as well, at least
+#: output points past the hinted crossing's interval that must be reached, at least
 MARGIN = 2
-#: the look-ahead ends on a multiple of this many points: each end is an integrator of
-#: its own (built once, ~1 ms), so a sweep whose crossings move a little reuses it
-QUANTUM = 8
 #: the look-ahead is made only where it leaves at least this many points out
 MIN_LEFT_OUT = 8
 
@@ -55,7 +48,6 @@ def ahead_count(hints, inner: np.ndarray, t_now: float, t_stop: float) -> int | 
     if h is None:
         return None
     k = int(np.searchsorted(inner, h, side="right")) + MARGIN
-    k = -(-k // QUANTUM) * QUANTUM  # a crossing that moves a little keeps its integrator
     return k if len(inner) - k >= MIN_LEFT_OUT else None
 
 
@@ -79,13 +71,13 @@ def integrate_ahead(sim, x, z, pe, segment, k: int, settings, stats, watch: Watc
         cur, pts, k = float(pts[0]), pts[1:], k - 1
     if k < 1 or len(pts) - k < 2:
         return None
-    grid = np.concatenate([pts[:k], pts[-1:]])
+    grid, t_stop = pts, float(pts[k])  # the first step past the k-th point's successor ends it
     states = indicator_states and watch is not None and watch.indicators and n_indicators(m)
     rest = (Watch(False, free.located, ()) if free.located else None) if states else free
     x_in = np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(n_indicators(m))]) if states else x
-    res, n = _ahead(sim, cur, grid, settings, rest, bool(states), x_in, z, pe, stats)
+    res, n = _ahead(sim, cur, grid, t_stop, settings, rest, bool(states), x_in, z, pe, stats)
     if n >= 1 and controlled is not None:  # the integrands' own integration, as far
-        res_q, n_q = _ahead(sim, cur, grid, settings, controlled, False, x, z, pe, stats)
+        res_q, n_q = _ahead(sim, cur, grid, t_stop, settings, controlled, False, x, z, pe, stats)
         n = min(n, n_q)
     n = min(n, k)
     if n < 1:
@@ -107,13 +99,14 @@ def integrate_ahead(sim, x, z, pe, segment, k: int, settings, stats, watch: Watc
     return xs, zs, qs
 
 
-def _ahead(sim, t0: float, grid, settings, watch: Watch | None, indicator_states: bool, x, z, pe, stats):
-    """One look-ahead integration from t0 to ``grid`` (at most :data:`LOOKAHEAD_STEPS`
-    steps between two points): its outputs and how many points it reached."""
-    F = sim.create_integrator(t0, grid, settings, watch, indicator_states=indicator_states,
-                              max_steps=LOOKAHEAD_STEPS)
+def _ahead(sim, t0: float, grid, t_stop: float, settings, watch: Watch | None, indicator_states: bool,
+           x, z, pe, stats):
+    """One look-ahead integration from t0 over ``grid``, stopped at the first step past
+    t_stop [s]: its outputs and how many points it reached."""
+    F = sim.create_integrator(t0, grid, settings, watch, indicator_states=indicator_states, stopping=True)
     call = sim.integrator_call(F)
-    res, n = call.until_stopped(x, z, pe)
+    with quiet_stderr():  # CasADi's message for the NaN that ends it
+        res, n = call.until_stopped(x, z, np.append(pe, t_stop))
     if stats is not None:
         count_integration(call, stats)
     return res, n

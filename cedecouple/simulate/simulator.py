@@ -37,6 +37,7 @@ from .plan import IntegratorSettings, Plan, Segment
 from .result import Result
 from .run import Run, detection_grid, output_grid, run_static
 from .stats import count_integration
+from .stopping import STOPPING_OPTIONS, stopping_dae
 from .watch import Watch, quadrature_expression
 
 __all__ = ["Simulator", "SIMULATE_OPTIONS", "Plan"]
@@ -150,14 +151,16 @@ class Simulator:
     # -- integrators ----------------------------------------------------------------------
     def create_integrator(self, t0: float, grid, settings: IntegratorSettings,
                           watch: Watch | None = None, indicator_states: bool = False,
-                          max_steps: int | None = None) -> ca.Function:
+                          stopping: bool = False) -> ca.Function:
         """The integrator from the fixed time t0 [s] to the fixed times ``grid`` [s], with
         the quadratures of ``watch`` (built once per thread and (t0, grid, settings, watch));
         ``indicator_states``: the condition indicators as states after the model's own
-        (:mod:`cedecouple.simulate.indicators`; ``watch`` then names the other quadratures)."""
+        (:mod:`cedecouple.simulate.indicators`; ``watch`` then names the other quadratures).
+        ``stopping``: its p ends with a time t_stop [s], and it stops at the first step past
+        t_stop, the steps before bit for bit those without (:mod:`cedecouple.simulate.stopping`)."""
         cache = self.thread_cache("grid_integrators")
         key = (float(t0), np.round(np.asarray(grid, dtype=float), 15).tobytes(), settings, watch,
-               indicator_states, max_steps)
+               indicator_states, stopping)
         f = cache.get(key)
         if f is None:
             if len(cache) > 256:
@@ -166,8 +169,9 @@ class Simulator:
             if indicator_states:
                 dae = indicator_dae(self, watch)
                 options = state_tolerances(options, self.model.n_states, n_indicators(self.model))
-            if max_steps:  # a look-ahead integration that stops there (simulate/lookahead.py)
-                options = dict(options, max_num_steps=int(max_steps), disable_internal_warnings=True)
+            if stopping:  # a look-ahead integration (simulate/lookahead.py)
+                dae = self.shared_function(("stopping", id(dae)), lambda: (dae, stopping_dae(dae)))[1]
+                options = dict(options, **STOPPING_OPTIONS)
             f = cache[key] = self.integrator("segment", dae, t0, grid, options)
         return f
 
