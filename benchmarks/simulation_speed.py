@@ -314,11 +314,15 @@ def profile(kind):
 
     def patch(log):
         def call(self, x0, z0, p):  # every numeric integrator call of a run goes through here
-            t1 = time.perf_counter()
-            r = orig[0](self, x0, z0, p)
-            label = "grid" if self.F.name() == "segment" else "bridge"
-            log.append((label, phase[0], time.perf_counter() - t1, self.stats().get("nsteps", 0)))
-            return r
+            t1, stopped = time.perf_counter(), True
+            try:
+                r = orig[0](self, x0, z0, p)
+                stopped = False
+                return r
+            finally:  # a look-ahead ends by raising (simulate/stopping.py): timed too
+                label = "grid" if self.F.name() == "segment" else "bridge"
+                steps = 0 if stopped else self.stats().get("nsteps", 0)
+                log.append((label, "look-ahead" if stopped else phase[0], time.perf_counter() - t1, steps))
 
         def locate(self, *a, **k):
             phase[0] = "root finding"
@@ -338,7 +342,8 @@ def profile(kind):
     names = {("grid", "segment"): "grid integrator (segments)",
              ("bridge", "segment"): "bridge (segment starts/ends)",
              ("bridge", "root finding"): "bridge (Brent iterations)",
-             ("grid", "root finding"): "grid (root finding)"}
+             ("grid", "root finding"): "grid (root finding)",
+             ("grid", "look-ahead"): "grid, look-ahead (stopped; no steps)"}
 
     def table(label, med, wall):
         print(f"  {label:<34} {'calls':>6} {'time [ms]':>10} {'steps':>7}")
