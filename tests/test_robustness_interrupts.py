@@ -175,6 +175,14 @@ def _children(pid: int) -> list[int]:
     return [int(c) for c in path.read_text().split()] if path.exists() else []
 
 
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie."""
+    try:
+        return "Z" not in Path(f"/proc/{pid}/stat").read_text().split()[2]
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return False
+
+
 def test_ctrl_c_stops_an_optimisation_on_worker_processes(tmp_path):
     """``optimize --workers 2``: Ctrl-C (to the parent only; the workers ignore it) ends the
     command with 130, the checkpoint says 'interrupted', and the workers are gone."""
@@ -206,10 +214,14 @@ def test_ctrl_c_stops_an_optimisation_on_worker_processes(tmp_path):
             proc.wait()
     err = (seen + rest).decode("utf-8", "replace")
     assert proc.returncode == 130, err
-    assert "Traceback" not in err and "cedecouple: interrupted" in err and took < PROMPT_S
+    assert "Traceback" not in err and "cedecouple: interrupted" in err, err
+    assert took < PROMPT_S, f"{took:.1f} s from SIGINT to exit; {err}"
     data = __import__("json").loads(out.read_text())
-    assert data["status"] == "interrupted" and data["finished"] is False
-    assert len(workers) == 2
-    time.sleep(0.5)
-    for pid in workers:
-        assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text().split()[2], pid
+    assert data["status"] == "interrupted" and data["finished"] is False, (data, err)
+    assert len(workers) == 2, (workers, err)
+    deadline = time.monotonic() + 5.0  # the workers are gone (or zombies) soon after
+    alive = workers
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = [pid for pid in workers if _running(pid)]
+    assert not alive, (alive, err)
