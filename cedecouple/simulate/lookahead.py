@@ -71,7 +71,7 @@ def integrate_ahead(sim, x, z, pe, segment, k: int, settings, stats, watch: Watc
         cur, pts, k = float(pts[0]), pts[1:], k - 1
     if k < 1 or len(pts) - k < 2:
         return None
-    grid, t_stop = pts, float(pts[k])  # the first step past the k-th point's successor ends it
+    grid, t_stop = pts, float(pts[k])  # the first step past pts[k], one point after the last needed
     states = indicator_states and watch is not None and watch.indicators and n_indicators(m)
     rest = (Watch(False, free.located, ()) if free.located else None) if states else free
     x_in = np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(n_indicators(m))]) if states else x
