@@ -104,3 +104,26 @@ def test_a_look_ahead_writes_nothing_on_stderr(capfd):
     out, err = capfd.readouterr()
     assert len(made) == 2 and min(made) > 0
     assert err == "" and not isinstance(sys.stderr, _Filter)
+
+
+def test_without_casadis_gil_release_a_worker_thread_makes_no_look_ahead(monkeypatch):
+    """A CasADi that writes from other threads than the main one to the C stream (built
+    without CASADI_WITH_PYTHON_GIL_RELEASE): the main thread still looks ahead, a worker
+    thread does not, and its run is the same bit for bit."""
+    import cedecouple.simulate.stopping as stopping
+    monkeypatch.setattr(stopping, "WRITES_THROUGH_PYTHON", False)
+    model = damped_touch_system().compile()
+    grid = np.linspace(0.0, 0.3, 601)
+    model.simulate(t_eval=grid)
+    main = model.simulate(t_eval=grid)
+    assert main.stats["lookaheads"] > 0
+    done = []
+
+    def worker():
+        model.simulate(t_eval=grid)
+        done.append(model.simulate(t_eval=grid))
+    t = threading.Thread(target=worker)
+    t.start()
+    t.join()
+    assert done[0].stats["lookaheads"] == 0
+    assert all(np.array_equal(main[k], done[0][k]) for k in main.values) and main.metrics == done[0].metrics

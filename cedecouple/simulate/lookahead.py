@@ -29,7 +29,7 @@ import numpy as np
 from ..interrupts import interrupted
 from .indicators import SCALE, n_indicators
 from .stats import count_integration
-from .stopping import quiet_stderr
+from .stopping import can_stop_quietly, quiet_stderr
 from .watch import Watch
 
 __all__ = ["ahead_count", "integrate_ahead", "look_ahead"]
@@ -117,7 +117,8 @@ def look_ahead(run, segment):
     integrated ahead to just past the crossing its previous run found there: (states and
     the bracket of a crossing on them, for ``Run.cross``, or None; their conditions, or
     None)."""
-    k = ahead_count(run.hints, segment.inner, run.now.t, segment.end.t) if run.active() else None
+    k = ahead_count(run.hints, segment.inner, run.now.t, segment.end.t) \
+        if run.active() and can_stop_quietly() else None
     ahead = None if k is None else integrate_ahead(
         run.sim, run.x, run.z, np.concatenate([run.p, run.e]), segment, k, run.settings, run.stats,
         run.watch, run.indicator_states)

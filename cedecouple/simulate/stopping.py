@@ -13,7 +13,10 @@ outputs up to that step, is the whole integration's, bit for bit.
 
 CasADi prints that error on ``sys.stderr`` too ("rhs failed: ... NaN detected"), from
 the thread that made the call: :func:`quiet_stderr` drops the writes of that thread for
-the duration of the call and passes every other thread's through.
+the duration of the call and passes every other thread's through. A CasADi built without
+``CASADI_WITH_PYTHON_GIL_RELEASE`` writes from other threads than the main one straight to
+the C stream, which no Python code can filter: there :func:`can_stop_quietly` is False
+and the look-ahead is not made (the run is the same, bit for bit, only slower).
 """
 
 from __future__ import annotations
@@ -25,11 +28,21 @@ from contextlib import contextmanager
 import casadi as ca
 import numpy as np
 
-__all__ = ["quiet_stderr", "stopping_dae", "STOPPING_OPTIONS"]
+__all__ = ["can_stop_quietly", "quiet_stderr", "stopping_dae", "STOPPING_OPTIONS"]
 
 #: integrator options of a stopping integration: the NaN past t_stop is an error, and
 #: CVODES's own warnings are off
 STOPPING_OPTIONS = {"regularity_check": True, "disable_internal_warnings": True}
+
+
+#: CasADi writes its messages through Python's sys.stderr from every thread
+WRITES_THROUGH_PYTHON = "CASADI_WITH_PYTHON_GIL_RELEASE" in ca.CasadiMeta.swig_flags()
+
+
+def can_stop_quietly() -> bool:
+    """Can a stopping integration be made from the calling thread without CasADi's
+    message for its end reaching the terminal?"""
+    return WRITES_THROUGH_PYTHON or threading.current_thread() is threading.main_thread()
 
 
 def stopping_dae(dae: ca.Function) -> ca.Function:
