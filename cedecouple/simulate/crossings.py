@@ -3,8 +3,9 @@
 A crossing is seen as a sign change of a condition between two detection points
 (:func:`first_crossing`) and located on the time-scaled bridge integrator from the point
 before it (:func:`locate_crossing`): Newton steps with the exact slope
-dg/dT = dg/dx f + dg/dt (:mod:`cedecouple.simulate.newton`), kept inside the bracket, to 1e-13 s, ending just past the root
-so that the equations after the crossing hold at the restart state.
+dg/dT = dg/dx f + dg/dt (:mod:`cedecouple.simulate.newton`), kept inside the bracket, to
+1e-13 s, ending just past the root so that the equations after the crossing hold at the
+restart state.
 
 The functions take everything they use as arguments: the model's
 :class:`~cedecouple.compiler.conditions.Crossing` records, and the numeric bridge, the

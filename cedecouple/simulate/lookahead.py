@@ -12,14 +12,14 @@ integrates over the segment's own output points (the same stop time, hence the s
 steps) and stops at the first step past a time t_stop, an input
 (:mod:`cedecouple.simulate.stopping`): every output written before is that of the whole
 integration, bit for bit, and one integrator serves every look-ahead of the segment,
-wherever its crossing moves between runs. A step that cannot be taken before t_stop (or any
-other failure of the stopping integration) gives fewer points, still exact; where they
-do not show the crossing, the whole segment is integrated as without a hint.
+wherever its crossing moves between runs. A step that cannot be taken before t_stop (or
+any other failure of the stopping integration) gives fewer points, still exact; where
+they do not show the crossing, the whole segment is integrated as without a hint.
 
 A run with integral metrics integrates their integrands in a second, error-controlled
 integration from the same states (:meth:`~cedecouple.simulate.watch.Watch.split`); it is
-integrated ahead the same way (the same points and t_stop), and
-the look-ahead keeps the points both integrations reached.
+integrated ahead the same way (the same points and t_stop), and the look-ahead keeps the
+points both integrations reached.
 """
 
 from __future__ import annotations
