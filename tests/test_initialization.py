@@ -1,6 +1,7 @@
 """The initialization system (System.initial / YAML initial:): closed-form equilibria,
 named errors for over- and under-specified starts, differentiable start states."""
 
+import re
 from pathlib import Path
 
 import casadi as ca
@@ -174,3 +175,53 @@ def test_relative_start_in_yaml_and_of_a_contact():
     s.initial(equations=["stop.s_rel = 0.05"], free=["mass.s"])
     model = s.compile()
     assert model.initial_state()[model.state_names.index("mass.s")] == pytest.approx(-0.05, abs=1e-12)
+
+
+def far_hanging(wall: float, **initial) -> System:
+    """:func:`hanging` with its wall at ``wall`` [m] and the mass 1 m past it."""
+    s = System("far_hanging")
+    s.add("wall", Fixed(s0=wall))
+    s.add("spring", Spring(c=C, s_rel0=L0))
+    s.add("mass", Mass(m=M, s0=wall + 1.0, v0=0.2))
+    s.add("gravity", ConstantForce(F=-M * G))
+    s.connect("wall.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "mass.flange_a")
+    s.connect("gravity.flange", "mass.flange_b")
+    s.initial(**initial)
+    return s
+
+
+@pytest.mark.parametrize("wall", [0.0, 1e2, 1e4, 1e6])
+def test_a_steady_start_far_from_the_origin_converges(wall):
+    """The residual of der(v) = 0 cannot fall below the rounding of c s / m at s = wall
+    (4e-10 m/s^2 at 10 km: above Newton's 1e-12); the start is accepted where Newton's next
+    step is below the rounding of the position, and is the static deflection (closed form)."""
+    model = far_hanging(wall, steady=["mass"]).compile()
+    x0 = dict(zip(model.state_names, model.initial_state()))
+    assert x0["mass.s"] - wall == pytest.approx(static_deflection(M * G), abs=1e-12 + 4e-16 * wall)
+    assert x0["mass.v"] == 0.0
+
+
+@pytest.mark.parametrize("name", ["bistable_small_object", "hydraulic_small_object"])
+def test_paper_effectors_start_at_rest_wherever_the_robot_stands(name):
+    """The whole scene moved 3 m back: the effector's stiff end-stop (1e6 N/m) makes the
+    rounding of its residual ~1e-8 m/s^2; the start is the same relative to the flange, and
+    so is the run (the robot accelerating the effector) within the integration error."""
+    model = cd.load(Path(__file__).resolve().parents[1] / f"models/paper/{name}.yaml").compile()
+    moved = {"robot.drive.s0": -3.0, "robot.flange.s0": -3.0, "effector.gripper.s0": -3.0, "object.s0": -2.8}
+    x0, x3 = (dict(zip(model.state_names, model.initial_state(p))) for p in ({}, moved))
+    assert x3["effector.gripper.s"] + 3.0 == pytest.approx(x0["effector.gripper.s"], abs=1e-15 * 3 * 1e3)
+    r0, r3 = (model.simulate(params=p, t_end=0.05, dt=1e-3, rtol=1e-10, atol=1e-12) for p in ({}, moved))
+    assert abs(r3["push_force"][0]) <= 1e-6  # at rest on the flange at t = 0
+    assert np.max(np.abs(r3["push_force"] - r0["push_force"])) <= 1e-6 * np.max(np.abs(r0["push_force"]))
+
+
+@pytest.mark.parametrize("equation", ["mass.s * mass.s = -1", "exp(mass.s) = -1"])
+def test_an_initialization_without_solution_names_its_equation(equation, capfd):
+    model = hanging(equations=[equation], free=["mass.s"]).compile()
+    with pytest.raises(InitializationError, match=r"'hanging' did not converge.*mass\.s = 1.*"
+                                                  + re.escape(equation)):
+        model.simulate(t_end=0.1)
+    with pytest.raises(InitializationError, match="did not converge"):
+        model.initial_state()
+    assert capfd.readouterr().err == ""  # none of CasADi's evaluation warnings

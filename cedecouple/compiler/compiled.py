@@ -17,7 +17,7 @@ import numpy as np
 from ..core.component import Event
 from .conditions import Crossing
 from ..core.units import to_si
-from ..errors import ParameterError, ParameterWarning, suggest
+from ..errors import InitializationError, ParameterError, ParameterWarning, suggest
 
 __all__ = ["CompiledModel", "Crossing"]
 
@@ -103,12 +103,14 @@ class CompiledModel:
         #: the initialization system (:mod:`~.initialization`) or None (start values only);
         #: with one, f_x0 and f_z0 solve it with a Newton rootfinder (differentiable in p)
         self.initialization = initialization
+        #: f_start: p -> [x0; z0; excess], one solve and its check (:meth:`start_state`)
         if initialization is None:
             self.f_x0 = ca.Function("x0", [P], [x0], ["p"], ["x0"])
             self.f_z0 = ca.Function("z0", [P], [z0], ["p"], ["z0"])
+            self.f_start = ca.Function("start", [P], [ca.vertcat(x0, z0, 0)], ["p"], ["start"])
         else:
             from .initialization import start_functions
-            self.f_x0, self.f_z0 = start_functions(initialization, P)
+            self.f_x0, self.f_z0, self.f_start = start_functions(initialization, P)
         self.f_dep = ca.Function("bound_parameters", [P], [dep_exprs], ["p"], ["pb"])
         self.conditions_expr = conditions
         self.dae = {"x": X, "z": Z, "p": ca.vertcat(P, E), "t": t, "ode": ode, "alg": alg}
@@ -247,5 +249,17 @@ class CompiledModel:
                               UserWarning, stacklevel=3)
 
     def initial_state(self, params: dict | None = None) -> np.ndarray:
-        return np.asarray(self.f_x0(self.parameter_vector(params))).ravel()
+        """The start state x0 (SI) at ``params``."""
+        p = self.parameter_vector(params)
+        return self.start_state(np.asarray(self.f_start(p)).ravel(), p)[0]
+
+    def start_state(self, start: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """x0 and z0 from ``f_start``'s output ``start`` at the parameter vector ``p``;
+        :class:`InitializationError` where the initialization's Newton did not converge."""
+        nx, nz = self.n_states, len(self.alg_names)
+        if not start[nx + nz] <= 1.0:
+            from .initialization import start_report
+            raise InitializationError(f"the initialization of '{self.name}' did not converge: "
+                                      + start_report(self.initialization, self.P, p))
+        return start[:nx], start[nx:nx + nz]
 

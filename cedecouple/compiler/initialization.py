@@ -37,7 +37,7 @@ from .knowns import Knowns
 from .sxvectors import _foreign, _vcat
 from .wellposed import StructuralState
 
-__all__ = ["InitializationSystem", "initialization_system", "start_functions"]
+__all__ = ["InitializationSystem", "initialization_system", "start_functions", "start_report"]
 
 _DER = re.compile(r"der\(\s*([A-Za-z_][A-Za-z0-9_.]*)\s*\)")
 
@@ -107,18 +107,69 @@ def initialization_system(fm: FlatModel, knowns: Knowns, st: StructuralState,
                                 labels, res, x_start, W[n_rel:])
 
 
-def start_functions(init: InitializationSystem, P: ca.SX) -> tuple[ca.Function, ca.Function]:
-    """``p -> x0`` and ``p -> z0`` through a Newton rootfinder (differentiable in p)."""
+#: Newton's options: the residual's own tolerance, and a step small enough to stop on
+NEWTON_OPTIONS = {"abstol": 1e-12, "abstolStep": 1e-17, "max_iter": 100,
+                  "error_on_fail": False, "show_eval_warnings": False}
+#: a solution is accepted where Newton's next step is below this many roundings of the
+#: unknowns (|w| eps, and the residual's rounding carried through the Jacobian) or 1e-17
+STEP_ROUNDINGS = 1e3
+
+
+def start_functions(init: InitializationSystem, P: ca.SX) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """``p -> x0``, ``p -> z0`` through a Newton rootfinder (differentiable in p), and
+    ``p -> [x0; z0; excess]``: one solve with its check, ``excess`` <= 1 where Newton
+    converged (:func:`convergence_excess`); :func:`start_report` tells why not."""
     residual = ca.Function("initialization_residual", [init.unknowns, P], [init.residual])
-    solver = ca.rootfinder("initialization", "newton", residual,
-                           {"abstol": 1e-12, "abstolStep": 1e-17, "max_iter": 100,
-                            "error_on_fail": True})
+    solver = ca.rootfinder("initialization", "newton", residual, NEWTON_OPTIONS)
     guess = ca.Function("initialization_guess", [P], [init.guess])
     start = ca.Function("initialization_start", [init.unknowns, P], [init.start, init.algebraic])
+    excess = convergence_excess(init, P)
     Pm = ca.MX.sym("p", P.numel())
     w = solver(guess(Pm), Pm)
     x0, z0 = start(w, Pm)
-    return ca.Function("x0", [Pm], [x0], ["p"], ["x0"]), ca.Function("z0", [Pm], [z0], ["p"], ["z0"])
+    return (ca.Function("x0", [Pm], [x0], ["p"], ["x0"]), ca.Function("z0", [Pm], [z0], ["p"], ["z0"]),
+            ca.Function("start", [Pm], [ca.vertcat(ca.vec(x0), ca.vec(z0), excess(w, Pm)[0])], ["p"], ["start"]))
+
+
+def convergence_excess(init: InitializationSystem, P: ca.SX) -> ca.Function:
+    """``(w, p) -> (excess, step)``: how far from converged the unknowns w are, the largest
+    ratio of Newton's next step (n_w x 1) to what rounding allows (<= 1: converged; inf
+    where the Jacobian is singular). A residual cannot fall below the rounding of its terms,
+    eps (|dr/dw| |w| + |dr/dp| |p|), which grows with the distance from the origin (a stiff
+    end-stop 3 m out: ~1e-8 m/s^2); Newton's step carries that through the Jacobian."""
+    eps = float(np.finfo(float).eps)
+    jac = ca.Function("j", [init.unknowns, P], [init.residual, ca.jacobian(init.residual, init.unknowns),
+                                                ca.jacobian(init.residual, P)])
+    w, p = ca.MX.sym("w", init.unknowns.numel()), ca.MX.sym("p", P.numel())
+    r, J, Jp = jac(w, p)
+    step = ca.solve(J, r)
+    noise = eps * (ca.mtimes(ca.fabs(J), ca.fabs(w)) + ca.mtimes(ca.fabs(Jp), ca.fabs(p)))
+    allowed = 1e-17 + STEP_ROUNDINGS * (eps * ca.fabs(w) + ca.mtimes(ca.fabs(ca.inv(J)), noise))
+    ratio = ca.fabs(step) / allowed
+    finite = ca.sum1(ratio < ca.inf)  # not NaN (a singular Jacobian, no iterate): mmax skips NaN
+    worst = ca.if_else(finite < w.numel(), ca.inf, ca.mmax(ratio)) if w.numel() else ca.MX(0)
+    return ca.Function("initialization_excess", [w, p], [worst, step])
+
+
+def start_report(init: InitializationSystem, P: ca.SX, p: np.ndarray) -> str:
+    """Why Newton did not converge at the parameter vector p: where it went from the start
+    values, the unknowns it would still move most and the equations furthest from zero."""
+    residual = ca.Function("initialization_residual", [init.unknowns, P], [init.residual])
+    solver = ca.rootfinder("initialization", "newton", residual, NEWTON_OPTIONS)
+    w0 = np.asarray(ca.Function("g", [P], [init.guess])(p)).ravel()
+    w = np.asarray(solver(w0, p)).ravel()
+    starts = ", ".join(f"{n} = {v:.6g}" for n, v in zip(init.unknown_names, w0))
+    if not np.all(np.isfinite(w)):
+        return (f"Newton's iterates left the finite numbers from the start values {starts}; "
+                f"equations: {'; '.join(init.equation_labels)}. Check that they have a solution "
+                "near the start values")
+    dw = np.asarray(convergence_excess(init, P)(w, p)[1]).ravel()
+    r = np.asarray(residual(w, p)).ravel()
+    moves = ", ".join(f"{init.unknown_names[j]} = {w[j]:.6g} by {-dw[j]:.3g}"
+                      for j in np.argsort(-np.nan_to_num(np.abs(dw), nan=np.inf))[:3])
+    worst = ", ".join(f"'{init.equation_labels[i]}' ({r[i]:.3g})" for i in np.argsort(-np.abs(r))[:3])
+    return (f"from the start values {starts}, Newton's next step would still move {moves}; "
+            f"residuals: {worst}. Check that the equations have a solution near the start values")
 
 
 def _steady_rows(prefixes: list[str], state_names: list[str]) -> list[int]:

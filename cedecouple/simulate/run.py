@@ -94,8 +94,8 @@ class Run:
         self.is_out, self.watch = is_out, watch or Watch()
         self.hints = tuple(sim.thread_cache("hints").get("last", ()) if hints is None else hints)
         self.e = m.no_events()
-        self.x = np.asarray(sim.call_numeric(m.f_x0, p), dtype=float).ravel()
-        self.z = sim.consistent_z(float(det[0]), self.x, np.asarray(sim.call_numeric(m.f_z0, p)).ravel(), p, self.e)
+        self.x, z0 = m.start_state(np.asarray(sim.call_numeric(m.f_start, p), dtype=float).ravel(), p)
+        self.z = sim.consistent_z(float(det[0]), self.x, z0, p, self.e)
         if not np.all(np.isfinite(self.x)):
             raise SimulationError(f"initial state of '{m.name}' is not finite: "
                                   + ", ".join(f"{n}={v}" for n, v in zip(m.state_names, self.x)))
@@ -442,7 +442,7 @@ def run_static(sim, grid, p, rtol, atol, wall) -> Result:
     e = m.no_events()
     Z = np.zeros((len(grid), len(m.alg_names)))
     E = np.zeros((len(grid), len(e)))
-    z = np.asarray(m.f_z0(p)).ravel()
+    z = m.start_state(np.asarray(m.f_start(p)).ravel(), p)[1]
     x = np.zeros(0)
     events = [c for c in m.crossings if c.kind is CrossingKind.EVENT]
     g_prev = None
