@@ -17,7 +17,7 @@ from scipy.interpolate import CubicHermiteSpline
 import cedecouple as cd
 from cedecouple.cli import main
 from cedecouple.core.component import Component, Mode, Parameter, State, Transition, Variable
-from cedecouple.errors import ExportError
+from cedecouple.errors import ExportError, InitializationError
 from cedecouple.export.csource import find_compiler
 from cedecouple.library import (AdiabaticGasChamber, Fixed, HydraulicCylinder, Orifice, Position,
                                 PressureSource)
@@ -372,7 +372,7 @@ def test_the_fmu_iterates_its_initialization_to_convergence_or_refuses_to_start(
         got = _fmu_start(fmu, ["h.y"], {"h.a": a})[0]
         assert got == pytest.approx(a ** (1 / 9), rel=1e-12)
         assert got == pytest.approx(model.simulate(params={"h.a": a}, t_end=1.0)["h.y"][0], rel=1e-12)
-    with pytest.raises(Exception):
+    with pytest.raises(InitializationError, match=r"'hard' did not converge.*h\.y = 1e\+08"):
         model.simulate(params={"h.y0": 1e8}, t_end=1.0)
     messages = []  # (FMPy's default logger crashed here after other FMUs in the process)
     with pytest.raises(Exception, match="fmi2ExitInitializationMode"):
