@@ -109,8 +109,9 @@ class CompiledModel:
             self.f_z0 = ca.Function("z0", [P], [z0], ["p"], ["z0"])
             self.f_start = ca.Function("start", [P], [ca.vertcat(x0, z0, 0)], ["p"], ["start"])
         else:
-            from .initialization import start_functions
-            self.f_x0, self.f_z0, self.f_start = start_functions(initialization, P)
+            from .initialization import StartSolver
+            self.start_solver = StartSolver(initialization, P)
+            self.f_x0, self.f_z0, self.f_start = self.start_solver.functions()
         self.f_dep = ca.Function("bound_parameters", [P], [dep_exprs], ["p"], ["pb"])
         self.conditions_expr = conditions
         self.dae = {"x": X, "z": Z, "p": ca.vertcat(P, E), "t": t, "ode": ode, "alg": alg}
@@ -258,8 +259,7 @@ class CompiledModel:
         :class:`InitializationError` where the initialization's Newton did not converge."""
         nx, nz = self.n_states, len(self.alg_names)
         if not start[nx + nz] <= 1.0:
-            from .initialization import start_report
             raise InitializationError(f"the initialization of '{self.name}' did not converge: "
-                                      + start_report(self.initialization, self.P, p))
+                                      + self.start_solver.report(p))
         return start[:nx], start[nx:nx + nz]
 

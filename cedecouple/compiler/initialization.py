@@ -15,7 +15,7 @@ residuals, when the model has any). The system is checked structurally (as many
 equations as unknowns, and a complete matching of the incidence), then solved by a
 CasADi ``rootfinder`` (Newton) from the start values, so the start state stays a
 differentiable function of the parameters (implicit function theorem):
-:func:`start_functions` returns ``p -> x0`` and ``p -> z0``.
+:class:`StartSolver` makes ``p -> x0`` and ``p -> z0``.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from .knowns import Knowns
 from .sxvectors import _foreign, _vcat
 from .wellposed import StructuralState
 
-__all__ = ["InitializationSystem", "initialization_system", "start_functions", "start_report"]
+__all__ = ["InitializationSystem", "StartSolver", "initialization_system"]
 
 _DER = re.compile(r"der\(\s*([A-Za-z_][A-Za-z0-9_.]*)\s*\)")
 
@@ -115,20 +115,48 @@ NEWTON_OPTIONS = {"abstol": 1e-12, "abstolStep": 1e-17, "max_iter": 100,
 STEP_ROUNDINGS = 1e3
 
 
-def start_functions(init: InitializationSystem, P: ca.SX) -> tuple[ca.Function, ca.Function, ca.Function]:
-    """``p -> x0``, ``p -> z0`` through a Newton rootfinder (differentiable in p), and
-    ``p -> [x0; z0; excess]``: one solve with its check, ``excess`` <= 1 where Newton
-    converged (:func:`convergence_excess`); :func:`start_report` tells why not."""
-    residual = ca.Function("initialization_residual", [init.unknowns, P], [init.residual])
-    solver = ca.rootfinder("initialization", "newton", residual, NEWTON_OPTIONS)
-    guess = ca.Function("initialization_guess", [P], [init.guess])
-    start = ca.Function("initialization_start", [init.unknowns, P], [init.start, init.algebraic])
-    excess = convergence_excess(init, P)
-    Pm = ca.MX.sym("p", P.numel())
-    w = solver(guess(Pm), Pm)
-    x0, z0 = start(w, Pm)
-    return (ca.Function("x0", [Pm], [x0], ["p"], ["x0"]), ca.Function("z0", [Pm], [z0], ["p"], ["z0"]),
-            ca.Function("start", [Pm], [ca.vertcat(ca.vec(x0), ca.vec(z0), excess(w, Pm)[0])], ["p"], ["start"]))
+class StartSolver:
+    """The initialization's numeric functions, built once at compile time (a failed start
+    is reported from any thread without building CasADi functions there)."""
+
+    def __init__(self, init: InitializationSystem, P: ca.SX):
+        self.system = init
+        self.residual = ca.Function("initialization_residual", [init.unknowns, P], [init.residual])
+        self.solver = ca.rootfinder("initialization", "newton", self.residual, NEWTON_OPTIONS)
+        self.guess = ca.Function("initialization_guess", [P], [init.guess])
+        self.start = ca.Function("initialization_start", [init.unknowns, P], [init.start, init.algebraic])
+        self.excess = convergence_excess(init, P)
+
+    def functions(self) -> tuple[ca.Function, ca.Function, ca.Function]:
+        """``p -> x0``, ``p -> z0`` through the Newton rootfinder (differentiable in p),
+        and ``p -> [x0; z0; excess]``: one solve with its check, ``excess`` <= 1 where
+        Newton converged (:func:`convergence_excess`); :meth:`report` tells why not."""
+        P = ca.MX.sym("p", self.guess.size1_in(0))
+        w = self.solver(self.guess(P), P)
+        x0, z0 = self.start(w, P)
+        return (ca.Function("x0", [P], [x0], ["p"], ["x0"]), ca.Function("z0", [P], [z0], ["p"], ["z0"]),
+                ca.Function("start", [P], [ca.vertcat(ca.vec(x0), ca.vec(z0), self.excess(w, P)[0])],
+                            ["p"], ["start"]))
+
+    def report(self, p: np.ndarray) -> str:
+        """Why Newton did not converge at the parameter vector p: where it went from the
+        start values, the unknowns it would still move most and the equations furthest
+        from zero."""
+        init = self.system
+        w0 = np.asarray(self.guess(p)).ravel()
+        w = np.asarray(self.solver(w0, p)).ravel()
+        starts = ", ".join(f"{n} = {v:.6g}" for n, v in zip(init.unknown_names, w0))
+        if not np.all(np.isfinite(w)):
+            return (f"Newton's iterates left the finite numbers from the start values {starts}; "
+                    f"equations: {'; '.join(init.equation_labels)}. Check that they have a "
+                    "solution near the start values")
+        dw = np.asarray(self.excess(w, p)[1]).ravel()
+        r = np.asarray(self.residual(w, p)).ravel()
+        moves = ", ".join(f"{init.unknown_names[j]} = {w[j]:.6g} by {-dw[j]:.3g}"
+                          for j in np.argsort(-np.nan_to_num(np.abs(dw), nan=np.inf))[:3])
+        worst = ", ".join(f"'{init.equation_labels[i]}' ({r[i]:.3g})" for i in np.argsort(-np.abs(r))[:3])
+        return (f"from the start values {starts}, Newton's next step would still move {moves}; "
+                f"residuals: {worst}. Check that the equations have a solution near the start values")
 
 
 def convergence_excess(init: InitializationSystem, P: ca.SX) -> ca.Function:
@@ -149,27 +177,6 @@ def convergence_excess(init: InitializationSystem, P: ca.SX) -> ca.Function:
     finite = ca.sum1(ratio < ca.inf)  # not NaN (a singular Jacobian, no iterate): mmax skips NaN
     worst = ca.if_else(finite < w.numel(), ca.inf, ca.mmax(ratio)) if w.numel() else ca.MX(0)
     return ca.Function("initialization_excess", [w, p], [worst, step])
-
-
-def start_report(init: InitializationSystem, P: ca.SX, p: np.ndarray) -> str:
-    """Why Newton did not converge at the parameter vector p: where it went from the start
-    values, the unknowns it would still move most and the equations furthest from zero."""
-    residual = ca.Function("initialization_residual", [init.unknowns, P], [init.residual])
-    solver = ca.rootfinder("initialization", "newton", residual, NEWTON_OPTIONS)
-    w0 = np.asarray(ca.Function("g", [P], [init.guess])(p)).ravel()
-    w = np.asarray(solver(w0, p)).ravel()
-    starts = ", ".join(f"{n} = {v:.6g}" for n, v in zip(init.unknown_names, w0))
-    if not np.all(np.isfinite(w)):
-        return (f"Newton's iterates left the finite numbers from the start values {starts}; "
-                f"equations: {'; '.join(init.equation_labels)}. Check that they have a solution "
-                "near the start values")
-    dw = np.asarray(convergence_excess(init, P)(w, p)[1]).ravel()
-    r = np.asarray(residual(w, p)).ravel()
-    moves = ", ".join(f"{init.unknown_names[j]} = {w[j]:.6g} by {-dw[j]:.3g}"
-                      for j in np.argsort(-np.nan_to_num(np.abs(dw), nan=np.inf))[:3])
-    worst = ", ".join(f"'{init.equation_labels[i]}' ({r[i]:.3g})" for i in np.argsort(-np.abs(r))[:3])
-    return (f"from the start values {starts}, Newton's next step would still move {moves}; "
-            f"residuals: {worst}. Check that the equations have a solution near the start values")
 
 
 def _steady_rows(prefixes: list[str], state_names: list[str]) -> list[int]:
@@ -287,7 +294,7 @@ def _check_structure(unknowns: list[str], labels: list[str], res: ca.SX, W: ca.S
 def unrolled_start(init: InitializationSystem, P: ca.SX, iterations: int = 40) -> tuple[ca.SX, ca.SX]:
     """x0 and z0 of p by a fixed number of Newton steps written out as SX expressions
     (for generated C code: CasADi cannot generate code for its Newton rootfinder). Agrees
-    with :func:`start_functions` wherever Newton converges within ``iterations`` steps."""
+    with :class:`StartSolver` wherever Newton converges within ``iterations`` steps."""
     residual = ca.Function("initialization_residual", [init.unknowns, P], [init.residual])
     jac = ca.Function("initialization_jacobian", [init.unknowns, P],
                       [ca.jacobian(init.residual, init.unknowns)])
