@@ -13,7 +13,7 @@ from cedecouple.cli.main import main
 from cedecouple.core.units import MAX_UNIT_EXPONENT, UnitError, to_si
 from cedecouple.errors import CedecoupleError, ParameterError
 from cedecouple.io.yamlio import YamlError, load, loads
-from cedecouple.simulate.settings import (MAX_DETECTION_POINTS, MAX_OUTPUT_POINTS, MAX_RTOL,
+from cedecouple.simulate.settings import (MAX_DETECTION_POINTS, MAX_OUTPUT_POINTS, MAX_RTOL, MIN_RTOL,
                                           check_settings)
 
 BASE = """\
@@ -141,6 +141,7 @@ def test_a_fifo_given_as_the_file_is_refused_without_blocking(tmp_path):
     ({"t_end": 1.0, "event_dt": 0.0}, "event_dt must be a positive"),
     ({"t_end": 1.0, "max_num_steps": math.nan}, "max_num_steps must be a whole number"),
     ({"t_end": 1.0, "rtol": 0.5}, f"MAX_RTOL = {MAX_RTOL:g}"),
+    ({"t_end": 1.0, "rtol": 1e-15}, f"MIN_RTOL = {MIN_RTOL:.3g}"),
     ({"t_eval": [0.0, math.nan, 1.0]}, "NaN"),
     ({"t_end": 1e6, "dt": 1e-3}, "MAX_OUTPUT_POINTS"),
     ({"t_end": 1e6, "n_out": 1001, "event_dt": 1e-3}, "MAX_DETECTION_POINTS"),
@@ -191,6 +192,7 @@ def test_model_parameters_must_be_finite():
     (["--n-out", "1"], "n_out must be a whole number >= 2"),
     (["--t-end", "1e400"], "not a finite number"),
     (["--rtol", "0.5"], "MAX_RTOL"),
+    (["--rtol", "1e-15"], "MIN_RTOL"),
     (["--t-end", "1e6"], "MAX_OUTPUT_POINTS"),
 ])
 def test_bad_settings_on_the_command_line(tmp_path, capsys, args, words):

@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import ParameterError
 
 __all__ = ["merge_settings", "GRID_KEYS", "check_settings", "MAX_OUTPUT_POINTS",
-           "MAX_DETECTION_POINTS", "MAX_RTOL", "MAX_NUM_STEPS", "DEFAULT_EVENT_DT"]
+           "MAX_DETECTION_POINTS", "MAX_RTOL", "MIN_RTOL", "MAX_NUM_STEPS", "DEFAULT_EVENT_DT"]
 
 #: most output samples one run stores (n_out, t_end / dt, or len(t_eval))
 MAX_OUTPUT_POINTS = 500_000
@@ -40,6 +40,10 @@ MAX_DETECTION_POINTS = 300_000
 #: loosest relative tolerance accepted: above it the contact peaks are wrong (rtol 0.5:
 #: a pull peak of 63.5 N instead of 57.0 N on the hydraulic model, output every 0.1 ms)
 MAX_RTOL = 1e-3
+#: tightest relative tolerance accepted, 100 machine epsilons: below it CVODES's steps
+#: fall under the rounding of t (rtol 1e-15 on the hydraulic model: h ~ 1e-17 s at
+#: t = 0.43 s, "t + h = t" printed again and again, then the integration fails)
+MIN_RTOL = 100 * 2.0 ** -52
 #: largest max_num_steps (integrator steps between two output points)
 MAX_NUM_STEPS = 10**9
 #: the detection spacing [s] the simulator once used when event_dt was not given (kept
@@ -138,6 +142,11 @@ def check_settings(t_end=None, t_eval=None, rtol=1e-8, atol=1e-10, *, has_condit
         raise ParameterError(f"rtol = {rtol:g} is above the loosest accepted tolerance "
                              f"MAX_RTOL = {MAX_RTOL:g}: contact forces would be wrong "
                              "(use 1e-6 for a quick run)")
+    if float(rtol) < MIN_RTOL:
+        raise ParameterError(f"rtol = {rtol:g} is below the tightest accepted tolerance "
+                             f"MIN_RTOL = {MIN_RTOL:.3g} (100 machine epsilons): the integrator's "
+                             "steps would fall under the rounding of the time (use 1e-12 for a "
+                             "reference run)")
     if max_step is not None:
         _positive("max_step", max_step)
     if max_num_steps is not None:
