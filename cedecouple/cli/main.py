@@ -2,7 +2,7 @@
 
 ::
 
-    cedecouple simulate FILE [--set NAME=VALUE ...] [--t-end T] [--json OUT] [--csv OUT] [--plot OUT.png]
+    cedecouple simulate FILE [--set NAME=VALUE ...] [--t-end T] [--json OUT] [--csv OUT] [--plot OUT.png] [--check]
     cedecouple validate FILE
     cedecouple components [NAME ...] [--markdown]
     cedecouple plot RESULT.csv [--y NAME ...] -o OUT.png
@@ -58,6 +58,9 @@ def add_simulate(sub) -> None:
     p.add_argument("--plot", metavar="OUT.png", help="write a plot (the outputs, or the states "
                    "if there are none; see --y)")
     p.add_argument("--y", action=ListOption, metavar="NAME", help="what to plot (variables or outputs)")
+    p.add_argument("--check", action="store_true", help="also run a reference with rtol and atol "
+                   "100x tighter and a 4x finer output grid, and print how far each metric is from "
+                   "it (an estimate of its error; in the JSON as 'accuracy')")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=run_simulate)
 
@@ -71,6 +74,7 @@ def run_simulate(args) -> int:
     result = model.simulate(params=params, **kwargs)
     units = result.units  # model.units: declared or inferred once per model
     m_units = metric_units(model, units)
+    accuracy = _check_accuracy(model, params, kwargs, result, args) if args.check else None
     if args.csv:
         result.to_csv(args.csv, columns=args.columns)
     if args.json:
@@ -85,6 +89,7 @@ def run_simulate(args) -> int:
             "set": params,
             "units": {"metrics": m_units,
                       "parameters": {n: units.get(n, "") for n in result.parameters}},
+            **({"accuracy": accuracy.to_dict()} if accuracy is not None else {}),
         })
     if args.plot:
         file_backend()
@@ -99,10 +104,22 @@ def run_simulate(args) -> int:
             for name, v in result.metrics.items():
                 u = m_units.get(name, "")
                 print(f"  {name:<{w}}  {_fmt(v)}" + (f" {u}" if u and _fmt(v) != "n/a" else ""))
+        if accuracy is not None:
+            print(accuracy.table(m_units))
         for what, path in (("csv", args.csv), ("json", args.json), ("plot", args.plot)):
             if path:
                 print(f"  wrote {path}")
     return 0
+
+
+def _check_accuracy(model, params, kwargs, result, args):
+    """The run's metrics against a reference run (``simulate --check``)."""
+    if not result.metrics:
+        raise CliError(f"--check: model '{model.name}' has no metrics to check")
+    if not args.quiet:
+        print(f"{model.name}: reference run for --check (tolerances 100x tighter, output 4x finer)",
+              file=sys.stderr, flush=True)
+    return model.check_accuracy(params, result=result, **kwargs)
 
 
 def add_validate(sub) -> None:

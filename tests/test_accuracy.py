@@ -1,0 +1,107 @@
+"""Model.check_accuracy and `simulate --check`: a run's metrics against a reference run
+with tighter tolerances and a finer grid, checked against the damped oscillator's closed
+form."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cedecouple as cd
+from cedecouple.analysis.accuracy import MetricAccuracy, reference_settings
+from cedecouple.cli.main import main
+from cedecouple.errors import ParameterError
+from cedecouple.simulate.settings import MAX_OUTPUT_POINTS, MIN_RTOL
+
+OSCILLATOR = Path(__file__).resolve().parents[1] / "models/examples/oscillator.yaml"
+A, SIGMA, W0 = 0.01, 1.0, 20.0  # release [m], d / 2m [1/s], sqrt(k / m) [rad/s]
+WD = math.sqrt(W0 ** 2 - SIGMA ** 2)
+
+
+def position(t: float) -> float:
+    """The oscillator released from rest at A: x(t) [m]."""
+    return A * math.exp(-SIGMA * t) * (math.cos(WD * t) + SIGMA / WD * math.sin(WD * t))
+
+
+EXACT = {"lowest_position": -A * math.exp(-SIGMA * math.pi / WD), "final_position": position(2.0)}
+
+
+@pytest.fixture(scope="module")
+def oscillator():
+    return cd.load(OSCILLATOR).compile()
+
+
+@pytest.mark.parametrize("rtol", [1e-5, 1e-6, 1e-7, 1e-8])
+def test_the_difference_to_the_reference_estimates_the_true_error(oscillator, rtol):
+    """The located minimum and the final value against their closed forms: the reported
+    difference is the run's true error within a factor 2.5 (ratios 0.89-1.81 measured),
+    and the reference is the closer of the two."""
+    report = oscillator.check_accuracy(rtol=rtol, atol=rtol / 100)
+    for m in report.metrics:
+        if m.name in EXACT:
+            true_error = abs(m.value - EXACT[m.name])
+            assert 0.4 <= true_error / abs(m.difference) <= 2.5, (m.name, true_error, m.difference)
+            assert abs(m.reference - EXACT[m.name]) < true_error
+
+
+def test_the_reference_is_the_run_it_names(oscillator):
+    report = oscillator.check_accuracy()
+    assert report.run == oscillator.simulation_settings()
+    assert report.reference_run["rtol"] == report.run["rtol"] / 100
+    assert report.reference_run["dt"] == report.run["dt"] / 4
+    reference = oscillator.simulate(**report.reference_run).metrics
+    assert {m.name: m.reference for m in report.metrics} == reference
+    run = oscillator.simulate()
+    assert {m.name: m.value for m in report.metrics} == run.metrics
+    again = oscillator.check_accuracy(result=run)
+    assert again.metrics == report.metrics and again.worst.name == report.worst.name
+    assert report.worst.relative == max(m.relative for m in report.metrics)
+
+
+def test_reference_grids_and_tolerances():
+    base = {"rtol": 1e-8, "atol": 1e-10}
+    assert reference_settings({**base, "t_end": 1.0, "n_out": 11})["n_out"] == 41
+    assert reference_settings({**base, "t_end": 1.0, "dt": 0.1}, refine=2)["dt"] == 0.05
+    grid = reference_settings({**base, "t_eval": [0.0, 0.1, 0.3]})["t_eval"]
+    np.testing.assert_allclose(grid, [0, 0.025, 0.05, 0.075, 0.1, 0.15, 0.2, 0.25, 0.3], atol=1e-15)
+    tight = reference_settings({"rtol": 1e-13, "atol": 1e-15, "t_end": 1.0})
+    assert tight["rtol"] == MIN_RTOL and tight["atol"] == 1e-17 and tight["n_out"] == 2001
+    fitted = reference_settings({**base, "t_end": 1.0, "n_out": MAX_OUTPUT_POINTS // 2})
+    assert fitted["n_out"] <= MAX_OUTPUT_POINTS and fitted["n_out"] > MAX_OUTPUT_POINTS // 2
+    with pytest.raises(ParameterError, match="factor must be > 1"):
+        cd.load(OSCILLATOR).compile().check_accuracy(factor=1.0)
+
+
+def test_relative_differences_of_undefined_and_zero_metrics():
+    assert MetricAccuracy("e", math.nan, math.nan).relative == 0.0  # fired in neither run
+    assert MetricAccuracy("e", 0.3, math.nan).relative == math.inf  # fired in one only
+    assert MetricAccuracy("z", 0.0, 0.0).relative == 0.0
+    assert MetricAccuracy("z", 1e-20, 0.0).relative == math.inf
+    assert MetricAccuracy("x", 1.5, 2.0).relative == 0.25
+
+
+def test_simulate_check_prints_and_writes_the_accuracy(oscillator, tmp_path, capsys):
+    out = tmp_path / "run.json"
+    assert main(["simulate", str(OSCILLATOR), "--check", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "against a reference at rtol 1e-10, atol 1e-12" in text
+    assert "worst: energy_left" in text
+    saved = json.loads(out.read_text())["accuracy"]
+    from cedecouple.cli.common import simulate_args
+    from types import SimpleNamespace
+    system = cd.load(OSCILLATOR)
+    kwargs = simulate_args(system, SimpleNamespace())
+    report = oscillator.check_accuracy(**kwargs)
+    for m in report.metrics:
+        assert saved["metrics"][m.name]["reference"] == m.reference
+        assert saved["metrics"][m.name]["relative"] == m.relative
+
+
+def test_simulate_check_needs_metrics(tmp_path, capsys):
+    path = tmp_path / "plain.yaml"
+    text = OSCILLATOR.read_text()
+    path.write_text(text[:text.index("metrics:")] + text[text.index("simulation:"):])
+    assert main(["simulate", str(path), "--check", "-q"]) == 1
+    assert "no metrics to check" in capsys.readouterr().err
