@@ -132,13 +132,15 @@ class Model(CompiledModel):
         return export_fmu(self, path, params=params, experiment=experiment)
 
     def check_accuracy(self, params=None, metrics=None, factor: float = 100.0, refine: int = 4,
-                       result=None, **settings):
-        """How accurate the metrics of a run with these settings are: the run against a
-        reference run with rtol and atol ``factor`` times tighter and every output interval
-        cut in ``refine`` (:mod:`cedecouple.analysis.accuracy`); ``result``: that run,
-        if it is already made. Returns an :class:`~cedecouple.analysis.accuracy.AccuracyReport`."""
+                       result=None, wrt=None, **settings):
+        """How accurate the metrics of a run with these settings are, and with ``wrt``
+        (parameter names) their gradients: the run against a reference run with rtol and
+        atol ``factor`` times tighter and every output interval cut in ``refine``
+        (:mod:`cedecouple.analysis.accuracy`); ``result``: that run (a Result, or with
+        ``wrt`` the Sensitivities), if it is already made. Returns an
+        :class:`~cedecouple.analysis.accuracy.AccuracyReport`."""
         from .analysis.accuracy import check_accuracy
-        return check_accuracy(self, params, metrics, factor, refine, result, **settings)
+        return check_accuracy(self, params, metrics, factor, refine, result, wrt, **settings)
 
     def sweep(self, grid=None, points=None, metrics=None, **options):
         """Simulate over a grid ``{name: values}`` or a list of points; see

@@ -105,3 +105,40 @@ def test_simulate_check_needs_metrics(tmp_path, capsys):
     path.write_text(text[:text.index("metrics:")] + text[text.index("simulation:"):])
     assert main(["simulate", str(path), "--check", "-q"]) == 1
     assert "no metrics to check" in capsys.readouterr().err
+
+
+def lowest_position_by_stiffness() -> float:
+    """d/dk of the first trough -A exp(-sigma pi / w_d), w_d = sqrt(k / m - sigma^2) [m / (N/m)]."""
+    return EXACT["lowest_position"] * SIGMA * math.pi / WD ** 2 / (2 * 1.0 * WD)
+
+
+@pytest.mark.parametrize("rtol", [1e-5, 1e-6, 1e-7, 1e-8])
+def test_the_gradient_difference_estimates_the_true_gradient_error(oscillator, rtol):
+    """d lowest_position / d stiffness against its closed form: the reported difference is
+    the true error within a factor 2.5 (0.81-1.81 measured), the reference the closer."""
+    report = oscillator.check_accuracy(rtol=rtol, atol=rtol / 100, wrt=["stiffness"])
+    g = next(g for g in report.gradients if g.metric == "lowest_position")
+    true_error = abs(g.value - lowest_position_by_stiffness())
+    assert 0.4 <= true_error / abs(g.value - g.reference) <= 2.5
+    assert abs(g.reference - lowest_position_by_stiffness()) < true_error
+    # with two directions (in CVODES's error test) the steps differ: the run may be far
+    # closer than its estimate (rtol 1e-7: 4e-14 against 1.3e-12), never much further
+    report = oscillator.check_accuracy(rtol=rtol, atol=rtol / 100, wrt=["stiffness", "mass"])
+    g = next(g for g in report.gradients if (g.metric, g.parameter) == ("lowest_position", "stiffness"))
+    assert abs(g.value - lowest_position_by_stiffness()) <= 2.5 * abs(g.value - g.reference)
+    # relative to the metric's largest d/d ln p; the values as check_accuracy without wrt
+    scale = max(abs(h.reference) * h.magnitude for h in report.gradients if h.metric == "lowest_position")
+    assert g.relative == pytest.approx(abs(g.value - g.reference) * 400.0 / scale, rel=1e-12)
+    assert [m.reference for m in report.metrics] == pytest.approx(
+        [m.reference for m in oscillator.check_accuracy(rtol=rtol, atol=rtol / 100).metrics], rel=1e-9)
+
+
+def test_sensitivity_check_on_the_command_line(oscillator, tmp_path, capsys):
+    out = tmp_path / "grad.json"
+    assert main(["sensitivity", str(OSCILLATOR), "--wrt", "stiffness", "--check", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "d lowest_position / d stiffness" in text and "worst gradient:" in text
+    saved = json.loads(out.read_text())["accuracy"]["gradients"]["lowest_position"]["stiffness"]
+    report = oscillator.check_accuracy(wrt=["stiffness"])
+    g = next(g for g in report.gradients if g.metric == "lowest_position")
+    assert saved["reference"] == pytest.approx(g.reference, rel=1e-12)

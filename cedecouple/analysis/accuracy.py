@@ -21,7 +21,18 @@ import numpy as np
 
 from ..simulate.settings import MAX_OUTPUT_POINTS, MIN_RTOL
 
-__all__ = ["AccuracyReport", "MetricAccuracy", "check_accuracy", "reference_settings"]
+__all__ = ["AccuracyReport", "GradientAccuracy", "MetricAccuracy", "check_accuracy", "reference_settings"]
+
+
+def _relative(v: float, r: float, scale: float) -> float:
+    """|v - r| / scale: 0 where both agree or are NaN, inf where one is NaN or scale is 0."""
+    if math.isnan(v) and math.isnan(r):
+        return 0.0
+    if math.isnan(v) or math.isnan(r):
+        return math.inf
+    if v == r:
+        return 0.0
+    return abs(v - r) / scale if scale > 0 else math.inf
 
 
 @dataclass(frozen=True)
@@ -42,14 +53,27 @@ class MetricAccuracy:
         """|value - reference| / |reference|: 0 where both agree exactly or are undefined
         in both (an event that fires in neither), inf where only one is defined or the
         reference is 0 and the value is not."""
-        v, r = self.value, self.reference
-        if math.isnan(v) and math.isnan(r):
-            return 0.0
-        if math.isnan(v) or math.isnan(r):
-            return math.inf
-        if v == r:
-            return 0.0
-        return abs(v - r) / abs(r) if r != 0 else math.inf
+        return _relative(self.value, self.reference, abs(self.reference))
+
+
+@dataclass(frozen=True)
+class GradientAccuracy:
+    """One entry d metric / d parameter of the run and of the reference (SI units)."""
+
+    metric: str
+    parameter: str
+    value: float
+    reference: float
+    magnitude: float
+    """|parameter| (1 where it is 0): the entry's weight, d metric / d ln(parameter)."""
+    scale: float
+    """The metric's largest reference entry times its magnitude, over the parameters."""
+
+    @property
+    def relative(self) -> float:
+        """|value - reference| |parameter| / scale: the error at the size at which the
+        metric's gradient matters (the benchmarks' measure)."""
+        return _relative(self.value * self.magnitude, self.reference * self.magnitude, self.scale)
 
 
 @dataclass(frozen=True)
@@ -60,11 +84,17 @@ class AccuracyReport:
     run: dict
     reference_run: dict
     metrics: tuple[MetricAccuracy, ...]
+    gradients: tuple[GradientAccuracy, ...] = ()
 
     @property
     def worst(self) -> MetricAccuracy | None:
         """The metric with the largest relative difference (None without metrics)."""
         return max(self.metrics, key=lambda m: m.relative, default=None)
+
+    @property
+    def worst_gradient(self) -> GradientAccuracy | None:
+        """The gradient entry with the largest relative difference (None without)."""
+        return max(self.gradients, key=lambda g: g.relative, default=None)
 
     def table(self, units: dict[str, str] | None = None) -> str:
         """The metrics (in SI ``units`` by metric name, if given), their references and
@@ -81,14 +111,31 @@ class AccuracyReport:
         worst = self.worst
         if worst is not None:
             lines.append(f"  worst: {worst.name}, {worst.relative:.2g}")
-        return "\n".join(lines)
+        return "\n".join(lines + self._gradient_lines())
+
+    def _gradient_lines(self) -> list[str]:
+        if not self.gradients:
+            return []
+        w = max(len(f"d {g.metric} / d {g.parameter}") for g in self.gradients)
+        lines = [f"  {'gradient':<{w}}  {'value':>17}  {'reference':>17}  relative difference "
+                 "(to the metric's largest d/d ln p)"]
+        for g in self.gradients:
+            lines.append(f"  {f'd {g.metric} / d {g.parameter}':<{w}}  {g.value:>17.10g}  "
+                         f"{g.reference:>17.10g}  {g.relative:.2g}")
+        worst = self.worst_gradient
+        lines.append(f"  worst gradient: d {worst.metric} / d {worst.parameter}, {worst.relative:.2g}")
+        return lines
 
     def to_dict(self) -> dict:
         """JSON-ready: the settings and, per metric, value, reference and differences."""
         return {"model": self.model, "run": dict(self.run), "reference_run": dict(self.reference_run),
                 "metrics": {m.name: {"value": m.value, "reference": m.reference,
                                      "difference": m.difference, "relative": m.relative}
-                            for m in self.metrics}}
+                            for m in self.metrics},
+                "gradients": {m: {g.parameter: {"value": g.value, "reference": g.reference,
+                                                "relative": g.relative}
+                                  for g in self.gradients if g.metric == m}
+                              for m in dict.fromkeys(g.metric for g in self.gradients)}}
 
 
 def _describe(settings: dict) -> str:
@@ -130,19 +177,36 @@ def _fitting(refine: int, n: float) -> int:
 
 
 def check_accuracy(model, params=None, metrics=None, factor: float = 100.0, refine: int = 4,
-                   result=None, **settings) -> AccuracyReport:
-    """Run ``model`` (or take ``result``, a run with these settings) and a reference run
-    (:func:`reference_settings`), and compare their metrics (the model's own, or
-    ``metrics`` as for :meth:`Model.simulate`)."""
+                   result=None, wrt=None, **settings) -> AccuracyReport:
+    """Run ``model`` (or take ``result``, a run with these settings: a Result, or with
+    ``wrt`` the Sensitivities) and a reference run (:func:`reference_settings`), and
+    compare their metrics (the model's own, or ``metrics`` as for :meth:`Model.simulate`)
+    and, with ``wrt`` (parameter names), their gradients (:meth:`Model.sensitivities`)."""
     if factor <= 1 or int(refine) < 1:
         from ..errors import ParameterError
         raise ParameterError(f"check_accuracy: factor must be > 1 and refine >= 1, got {factor!r}, {refine!r}")
     given = {k: settings.pop(k, None) for k in ("t_end", "t_eval", "rtol", "atol")}
     run = model.simulation_settings(**given, **settings)
+    ref = reference_settings(run, factor, refine)
+    if wrt:
+        return _gradient_report(model, params, metrics, list(wrt), result, run, ref)
     if result is None:
         result = model.simulate(params=params, metrics=metrics, **run)
-    ref = reference_settings(run, factor, refine)
     reference = model.simulate(params=params, metrics=metrics, **ref)
     rows = tuple(MetricAccuracy(name, float(v), float(reference.metrics[name]))
                  for name, v in result.metrics.items())
     return AccuracyReport(model.name, run, ref, rows)
+
+
+def _gradient_report(model, params, metrics, wrt, sens, run, ref) -> AccuracyReport:
+    if sens is None:
+        sens = model.sensitivities(metrics, wrt, params, **run)
+    reference = model.sensitivities(metrics, wrt, params, **ref)
+    rows = tuple(MetricAccuracy(name, float(v), float(reference.values[name])) for name, v in sens.values.items())
+    grads = []
+    for name in sens.values:
+        mags = {w: abs(float(sens.result.parameters[w])) or 1.0 for w in wrt}
+        scale = max(abs(float(reference.gradient[name][w])) * mags[w] for w in wrt)
+        grads += [GradientAccuracy(name, w, float(sens.gradient[name][w]), float(reference.gradient[name][w]),
+                                   mags[w], scale) for w in wrt]
+    return AccuracyReport(model.name, run, ref, rows, tuple(grads))

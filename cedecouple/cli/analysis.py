@@ -57,6 +57,9 @@ def add_sensitivity(sub) -> None:
                    help="parameters to differentiate with respect to (--wrt a b or --wrt a,b)")
     _common(p)
     p.add_argument("--json", metavar="OUT", help="write values and gradient as JSON")
+    p.add_argument("--check", action="store_true", help="also compute them with rtol and atol 100x "
+                   "tighter and a 4x finer output grid, and print how far each value and gradient "
+                   "entry is from that reference (in the JSON as 'accuracy')")
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=run_sensitivity)
 
@@ -66,14 +69,20 @@ def run_sensitivity(args) -> int:
     wrt = args.wrt
     for w in wrt:
         check_parameter(model, w, "--wrt")
-    S = model.sensitivities(metrics=args.metrics, wrt=wrt, params=params, **_sim_args(system, args))
+    settings = _sim_args(system, args)
+    S = model.sensitivities(metrics=args.metrics, wrt=wrt, params=params, **settings)
+    accuracy = (model.check_accuracy(params, args.metrics, result=S, wrt=wrt, **settings)
+                if args.check else None)
     if args.json:
         write_json(args.json, {"model": model.name, "file": str(args.file), **S.to_dict(),
                                "parameters": {w: S.result.parameters[w] for w in wrt},
-                               "events": S.result.events, "wall_time": S.wall_time})
+                               "events": S.result.events, "wall_time": S.wall_time,
+                               **({"accuracy": accuracy.to_dict()} if accuracy is not None else {})})
     if not args.quiet:
         print(S.table())
         print(f"({S.wall_time:.3g} s for one simulation and {len(wrt)} forward directions)")
+        if accuracy is not None:
+            print(accuracy.table())
         if args.json:
             print(f"wrote {args.json}")
     return 0
