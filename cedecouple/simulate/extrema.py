@@ -7,8 +7,9 @@ beat the best candidate so far: over a smooth interval from knot a to knot b, y 
 below (y_a + y_b + V) / 2, with V the total variation of y over the interval (the
 integral of |dy/dt|, a quadrature of the run, :mod:`cedecouple.simulate.watch`). Such
 an interval is probed on :data:`PROBE_POINTS` points of one bridge integration (nested
-where needed), and the sign change of dy/dt is located by Brent's method on the bridge
-from knot a, to 1e-13 s.
+where needed), and the sign change of dy/dt is located by Newton's steps on dy/dt with
+d2y/dt2 (kept inside the bracket, else bisection: :func:`rate_root`), each a bridge from
+knot a, to 1e-13 s.
 
 Each located point is given as (knot, tau): a duration tau [s] from a knot, so the
 differentiable replay reaches the same point (``Graph.value_at``); its parameter
