@@ -131,10 +131,13 @@ class _Search:
         watch = result.watch
         self.row = (watch.variation_row(name, len(self.sim.model.crossings))
                     if name in watch.located else None)
-        # a probe integrates this variation alone (no indicators, no integrands: those
-        # take an integration of their own); free quadratures leave the steps and each
-        # other's numbers as they are
-        self.probe_watch = Watch(False, (name,), ())
+        # a probe integrates the variations of every variable the run locates (no
+        # indicators, no integrands: those take an integration of their own): free
+        # quadratures leave the steps and each other's numbers as they are, so the
+        # searches of one run share their bridges (:meth:`_shared`)
+        located = watch.located if name in watch.located else (name,)
+        self.probe_watch = Watch(False, located, ())
+        self.probe_row = located.index(name)
         YR = _knot_values(self.sim, self.kn, self.f, self.p, name)
         self.V, self.R = self.s * YR[0], self.s * YR[1]
         self.best = Extremum(-np.inf, np.nan, 0, 0.0)
@@ -160,12 +163,20 @@ class _Search:
         curvature function), s d2y/dt2 too."""
         kn = self.kn
         x, z = kn.X[knot], kn.Z[knot]
-        pe = np.concatenate([self.p, kn.E[knot]])
         if tau > 0:
-            xb, zb = self.sim.bridge(x, z, pe, float(kn.t[knot]), float(tau), self.settings)
-            x, z = np.asarray(xb).ravel(), np.asarray(zb).ravel()
+            pe = np.concatenate([self.p, kn.E[knot]])
+            x, z = self._shared(("at", knot, float(tau)), lambda: tuple(
+                np.asarray(u).ravel() for u in self.sim.bridge(x, z, pe, float(kn.t[knot]), float(tau),
+                                                               self.settings)[:2]))
         yr = self.sim.call_numeric(f or self.f, kn.t[knot] + tau, x, z, self.p, kn.E[knot]).ravel()
         return tuple(self.s * yr)
+
+    def _shared(self, key, integrate):
+        """``integrate()``, made once per key for every search of the run (its knots)."""
+        cache = self.kn.__dict__.setdefault("search_bridges", {})
+        if key not in cache:
+            cache[key] = integrate()
+        return cache[key]
 
     def run(self) -> Extremum:
         kn, t0, t1 = self.kn, self.t0, self.t1
@@ -195,9 +206,14 @@ class _Search:
         kn, n = self.kn, PROBE_POINTS
         ta = float(kn.t[a])
         pe = np.concatenate([self.p, kn.E[a]])
-        xs, zs, qs = (np.asarray(u, dtype=float) for u in self.sim.bridge(
-            x0, z0, pe, ta + s0, s1 - s0, self.settings, None, self.probe_watch, n_points=n))
-        xs, zs, qs = xs.reshape(len(x0), n), zs.reshape(len(z0), n), qs.reshape(-1, n)
+
+        def integrate():
+            xs, zs, qs = (np.asarray(u, dtype=float) for u in self.sim.bridge(
+                x0, z0, pe, ta + s0, s1 - s0, self.settings, None, self.probe_watch, n_points=n))
+            return xs.reshape(len(x0), n), zs.reshape(len(z0), n), qs.reshape(-1, n)
+        key = ("probe", a, s0, s1, np.asarray(x0).tobytes(), np.asarray(z0).tobytes(), self.probe_watch)
+        xs, zs, qs = self._shared(key, integrate)
+        qs = qs[self.probe_row:self.probe_row + 1]
         taus = s0 + (s1 - s0) * np.arange(1, n + 1) / n
         P, E = np.repeat(self.p[:, None], n, 1), np.repeat(kn.E[a][:, None], n, 1)
         YR = self.sim.call_numeric(self.sim.mapped(self.f, n), (ta + taus)[None, :], xs, zs, P, E)
