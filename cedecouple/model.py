@@ -17,7 +17,7 @@ from .compiler.flatten import flatten
 from .compiler.pipeline import compile_flat
 from .core import system as _system
 from .core.component import Component
-from .errors import ParameterError, StartWarning, suggest
+from .errors import ParameterError, PortConnectionError, StartWarning, WellPosednessError, suggest
 from .interrupts import watch
 from .simulate.plotting import default_plot_names
 
@@ -242,7 +242,10 @@ class Model(CompiledModel):
 
 def compile_system(system, **options) -> Model:
     """Flatten and compile a System into a :class:`Model`; options: ``COMPILE_OPTIONS``."""
-    model = compile_flat(flatten(system), model_class=Model, **options)
+    try:
+        model = compile_flat(flatten(system), model_class=Model, **options)
+    except (PortConnectionError, WellPosednessError) as err:
+        raise system.note_exposed_ports(err)
     model.simulation_defaults = dict(getattr(system, "simulation", None) or {})
     return model
 

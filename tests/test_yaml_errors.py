@@ -367,3 +367,14 @@ def test_nested_aliases_do_not_blow_up(tmp_path):
     check(error(p), p, 19, "components.stop.continuous", "value too large: its aliases expand to")
     small = write(tmp_path, "y.yaml", text.replace("*a12", "*a1"))   # 111 items: read,
     check(error(small), small, 20, "components.stop", "must be True or False")  # then judged
+
+
+@pytest.mark.parametrize("name, ports", [("robot", "flange, trigger"), ("mount", "base, top")])
+def test_a_subsystem_file_on_its_own_says_it_exposes_ports(name, ports):
+    """robot.yaml leaves its trigger input open, mount.yaml both flanges of its spring: the
+    error says so, and that the file exposes them for a system that includes it."""
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / f"models/examples/{name}.yaml"
+    with pytest.raises(ModelError, match=rf"system '{name}' exposes {ports}: a system with "
+                                         r"exposed ports is usually a subsystem of another"):
+        load(path).compile()

@@ -179,7 +179,7 @@ def _check_system(system: System) -> None:
     try:
         fm = flatten(system)
     except CedecoupleError as err:
-        raise locate_error(system, err) from None
+        raise locate_error(system, system.note_exposed_ports(err)) from None
     table = {n: v.symbol for n, v in fm.variables.items()}
     table.update({n: p.symbol for n, p in fm.parameters.items()})
     table.update({n: e.symbol for n, e in fm.events.items()})
