@@ -210,32 +210,3 @@ def test_the_search_equals_the_reference_at_a_switch(stop):
     runs = excursions(r, "stop.F", 1.0, 0.5 * jump)
     assert len(runs) == 1 and runs[0][0] == touch  # from the side just before the switch
 
-
-def test_rate_root_converges_on_a_smooth_peak_in_a_few_newton_steps():
-    """y = sin(w tau): the peak at pi / (2 w) within 1e-13 s in at most 5 evaluations,
-    and the value returned is that of the point returned."""
-    from cedecouple.simulate.extrema import rate_root
-    w, calls = 3000.0, []
-
-    def evaluate(tau):
-        calls.append(tau)
-        return math.sin(w * tau), w * math.cos(w * tau), -w * w * math.sin(w * tau)
-
-    lo, hi = 4.9e-4, 5.6e-4  # around pi / 6000 = 5.236e-4 s
-    tau, v = rate_root(evaluate, lo, hi, evaluate(lo), evaluate(hi))
-    assert abs(tau - math.pi / (2 * w)) < 1e-13
-    assert v == math.sin(w * tau)
-    assert len(calls) - 2 <= 5
-
-
-def test_rate_root_bisects_where_the_rate_jumps():
-    """A rate that jumps from +1 to -1 at 0.3 (a kink of y): Newton has no curvature to
-    use, the bracket is halved to 1e-13 around the jump."""
-    from cedecouple.simulate.extrema import rate_root
-    jump = 0.3
-
-    def evaluate(tau):
-        return -abs(tau - jump), (1.0 if tau < jump else -1.0), 0.0
-
-    tau, v = rate_root(evaluate, 0.0, 1.0, evaluate(0.0), evaluate(1.0))
-    assert abs(tau - jump) <= 2e-13 and v == -abs(tau - jump)

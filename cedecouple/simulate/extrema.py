@@ -7,9 +7,8 @@ beat the best candidate so far: over a smooth interval from knot a to knot b, y 
 below (y_a + y_b + V) / 2, with V the total variation of y over the interval (the
 integral of |dy/dt|, a quadrature of the run, :mod:`cedecouple.simulate.watch`). Such
 an interval is probed on :data:`PROBE_POINTS` points of one bridge integration (nested
-where needed), and the sign change of dy/dt is located by Newton's steps on dy/dt with
-d2y/dt2 (kept inside the bracket, else bisection: :func:`rate_root`), each a bridge from
-knot a, to 1e-13 s.
+where needed), and the sign change of dy/dt is located by Brent's method on the bridge
+from knot a, to 1e-13 s.
 
 Each located point is given as (knot, tau): a duration tau [s] from a knot, so the
 differentiable replay reaches the same point (``Graph.value_at``); its parameter
@@ -22,6 +21,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+from scipy.optimize import brentq
 
 from .watch import Watch, function_label, rate_expression, variable_expression
 
@@ -51,42 +51,6 @@ def _value_and_rate(sim, name: str) -> ca.Function:
         return ca.Function(function_label("rate", name), [m.t, m.X, m.Z, m.P, m.E],
                            [ca.vertcat(y, rate_expression(m, y))])
     return sim.shared_function(("value_and_rate", name), build)
-
-
-def _value_rate_curvature(sim, name: str) -> ca.Function:
-    """(t, x, z, p, e) -> [y; dy/dt; d2y/dt2], shared by every thread."""
-    def build():
-        m = sim.model
-        y = variable_expression(m, name)
-        rate = rate_expression(m, y)
-        return ca.Function(function_label("curvature", name), [m.t, m.X, m.Z, m.P, m.E],
-                           [ca.vertcat(y, rate, rate_expression(m, rate))])
-    return sim.shared_function(("value_rate_curvature", name), build)
-
-
-def rate_root(evaluate, lo: float, hi: float, at_lo, at_hi, tol: float = 1e-13):
-    """(tau, value) where a rate falls through zero in (lo, hi] [s]: ``evaluate(tau)``
-    gives (value, rate, d rate / d tau), ``at_lo``, ``at_hi`` those at the ends (rate
-    > 0 at lo, < 0 at hi). Newton's steps on the rate, kept inside the bracket (else
-    bisection), until a step or the bracket is below ``tol`` [s]; the point returned is
-    one evaluated (its value with it), within ``tol`` of the root."""
-    a, b = lo, hi
-    r_a, c_a = at_lo[1], at_lo[2]
-    step = -r_a / c_a if c_a < 0 else np.inf
-    tau = a + step if a < a + step < b else a + (b - a) * r_a / (r_a - at_hi[1])
-    best = (hi, at_hi[0])
-    for _ in range(100):
-        v, r, c = evaluate(tau)
-        best = (tau, v)
-        if r == 0 or not np.isfinite(r):
-            return best
-        a, b = (tau, b) if r > 0 else (a, tau)
-        step = -r / c if c < 0 else np.inf
-        nxt = tau + step if a < tau + step < b else 0.5 * (a + b)
-        if abs(nxt - tau) <= tol or b - a <= 2 * tol:
-            return best
-        tau = nxt
-    return best
 
 
 def _knot_values(sim, kn, f, p, name: str) -> np.ndarray:
@@ -158,9 +122,8 @@ class _Search:
     def tol(self) -> float:
         return 1e-9 * max(abs(self.best.value), 1e-12)
 
-    def at(self, knot: int, tau: float, f=None):
-        """(s y, s dy/dt) at tau [s] from a knot (a bridge when tau > 0); with ``f`` (the
-        curvature function), s d2y/dt2 too."""
+    def at(self, knot: int, tau: float):
+        """(s y, s dy/dt) at tau [s] from a knot (a bridge when tau > 0, kept with the run)."""
         kn = self.kn
         x, z = kn.X[knot], kn.Z[knot]
         if tau > 0:
@@ -168,7 +131,7 @@ class _Search:
             x, z = self._shared(("at", knot, float(tau)), lambda: tuple(
                 np.asarray(u).ravel() for u in self.sim.bridge(x, z, pe, float(kn.t[knot]), float(tau),
                                                                self.settings)[:2]))
-        yr = self.sim.call_numeric(f or self.f, kn.t[knot] + tau, x, z, self.p, kn.E[knot]).ravel()
+        yr = self.sim.call_numeric(self.f, kn.t[knot] + tau, x, z, self.p, kn.E[knot]).ravel()
         return tuple(self.s * yr)
 
     def _shared(self, key, integrate):
@@ -246,14 +209,13 @@ class _Search:
 
     def root(self, a: int, lo: float, hi: float) -> None:
         """The interior extremum where s dy/dt falls through zero in (lo, hi] [s from knot
-        a] (:func:`rate_root`), each evaluation a bridge from the knot (as the replay
-        computes it)."""
-        f = _value_rate_curvature(self.sim, self.name)
-        at_lo, at_hi = self.at(a, lo, f), self.at(a, hi, f)
-        if not at_lo[1] > 0 > at_hi[1]:  # the probe's own integration saw it differently
+        a], each evaluation a bridge from the knot (as the replay computes it), kept with
+        the run (:meth:`_shared`): Brent's first two are those of the check."""
+        rate = lambda T: self.at(a, T)[1]
+        if not rate(lo) > 0 > rate(hi):  # the probe's own integration saw it differently
             return
-        tau, v = rate_root(lambda T: self.at(a, T, f), lo, hi, at_lo, at_hi)
-        self.offer(v, a, float(tau))
+        tau = brentq(rate, lo, hi, xtol=1e-13, rtol=1e-15)
+        self.offer(self.at(a, tau)[0], a, float(tau))
 
 
 def level_runs(times, values, threshold: float, t0: float, t1: float) -> list[tuple[float, float]]:
