@@ -40,7 +40,11 @@ allowed preload, 500 Pa. The mean push peak falls from 28.79 N to 25.49 N (small
 16.75 -> 11.83 N with either dead time, obstacle 78.38 -> 76.15 N with 70 ms and
 3.28 -> 2.17 N with 10 ms); the pull constraint is active in the small-object 70 ms
 scenario (57.00 N). Simulated again with output every 10 us at rtol 1e-11, the optimum
-pulls with 57.000 N and pushes with the same forces to 1e-6.
+pulls with 57.000 N and pushes with the same forces to 1e-6. It is a local optimum, and
+IPOPT's path to it is sensitive: a root finding that moved the located peaks by ~1e-8
+relative (tried, not kept: docs/performance.md) sent IPOPT in 27 iterations to another
+one, 8.43 mm and 733 Pa with a mean push peak of 27.27 N. Start from other points to see
+whether a design is the best one.
 
     python examples/optimise_hydraulic.py [OUT_DIR]       # default: optimise_hydraulic/
 """
