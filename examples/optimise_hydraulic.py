@@ -43,8 +43,11 @@ scenario (57.00 N). Simulated again with output every 10 us at rtol 1e-11, the o
 pulls with 57.000 N and pushes with the same forces to 1e-6. It is a local optimum, and
 IPOPT's path to it is sensitive: a root finding that moved the located peaks by ~1e-8
 relative (tried, not kept: docs/performance.md) sent IPOPT in 27 iterations to another
-one, 8.43 mm and 733 Pa with a mean push peak of 27.27 N. Start from other points to see
-whether a design is the best one.
+one, 8.43 mm and 733 Pa with a mean push peak of 27.27 N, where the pull limit binds in
+both small-object scenarios; the straight way from there to 9.09 mm / 500 Pa passes
+designs that pull with up to 58.8 N (the feasible set is not convex). Restarted from that
+point IPOPT reaches 25.49 N again (14 iterations). Start from other points to see whether
+a design is the best one.
 
     python examples/optimise_hydraulic.py [OUT_DIR]       # default: optimise_hydraulic/
 """
