@@ -126,3 +126,27 @@ def test_the_readme_optimize_command_succeeds(tmp_path):
     data = json.loads((tmp_path / "optimum.json").read_text())
     assert data["feasible"] is True and data["success"] is True and not data["violated_constraints"]
     assert "iter" in done.stderr.splitlines()[0] and "feasible" in done.stderr.splitlines()[0]
+
+
+def test_an_interrupt_in_the_iteration_callback_is_an_interrupt(tmp_path, monkeypatch):
+    """Ctrl-C while IPOPT's iteration callback writes the checkpoint used to stop IPOPT
+    as 'User_Requested_Stop', a finished result, with no interrupt raised (and the command
+    line then said that no file was written): now optimize() raises KeyboardInterrupt and
+    the checkpoint says 'interrupted'."""
+    from cedecouple.analysis.design_report import IterationLog
+    real, calls = IterationLog.record, [0]
+
+    def interrupted_at_the_third_iterate(self, u):
+        calls[0] += 1
+        if calls[0] == 3:
+            raise KeyboardInterrupt
+        return real(self, u)
+
+    monkeypatch.setattr(IterationLog, "record", interrupted_at_the_third_iterate)
+    out = tmp_path / "o.json"
+    with pytest.raises(KeyboardInterrupt, match="holds the best feasible point"):
+        optimize([Scenario(launch(), options=OPTS, metrics=SPECS)], vary={"damper.d": (0.5, 15.0)},
+                 minimize="damping", subject_to=["stroke <= 0.06"], out=out, progress=False)
+    final = json.loads(out.read_text())
+    assert final["status"] == "interrupted" and final["finished"] is False
+    assert len(final["history"]) == 2

@@ -181,8 +181,13 @@ class IterationLog(ca.Callback):
         return ca.Sparsity.dense(n, 1) if n is not None else ca.Sparsity(0, 0)
 
     def eval(self, args):
-        # the iterate exactly as the solver evaluated it: its metrics are in the cache
-        self.record(np.asarray(args[0]).ravel()[:len(self.pb.names)])
+        # the iterate exactly as the solver evaluated it: its metrics are in the cache;
+        # Ctrl-C here stops IPOPT (1), and optimize() raises it again, as from an evaluation
+        try:
+            self.record(np.asarray(args[0]).ravel()[:len(self.pb.names)])
+        except KeyboardInterrupt:
+            self.pb.evaluator.interrupted = True
+            return [1]
         return [0]
 
     def record(self, u) -> dict:

@@ -33,6 +33,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ParameterError
+from ..interrupts import interrupted
 from .sweep import _WORKER, forked_pool
 from .design_report import OptimizationResult, IterationLog, default_stream, design_point, per_scenario
 
@@ -372,12 +373,13 @@ def _solve(solver, pb: DesignProblem, hook, workers: int, out, wall: float) -> d
             sol = solver(x0=pb.x0, lbx=pb.lbx, ubx=pb.ubx, lbg=pb.lbg, ubg=pb.ubg)
     except KeyboardInterrupt:
         pb.evaluator.interrupted = True
-    if pb.evaluator.interrupted:  # the checkpoint says so, with the best feasible point
-        if out is not None and hook.last is not None:
+    if pb.evaluator.interrupted or interrupted():  # the checkpoint says so, with the best feasible point
+        kept = out is not None and hook.last is not None
+        if kept:
             hook.result(hook.last, status="interrupted", finished=False,
                         wall_time=time.perf_counter() - wall).write(out)
         raise KeyboardInterrupt("optimisation interrupted" + (f"; {out} holds the best feasible "
-                                                              "point so far" if out else ""))
+                                                              "point so far" if kept else ""))
     return sol
 
 
