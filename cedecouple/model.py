@@ -245,7 +245,8 @@ def compile_system(system, **options) -> Model:
     try:
         model = compile_flat(flatten(system), model_class=Model, **options)
     except (PortConnectionError, WellPosednessError) as err:
-        raise system.note_exposed_ports(err)
+        system.note_exposed_ports(err)
+        raise
     model.simulation_defaults = dict(getattr(system, "simulation", None) or {})
     return model
 

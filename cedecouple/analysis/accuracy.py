@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..simulate.settings import MAX_OUTPUT_POINTS, MIN_RTOL
+from ..simulate.settings import DEFAULT_N_OUT, MAX_OUTPUT_POINTS, MIN_RTOL
 
 __all__ = ["AccuracyReport", "GradientAccuracy", "MetricAccuracy", "check_accuracy", "reference_settings"]
 
@@ -145,7 +145,7 @@ def _describe(settings: dict) -> str:
     elif settings.get("dt") is not None:
         where = f"output every {settings['dt']:g} s"
     else:
-        where = f"{settings.get('n_out', 501)} output points"
+        where = f"{settings.get('n_out') or DEFAULT_N_OUT} output points"
     return f"rtol {settings['rtol']:g}, atol {settings['atol']:g}, {where}"
 
 
@@ -166,7 +166,7 @@ def reference_settings(settings: dict, factor: float = 100.0, refine: int = 4) -
         n = float(settings["t_end"]) / float(settings["dt"]) + 1
         ref["dt"] = float(settings["dt"]) / _fitting(refine, n)
     else:
-        n = int(settings.get("n_out") or 501)
+        n = int(settings.get("n_out") or DEFAULT_N_OUT)
         ref["n_out"] = (n - 1) * _fitting(refine, n) + 1
     return ref
 
@@ -203,9 +203,9 @@ def _gradient_report(model, params, metrics, wrt, sens, run, ref) -> AccuracyRep
         sens = model.sensitivities(metrics, wrt, params, **run)
     reference = model.sensitivities(metrics, wrt, params, **ref)
     rows = tuple(MetricAccuracy(name, float(v), float(reference.values[name])) for name, v in sens.values.items())
+    mags = {w: abs(float(sens.result.parameters[w])) or 1.0 for w in wrt}
     grads = []
     for name in sens.values:
-        mags = {w: abs(float(sens.result.parameters[w])) or 1.0 for w in wrt}
         scale = max(abs(float(reference.gradient[name][w])) * mags[w] for w in wrt)
         grads += [GradientAccuracy(name, w, float(sens.gradient[name][w]), float(reference.gradient[name][w]),
                                    mags[w], scale) for w in wrt]

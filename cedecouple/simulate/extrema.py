@@ -132,7 +132,7 @@ class _Search:
                 np.asarray(u).ravel() for u in self.sim.bridge(x, z, pe, float(kn.t[knot]), float(tau),
                                                                self.settings)[:2]))
         yr = self.sim.call_numeric(self.f, kn.t[knot] + tau, x, z, self.p, kn.E[knot]).ravel()
-        return tuple(self.s * yr)
+        return self.s * yr[0], self.s * yr[1]
 
     def _shared(self, key, integrate):
         """``integrate()``, made once per key for every search of the run (its knots)."""

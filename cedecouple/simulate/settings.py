@@ -29,8 +29,10 @@ import numpy as np
 from ..errors import ParameterError
 
 __all__ = ["merge_settings", "GRID_KEYS", "check_settings", "MAX_OUTPUT_POINTS",
-           "MAX_DETECTION_POINTS", "MAX_RTOL", "MIN_RTOL", "MAX_NUM_STEPS", "DEFAULT_EVENT_DT"]
+           "MAX_DETECTION_POINTS", "MAX_RTOL", "MIN_RTOL", "DEFAULT_N_OUT", "MAX_NUM_STEPS", "DEFAULT_EVENT_DT"]
 
+#: output samples of a run given t_end alone
+DEFAULT_N_OUT = 501
 #: most output samples one run stores (n_out, t_end / dt, or len(t_eval))
 MAX_OUTPUT_POINTS = 500_000
 #: most points on which state events are also checked when event_dt is given
@@ -120,7 +122,7 @@ def _output_grid(t_end, t_eval, n_out, dt):
                                  f"MAX_OUTPUT_POINTS = {MAX_OUTPUT_POINTS}; use a larger dt")
         n_out = int(round(n))
     else:
-        n_out = _whole("n_out", 501 if n_out is None else n_out, 2, MAX_OUTPUT_POINTS,
+        n_out = _whole("n_out", DEFAULT_N_OUT if n_out is None else n_out, 2, MAX_OUTPUT_POINTS,
                        "MAX_OUTPUT_POINTS")
     return 0.0, t_end, n_out, t_end / (n_out - 1)
 

@@ -36,6 +36,7 @@ from .indicators import SCALE, indicator_dae, n_indicators, state_tolerances
 from .plan import IntegratorSettings, Plan, Segment
 from .result import Result
 from .run import Run, detection_grid, output_grid, run_static
+from .settings import DEFAULT_N_OUT
 from .stats import count_integration
 from .stopping import STOPPING_OPTIONS, stopping_dae
 from .watch import Watch, quadrature_expression
@@ -408,7 +409,7 @@ class Simulator:
         return consistent_z(self, t0, x, z_guess, p, e)
 
     # -- one run --------------------------------------------------------------------------
-    def run(self, params, t_end, t_eval, rtol, atol, n_out=501, event_dt=None, max_step=None,
+    def run(self, params, t_end, t_eval, rtol, atol, n_out=DEFAULT_N_OUT, event_dt=None, max_step=None,
             max_num_steps=100000, exact_plan=False, dt=None, watch: Watch | None = None,
             indicator_states=True) -> Result:
         """One simulation (arguments as :meth:`cedecouple.Model.simulate`); the result
