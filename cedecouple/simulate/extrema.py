@@ -189,7 +189,12 @@ class _Search:
         x0, z0 = (self.kn.X[a], self.kn.Z[a]) if start is None else start[:2]
         v0, r0 = self.at(a, 0.0) if start is None else start[2:]
         taus, xs, zs, qs, V, R = self.sample(a, s0, s1, x0, z0)
-        for m in range(n):
+        # not the last point: it is s1, the interval's end (the next knot, or a point of
+        # the enclosing probe) and a candidate already, whose value and parameter
+        # derivative are that point's own; the probe's bridge reaches it with a different
+        # integration error, and where y still moves there (a knot just before a
+        # crossing) its envelope gradient would miss the motion of the crossing time
+        for m in range(n - 1):
             self.offer(V[m], a, float(taus[m]))
         Vp, Rp = np.concatenate([[v0], V[:-1]]), np.concatenate([[r0], R[:-1]])
         tv = qs[0] - np.concatenate([[0.0], qs[0, :-1]])
