@@ -158,6 +158,26 @@ class Model(CompiledModel):
         settings = merge_settings({"rtol": 1e-8, "atol": 1e-10}, **self.simulation_defaults)
         return merge_settings(settings, **given)
 
+    def checked_settings(self, **given) -> dict[str, Any]:
+        """:meth:`simulation_settings` of a run, checked before any work: every option
+        known, an end time given, every value in its range (a
+        :class:`~cedecouple.errors.ParameterError` naming the setting otherwise), and each
+        metric's window and time within the run."""
+        from .simulate.settings import check_settings
+        from .simulate.simulator import SIMULATE_OPTIONS
+        known = ["t_end", "t_eval", "rtol", "atol", *SIMULATE_OPTIONS]
+        for key in given:
+            if key not in known:
+                raise ParameterError(f"simulate has no option '{key}'." + suggest(key, known)
+                                     + f" Options: {', '.join(known)}")
+        settings = self.simulation_settings(**given)
+        if settings.get("t_end") is None and settings.get("t_eval") is None:
+            raise ParameterError(f"model '{self.name}' has no end time: give simulate(t_end=...) "
+                                 "(or t_eval), or a simulation: {t_end: ...} section in its file")
+        check_settings(has_conditions=bool(self.crossings), **settings)
+        self._check_metric_times(settings)
+        return settings
+
     def _check_metric_times(self, settings) -> None:
         """Every metric's window and time within the run (else its value would be NaN)."""
         from .analysis.metrics import check_metric_times
@@ -190,18 +210,7 @@ class Model(CompiledModel):
         if inputs:
             return self.with_inputs(inputs).simulate(params, t_end, t_eval, rtol, atol,
                                                      metrics=metrics, **options)
-        from .simulate.settings import check_settings
-        from .simulate.simulator import SIMULATE_OPTIONS
-        for key in options:
-            if key not in SIMULATE_OPTIONS:
-                raise ParameterError(f"simulate has no option '{key}'." + suggest(key, SIMULATE_OPTIONS)
-                                     + f" Options: t_end, t_eval, rtol, atol, {', '.join(SIMULATE_OPTIONS)}")
-        settings = self.simulation_settings(t_end=t_end, t_eval=t_eval, rtol=rtol, atol=atol, **options)
-        if settings.get("t_end") is None and settings.get("t_eval") is None:
-            raise ParameterError(f"model '{self.name}' has no end time: give simulate(t_end=...) "
-                                 "(or t_eval), or a simulation: {t_end: ...} section in its file")
-        check_settings(has_conditions=bool(self.crossings), **settings)
-        self._check_metric_times(settings)
+        settings = self.checked_settings(t_end=t_end, t_eval=t_eval, rtol=rtol, atol=atol, **options)
         from .analysis.metric_kinds import run_watch
         from .analysis.metrics import evaluate_metric, resolve_metrics
         specs = resolve_metrics(self, metrics) if (metrics is not None or self.flat.metrics) else {}

@@ -86,6 +86,39 @@ def test_sweep_errors_name_the_offender(model):
         sweep(model, grid={"spring.c": [1.0]}, metrics=SPECS, backend="gpu", progress=False, **OPTS)
 
 
+@pytest.mark.parametrize("options, words", [
+    (dict(OPTS, t_ed=0.5), "no option 't_ed'. Did you mean one of 't_end'"),
+    (dict(OPTS, rtol=0.5), "MAX_RTOL"),
+    (dict(OPTS, t_end=-1.0), "t_end must be a positive"),
+    (dict(OPTS, workers=-1), "workers must be a whole number >= 1"),
+    (dict(OPTS, workers=1.5), "workers must be a whole number >= 1"),
+])
+def test_bad_settings_are_refused_before_any_point_runs(model, tmp_path, options, words):
+    # they used to make every point a failed row (a CSV of failures) or a bare TypeError
+    out = tmp_path / "bad.csv"
+    with pytest.raises(cd.ParameterError) as err:
+        sweep(model, grid={"spring.c": [50.0, 100.0]}, metrics=SPECS, out=out, progress=False,
+              **options)
+    assert words in str(err.value) and not out.exists()
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    (dict(grid={"spring.c": [[50.0, 100.0], [150.0, 200.0]]}), "grid 'spring.c' must be one list"),
+    (dict(grid={"spring.c": [50.0, [1.0, 2.0]]}), "parameter 'spring.c': expected a number"),
+    (dict(points={"spring.c": 50.0}), "points must be a list of {name: value}"),
+    (dict(points=[{"spring.c": None}]), "parameter 'spring.c': expected a number"),
+])
+def test_malformed_grids_and_points_name_the_parameter(model, kwargs, words):
+    with pytest.raises(cd.ParameterError) as err:
+        sweep(model, metrics=SPECS, progress=False, **kwargs, **OPTS)
+    assert words in str(err.value)
+
+
+def test_wrt_as_one_name_is_that_parameter(model):
+    res = sweep(model, grid={"spring.c": [50.0]}, metrics=SPECS, wrt="spring.c", progress=False, **OPTS)
+    assert "d(x_end)/d(spring.c)" in res.metrics and not res.failed
+
+
 def test_heat_map_and_line_plot(model, tmp_path):
     res = sweep(model, grid={"spring.c": [50.0, 100.0], "damper.d": [0.5, 1.0, 2.0]}, metrics=SPECS,
                 progress=False, **OPTS)

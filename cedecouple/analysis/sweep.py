@@ -175,7 +175,7 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
     :class:`~cedecouple.errors.Interrupted` saying what was kept.
     """
     grid, pts, params, specs, sim_options, metric_names = _sweep_study(
-        model, grid, points, metrics, backend, sim_options)
+        model, grid, points, metrics, backend, workers, sim_options)
     if progress is None:
         progress = sys.stderr.isatty()
     study = fingerprint(model, pts, specs, sim_options, files) if out is not None else None
@@ -204,7 +204,7 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
                        computed=len(todo), units=units, model_name=model.name)
 
 
-def _sweep_study(model, grid, points, metrics, backend, sim_options):
+def _sweep_study(model, grid, points, metrics, backend, workers, sim_options):
     """The study of a sweep, checked before any work: (the grid and the points with
     values in the parameters' units, the parameter names they set, the metric specs, the
     simulation settings with the file's own, the metric columns with any gradient ones)."""
@@ -212,11 +212,16 @@ def _sweep_study(model, grid, points, metrics, backend, sim_options):
     grid, points = _in_units(model, grid, points)
     pts, params = _sweep_points(grid, points)
     model.check_free_parameters(params)  # before any work
-    sim_options = model.simulation_settings(**sim_options)  # the file's settings, as simulate
+    wrt = sim_options.pop("wrt", None)
+    wrt = [wrt] if isinstance(wrt, str) else wrt
+    sim_options = model.checked_settings(**sim_options)  # the file's settings, as simulate
     specs = resolve_metrics(model, metrics)
-    if sim_options.get("wrt"):
-        model.check_free_parameters(list(sim_options["wrt"]), action="differentiate with respect to")
+    if wrt:
+        model.check_free_parameters(list(wrt), action="differentiate with respect to")
+        sim_options["wrt"] = list(wrt)
     metric_names = _columns(specs, sim_options.get("wrt"))
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ParameterError(f"sweep: workers must be a whole number >= 1, got {workers!r}")
     if backend not in ("process", "thread", "serial"):
         raise ParameterError(f"sweep: backend must be 'process', 'thread' or 'serial', got {backend!r}")
     return grid, pts, params, specs, sim_options, metric_names
@@ -249,7 +254,11 @@ def _in_units(model, grid, points):
         if isinstance(value, str):
             model.check_free_parameters([name])
             return model.parameter_value(name, value)
-        return value
+        try:
+            return float(value)
+        except (TypeError, ValueError, OverflowError):
+            raise ParameterError(f"sweep: parameter '{name}': expected a number or a quantity "
+                                 f"such as '4 mm', got {value!r}") from None
 
     if grid is not None:
         converted = {}
@@ -258,9 +267,16 @@ def _in_units(model, grid, points):
                 converted[name] = parse_range(f"{name}={values}",
                                               lambda n, v, what: float(number(n, v)))[1]
             else:
-                converted[name] = [number(name, v) for v in np.atleast_1d(np.asarray(values, dtype=object))]
+                values = np.atleast_1d(np.asarray(values, dtype=object))
+                if values.ndim != 1:
+                    raise ParameterError(f"sweep: grid '{name}' must be one list of values, got "
+                                         f"an array of shape {values.shape}")
+                converted[name] = [number(name, v) for v in values]
         grid = converted
     if points is not None:
+        if isinstance(points, (dict, str)) or not all(isinstance(p, dict) for p in points):
+            raise ParameterError("sweep: points must be a list of {name: value} mappings, "
+                                 f"got {str(points)[:80]}")
         points = [{n: number(n, v) for n, v in p.items()} for p in points]
     return grid, points
 
