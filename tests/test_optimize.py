@@ -88,6 +88,39 @@ def test_constraint_parsing_and_bad_bounds(model):
                  minimize="damping", log=False)
 
 
+@pytest.mark.parametrize("request_, words", [
+    (dict(vary={"damper.d": (0.5, float("inf"))}), "the upper bound must be a finite number"),
+    (dict(vary={"damper.d": 2.0}), "give its bounds as a pair (lo, hi)"),
+    (dict(vary={"damper.d": (0.5, 1.0, 2.0)}), "give its bounds as a pair (lo, hi)"),
+    (dict(subject_to=["stroke <= nan"]), "the bound must be a finite number"),
+    (dict(subject_to=[("stroke", 0.06, 1.0)]), "give (metric, bound)"),
+    (dict(initial={"damper.dd": 3.0}), "'damper.dd', which is not a design variable. Did you mean"),
+    (dict(weights=[float("nan")], worst_case=False), "weights must be finite, non-negative"),
+    (dict(weights=[-1.0], worst_case=False), "weights must be finite, non-negative"),
+    (dict(max_iter=-1), "max_iter must be a whole number >= 0"),
+    (dict(tol=float("nan")), "tol must be a positive finite number"),
+    (dict(solver_options={"no_such_option": 1}), "IPOPT refused the solver options ['no_such_option']"),
+    (dict(scenarios=["launch.yaml"]), "scenario 0 is not a compiled model"),
+])
+def test_a_bad_request_is_refused_naming_what_is_wrong(model, request_, words):
+    # each used to be a bare TypeError or RuntimeError, a result with status
+    # Invalid_Number_Detected, or silently ignored (an initial typo, a third bound)
+    args = dict(scenarios=[Scenario(model, options=dict(OPTS, n_out=201), metrics=SPECS)],
+                vary={"damper.d": (0.5, 15.0)}, minimize="damping", subject_to=["stroke <= 0.06"],
+                log=False, max_iter=3)
+    args.update(request_)
+    with pytest.raises(cd.ParameterError) as err:
+        optimize(**args)
+    assert words in str(err.value)
+
+
+def test_an_initial_quantity_is_read_in_the_parameters_unit(model):
+    sc = Scenario(model, options=dict(OPTS, n_out=201), metrics=SPECS)
+    res = optimize([sc], vary={"damper.d": (0.5, 15.0)}, minimize="damping", log=False, max_iter=0,
+                   initial={"damper.d": "3 N.s/m"})
+    assert res.initial["damper.d"] == 3.0
+
+
 def test_scaled_design_and_the_callback_jacobian_match_finite_differences(model):
     """What IPOPT sees: the scaling of the design to [0, 1] (linear, and logarithmic over
     two decades or more) and the Jacobian of objective and constraints that the callback
