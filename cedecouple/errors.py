@@ -23,6 +23,7 @@ __all__ = [
     "ParameterWarning",
     "StartWarning",
     "OutputFileError",
+    "ResultFileError",
     "Interrupted",
     "suggest",
 ]
@@ -70,6 +71,12 @@ class UnknownNameError(CedecoupleError, KeyError):
 
 class OutputFileError(CedecoupleError, OSError):
     """A result file cannot be written; the message starts with the file's name."""
+
+
+class ResultFileError(CedecoupleError, ValueError):
+    """A saved result cannot be read back (a malformed table, or metadata that is not
+    what :meth:`~cedecouple.simulate.result.Result.to_csv` writes); the message starts
+    with the file's name."""
 
 
 class ExportError(CedecoupleError, RuntimeError):

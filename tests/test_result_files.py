@@ -112,3 +112,37 @@ def test_reprs_name_what_a_notebook_user_looks_for(run):
     assert "6 metrics" in repr(run)
     html = run._repr_html_()
     assert "sensor.fired" in html and "peak_push_force" in html and "dead_time = 10 ms" in html
+
+
+@pytest.mark.parametrize("table, words", [
+    ("time,x\n0,1\n1\n", "not a result table: the number of columns changed"),
+    ("time,x\n0,abc\n", "not a result table: could not convert string 'abc'"),
+    ("time,x\n0,1,2\n1,2,3\n", "2 column names (time, x) but 3 values a row"),
+])
+def test_a_malformed_table_is_an_error_naming_the_file(tmp_path, table, words):
+    # numpy's ValueError used to come out as it was, without the file; rows wider than
+    # the header were read silently into the wrong columns
+    path = tmp_path / "bad.csv"
+    path.write_text(table, encoding="utf-8")
+    with pytest.raises(cd.errors.ResultFileError) as err:
+        cd.Result.from_csv(path)
+    assert str(err.value).startswith(str(path)) and words in str(err.value)
+
+
+@pytest.mark.parametrize("meta, words", [
+    ("{not json", "the metadata is not JSON"),
+    ("[1, 2]", "the metadata must be a JSON object, got list"),
+    ('{"metrics": [1.0]}', "metadata entry 'metrics' must be a JSON object"),
+    ('{"plot_names": "x"}', "metadata entry 'plot_names' must be a JSON list"),
+])
+def test_corrupt_metadata_is_an_error_naming_the_sidecar(run, tmp_path, capsys, meta, words):
+    # a list or a wrong entry used to end in an AttributeError traceback, in 'plot' too
+    path = run.to_csv(tmp_path / "r.csv")
+    metadata_path(path).write_text(meta, encoding="utf-8")
+    with pytest.raises(cd.errors.ResultFileError) as err:
+        cd.Result.from_csv(path)
+    assert str(err.value).startswith(str(metadata_path(path))) and words in str(err.value)
+    from cedecouple.cli.main import main
+    assert main(["plot", str(path), "-o", str(tmp_path / "r.png")]) == 1
+    out = capsys.readouterr().err
+    assert words in out and "Traceback" not in out

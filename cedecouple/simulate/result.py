@@ -12,7 +12,7 @@ import numpy as np
 from ..files import atomic_write, metadata_path
 from .samples import Samples
 from .stats import RunStats
-from ..errors import UnknownNameError, suggest
+from ..errors import ResultFileError, UnknownNameError, suggest
 
 __all__ = ["Result", "Samples", "json_safe", "metadata_path", "html_table"]
 
@@ -149,21 +149,14 @@ class Result:
     def from_csv(cls, path) -> "Result":
         """Read a file written by :meth:`to_csv` with its sidecar metadata, a file of the
         earlier format (metadata in a leading ``# cedecouple-result`` line), or any CSV
-        whose first column is time."""
+        whose first column is time. A file that is not such a table, or metadata that is
+        not what :meth:`to_csv` writes, is a :class:`~cedecouple.errors.ResultFileError`
+        naming the file (a missing file an OSError)."""
         path = Path(path)
-        meta = {}
-        with open(path, encoding="utf-8") as fh:
-            first = fh.readline()
-            if first.startswith(_MAGIC):
-                meta = json.loads(first[len(_MAGIC):])
-                header = fh.readline()
-            else:
-                header = first
-            names = [h.strip().strip('"') for h in header.strip().split(",")]
-            data = np.loadtxt(fh, delimiter=",", ndmin=2)
+        meta, names, data = _read_table(path)
         side = metadata_path(path)
         if not meta and side.is_file():
-            meta = json.loads(side.read_text(encoding="utf-8"))
+            meta = _read_metadata(side, side.read_text(encoding="utf-8"))
         values = {n: data[:, k + 1] for k, n in enumerate(names[1:])}
         metrics = {k: (float("nan") if v is None else v) for k, v in (meta.get("metrics") or {}).items()}
         result = cls(data[:, 0], values, meta.get("events"), meta.get("parameters"),
@@ -208,6 +201,53 @@ def _write_atomic(path: Path, write) -> None:
     half-written file, errors naming the file."""
     with atomic_write(path, newline="") as fh:
         write(fh)
+
+
+#: the metadata entries that are mappings, and those that are lists
+_META_MAPPINGS = ("events", "parameters", "stats", "metrics", "units", "event_values", "overrides")
+_META_LISTS = ("plot_names", "columns")
+
+
+def _read_table(path: Path) -> tuple[dict, list[str], np.ndarray]:
+    """(leading metadata of the earlier format, column names, data with one row per
+    sample) of a result CSV; a malformed table is a ResultFileError naming the file."""
+    import warnings
+    meta = {}
+    with open(path, encoding="utf-8") as fh:
+        try:
+            first = fh.readline()
+            if first.startswith(_MAGIC):
+                meta = _read_metadata(path, first[len(_MAGIC):])
+                first = fh.readline()
+            names = [h.strip().strip('"') for h in first.strip().split(",")] if first else ["time"]
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # numpy's "input contained no data": below
+                data = np.loadtxt(fh, delimiter=",", ndmin=2)
+        except (ValueError, UnicodeDecodeError) as err:
+            raise ResultFileError(f"{path}: not a result table: {str(err)[:200]}") from None
+    if data.shape[0] == 0:
+        data = np.empty((0, len(names)))
+    if data.shape[1] != len(names) or not names[0]:
+        raise ResultFileError(f"{path}: not a result table: {len(names)} column names "
+                              f"({', '.join(names[:5])}) but {data.shape[1]} values a row")
+    return meta, names, data
+
+
+def _read_metadata(path, text: str) -> dict:
+    """The metadata of a result: a JSON object whose entries have the kinds
+    :meth:`Result.metadata` writes, else a ResultFileError naming ``path``."""
+    try:
+        meta = json.loads(text)
+    except ValueError as err:
+        raise ResultFileError(f"{path}: the metadata is not JSON: {err}") from None
+    if not isinstance(meta, dict):
+        raise ResultFileError(f"{path}: the metadata must be a JSON object, got {type(meta).__name__}")
+    for key in _META_MAPPINGS + _META_LISTS:
+        kind = dict if key in _META_MAPPINGS else list
+        if meta.get(key) is not None and not isinstance(meta[key], kind):
+            raise ResultFileError(f"{path}: metadata entry '{key}' must be a JSON "
+                                  f"{'object' if kind is dict else 'list'}, got {meta[key]!r:.60}")
+    return meta
 
 
 def html_table(title: str, rows) -> str:
