@@ -184,6 +184,21 @@ def test_model_parameters_must_be_finite():
         model.simulate(params={"k": math.inf}, t_end=0.1)
 
 
+
+@pytest.mark.parametrize("params, words", [
+    ({"k": 10 ** 400}, "parameter 'k': 10000000000000000000... is not a finite number"),
+    ({3: 1.0}, "a parameter name must be text, got 3"),
+])
+def test_python_parameter_values_and_names_are_checked(params, words):
+    # an OverflowError and a TypeError ('int' object is not iterable) used to escape
+    model = loads(BASE, "m.yaml").compile()
+    with pytest.raises(ParameterError) as err:
+        model.simulate(params=params, t_end=0.1)
+    assert words in str(err.value)
+    with pytest.raises(ParameterError, match="method must be 'tangents' or 'replay'"):
+        model.sensitivities(metrics={"x": {"final": "body.s"}}, method="adjoint", t_end=0.1)
+
+
 # ------------------------------------------------------------------ command line
 
 @pytest.mark.parametrize("args, words", [

@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.unitformat import unit_quotient
-from ..errors import SimulationError
+from ..errors import ParameterError, SimulationError
 from ..simulate.plan import ActionStep, CrossingStep, Plan, Segment, TimeRef, grid_index
 from ..simulate.result import json_safe
 from ..simulate.watch import Watch
@@ -301,7 +301,7 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, method
         from ..errors import ModelError
         raise ModelError(f"model '{model.name}' declares no metrics; pass metrics={{name: spec}}")
     if method not in ("tangents", "replay"):
-        raise ValueError(f"sensitivities: method must be 'tangents' or 'replay', got {method!r}")
+        raise ParameterError(f"sensitivities: method must be 'tangents' or 'replay', got {method!r}")
     wrt = list(model.parameter_names if wrt is None else ([wrt] if isinstance(wrt, str) else wrt))
     model.check_free_parameters(wrt, action="differentiate with respect to")
     result = model.simulate(params=params, t_end=t_end, exact_plan=method == "replay",

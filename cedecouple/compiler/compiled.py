@@ -166,6 +166,9 @@ class CompiledModel:
         a bound one (``action`` those it is bound to instead) or an unknown one (with a
         suggestion)."""
         for name in names:
+            if not isinstance(name, str):
+                raise ParameterError(f"model '{self.name}': a parameter name must be text, got "
+                                     f"{name!r:.60}")
             if name in self.free_params:
                 continue
             if name in self.dep_params:
@@ -184,9 +187,12 @@ class CompiledModel:
             return float(to_si(value, decl.unit, what=f"parameter '{name}'"))
         try:
             return float(value)
+        except OverflowError:  # a 400-digit integer
+            raise ParameterError(f"parameter '{name}': {str(value)[:20]}... is not a finite "
+                                 "number (the largest is about 1.8e308)") from None
         except (TypeError, ValueError):
             raise ParameterError(f"parameter '{name}': expected a number or a quantity such "
-                                 f"as '10 ms', got {value!r}") from None
+                                 f"as '10 ms', got {value!r:.60}") from None
 
     def all_parameters(self, pvec) -> dict[str, float]:
         """Every parameter value (free and bound), by flattened name (a new dict each
