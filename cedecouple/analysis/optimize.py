@@ -32,8 +32,10 @@ from typing import Iterator
 import casadi as ca
 import numpy as np
 
-from ..errors import ParameterError, suggest
+from ..errors import ParameterError
 from ..interrupts import interrupted
+from .design_request import (check_solver_settings, check_start, constraints, design_bounds,
+                             parse_constraint, start_design, weights_of, worker_count)
 from .sweep import _WORKER, forked_pool
 from .design_report import OptimizationResult, IterationLog, default_stream, design_point, per_scenario
 
@@ -50,17 +52,6 @@ class Scenario:
     options: dict = field(default_factory=dict)
     name: str = ""
     metrics: dict | None = None  # ad-hoc metric specs {name: spec}, else the model's own
-
-
-def parse_constraint(text: str) -> tuple[str, float]:
-    """``"METRIC <= VALUE"`` -> (metric, value)."""
-    if "<=" not in text:
-        raise ParameterError(f"constraint '{text}': write \"METRIC <= VALUE\"")
-    name, _, value = text.partition("<=")
-    try:
-        return name.strip(), float(value)
-    except ValueError:
-        raise ParameterError(f"constraint '{text}': the bound must be a number") from None
 
 
 class _Evaluator:
@@ -230,17 +221,17 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
                    log: bool = False) -> DesignProblem:
     """The scaled NLP of :func:`optimize` (same arguments), evaluated once at the start."""
     scenarios = _named_scenarios(scenarios)
-    names, lo, hi = _design_bounds(vary, scenarios[0].model)
+    names, lo, hi = design_bounds(vary, scenarios[0].model)
     for sc in scenarios:
         sc.model.check_free_parameters(names)
-    cons = _constraints(subject_to)
+    cons = constraints(subject_to)
     needed = [minimize] + [c for c, _ in cons if c != minimize]
     ns = len(scenarios)
-    weights = _weights(weights, ns)
+    weights = weights_of(weights, ns)
     first = scenarios[0]
     defaults = first.model.all_parameters(first.model.parameter_vector(first.params))
-    x0 = _start(first.model, names, defaults, initial or {})
-    _check_start(names, x0, lo, hi, initial or {})
+    x0 = start_design(first.model, names, defaults, initial or {})
+    check_start(names, x0, lo, hi, initial or {})
     ev = _Evaluator(scenarios, names, lo, hi, needed, log)
     u0 = ev.scaled(x0)
     v0, _ = ev(u0)
@@ -284,96 +275,6 @@ def _named_scenarios(scenarios) -> list[Scenario]:
     return scenarios
 
 
-def _number(model, name, value, what: str = "a bound") -> float:
-    """A bound: a number, or a quantity text converted to the parameter's unit."""
-    if isinstance(value, str) and model is not None:
-        model.check_free_parameters([name])
-        return model.parameter_value(name, value)
-    try:
-        v = float(value)
-    except (TypeError, ValueError, OverflowError):
-        v = float("nan")
-    if not np.isfinite(v):
-        raise ParameterError(f"design variable '{name}': {what} must be a finite number or a "
-                             f"quantity such as '3 mm', got {value!r}")
-    return v
-
-
-def _design_bounds(vary, model=None) -> tuple[list[str], np.ndarray, np.ndarray]:
-    names = list(vary) if hasattr(vary, "items") else []
-    if not names:
-        raise ParameterError("optimize needs at least one design variable (vary={name: (lo, hi)})")
-    for n in names:
-        if isinstance(vary[n], str) or np.ndim(vary[n]) != 1 or len(vary[n]) != 2:
-            raise ParameterError(f"design variable '{n}': give its bounds as a pair (lo, hi), "
-                                 f"got {vary[n]!r}")
-    lo = np.array([_number(model, n, vary[n][0], "the lower bound") for n in names])
-    hi = np.array([_number(model, n, vary[n][1], "the upper bound") for n in names])
-    if np.any(hi <= lo):
-        bad = names[int(np.flatnonzero(hi <= lo)[0])]
-        raise ParameterError(f"design variable '{bad}': the upper bound must exceed the lower one")
-    return names, lo, hi
-
-
-def _constraints(subject_to) -> list[tuple[str, float]]:
-    """``[(metric, bound), ...]`` from pairs or ``"METRIC <= VALUE"`` texts (one text
-    alone is one constraint), every bound a finite number."""
-    cons = []
-    for c in [subject_to] if isinstance(subject_to, str) else subject_to:
-        if isinstance(c, str):
-            name, bound = parse_constraint(c)
-        else:
-            if np.ndim(c) != 1 or len(c) != 2:
-                raise ParameterError(f"constraint {c!r}: give (metric, bound) or \"METRIC <= VALUE\"")
-            try:
-                name, bound = c[0], float(c[1])
-            except (TypeError, ValueError, OverflowError):
-                raise ParameterError(f"constraint {c!r}: the bound must be a number") from None
-        if not np.isfinite(bound):
-            raise ParameterError(f"constraint '{name} <= {bound}': the bound must be a finite number")
-        cons.append((name, bound))
-    return cons
-
-
-def _weights(weights, ns: int) -> np.ndarray:
-    """The weights of a weighted sum over ``ns`` scenarios (default equal): finite,
-    non-negative and not all zero (a negative one would maximise its scenario)."""
-    if weights is None:
-        return np.ones(ns) / ns
-    try:
-        w = np.asarray(weights, dtype=float).ravel()
-    except (TypeError, ValueError):
-        raise ParameterError(f"optimize: weights must be numbers, got {weights!r}") from None
-    if w.size != ns:
-        raise ParameterError(f"{ns} scenarios but {w.size} weights")
-    if not np.isfinite(w).all() or (w < 0).any() or not w.sum() > 0:
-        raise ParameterError(f"optimize: weights must be finite, non-negative and not all zero, "
-                             f"got {list(map(float, w))}")
-    return w
-
-
-def _start(model, names, defaults, initial) -> np.ndarray:
-    """The starting design: ``initial`` values (numbers or quantities) over the model's;
-    a name in ``initial`` that is not a design variable is an error, not ignored."""
-    for key in initial:
-        if key not in names:
-            raise ParameterError(f"initial value for '{key}', which is not a design variable."
-                                 + suggest(key, names) + f" Design variables: {', '.join(names)}")
-    return np.array([_number(model, n, initial[n], "the initial value") if n in initial
-                     else float(defaults[n]) for n in names])
-
-
-def _check_start(names, x0, lo, hi, initial) -> None:
-    """The starting design must lie within the bounds (else the report would be false)."""
-    outside = np.flatnonzero((x0 < lo) | (x0 > hi))
-    if outside.size:
-        k = int(outside[0])
-        source = "given" if names[k] in initial else "the model's value"
-        raise ParameterError(f"design variable '{names[k]}': the initial value {x0[k]:g} ({source}) "
-                             f"lies outside its bounds {lo[k]:g}..{hi[k]:g}; widen the bounds or "
-                             "start inside them (initial=..., or --set on the command line)")
-
-
 def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
              worst_case: bool = True, weights=None, initial: dict | None = None,
              max_iter: int = 50, tol: float = 1e-6, log: bool | None = None, *,
@@ -399,8 +300,8 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
     over the defaults (L-BFGS, ``tol``, ``max_iter``, the start kept at the given design).
     """
     wall = time.perf_counter()
-    workers = _worker_count(workers)
-    _check_solver_settings(max_iter, tol)
+    workers = worker_count(workers)
+    check_solver_settings(max_iter, tol)
     if log is not None:
         solver_log = log
     pb = design_problem(scenarios, vary, minimize, subject_to, worst_case, weights, initial, False)
@@ -417,19 +318,6 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
                              f"{sorted(solver_options or {})}: {said}") from None
     sol = _solve(solver, pb, hook, workers, out, wall)
     return _final_result(solver, sol, pb, hook, out, wall)
-
-
-def _check_solver_settings(max_iter, tol) -> None:
-    """max_iter a whole number >= 0 and tol a positive finite number (IPOPT's own error
-    would be a bare RuntimeError, and a NaN tol would be accepted)."""
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
-        raise ParameterError(f"optimize: max_iter must be a whole number >= 0, got {max_iter!r}")
-    try:
-        ok = np.isfinite(float(tol)) and float(tol) > 0
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise ParameterError(f"optimize: tol must be a positive finite number, got {tol!r}")
 
 
 def _ipopt_options(hook, max_iter: int, tol: float, solver_log: bool,
@@ -478,12 +366,6 @@ def _final_result(solver, sol: dict, pb: DesignProblem, hook, out,
     if out is not None:
         result.write(out)
     return result
-
-
-def _worker_count(workers) -> int:
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ParameterError(f"optimize: workers must be a whole number >= 1, got {workers!r}")
-    return int(workers)
 
 
 def _pooled(task) -> tuple[list, list]:

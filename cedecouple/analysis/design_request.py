@@ -1,0 +1,133 @@
+"""The checks of an optimisation request (:func:`cedecouple.analysis.optimize.optimize`),
+made before IPOPT sees it, each naming what is wrong: design bounds that are finite pairs,
+constraints ``METRIC <= VALUE`` with a finite bound, weights, the starting design (a
+name that is not a design variable is an error, not ignored) and the solver settings."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ParameterError, suggest
+
+__all__ = ["parse_constraint", "bound_number", "design_bounds", "constraints", "weights_of", "start_design",
+           "check_start", "check_solver_settings", "worker_count"]
+
+
+def parse_constraint(text: str) -> tuple[str, float]:
+    """``"METRIC <= VALUE"`` -> (metric, value)."""
+    if "<=" not in text:
+        raise ParameterError(f"constraint '{text}': write \"METRIC <= VALUE\"")
+    name, _, value = text.partition("<=")
+    try:
+        return name.strip(), float(value)
+    except ValueError:
+        raise ParameterError(f"constraint '{text}': the bound must be a number") from None
+
+
+def bound_number(model, name, value, what: str = "a bound") -> float:
+    """A bound: a number, or a quantity text converted to the parameter's unit."""
+    if isinstance(value, str) and model is not None:
+        model.check_free_parameters([name])
+        return model.parameter_value(name, value)
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        v = float("nan")
+    if not np.isfinite(v):
+        raise ParameterError(f"design variable '{name}': {what} must be a finite number or a "
+                             f"quantity such as '3 mm', got {value!r}")
+    return v
+
+
+def design_bounds(vary, model=None) -> tuple[list[str], np.ndarray, np.ndarray]:
+    names = list(vary) if hasattr(vary, "items") else []
+    if not names:
+        raise ParameterError("optimize needs at least one design variable (vary={name: (lo, hi)})")
+    for n in names:
+        if isinstance(vary[n], str) or np.ndim(vary[n]) != 1 or len(vary[n]) != 2:
+            raise ParameterError(f"design variable '{n}': give its bounds as a pair (lo, hi), "
+                                 f"got {vary[n]!r}")
+    lo = np.array([bound_number(model, n, vary[n][0], "the lower bound") for n in names])
+    hi = np.array([bound_number(model, n, vary[n][1], "the upper bound") for n in names])
+    if np.any(hi <= lo):
+        bad = names[int(np.flatnonzero(hi <= lo)[0])]
+        raise ParameterError(f"design variable '{bad}': the upper bound must exceed the lower one")
+    return names, lo, hi
+
+
+def constraints(subject_to) -> list[tuple[str, float]]:
+    """``[(metric, bound), ...]`` from pairs or ``"METRIC <= VALUE"`` texts (one text
+    alone is one constraint), every bound a finite number."""
+    cons = []
+    for c in [subject_to] if isinstance(subject_to, str) else subject_to:
+        if isinstance(c, str):
+            name, bound = parse_constraint(c)
+        else:
+            if np.ndim(c) != 1 or len(c) != 2:
+                raise ParameterError(f"constraint {c!r}: give (metric, bound) or \"METRIC <= VALUE\"")
+            try:
+                name, bound = c[0], float(c[1])
+            except (TypeError, ValueError, OverflowError):
+                raise ParameterError(f"constraint {c!r}: the bound must be a number") from None
+        if not np.isfinite(bound):
+            raise ParameterError(f"constraint '{name} <= {bound}': the bound must be a finite number")
+        cons.append((name, bound))
+    return cons
+
+
+def weights_of(weights, ns: int) -> np.ndarray:
+    """The weights of a weighted sum over ``ns`` scenarios (default equal): finite,
+    non-negative and not all zero (a negative one would maximise its scenario)."""
+    if weights is None:
+        return np.ones(ns) / ns
+    try:
+        w = np.asarray(weights, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ParameterError(f"optimize: weights must be numbers, got {weights!r}") from None
+    if w.size != ns:
+        raise ParameterError(f"{ns} scenarios but {w.size} weights")
+    if not np.isfinite(w).all() or (w < 0).any() or not w.sum() > 0:
+        raise ParameterError(f"optimize: weights must be finite, non-negative and not all zero, "
+                             f"got {list(map(float, w))}")
+    return w
+
+
+def start_design(model, names, defaults, initial) -> np.ndarray:
+    """The starting design: ``initial`` values (numbers or quantities) over the model's;
+    a name in ``initial`` that is not a design variable is an error, not ignored."""
+    for key in initial:
+        if key not in names:
+            raise ParameterError(f"initial value for '{key}', which is not a design variable."
+                                 + suggest(key, names) + f" Design variables: {', '.join(names)}")
+    return np.array([bound_number(model, n, initial[n], "the initial value") if n in initial
+                     else float(defaults[n]) for n in names])
+
+
+def check_start(names, x0, lo, hi, initial) -> None:
+    """The starting design must lie within the bounds (else the report would be false)."""
+    outside = np.flatnonzero((x0 < lo) | (x0 > hi))
+    if outside.size:
+        k = int(outside[0])
+        source = "given" if names[k] in initial else "the model's value"
+        raise ParameterError(f"design variable '{names[k]}': the initial value {x0[k]:g} ({source}) "
+                             f"lies outside its bounds {lo[k]:g}..{hi[k]:g}; widen the bounds or "
+                             "start inside them (initial=..., or --set on the command line)")
+
+
+def check_solver_settings(max_iter, tol) -> None:
+    """max_iter a whole number >= 0 and tol a positive finite number (IPOPT's own error
+    would be a bare RuntimeError, and a NaN tol would be accepted)."""
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
+        raise ParameterError(f"optimize: max_iter must be a whole number >= 0, got {max_iter!r}")
+    try:
+        ok = np.isfinite(float(tol)) and float(tol) > 0
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ParameterError(f"optimize: tol must be a positive finite number, got {tol!r}")
+
+
+def worker_count(workers) -> int:
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ParameterError(f"optimize: workers must be a whole number >= 1, got {workers!r}")
+    return int(workers)
