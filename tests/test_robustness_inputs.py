@@ -209,6 +209,9 @@ def test_python_parameter_values_and_names_are_checked(params, words):
     (["--rtol", "0.5"], "MAX_RTOL"),
     (["--rtol", "1e-15"], "MIN_RTOL"),
     (["--t-end", "1e6"], "MAX_OUTPUT_POINTS"),
+    # the last one used to win silently
+    (["--set", "k=100", "k=200"], "--set k is given twice (100 and 200)"),
+    (["--set", "k=100N/m,k=200N/m"], "--set k is given twice (100N/m and 200N/m)"),
 ])
 def test_bad_settings_on_the_command_line(tmp_path, capsys, args, words):
     path = tmp_path / "m.yaml"

@@ -53,12 +53,16 @@ def parse_sets(model, sets: list[str] | None) -> dict[str, float]:
     NAME is a top-level parameter or a full dotted parameter path; VALUE a number (in
     the parameter's declared unit) or a quantity such as ``10 ms``, converted to it."""
     out: dict[str, float] = {}
+    given: dict[str, str] = {}
     for item in sets or []:
         name, sep, value = item.partition("=")
         name, value = name.strip(), value.strip()
         if not sep or not name or not value:
             raise CliError(f"--set '{item}': expected NAME=VALUE, e.g. --set dead_time=10ms")
         check_parameter(model, name, "--set")
+        if name in given:
+            raise CliError(f"--set {name} is given twice ({given[name]} and {value}); give it once")
+        given[name] = value
         decl = model.free_params[name].decl
         try:
             out[name] = to_si(value, decl.unit, what=f"--set {name}")
