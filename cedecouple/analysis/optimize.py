@@ -34,6 +34,8 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..interrupts import interrupted
+from .design_request import (check_solver_settings, check_start, constraints, design_bounds,
+                             parse_constraint, start_design, weights_of, worker_count)
 from .sweep import _WORKER, forked_pool
 from .design_report import OptimizationResult, IterationLog, default_stream, design_point, per_scenario
 
@@ -50,17 +52,6 @@ class Scenario:
     options: dict = field(default_factory=dict)
     name: str = ""
     metrics: dict | None = None  # ad-hoc metric specs {name: spec}, else the model's own
-
-
-def parse_constraint(text: str) -> tuple[str, float]:
-    """``"METRIC <= VALUE"`` -> (metric, value)."""
-    if "<=" not in text:
-        raise ParameterError(f"constraint '{text}': write \"METRIC <= VALUE\"")
-    name, _, value = text.partition("<=")
-    try:
-        return name.strip(), float(value)
-    except ValueError:
-        raise ParameterError(f"constraint '{text}': the bound must be a number") from None
 
 
 class _Evaluator:
@@ -230,19 +221,17 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
                    log: bool = False) -> DesignProblem:
     """The scaled NLP of :func:`optimize` (same arguments), evaluated once at the start."""
     scenarios = _named_scenarios(scenarios)
-    names, lo, hi = _design_bounds(vary, scenarios[0].model)
+    names, lo, hi = design_bounds(vary, scenarios[0].model)
     for sc in scenarios:
         sc.model.check_free_parameters(names)
-    cons = [parse_constraint(c) if isinstance(c, str) else (c[0], float(c[1])) for c in subject_to]
+    cons = constraints(subject_to)
     needed = [minimize] + [c for c, _ in cons if c != minimize]
     ns = len(scenarios)
-    weights = np.ones(ns) / ns if weights is None else np.asarray(weights, dtype=float)
-    if weights.size != ns:
-        raise ParameterError(f"{ns} scenarios but {weights.size} weights")
+    weights = weights_of(weights, ns)
     first = scenarios[0]
     defaults = first.model.all_parameters(first.model.parameter_vector(first.params))
-    x0 = np.array([float((initial or {}).get(n, defaults[n])) for n in names])
-    _check_start(names, x0, lo, hi, initial or {})
+    x0 = start_design(first.model, names, defaults, initial or {})
+    check_start(names, x0, lo, hi, initial or {})
     ev = _Evaluator(scenarios, names, lo, hi, needed, log)
     u0 = ev.scaled(x0)
     v0, _ = ev(u0)
@@ -277,39 +266,13 @@ def _named_scenarios(scenarios) -> list[Scenario]:
     if not scenarios:
         raise ParameterError("optimize needs at least one scenario")
     for k, sc in enumerate(scenarios):
+        if not hasattr(sc.model, "sensitivities"):
+            raise ParameterError(f"optimize: scenario {k} is not a compiled model (got "
+                                 f"{type(sc.model).__name__} {str(sc.model)[:60]!r}); give "
+                                 "Model objects, e.g. cedecouple.load(path).compile()")
+    for k, sc in enumerate(scenarios):
         sc.name = sc.name or f"{sc.model.name}" + (f"[{k}]" if len(scenarios) > 1 else "")
     return scenarios
-
-
-def _number(model, name, value) -> float:
-    """A bound: a number, or a quantity text converted to the parameter's unit."""
-    if isinstance(value, str) and model is not None:
-        model.check_free_parameters([name])
-        return model.parameter_value(name, value)
-    return float(value)
-
-
-def _design_bounds(vary, model=None) -> tuple[list[str], np.ndarray, np.ndarray]:
-    names = list(vary)
-    if not names:
-        raise ParameterError("optimize needs at least one design variable (vary={name: (lo, hi)})")
-    lo = np.array([_number(model, n, vary[n][0]) for n in names])
-    hi = np.array([_number(model, n, vary[n][1]) for n in names])
-    if np.any(hi <= lo):
-        bad = names[int(np.flatnonzero(hi <= lo)[0])]
-        raise ParameterError(f"design variable '{bad}': the upper bound must exceed the lower one")
-    return names, lo, hi
-
-
-def _check_start(names, x0, lo, hi, initial) -> None:
-    """The starting design must lie within the bounds (else the report would be false)."""
-    outside = np.flatnonzero((x0 < lo) | (x0 > hi))
-    if outside.size:
-        k = int(outside[0])
-        source = "given" if names[k] in initial else "the model's value"
-        raise ParameterError(f"design variable '{names[k]}': the initial value {x0[k]:g} ({source}) "
-                             f"lies outside its bounds {lo[k]:g}..{hi[k]:g}; widen the bounds or "
-                             "start inside them (initial=..., or --set on the command line)")
 
 
 def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
@@ -337,7 +300,8 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
     over the defaults (L-BFGS, ``tol``, ``max_iter``, the start kept at the given design).
     """
     wall = time.perf_counter()
-    workers = _worker_count(workers)
+    workers = worker_count(workers)
+    check_solver_settings(max_iter, tol)
     if log is not None:
         solver_log = log
     pb = design_problem(scenarios, vary, minimize, subject_to, worst_case, weights, initial, False)
@@ -346,7 +310,12 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
               "metrics_initial": pb.metrics_initial, "units": _units(pb), "wall_time": 0.0}
     hook = IterationLog(pb, fields, out=out, stream=default_stream(progress))
     opts = _ipopt_options(hook, max_iter, tol, solver_log, solver_options)
-    solver = ca.nlpsol("design", "ipopt", pb.nlp, opts)
+    try:
+        solver = ca.nlpsol("design", "ipopt", pb.nlp, opts)
+    except RuntimeError as err:  # an unknown IPOPT option, or a value of the wrong kind
+        said = str(err).strip().splitlines()[-1][:200]
+        raise ParameterError(f"optimize: IPOPT refused the solver options "
+                             f"{sorted(solver_options or {})}: {said}") from None
     sol = _solve(solver, pb, hook, workers, out, wall)
     return _final_result(solver, sol, pb, hook, out, wall)
 
@@ -397,12 +366,6 @@ def _final_result(solver, sol: dict, pb: DesignProblem, hook, out,
     if out is not None:
         result.write(out)
     return result
-
-
-def _worker_count(workers) -> int:
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ParameterError(f"optimize: workers must be a whole number >= 1, got {workers!r}")
-    return int(workers)
 
 
 def _pooled(task) -> tuple[list, list]:
