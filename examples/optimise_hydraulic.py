@@ -46,8 +46,11 @@ relative (tried, not kept: docs/performance.md) sent IPOPT in 27 iterations to a
 one, 8.43 mm and 733 Pa with a mean push peak of 27.27 N, where the pull limit binds in
 both small-object scenarios; the straight way from there to 9.09 mm / 500 Pa passes
 designs that pull with up to 58.8 N (the feasible set is not convex). Restarted from that
-point IPOPT reaches 25.49 N again (14 iterations). Start from other points to see whether
-a design is the best one.
+point IPOPT reaches 25.49 N again (14 iterations). ``optimize(..., starts=6)`` solves from
+the initial design and five more spread over the bounds: they end at three local optima,
+25.49 N (9.09 mm / 500 Pa: starts 1 and 6), 27.27 N (8.43 mm / 733 Pa: starts 4 and 5)
+and 29.75 N (7.85 mm / 1.35 kPa: starts 2 and 3), so the single start's design is the
+best of those found (29 s with 2 workers on a loaded machine).
 
     python examples/optimise_hydraulic.py [OUT_DIR]       # default: optimise_hydraulic/
 """

@@ -13,11 +13,13 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from ..core.unitformat import format_quantity
+from ..errors import ResultFileError
 from ..files import atomic_write
 from ..simulate.result import html_table, json_safe
 
@@ -29,11 +31,14 @@ FEASIBILITY_TOL = 1e-6
 ACTIVE_TOL = 1e-4
 
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: what a file must hold to be read as an optimisation result
+_REQUIRED = ("status", "optimum", "objective", "feasible", "history", "bounds")
 
 
-def design_point(pb, u, iteration=None) -> dict:
+def design_point(pb, u, iteration=None, start=None) -> dict:
     """The metrics of every scenario at the scaled design ``u`` (the evaluator's cache:
-    the solver has evaluated them), reduced to objective, worst violation, feasibility."""
+    the solver has evaluated them), reduced to objective, worst violation, feasibility;
+    ``start``: the start's number, of several."""
     v, _ = pb.evaluator(u)
     nm = len(pb.needed)
     objectives = v[0::nm]
@@ -45,6 +50,8 @@ def design_point(pb, u, iteration=None) -> dict:
              "metrics": per_scenario(v, pb.scenarios, pb.needed), "_values": v}
     if iteration is not None:
         point = {"iteration": int(iteration), **point}
+    if start is not None:
+        point = {"start": int(start), **point}
     return point
 
 
@@ -83,7 +90,10 @@ class OptimizationResult:
     KEYS = ("status", "finished", "converged", "feasible", "success", "optimum", "objective",
             "metrics", "violated_constraints", "active_constraints", "at_bounds", "best_feasible",
             "initial", "metrics_initial", "bounds", "iterations", "evaluations", "wall_time",
-            "units", "history")
+            "units", "history", "minimize", "start", "starts")
+    minimize = None  # the objective's metric
+    start = None  # which start this result is, of several (1, 2, ...; None: one start)
+    starts = None  # with several starts: one summary per start
 
     def __init__(self, **kw):
         self.__dict__.update(kw)
@@ -105,6 +115,27 @@ class OptimizationResult:
             json.dump(self.to_dict(), fh, indent=2, allow_nan=False)
             fh.write("\n")
 
+    @classmethod
+    def read(cls, path) -> "OptimizationResult":
+        """A result (or checkpoint) written by :meth:`write` (``optimize(out=...)``,
+        ``cedecouple optimize --json``)."""
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, UnicodeDecodeError, ValueError) as err:
+            raise ResultFileError(f"{path}: not readable as an optimisation result ({err})") from None
+        missing = [k for k in _REQUIRED if not isinstance(data, dict) or k not in data]
+        if missing:
+            raise ResultFileError(f"{path}: not an optimisation result (it has no "
+                                  f"{', '.join(repr(k) for k in missing)}; write one with "
+                                  "'cedecouple optimize --json' or optimize(out=...))")
+        return cls(**{k: v for k, v in data.items() if k in cls.KEYS and k not in ("converged", "success")})
+
+    def plot(self, path=None):
+        """The objective, the worst violation and each design variable against the
+        iteration, one line per start; the Figure, or written to ``path``."""
+        from .design_plot import plot_optimization
+        return plot_optimization(self, path, FEASIBILITY_TOL)
+
     def _q(self, name, value) -> str:
         return format_quantity(value, (self.units.get("design", {}) | self.units.get("metrics", {})).get(name, ""))
 
@@ -112,8 +143,11 @@ class OptimizationResult:
         verdict = ("converged, feasible" if self.success else
                    f"{'converged' if self.converged else 'not converged'}, "
                    f"{'feasible' if self.feasible else 'INFEASIBLE'}")
-        lines = [f"status: {self.status} ({verdict}) after {self.iterations} iterations "
-                 f"({self.evaluations} simulations per scenario, {self.wall_time:.1f} s)"]
+        runs = (f"{self.evaluations} simulations per scenario, {self.wall_time:.1f} s" if not self.starts else
+                f"{self.evaluations} simulations per scenario; {len(self.starts)} starts: "
+                f"{sum(r['evaluations'] for r in self.starts)} simulations per scenario, "
+                f"{self.wall_time:.1f} s in all")
+        lines = [f"status: {self.status} ({verdict}) after {self.iterations} iterations ({runs})"]
         w = max(len(n) for n in self.optimum)
         for n, v in self.optimum.items():
             lo, hi = self.bounds[n]
@@ -129,14 +163,29 @@ class OptimizationResult:
             if rows:
                 lines.append(f"{title}:")
                 lines += [f"  {c['scenario']}: {c['constraint']} (value {c['value']:.6g})" for c in rows]
+        lines += self._starts_lines()
         if not self.feasible and self.best_feasible:
             b = self.best_feasible
-            lines.append(f"best feasible point (iteration {b['iteration']}): objective "
+            where = (f"start {b['start']}, " if "start" in b else "") + f"iteration {b['iteration']}"
+            lines.append(f"best feasible point ({where}): objective "
                          f"{b['objective']:.6g}, " + ", ".join(f"{n} = {self._q(n, v)}"
                                                                for n, v in b["design"].items()))
         elif not self.feasible:
             lines.append("no iterate was feasible")
         return "\n".join(lines)
+
+    def _starts_lines(self) -> list[str]:
+        """With several starts: one line per start, the chosen one marked."""
+        if not self.starts:
+            return []
+        lines = [f"starts ({len(self.starts)}; this result is start {self.start}, the best):"]
+        for row in self.starts:
+            state = "feasible" if row["feasible"] else f"INFEASIBLE by {row['worst_violation']:.3g}"
+            design = ", ".join(f"{n} = {self._q(n, v)}" for n, v in row["optimum"].items())
+            lines.append(f"  {'*' if row.get('chosen') else ' '} start {row['start']}: objective "
+                         f"{row['objective']:.6g}, {state}, {row['status']}, {row['iterations']} "
+                         f"iterations: {design}")
+        return lines
 
     def __repr__(self):
         return (f"OptimizationResult({self.status}: objective {self.objective:.6g}, "
@@ -151,14 +200,14 @@ class OptimizationResult:
 class IterationLog(ca.Callback):
     """IPOPT's iteration callback: a table row per iterate, and the checkpoint JSON."""
 
-    def __init__(self, pb, result_fields, out=None, stream=None):
+    def __init__(self, pb, result_fields, out=None, stream=None, start=None, best=None):
         ca.Callback.__init__(self)
         self.pb, self.fields, self.out = pb, result_fields, out
-        self.stream = stream
+        self.stream, self.start = stream, start
         self.nx = int(pb.nlp["x"].numel())
         self.ng = int(pb.nlp["g"].numel())
         self.history: list[dict] = []
-        self.best: dict | None = None  # the best feasible iterate
+        self.best: dict | None = best  # the best feasible iterate (also of earlier starts)
         self.last: dict | None = None  # the latest iterate
         self.construct("iteration_log", {})
 
@@ -192,9 +241,9 @@ class IterationLog(ca.Callback):
 
     def record(self, u) -> dict:
         """Add the iterate ``u`` (scaled design) to the history, print and checkpoint."""
-        point = self.last = design_point(self.pb, u, iteration=len(self.history))
-        self.history.append({k: point[k] for k in ("iteration", "objective", "worst_violation",
-                                                   "feasible", "design")})
+        point = self.last = design_point(self.pb, u, iteration=len(self.history), start=self.start)
+        self.history.append({k: point[k] for k in ("start", "iteration", "objective", "worst_violation",
+                                                   "feasible", "design") if k in point})
         new_best = point["feasible"] and (self.best is None or point["objective"] < self.best["objective"])
         if new_best:
             self.best = {k: v for k, v in point.items() if k != "_values"}
@@ -221,7 +270,8 @@ class IterationLog(ca.Callback):
                       active_constraints=[_public(c) for c in checks
                                           if c["active"] and c["violation"] <= FEASIBILITY_TOL],
                       at_bounds=at_bounds, best_feasible=self.best, history=self.history,
-                      iterations=max(len(self.history) - 1, 0), evaluations=pb.evaluator.count)
+                      iterations=max(len(self.history) - 1, 0), evaluations=pb.evaluator.count,
+                      start=self.start)
         fields.update(extra)
         return OptimizationResult(**fields)
 

@@ -36,6 +36,8 @@ from ..errors import ParameterError
 from ..interrupts import interrupted
 from .design_request import (check_solver_settings, check_start, constraints, design_bounds,
                              parse_constraint, start_design, weights_of, worker_count)
+from .design_space import d_unscaled, log_scaled, scaled, unscaled
+from .multistart import best_of_starts, start_designs
 from .sweep import _WORKER, forked_pool
 from .design_report import OptimizationResult, IterationLog, default_stream, design_point, per_scenario
 
@@ -62,7 +64,6 @@ class _Evaluator:
 
     def __init__(self, scenarios, names, lo, hi, needed, log):
         self.scenarios, self.names, self.lo, self.hi = scenarios, names, lo, hi
-        self.logscale = (lo > 0) & (hi >= 100 * lo)
         self.needed = needed
         self.log = log
         self.cache: dict[bytes, tuple] = {}
@@ -70,24 +71,20 @@ class _Evaluator:
         self.interrupted = False
         self.map = self.serial
 
+    @property
+    def logscale(self) -> np.ndarray:
+        """Which design variables are scaled logarithmically."""
+        return log_scaled(self.lo, self.hi)
+
     def design(self, u):
-        u = np.asarray(u, dtype=float).ravel()
-        lin = self.lo + u * (self.hi - self.lo)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            log = self.lo * (self.hi / self.lo) ** u
-        return np.where(self.logscale, log, lin)
+        return unscaled(u, self.lo, self.hi)
 
     def scaled(self, x):
-        x = np.asarray(x, dtype=float)
-        lin = (x - self.lo) / (self.hi - self.lo)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            log = np.log(x / self.lo) / np.log(self.hi / self.lo)
-        return np.clip(np.where(self.logscale, log, lin), 0.0, 1.0)
+        return scaled(x, self.lo, self.hi)
 
     def dx_du(self, x):
         """Derivative of the design with respect to its scaled variable."""
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(self.logscale, x * np.log(self.hi / self.lo), self.hi - self.lo)
+        return d_unscaled(x, self.lo, self.hi)
 
     def scenario(self, k, x) -> tuple[list, list]:
         """Scenario ``k`` at the design ``x`` (unscaled): the needed metrics' values and
@@ -279,7 +276,7 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
              worst_case: bool = True, weights=None, initial: dict | None = None,
              max_iter: int = 50, tol: float = 1e-6, log: bool | None = None, *,
              progress: bool | None = None, solver_log: bool = False, out=None,
-             workers: int = 1, solver_options: dict | None = None) -> OptimizationResult:
+             workers: int = 1, solver_options: dict | None = None, starts=1) -> OptimizationResult:
     """Minimise ``minimize`` over the design variables ``vary`` ({name: (lo, hi)}, numbers
     in the parameters' units or quantities such as ``"3 mm"``).
 
@@ -298,26 +295,48 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
     the whole optimisation, each holding the compiled models; the result is the same.
     solver_options: IPOPT options by name (``{"limited_memory_update_type": "sr1"}``),
     over the defaults (L-BFGS, ``tol``, ``max_iter``, the start kept at the given design).
+    starts: solve from this many starting designs (``initial`` and N - 1 spread over the
+    design space, the same every run) or from a list of designs, and return the best
+    start's result, every start summarised in its ``starts`` (:mod:`.multistart`).
     """
     wall = time.perf_counter()
     workers = worker_count(workers)
     check_solver_settings(max_iter, tol)
-    if log is not None:
-        solver_log = log
-    pb = design_problem(scenarios, vary, minimize, subject_to, worst_case, weights, initial, False)
-    fields = {"initial": dict(zip(pb.names, map(float, pb.start))),
-              "bounds": {n: (float(l_), float(h_)) for n, l_, h_ in zip(pb.names, pb.lo, pb.hi)},
-              "metrics_initial": pb.metrics_initial, "units": _units(pb), "wall_time": 0.0}
-    hook = IterationLog(pb, fields, out=out, stream=default_stream(progress))
-    opts = _ipopt_options(hook, max_iter, tol, solver_log, solver_options)
+    solver_log = solver_log if log is None else log
+    scenarios = _named_scenarios(scenarios)
+    names, lo, hi = design_bounds(vary, scenarios[0].model)
+    designs = start_designs(starts, names, lo, hi, initial)
+    stream = default_stream(progress)
+
+    def solve_from(design, best=None, start=None, starts=None) -> OptimizationResult:
+        pb = design_problem(scenarios, vary, minimize, subject_to, worst_case, weights, design, False)
+        hook = IterationLog(pb, _fields(pb, starts), out=out, stream=stream, start=start, best=best)
+        solver = _nlpsol(pb, _ipopt_options(hook, max_iter, tol, solver_log, solver_options), solver_options)
+        sol = _solve(solver, pb, hook, workers, out, wall)
+        return _final_result(solver, sol, pb, hook, out if start is None else None, wall)
+
+    if len(designs) == 1:
+        return solve_from(designs[0])
+    return best_of_starts(solve_from, designs, stream, out)
+
+
+def _nlpsol(pb: DesignProblem, opts: dict, solver_options: dict | None):
+    """IPOPT on the problem; an option it refuses is a ParameterError."""
     try:
-        solver = ca.nlpsol("design", "ipopt", pb.nlp, opts)
+        return ca.nlpsol("design", "ipopt", pb.nlp, opts)
     except RuntimeError as err:  # an unknown IPOPT option, or a value of the wrong kind
         said = str(err).strip().splitlines()[-1][:200]
         raise ParameterError(f"optimize: IPOPT refused the solver options "
                              f"{sorted(solver_options or {})}: {said}") from None
-    sol = _solve(solver, pb, hook, workers, out, wall)
-    return _final_result(solver, sol, pb, hook, out, wall)
+
+
+def _fields(pb: DesignProblem, starts: list | None) -> dict:
+    """The fields of every checkpoint and of the result that do not change as IPOPT
+    iterates; ``starts``: the summaries of the starts finished so far (or None)."""
+    return {"initial": dict(zip(pb.names, map(float, pb.start))),
+            "bounds": {n: (float(l_), float(h_)) for n, l_, h_ in zip(pb.names, pb.lo, pb.hi)},
+            "metrics_initial": pb.metrics_initial, "units": _units(pb), "wall_time": 0.0,
+            "starts": starts, "minimize": pb.needed[0]}
 
 
 def _ipopt_options(hook, max_iter: int, tol: float, solver_log: bool,
@@ -358,7 +377,7 @@ def _final_result(solver, sol: dict, pb: DesignProblem, hook, out,
     and no worse), written to ``out`` if given; ``wall``: perf_counter() at the start [s]."""
     st = solver.stats()
     u_opt = np.asarray(sol["x"]).ravel()[:len(pb.names)]  # as evaluated: in the cache
-    point = design_point(pb, u_opt, iteration=int(st.get("iter_count", 0)))
+    point = design_point(pb, u_opt, iteration=int(st.get("iter_count", 0)), start=hook.start)
     if point["feasible"] and (hook.best is None or point["objective"] <= hook.best["objective"]):
         hook.best = {k: v for k, v in point.items() if k != "_values"}
     result = hook.result(point, status=str(st.get("return_status", "unknown")), finished=True,

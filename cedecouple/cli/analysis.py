@@ -220,8 +220,14 @@ def add_optimize(sub) -> None:
                    help="simulate the scenarios of each design point in N forked processes, "
                         "started once and kept for the whole optimisation (default 1: in this "
                         "process; at most one per scenario); the result is the same")
+    p.add_argument("--starts", type=int, default=1, metavar="N",
+                   help="solve from N starting designs (the initial one and N - 1 spread over the "
+                        "bounds, the same every run) and keep the best: for problems with "
+                        "several local optima (default 1)")
     p.add_argument("--json", metavar="OUT", help="write the result as JSON, rewritten after every "
                    "iteration (status 'running', the current and the best feasible design)")
+    p.add_argument("--plot", metavar="OUT.png", help="plot the objective, the worst violation "
+                   "and each design variable against the iteration (one line per start)")
     p.add_argument("--solver-log", action="store_true", help="also show IPOPT's own log")
     p.add_argument("--quiet-solver", action="store_true", help=argparse.SUPPRESS)  # the former default
     p.add_argument("-q", "--quiet", action="store_true", help="no progress table")
@@ -271,8 +277,12 @@ def run_optimize(args) -> int:
     res = optimize(scenarios, vary, args.minimize, subject_to=args.constraints,
                    worst_case=weights is None, weights=weights, max_iter=args.max_iter,
                    progress=not args.quiet, solver_log=args.solver_log, out=args.json,
-                   workers=args.workers)
+                   workers=args.workers, starts=args.starts)
     print(res.report())
     if args.json:
         print(f"wrote {args.json}")
+    if args.plot:
+        file_backend()
+        res.plot(args.plot)
+        print(f"wrote {args.plot}")
     return 0 if res.success else 1

@@ -189,9 +189,12 @@ def run_components(args) -> int:
 
 
 def add_plot(sub) -> None:
-    p = sub.add_parser("plot", help="plot a result saved with 'simulate --csv'",
-                       description="Replot a CSV result written by 'cedecouple simulate --csv'.")
-    add_file_argument(p, "RESULT.csv", "CSV file written by simulate --csv", dest="result")
+    p = sub.add_parser("plot", help="plot a result saved with 'simulate --csv' or 'optimize --json'",
+                       description="Replot a CSV result written by 'cedecouple simulate --csv', or "
+                                   "the iterations of an optimisation written by 'cedecouple "
+                                   "optimize --json'.")
+    add_file_argument(p, "RESULT", "CSV file written by simulate --csv, or JSON file written by "
+                      "optimize --json", dest="result")
     p.add_argument("--y", action=ListOption, metavar="NAME", help="variables or outputs to plot "
                    "(default: the model's top-level outputs)")
     p.add_argument("-o", "--output", required=True, metavar="OUT.png", help="image file to write")
@@ -204,6 +207,8 @@ def run_plot(args) -> int:
     path = Path(args.result)
     if not path.is_file():
         raise CliError(f"{path}: no such file")
+    if path.suffix.lower() == ".json":
+        return _plot_optimization(path, args)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # numpy's "empty input file": reported below
@@ -218,6 +223,21 @@ def run_plot(args) -> int:
         raise CliError(f"{path}: give the names to plot with --y (e.g. --y {result.names[0]})")
     file_backend()
     result.plot(names, args.output, title=args.title)
+    print(f"wrote {args.output}")
+    return 0
+
+
+def _plot_optimization(path: Path, args) -> int:
+    from ..analysis.design_report import OptimizationResult
+    if args.y:
+        raise CliError("--y: an optimisation's plot has fixed panels (objective, violation, "
+                       "design variables); leave --y out")
+    file_backend()
+    fig = OptimizationResult.read(path).plot()
+    if args.title:
+        fig.suptitle(args.title, fontsize=10)
+    from ..simulate.plotting import figure_or_file
+    figure_or_file(fig, args.output)
     print(f"wrote {args.output}")
     return 0
 
