@@ -203,7 +203,7 @@ class Model(CompiledModel):
         check_settings(has_conditions=bool(self.crossings), **settings)
         self._check_metric_times(settings)
         from .analysis.metric_kinds import run_watch
-        from .analysis.metrics import evaluate_metric, resolve_metrics
+        from .analysis.metrics import evaluate_metric, metric_unit, resolve_metrics
         specs = resolve_metrics(self, metrics) if (metrics is not None or self.flat.metrics) else {}
         with watch():  # Ctrl-C inside CasADi ends in KeyboardInterrupt, never a failed run
             result = self.simulator.run(params, settings.pop("t_end", None),
@@ -215,6 +215,7 @@ class Model(CompiledModel):
         result.plot_names = default_plot_names(self.var_names, self.out_names, self.state_names)
         self._warn_start(result)
         result.metrics = {name: evaluate_metric(m, result) for name, m in specs.items()}
+        result.metric_units = {name: metric_unit(m, result.units) for name, m in specs.items()}
         return result
 
 

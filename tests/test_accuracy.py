@@ -142,3 +142,30 @@ def test_sensitivity_check_on_the_command_line(oscillator, tmp_path, capsys):
     report = oscillator.check_accuracy(wrt=["stiffness"])
     g = next(g for g in report.gradients if g.metric == "lowest_position")
     assert saved["reference"] == pytest.approx(g.reference, rel=1e-12)
+
+
+def _unit_column(table: str, names) -> dict[str, str]:
+    """metric -> the text of the unit column in an accuracy table's metric rows."""
+    rows = {}
+    for line in table.splitlines():
+        words = line.split()
+        if words and words[0] in names and len(words) in (4, 5):
+            rows[words[0]] = words[3] if len(words) == 5 else ""
+    return rows
+
+
+def test_the_accuracy_tables_name_each_metric_unit(oscillator, capsys):
+    """The unit column of check_accuracy().table(), of `sensitivity --check` and of a
+    Result's summary hold the units `simulate --check` prints (they were blank)."""
+    from cedecouple.cli.common import metric_units
+    from cedecouple.simulate.plotting import format_quantity
+    units = metric_units(oscillator, oscillator.units)
+    assert units["lowest_position"] == "m" and units["early_peak_speed"] == "m/s"
+    assert _unit_column(oscillator.check_accuracy().table(), units) == units
+    assert main(["sensitivity", str(OSCILLATOR), "--wrt", "stiffness", "--check"]) == 0
+    accuracy = capsys.readouterr().out.split("accuracy of")[1].split("  gradient")[0]
+    assert _unit_column(accuracy, units) == units
+    run = oscillator.simulate()
+    assert run.metric_units == units
+    summary = dict(run.summary())
+    assert summary["lowest_position"] == format_quantity(run.metrics["lowest_position"], "m")

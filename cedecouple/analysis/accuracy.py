@@ -15,7 +15,7 @@ happened to be small). This is how cedecouple's documented figures are checked.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -85,6 +85,8 @@ class AccuracyReport:
     reference_run: dict
     metrics: tuple[MetricAccuracy, ...]
     gradients: tuple[GradientAccuracy, ...] = ()
+    units: dict[str, str] = field(default_factory=dict, hash=False)
+    """The unit of each metric (SI; "" or absent where unknown)."""
 
     @property
     def worst(self) -> MetricAccuracy | None:
@@ -97,9 +99,9 @@ class AccuracyReport:
         return max(self.gradients, key=lambda g: g.relative, default=None)
 
     def table(self, units: dict[str, str] | None = None) -> str:
-        """The metrics (in SI ``units`` by metric name, if given), their references and
-        relative differences, one line each, and the worst."""
-        units = units or {}
+        """The metrics (in SI ``units`` by metric name; default: the report's own), their
+        references and relative differences, one line each, and the worst."""
+        units = self.units if units is None else units
         w = max([len(m.name) for m in self.metrics] + [6])
         uw = max([len(units.get(m.name, "")) for m in self.metrics] + [4])
         lines = [f"accuracy of '{self.model}': {_describe(self.run)}, against a reference at "
@@ -195,7 +197,8 @@ def check_accuracy(model, params=None, metrics=None, factor: float = 100.0, refi
     reference = model.simulate(params=params, metrics=metrics, **ref)
     rows = tuple(MetricAccuracy(name, float(v), float(reference.metrics[name]))
                  for name, v in result.metrics.items())
-    return AccuracyReport(model.name, run, ref, rows)
+    units = getattr(result, "metric_units", None) or reference.metric_units
+    return AccuracyReport(model.name, run, ref, rows, units=dict(units))
 
 
 def _gradient_report(model, params, metrics, wrt, sens, run, ref) -> AccuracyReport:
@@ -209,4 +212,4 @@ def _gradient_report(model, params, metrics, wrt, sens, run, ref) -> AccuracyRep
         scale = max(abs(float(reference.gradient[name][w])) * mags[w] for w in wrt)
         grads += [GradientAccuracy(name, w, float(sens.gradient[name][w]), float(reference.gradient[name][w]),
                                    mags[w], scale) for w in wrt]
-    return AccuracyReport(model.name, run, ref, rows, tuple(grads))
+    return AccuracyReport(model.name, run, ref, rows, tuple(grads), dict(sens.units.get("values", {})))

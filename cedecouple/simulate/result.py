@@ -48,6 +48,7 @@ class Result:
         self.model_name = model_name
         self.event_values: dict[str, dict[str, float]] = {}  # every variable at each event
         self.units: dict[str, str] = {}  # unit of each variable or output, where known
+        self.metric_units: dict[str, str] = {}  # unit of each metric, where known
         self.plan = None  # what the integrator did (for cedecouple.analysis.sensitivity)
         self.overrides: dict[str, float] = {}  # the parameters the run set (others: defaults)
         self.plot_names: list[str] = []  # what plot() shows by default (the model's outputs)
@@ -184,7 +185,7 @@ class Result:
         for name, te in self.events.items():
             rows.append((f"event {name}", "did not fire" if te is None else format_quantity(te, "s")))
         for name, v in self.metrics.items():
-            unit = (getattr(self, "metric_units", None) or {}).get(name, "")
+            unit = self.metric_units.get(name, "")
             rows.append((name, "n/a" if v is None or v != v else format_quantity(v, unit)))
         if self.stats:
             rows.append(("solver", ", ".join(f"{k} {self.stats[k]}" for k in ("integrator", "nsteps")
