@@ -1,6 +1,7 @@
 """Top-level signal inputs: declared in Python and YAML, driven by functions of time or
 tables, checked against a closed form and against the full model they were cut from."""
 
+import re
 from pathlib import Path
 
 import casadi as ca
@@ -115,16 +116,17 @@ connections:
         loads(text.replace("start: 2 N", "strat: 2 N"))
 
 
-def test_the_driven_effector_reproduces_the_full_model():
+def test_the_driven_effector_reproduces_the_full_model(monkeypatch):
     """The end-effector alone, its mount following the robot flange of the full paper
-    model, gives the same force on the mount (to 1e-2 of its peak) and the same metrics."""
-    full = cd.load(ROOT / "models/paper/hydraulic_small_object.yaml").compile()
-    driven = cd.load(ROOT / "models/examples/hydraulic_effector_driven.yaml").compile()
-    r = full.simulate(t_end=0.55, dt=1e-4)
-    t, on = r.t[r.is_sample], r.is_sample  # the output samples (not the crossings' sides)
-    rd = driven.simulate(t_eval=t, inputs={"mount_s": (t, r["robot.flange.s"][on]),
-                                           "mount_v": (t, r["robot.flange.v"][on])})
+    model, gives the same force on the mount (to 1e-2 of its peak; docs/fmu.md, whose
+    snippet this runs, says 7e-4) and the same metrics."""
+    doc = (ROOT / "docs" / "fmu.md").read_text(encoding="utf-8")
+    code = next(c for c in re.findall(r"```python\n(.*?)```", doc, re.S) if "driven.simulate" in c)
+    monkeypatch.chdir(ROOT)
+    ns = {"cd": cd}
+    exec(compile(code, "docs/fmu.md", "exec"), ns)  # the doc's own code
+    r, rd, on = ns["run"], ns["r"], ns["on"]
     peak = np.max(np.abs(r["flange_force"]))
-    assert np.max(np.abs(rd["flange_force"][rd.is_sample] - r["flange_force"][on])) < 1e-2 * peak
+    assert np.max(np.abs(rd["flange_force"][rd.is_sample] - r["flange_force"][on])) < 1e-3 * peak
     assert rd.metrics["detection_time"] == pytest.approx(r.metrics["detection_time"], rel=1e-6)
     assert rd.metrics["max_stroke"] == pytest.approx(r.metrics["max_stroke"], rel=1e-4)
