@@ -32,7 +32,7 @@ worst-case objective is flat; set WORST_CASE = True (or use ``cedecouple optimiz
 --worst-case``) to see it. Writes the optimum as JSON and a before/after plot of the force
 on the flange.
 
-Result (measured): IPOPT converges in 23 iterations (26 evaluations, each a simulation
+Result (measured): IPOPT converges in 22 iterations (26 evaluations, each a simulation
 with sensitivities of every scenario: 9.3-10.5 s of CPU time; 7.5-10.5 s of wall time
 with 2 workers and 9.4-10.1 s in one process at load 2.2-2.6, the workers gaining only
 when the second core is free: docs/performance.md) to an orifice radius of 9.09 mm and the smallest
