@@ -46,6 +46,28 @@ def test_sweep_command_writes_rows_and_a_heat_map(tmp_path):
     assert len(list(csv.DictReader(open(out)))) == 6
 
 
+@pytest.mark.parametrize("options, message", [
+    (["--metric", "peak_wall_force", "--plot-metric", "final_position"], "Swept: peak_wall_force"),
+    (["--plot-metric", "lowest_positon"], "Did you mean one of 'lowest_position'"),
+])
+def test_sweep_plot_metric_is_checked_before_the_sweep_runs(tmp_path, capsys, options, message):
+    """A --plot-metric that is not swept is refused before any point is computed (it used
+    to be found only after the whole sweep), with the name it meant."""
+    out = tmp_path / "s.csv"
+    assert main(["sweep", OSC, "--param", "stiffness=200:800:2", "--out", str(out), "--plot",
+                 str(tmp_path / "h.png"), "--no-progress", "--backend", "serial", *options]) == 1
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_sweep_plot_metric_needs_plot(tmp_path, capsys):
+    """--plot-metric without --plot used to be ignored silently."""
+    out = tmp_path / "s.csv"
+    assert main(["sweep", OSC, "--param", "stiffness=200:800:2", "--out", str(out),
+                 "--plot-metric", "peak_wall_force", "--no-progress", "--backend", "serial"]) == 1
+    assert "give --plot OUT.png" in capsys.readouterr().err and not out.exists()
+
+
 def test_sweep_command_adds_gradients(tmp_path):
     out = tmp_path / "g.csv"
     assert main(["sweep", OSC, "--param", "stiffness=400:600:2", "--metric", "final_position",

@@ -24,6 +24,7 @@ from .common import (CliError, ListOption, add_file_argument, add_run_arguments,
                      check_parameter, compile_system, file_backend, load_system, parse_sets, prepare, simulate_args,
                      write_json)
 from ..core.units import UnitError, to_si
+from ..errors import suggest
 
 __all__ = ["add_sensitivity", "add_sweep", "add_optimize"]
 
@@ -161,6 +162,7 @@ def run_sweep(args) -> int:
     system, model, fixed = prepare(args)
     grid = _grid_of(model, args.params)
     backend, workers = _workers(args)
+    _check_plot_metrics(model, args)
     for w in args.wrt or ():
         check_parameter(model, w, "--wrt")
     gradients = {"wrt": list(args.wrt)} if args.wrt else {}
@@ -179,15 +181,26 @@ def run_sweep(args) -> int:
     for row in res.failed[:5]:
         print(f"  point {row['index']} failed: {row['error']}", file=sys.stderr)
     if args.plot:
-        for metric in args.plot_metric or []:
-            if metric not in res.metrics:
-                raise CliError(f"--plot-metric {metric}: not a swept metric ({', '.join(res.metrics)})")
         if fixed:
             res.params = list(grid)
         file_backend()
         res.plot(args.plot_metric or None, args.plot)
         print(f"wrote {args.plot}")
     return 0
+
+
+def _check_plot_metrics(model, args) -> None:
+    """--plot-metric names swept metrics and comes with --plot: checked before the sweep
+    runs, not after it."""
+    if not args.plot_metric:
+        return
+    if not args.plot:
+        raise CliError("--plot-metric picks the panels of --plot: give --plot OUT.png too")
+    swept = list(args.metrics) if args.metrics else list(model.metrics)
+    for metric in args.plot_metric:
+        if metric not in swept:
+            raise CliError(f"--plot-metric {metric}: not a swept metric." + suggest(metric, swept)
+                           + f" Swept: {', '.join(swept)}")
 
 
 def _grid(grid):
