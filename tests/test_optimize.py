@@ -83,6 +83,11 @@ def test_constraint_parsing_and_bad_bounds(model):
     assert parse_constraint("peak_push_force <= 150") == ("peak_push_force", 150.0)
     with pytest.raises(cd.ParameterError, match="METRIC <= VALUE"):
         parse_constraint("a >= 1")
+    # a bound with a unit: the message gives it in SI, as the bound is read
+    with pytest.raises(cd.ParameterError, match=r"'20mm' is 0.02 m: for a metric in m write 'max_stroke <= 0.02'"):
+        parse_constraint("max_stroke <= 20mm")
+    with pytest.raises(cd.ParameterError, match=r"plain number, in the metric's SI unit$"):
+        parse_constraint("max_stroke <= abc")
     with pytest.raises(cd.ParameterError, match="damper.d"):
         optimize([Scenario(model, options=OPTS, metrics=SPECS)], vary={"damper.d": (2.0, 1.0)},
                  minimize="damping", log=False)

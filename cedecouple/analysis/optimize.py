@@ -60,7 +60,23 @@ def parse_constraint(text: str) -> tuple[str, float]:
     try:
         return name.strip(), float(value)
     except ValueError:
-        raise ParameterError(f"constraint '{text}': the bound must be a number") from None
+        raise ParameterError(f"constraint '{text}': the bound must be a plain number, in the "
+                             f"metric's SI unit{_si_hint(name.strip(), value)}") from None
+
+
+def _si_hint(name: str, value: str) -> str:
+    """``"; '20mm' is 0.02 m: for a metric in m write 'max_stroke <= 0.02'"`` for a
+    bound with a unit (the metric's own unit is checked nowhere here)."""
+    from ..core.units import UnitError, parse_quantity
+    try:
+        number, unit = parse_quantity(value.strip())
+    except UnitError:
+        return ""
+    if unit is None:
+        return ""
+    si = number * unit.factor
+    return (f"; '{value.strip()}' is {si:g} {unit.si_text}: for a metric in {unit.si_text} "
+            f"write '{name} <= {si:g}'")
 
 
 class _Evaluator:
