@@ -68,6 +68,18 @@ def test_sweep_plot_metric_needs_plot(tmp_path, capsys):
     assert "give --plot OUT.png" in capsys.readouterr().err and not out.exists()
 
 
+@pytest.mark.parametrize("workers", ["0", "-3"])
+def test_sweep_refuses_fewer_than_one_worker(tmp_path, capsys, workers):
+    """As optimize does: --workers 0 or -3 used to run the sweep in this process silently."""
+    out = tmp_path / "s.csv"
+    assert main(["sweep", OSC, "--param", "stiffness=200:800:2", "--out", str(out),
+                 "--no-progress", "--workers", workers]) == 1
+    assert f"workers must be a whole number >= 1, got {workers}" in capsys.readouterr().err
+    assert not out.exists()
+    with pytest.raises(cd.ParameterError, match="workers must be"):
+        cd.load(OSC).compile().sweep(grid={"stiffness": [200.0]}, workers=0)
+
+
 def test_sweep_command_adds_gradients(tmp_path):
     out = tmp_path / "g.csv"
     assert main(["sweep", OSC, "--param", "stiffness=400:600:2", "--metric", "final_position",

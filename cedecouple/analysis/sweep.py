@@ -175,7 +175,7 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
     :class:`~cedecouple.errors.Interrupted` saying what was kept.
     """
     grid, pts, params, specs, sim_options, metric_names = _sweep_study(
-        model, grid, points, metrics, backend, sim_options)
+        model, grid, points, metrics, backend, workers, sim_options)
     if progress is None:
         progress = sys.stderr.isatty()
     study = fingerprint(model, pts, specs, sim_options, files) if out is not None else None
@@ -204,7 +204,7 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
                        computed=len(todo), units=units, model_name=model.name)
 
 
-def _sweep_study(model, grid, points, metrics, backend, sim_options):
+def _sweep_study(model, grid, points, metrics, backend, workers, sim_options):
     """The study of a sweep, checked before any work: (the grid and the points with
     values in the parameters' units, the parameter names they set, the metric specs, the
     simulation settings with the file's own, the metric columns with any gradient ones)."""
@@ -219,6 +219,8 @@ def _sweep_study(model, grid, points, metrics, backend, sim_options):
     metric_names = _columns(specs, sim_options.get("wrt"))
     if backend not in ("process", "thread", "serial"):
         raise ParameterError(f"sweep: backend must be 'process', 'thread' or 'serial', got {backend!r}")
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ParameterError(f"sweep: workers must be a whole number >= 1, got {workers!r}")
     return grid, pts, params, specs, sim_options, metric_names
 
 
