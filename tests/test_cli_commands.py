@@ -153,6 +153,31 @@ def test_a_failed_write_keeps_the_earlier_file(tmp_path, capsys):
     assert png.read_bytes() == b"old"
 
 
+@pytest.mark.parametrize("options, message", [
+    (["--columns", "body.s"], "--columns picks what --csv writes: give --csv OUT.csv too"),
+    (["--y", "body.s"], "--y picks what --plot draws: give --plot OUT.png too"),
+    (["--csv", "{tmp}/r.csv", "--columns", "bdy.*"], "--columns bdy.*: the model has no variable or output"),
+    (["--plot", "{tmp}/p.png", "--y", "body.vv"], "Did you mean one of 'body.v'"),
+])
+def test_simulate_output_options_are_checked_before_the_run(tmp_path, capsys, monkeypatch, options, message):
+    """--columns without --csv and --y without --plot used to be ignored, and a misspelt
+    name was found only after the simulation; now nothing runs and nothing is written."""
+    import cedecouple.model as model_module
+    def no_run(*args, **kwargs):
+        raise AssertionError("simulated before checking the options")
+    monkeypatch.setattr(model_module.Model, "simulate", no_run)
+    assert main(["simulate", OSC, *[o.format(tmp=tmp_path) for o in options]]) == 1
+    assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_simulate_columns_take_time_names_and_patterns(tmp_path):
+    csv = tmp_path / "r.csv"
+    assert main(["simulate", OSC, "--csv", str(csv), "--columns", "time", "body.*", "-q"]) == 0
+    header = csv.read_text().splitlines()[0].split(",")
+    assert header[0] == "time" and "body.s" in header and all(h.startswith("body.") for h in header[1:])
+
+
 @pytest.mark.parametrize("command", [[]] + [[c] for c in COMMANDS])
 def test_every_command_has_help(command, capsys):
     assert main(command + ["--help"]) == 0

@@ -30,7 +30,7 @@ from typing import Callable
 
 from ..core import registry
 from ..core.unitformat import format_quantity
-from ..errors import CedecoupleError
+from ..errors import CedecoupleError, suggest
 from ..interrupts import watch
 
 from .analysis import add_optimize, add_sensitivity, add_sweep
@@ -68,6 +68,7 @@ def add_simulate(sub) -> None:
 def run_simulate(args) -> int:
     system, model, params = prepare(args)
     kwargs = simulate_args(system, args)
+    _check_outputs(model, args)
     if not args.quiet:  # on stderr: stdout stays the report; says the run has started
         print(f"{model.name}: simulating 0 to {kwargs['t_end']:g} s (Ctrl-C stops)",
               file=sys.stderr, flush=True)
@@ -110,6 +111,23 @@ def run_simulate(args) -> int:
             if path:
                 print(f"  wrote {path}")
     return 0
+
+
+def _check_outputs(model, args) -> None:
+    """--columns and --y name the model's variables or outputs and come with --csv and
+    --plot: checked before the simulation, not after it."""
+    import fnmatch
+    names = list(dict.fromkeys([*model.var_names, *model.out_names]))
+    for option, given, needs, target in (("--columns", args.columns, args.csv, "writes: give --csv OUT.csv"),
+                                         ("--y", args.y, args.plot, "draws: give --plot OUT.png")):
+        if given and not needs:
+            raise CliError(f"{option} picks what {target.split()[-2]} {target} too")
+        for pat in given or ():
+            if pat in ("t", "time") and option == "--columns":
+                continue
+            if pat not in names and not (option == "--columns" and fnmatch.filter(names, pat)):
+                raise CliError(f"{option} {pat}: the model has no variable or output '{pat}'."
+                               + suggest(pat, names))
 
 
 def _check_accuracy(model, params, kwargs, result, args):
