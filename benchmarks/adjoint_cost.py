@@ -47,6 +47,10 @@ def median_ms(f, reps=5) -> float:
 
 def main():
     model = cd.load(MODEL).compile()
+    # The DAE as it was measured, without the parameter-only subexpressions hoisted out
+    # (cedecouple/simulate/hoist.py): a hoisted integrator takes [p; D(p)], and CasADi's
+    # forward and adjoint seeds on p alone would miss D's dependence on the parameters.
+    model.simulator.hoist = False
     plan = model.simulate().plan
     seg, sim = plan.steps[0], model.simulator
     pts = [float(v) for v in seg.inner] + [float(seg.end.t)]

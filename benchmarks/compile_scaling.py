@@ -125,6 +125,9 @@ def main(argv: list[str]) -> None:
     args = list(argv)
     while args:
         a = args.pop(0)
+        if a in ("-h", "--help"):
+            print(__doc__)
+            return
         if a == "--family":
             family = args.pop(0)
             if family not in FAMILIES:
