@@ -169,3 +169,16 @@ def test_the_accuracy_tables_name_each_metric_unit(oscillator, capsys):
     assert run.metric_units == units
     summary = dict(run.summary())
     assert summary["lowest_position"] == format_quantity(run.metrics["lowest_position"], "m")
+
+
+def test_no_negative_zero_in_the_accuracy_table():
+    """As the sensitivity table (docs/analysis.md: 'a zero is printed as 0, never -0');
+    `sensitivity --check` printed 'd max_stroke / d dead_time  -0  -0'."""
+    from cedecouple.analysis.accuracy import AccuracyReport, GradientAccuracy
+    settings = {"rtol": 1e-8, "atol": 1e-10, "n_out": 11}
+    report = AccuracyReport("m", settings, settings, (MetricAccuracy("x", -0.0, -0.0),),
+                            (GradientAccuracy("x", "p", -0.0, -0.0, 1.0, 0.0),))
+    lines = report.table().splitlines()
+    metric = next(line.split() for line in lines if line.startswith("  x "))
+    gradient = next(line.split() for line in lines if line.startswith("  d x / d p "))
+    assert metric[1:3] == ["0", "0"] and gradient[5:7] == ["0", "0"]

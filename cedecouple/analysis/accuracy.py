@@ -108,7 +108,7 @@ class AccuracyReport:
                  f"{_describe(self.reference_run)}",
                  f"  {'metric':<{w}}  {'value':>17}  {'reference':>17}  {'unit':<{uw}}  relative difference"]
         for m in self.metrics:
-            lines.append(f"  {m.name:<{w}}  {m.value:>17.10g}  {m.reference:>17.10g}  "
+            lines.append(f"  {m.name:<{w}}  {m.value + 0.0:>17.10g}  {m.reference + 0.0:>17.10g}  "
                          f"{units.get(m.name, ''):<{uw}}  {m.relative:.2g}")
         worst = self.worst
         if worst is not None:
@@ -122,8 +122,8 @@ class AccuracyReport:
         lines = [f"  {'gradient':<{w}}  {'value':>17}  {'reference':>17}  relative difference "
                  "(to the metric's largest d/d ln p)"]
         for g in self.gradients:
-            lines.append(f"  {f'd {g.metric} / d {g.parameter}':<{w}}  {g.value:>17.10g}  "
-                         f"{g.reference:>17.10g}  {g.relative:.2g}")
+            lines.append(f"  {f'd {g.metric} / d {g.parameter}':<{w}}  {g.value + 0.0:>17.10g}  "
+                         f"{g.reference + 0.0:>17.10g}  {g.relative:.2g}")  # + 0.0: no -0
         worst = self.worst_gradient
         lines.append(f"  worst gradient: d {worst.metric} / d {worst.parameter}, {worst.relative:.2g}")
         return lines
