@@ -142,3 +142,43 @@ def test_sensitivity_check_on_the_command_line(oscillator, tmp_path, capsys):
     report = oscillator.check_accuracy(wrt=["stiffness"])
     g = next(g for g in report.gradients if g.metric == "lowest_position")
     assert saved["reference"] == pytest.approx(g.reference, rel=1e-12)
+
+
+def _unit_column(table: str, names) -> dict[str, str]:
+    """metric -> the text of the unit column in an accuracy table's metric rows."""
+    rows = {}
+    for line in table.splitlines():
+        words = line.split()
+        if words and words[0] in names and len(words) in (4, 5):
+            rows[words[0]] = words[3] if len(words) == 5 else ""
+    return rows
+
+
+def test_the_accuracy_tables_name_each_metric_unit(oscillator, capsys):
+    """The unit column of check_accuracy().table(), of `sensitivity --check` and of a
+    Result's summary hold the units `simulate --check` prints (they were blank)."""
+    from cedecouple.cli.common import metric_units
+    from cedecouple.simulate.plotting import format_quantity
+    units = metric_units(oscillator, oscillator.units)
+    assert units["lowest_position"] == "m" and units["early_peak_speed"] == "m/s"
+    assert _unit_column(oscillator.check_accuracy().table(), units) == units
+    assert main(["sensitivity", str(OSCILLATOR), "--wrt", "stiffness", "--check"]) == 0
+    accuracy = capsys.readouterr().out.split("accuracy of")[1].split("  gradient")[0]
+    assert _unit_column(accuracy, units) == units
+    run = oscillator.simulate()
+    assert run.metric_units == units
+    summary = dict(run.summary())
+    assert summary["lowest_position"] == format_quantity(run.metrics["lowest_position"], "m")
+
+
+def test_no_negative_zero_in_the_accuracy_table():
+    """As the sensitivity table (docs/analysis.md: 'a zero is printed as 0, never -0');
+    `sensitivity --check` printed 'd max_stroke / d dead_time  -0  -0'."""
+    from cedecouple.analysis.accuracy import AccuracyReport, GradientAccuracy
+    settings = {"rtol": 1e-8, "atol": 1e-10, "n_out": 11}
+    report = AccuracyReport("m", settings, settings, (MetricAccuracy("x", -0.0, -0.0),),
+                            (GradientAccuracy("x", "p", -0.0, -0.0, 1.0, 0.0),))
+    lines = report.table().splitlines()
+    metric = next(line.split() for line in lines if line.startswith("  x "))
+    gradient = next(line.split() for line in lines if line.startswith("  d x / d p "))
+    assert metric[1:3] == ["0", "0"] and gradient[5:7] == ["0", "0"]
