@@ -225,3 +225,37 @@ def test_an_initialization_without_solution_names_its_equation(equation, capfd):
     with pytest.raises(InitializationError, match="did not converge"):
         model.initial_state()
     assert capfd.readouterr().err == ""  # none of CasADi's evaluation warnings
+
+
+#: start equations that hold for every mass.s: structurally they determine it (the
+#: compiler's check passes), numerically their Jacobian is singular in it (a stuck
+#: friction's start behaves so: the sticking guide of examples/sticking_guide.py)
+#: (the start values, s0 = 1 m and v0 = 0.2 m/s, solve them; Newton does not move there)
+NOT_UNIQUE = ["exp(mass.s) * exp(-mass.s) + mass.v = 1.2", "2 * mass.v = 0.4"]
+
+
+def test_a_start_that_is_not_unique_runs_from_its_start_values_and_has_no_derivative(capfd):
+    """The run starts at the start values through every path (a plain call used to raise
+    CasADi's 'Evaluation failed', the buffered one to accept garbage); sensitivities say
+    why there is no derivative instead of CasADi's 'Evaluation failed'."""
+    model = hanging(free=["mass.s", "mass.v"], equations=NOT_UNIQUE).compile()
+    assert list(model.initial_state()) == [1.0, 0.2]
+    r = model.simulate(t_end=0.1, dt=0.01)
+    assert r["mass.s"][0] == 1.0 and r["mass.v"][0] == 0.2
+    with pytest.raises(InitializationError) as err:
+        model.sensitivities(metrics={"final": {"final": "mass.s"}}, wrt=["weight"], t_end=0.1)
+    text = str(err.value)
+    assert "not unique" in text and "leaves mass.s undetermined" in text and "initial" in text
+    assert "Evaluation failed" not in capfd.readouterr().err
+    unique = hanging(free=["mass.s", "mass.v"], equations=[NOT_UNIQUE[1], "mass.s = 1"]).compile()
+    S = unique.sensitivities(metrics={"final": {"final": "mass.s"}}, wrt=["weight"], t_end=0.1)
+    assert np.isfinite(S.gradient["final"]["weight"])
+
+
+def test_a_failed_buffered_evaluation_is_raised_not_returned():
+    from cedecouple.simulate.buffers import Evaluator
+    J, r = ca.MX.sym("J", 2, 2), ca.MX.sym("r", 2)
+    solve = Evaluator(ca.Function("solve", [J, r], [ca.solve(J, r)]))
+    assert list(solve(np.array([[2.0, 0.0], [0.0, 4.0]]), np.array([1.0, 1.0])).ravel()) == [0.5, 0.25]
+    with pytest.raises(RuntimeError, match="Evaluation failed"):
+        solve(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([1.0, 1.0]))

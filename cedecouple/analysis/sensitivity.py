@@ -306,6 +306,7 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, method
     model.check_free_parameters(wrt, action="differentiate with respect to")
     result = model.simulate(params=params, t_end=t_end, exact_plan=method == "replay",
                             metrics=specs, **sim_options)
+    model.check_unique_start(model.parameter_vector(params))
     names = list(specs)
     values = [result.metrics[n] for n in names]
     gradient_of = tangent_gradient if method == "tangents" else _replay_gradient

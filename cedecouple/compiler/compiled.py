@@ -260,6 +260,21 @@ class CompiledModel:
         p = self.parameter_vector(params)
         return self.start_state(np.asarray(self.f_start(p)).ravel(), p)[0]
 
+    def check_unique_start(self, p: np.ndarray) -> None:
+        """:class:`InitializationError` where the start at the parameter vector p is not
+        locally unique: it then has no derivative with respect to the parameters."""
+        solver = getattr(self, "start_solver", None)  # none without an initialization
+        found = solver.undetermined(p) if solver is not None else None
+        if found is None:
+            return
+        free, idle = found
+        raise InitializationError(
+            f"the start of '{self.name}' is not unique, so it has no derivative with respect to "
+            f"the parameters: the initialization leaves {', '.join(free)} undetermined (its "
+            f"Jacobian is singular there, in {'; '.join(idle)}), and a run starts where the start "
+            f"values put it. Make the start unique: leave {', '.join(free)} out of the released "
+            "states (initial: steady / free) or add an initial equation for it")
+
     def start_state(self, start: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """x0 and z0 from ``f_start``'s output ``start`` at the parameter vector ``p``;
         :class:`InitializationError` where the initialization's Newton did not converge."""

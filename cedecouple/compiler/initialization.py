@@ -113,6 +113,9 @@ NEWTON_OPTIONS = {"abstol": 1e-12, "abstolStep": 1e-17, "max_iter": 100,
 #: a solution is accepted where Newton's next step is below this many roundings of the
 #: unknowns (|w| eps, and the residual's rounding carried through the Jacobian) or 1e-17
 STEP_ROUNDINGS = 1e3
+#: the start is not locally unique where the initialization Jacobian's smallest singular
+#: value is below this fraction of its largest
+SINGULAR_RATIO = 1e-12
 
 
 class StartSolver:
@@ -126,6 +129,8 @@ class StartSolver:
         self.guess = ca.Function("initialization_guess", [P], [init.guess])
         self.start = ca.Function("initialization_start", [init.unknowns, P], [init.start, init.algebraic])
         self.excess = convergence_excess(init, P)
+        self.jacobian = ca.Function("initialization_jacobian", [init.unknowns, P],
+                                    [ca.densify(ca.jacobian(init.residual, init.unknowns))])
 
     def functions(self) -> tuple[ca.Function, ca.Function, ca.Function]:
         """``p -> x0``, ``p -> z0`` through the Newton rootfinder (differentiable in p),
@@ -159,8 +164,28 @@ class StartSolver:
                 f"residuals: {worst}. Check that the equations have a solution near the start values")
 
 
+    def undetermined(self, p: np.ndarray) -> tuple[list[str], list[str]] | None:
+        """Where the start at the parameter vector p is not locally unique (the
+        initialization's Jacobian is singular at its solution): the unknowns the equations
+        leave free and the equations that do not determine them; None where it is unique."""
+        init = self.system
+        if not init.unknowns.numel():
+            return None
+        w = np.asarray(self.solver(self.guess(p), p)).ravel()
+        J = np.asarray(self.jacobian(w, p))
+        if not np.all(np.isfinite(J)):
+            return None  # Newton did not converge: start_state reports that
+        left, sv, right = np.linalg.svd(J)
+        if sv[-1] > SINGULAR_RATIO * sv[0]:
+            return None
+        free, idle = np.abs(right[-1]), np.abs(left[:, -1])
+        return ([init.unknown_names[j] for j in np.flatnonzero(free > 0.1 * free.max())],
+                [init.equation_labels[i] for i in np.flatnonzero(idle > 0.1 * idle.max())])
+
+
 def convergence_excess(init: InitializationSystem, P: ca.SX) -> ca.Function:
-    """``(w, p) -> (excess, step)``: how far from converged the unknowns w are, the largest
+    """``(w, p) -> (excess, step)``: how far from converged the unknowns w are: the largest
+    residual over Newton's abstol where that is <= 1 (Newton's own test), else the largest
     ratio of Newton's next step (n_w x 1) to what rounding allows (<= 1: converged; inf
     where the Jacobian is singular). A residual cannot fall below the rounding of its terms,
     eps (|dr/dw| |w| + |dr/dp| |p|), which grows with the distance from the origin (a stiff
@@ -170,12 +195,20 @@ def convergence_excess(init: InitializationSystem, P: ca.SX) -> ca.Function:
                                                 ca.jacobian(init.residual, P)])
     w, p = ca.MX.sym("w", init.unknowns.numel()), ca.MX.sym("p", P.numel())
     r, J, Jp = jac(w, p)
-    step = ca.solve(J, r)
+    n = init.unknowns.numel()
+    # LAPACK's QR: a (near-)singular Jacobian gives inf or huge steps, not a failed call
+    step = ca.solve(J, r, "lapackqr")
+    inverse = ca.solve(J, ca.DM.eye(n), "lapackqr")
     noise = eps * (ca.mtimes(ca.fabs(J), ca.fabs(w)) + ca.mtimes(ca.fabs(Jp), ca.fabs(p)))
-    allowed = 1e-17 + STEP_ROUNDINGS * (eps * ca.fabs(w) + ca.mtimes(ca.fabs(ca.inv(J)), noise))
+    allowed = 1e-17 + STEP_ROUNDINGS * (eps * ca.fabs(w) + ca.mtimes(ca.fabs(inverse), noise))
     ratio = ca.fabs(step) / allowed
     finite = ca.sum1(ratio < ca.inf)  # not NaN (a singular Jacobian, no iterate): mmax skips NaN
-    worst = ca.if_else(finite < w.numel(), ca.inf, ca.mmax(ratio)) if w.numel() else ca.MX(0)
+    by_step = ca.if_else(finite < n, ca.inf, ca.mmax(ratio)) if n else ca.MX(0)
+    # or, as Newton's own test, every residual within its abstol (where the Jacobian is
+    # singular, a start that is not unique, Newton stays at the start values)
+    within = ca.sum1(ca.fabs(r) <= NEWTON_OPTIONS["abstol"]) if n else ca.MX(0)  # NaN: not
+    worst = ca.if_else(within == n, ca.mmax(ca.fabs(r)) / NEWTON_OPTIONS["abstol"], by_step) \
+        if n else ca.MX(0)
     return ca.Function("initialization_excess", [w, p], [worst, step])
 
 

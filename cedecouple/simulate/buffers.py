@@ -47,6 +47,8 @@ class Evaluator:
                 return self.fallback(args)
             dst[...] = a.reshape(dst.shape)
         self.run()
+        if self.buf.ret():  # the evaluation failed (a singular linear solve, say): the
+            return self.fallback(args)  # ordinary call raises it, not garbage returned
         return self.out.copy(order="F")
 
     def fallback(self, args) -> np.ndarray:
