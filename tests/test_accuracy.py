@@ -182,3 +182,25 @@ def test_no_negative_zero_in_the_accuracy_table():
     metric = next(line.split() for line in lines if line.startswith("  x "))
     gradient = next(line.split() for line in lines if line.startswith("  d x / d p "))
     assert metric[1:3] == ["0", "0"] and gradient[5:7] == ["0", "0"]
+
+
+def test_a_gradient_of_noise_is_measured_against_what_the_run_resolves():
+    """A metric that does not depend on the parameter (the hydraulic stroke on its end-stop
+    against the dead time: 3e-23 in the run, 8e-25 in the reference) used to be reported
+    39 off, relative to its own largest entry, itself noise; the scale is at least
+    |metric| x rtol. A metric that does depend keeps its largest d/d ln p as the scale."""
+    from types import SimpleNamespace
+    from cedecouple.analysis.accuracy import _gradient_report
+
+    def sens(stroke_grad, force_grad):
+        return SimpleNamespace(values={"stroke": 0.02, "force": 50.0},
+                               gradient={"stroke": {"T": stroke_grad}, "force": {"T": force_grad}},
+                               result=SimpleNamespace(parameters={"T": 0.07}), units={})
+    run, ref = sens(3.16e-23, 120.0), sens(7.87e-25, 121.0)
+    model = SimpleNamespace(name="m", sensitivities=lambda *a, **k: ref)
+    report = _gradient_report(model, {}, None, ["T"], run, {"rtol": 1e-8}, {"rtol": 1e-10})
+    by_metric = {g.metric: g for g in report.gradients}
+    assert by_metric["stroke"].scale == pytest.approx(0.02 * 1e-8)
+    assert by_metric["stroke"].relative < 1e-12
+    assert by_metric["force"].scale == pytest.approx(121.0 * 0.07)
+    assert by_metric["force"].relative == pytest.approx(1.0 / 121.0)

@@ -67,7 +67,8 @@ class GradientAccuracy:
     magnitude: float
     """|parameter| (1 where it is 0): the entry's weight, d metric / d ln(parameter)."""
     scale: float
-    """The metric's largest reference entry times its magnitude, over the parameters."""
+    """The metric's largest reference entry times its magnitude, over the parameters (at
+    least |metric| times the run's rtol, what the run resolves)."""
 
     @property
     def relative(self) -> float:
@@ -209,7 +210,10 @@ def _gradient_report(model, params, metrics, wrt, sens, run, ref) -> AccuracyRep
     mags = {w: abs(float(sens.result.parameters[w])) or 1.0 for w in wrt}
     grads = []
     for name in sens.values:
-        scale = max(abs(float(reference.gradient[name][w])) * mags[w] for w in wrt)
+        # the largest d/d ln p, but not below what the run's rtol resolves of the metric
+        # (a metric that hardly depends on any parameter: its entries are all noise)
+        floor = abs(float(reference.values[name])) * float(run["rtol"])
+        scale = max([abs(float(reference.gradient[name][w])) * mags[w] for w in wrt] + [floor])
         grads += [GradientAccuracy(name, w, float(sens.gradient[name][w]), float(reference.gradient[name][w]),
                                    mags[w], scale) for w in wrt]
     return AccuracyReport(model.name, run, ref, rows, tuple(grads), dict(sens.units.get("values", {})))
