@@ -70,8 +70,13 @@ def test_reference_grids_and_tolerances():
     assert tight["rtol"] == MIN_RTOL and tight["atol"] == 1e-17 and tight["n_out"] == 2001
     fitted = reference_settings({**base, "t_end": 1.0, "n_out": MAX_OUTPUT_POINTS // 2})
     assert fitted["n_out"] <= MAX_OUTPUT_POINTS and fitted["n_out"] > MAX_OUTPUT_POINTS // 2
-    with pytest.raises(ParameterError, match="factor must be > 1"):
-        cd.load(OSCILLATOR).compile().check_accuracy(factor=1.0)
+    model = cd.load(OSCILLATOR).compile()
+    for bad in (1.0, math.nan, math.inf, "x", True):  # nan used to be blamed on rtol
+        with pytest.raises(ParameterError, match="factor must be a finite number > 1"):
+            model.check_accuracy(factor=bad)
+    for bad in (0, 2.5, True):
+        with pytest.raises(ParameterError, match="refine must be a whole number >= 1"):
+            model.check_accuracy(refine=bad)
 
 
 def test_relative_differences_of_undefined_and_zero_metrics():

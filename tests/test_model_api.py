@@ -127,6 +127,22 @@ def test_an_integration_failure_names_the_time_reached_and_a_likely_cause():
     assert "Integrator said" in msg
 
 
+def test_a_failure_that_the_states_alone_do_not_reproduce_says_so():
+    """Where the states integrated again on their own reach the segment's end, the failure
+    lay in what was integrated beside them (a metric's quadrature, say): no time 'reached'
+    that the states are known not to have reached is reported."""
+    import numpy as np
+    from cedecouple.simulate.failure import integration_failure
+    from cedecouple.simulate.plan import IntegratorSettings
+    m = cd.load(Path(__file__).resolve().parents[1] / "models/examples/oscillator.yaml").compile()
+    p = m.parameter_vector({})
+    settings = IntegratorSettings(1e-8, 1e-10)
+    err = integration_failure(m.simulator, 0.0, np.array([0.1, 0.2]), m.initial_state(), np.zeros(0), p,
+                              m.no_events(), settings, RuntimeError("CVodeGetQuad returned CV_BAD_T"))
+    assert "integration failed in the segment 0 to 0.2 s" in str(err) and "after t" not in str(err)
+    assert "CV_BAD_T" in str(err)
+
+
 def test_result_units_are_filled_from_python():
     """Units are the model's (declared, else inferred from the expression), not the CLI's."""
     from cedecouple.core.units import unit_dimension

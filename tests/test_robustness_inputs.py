@@ -263,3 +263,12 @@ def test_a_chain_of_double_includes_stops_at_the_instance_limit(tmp_path):
     with pytest.raises(YamlError, match=f"more than {MAX_INSTANCES} components") as err:
         load(tmp_path / "f0.yaml", check=False)
     assert err.value.file.endswith(".yaml") and err.value.line >= 1
+
+
+def test_a_bound_parameter_out_of_its_bounds_names_what_sets_it():
+    """stiffness = -1 reaches the spring's c, a non-negative parameter: the error names the
+    spring's parameter and the top-level one the user set."""
+    from pathlib import Path
+    model = load(Path(__file__).resolve().parents[1] / "models/examples/oscillator.yaml").compile()
+    with pytest.raises(ParameterError, match=r"'spring\.c' must be non-negative.*'spring\.c' = stiffness"):
+        model.simulate(params={"stiffness": -1.0})

@@ -179,15 +179,26 @@ def _fitting(refine: int, n: float) -> int:
     return max(1, min(int(refine), int((MAX_OUTPUT_POINTS - 1) // max(n - 1, 1))))
 
 
+def _check_reference(factor, refine) -> None:
+    """``factor`` a finite number > 1, ``refine`` a whole number >= 1, else a ParameterError."""
+    from ..errors import ParameterError
+    try:
+        good_factor = math.isfinite(float(factor)) and float(factor) > 1 and not isinstance(factor, bool)
+    except (TypeError, ValueError):
+        good_factor = False
+    if not good_factor:
+        raise ParameterError(f"check_accuracy: factor must be a finite number > 1, got {factor!r}")
+    if isinstance(refine, bool) or not isinstance(refine, (int, np.integer)) or refine < 1:
+        raise ParameterError(f"check_accuracy: refine must be a whole number >= 1, got {refine!r}")
+
+
 def check_accuracy(model, params=None, metrics=None, factor: float = 100.0, refine: int = 4,
                    result=None, wrt=None, **settings) -> AccuracyReport:
     """Run ``model`` (or take ``result``, a run with these settings: a Result, or with
     ``wrt`` the Sensitivities) and a reference run (:func:`reference_settings`), and
     compare their metrics (the model's own, or ``metrics`` as for :meth:`Model.simulate`)
     and, with ``wrt`` (parameter names), their gradients (:meth:`Model.sensitivities`)."""
-    if factor <= 1 or int(refine) < 1:
-        from ..errors import ParameterError
-        raise ParameterError(f"check_accuracy: factor must be > 1 and refine >= 1, got {factor!r}, {refine!r}")
+    _check_reference(factor, refine)
     given = {k: settings.pop(k, None) for k in ("t_end", "t_eval", "rtol", "atol")}
     run = model.simulation_settings(**given, **settings)
     ref = reference_settings(run, factor, refine)

@@ -214,8 +214,13 @@ class CompiledModel:
         if getattr(self, "_checked_parameters", None) == key:
             return
         values = self.all_parameters(pvec)
-        for name, fp in {**self.free_params, **self.dep_params}.items():
+        for name, fp in self.free_params.items():
             fp.decl.check(name, values[name])
+        for name, fp in self.dep_params.items():
+            try:
+                fp.decl.check(name, values[name])
+            except ParameterError as err:  # say what sets it: the name the user gave
+                raise ParameterError(f"{err} ('{name}' = {fp.expr}, from the parameters set)") from None
         for path, comp in self.flat.leaves.items():
             local = {pn: values[f"{path}.{pn}"] for pn in type(comp)._parameters}
             comp.check_parameters(local, path)

@@ -36,8 +36,11 @@ def integration_failure(sim, t0, seg, x, z, p, e, settings, err) -> SimulationEr
             if g[c.index] <= 0:
                 return SimulationError(f"{c.owner}: {c.message} at t = {reached:.6g} s")
     msg = str(err).strip().splitlines()[-1][:300]
+    where = (f"after t = {reached:.6g} s (segment {t0:.6g} to {seg[-1]:.6g} s)" if reached < seg[-1] else
+             f"in the segment {t0:.6g} to {seg[-1]:.6g} s (integrated again on their own to its "
+             "end, the states get there: the failure lies in what the run integrates beside "
+             "them, or in its output grid)")
     return SimulationError(
-        f"'{m.name}': integration failed after t = {reached:.6g} s (segment {t0:.6g} to "
-        f"{seg[-1]:.6g} s). Likely cause: a very stiff or discontinuous force (contact "
+        f"'{m.name}': integration failed {where}. Likely cause: a very stiff or discontinuous force (contact "
         "stiffness, end-stop) or a quantity leaving its valid range; try a smaller max_step "
         f"or different tolerances. Integrator said: {msg}")

@@ -27,6 +27,6 @@ metrics:
   lowest_position: {min: body.s}
   final_position: {final: body.s}
   energy_left: {final: energy}
-  early_peak_speed: {max: body.v, window: [0, 100 ms]}
+  early_peak_speed: {max: body.v, window: [0, 300 ms]}   # the first swing back (t = 0.23 s)
 
 simulation: {t_end: 2 s, dt: 1 ms, rtol: 1e-8, atol: 1e-10}
