@@ -201,3 +201,15 @@ def test_the_console_command_runs_in_a_subprocess(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "cedecouple", "validate", str(tmp_path / "no.yaml")],
                          capture_output=True, text=True, env=env, timeout=120)
     assert bad.returncode == 1 and "no such file" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_a_subsystem_file_says_it_exposes_ports(capsys):
+    """models/effectors/hydraulic.yaml is an effector for a robot to carry: validate lists
+    its ports, and a run of it on its own (its mount free, the integration failing at
+    once) says that the ports are open."""
+    path = str(Path(__file__).resolve().parents[1] / "models/effectors/hydraulic.yaml")
+    assert main(["validate", path]) == 0
+    assert "ports: mount, tool, detect (for a system that includes this one" in capsys.readouterr().out
+    assert main(["simulate", path, "--t-end", "0.05", "-q"]) == 1
+    err = capsys.readouterr().err
+    assert "integration failed" in err and "exposes mount, tool, detect" in err

@@ -30,7 +30,7 @@ from typing import Callable
 
 from ..core import registry
 from ..core.unitformat import format_quantity
-from ..errors import CedecoupleError, suggest
+from ..errors import CedecoupleError, SimulationError, suggest
 from ..interrupts import watch
 
 from .analysis import add_optimize, add_sensitivity, add_sweep
@@ -72,7 +72,10 @@ def run_simulate(args) -> int:
     if not args.quiet:  # on stderr: stdout stays the report; says the run has started
         print(f"{model.name}: simulating 0 to {kwargs['t_end']:g} s (Ctrl-C stops)",
               file=sys.stderr, flush=True)
-    result = model.simulate(params=params, **kwargs)
+    try:
+        result = model.simulate(params=params, **kwargs)
+    except SimulationError as err:  # a subsystem file run on its own, say
+        raise system.note_exposed_ports(err) from None
     units = result.units  # model.units: declared or inferred once per model
     m_units = metric_units(model, units)
     accuracy = _check_accuracy(model, params, kwargs, result, args) if args.check else None
@@ -162,6 +165,9 @@ def run_validate(args) -> int:
     model = compile_system(system)
     print(f"{args.file}: OK")
     print(f"  {model}")
+    if system.exposed_ports:
+        print(f"  ports: {', '.join(system.exposed_ports)} (for a system that includes this one, "
+              "which connects them; on their own they are open)")
     print(f"  states: {', '.join(model.state_names) or 'none'}")
     if model.alg_names:
         print(f"  algebraic: {', '.join(model.alg_names)}")

@@ -14,7 +14,7 @@ import casadi as ca
 
 from .component import Component, Parameter, _check_value
 from .ports import RealOutput
-from ..errors import ModelError, PortConnectionError, WellPosednessError, suggest
+from ..errors import ModelError, PortConnectionError, SimulationError, WellPosednessError, suggest
 
 __all__ = ["System", "SignalSource", "register_pipeline"]
 
@@ -183,9 +183,10 @@ class System:
         self.exposed_ports[name] = inner
 
     def note_exposed_ports(self, err: Exception) -> Exception:
-        """``err`` (an open port, a missing equation) with a note that this system exposes
-        ports, where it does: such a system is usually compiled as another's subsystem."""
-        if self.exposed_ports and isinstance(err, (PortConnectionError, WellPosednessError)):
+        """``err`` (an open port, a missing equation, a failed run) with a note that this
+        system exposes ports, where it does: such a system is usually compiled as another's
+        subsystem."""
+        if self.exposed_ports and isinstance(err, (PortConnectionError, WellPosednessError, SimulationError)):
             err.args = (f"{err} (system '{self.name}' exposes {', '.join(self.exposed_ports)}: a "
                         "system with exposed ports is usually a subsystem of another, which "
                         "connects them; on its own they are open)",) + err.args[1:]
