@@ -213,3 +213,6 @@ def test_a_subsystem_file_says_it_exposes_ports(capsys):
     assert main(["simulate", path, "--t-end", "0.05", "-q"]) == 1
     err = capsys.readouterr().err
     assert "integration failed" in err and "exposes mount, tool, detect" in err
+    # SUNDIALS says why once, for the run: not again for each call of the bisection
+    # that finds how far it got (there were 9 such lines)
+    assert err.count("the corrector convergence failed") <= 1

@@ -6,6 +6,7 @@ import numpy as np
 
 from ..compiler.conditions import CrossingKind
 from ..errors import SimulationError
+from .stopping import quiet_stderr
 
 __all__ = ["integration_failure"]
 
@@ -16,19 +17,8 @@ def integration_failure(sim, t0, seg, x, z, p, e, settings, err) -> SimulationEr
     integrator calls however long ``seg``) to report the time reached (or a violated
     invariant); ``err``: the integrator's exception."""
     m = sim.model
-    reached, xr, zr = t0, x, z
-    lo, hi = 0, len(seg)  # seg[:lo] reached; seg[hi - 1] and beyond not known to be
-    while lo < hi:
-        mid = (lo + hi + 1) // 2
-        try:
-            F = sim.create_integrator(reached, [seg[mid - 1]], settings)
-            r = F(x0=xr, z0=zr, p=np.concatenate([p, e]))
-        except RuntimeError:
-            hi = mid - 1
-            continue
-        reached, xr = float(seg[mid - 1]), np.asarray(r["xf"]).ravel()
-        zr = np.asarray(r["zf"]).ravel()
-        lo = mid
+    with quiet_stderr():  # the bisection's SUNDIALS messages: the run's own was printed
+        reached, xr, zr = _last_reached(sim, t0, seg, x, z, p, e, settings)
     invariants = [c for c in m.crossings if c.kind is CrossingKind.INVARIANT]
     if invariants:  # at the last good state
         g = np.asarray(m.f_cond(reached, xr, zr, p, e)).ravel()
@@ -44,3 +34,22 @@ def integration_failure(sim, t0, seg, x, z, p, e, settings, err) -> SimulationEr
         f"'{m.name}': integration failed {where}. Likely cause: a very stiff or discontinuous force (contact "
         "stiffness, end-stop) or a quantity leaving its valid range; try a smaller max_step "
         f"or different tolerances. Integrator said: {msg}")
+
+
+def _last_reached(sim, t0, seg, x, z, p, e, settings):
+    """(time [s], states, algebraic states) at the last point of ``seg`` that an
+    integration from t0 reaches, by bisection."""
+    reached, xr, zr = t0, x, z
+    lo, hi = 0, len(seg)  # seg[:lo] reached; seg[hi - 1] and beyond not known to be
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        try:
+            F = sim.create_integrator(reached, [seg[mid - 1]], settings)
+            r = F(x0=xr, z0=zr, p=np.concatenate([p, e]))
+        except RuntimeError:
+            hi = mid - 1
+            continue
+        reached, xr = float(seg[mid - 1]), np.asarray(r["xf"]).ravel()
+        zr = np.asarray(r["zf"]).ravel()
+        lo = mid
+    return reached, xr, zr
