@@ -30,7 +30,7 @@ robot travels about 35 mm after the impact, the stroke is 23 mm: see
 docs/paper-reproduction.md, claim 16). Its force hardly depends on the design, so a
 worst-case objective is flat; set WORST_CASE = True (or use ``cedecouple optimize
 --worst-case``) to see it. Writes the optimum as JSON and a before/after plot of the force
-on the flange.
+on the flange, and a plot of the iterations.
 
 Result (measured): IPOPT converges in 22 iterations (26 evaluations, each a simulation
 with sensitivities of every scenario: 9.3-10.5 s of CPU time; 7.5-10.5 s of wall time
@@ -57,7 +57,6 @@ best of those found (29 s with 2 workers on a loaded machine).
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -106,7 +105,8 @@ def main(out="optimise_hydraulic"):
     sc = scenarios()
     res = solve(sc)
     print(res.report())
-    (out / "optimum.json").write_text(json.dumps(res.to_dict(), indent=2, default=float))
+    res.write(out / "optimum.json")
+    res.plot(out / "iterations.png")  # objective, pull violation, radius and preload per iteration
     fig, axes = plt.subplots(len(sc), 1, figsize=(8, 2.4 * len(sc)))
     for ax, s in zip(axes, sc):
         for label, design in (("initial", res.initial), ("optimum", res.optimum)):
@@ -121,7 +121,7 @@ def main(out="optimise_hydraulic"):
     axes[-1].set_xlabel("time [s]")
     fig.tight_layout()
     fig.savefig(out / "flange_force_before_after.png", dpi=110)
-    print(f"wrote {out / 'optimum.json'} and {out / 'flange_force_before_after.png'}")
+    print(f"wrote {out / 'optimum.json'}, {out / 'iterations.png'} and {out / 'flange_force_before_after.png'}")
 
 
 if __name__ == "__main__":
