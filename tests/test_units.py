@@ -3,6 +3,7 @@
 import math
 
 import pytest
+import cedecouple as cd
 
 from cedecouple.core import registry
 from cedecouple.errors import ParameterError
@@ -122,3 +123,34 @@ def test_every_unit_the_library_declares_parses():
             except UnitError as err:
                 bad.append(f"{name}.{what}: {err}")
     assert not bad, "\n".join(bad)
+
+
+def test_a_python_parameter_declared_in_mm_is_kept_in_metres():
+    """s.parameter('gap', 5.0, unit='mm') used to be 5 m to the Mass it set (the factor
+    was dropped); it is now 0.005 m, bounds and typical range too, as in a YAML file."""
+    from cedecouple.library import Fixed, Mass, Spring
+    s = cd.System("p")
+    gap = s.parameter("gap", 5.0, unit="mm", min=1.0, typical=(2.0, 9.0))
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=100.0))
+    s.add("body", Mass(m=1.0, s0=gap))
+    s.connect("wall.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "body.flange_a")
+    m = s.compile()
+    assert m.defaults["gap"] == pytest.approx(0.005, rel=1e-15) and m.units["gap"] == "m"
+    assert list(m.initial_state()) == [pytest.approx(0.005, rel=1e-15), 0.0]
+    decl = m.free_params["gap"].decl
+    assert decl.min == pytest.approx(1e-3) and decl.typical == pytest.approx((2e-3, 9e-3))
+    with pytest.raises(cd.ParameterError, match="must be >= 0.001 m"):
+        m.simulate(params={"gap": 0.0005}, t_end=0.01)
+
+
+def test_an_output_declared_in_a_unit_with_a_factor_is_refused(tmp_path):
+    """An output is computed in SI: 'unit: mm' on a length in metres labelled 0.005 m as
+    0.005 mm (and the FMU declared it so); it is an error at its line, naming the SI unit."""
+    path = tmp_path / "mm.yaml"
+    path.write_text("name: mm\ncomponents:\n  wall: {type: Fixed}\n  spring: {type: Spring, c: 100 N/m}\n"
+                    "  body: {type: Mass, m: 1 kg, s0: 5 mm}\nconnections:\n  - [wall.flange, spring.flange_a]\n"
+                    "  - [spring.flange_b, body.flange_a]\noutputs:\n  gap_out: {expr: body.s, unit: mm}\n")
+    with pytest.raises(cd.ModelError, match=r"mm.yaml:10: outputs.gap_out: .*unit 'mm' is 0.001 m.*declare it in m"):
+        cd.load(path)

@@ -161,6 +161,21 @@ def _collect_initial(sys: System, prefix: str, fm: FlatModel) -> None:
     fm.initial["free"].extend(prefix + name for name in decl.get("free", []))
 
 
+def _si_output_unit(name: str, unit: str) -> str:
+    """An output's declared unit, which must be SI-coherent: the output is computed in SI,
+    and a unit with another factor (mm for a length in m) would label it wrongly."""
+    from ..core.units import UnitError, parse_unit
+    try:
+        u = parse_unit(unit)
+    except UnitError as err:
+        raise ModelError(f"output '{name}': {err}") from None
+    if u.factor != 1.0:
+        raise ModelError(f"output '{name}': unit '{unit}' is {u.factor:g} {u.si_text}, but an output "
+                         f"is computed in SI units: declare it in {u.si_text} (tables and plots "
+                         "print its values with prefixes)")
+    return unit
+
+
 def _collect_outputs(sys: System, prefix: str, fm: FlatModel) -> None:
     """Outputs and metrics of every (sub)system, as (prefix, spec) under dotted names.
 
@@ -172,7 +187,7 @@ def _collect_outputs(sys: System, prefix: str, fm: FlatModel) -> None:
     for name, spec in sys.outputs.items():
         fm.outputs[prefix + name] = (prefix, spec)
         if sys.output_units.get(name):
-            fm.output_units[prefix + name] = sys.output_units[name]
+            fm.output_units[prefix + name] = _si_output_unit(prefix + name, sys.output_units[name])
         if getattr(sys, "output_docs", {}).get(name):
             fm.output_docs[prefix + name] = sys.output_docs[name]
     for name, spec in sys.metrics.items():

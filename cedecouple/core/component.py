@@ -59,6 +59,14 @@ class Parameter:
                  min: float | None = None, max: float | None = None,
                  positive: bool = False, nonnegative: bool = False,
                  typical: tuple[float, float] | None = None):
+        factor, unit = _si(unit)
+        if factor != 1.0:  # declared in mm, ms, kPa, ...: kept in SI, as a YAML file's are
+            if isinstance(default, ca.SX):
+                raise ParameterError(f"a parameter bound to an expression is in SI units: declare "
+                                     f"'{unit}', not a unit with a factor to it")
+            default, min, max = (None if v is None or isinstance(v, bool) else float(v) * factor
+                                 for v in (default, min, max))
+            typical = None if typical is None else tuple(float(v) * factor for v in typical)
         self.default = default
         self.unit = unit
         self.doc = doc
@@ -387,6 +395,17 @@ class Component:
         for n, p in cls._ports.items():
             lines.append(f"  port   {n}: {p.describe()}")
         return "\n".join(lines)
+
+
+def _si(unit: str) -> tuple[float, str]:
+    """(factor to SI, the SI-coherent unit) of a declared unit (``mm`` -> 0.001, ``m``);
+    (1, unit) for SI units and for texts that are not units."""
+    from .units import UnitError, parse_unit
+    try:
+        u = parse_unit(unit or "1")
+    except UnitError:
+        return 1.0, unit
+    return (1.0, unit) if u.factor == 1.0 else (u.factor, u.si_text)
 
 
 def _check_value(owner: str, key: str, value: Any):

@@ -88,7 +88,9 @@ class System:
 
     # -- building ------------------------------------------------------------------
     def parameter(self, name: str, default: float | None, unit: str = "1", doc: str = "", **bounds):
-        """Declare a system parameter and return its symbol, to use in component values."""
+        """Declare a system parameter and return its symbol, to use in component values.
+        ``default`` and the bounds are in ``unit``; one with a factor to SI (``mm``) is
+        converted, and the parameter is kept in SI (``m``), as in a YAML file."""
         _check_name("parameter", name)
         if name in self.parameters:
             raise ModelError(f"system '{self.name}': parameter '{name}' is declared twice")
@@ -97,8 +99,8 @@ class System:
         self.parameters[name] = p
         sym = ca.SX.sym(f"{self.name}:{name}")
         self.parameter_symbols[name] = sym
-        if default is not None:
-            self.parameter_values[name] = _check_value(self.name, name, default)
+        if default is not None:  # p.default: in SI (Parameter converts mm, ms, ...)
+            self.parameter_values[name] = _check_value(self.name, name, p.default)
         return sym
 
     def initial(self, steady=(), equations=(), free=()) -> None:
