@@ -259,3 +259,28 @@ def test_a_failed_buffered_evaluation_is_raised_not_returned():
     assert list(solve(np.array([[2.0, 0.0], [0.0, 4.0]]), np.array([1.0, 1.0])).ravel()) == [0.5, 0.25]
     with pytest.raises(RuntimeError, match="Evaluation failed"):
         solve(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([1.0, 1.0]))
+
+
+def test_one_released_state_has_sensitivities():
+    """One start value released (the spring stretched 2 cm, mass.s free) and no algebraic
+    state: the start's z0 is 0 x 1, not CasADi's 1 x 0 slice of a 1 x 1 matrix (which
+    broke the tangents: 'cannot reshape array of size 0 into shape (1,n)'). The final
+    position s_eq + (s_start - s_eq) cos(w T) + v0/w sin(w T) against central differences
+    of that closed form, in the weight and the stiffness."""
+    s = hanging(equations=["spring.s_rel = spring.s_rel0 + 0.02"], free=["mass.s"])
+    model = s.compile()
+    assert model.f_z0.size_out(0) == (0, 1)
+    T = 0.5
+
+    def final(weight, c):
+        w, s_eq = np.sqrt(c / M), L0 - weight / c
+        return s_eq + (L0 + 0.02 - s_eq) * np.cos(w * T) + 0.2 / w * np.sin(w * T)
+
+    S = model.sensitivities(metrics={"x": {"final": "mass.s"}}, wrt=["weight", "spring.c"],
+                            t_end=T, rtol=1e-10, atol=1e-12)
+    assert S.values["x"] == pytest.approx(final(M * G, C), abs=1e-8)
+    h = 1e-6
+    d_weight = (final(M * G + h, C) - final(M * G - h, C)) / (2 * h)
+    d_c = (final(M * G, C * (1 + h)) - final(M * G, C * (1 - h))) / (2 * h * C)
+    assert S.gradient["x"]["weight"] == pytest.approx(d_weight, rel=1e-6)
+    assert S.gradient["x"]["spring.c"] == pytest.approx(d_c, rel=1e-6)

@@ -96,7 +96,8 @@ def initialization_system(fm: FlatModel, knowns: Knowns, st: StructuralState,
     res = knowns.in_free_parameters(_vcat([ca.SX(r) for r in rows]))
     res = ca.substitute(res, ca.vertcat(knowns.time, X, knowns.event_times),
                         ca.vertcat(ca.SX(0), x_start, e0)) if res.numel() else ca.SX(0, 1)
-    res = ca.substitute(res, Z, W[n_rel:]) if Z.numel() else res
+    # W[n_rel:, 0], not W[n_rel:]: CasADi slices a 1 x 1 matrix as a row (1 x 0)
+    res = ca.substitute(res, Z, W[n_rel:, 0]) if Z.numel() else res
     unknown_names = [state_names[r] for r in released] + [Z[k].name() for k in range(Z.numel())]
     foreign = _foreign(res, [W, knowns.parameters])
     if foreign:
@@ -104,7 +105,7 @@ def initialization_system(fm: FlatModel, knowns: Knowns, st: StructuralState,
                                   "which is not a variable, parameter or the time")
     _check_structure(unknown_names, labels, res, W)
     return InitializationSystem(unknown_names, W, ca.vertcat(x0[released], z0) if W.numel() else ca.SX(0, 1),
-                                labels, res, x_start, W[n_rel:])
+                                labels, res, x_start, W[n_rel:, 0])
 
 
 #: Newton's options: the residual's own tolerance, and a step small enough to stop on
