@@ -307,6 +307,7 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, method
     result = model.simulate(params=params, t_end=t_end, exact_plan=method == "replay",
                             metrics=specs, **sim_options)
     model.check_unique_start(model.parameter_vector(params))
+    check_differentiable_plan(model, result)
     names = list(specs)
     values = [result.metrics[n] for n in names]
     gradient_of = tangent_gradient if method == "tangents" else _replay_gradient
@@ -315,6 +316,37 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, method
                     for j, p in enumerate(wrt)} for i, n in enumerate(names)}
     return Sensitivities(dict(zip(names, values)), gradient, wrt, result, _time.perf_counter() - wall,
                          units=_units(specs, wrt, result.units))
+
+
+#: a crossing located within this of a time event [s] is taken as caused by it
+COINCIDENCE = 1e-10
+
+
+def check_differentiable_plan(model, result) -> None:
+    """Raise SimulationError where the run's steps have no derivative that the
+    sensitivities can chain: a model without states (no plan), or a crossing located at
+    a time event. There its condition jumps (a Step into a sensor, a stepped force on a
+    stuck body), so its time is the time event's, not the smooth root that the tangents
+    and the replay differentiate (they returned d t / d threshold = 1 / rate for a sensor
+    that fires at a step, where the truth is 0)."""
+    plan = result.plan
+    if plan is None:
+        raise SimulationError(f"model '{model.name}' has no states: its sensitivities are not "
+                              "computed (only a model integrated in time has a plan to differentiate)")
+    if model.f_time_events.numel_out(0) == 0:
+        return
+    for st in plan.steps:
+        if not isinstance(st, CrossingStep):
+            continue
+        te = np.asarray(model.f_time_events(plan.p, st.e0), dtype=float).ravel()
+        near = te[np.abs(te - st.time) <= COINCIDENCE * max(1.0, abs(st.time))]
+        if near.size:
+            raise SimulationError(
+                f"{st.crossing.kind.value} '{st.crossing.name}' fires at t = {st.time:.12g} s, at "
+                f"the time event t = {near[0]:.12g} s: its condition jumps or kinks there, so its "
+                "time has no derivative that the sensitivities compute (they differentiate a "
+                "smooth root). Move the threshold or the time event apart, or make the signal "
+                "continuous there (a Ramp instead of a Step)")
 
 
 def _units(specs, wrt, units) -> dict:
