@@ -6,7 +6,7 @@ into a :class:`Result`. ``cedecouple.load(path)`` reads a YAML system;
 ``Model.sensitivities``, ``Model.sweep`` and ``cedecouple.analysis.optimize`` analyse it.
 """
 
-from .core.component import Component, Event, Option, Parameter, State, Variable
+from .core.component import Component, Event, Mode, Option, Parameter, State, Transition, Variable
 from .errors import (CedecoupleError, ModelError, ParameterError, PortConnectionError,
                      SimulationError, StructuralSingularityError, UnknownNameError,
                      WellPosednessError)
@@ -20,7 +20,8 @@ from .analysis.optimize import Scenario, optimize  # noqa: E402  (the function s
 __version__ = "0.1.0"
 
 __all__ = [
-    "System", "Component", "Parameter", "Option", "Variable", "State", "Event", "Model",
+    "System", "Component", "Parameter", "Option", "Variable", "State", "Event", "Mode",
+    "Transition", "Model",
     "Result", "library", "CedecoupleError", "ModelError", "ParameterError",
     "PortConnectionError", "SimulationError", "StructuralSingularityError",
     "WellPosednessError", "UnknownNameError", "load", "optimize", "Scenario", "__version__",
