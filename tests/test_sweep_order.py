@@ -93,3 +93,26 @@ def test_the_plot_has_one_labelled_panel_per_metric_and_the_result_a_repr(model)
     assert repr(res) == ("SweepResult('oscillator': 3 points over stiffness; metrics peak_wall_force, "
                          "lowest_position, final_position; 0 failed)")
     assert "stiffness [N/m]" in res._repr_html_()
+
+
+def test_a_two_point_log_range_is_drawn_on_a_log_axis_with_positive_cells():
+    """``gas_preload=500:1e5:2:log``: two points three decades apart. On a linear axis the
+    cells centred on them reached -5e4 Pa; on a log axis they are centred geometrically
+    (edges 500 / sqrt(200) ... 1e5 * sqrt(200))."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from cedecouple.analysis.sweepresult import SweepResult
+    grid = {"orifice_radius": np.array([0.004, 0.008, 0.012]), "gas_preload": np.geomspace(500, 1e5, 2)}
+    rows = [{"index": i, "orifice_radius": r, "gas_preload": p, "f": float(i), "error": ""}
+            for i, (r, p) in enumerate((r, p) for r in grid["orifice_radius"] for p in grid["gas_preload"])]
+    res = SweepResult(["orifice_radius", "gas_preload"], ["f"], rows, grid, units={"gas_preload": "Pa"})
+    fig = res.plot()
+    ax = fig.axes[0]
+    assert ax.get_xscale() == "log" and ax.get_yscale() == "linear"
+    lo, hi = ax.get_xlim()
+    assert lo == pytest.approx(500 / np.sqrt(200), rel=1e-9) and hi == pytest.approx(1e5 * np.sqrt(200), rel=1e-9)
+    plt.close(fig)
+    line = SweepResult(["gas_preload"], ["f"], rows[:2], {"gas_preload": grid["gas_preload"]}).plot()
+    assert line.axes[0].get_xscale() == "log"
+    plt.close(line)

@@ -133,5 +133,9 @@ def _edges(values) -> np.ndarray:
 
 
 def _is_log(values) -> bool:
+    """Geometrically spaced values (three or more), or two positive values a decade or more
+    apart (``500:1e5:2:log``: on a linear axis their cells would reach negative values)."""
     v = np.asarray(values, dtype=float)
+    if v.size == 2:
+        return bool(np.all(v > 0) and max(v) >= 10 * min(v))
     return v.size > 2 and np.all(v > 0) and np.allclose(np.diff(np.log(v)), np.log(v[1] / v[0]))
