@@ -148,3 +148,19 @@ def test_dask_local_cluster_equals_the_threaded_sweep(tmp_path):
                         scheduler="local", progress=False, **opts)
     r = model.simulate(params={"stiffness": 300.0}, **opts)
     assert adhoc.rows[0]["v_end"] == pytest.approx(r["body.v"][-1], rel=1e-12)
+
+
+def test_a_dask_sweep_of_a_model_whose_inputs_follow_signals_is_refused(tmp_path):
+    """The Dask workers compile the model from its file: signals bound by with_inputs
+    would be lost (the driven end-effector's peak mount force came out 1e-13 N instead of
+    12.4 N, its mount standing still); refused before any cluster starts, naming them."""
+    from pathlib import Path
+    import casadi as ca
+    from cedecouple.errors import ParameterError
+    path = Path(__file__).resolve().parent.parent / "models" / "examples" / "hydraulic_effector_driven.yaml"
+    driven = cd.load(path).compile().with_inputs(
+        {"mount_s": lambda t: 0.01 * ca.sin(7 * t), "mount_v": lambda t: 0.07 * ca.cos(7 * t)})
+    with pytest.raises(ParameterError, match="mount_s, mount_v.*process or thread backend"):
+        driven.sweep(grid={"orifice_radius": [0.004, 0.008]}, metrics={"f": {"max": "flange_force"}},
+                     scheduler="local", progress=False, t_end=0.1, out=tmp_path / "s.csv")
+    assert not (tmp_path / "s.csv").exists()

@@ -176,6 +176,7 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
     """
     grid, pts, params, specs, sim_options, metric_names = _sweep_study(
         model, grid, points, metrics, backend, workers, sim_options)
+    _check_dask(model, scheduler)
     if progress is None:
         progress = sys.stderr.isatty()
     study = fingerprint(model, pts, specs, sim_options, files) if out is not None else None
@@ -358,6 +359,18 @@ def _run_processes(model, workers, todo, specs, sim_options, accept):
     with forked_pool(workers, model=model, specs=specs, options=sim_options) as pool:
         for i, res in pool.imap_unordered(_forked, todo, chunksize=chunk):
             accept(i, res)
+
+
+def _check_dask(model, scheduler) -> None:
+    """Before any work: a model whose inputs follow signals cannot go to Dask."""
+    if scheduler is None:
+        return
+    bound = sorted(getattr(model, "bound_inputs", None) or ())
+    if bound:  # the workers compile the file or builder anew: the signals would be lost
+        raise ParameterError(f"model '{model.name}': its inputs {', '.join(bound)} follow signals "
+                             "(with_inputs), which the Dask workers, compiling the model from "
+                             "its file or builder, would not have; sweep it with the process "
+                             "or thread backend")
 
 
 def _run_dask(model, builder, scheduler, todo, specs, sim_options, accept):
