@@ -119,6 +119,7 @@ def test_the_readme_optimize_command_is_a_feasible_problem():
 def test_the_readme_optimize_command_succeeds(tmp_path):
     args = [a for a in _readme_optimize_command() if a != "optimum.json"]
     args = [str(ROOT / a) if a.startswith("models/") else a for a in args]
+    args = [str(tmp_path / a) if a.endswith(".png") else a for a in args]  # not into the cwd
     done = subprocess.run([sys.executable, "-m", "cedecouple", *args[:args.index("--json") + 1],
                            str(tmp_path / "optimum.json"), *args[args.index("--json") + 1:]],
                           capture_output=True, text=True, timeout=900, env=dict(os.environ, MPLBACKEND="Agg"))
@@ -126,6 +127,7 @@ def test_the_readme_optimize_command_succeeds(tmp_path):
     data = json.loads((tmp_path / "optimum.json").read_text())
     assert data["feasible"] is True and data["success"] is True and not data["violated_constraints"]
     assert "iter" in done.stderr.splitlines()[0] and "feasible" in done.stderr.splitlines()[0]
+    assert (tmp_path / "iterations.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_an_interrupt_in_the_iteration_callback_is_an_interrupt(tmp_path, monkeypatch):
