@@ -130,15 +130,17 @@ class AccuracyReport:
         return lines
 
     def to_dict(self) -> dict:
-        """JSON-ready: the settings and, per metric, value, reference and differences."""
-        return {"model": self.model, "run": dict(self.run), "reference_run": dict(self.reference_run),
-                "metrics": {m.name: {"value": m.value, "reference": m.reference,
-                                     "difference": m.difference, "relative": m.relative}
-                            for m in self.metrics},
-                "gradients": {m: {g.parameter: {"value": g.value, "reference": g.reference,
-                                                "relative": g.relative}
-                                  for g in self.gradients if g.metric == m}
-                              for m in dict.fromkeys(g.metric for g in self.gradients)}}
+        """JSON-safe (NaN and infinities as None, as :func:`json.dumps` with
+        ``allow_nan=False`` accepts): the settings, the metrics' units and, per metric,
+        value, reference and differences."""
+        from ..simulate.result import json_safe
+        metrics = {m.name: {"value": m.value, "reference": m.reference, "difference": m.difference,
+                            "relative": m.relative} for m in self.metrics}
+        gradients = {m: {g.parameter: {"value": g.value, "reference": g.reference, "relative": g.relative}
+                         for g in self.gradients if g.metric == m}
+                     for m in dict.fromkeys(g.metric for g in self.gradients)}
+        return json_safe({"model": self.model, "run": dict(self.run), "reference_run": dict(self.reference_run),
+                          "units": dict(self.units), "metrics": metrics, "gradients": gradients})
 
 
 def _describe(settings: dict) -> str:

@@ -75,6 +75,23 @@ def per_scenario(v, scenarios, needed) -> dict:
             for s, sc in enumerate(scenarios)}
 
 
+#: the entries of a result file that hold numbers (nested), null where a number was NaN
+_NUMBERS = ("objective", "optimum", "metrics", "metrics_initial", "initial", "history", "starts",
+            "best_feasible", "violated_constraints", "active_constraints", "wall_time")
+
+
+def _nan_for_null(value):
+    """``value`` read from JSON with every null inside it NaN again (lists and mappings
+    followed)."""
+    if value is None:
+        return float("nan")
+    if isinstance(value, dict):
+        return {k: _nan_for_null(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_nan_for_null(v) for v in value]
+    return value
+
+
 class OptimizationResult:
     """An optimisation's answer (or, while it runs, its checkpoint).
 
@@ -128,7 +145,11 @@ class OptimizationResult:
             raise ResultFileError(f"{path}: not an optimisation result (it has no "
                                   f"{', '.join(repr(k) for k in missing)}; write one with "
                                   "'cedecouple optimize --json' or optimize(out=...))")
-        return cls(**{k: v for k, v in data.items() if k in cls.KEYS and k not in ("converged", "success")})
+        kept = {k: v for k, v in data.items() if k in cls.KEYS and k not in ("converged", "success")}
+        for key in _NUMBERS:  # write() stores NaN as null: the numbers read back as NaN
+            if kept.get(key) is not None or key == "objective":
+                kept[key] = _nan_for_null(kept.get(key))
+        return cls(**kept)
 
     def plot(self, path=None):
         """The objective, the worst violation and each design variable against the

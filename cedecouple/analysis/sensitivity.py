@@ -255,6 +255,11 @@ class Sensitivities:
         return json_safe({"values": self.values, "gradient": self.gradient, "wrt": self.wrt,
                           "units": self.units})
 
+    def __repr__(self):
+        model = getattr(self.result, "model_name", "") or "?"
+        return (f"Sensitivities({model!r}: {len(self.values)} metrics ({', '.join(self.values)}) "
+                f"d/d {len(self.wrt)} parameters ({', '.join(self.wrt)}), {self.wall_time:.3g} s)")
+
     def table(self) -> str:
         """A printable table: one row per metric (its value with its unit), one column per
         parameter (the gradient, in the metric's unit per the parameter's unit)."""

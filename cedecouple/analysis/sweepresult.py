@@ -38,10 +38,16 @@ class SweepResult:
         return [r for r in self.rows if r.get("error")]
 
     def column(self, name: str) -> np.ndarray:
+        """The values of ``name`` (``index``, a parameter or a metric), one per row in grid
+        order (NaN where a point failed); another name is an UnknownNameError."""
+        known = ["index", *self.params, *self.metrics]
+        if name not in known:
+            raise UnknownNameError(f"'{name}' is not a column of this sweep ({', '.join(known)})."
+                                   + suggest(name, known))
         return np.array([float(r[name]) if r.get(name) not in (None, "") else np.nan for r in self.rows])
 
     def array(self, metric: str) -> np.ndarray:
-        """The metric reshaped to the grid (first parameter along axis 0)."""
+        """The metric (or parameter) reshaped to the grid (first parameter along axis 0)."""
         vals = self.column(metric)
         if self.grid is None:
             return vals

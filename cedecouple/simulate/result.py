@@ -68,6 +68,17 @@ class Result:
     def __contains__(self, name: str) -> bool:
         return name in self.values or name in ("t", "time")
 
+    def __getstate__(self) -> dict:
+        """What a pickle holds: the data (every variable evaluated, the solver's
+        statistics read), not the run's integrators: an unpickled Result is like one read
+        by :meth:`from_csv` (no ``plan``, ``knots``, ``simulator``; a metric evaluated on
+        it reduces its samples)."""
+        state = dict(self.__dict__)
+        state["values"] = {k: np.asarray(v, dtype=float) for k, v in self.values.items()}
+        state["stats"] = self.stats.copy() if isinstance(self.stats, RunStats) else dict(self.stats)
+        state.update(plan=None, knots=None, watch=None, simulator=None)
+        return state
+
     @property
     def names(self) -> list[str]:
         return list(self.values)
@@ -116,14 +127,18 @@ class Result:
 
     def metadata(self, columns=None) -> dict:
         """What :meth:`to_csv` writes beside the table (JSON-safe): model, events,
-        parameters, overrides, solver statistics, metrics, units, event values."""
+        parameters, overrides, solver statistics, metrics and their units, units, event
+        values, and ``event_columns``: the rows that are not output samples (the two
+        sides of each event and switch, :attr:`is_sample` false)."""
         names = self.columns(columns)
         return json_safe({
             "model": self.model_name, "columns": ["time"] + names,
             "units": {"time": "s", **self.units}, "events": self.events,
             "parameters": self.parameters, "overrides": self.overrides, "metrics": self.metrics,
             "stats": self.stats, "event_values": self.event_values,
+            "metric_units": self.metric_units,
             "plot_names": [n for n in self.plot_names if n in names],
+            "event_columns": np.flatnonzero(~self.is_sample),
         })
 
     def to_csv(self, path, columns=None) -> Path:
@@ -166,6 +181,8 @@ class Result:
         result.event_values = dict(meta.get("event_values") or {})
         result.overrides = dict(meta.get("overrides") or {})
         result.plot_names = list(meta.get("plot_names") or [])
+        result.metric_units = dict(meta.get("metric_units") or {})
+        result.is_sample = _samples_mask(path, meta.get("event_columns"), len(result.t))
         return result
 
     # -- display --------------------------------------------------------------------
@@ -205,8 +222,21 @@ def _write_atomic(path: Path, write) -> None:
 
 
 #: the metadata entries that are mappings, and those that are lists
-_META_MAPPINGS = ("events", "parameters", "stats", "metrics", "units", "event_values", "overrides")
-_META_LISTS = ("plot_names", "columns")
+_META_MAPPINGS = ("events", "parameters", "stats", "metrics", "units", "event_values", "overrides",
+                  "metric_units")
+_META_LISTS = ("plot_names", "columns", "event_columns")
+
+
+def _samples_mask(path, event_columns, n: int) -> np.ndarray:
+    """``is_sample`` of a table of ``n`` rows whose rows ``event_columns`` (metadata) are
+    the sides of events and switches; a bad index is a ResultFileError naming ``path``."""
+    mask = np.ones(n, dtype=bool)
+    for i in event_columns or ():
+        if isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < n:
+            raise ResultFileError(f"{path}: metadata entry 'event_columns' holds {i!r}, not a "
+                                  f"row index of the table's {n} rows")
+        mask[i] = False
+    return mask
 
 
 def _read_table(path: Path) -> tuple[dict, list[str], np.ndarray]:
