@@ -12,6 +12,8 @@ import threading
 import warnings
 from typing import Any
 
+import numpy as np
+
 from .compiler.compiled import CompiledModel
 from .compiler.flatten import flatten
 from .compiler.pipeline import compile_flat
@@ -59,7 +61,7 @@ class Model(CompiledModel):
         CasADi time symbol, number, or table (times [s], values)}``; tables are linear
         between their points and held outside them. See :mod:`cedecouple.simulate.inputs`."""
         from .simulate.inputs import bind_inputs
-        key = tuple((n, id(s)) for n, s in signals.items())
+        key = tuple((n, _signal_key(s)) for n, s in signals.items())
         cached = self._with_inputs  # one read: another thread may replace it meanwhile
         if cached is None or cached[0] != key:
             cached = self._with_inputs = (key, bind_inputs(self, signals), signals)
@@ -248,6 +250,20 @@ class Model(CompiledModel):
 
             for message in comp.start_warnings(value, path):
                 warnings.warn(message, StartWarning, stacklevel=3)
+
+
+def _signal_key(spec):
+    """What identifies an input signal for :meth:`Model.with_inputs`'s cache: a function
+    by its identity, a number or a table by its values (a table changed in place between
+    two runs is a new signal, not the model bound to its old values)."""
+    if callable(spec):
+        return ("function", id(spec))
+    try:
+        parts = spec if isinstance(spec, tuple) else (spec,)
+        return ("values",) + tuple((a.shape, a.tobytes()) for a in
+                                   (np.asarray(part, dtype=float) for part in parts))
+    except (TypeError, ValueError):
+        return ("object", id(spec))  # not a table: bind_inputs says why
 
 
 def compile_system(system, **options) -> Model:

@@ -95,3 +95,16 @@ def test_an_optimisation_file_with_an_undefined_metric_reads_back(oscillator, tm
     assert back.best_feasible["objective"] == res.best_feasible["objective"]  # not None: kept
     back.plot(tmp_path / "opt.png")
     assert (tmp_path / "opt.png").stat().st_size > 0
+
+
+def test_an_input_table_changed_in_place_drives_the_next_run():
+    from test_inputs import base_driven_oscillator
+    model = base_driven_oscillator()
+    times, values = np.array([0.0, 1.0]), np.array([0.0, 0.01])
+    signals = {"base_s": (times, values)}
+    first = model.simulate(t_end=1.0, inputs=signals)["base.flange.s"][-1]
+    values *= 3.0                                          # the notebook edits its table
+    again = model.simulate(t_end=1.0, inputs=signals)["base.flange.s"][-1]
+    assert first == pytest.approx(0.01, abs=1e-15)
+    assert again == pytest.approx(0.03, abs=1e-15)        # it ran the old table: 0.01
+    assert model.with_inputs(signals) is model.with_inputs({"base_s": (times, values)})  # still cached
