@@ -27,10 +27,19 @@ from typing import IO, Iterator
 
 from .errors import OutputFileError
 
-__all__ = ["atomic_path", "atomic_write", "open_output", "check_output", "metadata_path"]
+__all__ = ["atomic_path", "atomic_write", "open_output", "check_output", "metadata_path", "written"]
 
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
+
+_written: list[str] = []  # every file completed by atomic_path, in order (see written())
+
+
+def written() -> list[str]:
+    """The files this process has completed with :func:`atomic_path` (and so
+    :func:`atomic_write`), in order, as they were named: the command line lists those of
+    an interrupted command."""
+    return list(_written)
 
 
 def check_output(path) -> tuple[Path, bool]:
@@ -70,6 +79,7 @@ def atomic_path(path) -> Iterator[str]:
             raise
         except OSError as err:
             raise OutputFileError(f"{shown}: cannot write: {err.strerror or err}") from None
+        _written.append(shown)
         return
     try:
         fd, tmp = tempfile.mkstemp(dir=real.parent, prefix=f".{real.name}.", suffix=".tmp")
@@ -82,6 +92,7 @@ def atomic_path(path) -> Iterator[str]:
         keep = os.stat(real).st_mode & 0o7777 if real.exists() else 0o666 & ~_UMASK
         os.chmod(tmp, keep)
         os.replace(tmp, real)
+        _written.append(shown)
     except OutputFileError:
         _remove(tmp)
         raise

@@ -31,6 +31,7 @@ from typing import Callable
 from ..core import registry
 from ..core.unitformat import format_quantity
 from ..errors import CedecoupleError, SimulationError, suggest
+from ..files import written
 from ..interrupts import watch
 
 from .analysis import add_optimize, add_sensitivity, add_sweep
@@ -297,15 +298,18 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"cedecouple: warning: {message}", file=sys.stderr)
 
 
-def _report_interrupt(err: KeyboardInterrupt) -> None:
-    """What was kept and how to resume; a second Ctrl-C meanwhile is ignored."""
+def _report_interrupt(err: KeyboardInterrupt, written: list[str]) -> None:
+    """What was kept and how to resume (``written``: the files the command completed
+    before the interrupt); a second Ctrl-C meanwhile is ignored."""
     import threading
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+    kept = ", ".join(dict.fromkeys(written))
     try:
-        print("cedecouple: interrupted" + (f": {err}" if str(err) else
-                                           "; no output file was written (run the command again)"),
-              file=sys.stderr)
+        print("cedecouple: interrupted" + (
+            f": {err}" if str(err) else
+            f"; written before it: {kept}; the other outputs were not (run the command again)"
+            if kept else "; no output file was written (run the command again)"), file=sys.stderr)
     finally:
         if main_thread:
             signal.signal(signal.SIGINT, previous)
@@ -314,6 +318,7 @@ def _report_interrupt(err: KeyboardInterrupt) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status (0 success, 1 error, 2 usage)."""
     parser = build_parser()
+    done_before = len(written())
     try:
         args = parser.parse_args(argv)
         place_files(args)
@@ -324,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
             warnings.showwarning = _show_warning
             return int(args.func(args) or 0)
     except KeyboardInterrupt as err:
-        _report_interrupt(err)
+        _report_interrupt(err, written()[done_before:])
         return 130
     except CedecoupleError as err:
         print(f"cedecouple: error: {err}", file=sys.stderr)
