@@ -48,9 +48,12 @@ def check_output(path) -> tuple[Path, bool]:
     Follows symbolic links; refuses a directory, FIFO, socket or block device, and a
     folder that does not exist."""
     shown = str(path)
+    if shown == "-":
+        raise OutputFileError("-: '-' (standard output) is not a file this output can be written "
+                              "to; give a file name (./- for a file named '-')")
     real = Path(os.path.realpath(path))
-    try:
-        mode = os.stat(real).st_mode
+    try:  # path, not real: /dev/stdout on a pipe resolves to no file ('/proc/N/fd/pipe:[M]')
+        mode = os.stat(path).st_mode
     except FileNotFoundError:
         mode = None
     except OSError as err:

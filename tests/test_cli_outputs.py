@@ -2,12 +2,18 @@
 wrote, JSON on stdout (``--json -``), progress on a terminal only, devices as outputs."""
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
+
+import pytest
 
 from cedecouple.cli.main import main
 from cedecouple.simulate.result import Result
 
-OSC = str(Path(__file__).resolve().parents[1] / "models" / "examples" / "oscillator.yaml")
+ROOT = Path(__file__).resolve().parents[1]
+OSC = str(ROOT / "models" / "examples" / "oscillator.yaml")
 
 
 def test_an_interrupt_after_some_outputs_names_the_files_written(tmp_path, capsys, monkeypatch):
@@ -21,3 +27,45 @@ def test_an_interrupt_after_some_outputs_names_the_files_written(tmp_path, capsy
     assert rc == 130 and csv.is_file() and js.is_file()
     assert "no output file was written" not in err, err
     assert f"written before it: {csv}, {csv}-metadata.json, {js}" in err, err
+
+
+def test_json_dash_puts_the_json_alone_on_stdout(capsys):
+    assert main(["simulate", OSC, "--json", "-"]) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out)["metrics"]["peak_wall_force"] > 0   # nothing else on stdout
+    assert "peak_wall_force" in err and "wrote" not in err      # the report on stderr
+    assert main(["sensitivity", OSC, "--wrt", "mass", "--json", "-"]) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out)["gradient"]["peak_wall_force"]["mass"] > 0
+    assert "d/d mass" in err
+
+
+@pytest.mark.parametrize("argv", [
+    ["optimize", OSC, "--vary", "mass=1:2", "--minimize", "energy_left", "-q", "--json", "{missing}/o.json"],
+    ["optimize", OSC, "--vary", "mass=1:2", "--minimize", "energy_left", "-q", "--plot", "{missing}/o.png"],
+    ["optimize", OSC, "--vary", "mass=1:2", "--minimize", "energy_left", "-q", "--json", "-"],
+    ["simulate", OSC, "--csv", "{tmp}/r.csv", "--plot", "{missing}/r.png"],
+    ["simulate", OSC, "--json", "{tmp}/r.json", "--csv", "-"],
+    ["sensitivity", OSC, "--wrt", "mass", "--json", "{missing}/s.json"],
+    ["sweep", OSC, "--param", "mass=1:2:2", "--out", "-"],
+    ["sweep", OSC, "--param", "mass=1:2:2", "--out", "{missing}/w.csv"],
+    ["sweep", OSC, "--param", "mass=1:2:2", "--out", "{tmp}/w.csv", "--plot", "{missing}/w.png"],
+    ["export", OSC, "--fmu", "{missing}/m.fmu"],
+], ids=["optimize-json", "optimize-plot", "optimize-json-dash", "simulate-plot", "simulate-csv-dash",
+        "sensitivity-json", "sweep-out-dash", "sweep-out", "sweep-plot", "export-fmu"])
+def test_an_output_that_cannot_be_written_is_refused_before_any_work(tmp_path, capfd, monkeypatch, argv):
+    monkeypatch.chdir(tmp_path)
+    argv = [a.format(tmp=tmp_path, missing=tmp_path / "missing") for a in argv]
+    assert main(argv) == 1
+    out, err = capfd.readouterr()
+    assert out == "" and err.count("\n") == 1 and err.startswith("cedecouple: error: "), err
+    assert "/missing" in err or "'-'" in err
+    assert list(tmp_path.iterdir()) == []   # nothing simulated, nothing written (no '--metadata.json')
+
+
+def test_dev_stdout_on_a_pipe_is_named_as_the_fifo_it_is(tmp_path):
+    run = subprocess.run([sys.executable, "-m", "cedecouple", "simulate", OSC, "-q", "--json", "/dev/stdout"],
+                         capture_output=True, text=True, cwd=tmp_path,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert run.returncode == 1 and "/dev/stdout: is a FIFO" in run.stderr, run.stderr
+    assert "/proc/" not in run.stderr

@@ -33,6 +33,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ParameterError
+from ..files import check_output
 from ..interrupts import interrupted
 from .design_request import (check_solver_settings, check_start, constraints, design_bounds,
                              parse_constraint, start_design, weights_of, worker_count)
@@ -302,6 +303,8 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
     wall = time.perf_counter()
     workers = worker_count(workers)
     check_solver_settings(max_iter, tol)
+    if out is not None:  # refused now, not from IPOPT's callback after the first point
+        check_output(out)
     solver_log = solver_log if log is None else log
     scenarios = _named_scenarios(scenarios)
     names, lo, hi = design_bounds(vary, scenarios[0].model)

@@ -22,7 +22,7 @@ import sys
 
 
 from .common import (CliError, ListOption, add_file_argument, add_run_arguments, add_set_argument,
-                     check_parameter, compile_system, file_backend, load_system, parse_sets, prepare, simulate_args,
+                     check_outputs, check_parameter, compile_system, file_backend, load_system, parse_sets, prepare, simulate_args,
                      write_json)
 from ..core.units import UnitError, to_si
 from ..errors import suggest
@@ -58,7 +58,8 @@ def add_sensitivity(sub) -> None:
     p.add_argument("--wrt", required=True, action=ListOption, metavar="NAME",
                    help="parameters to differentiate with respect to (--wrt a b or --wrt a,b)")
     _common(p)
-    p.add_argument("--json", metavar="OUT", help="write values and gradient as JSON")
+    p.add_argument("--json", metavar="OUT", help="write values and gradient as JSON ('-': on "
+                   "stdout, the table then on stderr)")
     p.add_argument("--check", action="store_true", help="also compute them with rtol and atol 100x "
                    "tighter and a 4x finer output grid, and print how far each value and gradient "
                    "entry is from that reference (in the JSON as 'accuracy')")
@@ -71,6 +72,7 @@ def run_sensitivity(args) -> int:
     wrt = args.wrt
     for w in wrt:
         check_parameter(model, w, "--wrt")
+    check_outputs(None if args.json == "-" else args.json)
     settings = _sim_args(system, args)
     S = model.sensitivities(metrics=args.metrics, wrt=wrt, params=params, **settings)
     accuracy = (model.check_accuracy(params, args.metrics, result=S, wrt=wrt, **settings)
@@ -80,13 +82,14 @@ def run_sensitivity(args) -> int:
                                "parameters": {w: S.result.parameters[w] for w in wrt},
                                "events": S.result.events, "wall_time": S.wall_time,
                                **({"accuracy": accuracy.to_dict()} if accuracy is not None else {})})
-    if not args.quiet:
-        print(S.table())
-        print(f"({S.wall_time:.3g} s for one simulation and {len(wrt)} forward directions)")
+    if not args.quiet:  # on stderr when the JSON goes to stdout (--json -)
+        out = sys.stderr if args.json == "-" else sys.stdout
+        print(S.table(), file=out)
+        print(f"({S.wall_time:.3g} s for one simulation and {len(wrt)} forward directions)", file=out)
         if accuracy is not None:
-            print(accuracy.table())
-        if args.json:
-            print(f"wrote {args.json}")
+            print(accuracy.table(), file=out)
+        if args.json and args.json != "-":
+            print(f"wrote {args.json}", file=out)
     return 0
 
 
@@ -164,6 +167,7 @@ def run_sweep(args) -> int:
     grid = _grid_of(model, args.params)
     backend, workers = _workers(args)
     _check_plot_metrics(model, args)
+    check_outputs(args.out, args.plot)
     for w in args.wrt or ():
         check_parameter(model, w, "--wrt")
     gradients = {"wrt": list(args.wrt)} if args.wrt else {}
@@ -274,6 +278,7 @@ def run_optimize(args) -> int:
         else:
             scenarios.append(Scenario(model, fixed, sim, name=model.name))
     m0 = scenarios[0].model
+    check_outputs(args.json, args.plot)
     vary = {}
     for item in args.vary:
         name, sep, rng = item.partition("=")

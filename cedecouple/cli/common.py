@@ -7,11 +7,12 @@ import argparse
 import json
 import math
 import re
+import sys
 from pathlib import Path
 from typing import Any
 
 
-from ..files import atomic_write
+from ..files import atomic_write, check_output
 from ..errors import CedecoupleError, ParameterError, suggest
 from ..simulate.result import json_safe
 from ..simulate.plotting import plot_result  # noqa: F401  (kept for the commands' imports)
@@ -19,7 +20,8 @@ from ..core.units import UnitError, to_si
 
 __all__ = ["CliError", "load_system", "compile_system", "parse_sets", "check_parameter", "simulate_args",
            "write_json", "metric_units", "plot_result", "add_run_arguments", "add_set_argument",
-           "add_file_argument", "place_files", "file_backend", "ListOption", "CommandParser", "prepare"]
+           "add_file_argument", "place_files", "file_backend", "ListOption", "CommandParser", "prepare",
+           "check_outputs"]
 
 
 class CliError(CedecoupleError, ValueError):
@@ -106,12 +108,26 @@ def simulate_args(system, args) -> dict[str, Any]:
 
 def write_json(path, data) -> Path:
     """Write JSON atomically (a temporary file then a rename), so a failure never leaves
-    a half-written file or destroys an earlier one."""
+    a half-written file or destroys an earlier one; ``"-"``: on stdout."""
+    if str(path) == "-":
+        json.dump(json_safe(data), sys.stdout, indent=2, allow_nan=False)
+        sys.stdout.write("\n")
+        sys.stdout.flush()
+        return Path(path)
     path = Path(path)
     with atomic_write(path) as fh:
         json.dump(json_safe(data), fh, indent=2, allow_nan=False)
         fh.write("\n")
     return path
+
+
+def check_outputs(*paths) -> None:
+    """Refuse, before any work, an output that cannot be written (a missing folder, a
+    directory, '-'), so that a long run does not end in that error; None and the '-' of
+    a JSON written on stdout are skipped by the caller."""
+    for path in paths:
+        if path is not None:
+            check_output(path)
 
 
 def metric_units(model, units: dict[str, str]) -> dict[str, str]:

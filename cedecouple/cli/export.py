@@ -3,7 +3,7 @@ Exchange FMU of a YAML model (see docs/fmu.md)."""
 
 from __future__ import annotations
 
-from .common import add_file_argument, add_set_argument, prepare
+from .common import add_file_argument, add_set_argument, check_outputs, prepare
 
 __all__ = ["add_export"]
 
@@ -25,6 +25,7 @@ def add_export(sub) -> None:
 def run_export(args) -> int:
     from ..export import export_fmu
     system, model, params = prepare(args)
+    check_outputs(args.fmu)
     path = export_fmu(model, args.fmu, params=params, experiment=dict(model.simulation_defaults),
                       description=system.doc)
     if not args.quiet:

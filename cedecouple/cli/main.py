@@ -36,8 +36,8 @@ from ..interrupts import watch
 
 from .analysis import add_optimize, add_sensitivity, add_sweep
 from .common import (CliError, CommandParser, ListOption, _fmt, add_file_argument, add_run_arguments,
-                     compile_system, file_backend, load_system, metric_units, place_files, prepare,
-                     simulate_args, write_json)
+                     check_outputs, compile_system, file_backend, load_system, metric_units,
+                     place_files, prepare, simulate_args, write_json)
 from .export import add_export
 
 __all__ = ["main", "build_parser", "COMMANDS"]
@@ -51,7 +51,7 @@ def add_simulate(sub) -> None:
     add_file_argument(p)
     add_run_arguments(p)
     p.add_argument("--json", metavar="OUT", help="write metrics, parameters, events and solver "
-                   "statistics as JSON")
+                   "statistics as JSON ('-': on stdout, the report then on stderr)")
     p.add_argument("--csv", metavar="OUT", help="write the variables and outputs as a plain CSV "
                    "table (metadata beside it in OUT-metadata.json; see --columns)")
     p.add_argument("--columns", action=ListOption, metavar="NAME", help="the CSV's columns: "
@@ -70,6 +70,7 @@ def run_simulate(args) -> int:
     system, model, params = prepare(args)
     kwargs = simulate_args(system, args)
     _check_outputs(model, args)
+    check_outputs(args.csv, None if args.json == "-" else args.json, args.plot)
     if not args.quiet:  # on stderr: stdout stays the report; says the run has started
         print(f"{model.name}: simulating 0 to {kwargs['t_end']:g} s (Ctrl-C stops)",
               file=sys.stderr, flush=True)
@@ -100,21 +101,26 @@ def run_simulate(args) -> int:
         file_backend()
         result.plot(args.y or None, args.plot)
     if not args.quiet:
-        print(f"{model.name}: simulated 0 to {result.t[-1]:g} s ({len(result.t)} points, "
-              f"{result.stats.get('nsteps', '?')} steps, {result.stats.get('wall_time', 0):.3g} s)")
-        for name, te in result.events.items():
-            print(f"  event  {name}: " + (f"t = {te:.6g} s" if te is not None else "did not fire"))
-        if result.metrics:
-            w = max(len(n) for n in result.metrics)
-            for name, v in result.metrics.items():
-                u = m_units.get(name, "")
-                print(f"  {name:<{w}}  {_fmt(v)}" + (f" {u}" if u and _fmt(v) != "n/a" else ""))
-        if accuracy is not None:
-            print(accuracy.table(m_units))
-        for what, path in (("csv", args.csv), ("json", args.json), ("plot", args.plot)):
-            if path:
-                print(f"  wrote {path}")
+        _report(model, result, m_units, accuracy, args, sys.stderr if args.json == "-" else sys.stdout)
     return 0
+
+
+def _report(model, result, m_units, accuracy, args, out) -> None:
+    """simulate's report: on stdout, or on stderr when the JSON goes to stdout (--json -)."""
+    print(f"{model.name}: simulated 0 to {result.t[-1]:g} s ({len(result.t)} points, "
+          f"{result.stats.get('nsteps', '?')} steps, {result.stats.get('wall_time', 0):.3g} s)", file=out)
+    for name, te in result.events.items():
+        print(f"  event  {name}: " + (f"t = {te:.6g} s" if te is not None else "did not fire"), file=out)
+    if result.metrics:
+        w = max(len(n) for n in result.metrics)
+        for name, v in result.metrics.items():
+            u = m_units.get(name, "")
+            print(f"  {name:<{w}}  {_fmt(v)}" + (f" {u}" if u and _fmt(v) != "n/a" else ""), file=out)
+    if accuracy is not None:
+        print(accuracy.table(m_units), file=out)
+    for what, path in (("csv", args.csv), ("json", args.json), ("plot", args.plot)):
+        if path and path != "-":
+            print(f"  wrote {path}", file=out)
 
 
 def _check_outputs(model, args) -> None:
@@ -232,6 +238,7 @@ def run_plot(args) -> int:
     path = Path(args.result)
     if not path.is_file():
         raise CliError(f"{path}: no such file")
+    check_outputs(args.output)
     if path.suffix.lower() == ".json":
         return _plot_optimization(path, args)
     try:
