@@ -69,3 +69,16 @@ def test_dev_stdout_on_a_pipe_is_named_as_the_fifo_it_is(tmp_path):
                          env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert run.returncode == 1 and "/dev/stdout: is a FIFO" in run.stderr, run.stderr
     assert "/proc/" not in run.stderr
+
+
+def _sweep_stderr(tmp_path, *options):
+    run = subprocess.run([sys.executable, "-m", "cedecouple", "sweep", OSC, "--param", "mass=1:2:3",
+                          "--out", "w.csv", "--force", *options], capture_output=True, text=True,
+                         cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert run.returncode == 0, run.stderr
+    return run.stderr
+
+
+def test_the_sweep_progress_bar_is_left_out_of_a_log_unless_asked_for(tmp_path):
+    assert "\r" not in _sweep_stderr(tmp_path) and "pts/s" not in _sweep_stderr(tmp_path)
+    assert "pts/s" in _sweep_stderr(tmp_path, "--progress")

@@ -68,7 +68,7 @@ def csv_rows(path):
 def test_ctrl_c_stops_a_sweep_without_a_failed_row(tmp_path, backend):
     out = tmp_path / "sweep.csv"
     status, err, took = interrupt_when(
-        ["sweep", PAPER, "--param", "orifice_radius=4mm:12mm:200", "--out", out, *backend],
+        ["sweep", PAPER, "--param", "orifice_radius=4mm:12mm:200", "--out", out, "--progress", *backend],
         marker=b"pts/s")
     assert status == 130, err
     assert "Traceback" not in err and "SystemError" not in err

@@ -143,7 +143,11 @@ def add_sweep(sub) -> None:
                    "holds the same study (model files, points, metrics, settings); failed rows "
                    "are computed again")
     p.add_argument("--force", action="store_true", help="replace an existing --out")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--no-progress", action="store_true", help="no progress bar (default when "
+                   "stderr is not a terminal: a log or a pipe gets no carriage returns)")
+    g.add_argument("--progress", action="store_true", help="the progress bar even when stderr "
+                   "is not a terminal")
     p.add_argument("--wrt", action=ListOption, metavar="NAME", default=None,
                    help="also the gradient of every metric with respect to these parameters at "
                         "every point (columns d(metric)/d(param); --wrt a b or --wrt a,b)")
@@ -173,7 +177,8 @@ def run_sweep(args) -> int:
     gradients = {"wrt": list(args.wrt)} if args.wrt else {}
     options = dict(metrics=args.metrics, workers=workers, backend=backend, scheduler=args.scheduler,
                    out=args.out, resume=args.resume, force=args.force,
-                   files=source_files(system), progress=not args.no_progress,
+                   files=source_files(system),
+                   progress=False if args.no_progress else True if args.progress else None,
                    **gradients, **_sim_args(system, args))
     if fixed:
         # fixed values enter every point; they are not columns of the grid
