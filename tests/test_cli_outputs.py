@@ -82,3 +82,11 @@ def _sweep_stderr(tmp_path, *options):
 def test_the_sweep_progress_bar_is_left_out_of_a_log_unless_asked_for(tmp_path):
     assert "\r" not in _sweep_stderr(tmp_path) and "pts/s" not in _sweep_stderr(tmp_path)
     assert "pts/s" in _sweep_stderr(tmp_path, "--progress")
+
+
+def test_a_plot_is_drawn_whatever_mplbackend_says(tmp_path):
+    run = subprocess.run([sys.executable, "-m", "cedecouple", "simulate", OSC, "-q", "--plot", "p.png"],
+                         capture_output=True, text=True, cwd=tmp_path,
+                         env={**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "no_such_backend"})
+    assert run.returncode == 0 and run.stderr == "", run.stderr
+    assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"

@@ -137,7 +137,10 @@ def metric_units(model, units: dict[str, str]) -> dict[str, str]:
 
 
 def file_backend() -> None:
-    """Draw plots for files (matplotlib's Agg backend): the command line has no display."""
+    """Draw plots for files (matplotlib's Agg backend): the command line has no display,
+    and an MPLBACKEND matplotlib cannot read would stop its import with a traceback."""
+    import os
+    os.environ["MPLBACKEND"] = "Agg"
     import matplotlib
     matplotlib.use("Agg")
 
