@@ -90,3 +90,14 @@ def test_a_plot_is_drawn_whatever_mplbackend_says(tmp_path):
                          env={**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "no_such_backend"})
     assert run.returncode == 0 and run.stderr == "", run.stderr
     assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("args", [["components"], ["validate", OSC]])
+def test_a_reader_that_leaves_the_pipe_ends_the_command_quietly(args):
+    """``cedecouple validate FILE | head -1``: no 'error: Broken pipe', the status of a
+    pipe's writer ended by SIGPIPE (141), as the shell reports it."""
+    proc = subprocess.Popen([sys.executable, "-m", "cedecouple", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait() == 141 and err == "", err

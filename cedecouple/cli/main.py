@@ -10,8 +10,8 @@
     cedecouple export FILE --fmu OUT.fmu [--set NAME=VALUE ...]   (see cedecouple.cli.export)
 
 Every command has ``--help``. The exit status is 0 on success, 1 on any error (the
-message goes to stderr, without a traceback for cedecouple's own errors) and 2 on a
-command-line usage error.
+message goes to stderr, without a traceback for cedecouple's own errors), 2 on a
+command-line usage error, 130 after Ctrl-C and 141 when stdout's reader went away.
 
 Adding a command: write ``add_NAME(subparsers)`` that creates its parser and sets
 ``func`` to a ``run_NAME(args) -> int``, and list it in :data:`COMMANDS`. The helpers in
@@ -322,8 +322,16 @@ def _report_interrupt(err: KeyboardInterrupt, written: list[str]) -> None:
             signal.signal(signal.SIGINT, previous)
 
 
+def _drop_stdout() -> None:
+    """Point stdout at /dev/null, so that Python's flush at exit finds no broken pipe."""
+    import os
+    if sys.stdout is sys.__stdout__ and sys.stdout is not None:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; return the exit status (0 success, 1 error, 2 usage)."""
+    """Run the command line; return the exit status (0 success, 1 error, 2 usage, 130
+    interrupted, 141 when the reader of stdout went away)."""
     parser = build_parser()
     done_before = len(written())
     try:
@@ -341,6 +349,9 @@ def main(argv: list[str] | None = None) -> int:
     except CedecoupleError as err:
         print(f"cedecouple: error: {err}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # stdout's reader left (| head): stop quietly, as a pipe's writer does
+        _drop_stdout()
+        return 128 + signal.SIGPIPE
     except OSError as err:
         where = f"{err.filename}: " if err.filename else ""
         print(f"cedecouple: error: {where}{err.strerror or err}", file=sys.stderr)
