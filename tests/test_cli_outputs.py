@@ -101,3 +101,12 @@ def test_a_reader_that_leaves_the_pipe_ends_the_command_quietly(args):
     proc.stdout.close()
     err = proc.stderr.read().decode()
     assert proc.wait() == 141 and err == "", err
+
+
+def test_check_of_a_model_without_metrics_is_refused_before_the_run(tmp_path, capsys):
+    text = Path(OSC).read_text()
+    model = tmp_path / "no_metrics.yaml"
+    model.write_text(text[:text.index("metrics:")] + text[text.index("simulation:"):])
+    assert main(["simulate", str(model), "--check"]) == 1
+    err = capsys.readouterr().err
+    assert "has no metrics to check" in err and "simulating" not in err, err

@@ -70,6 +70,8 @@ def run_simulate(args) -> int:
     system, model, params = prepare(args)
     kwargs = simulate_args(system, args)
     _check_outputs(model, args)
+    if args.check and not model.flat.metrics:  # before the run, not after it
+        raise CliError(f"--check: model '{model.name}' has no metrics to check")
     check_outputs(args.csv, None if args.json == "-" else args.json, args.plot)
     if not args.quiet:  # on stderr: stdout stays the report; says the run has started
         print(f"{model.name}: simulating 0 to {kwargs['t_end']:g} s (Ctrl-C stops)",
@@ -142,8 +144,6 @@ def _check_outputs(model, args) -> None:
 
 def _check_accuracy(model, params, kwargs, result, args):
     """The run's metrics against a reference run (``simulate --check``)."""
-    if not result.metrics:
-        raise CliError(f"--check: model '{model.name}' has no metrics to check")
     if not args.quiet:
         print(f"{model.name}: reference run for --check (tolerances 100x tighter, output 4x finer)",
               file=sys.stderr, flush=True)
