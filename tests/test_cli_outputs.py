@@ -110,3 +110,13 @@ def test_check_of_a_model_without_metrics_is_refused_before_the_run(tmp_path, ca
     assert main(["simulate", str(model), "--check"]) == 1
     err = capsys.readouterr().err
     assert "has no metrics to check" in err and "simulating" not in err, err
+
+
+def test_an_upper_case_suffix_is_a_file_after_a_list_option(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    Path("OSC.YAML").write_text(Path(OSC).read_text())
+    assert main(["simulate", "--columns", "body.s", "OSC.YAML", "--csv", "r.csv", "-q"]) == 0
+    assert Path("r.csv").read_text().splitlines()[0] == "time,body.s"
+    Path("osc").write_text(Path(OSC).read_text())   # no suffix: an item; the error says so
+    assert main(["simulate", "--columns", "body.s", "osc", "--csv", "r.csv", "-q"]) == 2
+    assert "write ./FILE" in capsys.readouterr().err

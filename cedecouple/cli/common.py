@@ -157,7 +157,7 @@ _FILE_SUFFIXES = (".yaml", ".yml", ".csv")
 
 
 def _is_file_token(token: str) -> bool:
-    return token.endswith(_FILE_SUFFIXES) or "/" in token or "\\" in token
+    return token.lower().endswith(_FILE_SUFFIXES) or "/" in token or "\\" in token
 
 
 class ListOption(argparse.Action):
@@ -210,7 +210,8 @@ def add_file_argument(p, metavar: str = "FILE", help: str = "YAML system file", 
 def place_files(args) -> None:
     """Give the command its FILE when a list option took it (options before FILE);
     a usage error (exit status 2) if FILE is missing or a token is left over."""
-    stray = args.__dict__.pop("_stray", None) or []
+    stray = args.__dict__.pop("_stray", None)
+    listed, stray = stray is not None, stray or []  # listed: a list option was given
     spec = args.__dict__.pop("_file_argument", None)
     parser = args.__dict__.pop("_parser", None)
     if spec is None:
@@ -225,7 +226,9 @@ def place_files(args) -> None:
     if stray:
         parser.error(f"unrecognized arguments: {' '.join(stray)}")
     if not current:
-        parser.error(f"the following arguments are required: {metavar}")
+        parser.error(f"the following arguments are required: {metavar}" + (
+            " (after a list option, a file without a .yaml, .yml or .csv suffix is read as an "
+            "item: write ./FILE, or put the option after FILE)" if listed else ""))
     setattr(args, dest, current)
 
 
