@@ -7,11 +7,12 @@ import argparse
 import json
 import math
 import re
+import sys
 from pathlib import Path
 from typing import Any
 
 
-from ..files import atomic_write
+from ..files import atomic_write, check_output
 from ..errors import CedecoupleError, ParameterError, suggest
 from ..simulate.result import json_safe
 from ..simulate.plotting import plot_result  # noqa: F401  (kept for the commands' imports)
@@ -19,7 +20,8 @@ from ..core.units import UnitError, to_si
 
 __all__ = ["CliError", "load_system", "compile_system", "parse_sets", "check_parameter", "simulate_args",
            "write_json", "metric_units", "plot_result", "add_run_arguments", "add_set_argument",
-           "add_file_argument", "place_files", "file_backend", "ListOption", "CommandParser", "prepare"]
+           "add_file_argument", "place_files", "file_backend", "ListOption", "CommandParser", "prepare",
+           "check_outputs"]
 
 
 class CliError(CedecoupleError, ValueError):
@@ -106,12 +108,26 @@ def simulate_args(system, args) -> dict[str, Any]:
 
 def write_json(path, data) -> Path:
     """Write JSON atomically (a temporary file then a rename), so a failure never leaves
-    a half-written file or destroys an earlier one."""
+    a half-written file or destroys an earlier one; ``"-"``: on stdout."""
+    if str(path) == "-":
+        json.dump(json_safe(data), sys.stdout, indent=2, allow_nan=False)
+        sys.stdout.write("\n")
+        sys.stdout.flush()
+        return Path(path)
     path = Path(path)
     with atomic_write(path) as fh:
         json.dump(json_safe(data), fh, indent=2, allow_nan=False)
         fh.write("\n")
     return path
+
+
+def check_outputs(*paths) -> None:
+    """Refuse, before any work, an output that cannot be written (a missing folder, a
+    directory, '-'), so that a long run does not end in that error; None and the '-' of
+    a JSON written on stdout are skipped by the caller."""
+    for path in paths:
+        if path is not None:
+            check_output(path)
 
 
 def metric_units(model, units: dict[str, str]) -> dict[str, str]:
@@ -121,7 +137,10 @@ def metric_units(model, units: dict[str, str]) -> dict[str, str]:
 
 
 def file_backend() -> None:
-    """Draw plots for files (matplotlib's Agg backend): the command line has no display."""
+    """Draw plots for files (matplotlib's Agg backend): the command line has no display,
+    and an MPLBACKEND matplotlib cannot read would stop its import with a traceback."""
+    import os
+    os.environ["MPLBACKEND"] = "Agg"
     import matplotlib
     matplotlib.use("Agg")
 
@@ -138,7 +157,7 @@ _FILE_SUFFIXES = (".yaml", ".yml", ".csv")
 
 
 def _is_file_token(token: str) -> bool:
-    return token.endswith(_FILE_SUFFIXES) or "/" in token or "\\" in token
+    return token.lower().endswith(_FILE_SUFFIXES) or "/" in token or "\\" in token
 
 
 class ListOption(argparse.Action):
@@ -191,7 +210,8 @@ def add_file_argument(p, metavar: str = "FILE", help: str = "YAML system file", 
 def place_files(args) -> None:
     """Give the command its FILE when a list option took it (options before FILE);
     a usage error (exit status 2) if FILE is missing or a token is left over."""
-    stray = args.__dict__.pop("_stray", None) or []
+    stray = args.__dict__.pop("_stray", None)
+    listed, stray = stray is not None, stray or []  # listed: a list option was given
     spec = args.__dict__.pop("_file_argument", None)
     parser = args.__dict__.pop("_parser", None)
     if spec is None:
@@ -206,7 +226,9 @@ def place_files(args) -> None:
     if stray:
         parser.error(f"unrecognized arguments: {' '.join(stray)}")
     if not current:
-        parser.error(f"the following arguments are required: {metavar}")
+        parser.error(f"the following arguments are required: {metavar}" + (
+            " (after a list option, a file without a .yaml, .yml or .csv suffix is read as an "
+            "item: write ./FILE, or put the option after FILE)" if listed else ""))
     setattr(args, dest, current)
 
 

@@ -10,8 +10,8 @@
     cedecouple export FILE --fmu OUT.fmu [--set NAME=VALUE ...]   (see cedecouple.cli.export)
 
 Every command has ``--help``. The exit status is 0 on success, 1 on any error (the
-message goes to stderr, without a traceback for cedecouple's own errors) and 2 on a
-command-line usage error.
+message goes to stderr, without a traceback for cedecouple's own errors), 2 on a
+command-line usage error, 130 after Ctrl-C and 141 when stdout's reader went away.
 
 Adding a command: write ``add_NAME(subparsers)`` that creates its parser and sets
 ``func`` to a ``run_NAME(args) -> int``, and list it in :data:`COMMANDS`. The helpers in
@@ -31,12 +31,13 @@ from typing import Callable
 from ..core import registry
 from ..core.unitformat import format_quantity
 from ..errors import CedecoupleError, SimulationError, suggest
+from ..files import written
 from ..interrupts import watch
 
 from .analysis import add_optimize, add_sensitivity, add_sweep
 from .common import (CliError, CommandParser, ListOption, _fmt, add_file_argument, add_run_arguments,
-                     compile_system, file_backend, load_system, metric_units, place_files, prepare,
-                     simulate_args, write_json)
+                     check_outputs, compile_system, file_backend, load_system, metric_units,
+                     place_files, prepare, simulate_args, write_json)
 from .export import add_export
 
 __all__ = ["main", "build_parser", "COMMANDS"]
@@ -50,7 +51,7 @@ def add_simulate(sub) -> None:
     add_file_argument(p)
     add_run_arguments(p)
     p.add_argument("--json", metavar="OUT", help="write metrics, parameters, events and solver "
-                   "statistics as JSON")
+                   "statistics as JSON ('-': on stdout, the report then on stderr)")
     p.add_argument("--csv", metavar="OUT", help="write the variables and outputs as a plain CSV "
                    "table (metadata beside it in OUT-metadata.json; see --columns)")
     p.add_argument("--columns", action=ListOption, metavar="NAME", help="the CSV's columns: "
@@ -69,6 +70,9 @@ def run_simulate(args) -> int:
     system, model, params = prepare(args)
     kwargs = simulate_args(system, args)
     _check_outputs(model, args)
+    if args.check and not model.flat.metrics:  # before the run, not after it
+        raise CliError(f"--check: model '{model.name}' has no metrics to check")
+    check_outputs(args.csv, None if args.json == "-" else args.json, args.plot)
     if not args.quiet:  # on stderr: stdout stays the report; says the run has started
         print(f"{model.name}: simulating 0 to {kwargs['t_end']:g} s (Ctrl-C stops)",
               file=sys.stderr, flush=True)
@@ -99,21 +103,26 @@ def run_simulate(args) -> int:
         file_backend()
         result.plot(args.y or None, args.plot)
     if not args.quiet:
-        print(f"{model.name}: simulated 0 to {result.t[-1]:g} s ({len(result.t)} points, "
-              f"{result.stats.get('nsteps', '?')} steps, {result.stats.get('wall_time', 0):.3g} s)")
-        for name, te in result.events.items():
-            print(f"  event  {name}: " + (f"t = {te:.6g} s" if te is not None else "did not fire"))
-        if result.metrics:
-            w = max(len(n) for n in result.metrics)
-            for name, v in result.metrics.items():
-                u = m_units.get(name, "")
-                print(f"  {name:<{w}}  {_fmt(v)}" + (f" {u}" if u and _fmt(v) != "n/a" else ""))
-        if accuracy is not None:
-            print(accuracy.table(m_units))
-        for what, path in (("csv", args.csv), ("json", args.json), ("plot", args.plot)):
-            if path:
-                print(f"  wrote {path}")
+        _report(model, result, m_units, accuracy, args, sys.stderr if args.json == "-" else sys.stdout)
     return 0
+
+
+def _report(model, result, m_units, accuracy, args, out) -> None:
+    """simulate's report: on stdout, or on stderr when the JSON goes to stdout (--json -)."""
+    print(f"{model.name}: simulated 0 to {result.t[-1]:g} s ({len(result.t)} points, "
+          f"{result.stats.get('nsteps', '?')} steps, {result.stats.get('wall_time', 0):.3g} s)", file=out)
+    for name, te in result.events.items():
+        print(f"  event  {name}: " + (f"t = {te:.6g} s" if te is not None else "did not fire"), file=out)
+    if result.metrics:
+        w = max(len(n) for n in result.metrics)
+        for name, v in result.metrics.items():
+            u = m_units.get(name, "")
+            print(f"  {name:<{w}}  {_fmt(v)}" + (f" {u}" if u and _fmt(v) != "n/a" else ""), file=out)
+    if accuracy is not None:
+        print(accuracy.table(m_units), file=out)
+    for what, path in (("csv", args.csv), ("json", args.json), ("plot", args.plot)):
+        if path and path != "-":
+            print(f"  wrote {path}", file=out)
 
 
 def _check_outputs(model, args) -> None:
@@ -135,8 +144,6 @@ def _check_outputs(model, args) -> None:
 
 def _check_accuracy(model, params, kwargs, result, args):
     """The run's metrics against a reference run (``simulate --check``)."""
-    if not result.metrics:
-        raise CliError(f"--check: model '{model.name}' has no metrics to check")
     if not args.quiet:
         print(f"{model.name}: reference run for --check (tolerances 100x tighter, output 4x finer)",
               file=sys.stderr, flush=True)
@@ -231,6 +238,7 @@ def run_plot(args) -> int:
     path = Path(args.result)
     if not path.is_file():
         raise CliError(f"{path}: no such file")
+    check_outputs(args.output)
     if path.suffix.lower() == ".json":
         return _plot_optimization(path, args)
     try:
@@ -297,23 +305,35 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"cedecouple: warning: {message}", file=sys.stderr)
 
 
-def _report_interrupt(err: KeyboardInterrupt) -> None:
-    """What was kept and how to resume; a second Ctrl-C meanwhile is ignored."""
+def _report_interrupt(err: KeyboardInterrupt, written: list[str]) -> None:
+    """What was kept and how to resume (``written``: the files the command completed
+    before the interrupt); a second Ctrl-C meanwhile is ignored."""
     import threading
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+    kept = ", ".join(dict.fromkeys(written))
     try:
-        print("cedecouple: interrupted" + (f": {err}" if str(err) else
-                                           "; no output file was written (run the command again)"),
-              file=sys.stderr)
+        print("cedecouple: interrupted" + (
+            f": {err}" if str(err) else
+            f"; written before it: {kept}; the other outputs were not (run the command again)"
+            if kept else "; no output file was written (run the command again)"), file=sys.stderr)
     finally:
         if main_thread:
             signal.signal(signal.SIGINT, previous)
 
 
+def _drop_stdout() -> None:
+    """Point stdout at /dev/null, so that Python's flush at exit finds no broken pipe."""
+    import os
+    if sys.stdout is sys.__stdout__ and sys.stdout is not None:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; return the exit status (0 success, 1 error, 2 usage)."""
+    """Run the command line; return the exit status (0 success, 1 error, 2 usage, 130
+    interrupted, 141 when the reader of stdout went away)."""
     parser = build_parser()
+    done_before = len(written())
     try:
         args = parser.parse_args(argv)
         place_files(args)
@@ -324,11 +344,14 @@ def main(argv: list[str] | None = None) -> int:
             warnings.showwarning = _show_warning
             return int(args.func(args) or 0)
     except KeyboardInterrupt as err:
-        _report_interrupt(err)
+        _report_interrupt(err, written()[done_before:])
         return 130
     except CedecoupleError as err:
         print(f"cedecouple: error: {err}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # stdout's reader left (| head): stop quietly, as a pipe's writer does
+        _drop_stdout()
+        return 128 + signal.SIGPIPE
     except OSError as err:
         where = f"{err.filename}: " if err.filename else ""
         print(f"cedecouple: error: {where}{err.strerror or err}", file=sys.stderr)
