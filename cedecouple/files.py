@@ -35,6 +35,13 @@ os.umask(_UMASK)
 _written: list[str] = []  # every file completed by atomic_path, in order (see written())
 
 
+def _record(shown: str) -> None:
+    """Add a completed file to :func:`written`; a file rewritten straight after itself (an
+    optimisation's checkpoint, every iteration) once."""
+    if not _written or _written[-1] != shown:
+        _written.append(shown)
+
+
 def written() -> list[str]:
     """The files this process has completed with :func:`atomic_path` (and so
     :func:`atomic_write`), in order, as they were named: the command line lists those of
@@ -82,7 +89,7 @@ def atomic_path(path) -> Iterator[str]:
             raise
         except OSError as err:
             raise OutputFileError(f"{shown}: cannot write: {err.strerror or err}") from None
-        _written.append(shown)
+        _record(shown)
         return
     try:
         fd, tmp = tempfile.mkstemp(dir=real.parent, prefix=f".{real.name}.", suffix=".tmp")
@@ -95,7 +102,7 @@ def atomic_path(path) -> Iterator[str]:
         keep = os.stat(real).st_mode & 0o7777 if real.exists() else 0o666 & ~_UMASK
         os.chmod(tmp, keep)
         os.replace(tmp, real)
-        _written.append(shown)
+        _record(shown)
     except OutputFileError:
         _remove(tmp)
         raise
