@@ -120,3 +120,15 @@ def test_an_upper_case_suffix_is_a_file_after_a_list_option(tmp_path, capsys, mo
     Path("osc").write_text(Path(OSC).read_text())   # no suffix: an item; the error says so
     assert main(["simulate", "--columns", "body.s", "osc", "--csv", "r.csv", "-q"]) == 2
     assert "write ./FILE" in capsys.readouterr().err
+
+
+def test_a_terminal_that_cannot_write_the_micro_sign_gets_u():
+    """PYTHONIOENCODING=ascii: the report's 349.486 µJ ended the command in a
+    UnicodeEncodeError traceback after the optimisation; it is written 349.486 uJ."""
+    done = subprocess.run([sys.executable, "-m", "cedecouple", "optimize", OSC, "--vary",
+                           "stiffness=100:600", "--minimize", "energy_left", "-q", "--max-iter", "3"],
+                          capture_output=True, env=dict(os.environ, PYTHONIOENCODING="ascii"),
+                          cwd=ROOT, timeout=300)  # cwd: this checkout's package
+    out = done.stdout.decode("ascii")
+    assert "Traceback" not in done.stderr.decode("ascii", "replace")
+    assert "energy_left = 349.486 uJ" in out

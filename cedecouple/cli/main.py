@@ -322,6 +322,20 @@ def _report_interrupt(err: KeyboardInterrupt, written: list[str]) -> None:
             signal.signal(signal.SIGINT, previous)
 
 
+def _plain_streams() -> None:
+    """Where stdout or stderr cannot write the micro sign (PYTHONIOENCODING=ascii, a C
+    locale), quantities write the prefix as "u" and any other such character is escaped,
+    instead of a UnicodeEncodeError after the work."""
+    from ..core import unitformat
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            "\u00b5".encode(getattr(stream, "encoding", None) or "utf-8")
+        except (UnicodeEncodeError, LookupError):
+            unitformat.MICRO = "u"
+            if hasattr(stream, "reconfigure"):
+                stream.reconfigure(errors="backslashreplace")
+
+
 def _drop_stdout() -> None:
     """Point stdout at /dev/null, so that Python's flush at exit finds no broken pipe."""
     import os
@@ -332,6 +346,7 @@ def _drop_stdout() -> None:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status (0 success, 1 error, 2 usage, 130
     interrupted, 141 when the reader of stdout went away)."""
+    _plain_streams()
     parser = build_parser()
     done_before = len(written())
     try:

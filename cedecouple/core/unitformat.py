@@ -7,7 +7,11 @@ import math
 
 from .units import _PREFERRED, DIMENSIONLESS, unit_dimension, unit_text
 
-__all__ = ["format_quantity", "unit_quotient"]
+__all__ = ["format_quantity", "unit_quotient", "MICRO"]
+
+#: how the micro prefix is written: the command line sets "u" where its streams cannot
+#: write the micro sign (PYTHONIOENCODING=ascii, a C locale)
+MICRO = "\u00b5"
 
 
 def format_quantity(value: float, unit: str = "") -> str:
@@ -22,7 +26,8 @@ def format_quantity(value: float, unit: str = "") -> str:
     if plain or not math.isfinite(v):
         return f"{v:.4g}" + ("" if unit in ("", "1") else f" {unit}")
     from matplotlib.ticker import EngFormatter
-    return EngFormatter(unit=unit, places=None, sep=" ")(v).replace("\u2212", "-")
+    text = EngFormatter(unit=unit, places=None, sep=" ")(v).replace("\u2212", "-")
+    return text.replace("\u00b5", MICRO).replace("\u03bc", MICRO)
 
 
 def unit_quotient(numerator: str, denominator: str) -> str:
