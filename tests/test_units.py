@@ -73,6 +73,14 @@ def test_unit_errors_are_parameter_errors_and_value_errors():
     assert issubclass(UnitError, ValueError)
 
 
+@pytest.mark.parametrize("text", ["kg**0/0", "m^1/0", "m^1.5/2"])
+def test_an_exponent_that_is_not_a_ratio_of_whole_numbers_is_a_unit_error(text):
+    """The slow property test found kg**0/0: a ZeroDivisionError from Fraction, not a
+    UnitError (1.5/2 was a plain ValueError)."""
+    with pytest.raises(UnitError, match="the exponent .* is not a number or a ratio"):
+        parse_unit(text)
+
+
 def test_unknown_unit_suggests_the_closest_symbol():
     with pytest.raises(UnitError, match="unknown unit 'mx'.*Did you mean 'm'"):
         to_si("5 mx", "m")

@@ -211,7 +211,11 @@ class _UnitParser:
             num = self.take()
             if num is None or num[0] != "num":
                 raise UnitError(f"unit '{self.text}': '^' must be followed by a number")
-            e = Fraction(num[1]) if "/" in num[1] else Fraction(num[1]).limit_denominator(1000)
+            try:
+                e = Fraction(num[1]) if "/" in num[1] else Fraction(num[1]).limit_denominator(1000)
+            except (ValueError, ZeroDivisionError):  # 1/0, 1.5/2
+                raise UnitError(f"unit '{self.text}': the exponent {num[1]} is not a number or a "
+                                "ratio of whole numbers with a non-zero denominator") from None
             if abs(e) > MAX_UNIT_EXPONENT:
                 raise UnitError(f"unit '{self.text}': the exponent {num[1]} is larger than "
                                 f"{MAX_UNIT_EXPONENT} in magnitude (the limit of a unit exponent)")
