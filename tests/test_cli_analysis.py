@@ -182,3 +182,18 @@ def test_optimize_command_exits_1_when_the_request_is_infeasible(tmp_path, capsy
 def test_help(cmd, capsys):
     assert main([cmd, "--help"]) == 0
     assert "usage" in capsys.readouterr().out
+
+
+def test_a_sweep_whose_every_point_failed_exits_1_and_a_bad_set_value_stops_it_first(tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    # every mass below the file's 0.01 kg minimum: each point fails, the command says so
+    assert main(["sweep", OSC, "--param", "mass=0.001:0.002:2", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "every point of the sweep failed" in err and "must be >= 0.01 kg" in err
+    # one failed point among good ones is a result: listed, status 0
+    assert main(["sweep", OSC, "--param", "mass=0.001:1:2", "--out", str(out), "--force"]) == 0
+    assert "point 0 failed" in capsys.readouterr().err
+    # a --set value out of its bounds is refused before any point runs
+    assert main(["sweep", OSC, "--param", "stiffness=100:200:2", "--set", "mass=1e-30",
+                 "--out", str(tmp_path / "t.csv")]) == 1
+    assert "must be >= 0.01 kg" in capsys.readouterr().err and not (tmp_path / "t.csv").exists()

@@ -190,6 +190,10 @@ def run_sweep(args) -> int:
           f"in {res.wall_time:.3g} s -> {args.out}")
     for row in res.failed[:5]:
         print(f"  point {row['index']} failed: {row['error']}", file=sys.stderr)
+    if len(res.failed) == len(res) and len(res):  # nothing to plot or to use
+        print(f"cedecouple: error: every point of the sweep failed (the first: "
+              f"{res.failed[0]['error']})", file=sys.stderr)
+        return 1
     if args.plot:
         if fixed:
             res.params = list(grid)

@@ -70,6 +70,7 @@ def parse_sets(model, sets: list[str] | None) -> dict[str, float]:
             out[name] = to_si(value, decl.unit, what=f"--set {name}")
         except UnitError as err:
             raise CliError(str(err)) from None
+        decl.check(name, out[name])  # its own bounds, before any run (a sweep's every point)
     return out
 
 
