@@ -54,7 +54,7 @@ def test_orifice_steady_flow_imposed_by_the_cylinder(U):
     np.testing.assert_allclose(r["orifice.dp"], K * Q * abs(Q), rtol=1e-12)
     np.testing.assert_allclose(r["orifice.port_a.p"] - r["orifice.port_b.p"], r["orifice.dp"],
                                rtol=1e-9)
-    # the paper's C = 16875 kg/m^7 times the squared relative velocity (docs/modelling.md)
+    # the paper's C = 16875 (printed kg/m^7; kg/m^3 here) times the squared relative velocity (docs/modelling.md)
     np.testing.assert_allclose(r["orifice.dp"], 16875.0 * U * abs(U), rtol=1e-12)
     # gas volume follows the flow: dV/dt = -Q
     np.testing.assert_allclose(r["gas.V"], 7.63e-5 - Q * r.t, rtol=1e-12)

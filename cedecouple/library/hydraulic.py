@@ -3,7 +3,9 @@
 Sign conventions. A hydraulic port carries the pressure ``p`` [Pa] (across) and the
 volumetric flow ``q`` [m^3/s] (through), positive INTO the component at that port.
 Pressures are gauge pressures, relative to the ambient pressure, as in the paper (the
-ambient pressure acts on both sides of the piston and its force cancels). Flange forces
+ambient pressure acts on both sides of the piston and its force cancels). The gas chamber
+applies the adiabatic law to this gauge pressure, as the paper's eq. (1) does; a real gas
+charge follows it in absolute pressure (see docs/modelling.md, "Hydraulic end-effector"). Flange forces
 follow :mod:`~cedecouple.library.translational`: ``flange.f`` is the force on the
 component at that flange, positive in +x; the connected body receives ``-flange.f``.
 
@@ -81,9 +83,9 @@ class Orifice(Component):
 
     ``q`` [m^3/s] flows from port_a to port_b (``port_a.q = q``, ``port_b.q = -q``). The law
     is written as ``K q fabs(q)``: continuously differentiable, with derivative 2 K |q|.
-    The paper's C = 16875 kg/m^7 multiplies the squared relative piston velocity, i.e.
-    dp = (C / A_p^2) Q|Q| (see docs/modelling.md, "Hydraulic end-effector"), which is this law with R_o = 8 mm,
-    rho = 864 kg/m^3 and Cd = 1.
+    The paper's C = 16875 (printed as kg/m^7) multiplies the squared relative piston
+    velocity, so it is 16875 kg/m^3 and dp = (C / A_p^2) Q|Q| (see docs/modelling.md,
+    "Hydraulic end-effector"), which is this law with R_o = 8 mm, rho = 864 kg/m^3 and Cd = 1.
 
     Where the flow is fixed by the kinematics (a cylinder), dp is explicit. Where both
     pressures are known and q is the unknown, the law is solved for q as an algebraic

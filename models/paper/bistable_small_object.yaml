@@ -35,6 +35,6 @@ metrics:
   min_slider_x: {min: slider_x}
   impulse_on_robot: {integral: push_force}  # N.s, the push on the robot flange integrated over the run (a pull counts negative)
 simulation: {t_end: 0.55 s, dt: 0.5 ms, rtol: 1e-8, atol: 1e-10}
-# Start at static equilibrium: the effector's states (gripper on its forward stop, the stop
-# compressed by the gas preload) are released and solved for der(state) = 0 at t = 0.
+# Start at static equilibrium: the effector's states (slider on its forward stop, the stop
+# compressed by the chevron spring's force) are released and solved for der(state) = 0 at t = 0.
 initial: {steady: [effector]}
