@@ -322,6 +322,16 @@ def test_a_missing_c_compiler_is_named(tmp_path, monkeypatch):
     assert not (tmp_path / "one.fmu").exists()
 
 
+def test_a_crossing_kind_the_fmu_does_not_know_is_refused_by_name(tmp_path, monkeypatch):
+    # docs/architecture.md: the FMU export refuses kinds it does not know, by name
+    from cedecouple.export import layout
+    model = cd.load(Path(__file__).resolve().parents[1] / "models" / "paper" / "hydraulic_small_object.yaml").compile()
+    assert any(c.kind.value == "switch" for c in model.crossings)
+    monkeypatch.delitem(layout.KIND_CODES, "switch")
+    with pytest.raises(ExportError, match=r"does not know the crossing kind 'switch' \(of [\w.]+\)"):
+        layout.layout_of(model)
+
+
 def _fmu_start(fmu, names, start_values):
     """The FMU's states at t = 0 after its initialization, by FMPy."""
     r = fmpy.simulate_fmu(str(fmu), stop_time=1e-6, output_interval=1e-6, output=list(names),

@@ -13,7 +13,7 @@ from pathlib import Path
 import casadi as ca
 
 from ..errors import ExportError
-from .layout import FmuLayout
+from .layout import KIND_CODES, FmuLayout
 
 __all__ = ["write_sources", "find_compiler", "build_library"]
 
@@ -21,8 +21,6 @@ TEMPLATE = Path(__file__).with_name("fmi2_template.c")
 ALGEBRAIC = Path(__file__).with_name("fmi2_algebraic.c")
 TRANSITIONS = Path(__file__).with_name("fmi2_transitions.c")
 INITIAL = Path(__file__).with_name("fmi2_initial.c")
-#: CrossingKind value -> the code in fmu.c's COND_KIND
-KIND_CODES = {"event": 0, "invariant": 1, "switch": 2, "transition": 3}
 
 
 def c_string(text: str) -> str:

@@ -19,7 +19,10 @@ from ..core.component import Transition
 from ..errors import ExportError
 
 __all__ = ["ScalarVariable", "FmuLayout", "layout_of", "functions_of", "unit_definitions",
-           "generated_start"]
+           "generated_start", "KIND_CODES"]
+
+#: CrossingKind value -> the code in fmu.c's COND_KIND: the kinds the FMU's C code handles
+KIND_CODES = {"event": 0, "invariant": 1, "switch": 2, "transition": 3}
 
 
 @dataclass
@@ -126,6 +129,11 @@ def layout_of(model, params: dict | None = None) -> FmuLayout:
     if lay.e_start.size != model.E.numel():
         raise ExportError(f"model '{model.name}': its discrete vector e has {model.E.numel()} "
                           f"rows but {lay.e_start.size} start values")
+    unknown = [c for c in lay.crossings if getattr(c.kind, "value", c.kind) not in KIND_CODES]
+    if unknown:
+        raise ExportError(f"model '{model.name}': the FMU export does not know the crossing kind "
+                          f"'{getattr(unknown[0].kind, 'value', unknown[0].kind)}' (of {unknown[0].owner}); "
+                          f"it knows {', '.join(KIND_CODES)}")
     if [c.index for c in lay.crossings] != list(range(len(lay.crossings))):
         raise ExportError(f"model '{model.name}': the crossings are not numbered as the rows "
                           "of the conditions vector")
