@@ -173,6 +173,17 @@ def test_cyclic_include(tmp_path):
     assert "a.yaml -> " in msg and "b.yaml -> " in msg and msg.endswith("a.yaml")
 
 
+def test_a_cyclic_include_names_the_files_as_given(tmp_path, monkeypatch):
+    # docs/yaml.md: "cyclic include: models/a.yaml -> models/b.yaml -> models/a.yaml"
+    # (the chain named the including files by absolute path, the last one as given)
+    (tmp_path / "models").mkdir()
+    write(tmp_path / "models", "a.yaml", "subsystems:\n  b: {file: b.yaml}\n")
+    write(tmp_path / "models", "b.yaml", "subsystems:\n  a: {file: a.yaml}\n")
+    monkeypatch.chdir(tmp_path)
+    assert error("models/a.yaml") == ("models/b.yaml:2: subsystems.a.file: cyclic include: "
+                                      "models/a.yaml -> models/b.yaml -> models/a.yaml")
+
+
 def test_a_file_including_itself(tmp_path):
     a = write(tmp_path, "a.yaml", "subsystems:\n  me: {file: ./a.yaml}\n")
     check(error(a), a, 2, "subsystems.me.file", "cyclic include")

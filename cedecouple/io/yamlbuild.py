@@ -48,13 +48,15 @@ def _show(path: Path) -> str:
 
 
 class SystemBuilder(NodeReader):
-    """Builds the System of one file; ``stack`` holds the files that include it."""
+    """Builds the System of one file; ``stack`` holds the files that include it (absolute
+    paths; ``shown``: the same files as the messages name them)."""
 
     def __init__(self, file: str, base: Path, stack: list[str], count: list[int] | None = None,
-                 parsed: dict | None = None):
+                 parsed: dict | None = None, shown: list[str] | None = None):
         super().__init__(file)
         self.base = base
         self.stack = stack
+        self.shown = [file] * len(stack) if shown is None else shown
         self.count = [0] if count is None else count  # instances so far, shared by the hierarchy
         self.parsed = {} if parsed is None else parsed  # file -> its nodes, read once (shared)
 
@@ -248,8 +250,7 @@ class SystemBuilder(NodeReader):
                 sub_path = self.base / sub_path
             absolute = os.path.abspath(sub_path)
             if absolute in self.stack:
-                chain = [_show(Path(p)) for p in self.stack[self.stack.index(absolute):]]
-                chain.append(_show(sub_path))
+                chain = self.shown[self.stack.index(absolute):] + [_show(sub_path)]
                 raise self.err(fnode.line, key + ".file", "cyclic include: "
                                + " -> ".join(chain))
             if not sub_path.exists():
@@ -262,7 +263,7 @@ class SystemBuilder(NodeReader):
                 text = read_text(sub_path, self.file, fnode.line, key + ".file")
                 self.parsed[absolute] = read_nodes(text, _show(sub_path))
             sub = SystemBuilder(_show(sub_path), sub_path.parent, self.stack + [absolute],
-                                self.count, self.parsed).load("", sub_path.stem,
+                                self.count, self.parsed, self.shown + [_show(sub_path)]).load("", sub_path.stem,
                                                               self.parsed[absolute])
             sub.source = str(sub_path)
             overrides: dict[str, Any] = {}
