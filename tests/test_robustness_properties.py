@@ -5,8 +5,8 @@ subclass of a built-in), a YAML error names file, line and key, and what is acce
 right (unit round trips, expressions against Python's arithmetic).
 
 The default run is seeded and derandomised (the same cases on every machine, about
-4,000 in all, under a minute); ``-m slow`` runs the same properties on ten times as
-many cases.
+2,000 in all, under a minute); ``-m slow`` runs the same properties on twenty times as
+many cases (see ``sizes``).
 """
 
 from __future__ import annotations
