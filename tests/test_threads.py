@@ -111,6 +111,32 @@ def test_thread_sweep_shares_the_model_and_its_settings():
     assert [r["peak"] for r in threaded.rows] == [r["peak"] for r in serial.rows]
 
 
+def test_buffered_evaluators_are_bounded_when_the_sample_count_moves():
+    """Every run with a new number of samples (t_end or n_out varied over a study) maps
+    the model's functions over it: the thread's evaluators (each holding its function and
+    work memory) stay at most MAX_EVALUATORS, a kept one reused (700 runs of the hydraulic
+    paper model with t_end moving grew by 1.2 MB a run, without bound, before)."""
+    import numpy as np
+    from cedecouple.library import Mass
+    from cedecouple.simulate.simulator import MAX_EVALUATORS
+    s = cd.System("free")
+    s.add("m", Mass(v0=1.0))
+    m = s.compile()
+    sim = m.simulator
+    p, e = np.zeros(m.P.numel()), np.zeros(m.E.numel())
+    for n in range(1, MAX_EVALUATORS + 50):
+        f = sim.mapped(m.f_vars, n)
+        V = sim.call_numeric(f, np.zeros((1, n)), np.ones((m.n_states, n)), np.zeros((m.Z.numel(), n)),
+                             np.repeat(p[:, None], n, 1), np.repeat(e[:, None], n, 1))
+        assert V.shape[1] == n
+    cache = sim.thread_cache("buffers")
+    assert len(cache) <= MAX_EVALUATORS
+    ev = cache[id(f)]
+    sim.call_numeric(f, np.zeros((1, n)), np.ones((m.n_states, n)), np.zeros((m.Z.numel(), n)),
+                     np.repeat(p[:, None], n, 1), np.repeat(e[:, None], n, 1))
+    assert cache[id(f)] is ev
+
+
 def test_shared_functions_are_bounded_oldest_first(monkeypatch):
     """A long optimisation builds one shared function per metric structure: the cache
     keeps the newest MAX_SHARED_FUNCTIONS and rebuilds an evicted one on demand."""

@@ -68,6 +68,10 @@ SIMULATE_OPTIONS = {
 _BUILD_LOCK = threading.RLock()
 #: functions kept by :meth:`Simulator.shared_function`; the oldest go first beyond this
 MAX_SHARED_FUNCTIONS = 1024
+#: at most this many buffered evaluators per thread (:meth:`Simulator.call_numeric`): each
+#: holds its function (and so keeps it alive) and work memory of its size; a run with a new
+#: number of samples (t_end or n_out moving) adds a few mapped functions
+MAX_EVALUATORS = 256
 #: CasADi types: integrator inputs of these are called symbolically (the replay)
 _SYMBOLIC = (ca.MX, ca.SX, ca.DM)
 
@@ -384,10 +388,14 @@ class Simulator:
     def call_numeric(self, f, *args) -> np.ndarray:
         """The first output of ``f`` as a numpy array, through ``Function.buffer`` where
         its inputs and output are dense (:class:`~cedecouple.simulate.buffers.Evaluator`,
-        kept per function and per thread); anything else through an ordinary call."""
+        kept per function and per thread, at most MAX_EVALUATORS); anything else through an
+        ordinary call."""
         cache = self.thread_cache("buffers")
         ev = cache.get(id(f))
         if ev is None or ev.f is not f:
+            cache.pop(id(f), None)
+            while len(cache) >= MAX_EVALUATORS:  # the oldest first
+                cache.pop(next(iter(cache)))
             ev = cache[id(f)] = Evaluator(f)
         return ev(*args)
 
