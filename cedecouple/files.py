@@ -18,6 +18,7 @@ sweep rows).
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import os
 import stat
@@ -27,26 +28,39 @@ from typing import IO, Iterator
 
 from .errors import OutputFileError
 
-__all__ = ["atomic_path", "atomic_write", "open_output", "check_output", "metadata_path", "written"]
+__all__ = ["atomic_path", "atomic_write", "open_output", "check_output", "metadata_path", "written",
+           "written_count"]
 
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
 
-_written: list[str] = []  # every file completed by atomic_path, in order (see written())
+#: the newest files completed by atomic_path, in order (see written()): at most this many
+#: (a notebook's thousands of sweeps each add their CSV's sidecar)
+MAX_WRITTEN = 1000
+_written: collections.deque[str] = collections.deque(maxlen=MAX_WRITTEN)
+_n_written = 0  # how many were ever recorded (written_count())
 
 
 def _record(shown: str) -> None:
     """Add a completed file to :func:`written`; a file rewritten straight after itself (an
     optimisation's checkpoint, every iteration) once."""
+    global _n_written
     if not _written or _written[-1] != shown:
         _written.append(shown)
+        _n_written += 1
 
 
-def written() -> list[str]:
+def written_count() -> int:
+    """How many files :func:`written` has recorded so far: a mark for ``written(since)``."""
+    return _n_written
+
+
+def written(since: int = 0) -> list[str]:
     """The files this process has completed with :func:`atomic_path` (and so
-    :func:`atomic_write`), in order, as they were named: the command line lists those of
-    an interrupted command."""
-    return list(_written)
+    :func:`atomic_write`), in order, as they were named (the newest MAX_WRITTEN); with
+    ``since`` (a :func:`written_count`), those completed after it: the command line lists
+    those of an interrupted command."""
+    return list(_written)[max(0, len(_written) - (_n_written - since)):]
 
 
 def check_output(path) -> tuple[Path, bool]:

@@ -119,3 +119,25 @@ def test_the_writers_leave_no_temporary_files(tmp_path, capsys):
                  "--plot", str(out / "s.png"), "--t-end", "0.1", "--no-progress"]) == 0
     assert not [p.name for p in out.iterdir() if p.name.endswith(".tmp")]
     assert {"r.json", "r.csv", "r.png", "s.csv", "s.png"} <= {p.name for p in out.iterdir()}
+
+
+def test_the_record_of_written_files_is_bounded(tmp_path, monkeypatch):
+    """A notebook's thousands of sweeps each complete their CSV's sidecar: the record
+    written() keeps the newest MAX_WRITTEN, and written(since) those after a mark (what
+    the command line lists after an interrupt) however many came before."""
+    import collections
+    from cedecouple import files
+    monkeypatch.setattr(files, "_written", collections.deque(maxlen=files.MAX_WRITTEN))
+    monkeypatch.setattr(files, "_n_written", 0)
+    a, b = tmp_path / "a.csv", tmp_path / "a.csv-metadata.json"
+    for _ in range(files.MAX_WRITTEN):
+        for p in (a, b):
+            with files.atomic_write(p) as f:
+                f.write("x")
+    assert len(files.written()) <= files.MAX_WRITTEN
+    mark = files.written_count()
+    assert files.written(mark) == []
+    for p in (a, b):
+        with files.atomic_write(p) as f:
+            f.write("y")
+    assert files.written(mark) == [str(a), str(b)]

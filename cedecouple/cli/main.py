@@ -31,7 +31,7 @@ from typing import Callable
 from ..core import registry
 from ..core.unitformat import format_quantity
 from ..errors import CedecoupleError, SimulationError, suggest
-from ..files import written
+from ..files import written, written_count
 from ..interrupts import watch
 
 from .analysis import add_optimize, add_sensitivity, add_sweep
@@ -348,7 +348,7 @@ def main(argv: list[str] | None = None) -> int:
     interrupted, 141 when the reader of stdout went away)."""
     _plain_streams()
     parser = build_parser()
-    done_before = len(written())
+    done_before = written_count()
     try:
         args = parser.parse_args(argv)
         place_files(args)
@@ -359,7 +359,7 @@ def main(argv: list[str] | None = None) -> int:
             warnings.showwarning = _show_warning
             return int(args.func(args) or 0)
     except KeyboardInterrupt as err:
-        _report_interrupt(err, written()[done_before:])
+        _report_interrupt(err, written(done_before))
         return 130
     except CedecoupleError as err:
         print(f"cedecouple: error: {err}", file=sys.stderr)
