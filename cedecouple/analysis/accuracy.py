@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..simulate.settings import DEFAULT_N_OUT, MAX_OUTPUT_POINTS, MIN_RTOL
+from ..simulate.settings import DEFAULT_N_OUT, MAX_OUTPUT_POINTS, MIN_RTOL, count
 
 __all__ = ["AccuracyReport", "GradientAccuracy", "MetricAccuracy", "check_accuracy", "reference_settings"]
 
@@ -190,8 +190,7 @@ def _check_reference(factor, refine) -> None:
         good_factor = False
     if not good_factor:
         raise ParameterError(f"check_accuracy: factor must be a finite number > 1, got {factor!r}")
-    if isinstance(refine, bool) or not isinstance(refine, (int, np.integer)) or refine < 1:
-        raise ParameterError(f"check_accuracy: refine must be a whole number >= 1, got {refine!r}")
+    count("check_accuracy: refine", refine, 1)
 
 
 def check_accuracy(model, params=None, metrics=None, factor: float = 100.0, refine: int = 4,

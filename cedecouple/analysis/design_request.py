@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ParameterError, suggest
+from ..simulate.settings import count
 
 __all__ = ["parse_constraint", "bound_number", "design_bounds", "constraints", "weights_of", "start_design",
            "check_start", "check_solver_settings", "worker_count"]
@@ -133,8 +134,7 @@ def check_start(names, x0, lo, hi, initial) -> None:
 def check_solver_settings(max_iter, tol) -> None:
     """max_iter a whole number >= 0 and tol a positive finite number (IPOPT's own error
     would be a bare RuntimeError, and a NaN tol would be accepted)."""
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
-        raise ParameterError(f"optimize: max_iter must be a whole number >= 0, got {max_iter!r}")
+    count("optimize: max_iter", max_iter, 0)
     try:
         ok = np.isfinite(float(tol)) and float(tol) > 0
     except (TypeError, ValueError):
@@ -144,6 +144,4 @@ def check_solver_settings(max_iter, tol) -> None:
 
 
 def worker_count(workers) -> int:
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ParameterError(f"optimize: workers must be a whole number >= 1, got {workers!r}")
-    return int(workers)
+    return count("optimize: workers", workers, 1)

@@ -401,8 +401,12 @@ def _pooled(task) -> tuple[list, list]:
         try:
             pickle.dumps(err)
         except Exception:
-            raise RuntimeError(f"{type(err).__name__}: {err}") from None
-        raise
+            said = f"{type(err).__name__}: {err}"
+        else:
+            raise
+    # raised outside the handler, so without the unpicklable error as its __context__
+    # (which a pickler of exception chains, tblib as Dask installs it, would pickle too)
+    raise RuntimeError(said)
 
 
 @contextlib.contextmanager

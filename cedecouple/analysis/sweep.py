@@ -30,6 +30,7 @@ import numpy as np
 from ..core.unitformat import unit_quotient
 from ..errors import CedecoupleError, Interrupted, ParameterError
 from ..interrupts import ignore_in_worker, interrupted, watch
+from ..simulate.settings import count
 from .sweepfile import RowFile, fingerprint
 from .sweepresult import SweepResult
 
@@ -221,8 +222,7 @@ def _sweep_study(model, grid, points, metrics, backend, workers, sim_options):
         model.check_free_parameters(list(wrt), action="differentiate with respect to")
         sim_options["wrt"] = list(wrt)
     metric_names = _columns(specs, sim_options.get("wrt"))
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ParameterError(f"sweep: workers must be a whole number >= 1, got {workers!r}")
+    count("sweep: workers", workers, 1)
     if backend not in ("process", "thread", "serial"):
         raise ParameterError(f"sweep: backend must be 'process', 'thread' or 'serial', got {backend!r}")
     return grid, pts, params, specs, sim_options, metric_names

@@ -325,22 +325,6 @@ def _check_structure(unknowns: list[str], labels: list[str], res: ca.SX, W: ca.S
             + ". Add an initial equation or keep their start values")
 
 
-def unrolled_start(init: InitializationSystem, P: ca.SX, iterations: int = 40) -> tuple[ca.SX, ca.SX]:
-    """x0 and z0 of p by a fixed number of Newton steps written out as SX expressions
-    (for generated C code: CasADi cannot generate code for its Newton rootfinder). Agrees
-    with :class:`StartSolver` wherever Newton converges within ``iterations`` steps."""
-    residual = ca.Function("initialization_residual", [init.unknowns, P], [init.residual])
-    jac = ca.Function("initialization_jacobian", [init.unknowns, P],
-                      [ca.jacobian(init.residual, init.unknowns)])
-    guess = ca.Function("initialization_guess", [P], [init.guess])
-    start = ca.Function("initialization_start", [init.unknowns, P], [init.start, init.algebraic])
-    w = guess(P)
-    for _ in range(iterations):
-        w = w - ca.solve(jac(w, P), residual(w, P))
-    x0, z0 = start(w, P)
-    return ca.SX(x0), ca.SX(z0)
-
-
 def declared_start(init: InitializationSystem) -> ca.SX:
     """The start values as declared, of p (n_x x 1): Newton's first iterate, a scale of
     the states that does not depend on how exactly the start was solved."""

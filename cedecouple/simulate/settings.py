@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import ParameterError
 
-__all__ = ["merge_settings", "GRID_KEYS", "check_settings", "MAX_OUTPUT_POINTS",
+__all__ = ["merge_settings", "GRID_KEYS", "check_settings", "count", "MAX_OUTPUT_POINTS",
            "MAX_DETECTION_POINTS", "MAX_RTOL", "MIN_RTOL", "DEFAULT_N_OUT", "MAX_NUM_STEPS", "DEFAULT_EVENT_DT"]
 
 #: output samples of a run given t_end alone
@@ -79,6 +79,14 @@ def _positive(name: str, value, unit: str = " [s]") -> float:
     if not math.isfinite(v) or not v > 0:
         raise ParameterError(f"{name} must be a positive finite number{unit}, got {value!r}")
     return v
+
+
+def count(name: str, value, low: int) -> int:
+    """``value`` as an int, where it is a whole number of an integer type (not a bool) and
+    at least ``low``; else a ParameterError naming ``name`` (workers, iterations)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ParameterError(f"{name} must be a whole number >= {low}, got {value!r}")
+    return int(value)
 
 
 def _whole(name: str, value, low: int, high: int, limit: str) -> int:
