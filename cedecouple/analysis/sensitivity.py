@@ -281,6 +281,8 @@ def wrt_names(model, wrt) -> list[str]:
     repeated = next((n for i, n in enumerate(names) if n in names[:i]), None)
     if repeated is not None:
         raise ParameterError(f"wrt: '{repeated}' is given twice; give each parameter once")
+    if wrt is not None:  # named, not every parameter: a zero column is worth a word
+        model.warn_unused(names, stacklevel=4)
     return names
 
 

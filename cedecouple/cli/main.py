@@ -201,7 +201,8 @@ def run_validate(args) -> int:
             typical = model.free_params[n].decl.typical
             print(f"    {n:<{w}}  {model.defaults[n]:.6g}" + (f" {u}" if u and u != "1" else "")
                   + (f"  (typical {format_quantity(typical[0], u)} to {format_quantity(typical[1], u)})"
-                     if typical else ""))
+                     if typical else "")
+                  + ("  (no effect on this model)" if n in model.unused_parameters else ""))
     return 0
 
 

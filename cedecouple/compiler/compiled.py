@@ -19,6 +19,7 @@ import numpy as np
 
 from ..core.component import Event
 from .conditions import Crossing
+from .parameter_use import unused_parameters
 from ..core.units import to_si
 from ..errors import InitializationError, ParameterError, ParameterWarning, suggest
 
@@ -59,6 +60,7 @@ class CompiledModel:
         self.check_parameters(p0)
         self._atypical_warned: set = set()
         self._atypical_quiet: set = set()  # names a running study warned for (quiet_atypical)
+        self._unused, self._unused_warned = None, set()  # unused_parameters, warn_unused
         self.warn_atypical(self.all_parameters(p0))
 
     def _store_layout(self, state_names, alg_names, var_names, out_names, events, modes,
@@ -155,6 +157,7 @@ class CompiledModel:
         self.check_parameters(vec)
         if params:
             self.warn_atypical({k: p[k] for k in params}, stacklevel=5)  # the caller of simulate
+            self.warn_unused(params, stacklevel=5)
         return vec
 
     def warn_atypical(self, values: dict[str, float], stacklevel: int = 3) -> None:
@@ -188,6 +191,25 @@ class CompiledModel:
             message = fp.decl.atypical_bounds(name, float(a), float(b)) if fp is not None else None
             if message:
                 warnings.warn(message, ParameterWarning, stacklevel=stacklevel)
+
+    @property
+    def unused_parameters(self) -> tuple[str, ...]:
+        """The free parameters nothing of the model depends on (its equations, start,
+        events, outputs): setting them changes nothing (:mod:`.parameter_use`)."""
+        if self._unused is None:
+            self._unused = unused_parameters(self)
+        return self._unused
+
+    def warn_unused(self, names, stacklevel: int = 3) -> None:
+        """A :class:`~cedecouple.errors.ParameterWarning` for each of ``names`` that the
+        model does not depend on (once per parameter)."""
+        for name in names:
+            if name in self.unused_parameters and name not in self._unused_warned:
+                self._unused_warned.add(name)
+                warnings.warn(f"model '{self.name}': parameter '{name}' has no effect: no equation, "
+                              "start value, event or output depends on it (a component option may "
+                              "leave it out)",
+                              ParameterWarning, stacklevel=stacklevel)
 
     @contextmanager
     def quiet_atypical(self, names):

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ..compiler.parameter_use import runtime_parameters
 from ..core.units import parse_unit, unit_text, unit_dimension
 from ..core.component import Transition
 from ..errors import ExportError
@@ -119,25 +120,6 @@ def _checks(model, pnames: list[str], bnames: list[str]) -> list[tuple]:
             if decl.max is not None:
                 out.append((name, is_bound, k, 2, float(decl.max)))
     return out
-
-
-def runtime_parameters(model) -> np.ndarray:
-    """For each entry of the parameter vector p, whether the model depends on it after
-    the start: its derivatives, variables, outputs, conditions, time events, algebraic
-    residual or transitions' actions. The others act only on the start state (a mass's
-    start position ``s0``) or on nothing; an FMU declares them ``fixed``."""
-    t, X, Z, P, E = model.t, model.X, model.Z, model.P, model.E
-    args = [t, X, Z, P, E]
-    exprs = [model.f_ode(*args), model.f_vars(*args), model.f_cond(*args),
-             model.f_time_events(P, E), model.f_alg(*args)]
-    if model.out_names:
-        exprs.append(model.f_out(*args))
-    for f in getattr(model, "f_actions", []):
-        exprs += list(f.call(args))
-    used = ca.vertcat(*[ca.vec(ca.SX(e)) for e in exprs])
-    if used.numel() == 0 or P.numel() == 0:
-        return np.zeros(P.numel(), dtype=bool)
-    return np.array(ca.which_depends(used, P, 1, False), dtype=bool)
 
 
 def _bound_variability(model, runtime: np.ndarray) -> list[str]:
