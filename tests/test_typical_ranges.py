@@ -20,6 +20,7 @@ def _model(typical=(0.1, 10.0)):
     s = cd.System("t")
     m = s.parameter("m", 1.0, unit="kg", typical=typical)
     s.add("body", Mass(m=m, v0=1.0))
+    s.outputs["momentum"] = "m * body.v"  # m enters the model (no 'no effect' warning)
     return s.compile()
 
 
