@@ -9,12 +9,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.component import Event
 from ..files import atomic_write, metadata_path
 from .samples import Samples
 from .stats import RunStats
 from ..errors import ResultFileError, UnknownNameError, suggest
 
-__all__ = ["Result", "Samples", "json_safe", "metadata_path", "html_table"]
+__all__ = ["Result", "Samples", "fired_events", "json_safe", "metadata_path", "html_table"]
 
 _MAGIC = "# cedecouple-result "
 
@@ -310,3 +311,9 @@ def json_safe(obj):
     if isinstance(obj, (int, str)) or obj is None:
         return obj
     return str(obj)
+
+
+def fired_events(model, e) -> dict[str, float | None]:
+    """Each event's time [s], None where it did not fire."""
+    return {name: (float(e[i]) if e[i] < Event.NOT_FIRED else None)
+            for i, name in enumerate(model.event_names)}

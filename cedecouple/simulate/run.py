@@ -16,10 +16,9 @@ from functools import partial
 from itertools import compress, repeat
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..compiler.conditions import CrossingKind
-from ..core.component import Event, Transition
+from ..core.component import Transition
 from ..errors import ParameterError, SimulationError
 from ..interrupts import interrupted
 from .crossings import (Located, active_crossings, before_each, condition_tolerances, crossed_between,
@@ -30,7 +29,7 @@ from .knots import Knots
 from .lookahead import look_ahead
 from .plan import (TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index,
                    merge_close, points_between)
-from .result import Result
+from .result import Result, fired_events
 from .samples import conditions_at, run_samples
 from .sides import record_sides
 from .stats import RUN_STATS, STAT_KEYS, RunStats
@@ -39,7 +38,7 @@ from .watch import Watch
 #: the bridges of a root finding carry the condition indicators (first_in_bracket's test)
 INDICATORS = Watch(indicators=True)
 
-__all__ = ["Run", "output_grid", "detection_grid", "run_static", "solver_counts"]
+__all__ = ["Run", "output_grid", "detection_grid", "solver_counts"]
 
 
 def output_grid(t_eval, t_end, n_out, dt) -> np.ndarray:
@@ -447,41 +446,3 @@ def solver_counts(sim, plan: Plan, watch: Watch) -> dict[str, int]:
               indicator_states=plan.indicator_states, solver_stats=True, hints=plan.hints)
     run.integrate()
     return {k: run.stats[k] for k in STAT_KEYS}
-
-
-def fired_events(model, e) -> dict[str, float | None]:
-    """Each event's time [s], None where it did not fire."""
-    return {name: (float(e[i]) if e[i] < Event.NOT_FIRED else None)
-            for i, name in enumerate(model.event_names)}
-
-
-def run_static(sim, grid, p, rtol, atol, wall) -> Result:
-    """A model without states: every variable is a function of time (and of the
-    algebraic states, solved at each sample). State events are located on time."""
-    m = sim.model
-    e = m.no_events()
-    Z = np.zeros((len(grid), len(m.alg_names)))
-    E = np.zeros((len(grid), len(e)))
-    z = m.start_state(np.asarray(m.f_start(p)).ravel(), p)[1]
-    x = np.zeros(0)
-    events = [c for c in m.crossings if c.kind is CrossingKind.EVENT]
-    g_prev = None
-    for k, tk in enumerate(grid):
-        z = sim.consistent_z(float(tk), x, z, p, e)
-        g = np.asarray(m.f_cond(tk, x, z, p, e)).ravel()
-        if g_prev is not None:
-            for c in events:
-                i = c.index
-                if e[c.event_slot] >= Event.NOT_FIRED and c.crossed(g_prev[i], g[i]):
-                    zk = z
-                    e = e.copy()
-                    e[c.event_slot] = brentq(
-                        lambda s: float(m.f_cond(s, x, sim.consistent_z(s, x, zk, p, e), p, e)[i]),
-                        grid[k - 1], tk, xtol=1e-13)
-                    g = np.asarray(m.f_cond(tk, x, z, p, e)).ravel()
-        Z[k], E[k] = z, e
-        g_prev = g
-    values = sim.evaluate(grid, np.zeros((len(grid), 0)), Z, p, E)
-    stats = {"integrator": "none (no states)", "rtol": rtol, "atol": atol,
-             "wall_time": _time.perf_counter() - wall}
-    return Result(grid, values, fired_events(m, e), m.all_parameters(p), stats, model_name=m.name)

@@ -36,7 +36,8 @@ from .hoist import HoistedIntegrator, hoisted_dae
 from .indicators import SCALE, indicator_dae, n_indicators, state_tolerances
 from .plan import IntegratorSettings, Plan, Segment
 from .result import Result
-from .run import Run, detection_grid, output_grid, run_static
+from .run import Run, detection_grid, output_grid
+from .static import run_static
 from .settings import DEFAULT_N_OUT
 from .stats import count_integration
 from .stopping import STOPPING_OPTIONS, stopping_dae
