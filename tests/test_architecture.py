@@ -113,3 +113,16 @@ def test_every_data_file_of_the_package_is_declared_package_data():
         if not any(fnmatch.fnmatch(path.name, pat) for pat in patterns):
             missing.append(str(path.relative_to(PACKAGE.parent)))
     assert not missing, f"not declared in pyproject.toml [tool.setuptools.package-data]: {missing}"
+
+
+def test_importing_the_package_leaves_the_heavy_optional_libraries_alone():
+    """``import cedecouple`` (every command's start) loads neither matplotlib (plots) nor
+    scipy.stats (multi-start designs) nor scipy.optimize (located extrema): scipy.stats
+    alone was a third of its import time (0.5 of 1.3 s of CPU)."""
+    import subprocess
+    import sys
+    heavy = ["matplotlib", "scipy.stats", "scipy.optimize", "dask"]
+    code = f"import sys, cedecouple; print([m for m in {heavy!r} if m in sys.modules])"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=PACKAGE.parent)
+    assert out.stdout.strip() == "[]"

@@ -14,7 +14,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy.stats import qmc
 
 from ..errors import ParameterError
 from .design_space import unscaled
@@ -33,6 +32,7 @@ def start_designs(starts, names: list, lo: np.ndarray, hi: np.ndarray, initial: 
         if starts < 1:
             raise ParameterError(f"optimize: starts must be a whole number >= 1 or a list of designs, "
                                  f"got {starts!r}")
+        from scipy.stats import qmc  # here: scipy.stats is a third of the package's import time
         u = qmc.Halton(len(names), scramble=True, seed=SEED).random(int(starts) - 1)
         return [initial] + [dict(zip(names, map(float, unscaled(row, lo, hi)))) for row in u]
     if isinstance(starts, (str, bytes, dict)) or not hasattr(starts, "__iter__"):
