@@ -69,12 +69,13 @@ def test_the_paper_models_fix_exactly_their_start_values():
 
 
 class Session:
-    """An FMPy instance of the oscillator FMU with its log (errors are always logged)."""
+    """An FMPy instance of the oscillator FMU with its log (errors are always logged; the
+    rest with ``debug_logging``)."""
 
-    def __init__(self, path, md):
+    def __init__(self, path, md, debug_logging=False):
         self.messages = []
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.fmu = instantiate_fmu(extract(str(path)), md, "ModelExchange",
+        self.fmu = instantiate_fmu(extract(str(path)), md, "ModelExchange", debug_logging=debug_logging,
                                    logger=lambda env, name, status, category, msg:
                                    self.messages.append(msg.decode()))
         self.fmu.setupExperiment(startTime=0.0)
@@ -177,3 +178,24 @@ def test_a_run_through_fmpy_with_start_values_and_a_tunable_change(osc_fmu):
                           start_values={"x_start": 0.02, "k": 400.0})
     ref = model.simulate({"x_start": 0.02, "k": 400.0}, t_eval=r["time"], rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(r["m.s"], ref["m.s"], rtol=0, atol=1e-6)
+
+
+def test_initialization_mode_solves_the_start_again_only_after_a_parameter_changed(osc_fmu):
+    """Every getter in Initialization Mode used to solve the start state again; now a read
+    solves it only after fmi2SetReal, and still reads the start of the parameters now."""
+    _, path, md, _ = osc_fmu
+    s = Session(path, md, debug_logging=True)
+    solves = lambda: sum("start state solved" in m for m in s.messages)  # noqa: E731
+    try:
+        s.fmu.enterInitializationMode()
+        first = solves()
+        for _ in range(3):
+            assert s.get("m.s") == [pytest.approx(0.02, rel=1e-15)]
+        assert solves() == first
+        s.set(x_start=0.03)
+        assert s.get("m.s", "m.s") == [pytest.approx(0.06, rel=1e-15)] * 2
+        assert solves() == first + 1
+        s.fmu.exitInitializationMode()
+        assert s.get("m.s") == [pytest.approx(0.06, rel=1e-15)]
+    finally:
+        s.close()

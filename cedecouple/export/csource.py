@@ -23,6 +23,7 @@ TRANSITIONS = Path(__file__).with_name("fmi2_transitions.c")
 INITIAL = Path(__file__).with_name("fmi2_initial.c")
 PARAMETERS = Path(__file__).with_name("fmi2_parameters.c")
 STATES = Path(__file__).with_name("fmi2_states.c")
+UNSUPPORTED = Path(__file__).with_name("fmi2_unsupported.c")
 
 
 def c_string(text: str) -> str:
@@ -118,6 +119,7 @@ def write_sources(directory: Path, lay: FmuLayout, funcs: list[ca.Function], gui
     text = text.replace("/* @@INITIAL@@ */", INITIAL.read_text(encoding="utf-8"))
     text = text.replace("/* @@STATES@@ */", STATES.read_text(encoding="utf-8"))
     text = text.replace("/* @@PARAMETERS@@ */", PARAMETERS.read_text(encoding="utf-8"))
+    text = text.replace("/* @@UNSUPPORTED@@ */", UNSUPPORTED.read_text(encoding="utf-8"))
     (directory / "fmu.c").write_text(text, encoding="utf-8")
     return ["fmu.c", "model.c", "model.h"]
 

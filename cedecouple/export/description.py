@@ -92,6 +92,8 @@ def model_description(lay: FmuLayout, model_identifier: str, guid: str, descript
             _unit_element(ud, name, dims)
     cats = ET.SubElement(root, "LogCategories")
     ET.SubElement(cats, "Category", name="logEvents", description="sensor events and switches")
+    ET.SubElement(cats, "Category", name="logInitialization",
+                  description="the start state solved from the parameters")
     ET.SubElement(cats, "Category", name="logStatusError", description="errors")
     exp = experiment or {}
     attrs = {"startTime": "0.0"}

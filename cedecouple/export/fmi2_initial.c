@@ -50,5 +50,7 @@ static int initial_state(Instance* c) {
     res[0] = c->z;
     if (NZ > 0) cdc_z0(arg, res, c->iw, c->w, 0);
     c->dirty = 1;
+    c->start_stale = 0;
+    logmsg(c, fmi2OK, "logInitialization", "start state solved (residual %g)", c->init_residual);
     return failed;
 }

@@ -71,6 +71,7 @@ static fmi2Status set_values(Instance* c, const fmi2ValueReference vr[], size_t 
     memcpy(before, c->p, sizeof before);
     for (i = 0; i < nvr; i++) c->p[vr[i] - VR_P] = value[i];
     c->dirty = 1;
+    c->start_stale = 1;
     /* before the end of initialization the bounds are checked there (all at once) */
     if (parameters && c->mode == MODE_EVENT && check_parameters(c)) {
         memcpy(c->p, before, sizeof before);
