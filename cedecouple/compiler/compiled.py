@@ -207,8 +207,7 @@ class CompiledModel:
             if name in self.unused_parameters and name not in self._unused_warned:
                 self._unused_warned.add(name)
                 warnings.warn(f"model '{self.name}': parameter '{name}' has no effect: no equation, "
-                              "start value, event or output depends on it (a component option may "
-                              "leave it out)",
+                              "start value, event or output of the compiled model depends on it",
                               ParameterWarning, stacklevel=stacklevel)
 
     @contextmanager
