@@ -118,16 +118,25 @@ T_FEW = np.array([0.0, 0.1, 0.12])
 
 
 def check_gradient(method, t_eval):
-    """Both metrics' gradients of the sensor model on ``t_eval`` against the closed form
-    (the time's to 1e-10, the states' to the integration's error)."""
+    """The metrics' gradients of the sensor model on ``t_eval`` against the closed form
+    (the time's to 1e-10, the states' to the integration's error, and two integrals
+    through the quadratures: the displacement, of the velocity, and the stop's impulse,
+    of a force that jumps to c v0 at the touch)."""
     wrt = ["mass.s0", "mass.v0", "mass.m", "c.k", "c.c"]
-    metrics = {"t": {"event": "sensor.fired"}, "s": {"final": "mass.s"}, "v": {"final": "mass.v"}}
+    metrics = {"t": {"event": "sensor.fired"}, "s": {"final": "mass.s"}, "v": {"final": "mass.v"},
+               "moved": {"integral": "mass.v"}, "impulse": {"integral": "c.F"}}
     S = stop_model(sensor=True).sensitivities(metrics=metrics, wrt=wrt, method=method, t_eval=t_eval, **TOL)
     forms = closed_gradient(wrt)
+    # the integral of v is s(t_end) - s0, the impulse m (v0 - v(t_end))
+    forms["moved"] = {p: forms["s"][p] - (p == "mass.s0") for p in wrt}
+    forms["impulse"] = {p: (p == "mass.m") * (V0 - S.values["v"]) + M * ((p == "mass.v0") - forms["v"][p])
+                        for p in wrt}
+    assert S.values["moved"] == pytest.approx(S.values["s"] - S0, abs=1e-9)
+    assert S.values["impulse"] == pytest.approx(M * (V0 - S.values["v"]), abs=1e-8)
     assert S.values["t"] == pytest.approx(T_STAR, abs=1e-12)
     for p in wrt:
         assert S.gradient["t"][p] == pytest.approx(forms["t"][p], rel=1e-10, abs=1e-12), p
-    for m in ("s", "v"):
+    for m in ("s", "v", "moved", "impulse"):
         scale = max(abs(g) for g in forms[m].values())
         for p in wrt:
             assert S.gradient[m][p] == pytest.approx(forms[m][p], abs=1e-7 * scale), (method, m, p)
