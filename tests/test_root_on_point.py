@@ -18,6 +18,7 @@ import pytest
 import cedecouple as cd
 from cedecouple.library import Fixed, KelvinVoigtStop, Mass, MassWithStopAndFriction
 from cedecouple.simulate.plan import CrossingStep
+from conftest import charging_system  # noqa: E402
 from test_simultaneous_crossings import add_gap_sensor  # noqa: E402
 
 TOL = dict(rtol=1e-10, atol=1e-12)
@@ -175,6 +176,49 @@ def test_a_bracket_that_starts_on_the_root(method):
     """The point before the touch lies ulps short of the root: the bracket starts on the
     root (the knot before it 1e-18 s from the start), both methods as on the regular grid."""
     assert roots_at_start(check_gradient(method, np.array([0.0, 0.05, 0.1, 0.12]))) == [1]
+
+
+def with_charging(system: cd.System) -> cd.System:
+    """``system`` and, beside it, a gas chamber charged through an orifice: the orifice's
+    flow an algebraic state of the same run."""
+    for name, comp in charging_system().components.items():
+        system.add(name, comp)
+    system.connect("src.port", "orifice.port_a")
+    system.connect("orifice.port_b", "gas.port")
+    return system
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_bracket_on_the_root_with_an_algebraic_state_beside_it(method):
+    """The touch's bracket starts on its root while the run also carries the orifice's
+    algebraic flow: the touch's gradients against the closed form, the chamber's against
+    the same chamber charged on its own (no crossing there), both methods."""
+    s = cd.System("on_point_dae")
+    s.add("mass", Mass(m=M, s0=S0, v0=V0))
+    s.add("wall", Fixed(s0=0.0))
+    s.add("c", KelvinVoigtStop(k=K, c=C))
+    s.connect("mass.flange_b", "c.flange_a")
+    s.connect("c.flange_b", "wall.flange")
+    model = with_charging(s).compile()
+    assert model.alg_names
+    wrt = ["mass.s0", "mass.v0", "c.k", "orifice.R_o", "gas.V0"]
+    metrics = {"v": {"final": "mass.v"}, "V": {"final": "gas.V"}, "inflow": {"integral": "orifice.q"}}
+    t_eval = np.array([0.0, 0.05, 0.1, 0.12])
+    S = model.sensitivities(metrics=metrics, wrt=wrt, method=method, t_eval=t_eval, **TOL)
+    assert roots_at_start(S) == [1]
+    forms = closed_gradient(["mass.s0", "mass.v0", "c.k"])["v"]
+    for p, g in forms.items():
+        assert S.gradient["v"][p] == pytest.approx(g, abs=1e-7 * max(map(abs, forms.values()))), p
+    alone = charging_system().compile().sensitivities(
+        metrics={k: metrics[k] for k in ("V", "inflow")}, wrt=wrt[3:], method=method,
+        t_eval=np.array([0.0, 0.07, 0.12]), **TOL)
+    for m in ("V", "inflow"):  # two runs of other steps: within their integration error
+        scale = max(abs(g) for g in alone.gradient[m].values())
+        assert S.values[m] == pytest.approx(alone.values[m], rel=1e-7)
+        for p in wrt[3:]:
+            assert S.gradient[m][p] == pytest.approx(alone.gradient[m][p], abs=1e-5 * scale), (m, p)
+        for p in ("mass.s0", "mass.v0", "c.k"):
+            assert abs(S.gradient[m][p]) <= 1e-9 * scale, (m, p)
 
 
 def sliding() -> cd.Model:

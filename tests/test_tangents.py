@@ -86,6 +86,28 @@ def test_dae_gradients_match_central_differences():
             assert S.gradient[name][p] == pytest.approx(fd, rel=1e-5, abs=1e-9 * abs(S.values[name]) / h), (name, p)
 
 
+@pytest.mark.parametrize("method", ["tangents", "replay"])
+def test_dae_gradients_at_the_start_match_central_differences(method):
+    """The orifice's flow at t = 0 is the run's consistent value, not the start guess
+    q = 0: its tangent is the implicit function's, dq = -A_q^-1 A_p dp. The tangents gave
+    d q(0) / d R_o = 0 (a peak at the start, 0.0478 m^2/s by differences), and the replay
+    started IDAS's sensitivities from the guess: IDA_LINESEARCH_FAIL."""
+    model = _charging()
+    metrics = {"q_start": {"at_time": 0.0, "of": "orifice.q"}, "q_peak": {"max": "orifice.q"},
+               "V_end": {"final": "gas.V"}}
+    wrt = ["orifice.R_o", "gas.V0", "src.p"]
+    opts = dict(t_end=0.1, n_out=101, **TOL)
+    S = model.sensitivities(metrics=metrics, wrt=wrt, method=method, **opts)
+    for p in wrt:
+        p0 = S.result.parameters[p]
+        h = 1e-5 * p0
+        vp, vm = (model.simulate(params={p: p0 + d * h}, metrics=metrics, **opts).metrics for d in (1, -1))
+        for name in metrics:
+            fd = (vp[name] - vm[name]) / (2 * h)
+            assert S.gradient[name][p] == pytest.approx(fd, rel=1e-5, abs=1e-9 * abs(S.values[name]) / h), (name, p)
+    assert S.gradient["q_start"]["orifice.R_o"] > 0.04  # m^2/s: a wider orifice, more flow
+
+
 def test_a_sweep_adds_the_gradients_of_every_point(model):
     from cedecouple.analysis.sweep import gradient_column, sweep
     metrics = {"t_det": SPECS["t_det"], "x_end": SPECS["x_end"]}

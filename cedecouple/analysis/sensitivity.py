@@ -111,6 +111,8 @@ class _Replay:
         self.watch = Watch(False, (), tuple(integrands)) if integrands else None
         self.E = [ca.MX(v) for v in model.no_events()]
         self.x, self.z = model.f_x0(P), model.f_z0(P)
+        if len(model.alg_names) and plan.ZS is not None:  # f_z0 may be only a guess: the run's z, solved
+            self.z = consistent_z_expression(model, float(plan.det[0]), self.x, plan.ZS[0], P, self.e())
         self.q = ca.MX.zeros(len(integrands), 1)
         self.knots: dict[tuple, tuple] = {}  # knot reference -> (t, x, z, e, q)
         self.last = ("start",)  # the latest knot (an action at its instant updates it)

@@ -89,6 +89,8 @@ class Tangents(PointTangents):
         self.x, self.dx = self.directional(m.f_x0, [self.p], [dP])
         z0, self.dz = self.directional(m.f_z0, [self.p], [dP])
         self.z = plan.ZS[0] if plan.ZS is not None else z0
+        if self.nz:  # the run's z at the start is consistent; f_z0 may be only its guess
+            self.dz = self._consistent_dz(float(plan.det[0]), np.zeros(self.n))
         n_det, ne = len(plan.det), len(self.e)
         self.DX = np.zeros((n_det, self.nx, self.n))
         self.DZ = np.zeros((n_det, self.nz, self.n))
@@ -330,10 +332,15 @@ class Tangents(PointTangents):
         self.x, self.dx, self.e, self.de = x, dx, e, de
         if self.nz:
             self.z = np.asarray(run_z_after(self.plan, step_no), dtype=float)
-            args = [t, self.x, self.z, self.p, self.e]
-            _, dA = self.directional(self.model.f_alg, args, [dt[None, :], self.dx,
-                                                              np.zeros((self.nz, self.n)), self.dP, self.de])
-            self.dz = -np.linalg.solve(self._alg_jacobian(*args), dA)
+            self.dz = self._consistent_dz(t, dt)
+
+    def _consistent_dz(self, t: float, dt: np.ndarray) -> np.ndarray:
+        """The tangents of the algebraic states (the run's, consistent) at time t [s] with
+        the current x, p, e and their tangents: dz = -A_z^-1 (A_t dt + A_x dx + A_p dp + A_e de)."""
+        args = [t, self.x, self.z, self.p, self.e]
+        _, dA = self.directional(self.model.f_alg, args, [dt[None, :], self.dx,
+                                                          np.zeros((self.nz, self.n)), self.dP, self.de])
+        return -np.linalg.solve(self._alg_jacobian(*args), dA)
 
     def _alg_jacobian(self, *args) -> np.ndarray:
         """dA/dz of the algebraic equations at (t, x, z, p, e)."""
