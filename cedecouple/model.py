@@ -250,13 +250,13 @@ class Model(CompiledModel):
 
     def _warn_start(self, result) -> None:
         """Each component's :meth:`~cedecouple.core.component.Component.start_warnings`
-        about the first sample of ``result`` (a contact that starts penetrated); none for
-        a model with an initialization system (``System.initial``): its start is solved,
-        so a contact compressed at t = 0 is what the declared equilibrium requires."""
-        if getattr(self, "initialization", None) is not None:
-            return
+        about the first sample of ``result`` (a contact that starts penetrated, a sensor
+        past its threshold); with an initialization system (``System.initial``) only
+        those that say ``WARNS_ON_SOLVED_START``: the start is solved, so a contact
+        compressed at t = 0 is what the declared equilibrium requires."""
+        solved = getattr(self, "initialization", None) is not None
         for path, comp in self.flat.leaves.items():
-            if type(comp).start_warnings is Component.start_warnings:
+            if type(comp).start_warnings is Component.start_warnings or (solved and not comp.WARNS_ON_SOLVED_START):
                 continue
 
             def value(name, path=path):

@@ -401,6 +401,10 @@ class Component:
     def check_parameters(self, values: dict[str, float], path: str) -> None:
         """Cross-parameter checks on numeric values (name -> value); raise ParameterError."""
 
+    #: whether :meth:`start_warnings` applies to a start the initial equations solve too
+    #: (a contact's penetration is then what the declared equilibrium requires: no)
+    WARNS_ON_SOLVED_START = False
+
     def start_warnings(self, value, path: str) -> list[str]:
         """Warnings about the state this component starts in: ``value(name)`` gives one of
         its variables (a local name such as ``"d"``) at the first sample of a run; ``path``

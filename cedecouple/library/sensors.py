@@ -83,7 +83,7 @@ class ThresholdSensor(Component):
     ``"rising"``: from below to at or above. The crossing is a state event located to
     1e-12 s; its time is the event ``fired`` and the output ``fired_at`` [s] (``1e30``
     until it fires). ``active`` is 0 before and 1 after. A crossing that is already past
-    at t = 0 does not fire.
+    at t = 0 does not fire, and the run warns so (``StartWarning``).
     """
 
     threshold = Parameter(0.0, unit="", doc="threshold, in the unit of u (any dimension)")
@@ -98,9 +98,20 @@ class ThresholdSensor(Component):
             raise ModelError(f"ThresholdSensor: direction must be 'falling' or 'rising', "
                              f"got {self.option_values['direction']!r}")
 
+    WARNS_ON_SOLVED_START = True  # a solved start past the threshold never fires either
+
     def conditions(self, x):
         sign = -1.0 if x.options["direction"] == "falling" else 1.0
         return {"fired": sign * (x.u.u - x.threshold)}
+
+    def start_warnings(self, value, path: str) -> list[str]:
+        falling = self.option_values["direction"] == "falling"
+        u0, threshold = value("u.u"), value("threshold")
+        if not (u0 <= threshold if falling else u0 >= threshold):
+            return []
+        return [f"sensor '{path}' starts past its threshold (u = {u0:.6g} at t = 0, threshold "
+                f"{threshold:.6g}, {'falling' if falling else 'rising'}): it fires only after u has "
+                f"come back {'above' if falling else 'below'} it and crosses it again"]
 
     def equations(self, x):
         return {
