@@ -242,11 +242,19 @@ class Model(CompiledModel):
         result.overrides = {k: self.parameter_value(k, v) for k, v in (params or {}).items()}
         result.plot_names = default_plot_names(self.var_names, self.out_names, self.state_names)
         self._warn_start(result)
+        self._warn_unstable_rest(result)
         self.check_metric_windows(specs, span)  # after the run: a run that failed says nothing
         result.metrics = {name: evaluate_metric(m, result) for name, m in specs.items()}
         result.metric_units = {name: metric_unit(m, result.units) for name, m in specs.items()}
         return result
 
+
+    def _warn_unstable_rest(self, result) -> None:
+        """A StartWarning where the start the initial equations made steady is an
+        unstable rest (:mod:`cedecouple.simulate.rest`)."""
+        message = _unstable_rest_message(self, result)
+        if message is not None:
+            warnings.warn(message, StartWarning, stacklevel=3)
 
     def _warn_start(self, result) -> None:
         """Each component's :meth:`~cedecouple.core.component.Component.start_warnings`
@@ -268,6 +276,22 @@ class Model(CompiledModel):
 
             for message in comp.start_warnings(value, path):
                 warnings.warn(message, StartWarning, stacklevel=3)
+
+
+def _unstable_rest_message(model, result) -> str | None:
+    """The StartWarning for a steady start of ``result`` that is an unstable rest."""
+    from .simulate.rest import unstable_rest
+    plan = getattr(result, "plan", None)
+    first = plan.steps[0] if plan is not None and plan.steps else None
+    if first is None or getattr(first, "x0", None) is None:
+        return None
+    found = unstable_rest(model, float(plan.det[0]), first.x0, first.z0, plan.p, model.no_events())
+    if found is None:
+        return None
+    growth, names = found
+    return (f"model '{model.name}': the steady start of {', '.join(names)} is an unstable rest (it "
+            f"grows away at {growth:.3g} 1/s): Newton's method found another equilibrium than a stable "
+            "one; start values nearer the intended rest (Newton's first guess) lead it there")
 
 
 def _run_span(settings) -> tuple[float, float]:

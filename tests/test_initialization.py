@@ -2,6 +2,7 @@
 named errors for over- and under-specified starts, differentiable start states."""
 
 import re
+import warnings
 from pathlib import Path
 
 import casadi as ca
@@ -11,7 +12,7 @@ import pytest
 import cedecouple as cd
 from cedecouple import System
 from cedecouple.errors import InitializationError
-from cedecouple.library import ConstantForce, Fixed, Mass, Spring
+from cedecouple.library import ChevronSpring, ConstantForce, Damper, Fixed, Mass, Spring
 
 M, C, L0, G = 0.5, 200.0, 0.3, 9.81
 
@@ -284,3 +285,37 @@ def test_one_released_state_has_sensitivities():
     d_c = (final(M * G, C * (1 + h)) - final(M * G, C * (1 - h))) / (2 * h * C)
     assert S.gradient["x"]["weight"] == pytest.approx(d_weight, rel=1e-6)
     assert S.gradient["x"]["spring.c"] == pytest.approx(d_c, rel=1e-6)
+
+
+def snap_through(s0: float) -> cd.Model:
+    """A 0.1 kg slider on a chevron spring (N k_b = 1000 N/m, L0 = 50 mm, H = 40 mm) and a
+    1 N s/m damper, started steady from the guess s0: it rests at the neutral point x = 0
+    (unstable: stiffness -N k_b (L0 - H) / H = -250 N/m) or at x = sqrt(L0^2 - H^2) = 30 mm."""
+    s = System("snap")
+    s.add("wall", Fixed())
+    s.add("chevron", ChevronSpring(N=1, k_b=1000.0, L0=0.05, H=0.04))
+    s.add("slider", Mass(m=0.1, s0=s0))
+    s.add("damper", Damper(d=1.0))
+    s.connect("wall.flange", "chevron.flange_a")
+    s.connect("chevron.flange_b", "slider.flange_a")
+    s.connect("wall.flange", "damper.flange_a")
+    s.connect("damper.flange_b", "slider.flange_b")
+    s.initial(steady=["slider"])
+    return s.compile()
+
+
+def test_a_steady_start_on_an_unstable_rest_warns_with_its_growth_rate():
+    """From the guess 0 Newton stays on the neutral point: the warning gives the growth
+    rate of m x'' + d x' - 250 x = 0, (-d + sqrt(d^2 + 4 m 250)) / (2 m) = 45.2 1/s."""
+    growth = (-1.0 + np.sqrt(1.0 + 4 * 0.1 * 250.0)) / 0.2
+    with pytest.warns(cd.errors.StartWarning, match=r"the steady start of slider.s, slider.v is an "
+                      rf"unstable rest \(it grows away at {growth:.3g} 1/s\)"):
+        r = snap_through(0.0).simulate(t_end=0.01, n_out=3)
+    assert r["slider.s"][0] == 0.0
+
+
+def test_a_steady_start_on_a_stable_rest_is_silent():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = snap_through(0.025).simulate(t_end=0.01, n_out=3)
+    assert r["slider.s"][0] == pytest.approx(0.03, rel=1e-12)

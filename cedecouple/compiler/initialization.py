@@ -60,6 +60,8 @@ class InitializationSystem:
     """The full start state x0, of (w, p) (n_x x 1)."""
     algebraic: ca.SX
     """The algebraic states z at t = 0, of (w, p) (n_z x 1)."""
+    steady_rows: tuple[int, ...] = ()
+    """The entries of x declared steady (``steady``: their derivatives are zero)."""
 
 
 def initialization_system(fm: FlatModel, knowns: Knowns, st: StructuralState,
@@ -105,7 +107,7 @@ def initialization_system(fm: FlatModel, knowns: Knowns, st: StructuralState,
                                   "which is not a variable, parameter or the time")
     _check_structure(unknown_names, labels, res, W)
     return InitializationSystem(unknown_names, W, ca.vertcat(x0[released], z0) if W.numel() else ca.SX(0, 1),
-                                labels, res, x_start, W[n_rel:, 0])
+                                labels, res, x_start, W[n_rel:, 0], tuple(steady_rows))
 
 
 #: Newton's options: the residual's own tolerance, and a step small enough to stop on
