@@ -141,3 +141,40 @@ def test_the_record_of_written_files_is_bounded(tmp_path, monkeypatch):
         with files.atomic_write(p) as f:
             f.write("y")
     assert files.written(mark) == [str(a), str(b)]
+
+
+@pytest.mark.parametrize("command, words", [
+    (["simulate", "{m}", "--csv", "{d}/r.out", "--json", "{d}/r.out"],
+     "--json {d}/r.out: --csv {d}/r.out writes 'r.out' too"),
+    (["simulate", "{m}", "--csv", "{d}/r.csv", "--json", "{d}/r.csv-metadata.json"],
+     "--csv {d}/r.csv (its metadata) writes 'r.csv-metadata.json' too"),
+    (["simulate", "{m}", "--csv", "{m}"], "--csv {m}: would overwrite {m}, which this command reads"),
+    (["sweep", "{m}", "--param", "k=100:200:2", "--out", "{d}/s.png", "--plot", "{d}/s.png"],
+     "--plot {d}/s.png: --out {d}/s.png writes 's.png' too"),
+    (["sensitivity", "{m}", "--wrt", "k", "--json", "{m}"], "--json {m}: would overwrite {m}"),
+    (["export", "{m}", "--fmu", "{m}"], "--fmu {m}: would overwrite {m}"),
+    (["simulate", "{m}", "--plot", "{d}/r.foo"], "{d}/r.foo: cannot write an image of format 'foo'"),
+])
+def test_an_output_over_another_or_over_the_model_is_refused_before_the_run(tmp_path, capsys,
+                                                                              command, words):
+    """Two outputs in one file, or an output over the model file, used to pass: one output
+    (or the model itself) was silently lost, with exit status 0."""
+    model = tmp_path / "m.yaml"
+    model.write_text(BASE, encoding="utf-8")
+    fill = {"m": str(model), "d": str(tmp_path)}
+    assert main([a.format(**fill) for a in command] + ["--t-end", "0.1"] * (command[0] != "export")) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("cedecouple: error: ") and words.format(**fill) in err
+    assert model.read_text(encoding="utf-8") == BASE
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.yaml"], "nothing written before the refusal"
+
+
+def test_plot_refuses_to_write_over_the_result_it_reads(tmp_path, capsys):
+    model = tmp_path / "m.yaml"
+    model.write_text(BASE, encoding="utf-8")
+    table = tmp_path / "r.svg"  # a CSV by its content, an image by its name
+    assert main(["simulate", str(model), "-q", "--t-end", "0.1", "--csv", str(table)]) == 0
+    before = table.read_bytes()
+    assert main(["plot", str(table), "-o", str(table)]) == 1
+    assert f"-o {table}: would overwrite {table}, which this command reads" in capsys.readouterr().err
+    assert table.read_bytes() == before

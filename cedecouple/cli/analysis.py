@@ -68,11 +68,12 @@ def add_sensitivity(sub) -> None:
 
 
 def run_sensitivity(args) -> int:
+    from ..io.yamlio import source_files
     system, model, params = prepare(args)
     wrt = args.wrt
     for w in wrt:
         check_parameter(model, w, "--wrt")
-    check_outputs(None if args.json == "-" else args.json)
+    check_outputs({"--json": None if args.json == "-" else args.json}, source_files(system))
     settings = _sim_args(system, args)
     S = model.sensitivities(metrics=args.metrics, wrt=wrt, params=params, **settings)
     accuracy = (model.check_accuracy(params, args.metrics, result=S, wrt=wrt, **settings)
@@ -172,7 +173,7 @@ def run_sweep(args) -> int:
     grid = _grid_of(model, args.params)
     backend, workers = _workers(args)
     _check_plot_metrics(model, args)
-    check_outputs(args.out, args.plot)
+    check_outputs({"--out": args.out, "--plot": args.plot}, source_files(system))
     for w in args.wrt or ():
         check_parameter(model, w, "--wrt")
     gradients = {"wrt": list(args.wrt)} if args.wrt else {}
@@ -264,10 +265,11 @@ def _each(items: list[str]) -> tuple[str, list[str]]:
 
 def run_optimize(args) -> int:
     from ..analysis.optimize import Scenario, optimize
-    from ..io.yamlio import simulation_options
-    scenarios = []
+    from ..io.yamlio import simulation_options, source_files
+    scenarios, reads = [], []
     for f in args.files:
         system = load_system(f)
+        reads += source_files(system)
         apply_options(system, args.options)
         model = compile_system(system)
         fixed = parse_sets(model, args.sets)
@@ -280,7 +282,7 @@ def run_optimize(args) -> int:
         else:
             scenarios.append(Scenario(model, fixed, sim, name=model.name))
     m0 = scenarios[0].model
-    check_outputs(args.json, args.plot)
+    check_outputs({"--json": args.json, "--plot": args.plot}, reads)
     vary = {}
     for item in args.vary:
         name, sep, rng = item.partition("=")

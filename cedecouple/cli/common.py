@@ -6,13 +6,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import re
 import sys
 from pathlib import Path
 from typing import Any
 
 
-from ..files import atomic_write, check_output
+from ..files import atomic_write, check_output, metadata_path
 from ..errors import CedecoupleError, ParameterError, suggest
 from ..simulate.result import json_safe
 from ..simulate.plotting import plot_result  # noqa: F401  (kept for the commands' imports)
@@ -123,13 +124,39 @@ def write_json(path, data) -> Path:
     return path
 
 
-def check_outputs(*paths) -> None:
+#: the outputs that are a CSV with a metadata sidecar, and the ones that are an image
+_TABLE_OPTIONS = ("--csv", "--out")
+_IMAGE_OPTIONS = ("--plot", "-o")
+
+
+def check_outputs(outputs: dict, reads=()) -> None:
     """Refuse, before any work, an output that cannot be written (a missing folder, a
-    directory, '-'), so that a long run does not end in that error; None and the '-' of
-    a JSON written on stdout are skipped by the caller."""
-    for path in paths:
-        if path is not None:
-            check_output(path)
+    directory, '-', an image format matplotlib lacks), two outputs in one file (a CSV's
+    sidecar included) and an output over a file the command reads (``reads``: the model
+    and its includes, the result plotted), so that a long run does not end in that
+    error or destroy its input. ``outputs``: option (``--csv``) -> path; None skipped (and
+    the '-' of a JSON written on stdout, by the caller)."""
+    from ..simulate.plotting import check_image_format
+    claimed: dict[Path, str] = {}
+    for option, path in outputs.items():
+        if path is None:
+            continue
+        real, direct = check_output(path)
+        if option in _IMAGE_OPTIONS:
+            file_backend()  # before matplotlib is imported
+            check_image_format(path)
+        if direct:  # /dev/null may take every output
+            continue
+        for f in [real] + ([metadata_path(real)] if option in _TABLE_OPTIONS else []):
+            if f in claimed:
+                raise CliError(f"{option} {path}: {claimed[f]} writes '{f.name}' too; give each "
+                               "output its own file")
+            claimed[f] = f"{option} {path}" + (" (its metadata)" if f != real else "")
+    for source in reads:
+        f = Path(os.path.realpath(source))
+        if f in claimed:
+            raise CliError(f"{claimed[f]}: would overwrite {source}, which this command reads; "
+                           "give another file name")
 
 
 def metric_units(model, units: dict[str, str]) -> dict[str, str]:

@@ -27,8 +27,9 @@ def add_export(sub) -> None:
 
 def run_export(args) -> int:
     from ..export import export_fmu
+    from ..io.yamlio import source_files
     system, model, params = prepare(args)
-    check_outputs(args.fmu)
+    check_outputs({"--fmu": args.fmu}, source_files(system))
     path = export_fmu(model, args.fmu, params=params, experiment=dict(model.simulation_defaults),
                       description=system.doc)
     if not args.quiet:

@@ -68,12 +68,14 @@ def add_simulate(sub) -> None:
 
 
 def run_simulate(args) -> int:
+    from ..io.yamlio import source_files
     system, model, params = prepare(args)
     kwargs = simulate_args(system, args)
     _check_outputs(model, args)
     if args.check and not model.flat.metrics:  # before the run, not after it
         raise CliError(f"--check: model '{model.name}' has no metrics to check")
-    check_outputs(args.csv, None if args.json == "-" else args.json, args.plot)
+    check_outputs({"--csv": args.csv, "--json": None if args.json == "-" else args.json,
+                   "--plot": args.plot}, source_files(system))
     if not args.quiet:  # on stderr: stdout stays the report; says the run has started
         print(f"{model.name}: simulating 0 to {kwargs['t_end']:g} s (Ctrl-C stops)",
               file=sys.stderr, flush=True)
@@ -260,11 +262,12 @@ def add_plot(sub) -> None:
 
 
 def run_plot(args) -> int:
+    from ..files import metadata_path
     from ..simulate.result import Result
     path = Path(args.result)
     if not path.is_file():
         raise CliError(f"{path}: no such file")
-    check_outputs(args.output)
+    check_outputs({"-o": args.output}, [path, metadata_path(path)])
     if path.suffix.lower() in (".yaml", ".yml"):
         raise CliError(f"{path}: a model, not a result: simulate it with 'cedecouple simulate "
                        f"{path} --plot OUT.png' (or --csv OUT.csv, then plot that)")

@@ -17,7 +17,7 @@ from ..errors import ParameterError, UnknownNameError, suggest
 from ..files import atomic_path
 
 __all__ = ["plot_result", "format_quantity", "run_title", "default_plot_names", "save_figure",
-           "figure_or_file"]
+           "figure_or_file", "check_image_format"]
 
 #: outputs that only restate another one for a metric (``max(x, 0)``), left out by default
 _HELPER_SUFFIXES = ("_nonneg", "_clamped")
@@ -115,11 +115,23 @@ def figure_or_file(fig, path):
         plt.close(fig)
 
 
+def check_image_format(path) -> str:
+    """The image format of ``path`` (its suffix, ``png`` without one); a format matplotlib
+    cannot write is an error naming the file and the formats, before any figure is drawn."""
+    from matplotlib.backend_bases import FigureCanvasBase
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    known = FigureCanvasBase.get_supported_filetypes()
+    if fmt not in known:
+        raise ParameterError(f"{path}: cannot write an image of format '{fmt}'; give a file "
+                             f"ending in one of {', '.join('.' + k for k in sorted(known))}")
+    return fmt
+
+
 def save_figure(fig, path) -> Path:
     """Write ``fig`` to ``path`` (format from the suffix) through a temporary file, so a
     failure never leaves a half-written image or destroys an earlier one."""
     path = Path(path)
-    fmt = path.suffix.lstrip(".").lower() or "png"
+    fmt = check_image_format(path)
     try:
         with atomic_path(path) as tmp:
             fig.savefig(tmp, format=fmt, dpi=120)
