@@ -244,6 +244,18 @@ def test_sweep_names_an_unknown_or_repeated_parameter(tmp_path, capsys):
     assert "--param k is given twice" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("spec, words", [
+    ("k=1mm:2mm:3", "--param k START '1mm' has dimension m (length), expected N/m"),
+    ("k=1:2mmm:3", "--param k STOP '2mmm': unknown unit 'mmm'"),
+])
+def test_sweep_names_a_range_end_of_the_wrong_unit(tmp_path, capsys, spec, words):
+    """The unit's own error used to be replaced by 'START and STOP must be numbers'."""
+    path = tmp_path / "m.yaml"
+    path.write_text(BASE, encoding="utf-8")
+    assert main(["sweep", str(path), "--param", spec, "--out", str(tmp_path / "s.csv")]) == 1
+    assert words in capsys.readouterr().err
+
+
 def test_optimisation_bounds_that_exclude_the_start_are_refused():
     from cedecouple.analysis.optimize import Scenario, optimize
     model = loads(BASE, "m.yaml").compile()

@@ -70,14 +70,14 @@ def parse_range(text: str, convert: Callable | None = None) -> tuple[str, np.nda
     if not sep or len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
         raise ParameterError(f"'{text}': write NAME=START:STOP:N or NAME=START:STOP:N:log")
     try:
+        n = int(parts[2])
         if convert is None:
             start, stop = float(parts[0]), float(parts[1])
-        else:
-            start = convert(name, parts[0], f"{name} START")
-            stop = convert(name, parts[1], f"{name} STOP")
-        n = int(parts[2])
     except ValueError:
         raise ParameterError(f"'{text}': START and STOP must be numbers and N an integer") from None
+    if convert is not None:  # its own error names the value: '4mm' where N/m belongs
+        start = convert(name, parts[0], f"{name} START")
+        stop = convert(name, parts[1], f"{name} STOP")
     if n < 1:
         raise ParameterError(f"'{text}': N must be at least 1")
     if len(parts) == 4:
