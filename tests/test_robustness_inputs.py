@@ -76,6 +76,9 @@ BAD_FILES = [
     ("a declared unit the expression does not have", "f: -wall.flange.f",
      "f: {expr: body.s, unit: N}", 12, "outputs.f", "declared unit is N"),
     ("a name that is a mapping", "name: osc", "name: {a: 1}", 1, "name", "{'a': 1}"),
+    # used to say "unknown name 'time'. Did you mean 'time'?"
+    ("time in a parameter value", "s0: 10 mm", "s0: 2*time", 7, "components.body.s0",
+     "in '2*time': 'time' cannot be used here, the value is constant"),
 ]
 
 
