@@ -125,6 +125,12 @@ def test_an_integration_failure_names_the_time_reached_and_a_likely_cause():
     msg = str(err.value)
     assert "'stiff': integration failed after t = " in msg and "Likely cause" in msg
     assert "Integrator said" in msg
+    # the step budget spent: named, and not 'try a smaller max_step' (which spends it faster)
+    assert "took max_num_steps = 20 steps without reaching the next output point" in msg
+    assert "smaller max_step" not in msg
+    with pytest.raises(cd.SimulationError, match=r"steps of at most max_step = 1e-09 s .*raise "
+                       r"max_num_steps or max_step"):
+        m.simulate(t_end=1.0, n_out=11, max_step=1e-9)
 
 
 def test_a_failure_that_the_states_alone_do_not_reproduce_says_so():

@@ -30,10 +30,22 @@ def integration_failure(sim, t0, seg, x, z, p, e, settings, err) -> SimulationEr
              f"in the segment {t0:.6g} to {seg[-1]:.6g} s (integrated again on their own to its "
              "end, the states get there: the failure lies in what the run integrates beside "
              "them, or in its output grid)")
-    return SimulationError(
-        f"'{m.name}': integration failed {where}. Likely cause: a very stiff or discontinuous force (contact "
-        "stiffness, end-stop) or a quantity leaving its valid range; try a smaller max_step "
-        f"or different tolerances. Integrator said: {msg}")
+    return SimulationError(f"'{m.name}': integration failed {where}. {_likely_cause(msg, settings)} "
+                           f"Integrator said: {msg}")
+
+
+def _likely_cause(msg: str, settings) -> str:
+    """The likely cause of the integrator's failure ``msg``: its step budget spent (the
+    settings' max_num_steps, and max_step [s]), or a stiff or discontinuous force."""
+    stiff = ("a very stiff or discontinuous force (contact stiffness, end-stop) or a quantity "
+             "leaving its valid range")
+    if "TOO_MUCH_WORK" not in msg:  # CV_TOO_MUCH_WORK, IDA_TOO_MUCH_WORK
+        return f"Likely cause: {stiff}; try a smaller max_step or different tolerances."
+    limit = f" of at most max_step = {settings.max_step:g} s" if settings.max_step else ""
+    return (f"Likely cause: the integrator took max_num_steps = {settings.max_num_steps} steps"
+            f"{limit} without reaching the next output point; raise max_num_steps"
+            f"{' or max_step' if limit else ''}, take more output points (a smaller dt), or look "
+            f"for {stiff}.")
 
 
 def _last_reached(sim, t0, seg, x, z, p, e, settings):
