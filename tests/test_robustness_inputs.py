@@ -287,3 +287,17 @@ def test_a_bound_parameter_out_of_its_bounds_names_what_sets_it():
     model = load(Path(__file__).resolve().parents[1] / "models/examples/oscillator.yaml").compile()
     with pytest.raises(ParameterError, match=r"'spring\.c' must be non-negative.*'spring\.c' = stiffness"):
         model.simulate(params={"stiffness": -1.0})
+
+
+def test_metric_numbers_that_yaml_reads_as_text_are_numbers():
+    """YAML reads 1e2 (no decimal point) as text; sharpness, peak and level used to refuse
+    it ("sharpness must be a positive number, got '1e2'"), unlike every other value."""
+    text = BASE.replace("peak: {max: f}", "peak: {max: f}\n  smooth: {ks_max: f, sharpness: 1e2}\n"
+                        "  first: {max: f, peak: 1, level: 1e-1}")
+    metrics = loads(text, "m.yaml").compile().simulate().metrics
+    plain = loads(text.replace("1e2", "100.0").replace("1e-1", "0.1"), "m.yaml").compile().simulate()
+    assert metrics["smooth"] == plain.metrics["smooth"] and metrics["first"] == plain.metrics["first"]
+    for spec, words in [("{ks_max: f, sharpness: 1e2 1/N}", "sharpness must be a positive number"),
+                        ("{max: f, peak: 1.5, level: 0}", "peak must be a whole number"),
+                        ("{max: f, peak: 1, level: .nan}", "level must be a number")]:
+        assert words in str(yaml_error(BASE.replace("peak: {max: f}", "peak: " + spec)))

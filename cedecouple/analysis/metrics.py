@@ -149,6 +149,18 @@ def _name(value, key: str, where: str) -> str:
     return v
 
 
+def _number(value) -> float | None:
+    """``value`` as a finite float: a number, or text YAML left as text (``1e5``, without
+    a decimal point); None for anything else (a boolean, a quantity with a unit)."""
+    if isinstance(value, bool):
+        return None
+    try:
+        v = float(value.strip()) if isinstance(value, str) else float(value)
+    except (TypeError, ValueError, OverflowError):
+        return None
+    return v if np.isfinite(v) else None
+
+
 def _time(value, where: str) -> float:
     try:
         return float(to_si(value, "s", what=where))
@@ -185,10 +197,10 @@ def parse_metric(name: str, spec, prefix: str = "") -> Metric:
     if "after" in spec:
         fields["after"] = prefix + _name(spec["after"], "after", where)
     if "sharpness" in spec:
-        rho = spec["sharpness"]
-        if isinstance(rho, bool) or not isinstance(rho, (int, float)) or not rho > 0:
-            raise MetricError(f"{where}: sharpness must be a positive number, got {rho!r}")
-        fields["sharpness"] = float(rho)
+        rho = _number(spec["sharpness"])
+        if rho is None or not rho > 0:
+            raise MetricError(f"{where}: sharpness must be a positive number, got {spec['sharpness']!r}")
+        fields["sharpness"] = rho
     fields.update(_peak(spec, where))
     return Metric(prefix + name, kind, doc=str(spec.get("doc", "") or ""), **fields)
 
@@ -229,12 +241,14 @@ def _peak(spec, where: str) -> dict:
     if "peak" not in spec or "level" not in spec:
         raise MetricError(f"{where}: 'peak' and 'level' go together: {{max: F, peak: 1, level: 5}} "
                           "is the largest value of the first excursion of F above 5")
-    k, level = spec["peak"], spec["level"]
-    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
-        raise MetricError(f"{where}: peak must be a whole number >= 1 (1: the first excursion), got {k!r}")
-    if isinstance(level, bool) or not isinstance(level, (int, float)) or not np.isfinite(level):
-        raise MetricError(f"{where}: level must be a number (in the unit of the variable, SI), got {level!r}")
-    return {"peak": int(k), "level": float(level)}
+    k, level = _number(spec["peak"]), _number(spec["level"])
+    if k is None or k != int(k) or k < 1:
+        raise MetricError(f"{where}: peak must be a whole number >= 1 (1: the first excursion), "
+                          f"got {spec['peak']!r}")
+    if level is None:
+        raise MetricError(f"{where}: level must be a number (in the unit of the variable, SI), "
+                          f"got {spec['level']!r}")
+    return {"peak": int(k), "level": level}
 
 
 def _window(w, where: str) -> tuple[float, float]:
