@@ -399,3 +399,28 @@ def test_a_subsystem_file_on_its_own_says_it_exposes_ports(name, ports):
     with pytest.raises(ModelError, match=rf"system '{name}' exposes {ports}: a system with "
                                          r"exposed ports is usually a subsystem of another"):
         load(path).compile()
+
+
+@pytest.mark.parametrize("section, line, key, words", [
+    ('initial:\n  steady: [nobody]\n', 12, "initial.steady", "initial steady 'nobody'"),
+    ('initial:\n  free: [body.s]\n  equations: ["body.s = 2 kg"]\n', 13, "initial.equations",
+     "initial equation 'body.s = 2 kg'"),
+    ('initial:\n  free: [body.a]\n  equations: ["body.a = 0"]\n', 12, "initial.free",
+     "initial free 'body.a' is not a state"),
+])
+def test_an_initial_entry_error_is_at_its_line_in_the_initial_section(tmp_path, section, line, key, words):
+    """Used to point at line 1, or at the component the entry names (components.body)."""
+    from cedecouple.cli.common import compile_system
+    path = write(tmp_path, "m.yaml", BASE + "simulation: {t_end: 1 s}\n" + section)
+    with pytest.raises(YamlError) as err:
+        compile_system(load(path))
+    assert (err.value.line, err.value.key) == (line, key) and words in str(err.value), str(err.value)
+
+
+def test_an_initial_entry_of_a_subsystem_is_at_its_own_file(tmp_path):
+    write(tmp_path, "sub.yaml", BASE + "initial:\n  free: [body.a]\n  equations: ['body.a = 0']\n")
+    top = write(tmp_path, "top.yaml", "components:\n  w: {type: Fixed}\nsubsystems:\n  inner: {file: sub.yaml}\n")
+    from cedecouple.cli.common import compile_system
+    with pytest.raises(YamlError) as err:
+        compile_system(load(top))
+    assert (os.path.basename(err.value.file), err.value.line, err.value.key) == ("sub.yaml", 11, "initial.free")

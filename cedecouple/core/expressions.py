@@ -291,11 +291,9 @@ def parse_expression(text, names: Mapping[str, ca.SX], what: str = "expression")
             return ca.SX(names[n])
         if n in CONSTANTS:
             return ca.SX(CONSTANTS[n])
-        if n == "time":  # not in the table: a value constant in time (a parameter's)
-            raise ExpressionError(f"{what}: in '{_excerpt(tree.text)}': 'time' cannot be used "
-                                  "here, the value is constant (an output may use it)")
-        raise ExpressionError(f"{what}: in '{_excerpt(tree.text)}': unknown name '{n}'."
-                              + _suggest_name(n, names))
+        unknown = ("'time' cannot be used here, the value is constant (an output may use it)"
+                   if n == "time" else f"unknown name '{n}'." + _suggest_name(n, names))
+        raise ExpressionError(f"{what}: in '{_excerpt(tree.text)}': {unknown}")
 
     def binop(op, a, b, node):
         if op == "+":

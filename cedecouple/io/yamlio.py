@@ -124,12 +124,34 @@ def locate_error(system: System, err: Exception) -> YamlError:
     if isinstance(err, YamlError):
         return err
     msg = str(err)
+    quoted = re.match(r"initial (steady|free|equation) '([^']*)'", msg)
+    if quoted:  # an entry of an initial section: there, not at the component it names
+        key = "equations" if quoted.group(1) == "equation" else quoted.group(1)
+        found = _initial_entry(system, key, quoted.group(2), "")
+        if found:
+            return YamlError(*found, msg)
     for cand in re.findall(r"'([A-Za-z_][\w]*(?:\.[\w]+)*)'", msg):
         file, line, key = _location(system, cand)
         if key:
             return YamlError(file, line, key, msg)
     file = getattr(system, "yaml_file", system.source or "<python>")
     return YamlError(file, 1, "", msg)
+
+
+def _initial_entry(system: System, key: str, text: str, prefix: str):
+    """(file, line, key) of the ``initial.KEY`` section that declares ``text`` (as given,
+    or under the subsystem path ``prefix``), searched down the subsystems; None if none."""
+    entries = system.initialization.get(key, [])
+    lines = getattr(system, "yaml_lines", {})
+    if ("initial", key) in lines and (text in entries or (text.startswith(prefix)
+                                                          and text[len(prefix):] in entries)):
+        return getattr(system, "yaml_file", system.source), lines[("initial", key)], f"initial.{key}"
+    for name, comp in system.components.items():
+        if isinstance(comp, System):
+            found = _initial_entry(comp, key, text, f"{prefix}{name}.")
+            if found:
+                return found
+    return None
 
 
 def _check_required(system: System, inherited: dict[str, Any]):
