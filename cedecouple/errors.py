@@ -113,7 +113,9 @@ class Interrupted(KeyboardInterrupt):
 
 def suggest(name: str, candidates) -> str:
     """Return ``" Did you mean 'x'?"`` for the closest candidate, or an empty string."""
-    close = difflib.get_close_matches(name, list(candidates), n=3, cutoff=0.6)
+    if not isinstance(name, str):  # a number or None where a name belongs: nothing is close
+        return ""
+    close = difflib.get_close_matches(name, [str(c) for c in candidates], n=3, cutoff=0.6)
     if not close:
         return ""
     if len(close) == 1:

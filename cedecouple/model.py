@@ -167,7 +167,7 @@ class Model(CompiledModel):
         known, an end time given, every value in its range (a
         :class:`~cedecouple.errors.ParameterError` naming the setting otherwise), and each
         metric's window and time within the run."""
-        from .simulate.settings import check_settings
+        from .simulate.settings import as_numbers, check_settings
         from .simulate.simulator import SIMULATE_OPTIONS
         known = ["t_end", "t_eval", "rtol", "atol", *SIMULATE_OPTIONS]
         for key in given:
@@ -179,6 +179,7 @@ class Model(CompiledModel):
             raise ParameterError(f"model '{self.name}' has no end time: give simulate(t_end=...) "
                                  "(or t_eval), or a simulation: {t_end: ...} section in its file")
         check_settings(has_conditions=bool(self.crossings), **settings)
+        settings = as_numbers(settings)
         self._check_metric_times(settings)
         return settings
 

@@ -301,3 +301,55 @@ def test_metric_numbers_that_yaml_reads_as_text_are_numbers():
                         ("{max: f, peak: 1.5, level: 0}", "peak must be a whole number"),
                         ("{max: f, peak: 1, level: .nan}", "level must be a number")]:
         assert words in str(yaml_error(BASE.replace("peak: {max: f}", "peak: " + spec)))
+
+
+# ------------------------------------------------------------------ Python arguments of the wrong kind
+
+@pytest.mark.parametrize("call, words", [
+    (lambda m: m.simulate(params=[1, 2], t_end=0.1), "params must map parameter names to values, e.g. "
+                                                     "{'k': 1.0}, got list [1, 2]"),
+    (lambda m: m.simulate(params={"k": True}, t_end=0.1), "parameter 'k': expected a number"),
+    (lambda m: m.simulate(t_end=True), "t_end must be a number, got True"),
+    (lambda m: m.simulate(t_end=0.1, n_out=True), "n_out must be a whole number, got True"),
+    (lambda m: m.sensitivities(metrics=["peak"], wrt=["k"], params="k=3", t_end=0.1),
+     "params must map parameter names to values"),
+])
+def test_python_arguments_of_the_wrong_kind_are_named(call, words):
+    """An AttributeError ('list' object has no attribute 'items') used to escape, and
+    True was taken as 1 s or 1 N/m."""
+    model = loads(BASE, "m.yaml").compile()
+    with pytest.raises(ParameterError) as err:
+        call(model)
+    assert words in str(err.value)
+
+
+def test_settings_given_as_text_or_nested_lists_run_as_numbers():
+    """rtol='1e-6' passed the checks, then failed in the simulator with a TypeError
+    ('>' between str and int); t_eval=[[0, 0.5, 1]] with one in float()."""
+    model = loads(BASE, "m.yaml").compile()
+    plain = model.simulate(t_eval=[0.0, 0.5, 1.0], rtol=1e-6)
+    given = model.simulate(t_eval=[[0.0, 0.5, 1.0]], rtol="1e-6")
+    assert np.array_equal(plain["body.s"], given["body.s"]) and plain.metrics == given.metrics
+
+
+def test_a_sweep_or_an_optimisation_of_the_wrong_kind_is_named():
+    from cedecouple.analysis.optimize import optimize
+    from cedecouple.analysis.sweep import sweep
+    model = loads(BASE, "m.yaml").compile()
+    with pytest.raises(ParameterError, match=r"sweep: grid must map parameter names to values.*got list"):
+        sweep(model, grid=[1, 2])
+    with pytest.raises(ParameterError, match=r"sweep: fixed must map parameter names to values"):
+        sweep(model, grid={"k": [100.0]}, fixed=[1])
+    with pytest.raises(ParameterError, match=r"scenarios must be a list of Scenario or Model objects, got str"):
+        optimize("m.yaml", {"k": (50.0, 200.0)}, "peak", log=False)
+    one = optimize(model, {"k": (50.0, 200.0)}, "peak", log=False, max_iter=1)  # one model, no list
+    assert set(one.optimum) == {"k"} and 50.0 <= one.optimum["k"] <= 200.0
+
+
+def test_a_result_asked_for_a_number_names_it():
+    result = loads(BASE, "m.yaml").compile().simulate(t_end=0.1)
+    from cedecouple.errors import UnknownNameError
+    with pytest.raises(UnknownNameError, match=r"result has no variable 0\. Variables are named by text"):
+        result[0]
+    with pytest.raises(UnknownNameError, match="result has no variable"):
+        result[["body.s"]]

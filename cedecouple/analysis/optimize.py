@@ -260,6 +260,11 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
 
 
 def _named_scenarios(scenarios) -> list[Scenario]:
+    if isinstance(scenarios, Scenario) or hasattr(scenarios, "sensitivities"):
+        scenarios = [scenarios]  # one scenario (or one model) given without a list
+    elif not isinstance(scenarios, (list, tuple)):
+        raise ParameterError(f"optimize: scenarios must be a list of Scenario or Model objects, "
+                             f"got {type(scenarios).__name__} {str(scenarios)[:60]!r}")
     scenarios = [s if isinstance(s, Scenario) else Scenario(s) for s in scenarios]
     if not scenarios:
         raise ParameterError("optimize needs at least one scenario")

@@ -23,7 +23,7 @@ import math
 import os
 import sys
 import time
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, Mapping
 
 import numpy as np
 
@@ -241,6 +241,9 @@ def _sweep_study(model, grid, points, fixed, metrics, backend, workers, sim_opti
     from .metrics import resolve_metrics
     grid, points = _in_units(model, grid, points)
     if fixed:
+        if not isinstance(fixed, Mapping):
+            raise ParameterError(f"sweep: fixed must map parameter names to values, got "
+                                 f"{type(fixed).__name__} {fixed!r:.60}")
         fixed = _in_units(model, None, [dict(fixed)])[1][0]
     pts, params = _sweep_points(grid, points, fixed)
     model.check_free_parameters(params)  # before any work
@@ -293,6 +296,9 @@ def _in_units(model, grid, points):
                                  f"such as '4 mm', got {value!r}") from None
 
     if grid is not None:
+        if not isinstance(grid, Mapping):
+            raise ParameterError(f"sweep: grid must map parameter names to values, e.g. "
+                                 f"{{'k': [100, 200]}}, got {type(grid).__name__} {grid!r:.60}")
         converted = {}
         for name, values in grid.items():
             if isinstance(values, str) and ":" in values:

@@ -148,6 +148,10 @@ class CompiledModel:
     def parameter_vector(self, params: dict[str, float] | None = None) -> np.ndarray:
         """Free parameter values (defaults, overridden by ``params``), checked."""
         p = dict(self.defaults)
+        if params is not None and not isinstance(params, Mapping):
+            raise ParameterError(f"params must map parameter names to values, e.g. "
+                                 f"{{'{next(iter(self.parameter_names), 'k')}': 1.0}}, "
+                                 f"got {type(params).__name__} {params!r:.60}")
         for key, value in (params or {}).items():
             self.check_free_parameters([key])
             p[key] = self.parameter_value(key, value)
@@ -225,6 +229,8 @@ class CompiledModel:
         if isinstance(value, str):
             return float(to_si(value, decl.unit, what=f"parameter '{name}'"))
         try:
+            if isinstance(value, bool):  # float(True) is 1.0: a slip, not a value
+                raise TypeError
             return float(value)
         except OverflowError:  # a 400-digit integer
             raise ParameterError(f"parameter '{name}': {str(value)[:20]}... is not a finite "

@@ -62,8 +62,10 @@ class Result:
             return self.t
         try:
             return self.values[name]
-        except KeyError:
-            raise UnknownNameError(f"result has no variable '{name}'." + suggest(name, self.values)) from None
+        except (KeyError, TypeError):  # TypeError: an unhashable key (a list)
+            hint = "" if isinstance(name, str) else " Variables are named by text: result['body.s']."
+            raise UnknownNameError(f"result has no variable {name!r}." + suggest(name, self.values)
+                                   + hint) from None
 
     def __contains__(self, name: str) -> bool:
         return name in self.values or name in ("t", "time")

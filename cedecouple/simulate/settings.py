@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import ParameterError
 
-__all__ = ["merge_settings", "GRID_KEYS", "check_settings", "count", "MAX_OUTPUT_POINTS",
+__all__ = ["merge_settings", "GRID_KEYS", "check_settings", "as_numbers", "count", "MAX_OUTPUT_POINTS",
            "MAX_DETECTION_POINTS", "MAX_RTOL", "MIN_RTOL", "DEFAULT_N_OUT", "MAX_NUM_STEPS", "DEFAULT_EVENT_DT"]
 
 #: output samples of a run given t_end alone
@@ -73,6 +73,8 @@ def merge_settings(defaults: dict[str, Any] | None, **given: Any) -> dict[str, A
 
 def _positive(name: str, value, unit: str = " [s]") -> float:
     try:
+        if isinstance(value, bool):  # float(True) is 1.0: a slip, not a time
+            raise TypeError
         v = float(value)
     except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"{name} must be a number, got {value!r}") from None
@@ -91,6 +93,8 @@ def count(name: str, value, low: int) -> int:
 
 def _whole(name: str, value, low: int, high: int, limit: str) -> int:
     try:
+        if isinstance(value, bool):
+            raise TypeError
         v = float(value)
     except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"{name} must be a whole number, got {value!r}") from None
@@ -173,3 +177,20 @@ def check_settings(t_end=None, t_eval=None, rtol=1e-8, atol=1e-10, *, has_condit
                 f"the run would look for state events on {n_det:.3g} points (t_end / event_dt "
                 f"= {end - start:g} s / {step:g} s), more than MAX_DETECTION_POINTS = "
                 f"{MAX_DETECTION_POINTS}; shorten t_end or give a larger event_dt")
+
+
+def as_numbers(settings: dict[str, Any]) -> dict[str, Any]:
+    """Settings that :func:`check_settings` accepted, their values as the numbers they
+    stand for (floats; ints for the counts; ``t_eval`` a flat float array), so that text
+    such as ``"1e-6"`` or a nested list ``[[0, 1]]`` reaches the integrators as a number."""
+    out = dict(settings)
+    for key, value in settings.items():
+        if value is None or isinstance(value, bool):
+            continue
+        if key in ("t_end", "rtol", "atol", "dt", "event_dt", "max_step"):
+            out[key] = float(value)
+        elif key in ("n_out", "max_num_steps"):
+            out[key] = int(float(value))
+        elif key == "t_eval":
+            out[key] = np.asarray(value, dtype=float).ravel()
+    return out
