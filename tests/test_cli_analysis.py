@@ -199,3 +199,17 @@ def test_a_sweep_whose_every_point_failed_exits_1_and_a_bad_set_value_stops_it_f
     assert main(["sweep", OSC, "--param", "stiffness=100:200:2", "--set", "mass=1e-30",
                  "--out", str(tmp_path / "t.csv")]) == 1
     assert "must be >= 0.01 kg" in capsys.readouterr().err and not (tmp_path / "t.csv").exists()
+
+
+@pytest.mark.parametrize("options, words", [
+    (["--vary", "stiffness=100:500", "--vary", "stiffness=200:300"],
+     "--vary stiffness is given twice"),  # the last one used to win silently
+    (["--vary", "stiffness=100:500", "--each", "stiffness=100,200"],  # both scenarios were one
+     "--vary stiffness: stiffness is also the --each parameter"),
+    (["--vary", "stiffness=100:500", "--each", "mass=1kg,2kg", "--set", "mass=3kg"],
+     "--each mass and --set mass both set mass"),
+])
+def test_optimize_refuses_a_parameter_set_twice_over(capsys, options, words):
+    assert main(["optimize", OSC, "--minimize", "peak_wall_force", "-q", *options]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("cedecouple: error:") and words in err

@@ -263,6 +263,25 @@ def _each(items: list[str]) -> tuple[str, list[str]]:
     return name.strip(), values
 
 
+def _vary_of(model, items: list[str], each: str | None) -> dict:
+    """The ``--vary NAME=LO:HI`` bounds by name (in the parameter's unit); a name given
+    twice, or also the ``--each`` parameter that tells the scenarios apart, is an error."""
+    vary = {}
+    for item in items:
+        name, sep, rng = item.partition("=")
+        lo, sep2, hi = rng.partition(":")
+        name = name.strip()
+        if not sep or not sep2:
+            raise CliError(f"--vary '{item}': write NAME=LO:HI")
+        if name in vary:
+            raise CliError(f"--vary {name} is given twice; give each design variable once")
+        if name == each:
+            raise CliError(f"--vary {name}: {name} is also the --each parameter that sets the "
+                           "scenarios apart; a design variable takes one value in every scenario")
+        vary[name] = (_value(model, name, lo, f"--vary {name} LO"), _value(model, name, hi, f"--vary {name} HI"))
+    return vary
+
+
 def run_optimize(args) -> int:
     from ..analysis.optimize import Scenario, optimize
     from ..io.yamlio import simulation_options, source_files
@@ -276,21 +295,15 @@ def run_optimize(args) -> int:
         sim = simulation_options(system)
         if args.each:
             name, values = _each(args.each)
+            if name in fixed:
+                raise CliError(f"--each {name} and --set {name} both set {name}; give it once")
             for v in values:
                 val = _value(model, name, v.strip(), f"--each {name}")
                 scenarios.append(Scenario(model, {**fixed, name: val}, sim, name=f"{model.name}[{name}={v.strip()}]"))
         else:
             scenarios.append(Scenario(model, fixed, sim, name=model.name))
-    m0 = scenarios[0].model
     check_outputs({"--json": args.json, "--plot": args.plot}, reads)
-    vary = {}
-    for item in args.vary:
-        name, sep, rng = item.partition("=")
-        lo, sep2, hi = rng.partition(":")
-        name = name.strip()
-        if not sep or not sep2:
-            raise CliError(f"--vary '{item}': write NAME=LO:HI")
-        vary[name] = (_value(m0, name, lo, f"--vary {name} LO"), _value(m0, name, hi, f"--vary {name} HI"))
+    vary = _vary_of(scenarios[0].model, args.vary, _each(args.each)[0] if args.each else None)
     weights = None
     if args.weights:
         try:
