@@ -208,8 +208,11 @@ def test_a_sweep_whose_every_point_failed_exits_1_and_a_bad_set_value_stops_it_f
      "--vary stiffness: stiffness is also the --each parameter"),
     (["--vary", "stiffness=100:500", "--each", "mass=1kg,2kg", "--set", "mass=3kg"],
      "--each mass and --set mass both set mass"),
+    (["--param", "stiffness=100:200:2", "--set", "stiffness=300", "--out", "never.csv"],
+     "--param stiffness and --set stiffness both set stiffness"),
 ])
-def test_optimize_refuses_a_parameter_set_twice_over(capsys, options, words):
-    assert main(["optimize", OSC, "--minimize", "peak_wall_force", "-q", *options]) == 1
+def test_optimize_and_sweep_refuse_a_parameter_set_twice_over(capsys, options, words):
+    command = ["sweep"] if "--param" in options else ["optimize", "--minimize", "peak_wall_force", "-q"]
+    assert main([command[0], OSC, *command[1:], *options]) == 1
     err = capsys.readouterr().err
     assert err.startswith("cedecouple: error:") and words in err

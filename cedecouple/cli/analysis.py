@@ -171,6 +171,8 @@ def run_sweep(args) -> int:
     from ..io.yamlio import source_files
     system, model, fixed = prepare(args)
     grid = _grid_of(model, args.params)
+    for name in grid.keys() & fixed.keys():  # the swept values would win silently
+        raise CliError(f"--param {name} and --set {name} both set {name}; give it once")
     backend, workers = _workers(args)
     _check_plot_metrics(model, args)
     check_outputs({"--out": args.out, "--plot": args.plot}, source_files(system))
