@@ -353,3 +353,20 @@ def test_a_result_asked_for_a_number_names_it():
         result[0]
     with pytest.raises(UnknownNameError, match="result has no variable"):
         result[["body.s"]]
+
+
+def test_a_system_built_in_python_names_a_bad_name_port_or_unit():
+    """s.add(3, ...) and s.connect('wall.flange', 3) were TypeError/AttributeError
+    tracebacks; a unit typo passed and failed only at the first quantity given."""
+    from cedecouple import System
+    from cedecouple.errors import ModelError, PortConnectionError
+    from cedecouple.library import Fixed
+    s = System("osc")
+    s.add("wall", Fixed())
+    with pytest.raises(ModelError, match="component name '3' must be a Python-style identifier"):
+        s.add(3, Fixed())
+    with pytest.raises(PortConnectionError, match="a port is named by a dotted path .*got 3"):
+        s.connect("wall.flange", 3)
+    with pytest.raises(ModelError, match=r"parameter 'k': unknown unit 'mmm' in 'N/mmm'\. Did you mean 'mm'"):
+        s.parameter("k", 100.0, unit="N/mmm")
+    assert "k" not in s.parameters

@@ -15,6 +15,7 @@ import casadi as ca
 
 from .component import Component, Parameter, _check_value
 from .ports import RealOutput
+from .units import UnitError, parse_unit
 from ..errors import ModelError, PortConnectionError, SimulationError, WellPosednessError, suggest
 
 __all__ = ["System", "SignalSource", "register_pipeline"]
@@ -33,7 +34,7 @@ _NAME_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ012345678
 
 
 def _check_name(kind: str, name: str) -> None:
-    if not name or not set(name) <= _NAME_CHARS or name[0].isdigit():
+    if not isinstance(name, str) or not name or not set(name) <= _NAME_CHARS or name[0].isdigit():
         raise ModelError(f"{kind} name '{name}' must be a Python-style identifier "
                          "(letters, digits and underscores, not starting with a digit)")
 
@@ -95,6 +96,10 @@ class System:
         _check_name("parameter", name)
         if name in self.parameters:
             raise ModelError(f"system '{self.name}': parameter '{name}' is declared twice")
+        try:  # a typo ('N/mmm') would pass here and fail at the first quantity given
+            parse_unit(unit or "1")
+        except UnitError as err:
+            raise ModelError(f"system '{self.name}': parameter '{name}': {err}") from None
         p = Parameter(default, unit=unit, doc=doc, **bounds)
         p.name = name
         self.parameters[name] = p
@@ -243,6 +248,9 @@ class System:
     # -- lookup --------------------------------------------------------------------
     def port(self, path: str):
         """The port declaration behind a dotted path; raise naming the offender."""
+        if not isinstance(path, str):
+            raise PortConnectionError(f"system '{self.name}': a port is named by a dotted path "
+                                      f"such as 'spring.flange_a', got {path!r:.60}")
         comp_name, _, port_name = path.partition(".")
         if not port_name:
             if comp_name in self.inputs:
