@@ -93,6 +93,18 @@ def test_an_existing_file_is_replaced_only_with_force(tmp_path, model_file):
     assert len(rows(out)) == 1 and res.computed == 1
 
 
+def test_resume_and_force_together_are_refused(tmp_path, model_file):
+    """Both used to resume, and a changed study then said 'give --force' to a user who had."""
+    model = load(model_file).compile()
+    out = tmp_path / "s.csv"
+    model.sweep(grid=GRID, out=out, backend="serial", progress=False, **SIM)
+    before = out.read_bytes()
+    with pytest.raises(ParameterError, match="give resume .* or force .*, not both"):
+        model.sweep(grid={"k": [150.0]}, out=out, backend="serial", progress=False, resume=True,
+                    force=True, **SIM)
+    assert out.read_bytes() == before
+
+
 def test_a_file_without_its_fingerprint_is_not_resumed(tmp_path, model_file):
     model = load(model_file).compile()
     out = tmp_path / "s.csv"

@@ -128,6 +128,9 @@ class RowFile:
 
     def __init__(self, path, params, metric_names, resume: bool = False, force: bool = False,
                  study: dict | None = None, result: dict | None = None):
+        if resume and force:  # keep the rows, or replace them: not both
+            raise ParameterError(f"{path}: give resume (--resume, resume=True) to keep its rows "
+                                 "or force (--force, force=True) to replace them, not both")
         self.path = Path(path) if path is not None else None
         self.params, self.metric_names = list(params), list(metric_names)
         self.resume, self.force, self.study = resume, force, study or {}
