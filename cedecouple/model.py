@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import threading
 import warnings
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -63,6 +63,9 @@ class Model(CompiledModel):
         CasADi time symbol, number, or table (times [s], values)}``; tables are linear
         between their points and held outside them. See :mod:`cedecouple.simulate.inputs`."""
         from .simulate.inputs import bind_inputs
+        if not isinstance(signals, Mapping):
+            raise ParameterError(f"inputs must map input names to signals (a function of time, a "
+                                 f"number or a table), got {type(signals).__name__} {signals!r:.60}")
         key = tuple((n, _signal_key(s)) for n, s in signals.items())
         cached = self._with_inputs  # one read: another thread may replace it meanwhile
         if cached is None or cached[0] != key:

@@ -84,6 +84,27 @@ def test_unknown_input_and_bad_tables_are_refused(oscillator):
         oscillator.simulate(t_end=0.1, inputs={"base_s": ([0.0, 0.0], [1.0, 2.0])})
 
 
+@pytest.mark.parametrize("inputs, words", [
+    ({"base_s": lambda t: 1 / 0}, "input 'base_s': the function raised ZeroDivisionError: division by zero"),
+    ({"base_s": lambda: 0.0}, "input 'base_s': the function raised TypeError"),
+    ({"base_s": lambda t: "x"}, "input 'base_s': the function must return a number or an expression of t, got str"),
+    ([("base_s", 1.0)], "inputs must map input names to signals"),
+])
+def test_a_bad_input_signal_is_named(oscillator, inputs, words):
+    """The function's own exception, CasADi's NotImplementedError for a text, or an
+    AttributeError ('list' object has no attribute 'items') used to escape."""
+    with pytest.raises(ParameterError) as err:
+        oscillator.simulate(t_end=0.1, inputs=inputs)
+    assert words in str(err.value)
+
+
+def test_a_constant_input_may_be_a_quantity(oscillator):
+    """'2 cm' used to fail in float() (ValueError); a parameter takes it, so does an input."""
+    given = oscillator.simulate(t_end=0.5, inputs={"base_s": "2 cm"})
+    plain = oscillator.simulate(t_end=0.5, inputs={"base_s": 0.02})
+    assert np.array_equal(given["mass.s"], plain["mass.s"])
+
+
 def test_input_names_clash_with_components():
     s = cd.System("clash")
     s.add("mass", Mass(m=1.0))

@@ -30,7 +30,7 @@ def signal_expression(name: str, spec, t: ca.SX) -> ca.SX:
     CasADi time symbol, a number (constant), or a table ``(times, values)`` (also an
     ``(n, 2)`` array) with strictly increasing times [s]."""
     if callable(spec):
-        expr = ca.SX(spec(t))
+        expr = _called(name, spec, t)
         if expr.numel() != 1:
             raise ParameterError(f"input '{name}': the function must return one value")
         return expr
@@ -52,6 +52,23 @@ def signal_expression(name: str, spec, t: ca.SX) -> ca.SX:
     return table(ca.fmin(ca.fmax(t, times[0]), times[-1]))
 
 
+def _called(name: str, spec, t: ca.SX) -> ca.SX:
+    """``spec(t)`` on the CasADi time symbol, as an SX; an error of the function (or a
+    result that is not a number or an expression) named as the input's."""
+    how = "lambda t: 0.01 * ca.sin(10 * t)"
+    try:
+        out = spec(t)
+    except Exception as err:  # the user's function: any error is theirs
+        raise ParameterError(f"input '{name}': the function raised {type(err).__name__}: {err} "
+                             f"when called once on the CasADi time symbol t; write it of t with "
+                             f"casadi or numpy functions, e.g. {how}") from None
+    try:
+        return ca.SX(out)
+    except (NotImplementedError, TypeError, ValueError):
+        raise ParameterError(f"input '{name}': the function must return a number or an "
+                             f"expression of t, got {type(out).__name__} {out!r:.40}") from None
+
+
 def bind_inputs(model, signals: dict):
     """A copy of ``model`` whose inputs named in ``signals`` follow the given signals
     (see :func:`signal_expression`); its ``input_names`` lists the inputs left free."""
@@ -63,6 +80,8 @@ def bind_inputs(model, signals: dict):
                                  + f" Inputs: {', '.join(inputs) or 'none'}")
     if not signals:
         return model
+    # a quantity text is a constant, in the input's unit ('1 mm' for an input in m)
+    signals = {n: model.parameter_value(n, s) if isinstance(s, str) else s for n, s in signals.items()}
     rows = [model.parameter_names.index(n) for n in signals]
     old = ca.vertcat(*[model.P[i] for i in rows])
     new_t = ca.vertcat(*[signal_expression(n, s, model.t) for n, s in signals.items()])
