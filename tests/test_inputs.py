@@ -87,7 +87,7 @@ def test_unknown_input_and_bad_tables_are_refused(oscillator):
 @pytest.mark.parametrize("inputs, words", [
     ({"base_s": lambda t: 1 / 0}, "input 'base_s': the function raised ZeroDivisionError: division by zero"),
     ({"base_s": lambda: 0.0}, "input 'base_s': the function raised TypeError"),
-    ({"base_s": lambda t: "x"}, "input 'base_s': the function must return a number or an expression of t, got str"),
+    ({"base_s": lambda t: "x"}, "input 'base_s': the function must return one number or expression of t, got str"),
     ([("base_s", 1.0)], "inputs must map input names to signals"),
 ])
 def test_a_bad_input_signal_is_named(oscillator, inputs, words):

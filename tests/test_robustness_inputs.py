@@ -370,3 +370,23 @@ def test_a_system_built_in_python_names_a_bad_name_port_or_unit():
     with pytest.raises(ModelError, match=r"parameter 'k': unknown unit 'mmm' in 'N/mmm'\. Did you mean 'mm'"):
         s.parameter("k", 100.0, unit="N/mmm")
     assert "k" not in s.parameters
+
+
+@pytest.mark.parametrize("function, words", [
+    (lambda t: 1 / 0, "Force: option 'function': the function raised ZeroDivisionError"),
+    (lambda t: [t, t], "Force: option 'function': the function must return one number or expression of t"),
+    ("sin(time)", "in a YAML file: function: {expression: TEXT}"),
+])
+def test_a_source_function_that_fails_is_named(function, words):
+    """The function's own exception or CasADi's NotImplementedError used to escape from
+    the flattening; a text given in Python or YAML did not say how a file writes one."""
+    from cedecouple import System
+    from cedecouple.errors import ModelError
+    from cedecouple.library import Force, Mass
+    with pytest.raises(ModelError) as err:
+        s = System("pushed")
+        s.add("src", Force(function=function))
+        s.add("body", Mass())
+        s.connect("src.flange", "body.flange_a")
+        s.compile()
+    assert words in str(err.value)

@@ -42,6 +42,7 @@ __all__ = [
     "Component",
     "Scope",
     "PortScope",
+    "of_time",
 ]
 
 
@@ -447,3 +448,23 @@ def _check_value(owner: str, key: str, value: Any):
         return float(value)
     raise ParameterError(f"{owner}.{key}: expected a number or a CasADi expression of system "
                          f"parameters, got {type(value).__name__} {value!r}")
+
+
+def of_time(what: str, fn, t: ca.SX, error=ModelError) -> ca.SX:
+    """``fn(t)`` on the CasADi time symbol ``t`` [s], as one SX value (a source's
+    ``function``, an input's signal); an exception of ``fn``, or a result that is not one
+    number or expression of t, is an ``error`` naming ``what``."""
+    try:
+        out = fn(t)
+    except Exception as err:  # the user's function: any error is theirs
+        raise error(f"{what}: the function raised {type(err).__name__}: {err} when called once "
+                    "on the CasADi time symbol t; write it of t with casadi or numpy functions, "
+                    "e.g. lambda t: 0.01 * ca.sin(10 * t)") from None
+    try:
+        expr = ca.SX(out)
+    except (NotImplementedError, TypeError, ValueError):
+        expr = None
+    if expr is None or expr.numel() != 1:
+        raise error(f"{what}: the function must return one number or expression of t, got "
+                    f"{type(out).__name__} {out!r:.40}")
+    return expr

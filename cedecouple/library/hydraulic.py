@@ -31,9 +31,10 @@ import math
 
 import casadi as ca
 
-from ..core.component import Component, Option, Parameter, State, Variable
+from ..core.component import Component, Option, Parameter, State, Variable, of_time
 from ..errors import ModelError, ParameterError
 from ..core.ports import Flange, HydraulicPort
+from .translational import YAML_FUNCTION
 
 __all__ = ["HydraulicCylinder", "Orifice", "AdiabaticGasChamber", "PressureSource"]
 
@@ -194,9 +195,10 @@ class PressureSource(Component):
     def validate_options(self):
         fn = self.option_values["function"]
         if fn is not None and not callable(fn):
-            raise ModelError("PressureSource: option 'function' must be callable (t -> pressure [Pa])")
+            raise ModelError("PressureSource: option 'function' must be callable (t -> pressure [Pa])"
+                             + YAML_FUNCTION)
 
     def equations(self, x):
         fn = x.options["function"]
-        p = x.p if fn is None else x.p + ca.SX(fn(x.time))
+        p = x.p if fn is None else x.p + of_time("PressureSource: option 'function'", fn, x.time)
         return {"port.p = p(t)": x.port.p - p}

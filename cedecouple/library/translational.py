@@ -12,9 +12,12 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..core.component import Component, Option, Parameter, State, Variable
+from ..core.component import Component, Option, Parameter, State, Variable, of_time
 from ..errors import ModelError
 from ..core.ports import Flange, RealInput, RealOutput
+
+#: the end of a message about a function option: how a YAML file gives one
+YAML_FUNCTION = " (in a YAML file: function: {expression: TEXT}, an expression of time)"
 
 __all__ = [
     "Mass", "Spring", "Damper", "SpringDamper", "Fixed", "Force", "ConstantForce", "SignalForce",
@@ -131,11 +134,11 @@ class Force(Component):
 
     def validate_options(self):
         if self.option_values["function"] is not None and not callable(self.option_values["function"]):
-            raise ModelError("Force: option 'function' must be callable (t -> force)")
+            raise ModelError("Force: option 'function' must be callable (t -> force)" + YAML_FUNCTION)
 
     def force(self, x):
         fn = x.options["function"]
-        return x.F if fn is None else ca.SX(fn(x.time))
+        return x.F if fn is None else of_time("Force: option 'function'", fn, x.time)
 
     def equations(self, x):
         return {"flange.f = -f(t)": x.flange.f + self.force(x)}
@@ -170,10 +173,11 @@ class Position(Component):
 
     def validate_options(self):
         if not callable(self.option_values["function"]):
-            raise ModelError("Position: option 'function' (t -> position [m]) is required")
+            raise ModelError("Position: option 'function' (t -> position [m]) is required" + YAML_FUNCTION)
 
     def equations(self, x):
-        return {"flange.s = s0 + s_ref(t)": x.flange.s - (x.s0 + ca.SX(x.options["function"](x.time)))}
+        s_ref = of_time("Position: option 'function'", x.options["function"], x.time)
+        return {"flange.s = s0 + s_ref(t)": x.flange.s - (x.s0 + s_ref)}
 
 
 class PrescribedMotion(Component):

@@ -18,6 +18,7 @@ import threading
 import casadi as ca
 import numpy as np
 
+from ..core.component import of_time
 from ..errors import ParameterError, suggest
 
 __all__ = ["bind_inputs", "signal_expression"]
@@ -30,10 +31,7 @@ def signal_expression(name: str, spec, t: ca.SX) -> ca.SX:
     CasADi time symbol, a number (constant), or a table ``(times, values)`` (also an
     ``(n, 2)`` array) with strictly increasing times [s]."""
     if callable(spec):
-        expr = _called(name, spec, t)
-        if expr.numel() != 1:
-            raise ParameterError(f"input '{name}': the function must return one value")
-        return expr
+        return of_time(f"input '{name}'", spec, t, ParameterError)
     if np.isscalar(spec):
         return ca.SX(float(spec))
     arr = np.asarray(spec[0] if isinstance(spec, tuple) else spec, dtype=float)
@@ -50,23 +48,6 @@ def signal_expression(name: str, spec, t: ca.SX) -> ca.SX:
                              "times and as many finite values")
     table = ca.interpolant(f"input_{name}", "linear", [times], values)
     return table(ca.fmin(ca.fmax(t, times[0]), times[-1]))
-
-
-def _called(name: str, spec, t: ca.SX) -> ca.SX:
-    """``spec(t)`` on the CasADi time symbol, as an SX; an error of the function (or a
-    result that is not a number or an expression) named as the input's."""
-    how = "lambda t: 0.01 * ca.sin(10 * t)"
-    try:
-        out = spec(t)
-    except Exception as err:  # the user's function: any error is theirs
-        raise ParameterError(f"input '{name}': the function raised {type(err).__name__}: {err} "
-                             f"when called once on the CasADi time symbol t; write it of t with "
-                             f"casadi or numpy functions, e.g. {how}") from None
-    try:
-        return ca.SX(out)
-    except (NotImplementedError, TypeError, ValueError):
-        raise ParameterError(f"input '{name}': the function must return a number or an "
-                             f"expression of t, got {type(out).__name__} {out!r:.40}") from None
 
 
 def bind_inputs(model, signals: dict):
