@@ -148,6 +148,7 @@ def test_a_fifo_given_as_the_file_is_refused_without_blocking(tmp_path):
     ({"t_eval": [0.0, math.nan, 1.0]}, "NaN"),
     ({"t_end": 1e6, "dt": 1e-3}, "MAX_OUTPUT_POINTS"),
     ({"t_end": 1e6, "n_out": 1001, "event_dt": 1e-3}, "MAX_DETECTION_POINTS"),
+    ({"t_end": 1.0, "n_out": 3, "dt": 1e-3}, "give dt (the output step) or n_out"),  # n_out was ignored
 ])
 def test_bad_simulation_settings_name_the_setting(settings, words):
     with pytest.raises(ParameterError, match=re.escape(words)):
@@ -211,6 +212,7 @@ def test_python_parameter_values_and_names_are_checked(params, words):
     (["--t-end", "1e400"], "not a finite number"),
     (["--rtol", "0.5"], "MAX_RTOL"),
     (["--rtol", "1e-15"], "MIN_RTOL"),
+    (["--n-out", "3", "--dt", "1ms"], "give dt (the output step) or n_out (the number of samples), not both"),
     (["--t-end", "1e6"], "MAX_OUTPUT_POINTS"),
     # the last one used to win silently
     (["--set", "k=100", "k=200"], "--set k is given twice (100 and 200)"),

@@ -124,6 +124,9 @@ def _output_grid(t_end, t_eval, n_out, dt):
     if t_end is None:
         raise ParameterError("simulate needs t_end > 0 [s] or an output grid t_eval")
     t_end = _positive("t_end", t_end)
+    if dt is not None and n_out is not None:  # one would be ignored
+        raise ParameterError(f"give dt (the output step) or n_out (the number of samples), not "
+                             f"both: dt = {dt!r}, n_out = {n_out!r}")
     if dt is not None:
         dt = _positive("dt", dt)
         if dt > t_end:
