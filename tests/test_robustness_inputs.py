@@ -392,3 +392,18 @@ def test_a_source_function_that_fails_is_named(function, words):
         s.connect("src.flange", "body.flange_a")
         s.compile()
     assert words in str(err.value)
+
+
+def test_a_sweep_of_too_many_points_is_refused_before_any_work(tmp_path, capsys):
+    """N = 100000000 (a typo) used to build the points and their fingerprint for minutes,
+    filling the memory, with nothing printed."""
+    from cedecouple.analysis.sweep import MAX_SWEEP_POINTS, sweep
+    path = tmp_path / "m.yaml"
+    path.write_text(BASE, encoding="utf-8")
+    out = tmp_path / "s.csv"
+    assert main(["sweep", str(path), "--param", "k=1:2:100000000", "--out", str(out)]) == 1
+    assert f"N = 100000000 is more than MAX_SWEEP_POINTS = {MAX_SWEEP_POINTS}" in capsys.readouterr().err
+    model = loads(BASE, "m.yaml").compile()
+    with pytest.raises(ParameterError, match=r"sweep: 1002001 points \(1001 k x 1001 body.m\)"):
+        sweep(model, grid={"k": "1:2:1001", "body.m": "1:2:1001"}, out=out)
+    assert not out.exists()

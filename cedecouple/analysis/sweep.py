@@ -35,7 +35,12 @@ from ..simulate.settings import count
 from .sweepfile import RowFile, fingerprint
 from .sweepresult import SweepResult
 
-__all__ = ["sweep", "SweepResult", "grid_points", "parse_range"]
+__all__ = ["sweep", "SweepResult", "grid_points", "parse_range", "MAX_SWEEP_POINTS"]
+
+#: most points one sweep takes: the points and the CSV's fingerprint of them are built
+#: before the first run (a million: about 12 s and 640 MB on the oscillator example, so a
+#: typo such as N = 100000000 is refused at once instead of filling the memory)
+MAX_SWEEP_POINTS = 1_000_000
 
 
 def _has_unit(text: str) -> bool | None:
@@ -80,6 +85,9 @@ def parse_range(text: str, convert: Callable | None = None) -> tuple[str, np.nda
         stop = convert(name, parts[1], f"{name} STOP")
     if n < 1:
         raise ParameterError(f"'{text}': N must be at least 1")
+    if n > MAX_SWEEP_POINTS:
+        raise ParameterError(f"'{text}': N = {n} is more than MAX_SWEEP_POINTS = {MAX_SWEEP_POINTS} "
+                             "points")
     if len(parts) == 4:
         if start <= 0 or stop <= 0:
             raise ParameterError(f"'{text}': a log range needs positive START and STOP")
@@ -337,6 +345,11 @@ def _sweep_points(grid, points, fixed=None) -> tuple[list[dict[str, float]], lis
     set (the same in every point)."""
     if (grid is None) == (points is None):
         raise ParameterError("sweep needs either grid={name: values} or points=[{name: value}, ...]")
+    n = math.prod(np.size(v) for v in grid.values()) if grid is not None else len(points)
+    if n > MAX_SWEEP_POINTS:
+        sizes = " x ".join(f"{np.size(v)} {k}" for k, v in grid.items()) if grid is not None else "points"
+        raise ParameterError(f"sweep: {n} points ({sizes}) are more than MAX_SWEEP_POINTS = "
+                             f"{MAX_SWEEP_POINTS}; sweep fewer values, or split the study")
     pts = grid_points(grid) if grid is not None else [dict(p) for p in points]
     pts = [{**(fixed or {}), **p} for p in pts]
     if not pts:
