@@ -407,3 +407,12 @@ def test_a_sweep_of_too_many_points_is_refused_before_any_work(tmp_path, capsys)
     with pytest.raises(ParameterError, match=r"sweep: 1002001 points \(1001 k x 1001 body.m\)"):
         sweep(model, grid={"k": "1:2:1001", "body.m": "1:2:1001"}, out=out)
     assert not out.exists()
+
+
+def test_an_optimisation_of_too_many_starts_is_refused(tmp_path, capsys):
+    from cedecouple.analysis.multistart import MAX_STARTS
+    path = tmp_path / "m.yaml"
+    path.write_text(BASE, encoding="utf-8")
+    assert main(["optimize", str(path), "--vary", "k=50:200", "--minimize", "peak", "-q",
+                 "--starts", "100000000"]) == 1
+    assert f"starts = 100000000 is more than MAX_STARTS = {MAX_STARTS}" in capsys.readouterr().err

@@ -19,10 +19,13 @@ from scipy.stats import qmc
 from ..errors import ParameterError
 from .design_space import unscaled
 
-__all__ = ["start_designs", "best_of_starts", "SEED"]
+__all__ = ["start_designs", "best_of_starts", "SEED", "MAX_STARTS"]
 
 #: the Halton sequence's scrambling seed: the same starts in every run
 SEED = 20261224
+#: most starts of one optimisation (each a whole solve): ``starts=100000000`` (a typo)
+#: used to draw its designs for minutes with nothing printed
+MAX_STARTS = 10_000
 
 
 def start_designs(starts, names: list, lo: np.ndarray, hi: np.ndarray, initial: dict | None) -> list:
@@ -33,6 +36,9 @@ def start_designs(starts, names: list, lo: np.ndarray, hi: np.ndarray, initial: 
         if starts < 1:
             raise ParameterError(f"optimize: starts must be a whole number >= 1 or a list of designs, "
                                  f"got {starts!r}")
+        if starts > MAX_STARTS:
+            raise ParameterError(f"optimize: starts = {starts} is more than MAX_STARTS = {MAX_STARTS} "
+                                 "(each start is a whole solve)")
         u = qmc.Halton(len(names), scramble=True, seed=SEED).random(int(starts) - 1)
         return [initial] + [dict(zip(names, map(float, unscaled(row, lo, hi)))) for row in u]
     if isinstance(starts, (str, bytes, dict)) or not hasattr(starts, "__iter__"):
