@@ -282,6 +282,18 @@ def test_a_chain_of_double_includes_stops_at_the_instance_limit(tmp_path):
     assert err.value.file.endswith(".yaml") and err.value.line >= 1
 
 
+def test_a_long_chain_of_includes_stops_at_the_depth_limit(tmp_path):
+    """400 files, each including the next once, used to end in a RecursionError."""
+    from cedecouple.io.yamlbuild import MAX_INCLUDE_DEPTH
+    n = 400
+    for i in range(n):
+        sub = "" if i == n - 1 else f"subsystems:\n  a: {{file: f{i + 1}.yaml}}\n"
+        (tmp_path / f"f{i}.yaml").write_text("components:\n  m: {type: Mass}\n" + sub, encoding="utf-8")
+    with pytest.raises(YamlError, match=f"nested more than MAX_INCLUDE_DEPTH = {MAX_INCLUDE_DEPTH}") as err:
+        load(tmp_path / "f0.yaml")
+    assert err.value.file.endswith(f"f{MAX_INCLUDE_DEPTH - 1}.yaml") and err.value.key == "subsystems.a.file"
+
+
 def test_a_bound_parameter_out_of_its_bounds_names_what_sets_it():
     """stiffness = -1 reaches the spring's c, a non-negative parameter: the error names the
     spring's parameter and the top-level one the user set."""

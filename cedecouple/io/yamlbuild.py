@@ -37,6 +37,9 @@ SIMULATION_KEYS = {"t_end": "s", "dt": "s", "n_out": "", "rtol": "", "atol": "",
 #: most components and subsystem instances in one loaded hierarchy (a file that includes
 #: another twice, which includes the next twice..., grows exponentially)
 MAX_INSTANCES = 20000
+#: deepest chain of includes (a file including one that includes another...): deeper
+#: chains would end in a RecursionError (about 330 files) in the recursive walks
+MAX_INCLUDE_DEPTH = 100
 _PARAM_KEYS = ("value", "unit", "doc", "min", "max", "positive", "nonnegative", "typical")
 _SUBSYSTEM_KEYS = ("file", "parameters", "options", "doc")
 _OUTPUT_KEYS = ("expr", "unit", "doc")
@@ -253,6 +256,10 @@ class SystemBuilder(NodeReader):
                 chain = self.shown[self.stack.index(absolute):] + [_show(sub_path)]
                 raise self.err(fnode.line, key + ".file", "cyclic include: "
                                + " -> ".join(chain))
+            if len(self.stack) >= MAX_INCLUDE_DEPTH:
+                raise self.err(fnode.line, key + ".file", f"includes nested more than "
+                               f"MAX_INCLUDE_DEPTH = {MAX_INCLUDE_DEPTH} files deep: "
+                               + " -> ".join(self.shown[:2] + ["..."] + self.shown[-1:]))
             if not sub_path.exists():
                 near = ""
                 if sub_path.parent.is_dir():
