@@ -105,6 +105,23 @@ def test_a_constant_input_may_be_a_quantity(oscillator):
     assert np.array_equal(given["mass.s"], plain["mass.s"])
 
 
+def test_gradients_with_inputs_are_those_of_the_driven_model(oscillator):
+    """sensitivities(inputs=...) ran the driven model but differentiated the undriven one:
+    the values were right and the gradients silently wrong (0 here: at rest)."""
+    signals = {"base_s": lambda t: A * ca.sin(W * t), "base_v": lambda t: A * W * ca.cos(W * t)}
+    metric = {"x_end": {"final": "mass.s"}}
+    given = oscillator.sensitivities(metrics=metric, wrt=["spring.c"], t_end=1.0, inputs=signals)
+    bound = oscillator.with_inputs(signals).sensitivities(metrics=metric, wrt=["spring.c"], t_end=1.0)
+    assert given.gradient == bound.gradient and given.values == bound.values
+    h = 1e-3 * K
+    fd = [oscillator.simulate(params={"spring.c": K + d}, t_end=1.0, inputs=signals, rtol=1e-10,
+                              atol=1e-12)["mass.s"][-1] for d in (h, -h)]
+    assert given.gradient["x_end"]["spring.c"] == pytest.approx((fd[0] - fd[1]) / (2 * h), rel=1e-4)
+    with pytest.raises(ParameterError, match="wrt: input 'base_s' follows the signal given for it"):
+        oscillator.sensitivities(metrics=metric, wrt=["base_s"], t_end=1.0, inputs=signals)
+    assert "base_s" not in oscillator.sensitivities(metrics=metric, t_end=1.0, inputs=signals).wrt
+
+
 def test_input_names_clash_with_components():
     s = cd.System("clash")
     s.add("mass", Mass(m=1.0))

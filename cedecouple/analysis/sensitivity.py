@@ -276,8 +276,14 @@ def build_graph(model, plan, integrands=None) -> Graph:
 def wrt_names(model, wrt) -> list[str]:
     """``wrt`` (a name, names, or None: every free parameter) as a list of free parameter
     names; a :class:`ParameterError` names an unknown, a bound or a repeated one."""
-    names = list(model.parameter_names if wrt is None else ([wrt] if isinstance(wrt, str) else wrt))
+    bound = getattr(model, "bound_inputs", None) or {}  # inputs that follow a signal
+    names = list([n for n in model.parameter_names if n not in bound] if wrt is None
+                 else ([wrt] if isinstance(wrt, str) else wrt))
     model.check_free_parameters(names, action="differentiate with respect to")
+    for n in names:
+        if n in bound:
+            raise ParameterError(f"wrt: input '{n}' follows the signal given for it (inputs=), so "
+                                 "nothing depends on its value; leave it out of wrt")
     repeated = next((n for i, n in enumerate(names) if n in names[:i]), None)
     if repeated is not None:
         raise ParameterError(f"wrt: '{repeated}' is given twice; give each parameter once")
@@ -306,6 +312,8 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, method
         raise ModelError(f"model '{model.name}' declares no metrics; pass metrics={{name: spec}}")
     if method not in ("tangents", "replay"):
         raise ParameterError(f"sensitivities: method must be 'tangents' or 'replay', got {method!r}")
+    if sim_options.get("inputs"):  # the gradients as the run: of the model the signals drive
+        model = model.with_inputs(sim_options.pop("inputs"))
     wrt = wrt_names(model, wrt)
     result = model.simulate(params=params, t_end=t_end, exact_plan=method == "replay",
                             metrics=specs, **sim_options)
