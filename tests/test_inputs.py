@@ -120,6 +120,9 @@ def test_gradients_with_inputs_are_those_of_the_driven_model(oscillator):
     with pytest.raises(ParameterError, match="wrt: input 'base_s' follows the signal given for it"):
         oscillator.sensitivities(metrics=metric, wrt=["base_s"], t_end=1.0, inputs=signals)
     assert "base_s" not in oscillator.sensitivities(metrics=metric, t_end=1.0, inputs=signals).wrt
+    # its value in params as well: the start used it and the run the signal
+    with pytest.raises(ParameterError, match="input 'base_s' follows the signal given for it"):
+        oscillator.simulate(params={"base_s": 0.5}, t_end=1.0, inputs=signals)
 
 
 def test_input_names_clash_with_components():

@@ -154,6 +154,9 @@ class CompiledModel:
                                  f"got {type(params).__name__} {params!r:.60}")
         for key, value in (params or {}).items():
             self.check_free_parameters([key])
+            if key in (getattr(self, "bound_inputs", None) or {}):  # its value would be half used
+                raise ParameterError(f"input '{key}' follows the signal given for it (inputs=); "
+                                     "give its value there, not in params")
             p[key] = self.parameter_value(key, value)
         vec = np.array([p[n] for n in self.parameter_names], dtype=float)
         self.check_parameters(vec)
