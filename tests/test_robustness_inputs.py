@@ -428,3 +428,16 @@ def test_an_optimisation_of_too_many_starts_is_refused(tmp_path, capsys):
     assert main(["optimize", str(path), "--vary", "k=50:200", "--minimize", "peak", "-q",
                  "--starts", "100000000"]) == 1
     assert f"starts = 100000000 is more than MAX_STARTS = {MAX_STARTS}" in capsys.readouterr().err
+
+
+def test_a_refused_option_leaves_the_system_as_it_was():
+    """set_option('effector.gas.absolute', 'yes') raised, but kept 'yes': the next compile
+    ran with a truthy option (the absolute-pressure law), silently."""
+    from pathlib import Path
+    from cedecouple.errors import ModelError
+    system = load(Path(__file__).resolve().parents[1] / "models/paper/hydraulic_small_object.yaml")
+    with pytest.raises(ModelError, match="option 'absolute' must be True or False, got 'yes'"):
+        system.set_option("effector.gas.absolute", "yes")
+    assert system.options()["effector.gas.absolute"][0] is False
+    with pytest.raises(ModelError, match="has no component option '3'"):
+        system.set_option(3, True)

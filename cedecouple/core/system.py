@@ -224,7 +224,7 @@ class System:
         inside, as its constructor would (checked by its ``validate_options``); a
         ModelError names a path that is not an option. Options shape the equations: set
         them before compiling."""
-        *inside, name = path.split(".")
+        *inside, name = path.split(".") if isinstance(path, str) else ["", ""]
         comp = self
         for part in inside:
             comp = comp.components.get(part) if isinstance(comp, System) else None
@@ -233,8 +233,13 @@ class System:
             raise ModelError(f"system '{self.name}' has no component option '{path}'."
                              + suggest(path, known)
                              + (f" Its options: {', '.join(known)}" if known else " It has none"))
+        old = comp.option_values[name]
         comp.option_values[name] = value
-        comp.validate_options()
+        try:
+            comp.validate_options()
+        except Exception:  # refused: the component keeps the value it had
+            comp.option_values[name] = old
+            raise
         if self.builder is not None:  # a worker that rebuilds the system sets it too
             base, given = (self.builder.args if getattr(self.builder, "func", None) is built_with_options
                            else (self.builder, {}))
