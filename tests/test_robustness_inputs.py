@@ -441,3 +441,18 @@ def test_a_refused_option_leaves_the_system_as_it_was():
     assert system.options()["effector.gas.absolute"][0] is False
     with pytest.raises(ModelError, match="has no component option '3'"):
         system.set_option(3, True)
+
+
+def test_a_refused_subsystem_value_adds_nothing():
+    """add() stored the subsystem before checking its values: after the error it was there
+    without its overrides, and adding it again said 'exists already'."""
+    from cedecouple import System
+    from cedecouple.library import Mass
+    inner = System("inner")
+    inner.parameter("m", 1.0, unit="kg")
+    inner.add("body", Mass())
+    top = System("top")
+    with pytest.raises(ParameterError, match="sub.m: expected a number"):
+        top.add("sub", inner, params={"m": "abc"})
+    assert "sub" not in top.components
+    top.add("sub", inner, params={"m": 2.0})

@@ -164,8 +164,9 @@ class System:
         if isinstance(component, System) and (component is self or component._contains(self)):
             raise ModelError(f"system '{self.name}': adding '{name}' ({component.name}) would "
                              "make the system contain itself")
-        self.components[name] = component
-        self.overrides[name] = {k: _check_value(name, k, v) for k, v in (params or {}).items()}
+        overrides = {k: _check_value(name, k, v) for k, v in (params or {}).items()}  # first:
+        self.components[name] = component  # a refused value adds nothing
+        self.overrides[name] = overrides
         return component
 
     def connect(self, a: str, b: str) -> None:
