@@ -161,3 +161,25 @@ def test_a_kind_the_simulator_cannot_serve_is_refused_by_name(model):
     finally:
         del KINDS["test_integral"]
     assert unmet_needs([parse_metric(k, s) for k, s in CASES.items()]) == []
+
+
+def test_an_integral_without_knots_is_the_trapezoid_of_its_samples(tmp_path):
+    """A model without states, or a result read back from its CSV, has nothing integrated
+    along: the integral metric used to end in an AttributeError ('NoneType' object has no
+    attribute 'located'), as the command line's simulate of such a model did."""
+    from cedecouple import Result, System
+    from cedecouple.library import Fixed, Position, Spring
+    s = System("static")
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=100.0))
+    s.add("src", Position(function=lambda t: 0.01 * t))
+    s.connect("wall.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "src.flange")
+    s.metrics["impulse"] = {"integral": "spring.f"}
+    result = s.compile().simulate(t_end=1.0, n_out=11)
+    assert result.metrics["impulse"] == pytest.approx(0.5, rel=1e-12)  # int_0^1 100 * 0.01 t dt
+    run = triggered_stop_system().compile().simulate(**RUN)
+    path = tmp_path / "r.csv"
+    run.to_csv(path)
+    spec = parse_metric("i", {"integral": "mass.v", "window": [0.1, 0.4]})
+    assert evaluate_metric(spec, Result.from_csv(path)) == pytest.approx(evaluate_metric(spec, run), rel=1e-4)

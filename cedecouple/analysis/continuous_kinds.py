@@ -190,8 +190,20 @@ class Integral(MetricKind):
         return [point_integral(result, metric.of, t) for t in window]
 
     def value(self, metric, result):
+        if getattr(result, "knots", None) is None:  # a run without states, a result read back
+            return self._sample_integral(metric, result)
         ends = self._ends(metric, result)
         return math.nan if ends is None else ends[1][0] - ends[0][0]
+
+    @staticmethod
+    def _sample_integral(metric, result) -> float:
+        """Without knots (nothing integrated along): the trapezoidal integral of the
+        selected samples, as ``ks_max`` takes their mean; NaN without a sample."""
+        idx = sample_indices(metric, result)
+        if idx.size == 0:
+            return math.nan
+        t, v = sampled(result, "t")[idx], sampled(result, metric.of)[idx]
+        return float(0.5 * np.sum(np.diff(t) * (v[1:] + v[:-1])))
 
     def expression(self, metric, result, graph, shifts=None):
         ends = self._ends(metric, result)
@@ -206,11 +218,11 @@ class Integral(MetricKind):
         return parts[1] - parts[0]
 
     def constants(self, metric, result):
-        ends = self._ends(metric, result)
+        ends = self._ends(metric, result) if getattr(result, "knots", None) is not None else None
         return [] if ends is None else [tau for _, _, tau in ends if tau != 0]
 
     def structure(self, metric, result):
-        ends = self._ends(metric, result)
+        ends = self._ends(metric, result) if getattr(result, "knots", None) is not None else None
         where = None if ends is None else tuple((result.knots.refs[k], tau == 0) for _, k, tau in ends)
         return super().structure(metric, result) + (metric.window, metric.after, where)
 
