@@ -125,6 +125,15 @@ def test_validate_prints_a_summary(capsys):
     assert "ports: flange, trigger" in capsys.readouterr().out
 
 
+def test_validate_without_compiling_lists_the_options_and_refuses_parameters(capsys):
+    """--options and --parameters with --no-compile used to print nothing of them, exit 0."""
+    effector = str(EXAMPLES.parent / "effectors" / "hydraulic.yaml")
+    assert main(["validate", effector, "--no-compile", "--options"]) == 0
+    assert "gas.absolute             false" in capsys.readouterr().out
+    assert main(["validate", effector, "--no-compile", "--parameters"]) == 1
+    assert "--parameters lists the compiled model's parameters: drop --no-compile" in capsys.readouterr().err
+
+
 def test_components_lists_the_library(capsys):
     assert main(["components"]) == 0
     out = capsys.readouterr().out

@@ -173,12 +173,16 @@ def add_validate(sub) -> None:
 
 
 def run_validate(args) -> int:
+    if args.no_compile and args.parameters:  # it would print nothing of them
+        raise CliError("--parameters lists the compiled model's parameters: drop --no-compile")
     system = load_system(args.file, check=not args.no_compile)
     apply_options(system, args.options)
     if args.no_compile:
         print(f"{args.file}: OK (loaded: {len(system.components)} components, "
               f"{len(system.connections)} connections, ports: "
               f"{', '.join(system.exposed_ports) or 'none'})")
+        if args.list_options:
+            _print_options(system)
         return 0
     model = compile_system(system)
     print(f"{args.file}: OK")
