@@ -79,6 +79,13 @@ BAD_FILES = [
     # used to say "unknown name 'time'. Did you mean 'time'?"
     ("time in a parameter value", "s0: 10 mm", "s0: 2*time", 7, "components.body.s0",
      "in '2*time': 'time' cannot be used here, the value is constant"),
+    # a metric's unit was not read at all: a typo, a kN label on newtons, another dimension
+    ("a metric unit that does not parse", "peak: {max: f}", "peak: {max: f, unit: Nn}", 14,
+     "metrics.peak.unit", "unknown unit 'Nn'"),
+    ("a metric unit with a factor", "peak: {max: f}", "peak: {max: f, unit: kN}", 14,
+     "metrics.peak.unit", "unit 'kN' is 1000 N, but a metric is computed in SI units"),
+    ("a metric unit of another dimension", "peak: {max: f}", "peak: {integral: f, unit: N}", 14,
+     "metrics.peak", "its declared unit is N (force, kg.m/s^2), but it has dimension kg.m/s"),
 ]
 
 

@@ -21,7 +21,7 @@ from ..core.system import System
 from .labels import check_labels, generated_label
 from .modes import FlatMode, FlatTransition, declare_modes, flat_transitions
 
-__all__ = ["FlatParameter", "FlatVariable", "FlatEquation", "FlatEvent", "FlatModel", "flatten"]
+__all__ = ["FlatParameter", "FlatVariable", "FlatEquation", "FlatEvent", "FlatModel", "flatten", "si_unit"]
 
 
 @dataclass
@@ -163,16 +163,18 @@ def _collect_initial(sys: System, prefix: str, fm: FlatModel) -> None:
     fm.initial["free"].extend(prefix + name for name in decl.get("free", []))
 
 
-def _si_output_unit(name: str, unit: str) -> str:
-    """An output's declared unit, which must be SI-coherent: the output is computed in SI,
-    and a unit with another factor (mm for a length in m) would label it wrongly."""
+def si_unit(kind: str, name: str, unit: str) -> str:
+    """The declared unit of an output or a metric (``kind``), which must be SI-coherent:
+    the value is computed in SI, and a unit with another factor (mm for a length in m)
+    would label it wrongly."""
     from ..core.units import UnitError, parse_unit
     try:
         u = parse_unit(unit)
     except UnitError as err:
-        raise ModelError(f"output '{name}': {err}") from None
+        raise ModelError(f"{kind} '{name}': {err}") from None
     if u.factor != 1.0:
-        raise ModelError(f"output '{name}': unit '{unit}' is {u.factor:g} {u.si_text}, but an output "
+        raise ModelError(f"{kind} '{name}': unit '{unit}' is {u.factor:g} {u.si_text}, but "
+                         f"{'an' if kind[0] in 'aeiou' else 'a'} {kind} "
                          f"is computed in SI units: declare it in {u.si_text} (tables and plots "
                          "print its values with prefixes)")
     return unit
@@ -189,7 +191,7 @@ def _collect_outputs(sys: System, prefix: str, fm: FlatModel) -> None:
     for name, spec in sys.outputs.items():
         fm.outputs[prefix + name] = (prefix, spec)
         if sys.output_units.get(name):
-            fm.output_units[prefix + name] = _si_output_unit(prefix + name, sys.output_units[name])
+            fm.output_units[prefix + name] = si_unit("output", prefix + name, sys.output_units[name])
         if getattr(sys, "output_docs", {}).get(name):
             fm.output_docs[prefix + name] = sys.output_docs[name]
     for name, spec in sys.metrics.items():

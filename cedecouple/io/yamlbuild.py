@@ -15,6 +15,7 @@ from typing import Any
 import casadi as ca
 
 from ..core import registry
+from ..compiler.flatten import si_unit
 from ..core.component import Parameter
 from ..errors import CedecoupleError, ModelError, suggest
 from ..core.expressions import ExpressionError, expression_names, rewrite_names
@@ -90,6 +91,7 @@ class SystemBuilder(NodeReader):
         system.yaml_file = self.file
         system.yaml_lines = self.lines
         system.output_units = {}
+        system.metric_units = {}
         system.output_docs = {}
         system.simulation = {}
         top = {k: v for k, v in top.items()  # an empty section ("outputs:" with nothing under it)
@@ -387,8 +389,14 @@ class SystemBuilder(NodeReader):
         for mname, mnode, key, line in self.entries(
                 node, "metrics", "a mapping name -> {max: NAME} etc."):
             self.check_identifier(line, key, "metric", mname)
+            raw = self.plain(mnode, key)
+            if isinstance(raw, dict) and raw.get("unit") is not None:  # checked against the
+                try:  # metric's own unit when the hierarchy is checked (yamlio)
+                    self.system.metric_units[mname] = si_unit("metric", mname, str(raw["unit"]))
+                except ModelError as err:
+                    raise self.err(mnode.key_lines.get("unit", line), key + ".unit", str(err)) from None
             try:
-                spec = normalize_spec(mname, self.plain(mnode, key))  # SI numbers, checked keys
+                spec = normalize_spec(mname, raw)  # SI numbers, checked keys
             except MetricError as err:
                 bad = _metric_key_line(mnode, str(err))
                 raise self.err(bad or line, key, _strip_metric(str(err))) from None
