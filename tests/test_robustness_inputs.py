@@ -79,6 +79,8 @@ BAD_FILES = [
     # used to say "unknown name 'time'. Did you mean 'time'?"
     ("time in a parameter value", "s0: 10 mm", "s0: 2*time", 7, "components.body.s0",
      "in '2*time': 'time' cannot be used here, the value is constant"),
+    ("a decimal comma", "m: 1 kg", "m: '1,5 kg'", 7, "components.body.m",
+     "a decimal comma? write '1.5 kg'"),  # was "invalid expression ... invalid syntax"
     # a metric's unit was not read at all: a typo, a kN label on newtons, another dimension
     ("a metric unit that does not parse", "peak: {max: f}", "peak: {max: f, unit: Nn}", 14,
      "metrics.peak.unit", "unknown unit 'Nn'"),
@@ -224,6 +226,7 @@ def test_python_parameter_values_and_names_are_checked(params, words):
     # the last one used to win silently
     (["--set", "k=100", "k=200"], "--set k is given twice (100 and 200)"),
     (["--set", "k=100N/m,k=200N/m"], "--set k is given twice (100N/m and 200N/m)"),
+    (["--set", "k=1,5"], "--set k '1,5': a decimal comma? write '1.5'"),  # was "unit ',5': ..."
 ])
 def test_bad_settings_on_the_command_line(tmp_path, capsys, args, words):
     path = tmp_path / "m.yaml"

@@ -376,6 +376,8 @@ def parse_quantity(text) -> tuple[float, Unit | None]:
     rest = m.group(2)
     if not rest:
         return value, None
+    if re.match(r"\s*,\d", rest):  # '1,5': a decimal comma, not a unit
+        raise UnitError(f"a decimal comma? write '{text.replace(',', '.', 1)}'")
     return value, parse_unit(rest)
 
 

@@ -195,7 +195,7 @@ def _unit_part(text: str) -> str:
 
 
 def _looks_like_bad_quantity(text: str) -> bool:
-    return bool(re.match(r"\s*[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?\s*[A-Za-zµμ]", text))
+    return bool(re.match(r"\s*[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?\s*(?:[A-Za-zµμ]|,\d)", text))
 
 
 def _unit_hint(unit):
