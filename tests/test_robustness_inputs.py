@@ -81,6 +81,8 @@ BAD_FILES = [
      "in '2*time': 'time' cannot be used here, the value is constant"),
     ("a decimal comma", "m: 1 kg", "m: '1,5 kg'", 7, "components.body.m",
      "a decimal comma? write '1.5 kg'"),  # was "invalid expression ... invalid syntax"
+    ("a metric doc that is a list", "peak: {max: f}", "peak: {max: f, doc: [1]}", 14, "metrics.peak",
+     "doc must be text, got [1]"),  # was stored as the text "[1]"
     # a metric's unit was not read at all: a typo, a kN label on newtons, another dimension
     ("a metric unit that does not parse", "peak: {max: f}", "peak: {max: f, unit: Nn}", 14,
      "metrics.peak.unit", "unknown unit 'Nn'"),

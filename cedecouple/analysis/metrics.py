@@ -202,7 +202,10 @@ def parse_metric(name: str, spec, prefix: str = "") -> Metric:
             raise MetricError(f"{where}: sharpness must be a positive number, got {spec['sharpness']!r}")
         fields["sharpness"] = rho
     fields.update(_peak(spec, where))
-    return Metric(prefix + name, kind, doc=str(spec.get("doc", "") or ""), **fields)
+    doc = spec.get("doc", "") or ""
+    if not isinstance(doc, str):
+        raise MetricError(f"{where}: doc must be text, got {doc!r:.60}")
+    return Metric(prefix + name, kind, doc=doc, **fields)
 
 
 def _spec_kind(spec, where: str) -> str:
