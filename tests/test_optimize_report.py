@@ -157,3 +157,15 @@ def test_an_interrupt_in_the_iteration_callback_is_an_interrupt(tmp_path, monkey
                        r"\(--json OUT, optimize\(out=...\), keeps the best feasible point\)"):
         optimize([Scenario(launch(), options=OPTS, metrics=SPECS)], vary={"damper.d": (0.5, 15.0)},
                  minimize="damping", subject_to=["stroke <= 0.06"], progress=False)
+
+
+def test_a_constraint_whose_metric_is_nan_is_violated_not_met():
+    """An event that never fires makes its time NaN; max(0, NaN) was 0, so the
+    constraint counted as met and the run was reported 'feasible'."""
+    model = cd.load(ROOT / "models/examples/robot_pushes_mass.yaml").compile()
+    sc = Scenario(model, {"sensor.threshold": 1.0}, {"t_end": 0.3})  # the sensor never fires
+    res = optimize([sc], {"buffer_stiffness": (500.0, 5000.0)}, "peak_push_force",
+                   subject_to=["detection_time <= 0.1"], log=False, max_iter=2)
+    assert not res.feasible and not res.success
+    assert [c["constraint"] for c in res.violated_constraints] == ["detection_time <= 0.1"]
+    assert "INFEASIBLE" in res.report()

@@ -12,6 +12,7 @@ checkpoint.
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -62,7 +63,8 @@ def constraint_checks(pb, v) -> list[dict]:
     for s, sc in enumerate(pb.scenarios):
         for name, bound in pb.constraints:
             value = float(v[s * nm + pb.needed.index(name)])
-            violation = max(0.0, (value - bound) / max(abs(bound), 1e-12))
+            violation = (math.inf if math.isnan(value)  # NaN (an event that did not fire) is
+                         else max(0.0, (value - bound) / max(abs(bound), 1e-12)))  # no bound met
             out.append({"scenario": sc.name, "constraint": f"{name} <= {bound:g}", "value": value,
                         "bound": bound, "violation": violation,
                         "active": value >= bound - ACTIVE_TOL * max(abs(bound), 1e-12)})
