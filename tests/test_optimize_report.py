@@ -169,3 +169,18 @@ def test_a_constraint_whose_metric_is_nan_is_violated_not_met():
     assert not res.feasible and not res.success
     assert [c["constraint"] for c in res.violated_constraints] == ["detection_time <= 0.1"]
     assert "INFEASIBLE" in res.report()
+
+
+def test_a_nan_objective_is_never_the_best_point():
+    """A NaN objective became the best feasible point when it came first, and no later
+    point could beat it (every comparison with NaN is false); of several starts, min()
+    could keep it too."""
+    from types import SimpleNamespace
+    from cedecouple.analysis.multistart import _best
+    model = cd.load(ROOT / "models/examples/robot_pushes_mass.yaml").compile()
+    sc = Scenario(model, {"sensor.threshold": 1.0}, {"t_end": 0.3})  # detection_time is NaN
+    res = optimize([sc], {"buffer_stiffness": (500.0, 5000.0)}, "detection_time", log=False, max_iter=2)
+    assert res.best_feasible is None and not res.success
+    runs = [SimpleNamespace(feasible=True, objective=float("nan"), violated_constraints=[]),
+            SimpleNamespace(feasible=True, objective=5.0, violated_constraints=[])]
+    assert _best(runs) == 1

@@ -267,7 +267,8 @@ class IterationLog(ca.Callback):
         point = self.last = design_point(self.pb, u, iteration=len(self.history), start=self.start)
         self.history.append({k: point[k] for k in ("start", "iteration", "objective", "worst_violation",
                                                    "feasible", "design") if k in point})
-        new_best = point["feasible"] and (self.best is None or point["objective"] < self.best["objective"])
+        new_best = (point["feasible"] and not math.isnan(point["objective"])  # NaN beats nothing, and
+                    and (self.best is None or point["objective"] < self.best["objective"]))  # nothing it
         if new_best:
             self.best = {k: v for k, v in point.items() if k != "_values"}
         if self.stream is not None:

@@ -11,6 +11,7 @@ closest to feasibility. ``starts`` may also be a list of designs.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -97,6 +98,8 @@ def worst_violation(res) -> float:
 def _best(results) -> int:
     """The index of the best result: feasible with the lowest objective, else the least
     violation."""
-    return min(range(len(results)), key=lambda i: (not results[i].feasible,
-                                                   results[i].objective if results[i].feasible
-                                                   else worst_violation(results[i])))
+    def rank(i):  # a NaN objective (or violation) ranks last: min() cannot order NaN
+        r = results[i]
+        v = r.objective if r.feasible else worst_violation(r)
+        return (not r.feasible, math.inf if math.isnan(v) else v)
+    return min(range(len(results)), key=rank)
