@@ -468,3 +468,12 @@ def test_a_refused_subsystem_value_adds_nothing():
         top.add("sub", inner, params={"m": "abc"})
     assert "sub" not in top.components
     top.add("sub", inner, params={"m": 2.0})
+
+
+def test_load_and_loads_name_an_argument_of_the_wrong_kind():
+    """load(None) and loads({...}) were TypeError/AttributeError tracebacks."""
+    from cedecouple.errors import ModelError
+    with pytest.raises(ModelError, match="load\\(\\) takes the path of a YAML file, got NoneType None"):
+        load(None)
+    with pytest.raises(ModelError, match="loads\\(\\) takes YAML text, got dict"):
+        loads({"components": {}}, "m.yaml")

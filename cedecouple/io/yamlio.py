@@ -40,7 +40,7 @@ from typing import Any
 
 import casadi as ca
 
-from ..errors import CedecoupleError, ParameterError, suggest
+from ..errors import CedecoupleError, ModelError, ParameterError, suggest
 from ..core.expressions import ExpressionError, infer_dimension, parse_expression
 from ..core.units import DimensionError, describe_dimension, format_dimension, unit_dimension
 from ..analysis.metrics import MetricError, check_metric, check_metric_times, metric_unit, parse_metrics
@@ -63,7 +63,10 @@ def load(path, check: bool = True) -> System:
     ``check=False`` for a file meant to be used as a subsystem of another (an open
     port or a parameter left for the including file to set is then not an error).
     """
-    path = Path(path)
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        raise ModelError(f"load() takes the path of a YAML file, got {type(path).__name__} "
+                         f"{path!r:.60}; for YAML text use loads()")
+    path = Path(os.fsdecode(path))
     file = _show(path)
     text = read_text(path, file)
     system = SystemBuilder(file, path.parent, [os.path.abspath(path)]).load(text, path.stem)
@@ -77,6 +80,9 @@ def load(path, check: bool = True) -> System:
 
 def loads(text: str, filename: str = "<string>", base_dir=".", check: bool = True) -> System:
     """Load a system from YAML text; included files are relative to ``base_dir``."""
+    if not isinstance(text, (str, bytes)):
+        raise ModelError(f"loads() takes YAML text, got {type(text).__name__} {text!r:.60}; "
+                         "for a file use load(path)")
     system = SystemBuilder(filename, Path(base_dir), []).load(text, Path(filename).stem or "system")
     system.source = filename
     if check:
