@@ -368,6 +368,10 @@ def test_a_sweep_or_an_optimisation_of_the_wrong_kind_is_named():
         sweep(model, grid={"k": [100.0]}, fixed=[1])
     with pytest.raises(ParameterError, match=r"scenarios must be a list of Scenario or Model objects, got str"):
         optimize("m.yaml", {"k": (50.0, 200.0)}, "peak", log=False)
+    with pytest.raises(ParameterError, match=r"minimize names one metric, got list"):  # was a TypeError
+        optimize(model, {"k": (50.0, 200.0)}, ["peak"], log=False)
+    with pytest.raises(ParameterError, match=r"vary maps each design variable to its bounds.*got list"):
+        optimize(model, ["k"], "peak", log=False)  # was 'needs at least one design variable'
     one = optimize(model, {"k": (50.0, 200.0)}, "peak", log=False, max_iter=1)  # one model, no list
     assert set(one.optimum) == {"k"} and 50.0 <= one.optimum["k"] <= 200.0
 

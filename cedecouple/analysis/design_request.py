@@ -57,7 +57,10 @@ def bound_number(model, name, value, what: str = "a bound") -> float:
 
 
 def design_bounds(vary, model=None) -> tuple[list[str], np.ndarray, np.ndarray]:
-    names = list(vary) if hasattr(vary, "items") else []
+    if not hasattr(vary, "items"):
+        raise ParameterError(f"optimize: vary maps each design variable to its bounds, "
+                             f"{{name: (lo, hi)}}, got {type(vary).__name__} {vary!r:.60}")
+    names = list(vary)
     if not names:
         raise ParameterError("optimize needs at least one design variable (vary={name: (lo, hi)})")
     for n in names:

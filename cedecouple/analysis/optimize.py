@@ -224,6 +224,9 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
     for sc in scenarios:
         sc.model.check_free_parameters(names)
     cons = constraints(subject_to)
+    if not isinstance(minimize, str):
+        raise ParameterError(f"optimize: minimize names one metric, got {type(minimize).__name__} "
+                             f"{minimize!r:.60}")
     needed = [minimize] + [c for c, _ in cons if c != minimize]
     ns = len(scenarios)
     weights = weights_of(weights, ns)
