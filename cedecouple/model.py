@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import threading
 import warnings
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -63,6 +63,9 @@ class Model(CompiledModel):
         CasADi time symbol, number, or table (times [s], values)}``; tables are linear
         between their points and held outside them. See :mod:`cedecouple.simulate.inputs`."""
         from .simulate.inputs import bind_inputs
+        if not isinstance(signals, Mapping):
+            raise ParameterError(f"inputs must map input names to signals (a function of time, a "
+                                 f"number or a table), got {type(signals).__name__} {signals!r:.60}")
         key = tuple((n, _signal_key(s)) for n, s in signals.items())
         cached = self._with_inputs  # one read: another thread may replace it meanwhile
         if cached is None or cached[0] != key:
@@ -167,7 +170,7 @@ class Model(CompiledModel):
         known, an end time given, every value in its range (a
         :class:`~cedecouple.errors.ParameterError` naming the setting otherwise), and each
         metric's window and time within the run."""
-        from .simulate.settings import check_settings
+        from .simulate.settings import as_numbers, check_settings
         from .simulate.simulator import SIMULATE_OPTIONS
         known = ["t_end", "t_eval", "rtol", "atol", *SIMULATE_OPTIONS]
         for key in given:
@@ -179,6 +182,7 @@ class Model(CompiledModel):
             raise ParameterError(f"model '{self.name}' has no end time: give simulate(t_end=...) "
                                  "(or t_eval), or a simulation: {t_end: ...} section in its file")
         check_settings(has_conditions=bool(self.crossings), **settings)
+        settings = as_numbers(settings)
         self._check_metric_times(settings)
         return settings
 

@@ -199,3 +199,20 @@ def test_a_sweep_whose_every_point_failed_exits_1_and_a_bad_set_value_stops_it_f
     assert main(["sweep", OSC, "--param", "stiffness=100:200:2", "--set", "mass=1e-30",
                  "--out", str(tmp_path / "t.csv")]) == 1
     assert "must be >= 0.01 kg" in capsys.readouterr().err and not (tmp_path / "t.csv").exists()
+
+
+@pytest.mark.parametrize("options, words", [
+    (["--vary", "stiffness=100:500", "--vary", "stiffness=200:300"],
+     "--vary stiffness is given twice"),  # the last one used to win silently
+    (["--vary", "stiffness=100:500", "--each", "stiffness=100,200"],  # both scenarios were one
+     "--vary stiffness: stiffness is also the --each parameter"),
+    (["--vary", "stiffness=100:500", "--each", "mass=1kg,2kg", "--set", "mass=3kg"],
+     "--each mass and --set mass both set mass"),
+    (["--param", "stiffness=100:200:2", "--set", "stiffness=300", "--out", "never.csv"],
+     "--param stiffness and --set stiffness both set stiffness"),
+])
+def test_optimize_and_sweep_refuse_a_parameter_set_twice_over(capsys, options, words):
+    command = ["sweep"] if "--param" in options else ["optimize", "--minimize", "peak_wall_force", "-q"]
+    assert main([command[0], OSC, *command[1:], *options]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("cedecouple: error:") and words in err

@@ -84,6 +84,47 @@ def test_unknown_input_and_bad_tables_are_refused(oscillator):
         oscillator.simulate(t_end=0.1, inputs={"base_s": ([0.0, 0.0], [1.0, 2.0])})
 
 
+@pytest.mark.parametrize("inputs, words", [
+    ({"base_s": lambda t: 1 / 0}, "input 'base_s': the function raised ZeroDivisionError: division by zero"),
+    ({"base_s": lambda: 0.0}, "input 'base_s': the function raised TypeError"),
+    ({"base_s": lambda t: "x"}, "input 'base_s': the function must return one number or expression of t, got str"),
+    ([("base_s", 1.0)], "inputs must map input names to signals"),
+])
+def test_a_bad_input_signal_is_named(oscillator, inputs, words):
+    """The function's own exception, CasADi's NotImplementedError for a text, or an
+    AttributeError ('list' object has no attribute 'items') used to escape."""
+    with pytest.raises(ParameterError) as err:
+        oscillator.simulate(t_end=0.1, inputs=inputs)
+    assert words in str(err.value)
+
+
+def test_a_constant_input_may_be_a_quantity(oscillator):
+    """'2 cm' used to fail in float() (ValueError); a parameter takes it, so does an input."""
+    given = oscillator.simulate(t_end=0.5, inputs={"base_s": "2 cm"})
+    plain = oscillator.simulate(t_end=0.5, inputs={"base_s": 0.02})
+    assert np.array_equal(given["mass.s"], plain["mass.s"])
+
+
+def test_gradients_with_inputs_are_those_of_the_driven_model(oscillator):
+    """sensitivities(inputs=...) ran the driven model but differentiated the undriven one:
+    the values were right and the gradients silently wrong (0 here: at rest)."""
+    signals = {"base_s": lambda t: A * ca.sin(W * t), "base_v": lambda t: A * W * ca.cos(W * t)}
+    metric = {"x_end": {"final": "mass.s"}}
+    given = oscillator.sensitivities(metrics=metric, wrt=["spring.c"], t_end=1.0, inputs=signals)
+    bound = oscillator.with_inputs(signals).sensitivities(metrics=metric, wrt=["spring.c"], t_end=1.0)
+    assert given.gradient == bound.gradient and given.values == bound.values
+    h = 1e-3 * K
+    fd = [oscillator.simulate(params={"spring.c": K + d}, t_end=1.0, inputs=signals, rtol=1e-10,
+                              atol=1e-12)["mass.s"][-1] for d in (h, -h)]
+    assert given.gradient["x_end"]["spring.c"] == pytest.approx((fd[0] - fd[1]) / (2 * h), rel=1e-4)
+    with pytest.raises(ParameterError, match="wrt: input 'base_s' follows the signal given for it"):
+        oscillator.sensitivities(metrics=metric, wrt=["base_s"], t_end=1.0, inputs=signals)
+    assert "base_s" not in oscillator.sensitivities(metrics=metric, t_end=1.0, inputs=signals).wrt
+    # its value in params as well: the start used it and the run the signal
+    with pytest.raises(ParameterError, match="input 'base_s' follows the signal given for it"):
+        oscillator.simulate(params={"base_s": 0.5}, t_end=1.0, inputs=signals)
+
+
 def test_input_names_clash_with_components():
     s = cd.System("clash")
     s.add("mass", Mass(m=1.0))

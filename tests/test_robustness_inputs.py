@@ -76,6 +76,20 @@ BAD_FILES = [
     ("a declared unit the expression does not have", "f: -wall.flange.f",
      "f: {expr: body.s, unit: N}", 12, "outputs.f", "declared unit is N"),
     ("a name that is a mapping", "name: osc", "name: {a: 1}", 1, "name", "{'a': 1}"),
+    # used to say "unknown name 'time'. Did you mean 'time'?"
+    ("time in a parameter value", "s0: 10 mm", "s0: 2*time", 7, "components.body.s0",
+     "in '2*time': 'time' cannot be used here, the value is constant"),
+    ("a decimal comma", "m: 1 kg", "m: '1,5 kg'", 7, "components.body.m",
+     "a decimal comma? write '1.5 kg'"),  # was "invalid expression ... invalid syntax"
+    ("a metric doc that is a list", "peak: {max: f}", "peak: {max: f, doc: [1]}", 14, "metrics.peak",
+     "doc must be text, got [1]"),  # was stored as the text "[1]"
+    # a metric's unit was not read at all: a typo, a kN label on newtons, another dimension
+    ("a metric unit that does not parse", "peak: {max: f}", "peak: {max: f, unit: Nn}", 14,
+     "metrics.peak.unit", "unknown unit 'Nn'"),
+    ("a metric unit with a factor", "peak: {max: f}", "peak: {max: f, unit: kN}", 14,
+     "metrics.peak.unit", "unit 'kN' is 1000 N, but a metric is computed in SI units"),
+    ("a metric unit of another dimension", "peak: {max: f}", "peak: {integral: f, unit: N}", 14,
+     "metrics.peak", "its declared unit is N (force, kg.m/s^2), but it has dimension kg.m/s"),
 ]
 
 
@@ -145,6 +159,7 @@ def test_a_fifo_given_as_the_file_is_refused_without_blocking(tmp_path):
     ({"t_eval": [0.0, math.nan, 1.0]}, "NaN"),
     ({"t_end": 1e6, "dt": 1e-3}, "MAX_OUTPUT_POINTS"),
     ({"t_end": 1e6, "n_out": 1001, "event_dt": 1e-3}, "MAX_DETECTION_POINTS"),
+    ({"t_end": 1.0, "n_out": 3, "dt": 1e-3}, "give dt (the output step) or n_out"),  # n_out was ignored
 ])
 def test_bad_simulation_settings_name_the_setting(settings, words):
     with pytest.raises(ParameterError, match=re.escape(words)):
@@ -208,10 +223,12 @@ def test_python_parameter_values_and_names_are_checked(params, words):
     (["--t-end", "1e400"], "not a finite number"),
     (["--rtol", "0.5"], "MAX_RTOL"),
     (["--rtol", "1e-15"], "MIN_RTOL"),
+    (["--n-out", "3", "--dt", "1ms"], "give dt (the output step) or n_out (the number of samples), not both"),
     (["--t-end", "1e6"], "MAX_OUTPUT_POINTS"),
     # the last one used to win silently
     (["--set", "k=100", "k=200"], "--set k is given twice (100 and 200)"),
     (["--set", "k=100N/m,k=200N/m"], "--set k is given twice (100N/m and 200N/m)"),
+    (["--set", "k=1,5"], "--set k '1,5': a decimal comma? write '1.5'"),  # was "unit ',5': ..."
 ])
 def test_bad_settings_on_the_command_line(tmp_path, capsys, args, words):
     path = tmp_path / "m.yaml"
@@ -244,6 +261,18 @@ def test_sweep_names_an_unknown_or_repeated_parameter(tmp_path, capsys):
     assert "--param k is given twice" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("spec, words", [
+    ("k=1mm:2mm:3", "--param k START '1mm' has dimension m (length), expected N/m"),
+    ("k=1:2mmm:3", "--param k STOP '2mmm': unknown unit 'mmm'"),
+])
+def test_sweep_names_a_range_end_of_the_wrong_unit(tmp_path, capsys, spec, words):
+    """The unit's own error used to be replaced by 'START and STOP must be numbers'."""
+    path = tmp_path / "m.yaml"
+    path.write_text(BASE, encoding="utf-8")
+    assert main(["sweep", str(path), "--param", spec, "--out", str(tmp_path / "s.csv")]) == 1
+    assert words in capsys.readouterr().err
+
+
 def test_optimisation_bounds_that_exclude_the_start_are_refused():
     from cedecouple.analysis.optimize import Scenario, optimize
     model = loads(BASE, "m.yaml").compile()
@@ -265,6 +294,18 @@ def test_a_chain_of_double_includes_stops_at_the_instance_limit(tmp_path):
     assert err.value.file.endswith(".yaml") and err.value.line >= 1
 
 
+def test_a_long_chain_of_includes_stops_at_the_depth_limit(tmp_path):
+    """400 files, each including the next once, used to end in a RecursionError."""
+    from cedecouple.io.yamlbuild import MAX_INCLUDE_DEPTH
+    n = 400
+    for i in range(n):
+        sub = "" if i == n - 1 else f"subsystems:\n  a: {{file: f{i + 1}.yaml}}\n"
+        (tmp_path / f"f{i}.yaml").write_text("components:\n  m: {type: Mass}\n" + sub, encoding="utf-8")
+    with pytest.raises(YamlError, match=f"nested more than MAX_INCLUDE_DEPTH = {MAX_INCLUDE_DEPTH}") as err:
+        load(tmp_path / "f0.yaml")
+    assert err.value.file.endswith(f"f{MAX_INCLUDE_DEPTH - 1}.yaml") and err.value.key == "subsystems.a.file"
+
+
 def test_a_bound_parameter_out_of_its_bounds_names_what_sets_it():
     """stiffness = -1 reaches the spring's c, a non-negative parameter: the error names the
     spring's parameter and the top-level one the user set."""
@@ -272,3 +313,171 @@ def test_a_bound_parameter_out_of_its_bounds_names_what_sets_it():
     model = load(Path(__file__).resolve().parents[1] / "models/examples/oscillator.yaml").compile()
     with pytest.raises(ParameterError, match=r"'spring\.c' must be non-negative.*'spring\.c' = stiffness"):
         model.simulate(params={"stiffness": -1.0})
+
+
+def test_metric_numbers_that_yaml_reads_as_text_are_numbers():
+    """YAML reads 1e2 (no decimal point) as text; sharpness, peak and level used to refuse
+    it ("sharpness must be a positive number, got '1e2'"), unlike every other value."""
+    text = BASE.replace("peak: {max: f}", "peak: {max: f}\n  smooth: {ks_max: f, sharpness: 1e2}\n"
+                        "  first: {max: f, peak: 1, level: 1e-1}")
+    metrics = loads(text, "m.yaml").compile().simulate().metrics
+    plain = loads(text.replace("1e2", "100.0").replace("1e-1", "0.1"), "m.yaml").compile().simulate()
+    assert metrics["smooth"] == plain.metrics["smooth"] and metrics["first"] == plain.metrics["first"]
+    for spec, words in [("{ks_max: f, sharpness: 1e2 1/N}", "sharpness must be a positive number"),
+                        ("{max: f, peak: 1.5, level: 0}", "peak must be a whole number"),
+                        ("{max: f, peak: 1, level: .nan}", "level must be a number")]:
+        assert words in str(yaml_error(BASE.replace("peak: {max: f}", "peak: " + spec)))
+
+
+# ------------------------------------------------------------------ Python arguments of the wrong kind
+
+@pytest.mark.parametrize("call, words", [
+    (lambda m: m.simulate(params=[1, 2], t_end=0.1), "params must map parameter names to values, e.g. "
+                                                     "{'k': 1.0}, got list [1, 2]"),
+    (lambda m: m.simulate(params={"k": True}, t_end=0.1), "parameter 'k': expected a number"),
+    (lambda m: m.simulate(t_end=True), "t_end must be a number, got True"),
+    (lambda m: m.simulate(t_end=0.1, n_out=True), "n_out must be a whole number, got True"),
+    (lambda m: m.sensitivities(metrics=["peak"], wrt=["k"], params="k=3", t_end=0.1),
+     "params must map parameter names to values"),
+])
+def test_python_arguments_of_the_wrong_kind_are_named(call, words):
+    """An AttributeError ('list' object has no attribute 'items') used to escape, and
+    True was taken as 1 s or 1 N/m."""
+    model = loads(BASE, "m.yaml").compile()
+    with pytest.raises(ParameterError) as err:
+        call(model)
+    assert words in str(err.value)
+
+
+def test_settings_given_as_text_or_nested_lists_run_as_numbers():
+    """rtol='1e-6' passed the checks, then failed in the simulator with a TypeError
+    ('>' between str and int); t_eval=[[0, 0.5, 1]] with one in float()."""
+    model = loads(BASE, "m.yaml").compile()
+    plain = model.simulate(t_eval=[0.0, 0.5, 1.0], rtol=1e-6)
+    given = model.simulate(t_eval=[[0.0, 0.5, 1.0]], rtol="1e-6")
+    assert np.array_equal(plain["body.s"], given["body.s"]) and plain.metrics == given.metrics
+
+
+def test_a_sweep_or_an_optimisation_of_the_wrong_kind_is_named():
+    from cedecouple.analysis.optimize import optimize
+    from cedecouple.analysis.sweep import sweep
+    model = loads(BASE, "m.yaml").compile()
+    with pytest.raises(ParameterError, match=r"sweep: grid must map parameter names to values.*got list"):
+        sweep(model, grid=[1, 2])
+    with pytest.raises(ParameterError, match=r"sweep: fixed must map parameter names to values"):
+        sweep(model, grid={"k": [100.0]}, fixed=[1])
+    with pytest.raises(ParameterError, match=r"scenarios must be a list of Scenario or Model objects, got str"):
+        optimize("m.yaml", {"k": (50.0, 200.0)}, "peak", log=False)
+    with pytest.raises(ParameterError, match=r"minimize names one metric, got list"):  # was a TypeError
+        optimize(model, {"k": (50.0, 200.0)}, ["peak"], log=False)
+    with pytest.raises(ParameterError, match=r"vary maps each design variable to its bounds.*got list"):
+        optimize(model, ["k"], "peak", log=False)  # was 'needs at least one design variable'
+    one = optimize(model, {"k": (50.0, 200.0)}, "peak", log=False, max_iter=1)  # one model, no list
+    assert set(one.optimum) == {"k"} and 50.0 <= one.optimum["k"] <= 200.0
+
+
+def test_a_result_asked_for_a_number_names_it():
+    result = loads(BASE, "m.yaml").compile().simulate(t_end=0.1)
+    from cedecouple.errors import UnknownNameError
+    with pytest.raises(UnknownNameError, match=r"result has no variable 0\. Variables are named by text"):
+        result[0]
+    with pytest.raises(UnknownNameError, match="result has no variable"):
+        result[["body.s"]]
+
+
+def test_a_system_built_in_python_names_a_bad_name_port_or_unit():
+    """s.add(3, ...) and s.connect('wall.flange', 3) were TypeError/AttributeError
+    tracebacks; a unit typo passed and failed only at the first quantity given."""
+    from cedecouple import System
+    from cedecouple.errors import ModelError, PortConnectionError
+    from cedecouple.library import Fixed
+    s = System("osc")
+    s.add("wall", Fixed())
+    with pytest.raises(ModelError, match="component name '3' must be a Python-style identifier"):
+        s.add(3, Fixed())
+    with pytest.raises(PortConnectionError, match="a port is named by a dotted path .*got 3"):
+        s.connect("wall.flange", 3)
+    with pytest.raises(ModelError, match=r"parameter 'k': unknown unit 'mmm' in 'N/mmm'\. Did you mean 'mm'"):
+        s.parameter("k", 100.0, unit="N/mmm")
+    assert "k" not in s.parameters
+
+
+@pytest.mark.parametrize("function, words", [
+    (lambda t: 1 / 0, "Force: option 'function': the function raised ZeroDivisionError"),
+    (lambda t: [t, t], "Force: option 'function': the function must return one number or expression of t"),
+    ("sin(time)", "in a YAML file: function: {expression: TEXT}"),
+])
+def test_a_source_function_that_fails_is_named(function, words):
+    """The function's own exception or CasADi's NotImplementedError used to escape from
+    the flattening; a text given in Python or YAML did not say how a file writes one."""
+    from cedecouple import System
+    from cedecouple.errors import ModelError
+    from cedecouple.library import Force, Mass
+    with pytest.raises(ModelError) as err:
+        s = System("pushed")
+        s.add("src", Force(function=function))
+        s.add("body", Mass())
+        s.connect("src.flange", "body.flange_a")
+        s.compile()
+    assert words in str(err.value)
+
+
+def test_a_sweep_of_too_many_points_is_refused_before_any_work(tmp_path, capsys):
+    """N = 100000000 (a typo) used to build the points and their fingerprint for minutes,
+    filling the memory, with nothing printed."""
+    from cedecouple.analysis.sweep import MAX_SWEEP_POINTS, sweep
+    path = tmp_path / "m.yaml"
+    path.write_text(BASE, encoding="utf-8")
+    out = tmp_path / "s.csv"
+    assert main(["sweep", str(path), "--param", "k=1:2:100000000", "--out", str(out)]) == 1
+    assert f"N = 100000000 is more than MAX_SWEEP_POINTS = {MAX_SWEEP_POINTS}" in capsys.readouterr().err
+    model = loads(BASE, "m.yaml").compile()
+    with pytest.raises(ParameterError, match=r"sweep: 1002001 points \(1001 k x 1001 body.m\)"):
+        sweep(model, grid={"k": "1:2:1001", "body.m": "1:2:1001"}, out=out)
+    assert not out.exists()
+
+
+def test_an_optimisation_of_too_many_starts_is_refused(tmp_path, capsys):
+    from cedecouple.analysis.multistart import MAX_STARTS
+    path = tmp_path / "m.yaml"
+    path.write_text(BASE, encoding="utf-8")
+    assert main(["optimize", str(path), "--vary", "k=50:200", "--minimize", "peak", "-q",
+                 "--starts", "100000000"]) == 1
+    assert f"starts = 100000000 is more than MAX_STARTS = {MAX_STARTS}" in capsys.readouterr().err
+
+
+def test_a_refused_option_leaves_the_system_as_it_was():
+    """set_option('effector.gas.absolute', 'yes') raised, but kept 'yes': the next compile
+    ran with a truthy option (the absolute-pressure law), silently."""
+    from pathlib import Path
+    from cedecouple.errors import ModelError
+    system = load(Path(__file__).resolve().parents[1] / "models/paper/hydraulic_small_object.yaml")
+    with pytest.raises(ModelError, match="option 'absolute' must be True or False, got 'yes'"):
+        system.set_option("effector.gas.absolute", "yes")
+    assert system.options()["effector.gas.absolute"][0] is False
+    with pytest.raises(ModelError, match="has no component option '3'"):
+        system.set_option(3, True)
+
+
+def test_a_refused_subsystem_value_adds_nothing():
+    """add() stored the subsystem before checking its values: after the error it was there
+    without its overrides, and adding it again said 'exists already'."""
+    from cedecouple import System
+    from cedecouple.library import Mass
+    inner = System("inner")
+    inner.parameter("m", 1.0, unit="kg")
+    inner.add("body", Mass())
+    top = System("top")
+    with pytest.raises(ParameterError, match="sub.m: expected a number"):
+        top.add("sub", inner, params={"m": "abc"})
+    assert "sub" not in top.components
+    top.add("sub", inner, params={"m": 2.0})
+
+
+def test_load_and_loads_name_an_argument_of_the_wrong_kind():
+    """load(None) and loads({...}) were TypeError/AttributeError tracebacks."""
+    from cedecouple.errors import ModelError
+    with pytest.raises(ModelError, match="load\\(\\) takes the path of a YAML file, got NoneType None"):
+        load(None)
+    with pytest.raises(ModelError, match="loads\\(\\) takes YAML text, got dict"):
+        loads({"components": {}}, "m.yaml")

@@ -11,6 +11,7 @@ closest to feasibility. ``starts`` may also be a list of designs.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -18,10 +19,13 @@ import numpy as np
 from ..errors import ParameterError
 from .design_space import unscaled
 
-__all__ = ["start_designs", "best_of_starts", "SEED"]
+__all__ = ["start_designs", "best_of_starts", "SEED", "MAX_STARTS"]
 
 #: the Halton sequence's scrambling seed: the same starts in every run
 SEED = 20261224
+#: most starts of one optimisation (each a whole solve): ``starts=100000000`` (a typo)
+#: used to draw its designs for minutes with nothing printed
+MAX_STARTS = 10_000
 
 
 def start_designs(starts, names: list, lo: np.ndarray, hi: np.ndarray, initial: dict | None) -> list:
@@ -32,6 +36,9 @@ def start_designs(starts, names: list, lo: np.ndarray, hi: np.ndarray, initial: 
         if starts < 1:
             raise ParameterError(f"optimize: starts must be a whole number >= 1 or a list of designs, "
                                  f"got {starts!r}")
+        if starts > MAX_STARTS:
+            raise ParameterError(f"optimize: starts = {starts} is more than MAX_STARTS = {MAX_STARTS} "
+                                 "(each start is a whole solve)")
         from scipy.stats import qmc  # here: scipy.stats is a third of the package's import time
         u = qmc.Halton(len(names), scramble=True, seed=SEED).random(int(starts) - 1)
         return [initial] + [dict(zip(names, map(float, unscaled(row, lo, hi)))) for row in u]
@@ -91,6 +98,8 @@ def worst_violation(res) -> float:
 def _best(results) -> int:
     """The index of the best result: feasible with the lowest objective, else the least
     violation."""
-    return min(range(len(results)), key=lambda i: (not results[i].feasible,
-                                                   results[i].objective if results[i].feasible
-                                                   else worst_violation(results[i])))
+    def rank(i):  # a NaN objective (or violation) ranks last: min() cannot order NaN
+        r = results[i]
+        v = r.objective if r.feasible else worst_violation(r)
+        return (not r.feasible, math.inf if math.isnan(v) else v)
+    return min(range(len(results)), key=rank)

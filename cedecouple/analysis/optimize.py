@@ -23,6 +23,7 @@ bound the peak (docs/analysis.md).
 from __future__ import annotations
 
 import contextlib
+import math
 import pickle
 import sys
 import time
@@ -223,6 +224,9 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
     for sc in scenarios:
         sc.model.check_free_parameters(names)
     cons = constraints(subject_to)
+    if not isinstance(minimize, str):
+        raise ParameterError(f"optimize: minimize names one metric, got {type(minimize).__name__} "
+                             f"{minimize!r:.60}")
     needed = [minimize] + [c for c, _ in cons if c != minimize]
     ns = len(scenarios)
     weights = weights_of(weights, ns)
@@ -260,6 +264,11 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
 
 
 def _named_scenarios(scenarios) -> list[Scenario]:
+    if isinstance(scenarios, Scenario) or hasattr(scenarios, "sensitivities"):
+        scenarios = [scenarios]  # one scenario (or one model) given without a list
+    elif not isinstance(scenarios, (list, tuple)):
+        raise ParameterError(f"optimize: scenarios must be a list of Scenario or Model objects, "
+                             f"got {type(scenarios).__name__} {str(scenarios)[:60]!r}")
     scenarios = [s if isinstance(s, Scenario) else Scenario(s) for s in scenarios]
     if not scenarios:
         raise ParameterError("optimize needs at least one scenario")
@@ -388,7 +397,8 @@ def _final_result(solver, sol: dict, pb: DesignProblem, hook, out,
     st = solver.stats()
     u_opt = np.asarray(sol["x"]).ravel()[:len(pb.names)]  # as evaluated: in the cache
     point = design_point(pb, u_opt, iteration=int(st.get("iter_count", 0)), start=hook.start)
-    if point["feasible"] and (hook.best is None or point["objective"] <= hook.best["objective"]):
+    if point["feasible"] and not math.isnan(point["objective"]) and (
+            hook.best is None or point["objective"] <= hook.best["objective"]):
         hook.best = {k: v for k, v in point.items() if k != "_values"}
     result = hook.result(point, status=str(st.get("return_status", "unknown")), finished=True,
                          iterations=int(st.get("iter_count", 0)), wall_time=time.perf_counter() - wall)

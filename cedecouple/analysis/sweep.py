@@ -23,7 +23,7 @@ import math
 import os
 import sys
 import time
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, Mapping
 
 import numpy as np
 
@@ -35,7 +35,12 @@ from ..simulate.settings import count
 from .sweepfile import RowFile, fingerprint
 from .sweepresult import SweepResult
 
-__all__ = ["sweep", "SweepResult", "grid_points", "parse_range"]
+__all__ = ["sweep", "SweepResult", "grid_points", "parse_range", "MAX_SWEEP_POINTS"]
+
+#: most points one sweep takes: the points and the CSV's fingerprint of them are built
+#: before the first run (a million: about 12 s and 640 MB on the oscillator example, so a
+#: typo such as N = 100000000 is refused at once instead of filling the memory)
+MAX_SWEEP_POINTS = 1_000_000
 
 
 def _has_unit(text: str) -> bool | None:
@@ -70,16 +75,19 @@ def parse_range(text: str, convert: Callable | None = None) -> tuple[str, np.nda
     if not sep or len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
         raise ParameterError(f"'{text}': write NAME=START:STOP:N or NAME=START:STOP:N:log")
     try:
+        n = int(parts[2])
         if convert is None:
             start, stop = float(parts[0]), float(parts[1])
-        else:
-            start = convert(name, parts[0], f"{name} START")
-            stop = convert(name, parts[1], f"{name} STOP")
-        n = int(parts[2])
     except ValueError:
         raise ParameterError(f"'{text}': START and STOP must be numbers and N an integer") from None
+    if convert is not None:  # its own error names the value: '4mm' where N/m belongs
+        start = convert(name, parts[0], f"{name} START")
+        stop = convert(name, parts[1], f"{name} STOP")
     if n < 1:
         raise ParameterError(f"'{text}': N must be at least 1")
+    if n > MAX_SWEEP_POINTS:
+        raise ParameterError(f"'{text}': N = {n} is more than MAX_SWEEP_POINTS = {MAX_SWEEP_POINTS} "
+                             "points")
     if len(parts) == 4:
         if start <= 0 or stop <= 0:
             raise ParameterError(f"'{text}': a log range needs positive START and STOP")
@@ -241,6 +249,9 @@ def _sweep_study(model, grid, points, fixed, metrics, backend, workers, sim_opti
     from .metrics import resolve_metrics
     grid, points = _in_units(model, grid, points)
     if fixed:
+        if not isinstance(fixed, Mapping):
+            raise ParameterError(f"sweep: fixed must map parameter names to values, got "
+                                 f"{type(fixed).__name__} {fixed!r:.60}")
         fixed = _in_units(model, None, [dict(fixed)])[1][0]
     pts, params = _sweep_points(grid, points, fixed)
     model.check_free_parameters(params)  # before any work
@@ -294,6 +305,9 @@ def _in_units(model, grid, points):
                                  f"such as '4 mm', got {value!r}") from None
 
     if grid is not None:
+        if not isinstance(grid, Mapping):
+            raise ParameterError(f"sweep: grid must map parameter names to values, e.g. "
+                                 f"{{'k': [100, 200]}}, got {type(grid).__name__} {grid!r:.60}")
         converted = {}
         for name, values in grid.items():
             if isinstance(values, str) and ":" in values:
@@ -332,6 +346,11 @@ def _sweep_points(grid, points, fixed=None) -> tuple[list[dict[str, float]], lis
     set (the same in every point)."""
     if (grid is None) == (points is None):
         raise ParameterError("sweep needs either grid={name: values} or points=[{name: value}, ...]")
+    n = math.prod(np.size(v) for v in grid.values()) if grid is not None else len(points)
+    if n > MAX_SWEEP_POINTS:
+        sizes = " x ".join(f"{np.size(v)} {k}" for k, v in grid.items()) if grid is not None else "points"
+        raise ParameterError(f"sweep: {n} points ({sizes}) are more than MAX_SWEEP_POINTS = "
+                             f"{MAX_SWEEP_POINTS}; sweep fewer values, or split the study")
     pts = grid_points(grid) if grid is not None else [dict(p) for p in points]
     pts = [{**(fixed or {}), **p} for p in pts]
     if not pts:

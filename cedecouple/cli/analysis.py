@@ -68,11 +68,12 @@ def add_sensitivity(sub) -> None:
 
 
 def run_sensitivity(args) -> int:
+    from ..io.yamlio import source_files
     system, model, params = prepare(args)
     wrt = args.wrt
     for w in wrt:
         check_parameter(model, w, "--wrt")
-    check_outputs(None if args.json == "-" else args.json)
+    check_outputs({"--json": None if args.json == "-" else args.json}, source_files(system))
     settings = _sim_args(system, args)
     S = model.sensitivities(metrics=args.metrics, wrt=wrt, params=params, **settings)
     accuracy = (model.check_accuracy(params, args.metrics, result=S, wrt=wrt, **settings)
@@ -170,9 +171,11 @@ def run_sweep(args) -> int:
     from ..io.yamlio import source_files
     system, model, fixed = prepare(args)
     grid = _grid_of(model, args.params)
+    for name in grid.keys() & fixed.keys():  # the swept values would win silently
+        raise CliError(f"--param {name} and --set {name} both set {name}; give it once")
     backend, workers = _workers(args)
     _check_plot_metrics(model, args)
-    check_outputs(args.out, args.plot)
+    check_outputs({"--out": args.out, "--plot": args.plot}, source_files(system))
     for w in args.wrt or ():
         check_parameter(model, w, "--wrt")
     gradients = {"wrt": list(args.wrt)} if args.wrt else {}
@@ -262,33 +265,47 @@ def _each(items: list[str]) -> tuple[str, list[str]]:
     return name.strip(), values
 
 
+def _vary_of(model, items: list[str], each: str | None) -> dict:
+    """The ``--vary NAME=LO:HI`` bounds by name (in the parameter's unit); a name given
+    twice, or also the ``--each`` parameter that tells the scenarios apart, is an error."""
+    vary = {}
+    for item in items:
+        name, sep, rng = item.partition("=")
+        lo, sep2, hi = rng.partition(":")
+        name = name.strip()
+        if not sep or not sep2:
+            raise CliError(f"--vary '{item}': write NAME=LO:HI")
+        if name in vary:
+            raise CliError(f"--vary {name} is given twice; give each design variable once")
+        if name == each:
+            raise CliError(f"--vary {name}: {name} is also the --each parameter that sets the "
+                           "scenarios apart; a design variable takes one value in every scenario")
+        vary[name] = (_value(model, name, lo, f"--vary {name} LO"), _value(model, name, hi, f"--vary {name} HI"))
+    return vary
+
+
 def run_optimize(args) -> int:
     from ..analysis.optimize import Scenario, optimize
-    from ..io.yamlio import simulation_options
-    scenarios = []
+    from ..io.yamlio import simulation_options, source_files
+    scenarios, reads = [], []
     for f in args.files:
         system = load_system(f)
+        reads += source_files(system)
         apply_options(system, args.options)
         model = compile_system(system)
         fixed = parse_sets(model, args.sets)
         sim = simulation_options(system)
         if args.each:
             name, values = _each(args.each)
+            if name in fixed:
+                raise CliError(f"--each {name} and --set {name} both set {name}; give it once")
             for v in values:
                 val = _value(model, name, v.strip(), f"--each {name}")
                 scenarios.append(Scenario(model, {**fixed, name: val}, sim, name=f"{model.name}[{name}={v.strip()}]"))
         else:
             scenarios.append(Scenario(model, fixed, sim, name=model.name))
-    m0 = scenarios[0].model
-    check_outputs(args.json, args.plot)
-    vary = {}
-    for item in args.vary:
-        name, sep, rng = item.partition("=")
-        lo, sep2, hi = rng.partition(":")
-        name = name.strip()
-        if not sep or not sep2:
-            raise CliError(f"--vary '{item}': write NAME=LO:HI")
-        vary[name] = (_value(m0, name, lo, f"--vary {name} LO"), _value(m0, name, hi, f"--vary {name} HI"))
+    check_outputs({"--json": args.json, "--plot": args.plot}, reads)
+    vary = _vary_of(scenarios[0].model, args.vary, _each(args.each)[0] if args.each else None)
     weights = None
     if args.weights:
         try:

@@ -68,12 +68,14 @@ def add_simulate(sub) -> None:
 
 
 def run_simulate(args) -> int:
+    from ..io.yamlio import source_files
     system, model, params = prepare(args)
     kwargs = simulate_args(system, args)
     _check_outputs(model, args)
     if args.check and not model.flat.metrics:  # before the run, not after it
         raise CliError(f"--check: model '{model.name}' has no metrics to check")
-    check_outputs(args.csv, None if args.json == "-" else args.json, args.plot)
+    check_outputs({"--csv": args.csv, "--json": None if args.json == "-" else args.json,
+                   "--plot": args.plot}, source_files(system))
     if not args.quiet:  # on stderr: stdout stays the report; says the run has started
         print(f"{model.name}: simulating 0 to {kwargs['t_end']:g} s (Ctrl-C stops)",
               file=sys.stderr, flush=True)
@@ -171,12 +173,16 @@ def add_validate(sub) -> None:
 
 
 def run_validate(args) -> int:
+    if args.no_compile and args.parameters:  # it would print nothing of them
+        raise CliError("--parameters lists the compiled model's parameters: drop --no-compile")
     system = load_system(args.file, check=not args.no_compile)
     apply_options(system, args.options)
     if args.no_compile:
         print(f"{args.file}: OK (loaded: {len(system.components)} components, "
               f"{len(system.connections)} connections, ports: "
               f"{', '.join(system.exposed_ports) or 'none'})")
+        if args.list_options:
+            _print_options(system)
         return 0
     model = compile_system(system)
     print(f"{args.file}: OK")
@@ -261,11 +267,12 @@ def add_plot(sub) -> None:
 
 
 def run_plot(args) -> int:
+    from ..files import metadata_path
     from ..simulate.result import Result
     path = Path(args.result)
     if not path.is_file():
         raise CliError(f"{path}: no such file")
-    check_outputs(args.output)
+    check_outputs({"-o": args.output}, [path, metadata_path(path)])
     if path.suffix.lower() in (".yaml", ".yml"):
         raise CliError(f"{path}: a model, not a result: simulate it with 'cedecouple simulate "
                        f"{path} --plot OUT.png' (or --csv OUT.csv, then plot that)")

@@ -15,6 +15,7 @@ import casadi as ca
 
 from .component import Component, Parameter, _check_value
 from .ports import RealOutput
+from .units import UnitError, parse_unit
 from ..errors import ModelError, PortConnectionError, SimulationError, WellPosednessError, suggest
 
 __all__ = ["System", "SignalSource", "register_pipeline"]
@@ -33,7 +34,7 @@ _NAME_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ012345678
 
 
 def _check_name(kind: str, name: str) -> None:
-    if not name or not set(name) <= _NAME_CHARS or name[0].isdigit():
+    if not isinstance(name, str) or not name or not set(name) <= _NAME_CHARS or name[0].isdigit():
         raise ModelError(f"{kind} name '{name}' must be a Python-style identifier "
                          "(letters, digits and underscores, not starting with a digit)")
 
@@ -95,6 +96,10 @@ class System:
         _check_name("parameter", name)
         if name in self.parameters:
             raise ModelError(f"system '{self.name}': parameter '{name}' is declared twice")
+        try:  # a typo ('N/mmm') would pass here and fail at the first quantity given
+            parse_unit(unit or "1")
+        except UnitError as err:
+            raise ModelError(f"system '{self.name}': parameter '{name}': {err}") from None
         p = Parameter(default, unit=unit, doc=doc, **bounds)
         p.name = name
         self.parameters[name] = p
@@ -159,8 +164,9 @@ class System:
         if isinstance(component, System) and (component is self or component._contains(self)):
             raise ModelError(f"system '{self.name}': adding '{name}' ({component.name}) would "
                              "make the system contain itself")
-        self.components[name] = component
-        self.overrides[name] = {k: _check_value(name, k, v) for k, v in (params or {}).items()}
+        overrides = {k: _check_value(name, k, v) for k, v in (params or {}).items()}  # first:
+        self.components[name] = component  # a refused value adds nothing
+        self.overrides[name] = overrides
         return component
 
     def connect(self, a: str, b: str) -> None:
@@ -219,7 +225,7 @@ class System:
         inside, as its constructor would (checked by its ``validate_options``); a
         ModelError names a path that is not an option. Options shape the equations: set
         them before compiling."""
-        *inside, name = path.split(".")
+        *inside, name = path.split(".") if isinstance(path, str) else ["", ""]
         comp = self
         for part in inside:
             comp = comp.components.get(part) if isinstance(comp, System) else None
@@ -228,8 +234,13 @@ class System:
             raise ModelError(f"system '{self.name}' has no component option '{path}'."
                              + suggest(path, known)
                              + (f" Its options: {', '.join(known)}" if known else " It has none"))
+        old = comp.option_values[name]
         comp.option_values[name] = value
-        comp.validate_options()
+        try:
+            comp.validate_options()
+        except Exception:  # refused: the component keeps the value it had
+            comp.option_values[name] = old
+            raise
         if self.builder is not None:  # a worker that rebuilds the system sets it too
             base, given = (self.builder.args if getattr(self.builder, "func", None) is built_with_options
                            else (self.builder, {}))
@@ -243,6 +254,9 @@ class System:
     # -- lookup --------------------------------------------------------------------
     def port(self, path: str):
         """The port declaration behind a dotted path; raise naming the offender."""
+        if not isinstance(path, str):
+            raise PortConnectionError(f"system '{self.name}': a port is named by a dotted path "
+                                      f"such as 'spring.flange_a', got {path!r:.60}")
         comp_name, _, port_name = path.partition(".")
         if not port_name:
             if comp_name in self.inputs:

@@ -40,10 +40,10 @@ from typing import Any
 
 import casadi as ca
 
-from ..errors import CedecoupleError, ParameterError, suggest
+from ..errors import CedecoupleError, ModelError, ParameterError, suggest
 from ..core.expressions import ExpressionError, infer_dimension, parse_expression
-from ..core.units import DimensionError, describe_dimension, unit_dimension
-from ..analysis.metrics import MetricError, check_metric, check_metric_times, parse_metrics
+from ..core.units import DimensionError, describe_dimension, format_dimension, unit_dimension
+from ..analysis.metrics import MetricError, check_metric, check_metric_times, metric_unit, parse_metrics
 from ..core.system import System
 from ..simulate.settings import check_settings, merge_settings
 from .yamlbuild import SIMULATION_KEYS, TOP_KEYS, SystemBuilder, _show, _strip_metric, read_text
@@ -63,7 +63,10 @@ def load(path, check: bool = True) -> System:
     ``check=False`` for a file meant to be used as a subsystem of another (an open
     port or a parameter left for the including file to set is then not an error).
     """
-    path = Path(path)
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        raise ModelError(f"load() takes the path of a YAML file, got {type(path).__name__} "
+                         f"{path!r:.60}; for YAML text use loads()")
+    path = Path(os.fsdecode(path))
     file = _show(path)
     text = read_text(path, file)
     system = SystemBuilder(file, path.parent, [os.path.abspath(path)]).load(text, path.stem)
@@ -77,6 +80,9 @@ def load(path, check: bool = True) -> System:
 
 def loads(text: str, filename: str = "<string>", base_dir=".", check: bool = True) -> System:
     """Load a system from YAML text; included files are relative to ``base_dir``."""
+    if not isinstance(text, (str, bytes)):
+        raise ModelError(f"loads() takes YAML text, got {type(text).__name__} {text!r:.60}; "
+                         "for a file use load(path)")
     system = SystemBuilder(filename, Path(base_dir), []).load(text, Path(filename).stem or "system")
     system.source = filename
     if check:
@@ -124,12 +130,34 @@ def locate_error(system: System, err: Exception) -> YamlError:
     if isinstance(err, YamlError):
         return err
     msg = str(err)
+    quoted = re.match(r"initial (steady|free|equation) '([^']*)'", msg)
+    if quoted:  # an entry of an initial section: there, not at the component it names
+        key = "equations" if quoted.group(1) == "equation" else quoted.group(1)
+        found = _initial_entry(system, key, quoted.group(2), "")
+        if found:
+            return YamlError(*found, msg)
     for cand in re.findall(r"'([A-Za-z_][\w]*(?:\.[\w]+)*)'", msg):
         file, line, key = _location(system, cand)
         if key:
             return YamlError(file, line, key, msg)
     file = getattr(system, "yaml_file", system.source or "<python>")
     return YamlError(file, 1, "", msg)
+
+
+def _initial_entry(system: System, key: str, text: str, prefix: str):
+    """(file, line, key) of the ``initial.KEY`` section that declares ``text`` (as given,
+    or under the subsystem path ``prefix``), searched down the subsystems; None if none."""
+    entries = system.initialization.get(key, [])
+    lines = getattr(system, "yaml_lines", {})
+    if ("initial", key) in lines and (text in entries or (text.startswith(prefix)
+                                                          and text[len(prefix):] in entries)):
+        return getattr(system, "yaml_file", system.source), lines[("initial", key)], f"initial.{key}"
+    for name, comp in system.components.items():
+        if isinstance(comp, System):
+            found = _initial_entry(comp, key, text, f"{prefix}{name}.")
+            if found:
+                return found
+    return None
 
 
 def _check_required(system: System, inherited: dict[str, Any]):
@@ -168,6 +196,21 @@ def _check_declared_unit(system: System, name: str, prefix: str, got, what: str)
                              f"but the declared unit is {describe_dimension(expected, unit)}")
 
 
+def _check_metric_unit(system: System, metric, prefix: str, units: dict) -> None:
+    """A metric's declared ``unit:`` must have the dimension the metric has (where the
+    units of what it reduces are known)."""
+    owner = system
+    for part in [p for p in prefix.split(".") if p]:
+        owner = owner.components.get(part, owner)
+    declared = getattr(owner, "metric_units", {}).get(metric.name[len(prefix):])
+    derived = metric_unit(metric, units)
+    want, got = unit_dimension(declared), unit_dimension(derived)
+    if want is not None and got is not None and tuple(want) != tuple(got):
+        raise MetricError(f"metric '{metric.name}': its declared unit is "
+                          f"{describe_dimension(want, declared)}, but it has dimension "
+                          f"{describe_dimension(got)}")
+
+
 def _check_system(system: System) -> None:
     """Whole-hierarchy checks: required parameters, flattening, outputs and metrics."""
     from ..compiler.flatten import flatten
@@ -204,11 +247,15 @@ def _check_system(system: System) -> None:
         table[name] = ca.SX.sym(name)
     values = set(fm.variables) | set(fm.outputs)
     events = set(fm.events)
+    units = {n: v.unit for n, v in fm.variables.items()}
+    units.update({n: fm.output_units.get(n) or format_dimension(dims[n]) for n in fm.outputs
+                  if fm.output_units.get(n) or dims.get(n) is not None})
     for name, (prefix, spec) in fm.metrics.items():
         file, line, key = _location(system, name, ("metrics",))
         try:
             m = parse_metrics({name: (prefix, spec)})[name]
             check_metric(m, values, events)
+            _check_metric_unit(system, m, prefix, units)
             if "t_end" in (getattr(system, "simulation", None) or {}):
                 check_metric_times(m, 0.0, system.simulation["t_end"])
         except MetricError as err:

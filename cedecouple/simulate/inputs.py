@@ -18,6 +18,7 @@ import threading
 import casadi as ca
 import numpy as np
 
+from ..core.component import of_time
 from ..errors import ParameterError, suggest
 
 __all__ = ["bind_inputs", "signal_expression"]
@@ -30,10 +31,7 @@ def signal_expression(name: str, spec, t: ca.SX) -> ca.SX:
     CasADi time symbol, a number (constant), or a table ``(times, values)`` (also an
     ``(n, 2)`` array) with strictly increasing times [s]."""
     if callable(spec):
-        expr = ca.SX(spec(t))
-        if expr.numel() != 1:
-            raise ParameterError(f"input '{name}': the function must return one value")
-        return expr
+        return of_time(f"input '{name}'", spec, t, ParameterError)
     if np.isscalar(spec):
         return ca.SX(float(spec))
     arr = np.asarray(spec[0] if isinstance(spec, tuple) else spec, dtype=float)
@@ -63,6 +61,8 @@ def bind_inputs(model, signals: dict):
                                  + f" Inputs: {', '.join(inputs) or 'none'}")
     if not signals:
         return model
+    # a quantity text is a constant, in the input's unit ('1 mm' for an input in m)
+    signals = {n: model.parameter_value(n, s) if isinstance(s, str) else s for n, s in signals.items()}
     rows = [model.parameter_names.index(n) for n in signals]
     old = ca.vertcat(*[model.P[i] for i in rows])
     new_t = ca.vertcat(*[signal_expression(n, s, model.t) for n, s in signals.items()])
