@@ -37,8 +37,10 @@ def reference_level_runs(times, values, threshold, t0, t1):
 
 
 def reference_bound(va, vb, ra, rb, tv):
+    change = abs(vb - va)
+    tv = math.nan if math.isnan(tv) or math.isnan(change) else max(tv, change)  # at least the change
     bound = 0.5 * (va + vb + tv) + 0.25 * tv
-    if ra > 0 and rb < 0:
+    if (ra > 0 and (rb < 0 or vb < va)) or (rb < 0 and va < vb):  # above both ends inside
         other = max(va, vb) + tv if not (math.isnan(va) or math.isnan(vb)) else math.nan
         bound = math.nan if math.isnan(bound) or math.isnan(other) else max(bound, other)
     return bound

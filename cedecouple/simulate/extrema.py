@@ -78,11 +78,24 @@ def _bound(va, vb, ra, rb, tv) -> np.ndarray:
     """Upper bounds of s y over intervals from its values va, vb, rates ra, rb at the ends
     and its variation tv: (va + vb + tv) / 2, widened by a quarter of tv because the
     quadrature at output points is interpolated (measured within ~10 % of the variation
-    next to a kink of |dy/dt|); where s dy/dt falls through zero, max(va, vb) + tv."""
+    next to a kink of |dy/dt|); where an interior point lies above both ends
+    (:func:`_rises_inside`), max(va, vb) + tv. The variation is taken at least
+    |vb - va|: the quadrature is outside the error test, and where y has a kink at a steep
+    slope (a force through the 0 of ``max(F, 0)`` at an impact) it fell far short of the
+    change, even below zero (-0.32 N for a 2.67 N drop), and the bound below the peak."""
+    tv = np.maximum(tv, np.abs(vb - va))
     bound = 0.5 * (va + vb + tv) + 0.25 * tv
-    fall = (ra > 0) & (rb < 0)
+    fall = _rises_inside(va, vb, ra, rb)
     bound[fall] = np.maximum(bound[fall], np.maximum(va, vb)[fall] + tv[fall])
     return bound
+
+
+def _rises_inside(va, vb, ra, rb) -> np.ndarray:
+    """Whether s y is certainly above both ends somewhere inside each interval (from its
+    values va, vb and rates ra, rb at the ends): it rises from the start (ra > 0) and
+    falls into the end (rb < 0), or rises from the start to end lower, or ends falling
+    from above a lower start; arrays of the same shape."""
+    return ((ra > 0) & ((rb < 0) | (vb < va))) | ((rb < 0) & (va < vb))
 
 
 class _Search:
@@ -199,6 +212,7 @@ class _Search:
         Vp, Rp = np.concatenate([[v0], V[:-1]]), np.concatenate([[r0], R[:-1]])
         tv = qs[0] - np.concatenate([[0.0], qs[0, :-1]])
         bound = _bound(Vp, V, Rp, R, tv)
+        inside = _rises_inside(Vp, V, Rp, R)  # a peak inside, whatever the variation says
         lo = np.concatenate([[s0], taus[:-1]])
         for m in np.argsort(-bound):
             if bound[m] <= self.best.value + self.tol():
@@ -207,7 +221,7 @@ class _Search:
                 continue
             if Rp[m] > 0 > R[m]:
                 self.root(a, float(lo[m]), float(taus[m]))
-            elif depth < PROBE_DEPTH and tv[m] > abs(V[m] - Vp[m]) * (1 + 1e-9):
+            elif depth < PROBE_DEPTH and (tv[m] > abs(V[m] - Vp[m]) * (1 + 1e-9) or inside[m]):
                 st = None if m == 0 and start is None else (
                     (x0, z0, v0, r0) if m == 0 else (xs[:, m - 1], zs[:, m - 1], Vp[m], Rp[m]))
                 self.probe(a, float(lo[m]), float(taus[m]), st, depth + 1)

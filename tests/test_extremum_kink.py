@@ -1,0 +1,46 @@
+"""A located max whose variable drops through a kink at a steep slope right after its
+peak: y = max(A s - F, 0) for a body in free flight (s = v0 t) onto a stiff
+Hunt-Crossley wall (F = k d^1.5), so y rises at A v0 up to the touch and falls to 0
+within microseconds after it, its slope jumping from about -1e5 N/s to 0 at the kink.
+The total variation of y that bounds the search is a quadrature outside the error test,
+and across that kink it fell far short of the drop (on the bi-stable fixed-obstacle paper
+model, L0 = 70 mm, the pull force's variation over the output interval of its peak came
+out as -0.32 N for a 2.67 N drop): the interval was not probed and the max was the last
+sample before the touch, 1e-4 to 4e-3 low, depending on the grid and the tolerance.
+Checked against the closed form on the grids and tolerances where it was missed."""
+
+import pytest
+
+import cedecouple as cd
+from cedecouple.library import Fixed, HuntCrossleyContact, Mass
+
+A, K, GAP, V0 = 100.0, 1e8, 0.0113, 1.0  # N/m, N/m^1.5, m, m/s
+
+
+@pytest.fixture(scope="module")
+def ramp_into_wall():
+    s = cd.System("ramp_into_wall")
+    gap = s.parameter("gap", GAP, unit="m")
+    s.add("body", Mass(m=0.05, s0=0.0, v0=V0))
+    s.add("contact", HuntCrossleyContact(k=K, chi=0.0))
+    s.add("wall", Fixed(s0=gap))
+    s.connect("body.flange_b", "contact.flange_a")
+    s.connect("contact.flange_b", "wall.flange")
+    s.outputs["y"] = f"max({A} * body.s - contact.F, 0)"
+    return s.compile()
+
+
+def closed_form_max():
+    """y = A (gap + d) - k d^1.5 just past the touch (v = V0, no force before it) peaks
+    where A = 1.5 k sqrt(d): A gap + (4/27) A^3 / k^2 [N]."""
+    return A * GAP + (4 / 27) * A ** 3 / K ** 2
+
+
+# grids and tolerances where the search used to stop at the sample before the touch
+MISSED = [(4e-4, 1e-10), (5e-4, 1e-10), (1e-3, 1e-11), (2e-3, 1e-9), (2e-3, 1e-11), (4e-3, 1e-9)]
+
+
+@pytest.mark.parametrize("dt, rtol", MISSED)
+def test_the_peak_before_a_steep_kink_is_found_on_any_grid(ramp_into_wall, dt, rtol):
+    r = ramp_into_wall.simulate(t_end=0.02, dt=dt, rtol=rtol, atol=1e-2 * rtol, metrics={"peak": {"max": "y"}})
+    assert r.metrics["peak"] == pytest.approx(closed_form_max(), rel=1e-12)
