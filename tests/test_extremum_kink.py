@@ -7,7 +7,8 @@ and across that kink it fell far short of the drop (on the bi-stable fixed-obsta
 model, L0 = 70 mm, the pull force's variation over the output interval of its peak came
 out as -0.32 N for a 2.67 N drop): the interval was not probed and the max was the last
 sample before the touch, 1e-4 to 4e-3 low, depending on the grid and the tolerance.
-Checked against the closed form on the grids and tolerances where it was missed."""
+Checked against the closed form on the grids and tolerances where it was missed; and,
+for a peak just past a stiff touch, its gradient against the envelope theorem's."""
 
 import pytest
 
@@ -17,23 +18,28 @@ from cedecouple.library import Fixed, HuntCrossleyContact, Mass
 A, K, GAP, V0 = 100.0, 1e8, 0.0113, 1.0  # N/m, N/m^1.5, m, m/s
 
 
-@pytest.fixture(scope="module")
-def ramp_into_wall():
+def build(a, k):
+    """y = max(a s - F, 0) [N], a [N/m], k [N/m^1.5]; the wall's position is ``gap``."""
     s = cd.System("ramp_into_wall")
     gap = s.parameter("gap", GAP, unit="m")
     s.add("body", Mass(m=0.05, s0=0.0, v0=V0))
-    s.add("contact", HuntCrossleyContact(k=K, chi=0.0))
+    s.add("contact", HuntCrossleyContact(k=k, chi=0.0))
     s.add("wall", Fixed(s0=gap))
     s.connect("body.flange_b", "contact.flange_a")
     s.connect("contact.flange_b", "wall.flange")
-    s.outputs["y"] = f"max({A} * body.s - contact.F, 0)"
+    s.outputs["y"] = f"max({a} * body.s - contact.F, 0)"
     return s.compile()
 
 
-def closed_form_max():
-    """y = A (gap + d) - k d^1.5 just past the touch (v = V0, no force before it) peaks
-    where A = 1.5 k sqrt(d): A gap + (4/27) A^3 / k^2 [N]."""
-    return A * GAP + (4 / 27) * A ** 3 / K ** 2
+@pytest.fixture(scope="module")
+def ramp_into_wall():
+    return build(A, K)
+
+
+def closed_form_max(a=A, k=K):
+    """y = a (gap + d) - k d^1.5 just past the touch (v = V0, no force before it) peaks
+    where a = 1.5 k sqrt(d): a gap + (4/27) a^3 / k^2 [N]."""
+    return a * GAP + (4 / 27) * a ** 3 / k ** 2
 
 
 # grids and tolerances where the search used to stop at the sample before the touch
@@ -44,3 +50,17 @@ MISSED = [(4e-4, 1e-10), (5e-4, 1e-10), (1e-3, 1e-11), (2e-3, 1e-9), (2e-3, 1e-1
 def test_the_peak_before_a_steep_kink_is_found_on_any_grid(ramp_into_wall, dt, rtol):
     r = ramp_into_wall.simulate(t_end=0.02, dt=dt, rtol=rtol, atol=1e-2 * rtol, metrics={"peak": {"max": "y"}})
     assert r.metrics["peak"] == pytest.approx(closed_form_max(), rel=1e-12)
+
+
+@pytest.mark.parametrize("method", ["tangents", "replay"])
+@pytest.mark.parametrize("dt, rtol", [(5e-4, 1e-8), (1e-3, 1e-8), (5e-4, 1e-10)])
+def test_the_gradient_of_a_peak_just_past_a_touch_is_the_envelope_theorems(dt, rtol, method):
+    """The peak sits 4.4e-9 m into the contact (a = 1000 N/m, k = 1e7 N/m^1.5), within the
+    integration error of the position: the tangents took the contact's stiffness at
+    their own bridge's depth, not the run's (where dy/dt = 0), and gave 1047.6 and 947.7
+    instead of 1000 at rtol 1e-8. At the peak dy/dgap = 1.5 k sqrt(d) = a."""
+    model = build(1000.0, 1e7)
+    S = model.sensitivities(metrics={"peak": {"max": "y"}}, wrt=["gap"], t_end=0.02, dt=dt, rtol=rtol,
+                            atol=1e-2 * rtol, method=method)
+    assert S.values["peak"] == pytest.approx(closed_form_max(1000.0, 1e7), rel=1e-12)
+    assert S.gradient["peak"]["gap"] == pytest.approx(1000.0, rel=1e-6)

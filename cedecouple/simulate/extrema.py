@@ -25,7 +25,7 @@ from scipy.optimize import brentq
 
 from .watch import Watch, function_label, rate_expression, variable_expression
 
-__all__ = ["Extremum", "located_extremum", "point_integral", "watched", "PROBE_POINTS",
+__all__ = ["Extremum", "located_extremum", "point_integral", "point_state", "watched", "PROBE_POINTS",
            "excursions", "level_runs"]
 
 PROBE_POINTS = 16
@@ -102,7 +102,7 @@ class _Search:
     """One extremum search (``sense`` +1: max, -1: min) over the window [t0, t1]."""
 
     def __init__(self, result, name: str, sense: float, t0: float, t1: float):
-        self.sim, self.kn, self.name, self.s = result.simulator, result.knots, name, float(sense)
+        self.result, self.sim, self.kn, self.name, self.s = result, result.simulator, result.knots, name, float(sense)
         self.p, self.settings, self.t0, self.t1 = result.plan.p, result.plan.settings, t0, t1
         self.f = _value_and_rate(self.sim, name)
         watch = result.watch
@@ -117,12 +117,37 @@ class _Search:
         self.probe_row = located.index(name)
         YR = _knot_values(self.sim, self.kn, self.f, self.p, name)
         self.V, self.R = self.s * YR[0], self.s * YR[1]
-        self.best = Extremum(-np.inf, np.nan, 0, 0.0)
+        # best: the largest value seen, which prunes the search; chosen: the largest of
+        # the knots, the window's edges and the located roots; probed: the probes' points
+        # (values of their own integrations), candidates only where no root explains them
+        self.best = self.chosen = Extremum(-np.inf, np.nan, 0, 0.0)
+        self.probed: list[tuple[float, int, float]] = []
+        self.explained: list[tuple[int, float, float]] = []
 
-    def offer(self, v: float, knot: int, tau: float) -> None:
+    def offer(self, v: float, knot: int, tau: float, probe: bool = False) -> None:
         t = float(self.kn.t[knot] + tau)
-        if self.t0 - 1e-13 <= t <= self.t1 + 1e-13 and v > self.best.value:
+        if not self.t0 - 1e-13 <= t <= self.t1 + 1e-13:
+            return
+        if probe:
+            self.probed.append((v, knot, tau))
+        elif v > self.chosen.value:
+            self.chosen = Extremum(v, t, knot, tau)
+        if v > self.best.value:
             self.best = Extremum(v, t, knot, tau)
+
+    def outcome(self) -> Extremum:
+        """The extremum: the largest of the knots, edges and located roots, or a probe's
+        point above them that no located root explains. A root located on a knot's
+        interval explains the probe points within one top-level probe spacing of its
+        bracket: they are the same peak seen on another integration (at rtol 1e-8 a
+        probe's point next to a pull peak of the bi-stable model came out 1.6e-6 N above
+        the root's value, won, and its envelope gradient missed dy/dt dt*/dp: 2.4e-3 of
+        the largest gradient)."""
+        best = self.chosen
+        for v, k, tau in self.probed:
+            if v > best.value and not any(k == j and lo <= tau <= hi for j, lo, hi in self.explained):
+                best = Extremum(v, float(self.kn.t[k] + tau), k, tau)
+        return best
 
     def offer_knots(self, idx: np.ndarray) -> None:
         """:meth:`offer` the knots ``idx`` (inside the window, in order) at once: the
@@ -131,6 +156,8 @@ class _Search:
         if k is not None:
             i = int(idx[k])
             self.best = Extremum(self.V[i], float(self.kn.t[i] + 0.0), i, 0.0)
+            if self.best.value > self.chosen.value:
+                self.chosen = self.best
 
     def tol(self) -> float:
         return 1e-9 * max(abs(self.best.value), 1e-12)
@@ -138,12 +165,7 @@ class _Search:
     def at(self, knot: int, tau: float):
         """(s y, s dy/dt) at tau [s] from a knot (a bridge when tau > 0, kept with the run)."""
         kn = self.kn
-        x, z = kn.X[knot], kn.Z[knot]
-        if tau > 0:
-            pe = np.concatenate([self.p, kn.E[knot]])
-            x, z = self._shared(("at", knot, float(tau)), lambda: tuple(
-                np.asarray(u).ravel() for u in self.sim.bridge(x, z, pe, float(kn.t[knot]), float(tau),
-                                                               self.settings)[:2]))
+        x, z = point_state(self.result, knot, tau)
         yr = self.sim.call_numeric(self.f, kn.t[knot] + tau, x, z, self.p, kn.E[knot]).ravel()
         return self.s * yr[0], self.s * yr[1]
 
@@ -162,7 +184,7 @@ class _Search:
             if edge - kn.t[k] > 1e-13:
                 self.offer(self.at(k, edge - kn.t[k])[0], k, edge - kn.t[k])
         if self.row is None:
-            return self.best
+            return self.outcome()
         i = np.arange(1, len(kn))
         ok = kn.joins_arr[1:] & (kn.t[1:] > t0) & (kn.t[:-1] < t1)
         i = i[ok]
@@ -173,7 +195,7 @@ class _Search:
                 break
             a = int(i[k] - 1)
             self.probe(a, 0.0, float(kn.t[a + 1] - kn.t[a]), None, 0)
-        return self.best
+        return self.outcome()
 
     def sample(self, a: int, s0: float, s1: float, x0, z0):
         """PROBE_POINTS points evenly in (s0, s1] [s from knot a], by one bridge from
@@ -208,7 +230,7 @@ class _Search:
         # integration error, and where y still moves there (a knot just before a
         # crossing) its envelope gradient would miss the motion of the crossing time
         for m in range(n - 1):
-            self.offer(V[m], a, float(taus[m]))
+            self.offer(V[m], a, float(taus[m]), probe=True)
         Vp, Rp = np.concatenate([[v0], V[:-1]]), np.concatenate([[r0], R[:-1]])
         tv = qs[0] - np.concatenate([[0.0], qs[0, :-1]])
         bound = _bound(Vp, V, Rp, R, tv)
@@ -234,7 +256,28 @@ class _Search:
         if not rate(lo) > 0 > rate(hi):  # the probe's own integration saw it differently
             return
         tau = brentq(rate, lo, hi, xtol=1e-13, rtol=1e-15)
+        spacing = float(self.kn.t[a + 1] - self.kn.t[a]) / PROBE_POINTS
+        self.explained.append((a, lo - spacing, hi + spacing))
         self.offer(self.at(a, tau)[0], a, float(tau))
+
+
+def point_state(result, knot: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """The run's (x, z) at tau [s] past the knot ``knot`` (an index of ``result.knots``):
+    one bridge of the run's integrator from the knot, kept with the knots, so the
+    extremum search and the tangents at its located point (which evaluate the envelope
+    theorem's dy/dp there, :meth:`~cedecouple.analysis.tangents.Tangents.value_at`) see
+    the same state, the one where dy/dt is zero."""
+    kn = result.knots
+    x, z = kn.X[knot], kn.Z[knot]
+    if not tau > 0:
+        return x, z
+    cache = kn.__dict__.setdefault("search_bridges", {})
+    key = ("at", int(knot), float(tau))
+    if key not in cache:
+        pe = np.concatenate([result.plan.p, kn.E[knot]])
+        cache[key] = tuple(np.asarray(u).ravel() for u in result.simulator.bridge(
+            x, z, pe, float(kn.t[knot]), float(tau), result.plan.settings)[:2])
+    return cache[key]
 
 
 def level_runs(times, values, threshold: float, t0: float, t1: float) -> list[tuple[float, float]]:
