@@ -20,11 +20,7 @@ parameters:
   chi_be: {value: 3.5e6 N.s/m^2.5, doc: back end-stop damping}
   detection_stroke: {value: 1.5 mm, positive: true, doc: push-back at which the sensor fires}
 components:
-  # s0: the start guess of a steady start (initial: steady), 10 um into the forward stop. At the
-  # stop's edge (s0 = 0) Newton's first step sees no stop and follows the chevron alone: where
-  # its force still rises with x at the stop (L0 >= 68 mm, or H <= 35 mm) it went on to the
-  # unstable x = 0, 23.5 mm behind the stop, the sensor already past its threshold at t = 0
-  gripper: {type: Mass, m: m_t, s0: 10 um}
+  gripper: {type: Mass, m: m_t}
   chevron: {type: ChevronSpring, N: N, k_b: k_b, L0: L0, H: H, x_offset: -C1}
   guide: {type: NormalForceFriction, mu: mu, v_s: v_s}
   forward_stop: {type: KelvinVoigtStop, k: k_fe, c: c_fe}
