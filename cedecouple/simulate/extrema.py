@@ -263,10 +263,8 @@ class _Search:
 
 def point_state(result, knot: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
     """The run's (x, z) at tau [s] past the knot ``knot`` (an index of ``result.knots``):
-    one bridge of the run's integrator from the knot, kept with the knots, so the
-    extremum search and the tangents at its located point (which evaluate the envelope
-    theorem's dy/dp there, :meth:`~cedecouple.analysis.tangents.Tangents.value_at`) see
-    the same state, the one where dy/dt is zero."""
+    one bridge of the run's integrator from the knot, kept with the knots (the searches
+    of one run share it), the state at which the search evaluates y and dy/dt."""
     kn = result.knots
     x, z = kn.X[knot], kn.Z[knot]
     if not tau > 0:
