@@ -19,10 +19,14 @@ quadruples, so IPOPT's first steps overshoot into designs that pull harder than 
 limit and a restoration phase brings it back: most of the iterations below. The smooth
 ``ks_max`` would not do for the constraint: it lies below the max (by up to
 ln(T/w)/rho for a peak of width w in a run of length T), so ``ks_max <= 57`` does not
-bound the peak. The scenarios are integrated at RTOL = 1e-9: gradients to about 6e-5
-relative, which IPOPT's line search needs here (at 1e-8, 6e-4, it does not converge
-within MAX_ITER; at 1e-10 it takes the same path, each evaluation 15 % dearer). WORKERS = 2 simulates
-the four scenarios of each design point on two processes (the same iterates, bitwise).
+bound the peak. The scenarios are integrated at RTOL = 1e-10: gradients to about 1e-5
+relative. IPOPT's path here follows its metrics' integration noise: at 1e-8 (gradients to
+6e-4) it does not converge within MAX_ITER; at 1e-9 it converged in 22 iterations until
+the tangents of a located max were evaluated at the run's own state (a change of ~1e-7
+on this problem, a correction of up to 26 % at a peak just past a stiff touch), after
+which it wandered for its 40 iterations to 34.05 N; at 1e-10 it converges in 22 again, to
+the same optimum, each evaluation about 15 % dearer. WORKERS = 2 simulates the four
+scenarios of each design point on two processes (the same iterates, bitwise).
 
 Why the mean and not the worst case: the worst scenario is the fixed obstacle with 70 ms,
 where the gripper bottoms on its back end-stop whatever the orifice and the preload (the
@@ -32,10 +36,10 @@ worst-case objective is flat; set WORST_CASE = True (or use ``cedecouple optimiz
 --worst-case``) to see it. Writes the optimum as JSON and a before/after plot of the force
 on the flange, and a plot of the iterations.
 
-Result (measured): IPOPT converges in 22 iterations (26 evaluations, each a simulation
-with sensitivities of every scenario: 9.3-10.5 s of CPU time; 7.5-10.5 s of wall time
-with 2 workers and 9.4-10.1 s in one process at load 2.2-2.6, the workers gaining only
-when the second core is free: docs/performance.md) to an orifice radius of 9.09 mm and the smallest
+Result (measured): IPOPT converges in 22 iterations (25 evaluations, each a simulation
+with sensitivities of every scenario: 8.1-8.9 s of wall time with 2 workers and 13.3-14.7 s
+in one process, on the machine at its slower speed, a plain round of the four scenarios
+0.29 s: docs/performance.md) to an orifice radius of 9.09 mm and the smallest
 allowed preload, 500 Pa. The mean push peak falls from 28.79 N to 25.49 N (small object
 16.75 -> 11.83 N with either dead time, obstacle 78.38 -> 76.15 N with 70 ms and
 3.28 -> 2.17 N with 10 ms); the pull constraint is active in the small-object 70 ms
@@ -50,7 +54,8 @@ point IPOPT reaches 25.49 N again (14 iterations). ``optimize(..., starts=6)`` s
 the initial design and five more spread over the bounds: they end at three local optima,
 25.49 N (9.09 mm / 500 Pa: starts 1 and 6), 27.27 N (8.43 mm / 733 Pa: starts 4 and 5)
 and 29.75 N (7.85 mm / 1.35 kPa: starts 2 and 3), so the single start's design is the
-best of those found (29 s with 2 workers on a loaded machine).
+best of those found (29 s with 2 workers on a loaded machine; measured at rtol 1e-9,
+before the correction above).
 
     python examples/optimise_hydraulic.py [OUT_DIR]       # default: optimise_hydraulic/
 """
@@ -78,7 +83,7 @@ PULL_LIMIT = 57.0  # N: no design may pull the robot harder than the paper's des
 WORST_CASE = False  # False: the mean over the scenarios; True: the worst one
 VARY = {"orifice_radius": (0.002, 0.012), "gas_preload": (500.0, 4e5)}  # bounds [m], [Pa]
 MAX_ITER = 40
-RTOL = 1e-9  # gradients to ~6e-5 relative: enough for IPOPT here (1e-8 doubled the iterations)
+RTOL = 1e-10  # gradients to ~1e-5 relative: IPOPT's path to the optimum needs them (see above)
 WORKERS = 2  # the scenarios of each design point on 2 forked processes (the same result as 1)
 
 

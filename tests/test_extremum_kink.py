@@ -8,8 +8,8 @@ model, L0 = 70 mm, the pull force's variation over the output interval of its pe
 out as -0.32 N for a 2.67 N drop): the interval was not probed and the max was the last
 sample before the touch, 1e-4 to 4e-3 low, depending on the grid and the tolerance.
 Checked against the closed form on the grids and tolerances where it was missed; and,
-for a peak just past a stiff touch, its gradient against the envelope theorem's (the
-tangents' is a known failure, marked xfail)."""
+for a peak just past a stiff touch, its gradient against the envelope theorem's, by
+both methods."""
 
 import pytest
 
@@ -53,19 +53,13 @@ def test_the_peak_before_a_steep_kink_is_found_on_any_grid(ramp_into_wall, dt, r
     assert r.metrics["peak"] == pytest.approx(closed_form_max(), rel=1e-12)
 
 
-TANGENTS_AT_THEIR_OWN_STATE = pytest.mark.xfail(strict=True, reason=(
-    "known: Tangents.value_at evaluates dy/dp at its own bridge's state, not at the run's "
-    "(where dy/dt = 0); 4.4e-9 m into the contact the two depths differ by their "
-    "integration errors: 1047.6 and 947.7 instead of 1000 at rtol 1e-8 (evaluating at "
-    "extrema.point_state fixes it, but moves the IPOPT path of examples/optimise_hydraulic.py)"))
-
-
-@pytest.mark.parametrize("method", [pytest.param("tangents", marks=TANGENTS_AT_THEIR_OWN_STATE), "replay"])
+@pytest.mark.parametrize("method", ["tangents", "replay"])
 @pytest.mark.parametrize("dt, rtol", [(5e-4, 1e-8), (1e-3, 1e-8), (5e-4, 1e-10)])
 def test_the_gradient_of_a_peak_just_past_a_touch_is_the_envelope_theorems(dt, rtol, method):
     """The peak sits 4.4e-9 m into the contact (a = 1000 N/m, k = 1e7 N/m^1.5), within the
-    integration error of the position. At the peak dy/dgap = 1.5 k sqrt(d) = a. The
-    replay evaluates it at the run's own state; the tangents do not (xfail above)."""
+    integration error of the position. At the peak dy/dgap = 1.5 k sqrt(d) = a. Both
+    methods evaluate it at the run's own state there (where dy/dt = 0); the tangents took
+    their own bridge's, off by its integration error: 1047.6 and 947.7 at rtol 1e-8."""
     model = build(1000.0, 1e7)
     S = model.sensitivities(metrics={"peak": {"max": "y"}}, wrt=["gap"], t_end=0.02, dt=dt, rtol=rtol,
                             atol=1e-2 * rtol, method=method)

@@ -11,6 +11,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SimulationError
+from ..simulate.extrema import point_state
 from ..simulate.smoothmax import SHORT_OF_CROSSING
 
 __all__ = ["PointTangents", "TangentPoint", "variable_row"]
@@ -57,11 +58,18 @@ class PointTangents:
 
     def value_at(self, ref: tuple, tau: float, name: str) -> tuple[float, np.ndarray]:
         """``name`` at a duration tau [s] from the knot ``ref`` and its tangents: at a
-        located extremum, the envelope theorem's dy/dp (one bridge over tau)."""
+        located extremum, the envelope theorem's dy/dp (one bridge over tau for the
+        tangents). It is evaluated at the run's own state there (the search's bridge,
+        :func:`~cedecouple.simulate.extrema.point_state`), where dy/dt = 0, not at the
+        tangent bridge's: the two differ by their integration errors, and a peak just past
+        a stiff contact's touch (y = A s - k d^1.5 peaks at d = (A / 1.5 k)^2, 4e-13 m for
+        1e8 N/m^1.5) gave the contact's stiffness at the wrong depth, the gradient off by a
+        factor 2 to 3 or of the wrong sign."""
         s = self.knot(ref)
         x, dx, z, dz = s.x, s.dx, s.z, s.dz
         if tau > 0:
-            x, dx, z, dz, _ = self.bridge_from(s, float(tau), np.zeros(self.n))
+            _, dx, _, dz, _ = self.bridge_from(s, float(tau), np.zeros(self.n))
+            x, z = point_state(self.result, self._knot_index[ref], tau)
         v, dv = self.directional(variable_row(self.model, name), [s.t + tau, x, z, self.p, s.e],
                                  [s.dt[None, :], dx, dz, self.dP, s.de])
         return float(v[0]), dv[0]
