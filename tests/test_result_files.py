@@ -118,6 +118,9 @@ def test_reprs_name_what_a_notebook_user_looks_for(run):
     ("time,x\n0,1\n1\n", "not a result table: the number of columns changed"),
     ("time,x\n0,abc\n", "not a result table: could not convert string 'abc'"),
     ("time,x\n0,1,2\n1,2,3\n", "2 column names (time, x) but 3 values a row"),
+    # a sweep's CSV (its failed row's empty metric) was "could not convert string ''"
+    ("index,k,peak,error\n0,100,1.5,\n1,200,,SimulationError: no\n",
+     "a sweep's CSV (index, parameters, metrics, error), not a result table: read it with SweepResult.read"),
 ])
 def test_a_malformed_table_is_an_error_naming_the_file(tmp_path, table, words):
     # numpy's ValueError used to come out as it was, without the file; rows wider than

@@ -127,3 +127,24 @@ def test_without_casadis_gil_release_a_worker_thread_makes_no_look_ahead(monkeyp
     t.join()
     assert done[0].stats["lookaheads"] == 0
     assert all(np.array_equal(main[k], done[0][k]) for k in main.values) and main.metrics == done[0].metrics
+
+
+def test_a_nan_at_a_trial_state_that_the_integrator_recovers_from_prints_nothing(capsys):
+    """The driven hydraulic effector with its mount at 0.6 m/s from t = 0: a step attempt
+    of the exact plan's run evaluates the ODE where it is NaN, CVODES retries with a
+    smaller step, and CasADi printed 'segment:daeF failed: NaN detected for output ode'
+    as a WARNING line. Now nothing, and the gradient agrees with the tangents'."""
+    from pathlib import Path
+    import cedecouple as cd
+    model = cd.load(Path(__file__).resolve().parents[1] / "models" / "examples" /
+                    "hydraulic_effector_driven.yaml").compile()
+    model = model.with_inputs({"mount_s": lambda t: 0.6 * t, "mount_v": 0.6})
+    params = {"orifice_radius": 0.005, "gas_preload": 2e4}
+    replay = model.sensitivities(wrt=["orifice_radius"], params=params, method="replay")
+    assert "NaN detected" not in capsys.readouterr().err
+    tangents = model.sensitivities(wrt=["orifice_radius"], params=params)
+    for name, row in replay.gradient.items():
+        if np.isnan(replay.values[name]):  # the sensor does not fire in this run
+            continue
+        scale = max(abs(g) for g in tangents.gradient[name].values()) or 1.0
+        assert abs(row["orifice_radius"] - tangents.gradient[name]["orifice_radius"]) <= 1e-3 * scale, name

@@ -212,9 +212,12 @@ class IntegratorSettings:
         test: across a contact switch they can be large while the states are smooth,
         and including them stalls the step size (CV_TOO_MUCH_WORK); their accuracy is
         checked against finite differences. Quadratures (``watch``) are not part of it
-        either: the steps are the states' own (:mod:`cedecouple.simulate.watch`)."""
+        either: the steps are the states' own (:mod:`cedecouple.simulate.watch`). A NaN
+        at a trial state (a step attempt past where a law is defined) is a recoverable
+        failure that CVODES retries with a smaller step, without CasADi's warning line; a
+        failed integration is explained by :mod:`cedecouple.simulate.failure`."""
         o = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": int(self.max_num_steps),
-             "fsens_err_con": False}
+             "fsens_err_con": False, "show_eval_warnings": False}
         if watch is not None and not watch.empty:
             # integrands are integrated to the tolerances, on their own; indicators and
             # variations leave the states' steps as they are (cedecouple.simulate.watch)

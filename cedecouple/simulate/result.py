@@ -252,7 +252,7 @@ def _read_table(path: Path) -> tuple[dict, list[str], np.ndarray]:
     """(leading metadata of the earlier format, column names, data with one row per
     sample) of a result CSV; a malformed table is a ResultFileError naming the file."""
     import warnings
-    meta = {}
+    meta, first, names = {}, "", []
     with open(path, encoding="utf-8") as fh:
         try:
             first = fh.readline()
@@ -264,6 +264,9 @@ def _read_table(path: Path) -> tuple[dict, list[str], np.ndarray]:
                 warnings.simplefilter("ignore")  # numpy's "input contained no data": below
                 data = np.loadtxt(fh, delimiter=",", ndmin=2)
         except (ValueError, UnicodeDecodeError) as err:
+            if names[:1] == ["index"] and names[-1:] == ["error"]:  # a sweep's columns
+                raise ResultFileError(f"{path}: a sweep's CSV (index, parameters, metrics, error), not "
+                                      "a result table: read it with SweepResult.read") from None
             raise ResultFileError(f"{path}: not a result table: {str(err)[:200]}") from None
     if data.shape[0] == 0:
         data = np.empty((0, len(names)))
