@@ -125,6 +125,34 @@ def test_gradients_with_inputs_are_those_of_the_driven_model(oscillator):
         oscillator.simulate(params={"base_s": 0.5}, t_end=1.0, inputs=signals)
 
 
+def test_a_steady_start_rests_where_the_signals_put_the_base_at_t0():
+    """A steady start (initial: steady) of a driven model solves its initialization with
+    the signals' values at t = 0 (the mass at rest where its spring is slack, x = base_s):
+    the compiled start solver took the inputs' parameter values (0 m), so the mass started
+    0.02 m off and the run rang at A = 0.02 m instead of resting."""
+    s = cd.System("driven_rest")
+    s.input("base_s", 0.0, unit="m")
+    s.input("base_v", 0.0, unit="m/s")
+    s.add("base", PrescribedMotion())
+    s.add("spring", Spring(c=K))
+    s.add("damper", cd.library.Damper(d=1.0))
+    s.add("mass", Mass(m=M))
+    s.connect("base_s", "base.s")
+    s.connect("base_v.y", "base.v")
+    s.connect("base.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "mass.flange_a")
+    s.connect("mass.flange_b", "damper.flange_a")
+    s.connect("base.flange", "damper.flange_b")
+    s.initial(steady=["mass"])
+    m = s.compile()
+    signals = {"base_s": lambda t: 0.02 + 0 * t, "base_v": 0.0}
+    r = m.simulate(t_end=0.1, inputs=signals)
+    assert r["mass.s"][0] == pytest.approx(0.02, abs=1e-12)
+    assert np.abs(r["mass.s"] - 0.02).max() < 1e-9  # it rests: nothing moves the base
+    table = {"base_s": ([0.0, 1.0], [0.03, 0.03]), "base_v": 0.0}
+    assert m.simulate(t_end=0.1, inputs=table)["mass.s"][0] == pytest.approx(0.03, abs=1e-12)
+
+
 def test_input_names_clash_with_components():
     s = cd.System("clash")
     s.add("mass", Mass(m=1.0))

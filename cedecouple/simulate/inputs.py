@@ -13,6 +13,7 @@ t = 0.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import threading
 
 import casadi as ca
@@ -74,6 +75,7 @@ def bind_inputs(model, signals: dict):
             setattr(bound, attr, _rebuilt(value, layout, old, new_t, new_0))
         elif isinstance(value, ca.SX) and attr not in _LAYOUT:
             setattr(bound, attr, ca.substitute(value, old, new_t))
+    _bind_start(bound, old, new_0)
     bound.dae = {k: (v if k in ("x", "z", "p", "t") else ca.substitute(v, old, new_t))
                  for k, v in model.dae.items()}
     bound.input_names = [n for n in inputs if n not in signals]
@@ -84,6 +86,22 @@ def bind_inputs(model, signals: dict):
     if hasattr(bound, "_simulator_lock"):
         bound._simulator_lock = threading.Lock()
     return bound
+
+
+def _bind_start(bound, old, new_0) -> None:
+    """The initialization of ``bound`` (``System.initial``) with the inputs at their
+    signals' values at t = 0: the compiled start solver (a rootfinder on MX, which
+    :func:`_rebuilt` leaves as it is) took the inputs' parameter values, so a steady start
+    rested at another mount position than the one the run then drives."""
+    init = getattr(bound, "initialization", None)
+    if init is None or getattr(bound, "start_solver", None) is None:
+        return
+    from ..compiler.initialization import StartSolver
+    init = dataclasses.replace(init, **{k: ca.substitute(getattr(init, k), old, new_0)
+                                        for k in ("guess", "residual", "start", "algebraic")})
+    bound.initialization = init
+    bound.start_solver = StartSolver(init, bound.P)
+    bound.f_x0, bound.f_z0, bound.f_start = bound.start_solver.functions()
 
 
 def _rebuilt(f: ca.Function, layout: dict, old, new_t, new_0) -> ca.Function:
