@@ -20,6 +20,11 @@ W0 = np.sqrt(K / M)
 
 def base_driven_oscillator():
     """A mass on a spring whose other end follows the input motion (s, v)."""
+    return driven_system().compile()
+
+
+def driven_system() -> cd.System:
+    """The system of :func:`base_driven_oscillator`, not compiled."""
     s = cd.System("driven")
     s.input("base_s", 0.0, unit="m", doc="base position")
     s.input("base_v", 0.0, unit="m/s", doc="base velocity")
@@ -30,7 +35,7 @@ def base_driven_oscillator():
     s.connect("base_v.y", "base.v")
     s.connect("base.flange", "spring.flange_a")
     s.connect("spring.flange_b", "mass.flange_a")
-    return s.compile()
+    return s
 
 
 def closed_form(t):
@@ -130,17 +135,8 @@ def test_a_steady_start_rests_where_the_signals_put_the_base_at_t0():
     the signals' values at t = 0 (the mass at rest where its spring is slack, x = base_s):
     the compiled start solver took the inputs' parameter values (0 m), so the mass started
     0.02 m off and the run rang at A = 0.02 m instead of resting."""
-    s = cd.System("driven_rest")
-    s.input("base_s", 0.0, unit="m")
-    s.input("base_v", 0.0, unit="m/s")
-    s.add("base", PrescribedMotion())
-    s.add("spring", Spring(c=K))
+    s = driven_system()
     s.add("damper", cd.library.Damper(d=1.0))
-    s.add("mass", Mass(m=M))
-    s.connect("base_s", "base.s")
-    s.connect("base_v.y", "base.v")
-    s.connect("base.flange", "spring.flange_a")
-    s.connect("spring.flange_b", "mass.flange_a")
     s.connect("mass.flange_b", "damper.flange_a")
     s.connect("base.flange", "damper.flange_b")
     s.initial(steady=["mass"])
