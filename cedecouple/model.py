@@ -289,7 +289,8 @@ def _unstable_rest_message(model, result) -> str | None:
     first = plan.steps[0] if plan is not None and plan.steps else None
     if first is None or getattr(first, "x0", None) is None:
         return None
-    found = unstable_rest(model, float(plan.det[0]), first.x0, first.z0, plan.p, model.no_events())
+    found = unstable_rest(model, float(plan.det[0]), first.x0, first.z0, plan.p, model.no_events(),
+                          float(plan.det[-1] - plan.det[0]))
     if found is None:
         return None
     growth, names = found

@@ -71,3 +71,15 @@ def test_sticking_guide_metrics_do_not_depend_on_the_output_grid(variant, name, 
 def test_the_documented_table_is_the_scripts(variant):
     doc = (ROOT / "docs" / "paper-reproduction.md").read_text()
     assert sg.markdown(sg.comparison(variant)) in doc
+
+
+def test_a_start_held_by_stiction_is_not_called_an_unstable_rest(variant):
+    """The gripper held on its stop by the sticking guide: the linearisation of its steady
+    start has a rate of 5.9e-8 1/s, the rounding of the hold, not a rest it leaves (it
+    warned "an unstable rest"); a disturbance would grow by 3e-8 over the run."""
+    import warnings
+    from cedecouple.errors import StartWarning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", StartWarning)
+        r = run(variant, "bistable_small_object", 0.07)
+    assert r.events["effector.sensor.fired"] is not None

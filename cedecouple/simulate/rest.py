@@ -16,8 +16,11 @@ import numpy as np
 
 __all__ = ["unstable_rest"]
 
-#: an eigenvalue [1/s] counts as growing above this fraction of the largest one's size
+#: an eigenvalue [1/s] counts as growing above this fraction of the largest one's size ...
 GROWTH = 1e-6
+#: ... and where a disturbance grows by more than this fraction over the run (a body held
+#: by stiction has a rate of ~1e-8 1/s, its linearisation's rounding, not a rest it leaves)
+RUN_GROWTH = 1e-3
 
 
 def _rates_jacobian(model) -> ca.Function:
@@ -31,9 +34,10 @@ def _rates_jacobian(model) -> ca.Function:
     return ca.Function("rates_jacobian", ins, [J])
 
 
-def unstable_rest(model, t0: float, x0, z0, p, e0) -> tuple[float, list[str]] | None:
+def unstable_rest(model, t0: float, x0, z0, p, e0, duration: float) -> tuple[float, list[str]] | None:
     """(the fastest growth rate [1/s], the steady states) where the steady start (t0, x0,
-    z0) of ``model`` is an unstable rest, else None."""
+    z0) of ``model`` is an unstable rest that a run of ``duration`` [s] would leave
+    noticeably, else None."""
     init = getattr(model, "initialization", None)
     rows = list(getattr(init, "steady_rows", ()))
     if not rows:
@@ -44,6 +48,6 @@ def unstable_rest(model, t0: float, x0, z0, p, e0) -> tuple[float, list[str]] | 
         return None
     lam = np.linalg.eigvals(J)
     growth = float(lam.real.max())
-    if growth <= GROWTH * float(np.abs(lam).max()) or growth <= 0.0:
+    if growth <= GROWTH * float(np.abs(lam).max()) or growth * duration <= RUN_GROWTH:
         return None
     return growth, [model.state_names[r] for r in rows]
