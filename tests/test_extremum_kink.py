@@ -65,3 +65,52 @@ def test_the_gradient_of_a_peak_just_past_a_touch_is_the_envelope_theorems(dt, r
                             atol=1e-2 * rtol, method=method)
     assert S.values["peak"] == pytest.approx(closed_form_max(1000.0, 1e7), rel=1e-12)
     assert S.gradient["peak"]["gap"] == pytest.approx(1000.0, rel=1e-6)
+
+
+def tent():
+    """y = min(s, 2 b - s) for a body in free flight (s = v0 t, v0 = 1 m/s): its max is b
+    exactly, at the kink t = b / v0, so d max / d b = 1 and d max / d v0 = 0; the envelope
+    theorem's dy/dp at the kink is a one-sided one (0 or 2 for b, +-b / v0 for v0)."""
+    s = cd.System("tent")
+    s.parameter("b", 0.3, unit="m")
+    s.add("body", Mass(m=1.0, s0=0.0, v0=1.0))
+    s.outputs["y"] = "min(body.s, 2 * b - body.s)"
+    return s.compile()
+
+
+TENT = dict(metrics={"peak": {"max": "y"}}, wrt=["b", "body.v0"], t_end=1.0, dt=0.07, rtol=1e-10,
+            atol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["tangents", "replay"])
+def test_a_max_at_a_kink_warns_that_its_gradient_is_not_exact(method):
+    """Nothing marks the kink (no switch), so the gradient is the envelope theorem's at
+    the kink: it was silently 0 and 0.3 for the 1 and 0 of the closed form (on the driven
+    hydraulic effector, its mount at 0.5 m/s from the start, the push peak where the
+    forward stop's max(0, k d + c d') clamps: -2640.05 for -2622.90 N/m by differences)."""
+    with pytest.warns(cd.errors.MetricWarning, match=r"metric 'peak': the extremum of y lies at a kink"):
+        S = tent().sensitivities(method=method, **TENT)
+    assert S.values["peak"] == pytest.approx(0.3, rel=1e-12)
+
+
+@pytest.mark.xfail(strict=True, reason="a max at a kink that no switch marks: the envelope "
+                   "theorem's gradient misses the kink time's motion (the MetricWarning)")
+def test_the_gradient_of_a_max_at_a_kink_is_the_closed_forms():
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", cd.errors.MetricWarning)
+        S = tent().sensitivities(**TENT)
+    assert S.gradient["peak"]["b"] == pytest.approx(1.0, rel=1e-6)
+    assert S.gradient["peak"]["body.v0"] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_a_smooth_peak_just_past_a_touch_does_not_warn():
+    """The peak 4.4e-9 m into the contact is smooth (dy/dt falls linearly through zero):
+    the kink test (the rate at 1 and 2 steps each side, ratio 1/2 here, 1 at a kink) is
+    silent, as on every max and min of the paper models."""
+    import warnings
+    model = build(1000.0, 1e7)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", cd.errors.MetricWarning)
+        model.sensitivities(metrics={"peak": {"max": "y"}}, wrt=["gap"], t_end=0.02, dt=5e-4,
+                            rtol=1e-8, atol=1e-10)

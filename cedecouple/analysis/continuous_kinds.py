@@ -20,11 +20,11 @@ import math
 import casadi as ca
 import numpy as np
 
-from .metric_kinds import (DEFAULT_SHARPNESS, MetricKind, OneSampleKind, RunNeeds, SampledKind,
+from .metric_kinds import (DEFAULT_SHARPNESS, KINDS, MetricKind, OneSampleKind, RunNeeds, SampledKind,
                            _integral_to, _value_at, _window_integral, register, sample_indices,
                            sampled)
 
-__all__ = ["metric_window", "ExtremumKind", "Max", "Min", "Integral", "KsMax", "KsMin"]
+__all__ = ["metric_window", "extremum_kinks", "ExtremumKind", "Max", "Min", "Integral", "KsMax", "KsMin"]
 
 
 def metric_window(metric, result) -> tuple[float, float] | None:
@@ -54,6 +54,24 @@ def _located(metric, result, sense: float):
     if key not in cache:
         cache[key] = located_extremum(result, metric.of, sense, window)
     return cache[key]
+
+
+def extremum_kinks(result, specs: dict) -> list[tuple[str, str, tuple[float, float]]]:
+    """(metric, variable, (rate before, rate after)) for each max/min metric of ``specs``
+    whose located interior extremum is a kink of its variable
+    (:func:`~cedecouple.simulate.extrema.kink_rates`): its gradient, the envelope
+    theorem's, misses the motion of the kink's time."""
+    from ..simulate.extrema import kink_rates
+    out = []
+    for name, metric in specs.items():
+        kind = KINDS.get(metric.kind)
+        if not isinstance(kind, ExtremumKind) or not ExtremumKind._has_knots(result):
+            continue
+        found = _located(metric, result, kind.sense)
+        rates = None if found is None else kink_rates(result, metric.of, kind.sense, found)
+        if rates is not None:
+            out.append((name, metric.of, rates))
+    return out
 
 
 def peak_window(metric, result, sense: float):

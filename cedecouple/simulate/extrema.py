@@ -26,7 +26,7 @@ from scipy.optimize import brentq
 from .watch import Watch, function_label, rate_expression, variable_expression
 
 __all__ = ["Extremum", "located_extremum", "point_integral", "point_state", "watched", "PROBE_POINTS",
-           "excursions", "level_runs"]
+           "excursions", "level_runs", "kink_rates"]
 
 PROBE_POINTS = 16
 PROBE_DEPTH = 5
@@ -276,6 +276,43 @@ def point_state(result, knot: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
         cache[key] = tuple(np.asarray(u).ravel() for u in result.simulator.bridge(
             x, z, pe, float(kn.t[knot]), float(tau), result.plan.settings)[:2])
     return cache[key]
+
+
+#: a located extremum is at a kink where s dy/dt, taken at 1 and 2 steps on each side,
+#: does not shrink towards it: the mean of the two ratios is 1/2 at a smooth extremum
+#: (dy/dt linear through zero), 1 at a kink. The steps: KINK_STEPS fractions of the
+#: top-level probe spacing, each tried only where the larger one saw a kink (a peak 4 ns
+#: past a stiff touch is smooth only within those 4 ns)
+KINK_STEPS, KINK_RATIO = (1e-4, 1e-5, 1e-6, 1e-7), 0.75
+
+
+def kink_rates(result, name: str, sense: float, found: Extremum) -> tuple[float, float] | None:
+    """(s dy/dt just before, just after) [unit of ``name`` per s] where the located
+    interior extremum ``found`` of ``name`` is a kink of it (its rate jumps through zero
+    there: the clamp of ``max(0, k d + c d')`` as bodies separate, which no switch
+    marks), else None. The envelope theorem then does not hold: dy/dt is not 0 there,
+    and the gradient misses dy/dt dt*/dp. Four bridges from the knot (the run's own) per
+    step tried."""
+    kn, k = result.knots, found.knot
+    if not found.tau > 0 or k + 1 >= len(kn.t):
+        return None
+    f = _value_and_rate(result.simulator, name)
+
+    def rate(tau):
+        x, z = point_state(result, k, tau)
+        yr = result.simulator.call_numeric(f, kn.t[k] + tau, x, z, result.plan.p, kn.E[k])
+        return sense * float(np.asarray(yr).ravel()[1])
+
+    rates = None
+    for step in KINK_STEPS:
+        eps = step * float(kn.t[k + 1] - kn.t[k]) / PROBE_POINTS
+        if found.tau <= 2 * eps:
+            return None
+        l2, l1, r1, r2 = (rate(found.tau + m * eps) for m in (-2, -1, 1, 2))
+        if not (l1 > 0 > r1 and l2 > 0 > r2) or 0.5 * (l1 / l2 + r1 / r2) <= KINK_RATIO:
+            return None
+        rates = rates or (l1, r1)
+    return rates
 
 
 def level_runs(times, values, threshold: float, t0: float, t1: float) -> list[tuple[float, float]]:
