@@ -102,8 +102,7 @@ class ExportWarning(UserWarning):
 
 class MetricWarning(UserWarning):
     """A metric is taken over less than it asks for: its window reaches past the run (t_end)
-    and is clipped to it; or its gradient is not exact: a max or min at a kink of its
-    variable (``sensitivities``)."""
+    and is clipped to it."""
 
 
 class Interrupted(KeyboardInterrupt):

@@ -83,34 +83,33 @@ TENT = dict(metrics={"peak": {"max": "y"}}, wrt=["b", "body.v0"], t_end=1.0, dt=
 
 
 @pytest.mark.parametrize("method", ["tangents", "replay"])
-def test_a_max_at_a_kink_warns_that_its_gradient_is_not_exact(method):
-    """Nothing marks the kink (no switch), so the gradient is the envelope theorem's at
-    the kink: it was silently 0 and 0.3 for the 1 and 0 of the closed form (on the driven
-    hydraulic effector, its mount at 0.5 m/s from the start, the push peak where the
-    forward stop's max(0, k d + c d') clamps: -2640.05 for -2622.90 N/m by differences)."""
-    with pytest.warns(cd.errors.MetricWarning, match=r"metric 'peak': the extremum of y lies at a kink"):
-        S = tent().sensitivities(method=method, **TENT)
+def test_the_gradient_of_a_max_at_a_kink_is_the_closed_forms(method):
+    """Nothing marks the kink (no switch), and dy/dt jumps there from +1 to -1 m/s: the
+    envelope theorem's dy/dp at the point was a one-sided one, 0 and 0.3 for the 1 and 0
+    of the closed form. y* = y(t_k(p), p) on either side gives dy*/dp = w_l dy_l/dp +
+    w_r dy_r/dp with w_l = r_r / (r_r - r_l) from the one-sided rates r."""
+    S = tent().sensitivities(method=method, **TENT)
     assert S.values["peak"] == pytest.approx(0.3, rel=1e-12)
-
-
-@pytest.mark.xfail(strict=True, reason="a max at a kink that no switch marks: the envelope "
-                   "theorem's gradient misses the kink time's motion (the MetricWarning)")
-def test_the_gradient_of_a_max_at_a_kink_is_the_closed_forms():
-    import warnings
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", cd.errors.MetricWarning)
-        S = tent().sensitivities(**TENT)
     assert S.gradient["peak"]["b"] == pytest.approx(1.0, rel=1e-6)
     assert S.gradient["peak"]["body.v0"] == pytest.approx(0.0, abs=1e-6)
 
 
-def test_a_smooth_peak_just_past_a_touch_does_not_warn():
-    """The peak 4.4e-9 m into the contact is smooth (dy/dt falls linearly through zero):
-    the kink test (the rate at 1 and 2 steps each side, ratio 1/2 here, 1 at a kink) is
-    silent, as on every max and min of the paper models."""
-    import warnings
-    model = build(1000.0, 1e7)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", cd.errors.MetricWarning)
-        model.sensitivities(metrics={"peak": {"max": "y"}}, wrt=["gap"], t_end=0.02, dt=5e-4,
-                            rtol=1e-8, atol=1e-10)
+@pytest.mark.parametrize("method", ["tangents", "replay"])
+def test_the_push_peak_on_a_clamping_stop_matches_central_differences(method):
+    """The driven hydraulic effector, its mount at 0.5 m/s from the steady start: the
+    push on the mount peaks 14 us in, where the forward stop's max(0, k d + c d') clamps
+    to 0 (its rate from +4.7e5 to -3.0e3 N/s). The gradients were -2640.05 N/m and
+    1.25371e-3 for -2622.90 and 1.24560e-3 by differences (and +9646 for -3441 with the
+    mount at 0.6 m/s, tests/test_stopping.py)."""
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / "models" / "examples" / "hydraulic_effector_driven.yaml"
+    model = cd.load(path).compile().with_inputs({"mount_s": lambda t: 0.005 + 0.5 * t, "mount_v": 0.5})
+    metrics, opts = {"pk": {"max": "push_force"}}, dict(t_end=0.05, rtol=1e-10, atol=1e-12)
+    wrt = ["orifice_radius", "gas_preload"]
+    S = model.sensitivities(metrics=metrics, wrt=wrt, method=method, **opts)
+    for p in wrt:
+        p0 = S.result.parameters[p]
+        h = 1e-5 * p0
+        up, down = (model.simulate(params={p: p0 + d * h}, metrics=metrics, **opts).metrics["pk"]
+                    for d in (1, -1))
+        assert S.gradient["pk"][p] == pytest.approx((up - down) / (2 * h), rel=1e-5), p

@@ -20,11 +20,11 @@ import math
 import casadi as ca
 import numpy as np
 
-from .metric_kinds import (DEFAULT_SHARPNESS, KINDS, MetricKind, OneSampleKind, RunNeeds, SampledKind,
+from .metric_kinds import (DEFAULT_SHARPNESS, MetricKind, OneSampleKind, RunNeeds, SampledKind,
                            _integral_to, _value_at, _window_integral, register, sample_indices,
                            sampled)
 
-__all__ = ["metric_window", "extremum_kinks", "ExtremumKind", "Max", "Min", "Integral", "KsMax", "KsMin"]
+__all__ = ["metric_window", "ExtremumKind", "Max", "Min", "Integral", "KsMax", "KsMin"]
 
 
 def metric_window(metric, result) -> tuple[float, float] | None:
@@ -56,22 +56,24 @@ def _located(metric, result, sense: float):
     return cache[key]
 
 
-def extremum_kinks(result, specs: dict) -> list[tuple[str, str, tuple[float, float]]]:
-    """(metric, variable, (rate before, rate after)) for each max/min metric of ``specs``
-    whose located interior extremum is a kink of its variable
-    (:func:`~cedecouple.simulate.extrema.kink_rates`): its gradient, the envelope
-    theorem's, misses the motion of the kink's time."""
+def _kink(metric, result, sense: float, found):
+    """:func:`~cedecouple.simulate.extrema.kink_rates` of the located extremum ``found``,
+    kept on the result (None: not at a kink)."""
     from ..simulate.extrema import kink_rates
-    out = []
-    for name, metric in specs.items():
-        kind = KINDS.get(metric.kind)
-        if not isinstance(kind, ExtremumKind) or not ExtremumKind._has_knots(result):
-            continue
-        found = _located(metric, result, kind.sense)
-        rates = None if found is None else kink_rates(result, metric.of, kind.sense, found)
-        if rates is not None:
-            out.append((name, metric.of, rates))
-    return out
+    cache = result.__dict__.setdefault("kinks", {})
+    key = (metric.of, sense, found.knot, found.tau)
+    if key not in cache:
+        cache[key] = kink_rates(result, metric.of, sense, found)
+    return cache[key]
+
+
+def _kink_terms(found, kink) -> list[float]:
+    """The constants of a max at a kink: the two points' taus [s], the extremum, the
+    values there, and the weights w_l = r_r / (r_r - r_l), w_r = 1 - w_l of the one-sided
+    rates r: y* = y(t_k(p), p) on either side, so dy*/dp = w_l dy_l/dp + w_r dy_r/dp."""
+    eps, (yl, rl), (yr, rr) = kink
+    wl = rr / (rr - rl)
+    return [found.tau - eps, found.tau + eps, found.value, yl, yr, wl, 1.0 - wl]
 
 
 def peak_window(metric, result, sense: float):
@@ -95,8 +97,10 @@ class ExtremumKind(OneSampleKind):
     (``sense`` +1) or smallest (-1) of the values at the run's knots (output samples,
     both sides of every event and switch, segment ends), at the window's edges and at
     the located interior extrema (:mod:`cedecouple.simulate.extrema`). Differentiated
-    at that point (envelope theorem: the parameter derivative of the variable there), so
-    not differentiable where the active extremum jumps from one peak to another.
+    at that point (envelope theorem: the parameter derivative of the variable there; at a
+    kink of the variable, where dy/dt jumps through zero, from its one-sided values,
+    :func:`_kink_terms`), so not differentiable where the active extremum jumps from one
+    peak to another.
     A result without knots (read from a file) falls back to the samples."""
 
     sense = 1.0
@@ -145,17 +149,30 @@ class ExtremumKind(OneSampleKind):
         found = _located(metric, result, self.sense)
         if found is None:
             return ca.MX(np.nan)
+        ref = result.knots.refs[found.knot]
+        kink = _kink(metric, result, self.sense, found)
+        if kink is not None:  # y* + w_l (y(tau_l) - y_l) + w_r (y(tau_r) - y_r): its value y*
+            c = _kink_terms(found, kink)
+            if shifts is not None:
+                c = [ca.MX.sym(f"kink{len(shifts)}_{i}") for i in range(len(c))]
+                shifts.extend(c)
+            t_l, t_r, y0, y_l, y_r, w_l, w_r = c
+            return y0 + w_l * (_value_at(graph, ref, t_l, metric.of) - y_l) + \
+                w_r * (_value_at(graph, ref, t_r, metric.of) - y_r)
         tau = found.tau
         if shifts is not None and tau != 0:
             tau = ca.MX.sym(f"tau{len(shifts)}")
             shifts.append(tau)
-        return _value_at(graph, result.knots.refs[found.knot], tau, metric.of)
+        return _value_at(graph, ref, tau, metric.of)
 
     def constants(self, metric, result):
         if not self._has_knots(result):
             return []
         found = _located(metric, result, self.sense)
-        return [] if found is None or found.tau == 0 else [found.tau]
+        if found is None or found.tau == 0:
+            return []
+        kink = _kink(metric, result, self.sense, found)
+        return [found.tau] if kink is None else _kink_terms(found, kink)
 
     def structure(self, metric, result):
         if not self._has_knots(result):
@@ -163,7 +180,8 @@ class ExtremumKind(OneSampleKind):
                                                     self._sample_peak(metric, result))
             return super().structure(metric, result) + extra
         found = _located(metric, result, self.sense)
-        where = None if found is None else (result.knots.refs[found.knot], found.tau == 0)
+        where = None if found is None else (result.knots.refs[found.knot], found.tau == 0,
+                                             found.tau != 0 and _kink(metric, result, self.sense, found) is not None)
         return MetricKind.structure(self, metric, result) + (metric.window, metric.after, where,
                                                              metric.peak, metric.level)
 

@@ -330,24 +330,8 @@ def sensitivities(model, metrics=None, wrt=None, params=None, t_end=None, method
     Jv = gradient_of(model, result, [specs[n] for n in names], wrt)
     gradient = {n: {p: float(Jv[i, j]) if np.isfinite(values[i]) else float("nan")
                     for j, p in enumerate(wrt)} for i, n in enumerate(names)}
-    _warn_kinks(model, result, specs)
     return Sensitivities(dict(zip(names, values)), gradient, wrt, result, _time.perf_counter() - wall,
                          units=_units(specs, wrt, result.units))
-
-
-def _warn_kinks(model, result, specs) -> None:
-    """A MetricWarning for each max/min metric whose extremum is a kink of its variable
-    (:func:`~cedecouple.analysis.continuous_kinds.extremum_kinks`): the gradient there is
-    the envelope theorem's, which holds only where the rate is zero."""
-    import warnings
-    from ..errors import MetricWarning
-    from .continuous_kinds import extremum_kinks
-    for name, var, _ in extremum_kinks(result, specs):
-        warnings.warn(f"model '{model.name}': metric '{name}': the extremum of {var} lies at a kink, "
-                      "where its rate jumps through zero (a clamp such as max(0, F) that no switch "
-                      "marks); its gradient takes the rate there as zero and misses the motion of "
-                      "the kink's time, so it is not the extremum's derivative", MetricWarning,
-                      stacklevel=4)
 
 
 def check_differentiable_plan(model, result) -> None:

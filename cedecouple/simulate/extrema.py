@@ -286,33 +286,33 @@ def point_state(result, knot: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
 KINK_STEPS, KINK_RATIO = (1e-4, 1e-5, 1e-6, 1e-7), 0.75
 
 
-def kink_rates(result, name: str, sense: float, found: Extremum) -> tuple[float, float] | None:
-    """(s dy/dt just before, just after) [unit of ``name`` per s] where the located
-    interior extremum ``found`` of ``name`` is a kink of it (its rate jumps through zero
-    there: the clamp of ``max(0, k d + c d')`` as bodies separate, which no switch
-    marks), else None. The envelope theorem then does not hold: dy/dt is not 0 there,
-    and the gradient misses dy/dt dt*/dp. Four bridges from the knot (the run's own) per
-    step tried."""
+def kink_rates(result, name: str, sense: float, found: Extremum) -> tuple | None:
+    """``(eps, (y, dy/dt) at tau - eps, (y, dy/dt) at tau + eps)`` [s; unit of ``name``,
+    per s] from the knot of the located interior extremum ``found`` of ``name`` where it
+    is a kink of it (its rate jumps through zero there: the clamp of ``max(0, k d + c d')``
+    as bodies separate, which no switch marks), eps the smallest of :data:`KINK_STEPS`;
+    else None. The envelope theorem does not hold there (dy/dt is not 0), and the
+    gradient takes the kink time's motion from the one-sided values. Four bridges from the
+    knot (the run's own) per step tried."""
     kn, k = result.knots, found.knot
     if not found.tau > 0 or k + 1 >= len(kn.t):
         return None
     f = _value_and_rate(result.simulator, name)
 
-    def rate(tau):
+    def at(tau):
         x, z = point_state(result, k, tau)
         yr = result.simulator.call_numeric(f, kn.t[k] + tau, x, z, result.plan.p, kn.E[k])
-        return sense * float(np.asarray(yr).ravel()[1])
+        return tuple(float(v) for v in np.asarray(yr).ravel()[:2])
 
-    rates = None
     for step in KINK_STEPS:
         eps = step * float(kn.t[k + 1] - kn.t[k]) / PROBE_POINTS
         if found.tau <= 2 * eps:
             return None
-        l2, l1, r1, r2 = (rate(found.tau + m * eps) for m in (-2, -1, 1, 2))
-        if not (l1 > 0 > r1 and l2 > 0 > r2) or 0.5 * (l1 / l2 + r1 / r2) <= KINK_RATIO:
+        l2, l1, r1, r2 = (at(found.tau + m * eps) for m in (-2, -1, 1, 2))
+        rl2, rl1, rr1, rr2 = (sense * v[1] for v in (l2, l1, r1, r2))
+        if not (rl1 > 0 > rr1 and rl2 > 0 > rr2) or 0.5 * (rl1 / rl2 + rr1 / rr2) <= KINK_RATIO:
             return None
-        rates = rates or (l1, r1)
-    return rates
+    return eps, l1, r1
 
 
 def level_runs(times, values, threshold: float, t0: float, t1: float) -> list[tuple[float, float]]:
