@@ -131,7 +131,16 @@ class ExtremumKind(OneSampleKind):
         if shifts is not None and tau != 0:
             tau = ca.MX.sym(f"tau{len(shifts)}")
             shifts.append(tau)
-        return _value_at(graph, result.knots.refs[found.knot], tau, metric.of)
+        return _value_at(graph, result.knots.refs[found.knot], tau, metric.of, self._edge(metric, found))
+
+    @staticmethod
+    def _edge(metric, found) -> float | None:
+        """The window's edge [s] where the extremum is, between two knots (a point at that
+        fixed time, not moving with the knot before it: a crossing's); None elsewhere
+        (a knot, an interior extremum, whose time does not count)."""
+        if metric.window is None or not found.tau > 0:
+            return None
+        return next((float(e) for e in metric.window if abs(found.time - e) <= 1e-13), None)
 
     def constants(self, metric, result):
         if not self._has_knots(result):
@@ -145,7 +154,8 @@ class ExtremumKind(OneSampleKind):
                                                     self._sample_peak(metric, result))
             return super().structure(metric, result) + extra
         found = _located(metric, result, self.sense)
-        where = None if found is None else (result.knots.refs[found.knot], found.tau == 0)
+        where = None if found is None else (result.knots.refs[found.knot], found.tau == 0,
+                                            self._edge(metric, found))
         return MetricKind.structure(self, metric, result) + (metric.window, metric.after, where,
                                                              metric.peak, metric.level)
 
@@ -210,11 +220,12 @@ class Integral(MetricKind):
         if ends is None:
             return ca.MX(np.nan)
         parts = []
-        for _, knot, tau in ends:
+        for edge, (_, knot, tau) in zip(metric_window(metric, result), ends):
+            at = float(edge) if tau != 0 else None  # a fixed time between knots
             if shifts is not None and tau != 0:
                 tau = ca.MX.sym(f"tau{len(shifts)}")
                 shifts.append(tau)
-            parts.append(_integral_to(graph, result.knots.refs[knot], tau, metric.of))
+            parts.append(_integral_to(graph, result.knots.refs[knot], tau, metric.of, at))
         return parts[1] - parts[0]
 
     def constants(self, metric, result):
@@ -302,12 +313,14 @@ class KsMax(SampledKind):
                 return v
             shifts.append(ca.MX.sym(f"ks{len(shifts)}"))
             return shifts[-1]
+        window = metric_window(metric, result)  # its edges between knots are fixed times
+        edges = (window[0] if parts[0][1] != 0 else None, window[1] if parts[-1][3] != 0 else None)
         shift = symbol(shift, always=True)
         parts = [(a, symbol(ta), b, symbol(tb)) for a, ta, b, tb in parts]
         refs = result.knots.refs
         parts = [(refs[a], ta, refs[b], tb) for a, ta, b, tb in parts]
         integral, span = _window_integral(graph, self._integrator(metric, result, rho), parts, shift,
-                                          (metric.of, self.sign, rho))
+                                          (metric.of, self.sign, rho), edges)
         return self.sign * (shift + ca.log(integral / span)) / rho
 
     def constants(self, metric, result):

@@ -96,34 +96,43 @@ class Graph:
         (:mod:`cedecouple.simulate.knots`)."""
         return self.replay.knot(ref)
 
-    def value_at(self, ref: tuple, tau, name: str):
-        """``name`` at a duration tau [s] (a number or MX) from the knot ``ref``."""
+    def value_at(self, ref: tuple, tau, name: str, at: float | None = None):
+        """``name`` at a duration tau [s] (a number or MX) from the knot ``ref``; with
+        ``at``, at that fixed time [s] instead (a window's edge, tau past the knot in this
+        run): the duration is ``at - t_knot``, so the point does not move with the knot
+        (a crossing's)."""
         if self._points is not None:
-            return self._points.value_at(ref, tau, name)
+            return self._points.value_at(ref, tau, name, at)
         t, x, z, e, _ = self.knot(ref)
         if isinstance(tau, (int, float)) and tau == 0:
             return self._evaluate(name, t, x, z, e)
+        if at is not None:
+            tau = at - t
         xb, zb = self.replay.sim.bridge(x, z, ca.vertcat(self.P, e), t, tau, self.replay.plan.settings)
         return self._evaluate(name, t + tau, xb, zb, e)
 
-    def integral_to(self, ref: tuple, tau, name: str):
-        """The integral of ``name`` from the start to a duration tau [s] from a knot."""
+    def integral_to(self, ref: tuple, tau, name: str, at: float | None = None):
+        """The integral of ``name`` from the start to a duration tau [s] from a knot (with
+        ``at``: to that fixed time [s], as :meth:`value_at`)."""
         if self._points is not None:
-            return self._points.integral_to(ref, tau, name)
+            return self._points.integral_to(ref, tau, name, at)
         rep = self.replay
         t, x, z, e, q = self.knot(ref)
         row = rep.watch.integral_row(name, len(self.model.crossings))
         if isinstance(tau, (int, float)) and tau == 0:
             return q[row]
+        if at is not None:
+            tau = at - t
         qb = rep.sim.bridge(x, z, ca.vertcat(self.P, e), t, tau, rep.plan.settings, watch=rep.watch)[2]
         return q[row] + qb[row]
 
-    def window_integral(self, F, parts, shift, integrand):
+    def window_integral(self, F, parts, shift, integrand, edges=(None, None)):
         """(integral, window length [s]) of exp(rho (s y) - shift) over the stretches
         ``parts`` = (knot ref, tau_a, knot ref, tau_b), ``integrand`` = (y, s, rho), ``F``:
-        the stretch integrator (:func:`cedecouple.simulate.smoothmax.window_integral`)."""
+        the stretch integrator (:func:`cedecouple.simulate.smoothmax.window_integral`);
+        ``edges``: the window's fixed start and end [s] between knots (None: at a knot)."""
         if self._points is not None:
-            return self._points.window_integral(F, parts, shift, integrand)
+            return self._points.window_integral(F, parts, shift, integrand, edges)
         from ..simulate.smoothmax import exp_integrand, window_integral
         rep = self.replay
 
@@ -133,4 +142,4 @@ class Graph:
         flat = [(2 * k, ta, 2 * k + 1, tb) for k, (_, ta, _, tb) in enumerate(parts)]
         g = exp_integrand(rep.sim, *integrand)
         return window_integral(F, flat, lambda k: self.knot(refs[k])[:4], bridge, self.P, shift,
-                               ends_before=lambda k: refs[k][0] == "before", integrand=g)
+                               ends_before=lambda k: refs[k][0] == "before", integrand=g, edges=edges)

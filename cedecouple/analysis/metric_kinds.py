@@ -137,19 +137,20 @@ def _at_event(graph, index: int, name: str):
     return graph.at_event(index, name)
 
 
-def _value_at(graph, ref: tuple, tau, name: str):
-    return graph.value_at(ref, tau, name)
+def _value_at(graph, ref: tuple, tau, name: str, at: float | None = None):
+    return graph.value_at(ref, tau, name, at)
 
 
-def _integral_to(graph, ref: tuple, tau, name: str):
-    return graph.integral_to(ref, tau, name)
+def _integral_to(graph, ref: tuple, tau, name: str, at: float | None = None):
+    return graph.integral_to(ref, tau, name, at)
 
 
-def _window_integral(graph, F, parts, shift, integrand):
+def _window_integral(graph, F, parts, shift, integrand, edges=(None, None)):
     """(integral, window length) of exp(rho (s y) - shift) over the stretches ``parts``
     (knot reference, tau_a, knot reference, tau_b), ``integrand`` = (y, s, rho), ``F`` its
-    stretch integrator (:mod:`cedecouple.simulate.smoothmax`)."""
-    return graph.window_integral(F, parts, shift, integrand)
+    stretch integrator (:mod:`cedecouple.simulate.smoothmax`); ``edges``: the window's
+    fixed start and end [s] between knots (None: at a knot)."""
+    return graph.window_integral(F, parts, shift, integrand, edges)
 
 
 # ---------------------------------------------------------------------------- sampled kinds

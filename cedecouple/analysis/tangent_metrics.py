@@ -70,19 +70,22 @@ class SampleGraph:
         self.point_syms.append(sym)
         return sym
 
-    def value_at(self, ref, tau, name):
-        return self._point("value", ref, tau, name)
+    def value_at(self, ref, tau, name, at=None):
+        return self._point("value", ref, tau, name, at)
 
-    def integral_to(self, ref, tau, name):
-        return self._point("integral", ref, tau, name)
+    def integral_to(self, ref, tau, name, at=None):
+        return self._point("integral", ref, tau, name, at)
 
-    def window_integral(self, F, parts, shift, integrand):
+    def window_integral(self, F, parts, shift, integrand, edges=(None, None)):
         """A smooth maximum's integral: one symbol per stretch, and the window's length
         from the times of its first and last knots (symbols too: they move with a
-        crossing)."""
-        total = sum(self._point("exp", a, ta, b, tb, shift, tuple(integrand)) for a, ta, b, tb in parts)
-        first = self._point("time", parts[0][0]) + parts[0][1]
-        last = self._point("time", parts[-1][2]) + parts[-1][3]
+        crossing), or from the fixed ``edges`` [s] (None: at the knot)."""
+        n = len(parts)
+        total = sum(self._point("exp", a, ta, b, tb, shift, tuple(integrand),
+                                edges[0] if k == 0 else None, edges[1] if k == n - 1 else None)
+                    for k, (a, ta, b, tb) in enumerate(parts))
+        first = edges[0] if edges[0] is not None else self._point("time", parts[0][0]) + parts[0][1]
+        last = edges[1] if edges[1] is not None else self._point("time", parts[-1][2]) + parts[-1][3]
         return total, last - first
 
     def resolve_constants(self, consts: list) -> None:

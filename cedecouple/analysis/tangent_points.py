@@ -56,8 +56,15 @@ class PointTangents:
         i = self._knot_index[ref]
         return TangentPoint(float(kn.t[i]), kn.X[i], kn.Z[i], kn.E[i], *self._knot_tangents(ref))
 
-    def value_at(self, ref: tuple, tau: float, name: str) -> tuple[float, np.ndarray]:
-        """``name`` at a duration tau [s] from the knot ``ref`` and its tangents: at a
+    def _fixed(self, s: TangentPoint, at: float | None) -> np.ndarray:
+        """The tangent of the duration tau [s] from the knot ``s``: zero, or, for a point
+        at a fixed time ``at`` [s] (a window's edge), minus the knot's time tangent (the
+        point does not move with a crossing's knot)."""
+        return np.zeros(self.n) if at is None else -s.dt
+
+    def value_at(self, ref: tuple, tau: float, name: str, at: float | None = None) -> tuple[float, np.ndarray]:
+        """``name`` at a duration tau [s] from the knot ``ref`` and its tangents (with
+        ``at``: at that fixed time, tau past the knot): at a
         located extremum, the envelope theorem's dy/dp (one bridge over tau for the
         tangents). It is evaluated at the run's own state there (the search's bridge,
         :func:`~cedecouple.simulate.extrema.point_state`), where dy/dt = 0, not at the
@@ -66,45 +73,53 @@ class PointTangents:
         1e8 N/m^1.5) gave the contact's stiffness at the wrong depth, the gradient off by a
         factor 2 to 3 or of the wrong sign."""
         s = self.knot(ref)
-        x, dx, z, dz = s.x, s.dx, s.z, s.dz
+        x, dx, z, dz, dt = s.x, s.dx, s.z, s.dz, s.dt
         if tau > 0:
-            _, dx, _, dz, _ = self.bridge_from(s, float(tau), np.zeros(self.n))
+            dT = self._fixed(s, at)
+            _, dx, _, dz, _ = self.bridge_from(s, float(tau), dT)
             x, z = point_state(self.result, self._knot_index[ref], tau)
+            dt = s.dt + dT
         v, dv = self.directional(variable_row(self.model, name), [s.t + tau, x, z, self.p, s.e],
-                                 [s.dt[None, :], dx, dz, self.dP, s.de])
+                                 [dt[None, :], dx, dz, self.dP, s.de])
         return float(v[0]), dv[0]
 
-    def integral_to(self, ref: tuple, tau: float, name: str) -> tuple[float, np.ndarray]:
+    def integral_to(self, ref: tuple, tau: float, name: str, at: float | None = None) -> tuple[float, np.ndarray]:
         """The integral of ``name`` from the start to a duration tau [s] from the knot
-        ``ref`` (the run's value, as :func:`~cedecouple.simulate.extrema.point_integral`)
-        and its tangents."""
+        ``ref`` (with ``at``: to that fixed time, tau past the knot; the run's value, as
+        :func:`~cedecouple.simulate.extrema.point_integral`) and its tangents."""
         s = self.knot(ref)
         res = self.result
         run_row = res.watch.integral_row(name, len(self.model.crossings))
         row = self.watch.integrands.index(name)
         value, dv = float(res.knots.Q[self._knot_index[ref], run_row]), s.dq[row]
         if tau > 0:
-            dv = dv + self.bridge_from(s, float(tau), np.zeros(self.n))[4][row]
+            dv = dv + self.bridge_from(s, float(tau), self._fixed(s, at))[4][row]
             pe = np.concatenate([self.p, s.e])
             qb = self.sim.bridge(s.x, s.z, pe, s.t, float(tau), self.plan.settings, None, res.watch)[2]
             value += float(np.asarray(qb).ravel()[run_row])
         return value, dv
 
     def exp_integral(self, a: tuple, tau_a: float, b: tuple, tau_b: float, shift: float,
-                     integrand: tuple) -> tuple[float, np.ndarray]:
+                     integrand: tuple, at_a: float | None = None,
+                     at_b: float | None = None) -> tuple[float, np.ndarray]:
         """A smooth maximum's stretch, from tau_a [s] past knot ``a`` to tau_b [s] past knot
         ``b``: the integral of exp(rho (s y) - shift) (``integrand`` = (y, s, rho)) and its
-        tangents (the shift is a constant: it cancels in the aggregate).
+        tangents (the shift is a constant: it cancels in the aggregate). ``at_a``,
+        ``at_b``: the start, the end, at a fixed time [s] (a window's edge, tau past the
+        knot), not moving with the knot.
 
         A stretch that ends on the side before a crossing stops
         :data:`~cedecouple.simulate.smoothmax.SHORT_OF_CROSSING` of its length earlier and
         the rest is a trapezoid, as in the run (``smoothmax.window_integral``)."""
         s = self.knot(a)
         if tau_a > 0:
-            x, dx, z, dz, _ = self.bridge_from(s, float(tau_a), np.zeros(self.n))
-            s = TangentPoint(s.t + tau_a, x, z, s.e, s.dt, dx, dz, s.de, s.dq)
+            dTa = self._fixed(s, at_a)
+            x, dx, z, dz, _ = self.bridge_from(s, float(tau_a), dTa)
+            s = TangentPoint(s.t + tau_a, x, z, s.e, s.dt + dTa, dx, dz, s.de, s.dq)
         end = self.knot(b)
         T, dT = end.t + tau_b - s.t, end.dt - s.dt
+        if tau_b > 0 and at_b is not None:
+            dT = -s.dt
         short = SHORT_OF_CROSSING * T if (b[0] == "before" and tau_b == 0) else 0.0
         q = np.concatenate([self.p, s.e, [s.t, T - short, shift]])
         dq = np.vstack([self.dP, s.de, s.dt[None, :], dT[None, :], np.zeros((1, self.n))])

@@ -123,7 +123,8 @@ def exp_integrand(sim, name: str, sense: float, rho: float) -> ca.Function:
 SHORT_OF_CROSSING = 1e-6
 
 
-def window_integral(F, parts, knot, bridge, p, shift, ends_before=None, integrand=None):
+def window_integral(F, parts, knot, bridge, p, shift, ends_before=None, integrand=None,
+                    edges=(None, None)):
     """The sum over stretches of the integral of exp(rho (s y) - shift) (numbers or MX).
 
     ``parts``: (start knot, tau_a, end knot, tau_b) per stretch, where a knot is what
@@ -134,16 +135,22 @@ def window_integral(F, parts, knot, bridge, p, shift, ends_before=None, integran
     integrand can jump by a factor the exponential makes enormous, and CVODES stalls
     there); such a stretch stops :data:`SHORT_OF_CROSSING` of its length earlier and the
     rest is a trapezoid with ``integrand`` (:func:`exp_integrand`) at both ends.
+    ``edges``: the window's start and end [s] where they lie between knots, fixed times
+    (the first stretch starts, the last ends, there, not a fixed duration from a knot that
+    moves with a crossing; None: tau past the knot).
     Returns (integral, window length: the end of the last stretch minus the start of the
     first)."""
     total, first, last = 0.0, None, None
-    for a, tau_a, b, tau_b in parts:
+    for k, (a, tau_a, b, tau_b) in enumerate(parts):
         t, x, z, e = knot(a)
         if not (isinstance(tau_a, (int, float)) and tau_a == 0):
-            x, z = bridge(x, z, e, t, tau_a)
-            t = t + tau_a
+            start = edges[0] if k == 0 and edges[0] is not None else t + tau_a
+            x, z = bridge(x, z, e, t, start - t)
+            t = start
         tb, xb, zb, eb = knot(b)
-        t_end = tb + tau_b
+        fixed_end = k == len(parts) - 1 and edges[1] is not None and \
+            not (isinstance(tau_b, (int, float)) and tau_b == 0)
+        t_end = edges[1] if fixed_end else tb + tau_b
         short = 0.0
         if ends_before is not None and ends_before(b) and isinstance(tau_b, (int, float)) and tau_b == 0:
             short = SHORT_OF_CROSSING * (t_end - t)
