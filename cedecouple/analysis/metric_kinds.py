@@ -232,16 +232,19 @@ class OneSampleKind(SampledKind):
         return (int(idx[self.pick(samples)]),)
 
 
-@register
 class Final(OneSampleKind):
+    """The last selected sample (a Result without knots; registered with the exact
+    value at the span's end: :mod:`cedecouple.analysis.point_kinds`)."""
+
     name, doc = "final", "last selected sample"
 
     def pick(self, samples):
         return len(samples) - 1
 
 
-@register
 class Initial(OneSampleKind):
+    """The first selected sample (a Result without knots; see :class:`Final`)."""
+
     name, doc = "initial", "first selected sample"
 
     def pick(self, samples):
@@ -311,9 +314,9 @@ class AtEvent(EventKind):
         return _at_event(graph, index, metric.of)
 
 
-@register
 class AtTime(MetricKind):
-    """The value interpolated linearly at a fixed time (NaN outside the result)."""
+    """The value interpolated linearly at a fixed time (NaN outside the result): a
+    Result without knots (see :class:`Final`)."""
 
     name, target, doc = "at_time", "time", "value at a time"
     needs = ("of",)

@@ -22,13 +22,15 @@ Rules (each kind in :mod:`cedecouple.analysis.metric_kinds`, numeric and differe
 - the reductions run over ``t0 <= t <= t1`` and, with ``after``, ``t >= t_event``; an
   empty span, or an ``after`` event that did not fire, gives NaN;
 - ``max``/``min`` are the extremes of the continuous trajectory (located),
-  ``final``/``initial`` the last/first selected output sample; ``ks_max``/``ks_min`` the
+  ``final``/``initial`` the value at the end/start of the span (of the continuous
+  trajectory, :mod:`cedecouple.analysis.point_kinds`); ``ks_max``/``ks_min`` the
   Kreisselmeier-Steinhauser aggregate as a time mean,
   ``(1/rho) log((1/T) int exp(rho v) dt)`` with ``rho = sharpness`` (default 100, in the
   inverse unit of the quantity); ``integral`` the time integral;
 - ``event`` is the event time, NaN if it did not fire; ``at_event`` the value at the event
   (exact, from ``result.event_values``, else interpolated linearly); ``at_time`` the value
-  interpolated linearly at that time (NaN outside the result).
+  at that time, of the continuous trajectory (NaN outside the result; a result without
+  knots, read from a file: the samples, interpolated linearly).
 
 Two separate steps, so that the same :class:`Metric` objects can be evaluated on other
 things than a :class:`~cedecouple.simulate.result.Result` (a differentiable simulation):
@@ -56,6 +58,7 @@ from ..errors import ModelError, SimulationError, suggest
 from ..interrupts import interrupted
 from ..core.units import UnitError, to_si
 from . import continuous_kinds  # noqa: F401  (registers max, min and integral in KINDS)
+from . import point_kinds  # noqa: F401  (registers final, initial and at_time)
 from .metric_kinds import DEFAULT_SHARPNESS, KINDS, RunNeeds, sample_indices, unmet_needs
 
 __all__ = [

@@ -25,7 +25,8 @@ from scipy.optimize import brentq
 
 from .watch import Watch, function_label, rate_expression, variable_expression
 
-__all__ = ["Extremum", "located_extremum", "point_integral", "point_state", "watched", "PROBE_POINTS",
+__all__ = ["Extremum", "located_extremum", "point_integral", "point_state", "point_value", "watched",
+           "PROBE_POINTS",
            "excursions", "level_runs"]
 
 PROBE_POINTS = 16
@@ -276,6 +277,19 @@ def point_state(result, knot: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
         cache[key] = tuple(np.asarray(u).ravel() for u in result.simulator.bridge(
             x, z, pe, float(kn.t[knot]), float(tau), result.plan.settings)[:2])
     return cache[key]
+
+
+def point_value(result, name: str, time: float) -> tuple[float, int, float]:
+    """(value of ``name`` at ``time`` [s], knot, tau): at the knot at or before the time
+    (at a crossing: the one past it), or tau [s] past it at the run's state there
+    (:func:`point_state`), as a located extremum is reached."""
+    kn = result.knots
+    k = kn.index_after(time)
+    tau = float(time) - float(kn.t[k])
+    tau = tau if tau > 1e-13 else 0.0
+    x, z = point_state(result, k, tau)
+    y = _value_and_rate(result.simulator, name)(float(kn.t[k]) + tau, x, z, result.plan.p, kn.E[k])
+    return float(np.asarray(y).ravel()[0]), k, tau
 
 
 def level_runs(times, values, threshold: float, t0: float, t1: float) -> list[tuple[float, float]]:

@@ -1,0 +1,110 @@
+"""``final``, ``initial`` and ``at_time``: a variable's value at one time of the run's
+continuous trajectory, not at an output sample.
+
+``final`` is the value at the end of the metric's span (the run, cut by ``window`` and
+``after``), ``initial`` at its start (after an event: just past it), ``at_time`` at its
+time. The point is a knot of the run (an output sample, the side past a crossing) or a
+duration tau past one, reached by a bridge from it (:func:`~cedecouple.simulate.extrema.point_value`),
+like a located extremum. They used to be the last / first output sample in the span and
+the linear interpolation between samples, which moved with the output grid: the gripper
+velocity just after the hydraulic model's sensor event, 0.169 m/s, was read 5 ms later
+(0.267 m/s) on a 5 ms grid. Its derivative is that of the variable at that fixed time
+(or, at an event's knot, moving with the event). A Result without knots (read from a
+file) keeps the samples' reductions of :mod:`cedecouple.analysis.metric_kinds`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from .continuous_kinds import metric_window
+from .metric_kinds import AtTime, Final, Initial, MetricKind, _value_at, register
+
+__all__ = ["PointKind", "FinalValue", "InitialValue", "ValueAtTime"]
+
+
+class PointKind(MetricKind):
+    """A variable's value at the time :meth:`when` gives, between the run's knots; the
+    sample reductions of the base class where the result has no knots."""
+
+    def when(self, metric, result) -> float | None:
+        """The time [s] of the point; None where the metric is undefined."""
+        raise NotImplementedError
+
+    @staticmethod
+    def _has_knots(result) -> bool:
+        return getattr(result, "knots", None) is not None
+
+    def _point(self, metric, result):
+        """(value, knot, tau, time) of the point, kept on the result; None if undefined."""
+        t = self.when(metric, result)
+        if t is None:
+            return None
+        cache = result.__dict__.setdefault("points", {})
+        key = (metric.of, t)
+        if key not in cache:
+            from ..simulate.extrema import point_value
+            cache[key] = point_value(result, metric.of, t) + (t,)
+        return cache[key]
+
+    def value(self, metric, result):
+        if not self._has_knots(result):
+            return super().value(metric, result)
+        found = self._point(metric, result)
+        return math.nan if found is None else found[0]
+
+    def expression(self, metric, result, graph, shifts=None):
+        if not self._has_knots(result):
+            return super().expression(metric, result, graph, shifts)
+        found = self._point(metric, result)
+        if found is None:
+            return ca.MX(np.nan)
+        _, knot, tau, t = found
+        at = t if tau != 0 else None  # a fixed time between knots
+        if shifts is not None and tau != 0:
+            tau = ca.MX.sym(f"tau{len(shifts)}")
+            shifts.append(tau)
+        return _value_at(graph, result.knots.refs[knot], tau, metric.of, at)
+
+    def constants(self, metric, result):
+        if not self._has_knots(result):
+            return super().constants(metric, result)
+        found = self._point(metric, result)
+        return [] if found is None or found[2] == 0 else [found[2]]
+
+    def structure(self, metric, result):
+        if not self._has_knots(result):
+            return super().structure(metric, result)
+        found = self._point(metric, result)
+        where = None if found is None else (result.knots.refs[found[1]], found[2] == 0, found[3])
+        return MetricKind.structure(self, metric, result) + (metric.window, metric.after, where)
+
+
+@register
+class FinalValue(PointKind, Final):
+    name, doc = "final", "value at the end of the span"
+
+    def when(self, metric, result):
+        span = metric_window(metric, result)
+        return None if span is None else span[1]
+
+
+@register
+class InitialValue(PointKind, Initial):
+    name, doc = "initial", "value at the start of the span (just past an 'after' event)"
+
+    def when(self, metric, result):
+        span = metric_window(metric, result)
+        return None if span is None else span[0]
+
+
+@register
+class ValueAtTime(PointKind, AtTime):
+    name, doc = "at_time", "value at a time"
+
+    def when(self, metric, result):
+        t = np.asarray(result.t, dtype=float)
+        return float(metric.time) if self._inside(metric, t) else None
