@@ -137,19 +137,20 @@ def _at_event(graph, index: int, name: str):
     return graph.at_event(index, name)
 
 
-def _value_at(graph, ref: tuple, tau, name: str):
-    return graph.value_at(ref, tau, name)
+def _value_at(graph, ref: tuple, tau, name: str, at: float | None = None):
+    return graph.value_at(ref, tau, name, at)
 
 
-def _integral_to(graph, ref: tuple, tau, name: str):
-    return graph.integral_to(ref, tau, name)
+def _integral_to(graph, ref: tuple, tau, name: str, at: float | None = None):
+    return graph.integral_to(ref, tau, name, at)
 
 
-def _window_integral(graph, F, parts, shift, integrand):
+def _window_integral(graph, F, parts, shift, integrand, edges=(None, None)):
     """(integral, window length) of exp(rho (s y) - shift) over the stretches ``parts``
     (knot reference, tau_a, knot reference, tau_b), ``integrand`` = (y, s, rho), ``F`` its
-    stretch integrator (:mod:`cedecouple.simulate.smoothmax`)."""
-    return graph.window_integral(F, parts, shift, integrand)
+    stretch integrator (:mod:`cedecouple.simulate.smoothmax`); ``edges``: the window's
+    fixed start and end [s] between knots (None: at a knot)."""
+    return graph.window_integral(F, parts, shift, integrand, edges)
 
 
 # ---------------------------------------------------------------------------- sampled kinds
@@ -231,16 +232,19 @@ class OneSampleKind(SampledKind):
         return (int(idx[self.pick(samples)]),)
 
 
-@register
 class Final(OneSampleKind):
+    """The last selected sample (a Result without knots; registered with the exact
+    value at the span's end: :mod:`cedecouple.analysis.point_kinds`)."""
+
     name, doc = "final", "last selected sample"
 
     def pick(self, samples):
         return len(samples) - 1
 
 
-@register
 class Initial(OneSampleKind):
+    """The first selected sample (a Result without knots; see :class:`Final`)."""
+
     name, doc = "initial", "first selected sample"
 
     def pick(self, samples):
@@ -310,9 +314,9 @@ class AtEvent(EventKind):
         return _at_event(graph, index, metric.of)
 
 
-@register
 class AtTime(MetricKind):
-    """The value interpolated linearly at a fixed time (NaN outside the result)."""
+    """The value interpolated linearly at a fixed time (NaN outside the result): a
+    Result without knots (see :class:`Final`)."""
 
     name, target, doc = "at_time", "time", "value at a time"
     needs = ("of",)
