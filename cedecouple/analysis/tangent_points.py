@@ -131,7 +131,8 @@ class PointTangents:
         # stall CVODES where the integrand is a large exponential of a force held by a
         # stiff stop (the fixed obstacle's pull force, 0.04 N of a stop compressed by 1e-8
         # m): then on the steps of the states and their tangents (the example's gradients
-        # changed by ~1e-6 relative; elsewhere by up to 2.5e-4, so only as a fallback),
+        # changed by ~1e-6 relative; elsewhere by up to 2.5e-4, the bi-stable pull force's
+        # ks by 1-2 %: docs/analysis.md, so only as a fallback),
         # remembered for the same stretch of later runs (an optimiser's iterations)
         stalled = self.sim.thread_cache("stalled_stretches")
         key = (tuple(integrand), a, b, self.plan.settings)
