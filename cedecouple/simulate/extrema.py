@@ -25,8 +25,8 @@ from scipy.optimize import brentq
 
 from .watch import Watch, function_label, rate_expression, variable_expression
 
-__all__ = ["Extremum", "located_extremum", "point_integral", "point_state", "watched", "PROBE_POINTS",
-           "excursions", "level_runs", "kink_rates"]
+__all__ = ["Extremum", "located_extremum", "point_integral", "point_state", "point_value", "watched",
+           "PROBE_POINTS", "excursions", "level_runs", "kink_rates"]
 
 PROBE_POINTS = 16
 PROBE_DEPTH = 5
@@ -313,6 +313,19 @@ def kink_rates(result, name: str, sense: float, found: Extremum) -> tuple | None
         if not (rl1 > 0 > rr1 and rl2 > 0 > rr2) or 0.5 * (rl1 / rl2 + rr1 / rr2) <= KINK_RATIO:
             return None
     return eps, l1, r1
+
+
+def point_value(result, name: str, time: float) -> tuple[float, int, float]:
+    """(value of ``name`` at ``time`` [s], knot, tau): at the knot at or before the time
+    (at a crossing: the one past it), or tau [s] past it at the run's state there
+    (:func:`point_state`), as a located extremum is reached."""
+    kn = result.knots
+    k = kn.index_after(time)
+    tau = float(time) - float(kn.t[k])
+    tau = tau if tau > 1e-13 else 0.0
+    x, z = point_state(result, k, tau)
+    y = _value_and_rate(result.simulator, name)(float(kn.t[k]) + tau, x, z, result.plan.p, kn.E[k])
+    return float(np.asarray(y).ravel()[0]), k, tau
 
 
 def level_runs(times, values, threshold: float, t0: float, t1: float) -> list[tuple[float, float]]:
