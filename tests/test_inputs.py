@@ -20,6 +20,11 @@ W0 = np.sqrt(K / M)
 
 def base_driven_oscillator():
     """A mass on a spring whose other end follows the input motion (s, v)."""
+    return driven_system().compile()
+
+
+def driven_system() -> cd.System:
+    """The system of :func:`base_driven_oscillator`, not compiled."""
     s = cd.System("driven")
     s.input("base_s", 0.0, unit="m", doc="base position")
     s.input("base_v", 0.0, unit="m/s", doc="base velocity")
@@ -30,7 +35,7 @@ def base_driven_oscillator():
     s.connect("base_v.y", "base.v")
     s.connect("base.flange", "spring.flange_a")
     s.connect("spring.flange_b", "mass.flange_a")
-    return s.compile()
+    return s
 
 
 def closed_form(t):
@@ -123,6 +128,25 @@ def test_gradients_with_inputs_are_those_of_the_driven_model(oscillator):
     # its value in params as well: the start used it and the run the signal
     with pytest.raises(ParameterError, match="input 'base_s' follows the signal given for it"):
         oscillator.simulate(params={"base_s": 0.5}, t_end=1.0, inputs=signals)
+
+
+def test_a_steady_start_rests_where_the_signals_put_the_base_at_t0():
+    """A steady start (initial: steady) of a driven model solves its initialization with
+    the signals' values at t = 0 (the mass at rest where its spring is slack, x = base_s):
+    the compiled start solver took the inputs' parameter values (0 m), so the mass started
+    0.02 m off and the run rang at A = 0.02 m instead of resting."""
+    s = driven_system()
+    s.add("damper", cd.library.Damper(d=1.0))
+    s.connect("mass.flange_b", "damper.flange_a")
+    s.connect("base.flange", "damper.flange_b")
+    s.initial(steady=["mass"])
+    m = s.compile()
+    signals = {"base_s": lambda t: 0.02 + 0 * t, "base_v": 0.0}
+    r = m.simulate(t_end=0.1, inputs=signals)
+    assert r["mass.s"][0] == pytest.approx(0.02, abs=1e-12)
+    assert np.abs(r["mass.s"] - 0.02).max() < 1e-9  # it rests: nothing moves the base
+    table = {"base_s": ([0.0, 1.0], [0.03, 0.03]), "base_v": 0.0}
+    assert m.simulate(t_end=0.1, inputs=table)["mass.s"][0] == pytest.approx(0.03, abs=1e-12)
 
 
 def test_input_names_clash_with_components():
