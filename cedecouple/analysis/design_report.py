@@ -262,15 +262,23 @@ class IterationLog(ca.Callback):
             return [1]
         return [0]
 
+    def keep_if_best(self, point: dict, ties: bool = False) -> bool:
+        """Make ``point`` the best feasible point where it is feasible and its objective a
+        number (NaN beats nothing, and nothing beats it) below the best's, or equal to it
+        with ``ties``; whether it did."""
+        obj, best = point["objective"], self.best
+        better = point["feasible"] and not math.isnan(obj) and (
+            best is None or obj < best["objective"] or (ties and obj == best["objective"]))
+        if better:
+            self.best = {k: v for k, v in point.items() if k != "_values"}
+        return better
+
     def record(self, u) -> dict:
         """Add the iterate ``u`` (scaled design) to the history, print and checkpoint."""
         point = self.last = design_point(self.pb, u, iteration=len(self.history), start=self.start)
         self.history.append({k: point[k] for k in ("start", "iteration", "objective", "worst_violation",
                                                    "feasible", "design") if k in point})
-        new_best = (point["feasible"] and not math.isnan(point["objective"])  # NaN beats nothing, and
-                    and (self.best is None or point["objective"] < self.best["objective"]))  # nothing it
-        if new_best:
-            self.best = {k: v for k, v in point.items() if k != "_values"}
+        new_best = self.keep_if_best(point)
         if self.stream is not None:
             if len(self.history) == 1:
                 self.stream.write(self.header() + "\n")

@@ -23,7 +23,6 @@ bound the peak (docs/analysis.md).
 from __future__ import annotations
 
 import contextlib
-import math
 import pickle
 import sys
 import time
@@ -397,9 +396,7 @@ def _final_result(solver, sol: dict, pb: DesignProblem, hook, out,
     st = solver.stats()
     u_opt = np.asarray(sol["x"]).ravel()[:len(pb.names)]  # as evaluated: in the cache
     point = design_point(pb, u_opt, iteration=int(st.get("iter_count", 0)), start=hook.start)
-    if point["feasible"] and not math.isnan(point["objective"]) and (
-            hook.best is None or point["objective"] <= hook.best["objective"]):
-        hook.best = {k: v for k, v in point.items() if k != "_values"}
+    hook.keep_if_best(point, ties=True)
     result = hook.result(point, status=str(st.get("return_status", "unknown")), finished=True,
                          iterations=int(st.get("iter_count", 0)), wall_time=time.perf_counter() - wall)
     if out is not None:

@@ -83,22 +83,24 @@ class PointKind(MetricKind):
         return MetricKind.structure(self, metric, result) + (metric.window, metric.after, where)
 
 
-@register
-class FinalValue(PointKind, Final):
-    name, doc = "final", "value at the end of the span"
+class _SpanEnd(PointKind):
+    """The value at one end of the metric's span: ``end`` 0 its start, 1 its end."""
+
+    end = 1
 
     def when(self, metric, result):
         span = metric_window(metric, result)
-        return None if span is None else span[1]
+        return None if span is None else span[self.end]
 
 
 @register
-class InitialValue(PointKind, Initial):
-    name, doc = "initial", "value at the start of the span (just past an 'after' event)"
+class FinalValue(_SpanEnd, Final):
+    name, doc, end = "final", "value at the end of the span", 1
 
-    def when(self, metric, result):
-        span = metric_window(metric, result)
-        return None if span is None else span[0]
+
+@register
+class InitialValue(_SpanEnd, Initial):
+    name, doc, end = "initial", "value at the start of the span (just past an 'after' event)", 0
 
 
 @register

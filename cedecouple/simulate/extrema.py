@@ -171,10 +171,7 @@ class _Search:
 
     def _shared(self, key, integrate):
         """``integrate()``, made once per key for every search of the run (its knots)."""
-        cache = self.kn.__dict__.setdefault("search_bridges", {})
-        if key not in cache:
-            cache[key] = integrate()
-        return cache[key]
+        return _kept(self.kn, key, integrate)
 
     def run(self) -> Extremum:
         kn, t0, t1 = self.kn, self.t0, self.t1
@@ -269,12 +266,20 @@ def point_state(result, knot: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
     x, z = kn.X[knot], kn.Z[knot]
     if not tau > 0:
         return x, z
-    cache = kn.__dict__.setdefault("search_bridges", {})
-    key = ("at", int(knot), float(tau))
+    pe = np.concatenate([result.plan.p, kn.E[knot]])
+
+    def integrate():
+        out = result.simulator.bridge(x, z, pe, float(kn.t[knot]), float(tau), result.plan.settings)
+        return tuple(np.asarray(u).ravel() for u in out[:2])
+    return _kept(kn, ("at", int(knot), float(tau)), integrate)
+
+
+def _kept(knots, key, integrate):
+    """``integrate()``, made once per key for a run (kept on its ``knots``): the bridges
+    that every search, metric and tangent of the run share."""
+    cache = knots.__dict__.setdefault("search_bridges", {})
     if key not in cache:
-        pe = np.concatenate([result.plan.p, kn.E[knot]])
-        cache[key] = tuple(np.asarray(u).ravel() for u in result.simulator.bridge(
-            x, z, pe, float(kn.t[knot]), float(tau), result.plan.settings)[:2])
+        cache[key] = integrate()
     return cache[key]
 
 
