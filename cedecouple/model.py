@@ -296,7 +296,7 @@ def _unstable_rest_message(model, result) -> str | None:
     growth, names = found
     return (f"model '{model.name}': the steady start of {', '.join(names)} is an unstable rest (it "
             f"grows away at {growth:.3g} 1/s): Newton's method found another equilibrium than a stable "
-            "one; start values nearer the intended rest (Newton's first guess) lead it there")
+            "one; a guess nearer the intended rest (initial: guess, Newton's first iterate) leads it there")
 
 
 def _run_span(settings) -> tuple[float, float]:

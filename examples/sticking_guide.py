@@ -13,8 +13,13 @@ docs/paper-reproduction.md.
 ``--grid`` adds how far each sticking run's metrics move with the output grid.
 
 The variant is the paper's YAML with one line of ``models/effectors/bistable.yaml``
-changed (:func:`sticking_models`); everything else (initialization at rest, settings,
-metrics) is the paper models'.
+changed and the start guess of the two bi-stable paper files dropped
+(:func:`sticking_models`); everything else (initialization at rest, settings, metrics)
+is the paper models'. The guess goes because the sticking guide has no unique rest (the
+stuck slider rests wherever the friction can hold it): Newton keeps its first iterate
+there, so the guess (10 um into the stop, which the smooth law needs to find its stable
+rest) would be the start. Without it the slider starts on the stop's edge, its start
+value.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ BISTABLE = ("bistable_small_object", "bistable_fixed_obstacle")
 DEAD_TIMES = (0.07, 0.01)
 SMOOTH_GUIDE = "guide: {type: NormalForceFriction, mu: mu, v_s: v_s}"
 STICKING_GUIDE = "guide: {type: NormalForceStickSlip, mu: mu}"
+START_GUESS = ", guess: {effector.gripper.s: effector.gripper.s0 + 1e-5}"
 #: (metric, column title, scale to the column's unit)
 COLUMNS = [("detection_time", "t_det [s]", 1.0), ("peak_push_force", "push [N]", 1.0),
            ("peak_pull_force", "pull [N]", 1.0), ("max_stroke", "stroke [mm]", 1e3),
@@ -40,16 +46,22 @@ COLUMNS = [("detection_time", "t_det [s]", 1.0), ("peak_push_force", "push [N]",
 
 
 def sticking_models(dest: Path) -> Path:
-    """Copy ``models/`` into ``dest`` with the bi-stable guide made sticking; the folder
-    of the variant's paper models (``dest/models/paper``)."""
+    """Copy ``models/`` into ``dest`` with the bi-stable guide made sticking and the
+    paper files' start guess dropped; the folder of the variant's paper models
+    (``dest/models/paper``)."""
     target = Path(dest) / "models"
     shutil.copytree(MODELS, target, dirs_exist_ok=True)
-    effector = target / "effectors" / "bistable.yaml"
-    text = effector.read_text()
-    if SMOOTH_GUIDE not in text:
-        raise RuntimeError(f"{effector}: the guide line '{SMOOTH_GUIDE}' is not there any more")
-    effector.write_text(text.replace(SMOOTH_GUIDE, STICKING_GUIDE))
+    _replace(target / "effectors" / "bistable.yaml", SMOOTH_GUIDE, STICKING_GUIDE)
+    for name in BISTABLE:
+        _replace(target / "paper" / f"{name}.yaml", START_GUESS, "")
     return target / "paper"
+
+
+def _replace(path: Path, old: str, new: str) -> None:
+    text = path.read_text()
+    if old not in text:
+        raise RuntimeError(f"{path}: the text '{old}' is not there any more")
+    path.write_text(text.replace(old, new))
 
 
 @lru_cache(maxsize=None)

@@ -113,9 +113,9 @@ class FlatModel:
     output_docs: dict[str, str] = field(default_factory=dict)  # declared ones, by flat name
     metrics: dict[str, Any] = field(default_factory=dict)
     #: the declared initialization of every (sub)system, flat: steady prefixes ("" for
-    #: all), (prefix, equation text), free state names
-    initial: dict[str, list] = field(default_factory=lambda: {"steady": [], "equations": [],
-                                                              "free": []})
+    #: all), (prefix, equation text), free state names, state name -> (prefix, Newton's guess)
+    initial: dict[str, Any] = field(default_factory=lambda: {"steady": [], "equations": [],
+                                                             "free": [], "guess": {}})
     source: str | None = None
     builder: Any = None  # System.builder: rebuilds the system in a worker process
 
@@ -161,6 +161,7 @@ def _collect_initial(sys: System, prefix: str, fm: FlatModel) -> None:
         fm.initial["steady"].append(prefix if path == "all" else prefix + path + ".")
     fm.initial["equations"].extend((prefix, text) for text in decl.get("equations", []))
     fm.initial["free"].extend(prefix + name for name in decl.get("free", []))
+    fm.initial["guess"].update({prefix + name: (prefix, v) for name, v in decl.get("guess", {}).items()})
 
 
 def si_unit(kind: str, name: str, unit: str) -> str:

@@ -30,6 +30,7 @@ from scipy.sparse.csgraph import maximum_bipartite_matching
 
 from ..core.component import Event
 from ..core.expressions import parse_expression
+from ..core.units import is_quantity, to_si
 from ..errors import InitializationError, suggest
 from .blocks import SolvedSystem
 from .flatten import FlatModel
@@ -72,6 +73,7 @@ def initialization_system(fm: FlatModel, knowns: Knowns, st: StructuralState,
     ``values``: every variable and its expression of (t, x, z, p, e)."""
     decl = fm.initial
     if not (decl["steady"] or decl["equations"] or decl["free"]):
+        _guess(decl.get("guess", {}), [], fm, knowns)  # a guess for a start nothing releases
         return None
     state_names = [st.variables.names[u] for u in st.states]
     steady_rows = _steady_rows(decl["steady"], state_names)
@@ -106,8 +108,10 @@ def initialization_system(fm: FlatModel, knowns: Knowns, st: StructuralState,
         raise InitializationError(f"initial equations depend on {', '.join(s.name() for s in foreign[:6])}, "
                                   "which is not a variable, parameter or the time")
     _check_structure(unknown_names, labels, res, W)
-    return InitializationSystem(unknown_names, W, ca.vertcat(x0[released], z0) if W.numel() else ca.SX(0, 1),
-                                labels, res, x_start, W[n_rel:, 0], tuple(steady_rows))
+    guess = ca.vertcat(x0[released], z0) if W.numel() else ca.SX(0, 1)
+    for k, value in _guess(decl.get("guess", {}), unknown_names, fm, knowns).items():
+        guess[k] = value
+    return InitializationSystem(unknown_names, W, guess, labels, res, x_start, W[n_rel:, 0], tuple(steady_rows))
 
 
 #: Newton's options: the residual's own tolerance, and a step small enough to stop on
@@ -213,6 +217,29 @@ def convergence_excess(init: InitializationSystem, P: ca.SX) -> ca.Function:
     worst = ca.if_else(within == n, ca.mmax(ca.fabs(r)) / NEWTON_OPTIONS["abstol"], by_step) \
         if n else ca.MX(0)
     return ca.Function("initialization_excess", [w, p], [worst, step])
+
+
+def _guess(guesses: dict, unknown_names: list[str], fm: FlatModel, knowns: Knowns) -> dict[int, ca.SX]:
+    """{unknown's index: Newton's first iterate [SI], of p} of the declared ``initial``
+    guesses (state name -> (prefix, number, quantity or expression of parameters)); only
+    a released start value takes one."""
+    out = {}
+    for name, (prefix, value) in guesses.items():
+        if name not in unknown_names:
+            known = name in fm.variables and fm.variables[name].is_state
+            released = f"released: {', '.join(unknown_names) or 'none'}"
+            raise InitializationError(
+                f"initial guess '{name}': its start value is not released (initial: steady / free), so "
+                f"Newton never starts from it ({released})" if known else
+                f"initial guess '{name}' is not a released state ({released})." + suggest(name, unknown_names))
+        what, variable = f"initial guess '{name}'", fm.variables.get(name)
+        if isinstance(value, str) and not is_quantity(value):
+            table = {n[len(prefix):]: p.symbol for n, p in fm.parameters.items() if n.startswith(prefix)}
+            guess = knowns.in_free_parameters(parse_expression(value, table, what))
+        else:
+            guess = ca.SX(to_si(value, variable.unit if variable else None, what))
+        out[unknown_names.index(name)] = guess
+    return out
 
 
 def _steady_rows(prefixes: list[str], state_names: list[str]) -> list[int]:

@@ -15,7 +15,7 @@ import casadi as ca
 
 from .component import Component, Parameter, _check_value
 from .ports import RealOutput
-from .units import UnitError, parse_unit
+from .units import UnitError, is_quantity, parse_unit, to_si
 from ..errors import ModelError, PortConnectionError, SimulationError, WellPosednessError, suggest
 
 __all__ = ["System", "SignalSource", "register_pipeline"]
@@ -85,8 +85,9 @@ class System:
         #: a picklable function returning this system anew (set by the YAML loader), so
         #: that a worker process can rebuild the model; ``None`` for a system built in code
         self.builder = None
-        #: the declared initialization (:meth:`initial`): steady paths, equations, free states
-        self.initialization: dict[str, list[str]] = {"steady": [], "equations": [], "free": []}
+        #: the declared initialization (:meth:`initial`): steady paths, equations, free
+        #: states, and Newton's first guesses (state name -> number or quantity text)
+        self.initialization: dict[str, Any] = {"steady": [], "equations": [], "free": [], "guess": {}}
 
     # -- building ------------------------------------------------------------------
     def parameter(self, name: str, default: float | None, unit: str = "1", doc: str = "", **bounds):
@@ -109,7 +110,7 @@ class System:
             self.parameter_values[name] = _check_value(self.name, name, p.default)
         return sym
 
-    def initial(self, steady=(), equations=(), free=()) -> None:
+    def initial(self, steady=(), equations=(), free=(), guess=None) -> None:
         """Declare how the system starts, in addition to the start values.
 
         ``steady``: subsystem or component paths (dotted, relative to this system), or
@@ -118,8 +119,22 @@ class System:
         ``"der(gripper.v) = 0"`` or ``"stroke_sensor.s_rel.u = -1 mm"``-style expressions
         of variables and parameters (``der(name)`` is the time derivative of a variable).
         ``free``: state names whose start value is released (one more equation each).
-        Calls accumulate; the compiler solves the initialization system with Newton's
-        method from the start values (:mod:`cedecouple.compiler.initialization`)."""
+        ``guess``: {released state: value} (a number in the state's SI unit, a quantity
+        such as ``"10 um"``, or an expression of parameters in SI units such as
+        ``"gripper.s0 + 1e-5"``), Newton's first iterate instead of the start value: where
+        the equations have several solutions (a bi-stable spring's stable and neutral
+        rests) it picks the one found, and only that. Calls accumulate; the compiler
+        solves the initialization system with Newton's method from the guesses and start
+        values (:mod:`cedecouple.compiler.initialization`)."""
+        for name, value in dict(guess or {}).items():
+            if not isinstance(name, str) or not name.strip():
+                raise ModelError(f"system '{self.name}': initial guess names must be state names, got {name!r}")
+            if not (isinstance(value, str) and value.strip() and not is_quantity(value)):
+                try:  # a number or a quantity; other text is an expression of parameters
+                    to_si(value, None, f"initial guess '{name}'")
+                except UnitError as err:
+                    raise ModelError(f"system '{self.name}': {err}") from None
+            self.initialization["guess"][name.strip()] = value
         for key, items in (("steady", steady), ("equations", equations), ("free", free)):
             items = [items] if isinstance(items, str) else list(items)
             for item in items:

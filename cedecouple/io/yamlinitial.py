@@ -4,6 +4,7 @@
       steady: [effector]            # or "all": those states start at rest, derivatives 0
       equations: ["der(gripper.v) = 0"]
       free: [gripper.s]             # start values released (one more equation each)
+      guess: {gripper.s: 10 um}     # Newton's first iterate for a released start value
 
 Paths and names are relative to the file's system.
 """
@@ -17,7 +18,8 @@ __all__ = ["INITIAL_KEYS", "read_initial"]
 #: keys of the ``initial`` section -> what they hold
 INITIAL_KEYS = {"steady": "subsystem or component paths, or 'all'",
                 "equations": "initial equations 'lhs = rhs'",
-                "free": "state names whose start value is released"}
+                "free": "state names whose start value is released",
+                "guess": "a mapping of released states to Newton's first iterates"}
 
 
 def read_initial(reader: NodeReader, system, node: Node, lines: dict) -> None:
@@ -26,10 +28,14 @@ def read_initial(reader: NodeReader, system, node: Node, lines: dict) -> None:
         system.initial(steady=["all"])
         lines[("initial", "steady")] = node.line
         return
-    reader.expect_map(node, "initial", "a mapping with steady, equations and/or free")
+    reader.expect_map(node, "initial", "a mapping with steady, equations, free and/or guess")
     reader.check_keys(node, list(INITIAL_KEYS), "initial", "the initialization")
     entries = {}
     for key, item in node.value.items():
+        lines[("initial", key)] = node.key_lines.get(key, node.line)
+        if key == "guess":
+            entries[key] = _guesses(reader, item)
+            continue
         items = item.value if item.kind == "seq" else [item]
         texts = []
         for entry in items:
@@ -38,5 +44,14 @@ def read_initial(reader: NodeReader, system, node: Node, lines: dict) -> None:
                                  f"expected {INITIAL_KEYS[key]} as text, got {entry!r}")
             texts.append(entry.value)
         entries[key] = texts
-        lines[("initial", key)] = node.key_lines.get(key, node.line)
     system.initial(**entries)
+
+
+def _guesses(reader: NodeReader, node: Node) -> dict:
+    """``guess: {state: number or quantity}`` as a dict, each value a scalar."""
+    out = {}
+    for name, sub, key, line in reader.entries(node, "initial.guess", INITIAL_KEYS["guess"]):
+        if sub.kind != "scalar" or isinstance(sub.value, bool) or sub.value is None:
+            raise reader.err(line, key, f"expected a number or a quantity such as '10 um', got {sub!r}")
+        out[name] = sub.value
+    return out

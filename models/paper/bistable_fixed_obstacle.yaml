@@ -35,4 +35,7 @@ metrics:
 simulation: {t_end: 1.35 s, dt: 0.5 ms, rtol: 1e-8, atol: 1e-10}
 # Start at static equilibrium: the effector's states (slider on its forward stop, the stop
 # compressed by the chevron spring's force) are released and solved for der(state) = 0 at t = 0.
-initial: {steady: [effector]}
+# Newton starts 10 um into the stop (its start value + 1e-5 m): from the stop's edge, where the
+# stop exerts no force yet, it would go to the chevron's unstable neutral point wherever the
+# spring's force still rises at the stop (L0 >= 68 mm or H <= 35 mm).
+initial: {steady: [effector], guess: {effector.gripper.s: effector.gripper.s0 + 1e-5}}
