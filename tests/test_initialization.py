@@ -319,3 +319,26 @@ def test_a_steady_start_on_a_stable_rest_is_silent():
         warnings.simplefilter("error")
         r = snap_through(0.025).simulate(t_end=0.01, n_out=3)
     assert r["slider.s"][0] == pytest.approx(0.03, rel=1e-12)
+
+
+def test_an_unstable_rest_beside_a_very_stiff_stable_mode_still_warns():
+    """A 1 g tip on a 1e14 N/m link to the slider: a stable mode of 3.2e8 1/s beside the
+    neutral point's 45 1/s. The growth was compared with 1e-6 of the largest eigenvalue
+    (320 1/s), and the warning did not come."""
+    s = System("snap_stiff")
+    s.add("wall", Fixed())
+    s.add("chevron", ChevronSpring(N=1, k_b=1000.0, L0=0.05, H=0.04))
+    s.add("slider", Mass(m=0.1, s0=0.0))
+    s.add("damper", Damper(d=1.0))
+    s.add("link", Spring(c=1e14))
+    s.add("tip", Mass(m=1e-3, s0=0.0))
+    for a, b in [("wall.flange", "chevron.flange_a"), ("chevron.flange_b", "slider.flange_a"),
+                 ("wall.flange", "damper.flange_a"), ("damper.flange_b", "slider.flange_b"),
+                 ("slider.flange_b", "link.flange_a"), ("link.flange_b", "tip.flange_a")]:
+        s.connect(a, b)
+    s.initial(steady=["slider", "tip"])
+    growth = (-1.0 + np.sqrt(1.0 + 4 * 0.101 * 250.0)) / (2 * 0.101)  # slider and tip as one body
+    with pytest.warns(cd.errors.StartWarning, match=r"unstable rest \(it grows away at") as caught:
+        s.compile().simulate(t_end=0.01, n_out=3)
+    shown = float(re.search(r"grows away at (\S+) 1/s", str(caught[0].message)).group(1))
+    assert shown == pytest.approx(growth, rel=2e-3)  # eigenvalues of a matrix of norm 1e17

@@ -16,8 +16,10 @@ import numpy as np
 
 __all__ = ["unstable_rest"]
 
-#: an eigenvalue [1/s] counts as growing above this fraction of the largest one's size ...
-GROWTH = 1e-6
+#: an eigenvalue [1/s] counts as growing above this fraction of the largest one's size
+#: (LAPACK balances the matrix: a chevron's 45 1/s beside a 3e9 1/s link comes out within
+#: 1 %; at 1e-6 that link hid it) ...
+GROWTH = 1e-12
 #: ... and where a disturbance grows by more than this fraction over the run (a body held
 #: by stiction has a rate of ~1e-8 1/s, its linearisation's rounding, not a rest it leaves)
 RUN_GROWTH = 1e-3
