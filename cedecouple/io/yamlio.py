@@ -130,7 +130,7 @@ def locate_error(system: System, err: Exception) -> YamlError:
     if isinstance(err, YamlError):
         return err
     msg = str(err)
-    quoted = re.match(r"initial (steady|free|equation) '([^']*)'", msg)
+    quoted = re.match(r"initial (steady|free|equation|guess) '([^']*)'", msg)
     if quoted:  # an entry of an initial section: there, not at the component it names
         key = "equations" if quoted.group(1) == "equation" else quoted.group(1)
         found = _initial_entry(system, key, quoted.group(2), "")
