@@ -155,6 +155,23 @@ def test_plot_replots_a_saved_result(tmp_path, capsys):
     assert "Did you mean one of 'body.v'" in capsys.readouterr().err
 
 
+def test_plot_y_takes_the_patterns_of_columns(tmp_path, capsys):
+    """plot --y took names only ('body.*' was "no variable"), while simulate --columns took
+    patterns; both now pick with the same code (match_names), and --y of simulate too."""
+    csv, png = tmp_path / "r.csv", tmp_path / "p.png"
+    assert main(["simulate", OSC, "--csv", str(csv), "--plot", str(tmp_path / "s.png"),
+                 "--y", "body.?", "-q"]) == 0
+    assert main(["plot", str(csv), "--y", "body.*", "wall_force", "-o", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    fig = Result.from_csv(csv).plot(["body.?", "body.s"])   # each name once, in the order asked
+    labels = [t.get_text() for ax in fig.axes for t in ax.get_legend().get_texts()]
+    assert sorted(labels) == ["body.a", "body.s", "body.v"]
+    capsys.readouterr()
+    assert main(["plot", str(csv), "--y", "bdy.*", "-o", str(png)]) == 1
+    err = capsys.readouterr().err
+    assert "--y bdy.*: the pattern matches no variable or output (patterns such as body.*" in err, err
+
+
 def test_plot_of_a_file_that_holds_no_trajectory_says_what_to_plot(tmp_path, capsys):
     """The model itself, or the JSON of simulate/sensitivity, instead of a result CSV: one
     line naming the file and the command that writes what plot reads."""

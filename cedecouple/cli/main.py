@@ -31,7 +31,7 @@ from typing import Callable
 
 from ..core import registry
 from ..core.unitformat import format_quantity
-from ..errors import CedecoupleError, SimulationError, suggest
+from ..errors import CedecoupleError, SimulationError, UnknownNameError
 from ..files import written, written_count
 from ..interrupts import watch
 
@@ -59,7 +59,8 @@ def add_simulate(sub) -> None:
                    "names or patterns such as 'effector.*' (default: every variable)")
     p.add_argument("--plot", metavar="OUT.png", help="write a plot (the outputs, or the states "
                    "if there are none; see --y)")
-    p.add_argument("--y", action=ListOption, metavar="NAME", help="what to plot (variables or outputs)")
+    p.add_argument("--y", action=ListOption, metavar="NAME", help="what to plot: variables or outputs, "
+                   "or patterns such as 'body.*' (default: the outputs)")
     p.add_argument("--check", action="store_true", help="also run a reference with rtol and atol "
                    "100x tighter and a 4x finer output grid, and print how far each metric is from "
                    "it (an estimate of its error; in the JSON as 'accuracy')")
@@ -129,24 +130,26 @@ def _report(model, result, m_units, accuracy, args, out) -> None:
 
 
 def _check_outputs(model, args) -> None:
-    """--columns and --y name the model's variables or outputs and come with --csv and
-    --plot: checked before the simulation, not after it."""
-    import fnmatch
+    """--columns and --y name the model's variables or outputs (or patterns of them) and
+    come with --csv and --plot: checked before the simulation, not after it."""
     names = list(dict.fromkeys([*model.var_names, *model.out_names]))
     for option, given, needs, target in (("--columns", args.columns, args.csv, "writes: give --csv OUT.csv"),
                                          ("--y", args.y, args.plot, "draws: give --plot OUT.png")):
         if given and not needs:
             raise CliError(f"{option} picks what {target.split()[-2]} {target} too")
-        for pat in given or ():
-            if pat in ("t", "time") and option == "--columns":
-                continue
-            if pat not in names and not (option == "--columns" and fnmatch.filter(names, pat)):
-                is_pattern = option == "--columns" and any(c in pat for c in "*?[")
-                heads = sorted({n.split(".")[0] + ".*" for n in names if "." in n})
-                raise CliError(f"{option} {pat}: " + (
-                    f"the pattern matches no variable or output (patterns such as "
-                    f"{', '.join(heads[:4])})" if is_pattern else
-                    f"the model has no variable or output '{pat}'." + suggest(pat, names)))
+        keep_time = option == "--columns"  # the CSV's time column
+        _picked(option, [p for p in given or () if not (keep_time and p in ("t", "time"))],
+                names, "the model")
+
+
+def _picked(option: str, patterns, names, owner: str) -> list[str]:
+    """The names that an option's names and patterns pick (:func:`match_names`); one
+    that picks nothing is an error naming the option and the pattern."""
+    from ..simulate.names import is_pattern, match_names
+    try:
+        return match_names(patterns, names, owner)
+    except UnknownNameError as err:  # a pattern's message starts with it, a name's does not
+        raise CliError(f"{option} " + ("" if is_pattern(err.name) else f"{err.name}: ") + str(err)) from None
 
 
 def _check_accuracy(model, params, kwargs, result, args):
@@ -258,9 +261,9 @@ def add_plot(sub) -> None:
                                    "'cedecouple optimize --json'.")
     add_file_argument(p, "RESULT", "CSV file written by simulate --csv or sweep --out, or JSON "
                       "file written by optimize --json", dest="result")
-    p.add_argument("--y", action=ListOption, metavar="NAME", help="variables or outputs to plot "
-                   "(default: the model's top-level outputs); of a sweep, its metrics (default: "
-                   "all)")
+    p.add_argument("--y", action=ListOption, metavar="NAME", help="variables or outputs to plot, or "
+                   "patterns such as 'body.*' (default: the model's top-level outputs); of a sweep, "
+                   "its metrics (default: all)")
     p.add_argument("-o", "--output", required=True, metavar="OUT.png", help="image file to write")
     p.add_argument("--title", help="figure title (default: the model name)")
     p.set_defaults(func=run_plot)
@@ -292,7 +295,8 @@ def run_plot(args) -> int:
     if not result.names or len(result.t) < 1:
         raise CliError(f"{path}: nothing to plot: the file has no data columns besides time, "
                        "or no rows (write it with 'cedecouple simulate --csv')")
-    names = args.y or [n for n in result.plot_names if n in result] or [n for n in result.names if "." not in n]
+    names = (_picked("--y", args.y, result.names, "the file") if args.y else
+             [n for n in result.plot_names if n in result] or [n for n in result.names if "." not in n])
     if not names:
         raise CliError(f"{path}: give the names to plot with --y (e.g. --y {result.names[0]})")
     file_backend()

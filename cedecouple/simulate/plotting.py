@@ -13,8 +13,9 @@ from pathlib import Path
 
 from ..core.unitformat import format_quantity
 from ..core.units import dimension_name, unit_dimension
-from ..errors import ParameterError, UnknownNameError, suggest
+from ..errors import ParameterError
 from ..files import atomic_path
+from .names import match_names
 
 __all__ = ["plot_result", "format_quantity", "run_title", "default_plot_names", "save_figure",
            "figure_or_file", "check_image_format"]
@@ -65,7 +66,9 @@ def _ylabel(unit: str) -> str:
 
 
 def plot_result(result, names=None, path=None, units=None, title=None):
-    """Plot ``names`` (default: :func:`default_plot_names`) against time.
+    """Plot ``names`` (names or patterns such as ``"object.*"``, see
+    :func:`~cedecouple.simulate.names.match_names`; default: :func:`default_plot_names`)
+    against time.
 
     ``units`` defaults to ``result.units``; ``title`` to :func:`run_title`. Returns the
     matplotlib Figure, or, with ``path``, writes it there (format from the suffix,
@@ -76,13 +79,10 @@ def plot_result(result, names=None, path=None, units=None, title=None):
     if names is None:
         names = [n for n in (getattr(result, "plot_names", None) or []) if n in result] \
             or default_plot_names(result.names)
-    names = [names] if isinstance(names, str) else list(names)
+    names = match_names([names] if isinstance(names, str) else list(names), result.names)
     if not names:
         raise ParameterError("nothing to plot: give the names, e.g. "
                              f"plot({result.names[:2]!r})" if result.names else "the result is empty")
-    for n in names:
-        if n not in result:
-            raise UnknownNameError(f"result has no variable or output '{n}'." + suggest(n, result.names))
     groups = _panels(names, units)
     fig, axes = plt.subplots(len(groups), 1, sharex=True, squeeze=False,
                              figsize=(8, 2.2 + 2.0 * len(groups)))

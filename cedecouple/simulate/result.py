@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import fnmatch
 import html as _html
 import json
 from pathlib import Path
@@ -11,6 +10,7 @@ import numpy as np
 
 from ..core.component import Event
 from ..files import atomic_write, metadata_path
+from .names import match_names
 from .samples import Samples
 from .stats import RunStats
 from ..errors import ResultFileError, UnknownNameError, suggest
@@ -104,7 +104,8 @@ class Result:
 
     # -- plots ----------------------------------------------------------------------
     def plot(self, names=None, path=None, title=None):
-        """Plot ``names`` (a name or a list; default: the model's top-level outputs)
+        """Plot ``names`` (a name, a pattern such as ``"object.*"`` or a list of them;
+        default: the model's top-level outputs)
         against time, one panel per unit, events as dashed lines, the parameters the run
         set in the title. Returns the matplotlib Figure, or writes it to ``path`` (PNG,
         PDF, SVG by suffix); see :func:`cedecouple.simulate.plotting.plot_result`."""
@@ -118,15 +119,7 @@ class Result:
         if patterns is None:
             return list(self.values)
         patterns = [patterns] if isinstance(patterns, str) else list(patterns)
-        chosen: list[str] = []
-        for pat in patterns:
-            if pat in ("t", "time"):
-                continue
-            hits = [pat] if pat in self.values else fnmatch.filter(self.values, pat)
-            if not hits:
-                raise UnknownNameError(f"result has no variable '{pat}'." + suggest(pat, self.values))
-            chosen += [h for h in hits if h not in chosen]
-        return chosen
+        return match_names([p for p in patterns if p not in ("t", "time")], self.values)
 
     def metadata(self, columns=None) -> dict:
         """What :meth:`to_csv` writes beside the table (JSON-safe): model, events,
