@@ -24,6 +24,7 @@ __all__ = [
     "StartWarning",
     "ExportWarning",
     "MetricWarning",
+    "OutputWarning",
     "OutputFileError",
     "ResultFileError",
     "Interrupted",
@@ -103,6 +104,11 @@ class ExportWarning(UserWarning):
 class MetricWarning(UserWarning):
     """A metric is taken over less than it asks for: its window reaches past the run (t_end)
     and is clipped to it."""
+
+
+class OutputWarning(UserWarning):
+    """A run's output is inf or NaN on some samples (a division by zero, a root of a
+    negative number): allowed, since no equation depends on an output, but probably not meant."""
 
 
 class Interrupted(KeyboardInterrupt):

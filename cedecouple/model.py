@@ -19,8 +19,8 @@ from .compiler.flatten import flatten
 from .compiler.pipeline import compile_flat
 from .core import system as _system
 from .core.component import Component
-from .errors import (MetricWarning, ParameterError, PortConnectionError, StartWarning,
-                     WellPosednessError, suggest)
+from .errors import (MetricWarning, OutputWarning, ParameterError, PortConnectionError,
+                     StartWarning, WellPosednessError, suggest)
 from .interrupts import watch
 from .simulate.plotting import default_plot_names
 
@@ -247,11 +247,27 @@ class Model(CompiledModel):
         result.plot_names = default_plot_names(self.var_names, self.out_names, self.state_names)
         self._warn_start(result)
         self._warn_unstable_rest(result)
+        self._warn_nonfinite(result)
         self.check_metric_windows(specs, span)  # after the run: a run that failed says nothing
         result.metrics = {name: evaluate_metric(m, result) for name, m in specs.items()}
         result.metric_units = {name: metric_unit(m, result.units) for name, m in specs.items()}
         return result
 
+
+    def _warn_nonfinite(self, result) -> None:
+        """An OutputWarning for each output of ``result`` that is inf or NaN somewhere,
+        with the first time it is."""
+        values = result.values
+        outputs = values.outputs() if hasattr(values, "outputs") else {
+            n: values[n] for n in self.out_names if n in values}
+        for name, v in outputs.items():
+            bad = ~np.isfinite(v)
+            if bad.any():
+                i = int(np.argmax(bad))
+                warnings.warn(f"model '{self.name}': output '{name}' is not finite ({v[i]:g}) first "
+                              f"at t = {result.t[i]:.6g} s, on {int(bad.sum())} of its {len(v)} samples: "
+                              "a division by zero, or a root or log of a negative number?",
+                              OutputWarning, stacklevel=3)
 
     def _warn_unstable_rest(self, result) -> None:
         """A StartWarning where the start the initial equations made steady is an

@@ -3,7 +3,8 @@
 Evaluating every variable of a model on every sample (one mapped call of the model's
 ``f_vars``, sample by sample) cost 0.6 ms on the hydraulic paper model (117 variables,
 559 samples), a fifth of the Python side of its run, and a result is mostly read for a
-few variables (metrics, a plot, the contacts' start warnings). :class:`Samples`
+few variables (metrics, a plot, the contacts' start warnings, the outputs' check for
+non-finite values: :meth:`Samples.outputs`, one call for them all). :class:`Samples`
 evaluates a variable on first reading from its own expression, :data:`BLOCK` samples per
 call (:func:`on_samples`): the same operations on the same inputs, so the numbers are
 those of ``f_vars``, bit for bit. Seven variables of that model: 0.22 ms; all of them,
@@ -40,12 +41,24 @@ class Samples(Mapping):
     #: names evaluated one at a time before the rest are evaluated together
     ONE_BY_ONE = 8
 
-    def __init__(self, names, one, every, first=None):
+    def __init__(self, names, one, every, first=None, outputs=None):
         self._names = list(dict.fromkeys(names))
         self._known = set(self._names)
         self._one, self._every, self._first = one, every, first
         self._cache: dict[str, np.ndarray] = {}
         self._start: dict | None = None
+        self._n_one = 0  # names evaluated one at a time so far
+        #: (the model's output names, a function evaluating them all at once)
+        self._outputs = outputs
+
+    def outputs(self) -> dict[str, np.ndarray]:
+        """The model's outputs by name, evaluated together (one call of the model's
+        ``f_out``, as :meth:`every` does) unless read already."""
+        names, evaluate = self._outputs or ((), None)
+        if evaluate is not None and any(n not in self._cache for n in names):
+            for k, v in evaluate().items():
+                self._cache.setdefault(k, np.asarray(v, dtype=float))
+        return {n: self[n] for n in names}
 
     def first(self, name: str) -> float:
         """The value at the first sample; ``first()`` (every variable there, by name, an
@@ -64,9 +77,10 @@ class Samples(Mapping):
         if v is None:
             if name not in self._known:
                 raise KeyError(name)
-            if len(self._cache) >= self.ONE_BY_ONE:
+            if self._n_one >= self.ONE_BY_ONE:
                 self._fill()
                 return self._cache[name]
+            self._n_one += 1
             v = self._cache[name] = np.asarray(self._one(name), dtype=float)
         return v
 
@@ -159,12 +173,13 @@ def run_samples(sim, t, X, Z, p, E) -> Samples:
         build = lambda: ca.Function(function_label("sample", name), [m.t, m.X, m.Z, m.P, m.E], [variable_expression(m, name)])
         return on_samples(sim, ("one", name), build, cols).ravel()
 
+    def outputs():
+        Y = on_samples(sim, ("outs",), lambda: m.f_out, cols) if m.out_names else ()
+        return {name: Y[i] for i, name in enumerate(m.out_names)}
+
     def every():
         V = on_samples(sim, ("vars",), lambda: m.f_vars, cols)
-        values = {name: V[i] for i, name in enumerate(m.var_names)}
-        if m.out_names:
-            Y = on_samples(sim, ("outs",), lambda: m.f_out, cols)
-            values.update({name: Y[i] for i, name in enumerate(m.out_names)})
-        return values
+        return {**{name: V[i] for i, name in enumerate(m.var_names)}, **outputs()}
 
-    return Samples(m.var_names + m.out_names, one, every, lambda: sim.evaluate(t[:1], X[:1], Z[:1], p, E[:1]))
+    return Samples(m.var_names + m.out_names, one, every, lambda: sim.evaluate(t[:1], X[:1], Z[:1], p, E[:1]),
+                   (m.out_names, outputs))

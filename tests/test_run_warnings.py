@@ -1,0 +1,47 @@
+"""Warnings of a run: an output that is not finite, and where each warning points (the
+user's calling line, with or without ``inputs=``)."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import cedecouple as cd
+from cedecouple.errors import OutputWarning
+from cedecouple.library import Fixed, Mass, Spring
+
+
+def oscillator(**outputs):
+    """A mass on a spring, s = 0.1 cos(10 t), with these outputs."""
+    s = cd.System("osc")
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=100.0))
+    s.add("mass", Mass(m=1.0, s0=0.1))
+    s.connect("wall.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "mass.flange_a")
+    s.outputs.update(outputs)
+    return s.compile()
+
+
+def test_an_output_that_is_not_finite_warns_with_its_name_and_first_time():
+    """1/0 and sqrt of a state that turns negative gave inf and NaN columns silently; now
+    each warns, naming the output and its first non-finite sample (a warning, not an
+    error: nothing depends on an output, and the run's other outputs are sound)."""
+    model = oscillator(infinite="1/0", root="sqrt(mass.s)", fine="mass.s")
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        r = model.simulate(t_end=0.3, dt=0.01)
+    found = {str(x.message).split("'")[3]: str(x.message) for x in w if x.category is OutputWarning}
+    assert set(found) == {"infinite", "root"}, [str(x.message) for x in w]
+    assert "not finite (inf) first at t = 0 s, on 31 of its 31 samples" in found["infinite"]
+    first = r.t[np.argmax(r["mass.s"] < 0)]  # s < 0 from t = pi/20 = 0.157 s: the sample 0.16 s
+    assert np.pi / 20 < first < np.pi / 20 + 0.01 and np.all(np.isfinite(r["root"][r.t < first]))
+    assert f"not finite (nan) first at t = {first:g} s" in found["root"]
+    assert all(x.filename == __file__ for x in w)  # the line that simulated
+
+
+def test_finite_outputs_do_not_warn():
+    model = oscillator(power="spring.f * mass.v")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model.simulate(t_end=0.2)
