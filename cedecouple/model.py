@@ -84,15 +84,17 @@ class Model(CompiledModel):
         return self._simulator
 
     def _checked_metrics(self):
-        """The declared metrics as Metric objects, their names checked now (at compile
-        time) rather than after a simulation."""
+        """The declared metrics as Metric objects, their names and declared units checked
+        now (at compile time) rather than after a simulation."""
         if not self.flat.metrics:
             return {}
-        from .analysis.metrics import check_metric, parse_metrics
+        from .analysis.metrics import check_metric, check_metric_unit, parse_metrics
         parsed = parse_metrics(self.flat.metrics)
         names = set(self.var_names) | set(self.out_names)
         for metric in parsed.values():
             check_metric(metric, names, self.event_names)
+            if metric.name in self.flat.metric_units:  # the units inferred only if needed
+                check_metric_unit(metric, self.flat.metric_units[metric.name], self.units)
         return parsed
 
     # -- display ----------------------------------------------------------------------

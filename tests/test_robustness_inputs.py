@@ -402,6 +402,36 @@ def test_a_system_built_in_python_names_a_bad_name_port_or_unit():
     assert "k" not in s.parameters
 
 
+@pytest.mark.parametrize("unit, words", [
+    ("Nn", "metric 'peak': unknown unit 'Nn'"),
+    ("kN", "metric 'peak': unit 'kN' is 1000 N, but a metric is computed in SI units"),
+    ("N.s", "metric 'peak': its declared unit is N.s (kg.m/s), but it has dimension kg.m/s^2 (force)"),
+])
+def test_a_python_metric_unit_is_checked_as_a_yaml_one(unit, words):
+    """A metric's "unit" given in Python (System.metrics, or an ad-hoc spec of simulate)
+    was ignored, where YAML's unit: is checked; both now go through the same checks
+    (si_unit at flattening, check_metric_unit against the metric's dimension)."""
+    from cedecouple import System
+    from cedecouple.errors import ModelError
+    from cedecouple.library import Fixed, Mass, Spring
+
+    def oscillator(**metrics):
+        s = System("osc")
+        s.add("wall", Fixed())
+        s.add("spring", Spring(c=100.0))
+        s.add("body", Mass(m=1.0, s0=0.1))
+        s.connect("wall.flange", "spring.flange_a")
+        s.connect("spring.flange_b", "body.flange_a")
+        s.metrics.update(metrics)
+        return s
+    with pytest.raises(ModelError, match=re.escape(words)):
+        oscillator(peak={"max": "spring.f", "unit": unit}).compile()
+    model = oscillator(peak={"max": "spring.f", "unit": "N"}).compile()  # the right unit: fine
+    assert model.simulate(t_end=0.1).metric_units == {"peak": "N"}
+    with pytest.raises(ModelError, match=re.escape(words)):
+        model.simulate(t_end=0.1, metrics={"peak": {"max": "spring.f", "unit": unit}})
+
+
 @pytest.mark.parametrize("function, words", [
     (lambda t: 1 / 0, "Force: option 'function': the function raised ZeroDivisionError"),
     (lambda t: [t, t], "Force: option 'function': the function must return one number or expression of t"),

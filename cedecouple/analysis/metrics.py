@@ -54,9 +54,10 @@ from typing import Any, Collection, Mapping
 import numpy as np
 
 
+from ..compiler.declarations import metric_spec_unit
 from ..errors import ModelError, SimulationError, suggest
 from ..interrupts import interrupted
-from ..core.units import UnitError, to_si
+from ..core.units import UnitError, describe_dimension, to_si, unit_dimension
 from . import continuous_kinds  # noqa: F401  (registers max, min and integral in KINDS)
 from . import point_kinds  # noqa: F401  (registers final, initial and at_time)
 from .metric_kinds import DEFAULT_SHARPNESS, KINDS, RunNeeds, sample_indices, unmet_needs
@@ -76,6 +77,7 @@ __all__ = [
     "evaluate_metrics",
     "resolve_metrics",
     "metric_unit",
+    "check_metric_unit",
     "DEFAULT_SHARPNESS",
 ]
 
@@ -362,6 +364,17 @@ def metric_unit(metric: Metric, units: Mapping[str, str]) -> str:
     return KINDS[metric.kind].unit(metric, units)
 
 
+def check_metric_unit(metric: Metric, declared: str | None, units: Mapping[str, str]) -> None:
+    """A :class:`MetricError` where the metric's declared unit (``FlatModel.metric_units``:
+    YAML's ``unit:``, a Python spec's ``"unit"``) has another dimension than the metric
+    (where the units of what it reduces are known: ``units``)."""
+    want, got = unit_dimension(declared), unit_dimension(metric_unit(metric, units))
+    if want is not None and got is not None and tuple(want) != tuple(got):
+        raise MetricError(f"metric '{metric.name}': its declared unit is "
+                          f"{describe_dimension(want, declared)}, but it has dimension "
+                          f"{describe_dimension(got)}")
+
+
 def evaluate_metrics(result, metrics: Mapping[str, Any]) -> dict[str, float]:
     """Every metric on ``result``: ``metrics`` as for :func:`parse_metrics`
     (``Model.flat.metrics``: name -> ``(prefix, spec)``). Names are checked first."""
@@ -396,6 +409,9 @@ def resolve_metrics(model, metrics=None) -> dict[str, Metric]:
                 chosen[name] = declared[name]
             else:
                 chosen[name] = parse_metric(name, spec)
+                unit = metric_spec_unit(name, spec)  # an ad-hoc spec's "unit", as a declared one's
+                if unit is not None:
+                    check_metric_unit(chosen[name], unit, model.units)
     names = set(model.var_names) | set(model.out_names)
     for metric in chosen.values():
         check_metric(metric, names, model.event_names)

@@ -18,6 +18,7 @@ import casadi as ca
 from ..core.component import Component, Parameter, PortScope, Scope
 from ..errors import ModelError, ParameterError, PortConnectionError, suggest
 from ..core.system import System
+from .declarations import collect_initial, collect_outputs, si_unit
 from .labels import check_labels, generated_label
 from .modes import FlatMode, FlatTransition, declare_modes, flat_transitions
 
@@ -112,6 +113,8 @@ class FlatModel:
     output_units: dict[str, str] = field(default_factory=dict)  # declared ones, by flat name
     output_docs: dict[str, str] = field(default_factory=dict)  # declared ones, by flat name
     metrics: dict[str, Any] = field(default_factory=dict)
+    #: declared units of metrics, by flat name (``System.metric_units`` or a spec's ``unit``)
+    metric_units: dict[str, str] = field(default_factory=dict)
     #: the declared initialization of every (sub)system, flat: steady prefixes ("" for
     #: all), (prefix, equation text), free state names
     initial: dict[str, list] = field(default_factory=lambda: {"steady": [], "equations": [],
@@ -146,56 +149,9 @@ def flatten(system: System) -> FlatModel:
         connections: list[tuple[str, str]] = []
         _flatten_system(system, "", {}, fm, connections)
         _expand_connections(fm, connections)
-        _collect_outputs(system, "", fm)
-        _collect_initial(system, "", fm)
+        collect_outputs(system, "", fm)
+        collect_initial(system, "", fm)
     return fm
-
-
-def _collect_initial(sys: System, prefix: str, fm: FlatModel) -> None:
-    """The ``System.initial`` declarations of every (sub)system under flat names."""
-    for cname, comp in sys.components.items():
-        if isinstance(comp, System):
-            _collect_initial(comp, prefix + cname + ".", fm)
-    decl = getattr(sys, "initialization", None) or {}
-    for path in decl.get("steady", []):
-        fm.initial["steady"].append(prefix if path == "all" else prefix + path + ".")
-    fm.initial["equations"].extend((prefix, text) for text in decl.get("equations", []))
-    fm.initial["free"].extend(prefix + name for name in decl.get("free", []))
-
-
-def si_unit(kind: str, name: str, unit: str) -> str:
-    """The declared unit of an output or a metric (``kind``), which must be SI-coherent:
-    the value is computed in SI, and a unit with another factor (mm for a length in m)
-    would label it wrongly."""
-    from ..core.units import UnitError, parse_unit
-    try:
-        u = parse_unit(unit)
-    except UnitError as err:
-        raise ModelError(f"{kind} '{name}': {err}") from None
-    if u.factor != 1.0:
-        raise ModelError(f"{kind} '{name}': unit '{unit}' is {u.factor:g} {u.si_text}, but "
-                         f"{'an' if kind[0] in 'aeiou' else 'a'} {kind} "
-                         f"is computed in SI units: declare it in {u.si_text} (tables and plots "
-                         "print its values with prefixes)")
-    return unit
-
-
-def _collect_outputs(sys: System, prefix: str, fm: FlatModel) -> None:
-    """Outputs and metrics of every (sub)system, as (prefix, spec) under dotted names.
-
-    A subsystem's output refers to names relative to that subsystem; the prefix lets the
-    compiler resolve them."""
-    for cname, comp in sys.components.items():
-        if isinstance(comp, System):
-            _collect_outputs(comp, prefix + cname + ".", fm)
-    for name, spec in sys.outputs.items():
-        fm.outputs[prefix + name] = (prefix, spec)
-        if sys.output_units.get(name):
-            fm.output_units[prefix + name] = si_unit("output", prefix + name, sys.output_units[name])
-        if getattr(sys, "output_docs", {}).get(name):
-            fm.output_docs[prefix + name] = sys.output_docs[name]
-    for name, spec in sys.metrics.items():
-        fm.metrics[prefix + name] = (prefix, spec)
 
 
 def _subst(value, subs: dict):

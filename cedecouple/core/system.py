@@ -78,6 +78,7 @@ class System:
         self.output_docs: dict[str, str] = {}  # one-line description of an output, by name
         self.inputs: dict[str, str] = {}  # input name -> its signal port (name.y)
         self.metrics: dict[str, Any] = {}
+        self.metric_units: dict[str, str] = {}  # declared unit of a metric (or its spec's 'unit')
         #: default settings of ``Model.simulate`` for the compiled system (t_end [s], dt
         #: [s] or n_out, rtol, atol, ...); a YAML file's ``simulation`` section
         self.simulation: dict[str, Any] = {}

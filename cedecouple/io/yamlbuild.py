@@ -15,7 +15,7 @@ from typing import Any
 import casadi as ca
 
 from ..core import registry
-from ..compiler.flatten import si_unit
+from ..compiler.declarations import si_unit
 from ..core.component import Parameter
 from ..errors import CedecoupleError, ModelError, suggest
 from ..core.expressions import ExpressionError, expression_names, rewrite_names
@@ -91,7 +91,6 @@ class SystemBuilder(NodeReader):
         system.yaml_file = self.file
         system.yaml_lines = self.lines
         system.output_units = {}
-        system.metric_units = {}
         system.output_docs = {}
         system.simulation = {}
         top = {k: v for k, v in top.items()  # an empty section ("outputs:" with nothing under it)

@@ -43,7 +43,7 @@ import casadi as ca
 from ..errors import CedecoupleError, ModelError, ParameterError, suggest
 from ..core.expressions import ExpressionError, infer_dimension, parse_expression
 from ..core.units import DimensionError, describe_dimension, format_dimension, unit_dimension
-from ..analysis.metrics import MetricError, check_metric, check_metric_times, metric_unit, parse_metrics
+from ..analysis.metrics import MetricError, check_metric, check_metric_times, check_metric_unit, parse_metrics
 from ..core.system import System
 from ..simulate.settings import check_settings, merge_settings
 from .yamlbuild import SIMULATION_KEYS, TOP_KEYS, SystemBuilder, _show, _strip_metric, read_text
@@ -196,21 +196,6 @@ def _check_declared_unit(system: System, name: str, prefix: str, got, what: str)
                              f"but the declared unit is {describe_dimension(expected, unit)}")
 
 
-def _check_metric_unit(system: System, metric, prefix: str, units: dict) -> None:
-    """A metric's declared ``unit:`` must have the dimension the metric has (where the
-    units of what it reduces are known)."""
-    owner = system
-    for part in [p for p in prefix.split(".") if p]:
-        owner = owner.components.get(part, owner)
-    declared = getattr(owner, "metric_units", {}).get(metric.name[len(prefix):])
-    derived = metric_unit(metric, units)
-    want, got = unit_dimension(declared), unit_dimension(derived)
-    if want is not None and got is not None and tuple(want) != tuple(got):
-        raise MetricError(f"metric '{metric.name}': its declared unit is "
-                          f"{describe_dimension(want, declared)}, but it has dimension "
-                          f"{describe_dimension(got)}")
-
-
 def _check_system(system: System) -> None:
     """Whole-hierarchy checks: required parameters, flattening, outputs and metrics."""
     from ..compiler.flatten import flatten
@@ -255,7 +240,7 @@ def _check_system(system: System) -> None:
         try:
             m = parse_metrics({name: (prefix, spec)})[name]
             check_metric(m, values, events)
-            _check_metric_unit(system, m, prefix, units)
+            check_metric_unit(m, fm.metric_units.get(name), units)
             if "t_end" in (getattr(system, "simulation", None) or {}):
                 check_metric_times(m, 0.0, system.simulation["t_end"])
         except MetricError as err:
