@@ -26,6 +26,7 @@ __all__ = [
     "MetricWarning",
     "OutputWarning",
     "OutputFileError",
+    "FileNameError",
     "ResultFileError",
     "Interrupted",
     "suggest",
@@ -74,6 +75,11 @@ class UnknownNameError(CedecoupleError, KeyError):
 
 class OutputFileError(CedecoupleError, OSError):
     """A result file cannot be written; the message starts with the file's name."""
+
+
+class FileNameError(CedecoupleError, TypeError):
+    """A file was asked for with something that is not a file name (a number, None, a
+    list); the message names the argument and what it got."""
 
 
 class ResultFileError(CedecoupleError, ValueError):

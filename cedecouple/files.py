@@ -26,9 +26,9 @@ import tempfile
 from pathlib import Path
 from typing import IO, Iterator
 
-from .errors import OutputFileError
+from .errors import FileNameError, OutputFileError
 
-__all__ = ["atomic_path", "atomic_write", "open_output", "check_output", "metadata_path", "written",
+__all__ = ["file_path", "atomic_path", "atomic_write", "open_output", "check_output", "metadata_path", "written",
            "written_count"]
 
 _UMASK = os.umask(0o022)
@@ -63,11 +63,22 @@ def written(since: int = 0) -> list[str]:
     return list(_written)[max(0, len(_written) - (_n_written - since)):]
 
 
+def file_path(path, what: str = "the file") -> Path:
+    """``path`` (text, bytes or an os.PathLike) as a Path; anything else (a number, None)
+    a :class:`~cedecouple.errors.FileNameError` naming ``what`` and what it got, instead of
+    a TypeError from deep inside (``os.stat(3)`` would even read file descriptor 3)."""
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        raise FileNameError(f"{what} must be a file name (text or a pathlib.Path), got "
+                            f"{type(path).__name__} {path!r:.60}")
+    return Path(os.fsdecode(path))
+
+
 def check_output(path) -> tuple[Path, bool]:
     """(the real file to write, True if it is a character device written directly).
 
     Follows symbolic links; refuses a directory, FIFO, socket or block device, and a
     folder that does not exist."""
+    file_path(path, "the output file")
     shown = str(path)
     if shown == "-":
         raise OutputFileError("-: '-' (standard output) is not a file this output can be written "
@@ -192,5 +203,5 @@ def _remove(tmp: str) -> None:
 
 def metadata_path(csv_path) -> Path:
     """The sidecar of a CSV file, results or sweep: ``run.csv`` -> ``run.csv-metadata.json``."""
-    csv_path = Path(csv_path)
+    csv_path = file_path(csv_path)
     return csv_path.with_name(csv_path.name + "-metadata.json")

@@ -149,3 +149,18 @@ def test_corrupt_metadata_is_an_error_naming_the_sidecar(run, tmp_path, capsys, 
     assert main(["plot", str(path), "-o", str(tmp_path / "r.png")]) == 1
     out = capsys.readouterr().err
     assert words in out and "Traceback" not in out
+
+
+@pytest.mark.parametrize("call, words", [
+    (lambda r: r.to_csv(3), "Result.to_csv: path must be a file name (text or a pathlib.Path), got int 3"),
+    (lambda r: r.to_csv(None), "Result.to_csv: path must be a file name (text or a pathlib.Path), got NoneType"),
+    (lambda r: cd.Result.from_csv(3.5), "Result.from_csv: path must be a file name"),
+    (lambda r: r.plot("load.v", 3), "the image file must be a file name (text or a pathlib.Path), got int 3"),
+])
+def test_a_path_that_is_not_a_file_name_is_named(run, call, words):
+    """to_csv(3) was "expected str, bytes or os.PathLike object, not int" from inside
+    pathlib; now a FileNameError (still a TypeError) naming the argument."""
+    from cedecouple.errors import CedecoupleError, FileNameError
+    with pytest.raises(FileNameError) as err:
+        call(run)
+    assert words in str(err.value) and isinstance(err.value, (TypeError, CedecoupleError))

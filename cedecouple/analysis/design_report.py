@@ -14,14 +14,13 @@ from __future__ import annotations
 import json
 import math
 import sys
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from ..core.unitformat import format_quantity
 from ..errors import ResultFileError
-from ..files import atomic_write
+from ..files import atomic_write, file_path
 from ..simulate.result import html_table, json_safe
 
 __all__ = ["OptimizationResult", "IterationLog", "FEASIBILITY_TOL", "ACTIVE_TOL"]
@@ -139,7 +138,7 @@ class OptimizationResult:
         """A result (or checkpoint) written by :meth:`write` (``optimize(out=...)``,
         ``cedecouple optimize --json``)."""
         try:
-            data = json.loads(Path(path).read_text())
+            data = json.loads(file_path(path, "OptimizationResult.read: path").read_text())
         except (OSError, UnicodeDecodeError, ValueError) as err:
             raise ResultFileError(f"{path}: not readable as an optimisation result ({err})") from None
         missing = [k for k in _REQUIRED if not isinstance(data, dict) or k not in data]

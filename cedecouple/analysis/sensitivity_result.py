@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ResultFileError
-from ..files import atomic_write
+from ..files import atomic_write, file_path
 from ..simulate.result import json_safe
 
 __all__ = ["Sensitivities"]
@@ -59,7 +59,7 @@ class Sensitivities:
         saved: ``result`` is None). Anything else is a
         :class:`~cedecouple.errors.ResultFileError` naming the file."""
         try:
-            data = json.loads(Path(path).read_text(encoding="utf-8"))
+            data = json.loads(file_path(path, "Sensitivities.read: path").read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, ValueError) as err:
             raise ResultFileError(f"{path}: not readable as sensitivities ({err})") from None
         try:

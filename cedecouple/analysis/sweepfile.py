@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ParameterError, ResultFileError
-from ..files import atomic_write, metadata_path, open_output
+from ..files import atomic_write, file_path, metadata_path, open_output
 from ..simulate.result import json_safe
 
 __all__ = ["RowFile", "fingerprint", "metadata_path", "read_sweep", "is_sweep_file", "RESULT_KEY"]
@@ -245,7 +245,7 @@ def _typed(row, params, metric_names):
 def is_sweep_file(path) -> bool:
     """True if ``path`` is a sweep's CSV: its sidecar has a ``"sweep"`` or ``"sweep
     result"`` entry, or (no sidecar) its header reads ``index, ..., error``."""
-    path = Path(path)
+    path = file_path(path, "is_sweep_file: path")
     side = metadata_path(path)
     try:
         if side.is_file():
@@ -263,7 +263,7 @@ def read_sweep(path) -> dict:
     saved in the CSV ``path`` and its sidecar (see the module); a file that is not a
     sweep's is a :class:`~cedecouple.errors.ResultFileError` whose message starts with
     ``path`` (a missing CSV an OSError)."""
-    path = Path(path)
+    path = file_path(path, "SweepResult.read: path")
     meta = _read_sidecar(path)
     try:
         with open(path, newline="", encoding="utf-8") as fh:

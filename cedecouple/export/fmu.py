@@ -17,7 +17,7 @@ import zipfile
 from pathlib import Path
 
 from ..errors import ExportError, ExportWarning
-from ..files import atomic_path
+from ..files import atomic_path, file_path
 from .csource import build_library, write_sources
 from .description import model_description
 from .layout import functions_of, layout_of
@@ -62,8 +62,8 @@ def export_fmu(model, path, params: dict | None = None, experiment: dict | None 
     failed (the compiler's own messages). Warns (:class:`~cedecouple.errors.ExportWarning`)
     where the model's system exposes ports, which are open in the FMU."""
     _check_platform()
+    path = file_path(path, "export_fmu: path")
     _warn_open_ports(model)
-    path = Path(path)
     lay = layout_of(model, params)
     funcs = functions_of(model, lay)
     ident = model_identifier(model.name)

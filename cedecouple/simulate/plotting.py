@@ -14,7 +14,7 @@ from pathlib import Path
 from ..core.unitformat import format_quantity
 from ..core.units import dimension_name, unit_dimension
 from ..errors import ParameterError
-from ..files import atomic_path
+from ..files import atomic_path, file_path
 from .names import match_names
 
 __all__ = ["plot_result", "format_quantity", "run_title", "default_plot_names", "save_figure",
@@ -119,7 +119,7 @@ def check_image_format(path) -> str:
     """The image format of ``path`` (its suffix, ``png`` without one); a format matplotlib
     cannot write is an error naming the file and the formats, before any figure is drawn."""
     from matplotlib.backend_bases import FigureCanvasBase
-    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    fmt = file_path(path, "the image file").suffix.lstrip(".").lower() or "png"
     known = FigureCanvasBase.get_supported_filetypes()
     if fmt not in known:
         raise ParameterError(f"{path}: cannot write an image of format '{fmt}'; give a file "
@@ -130,7 +130,7 @@ def check_image_format(path) -> str:
 def save_figure(fig, path) -> Path:
     """Write ``fig`` to ``path`` (format from the suffix) through a temporary file, so a
     failure never leaves a half-written image or destroys an earlier one."""
-    path = Path(path)
+    path = file_path(path, "the image file")
     fmt = check_image_format(path)
     try:
         with atomic_path(path) as tmp:

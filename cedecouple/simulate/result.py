@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.component import Event
-from ..files import atomic_write, metadata_path
+from ..files import atomic_write, file_path, metadata_path
 from .names import match_names
 from .samples import Samples
 from .stats import RunStats
@@ -147,7 +147,7 @@ class Result:
         names=True)``. A signal that holds an event time is ``nan`` until the event fires
         (the model uses 1e30 s for "not yet"). Both files are written atomically.
         """
-        path = Path(path)
+        path = file_path(path, "Result.to_csv: path")
         names = self.columns(columns)
         data = np.column_stack([self.t] + [self.values[n] for n in names])
         data = np.where(data >= _NOT_FIRED, np.nan, data)
@@ -164,7 +164,7 @@ class Result:
         whose first column is time. A file that is not such a table, or metadata that is
         not what :meth:`to_csv` writes, is a :class:`~cedecouple.errors.ResultFileError`
         naming the file (a missing file an OSError)."""
-        path = Path(path)
+        path = file_path(path, "Result.from_csv: path")
         meta, names, data = _read_table(path)
         side = metadata_path(path)
         if not meta and side.is_file():
