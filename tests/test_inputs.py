@@ -11,6 +11,7 @@ import pytest
 import cedecouple as cd
 from cedecouple.errors import ParameterError, PortConnectionError
 from cedecouple.io.yamlio import YamlError, loads
+from cedecouple.core.ports import RealInput
 from cedecouple.library import Mass, PrescribedMotion, Spring
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -195,3 +196,46 @@ def test_the_driven_effector_reproduces_the_full_model(monkeypatch):
     assert np.max(np.abs(rd["flange_force"][rd.is_sample] - r["flange_force"][on])) < 1e-3 * peak
     assert rd.metrics["detection_time"] == pytest.approx(r.metrics["detection_time"], rel=1e-6)
     assert rd.metrics["max_stroke"] == pytest.approx(r.metrics["max_stroke"], rel=1e-4)
+
+
+class Launcher(cd.Component):
+    """A ball falling from h0 whose velocity, at the floor, is reset to its input."""
+
+    g = cd.Parameter(9.81, unit="m/s^2")
+    h0 = cd.Parameter(1.0, unit="m")
+    h = cd.State(start="h0", unit="m")
+    v = cd.State(start=0.0, unit="m/s")
+    speed = RealInput("launch speed at the floor [m/s]", unit="m/s")
+
+    def equations(self, x):
+        return {"der(h) = v": x.der(x.h) - x.v, "der(v) = -g": x.der(x.v) + x.g}
+
+    def transitions(self, x):
+        return {"launch": cd.Transition(x.h, -1, reset={"v": x.speed.u})}
+
+
+def launched_height(t, h0=1.0, g=9.81):
+    """h(t) after the reset at t1 = sqrt(2 h0 / g) to v1 = u(t1), u = 2 + 10 t."""
+    t1 = np.sqrt(2 * h0 / g)
+    return (2 + 10 * t1) * (t - t1) - g / 2 * (t - t1) ** 2
+
+
+def test_a_reset_that_uses_an_input_takes_the_signal():
+    """bind_inputs rebuilt every function of the model but the transitions' actions
+    (f_actions, a list): the reset took the input's start value (1 m/s) instead of the
+    signal's at the reset, in the run and in its sensitivities."""
+    s = cd.System("launch")
+    s.input("speed", 1.0, unit="m/s")
+    s.add("ball", Launcher())
+    s.connect("speed.y", "ball.speed")
+    model = s.compile()
+    signal = {"speed": lambda t: 2 + 10 * t}
+    r = model.simulate(t_end=0.6, rtol=1e-10, atol=1e-12, inputs=signal)
+    after = r.t > np.sqrt(2 / 9.81) + 1e-9
+    np.testing.assert_allclose(r["ball.h"][after], launched_height(r.t[after]), atol=1e-8)
+    S = model.sensitivities(metrics={"h_end": {"final": "ball.h"}}, wrt=["ball.h0"], t_end=0.6,
+                            rtol=1e-10, atol=1e-12, inputs=signal)
+    d = 1e-6
+    exact = (launched_height(0.6, 1.0 + d) - launched_height(0.6, 1.0 - d)) / (2 * d)
+    assert S.values["h_end"] == pytest.approx(launched_height(0.6), abs=1e-8)
+    assert S.gradient["h_end"]["ball.h0"] == pytest.approx(exact, rel=1e-6)

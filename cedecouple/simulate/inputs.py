@@ -7,7 +7,7 @@ evaluated once on the CasADi time symbol (like ``Position``'s ``function``), or 
 of times [s] and values, interpolated linearly and held constant outside its range (a
 CasADi interpolant: no Python in the right-hand side). Inputs not given keep their
 start values. Start values and time events that depend on an input use its value at
-t = 0.
+t = 0; a transition's reset (``f_actions``), its value at the instant of the reset.
 """
 
 from __future__ import annotations
@@ -53,7 +53,8 @@ def signal_expression(name: str, spec, t: ca.SX) -> ca.SX:
 
 def bind_inputs(model, signals: dict):
     """A copy of ``model`` whose inputs named in ``signals`` follow the given signals
-    (see :func:`signal_expression`); its ``input_names`` lists the inputs left free."""
+    (see :func:`signal_expression`) in every function of the model (``f_actions``, the
+    transitions' resets, too); its ``input_names`` lists the inputs left free."""
     inputs = list(getattr(model, "input_names", []))
     for name in signals:
         if name not in inputs:
@@ -71,8 +72,10 @@ def bind_inputs(model, signals: dict):
     layout = {"t": model.t, "x": model.X, "z": model.Z, "p": model.P, "e": model.E}
     bound = copy.copy(model)
     for attr, value in vars(model).items():
-        if isinstance(value, ca.Function) and value.is_a("SXFunction"):
+        if _sx_function(value):
             setattr(bound, attr, _rebuilt(value, layout, old, new_t, new_0))
+        elif isinstance(value, list) and value and all(map(_sx_function, value)):  # f_actions
+            setattr(bound, attr, [_rebuilt(f, layout, old, new_t, new_0) for f in value])
         elif isinstance(value, ca.SX) and attr not in _LAYOUT:
             setattr(bound, attr, ca.substitute(value, old, new_t))
     _bind_start(bound, old, new_0)
@@ -86,6 +89,10 @@ def bind_inputs(model, signals: dict):
     if hasattr(bound, "_simulator_lock"):
         bound._simulator_lock = threading.Lock()
     return bound
+
+
+def _sx_function(value) -> bool:
+    return isinstance(value, ca.Function) and value.is_a("SXFunction")
 
 
 def _bind_start(bound, old, new_0) -> None:
