@@ -231,26 +231,26 @@ class Model(CompiledModel):
         ``{name: spec}``; default: the model's own); the run integrates what they need
         along (located extrema, integrals).
         """
-        if inputs:
-            return self.with_inputs(inputs).simulate(params, t_end, t_eval, rtol, atol,
-                                                     metrics=metrics, **options)
-        settings = self.checked_settings(t_end=t_end, t_eval=t_eval, rtol=rtol, atol=atol, **options)
+        # the run is of the copy the signals drive, in this frame (not a call of its own
+        # simulate), so that every warning points at the caller, with inputs= or without
+        model = self.with_inputs(inputs) if inputs else self
+        settings = model.checked_settings(t_end=t_end, t_eval=t_eval, rtol=rtol, atol=atol, **options)
         from .analysis.metric_kinds import run_watch
         from .analysis.metrics import evaluate_metric, metric_unit, resolve_metrics
-        specs = resolve_metrics(self, metrics) if (metrics is not None or self.flat.metrics) else {}
+        specs = resolve_metrics(model, metrics) if (metrics is not None or model.flat.metrics) else {}
         span = {"t_end": settings.get("t_end"), "t_eval": settings.get("t_eval")}  # popped below
         with watch():  # Ctrl-C inside CasADi ends in KeyboardInterrupt, never a failed run
-            result = self.simulator.run(params, settings.pop("t_end", None),
-                                        settings.pop("t_eval", None), settings.pop("rtol"),
-                                        settings.pop("atol"), watch=run_watch(specs.values()),
-                                        **settings)
-        result.units = dict(self.units)
-        result.overrides = {k: self.parameter_value(k, v) for k, v in (params or {}).items()}
-        result.plot_names = default_plot_names(self.var_names, self.out_names, self.state_names)
-        self._warn_start(result)
-        self._warn_unstable_rest(result)
-        self._warn_nonfinite(result)
-        self.check_metric_windows(specs, span)  # after the run: a run that failed says nothing
+            result = model.simulator.run(params, settings.pop("t_end", None),
+                                         settings.pop("t_eval", None), settings.pop("rtol"),
+                                         settings.pop("atol"), watch=run_watch(specs.values()),
+                                         **settings)
+        result.units = dict(model.units)
+        result.overrides = {k: model.parameter_value(k, v) for k, v in (params or {}).items()}
+        result.plot_names = default_plot_names(model.var_names, model.out_names, model.state_names)
+        model._warn_start(result)
+        model._warn_unstable_rest(result)
+        model._warn_nonfinite(result)
+        model.check_metric_windows(specs, span)  # after the run: a run that failed says nothing
         result.metrics = {name: evaluate_metric(m, result) for name, m in specs.items()}
         result.metric_units = {name: metric_unit(m, result.units) for name, m in specs.items()}
         return result

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import cedecouple as cd
-from cedecouple.errors import OutputWarning
-from cedecouple.library import Fixed, Mass, Spring
+from cedecouple.errors import MetricWarning, OutputWarning, ParameterWarning, StartWarning
+from cedecouple.library import Fixed, KelvinVoigtStop, Mass, PrescribedMotion, Spring
 
 
 def oscillator(**outputs):
@@ -45,3 +45,40 @@ def test_finite_outputs_do_not_warn():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         model.simulate(t_end=0.2)
+
+
+def driven_with_warnings():
+    """A mass driven through a spring by two inputs, against a stop it starts 1 mm into
+    (StartWarning), with an output 1/0 (OutputWarning), a metric window past the run
+    (MetricWarning) and a stiffness with a typical range (ParameterWarning at 1e4 N/m)."""
+    s = cd.System("driven")
+    k = s.parameter("k", 200.0, unit="N/m", typical=(100.0, 300.0))
+    s.input("base_s", 0.0, unit="m")
+    s.input("base_v", 0.0, unit="m/s")
+    s.add("base", PrescribedMotion())
+    s.add("spring", Spring(c=k))
+    s.add("mass", Mass(m=0.5))
+    s.add("wall", Fixed())
+    s.add("stop", KelvinVoigtStop(gap=-0.001))
+    s.connect("base_s", "base.s")
+    s.connect("base_v.y", "base.v")
+    s.connect("base.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "mass.flange_a")
+    s.connect("mass.flange_b", "stop.flange_a")
+    s.connect("wall.flange", "stop.flange_b")
+    s.outputs["bad"] = "1/0"
+    s.metrics["late"] = {"max": "mass.s", "window": [0.0, 5.0]}
+    return s.compile()
+
+
+@pytest.mark.parametrize("inputs", [None, {"base_s": lambda t: 0.01 * t, "base_v": 0.01}])
+def test_the_warnings_of_a_run_point_at_the_callers_line(inputs):
+    """With inputs=, simulate called the driven copy's own simulate, one frame deeper, and
+    every warning of the run pointed at cedecouple/model.py instead of here."""
+    model = driven_with_warnings()
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        model.simulate(t_end=0.5, params={"k": 1e4}, inputs=inputs)
+    kinds = {x.category for x in w}
+    assert {ParameterWarning, StartWarning, OutputWarning, MetricWarning} <= kinds, kinds
+    assert [(x.filename, x.category.__name__) for x in w if x.filename != __file__] == []
