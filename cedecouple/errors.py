@@ -24,7 +24,9 @@ __all__ = [
     "StartWarning",
     "ExportWarning",
     "MetricWarning",
+    "OutputWarning",
     "OutputFileError",
+    "FileNameError",
     "ResultFileError",
     "Interrupted",
     "suggest",
@@ -75,6 +77,11 @@ class OutputFileError(CedecoupleError, OSError):
     """A result file cannot be written; the message starts with the file's name."""
 
 
+class FileNameError(CedecoupleError, TypeError):
+    """A file was asked for with something that is not a file name (a number, None, a
+    list); the message names the argument and what it got."""
+
+
 class ResultFileError(CedecoupleError, ValueError):
     """A saved result cannot be read back (a malformed table, metadata that is not what
     :meth:`~cedecouple.simulate.result.Result.to_csv` writes, a file that is not an
@@ -103,6 +110,11 @@ class ExportWarning(UserWarning):
 class MetricWarning(UserWarning):
     """A metric is taken over less than it asks for: its window reaches past the run (t_end)
     and is clipped to it."""
+
+
+class OutputWarning(UserWarning):
+    """A run's output is inf or NaN on some samples (a division by zero, a root of a
+    negative number): allowed, since no equation depends on an output, but probably not meant."""
 
 
 class Interrupted(KeyboardInterrupt):

@@ -19,8 +19,8 @@ from .compiler.flatten import flatten
 from .compiler.pipeline import compile_flat
 from .core import system as _system
 from .core.component import Component
-from .errors import (MetricWarning, ParameterError, PortConnectionError, StartWarning,
-                     WellPosednessError, suggest)
+from .errors import (MetricWarning, OutputWarning, ParameterError, PortConnectionError,
+                     StartWarning, WellPosednessError, suggest)
 from .interrupts import watch
 from .simulate.plotting import default_plot_names
 
@@ -84,15 +84,17 @@ class Model(CompiledModel):
         return self._simulator
 
     def _checked_metrics(self):
-        """The declared metrics as Metric objects, their names checked now (at compile
-        time) rather than after a simulation."""
+        """The declared metrics as Metric objects, their names and declared units checked
+        now (at compile time) rather than after a simulation."""
         if not self.flat.metrics:
             return {}
-        from .analysis.metrics import check_metric, parse_metrics
+        from .analysis.metrics import check_metric, check_metric_unit, parse_metrics
         parsed = parse_metrics(self.flat.metrics)
         names = set(self.var_names) | set(self.out_names)
         for metric in parsed.values():
             check_metric(metric, names, self.event_names)
+            if metric.name in self.flat.metric_units:  # the units inferred only if needed
+                check_metric_unit(metric, self.flat.metric_units[metric.name], self.units)
         return parsed
 
     # -- display ----------------------------------------------------------------------
@@ -229,29 +231,45 @@ class Model(CompiledModel):
         ``{name: spec}``; default: the model's own); the run integrates what they need
         along (located extrema, integrals).
         """
-        if inputs:
-            return self.with_inputs(inputs).simulate(params, t_end, t_eval, rtol, atol,
-                                                     metrics=metrics, **options)
-        settings = self.checked_settings(t_end=t_end, t_eval=t_eval, rtol=rtol, atol=atol, **options)
+        # the run is of the copy the signals drive, in this frame (not a call of its own
+        # simulate), so that every warning points at the caller, with inputs= or without
+        model = self.with_inputs(inputs) if inputs else self
+        settings = model.checked_settings(t_end=t_end, t_eval=t_eval, rtol=rtol, atol=atol, **options)
         from .analysis.metric_kinds import run_watch
         from .analysis.metrics import evaluate_metric, metric_unit, resolve_metrics
-        specs = resolve_metrics(self, metrics) if (metrics is not None or self.flat.metrics) else {}
+        specs = resolve_metrics(model, metrics) if (metrics is not None or model.flat.metrics) else {}
         span = {"t_end": settings.get("t_end"), "t_eval": settings.get("t_eval")}  # popped below
         with watch():  # Ctrl-C inside CasADi ends in KeyboardInterrupt, never a failed run
-            result = self.simulator.run(params, settings.pop("t_end", None),
-                                        settings.pop("t_eval", None), settings.pop("rtol"),
-                                        settings.pop("atol"), watch=run_watch(specs.values()),
-                                        **settings)
-        result.units = dict(self.units)
-        result.overrides = {k: self.parameter_value(k, v) for k, v in (params or {}).items()}
-        result.plot_names = default_plot_names(self.var_names, self.out_names, self.state_names)
-        self._warn_start(result)
-        self._warn_unstable_rest(result)
-        self.check_metric_windows(specs, span)  # after the run: a run that failed says nothing
+            result = model.simulator.run(params, settings.pop("t_end", None),
+                                         settings.pop("t_eval", None), settings.pop("rtol"),
+                                         settings.pop("atol"), watch=run_watch(specs.values()),
+                                         **settings)
+        result.units = dict(model.units)
+        result.overrides = {k: model.parameter_value(k, v) for k, v in (params or {}).items()}
+        result.plot_names = default_plot_names(model.var_names, model.out_names, model.state_names)
+        model._warn_start(result)
+        model._warn_unstable_rest(result)
+        model._warn_nonfinite(result)
+        model.check_metric_windows(specs, span)  # after the run: a run that failed says nothing
         result.metrics = {name: evaluate_metric(m, result) for name, m in specs.items()}
         result.metric_units = {name: metric_unit(m, result.units) for name, m in specs.items()}
         return result
 
+
+    def _warn_nonfinite(self, result) -> None:
+        """An OutputWarning for each output of ``result`` that is inf or NaN somewhere,
+        with the first time it is."""
+        values = result.values
+        outputs = values.outputs() if hasattr(values, "outputs") else {
+            n: values[n] for n in self.out_names if n in values}
+        for name, v in outputs.items():
+            bad = ~np.isfinite(v)
+            if bad.any():
+                i = int(np.argmax(bad))
+                warnings.warn(f"model '{self.name}': output '{name}' is not finite ({v[i]:g}) first "
+                              f"at t = {result.t[i]:.6g} s, on {int(bad.sum())} of its {len(v)} samples: "
+                              "a division by zero, or a root or log of a negative number?",
+                              OutputWarning, stacklevel=3)
 
     def _warn_unstable_rest(self, result) -> None:
         """A StartWarning where the start the initial equations made steady is an
