@@ -54,8 +54,9 @@ point IPOPT reaches 25.49 N again (14 iterations). ``optimize(..., starts=6)`` s
 the initial design and five more spread over the bounds: they end at three local optima,
 25.49 N (9.09 mm / 500 Pa: starts 1 and 6), 27.27 N (8.43 mm / 733 Pa: starts 4 and 5)
 and 29.75 N (7.85 mm / 1.35 kPa: starts 2 and 3), so the single start's design is the
-best of those found (29 s with 2 workers on a loaded machine; measured at rtol 1e-9,
-before the correction above).
+best of those found (measured again at RTOL = 1e-10 after the correction above: the same
+three optima from the same starts, 10-22 iterations each, 38 s with 2 workers on a
+machine the other work kept busy).
 
     python examples/optimise_hydraulic.py [OUT_DIR]       # default: optimise_hydraulic/
 """
