@@ -8,6 +8,9 @@ port, variable or parameter name) and, where possible, the fix.
 from __future__ import annotations
 
 import difflib
+import os
+import sys
+import warnings
 
 __all__ = [
     "CedecoupleError",
@@ -30,6 +33,7 @@ __all__ = [
     "ResultFileError",
     "Interrupted",
     "suggest",
+    "warn",
 ]
 
 
@@ -133,3 +137,16 @@ def suggest(name: str, candidates) -> str:
     if len(close) == 1:
         return f" Did you mean '{close[0]}'?"
     return " Did you mean one of " + ", ".join(f"'{c}'" for c in close) + "?"
+
+
+_PACKAGE = os.path.dirname(os.path.abspath(__file__)) + os.sep
+
+
+def warn(message: str, category: type[Warning]) -> None:
+    """``warnings.warn`` at the first caller outside the cedecouple package: a warning of a
+    run points at the user's line however deep in the library it is found (a simulation
+    under ``sensitivities``, a sweep, ``inputs=``)."""
+    frame, level = sys._getframe(0), 1
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(_PACKAGE):
+        frame, level = frame.f_back, level + 1
+    warnings.warn(message, category, stacklevel=level)

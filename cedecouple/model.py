@@ -9,7 +9,6 @@ functions, and registers itself with :class:`~cedecouple.core.system.System` so 
 from __future__ import annotations
 
 import threading
-import warnings
 from typing import Any, Mapping
 
 import numpy as np
@@ -20,7 +19,7 @@ from .compiler.pipeline import compile_flat
 from .core import system as _system
 from .core.component import Component
 from .errors import (MetricWarning, OutputWarning, ParameterError, PortConnectionError,
-                     StartWarning, WellPosednessError, suggest)
+                     StartWarning, WellPosednessError, suggest, warn)
 from .interrupts import watch
 from .simulate.plotting import default_plot_names
 
@@ -209,7 +208,7 @@ class Model(CompiledModel):
             key = (metric.name, metric.window, span)
             if message and key not in self._clipped_warned:
                 self._clipped_warned.add(key)  # a race of two threads warns twice at worst
-                warnings.warn(message, MetricWarning, stacklevel=3)
+                warn(message, MetricWarning)
 
     def simulate(self, params: dict[str, float | str] | None = None, t_end: float | None = None,
                  t_eval=None, rtol: float | None = None, atol: float | None = None,
@@ -266,17 +265,17 @@ class Model(CompiledModel):
             bad = ~np.isfinite(v)
             if bad.any():
                 i = int(np.argmax(bad))
-                warnings.warn(f"model '{self.name}': output '{name}' is not finite ({v[i]:g}) first "
+                warn(f"model '{self.name}': output '{name}' is not finite ({v[i]:g}) first "
                               f"at t = {result.t[i]:.6g} s, on {int(bad.sum())} of its {len(v)} samples: "
                               "a division by zero, or a root or log of a negative number?",
-                              OutputWarning, stacklevel=3)
+                              OutputWarning)
 
     def _warn_unstable_rest(self, result) -> None:
         """A StartWarning where the start the initial equations made steady is an
         unstable rest (:mod:`cedecouple.simulate.rest`)."""
         message = _unstable_rest_message(self, result)
         if message is not None:
-            warnings.warn(message, StartWarning, stacklevel=3)
+            warn(message, StartWarning)
 
     def _warn_start(self, result) -> None:
         """Each component's :meth:`~cedecouple.core.component.Component.start_warnings`
@@ -297,7 +296,7 @@ class Model(CompiledModel):
                 return first(key) if first is not None else float(result.values[key][0])
 
             for message in comp.start_warnings(value, path):
-                warnings.warn(message, StartWarning, stacklevel=3)
+                warn(message, StartWarning)
 
 
 def _unstable_rest_message(model, result) -> str | None:

@@ -126,3 +126,12 @@ def test_importing_the_package_leaves_the_heavy_optional_libraries_alone():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          cwd=PACKAGE.parent)
     assert out.stdout.strip() == "[]"
+
+
+def test_every_warning_of_the_package_goes_through_errors_warn():
+    """errors.warn points a warning at the first frame outside the package; a fixed
+    stacklevel pointed into the library wherever the call was one frame deeper."""
+    direct = [f"{path.relative_to(PACKAGE)}:{k}" for path in sorted(PACKAGE.rglob("*.py"))
+              for k, line in enumerate(path.read_text().splitlines(), 1)
+              if "warnings.warn(" in line and path.name != "errors.py"]
+    assert direct == []

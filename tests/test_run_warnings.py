@@ -82,3 +82,20 @@ def test_the_warnings_of_a_run_point_at_the_callers_line(inputs):
     kinds = {x.category for x in w}
     assert {ParameterWarning, StartWarning, OutputWarning, MetricWarning} <= kinds, kinds
     assert [(x.filename, x.category.__name__) for x in w if x.filename != __file__] == []
+
+
+@pytest.mark.parametrize("study", ["sensitivities", "sweep"])
+def test_the_warnings_of_a_study_point_at_the_callers_line(study):
+    """Runs inside sensitivities (and a sweep with gradients) warned from
+    cedecouple/analysis/sensitivity.py and cedecouple/model.py: every warning now comes
+    from the first frame outside the package, whatever the depth."""
+    model = driven_with_warnings()
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        if study == "sensitivities":
+            model.sensitivities(params={"k": 1e4}, wrt=["k"], t_end=0.5)
+        else:
+            model.sweep({"k": [1e4, 2e4]}, wrt=["k"], t_end=0.5)
+    kinds = {x.category for x in w}
+    assert {ParameterWarning, StartWarning, OutputWarning} <= kinds, kinds
+    assert [(x.filename, x.category.__name__) for x in w if x.filename != __file__] == []

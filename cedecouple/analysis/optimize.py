@@ -328,8 +328,8 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
 
     with contextlib.ExitStack() as quiet:  # the bounds warned for once, not every iterate
         for model in dict.fromkeys(sc.model for sc in scenarios):
-            model.warn_atypical_bounds(names, lo, hi, stacklevel=5)
-            model.warn_unused(names, stacklevel=5)
+            model.warn_atypical_bounds(names, lo, hi)
+            model.warn_unused(names)
             quiet.enter_context(model.quiet_atypical(names))
         if len(designs) == 1:
             return solve_from(designs[0])

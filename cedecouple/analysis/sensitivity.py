@@ -290,7 +290,7 @@ def wrt_names(model, wrt) -> list[str]:
     if repeated is not None:
         raise ParameterError(f"wrt: '{repeated}' is given twice; give each parameter once")
     if wrt is not None:  # named, not every parameter: a zero column is worth a word
-        model.warn_unused(names, stacklevel=4)
+        model.warn_unused(names)
     return names
 
 

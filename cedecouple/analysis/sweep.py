@@ -255,8 +255,8 @@ def _sweep_study(model, grid, points, fixed, metrics, backend, workers, sim_opti
         fixed = _in_units(model, None, [dict(fixed)])[1][0]
     pts, params = _sweep_points(grid, points, fixed)
     model.check_free_parameters(params)  # before any work
-    model.warn_atypical_points(pts, stacklevel=4)  # the caller of sweep
-    model.warn_unused(params, stacklevel=4)  # here, not in each worker
+    model.warn_atypical_points(pts)  # the caller of sweep
+    model.warn_unused(params)  # here, not in each worker
     wrt = sim_options.pop("wrt", None)
     sim_options = model.checked_settings(**sim_options)  # the file's settings, as simulate
     specs = resolve_metrics(model, metrics)

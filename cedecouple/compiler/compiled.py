@@ -9,7 +9,6 @@ anything.
 
 from __future__ import annotations
 
-import warnings
 from contextlib import contextmanager
 from types import MappingProxyType
 from typing import Mapping
@@ -21,7 +20,7 @@ from ..core.component import Event
 from .conditions import Crossing
 from .parameter_use import unused_parameters
 from ..core.units import to_si
-from ..errors import InitializationError, ParameterError, ParameterWarning, suggest
+from ..errors import InitializationError, ParameterError, ParameterWarning, suggest, warn
 
 __all__ = ["CompiledModel", "Crossing"]
 
@@ -163,11 +162,11 @@ class CompiledModel:
         vec = np.array([p[n] for n in self.parameter_names], dtype=float)
         self.check_parameters(vec)
         if params:
-            self.warn_atypical({k: p[k] for k in params}, stacklevel=5)  # the caller of simulate
-            self.warn_unused(params, stacklevel=5)
+            self.warn_atypical({k: p[k] for k in params})  # the caller of simulate
+            self.warn_unused(params)
         return vec
 
-    def warn_atypical(self, values: dict[str, float], stacklevel: int = 3) -> None:
+    def warn_atypical(self, values: dict[str, float]) -> None:
         """A :class:`~cedecouple.errors.ParameterWarning` for each value outside its
         parameter's ``typical`` range (once per parameter and value)."""
         for name, value in values.items():
@@ -175,9 +174,9 @@ class CompiledModel:
             message = fp.decl.atypical(name, value) if fp is not None and name not in self._atypical_quiet else None
             if message and (name, value) not in self._atypical_warned:
                 self._atypical_warned.add((name, value))
-                warnings.warn(message, ParameterWarning, stacklevel=stacklevel)
+                warn(message, ParameterWarning)
 
-    def warn_atypical_points(self, points: list[dict], stacklevel: int = 3) -> None:
+    def warn_atypical_points(self, points: list[dict]) -> None:
         """One :class:`~cedecouple.errors.ParameterWarning` per parameter for a study's
         ``points`` outside its ``typical`` range (how many, between which values); the
         points' own runs then do not warn for them one by one."""
@@ -188,16 +187,16 @@ class CompiledModel:
             values = [self.parameter_value(name, point[name]) for point in points if name in point]
             message = fp.decl.atypical_points(name, values)
             if message:
-                warnings.warn(message, ParameterWarning, stacklevel=stacklevel)
+                warn(message, ParameterWarning)
 
-    def warn_atypical_bounds(self, names, lo, hi, stacklevel: int = 3) -> None:
+    def warn_atypical_bounds(self, names, lo, hi) -> None:
         """A :class:`~cedecouple.errors.ParameterWarning` for each design variable whose
         bounds ``lo``..``hi`` reach outside its parameter's ``typical`` range."""
         for name, a, b in zip(names, lo, hi):
             fp = self.free_params.get(name)
             message = fp.decl.atypical_bounds(name, float(a), float(b)) if fp is not None else None
             if message:
-                warnings.warn(message, ParameterWarning, stacklevel=stacklevel)
+                warn(message, ParameterWarning)
 
     @property
     def unused_parameters(self) -> tuple[str, ...]:
@@ -207,15 +206,15 @@ class CompiledModel:
             self._unused = unused_parameters(self)
         return self._unused
 
-    def warn_unused(self, names, stacklevel: int = 3) -> None:
+    def warn_unused(self, names) -> None:
         """A :class:`~cedecouple.errors.ParameterWarning` for each of ``names`` that the
         model does not depend on (once per parameter)."""
         for name in names:
             if name in self.unused_parameters and name not in self._unused_warned:
                 self._unused_warned.add(name)
-                warnings.warn(f"model '{self.name}': parameter '{name}' has no effect: no equation, "
+                warn(f"model '{self.name}': parameter '{name}' has no effect: no equation, "
                               "start value, event or output of the compiled model depends on it",
-                              ParameterWarning, stacklevel=stacklevel)
+                              ParameterWarning)
 
     @contextmanager
     def quiet_atypical(self, names):
@@ -324,10 +323,10 @@ class CompiledModel:
             fp = self.free_params.get(param) or self.dep_params.get(param) if param else None
             explicit = fp is not None and values.get(param) != fp.decl.default
             if explicit and abs(d) > 1e-12 * max(1.0, abs(values.get(param, 0.0))):
-                warnings.warn(f"'{child}' is joined rigidly to '{rep}', so it starts where the "
+                warn(f"'{child}' is joined rigidly to '{rep}', so it starts where the "
                               f"joint puts it ({values[param] - d:g}), not at {param} = "
                               f"{values[param]:g}; set the start of '{rep}' instead",
-                              UserWarning, stacklevel=3)
+                              UserWarning)
 
     def initial_state(self, params: dict | None = None) -> np.ndarray:
         """The start state x0 (SI) at ``params``."""

@@ -12,11 +12,10 @@ import platform
 import re
 import tempfile
 import uuid
-import warnings
 import zipfile
 from pathlib import Path
 
-from ..errors import ExportError, ExportWarning
+from ..errors import ExportError, ExportWarning, warn
 from ..files import atomic_path, file_path
 from .csource import build_library, write_sources
 from .description import model_description
@@ -43,12 +42,12 @@ def _warn_open_ports(model) -> None:
     ``include``): in the FMU nothing connects them."""
     ports = getattr(model.flat, "open_ports", None) or {}
     if ports:
-        warnings.warn(
+        warn(
             f"model '{model.name}' exposes ports ({', '.join(ports)}): it is meant to be a "
             "subsystem of another, which connects them; in the FMU they are open (an FMU "
             "has inputs and outputs, not ports: an open flange carries no force). To drive "
             "it from another tool, include it in a system that connects its ports to inputs "
-            "(docs/fmu.md, 'Inputs')", ExportWarning, stacklevel=3)
+            "(docs/fmu.md, 'Inputs')", ExportWarning)
 
 
 def export_fmu(model, path, params: dict | None = None, experiment: dict | None = None,
