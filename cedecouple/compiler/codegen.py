@@ -53,8 +53,9 @@ class ModelExpressions:
     """Start of the states, of p only (n_x x 1)."""
     z0: ca.SX
     """Start guess of the algebraic states, of p only (n_z x 1)."""
-    start_checks: list[tuple[str, str, str | None, ca.SX]]
-    """Merged states: (state, representative, its start parameter, mismatch of p)."""
+    start_checks: list[tuple[str, tuple[str, ...], str | None, ca.SX]]
+    """States merged into others or demoted: (state, the kept states it follows, its start
+    parameter, its start value minus the value the joint gives it, of (p, x, z) at t = 0)."""
     actions: list = field(default_factory=list)
     """Each transition's action: (x after, e after) (:mod:`~cedecouple.compiler.modes`)."""
 
@@ -82,8 +83,7 @@ def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
     time_events = _time_events(fm, knowns, st, solved, in_model_inputs)
     x0 = knowns.in_free_parameters(_start_vector([st.variables.variables[u].start for u in st.states]))
     z0 = knowns.in_free_parameters(_start_vector(solved.algebraic_start))
-    start_checks = _merged_start_checks(fm, knowns, st) + _demoted_start_checks(
-        fm, knowns, st, solved, values, x0, z0)
+    start_checks = _merged_start_checks(fm, knowns, st) + _demoted_start_checks(fm, knowns, st, values)
     args = [knowns.time, st.state_vector, solved.algebraic_vector, knowns.parameters, knowns.event_times]
     _check_free("output", output_names, outputs, args)
     _check_free("condition", [c.name for c in crossings], conditions, args)
@@ -271,50 +271,49 @@ def _check_free(what: str, names: list[str], vec: ca.SX, args) -> None:
 def _merged_start_checks(fm: FlatModel, knowns: Knowns, st: StructuralState):
     """For each state merged into another (rigidly joined masses): its name, the
     representative's, the start parameter it declared, and the mismatch of its own
-    start with the position the joint imposes (an expression of the parameters)."""
+    start with the position the joint gives it from the representative (of (p, x))."""
     checks = []
     names, variables, forest = st.variables.names, st.variables.variables, st.forest
+    row_of = {u: i for i, u in enumerate(st.states)}
     for u in range(len(names)):
         if not (st.is_state[u] and u in forest):
             continue
         r, s, o = forest.find(u)
-        if r == KNOWN or not st.is_state[r]:
+        if r not in row_of:
             continue
-        imposed = (s * ca.SX(variables[r].start)) + (0 if o is None else o)
-        mismatch = knowns.in_free_parameters(ca.SX(variables[u].start) - imposed)
-        decl = type(fm.leaves[variables[u].owner])._variables[names[u].rsplit(".", 1)[1]]
-        param = f"{variables[u].owner}.{decl.start}" if isinstance(decl.start, str) else None
-        checks.append((names[u], names[r], param, mismatch))
+        imposed = s * st.state_vector[row_of[r]] + (0 if o is None else o)
+        mismatch = ca.substitute(knowns.in_free_parameters(ca.SX(variables[u].start) - imposed),
+                                 knowns.time, ca.SX(0))
+        checks.append((names[u], (names[r],), _start_parameter(fm, st, u), mismatch))
     return checks
 
 
-def _demoted_start_checks(fm: FlatModel, knowns: Knowns, st: StructuralState, solved: SolvedSystem,
-                          values: ca.SX, x0: ca.SX, z0: ca.SX):
+def _start_parameter(fm: FlatModel, st: StructuralState, u: int) -> str | None:
+    """The parameter that a state's declared start names (``State(start="s0")``), or None."""
+    var = st.variables.variables[u]
+    decl = type(fm.leaves[var.owner])._variables[st.variables.names[u].rsplit(".", 1)[1]]
+    return f"{var.owner}.{decl.start}" if isinstance(decl.start, str) else None
+
+
+def _demoted_start_checks(fm: FlatModel, knowns: Knowns, st: StructuralState, values: ca.SX):
     """For each state that index reduction made algebraic: its name, the states that
     determine it, its start parameter, and the mismatch of that start with the value the
-    constraint gives at t = 0 (an expression of the parameters; skipped where the value
-    needs the algebraic states)."""
-    names, variables, Z = st.variables.names, st.variables.variables, solved.algebraic_vector
+    constraint gives at t = 0 (of (p, x, z): at the run's solved start it says where the
+    state really starts)."""
+    names, variables = st.variables.names, st.variables.variables
     if not st.demoted:
         return []
-    with_z = set(ca.jacobian_sparsity(values[st.demoted], Z).get_triplet()[0]) if Z.numel() else set()
-    demoted = [u for i, u in enumerate(st.demoted) if i not in with_z]
-    if not demoted:
-        return []
-    value = values[demoted]
+    value = values[st.demoted]
     e0 = ca.DM([Event.NOT_FIRED] * len(knowns.events) + [float(md.start) for md in knowns.modes])
-    at_start = ca.substitute(value, ca.vertcat(knowns.time, st.state_vector, knowns.event_times),
-                             ca.vertcat(ca.SX(0), x0, e0))
-    by: list[list[str]] = [[] for _ in demoted]
+    at_start = ca.substitute(value, ca.vertcat(knowns.time, knowns.event_times), ca.vertcat(ca.SX(0), e0))
+    by: list[list[str]] = [[] for _ in st.demoted]
     if st.state_vector.numel():
         for r, c in zip(*ca.jacobian_sparsity(value, st.state_vector).get_triplet()):
             by[r].append(names[st.states[c]])
     checks = []
-    for i, u in enumerate(demoted):
-        decl = type(fm.leaves[variables[u].owner])._variables[names[u].rsplit(".", 1)[1]]
-        param = f"{variables[u].owner}.{decl.start}" if isinstance(decl.start, str) else None
-        mismatch = knowns.in_free_parameters(ca.SX(variables[u].start)) - at_start[i]
-        checks.append((names[u], ", ".join(by[i]) or "the constraint", param, mismatch))
+    for i, u in enumerate(st.demoted):
+        mismatch = knowns.in_free_parameters(ca.SX(variables[u].start) - at_start[i])
+        checks.append((names[u], tuple(by[i]), _start_parameter(fm, st, u), mismatch))
     return checks
 
 

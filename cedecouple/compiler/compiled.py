@@ -50,10 +50,12 @@ class CompiledModel:
         self._build_functions(ode, alg, var_exprs, out_exprs, conditions, actions, time_events,
                               x0, z0, dep_exprs, initialization)
         self.metrics = {}
+        #: (state, the kept states it follows, its start parameter) per row of f_start_mismatch
         self.start_checks = [(child, rep, param) for child, rep, param, _ in start_checks]
+        #: (p, x0, z0) -> each checked state's start value minus where the joint puts it
         self.f_start_mismatch = ca.Function(
-            "start_mismatch", [P], [ca.vertcat(*[ca.SX(m) for *_, m in start_checks])
-                                    if start_checks else ca.SX(0, 1)])
+            "start_mismatch", [P, X, Z], [ca.vertcat(*[ca.SX(m) for *_, m in start_checks])
+                                          if start_checks else ca.SX(0, 1)], ["p", "x", "z"], ["d"])
         # bound parameters (a mass given as an expression of system parameters) are only
         # known now: check the defaults at compile time rather than at the first simulate
         p0 = np.array([self.defaults[n] for n in self.parameter_names], dtype=float)
@@ -312,22 +314,41 @@ class CompiledModel:
         """The discrete vector e at the start: no event fired, every mode at its start."""
         return np.concatenate([np.full(len(self.event_names), Event.NOT_FIRED), self.mode_starts])
 
-    def warn_start_mismatch(self, pvec) -> None:
-        """Warn when a state merged into another (rigidly joined masses) was given a start
-        value that the joint overrides: the representative's start is the one used."""
+    def warn_start_mismatch(self, pvec, x0, z0) -> None:
+        """Warn when a state merged into another (rigidly joined masses) or demoted by the
+        index reduction was given a start value that the joint overrides: it starts where
+        the joint puts it from the run's start state ``x0``, ``z0`` (solved by the
+        initialization where the model has one), which the message states."""
         if not self.start_checks:
             return
-        import warnings
-        mismatch = np.asarray(self.f_start_mismatch(pvec)).ravel()
+        mismatch = np.asarray(self.f_start_mismatch(pvec, x0, z0)).ravel()
         values = self.all_parameters(pvec)
-        for (child, rep, param), d in zip(self.start_checks, mismatch):
-            fp = self.free_params.get(param) or self.dep_params.get(param) if param else None
-            explicit = fp is not None and values.get(param) != fp.decl.default
-            if explicit and abs(d) > 1e-12 * max(1.0, abs(values.get(param, 0.0))):
-                warnings.warn(f"'{child}' is joined rigidly to '{rep}', so it starts where the "
-                              f"joint puts it ({values[param] - d:g}), not at {param} = "
-                              f"{values[param]:g}; set the start of '{rep}' instead",
-                              UserWarning, stacklevel=3)
+        solved = set(self.initialization.unknown_names) if self.initialization is not None else set()
+        for (child, reps, param), d in zip(self.start_checks, mismatch):
+            if not (self._start_given(param, values)
+                    and abs(d) > 1e-12 * max(1.0, abs(values[param]))):
+                continue
+            kept = [r for r in reps if r not in solved]
+            named = ", ".join(f"'{r}'" for r in reps)
+            if kept:
+                advice = f"; set the start of {', '.join(repr(r) for r in kept)} instead"
+            else:
+                advice = (f": the initialization solves the start of {named}, so {param} has no effect"
+                          if reps else f"; {param} has no effect")
+            warnings.warn(f"'{child}' is joined rigidly to {named or 'the constraint'}, so it starts "
+                          f"where the joint puts it ({values[param] - d:g}), not at {param} = "
+                          f"{values[param]:g}{advice}", UserWarning, stacklevel=3)
+
+    def _start_given(self, param: str | None, values: dict) -> bool:
+        """Whether the user set the start parameter ``param``: in the component's
+        constructor (or its YAML), or to a value other than the class default (a system
+        parameter, a run's override)."""
+        fp = (self.free_params.get(param) or self.dep_params.get(param)) if param else None
+        if fp is None:
+            return False
+        path, local = param.rsplit(".", 1)
+        comp = self.flat.leaves.get(path)
+        return (comp is not None and local in comp.values) or values.get(param) != fp.decl.default
 
     def initial_state(self, params: dict | None = None) -> np.ndarray:
         """The start state x0 (SI) at ``params``."""

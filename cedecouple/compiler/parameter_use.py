@@ -43,7 +43,8 @@ def start_parameters(model) -> np.ndarray:
     equations where the model has them), its Newton guess (start values the initial
     equations release) or the start checks depend on it."""
     P = ca.MX.sym("p", model.P.numel())  # the start solver's rootfinder takes MX only
-    exprs = [model.f_x0(P), model.f_z0(P), model.f_start_mismatch(P)]
+    x0, z0 = model.f_x0(P), model.f_z0(P)
+    exprs = [x0, z0, model.f_start_mismatch(P, x0, z0)]
     solver = getattr(model, "start_solver", None)
     if solver is not None:  # the rootfinder's solution does not depend on its guess
         exprs.append(solver.guess(P))

@@ -443,7 +443,6 @@ class Simulator:
         if not (rtol > 0 and atol > 0):
             raise ParameterError(f"tolerances must be positive, got rtol={rtol}, atol={atol}")
         p = m.parameter_vector(params)
-        m.warn_start_mismatch(p)
         settings = IntegratorSettings(float(rtol), float(atol), max_step, max_num_steps)
         det = detection_grid(grid, event_dt, bool(m.crossings))
         if m.n_states == 0:
@@ -453,6 +452,7 @@ class Simulator:
         is_out = np.ones(len(det), dtype=bool) if det is grid else np.isin(det, grid)
         run = Run(self, p, det, is_out, settings, exact=bool(exact_plan), watch=w,
                   indicator_states=bool(indicator_states) and not exact_plan)
+        m.warn_start_mismatch(p, run.x, run.z)  # where the joined bodies really start
         run.integrate()
         return run.result(wall)
 
