@@ -65,7 +65,8 @@ def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
     """Every expression of the compiled model, checked to depend only on its inputs."""
     unk = st.unknowns
     ode = solved.solved([unk.column_of_root[u] for u in st.states])
-    ode = held_rates(fm.holds, ode, knowns.time, _state_target(st), _state_target(st, known=True))
+    target = _state_target(st, solved, knowns)
+    ode = held_rates(fm.holds, ode, knowns.time, target, _state_target(st, solved, knowns, known=True))
     values = _variable_values(st, solved, *_optional_velocities(st, solved, ode, knowns))
     variable_names, variable_values = _with_exposed_names(fm, st.variables.names, values)
 
@@ -79,7 +80,7 @@ def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
     crossings, conditions = _conditions(fm, knowns, in_model_inputs)
     mode_slots = {name: len(knowns.events) + k for k, name in enumerate(mode_names)}
     actions = action_expressions(fm.transitions, st.state_vector, knowns.event_times, mode_slots,
-                                 in_model_inputs, _state_target(st))
+                                 in_model_inputs, target)
     time_events = _time_events(fm, knowns, st, solved, in_model_inputs)
     x0 = knowns.in_free_parameters(_start_vector([st.variables.variables[u].start for u in st.states]))
     z0 = knowns.in_free_parameters(_start_vector(solved.algebraic_start))
@@ -124,11 +125,13 @@ def build_model(model_class, fm: FlatModel, knowns: Knowns, st: StructuralState,
     )
 
 
-def _state_target(st: StructuralState, known: bool = False):
+def _state_target(st: StructuralState, solved: SolvedSystem, knowns: Knowns, known: bool = False):
     """name -> (row in x, sign, offset) of the state that a variable is (or is joined
-    to: variable = sign * state + offset), None if it is none (for the resets); with
-    ``known``, a variable that is a known expression gives (None, 0, that expression)."""
+    to, or follows rigidly: variable = sign * state + offset), None if it is none (for
+    the resets and holds); with ``known``, a variable that is a known expression gives
+    (None, 0, that expression)."""
     row_of = {u: i for i, u in enumerate(st.states)}
+    followed = _followed_states(st, solved, knowns)
 
     def target(name: str):
         u = st.variables.index.get(name)
@@ -136,10 +139,36 @@ def _state_target(st: StructuralState, known: bool = False):
             return None
         root, sign, offset = st.forest.find(u)
         offset = ca.SX(0) if offset is None else offset
+        if root in followed:  # a demoted state: root = k * state + c
+            row, k, c = followed[root]
+            return row, sign * k, sign * c + offset
         if root not in row_of:
             return (None, 0.0, offset) if known and root == KNOWN else None
         return row_of[root], sign, offset
     return target
+
+
+def _followed_states(st: StructuralState, solved: SolvedSystem, knowns: Knowns) -> dict:
+    """The states that index reduction demoted and that follow one kept state rigidly
+    (the second body of a rod pair: v2 = v1; behind a lever: v2 = ratio v1): u -> (row in
+    x, k, c) with the demoted state = k * x[row] + c, k of the parameters alone and c
+    free of x and z (of t, p, e)."""
+    out = {}
+    X, Z = st.state_vector, solved.algebraic_vector
+    moving = ca.vertcat(knowns.time, X, Z, knowns.event_times)
+    for u in st.demoted:
+        j = st.unknowns.column_of_root.get(u)
+        if j is None or j not in solved.solution_row or not X.numel():
+            continue
+        value = solved.solved([j])
+        rows = sorted(set(ca.jacobian_sparsity(value, X).get_triplet()[1]))
+        if len(rows) != 1 or (Z.numel() and ca.depends_on(value, Z)):
+            continue
+        k = ca.simplify(ca.jacobian(value, X[rows[0]]))
+        c = ca.simplify(value - k * X[rows[0]])
+        if not (ca.depends_on(k, moving) or ca.depends_on(c, X) or (k.is_zero())):
+            out[u] = (rows[0], k, c)
+    return out
 
 
 def _optional_velocities(st: StructuralState, solved: SolvedSystem, ode: ca.SX, knowns: Knowns):

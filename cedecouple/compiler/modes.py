@@ -86,6 +86,13 @@ def flat_transitions(comp: Component, path: str, scope) -> list[FlatTransition]:
     return out
 
 
+#: what a reset or held target may also be: a state demoted by index reduction that
+#: follows one kept state rigidly (``codegen._followed_states``)
+_NOT_RIGID = (", nor a state that index reduction removed and that follows one kept state "
+              "rigidly (as k * state + c, k of the parameters: the second body of a rod pair, "
+              "or behind a lever)")
+
+
 def action_expressions(transitions: list[FlatTransition], X: ca.SX, E: ca.SX,
                        mode_slots: dict[str, int], in_model_inputs,
                        state_target) -> list[tuple[ca.SX, ca.SX]]:
@@ -102,9 +109,9 @@ def action_expressions(transitions: list[FlatTransition], X: ca.SX, E: ca.SX,
         for name, expr in tr.resets.items():
             target = state_target(name)
             if target is None:
-                raise ModelError(f"transition '{tr.name}' resets '{name}', which is not a state "
-                                 "of the compiled model nor joined to one (connect that flange "
-                                 "to a body that has a velocity state)")
+                raise ModelError(f"transition '{tr.name}' of '{tr.owner}' resets '{name}', which is "
+                                 f"not a state of the compiled model nor joined to one{_NOT_RIGID} "
+                                 "(connect that flange to a body that has a velocity state)")
             row, sign, offset = target
             x_new[row] = in_model_inputs((expr - offset) / sign)
         for name, expr in tr.sets.items():
@@ -116,8 +123,9 @@ def action_expressions(transitions: list[FlatTransition], X: ca.SX, E: ca.SX,
 def held_rates(holds: list, ode: ca.SX, time: ca.SX, state_target, variable_target) -> ca.SX:
     """der(x) with the held states' rates set exactly (``Component.holds``) while their
     condition is > 0: zero, or the rate of another variable (``(condition, other)``).
-    For a held alias ``target = sign * state + offset`` the state's rate is the one that
-    gives the target that rate. ``variable_target(name)``: (row or None when the variable
+    For a held alias ``target = sign * state + offset`` (joined to the state, or a
+    demoted state that follows it rigidly) the state's rate is the one that gives the
+    target that rate. ``variable_target(name)``: (row or None when the variable
     is known, sign, offset)."""
     if not holds:
         return ode
@@ -125,8 +133,8 @@ def held_rates(holds: list, ode: ca.SX, time: ca.SX, state_target, variable_targ
     for name, condition, other in holds:
         target = state_target(name)
         if target is None:
-            raise ModelError(f"'{name}' is held by its component but is not a state of the "
-                             "compiled model nor joined to one")
+            raise ModelError(f"'{name}' is held by its component '{name.rsplit('.', 1)[0]}' but "
+                             f"is not a state of the compiled model nor joined to one{_NOT_RIGID}")
         row, sign, offset = target
         goal = ca.SX(0)
         if other is not None:
