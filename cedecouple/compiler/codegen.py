@@ -53,8 +53,9 @@ class ModelExpressions:
     """Start of the states, of p only (n_x x 1)."""
     z0: ca.SX
     """Start guess of the algebraic states, of p only (n_z x 1)."""
-    start_checks: list[tuple[str, str, str | None, ca.SX]]
-    """Merged states: (state, representative, its start parameter, mismatch of p)."""
+    start_checks: list[tuple[str, tuple[str, ...], str | None, ca.SX]]
+    """States merged into others or demoted: (state, the kept states it follows, its start
+    parameter, its start value minus the value the joint gives it, of (p, x, z) at t = 0)."""
     actions: list = field(default_factory=list)
     """Each transition's action: (x after, e after) (:mod:`~cedecouple.compiler.modes`)."""
 
@@ -64,7 +65,8 @@ def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
     """Every expression of the compiled model, checked to depend only on its inputs."""
     unk = st.unknowns
     ode = solved.solved([unk.column_of_root[u] for u in st.states])
-    ode = held_rates(fm.holds, ode, knowns.time, _state_target(st), _state_target(st, known=True))
+    target = _state_target(st, solved, knowns)
+    ode = held_rates(fm.holds, ode, knowns.time, target, _state_target(st, solved, knowns, known=True))
     values = _variable_values(st, solved, *_optional_velocities(st, solved, ode, knowns))
     variable_names, variable_values = _with_exposed_names(fm, st.variables.names, values)
 
@@ -78,12 +80,11 @@ def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
     crossings, conditions = _conditions(fm, knowns, in_model_inputs)
     mode_slots = {name: len(knowns.events) + k for k, name in enumerate(mode_names)}
     actions = action_expressions(fm.transitions, st.state_vector, knowns.event_times, mode_slots,
-                                 in_model_inputs, _state_target(st))
+                                 in_model_inputs, target)
     time_events = _time_events(fm, knowns, st, solved, in_model_inputs)
     x0 = knowns.in_free_parameters(_start_vector([st.variables.variables[u].start for u in st.states]))
     z0 = knowns.in_free_parameters(_start_vector(solved.algebraic_start))
-    start_checks = _merged_start_checks(fm, knowns, st) + _demoted_start_checks(
-        fm, knowns, st, solved, values, x0, z0)
+    start_checks = _merged_start_checks(fm, knowns, st) + _demoted_start_checks(fm, knowns, st, values)
     args = [knowns.time, st.state_vector, solved.algebraic_vector, knowns.parameters, knowns.event_times]
     _check_free("output", output_names, outputs, args)
     _check_free("condition", [c.name for c in crossings], conditions, args)
@@ -124,11 +125,13 @@ def build_model(model_class, fm: FlatModel, knowns: Knowns, st: StructuralState,
     )
 
 
-def _state_target(st: StructuralState, known: bool = False):
+def _state_target(st: StructuralState, solved: SolvedSystem, knowns: Knowns, known: bool = False):
     """name -> (row in x, sign, offset) of the state that a variable is (or is joined
-    to: variable = sign * state + offset), None if it is none (for the resets); with
-    ``known``, a variable that is a known expression gives (None, 0, that expression)."""
+    to, or follows rigidly: variable = sign * state + offset), None if it is none (for
+    the resets and holds); with ``known``, a variable that is a known expression gives
+    (None, 0, that expression)."""
     row_of = {u: i for i, u in enumerate(st.states)}
+    followed = _followed_states(st, solved, knowns)
 
     def target(name: str):
         u = st.variables.index.get(name)
@@ -136,10 +139,36 @@ def _state_target(st: StructuralState, known: bool = False):
             return None
         root, sign, offset = st.forest.find(u)
         offset = ca.SX(0) if offset is None else offset
+        if root in followed:  # a demoted state: root = k * state + c
+            row, k, c = followed[root]
+            return row, sign * k, sign * c + offset
         if root not in row_of:
             return (None, 0.0, offset) if known and root == KNOWN else None
         return row_of[root], sign, offset
     return target
+
+
+def _followed_states(st: StructuralState, solved: SolvedSystem, knowns: Knowns) -> dict:
+    """The states that index reduction demoted and that follow one kept state rigidly
+    (the second body of a rod pair: v2 = v1; behind a lever: v2 = ratio v1): u -> (row in
+    x, k, c) with the demoted state = k * x[row] + c, k of the parameters alone and c
+    free of x and z (of t, p, e)."""
+    out = {}
+    X, Z = st.state_vector, solved.algebraic_vector
+    moving = ca.vertcat(knowns.time, X, Z, knowns.event_times)
+    for u in st.demoted:
+        j = st.unknowns.column_of_root.get(u)
+        if j is None or j not in solved.solution_row or not X.numel():
+            continue
+        value = solved.solved([j])
+        rows = sorted(set(ca.jacobian_sparsity(value, X).get_triplet()[1]))
+        if len(rows) != 1 or (Z.numel() and ca.depends_on(value, Z)):
+            continue
+        k = ca.simplify(ca.jacobian(value, X[rows[0]]))
+        c = ca.simplify(value - k * X[rows[0]])
+        if not (ca.depends_on(k, moving) or ca.depends_on(c, X) or (k.is_zero())):
+            out[u] = (rows[0], k, c)
+    return out
 
 
 def _optional_velocities(st: StructuralState, solved: SolvedSystem, ode: ca.SX, knowns: Knowns):
@@ -271,50 +300,49 @@ def _check_free(what: str, names: list[str], vec: ca.SX, args) -> None:
 def _merged_start_checks(fm: FlatModel, knowns: Knowns, st: StructuralState):
     """For each state merged into another (rigidly joined masses): its name, the
     representative's, the start parameter it declared, and the mismatch of its own
-    start with the position the joint imposes (an expression of the parameters)."""
+    start with the position the joint gives it from the representative (of (p, x))."""
     checks = []
     names, variables, forest = st.variables.names, st.variables.variables, st.forest
+    row_of = {u: i for i, u in enumerate(st.states)}
     for u in range(len(names)):
         if not (st.is_state[u] and u in forest):
             continue
         r, s, o = forest.find(u)
-        if r == KNOWN or not st.is_state[r]:
+        if r not in row_of:
             continue
-        imposed = (s * ca.SX(variables[r].start)) + (0 if o is None else o)
-        mismatch = knowns.in_free_parameters(ca.SX(variables[u].start) - imposed)
-        decl = type(fm.leaves[variables[u].owner])._variables[names[u].rsplit(".", 1)[1]]
-        param = f"{variables[u].owner}.{decl.start}" if isinstance(decl.start, str) else None
-        checks.append((names[u], names[r], param, mismatch))
+        imposed = s * st.state_vector[row_of[r]] + (0 if o is None else o)
+        mismatch = ca.substitute(knowns.in_free_parameters(ca.SX(variables[u].start) - imposed),
+                                 knowns.time, ca.SX(0))
+        checks.append((names[u], (names[r],), _start_parameter(fm, st, u), mismatch))
     return checks
 
 
-def _demoted_start_checks(fm: FlatModel, knowns: Knowns, st: StructuralState, solved: SolvedSystem,
-                          values: ca.SX, x0: ca.SX, z0: ca.SX):
+def _start_parameter(fm: FlatModel, st: StructuralState, u: int) -> str | None:
+    """The parameter that a state's declared start names (``State(start="s0")``), or None."""
+    var = st.variables.variables[u]
+    decl = type(fm.leaves[var.owner])._variables[st.variables.names[u].rsplit(".", 1)[1]]
+    return f"{var.owner}.{decl.start}" if isinstance(decl.start, str) else None
+
+
+def _demoted_start_checks(fm: FlatModel, knowns: Knowns, st: StructuralState, values: ca.SX):
     """For each state that index reduction made algebraic: its name, the states that
     determine it, its start parameter, and the mismatch of that start with the value the
-    constraint gives at t = 0 (an expression of the parameters; skipped where the value
-    needs the algebraic states)."""
-    names, variables, Z = st.variables.names, st.variables.variables, solved.algebraic_vector
+    constraint gives at t = 0 (of (p, x, z): at the run's solved start it says where the
+    state really starts)."""
+    names, variables = st.variables.names, st.variables.variables
     if not st.demoted:
         return []
-    with_z = set(ca.jacobian_sparsity(values[st.demoted], Z).get_triplet()[0]) if Z.numel() else set()
-    demoted = [u for i, u in enumerate(st.demoted) if i not in with_z]
-    if not demoted:
-        return []
-    value = values[demoted]
+    value = values[st.demoted]
     e0 = ca.DM([Event.NOT_FIRED] * len(knowns.events) + [float(md.start) for md in knowns.modes])
-    at_start = ca.substitute(value, ca.vertcat(knowns.time, st.state_vector, knowns.event_times),
-                             ca.vertcat(ca.SX(0), x0, e0))
-    by: list[list[str]] = [[] for _ in demoted]
+    at_start = ca.substitute(value, ca.vertcat(knowns.time, knowns.event_times), ca.vertcat(ca.SX(0), e0))
+    by: list[list[str]] = [[] for _ in st.demoted]
     if st.state_vector.numel():
         for r, c in zip(*ca.jacobian_sparsity(value, st.state_vector).get_triplet()):
             by[r].append(names[st.states[c]])
     checks = []
-    for i, u in enumerate(demoted):
-        decl = type(fm.leaves[variables[u].owner])._variables[names[u].rsplit(".", 1)[1]]
-        param = f"{variables[u].owner}.{decl.start}" if isinstance(decl.start, str) else None
-        mismatch = knowns.in_free_parameters(ca.SX(variables[u].start)) - at_start[i]
-        checks.append((names[u], ", ".join(by[i]) or "the constraint", param, mismatch))
+    for i, u in enumerate(st.demoted):
+        mismatch = knowns.in_free_parameters(ca.SX(variables[u].start) - at_start[i])
+        checks.append((names[u], tuple(by[i]), _start_parameter(fm, st, u), mismatch))
     return checks
 
 
