@@ -216,3 +216,22 @@ def test_optimize_and_sweep_refuse_a_parameter_set_twice_over(capsys, options, w
     assert main([command[0], OSC, *command[1:], *options]) == 1
     err = capsys.readouterr().err
     assert err.startswith("cedecouple: error:") and words in err
+
+
+def test_sweep_panels_take_patterns_as_simulate_does(tmp_path, capsys):
+    """--plot-metric of sweep and --y of plot on a sweep's CSV took plain names only (the
+    patterns of simulate --columns and plot --y were refused as unknown metrics)."""
+    from cedecouple.analysis.sweepresult import SweepResult
+    out, png = tmp_path / "s.csv", tmp_path / "s.png"
+    assert main(["sweep", OSC, "--param", "stiffness=200:800:2", "--out", str(out), "--plot", str(png),
+                 "--plot-metric", "peak_*", "--no-progress", "--backend", "serial", "--t-end", "0.5"]) == 0
+    res = SweepResult.read(out)
+    peaks = [m for m in res.metrics if m.startswith("peak_")]
+    assert peaks and len(res.plot("peak_*").axes) >= len(peaks)
+    assert res._metric_names(["peak_*", peaks[0]]) == peaks  # each once, in the order asked
+    assert main(["plot", str(out), "--y", "peak_*", "-o", str(tmp_path / "r.png")]) == 0
+    assert main(["plot", str(out), "--y", "nothing_*", "-o", str(tmp_path / "n.png")]) == 1
+    assert "nothing_*: the pattern matches no metric" in capsys.readouterr().err
+    assert main(["sweep", OSC, "--param", "stiffness=200:800:2", "--out", str(tmp_path / "t.csv"), "--plot",
+                 str(png), "--plot-metric", "nothing_*", "--no-progress", "--backend", "serial"]) == 1
+    assert "--plot-metric nothing_*: the pattern matches no swept metric" in capsys.readouterr().err

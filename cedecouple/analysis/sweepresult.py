@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UnknownNameError, suggest
+from ..simulate.names import is_pattern, match_names
 from ..simulate.result import html_table
 
 __all__ = ["SweepResult"]
@@ -110,17 +111,23 @@ class SweepResult:
         unit = self.units.get(name, "")
         return f"{name} [{unit}]" if unit and unit != "1" else name
 
-    def plot(self, metrics=None, path=None, ax=None):
-        """One panel per metric (a name or a list; default: every metric): a line plot
-        over one parameter, a heat map over two, axes and colour bars with their units.
-        Returns the Figure, or writes it to ``path`` and returns the path; ``ax`` draws a
-        single metric into an existing Axes."""
-        import matplotlib.pyplot as plt
-        names = self.metrics if metrics is None else [metrics] if isinstance(metrics, str) else list(metrics)
-        for m in names:
-            if m not in self.metrics:
+    def _metric_names(self, asked: list) -> list[str]:
+        """The metrics ``asked`` picks (names or patterns, :func:`match_names`), each once;
+        a name that is no metric is an :class:`UnknownNameError` listing them."""
+        for m in asked:
+            if not is_pattern(m) and m not in self.metrics:
                 raise UnknownNameError(f"'{m}' is not a metric of this sweep ({', '.join(self.metrics)})."
                                        + suggest(m, self.metrics))
+        return match_names(asked, self.metrics, "this sweep", "metric")
+
+    def plot(self, metrics=None, path=None, ax=None):
+        """One panel per metric (a name, a pattern such as ``"peak_*"``, or a list of them;
+        default: every metric): a line plot over one parameter, a heat map over two, axes
+        and colour bars with their units. Returns the Figure, or writes it to ``path`` and
+        returns the path; ``ax`` draws a single metric into an existing Axes."""
+        import matplotlib.pyplot as plt
+        names = self.metrics if metrics is None else self._metric_names(
+            [metrics] if isinstance(metrics, str) else list(metrics))
         if ax is not None:
             if len(names) != 1:
                 raise UnknownNameError("plot(ax=...) draws one metric; give its name")

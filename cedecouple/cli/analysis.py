@@ -18,6 +18,7 @@ the parameter's declared unit.
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import sys
 
 
@@ -130,7 +131,8 @@ def add_sweep(sub) -> None:
     p.add_argument("--plot", metavar="OUT.png", help="one panel per metric: a line plot (one "
                    "parameter) or a heat map (two), with units")
     p.add_argument("--plot-metric", action=ListOption, metavar="NAME",
-                   help="the metrics to plot (default: every swept metric)")
+                   help="the metrics to plot, names or patterns such as 'peak_*' (default: every "
+                   "swept metric)")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="number of workers of the --backend (default 1: in this process)")
     p.add_argument("--backend", choices=("process", "thread", "serial"),
@@ -208,10 +210,13 @@ def _check_plot_metrics(model, args) -> None:
         return
     if not args.plot:
         raise CliError("--plot-metric picks the panels of --plot: give --plot OUT.png too")
+    from ..simulate.names import is_pattern
     swept = list(args.metrics) if args.metrics else list(model.metrics)
     for metric in args.plot_metric:
-        if metric not in swept:
-            raise CliError(f"--plot-metric {metric}: not a swept metric." + suggest(metric, swept)
+        if not (fnmatch.filter(swept, metric) if is_pattern(metric) else metric in swept):
+            raise CliError(f"--plot-metric {metric}: " + ("the pattern matches no swept metric."
+                                                          if is_pattern(metric) else
+                                                          "not a swept metric." + suggest(metric, swept))
                            + f" Swept: {', '.join(swept)}")
 
 

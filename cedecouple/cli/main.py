@@ -263,7 +263,7 @@ def add_plot(sub) -> None:
                       "file written by optimize --json", dest="result")
     p.add_argument("--y", action=ListOption, metavar="NAME", help="variables or outputs to plot, or "
                    "patterns such as 'body.*' (default: the model's top-level outputs); of a sweep, "
-                   "its metrics (default: all)")
+                   "its metrics, names or patterns (default: all)")
     p.add_argument("-o", "--output", required=True, metavar="OUT.png", help="image file to write")
     p.add_argument("--title", help="figure title (default: the model name)")
     p.set_defaults(func=run_plot)
