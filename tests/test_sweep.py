@@ -153,6 +153,30 @@ def test_dask_local_cluster_equals_the_threaded_sweep(tmp_path):
     assert adhoc.rows[0]["v_end"] == pytest.approx(r["body.v"][-1], rel=1e-12)
 
 
+def test_a_dask_sweep_runs_the_model_it_was_given():
+    """The Dask workers compile the model from its file: a system changed after it was
+    loaded (released from 20 mm, not the file's 10 mm) came out as the file's, silently
+    (peak wall force 0.744 N instead of 1.488 N at 100 N/m); it is refused, naming the
+    backends that run it. A model compiled with options (max_linear_block=0) is compiled
+    the same on the workers: the rows of the serial sweep."""
+    pytest.importorskip("distributed")
+    from pathlib import Path
+    from cedecouple.errors import ParameterError
+    path = Path(__file__).resolve().parent.parent / "models" / "examples" / "oscillator.yaml"
+    kw = dict(grid={"stiffness": [100.0, 400.0]}, metrics=["peak_wall_force", "lowest_position"],
+              progress=False, t_end=0.5, n_out=201, rtol=1e-9, atol=1e-11)
+    system = cd.load(path)
+    system.parameter_values["release"] = 0.02
+    changed = system.compile()
+    assert changed.sweep(backend="serial", **kw).rows[0]["peak_wall_force"] == pytest.approx(1.48816, rel=1e-4)
+    with pytest.raises(ParameterError, match="differs from the one given to sweep.*process or thread"):
+        changed.sweep(scheduler="local", **kw)
+    blocks = cd.load(path).compile(max_linear_block=0)
+    serial, dask = blocks.sweep(backend="serial", **kw), blocks.sweep(scheduler="local", **kw)
+    for a, b in zip(serial.rows, dask.rows):
+        assert a == pytest.approx(b, rel=1e-12, abs=1e-15)
+
+
 def test_a_dask_sweep_of_a_model_whose_inputs_follow_signals_is_refused(tmp_path):
     """The Dask workers compile the model from its file: signals bound by with_inputs
     would be lost (the driven end-effector's peak mount force came out 1e-13 N instead of

@@ -32,7 +32,7 @@ from ..core.units import UnitError, parse_quantity
 from ..errors import CedecoupleError, Interrupted, ParameterError
 from ..interrupts import ignore_in_worker, interrupted, watch
 from ..simulate.settings import count
-from .sweepfile import RowFile, fingerprint
+from .sweepfile import RowFile, fingerprint, model_digest
 from .sweepresult import SweepResult
 
 __all__ = ["sweep", "SweepResult", "grid_points", "parse_range", "MAX_SWEEP_POINTS"]
@@ -144,20 +144,31 @@ def _forked(args):
     return index, out
 
 
-def _dask_task(builder, index, point, specs, sim_options):
+def _dask_task(recipe, index, point, specs, sim_options):
     """Runs on a Dask worker: compile once per worker process, then simulate.
 
-    ``specs`` are the parsed Metric objects (ad-hoc ones included); the cache key names
-    the builder by module, qualified name and bound arguments (a YAML file's builder is
-    ``load`` bound to its path), so a builder defined in a script is compiled once per
-    worker too."""
+    ``recipe``: (builder, compile options, the digest of the sweep's model). ``specs``
+    are the parsed Metric objects (ad-hoc ones included); the cache key names the builder
+    by module, qualified name and bound arguments (a YAML file's builder is ``load`` bound
+    to its path), so a builder defined in a script is compiled once per worker too. A
+    model compiled here that differs from the sweep's (a system changed after it was
+    loaded, whose builder makes the file's) is refused, not simulated."""
+    builder, options, digest = recipe
     func = getattr(builder, "func", builder)
     key = (getattr(func, "__module__", ""), getattr(func, "__qualname__", repr(func)),
-           repr(getattr(builder, "args", ())))
+           repr(getattr(builder, "args", ())), repr(sorted(options.items())))
     cache = _WORKER.setdefault("dask", {})
     if key not in cache:
-        cache[key] = builder().compile()
-    return index, _evaluate(cache[key], specs, point, sim_options)
+        model = builder().compile(**options)
+        cache[key] = (model, model_digest(model))
+    model, built = cache[key]
+    if built != digest:
+        raise ParameterError(f"model '{model.name}': the model the Dask workers compile from its "
+                             "file (or builder) differs from the one given to sweep (a system "
+                             "changed after it was loaded: a parameter value, a component); "
+                             "sweep it with the process or thread backend, or pass builder= a "
+                             "function that returns the system as it was compiled")
+    return index, _evaluate(model, specs, point, sim_options)
 
 
 class _Progress:
@@ -446,7 +457,8 @@ def _run_dask(model, builder, scheduler, todo, specs, sim_options, accept):
     else:
         client = Client(scheduler)
     try:
-        futures = [client.submit(_dask_task, builder, i, p, specs, sim_options, pure=False)
+        recipe = (builder, dict(getattr(model, "compile_options", {})), model_digest(model))
+        futures = [client.submit(_dask_task, recipe, i, p, specs, sim_options, pure=False)
                    for i, p in todo]
         for fut in as_completed(futures):
             i, res = fut.result()

@@ -112,4 +112,7 @@ def compile_flat(fm: FlatModel, model_class=CompiledModel, **options):
         initial = initialization_system(fm, knowns, structural, solved, expressions.ode,
                                         expressions.variable_names, expressions.variable_values,
                                         expressions.x0, expressions.z0)
-        return build_model(model_class, fm, knowns, structural, solved, expressions, jit, initial)
+        model = build_model(model_class, fm, knowns, structural, solved, expressions, jit, initial)
+    # how it was compiled: a Dask worker that compiles the model anew compiles it the same
+    model.compile_options = {"max_linear_block": max_linear_block, "jit": jit}
+    return model
