@@ -235,3 +235,28 @@ def test_solver_options_reach_ipopt(model):
     res = optimize(sc, solver_options={"max_iter": 1}, **kw)
     assert res.iterations == 1 and res.status == "Maximum_Iterations_Exceeded"
     assert optimize(sc, max_iter=3, **kw).iterations > 1
+
+
+def test_a_constraint_bounded_by_zero_is_active_at_the_optimum():
+    """``excess <= 0`` (the stroke past 0.1 m): relative to its bound 0 the excess was
+    measured in units of 1e-12, so the binding constraint, 1e-9 m short of 0 at the
+    optimum, was not listed as active (and 1e-18 m past it would have been infeasible).
+    A zero bound is now relative to the metric's magnitude at the start. Closed form: a
+    4 kg mass launched at 1 m/s into a spring c strokes 1/sqrt(c/4) m, so the softest
+    spring within 0.1 m is c = 400 N/m, with a peak force of 40 N."""
+    s = cd.System("launch_spring")
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=1000.0))
+    s.add("mass", Mass(m=4.0, v0=1.0))
+    s.connect("wall.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "mass.flange_a")
+    s.outputs["excess"] = "mass.s - 0.1"
+    specs = {"excess": {"max": "excess"}, "peak_force": {"max": "spring.f"}}
+    options = dict(t_end=0.5, n_out=501, rtol=1e-10, atol=1e-12)
+    res = optimize([Scenario(s.compile(), options=options, metrics=specs)], vary={"spring.c": (10.0, 5000.0)},
+                   minimize="peak_force", subject_to=["excess <= 0"], progress=False)
+    assert res.success, res.status
+    assert res.optimum["spring.c"] == pytest.approx(400.0, rel=1e-6)
+    assert res.objective == pytest.approx(40.0, rel=1e-6)
+    assert [c["constraint"] for c in res.active_constraints] == ["excess <= 0"]
+    assert abs(res.metrics["launch_spring"]["excess"]) < 1e-7 and not res.violated_constraints

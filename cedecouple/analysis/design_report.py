@@ -56,17 +56,19 @@ def design_point(pb, u, iteration=None, start=None) -> dict:
 
 
 def constraint_checks(pb, v) -> list[dict]:
-    """Every constraint in every scenario: value, bound and relative violation (>= 0)."""
+    """Every constraint in every scenario: value, bound and violation (>= 0), relative
+    to the constraint's scale (its bound's magnitude, see
+    :func:`~cedecouple.analysis.optimize.constraint_scales`)."""
     out = []
     nm = len(pb.needed)
     for s, sc in enumerate(pb.scenarios):
-        for name, bound in pb.constraints:
+        for (name, bound), scale in zip(pb.constraints, pb.constraint_scales):
             value = float(v[s * nm + pb.needed.index(name)])
             violation = (math.inf if math.isnan(value)  # NaN (an event that did not fire) is
-                         else max(0.0, (value - bound) / max(abs(bound), 1e-12)))  # no bound met
+                         else max(0.0, (value - bound) / scale))  # no bound met
             out.append({"scenario": sc.name, "constraint": f"{name} <= {bound:g}", "value": value,
                         "bound": bound, "violation": violation,
-                        "active": value >= bound - ACTIVE_TOL * max(abs(bound), 1e-12)})
+                        "active": value >= bound - ACTIVE_TOL * scale})
     return out
 
 

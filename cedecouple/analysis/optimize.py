@@ -212,12 +212,15 @@ class DesignProblem:
     scale: float
     start: np.ndarray  # the starting design, unscaled
     metrics_initial: dict
+    #: what each constraint's excess is relative to (:func:`constraint_scales`)
+    constraint_scales: list = field(default_factory=list)
 
 
 def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: str, subject_to=(),
                    worst_case: bool = True, weights=None, initial: dict | None = None,
-                   log: bool = False) -> DesignProblem:
-    """The scaled NLP of :func:`optimize` (same arguments), evaluated once at the start."""
+                   log: bool = False, scales: list | None = None) -> DesignProblem:
+    """The scaled NLP of :func:`optimize` (same arguments), evaluated once at the start;
+    ``scales``: the constraints' scales of an earlier start (else this start's)."""
     scenarios = _named_scenarios(scenarios)
     names, lo, hi = design_bounds(vary, scenarios[0].model)
     for sc in scenarios:
@@ -238,6 +241,7 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
     v0, _ = ev(u0)
     nm = len(needed)
     scale = max(abs(v0[0::nm]).max(), 1e-12)  # objective scale: initial magnitude
+    cscales = list(scales) if scales is not None else constraint_scales(cons, v0, needed, ns)
     F = _Fun(ev, len(names), ns * nm)
     u = ca.MX.sym("u", len(names))
     vals = F(u)
@@ -254,12 +258,30 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
         xvar, f = u, sum(w * o for w, o in zip(weights, obj_s))
         x_init, lbx, ubx = u0, np.zeros(len(names)), np.ones(len(names))
     for s in range(ns):
-        for cname, bound in cons:
-            g.append((vals[s * nm + needed.index(cname)] - bound) / max(abs(bound), 1e-12))
+        for (cname, bound), cs in zip(cons, cscales):
+            g.append((vals[s * nm + needed.index(cname)] - bound) / cs)
     lbg, ubg = [-np.inf] * len(g), [0.0] * len(g)
     nlp = {"x": xvar, "f": f, "g": ca.vertcat(*g) if g else ca.MX(0, 1)}
     return DesignProblem(names, lo, hi, scenarios, needed, cons, weights, worst_case, ev, F, nlp,
-                         x_init, lbx, ubx, lbg, ubg, scale, x0, per_scenario(v0, scenarios, needed))
+                         x_init, lbx, ubx, lbg, ubg, scale, x0, per_scenario(v0, scenarios, needed),
+                         cscales)
+
+
+def constraint_scales(cons, v0, needed, ns) -> list[float]:
+    """What each constraint's excess over its bound is relative to (in IPOPT's scaled
+    constraints, the feasibility and the active test): the bound's magnitude; for a bound
+    of 0, the metric's largest magnitude over the scenarios at the start ``v0`` (1 in its
+    unit where that is 0 or not a number): relative to 0, a binding ``gap <= 0`` within
+    4e-9 m of its bound was neither active nor, by 1e-18 m, feasible."""
+    nm, out = len(needed), []
+    for name, bound in cons:
+        if bound != 0:
+            out.append(max(abs(bound), 1e-12))
+            continue
+        start = np.abs([v0[s * nm + needed.index(name)] for s in range(ns)])
+        start = start[np.isfinite(start) & (start > 0)]
+        out.append(float(start.max()) if start.size else 1.0)
+    return out
 
 
 def _named_scenarios(scenarios) -> list[Scenario]:
@@ -319,8 +341,12 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
     designs = start_designs(starts, names, lo, hi, initial)
     stream = default_stream(progress)
 
+    kept = {}  # the constraints' scales of the first start, for every start
+
     def solve_from(design, best=None, start=None, starts=None) -> OptimizationResult:
-        pb = design_problem(scenarios, vary, minimize, subject_to, worst_case, weights, design, False)
+        pb = design_problem(scenarios, vary, minimize, subject_to, worst_case, weights, design, False,
+                            kept.get("scales"))
+        kept.setdefault("scales", pb.constraint_scales)
         hook = IterationLog(pb, _fields(pb, starts), out=out, stream=stream, start=start, best=best)
         solver = _nlpsol(pb, _ipopt_options(hook, max_iter, tol, solver_log, solver_options), solver_options)
         sol = _solve(solver, pb, hook, workers, out, wall)
