@@ -260,3 +260,17 @@ def test_a_constraint_bounded_by_zero_is_active_at_the_optimum():
     assert res.objective == pytest.approx(40.0, rel=1e-6)
     assert [c["constraint"] for c in res.active_constraints] == ["excess <= 0"]
     assert abs(res.metrics["launch_spring"]["excess"]) < 1e-7 and not res.violated_constraints
+
+
+def test_at_bounds_is_judged_on_the_scaled_range(model):
+    """A design variable is at a bound within 1e-6 of its range: numpy's isclose, with its
+    absolute 1e-8, put a 5e-9 kg mass between 1e-9 and 1e-8 kg (log-scaled) or between 0
+    and 1e-7 kg at its bound; the least stroke, at the largest damper, is at its bound."""
+    sc = [Scenario(model, options=dict(OPTS, t_end=0.1, n_out=101), metrics=SPECS)]
+    for bounds in ((1e-9, 1e-8), (0.0, 1e-7)):
+        res = optimize(sc, vary={"mass.m": bounds}, minimize="stroke", max_iter=0,
+                       initial={"mass.m": 5e-9}, progress=False)
+        assert res.optimum == {"mass.m": 5e-9} and res.at_bounds == []
+        assert "(at a bound)" not in res.report()
+    res = optimize(sc, vary={"damper.d": (0.5, 15.0)}, minimize="stroke", progress=False)
+    assert res.optimum["damper.d"] == pytest.approx(15.0, rel=1e-6) and res.at_bounds == ["damper.d"]

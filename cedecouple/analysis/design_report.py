@@ -23,12 +23,16 @@ from ..errors import ResultFileError
 from ..files import atomic_write, file_path
 from ..simulate.result import html_table, json_safe
 
-__all__ = ["OptimizationResult", "IterationLog", "FEASIBILITY_TOL", "ACTIVE_TOL"]
+__all__ = ["OptimizationResult", "IterationLog", "FEASIBILITY_TOL", "ACTIVE_TOL", "AT_BOUND_TOL"]
 
 #: a constraint ``value <= bound`` holds when value <= bound + FEASIBILITY_TOL * |bound|
 FEASIBILITY_TOL = 1e-6
 #: ... and is active when it also lies within ACTIVE_TOL * |bound| of its bound
 ACTIVE_TOL = 1e-4
+#: a design variable is at a bound within AT_BOUND_TOL of its scaled range [0, 1] (not
+#: within numpy's isclose, whose absolute 1e-8 put a 5e-9 kg mass between 1e-9 and 1e-8 kg,
+#: or 0 and 1e-7 kg, at its bound)
+AT_BOUND_TOL = 1e-6
 
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: what a file must hold to be read as an optimisation result
@@ -293,8 +297,8 @@ class IterationLog(ca.Callback):
         """The result (or checkpoint) with ``point`` as the current design."""
         pb = self.pb
         checks = constraint_checks(pb, point["_values"])
-        at_bounds = [n for n, x, lo, hi in zip(pb.names, point["design"].values(), pb.lo, pb.hi)
-                     if np.isclose(x, lo, rtol=1e-6) or np.isclose(x, hi, rtol=1e-6)]
+        u = pb.evaluator.scaled(np.array(list(point["design"].values())))
+        at_bounds = [n for n, ui in zip(pb.names, u) if min(ui, 1.0 - ui) <= AT_BOUND_TOL]
         fields = dict(self.fields)
         fields.update(status=status, finished=finished, optimum=point["design"],
                       objective=point["objective"], metrics=point["metrics"],
