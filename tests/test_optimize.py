@@ -274,3 +274,16 @@ def test_at_bounds_is_judged_on_the_scaled_range(model):
         assert "(at a bound)" not in res.report()
     res = optimize(sc, vary={"damper.d": (0.5, 15.0)}, minimize="stroke", progress=False)
     assert res.optimum["damper.d"] == pytest.approx(15.0, rel=1e-6) and res.at_bounds == ["damper.d"]
+
+
+def test_scenarios_of_one_name_keep_their_own_metrics(model):
+    """The metrics are reported by scenario name: two scenarios named alike (two files
+    of one model name on the command line) kept only the last one's; each is now
+    numbered, and each holds its own numbers."""
+    opts = dict(OPTS, n_out=401)
+    sc = [Scenario(model, params={"mass.m": m}, options=opts, metrics=SPECS, name="launch") for m in (1.0, 1.5)]
+    res = optimize(sc, vary={"damper.d": (0.5, 15.0)}, minimize="stroke", max_iter=0, progress=False)
+    assert list(res.metrics) == ["launch[0]", "launch[1]"] == list(res.metrics_initial)
+    for name, m in (("launch[0]", 1.0), ("launch[1]", 1.5)):
+        r = model.simulate(params={"mass.m": m, "damper.d": 2.0}, metrics=SPECS, **opts)
+        assert res.metrics[name]["stroke"] == pytest.approx(r.metrics["stroke"], rel=1e-12)

@@ -300,6 +300,10 @@ def _named_scenarios(scenarios) -> list[Scenario]:
                                  "Model objects, e.g. cedecouple.load(path).compile()")
     for k, sc in enumerate(scenarios):
         sc.name = sc.name or f"{sc.model.name}" + (f"[{k}]" if len(scenarios) > 1 else "")
+    names = [sc.name for sc in scenarios]
+    for k, sc in enumerate(scenarios):  # the metrics are kept by name: one name, one scenario
+        if names.count(sc.name) > 1:
+            sc.name = f"{sc.name}[{k}]"
     return scenarios
 
 
