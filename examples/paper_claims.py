@@ -79,6 +79,18 @@ class Runs:
         starts = np.flatnonzero(on[1:] & ~on[:-1]) + 1
         return ([float(r.t[0])] if on[0] else []) + [float(r.t[k]) for k in starts]
 
+    def contact_start(self, name, dt_ms, t_first) -> float:
+        """When the gripper-object contact episode whose first point is at ``t_first`` [s]
+        began: where the penetration contact.d rises through zero, interpolated linearly
+        between the points around it (the episode's first point is up to one output
+        interval late: 0.3210 s on the 0.5 ms grid for a contact from 0.32094 s)."""
+        r = self(name, dt_ms)
+        d = np.asarray(r["contact.d"])
+        before = np.flatnonzero((r.t < t_first) & (d < 0))
+        if before.size == 0:
+            return t_first
+        return self.first_crossing(name, dt_ms, d, float(r.t[before[-1]]), falling=False)
+
     def first_crossing(self, name, dt_ms, values, t0, falling=True) -> float:
         """First time [s] after ``t0`` at which ``values`` (on the result's points) crosses
         zero (downwards with ``falling``), interpolated linearly between the points."""
@@ -293,7 +305,7 @@ def _second_collision(R, _):
         return SUPPORTED, f"with 10 ms the gripper touches the object once ({len(slow)} times with 70 ms)."
     return NOT_SUPPORTED, (
         f"in our model the gripper still touches the object {len(fast)} times with 10 ms ({len(slow)} with 70 ms); "
-        f"the second contact starts at {fast[1]:.4f} s, after braking started at {brake:.4f} s: the object is "
+        f"the second contact starts at {R.contact_start(BS, 10, fast[1]):.4f} s, after braking started at {brake:.4f} s: the object is "
         f"slower because the robot is already braking when the gripper comes back ({fig(8)}).")
 
 

@@ -111,6 +111,19 @@ def test_the_claim_28_reversal_is_reported(rp, results):
     assert row[2] == "partly" and "reversed" in row[3]
 
 
+def test_the_second_contact_is_dated_where_the_penetration_crosses_zero(rp, results):
+    """Claim 13 dates the second gripper-object contact of the bi-stable small-object run
+    with 10 ms: it gave the episode's first output point, 0.3210 s on the files' 0.5 ms
+    grid, for a contact that begins at 0.32093 s (rtol 1e-11, output every 10 us: the
+    penetration rises through zero at 0.320934 s); now where contact.d crosses zero."""
+    claims = rp.paper_claims
+    runs = claims.Runs(results)
+    start = runs.contact_start(claims.BS, 10, runs.episodes(claims.BS, 10, "contact.F")[1])
+    assert start == pytest.approx(0.320934, abs=5e-6)
+    row = [c for c in claims.claim_rows(runs) if c.number == 13][0]
+    assert "the second contact starts at 0.3209 s" in row.evidence
+
+
 def test_the_numbers_quoted_outside_the_tables_are_in_them(rp):
     """The doc's "What changed" paragraph and the README quote metrics (two decimals):
     each of them is in the generated metrics table."""
