@@ -235,3 +235,55 @@ def test_solver_options_reach_ipopt(model):
     res = optimize(sc, solver_options={"max_iter": 1}, **kw)
     assert res.iterations == 1 and res.status == "Maximum_Iterations_Exceeded"
     assert optimize(sc, max_iter=3, **kw).iterations > 1
+
+
+def test_a_constraint_bounded_by_zero_is_active_at_the_optimum():
+    """``excess <= 0`` (the stroke past 0.1 m): relative to its bound 0 the excess was
+    measured in units of 1e-12, so the binding constraint, 1e-9 m short of 0 at the
+    optimum, was not listed as active (and 1e-18 m past it would have been infeasible).
+    A zero bound is now relative to the metric's magnitude at the start. Closed form: a
+    4 kg mass launched at 1 m/s into a spring c strokes 1/sqrt(c/4) m, so the softest
+    spring within 0.1 m is c = 400 N/m, with a peak force of 40 N."""
+    s = cd.System("launch_spring")
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=1000.0))
+    s.add("mass", Mass(m=4.0, v0=1.0))
+    s.connect("wall.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "mass.flange_a")
+    s.outputs["excess"] = "mass.s - 0.1"
+    specs = {"excess": {"max": "excess"}, "peak_force": {"max": "spring.f"}}
+    options = dict(t_end=0.5, n_out=501, rtol=1e-10, atol=1e-12)
+    res = optimize([Scenario(s.compile(), options=options, metrics=specs)], vary={"spring.c": (10.0, 5000.0)},
+                   minimize="peak_force", subject_to=["excess <= 0"], progress=False)
+    assert res.success, res.status
+    assert res.optimum["spring.c"] == pytest.approx(400.0, rel=1e-6)
+    assert res.objective == pytest.approx(40.0, rel=1e-6)
+    assert [c["constraint"] for c in res.active_constraints] == ["excess <= 0"]
+    assert abs(res.metrics["launch_spring"]["excess"]) < 1e-7 and not res.violated_constraints
+
+
+def test_at_bounds_is_judged_on_the_scaled_range(model):
+    """A design variable is at a bound within 1e-6 of its range: numpy's isclose, with its
+    absolute 1e-8, put a 5e-9 kg mass between 1e-9 and 1e-8 kg (log-scaled) or between 0
+    and 1e-7 kg at its bound; the least stroke, at the largest damper, is at its bound."""
+    sc = [Scenario(model, options=dict(OPTS, t_end=0.1, n_out=101), metrics=SPECS)]
+    for bounds in ((1e-9, 1e-8), (0.0, 1e-7)):
+        res = optimize(sc, vary={"mass.m": bounds}, minimize="stroke", max_iter=0,
+                       initial={"mass.m": 5e-9}, progress=False)
+        assert res.optimum == {"mass.m": 5e-9} and res.at_bounds == []
+        assert "(at a bound)" not in res.report()
+    res = optimize(sc, vary={"damper.d": (0.5, 15.0)}, minimize="stroke", progress=False)
+    assert res.optimum["damper.d"] == pytest.approx(15.0, rel=1e-6) and res.at_bounds == ["damper.d"]
+
+
+def test_scenarios_of_one_name_keep_their_own_metrics(model):
+    """The metrics are reported by scenario name: two scenarios named alike (two files
+    of one model name on the command line) kept only the last one's; each is now
+    numbered, and each holds its own numbers."""
+    opts = dict(OPTS, n_out=401)
+    sc = [Scenario(model, params={"mass.m": m}, options=opts, metrics=SPECS, name="launch") for m in (1.0, 1.5)]
+    res = optimize(sc, vary={"damper.d": (0.5, 15.0)}, minimize="stroke", max_iter=0, progress=False)
+    assert list(res.metrics) == ["launch[0]", "launch[1]"] == list(res.metrics_initial)
+    for name, m in (("launch[0]", 1.0), ("launch[1]", 1.5)):
+        r = model.simulate(params={"mass.m": m, "damper.d": 2.0}, metrics=SPECS, **opts)
+        assert res.metrics[name]["stroke"] == pytest.approx(r.metrics["stroke"], rel=1e-12)
