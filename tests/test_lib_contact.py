@@ -12,7 +12,7 @@ from scipy.linalg import expm
 from scipy.optimize import brentq
 
 from cedecouple import ParameterError, System
-from cedecouple.errors import StartWarning
+from cedecouple.errors import PortConnectionError, StartWarning
 from cedecouple.library import Fixed, HuntCrossleyContact, KelvinVoigtStop, Mass, Position
 
 RTOL, ATOL = 1e-10, 1e-12
@@ -221,3 +221,17 @@ def test_contact_parameter_error_at_simulation_names_the_flat_parameter():
 def test_kelvin_voigt_option_must_be_boolean():
     with pytest.raises(ValueError, match="continuous"):
         KelvinVoigtStop(continuous="yes")
+
+
+@pytest.mark.parametrize("cls", [HuntCrossleyContact, KelvinVoigtStop])
+@pytest.mark.parametrize("open_flange", ["flange_a", "flange_b"])
+def test_contact_with_an_open_flange_is_an_error_naming_it(cls, open_flange):
+    """A contact left with one flange open compiled and failed in the integrator (IDAS:
+    'IDA_NO_RECOVERY' or 'DAE outputs must be dense'): nothing places the open flange."""
+    s = System("open")
+    s.add("mass", Mass(m=1.0, v0=1.0))
+    s.add("c", cls())
+    s.connect("mass.flange_b", "c.flange_b" if open_flange == "flange_a" else "c.flange_a")
+    with pytest.raises(PortConnectionError, match=rf"'c\.{open_flange}' is not connected.*"
+                                                  "never transmits a force"):
+        s.compile()

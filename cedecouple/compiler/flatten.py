@@ -418,8 +418,7 @@ def _unconnected_port(fm: FlatModel, p: str) -> None:
     variables are zero (nothing flows out of an open flange)."""
     decl = fm.port_decls[p]
     if decl.required:
-        raise PortConnectionError(f"port '{p}' is not connected; connect it "
-                                  f"({type(decl).__name__} ports are required)")
+        raise PortConnectionError(f"port '{p}' is not connected; connect it ({decl.why})")
     for pv in decl.ptype.variables:
         if pv.kind == "through":
             fm.equations.append(FlatEquation(fm.port_symbols[p][pv.name], "connection",

@@ -80,15 +80,18 @@ SIGNAL_OUT = PortType("signal", (PortVariable("u", "signal", "1", "signal value"
 class Port:
     """Declaration of a port on a component class.
 
-    ``required=True`` makes an unconnected port a well-posedness error.
+    ``required=True`` makes an unconnected port a well-posedness error; ``why`` says
+    why in that error (default: the port type's ports are all required).
     """
 
     ptype: PortType = TRANSLATIONAL
     default_required = False
 
-    def __init__(self, doc: str = "", required: bool | None = None, unit: str | None = None):
+    def __init__(self, doc: str = "", required: bool | None = None, unit: str | None = None,
+                 why: str = ""):
         self.doc = doc
         self.required = self.default_required if required is None else required
+        self.why = why or f"{type(self).__name__} ports are required"
         self.unit = unit  # signal ports: the unit of the carried value
         self.name = ""
 

@@ -37,6 +37,10 @@ from ..core.ports import Flange
 
 __all__ = ["HuntCrossleyContact", "KelvinVoigtStop"]
 
+#: why a contact's flanges are required (an open one would never touch anything)
+_OPEN_FLANGE = ("a contact touches the bodies at both its flanges: with one open it never "
+                "transmits a force, and nothing determines the open flange's position")
+
 
 class _Contact(Component):
     """Two flanges, penetration ``d``, its rate and the compressive force ``F``.
@@ -48,8 +52,8 @@ class _Contact(Component):
     START_TOLERANCE = 1e-5
 
     gap = Parameter(0.0, unit="m", doc="clearance between the contact surfaces when the flanges coincide")
-    flange_a = Flange("body on the -x side of the contact")
-    flange_b = Flange("body on the +x side of the contact")
+    flange_a = Flange("body on the -x side of the contact", required=True, why=_OPEN_FLANGE)
+    flange_b = Flange("body on the +x side of the contact", required=True, why=_OPEN_FLANGE)
     d = Variable(unit="m", doc="penetration (flange_a.s - flange_b.s) - gap; contact when > 0")
     F = Variable(unit="N", doc="contact force >= 0, pushing the flanges apart")
 
