@@ -61,3 +61,20 @@ def test_on_the_same_grid_the_python_and_yaml_models_agree_closely(yaml_metrics)
     assert -r.metrics["f_min"] == pytest.approx(m["peak_push_force"], rel=1e-5)
     assert r.metrics["f_max"] == pytest.approx(m["peak_pull_force"], rel=1e-4)
     assert r["object.v"][-1] == pytest.approx(m["object_final_velocity"], rel=1e-6)
+
+
+def test_the_quickstart_sensor_fires_on_the_impact(tmp_path):
+    """examples/quickstart.py is a collision: its sensor fired at 27 ms, from the drive's
+    acceleration alone (no impact in the model), with either dead time. Now the gripper
+    touches the object first and the sensor fires after that, on the impact."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("quickstart", ROOT / "examples" / "quickstart.py")
+    qs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(qs)
+    r = qs.build().compile().simulate(t_end=0.6, n_out=1201, metrics={
+        "touch": {"max": "contact.d", "window": [0, 0.29]}, "lag": {"min": "deflection.s_rel.u"}})
+    t_touch = 0.2 + (0.2 - 0.1) / 1.0  # at 1 m/s from t = 0.2 s, 0.1 m of the 0.2 m done by then
+    assert r.metrics["touch"] < 0 and r.metrics["lag"] < -0.005
+    assert t_touch < r.events["sensor.fired"] < t_touch + 0.02
+    out = _run_example("quickstart", tmp_path)
+    assert f"sensor fired at {r.events['sensor.fired']:.4f} s" in out
