@@ -172,12 +172,7 @@ class Model(CompiledModel):
         :class:`~cedecouple.errors.ParameterError` naming the setting otherwise), and each
         metric's window and time within the run."""
         from .simulate.settings import as_numbers, check_settings
-        from .simulate.simulator import SIMULATE_OPTIONS
-        known = ["t_end", "t_eval", "rtol", "atol", *SIMULATE_OPTIONS]
-        for key in given:
-            if key not in known:
-                raise ParameterError(f"simulate has no option '{key}'." + suggest(key, known)
-                                     + f" Options: {', '.join(known)}")
+        _check_setting_names(given, "simulate has no option")
         settings = self.simulation_settings(**given)
         if settings.get("t_end") is None and settings.get("t_eval") is None:
             raise ParameterError(f"model '{self.name}' has no end time: give simulate(t_end=...) "
@@ -345,8 +340,22 @@ def compile_system(system, **options) -> Model:
     except (PortConnectionError, WellPosednessError) as err:
         system.note_exposed_ports(err)
         raise
-    model.simulation_defaults = dict(getattr(system, "simulation", None) or {})
+    defaults = dict(getattr(system, "simulation", None) or {})
+    _check_setting_names(defaults, f"system '{system.name}': its simulation settings have no")
+    model.simulation_defaults = defaults
     return model
+
+
+def _check_setting_names(settings: Mapping[str, Any], what: str) -> None:
+    """A :class:`~cedecouple.errors.ParameterError` for a name in ``settings`` that
+    :meth:`Model.simulate` does not take (``what``: the message's start), with the
+    closest names: a typo in ``System.simulation`` (``tend``) failed in the first run
+    with a TypeError of the simulator's."""
+    from .simulate.simulator import SIMULATE_OPTIONS
+    known = ["t_end", "t_eval", "rtol", "atol", *SIMULATE_OPTIONS]
+    for key in settings:
+        if key not in known:
+            raise ParameterError(f"{what} '{key}'." + suggest(key, known) + f" Options: {', '.join(known)}")
 
 
 _system.register_pipeline(compile=compile_system, flatten=flatten)

@@ -112,6 +112,19 @@ def test_simulate_options_dt_and_unknown_keywords():
         m.simulate(t_end=0.5, n_outt=10)
 
 
+def test_a_typo_in_a_python_systems_simulation_settings_is_reported_when_compiling():
+    """``System.simulation`` (a YAML file's section, filled by hand in Python) with a
+    typo compiled and then failed in the first run with the simulator's TypeError."""
+    s = cd.System("free")
+    s.add("m", Mass(v0=1.0))
+    s.simulation.update(tend=0.5, dt=0.01)
+    with pytest.raises(cd.ParameterError, match="system 'free'.*'tend'.*Did you mean 't_end'"):
+        s.compile()
+    del s.simulation["tend"]
+    s.simulation["t_end"] = 0.5
+    assert len(s.compile().simulate().t) == 51
+
+
 def test_an_integration_failure_names_the_time_reached_and_a_likely_cause():
     s = cd.System("stiff")
     s.add("wall", Fixed())
