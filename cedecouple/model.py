@@ -83,8 +83,11 @@ class Model(CompiledModel):
         return self._simulator
 
     def _checked_metrics(self):
-        """The declared metrics as Metric objects, their names and declared units checked
-        now (at compile time) rather than after a simulation."""
+        """The declared metrics as Metric objects, their names and declared units (and
+        the outputs' declared units) checked now (at compile time) rather than after a
+        simulation."""
+        if self.flat.output_units:  # a declared output unit checked against its expression
+            _ = self.units
         if not self.flat.metrics:
             return {}
         from .analysis.metrics import check_metric, check_metric_unit, parse_metrics

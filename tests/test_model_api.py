@@ -102,6 +102,20 @@ def test_a_start_value_overridden_by_a_rigid_joint_is_warned_about():
     assert r["m2.s"][0] == pytest.approx(1.0)
 
 
+def test_a_python_outputs_declared_unit_is_checked_against_its_expression():
+    """A YAML file's ``unit:`` of an output was checked against its expression's
+    dimension; ``System.output_units`` was taken as it was (an energy labelled N)."""
+    s = cd.System("units")
+    s.add("m", Mass(v0=1.0))
+    s.outputs["energy"] = "0.5 * m.m * m.v**2"
+    s.output_units["energy"] = "N"
+    with pytest.raises(cd.ParameterError, match=r"output 'energy': the expression has dimension "
+                                                r"kg\.m\^2/s\^2 \(energy\), but the declared unit is N"):
+        s.compile()
+    s.output_units["energy"] = "J"
+    assert s.compile().units["energy"] == "J"
+
+
 def test_simulate_options_dt_and_unknown_keywords():
     s = cd.System("free")
     s.add("m", Mass(v0=1.0))

@@ -42,7 +42,8 @@ import casadi as ca
 
 from ..errors import CedecoupleError, ModelError, ParameterError, suggest
 from ..core.expressions import ExpressionError, infer_dimension, parse_expression
-from ..core.units import DimensionError, describe_dimension, format_dimension, unit_dimension
+from ..core.units import DimensionError, format_dimension, unit_dimension
+from ..compiler.variable_units import check_output_unit
 from ..analysis.metrics import MetricError, check_metric, check_metric_times, check_metric_unit, parse_metrics
 from ..core.system import System
 from ..simulate.settings import check_settings, merge_settings
@@ -189,11 +190,7 @@ def _check_declared_unit(system: System, name: str, prefix: str, got, what: str)
     owner = system
     for part in [p for p in prefix.split(".") if p]:
         owner = owner.components.get(part, owner)
-    unit = getattr(owner, "output_units", {}).get(name[len(prefix):])
-    expected = unit_dimension(unit)
-    if got is not None and expected is not None and tuple(got) != tuple(expected):
-        raise DimensionError(f"{what}: the expression has dimension {describe_dimension(got)}, "
-                             f"but the declared unit is {describe_dimension(expected, unit)}")
+    check_output_unit(what, getattr(owner, "output_units", {}).get(name[len(prefix):]), got)
 
 
 def _check_system(system: System) -> None:
