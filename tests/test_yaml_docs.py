@@ -5,6 +5,8 @@ import importlib.util
 import re
 from pathlib import Path
 
+import numpy as np
+
 from cedecouple.core import registry
 from cedecouple.analysis.metrics import KINDS
 from cedecouple.io.yamlio import SIMULATION_KEYS, TOP_KEYS
@@ -59,3 +61,24 @@ def test_the_snippets_of_the_format_description_load():
         loads(block, filename="snippet.yaml", check=False)
         tried += 1
     assert tried >= 5
+
+
+def test_the_python_counterpart_builds_the_example_file():
+    """'The same in Python' builds models/examples/oscillator.yaml: the same parameters,
+    outputs, units and metrics, the same run."""
+    import cedecouple as cd
+    text = DOC.read_text(encoding="utf-8")
+    section = text.split("## The same in Python", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    scope: dict = {}
+    exec(compile(code, "docs/yaml.md", "exec"), scope)
+    model = scope["model"]
+    ref = cd.load(ROOT / "models" / "examples" / "oscillator.yaml").compile()
+    assert model.name == ref.name and dict(model.units) == dict(ref.units)
+    assert model.parameter_names == ref.parameter_names
+    assert np.array_equal(model.parameter_vector(), ref.parameter_vector())
+    assert model.simulation_defaults == ref.simulation_defaults
+    assert scope["result"].metrics == ref.simulate().metrics
+    for line in section.split("\n## ", 1)[0].splitlines():  # every Python call named exists
+        for call in re.findall(r"`s\.(\w+)\(", line):
+            assert hasattr(cd.System, call), call
