@@ -76,13 +76,18 @@ def parse_sets(model, sets: list[str] | None) -> dict[str, float]:
     return out
 
 
+#: what the message of a bound parameter asks for, by option ("set" for the others)
+_INSTEAD = {"--wrt": "differentiate with respect to", "--param": "sweep", "--vary": "vary"}
+
+
 def check_parameter(model, name: str, option: str) -> None:
     """Raise :class:`CliError` (naming ``option``) unless ``name`` is a free parameter."""
     if name in model.free_params:
         return
     if name in model.dep_params:
         raise CliError(f"{option} {name}: this parameter is bound to an expression of other "
-                       f"parameters ({model.dep_params[name].expr}); set those instead")
+                       f"parameters ({model.dep_params[name].expr}); "
+                       f"{_INSTEAD.get(option, 'set')} those instead")
     raise CliError(f"{option} {name}: the model has no parameter '{name}'."
                    + suggest(name, model.parameter_names)
                    + " Run 'cedecouple validate FILE --parameters' for the list")
