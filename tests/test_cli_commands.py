@@ -267,3 +267,15 @@ def test_a_subsystem_file_says_it_exposes_ports(capsys):
     # SUNDIALS says why once, for the run: not again for each call of the bisection
     # that finds how far it got (there were 9 such lines)
     assert err.count("the corrector convergence failed") <= 1
+
+
+def test_validate_of_a_subsystem_file_points_at_no_compile(capsys):
+    """A file meant as a subsystem (models/examples/robot.yaml: its drive's trigger is
+    exposed, open on its own) fails to compile; the error says how to check it alone."""
+    robot = str(EXAMPLES / "robot.yaml")
+    assert main(["validate", robot]) == 1
+    err = capsys.readouterr().err
+    assert "port 'drive.trigger' is not connected" in err
+    assert f"'cedecouple validate --no-compile {robot}' checks a subsystem's file" in err
+    assert main(["validate", "--no-compile", robot]) == 0
+    assert main(["validate", OSC]) == 0  # a whole system: validated as before

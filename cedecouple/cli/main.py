@@ -175,19 +175,38 @@ def add_validate(sub) -> None:
     p.set_defaults(func=run_validate)
 
 
+def _validated(file: str, options) -> tuple:
+    """The system of ``file`` (with the ``--option`` values) and its model. An error of a
+    file that exposes ports (a subsystem's, usually: an open port) says that
+    ``--no-compile`` checks it as one."""
+    try:
+        system = load_system(file)
+        apply_options(system, options)
+        return system, compile_system(system)
+    except CedecoupleError as err:
+        try:
+            exposed = load_system(file, check=False).exposed_ports
+        except CedecoupleError:
+            exposed = {}
+        if not exposed:
+            raise
+        raise CliError(f"{err}; 'cedecouple validate --no-compile {file}' checks a subsystem's "
+                       "file on its own") from None
+
+
 def run_validate(args) -> int:
     if args.no_compile and args.parameters:  # it would print nothing of them
         raise CliError("--parameters lists the compiled model's parameters: drop --no-compile")
-    system = load_system(args.file, check=not args.no_compile)
-    apply_options(system, args.options)
     if args.no_compile:
+        system = load_system(args.file, check=False)
+        apply_options(system, args.options)
         print(f"{args.file}: OK (loaded: {len(system.components)} components, "
               f"{len(system.connections)} connections, ports: "
               f"{', '.join(system.exposed_ports) or 'none'})")
         if args.list_options:
             _print_options(system)
         return 0
-    model = compile_system(system)
+    system, model = _validated(args.file, args.options)
     print(f"{args.file}: OK")
     print(f"  {model}")
     if system.exposed_ports:
