@@ -78,6 +78,9 @@ def test_nan_metrics_are_written_as_null(tmp_path):
     (["simulate", OSC, "--set", "stiffness=3 m"], "'3 m' has dimension m (length), expected N/m"),
     (["simulate", OSC, "--set", "stiffness"], "expected NAME=VALUE"),
     (["simulate", OSC, "--set", "body.m=2"], "bound to an expression"),
+    (["sensitivity", OSC, "--wrt", "body.m"], "(mass); differentiate with respect to those instead"),
+    (["sweep", OSC, "--param", "body.m=1:2:2", "--out", "x.csv"], "(mass); sweep those instead"),
+    (["optimize", OSC, "--vary", "body.m=1:2", "--minimize", "final_position"], "(mass); vary those"),
     (["simulate", OSC, "--t-end", "1 m"], "expected s (time)"),
     (["simulate", "missing.yaml"], "missing.yaml: no such file"),
     (["validate", "missing.yaml"], "no such file"),
@@ -264,3 +267,15 @@ def test_a_subsystem_file_says_it_exposes_ports(capsys):
     # SUNDIALS says why once, for the run: not again for each call of the bisection
     # that finds how far it got (there were 9 such lines)
     assert err.count("the corrector convergence failed") <= 1
+
+
+def test_validate_of_a_subsystem_file_points_at_no_compile(capsys):
+    """A file meant as a subsystem (models/examples/robot.yaml: its drive's trigger is
+    exposed, open on its own) fails to compile; the error says how to check it alone."""
+    robot = str(EXAMPLES / "robot.yaml")
+    assert main(["validate", robot]) == 1
+    err = capsys.readouterr().err
+    assert "port 'drive.trigger' is not connected" in err
+    assert f"'cedecouple validate --no-compile {robot}' checks a subsystem's file" in err
+    assert main(["validate", "--no-compile", robot]) == 0
+    assert main(["validate", OSC]) == 0  # a whole system: validated as before

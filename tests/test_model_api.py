@@ -102,6 +102,20 @@ def test_a_start_value_overridden_by_a_rigid_joint_is_warned_about():
     assert r["m2.s"][0] == pytest.approx(1.0)
 
 
+def test_a_python_outputs_declared_unit_is_checked_against_its_expression():
+    """A YAML file's ``unit:`` of an output was checked against its expression's
+    dimension; ``System.output_units`` was taken as it was (an energy labelled N)."""
+    s = cd.System("units")
+    s.add("m", Mass(v0=1.0))
+    s.outputs["energy"] = "0.5 * m.m * m.v**2"
+    s.output_units["energy"] = "N"
+    with pytest.raises(cd.ParameterError, match=r"output 'energy': the expression has dimension "
+                                                r"kg\.m\^2/s\^2 \(energy\), but the declared unit is N"):
+        s.compile()
+    s.output_units["energy"] = "J"
+    assert s.compile().units["energy"] == "J"
+
+
 def test_simulate_options_dt_and_unknown_keywords():
     s = cd.System("free")
     s.add("m", Mass(v0=1.0))
@@ -110,6 +124,19 @@ def test_simulate_options_dt_and_unknown_keywords():
     assert len(r.t) == 51 and r.t[1] == pytest.approx(0.01)
     with pytest.raises(cd.ParameterError, match="no option 'n_outt'.*Did you mean 'n_out'"):
         m.simulate(t_end=0.5, n_outt=10)
+
+
+def test_a_typo_in_a_python_systems_simulation_settings_is_reported_when_compiling():
+    """``System.simulation`` (a YAML file's section, filled by hand in Python) with a
+    typo compiled and then failed in the first run with the simulator's TypeError."""
+    s = cd.System("free")
+    s.add("m", Mass(v0=1.0))
+    s.simulation.update(tend=0.5, dt=0.01)
+    with pytest.raises(cd.ParameterError, match="system 'free'.*'tend'.*Did you mean 't_end'"):
+        s.compile()
+    del s.simulation["tend"]
+    s.simulation["t_end"] = 0.5
+    assert len(s.compile().simulate().t) == 51
 
 
 def test_an_integration_failure_names_the_time_reached_and_a_likely_cause():
