@@ -9,6 +9,8 @@ is built from these expressions.
 
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -131,7 +133,7 @@ def _state_target(st: StructuralState, solved: SolvedSystem, knowns: Knowns, kno
     the resets and holds); with ``known``, a variable that is a known expression gives
     (None, 0, that expression)."""
     row_of = {u: i for i, u in enumerate(st.states)}
-    followed = _followed_states(st, solved, knowns)
+    followed = functools.cache(lambda: _followed_states(st, solved, knowns))  # only if asked
 
     def target(name: str):
         u = st.variables.index.get(name)
@@ -139,12 +141,14 @@ def _state_target(st: StructuralState, solved: SolvedSystem, knowns: Knowns, kno
             return None
         root, sign, offset = st.forest.find(u)
         offset = ca.SX(0) if offset is None else offset
-        if root in followed:  # a demoted state: root = k * state + c
-            row, k, c = followed[root]
+        if root in row_of:
+            return row_of[root], sign, offset
+        if known and root == KNOWN:
+            return None, 0.0, offset
+        if root in st.demoted and root in followed():  # a demoted state: root = k * state + c
+            row, k, c = followed()[root]
             return row, sign * k, sign * c + offset
-        if root not in row_of:
-            return (None, 0.0, offset) if known and root == KNOWN else None
-        return row_of[root], sign, offset
+        return None
     return target
 
 
