@@ -125,6 +125,32 @@ def test_hunt_crossley_never_pulls():
     np.testing.assert_allclose(r["mass.s"], 0.0, atol=1e-15)
 
 
+HC_LINEAR_YAML = """
+name: linear_hc
+components:
+  mass: {type: Mass, m: 0.05 kg, s0: -0.1 mm, v0: 0.5 m/s}
+  c: {type: HuntCrossleyContact, k: K, chi: CHI, n: 1}
+  wall: {type: Fixed}
+connections:
+  - [mass.flange_b, c.flange_a]
+  - [c.flange_b, wall.flange]
+"""
+
+
+def test_hunt_crossley_of_another_exponent_from_yaml_takes_bare_si_numbers():
+    """The declared units of k and chi are those of n = 1.5 (docstring): with n = 1 the
+    bare numbers 1e5 (N/m) and 1e5 (N.s/m^2) give the exact exit velocity of lam = 1 s/m,
+    and a quantity in N/m is refused as a dimension error naming N/m^1.5."""
+    from cedecouple.io.yamlio import loads
+    from cedecouple.io.yamlnodes import YamlError
+    text = HC_LINEAR_YAML.replace("K,", "1e5,").replace("CHI", "1e5")
+    r = loads(text).compile().simulate(t_end=0.01, n_out=101, rtol=RTOL, atol=ATOL)
+    assert r["c.d"][-1] < 0
+    assert r["mass.v"][-1] == pytest.approx(hc_exit_velocity(1.0, 0.5), rel=1e-7)
+    with pytest.raises(YamlError, match=r"'1e5 N/m' has dimension .* expected N/m\^1\.5"):
+        loads(HC_LINEAR_YAML.replace("K,", "1e5 N/m,").replace("CHI", "1e5"))
+
+
 # ---------------------------------------------------------------- Kelvin-Voigt
 def kv_closed_form(m, k, c, v_in):
     """Half-oscillation of m d'' = -(k d + c d') from d = 0, d' = v_in, until the force

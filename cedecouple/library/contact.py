@@ -81,13 +81,16 @@ class HuntCrossleyContact(_Contact):
     ``d`` [m] is the penetration and ``d'`` [m/s] its rate (see docs/modelling.md, 'Contacts',
     for the flange convention, ``gap`` and a picture). The law is written as
     ``F = fmax(0, fmax(d, 0)^n (k + chi d'))``: zero for d <= 0, continuous at first touch
-    (n >= 1; with n = 1.5 its derivative with respect to d is continuous as well), and
+    (n >= 1; for n > 1 its derivative with respect to d is continuous as well), and
     clamped so that it never pulls. For a free body bouncing off a wall the clamp never
     acts (1 + (chi/k) d' stays positive). Writing chi = (3/2) alpha k gives Hunt and
     Crossley's damping factor alpha [s/m].
 
-    Units: k [N/m^n] (N/m^1.5 for n = 1.5), chi [N.s/m^(n+1)] (N.s/m^2.5). The defaults are
-    the paper's gripper-object values (Table III).
+    Units: k [N/m^n], chi [N.s/m^(n+1)]. The declared units, against which a YAML quantity
+    is checked and with which tables print the values, are those of n = 1.5 (N/m^1.5,
+    N.s/m^2.5): with another n, give k and chi as bare numbers in SI (``k: 1e5`` for
+    1e5 N/m at n = 1; ``1e5 N/m`` is refused as a dimension error). The defaults are the
+    paper's gripper-object values (Table III).
     """
 
     k = Parameter(0.6e6, unit="N/m^1.5", doc="contact stiffness (N/m^n)", positive=True)
