@@ -176,3 +176,21 @@ def test_chevron_parameter_checks():
     model = s.compile()
     with pytest.raises(ParameterError, match=r"'spring\.L0'.*'spring\.H'.*bi-stable"):
         model.simulate({"spring.H": 0.07}, t_end=0.01)
+
+
+def test_normal_force_counts_all_springs_on_one_side_of_the_guide():
+    """The documented choice: N springs press the slider on its guide N times as hard as
+    one (not antagonist pairs, whose perpendicular components would cancel)."""
+    s = System("two")
+    s.add("housing", Fixed(s0=0.0))
+    s.add("one", ChevronSpring())
+    s.add("two", ChevronSpring(N=2.0))
+    s.add("slider", Position(function=lambda t: 0.01 + 0.01 * t))
+    s.add("dummy", Mass())
+    for name in ("one", "two"):
+        s.connect("housing.flange", f"{name}.flange_a")
+        s.connect(f"{name}.flange_b", "slider.flange")
+    r = s.compile().simulate(t_end=1.0, n_out=11, rtol=RTOL, atol=ATOL)
+    _, normal = eq10(0.01 + 0.01 * r.t)
+    np.testing.assert_allclose(r["one.normal_force.u"], normal, rtol=1e-12)
+    np.testing.assert_allclose(r["two.normal_force.u"], 2 * normal, rtol=1e-12)

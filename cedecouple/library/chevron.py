@@ -22,7 +22,10 @@ In the port convention this is a two-flange element with ``f = F_b``:
 The perpendicular component N k_b (L0 - L) H / L [N] is not balanced when N = 1 and
 presses the slider on its guide; it is the output ``normal_force``, to be connected to
 :class:`~cedecouple.library.friction.NormalForceFriction`. It is positive while the
-springs are compressed.
+springs are compressed. It counts all N springs as anchored on the same side of the
+guide; springs placed in antagonist pairs (the paper's remark in Section 3) cancel their
+perpendicular components, and the guide then sees no normal force from them: give the
+friction a normal force of zero (a ``Constant``) rather than this output.
 """
 
 from __future__ import annotations
@@ -41,7 +44,8 @@ class ChevronSpring(Component):
 
     x = (flange_b.s - flange_a.s) - x_offset [m] is the slider coordinate from the
     neutral position; ``f = F_b`` [N] acts on the housing (flange_a) in +x and ``-f`` on
-    the slider (flange_b). Output ``normal_force`` = N k_b (L0 - L) H / L [N]. Defaults:
+    the slider (flange_b). Output ``normal_force`` = N k_b (L0 - L) H / L [N], all N
+    springs on one side of the guide (antagonist pairs would cancel it). Defaults:
     Table V of the paper (N = 1, k_b = 490 N/m, L0 = 0.062 m) and H = 0.05 m, which the
     paper does not give. ``L0 > H`` is required (otherwise the spring is never
     compressed and the mechanism is not bi-stable).
