@@ -125,6 +125,29 @@ def test_hunt_crossley_never_pulls():
     np.testing.assert_allclose(r["mass.s"], 0.0, atol=1e-15)
 
 
+def test_hertz_contact_peak_and_duration():
+    """chi = 0 (Hertz, F = k d^1.5): the largest penetration (5 m v^2 / (4 k))^(2/5), the
+    peak force k d_max^1.5 and the duration 2.94327 d_max / v (2 d_max / v times the
+    integral of 1 / sqrt(1 - u^2.5) over [0, 1]); e = 1."""
+    from scipy.integrate import quad
+    m, k, v_in = 0.05, 1e6, 0.5
+    d_max = (5 * m * v_in ** 2 / (4 * k)) ** 0.4
+    shape, _ = quad(lambda u: 1 / math.sqrt(1 - u ** 2.5), 0, 1, limit=200)
+    t_c = 2 * shape * d_max / v_in
+    assert t_c * v_in / d_max == pytest.approx(2.94327, rel=1e-5)
+    r = impact(HuntCrossleyContact(k=k, chi=0.0), m, v_in, t_end=2 * D0 / v_in + 1.5 * t_c,
+               n_out=20001)
+    # 0.44 us output: the sampled extrema are within 1e-7 of the true ones
+    assert r["c.d"].max() == pytest.approx(d_max, rel=1e-7)
+    assert r["c.F"].max() == pytest.approx(k * d_max ** 1.5, rel=1e-7)
+    d, t = r["c.d"], r.t
+    i, j = np.flatnonzero(d > 0)[[0, -1]]
+    t_in = t[i - 1] + d[i - 1] / (d[i - 1] - d[i]) * (t[i] - t[i - 1])
+    t_out = t[j] + d[j] / (d[j] - d[j + 1]) * (t[j + 1] - t[j])
+    assert t_out - t_in == pytest.approx(t_c, rel=1e-8)
+    assert r["mass.v"][-1] == pytest.approx(-v_in, rel=1e-8)
+
+
 HC_LINEAR_YAML = """
 name: linear_hc
 components:

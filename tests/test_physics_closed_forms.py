@@ -202,3 +202,47 @@ def test_bistable_push_on_the_robot_before_any_end_stop_impact():
     r = run("bistable_fixed_obstacle", dead_time=0.01)
     assert r.metrics["min_slider_x"] < best.x
     assert r.metrics["peak_push_force"] == pytest.approx(push(best.x), rel=1e-5)
+
+
+def hydraulic_energy_terms(r):
+    """(drive work, stored energy change, dissipated energy) [J] along a run of
+    hydraulic_small_object, each recomputed from the paper's laws: kinetic energy of the
+    three bodies, the robot spring, the contacts' elastic energies (k d^2.5 / 2.5,
+    k d^2 / 2) and the gas's p0 V0^k (V^(1-k) - V(0)^(1-k)) / (k - 1); dissipation in
+    c_r, the orifice (K |q|^3), the piston friction (b v_rel^2) and the contacts (the
+    work of their forces beyond their elastic energies)."""
+    from scipy.integrate import cumulative_trapezoid
+
+    def integral(y):
+        return cumulative_trapezoid(y, r.t, initial=0.0)
+
+    k_c, chi_c, k_be, chi_be, k_fe, _ = CONTACTS["small_object"]
+    v_r, v_t, v_p = r["robot.flange.v"], r["effector.gripper.v"], r["object.v"]
+    stretch, slip = r["robot.drive.flange.s"] - r["robot.flange.s"], r["robot.drive.flange.v"] - v_r
+    work = integral((2.19e5 * stretch + 64.7 * slip) * r["robot.drive.flange.v"])
+    V = r["effector.gas.V"]
+    stored = (0.5 * (5.2 * v_r ** 2 + 0.048 * v_t ** 2 + 0.246 * v_p ** 2) + 0.5 * 2.19e5 * stretch ** 2
+              + P10 * V_G0 ** KAPPA / (KAPPA - 1) * (V ** (1 - KAPPA) - V[0] ** (1 - KAPPA)))
+    K_o = 864.0 / (2 * (math.pi * 0.008 ** 2) ** 2)
+    lost = integral(64.7 * slip ** 2 + K_o * np.abs(r["effector.orifice.q"]) ** 3 + 0.5 * (v_t - v_r) ** 2)
+    for name, elastic in [("contact", lambda d: k_c * d ** 2.5 / 2.5),
+                          ("effector.back_stop", lambda d: k_be * d ** 2.5 / 2.5),
+                          ("effector.forward_stop", lambda d: 0.5 * k_fe * d ** 2)]:
+        U = elastic(np.maximum(r[f"{name}.d"], 0.0))
+        rate = r[f"{name}.flange_a.v"] - r[f"{name}.flange_b.v"]
+        stored = stored + U
+        lost = lost + integral(r[f"{name}.F"] * rate) - (U - U[0])
+    return work, stored - stored[0], lost
+
+
+def test_hydraulic_small_object_energy_balance_closes():
+    """Drive work = stored energy + dissipation along the whole run (rtol 1e-11, 10 us
+    output): the balance closes to 1.8e-6 of the drive's work, the trapezoid rule's error
+    on the output grid (1e-7 with 2.5 us output); the piston friction alone dissipates
+    1.7e-2 of it, so a term wrong by 2e-4 of itself would show. Nothing creates energy."""
+    system = cedecouple.load(PAPER / "hydraulic_small_object.yaml")
+    r = system.compile().simulate(t_end=0.55, n_out=55001, rtol=1e-11, atol=1e-13)
+    work, stored, lost = hydraulic_energy_terms(r)
+    assert work[-1] == pytest.approx(0.308798, rel=1e-5) and lost[-1] > 0.13
+    assert np.max(np.abs(work - stored - lost)) < 3e-6 * work[-1]
+    assert np.min(np.diff(lost)) > -1e-12  # nothing creates energy
