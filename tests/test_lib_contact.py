@@ -125,6 +125,55 @@ def test_hunt_crossley_never_pulls():
     np.testing.assert_allclose(r["mass.s"], 0.0, atol=1e-15)
 
 
+def test_hertz_contact_peak_and_duration():
+    """chi = 0 (Hertz, F = k d^1.5): the largest penetration (5 m v^2 / (4 k))^(2/5), the
+    peak force k d_max^1.5 and the duration 2.94327 d_max / v (2 d_max / v times the
+    integral of 1 / sqrt(1 - u^2.5) over [0, 1]); e = 1."""
+    from scipy.integrate import quad
+    m, k, v_in = 0.05, 1e6, 0.5
+    d_max = (5 * m * v_in ** 2 / (4 * k)) ** 0.4
+    shape, _ = quad(lambda u: 1 / math.sqrt(1 - u ** 2.5), 0, 1, limit=200)
+    t_c = 2 * shape * d_max / v_in
+    assert t_c * v_in / d_max == pytest.approx(2.94327, rel=1e-5)
+    r = impact(HuntCrossleyContact(k=k, chi=0.0), m, v_in, t_end=2 * D0 / v_in + 1.5 * t_c,
+               n_out=20001)
+    # 0.44 us output: the sampled extrema are within 1e-7 of the true ones
+    assert r["c.d"].max() == pytest.approx(d_max, rel=1e-7)
+    assert r["c.F"].max() == pytest.approx(k * d_max ** 1.5, rel=1e-7)
+    d, t = r["c.d"], r.t
+    i, j = np.flatnonzero(d > 0)[[0, -1]]
+    t_in = t[i - 1] + d[i - 1] / (d[i - 1] - d[i]) * (t[i] - t[i - 1])
+    t_out = t[j] + d[j] / (d[j] - d[j + 1]) * (t[j + 1] - t[j])
+    assert t_out - t_in == pytest.approx(t_c, rel=1e-8)
+    assert r["mass.v"][-1] == pytest.approx(-v_in, rel=1e-8)
+
+
+HC_LINEAR_YAML = """
+name: linear_hc
+components:
+  mass: {type: Mass, m: 0.05 kg, s0: -0.1 mm, v0: 0.5 m/s}
+  c: {type: HuntCrossleyContact, k: K, chi: CHI, n: 1}
+  wall: {type: Fixed}
+connections:
+  - [mass.flange_b, c.flange_a]
+  - [c.flange_b, wall.flange]
+"""
+
+
+def test_hunt_crossley_of_another_exponent_from_yaml_takes_bare_si_numbers():
+    """The declared units of k and chi are those of n = 1.5 (docstring): with n = 1 the
+    bare numbers 1e5 (N/m) and 1e5 (N.s/m^2) give the exact exit velocity of lam = 1 s/m,
+    and a quantity in N/m is refused as a dimension error naming N/m^1.5."""
+    from cedecouple.io.yamlio import loads
+    from cedecouple.io.yamlnodes import YamlError
+    text = HC_LINEAR_YAML.replace("K,", "1e5,").replace("CHI", "1e5")
+    r = loads(text).compile().simulate(t_end=0.01, n_out=101, rtol=RTOL, atol=ATOL)
+    assert r["c.d"][-1] < 0
+    assert r["mass.v"][-1] == pytest.approx(hc_exit_velocity(1.0, 0.5), rel=1e-7)
+    with pytest.raises(YamlError, match=r"'1e5 N/m' has dimension .* expected N/m\^1\.5"):
+        loads(HC_LINEAR_YAML.replace("K,", "1e5 N/m,").replace("CHI", "1e5"))
+
+
 # ---------------------------------------------------------------- Kelvin-Voigt
 def kv_closed_form(m, k, c, v_in):
     """Half-oscillation of m d'' = -(k d + c d') from d = 0, d' = v_in, until the force
