@@ -358,7 +358,8 @@ def test_bad_simulation_values(tmp_path):
 def test_bad_option_expression(tmp_path):
     p = write(tmp_path, "x.yaml", BASE.replace(
         "  wall: {type: Fixed}", "  wall: {type: Position, function: {expression: amp * time}}"))
-    check(error(p), p, 4, "components.wall.function", "unknown name 'amp'", "only 'time'")
+    check(error(p), p, 4, "components.wall.function", "unknown name 'amp'",
+          "'time', numbers and the top-level parameters: stiffness")
 
 
 def test_bad_names(tmp_path):

@@ -20,6 +20,7 @@ from ..errors import ModelError, ParameterError, PortConnectionError, suggest
 from ..core.system import System
 from .declarations import collect_initial, collect_outputs, si_unit
 from .labels import check_labels, generated_label
+from .option_functions import bind_option_functions, outside_parameter_error
 from .modes import FlatMode, FlatTransition, declare_modes, flat_transitions
 
 __all__ = ["FlatParameter", "FlatVariable", "FlatEquation", "FlatEvent", "FlatModel", "flatten", "si_unit"]
@@ -226,13 +227,7 @@ def _check_bound(fm: FlatModel, name: str, value: ca.SX, owner: str) -> None:
         fp = fm.parameters.get(s.name())
         if fp is not None and fp.symbol.element_hash() == s.element_hash():
             continue
-        sys_name, colon, pname = s.name().partition(":")
-        what = (f"parameter '{pname}' of system '{sys_name}'" if colon else f"the symbol '{s.name()}'")
-        raise ModelError(
-            f"parameter '{name}' is set to {value}, which uses {what}, not a parameter of "
-            "the system that holds it. A value may use only the parameters of its own system "
-            "(declared before it, with System.parameter); pass an outer parameter down "
-            "with add(name, subsystem, params={...})")
+        raise outside_parameter_error(f"parameter '{name}'", value, s.name())
 
 
 def _instantiate(comp: Component, path: str, overrides: dict[str, Any], local: dict,
@@ -289,7 +284,7 @@ def _instantiate(comp: Component, path: str, overrides: dict[str, Any], local: d
         fm.events[f"{path}.{ename}"] = FlatEvent(f"{path}.{ename}", sym, ca.SX(0), edecl.direction,
                                                  path, edecl.doc)
     declare_modes(comp, path, symbols, fm.modes)
-    scope = Scope(path, symbols, ders, fm.time, dict(comp.option_values))
+    scope = Scope(path, symbols, ders, fm.time, bind_option_functions(comp.option_values, path, local))
     _add_equations(comp, path, scope, symbols, ders, fm)
     _crossings_of(comp, path, scope, fm)
 

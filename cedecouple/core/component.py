@@ -28,7 +28,7 @@ from typing import Any
 
 import casadi as ca
 
-from ..errors import ModelError, ParameterError, suggest
+from ..errors import CedecoupleError, ModelError, ParameterError, suggest
 from .ports import Port
 
 __all__ = [
@@ -457,9 +457,12 @@ def _check_value(owner: str, key: str, value: Any):
 def of_time(what: str, fn, t: ca.SX, error=ModelError) -> ca.SX:
     """``fn(t)`` on the CasADi time symbol ``t`` [s], as one SX value (a source's
     ``function``, an input's signal); an exception of ``fn``, or a result that is not one
-    number or expression of t, is an ``error`` naming ``what``."""
+    number or expression of t, is an ``error`` naming ``what``; a project error (a
+    parameter of another system in it) passes as it is."""
     try:
         out = fn(t)
+    except CedecoupleError:
+        raise
     except Exception as err:  # the user's function: any error is theirs
         raise error(f"{what}: the function raised {type(err).__name__}: {err} when called once "
                     "on the CasADi time symbol t; write it of t with casadi or numpy functions, "

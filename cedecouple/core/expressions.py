@@ -482,18 +482,18 @@ def _as_dimension(d):
     return DIMENSIONLESS if d is _ANY else d
 
 
-def time_function(text, what: str = "expression") -> Callable[[ca.SX], ca.SX]:
-    """A function ``t -> SX`` of an expression of ``time`` only (for component options
-    such as a position source's reference), checked now so errors come early.
+def time_function(text, what: str = "expression", names: Mapping | None = None) -> Callable:
+    """A function ``t -> SX`` of an expression of ``time`` [s] and ``names`` (a system's
+    parameter symbols), for component options such as a position source's reference;
+    checked now so errors come early.
 
-    >>> f = time_function("0.01 * sin(10 * time)")
-    >>> float(f(ca.SX(0.0)))
+    >>> float(time_function("0.01 * sin(10 * time)")(ca.SX(0.0)))
     0.0
     """
-    probe = ca.SX.sym("time")
-    parse_expression(text, {"time": probe}, what)
+    names = dict(names or {})
+    parse_expression(text, {**names, "time": ca.SX.sym("time")}, what)
 
     def fn(t):
-        return parse_expression(text, {"time": t}, what)
+        return parse_expression(text, {**names, "time": t}, what)
     fn.expression = text
     return fn

@@ -170,13 +170,16 @@ class ValueReader(NodeReader):
         return value
 
     def option(self, node: Node, key: str):
+        """An option's value: ``{expression: TEXT}`` is a function of ``time`` [s] and the
+        file's top-level parameters; any other value is taken as it is."""
         if node.kind == "map" and set(node.value) == {"expression"}:
             text = node.value["expression"].value
             try:
-                return time_function(text, what="option")
+                return time_function(text, "option", self.system.parameter_symbols)
             except ExpressionError as err:
-                raise self.err(node.line, key, str(err) + " (an option expression may use only "
-                               "'time' and numbers)") from None
+                params = ", ".join(self.system.parameters) or "none"
+                raise self.err(node.line, key, str(err) + " (an option expression may use "
+                               f"'time', numbers and the top-level parameters: {params})") from None
         return self.plain(node, key)
 
 

@@ -185,7 +185,8 @@ class PressureSource(Component):
     """Imposed pressure at ``port``: port.p = p + function(t) [Pa], gauge; any flow.
 
     With the defaults it is a tank at ambient pressure. ``function`` is a Python function
-    of the CasADi time symbol, evaluated once when the system is flattened.
+    of the CasADi time symbol (and of the parameters of the system that holds the source,
+    kept symbolic), evaluated once when the system is flattened.
     """
 
     p = Parameter(0.0, unit="Pa", doc="constant pressure (added to the function, if any)")

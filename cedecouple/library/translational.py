@@ -17,7 +17,8 @@ from ..errors import ModelError
 from ..core.ports import Flange, RealInput, RealOutput
 
 #: the end of a message about a function option: how a YAML file gives one
-YAML_FUNCTION = " (in a YAML file: function: {expression: TEXT}, an expression of time)"
+YAML_FUNCTION = (" (in a YAML file: function: {expression: TEXT}, an expression of time and "
+                 "the file's parameters)")
 
 __all__ = [
     "Mass", "Spring", "Damper", "SpringDamper", "Fixed", "Force", "ConstantForce", "SignalForce",
@@ -123,9 +124,10 @@ class Force(Component):
 
     The force is the ``function`` option (a Python function of the CasADi time symbol,
     evaluated once when the system is flattened, so the right-hand side holds no Python)
-    or, without a function, the constant parameter ``F``. A positive f accelerates a mass
-    driven at either flange in +x. There is no support flange: the reaction goes to the
-    inertial frame.
+    or, without a function, the constant parameter ``F``. The function may use the
+    parameters of the system that holds the source (they stay symbolic). A positive f
+    accelerates a mass driven at either flange in +x. There is no support flange: the
+    reaction goes to the inertial frame.
     """
 
     F = Parameter(0.0, unit="N", doc="constant force (used when no function is given)")
@@ -163,7 +165,8 @@ class Position(Component):
     """Position source: flange.s = s_ref(t) [m].
 
     The reference is ``s0 + function(t)``, ``function`` a Python function of the CasADi
-    time symbol evaluated once at flattening. Only the position is imposed; the compiler
+    time symbol (and of the parameters of the system that holds the source, kept
+    symbolic) evaluated once at flattening. Only the position is imposed; the compiler
     differentiates it where a component needs the flange velocity (a damper).
     """
 
