@@ -153,6 +153,29 @@ def test_optimize_command_reports_and_writes_json(tmp_path, capsys):
     assert final_position(k) < min(final_position(0.99 * k), final_position(1.01 * k))
 
 
+def test_optimize_command_reads_a_constraint_bound_with_a_unit(tmp_path, capsys):
+    """'peak_wall_force <= 3000 mN' is the constraint '<= 3' (N, the metric's unit): the same
+    run, violated at the start (3.44 N); a bound of another dimension is refused naming
+    the metric."""
+    runs = {}
+    for bound in ("3", "3000 mN"):
+        out = tmp_path / f"o{len(runs)}.json"
+        status = main(["optimize", OSC, "--vary", "stiffness=50:1000", "--minimize", "final_position",
+                       "--subject-to", f"peak_wall_force <= {bound}", "--json", str(out),
+                       "--max-iter", "0", "-q"])
+        runs[bound] = (status, json.loads(out.read_text()))
+        runs[bound][1].pop("wall_time")
+    assert runs["3"] == runs["3000 mN"]
+    (violated,) = runs["3"][1]["violated_constraints"]
+    assert violated["constraint"] == "peak_wall_force <= 3" and violated["bound"] == 3.0
+    capsys.readouterr()
+    assert main(["optimize", OSC, "--vary", "stiffness=50:1000", "--minimize", "final_position",
+                 "--subject-to", "peak_wall_force <= 3 mm", "--max-iter", "0", "-q"]) == 1
+    err = capsys.readouterr().err
+    assert ("constraint 'peak_wall_force <= 3 mm': the bound '3 mm' has dimension m (length), "
+            "expected N (force, kg.m/s^2) (the unit of metric 'peak_wall_force')") in err
+
+
 def test_optimize_command_on_worker_processes_writes_the_serial_result(tmp_path):
     """--workers 2: the scenarios of --each on two forked processes; the JSON (iterates,
     metrics, optimum) is the one of --workers 1 but for the wall time."""

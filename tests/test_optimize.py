@@ -83,11 +83,17 @@ def test_constraint_parsing_and_bad_bounds(model):
     assert parse_constraint("peak_push_force <= 150") == ("peak_push_force", 150.0)
     with pytest.raises(cd.ParameterError, match="METRIC <= VALUE"):
         parse_constraint("a >= 1")
-    # a bound with a unit: the message gives it in SI, as the bound is read
-    with pytest.raises(cd.ParameterError, match=r"'20mm' is 0.02 m: for a metric in m write 'max_stroke <= 0.02'"):
-        parse_constraint("max_stroke <= 20mm")
-    with pytest.raises(cd.ParameterError, match=r"plain number, in the metric's SI unit$"):
+    # a bound with a unit is converted to SI, checked against the metric's unit where known
+    assert parse_constraint("max_stroke <= 20mm") == ("max_stroke", pytest.approx(0.02, rel=1e-15))
+    assert parse_constraint("peak <= 1.5 kN", lambda name: "N") == ("peak", pytest.approx(1500.0))
+    with pytest.raises(cd.ParameterError, match=r"^constraint 'peak <= 20 mm': the bound '20 mm' has "
+                       r"dimension m \(length\), expected N \(force.*\) \(the unit of metric 'peak'\)$"):
+        parse_constraint("peak <= 20 mm", lambda name: "N")
+    with pytest.raises(cd.ParameterError, match=r"'abc' is not a number .*; the bound is a number \(in "
+                       r"the metric's SI unit\) or a quantity such as '3 mm'$"):
         parse_constraint("max_stroke <= abc")
+    with pytest.raises(cd.ParameterError, match=r"unknown unit 'mmm'.*Did you mean 'mm'"):
+        parse_constraint("max_stroke <= 3 mmm")
     with pytest.raises(cd.ParameterError, match="damper.d"):
         optimize([Scenario(model, options=OPTS, metrics=SPECS)], vary={"damper.d": (2.0, 1.0)},
                  minimize="damping", log=False)
@@ -99,6 +105,9 @@ def test_constraint_parsing_and_bad_bounds(model):
     (dict(vary={"damper.d": (0.5, 1.0, 2.0)}), "give its bounds as a pair (lo, hi)"),
     (dict(subject_to=["stroke <= nan"]), "the bound must be a finite number"),
     (dict(subject_to=[("stroke", 0.06, 1.0)]), "give (metric, bound)"),
+    (dict(subject_to=["stroke <= 60 N"]), "the bound '60 N' has dimension kg.m/s^2 (force), "
+                                          "expected m (length) (the unit of metric 'stroke')"),
+    (dict(subject_to=[("stroke", "60 s")]), "the bound '60 s' has dimension s (time)"),
     (dict(initial={"damper.dd": 3.0}), "'damper.dd', which is not a design variable. Did you mean"),
     (dict(weights=[float("nan")], worst_case=False), "weights must be finite, non-negative"),
     (dict(weights=[-1.0], worst_case=False), "weights must be finite, non-negative"),
@@ -118,6 +127,19 @@ def test_a_bad_request_is_refused_naming_what_is_wrong(model, request_, words):
     with pytest.raises(cd.ParameterError) as err:
         optimize(**args)
     assert words in str(err.value)
+
+
+def test_a_constraint_bound_with_a_unit_is_converted_to_si(model):
+    """'stroke <= 60 mm' (text or pair) is the constraint 'stroke <= 0.06', the metric's unit
+    (m) taken from what it reduces; a declared unit ('unit' in the spec) is used too."""
+    specs = dict(SPECS, travel={"max": "mass.s", "unit": "m"})
+    sc = Scenario(model, options=dict(OPTS, n_out=201), metrics=specs)
+    for given in (["stroke <= 60 mm", ("travel", "6 cm")], [("stroke", 0.06), "travel <= 0.06"]):
+        pb = design_problem([sc], {"damper.d": (0.5, 15.0)}, "damping", given)
+        assert [(n, pytest.approx(b, rel=1e-15)) for n, b in pb.constraints] == [("stroke", 0.06),
+                                                                                  ("travel", 0.06)]
+    with pytest.raises(cd.ParameterError, match=r"the bound '1 N' has dimension kg.m/s\^2 \(force\).*metric 'travel'"):
+        design_problem([sc], {"damper.d": (0.5, 15.0)}, "damping", ["travel <= 1 N"])
 
 
 def test_an_initial_quantity_is_read_in_the_parameters_unit(model):

@@ -1,44 +1,66 @@
 """The checks of an optimisation request (:func:`cedecouple.analysis.optimize.optimize`),
 made before IPOPT sees it, each naming what is wrong: design bounds that are finite pairs,
-constraints ``METRIC <= VALUE`` with a finite bound, weights, the starting design (a
+constraints ``METRIC <= VALUE`` with a finite bound (a number in SI or a quantity of the
+metric's dimension), weights, the starting design (a
 name that is not a design variable is an error, not ignored) and the solver settings."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..core.units import DimensionError, UnitError, parse_quantity, to_si
 from ..errors import ParameterError, suggest
 from ..simulate.settings import count
 
-__all__ = ["parse_constraint", "bound_number", "design_bounds", "constraints", "weights_of", "start_design",
-           "check_start", "check_solver_settings", "worker_count"]
+__all__ = ["parse_constraint", "constraint_bound", "metric_si_unit", "bound_number",
+           "design_bounds", "constraints", "weights_of", "start_design", "check_start",
+           "check_solver_settings", "worker_count"]
 
 
-def parse_constraint(text: str) -> tuple[str, float]:
-    """``"METRIC <= VALUE"`` -> (metric, value)."""
+def parse_constraint(text: str, unit_of=None) -> tuple[str, float]:
+    """``"METRIC <= VALUE"`` -> (metric, value in SI): VALUE a number (in the metric's SI
+    unit) or a quantity such as ``3 mm``; ``unit_of(metric)``, where given, is the
+    metric's SI unit (``""`` if unknown), against which a quantity's dimension is checked."""
     if "<=" not in text:
         raise ParameterError(f"constraint '{text}': write \"METRIC <= VALUE\"")
     name, _, value = text.partition("<=")
+    return name.strip(), constraint_bound(name.strip(), value.strip(), unit_of)
+
+
+def constraint_bound(name: str, value, unit_of=None) -> float:
+    """The bound of the constraint on metric ``name``: a number as it is (SI), a quantity
+    text converted to SI, refused where its dimension is not that of the metric's unit
+    ``unit_of(name)`` (called only for a quantity with a unit; "" where unknown)."""
     try:
-        return name.strip(), float(value)
+        return float(value)  # a plain number, SI (a NaN or an infinity: refused by constraints)
     except ValueError:
-        raise ParameterError(f"constraint '{text}': the bound must be a plain number, in the "
-                             f"metric's SI unit{_si_hint(name.strip(), value)}") from None
-
-
-def _si_hint(name: str, value: str) -> str:
-    """``"; '20mm' is 0.02 m: for a metric in m write 'max_stroke <= 0.02'"`` for a
-    bound with a unit (the metric's own unit is checked nowhere here)."""
-    from ..core.units import UnitError, parse_quantity
+        pass
     try:
-        number, unit = parse_quantity(value.strip())
-    except UnitError:
-        return ""
+        number, unit = parse_quantity(value)
+    except UnitError as err:
+        raise ParameterError(f"constraint '{name} <= {value}': {str(err).rstrip('.')}; the bound "
+                             "is a number (in the metric's SI unit) or a quantity such as "
+                             "'3 mm'") from None
     if unit is None:
-        return ""
-    si = number * unit.factor
-    return (f"; '{value.strip()}' is {si:g} {unit.si_text}: for a metric in {unit.si_text} "
-            f"write '{name} <= {si:g}'")
+        return number
+    try:
+        return to_si(value, (unit_of(name) if unit_of is not None else "") or None,
+                     f"constraint '{name} <= {value}': the bound")
+    except DimensionError as err:
+        raise ParameterError(f"{err} (the unit of metric '{name}')") from None
+
+
+def metric_si_unit(scenario, name: str) -> str:
+    """The SI unit of the metric ``name`` of a scenario (its ad-hoc spec in
+    ``scenario.metrics``, else its model's metric): the declared one, else that of what it
+    reduces; "" if unknown. A name the model lacks is resolve_metrics' ModelError."""
+    from ..compiler.declarations import metric_spec_unit
+    from .metrics import metric_unit, resolve_metrics
+    model = scenario.model
+    spec = None if scenario.metrics is None else scenario.metrics.get(name)
+    metric = resolve_metrics(model, [name] if spec is None else {name: spec})[name]
+    declared = model.flat.metric_units.get(name) if spec is None else metric_spec_unit(name, spec)
+    return declared or metric_unit(metric, model.units)
 
 
 def bound_number(model, name, value, what: str = "a bound") -> float:
@@ -75,20 +97,24 @@ def design_bounds(vary, model=None) -> tuple[list[str], np.ndarray, np.ndarray]:
     return names, lo, hi
 
 
-def constraints(subject_to) -> list[tuple[str, float]]:
+def constraints(subject_to, unit_of=None) -> list[tuple[str, float]]:
     """``[(metric, bound), ...]`` from pairs or ``"METRIC <= VALUE"`` texts (one text
-    alone is one constraint), every bound a finite number."""
+    alone is one constraint), every bound a finite number in SI (a quantity such as
+    ``"3 mm"`` converted, checked against ``unit_of(metric)``: see :func:`parse_constraint`)."""
     cons = []
     for c in [subject_to] if isinstance(subject_to, str) else subject_to:
         if isinstance(c, str):
-            name, bound = parse_constraint(c)
+            name, bound = parse_constraint(c, unit_of)
         else:
             if np.ndim(c) != 1 or len(c) != 2:
                 raise ParameterError(f"constraint {c!r}: give (metric, bound) or \"METRIC <= VALUE\"")
-            try:
-                name, bound = c[0], float(c[1])
-            except (TypeError, ValueError, OverflowError):
-                raise ParameterError(f"constraint {c!r}: the bound must be a number") from None
+            if isinstance(c[1], str):
+                name, bound = c[0], constraint_bound(c[0], c[1].strip(), unit_of)
+            else:
+                try:
+                    name, bound = c[0], float(c[1])
+                except (TypeError, ValueError, OverflowError):
+                    raise ParameterError(f"constraint {c!r}: the bound must be a number") from None
         if not np.isfinite(bound):
             raise ParameterError(f"constraint '{name} <= {bound}': the bound must be a finite number")
         cons.append((name, bound))

@@ -36,7 +36,8 @@ from ..errors import ParameterError
 from ..files import check_output
 from ..interrupts import interrupted
 from .design_request import (check_solver_settings, check_start, constraints, design_bounds,
-                             parse_constraint, start_design, weights_of, worker_count)
+                             metric_si_unit, parse_constraint, start_design, weights_of,
+                             worker_count)
 from .design_space import d_unscaled, log_scaled, scaled, unscaled
 from .multistart import best_of_starts, start_designs
 from .sweep import _WORKER, forked_pool
@@ -225,7 +226,7 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
     names, lo, hi = design_bounds(vary, scenarios[0].model)
     for sc in scenarios:
         sc.model.check_free_parameters(names)
-    cons = constraints(subject_to)
+    cons = constraints(subject_to, lambda name: metric_si_unit(scenarios[0], name))
     if not isinstance(minimize, str):
         raise ParameterError(f"optimize: minimize names one metric, got {type(minimize).__name__} "
                              f"{minimize!r:.60}")
@@ -317,8 +318,9 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
 
     scenarios: Scenario objects (or compiled models) sharing the design variables.
     subject_to: ``[("metric", bound), ...]`` or strings ``"metric <= value"``, in every
-    scenario. worst_case (default) minimises the largest objective over the scenarios;
-    otherwise the weighted sum with ``weights`` (default equal). initial: starting design
+    scenario, a bound in the metric's SI unit or a quantity (``"20 mm"``). worst_case
+    (default) minimises the largest objective over the scenarios; otherwise the weighted
+    sum with ``weights`` (default equal). initial: starting design
     (default: the first scenario's parameter values). progress: print a table of the
     iterations (iteration, objective, worst relative constraint violation, each design
     variable, feasibility) on stderr (default: when it is a terminal); solver_log: show

@@ -233,7 +233,9 @@ def add_optimize(sub) -> None:
                    help="the design variables and their bounds")
     p.add_argument("--minimize", required=True, metavar="METRIC", help="the metric to minimise")
     p.add_argument("--subject-to", dest="constraints", action=ListOption, split=None, default=[],
-                   metavar='"METRIC <= VALUE"', help="constraints, in every scenario")
+                   metavar='"METRIC <= VALUE"',
+                   help="constraints, in every scenario; VALUE a number in the metric's SI unit "
+                        "or a quantity such as '20 mm'")
     p.add_argument("--each", action=ListOption, split=None, metavar="NAME=V1,V2,...",
                    help="run every file once per value (dead_time=70ms,10ms or dead_time=70ms 10ms)")
     g = p.add_mutually_exclusive_group()
