@@ -116,6 +116,30 @@ def test_a_python_outputs_declared_unit_is_checked_against_its_expression():
     assert s.compile().units["energy"] == "J"
 
 
+@pytest.mark.parametrize("table, kind, known, value", [("output_units", "output", "energy", "J"),
+                                                        ("output_docs", "output", "energy", "kinetic"),
+                                                        ("metric_units", "metric", "top_speed", "m/s")])
+def test_a_unit_or_doc_for_an_output_or_metric_that_does_not_exist_is_refused(table, kind, known, value):
+    """``s.output_units["energx"] = "J"`` (a typo) was ignored: the output had no unit and
+    nothing said so. It is an error when compiling, naming the name and the closest one;
+    in a subsystem, under the subsystem's name."""
+    typo = known[:-1] + "x"
+    sub = cd.System("units")
+    sub.add("m", Mass(v0=1.0))
+    sub.outputs["energy"] = "0.5 * m.m * m.v**2"
+    sub.metrics["top_speed"] = {"max": "m.v"}
+    getattr(sub, table)[typo] = value
+    with pytest.raises(cd.ModelError, match=rf"^system 'units': {table}\['{typo}'\] is given, "
+                       rf"but there is no {kind} '{typo}'. Did you mean '{known}'\?"):
+        sub.compile()
+    top = cd.System("top")
+    top.add("inner", sub)
+    with pytest.raises(cd.ModelError, match=rf"^system 'inner': {table}\['{typo}'\]"):
+        top.compile()
+    getattr(sub, table)[known] = getattr(sub, table).pop(typo)
+    assert getattr(sub.compile().flat, table)[known] == value
+
+
 def test_simulate_options_dt_and_unknown_keywords():
     s = cd.System("free")
     s.add("m", Mass(v0=1.0))

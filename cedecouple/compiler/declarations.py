@@ -7,7 +7,7 @@ from __future__ import annotations
 from typing import Mapping
 
 from ..core.system import System
-from ..errors import ModelError
+from ..errors import ModelError, suggest
 
 __all__ = ["collect_outputs", "collect_initial", "si_unit", "metric_spec_unit"]
 
@@ -50,6 +50,7 @@ def collect_outputs(sys: System, prefix: str, fm) -> None:
     for cname, comp in sys.components.items():
         if isinstance(comp, System):
             collect_outputs(comp, prefix + cname + ".", fm)
+    _check_declared_names(sys, prefix)
     for name, spec in sys.outputs.items():
         fm.outputs[prefix + name] = (prefix, spec)
         if sys.output_units.get(name):
@@ -61,6 +62,20 @@ def collect_outputs(sys: System, prefix: str, fm) -> None:
         unit = metric_spec_unit(prefix + name, spec, sys.metric_units.get(name))
         if unit is not None:
             fm.metric_units[prefix + name] = unit
+
+
+def _check_declared_names(sys: System, prefix: str) -> None:
+    """A unit or a doc given for an output or a metric the system does not have (a typo,
+    ``output_units["pushforce"]``) is a ModelError naming it, not a declaration ignored."""
+    for table, kind, known in (("output_units", "output", sys.outputs),
+                               ("output_docs", "output", sys.outputs),
+                               ("metric_units", "metric", sys.metrics)):
+        for name in getattr(sys, table, {}):
+            if name not in known:
+                listed = f" Its {kind}s: {', '.join(known)}" if known else f" It has no {kind}s"
+                raise ModelError(f"system '{prefix.rstrip('.') or sys.name}': {table}['{name}'] "
+                                 f"is given, but there is no {kind} '{name}'." + suggest(name, known)
+                                 + listed + f"; declare it in {kind}s['{name}'] or correct the name")
 
 
 def metric_spec_unit(name: str, spec, declared: str | None = None) -> str | None:
