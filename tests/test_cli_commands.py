@@ -146,6 +146,21 @@ def test_components_lists_the_library(capsys):
     assert md.startswith("### Spring") and "| `c` | 1 | N/m |" in md
 
 
+def test_components_shows_a_parameter_of_any_dimension_as_any(capsys):
+    """Constant.k and ThresholdSensor.threshold (declared unit="": any dimension) were
+    listed as '[]' beside the '[1]' of a dimensionless parameter or signal, and as an empty
+    cell in the Markdown reference."""
+    assert main(["components", "Constant", "ThresholdSensor", "Brake"]) == 0
+    out = capsys.readouterr().out
+    assert "param  k = 0 [any]  value of the signal" in out
+    assert "param  threshold = 0 [any]  threshold" in out and "[]" not in out
+    assert "param  mu = 0.5 [1] (>= 0)  friction coefficient" in out  # dimensionless: [1]
+    assert main(["components", "Constant", "--markdown"]) == 0
+    assert "| `k` | 0 | any |  | value of the signal (any dimension) |" in capsys.readouterr().out
+    from cedecouple.library import Constant
+    assert "k = 0 [any] value of the signal" in Constant.describe()
+
+
 def test_plot_replots_a_saved_result(tmp_path, capsys):
     csv = tmp_path / "r.csv"
     assert main(["simulate", OSC, "--csv", str(csv), "-q"]) == 0

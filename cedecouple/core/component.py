@@ -147,7 +147,8 @@ class Parameter:
 
     def describe(self) -> str:
         d = "required" if self.default is None else f"{self.default:g}"
-        return f"{self.name} = {d} [{self.unit}] {self.doc}".rstrip()
+        from .unitformat import declared_unit
+        return f"{self.name} = {d} [{declared_unit(self.unit)}] {self.doc}".rstrip()
 
 
 class Option:

@@ -13,6 +13,7 @@ import importlib
 import inspect
 
 from .component import Component
+from .unitformat import declared_unit
 from ..errors import ModelError, suggest
 
 __all__ = ["component_types", "get_component_type", "register", "unregister", "markdown",
@@ -137,7 +138,7 @@ def markdown(types: dict[str, type] | None = None, heading: str = "###") -> str:
             lines.append("| parameter | default | unit | bounds | meaning |")
             lines.append("| --- | --- | --- | --- | --- |")
             for p in cls._parameters.values():
-                lines.append(f"| `{p.name}` | {_fmt_num(p.default)} | {_cell(p.unit)} | "
+                lines.append(f"| `{p.name}` | {_fmt_num(p.default)} | {_cell(declared_unit(p.unit))} | "
                              f"{_bounds(p)} | {_cell(p.doc)} |")
             lines.append("")
         if cls._options:
@@ -175,7 +176,7 @@ def text_reference(types: dict[str, type] | None = None) -> str:
         lines = [f"{name}: {_first_paragraph(cls.__doc__)}"]
         for p in cls._parameters.values():
             b = _bounds(p)
-            lines.append(f"  param  {p.name} = {_fmt_num(p.default).strip('*')} [{p.unit}]"
+            lines.append(f"  param  {p.name} = {_fmt_num(p.default).strip('*')} [{declared_unit(p.unit)}]"
                          + (f" ({b})" if b else "") + (f"  {p.doc}" if p.doc else ""))
         for o in cls._options.values():
             lines.append(f"  option {o.name} = {o.default!r}" + (f"  {o.doc}" if o.doc else ""))

@@ -7,11 +7,18 @@ import math
 
 from .units import _PREFERRED, DIMENSIONLESS, unit_dimension, unit_text
 
-__all__ = ["format_quantity", "unit_quotient", "MICRO"]
+__all__ = ["format_quantity", "unit_quotient", "declared_unit", "MICRO"]
 
 #: how the micro prefix is written: the command line sets "u" where its streams cannot
 #: write the micro sign (PYTHONIOENCODING=ascii, a C locale)
 MICRO = "\u00b5"
+
+
+def declared_unit(unit: str | None) -> str:
+    """A declared unit as a reference shows it: ``"any"`` for a parameter declared with
+    ``unit=""`` (it takes a value of any dimension, a signal source's level), not an
+    empty ``[]`` beside the ``[1]`` of a dimensionless one; other units as they are."""
+    return "any" if unit in ("", None) else str(unit)
 
 
 def format_quantity(value: float, unit: str = "") -> str:
