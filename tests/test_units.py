@@ -162,3 +162,30 @@ def test_an_output_declared_in_a_unit_with_a_factor_is_refused(tmp_path):
                     "  - [spring.flange_b, body.flange_a]\noutputs:\n  gap_out: {expr: body.s, unit: mm}\n")
     with pytest.raises(cd.ModelError, match=r"mm.yaml:10: outputs.gap_out: .*unit 'mm' is 0.001 m.*declare it in m"):
         cd.load(path)
+
+
+SIGNAL_YAML = """
+name: sig
+components:
+  c: {type: Constant, k: 2}
+  f: {type: SignalForce}
+  body: {type: Mass, m: 1 kg}
+connections:
+  - [c.y, f.f]
+  - [f.flange, body.flange_a]
+outputs:
+  push: {expr: c.y.u, unit: N}
+"""
+
+
+def test_a_signal_port_without_a_unit_carries_the_unit_of_the_port_it_drives():
+    """A Constant's y drives a SignalForce's f [N]: y.u is a force, not dimensionless
+    "1", so an output of it declared in N compiled only as a DimensionError (1 against N)."""
+    from cedecouple.io.yamlio import loads
+    model = loads(SIGNAL_YAML).compile()
+    assert model.units["c.y.u"] == "N" and model.units["f.f.u"] == "N"
+    r = model.simulate(t_end=1.0, n_out=3)
+    assert r["body.s"][-1] == pytest.approx(0.5 * 2.0 * 1.0**2, rel=1e-9)  # F t^2 / (2 m)
+    free = loads(SIGNAL_YAML.replace("c.y, f.f", "c.y, f.f").replace("{expr: c.y.u, unit: N}",
+                                                                      "{expr: c.y.u}"))
+    assert free.compile().units["push"] == "N"  # the output's unit follows

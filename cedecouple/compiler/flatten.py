@@ -431,6 +431,20 @@ def _signal_connection(fm: FlatModel, members: list[str], pending: _ConnectionRe
     for m in members:
         if m != outs[0]:
             pending.equal(fm.port_symbols[m]["u"], src, f"{m}.u = {outs[0]}.u")
+    _shared_signal_unit(fm, members)
+
+
+def _shared_signal_unit(fm: FlatModel, members: list[str]) -> None:
+    """A signal port that declares no unit (a Constant's ``y``, a Gain's) carries the one
+    unit its set's other ports declare (a SignalForce's ``f`` [N]), not dimensionless "1":
+    the values are equal. Left as it is where they declare none, or several."""
+    declared = {fm.port_decls[m].unit for m in members if fm.port_decls[m].unit}
+    if len(declared) != 1:
+        return
+    unit = declared.pop()
+    for m in members:
+        if not fm.port_decls[m].unit:
+            fm.variables[f"{m}.u"].unit = unit
 
 
 def _physical_connection(fm: FlatModel, members: list[str], ptype,
