@@ -47,6 +47,7 @@ class Model(CompiledModel):
         self._simulator = None
         self._simulator_lock = threading.Lock()
         self._clipped_warned: set = set()  # (metric, window, run span) warned of (check_metric_windows)
+        self._nonfinite_warned: set = set()  # outputs warned of as inf or NaN (_warn_nonfinite)
         self.metrics = self._checked_metrics()
         #: top-level signal inputs (System.input): parameters whose value is set while the
         #: model runs; without a signal they keep their start values (``defaults``)
@@ -252,21 +253,22 @@ class Model(CompiledModel):
         result.metric_units = {name: metric_unit(m, result.units) for name, m in specs.items()}
         return result
 
-
     def _warn_nonfinite(self, result) -> None:
         """An OutputWarning for each output of ``result`` that is inf or NaN somewhere,
-        with the first time it is."""
+        with the first time it is: once per output of the model, not on every run of a
+        sweep, a sensitivity study or an optimisation's iterates."""
         values = result.values
         outputs = values.outputs() if hasattr(values, "outputs") else {
             n: values[n] for n in self.out_names if n in values}
         for name, v in outputs.items():
             bad = ~np.isfinite(v)
-            if bad.any():
+            if bad.any() and name not in self._nonfinite_warned:
+                self._nonfinite_warned.add(name)  # a race of two threads warns twice at worst
                 i = int(np.argmax(bad))
                 warn(f"model '{self.name}': output '{name}' is not finite ({v[i]:g}) first "
-                              f"at t = {result.t[i]:.6g} s, on {int(bad.sum())} of its {len(v)} samples: "
-                              "a division by zero, or a root or log of a negative number?",
-                              OutputWarning)
+                     f"at t = {result.t[i]:.6g} s, on {int(bad.sum())} of its {len(v)} samples: "
+                     "a division by zero, or a root or log of a negative number? (said once "
+                     "per output of the model)", OutputWarning)
 
     def _warn_unstable_rest(self, result) -> None:
         """A StartWarning where the start the initial equations made steady is an

@@ -40,6 +40,23 @@ def test_an_output_that_is_not_finite_warns_with_its_name_and_first_time():
     assert all(x.filename == __file__ for x in w)  # the line that simulated
 
 
+def test_a_non_finite_output_warns_once_per_model_not_on_every_run_of_a_sweep():
+    """sqrt(mass.s) turns NaN once the mass swings below 0 at every stiffness: a sweep of
+    four points warned four times (a warning per run, so one per point of a sweep of
+    thousands, and per iterate of an optimisation); now once, and the model's later
+    runs say nothing more of that output."""
+    model = oscillator(root="sqrt(mass.s)")
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        res = model.sweep(grid={"spring.c": [50.0, 100.0, 200.0, 400.0]}, metrics={"x": {"max": "mass.s"}},
+                          t_end=0.3, dt=0.01, progress=False)
+        r = model.simulate(t_end=0.3, dt=0.01)
+    assert len(res) == 4 and not res.failed
+    assert not np.all(np.isfinite(r["root"]))  # the later run is still not finite
+    messages = [str(x.message) for x in w if x.category is OutputWarning]
+    assert len(messages) == 1 and "output 'root' is not finite (nan)" in messages[0], messages
+
+
 def test_finite_outputs_do_not_warn():
     model = oscillator(power="spring.f * mass.v")
     with warnings.catch_warnings():
