@@ -177,6 +177,34 @@ def test_a_dask_sweep_runs_the_model_it_was_given():
         assert a == pytest.approx(b, rel=1e-12, abs=1e-15)
 
 
+def test_a_dask_worker_kept_running_compiles_a_file_edited_since(tmp_path, monkeypatch):
+    """A worker of a cluster that outlives a sweep kept the model it compiled first: after
+    the file was edited (release 10 mm -> 20 mm) and loaded again, the next sweep's model
+    was refused as 'changed after it was loaded' though it is the file's. Run in this
+    process (the task itself, its cache emptied): the edited file's peak wall force is
+    twice the first (linear in the release), each the model's own run."""
+    from pathlib import Path
+    from cedecouple.analysis import sweep as sweep_module
+    from cedecouple.analysis.metrics import resolve_metrics
+    from cedecouple.analysis.sweepfile import model_digest
+    monkeypatch.setattr(sweep_module, "_WORKER", {})
+    path = tmp_path / "osc.yaml"
+    text = (Path(__file__).resolve().parent.parent / "models" / "examples" / "oscillator.yaml").read_text()
+    run = dict(t_end=0.5, n_out=201, rtol=1e-9, atol=1e-11)
+    peaks = []
+    for release in ("10 mm", "20 mm"):
+        path.write_text(text.replace("release: {value: 10 mm", f"release: {{value: {release}"))
+        model = cd.load(path).compile()
+        specs = resolve_metrics(model, ["peak_wall_force"])
+        recipe = (model.flat.builder, dict(model.compile_options), model_digest(model))
+        _, out = sweep_module._dask_task(recipe, 0, {"stiffness": 100.0}, specs, run)
+        assert out["error"] == ""
+        expected = model.simulate(params={"stiffness": 100.0}, **run).metrics["peak_wall_force"]
+        assert out["metrics"]["peak_wall_force"] == pytest.approx(expected, rel=1e-12)
+        peaks.append(expected)
+    assert peaks[1] == pytest.approx(2 * peaks[0], rel=1e-7)  # two runs at rtol 1e-9
+
+
 def test_a_dask_sweep_of_a_model_whose_inputs_follow_signals_is_refused(tmp_path):
     """The Dask workers compile the model from its file: signals bound by with_inputs
     would be lost (the driven end-effector's peak mount force came out 1e-13 N instead of

@@ -150,18 +150,20 @@ def _dask_task(recipe, index, point, specs, sim_options):
     ``recipe``: (builder, compile options, the digest of the sweep's model). ``specs``
     are the parsed Metric objects (ad-hoc ones included); the cache key names the builder
     by module, qualified name and bound arguments (a YAML file's builder is ``load`` bound
-    to its path), so a builder defined in a script is compiled once per worker too. A
-    model compiled here that differs from the sweep's (a system changed after it was
-    loaded, whose builder makes the file's) is refused, not simulated."""
+    to its path), so a builder defined in a script is compiled once per worker too; it is
+    compiled again when a sweep brings another model's digest (a cluster kept running
+    while its file was edited). A model compiled here that differs from the sweep's (a
+    system changed after it was loaded, whose builder makes the file's) is refused, not
+    simulated."""
     builder, options, digest = recipe
     func = getattr(builder, "func", builder)
     key = (getattr(func, "__module__", ""), getattr(func, "__qualname__", repr(func)),
            repr(getattr(builder, "args", ())), repr(sorted(options.items())))
     cache = _WORKER.setdefault("dask", {})
-    if key not in cache:
+    if cache.get(key, (None,))[0] != digest:  # first, or a sweep of another model since
         model = builder().compile(**options)
-        cache[key] = (model, model_digest(model))
-    model, built = cache[key]
+        cache[key] = (digest, model, model_digest(model))
+    _, model, built = cache[key]
     if built != digest:
         raise ParameterError(f"model '{model.name}': the model the Dask workers compile from its "
                              "file (or builder) differs from the one given to sweep (a system "
