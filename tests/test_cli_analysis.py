@@ -235,3 +235,16 @@ def test_sweep_panels_take_patterns_as_simulate_does(tmp_path, capsys):
     assert main(["sweep", OSC, "--param", "stiffness=200:800:2", "--out", str(tmp_path / "t.csv"), "--plot",
                  str(png), "--plot-metric", "nothing_*", "--no-progress", "--backend", "serial"]) == 1
     assert "--plot-metric nothing_*: the pattern matches no swept metric" in capsys.readouterr().err
+
+
+def test_a_name_that_picks_nothing_is_named_as_what_it_is_asked_for():
+    """match_names said 'has no variable' of any name, a sweep's metric too (its 'what'
+    worded only a pattern's message); --plot-metric kept a copy of the matching of its
+    own for that."""
+    from cedecouple.errors import UnknownNameError
+    from cedecouple.simulate.names import match_names
+    with pytest.raises(UnknownNameError, match=r"^this sweep has no metric 'peak_forse'\. Did you mean 'peak_force'\?$"):
+        match_names(["peak_forse"], ["peak_force", "final_position"], "this sweep", "metric")
+    with pytest.raises(UnknownNameError, match=r"^the result has no variable or output 'bdy\.s'\..*'body\.s'"):
+        match_names(["bdy.s"], ["body.s", "body.v"])
+    assert match_names(["body.*", "body.s"], ["body.s", "body.v"]) == ["body.s", "body.v"]

@@ -18,15 +18,13 @@ the parameter's declared unit.
 from __future__ import annotations
 
 import argparse
-import fnmatch
 import sys
 
 
 from .common import (CliError, ListOption, add_file_argument, add_option_argument, add_run_arguments,
                      add_set_argument, apply_options, check_outputs, check_parameter, compile_system,
-                     file_backend, load_system, parse_sets, prepare, simulate_args, write_json)
+                     file_backend, load_system, parse_sets, picked, prepare, simulate_args, write_json)
 from ..core.units import UnitError, to_si
-from ..errors import suggest
 
 __all__ = ["add_sensitivity", "add_sweep", "add_optimize"]
 
@@ -210,14 +208,11 @@ def _check_plot_metrics(model, args) -> None:
         return
     if not args.plot:
         raise CliError("--plot-metric picks the panels of --plot: give --plot OUT.png too")
-    from ..simulate.names import is_pattern
     swept = list(args.metrics) if args.metrics else list(model.metrics)
-    for metric in args.plot_metric:
-        if not (fnmatch.filter(swept, metric) if is_pattern(metric) else metric in swept):
-            raise CliError(f"--plot-metric {metric}: " + ("the pattern matches no swept metric."
-                                                          if is_pattern(metric) else
-                                                          "not a swept metric." + suggest(metric, swept))
-                           + f" Swept: {', '.join(swept)}")
+    try:
+        picked("--plot-metric", args.plot_metric, swept, "the sweep", "swept metric")
+    except CliError as err:
+        raise CliError(f"{err} Swept: {', '.join(swept)}") from None
 
 
 

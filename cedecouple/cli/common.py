@@ -93,6 +93,18 @@ def check_parameter(model, name: str, option: str) -> None:
                    + " Run 'cedecouple validate FILE --parameters' for the list")
 
 
+def picked(option: str, patterns, names, owner: str, what: str = "variable or output") -> list[str]:
+    """The ``names`` that an option's names and patterns pick
+    (:func:`~cedecouple.simulate.names.match_names`; ``owner`` and ``what`` word its
+    message); one that picks nothing is a :class:`CliError` naming the option and it."""
+    from ..errors import UnknownNameError
+    from ..simulate.names import is_pattern, match_names
+    try:
+        return match_names(patterns, names, owner, what)
+    except UnknownNameError as err:  # a pattern's message starts with it, a name's does not
+        raise CliError(f"{option} " + ("" if is_pattern(err.name) else f"{err.name}: ") + str(err)) from None
+
+
 def simulate_args(system, args) -> dict[str, Any]:
     """Keyword arguments of Model.simulate from the file and the command line."""
     from ..io.yamlio import simulation_options

@@ -31,14 +31,15 @@ from typing import Callable
 
 from ..core import registry
 from ..core.unitformat import format_quantity
-from ..errors import CedecoupleError, SimulationError, UnknownNameError
+from ..errors import CedecoupleError, SimulationError
 from ..files import written, written_count
 from ..interrupts import watch
 
 from .analysis import add_optimize, add_sensitivity, add_sweep
 from .common import (CliError, CommandParser, ListOption, _fmt, add_file_argument, add_option_argument,
                      add_run_arguments, apply_options, check_outputs, compile_system, file_backend,
-                     load_system, metric_units, place_files, prepare, simulate_args, write_json)
+                     load_system, metric_units, picked, place_files, prepare, simulate_args,
+                     write_json)
 from .export import add_export
 
 __all__ = ["main", "build_parser", "COMMANDS"]
@@ -138,18 +139,9 @@ def _check_outputs(model, args) -> None:
         if given and not needs:
             raise CliError(f"{option} picks what {target.split()[-2]} {target} too")
         keep_time = option == "--columns"  # the CSV's time column
-        _picked(option, [p for p in given or () if not (keep_time and p in ("t", "time"))],
+        picked(option, [p for p in given or () if not (keep_time and p in ("t", "time"))],
                 names, "the model")
 
-
-def _picked(option: str, patterns, names, owner: str) -> list[str]:
-    """The names that an option's names and patterns pick (:func:`match_names`); one
-    that picks nothing is an error naming the option and the pattern."""
-    from ..simulate.names import is_pattern, match_names
-    try:
-        return match_names(patterns, names, owner)
-    except UnknownNameError as err:  # a pattern's message starts with it, a name's does not
-        raise CliError(f"{option} " + ("" if is_pattern(err.name) else f"{err.name}: ") + str(err)) from None
 
 
 def _check_accuracy(model, params, kwargs, result, args):
@@ -314,7 +306,7 @@ def run_plot(args) -> int:
     if not result.names or len(result.t) < 1:
         raise CliError(f"{path}: nothing to plot: the file has no data columns besides time, "
                        "or no rows (write it with 'cedecouple simulate --csv')")
-    names = (_picked("--y", args.y, result.names, "the file") if args.y else
+    names = (picked("--y", args.y, result.names, "the file") if args.y else
              [n for n in result.plot_names if n in result] or [n for n in result.names if "." not in n])
     if not names:
         raise CliError(f"{path}: give the names to plot with --y (e.g. --y {result.names[0]})")

@@ -37,7 +37,7 @@ def _no_match(pat, names: list[str], owner: str, what: str) -> str:
     """Why ``pat`` picks nothing; a pattern's message starts with it and names the patterns
     that would pick something."""
     if not is_pattern(pat):
-        return f"{owner} has no variable '{pat}'." + suggest(pat, names)
+        return f"{owner} has no {what} '{pat}'." + suggest(pat, names)
     heads = sorted({n.split(".")[0] + ".*" for n in names if "." in n})
     return f"{pat}: the pattern matches no {what}" + (
         f" (patterns such as {', '.join(heads[:4])})" if heads else "")
