@@ -268,7 +268,7 @@ def _sweep_study(model, grid, points, fixed, metrics, backend, workers, sim_opti
         fixed = _in_units(model, None, [dict(fixed)])[1][0]
     pts, params = _sweep_points(grid, points, fixed)
     model.check_free_parameters(params)  # before any work
-    model.warn_atypical_points(pts)  # the caller of sweep
+    model.warn_atypical_points(pts)  # once for the study, not in each run
     model.warn_unused(params)  # here, not in each worker
     wrt = sim_options.pop("wrt", None)
     sim_options = model.checked_settings(**sim_options)  # the file's settings, as simulate

@@ -164,7 +164,7 @@ class CompiledModel:
         vec = np.array([p[n] for n in self.parameter_names], dtype=float)
         self.check_parameters(vec)
         if params:
-            self.warn_atypical({k: p[k] for k in params})  # the caller of simulate
+            self.warn_atypical({k: p[k] for k in params})
             self.warn_unused(params)
         return vec
 
@@ -215,8 +215,8 @@ class CompiledModel:
             if name in self.unused_parameters and name not in self._unused_warned:
                 self._unused_warned.add(name)
                 warn(f"model '{self.name}': parameter '{name}' has no effect: no equation, "
-                              "start value, event or output of the compiled model depends on it",
-                              ParameterWarning)
+                     "start value, event or output of the compiled model depends on it",
+                     ParameterWarning)
 
     @contextmanager
     def quiet_atypical(self, names):
