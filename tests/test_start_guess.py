@@ -99,6 +99,15 @@ def test_a_guess_in_the_wrong_unit_or_no_number_is_refused():
         snap_through(guess={"slider.s": float("nan")})
 
 
+@pytest.mark.parametrize("guess", [["slider.s"], "slider.s", 0.025])
+def test_a_guess_that_is_no_mapping_is_an_error_naming_it(guess):
+    """initial(guess=["slider.s"]) (the free list's shape) or a bare number was a
+    ValueError or TypeError of dict(), 'dictionary update sequence element #0'."""
+    with pytest.raises(cd.errors.ModelError, match=r"system 'snap': initial guess must map released "
+                                                   r"states to values .*got " + type(guess).__name__):
+        snap_through(guess=guess)
+
+
 def test_a_guess_may_be_an_expression_of_parameters():
     """Relative to the start value, so that it moves with the scene: s0 + 25 mm."""
     model = snap_through(guess={"slider.s": "slider.s0 + 0.025"}).compile()

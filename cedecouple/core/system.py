@@ -9,7 +9,7 @@ is used as a component of a larger system.
 from __future__ import annotations
 
 import functools
-from typing import Any
+from typing import Any, Mapping
 
 import casadi as ca
 
@@ -127,6 +127,9 @@ class System:
         rests) it picks the one found, and only that. Calls accumulate; the compiler
         solves the initialization system with Newton's method from the guesses and start
         values (:mod:`cedecouple.compiler.initialization`)."""
+        if guess is not None and not isinstance(guess, Mapping):
+            raise ModelError(f"system '{self.name}': initial guess must map released states to "
+                             f"values ({{'slider.s': '10 mm'}}), got {type(guess).__name__} {guess!r:.60}")
         for name, value in dict(guess or {}).items():
             if not isinstance(name, str) or not name.strip():
                 raise ModelError(f"system '{self.name}': initial guess names must be state names, got {name!r}")
