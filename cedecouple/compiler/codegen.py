@@ -67,8 +67,10 @@ def model_expressions(fm: FlatModel, knowns: Knowns, st: StructuralState,
     """Every expression of the compiled model, checked to depend only on its inputs."""
     unk = st.unknowns
     ode = solved.solved([unk.column_of_root[u] for u in st.states])
-    target = _state_target(st, solved, knowns)
-    ode = held_rates(fm.holds, ode, knowns.time, target, _state_target(st, solved, knowns, known=True))
+    # the states a demoted state follows: worked out once, and only if a hold or a reset targets one
+    followed = functools.cache(lambda: _followed_states(st, solved, knowns))
+    target = _state_target(st, followed)
+    ode = held_rates(fm.holds, ode, knowns.time, target, _state_target(st, followed, known=True))
     values = _variable_values(st, solved, *_optional_velocities(st, solved, ode, knowns))
     variable_names, variable_values = _with_exposed_names(fm, st.variables.names, values)
 
@@ -127,13 +129,12 @@ def build_model(model_class, fm: FlatModel, knowns: Knowns, st: StructuralState,
     )
 
 
-def _state_target(st: StructuralState, solved: SolvedSystem, knowns: Knowns, known: bool = False):
+def _state_target(st: StructuralState, followed, known: bool = False):
     """name -> (row in x, sign, offset) of the state that a variable is (or is joined
     to, or follows rigidly: variable = sign * state + offset), None if it is none (for
     the resets and holds); with ``known``, a variable that is a known expression gives
-    (None, 0, that expression)."""
+    (None, 0, that expression). ``followed()``: :func:`_followed_states`."""
     row_of = {u: i for i, u in enumerate(st.states)}
-    followed = functools.cache(lambda: _followed_states(st, solved, knowns))  # only if asked
 
     def target(name: str):
         u = st.variables.index.get(name)
