@@ -67,7 +67,7 @@ def test_to_csv_writes_the_chosen_columns_in_the_order_asked(run, tmp_path):
     table = pd.read_csv(path)
     load = [n for n in run.names if n.startswith("load.")]
     assert list(table.columns) == ["time", "push_force"] + load and len(load) >= 3
-    with pytest.raises(cd.UnknownNameError, match=r"no variable 'push_forse'.*Did you mean 'push_force'"):
+    with pytest.raises(cd.UnknownNameError, match=r"no variable or output 'push_forse'.*Did you mean 'push_force'"):
         run.to_csv(tmp_path / "bad.csv", columns=["push_forse"])
     assert not (tmp_path / "bad.csv").exists()
 
