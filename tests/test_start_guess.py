@@ -70,7 +70,7 @@ def test_the_start_from_a_guess_is_differentiable_in_the_parameters():
 
 
 @pytest.mark.parametrize("guess, message", [
-    ({"wall.s": 1.0}, r"initial guess 'wall\.s' is not a released state \(released: slider\.s, slider\.v\)"),
+    ({"wall.s": 1.0}, r"initial guess 'wall\.s' is not a released state or an algebraic variable \(Newton's unknowns: slider\.s, slider\.v\)"),
     ({"slider.x": 1.0}, r"'slider\.x' is not a released state.*Did you mean.*slider\.s"),
 ])
 def test_a_guess_for_no_released_state_names_it(guess, message):
@@ -161,3 +161,34 @@ def test_bistable_paper_files_start_on_the_stop_for_any_geometry(name):
         assert np.max(np.abs(xdot)) <= 1e-6, params
     system.initialization["guess"].clear()  # the start value as the guess: the neutral point
     assert _stop_rest(system.compile(), {"effector.L0": 0.08}) == pytest.approx(-0.0235, abs=1e-9)
+
+
+def test_a_dae_algebraic_variable_takes_a_guess_too():
+    """Newton solves a DAE's algebraic variables at t = 0 with the released states. From
+    the start values the orifice's flow starts at 0, where its square law's Jacobian is
+    singular, and Newton fails (the message says what to give); a guess for the flow and
+    the volume leads it to the consistent start: the released volume 1.1 V0, and the flow
+    of the orifice law at that pressure drop (checked by the residual being zero)."""
+    from cedecouple.library import AdiabaticGasChamber, Orifice, PressureSource
+
+    def charging(**initial):
+        s = System("charge")
+        s.add("src", PressureSource(p=2e5))
+        s.add("orifice", Orifice(R_o=5e-4))
+        s.add("gas", AdiabaticGasChamber(p0=1e5, V0=1e-4))
+        s.connect("src.port", "orifice.port_a")
+        s.connect("orifice.port_b", "gas.port")
+        s.initial(free=["gas.V"], equations=["gas.V = gas.V0 * 1.1"], **initial)
+        return s.compile()
+
+    with pytest.raises(InitializationError, match=r"did not converge.*give Newton a first iterate nearer "
+                                                  r"it \(initial: guess\)"):
+        charging().simulate(t_end=0.01, n_out=3)
+    model = charging(guess={"src.port.q": -1e-3, "gas.V": "gas.V0"})
+    assert model.initialization.unknown_names == ["gas.V", "src.port.q"]
+    r = model.simulate(t_end=0.01, n_out=3)
+    assert r["gas.V"][0] == pytest.approx(1.1e-4, rel=1e-12)
+    p = model.parameter_vector({})
+    z0 = np.asarray(model.f_z0(p)).ravel()
+    res = np.asarray(model.f_alg(0.0, model.f_x0(p), z0, p, model.no_events())).ravel()
+    assert z0[0] < 0 and np.max(np.abs(res)) <= 1e-9 * max(1.0, abs(z0[0]))

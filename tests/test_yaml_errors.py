@@ -409,7 +409,7 @@ def test_a_subsystem_file_on_its_own_says_it_exposes_ports(name, ports):
     ('initial:\n  free: [body.a]\n  equations: ["body.a = 0"]\n', 12, "initial.free",
      "initial free 'body.a' is not a state"),
     ('initial:\n  steady: [body]\n  guess: {body.x: 1 m}\n', 13, "initial.guess",
-     "initial guess 'body.x' is not a released state"),
+     "initial guess 'body.x' is not a released state or an algebraic variable"),
 ])
 def test_an_initial_entry_error_is_at_its_line_in_the_initial_section(tmp_path, section, line, key, words):
     """Used to point at line 1, or at the component the entry names (components.body)."""

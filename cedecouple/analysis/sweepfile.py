@@ -55,8 +55,8 @@ def model_digest(model) -> str:
 
 
 def fingerprint(model, points, metric_specs, sim_options, files=()) -> dict:
-    files = list(files)
     """What defines the rows of a sweep (JSON-safe; see the module)."""
+    files = list(files)
     file_digests = {}
     base = os.path.dirname(os.path.abspath(files[0])) if files else ""
     for f in files:  # named relative to the first (the model's own file): a moved folder resumes

@@ -125,6 +125,11 @@ STEP_ROUNDINGS = 1e3
 SINGULAR_RATIO = 1e-12
 
 
+#: the end of a failed initialization's message: what the user can change
+_GUESS_HINT = (", or give Newton a first iterate nearer it (initial: guess), away from where the "
+               "equations' Jacobian is singular (an orifice's square law at zero flow)")
+
+
 class StartSolver:
     """The initialization's numeric functions, built once at compile time (a failed start
     is reported from any thread without building CasADi functions there)."""
@@ -161,14 +166,15 @@ class StartSolver:
         if not np.all(np.isfinite(w)):
             return (f"Newton's iterates left the finite numbers from the start values {starts}; "
                     f"equations: {'; '.join(init.equation_labels)}. Check that they have a "
-                    "solution near the start values")
+                    f"solution near the start values{_GUESS_HINT}")
         dw = np.asarray(self.excess(w, p)[1]).ravel()
         r = np.asarray(self.residual(w, p)).ravel()
         moves = ", ".join(f"{init.unknown_names[j]} = {w[j]:.6g} by {-dw[j]:.3g}"
                           for j in np.argsort(-np.nan_to_num(np.abs(dw), nan=np.inf))[:3])
         worst = ", ".join(f"'{init.equation_labels[i]}' ({r[i]:.3g})" for i in np.argsort(-np.abs(r))[:3])
         return (f"from the start values {starts}, Newton's next step would still move {moves}; "
-                f"residuals: {worst}. Check that the equations have a solution near the start values")
+                f"residuals: {worst}. Check that the equations have a solution near the start "
+                f"values{_GUESS_HINT}")
 
 
     def undetermined(self, p: np.ndarray) -> tuple[list[str], list[str]] | None:
@@ -221,17 +227,18 @@ def convergence_excess(init: InitializationSystem, P: ca.SX) -> ca.Function:
 
 def _guess(guesses: dict, unknown_names: list[str], fm: FlatModel, knowns: Knowns) -> dict[int, ca.SX]:
     """{unknown's index: Newton's first iterate [SI], of p} of the declared ``initial``
-    guesses (state name -> (prefix, number, quantity or expression of parameters)); only
-    a released start value takes one."""
+    guesses (name -> (prefix, number, quantity or expression of parameters)); only
+    Newton's unknowns take one: the released states, and a DAE's algebraic variables."""
     out = {}
     for name, (prefix, value) in guesses.items():
         if name not in unknown_names:
             known = name in fm.variables and fm.variables[name].is_state
-            released = f"released: {', '.join(unknown_names) or 'none'}"
+            unknowns = f"Newton's unknowns: {', '.join(unknown_names) or 'none'}"
             raise InitializationError(
                 f"initial guess '{name}': its start value is not released (initial: steady / free), so "
-                f"Newton never starts from it ({released})" if known else
-                f"initial guess '{name}' is not a released state ({released})." + suggest(name, unknown_names))
+                f"Newton never starts from it ({unknowns})" if known else
+                f"initial guess '{name}' is not a released state or an algebraic variable ({unknowns})."
+                + suggest(name, unknown_names))
         what, variable = f"initial guess '{name}'", fm.variables.get(name)
         if isinstance(value, str) and not is_quantity(value):
             table = {n[len(prefix):]: p.symbol for n, p in fm.parameters.items() if n.startswith(prefix)}
