@@ -169,15 +169,10 @@ def test_a_dae_algebraic_variable_takes_a_guess_too():
     singular, and Newton fails (the message says what to give); a guess for the flow and
     the volume leads it to the consistent start: the released volume 1.1 V0, and the flow
     of the orifice law at that pressure drop (checked by the residual being zero)."""
-    from cedecouple.library import AdiabaticGasChamber, Orifice, PressureSource
+    from conftest import charging_system
 
     def charging(**initial):
-        s = System("charge")
-        s.add("src", PressureSource(p=2e5))
-        s.add("orifice", Orifice(R_o=5e-4))
-        s.add("gas", AdiabaticGasChamber(p0=1e5, V0=1e-4))
-        s.connect("src.port", "orifice.port_a")
-        s.connect("orifice.port_b", "gas.port")
+        s = charging_system()
         s.initial(free=["gas.V"], equations=["gas.V = gas.V0 * 1.1"], **initial)
         return s.compile()
 
