@@ -164,11 +164,10 @@ def test_bistable_paper_files_start_on_the_stop_for_any_geometry(name):
 
 
 def test_a_dae_algebraic_variable_takes_a_guess_too():
-    """Newton solves a DAE's algebraic variables at t = 0 with the released states. From
-    the start values the orifice's flow starts at 0, where its square law's Jacobian is
-    singular, and Newton fails (the message says what to give); a guess for the flow and
-    the volume leads it to the consistent start: the released volume 1.1 V0, and the flow
-    of the orifice law at that pressure drop (checked by the residual being zero)."""
+    """Newton solves a DAE's algebraic variables at t = 0 with the released states; a
+    guess for the orifice's flow is Newton's first iterate there, and the consistent
+    start it reaches is the one from the start values: the released volume 1.1 V0, and
+    the flow of the orifice law at that pressure drop (the residual zero)."""
     from conftest import charging_system
 
     def charging(**initial):
@@ -176,14 +175,32 @@ def test_a_dae_algebraic_variable_takes_a_guess_too():
         s.initial(free=["gas.V"], equations=["gas.V = gas.V0 * 1.1"], **initial)
         return s.compile()
 
-    with pytest.raises(InitializationError, match=r"did not converge.*give Newton a first iterate nearer "
-                                                  r"it \(initial: guess\)"):
-        charging().simulate(t_end=0.01, n_out=3)
-    model = charging(guess={"src.port.q": -1e-3, "gas.V": "gas.V0"})
-    assert model.initialization.unknown_names == ["gas.V", "src.port.q"]
-    r = model.simulate(t_end=0.01, n_out=3)
-    assert r["gas.V"][0] == pytest.approx(1.1e-4, rel=1e-12)
-    p = model.parameter_vector({})
-    z0 = np.asarray(model.f_z0(p)).ravel()
-    res = np.asarray(model.f_alg(0.0, model.f_x0(p), z0, p, model.no_events())).ravel()
+    plain, guessed = charging(), charging(guess={"src.port.q": -1e-3, "gas.V": "gas.V0"})
+    assert guessed.initialization.unknown_names == ["gas.V", "src.port.q"]
+    p = plain.parameter_vector({})
+    z0 = np.asarray(guessed.f_z0(p)).ravel()
+    res = np.asarray(guessed.f_alg(0.0, guessed.f_x0(p), z0, p, guessed.no_events())).ravel()
     assert z0[0] < 0 and np.max(np.abs(res)) <= 1e-9 * max(1.0, abs(z0[0]))
+    assert float(plain.f_z0(p)) == pytest.approx(z0[0], rel=1e-10)
+    assert guessed.simulate(t_end=0.01, n_out=3)["gas.V"][0] == pytest.approx(1.1e-4, rel=1e-12)
+
+
+def test_newton_from_a_singular_start_tries_again_from_nearby_and_stays_differentiable():
+    """From the start values the orifice's flow starts at 0, where its square law's
+    Jacobian is singular: Newton's iterates left the finite numbers and the model did not
+    start. Newton now tries again from the guess moved by 1e-6 (relative, at least
+    absolute) and on; the start is still differentiable: d q(0) / d R_o and the final
+    flow's gradient against central differences of tight runs."""
+    from conftest import charging_system
+    s = charging_system()
+    s.initial(free=["gas.V"], equations=["gas.V = gas.V0 * 1.1"])
+    model = s.compile()
+    metrics = {"q0": {"initial": "src.port.q"}, "qf": {"final": "src.port.q"}}
+    tight = dict(t_end=0.01, rtol=1e-11, atol=1e-15, metrics=metrics)
+    S = model.sensitivities(wrt=["orifice.R_o"], **tight)
+    R, h = 5e-4, 5e-8
+    up, down = (model.simulate(params={"orifice.R_o": R + d}, n_out=3, **tight).metrics for d in (h, -h))
+    for name in metrics:
+        fd = (up[name] - down[name]) / (2 * h)
+        assert S.gradient[name]["orifice.R_o"] == pytest.approx(fd, rel=1e-5), name
+    assert S.values["q0"] < 0

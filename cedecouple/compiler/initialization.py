@@ -125,6 +125,9 @@ STEP_ROUNDINGS = 1e3
 SINGULAR_RATIO = 1e-12
 
 
+#: relative offsets of the further Newton starts where the first fails (those of the
+#: consistent algebraic states after an event, simulate/algebraic.py)
+RETRY_OFFSETS = (1e-6, -1e-6, 1e-3, -1e-3)
 #: the end of a failed initialization's message: what the user can change
 _GUESS_HINT = (", or give Newton a first iterate nearer it (initial: guess), away from where the "
                "equations' Jacobian is singular (an orifice's square law at zero flow)")
@@ -143,13 +146,28 @@ class StartSolver:
         self.excess = convergence_excess(init, P)
         self.jacobian = ca.Function("initialization_jacobian", [init.unknowns, P],
                                     [ca.densify(ca.jacobian(init.residual, init.unknowns))])
+        self.solve = self._solve_function()
+
+    def _solve_function(self) -> ca.Function:
+        """``p -> w``: Newton from the guess, and where it fails (excess > 1: a Jacobian
+        singular at the start values, as an orifice's square law at zero flow), Newton again
+        from the guess moved by each of RETRY_OFFSETS (relative, at least absolute) in
+        turn; each retry runs only where the ones before failed, and w stays a
+        differentiable function of p (the rootfinder's implicit derivative at its root)."""
+        P = ca.MX.sym("p", self.guess.size1_in(0))
+        guess = self.guess(P)
+        w = self.solver(guess, P)
+        for delta in RETRY_OFFSETS:
+            retry = self.solver(guess + delta * ca.fmax(1.0, ca.fabs(guess)), P)
+            w = ca.if_else(self.excess(w, P)[0] <= 1.0, w, retry, True)
+        return ca.Function("initialization_solve", [P], [w], ["p"], ["w"])
 
     def functions(self) -> tuple[ca.Function, ca.Function, ca.Function]:
         """``p -> x0``, ``p -> z0`` through the Newton rootfinder (differentiable in p),
         and ``p -> [x0; z0; excess]``: one solve with its check, ``excess`` <= 1 where
         Newton converged (:func:`convergence_excess`); :meth:`report` tells why not."""
         P = ca.MX.sym("p", self.guess.size1_in(0))
-        w = self.solver(self.guess(P), P)
+        w = self.solve(P)
         x0, z0 = self.start(w, P)
         return (ca.Function("x0", [P], [x0], ["p"], ["x0"]), ca.Function("z0", [P], [z0], ["p"], ["z0"]),
                 ca.Function("start", [P], [ca.vertcat(ca.vec(x0), ca.vec(z0), self.excess(w, P)[0])],
@@ -184,7 +202,7 @@ class StartSolver:
         init = self.system
         if not init.unknowns.numel():
             return None
-        w = np.asarray(self.solver(self.guess(p), p)).ravel()
+        w = np.asarray(self.solve(p)).ravel()
         J = np.asarray(self.jacobian(w, p))
         if not np.all(np.isfinite(J)):
             return None  # Newton did not converge: start_state reports that

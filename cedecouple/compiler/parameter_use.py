@@ -43,12 +43,14 @@ def start_parameters(model) -> np.ndarray:
     equations where the model has them), its Newton guess (start values the initial
     equations release) or the start checks depend on it."""
     P = ca.MX.sym("p", model.P.numel())  # the start solver's rootfinder takes MX only
-    x0, z0 = model.f_x0(P), model.f_z0(P)
-    exprs = [x0, z0, model.f_start_mismatch(P, x0, z0)]
     solver = getattr(model, "start_solver", None)
-    if solver is not None:  # the rootfinder's solution does not depend on its guess
-        exprs.append(solver.guess(P))
-    return _depends(exprs, P)
+    if solver is None:
+        x0, z0 = model.f_x0(P), model.f_z0(P)
+        return _depends([x0, z0, model.f_start_mismatch(P, x0, z0)], P)
+    # one Newton solve, not f_x0's retries: their convergence test reads every parameter's
+    # rounding; the rootfinder's solution does not depend on its guess, which counts apart
+    x0, z0 = solver.start(solver.solver(solver.guess(P), P), P)
+    return _depends([x0, z0, model.f_start_mismatch(P, x0, z0), solver.guess(P)], P)
 
 
 def unused_parameters(model) -> tuple[str, ...]:
