@@ -20,6 +20,9 @@ from pathlib import Path
 BEGIN = "<!-- BEGIN GENERATED COMPONENT REFERENCE (python docs/gen_components.py) -->"
 END = "<!-- END GENERATED COMPONENT REFERENCE -->"
 DOC = Path(__file__).resolve().parent / "yaml.md"
+# the library of this checkout, not whichever cedecouple is installed (a worktree's
+# reference was generated from the main checkout's package)
+sys.path.insert(0, str(DOC.parent.parent))
 
 
 def generated() -> str:
