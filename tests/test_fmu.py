@@ -419,3 +419,22 @@ def test_a_downward_crossing_of_a_condition_that_starts_on_zero_fires_in_the_fmu
     r = fmpy.simulate_fmu(str(fmu), output_interval=0.01, output=["r.phase", "r.w"])
     assert r["r.phase"][-1] == 2
     assert r["time"][np.argmax(r["r.phase"] == 2)] == pytest.approx(0.5, abs=1e-8)
+
+
+@needs_cc
+def test_a_start_that_needs_newtons_retries_is_refused_by_the_export_with_what_to_give(tmp_path):
+    """Model.simulate starts the charging DAE with an initial equation by a retry from
+    nearby (its orifice's zero flow makes the Jacobian singular at the start values); the
+    FMU's Newton does not retry: the export says so and what to give, and with a guess
+    the FMU starts where the model does."""
+    from conftest import charging_system
+    system = charging_system()
+    system.initial(free=["gas.V"], equations=["gas.V = gas.V0 * 1.1"])
+    model = system.compile()
+    assert model.simulate(t_end=0.01, n_out=3)["gas.V"][0] == pytest.approx(1.1e-4, rel=1e-12)
+    with pytest.raises(ExportError, match=r"does not converge.*give a first iterate from which Newton "
+                                          r"converges \(initial: guess\)"):
+        model.export_fmu(tmp_path / "charge.fmu")
+    system.initial(guess={"src.port.q": -1e-3, "gas.V": "gas.V0"})
+    path = system.compile().export_fmu(tmp_path / "charge.fmu")
+    assert validate_fmu(str(path)) == []

@@ -294,7 +294,9 @@ def _checked_start(model, lay: FmuLayout) -> list[ca.Function]:
         unknowns = ", ".join(model.initialization.unknown_names)
         raise ExportError(f"model '{model.name}': its initialization system ({unknowns}) "
                           f"does not converge in the generated code's {INIT_MAX_STEPS} Newton "
-                          "steps at the start values; the FMU cannot start it")
+                          "steps at the start values (which do not retry from nearby starts, "
+                          "as Model.simulate does); the FMU cannot start it: give a first "
+                          "iterate from which Newton converges (initial: guess)")
     return start
 
 
