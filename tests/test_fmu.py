@@ -422,19 +422,23 @@ def test_a_downward_crossing_of_a_condition_that_starts_on_zero_fires_in_the_fmu
 
 
 @needs_cc
-def test_a_start_that_needs_newtons_retries_is_refused_by_the_export_with_what_to_give(tmp_path):
-    """Model.simulate starts the charging DAE with an initial equation by a retry from
-    nearby (its orifice's zero flow makes the Jacobian singular at the start values); the
-    FMU's Newton does not retry: the export says so and what to give, and with a guess
-    the FMU starts where the model does."""
+def test_an_fmu_retries_newton_from_nearby_as_the_model_does(tmp_path):
+    """The charging DAE with an initial equation: its orifice's zero flow makes Newton's
+    Jacobian singular at the start values, and the model starts by a retry from nearby;
+    the FMU's C Newton retries from the same offsets (fmi2_initial.c's INIT_OFFSETS, the
+    exporter's INIT_OFFSETS) and starts where the model does, at another gas volume too."""
+    import re
     from conftest import charging_system
+    from cedecouple.export import layout
+    from cedecouple.export.csource import INITIAL
+    offsets = re.search(r"INIT_OFFSETS\[\] = \{([^}]*)\}", INITIAL.read_text()).group(1)
+    assert tuple(float(v) for v in offsets.split(",")) == layout.INIT_OFFSETS
     system = charging_system()
     system.initial(free=["gas.V"], equations=["gas.V = gas.V0 * 1.1"])
     model = system.compile()
-    assert model.simulate(t_end=0.01, n_out=3)["gas.V"][0] == pytest.approx(1.1e-4, rel=1e-12)
-    with pytest.raises(ExportError, match=r"does not converge.*give a first iterate from which Newton "
-                                          r"converges \(initial: guess\)"):
-        model.export_fmu(tmp_path / "charge.fmu")
-    system.initial(guess={"src.port.q": -1e-3, "gas.V": "gas.V0"})
-    path = system.compile().export_fmu(tmp_path / "charge.fmu")
-    assert validate_fmu(str(path)) == []
+    fmu = model.export_fmu(tmp_path / "charge.fmu")
+    for V0 in (1e-4, 3e-4):
+        got = _fmu_start(fmu, model.state_names, {"gas.V0": V0})
+        ref = model.simulate(params={"gas.V0": V0}, t_end=1e-3, n_out=2)
+        np.testing.assert_allclose(got, [ref[n][0] for n in model.state_names], rtol=1e-9, atol=1e-15)
+        assert got[model.state_names.index("gas.V")] == pytest.approx(1.1 * V0, rel=1e-12)

@@ -3,24 +3,22 @@
  * (cdc_init_guess), one generated step at a time (cdc_init_step: w - J(w)^-1 F(w), and
  * |F(w)|_inf), until a w with a residual of at most INIT_TOL, or after a step below
  * INIT_STEP_TOL relative to every unknown, at most INIT_MAX_STEPS steps, as CasADi's
- * Newton rootfinder that Model.simulate uses; the same iteration as the exporter's check
- * (cedecouple.export.layout.generated_start). Then x0 and z0 of (w, p).
- * Inserted into fmu.c by the exporter. */
+ * Newton rootfinder that Model.simulate uses; where it fails, again from the guess moved
+ * by each of INIT_OFFSETS[1..] (relative, at least absolute: a Jacobian singular at the
+ * start values, an orifice at zero flow), as Model.simulate's start does. The same
+ * iteration as the exporter's check (cedecouple.export.layout.generated_start). Then x0
+ * and z0 of (w, p). Inserted into fmu.c by the exporter. */
 #define INIT_MAX_STEPS 100
 #define INIT_TOL 1e-12
 #define INIT_STEP_TOL 1e-15
+static const double INIT_OFFSETS[] = {0.0, 1e-6, -1e-6, 1e-3, -1e-3};
 
-/* the unknowns into w; 0 when converged, else 1 (residual: the last |F(w)|_inf) */
-static int solve_initialization(Instance* c, double* w, double* residual) {
+/* Newton from w, in place; 0 when converged, else 1 (residual: the last |F(w)|_inf) */
+static int newton_from(Instance* c, double* w, double* residual) {
     const casadi_real* arg[ALLOC(SZ_ARG)] = {0};
     casadi_real* res[ALLOC(SZ_RES)] = {0};
     double w_next[ALLOC(NW)];
     int it, k, small;
-    *residual = 0.0;
-    if (NW == 0) return 0;
-    arg[0] = c->p;
-    res[0] = w;
-    cdc_init_guess(arg, res, c->iw, c->w, 0);
     for (it = 0; it < INIT_MAX_STEPS; it++) {
         arg[0] = w; arg[1] = c->p;
         res[0] = w_next; res[1] = residual;
@@ -34,6 +32,26 @@ static int solve_initialization(Instance* c, double* w, double* residual) {
             w[k] = w_next[k];
         }
         if (small) return 0;
+    }
+    return 1;
+}
+
+/* the unknowns into w: Newton from the guess, then from each offset guess; 0 when one
+ * converged, else 1 */
+static int solve_initialization(Instance* c, double* w, double* residual) {
+    const casadi_real* arg[ALLOC(SZ_ARG)] = {0};
+    casadi_real* res[ALLOC(SZ_RES)] = {0};
+    double guess[ALLOC(NW)];
+    size_t r;
+    int k;
+    *residual = 0.0;
+    if (NW == 0) return 0;
+    arg[0] = c->p;
+    res[0] = guess;
+    cdc_init_guess(arg, res, c->iw, c->w, 0);
+    for (r = 0; r < sizeof INIT_OFFSETS / sizeof INIT_OFFSETS[0]; r++) {
+        for (k = 0; k < NW; k++) w[k] = guess[k] + INIT_OFFSETS[r] * fmax(1.0, fabs(guess[k]));
+        if (!newton_from(c, w, residual)) return 0;
     }
     return 1;
 }

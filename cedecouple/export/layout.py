@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ..compiler.initialization import RETRY_OFFSETS
 from ..compiler.parameter_use import runtime_parameters
 from ..core.units import parse_unit, unit_text, unit_dimension
 from ..core.component import Transition
@@ -234,6 +235,9 @@ def _add_variables(lay: FmuLayout, model, inputs: set, metric_names: set) -> Non
 #: CasADi's Newton rootfinder's: at most this many steps, stopping at a w with
 #: |F(w)|_inf <= INIT_TOL, or after a step below INIT_STEP_TOL relative to every unknown
 INIT_MAX_STEPS, INIT_TOL, INIT_STEP_TOL = 100, 1e-12, 1e-15
+#: ... from the guess, then from it moved by each offset (relative, at least absolute),
+#: Model.simulate's retries (compiler.initialization.RETRY_OFFSETS)
+INIT_OFFSETS = (0.0, *RETRY_OFFSETS)
 
 
 def _start_functions(model) -> list[ca.Function]:
@@ -261,27 +265,33 @@ def _start_functions(model) -> list[ca.Function]:
 
 def generated_start(start: list[ca.Function], p) -> tuple[np.ndarray, np.ndarray] | None:
     """The start state (x0, z0) that the generated C code computes from the parameter
-    vector ``p`` (the same Newton iteration, in Python), or None where it does not
-    converge."""
+    vector ``p`` (the same Newton iterations, in Python: from the guess, then from it
+    moved by each of INIT_OFFSETS), or None where none converges."""
     guess, step, x0_fn, z0_fn = start
-    w = np.asarray(guess(p), dtype=float).ravel()
-    converged = not w.size
-    for _ in range(INIT_MAX_STEPS if w.size else 0):
+    g = np.asarray(guess(p), dtype=float).ravel()
+    for offset in INIT_OFFSETS if g.size else (0.0,):
+        w = _newton_from(step, g + offset * np.maximum(1.0, np.abs(g)), p)
+        if w is not None:
+            return np.asarray(x0_fn(w, p)).ravel(), np.asarray(z0_fn(w, p)).ravel()
+    return None
+
+
+def _newton_from(step: ca.Function, w: np.ndarray, p) -> np.ndarray | None:
+    """fmi2_initial.c's newton_from: the converged unknowns from ``w``, or None."""
+    if not w.size:
+        return w
+    for _ in range(INIT_MAX_STEPS):
         w_next, residual = step(w, p)
         w_next, residual = np.asarray(w_next, dtype=float).ravel(), float(residual)
         if not np.isfinite(residual):
-            break
+            return None
         if residual <= INIT_TOL:  # w solves F (its Jacobian may be singular: a stuck slider)
-            converged = True
-            break
+            return w
         small = bool(np.all(np.abs(w_next - w) <= INIT_STEP_TOL * np.abs(w_next)))
         w = w_next
         if small:
-            converged = True
-            break
-    if not converged:
-        return None
-    return np.asarray(x0_fn(w, p)).ravel(), np.asarray(z0_fn(w, p)).ravel()
+            return w
+    return None
 
 
 def _checked_start(model, lay: FmuLayout) -> list[ca.Function]:
@@ -294,9 +304,8 @@ def _checked_start(model, lay: FmuLayout) -> list[ca.Function]:
         unknowns = ", ".join(model.initialization.unknown_names)
         raise ExportError(f"model '{model.name}': its initialization system ({unknowns}) "
                           f"does not converge in the generated code's {INIT_MAX_STEPS} Newton "
-                          "steps at the start values (which do not retry from nearby starts, "
-                          "as Model.simulate does); the FMU cannot start it: give a first "
-                          "iterate from which Newton converges (initial: guess)")
+                          "steps from the start values or nearby; the FMU cannot start it: "
+                          "give a first iterate from which Newton converges (initial: guess)")
     return start
 
 
