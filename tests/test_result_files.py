@@ -47,6 +47,18 @@ def test_an_event_that_has_not_fired_is_nan_in_the_csv(run, tmp_path):
     assert float(np.nanmax(table.drop(columns="time").to_numpy())) < 1e29
 
 
+def test_infinities_and_large_values_read_back_bitwise(tmp_path):
+    """Only the exact not-fired time 1e30 is written as NaN: +inf and values above 1e30
+    (a quantity that blew up) used to read back as NaN too."""
+    values = {"x": [1.0, np.inf, -np.inf, np.nan], "big": [2e30, 1e300, -1e30, 1.7976931348623157e308],
+              "held": [1e30, 1e30, 0.5, 0.5]}
+    r = cd.Result([0.0, 0.25, 0.5, 1.0], values)
+    back = cd.Result.read(r.to_csv(tmp_path / "r.csv"))
+    np.testing.assert_array_equal(back["x"], values["x"])
+    np.testing.assert_array_equal(back["big"], values["big"])
+    np.testing.assert_array_equal(back["held"], [np.nan, np.nan, 0.5, 0.5])
+
+
 def test_the_metadata_sits_beside_the_table_and_round_trips(run, tmp_path):
     path = run.to_csv(tmp_path / "r.csv")
     side = metadata_path(path)

@@ -145,12 +145,14 @@ class Result:
         The table has one header line (``time`` and the names) and is read as it is by
         ``pandas.read_csv(path)`` and ``numpy.genfromtxt(path, delimiter=",",
         names=True)``. A signal that holds an event time is ``nan`` until the event fires
-        (the model uses 1e30 s for "not yet"). Both files are written atomically.
+        (the model uses exactly 1e30 s for "not yet"); every other value, infinities and
+        other large numbers included, is written with all its digits and reads back
+        bitwise. Both files are written atomically.
         """
         path = file_path(path, "Result.to_csv: path")
         names = self.columns(columns)
         data = np.column_stack([self.t] + [self.values[n] for n in names])
-        data = np.where(data >= _NOT_FIRED, np.nan, data)
+        data = np.where(data == _NOT_FIRED, np.nan, data)  # not inf, not 2e30: real values
         _write_atomic(path, lambda fh: (fh.write(",".join(["time"] + names) + "\n"),
                                         np.savetxt(fh, data, delimiter=",", fmt="%.17g")))
         meta = self.metadata(columns)
