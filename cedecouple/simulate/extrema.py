@@ -192,7 +192,32 @@ class _Search:
                 break
             a = int(i[k] - 1)
             self.probe(a, 0.0, float(kn.t[a + 1] - kn.t[a]), None, 0)
+        self.polish()
         return self.outcome()
+
+    def polish(self) -> None:
+        """Locate the root next to a winning knot or probe point where y still moves
+        (dy/dt through zero within a widening bracket on the smooth interval it lies on).
+        The pruning stops at a point within :meth:`tol` of the peak, right for the value,
+        but the envelope gradient there misses the peak's shift: on an output grid of 10 us
+        a probe point 2.6e-7 s from the hydraulic model's gas pressure peak won, and d
+        peak_gas_pressure / d orifice_radius was 3e-6 off (central differences)."""
+        found, kn = self.outcome(), self.kn
+        a, tau = found.knot, found.tau
+        if not np.isfinite(found.value):
+            return
+        rate = self.R[a] if tau == 0.0 else self.at(a, tau)[1]
+        if rate < 0 and tau == 0.0 and a > 0:  # the peak lies in the interval before the knot
+            a -= 1
+            tau = float(kn.t[a + 1] - kn.t[a])
+        if rate == 0 or a >= len(kn) - 1 or not kn.joins_arr[a + 1]:
+            return
+        h = float(kn.t[a + 1] - kn.t[a])
+        for d in (h / PROBE_POINTS ** 3, h / PROBE_POINTS, h):
+            lo, hi = (tau, min(tau + d, h)) if rate > 0 else (max(tau - d, 0.0), tau)
+            if self.at(a, lo)[1] > 0 > self.at(a, hi)[1]:
+                self.root(a, lo, hi)
+                return
 
     def sample(self, a: int, s0: float, s1: float, x0, z0):
         """PROBE_POINTS points evenly in (s0, s1] [s from knot a], by one bridge from
