@@ -209,3 +209,27 @@ def test_a_gradient_of_noise_is_measured_against_what_the_run_resolves():
     assert by_metric["stroke"].relative < 1e-12
     assert by_metric["force"].scale == pytest.approx(121.0 * 0.07)
     assert by_metric["force"].relative == pytest.approx(1.0 / 121.0)
+
+
+PAPER = Path(__file__).resolve().parents[1] / "models/paper/hydraulic_small_object.yaml"
+WRT = ["dead_time", "orifice_radius", "gas_preload"]
+
+
+def test_the_paper_models_estimates_against_a_much_tighter_finer_run():
+    """sensitivity --check on the hydraulic paper model against rtol 1e-12 with output
+    every 10 us: each estimate within a factor 3 of its true error (docs/analysis.md:
+    0.84-1.2, the detection time 0.35). At 10 us the truth's own gradients of the max
+    metrics used to be 3e-6 off (a knot beside the peak, not the located root), so the
+    estimates of d peak_gas_pressure looked 4x optimistic against it."""
+    model = cd.load(PAPER).compile()
+    report = model.check_accuracy(wrt=WRT)
+    truth = model.sensitivities(None, WRT, rtol=1e-12, atol=1e-14, dt=1e-5)
+    for m in report.metrics:
+        true = abs(m.value - truth.values[m.name]) / abs(truth.values[m.name])
+        assert true / 3 < m.relative < 3 * true, (m.name, m.relative, true)
+    for g in report.gradients:
+        true = abs(g.value - truth.gradient[g.metric][g.parameter]) * g.magnitude / g.scale
+        if g.relative == 0:  # no dependence at all (the dead time before the detection)
+            assert true == 0, (g.metric, g.parameter)
+        else:
+            assert true / 2 < g.relative < 2 * true, (g.metric, g.parameter, g.relative, true)
