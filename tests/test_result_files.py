@@ -176,3 +176,25 @@ def test_a_path_that_is_not_a_file_name_is_named(run, call, words):
     with pytest.raises(FileNameError) as err:
         call(run)
     assert words in str(err.value) and isinstance(err.value, (TypeError, CedecoupleError))
+
+
+def test_a_reloaded_result_keeps_the_runs_metrics_and_recomputes_from_its_samples(tmp_path):
+    """What docs/analysis.md says differs on a Result read back: ``metrics`` are the
+    run's, bitwise; a metric evaluated again reduces the output samples (no knots; not the
+    rows of the two sides of a switch), and on the hydraulic model the pull peak between
+    two samples comes out 39.80 N, not 57.03 N."""
+    from cedecouple.analysis.metrics import evaluate_metrics
+    model = cd.load("models/paper/hydraulic_small_object.yaml").compile()
+    run = model.simulate()
+    back = cd.Result.read(run.to_csv(tmp_path / "h.csv"))
+    assert back.metrics == run.metrics and back.knots is None
+    again = evaluate_metrics(back, model.flat.metrics)
+    assert again["peak_pull_force"] == np.max(back["pull_force_nonneg"][back.is_sample])
+    assert np.max(back["pull_force_nonneg"]) == pytest.approx(56.68, abs=0.01)  # past a switch
+    assert again["peak_pull_force"] == pytest.approx(39.80, abs=0.01)
+    assert run.metrics["peak_pull_force"] == pytest.approx(57.03, abs=0.01)
+    t, v = back.t[back.is_sample], back["push_force"][back.is_sample]
+    assert again["impulse_on_robot"] == pytest.approx(float(0.5 * np.sum(np.diff(t) * (v[1:] + v[:-1]))), rel=1e-12)
+    assert again["impulse_on_robot"] == pytest.approx(run.metrics["impulse_on_robot"], rel=0.02)
+    for same in ("detection_time", "object_final_velocity"):
+        assert again[same] == run.metrics[same]
