@@ -123,6 +123,7 @@ class _Search:
         self.best = self.chosen = Extremum(-np.inf, np.nan, 0, 0.0)
         self.probed: list[tuple[float, int, float]] = []
         self.explained: list[tuple[int, float, float]] = []
+        self.roots: set[tuple[int, float]] = set()  # (knot, tau) of the located roots
 
     def offer(self, v: float, knot: int, tau: float, probe: bool = False) -> None:
         t = float(self.kn.t[knot] + tau)
@@ -204,7 +205,7 @@ class _Search:
         peak_gas_pressure / d orifice_radius was 3e-6 off (central differences)."""
         found, kn = self.outcome(), self.kn
         a, tau = found.knot, found.tau
-        if not np.isfinite(found.value):
+        if not np.isfinite(found.value) or (a, tau) in self.roots:  # a located root: the peak
             return
         rate = self.R[a] if tau == 0.0 else self.at(a, tau)[1]
         if rate < 0 and tau == 0.0 and a > 0:  # the peak lies in the interval before the knot
@@ -280,6 +281,7 @@ class _Search:
         tau = brentq(rate, lo, hi, xtol=1e-13, rtol=1e-15)
         spacing = float(self.kn.t[a + 1] - self.kn.t[a]) / PROBE_POINTS
         self.explained.append((a, lo - spacing, hi + spacing))
+        self.roots.add((a, float(tau)))
         self.offer(self.at(a, tau)[0], a, float(tau))
 
 
