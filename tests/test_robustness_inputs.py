@@ -411,17 +411,11 @@ def test_a_python_metric_unit_is_checked_as_a_yaml_one(unit, words):
     """A metric's "unit" given in Python (System.metrics, or an ad-hoc spec of simulate)
     was ignored, where YAML's unit: is checked; both now go through the same checks
     (si_unit at flattening, check_metric_unit against the metric's dimension)."""
-    from cedecouple import System
     from cedecouple.errors import ModelError
-    from cedecouple.library import Fixed, Mass, Spring
+    from conftest import damped_oscillator
 
     def oscillator(**metrics):
-        s = System("osc")
-        s.add("wall", Fixed())
-        s.add("spring", Spring(c=100.0))
-        s.add("body", Mass(m=1.0, s0=0.1))
-        s.connect("wall.flange", "spring.flange_a")
-        s.connect("spring.flange_b", "body.flange_a")
+        s = damped_oscillator()
         s.metrics.update(metrics)
         return s
     with pytest.raises(ModelError, match=re.escape(words)):

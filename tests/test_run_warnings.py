@@ -9,16 +9,13 @@ import pytest
 import cedecouple as cd
 from cedecouple.errors import MetricWarning, OutputWarning, ParameterWarning, StartWarning
 from cedecouple.library import Fixed, KelvinVoigtStop, Mass, PrescribedMotion, Spring
+from conftest import damped_oscillator
 
 
 def oscillator(**outputs):
-    """A mass on a spring, s = 0.1 cos(10 t), with these outputs."""
-    s = cd.System("osc")
-    s.add("wall", Fixed())
-    s.add("spring", Spring(c=100.0))
-    s.add("mass", Mass(m=1.0, s0=0.1))
-    s.connect("wall.flange", "spring.flange_a")
-    s.connect("spring.flange_b", "mass.flange_a")
+    """A mass on a spring (an undamped damped_oscillator), s = 0.1 cos(10 t), with these
+    outputs."""
+    s = damped_oscillator(k=100.0, d=0.0)
     s.outputs.update(outputs)
     return s.compile()
 

@@ -125,8 +125,9 @@ STEP_ROUNDINGS = 1e3
 SINGULAR_RATIO = 1e-12
 
 
-#: relative offsets of the further Newton starts where the first fails (those of the
-#: consistent algebraic states after an event, simulate/algebraic.py)
+#: relative offsets of the further Newton starts where the first fails (also the first
+#: ones of the consistent algebraic states after an event, simulate/algebraic.py, and the
+#: FMU's start, fmi2_initial.c)
 RETRY_OFFSETS = (1e-6, -1e-6, 1e-3, -1e-3)
 #: the end of a failed initialization's message: what the user can change
 _GUESS_HINT = (", or give Newton a first iterate nearer it (initial: guess), away from where the "

@@ -6,10 +6,13 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..compiler.initialization import RETRY_OFFSETS
+
 __all__ = ["consistent_z", "algebraic_residual"]
 
-#: relative offsets of the extra starts tried when the guess's Jacobian is singular
-_STARTS = (0.0, 1e-6, -1e-6, 1e-3, -1e-3, 1.0, -1.0)
+#: relative offsets of the starts tried when the guess's Jacobian is singular: those of
+#: the initialization's Newton (and the FMU's), then a whole unit either way
+_STARTS = (0.0, *RETRY_OFFSETS, 1.0, -1.0)
 
 
 def consistent_z(sim, t0, x, z_guess, p, e):
