@@ -250,7 +250,7 @@ def test_json_safe_is_the_one_sanitiser():
             "flag": np.bool_(True), "vec": np.array([1.0, np.nan]), "nested": [(1, None, "a")],
             2: "key"}
     clean = json_safe(data)
-    assert clean == {"nan": None, "inf": None, "n": 3, "x": 0.5, "flag": True, "vec": [1.0, None],
+    assert clean == {"nan": None, "inf": "Infinity", "n": 3, "x": 0.5, "flag": True, "vec": [1.0, None],
                      "nested": [[1, None, "a"]], "2": "key"}
     assert json.loads(json.dumps(clean, allow_nan=False)) == clean
     assert type(clean["n"]) is int and type(clean["flag"]) is bool

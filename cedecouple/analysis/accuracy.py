@@ -130,8 +130,8 @@ class AccuracyReport:
         return lines
 
     def to_dict(self) -> dict:
-        """JSON-safe (NaN and infinities as None, as :func:`json.dumps` with
-        ``allow_nan=False`` accepts): the settings, the metrics' units and, per metric,
+        """Strict JSON (:func:`~cedecouple.simulate.result.json_safe`: NaN as None,
+        infinities as ``"Infinity"``, ``"-Infinity"``): the settings, the metrics' units and, per metric,
         value, reference and differences."""
         from ..simulate.result import json_safe
         metrics = {m.name: {"value": m.value, "reference": m.reference, "difference": m.difference,

@@ -21,7 +21,7 @@ import numpy as np
 from ..core.unitformat import format_quantity
 from ..errors import ResultFileError
 from ..files import atomic_write, file_path
-from ..simulate.result import html_table, json_safe
+from ..simulate.result import html_table, json_safe, saved_numbers
 
 __all__ = ["OptimizationResult", "IterationLog", "FEASIBILITY_TOL", "ACTIVE_TOL", "AT_BOUND_TOL"]
 
@@ -82,21 +82,10 @@ def per_scenario(v, scenarios, needed) -> dict:
             for s, sc in enumerate(scenarios)}
 
 
-#: the entries of a result file that hold numbers (nested), null where a number was NaN
+#: the entries of a result file that hold numbers (nested; NaN written as null, the
+#: infinities as "Infinity" and "-Infinity": :func:`~cedecouple.simulate.result.json_safe`)
 _NUMBERS = ("objective", "optimum", "metrics", "metrics_initial", "initial", "history", "starts",
             "best_feasible", "violated_constraints", "active_constraints", "wall_time")
-
-
-def _nan_for_null(value):
-    """``value`` read from JSON with every null inside it NaN again (lists and mappings
-    followed)."""
-    if value is None:
-        return float("nan")
-    if isinstance(value, dict):
-        return {k: _nan_for_null(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_nan_for_null(v) for v in value]
-    return value
 
 
 class OptimizationResult:
@@ -153,9 +142,9 @@ class OptimizationResult:
                                   f"{', '.join(repr(k) for k in missing)}; write one with "
                                   "'cedecouple optimize --json' or optimize(out=...))")
         kept = {k: v for k, v in data.items() if k in cls.KEYS and k not in ("converged", "success")}
-        for key in _NUMBERS:  # write() stores NaN as null: the numbers read back as NaN
+        for key in _NUMBERS:  # the numbers bitwise, a null NaN
             if kept.get(key) is not None or key == "objective":
-                kept[key] = _nan_for_null(kept.get(key))
+                kept[key] = saved_numbers(kept.get(key))
         return cls(**kept)
 
     def plot(self, path=None):

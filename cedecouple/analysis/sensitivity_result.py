@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import ResultFileError
 from ..files import atomic_write, file_path
-from ..simulate.result import json_safe
+from ..simulate.result import json_safe, saved_number
 
 __all__ = ["Sensitivities"]
 
@@ -35,7 +35,8 @@ class Sensitivities:
         self.model_name = ""  # read back from a file (else the result's)
 
     def to_dict(self) -> dict:
-        """JSON-safe (NaN and infinities as None): the values under ``"metrics"`` (as
+        """Strict JSON (:func:`~cedecouple.simulate.result.json_safe`: NaN as None,
+        infinities as ``"Infinity"``, ``"-Infinity"``): the values under ``"metrics"`` (as
         ``simulate --json`` and ``optimize --json`` name them), ``gradient``, ``wrt`` and
         ``units`` (the values' under ``"metrics"`` too)."""
         units = {("metrics" if k == "values" else k): v for k, v in self.units.items()}
@@ -47,15 +48,15 @@ class Sensitivities:
         atomically; :meth:`read` reads it back."""
         model = getattr(self.result, "model_name", "") or self.model_name
         with atomic_write(path) as fh:
-            json.dump({"model": model, **self.to_dict(), "wall_time": self.wall_time}, fh,
-                      indent=2, allow_nan=False)
+            json.dump(json_safe({"model": model, **self.to_dict(), "wall_time": self.wall_time}),
+                      fh, indent=2, allow_nan=False)
             fh.write("\n")
         return Path(path)
 
     @classmethod
     def read(cls, path) -> "Sensitivities":
         """The values, gradient, parameters and units saved by :meth:`write` or
-        ``cedecouple sensitivity --json`` (saved nulls read as NaN; the run itself is not
+        ``cedecouple sensitivity --json`` (every number bitwise, nulls as NaN; the run itself is not
         saved: ``result`` is None). Anything else is a
         :class:`~cedecouple.errors.ResultFileError` naming the file."""
         try:
@@ -64,13 +65,13 @@ class Sensitivities:
             raise ResultFileError(f"{path}: not readable as sensitivities ({err})") from None
         try:
             wrt = [str(p) for p in data["wrt"]]
-            values = {str(k): _number(v) for k, v in data["metrics"].items()}
-            gradient = {m: {p: _number(data["gradient"][m][p]) for p in wrt} for m in values}
+            values = {str(k): saved_number(v) for k, v in data["metrics"].items()}
+            gradient = {m: {p: saved_number(data["gradient"][m][p]) for p in wrt} for m in values}
             units = {("values" if k == "metrics" else k): v for k, v in (data.get("units") or {}).items()}
         except (KeyError, TypeError, AttributeError, ValueError):
             raise ResultFileError(f"{path}: not sensitivities (it needs 'metrics', 'gradient' and "
                                   "'wrt' as 'cedecouple sensitivity --json' writes them)") from None
-        out = cls(values, gradient, wrt, None, _number(data.get("wall_time", 0.0)), units or None)
+        out = cls(values, gradient, wrt, None, saved_number(data.get("wall_time", 0.0)), units or None)
         out.model_name = str(data.get("model") or "")
         return out
 
@@ -115,7 +116,3 @@ def _g(v: float, digits: int) -> str:
     """``%g`` without a negative zero."""
     return f"{v + 0.0:.{digits}g}"
 
-
-def _number(v) -> float:
-    """A saved number (null: NaN)."""
-    return float("nan") if v is None else float(v)

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import ParameterError, ResultFileError
 from ..files import atomic_write, file_path, metadata_path, open_output
-from ..simulate.result import json_safe
+from ..simulate.result import json_safe, saved_number
 
 __all__ = ["RowFile", "fingerprint", "metadata_path", "read_sweep", "is_sweep_file", "RESULT_KEY"]
 
@@ -319,7 +319,8 @@ def _checked_description(path: Path, saved) -> dict:
         raise bad(f"'units' must map names to unit texts, got {units!r:.60}")
     grid = saved.get("grid")
     try:
-        grid = None if grid is None else {str(k): np.asarray(v, dtype=float) for k, v in grid.items()}
+        grid = None if grid is None else {str(k): np.array([saved_number(x) for x in v], dtype=float)
+                                          for k, v in grid.items()}
     except (AttributeError, TypeError, ValueError):
         raise bad(f"'grid' must map parameter names to lists of numbers, got {grid!r:.60}") from None
     if grid is not None and (not grid or any(v.ndim != 1 or not v.size for v in grid.values())):

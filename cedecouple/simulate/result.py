@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import html as _html
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,8 @@ from .samples import Samples
 from .stats import RunStats
 from ..errors import ResultFileError, UnknownNameError, suggest
 
-__all__ = ["Result", "Samples", "fired_events", "json_safe", "metadata_path", "html_table"]
+__all__ = ["Result", "Samples", "fired_events", "json_safe", "saved_number", "saved_numbers",
+           "metadata_path", "html_table", "JSON_INFINITIES"]
 
 _MAGIC = "# cedecouple-result "
 
@@ -122,7 +124,7 @@ class Result:
         return match_names([p for p in patterns if p not in ("t", "time")], self.values)
 
     def metadata(self, columns=None) -> dict:
-        """What :meth:`to_csv` writes beside the table (JSON-safe): model, events,
+        """What :meth:`to_csv` writes beside the table (:func:`json_safe`): model, events,
         parameters, overrides, solver statistics, metrics and their units, units, event
         values, and ``event_columns``: the rows that are not output samples (the two
         sides of each event and switch, :attr:`is_sample` false)."""
@@ -147,7 +149,8 @@ class Result:
         names=True)``. A signal that holds an event time is ``nan`` until the event fires
         (the model uses exactly 1e30 s for "not yet"); every other value, infinities and
         other large numbers included, is written with all its digits and reads back
-        bitwise. Both files are written atomically.
+        bitwise; so are the numbers of the metadata (infinities as ``"Infinity"``,
+        ``"-Infinity"``, NaN as null: :func:`json_safe`). Both files are written atomically.
         """
         path = file_path(path, "Result.to_csv: path")
         names = self.columns(columns)
@@ -172,12 +175,13 @@ class Result:
         if not meta and side.is_file():
             meta = _read_metadata(side, side.read_text(encoding="utf-8"))
         values = {n: data[:, k + 1] for k, n in enumerate(names[1:])}
-        metrics = {k: (float("nan") if v is None else v) for k, v in (meta.get("metrics") or {}).items()}
-        result = cls(data[:, 0], values, meta.get("events"), meta.get("parameters"),
-                     meta.get("stats"), metrics, meta.get("model", ""))
+        numbers = {k: saved_numbers(meta.get(k) or {}, None if k in ("events", "stats") else math.nan)
+                   for k in ("events", "parameters", "stats", "metrics", "event_values",
+                             "overrides")}  # null: an event that did not fire, else NaN
+        result = cls(data[:, 0], values, numbers["events"], numbers["parameters"],
+                     numbers["stats"], numbers["metrics"], meta.get("model", ""))
         result.units = {k: v for k, v in (meta.get("units") or {}).items() if k != "time"}
-        result.event_values = dict(meta.get("event_values") or {})
-        result.overrides = dict(meta.get("overrides") or {})
+        result.event_values, result.overrides = numbers["event_values"], numbers["overrides"]
         result.plot_names = list(meta.get("plot_names") or [])
         result.metric_units = dict(meta.get("metric_units") or {})
         result.is_sample = _samples_mask(path, meta.get("event_columns"), len(result.t))
@@ -295,9 +299,21 @@ def html_table(title: str, rows) -> str:
     return f"<table><caption style='text-align:left'><b>{_html.escape(title)}</b></caption>{cells}</table>"
 
 
+#: how :func:`json_safe` writes the infinities, which strict JSON has no number for
+#: (Protocol Buffers' JSON spelling, which JavaScript's ``Number()`` and Python's
+#: ``float()`` read); NaN is ``null``, JSON's "no value"
+JSON_INFINITIES = {math.inf: "Infinity", -math.inf: "-Infinity"}
+#: the texts that :func:`saved_numbers` reads as non-finite numbers
+_NONFINITE_TEXTS = {"Infinity": math.inf, "-Infinity": -math.inf, "NaN": math.nan,
+                    "inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+
+
 def json_safe(obj):
-    """``obj`` made JSON-safe: NaN and infinities become None, numpy scalars and arrays
-    plain numbers and lists, mapping keys text, anything else its ``str``."""
+    """``obj`` made strict JSON: NaN becomes None (``null``), +-infinity the text
+    ``"Infinity"``/``"-Infinity"`` (:data:`JSON_INFINITIES`), numpy scalars and arrays
+    plain numbers and lists, mapping keys text, anything else its ``str``. Every finite
+    float is written with all its digits (``-0.0`` and subnormals too):
+    :func:`saved_numbers` reads the numbers back bitwise."""
     if isinstance(obj, dict):
         return {str(k): json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple, np.ndarray)):
@@ -307,10 +323,33 @@ def json_safe(obj):
     if isinstance(obj, np.integer):
         return int(obj)
     if isinstance(obj, (float, np.floating)):
-        return float(obj) if np.isfinite(obj) else None
+        return float(obj) if np.isfinite(obj) else JSON_INFINITIES.get(float(obj))
     if isinstance(obj, (int, str)) or obj is None:
         return obj
     return str(obj)
+
+
+def saved_number(value) -> float:
+    """One number as :func:`json_safe` wrote it: null is NaN, a text such as
+    ``"Infinity"`` the number it spells (ValueError, TypeError if none)."""
+    return math.nan if value is None else float(value)
+
+
+def saved_numbers(obj, null=math.nan):
+    """``obj`` read from JSON with the numbers :func:`json_safe` wrote as text
+    (``"Infinity"``, ``"-Infinity"``; also ``"NaN"``, ``"inf"``, ``"-inf"``, ``"nan"``)
+    numbers again, and every null ``null`` (NaN: as written; None where null means
+    "none", as an event that did not fire), in lists and mappings at any depth; other
+    texts and values are kept."""
+    if obj is None:
+        return null
+    if isinstance(obj, dict):
+        return {k: saved_numbers(v, null) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [saved_numbers(v, null) for v in obj]
+    if isinstance(obj, str):
+        return _NONFINITE_TEXTS.get(obj, obj)
+    return obj
 
 
 def fired_events(model, e) -> dict[str, float | None]:
