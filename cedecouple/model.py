@@ -237,11 +237,13 @@ class Model(CompiledModel):
         from .analysis.metrics import evaluate_metric, metric_unit, resolve_metrics
         specs = resolve_metrics(model, metrics) if (metrics is not None or model.flat.metrics) else {}
         span = {"t_end": settings.get("t_end"), "t_eval": settings.get("t_eval")}  # popped below
+        given = dict(settings)  # what the Result records: popped below
         with watch():  # Ctrl-C inside CasADi ends in KeyboardInterrupt, never a failed run
             result = model.simulator.run(params, settings.pop("t_end", None),
                                          settings.pop("t_eval", None), settings.pop("rtol"),
                                          settings.pop("atol"), watch=run_watch(specs.values()),
                                          **settings)
+        result.record_run(model, given)
         result.units = dict(model.units)
         result.overrides = {k: model.parameter_value(k, v) for k, v in (params or {}).items()}
         result.plot_names = default_plot_names(model.var_names, model.out_names, model.state_names)

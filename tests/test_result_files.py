@@ -198,3 +198,50 @@ def test_a_reloaded_result_keeps_the_runs_metrics_and_recomputes_from_its_sample
     assert again["impulse_on_robot"] == pytest.approx(run.metrics["impulse_on_robot"], rel=0.02)
     for same in ("detection_time", "object_final_velocity"):
         assert again[same] == run.metrics[same]
+
+
+def test_a_saved_result_keeps_the_runs_settings_and_model_fingerprint(tmp_path):
+    """A Result held rtol and atol (in its stats) but not t_end, the output grid or the
+    model: now ``settings`` run it again bitwise, and ``model_digest`` is the sweeps'."""
+    import pickle
+    from cedecouple.compiler.compiled import model_digest
+    model = cd.load(MODELS / "examples" / "oscillator.yaml").compile()
+    run = model.simulate(params={"stiffness": 500.0}, t_end=0.3, n_out=61)
+    assert run.settings == {"t_end": 0.3, "n_out": 61, "rtol": 1e-8, "atol": 1e-10}
+    assert ("settings", "t_end 300 ms, n_out 61, rtol 1e-08, atol 1e-10") in run.summary()
+    back = cd.Result.read(run.to_csv(tmp_path / "r.csv"))
+    assert back.settings == run.settings and list(back.settings) == list(run.settings)
+    assert back.model_digest == run.model_digest == model_digest(model) and len(back.model_digest) == 64
+    assert pickle.loads(pickle.dumps(run)).model_digest == run.model_digest
+    again = model.simulate(params=back.overrides, **back.settings)
+    np.testing.assert_array_equal(again.t, back.t)
+    assert again.metrics == back.metrics                          # the same run, bitwise
+    t_eval = np.array([0.0, 1e-3, 0.1 / 3, 0.3])
+    given = cd.Result.read(model.simulate(t_eval=t_eval).to_csv(tmp_path / "e.csv"))
+    assert list(given.settings) == ["t_eval", "rtol", "atol"]
+    assert given.settings["t_eval"].tobytes() == t_eval.tobytes()
+    assert given.summary()[2] == ("settings", "t_eval 4 times from 0 to 0.3 s, rtol 1e-08, atol 1e-10")
+    assert model.simulate(t_end=0.3).settings["dt"] == 1e-3       # the file's dt
+    from conftest import damped_oscillator
+    plain = damped_oscillator().compile().simulate(t_end=0.3)      # no grid given: 501 samples
+    assert plain.settings == {"t_end": 0.3, "n_out": 501, "rtol": 1e-8, "atol": 1e-10}
+    assert len(plain.t) == 501
+
+
+def test_check_accuracy_refuses_a_reloaded_result_of_another_model(tmp_path):
+    """check_accuracy(result=...) compares a run with a reference of the model it is
+    given: a saved run of another model (or of the file before an edit) is refused,
+    naming both fingerprints, instead of a report comparing two different models."""
+    model = cd.load(MODELS / "examples" / "oscillator.yaml").compile()
+    run = model.simulate(t_end=0.3, n_out=41)
+    back = cd.Result.read(run.to_csv(tmp_path / "r.csv"))
+    same = model.check_accuracy(result=back, t_end=0.3, n_out=41)
+    assert same.metrics == model.check_accuracy(result=run, t_end=0.3, n_out=41).metrics
+    edited = tmp_path / "oscillator.yaml"  # the file edited after the run
+    edited.write_text((MODELS / "examples" / "oscillator.yaml").read_text().replace(
+        "stiffness: 400 N/m", "stiffness: 900 N/m"))
+    other = cd.load(edited).compile()
+    assert other.defaults["stiffness"] == 900.0
+    with pytest.raises(cd.ParameterError, match=rf"made by model 'oscillator' with fingerprint "
+                                                rf"{back.model_digest[:12]}, not by model 'oscillator'"):
+        other.check_accuracy(result=back, t_end=0.3, n_out=41)

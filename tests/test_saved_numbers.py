@@ -73,6 +73,7 @@ def test_a_results_metadata_of_the_earlier_format_reads_its_nulls_as_nan(tmp_pat
     back = cd.Result.read(path)
     assert math.isnan(back.metrics["a"]) and back.metrics["b"] == 2.5 and back.events == {"e": None}
     assert math.isnan(back.parameters["k"]) and math.isnan(back.event_values["e"]["x"])
+    assert back.settings == {} and back.model_digest is None
 
 
 def test_sensitivities_keep_every_number_bitwise(tmp_path):

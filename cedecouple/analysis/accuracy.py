@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..simulate.settings import DEFAULT_N_OUT, MAX_OUTPUT_POINTS, MIN_RTOL, count
 
 __all__ = ["AccuracyReport", "GradientAccuracy", "MetricAccuracy", "check_accuracy", "reference_settings"]
@@ -183,7 +184,6 @@ def _fitting(refine: int, n: float) -> int:
 
 def _check_reference(factor, refine) -> None:
     """``factor`` a finite number > 1, ``refine`` a whole number >= 1, else a ParameterError."""
-    from ..errors import ParameterError
     try:
         good_factor = math.isfinite(float(factor)) and float(factor) > 1 and not isinstance(factor, bool)
     except (TypeError, ValueError):
@@ -207,11 +207,30 @@ def check_accuracy(model, params=None, metrics=None, factor: float = 100.0, refi
         return _gradient_report(model, params, metrics, list(wrt), result, run, ref)
     if result is None:
         result = model.simulate(params=params, metrics=metrics, **run)
+    else:
+        _check_result_model(model, result, run)
     reference = model.simulate(params=params, metrics=metrics, **ref)
     rows = tuple(MetricAccuracy(name, float(v), float(reference.metrics[name]))
                  for name, v in result.metrics.items())
     units = getattr(result, "metric_units", None) or reference.metric_units
     return AccuracyReport(model.name, run, ref, rows, units=dict(units))
+
+
+def _check_result_model(model, result, run) -> None:
+    """A ParameterError if ``result`` was read back from a file (it has no plan) and
+    the digest it saved is not that of ``model`` (with the run's ``inputs`` bound): its
+    reference run would be of another model."""
+    saved = getattr(result, "model_digest", None)
+    if saved is None or getattr(result, "plan", None) is not None:
+        return
+    from ..compiler.compiled import model_digest
+    target = model.with_inputs(run["inputs"]) if run.get("inputs") else model
+    if model_digest(target) != saved:
+        raise ParameterError(
+            f"check_accuracy: result= was made by model '{result.model_name or '?'}' with "
+            f"fingerprint {saved[:12]}, not by model '{model.name}' ({model_digest(target)[:12]}): "
+            "their equations, initial values or parameter defaults differ (the file edited "
+            "since the run?); give result= a run of this model, or leave it out to run it")
 
 
 def _gradient_report(model, params, metrics, wrt, sens, run, ref) -> AccuracyReport:

@@ -29,11 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..compiler.compiled import model_digest
 from ..errors import ParameterError, ResultFileError
 from ..files import atomic_write, file_path, metadata_path, open_output
 from ..simulate.result import json_safe, saved_number
 
-__all__ = ["RowFile", "fingerprint", "metadata_path", "read_sweep", "is_sweep_file", "RESULT_KEY"]
+__all__ = ["RowFile", "fingerprint", "model_digest", "metadata_path", "read_sweep", "is_sweep_file", "RESULT_KEY"]
 
 #: the sidecar's entry describing the sweep's answer (see the module)
 RESULT_KEY = "sweep result"
@@ -45,13 +46,6 @@ def _digest(*parts) -> str:
         h.update(part if isinstance(part, bytes) else str(part).encode("utf-8"))
         h.update(b"\0")
     return h.hexdigest()
-
-
-def model_digest(model) -> str:
-    """A digest of the compiled equations, initial values and parameter defaults."""
-    funcs = ("f_ode", "f_alg", "f_out", "f_cond", "f_x0", "f_z0", "f_time_events", "f_dep")
-    return _digest(model.name, sorted(model.defaults.items()),
-                   *(getattr(model, f).serialize() for f in funcs if hasattr(model, f)))
 
 
 def fingerprint(model, points, metric_specs, sim_options, files=()) -> dict:

@@ -9,6 +9,7 @@ anything.
 
 from __future__ import annotations
 
+import hashlib
 from contextlib import contextmanager
 from types import MappingProxyType
 from typing import Mapping
@@ -22,7 +23,7 @@ from .parameter_use import unused_parameters
 from ..core.units import to_si
 from ..errors import InitializationError, ParameterError, ParameterWarning, suggest, warn
 
-__all__ = ["CompiledModel", "Crossing"]
+__all__ = ["CompiledModel", "Crossing", "model_digest"]
 
 
 class CompiledModel:
@@ -378,3 +379,19 @@ class CompiledModel:
                                       + self.start_solver.report(p))
         return start[:nx], start[nx:nx + nz]
 
+
+#: the functions whose serialisation :func:`model_digest` hashes
+_DIGESTED = ("f_ode", "f_alg", "f_out", "f_cond", "f_x0", "f_z0", "f_time_events", "f_dep")
+
+
+def model_digest(model) -> str:
+    """The fingerprint of a compiled model (SHA-256, hex): its name, parameter defaults
+    and the serialised CasADi functions of its equations and initial values. A sweep's
+    file and a saved Result store it; the same YAML file compiled again gives the same."""
+    h = hashlib.sha256()
+    parts = (model.name, sorted(model.defaults.items()),
+             *(getattr(model, f).serialize() for f in _DIGESTED if hasattr(model, f)))
+    for part in parts:
+        h.update(str(part).encode("utf-8"))
+        h.update(b"\0")
+    return h.hexdigest()

@@ -32,8 +32,13 @@ class Result:
     algebraic and port variables) or declared output; ``result.events`` maps each
     state event to the time it fired, or ``None`` if it did not occur;
     ``result.parameters`` holds every parameter value used (SI); ``result.stats`` the
-    solver's statistics; ``result.metrics`` the model's metrics.
+    solver's statistics; ``result.metrics`` the model's metrics; ``result.settings`` the
+    run's settings (:meth:`record_run`) and ``result.model_digest`` the fingerprint of the
+    model that made it.
     """
+
+    _run_model = None  # the model of a run, whose digest model_digest computes when asked
+    _model_digest = None  # that digest (read back from a file: the saved one)
 
     def __init__(self, t, values: dict[str, np.ndarray], events: dict[str, float | None] | None = None,
                  parameters: dict[str, float] | None = None, stats: dict | None = None,
@@ -59,6 +64,32 @@ class Result:
         #: switch (time repeated: just before and just past it)
         self.is_sample = np.ones(self.t.shape, dtype=bool)
         self.knots = self.watch = self.simulator = None  # the run's knots (simulate/knots.py)
+        #: the settings of the run (SI): t_end, the output grid (dt or n_out, or t_eval),
+        #: rtol, atol and the options given; ``model.simulate(params=result.overrides,
+        #: **result.settings)`` runs it again. Empty where unknown (a file of an earlier version)
+        self.settings: dict = {}
+
+    def record_run(self, model, settings: dict) -> None:
+        """Note the ``model`` that made this run and its checked ``settings``
+        (:meth:`cedecouple.Model.checked_settings`); the grid's default ``n_out`` is
+        written out where neither ``dt``, ``n_out`` nor ``t_eval`` was given."""
+        from .settings import DEFAULT_N_OUT, GRID_KEYS
+        self._run_model, self._model_digest = model, None
+        first = [k for k in GRID_KEYS + ("rtol", "atol") if k in settings]  # the grid first
+        self.settings = {k: settings[k] for k in first + [k for k in settings if k not in first]}
+        if not any(k in settings for k in ("dt", "n_out", "t_eval")):
+            self.settings = {"t_end": settings.get("t_end"), "n_out": DEFAULT_N_OUT, **self.settings}
+
+    @property
+    def model_digest(self) -> str | None:
+        """The fingerprint of the model that made the run
+        (:func:`~cedecouple.compiler.compiled.model_digest`, as a sweep's file stores it;
+        computed when first asked for), None where unknown (a Result built by hand, a
+        file of an earlier version or not written by cedecouple)."""
+        if self._model_digest is None and self._run_model is not None:
+            from ..compiler.compiled import model_digest
+            self._model_digest = model_digest(self._run_model)
+        return self._model_digest
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name in ("t", "time"):
@@ -81,7 +112,8 @@ class Result:
         state = dict(self.__dict__)
         state["values"] = {k: np.asarray(v, dtype=float) for k, v in self.values.items()}
         state["stats"] = self.stats.copy() if isinstance(self.stats, RunStats) else dict(self.stats)
-        state.update(plan=None, knots=None, watch=None, simulator=None)
+        state.update(plan=None, knots=None, watch=None, simulator=None, _run_model=None,
+                     _model_digest=self.model_digest)
         return state
 
     @property
@@ -126,8 +158,9 @@ class Result:
     def metadata(self, columns=None) -> dict:
         """What :meth:`to_csv` writes beside the table (:func:`json_safe`): model, events,
         parameters, overrides, solver statistics, metrics and their units, units, event
-        values, and ``event_columns``: the rows that are not output samples (the two
-        sides of each event and switch, :attr:`is_sample` false)."""
+        values, the run's ``settings`` and ``model_digest``, and ``event_columns``: the
+        rows that are not output samples (the two sides of each event and switch,
+        :attr:`is_sample` false)."""
         names = self.columns(columns)
         return json_safe({
             "model": self.model_name, "columns": ["time"] + names,
@@ -137,6 +170,7 @@ class Result:
             "metric_units": self.metric_units,
             "plot_names": [n for n in self.plot_names if n in names],
             "event_columns": np.flatnonzero(~self.is_sample),
+            "settings": self.settings, "model_digest": self.model_digest,
         })
 
     def to_csv(self, path, columns=None) -> Path:
@@ -176,12 +210,14 @@ class Result:
             meta = _read_metadata(side, side.read_text(encoding="utf-8"))
         values = {n: data[:, k + 1] for k, n in enumerate(names[1:])}
         numbers = {k: saved_numbers(meta.get(k) or {}, None if k in ("events", "stats") else math.nan)
-                   for k in ("events", "parameters", "stats", "metrics", "event_values",
-                             "overrides")}  # null: an event that did not fire, else NaN
+                   for k in ("events", "parameters", "stats", "metrics", "event_values", "overrides",
+                             "settings")}  # null: an event that did not fire, else NaN
         result = cls(data[:, 0], values, numbers["events"], numbers["parameters"],
                      numbers["stats"], numbers["metrics"], meta.get("model", ""))
         result.units = {k: v for k, v in (meta.get("units") or {}).items() if k != "time"}
         result.event_values, result.overrides = numbers["event_values"], numbers["overrides"]
+        result.settings = _read_settings(path, numbers["settings"])
+        result._model_digest = _read_digest(path, meta.get("model_digest"))
         result.plot_names = list(meta.get("plot_names") or [])
         result.metric_units = dict(meta.get("metric_units") or {})
         result.is_sample = _samples_mask(path, meta.get("event_columns"), len(result.t))
@@ -200,6 +236,8 @@ class Result:
         rows = [("model", run_title(self) or "?"),
                 ("grid", f"{len(self.t)} samples from {self.t[0]:g} to {self.t[-1]:g} s, "
                          f"{len(self.values)} variables")]
+        if self.settings:
+            rows.append(("settings", describe_settings(self.settings)))
         for name, te in self.events.items():
             rows.append((f"event {name}", "did not fire" if te is None else format_quantity(te, "s")))
         for name, v in self.metrics.items():
@@ -231,8 +269,44 @@ def _write_atomic(path: Path, write) -> None:
 
 #: the metadata entries that are mappings, and those that are lists
 _META_MAPPINGS = ("events", "parameters", "stats", "metrics", "units", "event_values", "overrides",
-                  "metric_units")
+                  "metric_units", "settings")
 _META_LISTS = ("plot_names", "columns", "event_columns")
+
+
+def describe_settings(settings: dict) -> str:
+    """One line of a run's settings: ``t_end 0.55 s, dt 500 us, rtol 1e-08, atol 1e-10``
+    (given times as their count and span), then any other option."""
+    from .plotting import format_quantity
+    parts = []
+    for key, value in settings.items():
+        if key == "t_eval":
+            t = np.asarray(value, dtype=float)
+            parts.append(f"t_eval {len(t)} times" + (f" from {t[0]:g} to {t[-1]:g} s" if len(t) else ""))
+        elif key in ("t_end", "dt", "event_dt", "max_step") and isinstance(value, (int, float)):
+            parts.append(f"{key} {format_quantity(value, 's')}")
+        else:
+            parts.append(f"{key} {value:g}" if isinstance(value, float) else f"{key} {value}")
+    return ", ".join(parts)
+
+
+def _read_settings(path, settings) -> dict:
+    """The saved settings (their ``t_eval`` an array again); a kind that is not a
+    setting's is a ResultFileError naming ``path``."""
+    settings = dict(settings)
+    if "t_eval" in settings:
+        try:
+            settings["t_eval"] = np.asarray(settings["t_eval"], dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise ResultFileError(f"{path}: metadata entry 'settings' holds a t_eval that is not "
+                                  f"a list of times: {settings['t_eval']!r:.60}") from None
+    return settings
+
+
+def _read_digest(path, digest) -> str | None:
+    """The saved model digest (None if the file has none), else a ResultFileError."""
+    if digest is not None and not isinstance(digest, str):
+        raise ResultFileError(f"{path}: metadata entry 'model_digest' must be text, got {digest!r:.60}")
+    return digest
 
 
 def _samples_mask(path, event_columns, n: int) -> np.ndarray:
