@@ -215,13 +215,36 @@ def test_a_sweep_whose_every_point_failed_exits_1_and_a_bad_set_value_stops_it_f
     assert main(["sweep", OSC, "--param", "mass=0.001:0.002:2", "--out", str(out)]) == 1
     err = capsys.readouterr().err
     assert "every point of the sweep failed" in err and "must be >= 0.01 kg" in err
-    # one failed point among good ones is a result: listed, status 0
-    assert main(["sweep", OSC, "--param", "mass=0.001:1:2", "--out", str(out), "--force"]) == 0
-    assert "point 0 failed" in capsys.readouterr().err
     # a --set value out of its bounds is refused before any point runs
     assert main(["sweep", OSC, "--param", "stiffness=100:200:2", "--set", "mass=1e-30",
                  "--out", str(tmp_path / "t.csv")]) == 1
     assert "must be >= 0.01 kg" in capsys.readouterr().err and not (tmp_path / "t.csv").exists()
+
+
+def test_a_sweep_with_some_failed_points_writes_everything_then_exits_1(tmp_path, capsys):
+    """It exited 0 when only some points failed: a script took an incomplete study for a
+    whole one. Now the CSV and the plot are written, the status is 1 and stderr says how
+    many failed and how to finish; --allow-failures gives 0 (with a warning)."""
+    out, png = tmp_path / "s.csv", tmp_path / "s.png"
+    args = ["sweep", OSC, "--param", "mass=0.001:1:3", "--metric", "final_position", "--t-end", "0.3",
+            "--out", str(out), "--plot", str(png), "--no-progress", "--backend", "serial"]
+    assert main(args) == 1                                    # mass 1 g: below its 0.01 kg bound
+    err = capsys.readouterr().err
+    assert "point 0 failed" in err and "must be >= 0.01 kg" in err
+    assert f"error: 1 of 3 points failed; {out} holds the 2 others" in err
+    assert "--resume (not --force) to compute only the failed rows" in err and "--allow-failures" in err
+    assert png.stat().st_size > 0
+    with open(out, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["index"] for r in rows] == ["0", "1", "2"] and rows[0]["error"] and not rows[1]["error"]
+    model = cd.load(OSC).compile()
+    for row in rows[1:]:                                      # the good points are the runs'
+        alone = model.simulate(params={"mass": float(row["mass"])}, t_end=0.3)
+        assert float(row["final_position"]) == pytest.approx(alone.metrics["final_position"], rel=1e-12)
+    assert main(args + ["--resume", "--allow-failures"]) == 0
+    err = capsys.readouterr().err                             # the failed row again, accepted
+    assert "warning: 1 of 3 points failed" in err and "(--allow-failures" not in err
+    assert main(args + ["--force"]) == 1                      # --force replaces: still incomplete
 
 
 @pytest.mark.parametrize("options, words", [

@@ -5,7 +5,7 @@
     cedecouple sensitivity FILE --wrt NAME[,NAME...] [--metric NAME ...] [--set NAME=VALUE ...] [--json OUT]
     cedecouple sweep FILE --param NAME=START:STOP:N[:log] [--param ...] [--metric NAME ...] --out results.csv
                      [--plot OUT.png] [--workers N] [--backend process|thread|serial] [--threads N]
-                     [--scheduler local|ADDRESS] [--resume]
+                     [--scheduler local|ADDRESS] [--resume | --force] [--allow-failures]
     cedecouple optimize FILE [FILE ...] --vary NAME=LO:HI [--vary ...] --minimize METRIC
                      [--subject-to "METRIC <= VALUE" ...] [--each NAME=V1,V2] [--worst-case | --weights W,...]
                      [--set NAME=VALUE ...] [--max-iter N] [--workers N] [--starts N] [--json OUT]
@@ -13,6 +13,14 @@
 
 START, STOP, LO, HI and the --each values may carry units (``4mm``, ``10ms``), converted to
 the parameter's declared unit.
+
+``sweep`` writes its CSV (and ``--plot``) even when points fail, then exits with status 1
+if any point failed (the study is incomplete: the CSV holds the other points, and the
+failed rows with their errors, which ``--resume`` computes again); ``--allow-failures``
+makes that status 0 unless every point failed. Only ``sweep --out`` needs ``--force`` to
+replace a file: a sweep's CSV can be resumed, so replacing it silently could lose a long
+study; every other output (``--json``, ``--csv``, ``--plot``, ``-o``, ``--fmu``) is
+replaced, atomically, as a re-run's output.
 """
 
 from __future__ import annotations
@@ -144,7 +152,10 @@ def add_sweep(sub) -> None:
     p.add_argument("--resume", action="store_true", help="keep the rows already in --out if it "
                    "holds the same study (model files, points, metrics, settings); failed rows "
                    "are computed again")
-    p.add_argument("--force", action="store_true", help="replace an existing --out")
+    p.add_argument("--force", action="store_true", help="replace an existing --out (only --out "
+                   "asks: a sweep's CSV can be resumed, a long study is not replaced silently)")
+    p.add_argument("--allow-failures", action="store_true", help="exit with status 0 when some "
+                   "points failed (default: 1 after writing everything, the study is incomplete)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--no-progress", action="store_true", help="no progress bar (default when "
                    "stderr is not a terminal: a log or a pipe gets no carriage returns)")
@@ -198,7 +209,20 @@ def run_sweep(args) -> int:
         file_backend()
         res.plot(args.plot_metric or None, args.plot)
         print(f"wrote {args.plot}")
-    return 0
+    return _failures_status(res, args)
+
+
+def _failures_status(res, args) -> int:
+    """sweep's exit status once everything is written: 1 if a point failed (the study is
+    incomplete, said on stderr), unless --allow-failures; else 0."""
+    if not res.failed:
+        return 0
+    n = len(res.failed)
+    print(f"cedecouple: {'warning' if args.allow_failures else 'error'}: {n} of {len(res)} points "
+          f"failed; {args.out} holds the {len(res) - n} others (and the failed rows with their "
+          f"errors); run it again with --resume (not --force) to compute only the failed rows"
+          + ("" if args.allow_failures else " (--allow-failures: exit status 0)"), file=sys.stderr)
+    return 0 if args.allow_failures else 1
 
 
 def _check_plot_metrics(model, args) -> None:

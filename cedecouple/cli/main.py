@@ -11,7 +11,10 @@
 
 Every command has ``--help``. The exit status is 0 on success, 1 on any error (the
 message goes to stderr, without a traceback for cedecouple's own errors), 2 on a
-command-line usage error, 130 after Ctrl-C and 141 when stdout's reader went away.
+command-line usage error, 130 after Ctrl-C and 141 when stdout's reader went away. 1
+also says that a result is incomplete, after every output is written: a ``sweep`` one of
+whose points failed (``--allow-failures``: 0 unless every point failed), an ``optimize``
+that did not converge to a feasible point (see :mod:`cedecouple.cli.analysis`).
 
 Adding a command: write ``add_NAME(subparsers)`` that creates its parser and sets
 ``func`` to a ``run_NAME(args) -> int``, and list it in :data:`COMMANDS`. The helpers in
