@@ -5,6 +5,7 @@ velocity v_in; its penetration is d = s - s_wall and d' = v.
 """
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -160,18 +161,94 @@ connections:
 """
 
 
-def test_hunt_crossley_of_another_exponent_from_yaml_takes_bare_si_numbers():
-    """The declared units of k and chi are those of n = 1.5 (docstring): with n = 1 the
-    bare numbers 1e5 (N/m) and 1e5 (N.s/m^2) give the exact exit velocity of lam = 1 s/m,
-    and a quantity in N/m is refused as a dimension error naming N/m^1.5."""
+def _linear_hc(k="1e5", chi="1e5", n="1", parameters=""):
     from cedecouple.io.yamlio import loads
-    from cedecouple.io.yamlnodes import YamlError
-    text = HC_LINEAR_YAML.replace("K,", "1e5,").replace("CHI", "1e5")
-    r = loads(text).compile().simulate(t_end=0.01, n_out=101, rtol=RTOL, atol=ATOL)
-    assert r["c.d"][-1] < 0
+    text = HC_LINEAR_YAML.replace("K,", k + ",").replace("CHI", chi)
+    text = text.replace(", n: 1}", "}" if n is None else f", n: {n}}}")  # None: the default
+    return loads(parameters + text)
+
+
+def test_hunt_crossley_units_follow_its_exponent_from_yaml():
+    """With n = 1 the units of k and chi are N/m and N.s/m^2: the quantities 1e5 N/m and
+    1e5 N.s/m^2 give the run of the bare SI numbers (bitwise) and the exact exit velocity
+    of lam = chi / k = 1 s/m; the units table says so, and a sweep of n needs no new model."""
+    bare = _linear_hc().compile()
+    model = _linear_hc("1e5 N/m", "1e5 N.s/m^2").compile()
+    assert (model.units["c.k"], model.units["c.chi"]) == ("N/m", "N.s/m^2")
+    assert model.defaults["c.k"] == bare.defaults["c.k"] == 1e5
+    r = model.simulate(t_end=0.01, n_out=101, rtol=RTOL, atol=ATOL)
+    r_bare = bare.simulate(t_end=0.01, n_out=101, rtol=RTOL, atol=ATOL)
+    np.testing.assert_array_equal(r["mass.v"], r_bare["mass.v"])
     assert r["mass.v"][-1] == pytest.approx(hc_exit_velocity(1.0, 0.5), rel=1e-7)
-    with pytest.raises(YamlError, match=r"'1e5 N/m' has dimension .* expected N/m\^1\.5"):
-        loads(HC_LINEAR_YAML.replace("K,", "1e5 N/m,").replace("CHI", "1e5"))
+    # n stays a symbolic parameter: n = 2 (N/m^2 in SI numbers) on the same model
+    assert "c.n" in model.parameter_names
+    r2 = model.simulate({"c.n": 2.0}, t_end=0.01, n_out=101, rtol=RTOL, atol=ATOL)
+    assert np.max(r2["c.d"]) > 10 * np.max(r["c.d"])  # a far softer contact at d << 1 m
+    # n = 2: k in N/m^2, quantities converted with their prefixes
+    k2 = _linear_hc("1e-1 N/mm^2", "1e5 N.s/m^3", "2").compile()
+    assert k2.units["c.k"] == "N/m^2" and k2.defaults["c.k"] == pytest.approx(1e5, rel=1e-15)
+
+
+@pytest.mark.parametrize("name, value, unit", [("k", "1e5 N/m", "N/m^1.5"),
+                                               ("chi", "1e5 N.s/m^2", "N.s/m^2.5")])
+def test_hunt_crossley_units_at_the_default_exponent_refuse_those_of_n_1(name, value, unit):
+    """n = 1.5 (given or by default): N/m and N.s/m^2 are refused, naming the component's
+    key, the unit expected and why."""
+    from cedecouple.io.yamlnodes import YamlError
+    k, chi = (value, "1e5") if name == "k" else ("1e5", value)
+    for n in ("1.5", None):
+        with pytest.raises(YamlError, match=rf"components\.c\.{name}: value '{re.escape(value)}' has dimension .* "
+                           rf"expected {re.escape(unit)} .*HuntCrossleyContact's {name} follows n: "
+                           rf"{re.escape(unit)} at n = 1\.5"):
+            _linear_hc(k, chi, n)
+
+
+def test_hunt_crossley_exponent_of_a_parameter_checks_units_at_the_default():
+    """n an expression of a top-level parameter (sweepable): k and chi are checked in the
+    units of n = 1.5, with a message saying so; bare numbers run as at n = 1."""
+    from cedecouple.io.yamlnodes import YamlError
+    top = "parameters: {exponent: 1}\n"
+    with pytest.raises(YamlError, match=r"components\.c\.k: .*expected N/m\^1\.5 .*given here as "
+                       r"an expression of parameters .*give n as a plain number, or k as a bare number"):
+        _linear_hc("1e5 N/m", n="exponent", parameters=top)
+    model = _linear_hc(n="exponent", parameters=top).compile()
+    assert model.units["c.k"] == "N/m^1.5"
+    r = model.simulate(t_end=0.01, n_out=101, rtol=RTOL, atol=ATOL)
+    assert r["mass.v"][-1] == pytest.approx(hc_exit_velocity(1.0, 0.5), rel=1e-7)
+
+
+def test_hunt_crossley_units_follow_an_exponent_set_on_a_subsystem(tmp_path):
+    """An including file's ``c.n: 1`` sets the unit of its ``c.k`` (read first, whatever the
+    order); without it the included file's n (the default) holds, and N/m is refused."""
+    from cedecouple.io.yamlio import load
+    from cedecouple.io.yamlnodes import YamlError
+    (tmp_path / "sub.yaml").write_text(HC_LINEAR_YAML.replace("K,", "1e5,").replace("CHI", "0")
+                                       .replace(", n: 1}", "}"))
+    main = tmp_path / "main.yaml"
+    main.write_text("subsystems:\n  s: {file: sub.yaml, parameters: {c.k: 2e5 N/m, c.n: 1}}\n")
+    model = load(main).compile()
+    assert (model.units["s.c.k"], model.defaults["s.c.k"], model.defaults["s.c.n"]) == ("N/m", 2e5, 1.0)
+    main.write_text("subsystems:\n  s: {file: sub.yaml, parameters: {c.k: 2e5 N/m}}\n")
+    with pytest.raises(YamlError, match=r"s\.parameters\.c\.k: .*expected N/m\^1\.5"):
+        load(main)
+
+
+def test_hunt_crossley_units_from_python_and_set():
+    """In Python the instance's n sets the units of the model's table and of a quantity
+    given to ``simulate`` or ``--set``; the class keeps the default's units."""
+    from cedecouple.core.units import DimensionError
+    s = System("hc")
+    s.add("c", HuntCrossleyContact(k=1e5, chi=0.0, n=1))
+    s.add("a", Fixed())
+    s.add("b", Fixed())
+    s.connect("a.flange", "c.flange_a")
+    s.connect("c.flange_b", "b.flange")
+    model = s.compile()
+    assert model.units["c.k"] == "N/m" and HuntCrossleyContact.k.unit == "N/m^1.5"
+    assert model.parameter_value("c.k", "2 kN/m") == pytest.approx(2000.0, rel=1e-15)
+    with pytest.raises(DimensionError, match=r"expected N.s/m\^2 "):
+        model.parameter_value("c.chi", "1 N.s/m^2.5")
+    assert HuntCrossleyContact(n=2).parameter_declaration("chi").unit == "N.s/m^3"
 
 
 # ---------------------------------------------------------------- Kelvin-Voigt

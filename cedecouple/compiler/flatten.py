@@ -239,11 +239,13 @@ def _instantiate(comp: Component, path: str, overrides: dict[str, Any], local: d
                                  + suggest(key, cls._parameters))
     fm.leaves[path] = comp
     symbols: dict[str, Any] = {}
-    for pname, decl in cls._parameters.items():
+    values = {p: overrides[p] if p in overrides else _subst(comp.values.get(p), local)
+              for p in cls._parameters}
+    given = {p: v for p, v in values.items() if v is not None}  # the others: their defaults
+    for pname in values:  # in declaration order: the order of the model's parameters
         flat_name = f"{path}.{pname}"
         sym = ca.SX.sym(flat_name)
-        value = overrides[pname] if pname in overrides else _subst(comp.values.get(pname), local)
-        _add_param(fm, flat_name, sym, decl, value, path)
+        _add_param(fm, flat_name, sym, cls.declaration(pname, given), values[pname], path)
         symbols[pname] = sym
     ders: dict[str, ca.SX] = {}
     for vname, decl in cls._variables.items():

@@ -23,12 +23,12 @@ names such as ``robot.mass.s``), created when the system is flattened.
 
 from __future__ import annotations
 
-import math
-from typing import Any
+from typing import Any, Mapping
 
 import casadi as ca
 
 from ..errors import CedecoupleError, ModelError, ParameterError, suggest
+from .parameter import Parameter
 from .ports import Port
 
 __all__ = [
@@ -44,111 +44,6 @@ __all__ = [
     "PortScope",
     "of_time",
 ]
-
-
-class Parameter:
-    """A symbolic parameter: default value, unit, bounds and a one-line doc.
-
-    ``positive`` / ``nonnegative`` / ``min`` / ``max`` are checked on every numeric value
-    the parameter takes, with an error that names the flattened parameter. ``typical``
-    ``(low, high)`` [declared unit] is the range a designer expects: a value outside it is
-    allowed, with a :class:`~cedecouple.errors.ParameterWarning` (a bare number is in the
-    declared unit, so ``orifice_radius = 8`` means 8 m).
-    """
-
-    def __init__(self, default: float | None = None, unit: str = "1", doc: str = "", *,
-                 min: float | None = None, max: float | None = None,
-                 positive: bool = False, nonnegative: bool = False,
-                 typical: tuple[float, float] | None = None):
-        factor, unit = _si(unit)
-        if factor != 1.0:  # declared in mm, ms, kPa, ...: kept in SI, as a YAML file's are
-            if isinstance(default, ca.SX):
-                raise ParameterError(f"a parameter bound to an expression is in SI units: declare "
-                                     f"'{unit}', not a unit with a factor to it")
-            default, min, max = (None if v is None or isinstance(v, bool) else float(v) * factor
-                                 for v in (default, min, max))
-            typical = None if typical is None else tuple(float(v) * factor for v in typical)
-        self.default = default
-        self.unit = unit
-        self.doc = doc
-        self.min = min
-        self.max = max
-        self.positive = positive
-        self.nonnegative = nonnegative
-        if typical is not None:
-            lo, hi = (float(v) for v in typical)
-            if not lo <= hi:
-                raise ParameterError(f"typical range [{lo:g}, {hi:g}]: low must not exceed high")
-            typical = (lo, hi)
-        self.typical = typical
-        self.name = ""
-        #: True for a top-level signal input (:meth:`cedecouple.System.input`): a value
-        #: that another tool (or a function of time, a table) sets while the model runs
-        self.is_input = False
-
-    def __set_name__(self, owner, name):
-        self.name = name
-
-    def check(self, flat_name: str, value: float) -> None:
-        """Raise ParameterError if ``value`` violates this parameter's bounds."""
-        v = float(value)
-        unit = "" if self.unit in ("1", "") else f" {self.unit}"
-        if math.isnan(v):
-            raise ParameterError(f"parameter '{flat_name}' is NaN")
-        if math.isinf(v):
-            raise ParameterError(f"parameter '{flat_name}' is infinite ({v}); give a finite value")
-        if self.positive and not v > 0:
-            raise ParameterError(f"parameter '{flat_name}' must be positive, got {v:g}{unit}")
-        if self.nonnegative and not v >= 0:
-            raise ParameterError(f"parameter '{flat_name}' must be non-negative, got {v:g}{unit}")
-        if self.min is not None and v < self.min:
-            raise ParameterError(f"parameter '{flat_name}' must be >= {self.min:g}{unit}, got {v:g}{unit}")
-        if self.max is not None and v > self.max:
-            raise ParameterError(f"parameter '{flat_name}' must be <= {self.max:g}{unit}, got {v:g}{unit}")
-
-    def atypical(self, flat_name: str, value: float) -> str | None:
-        """The warning for a ``value`` outside the ``typical`` range, or None."""
-        if self.typical is None:
-            return None
-        lo, hi = self.typical
-        v = float(value)
-        if lo <= v <= hi:
-            return None
-        from .unitformat import format_quantity
-        unit = "" if self.unit in ("1", "") else self.unit
-        hint = (f"; a bare number is in {unit}: did you mean {format_quantity(v * 1e-3, unit)}?"
-                if unit and lo <= v * 1e-3 <= hi else "")
-        return (f"parameter '{flat_name}' = {format_quantity(v, unit)} is outside its typical range "
-                f"{format_quantity(lo, unit)} to {format_quantity(hi, unit)}" + hint)
-
-    def atypical_points(self, flat_name: str, values) -> str | None:
-        """One warning for the ``values`` of a study (a sweep's points) outside the
-        ``typical`` range: at how many and between which; None where none is."""
-        odd = [float(v) for v in values if self.atypical(flat_name, v)]
-        if len(set(odd)) < 2:  # none, or one value (a value set for every point)
-            return self.atypical(flat_name, odd[0]) if odd else None
-        from .unitformat import format_quantity
-        unit = "" if self.unit in ("1", "") else self.unit
-        lo, hi = self.typical
-        return (f"parameter '{flat_name}' is outside its typical range {format_quantity(lo, unit)} to "
-                f"{format_quantity(hi, unit)} at {len(odd)} of {len(values)} points "
-                f"({format_quantity(min(odd), unit)} to {format_quantity(max(odd), unit)})")
-
-    def atypical_bounds(self, flat_name: str, lo: float, hi: float) -> str | None:
-        """The warning for a design variable's bounds ``lo``..``hi`` reaching outside the
-        ``typical`` range, or None."""
-        if self.typical is None or self.typical[0] <= lo <= hi <= self.typical[1]:
-            return None
-        from .unitformat import format_quantity
-        unit = "" if self.unit in ("1", "") else self.unit
-        return (f"parameter '{flat_name}': the bounds {format_quantity(lo, unit)} to "
-                f"{format_quantity(hi, unit)} reach outside its typical range "
-                f"{format_quantity(self.typical[0], unit)} to {format_quantity(self.typical[1], unit)}")
-
-    def describe(self) -> str:
-        d = "required" if self.default is None else f"{self.default:g}"
-        from .unitformat import declared_unit
-        return f"{self.name} = {d} [{declared_unit(self.unit)}] {self.doc}".rstrip()
 
 
 class Option:
@@ -344,21 +239,52 @@ class Component:
         cls._events = _collect(cls, Event)
         cls._modes = _collect(cls, Mode)
 
+    #: parameters whose value sets the unit of others (:meth:`unit_of`); a YAML file's
+    #: values of these are read first
+    UNIT_SETTERS: tuple[str, ...] = ()
+
     def __init__(self, **values):
         self.values: dict[str, Any] = {}
         self.option_values: dict[str, Any] = {k: o.default for k, o in self._options.items()}
         for key, value in values.items():
             if key in self._parameters:
                 self.values[key] = _check_value(type(self).__name__, key, value)
-                if isinstance(self.values[key], float):
-                    self._parameters[key].check(f"{type(self).__name__}.{key}", self.values[key])
             elif key in self._options:
                 self.option_values[key] = value
             else:
                 raise ParameterError(
                     f"{type(self).__name__} has no parameter or option '{key}'."
                     + suggest(key, list(self._parameters) + list(self._options)))
+        for key in [k for k in self.UNIT_SETTERS if k in self.values] + list(self.values):
+            if isinstance(self.values[key], float):  # the unit setters' bounds first
+                self.declaration(key, self.values).check(f"{type(self).__name__}.{key}",
+                                                         self.values[key])
         self.validate_options()
+
+    @classmethod
+    def unit_of(cls, name: str, values: Mapping[str, Any]) -> str:
+        """The SI unit of the parameter ``name`` of an instance given ``values`` (parameter
+        name -> number, or expression of system parameters; a parameter not in it has its
+        default). Default: the declared unit. A component whose units depend on another
+        parameter (:class:`~cedecouple.library.contact.HuntCrossleyContact`'s ``n``) overrides
+        it and lists that parameter in :attr:`UNIT_SETTERS`."""
+        return cls._parameters[name].unit
+
+    @classmethod
+    def unit_note(cls, name: str, values: Mapping[str, Any]) -> str:
+        """Why ``name`` has the unit :meth:`unit_of` gives, for the message of a value
+        refused as a dimension error ("" where the unit is simply the declared one)."""
+        return ""
+
+    @classmethod
+    def declaration(cls, name: str, values: Mapping[str, Any]) -> Parameter:
+        """The :class:`Parameter` ``name`` with its unit for ``values`` (:meth:`unit_of`):
+        what a YAML value, ``--set`` and the tables of the instance are in."""
+        return cls._parameters[name].with_unit(cls.unit_of(name, values))
+
+    def parameter_declaration(self, name: str) -> Parameter:
+        """This instance's declaration of ``name``, with its unit (:meth:`declaration`)."""
+        return self.declaration(name, self.values)
 
     # -- hooks for subclasses ------------------------------------------------------
     def validate_options(self) -> None:
@@ -425,17 +351,6 @@ class Component:
         for n, p in cls._ports.items():
             lines.append(f"  port   {n}: {p.describe()}")
         return "\n".join(lines)
-
-
-def _si(unit: str) -> tuple[float, str]:
-    """(factor to SI, the SI-coherent unit) of a declared unit (``mm`` -> 0.001, ``m``);
-    (1, unit) for SI units and for texts that are not units."""
-    from .units import UnitError, parse_unit
-    try:
-        u = parse_unit(unit or "1")
-    except UnitError:
-        return 1.0, unit
-    return (1.0, unit) if u.factor == 1.0 else (u.factor, u.si_text)
 
 
 def _check_value(owner: str, key: str, value: Any):

@@ -25,7 +25,7 @@ from ..simulate.settings import check_settings
 from ..core.units import UnitError, is_quantity, parse_unit, to_si, unit_dimension
 from .yamlinitial import read_initial
 from .yamlnodes import Node, NodeReader, read_nodes, read_text
-from .yamlvalues import ValueReader, _find_parameter, _parameter_paths, _unit_part
+from .yamlvalues import ValueReader, _find_parameter, _parameter_paths, _sets_units, _unit_part
 
 __all__ = ["SystemBuilder", "SIMULATION_KEYS", "TOP_KEYS"]
 
@@ -213,15 +213,15 @@ class SystemBuilder(NodeReader):
                 cls = registry.get_component_type(tname)
             except ModelError as err:
                 raise self.err(tnode.line, key + ".type", str(err)) from None
-            kwargs: dict[str, Any] = {}
-            for pk, pnode in spec.items():
+            kwargs: dict[str, Any] = {}  # the values that set other units first (a contact's n)
+            for pk, pnode in sorted(spec.items(), key=lambda item: item[0] not in cls.UNIT_SETTERS):
                 if pk in ("type", "doc") and pk not in cls._parameters:
                     continue
                 pkey = f"{key}.{pk}"
                 pline = cnode.key_lines[pk]
                 if pk in cls._parameters:
-                    decl = cls._parameters[pk]
-                    kwargs[pk] = self.values.declared_value(pnode, decl, pkey, f"{cname}.{pk}")
+                    kwargs[pk] = self.values.declared_value(pnode, cls.declaration(pk, kwargs), pkey,
+                                                            f"{cname}.{pk}", cls.unit_note(pk, kwargs))
                 elif pk in cls._options:
                     kwargs[pk] = self.values.option(pnode, pkey)
                 else:
@@ -278,9 +278,9 @@ class SystemBuilder(NodeReader):
             if "parameters" in spec:
                 pnode = spec["parameters"]
                 pentries = self.expect_map(pnode, key + ".parameters", "a mapping name -> value")
-                for pk, vnode in pentries.items():
+                for pk, vnode in sorted(pentries.items(), key=lambda item: not _sets_units(sub, item[0])):
                     pkey = f"{key}.parameters.{pk}"
-                    decl = _find_parameter(sub, pk)
+                    decl, note = _find_parameter(sub, pk, overrides)
                     if decl is None:
                         known = _parameter_paths(sub)
                         raise self.err(pnode.key_lines[pk], pkey,
@@ -288,7 +288,7 @@ class SystemBuilder(NodeReader):
                                        f"'{pk}'." + suggest(pk, known)
                                        + (f" Its own parameters: {', '.join(sub.parameters)}"
                                           if sub.parameters else ""))
-                    overrides[pk] = self.values.declared_value(vnode, decl, pkey, f"{sname}.{pk}")
+                    overrides[pk] = self.values.declared_value(vnode, decl, pkey, f"{sname}.{pk}", note)
             if "options" in spec:
                 self.subsystem_options(sub, sname, sub_path, spec["options"], key)
             try:

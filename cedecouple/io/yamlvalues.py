@@ -32,10 +32,13 @@ class ValueReader(NodeReader):
         self.param_dims: dict[str, Any] = {}  # top-level parameter -> dimension (None: unknown)
         self.unknown_unit: set[str] = set()  # top-level parameters without a unit so far
 
-    def value(self, node: Node, unit: str | None, key: str, names: dict, dims: dict):
+    def value(self, node: Node, unit: str | None, key: str, names: dict, dims: dict,
+              note: str = ""):
         """A parameter value: number, quantity text or an expression of ``names``.
 
-        Returns a float (SI, in ``unit``) or an SX of the system parameter symbols."""
+        Returns a float (SI, in ``unit``) or an SX of the system parameter symbols.
+        ``note`` ends the message of a value of another dimension (why ``unit``)."""
+        note = f"; {note}" if note else ""
         if node.kind != "scalar":
             raise self.err(node.line, key, "expected a number, a quantity such as '8 mm' or an "
                            "expression of the top-level parameters")
@@ -54,7 +57,7 @@ class ValueReader(NodeReader):
             try:
                 return to_si(text, unit, what="value")
             except UnitError as err:
-                hint = "" if isinstance(err, DimensionError) else _unit_hint(unit)
+                hint = note if isinstance(err, DimensionError) else _unit_hint(unit)
                 raise self.err(node.line, key, str(err) + hint) from None
         # an expression of the top-level parameters
         try:
@@ -77,7 +80,7 @@ class ValueReader(NodeReader):
             if got is not None and tuple(got) != tuple(expected):
                 raise self.err(node.line, key, f"value '{text}' has dimension "
                                f"{describe_dimension(got, unit_text(got))}, expected "
-                               f"{describe_dimension(expected, unit)}")
+                               f"{describe_dimension(expected, unit)}" + note)
         bare = text.strip()
         if bare in self.unknown_unit and unit is not None:
             self.system.parameters[bare].unit = unit  # adopts the unit of its first use
@@ -157,11 +160,12 @@ class ValueReader(NodeReader):
             raise self.err(node.line, f"{key}.typical", f"the low end ({lo:g}) exceeds the high end ({hi:g})")
         return lo, hi
 
-    def declared_value(self, node: Node, decl, key: str, name: str):
+    def declared_value(self, node: Node, decl, key: str, name: str, note: str = ""):
         """The value of the declared parameter ``name`` (of a component or a subsystem):
-        :meth:`value` in the declared unit, a number also checked against the declaration."""
+        :meth:`value` in the declared unit (``note``: why it is that unit, for a message),
+        a number also checked against the declaration."""
         value = self.value(node, decl.unit, key, dict(self.system.parameter_symbols),
-                           dict(self.param_dims))
+                           dict(self.param_dims), note)
         if isinstance(value, float):
             try:
                 decl.check(name, value)
@@ -205,17 +209,38 @@ def _unit_hint(unit):
     return f" (the declared unit is {unit})" if unit and unit not in ("1", "") else ""
 
 
-def _find_parameter(system: System, dotted: str):
-    """The Parameter declaration behind a subsystem override key, or None."""
+def _find_parameter(system: System, dotted: str, given: dict | None = None):
+    """The Parameter declaration behind a subsystem override key, with the unit of its
+    component instance, and why it has that unit (:meth:`Component.unit_note`); (None, "")
+    if there is none. ``given``: the values set beside it (dotted keys relative to
+    ``system``): a component's unit may follow one of them (a contact's ``n``)."""
+    given = given or {}
     head, _, rest = dotted.partition(".")
     if not rest:
-        return system.parameters.get(head)
+        return system.parameters.get(head), ""
     comp = system.components.get(head)
     if comp is None:
-        return None
+        return None, ""
+    inner = {k[len(head) + 1:]: v for k, v in given.items() if k.startswith(head + ".")}
+    if isinstance(comp, System):  # the outer values win over those given at add()
+        return _find_parameter(comp, rest, {**system.overrides.get(head, {}), **inner})
+    cls = type(comp)
+    if rest not in cls._parameters:
+        return None, ""
+    values = {**comp.values, **{k: v for k, v in inner.items() if "." not in k}}
+    return cls.declaration(rest, values), cls.unit_note(rest, values)
+
+
+def _sets_units(system: System, dotted: str) -> bool:
+    """Whether the override key ``dotted`` names a parameter that sets other parameters'
+    units (:attr:`Component.UNIT_SETTERS`): such values are read first."""
+    head, _, rest = dotted.partition(".")
+    comp = system.components.get(head)
+    if comp is None or not rest:
+        return False
     if isinstance(comp, System):
-        return _find_parameter(comp, rest)
-    return type(comp)._parameters.get(rest)
+        return _sets_units(comp, rest)
+    return rest in type(comp).UNIT_SETTERS
 
 
 def _parameter_paths(system: System, prefix: str = "") -> list[str]:

@@ -29,11 +29,14 @@ with ``f = -F``. For d <= 0 the force is exactly zero.
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import casadi as ca
 
 from ..core.component import Component, Option, Parameter, Variable
 from ..errors import ModelError
 from ..core.ports import Flange
+from ..core.units import UnitError, parse_unit
 
 __all__ = ["HuntCrossleyContact", "KelvinVoigtStop"]
 
@@ -90,16 +93,54 @@ class HuntCrossleyContact(_Contact):
     acts (1 + (chi/k) d' stays positive). Writing chi = (3/2) alpha k gives Hunt and
     Crossley's damping factor alpha [s/m].
 
-    Units: k [N/m^n], chi [N.s/m^(n+1)]. The declared units, against which a YAML quantity
-    is checked and with which tables print the values, are those of n = 1.5 (N/m^1.5,
-    N.s/m^2.5): with another n, give k and chi as bare numbers in SI (``k: 1e5`` for
-    1e5 N/m at n = 1; ``1e5 N/m`` is refused as a dimension error). The defaults are the
-    paper's gripper-object values (Table III).
+    Units: k [N/m^n], chi [N.s/m^(n+1)], for the instance's n where it is a plain number
+    (``n: 1`` makes them N/m and N.s/m^2: ``k: 1e5 N/m``; without n, the default 1.5:
+    N/m^1.5 and N.s/m^2.5, the units the table lists); a quantity of another dimension is
+    refused, naming the unit expected. Where n is an expression of system parameters
+    (``n: exponent``, a value a sweep may change) k and chi are checked in the units of
+    n's default 1.5: give them as bare numbers in SI then. A sweep, ``--set`` or an
+    optimisation of n itself keeps k's and chi's SI numbers, and their units stay those
+    of the n the system was built with. The defaults are the paper's gripper-object
+    values (Table III).
     """
 
-    k = Parameter(0.6e6, unit="N/m^1.5", doc="contact stiffness (N/m^n)", positive=True)
-    chi = Parameter(1.35e6, unit="N.s/m^2.5", doc="hysteresis damping (N.s/m^(n+1))", nonnegative=True)
-    n = Parameter(1.5, unit="1", doc="exponent of the penetration (>= 1)", min=1.0)
+    k = Parameter(0.6e6, unit="N/m^1.5", doc="contact stiffness, N/m^n (N/m^1.5 at the default n)",
+                  positive=True)
+    chi = Parameter(1.35e6, unit="N.s/m^2.5", doc="hysteresis damping, N.s/m^(n+1) (N.s/m^2.5 at "
+                    "the default n)", nonnegative=True)
+    n = Parameter(1.5, unit="1", doc="exponent of the penetration (>= 1); sets the units of k and chi",
+                  min=1.0)
+
+    UNIT_SETTERS = ("n",)
+    #: the power of metres each parameter's unit divides by, as a function of n
+    _PER_METRE = {"k": ("N", 0.0), "chi": ("N.s", 1.0)}
+
+    @classmethod
+    def unit_of(cls, name, values):
+        if name not in cls._PER_METRE:
+            return super().unit_of(name, values)
+        n = _plain_exponent(values.get("n", cls.n.default))
+        head, extra = cls._PER_METRE[name]
+        unit = _per_metre_power(head, (cls.n.default if n is None else n) + extra)
+        return unit if unit is not None else super().unit_of(name, values)
+
+    @classmethod
+    def unit_note(cls, name, values):
+        if name not in cls._PER_METRE:
+            return ""
+        n = _plain_exponent(values.get("n", cls.n.default))
+        unit = cls.unit_of(name, values)
+        head, extra = cls._PER_METRE[name]
+        if n is None:
+            return (f"the unit of {cls.__name__}'s {name} follows n, which is given here as an expression of "
+                    f"parameters (a value a sweep may change): {name} is checked in {unit}, its "
+                    f"unit at n's default {cls.n.default:g}; give n as a plain number, or "
+                    f"{name} as a bare number in SI")
+        if _per_metre_power(head, n + extra) is None:
+            return (f"the unit of {cls.__name__}'s {name} follows n, whose value {n:g} is beyond the largest unit "
+                    f"exponent: {name} is checked in {unit}, its unit at n's default "
+                    f"{cls.n.default:g}; give {name} as a bare number in SI")
+        return f"the unit of {cls.__name__}'s {name} follows n: {unit} at n = {n:g}"
 
     def contact_force(self, x, d, d_dot):
         # d^n only where d > 0: the derivative of d^n with respect to n is log(d) d^n,
@@ -145,3 +186,28 @@ class KelvinVoigtStop(_Contact):
         if x.options["continuous"]:
             return f_c + ca.fmin(ca.fmax(f_d, -f_c), f_c)
         return ca.if_else(d > 0, ca.fmax(0, f_c + f_d), 0)
+
+
+def _plain_exponent(value) -> float | None:
+    """``value`` as a number where it is one (a number, a constant SX), else None (an
+    expression of system parameters)."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(value, (ca.SX, ca.DM)) and value.numel() == 1 and value.is_constant():
+        return float(ca.DM(value))
+    return None
+
+
+def _per_metre_power(head: str, exponent: float) -> str | None:
+    """The unit text ``head/m^exponent`` (``N/m``, ``N/m^1.5``, ``N.s/m^2``), the exponent
+    a ratio of whole numbers up to 1000 as a unit's is; None where no unit of that
+    exponent can be written (beyond the unit exponent limit)."""
+    e = Fraction(exponent).limit_denominator(1000)
+    if e == 1:
+        return parse_unit(f"{head}/m").si_text
+    shown = str(e.numerator) if e.denominator == 1 else (
+        f"{float(e):g}" if float(e) == round(float(e), 6) else f"{e.numerator}/{e.denominator}")
+    try:
+        return parse_unit(f"{head}/m^{shown}").si_text
+    except UnitError:
+        return None
