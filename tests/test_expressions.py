@@ -141,3 +141,18 @@ def test_dimension_inference():
         infer_dimension("x + m", dims)
     with pytest.raises(DimensionError, match="argument of 'exp' must be dimensionless"):
         infer_dimension("exp(x)", dims)
+
+
+def test_free_numbers_may_carry_any_unit_in_products_only():
+    """free_numbers (function options): a product with a number fits any dimension, a sum
+    with one takes the other operand's; without it a number is dimensionless in products."""
+    m, s = (0, 1, 0), (0, 0, 1)
+    dims = {"A": m, "time": s}
+    assert infer_dimension("2 * A", dims) == m
+    assert infer_dimension("2 * A", dims, free_numbers=True) is None
+    assert infer_dimension("A + 2 * time", dims, free_numbers=True) == m
+    assert infer_dimension("A * sin(10 * time)", dims, free_numbers=True) == m
+    with pytest.raises(DimensionError, match="argument of 'sin' must be dimensionless"):
+        infer_dimension("A * sin(time)", dims, free_numbers=True)
+    with pytest.raises(DimensionError, match="'\\+' of m"):
+        infer_dimension("A + A * time", dims, free_numbers=True)

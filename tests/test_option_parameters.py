@@ -163,3 +163,56 @@ def test_a_yaml_option_set_from_an_outer_file_may_not_use_its_parameters(tmp_pat
     with pytest.raises(cd.ModelError, match=r"option 'function' of 'sub.src' is set to .*, which "
                        r"uses parameter 'v' of system 'outer', not a parameter of the system"):
         loads(outer, "outer.yaml", base_dir=tmp_path)
+
+
+@pytest.mark.parametrize("expression", ["A * sin(w * time)", "0.1 * time", "0.01 * sin(10 * time)",
+                                        "A * exp(-w * time) + 2 * A", "A + 0.5 * time"])
+def test_a_position_function_of_metres_is_accepted(expression):
+    """Numbers may carry a unit in a function option (10 in 1/s, 0.1 in m/s): these are
+    metres, or may be. The run follows s0 + the expression at A = 10 mm, w = 3 1/s."""
+    model = loads(YAML.replace("A * sin(w * time)", expression), "drv.yaml").compile()
+    r = model.simulate(t_end=0.5, n_out=6, **TOL)
+    t = r.t
+    expected = eval(expression, {"sin": np.sin, "exp": np.exp, "A": A, "w": W, "time": t})
+    np.testing.assert_allclose(r["src.flange.s"], expected, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("expression, words", [
+    ("w * time", "the expression 'w * time' has dimension 1 (dimensionless), expected m (length)"),
+    ("A * w", "the expression 'A * w' has dimension m/s (velocity), expected m (length)"),
+    ("A + A * time", "'+' of m (length) and m.s in 'A + A * time'"),
+    ("A * sin(time)", "the argument of 'sin' must be dimensionless, not s (time), in 'A * sin(time)' "
+     "(a number may carry a unit there: in '0.01 * sin(10 * time)', 10 is in 1/s)"),
+])
+def test_a_position_function_of_another_dimension_is_refused(expression, words):
+    with pytest.raises(cd.CedecoupleError) as err:
+        loads(YAML.replace("A * sin(w * time)", expression), "drv.yaml")
+    assert str(err.value).startswith("drv.yaml:6: components.src: option 'function' of 'src' "
+                                     "(Position): ")
+    assert words in str(err.value)
+
+
+def test_force_and_pressure_functions_are_checked_in_newtons_and_pascals():
+    """A Force's function gives N, a PressureSource's Pa; also where the function comes
+    from Python's time_function over the system's parameters."""
+    from cedecouple.core.expressions import time_function
+    from cedecouple.library import PressureSource
+    s = cd.System("push")
+    s.parameter("F0", 2.0, unit="N/s")
+    s.add("force", Force(function=time_function("F0 * time", names=s.parameter_symbols)))
+    s.add("mass", Mass(m=M, L=0.0))
+    s.connect("force.flange", "mass.flange_a")
+    r = s.compile().simulate(t_end=1.0, n_out=11, **TOL)
+    np.testing.assert_allclose(r["mass.s"], 2.0 * r.t ** 3 / (6 * M), rtol=1e-8, atol=1e-12)
+    s = cd.System("push")
+    s.parameter("F0", 2.0, unit="N/s")
+    s.add("force", Force(function=time_function("F0", names=s.parameter_symbols)))
+    with pytest.raises(cd.CedecoupleError, match=r"option 'function' of 'force' \(Force\): the "
+                       r"expression 'F0' has dimension kg.m/s\^3, expected N \(force"):
+        s.flatten()
+    s = cd.System("tank")
+    s.parameter("rate", 1e5, unit="Pa")
+    s.add("src", PressureSource(function=time_function("rate * time", names=s.parameter_symbols)))
+    with pytest.raises(cd.CedecoupleError, match=r"option 'function' of 'src' \(PressureSource\): the "
+                       r"expression 'rate \* time' has dimension kg/\(m.s\), expected Pa \(pressure"):
+        s.flatten()

@@ -20,7 +20,7 @@ from ..errors import ModelError, ParameterError, PortConnectionError, suggest
 from ..core.system import System
 from .declarations import collect_initial, collect_outputs, si_unit
 from .labels import check_labels, generated_label
-from .option_functions import bind_option_functions, outside_parameter_error
+from .option_functions import bind_option_functions, check_option_units, outside_parameter_error
 from .modes import FlatMode, FlatTransition, declare_modes, flat_transitions
 
 __all__ = ["FlatParameter", "FlatVariable", "FlatEquation", "FlatEvent", "FlatModel", "flatten", "si_unit"]
@@ -286,6 +286,7 @@ def _instantiate(comp: Component, path: str, overrides: dict[str, Any], local: d
         fm.events[f"{path}.{ename}"] = FlatEvent(f"{path}.{ename}", sym, ca.SX(0), edecl.direction,
                                                  path, edecl.doc)
     declare_modes(comp, path, symbols, fm.modes)
+    check_option_units(comp, path, local, fm.parameters)
     scope = Scope(path, symbols, ders, fm.time, bind_option_functions(comp.option_values, path, local))
     _add_equations(comp, path, scope, symbols, ders, fm)
     _crossings_of(comp, path, scope, fm)

@@ -6,6 +6,11 @@ top-level parameters in ``{expression: ...}``), the same rule as a parameter val
 the component is flattened, each such option is wrapped so that its result uses the flat
 parameter symbols instead: they stay symbolic inputs of the compiled model, so a sweep
 does not recompile and the sensitivities include them.
+
+A function given as an expression (a YAML ``{expression: ...}``, made by
+:func:`~cedecouple.core.expressions.time_function`) is checked against the unit its option
+feeds (:attr:`~cedecouple.core.component.Option.unit`: a position source's metres):
+:func:`check_option_units`.
 """
 
 from __future__ import annotations
@@ -14,9 +19,11 @@ import functools
 
 import casadi as ca
 
+from ..core.expressions import infer_dimension
+from ..core.units import DimensionError, describe_dimension, unit_dimension, unit_text
 from ..errors import ModelError
 
-__all__ = ["bind_option_functions", "outside_parameter_error"]
+__all__ = ["bind_option_functions", "outside_parameter_error", "check_option_units"]
 
 
 def outside_parameter_error(subject: str, value, symbol_name: str) -> ModelError:
@@ -57,3 +64,35 @@ def _bound(fn, subject: str, local: dict):
                 raise outside_parameter_error(subject, out, s.name())
         return out
     return call
+
+
+def check_option_units(comp, path: str, local: dict, parameters: dict) -> None:
+    """Raise a :class:`DimensionError` naming the component ``path``, the option and both
+    dimensions where a function option given as an expression has another dimension than
+    its option's unit. Its names are ``time`` [s] and the parameters of the system holding
+    the component, whose dimensions are those of the flat parameters (``parameters``, by
+    name) that ``local`` maps their symbols to. A number may carry any unit there
+    (``0.01 * sin(10 * time)``: :func:`~cedecouple.core.expressions.infer_dimension`'s
+    ``free_numbers``); a name of unknown unit makes the dimension unknown: not checked."""
+    for name, option in type(comp)._options.items():
+        text = getattr(comp.option_values.get(name), "expression", None)
+        expected = unit_dimension(option.unit)
+        if expected is None or not isinstance(text, str):
+            continue
+        dims = {}
+        for template, flat in local.items():
+            fp = parameters.get(flat.name())
+            if fp is not None:
+                dims[template.name().partition(":")[2]] = unit_dimension(fp.decl.unit)
+        dims["time"] = unit_dimension("s")
+        what = f"option '{name}' of '{path}' ({type(comp).__name__})"
+        try:
+            got = infer_dimension(text, dims, what, free_numbers=True)
+        except DimensionError as err:
+            hint = (" (a number may carry a unit there: in '0.01 * sin(10 * time)', 10 is "
+                    "in 1/s)" if "must be dimensionless" in str(err) else "")
+            raise DimensionError(f"{err}{hint}") from None
+        if got is not None and tuple(got) != tuple(expected):
+            raise DimensionError(f"{what}: the expression '{text}' has dimension "
+                                 f"{describe_dimension(got, unit_text(got))}, expected "
+                                 f"{describe_dimension(expected, option.unit)}")

@@ -50,11 +50,15 @@ class Option:
     """A structural, non-symbolic setting (a flag, a function of time, a direction).
 
     Options change the equations, so changing one means recompiling; parameters do not.
+    ``unit``: the SI unit of a function option's value (a position source's ``"m"``),
+    against which a function given as an expression (a YAML ``{expression: ...}``) is
+    checked when the component is flattened; None: not checked.
     """
 
-    def __init__(self, default: Any = None, doc: str = ""):
+    def __init__(self, default: Any = None, doc: str = "", unit: str | None = None):
         self.default = default
         self.doc = doc
+        self.unit = unit
         self.name = ""
 
     def __set_name__(self, owner, name):

@@ -18,9 +18,11 @@ from .units import DIMENSIONLESS, DimensionError, describe_dimension
 __all__ = ["infer_dimension"]
 
 _ANY = "any"  # a plain number: fits any dimension in sums and comparisons
+_FREE = "free"  # a product with a number that may carry any unit: fits any dimension
 
 
-def infer_dimension(text, dims: Mapping[str, tuple | None], what: str = "expression"):
+def infer_dimension(text, dims: Mapping[str, tuple | None], what: str = "expression", *,
+                    free_numbers: bool = False):
     """The dimension of ``text`` (a tuple of (kg, m, s) exponents), or None if unknown.
 
     ``dims`` maps names to dimensions (None: unknown). Numbers are dimensionless in
@@ -28,13 +30,24 @@ def infer_dimension(text, dims: Mapping[str, tuple | None], what: str = "express
     :class:`~cedecouple.core.units.DimensionError` on a sum of two different known dimensions
     or a dimensional argument of exp/log/sin/cos/tan/tanh/atan.
 
+    ``free_numbers``: a number may carry any unit (the SI value of a quantity written
+    without its unit, as a function option's ``0.01 * sin(10 * time)``: 10 in 1/s, 0.01
+    in m), so a product or quotient with a number in it fits any dimension; None where
+    the whole expression does (``0.1 * time``). ``sin(time)`` is still refused.
+
     >>> infer_dimension("0.5 * m * v**2", {"m": (1, 0, 0), "v": (0, 1, -1)}) == (1, 2, -2)
+    True
+    >>> infer_dimension("v * time + 0.01 * sin(10 * time)", {"v": (0, 1, -1), "time": (0, 0, 1)},
+    ...                 free_numbers=True) == (0, 1, 0)
     True
     """
     rules = _DimensionRules(ExpressionTree(text, what), dims, what)
     tree = rules.tree
-    out = tree.walk(tree.root, rules.name, lambda v: _ANY, rules.binop, lambda op, a: a, rules.call,
+    number = _FREE if free_numbers else _ANY
+    out = tree.walk(tree.root, rules.name, lambda v: number, rules.binop, lambda op, a: a, rules.call,
                     rules.compare, lambda c, a, b: rules.same(a, b, "if ... else"))
+    if out is _FREE:
+        return None
     return DIMENSIONLESS if out is _ANY else out
 
 
@@ -48,9 +61,9 @@ class _DimensionRules:
 
     def same(self, a, b, op):
         """Operands that must agree (a sum, a comparison, min/max): their dimension."""
-        if a is _ANY:
+        if _numeric(a):
             return b
-        if b is _ANY:
+        if _numeric(b):
             return a
         if a is None or b is None:
             return None
@@ -71,6 +84,8 @@ class _DimensionRules:
             return self.same(a, b, op)
         if op == "**":
             return self.power(a, node)
+        if a is _FREE or b is _FREE:
+            return _FREE
         if a is None or b is None:
             return None
         if a is _ANY and b is _ANY:
@@ -83,8 +98,8 @@ class _DimensionRules:
         """``a ** e``: exponents times a constant ``e``; unknown for a variable exponent of
         a dimensional base."""
         e = constant_value(node.right)
-        if a is _ANY:
-            return _ANY
+        if _numeric(a):
+            return a
         if a is None:
             return None
         if e is None or not math.isfinite(e):
@@ -104,12 +119,12 @@ class _DimensionRules:
         if f == "abs":
             return a
         if f == "sqrt":
-            if a is None or a is _ANY:
+            if a is None or _numeric(a):
                 return a
             return tuple(x / 2 for x in a)
         if f == "sign":
             return DIMENSIONLESS
-        if a is not None and a is not _ANY and tuple(a) != DIMENSIONLESS:
+        if a is not None and not _numeric(a) and tuple(a) != DIMENSIONLESS:
             raise DimensionError(f"{self.what}: the argument of '{f}' must be dimensionless, not "
                                  f"{describe_dimension(a)}, in '{excerpt(self.tree.text)}'")
         return DIMENSIONLESS
@@ -117,6 +132,11 @@ class _DimensionRules:
     def compare(self, op, a, b):
         self.same(a, b, op)
         return DIMENSIONLESS
+
+
+def _numeric(d) -> bool:
+    """A plain number (``_ANY``) or a product with a number of any unit (``_FREE``)."""
+    return d is _ANY or d is _FREE
 
 
 def _as_dimension(d):

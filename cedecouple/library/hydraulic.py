@@ -190,7 +190,7 @@ class PressureSource(Component):
     """
 
     p = Parameter(0.0, unit="Pa", doc="constant pressure (added to the function, if any)")
-    function = Option(None, "callable t -> pressure [Pa] on CasADi symbols")
+    function = Option(None, "callable t -> pressure [Pa] on CasADi symbols", unit="Pa")
     port = HydraulicPort("pressurised port")
 
     def validate_options(self):

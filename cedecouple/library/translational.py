@@ -131,7 +131,8 @@ class Force(Component):
     """
 
     F = Parameter(0.0, unit="N", doc="constant force (used when no function is given)")
-    function = Option(None, "callable t -> force [N] on CasADi symbols, e.g. lambda t: ca.sin(t)")
+    function = Option(None, "callable t -> force [N] on CasADi symbols, e.g. lambda t: ca.sin(t)",
+                      unit="N")
     flange = Flange("driven flange")
 
     def validate_options(self):
@@ -171,7 +172,7 @@ class Position(Component):
     """
 
     s0 = Parameter(0.0, unit="m", doc="offset added to the reference")
-    function = Option(None, "callable t -> position [m] on CasADi symbols")
+    function = Option(None, "callable t -> position [m] on CasADi symbols", unit="m")
     flange = Flange("driven flange")
 
     def validate_options(self):
