@@ -20,6 +20,7 @@ from ..errors import ModelError, ParameterError, PortConnectionError, suggest
 from ..core.system import System
 from .declarations import collect_initial, collect_outputs, si_unit
 from .labels import check_labels, generated_label
+from .signal_units import propagate_signal_units
 from .option_functions import bind_option_functions, check_option_units, outside_parameter_error
 from .modes import FlatMode, FlatTransition, declare_modes, flat_transitions
 
@@ -337,8 +338,10 @@ def _expand_connections(fm: FlatModel, connections: list[tuple[str, str]]) -> No
     A port alone in its set has its through variables set to zero (a required port may
     not be alone); a signal set makes its one output drive the inputs; a physical set
     equates the across variables and sums the through variables to zero. The residuals
-    are computed together at the end (:class:`_ConnectionResiduals`)."""
+    are computed together at the end (:class:`_ConnectionResiduals`). A signal port that
+    declares no unit gets the one its equal-valued ports declare (``signal_units.py``)."""
     pending = _ConnectionResiduals(fm)
+    signal_sets = []
     for members in _connection_sets(fm, connections).values():
         fm.connection_sets.append(members)
         ptype = fm.port_decls[members[0]].ptype
@@ -346,9 +349,11 @@ def _expand_connections(fm: FlatModel, connections: list[tuple[str, str]]) -> No
             _unconnected_port(fm, members[0])
         elif ptype.domain == "signal":
             _signal_connection(fm, members, pending)
+            signal_sets.append(members)
         else:
             _physical_connection(fm, members, ptype, pending)
     pending.compute()
+    propagate_signal_units(fm, signal_sets)
 
 
 def _connection_sets(fm: FlatModel, connections: list[tuple[str, str]]) -> dict[str, list[str]]:
@@ -434,20 +439,6 @@ def _signal_connection(fm: FlatModel, members: list[str], pending: _ConnectionRe
     for m in members:
         if m != outs[0]:
             pending.equal(fm.port_symbols[m]["u"], src, f"{m}.u = {outs[0]}.u")
-    _shared_signal_unit(fm, members)
-
-
-def _shared_signal_unit(fm: FlatModel, members: list[str]) -> None:
-    """A signal port that declares no unit (a Constant's ``y``, a Gain's) carries the one
-    unit its set's other ports declare (a SignalForce's ``f`` [N]), not dimensionless "1":
-    the values are equal. Left as it is where they declare none, or several."""
-    declared = {fm.port_decls[m].unit for m in members if fm.port_decls[m].unit}
-    if len(declared) != 1:
-        return
-    unit = declared.pop()
-    for m in members:
-        if not fm.port_decls[m].unit:
-            fm.variables[f"{m}.u"].unit = unit
 
 
 def _physical_connection(fm: FlatModel, members: list[str], ptype,

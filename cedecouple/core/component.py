@@ -246,6 +246,10 @@ class Component:
     #: parameters whose value sets the unit of others (:meth:`unit_of`); a YAML file's
     #: values of these are read first
     UNIT_SETTERS: tuple[str, ...] = ()
+    #: pairs of this component's signal ports whose values have the same unit, whatever it
+    #: is (a dimensionless gain's ``("u", "y")``): a unit declared on, or carried to, one
+    #: of them is the other's (:mod:`cedecouple.compiler.signal_units`)
+    SIGNAL_UNIT_LINKS: tuple[tuple[str, str], ...] = ()
 
     def __init__(self, **values):
         self.values: dict[str, Any] = {}

@@ -1,4 +1,4 @@
-"""Signal sources and the threshold sensor that triggers the robot's reaction."""
+"""Signal sources, a gain and the threshold sensor that triggers the robot's reaction."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from ..core.component import Component, Event, Option, Parameter
 from ..errors import ModelError
 from ..core.ports import RealInput, RealOutput
 
-__all__ = ["ThresholdSensor", "Constant", "Step", "Ramp", "Sine"]
+__all__ = ["ThresholdSensor", "Constant", "Step", "Ramp", "Sine", "Gain"]
 
 
 class Constant(Component):
@@ -74,6 +74,25 @@ class Sine(Component):
     def equations(self, x):
         wave = x.amplitude * ca.sin(2 * ca.pi * x.f * (x.time - x.start_time) + x.phase)
         return {"y = offset + sine": x.y.u - (x.offset + ca.if_else(x.time >= x.start_time, wave, 0))}
+
+
+class Gain(Component):
+    """Gain: y = k u, with k dimensionless (Modelica's Gain).
+
+    ``y`` has the unit of ``u``: a unit that one of them gets from its connection (a
+    SignalForce's N on ``y``) is the other's too, through any chain of gains
+    (:mod:`cedecouple.compiler.signal_units`). For a gain with a dimension (a force per
+    metre) write the product in the driven component or in an output instead.
+    """
+
+    k = Parameter(1.0, unit="1", doc="gain (dimensionless)")
+    u = RealInput("the input")
+    y = RealOutput("k times the input, in the unit of the input")
+
+    SIGNAL_UNIT_LINKS = (("u", "y"),)
+
+    def equations(self, x):
+        return {"y = k u": x.y.u - x.k * x.u.u}
 
 
 class ThresholdSensor(Component):
