@@ -263,7 +263,7 @@ class Component:
                 raise ParameterError(
                     f"{type(self).__name__} has no parameter or option '{key}'."
                     + suggest(key, list(self._parameters) + list(self._options)))
-        for key in [k for k in self.UNIT_SETTERS if k in self.values] + list(self.values):
+        for key in dict.fromkeys([k for k in self.UNIT_SETTERS if k in self.values] + list(self.values)):
             if isinstance(self.values[key], float):  # the unit setters' bounds first
                 self.declaration(key, self.values).check(f"{type(self).__name__}.{key}",
                                                          self.values[key])
