@@ -200,7 +200,7 @@ def test_a_gradient_of_noise_is_measured_against_what_the_run_resolves():
     def sens(stroke_grad, force_grad):
         return SimpleNamespace(values={"stroke": 0.02, "force": 50.0},
                                gradient={"stroke": {"T": stroke_grad}, "force": {"T": force_grad}},
-                               result=SimpleNamespace(parameters={"T": 0.07}), units={})
+                               wrt=["T"], result=SimpleNamespace(parameters={"T": 0.07}), units={})
     run, ref = sens(3.16e-23, 120.0), sens(7.87e-25, 121.0)
     model = SimpleNamespace(name="m", sensitivities=lambda *a, **k: ref)
     report = _gradient_report(model, {}, None, ["T"], run, {"rtol": 1e-8}, {"rtol": 1e-10})
@@ -233,3 +233,59 @@ def test_the_paper_models_estimates_against_a_much_tighter_finer_run():
             assert true == 0, (g.metric, g.parameter)
         else:
             assert true / 2 < g.relative < 2 * true, (g.metric, g.parameter, g.relative, true)
+
+
+def test_a_results_check_runs_at_its_own_settings_and_parameters(oscillator, tmp_path):
+    """check_accuracy(result=) of a run saved at other settings and parameters than the
+    model's (rtol 1e-6, 41 points over 0.3 s, stiffness 500 N/m) used to compare it with a
+    reference at the model's (2 s, dt 1 ms, 400 N/m): the metrics 9.8 and 30 off. Now the
+    reference is that of the run's own settings and parameters, as a check of a new run
+    at them gives it, bitwise."""
+    run = oscillator.simulate(params={"stiffness": "500 N/m"}, t_end=0.3, n_out=41, rtol=1e-6)
+    back = cd.Result.read(run.to_csv(tmp_path / "r.csv"))
+    fresh = oscillator.check_accuracy(params={"stiffness": 500.0}, t_end=0.3, n_out=41, rtol=1e-6)
+    for result in (run, back):
+        report = oscillator.check_accuracy(result=result)
+        assert report.run == {"t_end": 0.3, "n_out": 41, "rtol": 1e-6, "atol": 1e-10}
+        assert report.reference_run["n_out"] == 161 and report.reference_run["rtol"] == 1e-8
+        assert report.metrics == fresh.metrics                  # values and references bitwise
+        assert report.worst.relative < 1e-4
+    # settings and values that agree with the run's are accepted, in any spelling
+    again = oscillator.check_accuracy(result=back, params={"stiffness": "0.5 kN/m"}, t_end="0.3",
+                                      rtol=1e-6, metrics=["final_position"])
+    assert [m.name for m in again.metrics] == ["final_position"]
+    assert again.metrics[0] == next(m for m in fresh.metrics if m.name == "final_position")
+
+
+@pytest.mark.parametrize("given, words", [
+    ({"rtol": 1e-8}, r"result= was run with t_end 300 ms, n_out 41, rtol 1e-06, atol 1e-10; the "
+                     r"settings given ask for rtol 1e-08"),
+    ({"dt": 1e-3}, r"rtol 1e-06, atol 1e-10; the settings given ask for dt 1 ms"),
+    ({"params": {"stiffness": 400.0}}, r"result= was run with stiffness = 500 N/m, params= gives "
+                                       r"stiffness = 400 N/m"),
+    ({"metrics": {"extra": {"final": "body.v"}}}, r"result= has no metric 'extra'"),
+])
+def test_a_results_check_refuses_settings_and_values_it_was_not_run_with(oscillator, given, words):
+    run = oscillator.simulate(params={"stiffness": 500.0}, t_end=0.3, n_out=41, rtol=1e-6)
+    with pytest.raises(ParameterError, match=words):
+        oscillator.check_accuracy(result=run, **given)
+
+
+def test_a_check_of_sensitivities_runs_at_their_settings(oscillator):
+    """The Sensitivities' run records exact_plan (set by their method) among its settings:
+    the check of their gradients runs at the run's settings and parameters without it."""
+    S = oscillator.sensitivities(wrt=["stiffness"], params={"stiffness": 500.0}, t_end=0.3, n_out=41)
+    assert S.result.settings["exact_plan"] is False
+    report = oscillator.check_accuracy(result=S, wrt=["stiffness"])
+    fresh = oscillator.check_accuracy(params={"stiffness": 500.0}, t_end=0.3, n_out=41, wrt=["stiffness"])
+    assert report.run == fresh.run and report.gradients == fresh.gradients
+    with pytest.raises(ParameterError, match=r"no gradient with respect to 'mass' \(its wrt: stiffness\)"):
+        oscillator.check_accuracy(result=S, wrt=["mass"])
+
+
+def test_a_live_result_of_another_model_is_refused(oscillator):
+    from conftest import damped_oscillator
+    other = damped_oscillator().compile()
+    run = other.simulate(t_end=0.3)
+    with pytest.raises(ParameterError, match=r"result= was made by model '.*' with fingerprint"):
+        oscillator.check_accuracy(result=run)

@@ -195,52 +195,127 @@ def _check_reference(factor, refine) -> None:
 
 def check_accuracy(model, params=None, metrics=None, factor: float = 100.0, refine: int = 4,
                    result=None, wrt=None, **settings) -> AccuracyReport:
-    """Run ``model`` (or take ``result``, a run with these settings: a Result, or with
-    ``wrt`` the Sensitivities) and a reference run (:func:`reference_settings`), and
-    compare their metrics (the model's own, or ``metrics`` as for :meth:`Model.simulate`)
-    and, with ``wrt`` (parameter names), their gradients (:meth:`Model.sensitivities`)."""
+    """Run ``model`` (or take ``result``, a run already made: a Result, or with ``wrt`` the
+    Sensitivities) and a reference run (:func:`reference_settings`), and compare their
+    metrics (the model's own, or ``metrics`` as for :meth:`Model.simulate`) and, with
+    ``wrt`` (parameter names), their gradients (:meth:`Model.sensitivities`). The run of
+    a ``result`` that knows its settings and parameters (``result.settings``,
+    ``result.overrides``) is checked at those: where the caller gives none they are the
+    result's, and a setting or parameter value given that is not the result's is a
+    ParameterError naming both (:func:`run_of_result`)."""
     _check_reference(factor, refine)
     given = {k: settings.pop(k, None) for k in ("t_end", "t_eval", "rtol", "atol")}
-    run = model.simulation_settings(**given, **settings)
+    made = getattr(result, "result", result) if wrt else result  # Sensitivities: its run
+    if made is not None:
+        _check_result_model(model, made, settings.get("inputs"))
+    params, run = run_of_result(model, made, params, {**given, **settings})
+    if wrt:  # set by the method of the sensitivities (a saved run of them records it)
+        run.pop("exact_plan", None)
     ref = reference_settings(run, factor, refine)
     if wrt:
         return _gradient_report(model, params, metrics, list(wrt), result, run, ref)
     if result is None:
         result = model.simulate(params=params, metrics=metrics, **run)
-    else:
-        _check_result_model(model, result, run)
     reference = model.simulate(params=params, metrics=metrics, **ref)
-    rows = tuple(MetricAccuracy(name, float(v), float(reference.metrics[name]))
-                 for name, v in result.metrics.items())
+    rows = tuple(MetricAccuracy(name, float(v), float(r))
+                 for name, v, r in _paired(result.metrics, reference.metrics, "result="))
     units = getattr(result, "metric_units", None) or reference.metric_units
     return AccuracyReport(model.name, run, ref, rows, units=dict(units))
 
 
-def _check_result_model(model, result, run) -> None:
-    """A ParameterError if ``result`` was read back from a file (it has no plan) and
-    the digest it saved is not that of ``model`` (with the run's ``inputs`` bound): its
-    reference run would be of another model."""
+def run_of_result(model, result, params, given: dict) -> tuple[dict | None, dict]:
+    """``(params, settings)`` of the run to check: ``model``'s settings with the ``given``
+    ones (not None) where ``result`` is None or does not know its own (a Result of an
+    earlier file, one built by hand); else the result's ``settings`` and ``overrides``,
+    which a given setting or parameter value must not contradict (ParameterError naming
+    both). ``inputs`` is not a saved setting: it is passed on as given."""
+    saved = dict(getattr(result, "settings", None) or {})
+    if not saved:
+        return params, model.simulation_settings(**given)
+    from ..simulate.result import describe_settings
+    from ..simulate.settings import merge_settings
+    asked = {k: v for k, v in given.items() if v is not None and k != "inputs"}
+    merged = merge_settings(saved, **asked)
+    if merged.keys() != saved.keys() or not all(_same(merged[k], saved[k]) for k in saved):
+        shown = describe_settings({k: v for k, v in merged.items() if not _same(v, saved.get(k))})
+        raise ParameterError(
+            f"check_accuracy: result= was run with {describe_settings(saved)}; the settings given "
+            f"ask for {shown}: leave them out to check the run as it was made, or leave result= "
+            "out to check a new run at these settings")
+    run = {**saved, **({"inputs": given["inputs"]} if given.get("inputs") is not None else {})}
+    return _params_of_result(model, result, params), run
+
+
+def _params_of_result(model, result, params) -> dict:
+    """The result's ``overrides`` updated by ``params``, each of which must be the value
+    the result ran with (``result.parameters``, SI; ParameterError naming both)."""
+    ran = getattr(result, "parameters", None) or {}
+    merged = dict(getattr(result, "overrides", None) or {})
+    for name, value in (params or {}).items():
+        if name in ran:
+            si = model.parameter_value(name, value)
+            if not _same(si, ran[name]):
+                unit = model.units.get(name, "")
+                raise ParameterError(
+                    f"check_accuracy: result= was run with {name} = {ran[name]:.17g} {unit}, "
+                    f"params= gives {name} = {si:.17g} {unit}: leave it out to check the run as "
+                    "it was made, or leave result= out to check a new run with it")
+        merged[name] = value
+    return merged
+
+
+def _same(a, b) -> bool:
+    """Whether two setting or parameter values are equal: numbers (texts too, as the
+    settings read them), arrays element by element (``t_eval``), anything else by ``==``."""
+    try:
+        x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    except (TypeError, ValueError):
+        return a == b
+    return x.shape == y.shape and bool(np.all(x == y))
+
+
+def _paired(values: dict, reference: dict, what: str):
+    """``(name, value, reference value)`` of every metric the reference computed; a
+    ParameterError naming them if ``values`` (the run checked, given as ``what``) lacks one."""
+    missing = [n for n in reference if n not in values]
+    if missing:
+        raise ParameterError(f"check_accuracy: {what} has no metric {', '.join(map(repr, missing))} "
+                             f"(it has {', '.join(map(repr, values)) or 'none'}): give metrics= the "
+                             "ones it was run with")
+    return [(n, values[n], reference[n]) for n in reference]
+
+
+def _check_result_model(model, result, inputs) -> None:
+    """A ParameterError if the digest of the model that made ``result`` (saved, or of its
+    run) is not that of ``model`` (with ``inputs`` bound): its reference run would be of
+    another model."""
     saved = getattr(result, "model_digest", None)
-    if saved is None or getattr(result, "plan", None) is not None:
+    if saved is None:
         return
     from ..compiler.compiled import model_digest
-    target = model.with_inputs(run["inputs"]) if run.get("inputs") else model
+    target = model.with_inputs(inputs) if inputs else model
     if model_digest(target) != saved:
         raise ParameterError(
             f"check_accuracy: result= was made by model '{result.model_name or '?'}' with "
             f"fingerprint {saved[:12]}, not by model '{model.name}' ({model_digest(target)[:12]}): "
             "their equations, initial values or parameter defaults differ (the file edited "
-            "since the run?); give result= a run of this model, or leave it out to run it")
+            "since the run? a run with inputs= that are not given here?); give result= a run "
+            "of this model, or leave it out to run it")
 
 
 def _gradient_report(model, params, metrics, wrt, sens, run, ref) -> AccuracyReport:
     if sens is None:
         sens = model.sensitivities(metrics, wrt, params, **run)
     reference = model.sensitivities(metrics, wrt, params, **ref)
-    rows = tuple(MetricAccuracy(name, float(v), float(reference.values[name])) for name, v in sens.values.items())
-    mags = {w: abs(float(sens.result.parameters[w])) or 1.0 for w in wrt}
+    rows = tuple(MetricAccuracy(name, float(v), float(r))
+                 for name, v, r in _paired(sens.values, reference.values, "result="))
+    missing = [w for w in wrt if w not in sens.wrt]
+    if missing:
+        raise ParameterError(f"check_accuracy: result= has no gradient with respect to "
+                             f"{', '.join(map(repr, missing))} (its wrt: {', '.join(sens.wrt)})")
+    mags = {w: abs(float(reference.result.parameters[w])) or 1.0 for w in wrt}  # the same values
     grads = []
-    for name in sens.values:
+    for name in reference.values:
         # the largest d/d ln p, but not below what the run's rtol resolves of the metric
         # (a metric that hardly depends on any parameter: its entries are all noise)
         floor = abs(float(reference.values[name])) * float(run["rtol"])
