@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+import cedecouple as cd
 from cedecouple.cli.main import COMMANDS, main
 from cedecouple.simulate.result import Result
 
@@ -39,6 +40,8 @@ def test_simulate_writes_json_csv_and_plot(tmp_path, capsys):
     assert data["units"]["metrics"]["detection_time"] == "s"
     assert data["simulation"] == {"t_end": 0.6, "n_out": 601}
     result = Result.from_csv(out_csv)
+    from cedecouple.compiler.compiled import model_digest  # the fingerprint, as the sidecar's
+    assert data["model_digest"] == result.model_digest == model_digest(cd.load(PUSH).compile())
     # the output samples, and both sides of each crossing (the time repeated to 1e-12 s)
     crossings = data["solver"]["switches"] + sum(v is not None for v in data["events"].values())
     assert len(result.t) == 601 + 2 * crossings and "push_force" in result.names

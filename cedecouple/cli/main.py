@@ -102,6 +102,7 @@ def run_simulate(args) -> int:
             "events": result.events,
             "solver": result.stats,
             "simulation": kwargs,
+            "model_digest": result.model_digest,  # as the CSV's sidecar has it
             "set": params,
             "units": {"metrics": m_units,
                       "parameters": {n: units.get(n, "") for n in result.parameters}},
