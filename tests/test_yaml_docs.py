@@ -82,3 +82,14 @@ def test_the_python_counterpart_builds_the_example_file():
     for line in section.split("\n## ", 1)[0].splitlines():  # every Python call named exists
         for call in re.findall(r"`s\.(\w+)\(", line):
             assert hasattr(cd.System, call), call
+
+
+def test_every_code_fence_of_the_docs_stands_on_its_own_line():
+    """A closing fence followed by text (docs/yaml.md had '``` An option set through ...')
+    is no fence: the code block ran on into the prose below it, down to the next fence."""
+    for doc in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for number, line in enumerate(doc.read_text(encoding="utf-8").splitlines(), 1):
+            if line.lstrip().startswith("```"):
+                assert re.fullmatch(r"\s*```[\w+-]*\s*", line), f"{doc.name}:{number}: {line[:60]}"
+        fences = sum(line.lstrip().startswith("```") for line in doc.read_text(encoding="utf-8").splitlines())
+        assert fences % 2 == 0, f"{doc.name}: an unclosed code block"
