@@ -93,3 +93,21 @@ def test_sweep_params_split_at_names_and_a_list_of_values_is_refused_by_name(tmp
     mixed = cli("sweep", PUSH, "--param", "buffer_stiffness=2,3e3N/m", "--metric", "peak_push_force",
                 "--out", tmp_path / "m.csv")  # '2:3e3N/m:2' would read 2 as 2 N/m: not offered
     assert mixed.returncode == 1 and "not a list" in mixed.stderr and ":2'" not in mixed.stderr
+
+
+def test_a_value_with_a_unit_per_something_is_an_item_not_the_file(tmp_path):
+    """``--set dead_time=10ms buffer_stiffness=3kN/m``: the second item holds a '/', and
+    was taken for the FILE ('unrecognized arguments'); it is an item wherever FILE stands."""
+    after, before = tmp_path / "after.json", tmp_path / "before.json"
+    a = cli("simulate", PUSH, "--set", "dead_time=10ms", "buffer_stiffness=3kN/m", "--json", after, "-q")
+    b = cli("simulate", "--set", "dead_time=10ms", "buffer_stiffness=3 kN/m", PUSH, "--json", before, "-q")
+    assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
+    ja, jb = json.loads(after.read_text()), json.loads(before.read_text())
+    assert ja["set"] == jb["set"] == {"dead_time": 0.01, "buffer_stiffness": 3000.0}
+    assert ja["metrics"] == jb["metrics"]
+    plain = tmp_path / "models" / "oscillator"  # a path without a suffix is still the FILE
+    plain.parent.mkdir()
+    plain.write_text((EXAMPLES / "oscillator.yaml").read_text())
+    c = cli("simulate", "--set", "stiffness=0.5kN/m", plain, "--json", tmp_path / "c.json", "-q")
+    assert c.returncode == 0, c.stderr
+    assert json.loads((tmp_path / "c.json").read_text())["set"] == {"stiffness": 500.0}
