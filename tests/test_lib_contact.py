@@ -233,6 +233,34 @@ def test_hunt_crossley_units_follow_an_exponent_set_on_a_subsystem(tmp_path):
         load(main)
 
 
+@pytest.mark.parametrize("included, words", [
+    ("k: 1e5 N/m, chi: 0, n: 1", r"s\.parameters\.c\.n: c\.n sets the unit of c\.k to N/m\^2, but "
+                                 r"\S*sub\.yaml gives c\.k in N/m: set c\.k here too \(in N/m\^2\)"),
+    ("chi: 2e3, n: 1", r"c\.n sets the unit of c\.chi to N\.s/m\^3, but \S*sub\.yaml gives "
+                       r"c\.chi in N\.s/m\^2"),
+])
+def test_an_exponent_set_on_a_subsystem_may_not_move_the_unit_of_its_files_values(tmp_path, included, words):
+    """``c.n: 2`` over an included file's ``c.k: 1e5 N/m`` (n = 1) made k 1e5 N/m^2, a
+    contact 1000 times softer at 1 mm, silently: refused, naming both units, unless the
+    including file sets c.k too (a zero, the same in every unit, needs nothing)."""
+    from cedecouple.io.yamlio import load
+    from cedecouple.io.yamlnodes import YamlError
+    (tmp_path / "sub.yaml").write_text(HC_LINEAR_YAML.replace("k: K, chi: CHI, n: 1", included))
+    main = tmp_path / "main.yaml"
+    main.write_text("subsystems:\n  s: {file: sub.yaml, parameters: {c.n: 2}}\n")
+    with pytest.raises(YamlError, match=words):
+        load(main)
+    main.write_text("subsystems:\n  s: {file: sub.yaml, parameters: {c.n: 2, c.k: 1e5 N/m^2, "
+                    "c.chi: 2e3 N.s/m^3}}\n")
+    model = load(main).compile()
+    assert (model.units["s.c.k"], model.defaults["s.c.k"], model.defaults["s.c.n"]) == ("N/m^2", 1e5, 2.0)
+    nested = tmp_path / "top.yaml"  # through a file that includes it, its own n given again
+    nested.write_text("subsystems:\n  t: {file: main.yaml, parameters: {s.c.n: 1}}\n")
+    with pytest.raises(YamlError, match=r"t\.parameters\.s\.c\.n: s\.c\.n sets the unit of s\.c\.k to "
+                                        r"N/m, but \S*main\.yaml gives s\.c\.k in N/m\^2"):
+        load(nested)
+
+
 def test_hunt_crossley_units_from_python_and_set():
     """In Python the instance's n sets the units of the model's table and of a quantity
     given to ``simulate`` or ``--set``; the class keeps the default's units."""

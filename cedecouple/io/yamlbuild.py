@@ -25,7 +25,8 @@ from ..simulate.settings import check_settings
 from ..core.units import UnitError, is_quantity, parse_unit, to_si, unit_dimension
 from .yamlinitial import read_initial
 from .yamlnodes import Node, NodeReader, read_nodes, read_text
-from .yamlvalues import ValueReader, _find_parameter, _parameter_paths, _sets_units, _unit_part
+from .yamlvalues import (ValueReader, _find_parameter, _moved_unit, _parameter_paths, _sets_units,
+                         _unit_part)
 
 __all__ = ["SystemBuilder", "SIMULATION_KEYS", "TOP_KEYS"]
 
@@ -289,6 +290,7 @@ class SystemBuilder(NodeReader):
                                        + (f" Its own parameters: {', '.join(sub.parameters)}"
                                           if sub.parameters else ""))
                     overrides[pk] = self.values.declared_value(vnode, decl, pkey, f"{sname}.{pk}", note)
+                self.check_moved_units(sub, sname, sub_path, pnode, key, overrides)
             if "options" in spec:
                 self.subsystem_options(sub, sname, sub_path, spec["options"], key)
             try:
@@ -296,6 +298,19 @@ class SystemBuilder(NodeReader):
             except CedecoupleError as err:
                 raise self.err(line, key, str(err)) from None
             self.lines[("subsystems", sname)] = line
+
+    def check_moved_units(self, sub: System, sname: str, sub_path: Path, pnode: Node, key: str,
+                          overrides: dict) -> None:
+        """A value of the subsystem's file whose unit an override changes (``c.n: 2`` makes
+        the file's ``c.k: 1e5 N/m`` N/m^2) is an error naming both, not a silent change."""
+        for pk in (k for k in overrides if _sets_units(sub, k)):
+            moved = _moved_unit(sub, pk, overrides)
+            if moved:
+                name, old, new = moved
+                raise self.err(pnode.key_lines[pk], f"{key}.parameters.{pk}",
+                               f"{pk} sets the unit of {name} to {new}, but {_show(sub_path)} gives "
+                               f"{name} in {old}: set {name} here too (in {new}), so that its "
+                               "number is not taken in the other unit")
 
     def subsystem_options(self, sub: System, sname: str, sub_path: Path, onode: Node, key: str) -> None:
         """Set options of the subsystem's components (``{component.option: value}``,

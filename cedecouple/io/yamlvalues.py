@@ -243,6 +243,32 @@ def _sets_units(system: System, dotted: str) -> bool:
     return rest in type(comp).UNIT_SETTERS
 
 
+def _moved_unit(system: System, dotted: str, given: dict, base: dict | None = None):
+    """``(key, unit in the file, unit now)`` of a parameter, given in ``system``'s file
+    (or by a file it includes), whose unit the override ``dotted`` of a unit setter (a
+    contact's ``n``) changes, the other ``given`` overrides (relative keys) not setting it
+    again; None if there is none. ``base``: the values the files below set (their
+    subsystems' ``parameters``)."""
+    base = base or {}
+    head, _, rest = dotted.partition(".")
+    comp = system.components.get(head)
+    given_here, base_here = ({k[len(head) + 1:]: v for k, v in d.items() if k.startswith(head + ".")}
+                             for d in (given, base))
+    if isinstance(comp, System):
+        found = _moved_unit(comp, rest, given_here, {**system.overrides.get(head, {}), **base_here})
+        return found and (f"{head}.{found[0]}", *found[1:])
+    cls = type(comp)
+    before = {**comp.values, **base_here}
+    after = {**before, **given_here}
+    for name in cls._parameters:
+        zero = isinstance(before.get(name), (int, float)) and before[name] == 0  # in any unit
+        if name in before and not zero and name not in given_here and name not in cls.UNIT_SETTERS:
+            old, new = cls.unit_of(name, before), cls.unit_of(name, after)
+            if old != new:
+                return f"{head}.{name}", old, new
+    return None
+
+
 def _parameter_paths(system: System, prefix: str = "") -> list[str]:
     out = [prefix + p for p in system.parameters]
     for cname, comp in system.components.items():
