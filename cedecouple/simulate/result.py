@@ -66,7 +66,8 @@ class Result:
         self.knots = self.watch = self.simulator = None  # the run's knots (simulate/knots.py)
         #: the settings of the run (SI): t_end, the output grid (dt or n_out, or t_eval),
         #: rtol, atol and the options given; ``model.simulate(params=result.overrides,
-        #: **result.settings)`` runs it again. Empty where unknown (a file of an earlier version)
+        #: **result.settings)`` runs it again (its ``inputs=`` and ad-hoc ``metrics=``, not
+        #: settings, given again). Empty where unknown (a file of an earlier version)
         self.settings: dict = {}
 
     def record_run(self, model, settings: dict) -> None:
