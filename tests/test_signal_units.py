@@ -89,3 +89,22 @@ def test_a_chain_of_undeclared_ports_stays_dimensionless():
     s.connect("g.y", "sensor.u")
     model = s.compile()
     assert [model.units[n] for n in ("c.y.u", "g.u.u", "g.y.u", "sensor.u.u")] == ["1"] * 4
+
+
+def test_a_components_unit_declarations_name_its_own_ports_and_parameters():
+    """A misspelt SIGNAL_UNIT_LINKS port crashed the flattening with KeyError 'g.out', a
+    misspelt UNIT_SETTERS parameter was ignored: both are a ModelError when the class is
+    defined, naming it."""
+    from cedecouple.core.component import Component, Parameter
+    from cedecouple.core.ports import RealInput, RealOutput
+    from cedecouple.errors import ModelError
+    with pytest.raises(ModelError, match=r"Scale\.SIGNAL_UNIT_LINKS: \('u', 'out'\) is not a pair of "
+                                         r"its signal ports \(u, y\)"):
+        class Scale(Component):
+            u, y = RealInput("in"), RealOutput("out")
+            SIGNAL_UNIT_LINKS = (("u", "out"),)
+    with pytest.raises(ModelError, match=r"Law\.UNIT_SETTERS: 'exponent' is not one of its "
+                                         r"parameters\. Did you mean 'exponent_n'"):
+        class Law(Component):
+            exponent_n = Parameter(1.0)
+            UNIT_SETTERS = ("exponent",)

@@ -242,6 +242,7 @@ class Component:
         cls._ports = _collect(cls, Port)
         cls._events = _collect(cls, Event)
         cls._modes = _collect(cls, Mode)
+        _check_unit_links(cls)
 
     #: parameters whose value sets the unit of others (:meth:`unit_of`); a YAML file's
     #: values of these are read first
@@ -359,6 +360,21 @@ class Component:
         for n, p in cls._ports.items():
             lines.append(f"  port   {n}: {p.describe()}")
         return "\n".join(lines)
+
+
+def _check_unit_links(cls) -> None:
+    """A ModelError naming the class and the entry if :attr:`Component.UNIT_SETTERS` names
+    no parameter of ``cls`` or :attr:`Component.SIGNAL_UNIT_LINKS` no pair of its signal
+    ports (a misspelt name was ignored, or crashed the flattening with a KeyError)."""
+    signals = [n for n, port in cls._ports.items() if port.domain == "signal"]
+    for name in cls.UNIT_SETTERS:
+        if name not in cls._parameters:
+            raise ModelError(f"{cls.__name__}.UNIT_SETTERS: '{name}' is not one of its parameters."
+                             + suggest(name, cls._parameters))
+    for pair in cls.SIGNAL_UNIT_LINKS:
+        if len(pair) != 2 or any(p not in signals for p in pair):
+            raise ModelError(f"{cls.__name__}.SIGNAL_UNIT_LINKS: {pair!r} is not a pair of its signal "
+                             f"ports ({', '.join(signals) or 'it has none'})")
 
 
 def _check_value(owner: str, key: str, value: Any):
