@@ -25,8 +25,8 @@ from ..simulate.settings import check_settings
 from ..core.units import UnitError, is_quantity, parse_unit, to_si, unit_dimension
 from .yamlinitial import read_initial
 from .yamlnodes import Node, NodeReader, read_nodes, read_text
-from .yamlvalues import (ValueReader, _find_parameter, _moved_unit, _parameter_paths, _sets_units,
-                         _unit_part)
+from .yamlvalues import (ValueReader, _find_parameter, _parameter_paths, _sets_units, _unit_part,
+                         moved_unit_error)
 
 __all__ = ["SystemBuilder", "SIMULATION_KEYS", "TOP_KEYS"]
 
@@ -275,22 +275,8 @@ class SystemBuilder(NodeReader):
                                 self.count, self.parsed, self.shown + [_show(sub_path)]).load("", sub_path.stem,
                                                               self.parsed[absolute])
             sub.source = str(sub_path)
-            overrides: dict[str, Any] = {}
-            if "parameters" in spec:
-                pnode = spec["parameters"]
-                pentries = self.expect_map(pnode, key + ".parameters", "a mapping name -> value")
-                for pk, vnode in sorted(pentries.items(), key=lambda item: not _sets_units(sub, item[0])):
-                    pkey = f"{key}.parameters.{pk}"
-                    decl, note = _find_parameter(sub, pk, overrides)
-                    if decl is None:
-                        known = _parameter_paths(sub)
-                        raise self.err(pnode.key_lines[pk], pkey,
-                                       f"subsystem '{sname}' ({_show(sub_path)}) has no parameter "
-                                       f"'{pk}'." + suggest(pk, known)
-                                       + (f" Its own parameters: {', '.join(sub.parameters)}"
-                                          if sub.parameters else ""))
-                    overrides[pk] = self.values.declared_value(vnode, decl, pkey, f"{sname}.{pk}", note)
-                self.check_moved_units(sub, sname, sub_path, pnode, key, overrides)
+            overrides = (self.subsystem_parameters(sub, sname, sub_path, spec["parameters"], key)
+                         if "parameters" in spec else {})
             if "options" in spec:
                 self.subsystem_options(sub, sname, sub_path, spec["options"], key)
             try:
@@ -299,18 +285,27 @@ class SystemBuilder(NodeReader):
                 raise self.err(line, key, str(err)) from None
             self.lines[("subsystems", sname)] = line
 
-    def check_moved_units(self, sub: System, sname: str, sub_path: Path, pnode: Node, key: str,
-                          overrides: dict) -> None:
-        """A value of the subsystem's file whose unit an override changes (``c.n: 2`` makes
-        the file's ``c.k: 1e5 N/m`` N/m^2) is an error naming both, not a silent change."""
-        for pk in (k for k in overrides if _sets_units(sub, k)):
-            moved = _moved_unit(sub, pk, overrides)
-            if moved:
-                name, old, new = moved
-                raise self.err(pnode.key_lines[pk], f"{key}.parameters.{pk}",
-                               f"{pk} sets the unit of {name} to {new}, but {_show(sub_path)} gives "
-                               f"{name} in {old}: set {name} here too (in {new}), so that its "
-                               "number is not taken in the other unit")
+    def subsystem_parameters(self, sub: System, sname: str, sub_path: Path, pnode: Node,
+                             key: str) -> dict[str, Any]:
+        """The subsystem's ``parameters`` (its own names or dotted inner paths -> values),
+        each read in the unit of its declaration; the unit setters (a contact's ``n``) first,
+        and refused where one moves the unit of a value its file gives (:func:`moved_unit_error`)."""
+        overrides: dict[str, Any] = {}
+        pentries = self.expect_map(pnode, key + ".parameters", "a mapping name -> value")
+        for pk, vnode in sorted(pentries.items(), key=lambda item: not _sets_units(sub, item[0])):
+            pkey = f"{key}.parameters.{pk}"
+            decl, note = _find_parameter(sub, pk, overrides)
+            if decl is None:
+                raise self.err(pnode.key_lines[pk], pkey,
+                               f"subsystem '{sname}' ({_show(sub_path)}) has no parameter "
+                               f"'{pk}'." + suggest(pk, _parameter_paths(sub))
+                               + (f" Its own parameters: {', '.join(sub.parameters)}"
+                                  if sub.parameters else ""))
+            overrides[pk] = self.values.declared_value(vnode, decl, pkey, f"{sname}.{pk}", note)
+        moved = moved_unit_error(sub, overrides, _show(sub_path))  # c.n: 2 over the file's c.k
+        if moved:
+            raise self.err(pnode.key_lines[moved[0]], f"{key}.parameters.{moved[0]}", moved[1])
+        return overrides
 
     def subsystem_options(self, sub: System, sname: str, sub_path: Path, onode: Node, key: str) -> None:
         """Set options of the subsystem's components (``{component.option: value}``,

@@ -243,6 +243,20 @@ def _sets_units(system: System, dotted: str) -> bool:
     return rest in type(comp).UNIT_SETTERS
 
 
+def moved_unit_error(sub: System, overrides: dict, shown: str) -> tuple[str, str] | None:
+    """``(override key, message)`` where a subsystem's ``overrides`` set a unit setter
+    (``c.n: 2``) that changes the unit of a value its file ``shown`` gives (``c.k: 1e5
+    N/m``) without setting that value too: its number would be read in the other unit."""
+    for key in (k for k in overrides if _sets_units(sub, k)):
+        moved = _moved_unit(sub, key, overrides)
+        if moved:
+            name, old, new = moved
+            return key, (f"{key} sets the unit of {name} to {new}, but {shown} gives {name} in "
+                         f"{old}: set {name} here too (in {new}), so that its number is not taken "
+                         "in the other unit")
+    return None
+
+
 def _moved_unit(system: System, dotted: str, given: dict, base: dict | None = None):
     """``(key, unit in the file, unit now)`` of a parameter, given in ``system``'s file
     (or by a file it includes), whose unit the override ``dotted`` of a unit setter (a
