@@ -180,10 +180,16 @@ def test_hunt_crossley_units_follow_its_exponent_from_yaml():
     r_bare = bare.simulate(t_end=0.01, n_out=101, rtol=RTOL, atol=ATOL)
     np.testing.assert_array_equal(r["mass.v"], r_bare["mass.v"])
     assert r["mass.v"][-1] == pytest.approx(hc_exit_velocity(1.0, 0.5), rel=1e-7)
-    # n stays a symbolic parameter: n = 2 (N/m^2 in SI numbers) on the same model
+    # n stays a symbolic parameter: n = 2 (N/m^2 in SI numbers) on the same model, against
+    # the closed forms: k d_max^(n+1) / (n+1) = m g(v_in) (g of hc_exit_velocity, lam = 1
+    # s/m), the exit velocity independent of n
     assert "c.n" in model.parameter_names
-    r2 = model.simulate({"c.n": 2.0}, t_end=0.01, n_out=101, rtol=RTOL, atol=ATOL)
-    assert np.max(r2["c.d"]) > 10 * np.max(r["c.d"])  # a far softer contact at d << 1 m
+    g = 0.5 - math.log1p(0.5)
+    for n in (1.0, 2.0):
+        rn = model.simulate({"c.n": n}, t_end=0.1, n_out=101, rtol=RTOL, atol=ATOL,
+                            metrics={"d_max": {"max": "c.d"}, "v_out": {"final": "mass.v"}})
+        assert rn.metrics["d_max"] == pytest.approx(((n + 1) * 0.05 * g / 1e5) ** (1 / (n + 1)), rel=1e-7)
+        assert rn.metrics["v_out"] == pytest.approx(hc_exit_velocity(1.0, 0.5), rel=1e-7)
     # n = 2: k in N/m^2, quantities converted with their prefixes
     k2 = _linear_hc("1e-1 N/mm^2", "1e5 N.s/m^3", "2").compile()
     assert k2.units["c.k"] == "N/m^2" and k2.defaults["c.k"] == pytest.approx(1e5, rel=1e-15)
