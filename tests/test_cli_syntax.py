@@ -111,3 +111,17 @@ def test_a_value_with_a_unit_per_something_is_an_item_not_the_file(tmp_path):
     c = cli("simulate", "--set", "stiffness=0.5kN/m", plain, "--json", tmp_path / "c.json", "-q")
     assert c.returncode == 0, c.stderr
     assert json.loads((tmp_path / "c.json").read_text())["set"] == {"stiffness": 500.0}
+
+
+def test_a_constraint_bound_per_something_is_an_item_not_the_file():
+    """``--subject-to "max_stroke <= 0.02" "object_final_velocity <= 10 m/s"``: the second
+    constraint holds a '/' and was taken for a FILE ('no such file')."""
+    from cedecouple.cli.common import place_files
+    from cedecouple.cli.main import build_parser
+    for words in (["--subject-to", "max_stroke <= 0.02", "object_final_velocity <= 10 m/s", str(PUSH)],
+                  [str(PUSH), "--subject-to", "max_stroke <= 0.02", "object_final_velocity <= 10 m/s"]):
+        args = build_parser().parse_args(["optimize", "--vary", "dead_time=10ms:70ms",
+                                          "--minimize", "peak_push_force", *words])
+        place_files(args)
+        assert args.constraints == ["max_stroke <= 0.02", "object_final_velocity <= 10 m/s"]
+        assert args.files == [str(PUSH)]

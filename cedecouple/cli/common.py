@@ -202,15 +202,16 @@ def _fmt(v) -> str:
 _FILE_SUFFIXES = (".yaml", ".yml", ".csv")
 
 
-#: the start of an item ``NAME=VALUE`` (``c.k=1e5 N/m``): never a file, whatever its value holds
-_ASSIGNMENT = re.compile(r"\s*[A-Za-z_][\w.]*\s*=")
+#: an item, never a file, whatever its value holds (a unit such as N/m, m/s): ``NAME=VALUE``
+#: (``c.k=1e5 N/m``) or a constraint (``"v_end <= 2 m/s"``)
+_ITEM = re.compile(r"\s*[A-Za-z_][\w.]*\s*=|.*[<>]")
 
 
 def _is_file_token(token: str) -> bool:
     if token.lower().endswith(_FILE_SUFFIXES):
         return True
-    # a path separator, but not in the value of NAME=VALUE: a unit such as N/m or m/s
-    return not _ASSIGNMENT.match(token) and ("/" in token or "\\" in token)
+    # a path separator, but not in an item's value: a unit such as N/m or m/s
+    return not _ITEM.match(token) and ("/" in token or "\\" in token)
 
 
 class ListOption(argparse.Action):
@@ -220,8 +221,8 @@ class ListOption(argparse.Action):
     ``split``: "," splits every value at its commas; "assignments" splits only before
     a ``NAME=`` (``--set a=1,b=2``; a value may hold commas, as in ``--each``); None keeps
     each value whole (a constraint such as ``"max(a, b) <= 1"``). A token that is a file
-    (ends with .yaml, .yml, .csv or holds a path separator, and is not ``NAME=VALUE``:
-    ``c.k=1e5N/m`` is an item) and, with ``need_equals``, a token without ``=``, is not an
+    (ends with .yaml, .yml, .csv or holds a path separator, and is not ``NAME=VALUE`` or a
+    constraint: ``c.k=1e5N/m`` and ``"v <= 2 m/s"`` are items) and, with ``need_equals``, a token without ``=``, is not an
     item but the command's FILE, handed back to it: so options may come before FILE
     (``simulate --set dead_time=10ms FILE``)."""
 
