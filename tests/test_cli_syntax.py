@@ -125,3 +125,7 @@ def test_a_constraint_bound_per_something_is_an_item_not_the_file():
         place_files(args)
         assert args.constraints == ["max_stroke <= 0.02", "object_final_velocity <= 10 m/s"]
         assert args.files == [str(PUSH)]
+    args = build_parser().parse_args(["optimize", "--each", "v=1m/s", "2m/s", str(PUSH), "--vary",
+                                      "dead_time=10ms:70ms", "--minimize", "peak_push_force"])
+    place_files(args)
+    assert args.each == ["v=1m/s", "2m/s"] and args.files == [str(PUSH)]

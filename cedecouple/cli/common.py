@@ -203,8 +203,8 @@ _FILE_SUFFIXES = (".yaml", ".yml", ".csv")
 
 
 #: an item, never a file, whatever its value holds (a unit such as N/m, m/s): ``NAME=VALUE``
-#: (``c.k=1e5 N/m``) or a constraint (``"v_end <= 2 m/s"``)
-_ITEM = re.compile(r"\s*[A-Za-z_][\w.]*\s*=|.*[<>]")
+#: (``c.k=1e5 N/m``), a constraint (``"v_end <= 2 m/s"``) or a quantity (``--each v=1m/s 2m/s``)
+_ITEM = re.compile(r"\s*[A-Za-z_][\w.]*\s*=|.*[<>]|\s*[+-]?\.?\d")
 
 
 def _is_file_token(token: str) -> bool:
@@ -221,8 +221,8 @@ class ListOption(argparse.Action):
     ``split``: "," splits every value at its commas; "assignments" splits only before
     a ``NAME=`` (``--set a=1,b=2``; a value may hold commas, as in ``--each``); None keeps
     each value whole (a constraint such as ``"max(a, b) <= 1"``). A token that is a file
-    (ends with .yaml, .yml, .csv or holds a path separator, and is not ``NAME=VALUE`` or a
-    constraint: ``c.k=1e5N/m`` and ``"v <= 2 m/s"`` are items) and, with ``need_equals``, a token without ``=``, is not an
+    (ends with .yaml, .yml, .csv or holds a path separator, and is not ``NAME=VALUE``, a
+    constraint or a quantity: ``c.k=1e5N/m``, ``"v <= 2 m/s"``, ``2m/s`` are items) and, with ``need_equals``, a token without ``=``, is not an
     item but the command's FILE, handed back to it: so options may come before FILE
     (``simulate --set dead_time=10ms FILE``)."""
 
