@@ -44,7 +44,7 @@ def test_the_hoisted_dae_evaluates_bitwise_the_dae_and_its_jacobians(which):
     model = _model()
     sim = model.simulator
     dae = {"grid": sim.dae_function, "bridge": sim.bridge_function,
-           "indicators": indicator_dae(sim, None)}[which]
+           "indicators": indicator_dae(sim, None, watched=((0, False), (1, True)))}[which]
     n_pe = model.P.numel() + model.E.numel()
     hoisted, extender = hoisted_dae(dae, n_pe)
     assert extender is not None and extender.nnz_out(0) >= 10
@@ -57,7 +57,7 @@ def test_the_hoisted_dae_evaluates_bitwise_the_dae_and_its_jacobians(which):
         t = rng.uniform(0, 0.5)
         x = rng.normal(size=dae.nnz_in(1)) * 1e-2
         p = p0 * rng.uniform(0.5, 2.0, size=p0.size)
-        if which == "bridge":
+        if which != "grid":  # the bridge's t0 and T; the indicators' stops (some of them NaN)
             p = np.concatenate([p, rng.uniform(0, 0.5, size=dae.nnz_in(3) - p0.size)])
         for a, b in zip(plain(t, x, np.zeros(0), p), split(t, x, np.zeros(0), p)):
             assert np.array_equal(a, b, equal_nan=True)

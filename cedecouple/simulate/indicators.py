@@ -28,7 +28,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-__all__ = ["SCALE", "indicator_dae", "state_tolerances", "n_indicators", "condition_tolerance"]
+from .stats import count_integration
+from .stopping import quiet_stderr
+
+__all__ = ["SCALE", "indicator_dae", "crossing_stops", "watched_rows", "integrate_with_indicators", "state_tolerances", "n_indicators",
+           "condition_tolerance"]
 
 #: factor of the indicator states' rates: their local errors stay ~1e-30 of the states'
 SCALE = 1e-30
@@ -39,21 +43,99 @@ def n_indicators(model) -> int:
     return 2 * int(model.conditions_expr.numel())
 
 
-def indicator_dae(sim, watch_rest) -> ca.Function:
-    """The DAE (t, [x; q], z, [p; e], u) -> (ode with the indicator rates appended, alg,
-    the quadratures of ``watch_rest`` (variations, no indicators), -), shared by every
-    thread."""
+def indicator_dae(sim, watch_rest, watched: tuple = ()) -> ca.Function:
+    """The DAE (t, [x; q], z, [p; e; w; c; t_stop], u) -> (ode with the indicator
+    rates appended, alg, the quadratures of ``watch_rest`` (variations, no indicators),
+    -), shared by every thread.
+
+    Its indicator rows also end a stopping integration (:mod:`cedecouple.simulate.stopping`):
+    the first is NaN past t_stop [s], and the rows ``watched`` are NaN at a crossing
+    that w and c watch (:func:`crossing_stops`, :func:`past_crossing`, :func:`left_again`; the other rows'
+    entries of w and c are not read). Where they do not stop it, those terms add 0, and
+    they add nothing to the Jacobian's pattern but its diagonal (each row's term depends
+    on its own indicator and on its own condition, as its rate does): every choice of
+    rows, w, c and t_stop gives the numbers of the integration without stops, bit for
+    bit, and a row watched costs ~6 operations per evaluation."""
     def build():
         from .watch import quadrature_expression
         m = sim.model
-        g = m.conditions_expr
-        q = ca.SX.sym("indicators", n_indicators(m))
+        k = n_indicators(m)
+        q, w, c, t_stop = (ca.SX.sym("indicators", k), ca.SX.sym("thresholds", k),
+                           ca.SX.sym("factors", k), ca.SX.sym("t_stop"))
         ode, alg = sim.dae_function(m.t, m.X, m.Z, ca.vertcat(m.P, m.E), ca.SX(0, 1))[:2]
-        rates = SCALE * ca.vertcat(ca.fmax(0, g), ca.fmax(0, -g))
+        g = m.conditions_expr
+        side = ca.vertcat(g, -g)  # each indicator's side of its condition
+        stop = ca.SX.zeros(k)
+        for r, leaves in watched:
+            hit = left_again(q[r], side[r], w[r]) if leaves else past_crossing(q[r], side[r], w[r], c[r])
+            stop[r] = ca.if_else(hit, np.nan, 0.0)
+        stop[0] = stop[0] + ca.if_else(m.t > t_stop, np.nan, 0.0)
+        rates = SCALE * ca.fmax(0, side) + stop
         quad = quadrature_expression(m, watch_rest) if watch_rest is not None else ca.SX(0, 1)
-        return ca.Function("dae_ind", [m.t, ca.vertcat(m.X, q), m.Z, ca.vertcat(m.P, m.E), ca.SX(0, 1)],
+        return ca.Function("dae_ind", [m.t, ca.vertcat(m.X, q), m.Z,
+                                       ca.vertcat(m.P, m.E, w, c, t_stop), ca.SX(0, 1)],
                            [ca.vertcat(ode, rates), alg, quad, ca.SX(0, 1)], ca.dyn_in(), ca.dyn_out())
-    return sim.shared_function(("dae_ind", watch_rest), build)
+    return sim.shared_function(("dae_ind", watch_rest, watched), build)
+
+
+#: the factor c of :func:`crossing_stops` that watches a row for its condition leaving
+#: its side again (:func:`left_again`) instead of crossing to it (:func:`past_crossing`)
+LEAVES = -1.0
+
+
+def past_crossing(q: ca.SX, side: ca.SX, w: ca.SX, c: ca.SX) -> ca.SX:
+    """Has the condition crossed to this side (q = SCALE * the integral of max(0,
+    side)) a while ago: q > c side > w? With c = SCALE t_past / 2 [s], the time since
+    the crossing that the indicator and the side's value tell, 2 q / (SCALE side),
+    exceeds t_past (exact where the side grows linearly from zero, larger where it
+    grows slower), and the side is more than w / c past zero: a Newton iterate on the
+    surface, whose q and side need not agree, does not stop it."""
+    cs = c * side
+    return ca.logic_and(q > cs, cs > w)
+
+
+def left_again(q: ca.SX, side: ca.SX, w: ca.SX) -> ca.SX:
+    """Has the condition been on this side (its indicator q above w) and left it (the
+    side at or below zero)? At once: the integration then stops just before that
+    crossing back, and the run integrates again a few points past it."""
+    return ca.logic_and(q > w, side <= 0)
+
+
+def crossing_stops(model, active, g_now, floor=None, t_past: float = np.inf,
+                   t_stop: float = np.inf) -> np.ndarray:
+    """The entries [w; c; t_stop] that :func:`indicator_dae` appends to p. Each
+    ``active`` crossing is watched from the conditions ``g_now`` at the segment's start:
+    one from below zero upwards on the upper side's row, t_past [s] after it crossed; one
+    from at or above zero (only an upward crossing: it must go below first) on the lower
+    side's row, once the condition has left that side again; the same downwards.
+    ``floor`` [unit of g times s]: the indicators' thresholds (default 0); rows not
+    watched: inf. An integration with them stops at the first step past t_stop [s], or
+    at a watched crossing."""
+    n = int(model.conditions_expr.numel())
+    w, c = np.full(2 * n, np.inf), np.zeros(2 * n)
+    g = np.asarray(g_now, dtype=float).ravel()
+    f = SCALE * (np.zeros(n) if floor is None else np.asarray(floor, dtype=float).ravel())
+    past = SCALE * t_past / 2 if np.isfinite(t_past) else 0.0
+    for cr in active:
+        i = cr.index
+        if cr.direction >= 0:  # upwards: past the upper side, or back from the lower one
+            row, c_row = (i, past) if g[i] < 0 else (n + i, LEAVES)
+            if g[i] < 0 or cr.direction > 0:
+                w[row], c[row] = f[i], c_row
+        if cr.direction <= 0:
+            row, c_row = (n + i, past) if g[i] > 0 else (i, LEAVES)
+            if g[i] > 0 or cr.direction < 0:
+                w[row], c[row] = f[i], c_row
+    if not np.isfinite(t_past):  # no crossing watched past a time
+        w[c != LEAVES] = np.inf
+    return np.concatenate([w, c, [t_stop]])
+
+
+def watched_rows(stops) -> tuple[tuple[int, bool], ...]:
+    """The indicator rows that ``stops`` (:func:`crossing_stops`) watch: (row, for its
+    condition leaving the row's side rather than crossing to it), each."""
+    k = (len(stops) - 1) // 2
+    return tuple((int(r), bool(stops[k + r] == LEAVES)) for r in np.flatnonzero(np.isfinite(stops[:k])))
 
 
 def state_tolerances(options: dict, n_states: int, n_extra: int) -> dict:
@@ -78,3 +160,48 @@ def condition_tolerance(sim, t, x, z, p, e, rtol: float, atol: float) -> np.ndar
     x, z = np.asarray(x, dtype=float).ravel(), np.asarray(z, dtype=float).ravel()
     f = sim.shared_function("condition_tolerance", build)
     return sim.call_numeric(f, t, x, z, p, e, atol + rtol * np.abs(x), atol + rtol * np.abs(z)).ravel()
+
+
+def integrate_with_indicators(sim, t0, pts, x, z, pe, settings, watch, stats, stops=None):
+    """The grid integration of ``sim`` over ``pts`` from t0 with the condition indicators
+    as states (numbers): (states, algebraic states, every quadrature of ``watch``) at the
+    points reached (all, unless ``stops``, :func:`crossing_stops`, ended it early)."""
+    from .watch import Watch
+    m = sim.model
+    nx, k = m.n_states, n_indicators(m)
+    free, controlled = watch.split()
+    rest = Watch(False, free.located, ()) if free.located else None
+    stops = crossing_stops(m, (), np.zeros(k // 2)) if stops is None else stops
+    xq = np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(k)])
+    call = sim.integrator_call(sim.create_integrator(t0, pts, settings, rest, indicator_states=True,
+                                                     watched=watched_rows(stops)))
+    p_in = np.concatenate([pe, stops])
+    if np.isfinite(stops[:k]).any() or np.isfinite(stops[-1]):  # a failure is a stop too: fewer points
+        with quiet_stderr():
+            res, n = call.until_stopped(xq, z, p_in)
+    else:
+        res, n = call(xq, z, p_in), len(pts)
+    if stats is not None:
+        count_integration(call, stats)
+    xs, zs = res["xf"][:, :n], res["zf"][:, :n]
+    parts = [xs[nx:nx + k] / SCALE] + ([res["qf"][:, :n]] if rest is not None else [])
+    if controlled is not None:  # the integrands, error-controlled, on their own
+        q_c, n = _integrands_to(sim, t0, pts, n, x, z, pe, settings, controlled, stats)
+        xs, zs, parts = xs[:, :n], zs[:, :n], [p_[:, :n] for p_ in parts] + [q_c]
+    return xs[:nx], zs, (np.vstack(parts) if len(parts) > 1 else parts[0])
+
+
+def _integrands_to(sim, t0, pts, n, x, z, pe, settings, controlled, stats):
+    """The integrands' own integration over ``pts`` from t0, up to the n points the states
+    reached: (their quadratures, how many points both reached)."""
+    stopped = n < len(pts)
+    call = sim.integrator_call(sim.create_integrator(t0, pts, settings, controlled, stopping=stopped))
+    if stopped:
+        with quiet_stderr():
+            res, n_q = call.until_stopped(x, z, np.append(pe, pts[n]))
+        n = min(n, n_q)
+    else:
+        res = call(x, z, pe)
+    if stats is not None:
+        count_integration(call, stats)
+    return res["qf"][:, :n], n

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..interrupts import interrupted
-from .indicators import SCALE, n_indicators
+from .indicators import SCALE, crossing_stops, n_indicators
 from .stats import count_integration
 from .stopping import can_stop_quietly, quiet_stderr
 from .watch import Watch
@@ -75,9 +75,12 @@ def integrate_ahead(sim, x, z, pe, segment, k: int, settings, stats, watch: Watc
     states = indicator_states and watch is not None and watch.indicators and n_indicators(m)
     rest = (Watch(False, free.located, ()) if free.located else None) if states else free
     x_in = np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(n_indicators(m))]) if states else x
-    res, n = _ahead(sim, cur, grid, t_stop, settings, rest, bool(states), x_in, z, pe, stats)
+    # the indicator DAE's stops (simulate/indicators.py): t_stop, no crossing watched
+    p_in = np.concatenate([pe, crossing_stops(m, (), np.zeros(n_indicators(m) // 2), t_stop=t_stop)]) \
+        if states else np.append(pe, t_stop)
+    res, n = _ahead(sim, cur, grid, settings, rest, bool(states), x_in, z, p_in, stats)
     if n >= 1 and controlled is not None:  # the integrands' own integration, as far
-        res_q, n_q = _ahead(sim, cur, grid, t_stop, settings, controlled, False, x, z, pe, stats)
+        res_q, n_q = _ahead(sim, cur, grid, settings, controlled, False, x, z, np.append(pe, t_stop), stats)
         n = min(n, n_q)
     n = min(n, k)
     if n < 1:
@@ -99,14 +102,14 @@ def integrate_ahead(sim, x, z, pe, segment, k: int, settings, stats, watch: Watc
     return xs, zs, qs
 
 
-def _ahead(sim, t0: float, grid, t_stop: float, settings, watch: Watch | None, indicator_states: bool,
-           x, z, pe, stats):
-    """One look-ahead integration from t0 over ``grid``, stopped at the first step past
-    t_stop [s]: its outputs and how many points it reached."""
+def _ahead(sim, t0: float, grid, settings, watch: Watch | None, indicator_states: bool, x, z, p, stats):
+    """One look-ahead integration from t0 over ``grid`` with the stopping DAE's p (its
+    stop time and, with indicator states, its crossing stops): its outputs and how many
+    points it reached."""
     F = sim.create_integrator(t0, grid, settings, watch, indicator_states=indicator_states, stopping=True)
     call = sim.integrator_call(F)
     with quiet_stderr():  # CasADi's message for the NaN that ends it
-        res, n = call.until_stopped(x, z, np.append(pe, t_stop))
+        res, n = call.until_stopped(x, z, p)
     if stats is not None:
         count_integration(call, stats)
     return res, n
@@ -116,7 +119,7 @@ def look_ahead(run, segment):
     """The first points of ``segment`` of a :class:`~cedecouple.simulate.run.Run`,
     integrated ahead to just past the crossing its previous run found there: (states and
     the bracket of a crossing on them, for ``Run.cross``, or None; their conditions, or
-    None)."""
+    None; was there a hint for the segment?)."""
     k = ahead_count(run.hints, segment.inner, run.now.t, segment.end.t) \
         if run.active() and can_stop_quietly() else None
     ahead = None if k is None else integrate_ahead(
@@ -125,6 +128,6 @@ def look_ahead(run, segment):
     if interrupted():  # Ctrl-C inside CasADi stops the look-ahead too
         raise KeyboardInterrupt
     if ahead is None:
-        return None, None
+        return None, None, k is not None
     bracket, G = run.detect(segment.times[:ahead[0].shape[1]], *ahead)
-    return ((*ahead, *bracket) if bracket is not None else None), G
+    return ((*ahead, *bracket) if bracket is not None else None), G, True

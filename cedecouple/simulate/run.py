@@ -30,6 +30,7 @@ from .lookahead import look_ahead
 from .plan import (TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index,
                    merge_close, points_between)
 from .result import Result, fired_events
+from .segment_stops import advance_to_crossing, segment_stops
 from .samples import conditions_at, run_samples
 from .sides import record_sides
 from .stats import RUN_STATS, STAT_KEYS, RunStats
@@ -139,17 +140,16 @@ class Run:
         # event that depends on the parameters)
         inner = points_between(det, tc, stop.t)
         segment = Segment(self.now, inner, stop, self.x, self.z)
-        ahead, G = look_ahead(self, segment)
+        ahead, G = look_ahead(self, segment)[:2]
         if ahead is not None:
             self.cross(segment, *ahead)
             return
+        stops = segment_stops(self, segment)  # no hint, or a wrong one: stop past the crossing
         if stop.is_fixed or not len(inner) or not self.active():
-            xs, zs, qs = self.advance(segment)
-            bracket = self.detect(segment.times, xs, zs, qs, G)[0]
+            xs, zs, qs, bracket, G = advance_to_crossing(self, segment, stops, G)
         else:
             head = Segment(self.now, inner[:-1], TimeRef.fixed(inner[-1]), self.x, self.z)
-            xs, zs, qs = self.advance(head, report=segment)
-            bracket, G = self.detect(head.times, xs, zs, qs, G)
+            xs, zs, qs, bracket, G = advance_to_crossing(self, head, stops, G, report=segment)
             if bracket is None:  # the last interval, up to the time event
                 tail = Segment(head.end, inner[:0], stop)
                 xe, ze, qe = self.advance(tail, xs[:, -1], zs[:, -1], report=segment)
@@ -202,7 +202,7 @@ class Run:
             return TimeRef.time_event(k, te_all[k])
         return TimeRef.fixed(t_final)
 
-    def advance(self, segment: Segment, x=None, z=None, report: Segment | None = None):
+    def advance(self, segment: Segment, x=None, z=None, report: Segment | None = None, stops=None):
         """:meth:`Simulator.advance` on numbers from (x, z) (default: the run's states), with
         an error that names the time reached on ``report`` (default: ``segment``)
         integrated from the run's states; (states, algebraic states, quadratures from the
@@ -212,7 +212,8 @@ class Run:
         z = self.z if z is None else z
         try:
             xs, zs, qs = self.sim.advance(x, z, pe, segment, self.settings, self.stats,
-                                          watch=self.watch, indicator_states=self.indicator_states)
+                                          watch=self.watch, indicator_states=self.indicator_states,
+                                          stops=stops)
         except RuntimeError as err:
             if interrupted():  # Ctrl-C inside CasADi: stop now, do not diagnose a failure
                 raise KeyboardInterrupt from None

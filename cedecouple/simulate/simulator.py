@@ -33,7 +33,7 @@ from .buffers import Evaluator, IntegratorCall
 from .crossings import Located, locate_crossing
 from .failure import integration_failure
 from .hoist import HoistedIntegrator, hoisted_dae
-from .indicators import SCALE, indicator_dae, n_indicators, state_tolerances
+from .indicators import indicator_dae, integrate_with_indicators, n_indicators, state_tolerances
 from .plan import IntegratorSettings, Plan, Segment
 from .result import Result
 from .run import Run, detection_grid, output_grid
@@ -166,25 +166,29 @@ class Simulator:
     # -- integrators ----------------------------------------------------------------------
     def create_integrator(self, t0: float, grid, settings: IntegratorSettings,
                           watch: Watch | None = None, indicator_states: bool = False,
-                          stopping: bool = False) -> ca.Function:
+                          stopping: bool = False, watched: tuple = ()) -> ca.Function:
         """The integrator from the fixed time t0 [s] to the fixed times ``grid`` [s], with
         the quadratures of ``watch`` (built once per thread and (t0, grid, settings, watch));
         ``indicator_states``: the condition indicators as states after the model's own
         (:mod:`cedecouple.simulate.indicators`; ``watch`` then names the other quadratures).
         ``stopping``: its p ends with a time t_stop [s], and it stops at the first step past
-        t_stop, the steps before bit for bit those without (:mod:`cedecouple.simulate.stopping`)."""
+        t_stop, the steps before bit for bit those without (:mod:`cedecouple.simulate.stopping`);
+        with indicator states it always has its stops, and ``watched``: the indicator rows
+        that stop it at a crossing (:func:`~cedecouple.simulate.indicators.indicator_dae`)."""
         cache = self.thread_cache("grid_integrators")
+        stopping = stopping or indicator_states  # the indicator DAE has its stops built in
         key = (float(t0), np.round(np.asarray(grid, dtype=float), 15).tobytes(), settings, watch,
-               indicator_states, stopping)
+               indicator_states, stopping, watched)
         f = cache.get(key)
         if f is None:
             if len(cache) > 256:
                 cache.clear()
             dae, options = self.dae_functions(watch)[0], settings.options(watch)
             if indicator_states:
-                dae = indicator_dae(self, watch)
-                options = state_tolerances(options, self.model.n_states, n_indicators(self.model))
-            if stopping:  # a look-ahead integration (simulate/lookahead.py)
+                dae = indicator_dae(self, watch, watched)
+                options = dict(state_tolerances(options, self.model.n_states, n_indicators(self.model)),
+                               **STOPPING_OPTIONS)
+            elif stopping:  # a look-ahead integration (simulate/lookahead.py)
                 dae = self.shared_function(("stopping", id(dae)), lambda: (dae, stopping_dae(dae)))[1]
                 options = dict(options, **STOPPING_OPTIONS)
             f = cache[key] = self.integrator("segment", dae, t0, grid, options)
@@ -276,7 +280,8 @@ class Simulator:
         return c
 
     def advance(self, x, z, pe, segment: Segment, settings: IntegratorSettings, stats=None,
-                t_start=None, t_end=None, watch: Watch | None = None, indicator_states=False):
+                t_start=None, t_end=None, watch: Watch | None = None, indicator_states=False,
+                stops=None):
         """Integrate over ``segment`` from (x, z) with ``pe`` = [p; e]; the states and
         algebraic states at ``segment.times``, one column each (with a ``watch``, also
         its quadratures from the segment's start).
@@ -285,7 +290,9 @@ class Simulator:
         crossing) is bridged by the time-scaled integrator; fixed points go through one grid
         integrator. ``t_start``, ``t_end``: the ends' values (default: the run's numbers; the
         replay passes MX and gets MX back). ``indicator_states`` (numbers only): the grid
-        integrator carries the condition indicators as states (simulate/indicators.py)."""
+        integrator carries the condition indicators as states (simulate/indicators.py);
+        ``stops`` then (:func:`~cedecouple.simulate.indicators.crossing_stops`) may end it
+        early, past a crossing: fewer columns, the first ones of the whole integration."""
         t_a = segment.start.t if t_start is None else t_start
         t_b = segment.end.t if t_end is None else t_end
         b_fixed = segment.end.is_fixed
@@ -312,7 +319,12 @@ class Simulator:
             cur, pts = float(pts[0]), pts[1:]
         if len(pts) and indicator_states and watch is not None and watch.indicators \
                 and n_indicators(self.model):
-            x, z = push(self._integrate_indicator_states(cur, pts, x, z, pe, settings, watch, stats))
+            out = integrate_with_indicators(self, cur, pts, x, z, pe, settings, watch, stats, stops)
+            if out[0].shape[1] < len(pts):  # stopped past a crossing: no end bridge
+                if out[0].shape[1]:
+                    push(out)
+                return self._joined(cols, watch) if cols else out
+            x, z = push(out)
             cur = float(pts[-1])
         elif len(pts):
             free, controlled = watch.split() if watch is not None else (None, None)
@@ -322,25 +334,6 @@ class Simulator:
         if not b_fixed:
             push(self.bridge(x, z, pe, cur, t_b - cur, settings, stats, watch))
         return self._joined(cols, watch)
-
-    def _integrate_indicator_states(self, t0, pts, x, z, pe, settings, watch, stats):
-        """:meth:`_integrate` over the grid ``pts`` from t0 with the condition indicators
-        as states (numbers): (states, algebraic states, every quadrature of ``watch``)."""
-        nx = self.model.n_states
-        free, controlled = watch.split()
-        rest = Watch(False, free.located, ()) if free.located else None
-        xq = np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(n_indicators(self.model))])
-        xs, zs, *q_rest = self._integrate(
-            lambda w: self.create_integrator(t0, pts, settings, w, indicator_states=True), xq, z, pe,
-            rest, rest, None, stats)
-        parts = [xs[nx:] / SCALE] + q_rest
-        if controlled is not None:  # the integrands, error-controlled, on their own
-            F = self.create_integrator(t0, pts, settings, controlled)
-            r = self._caller(x, z, pe)(F)
-            if stats is not None:
-                count_integration(r.get("stats", F), stats)
-            parts.append(r["qf"])
-        return xs[:nx], zs, (np.vstack(parts) if len(parts) > 1 else parts[0])
 
     def _joined(self, cols, watch):
         """The blocks of :meth:`advance` side by side (numbers or MX)."""

@@ -18,7 +18,8 @@ __all__ = ["STAT_KEYS", "RUN_STATS", "RunStats", "count_integration"]
 STAT_KEYS = ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "nncfails")
 #: the run's own counts
 RUN_STATS = ("segments", "integrator_calls", "root_findings", "switches", "transitions",
-             "excursion_probes", "excursions_ignored", "lookaheads", "first_checks")
+             "excursion_probes", "excursions_ignored", "lookaheads", "stops_past_crossing",
+             "stops_without_crossing", "first_checks")
 
 
 class RunStats(dict):

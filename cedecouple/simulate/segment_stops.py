@@ -1,0 +1,86 @@
+"""Ending a segment's integration just past its first crossing, without a hint.
+
+A run integrates each segment up to its next time event and then looks for a crossing
+on the segment's points; what lies past the first crossing is thrown away. A repeated run
+integrates only to just past where its previous run found the crossing
+(:mod:`cedecouple.simulate.lookahead`); a first run, or one whose crossings moved, had
+to integrate the whole segment. With the condition indicators as states
+(:mod:`cedecouple.simulate.indicators`) the integration itself can tell that a crossing
+has happened, from the indicator of the side the condition crosses to: it stops
+:data:`STOP_SPACINGS` point spacings past a crossing (:func:`~cedecouple.simulate.indicators.past_crossing`),
+or just before a condition on its far side crosses back (:func:`~cedecouple.simulate.indicators.left_again`,
+for a crossing that must leave that side first, as a bounce off an end-stop does). The
+points written before the stop are the whole integration's, bit for bit, so the run's
+numbers do not depend on where, or whether, it stopped.
+
+A stop whose points show no crossing (the integration stopped before the point past
+it: a brief contact that ended between two points, a Newton iterate on the surface, a
+crossing back) is integrated again up to :data:`~cedecouple.simulate.lookahead.MARGIN`
+points past the stop, and, if those do not show it either, to the segment's end.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .crossings import condition_tolerances
+from .indicators import crossing_stops, n_indicators
+from .lookahead import MARGIN
+from .plan import Segment
+from .stopping import can_stop_quietly
+
+__all__ = ["STOP_SPACINGS", "STOP_FLOOR", "segment_stops", "advance_to_crossing"]
+
+#: a segment's integration stops about this many (largest) point spacings past its first
+#: crossing (:func:`~cedecouple.simulate.indicators.past_crossing`)
+STOP_SPACINGS = 1.5
+#: a crossing is watched where its indicator passes this many times its condition's
+#: tolerance times the point spacing (ten times the excursion test's noise floor)
+STOP_FLOOR = 10.0
+
+
+def segment_stops(run, segment: Segment):
+    """The stops that end the integration of ``segment`` of a
+    :class:`~cedecouple.simulate.run.Run` just past its first crossing
+    (:func:`~cedecouple.simulate.indicators.crossing_stops`), or None where the run does
+    not stop there: without indicator states or conditions to watch, or where the stop's
+    message could not be kept from the terminal."""
+    if not (run.indicator_states and run.watch.indicators and n_indicators(run.model)
+            and run.active() and len(segment.times) > 1 and can_stop_quietly()):
+        return None
+    spacing = float(np.max(np.diff(np.append(run.now.t, segment.times))))
+    tolerance = condition_tolerances(run.sim, run.p, run.e, run.settings)
+    floor = STOP_FLOOR * tolerance(run.now.t, run.x, run.z) * spacing
+    return crossing_stops(run.model, run.active(), run.g_now(), floor, STOP_SPACINGS * spacing)
+
+
+def advance_to_crossing(run, segment: Segment, stops, G_known=None, report: Segment | None = None):
+    """``run.advance`` over ``segment``, stopped just past its first crossing by ``stops``
+    (:func:`segment_stops`, or None): (states, algebraic states, quadratures at the points
+    reached, the crossing's bracket for ``run.cross`` or None, the conditions there).
+    Where the points reached show no crossing, the segment is integrated again to
+    :data:`~cedecouple.simulate.lookahead.MARGIN` points past them, and then, if need
+    be, to its end. Counts ``stops_past_crossing`` and ``stops_without_crossing``."""
+    xs, zs, qs = run.advance(segment, report=report, stops=stops)
+    n, bracket, G = _detect_first(run, segment, xs, zs, qs, G_known)
+    if bracket is None and n < len(segment.times):  # stopped, and no crossing shows
+        run.stats["stops_without_crossing"] += 1
+        if n + MARGIN < len(segment.times) - 1:
+            ahead = crossing_stops(run.model, (), run.g_now(), t_stop=float(segment.times[n + MARGIN]))
+            xs, zs, qs = run.advance(segment, report=report, stops=ahead)
+            n, bracket, G = _detect_first(run, segment, xs, zs, qs, G)
+        if bracket is None and n < len(segment.times):
+            xs, zs, qs = run.advance(segment, report=report)
+            bracket, G = run.detect(segment.times, xs, zs, qs, G)
+    elif n < len(segment.times):
+        run.stats["stops_past_crossing"] += 1
+    return xs, zs, qs, bracket, G
+
+
+def _detect_first(run, segment: Segment, xs, zs, qs, G_known):
+    """(how many points of ``segment`` the states xs reach, ``run.detect`` on them)."""
+    n = xs.shape[1]
+    if G_known is not None and G_known.shape[1] > n:  # a look-ahead reached further
+        G_known = G_known[:, :n]
+    bracket, G = run.detect(segment.times[:n], xs, zs, qs, G_known) if n else (None, G_known)
+    return n, bracket, G
