@@ -65,8 +65,9 @@ def load() -> str:
 
 def _without_hint(model):
     """``model`` with its simulator's look-ahead hints forgotten: the next run is timed as
-    the first run of a simulator (or a run whose crossings all moved), which integrates
-    every segment to its end before looking at its points (``simulate/lookahead.py``)."""
+    the first run of a simulator (or a run whose crossings all moved), whose segments
+    stop by themselves just past their first crossing, or integrate to their end where
+    they cannot (``simulate/segment_stops.py``, ``simulate/lookahead.py``)."""
     model.simulator.thread_cache("hints").clear()
     return model
 

@@ -21,6 +21,13 @@ DAE alone, must reproduce bitwise). The bridges (segment ends at parameter-depen
 times, probes) keep quadratures too: they are short. :func:`condition_tolerance` gives
 the conditions' tolerances that set the noise floor of the excursion test
 (:func:`~cedecouple.simulate.crossings.noise_floor`).
+
+As states, the indicators also let the integration see a crossing while it integrates:
+the indicator rows carry the stops of :mod:`cedecouple.simulate.stopping` (a NaN past a
+time, or at a watched crossing: :func:`past_crossing`, :func:`left_again`), which
+:mod:`cedecouple.simulate.segment_stops` uses to end a segment just past its first
+crossing. The stops never change a number: where they do not fire they add 0, and the
+Jacobian's pattern gains only diagonal entries.
 """
 
 from __future__ import annotations

@@ -5,7 +5,9 @@ before it looks at the segment's points; when a crossing lies early in the segme
 rest is thrown away: on the paper models ~1/4 of a run's integration. A run therefore
 first integrates ahead to a little past the first crossing the previous run of the same
 simulator located in the segment (its ``hints``; sweeps and optimisations repeat nearby
-runs), and only if no crossing shows there integrates the whole segment.
+runs). Without a hint, or where no crossing shows there, the segment's integration
+stops by itself just past its first crossing (with the indicators as states, the
+default: :mod:`cedecouple.simulate.segment_stops`), else the whole segment is integrated.
 
 The look-ahead must give the numbers of the whole integration, not merely close ones. It
 integrates over the segment's own output points (the same stop time, hence the same

@@ -1,0 +1,118 @@
+"""A segment without a hint stops just past its first crossing (cedecouple.simulate.
+segment_stops): the indicator DAE's own stops end the integration there, and every
+number of the run stays that of the run that integrates each segment to its end."""
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import cedecouple as cd
+import cedecouple.simulate.run as run_module
+from cedecouple.simulate.indicators import LEAVES, SCALE, crossing_stops, left_again, past_crossing, watched_rows
+from test_lookahead import CASES, assert_same, dragball, run_with_hints
+
+MODELS = Path(__file__).resolve().parents[1] / "models" / "paper"
+
+
+@pytest.fixture(scope="module", params=list(CASES) + ["hydraulic_paper"])
+def model(request):
+    if request.param == "hydraulic_paper":
+        m = cd.load(MODELS / "hydraulic_small_object.yaml").compile()
+        m.test_grid = np.linspace(0.0, 0.55, 1101)
+        return m
+    build, grid = CASES[request.param]
+    m = (dragball() if request.param == "dragball_dae" else build()).compile()
+    m.test_grid = grid
+    return m
+
+
+def without_stops(model, monkeypatch, **options):
+    """The run that integrates every segment to its end (no hint, no crossing stops)."""
+    with monkeypatch.context() as patch:
+        patch.setattr(run_module, "segment_stops", lambda run, segment: None)
+        return run_with_hints(model, (), **options)
+
+
+@pytest.mark.parametrize("metrics", [None, "integrals"])
+def test_stops_past_crossings_change_no_number(model, monkeypatch, metrics):
+    """Every segment stopped where it can be (past a crossing, or before one with the
+    integration again to just past it: a step across a touch from free flight looks
+    like a crossing long ago, a bounce is watched for coming back): the same run, bit for
+    bit, as the one that integrates each segment to its end."""
+    if metrics:
+        s, v = model.state_names[:2]
+        metrics = {"area": {"integral": v}, "top": {"max": s}, "low": {"min": v}}
+    stopped = run_with_hints(model, (), metrics=metrics)
+    made = stopped.stats["stops_past_crossing"] + stopped.stats["stops_without_crossing"]
+    assert made > 0 and stopped.stats["lookaheads"] == 0
+    if model.name == "hydraulic_small_object":  # the sensor, the touch after the lift: past the crossing
+        assert stopped.stats["stops_past_crossing"] >= 2
+    plain = without_stops(model, monkeypatch, metrics=metrics)
+    assert plain.stats["stops_past_crossing"] == plain.stats["stops_without_crossing"] == 0
+    assert_same(stopped, plain)
+    assert np.array_equal(stopped.knots.Q, plain.knots.Q)
+
+
+def test_a_bounce_stops_before_the_touch_and_integrates_again_past_it(monkeypatch):
+    """The hydraulic gripper bounces on its forward stop: the touch condition starts past
+    zero, goes below and comes back. The integration stops just before it comes back
+    (no crossing on the points yet), integrates again two points past, and the run is
+    the one without stops."""
+    model = cd.load(MODELS / "hydraulic_small_object.yaml").compile()
+    model.test_grid = np.linspace(0.0, 0.55, 551)
+    stopped = run_with_hints(model, ())
+    assert stopped.stats["stops_without_crossing"] >= 2
+    assert_same(stopped, without_stops(model, monkeypatch))
+
+
+def conditions(n):
+    return SimpleNamespace(conditions_expr=ca.SX.sym("g", n))
+
+
+def crossing(index, direction):
+    return SimpleNamespace(index=index, direction=direction)
+
+
+@pytest.mark.parametrize("direction,g,row,leaves", [
+    (+1, -1.0, 0, False), (+1, 0.0, 3, True), (+1, 2.0, 3, True),      # up: cross to above / come back up
+    (-1, 2.0, 3, False), (-1, 0.0, 0, True), (-1, -1.0, 0, True),      # down: cross below / come back down
+    (0, -1.0, 0, False), (0, 2.0, 3, False)])
+def test_each_crossing_is_watched_on_the_side_it_crosses_to(direction, g, row, leaves):
+    """Three conditions (rows 0-2: the integrals of max(0, g); 3-5: of max(0, -g)); the
+    first one watched from g_now: the row and the rule of its crossing, the threshold and
+    t_past carried as SCALE * floor and SCALE * t_past / 2."""
+    stops = crossing_stops(conditions(3), [crossing(0, direction)], [g, 5.0, -5.0], floor=[2e-9, 1, 1],
+                           t_past=3e-3, t_stop=0.25)
+    assert watched_rows(stops) == ((row, leaves),)
+    w, c, t_stop = stops[:6], stops[6:12], stops[12]
+    assert w[row] == SCALE * 2e-9 and t_stop == 0.25
+    assert c[row] == (LEAVES if leaves else SCALE * 3e-3 / 2)
+
+
+def test_what_is_not_watched():
+    """A direction-0 crossing on zero, an inactive crossing, and without t_past only the
+    crossings back are watched."""
+    assert watched_rows(crossing_stops(conditions(2), [crossing(0, 0)], [0.0, 1.0], t_past=1.0)) == ()
+    assert watched_rows(crossing_stops(conditions(2), [], [-1.0, 1.0], t_past=1.0)) == ()
+    both = [crossing(0, +1), crossing(1, +1)]
+    assert watched_rows(crossing_stops(conditions(2), both, [-1.0, 1.0])) == ((3, True),)
+    assert watched_rows(crossing_stops(conditions(2), both, [-1.0, 1.0], t_past=1.0)) == ((0, False), (3, True))
+
+
+def test_the_rules_against_a_condition_that_grows_linearly():
+    """g = a tau after a crossing: q = SCALE a tau^2 / 2. past_crossing holds from tau =
+    t_past on (and not before, nor where g is within w / c of zero); left_again once g is
+    back at or below zero."""
+    q, side, w, c = (ca.SX.sym(n) for n in ("q", "side", "w", "c"))
+    past = ca.Function("past", [q, side, w, c], [past_crossing(q, side, w, c)])
+    left = ca.Function("left", [q, side, w], [left_again(q, side, w)])
+    a, t_past, floor = 0.4, 2e-3, 1e-12
+    W, C = SCALE * floor, SCALE * t_past / 2
+    at = lambda tau: (SCALE * a * tau ** 2 / 2, a * tau)
+    assert not past(*at(0.99 * t_past), W, C) and past(*at(1.01 * t_past), W, C)
+    assert not past(*at(1.01 * t_past), SCALE * 1e-3, C)  # g within w / c of zero
+    qv = at(t_past)[0]
+    assert left(qv, 0.0, W) and left(qv, -1e-9, W) and not left(qv, 1e-9, W) and not left(0.0, -1.0, W)
