@@ -140,11 +140,13 @@ class Run:
         # event that depends on the parameters)
         inner = points_between(det, tc, stop.t)
         segment = Segment(self.now, inner, stop, self.x, self.z)
-        ahead, G = look_ahead(self, segment)[:2]
+        ahead, G, hinted = look_ahead(self, segment)
         if ahead is not None:
             self.cross(segment, *ahead)
             return
-        stops = segment_stops(self, segment)  # no hint, or a wrong one: stop past the crossing
+        # a first run, or a wrong hint: stop past the crossing (where the previous run
+        # found none, the segment is integrated to its end without the stops' cost)
+        stops = segment_stops(self, segment) if hinted or not self.hints else None
         if stop.is_fixed or not len(inner) or not self.active():
             xs, zs, qs, bracket, G = advance_to_crossing(self, segment, stops, G)
         else:
