@@ -50,12 +50,12 @@ def n_indicators(model) -> int:
     return 2 * int(model.conditions_expr.numel())
 
 
-def indicator_dae(sim, watch_rest, watched: tuple = ()) -> ca.Function:
-    """The DAE (t, [x; q], z, [p; e; w; c; t_stop], u) -> (ode with the indicator
-    rates appended, alg, the quadratures of ``watch_rest`` (variations, no indicators),
-    -), shared by every thread.
+def indicator_dae(sim, watch_rest, watched: tuple | None = None) -> ca.Function:
+    """The DAE (t, [x; q], z, [p; e], u) -> (ode with the indicator rates appended, alg,
+    the quadratures of ``watch_rest`` (variations, no indicators), -), shared by every
+    thread; with ``watched`` (a tuple, perhaps empty) its p is [p; e; w; c; t_stop].
 
-    Its indicator rows also end a stopping integration (:mod:`cedecouple.simulate.stopping`):
+    Then its indicator rows also end a stopping integration (:mod:`cedecouple.simulate.stopping`):
     the first is NaN past t_stop [s], and the rows ``watched`` are NaN at a crossing
     that w and c watch (:func:`crossing_stops`, :func:`past_crossing`, :func:`left_again`; the other rows'
     entries of w and c are not read). Where they do not stop it, those terms add 0, and
@@ -72,15 +72,16 @@ def indicator_dae(sim, watch_rest, watched: tuple = ()) -> ca.Function:
         ode, alg = sim.dae_function(m.t, m.X, m.Z, ca.vertcat(m.P, m.E), ca.SX(0, 1))[:2]
         g = m.conditions_expr
         side = ca.vertcat(g, -g)  # each indicator's side of its condition
-        stop = ca.SX.zeros(k)
-        for r, leaves in watched:
-            hit = left_again(q[r], side[r], w[r]) if leaves else past_crossing(q[r], side[r], w[r], c[r])
-            stop[r] = ca.if_else(hit, np.nan, 0.0)
-        stop[0] = stop[0] + ca.if_else(m.t > t_stop, np.nan, 0.0)
-        rates = SCALE * ca.fmax(0, side) + stop
+        rates, p = SCALE * ca.fmax(0, side), ca.vertcat(m.P, m.E)
+        if watched is not None:
+            stop = ca.SX.zeros(k)
+            for r, leaves in watched:
+                hit = left_again(q[r], side[r], w[r]) if leaves else past_crossing(q[r], side[r], w[r], c[r])
+                stop[r] = ca.if_else(hit, np.nan, 0.0)
+            stop[0] = stop[0] + ca.if_else(m.t > t_stop, np.nan, 0.0)
+            rates, p = rates + stop, ca.vertcat(p, w, c, t_stop)
         quad = quadrature_expression(m, watch_rest) if watch_rest is not None else ca.SX(0, 1)
-        return ca.Function("dae_ind", [m.t, ca.vertcat(m.X, q), m.Z,
-                                       ca.vertcat(m.P, m.E, w, c, t_stop), ca.SX(0, 1)],
+        return ca.Function("dae_ind", [m.t, ca.vertcat(m.X, q), m.Z, p, ca.SX(0, 1)],
                            [ca.vertcat(ode, rates), alg, quad, ca.SX(0, 1)], ca.dyn_in(), ca.dyn_out())
     return sim.shared_function(("dae_ind", watch_rest, watched), build)
 
@@ -178,16 +179,15 @@ def integrate_with_indicators(sim, t0, pts, x, z, pe, settings, watch, stats, st
     nx, k = m.n_states, n_indicators(m)
     free, controlled = watch.split()
     rest = Watch(False, free.located, ()) if free.located else None
-    stops = crossing_stops(m, (), np.zeros(k // 2)) if stops is None else stops
     xq = np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(k)])
+    watched = None if stops is None else watched_rows(stops)
     call = sim.integrator_call(sim.create_integrator(t0, pts, settings, rest, indicator_states=True,
-                                                     watched=watched_rows(stops)))
-    p_in = np.concatenate([pe, stops])
-    if np.isfinite(stops[:k]).any() or np.isfinite(stops[-1]):  # a failure is a stop too: fewer points
+                                                     watched=watched))
+    if stops is None:
+        res, n = call(xq, z, pe), len(pts)
+    else:  # a failure is a stop too: fewer points
         with quiet_stderr():
-            res, n = call.until_stopped(xq, z, p_in)
-    else:
-        res, n = call(xq, z, p_in), len(pts)
+            res, n = call.until_stopped(xq, z, np.concatenate([pe, stops]))
     if stats is not None:
         count_integration(call, stats)
     xs, zs = res["xf"][:, :n], res["zf"][:, :n]

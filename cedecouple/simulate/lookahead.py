@@ -108,7 +108,8 @@ def _ahead(sim, t0: float, grid, settings, watch: Watch | None, indicator_states
     """One look-ahead integration from t0 over ``grid`` with the stopping DAE's p (its
     stop time and, with indicator states, its crossing stops): its outputs and how many
     points it reached."""
-    F = sim.create_integrator(t0, grid, settings, watch, indicator_states=indicator_states, stopping=True)
+    F = sim.create_integrator(t0, grid, settings, watch, indicator_states=indicator_states, stopping=True,
+                              watched=() if indicator_states else None)
     call = sim.integrator_call(F)
     with quiet_stderr():  # CasADi's message for the NaN that ends it
         res, n = call.until_stopped(x, z, p)

@@ -166,17 +166,17 @@ class Simulator:
     # -- integrators ----------------------------------------------------------------------
     def create_integrator(self, t0: float, grid, settings: IntegratorSettings,
                           watch: Watch | None = None, indicator_states: bool = False,
-                          stopping: bool = False, watched: tuple = ()) -> ca.Function:
+                          stopping: bool = False, watched: tuple | None = None) -> ca.Function:
         """The integrator from the fixed time t0 [s] to the fixed times ``grid`` [s], with
         the quadratures of ``watch`` (built once per thread and (t0, grid, settings, watch));
         ``indicator_states``: the condition indicators as states after the model's own
         (:mod:`cedecouple.simulate.indicators`; ``watch`` then names the other quadratures).
         ``stopping``: its p ends with a time t_stop [s], and it stops at the first step past
         t_stop, the steps before bit for bit those without (:mod:`cedecouple.simulate.stopping`);
-        with indicator states it always has its stops, and ``watched``: the indicator rows
-        that stop it at a crossing (:func:`~cedecouple.simulate.indicators.indicator_dae`)."""
+        With indicator states its stops are ``watched`` instead (a tuple: t_stop and the
+        indicator rows that stop it at a crossing; None: none,
+        :func:`~cedecouple.simulate.indicators.indicator_dae`)."""
         cache = self.thread_cache("grid_integrators")
-        stopping = stopping or indicator_states  # the indicator DAE has its stops built in
         key = (float(t0), np.round(np.asarray(grid, dtype=float), 15).tobytes(), settings, watch,
                indicator_states, stopping, watched)
         f = cache.get(key)
@@ -186,8 +186,9 @@ class Simulator:
             dae, options = self.dae_functions(watch)[0], settings.options(watch)
             if indicator_states:
                 dae = indicator_dae(self, watch, watched)
-                options = dict(state_tolerances(options, self.model.n_states, n_indicators(self.model)),
-                               **STOPPING_OPTIONS)
+                options = state_tolerances(options, self.model.n_states, n_indicators(self.model))
+                if watched is not None:  # it stops (simulate/segment_stops.py, simulate/lookahead.py)
+                    options = dict(options, **STOPPING_OPTIONS)
             elif stopping:  # a look-ahead integration (simulate/lookahead.py)
                 dae = self.shared_function(("stopping", id(dae)), lambda: (dae, stopping_dae(dae)))[1]
                 options = dict(options, **STOPPING_OPTIONS)
