@@ -4,7 +4,8 @@ On the paper's small-object models (file settings, the files' own metrics, inclu
 located maxima), the gradients with respect to 5 parameters are computed
 
 * by the tangents (the default) and by the replay at the files' tolerances (rtol 1e-8),
-* by the tangents at rtol 1e-12, atol 1e-15 (the reference),
+* by the tangents at rtol 1e-12, atol 1e-15 (the reference), and by the replay there (the
+  two methods at the same tight tolerance: how far they agree once both integrate well),
 * by central differences of runs at rtol 1e-12, atol 1e-15 with relative steps h = 1e-4
   and 2e-4 (their difference bounds the finite differences' own error).
 
@@ -63,7 +64,8 @@ def measure(kind: str):
     metrics = list(tangents.values)
     G = {"tangents rtol 1e-8": gradients(tangents, metrics, wrt),
          "replay rtol 1e-8": gradients(model.sensitivities(None, wrt, method="replay", **base), metrics, wrt),
-         "tangents rtol 1e-12": gradients(model.sensitivities(None, wrt, **tight), metrics, wrt)}
+         "tangents rtol 1e-12": gradients(model.sensitivities(None, wrt, **tight), metrics, wrt),
+         "replay rtol 1e-12": gradients(model.sensitivities(None, wrt, method="replay", **tight), metrics, wrt)}
     fd1, fd2 = central(model, tight, wrt, metrics, 1e-4), central(model, tight, wrt, metrics, 2e-4)
     G["central differences"] = fd1
     ref = G["tangents rtol 1e-12"]
