@@ -159,7 +159,7 @@ def test_components_shows_a_parameter_of_any_dimension_as_any(capsys):
     assert "param  threshold = 0 [any]  threshold" in out and "[]" not in out
     assert "param  mu = 0.5 [1] (>= 0)  friction coefficient" in out  # dimensionless: [1]
     assert main(["components", "Constant", "--markdown"]) == 0
-    assert "| `k` | 0 | any |  | value of the signal (any dimension) |" in capsys.readouterr().out
+    assert "| `k` | 0 | any |  | value of the signal, in the unit of y (any dimension) |" in capsys.readouterr().out
     from cedecouple.library import Constant
     assert "k = 0 [any] value of the signal" in Constant.describe()
 

@@ -16,11 +16,12 @@ from typing import Any
 import casadi as ca
 
 from ..core.component import Component, Parameter, PortScope, Scope
+from ..core.parameter import GivenQuantity
 from ..errors import ModelError, ParameterError, PortConnectionError, suggest
 from ..core.system import System
 from .declarations import collect_initial, collect_outputs, si_unit
 from .labels import check_labels, generated_label
-from .signal_units import propagate_signal_units
+from .signal_units import declare_input_units, propagate_signal_units
 from .option_functions import bind_option_functions, check_option_units, outside_parameter_error
 from .modes import FlatMode, FlatTransition, declare_modes, flat_transitions
 
@@ -37,6 +38,9 @@ class FlatParameter:
     value: float | None = None
     expr: ca.SX | None = None
     owner: str = ""
+    #: the SI unit of the quantity given to a parameter of any dimension (a YAML
+    #: ``threshold: 5 mm``: "m"), checked against its signal's (``signal_parameters.py``)
+    given_unit: str | None = None
 
     @property
     def is_free(self) -> bool:
@@ -203,6 +207,7 @@ def _flatten_system(sys: System, prefix: str, overrides: dict[str, Any], fm: Fla
         where = f"system '{prefix.rstrip('.') or sys.name}'"
         raise ParameterError(f"{where} has no parameter '{name}'." + suggest(name, known))
 
+    declare_input_units(fm, prefix, sys.inputs)
     for a, b in sys.connections:
         connections.append((prefix + sys.resolve_port(a), prefix + sys.resolve_port(b)))
 
@@ -212,7 +217,7 @@ def _add_param(fm: FlatModel, name: str, sym, decl: Parameter, value, owner: str
         value = decl.default
     if value is None:
         raise ParameterError(f"parameter '{name}' has no value and no default; set it")
-    fp = FlatParameter(name, sym, decl, owner=owner)
+    fp = FlatParameter(name, sym, decl, owner=owner, given_unit=value.unit if isinstance(value, GivenQuantity) else None)
     if isinstance(value, ca.SX) and not value.is_constant():
         _check_bound(fm, name, value, owner)
         fp.expr = value

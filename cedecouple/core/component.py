@@ -28,7 +28,7 @@ from typing import Any, Mapping
 import casadi as ca
 
 from ..errors import CedecoupleError, ModelError, ParameterError, suggest
-from .parameter import Parameter
+from .parameter import GivenQuantity, Parameter
 from .ports import Port
 
 __all__ = [
@@ -251,6 +251,11 @@ class Component:
     #: is (a dimensionless gain's ``("u", "y")``): a unit declared on, or carried to, one
     #: of them is the other's (:mod:`cedecouple.compiler.signal_units`)
     SIGNAL_UNIT_LINKS: tuple[tuple[str, str], ...] = ()
+    #: ``(parameter, signal port)`` pairs: the parameter (declared ``unit=""``, any
+    #: dimension) is in the unit of the port's value, whatever it is (a threshold compared
+    #: with its input, a constant's level): a quantity given of another unit is an error,
+    #: a bare number is SI of the port's unit (:mod:`cedecouple.compiler.signal_parameters`)
+    SIGNAL_PARAMETERS: tuple[tuple[str, str], ...] = ()
 
     def __init__(self, **values):
         self.values: dict[str, Any] = {}
@@ -364,8 +369,9 @@ class Component:
 
 def _check_unit_links(cls) -> None:
     """A ModelError naming the class and the entry if :attr:`Component.UNIT_SETTERS` names
-    no parameter of ``cls`` or :attr:`Component.SIGNAL_UNIT_LINKS` no pair of its signal
-    ports (a misspelt name was ignored, or crashed the flattening with a KeyError)."""
+    no parameter of ``cls``, :attr:`Component.SIGNAL_UNIT_LINKS` no pair of its signal
+    ports or :attr:`Component.SIGNAL_PARAMETERS` no parameter and signal port of it (a
+    misspelt name was ignored, or crashed the flattening with a KeyError)."""
     signals = [n for n, port in cls._ports.items() if port.domain == "signal"]
     for name in cls.UNIT_SETTERS:
         if name not in cls._parameters:
@@ -375,11 +381,18 @@ def _check_unit_links(cls) -> None:
         if len(pair) != 2 or any(p not in signals for p in pair):
             raise ModelError(f"{cls.__name__}.SIGNAL_UNIT_LINKS: {pair!r} is not a pair of its signal "
                              f"ports ({', '.join(signals) or 'it has none'})")
+    for pair in cls.SIGNAL_PARAMETERS:
+        if len(pair) != 2 or pair[0] not in cls._parameters or pair[1] not in signals:
+            raise ModelError(f"{cls.__name__}.SIGNAL_PARAMETERS: {pair!r} is not a pair (parameter, "
+                             f"signal port) of its own (parameters: {', '.join(cls._parameters) or 'none'}; "
+                             f"signal ports: {', '.join(signals) or 'none'})")
 
 
 def _check_value(owner: str, key: str, value: Any):
     if isinstance(value, bool):
         raise ParameterError(f"{owner}.{key}: a boolean is not a parameter value")
+    if isinstance(value, GivenQuantity):
+        return value  # with the unit it was given in, checked at flattening
     if isinstance(value, (int, float)):
         return float(value)
     if isinstance(value, (ca.SX, ca.DM)):

@@ -9,7 +9,7 @@ import casadi as ca
 
 from ..errors import ParameterError
 
-__all__ = ["Parameter"]
+__all__ = ["Parameter", "GivenQuantity"]
 
 
 class Parameter:
@@ -124,6 +124,22 @@ class Parameter:
         d = "required" if self.default is None else f"{self.default:g}"
         from .unitformat import declared_unit
         return f"{self.name} = {d} [{declared_unit(self.unit)}] {self.doc}".rstrip()
+
+
+class GivenQuantity(float):
+    """The SI number of a quantity given to a parameter of any dimension (a YAML
+    ``threshold: 5 mm`` is 0.005), which keeps the SI ``unit`` it was given in (``"m"``):
+    such a parameter's unit is known only once the model is flattened (that of the signal
+    it is compared with, :attr:`~cedecouple.core.component.Component.SIGNAL_PARAMETERS`),
+    and the flattening checks the quantity against it. Arithmetic gives plain floats."""
+
+    def __new__(cls, value: float, unit: str):
+        obj = super().__new__(cls, value)
+        obj.unit = unit
+        return obj
+
+    def __reduce__(self):  # pickled (a worker's system) and copied with its unit
+        return GivenQuantity, (float(self), self.unit)
 
 
 def _si(unit: str) -> tuple[float, str]:

@@ -41,10 +41,13 @@ def _check_name(kind: str, name: str) -> None:
 
 class SignalSource(Component):
     """The signal of a top-level input (:meth:`System.input`): ``y = u``, where ``u`` is
-    bound to the input's symbol."""
+    bound to the input's symbol; ``y`` carries the input's declared unit, as a declared
+    port does (:mod:`cedecouple.compiler.signal_units`)."""
 
     u = Parameter(0.0, unit="", doc="the input's value (any dimension)")
     y = RealOutput("the input's signal")
+
+    SIGNAL_PARAMETERS = (("u", "y"),)
 
     def equations(self, x):
         return {"y = input": x.y.u - x.u}
@@ -147,7 +150,7 @@ class System:
                                      f"non-empty text, got {item!r}")
                 self.initialization[key].append(item.strip())
 
-    def input(self, name: str, start: float = 0.0, unit: str = "1", doc: str = ""):
+    def input(self, name: str, start: float = 0.0, unit: str | None = None, doc: str = ""):
         """Declare a top-level signal input and return its symbol.
 
         The input is a parameter marked as an input (so it stays symbolic and its value is
@@ -157,8 +160,13 @@ class System:
         is its value when nothing drives it, in SI units of ``unit``. Its time
         derivative is not known to the model: to impose a motion, give the position and
         the velocity as two inputs (:class:`~cedecouple.library.PrescribedMotion`).
+
+        ``unit`` is the unit of its signal, as a signal port declares one: it reaches the
+        blocks it drives (a Gain's output), and a port it is connected to that declares
+        another is an error. Without one (None) the input takes the unit of the ports it
+        drives (a SignalForce's N), dimensionless if none has one.
         """
-        sym = self.parameter(name, float(start), unit=unit, doc=doc)
+        sym = self.parameter(name, float(start), unit="" if unit is None else unit, doc=doc)
         self.parameters[name].is_input = True
         try:
             self.add(name, SignalSource(u=sym))

@@ -157,7 +157,8 @@ class SystemBuilder(NodeReader):
 
     def inputs(self, node: Node):
         """``name: {start: 0 m, unit: m, doc: ...}`` (or ``name: 0 m``): top-level signal
-        inputs, connected by their name (``[mount_s, motion.s]``)."""
+        inputs, connected by their name (``[mount_s, motion.s]``). One without a unit
+        takes that of its first use as a value, else that of the ports it drives."""
         for iname, inode, key, line in self.entries(
                 node, "inputs", "a mapping name -> {start, unit, doc}"):
             self.check_identifier(line, key, "input", iname)
@@ -182,10 +183,12 @@ class SystemBuilder(NodeReader):
                     raise self.err(snode.line, key, "the start value of an input must be a number")
             doc = str(spec["doc"].value) if "doc" in spec and spec["doc"].value is not None else ""
             try:
-                self.system.input(iname, float(start), unit=unit or "1", doc=doc)
+                self.system.input(iname, float(start), unit=unit, doc=doc)
             except CedecoupleError as err:
                 raise self.err(line, key, str(err)) from None
-            self.values.param_dims[iname] = unit_dimension(unit or "1")
+            self.values.param_dims[iname] = unit_dimension(unit)
+            if unit is None:  # takes the unit of its first use, or of the ports it drives
+                self.values.unknown_unit.add(iname)
             self.lines[("inputs", iname)] = line
 
     # -- components -------------------------------------------------------------------
@@ -223,6 +226,7 @@ class SystemBuilder(NodeReader):
                 if pk in cls._parameters:
                     kwargs[pk] = self.values.declared_value(pnode, cls.declaration(pk, kwargs), pkey,
                                                             f"{cname}.{pk}", cls.unit_note(pk, kwargs))
+                    self.lines[("values", f"{cname}.{pk}")] = pline
                 elif pk in cls._options:
                     kwargs[pk] = self.values.option(pnode, pkey)
                 else:
@@ -302,6 +306,7 @@ class SystemBuilder(NodeReader):
                                + (f" Its own parameters: {', '.join(sub.parameters)}"
                                   if sub.parameters else ""))
             overrides[pk] = self.values.declared_value(vnode, decl, pkey, f"{sname}.{pk}", note)
+            self.lines[("values", f"{sname}.{pk}")] = pnode.key_lines[pk]
         moved = moved_unit_error(sub, overrides, _show(sub_path))  # c.n: 2 over the file's c.k
         if moved:
             raise self.err(pnode.key_lines[moved[0]], f"{key}.parameters.{moved[0]}", moved[1])

@@ -103,8 +103,9 @@ def source_files(system: System) -> list[str]:
 # ---------------------------------------------------------------------------- checks
 
 def _location(system: System, dotted: str, sections=("components", "subsystems", "parameters",
-                                                       "outputs", "metrics", "ports")):
-    """(file, line, key) of the deepest YAML definition behind a dotted name."""
+                                                       "inputs", "outputs", "metrics", "ports")):
+    """(file, line, key) of the deepest YAML definition behind a dotted name; for a
+    component's parameter, the outermost file that gives its value."""
     file = getattr(system, "yaml_file", system.source or "<python>")
     lines = getattr(system, "yaml_lines", {})
     parts = dotted.split(".") if dotted else []
@@ -113,6 +114,11 @@ def _location(system: System, dotted: str, sections=("components", "subsystems",
     for i, part in enumerate(parts):
         lines = getattr(cur, "yaml_lines", {})
         file = getattr(cur, "yaml_file", cur.source or "<python>")
+        given = ".".join(parts[i:])
+        if "components" in sections and ("values", given) in lines:
+            where = "subsystems" if ("subsystems", part) in lines else "components"
+            inner = ("parameters." if where == "subsystems" else "") + given[len(part) + 1:]
+            return file, lines[("values", given)], f"{where}.{part}.{inner}"
         for sec in sections:
             if (sec, part) in lines:
                 best = (file, lines[(sec, part)], f"{sec}.{part}")

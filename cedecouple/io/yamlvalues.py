@@ -15,6 +15,7 @@ import casadi as ca
 
 from ..errors import ParameterError
 from ..core.expressions import ExpressionError, infer_dimension, parse_expression, time_function
+from ..core.parameter import GivenQuantity
 from ..core.system import System
 from ..core.units import (DimensionError, UnitError, describe_dimension, is_quantity, parse_unit,
                     to_si, unit_dimension, unit_text)
@@ -163,9 +164,14 @@ class ValueReader(NodeReader):
     def declared_value(self, node: Node, decl, key: str, name: str, note: str = ""):
         """The value of the declared parameter ``name`` (of a component or a subsystem):
         :meth:`value` in the declared unit (``note``: why it is that unit, for a message),
-        a number also checked against the declaration."""
+        a number also checked against the declaration. A quantity given to a parameter of
+        any dimension (``threshold: 5 mm``) keeps its unit: a :class:`GivenQuantity`."""
         value = self.value(node, decl.unit, key, dict(self.system.parameter_symbols),
                            dict(self.param_dims), note)
+        text = node.value
+        if unit_dimension(decl.unit) is None and isinstance(text, str) and is_quantity(text) \
+                and _unit_part(text):  # any dimension (a threshold): checked at flattening
+            value = GivenQuantity(value, parse_unit(_unit_part(text)).si_text)
         if isinstance(value, float):
             try:
                 decl.check(name, value)

@@ -12,10 +12,17 @@ __all__ = ["ThresholdSensor", "Constant", "Step", "Ramp", "Sine", "Gain"]
 
 
 class Constant(Component):
-    """Constant signal source: y = k."""
+    """Constant signal source: y = k.
 
-    k = Parameter(0.0, unit="", doc="value of the signal (any dimension)")
+    ``k`` is in the unit of ``y``: that of what ``y`` drives (a SignalForce's N), or the
+    unit ``k`` is given in (``k: 5 N``), which ``y`` then carries; a quantity of another
+    unit than the signal's is an error, a bare number is SI.
+    """
+
+    k = Parameter(0.0, unit="", doc="value of the signal, in the unit of y (any dimension)")
     y = RealOutput("the constant")
+
+    SIGNAL_PARAMETERS = (("k", "y"),)
 
     def equations(self, x):
         return {"y = k": x.y.u - x.k}
@@ -24,13 +31,16 @@ class Constant(Component):
 class Step(Component):
     """Step signal source: y = offset, then offset + height from t = start_time [s] on.
 
-    The jump is a time event: the integration restarts exactly there.
+    The jump is a time event: the integration restarts exactly there. ``height`` and
+    ``offset`` are in the unit of ``y`` (as :class:`Constant`'s ``k``).
     """
 
     height = Parameter(1.0, unit="", doc="height of the step (any dimension)")
     offset = Parameter(0.0, unit="", doc="value before the step")
     start_time = Parameter(0.0, unit="s", doc="time of the step")
     y = RealOutput("the step")
+
+    SIGNAL_PARAMETERS = (("height", "y"), ("offset", "y"))
 
     def time_events(self, x):
         return [x.start_time]
@@ -41,13 +51,16 @@ class Step(Component):
 
 class Ramp(Component):
     """Ramp signal source: offset until start_time, then rising linearly by ``height``
-    over ``duration`` [s], then constant (Modelica's Ramp). The kinks are time events."""
+    over ``duration`` [s], then constant (Modelica's Ramp). The kinks are time events;
+    ``height`` and ``offset`` are in the unit of ``y`` (as :class:`Constant`'s ``k``)."""
 
     height = Parameter(1.0, unit="", doc="total rise (any dimension)")
     duration = Parameter(1.0, unit="s", doc="duration of the rise", positive=True)
     offset = Parameter(0.0, unit="", doc="value before the ramp")
     start_time = Parameter(0.0, unit="s", doc="start of the rise")
     y = RealOutput("the ramp")
+
+    SIGNAL_PARAMETERS = (("height", "y"), ("offset", "y"))
 
     def time_events(self, x):
         return [x.start_time, x.start_time + x.duration]
@@ -59,7 +72,8 @@ class Ramp(Component):
 
 class Sine(Component):
     """Sine signal source: y = offset + amplitude sin(2 pi f (t - start_time) + phase)
-    from start_time [s] on, offset before (Modelica's Sine); f [Hz], phase [rad]."""
+    from start_time [s] on, offset before (Modelica's Sine); f [Hz], phase [rad];
+    ``amplitude`` and ``offset`` in the unit of ``y`` (as :class:`Constant`'s ``k``)."""
 
     amplitude = Parameter(1.0, unit="", doc="amplitude (any dimension)")
     f = Parameter(1.0, unit="Hz", doc="frequency", positive=True)
@@ -67,6 +81,8 @@ class Sine(Component):
     offset = Parameter(0.0, unit="", doc="offset of the signal")
     start_time = Parameter(0.0, unit="s", doc="start of the oscillation")
     y = RealOutput("the sine")
+
+    SIGNAL_PARAMETERS = (("amplitude", "y"), ("offset", "y"))
 
     def time_events(self, x):
         return [x.start_time]
@@ -103,6 +119,11 @@ class ThresholdSensor(Component):
     1e-12 s; its time is the event ``fired`` and the output ``fired_at`` [s] (``1e30``
     until it fires). ``active`` is 0 before and 1 after. A crossing that is already past
     at t = 0 does not fire, and the run warns so (``StartWarning``).
+
+    ``threshold`` is in the unit of ``u``, which ``u`` has from what drives it (a
+    PositionSensor's m): a threshold given in another unit (``5 N`` on a position) is an
+    error naming the sensor, a bare number is SI of u's unit, and the tables, ``--set``
+    and :meth:`~cedecouple.model.Model.parameter_value` take it in that unit.
     """
 
     threshold = Parameter(0.0, unit="", doc="threshold, in the unit of u (any dimension)")
@@ -111,6 +132,8 @@ class ThresholdSensor(Component):
     fired_at = RealOutput("time at which the sensor fired [s], 1e30 before", unit="s")
     active = RealOutput("0 before the sensor fires, 1 after")
     fired = Event(direction=+1, doc="the sensor fired")
+
+    SIGNAL_PARAMETERS = (("threshold", "u"),)
 
     def validate_options(self):
         if self.option_values["direction"] not in ("falling", "rising"):

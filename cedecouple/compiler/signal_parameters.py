@@ -1,0 +1,143 @@
+"""Parameters in the unit of a signal: a threshold compared with its input, a level.
+
+A component lists them in :attr:`~cedecouple.core.component.Component.SIGNAL_PARAMETERS`
+as ``(parameter, signal port)`` pairs (``ThresholdSensor``'s ``("threshold", "u")``,
+``Constant``'s ``("k", "y")``); such a parameter is declared of any dimension
+(``unit=""``), since its unit is that of the port, known only once the ports' units
+have been propagated (:mod:`cedecouple.compiler.signal_units`). A parameter's given
+unit is that of the quantity a YAML file gave it (kept beside its SI number as a
+:class:`~cedecouple.core.parameter.GivenQuantity`), or the dimension of the expression
+of parameters it is bound to (a top-level input, ``2 * x0``); a bare number has none.
+
+- port of known unit, parameter given another: a :class:`DimensionError` naming the
+  parameter, its component, both units;
+- port of no unit: the given unit is the port's, and that of every port its value is
+  equal to (a ``Constant``'s ``k: 5 N`` makes its chain of gains carry N); two such
+  parameters given in different units there are an error naming both;
+- then the parameter takes its port's unit (a bare number is SI of it), and so does a
+  parameter of any dimension it is bound to alone (an input declared without a unit):
+  the parameter tables, ``--set`` and ``Model.parameter_value`` read it in that unit. A
+  top-level input left without any is dimensionless ("1").
+
+The value itself is untouched: the parameter stays a symbolic input of the model.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import casadi as ca
+
+from ..core.units import DimensionError, describe_dimension, unit_dimension, unit_text
+
+__all__ = ["link_signal_parameters", "given_unit", "sx_dimension"]
+
+_ANY = "any"  # a number: fits any dimension in sums, dimensionless in products
+
+
+def link_signal_parameters(fm, known: dict[str, str], regions: dict[str, list[str]]) -> None:
+    """Check and set the units of the flat model's parameters in a signal's unit.
+    ``known``: port -> unit of the signal ports whose unit is declared or carried
+    (completed here by the units the parameters give); ``regions``: port of no unit ->
+    the ports a unit given to it reaches."""
+    links = [(fm.parameters[f"{path}.{param}"], f"{path}.{port}", comp)
+             for path, comp in fm.leaves.items()
+             for param, port in getattr(type(comp), "SIGNAL_PARAMETERS", ())]
+    pending: dict[int, tuple[list[str], list]] = {}
+    for fp, port, comp in links:
+        unit = given_unit(fp, fm.parameters)
+        if unit is None:
+            continue
+        if port in known:
+            _check_given(fp, unit, port, known[port], comp)
+        else:
+            pending.setdefault(id(regions[port]), (regions[port], []))[1].append((fp, unit))
+    for ports, given in pending.values():
+        fp, unit = given[0]
+        for other, other_unit in given[1:]:
+            if unit_dimension(other_unit) != unit_dimension(unit):
+                raise DimensionError(
+                    f"parameters '{fp.name}' and '{other.name}' are in the unit of one signal "
+                    f"({', '.join(ports)}), but are given in {_described(unit)} and "
+                    f"{_described(other_unit)}: give them in one unit")
+        known.update(dict.fromkeys(ports, unit))
+    for fp, port, _ in links:
+        if port in known:
+            _take_unit(fm, fp, known[port])
+    for fp in fm.parameters.values():
+        if fp.decl.is_input and unit_dimension(fp.decl.unit) is None:
+            fp.decl = fp.decl.with_unit("1")  # an input nothing gives a unit: dimensionless
+
+
+def _check_given(fp, unit: str, port: str, expected: str, comp) -> None:
+    """A DimensionError where the parameter ``fp`` was given in ``unit`` and its signal
+    ``port`` carries ``expected`` of another dimension."""
+    if unit_dimension(unit) == unit_dimension(expected):
+        return
+    path, _, local = port.rpartition(".")
+    raise DimensionError(
+        f"parameter '{fp.name}' of {type(comp).__name__} '{path}' is given in "
+        f"{_described(unit)}, but it is in the unit of its signal {local}, which carries "
+        f"{_described(expected)}: give it in {expected} (a bare number is SI, in {expected})")
+
+
+def _take_unit(fm, fp, unit: str) -> None:
+    """``fp`` of any dimension, and a parameter of any dimension it is bound to alone,
+    declared in ``unit`` from now on (the system's declaration is not changed)."""
+    bound = fm.parameters.get(fp.expr.name()) if fp.expr is not None and fp.expr.is_symbolic() else None
+    for p in (fp, bound):
+        if p is not None and unit_dimension(p.decl.unit) is None:
+            p.decl = p.decl.with_unit(unit)
+
+
+def given_unit(fp, parameters: dict) -> str | None:
+    """The unit the flat parameter ``fp`` was given in: its declared one if it has a
+    dimension, that of a quantity given to it (``fp.given_unit``), or that of the
+    expression of ``parameters`` (flat name -> FlatParameter) it is bound to; None for a
+    bare number or an expression of unknown dimension."""
+    if unit_dimension(fp.decl.unit) is not None:
+        return fp.decl.unit
+    if fp.given_unit is not None:
+        return fp.given_unit
+    if fp.expr is None:
+        return None
+    dims = sx_dimension(fp.expr, lambda name: unit_dimension(parameters[name].decl.unit)
+                        if name in parameters else None)
+    return None if dims is None or dims is _ANY else unit_text(dims)
+
+
+def sx_dimension(expr: ca.SX, dims_of):
+    """The dimension of the scalar SX ``expr`` (a tuple of (kg, m, s) exponents), ``"any"``
+    for a number, None where unknown: a symbol whose ``dims_of(name)`` is None, an
+    operation other than + - * / neg abs min max sq sqrt and a constant power, or a
+    sum of two different dimensions (refused elsewhere, not here)."""
+    if expr.is_constant():
+        return _ANY
+    if expr.is_symbolic():
+        return dims_of(expr.name())
+    op = expr.op()
+    args = [sx_dimension(expr.dep(i), dims_of) for i in range(expr.n_dep())]
+    if any(a is None for a in args):
+        return None
+    if op in (ca.OP_ADD, ca.OP_SUB, ca.OP_FMIN, ca.OP_FMAX):
+        a, b = args
+        return b if a is _ANY else a if b is _ANY or a == b else None
+    if op in (ca.OP_NEG, ca.OP_FABS, ca.OP_TWICE):
+        return args[0]
+    if op in (ca.OP_MUL, ca.OP_DIV):
+        sign = 1 if op == ca.OP_MUL else -1
+        a, b = (None if d is _ANY else d for d in args)
+        if a is None and b is None:
+            return _ANY
+        return tuple(x + sign * y for x, y in zip(a or (0, 0, 0), b or (0, 0, 0)))
+    powers = {ca.OP_SQ: 2, ca.OP_SQRT: Fraction(1, 2), ca.OP_INV: -1}
+    if op in (ca.OP_POW, ca.OP_CONSTPOW) and expr.dep(1).is_constant():
+        powers[op] = Fraction(float(ca.DM(expr.dep(1)))).limit_denominator(1000)
+    if op in powers:
+        base = args[0]
+        return _ANY if base is _ANY else tuple(Fraction(x) * powers[op] for x in base)
+    return None
+
+
+def _described(unit: str) -> str:
+    return describe_dimension(unit_dimension(unit), unit)
