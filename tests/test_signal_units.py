@@ -7,7 +7,8 @@ from __future__ import annotations
 import pytest
 
 from cedecouple import System
-from cedecouple.io.yamlio import loads
+from cedecouple.core.units import DimensionError
+from cedecouple.io.yamlio import YamlError, loads
 from cedecouple.library import (Constant, Fixed, Gain, Mass, PositionSensor, SignalForce, Spring,
                                 ThresholdSensor)
 
@@ -108,3 +109,114 @@ def test_a_components_unit_declarations_name_its_own_ports_and_parameters():
         class Law(Component):
             exponent_n = Parameter(1.0)
             UNIT_SETTERS = ("exponent",)
+
+
+def _input_driven(unit, end):
+    """A top-level input F through a Gain (k = 2) into ``end``: a SignalForce pushing a
+    1 kg body, or a ThresholdSensor rising through 3."""
+    s = System("driven")
+    s.input("F", 0.0, unit=unit)
+    s.add("g", Gain(k=2.0))
+    s.connect("F", "g.u")
+    if end == "force":
+        s.add("force", SignalForce())
+        s.add("body", Mass(m=1.0))
+        s.connect("g.y", "force.f")
+        s.connect("force.flange", "body.flange_a")
+    else:
+        s.add("sensor", ThresholdSensor(threshold=3.0, direction="rising"))
+        s.connect("g.y", "sensor.u")
+    return s.compile()
+
+
+@pytest.mark.parametrize("unit", ["N", None])
+def test_an_input_through_a_gain_into_a_force_is_in_newtons(unit):
+    """Declared or not, the input is in N, as the signals of the chain: the body pushed by
+    2 F with F = 1.5 N is at 2 F t^2 / 2 after t."""
+    model = _input_driven(unit, "force")
+    assert [model.units[n] for n in ("F", "F.y.u", "g.u.u", "g.y.u", "force.f.u")] == ["N"] * 5
+    r = model.simulate(t_end=0.4, inputs={"F": 1.5}, rtol=1e-10, atol=1e-12)
+    assert r["body.s"][-1] == pytest.approx(2 * 1.5 * 0.4 ** 2 / 2, rel=1e-9)
+
+
+def test_an_inputs_declared_unit_reaches_a_chain_that_declares_none():
+    """F in N through a Gain into a ThresholdSensor (no unit anywhere downstream) was '1'
+    all along, the threshold too; now N. The sensor fires where 2 F = 3 N: with F = t N/s
+    at 1.5 s. An input without a unit that nothing gives one stays dimensionless."""
+    model = _input_driven("N", "sensor")
+    assert [model.units[n] for n in ("F", "F.y.u", "g.u.u", "g.y.u", "sensor.u.u",
+                                     "sensor.threshold")] == ["N"] * 6
+    assert model.parameter_value("sensor.threshold", "2 kN") == pytest.approx(2000.0, rel=1e-15)
+    r = model.simulate(t_end=2.0, inputs={"F": lambda t: t}, rtol=1e-10, atol=1e-12)
+    assert r.events["sensor.fired"] == pytest.approx(1.5, abs=1e-8)
+    loose = _input_driven(None, "sensor")
+    assert [loose.units[n] for n in ("F", "g.y.u", "sensor.u.u")] == ["1"] * 3
+
+
+def test_an_input_connected_to_a_port_of_another_unit_is_an_error():
+    s = System("direct")
+    s.input("F", 0.0, unit="m")
+    s.add("force", SignalForce())
+    s.add("body", Mass(m=1.0))
+    s.connect("F", "force.f")
+    s.connect("force.flange", "body.flange_a")
+    with pytest.raises(DimensionError, match=r"input 'F' carries m \(length\), but port 'force\.f' "
+                                             r"\(SignalForce\), connected to it, declares N \(force"):
+        s.compile()
+
+
+INPUT_YAML = """
+name: pushed
+inputs:
+  F: {start: 0, unit: UNIT}
+components:
+  g: {type: Gain, k: 2}
+  force: {type: SignalForce}
+  body: {type: Mass, m: 1 kg}
+connections:
+  - [F, WHERE]
+  - [force.flange, body.flange_a]
+"""
+
+
+def test_a_yaml_inputs_unit_reaches_its_port_or_is_refused_at_its_line():
+    chain = INPUT_YAML.replace("WHERE", "g.u") + "  - [g.y, force.f]\n"
+    model = loads(chain.replace("UNIT", "kN")).compile()
+    assert [model.units[n] for n in ("F", "F.y.u", "g.u.u", "g.y.u")] == ["N"] * 4
+    with pytest.raises(YamlError) as info:
+        loads(INPUT_YAML.replace("UNIT", "m").replace("WHERE", "force.f")
+              .replace("  g: {type: Gain, k: 2}\n", ""), "pushed.yaml")
+    assert (info.value.file, info.value.line, info.value.key) == ("pushed.yaml", 4, "inputs.F")
+    assert "input 'F' carries m (length), but port 'force.f' (SignalForce)" in str(info.value)
+
+
+def test_two_ports_of_one_connection_declaring_different_units_are_an_error():
+    """A position wired straight into a force was accepted (each port kept its unit)."""
+    s = System("crossed")
+    s.add("body", Mass(m=1.0))
+    s.add("sensor", PositionSensor())
+    s.add("force", SignalForce())
+    s.connect("body.flange_a", "sensor.flange")
+    s.connect("body.flange_b", "force.flange")
+    s.connect("sensor.s", "force.f")
+    with pytest.raises(DimensionError, match=r"port 'sensor\.s' \(PositionSensor\) carries m .* port "
+                                             r"'force\.f' \(SignalForce\), connected to it, declares N"):
+        s.compile()
+
+
+def test_a_yaml_input_without_a_unit_takes_that_of_its_first_use():
+    """An input of no unit used as a Force's F was refused (dimensionless against N), as
+    a top-level parameter of no unit is not: it is in N, and pushes 1 kg to F t^2 / 2."""
+    model = loads("""
+name: pushed
+inputs:
+  push: 0
+components:
+  mass: {type: Mass, m: 1 kg}
+  force: {type: Force, F: push}
+connections:
+  - [force.flange, mass.flange_a]
+""").compile()
+    assert model.units["push"] == "N"
+    r = model.simulate(t_end=1.0, inputs={"push": 2.0}, rtol=1e-10, atol=1e-12)
+    assert r["mass.s"][-1] == pytest.approx(2.0 / 2, rel=1e-9)
