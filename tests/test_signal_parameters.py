@@ -6,6 +6,7 @@ the component and both units, a bare number is SI of the signal's unit, and the 
 from __future__ import annotations
 
 import copy
+import json
 import math
 import pickle
 
@@ -82,7 +83,6 @@ def test_set_takes_a_threshold_in_its_inputs_unit(tmp_path, capsys):
     out = tmp_path / "r.json"
     assert main(["simulate", str(path), "--t-end", "0.3", "--set", "sensor.threshold=20mm",
                  "--json", str(out), "-q"]) == 0
-    import json
     assert json.loads(out.read_text())["events"]["sensor.fired"] == pytest.approx(0.2, abs=1e-6)
     assert main(["simulate", str(path), "--t-end", "0.3", "--set", "sensor.threshold=5N", "-q"]) == 1
     assert "'5N' has dimension kg.m/s^2 (force), expected m (length)" in capsys.readouterr().err
@@ -148,6 +148,17 @@ connections:
         load(tmp_path / "outer.yaml")
     assert (info.value.line, info.value.key) == (9, "subsystems.probe.parameters.sensor.threshold")
     assert "ThresholdSensor 'probe.sensor' is given in N" in str(info.value)
+    # the threshold bound to the probe's parameter of no unit, which the outer file sets
+    probe = (tmp_path / "probe.yaml").read_text().replace("threshold: 2 mm", "threshold: thr")
+    (tmp_path / "probe.yaml").write_text(probe.replace("components:", "parameters:\n  thr: 0.002\ncomponents:", 1))
+    outer = (tmp_path / "outer.yaml").read_text()
+    (tmp_path / "outer.yaml").write_text(outer.replace("sensor.threshold: 3 N", "thr: 3 N"))
+    with pytest.raises(YamlError, match=r"'probe\.sensor\.threshold' of ThresholdSensor 'probe\.sensor' "
+                                        r"is given in N"):
+        load(tmp_path / "outer.yaml")
+    (tmp_path / "outer.yaml").write_text(outer.replace("sensor.threshold: 3 N", "thr: 3 mm"))
+    model = load(tmp_path / "outer.yaml").compile()
+    assert (model.units["probe.thr"], model.defaults["probe.thr"]) == ("m", pytest.approx(0.003, abs=1e-15))
 
 
 CHAIN = """

@@ -93,17 +93,26 @@ def _take_unit(fm, fp, unit: str) -> None:
 def given_unit(fp, parameters: dict) -> str | None:
     """The unit the flat parameter ``fp`` was given in: its declared one if it has a
     dimension, that of a quantity given to it (``fp.given_unit``), or that of the
-    expression of ``parameters`` (flat name -> FlatParameter) it is bound to; None for a
-    bare number or an expression of unknown dimension."""
+    expression of ``parameters`` (flat name -> FlatParameter) it is bound to, with their
+    units (or the units they were given in); None for a bare number or an expression of
+    unknown dimension."""
     if unit_dimension(fp.decl.unit) is not None:
         return fp.decl.unit
     if fp.given_unit is not None:
         return fp.given_unit
     if fp.expr is None:
         return None
-    dims = sx_dimension(fp.expr, lambda name: unit_dimension(parameters[name].decl.unit)
-                        if name in parameters else None)
+    dims = sx_dimension(fp.expr, lambda name: _dimension_of(parameters.get(name)))
     return None if dims is None or dims is _ANY else unit_text(dims)
+
+
+def _dimension_of(fp):
+    """The dimension of a flat parameter in an expression: its declared unit's, else that
+    of the quantity given to it (a subsystem's ``thr: 3 N`` over a ``thr`` of no unit)."""
+    if fp is None:
+        return None
+    dims = unit_dimension(fp.decl.unit)
+    return dims if dims is not None or fp.given_unit is None else unit_dimension(fp.given_unit)
 
 
 def sx_dimension(expr: ca.SX, dims_of):
