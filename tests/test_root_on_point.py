@@ -269,3 +269,18 @@ def test_a_point_near_a_restart_is_integrated_to_or_its_sample(d):
         grid = np.array([0.0, t0 - 0.05, t0 + d, t0 + 0.05])
         inner = points_between(grid, t0, grid[-1])
         assert (grid[2] in inner) != (grid_index(grid, t0) == 2), (t0, d)
+
+
+def test_grid_index_is_grid_positions_of_one_time():
+    """grid_index's scalar arithmetic gives grid_positions' answer for every time: on the
+    points, TIME_MATCH and a little more either side, ties between two points 5e-14 s
+    apart, random times and times outside the grid."""
+    from cedecouple.simulate.plan import TIME_MATCH, grid_index, grid_positions
+    rng = np.random.default_rng(1)
+    base = np.linspace(0.0, 1.0, 101)
+    grid = np.sort(np.concatenate([base, base[1:-1] + 5e-14, [0.5 + 1e-13, 0.7 - 0.9e-13]]))
+    ts = np.concatenate([grid + d for d in (0.0, TIME_MATCH, -TIME_MATCH, 0.9e-13, -1.1e-13, 2.5e-14)]
+                        + [rng.uniform(-0.1, 1.1, 500), [-1.0, 2.0]])
+    for t in ts:
+        k, same = grid_positions(grid, t)
+        assert grid_index(grid, t) == (int(k) if same else None), t

@@ -49,9 +49,14 @@ def grid_positions(grid: np.ndarray, ts) -> tuple[np.ndarray, np.ndarray]:
 
 def grid_index(grid: np.ndarray, t: float) -> int | None:
     """Position of time ``t`` [s] in the sorted ``grid`` (the same time: :func:`same_time`),
-    or None."""
-    k, ok = grid_positions(grid, t)
-    return int(k) if ok else None
+    or None: :func:`grid_positions` of one time, in scalar arithmetic (a run asks this
+    ~30 times; numpy's per-call cost on scalars was ~0.3 ms of a paper run)."""
+    t = float(t)
+    k, n = int(np.searchsorted(grid, t)), len(grid)
+    lo, hi = max(k - 1, 0), min(k, n - 1)
+    d_lo, d_hi = abs(float(grid[lo]) - t), abs(float(grid[hi]) - t)
+    k, d = (lo, d_lo) if d_lo <= d_hi else (hi, d_hi)
+    return k if d <= TIME_MATCH else None
 
 
 def points_between(grid: np.ndarray, t0: float, t1: float) -> np.ndarray:
