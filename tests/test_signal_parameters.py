@@ -103,8 +103,9 @@ def _python_pushed(threshold_of):
 def test_a_threshold_bound_to_parameters_has_their_expressions_dimension():
     """2 * x0 + 1e-3 with x0 in N is a force: refused, naming the sensor; with x0 in m it
     is the threshold, crossed at sqrt(2 * (2 * 2 mm + 1 mm)) s."""
-    with pytest.raises(DimensionError, match=r"'sensor.threshold' of ThresholdSensor 'sensor' is given "
-                                             r"in N \(force.*carries m \(length\)"):
+    with pytest.raises(DimensionError, match=r"'sensor.threshold' of ThresholdSensor 'sensor' is bound to "
+                                             r"\(\(2\.?\*x0\)\+0\.001\), in N \(force.*carries m \(length\): "
+                                             r"declare 'x0' in units that make it m"):
         _python_pushed(lambda s: 2 * s.parameter("x0", 2.0, unit="N") + 1e-3).compile()
     model = _python_pushed(lambda s: 2 * s.parameter("x0", 2.0, unit="mm") + 1e-3).compile()
     r = model.simulate(t_end=0.3, rtol=1e-10, atol=1e-12)
@@ -154,7 +155,7 @@ connections:
     outer = (tmp_path / "outer.yaml").read_text()
     (tmp_path / "outer.yaml").write_text(outer.replace("sensor.threshold: 3 N", "thr: 3 N"))
     with pytest.raises(YamlError, match=r"'probe\.sensor\.threshold' of ThresholdSensor 'probe\.sensor' "
-                                        r"is given in N"):
+                                        r"is bound to probe\.thr, in N .*: give 'probe\.thr' in m"):
         load(tmp_path / "outer.yaml")
     (tmp_path / "outer.yaml").write_text(outer.replace("sensor.threshold: 3 N", "thr: 3 mm"))
     model = load(tmp_path / "outer.yaml").compile()
@@ -249,3 +250,56 @@ def test_a_misspelt_signal_parameter_is_refused_when_the_class_is_defined():
             lim = Parameter(0.0, unit="")
             u = RealInput("in")
             SIGNAL_PARAMETERS = (("limit", "u"),)
+
+
+@pytest.mark.parametrize("threshold_of", [
+    lambda s: s.parameter("thr", 0.005),  # Python's default unit: "1"
+    lambda s: 2 * s.parameter("frac", 0.25) * s.parameter("stroke", 0.01, unit="m"),
+], ids=["default-unit", "dimensionless-times-length"])
+def test_a_threshold_bound_to_dimensionless_parameters_is_taken_as_a_number(threshold_of):
+    """s.parameter('thr', 0.005) on a position was refused as 'given in 1' (the merge
+    refused Python models it had compiled); a dimensionless parameter counts as a bare
+    number, SI of u's m: crossed at sqrt(2 * 5 mm) s."""
+    model = _python_pushed(threshold_of).compile()
+    assert model.units["sensor.threshold"] == "m"
+    r = model.simulate(t_end=0.3, rtol=1e-10, atol=1e-12)
+    assert r.events["sensor.fired"] == pytest.approx(math.sqrt(2 * 0.005), abs=1e-8)
+
+
+def test_one_parameter_as_the_threshold_of_a_position_and_of_a_force_is_an_error():
+    """thr took m from the first sensor and the second's force threshold silently shared
+    it (--set thr=5mm set a force); refused at thr's line, naming both sensors."""
+    text = """
+name: shared
+parameters:
+  thr: 0.5
+components:
+  body: {type: Mass, m: 1 kg}
+  pos: {type: PositionSensor}
+  fs: {type: ForceSensor}
+  s1: {type: ThresholdSensor, threshold: thr}
+  s2: {type: ThresholdSensor, threshold: thr}
+connections:
+  - [body.flange_a, pos.flange]
+  - [pos.s, s1.u]
+  - [fs.f, s2.u]
+"""
+    with pytest.raises(YamlError) as info:
+        loads(text, "shared.yaml")
+    assert (info.value.line, info.value.key) == (4, "parameters.thr")
+    assert ("parameter 'thr' is the value of 's1.threshold', in m (length), and of 's2.threshold', "
+            "in N (force" in str(info.value))
+
+
+def test_the_parameters_of_a_signal_of_no_unit_are_dimensionless_as_it_is():
+    """A Constant into a ThresholdSensor, no unit anywhere: the signal is '1' and so are k
+    and the threshold (they took any quantity: --set s.threshold=5N passed); an input of
+    no unit whose value is a threshold on a position still takes m from it."""
+    model = _chain("2", "s: {type: ThresholdSensor, threshold: 5}", "s.u").compile()
+    assert [model.units[n] for n in ("c.y.u", "s.u.u", "c.k", "s.threshold")] == ["1"] * 4
+    with pytest.raises(DimensionError, match=r"'s\.threshold' '5 N' has dimension .*expected 1"):
+        model.parameter_value("s.threshold", "5 N")
+    model = _python_pushed(lambda s: s.input("thr", 0.005)).compile()
+    assert (model.units["thr"], model.units["sensor.threshold"]) == ("m", "m")
+    r = model.simulate(t_end=0.3, rtol=1e-10, atol=1e-12)
+    assert r.events["sensor.fired"] == pytest.approx(math.sqrt(2 * 0.005), abs=1e-8)

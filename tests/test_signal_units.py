@@ -9,8 +9,8 @@ import pytest
 from cedecouple import System
 from cedecouple.core.units import DimensionError
 from cedecouple.io.yamlio import YamlError, loads
-from cedecouple.library import (Constant, Fixed, Gain, Mass, PositionSensor, SignalForce, Spring,
-                                ThresholdSensor)
+from cedecouple.library import (Constant, Fixed, Gain, Mass, PositionSensor, PrescribedMotion,
+                                SignalForce, Spring, ThresholdSensor)
 
 CHAIN_YAML = """
 name: chain
@@ -154,15 +154,15 @@ def test_an_inputs_declared_unit_reaches_a_chain_that_declares_none():
 
 
 def test_an_input_connected_to_a_port_of_another_unit_is_an_error():
+    """Refused where they are connected, with the unit the input needs."""
     s = System("direct")
     s.input("F", 0.0, unit="m")
     s.add("force", SignalForce())
-    s.add("body", Mass(m=1.0))
-    s.connect("F", "force.f")
-    s.connect("force.flange", "body.flange_a")
-    with pytest.raises(DimensionError, match=r"input 'F' carries m \(length\), but port 'force\.f' "
-                                             r"\(SignalForce\), connected to it, declares N \(force"):
-        s.compile()
+    with pytest.raises(DimensionError, match=r"system 'direct': input 'F', in m \(length\), is connected "
+                                             r"to port 'force\.f' \(SignalForce\), in N \(force.*; declare "
+                                             r"input 'F' in N \(or without a unit"):
+        s.connect("F", "force.f")
+    assert s.connections == []
 
 
 INPUT_YAML = """
@@ -179,15 +179,15 @@ connections:
 """
 
 
-def test_a_yaml_inputs_unit_reaches_its_port_or_is_refused_at_its_line():
+def test_a_yaml_inputs_unit_reaches_its_port_or_is_refused_at_the_connection():
     chain = INPUT_YAML.replace("WHERE", "g.u") + "  - [g.y, force.f]\n"
     model = loads(chain.replace("UNIT", "kN")).compile()
     assert [model.units[n] for n in ("F", "F.y.u", "g.u.u", "g.y.u")] == ["N"] * 4
     with pytest.raises(YamlError) as info:
         loads(INPUT_YAML.replace("UNIT", "m").replace("WHERE", "force.f")
               .replace("  g: {type: Gain, k: 2}\n", ""), "pushed.yaml")
-    assert (info.value.file, info.value.line, info.value.key) == ("pushed.yaml", 4, "inputs.F")
-    assert "input 'F' carries m (length), but port 'force.f' (SignalForce)" in str(info.value)
+    assert (info.value.file, info.value.line, info.value.key) == ("pushed.yaml", 9, "connections[0]")
+    assert "input 'F', in m (length), is connected to port 'force.f' (SignalForce)" in str(info.value)
 
 
 def test_two_ports_of_one_connection_declaring_different_units_are_an_error():
@@ -198,10 +198,50 @@ def test_two_ports_of_one_connection_declaring_different_units_are_an_error():
     s.add("force", SignalForce())
     s.connect("body.flange_a", "sensor.flange")
     s.connect("body.flange_b", "force.flange")
-    s.connect("sensor.s", "force.f")
-    with pytest.raises(DimensionError, match=r"port 'sensor\.s' \(PositionSensor\) carries m .* port "
-                                             r"'force\.f' \(SignalForce\), connected to it, declares N"):
-        s.compile()
+    with pytest.raises(DimensionError, match=r"port 'sensor\.s' \(PositionSensor\), in m .* is connected "
+                                             r"to port 'force\.f' \(SignalForce\), in N .*; pass the "
+                                             r"signal through a Gain"):
+        s.connect("sensor.s", "force.f")
+
+
+CROSSED_YAML = """
+name: crossed
+components:
+  body: {type: Mass, m: 1 kg}
+  sensor: {type: PositionSensor}
+  force: {type: SignalForce}
+connections:
+  - [body.flange_a, sensor.flange]
+  - [body.flange_b, force.flange]
+  - [sensor.s, force.f]
+"""
+
+
+def test_two_ports_declaring_different_units_are_refused_at_their_connections_line():
+    """It was reported at the line of the SignalForce, which the file does not get wrong."""
+    with pytest.raises(YamlError) as info:
+        loads(CROSSED_YAML, "crossed.yaml")
+    assert (info.value.line, info.value.key) == (10, "connections[2]")
+    assert str(info.value).startswith("crossed.yaml:10: connections[2]: port 'sensor.s' (PositionSensor), in m")
+
+
+def test_two_ports_joined_through_an_output_of_no_unit_are_an_error_at_flattening():
+    """A Constant driving a force and a position: each connection is fine alone."""
+    s = System("forked")
+    s.add("c", Constant(k=1.0))
+    s.add("force", SignalForce())
+    s.add("motion", PrescribedMotion())
+    s.add("v", Constant(k=0.0))
+    s.add("body", Mass(m=1.0))
+    s.connect("c.y", "force.f")
+    s.connect("c.y", "motion.s")
+    s.connect("v.y", "motion.v")
+    s.connect("force.flange", "body.flange_a")
+    s.connect("motion.flange", "body.flange_b")
+    with pytest.raises(DimensionError, match=r"port 'force\.f' \(SignalForce\), in N .* is connected to "
+                                             r"port 'motion\.s' \(PrescribedMotion\), in m .*: the ports of "
+                                             r"one connection \(c\.y, force\.f, motion\.s\) carry one value"):
+        s.flatten()
 
 
 def test_a_yaml_input_without_a_unit_takes_that_of_its_first_use():

@@ -17,7 +17,11 @@ of parameters it is bound to (a top-level input, ``2 * x0``); a bare number has 
 - then the parameter takes its port's unit (a bare number is SI of it), and so does a
   parameter of any dimension it is bound to alone (an input declared without a unit):
   the parameter tables, ``--set`` and ``Model.parameter_value`` read it in that unit. A
-  top-level input left without any is dimensionless ("1").
+  signal that nothing gives a unit is dimensionless ("1"), and so are its parameters
+  (and a top-level input left without one). A parameter of any dimension bound alone to
+  parameters of signals of two dimensions (a threshold on a position and one on a force)
+  is an error naming it; an expression of dimensionless parameters (Python's default
+  unit "1") is taken as a bare number is.
 
 The value itself is untouched: the parameter stays a symbolic input of the model.
 """
@@ -61,41 +65,61 @@ def link_signal_parameters(fm, known: dict[str, str], regions: dict[str, list[st
                     f"({', '.join(ports)}), but are given in {_described(unit)} and "
                     f"{_described(other_unit)}: give them in one unit")
         known.update(dict.fromkeys(ports, unit))
+    taken: dict[str, str] = {}  # bound parameter -> the signal parameter that gave its unit
     for fp, port, _ in links:
         if port in known:
-            _take_unit(fm, fp, known[port])
-    for fp in fm.parameters.values():
-        if fp.decl.is_input and unit_dimension(fp.decl.unit) is None:
-            fp.decl = fp.decl.with_unit("1")  # an input nothing gives a unit: dimensionless
+            _take_unit(fm, fp, known[port], taken)
+    for fp, port, _ in links:  # a signal of no unit is dimensionless (its ports' "1"), and so
+        if port not in known:  # is an input nothing else gives a unit (its SignalSource.u)
+            _take_unit(fm, fp, "1", None)
 
 
 def _check_given(fp, unit: str, port: str, expected: str, comp) -> None:
-    """A DimensionError where the parameter ``fp`` was given in ``unit`` and its signal
-    ``port`` carries ``expected`` of another dimension."""
+    """A DimensionError where the parameter ``fp`` was given in ``unit`` (a quantity, or
+    the expression it is bound to) and its signal ``port`` carries ``expected`` of another
+    dimension."""
     if unit_dimension(unit) == unit_dimension(expected):
         return
     path, _, local = port.rpartition(".")
+    if fp.given_unit is None and fp.expr is not None:  # bound to parameters of another unit
+        names = ", ".join(f"'{s.name()}'" for s in ca.symvar(fp.expr))
+        given = f"bound to {fp.expr}, in {_described(unit)}"
+        fix = (f"give {names} in {expected}" if fp.expr.is_symbolic() else
+               f"declare {names} in units that make it {expected}")
+    else:
+        given = f"given in {_described(unit)}"
+        fix = f"give it in {expected} (a bare number is SI, in {expected})"
     raise DimensionError(
-        f"parameter '{fp.name}' of {type(comp).__name__} '{path}' is given in "
-        f"{_described(unit)}, but it is in the unit of its signal {local}, which carries "
-        f"{_described(expected)}: give it in {expected} (a bare number is SI, in {expected})")
+        f"parameter '{fp.name}' of {type(comp).__name__} '{path}' is {given}, but it is in "
+        f"the unit of its signal {local}, which carries {_described(expected)}: {fix}")
 
 
-def _take_unit(fm, fp, unit: str) -> None:
+def _take_unit(fm, fp, unit: str, taken: dict[str, str] | None) -> None:
     """``fp`` of any dimension, and a parameter of any dimension it is bound to alone,
-    declared in ``unit`` from now on (the system's declaration is not changed)."""
+    declared in ``unit`` from now on (the system's declaration is not changed). ``taken``:
+    bound parameter -> the parameter whose signal gave it its unit, so that one bound to
+    signals of two dimensions (a threshold on a position and one on a force) is an error;
+    None for the "1" of a signal of no unit, which yields to any other."""
     bound = fm.parameters.get(fp.expr.name()) if fp.expr is not None and fp.expr.is_symbolic() else None
+    if taken is not None and bound is not None and bound.name in taken \
+            and unit_dimension(bound.decl.unit) != unit_dimension(unit):
+        raise DimensionError(
+            f"parameter '{bound.name}' is the value of '{taken[bound.name]}', in "
+            f"{_described(bound.decl.unit)}, and of '{fp.name}', in {_described(unit)}: "
+            "give each its own parameter")
     for p in (fp, bound):
         if p is not None and unit_dimension(p.decl.unit) is None:
             p.decl = p.decl.with_unit(unit)
+            if p is bound and taken is not None:
+                taken[bound.name] = fp.name
 
 
 def given_unit(fp, parameters: dict) -> str | None:
     """The unit the flat parameter ``fp`` was given in: its declared one if it has a
     dimension, that of a quantity given to it (``fp.given_unit``), or that of the
     expression of ``parameters`` (flat name -> FlatParameter) it is bound to, with their
-    units (or the units they were given in); None for a bare number or an expression of
-    unknown dimension."""
+    units (or the units they were given in); None for a bare number, an expression of
+    unknown dimension or a dimensionless one (taken as a bare number is)."""
     if unit_dimension(fp.decl.unit) is not None:
         return fp.decl.unit
     if fp.given_unit is not None:
@@ -103,7 +127,9 @@ def given_unit(fp, parameters: dict) -> str | None:
     if fp.expr is None:
         return None
     dims = sx_dimension(fp.expr, lambda name: _dimension_of(parameters.get(name)))
-    return None if dims is None or dims is _ANY else unit_text(dims)
+    if dims is None or dims is _ANY or not any(dims):
+        return None  # of dimensionless parameters (Python's default unit "1"): a number
+    return unit_text(dims)
 
 
 def _dimension_of(fp):

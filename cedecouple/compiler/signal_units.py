@@ -15,7 +15,8 @@ units (a PositionSensor's m driving a SignalForce's N through a Gain) gives none
 its connection sets then takes the one unit its own ports declare, if they declare one.
 The ports of one connection set carry one value: two declared units of different
 dimension there (an input in m connected to a SignalForce's N) are a
-:class:`~cedecouple.core.units.DimensionError`. Last, the parameters in the unit of a
+:class:`~cedecouple.core.units.DimensionError` (``System.connect`` refuses two connected
+directly; here, those joined through an output of no unit). Last, the parameters in the unit of a
 signal (a threshold, a constant's level) are checked against it, and may give a unit
 to a class that has none (:mod:`cedecouple.compiler.signal_parameters`).
 """
@@ -24,8 +25,8 @@ from __future__ import annotations
 
 import copy
 
-from ..core.system import SignalSource
-from ..core.units import DimensionError, describe_dimension, unit_dimension
+from ..core.system import SignalSource, unit_contradiction
+from ..core.units import unit_dimension
 from .signal_parameters import link_signal_parameters
 
 __all__ = ["propagate_signal_units", "declare_input_units"]
@@ -123,22 +124,20 @@ def _units_of(ports: list[str], declared: dict[str, str]) -> list[str]:
 
 def _check_one_unit(fm, members: list[str], declared: dict[str, str]) -> None:
     """A DimensionError naming both where two ports of the connection set ``members``
-    declare units of different dimension (the input or port of the first, then the other)."""
+    declare units of different dimension (joined through several connections: two
+    connected directly are refused by ``System.connect``)."""
     ports = [p for p in members if p in declared]
     for p in ports[1:]:
-        first, unit = ports[0], declared[ports[0]]
-        if unit_dimension(declared[p]) != unit_dimension(unit):
-            raise DimensionError(
-                f"{_port_name(fm, first)} carries {describe_dimension(unit_dimension(unit), unit)}, "
-                f"but {_port_name(fm, p)}, connected to it, declares "
-                f"{describe_dimension(unit_dimension(declared[p]), declared[p])}: the ports of "
-                f"one connection ({', '.join(members)}) carry one value; give them one unit")
+        if unit_dimension(declared[p]) != unit_dimension(declared[ports[0]]):
+            raise unit_contradiction("", _port_of(fm, ports[0], declared), _port_of(fm, p, declared),
+                                     members)
 
 
-def _port_name(fm, port: str) -> str:
-    """``input 'F'`` for the signal of a top-level input, else ``port 'c.y' (Constant)``."""
+def _port_of(fm, port: str, declared: dict[str, str]) -> tuple[str, str, str]:
+    """(``F`` for the signal of a top-level input, else the port's path, its unit,
+    "input" or the class of its component), as :func:`unit_contradiction` takes it."""
     path = port.rpartition(".")[0]
     comp = fm.leaves.get(path)
     if isinstance(comp, SignalSource):
-        return f"input '{path}'"
-    return f"port '{port}'" + (f" ({type(comp).__name__})" if comp is not None else "")
+        return path, declared[port], "input"
+    return port, declared[port], type(comp).__name__ if comp is not None else "?"

@@ -15,10 +15,10 @@ import casadi as ca
 
 from .component import Component, Parameter, _check_value
 from .ports import RealOutput
-from .units import UnitError, is_quantity, parse_unit, to_si
+from .units import DimensionError, UnitError, describe_dimension, is_quantity, parse_unit, to_si, unit_dimension
 from ..errors import ModelError, PortConnectionError, SimulationError, WellPosednessError, suggest
 
-__all__ = ["System", "SignalSource", "register_pipeline"]
+__all__ = ["System", "SignalSource", "register_pipeline", "unit_contradiction"]
 
 #: The later stages, registered by :mod:`cedecouple.model` when the package is imported:
 #: ``compile`` (System -> Model) and ``flatten`` (System -> FlatModel). The core never
@@ -37,6 +37,26 @@ def _check_name(kind: str, name: str) -> None:
     if not isinstance(name, str) or not name or not set(name) <= _NAME_CHARS or name[0].isdigit():
         raise ModelError(f"{kind} name '{name}' must be a Python-style identifier "
                          "(letters, digits and underscores, not starting with a digit)")
+
+
+def unit_contradiction(where: str, first: tuple[str, str, str], second: tuple[str, str, str],
+                       members=()) -> DimensionError:
+    """The DimensionError of two signal ports joined into one value that declare units of
+    different dimension; ``first``, ``second``: (path, unit, "input" or the declaring
+    class); ``members``: the connection set's ports, where it has more than these two."""
+    def shown(path, unit, kind):
+        what = f"input '{path}'" if kind == "input" else f"port '{path}' ({kind})"
+        return what, describe_dimension(unit_dimension(unit), unit)
+
+    (a, unit_a), (b, unit_b) = shown(*first), shown(*second)
+    inputs = [(path, other[1]) for (path, _, kind), other in ((first, second), (second, first))
+              if kind == "input"]
+    fix = (f"declare input '{inputs[0][0]}' in {inputs[0][1]} (or without a unit: it then takes "
+           "that of its ports)" if inputs else
+           "pass the signal through a Gain, whose k converts it (each side then keeps its unit)")
+    joined = f" ({', '.join(members)})" if members else ""
+    return DimensionError(f"{where}{a}, in {unit_a}, is connected to {b}, in {unit_b}: the ports of "
+                          f"one connection{joined} carry one value; {fix}")
 
 
 class SignalSource(Component):
@@ -162,8 +182,8 @@ class System:
         the velocity as two inputs (:class:`~cedecouple.library.PrescribedMotion`).
 
         ``unit`` is the unit of its signal, as a signal port declares one: it reaches the
-        blocks it drives (a Gain's output), and a port it is connected to that declares
-        another is an error. Without one (None) the input takes the unit of the ports it
+        blocks it drives (a Gain's output), and connecting it to a port that declares
+        another (:meth:`connect`) is an error. Without one (None) the input takes the unit of the ports it
         drives (a SignalForce's N), dimensionless if none has one.
         """
         sym = self.parameter(name, float(start), unit="" if unit is None else unit, doc=doc)
@@ -197,7 +217,8 @@ class System:
         return component
 
     def connect(self, a: str, b: str) -> None:
-        """Connect two ports given by dotted names, e.g. ``"robot.flange"``."""
+        """Connect two ports given by dotted names, e.g. ``"robot.flange"``; two signal
+        ports (or inputs) that declare units of different dimension are a DimensionError."""
         pa, pb = self.port(a), self.port(b)
         if pa.ptype.domain != pb.ptype.domain:
             raise PortConnectionError(
@@ -208,7 +229,26 @@ class System:
                                       f"to output '{b}'; an output drives inputs only")
         if a == b:
             raise PortConnectionError(f"system '{self.name}': port '{a}' connected to itself")
+        if pa.ptype.domain == "signal":
+            ua, ub = self._declared_signal_unit(a), self._declared_signal_unit(b)
+            if ua and ub and unit_dimension(ua[0]) != unit_dimension(ub[0]):
+                raise unit_contradiction(f"system '{self.name}': ", (a, *ua), (b, *ub))
         self.connections.append((a, b))
+
+    def _declared_signal_unit(self, path: str) -> tuple[str, str] | None:
+        """(unit, "input" or the class declaring it) of the signal port ``path`` (an
+        input's name, an exposed port, ``comp.port``); None where it declares none."""
+        comp_name, _, port_name = path.partition(".")
+        if not port_name:
+            if comp_name in self.inputs:
+                unit = self.parameters[comp_name].unit
+                return (unit, "input") if unit_dimension(unit) is not None else None
+            return self._declared_signal_unit(self.exposed_ports[comp_name])
+        comp = self.components[comp_name]
+        if isinstance(comp, System):
+            return comp._declared_signal_unit(comp.exposed_ports[port_name])
+        unit = type(comp)._ports[port_name].unit
+        return (unit, type(comp).__name__) if unit_dimension(unit) is not None else None
 
     def expose(self, name: str, inner: str) -> None:
         """Make the inner port ``inner`` (dotted) available as this system's port ``name``."""
