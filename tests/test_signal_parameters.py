@@ -21,7 +21,7 @@ from cedecouple.core.parameter import GivenQuantity
 from cedecouple.core.units import DimensionError, unit_dimension
 from cedecouple.errors import ModelError
 from cedecouple.io.yamlio import YamlError, load, loads
-from cedecouple.library import ConstantForce, Mass, PositionSensor, ThresholdSensor
+from cedecouple.library import ConstantForce, Mass, PositionSensor, SignalForce, ThresholdSensor
 
 #: a 1 kg mass pushed from rest by 1 N: s = t^2 / 2, so a position threshold h is
 #: crossed at t = sqrt(2 h)
@@ -303,3 +303,15 @@ def test_the_parameters_of_a_signal_of_no_unit_are_dimensionless_as_it_is():
     assert (model.units["thr"], model.units["sensor.threshold"]) == ("m", "m")
     r = model.simulate(t_end=0.3, rtol=1e-10, atol=1e-12)
     assert r.events["sensor.fired"] == pytest.approx(math.sqrt(2 * 0.005), abs=1e-8)
+
+
+def test_an_input_driving_a_force_and_set_as_a_position_threshold_is_an_error():
+    """F, of no unit, is N from the SignalForce it drives: as a position's threshold it
+    is refused, naming its signal and the sensor."""
+    s = _python_pushed(lambda s: s.input("F", 0.0))
+    s.add("force", SignalForce())
+    s.connect("F", "force.f")
+    s.connect("force.flange", "body.flange_a")
+    with pytest.raises(DimensionError, match=r"parameter 'F' is the value of its signal F\.y, in N "
+                                             r"\(force.*and of 'sensor\.threshold', in m \(length\)"):
+        s.compile()

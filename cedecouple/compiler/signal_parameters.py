@@ -32,6 +32,7 @@ from fractions import Fraction
 
 import casadi as ca
 
+from ..core.system import SignalSource
 from ..core.units import DimensionError, describe_dimension, unit_dimension, unit_text
 
 __all__ = ["link_signal_parameters", "given_unit", "sx_dimension"]
@@ -65,13 +66,14 @@ def link_signal_parameters(fm, known: dict[str, str], regions: dict[str, list[st
                     f"({', '.join(ports)}), but are given in {_described(unit)} and "
                     f"{_described(other_unit)}: give them in one unit")
         known.update(dict.fromkeys(ports, unit))
-    taken: dict[str, str] = {}  # bound parameter -> the signal parameter that gave its unit
-    for fp, port, _ in links:
+    taken: dict[str, str] = {}  # bound parameter -> what gave it its unit, for a message
+    for fp, port, comp in links:
         if port in known:
-            _take_unit(fm, fp, known[port], taken)
+            what = f"its signal {port}" if isinstance(comp, SignalSource) else f"'{fp.name}'"
+            _take_unit(fm, fp, known[port], taken, what)
     for fp, port, _ in links:  # a signal of no unit is dimensionless (its ports' "1"), and so
         if port not in known:  # is an input nothing else gives a unit (its SignalSource.u)
-            _take_unit(fm, fp, "1", None)
+            _take_unit(fm, fp, "1", None, "")
 
 
 def _check_given(fp, unit: str, port: str, expected: str, comp) -> None:
@@ -94,24 +96,24 @@ def _check_given(fp, unit: str, port: str, expected: str, comp) -> None:
         f"the unit of its signal {local}, which carries {_described(expected)}: {fix}")
 
 
-def _take_unit(fm, fp, unit: str, taken: dict[str, str] | None) -> None:
+def _take_unit(fm, fp, unit: str, taken: dict[str, str] | None, what: str) -> None:
     """``fp`` of any dimension, and a parameter of any dimension it is bound to alone,
     declared in ``unit`` from now on (the system's declaration is not changed). ``taken``:
-    bound parameter -> the parameter whose signal gave it its unit, so that one bound to
-    signals of two dimensions (a threshold on a position and one on a force) is an error;
-    None for the "1" of a signal of no unit, which yields to any other."""
+    bound parameter -> what gave it its unit (``what``: ``fp`` for a message), so that one
+    bound to signals of two dimensions (a threshold on a position and one on a force) is
+    an error; None for the "1" of a signal of no unit, which yields to any other."""
     bound = fm.parameters.get(fp.expr.name()) if fp.expr is not None and fp.expr.is_symbolic() else None
     if taken is not None and bound is not None and bound.name in taken \
             and unit_dimension(bound.decl.unit) != unit_dimension(unit):
         raise DimensionError(
-            f"parameter '{bound.name}' is the value of '{taken[bound.name]}', in "
-            f"{_described(bound.decl.unit)}, and of '{fp.name}', in {_described(unit)}: "
+            f"parameter '{bound.name}' is the value of {taken[bound.name]}, in "
+            f"{_described(bound.decl.unit)}, and of {what}, in {_described(unit)}: "
             "give each its own parameter")
     for p in (fp, bound):
         if p is not None and unit_dimension(p.decl.unit) is None:
             p.decl = p.decl.with_unit(unit)
             if p is bound and taken is not None:
-                taken[bound.name] = fp.name
+                taken[bound.name] = what
 
 
 def given_unit(fp, parameters: dict) -> str | None:
