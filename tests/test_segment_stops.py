@@ -11,6 +11,9 @@ import pytest
 
 import cedecouple as cd
 import cedecouple.simulate.run as run_module
+from cedecouple.simulate.buffers import IntegratorCall
+from cedecouple.simulate.plan import CrossingStep
+from cedecouple.simulate.simulator import Simulator
 from cedecouple.simulate.indicators import LEAVES, SCALE, crossing_stops, left_again, past_crossing, watched_rows
 from test_lookahead import CASES, assert_same, dragball, run_with_hints
 
@@ -116,3 +119,60 @@ def test_the_rules_against_a_condition_that_grows_linearly():
     assert not past(*at(1.01 * t_past), SCALE * 1e-3, C)  # g within w / c of zero
     qv = at(t_past)[0]
     assert left(qv, 0.0, W) and left(qv, -1e-9, W) and not left(qv, 1e-9, W) and not left(0.0, -1.0, W)
+
+
+def bounces(result):
+    return [st.time for st in result.plan.steps if isinstance(st, CrossingStep)]
+
+
+def outcome(run):
+    try:
+        return run()
+    except cd.SimulationError as err:
+        return str(err)
+
+
+@pytest.mark.parametrize("fraction", [0.0, 0.4, 0.8])
+def test_a_stop_anywhere_gives_the_run_without_stops(model, monkeypatch, fraction):
+    """A stopping integration may end before its stop (a NaN of the model's own at a
+    trial state, which CVODES recovers from where NaN is no error; a failure): every
+    stopped integration cut to a fraction of the points it reached, the run is the one
+    without stops, bit for bit, with its integral metrics."""
+    s, v = model.state_names[:2]
+    metrics = {"area": {"integral": v}, "top": {"max": s}}
+    plain = without_stops(model, monkeypatch, metrics=metrics)
+    until_stopped = IntegratorCall.until_stopped
+
+    def cut(self, x0, z0, p):
+        res, n = until_stopped(self, x0, z0, p)
+        k = int(fraction * n)
+        for out in res.values():
+            out[:, k:] = np.nan
+        return res, k
+
+    monkeypatch.setattr(IntegratorCall, "until_stopped", cut)
+    stopped = run_with_hints(model, (), metrics=metrics)
+    assert stopped.stats["stops_without_crossing"] > 0
+    assert_same(stopped, plain)
+    assert np.array_equal(stopped.knots.Q, plain.knots.Q)
+
+
+def test_a_failed_bridge_of_a_look_ahead_is_reported_as_without_hints(monkeypatch):
+    """The bridge from a crossing to the next point fails (a step budget spent, say): a
+    run with hints, whose look-ahead integrates that bridge first, reports it as the
+    run without hints does (a SimulationError naming the time reached), not as CasADi's
+    RuntimeError."""
+    model = cd.load(MODELS / "hydraulic_small_object.yaml").compile()
+    model.test_grid = np.linspace(0.0, 0.55, 551)
+    hints = bounces(run_with_hints(model, ()))
+    bridge = Simulator.bridge
+
+    def failing_past_the_second_crossing(self, x, z, pe, t0, T, *args, **kwargs):
+        if isinstance(t0, float) and t0 > hints[1] - 1e-9 and T > 1e-9:  # past the second crossing
+            raise RuntimeError('CVode returned "CV_TOO_MUCH_WORK"')
+        return bridge(self, x, z, pe, t0, T, *args, **kwargs)
+
+    monkeypatch.setattr(Simulator, "bridge", failing_past_the_second_crossing)
+    without = outcome(lambda: run_with_hints(model, ()))
+    assert isinstance(without, str) and "integration failed" in without and "CV_TOO_MUCH_WORK" in without
+    assert outcome(lambda: run_with_hints(model, hints)) == without

@@ -38,7 +38,7 @@ import numpy as np
 from .stats import count_integration
 from .stopping import quiet_stderr
 
-__all__ = ["SCALE", "indicator_dae", "crossing_stops", "watched_rows", "integrate_with_indicators", "state_tolerances", "n_indicators",
+__all__ = ["SCALE", "indicator_dae", "crossing_stops", "watched_rows", "integrate_points", "state_tolerances", "n_indicators",
            "condition_tolerance"]
 
 #: factor of the indicator states' rates: their local errors stay ~1e-30 of the states'
@@ -109,7 +109,7 @@ def left_again(q: ca.SX, side: ca.SX, w: ca.SX) -> ca.SX:
     return ca.logic_and(q > w, side <= 0)
 
 
-def crossing_stops(model, active, g_now, floor=None, t_past: float = np.inf,
+def crossing_stops(model, active=(), g_now=None, floor=None, t_past: float = np.inf,
                    t_stop: float = np.inf) -> np.ndarray:
     """The entries [w; c; t_stop] that :func:`indicator_dae` appends to p. Each
     ``active`` crossing is watched from the conditions ``g_now`` at the segment's start:
@@ -121,7 +121,7 @@ def crossing_stops(model, active, g_now, floor=None, t_past: float = np.inf,
     at a watched crossing."""
     n = int(model.conditions_expr.numel())
     w, c = np.full(2 * n, np.inf), np.zeros(2 * n)
-    g = np.asarray(g_now, dtype=float).ravel()
+    g = np.asarray(g_now, dtype=float).ravel() if active else None
     f = SCALE * (np.zeros(n) if floor is None else np.asarray(floor, dtype=float).ravel())
     past = SCALE * t_past / 2 if np.isfinite(t_past) else 0.0
     for cr in active:
@@ -170,45 +170,60 @@ def condition_tolerance(sim, t, x, z, p, e, rtol: float, atol: float) -> np.ndar
     return sim.call_numeric(f, t, x, z, p, e, atol + rtol * np.abs(x), atol + rtol * np.abs(z)).ravel()
 
 
-def integrate_with_indicators(sim, t0, pts, x, z, pe, settings, watch, stats, stops=None):
-    """The grid integration of ``sim`` over ``pts`` from t0 with the condition indicators
-    as states (numbers): (states, algebraic states, every quadrature of ``watch``) at the
-    points reached (all, unless ``stops``, :func:`crossing_stops`, ended it early)."""
+def integrate_points(sim, t0, pts, x, z, pe, settings, watch, stats, indicator_states: bool, stops=None):
+    """The grid integration of ``sim`` over the points ``pts`` [s] from t0 (numbers):
+    (states, algebraic states[, every quadrature of ``watch``]) at the points reached;
+    ``indicator_states``: the condition indicators as states (their integrals come first
+    among the quadratures). ``stops`` (:func:`crossing_stops`; without indicator states
+    only its t_stop is read) may end it early, and so may a failure: fewer columns, the
+    first ones of the whole integration, bit for bit. A run's integrands are integrated
+    on their own, error-controlled (:meth:`~cedecouple.simulate.watch.Watch.split`), as
+    far as the states got."""
     from .watch import Watch
     m = sim.model
-    nx, k = m.n_states, n_indicators(m)
-    free, controlled = watch.split()
-    rest = Watch(False, free.located, ()) if free.located else None
-    xq = np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(k)])
-    watched = None if stops is None else watched_rows(stops)
-    call = sim.integrator_call(sim.create_integrator(t0, pts, settings, rest, indicator_states=True,
-                                                     watched=watched))
-    if stops is None:
-        res, n = call(xq, z, pe), len(pts)
-    else:  # a failure is a stop too: fewer points
-        with quiet_stderr():
-            res, n = call.until_stopped(xq, z, np.concatenate([pe, stops]))
-    if stats is not None:
-        count_integration(call, stats)
-    xs, zs = res["xf"][:, :n], res["zf"][:, :n]
-    parts = [xs[nx:nx + k] / SCALE] + ([res["qf"][:, :n]] if rest is not None else [])
+    nx, k = m.n_states, n_indicators(m) if indicator_states else 0
+    free, controlled = watch.split() if watch is not None else (None, None)
+    first = (Watch(False, free.located, ()) if free.located else None) if indicator_states else free
+    watched = watched_rows(stops) if stops is not None and indicator_states else None
+    F = sim.create_integrator(t0, pts, settings, first, indicator_states=indicator_states,
+                              stopping=stops is not None and not indicator_states, watched=watched)
+    p = pe if stops is None else np.concatenate([pe, stops if indicator_states else stops[-1:]])
+    res, n = _call(sim, F, np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(k)]), z, p, stats,
+                   stops is not None)
+    parts = ([res["xf"][nx:] / SCALE] if k else []) + ([res["qf"]] if first is not None else [])
     if controlled is not None:  # the integrands, error-controlled, on their own
-        q_c, n = _integrands_to(sim, t0, pts, n, x, z, pe, settings, controlled, stats)
-        xs, zs, parts = xs[:, :n], zs[:, :n], [p_[:, :n] for p_ in parts] + [q_c]
-    return xs[:nx], zs, (np.vstack(parts) if len(parts) > 1 else parts[0])
+        q_c, n = _integrands_to(sim, t0, pts, n, x, z, pe, settings, controlled, stats,
+                                np.inf if stops is None else float(stops[-1]))
+        parts.append(q_c)
+    xs, zs = res["xf"][:nx, :n], res["zf"][:, :n]
+    if watch is None:
+        return xs, zs
+    return xs, zs, np.vstack([q[:, :n] for q in parts]) if parts else np.zeros((0, n))
 
 
-def _integrands_to(sim, t0, pts, n, x, z, pe, settings, controlled, stats):
-    """The integrands' own integration over ``pts`` from t0, up to the n points the states
-    reached: (their quadratures, how many points both reached)."""
-    stopped = n < len(pts)
-    call = sim.integrator_call(sim.create_integrator(t0, pts, settings, controlled, stopping=stopped))
-    if stopped:
+def _integrands_to(sim, t0, pts, n, x, z, pe, settings, controlled, stats, t_stop):
+    """The integrands' own integration over ``pts`` from t0, as far as the states' (their
+    n points): (its quadratures, how many points both reached). Where the states stopped,
+    it stops at their t_stop [s], or, where that is inf, at the first step past their
+    first point not reached."""
+    if n == 0:
+        return np.zeros((controlled.size(0), 0)), 0
+    t_q = None if n == len(pts) else t_stop if np.isfinite(t_stop) else float(pts[n])
+    F = sim.create_integrator(t0, pts, settings, controlled, stopping=t_q is not None)
+    res, n_q = _call(sim, F, x, z, pe if t_q is None else np.append(pe, t_q), stats, t_q is not None)
+    return res["qf"], min(n, n_q)
+
+
+def _call(sim, F, x, z, p, stats, stopping: bool):
+    """F's outputs from (x, z, p) and how many output times it reached (a stopping call:
+    ended by its stop or a failure, CasADi's message kept off the terminal)."""
+    call = sim.integrator_call(F)
+    if stopping:
         with quiet_stderr():
-            res, n_q = call.until_stopped(x, z, np.append(pe, pts[n]))
-        n = min(n, n_q)
+            res, n = call.until_stopped(x, z, p)
     else:
-        res = call(x, z, pe)
+        res = call(x, z, p)
+        n = res["xf"].shape[1]
     if stats is not None:
         count_integration(call, stats)
-    return res["qf"][:, :n], n
+    return res, n

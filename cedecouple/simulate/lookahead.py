@@ -29,9 +29,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..interrupts import interrupted
-from .indicators import SCALE, crossing_stops, n_indicators
-from .stats import count_integration
-from .stopping import can_stop_quietly, quiet_stderr
+from .indicators import crossing_stops
+from .stopping import can_stop_quietly
 from .watch import Watch
 
 __all__ = ["ahead_count", "integrate_ahead", "look_ahead"]
@@ -58,64 +57,23 @@ def integrate_ahead(sim, x, z, pe, segment, k: int, settings, stats, watch: Watc
     """The first n <= k points of ``segment`` (numbers): (states, algebraic states,
     quadratures from the segment's start), one column per point, the numbers of
     :meth:`Simulator.advance` over the whole segment bit for bit; None where no point
-    is reached."""
-    free, controlled = watch.split() if watch is not None else (None, None)
-    m = sim.model
-    nx, nz = m.n_states, len(m.alg_names)
+    past the start's bridge is reached, or that bridge fails (the whole segment then
+    reports it)."""
+    bridged = int(not segment.start.is_fixed)
     pts = segment.times if segment.end.is_fixed else np.asarray(segment.inner, dtype=float)
-    cur, blocks, q0 = segment.start.t, [], 0.0
-    if not segment.start.is_fixed:  # the same bridge to the first point as advance
-        out = sim.bridge(x, z, pe, cur, float(pts[0]) - cur, settings, stats, watch)
-        q = None if watch is None else np.asarray(out[2]) + q0
-        blocks.append((np.asarray(out[0]).reshape(nx, 1), np.asarray(out[1]).reshape(nz, 1), q))
-        x, z = blocks[-1][0][:, -1], blocks[-1][1][:, -1]
-        q0 = None if q is None else q[:, -1]
-        cur, pts, k = float(pts[0]), pts[1:], k - 1
-    if k < 1 or len(pts) - k < 2:
+    if k - bridged < 1 or len(pts) - k < 2:
         return None
-    grid, t_stop = pts, float(pts[k])  # the first step past pts[k], one point after the last needed
-    states = indicator_states and watch is not None and watch.indicators and n_indicators(m)
-    rest = (Watch(False, free.located, ()) if free.located else None) if states else free
-    x_in = np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(n_indicators(m))]) if states else x
-    # the indicator DAE's stops (simulate/indicators.py): t_stop, no crossing watched
-    p_in = np.concatenate([pe, crossing_stops(m, (), np.zeros(n_indicators(m) // 2), t_stop=t_stop)]) \
-        if states else np.append(pe, t_stop)
-    res, n = _ahead(sim, cur, grid, settings, rest, bool(states), x_in, z, p_in, stats)
-    if n >= 1 and controlled is not None:  # the integrands' own integration, as far
-        res_q, n_q = _ahead(sim, cur, grid, settings, controlled, False, x, z, np.append(pe, t_stop), stats)
-        n = min(n, n_q)
-    n = min(n, k)
-    if n < 1:
+    try:  # stopped at the first step past pts[k], one point after the last needed
+        out = sim.advance(x, z, pe, segment, settings, stats, watch=watch, indicator_states=indicator_states,
+                          stops=crossing_stops(sim.model, t_stop=float(pts[k])))
+    except RuntimeError:
+        return None
+    n = min(out[0].shape[1], k)
+    if n <= bridged:
         return None
     if stats is not None:
         stats["lookaheads"] = stats.get("lookaheads", 0) + 1
-    xf, zf = res["xf"][:, :n], res["zf"][:, :n]
-    q = None
-    if watch is not None:
-        parts = ([xf[nx:] / SCALE] + ([res["qf"][:, :n]] if rest is not None else [])) if states \
-            else ([res["qf"][:, :n]] if free is not None else [])
-        if controlled is not None:
-            parts.append(res_q["qf"][:, :n])
-        q = (np.vstack(parts) if len(parts) > 1 else parts[0]) + np.asarray(q0).reshape(-1, 1)
-    blocks.append((xf[:nx], zf, q))
-    xs = np.hstack([b[0] for b in blocks])
-    zs = np.hstack([b[1] for b in blocks])
-    qs = np.hstack([b[2] for b in blocks]) if watch is not None else None
-    return xs, zs, qs
-
-
-def _ahead(sim, t0: float, grid, settings, watch: Watch | None, indicator_states: bool, x, z, p, stats):
-    """One look-ahead integration from t0 over ``grid`` with the stopping DAE's p (its
-    stop time and, with indicator states, its crossing stops): its outputs and how many
-    points it reached."""
-    F = sim.create_integrator(t0, grid, settings, watch, indicator_states=indicator_states, stopping=True,
-                              watched=() if indicator_states else None)
-    call = sim.integrator_call(F)
-    with quiet_stderr():  # CasADi's message for the NaN that ends it
-        res, n = call.until_stopped(x, z, p)
-    if stats is not None:
-        count_integration(call, stats)
-    return res, n
+    return out[0][:, :n], out[1][:, :n], (out[2][:, :n] if watch is not None else None)
 
 
 def look_ahead(run, segment):

@@ -33,7 +33,7 @@ from .buffers import Evaluator, IntegratorCall
 from .crossings import Located, locate_crossing
 from .failure import integration_failure
 from .hoist import HoistedIntegrator, hoisted_dae
-from .indicators import indicator_dae, integrate_with_indicators, n_indicators, state_tolerances
+from .indicators import indicator_dae, integrate_points, n_indicators, state_tolerances
 from .plan import IntegratorSettings, Plan, Segment
 from .result import Result
 from .run import Run, detection_grid, output_grid
@@ -172,13 +172,13 @@ class Simulator:
         ``indicator_states``: the condition indicators as states after the model's own
         (:mod:`cedecouple.simulate.indicators`; ``watch`` then names the other quadratures).
         ``stopping``: its p ends with a time t_stop [s], and it stops at the first step past
-        t_stop, the steps before bit for bit those without (:mod:`cedecouple.simulate.stopping`);
-        With indicator states its stops are ``watched`` instead (a tuple: t_stop and the
-        indicator rows that stop it at a crossing; None: none,
-        :func:`~cedecouple.simulate.indicators.indicator_dae`)."""
+        t_stop, the steps before bit for bit those without (:mod:`cedecouple.simulate.stopping`).
+        With indicator states ``watched`` says so instead: None, no stops; a tuple (perhaps
+        empty), p ends with the stops of :func:`~cedecouple.simulate.indicators.crossing_stops`
+        and these indicator rows are watched (:func:`~cedecouple.simulate.indicators.indicator_dae`)."""
         cache = self.thread_cache("grid_integrators")
         key = (float(t0), np.round(np.asarray(grid, dtype=float), 15).tobytes(), settings, watch,
-               indicator_states, stopping, watched)
+               indicator_states, stopping and not indicator_states, watched)
         f = cache.get(key)
         if f is None:
             if len(cache) > 256:
@@ -291,9 +291,10 @@ class Simulator:
         crossing) is bridged by the time-scaled integrator; fixed points go through one grid
         integrator. ``t_start``, ``t_end``: the ends' values (default: the run's numbers; the
         replay passes MX and gets MX back). ``indicator_states`` (numbers only): the grid
-        integrator carries the condition indicators as states (simulate/indicators.py);
-        ``stops`` then (:func:`~cedecouple.simulate.indicators.crossing_stops`) may end it
-        early, past a crossing: fewer columns, the first ones of the whole integration."""
+        integrator carries the condition indicators as states (simulate/indicators.py).
+        ``stops`` (numbers only; :func:`~cedecouple.simulate.indicators.crossing_stops`,
+        without indicator states its t_stop alone) may end the grid integration early, as
+        may a failure of it then: fewer columns, the first ones of the whole integration."""
         t_a = segment.start.t if t_start is None else t_start
         t_b = segment.end.t if t_end is None else t_end
         b_fixed = segment.end.is_fixed
@@ -318,10 +319,10 @@ class Simulator:
         if len(pts) and not segment.start.is_fixed:
             x, z = push(self.bridge(x, z, pe, cur, float(pts[0]) - cur, settings, stats, watch))
             cur, pts = float(pts[0]), pts[1:]
-        if len(pts) and indicator_states and watch is not None and watch.indicators \
-                and n_indicators(self.model):
-            out = integrate_with_indicators(self, cur, pts, x, z, pe, settings, watch, stats, stops)
-            if out[0].shape[1] < len(pts):  # stopped past a crossing: no end bridge
+        states = bool(indicator_states and watch is not None and watch.indicators and n_indicators(self.model))
+        if len(pts) and (states or stops is not None):
+            out = integrate_points(self, cur, pts, x, z, pe, settings, watch, stats, states, stops)
+            if out[0].shape[1] < len(pts):  # stopped early: no end bridge
                 if out[0].shape[1]:
                     push(out)
                 return self._joined(cols, watch) if cols else out
