@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import cedecouple as cd
+import cedecouple.interrupts as interrupts
 import cedecouple.simulate.run as run_module
 from cedecouple.simulate.buffers import IntegratorCall
 from cedecouple.simulate.plan import CrossingStep
@@ -130,6 +131,36 @@ def outcome(run):
         return run()
     except cd.SimulationError as err:
         return str(err)
+
+
+def test_ctrl_c_inside_a_stopped_integration_ends_the_run_at_once(monkeypatch):
+    """CasADi ends an integration that a Ctrl-C interrupts with an error, which a stopped
+    integration takes for its stop: the run must end there with KeyboardInterrupt, not
+    integrate its segment again and run on to its end first."""
+    model = cd.load(MODELS / "hydraulic_small_object.yaml").compile()
+    after, until_stopped, advance = [], IntegratorCall.until_stopped, Simulator.advance
+
+    def interrupted_once(self, x0, z0, p):  # the SIGINT recorded, the call ended by it
+        res, n = until_stopped(self, x0, z0, p)
+        if not interrupts.interrupted():
+            interrupts._pending.set()
+            return res, n // 2
+        return res, n
+
+    def counted(self, *args, **kwargs):
+        if interrupts.interrupted():
+            after.append(args[3])
+        return advance(self, *args, **kwargs)
+
+    monkeypatch.setattr(IntegratorCall, "until_stopped", interrupted_once)
+    monkeypatch.setattr(Simulator, "advance", counted)
+    model.simulator.thread_cache("hints")["last"] = ()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            model.simulate()
+    finally:
+        interrupts._pending.clear()
+    assert after == []  # no segment integrated after the interrupted one
 
 
 @pytest.mark.parametrize("fraction", [0.0, 0.4, 0.8])

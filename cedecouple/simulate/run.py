@@ -208,7 +208,7 @@ class Run:
         """:meth:`Simulator.advance` on numbers from (x, z) (default: the run's states), with
         an error that names the time reached on ``report`` (default: ``segment``)
         integrated from the run's states; (states, algebraic states, quadratures from the
-        segment's start)."""
+        segment's start); ``stops``: :meth:`Simulator.advance`'s (fewer columns)."""
         pe = np.concatenate([self.p, self.e])
         x = self.x if x is None else x
         z = self.z if z is None else z
@@ -222,6 +222,8 @@ class Run:
             rep = report or segment
             raise self.sim.integration_failure(rep.start.t, rep.times, self.x, self.z,
                                                self.p, self.e, self.settings, err) from None
+        if stops is not None and interrupted():  # Ctrl-C ended it: not a stop
+            raise KeyboardInterrupt
         if not np.isfinite(xs).all():
             bad = np.flatnonzero(~np.all(np.isfinite(xs), axis=0))[0]
             raise SimulationError(f"'{self.model.name}': the state became NaN or infinite near "
