@@ -8,10 +8,12 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 import pytest
+from scipy.integrate import quad
 
 import cedecouple as cd
 import cedecouple.interrupts as interrupts
 import cedecouple.simulate.run as run_module
+from cedecouple.core.component import Component, Parameter, State, Transition
 from cedecouple.simulate.buffers import IntegratorCall
 from cedecouple.simulate.plan import CrossingStep
 from cedecouple.simulate.simulator import Simulator
@@ -122,8 +124,56 @@ def test_the_rules_against_a_condition_that_grows_linearly():
     assert left(qv, 0.0, W) and left(qv, -1e-9, W) and not left(qv, 1e-9, W) and not left(0.0, -1.0, W)
 
 
+class WellBall(Component):
+    """A ball falling from h0 into a well whose pull c / h grows without bound at h = 0; a
+    trampoline at h = h_t turns it back up (v -> -v) long before. Past the trampoline
+    the integration of the falling ball fails (CVODES runs out of steps near h = 0)."""
+
+    g = Parameter(9.81, unit="m/s^2")
+    c = Parameter(2.0, unit="m^2/s^2")
+    h_t = Parameter(0.5, unit="m")
+    h = State(start=1.0, unit="m")
+    v = State(start=0.0, unit="m/s")
+
+    def equations(self, x):
+        return {"der(h) = v": x.der(x.h) - x.v, "der(v) = -g - c/h": x.der(x.v) + x.g + x.c / x.h}
+
+    def transitions(self, x):
+        return {"bounce": Transition(x.h - x.h_t, -1, reset={"v": -x.v})}
+
+
+@pytest.fixture(scope="module")
+def well():
+    s = cd.System("well")
+    s.add("ball", WellBall())
+    m = s.compile()
+    m.test_grid = np.linspace(0.0, 1.0, 101)
+    return m
+
+
 def bounces(result):
     return [st.time for st in result.plan.steps if isinstance(st, CrossingStep)]
+
+
+@pytest.mark.parametrize("options", [{}, {"indicator_states": False}, {"exact_plan": True}])
+def test_a_failure_past_the_first_crossing_does_not_end_the_run(well, monkeypatch, options):
+    """The whole segment's integration fails past the bounce (the ball would have fallen
+    on into the well); a segment that stops past the bounce never gets there. The points
+    the failed integration reached are looked at first: the run is the same whether its
+    segments stopped, had hints or neither, bit for bit, and the bounces are where the
+    energy v^2/2 + g h + c ln h says: the first after the integral of dh / |v| from h_t
+    to h0, the second three times as late (the fall, retraced up and down again)."""
+    options = dict(options, max_num_steps=2000)  # the fall into the well fails sooner
+    first = run_with_hints(well, (), **options)
+    plain = without_stops(well, monkeypatch, **options)
+    hinted = run_with_hints(well, bounces(first), **options)
+    assert_same(first, plain)
+    assert_same(first, hinted)
+    t1, t2 = bounces(first)
+    g, c, h_t = 9.81, 2.0, 0.5
+    speed = lambda h: np.sqrt(2 * (g * (1 - h) + c * np.log(1 / h)))
+    fall = quad(lambda u: 2 * u / speed(1 - u * u), 0, np.sqrt(1 - h_t), epsabs=1e-14, epsrel=1e-13)[0]
+    assert t1 == pytest.approx(fall, rel=1e-6) and t2 == pytest.approx(3 * fall, rel=1e-6)
 
 
 def outcome(run):
@@ -131,6 +181,21 @@ def outcome(run):
         return run()
     except cd.SimulationError as err:
         return str(err)
+
+
+@pytest.mark.parametrize("max_num_steps", [5, 20, 40])
+def test_an_integration_failure_is_reported_as_without_stops(max_num_steps, monkeypatch):
+    """A step budget spent (the stick-slip example: before a segment's first crossing, or,
+    at 40 steps, past the first segment's): the run reports the failure word for word
+    as the run without stops and the run with hints do, at the same segment."""
+    model = cd.load(MODELS.parent / "examples" / "stick_slip.yaml").compile()
+    model.test_grid = np.linspace(0.0, 2.0, 401)
+    first = outcome(lambda: run_with_hints(model, (), max_num_steps=max_num_steps))
+    plain = outcome(lambda: without_stops(model, monkeypatch, max_num_steps=max_num_steps))
+    assert isinstance(first, str) and "integration failed after t = " in first and "max_num_steps" in first
+    assert first == plain
+    hints = bounces(run_with_hints(model, ()))
+    assert outcome(lambda: run_with_hints(model, hints, max_num_steps=max_num_steps)) == first
 
 
 def test_ctrl_c_inside_a_stopped_integration_ends_the_run_at_once(monkeypatch):

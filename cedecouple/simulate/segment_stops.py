@@ -15,21 +15,30 @@ numbers do not depend on where, or whether, it stopped.
 
 A stop whose points show no crossing (the integration stopped before the point past
 it: a brief contact that ended between two points, a Newton iterate on the surface, a
-crossing back) is integrated again up to :data:`~cedecouple.simulate.lookahead.MARGIN`
-points past the stop, and, if those do not show it either, to the segment's end.
+crossing back; or a NaN of the model's own at a trial state, which ends a stopping
+integration, or a failure) is integrated again up to
+:data:`~cedecouple.simulate.lookahead.MARGIN` points past the stop, and, if those do not
+show it either, to the segment's end.
+
+An integration to the segment's end that fails is looked at as a stopped one is
+(:func:`advance_whole`): a crossing on the points it reached first ends the segment
+there, and the failure, which lay past it, is not reported. Whether a run fails thus
+does not depend on its stops or hints either: a failure it reports lies before the
+first crossing of its segment.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..errors import SimulationError
 from .crossings import condition_tolerances
 from .indicators import crossing_stops, n_indicators
 from .lookahead import MARGIN
 from .plan import Segment
 from .stopping import can_stop_quietly
 
-__all__ = ["STOP_SPACINGS", "STOP_FLOOR", "segment_stops", "advance_to_crossing"]
+__all__ = ["STOP_SPACINGS", "STOP_FLOOR", "segment_stops", "advance_to_crossing", "advance_whole"]
 
 #: a segment's integration stops about this many (largest) point spacings past its first
 #: crossing (:func:`~cedecouple.simulate.indicators.past_crossing`)
@@ -60,21 +69,43 @@ def advance_to_crossing(run, segment: Segment, stops, G_known=None, report: Segm
     reached, the crossing's bracket for ``run.cross`` or None, the conditions there).
     Where the points reached show no crossing, the segment is integrated again to
     :data:`~cedecouple.simulate.lookahead.MARGIN` points past them, and then, if need
-    be, to its end. Counts ``stops_past_crossing`` and ``stops_without_crossing``."""
-    xs, zs, qs = run.advance(segment, report=report, stops=stops)
-    n, bracket, G = _detect_first(run, segment, xs, zs, qs, G_known)
-    if bracket is None and n < len(segment.times):  # stopped, and no crossing shows
+    be, to its end (:func:`advance_whole`). Counts ``stops_past_crossing`` and
+    ``stops_without_crossing`` (an integration that failed is stopped too)."""
+    if stops is not None:
+        xs, zs, qs = run.advance(segment, report=report, stops=stops)
+        n, bracket, G = _detect_first(run, segment, xs, zs, qs, G_known)
+        if bracket is not None or n == len(segment.times):
+            run.stats["stops_past_crossing"] += n < len(segment.times)
+            return xs, zs, qs, bracket, G
         run.stats["stops_without_crossing"] += 1
         if n + MARGIN < len(segment.times) - 1:
-            ahead = crossing_stops(run.model, (), run.g_now(), t_stop=float(segment.times[n + MARGIN]))
+            ahead = crossing_stops(run.model, t_stop=float(segment.times[n + MARGIN]))
             xs, zs, qs = run.advance(segment, report=report, stops=ahead)
             n, bracket, G = _detect_first(run, segment, xs, zs, qs, G)
-        if bracket is None and n < len(segment.times):
-            xs, zs, qs = run.advance(segment, report=report)
-            bracket, G = run.detect(segment.times, xs, zs, qs, G)
-    elif n < len(segment.times):
-        run.stats["stops_past_crossing"] += 1
-    return xs, zs, qs, bracket, G
+            if bracket is not None:
+                return xs, zs, qs, bracket, G
+        G_known = G
+    return advance_whole(run, segment, G_known, report)
+
+
+def advance_whole(run, segment: Segment, G_known=None, report: Segment | None = None):
+    """``run.advance`` over the whole of ``segment`` and ``run.detect`` on its points, as
+    :func:`advance_to_crossing` returns them. Where that integration fails, the points it
+    reached before are looked at first, as a stopped integration's or a look-ahead's
+    would be: a crossing on them ends the segment there (what failed lay past it, where
+    the segment's equations no longer hold), and only otherwise is the failure raised."""
+    try:
+        xs, zs, qs = run.advance(segment, report=report)
+    except SimulationError as failure:
+        try:  # the same integration, ended by the failure instead of raising it
+            reached = run.advance(segment, report=report, stops=crossing_stops(run.model))
+        except SimulationError:  # the bridge to its first point failed
+            raise failure from None
+        n, bracket, G = _detect_first(run, segment, *reached, G_known)
+        if bracket is None:
+            raise failure from None
+        return (*reached, bracket, G)
+    return (xs, zs, qs, *run.detect(segment.times, xs, zs, qs, G_known))
 
 
 def _detect_first(run, segment: Segment, xs, zs, qs, G_known):
