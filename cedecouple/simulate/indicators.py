@@ -60,9 +60,9 @@ def indicator_dae(sim, watch_rest, watched: tuple | None = None) -> ca.Function:
     that w and c watch (:func:`crossing_stops`, :func:`past_crossing`, :func:`left_again`; the other rows'
     entries of w and c are not read). Where they do not stop it, those terms add 0, and
     they add nothing to the Jacobian's pattern but its diagonal (each row's term depends
-    on its own indicator and on its own condition, as its rate does): every choice of
-    rows, w, c and t_stop gives the numbers of the integration without stops, bit for
-    bit, and a row watched costs ~6 operations per evaluation."""
+    on its own indicator and on its own condition, as its rate does): whatever the rows,
+    w, c and t_stop, what is written before the stop is the integration's without stops,
+    bit for bit, and a row watched costs ~6 operations per evaluation."""
     def build():
         from .watch import quadrature_expression
         m = sim.model
@@ -111,14 +111,16 @@ def left_again(q: ca.SX, side: ca.SX, w: ca.SX) -> ca.SX:
 
 def crossing_stops(model, active=(), g_now=None, floor=None, t_past: float = np.inf,
                    t_stop: float = np.inf) -> np.ndarray:
-    """The entries [w; c; t_stop] that :func:`indicator_dae` appends to p. Each
-    ``active`` crossing is watched from the conditions ``g_now`` at the segment's start:
-    one from below zero upwards on the upper side's row, t_past [s] after it crossed; one
-    from at or above zero (only an upward crossing: it must go below first) on the lower
-    side's row, once the condition has left that side again; the same downwards.
-    ``floor`` [unit of g times s]: the indicators' thresholds (default 0); rows not
-    watched: inf. An integration with them stops at the first step past t_stop [s], or
-    at a watched crossing."""
+    """The entries [w; c; t_stop] that :func:`indicator_dae` appends to p (without
+    ``active`` crossings, t_stop alone: a look-ahead's). Each ``active`` crossing is
+    watched from the conditions ``g_now`` at the segment's start: one upwards from below
+    zero on the upper side's row, t_past [s] after it crossed (:func:`past_crossing`);
+    one of direction +1 from at or above zero, which must go below zero first, on the
+    lower side's row, once the condition leaves that side again (:func:`left_again`);
+    the same downwards. ``floor`` [unit of g times s]: the indicators' thresholds
+    (default 0); rows not watched: inf, as every :func:`past_crossing` row where t_past is
+    inf. An integration with them stops at the first step past t_stop [s], or at a
+    watched crossing."""
     n = int(model.conditions_expr.numel())
     w, c = np.full(2 * n, np.inf), np.zeros(2 * n)
     g = np.asarray(g_now, dtype=float).ravel() if active else None

@@ -75,7 +75,7 @@ def advance_to_crossing(run, segment: Segment, stops, G_known=None, report: Segm
         xs, zs, qs = run.advance(segment, report=report, stops=stops)
         n, bracket, G = _detect_first(run, segment, xs, zs, qs, G_known)
         if bracket is not None or n == len(segment.times):
-            run.stats["stops_past_crossing"] += n < len(segment.times)
+            run.stats["stops_past_crossing"] += int(n < len(segment.times))
             return xs, zs, qs, bracket, G
         run.stats["stops_without_crossing"] += 1
         if n + MARGIN < len(segment.times) - 1:
@@ -97,7 +97,8 @@ def advance_whole(run, segment: Segment, G_known=None, report: Segment | None = 
     try:
         xs, zs, qs = run.advance(segment, report=report)
     except SimulationError as failure:
-        try:  # the same integration, ended by the failure instead of raising it
+        try:  # the same steps, ended by the failure (or sooner, by a NaN of the model's at a
+            # trial state, as every stopping integration is) instead of raising it
             reached = run.advance(segment, report=report, stops=crossing_stops(run.model))
         except SimulationError:  # the bridge to its first point failed
             raise failure from None

@@ -16,7 +16,8 @@ the thread that made the call: :func:`quiet_stderr` drops the writes of that thr
 the duration of the call and passes every other thread's through. A CasADi built without
 ``CASADI_WITH_PYTHON_GIL_RELEASE`` writes from other threads than the main one straight to
 the C stream, which no Python code can filter: there :func:`can_stop_quietly` is False
-and the look-ahead is not made (the run is the same, bit for bit, only slower).
+and neither the look-ahead nor a segment's own stop is made (the run is the same, bit for
+bit, only slower).
 
 With the condition indicators as states, the DAE's indicator rows carry this stop
 themselves, and also stops at a watched crossing
