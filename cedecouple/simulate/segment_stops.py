@@ -97,6 +97,8 @@ def advance_whole(run, segment: Segment, G_known=None, report: Segment | None = 
     try:
         xs, zs, qs = run.advance(segment, report=report)
     except SimulationError as failure:
+        if not run.active():  # no crossing to look for
+            raise
         try:  # the same steps, ended by the failure (or sooner, by a NaN of the model's at a
             # trial state, as every stopping integration is) instead of raising it
             reached = run.advance(segment, report=report, stops=crossing_stops(run.model))
