@@ -183,13 +183,19 @@ def outcome(run):
         return str(err)
 
 
-@pytest.mark.parametrize("max_num_steps", [5, 20, 40])
-def test_an_integration_failure_is_reported_as_without_stops(max_num_steps, monkeypatch):
+@pytest.mark.parametrize("name,max_num_steps", [("stick_slip", 5), ("stick_slip", 20), ("stick_slip", 40),
+                                                ("dragball_dae", 5), ("dragball_dae", 20)])
+def test_an_integration_failure_is_reported_as_without_stops(name, max_num_steps, monkeypatch):
     """A step budget spent (the stick-slip example: before a segment's first crossing, or,
-    at 40 steps, past the first segment's): the run reports the failure word for word
-    as the run without stops and the run with hints do, at the same segment."""
-    model = cd.load(MODELS.parent / "examples" / "stick_slip.yaml").compile()
-    model.test_grid = np.linspace(0.0, 2.0, 401)
+    at 40 steps, past the first segment's; the DAE's bouncing ball, IDAS): the run
+    reports the failure word for word as the run without stops and the run with hints
+    do, at the same segment."""
+    if name == "stick_slip":
+        model = cd.load(MODELS.parent / "examples" / "stick_slip.yaml").compile()
+        model.test_grid = np.linspace(0.0, 2.0, 401)
+    else:
+        model = dragball().compile()
+        model.test_grid = CASES[name][1]
     first = outcome(lambda: run_with_hints(model, (), max_num_steps=max_num_steps))
     plain = outcome(lambda: without_stops(model, monkeypatch, max_num_steps=max_num_steps))
     assert isinstance(first, str) and "integration failed after t = " in first and "max_num_steps" in first
