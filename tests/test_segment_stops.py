@@ -62,6 +62,18 @@ def test_stops_past_crossings_change_no_number(model, monkeypatch, metrics):
     assert np.array_equal(stopped.knots.Q, plain.knots.Q)
 
 
+def test_a_ball_bounced_off_the_floor_stops_past_its_next_bounce(monkeypatch):
+    """The DAE ball restarts on the floor, rising: its falling crossing is watched on the
+    lower side's row, whose indicator is empty, so each later bounce stops past itself;
+    the run is the one without stops."""
+    build, grid = CASES["dragball_dae"]
+    model = dragball().compile()
+    model.test_grid = grid
+    stopped = run_with_hints(model, ())
+    assert stopped.stats["stops_past_crossing"] >= 2 and stopped.stats["stops_without_crossing"] <= 1
+    assert_same(stopped, without_stops(model, monkeypatch))
+
+
 def test_a_bounce_stops_before_the_touch_and_integrates_again_past_it(monkeypatch):
     """The hydraulic gripper bounces on its forward stop: the touch condition starts past
     zero, goes below and comes back. The integration stops just before it comes back
@@ -82,16 +94,18 @@ def crossing(index, direction):
     return SimpleNamespace(index=index, direction=direction)
 
 
-@pytest.mark.parametrize("direction,g,row,leaves", [
-    (+1, -1.0, 0, False), (+1, 0.0, 3, True), (+1, 2.0, 3, True),      # up: cross to above / come back up
-    (-1, 2.0, 3, False), (-1, 0.0, 0, True), (-1, -1.0, 0, True),      # down: cross below / come back down
-    (0, -1.0, 0, False), (0, 2.0, 3, False)])
-def test_each_crossing_is_watched_on_the_side_it_crosses_to(direction, g, row, leaves):
+@pytest.mark.parametrize("direction,g,rate,row,leaves", [
+    (+1, -1.0, 0, 0, False), (+1, 0.0, 0, 3, True), (+1, 2.0, 0, 3, True),    # up: cross to above / come back up
+    (-1, 2.0, 0, 3, False), (-1, 0.0, 0, 0, True), (-1, -1.0, 0, 0, True),    # down: cross below / come back down
+    (0, -1.0, 0, 0, False), (0, 2.0, 0, 3, False),
+    (+1, 0.0, -3.0, 0, False), (-1, 0.0, 4.0, 3, False),  # on zero and leaving the side it crosses to
+    (+1, 0.0, 3.0, 3, True), (-1, 0.0, -4.0, 0, True)])   # on zero, going further in: must come back
+def test_each_crossing_is_watched_on_the_side_it_crosses_to(direction, g, rate, row, leaves):
     """Three conditions (rows 0-2: the integrals of max(0, g); 3-5: of max(0, -g)); the
-    first one watched from g_now: the row and the rule of its crossing, the threshold and
-    t_past carried as SCALE * floor and SCALE * t_past / 2."""
+    first one watched from g_now (and, on zero, its rate): the row and the rule of its
+    crossing, the threshold and t_past carried as SCALE * floor and SCALE * t_past / 2."""
     stops = crossing_stops(conditions(3), [crossing(0, direction)], [g, 5.0, -5.0], floor=[2e-9, 1, 1],
-                           t_past=3e-3, t_stop=0.25)
+                           t_past=3e-3, t_stop=0.25, leaving=[rate if g == 0 else np.nan, np.nan, np.nan])
     assert watched_rows(stops) == ((row, leaves),)
     w, c, t_stop = stops[:6], stops[6:12], stops[12]
     assert w[row] == SCALE * 2e-9 and t_stop == 0.25

@@ -110,14 +110,17 @@ def left_again(q: ca.SX, side: ca.SX, w: ca.SX) -> ca.SX:
 
 
 def crossing_stops(model, active=(), g_now=None, floor=None, t_past: float = np.inf,
-                   t_stop: float = np.inf) -> np.ndarray:
+                   t_stop: float = np.inf, leaving=None) -> np.ndarray:
     """The entries [w; c; t_stop] that :func:`indicator_dae` appends to p (without
     ``active`` crossings, t_stop alone: a look-ahead's). Each ``active`` crossing is
     watched from the conditions ``g_now`` at the segment's start: one upwards from below
     zero on the upper side's row, t_past [s] after it crossed (:func:`past_crossing`);
     one of direction +1 from at or above zero, which must go below zero first, on the
     lower side's row, once the condition leaves that side again (:func:`left_again`);
-    the same downwards. ``floor`` [unit of g times s]: the indicators' thresholds
+    the same downwards; but one that sits on zero and is ``leaving`` the side it crosses
+    to (a ball just bounced off the floor: its rate [unit of g / s] there, NaN elsewhere)
+    is watched by :func:`past_crossing` on that side's row, whose indicator has gathered
+    nothing yet. ``floor`` [unit of g times s]: the indicators' thresholds
     (default 0); rows not watched: inf, as every :func:`past_crossing` row where t_past is
     inf. An integration with them stops at the first step past t_stop [s], or at a
     watched crossing."""
@@ -126,14 +129,15 @@ def crossing_stops(model, active=(), g_now=None, floor=None, t_past: float = np.
     g = np.asarray(g_now, dtype=float).ravel() if active else None
     f = SCALE * (np.zeros(n) if floor is None else np.asarray(floor, dtype=float).ravel())
     past = SCALE * t_past / 2 if np.isfinite(t_past) else 0.0
+    rate = np.full(n, np.nan) if leaving is None else np.asarray(leaving, dtype=float).ravel()
     for cr in active:
         i = cr.index
         if cr.direction >= 0:  # upwards: past the upper side, or back from the lower one
-            row, c_row = (i, past) if g[i] < 0 else (n + i, LEAVES)
+            row, c_row = (i, past) if g[i] < 0 or rate[i] < 0 else (n + i, LEAVES)
             if g[i] < 0 or cr.direction > 0:
                 w[row], c[row] = f[i], c_row
         if cr.direction <= 0:
-            row, c_row = (n + i, past) if g[i] > 0 else (i, LEAVES)
+            row, c_row = (n + i, past) if g[i] > 0 or rate[i] > 0 else (i, LEAVES)
             if g[i] > 0 or cr.direction < 0:
                 w[row], c[row] = f[i], c_row
     if not np.isfinite(t_past):  # no crossing watched past a time

@@ -59,8 +59,12 @@ def segment_stops(run, segment: Segment):
         return None
     spacing = float(np.max(np.diff(np.append(run.now.t, segment.times))))
     tolerance = condition_tolerances(run.sim, run.p, run.e, run.settings)
-    floor = STOP_FLOOR * tolerance(run.now.t, run.x, run.z) * spacing
-    return crossing_stops(run.model, run.active(), run.g_now(), floor, STOP_SPACINGS * spacing)
+    eps = tolerance(run.now.t, run.x, run.z)
+    on_zero = np.abs(run.g_now()) <= STOP_FLOOR * eps  # just restarted on a crossing, say
+    rates = run.sim.condition_rates(run.now.t, run.x, run.z, run.p, run.e) if on_zero.any() else 0.0
+    leaving = np.where(on_zero, rates, np.nan)
+    return crossing_stops(run.model, run.active(), run.g_now(), STOP_FLOOR * eps * spacing,
+                          STOP_SPACINGS * spacing, leaving=leaving)
 
 
 def advance_to_crossing(run, segment: Segment, stops, G_known=None, report: Segment | None = None):
