@@ -7,7 +7,7 @@ import pytest
 
 import cedecouple as cd
 from conftest import damped_touch_system, triggered_stop_system
-from cedecouple.simulate.plan import CrossingStep
+from cedecouple.simulate.plan import ActionStep, CrossingStep
 from test_dae_reset import DragBall
 
 #: the model and its output grid [s]: time events, a state event and switches (ODE); a
@@ -44,7 +44,11 @@ def assert_same(a, b):
     assert a.event_values == b.event_values and a.metrics == b.metrics
     assert np.array_equal(a.plan.XS, b.plan.XS) and len(a.plan.steps) == len(b.plan.steps)
     for sa, sb in zip(a.plan.steps, b.plan.steps):
-        assert type(sa) is type(sb) and sa.start == sb.start
+        assert type(sa) is type(sb)
+        if isinstance(sa, ActionStep):  # a transition fired where it became watched: no start
+            assert sa.at == sb.at and np.array_equal(sa.x0, sb.x0) and np.array_equal(sa.e0, sb.e0)
+            continue
+        assert sa.start == sb.start
         if isinstance(sa, CrossingStep):
             assert sa.duration == sb.duration and np.array_equal(sa.x0, sb.x0)
 

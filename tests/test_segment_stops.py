@@ -15,7 +15,7 @@ import cedecouple.interrupts as interrupts
 import cedecouple.simulate.run as run_module
 from cedecouple.core.component import Component, Parameter, State, Transition
 from cedecouple.simulate.buffers import IntegratorCall
-from cedecouple.simulate.plan import CrossingStep
+from cedecouple.simulate.plan import ActionStep, CrossingStep
 from cedecouple.simulate.simulator import Simulator
 from cedecouple.simulate.indicators import LEAVES, SCALE, crossing_stops, left_again, past_crossing, watched_rows
 from test_lookahead import CASES, assert_same, dragball, run_with_hints
@@ -84,6 +84,21 @@ def test_a_bounce_stops_before_the_touch_and_integrates_again_past_it(monkeypatc
     stopped = run_with_hints(model, ())
     assert stopped.stats["stops_without_crossing"] >= 2
     assert_same(stopped, without_stops(model, monkeypatch))
+
+
+def test_start_transitions_are_the_same_with_stops_hints_or_neither(monkeypatch):
+    """The stick-slip example fires transitions where they become watched (the slider
+    sticks again at once: plan steps without a start of their own) among its located
+    crossings: stopped segments, hints and whole segments give the same run."""
+    model = cd.load(MODELS.parent / "examples" / "stick_slip.yaml").compile()
+    model.test_grid = np.linspace(0.0, 2.0, 401)
+    first = run_with_hints(model, ())
+    assert any(isinstance(st, ActionStep) for st in first.plan.steps)
+    assert first.stats["stops_past_crossing"] + first.stats["stops_without_crossing"] > 0
+    assert_same(first, without_stops(model, monkeypatch))
+    hinted = run_with_hints(model, bounces(first))
+    assert hinted.stats["lookaheads"] > 0
+    assert_same(first, hinted)
 
 
 def conditions(n):
@@ -188,6 +203,21 @@ def test_a_failure_past_the_first_crossing_does_not_end_the_run(well, monkeypatc
     speed = lambda h: np.sqrt(2 * (g * (1 - h) + c * np.log(1 / h)))
     fall = quad(lambda u: 2 * u / speed(1 - u * u), 0, np.sqrt(1 - h_t), epsabs=1e-14, epsrel=1e-13)[0]
     assert t1 == pytest.approx(fall, rel=1e-6) and t2 == pytest.approx(3 * fall, rel=1e-6)
+
+
+def test_a_run_that_goes_on_past_a_failed_integration_prints_nothing(well, capfd):
+    """The whole segment's integration past the bounce fails (the ball falls on into the
+    well) and the run goes on from the bounce: CVODES's messages of that integration
+    ("t + h = t", "mxstep steps taken") reached the terminal, a dozen lines for a run
+    that succeeded. Integrations keep their messages to themselves; a failure the run
+    does not recover from is raised with CVODES's return flag (and prints nothing)."""
+    for options in ({}, {"indicator_states": False}, {"exact_plan": True}):
+        result = well.simulate(t_eval=well.test_grid, max_num_steps=2000, **options)
+        assert len(bounces(result)) == 2
+    model = cd.load(MODELS.parent / "examples" / "stick_slip.yaml").compile()
+    with pytest.raises(cd.SimulationError, match="CV_TOO_MUCH_WORK"):
+        model.simulate(t_eval=np.linspace(0.0, 2.0, 401), max_num_steps=40)
+    assert capfd.readouterr().err == ""
 
 
 def outcome(run):

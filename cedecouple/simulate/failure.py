@@ -17,7 +17,7 @@ def integration_failure(sim, t0, seg, x, z, p, e, settings, err) -> SimulationEr
     integrator calls however long ``seg``) to report the time reached (or a violated
     invariant); ``err``: the integrator's exception."""
     m = sim.model
-    with quiet_stderr():  # the bisection's SUNDIALS messages: the run's own was printed
+    with quiet_stderr():  # what CasADi prints of the bisection's failing calls
         reached, xr, zr = _last_reached(sim, t0, seg, x, z, p, e, settings)
     invariants = [c for c in m.crossings if c.kind is CrossingKind.INVARIANT]
     if invariants:  # at the last good state

@@ -220,9 +220,14 @@ class IntegratorSettings:
         either: the steps are the states' own (:mod:`cedecouple.simulate.watch`). A NaN
         at a trial state (a step attempt past where a law is defined) is a recoverable
         failure that CVODES retries with a smaller step, without CasADi's warning line; a
-        failed integration is explained by :mod:`cedecouple.simulate.failure`."""
+        failed integration is explained by :mod:`cedecouple.simulate.failure`.
+
+        CVODES's and IDAS's own messages are off: they come from integrations whose end
+        the run handles itself (a whole segment that fails past its first crossing, where
+        the run goes on from the crossing; a bridge, whose "t" is its scaled time in [0,
+        1]), and a failure is raised with its cause and CVODES's return flag."""
         o = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": int(self.max_num_steps),
-             "fsens_err_con": False, "show_eval_warnings": False}
+             "fsens_err_con": False, "show_eval_warnings": False, "disable_internal_warnings": True}
         if watch is not None and not watch.empty:
             # integrands are integrated to the tolerances, on their own; indicators and
             # variations leave the states' steps as they are (cedecouple.simulate.watch)
