@@ -154,9 +154,21 @@ connections:
     (tmp_path / "probe.yaml").write_text(probe.replace("components:", "parameters:\n  thr: 0.002\ncomponents:", 1))
     outer = (tmp_path / "outer.yaml").read_text()
     (tmp_path / "outer.yaml").write_text(outer.replace("sensor.threshold: 3 N", "thr: 3 N"))
-    with pytest.raises(YamlError, match=r"'probe\.sensor\.threshold' of ThresholdSensor 'probe\.sensor' "
-                                        r"is bound to probe\.thr, in N .*: give 'probe\.thr' in m"):
+    with pytest.raises(YamlError, match=r"parameter 'probe\.thr' is given in N \(force.*, but parameter "
+                                        r"'probe\.sensor\.threshold' of ThresholdSensor 'probe\.sensor' "
+                                        r"is bound to probe\.thr, .*: give 'probe\.thr' in m") as info:
         load(tmp_path / "outer.yaml")
+    # at the outer file's line that gave 3 N (it pointed at the probe's threshold line)
+    assert (info.value.file, info.value.line, info.value.key) == (
+        str(tmp_path / "outer.yaml"), 9, "subsystems.probe.parameters.thr")
+    # bound to an expression of it: the same line, and the fix says to give it, not declare it
+    (tmp_path / "probe.yaml").write_text(probe.replace("components:", "parameters:\n  thr: 0.002\ncomponents:", 1)
+                                         .replace("threshold: thr", "threshold: -thr"))
+    with pytest.raises(YamlError, match=r"bound to \(-probe\.thr\), .*: give 'probe\.thr' in units that "
+                                        r"make it m$") as info:
+        load(tmp_path / "outer.yaml")
+    assert (info.value.line, info.value.key) == (9, "subsystems.probe.parameters.thr")
+    (tmp_path / "probe.yaml").write_text(probe.replace("components:", "parameters:\n  thr: 0.002\ncomponents:", 1))
     (tmp_path / "outer.yaml").write_text(outer.replace("sensor.threshold: 3 N", "thr: 3 mm"))
     model = load(tmp_path / "outer.yaml").compile()
     assert (model.units["probe.thr"], model.defaults["probe.thr"]) == ("m", pytest.approx(0.003, abs=1e-15))

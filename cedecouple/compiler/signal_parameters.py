@@ -54,7 +54,7 @@ def link_signal_parameters(fm, known: dict[str, str], regions: dict[str, list[st
         if unit is None:
             continue
         if port in known:
-            _check_given(fp, unit, port, known[port], comp)
+            _check_given(fp, unit, port, known[port], comp, fm.parameters)
         else:
             pending.setdefault(id(regions[port]), (regions[port], []))[1].append((fp, unit))
     for ports, given in pending.values():
@@ -76,24 +76,37 @@ def link_signal_parameters(fm, known: dict[str, str], regions: dict[str, list[st
             _take_unit(fm, fp, "1", None, "")
 
 
-def _check_given(fp, unit: str, port: str, expected: str, comp) -> None:
+def _check_given(fp, unit: str, port: str, expected: str, comp, parameters: dict) -> None:
     """A DimensionError where the parameter ``fp`` was given in ``unit`` (a quantity, or
     the expression it is bound to) and its signal ``port`` carries ``expected`` of another
-    dimension."""
+    dimension. Where the unit came from a quantity given to a parameter it is bound to (a
+    subsystem's parameter of no unit, set from the file around it), that parameter is
+    named first, so that the error points at the line that gave the quantity."""
     if unit_dimension(unit) == unit_dimension(expected):
         return
     path, _, local = port.rpartition(".")
+    what = f"parameter '{fp.name}' of {type(comp).__name__} '{path}'"
+    carries = f"the unit of its signal {local}, which carries {_described(expected)}"
     if fp.given_unit is None and fp.expr is not None:  # bound to parameters of another unit
-        names = ", ".join(f"'{s.name()}'" for s in ca.symvar(fp.expr))
-        given = f"bound to {fp.expr}, in {_described(unit)}"
-        fix = (f"give {names} in {expected}" if fp.expr.is_symbolic() else
-               f"declare {names} in units that make it {expected}")
-    else:
-        given = f"given in {_described(unit)}"
-        fix = f"give it in {expected} (a bare number is SI, in {expected})"
-    raise DimensionError(
-        f"parameter '{fp.name}' of {type(comp).__name__} '{path}' is {given}, but it is in "
-        f"the unit of its signal {local}, which carries {_described(expected)}: {fix}")
+        symbols = [s.name() for s in ca.symvar(fp.expr)]
+        names = ", ".join(f"'{n}'" for n in symbols)
+        given = [parameters[n] for n in symbols if _given_not_declared(parameters.get(n))]
+        verb = "give" if given else "declare"
+        fix = (f"{verb} {names} in {expected}" if fp.expr.is_symbolic() else
+               f"{verb} {names} in units that make it {expected}")
+        if given:
+            raise DimensionError(
+                f"parameter '{given[0].name}' is given in {_described(given[0].given_unit)}, but "
+                f"{what} is bound to {fp.expr}, and it is in {carries}: {fix}")
+        raise DimensionError(f"{what} is bound to {fp.expr}, in {_described(unit)}, but it is in "
+                             f"{carries}: {fix}")
+    raise DimensionError(f"{what} is given in {_described(unit)}, but it is in {carries}: give it "
+                         f"in {expected} (a bare number is SI, in {expected})")
+
+
+def _given_not_declared(fp) -> bool:
+    """Is the flat parameter ``fp`` of no declared dimension, and given a quantity?"""
+    return fp is not None and unit_dimension(fp.decl.unit) is None and fp.given_unit is not None
 
 
 def _take_unit(fm, fp, unit: str, taken: dict[str, str] | None, what: str) -> None:
