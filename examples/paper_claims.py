@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cedecouple.analysis.metrics import evaluate_metric, parse_metric
-from cedecouple.simulate.extrema import located_extremum, watched
+from cedecouple.simulate.extrema import located_extremum
+from cedecouple.simulate.trajectory_points import watched
 
 HS, BS, HO, BO = ("hydraulic_small_object", "bistable_small_object", "hydraulic_fixed_obstacle",
                   "bistable_fixed_obstacle")

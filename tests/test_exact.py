@@ -144,7 +144,7 @@ def test_variables_whose_names_differ_only_in_punctuation_are_located_apart():
     ratio 3 (spring-mass from s0 = 0.1 m, v0 = -1 m/s: peak sqrt(s0^2 + (v0/w)^2))."""
     import cedecouple as cd
     from cedecouple.library import Fixed, Mass, Spring
-    from cedecouple.simulate.extrema import _value_and_rate
+    from cedecouple.simulate.trajectory_points import value_and_rate
     s = cd.System("c")
     s.add("wall", Fixed())
     s.add("k", Spring(c=100.0))
@@ -154,7 +154,7 @@ def test_variables_whose_names_differ_only_in_punctuation_are_located_apart():
     s.outputs["m_s"] = "3 * m.s"
     model = s.compile()
     sim = model.simulator
-    assert sim.mapped(_value_and_rate(sim, "m.s"), 5) is not sim.mapped(_value_and_rate(sim, "m_s"), 5)
+    assert sim.mapped(value_and_rate(sim, "m.s"), 5) is not sim.mapped(value_and_rate(sim, "m_s"), 5)
     r = model.simulate(t_end=1.0, n_out=21, rtol=1e-10, atol=1e-12,
                        metrics={"a": {"max": "m.s"}, "b": {"max": "m_s"}})
     assert r.metrics["a"] == pytest.approx(np.hypot(0.1, 0.1), rel=1e-7)

@@ -10,9 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from cedecouple.simulate import extrema
-from cedecouple.simulate.extrema import (PROBE_DEPTH, PROBE_POINTS, _Search, excursions, level_runs,
-                                         located_extremum, watched)
+from cedecouple.simulate import excursions as levels, extrema
+from cedecouple.simulate.excursions import excursions, level_runs
+from cedecouple.simulate.extrema import PROBE_DEPTH, PROBE_POINTS, ExtremumSearch, located_extremum
+from cedecouple.simulate.trajectory_points import watched
 from conftest import damped_oscillator, damped_touch_system
 
 TIGHT = dict(rtol=1e-10, atol=1e-12)
@@ -62,7 +63,7 @@ def reference_first_best(values, best):
     return chosen
 
 
-class ReferenceLevels(_Search):
+class ReferenceLevels(ExtremumSearch):
     """The excursion search one interval at a time: every smooth interval between two
     knots is refined (16 points of one bridge, nested to PROBE_DEPTH) until the
     variation bound decides it; then the runs of the points seen."""
@@ -147,7 +148,7 @@ def test_the_interval_decision_equals_a_one_interval_reference():
         v0, v1, r0, r1 = pick(), pick(), pick(), pick()
         tv = np.where(rng.random(n) < 0.3, np.abs(v1 - v0), np.abs(rng.normal(0, 1, n)))
         for thr in (0.0, 1.0):
-            got = extrema._decided(thr, v0, v1, r0, r1, tv)
+            got = levels._decided(thr, v0, v1, r0, r1, tv)
             want = [reference_decided(thr, *args) for args in zip(v0, v1, r0, r1, tv)]
             assert got.tolist() == want
 

@@ -80,12 +80,12 @@ def _kink_terms(found, kink) -> list[float]:
 
 def peak_window(metric, result, sense: float):
     """The metric's window, or with ``peak``/``level`` the span of its peak-th excursion
-    beyond the level inside it (:func:`~cedecouple.simulate.extrema.excursions`); None
+    beyond the level inside it (:func:`~cedecouple.simulate.excursions.excursions`); None
     where it is empty or there are fewer excursions."""
     window = metric_window(metric, result)
     if window is None or getattr(metric, "peak", None) is None:
         return window
-    from ..simulate.extrema import excursions
+    from ..simulate.excursions import excursions
     cache = result.__dict__.setdefault("excursions", {})
     key = (metric.of, sense, metric.level, window)
     if key not in cache:
@@ -121,7 +121,7 @@ class ExtremumKind(OneSampleKind):
     def _sample_peak(self, metric, result):
         """Without knots, with ``peak``: the index of the extreme sample of the peak-th
         run of samples beyond the level (None: fewer runs)."""
-        from ..simulate.extrema import level_runs
+        from ..simulate.excursions import level_runs
         idx = sample_indices(metric, result)
         if idx.size == 0:
             return None
@@ -231,7 +231,7 @@ class Integral(MetricKind):
         return f"{u}.s" if u and u != "1" else "s"
 
     def _ends(self, metric, result):
-        from ..simulate.extrema import point_integral
+        from ..simulate.trajectory_points import point_integral
         window = metric_window(metric, result)
         if window is None:
             return None

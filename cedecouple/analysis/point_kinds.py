@@ -4,13 +4,14 @@ continuous trajectory, not at an output sample.
 ``final`` is the value at the end of the metric's span (the run, cut by ``window`` and
 ``after``), ``initial`` at its start (after an event: just past it), ``at_time`` at its
 time. The point is a knot of the run (an output sample, the side past a crossing) or a
-duration tau past one, reached by a bridge from it (:func:`~cedecouple.simulate.extrema.point_value`),
-like a located extremum. They used to be the last / first output sample in the span and
-the linear interpolation between samples, which moved with the output grid: the gripper
-velocity just after the hydraulic model's sensor event, 0.169 m/s, was read 5 ms later
-(0.267 m/s) on a 5 ms grid. Its derivative is that of the variable at that fixed time
-(or, at an event's knot, moving with the event). A Result without knots (read from a
-file) keeps the samples' reductions of :mod:`cedecouple.analysis.metric_kinds`.
+duration tau past one, reached by a bridge from it
+(:func:`~cedecouple.simulate.trajectory_points.point_value`), like a located extremum.
+They used to be the last / first output sample in the span and the linear interpolation
+between samples, which moved with the output grid: the gripper velocity just after the
+hydraulic model's sensor event, 0.169 m/s, was read 5 ms later (0.267 m/s) on a 5 ms
+grid. Its derivative is that of the variable at that fixed time (or, at an event's knot,
+moving with the event). A Result without knots (read from a file) keeps the samples'
+reductions of :mod:`cedecouple.analysis.metric_kinds`.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ class PointKind(MetricKind):
         cache = result.__dict__.setdefault("points", {})
         key = (metric.of, t)
         if key not in cache:
-            from ..simulate.extrema import point_value
+            from ..simulate.trajectory_points import point_value
             cache[key] = point_value(result, metric.of, t) + (t,)
         return cache[key]
 

@@ -11,7 +11,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SimulationError
-from ..simulate.extrema import point_state
+from ..simulate.trajectory_points import point_state
 from ..simulate.smoothmax import SHORT_OF_CROSSING
 
 __all__ = ["PointTangents", "TangentPoint", "variable_row"]
@@ -67,8 +67,8 @@ class PointTangents:
         ``at``: at that fixed time, tau past the knot): at a
         located extremum, the envelope theorem's dy/dp (one bridge over tau for the
         tangents). It is evaluated at the run's own state there (the search's bridge,
-        :func:`~cedecouple.simulate.extrema.point_state`), where dy/dt = 0, not at the
-        tangent bridge's: the two differ by their integration errors, and a peak just past
+        :func:`~cedecouple.simulate.trajectory_points.point_state`), where dy/dt = 0, not at
+        the tangent bridge's: the two differ by their integration errors, and a peak just past
         a stiff contact's touch (y = A s - k d^1.5 peaks at d = (A / 1.5 k)^2, 4e-13 m for
         1e8 N/m^1.5) gave the contact's stiffness at the wrong depth, the gradient off by a
         factor 2 to 3 or of the wrong sign."""
@@ -86,7 +86,7 @@ class PointTangents:
     def integral_to(self, ref: tuple, tau: float, name: str, at: float | None = None) -> tuple[float, np.ndarray]:
         """The integral of ``name`` from the start to a duration tau [s] from the knot
         ``ref`` (with ``at``: to that fixed time, tau past the knot; the run's value, as
-        :func:`~cedecouple.simulate.extrema.point_integral`) and its tangents."""
+        :func:`~cedecouple.simulate.trajectory_points.point_integral`) and its tangents."""
         s = self.knot(ref)
         res = self.result
         run_row = res.watch.integral_row(name, len(self.model.crossings))

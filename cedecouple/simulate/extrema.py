@@ -1,32 +1,35 @@
 """The extremum of a variable over the continuous trajectory of a run, located.
 
-The candidates are the run's knots (output samples, both sides of every event and
-switch, the ends of segments) inside the window, the window's edges, and the interior
-points where dy/dt changes sign. An interior extremum is looked for only where it can
-beat the best candidate so far: over a smooth interval from knot a to knot b, y stays
-below (y_a + y_b + V) / 2, with V the total variation of y over the interval (the
-integral of |dy/dt|, a quadrature of the run, :mod:`cedecouple.simulate.watch`). Such
-an interval is probed on :data:`PROBE_POINTS` points of one bridge integration (nested
-where needed), and the sign change of dy/dt is located by Brent's method on the bridge
-from knot a, to 1e-13 s.
-
+This module holds the search (:class:`ExtremumSearch`, :func:`located_extremum`) and the
+test for a kink at a located extremum (:func:`kink_rates`). The candidates are the run's
+knots (output samples, both sides of every event and switch, the ends of segments)
+inside the window, the window's edges, and the interior points where dy/dt changes sign.
+An interior extremum is looked for only where it can beat the best candidate so far:
+over a smooth interval from knot a to knot b, y stays below (y_a + y_b + V) / 2, with V
+the total variation of y over the interval (the integral of |dy/dt|, a quadrature of the
+run, :mod:`cedecouple.simulate.watch`). Such an interval is probed on
+:data:`PROBE_POINTS` points of one bridge integration (nested where needed), and the
+sign change of dy/dt is located by Brent's method on the bridge from knot a, to 1e-13 s.
 Each located point is given as (knot, tau): a duration tau [s] from a knot, so the
 differentiable replay reaches the same point (``Graph.value_at``); its parameter
-derivative there is the envelope theorem's (dy/dt = 0 at an interior extremum).
+derivative there is the envelope theorem's (dy/dt = 0 at an interior extremum). The
+states and values at such points (and ``point_integral``, importable from here too) are
+in :mod:`cedecouple.simulate.trajectory_points`; the excursions above a level, searched
+the same way, in :mod:`cedecouple.simulate.excursions`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 from scipy.optimize import brentq
 
-from .watch import Watch, function_label, rate_expression, variable_expression
+from .trajectory_points import kept_on_knots, point_integral, point_state, value_and_rate, watched
+from .watch import Watch
 
-__all__ = ["Extremum", "located_extremum", "point_integral", "point_state", "point_value", "watched",
-           "PROBE_POINTS", "excursions", "level_runs", "kink_rates"]
+__all__ = ["Extremum", "located_extremum", "point_integral", "PROBE_POINTS", "PROBE_DEPTH",
+           "ExtremumSearch", "variation_bound", "kink_rates"]
 
 PROBE_POINTS = 16
 PROBE_DEPTH = 5
@@ -41,16 +44,6 @@ class Extremum:
     time: float
     knot: int
     tau: float
-
-
-def _value_and_rate(sim, name: str) -> ca.Function:
-    """(t, x, z, p, e) -> [y; dy/dt], shared by every thread."""
-    def build():
-        m = sim.model
-        y = variable_expression(m, name)
-        return ca.Function(function_label("rate", name), [m.t, m.X, m.Z, m.P, m.E],
-                           [ca.vertcat(y, rate_expression(m, y))])
-    return sim.shared_function(("value_and_rate", name), build)
 
 
 def _knot_values(sim, kn, f, p, name: str) -> np.ndarray:
@@ -74,7 +67,7 @@ def _first_best(values: np.ndarray, best: float) -> int | None:
     return int(np.flatnonzero(above & (values == np.max(values[above])))[0])
 
 
-def _bound(va, vb, ra, rb, tv) -> np.ndarray:
+def variation_bound(va, vb, ra, rb, tv) -> np.ndarray:
     """Upper bounds of s y over intervals from its values va, vb, rates ra, rb at the ends
     and its variation tv: (va + vb + tv) / 2, widened by a quarter of tv because the
     quadrature at output points is interpolated (measured within ~10 % of the variation
@@ -98,13 +91,13 @@ def _rises_inside(va, vb, ra, rb) -> np.ndarray:
     return ((ra > 0) & ((rb < 0) | (vb < va))) | ((rb < 0) & (va < vb))
 
 
-class _Search:
+class ExtremumSearch:
     """One extremum search (``sense`` +1: max, -1: min) over the window [t0, t1]."""
 
     def __init__(self, result, name: str, sense: float, t0: float, t1: float):
         self.result, self.sim, self.kn, self.name, self.s = result, result.simulator, result.knots, name, float(sense)
         self.p, self.settings, self.t0, self.t1 = result.plan.p, result.plan.settings, t0, t1
-        self.f = _value_and_rate(self.sim, name)
+        self.f = value_and_rate(self.sim, name)
         watch = result.watch
         self.row = (watch.variation_row(name, len(self.sim.model.crossings))
                     if name in watch.located else None)
@@ -172,7 +165,7 @@ class _Search:
 
     def _shared(self, key, integrate):
         """``integrate()``, made once per key for every search of the run (its knots)."""
-        return _kept(self.kn, key, integrate)
+        return kept_on_knots(self.kn, key, integrate)
 
     def run(self) -> Extremum:
         kn, t0, t1 = self.kn, self.t0, self.t1
@@ -187,7 +180,7 @@ class _Search:
         ok = kn.joins_arr[1:] & (kn.t[1:] > t0) & (kn.t[:-1] < t1)
         i = i[ok]
         tv = kn.Q[i, self.row] - kn.Q[i - 1, self.row]
-        bound = _bound(self.V[i - 1], self.V[i], self.R[i - 1], self.R[i], tv)
+        bound = variation_bound(self.V[i - 1], self.V[i], self.R[i - 1], self.R[i], tv)
         for k in np.argsort(-bound):
             if bound[k] <= self.best.value + self.tol():
                 break
@@ -256,7 +249,7 @@ class _Search:
             self.offer(V[m], a, float(taus[m]), probe=True)
         Vp, Rp = np.concatenate([[v0], V[:-1]]), np.concatenate([[r0], R[:-1]])
         tv = qs[0] - np.concatenate([[0.0], qs[0, :-1]])
-        bound = _bound(Vp, V, Rp, R, tv)
+        bound = variation_bound(Vp, V, Rp, R, tv)
         inside = _rises_inside(Vp, V, Rp, R)  # a peak inside, whatever the variation says
         lo = np.concatenate([[s0], taus[:-1]])
         for m in np.argsort(-bound):
@@ -285,31 +278,6 @@ class _Search:
         self.offer(self.at(a, tau)[0], a, float(tau))
 
 
-def point_state(result, knot: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
-    """The run's (x, z) at tau [s] past the knot ``knot`` (an index of ``result.knots``):
-    one bridge of the run's integrator from the knot, kept with the knots (the searches
-    of one run share it), the state at which the search evaluates y and dy/dt."""
-    kn = result.knots
-    x, z = kn.X[knot], kn.Z[knot]
-    if not tau > 0:
-        return x, z
-    pe = np.concatenate([result.plan.p, kn.E[knot]])
-
-    def integrate():
-        out = result.simulator.bridge(x, z, pe, float(kn.t[knot]), float(tau), result.plan.settings)
-        return tuple(np.asarray(u).ravel() for u in out[:2])
-    return _kept(kn, ("at", int(knot), float(tau)), integrate)
-
-
-def _kept(knots, key, integrate):
-    """``integrate()``, made once per key for a run (kept on its ``knots``): the bridges
-    that every search, metric and tangent of the run share."""
-    cache = knots.__dict__.setdefault("search_bridges", {})
-    if key not in cache:
-        cache[key] = integrate()
-    return cache[key]
-
-
 #: a located extremum is at a kink where s dy/dt, taken at 1 and 2 steps on each side,
 #: does not shrink towards it: the mean of the two ratios is 1/2 at a smooth extremum
 #: (dy/dt linear through zero), 1 at a kink. The steps: KINK_STEPS fractions of the
@@ -329,7 +297,7 @@ def kink_rates(result, name: str, sense: float, found: Extremum) -> tuple | None
     kn, k = result.knots, found.knot
     if not found.tau > 0 or k + 1 >= len(kn.t):
         return None
-    f = _value_and_rate(result.simulator, name)
+    f = value_and_rate(result.simulator, name)
 
     def at(tau):
         x, z = point_state(result, k, tau)
@@ -347,121 +315,6 @@ def kink_rates(result, name: str, sense: float, found: Extremum) -> tuple | None
     return eps, l1, r1
 
 
-def point_value(result, name: str, time: float) -> tuple[float, int, float]:
-    """(value of ``name`` at ``time`` [s], knot, tau): at the knot at or before the time
-    (at a crossing: the one past it), or tau [s] past it at the run's state there
-    (:func:`point_state`), as a located extremum is reached."""
-    kn = result.knots
-    k = kn.index_after(time)
-    tau = float(time) - float(kn.t[k])
-    tau = tau if tau > 1e-13 else 0.0
-    x, z = point_state(result, k, tau)
-    y = _value_and_rate(result.simulator, name)(float(kn.t[k]) + tau, x, z, result.plan.p, kn.E[k])
-    return float(np.asarray(y).ravel()[0]), k, tau
-
-
-def level_runs(times, values, threshold: float, t0: float, t1: float) -> list[tuple[float, float]]:
-    """The spans of consecutive points with ``values > threshold`` (in time order, equal
-    times in their given order), each from the last point before it (or t0) to the first
-    point after it (or t1) [s]."""
-    order = np.argsort(times, kind="stable")
-    t, v = np.asarray(times, dtype=float)[order], np.asarray(values, dtype=float)[order]
-    above = np.concatenate([[False], v > threshold, [False]])
-    first = np.flatnonzero(above[1:] & ~above[:-1])  # each run's first point
-    after = np.flatnonzero(above[:-1] & ~above[1:])  # the first point past it (len(t): none)
-    return [(t0 if a == 0 else float(t[a - 1]), t1 if b == len(t) else float(t[b]))
-            for a, b in zip(first, after)]
-
-
-def _decided(threshold: float, v0, v1, r0, r1, tv) -> np.ndarray:
-    """For intervals (arrays: s y and s dy/dt at both ends, the variation of y between):
-    whether the variation bound decides each against the threshold: both ends above and
-    the lower bound above (no dip), both at or below and the upper bound :func:`_bound`
-    at or below (no excursion), one on each side and monotone (one crossing)."""
-    a0, a1 = v0 > threshold, v1 > threshold
-    no_dip = 0.5 * (v0 + v1 - tv) - 0.25 * tv > threshold
-    no_peak = _bound(v0, v1, r0, r1, tv) <= threshold
-    monotone = tv <= np.abs(v1 - v0) * (1 + 1e-9)
-    return np.where(a0 & a1, no_dip, np.where(a0 | a1, monotone, no_peak))
-
-
-class _Levels(_Search):
-    """The excursions of s y above a threshold over [t0, t1]: every smooth interval
-    between two knots is probed (nested, as the extremum search) until the variation
-    bound decides it: no excursion inside (both ends below and the bound below the
-    threshold), no dip inside (both ends above and the lower bound above it), or a single
-    crossing (monotone: the variation equals the change). The intervals between knots
-    are decided all at once; only the few undecided ones are probed."""
-
-    def __init__(self, result, name, sense, t0, t1, threshold):
-        super().__init__(result, name, sense, t0, t1)
-        self.thr = float(threshold)
-        self.times: list[np.ndarray] = []  # the points seen [s], in the order found
-        self.values: list[np.ndarray] = []  # s y there
-
-    def runs(self) -> list[tuple[float, float]]:
-        kn, t0, t1 = self.kn, self.t0, self.t1
-        knots = np.flatnonzero((kn.t >= t0 - 1e-13) & (kn.t <= t1 + 1e-13))
-        self.times, self.values = [kn.t[knots]], [self.V[knots]]
-        i = np.flatnonzero(kn.joins_arr[1:] & (kn.t[1:] > t0) & (kn.t[:-1] < t1)) + 1
-        ends = (self.V[i - 1], self.R[i - 1], self.V[i], self.R[i], kn.Q[i, self.row] - kn.Q[i - 1, self.row])
-        v0, r0, v1, r1, tv = ends
-        for k in np.flatnonzero(~_decided(self.thr, v0, v1, r0, r1, tv)):
-            a = int(i[k] - 1)
-            self.refine(a, 0.0, float(kn.t[a + 1] - kn.t[a]), None, tuple(u[k] for u in ends), 0)
-        t, v = np.concatenate(self.times), np.concatenate(self.values)
-        keep = (t >= t0 - 1e-13) & (t <= t1 + 1e-13)
-        t, v = list(t[keep]), list(v[keep])
-        for edge in (t0, t1):  # the window's edges between knots
-            k = kn.index_after(edge)
-            if edge - kn.t[k] > 1e-13:
-                t.append(edge)
-                v.append(self.at(k, edge - kn.t[k])[0])
-        return level_runs(t, v, self.thr, t0, t1)
-
-    def refine(self, a: int, s0: float, s1: float, start, ends, depth: int) -> None:
-        """Probe (s0, s1] [s from knot a], undecided, and its undecided parts in turn (to
-        depth :data:`PROBE_DEPTH`); ``ends``: (s y, s dy/dt) at both ends and the
-        variation between; ``start``: (x, z) at s0 (None: the knot)."""
-        v0, r0 = ends[:2]
-        ta = float(self.kn.t[a])
-        x0, z0 = (self.kn.X[a], self.kn.Z[a]) if start is None else start
-        taus, xs, zs, qs, V, R = self.sample(a, s0, s1, x0, z0)
-        self.times.append(ta + taus[:-1])
-        self.values.append(V[:-1])
-        if depth >= PROBE_DEPTH:
-            return
-        Vp, Rp = np.concatenate([[v0], V[:-1]]), np.concatenate([[r0], R[:-1]])
-        dq = qs[0] - np.concatenate([[0.0], qs[0, :-1]])
-        lo = np.concatenate([[s0], taus[:-1]])
-        for m in np.flatnonzero(~_decided(self.thr, Vp, V, Rp, R, dq)):
-            st = start if m == 0 else (xs[:, m - 1], zs[:, m - 1])
-            self.refine(a, float(lo[m]), float(taus[m]), st, (Vp[m], Rp[m], V[m], R[m], float(dq[m])),
-                        depth + 1)
-
-
-def excursions(result, name: str, sense: float, level: float, window=None) -> list[tuple[float, float]]:
-    """The spans [s] of the continuous trajectory where ``sense * name`` exceeds
-    ``sense * level`` (a max's peaks above a level, a min's below it), in time order, each
-    widened to the last point seen on the other side of the level before it and the first
-    after it (or the window's edges), so a located extremum over it is that peak's."""
-    result = watched(result, located=(name,))
-    kn = result.knots
-    t0, t1 = (float(kn.t[0]), float(kn.t[-1])) if window is None else map(float, window)
-    return _Levels(result, name, sense, t0, t1, sense * level).runs()
-
-
-def watched(result, located=(), integrands=()):
-    """``result`` if its run integrated what is asked along, else the same run again
-    with it (:meth:`Simulator.rerun`, same steps and knots; kept on the result)."""
-    w = result.watch
-    if set(located) <= set(w.located) and set(integrands) <= set(w.integrands):
-        return result
-    again = result.simulator.rerun(result, Watch(False, tuple(located), tuple(integrands)))
-    result.watch, result.knots = again.watch, again.knots
-    return result
-
-
 def located_extremum(result, name: str, sense: float = 1.0, window=None) -> Extremum:
     """The largest (``sense`` +1) or smallest (-1) value of ``name`` over the run's
     continuous trajectory within ``window`` = (t0, t1) [s] (default: the whole run);
@@ -469,24 +322,5 @@ def located_extremum(result, name: str, sense: float = 1.0, window=None) -> Extr
     result = watched(result, located=(name,))
     kn = result.knots
     t0, t1 = (float(kn.t[0]), float(kn.t[-1])) if window is None else map(float, window)
-    best = _Search(result, name, sense, t0, t1).run()
+    best = ExtremumSearch(result, name, sense, t0, t1).run()
     return Extremum(float(sense * best.value), best.time, best.knot, best.tau)
-
-
-def point_integral(result, name: str, time: float) -> tuple[float, int, float]:
-    """(integral of ``name`` from the start to ``time`` [s], knot, tau): from the knot at
-    or before the time (at a crossing: the one past it) and a bridge over tau [s]."""
-    result = watched(result, integrands=(name,))
-    kn, watch = result.knots, result.watch
-    row = watch.integral_row(name, len(result.simulator.model.crossings))
-    k = kn.index_after(time)
-    tau = max(0.0, float(time) - float(kn.t[k]))
-    q = float(kn.Q[k, row])
-    if tau > 1e-13:
-        pe = np.concatenate([result.plan.p, kn.E[k]])
-        qb = result.simulator.bridge(kn.X[k], kn.Z[k], pe, float(kn.t[k]), tau, result.plan.settings,
-                                     None, watch)[2]
-        q += float(np.asarray(qb).ravel()[row])
-    else:
-        tau = 0.0
-    return q, k, tau
