@@ -186,14 +186,14 @@ def test_scaled_design_and_the_callback_jacobian_match_finite_differences(model)
 
 def _pid_log(monkeypatch, path):
     """Record the process id of every scenario evaluation (in this process or a worker)."""
-    from cedecouple.analysis import optimize as module
-    scenario = module._Evaluator.scenario
+    from cedecouple.analysis import design_evaluator as module
+    scenario = module.DesignEvaluator.scenario
 
     def logged(self, k, x):
         with open(path, "a") as fh:
             fh.write(f"{os.getpid()}\n")
         return scenario(self, k, x)
-    monkeypatch.setattr(module._Evaluator, "scenario", logged)
+    monkeypatch.setattr(module.DesignEvaluator, "scenario", logged)
 
 
 def test_scenarios_on_worker_processes_give_the_serial_result_bitwise(model, monkeypatch, tmp_path):
@@ -219,11 +219,11 @@ def test_a_failed_scenario_on_a_worker_is_raised_for_the_solver(model, monkeypat
     """An error of one scenario on a worker comes back as the same exception (IPOPT then
     treats the point as failed, as in one process); one that does not pickle as a
     RuntimeError naming it; workers must be a whole number >= 1."""
-    from cedecouple.analysis import optimize as module
+    from cedecouple.analysis import design_evaluator as module
     scenarios = [Scenario(model, params={"mass.m": m}, options=dict(OPTS, n_out=401), metrics=SPECS)
                  for m in (1.0, 1.5)]
     pb = design_problem(scenarios, vary={"damper.d": (0.5, 15.0)}, minimize="stroke")
-    scenario = module._Evaluator.scenario
+    scenario = module.DesignEvaluator.scenario
 
     class Unpicklable(ValueError):
         def __reduce__(self):
@@ -235,7 +235,7 @@ def test_a_failed_scenario_on_a_worker_is_raised_for_the_solver(model, monkeypat
         if k == 1 and x[0] > 5:
             raise Unpicklable("held a CasADi object")
         return scenario(self, k, x)
-    monkeypatch.setattr(module._Evaluator, "scenario", failing)
+    monkeypatch.setattr(module.DesignEvaluator, "scenario", failing)
     with module.scenario_workers(pb.evaluator, 2):
         with pytest.raises(cd.SimulationError, match="scenario 1 failed at d = 12"):
             pb.evaluator(pb.evaluator.scaled([12.0]))

@@ -1,33 +1,30 @@
 """Design optimisation with IPOPT and exact gradients from the sensitivities.
 
+This module holds the request (:class:`Scenario`), the scaled problem
+(:func:`design_problem`, :class:`DesignProblem`) and its solution (:func:`optimize`).
 Design variables are shared by several scenarios (models, each with its own fixed
 parameter values). Each is scaled to [0, 1] over its bounds, so a radius in metres and a
 pressure in pascals are of the same size to the solver; a variable whose bounds span two
-decades or more (a gas preload from 500 Pa to 400 kPa) is scaled logarithmically. The objective is the worst case
-over the scenarios (an epigraph variable ``tau`` with ``f_s <= tau``) or a weighted sum;
-constraints ``metric <= value`` hold in every scenario. Each function evaluation is one
-simulation per scenario with forward-AD sensitivities of the metrics it needs
-(:func:`cedecouple.analysis.sensitivity.sensitivities`), cached per design point (IPOPT's
-objective, constraint and gradient calls at a point share one evaluation); with
-``workers=N`` the scenarios of a point run on N forked processes kept for the whole
-optimisation. IPOPT gets those exact gradients through a CasADi callback and approximates
-the Hessian (L-BFGS).
-
-A max or min metric is the located extremum of the continuous trajectory, differentiable
-except where the active peak changes from one local peak to another; there, bound each
-peak (``{max: NAME, peak: K, level: L}``, the epigraph form) or use the smooth ``ks_max``
-for an objective. ``ks_max`` lies below the true peak, so a constraint on it does not
-bound the peak (docs/analysis.md).
+decades or more (a gas preload from 500 Pa to 400 kPa) is scaled logarithmically. The
+objective is the worst case over the scenarios (an epigraph variable ``tau`` with
+``f_s <= tau``) or a weighted sum; constraints ``metric <= value`` hold in every
+scenario. Each function evaluation is one simulation per scenario with forward-AD
+sensitivities of the metrics it needs (:func:`cedecouple.analysis.sensitivity.sensitivities`),
+cached per design point (IPOPT's objective, constraint and gradient calls at a point
+share one evaluation); with ``workers=N`` the scenarios of a point run on N forked
+processes kept for the whole optimisation (both in :mod:`.design_evaluator`). IPOPT gets
+those exact gradients through a CasADi callback and approximates the Hessian (L-BFGS).
+A max or min metric is the located extremum of the continuous trajectory,
+differentiable except where the active peak changes from one local peak to another;
+there, bound each peak (``{max: NAME, peak: K, level: L}``, the epigraph form) or use
+the smooth ``ks_max`` for an objective. ``ks_max`` lies below the true peak, so a
+constraint on it does not bound the peak (docs/analysis.md).
 """
-
 from __future__ import annotations
 
 import contextlib
-import pickle
-import sys
 import time
 from dataclasses import dataclass, field
-from typing import Iterator
 
 import casadi as ca
 import numpy as np
@@ -35,12 +32,11 @@ import numpy as np
 from ..errors import ParameterError
 from ..files import check_output
 from ..interrupts import interrupted
+from .design_evaluator import DesignEvaluator, MetricsCallback, scenario_workers
 from .design_request import (check_solver_settings, check_start, constraints, design_bounds,
                              metric_si_unit, parse_constraint, start_design, weights_of,
                              worker_count)
-from .design_space import d_unscaled, log_scaled, scaled, unscaled
 from .multistart import best_of_starts, start_designs
-from .sweep import _WORKER, forked_pool
 from .design_report import OptimizationResult, IterationLog, default_stream, design_point, per_scenario
 
 __all__ = ["Scenario", "optimize", "OptimizationResult", "parse_constraint", "design_problem",
@@ -56,131 +52,6 @@ class Scenario:
     options: dict = field(default_factory=dict)
     name: str = ""
     metrics: dict | None = None  # ad-hoc metric specs {name: spec}, else the model's own
-
-
-class _Evaluator:
-    """Metric values and gradients of every scenario at a design point, cached: IPOPT asks
-    for the objective, the constraints and their gradients at an iterate separately, and
-    each of its points is simulated once. ``map`` evaluates the scenarios (in this
-    process, or on the forked workers of :func:`optimize`'s ``workers``)."""
-
-    def __init__(self, scenarios, names, lo, hi, needed, log):
-        self.scenarios, self.names, self.lo, self.hi = scenarios, names, lo, hi
-        self.needed = needed
-        self.log = log
-        self.cache: dict[bytes, tuple] = {}
-        self.count = 0
-        self.interrupted = False
-        self.map = self.serial
-
-    @property
-    def logscale(self) -> np.ndarray:
-        """Which design variables are scaled logarithmically."""
-        return log_scaled(self.lo, self.hi)
-
-    def design(self, u):
-        return unscaled(u, self.lo, self.hi)
-
-    def scaled(self, x):
-        return scaled(x, self.lo, self.hi)
-
-    def dx_du(self, x):
-        """Derivative of the design with respect to its scaled variable."""
-        return d_unscaled(x, self.lo, self.hi)
-
-    def scenario(self, k, x) -> tuple[list, list]:
-        """Scenario ``k`` at the design ``x`` (unscaled): the needed metrics' values and
-        their gradients with respect to the design variables (one run and its tangents)."""
-        sc = self.scenarios[k]
-        params = {**sc.params, **dict(zip(self.names, x))}
-        S = sc.model.sensitivities(metrics=self._specs(sc), wrt=self.names, params=params, **sc.options)
-        return ([S.values[m] for m in self.needed],
-                [[S.gradient[m][n] for n in self.names] for m in self.needed])
-
-    def serial(self, x) -> list:
-        return [self.scenario(k, x) for k in range(len(self.scenarios))]
-
-    def __call__(self, u):
-        key = np.asarray(u, dtype=float).tobytes()
-        if key not in self.cache:
-            x = self.design(u)
-            rows = self.map(x)
-            du = self.dx_du(x)
-            v = np.array([val for vals, _ in rows for val in vals])
-            g = np.array([grad for _, grads in rows for grad in grads]) * du
-            self.count += 1
-            if self.log:
-                print(f"  evaluation {self.count}: " + ", ".join(f"{n}={val:.6g}" for n, val in zip(self.names, x))
-                      + " -> " + ", ".join(f"{val:.6g}" for val in v), file=sys.stderr)
-            if len(self.cache) > 64:
-                self.cache.clear()
-            self.cache[key] = (v, g)
-        return self.cache[key]
-
-    def checked(self, u):
-        """:meth:`__call__` from inside the solver, which swallows exceptions: an
-        interrupt (Ctrl-C) is remembered so that :func:`optimize` can raise it again."""
-        try:
-            return self(u)
-        except KeyboardInterrupt:
-            self.interrupted = True
-            raise
-
-    def _specs(self, sc):
-        if sc.metrics is None:
-            return list(self.needed)
-        return {m: sc.metrics[m] for m in self.needed}
-
-
-class _Fun(ca.Callback):
-    def __init__(self, ev, n_in, n_out):
-        ca.Callback.__init__(self)
-        self.ev, self.n_in, self.n_out = ev, n_in, n_out
-        self.construct("metrics", {"enable_fd": False})
-
-    def get_n_in(self):
-        return 1
-
-    def get_n_out(self):
-        return 1
-
-    def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(self.n_in, 1)
-
-    def get_sparsity_out(self, i):
-        return ca.Sparsity.dense(self.n_out, 1)
-
-    def eval(self, args):
-        return [ca.DM(self.ev.checked(np.asarray(args[0]))[0])]
-
-    def has_jacobian(self):
-        return True
-
-    def get_jacobian(self, name, inames, onames, opts):
-        self._jac = _Jac(self.ev, self.n_in, self.n_out, name, opts)
-        return self._jac
-
-
-class _Jac(ca.Callback):
-    def __init__(self, ev, n_in, n_out, name, opts):
-        ca.Callback.__init__(self)
-        self.ev, self.n_in, self.n_out = ev, n_in, n_out
-        self.construct(name, opts)
-
-    def get_n_in(self):
-        return 2
-
-    def get_n_out(self):
-        return 1
-
-    def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(self.n_in, 1) if i == 0 else ca.Sparsity.dense(self.n_out, 1)
-
-    def get_sparsity_out(self, i):
-        return ca.Sparsity.dense(self.n_out, self.n_in)
-
-    def eval(self, args):
-        return [ca.DM(self.ev.checked(np.asarray(args[0]))[1])]
 
 
 @dataclass
@@ -202,8 +73,8 @@ class DesignProblem:
     constraints: list
     weights: np.ndarray
     worst_case: bool
-    evaluator: "_Evaluator"
-    callback: "_Fun"
+    evaluator: DesignEvaluator
+    callback: MetricsCallback
     nlp: dict
     x0: np.ndarray
     lbx: np.ndarray
@@ -237,13 +108,13 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
     defaults = first.model.all_parameters(first.model.parameter_vector(first.params))
     x0 = start_design(first.model, names, defaults, initial or {})
     check_start(names, x0, lo, hi, initial or {})
-    ev = _Evaluator(scenarios, names, lo, hi, needed, log)
+    ev = DesignEvaluator(scenarios, names, lo, hi, needed, log)
     u0 = ev.scaled(x0)
     v0, _ = ev(u0)
     nm = len(needed)
     scale = max(abs(v0[0::nm]).max(), 1e-12)  # objective scale: initial magnitude
     cscales = list(scales) if scales is not None else constraint_scales(cons, v0, needed, ns)
-    F = _Fun(ev, len(names), ns * nm)
+    F = MetricsCallback(ev, len(names), ns * nm)
     u = ca.MX.sym("u", len(names))
     vals = F(u)
     obj_s = [vals[s * nm] / scale for s in range(ns)]
@@ -436,48 +307,10 @@ def _final_result(solver, sol: dict, pb: DesignProblem, hook, out,
     return result
 
 
-def _pooled(task) -> tuple[list, list]:
-    """In a forked worker: :meth:`_Evaluator.scenario` of the inherited evaluator. An
-    error goes back to the parent, which raises it for the solver (a failed point);
-    one that does not pickle as a RuntimeError naming it."""
-    k, x = task
-    try:
-        return _WORKER["design_evaluator"].scenario(k, x)
-    except Exception as err:
-        try:
-            pickle.dumps(err)
-        except Exception:
-            said = f"{type(err).__name__}: {err}"
-        else:
-            raise
-    # raised outside the handler, so without the unpicklable error as its __context__
-    # (which a pickler of exception chains, tblib as Dask installs it, would pickle too)
-    raise RuntimeError(said)
-
-
-@contextlib.contextmanager
-def scenario_workers(evaluator: _Evaluator, workers: int) -> Iterator[None]:
-    """Within the block, ``evaluator`` runs the scenarios of a design point on ``workers``
-    forked processes (:func:`~cedecouple.analysis.sweep.forked_pool`: they inherit the
-    compiled models, and their integrators built by the evaluations so far); each point's
-    scenarios go out as one task each, the results come back in scenario order."""
-    workers = min(workers, len(evaluator.scenarios))
-    if workers <= 1:
-        yield
-        return
-    ks = range(len(evaluator.scenarios))
-    with forked_pool(workers, design_evaluator=evaluator) as pool:
-        evaluator.map = lambda x: pool.map(_pooled, [(k, x) for k in ks], chunksize=1)
-        try:
-            yield
-        finally:
-            evaluator.map = evaluator.serial
-
-
 def _units(pb) -> dict:
     """Units of the design variables and of the metrics (first scenario's model)."""
     from .metrics import metric_unit, resolve_metrics
     model = pb.scenarios[0].model
-    specs = resolve_metrics(model, pb.evaluator._specs(pb.scenarios[0]))
+    specs = resolve_metrics(model, pb.evaluator.metric_specs(pb.scenarios[0]))
     return {"design": {n: model.units.get(n, "") for n in pb.names},
             "metrics": {m: metric_unit(spec, model.units) for m, spec in specs.items()}}
