@@ -10,7 +10,8 @@ import pytest
 from cedecouple.errors import ModelError
 from cedecouple.core.expressions import (ExpressionError, expression_names, infer_dimension,
                                     parse_expression, rewrite_names, time_function)
-from cedecouple.core.units import DIMENSIONLESS, DimensionError, parse_unit
+from cedecouple.core.dimensions import DIMENSIONLESS
+from cedecouple.core.units import DimensionError, parse_unit
 
 X, Y = ca.SX.sym("x"), ca.SX.sym("y")
 NAMES = {"a.x": X, "b.y": Y, "x": X, "time": ca.SX.sym("t")}

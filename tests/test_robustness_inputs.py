@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from cedecouple.cli.main import main
-from cedecouple.core.units import MAX_UNIT_EXPONENT, UnitError, to_si
+from cedecouple.core.quantities import to_si
+from cedecouple.core.units import MAX_UNIT_EXPONENT, UnitError
 from cedecouple.errors import CedecoupleError, ParameterError
 from cedecouple.io.yamlio import YamlError, load, loads
 from cedecouple.simulate.settings import (MAX_DETECTION_POINTS, MAX_OUTPUT_POINTS, MAX_RTOL, MIN_RTOL,

@@ -24,7 +24,8 @@ from hypothesis import strategies as st
 
 from cedecouple.cli.common import parse_sets
 from cedecouple.core.expressions import expression_names, infer_dimension, parse_expression
-from cedecouple.core.units import parse_unit, to_si
+from cedecouple.core.quantities import to_si
+from cedecouple.core.units import parse_unit
 from cedecouple.errors import CedecoupleError, MetricWarning, ParameterError, SimulationError
 from cedecouple.io.yamlio import YamlError, loads
 from cedecouple.simulate.settings import check_settings

@@ -44,7 +44,7 @@ def test_a_guess_picks_the_stable_rest_and_the_start_value_stays(guess):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no StartWarning: a stable rest
         r = model.simulate(t_end=0.01, n_out=3)
-    rest = np.sqrt(L0**2 - H**2) * np.sign(cd.core.units.to_si(guess, "m"))
+    rest = np.sqrt(L0**2 - H**2) * np.sign(cd.core.quantities.to_si(guess, "m"))
     assert r["slider.s"][0] == pytest.approx(rest, rel=1e-12)
     assert r["slider.s"][-1] == pytest.approx(rest, rel=1e-9)
     # the start value keeps its value, and has no effect on this model any more

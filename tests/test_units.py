@@ -7,9 +7,9 @@ import cedecouple as cd
 
 from cedecouple.core import registry
 from cedecouple.errors import ParameterError
-from cedecouple.core.units import (DIMENSIONLESS, DimensionError, UnitError, describe_dimension,
-                              format_dimension, is_quantity, parse_quantity, parse_unit, si_unit,
-                              to_si)
+from cedecouple.core.dimensions import DIMENSIONLESS, describe_dimension, format_dimension
+from cedecouple.core.quantities import is_quantity, parse_quantity, to_si
+from cedecouple.core.units import DimensionError, UnitError, parse_unit, si_unit
 
 
 @pytest.mark.parametrize("text, unit, expected", [

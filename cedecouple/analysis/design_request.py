@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.units import DimensionError, UnitError, parse_quantity, to_si
+from ..core.quantities import parse_quantity, to_si
+from ..core.units import DimensionError, UnitError
 from ..errors import ParameterError, suggest
 from ..simulate.settings import count
 

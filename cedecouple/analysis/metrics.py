@@ -57,7 +57,9 @@ import numpy as np
 from ..compiler.declarations import metric_spec_unit
 from ..errors import ModelError, SimulationError, suggest
 from ..interrupts import interrupted
-from ..core.units import UnitError, describe_dimension, to_si, unit_dimension
+from ..core.dimensions import describe_dimension
+from ..core.quantities import to_si
+from ..core.units import UnitError, unit_dimension
 from . import continuous_kinds  # noqa: F401  (registers max, min and integral in KINDS)
 from . import point_kinds  # noqa: F401  (registers final, initial and at_time)
 from .metric_kinds import DEFAULT_SHARPNESS, KINDS, RunNeeds, sample_indices, unmet_needs

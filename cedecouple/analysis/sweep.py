@@ -28,7 +28,8 @@ from typing import Any, Callable, Iterator, Mapping
 import numpy as np
 
 from ..core.unitformat import unit_quotient
-from ..core.units import UnitError, parse_quantity
+from ..core.quantities import parse_quantity
+from ..core.units import UnitError
 from ..errors import CedecoupleError, Interrupted, ParameterError
 from ..interrupts import ignore_in_worker, interrupted, watch
 from ..simulate.settings import count

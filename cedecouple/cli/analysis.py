@@ -32,7 +32,8 @@ import sys
 from .common import (CliError, ListOption, add_file_argument, add_option_argument, add_run_arguments,
                      add_set_argument, apply_options, check_outputs, check_parameter, compile_system,
                      file_backend, load_system, parse_sets, picked, prepare, simulate_args, write_json)
-from ..core.units import UnitError, to_si
+from ..core.quantities import to_si
+from ..core.units import UnitError
 
 __all__ = ["add_sensitivity", "add_sweep", "add_optimize"]
 

@@ -17,7 +17,8 @@ from ..files import atomic_write, check_output, metadata_path
 from ..errors import CedecoupleError, ParameterError, suggest
 from ..simulate.result import json_safe
 from ..simulate.plotting import plot_result  # noqa: F401  (kept for the commands' imports)
-from ..core.units import UnitError, to_si
+from ..core.quantities import to_si
+from ..core.units import UnitError
 
 __all__ = ["CliError", "load_system", "compile_system", "parse_sets", "check_parameter", "simulate_args",
            "write_json", "metric_units", "plot_result", "add_run_arguments", "add_set_argument",

@@ -20,7 +20,7 @@ import numpy as np
 from ..core.component import Event
 from .conditions import Crossing
 from .parameter_use import unused_parameters
-from ..core.units import to_si
+from ..core.quantities import to_si
 from ..errors import InitializationError, ParameterError, ParameterWarning, suggest, warn
 
 __all__ = ["CompiledModel", "Crossing", "model_digest"]

@@ -30,7 +30,7 @@ from scipy.sparse.csgraph import maximum_bipartite_matching
 
 from ..core.component import Event
 from ..core.expressions import parse_expression
-from ..core.units import is_quantity, to_si
+from ..core.quantities import is_quantity, to_si
 from ..errors import InitializationError, suggest
 from .blocks import SolvedSystem
 from .flatten import FlatModel

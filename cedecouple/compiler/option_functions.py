@@ -20,7 +20,9 @@ import functools
 import casadi as ca
 
 from ..core.expressions import infer_dimension
-from ..core.units import DimensionError, describe_dimension, unit_dimension, unit_text
+from ..core.dimensions import describe_dimension
+from ..core.unitformat import unit_text
+from ..core.units import DimensionError, unit_dimension
 from ..errors import ModelError
 
 __all__ = ["bind_option_functions", "outside_parameter_error", "check_option_units"]

@@ -33,7 +33,9 @@ from fractions import Fraction
 import casadi as ca
 
 from ..core.system import SignalSource
-from ..core.units import DimensionError, describe_dimension, unit_dimension, unit_text
+from ..core.dimensions import describe_dimension
+from ..core.unitformat import unit_text
+from ..core.units import DimensionError, unit_dimension
 
 __all__ = ["link_signal_parameters", "given_unit", "sx_dimension"]
 

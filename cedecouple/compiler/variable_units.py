@@ -9,7 +9,9 @@ expression's dimension. Computed once per compiled model
 from __future__ import annotations
 
 from ..core.expressions import ExpressionError, infer_dimension
-from ..core.units import DimensionError, describe_dimension, unit_dimension, unit_text
+from ..core.dimensions import describe_dimension
+from ..core.unitformat import unit_text
+from ..core.units import DimensionError, unit_dimension
 
 __all__ = ["variable_units", "check_output_unit"]
 

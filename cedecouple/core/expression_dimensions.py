@@ -13,7 +13,8 @@ from fractions import Fraction
 from typing import Mapping
 
 from .expression_tree import CONSTANTS, ExpressionTree, constant_value, excerpt
-from .units import DIMENSIONLESS, DimensionError, describe_dimension
+from .dimensions import DIMENSIONLESS, describe_dimension
+from .units import DimensionError
 
 __all__ = ["infer_dimension"]
 

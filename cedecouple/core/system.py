@@ -15,7 +15,9 @@ import casadi as ca
 
 from .component import Component, Parameter, _check_value
 from .ports import RealOutput
-from .units import DimensionError, UnitError, describe_dimension, is_quantity, parse_unit, to_si, unit_dimension
+from .dimensions import describe_dimension
+from .quantities import is_quantity, to_si
+from .units import DimensionError, UnitError, parse_unit, unit_dimension
 from ..errors import ModelError, PortConnectionError, SimulationError, WellPosednessError, suggest
 
 __all__ = ["System", "SignalSource", "register_pipeline", "unit_contradiction"]

@@ -1,17 +1,37 @@
-"""Units as a reader wants them: a quantity with an SI prefix (``10 ms``) and the unit
-of a derivative (``N/m`` for d force / d length), both on top of :mod:`cedecouple.core.units`."""
+"""Units as a reader wants them: the named SI unit of a dimension (``N`` rather than
+``kg.m/s^2``), a quantity with an SI prefix (``10 ms``) and the unit of a derivative
+(``N/m`` for d force / d length), all on top of :mod:`cedecouple.core.units` and
+:mod:`cedecouple.core.dimensions`."""
 
 from __future__ import annotations
 
 import math
 
-from .units import _PREFERRED, DIMENSIONLESS, unit_dimension, unit_text
+from .dimensions import DIMENSIONLESS, format_dimension
+from .units import parse_unit, unit_dimension
 
-__all__ = ["format_quantity", "unit_quotient", "declared_unit", "MICRO"]
+__all__ = ["unit_text", "format_quantity", "unit_quotient", "declared_unit", "MICRO"]
 
 #: how the micro prefix is written: the command line sets "u" where its streams cannot
 #: write the micro sign (PYTHONIOENCODING=ascii, a C locale)
 MICRO = "\u00b5"
+
+_PREFERRED = ("N", "Pa", "J", "W", "m", "s", "kg", "m/s", "m/s^2", "m^2", "m^3", "m^3/s", "N/m",
+              "N.s/m", "kg/m^3", "1/s", "1")
+
+
+def unit_text(dims) -> str:
+    """A readable SI unit for a dimension: ``N`` rather than ``kg.m/s^2``; "" if None.
+
+    >>> unit_text(parse_unit("kg.m/s^2").dims)
+    'N'
+    """
+    if dims is None:
+        return ""
+    for u in _PREFERRED:
+        if parse_unit(u).dims == tuple(dims):
+            return u
+    return format_dimension(dims)
 
 
 def declared_unit(unit: str | None) -> str:

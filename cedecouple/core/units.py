@@ -1,9 +1,9 @@
-"""Physical units: parse quantities such as ``"8 mm"`` or ``"2.19e5 N/m"``, convert them
-to SI and check their dimension against a parameter's declared unit.
+"""Physical units: parse unit texts such as ``"mm"``, ``"N/m"`` or ``"N.s/m^2.5"`` into a
+factor to SI and a dimension (:mod:`cedecouple.core.dimensions`); quantities with a value
+(``"8 mm"``) are read and converted by :mod:`cedecouple.core.quantities`.
 
-Dimensions are exponents of the base dimensions mass [kg], length [m] and time [s]
-(fractions allowed: a Hunt-Crossley stiffness is N/m^1.5). Units are written as products
-and quotients of symbols, each with an optional SI prefix and exponent:
+Units are written as products and quotients of symbols, each with an optional SI prefix
+and exponent:
 
 ``N/m``, ``N.s/m``, ``N*s/m``, ``kg m^-7`` (a space multiplies too), ``m^3/s``,
 ``N.s/m^2.5``, ``m/s^2``, ``kg/(m.s)``, ``1/s``, ``1`` (dimensionless).
@@ -13,16 +13,10 @@ Products and quotients are read left to right (``N/m.s`` is ``(N/m).s``); write
 Symbols: ``kg g m s N Pa J W Hz L bar rad deg`` and ``1``; prefixes
 ``G M k c m u µ n`` (``mm``, ``ms``, ``kPa``, ``MPa``, ``um``, ``µm``, ``mg``...).
 
->>> to_si("8 mm", "m")
-0.008
->>> to_si("70 ms", "s")
-0.07
->>> to_si("1 kPa", "Pa")
-1000.0
->>> to_si(5, "m/s^2")
-5.0
->>> format_dimension(parse_unit("N.s/m^2.5").dims)
-'kg/(m^1.5.s)'
+>>> parse_unit("mm").factor
+0.001
+>>> si_unit("N.s/m^2.5")
+'N.s/m^2.5'
 """
 
 from __future__ import annotations
@@ -33,22 +27,17 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from ..errors import ParameterError, suggest
+from .dimensions import DIMENSIONLESS, Dims, _add, _d, _powers_text
 
 __all__ = [
     "UnitError",
     "DimensionError",
     "Unit",
-    "DIMENSIONLESS",
+    "MAX_UNIT_EXPONENT",
+    "MAX_UNIT_LENGTH",
     "parse_unit",
-    "parse_quantity",
-    "is_quantity",
-    "to_si",
-    "si_unit",
-    "format_dimension",
-    "describe_dimension",
     "unit_dimension",
-    "dimension_name",
-    "unit_text",
+    "si_unit",
 ]
 
 
@@ -58,9 +47,6 @@ class UnitError(ParameterError):
 
 class DimensionError(UnitError):
     """A value has a dimension other than the one expected."""
-
-
-Dims = tuple  # (kg, m, s) exponents as Fractions
 
 
 @dataclass(frozen=True)
@@ -79,13 +65,6 @@ class Unit:
 
 MAX_UNIT_EXPONENT = 24  #: largest magnitude of a unit exponent (``m^24``)
 MAX_UNIT_LENGTH = 200  #: longest unit or quantity text read
-
-_Z = Fraction(0)
-DIMENSIONLESS: Dims = (_Z, _Z, _Z)
-
-
-def _d(kg=0, m=0, s=0) -> Dims:
-    return (Fraction(kg), Fraction(m), Fraction(s))
 
 
 # symbol -> (factor to SI, dims, SI-coherent replacement text, prefixable)
@@ -106,31 +85,6 @@ _SYMBOLS: dict[str, tuple[float, Dims, str, bool]] = {
 }
 _PREFIXES = {"G": 1e9, "M": 1e6, "k": 1e3, "c": 1e-2, "m": 1e-3, "u": 1e-6, "µ": 1e-6,
              "μ": 1e-6, "n": 1e-9}
-
-# dimensions with a name, for messages
-_NAMED = {
-    DIMENSIONLESS: "dimensionless",
-    _d(m=1): "length",
-    _d(s=1): "time",
-    _d(kg=1): "mass",
-    _d(m=1, s=-1): "velocity",
-    _d(m=1, s=-2): "acceleration",
-    _d(kg=1, m=1, s=-2): "force",
-    _d(kg=1, m=-1, s=-2): "pressure",
-    _d(kg=1, m=2, s=-2): "energy",
-    _d(kg=1, m=2, s=-3): "power",
-    _d(kg=1, s=-2): "stiffness",
-    _d(kg=1, s=-1): "damping",
-    _d(m=2): "area",
-    _d(m=3): "volume",
-    _d(m=3, s=-1): "volumetric flow",
-    _d(kg=1, m=-3): "density",
-    _d(s=-1): "frequency",
-}
-_BASE_NAMES = ("kg", "m", "s")
-
-_NUMBER = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
-_NUMBER_RE = re.compile(r"\s*(" + _NUMBER + r")\s*(.*?)\s*$", re.S)
 
 
 class _UnitParser:
@@ -245,10 +199,6 @@ class _UnitParser:
         raise UnitError(f"unit '{self.text}': unexpected '{val}'")
 
 
-def _add(a: Dims, b: Dims, sign: int = 1) -> Dims:
-    return tuple(x + sign * y for x, y in zip(a, b))
-
-
 def _symbol(sym: str, text: str):
     if sym in _SYMBOLS:
         f, d, si, _ = _SYMBOLS[sym]
@@ -287,29 +237,6 @@ def _render(parts) -> str:
             s, e = "m", e * 3
         acc[s] = acc.get(s, Fraction(0)) + e
     return _powers_text(acc.items())
-
-
-def _powers_text(pairs) -> str:
-    """``kg.m/s^2`` from (symbol, exponent) pairs; zero exponents are left out."""
-    pairs = list(pairs)
-    num = [(s, e) for s, e in pairs if e > 0]
-    den = [(s, -e) for s, e in pairs if e < 0]
-
-    def one(s, e):
-        return s if e == 1 else f"{s}^{_fmt_exp(e)}"
-
-    text = ".".join(one(s, e) for s, e in num) or "1"
-    if den:
-        d = ".".join(one(s, e) for s, e in den)
-        text += "/" + (f"({d})" if len(den) > 1 else d)
-    return text
-
-
-def _fmt_exp(e: Fraction) -> str:
-    if e.denominator == 1:
-        return str(e.numerator)
-    f = float(e)
-    return f"{f:g}" if f == round(f, 6) else f"{e.numerator}/{e.denominator}"
 
 
 _UNIT_CACHE: dict[str, Unit] = {}
@@ -352,140 +279,6 @@ def unit_dimension(text: str | None) -> Dims | None:
         return None
 
 
-def parse_quantity(text) -> tuple[float, Unit | None]:
-    """Split ``"8 mm"`` into (8.0, Unit(mm)); a plain number has unit None.
-
-    >>> parse_quantity("2.19e5 N/m")[0]
-    219000.0
-    >>> parse_quantity("3")
-    (3.0, None)
-    """
-    if isinstance(text, bool):
-        raise UnitError(f"expected a number or a quantity with a unit, got the boolean {text}")
-    if isinstance(text, (int, float)):
-        return _finite(text, text), None
-    if not isinstance(text, str):
-        raise UnitError(f"expected a number or a quantity such as '8 mm', got {_cut(repr(text))}")
-    if len(text) > MAX_UNIT_LENGTH:
-        raise UnitError(f"'{text[:40]}...' is longer than {MAX_UNIT_LENGTH} characters, "
-                        "not a number or a quantity")
-    m = _NUMBER_RE.match(text)
-    if not m:
-        raise UnitError(f"'{text}' is not a number or a quantity such as '8 mm'")
-    value = _finite(m.group(1), text)
-    rest = m.group(2)
-    if not rest:
-        return value, None
-    if re.match(r"\s*,\d", rest):  # '1,5': a decimal comma, not a unit
-        raise UnitError(f"a decimal comma? write '{text.replace(',', '.', 1)}'")
-    return value, parse_unit(rest)
-
-
-def _finite(number, shown) -> float:
-    """``float(number)``, refusing infinities, NaN and integers beyond the float range."""
-    big = isinstance(number, int) and abs(number) > int(1.7976931348623157e308)  # float max
-    value = math.inf if big else float(number)
-    if not math.isfinite(value):
-        raise UnitError(f"'{_cut(shown)}' is not a finite number (the largest is about 1.8e308)")
-    return value
-
-
-def _cut(value, limit: int = 40) -> str:
-    """``str(value)`` shortened to about ``limit`` characters, for messages."""
-    text = str(value)
-    return text if len(text) <= limit else f"{text[:limit // 2]}...({len(text)} characters)"
-
-
-def is_quantity(text) -> bool:
-    """True if ``text`` reads as a number with an optional unit."""
-    try:
-        parse_quantity(text)
-        return True
-    except UnitError:
-        return False
-
-
-def format_dimension(dims: Dims) -> str:
-    """An SI-base text for a dimension, e.g. ``kg.m/s^2``."""
-    return _powers_text(zip(_BASE_NAMES, dims))
-
-
-_PREFERRED = ("N", "Pa", "J", "W", "m", "s", "kg", "m/s", "m/s^2", "m^2", "m^3", "m^3/s", "N/m",
-              "N.s/m", "kg/m^3", "1/s", "1")
-
-
-def unit_text(dims) -> str:
-    """A readable SI unit for a dimension: ``N`` rather than ``kg.m/s^2``; "" if None.
-
-    >>> unit_text(parse_unit("kg.m/s^2").dims)
-    'N'
-    """
-    if dims is None:
-        return ""
-    for u in _PREFERRED:
-        if parse_unit(u).dims == tuple(dims):
-            return u
-    return format_dimension(dims)
-
-
-def dimension_name(dims) -> str:
-    """The name of a dimension ("force", "velocity"...), or "" if it has none here."""
-    return "" if dims is None else _NAMED.get(tuple(dims), "")
-
-
-def describe_dimension(dims: Dims, unit_text: str | None = None) -> str:
-    """``"N/m (stiffness, kg/s^2)"``-style text for messages."""
-    base = format_dimension(dims)
-    name = _NAMED.get(tuple(dims))
-    if unit_text and unit_text.strip() not in (base,):
-        inner = ", ".join(x for x in (name, base) if x)
-        return f"{unit_text} ({inner})"
-    return f"{base} ({name})" if name and name != base else base
-
-
 def si_unit(text: str) -> str:
     """The SI-coherent unit text of a unit (``"mm"`` -> ``"m"``, ``"kPa"`` -> ``"Pa"``)."""
     return parse_unit(text).si_text
-
-
-def to_si(value, unit: str | None = None, what: str = "value") -> float:
-    """Convert a number or quantity text into the declared unit ``unit``.
-
-    A plain number is already in the declared unit. A quantity with a unit is converted
-    (the library declares SI units, so this is the SI value) after checking that its
-    dimension is the declared one; ``unit`` None, ``""`` or ``"any"`` accepts any
-    dimension (the SI value is returned). ``what`` names the value in error messages
-    (``"parameter 'mass.m'"``).
-
-    >>> to_si("1.35e6 N.s/m^2.5", "N.s/m^2.5")
-    1350000.0
-    >>> to_si("7.63e-5 m^3", "m^3")
-    7.63e-05
-    """
-    try:
-        number, qunit = parse_quantity(value)
-    except UnitError as err:
-        text = str(err)
-        if text.startswith(f"'{value}' ") or text.startswith(f"'{_cut(value)}' "):
-            raise UnitError(f"{what} {text}") from None
-        raise UnitError(f"{what} '{_cut(value)}': {text}") from None
-    if qunit is None:
-        return number
-    expected = unit_dimension(unit)
-    if expected is None:
-        if unit is not None and str(unit).strip() not in ("", "?", "any"):
-            # declared unit unreadable: accept only plain numbers
-            parse_unit(unit)  # raises a UnitError naming the bad declared unit
-        return _in_range(number * qunit.factor, what, value)
-    if tuple(qunit.dims) != tuple(expected):
-        raise DimensionError(
-            f"{what} '{value}' has dimension {describe_dimension(qunit.dims)}, expected "
-            f"{describe_dimension(expected, unit)}")
-    return _in_range(number * qunit.factor / parse_unit(unit).factor, what, value)
-
-
-def _in_range(si: float, what: str, value) -> float:
-    if math.isfinite(si):
-        return si
-    raise UnitError(f"{what} '{value}' is out of the float range once converted")
-

@@ -16,7 +16,8 @@ import numpy as np
 
 from ..compiler.initialization import RETRY_OFFSETS
 from ..compiler.parameter_use import runtime_parameters
-from ..core.units import parse_unit, unit_text, unit_dimension
+from ..core.unitformat import unit_text
+from ..core.units import parse_unit, unit_dimension
 from ..core.component import Transition
 from ..errors import ExportError
 

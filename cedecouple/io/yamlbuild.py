@@ -22,7 +22,8 @@ from ..core.expressions import ExpressionError, expression_names, rewrite_names
 from ..analysis.metrics import KINDS, MetricError, normalize_spec
 from ..core.system import System
 from ..simulate.settings import check_settings
-from ..core.units import UnitError, is_quantity, parse_unit, to_si, unit_dimension
+from ..core.quantities import is_quantity, to_si
+from ..core.units import UnitError, parse_unit, unit_dimension
 from .yamlinitial import read_initial
 from .yamlnodes import Node, NodeReader, read_nodes, read_text
 from .yamlvalues import (ValueReader, _find_parameter, _parameter_paths, _sets_units, _unit_part,

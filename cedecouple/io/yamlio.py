@@ -42,7 +42,8 @@ import casadi as ca
 
 from ..errors import CedecoupleError, ModelError, ParameterError, suggest
 from ..core.expressions import ExpressionError, infer_dimension, parse_expression
-from ..core.units import DimensionError, format_dimension, unit_dimension
+from ..core.dimensions import format_dimension
+from ..core.units import DimensionError, unit_dimension
 from ..compiler.variable_units import check_output_unit
 from ..analysis.metrics import MetricError, check_metric, check_metric_times, check_metric_unit, parse_metrics
 from ..core.system import System

@@ -17,8 +17,10 @@ from ..errors import ParameterError
 from ..core.expressions import ExpressionError, infer_dimension, parse_expression, time_function
 from ..core.parameter import GivenQuantity
 from ..core.system import System
-from ..core.units import (DimensionError, UnitError, describe_dimension, is_quantity, parse_unit,
-                    to_si, unit_dimension, unit_text)
+from ..core.dimensions import describe_dimension
+from ..core.quantities import is_quantity, to_si
+from ..core.unitformat import unit_text
+from ..core.units import DimensionError, UnitError, parse_unit, unit_dimension
 from .yamlnodes import Node, NodeReader
 
 __all__ = ["ValueReader"]

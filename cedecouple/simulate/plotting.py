@@ -12,7 +12,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..core.unitformat import format_quantity
-from ..core.units import dimension_name, unit_dimension
+from ..core.dimensions import dimension_name
+from ..core.units import unit_dimension
 from ..errors import ParameterError
 from ..files import atomic_path, file_path
 from .names import match_names
