@@ -297,7 +297,7 @@ def test_a_chain_of_double_includes_stops_at_the_instance_limit(tmp_path):
 
 def test_a_long_chain_of_includes_stops_at_the_depth_limit(tmp_path):
     """400 files, each including the next once, used to end in a RecursionError."""
-    from cedecouple.io.yamlbuild import MAX_INCLUDE_DEPTH
+    from cedecouple.io.yamlsubsystems import MAX_INCLUDE_DEPTH
     n = 400
     for i in range(n):
         sub = "" if i == n - 1 else f"subsystems:\n  a: {{file: f{i + 1}.yaml}}\n"

@@ -27,7 +27,8 @@ starts with ``file:line:`` and names the key, with the closest valid name for a 
 This module keeps the public API and the checks that need the whole hierarchy; the
 reading is done by :mod:`cedecouple.io.yamlnodes` (safe nodes with their lines),
 :mod:`cedecouple.io.yamlvalues` (values and units) and :mod:`cedecouple.io.yamlbuild`
-(one System per file).
+(one System per file; its subsystems in :mod:`cedecouple.io.yamlsubsystems`, its
+outputs, metrics and simulation in :mod:`cedecouple.io.yamloutputs`).
 """
 
 from __future__ import annotations
@@ -48,8 +49,10 @@ from ..compiler.variable_units import check_output_unit
 from ..analysis.metrics import MetricError, check_metric, check_metric_times, check_metric_unit, parse_metrics
 from ..core.system import System
 from ..simulate.settings import check_settings, merge_settings
-from .yamlbuild import SIMULATION_KEYS, TOP_KEYS, SystemBuilder, _show, _strip_metric, read_text
-from .yamlnodes import YamlError
+from .yamlbuild import TOP_KEYS, SystemBuilder
+from .yamlnodes import YamlError, read_text
+from .yamloutputs import SIMULATION_KEYS, _strip_metric
+from .yamlsubsystems import _show
 
 __all__ = ["YamlError", "load", "loads", "simulation_options", "locate_error", "source_files",
            "SIMULATION_KEYS", "TOP_KEYS"]
