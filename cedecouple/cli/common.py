@@ -1,5 +1,6 @@
 """Helpers shared by the commands: loading, compiling, ``--set`` values, JSON, units,
-plots. Both :mod:`cedecouple.cli.main` and :mod:`cedecouple.cli.analysis` import them."""
+plots. The commands' modules (:mod:`cedecouple.cli.main`, ``simulate``, ``plot``,
+``analysis``, ``export``) import them."""
 
 from __future__ import annotations
 
