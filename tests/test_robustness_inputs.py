@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from cedecouple.cli.main import main
-from cedecouple.core.units import MAX_UNIT_EXPONENT, UnitError, to_si
+from cedecouple.core.quantities import to_si
+from cedecouple.core.units import MAX_UNIT_EXPONENT, UnitError
 from cedecouple.errors import CedecoupleError, ParameterError
 from cedecouple.io.yamlio import YamlError, load, loads
 from cedecouple.simulate.settings import (MAX_DETECTION_POINTS, MAX_OUTPUT_POINTS, MAX_RTOL, MIN_RTOL,
@@ -296,7 +297,7 @@ def test_a_chain_of_double_includes_stops_at_the_instance_limit(tmp_path):
 
 def test_a_long_chain_of_includes_stops_at_the_depth_limit(tmp_path):
     """400 files, each including the next once, used to end in a RecursionError."""
-    from cedecouple.io.yamlbuild import MAX_INCLUDE_DEPTH
+    from cedecouple.io.yamlsubsystems import MAX_INCLUDE_DEPTH
     n = 400
     for i in range(n):
         sub = "" if i == n - 1 else f"subsystems:\n  a: {{file: f{i + 1}.yaml}}\n"

@@ -1,5 +1,6 @@
 """Helpers shared by the commands: loading, compiling, ``--set`` values, JSON, units,
-plots. Both :mod:`cedecouple.cli.main` and :mod:`cedecouple.cli.analysis` import them."""
+plots. The commands' modules (:mod:`cedecouple.cli.main`, ``simulate``, ``plot``,
+``analysis``, ``export``) import them."""
 
 from __future__ import annotations
 
@@ -17,7 +18,8 @@ from ..files import atomic_write, check_output, metadata_path
 from ..errors import CedecoupleError, ParameterError, suggest
 from ..simulate.result import json_safe
 from ..simulate.plotting import plot_result  # noqa: F401  (kept for the commands' imports)
-from ..core.units import UnitError, to_si
+from ..core.quantities import to_si
+from ..core.units import UnitError
 
 __all__ = ["CliError", "load_system", "compile_system", "parse_sets", "check_parameter", "simulate_args",
            "write_json", "metric_units", "plot_result", "add_run_arguments", "add_set_argument",
