@@ -3,6 +3,7 @@ independent of the output grid; checked against closed forms (a harmonic oscilla
 ramp), a fine-output run and central differences of tight-tolerance runs."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from cedecouple.library import Fixed, Mass, Spring
 
 from test_exact import TIGHT, hunt_crossley_wall
 
+MODELS = Path(__file__).resolve().parents[1] / "models" / "paper"
 OMEGA = 20.0  # rad/s: k = 400 N/m, m = 1 kg
 PERIOD = 2 * math.pi / OMEGA
 
@@ -114,3 +116,41 @@ def test_ks_after_an_event_across_a_switch_equals_central_differences():
         for name in specs:
             fd = (rp.metrics[name] - rm.metrics[name]) / (2 * h)
             assert S.gradient[name][param] == pytest.approx(fd, rel=1e-5), (name, param)
+
+
+def _richardson_difference(model, param, metrics, settings):
+    """d metric / d param from central differences of rtol-1e-12 runs with relative steps
+    2e-3 and 1e-3, extrapolated (their h^2 term removed)."""
+    p0 = model.defaults[param]
+    tight = dict(settings, rtol=1e-12, atol=1e-14)
+    diffs = []
+    for rel in (2e-3, 1e-3):
+        h = rel * p0
+        v = [model.simulate(params={param: p0 + k * h}, metrics=metrics, **tight).metrics["ks"] for k in (-1, 1)]
+        diffs.append((v[1] - v[0]) / (2 * h))
+    return diffs[1] + (diffs[1] - diffs[0]) / 3
+
+
+@pytest.mark.parametrize("file,metric,tolerances", [
+    ("bistable_small_object", {"ks_max": "pull_force_nonneg", "sharpness": 2.0},
+     {1e-8: 3e-4, 1e-10: 3e-5}),
+    pytest.param("bistable_fixed_obstacle",
+                 {"ks_max": "pull_force_nonneg", "sharpness": 2.0, "after": "effector.sensor.fired"},
+                 {1e-8: 1e-4}, marks=pytest.mark.slow)])
+def test_a_ks_of_a_kinked_variable_has_tangents_that_converge(file, metric, tolerances):
+    """ks_max of the bi-stable pull force max(F, 0): where F turns positive the tangent of
+    the integrand jumps, and the stretch's integration with the tangents of its quadrature
+    in the error test stalls (they start at 0, and the bare absolute tolerance cannot be met
+    across the jump). They were then taken on the states' steps alone: 1e-3..4.5e-3 off the
+    central differences on the small object at rtol 1e-8..1e-10, 2.4 % and 1.5 % on the
+    fixed obstacle. Scaled to the stretch's size, they converge with the tolerance
+    (measured: 1.1e-4 and 8e-6 on the small object, below 1e-6 on the fixed obstacle)."""
+    from cedecouple.io.yamlio import load, simulation_options
+    system = load(MODELS / f"{file}.yaml")
+    model, settings = system.compile(), simulation_options(system)
+    metrics = {"ks": metric}
+    reference = _richardson_difference(model, "dead_time", metrics, settings)
+    for rtol, tol in tolerances.items():
+        run = dict(settings, rtol=rtol, atol=rtol / 100)
+        tangent = model.sensitivities(wrt=["dead_time"], metrics=metrics, **run).gradient["ks"]["dead_time"]
+        assert tangent == pytest.approx(reference, rel=tol), rtol

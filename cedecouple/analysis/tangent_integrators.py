@@ -96,6 +96,23 @@ class Integrators:
             F = cache[key] = self.sim.integrator("exp_sens", dae, 0.0, [1.0], opts, n_hoist=dae.nnz_in(3))
         return F
 
+    def exp_scaled(self, integrand, settings, n: int, active) -> ca.Function:
+        """The stretch integrator of :meth:`exp` with its quadratures in the error test and
+        an extra last parameter ``scale``: the quadratures' tangents are integrated divided
+        by it (so the absolute tolerance holds for them times ``scale``)."""
+        cache = self.sim.thread_cache("tangent_integrators")
+        key = ("exp_scaled", integrand, settings, n, active)
+        F = cache.get(key)
+        if F is None:
+            dae = self.sim.shared_function(
+                ("scaled_sensitivity_dae", "exp", integrand, n, active),
+                lambda: _scaled_quadrature_tangents(
+                    self.sim.shared_function(("sensitivity_dae", "exp", integrand, n, active),
+                                             lambda: sensitivity_dae(exp_dae(self.sim, *integrand), n, active))))
+            opts = dict(exp_options(settings), max_num_steps=STALL_STEPS)
+            F = cache[key] = self.sim.integrator("exp_sens_scaled", dae, 0.0, [1.0], opts, n_hoist=dae.nnz_in(3))
+        return F
+
     def bridge(self, settings, n: int, active) -> ca.Function:
         cache = self.sim.thread_cache("tangent_integrators")
         key = ("bridge", settings, n, active, self.watch)
@@ -105,6 +122,19 @@ class Integrators:
             F = cache[key] = self.sim.integrator("bridge_sens", dae, 0.0, [1.0], settings.options(self.watch),
                                                  n_hoist=dae.nnz_in(3))
         return F
+
+
+def _scaled_quadrature_tangents(dae: ca.Function) -> ca.Function:
+    """``dae`` (a :func:`sensitivity_dae` with one quadrature) with a last parameter
+    ``scale`` by which the quadrature's tangents are divided."""
+    ins = [ca.SX.sym(dae.name_in(k), dae.sparsity_in(k)) for k in range(dae.n_in())]
+    i_p, i_q = dae.index_in("p"), dae.index_out("quad")
+    p = ca.SX.sym("p", dae.nnz_in(i_p) + 1)
+    outs = dae.call(ins[:i_p] + [p[:-1]] + ins[i_p + 1:])
+    quad = outs[i_q]
+    outs[i_q] = ca.vertcat(quad[0], quad[1:] / p[-1])
+    return ca.Function(dae.name() + "_scaled", ins[:i_p] + [p] + ins[i_p + 1:], outs,
+                       dae.name_in(), dae.name_out())
 
 
 def forward(sim, f: ca.Function, n: int) -> ca.Function:

@@ -127,13 +127,12 @@ class PointTangents:
         args = dict(x0=np.concatenate([s.x, s.dx.ravel(order="F")]),
                     z0=np.concatenate([s.z, s.dz.ravel(order="F")]),
                     p=np.concatenate([q, dq[list(active)].ravel(order="F")]))
-        # the quadrature and its tangents in the error test, as the run's value. That can
-        # stall CVODES where the integrand is a large exponential of a force held by a
-        # stiff stop (the fixed obstacle's pull force, 0.04 N of a stop compressed by 1e-8
-        # m): then on the steps of the states and their tangents (the example's gradients
-        # changed by ~1e-6 relative; elsewhere by up to 2.5e-4, the bi-stable pull force's
-        # ks by 1-2 %: docs/analysis.md, so only as a fallback),
-        # remembered for the same stretch of later runs (an optimiser's iterations)
+        # the quadrature and its tangents in the error test, as the run's value. That
+        # stalls CVODES where the integrand's tangent jumps (a kink of the variable:
+        # max(F, 0) as F turns positive), since the tangents start at 0 and are held to the
+        # bare absolute tolerance; then (remembered for the same stretch of later runs, an
+        # optimiser's iterations) on the states' steps, and again with the tangents scaled
+        # to the size that integration found (_rescaled; docs/analysis.md)
         stalled = self.sim.thread_cache("stalled_stretches")
         key = (tuple(integrand), a, b, self.plan.settings)
         r = None
@@ -144,6 +143,7 @@ class PointTangents:
                 stalled[key] = True
         if r is None:
             r = self.ints.exp(tuple(integrand), self.plan.settings, self.n, active, False)(**args)
+            r = self._rescaled(r, integrand, active, args)
         Q = np.asarray(r["qf"], dtype=float).ravel()
         value, tangent = float(Q[0]), Q[1:]
         if short:
@@ -155,6 +155,24 @@ class PointTangents:
             value += 0.5 * short * (g0 + g1)
             tangent = tangent + 0.5 * short * (dg0 + dg1)
         return value, tangent
+
+    def _rescaled(self, r, integrand, active, args):
+        """The stretch again with its quadratures and their tangents in the error test,
+        the tangents scaled so that the absolute tolerance holds for them at rtol times
+        the size the uncontrolled integration ``r`` found (the tangents start from 0, and
+        where the integrand's tangent jumps (a kink of the variable: max(F, 0) as F turns
+        positive) the bare absolute tolerance cannot be met); ``r`` where that fails too."""
+        st = self.plan.settings
+        Q = np.abs(np.asarray(r["qf"], dtype=float).ravel())
+        scale = max(1.0, st.rtol * float(Q.max()) / st.atol)
+        F = self.ints.exp_scaled(tuple(integrand), st, self.n, active)
+        try:
+            out = F(x0=args["x0"], z0=args["z0"], p=np.append(args["p"], scale))
+        except RuntimeError:
+            return r
+        q = np.asarray(out["qf"], dtype=float).ravel()
+        out["qf"] = np.concatenate([q[:1], q[1:] * scale])
+        return out
 
     def _exp_integrand(self, s: TangentPoint, shift: float, integrand: tuple):
         """exp(rho (s y) - shift) at the point ``s`` and its tangents."""
