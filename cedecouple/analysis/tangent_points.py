@@ -129,8 +129,8 @@ class PointTangents:
                     p=np.concatenate([q, dq[list(active)].ravel(order="F")]))
         # the quadrature and its tangents in the error test, as the run's value. That
         # stalls CVODES where the integrand's tangent jumps (a kink of the variable:
-        # max(F, 0) as F turns positive), since the tangents start at 0 and are held to the
-        # bare absolute tolerance; then (remembered for the same stretch of later runs, an
+        # max(F, 0) as F turns positive): the tangents are held to the bare absolute
+        # tolerance, far below their size; then (remembered for the same stretch of later runs, an
         # optimiser's iterations) on the states' steps, and again with the tangents scaled
         # to the size that integration found (_rescaled; docs/analysis.md)
         stalled = self.sim.thread_cache("stalled_stretches")
@@ -159,9 +159,9 @@ class PointTangents:
     def _rescaled(self, r, integrand, active, args):
         """The stretch again with its quadratures and their tangents in the error test,
         the tangents scaled so that the absolute tolerance holds for them at rtol times
-        the size the uncontrolled integration ``r`` found (the tangents start from 0, and
-        where the integrand's tangent jumps (a kink of the variable: max(F, 0) as F turns
-        positive) the bare absolute tolerance cannot be met); ``r`` where that fails too."""
+        the size the uncontrolled integration ``r`` found (where the integrand's tangent
+        jumps, at a kink of the variable such as max(F, 0) as F turns positive, no step
+        meets the bare absolute tolerance, far below their size); ``r`` where that fails too."""
         st = self.plan.settings
         Q = np.abs(np.asarray(r["qf"], dtype=float).ravel())
         scale = max(1.0, st.rtol * float(Q.max()) / st.atol)
