@@ -154,3 +154,18 @@ def test_a_ks_of_a_kinked_variable_has_tangents_that_converge(file, metric, tole
         run = dict(settings, rtol=rtol, atol=rtol / 100)
         tangent = model.sensitivities(wrt=["dead_time"], metrics=metrics, **run).gradient["ks"]["dead_time"]
         assert tangent == pytest.approx(reference, rel=tol), rtol
+
+
+def test_the_replay_that_stalls_on_a_kinked_ks_says_so_and_prints_nothing(capfd):
+    """The replay has no fallback for the stretch of a kinked ks (above): its failure was
+    CasADi's RuntimeError, after ~200 lines of the failing integrator's inputs on stderr.
+    It is a SimulationError naming the metrics and the method that integrates them."""
+    from cedecouple.io.yamlio import load, simulation_options
+    system = load(MODELS / "bistable_small_object.yaml")
+    model, settings = system.compile(), simulation_options(system)
+    metrics = {"ks": {"ks_max": "pull_force_nonneg", "sharpness": 2.0}}
+    with pytest.raises(cd.SimulationError, match=r"the replay's sensitivity integration failed for the "
+                                                 r"metrics ks .*CV_TOO_MUCH_WORK.*method='tangents'"):
+        model.sensitivities(wrt=["dead_time"], metrics=metrics, method="replay",
+                            **dict(settings, max_num_steps=2000))  # fails sooner
+    assert capfd.readouterr().err == ""

@@ -34,6 +34,7 @@ from ..core.unitformat import unit_quotient
 from ..errors import ParameterError, SimulationError
 from ..simulate.jumps import coinciding, time_event_near
 from ..simulate.plan import ActionStep, CrossingStep, Plan, Segment, TimeRef, grid_index
+from ..simulate.stopping import quiet_stderr
 from ..simulate.watch import Watch
 from .consistent import consistent_z_expression, run_z_after
 from .metric_kinds import metric_constants, metric_expression, metric_structure, run_watch
@@ -407,6 +408,28 @@ def _units(specs, wrt, units) -> dict:
             "gradient": {n: {p: unit_quotient(values[n], params[p]) for p in wrt} for n in specs}}
 
 
+def _forward_jacobian(model, names, all_dirs, one_dir, inputs) -> np.ndarray:
+    """The replay's forward derivative, all directions in one sensitivity integration, or
+    one at a time where that fails (CVODES can stall on the combined sensitivity system
+    right after a contact switch, CV_TOO_MUCH_WORK, where each direction alone integrates
+    fine); a :class:`SimulationError` where that fails too. CasADi's dump of the failing
+    integrator's inputs (~200 lines) is kept off the terminal."""
+    with quiet_stderr():
+        try:
+            return np.asarray(all_dirs(*inputs))
+        except RuntimeError:
+            pass
+        try:
+            return np.column_stack([np.asarray(f(*inputs)).ravel() for f in one_dir])
+        except RuntimeError as err:
+            said = str(err).strip().splitlines()[-1][:200]
+    raise SimulationError(
+        f"'{model.name}': the replay's sensitivity integration failed for the metrics "
+        f"{', '.join(names)} (the integrator said: {said}); method='tangents' (the default) "
+        "integrates the sensitivities with their own error control, and a smooth maximum's "
+        "stretch with a fallback where that stalls (docs/analysis.md)")
+
+
 def _replay_gradient(model, result, specs, wrt) -> np.ndarray:
     """d metrics / d wrt by CasADi's forward AD of the replayed run (:func:`build_graph`),
     the graph and its derivative cached per plan structure."""
@@ -441,12 +464,7 @@ def _replay_gradient(model, result, specs, wrt) -> np.ndarray:
     all_dirs, one_dir, together = fns
     inputs = (result.plan.p, k_values, c_values)
     rows = len(names) + 2 * len(together)
-    try:  # forward mode, all directions in one sensitivity integration
-        J = np.asarray(all_dirs(*inputs)).reshape(rows, len(wrt))
-    except RuntimeError:
-        # CVODES can stall on the combined sensitivity system right after a contact switch
-        # (CV_TOO_MUCH_WORK) where each direction alone integrates fine: one at a time
-        J = np.column_stack([np.asarray(f(*inputs)).ravel() for f in one_dir])
+    J = _forward_jacobian(model, names, all_dirs, one_dir, inputs).reshape(rows, len(wrt))
     scale = np.array([abs(float(result.plan.p[model.parameter_names.index(p)])) or 1.0 for p in wrt])
     for k, s in enumerate(together):  # as the tangents check them, per scaled direction
         dT, dt_a = J[len(names) + 2 * k] * scale, J[len(names) + 2 * k + 1] * scale
