@@ -22,7 +22,10 @@ class Evaluator:
     """The first output of a function with dense inputs and output, as a numpy array.
 
     Inputs are copied into arrays of the function's own (column-major, bound to the
-    buffer once); an input whose size does not match is evaluated by an ordinary call."""
+    buffer once); an input whose size does not match is evaluated by an ordinary call.
+    An array of the input's own shape, or of its length for a column or a row, and a
+    float for an input of one entry are copied as they are (:meth:`copy_in`): the same
+    numbers as through ``np.asarray`` and a reshape, without their ~1 us per input."""
 
     def __init__(self, f: ca.Function):
         self.f = f
@@ -32,24 +35,42 @@ class Evaluator:
         if self.dense:
             self.buf, self.run = f.buffer()
             self.ins = [np.zeros(f.size_in(i), order="F") for i in range(f.n_in())]
-            for i, a in enumerate(self.ins):
-                self.buf.set_arg(i, memoryview(a.ravel(order="F")))
+            # each input's memory as a vector (a view: column-major, as bound), and the
+            # shape of an argument copied into it as it is: a column's or a row's length
+            self.flat = [a.ravel(order="F") for a in self.ins]
+            self.vector = [a.shape if min(dst.shape) <= 1 else None for a, dst in zip(self.flat, self.ins)]
+            for i, a in enumerate(self.flat):
+                self.buf.set_arg(i, memoryview(a))
             # bound once too (a set_res costs ~7 us, more than a copy of the result)
             self.out = np.zeros(self.shape_out, order="F")
             self.buf.set_res(0, memoryview(self.out.ravel(order="F")))
 
     def __call__(self, *args) -> np.ndarray:
-        if not self.dense:
+        if not (self.dense and self.copy_in(args)):
             return self.fallback(args)
-        for dst, a in zip(self.ins, args):
-            a = np.asarray(a, dtype=float)
-            if a.size != dst.size:
-                return self.fallback(args)
-            dst[...] = a.reshape(dst.shape)
         self.run()
         if self.buf.ret():  # the evaluation failed (a singular linear solve, say): the
             return self.fallback(args)  # ordinary call raises it, not garbage returned
         return self.out.copy(order="F")
+
+    def copy_in(self, args) -> bool:
+        """Copy ``args`` into the buffer's inputs; False where one's size does not match."""
+        for dst, flat, vector, a in zip(self.ins, self.flat, self.vector, args):
+            if a.__class__ is np.ndarray:
+                if a.shape == vector:
+                    flat[...] = a
+                    continue
+                if a.shape == dst.shape:
+                    dst[...] = a
+                    continue
+            elif isinstance(a, float) and flat.size == 1:
+                flat[0] = a
+                continue
+            a = np.asarray(a, dtype=float)
+            if a.size != dst.size:
+                return False
+            dst[...] = a.reshape(dst.shape)
+        return True
 
     def fallback(self, args) -> np.ndarray:
         f = self.f
