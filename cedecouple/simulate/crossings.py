@@ -25,7 +25,7 @@ from .indicators import condition_tolerance
 from .newton import hermite_start, newton_start, past_root, safeguarded_newton
 from .plan import TIME_MATCH
 
-__all__ = ["Located", "active_crossings", "before_each", "first_crossing", "crossed_between", "locate_crossing",
+__all__ = ["Located", "located_conditions", "active_crossings", "before_each", "first_crossing", "crossed_between", "locate_crossing",
            "suspicious", "condition_tolerances", "noise_floor", "hidden_crossings", "find_excursion",
            "first_in_bracket", "earlier_crossing_possible", "PROBE_POINTS", "NOISE_FACTOR",
            "EARLIER_ROOT_GAP", "NEAR_SIDE", "PAST_END", "room_past", "hermite_start", "newton_start"]
@@ -78,6 +78,18 @@ class Located:
     #: (duration [s], x, z) of a bridge on the side the condition came from, within
     #: :data:`NEAR_SIDE` of the root (the knot before the crossing), else None
     near: tuple | None = None
+    #: every condition at the search start and at ``time`` (with the search's discrete
+    #: variables) as the search evaluated them, else None: not evaluated again
+    g_start: np.ndarray | None = None
+    g: np.ndarray | None = None
+
+
+def located_conditions(sim, located: Located, t_a: float, x_a, z_a, p, e) -> tuple[np.ndarray, np.ndarray]:
+    """Every condition at the search start (x_a, z_a at t_a [s]) of ``located`` and at its
+    point, with parameters p and discrete variables e: the search's own where it kept them."""
+    g0 = located.g_start if located.g_start is not None else sim.conditions(t_a, x_a, z_a, p, e)
+    g = located.g if located.g is not None else sim.conditions(located.time, located.x, located.z, p, e)
+    return g0, g
 
 
 def room_past(t_hi: float, stop: float) -> float:
@@ -254,9 +266,9 @@ def _located(bracket: _Bracket, best: tuple | None, fallback) -> Located:
     ``fallback`` at the bracket's end, unconfirmed."""
     confirmed = best is not None
     T, c = best if confirmed else (bracket.h, fallback[0])
-    xT, zT, _, qT = bracket.evaluated(T)
+    xT, zT, gT, qT = bracket.evaluated(T)
     near = _near_side(bracket.memo, c, bracket.g0[c.index], T, bracket.ta) if confirmed else None
-    return Located(c, T, bracket.ta + T, xT, zT, confirmed, qT, near)
+    return Located(c, T, bracket.ta + T, xT, zT, confirmed, qT, near, bracket.g0, gT)
 
 
 def _crossed_at(c: Crossing, g_start: float, values) -> float | None:
@@ -442,8 +454,7 @@ def earlier_crossing_possible(sim, active, located: Located, t_a: float, x_a, z_
     p, e = pe[:n_p], pe[n_p:]
     up_rows, down_rows = watch.indicator_rows(len(m.crossings))
     up, down = located.q[up_rows], located.q[down_rows]
-    g0 = sim.conditions(t_a, x_a, z_a, p, e)
-    gr = sim.conditions(located.time, located.x, located.z, p, e)
+    g0, gr = located_conditions(sim, located, t_a, x_a, z_a, p, e)
     floor = None
     for c in active:
         i = c.index

@@ -29,7 +29,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .crossings import NEAR_SIDE, Located
+from .crossings import NEAR_SIDE, Located, located_conditions
 from .indicators import condition_tolerance
 
 __all__ = ["COINCIDENCE", "JUMP_MARGIN", "time_event_near", "coinciding", "jumps_across",
@@ -94,7 +94,7 @@ def _time_event_at(run, step, located) -> int | None:
     m = run.model
     if m.f_time_events.numel_out(0) == 0:
         return None
-    return time_event_near(run.sim.call_numeric(m.f_time_events, run.p, step.e0).ravel(), located.time)
+    return time_event_near(run.time_events(step.e0), located.time)
 
 
 def step_marks(run, step, located, before: tuple, e_before, cofired: bool) -> dict:
@@ -121,12 +121,13 @@ def also_fired(run, before: tuple, e_before, done: set):
     just applied, or None: watched before it (with ``e_before``) and still now, not
     among ``done`` (the indices applied at this instant), its condition crossed from the
     knot ``before`` = (t, x, z) before the first crossing of the instant to the run's
-    state now. Without this it would be lost: the run restarts past the instant, where
-    its condition is already on its far side. Two condition evaluations [~us]."""
+    state now (``run.g_now()``). Without this it would be lost: the run restarts past the
+    instant, where its condition is already on its far side. Two condition evaluations
+    [~us], one where the run knows its conditions now."""
     sim, p = run.sim, run.p
     g0 = sim.conditions(float(before[0]), np.asarray(before[1], dtype=float).ravel(),
                         np.asarray(before[2], dtype=float).ravel(), p, e_before)
-    g1 = sim.conditions(run.now.t, run.x, run.z, p, run.e)
+    g1 = run.g_now()
     return next((c for c in run.model.crossings if c.index not in done and c.watched(e_before)
                  and c.watched(run.e) and c.crossed(g0[c.index], g1[c.index])), None)
 
@@ -136,10 +137,10 @@ def smooth_first(run, located: Located, xa, za) -> Located:
     condition jumped across zero at the root (a sensor on the force a contact switches
     on) and another condition crossed with it has a smooth root there, that one at the
     same place: the instant is the smooth root's, and the jumped one fires with it
-    (:func:`also_fired`). Two condition evaluations where nothing else crossed."""
+    (:func:`also_fired`). No condition evaluation where the search kept its own
+    (:func:`~cedecouple.simulate.crossings.located_conditions`) and nothing else crossed."""
     sim, p, e, i = run.sim, run.p, run.e, located.crossing.index
-    g_a = sim.conditions(run.now.t, xa, za, p, e)
-    g_r = sim.conditions(located.time, located.x, located.z, p, e)
+    g_a, g_r = located_conditions(sim, located, run.now.t, xa, za, p, e)
     others = [c for c in run.active() if c.index != i and c.crossed(g_a[c.index], g_r[c.index])]
     if not others:
         return located

@@ -111,6 +111,7 @@ class Run:
         self.stop_e: dict[int, np.ndarray] = {}  # segment step ending at a time event -> its e
         self.event_values: dict[str, dict] = {}
         self.now = TimeRef.fixed(det[0])
+        self._g_now: tuple | None = None  # (state_key(), the conditions there)
         self.cascade(watched_before=set())  # the transitions that hold at the start
         self.traj.X[0], self.traj.Z[0], self.traj.E[0] = self.x, self.z, self.e
         self.traj.filled[0] = True
@@ -134,7 +135,7 @@ class Run:
 
         Before a time event that depends on the parameters (bridged), the detection points
         are integrated and checked first: a crossing on them makes that bridge useless."""
-        stop, self._g_now = self.next_stop(t_final), None
+        stop = self.next_stop(t_final)
         det, tc = self.traj.grid, self.now.t
         # detection points strictly inside, then the segment's end (which may be a time
         # event that depends on the parameters)
@@ -193,10 +194,7 @@ class Run:
 
     def next_stop(self, t_final) -> TimeRef:
         """The earliest time event after now and before the end, or the end."""
-        key = self.e.tobytes()  # the time events depend on p and e only
-        if getattr(self, "_time_events", (None,))[0] != key:
-            self._time_events = (key, self.sim.call_numeric(self.model.f_time_events, self.p, self.e).ravel())
-        te_all = self._time_events[1]
+        te_all = self.time_events(self.e)
         tc = self.now.t
         ok = (te_all > tc + 1e-12) & (te_all < t_final - 1e-12)
         if ok.any():
@@ -253,11 +251,27 @@ class Run:
             self._active, self._active_key = active_crossings(self.model.crossings, self.e), key
         return self._active
 
+    def time_events(self, e) -> np.ndarray:
+        """The times [s] of the model's time events with discrete variables ``e`` (they
+        depend on p and e only: kept for the last e)."""
+        key = e.tobytes()
+        if getattr(self, "_time_events", (None,))[0] != key:
+            self._time_events = (key, self.sim.call_numeric(self.model.f_time_events, self.p, e).ravel())
+        return self._time_events[1]
+
+    def state_key(self, t=None, x=None, z=None, e=None) -> tuple:
+        """The run's state now (or the one given) as a key: time [s] and the bytes of x, z, e."""
+        t, x, z, e = (self.now.t if t is None else t, self.x if x is None else x,
+                      self.z if z is None else z, self.e if e is None else e)
+        return float(t), x.tobytes(), z.tobytes(), e.tobytes()
+
     def g_now(self):
-        """The conditions now (evaluated once per step: now and the states move at its end)."""
-        if self._g_now is None:
-            self._g_now = self.sim.conditions(self.now.t, self.x, self.z, self.p, self.e)
-        return self._g_now
+        """The conditions now (evaluated once per state, :meth:`state_key`: the search of
+        a crossing leaves its own there, :meth:`apply`)."""
+        key = self.state_key()
+        if self._g_now is None or self._g_now[0] != key:
+            self._g_now = (key, self.sim.conditions(self.now.t, self.x, self.z, self.p, self.e))
+        return self._g_now[1]
 
     def excursion(self, ts, xs, zs, qs, G0, G, j, first: int = 0):
         """A crossing that the points ``ts`` do not show (the condition past zero and back
@@ -334,9 +348,11 @@ class Run:
             raise SimulationError(f"{c.owner}: {c.message} at t = {located.time:.9g} s; the "
                                   "simulation stops there")
         step = CrossingStep(c, self.now, located.duration, xa.copy(), za.copy(), self.e.copy())
+        if located.g is not None:  # the conditions there, with the discrete variables before
+            self._g_now = (self.state_key(located.time, located.x, located.z, step.e0), located.g)
         self.steps.append(step)
         s = len(self.steps) - 1
-        before = record_sides(self, step, s, located.near)
+        before = record_sides(self, step, s, located.near, located.g_start)
         cofired, jump = jump is not None, jump or (before, step.e0, set())
         marks = step_marks(self, step, located, *jump[:2], cofired=cofired)
         if marks:  # its time is a time event's, or it fired with the step before it

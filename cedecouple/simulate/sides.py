@@ -19,12 +19,15 @@ from .plan import CrossingStep
 __all__ = ["before_duration", "record_sides"]
 
 
-def before_duration(step, T: float, bridge: Bridge, conditions: Conditions, t_a: float) -> float:
+def before_duration(step, T: float, bridge: Bridge, conditions: Conditions, t_a: float,
+                    g_start=None) -> float:
     """A duration just short of the located root of ``step`` (a CrossingStep) from its
     search start, where its condition is still on the side it came from (within ~1e-9 s
-    of the root)."""
+    of the root); ``g_start``: every condition at that start, where known."""
     c = step.crossing
-    g0 = conditions(t_a, np.asarray(step.x0), np.asarray(step.z0))[c.index]
+    if g_start is None:
+        g_start = conditions(t_a, np.asarray(step.x0), np.asarray(step.z0))
+    g0 = g_start[c.index]
     delta = 4e-13 * max(1.0, abs(t_a + T))
     while delta < min(T, 1e-9):
         xb, zb = bridge(T - delta)
@@ -35,13 +38,14 @@ def before_duration(step, T: float, bridge: Bridge, conditions: Conditions, t_a:
     return max(0.0, T - min(T, 1e-9))
 
 
-def record_sides(run, step: CrossingStep, s: int, near: tuple | None = None) -> tuple:
+def record_sides(run, step: CrossingStep, s: int, near: tuple | None = None, g_start=None) -> tuple:
     """The knot of :class:`~cedecouple.simulate.run.Run` ``run`` just before the crossing
     that is plan step ``s`` (the same bridge, stopped short of the root), recorded in
     ``run.knots`` and ``run.before``, and the quadratures up to its far side (``run.q``).
     ``near``: (duration, x, z) of a bridge that the root finding integrated on the start
     side within ~1e-9 s of the root (:attr:`~cedecouple.simulate.crossings.Located.near`),
-    taken for that knot instead of one more bridge; None: searched by :func:`before_duration`.
+    taken for that knot instead of one more bridge; None: searched by :func:`before_duration`
+    (``g_start``: the conditions at the step's start, where known).
     Returns that knot's (t [s], x, z)."""
     sim, settings = run.sim, run.settings
     pe = np.concatenate([run.p, run.e])
@@ -54,7 +58,8 @@ def record_sides(run, step: CrossingStep, s: int, near: tuple | None = None) -> 
     if near is not None:
         T_before, tried[near[0]] = near[0], near[1:]
     else:
-        T_before = before_duration(step, T, bridge, lambda t, x, z: sim.conditions(t, x, z, run.p, run.e), t_a)
+        T_before = before_duration(step, T, bridge, lambda t, x, z: sim.conditions(t, x, z, run.p, run.e), t_a,
+                                   g_start)
     # the indicators' integrals at the knots are not read (only their increments over
     # a segment's points): without variations or integrands, no quadrature is needed
     watch = run.watch if (run.watch.located or run.watch.integrands) else None
