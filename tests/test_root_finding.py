@@ -136,3 +136,23 @@ def test_long_steps_take_the_curvature_of_the_rates_on_their_side():
     assert 0.0 < located.duration - R <= 3e-13 and g(located.x[0]) > 0
     # the Hermite start and one Newton step past the root, then the far side's parabola
     assert calls[0] > calls[1] > R and len(calls) == 3
+
+
+def test_the_cubic_s_roots_are_numpys_bit_for_bit():
+    """cubic_roots (the Hermite start's cubic) against np.roots on random cubics, with
+    zero leading or trailing coefficients, double roots and complex pairs, and the first
+    root in (0, 1) that hermite_start takes against the same choice on np.roots."""
+    from cedecouple.simulate.newton import cubic_roots
+    rng = np.random.default_rng(15)
+    cases = [tuple(c) for c in rng.normal(size=(400, 4)) * 10.0 ** rng.integers(-6, 6, size=(400, 1))]
+    cases += [(0.0, 1.0, -3.0, 2.0), (1.0, -3.0, 2.0, 0.0), (0.0, 0.0, 1.0, -0.5), (1.0, -2.0, 1.0, 0.0),
+              (1.0, -1.5, 0.75, -0.125), (1.0, 0.0, 1.0, 1.0), (-0.0, 2.0, -1.0, 1e-300), (1e-300, 1.0, -1.0, 0.2)]
+    for c in cases:
+        got, expected = cubic_roots(*c), np.roots(list(c))
+        assert got.dtype == expected.dtype and got.tobytes() == expected.tobytes(), c
+    for ga, gb, ra, rb in rng.normal(size=(400, 4)):
+        a, b = H * ra, H * rb
+        r = np.roots([2.0 * ga + a - 2.0 * gb + b, -3.0 * ga - 2.0 * a + 3.0 * gb - b, a, ga])
+        s = r.real[np.abs(r.imag) <= 1e-9]
+        s = s[(s > 0.0) & (s < 1.0)]
+        assert hermite_start(ga, gb, ra, rb, H) == (float(H * s.min()) if s.size else None)

@@ -10,13 +10,14 @@ which binds the bridge (:class:`cedecouple.simulate.crossings._Bracket`).
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 
 from ..compiler.conditions import Crossing
 
-__all__ = ["hermite_start", "newton_start", "safeguarded_newton", "past_root"]
+__all__ = ["hermite_start", "cubic_roots", "newton_start", "safeguarded_newton", "past_root"]
 
 
 def hermite_start(ga: float, gb: float, ra: float, rb: float, h: float) -> float | None:
@@ -25,13 +26,22 @@ def hermite_start(ga: float, gb: float, ra: float, rb: float, h: float) -> float
     h long: Newton's start where the condition bends inside the bracket (the secant on the
     values alone started 0.7 ms past a root 0.27 ms into a 1 ms bracket); None where the
     cubic has no root there or a value is not finite."""
-    if not np.all(np.isfinite((ga, gb, ra, rb))):
+    if not all(map(math.isfinite, (ga, gb, ra, rb))):
         return None
     a, b = h * ra, h * rb  # the rates in the bracket's scaled time s = T / h
-    roots = np.roots([2.0 * ga + a - 2.0 * gb + b, -3.0 * ga - 2.0 * a + 3.0 * gb - b, a, ga])
-    s = roots.real[np.abs(roots.imag) <= 1e-9]
-    s = s[(s > 0.0) & (s < 1.0)]
-    return float(h * s.min()) if s.size else None
+    roots = cubic_roots(2.0 * ga + a - 2.0 * gb + b, -3.0 * ga - 2.0 * a + 3.0 * gb - b, a, ga)
+    s = [r.real for r in roots if abs(r.imag) <= 1e-9 and 0.0 < r.real < 1.0]
+    return float(h * min(s)) if s else None
+
+
+def cubic_roots(c3, c2, c1, c0) -> np.ndarray:
+    """The roots of c3 s^3 + c2 s^2 + c1 s + c0, those of ``np.roots`` bit for bit: where
+    neither c3 nor c0 is zero, computed as np.roots computes them (the eigenvalues of the
+    companion matrix) without its checks and trimming, which cost ~80 us of a call made
+    right after an integration (their code no longer in the caches), ~15 us otherwise."""
+    if c3 == 0.0 or c0 == 0.0:
+        return np.roots([c3, c2, c1, c0])
+    return np.linalg.eigvals(np.array([[-c2 / c3, -c1 / c3, -c0 / c3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))
 
 
 def newton_start(ga: float, gb: float, ra: float, rb: float, h: float) -> float | None:
@@ -88,7 +98,7 @@ class _Iteration:
     def __init__(self, i, g, g_near, state, rates, ga, h, ta, tol, confirm, ra):
         self.i, self.g, self.g_near, self.state, self.rates = i, g, g_near, state, rates
         self.ga, self.h, self.ta, self.tol, self.confirm = ga, h, ta, tol, confirm
-        self.near = 3.0 * np.sqrt(tol * h)  # a step below this: an iterate near the root
+        self.near = 3.0 * math.sqrt(tol * h)  # a step below this: an iterate near the root
         self.lo, self.hi = 0.0, h
         self.open_end = confirm is not None
         self.prev, self.predicted = None, False
@@ -137,7 +147,7 @@ class _Iteration:
         the last iterate on the same side of the root."""
         xT, zT = self.state(T)
         d = self.rates(self.ta + T, xT, zT)[self.i]
-        step = gT / d if d != 0.0 and np.isfinite(d) else np.inf
+        step = gT / d if d != 0.0 and math.isfinite(d) else np.inf
         side = self.hi == T
         other, self.last[side] = self.last[side], (T, d)
         if other is not None and self.near < abs(step) < np.inf:  # a long step: the curvature too
@@ -183,9 +193,9 @@ def _curved_step(g: float, d: float, a: float, step: float) -> float:
     """The step -s to the root s nearest 0 of g + d s + a s^2 / 2 (value, rate and
     curvature of a condition at an iterate); ``step`` (Newton's) where it has none."""
     disc = d * d - 2.0 * a * g
-    if not (disc >= 0.0 and np.isfinite(a)):
+    if not (disc >= 0.0 and math.isfinite(a)):
         return step
-    return 2.0 * g / (d + np.copysign(np.sqrt(disc), d))
+    return 2.0 * g / (d + math.copysign(math.sqrt(disc), d))
 
 
 def past_root(c: Crossing, g, g0, T, h, ta):
