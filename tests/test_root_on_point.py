@@ -284,3 +284,36 @@ def test_grid_index_is_grid_positions_of_one_time():
     for t in ts:
         k, same = grid_positions(grid, t)
         assert grid_index(grid, t) == (int(k) if same else None), t
+
+
+def test_a_segment_s_points_are_stored_where_grid_positions_puts_them():
+    """Trajectory.store_many stores a run of the grid's own points as one slice and its
+    last time by grid_index's arithmetic: the positions, flags and stored rows of the
+    vectorised grid_positions (kept for any other times), for segments ending on a
+    point, within TIME_MATCH of one, between two, past the grid; without inner points;
+    and times that are not the grid's points one after another."""
+    from cedecouple.simulate.plan import TIME_MATCH, Trajectory, grid_positions
+    rng = np.random.default_rng(2)
+    grid = np.linspace(0.0, 0.1, 101)
+
+    def stored(ts, xs, general: bool):
+        traj = Trajectory(grid, 2, 1, 1)
+        if general:
+            kc, ok = grid_positions(grid, ts)
+            pos = kc[ok]
+            traj.X[pos], traj.Z[pos], traj.E[pos], traj.filled[pos] = xs[:2, ok].T, xs[2:, ok].T, 7.0, True
+        else:
+            kc, ok = traj.store_many(ts, xs[:2], xs[2:], np.array([7.0]))
+        return kc, ok, traj.X, traj.Z, traj.E, traj.filled
+
+    cases = []
+    for i, m in [(0, 0), (3, 0), (5, 4), (0, 30), (90, 9), (96, 4)]:
+        for end in (grid[min(i + m, 100)], grid[min(i + m, 100)] + 0.8 * TIME_MATCH, grid[min(i + m, 100)] - 3e-13,
+                    grid[min(i + m, 100)] + 0.37e-3, 0.2):
+            if end > (grid[i + m - 1] if m else -1.0):
+                cases.append(np.append(grid[i:i + m], end))
+    cases += [np.array([0.0105, 0.02, 0.03]), np.array([0.01, 0.0205, 0.03]), np.sort(rng.uniform(0, 0.1, 7))]
+    for ts in cases:
+        xs = rng.normal(size=(3, len(ts)))
+        for a, b in zip(stored(ts, xs, False), stored(ts, xs, True)):
+            assert a.dtype == b.dtype and np.array_equal(a, b), ts

@@ -51,12 +51,17 @@ def grid_index(grid: np.ndarray, t: float) -> int | None:
     """Position of time ``t`` [s] in the sorted ``grid`` (the same time: :func:`same_time`),
     or None: :func:`grid_positions` of one time, in scalar arithmetic (a run asks this
     ~30 times; numpy's per-call cost on scalars was ~0.3 ms of a paper run)."""
-    t = float(t)
+    k, d = _nearest(grid, float(t))
+    return k if d <= TIME_MATCH else None
+
+
+def _nearest(grid: np.ndarray, t: float) -> tuple[int, float]:
+    """(the position of the point of the sorted ``grid`` nearest the time t [s], its
+    distance [s]): :func:`grid_positions`' choice, in scalar arithmetic."""
     k, n = int(np.searchsorted(grid, t)), len(grid)
     lo, hi = max(k - 1, 0), min(k, n - 1)
     d_lo, d_hi = abs(float(grid[lo]) - t), abs(float(grid[hi]) - t)
-    k, d = (lo, d_lo) if d_lo <= d_hi else (hi, d_hi)
-    return k if d <= TIME_MATCH else None
+    return (lo, d_lo) if d_lo <= d_hi else (hi, d_hi)
 
 
 def points_between(grid: np.ndarray, t0: float, t1: float) -> np.ndarray:
@@ -257,11 +262,26 @@ class Trajectory:
 
     def store_many(self, ts, xs, zs, e) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`store` for the columns of xs, zs at the times ts (vectorised): (each
-        time's position on the grid, whether it is a detection point)."""
-        kc, ok = grid_positions(self.grid, ts)
-        pos = kc[ok]
-        self.X[pos], self.Z[pos], self.E[pos] = xs[:, ok].T, zs[:, ok].T, e
-        self.filled[pos] = True
+        time's position on the grid, whether it is a detection point). Where the times
+        but the last are the grid's own points one after another (a segment's inner
+        points, :func:`points_between`), they are stored as one slice and the last one
+        placed by :func:`grid_index`'s arithmetic: the positions of :func:`grid_positions`."""
+        grid, m = self.grid, len(ts) - 1
+        i = int(grid.searchsorted(ts[0])) if m > 0 else 0
+        if not (i + m <= len(grid) and (grid[i:i + m] == ts[:m]).all()):
+            kc, ok = grid_positions(grid, ts)
+            pos = kc[ok]
+            self.X[pos], self.Z[pos], self.E[pos] = xs[:, ok].T, zs[:, ok].T, e
+            self.filled[pos] = True
+            return kc, ok
+        self.X[i:i + m], self.Z[i:i + m], self.E[i:i + m] = xs[:, :m].T, zs[:, :m].T, e
+        self.filled[i:i + m] = True
+        k_end, d_end = _nearest(grid, float(ts[m]))
+        if d_end <= TIME_MATCH:
+            self.X[k_end], self.Z[k_end], self.E[k_end] = xs[:, m], zs[:, m], e
+            self.filled[k_end] = True
+        kc, ok = np.arange(i, i + m + 1), np.ones(m + 1, dtype=bool)
+        kc[m], ok[m] = k_end, d_end <= TIME_MATCH
         return kc, ok
 
 
