@@ -112,12 +112,13 @@ class IntegratorCall:
 
     def __call__(self, x0, z0, p) -> dict[str, np.ndarray]:
         for dst, a in zip(self.ins, (x0, z0, p)):
-            if dst.size:
-                dst[:] = np.asarray(a, dtype=float).ravel()
+            if dst.size:  # a vector of the input's length as it is (the same numbers)
+                dst[:] = a if a.__class__ is np.ndarray and a.shape == dst.shape else np.asarray(a, dtype=float).ravel()
         if self.extend is not None:
             self.extend()
         self.run()
-        return {key: out.copy(order="F") for key, out in self.outs}
+        # copies of the outputs (an empty one, never written, as it is)
+        return {key: out.copy(order="F") if out.size else out for key, out in self.outs}
 
     def until_stopped(self, x0, z0, p) -> tuple[dict[str, np.ndarray], int]:
         """:meth:`__call__` for an integration that may stop with an error part of the way

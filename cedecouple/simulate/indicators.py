@@ -37,6 +37,7 @@ import numpy as np
 
 from .stats import count_integration
 from .stopping import quiet_stderr
+from .watch import Watch, quadrature_expression
 
 __all__ = ["SCALE", "indicator_dae", "crossing_stops", "watched_rows", "integrate_points", "state_tolerances", "n_indicators",
            "condition_tolerance"]
@@ -64,7 +65,6 @@ def indicator_dae(sim, watch_rest, watched: tuple | None = None) -> ca.Function:
     w, c and t_stop, what is written before the stop is the integration's without stops,
     bit for bit, and a row watched costs ~6 operations per evaluation."""
     def build():
-        from .watch import quadrature_expression
         m = sim.model
         k = n_indicators(m)
         q, w, c, t_stop = (ca.SX.sym("indicators", k), ca.SX.sym("thresholds", k),
@@ -126,7 +126,9 @@ def crossing_stops(model, active=(), g_now=None, floor=None, t_past: float = np.
     watched crossing."""
     n = int(model.conditions_expr.numel())
     w, c = np.full(2 * n, np.inf), np.zeros(2 * n)
-    g = np.asarray(g_now, dtype=float).ravel() if active else None
+    if not active:  # no row watched
+        return np.concatenate([w, c, [t_stop]])
+    g = np.asarray(g_now, dtype=float).ravel()
     f = SCALE * (np.zeros(n) if floor is None else np.asarray(floor, dtype=float).ravel())
     past = SCALE * t_past / 2 if np.isfinite(t_past) else 0.0
     rate = np.full(n, np.nan) if leaving is None else np.asarray(leaving, dtype=float).ravel()
@@ -185,7 +187,6 @@ def integrate_points(sim, t0, pts, x, z, pe, settings, watch, stats, indicator_s
     first ones of the whole integration, bit for bit. A run's integrands are integrated
     on their own, error-controlled (:meth:`~cedecouple.simulate.watch.Watch.split`), as
     far as the states got."""
-    from .watch import Watch
     m = sim.model
     nx, k = m.n_states, n_indicators(m) if indicator_states else 0
     free, controlled = watch.split() if watch is not None else (None, None)
@@ -204,6 +205,8 @@ def integrate_points(sim, t0, pts, x, z, pe, settings, watch, stats, indicator_s
     xs, zs = res["xf"][:nx, :n], res["zf"][:, :n]
     if watch is None:
         return xs, zs
+    if len(parts) == 1:  # the indicators alone (arrays of this call's own)
+        return xs, zs, parts[0][:, :n]
     return xs, zs, np.vstack([q[:, :n] for q in parts]) if parts else np.zeros((0, n))
 
 

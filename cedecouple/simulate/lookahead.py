@@ -48,7 +48,7 @@ def ahead_count(hints, inner: np.ndarray, t_now: float, t_stop: float) -> int | 
     h = next((h for h in hints if t_now < h < t_stop), None)
     if h is None:
         return None
-    k = int(np.searchsorted(inner, h, side="right")) + MARGIN
+    k = int(inner.searchsorted(h, side="right")) + MARGIN
     return k if len(inner) - k >= MIN_LEFT_OUT else None
 
 

@@ -58,7 +58,7 @@ def grid_index(grid: np.ndarray, t: float) -> int | None:
 def _nearest(grid: np.ndarray, t: float) -> tuple[int, float]:
     """(the position of the point of the sorted ``grid`` nearest the time t [s], its
     distance [s]): :func:`grid_positions`' choice, in scalar arithmetic."""
-    k, n = int(np.searchsorted(grid, t)), len(grid)
+    k, n = int(grid.searchsorted(t)), len(grid)
     lo, hi = max(k - 1, 0), min(k, n - 1)
     d_lo, d_hi = abs(float(grid[lo]) - t), abs(float(grid[hi]) - t)
     return (lo, d_lo) if d_lo <= d_hi else (hi, d_hi)
@@ -68,7 +68,7 @@ def points_between(grid: np.ndarray, t0: float, t1: float) -> np.ndarray:
     """The points of the sorted ``grid`` after ``t0`` and before ``t1`` [s] but for each
     end's own sample (its :func:`grid_index`): a point is either integrated to or the
     sample of the end it is the same time as, never neither."""
-    i, j = int(np.searchsorted(grid, t0, "right")), int(np.searchsorted(grid, t1))
+    i, j = int(grid.searchsorted(t0, "right")), int(grid.searchsorted(t1))
     k0, k1 = grid_index(grid, t0), grid_index(grid, t1)
     i = i if k0 is None else max(i, k0 + 1)
     j = j if k1 is None else min(j, k1)

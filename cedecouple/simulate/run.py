@@ -194,12 +194,11 @@ class Run:
 
     def next_stop(self, t_final) -> TimeRef:
         """The earliest time event after now and before the end, or the end."""
-        te_all = self.time_events(self.e)
-        tc = self.now.t
-        ok = (te_all > tc + 1e-12) & (te_all < t_final - 1e-12)
-        if ok.any():
-            k = int(np.where(ok, te_all, np.inf).argmin())
-            return TimeRef.time_event(k, te_all[k])
+        lo, hi = self.now.t + 1e-12, t_final - 1e-12
+        ahead = [(t, k) for k, t in enumerate(self.time_events(self.e).tolist()) if lo < t < hi]
+        if ahead:  # the earliest, the first of equal ones
+            t, k = min(ahead)
+            return TimeRef.time_event(k, t)
         return TimeRef.fixed(t_final)
 
     def advance(self, segment: Segment, x=None, z=None, report: Segment | None = None, stops=None):

@@ -300,8 +300,11 @@ class Simulator:
         b_fixed = segment.end.is_fixed
         cols: list = []  # (x, z, q) blocks; q from the segment's start
         q0 = 0.0
-        inner = np.asarray(segment.inner, dtype=float)
-        pts = np.append(inner, float(t_b)) if b_fixed else inner
+        if b_fixed and t_end is None:
+            pts = segment.times  # the inner points, then the end
+        else:
+            inner = np.asarray(segment.inner, dtype=float)
+            pts = np.append(inner, float(t_b)) if b_fixed else inner
         cur = t_a
 
         def push(out):  # a block (x, z[, q]); its last states

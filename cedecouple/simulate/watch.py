@@ -34,7 +34,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import hashlib
-from functools import lru_cache
+from functools import cached_property
 
 import casadi as ca
 
@@ -67,20 +67,19 @@ class Watch:
         """(indicators and variations, integrands): the first part is integrated with
         the states and left out of the error test (the steps stay the states' own), the
         second in an integration of its own with its quadratures in the error test (an
-        integral metric to the tolerances); None for an empty part."""
-        return _split(self)
+        integral metric to the tolerances); None for an empty part. Made once per watch
+        (it is asked on every integrator call)."""
+        return self._parts
+
+    @cached_property
+    def _parts(self) -> tuple["Watch | None", "Watch | None"]:
+        free = Watch(self.indicators, self.located, ())
+        controlled = Watch(False, (), self.integrands)
+        return (None if free.empty else free), (None if controlled.empty else controlled)
 
     @property
     def empty(self) -> bool:
         return not (self.indicators or self.located or self.integrands)
-
-
-@lru_cache(maxsize=256)
-def _split(watch: Watch) -> tuple[Watch | None, Watch | None]:
-    """:meth:`Watch.split`, made once per watch (it is asked on every integrator call)."""
-    free = Watch(watch.indicators, watch.located, ())
-    controlled = Watch(False, (), watch.integrands)
-    return (None if free.empty else free), (None if controlled.empty else controlled)
 
 
 def function_label(prefix: str, name: str) -> str:
