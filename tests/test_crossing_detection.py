@@ -72,3 +72,27 @@ def test_where_the_bridge_does_not_confirm_the_crossing_seen_it_is_taken_at_the_
                               conditions=lambda t, x, z: np.array([-1.5e-3, -4e-19]),
                               rates=lambda t, x, z: np.zeros(2), stats=stats, seen=(stick,))
     assert located.crossing is stick and located.duration == 1e-3
+
+
+def test_suspicious_is_the_four_sides_of_each_interval():
+    """suspicious takes both ends on one side as their minimum or maximum: the same answers
+    as the four sides tested end by end, on values with zeros and NaN, for every mix of
+    directions, floors of a number or one per condition and interval, an inactive row."""
+    rng = np.random.default_rng(3)
+    kinds = [Crossing(i, f"c{i}", "o", CrossingKind.SWITCH, d) for i, d in enumerate((1, -1, 0, 1))]
+    for trial in range(200):
+        G0, G = (np.round(rng.normal(size=(4, 12)), 0) for _ in range(2))  # many zeros
+        G0[rng.random(G0.shape) < 0.05] = np.nan
+        G[rng.random(G.shape) < 0.05] = np.nan
+        up, down = (np.abs(np.round(rng.normal(size=(4, 12)), 1)) for _ in range(2))
+        floor = rng.choice([0.0, 0.5]) if trial % 2 else np.abs(rng.normal(size=(4, 12)))
+        active = [c for c in kinds if rng.random() < 0.8]
+        expected = np.zeros(12, dtype=bool)
+        for c in active:
+            f = floor if np.isscalar(floor) else floor[c.index]
+            a, b, over, under = G0[c.index], G[c.index], up[c.index] > f, down[c.index] > f
+            if c.direction >= 0:
+                expected |= ((a < 0) & (b < 0) & over) | ((a >= 0) & (b >= 0) & under)
+            if c.direction <= 0:
+                expected |= ((a > 0) & (b > 0) & under) | ((a <= 0) & (b <= 0) & over)
+        assert list(suspicious(active, G0, G, up, down, floor)) == list(expected)

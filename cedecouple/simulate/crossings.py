@@ -307,13 +307,12 @@ def suspicious(active: list[Crossing], G0: np.ndarray, G: np.ndarray, up: np.nda
     for c in active:
         i = c.index
         f = floor if scalar else floor[i]
-        a, b, over, under = G0[i], G[i], up[i] > f, down[i] > f
+        # both ends below zero: the larger one below zero, and so on
+        lo, hi, over, under = np.minimum(G0[i], G[i]), np.maximum(G0[i], G[i]), up[i] > f, down[i] > f
         if c.direction >= 0:
-            hit |= (a < 0) & (b < 0) & over
-            hit |= (a >= 0) & (b >= 0) & under
+            hit |= ((hi < 0) & over) | ((lo >= 0) & under)
         if c.direction <= 0:
-            hit |= (a > 0) & (b > 0) & under
-            hit |= (a <= 0) & (b <= 0) & over
+            hit |= ((lo > 0) & under) | ((hi <= 0) & over)
     return hit
 
 

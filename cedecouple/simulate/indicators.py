@@ -47,8 +47,8 @@ SCALE = 1e-30
 
 
 def n_indicators(model) -> int:
-    """Number of indicator rows: two per condition."""
-    return 2 * int(model.conditions_expr.numel())
+    """Number of indicator rows: two per condition (one crossing per condition)."""
+    return 2 * len(model.crossings)
 
 
 def indicator_dae(sim, watch_rest, watched: tuple | None = None) -> ca.Function:

@@ -84,7 +84,7 @@ def look_ahead(run, segment):
     k = ahead_count(run.hints, segment.inner, run.now.t, segment.end.t) \
         if run.active() and can_stop_quietly() else None
     ahead = None if k is None else integrate_ahead(
-        run.sim, run.x, run.z, np.concatenate([run.p, run.e]), segment, k, run.settings, run.stats,
+        run.sim, run.x, run.z, run.pe(), segment, k, run.settings, run.stats,
         run.watch, run.indicator_states)
     if interrupted():  # Ctrl-C inside CasADi stops the look-ahead too
         raise KeyboardInterrupt

@@ -206,7 +206,7 @@ class Run:
         an error that names the time reached on ``report`` (default: ``segment``)
         integrated from the run's states; (states, algebraic states, quadratures from the
         segment's start); ``stops``: :meth:`Simulator.advance`'s (fewer columns)."""
-        pe = np.concatenate([self.p, self.e])
+        pe = self.pe()
         x = self.x if x is None else x
         z = self.z if z is None else z
         try:
@@ -250,6 +250,13 @@ class Run:
             self._active, self._active_key = active_crossings(self.model.crossings, self.e), key
         return self._active
 
+    def pe(self) -> np.ndarray:
+        """[p; e], the integrators' parameters now (kept for the last e)."""
+        key = self.e.tobytes()
+        if getattr(self, "_pe", (None,))[0] != key:
+            self._pe = (key, np.concatenate([self.p, self.e]))
+        return self._pe[1]
+
     def time_events(self, e) -> np.ndarray:
         """The times [s] of the model's time events with discrete variables ``e`` (they
         depend on p and e only: kept for the last e)."""
@@ -291,7 +298,7 @@ class Run:
         for k in hidden_crossings(active, G0, G, dq[up], dq[down], floor_at, self.stats, first=first, last=j):
             t_a, x_a, z_a, q_a = self.interval_start(k, ts, xs, zs, qs)
             found = find_excursion(self.sim, active, float(t_a), float(ts[k] - t_a), x_a, z_a,
-                                   np.concatenate([self.p, self.e]), self.settings, self.watch, self.stats)
+                                   self.pe(), self.settings, self.watch, self.stats)
             if found is not None:
                 t_lo, x_lo, z_lo, q_lo, t_hi, seen = found
                 if k == j and set(seen) <= set(crossed_between(active, G0[:, k], G[:, k])):
@@ -330,7 +337,7 @@ class Run:
             # an earlier crossing hidden before the root found, or (not confirmed) the
             # points stepped over what the bridge sees (a graze after a long free flight)
             located = first_in_bracket(
-                self.sim, self.active(), located, self.now.t, t_hi, x_lo, z_lo, np.concatenate([self.p, self.e]),
+                self.sim, self.active(), located, self.now.t, t_hi, x_lo, z_lo, self.pe(),
                 self.settings, self.watch, self.stats, lambda t_end, seen: self.sim.locate_crossing(
                     self.active(), self.now.t, t_end, x_lo, z_lo, self.p, self.e, self.settings, self.stats, seen,
                     beyond=beyond))

@@ -48,7 +48,7 @@ def record_sides(run, step: CrossingStep, s: int, near: tuple | None = None, g_s
     (``g_start``: the conditions at the step's start, where known).
     Returns that knot's (t [s], x, z)."""
     sim, settings = run.sim, run.settings
-    pe = np.concatenate([run.p, run.e])
+    pe = run.pe()
     t_a, T = float(step.start.t), float(step.duration)
     tried: dict = {}  # duration -> the bridge's states (the last one tried is kept)
 

@@ -232,6 +232,14 @@ class Simulator:
         free, controlled = watch.split() if watch is not None else (None, None)
         if isinstance(pe, np.ndarray) and isinstance(t0, float) and isinstance(T, float):
             pp = np.concatenate([pe, [t0, T]])
+            F = self.create_bridge(settings, free, n_points)
+            if controlled is None and isinstance(F, ca.Function) and not isinstance(x, _SYMBOLIC) \
+                    and not isinstance(z, _SYMBOLIC):  # numbers, one integration: its buffer at once
+                c = self.integrator_call(F)
+                r = c(x, z, pp)
+                if stats is not None:
+                    count_integration(c, stats)
+                return (r["xf"], r["zf"]) if watch is None else (r["xf"], r["zf"], r["qf"])
         else:
             pp = ca.vertcat(pe, t0, T)
         return self._integrate(lambda w: self.create_bridge(settings, w, n_points), x, z, pp,
