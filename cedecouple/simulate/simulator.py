@@ -177,8 +177,8 @@ class Simulator:
         empty), p ends with the stops of :func:`~cedecouple.simulate.indicators.crossing_stops`
         and these indicator rows are watched (:func:`~cedecouple.simulate.indicators.indicator_dae`)."""
         cache = self.thread_cache("grid_integrators")
-        key = (float(t0), np.round(np.asarray(grid, dtype=float), 15).tobytes(), settings, watch,
-               indicator_states, stopping and not indicator_states, watched)
+        key = (float(t0), self._grid_key(grid), settings, watch, indicator_states,
+               stopping and not indicator_states, watched)
         f = cache.get(key)
         if f is None:
             if len(cache) > 256:
@@ -194,6 +194,18 @@ class Simulator:
                 options = dict(options, **STOPPING_OPTIONS)
             f = cache[key] = self.integrator("segment", dae, t0, grid, options)
         return f
+
+    def _grid_key(self, grid) -> bytes:
+        """The times ``grid`` [s] rounded to 1e-15 s, as bytes (grids that differ by less
+        share an integrator): rounded once per grid and thread, not on every call."""
+        grid = np.asarray(grid, dtype=float)
+        rounded = self.thread_cache("grid_keys")
+        key = rounded.get(grid.tobytes())
+        if key is None:
+            if len(rounded) > 256:
+                rounded.clear()
+            key = rounded[grid.tobytes()] = np.round(grid, 15).tobytes()
+        return key
 
     def create_bridge(self, settings: IntegratorSettings, watch: Watch | None = None,
                       n_points: int = 1) -> ca.Function:
