@@ -77,7 +77,9 @@ def test_where_the_bridge_does_not_confirm_the_crossing_seen_it_is_taken_at_the_
 def test_suspicious_is_the_four_sides_of_each_interval():
     """suspicious takes both ends on one side as their minimum or maximum: the same answers
     as the four sides tested end by end, on values with zeros and NaN, for every mix of
-    directions, floors of a number or one per condition and interval, an inactive row."""
+    directions, floors of a number or one per condition and interval, an inactive row;
+    and so does the scalar test of one interval."""
+    from cedecouple.simulate.crossings import _suspicious_interval
     rng = np.random.default_rng(3)
     kinds = [Crossing(i, f"c{i}", "o", CrossingKind.SWITCH, d) for i, d in enumerate((1, -1, 0, 1))]
     for trial in range(200):
@@ -96,3 +98,7 @@ def test_suspicious_is_the_four_sides_of_each_interval():
             if c.direction <= 0:
                 expected |= ((a > 0) & (b > 0) & under) | ((a <= 0) & (b <= 0) & over)
         assert list(suspicious(active, G0, G, up, down, floor)) == list(expected)
+        # one interval in scalar arithmetic (hidden_crossings' test of a candidate)
+        F = np.broadcast_to(floor, G.shape)
+        assert [_suspicious_interval(active, *(v[:, k].tolist() for v in (G0, G, up, down, F)))
+                for k in range(12)] == list(expected)

@@ -316,6 +316,19 @@ def suspicious(active: list[Crossing], G0: np.ndarray, G: np.ndarray, up: np.nda
     return hit
 
 
+def _suspicious_interval(active: list[Crossing], g0: list, g1: list, up: list, down: list, floor: list) -> bool:
+    """:func:`suspicious` of one interval, in scalar arithmetic (one value per condition
+    each: the conditions at its ends, its one-sided integrals, their floors)."""
+    for c in active:
+        i = c.index
+        a, b, over, under = g0[i], g1[i], up[i] > floor[i], down[i] > floor[i]
+        if c.direction >= 0 and ((a < 0 and b < 0 and over) or (a >= 0 and b >= 0 and under)):
+            return True
+        if c.direction <= 0 and ((a > 0 and b > 0 and under) or (a <= 0 and b <= 0 and over)):
+            return True
+    return False
+
+
 def condition_tolerances(sim, p, e, settings) -> Conditions:
     """(t, x, z) -> every condition's tolerance there, with parameters p, event times e
     and the run's ``settings`` (:func:`~cedecouple.simulate.indicators.condition_tolerance`)."""
@@ -356,9 +369,8 @@ def hidden_crossings(active: list[Crossing], G0, G, up, down, floor_at: Callable
         candidates[last + 1:] = False
     kept = []
     for k in map(int, np.flatnonzero(candidates)):
-        floor = floor_at(k)
-        col = slice(k, k + 1)
-        if suspicious(active, G0[:, col], G[:, col], up[:, col], down[:, col], floor[:, None])[0]:
+        if _suspicious_interval(active, G0[:, k].tolist(), G[:, k].tolist(), up[:, k].tolist(),
+                                down[:, k].tolist(), floor_at(k).tolist()):
             kept.append(k)
         elif stats is not None:
             stats["excursions_ignored"] = stats.get("excursions_ignored", 0) + 1

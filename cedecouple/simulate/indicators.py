@@ -128,10 +128,11 @@ def crossing_stops(model, active=(), g_now=None, floor=None, t_past: float = np.
     w, c = np.full(2 * n, np.inf), np.zeros(2 * n)
     if not active:  # no row watched
         return np.concatenate([w, c, [t_stop]])
-    g = np.asarray(g_now, dtype=float).ravel()
-    f = SCALE * (np.zeros(n) if floor is None else np.asarray(floor, dtype=float).ravel())
+    # the values per condition as floats (the loop reads them one at a time)
+    g = np.asarray(g_now, dtype=float).ravel().tolist()
+    f = (SCALE * (np.zeros(n) if floor is None else np.asarray(floor, dtype=float).ravel())).tolist()
     past = SCALE * t_past / 2 if np.isfinite(t_past) else 0.0
-    rate = np.full(n, np.nan) if leaving is None else np.asarray(leaving, dtype=float).ravel()
+    rate = [np.nan] * n if leaving is None else np.asarray(leaving, dtype=float).ravel().tolist()
     for cr in active:
         i = cr.index
         if cr.direction >= 0:  # upwards: past the upper side, or back from the lower one

@@ -57,7 +57,8 @@ def segment_stops(run, segment: Segment):
     if not (run.indicator_states and run.watch.indicators and n_indicators(run.model)
             and run.active() and len(segment.times) > 1 and can_stop_quietly()):
         return None
-    spacing = float(np.max(np.diff(np.append(run.now.t, segment.times))))
+    times = segment.times
+    spacing = max(float(times[0]) - run.now.t, float(np.diff(times).max()) if len(times) > 1 else 0.0)
     tolerance = condition_tolerances(run.sim, run.p, run.e, run.settings)
     eps = tolerance(run.now.t, run.x, run.z)
     on_zero = np.abs(run.g_now()) <= STOP_FLOOR * eps  # just restarted on a crossing, say
