@@ -40,24 +40,28 @@ class Knots:
         self.add_block([t], row(x), row(z), e, None if q is None else row(q), [ref], [joins], [shown])
 
     def add_block(self, ts, X, Z, e, Q, refs, joins, shown) -> None:
-        """Knots at the times ``ts`` with states X, Z (one row each), event times e (one
-        vector for all), quadratures Q (rows; None: zeros), references ``refs`` (of one
-        kind)."""
-        n = len(ts)
-        Q = np.zeros((n, self.nq)) if Q is None else np.asarray(Q, dtype=float).reshape(n, self.nq)
-        self.blocks.append((np.asarray(ts, dtype=float), np.asarray(X, dtype=float).reshape(n, -1),
-                            np.asarray(Z, dtype=float).reshape(n, -1),
-                            np.asarray(e, dtype=float).reshape(1, -1).repeat(n, axis=0), Q,
-                            np.asarray(joins, dtype=bool), np.asarray(shown, dtype=bool)))
+        """Knots at the times ``ts`` with states X, Z (2-D: one row each), event times e
+        (one vector for all), quadratures Q (rows; None: zeros), references ``refs`` (of
+        one kind). Kept as given (arrays the run no longer changes), stacked by
+        :meth:`freeze`."""
+        self.blocks.append((ts, X, Z, e, Q, joins, shown))
         self.refs.extend(refs)
         self.kinds.append(refs[0][0])
 
     def freeze(self) -> "Knots":
         """Stack the blocks into arrays (once, when the run ends)."""
-        parts = list(zip(*self.blocks))
-        self.t, self.X, self.Z, self.E, self.Q, self.joins_arr, self.shown_arr = (
-            np.concatenate(p) for p in parts)
-        self.kind_arr = np.repeat(self.kinds, [len(t) for t in parts[0]])
+        ts, X, Z, E, Q, joins, shown = zip(*self.blocks)
+        counts = [len(t) for t in ts]
+        self.t = np.concatenate(ts, dtype=float)
+        n = len(self.t)
+        self.X = np.concatenate(X, dtype=float).reshape(n, -1)
+        self.Z = np.concatenate(Z, dtype=float).reshape(n, -1)
+        rows = np.array([np.asarray(e, dtype=float).ravel() for e in E]).reshape(len(E), -1)
+        self.E = rows.repeat(counts, axis=0)
+        self.Q = np.concatenate([np.zeros((k, self.nq)) if q is None else np.asarray(q, dtype=float).reshape(k, self.nq)
+                                 for k, q in zip(counts, Q)])
+        self.joins_arr, self.shown_arr = np.concatenate(joins, dtype=bool), np.concatenate(shown, dtype=bool)
+        self.kind_arr = np.repeat(self.kinds, counts)
         del self.blocks, self.kinds
         return self
 
