@@ -70,3 +70,18 @@ def test_listing_and_unknown_names(model):
         samples["no.such.variable"]
     assert samples._cache == {}  # none of that evaluated anything
     assert [v.shape for v in samples.values()] == [r.t.shape] * len(names)
+
+
+@pytest.mark.parametrize("n", [1, 15, 16, 17, 40])
+def test_the_conditions_on_points_are_each_points_own(model, n):
+    """conditions_at (the conditions blocked and mapped, padded to whole blocks) gives
+    f_cond at each point bit for bit, however many points fill the last block."""
+    from cedecouple.simulate.samples import conditions_at
+    r = model.simulate(t_end=0.3, n_out=61)
+    kn, sim = r.knots, model.simulator
+    ts, X, Z = kn.t[:n], kn.X[:n].T, kn.Z[:n].T
+    G = conditions_at(sim, ts, X, Z, r.plan.p, kn.E[0])
+    assert G.shape == (len(model.crossings), n)
+    for k in range(n):
+        own = np.asarray(model.f_cond(ts[k], X[:, k], Z[:, k], r.plan.p, kn.E[0])).ravel()
+        assert G[:, k].tobytes() == own.tobytes()

@@ -67,9 +67,13 @@ class Crossing:
 
     def crossed(self, g0, g1):
         """Did the condition cross from ``g0`` to ``g1`` in this crossing's direction?
-        Works on floats and elementwise on numpy arrays."""
-        up, down = (g0 < 0) & (g1 >= 0), (g0 > 0) & (g1 <= 0)
-        return up if self.direction > 0 else down if self.direction < 0 else up | down
+        Works on floats and elementwise on numpy arrays (the other direction's test is
+        made only for a crossing that counts both)."""
+        if self.direction > 0:
+            return (g0 < 0) & (g1 >= 0)
+        if self.direction < 0:
+            return (g0 > 0) & (g1 <= 0)
+        return ((g0 < 0) & (g1 >= 0)) | ((g0 > 0) & (g1 <= 0))
 
     def strictly_past(self, g0, g1) -> bool:
         """Crossed, and ``g1`` is on the far side (not on the surface itself)."""

@@ -148,18 +148,32 @@ def on_samples(sim, key, build_one, cols: Columns) -> np.ndarray:
     one column per sample."""
     f, B = block_function(sim, key, build_one)
     x = cols.blocks(B)
-    n_blocks = x[0].shape[1] // B
+    return _mapped_blocks(sim, key, f, B, x[0], x[1], x[2], cols.p, x[3], cols.n)
+
+
+def _mapped_blocks(sim, key, f, B: int, T, X, Z, p, E, n: int) -> np.ndarray:
+    """The block function ``f`` (B samples a call) mapped over the columns of T, X, Z, E
+    (whole blocks), p shared: the first n columns of its output."""
+    n_blocks = T.shape[1] // B
     mapped = sim.shared_function(("sample_map", key, n_blocks),
                                  lambda: f.map(n_blocks, [False, False, False, True, False], [False]))
-    out = sim.call_numeric(mapped, x[0], x[1], x[2], cols.p, x[3])
-    return out[:, :cols.n] if out.shape[1] != cols.n else out
+    out = sim.call_numeric(mapped, T, X, Z, p, E)
+    return out[:, :n] if out.shape[1] != n else out
 
 
 def conditions_at(sim, t, X, Z, p, e) -> np.ndarray:
     """Every condition of ``sim``'s model (rows) at the times t [s] with states X, Z (one
-    column each), parameters p and event times e: ``model.f_cond`` mapped, bit for bit."""
-    E = np.asarray(e, dtype=float).reshape(-1, 1).repeat(len(t), axis=1)
-    return on_samples(sim, ("conditions",), lambda: sim.model.f_cond, Columns(t, X, Z, p, E))
+    column each), parameters p and event times e: ``model.f_cond`` mapped, bit for bit
+    (the arrays padded to whole blocks here, as :class:`Columns` pads them)."""
+    key = ("conditions",)
+    f, B = block_function(sim, key, lambda: sim.model.f_cond)
+    n = len(t)
+    m = n + (-n % B)
+    E = np.asarray(e, dtype=float).reshape(-1, 1).repeat(m, axis=1)
+    if m == n:
+        return _mapped_blocks(sim, key, f, B, np.asarray(t, dtype=float).reshape(1, -1), X, Z, p, E, n)
+    last = np.minimum(np.arange(m), n - 1)  # the last sample repeated
+    return _mapped_blocks(sim, key, f, B, np.asarray(t, dtype=float)[None, last], X[:, last], Z[:, last], p, E, n)
 
 
 def run_samples(sim, t, X, Z, p, E) -> Samples:
