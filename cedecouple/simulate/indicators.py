@@ -165,18 +165,18 @@ def state_tolerances(options: dict, n_states: int, n_extra: int) -> dict:
 def condition_tolerance(sim, t, x, z, p, e, rtol: float, atol: float) -> np.ndarray:
     """How far each condition may be off where the states are off by their tolerances
     (atol + rtol |x| each, as the integrator's error test takes them): |dg/dx| (atol +
-    rtol |x|) + |dg/dz| (atol + rtol |z|) at one point [unit of g]."""
+    rtol |x|) + |dg/dz| (atol + rtol |z|) at one point [unit of g]; the states'
+    tolerances computed in the function itself (the same operations as on arrays)."""
     def build():
         m = sim.model
         g = m.conditions_expr
-        tx, tz = ca.SX.sym("tol_x", m.X.numel()), ca.SX.sym("tol_z", m.Z.numel())
-        eps = ca.mtimes(ca.fabs(ca.jacobian(g, m.X)), tx)
+        r, a = ca.SX.sym("rtol"), ca.SX.sym("atol")
+        eps = ca.mtimes(ca.fabs(ca.jacobian(g, m.X)), a + r * ca.fabs(m.X))
         if m.Z.numel():
-            eps = eps + ca.mtimes(ca.fabs(ca.jacobian(g, m.Z)), tz)
-        return ca.Function("condition_tolerance", [m.t, m.X, m.Z, m.P, m.E, tx, tz], [eps])
-    x, z = np.asarray(x, dtype=float).ravel(), np.asarray(z, dtype=float).ravel()
+            eps = eps + ca.mtimes(ca.fabs(ca.jacobian(g, m.Z)), a + r * ca.fabs(m.Z))
+        return ca.Function("condition_tolerance", [m.t, m.X, m.Z, m.P, m.E, r, a], [eps])
     f = sim.shared_function("condition_tolerance", build)
-    return sim.call_numeric(f, t, x, z, p, e, atol + rtol * np.abs(x), atol + rtol * np.abs(z)).ravel()
+    return sim.call_numeric(f, t, x, z, p, e, float(rtol), float(atol)).ravel()
 
 
 def integrate_points(sim, t0, pts, x, z, pe, settings, watch, stats, indicator_states: bool, stops=None):
