@@ -25,8 +25,8 @@ from .indicators import condition_tolerance
 from .newton import hermite_start, newton_start, past_root, safeguarded_newton
 from .plan import TIME_MATCH
 
-__all__ = ["Located", "located_conditions", "active_crossings", "before_each", "first_crossing", "crossed_between", "locate_crossing",
-           "suspicious", "condition_tolerances", "noise_floor", "hidden_crossings", "find_excursion",
+__all__ = ["Located", "located_conditions", "active_crossings", "before_each", "first_crossing", "crossed_between",
+           "locate_crossing", "suspicious", "condition_tolerances", "noise_floor", "hidden_crossings", "find_excursion",
            "first_in_bracket", "earlier_crossing_possible", "PROBE_POINTS", "NOISE_FACTOR",
            "EARLIER_ROOT_GAP", "NEAR_SIDE", "PAST_END", "room_past", "hermite_start", "newton_start"]
 
