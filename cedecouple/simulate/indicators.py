@@ -37,6 +37,7 @@ import numpy as np
 
 from .stats import count_integration
 from .stopping import quiet_stderr
+from .watch import Watch, quadrature_expression
 
 __all__ = ["SCALE", "indicator_dae", "crossing_stops", "watched_rows", "integrate_points", "state_tolerances", "n_indicators",
            "condition_tolerance"]
@@ -46,8 +47,8 @@ SCALE = 1e-30
 
 
 def n_indicators(model) -> int:
-    """Number of indicator rows: two per condition."""
-    return 2 * int(model.conditions_expr.numel())
+    """Number of indicator rows: two per condition (one crossing per condition)."""
+    return 2 * len(model.crossings)
 
 
 def indicator_dae(sim, watch_rest, watched: tuple | None = None) -> ca.Function:
@@ -64,7 +65,6 @@ def indicator_dae(sim, watch_rest, watched: tuple | None = None) -> ca.Function:
     w, c and t_stop, what is written before the stop is the integration's without stops,
     bit for bit, and a row watched costs ~6 operations per evaluation."""
     def build():
-        from .watch import quadrature_expression
         m = sim.model
         k = n_indicators(m)
         q, w, c, t_stop = (ca.SX.sym("indicators", k), ca.SX.sym("thresholds", k),
@@ -126,10 +126,13 @@ def crossing_stops(model, active=(), g_now=None, floor=None, t_past: float = np.
     watched crossing."""
     n = int(model.conditions_expr.numel())
     w, c = np.full(2 * n, np.inf), np.zeros(2 * n)
-    g = np.asarray(g_now, dtype=float).ravel() if active else None
-    f = SCALE * (np.zeros(n) if floor is None else np.asarray(floor, dtype=float).ravel())
+    if not active:  # no row watched
+        return np.concatenate([w, c, [t_stop]])
+    # the values per condition as floats (the loop reads them one at a time)
+    g = np.asarray(g_now, dtype=float).ravel().tolist()
+    f = (SCALE * (np.zeros(n) if floor is None else np.asarray(floor, dtype=float).ravel())).tolist()
     past = SCALE * t_past / 2 if np.isfinite(t_past) else 0.0
-    rate = np.full(n, np.nan) if leaving is None else np.asarray(leaving, dtype=float).ravel()
+    rate = [np.nan] * n if leaving is None else np.asarray(leaving, dtype=float).ravel().tolist()
     for cr in active:
         i = cr.index
         if cr.direction >= 0:  # upwards: past the upper side, or back from the lower one
@@ -162,18 +165,18 @@ def state_tolerances(options: dict, n_states: int, n_extra: int) -> dict:
 def condition_tolerance(sim, t, x, z, p, e, rtol: float, atol: float) -> np.ndarray:
     """How far each condition may be off where the states are off by their tolerances
     (atol + rtol |x| each, as the integrator's error test takes them): |dg/dx| (atol +
-    rtol |x|) + |dg/dz| (atol + rtol |z|) at one point [unit of g]."""
+    rtol |x|) + |dg/dz| (atol + rtol |z|) at one point [unit of g]; the states'
+    tolerances computed in the function itself (the same operations as on arrays)."""
     def build():
         m = sim.model
         g = m.conditions_expr
-        tx, tz = ca.SX.sym("tol_x", m.X.numel()), ca.SX.sym("tol_z", m.Z.numel())
-        eps = ca.mtimes(ca.fabs(ca.jacobian(g, m.X)), tx)
+        r, a = ca.SX.sym("rtol"), ca.SX.sym("atol")
+        eps = ca.mtimes(ca.fabs(ca.jacobian(g, m.X)), a + r * ca.fabs(m.X))
         if m.Z.numel():
-            eps = eps + ca.mtimes(ca.fabs(ca.jacobian(g, m.Z)), tz)
-        return ca.Function("condition_tolerance", [m.t, m.X, m.Z, m.P, m.E, tx, tz], [eps])
-    x, z = np.asarray(x, dtype=float).ravel(), np.asarray(z, dtype=float).ravel()
+            eps = eps + ca.mtimes(ca.fabs(ca.jacobian(g, m.Z)), a + r * ca.fabs(m.Z))
+        return ca.Function("condition_tolerance", [m.t, m.X, m.Z, m.P, m.E, r, a], [eps])
     f = sim.shared_function("condition_tolerance", build)
-    return sim.call_numeric(f, t, x, z, p, e, atol + rtol * np.abs(x), atol + rtol * np.abs(z)).ravel()
+    return sim.call_numeric(f, t, x, z, p, e, float(rtol), float(atol)).ravel()
 
 
 def integrate_points(sim, t0, pts, x, z, pe, settings, watch, stats, indicator_states: bool, stops=None):
@@ -185,7 +188,6 @@ def integrate_points(sim, t0, pts, x, z, pe, settings, watch, stats, indicator_s
     first ones of the whole integration, bit for bit. A run's integrands are integrated
     on their own, error-controlled (:meth:`~cedecouple.simulate.watch.Watch.split`), as
     far as the states got."""
-    from .watch import Watch
     m = sim.model
     nx, k = m.n_states, n_indicators(m) if indicator_states else 0
     free, controlled = watch.split() if watch is not None else (None, None)
@@ -204,6 +206,8 @@ def integrate_points(sim, t0, pts, x, z, pe, settings, watch, stats, indicator_s
     xs, zs = res["xf"][:nx, :n], res["zf"][:, :n]
     if watch is None:
         return xs, zs
+    if len(parts) == 1:  # the indicators alone (arrays of this call's own)
+        return xs, zs, parts[0][:, :n]
     return xs, zs, np.vstack([q[:, :n] for q in parts]) if parts else np.zeros((0, n))
 
 

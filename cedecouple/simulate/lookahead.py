@@ -48,7 +48,7 @@ def ahead_count(hints, inner: np.ndarray, t_now: float, t_stop: float) -> int | 
     h = next((h for h in hints if t_now < h < t_stop), None)
     if h is None:
         return None
-    k = int(np.searchsorted(inner, h, side="right")) + MARGIN
+    k = int(inner.searchsorted(h, side="right")) + MARGIN
     return k if len(inner) - k >= MIN_LEFT_OUT else None
 
 
@@ -84,7 +84,7 @@ def look_ahead(run, segment):
     k = ahead_count(run.hints, segment.inner, run.now.t, segment.end.t) \
         if run.active() and can_stop_quietly() else None
     ahead = None if k is None else integrate_ahead(
-        run.sim, run.x, run.z, np.concatenate([run.p, run.e]), segment, k, run.settings, run.stats,
+        run.sim, run.x, run.z, run.pe(), segment, k, run.settings, run.stats,
         run.watch, run.indicator_states)
     if interrupted():  # Ctrl-C inside CasADi stops the look-ahead too
         raise KeyboardInterrupt

@@ -177,8 +177,8 @@ class Simulator:
         empty), p ends with the stops of :func:`~cedecouple.simulate.indicators.crossing_stops`
         and these indicator rows are watched (:func:`~cedecouple.simulate.indicators.indicator_dae`)."""
         cache = self.thread_cache("grid_integrators")
-        key = (float(t0), np.round(np.asarray(grid, dtype=float), 15).tobytes(), settings, watch,
-               indicator_states, stopping and not indicator_states, watched)
+        key = (float(t0), self._grid_key(grid), settings, watch, indicator_states,
+               stopping and not indicator_states, watched)
         f = cache.get(key)
         if f is None:
             if len(cache) > 256:
@@ -194,6 +194,18 @@ class Simulator:
                 options = dict(options, **STOPPING_OPTIONS)
             f = cache[key] = self.integrator("segment", dae, t0, grid, options)
         return f
+
+    def _grid_key(self, grid) -> bytes:
+        """The times ``grid`` [s] rounded to 1e-15 s, as bytes (grids that differ by less
+        share an integrator): rounded once per grid and thread, not on every call."""
+        grid = np.asarray(grid, dtype=float)
+        rounded = self.thread_cache("grid_keys")
+        key = rounded.get(grid.tobytes())
+        if key is None:
+            if len(rounded) > 256:
+                rounded.clear()
+            key = rounded[grid.tobytes()] = np.round(grid, 15).tobytes()
+        return key
 
     def create_bridge(self, settings: IntegratorSettings, watch: Watch | None = None,
                       n_points: int = 1) -> ca.Function:
@@ -232,6 +244,14 @@ class Simulator:
         free, controlled = watch.split() if watch is not None else (None, None)
         if isinstance(pe, np.ndarray) and isinstance(t0, float) and isinstance(T, float):
             pp = np.concatenate([pe, [t0, T]])
+            F = self.create_bridge(settings, free, n_points)
+            if controlled is None and isinstance(F, ca.Function) and not isinstance(x, _SYMBOLIC) \
+                    and not isinstance(z, _SYMBOLIC):  # numbers, one integration: its buffer at once
+                c = self.integrator_call(F)
+                r = c(x, z, pp)
+                if stats is not None:
+                    count_integration(c, stats)
+                return (r["xf"], r["zf"]) if watch is None else (r["xf"], r["zf"], r["qf"])
         else:
             pp = ca.vertcat(pe, t0, T)
         return self._integrate(lambda w: self.create_bridge(settings, w, n_points), x, z, pp,
@@ -300,8 +320,11 @@ class Simulator:
         b_fixed = segment.end.is_fixed
         cols: list = []  # (x, z, q) blocks; q from the segment's start
         q0 = 0.0
-        inner = np.asarray(segment.inner, dtype=float)
-        pts = np.append(inner, float(t_b)) if b_fixed else inner
+        if b_fixed and t_end is None:
+            pts = segment.times  # the inner points, then the end
+        else:
+            inner = np.asarray(segment.inner, dtype=float)
+            pts = np.append(inner, float(t_b)) if b_fixed else inner
         cur = t_a
 
         def push(out):  # a block (x, z[, q]); its last states
