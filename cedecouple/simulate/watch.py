@@ -118,7 +118,9 @@ def rate_expression(model, y: ca.SX) -> ca.SX:
 
 
 def quadrature_expression(model, watch: Watch) -> ca.SX:
-    """The integrands of ``watch`` (see the module docstring), one SX column."""
+    """The integrands of ``watch`` (see the module docstring), one dense SX column: an
+    integrand that is structurally zero (the rate of a constant output, whose extremum a
+    ``max`` metric locates) is a zero entry, not a hole CVODES refuses."""
     parts = []
     if watch.indicators and model.conditions_expr.numel():
         g = model.conditions_expr
@@ -127,4 +129,4 @@ def quadrature_expression(model, watch: Watch) -> ca.SX:
         parts.append(ca.fabs(rate_expression(model, variable_expression(model, name))))
     for name in watch.integrands:
         parts.append(variable_expression(model, name))
-    return ca.vertcat(*parts) if parts else ca.SX(0, 1)
+    return ca.densify(ca.vertcat(*parts)) if parts else ca.SX(0, 1)
