@@ -5,9 +5,12 @@ message, file, line and key."""
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
-from cedecouple.io.yamlio import loads
+from cedecouple.core.units import DimensionError
+from cedecouple.io.yamlio import YamlError, loads
 
 CONSTANT_OUTPUTS = """\
 name: osc
@@ -45,3 +48,50 @@ def test_extrema_of_a_constant_output_are_its_value_and_its_derivative():
     assert sens.gradient["peak_twice_mass"]["body.m"] == pytest.approx(2.0, abs=1e-12)
     assert sens.gradient["peak_five"]["body.m"] == 0.0
     assert sens.gradient["smooth_five"]["spring.c"] == pytest.approx(0.0, abs=1e-12)
+
+
+PUSHED_TWICE = """\
+name: pushed
+parameters:
+  p0: 0.005
+components:
+  {first}
+  {second}
+  push: {{type: ConstantForce, F: 1 N}}
+  pos: {{type: PositionSensor}}
+connections:
+  - [push.flange, body.flange_a]
+  - [body.flange_b, pos.flange]
+  - [pos.s, sensor.u]
+"""
+SENSOR = "sensor: {type: ThresholdSensor, threshold: p0, direction: rising}"
+
+
+@pytest.mark.parametrize("sensor_first", [True, False])
+def test_a_parameter_of_no_unit_takes_its_first_dimensional_use_after_a_threshold(sensor_first):
+    """p0 as a threshold (of any dimension) and as a Mass's m: with the sensor written
+    first, p0 was given the threshold's "any" unit and dropped from the parameters still
+    to take one, so the mass never gave it kg and nothing checked it: the file was
+    accepted, p0 in m, and --set p0=1m set the mass. Now both orders are the same error."""
+    lines = [SENSOR, "body: {type: Mass, m: p0}"]
+    first, second = lines if sensor_first else lines[::-1]
+    with pytest.raises(YamlError) as info:
+        loads(PUSHED_TWICE.format(first=first, second=second), "pushed.yaml")
+    assert info.value.line == (5 if sensor_first else 6)
+    assert info.value.key == "components.sensor.threshold"
+    assert ("parameter 'sensor.threshold' of ThresholdSensor 'sensor' is bound to p0, in kg (mass), "
+            "but it is in the unit of its signal u, which carries m (length)") in str(info.value)
+
+
+def test_a_threshold_parameter_takes_the_unit_of_a_later_length():
+    """p0 as the threshold of a position and as a Spring's unstretched length: both m;
+    the sensor fires at sqrt(2 p0) for the 1 kg mass pushed by 1 N (s = t^2 / 2)."""
+    text = PUSHED_TWICE.format(first=SENSOR, second="body: {type: Mass, m: 1 kg}") \
+        .replace("  push:", "  spring: {type: Spring, c: 0 N/m, s_rel0: p0}\n  push:") \
+        .replace("  - [pos.s", "  - [body.flange_b, spring.flange_a]\n  - [pos.s")
+    model = loads(text, "pushed.yaml").compile()
+    assert model.units["p0"] == "m"
+    run = model.simulate({"p0": "20 mm"}, t_end=0.3, rtol=1e-10, atol=1e-12)
+    assert run.events["sensor.fired"] == pytest.approx(math.sqrt(2 * 0.02), abs=1e-8)
+    with pytest.raises(DimensionError, match=r"'p0' '1 kg' has dimension kg \(mass\), expected m"):
+        model.parameter_value("p0", "1 kg")

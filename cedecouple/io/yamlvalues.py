@@ -85,8 +85,10 @@ class ValueReader(NodeReader):
                                f"{describe_dimension(got, unit_text(got))}, expected "
                                f"{describe_dimension(expected, unit)}" + note)
         bare = text.strip()
-        if bare in self.unknown_unit and unit is not None:
-            self.system.parameters[bare].unit = unit  # adopts the unit of its first use
+        if bare in self.unknown_unit and expected is not None:
+            # adopts the unit of its first use of a dimension (a threshold, of any dimension,
+            # leaves it to a later use: the signal's unit is checked when flattening)
+            self.system.parameters[bare].unit = unit
             self.param_dims[bare] = expected
             self.unknown_unit.discard(bare)
         if isinstance(expr, ca.SX) and expr.is_constant():
