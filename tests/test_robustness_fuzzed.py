@@ -6,6 +6,7 @@ message, file, line and key."""
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
@@ -95,3 +96,36 @@ def test_a_threshold_parameter_takes_the_unit_of_a_later_length():
     assert run.events["sensor.fired"] == pytest.approx(math.sqrt(2 * 0.02), abs=1e-8)
     with pytest.raises(DimensionError, match=r"'p0' '1 kg' has dimension kg \(mass\), expected m"):
         model.parameter_value("p0", "1 kg")
+
+
+SPRING_MASS = """\
+name: osc
+parameters:
+  p0: 2
+components:
+  wall: {type: Fixed}
+  spring: {type: Spring, c: 100 N/m}
+  body: {type: Mass, m: VALUE, s0: 0.1 m}
+connections:
+  - [wall.flange, spring.flange_a]
+  - [spring.flange_b, body.flange_a]
+metrics:
+  end: {final: body.s}
+simulation: {t_end: 0.3 s, dt: 1 ms, rtol: 1e-10, atol: 1e-12}
+"""
+
+
+@pytest.mark.parametrize("value, unit, mass", [("2 * p0", "kg", lambda p: 2 * p),
+                                               ("p0**2 / 4", "kg^0.5", lambda p: p * p / 4),
+                                               ("2 * (p0 + 1)", "kg", lambda p: 2 * (p + 1))])
+def test_a_parameter_of_no_unit_in_an_expression_takes_the_unit_that_fits(value, unit, mass):
+    """'m: 2 * p0' with p0 of no unit left p0 without one: --set p0=5mm was accepted as a
+    mass of 10 g. p0 now takes the unit that makes the expression a mass; the run is the
+    oscillator s = 0.1 cos(sqrt(c / m) t), and a length for p0 is refused."""
+    model = loads(SPRING_MASS.replace("VALUE", value), "osc.yaml").compile()
+    assert model.units["p0"] == unit
+    for p0 in (2.0, 3.0):
+        end = model.simulate({"p0": p0}).metrics["end"]
+        assert end == pytest.approx(0.1 * math.cos(math.sqrt(100 / mass(p0)) * 0.3), abs=1e-8)
+    with pytest.raises(DimensionError, match=r"'p0' '5 mm' has dimension m \(length\), expected " + re.escape(unit)):
+        model.parameter_value("p0", "5 mm")

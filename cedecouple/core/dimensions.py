@@ -14,7 +14,8 @@ from __future__ import annotations
 
 from fractions import Fraction
 
-__all__ = ["Dims", "DIMENSIONLESS", "format_dimension", "dimension_name", "describe_dimension"]
+__all__ = ["Dims", "DIMENSIONLESS", "format_dimension", "dimension_name", "describe_dimension",
+           "solve_dimension"]
 
 Dims = tuple  # (kg, m, s) exponents as Fractions
 
@@ -94,3 +95,30 @@ def describe_dimension(dims: Dims, unit_text: str | None = None) -> str:
         inner = ", ".join(x for x in (name, base) if x)
         return f"{unit_text} ({inner})"
     return f"{base} ({name})" if name and name != base else base
+
+
+def solve_dimension(dimension_with, target: Dims) -> Dims | None:
+    """The dimension x of the one name of unknown unit in an expression that makes the
+    expression's dimension ``target``; ``dimension_with(x)`` is the expression's dimension
+    with that name of dimension x (None where unknown or inconsistent). A product, quotient
+    or power is ``base + degree x``, solved for x; a sum (``p + body.L``) takes the other
+    term's. None where no x, or every x, gives ``target`` (``p / p``, ``sign(p)``).
+
+    >>> solve_dimension(lambda x: tuple(2 * e for e in x), _d(m=2)) == _d(m=1)
+    True
+    """
+    target = tuple(Fraction(t) for t in target)
+    base, probe = dimension_with(DIMENSIONLESS), dimension_with(_d(kg=1))
+    candidates = [target]
+    if base is not None and probe is not None and probe[0] != base[0]:
+        degree = Fraction(probe[0]) - Fraction(base[0])
+        candidates.insert(0, tuple((t - Fraction(b)) / degree for t, b in zip(target, base)))
+    for x in candidates:
+        if _same(dimension_with(x), target) and not (x != DIMENSIONLESS
+                                                    and _same(base, target)):
+            return x
+    return None
+
+
+def _same(a, b) -> bool:
+    return a is not None and tuple(a) == tuple(b)

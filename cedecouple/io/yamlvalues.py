@@ -14,10 +14,11 @@ from typing import Any
 import casadi as ca
 
 from ..errors import ParameterError
-from ..core.expressions import ExpressionError, infer_dimension, parse_expression, time_function
+from ..core.expressions import (ExpressionError, expression_names, infer_dimension, parse_expression,
+                                time_function)
 from ..core.parameter import GivenQuantity
 from ..core.system import System
-from ..core.dimensions import describe_dimension
+from ..core.dimensions import describe_dimension, solve_dimension
 from ..core.quantities import is_quantity, to_si
 from ..core.unitformat import unit_text
 from ..core.units import DimensionError, UnitError, parse_unit, unit_dimension
@@ -84,16 +85,40 @@ class ValueReader(NodeReader):
                 raise self.err(node.line, key, f"value '{text}' has dimension "
                                f"{describe_dimension(got, unit_text(got))}, expected "
                                f"{describe_dimension(expected, unit)}" + note)
-        bare = text.strip()
-        if bare in self.unknown_unit and expected is not None:
-            # adopts the unit of its first use of a dimension (a threshold, of any dimension,
-            # leaves it to a later use: the signal's unit is checked when flattening)
-            self.system.parameters[bare].unit = unit
-            self.param_dims[bare] = expected
-            self.unknown_unit.discard(bare)
+        if expected is not None:
+            self._adopt_unit(text, unit, expected, dims)
         if isinstance(expr, ca.SX) and expr.is_constant():
             return float(ca.DM(expr))
         return expr
+
+    def _adopt_unit(self, text: str, unit: str, expected, dims: dict) -> None:
+        """A top-level parameter of no unit so far takes the unit of its first use of a
+        dimension (a threshold, of any dimension, leaves it to a later use: the signal's
+        unit is checked when flattening): ``unit`` where the value ``text`` is its name,
+        the one that makes an expression of it ``expected`` (``m: 2 * p`` gives p kg)."""
+        bare = text.strip()
+        if bare in self.unknown_unit:
+            self._give_unit(bare, unit, expected)
+            return
+        unknown = [n for n in dict.fromkeys(expression_names(text)) if n in self.unknown_unit]
+        if len(unknown) != 1:
+            return
+        name = unknown[0]
+
+        def dimension_with(x):
+            try:
+                return infer_dimension(text, {**dims, name: x})
+            except DimensionError:
+                return None
+
+        solved = solve_dimension(dimension_with, expected)
+        if solved is not None:
+            self._give_unit(name, unit_text(solved), solved)
+
+    def _give_unit(self, name: str, unit: str, dims) -> None:
+        self.system.parameters[name].unit = unit
+        self.param_dims[name] = dims
+        self.unknown_unit.discard(name)
 
     def parameter_spec(self, spec: dict[str, Node], key: str):
         """The parts of a top-level parameter written as a mapping (``{value: 23, unit: mm,
