@@ -129,3 +129,78 @@ def test_a_parameter_of_no_unit_in_an_expression_takes_the_unit_that_fits(value,
         assert end == pytest.approx(0.1 * math.cos(math.sqrt(100 / mass(p0)) * 0.3), abs=1e-8)
     with pytest.raises(DimensionError, match=r"'p0' '5 mm' has dimension m \(length\), expected " + re.escape(unit)):
         model.parameter_value("p0", "5 mm")
+
+
+SIGNALS = """\
+name: signals
+parameters:
+  p0: 0.005
+inputs:
+  F: {start: 0, unit: N}
+components:
+  body: {type: Mass, m: 1 kg}
+  push: {type: ConstantForce, F: 1 N}
+  pos: {type: PositionSensor}
+  on_position: {type: ThresholdSensor, threshold: VALUE, direction: rising}
+  on_force: {type: ThresholdSensor, threshold: 1, direction: rising}
+connections:
+  - [push.flange, body.flange_a]
+  - [body.flange_b, pos.flange]
+  - [pos.s, on_position.u]
+  - [F, on_force.u]
+"""
+
+
+def test_a_parameter_of_no_unit_in_a_thresholds_expression_takes_the_signals_unit():
+    """'threshold: 2 * p0' on a position, p0 of no unit: p0 kept none, so any quantity was
+    taken for it (p0 = 1 N made the threshold 2 m). It is now in m: the sensor fires at
+    sqrt(2 * 2 p0) for the mass pushed from rest by 1 N (s = t^2 / 2)."""
+    model = loads(SIGNALS.replace("VALUE", "2 * p0"), "signals.yaml").compile()
+    assert model.units["p0"] == "m"
+    run = model.simulate({"p0": "4 mm"}, t_end=0.5, rtol=1e-10, atol=1e-12)
+    assert run.events["on_position.fired"] == pytest.approx(math.sqrt(2 * 2 * 0.004), abs=1e-8)
+    with pytest.raises(DimensionError, match=r"'p0' '1 N' has dimension .*\(force\), expected m"):
+        model.parameter_value("p0", "1 N")
+
+
+@pytest.mark.parametrize("force_first", [False, True])
+def test_a_parameter_alone_and_in_an_expression_on_signals_of_two_units_is_an_error(force_first):
+    """p0 the threshold of a force alone and, doubled, of a position: p0 took N from the
+    first and the expression was never checked again, so the position's threshold was
+    10 mm in name and 2 p0 newtons in --set. Now an error at p0's line naming both, in
+    either order of the components."""
+    text = SIGNALS.replace("VALUE", "2 * p0").replace("threshold: 1,", "threshold: p0,")
+    if force_first:
+        lines = text.splitlines(keepends=True)
+        lines[9], lines[10] = lines[10], lines[9]
+        text = "".join(lines)
+    with pytest.raises(YamlError) as info:
+        loads(text, "signals.yaml")
+    assert (info.value.line, info.value.key) == (3, "parameters.p0")
+    if force_first:
+        assert ("parameter 'p0' is the value of 'on_force.threshold', in N (force, kg.m/s^2), and "
+                "'on_position.threshold' is bound to (2.*p0), in N (force, kg.m/s^2), but it is in "
+                "the unit of its signal, which carries m (length): give each its own parameter"
+                ) in str(info.value)
+    else:
+        assert ("parameter 'p0' is the value of 'on_position.threshold', in m (length), and of "
+                "'on_force.threshold', in N (force, kg.m/s^2): give each its own parameter"
+                ) in str(info.value)
+
+
+def test_a_signal_of_no_unit_takes_the_unit_an_expressions_parameter_takes_elsewhere():
+    """p0 the level of a Constant driving a SignalForce (N) and, doubled, the threshold of
+    another Constant's signal of no unit: that signal was left dimensionless with a
+    threshold of 2 p0 newtons; it now carries N, as with p0 declared in N."""
+    text = SIGNALS.replace("VALUE", "0") + """\
+  - [level.y, force.f]
+  - [force.flange, load.flange_a]
+  - [other.y, on_other.u]
+"""
+    text = text.replace("components:\n", "components:\n  level: {type: Constant, k: p0}\n"
+                        "  force: {type: SignalForce}\n  load: {type: Mass, m: 1 kg}\n"
+                        "  other: {type: Constant, k: 1}\n"
+                        "  on_other: {type: ThresholdSensor, threshold: 2 * p0}\n")
+    model = loads(text, "signals.yaml").compile()
+    assert (model.units["p0"], model.units["on_other.threshold"], model.units["other.k"]) == ("N", "N", "N")
+    assert model.units["other.y.u"] == "N"

@@ -18,9 +18,11 @@ of parameters it is bound to (a top-level input, ``2 * x0``); a bare number has 
   parameter of any dimension it is bound to alone (an input declared without a unit):
   the parameter tables, ``--set`` and ``Model.parameter_value`` read it in that unit. A
   signal that nothing gives a unit is dimensionless ("1"), and so are its parameters
-  (and a top-level input left without one). A parameter of any dimension bound alone to
-  parameters of signals of two dimensions (a threshold on a position and one on a force)
-  is an error naming it; an expression of dimensionless parameters (Python's default
+  (and a top-level input left without one). The one parameter of any dimension in an
+  expression such a parameter is bound to takes the unit that makes the expression the
+  signal's (``2 * p`` on a position: p in m), and the links are read again with it. A
+  parameter of any dimension bound to parameters of signals of two dimensions (a
+  threshold on a position and one on a force) is an error naming it; an expression of dimensionless parameters (Python's default
   unit "1") is taken as a bare number is.
 
 The value itself is untouched: the parameter stays a symbolic input of the model.
@@ -33,7 +35,7 @@ from fractions import Fraction
 import casadi as ca
 
 from ..core.system import SignalSource
-from ..core.dimensions import describe_dimension
+from ..core.dimensions import DIMENSIONLESS, describe_dimension, solve_dimension
 from ..core.unitformat import unit_text
 from ..core.units import DimensionError, unit_dimension
 
@@ -46,17 +48,37 @@ def link_signal_parameters(fm, known: dict[str, str], regions: dict[str, list[st
     """Check and set the units of the flat model's parameters in a signal's unit.
     ``known``: port -> unit of the signal ports whose unit is declared or carried
     (completed here by the units the parameters give); ``regions``: port of no unit ->
-    the ports a unit given to it reaches."""
+    the ports a unit given to it reaches. A parameter of no unit that takes one here
+    (``threshold: p`` on a position) gives it to the other values it appears in (``2 * p``
+    elsewhere), so the links are read again until no parameter takes a unit."""
     links = [(fm.parameters[f"{path}.{param}"], f"{path}.{port}", comp)
              for path, comp in fm.leaves.items()
              for param, port in getattr(type(comp), "SIGNAL_PARAMETERS", ())]
+    taken: dict[str, str] = {}  # bound parameter -> what gave it its unit, for a message
+    changed = True
+    while changed:
+        _give_units(links, known, regions, fm.parameters)
+        changed = False
+        for fp, port, comp in links:
+            if port in known:
+                what = f"its signal {port}" if isinstance(comp, SignalSource) else f"'{fp.name}'"
+                changed |= _take_unit(fm, fp, known[port], taken, what)
+    for fp, port, _ in links:  # a signal of no unit is dimensionless (its ports' "1"), and so
+        if port not in known:  # is an input nothing else gives a unit (its SignalSource.u)
+            _take_unit(fm, fp, "1", None, "")
+
+
+def _give_units(links, known: dict[str, str], regions: dict[str, list[str]], parameters) -> None:
+    """Check the unit each parameter of ``links`` is given against its signal's, where that
+    is known; give it to the ports of its region where not (two given in different units
+    there are an error naming both)."""
     pending: dict[int, tuple[list[str], list]] = {}
     for fp, port, comp in links:
-        unit = given_unit(fp, fm.parameters)
+        unit = given_unit(fp, parameters)
         if unit is None:
             continue
         if port in known:
-            _check_given(fp, unit, port, known[port], comp, fm.parameters)
+            _check_given(fp, unit, port, known[port], comp, parameters)
         else:
             pending.setdefault(id(regions[port]), (regions[port], []))[1].append((fp, unit))
     for ports, given in pending.values():
@@ -68,14 +90,6 @@ def link_signal_parameters(fm, known: dict[str, str], regions: dict[str, list[st
                     f"({', '.join(ports)}), but are given in {_described(unit)} and "
                     f"{_described(other_unit)}: give them in one unit")
         known.update(dict.fromkeys(ports, unit))
-    taken: dict[str, str] = {}  # bound parameter -> what gave it its unit, for a message
-    for fp, port, comp in links:
-        if port in known:
-            what = f"its signal {port}" if isinstance(comp, SignalSource) else f"'{fp.name}'"
-            _take_unit(fm, fp, known[port], taken, what)
-    for fp, port, _ in links:  # a signal of no unit is dimensionless (its ports' "1"), and so
-        if port not in known:  # is an input nothing else gives a unit (its SignalSource.u)
-            _take_unit(fm, fp, "1", None, "")
 
 
 def _check_given(fp, unit: str, port: str, expected: str, comp, parameters: dict) -> None:
@@ -111,24 +125,75 @@ def _given_not_declared(fp) -> bool:
     return fp is not None and unit_dimension(fp.decl.unit) is None and fp.given_unit is not None
 
 
-def _take_unit(fm, fp, unit: str, taken: dict[str, str] | None, what: str) -> None:
-    """``fp`` of any dimension, and a parameter of any dimension it is bound to alone,
-    declared in ``unit`` from now on (the system's declaration is not changed). ``taken``:
-    bound parameter -> what gave it its unit (``what``: ``fp`` for a message), so that one
-    bound to signals of two dimensions (a threshold on a position and one on a force) is
-    an error; None for the "1" of a signal of no unit, which yields to any other."""
-    bound = fm.parameters.get(fp.expr.name()) if fp.expr is not None and fp.expr.is_symbolic() else None
-    if taken is not None and bound is not None and bound.name in taken \
-            and unit_dimension(bound.decl.unit) != unit_dimension(unit):
+def _take_unit(fm, fp, unit: str, taken: dict[str, str] | None, what: str) -> bool:
+    """``fp`` of any dimension declared in ``unit`` from now on (the system's declaration
+    is not changed), and so is the one parameter of any dimension in the expression it is
+    bound to, in the unit that makes the expression ``unit`` (``p`` alone, or ``2 * p``).
+    ``taken``: bound parameter -> what gave it its unit (``what``: ``fp`` for a message),
+    so that one bound to signals of two dimensions (a threshold on a position and one on
+    a force) is an error; None for the "1" of a signal of no unit, which yields to any
+    other. Whether a parameter took a unit."""
+    if unit_dimension(fp.decl.unit) is not None:
+        bound = _bound_alone(fm, fp)
+        if taken is not None and bound is not None and bound.name in taken:
+            _check_taken(bound, unit, taken, what)
+        return False
+    bound, bound_unit = _bound_unit(fm, fp, unit) if fp.expr is not None else (None, None)
+    if taken is not None and bound is not None and bound.name in taken:
+        _check_taken(bound, bound_unit, taken, what)
+    fp.decl = fp.decl.with_unit(unit)
+    if bound is not None and unit_dimension(bound.decl.unit) is None:
+        bound.decl = bound.decl.with_unit(bound_unit)
+        if taken is not None:
+            taken[bound.name] = what
+    if taken is not None and fp.expr is not None and bound is None:
+        _check_expression(fm, fp, unit, taken, what)
+    return True
+
+
+def _bound_alone(fm, fp):
+    return fm.parameters.get(fp.expr.name()) if fp.expr is not None and fp.expr.is_symbolic() else None
+
+
+def _bound_unit(fm, fp, unit: str):
+    """(the one parameter of any dimension in ``fp``'s expression, the unit that makes the
+    expression ``unit``); (None, None) if there is not one such, or no such unit."""
+    if fp.expr.is_symbolic():
+        return _bound_alone(fm, fp), unit
+    symbols = [s.name() for s in ca.symvar(fp.expr)]
+    free = [n for n in symbols if n in fm.parameters and _dimension_of(fm.parameters[n]) is None]
+    if len(free) != 1:
+        return None, None
+
+    def dimension_with(x):
+        dims = sx_dimension(fp.expr, lambda n: x if n == free[0] else _dimension_of(fm.parameters.get(n)))
+        return None if dims is None else DIMENSIONLESS if dims is _ANY else dims
+
+    solved = solve_dimension(dimension_with, unit_dimension(unit))
+    return (None, None) if solved is None else (fm.parameters[free[0]], unit_text(solved))
+
+
+def _check_taken(bound, unit: str, taken: dict[str, str], what: str) -> None:
+    if unit_dimension(bound.decl.unit) != unit_dimension(unit):
         raise DimensionError(
             f"parameter '{bound.name}' is the value of {taken[bound.name]}, in "
             f"{_described(bound.decl.unit)}, and of {what}, in {_described(unit)}: "
             "give each its own parameter")
-    for p in (fp, bound):
-        if p is not None and unit_dimension(p.decl.unit) is None:
-            p.decl = p.decl.with_unit(unit)
-            if p is bound and taken is not None:
-                taken[bound.name] = what
+
+
+def _check_expression(fm, fp, unit: str, taken: dict[str, str], what: str) -> None:
+    """An expression of parameters that took their units here (``2 * p`` with ``p`` the
+    threshold of a position) must have the dimension of ``fp``'s signal, ``unit``."""
+    dims = sx_dimension(fp.expr, lambda n: _dimension_of(fm.parameters.get(n)))
+    if dims is None or dims is _ANY or not any(dims) or tuple(dims) == tuple(unit_dimension(unit)):
+        return
+    names = [s.name() for s in ca.symvar(fp.expr) if s.name() in taken]
+    if names:
+        raise DimensionError(
+            f"parameter '{names[0]}' is the value of {taken[names[0]]}, in "
+            f"{_described(fm.parameters[names[0]].decl.unit)}, and {what} is bound to {fp.expr}, "
+            f"in {_described(unit_text(dims))}, but it is in the unit of its signal, which carries "
+            f"{_described(unit)}: give each its own parameter")
 
 
 def given_unit(fp, parameters: dict) -> str | None:
