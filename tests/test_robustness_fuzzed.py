@@ -11,6 +11,7 @@ import re
 import pytest
 
 from cedecouple.core.units import DimensionError
+from cedecouple.errors import ParameterError
 from cedecouple.io.yamlio import YamlError, loads
 
 CONSTANT_OUTPUTS = """\
@@ -204,3 +205,31 @@ def test_a_signal_of_no_unit_takes_the_unit_an_expressions_parameter_takes_elsew
     model = loads(text, "signals.yaml").compile()
     assert (model.units["p0"], model.units["on_other.threshold"], model.units["other.k"]) == ("N", "N", "N")
     assert model.units["other.y.u"] == "N"
+
+
+@pytest.mark.parametrize("spec, key", [("{value: 3, min: 1 mm}", "min"),
+                                       ("{value: 3, typical: [1 mm, 5 mm]}", "typical")])
+def test_a_bound_with_a_unit_declares_the_unit_of_a_parameter_of_none(spec, key):
+    """'{value: 3, typical: [1 mm, 5 mm]}' used as a mass: the bounds were read as SI
+    numbers of no unit, then the mass gave p0 kg, so its typical range was 1 g to 5 g.
+    A bound's unit now declares the parameter's, as a value's does: m, and the mass
+    refuses it at its line."""
+    with pytest.raises(YamlError) as info:
+        loads(SPRING_MASS.replace("p0: 2", f"p0: {spec}").replace("VALUE", "p0"), "osc.yaml")
+    assert (info.value.line, info.value.key) == (7, "components.body.m")
+    assert "value 'p0' has dimension m (length), expected kg (mass)" in str(info.value)
+
+
+def test_a_parameters_bounds_in_a_unit_are_its_limits_in_si():
+    """A bare 0.003 with 'min: 1 mm, max: 2 cm' is a length between 0.001 m and 0.02 m:
+    the spring's unstretched length, refused outside."""
+    text = SPRING_MASS.replace("p0: 2", "p0: {value: 0.003, min: 1 mm, max: 2 cm}") \
+        .replace("VALUE", "1 kg").replace("c: 100 N/m}", "c: 100 N/m, s_rel0: p0}")
+    model = loads(text, "osc.yaml").compile()
+    assert model.units["p0"] == "m"
+    assert model.parameter_value("p0", "15 mm") == pytest.approx(0.015, abs=1e-15)
+    with pytest.raises(ParameterError, match=r"'p0' must be >= 0.001 m, got 0.0005 m"):
+        model.simulate({"p0": "0.5 mm"})
+    # the mass released at 0.1 m from a spring of unstretched length p0 swings about p0
+    end = model.simulate({"p0": "10 mm"}).metrics["end"]
+    assert end == pytest.approx(0.01 + 0.09 * math.cos(10 * 0.3), abs=1e-8)

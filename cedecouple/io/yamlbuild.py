@@ -126,7 +126,7 @@ class SystemBuilder(NodeReader):
                 self.check_keys(pnode, _PARAM_KEYS, key, "a parameter")
                 unit, factor, doc, bounds, vnode = self.values.parameter_spec(pnode.value, key)
                 value, unit = self.values.parameter_value(vnode, unit, factor, key + ".value")
-                self.values.parameter_bounds(pnode.value, unit, factor, key, bounds)
+                unit = self.values.parameter_bounds(pnode.value, unit, factor, key, bounds)
             else:
                 unit, doc, bounds = None, "", {}
                 value, unit = self.values.parameter_value(pnode, None, 1.0, key)

@@ -167,9 +167,18 @@ class ValueReader(NodeReader):
         return value, unit
 
     def parameter_bounds(self, spec: dict[str, Node], unit, factor: float, key: str,
-                         bounds: dict) -> None:
+                         bounds: dict):
         """Add the ``min``, ``max`` and ``typical`` entries of a parameter mapping to
-        ``bounds``, in SI (a plain number is in the declared unit: times ``factor``)."""
+        ``bounds``, in SI (a plain number is in the declared unit: times ``factor``); the
+        parameter's unit, which a bound given with one declares where neither ``unit`` nor
+        the value did (``{value: 3, min: 1 mm}``: m), as a value's unit does."""
+        if unit is None:
+            ends = [spec[b] for b in ("min", "max") if b in spec]
+            if "typical" in spec and spec["typical"].kind == "seq":
+                ends += spec["typical"].value
+            units = [_unit_part(n.value) for n in ends if n.kind == "scalar" and isinstance(n.value, str)
+                     and is_quantity(n.value) and _unit_part(n.value)]
+            unit = parse_unit(units[0]).si_text if units else None
         for b in ("min", "max"):
             if b in spec:
                 bnode = spec[b]
@@ -178,6 +187,7 @@ class ValueReader(NodeReader):
                     bounds[b] *= factor
         if "typical" in spec:
             bounds["typical"] = self.typical_range(spec["typical"], unit, factor, key)
+        return unit
 
     def typical_range(self, node: Node, unit, factor: float, key: str) -> tuple[float, float]:
         """``typical: [1 mm, 50 mm]``: (low, high) in the parameter's unit."""
