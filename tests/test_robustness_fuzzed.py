@@ -7,12 +7,19 @@ from __future__ import annotations
 
 import math
 import re
+import zipfile
+from pathlib import Path
 
 import pytest
 
+from cedecouple.cli.main import main
 from cedecouple.core.units import DimensionError
 from cedecouple.errors import ParameterError
 from cedecouple.io.yamlio import YamlError, loads
+
+from fmu_support import needs_cc
+
+ROOT = Path(__file__).resolve().parents[1]
 
 CONSTANT_OUTPUTS = """\
 name: osc
@@ -233,3 +240,18 @@ def test_a_parameters_bounds_in_a_unit_are_its_limits_in_si():
     # the mass released at 0.1 m from a spring of unstretched length p0 swings about p0
     end = model.simulate({"p0": "10 mm"}).metrics["end"]
     assert end == pytest.approx(0.01 + 0.09 * math.cos(10 * 0.3), abs=1e-8)
+
+
+@needs_cc
+def test_an_fmu_written_to_a_device_is_written_or_named(tmp_path, capsys):
+    """'export --fmu /dev/null' ended in a struct.error traceback: the zip seeks back to
+    its start, which a device cannot. The archive is built in memory, then written: to
+    /dev/null, to /dev/full (an error naming it) and to a file that reads back."""
+    model = str(ROOT / "models" / "examples" / "robot_pushes_mass.yaml")
+    assert main(["export", model, "--fmu", "/dev/null"]) == 0
+    assert main(["export", model, "--fmu", "/dev/full"]) == 1
+    assert "cedecouple: error: /dev/full: cannot write: No space left on device" in capsys.readouterr().err
+    assert main(["export", model, "--fmu", str(tmp_path / "m.fmu"), "-q"]) == 0
+    with zipfile.ZipFile(tmp_path / "m.fmu") as fmu:
+        assert fmu.testzip() is None
+        assert "binaries/linux64/robot_pushes_mass.so" in fmu.namelist()

@@ -8,6 +8,7 @@ C sources (``sources/``, so it can be rebuilt elsewhere). See docs/fmu.md.
 from __future__ import annotations
 
 import hashlib
+import io
 import platform
 import re
 import tempfile
@@ -16,7 +17,7 @@ import zipfile
 from pathlib import Path
 
 from ..errors import ExportError, ExportWarning, warn
-from ..files import atomic_path, file_path
+from ..files import atomic_write, file_path
 from .csource import build_library, write_sources
 from .description import model_description
 from .layout import functions_of, layout_of
@@ -79,9 +80,12 @@ def export_fmu(model, path, params: dict | None = None, experiment: dict | None 
         fmu_c.write_text(fmu_c.read_text(encoding="utf-8").replace(placeholder, guid), encoding="utf-8")
         library = build / f"{ident}.so"
         build_library(build, library)
-        with atomic_path(path) as tmp_fmu, zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+        archive = io.BytesIO()  # a zip seeks back to its start: a device (/dev/null) cannot
+        with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("modelDescription.xml", xml)
             zf.write(library, f"binaries/linux64/{ident}.so")
             for name in sources:
                 zf.write(build / name, f"sources/{name}")
+        with atomic_write(path, "wb") as fh:
+            fh.write(archive.getvalue())
     return path
