@@ -65,11 +65,14 @@ def written(since: int = 0) -> list[str]:
 
 def file_path(path, what: str = "the file") -> Path:
     """``path`` (text, bytes or an os.PathLike) as a Path; anything else (a number, None)
-    a :class:`~cedecouple.errors.FileNameError` naming ``what`` and what it got, instead of
+    or an empty text (which Path reads as the current folder) a
+    :class:`~cedecouple.errors.FileNameError` naming ``what`` and what it got, instead of
     a TypeError from deep inside (``os.stat(3)`` would even read file descriptor 3)."""
     if not isinstance(path, (str, bytes, os.PathLike)):
         raise FileNameError(f"{what} must be a file name (text or a pathlib.Path), got "
                             f"{type(path).__name__} {path!r:.60}")
+    if os.fsdecode(path) == "":  # Path("") is the current folder
+        raise FileNameError(f"{what} must be a file name, got an empty text ''")
     return Path(os.fsdecode(path))
 
 

@@ -255,3 +255,40 @@ def test_an_fmu_written_to_a_device_is_written_or_named(tmp_path, capsys):
     with zipfile.ZipFile(tmp_path / "m.fmu") as fmu:
         assert fmu.testzip() is None
         assert "binaries/linux64/robot_pushes_mass.so" in fmu.namelist()
+
+
+OSCILLATOR = str(ROOT / "models" / "examples" / "oscillator.yaml")
+
+
+@pytest.mark.parametrize("args", [["simulate", OSCILLATOR, "--json"], ["simulate", OSCILLATOR, "--csv"],
+                                  ["simulate", OSCILLATOR, "--plot"],
+                                  ["sweep", OSCILLATOR, "--param", "stiffness=100:200:2", "--force", "--out"]])
+def test_an_empty_output_name_is_refused_before_the_run(args, tmp_path, monkeypatch, capsys):
+    """'--json ""' was taken as no --json (the run succeeded and wrote nothing), and
+    'sweep --out "" --force' ended in a ValueError traceback ('.' has an empty name)."""
+    monkeypatch.chdir(tmp_path)
+    assert main(args + ["", "--t-end", "0.05"]) == 1
+    option = args[-1]
+    assert capsys.readouterr().err.strip().endswith(
+        f"cedecouple: error: {option} '': an empty file name; give a file name")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("out", [".", "/"])
+def test_a_sweep_into_a_folder_is_refused_naming_it(out):
+    """sweep(out='.') ended in 'ValueError: PosixPath('.') has an empty name'."""
+    from cedecouple.analysis.sweep import sweep
+    from cedecouple.errors import OutputFileError
+    model = loads(CONSTANT_OUTPUTS, "osc.yaml").compile()
+    with pytest.raises(OutputFileError, match=rf"^{re.escape(out)}: is a directory, not a regular file"):
+        sweep(model, grid={"spring.c": [100.0, 200.0]}, out=out, force=True)
+
+
+def test_an_empty_file_name_is_a_file_name_error():
+    from cedecouple.errors import FileNameError
+    from cedecouple.simulate.result import Result
+    run = loads(CONSTANT_OUTPUTS, "osc.yaml").compile().simulate()
+    with pytest.raises(FileNameError, match=r"Result.to_csv: path must be a file name, got an empty text ''"):
+        run.to_csv("")
+    with pytest.raises(FileNameError, match=r"Result.from_csv: path must be a file name, got an empty"):
+        Result.from_csv("")

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..compiler.compiled import model_digest
 from ..errors import ParameterError, ResultFileError
-from ..files import atomic_write, file_path, metadata_path, open_output
+from ..files import atomic_write, check_output, file_path, metadata_path, open_output
 from ..simulate.result import json_safe, saved_number
 
 __all__ = ["RowFile", "fingerprint", "model_digest", "metadata_path", "read_sweep", "is_sweep_file", "RESULT_KEY"]
@@ -125,6 +125,8 @@ class RowFile:
         if resume and force:  # keep the rows, or replace them: not both
             raise ParameterError(f"{path}: give resume (--resume, resume=True) to keep its rows "
                                  "or force (--force, force=True) to replace them, not both")
+        if path is not None:  # an empty name, '.', '/': no file (not 'exists: resume it')
+            check_output(file_path(path, "sweep: out"))
         self.path = Path(path) if path is not None else None
         self.params, self.metric_names = list(params), list(metric_names)
         self.resume, self.force, self.study = resume, force, study or {}

@@ -160,6 +160,8 @@ def check_outputs(outputs: dict, reads=()) -> None:
     for option, path in outputs.items():
         if path is None:
             continue
+        if path == "":
+            raise CliError(f"{option} '': an empty file name; give a file name")
         real, direct = check_output(path)
         if option in _IMAGE_OPTIONS:
             file_backend()  # before matplotlib is imported
