@@ -10,6 +10,7 @@ import re
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cedecouple.cli.main import main
@@ -292,3 +293,19 @@ def test_an_empty_file_name_is_a_file_name_error():
         run.to_csv("")
     with pytest.raises(FileNameError, match=r"Result.from_csv: path must be a file name, got an empty"):
         Result.from_csv("")
+
+
+def test_a_sweep_heat_map_with_a_point_at_infinity_is_drawn_by_index():
+    """A 2-D sweep one of whose grid values is inf (its points fail) ended plot() in
+    'ValueError: x and y arguments to pcolormesh cannot have non-finite values'; that
+    axis is now drawn by the points' indices, labelled with their values."""
+    from cedecouple.analysis.sweep import sweep
+    model = loads(CONSTANT_OUTPUTS, "osc.yaml").compile()
+    res = sweep(model, grid={"spring.c": [math.inf, 100.0, 400.0], "body.m": [1.0, 4.0]},
+                metrics=["peak_twice_mass"])
+    assert len(res.failed) == 2
+    ax = res.plot().axes[0]
+    assert [t.get_text() for t in ax.get_yticklabels()] == ["inf", "100", "400"]
+    assert ax.get_xscale() == "linear" and ax.get_yscale() == "linear"
+    cells = ax.collections[0].get_array().reshape(3, 2)
+    assert np.ma.getmaskarray(cells)[0].all() and list(cells[1]) == list(cells[2]) == [2.0, 8.0]

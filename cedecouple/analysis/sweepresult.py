@@ -149,15 +149,20 @@ class SweepResult:
     def _panel(self, ax, metric):
         if self.grid is not None and len(self.grid) == 2:
             (n1, v1), (n2, v2) = self.grid.items()
-            # cell edges halfway between the points (geometrically on a log axis)
-            mesh = ax.pcolormesh(_edges(v2), _edges(v1), self.array(metric), shading="flat")
+            # cell edges halfway between the points (geometrically on a log axis); a grid
+            # with a point at inf or NaN (a failed one) or past the float range is drawn by
+            # the points' indices, labelled with their values
+            e1, e2 = _edges(v1), _edges(v2)
+            drawn = [e if np.all(np.isfinite(e)) else np.arange(len(e)) - 0.5 for e in (e2, e1)]
+            mesh = ax.pcolormesh(*drawn, self.array(metric), shading="flat")
             ax.figure.colorbar(mesh, ax=ax, label=self.label(metric))
             ax.set_xlabel(self.label(n2))
             ax.set_ylabel(self.label(n1))
-            if _is_log(v1):
-                ax.set_yscale("log")
-            if _is_log(v2):
-                ax.set_xscale("log")
+            for values, edges, axis, scale in ((v1, e1, ax.yaxis, ax.set_yscale), (v2, e2, ax.xaxis, ax.set_xscale)):
+                if not np.all(np.isfinite(edges)):
+                    axis.set_ticks(range(len(values)), [f"{v:g}" for v in values])
+                elif _is_log(values):
+                    scale("log")
         else:  # over the grid's first parameter (not a fixed one before it)
             name = next(iter(self.grid)) if self.grid else self.params[0]
             x = self.column(name)
@@ -211,18 +216,21 @@ def _same_row(a: dict, b: dict) -> bool:
 def _edges(values) -> np.ndarray:
     """The edges of the cells around grid ``values`` (midpoints; geometric means if log)."""
     v = np.asarray(values, dtype=float)
-    if v.size == 1:
-        return np.array([v[0] * 0.9, v[0] * 1.1]) if v[0] else np.array([-0.5, 0.5])
-    w = np.log(v) if _is_log(v) else v
-    mid = (w[1:] + w[:-1]) / 2
-    e = np.concatenate([[w[0] - (mid[0] - w[0])], mid, [w[-1] + (w[-1] - mid[-1])]])
-    return np.exp(e) if _is_log(v) else e
+    with np.errstate(all="ignore"):  # inf, NaN or 1e308: non-finite edges, drawn by index
+        if v.size == 1:
+            return np.array([v[0] * 0.9, v[0] * 1.1]) if v[0] else np.array([-0.5, 0.5])
+        w = np.log(v) if _is_log(v) else v
+        mid = (w[1:] + w[:-1]) / 2
+        e = np.concatenate([[w[0] - (mid[0] - w[0])], mid, [w[-1] + (w[-1] - mid[-1])]])
+        return np.exp(e) if _is_log(v) else e
 
 
 def _is_log(values) -> bool:
     """Geometrically spaced values (three or more), or two positive values a decade or more
     apart (``500:1e5:2:log``: on a linear axis their cells would reach negative values)."""
     v = np.asarray(values, dtype=float)
+    if not np.all(np.isfinite(v)):
+        return False
     if v.size == 2:
         return bool(np.all(v > 0) and max(v) >= 10 * min(v))
     return v.size > 2 and np.all(v > 0) and np.allclose(np.diff(np.log(v)), np.log(v[1] / v[0]))
