@@ -5,6 +5,7 @@ message, file, line and key."""
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import zipfile
@@ -293,6 +294,101 @@ def test_an_empty_file_name_is_a_file_name_error():
         run.to_csv("")
     with pytest.raises(FileNameError, match=r"Result.from_csv: path must be a file name, got an empty"):
         Result.from_csv("")
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    """An optimisation's JSON and a sensitivity's JSON of the constant-output oscillator."""
+    import cedecouple as cd
+    folder = tmp_path_factory.mktemp("saved")
+    model = loads(CONSTANT_OUTPUTS, "osc.yaml").compile()
+    cd.optimize([model], vary={"spring.c": (50.0, 200.0)}, minimize="peak_twice_mass", max_iter=2,
+                progress=False, out=folder / "opt.json")
+    model.sensitivities(metrics=["peak_five", "peak_twice_mass"], wrt=["body.m", "spring.c"]) \
+        .write(folder / "sens.json")
+    return folder
+
+
+def _edited(folder, name, edit, tmp_path):
+    data = json.loads((folder / name).read_text())
+    edit(data)
+    (tmp_path / name).write_text(json.dumps(data))
+    return tmp_path / name
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d["history"][0]["design"].clear(),
+     "entry 'history[0].design' has no design variable 'spring.c' (the optimum's: spring.c)"),
+    (lambda d: d["units"]["design"].update({"spring.c": ["N/m"]}),
+     "entry 'units.design.spring.c' must be text, got ['N/m']"),
+    (lambda d: d.update(iterations="2"), "entry 'iterations' must be a whole number, got '2'"),
+    (lambda d: d["bounds"].update({"spring.c": [50.0]}),
+     "entry 'bounds.spring.c' must be a list of two numbers, got [50.0]"),
+    (lambda d: d.pop("metrics_initial"),
+     "the file has no 'metrics_initial' (a mapping of names to mappings of names to numbers)"),
+    (lambda d: d["history"][1].pop("objective"), "entry 'history[1]' has no 'objective' (a number)"),
+])
+def test_an_edited_optimisation_file_is_a_result_file_error_naming_the_entry(saved, tmp_path, edit,
+                                                                               message, capsys):
+    """OptimizationResult.read checked only that the top-level keys were there: a design
+    that an iterate lacks, a unit that is a list, a count that is text read back, and
+    report(), repr() or 'cedecouple plot' ended in a KeyError, AttributeError or TypeError."""
+    from cedecouple.analysis.design_report import OptimizationResult
+    from cedecouple.errors import ResultFileError
+    path = _edited(saved, "opt.json", edit, tmp_path)
+    with pytest.raises(ResultFileError) as info:
+        OptimizationResult.read(path)
+    assert str(info.value) == f"{path}: {message}"
+    assert main(["plot", str(path), "-o", str(tmp_path / "o.png")]) == 1
+    assert message in capsys.readouterr().err
+
+
+def test_an_unedited_optimisation_file_reads_back_and_plots(saved, tmp_path):
+    from cedecouple.analysis.design_report import OptimizationResult
+    back = OptimizationResult.read(saved / "opt.json")
+    assert back.to_dict() == json.loads((saved / "opt.json").read_text())
+    assert "spring.c" in back.report() and back.plot(tmp_path / "o.png") == tmp_path / "o.png"
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d.update(wrt="body.m"), "entry 'wrt' must be a list of texts, got 'body.m'"),
+    (lambda d: d["gradient"]["peak_five"].pop("spring.c"),
+     "entry 'gradient' has no d peak_five / d spring.c (a value for each metric and each of 'wrt')"),
+    (lambda d: d["units"]["metrics"].update(peak_five=1), "entry 'units.metrics.peak_five' must be text, got 1"),
+    (lambda d: d["metrics"].update(peak_five=True), "entry 'metrics.peak_five' must be a number, got True"),
+])
+def test_an_edited_sensitivity_file_is_a_result_file_error_naming_the_entry(saved, tmp_path, edit, message):
+    """'wrt' as one text was read as a list of its letters (then a KeyError), a unit that
+    is a number read back and table() raised a TypeError, true was read as 1.0."""
+    from cedecouple.analysis.sensitivity_result import Sensitivities
+    from cedecouple.errors import ResultFileError
+    path = _edited(saved, "sens.json", edit, tmp_path)
+    with pytest.raises(ResultFileError) as info:
+        Sensitivities.read(path)
+    assert str(info.value) == f"{path}: {message}"
+    back = Sensitivities.read(saved / "sens.json")
+    assert back.gradient["peak_twice_mass"]["body.m"] == pytest.approx(2.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("entry, value, message", [
+    ("units", {"body.s": ["m"]}, "entry 'units.body.s' must be text, got ['m']"),
+    ("metrics", {"peak_five": [5]}, "entry 'metrics.peak_five' must be a number, got [5]"),
+    ("plot_names", [["five"]], "entry 'plot_names[0]' must be text, got ['five']"),
+])
+def test_an_edited_result_sidecar_is_a_result_file_error_naming_the_entry(tmp_path, entry, value, message):
+    """A unit that is a list in the sidecar read back, and Result.plot() ended in
+    'TypeError: unhashable type: list' (a metric that is a list: in summary())."""
+    from cedecouple.errors import ResultFileError
+    from cedecouple.simulate.result import Result
+    run = loads(CONSTANT_OUTPUTS, "osc.yaml").compile().simulate()
+    run.to_csv(tmp_path / "run.csv")
+    side = tmp_path / "run.csv-metadata.json"
+    meta = json.loads(side.read_text())
+    meta[entry].update(value) if isinstance(value, dict) else meta.update({entry: value})
+    side.write_text(json.dumps(meta))
+    with pytest.raises(ResultFileError) as info:
+        Result.read(tmp_path / "run.csv")
+    assert str(info.value) == f"{side}: {message}"
 
 
 def test_a_sweep_heat_map_with_a_point_at_infinity_is_drawn_by_index():

@@ -93,11 +93,14 @@ def _optimisation(numbers) -> OptimizationResult:
     named = {f"n{i}": v for i, v in enumerate(numbers)}
     return OptimizationResult(
         status="Maximum_Iterations_Exceeded", finished=True, feasible=False, optimum=dict(named),
-        objective=-math.inf, metrics={"s": dict(named)}, violated_constraints={"s: c <= 1": math.inf},
-        active_constraints={}, at_bounds=[], best_feasible=None, initial=dict(named),
+        objective=-math.inf, metrics={"s": dict(named)},
+        violated_constraints=[{"scenario": "s", "constraint": "c <= 1", "value": math.nan, "bound": 1.0,
+                               "violation": math.inf}],
+        active_constraints=[], at_bounds=[], best_feasible=None, initial=dict(named),
         metrics_initial={"s": dict(named)}, bounds={n: [0.0, 1.0] for n in named},
         iterations=2, evaluations=3, wall_time=0.5, units={}, minimize="c",
-        history=[{"iteration": 0, "objective": v, "design": dict(named)} for v in numbers],
+        history=[{"iteration": 0, "objective": v, "worst_violation": math.inf, "feasible": False,
+                  "design": dict(named)} for v in numbers],
         start=None, starts=None)
 
 
@@ -108,7 +111,8 @@ def test_an_optimisation_keeps_every_number_bitwise(tmp_path):
     strict((tmp_path / "o.json").read_text(encoding="utf-8"))
     back = OptimizationResult.read(tmp_path / "o.json")
     assert bits(back.objective) == bits(-math.inf)
-    assert back.violated_constraints == {"s: c <= 1": math.inf}
+    violated = back.violated_constraints[0]
+    assert violated["violation"] == math.inf and math.isnan(violated["value"])
     for got in (back.optimum, back.initial, back.metrics["s"], back.metrics_initial["s"]):
         same_bits(got.values(), NUMBERS)
     same_bits([h["objective"] for h in back.history], NUMBERS)

@@ -22,6 +22,8 @@ from ..core.unitformat import format_quantity
 from ..errors import ResultFileError
 from ..files import atomic_write, file_path
 from ..simulate.result import html_table, json_safe, saved_numbers
+from ..simulate.saved_shapes import (COUNT, FLAG, NUMBER, TEXT, check_shape, listing, mapping, nullable,
+                                      pair, record)
 
 __all__ = ["OptimizationResult", "IterationLog", "FEASIBILITY_TOL", "ACTIVE_TOL", "AT_BOUND_TOL"]
 
@@ -145,6 +147,7 @@ class OptimizationResult:
         for key in _NUMBERS:  # the numbers bitwise, a null NaN
             if kept.get(key) is not None or key == "objective":
                 kept[key] = saved_numbers(kept.get(key))
+        _check_saved(kept, path)
         return cls(**kept)
 
     def plot(self, path=None):
@@ -321,6 +324,50 @@ class IterationLog(ca.Callback):
 
 def _public(check: dict) -> dict:
     return {k: check[k] for k in ("scenario", "constraint", "value", "bound", "violation")}
+
+
+_POINT = record({"iteration": COUNT, "objective": NUMBER, "worst_violation": NUMBER, "feasible": FLAG,
+                 "design": mapping(NUMBER)}, {"start": COUNT, "metrics": mapping(mapping(NUMBER))})
+_CHECK = record({"scenario": TEXT, "constraint": TEXT, "value": NUMBER},
+                {"bound": NUMBER, "violation": NUMBER})
+_START = record({"start": COUNT, "status": TEXT, "feasible": FLAG, "objective": NUMBER,
+                 "worst_violation": NUMBER, "optimum": mapping(NUMBER), "iterations": COUNT,
+                 "evaluations": COUNT}, {"history": listing(_POINT), "chosen": FLAG})
+#: what :meth:`OptimizationResult.write` writes (``minimize``, ``start`` and ``starts``,
+#: added later, may be missing)
+_SHAPE = record({"status": TEXT, "finished": FLAG, "optimum": mapping(NUMBER), "objective": NUMBER,
+                 "metrics": mapping(mapping(NUMBER)), "feasible": FLAG,
+                 "violated_constraints": listing(_CHECK), "active_constraints": listing(_CHECK),
+                 "at_bounds": listing(TEXT), "best_feasible": nullable(_POINT),
+                 "initial": mapping(NUMBER), "metrics_initial": mapping(mapping(NUMBER)),
+                 "bounds": mapping(pair(NUMBER)), "iterations": COUNT, "evaluations": COUNT,
+                 "wall_time": NUMBER, "units": record({}, {"design": mapping(TEXT), "metrics": mapping(TEXT)}),
+                 "history": listing(_POINT)},
+                {"minimize": nullable(TEXT), "start": nullable(COUNT), "starts": nullable(listing(_START))})
+
+
+def _check_saved(data: dict, path) -> None:
+    """A ResultFileError naming ``path`` and the entry where a read result is not what
+    :meth:`OptimizationResult.write` writes: a kind of value, or a design variable that
+    the bounds, the initial design or an iterate lacks (the report and the plot read them)."""
+    check_shape(data, _SHAPE, "", path)
+    names = list(data["optimum"])
+    if not names:
+        raise ResultFileError(f"{path}: entry 'optimum' holds no design variable")
+    rows = [("history", data["history"])] + [
+        (f"starts[{i}].history", row.get("history", [])) for i, row in enumerate(data.get("starts") or [])]
+    needs = [("bounds", data["bounds"]), ("initial", data["initial"])] + [
+        (f"{where}[{i}].design", point["design"]) for where, points in rows for i, point in enumerate(points)]
+    for where, entry in needs:
+        missing = [n for n in names if n not in entry]
+        if missing:
+            raise ResultFileError(f"{path}: entry '{where}' has no design variable '{missing[0]}' "
+                                  f"(the optimum's: {', '.join(names)})")
+    for scenario, values in data["metrics"].items():
+        missing = [k for k in values if k not in data["metrics_initial"].get(scenario, {})]
+        if missing:
+            raise ResultFileError(f"{path}: entry 'metrics_initial' has no '{missing[0]}' of "
+                                  f"scenario '{scenario}' (the entry 'metrics' has)")
 
 
 def default_stream(progress: bool | None):

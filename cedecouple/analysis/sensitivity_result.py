@@ -11,7 +11,8 @@ import numpy as np
 
 from ..errors import ResultFileError
 from ..files import atomic_write, file_path
-from ..simulate.result import json_safe, saved_number
+from ..simulate.result import json_safe, saved_numbers
+from ..simulate.saved_shapes import NUMBER, TEXT, check_shape, listing, mapping, nullable, record
 
 __all__ = ["Sensitivities"]
 
@@ -63,16 +64,22 @@ class Sensitivities:
             data = json.loads(file_path(path, "Sensitivities.read: path").read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, ValueError) as err:
             raise ResultFileError(f"{path}: not readable as sensitivities ({err})") from None
-        try:
-            wrt = [str(p) for p in data["wrt"]]
-            values = {str(k): saved_number(v) for k, v in data["metrics"].items()}
-            gradient = {m: {p: saved_number(data["gradient"][m][p]) for p in wrt} for m in values}
-            units = {("values" if k == "metrics" else k): v for k, v in (data.get("units") or {}).items()}
-        except (KeyError, TypeError, AttributeError, ValueError):
+        if not isinstance(data, dict) or any(k not in data for k in ("metrics", "gradient", "wrt")):
             raise ResultFileError(f"{path}: not sensitivities (it needs 'metrics', 'gradient' and "
-                                  "'wrt' as 'cedecouple sensitivity --json' writes them)") from None
-        out = cls(values, gradient, wrt, None, saved_number(data.get("wall_time", 0.0)), units or None)
-        out.model_name = str(data.get("model") or "")
+                                  "'wrt' as 'cedecouple sensitivity --json' writes them)")
+        data = {k: saved_numbers(v) if k in ("metrics", "gradient", "wall_time") else v
+                for k, v in data.items()}
+        check_shape(data, _SHAPE, "", path)
+        wrt, values = data["wrt"], data["metrics"]
+        for m in values:
+            missing = [p for p in wrt if p not in data["gradient"].get(m, {})]
+            if missing:
+                raise ResultFileError(f"{path}: entry 'gradient' has no d {m} / d {missing[0]} "
+                                      f"(a value for each metric and each of 'wrt')")
+        gradient = {m: {p: data["gradient"][m][p] for p in wrt} for m in values}
+        units = {("values" if k == "metrics" else k): v for k, v in (data.get("units") or {}).items()}
+        out = cls(values, gradient, wrt, None, data.get("wall_time", 0.0), units or None)
+        out.model_name = data.get("model") or ""
         return out
 
     def __eq__(self, other):
@@ -110,6 +117,13 @@ class Sensitivities:
                 lines.append(f"{'':<{w}}  {'':>12} {'':<{uw}}  "
                              + "  ".join(f"{'[' + u + ']' if u else '':>{c}}" for u, c in zip(units, cw)))
         return "\n".join(lines)
+
+
+#: what :meth:`Sensitivities.write` writes (the numbers after :func:`saved_numbers`)
+_SHAPE = record({"metrics": mapping(NUMBER), "gradient": mapping(mapping(NUMBER)), "wrt": listing(TEXT)},
+                {"model": nullable(TEXT), "wall_time": NUMBER,
+                 "units": nullable(record({}, {"metrics": mapping(TEXT), "parameters": mapping(TEXT),
+                                               "gradient": mapping(mapping(TEXT))}))})
 
 
 def _g(v: float, digits: int) -> str:

@@ -13,6 +13,7 @@ from ..core.component import Event
 from ..files import atomic_write, file_path, metadata_path
 from .names import match_names
 from .samples import Samples
+from .saved_shapes import NUMBER, TEXT, check_shape, listing, mapping, nullable, record
 from .stats import RunStats
 from ..errors import ResultFileError, UnknownNameError, suggest
 
@@ -213,6 +214,9 @@ class Result:
         numbers = {k: saved_numbers(meta.get(k) or {}, None if k in ("events", "stats") else math.nan)
                    for k in ("events", "parameters", "stats", "metrics", "event_values", "overrides",
                              "settings")}  # null: an event that did not fire, else NaN
+        given = {k: meta.get(k) or ([] if k == "plot_names" else {})
+                 for k in ("units", "metric_units", "plot_names")}
+        check_shape({**numbers, **given}, _META_SHAPE, "", side if side.is_file() else path)
         result = cls(data[:, 0], values, numbers["events"], numbers["parameters"],
                      numbers["stats"], numbers["metrics"], meta.get("model", ""))
         result.units = {k: v for k, v in (meta.get("units") or {}).items() if k != "time"}
@@ -272,6 +276,13 @@ def _write_atomic(path: Path, write) -> None:
 _META_MAPPINGS = ("events", "parameters", "stats", "metrics", "units", "event_values", "overrides",
                   "metric_units", "settings")
 _META_LISTS = ("plot_names", "columns", "event_columns")
+
+
+#: the kinds of the metadata's entries that a reader uses (their numbers read back)
+_META_SHAPE = record({"events": mapping(nullable(NUMBER)), "parameters": mapping(NUMBER),
+                      "metrics": mapping(NUMBER), "overrides": mapping(NUMBER),
+                      "event_values": mapping(mapping(NUMBER)), "units": mapping(TEXT),
+                      "metric_units": mapping(TEXT), "plot_names": listing(TEXT)})
 
 
 def describe_settings(settings: dict) -> str:
