@@ -405,3 +405,36 @@ def test_a_sweep_heat_map_with_a_point_at_infinity_is_drawn_by_index():
     assert ax.get_xscale() == "linear" and ax.get_yscale() == "linear"
     cells = ax.collections[0].get_array().reshape(3, 2)
     assert np.ma.getmaskarray(cells)[0].all() and list(cells[1]) == list(cells[2]) == [2.0, 8.0]
+
+
+KS_SPRING = """\
+name: osc
+components:
+  wall: {type: Fixed}
+  spring: {type: Spring, c: 100 N/m}
+  body: {type: Mass, m: 1 kg, s0: 0.1 m}
+connections:
+  - [wall.flange, spring.flange_a]
+  - [spring.flange_b, body.flange_a]
+outputs:
+  f: {expr: -wall.flange.f, unit: N}
+metrics:
+  smooth: {ks_max: f, sharpness: SHARPNESS}
+simulation: {t_end: 1 s, dt: 1 ms, rtol: 1e-10, atol: 1e-12}
+"""
+
+
+def test_a_smooth_maximum_too_sharp_to_integrate_is_an_error_naming_it():
+    """ks_max with sharpness 1e10 (1/N) on a 10 N force: the spike of exp(rho f) was
+    stepped over, the time mean was 0 and the run ended in 'ValueError: math domain
+    error' (simulate and sensitivity alike). With sharpness 1 it is
+    log((1/T) int exp(f) dt), f = -10 cos(10 t) (the spring pulls the wall), T = 1 s."""
+    from scipy.integrate import quad
+    from cedecouple.errors import ModelError
+    model = loads(KS_SPRING.replace("SHARPNESS", "1e10"), "osc.yaml").compile()
+    with pytest.raises(ModelError, match=r"metric 'smooth': with sharpness 1e\+10 its time mean of "
+                                         r"exp\(sharpness \* f\) is 0.*give a smaller one.*or use \{max: f\}"):
+        model.simulate()
+    mean = quad(lambda t: math.exp(-10 * math.cos(10 * t)), 0, 1, limit=200, epsabs=1e-13)[0]
+    smooth = loads(KS_SPRING.replace("SHARPNESS", "1"), "osc.yaml").compile().simulate().metrics["smooth"]
+    assert smooth == pytest.approx(math.log(mean), abs=1e-6)

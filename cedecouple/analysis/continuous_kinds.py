@@ -20,6 +20,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from ..errors import ModelError
 from .metric_kinds import (DEFAULT_SHARPNESS, MetricKind, OneSampleKind, RunNeeds, SampledKind,
                            _integral_to, _value_at, _window_integral, register, sample_indices,
                            sampled)
@@ -336,6 +337,12 @@ class KsMax(SampledKind):
                                                settings), p, shift,
             ends_before=lambda k: kn.refs[k][0] == "before",
             integrand=lambda *args: float(np.asarray(g(*args)).ravel()[0]))
+        if not float(integral) > 0:  # the spike of exp(rho v) at the extremum stepped over
+            raise ModelError(
+                f"metric '{metric.name}': with sharpness {rho:g} its time mean of exp(sharpness * "
+                f"{metric.of}) is {float(integral):g}, rounded away around the {self.name[3:]}imum: "
+                f"the sharpness is too large for {metric.of}; give a smaller one (it is in the "
+                f"inverse unit of {metric.of}), or use {{{self.name[3:]}: {metric.of}}}")
         return self.sign * (shift + math.log(float(integral) / span)) / rho
 
     def expression(self, metric, result, graph, shifts=None):
