@@ -438,3 +438,26 @@ def test_a_smooth_maximum_too_sharp_to_integrate_is_an_error_naming_it():
     mean = quad(lambda t: math.exp(-10 * math.cos(10 * t)), 0, 1, limit=200, epsabs=1e-13)[0]
     smooth = loads(KS_SPRING.replace("SHARPNESS", "1"), "osc.yaml").compile().simulate().metrics["smooth"]
     assert smooth == pytest.approx(math.log(mean), abs=1e-6)
+
+
+NAN_OUTPUT = KS_SPRING.replace("f: {expr: -wall.flange.f, unit: N}", 'root: {expr: "sqrt(body.s) * 1", unit: m^0.5}') \
+    .replace("smooth: {ks_max: f, sharpness: SHARPNESS}", "early: {min: root, window: [10 ms, 100 ms]}\n  top: {max: root}")
+
+
+def test_an_extremum_of_an_output_that_turns_nan_is_taken_where_it_is_finite():
+    """sqrt(body.s) is NaN once the mass swings past 0 (t = 0.157 s): a max or min metric
+    of it, even over a window where it is finite, ended the run in 'integration failed
+    ... Likely cause: a very stiff or discontinuous force', the NaN rate of its located
+    extremum integrated. The run goes on (the output warns), the window's minimum is
+    sqrt(0.1 cos(1)) at 0.1 s, the run's maximum sqrt(0.1) at t = 0, and d min / d c is
+    that of the closed form s = 0.1 cos(sqrt(c / m) t)."""
+    from cedecouple.errors import OutputWarning
+    model = loads(NAN_OUTPUT, "osc.yaml").compile()
+    with pytest.warns(OutputWarning, match=r"output 'root' is not finite \(nan\) first at t = 0.158 s"):
+        metrics = model.simulate().metrics
+    assert metrics["early"] == pytest.approx(math.sqrt(0.1 * math.cos(1.0)), abs=1e-9)
+    assert metrics["top"] == pytest.approx(math.sqrt(0.1), abs=1e-12)
+    S = model.sensitivities(metrics=["early"], wrt=["spring.c"])
+    x, t, c, m = math.sqrt(0.1 * math.cos(1.0)), 0.1, 100.0, 1.0
+    closed = 0.1 * -math.sin(1.0) * t / (2 * math.sqrt(c * m)) / (2 * x)
+    assert S.gradient["early"]["spring.c"] == pytest.approx(closed, rel=1e-6)

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import hashlib
+import math
 from functools import lru_cache
 
 import casadi as ca
@@ -125,8 +126,9 @@ def quadrature_expression(model, watch: Watch) -> ca.SX:
     if watch.indicators and model.conditions_expr.numel():
         g = model.conditions_expr
         parts += [ca.fmax(0, g), ca.fmax(0, -g)]
-    for name in watch.located:
-        parts.append(ca.fabs(rate_expression(model, variable_expression(model, name))))
+    for name in watch.located:  # a rate that is inf or NaN (an output's sqrt of a negative
+        rate = ca.fabs(rate_expression(model, variable_expression(model, name)))  # number)
+        parts.append(ca.if_else(rate < math.inf, rate, 0))  # counts 0: the run goes on
     for name in watch.integrands:
         parts.append(variable_expression(model, name))
     return ca.densify(ca.vertcat(*parts)) if parts else ca.SX(0, 1)
