@@ -461,3 +461,21 @@ def test_an_extremum_of_an_output_that_turns_nan_is_taken_where_it_is_finite():
     x, t, c, m = math.sqrt(0.1 * math.cos(1.0)), 0.1, 100.0, 1.0
     closed = 0.1 * -math.sin(1.0) * t / (2 * math.sqrt(c * m)) / (2 * x)
     assert S.gradient["early"]["spring.c"] == pytest.approx(closed, rel=1e-6)
+
+
+def test_an_absolute_tolerance_too_loose_to_be_right_is_refused():
+    """atol had no upper limit: 'atol: 1' on the oscillator gave a peak wall force of
+    7.01 N instead of 10 N (atol 1e10: 1.42 N), on the hydraulic paper model a pull peak
+    65 times too large. MAX_ATOL = 1e-3, as MAX_RTOL bounds rtol: at the limit the peak
+    is the closed form's 10 N to 2.3 % (1.4 % with rtol at MAX_RTOL)."""
+    from cedecouple.simulate.settings import MAX_ATOL
+    text = KS_SPRING.replace("SHARPNESS", "1").replace("atol: 1e-12", "atol: 0.01")
+    with pytest.raises(YamlError) as info:
+        loads(text, "osc.yaml")
+    assert (info.value.line, info.value.key) == (13, "simulation.atol")
+    assert "atol = 0.01 is above the loosest accepted tolerance MAX_ATOL = 0.001" in str(info.value)
+    model = loads(KS_SPRING.replace("SHARPNESS", "1"), "osc.yaml").compile()
+    with pytest.raises(ParameterError, match=r"^atol = 1 is above the loosest accepted tolerance MAX_ATOL"):
+        model.simulate(atol=1.0)
+    peak = model.simulate(atol=MAX_ATOL, rtol=1e-6, metrics={"peak": {"max": "f"}}).metrics["peak"]
+    assert peak == pytest.approx(10.0, rel=3e-2)

@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import ParameterError
 
 __all__ = ["merge_settings", "GRID_KEYS", "check_settings", "as_numbers", "count", "MAX_OUTPUT_POINTS",
-           "MAX_DETECTION_POINTS", "MAX_RTOL", "MIN_RTOL", "DEFAULT_N_OUT", "MAX_NUM_STEPS", "DEFAULT_EVENT_DT"]
+           "MAX_DETECTION_POINTS", "MAX_RTOL", "MAX_ATOL", "MIN_RTOL", "DEFAULT_N_OUT", "MAX_NUM_STEPS", "DEFAULT_EVENT_DT"]
 
 #: output samples of a run given t_end alone
 DEFAULT_N_OUT = 501
@@ -42,6 +42,10 @@ MAX_DETECTION_POINTS = 300_000
 #: loosest relative tolerance accepted: above it the contact peaks are wrong (rtol 0.5:
 #: a pull peak of 63.5 N instead of 57.0 N on the hydraulic model, output every 0.1 ms)
 MAX_RTOL = 1e-3
+#: loosest absolute tolerance accepted (SI units of the states): the hydraulic paper
+#: model's pull peak is off by 6 % with atol 1e-3, by 37 % with 1e-2, and 65 times too
+#: large with 1 (rtol 1e-8, output every 0.1 ms)
+MAX_ATOL = 1e-3
 #: tightest relative tolerance accepted, 100 machine epsilons: below it CVODES's steps
 #: fall under the rounding of t (rtol 1e-15 on the hydraulic model: h ~ 1e-17 s at
 #: t = 0.43 s, "t + h = t" printed again and again, then the integration fails)
@@ -159,6 +163,10 @@ def check_settings(t_end=None, t_eval=None, rtol=1e-8, atol=1e-10, *, has_condit
         raise ParameterError(f"rtol = {rtol:g} is above the loosest accepted tolerance "
                              f"MAX_RTOL = {MAX_RTOL:g}: contact forces would be wrong "
                              "(use 1e-6 for a quick run)")
+    if float(atol) > MAX_ATOL:
+        raise ParameterError(f"atol = {atol:g} is above the loosest accepted tolerance "
+                             f"MAX_ATOL = {MAX_ATOL:g} (in the SI units of the states): positions "
+                             "and contact forces would be wrong (use 1e-8 for a quick run)")
     if float(rtol) < MIN_RTOL:
         raise ParameterError(f"rtol = {rtol:g} is below the tightest accepted tolerance "
                              f"MIN_RTOL = {MIN_RTOL:.3g} (100 machine epsilons): the integrator's "
