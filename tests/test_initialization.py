@@ -217,7 +217,7 @@ def test_paper_effectors_start_at_rest_wherever_the_robot_stands(name):
     assert np.max(np.abs(r3["push_force"] - r0["push_force"])) <= 1e-6 * np.max(np.abs(r0["push_force"]))
 
 
-@pytest.mark.parametrize("equation", ["mass.s * mass.s = -1", "exp(mass.s) = -1"])
+@pytest.mark.parametrize("equation", ["mass.s * mass.s = -1", "exp(mass.s / spring.s_rel0) = -1"])
 def test_an_initialization_without_solution_names_its_equation(equation, capfd):
     model = hanging(equations=[equation], free=["mass.s"]).compile()
     with pytest.raises(InitializationError, match=r"'hanging' did not converge.*mass\.s = 1.*"
@@ -231,8 +231,10 @@ def test_an_initialization_without_solution_names_its_equation(equation, capfd):
 #: start equations that hold for every mass.s: structurally they determine it (the
 #: compiler's check passes), numerically their Jacobian is singular in it (a stuck
 #: friction's start behaves so: the sticking guide of examples/sticking_guide.py)
-#: (the start values, s0 = 1 m and v0 = 0.2 m/s, solve them; Newton does not move there)
-NOT_UNIQUE = ["exp(mass.s) * exp(-mass.s) + mass.v = 1.2", "2 * mass.v = 0.4"]
+#: (the start values, s0 = 1 m and v0 = 0.2 m/s, solve them; Newton does not move there;
+#: the exponents are dimensionless, as initial equations are checked)
+NOT_UNIQUE = ["exp(mass.s / spring.s_rel0) * exp(-mass.s / spring.s_rel0) * mass.v = 0.2",
+              "2 * mass.v = 0.4"]
 
 
 def test_a_start_that_is_not_unique_runs_from_its_start_values_and_has_no_derivative(capfd):

@@ -479,3 +479,36 @@ def test_an_absolute_tolerance_too_loose_to_be_right_is_refused():
         model.simulate(atol=1.0)
     peak = model.simulate(atol=MAX_ATOL, rtol=1e-6, metrics={"peak": {"max": "f"}}).metrics["peak"]
     assert peak == pytest.approx(10.0, rel=3e-2)
+
+
+INITIAL = KS_SPRING.replace("SHARPNESS", "1") + "initial:\n  free: [body.s]\n  equations: [EQUATION]\n"
+
+
+@pytest.mark.parametrize("equation, message", [
+    ("'body.s = spring.c'", "its left side has dimension m (length) and its right side N/m (stiffness, kg/s^2)"),
+    ("'der(body.v) = body.s'", "its left side has dimension m/s^2 (acceleration) and its right side m (length)"),
+    ("'body.s = time'", "its left side has dimension m (length) and its right side s (time)"),
+])
+def test_an_initial_equation_of_two_dimensions_is_an_error_at_its_line(equation, message, tmp_path, capsys):
+    """'body.s = spring.c' was solved as it stood: the body started 100 m away."""
+    path = tmp_path / "osc.yaml"
+    path.write_text(INITIAL.replace("EQUATION", equation))
+    with pytest.raises(DimensionError, match=re.escape(f"initial equation {equation}: {message}")):
+        loads(path.read_text(), "osc.yaml").compile()
+    assert main(["validate", str(path)]) == 1
+    assert capsys.readouterr().err.startswith(
+        f"cedecouple: error: {path}:16: initial.equations: initial equation {equation}: {message}")
+
+
+def test_an_initial_guess_of_another_dimension_is_an_error_and_a_good_one_is_the_start():
+    """A guess was checked when a quantity ('1 kg' for a position), not when an expression
+    of parameters ('spring.c'); one of the right dimension is Newton's first iterate, and
+    spring.s_rel = 2 cm starts the body at 0.02 m: s = 0.02 cos(10 t)."""
+    text = INITIAL.replace("EQUATION", "'spring.s_rel = 0.02'")
+    with pytest.raises(DimensionError, match=r"initial guess 'body.s' 'spring.c' has dimension N/m "
+                                             r"\(stiffness, kg/s\^2\), expected m \(length\)"):
+        loads(text + "  guess: {body.s: spring.c}\n", "osc.yaml").compile()
+    model = loads(text + "  guess: {body.s: 2 * spring.s_rel0 + 1e-3}\n", "osc.yaml").compile()
+    run = model.simulate(metrics={"end": {"final": "body.s"}})
+    assert run["body.s"][0] == pytest.approx(0.02, abs=1e-15)
+    assert run.metrics["end"] == pytest.approx(0.02 * math.cos(10.0), abs=1e-9)

@@ -34,6 +34,7 @@ from ..core.quantities import is_quantity, to_si
 from ..errors import InitializationError, suggest
 from .blocks import SolvedSystem
 from .flatten import FlatModel
+from .initial_dimensions import check_equation_dimensions, check_guess_dimension, name_dimensions
 from .knowns import Knowns
 from .sxvectors import _foreign, _vcat
 from .wellposed import StructuralState
@@ -90,7 +91,7 @@ def initialization_system(fm: FlatModel, knowns: Knowns, st: StructuralState,
     labels = [f"der({state_names[r]}) = 0" for r in steady_rows]
     table = _names(fm, knowns, names, values)
     for prefix, text in decl["equations"]:
-        rows.append(_user_equation(prefix, text, table, knowns, st, solved, ode))
+        rows.append(_user_equation(prefix, text, table, knowns, st, solved, ode, fm))
         labels.append(text if not prefix else f"{text} (in {prefix[:-1]})")
     if Z.numel():
         rows.append(solved.algebraic_residuals)
@@ -262,6 +263,8 @@ def _guess(guesses: dict, unknown_names: list[str], fm: FlatModel, knowns: Known
         if isinstance(value, str) and not is_quantity(value):
             table = {n[len(prefix):]: p.symbol for n, p in fm.parameters.items() if n.startswith(prefix)}
             guess = knowns.in_free_parameters(parse_expression(value, table, what))
+            check_guess_dimension(name, value, variable.unit if variable else None,
+                                  name_dimensions(fm, {}, (), prefix))
         else:
             guess = ca.SX(to_si(value, variable.unit if variable else None, what))
         out[unknown_names.index(name)] = guess
@@ -323,8 +326,9 @@ def relative_quantities(fm: FlatModel) -> dict[str, tuple[str, str]]:
 
 
 def _user_equation(prefix: str, text: str, table: dict, knowns: Knowns, st: StructuralState,
-                   solved: SolvedSystem, ode: ca.SX) -> ca.SX:
-    """``lhs - rhs`` of an initial equation, of (t, x, z, p, e)."""
+                   solved: SolvedSystem, ode: ca.SX, fm: FlatModel) -> ca.SX:
+    """``lhs - rhs`` of an initial equation, of (t, x, z, p, e); its two sides of one
+    dimension (:mod:`cedecouple.compiler.initial_dimensions`)."""
     if text.count("=") != 1:
         raise InitializationError(f"initial equation '{text}': write one 'lhs = rhs'")
     local = {n[len(prefix):]: v for n, v in table.items() if n.startswith(prefix)}
@@ -339,7 +343,12 @@ def _user_equation(prefix: str, text: str, table: dict, knowns: Knowns, st: Stru
     lhs, rhs = body.split("=")
     what = f"initial equation '{text}'"
     names = {**local, **derivatives, "time": knowns.time}
-    return parse_expression(lhs, names, what) - parse_expression(rhs, names, what)
+    equation = parse_expression(lhs, names, what) - parse_expression(rhs, names, what)
+    dims = name_dimensions(fm, relative_quantities(fm), [md.name for md in knowns.modes], prefix)
+    for name, der in mapping.items():  # d/dt: the variable's dimension per second
+        dims[der] = None if dims.get(name) is None else tuple(d - (k == 2) for k, d in enumerate(dims[name]))
+    check_equation_dimensions(text, lhs, rhs, dims)
+    return equation
 
 
 def _time_derivative(value: ca.SX, knowns: Knowns, st: StructuralState, solved: SolvedSystem,
