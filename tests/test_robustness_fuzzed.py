@@ -512,3 +512,37 @@ def test_an_initial_guess_of_another_dimension_is_an_error_and_a_good_one_is_the
     run = model.simulate(metrics={"end": {"final": "body.s"}})
     assert run["body.s"][0] == pytest.approx(0.02, abs=1e-15)
     assert run.metrics["end"] == pytest.approx(0.02 * math.cos(10.0), abs=1e-9)
+
+
+DRIVEN = """\
+name: driven
+inputs:
+  F: {start: 2}
+components:
+  body: {type: Mass, m: 1 kg}
+  push: {type: SignalForce}
+connections:
+  - [push.flange, body.flange_a]
+  - [F, push.f]
+simulation: {t_end: 0.5 s, dt: 10 ms, rtol: 1e-10, atol: 1e-12}
+"""
+
+
+def test_an_input_table_of_quantities_is_read_in_si_and_a_bad_value_is_named():
+    """A table of quantities, (["0 s", "500 ms"], ["1 N", "2 N"]), ended in numpy's
+    'ValueError: could not convert string to float'; True was taken as 1 N and NaN ended
+    in a failed integration blamed on a stiff force. The quantities are SI (the push
+    rising from 1 N to 2 N over 0.5 s moves the 1 kg body t^2/2 + t^3/3 = 1/6 m), the
+    others are refused naming the input."""
+    model = loads(DRIVEN, "driven.yaml").compile()
+    for table in ((["0 s", "500 ms"], ["1 N", "2 N"]), ([0.0, 0.5], [1.0, 2.0])):
+        end = model.simulate(inputs={"F": table})["body.s"][-1]
+        assert end == pytest.approx(0.5**2 / 2 + 0.5**3 / 3, abs=1e-9)
+    for signal, message in [(True, "input 'F': a boolean (True) is not a signal value"),
+                            (math.nan, "input 'F': the value nan is not finite"),
+                            (([0, 0.5], [[1], 2]), "input 'F': expected a function of time, a number, "
+                                                   "or a table (times, values) of numbers")]:
+        with pytest.raises(ParameterError, match=re.escape(message)):
+            model.simulate(inputs={"F": signal})
+    with pytest.raises(DimensionError, match=r"input 'F': time '0 N' has dimension .*expected s"):
+        model.simulate(inputs={"F": (["0 N", "0.5 s"], [1, 2])})

@@ -20,6 +20,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.component import of_time
+from ..core.quantities import to_si
 from ..errors import ParameterError, suggest
 
 __all__ = ["bind_inputs", "signal_expression"]
@@ -33,16 +34,24 @@ def signal_expression(name: str, spec, t: ca.SX) -> ca.SX:
     ``(n, 2)`` array) with strictly increasing times [s]."""
     if callable(spec):
         return of_time(f"input '{name}'", spec, t, ParameterError)
+    if isinstance(spec, (bool, np.bool_)):
+        raise ParameterError(f"input '{name}': a boolean ({spec}) is not a signal value")
     if np.isscalar(spec):
-        return ca.SX(float(spec))
-    arr = np.asarray(spec[0] if isinstance(spec, tuple) else spec, dtype=float)
-    if isinstance(spec, tuple) and len(spec) == 2:
-        times, values = np.asarray(spec[0], dtype=float).ravel(), np.asarray(spec[1], dtype=float).ravel()
-    elif arr.ndim == 2 and arr.shape[1] == 2:
-        times, values = arr[:, 0], arr[:, 1]
-    else:
+        value = _number(name, spec)
+        if not np.isfinite(value):
+            raise ParameterError(f"input '{name}': the value {value} is not finite")
+        return ca.SX(value)
+    try:
+        arr = np.asarray(spec[0] if isinstance(spec, tuple) else spec, dtype=float)
+        if isinstance(spec, tuple) and len(spec) == 2:
+            times, values = np.asarray(spec[0], dtype=float).ravel(), np.asarray(spec[1], dtype=float).ravel()
+        elif arr.ndim == 2 and arr.shape[1] == 2:
+            times, values = arr[:, 0], arr[:, 1]
+        else:
+            raise ValueError
+    except (TypeError, ValueError, IndexError):
         raise ParameterError(f"input '{name}': expected a function of time, a number, or a "
-                             "table (times, values)")
+                             "table (times, values) of numbers") from None
     if times.size < 2 or times.size != values.size or np.any(np.diff(times) <= 0) \
             or not np.all(np.isfinite(values)):
         raise ParameterError(f"input '{name}': the table needs at least two strictly increasing "
@@ -63,8 +72,9 @@ def bind_inputs(model, signals: dict):
                                  + f" Inputs: {', '.join(inputs) or 'none'}")
     if not signals:
         return model
-    # a quantity text is a constant, in the input's unit ('1 mm' for an input in m)
-    signals = {n: model.parameter_value(n, s) if isinstance(s, str) else s for n, s in signals.items()}
+    # a quantity text is a constant, in the input's unit ('1 mm' for an input in m), or
+    # an entry of a table (its times in s)
+    signals = {n: _in_si(model, n, s) for n, s in signals.items()}
     rows = [model.parameter_names.index(n) for n in signals]
     old = ca.vertcat(*[model.P[i] for i in rows])
     new_t = ca.vertcat(*[signal_expression(n, s, model.t) for n, s in signals.items()])
@@ -89,6 +99,27 @@ def bind_inputs(model, signals: dict):
     if hasattr(bound, "_simulator_lock"):
         bound._simulator_lock = threading.Lock()
     return bound
+
+
+def _number(name: str, value) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"input '{name}': expected a number, got {value!r:.40}") from None
+
+
+def _in_si(model, name: str, spec):
+    """``spec`` with its quantity texts as SI numbers: a constant, or the entries of a
+    table ``(times, values)`` (times in s, values in the input's unit)."""
+    if isinstance(spec, str):
+        return model.parameter_value(name, spec)
+    if not (isinstance(spec, tuple) and len(spec) == 2) or not any(
+            isinstance(v, str) for part in spec for v in (part if isinstance(part, (list, tuple)) else ())):
+        return spec
+    times, values = ([v for v in part] if isinstance(part, (list, tuple)) else part for part in spec)
+    times = [to_si(v, "s", what=f"input '{name}': time") if isinstance(v, str) else v for v in times]
+    values = [model.parameter_value(name, v) if isinstance(v, str) else v for v in values]
+    return times, values
 
 
 def _sx_function(value) -> bool:
