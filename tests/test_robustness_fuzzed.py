@@ -546,3 +546,21 @@ def test_an_input_table_of_quantities_is_read_in_si_and_a_bad_value_is_named():
             model.simulate(inputs={"F": signal})
     with pytest.raises(DimensionError, match=r"input 'F': time '0 N' has dimension .*expected s"):
         model.simulate(inputs={"F": (["0 N", "0.5 s"], [1, 2])})
+
+
+def test_a_result_table_whose_time_goes_back_is_refused_naming_the_line(tmp_path):
+    """Two lines of a result CSV swapped (or a time edited) read back: at() interpolated
+    over the out-of-order times (numpy's interp assumes them increasing) and the plots
+    drew the run backwards. An event's two sides share one time: that still reads."""
+    from cedecouple.errors import ResultFileError
+    from cedecouple.simulate.result import Result
+    run = loads(CONSTANT_OUTPUTS, "osc.yaml").compile().simulate()
+    run.to_csv(tmp_path / "run.csv")
+    lines = (tmp_path / "run.csv").read_text().split("\n")
+    assert Result.read(tmp_path / "run.csv").at("body.s", 0.0305) == pytest.approx(run.at("body.s", 0.0305), abs=0)
+    lines[5], lines[9] = lines[9], lines[5]  # t = 4 ms and 8 ms
+    (tmp_path / "run.csv").write_text("\n".join(lines))
+    with pytest.raises(ResultFileError, match=re.escape(
+            f"{tmp_path / 'run.csv'}: not a result table: its time ('time', the first column) is 0.005 "
+            "on line 7, after 0.008: the times of a run are finite and never go back")):
+        Result.read(tmp_path / "run.csv")

@@ -358,6 +358,14 @@ def _read_table(path: Path) -> tuple[dict, list[str], np.ndarray]:
     if data.shape[1] != len(names) or not names[0]:
         raise ResultFileError(f"{path}: not a result table: {len(names)} column names "
                               f"({', '.join(names[:5])}) but {data.shape[1]} values a row")
+    t = data[:, 0]
+    back = np.flatnonzero(~np.isfinite(t) | np.concatenate([[False], np.diff(t) < 0]))
+    if back.size:  # a line moved or edited: at() and the plots would read it wrongly
+        k = back[0]
+        raise ResultFileError(f"{path}: not a result table: its time ('{names[0]}', the first column) "
+                              f"is {t[k]:g} on line {k + 2 + bool(meta)}" + (f", after {t[k - 1]:g}"
+                                                                            if k else "")
+                              + ": the times of a run are finite and never go back")
     return meta, names, data
 
 
