@@ -564,3 +564,45 @@ def test_a_result_table_whose_time_goes_back_is_refused_naming_the_line(tmp_path
             f"{tmp_path / 'run.csv'}: not a result table: its time ('time', the first column) is 0.005 "
             "on line 7, after 0.008: the times of a run are finite and never go back")):
         Result.read(tmp_path / "run.csv")
+
+
+@pytest.mark.parametrize("bounds, error, message", [
+    ({"min": "1 kg"}, DimensionError, "system 's': parameter 'k': min '1 kg' has dimension kg (mass), "
+                                      "expected N/m (stiffness, kg/s^2)"),
+    ({"typical": ("1 N/m", "5 kg")}, DimensionError, "system 's': parameter 'k': typical '5 kg' has dimension kg"),
+    ({"min": math.nan}, ParameterError, "system 's': parameter 'k': min must be a finite number, got nan"),
+    ({"min": 500, "max": 200}, ParameterError, "system 's': parameter 'k': min (500) exceeds max (200)"),
+    ({"positive": "yes"}, ParameterError, "system 's': parameter 'k': positive must be True or False, got 'yes'"),
+    ({"typical": 5}, ParameterError, "system 's': parameter 'k': typical must be (low, high), got 5"),
+])
+def test_a_python_parameters_bounds_are_checked_when_declared(bounds, error, message):
+    """System.parameter(..., min='1 kg') or typical=('1 N/m', '5 kg') ended the compile in
+    'TypeError: < not supported between float and str' (or numpy's ValueError), min=NaN
+    and positive='yes' were accepted (NaN bounds nothing, 'yes' is true)."""
+    from cedecouple import System
+    with pytest.raises(error) as info:
+        System("s").parameter("k", 100.0, unit="N/m", **bounds)
+    assert str(info.value).startswith(message)
+
+
+def test_a_python_parameters_bounds_may_be_quantities_in_its_unit():
+    """Bounds as quantities are converted to the declared unit, then to SI, as the
+    default is (a bare bound is in the declared unit: max=50 is 50 mm); the spring of
+    unstretched length p swings the 1 kg mass about it, s = p + (0.1 - p) cos(10 t)."""
+    from cedecouple import System
+    from cedecouple.library import Fixed, Mass, Spring
+    s = System("s")
+    p = s.parameter("p", 10, unit="mm", min="5 mm", max=50, typical=("1 mm", "2 cm"))
+    decl = s.parameters["p"]
+    assert [decl.default, decl.min, decl.max, *decl.typical] == pytest.approx([0.01, 0.005, 0.05, 0.001, 0.02],
+                                                                              abs=1e-15)
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=100.0, s_rel0=p))
+    s.add("body", Mass(m=1.0, s0=0.1))
+    s.connect("wall.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "body.flange_a")
+    model = s.compile()
+    end = model.simulate({"p": "20 mm"}, t_end=0.3, rtol=1e-10, atol=1e-12)["body.s"][-1]
+    assert end == pytest.approx(0.02 + 0.08 * math.cos(3.0), abs=1e-8)
+    with pytest.raises(ParameterError, match=r"'p' must be >= 0.005 m, got 0.002 m"):
+        model.simulate({"p": "2 mm"}, t_end=0.3)

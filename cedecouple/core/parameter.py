@@ -6,6 +6,7 @@ import copy
 import math
 
 import casadi as ca
+import numpy as np
 
 from ..errors import ParameterError
 
@@ -26,26 +27,34 @@ class Parameter:
                  min: float | None = None, max: float | None = None,
                  positive: bool = False, nonnegative: bool = False,
                  typical: tuple[float, float] | None = None):
+        declared = unit
         factor, unit = _si(unit)
+        min, max = (_bound(b, v, declared, factor) for b, v in (("min", min), ("max", max)))
+        if typical is not None:
+            if isinstance(typical, (str, bytes)) or not hasattr(typical, "__len__") or len(typical) != 2:
+                raise ParameterError(f"typical must be (low, high), got {typical!r:.60}")
+            typical = tuple(_bound("typical", v, declared, factor) for v in typical)
+        for flag, v in (("positive", positive), ("nonnegative", nonnegative)):
+            if not isinstance(v, (bool, np.bool_)):
+                raise ParameterError(f"{flag} must be True or False, got {v!r:.40}")
+        if min is not None and max is not None and not min <= max:
+            raise ParameterError(f"min ({min:g}) exceeds max ({max:g})")
         if factor != 1.0:  # declared in mm, ms, kPa, ...: kept in SI, as a YAML file's are
             if isinstance(default, ca.SX):
                 raise ParameterError(f"a parameter bound to an expression is in SI units: declare "
                                      f"'{unit}', not a unit with a factor to it")
-            default, min, max = (None if v is None or isinstance(v, bool) else float(v) * factor
-                                 for v in (default, min, max))
-            typical = None if typical is None else tuple(float(v) * factor for v in typical)
+            default = None if default is None or isinstance(default, bool) else float(default) * factor
         self.default = default
         self.unit = unit
         self.doc = doc
         self.min = min
         self.max = max
-        self.positive = positive
-        self.nonnegative = nonnegative
+        self.positive = bool(positive)
+        self.nonnegative = bool(nonnegative)
         if typical is not None:
-            lo, hi = (float(v) for v in typical)
+            lo, hi = typical
             if not lo <= hi:
                 raise ParameterError(f"typical range [{lo:g}, {hi:g}]: low must not exceed high")
-            typical = (lo, hi)
         self.typical = typical
         self.name = ""
         #: True for a top-level signal input (:meth:`cedecouple.System.input`): a value
@@ -140,6 +149,28 @@ class GivenQuantity(float):
 
     def __reduce__(self):  # pickled (a worker's system) and copied with its unit
         return GivenQuantity, (float(self), self.unit)
+
+
+def _bound(what: str, value, unit: str, factor: float) -> float | None:
+    """A bound (``min``, ``max``, an end of ``typical``) in SI: a number in the declared
+    ``unit`` (times its ``factor`` to SI), or a quantity text of its dimension; None for
+    None. A boolean, NaN or a quantity of another dimension is a ParameterError."""
+    if value is None:
+        return None
+    if isinstance(value, (bool, np.bool_)):
+        raise ParameterError(f"{what}: a boolean ({value}) is not a bound")
+    if isinstance(value, str):
+        from .quantities import to_si
+        si = to_si(value, unit, what=what) * factor
+    else:
+        try:
+            si = float(value) * factor
+        except (TypeError, ValueError):
+            raise ParameterError(f"{what} must be a number or a quantity such as '1 mm', got "
+                                 f"{value!r:.40}") from None
+    if not math.isfinite(si):
+        raise ParameterError(f"{what} must be a finite number, got {value!r:.40}")
+    return si
 
 
 def _si(unit: str) -> tuple[float, str]:

@@ -18,7 +18,7 @@ from .ports import RealOutput
 from .dimensions import describe_dimension
 from .quantities import is_quantity, to_si
 from .units import DimensionError, UnitError, parse_unit, unit_dimension
-from ..errors import ModelError, PortConnectionError, SimulationError, WellPosednessError, suggest
+from ..errors import ModelError, ParameterError, PortConnectionError, SimulationError, WellPosednessError, suggest
 
 __all__ = ["System", "SignalSource", "register_pipeline", "unit_contradiction"]
 
@@ -119,7 +119,10 @@ class System:
     def parameter(self, name: str, default: float | None, unit: str = "1", doc: str = "", **bounds):
         """Declare a system parameter and return its symbol, to use in component values.
         ``default`` and the bounds are in ``unit``; one with a factor to SI (``mm``) is
-        converted, and the parameter is kept in SI (``m``), as in a YAML file."""
+        converted, and the parameter is kept in SI (``m``), as in a YAML file. A bound
+        (``min``, ``max``, an end of ``typical``) may be a quantity (``"5 mm"``) of the
+        unit's dimension; a bound that is not finite, ``min`` above ``max`` or a
+        ``positive`` that is not True or False is a ParameterError naming the parameter."""
         _check_name("parameter", name)
         if name in self.parameters:
             raise ModelError(f"system '{self.name}': parameter '{name}' is declared twice")
@@ -127,7 +130,10 @@ class System:
             parse_unit(unit or "1")
         except UnitError as err:
             raise ModelError(f"system '{self.name}': parameter '{name}': {err}") from None
-        p = Parameter(default, unit=unit, doc=doc, **bounds)
+        try:
+            p = Parameter(default, unit=unit, doc=doc, **bounds)
+        except ParameterError as err:
+            raise type(err)(f"system '{self.name}': parameter '{name}': {err}") from None
         p.name = name
         self.parameters[name] = p
         sym = ca.SX.sym(f"{self.name}:{name}")
