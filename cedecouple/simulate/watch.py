@@ -34,6 +34,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import hashlib
+import math
 from functools import cached_property
 
 import casadi as ca
@@ -117,13 +118,16 @@ def rate_expression(model, y: ca.SX) -> ca.SX:
 
 
 def quadrature_expression(model, watch: Watch) -> ca.SX:
-    """The integrands of ``watch`` (see the module docstring), one SX column."""
+    """The integrands of ``watch`` (see the module docstring), one dense SX column: an
+    integrand that is structurally zero (the rate of a constant output, whose extremum a
+    ``max`` metric locates) is a zero entry, not a hole CVODES refuses."""
     parts = []
     if watch.indicators and model.conditions_expr.numel():
         g = model.conditions_expr
         parts += [ca.fmax(0, g), ca.fmax(0, -g)]
-    for name in watch.located:
-        parts.append(ca.fabs(rate_expression(model, variable_expression(model, name))))
+    for name in watch.located:  # a rate that is inf or NaN (an output's sqrt of a negative
+        rate = ca.fabs(rate_expression(model, variable_expression(model, name)))  # number)
+        parts.append(ca.if_else(rate < math.inf, rate, 0))  # counts 0: the run goes on
     for name in watch.integrands:
         parts.append(variable_expression(model, name))
-    return ca.vertcat(*parts) if parts else ca.SX(0, 1)
+    return ca.densify(ca.vertcat(*parts)) if parts else ca.SX(0, 1)
