@@ -322,3 +322,15 @@ def test_a_failed_bridge_of_a_look_ahead_is_reported_as_without_hints(monkeypatc
     without = outcome(lambda: run_with_hints(model, ()))
     assert isinstance(without, str) and "integration failed" in without and "CV_TOO_MUCH_WORK" in without
     assert outcome(lambda: run_with_hints(model, hints)) == without
+
+
+def test_a_failed_idas_integration_prints_only_the_error(capfd):
+    """CasADi prints IDAS's error messages whatever disable_internal_warnings says ("At t
+    = 0 and h = 5.7e-16, the corrector convergence failed repeatedly", "Newton/Linesearch
+    algorithm failed to converge"): the hydraulic effector file on its own (open ports, a
+    DAE) fails at its start with the SimulationError alone, IDAS's flag in it."""
+    model = cd.load(MODELS.parent / "effectors" / "hydraulic.yaml").compile()
+    assert model.simulator.plugin == "idas"
+    with pytest.raises(cd.SimulationError, match="IDA_CONV_FAIL"):
+        model.simulate(t_end=0.05)
+    assert capfd.readouterr().err == ""

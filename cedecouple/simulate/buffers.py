@@ -15,6 +15,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .stopping import quiet_stderr
+
 __all__ = ["Evaluator", "IntegratorCall"]
 
 
@@ -88,6 +90,9 @@ class IntegratorCall:
     def __init__(self, F: ca.Function):
         self.F = F
         self.buf, self.run = F.buffer()
+        # CasADi prints IDAS's error messages whatever disable_internal_warnings says; the
+        # run raises a failure with IDAS's return flag, or goes on past it (a look-ahead)
+        self.quiet = F.class_name() == "IdasInterface"
         self.ins = []
         for name in ("x0", "z0", "p"):
             a = np.zeros(F.nnz_in(name))
@@ -116,7 +121,11 @@ class IntegratorCall:
                 dst[:] = a if a.__class__ is np.ndarray and a.shape == dst.shape else np.asarray(a, dtype=float).ravel()
         if self.extend is not None:
             self.extend()
-        self.run()
+        if self.quiet:
+            with quiet_stderr():
+                self.run()
+        else:
+            self.run()
         # copies of the outputs (an empty one, never written, as it is)
         return {key: out.copy(order="F") if out.size else out for key, out in self.outs}
 
