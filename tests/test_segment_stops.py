@@ -74,15 +74,17 @@ def test_a_ball_bounced_off_the_floor_stops_past_its_next_bounce(monkeypatch):
     assert_same(stopped, without_stops(model, monkeypatch))
 
 
-def test_a_bounce_stops_before_the_touch_and_integrates_again_past_it(monkeypatch):
+def test_a_bounce_stops_past_the_touch_or_integrates_again_past_it(monkeypatch):
     """The hydraulic gripper bounces on its forward stop: the touch condition starts past
-    zero, goes below and comes back. The integration stops just before it comes back
-    (no crossing on the points yet), integrates again two points past, and the run is
-    the one without stops."""
+    zero, goes below and comes back. On a 1 ms grid the first bounce stops 1.5 points past
+    its touch (its speed tells how long ago it touched), the second before the point past
+    it (it comes to rest on the stop at once: a trial step lands past its deepest point)
+    and integrates again two points past, as does the touch after the lift (a step from
+    free flight across it); the run is the one without stops, bit for bit."""
     model = cd.load(MODELS / "hydraulic_small_object.yaml").compile()
     model.test_grid = np.linspace(0.0, 0.55, 551)
     stopped = run_with_hints(model, ())
-    assert stopped.stats["stops_without_crossing"] >= 2
+    assert stopped.stats["stops_without_crossing"] == 2  # 3 with a stop at the touch itself
     assert_same(stopped, without_stops(model, monkeypatch))
 
 
@@ -124,7 +126,7 @@ def test_each_crossing_is_watched_on_the_side_it_crosses_to(direction, g, rate, 
     assert watched_rows(stops) == ((row, leaves),)
     w, c, t_stop = stops[:6], stops[6:12], stops[12]
     assert w[row] == SCALE * 2e-9 and t_stop == 0.25
-    assert c[row] == (LEAVES if leaves else SCALE * 3e-3 / 2)
+    assert c[row] == (LEAVES - 3e-3 if leaves else SCALE * 3e-3 / 2)
 
 
 def test_what_is_not_watched():
@@ -139,18 +141,23 @@ def test_what_is_not_watched():
 
 def test_the_rules_against_a_condition_that_grows_linearly():
     """g = a tau after a crossing: q = SCALE a tau^2 / 2. past_crossing holds from tau =
-    t_past on (and not before, nor where g is within w / c of zero); left_again once g is
-    back at or below zero."""
-    q, side, w, c = (ca.SX.sym(n) for n in ("q", "side", "w", "c"))
+    t_past on (and not before, nor where g is within w / c of zero); left_again t_past
+    after the side fell back through zero at the rate a (at once with t_past = 0), or
+    where it is rising again, and never before it has left."""
+    q, side, w, c, rate, tp = (ca.SX.sym(n) for n in ("q", "side", "w", "c", "rate", "tp"))
     past = ca.Function("past", [q, side, w, c], [past_crossing(q, side, w, c)])
-    left = ca.Function("left", [q, side, w], [left_again(q, side, w)])
+    left = ca.Function("left", [q, side, w, rate, tp], [left_again(q, side, w, rate, tp)])
     a, t_past, floor = 0.4, 2e-3, 1e-12
     W, C = SCALE * floor, SCALE * t_past / 2
     at = lambda tau: (SCALE * a * tau ** 2 / 2, a * tau)
     assert not past(*at(0.99 * t_past), W, C) and past(*at(1.01 * t_past), W, C)
     assert not past(*at(1.01 * t_past), SCALE * 1e-3, C)  # g within w / c of zero
     qv = at(t_past)[0]
-    assert left(qv, 0.0, W) and left(qv, -1e-9, W) and not left(qv, 1e-9, W) and not left(0.0, -1.0, W)
+    back = lambda tau: (qv, -a * tau, W, -a)  # the side back below zero, falling at a
+    assert not left(*back(0.99 * t_past), t_past) and left(*back(1.01 * t_past), t_past)
+    assert left(*back(0.0), 0.0) and left(*back(1e-9 / a), 0.0) and not left(qv, 1e-9, W, -a, 0.0)
+    assert left(qv, -1e-9, W, a, t_past)  # below zero and rising: past the deepest point
+    assert not left(0.0, -1.0, W, -a, 0.0) and not left(0.0, -1.0, W, a, t_past)  # never on this side
 
 
 class WellBall(Component):

@@ -61,7 +61,9 @@ def indicator_dae(sim, watch_rest, watched: tuple | None = None) -> ca.Function:
     that w and c watch (:func:`crossing_stops`, :func:`past_crossing`, :func:`left_again`; the other rows'
     entries of w and c are not read). Where they do not stop it, those terms add 0, and
     they add nothing to the Jacobian's pattern but its diagonal (each row's term depends
-    on its own indicator and on its own condition, as its rate does): whatever the rows,
+    on its own indicator and on its own condition, as its rate does; a :func:`left_again`
+    row also reads its condition's rate, through :func:`_side_rate`, which the Jacobian
+    does not see): whatever the rows,
     w, c and t_stop, what is written before the stop is the integration's without stops,
     bit for bit, and a row watched costs ~6 operations per evaluation."""
     def build():
@@ -76,7 +78,8 @@ def indicator_dae(sim, watch_rest, watched: tuple | None = None) -> ca.Function:
         if watched is not None:
             stop = ca.SX.zeros(k)
             for r, leaves in watched:
-                hit = left_again(q[r], side[r], w[r]) if leaves else past_crossing(q[r], side[r], w[r], c[r])
+                hit = left_again(q[r], side[r], w[r], _side_rate(m, ode, r), LEAVES - c[r]) if leaves \
+                    else past_crossing(q[r], side[r], w[r], c[r])
                 stop[r] = ca.if_else(hit, np.nan, 0.0)
             stop[0] = stop[0] + ca.if_else(m.t > t_stop, np.nan, 0.0)
             rates, p = rates + stop, ca.vertcat(p, w, c, t_stop)
@@ -86,8 +89,34 @@ def indicator_dae(sim, watch_rest, watched: tuple | None = None) -> ca.Function:
     return sim.shared_function(("dae_ind", watch_rest, watched), build)
 
 
-#: the factor c of :func:`crossing_stops` that watches a row for its condition leaving
-#: its side again (:func:`left_again`) instead of crossing to it (:func:`past_crossing`)
+def _identity_not_differentiated() -> ca.Function:
+    """The identity, its input and output not differentiable: an expression passed
+    through it adds nothing to a Jacobian's pattern (a call of it is one SX operation)."""
+    x = ca.SX.sym("x")
+    return ca.Function("not_differentiated", [x], [x], {"is_diff_in": [False], "is_diff_out": [False],
+                                                        "never_inline": True})
+
+
+_NOT_DIFFERENTIATED = _identity_not_differentiated()
+
+
+def _side_rate(m, ode: ca.SX, row: int) -> ca.SX:
+    """The rate [unit of g / s] of indicator row ``row``'s side of its condition along
+    the trajectory (dg/dx f + dg/dt, signed as the side), as an expression the Jacobian
+    does not see: a stop term reading it leaves the Jacobian's pattern, and so every
+    number of the integration, as they are. 0 for a condition of algebraic states (whose
+    rates the DAE does not give): its row then stops as soon as the side is left."""
+    n = int(m.conditions_expr.numel())
+    g = m.conditions_expr[row % n]
+    if m.Z.numel() and ca.depends_on(g, m.Z):
+        return ca.SX(0)
+    rate = ca.mtimes(ca.jacobian(g, m.X), ode) + ca.jacobian(g, m.t)
+    return _NOT_DIFFERENTIATED(rate if row < n else -rate)
+
+
+#: the factor c of :func:`crossing_stops` at or below which a row is watched for its
+#: condition leaving its side again (:func:`left_again`) instead of crossing to it
+#: (:func:`past_crossing`): c = LEAVES - t_past there
 LEAVES = -1.0
 
 
@@ -102,11 +131,14 @@ def past_crossing(q: ca.SX, side: ca.SX, w: ca.SX, c: ca.SX) -> ca.SX:
     return ca.logic_and(q > cs, cs > w)
 
 
-def left_again(q: ca.SX, side: ca.SX, w: ca.SX) -> ca.SX:
+def left_again(q: ca.SX, side: ca.SX, w: ca.SX, side_rate: ca.SX, t_past: ca.SX) -> ca.SX:
     """Has the condition been on this side (its indicator q above w) and left it (the
-    side at or below zero)? At once: the integration then stops just before that
-    crossing back, and the run integrates again a few points past it."""
-    return ca.logic_and(q > w, side <= 0)
+    side at or below zero) a while ago: side <= t_past side_rate, i.e. the time since it
+    left that the side's value and rate tell, side / side_rate, is at least t_past [s]
+    (exact where the side falls linearly), or the side is rising again (a contact past
+    its deepest point)? With t_past = 0, at once; a stop that comes before the point past
+    that crossing back is integrated again a few points past it."""
+    return ca.logic_and(ca.logic_and(q > w, side <= 0), side <= t_past * side_rate)
 
 
 def crossing_stops(model, active=(), g_now=None, floor=None, t_past: float = np.inf,
@@ -116,7 +148,8 @@ def crossing_stops(model, active=(), g_now=None, floor=None, t_past: float = np.
     watched from the conditions ``g_now`` at the segment's start: one upwards from below
     zero on the upper side's row, t_past [s] after it crossed (:func:`past_crossing`);
     one of direction +1 from at or above zero, which must go below zero first, on the
-    lower side's row, once the condition leaves that side again (:func:`left_again`);
+    lower side's row, t_past after the condition left that side again (at once where
+    t_past is inf: :func:`left_again`);
     the same downwards; but one that sits on zero and is ``leaving`` the side it crosses
     to (a ball just bounced off the floor: its rate [unit of g / s] there, NaN elsewhere)
     is watched by :func:`past_crossing` on that side's row, whose indicator has gathered
@@ -132,19 +165,20 @@ def crossing_stops(model, active=(), g_now=None, floor=None, t_past: float = np.
     g = np.asarray(g_now, dtype=float).ravel().tolist()
     f = (SCALE * (np.zeros(n) if floor is None else np.asarray(floor, dtype=float).ravel())).tolist()
     past = SCALE * t_past / 2 if np.isfinite(t_past) else 0.0
+    leave = LEAVES - (t_past if np.isfinite(t_past) else 0.0)
     rate = [np.nan] * n if leaving is None else np.asarray(leaving, dtype=float).ravel().tolist()
     for cr in active:
         i = cr.index
         if cr.direction >= 0:  # upwards: past the upper side, or back from the lower one
-            row, c_row = (i, past) if g[i] < 0 or rate[i] < 0 else (n + i, LEAVES)
+            row, c_row = (i, past) if g[i] < 0 or rate[i] < 0 else (n + i, leave)
             if g[i] < 0 or cr.direction > 0:
                 w[row], c[row] = f[i], c_row
         if cr.direction <= 0:
-            row, c_row = (n + i, past) if g[i] > 0 or rate[i] > 0 else (i, LEAVES)
+            row, c_row = (n + i, past) if g[i] > 0 or rate[i] > 0 else (i, leave)
             if g[i] > 0 or cr.direction < 0:
                 w[row], c[row] = f[i], c_row
     if not np.isfinite(t_past):  # no crossing watched past a time
-        w[c != LEAVES] = np.inf
+        w[c > LEAVES] = np.inf
     return np.concatenate([w, c, [t_stop]])
 
 
@@ -152,7 +186,7 @@ def watched_rows(stops) -> tuple[tuple[int, bool], ...]:
     """The indicator rows that ``stops`` (:func:`crossing_stops`) watch: (row, for its
     condition leaving the row's side rather than crossing to it), each."""
     k = (len(stops) - 1) // 2
-    return tuple((int(r), bool(stops[k + r] == LEAVES)) for r in np.flatnonzero(np.isfinite(stops[:k])))
+    return tuple((int(r), bool(stops[k + r] <= LEAVES)) for r in np.flatnonzero(np.isfinite(stops[:k])))
 
 
 def state_tolerances(options: dict, n_states: int, n_extra: int) -> dict:

@@ -8,8 +8,9 @@ to integrate the whole segment. With the condition indicators as states
 (:mod:`cedecouple.simulate.indicators`) the integration itself can tell that a crossing
 has happened, from the indicator of the side the condition crosses to: it stops
 :data:`STOP_SPACINGS` point spacings past a crossing (:func:`~cedecouple.simulate.indicators.past_crossing`),
-or just before a condition on its far side crosses back (:func:`~cedecouple.simulate.indicators.left_again`,
-for a crossing that must leave that side first, as a bounce off an end-stop does). The
+or as long past a condition on its far side crossing back, as that condition's value and
+rate tell (:func:`~cedecouple.simulate.indicators.left_again`, for a crossing that must
+leave that side first, as a bounce off an end-stop does). The
 points written before the stop are the whole integration's, bit for bit, so the run's
 numbers do not depend on where, or whether, it stopped.
 
