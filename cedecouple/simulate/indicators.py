@@ -64,7 +64,7 @@ def indicator_dae(sim, watch_rest, watched: tuple | None = None) -> ca.Function:
     on its own indicator and on its own condition, as its rate does; a :func:`left_again`
     row also reads its condition's rate, through :func:`_side_rate`, which the Jacobian
     does not see): whatever the rows, w, c and t_stop, what is written before the stop is
-    the integration's without stops, bit for bit, and a row watched costs ~6-10
+    the integration's without stops, bit for bit, and a row watched costs ~10-20
     operations per evaluation."""
     def build():
         m = sim.model
