@@ -23,7 +23,8 @@ of parameters it is bound to (a top-level input, ``2 * x0``); a bare number has 
   signal's (``2 * p`` on a position: p in m), and the links are read again with it. A
   parameter of any dimension bound to parameters of signals of two dimensions (a
   threshold on a position and one on a force) is an error naming it; an expression of dimensionless parameters (Python's default
-  unit "1") is taken as a bare number is.
+  unit "1") is taken as a bare number is, unless a quantity was given to one of them
+  (a subsystem's ``thr: 3.0 1``): that is checked as a quantity given directly is.
 
 The value itself is untouched: the parameter stays a symbolic input of the model.
 """
@@ -201,7 +202,9 @@ def given_unit(fp, parameters: dict) -> str | None:
     dimension, that of a quantity given to it (``fp.given_unit``), or that of the
     expression of ``parameters`` (flat name -> FlatParameter) it is bound to, with their
     units (or the units they were given in); None for a bare number, an expression of
-    unknown dimension or a dimensionless one (taken as a bare number is)."""
+    unknown dimension or a dimensionless one (taken as a bare number is), "1" for one
+    dimensionless through a quantity given to a parameter of no unit (a subsystem's
+    ``thr: 3.0 1``), which is refused on a signal of a unit as ``threshold: 3.0 1`` is."""
     if unit_dimension(fp.decl.unit) is not None:
         return fp.decl.unit
     if fp.given_unit is not None:
@@ -209,8 +212,11 @@ def given_unit(fp, parameters: dict) -> str | None:
     if fp.expr is None:
         return None
     dims = sx_dimension(fp.expr, lambda name: _dimension_of(parameters.get(name)))
-    if dims is None or dims is _ANY or not any(dims):
-        return None  # of dimensionless parameters (Python's default unit "1"): a number
+    if dims is None or dims is _ANY:
+        return None
+    if not any(dims):  # of dimensionless parameters (Python's default unit "1"): a number,
+        given = any(_given_not_declared(parameters.get(s.name())) for s in ca.symvar(fp.expr))
+        return "1" if given else None  # unless one was given a quantity ('3.0 1'), as given directly
     return unit_text(dims)
 
 

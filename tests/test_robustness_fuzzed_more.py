@@ -1,0 +1,84 @@
+"""More inputs found by fuzzing that reached the user as something else than a project
+error naming the offender, or were accepted with a wrong number (the first rounds:
+tests/test_robustness_fuzzed.py and tests/test_robustness_fuzzed_units.py); each with its
+closed form, a round trip or its message, file, line and key."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from cedecouple.core.units import DimensionError
+from cedecouple.io.yamlio import YamlError, load, loads
+
+ROOT = Path(__file__).resolve().parents[1]
+
+PUSHED_SENSOR = """\
+name: inner
+parameters:
+  thr: 0.5
+components:
+  body: {type: Mass, m: 1 kg}
+  push: {type: ConstantForce, F: 1 N}
+  pos: {type: PositionSensor}
+  sensor: {type: ThresholdSensor, threshold: THRESHOLD, direction: rising}
+connections:
+  - [push.flange, body.flange_a]
+  - [body.flange_b, pos.flange]
+  - [pos.s, sensor.u]
+"""
+
+
+def _outer(tmp_path, inner: str, parameters: str) -> Path:
+    (tmp_path / "inner.yaml").write_text(inner)
+    outer = tmp_path / "outer.yaml"
+    outer.write_text(f"name: outer\nsubsystems:\n  sub: {{file: inner.yaml, parameters: {{{parameters}}}}}\n")
+    return outer
+
+
+@pytest.mark.parametrize("threshold", ["thr", "2 * thr"])
+def test_a_dimensionless_quantity_through_a_subsystems_parameter_is_refused_as_given_directly(
+        tmp_path, threshold):
+    """'threshold: 3.0 1' on a position is refused (a quantity of another unit than its
+    signal's); the same '3.0 1' given to the subsystem's parameter of no unit that the
+    threshold is bound to was taken for a bare number, 3 m (the sensor fired at sqrt(6) s).
+    Now both are refused, the subsystem's at the outer file's line that gave it; a bare
+    3.0 is 3 m either way: the mass pushed from rest by 1 N passes it at sqrt(2 * 3) s."""
+    with pytest.raises(YamlError) as direct:
+        loads(PUSHED_SENSOR.replace("THRESHOLD", "3.0 1"), "inner.yaml")
+    assert (direct.value.line, direct.value.key) == (8, "components.sensor.threshold")
+    assert "is given in 1 (dimensionless), but it is in the unit of its signal u, which carries m" \
+        in str(direct.value)
+    inner = PUSHED_SENSOR.replace("THRESHOLD", threshold)
+    with pytest.raises(YamlError) as through:
+        load(_outer(tmp_path, inner, "thr: 3.0 1"))
+    assert (through.value.line, through.value.key) == (3, "subsystems.sub.parameters.thr")
+    assert through.value.file.endswith("outer.yaml")
+    assert "parameter 'sub.thr' is given in 1 (dimensionless), but parameter 'sub.sensor.threshold'" \
+        in str(through.value)
+    assert "give 'sub.thr' in" in str(through.value)
+    factor = 2.0 if threshold != "thr" else 1.0
+    for given in ("3.0", "3.0 m", "3000 mm"):
+        run = load(_outer(tmp_path, inner, f"thr: {given}")).compile().simulate(t_end=5, rtol=1e-10, atol=1e-12)
+        assert run.events["sub.sensor.fired"] == pytest.approx(math.sqrt(2 * 3.0 * factor), abs=1e-8)
+
+
+def test_a_dimensionless_quantity_through_a_subsystems_parameter_fits_a_dimensionless_signal(tmp_path):
+    """On a signal of no unit (a Constant's level compared with a threshold) '3.0 1' is in
+    the signal's unit both ways: the Constant 5 is above 3.0 from the start."""
+    inner = """\
+name: inner
+parameters:
+  thr: 0.5
+components:
+  level: {type: Constant, k: 5}
+  sensor: {type: ThresholdSensor, threshold: thr, direction: rising}
+  body: {type: Mass, m: 1 kg}
+connections:
+  - [level.y, sensor.u]
+"""
+    model = load(_outer(tmp_path, inner, "thr: 3.0 1")).compile()
+    assert model.units["sub.sensor.threshold"] == "1"
+    assert model.parameter_value("sub.thr", "4 1") == 4.0
