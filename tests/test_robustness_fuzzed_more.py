@@ -82,3 +82,54 @@ connections:
     model = load(_outer(tmp_path, inner, "thr: 3.0 1")).compile()
     assert model.units["sub.sensor.threshold"] == "1"
     assert model.parameter_value("sub.thr", "4 1") == 4.0
+
+
+OSCILLATOR_OF_K = """\
+name: osc
+parameters:
+  k: 100 N/m
+components:
+  wall: {type: Fixed}
+  spring: {type: Spring, c: k}
+  body: {type: Mass, m: 1 kg, s0: 0.1 m}
+connections:
+  - [wall.flange, spring.flange_a]
+  - [spring.flange_b, body.flange_a]
+metrics:
+  end: {final: body.s}
+"""
+
+
+def _nested(tmp_path, parameters: dict[str, str]) -> Path:
+    (tmp_path / "osc.yaml").write_text(OSCILLATOR_OF_K)
+    (tmp_path / "mid.yaml").write_text("name: mid\nparameters:\n  kk: 100 N/m\nsubsystems:\n"
+                                       "  x: {file: osc.yaml, parameters: {k: 2 * kk}}\n")
+    top = tmp_path / "top.yaml"
+    top.write_text("name: top\nsubsystems:\n  sub:\n    file: mid.yaml\n    parameters:\n"
+                   + "".join(f"      {k}: {v}\n" for k, v in parameters.items()))
+    return top
+
+
+@pytest.mark.parametrize("fed, inner, given_at", [("kk", "x.spring.c", "osc.yaml:6"),
+                                                  ("x.k", "x.spring.c", "osc.yaml:6"),
+                                                  ("kk", "x.k", "mid.yaml:5")])
+def test_a_subsystems_parameter_and_an_inner_value_it_feeds_set_together_are_an_error(
+        tmp_path, monkeypatch, fed, inner, given_at):
+    """'k: 400 N/m' beside 'spring.c: 900 N/m' where the file gives 'c: k': the inner value
+    replaced k's silently (a spring of 900 N/m, k set for nothing). Now an error naming
+    both settings and their lines, and where the value of the inner one is given; each
+    set alone is the oscillator s = 0.1 cos(sqrt(c / m) t) of its stiffness."""
+    monkeypatch.chdir(tmp_path)
+    top = _nested(tmp_path, {fed: "400 N/m", inner: "900 N/m"})
+    with pytest.raises(YamlError) as info:
+        load(top.name)
+    assert (info.value.file, info.value.line, info.value.key) == (
+        "top.yaml", 7, f"subsystems.sub.parameters.{inner}")
+    assert (f"subsystem 'sub': '{fed}' (line 6) and '{inner}' (line 7) are both set, but {given_at} "
+            f"gives '{inner}' from '{fed}': the value set for '{inner}' replaces that, so '{fed}' "
+            "would not reach it; set only one of them") in str(info.value)
+    stiffness = {"kk": 2 * 400.0, "x.k": 400.0}[fed]
+    for given, c in ((fed, stiffness), (inner, 900.0)):
+        model = load(_nested(tmp_path, {given: "400 N/m" if given == fed else "900 N/m"}).name).compile()
+        end = model.simulate(t_end=0.3, rtol=1e-10, atol=1e-12).metrics["sub.x.end"]
+        assert end == pytest.approx(0.1 * math.cos(math.sqrt(c) * 0.3), abs=1e-8)

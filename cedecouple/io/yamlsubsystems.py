@@ -12,6 +12,8 @@ import os
 from pathlib import Path
 from typing import Any
 
+import casadi as ca
+
 from ..errors import CedecoupleError, suggest
 from ..core.system import System
 from .yamlnodes import Node, read_nodes, read_text
@@ -97,6 +99,15 @@ def _subsystem_parameters(builder, sub: System, sname: str, sub_path: Path, pnod
                                  if sub.parameters else ""))
         overrides[pk] = builder.values.declared_value(vnode, decl, pkey, f"{sname}.{pk}", note)
         builder.lines[("values", f"{sname}.{pk}")] = pnode.key_lines[pk]
+    shadowed = _shadowed_setting(sub, overrides)  # k: 400 N/m beside spring.c, given k
+    if shadowed:
+        fed, inner = shadowed
+        raise builder.err(pnode.key_lines[inner], f"{key}.parameters.{inner}",
+                          f"subsystem '{sname}': '{fed}' (line {pnode.key_lines[fed]}) and "
+                          f"'{inner}' (line {pnode.key_lines[inner]}) are both set, but "
+                          f"{_given_at(sub, inner)} gives '{inner}' from '{fed}': the value set "
+                          f"for '{inner}' replaces that, so '{fed}' would not reach it; set "
+                          "only one of them")
     moved = moved_unit_error(sub, overrides, _show(sub_path))  # c.n: 2 over the file's c.k
     if moved:
         raise builder.err(pnode.key_lines[moved[0]], f"{key}.parameters.{moved[0]}", moved[1])
@@ -115,3 +126,56 @@ def _subsystem_options(builder, sub: System, sname: str, sub_path: Path, onode: 
         except CedecoupleError as err:
             message = str(err).replace(f"system '{sub.name}'", f"subsystem '{sname}' ({_show(sub_path)})")
             raise builder.err(onode.key_lines[ok], okey, message) from None
+
+
+def _shadowed_setting(sub: System, overrides: dict) -> tuple[str, str] | None:
+    """``(fed, inner)``: two keys of a subsystem's ``overrides`` where ``inner`` (a dotted
+    inner parameter, ``spring.c``) is given in the subsystem's files from ``fed`` (a
+    parameter, ``k``): setting ``inner`` replaces that value, so ``fed`` would not reach
+    it. None where no such pair is set."""
+    for inner in (k for k in overrides if "." in k):
+        for fed in sorted(_fed_by(sub, inner)):
+            if fed in overrides:
+                return fed, inner
+    return None
+
+
+def _fed_by(system: System, dotted: str) -> set[str]:
+    """The parameters (keys relative to ``system``: ``k``, ``sub.p``) that the value of the
+    inner parameter ``dotted`` is given from, through the values of the files and the
+    ``parameters`` of the subsystems between."""
+    head, _, rest = dotted.partition(".")
+    comp = system.components.get(head)
+    if not rest or comp is None:
+        return set()
+    names = {str(sym): name for name, sym in system.parameter_symbols.items()}
+    overrides = system.overrides.get(head, {})
+    if not isinstance(comp, System):
+        return _symbol_names(comp.values.get(rest), names)
+    if rest in overrides:
+        return _symbol_names(overrides[rest], names)
+    fed = set()
+    for inner in _fed_by(comp, rest):
+        fed.add(f"{head}.{inner}")
+        if inner in overrides:  # the inner parameter, given from this system's
+            fed |= _symbol_names(overrides[inner], names)
+    return fed
+
+
+def _given_at(system: System, dotted: str) -> str:
+    """``file:line`` where the value of the inner parameter ``dotted`` is given (the file
+    of its component, or of the ``parameters`` of a subsystem between that set it)."""
+    head, _, rest = dotted.partition(".")
+    comp = system.components[head]
+    if isinstance(comp, System) and rest not in system.overrides.get(head, {}):
+        return _given_at(comp, rest)
+    line = getattr(system, "yaml_lines", {}).get(("values", dotted))
+    file = getattr(system, "yaml_file", system.source or system.name)
+    return f"{file}:{line}" if line else file
+
+
+def _symbol_names(value, names: dict[str, str]) -> set[str]:
+    """The names (``names``: symbol text -> parameter) of the parameters in ``value``."""
+    if not isinstance(value, ca.SX):
+        return set()
+    return {names[str(sym)] for sym in ca.symvar(value) if str(sym) in names}
