@@ -133,3 +133,57 @@ def test_a_subsystems_parameter_and_an_inner_value_it_feeds_set_together_are_an_
         model = load(_nested(tmp_path, {given: "400 N/m" if given == fed else "900 N/m"}).name).compile()
         end = model.simulate(t_end=0.3, rtol=1e-10, atol=1e-12).metrics["sub.x.end"]
         assert end == pytest.approx(0.1 * math.cos(math.sqrt(c) * 0.3), abs=1e-8)
+
+
+SETTINGS_FILE = """\
+name: osc
+components:
+  wall: {type: Fixed}
+  spring: {type: Spring, c: 100 N/m}
+  body: {type: Mass, m: 1 kg, s0: 0.1 m}
+connections:
+  - [wall.flange, spring.flange_a]
+  - [spring.flange_b, body.flange_a]
+simulation: {t_end: 0.5 s, KEY: VALUE}
+"""
+
+
+@pytest.mark.parametrize("key, value", [("max_num_steps", 1), ("max_num_steps", 0), ("max_num_steps", 2.5),
+                                        ("max_num_steps", -1), ("n_out", 1), ("n_out", 2), ("n_out", 2.5)])
+def test_a_count_in_the_simulation_section_follows_the_rule_of_the_python_settings(key, value):
+    """'max_num_steps: 1' was refused in a file ('expected a whole number >= 2', the rule of
+    n_out, whose grid needs two points) and accepted by Model.simulate: a file now takes
+    what check_settings takes (max_num_steps a whole number >= 1, n_out >= 2) and refuses
+    the rest with its message, at the setting's line."""
+    from cedecouple.errors import ParameterError
+    from cedecouple.simulate.settings import check_settings
+    try:
+        check_settings(t_end=0.5, **{key: value})
+        python = None
+    except ParameterError as err:
+        python = str(err)
+    text = SETTINGS_FILE.replace("KEY", key).replace("VALUE", str(value))
+    if python is None:
+        assert loads(text, "osc.yaml").simulation[key] == value
+        return
+    with pytest.raises(YamlError) as info:
+        loads(text, "osc.yaml")
+    assert (info.value.line, info.value.key) == (9, f"simulation.{key}")
+    assert str(info.value) == f"osc.yaml:9: simulation.{key}: {python}"
+
+
+def test_max_num_steps_one_runs_as_from_python():
+    """The file's 'max_num_steps: 1' reaches the integrator: the run fails as Model.simulate's
+    with max_num_steps=1 does, naming the setting; 50 steps between the 1 ms samples of
+    the oscillator are enough for both, s = 0.1 cos(10 t) at the end."""
+    from cedecouple.errors import SimulationError
+    text = SETTINGS_FILE.replace("KEY", "max_num_steps").replace("VALUE", "1")
+    model = loads(text, "osc.yaml").compile()
+    with pytest.raises(SimulationError) as from_file:
+        model.simulate()
+    with pytest.raises(SimulationError) as from_python:
+        loads(SETTINGS_FILE.replace(", KEY: VALUE", ""), "osc.yaml").compile().simulate(max_num_steps=1)
+    assert "max_num_steps = 1 steps" in str(from_file.value)
+    assert str(from_file.value) == str(from_python.value)
+    run = model.simulate(max_num_steps=50, rtol=1e-10, atol=1e-12)
+    assert run["body.s"][-1] == pytest.approx(0.1 * math.cos(10 * 0.5), abs=1e-8)

@@ -8,6 +8,7 @@ through a subsystem's exposed ports are resolved to the inner port's."""
 
 from __future__ import annotations
 
+import math
 import re
 from typing import Any
 
@@ -113,10 +114,8 @@ def read_simulation(reader: NodeReader, system: System, node: Node, lines: dict)
             value = to_si(v, unit or "1", what="value")
         except UnitError as err:
             raise reader.err(vnode.line, key, str(err)) from None
-        if k in ("n_out", "max_num_steps"):
-            if value != int(value) or value < 2:
-                raise reader.err(vnode.line, key, f"expected a whole number >= 2, got {v!r}")
-            value = int(value)
+        if k in ("n_out", "max_num_steps"):  # their least values: check_settings's, as in Python
+            value = int(value) if math.isfinite(value) and value == int(value) else value
         elif not value > 0:
             raise reader.err(vnode.line, key, f"must be positive, got {v!r}")
         out[k] = value
