@@ -187,3 +187,50 @@ def test_max_num_steps_one_runs_as_from_python():
     assert str(from_file.value) == str(from_python.value)
     run = model.simulate(max_num_steps=50, rtol=1e-10, atol=1e-12)
     assert run["body.s"][-1] == pytest.approx(0.1 * math.cos(10 * 0.5), abs=1e-8)
+
+
+def _project_units() -> list[str]:
+    """The units of the library's parameters, the named ones outputs are shown in, every
+    symbol of the parser (some with a prefix) and a few compound ones."""
+    from cedecouple.core.registry import component_types
+    from cedecouple.core.unitformat import _PREFERRED
+    declared = {decl.unit for cls in component_types().values() for decl in cls._parameters.values()}
+    symbols = ["g", "m", "s", "N", "Pa", "J", "W", "Hz", "L", "bar", "rad", "deg"]
+    extra = ["mm", "ms", "kPa", "MPa", "um", "kN/m", "deg/s", "N/Pa", "(m/s)/Pa", "N/(m.s)",
+             "Pa.s", "kg.m^2", "m^-1"]
+    return sorted((declared | set(_PREFERRED) | set(symbols) | set(extra)) - {""})
+
+
+def test_every_quantity_format_quantity_prints_parses_back_to_its_value():
+    """format_quantity printed the prefixes of matplotlib's EngFormatter, 'q' to 'Q' ('1 qm',
+    '100 pN', '3 TPa', '1 mdeg', '1 mmm'), which the unit parser refuses: a message's
+    'did you mean 1 pm?' could not be typed back; the largest float in N printed as
+    '1.798e+308 N', which is past it. From 1e-300 to 1e300, both signs, in the project's
+    units, every printed text now parses, in the value's unit, to its value to the digits
+    shown (6 significant ones with a prefix, 4 without); the values are those whose SI
+    number is a normal float (a value's SI number is what the project keeps)."""
+    import random
+    import sys
+    from cedecouple.core.quantities import parse_quantity, to_si
+    from cedecouple.core.unitformat import format_quantity
+    from cedecouple.core.units import parse_unit
+    rng = random.Random(4)
+    values = [0.0, sys.float_info.min, sys.float_info.max, 999.9996, 999999.6, 9.999995e-10, 0.008, 2.19e5]
+    values += [rng.uniform(1, 10) * 10.0 ** e for e in range(-300, 301, 7)]
+    values += [rng.uniform(1, 10) * 10.0 ** e for e in range(-30, 31) for _ in range(3)]
+    values += [10.0 ** e for e in range(-30, 31)]
+    checked = prefixed = 0
+    for unit in _project_units():
+        factor = parse_unit(unit).factor
+        for v in values + [-x for x in values]:
+            if v and not sys.float_info.min <= abs(v * factor) <= sys.float_info.max:
+                continue
+            text = format_quantity(v, unit)
+            number, shown = parse_quantity(text)
+            back = to_si(text, unit) if shown is not None else number
+            with_prefix = text.partition(" ")[2] not in (unit, "")
+            digits = 6 if with_prefix else 4
+            assert back == pytest.approx(v, rel=0.5 * 10.0 ** (1 - digits), abs=0), (v, unit, text)
+            checked += 1
+            prefixed += with_prefix
+    assert checked > 20000 and prefixed > 2000

@@ -6,9 +6,10 @@
 from __future__ import annotations
 
 import math
+import re
 
 from .dimensions import DIMENSIONLESS, format_dimension
-from .units import parse_unit, unit_dimension
+from .units import UnitError, parse_unit, unit_dimension
 
 __all__ = ["unit_text", "format_quantity", "unit_quotient", "declared_unit", "MICRO"]
 
@@ -43,18 +44,46 @@ def declared_unit(unit: str | None) -> str:
 
 def format_quantity(value: float, unit: str = "") -> str:
     """``0.01, "s"`` -> ``"10 ms"``: an SI prefix for a simple unit (matplotlib's
-    ``EngFormatter``), else ``%.4g unit``.
+    ``EngFormatter``, 6 significant digits) where the unit parser reads it back (``G`` to
+    ``n``: ``1e-12 m`` stays ``1e-12 m``, not ``1 pm``), else ``%.4g unit``. A finite value
+    printed in a unit :func:`~cedecouple.core.units.parse_unit` reads parses back to the
+    value shown.
 
     >>> format_quantity(0.008, "m"), format_quantity(2.19e5, "N/m"), format_quantity(0.048, "kg")
     ('8 mm', '219 kN/m', '0.048 kg')
     """
     v = float(value)
     plain = unit in ("", "1") or unit.startswith(("kg", "1/")) or "^" in unit.split("/")[0]
-    if plain or not math.isfinite(v):
-        return f"{v:.4g}" + ("" if unit in ("", "1") else f" {unit}")
+    prefixed = None if plain or not math.isfinite(v) else _prefixed(v, unit)
+    number = f"{v:.4g}" if not math.isfinite(v) or math.isfinite(float(f"{v:.4g}")) else repr(v)
+    return prefixed or number + ("" if unit in ("", "1") else f" {unit}")  # repr: 1.797e308
+
+
+def _prefixed(value: float, unit: str) -> str | None:
+    """``value`` in ``unit`` with the SI prefix ``EngFormatter`` picks, None where the unit
+    parser does not read that prefix back on that unit as that power of ten (``p``, ``T``,
+    a unit that takes none: ``deg``, ``mm``, ``(m/s)/Pa``)."""
     from matplotlib.ticker import EngFormatter
-    text = EngFormatter(unit=unit, places=None, sep=" ")(v).replace("\u2212", "-")
-    return text.replace("\u00b5", MICRO).replace("\u03bc", MICRO)
+    text = EngFormatter(unit=unit, places=None, sep=" ")(value).replace("\u2212", "-")
+    text = text.replace("\u00b5", MICRO).replace("\u03bc", MICRO)
+    number, _, shown = text.partition(" ")
+    prefix = shown[:len(shown) - len(unit)]
+    if not shown.endswith(unit) or prefix not in _PREFIX_POWERS:
+        return None
+    if prefix:
+        try:
+            factor = parse_unit(shown).factor / parse_unit(unit).factor
+        except UnitError:
+            return None
+        if not math.isclose(factor, 10.0 ** _PREFIX_POWERS[prefix], rel_tol=1e-12):
+            return None
+    return text if _NUMBER.fullmatch(number) else None
+
+
+#: the prefixes EngFormatter writes that the unit parser reads, with their powers of ten
+_PREFIX_POWERS = {"G": 9, "M": 6, "k": 3, "": 0, "m": -3, MICRO: -6, "u": -6, "\u00b5": -6,
+                  "n": -9}
+_NUMBER = re.compile(r"-?\d+(\.\d+)?")
 
 
 def unit_quotient(numerator: str, denominator: str) -> str:
