@@ -127,9 +127,9 @@ def test_reprs_name_what_a_notebook_user_looks_for(run):
 
 
 @pytest.mark.parametrize("table, words", [
-    ("time,x\n0,1\n1\n", "not a result table: the number of columns changed"),
-    ("time,x\n0,abc\n", "not a result table: could not convert string 'abc'"),
-    ("time,x\n0,1,2\n1,2,3\n", "2 column names (time, x) but 3 values a row"),
+    ("time,x\n0,1\n1\n", "not a result table: line 3 holds 1 value, but the header names 2 columns"),
+    ("time,x\n0,abc\n", "not a result table: line 2, column 2 ('x'): 'abc' is not a number"),
+    ("time,x\n0,1,2\n1,2,3\n", "not a result table: line 2 holds 3 values, but the header names 2 columns"),
     # a sweep's CSV (its failed row's empty metric) was "could not convert string ''"
     ("index,k,peak,error\n0,100,1.5,\n1,200,,SimulationError: no\n",
      "a sweep's CSV (index, parameters, metrics, error), not a result table: read it with SweepResult.read"),

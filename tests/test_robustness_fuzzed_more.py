@@ -234,3 +234,52 @@ def test_every_quantity_format_quantity_prints_parses_back_to_its_value():
             checked += 1
             prefixed += with_prefix
     assert checked > 20000 and prefixed > 2000
+
+
+@pytest.mark.parametrize("edit, fault", [
+    (lambda rows: rows.__setitem__(5, ",".join(rows[5].split(",")[:-3])),
+     "line 6 holds 3 values, but the header names 6 columns"),
+    (lambda rows: rows.__setitem__(3, rows[3] + ",7"), "line 4 holds 7 values, but the header names 6 columns"),
+    (lambda rows: rows.__setitem__(3, " "), "line 4 holds 1 value, but the header names 6 columns"),
+    (lambda rows: rows.__setitem__(4, rows[4].replace(",", ",abc", 1)),
+     "line 5, column 2 ('wall.flange.s'): 'abc0' is not a number"),
+    (lambda rows: rows.__setitem__(4, '"' + rows[4]), "line 5, column 1 ('time'): '\"0.003' is not a number"),
+    (lambda rows: rows.__setitem__(2, rows[2].replace(",", ",,", 1).rsplit(",", 1)[0]),
+     "line 3, column 2 ('wall.flange.s'): '' is not a number"),
+])
+def test_a_damaged_result_table_is_named_by_its_line_not_by_numpy(tmp_path, capsys, edit, fault):
+    """A result CSV with a short, long or blank row, or a value that is not a number, was
+    refused with numpy's text: 'the number of columns changed from 29 to 26 at row 5; use
+    `usecols` to select a subset and avoid this error', and 'at row 3' for what is line 5
+    of the file (numpy counts the rows of values, from 0 or from 1 depending on the fault).
+    Now the project's message names the file's line (the header is line 1), from Python
+    and from 'cedecouple plot'."""
+    import cedecouple as cd
+    from cedecouple.cli.main import main
+    from cedecouple.errors import ResultFileError
+    path = tmp_path / "run.csv"
+    header = "time,wall.flange.s,body.s,body.v,spring.f,energy"
+    rows = [header] + [f"{0.001 * i:g},0,{0.1 * math.cos(0.01 * i):.17g},{-0.001 * i:g},4,0.02"
+                       for i in range(6)]
+    path.write_text("\n".join(rows) + "\n")
+    assert cd.Result.from_csv(path).t[-1] == pytest.approx(0.005, abs=1e-15)  # the table as written reads
+    edit(rows)
+    path.write_text("\n".join(rows) + "\n")
+    with pytest.raises(ResultFileError) as info:
+        cd.Result.from_csv(path)
+    assert str(info.value) == f"{path}: not a result table: {fault}"
+    assert main(["plot", str(path), "-o", str(tmp_path / "run.png")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"cedecouple: error: {path}: not a result CSV of ") and f"(not a result table: {fault})" in err
+    assert "usecols" not in err and "row" not in err
+
+
+def test_a_result_table_of_bytes_that_are_not_utf8_is_named_by_its_line(tmp_path):
+    """A byte 0xff on line 3 gave Python's "'utf-8' codec can't decode byte 0xff in position
+    14"; the line is named now."""
+    import cedecouple as cd
+    from cedecouple.errors import ResultFileError
+    path = tmp_path / "run.csv"
+    path.write_bytes(b"time,x\n0,1\n\xff,2\n")
+    with pytest.raises(ResultFileError, match=r"not a result table: line 3 is not UTF-8 text \(byte 0xff\)$"):
+        cd.Result.from_csv(path)

@@ -13,7 +13,7 @@ from ..core.component import Event
 from ..files import atomic_write, file_path, metadata_path
 from .names import match_names
 from .samples import Samples
-from .saved_shapes import NUMBER, TEXT, check_shape, listing, mapping, nullable, record
+from .saved_shapes import NUMBER, TEXT, check_shape, listing, mapping, nullable, record, table_fault
 from .stats import RunStats
 from ..errors import ResultFileError, UnknownNameError, suggest
 
@@ -352,9 +352,12 @@ def _read_table(path: Path) -> tuple[dict, list[str], np.ndarray]:
             if names[:1] == ["index"] and names[-1:] == ["error"]:  # a sweep's columns
                 raise ResultFileError(f"{path}: a sweep's CSV (index, parameters, metrics, error), not "
                                       "a result table: read it with SweepResult.read") from None
-            raise ResultFileError(f"{path}: not a result table: {str(err)[:200]}") from None
+            fault = table_fault(path, _MAGIC)  # numpy's text: 'use usecols', rows from 0
+            raise ResultFileError(f"{path}: not a result table: {fault}") from None
     if data.shape[0] == 0:
         data = np.empty((0, len(names)))
+    if data.shape[1] != len(names) and names[0]:  # every row wider than the header
+        raise ResultFileError(f"{path}: not a result table: {table_fault(path, _MAGIC)}")
     if data.shape[1] != len(names) or not names[0]:
         raise ResultFileError(f"{path}: not a result table: {len(names)} column names "
                               f"({', '.join(names[:5])}) but {data.shape[1]} values a row")

@@ -19,7 +19,7 @@ from __future__ import annotations
 from ..errors import ResultFileError
 
 __all__ = ["NUMBER", "TEXT", "FLAG", "COUNT", "mapping", "listing", "pair", "record", "nullable",
-           "check_shape"]
+           "check_shape", "table_fault"]
 
 NUMBER, TEXT, FLAG, COUNT = "a number", "text", "true or false", "a whole number"
 
@@ -127,3 +127,40 @@ def check_shape(value, shape, where: str, path) -> None:
         for k, sub in shape[2].items():
             if k in value:
                 check_shape(value[k], sub, _inner(where, k), path)
+
+
+def table_fault(path, magic: str) -> str:
+    """Why the result CSV at ``path`` is not a table of numbers under its header of column
+    names (line 1, or line 2 after a first line of metadata starting with ``magic``, the
+    earlier format), naming the first line that is not: of another number of values than
+    the header's, a value that is not a number, bytes that are not UTF-8. Blank and ``#``
+    lines are skipped, as numpy's reader skips them."""
+    names = None
+    with open(path, "rb") as fh:
+        for number, raw in enumerate(fh, 1):
+            try:
+                line = raw.decode("utf-8")
+            except UnicodeDecodeError as err:
+                return f"line {number} is not UTF-8 text (byte {raw[err.start]:#04x})"
+            if names is None:
+                if not (number == 1 and line.startswith(magic)):
+                    names = [h.strip().strip('"') for h in line.strip().split(",")]
+                continue
+            row = line.split("#")[0].rstrip("\r\n")
+            values = row.split(",")
+            if row and len(values) != len(names):
+                return (f"line {number} holds {len(values)} value{'s' * (len(values) > 1)}, but the "
+                        f"header names {len(names)} columns")
+            for column, value in enumerate(values if row else ()):
+                if not _is_number(value):
+                    return (f"line {number}, column {column + 1} ('{names[column][:40]}'): "
+                            f"'{value.strip()[:20]}' is not a number")
+    return "its rows do not read as numbers"
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return "_" not in text
