@@ -30,6 +30,7 @@ __all__ = [
     "OutputWarning",
     "OutputFileError",
     "FileNameError",
+    "ArgumentError",
     "ResultFileError",
     "Interrupted",
     "suggest",
@@ -84,6 +85,11 @@ class OutputFileError(CedecoupleError, OSError):
 class FileNameError(CedecoupleError, TypeError):
     """A file was asked for with something that is not a file name (a number, None, a
     list); the message names the argument and what it got."""
+
+
+class ArgumentError(CedecoupleError, TypeError):
+    """A class or function was called with arguments of the wrong form (a component's
+    parameter given by position, ``Mass(1)``); the message names it and what it takes."""
 
 
 class ResultFileError(CedecoupleError, ValueError):

@@ -283,3 +283,29 @@ def test_a_result_table_of_bytes_that_are_not_utf8_is_named_by_its_line(tmp_path
     path.write_bytes(b"time,x\n0,1\n\xff,2\n")
     with pytest.raises(ResultFileError, match=r"not a result table: line 3 is not UTF-8 text \(byte 0xff\)$"):
         cd.Result.from_csv(path)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda lib: lib.Mass(1), "Mass takes its parameters and options by name (Mass(m=1)), got 1 value by "
+                              "position; Mass's parameters: m, L, s0, v0"),
+    (lambda lib: lib.Spring(100, 0.1), "Spring takes its parameters and options by name (Spring(c=100)), got 2 "
+                                       "values by position; Spring's parameters: c, s_rel0"),
+    (lambda lib: lib.Mass("body"), "got 1 value by position (a component's name is given where it is added: "
+                                   "system.add('body', Mass(...)))"),
+    (lambda lib: lib.ThresholdSensor(0.1), "ThresholdSensor's parameters: threshold; options: direction"),
+    (lambda lib: __import__("cedecouple.core.component", fromlist=["Component"]).Component(),
+     "Component is the base class of the components"),
+])
+def test_a_component_called_with_values_by_position_says_what_it_takes(make, message):
+    """Mass(1) raised Python's 'Component.__init__() takes 1 positional argument but 2 were
+    given', naming neither Mass nor its parameters; Component() an AttributeError. Now an
+    ArgumentError (a TypeError) naming the class and its parameters; by name the same
+    values build the components, whose parameters are the numbers given."""
+    import cedecouple.library as lib
+    from cedecouple.errors import ArgumentError
+    with pytest.raises(ArgumentError) as info:
+        make(lib)
+    assert isinstance(info.value, TypeError) and message in str(info.value)
+    assert "__init__" not in str(info.value)
+    assert lib.Mass(m=1).values == {"m": 1.0}
+    assert lib.Spring(c=100, s_rel0=0.1).values == {"c": 100.0, "s_rel0": 0.1}

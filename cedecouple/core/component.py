@@ -27,7 +27,7 @@ from typing import Any, Mapping
 
 import casadi as ca
 
-from ..errors import CedecoupleError, ModelError, ParameterError, suggest
+from ..errors import ArgumentError, CedecoupleError, ModelError, ParameterError, suggest
 from .parameter import GivenQuantity, Parameter
 from .ports import Port
 
@@ -225,6 +225,25 @@ def _collect(cls, kind) -> dict[str, Any]:
     return out
 
 
+def _misuse(cls, by_position: tuple) -> str:
+    """The message of a component class called with values by position (``Mass(1)``), or
+    of the base class itself called: what the class takes."""
+    if cls is Component:
+        return ("Component is the base class of the components: use one of the library's "
+                "(Mass(m=1.5), Spring(c=100)) or a subclass of your own (docs/writing-components.md)")
+    name, params, options = cls.__name__, list(cls._parameters), list(cls._options)
+    takes = "; ".join(f"{kind}: {', '.join(names)}" for kind, names in
+                      (("parameters", params), ("options", options)) if names) or "no parameters"
+    shown = by_position[0] if isinstance(by_position[0], (int, float)) and not isinstance(
+        by_position[0], bool) else "..."
+    example = f" ({name}({(params + options)[0]}={shown}))" if params + options else ""
+    count = len(by_position)
+    named = (f" (a component's name is given where it is added: system.add('{by_position[0][:20]}', "
+             f"{name}(...)))" if isinstance(by_position[0], str) else "")
+    return (f"{name} takes its parameters and options by name{example}, got {count} "
+            f"value{'s' * (count > 1)} by position{named}; {name}'s {takes}")
+
+
 class Component:
     """Base class of every leaf component.
 
@@ -257,7 +276,9 @@ class Component:
     #: a bare number is SI of the port's unit (:mod:`cedecouple.compiler.signal_parameters`)
     SIGNAL_PARAMETERS: tuple[tuple[str, str], ...] = ()
 
-    def __init__(self, **values):
+    def __init__(self, *by_position, **values):
+        if type(self) is Component or by_position:
+            raise ArgumentError(_misuse(type(self), by_position))
         self.values: dict[str, Any] = {}
         self.option_values: dict[str, Any] = {k: o.default for k, o in self._options.items()}
         for key, value in values.items():
