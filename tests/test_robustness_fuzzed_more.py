@@ -309,3 +309,61 @@ def test_a_component_called_with_values_by_position_says_what_it_takes(make, mes
     assert "__init__" not in str(info.value)
     assert lib.Mass(m=1).values == {"m": 1.0}
     assert lib.Spring(c=100, s_rel0=0.1).values == {"c": 100.0, "s_rel0": 0.1}
+
+
+OVERFLOWING = """\
+name: osc
+parameters:
+  L0: 1 m
+components:
+  wall: {type: Fixed}
+  spring: {type: Spring, c: 100 N/m}
+  body: {type: Mass, m: 1.5 kg, s0: 0.1 m}
+connections:
+  - [wall.flange, spring.flange_a]
+  - [spring.flange_b, body.flange_a]
+outputs:
+  position: body.s
+  huge: EXPR
+metrics:
+  total: {integral: huge}
+simulation: {t_end: 0.1 s, dt: 1 ms}
+"""
+
+
+@pytest.mark.parametrize("expr, part, value", [("1e308*10", "1e+308 * 10", "is inf"),
+                                               ("body.s * 1e308 * 10", "body.s * 1e+308 * 10", "holds the constant inf"),
+                                               ("body.s / L0 + log(0)", "log(0)", "is -inf"),
+                                               ("sqrt(-1) * body.s", "sqrt(-1)", "is nan")])
+def test_an_output_of_a_constant_that_is_not_a_finite_number_is_refused_at_its_line(expr, part, value):
+    """'1e308*10' is folded to inf when the output is built: its integral then failed in
+    CVODES ('CV_FIRST_QRHSFUNC_ERR'), blamed on 'a very stiff or discontinuous force'. A
+    constant that is no number is now refused where it is written, naming the output, its
+    line and the part of the expression; the output written finite integrates to its
+    closed form, the integral of 0.1 cos(sqrt(100 / 1.5) t) over 0.1 s."""
+    with pytest.raises(YamlError) as info:
+        loads(OVERFLOWING.replace("EXPR", expr), "osc.yaml")
+    assert (info.value.line, info.value.key) == (13, "outputs.huge")
+    assert f"output 'huge': in '{expr}': '{part}' {value}, not a finite number" in str(info.value)
+    model = loads(OVERFLOWING.replace("EXPR", "body.s * 1e300 * 1e-300"), "osc.yaml").compile()
+    w = math.sqrt(100 / 1.5)
+    total = model.simulate(rtol=1e-10, atol=1e-12).metrics["total"]
+    assert total == pytest.approx(0.1 * math.sin(w * 0.1) / w, rel=1e-6)
+
+
+def test_the_integral_of_an_output_that_overflows_in_the_run_names_it():
+    """exp(1e4 s / L0) is inf from the start (exp(1000)): the integral's failure said 'a very
+    stiff or discontinuous force'. It now names the output, its metric, its value and the
+    time; the max of it is inf with the output's warning and no numpy RuntimeWarning."""
+    import warnings
+    from cedecouple.errors import OutputWarning, SimulationError
+    model = loads(OVERFLOWING.replace("EXPR", "exp(1e4 * body.s / L0)"), "osc.yaml").compile()
+    with pytest.raises(SimulationError) as info:
+        model.simulate()
+    assert ("is not a finite number: output 'huge' (of the metric 'total') is inf at t = 0 s; an overflow"
+            in str(info.value))
+    assert "stiff" not in str(info.value)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        with pytest.warns(OutputWarning, match="output 'huge' is not finite"):
+            assert model.simulate(metrics={"peak": {"max": "huge"}}).metrics["peak"] == math.inf

@@ -207,12 +207,20 @@ class ExpressionTree:
                 raise self.error("'*' arguments are not allowed")
             yield a
 
-    def walk(self, node, leaf_name, leaf_const, binop, unary, call, compare, ifexp):
+    def walk(self, node, leaf_name, leaf_const, binop, unary, call, compare, ifexp, made=None):
+        """The callbacks' value of ``node``; ``made(value, n)``, if given, sees the value of
+        every operation ``n`` (not of a number or a name) as it is made."""
         def go(n):
             if isinstance(n, ast.Constant):
                 return leaf_const(float(n.value))
             if isinstance(n, (ast.Name, ast.Attribute)):
                 return leaf_name(_dotted(n), n)
+            out = operation(n)
+            if made is not None:
+                made(out, n)
+            return out
+
+        def operation(n):
             if isinstance(n, ast.BinOp):
                 return binop(BINARY_OPERATORS[type(n.op)], go(n.left), go(n.right), n)
             if isinstance(n, ast.UnaryOp):

@@ -23,6 +23,8 @@ SX(((-2*x)+fmax(x,0)))
 
 from __future__ import annotations
 
+import ast
+import math
 from typing import Callable, Mapping
 
 import casadi as ca
@@ -78,9 +80,18 @@ def parse_expression(text, names: Mapping[str, ca.SX], what: str = "expression")
     def compare(op, a, b):
         return {"<": a < b, "<=": a <= b, ">": a > b, ">=": a >= b}[op]
 
+    def made(value, node):  # '1e308 * 10', '1/0', 'log(0)': a constant that is no number,
+        folded = [value] if value.is_constant() else [  # or one CasADi folded into a product
+            value.dep(i) for i in range(value.n_dep()) if value.dep(i).is_constant()]
+        bad = next((float(c) for c in folded if not math.isfinite(float(c))), None)
+        if bad is not None:
+            raise tree.error(f"'{excerpt(ast.unparse(node), 40)}' {'is' if folded[0] is value else 'holds the constant'} "
+                             f"{bad}, not a finite number (the largest is about 1.8e308; no division "
+                             "by zero, root or logarithm of a negative number)")
+
     out = tree.walk(tree.root, name, lambda v: ca.SX(v), binop,
                     lambda op, a: -a if op == "-" else a, call, compare,
-                    lambda c, a, b: ca.if_else(c, a, b))
+                    lambda c, a, b: ca.if_else(c, a, b), made)
     return ca.SX(out)
 
 

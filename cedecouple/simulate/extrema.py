@@ -76,8 +76,9 @@ def variation_bound(va, vb, ra, rb, tv) -> np.ndarray:
     |vb - va|: the quadrature is outside the error test, and where y has a kink at a steep
     slope (a force through the 0 of ``max(F, 0)`` at an impact) it fell far short of the
     change, even below zero (-0.32 N for a 2.67 N drop), and the bound below the peak."""
-    tv = np.maximum(tv, np.abs(vb - va))
-    bound = 0.5 * (va + vb + tv) + 0.25 * tv
+    with np.errstate(invalid="ignore"):  # inf - inf of an output that overflows: NaN, no bound
+        tv = np.maximum(tv, np.abs(vb - va))
+        bound = 0.5 * (va + vb + tv) + 0.25 * tv
     fall = _rises_inside(va, vb, ra, rb)
     bound[fall] = np.maximum(bound[fall], np.maximum(va, vb)[fall] + tv[fall])
     return bound

@@ -30,8 +30,36 @@ def integration_failure(sim, t0, seg, x, z, p, e, settings, err) -> SimulationEr
              f"in the segment {t0:.6g} to {seg[-1]:.6g} s (integrated again on their own to its "
              "end, the states get there: the failure lies in what the run integrates beside "
              "them, or in its output grid)")
-    return SimulationError(f"'{m.name}': integration failed {where}. {_likely_cause(msg, settings)} "
-                           f"Integrator said: {msg}")
+    cause = (_integrand_cause(m, [(t0, x, z), (reached, xr, zr)], p, e) if "QRHS" in msg
+             else _likely_cause(msg, settings))
+    return SimulationError(f"'{m.name}': integration failed {where}. {cause} Integrator said: {msg}")
+
+
+def _integrand_cause(m, points, p, e) -> str:
+    """The likely cause of a failed quadrature (CVODES's ``CV_*QRHSFUNC*``, IDAS's
+    ``IDA_QRHS_FAIL``: its integrand not a number): the outputs that are inf or NaN at one
+    of ``points``, (time [s], states, algebraic states), the first named with its value."""
+    bad = {}
+    for t, x, z in points:
+        if not m.out_names:
+            break
+        try:
+            y = np.asarray(m.f_out(t, x, z, p, e), dtype=float).ravel()
+        except (RuntimeError, ValueError, TypeError):  # a diagnosis: never the error itself
+            break
+        for name, value in zip(m.out_names, y):
+            if not np.isfinite(value):
+                bad.setdefault(name, (value, t))
+    what = ("what a metric integrates (an integral, or the search for a max, min or ks_max of "
+            "an output) is not a finite number")
+    if not bad:
+        return f"Likely cause: {what}; look for an output that overflows or divides by zero."
+    (name, (value, t)), others = next(iter(bad.items())), list(bad)[1:]
+    more = f" (so are {', '.join(repr(o) for o in others[:5])})" if others else ""
+    users = [k for k, metric in getattr(m, "metrics", {}).items() if getattr(metric, "of", None) == name]
+    of = f" (of the metric{'s' * (len(users) > 1)} {', '.join(repr(u) for u in users[:5])})" if users else ""
+    return (f"Likely cause: {what}: output '{name}'{of} is {value} at t = {t:.6g} s{more}; an "
+            "overflow, a division by zero, a root or log of a negative number?")
 
 
 def _likely_cause(msg: str, settings) -> str:
