@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cedecouple.core.units import DimensionError
@@ -367,3 +368,46 @@ def test_the_integral_of_an_output_that_overflows_in_the_run_names_it():
         warnings.simplefilter("error", RuntimeWarning)
         with pytest.warns(OutputWarning, match="output 'huge' is not finite"):
             assert model.simulate(metrics={"peak": {"max": "huge"}}).metrics["peak"] == math.inf
+
+
+@pytest.mark.parametrize("name", ["paper/hydraulic_small_object", "paper/bistable_fixed_obstacle",
+                                  "examples/oscillator", "examples/robot_pushes_mass"])
+def test_a_long_t_end_with_the_files_output_step_is_refused_naming_a_step_that_fits(tmp_path, name):
+    """'t_end: 1e5' with the file's output step (0.5 ms, 1 ms) asks for 1e8-2e8 samples:
+    refused before the run, at t_end's line, as 'use a larger dt'. The message now names
+    t_end, dt and the finest step of 1, 2 or 5 times a power of ten that fits, which the
+    settings then accept (the next finer one, 0.2 s, they refuse)."""
+    import re
+    import shutil
+    from cedecouple.errors import ParameterError
+    from cedecouple.simulate.settings import MAX_OUTPUT_POINTS, check_settings
+    shutil.copytree(ROOT / "models", tmp_path / "models")
+    path = tmp_path / "models" / f"{name}.yaml"
+    text = path.read_text()
+    dt = float(re.search(r"simulation: \{t_end: [^,]*, dt: ([0-9.]+) ms", text).group(1)) * 1e-3
+    path.write_text(re.sub(r"(simulation: \{)t_end: [^,]*,", r"\1t_end: 1e5 s,", text))
+    with pytest.raises(YamlError) as info:
+        load(path)
+    line = next(i for i, row in enumerate(text.splitlines(), 1) if row.startswith("simulation:"))
+    assert (info.value.line, info.value.key) == (line, "simulation.t_end")
+    step = 0.5  # 1e5 s / 0.2 s is one sample too many
+    assert (f"t_end / dt = 100000 s / {dt:g} s asks for {1e5 / dt + 1:.3g} output samples, more than "
+            f"MAX_OUTPUT_POINTS = {MAX_OUTPUT_POINTS}: give a dt of at least {step:g} s, or a shorter "
+            "t_end") in str(info.value)
+    check_settings(t_end=1e5, dt=step, has_conditions=False)
+    with pytest.raises(ParameterError, match="MAX_OUTPUT_POINTS"):
+        check_settings(t_end=1e5, dt=0.2, has_conditions=False)
+
+
+def test_the_step_suggested_for_a_long_t_end_is_the_finest_that_fits():
+    """From 1 ms to 1e12 s: the suggested step (1, 2 or 5 times a power of ten) makes a grid
+    the settings accept, and the next finer of those steps one they refuse."""
+    from cedecouple.errors import ParameterError
+    from cedecouple.simulate.settings import check_settings, coarser_step
+    for t_end in np.logspace(-3, 12, 301):
+        step = coarser_step(float(t_end))
+        check_settings(t_end=float(t_end), dt=step, has_conditions=False)
+        mantissa, power = f"{step:e}".split("e")
+        finer = {1: 0.5, 2: 1, 5: 2}[round(float(mantissa))] * 10.0 ** int(power)
+        with pytest.raises(ParameterError, match="MAX_OUTPUT_POINTS"):
+            check_settings(t_end=float(t_end), dt=finer, has_conditions=False)

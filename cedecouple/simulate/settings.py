@@ -109,6 +109,19 @@ def _whole(name: str, value, low: int, high: int, limit: str) -> int:
     return int(v)
 
 
+def coarser_step(t_end: float) -> float:
+    """The smallest output step [s] of 1, 2 or 5 times a power of ten whose grid over
+    [0, t_end] [s] has at most MAX_OUTPUT_POINTS samples (0.5 s for 1e5 s: 0.2 s gives
+    one sample too many).
+
+    >>> coarser_step(1e5), coarser_step(0.55), coarser_step(3e6)
+    (0.5, 2e-06, 10.0)
+    """
+    power = math.floor(math.log10(t_end / MAX_OUTPUT_POINTS))
+    steps = (float(f"{m}e{p}") for p in range(power, power + 3) for m in (1, 2, 5))
+    return next(step for step in steps if t_end / step + 1 <= MAX_OUTPUT_POINTS)
+
+
 def _output_grid(t_end, t_eval, n_out, dt):
     """(start, end, number of samples, largest spacing) of the output grid."""
     if t_eval is not None:
@@ -137,8 +150,9 @@ def _output_grid(t_end, t_eval, n_out, dt):
             raise ParameterError(f"dt = {dt:g} s is larger than t_end = {t_end:g} s")
         n = t_end / dt + 1
         if n > MAX_OUTPUT_POINTS:
-            raise ParameterError(f"t_end / dt asks for {n:.3g} output samples, more than "
-                                 f"MAX_OUTPUT_POINTS = {MAX_OUTPUT_POINTS}; use a larger dt")
+            raise ParameterError(f"t_end / dt = {t_end:g} s / {dt:g} s asks for {n:.3g} output "
+                                 f"samples, more than MAX_OUTPUT_POINTS = {MAX_OUTPUT_POINTS}: give "
+                                 f"a dt of at least {coarser_step(t_end):g} s, or a shorter t_end")
         n_out = int(round(n))
     else:
         n_out = _whole("n_out", DEFAULT_N_OUT if n_out is None else n_out, 2, MAX_OUTPUT_POINTS,
