@@ -21,10 +21,12 @@ def oscillator(**outputs):
 
 
 def test_an_output_that_is_not_finite_warns_with_its_name_and_first_time():
-    """1/0 and sqrt of a state that turns negative gave inf and NaN columns silently; now
-    each warns, naming the output and its first non-finite sample (a warning, not an
-    error: nothing depends on an output, and the run's other outputs are sound)."""
-    model = oscillator(infinite="1/0", root="sqrt(mass.s)", fine="mass.s")
+    """An overflow and sqrt of a state that turns negative gave inf and NaN columns
+    silently; now each warns, naming the output and its first non-finite sample (a
+    warning, not an error: nothing depends on an output, and the run's other outputs are
+    sound). The overflow is the run's ((1e300 s)^2, s of 0.1 m at most): a constant that
+    overflows, '1/0', is an error where it is written (test_robustness_fuzzed_more.py)."""
+    model = oscillator(infinite="(1e300 * mass.s)**2", root="sqrt(mass.s)", fine="mass.s")
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
         r = model.simulate(t_end=0.3, dt=0.01)
@@ -63,7 +65,7 @@ def test_finite_outputs_do_not_warn():
 
 def driven_with_warnings():
     """A mass driven through a spring by two inputs, against a stop it starts 1 mm into
-    (StartWarning), with an output 1/0 (OutputWarning), a metric window past the run
+    (StartWarning), with an output 1/v, inf at the start (OutputWarning), a metric window past the run
     (MetricWarning) and a stiffness with a typical range (ParameterWarning at 1e4 N/m)."""
     s = cd.System("driven")
     k = s.parameter("k", 200.0, unit="N/m", typical=(100.0, 300.0))
@@ -80,7 +82,7 @@ def driven_with_warnings():
     s.connect("spring.flange_b", "mass.flange_a")
     s.connect("mass.flange_b", "stop.flange_a")
     s.connect("wall.flange", "stop.flange_b")
-    s.outputs["bad"] = "1/0"
+    s.outputs["bad"] = "1/mass.v"
     s.metrics["late"] = {"max": "mass.s", "window": [0.0, 5.0]}
     return s.compile()
 

@@ -85,9 +85,10 @@ def parse_expression(text, names: Mapping[str, ca.SX], what: str = "expression")
             value.dep(i) for i in range(value.n_dep()) if value.dep(i).is_constant()]
         bad = next((float(c) for c in folded if not math.isfinite(float(c))), None)
         if bad is not None:
-            raise tree.error(f"'{excerpt(ast.unparse(node), 40)}' {'is' if folded[0] is value else 'holds the constant'} "
-                             f"{bad}, not a finite number (the largest is about 1.8e308; no division "
-                             "by zero, root or logarithm of a negative number)")
+            verb = "is" if folded[0] is value else "holds the constant"
+            raise tree.error(f"'{excerpt(ast.unparse(node), 40)}' {verb} {bad}, not a finite number "
+                             "(the largest is about 1.8e308; no division by zero, root or "
+                             "logarithm of a negative number)")
 
     out = tree.walk(tree.root, name, lambda v: ca.SX(v), binop,
                     lambda op, a: -a if op == "-" else a, call, compare,
