@@ -21,15 +21,11 @@ import numpy as np
 from ..simulate.smoothmax import exp_dae, exp_options
 from ..simulate.watch import Watch
 
-__all__ = ["sensitivity_dae", "Integrators", "forward", "STALL_STEPS", "PROBE_MIN_STEP"]
+__all__ = ["sensitivity_dae", "Integrators", "forward", "STALL_STEPS"]
 
 #: steps after which a smooth maximum's stretch with its quadrature tangents in the error
 #: test is given up (the whole run takes ~10 000 at rtol 1e-10)
 STALL_STEPS = 10000
-#: the smallest step [1, of the stretch's scaled time in [0, 1]] of the probe that tells a
-#: stretch that stalls (its steps shrink to ~1e-15 at the kink and stay there) from one
-#: that does not (the paper files' stretches pass with 1e-13 too; docs/analysis.md)
-PROBE_MIN_STEP = 1e-14
 
 
 def sensitivity_dae(dae: ca.Function, n: int, active: tuple[int, ...]) -> ca.Function:
@@ -84,11 +80,6 @@ class Integrators:
                                                  n_hoist=dae.nnz_in(3))
         return F
 
-    def exp_dae(self, integrand, n: int, active) -> ca.Function:
-        """The sensitivity DAE of a smooth maximum's stretch (``integrand`` = (y, s, rho))."""
-        return self.sim.shared_function(("sensitivity_dae", "exp", integrand, n, active),
-                                        lambda: sensitivity_dae(exp_dae(self.sim, *integrand), n, active))
-
     def exp(self, integrand, settings, n: int, active, controlled: bool = True) -> ca.Function:
         """The stretch integrator of a smooth maximum (:mod:`cedecouple.simulate.smoothmax`,
         ``integrand`` = (y, s, rho)) with ``n`` directions; ``controlled``: its quadratures
@@ -97,26 +88,12 @@ class Integrators:
         key = ("exp", integrand, settings, n, active, controlled)
         F = cache.get(key)
         if F is None:
-            dae = self.exp_dae(integrand, n, active)
+            dae = self.sim.shared_function(
+                ("sensitivity_dae", "exp", integrand, n, active),
+                lambda: sensitivity_dae(exp_dae(self.sim, *integrand), n, active))
             # controlled: a stall is given up after 10 000 steps (the fallback takes over)
             opts = dict(exp_options(settings), max_num_steps=STALL_STEPS) if controlled else settings.options()
             F = cache[key] = self.sim.integrator("exp_sens", dae, 0.0, [1.0], opts, n_hoist=dae.nnz_in(3))
-        return F
-
-    def probe(self, integrand, settings, n: int, active) -> ca.Function | None:
-        """The stretch integrator of :meth:`exp` (controlled) with steps no smaller than
-        :data:`PROBE_MIN_STEP`: where the controlled one stalls at a kink, this one fails
-        there at once (CV_ERR_FAILURE), not after :data:`STALL_STEPS` steps. None with IDAS
-        (which has no smallest step)."""
-        if self.sim.plugin != "cvodes":
-            return None
-        cache = self.sim.thread_cache("tangent_integrators")
-        key = ("probe", integrand, settings, n, active)
-        F = cache.get(key)
-        if F is None:
-            dae = self.exp_dae(integrand, n, active)
-            opts = dict(exp_options(settings), max_num_steps=STALL_STEPS, min_step_size=PROBE_MIN_STEP)
-            F = cache[key] = self.sim.integrator("exp_sens_probe", dae, 0.0, [1.0], opts, n_hoist=dae.nnz_in(3))
         return F
 
     def exp_scaled(self, integrand, settings, n: int, active) -> ca.Function:
@@ -129,7 +106,9 @@ class Integrators:
         if F is None:
             dae = self.sim.shared_function(
                 ("scaled_sensitivity_dae", "exp", integrand, n, active),
-                lambda: _scaled_quadrature_tangents(self.exp_dae(integrand, n, active)))
+                lambda: _scaled_quadrature_tangents(
+                    self.sim.shared_function(("sensitivity_dae", "exp", integrand, n, active),
+                                             lambda: sensitivity_dae(exp_dae(self.sim, *integrand), n, active))))
             opts = dict(exp_options(settings), max_num_steps=STALL_STEPS)
             F = cache[key] = self.sim.integrator("exp_sens_scaled", dae, 0.0, [1.0], opts, n_hoist=dae.nnz_in(3))
         return F

@@ -13,7 +13,6 @@ import numpy as np
 from ..errors import SimulationError
 from ..simulate.trajectory_points import point_state
 from ..simulate.smoothmax import SHORT_OF_CROSSING
-from .kinks import variable_has_kink
 
 __all__ = ["PointTangents", "TangentPoint", "variable_row"]
 
@@ -128,7 +127,23 @@ class PointTangents:
         args = dict(x0=np.concatenate([s.x, s.dx.ravel(order="F")]),
                     z0=np.concatenate([s.z, s.dz.ravel(order="F")]),
                     p=np.concatenate([q, dq[list(active)].ravel(order="F")]))
-        r = self._stretch(tuple(integrand), (a, b), active, args)
+        # the quadrature and its tangents in the error test, as the run's value. That
+        # stalls CVODES where the integrand's tangent jumps (a kink of the variable:
+        # max(F, 0) as F turns positive): the tangents are held to the bare absolute
+        # tolerance, far below their size; then (remembered for the same stretch of later runs, an
+        # optimiser's iterations) on the states' steps, and again with the tangents scaled
+        # to the size that integration found (_rescaled; docs/analysis.md)
+        stalled = self.sim.thread_cache("stalled_stretches")
+        key = (tuple(integrand), a, b, self.plan.settings)
+        r = None
+        if key not in stalled:
+            try:
+                r = self.ints.exp(tuple(integrand), self.plan.settings, self.n, active)(**args)
+            except RuntimeError:
+                stalled[key] = True
+        if r is None:
+            r = self.ints.exp(tuple(integrand), self.plan.settings, self.n, active, False)(**args)
+            r = self._rescaled(r, integrand, active, args)
         Q = np.asarray(r["qf"], dtype=float).ravel()
         value, tangent = float(Q[0]), Q[1:]
         if short:
@@ -140,34 +155,6 @@ class PointTangents:
             value += 0.5 * short * (g0 + g1)
             tangent = tangent + 0.5 * short * (dg0 + dg1)
         return value, tangent
-
-    def _stretch(self, integrand: tuple, ends: tuple, active, args) -> dict:
-        """The stretch's sensitivity integration from the knot ``ends[0]`` to ``ends[1]``
-        (CasADi's outputs), with the quadrature and its tangents in the error test, as the
-        run's value. That stalls CVODES where the integrand's tangent jumps (a kink of the
-        variable: max(F, 0) as F turns positive): the tangents are held to the bare absolute
-        tolerance, far below their size. Such a stretch is integrated on the states' steps,
-        and again with the tangents scaled to the size that integration found
-        (:meth:`_rescaled`; docs/analysis.md). A stretch of a variable with a kink
-        (:func:`~cedecouple.analysis.kinks.variable_has_kink`) is first probed, once, by an
-        integration with steps of at least :data:`~.tangent_integrators.PROBE_MIN_STEP`,
-        which fails at once where the controlled one would stall after
-        :data:`~.tangent_integrators.STALL_STEPS` steps; a stall (probed or met) is
-        remembered for the same stretch of later runs (an optimiser's iterations)."""
-        st = self.plan.settings
-        stalled = self.sim.thread_cache("stalled_stretches")  # key -> it stalls
-        key = (integrand, *ends, st)
-        if key not in stalled and variable_has_kink(self.sim, integrand[0]):
-            probe = self.ints.probe(integrand, st, self.n, active)
-            if probe is not None:
-                stalled[key] = not _passes(probe, args)
-        if not stalled.get(key):
-            try:
-                return self.ints.exp(integrand, st, self.n, active)(**args)
-            except RuntimeError:
-                stalled[key] = True
-        r = self.ints.exp(integrand, st, self.n, active, False)(**args)
-        return self._rescaled(r, integrand, active, args)
 
     def _rescaled(self, r, integrand, active, args):
         """The stretch again with its quadratures and their tangents in the error test,
@@ -194,15 +181,6 @@ class PointTangents:
                                  [s.dt[None, :], s.dx, s.dz, self.dP, s.de])
         g = float(np.exp(rho * sense * y[0] - shift))  # as smoothmax.exp_integrand
         return g, rho * sense * g * dy[0]
-
-
-def _passes(F: ca.Function, args: dict) -> bool:
-    """Does the integrator ``F`` integrate from ``args`` without failing?"""
-    try:
-        F(**args)
-    except RuntimeError:
-        return False
-    return True
 
 
 def variable_row(model, name: str) -> ca.Function:
