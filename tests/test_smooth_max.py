@@ -169,3 +169,36 @@ def test_the_replay_that_stalls_on_a_kinked_ks_says_so_and_prints_nothing(capfd)
         model.sensitivities(wrt=["dead_time"], metrics=metrics, method="replay",
                             **dict(settings, max_num_steps=2000))  # fails sooner
     assert capfd.readouterr().err == ""
+
+
+def test_the_stretch_that_stalls_is_remembered_so_later_calls_skip_the_stall(monkeypatch):
+    """The kinked ks above, d/d dead_time at the file's rtol: of its 5 stretches one stalls
+    (CV_TOO_MUCH_WORK after STALL_STEPS steps, ~40 % of the first call's time;
+    docs/performance.md); later calls take its fallback at once (4 controlled
+    integrations, none failing), with the same gradient bit for bit."""
+    from cedecouple.analysis import tangent_integrators
+    from cedecouple.io.yamlio import load, simulation_options
+    system = load(MODELS / "bistable_small_object.yaml")
+    model, settings = system.compile(), simulation_options(system)
+    metrics = {"ks": {"ks_max": "pull_force_nonneg", "sharpness": 2.0}}
+    attempts = []
+    exp = tangent_integrators.Integrators.exp
+
+    def counted(self, integrand, st, n, active, controlled=True):
+        F = exp(self, integrand, st, n, active, controlled)
+
+        def call(**args):
+            try:
+                r = F(**args)
+            except RuntimeError:
+                attempts.append(False)
+                raise
+            attempts.append(True)
+            return r
+        return call if controlled else F
+    monkeypatch.setattr(tangent_integrators.Integrators, "exp", counted)
+    first = model.sensitivities(wrt=["dead_time"], metrics=metrics, **settings).gradient["ks"]
+    assert attempts == [True, True, True, False, True]
+    attempts.clear()
+    again = model.sensitivities(wrt=["dead_time"], metrics=metrics, **settings).gradient["ks"]
+    assert attempts == [True] * 4 and again == first
