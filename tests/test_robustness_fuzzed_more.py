@@ -411,3 +411,15 @@ def test_the_step_suggested_for_a_long_t_end_is_the_finest_that_fits():
         finer = {1: 0.5, 2: 1, 5: 2}[round(float(mantissa))] * 10.0 ** int(power)
         with pytest.raises(ParameterError, match="MAX_OUTPUT_POINTS"):
             check_settings(t_end=float(t_end), dt=finer, has_conditions=False)
+
+
+@pytest.mark.parametrize("name,value,shown", [("n_out", 1e300, "1e+300"), ("max_num_steps", 3e20, "3e+20"),
+                                              ("n_out", 600000, "600000")])
+def test_a_count_above_its_limit_is_shown_as_given_not_by_its_digits(name, value, shown):
+    """``n_out: 1e300`` printed the 301 digits of int(1e300) in its message."""
+    from cedecouple.errors import ParameterError
+    from cedecouple.simulate.settings import check_settings
+    with pytest.raises(ParameterError) as err:
+        check_settings(t_end=1.0, **{name: value})
+    text = str(err.value)
+    assert f"{name} = {shown} is above the limit" in text and len(text) < 120

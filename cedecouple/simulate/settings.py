@@ -104,8 +104,9 @@ def _whole(name: str, value, low: int, high: int, limit: str) -> int:
         raise ParameterError(f"{name} must be a whole number, got {value!r}") from None
     if not math.isfinite(v) or v != int(v) or not low <= v:
         raise ParameterError(f"{name} must be a whole number >= {low}, got {value!r}")
-    if v > high:
-        raise ParameterError(f"{name} = {int(v)} is above the limit {limit} = {high}")
+    if v > high:  # 1e300 shown as such, not as its 301 digits
+        shown = int(v) if v < 1e15 else f"{v:.6g}"
+        raise ParameterError(f"{name} = {shown} is above the limit {limit} = {high}")
     return int(v)
 
 
