@@ -92,7 +92,8 @@ class Integrators:
                 ("sensitivity_dae", "exp", integrand, n, active),
                 lambda: sensitivity_dae(exp_dae(self.sim, *integrand), n, active))
             # controlled: a stall is given up after 10 000 steps (the fallback takes over)
-            opts = dict(exp_options(settings), max_num_steps=STALL_STEPS) if controlled else settings.options()
+            opts = dict(exp_options(settings), max_num_steps=STALL_STEPS) if controlled \
+                else settings.scaled_options(settings.stretch_span)
             F = cache[key] = self.sim.integrator("exp_sens", dae, 0.0, [1.0], opts, n_hoist=dae.nnz_in(3))
         return F
 
@@ -119,7 +120,8 @@ class Integrators:
         F = cache.get(key)
         if F is None:
             dae = self.dae("bridge", n, active)
-            F = cache[key] = self.sim.integrator("bridge_sens", dae, 0.0, [1.0], settings.options(self.watch),
+            F = cache[key] = self.sim.integrator("bridge_sens", dae, 0.0, [1.0],
+                                                 settings.scaled_options(settings.bridge_span, self.watch),
                                                  n_hoist=dae.nnz_in(3))
         return F
 

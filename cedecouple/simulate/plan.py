@@ -216,6 +216,21 @@ class IntegratorSettings:
     atol: float
     max_step: float | None = None   #: largest step [s]; None: unlimited
     max_num_steps: int = 100000     #: largest number of steps between two output points
+    #: with a max_step: the longest time [s] a bridge covers (the largest spacing of the
+    #: run's points) and a stretch of a ks metric (the run's length); None without one
+    bridge_span: float | None = None
+    stretch_span: float | None = None
+
+    def scaled_options(self, span: float | None, watch=None) -> dict:
+        """:meth:`options` of an integrator in scaled time tau in [0, 1] over a duration
+        of at most ``span`` [s] (a bridge, a stretch): max_step [s] there is max_step /
+        span of tau, so no step is longer than max_step [s] (and where max_step >= span,
+        no limit); without a span, none."""
+        o = self.options(watch)
+        o.pop("max_step_size", None)
+        if self.max_step and span and self.max_step < span:
+            o["max_step_size"] = float(self.max_step) / float(span)
+        return o
 
     def options(self, watch=None) -> dict:
         """The CVODES/IDAS options. Forward sensitivities are not part of the error
@@ -230,7 +245,9 @@ class IntegratorSettings:
         CVODES's and IDAS's own messages are off: they come from integrations whose end
         the run handles itself (a whole segment that fails past its first crossing, where
         the run goes on from the crossing; a bridge, whose "t" is its scaled time in [0,
-        1]), and a failure is raised with its cause and CVODES's return flag."""
+        1]), and a failure is raised with its cause and CVODES's return flag. These are
+        the options of an integrator in the run's own time; one in scaled time takes
+        :meth:`scaled_options`."""
         o = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": int(self.max_num_steps),
              "fsens_err_con": False, "show_eval_warnings": False, "disable_internal_warnings": True}
         if watch is not None and not watch.empty:
@@ -240,6 +257,14 @@ class IntegratorSettings:
         if self.max_step:
             o["max_step_size"] = float(self.max_step)
         return o
+
+
+def spans(det) -> tuple[float, float]:
+    """(the largest spacing, the length) [s] of a run's points ``det`` [s]: the longest a
+    bridge and a ks stretch cover (:attr:`IntegratorSettings.bridge_span`)."""
+    det = np.asarray(det, dtype=float)
+    length = float(det[-1] - det[0]) if len(det) > 1 else 0.0
+    return (float(np.diff(det).max()) if len(det) > 1 else 0.0), length
 
 
 class Trajectory:

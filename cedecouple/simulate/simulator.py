@@ -34,7 +34,7 @@ from .crossings import Located, locate_crossing
 from .failure import integration_failure
 from .hoist import HoistedIntegrator, hoisted_dae
 from .indicators import indicator_dae, integrate_points, n_indicators, state_tolerances
-from .plan import IntegratorSettings, Plan, Segment
+from .plan import IntegratorSettings, Plan, Segment, spans
 from .result import Result
 from .run import Run, detection_grid, output_grid
 from .static import run_static
@@ -52,7 +52,7 @@ SIMULATE_OPTIONS = {
     "event_dt": "largest spacing [s] of extra points on which state events are also "
                 "checked (default: none; crossings are found between any two points by the "
                 "integrator's own steps, see cedecouple.simulate.watch)",
-    "max_step": "largest integrator step [s] (default: unlimited)",
+    "max_step": "largest integrator step [s], of every integration (default: unlimited)",
     "max_num_steps": "largest number of integrator steps between two output points (default 100000)",
     "exact_plan": "integrate again up to each located crossing, so that the run and its "
                   "differentiable replay are bitwise equal (default False; "
@@ -218,7 +218,7 @@ class Simulator:
         if f is None:
             grid = [k / n_points for k in range(1, n_points + 1)]
             f = cache[key] = self.integrator("bridge", self.dae_functions(watch)[1], 0.0, grid,
-                                             settings.options(watch))
+                                             settings.scaled_options(settings.bridge_span, watch))
         return f
 
     def integrator(self, name: str, dae: ca.Function, t0: float, grid, options: dict,
@@ -461,8 +461,9 @@ class Simulator:
         if not (rtol > 0 and atol > 0):
             raise ParameterError(f"tolerances must be positive, got rtol={rtol}, atol={atol}")
         p = m.parameter_vector(params)
-        settings = IntegratorSettings(float(rtol), float(atol), max_step, max_num_steps)
         det = detection_grid(grid, event_dt, bool(m.crossings))
+        settings = IntegratorSettings(float(rtol), float(atol), max_step, max_num_steps,
+                                      *(spans(det) if max_step else ()))
         if m.n_states == 0:
             return run_static(self, grid, p, rtol, atol, wall)
         w = watch or Watch()

@@ -105,8 +105,9 @@ def exp_integrator(sim, name: str, sense: float, rho: float, settings) -> ca.Fun
 
 
 def exp_options(settings) -> dict:
-    """The integrator options of a stretch: the run's, with the quadrature in the error test."""
-    return dict(settings.options(), quad_err_con=True)
+    """The integrator options of a stretch (in scaled time): the run's, with the
+    quadrature in the error test."""
+    return dict(settings.scaled_options(settings.stretch_span), quad_err_con=True)
 
 
 def exp_integrand(sim, name: str, sense: float, rho: float) -> ca.Function:
