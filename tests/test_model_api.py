@@ -256,10 +256,18 @@ def test_json_safe_is_the_one_sanitiser():
     assert type(clean["n"]) is int and type(clean["flag"]) is bool
 
 
-def test_a_failed_integration_while_locating_a_metric_names_the_metric():
-    """The run succeeds with 10 steps per output, but locating the wall force's peak
-    integrates again from a knot and runs out of steps: a SimulationError naming the
-    metric, not CasADi's RuntimeError (found by the large Hypothesis profile)."""
+def test_a_failed_integration_while_locating_a_metric_names_the_metric(monkeypatch):
+    """The run succeeds, but locating the wall force's peak integrates again from a knot
+    and that fails (CasADi's RuntimeError, as CVODES's CV_TOO_MUCH_WORK on a probe): a
+    SimulationError naming the metric, not CasADi's error (found by the large Hypothesis
+    profile, where max_step was wrongly a fraction of a probe's scaled time)."""
+    from cedecouple.simulate.extrema import ExtremumSearch
+
+    def failing(self, *args):
+        raise RuntimeError("Error in Function::call for 'bridge' [IntegratorInternal] at .../cvodes:\n"
+                           "CV_TOO_MUCH_WORK")
+    monkeypatch.setattr(ExtremumSearch, "sample", failing)
     model = cd.load(Path(__file__).resolve().parents[1] / "models" / "examples" / "oscillator.yaml").compile()
-    with pytest.raises(cd.SimulationError, match="metric 'peak_wall_force': the integration that locates"):
-        model.simulate(t_end=0.5, rtol=1e-3, event_dt=1e-4, max_num_steps=10, max_step=0.01)
+    with pytest.raises(cd.SimulationError, match="metric 'peak_wall_force': the integration that locates"
+                                                 ".*Integrator said: CV_TOO_MUCH_WORK"):
+        model.simulate(t_end=0.5, rtol=1e-3, event_dt=1e-4)
