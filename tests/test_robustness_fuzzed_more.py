@@ -136,6 +136,36 @@ def test_a_subsystems_parameter_and_an_inner_value_it_feeds_set_together_are_an_
         assert end == pytest.approx(0.1 * math.cos(math.sqrt(c) * 0.3), abs=1e-8)
 
 
+def test_the_same_pair_set_from_python_is_an_error_too():
+    """System.add(params=...) with k and spring.c, where the subsystem gives spring.c from
+    k: the same error (a ModelError naming both), and each alone the oscillator of its
+    stiffness, s = 0.1 cos(sqrt(c / m) t)."""
+    import cedecouple as cd
+    from cedecouple.errors import ModelError
+    from cedecouple.library import Fixed, Mass, Spring
+
+    def oscillator():
+        sub = cd.System("osc")
+        k = sub.parameter("k", 100.0, unit="N/m")
+        sub.add("wall", Fixed())
+        sub.add("spring", Spring(c=k))
+        sub.add("body", Mass(m=1.0, s0=0.1))
+        sub.connect("wall.flange", "spring.flange_a")
+        sub.connect("spring.flange_b", "body.flange_a")
+        return sub
+    top = cd.System("top")
+    with pytest.raises(ModelError, match="'sub' is given both 'k' and 'spring.c', but osc gives "
+                                         "'spring.c' from 'k'"):
+        top.add("sub", oscillator(), params={"k": 400.0, "spring.c": 900.0})
+    assert "sub" not in top.components
+    for params, c in (({"k": 400.0}, 400.0), ({"spring.c": 900.0}, 900.0)):
+        system = cd.System("top")
+        system.add("sub", oscillator(), params=params)
+        r = system.compile().simulate(t_end=0.3, n_out=31, rtol=1e-10, atol=1e-12)
+        s = np.asarray(r.values["sub.body.s"])
+        assert s[-1] == pytest.approx(0.1 * math.cos(math.sqrt(c) * 0.3), abs=1e-8)
+
+
 SETTINGS_FILE = """\
 name: osc
 components:

@@ -20,7 +20,7 @@ from .quantities import is_quantity, to_si
 from .units import DimensionError, UnitError, parse_unit, unit_dimension
 from ..errors import ModelError, ParameterError, PortConnectionError, SimulationError, WellPosednessError, suggest
 
-__all__ = ["System", "SignalSource", "register_pipeline", "unit_contradiction"]
+__all__ = ["System", "SignalSource", "register_pipeline", "unit_contradiction", "shadowed_setting"]
 
 #: The later stages, registered by :mod:`cedecouple.model` when the package is imported:
 #: ``compile`` (System -> Model) and ``flatten`` (System -> FlatModel). The core never
@@ -220,6 +220,13 @@ class System:
             raise ModelError(f"system '{self.name}': adding '{name}' ({component.name}) would "
                              "make the system contain itself")
         overrides = {k: _check_value(name, k, v) for k, v in (params or {}).items()}  # first:
+        shadowed = shadowed_setting(component, overrides) if isinstance(component, System) else None
+        if shadowed:  # k: 400 beside spring.c, which the subsystem gives from k
+            fed, inner = shadowed
+            raise ModelError(f"system '{self.name}': '{name}' is given both '{fed}' and '{inner}', "
+                             f"but {component.name} gives '{inner}' from '{fed}': the value given "
+                             f"for '{inner}' replaces that, so '{fed}' would not reach it; give "
+                             "only one of them")
         self.components[name] = component  # a refused value adds nothing
         self.overrides[name] = overrides
         return component
@@ -397,3 +404,44 @@ def built_with_options(builder, options: dict) -> System:
     for path, value in options.items():
         system.set_option(path, value)
     return system
+
+
+def shadowed_setting(sub: System, overrides: dict) -> tuple[str, str] | None:
+    """``(fed, inner)``: two keys of a subsystem's ``overrides`` where ``inner`` (a dotted
+    inner parameter, ``spring.c``) is given in the subsystem's files from ``fed`` (a
+    parameter, ``k``): setting ``inner`` replaces that value, so ``fed`` would not reach
+    it. None where no such pair is set."""
+    for inner in (k for k in overrides if "." in k):
+        for fed in sorted(_fed_by(sub, inner)):
+            if fed in overrides:
+                return fed, inner
+    return None
+
+
+def _fed_by(system: System, dotted: str) -> set[str]:
+    """The parameters (keys relative to ``system``: ``k``, ``sub.p``) that the value of the
+    inner parameter ``dotted`` is given from, through the values of the files and the
+    ``parameters`` of the subsystems between."""
+    head, _, rest = dotted.partition(".")
+    comp = system.components.get(head)
+    if not rest or comp is None:
+        return set()
+    names = {str(sym): name for name, sym in system.parameter_symbols.items()}
+    overrides = system.overrides.get(head, {})
+    if not isinstance(comp, System):
+        return _symbol_names(comp.values.get(rest), names)
+    if rest in overrides:
+        return _symbol_names(overrides[rest], names)
+    fed = set()
+    for inner in _fed_by(comp, rest):
+        fed.add(f"{head}.{inner}")
+        if inner in overrides:  # the inner parameter, given from this system's
+            fed |= _symbol_names(overrides[inner], names)
+    return fed
+
+
+def _symbol_names(value, names: dict[str, str]) -> set[str]:
+    """The names (``names``: symbol text -> parameter) of the parameters in ``value``."""
+    if not isinstance(value, ca.SX):
+        return set()
+    return {names[str(sym)] for sym in ca.symvar(value) if str(sym) in names}

@@ -12,10 +12,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-import casadi as ca
-
 from ..errors import CedecoupleError, suggest
-from ..core.system import System
+from ..core.system import System, shadowed_setting
 from .yamlnodes import Node, read_nodes, read_text
 from .yamlvalues import _find_parameter, _parameter_paths, _sets_units, moved_unit_error
 
@@ -99,7 +97,7 @@ def _subsystem_parameters(builder, sub: System, sname: str, sub_path: Path, pnod
                                  if sub.parameters else ""))
         overrides[pk] = builder.values.declared_value(vnode, decl, pkey, f"{sname}.{pk}", note)
         builder.lines[("values", f"{sname}.{pk}")] = pnode.key_lines[pk]
-    shadowed = _shadowed_setting(sub, overrides)  # k: 400 N/m beside spring.c, given k
+    shadowed = shadowed_setting(sub, overrides)  # k: 400 N/m beside spring.c, given k
     if shadowed:
         fed, inner = shadowed
         raise builder.err(pnode.key_lines[inner], f"{key}.parameters.{inner}",
@@ -128,40 +126,6 @@ def _subsystem_options(builder, sub: System, sname: str, sub_path: Path, onode: 
             raise builder.err(onode.key_lines[ok], okey, message) from None
 
 
-def _shadowed_setting(sub: System, overrides: dict) -> tuple[str, str] | None:
-    """``(fed, inner)``: two keys of a subsystem's ``overrides`` where ``inner`` (a dotted
-    inner parameter, ``spring.c``) is given in the subsystem's files from ``fed`` (a
-    parameter, ``k``): setting ``inner`` replaces that value, so ``fed`` would not reach
-    it. None where no such pair is set."""
-    for inner in (k for k in overrides if "." in k):
-        for fed in sorted(_fed_by(sub, inner)):
-            if fed in overrides:
-                return fed, inner
-    return None
-
-
-def _fed_by(system: System, dotted: str) -> set[str]:
-    """The parameters (keys relative to ``system``: ``k``, ``sub.p``) that the value of the
-    inner parameter ``dotted`` is given from, through the values of the files and the
-    ``parameters`` of the subsystems between."""
-    head, _, rest = dotted.partition(".")
-    comp = system.components.get(head)
-    if not rest or comp is None:
-        return set()
-    names = {str(sym): name for name, sym in system.parameter_symbols.items()}
-    overrides = system.overrides.get(head, {})
-    if not isinstance(comp, System):
-        return _symbol_names(comp.values.get(rest), names)
-    if rest in overrides:
-        return _symbol_names(overrides[rest], names)
-    fed = set()
-    for inner in _fed_by(comp, rest):
-        fed.add(f"{head}.{inner}")
-        if inner in overrides:  # the inner parameter, given from this system's
-            fed |= _symbol_names(overrides[inner], names)
-    return fed
-
-
 def _given_at(system: System, dotted: str) -> str:
     """``file:line`` where the value of the inner parameter ``dotted`` is given (the file
     of its component, or of the ``parameters`` of a subsystem between that set it)."""
@@ -172,10 +136,3 @@ def _given_at(system: System, dotted: str) -> str:
     line = getattr(system, "yaml_lines", {}).get(("values", dotted))
     file = getattr(system, "yaml_file", system.source or system.name)
     return f"{file}:{line}" if line else file
-
-
-def _symbol_names(value, names: dict[str, str]) -> set[str]:
-    """The names (``names``: symbol text -> parameter) of the parameters in ``value``."""
-    if not isinstance(value, ca.SX):
-        return set()
-    return {names[str(sym)] for sym in ca.symvar(value) if str(sym) in names}
