@@ -8,7 +8,7 @@ from ..compiler.conditions import CrossingKind
 from ..errors import SimulationError
 from .stopping import quiet_stderr
 
-__all__ = ["integration_failure"]
+__all__ = ["integration_failure", "bridge_failure"]
 
 
 def integration_failure(sim, t0, seg, x, z, p, e, settings, err) -> SimulationError:
@@ -33,6 +33,17 @@ def integration_failure(sim, t0, seg, x, z, p, e, settings, err) -> SimulationEr
     cause = (_integrand_cause(m, [(t0, x, z), (reached, xr, zr)], p, e) if "QRHS" in msg
              else _likely_cause(msg, settings))
     return SimulationError(f"'{m.name}': integration failed {where}. {cause} Integrator said: {msg}")
+
+
+def bridge_failure(name: str, t_a: float, t_b: float, settings, err) -> SimulationError:
+    """The error for a failed integration that locates a crossing (the bridge from t_a
+    [s], where the run's own integration reached t_b [s] past it): CasADi's RuntimeError
+    reached the caller as it was."""
+    msg = str(err).strip().splitlines()[-1][:300]
+    return SimulationError(f"'{name}': locating a crossing (an event or switch) between t = {t_a:.6g} "
+                           f"and {t_b:.6g} s failed: the integration from {t_a:.6g} s that finds it "
+                           f"stopped, where the run's own integration got past it. {_likely_cause(msg, settings)} "
+                           f"Integrator said: {msg}")
 
 
 def _integrand_cause(m, points, p, e) -> str:
