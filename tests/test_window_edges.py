@@ -4,14 +4,18 @@ gradient must not move with the crossing. Both methods used to bridge a fixed du
 from the knot, so the edge moved with the crossing's time: d/d threshold of a sensor that
 feels nothing was y'(t1) dt*/d threshold instead of 0 (the integral of the position over
 [0, 0.45] s, with the sensor at 0.41 s and samples every 0.1 s), and the other entries
-were off by the same term. Closed forms of a body in free flight, s = s0 + v0 t."""
+were off by the same term. Closed forms of a body in free flight, s = s0 + v0 t. And an
+edge on such a knot itself (a window that starts at a time event): the same, against
+central differences."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import cedecouple as cd
+from cedecouple.io.yamlio import simulation_options
 from cedecouple.library import Mass, PositionSensor, ThresholdSensor
 
 S0, V0, THRESHOLD = 0.05, 1.0, 0.46  # m, m/s, m: the sensor fires at t* = 0.41 s
@@ -69,3 +73,50 @@ def test_fixed_window_edges_past_a_crossing(flight, method):
         for p in WRT:
             expected = grads.get(p, 0.0)
             assert S.gradient[name][p] == pytest.approx(expected, abs=1e-7), (name, p)
+
+
+MODEL = Path(__file__).resolve().parents[1] / "models" / "examples" / "stick_slip.yaml"
+
+METRICS = {
+    "travel": {"integral": "body.v", "window": [0.2, 1.6]},   # the body's travel, 0.2 to 1.6 s
+    "slider_area": {"integral": "slider.s", "window": [0.2, 1.6]},
+    "top_speed": {"ks_max": "body.v", "window": [0.2, 1.6], "sharpness": 50},
+    "slider_at_brake": {"final": "slider.s", "window": [0.0, 0.2]},
+    "body_at_brake": {"max": "body.s", "window": [0.0, 0.2]},  # at the edge: s(0.2), about 0
+}
+
+
+@pytest.fixture(scope="module")
+def stick_slip():
+    system = cd.load(MODEL)
+    settings = simulation_options(system)
+    settings.pop("metrics", None)
+    return system.compile(), settings
+
+
+def central_differences(model, settings, h=1e-4):
+    tight = dict(settings, rtol=1e-11, atol=1e-13)
+    up = model.simulate(params={"brake_time": 0.2 + h}, metrics=METRICS, **tight).metrics
+    down = model.simulate(params={"brake_time": 0.2 - h}, metrics=METRICS, **tight).metrics
+    return {k: (up[k] - down[k]) / (2 * h) for k in METRICS}
+
+
+@pytest.mark.parametrize("method", ["tangents", "replay"])
+def test_a_window_edge_on_a_time_event_does_not_move_with_it(stick_slip, method):
+    """An edge on the knot itself (tau = 0): the stick-slip example brakes at brake_time
+    = 0.2 s (a time event), windows start or end there. Before, the edge moved with the
+    brake: d travel / d brake_time 0.5 instead of 2 (braking h later keeps the body at
+    1 m/s h longer), the stuck slider's area 0.122 (minus its position at the brake)
+    instead of about 0, the ks 2.5 instead of 9.9, the slider's position at the brake
+    0.079 instead of about 0; central differences of rtol-1e-11 runs say so."""
+    model, settings = stick_slip
+    gradient = model.sensitivities(wrt=["brake_time"], metrics=METRICS, method=method, **settings).gradient
+    fd = central_differences(model, settings)
+    assert gradient["travel"]["brake_time"] == pytest.approx(fd["travel"], rel=1e-3)
+    assert gradient["travel"]["brake_time"] == pytest.approx(2.0, rel=1e-3)
+    assert gradient["top_speed"]["brake_time"] == pytest.approx(fd["top_speed"], rel=2e-2)
+    for name in ("slider_area", "slider_at_brake"):  # the slider is stuck: about 0
+        assert abs(gradient[name]["brake_time"]) < 1e-6 and abs(fd[name]) < 1e-6
+    # braking h sooner takes 5 h^2 off the body's position at 0.2 s: both one-sided
+    # derivatives 0 (the central difference 2.5 h), not v(0.2 s) = 1 m/s
+    assert abs(gradient["body_at_brake"]["brake_time"]) < 1e-6 and abs(fd["body_at_brake"]) < 3e-4

@@ -43,6 +43,13 @@ def metric_window(metric, result) -> tuple[float, float] | None:
     return (t0, t1) if t0 <= t1 else None
 
 
+def moves_with_event(metric, result, t: float) -> bool:
+    """Is the time ``t`` [s] of the metric's span (an edge, a point) the ``after`` event's,
+    which moves with it? Every other edge is a fixed time (a number of ``window``, the
+    run's ends), even where it falls on a knot that moves (a time event's, a crossing's)."""
+    return metric.after is not None and result.events.get(metric.after) == t
+
+
 def _located(metric, result, sense: float):
     """The located extremum (:func:`~cedecouple.simulate.extrema.located_extremum`) of
     the metric's variable over its window, kept on the result; None without a window."""
@@ -61,7 +68,7 @@ def _kink(metric, result, sense: float, found):
     """:func:`~cedecouple.simulate.extrema.kink_rates` of the located extremum ``found``,
     kept on the result (None: not at a kink)."""
     from ..simulate.extrema import kink_rates
-    if not found.tau > 0 or ExtremumKind._edge(metric, found) is not None:
+    if not found.tau > 0 or ExtremumKind._edge(metric, result, found) is not None:
         return None  # a knot, a window's edge: not an interior extremum
     cache = result.__dict__.setdefault("kinks", {})
     key = (metric.of, sense, found.knot, found.tau)
@@ -166,16 +173,18 @@ class ExtremumKind(OneSampleKind):
         if shifts is not None and tau != 0:
             tau = ca.MX.sym(f"tau{len(shifts)}")
             shifts.append(tau)
-        return _value_at(graph, ref, tau, metric.of, self._edge(metric, found))
+        return _value_at(graph, ref, tau, metric.of, self._edge(metric, result, found))
 
     @staticmethod
-    def _edge(metric, found) -> float | None:
-        """The window's edge [s] where the extremum is, between two knots (a point at that
-        fixed time, not moving with the knot before it: a crossing's); None elsewhere
-        (a knot, an interior extremum, whose time does not count)."""
-        if metric.window is None or not found.tau > 0:
+    def _edge(metric, result, found) -> float | None:
+        """The window's edge [s] where the extremum is (a point at that fixed time, not
+        moving with the knot it is on or past: a crossing's, a time event's), unless it is
+        the ``after`` event's; None elsewhere (an interior extremum, whose time does not
+        count, or a one-sided value at a crossing inside the window, which moves with it)."""
+        if metric.window is None:
             return None
-        return next((float(e) for e in metric.window if abs(found.time - e) <= 1e-13), None)
+        edge = next((float(e) for e in metric.window if abs(found.time - e) <= 1e-13), None)
+        return None if edge is None or moves_with_event(metric, result, edge) else edge
 
     def constants(self, metric, result):
         if not self._has_knots(result):
@@ -193,7 +202,7 @@ class ExtremumKind(OneSampleKind):
             return super().structure(metric, result) + extra
         found = _located(metric, result, self.sense)
         where = None if found is None else (result.knots.refs[found.knot], found.tau == 0,
-                                            self._edge(metric, found),
+                                            self._edge(metric, result, found),
                                             _kink(metric, result, self.sense, found) is not None)
         return MetricKind.structure(self, metric, result) + (metric.window, metric.after, where,
                                                              metric.peak, metric.level)
@@ -260,7 +269,7 @@ class Integral(MetricKind):
             return ca.MX(np.nan)
         parts = []
         for edge, (_, knot, tau) in zip(metric_window(metric, result), ends):
-            at = float(edge) if tau != 0 else None  # a fixed time between knots
+            at = None if moves_with_event(metric, result, edge) else float(edge)  # a fixed time
             if shifts is not None and tau != 0:
                 tau = ca.MX.sym(f"tau{len(shifts)}")
                 shifts.append(tau)
@@ -273,7 +282,9 @@ class Integral(MetricKind):
 
     def structure(self, metric, result):
         ends = self._ends(metric, result) if getattr(result, "knots", None) is not None else None
-        where = None if ends is None else tuple((result.knots.refs[k], tau == 0) for _, k, tau in ends)
+        window = metric_window(metric, result) if ends is not None else None
+        where = None if ends is None else tuple((result.knots.refs[k], tau == 0, moves_with_event(
+            metric, result, edge)) for (_, k, tau), edge in zip(ends, window))
         return super().structure(metric, result) + (metric.window, metric.after, where)
 
 
@@ -358,8 +369,8 @@ class KsMax(SampledKind):
                 return v
             shifts.append(ca.MX.sym(f"ks{len(shifts)}"))
             return shifts[-1]
-        window = metric_window(metric, result)  # its edges between knots are fixed times
-        edges = (window[0] if parts[0][1] != 0 else None, window[1] if parts[-1][3] != 0 else None)
+        window = metric_window(metric, result)  # its edges are fixed times, on a knot too
+        edges = tuple(None if moves_with_event(metric, result, edge) else edge for edge in window)
         shift = symbol(shift, always=True)
         parts = [(a, symbol(ta), b, symbol(tb)) for a, ta, b, tb in parts]
         refs = result.knots.refs
@@ -384,8 +395,10 @@ class KsMax(SampledKind):
             return base + ("samples",) + super().structure(metric, result)
         plan = self._plan(metric, result)
         refs = result.knots.refs
+        window = metric_window(metric, result) if plan is not None else ()
         return base + (None if plan is None else tuple(
-            (refs[a], ta == 0, refs[b], tb == 0) for a, ta, b, tb in plan[0]),)
+            (refs[a], ta == 0, refs[b], tb == 0) for a, ta, b, tb in plan[0]),
+            tuple(moves_with_event(metric, result, edge) for edge in window))
 
     # a result without knots: the trapezoidal time mean of the selected samples
     def _sampled(self, metric, result):

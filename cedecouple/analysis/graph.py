@@ -104,9 +104,9 @@ class Graph:
         if self._points is not None:
             return self._points.value_at(ref, tau, name, at)
         t, x, z, e, _ = self.knot(ref)
-        if isinstance(tau, (int, float)) and tau == 0:
+        if isinstance(tau, (int, float)) and tau == 0 and not _moves(t, at, self.P):
             return self._evaluate(name, t, x, z, e)
-        if at is not None:
+        if at is not None:  # on a knot that moves: a bridge of length 0 that it does not
             tau = at - t
         xb, zb = self.replay.sim.bridge(x, z, ca.vertcat(self.P, e), t, tau, self.replay.plan.settings)
         return self._evaluate(name, t + tau, xb, zb, e)
@@ -119,7 +119,7 @@ class Graph:
         rep = self.replay
         t, x, z, e, q = self.knot(ref)
         row = rep.watch.integral_row(name, len(self.model.crossings))
-        if isinstance(tau, (int, float)) and tau == 0:
+        if isinstance(tau, (int, float)) and tau == 0 and not _moves(t, at, self.P):
             return q[row]
         if at is not None:
             tau = at - t
@@ -143,3 +143,10 @@ class Graph:
         g = exp_integrand(rep.sim, *integrand)
         return window_integral(F, flat, lambda k: self.knot(refs[k])[:4], bridge, self.P, shift,
                                ends_before=lambda k: refs[k][0] == "before", integrand=g, edges=edges)
+
+
+def _moves(t, at, P) -> bool:
+    """Is a point at the fixed time ``at`` [s] (None: none) on a knot whose time t (MX)
+    moves with the parameters P (a time event's, a crossing's)? Then it is reached by a
+    bridge of length at - t, 0 in this run, whose derivative is the knot's lead or lag."""
+    return at is not None and isinstance(t, ca.MX) and ca.depends_on(t, P)

@@ -21,7 +21,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from .continuous_kinds import metric_window
+from .continuous_kinds import metric_window, moves_with_event
 from .metric_kinds import AtTime, Final, Initial, MetricKind, _value_at, register
 
 __all__ = ["PointKind", "FinalValue", "InitialValue", "ValueAtTime"]
@@ -64,7 +64,7 @@ class PointKind(MetricKind):
         if found is None:
             return ca.MX(np.nan)
         _, knot, tau, t = found
-        at = t if tau != 0 else None  # a fixed time between knots
+        at = None if moves_with_event(metric, result, t) else t  # a fixed time, on a knot too
         if shifts is not None and tau != 0:
             tau = ca.MX.sym(f"tau{len(shifts)}")
             shifts.append(tau)
@@ -80,7 +80,8 @@ class PointKind(MetricKind):
         if not self._has_knots(result):
             return super().structure(metric, result)
         found = self._point(metric, result)
-        where = None if found is None else (result.knots.refs[found[1]], found[2] == 0, found[3])
+        where = None if found is None else (result.knots.refs[found[1]], found[2] == 0, found[3],
+                                             moves_with_event(metric, result, found[3]))
         return MetricKind.structure(self, metric, result) + (metric.window, metric.after, where)
 
 

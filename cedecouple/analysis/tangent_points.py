@@ -74,10 +74,11 @@ class PointTangents:
         factor 2 to 3 or of the wrong sign."""
         s = self.knot(ref)
         x, dx, z, dz, dt = s.x, s.dx, s.z, s.dz, s.dt
-        if tau > 0:
+        if tau > 0 or _moves(s, at):  # on a knot that moves: a bridge of length 0
             dT = self._fixed(s, at)
             _, dx, _, dz, _ = self.bridge_from(s, float(tau), dT)
-            x, z = point_state(self.result, self._knot_index[ref], tau)
+            if tau > 0:
+                x, z = point_state(self.result, self._knot_index[ref], tau)
             dt = s.dt + dT
         v, dv = self.directional(variable_row(self.model, name), [s.t + tau, x, z, self.p, s.e],
                                  [dt[None, :], dx, dz, self.dP, s.de])
@@ -92,8 +93,9 @@ class PointTangents:
         run_row = res.watch.integral_row(name, len(self.model.crossings))
         row = self.watch.integrands.index(name)
         value, dv = float(res.knots.Q[self._knot_index[ref], run_row]), s.dq[row]
-        if tau > 0:
+        if tau > 0 or _moves(s, at):  # on a knot that moves: a bridge of length 0
             dv = dv + self.bridge_from(s, float(tau), self._fixed(s, at))[4][row]
+        if tau > 0:
             pe = np.concatenate([self.p, s.e])
             qb = self.sim.bridge(s.x, s.z, pe, s.t, float(tau), self.plan.settings, None, res.watch)[2]
             value += float(np.asarray(qb).ravel()[run_row])
@@ -112,13 +114,13 @@ class PointTangents:
         :data:`~cedecouple.simulate.smoothmax.SHORT_OF_CROSSING` of its length earlier and
         the rest is a trapezoid, as in the run (``smoothmax.window_integral``)."""
         s = self.knot(a)
-        if tau_a > 0:
+        if tau_a > 0 or _moves(s, at_a):  # on a knot that moves: a bridge of length 0
             dTa = self._fixed(s, at_a)
             x, dx, z, dz, _ = self.bridge_from(s, float(tau_a), dTa)
             s = TangentPoint(s.t + tau_a, x, z, s.e, s.dt + dTa, dx, dz, s.de, s.dq)
         end = self.knot(b)
         T, dT = end.t + tau_b - s.t, end.dt - s.dt
-        if tau_b > 0 and at_b is not None:
+        if at_b is not None:  # the end a fixed time, also on a knot that moves
             dT = -s.dt
         short = SHORT_OF_CROSSING * T if (b[0] == "before" and tau_b == 0) else 0.0
         q = np.concatenate([self.p, s.e, [s.t, T - short, shift]])
@@ -194,3 +196,10 @@ def variable_row(model, name: str) -> ca.Function:
         ins = f.sx_in()
         return ca.Function(f"row_{k}", ins, [f.call(ins)[0][i]])
     return model.simulator.shared_function(("variable_row", k), build)
+
+
+def _moves(s: TangentPoint, at: float | None) -> bool:
+    """Is a point at the fixed time ``at`` [s] (None: none) on the knot ``s`` whose time
+    moves with the parameters (a time event's, a crossing's)? Its tangents then take a
+    bridge of length 0 whose duration's tangent is minus the knot's."""
+    return at is not None and bool(np.any(s.dt))

@@ -110,6 +110,17 @@ def exp_options(settings) -> dict:
     return dict(settings.scaled_options(settings.stretch_span), quad_err_con=True)
 
 
+def _is_zero(tau) -> bool:
+    return isinstance(tau, (int, float)) and tau == 0
+
+
+def _moves(t, p) -> bool:
+    """Does the knot time t (MX, in the differentiable replay) move with the parameters
+    p? A window's fixed edge on it is then reached by a bridge of length 0 in this run,
+    whose derivative is what the edge does not move."""
+    return isinstance(t, ca.MX) and isinstance(p, ca.MX) and ca.depends_on(t, p)
+
+
 def exp_integrand(sim, name: str, sense: float, rho: float) -> ca.Function:
     """(t, x, z, p, e, c) -> exp(rho (s y) - c), the stretch integrand (numbers or MX)."""
     def build():
@@ -136,21 +147,22 @@ def window_integral(F, parts, knot, bridge, p, shift, ends_before=None, integran
     integrand can jump by a factor the exponential makes enormous, and CVODES stalls
     there); such a stretch stops :data:`SHORT_OF_CROSSING` of its length earlier and the
     rest is a trapezoid with ``integrand`` (:func:`exp_integrand`) at both ends.
-    ``edges``: the window's start and end [s] where they lie between knots, fixed times
-    (the first stretch starts, the last ends, there, not a fixed duration from a knot that
-    moves with a crossing; None: tau past the knot).
+    ``edges``: the window's start and end [s] as fixed times (the first stretch starts,
+    the last ends, there, not a fixed duration from a knot that moves with a crossing or
+    a time event, even where they fall on that knot; None: tau past the knot, moving with
+    it, as the edge at an ``after`` event does).
     Returns (integral, window length: the end of the last stretch minus the start of the
     first)."""
     total, first, last = 0.0, None, None
     for k, (a, tau_a, b, tau_b) in enumerate(parts):
         t, x, z, e = knot(a)
-        if not (isinstance(tau_a, (int, float)) and tau_a == 0):
-            start = edges[0] if k == 0 and edges[0] is not None else t + tau_a
+        fixed_start = k == 0 and edges[0] is not None
+        if not _is_zero(tau_a) or (fixed_start and _moves(t, p)):
+            start = edges[0] if fixed_start else t + tau_a
             x, z = bridge(x, z, e, t, start - t)
             t = start
         tb, xb, zb, eb = knot(b)
-        fixed_end = k == len(parts) - 1 and edges[1] is not None and \
-            not (isinstance(tau_b, (int, float)) and tau_b == 0)
+        fixed_end = k == len(parts) - 1 and edges[1] is not None and (not _is_zero(tau_b) or _moves(tb, p))
         t_end = edges[1] if fixed_end else tb + tau_b
         short = 0.0
         if ends_before is not None and ends_before(b) and isinstance(tau_b, (int, float)) and tau_b == 0:
