@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 
 from ..compiler.conditions import CrossingKind
 from ..errors import SimulationError
+from ..interrupts import interrupted
 from .stopping import quiet_stderr
 
-__all__ = ["integration_failure", "bridge_failure"]
+__all__ = ["integration_failure", "bridge_failure", "bridge_failures"]
 
 
 def integration_failure(sim, t0, seg, x, z, p, e, settings, err) -> SimulationError:
@@ -44,6 +47,21 @@ def bridge_failure(name: str, t_a: float, t_b: float, settings, err) -> Simulati
                            f"and {t_b:.6g} s failed: the integration from {t_a:.6g} s that finds it "
                            f"stopped, where the run's own integration got past it. {_likely_cause(msg, settings)} "
                            f"Integrator said: {msg}")
+
+
+@contextmanager
+def bridge_failures(name: str, t_a: float, t_b: float, settings):
+    """Inside: CasADi's RuntimeError from a bridge that locates a crossing between t_a and
+    t_b [s] is raised as :func:`bridge_failure` (a SimulationError passes; Ctrl-C inside
+    CasADi ends in KeyboardInterrupt, not in a diagnosis)."""
+    try:
+        yield
+    except SimulationError:
+        raise
+    except RuntimeError as err:
+        if interrupted():
+            raise KeyboardInterrupt from None
+        raise bridge_failure(name, t_a, t_b, settings, err) from None
 
 
 def _integrand_cause(m, points, p, e) -> str:

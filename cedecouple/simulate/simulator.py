@@ -28,11 +28,10 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ParameterError, SimulationError
-from ..interrupts import interrupted
 from .algebraic import consistent_z
 from .buffers import Evaluator, IntegratorCall
 from .crossings import Located, locate_crossing
-from .failure import bridge_failure, integration_failure
+from .failure import bridge_failures, integration_failure
 from .hoist import HoistedIntegrator, hoisted_dae
 from .indicators import indicator_dae, integrate_points, n_indicators, state_tolerances
 from .plan import IntegratorSettings, Plan, Segment, spans
@@ -404,19 +403,13 @@ class Simulator:
         quadratures of Newton's last bridge; ``beyond`` [s]: how far past t_b the restart
         may lie (:func:`crossings.locate_crossing`)."""
         pe = np.concatenate([p, e])
-        try:
+        with bridge_failures(self.model.name, t_a, float(t_b), settings):  # CasADi's: ours
             return locate_crossing(
                 active, t_a, t_b - t_a, x, z,
                 bridge=lambda T, w=None: self.bridge(x, z, pe, t_a, T, settings, watch=w), watch=watch,
                 conditions=lambda t, xt, zt: self.conditions(t, xt, zt, p, e),
                 rates=lambda t, xt, zt: self.condition_rates(t, xt, zt, p, e), stats=stats, seen=seen,
                 end=end, beyond=beyond)
-        except SimulationError:
-            raise
-        except RuntimeError as err:  # CasADi's, from a bridge: one of ours, naming the interval
-            if interrupted():  # Ctrl-C inside CasADi: stop now, do not diagnose a failure
-                raise KeyboardInterrupt from None
-            raise bridge_failure(self.model.name, t_a, float(t_b), settings, err) from None
 
     # -- numeric evaluation -------------------------------------------------------------
     def mapped(self, f, n: int) -> ca.Function:
