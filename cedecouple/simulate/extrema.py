@@ -33,6 +33,11 @@ __all__ = ["Extremum", "located_extremum", "point_integral", "PROBE_POINTS", "PR
 
 PROBE_POINTS = 16
 PROBE_DEPTH = 5
+#: a "root" of dy/dt this close [s, relative to the time where above 1 s] to its
+#: interval's end is the rate's jump at that knot (the right-hand side of a time event
+#: evaluated just before it: a brake whose Step is on at t = start_time), not an interior
+#: extremum: the knot, a candidate already, is the peak, and its gradient moves with it
+SNAP = 1e-12
 
 
 @dataclass(frozen=True)
@@ -273,8 +278,10 @@ class ExtremumSearch:
         if not rate(lo) > 0 > rate(hi):  # the probe's own integration saw it differently
             return
         tau = brentq(rate, lo, hi, xtol=1e-13, rtol=1e-15)
-        spacing = float(self.kn.t[a + 1] - self.kn.t[a]) / PROBE_POINTS
-        self.explained.append((a, lo - spacing, hi + spacing))
+        h = float(self.kn.t[a + 1] - self.kn.t[a])
+        self.explained.append((a, lo - h / PROBE_POINTS, hi + h / PROBE_POINTS))
+        if min(tau, h - tau) <= SNAP * max(1.0, abs(float(self.kn.t[a]))):
+            return  # the rate's jump at a knot (a time event's), not a root: that knot is the peak
         self.roots.add((a, float(tau)))
         self.offer(self.at(a, tau)[0], a, float(tau))
 
