@@ -37,6 +37,7 @@ import numpy as np
 
 from ..errors import SimulationError
 from ..simulate.plan import TIME_MATCH, CrossingStep, Segment, grid_index
+from ..simulate.stopping import quiet_stderr
 from ..simulate.watch import Watch
 from .consistent import run_z_after
 from .plan_walk import walk_plan
@@ -182,13 +183,24 @@ class Tangents(PointTangents):
         """All directions in one integration; one at a time if that fails (the combined
         error control can stall right after a switch where each direction alone passes)."""
         dq = dq[list(active)]
-        try:
-            return self._integrate(build(dx.shape[1]), x, z, q, dq, dx, dz, n_out)
-        except RuntimeError:
-            if dx.shape[1] == 1:
-                raise
-        parts = [self._integrate(build(1), x, z, q, dq[:, j:j + 1], dx[:, j:j + 1], dz[:, j:j + 1], n_out)
-                 for j in range(dx.shape[1])]
+        with quiet_stderr():  # CasADi's dump of a failing integrator's inputs (~200 lines)
+            try:
+                return self._integrate(build(dx.shape[1]), x, z, q, dq, dx, dz, n_out)
+            except RuntimeError as err:
+                failed = err
+            try:
+                parts = [] if dx.shape[1] == 1 else [
+                    self._integrate(build(1), x, z, q, dq[:, j:j + 1], dx[:, j:j + 1], dz[:, j:j + 1], n_out)
+                    for j in range(dx.shape[1])]
+            except RuntimeError as err:
+                failed = err
+                parts = []
+        if not parts:
+            said = str(failed).strip().splitlines()[-1][:200]
+            raise SimulationError(
+                f"'{self.model.name}': the tangents' sensitivity integration failed (d/d "
+                f"{', '.join(self.names or ())}; the integrator said: {said}); the run itself "
+                "succeeded: a tighter rtol, a smaller max_step or method='replay' may pass")
         return (parts[0][0], np.concatenate([pt[1] for pt in parts], axis=1),
                 parts[0][2], np.concatenate([pt[3] for pt in parts], axis=1),
                 np.concatenate([pt[4] for pt in parts], axis=1))
