@@ -15,12 +15,16 @@ def log_scaled(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def unscaled(u, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """The design (the parameters' units) at the scaled design ``u`` in [0, 1]."""
+    """The design (the parameters' units) at the scaled design ``u`` in [0, 1], within
+    [lo, hi] and exactly ``lo`` at 0 and ``hi`` at 1: ``lo + 1 (hi - lo)`` rounds past
+    ``hi`` for about one pair of bounds in 80 (0.3 and 0.9), which a parameter whose
+    declared ``max`` is that bound refuses."""
     u = np.asarray(u, dtype=float).ravel()
     lin = lo + u * (hi - lo)
     with np.errstate(divide="ignore", invalid="ignore"):
         log = lo * (hi / lo) ** u
-    return np.where(log_scaled(lo, hi), log, lin)
+    x = np.clip(np.where(log_scaled(lo, hi), log, lin), lo, hi)
+    return np.where(u >= 1.0, hi, np.where(u <= 0.0, lo, x))
 
 
 def scaled(x, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
