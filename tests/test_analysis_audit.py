@@ -39,3 +39,33 @@ def test_an_optimum_at_a_bound_that_is_the_parameters_declared_max(tmp_path):
     assert res.optimum["stiffness"] == 900.0 and res.at_bounds == ["stiffness"]
     plain = model.simulate(params={"stiffness": 900.0}, metrics=["lowest_position"])
     assert res.objective == plain.metrics["lowest_position"]  # bit for bit: the same run
+
+
+def test_a_later_start_that_does_not_simulate_is_summarised_and_the_others_go_on(tmp_path, monkeypatch):
+    """The oscillator's final position over 100..600 N/m (docs/analysis.md, "Several
+    starts"), its simulation made to fail above 550 N/m: start 5 begins at 573.4 N/m.
+    Its SimulationError ended the whole run (the four starts done were lost, the file
+    left "running"); now it is a failed start and the best (start 6, 122.9 N/m by the
+    closed form) is still found."""
+    import cedecouple.analysis.design_evaluator as evaluator
+    from cedecouple.analysis.design_report import OptimizationResult
+    from cedecouple.errors import SimulationError
+    plain = evaluator.DesignEvaluator.scenario
+
+    def failing_above_550(self, k, x):
+        if x[0] > 550:
+            raise SimulationError(f"made to fail at stiffness {x[0]:.6g}")
+        return plain(self, k, x)
+
+    monkeypatch.setattr(evaluator.DesignEvaluator, "scenario", failing_above_550)
+    model = cd.load(OSCILLATOR).compile()
+    out = tmp_path / "optimum.json"
+    res = optimize(model, vary={"stiffness": (100, 600)}, minimize="final_position", starts=8,
+                   max_iter=30, out=out)
+    assert res.start == 6 and abs(res.optimum["stiffness"] - 122.894) < 1e-3
+    failed = [row for row in res.starts if row["status"].startswith("start failed")]
+    assert [row["start"] for row in failed] == [5] and "made to fail at stiffness 573.378" in failed[0]["status"]
+    assert not failed[0]["feasible"] and np.isnan(failed[0]["objective"])
+    back = OptimizationResult.read(out)  # the file is the final result, and reads back
+    assert back.status == res.status and back.optimum == res.optimum and len(back.starts) == 8
+    assert "start 5: objective nan, not solved, start failed: SimulationError" in back.report()

@@ -200,7 +200,8 @@ class OptimizationResult:
             return []
         lines = [f"starts ({len(self.starts)}; this result is start {self.start}, the best):"]
         for row in self.starts:
-            state = "feasible" if row["feasible"] else f"INFEASIBLE by {row['worst_violation']:.3g}"
+            state = ("feasible" if row["feasible"] else "not solved" if row["status"].startswith("start failed")
+                     else f"INFEASIBLE by {row['worst_violation']:.3g}")
             design = ", ".join(f"{n} = {self._q(n, v)}" for n, v in row["optimum"].items())
             lines.append(f"  {'*' if row.get('chosen') else ' '} start {row['start']}: objective "
                          f"{row['objective']:.6g}, {state}, {row['status']}, {row['iterations']} "

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import CedecoupleError, ParameterError
 from .design_space import unscaled
 
 __all__ = ["start_designs", "best_of_starts", "SEED", "MAX_STARTS"]
@@ -62,14 +62,24 @@ def best_of_starts(solve_from, designs: list, stream=None, out=None):
     """Solve from every design (``solve_from(design, best=, start=, starts=)`` returns an
     :class:`~cedecouple.analysis.design_report.OptimizationResult`), carrying the best
     feasible point from start to start; the best start's result, with every start's
-    summary in ``starts``, written to ``out`` if given."""
+    summary in ``starts``, written to ``out`` if given. A start after the first whose
+    starting design does not simulate (a CedecoupleError: a failed integration, say) is
+    summarised as failed and the others go on; the first start's error is raised."""
     wall, summaries, results, best = time.perf_counter(), [], [], None
     for k, design in enumerate(designs, 1):
         if stream is not None:
             where = ", ".join(f"{n} = {v:.6g}" for n, v in design.items()) if design else "the initial design"
             stream.write(f"start {k} of {len(designs)}: {where}\n")
         t = time.perf_counter()
-        res = solve_from(design, best=best, start=k, starts=summaries)
+        try:
+            res = solve_from(design, best=best, start=k, starts=summaries)
+        except CedecoupleError as err:  # its starting design does not simulate
+            if k == 1:  # the initial design (or the request): as with one start
+                raise
+            summaries.append(_failed(k, design, err, time.perf_counter() - t))
+            if stream is not None:
+                stream.write(f"start {k} failed: {summaries[-1]['status']}\n")
+            continue
         summaries.append(_summary(k, res, time.perf_counter() - t))
         results.append(res)
         best = res.best_feasible
@@ -88,6 +98,14 @@ def _summary(k: int, res, wall: float) -> dict:
             "objective": res.objective, "worst_violation": worst_violation(res), "optimum": res.optimum,
             "iterations": res.iterations, "evaluations": res.evaluations, "wall_time": wall,
             "history": res.history}
+
+
+def _failed(k: int, design: dict, err: Exception, wall: float) -> dict:
+    """The summary of a start whose starting design could not be evaluated (its
+    simulation failed): not solved, infeasible, its objective NaN."""
+    return {"start": k, "initial": dict(design), "status": f"start failed: {type(err).__name__}: {err}",
+            "feasible": False, "objective": math.nan, "worst_violation": math.inf,
+            "optimum": dict(design), "iterations": 0, "evaluations": 0, "wall_time": wall, "history": []}
 
 
 def worst_violation(res) -> float:
