@@ -327,6 +327,18 @@ class KsMax(SampledKind):
         rho = float(metric.sharpness or DEFAULT_SHARPNESS)
         return parts, rho * self.sign * found.value - MARGIN, rho
 
+    def _log_scales(self, metric, result, fresh=False):
+        """{stretch index: log S} of the stretches whose value took the fallback
+        (:func:`~cedecouple.simulate.smoothmax.stretch_rescue`), filled by :meth:`value`
+        (``fresh``: an empty one for it; else the value is computed first if it was not)."""
+        cache = result.__dict__.setdefault("ks_log_scales", {})
+        key = (metric.of, self.sign, metric.sharpness, metric.window, metric.after)
+        if fresh:
+            cache[key] = {}
+        elif key not in cache:
+            self.value(metric, result)
+        return cache[key]
+
     def _integrator(self, metric, result, rho):
         from ..simulate.smoothmax import exp_integrator
         return exp_integrator(result.simulator, metric.of, self.sign, rho, result.plan.settings)
@@ -337,17 +349,19 @@ class KsMax(SampledKind):
         plan = self._plan(metric, result)
         if plan is None:
             return math.nan
-        from ..simulate.smoothmax import exp_integrand, window_integral
+        from ..simulate.smoothmax import exp_integrand, stretch_rescue, window_integral
         parts, shift, rho = plan
         kn, sim, p, settings = result.knots, result.simulator, result.plan.p, result.plan.settings
         g = exp_integrand(sim, metric.of, self.sign, rho)
+        log_scales = self._log_scales(metric, result, fresh=True)
         integral, span = window_integral(
             self._integrator(metric, result, rho), parts,
             lambda k: (float(kn.t[k]), kn.X[k], kn.Z[k], kn.E[k]),
             lambda x, z, e, t, tau: sim.bridge(x, z, np.concatenate([p, e]), float(t), float(tau),
                                                settings), p, shift,
             ends_before=lambda k: kn.refs[k][0] == "before",
-            integrand=lambda *args: float(np.asarray(g(*args)).ravel()[0]))
+            integrand=lambda *args: float(np.asarray(g(*args)).ravel()[0]),
+            log_scales=log_scales, rescue=stretch_rescue(sim, metric.of, self.sign, rho, settings))
         if not float(integral) > 0:  # the spike of exp(rho v) at the extremum stepped over
             raise ModelError(
                 f"metric '{metric.name}': with sharpness {rho:g} its time mean of exp(sharpness * "
@@ -375,8 +389,9 @@ class KsMax(SampledKind):
         parts = [(a, symbol(ta), b, symbol(tb)) for a, ta, b, tb in parts]
         refs = result.knots.refs
         parts = [(refs[a], ta, refs[b], tb) for a, ta, b, tb in parts]
+        log_scales = {k: symbol(v) for k, v in sorted(self._log_scales(metric, result).items())}
         integral, span = _window_integral(graph, self._integrator(metric, result, rho), parts, shift,
-                                          (metric.of, self.sign, rho), edges)
+                                          (metric.of, self.sign, rho), edges, log_scales)
         return self.sign * (shift + ca.log(integral / span)) / rho
 
     def constants(self, metric, result):
@@ -387,7 +402,8 @@ class KsMax(SampledKind):
         if plan is None:
             return []
         parts, shift, _ = plan
-        return [shift] + [v for a, ta, b, tb in parts for v in (ta, tb) if v != 0]
+        return [shift] + [v for a, ta, b, tb in parts for v in (ta, tb) if v != 0] + [
+            v for _, v in sorted(self._log_scales(metric, result).items())]
 
     def structure(self, metric, result):
         base = MetricKind.structure(self, metric, result) + (metric.window, metric.after)
@@ -398,7 +414,8 @@ class KsMax(SampledKind):
         window = metric_window(metric, result) if plan is not None else ()
         return base + (None if plan is None else tuple(
             (refs[a], ta == 0, refs[b], tb == 0) for a, ta, b, tb in plan[0]),
-            tuple(moves_with_event(metric, result, edge) for edge in window))
+            tuple(moves_with_event(metric, result, edge) for edge in window),
+            () if plan is None else tuple(sorted(self._log_scales(metric, result))))
 
     # a result without knots: the trapezoidal time mean of the selected samples
     def _sampled(self, metric, result):

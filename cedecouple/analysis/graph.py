@@ -126,11 +126,13 @@ class Graph:
         qb = rep.sim.bridge(x, z, ca.vertcat(self.P, e), t, tau, rep.plan.settings, watch=rep.watch)[2]
         return q[row] + qb[row]
 
-    def window_integral(self, F, parts, shift, integrand, edges=(None, None)):
+    def window_integral(self, F, parts, shift, integrand, edges=(None, None), log_scales=None):
         """(integral, window length [s]) of exp(rho (s y) - shift) over the stretches
         ``parts`` = (knot ref, tau_a, knot ref, tau_b), ``integrand`` = (y, s, rho), ``F``:
         the stretch integrator (:func:`cedecouple.simulate.smoothmax.window_integral`);
-        ``edges``: the window's fixed start and end [s] between knots (None: at a knot)."""
+        ``edges``: the window's fixed start and end [s] between knots (None: at a knot);
+        ``log_scales``: {stretch index: log S} of the stretches whose value took the
+        fallback, integrated divided by S as the value was (the tangents take their own)."""
         if self._points is not None:
             return self._points.window_integral(F, parts, shift, integrand, edges)
         from ..simulate.smoothmax import exp_integrand, window_integral
@@ -142,7 +144,8 @@ class Graph:
         flat = [(2 * k, ta, 2 * k + 1, tb) for k, (_, ta, _, tb) in enumerate(parts)]
         g = exp_integrand(rep.sim, *integrand)
         return window_integral(F, flat, lambda k: self.knot(refs[k])[:4], bridge, self.P, shift,
-                               ends_before=lambda k: refs[k][0] == "before", integrand=g, edges=edges)
+                               ends_before=lambda k: refs[k][0] == "before", integrand=g, edges=edges,
+                               log_scales=log_scales)
 
 
 def _moves(t, at, P) -> bool:

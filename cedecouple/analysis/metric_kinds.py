@@ -145,12 +145,14 @@ def _integral_to(graph, ref: tuple, tau, name: str, at: float | None = None):
     return graph.integral_to(ref, tau, name, at)
 
 
-def _window_integral(graph, F, parts, shift, integrand, edges=(None, None)):
+def _window_integral(graph, F, parts, shift, integrand, edges=(None, None), log_scales=None):
     """(integral, window length) of exp(rho (s y) - shift) over the stretches ``parts``
     (knot reference, tau_a, knot reference, tau_b), ``integrand`` = (y, s, rho), ``F`` its
     stretch integrator (:mod:`cedecouple.simulate.smoothmax`); ``edges``: the window's
-    fixed start and end [s] between knots (None: at a knot)."""
-    return graph.window_integral(F, parts, shift, integrand, edges)
+    fixed start and end [s] between knots (None: at a knot); ``log_scales``: {stretch
+    index: log S} of the stretches whose value took the fallback (their integrand divided
+    by S)."""
+    return graph.window_integral(F, parts, shift, integrand, edges, log_scales)
 
 
 # ---------------------------------------------------------------------------- sampled kinds

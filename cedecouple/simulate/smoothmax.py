@@ -29,7 +29,7 @@ from .plan import Segment
 from .watch import variable_expression
 
 __all__ = ["MARGIN", "Stretch", "stretches", "window_integral", "exp_integrator", "exp_dae",
-           "exp_options", "exp_integrand", "SHORT_OF_CROSSING"]
+           "exp_options", "exp_integrand", "SHORT_OF_CROSSING", "stretch_rescue"]
 
 #: log of the largest value of the integrand (see the module docstring)
 MARGIN = 12 * math.log(10.0)
@@ -136,7 +136,7 @@ SHORT_OF_CROSSING = 1e-6
 
 
 def window_integral(F, parts, knot, bridge, p, shift, ends_before=None, integrand=None,
-                    edges=(None, None)):
+                    edges=(None, None), log_scales=None, rescue=None):
     """The sum over stretches of the integral of exp(rho (s y) - shift) (numbers or MX).
 
     ``parts``: (start knot, tau_a, end knot, tau_b) per stretch, where a knot is what
@@ -151,6 +151,10 @@ def window_integral(F, parts, knot, bridge, p, shift, ends_before=None, integran
     the last ends, there, not a fixed duration from a knot that moves with a crossing or
     a time event, even where they fall on that knot; None: tau past the knot, moving with
     it, as the edge at an ``after`` event does).
+    ``log_scales``: {stretch index: log S} of the stretches integrated with their
+    quadrature divided by S (the shift raised by log S: :func:`stretch_rescue`); with a
+    ``rescue(x, z, head, shift)`` (numbers only) a stretch whose integration fails is
+    given its log S there and integrated again (the dict is filled: the replay reads it).
     Returns (integral, window length: the end of the last stretch minus the start of the
     first)."""
     total, first, last = 0.0, None, None
@@ -167,11 +171,61 @@ def window_integral(F, parts, knot, bridge, p, shift, ends_before=None, integran
         short = 0.0
         if ends_before is not None and ends_before(b) and isinstance(tau_b, (int, float)) and tau_b == 0:
             short = SHORT_OF_CROSSING * (t_end - t)
-        r = F(x0=x, z0=z, p=ca.vertcat(p, e, t, t_end - t - short, shift))
-        total = total + r["qf"]
+        head = ca.vertcat(p, e, t, t_end - t - short)
+        try:
+            r, q = _stretch_call(F, x, z, head, shift, 0.0 if log_scales is None else log_scales.get(k, 0.0))
+        except RuntimeError:
+            if rescue is None or log_scales is None or k in log_scales:
+                raise
+            log_scales[k] = rescue(x, z, head, shift)
+            r, q = _stretch_call(F, x, z, head, shift, log_scales[k])
+        total = total + q
         if ends_before is not None and ends_before(b) and isinstance(tau_b, (int, float)) and tau_b == 0:
             g_near = integrand(t_end - short, r["xf"], r["zf"], p, e, shift)
             total = total + 0.5 * short * (g_near + integrand(tb, xb, zb, p, eb, shift))
         first = t if first is None else first
         last = t_end
     return total, last - first
+
+
+def _stretch_call(F, x, z, head, shift, log_scale):
+    """(F's result, its integral) of one stretch, ``head`` = [P; E; t0; T]: with a
+    ``log_scale`` log S != 0, the integrand divided by S (the shift raised by log S) and
+    the integral multiplied by it."""
+    if _is_zero(log_scale):
+        r = F(x0=x, z0=z, p=ca.vertcat(head, shift))
+        return r, r["qf"]
+    r = F(x0=x, z0=z, p=ca.vertcat(head, shift + log_scale))
+    scale = ca.exp(log_scale) if isinstance(log_scale, ca.MX) else math.exp(log_scale)
+    return r, scale * r["qf"]
+
+
+def stretch_rescue(sim, name: str, sense: float, rho: float, settings):
+    """The value's fallback for a stretch whose error-controlled integration fails
+    (``rescue`` of :func:`window_integral`, numbers): the log of the scale S = rtol Q /
+    atol, Q the stretch's integral on the states' steps alone (its quadrature out of the
+    error test). Integrated again divided by S, the integral's absolute tolerance is rtol
+    Q instead of atol: where the integral starts, near 0, the bare atol held a step
+    across a jump of the integrand (a law that flips with the rounding of a state that
+    leaves a switch tangentially: a body chattering on a stiff stop) to atol / jump, and
+    CVODES stalled (docs/analysis.md, "A stretch whose value stalls")."""
+    free = _free_integrator(sim, name, sense, rho, settings)
+
+    def rescue(x, z, head, shift):
+        q = float(np.asarray(free(x0=x, z0=z, p=ca.vertcat(head, shift))["qf"]).ravel()[0])
+        scale = settings.rtol * q / settings.atol
+        if not scale > 1:  # nothing to lift: the stall is not the absolute tolerance's
+            raise RuntimeError("the stretch's integral on the states' steps is below atol / rtol")
+        return math.log(scale)
+    return rescue
+
+
+def _free_integrator(sim, name: str, sense: float, rho: float, settings) -> ca.Function:
+    """:func:`exp_integrator` with its quadrature out of the error test (the states' steps)."""
+    cache = sim.thread_cache("exp_integrators")
+    key = ("free", name, float(sense), float(rho), settings)
+    f = cache.get(key)
+    if f is None:
+        f = cache[key] = sim.integrator("exp_bridge_free", exp_dae(sim, name, sense, rho), 0.0, [1.0],
+                                        dict(exp_options(settings), quad_err_con=False))
+    return f
