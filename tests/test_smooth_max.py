@@ -202,3 +202,53 @@ def test_the_stretch_that_stalls_is_remembered_so_later_calls_skip_the_stall(mon
     attempts.clear()
     again = model.sensitivities(wrt=["dead_time"], metrics=metrics, **settings).gradient["ks"]
     assert attempts == [True] * 4 and again == first
+
+
+JUMP_YAML = """name: jump
+parameters:
+  A: {value: 10}
+  s1: {value: 0.3 m}
+components:
+  body: {type: Mass, m: 1 kg, s0: 0 m, v0: 1 m/s}
+outputs:
+  y: {expr: "if_else(body.s > s1, A, 0)", unit: "1"}
+"""
+JUMP_SPECS = {"ks": {"ks_max": "y", "sharpness": 5.0},
+              "ks_win": {"ks_max": "y", "sharpness": 5.0, "window": [0.1, 0.9]}}
+JUMP_RUN = dict(t_end=1.0, dt=0.1, rtol=1e-10, atol=1e-12, max_num_steps=5000)  # a quick stall
+
+
+@pytest.fixture(scope="module")
+def jump(tmp_path_factory):
+    """y jumps from 0 to A = 10 at t = 0.3 s, inside one stretch (not a crossing): the
+    integral before it is ~1e-10, held to the bare atol, and the stretch's controlled
+    integration stalls there (CV_TOO_MUCH_WORK, as a gripper chattering on its stop)."""
+    path = tmp_path_factory.mktemp("jump") / "jump.yaml"
+    path.write_text(JUMP_YAML)
+    return cd.load(path).compile()
+
+
+def jump_ks(A, t0=0.0, t1=1.0, rho=5.0):
+    """(1/rho) log((1/T) int exp(rho y) dt) of y = A after 0.3 s, 0 before, and d/dA."""
+    high, low = t1 - 0.3, 0.3 - t0
+    ks = A + math.log((high + low * math.exp(-rho * A)) / (t1 - t0)) / rho
+    return ks, high / (high + low * math.exp(-rho * A))
+
+
+def test_a_ks_whose_stretch_stalls_takes_the_scaled_fallback(jump):
+    # it was a SimulationError (CV_TOO_MUCH_WORK in the stretch's integration)
+    r = jump.simulate(metrics=JUMP_SPECS, **JUMP_RUN)
+    assert r.metrics["ks"] == pytest.approx(jump_ks(10.0)[0], rel=1e-11, abs=0)
+    assert r.metrics["ks_win"] == pytest.approx(jump_ks(10.0, 0.1, 0.9)[0], rel=1e-11, abs=0)
+
+
+def test_the_gradients_of_a_ks_whose_value_took_the_fallback(jump):
+    # the replay integrates the stretch scaled as the value did (it stalled too)
+    for method in ("tangents", "replay"):
+        S = jump.sensitivities(metrics=JUMP_SPECS, wrt=["A"], method=method, **JUMP_RUN)
+        assert S.gradient["ks"]["A"] == pytest.approx(jump_ks(10.0)[1], rel=1e-9), method
+        assert S.gradient["ks_win"]["A"] == pytest.approx(jump_ks(10.0, 0.1, 0.9)[1], rel=1e-9), method
+    # the scale is a constant of the replay's graph, reused at other values: A = 9
+    S = jump.sensitivities(metrics=JUMP_SPECS, wrt=["A"], method="replay", params={"A": 9.0}, **JUMP_RUN)
+    assert S.values["ks"] == pytest.approx(jump_ks(9.0)[0], rel=1e-11, abs=0)
+    assert S.gradient["ks"]["A"] == pytest.approx(jump_ks(9.0)[1], rel=1e-9)

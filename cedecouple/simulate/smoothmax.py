@@ -15,7 +15,9 @@ runs over one. Each stretch is one bridge integration (the time-scaled integrato
 integrand as its only quadrature, in the error test. The integral does not accumulate
 from the start of the run (an integral before the window would set the error test's
 scale), and a stretch is given as knots and durations from them, so the differentiable
-replay integrates the same stretches (:func:`window_integral` takes numbers or MX).
+replay integrates the same stretches (:func:`window_integral` takes numbers or MX). A
+stretch whose integration fails is integrated again with its integrand divided by a scale
+(:func:`stretch_rescue`), which the replay then takes too.
 """
 
 from __future__ import annotations
