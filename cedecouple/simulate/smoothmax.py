@@ -31,7 +31,8 @@ from .plan import Segment
 from .watch import variable_expression
 
 __all__ = ["MARGIN", "Stretch", "stretches", "window_integral", "exp_integrator", "exp_dae",
-           "exp_options", "exp_integrand", "SHORT_OF_CROSSING", "stretch_rescue"]
+           "exp_options", "exp_integrand", "SHORT_OF_CROSSING", "stretch_rescue",
+           "RESCUE_SHARE"]
 
 #: log of the largest value of the integrand (see the module docstring)
 MARGIN = 12 * math.log(10.0)
@@ -202,20 +203,26 @@ def _stretch_call(F, x, z, head, shift, log_scale):
     return r, scale * r["qf"]
 
 
+#: a stalled stretch's integral is held to rtol / RESCUE_SHARE of its size per step
+#: (:func:`stretch_rescue`; 1 gave 8e-9 of the stretch at rtol 1e-10, 100 gives 1e-9, the
+#: controlled integration's own error there: docs/analysis.md)
+RESCUE_SHARE = 100.0
+
+
 def stretch_rescue(sim, name: str, sense: float, rho: float, settings):
     """The value's fallback for a stretch whose error-controlled integration fails
     (``rescue`` of :func:`window_integral`, numbers): the log of the scale S = rtol Q /
-    atol, Q the stretch's integral on the states' steps alone (its quadrature out of the
-    error test). Integrated again divided by S, the integral's absolute tolerance is rtol
-    Q instead of atol: where the integral starts, near 0, the bare atol held a step
-    across a jump of the integrand (a law that flips with the rounding of a state that
+    (:data:`RESCUE_SHARE` atol), Q the stretch's integral on the states' steps alone (its
+    quadrature out of the error test). Integrated again divided by S, the integral's
+    absolute tolerance is rtol Q / RESCUE_SHARE instead of atol: where it starts, near
+    0, the bare atol held a step across a jump of the integrand (a law that flips with the rounding of a state that
     leaves a switch tangentially: a body chattering on a stiff stop) to atol / jump, and
     CVODES stalled (docs/analysis.md, "A stretch whose value stalls")."""
     free = _free_integrator(sim, name, sense, rho, settings)
 
     def rescue(x, z, head, shift):
         q = float(np.asarray(free(x0=x, z0=z, p=ca.vertcat(head, shift))["qf"]).ravel()[0])
-        scale = settings.rtol * q / settings.atol
+        scale = settings.rtol * q / (RESCUE_SHARE * settings.atol)
         if not scale > 1:  # nothing to lift: the stall is not the absolute tolerance's
             raise RuntimeError("the stretch's integral on the states' steps is below atol / rtol")
         return math.log(scale)
