@@ -53,6 +53,23 @@ def test_the_plot_draws_every_iterate_of_every_start(two_starts):
     assert "objective [m]" == objective.get_ylabel() and "stiffness [N/m]" == stiffness.get_ylabel()
 
 
+def test_a_short_optimisation_is_plotted_at_whole_iterations(two_starts, tmp_path):
+    """Three iterations drawn: the iteration axis is ticked at 0, 1, 2, not 0.25, 0.5."""
+    _, out = two_starts
+    data = json.loads(out.read_text())
+    for row in data["starts"]:
+        row["history"] = row["history"][:3]
+    data["history"] = data["history"][:3]
+    short = tmp_path / "short.json"
+    short.write_text(json.dumps(data))
+    fig = OptimizationResult.read(short).plot()
+    fig.canvas.draw()
+    axis = fig.axes[-1]
+    lo, hi = axis.get_xlim()
+    ticks = [t for t in axis.get_xticks() if lo <= t <= hi]
+    assert len(ticks) >= 2 and all(float(t).is_integer() for t in ticks)
+
+
 def test_command_line_plots_a_saved_optimisation(two_starts, tmp_path, capsys):
     _, out = two_starts
     png = tmp_path / "o.png"

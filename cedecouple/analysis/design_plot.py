@@ -74,6 +74,8 @@ def _decorate(axes, names, result, feasibility_tol: float) -> None:
     for ax in axes:
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("iteration (dots: feasible)")
+    from matplotlib.ticker import MaxNLocator
+    axes[-1].xaxis.set_major_locator(MaxNLocator(integer=True))  # iterations: no 0.5
 
 
 def _title(result) -> str:
