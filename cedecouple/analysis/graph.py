@@ -13,6 +13,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..simulate.smoothmax import knot_moves
+
 __all__ = ["Graph"]
 
 
@@ -104,7 +106,7 @@ class Graph:
         if self._points is not None:
             return self._points.value_at(ref, tau, name, at)
         t, x, z, e, _ = self.knot(ref)
-        if isinstance(tau, (int, float)) and tau == 0 and not _moves(t, at, self.P):
+        if isinstance(tau, (int, float)) and tau == 0 and (at is None or not knot_moves(t, self.P)):
             return self._evaluate(name, t, x, z, e)
         if at is not None:  # on a knot that moves: a bridge of length 0 that it does not
             tau = at - t
@@ -119,7 +121,7 @@ class Graph:
         rep = self.replay
         t, x, z, e, q = self.knot(ref)
         row = rep.watch.integral_row(name, len(self.model.crossings))
-        if isinstance(tau, (int, float)) and tau == 0 and not _moves(t, at, self.P):
+        if isinstance(tau, (int, float)) and tau == 0 and (at is None or not knot_moves(t, self.P)):
             return q[row]
         if at is not None:
             tau = at - t
@@ -130,8 +132,8 @@ class Graph:
         """(integral, window length [s]) of exp(rho (s y) - shift) over the stretches
         ``parts`` = (knot ref, tau_a, knot ref, tau_b), ``integrand`` = (y, s, rho), ``F``:
         the stretch integrator (:func:`cedecouple.simulate.smoothmax.window_integral`);
-        ``edges``: the window's fixed start and end [s] between knots (None: at a knot);
-        ``log_scales``: {stretch index: log S} of the stretches whose value took the
+        ``edges``: the window's start and end [s] as fixed times (None: moving with its
+        knot, an ``after`` event's); ``log_scales``: {stretch index: log S} of the stretches whose value took the
         fallback, integrated divided by S as the value was (the tangents take their own)."""
         if self._points is not None:
             return self._points.window_integral(F, parts, shift, integrand, edges)
@@ -146,10 +148,3 @@ class Graph:
         return window_integral(F, flat, lambda k: self.knot(refs[k])[:4], bridge, self.P, shift,
                                ends_before=lambda k: refs[k][0] == "before", integrand=g, edges=edges,
                                log_scales=log_scales)
-
-
-def _moves(t, at, P) -> bool:
-    """Is a point at the fixed time ``at`` [s] (None: none) on a knot whose time t (MX)
-    moves with the parameters P (a time event's, a crossing's)? Then it is reached by a
-    bridge of length at - t, 0 in this run, whose derivative is the knot's lead or lag."""
-    return at is not None and isinstance(t, ca.MX) and ca.depends_on(t, P)

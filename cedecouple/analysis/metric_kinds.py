@@ -149,7 +149,8 @@ def _window_integral(graph, F, parts, shift, integrand, edges=(None, None), log_
     """(integral, window length) of exp(rho (s y) - shift) over the stretches ``parts``
     (knot reference, tau_a, knot reference, tau_b), ``integrand`` = (y, s, rho), ``F`` its
     stretch integrator (:mod:`cedecouple.simulate.smoothmax`); ``edges``: the window's
-    fixed start and end [s] between knots (None: at a knot); ``log_scales``: {stretch
+    start and end [s] as fixed times (None: moving with its knot, an ``after`` event's);
+    ``log_scales``: {stretch
     index: log S} of the stretches whose value took the fallback (their integrand divided
     by S)."""
     return graph.window_integral(F, parts, shift, integrand, edges, log_scales)

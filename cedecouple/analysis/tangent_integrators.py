@@ -88,9 +88,7 @@ class Integrators:
         key = ("exp", integrand, settings, n, active, controlled)
         F = cache.get(key)
         if F is None:
-            dae = self.sim.shared_function(
-                ("sensitivity_dae", "exp", integrand, n, active),
-                lambda: sensitivity_dae(exp_dae(self.sim, *integrand), n, active))
+            dae = self._exp_dae(integrand, n, active)
             # controlled: a stall is given up after 10 000 steps (the fallback takes over)
             opts = dict(exp_options(settings), max_num_steps=STALL_STEPS) if controlled \
                 else settings.scaled_options(settings.stretch_span)
@@ -105,14 +103,16 @@ class Integrators:
         key = ("exp_scaled", integrand, settings, n, active)
         F = cache.get(key)
         if F is None:
-            dae = self.sim.shared_function(
-                ("scaled_sensitivity_dae", "exp", integrand, n, active),
-                lambda: _scaled_quadrature_tangents(
-                    self.sim.shared_function(("sensitivity_dae", "exp", integrand, n, active),
-                                             lambda: sensitivity_dae(exp_dae(self.sim, *integrand), n, active))))
+            dae = self.sim.shared_function(("scaled_sensitivity_dae", "exp", integrand, n, active),
+                                           lambda: _scaled_quadrature_tangents(self._exp_dae(integrand, n, active)))
             opts = dict(exp_options(settings), max_num_steps=STALL_STEPS)
             F = cache[key] = self.sim.integrator("exp_sens_scaled", dae, 0.0, [1.0], opts, n_hoist=dae.nnz_in(3))
         return F
+
+    def _exp_dae(self, integrand, n: int, active) -> ca.Function:
+        """The sensitivity DAE of a stretch of ``integrand`` = (y, s, rho), n directions."""
+        return self.sim.shared_function(("sensitivity_dae", "exp", integrand, n, active),
+                                        lambda: sensitivity_dae(exp_dae(self.sim, *integrand), n, active))
 
     def bridge(self, settings, n: int, active) -> ca.Function:
         cache = self.sim.thread_cache("tangent_integrators")

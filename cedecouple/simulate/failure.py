@@ -11,7 +11,7 @@ from ..errors import SimulationError
 from ..interrupts import interrupted
 from .stopping import quiet_stderr
 
-__all__ = ["integration_failure", "bridge_failure", "bridge_failures"]
+__all__ = ["integration_failure", "bridge_failures"]
 
 
 def integration_failure(sim, t0, seg, x, z, p, e, settings, err) -> SimulationError:
@@ -38,7 +38,7 @@ def integration_failure(sim, t0, seg, x, z, p, e, settings, err) -> SimulationEr
     return SimulationError(f"'{m.name}': integration failed {where}. {cause} Integrator said: {msg}")
 
 
-def bridge_failure(name: str, t_a: float, t_b: float, settings, err) -> SimulationError:
+def _bridge_failure(name: str, t_a: float, t_b: float, settings, err) -> SimulationError:
     """The error for a failed integration that locates a crossing (the bridge from t_a
     [s], where the run's own integration reached t_b [s] past it): CasADi's RuntimeError
     reached the caller as it was."""
@@ -52,7 +52,7 @@ def bridge_failure(name: str, t_a: float, t_b: float, settings, err) -> Simulati
 @contextmanager
 def bridge_failures(name: str, t_a: float, t_b: float, settings):
     """Inside: CasADi's RuntimeError from a bridge that locates a crossing between t_a and
-    t_b [s] is raised as :func:`bridge_failure` (a SimulationError passes; Ctrl-C inside
+    t_b [s] is raised as :func:`_bridge_failure` (a SimulationError passes; Ctrl-C inside
     CasADi ends in KeyboardInterrupt, not in a diagnosis)."""
     try:
         yield
@@ -61,7 +61,7 @@ def bridge_failures(name: str, t_a: float, t_b: float, settings):
     except RuntimeError as err:
         if interrupted():
             raise KeyboardInterrupt from None
-        raise bridge_failure(name, t_a, t_b, settings, err) from None
+        raise _bridge_failure(name, t_a, t_b, settings, err) from None
 
 
 def _integrand_cause(m, points, p, e) -> str:

@@ -32,7 +32,7 @@ from .watch import variable_expression
 
 __all__ = ["MARGIN", "Stretch", "stretches", "window_integral", "exp_integrator", "exp_dae",
            "exp_options", "exp_integrand", "SHORT_OF_CROSSING", "stretch_rescue",
-           "RESCUE_SHARE"]
+           "RESCUE_SHARE", "knot_moves"]
 
 #: log of the largest value of the integrand (see the module docstring)
 MARGIN = 12 * math.log(10.0)
@@ -94,16 +94,19 @@ def exp_dae(sim, name: str, sense: float, rho: float) -> ca.Function:
     return sim.shared_function(("exp_dae", name, float(sense), float(rho)), build)
 
 
-def exp_integrator(sim, name: str, sense: float, rho: float, settings) -> ca.Function:
+def exp_integrator(sim, name: str, sense: float, rho: float, settings,
+                   controlled: bool = True) -> ca.Function:
     """The bridge integrator (x0, z0, p = [P; E; t0; T; c]) whose one quadrature is the
-    integral of exp(rho (s y - c)) over [t0, t0 + T] (error-controlled), built once per
-    thread, variable, sense, rho and settings."""
+    integral of exp(rho (s y - c)) over [t0, t0 + T], error-controlled (``controlled``
+    False: on the states' steps alone), built once per thread, variable, sense, rho,
+    settings and control."""
     cache = sim.thread_cache("exp_integrators")
-    key = (name, float(sense), float(rho), settings)
+    key = (name, float(sense), float(rho), settings, bool(controlled))
     f = cache.get(key)
     if f is None:
-        f = cache[key] = sim.integrator("exp_bridge", exp_dae(sim, name, sense, rho), 0.0, [1.0],
-                                        exp_options(settings))
+        f = cache[key] = sim.integrator("exp_bridge" if controlled else "exp_bridge_free",
+                                        exp_dae(sim, name, sense, rho), 0.0, [1.0],
+                                        dict(exp_options(settings), quad_err_con=bool(controlled)))
     return f
 
 
@@ -117,10 +120,10 @@ def _is_zero(tau) -> bool:
     return isinstance(tau, (int, float)) and tau == 0
 
 
-def _moves(t, p) -> bool:
+def knot_moves(t, p) -> bool:
     """Does the knot time t (MX, in the differentiable replay) move with the parameters
-    p? A window's fixed edge on it is then reached by a bridge of length 0 in this run,
-    whose derivative is what the edge does not move."""
+    p? A fixed time on it (a window's edge) is then reached by a bridge of length 0 in
+    this run, whose derivative is what the fixed time does not move; False for numbers."""
     return isinstance(t, ca.MX) and isinstance(p, ca.MX) and ca.depends_on(t, p)
 
 
@@ -164,16 +167,15 @@ def window_integral(F, parts, knot, bridge, p, shift, ends_before=None, integran
     for k, (a, tau_a, b, tau_b) in enumerate(parts):
         t, x, z, e = knot(a)
         fixed_start = k == 0 and edges[0] is not None
-        if not _is_zero(tau_a) or (fixed_start and _moves(t, p)):
+        if not _is_zero(tau_a) or (fixed_start and knot_moves(t, p)):
             start = edges[0] if fixed_start else t + tau_a
             x, z = bridge(x, z, e, t, start - t)
             t = start
         tb, xb, zb, eb = knot(b)
-        fixed_end = k == len(parts) - 1 and edges[1] is not None and (not _is_zero(tau_b) or _moves(tb, p))
+        fixed_end = k == len(parts) - 1 and edges[1] is not None and (not _is_zero(tau_b) or knot_moves(tb, p))
         t_end = edges[1] if fixed_end else tb + tau_b
-        short = 0.0
-        if ends_before is not None and ends_before(b) and isinstance(tau_b, (int, float)) and tau_b == 0:
-            short = SHORT_OF_CROSSING * (t_end - t)
+        short_of_crossing = ends_before is not None and ends_before(b) and _is_zero(tau_b)
+        short = SHORT_OF_CROSSING * (t_end - t) if short_of_crossing else 0.0
         head = ca.vertcat(p, e, t, t_end - t - short)
         try:
             r, q = _stretch_call(F, x, z, head, shift, 0.0 if log_scales is None else log_scales.get(k, 0.0))
@@ -183,7 +185,7 @@ def window_integral(F, parts, knot, bridge, p, shift, ends_before=None, integran
             log_scales[k] = rescue(x, z, head, shift)
             r, q = _stretch_call(F, x, z, head, shift, log_scales[k])
         total = total + q
-        if ends_before is not None and ends_before(b) and isinstance(tau_b, (int, float)) and tau_b == 0:
+        if short_of_crossing:
             g_near = integrand(t_end - short, r["xf"], r["zf"], p, e, shift)
             total = total + 0.5 * short * (g_near + integrand(tb, xb, zb, p, eb, shift))
         first = t if first is None else first
@@ -215,10 +217,11 @@ def stretch_rescue(sim, name: str, sense: float, rho: float, settings):
     (:data:`RESCUE_SHARE` atol), Q the stretch's integral on the states' steps alone (its
     quadrature out of the error test). Integrated again divided by S, the integral's
     absolute tolerance is rtol Q / RESCUE_SHARE instead of atol: where it starts, near
-    0, the bare atol held a step across a jump of the integrand (a law that flips with the rounding of a state that
-    leaves a switch tangentially: a body chattering on a stiff stop) to atol / jump, and
-    CVODES stalled (docs/analysis.md, "A stretch whose value stalls")."""
-    free = _free_integrator(sim, name, sense, rho, settings)
+    0, the bare atol held a step across a jump of the integrand (a law that flips with
+    the rounding of a state that leaves a switch tangentially: a body chattering on a
+    stiff stop) to atol / jump, and CVODES stalled (docs/analysis.md, "A stretch whose
+    value stalls")."""
+    free = exp_integrator(sim, name, sense, rho, settings, controlled=False)
 
     def rescue(x, z, head, shift):
         q = float(np.asarray(free(x0=x, z0=z, p=ca.vertcat(head, shift))["qf"]).ravel()[0])
@@ -227,14 +230,3 @@ def stretch_rescue(sim, name: str, sense: float, rho: float, settings):
             raise RuntimeError("the stretch's integral on the states' steps is below atol / rtol")
         return math.log(scale)
     return rescue
-
-
-def _free_integrator(sim, name: str, sense: float, rho: float, settings) -> ca.Function:
-    """:func:`exp_integrator` with its quadrature out of the error test (the states' steps)."""
-    cache = sim.thread_cache("exp_integrators")
-    key = ("free", name, float(sense), float(rho), settings)
-    f = cache.get(key)
-    if f is None:
-        f = cache[key] = sim.integrator("exp_bridge_free", exp_dae(sim, name, sense, rho), 0.0, [1.0],
-                                        dict(exp_options(settings), quad_err_con=False))
-    return f
