@@ -80,7 +80,7 @@ def test_an_integral_counts_only_above_the_floor():
 @pytest.mark.parametrize("scenario,grid,states", [("hydraulic_small_object", dict(dt=1e-3), False),
                                                   ("hydraulic_small_object", dict(dt=1e-3), True),
                                                   ("hydraulic_small_object", dict(dt=1e-4), True),
-                                                  ("bistable_small_object", dict(n_out=501), True)])
+                                                  ("bistable_small_object", dict(n_out=401), True)])
 def test_the_false_alarms_are_gone_and_nothing_else_changes(scenario, grid, states, monkeypatch):
     """The paper runs probe fewer intervals than without the floor (every interval the
     floor drops was a false alarm: the results are bitwise those of the run without it).

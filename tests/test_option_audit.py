@@ -38,11 +38,15 @@ def test_a_bridge_that_fails_while_locating_a_crossing_is_a_simulation_error(mon
     assert lo <= crossing <= hi + 1e-12 and hi - lo <= 0.001 + 1e-12  # one output step
 
 
-def test_the_hydraulic_file_started_late_fails_with_a_simulation_error():
+def test_the_hydraulic_file_started_late_agrees_with_a_tight_run():
     """t_eval starting at 0.5 s (the robot's drive already moving, the flange at rest): a
-    bridge over 0.13 ms at t = 1.0143 s fails (CV_ERR_FAILURE) where the grid
-    integration got past; this raised CasADi's RuntimeError. (At rtol 1e-11 the run
-    succeeds.)"""
+    bridge over 0.13 ms at t = 1.0143 s failed (CV_ERR_FAILURE; a bare RuntimeError
+    then, a SimulationError after the audit). Since the integrations up to a time event
+    end just before it (tests/test_time_event_side.py) the run succeeds, and agrees with
+    an rtol-1e-11 run to its integration error."""
     model = cd.load(PAPER / "hydraulic_fixed_obstacle.yaml").compile()
-    with pytest.raises(cd.SimulationError, match=r"locating a crossing .* between t = 1\.01\d* and"):
-        model.simulate(t_eval=np.linspace(0.5, 1.35, 400))
+    grid = np.linspace(0.5, 1.35, 400)
+    run, tight = model.simulate(t_eval=grid), model.simulate(t_eval=grid, rtol=1e-11, atol=1e-13)
+    for name, value in tight.metrics.items():
+        scale = 1.0 if name == "impulse_on_robot" else abs(value)  # N.s; near 0 here
+        assert abs(run.metrics[name] - value) <= 1e-5 * scale, name

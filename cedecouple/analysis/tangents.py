@@ -257,7 +257,8 @@ class Tangents(PointTangents):
             self.x, self.z = self.plan.XS[pos[-1]], self.plan.ZS[pos[-1]]
             cur, dcur = pts[-1], np.zeros(self.n)
         if not seg.end.is_fixed:
-            self.x, self.dx, self.z, self.dz, dqb = self.bridge(cur, dcur, tb - cur, dtb - dcur)
+            T = tb - cur - seg.end.approach(cur)  # as Simulator.advance
+            self.x, self.dx, self.z, self.dz, dqb = self.bridge(cur, dcur, T, dtb - dcur)
             self.dq = self.dq + dqb
             cols.append((dtb[None], self.dx[None], self.dz[None], self.dq[None]))
             self.at_detection_point(tb)

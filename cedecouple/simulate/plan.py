@@ -93,6 +93,12 @@ def merge_close(grid: np.ndarray) -> np.ndarray:
     return grid[keep]
 
 
+#: an integration to a time event t_e ends this many ulps of t_e before it: its last step
+#: evaluates the laws just before t_e, not those switched on at t_e (a Step's), which
+#: would cost it a cascade of rejected steps and put the new law into its end state
+EVENT_SIDE_ULPS = 4
+
+
 @dataclass(frozen=True)
 class TimeRef:
     """A time at which an integration starts or stops, and what it depends on.
@@ -123,6 +129,15 @@ class TimeRef:
     @property
     def is_fixed(self) -> bool:
         return self.kind == "fixed"
+
+    def approach(self, start: float) -> float:
+        """How far [s] before this time an integration from ``start`` [s] to it ends: at a
+        time event :data:`EVENT_SIDE_ULPS` ulps of its time (where the span allows), so
+        that no step sees the law that starts there (``t >= t_e``); else 0."""
+        if self.kind != "time_event":
+            return 0.0
+        gap = EVENT_SIDE_ULPS * float(np.spacing(abs(self.t)))
+        return gap if self.t - float(start) > 2 * gap else 0.0
 
     def key(self) -> tuple:
         """The reference without its run-dependent value (a fixed time keeps its value)."""

@@ -1,0 +1,79 @@
+"""An integration up to a time event integrates the law before it, up to its end.
+
+A Step's law switches at t >= start_time: the last step of an integration that ended
+exactly at the event saw the new law at its end point (and CVODES rejected it, step
+after step, until the leak fell below the tolerance). The integration now ends a few
+ulps of the event's time before it (``TimeRef.approach``): the state at the event is
+the left limit of the old law's trajectory.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cedecouple as cd
+from cedecouple.io.yamlio import load, simulation_options
+from cedecouple.library import Fixed, Mass, SignalForce, Spring, Step
+from cedecouple.simulate.plan import EVENT_SIDE_ULPS, TimeRef
+
+MODELS = Path(__file__).resolve().parent.parent / "models" / "examples"
+K, T_STEP, F = 100.0, 0.25, 1.0  # N/m, s, N
+
+
+@pytest.fixture(scope="module")
+def stepped():
+    """A 1 kg mass at rest on a 100 N/m spring; a 1 N step force from 0.25 s on."""
+    s = cd.System("stepped")
+    s.add("wall", Fixed())
+    s.add("spring", Spring(c=K))
+    s.add("mass", Mass(m=1.0))
+    s.add("push", SignalForce())
+    s.add("step", Step(height=F, start_time=T_STEP))
+    s.connect("wall.flange", "spring.flange_a")
+    s.connect("spring.flange_b", "mass.flange_a")
+    s.connect("push.flange", "mass.flange_b")
+    s.connect("step.y", "push.f")
+    return s.compile()
+
+
+def test_the_state_at_a_step_is_the_rest_before_it(stepped):
+    r = stepped.simulate(t_end=0.5, dt=0.01, rtol=1e-8, atol=1e-10)
+    at = int(np.searchsorted(r.t, T_STEP))
+    assert r.t[at] == T_STEP
+    # the force is zero up to the step: exactly at rest there (was v = 9.6e-11 m/s)
+    assert r["mass.s"][at] == 0.0 and r["mass.v"][at] == 0.0
+    after = r.t >= T_STEP
+    w = math.sqrt(K)
+    exact = F / K * (1 - np.cos(w * (r.t[after] - T_STEP)))
+    assert np.max(np.abs(np.abs(r["mass.s"][after]) - exact)) < 1e-6 * F / K  # atol 1e-10 m
+
+
+def test_a_braked_body_stops_where_the_closed_form_says():
+    """models/examples/stick_slip.yaml: the body (2 kg, 1 m/s, pushed by 5 N) is braked
+    by 20 N from brake_time = 0.2 s on: v = 1.5 m/s there, and it stops at
+    s = 0.25 + 1.5^2 / (2 * 7.5) = 0.4 m; d s_stop / d brake_time = v (1 + 2.5 / 7.5) = 2."""
+    system = load(MODELS / "stick_slip.yaml")
+    model, settings = system.compile(), simulation_options(system)
+    r = model.simulate(**settings)
+    at = int(np.searchsorted(r.t, 0.2))
+    assert abs(r["body.v"][at] - 1.5) < 1e-12  # was 1.4999998 (the brake in the last step)
+    assert abs(r.metrics["body_stop_position"] - 0.4) < 1e-9  # was 4.1e-8 off
+    for method in ("tangents", "replay"):
+        S = model.sensitivities(metrics={"stop": {"final": "body.s"}}, wrt=["brake_time"],
+                                method=method, **settings)
+        assert abs(S.values["stop"] - 0.4) < 1e-9
+        assert abs(S.gradient["stop"]["brake_time"] - 2.0) < 1e-8  # was 1e-7 off
+
+
+def test_the_approach_leaves_room_only_where_the_span_allows():
+    te = TimeRef.time_event(0, 0.2)
+    gap = te.approach(0.1)
+    assert gap == EVENT_SIDE_ULPS * np.spacing(0.2)
+    assert 0.1 + ((0.2 - 0.1) - gap) < 0.2  # the bridge's last time, as the DAE computes it
+    assert te.approach(0.2 - gap) == 0.0  # a span of a few ulps is integrated whole
+    assert TimeRef.fixed(0.2).approach(0.1) == 0.0
+    assert TimeRef.crossing(3, 0.2).approach(0.1) == 0.0
