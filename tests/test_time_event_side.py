@@ -77,3 +77,40 @@ def test_the_approach_leaves_room_only_where_the_span_allows():
     assert te.approach(0.2 - gap) == 0.0  # a span of a few ulps is integrated whole
     assert TimeRef.fixed(0.2).approach(0.1) == 0.0
     assert TimeRef.crossing(3, 0.2).approach(0.1) == 0.0
+
+
+def test_an_fmu_gives_the_left_limit_at_a_time_event_until_its_event_mode(stepped, tmp_path):
+    """FMI 2.0: an importer integrates up to nextEventTime in Continuous-Time Mode, then
+    enters Event Mode there. At t = nextEventTime the derivatives are the left limit (the
+    force before the step: 0), after fmi2NewDiscreteStates the right limit (1 N/kg)."""
+    fmpy = pytest.importorskip("fmpy", reason="FMPy is needed to check the FMUs")
+    from fmu_support import NO_COMPILER
+    if NO_COMPILER:
+        pytest.skip(NO_COMPILER)
+    path = stepped.export_fmu(tmp_path / "stepped.fmu")
+    md = fmpy.read_model_description(str(path))
+    fmu = fmpy.instantiate_fmu(fmpy.extract(str(path)), md, "ModelExchange")
+    accel = stepped.state_names.index("mass.v")
+
+    def derivatives(t):
+        fmu.setTime(t)
+        dx = np.zeros(len(stepped.state_names))
+        fmu.getDerivatives(dx.ctypes.data_as(fmpy.fmi2.POINTER(fmpy.fmi2.c_double)), dx.size)
+        return dx
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        info = fmu.newDiscreteStates()
+        assert info[4] and info[5] == T_STEP  # nextEventTimeDefined, nextEventTime
+        fmu.enterContinuousTimeMode()
+        assert derivatives(T_STEP - 1e-3)[accel] == 0.0
+        assert derivatives(T_STEP)[accel] == 0.0  # was 1: the law after the step
+        fmu.enterEventMode()
+        fmu.newDiscreteStates()
+        fmu.enterContinuousTimeMode()
+        assert derivatives(T_STEP)[accel] == pytest.approx(F / 1.0, rel=1e-15)
+        assert derivatives(T_STEP + 1e-3)[accel] == pytest.approx(F, rel=1e-15)  # still at x = 0
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()

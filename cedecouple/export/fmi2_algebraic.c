@@ -40,7 +40,7 @@ static int lu_solve(double* A, double* b, int n) {
 static void residual(Instance* c, double* r, double* J) {
     const casadi_real* arg[ALLOC(SZ_ARG)] = {0};
     casadi_real* res[ALLOC(SZ_RES)] = {0};
-    double t = c->time;
+    double t = law_time(c);
     arg[0] = &t; arg[1] = c->x; arg[2] = c->z; arg[3] = c->p; arg[4] = c->e;
     res[0] = r; res[1] = J;
     cdc_algebraic(arg, res, c->iw, c->w, 0);

@@ -89,6 +89,7 @@ typedef struct {
     double values[ALLOC(NV)];  /* variables and outputs, valid when !dirty */
     double bound[ALLOC(NB)];   /* bound (calculated) parameters */
     double xdot[ALLOC(NX)];
+    double next_event;  /* the time event Event Mode reported last (nextEventTime), or NOT_FIRED */
     int dirty;
     int start_stale;   /* the parameters changed since x0 and z0 were solved (initial_state) */
     Mode mode;
@@ -115,10 +116,19 @@ static void logmsg(Instance* c, fmi2Status status, const char* category, const c
 
 /* @@STATES@@ */
 
+/* The time the equations see: in Continuous-Time Mode exactly at the pending time event,
+   the double just before it, so that the integrator's last step up to the event gets the
+   laws' left limit (a Step's law switches at t >= t_e, and would already have); Event
+   Mode at that time, and everything after, sees the time itself. */
+static double law_time(const Instance* c) {
+    if (c->mode == MODE_CONTINUOUS && c->time == c->next_event) return nextafter(c->time, -INFINITY);
+    return c->time;
+}
+
 static int eval_txzpe(Instance* c, cdc_fn f, double* out) {
     const casadi_real* arg[ALLOC(SZ_ARG)] = {0};
     casadi_real* res[ALLOC(SZ_RES)] = {0};
-    double t = c->time;
+    double t = law_time(c);
     arg[0] = &t; arg[1] = c->x; arg[2] = c->z; arg[3] = c->p; arg[4] = c->e;
     res[0] = out;
     return f(arg, res, c->iw, c->w, 0);
@@ -179,6 +189,7 @@ static void start_values(Instance* c) {
     for (k = 0; k < NP; k++) c->p[k] = P_START[k];
     for (k = 0; k < NE_ALL; k++) c->e[k] = E_START[k];
     c->time = 0.0;
+    c->next_event = NOT_FIRED;
     c->dirty = 1;
     c->start_stale = 1;
 }
@@ -379,6 +390,7 @@ CDC_EXPORT fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo* i
     info->valuesOfContinuousStatesChanged = k > 0 ? fmi2True : fmi2False;
     event_ends(c);
     info->nextEventTimeDefined = (fmi2Boolean)next_time_event(c, &info->nextEventTime);
+    c->next_event = info->nextEventTimeDefined ? info->nextEventTime : NOT_FIRED;
     if (!info->nextEventTimeDefined) info->nextEventTime = 0.0;
     return fmi2OK;
 }
