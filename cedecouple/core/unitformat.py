@@ -8,8 +8,8 @@ from __future__ import annotations
 import math
 import re
 
-from .dimensions import DIMENSIONLESS, format_dimension
-from .units import UnitError, parse_unit, unit_dimension
+from .dimensions import DIMENSIONLESS, _powers_text, format_dimension
+from .units import UnitError, parse_unit, unit_dimension, unit_powers
 
 __all__ = ["unit_text", "format_quantity", "unit_quotient", "declared_unit", "MICRO"]
 
@@ -88,27 +88,35 @@ _NUMBER = re.compile(r"-?\d+(\.\d+)?")
 
 def unit_quotient(numerator: str, denominator: str) -> str:
     """The unit of a derivative d(numerator)/d(denominator), as a reader writes it: "1"
-    for equal dimensions, ``N/Pa`` for two plain units, a named unit for a compound
-    quotient that has one, else the two texts divided; "" if either is unknown.
+    for equal units, ``N/Pa`` for two plain units, a named unit for a compound quotient
+    that has one, else the shortest of the two texts divided, their symbols' powers
+    merged (``m^2/N`` for m per N/m) and the SI-base text; "" if either is unknown. The
+    text parses back to the quotient's dimension and factor to SI.
 
-    >>> unit_quotient("N", "m"), unit_quotient("N", "Pa"), unit_quotient("s", "s"), unit_quotient("m/s", "Pa")
-    ('N/m', 'N/Pa', '1', '(m/s)/Pa')
+    >>> unit_quotient("N", "m"), unit_quotient("N", "Pa"), unit_quotient("m", "N/m"), unit_quotient("m/s", "Pa")
+    ('N/m', 'N/Pa', 'm^2/N', '(m/s)/Pa')
     """
     num, den = unit_dimension(numerator or None), unit_dimension(denominator or None)
     if num is None or den is None:
         return ""
     dims = tuple(a - b for a, b in zip(num, den))
-    if dims == DIMENSIONLESS:
+    coherent = parse_unit(numerator).factor == parse_unit(denominator).factor  # an SI factor 1
+    if dims == DIMENSIONLESS and coherent:
         return "1"
-    if den == DIMENSIONLESS:
+    if den == DIMENSIONLESS and parse_unit(denominator).factor == 1.0:
         return numerator
     if num != DIMENSIONLESS and _simple(numerator) and _simple(denominator):
         return f"{numerator}/{denominator}"
     named = unit_text(dims)
-    if named in _PREFERRED:
+    if named in _PREFERRED and coherent:
         return named
     top = "1" if num == DIMENSIONLESS else numerator if "/" not in numerator else f"({numerator})"
-    return f"{top}/{denominator}" if _simple(denominator) else f"{top}/({denominator})"
+    divided = f"{top}/{denominator}" if _simple(denominator) else f"{top}/({denominator})"
+    powers = unit_powers(numerator) if num != DIMENSIONLESS else {}
+    for sym, e in unit_powers(denominator).items():
+        powers[sym] = powers.get(sym, 0) - e
+    texts = [divided, _powers_text(powers.items())] + ([format_dimension(dims)] if coherent else [])
+    return min(texts, key=len)  # the first of the shortest
 
 
 def _simple(unit: str) -> bool:

@@ -38,6 +38,7 @@ __all__ = [
     "parse_unit",
     "unit_dimension",
     "si_unit",
+    "unit_powers",
 ]
 
 
@@ -91,8 +92,9 @@ class _UnitParser:
     """Recursive descent over: product := power (('.'|'*'|'/'|' ') power)*;
     power := atom ('^' number)?; atom := symbol | '1' | '(' product ')'."""
 
-    def __init__(self, text: str):
+    def __init__(self, text: str, keep_prefixes: bool = False):
         self.text = text
+        self.keep_prefixes = keep_prefixes  # parts name the symbols as written ("mm", "L")
         self.toks: list[tuple[str, str]] = []
         pos = 0
         s = text.strip()
@@ -195,7 +197,7 @@ class _UnitParser:
             return 1.0, DIMENSIONLESS, []
         if kind == "sym":
             factor, dims, si = _symbol(val, self.text)
-            return factor, dims, [(si, Fraction(1))]
+            return factor, dims, [(val if self.keep_prefixes else si, Fraction(1))]
         raise UnitError(f"unit '{self.text}': unexpected '{val}'")
 
 
@@ -282,3 +284,12 @@ def unit_dimension(text: str | None) -> Dims | None:
 def si_unit(text: str) -> str:
     """The SI-coherent unit text of a unit (``"mm"`` -> ``"m"``, ``"kPa"`` -> ``"Pa"``)."""
     return parse_unit(text).si_text
+
+
+def unit_powers(text: str) -> dict[str, Fraction]:
+    """The symbols of a unit as written, prefixes kept, with their summed exponents
+    (``"m/(N/m)"`` -> ``{"m": 2, "N": -1}``; a zero exponent is kept)."""
+    powers: dict[str, Fraction] = {}
+    for sym, e in _UnitParser(text.strip(), keep_prefixes=True).parse()[2]:
+        powers[sym] = powers.get(sym, Fraction(0)) + e
+    return powers
