@@ -47,14 +47,15 @@ def peak(model, k):
 def test_an_interrupted_study_resumes_its_missing_and_failed_rows(tmp_path, model_file):
     model = load(model_file).compile()
     out = tmp_path / "s.csv"
-    model.sweep(grid=GRID, out=out, backend="serial", progress=False, **SIM)
+    model.sweep(grid=GRID, out=out, backend="serial", progress=False, files=[model_file], **SIM)
     table = rows(out)
     table[1].update(peak="nan", error="SimulationError: made to fail")  # a failed point
     table[2]["peak"] = "12345.0"  # a good point kept as it is (not recomputed)
     write_rows(out, table[:3])
     with open(out, "a", encoding="utf-8") as fh:
         fh.write("3,400.0,")  # a torn last line
-    res = model.sweep(grid=GRID, out=out, backend="serial", progress=False, resume=True, **SIM)
+    res = model.sweep(grid=GRID, out=out, backend="serial", progress=False, resume=True,
+                      files=[model_file], **SIM)
     assert res.computed == 2  # the failed point and the torn one
     got = {int(r["index"]): r for r in rows(out)}
     assert sorted(got) == [0, 1, 2, 3] and all(r["error"] == "" for r in got.values())
@@ -73,7 +74,7 @@ def test_an_interrupted_study_resumes_its_missing_and_failed_rows(tmp_path, mode
 def test_resuming_another_study_is_refused_naming_what_differs(tmp_path, model_file, change, words):
     model = load(model_file).compile()
     out = tmp_path / "s.csv"
-    model.sweep(grid=GRID, out=out, backend="serial", progress=False, **SIM)
+    model.sweep(grid=GRID, out=out, backend="serial", progress=False, files=[model_file], **SIM)
     before = out.read_text(encoding="utf-8")
     options = {"grid": GRID, **SIM, **change}
     with pytest.raises(ParameterError, match="holds another study") as err:
@@ -85,9 +86,9 @@ def test_resuming_another_study_is_refused_naming_what_differs(tmp_path, model_f
 def test_an_existing_file_is_replaced_only_with_force(tmp_path, model_file):
     model = load(model_file).compile()
     out = tmp_path / "s.csv"
-    model.sweep(grid=GRID, out=out, backend="serial", progress=False, **SIM)
+    model.sweep(grid=GRID, out=out, backend="serial", progress=False, files=[model_file], **SIM)
     with pytest.raises(ParameterError, match="exists: resume it"):
-        model.sweep(grid=GRID, out=out, backend="serial", progress=False, **SIM)
+        model.sweep(grid=GRID, out=out, backend="serial", progress=False, files=[model_file], **SIM)
     res = model.sweep(grid={"k": [150.0]}, out=out, backend="serial", progress=False, force=True,
                       **SIM)
     assert len(rows(out)) == 1 and res.computed == 1
@@ -97,7 +98,7 @@ def test_resume_and_force_together_are_refused(tmp_path, model_file):
     """Both used to resume, and a changed study then said 'give --force' to a user who had."""
     model = load(model_file).compile()
     out = tmp_path / "s.csv"
-    model.sweep(grid=GRID, out=out, backend="serial", progress=False, **SIM)
+    model.sweep(grid=GRID, out=out, backend="serial", progress=False, files=[model_file], **SIM)
     before = out.read_bytes()
     with pytest.raises(ParameterError, match="give resume .* or force .*, not both"):
         model.sweep(grid={"k": [150.0]}, out=out, backend="serial", progress=False, resume=True,
@@ -108,7 +109,7 @@ def test_resume_and_force_together_are_refused(tmp_path, model_file):
 def test_a_file_without_its_fingerprint_is_not_resumed(tmp_path, model_file):
     model = load(model_file).compile()
     out = tmp_path / "s.csv"
-    model.sweep(grid=GRID, out=out, backend="serial", progress=False, **SIM)
+    model.sweep(grid=GRID, out=out, backend="serial", progress=False, files=[model_file], **SIM)
     metadata_path(out).unlink()
     with pytest.raises(ParameterError, match="fingerprint .* is missing"):
         model.sweep(grid=GRID, out=out, backend="serial", progress=False, resume=True, **SIM)
@@ -130,3 +131,41 @@ def test_the_command_line_names_a_changed_model_file_or_set_value(tmp_path, mode
     err = capsys.readouterr().err
     assert "model file m.yaml: changed" in err and "model equations" in err
     assert main(args + ["--force"]) == 0
+
+
+def test_a_resumed_sweeps_wall_time_is_that_of_all_its_runs(tmp_path, model_file, monkeypatch, capsys):
+    """Interrupted after two points (0.3 s each), resumed for the other two (0.2 s each):
+    the wall time is the two runs' together, each run is recorded with its time and
+    count, and the file reads back equal; the command line's line says so too."""
+    import time
+
+    import cedecouple.analysis.sweep as sweep_module
+    from cedecouple.analysis.sweepresult import SweepResult
+    evaluate, pause = sweep_module._evaluate, {"s": 0.3, "left": 2}
+
+    def slow(model, specs, point, options):
+        if pause["left"] == 0:
+            raise KeyboardInterrupt
+        pause["left"] -= 1
+        time.sleep(pause["s"])
+        return evaluate(model, specs, point, options)
+
+    monkeypatch.setattr(sweep_module, "_evaluate", slow)
+    model = load(model_file).compile()
+    out = tmp_path / "s.csv"
+    with pytest.raises(KeyboardInterrupt):
+        model.sweep(grid=GRID, out=out, backend="serial", progress=False, files=[model_file], **SIM)
+    pause.update(s=0.2, left=2)
+    res = model.sweep(grid=GRID, out=out, backend="serial", progress=False, resume=True,
+                      files=[model_file], **SIM)
+    first, second = res.runs
+    assert first["computed"] == 2 and 0.6 <= first["wall_time"] < 5.0
+    assert second["computed"] == res.computed == 2 and 0.4 <= second["wall_time"] < 5.0
+    assert res.wall_time == first["wall_time"] + second["wall_time"]  # the total, bit for bit
+    assert SweepResult.read(out) == res and SweepResult.read(out).wall_time == res.wall_time
+    assert "over 2 runs" in dict(res.summary())["computed"]
+    pause.update(s=0.0, left=10)
+    assert main(["sweep", str(model_file), "--param", "k=100:400:4", "--out", str(out), "--resume",
+                 "--no-progress", "--backend", "serial", "--t-end", "0.2", "--n-out", "201"]) == 0
+    printed = capsys.readouterr().out
+    assert "(0 computed, 0 failed)" in printed and "over 3 runs" in printed, printed

@@ -128,7 +128,7 @@ def test_a_sweeps_grid_keeps_its_numbers_bitwise(tmp_path):
         rows[i] = {"index": i, "k": k, "y": -k, "error": ""}
         out.write(rows[i])
     out.close()
-    out.rewrite_in_order(rows, wall_time=1.0, computed=3)
+    out.rewrite_in_order(rows, runs=[{"wall_time": 1.0, "computed": 3}])
     strict(metadata_path(tmp_path / "s.csv").read_text(encoding="utf-8"))
     saved = read_sweep(tmp_path / "s.csv")
     same_bits(saved["grid"]["k"], grid["k"])

@@ -246,14 +246,16 @@ def sweep(model, grid: dict | None = None, points: list[dict] | None = None, met
         with watch(), model.quiet_atypical(params):
             _run(model, workers, backend, scheduler, builder, todo, specs, sim_options, accept)
     except KeyboardInterrupt:
+        csv_out.interrupted({"wall_time": time.perf_counter() - wall, "computed": bar.done})
         raise _interrupted(rows, len(pts), out) from None
     finally:
         csv_out.close()
-    wall = time.perf_counter() - wall
-    # complete: the rows in grid order, not completion order; the wall time beside them
-    csv_out.rewrite_in_order(rows, wall_time=wall, computed=len(todo))
-    return SweepResult(params, metric_names, list(rows.values()), grid, wall,
-                       computed=len(todo), units=units, model_name=model.name)
+    runs = csv_out.earlier_runs + [{"wall_time": time.perf_counter() - wall, "computed": len(todo)}]
+    # complete: the rows in grid order, not completion order; the runs' wall times beside them
+    csv_out.rewrite_in_order(rows, runs)
+    return SweepResult(params, metric_names, list(rows.values()), grid,
+                       sum(r["wall_time"] for r in runs), computed=len(todo), units=units,
+                       model_name=model.name, runs=runs)
 
 
 def _sweep_study(model, grid, points, fixed, metrics, backend, workers, sim_options):

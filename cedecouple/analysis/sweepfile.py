@@ -13,8 +13,10 @@ with ``force=True``.
 Under ``"sweep result"`` the sidecar describes the answer (:func:`read_sweep` reads it
 back into a :class:`~cedecouple.analysis.sweepresult.SweepResult`): the model's name,
 the parameter and metric columns, their units, the grid (``{name: values}``, null for a
-list of points), and, once the sweep is complete, its wall time [s] and how many points
-it computed. A file of the earlier format (fingerprint only) reads with units unknown and
+list of points), the ``runs`` that computed its rows (``{"wall_time": s, "computed": n}``
+each, oldest first: an interrupted run, then each resume), and, once the sweep is
+complete, its wall time [s] summed over those runs and how many points the last run
+computed. A file of the earlier format (fingerprint only) reads with units unknown and
 the grid recovered from the rows when they form one.
 """
 
@@ -133,6 +135,7 @@ class RowFile:
         self.result = dict(result or {})  # the sidecar's "sweep result" (see the module)
         self.fieldnames = ["index"] + self.params + self.metric_names + ["error"]
         self.fh = self.writer = None
+        self.earlier_runs: list[dict] = []  # the runs of a resumed file before this one
 
     def open(self) -> dict[int, dict]:
         """Open the file for writing; the good rows already done (typed), by point index."""
@@ -140,13 +143,13 @@ class RowFile:
             return {}
         kept: dict[int, dict] = {}
         if self.path.exists() and self.resume:
-            self._check_study()
+            self.earlier_runs = self._check_study()
             kept = {i: r for i, r in _read_done(self.path, self.fieldnames).items()
                     if not r.get("error")}  # failed rows are computed again
         elif self.path.exists() and not self.force:
             raise ParameterError(f"{self.path} exists: resume it (--resume, resume=True) or "
                                  "replace it (--force, force=True)")
-        self._write_metadata(complete=False)
+        self._write_metadata(complete=False, runs=self.earlier_runs)
         # (re)write the kept rows (dropping failed and torn lines), then append
         with atomic_write(self.path, newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=self.fieldnames)
@@ -157,10 +160,12 @@ class RowFile:
         self.writer = csv.DictWriter(self.fh, fieldnames=self.fieldnames)
         return {i: _typed(r, self.params, self.metric_names) for i, r in kept.items()}
 
-    def _check_study(self) -> None:
+    def _check_study(self) -> list[dict]:
+        """The file's fingerprint checked to be this study's; the runs it records."""
         meta = metadata_path(self.path)
         try:
-            old = json.loads(meta.read_text(encoding="utf-8"))["sweep"]
+            side = json.loads(meta.read_text(encoding="utf-8"))
+            old = side["sweep"]
         except (OSError, ValueError, KeyError, TypeError):
             raise ParameterError(f"cannot resume {self.path}: its fingerprint {meta} is missing or "
                                  "unreadable, so it cannot be checked to be the same study; "
@@ -170,6 +175,8 @@ class RowFile:
             raise ParameterError(f"cannot resume {self.path}: it holds another study; what differs: "
                                  + "; ".join(diff[:8]) + ". Give another --out, or --force to "
                                  "replace it")
+        saved = side.get(RESULT_KEY)
+        return _runs(saved) if isinstance(saved, dict) else []
 
     def write(self, row: dict) -> None:
         if self.writer is not None:
@@ -180,12 +187,17 @@ class RowFile:
         if self.fh is not None:
             self.fh.close()
 
-    def rewrite_in_order(self, rows: dict[int, dict], wall_time: float | None = None,
-                         computed: int | None = None) -> None:
+    def interrupted(self, run: dict) -> None:
+        """Record in the sidecar the ``run`` (wall time [s], points computed) that was
+        interrupted, after the earlier runs, so that a resume adds its wall time."""
+        if self.path is not None:
+            self._write_metadata(complete=False, runs=self.earlier_runs + [run])
+
+    def rewrite_in_order(self, rows: dict[int, dict], runs: list[dict] = ()) -> None:
         """Rewrite the finished file with its rows sorted by point index (grid order);
         atomically, so the rows written as points finished survive a failure here. The
-        sidecar then records the sweep as complete, with its ``wall_time`` [s] and the
-        number of points it ``computed``."""
+        sidecar then records the sweep as complete, with its ``runs``, their total
+        ``wall_time`` [s] and the number of points the last one ``computed``."""
         if self.path is None:
             return
         with atomic_write(self.path, newline="") as fh:
@@ -193,7 +205,8 @@ class RowFile:
             w.writeheader()
             for i in sorted(rows):
                 w.writerow({k: (_fmt(v) if k != "error" else v) for k, v in rows[i].items()})
-        self._write_metadata(complete=True, wall_time=wall_time, computed=computed)
+        self._write_metadata(complete=True, wall_time=sum(r["wall_time"] for r in runs),
+                             computed=runs[-1]["computed"] if runs else 0, runs=runs)
 
     def _write_metadata(self, **state) -> None:
         """The sidecar: the fingerprint and the description of the answer (atomically)."""
@@ -280,6 +293,7 @@ def read_sweep(path) -> dict:
     grid = saved["grid"] if RESULT_KEY in meta else _grid_of_rows(saved["parameters"], rows)
     return dict(params=saved["parameters"], metrics=saved["metrics"], rows=rows, grid=grid,
                 wall_time=saved["wall_time"], computed=saved["computed"], units=saved["units"],
+                runs=saved.get("runs"),
                 model_name=saved["model"])
 
 
@@ -324,8 +338,26 @@ def _checked_description(path: Path, saved) -> dict:
     wall, computed = saved.get("wall_time"), saved.get("computed")
     if not isinstance(wall, (int, float, type(None))) or not isinstance(computed, (int, type(None))):
         raise bad(f"'wall_time' and 'computed' must be numbers, got {wall!r:.30}, {computed!r:.30}")
+    try:
+        runs = _runs(saved, strict=True)
+    except (AttributeError, KeyError, TypeError, ValueError):
+        raise bad(f"'runs' must be a list of {{wall_time, computed}}, got {saved['runs']!r:.60}") from None
     return dict(names, units=dict(units), grid=grid, model=str(saved.get("model") or ""),
-                wall_time=float(wall or 0.0), computed=int(computed or 0))
+                wall_time=float(wall or 0.0), computed=int(computed or 0), runs=runs)
+
+
+def _runs(saved: dict, strict: bool = False) -> list[dict]:
+    """The runs a sidecar's "sweep result" records; a complete file of the format before
+    them one run of its wall time and count. Unreadable: [] (an error if ``strict``)."""
+    if "runs" not in saved:
+        wall = saved.get("wall_time")
+        return [] if wall is None else [{"wall_time": float(wall), "computed": int(saved.get("computed") or 0)}]
+    try:
+        return [{"wall_time": float(r["wall_time"]), "computed": int(r["computed"])} for r in saved["runs"]]
+    except (AttributeError, KeyError, TypeError, ValueError):
+        if strict:
+            raise
+        return []
 
 
 def _earlier(path: Path, meta: dict, header: list[str]) -> dict:

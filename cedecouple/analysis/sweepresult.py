@@ -22,12 +22,14 @@ class SweepResult:
     """Rows of a sweep: ``params`` and ``metrics`` names, ``rows`` (dicts with an
     ``index``, the parameter values, the metric values and ``error``) in grid order;
     ``units`` of the parameters and metrics ("" where unknown); ``grid`` ``{name:
-    values}`` of a grid sweep (else None); ``wall_time`` [s] and the number of points
-    ``computed`` by the run. Equal to another with the same columns, rows (NaN equal to
-    NaN), grid, units, model name, wall time and count."""
+    values}`` of a grid sweep (else None); ``wall_time`` [s] summed over the ``runs``
+    that computed the rows (``{"wall_time": s, "computed": n}`` each, oldest first: an
+    interrupted run, then each resume) and the number of points ``computed`` by the last.
+    Equal to another with the same columns, rows (NaN equal to NaN), grid, units, model
+    name, wall time, count and runs."""
 
     def __init__(self, params, metrics, rows, grid=None, wall_time=0.0, computed=0, units=None,
-                 model_name=""):
+                 model_name="", runs=None):
         self.params = list(params)
         self.metrics = list(metrics)
         self.rows = sorted(rows, key=lambda r: r["index"])
@@ -36,6 +38,8 @@ class SweepResult:
         self.computed = computed
         self.units = dict(units or {})
         self.model_name = model_name
+        self.runs = list(runs) if runs is not None else (
+            [{"wall_time": wall_time, "computed": computed}] if wall_time or computed else [])
 
     def __len__(self):
         return len(self.rows)
@@ -65,16 +69,16 @@ class SweepResult:
         out = RowFile(path, self.params, self.metrics, force=True, result=described)
         out.open()
         out.close()
-        out.rewrite_in_order({r["index"]: r for r in self.rows}, self.wall_time, self.computed)
+        out.rewrite_in_order({r["index"]: r for r in self.rows}, self.runs)
         return Path(path)
 
     def __eq__(self, other):
         if not isinstance(other, SweepResult):
             return NotImplemented
         return ((self.params, self.metrics, self.units, self.model_name, self.wall_time,
-                 self.computed, len(self.rows)) ==
+                 self.computed, self.runs, len(self.rows)) ==
                 (other.params, other.metrics, other.units, other.model_name, other.wall_time,
-                 other.computed, len(other.rows))
+                 other.computed, other.runs, len(other.rows))
                 and _same_grid(self.grid, other.grid)
                 and all(_same_row(a, b) for a, b in zip(self.rows, other.rows)))
 
@@ -181,7 +185,8 @@ class SweepResult:
                 ("points", f"{len(self.rows)} ({shape} grid)" if shape else str(len(self.rows))),
                 ("parameters", ", ".join(self.label(p) for p in self.params)),
                 ("metrics", ", ".join(self.label(m) for m in self.metrics)),
-                ("computed", f"{self.computed} in {self.wall_time:.3g} s, {len(self.failed)} failed")]
+                ("computed", f"{self.computed} in {self.wall_time:.3g} s, {len(self.failed)} failed"
+                 + (f" (over {len(self.runs)} runs: resumed)" if len(self.runs) > 1 else ""))]
 
     def __repr__(self):
         return (f"SweepResult({self.model_name!r}: {len(self.rows)} points over "

@@ -198,8 +198,9 @@ def run_sweep(args) -> int:
                    **gradients, **_sim_args(system, args))
     # the --set values enter every point: columns of the CSV, not axes of the grid
     res = sweep(model, grid=grid, fixed=fixed, **options)
+    runs = f" over {len(res.runs)} runs, {res.runs[-1]['wall_time']:.3g} s this one" if len(res.runs) > 1 else ""
     print(f"{model.name}: {len(res)} points ({res.computed} computed, {len(res.failed)} failed) "
-          f"in {res.wall_time:.3g} s -> {args.out}")
+          f"in {res.wall_time:.3g} s{runs} -> {args.out}")
     for row in res.failed[:5]:
         print(f"  point {row['index']} failed: {row['error']}", file=sys.stderr)
     if len(res.failed) == len(res) and len(res):  # nothing to plot or to use
