@@ -309,3 +309,24 @@ def test_scenarios_of_one_name_keep_their_own_metrics(model):
     for name, m in (("launch[0]", 1.0), ("launch[1]", 1.5)):
         r = model.simulate(params={"mass.m": m, "damper.d": 2.0}, metrics=SPECS, **opts)
         assert res.metrics[name]["stroke"] == pytest.approx(r.metrics["stroke"], rel=1e-12)
+
+
+def test_the_first_design_evaluated_is_the_start_bit_for_bit(model, monkeypatch):
+    """A start whose scaled round trip moves it by an ulp (searched for on these bounds, on
+    a linear and a logarithmic scale) is simulated, reported and recorded as given."""
+    from cedecouple.analysis.design_evaluator import DesignEvaluator
+    from cedecouple.analysis.design_space import scaled, unscaled
+    seen = []
+    scenario = DesignEvaluator.scenario
+    monkeypatch.setattr(DesignEvaluator, "scenario",
+                        lambda self, k, x: (seen.append(np.array(x)), scenario(self, k, x))[1])
+    for lo, hi in [(0.5, 15.0), (0.05, 15.0)]:
+        b = np.array([lo]), np.array([hi])
+        x0 = next(float(x) for x in np.linspace(lo * 1.2, hi * 0.9, 500)
+                  if unscaled(scaled(np.array([x]), *b), *b)[0] != x)
+        seen.clear()
+        res = optimize([Scenario(model, options=dict(OPTS, n_out=401), metrics=SPECS)],
+                       vary={"damper.d": (lo, hi)}, initial={"damper.d": x0}, minimize="stroke",
+                       subject_to=["damping <= 6"], max_iter=1, progress=False)
+        assert seen[0][0] == x0, (lo, hi, x0, seen[0][0] - x0)
+        assert res.history[0]["design"]["damper.d"] == x0 and res.initial["damper.d"] == x0

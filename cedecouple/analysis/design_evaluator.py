@@ -38,6 +38,7 @@ class DesignEvaluator:
         self.needed = needed
         self.log = log
         self.cache: dict[bytes, tuple] = {}
+        self.exact: dict[bytes, np.ndarray] = {}  # scaled starts -> their designs, bit for bit
         self.count = 0
         self.interrupted = False
         self.map = self.serial
@@ -48,7 +49,16 @@ class DesignEvaluator:
         return log_scaled(self.lo, self.hi)
 
     def design(self, u):
-        return unscaled(u, self.lo, self.hi)
+        """The design at the scaled ``u``: a start given to :meth:`start` exactly."""
+        x = self.exact.get(np.asarray(u, dtype=float).ravel().tobytes())
+        return x.copy() if x is not None else unscaled(u, self.lo, self.hi)
+
+    def start(self, x) -> np.ndarray:
+        """The scaled design of the start ``x``, whose design is then ``x`` bit for bit
+        (``unscaled(scaled(x))`` can differ from it in the last bit)."""
+        u = scaled(x, self.lo, self.hi)
+        self.exact[np.asarray(u, dtype=float).ravel().tobytes()] = np.array(x, dtype=float).ravel()
+        return u
 
     def scaled(self, x):
         return scaled(x, self.lo, self.hi)

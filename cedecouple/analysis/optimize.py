@@ -109,7 +109,7 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
     x0 = start_design(first.model, names, defaults, initial or {})
     check_start(names, x0, lo, hi, initial or {})
     ev = DesignEvaluator(scenarios, names, lo, hi, needed, log)
-    u0 = ev.scaled(x0)
+    u0 = ev.start(x0)  # evaluated at x0 itself, not at unscaled(scaled(x0))
     v0, _ = ev(u0)
     nm = len(needed)
     scale = max(abs(v0[0::nm]).max(), 1e-12)  # objective scale: initial magnitude
