@@ -330,3 +330,33 @@ def test_the_first_design_evaluated_is_the_start_bit_for_bit(model, monkeypatch)
                        subject_to=["damping <= 6"], max_iter=1, progress=False)
         assert seen[0][0] == x0, (lo, hi, x0, seen[0][0] - x0)
         assert res.history[0]["design"]["damper.d"] == x0 and res.initial["damper.d"] == x0
+
+
+def test_trial_designs_that_do_not_simulate_are_counted_quietly(model, monkeypatch, capfd, tmp_path):
+    """IPOPT's trial designs past d = 4 fail to simulate (made to, here): nothing reaches
+    stderr (no traceback, no CasADi warning), IPOPT backtracks to the designs that do,
+    and the result counts the failures, names the first and keeps both through its file."""
+    from cedecouple.analysis.design_evaluator import DesignEvaluator
+    from cedecouple.analysis.design_report import OptimizationResult
+    raised = []
+    scenario = DesignEvaluator.scenario
+
+    def failing(self, k, x):
+        if x[0] > 4.0:
+            raised.append(x[0])
+            raise cd.errors.SimulationError(f"made to fail at d = {x[0]:g}")
+        return scenario(self, k, x)
+
+    monkeypatch.setattr(DesignEvaluator, "scenario", failing)
+    capfd.readouterr()
+    res = optimize([Scenario(model, options=dict(OPTS, n_out=401), metrics=SPECS)],
+                   vary={"damper.d": (0.5, 15.0)}, initial={"damper.d": 3.0}, minimize="stroke",
+                   subject_to=["damping <= 6"], max_iter=8, progress=False, out=tmp_path / "o.json")
+    out, err = capfd.readouterr()
+    assert err == "" and out == ""
+    assert len(raised) >= 2 and res.failed_evaluations == len(raised)
+    assert res.failure.startswith("SimulationError: made to fail at d = ")
+    assert 3.0 < res.optimum["damper.d"] <= 4.0 and all(p["design"]["damper.d"] <= 4.0 for p in res.history)
+    assert f"{len(raised)} trial designs did not simulate" in res.report()
+    back = OptimizationResult.read(tmp_path / "o.json")
+    assert (back.failed_evaluations, back.failure) == (res.failed_evaluations, res.failure)

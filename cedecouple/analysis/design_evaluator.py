@@ -20,6 +20,7 @@ from typing import Iterator
 import casadi as ca
 import numpy as np
 
+from ..errors import SimulationError
 from .design_space import d_unscaled, log_scaled, scaled, unscaled
 from .sweep import _WORKER, forked_pool
 
@@ -40,6 +41,7 @@ class DesignEvaluator:
         self.cache: dict[bytes, tuple] = {}
         self.exact: dict[bytes, np.ndarray] = {}  # scaled starts -> their designs, bit for bit
         self.count = 0
+        self.failed: list[str] = []  # the errors of the iterates that did not simulate
         self.interrupted = False
         self.map = self.serial
 
@@ -99,12 +101,21 @@ class DesignEvaluator:
     def checked(self, u):
         """:meth:`__call__` from inside the solver, which swallows exceptions: an
         interrupt (Ctrl-C) is remembered so that
-        :func:`~cedecouple.analysis.optimize.optimize` can raise it again."""
+        :func:`~cedecouple.analysis.optimize.optimize` can raise it again; an iterate
+        that does not simulate (a :class:`~cedecouple.errors.SimulationError`) is counted
+        in ``failed`` and its values are NaN, which IPOPT takes as a failed evaluation
+        and backtracks from, without a traceback or CasADi's warning on stderr."""
         try:
             return self(u)
         except KeyboardInterrupt:
             self.interrupted = True
             raise
+        except SimulationError as err:
+            self.failed.append(f"{type(err).__name__}: {err}")
+            n_out, n_in = len(self.needed) * len(self.scenarios), len(self.names)
+            self.cache[np.asarray(u, dtype=float).tobytes()] = (np.full(n_out, np.nan),
+                                                                 np.full((n_out, n_in), np.nan))
+            return self.cache[np.asarray(u, dtype=float).tobytes()]
 
     def metric_specs(self, sc):
         """What scenario ``sc`` is asked for: the needed metrics by name (its model's own),

@@ -99,14 +99,18 @@ class OptimizationResult:
     ``active_constraints`` (satisfied, within :data:`ACTIVE_TOL` of their bound) as
     dicts; ``at_bounds``: design variables at a bound; ``best_feasible``: the feasible
     iterate with the lowest objective (None if none was feasible); ``history``: one row per
-    iteration; ``units`` of the design variables and metrics.
+    iteration; ``units`` of the design variables and metrics; ``failed_evaluations``: how
+    many trial designs did not simulate (IPOPT backtracked from them), ``failure`` the
+    first one's error ("" if none).
     """
 
     KEYS = ("status", "finished", "converged", "feasible", "success", "optimum", "objective",
             "metrics", "violated_constraints", "active_constraints", "at_bounds", "best_feasible",
             "initial", "metrics_initial", "bounds", "iterations", "evaluations", "wall_time",
-            "units", "history", "minimize", "start", "starts")
+            "units", "history", "minimize", "start", "starts", "failed_evaluations", "failure")
     minimize = None  # the objective's metric
+    failed_evaluations = 0  # trial designs that did not simulate (a file before them: 0)
+    failure = ""  # the first one's error
     start = None  # which start this result is, of several (1, 2, ...; None: one start)
     starts = None  # with several starts: one summary per start
 
@@ -167,6 +171,8 @@ class OptimizationResult:
                 f"{self.evaluations} simulations per scenario; {len(self.starts)} starts: "
                 f"{sum(r['evaluations'] for r in self.starts)} simulations per scenario, "
                 f"{self.wall_time:.1f} s in all")
+        if self.failed_evaluations:
+            runs += f"; {self.failed_evaluations} trial designs did not simulate, first: {self.failure[:200]}"
         lines = [f"status: {self.status} ({verdict}) after {self.iterations} iterations ({runs})"]
         w = max(len(n) for n in self.optimum)
         for n, v in self.optimum.items():
@@ -301,7 +307,8 @@ class IterationLog(ca.Callback):
                                           if c["active"] and c["violation"] <= FEASIBILITY_TOL],
                       at_bounds=at_bounds, best_feasible=self.best, history=self.history,
                       iterations=max(len(self.history) - 1, 0), evaluations=pb.evaluator.count,
-                      start=self.start)
+                      start=self.start, failed_evaluations=len(pb.evaluator.failed),
+                      failure=pb.evaluator.failed[0] if pb.evaluator.failed else "")
         fields.update(extra)
         return OptimizationResult(**fields)
 
@@ -334,7 +341,7 @@ _CHECK = record({"scenario": TEXT, "constraint": TEXT, "value": NUMBER},
 _START = record({"start": COUNT, "status": TEXT, "feasible": FLAG, "objective": NUMBER,
                  "worst_violation": NUMBER, "optimum": mapping(NUMBER), "iterations": COUNT,
                  "evaluations": COUNT}, {"history": listing(_POINT), "chosen": FLAG})
-#: what :meth:`OptimizationResult.write` writes (``minimize``, ``start`` and ``starts``,
+#: what :meth:`OptimizationResult.write` writes (``minimize``, ``start``, ``starts``, ``failed_evaluations`` and ``failure``,
 #: added later, may be missing)
 _SHAPE = record({"status": TEXT, "finished": FLAG, "optimum": mapping(NUMBER), "objective": NUMBER,
                  "metrics": mapping(mapping(NUMBER)), "feasible": FLAG,
@@ -344,7 +351,8 @@ _SHAPE = record({"status": TEXT, "finished": FLAG, "optimum": mapping(NUMBER), "
                  "bounds": mapping(pair(NUMBER)), "iterations": COUNT, "evaluations": COUNT,
                  "wall_time": NUMBER, "units": record({}, {"design": mapping(TEXT), "metrics": mapping(TEXT)}),
                  "history": listing(_POINT)},
-                {"minimize": nullable(TEXT), "start": nullable(COUNT), "starts": nullable(listing(_START))})
+                {"minimize": nullable(TEXT), "start": nullable(COUNT), "starts": nullable(listing(_START)),
+                 "failed_evaluations": COUNT, "failure": TEXT})
 
 
 def _check_saved(data: dict, path) -> None:

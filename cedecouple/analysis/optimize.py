@@ -265,6 +265,9 @@ def _ipopt_options(hook, max_iter: int, tol: float, solver_log: bool,
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
             "ipopt.tol": tol, "ipopt.print_level": 5 if solver_log else 0, "print_time": False,
             "ipopt.sb": "yes", "iteration_callback": hook,
+            # an iterate that did not simulate is NaN, counted (DesignEvaluator.checked), not
+            # a CasADi warning per trial point
+            "show_eval_warnings": False,
             # start exactly at the given design (IPOPT would push it away from the bounds)
             "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8}
     opts.update({f"ipopt.{name}": value for name, value in (solver_options or {}).items()})
