@@ -13,6 +13,7 @@ from cedecouple.analysis.metric_kinds import (KINDS, MetricKind, RunNeeds, Sampl
                                               unmet_needs)
 from cedecouple.analysis.metrics import evaluate_metric, parse_metric
 from cedecouple.analysis.sensitivity import build_graph
+from cedecouple.errors import MetricWarning
 
 from conftest import triggered_stop_system, value_of
 
@@ -182,4 +183,6 @@ def test_an_integral_without_knots_is_the_trapezoid_of_its_samples(tmp_path):
     path = tmp_path / "r.csv"
     run.to_csv(path)
     spec = parse_metric("i", {"integral": "mass.v", "window": [0.1, 0.4]})
-    assert evaluate_metric(spec, Result.from_csv(path)) == pytest.approx(evaluate_metric(spec, run), rel=1e-4)
+    with pytest.warns(MetricWarning, match="'i' .integral. is evaluated on a Result read back"):
+        back = evaluate_metric(spec, Result.from_csv(path))
+    assert back == pytest.approx(evaluate_metric(spec, run), rel=1e-4)

@@ -188,7 +188,9 @@ def test_a_reloaded_result_keeps_the_runs_metrics_and_recomputes_from_its_sample
     run = model.simulate()
     back = cd.Result.read(run.to_csv(tmp_path / "h.csv"))
     assert back.metrics == run.metrics and back.knots is None
-    again = evaluate_metrics(back, model.flat.metrics)
+    with pytest.warns(cd.errors.MetricWarning) as caught:  # each located one, from its samples
+        again = evaluate_metrics(back, model.flat.metrics)
+    assert any("'peak_pull_force' (max)" in str(w.message) for w in caught)
     assert again["peak_pull_force"] == np.max(back["pull_force_nonneg"][back.is_sample])
     assert np.max(back["pull_force_nonneg"]) == pytest.approx(56.68, abs=0.01)  # past a switch
     assert again["peak_pull_force"] == pytest.approx(39.80, abs=0.01)
@@ -245,3 +247,37 @@ def test_check_accuracy_refuses_a_reloaded_result_of_another_model(tmp_path):
     with pytest.raises(cd.ParameterError, match=rf"made by model 'oscillator' with fingerprint "
                                                 rf"{back.model_digest[:12]}, not by model 'oscillator'"):
         other.check_accuracy(result=back, t_end=0.3, n_out=41)
+
+
+def test_a_reloaded_results_metrics_are_the_runs_bit_for_bit_and_new_ones_say_so(tmp_path):
+    """Read back from its CSV or unpickled, a Result's metrics are the run's located
+    values bit for bit (a NaN and a -0.0 too); evaluating a max, a min or an integral on
+    it again gives a MetricWarning naming the metric (the samples only), a final value
+    and a live run none; its repr says it was read back."""
+    import pickle
+    import struct
+    import warnings
+    from cedecouple.analysis.metrics import evaluate_metrics
+    from cedecouple.errors import MetricWarning
+    model = cd.load(MODELS / "examples" / "oscillator.yaml").compile()
+    run = model.simulate(t_end=0.5, n_out=51)
+    run.metrics.update(never=float("nan"), signed=-0.0)
+    bits = {k: struct.pack("<d", v) for k, v in run.metrics.items()}
+    specs = {**model.flat.metrics, "impulse": ("", {"integral": "wall_force"})}
+    for back in (cd.Result.read(run.to_csv(tmp_path / "r.csv")), pickle.loads(pickle.dumps(run))):
+        assert {k: struct.pack("<d", v) for k, v in back.metrics.items()} == bits
+        assert back.read_back and "read back" in repr(back) and "read back" not in repr(run)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            again = evaluate_metrics(back, specs)
+        said = [str(w.message) for w in caught if issubclass(w.category, MetricWarning)]
+        named = {m.split("'")[1]: m for m in said}
+        assert sorted(named) == ["early_peak_speed", "impulse", "lowest_position", "peak_wall_force"], said
+        assert "result.metrics['peak_wall_force']" in named["peak_wall_force"]
+        assert "result.metrics" not in named["impulse"]  # an ad-hoc metric: the run has none
+        assert again["peak_wall_force"] == np.max(back["wall_force"][back.is_sample])
+        assert again["peak_wall_force"] <= run.metrics["peak_wall_force"]
+        assert again["final_position"] == run.metrics["final_position"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MetricWarning)
+        assert evaluate_metrics(run, specs)["peak_wall_force"] == run.metrics["peak_wall_force"]

@@ -55,7 +55,7 @@ import numpy as np
 
 
 from ..compiler.declarations import metric_spec_unit
-from ..errors import ModelError, SimulationError, suggest
+from ..errors import MetricWarning, ModelError, SimulationError, suggest, warn
 from ..interrupts import interrupted
 from ..core.dimensions import describe_dimension
 from ..core.quantities import to_si
@@ -348,7 +348,11 @@ def evaluate_metric(metric: Metric, result) -> float:
     """The metric's value on a :class:`~cedecouple.simulate.result.Result` (NaN where undefined:
     an event that did not fire, a window without samples); see the kind's
     :meth:`~cedecouple.analysis.metric_kinds.MetricKind.value`. A located kind integrates
-    again from the run's knots; where that integration fails the error names the metric."""
+    again from the run's knots; where that integration fails the error names the metric.
+    On a Result read back (``result.read_back``: no knots) a located kind reduces the
+    output samples, which a :class:`~cedecouple.errors.MetricWarning` says."""
+    if getattr(result, "read_back", False) and getattr(result, "knots", None) is None:
+        _warn_from_samples(metric, result)
     try:
         return KINDS[metric.kind].value(metric, result)
     except RuntimeError as err:  # CasADi's integrator, on a bridge from a knot
@@ -359,6 +363,20 @@ def evaluate_metric(metric: Metric, result) -> float:
             f"metric '{metric.name}': the integration that locates its {metric.kind} failed "
             f"(the run itself succeeded); try a larger max_num_steps or a smaller max_step. "
             f"Integrator said: {said}") from None
+
+
+def _warn_from_samples(metric: Metric, result) -> None:
+    """A MetricWarning where a metric that the run locates or integrates (max, min,
+    integral, ks_*) is evaluated on a Result read back, from its output samples."""
+    needs = KINDS[metric.kind].run_needs(metric)
+    if not (needs.located or needs.quadratures):
+        return
+    kept = (f"; the run's own value is result.metrics['{metric.name}']"
+            if metric.name in getattr(result, "metrics", {}) else "")
+    warn(f"metric '{metric.name}' ({metric.kind}) is evaluated on a Result read back from a file "
+         "(or unpickled), which has no knots: it reduces the output samples only, not the "
+         f"located extremum or the run's integral{kept}. Simulate again for the located value",
+         MetricWarning)
 
 
 def metric_unit(metric: Metric, units: Mapping[str, str]) -> str:

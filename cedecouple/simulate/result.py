@@ -36,8 +36,14 @@ class Result:
     solver's statistics; ``result.metrics`` the model's metrics; ``result.settings`` the
     run's settings (:meth:`record_run`) and ``result.model_digest`` the fingerprint of the
     model that made it.
+
+    A Result read back (:meth:`from_csv`) or unpickled has ``read_back`` true: its
+    ``metrics`` are the run's, bit for bit, but it has no knots, so a metric evaluated on
+    it again reduces the output samples only (an extremum between samples, an integral's
+    quadrature are not there), which a MetricWarning says.
     """
 
+    read_back = False  # read from a file or unpickled: no knots, metrics as the run gave them
     _run_model = None  # the model of a run, whose digest model_digest computes when asked
     _model_digest = None  # that digest (read back from a file: the saved one)
 
@@ -115,7 +121,7 @@ class Result:
         state["values"] = {k: np.asarray(v, dtype=float) for k, v in self.values.items()}
         state["stats"] = self.stats.copy() if isinstance(self.stats, RunStats) else dict(self.stats)
         state.update(plan=None, knots=None, watch=None, simulator=None, _run_model=None,
-                     _model_digest=self.model_digest)
+                     _model_digest=self.model_digest, read_back=True)
         return state
 
     @property
@@ -226,6 +232,7 @@ class Result:
         result.plot_names = list(meta.get("plot_names") or [])
         result.metric_units = dict(meta.get("metric_units") or {})
         result.is_sample = _samples_mask(path, meta.get("event_columns"), len(result.t))
+        result.read_back = True
         return result
 
     @classmethod
@@ -256,7 +263,8 @@ class Result:
     def __repr__(self):
         return (f"Result({self.model_name!r}: {len(self.t)} samples from {self.t[0]:g} to "
                 f"{self.t[-1]:g} s, {len(self.values)} variables"
-                + (f", {len(self.metrics)} metrics" if self.metrics else "") + ")")
+                + (f", {len(self.metrics)} metrics" if self.metrics else "")
+                + (", read back: new metrics from the samples" if self.read_back else "") + ")")
 
     def _repr_html_(self):
         return html_table("Result", self.summary())
