@@ -47,15 +47,14 @@ def peak(model, k):
 def test_an_interrupted_study_resumes_its_missing_and_failed_rows(tmp_path, model_file):
     model = load(model_file).compile()
     out = tmp_path / "s.csv"
-    model.sweep(grid=GRID, out=out, backend="serial", progress=False, files=[model_file], **SIM)
+    model.sweep(grid=GRID, out=out, backend="serial", progress=False, **SIM)
     table = rows(out)
     table[1].update(peak="nan", error="SimulationError: made to fail")  # a failed point
     table[2]["peak"] = "12345.0"  # a good point kept as it is (not recomputed)
     write_rows(out, table[:3])
     with open(out, "a", encoding="utf-8") as fh:
         fh.write("3,400.0,")  # a torn last line
-    res = model.sweep(grid=GRID, out=out, backend="serial", progress=False, resume=True,
-                      files=[model_file], **SIM)
+    res = model.sweep(grid=GRID, out=out, backend="serial", progress=False, resume=True, **SIM)
     assert res.computed == 2  # the failed point and the torn one
     got = {int(r["index"]): r for r in rows(out)}
     assert sorted(got) == [0, 1, 2, 3] and all(r["error"] == "" for r in got.values())
@@ -74,7 +73,7 @@ def test_an_interrupted_study_resumes_its_missing_and_failed_rows(tmp_path, mode
 def test_resuming_another_study_is_refused_naming_what_differs(tmp_path, model_file, change, words):
     model = load(model_file).compile()
     out = tmp_path / "s.csv"
-    model.sweep(grid=GRID, out=out, backend="serial", progress=False, files=[model_file], **SIM)
+    model.sweep(grid=GRID, out=out, backend="serial", progress=False, **SIM)
     before = out.read_text(encoding="utf-8")
     options = {"grid": GRID, **SIM, **change}
     with pytest.raises(ParameterError, match="holds another study") as err:
@@ -86,9 +85,9 @@ def test_resuming_another_study_is_refused_naming_what_differs(tmp_path, model_f
 def test_an_existing_file_is_replaced_only_with_force(tmp_path, model_file):
     model = load(model_file).compile()
     out = tmp_path / "s.csv"
-    model.sweep(grid=GRID, out=out, backend="serial", progress=False, files=[model_file], **SIM)
+    model.sweep(grid=GRID, out=out, backend="serial", progress=False, **SIM)
     with pytest.raises(ParameterError, match="exists: resume it"):
-        model.sweep(grid=GRID, out=out, backend="serial", progress=False, files=[model_file], **SIM)
+        model.sweep(grid=GRID, out=out, backend="serial", progress=False, **SIM)
     res = model.sweep(grid={"k": [150.0]}, out=out, backend="serial", progress=False, force=True,
                       **SIM)
     assert len(rows(out)) == 1 and res.computed == 1
@@ -98,7 +97,7 @@ def test_resume_and_force_together_are_refused(tmp_path, model_file):
     """Both used to resume, and a changed study then said 'give --force' to a user who had."""
     model = load(model_file).compile()
     out = tmp_path / "s.csv"
-    model.sweep(grid=GRID, out=out, backend="serial", progress=False, files=[model_file], **SIM)
+    model.sweep(grid=GRID, out=out, backend="serial", progress=False, **SIM)
     before = out.read_bytes()
     with pytest.raises(ParameterError, match="give resume .* or force .*, not both"):
         model.sweep(grid={"k": [150.0]}, out=out, backend="serial", progress=False, resume=True,
@@ -109,7 +108,7 @@ def test_resume_and_force_together_are_refused(tmp_path, model_file):
 def test_a_file_without_its_fingerprint_is_not_resumed(tmp_path, model_file):
     model = load(model_file).compile()
     out = tmp_path / "s.csv"
-    model.sweep(grid=GRID, out=out, backend="serial", progress=False, files=[model_file], **SIM)
+    model.sweep(grid=GRID, out=out, backend="serial", progress=False, **SIM)
     metadata_path(out).unlink()
     with pytest.raises(ParameterError, match="fingerprint .* is missing"):
         model.sweep(grid=GRID, out=out, backend="serial", progress=False, resume=True, **SIM)
