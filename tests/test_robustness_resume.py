@@ -130,3 +130,41 @@ def test_the_command_line_names_a_changed_model_file_or_set_value(tmp_path, mode
     err = capsys.readouterr().err
     assert "model file m.yaml: changed" in err and "model equations" in err
     assert main(args + ["--force"]) == 0
+
+
+def test_a_resumed_sweeps_wall_time_is_that_of_all_its_runs(tmp_path, model_file, monkeypatch, capsys):
+    """Interrupted after two points (0.3 s each), resumed for the other two (0.2 s each):
+    the wall time is the two runs' together, each run is recorded with its time and
+    count, and the file reads back equal; the command line's line says so too."""
+    import time
+
+    import cedecouple.analysis.sweep as sweep_module
+    from cedecouple.analysis.sweepresult import SweepResult
+    evaluate, pause = sweep_module._evaluate, {"s": 0.3, "left": 2}
+
+    def slow(model, specs, point, options):
+        if pause["left"] == 0:
+            raise KeyboardInterrupt
+        pause["left"] -= 1
+        time.sleep(pause["s"])
+        return evaluate(model, specs, point, options)
+
+    monkeypatch.setattr(sweep_module, "_evaluate", slow)
+    model = load(model_file).compile()
+    out = tmp_path / "s.csv"
+    with pytest.raises(KeyboardInterrupt):
+        model.sweep(grid=GRID, out=out, backend="serial", progress=False, files=[model_file], **SIM)
+    pause.update(s=0.2, left=2)
+    res = model.sweep(grid=GRID, out=out, backend="serial", progress=False, resume=True,
+                      files=[model_file], **SIM)
+    first, second = res.runs
+    assert first["computed"] == 2 and 0.6 <= first["wall_time"] < 5.0
+    assert second["computed"] == res.computed == 2 and 0.4 <= second["wall_time"] < 5.0
+    assert res.wall_time == first["wall_time"] + second["wall_time"]  # the total, bit for bit
+    assert SweepResult.read(out) == res and SweepResult.read(out).wall_time == res.wall_time
+    assert "over 2 runs" in dict(res.summary())["computed"]
+    pause.update(s=0.0, left=10)
+    assert main(["sweep", str(model_file), "--param", "k=100:400:4", "--out", str(out), "--resume",
+                 "--no-progress", "--backend", "serial", "--t-end", "0.2", "--n-out", "201"]) == 0
+    printed = capsys.readouterr().out
+    assert "(0 computed, 0 failed)" in printed and "over 3 runs" in printed, printed

@@ -109,7 +109,7 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
     x0 = start_design(first.model, names, defaults, initial or {})
     check_start(names, x0, lo, hi, initial or {})
     ev = DesignEvaluator(scenarios, names, lo, hi, needed, log)
-    u0 = ev.scaled(x0)
+    u0 = ev.start(x0)  # evaluated at x0 itself, not at unscaled(scaled(x0))
     v0, _ = ev(u0)
     nm = len(needed)
     scale = max(abs(v0[0::nm]).max(), 1e-12)  # objective scale: initial magnitude
@@ -265,6 +265,9 @@ def _ipopt_options(hook, max_iter: int, tol: float, solver_log: bool,
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
             "ipopt.tol": tol, "ipopt.print_level": 5 if solver_log else 0, "print_time": False,
             "ipopt.sb": "yes", "iteration_callback": hook,
+            # an iterate that did not simulate is NaN, counted (DesignEvaluator.checked), not
+            # a CasADi warning per trial point
+            "show_eval_warnings": False,
             # start exactly at the given design (IPOPT would push it away from the bounds)
             "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8}
     opts.update({f"ipopt.{name}": value for name, value in (solver_options or {}).items()})
