@@ -427,7 +427,17 @@ def _forward_jacobian(model, names, all_dirs, one_dir, inputs) -> np.ndarray:
         f"'{model.name}': the replay's sensitivity integration failed for the metrics "
         f"{', '.join(names)} (the integrator said: {said}); method='tangents' (the default) "
         "integrates the sensitivities with their own error control, and a smooth maximum's "
-        "stretch with a fallback where that stalls (docs/analysis.md)")
+        "stretch with a fallback where that stalls (docs/analysis.md)" + _dae_hint(model))
+
+
+def _dae_hint(model) -> str:
+    """For a DAE: why the replay can fail at a small atol where the tangents pass."""
+    if not model.is_dae:
+        return ""
+    return ("; on a DAE the replay shares the run's IDAS options, which keep the algebraic "
+            "states and their sensitivities in the error test: at atol <= 1e-11 that can stall "
+            "(IDA_TOO_MUCH_WORK, or IDACalcIC's IDA_LINESEARCH_FAIL at a start); the tangents "
+            "leave them out of it (docs/reliability.md, \"Tight tolerances\")")
 
 
 def _replay_gradient(model, result, specs, wrt) -> np.ndarray:

@@ -3,7 +3,8 @@
 The sensitivity DAE is the model's DAE together with its directional derivatives in ``n``
 directions, ``S' = f_x S + f_z S_z + f_q S_q`` (and the same for its quadratures), as one
 SX function that plain CVODES/IDAS integrate (the sensitivities are states, so they are
-part of the error test). Grid integrators (a segment's output points), time-scaled
+part of the error test; with IDAS, the algebraic states and their tangents are not: see
+:func:`tangent_options`). Grid integrators (a segment's output points), time-scaled
 bridges and the stretch integrators of a smooth maximum are built once per thread, by
 :meth:`Simulator.integrator <cedecouple.simulate.simulator.Simulator.integrator>`: the
 parts of the sensitivity DAE that depend on its p alone (the parameters, event times, the
@@ -21,11 +22,21 @@ import numpy as np
 from ..simulate.smoothmax import exp_dae, exp_options
 from ..simulate.watch import Watch
 
-__all__ = ["sensitivity_dae", "Integrators", "forward", "STALL_STEPS"]
+__all__ = ["sensitivity_dae", "Integrators", "forward", "STALL_STEPS", "tangent_options"]
 
 #: steps after which a smooth maximum's stretch with its quadrature tangents in the error
 #: test is given up (the whole run takes ~10 000 at rtol 1e-10)
 STALL_STEPS = 10000
+
+
+def tangent_options(sim, options: dict) -> dict:
+    """``options`` of a sensitivity integrator of ``sim``; with IDAS (a DAE) the algebraic
+    states and their tangents are left out of the error test (``suppress_algebraic``).
+    They are functions of the states and theirs (index 1), so their error follows; in the
+    test, at atol <= 1e-12 the steps of a gas charged through an orifice stayed ~4 us long
+    without failing the test (119 299 steps, IDA_TOO_MUCH_WORK at the default limit;
+    122 without; docs/reliability.md, "Tight tolerances")."""
+    return dict(options, suppress_algebraic=True) if sim.plugin == "idas" else options
 
 
 def sensitivity_dae(dae: ca.Function, n: int, active: tuple[int, ...]) -> ca.Function:
@@ -76,8 +87,8 @@ class Integrators:
             if len(cache) > 256:
                 cache.clear()
             dae = self.dae("grid", n, active)
-            F = cache[key] = self.sim.integrator("segment_sens", dae, t0, grid, settings.options(self.watch),
-                                                 n_hoist=dae.nnz_in(3))
+            opts = tangent_options(self.sim, settings.options(self.watch))
+            F = cache[key] = self.sim.integrator("segment_sens", dae, t0, grid, opts, n_hoist=dae.nnz_in(3))
         return F
 
     def exp(self, integrand, settings, n: int, active, controlled: bool = True) -> ca.Function:
@@ -92,7 +103,8 @@ class Integrators:
             # controlled: a stall is given up after 10 000 steps (the fallback takes over)
             opts = dict(exp_options(settings), max_num_steps=STALL_STEPS) if controlled \
                 else settings.scaled_options(settings.stretch_span)
-            F = cache[key] = self.sim.integrator("exp_sens", dae, 0.0, [1.0], opts, n_hoist=dae.nnz_in(3))
+            F = cache[key] = self.sim.integrator("exp_sens", dae, 0.0, [1.0], tangent_options(self.sim, opts),
+                                                 n_hoist=dae.nnz_in(3))
         return F
 
     def exp_scaled(self, integrand, settings, n: int, active) -> ca.Function:
@@ -106,7 +118,8 @@ class Integrators:
             dae = self.sim.shared_function(("scaled_sensitivity_dae", "exp", integrand, n, active),
                                            lambda: _scaled_quadrature_tangents(self._exp_dae(integrand, n, active)))
             opts = dict(exp_options(settings), max_num_steps=STALL_STEPS)
-            F = cache[key] = self.sim.integrator("exp_sens_scaled", dae, 0.0, [1.0], opts, n_hoist=dae.nnz_in(3))
+            F = cache[key] = self.sim.integrator("exp_sens_scaled", dae, 0.0, [1.0], tangent_options(self.sim, opts),
+                                                 n_hoist=dae.nnz_in(3))
         return F
 
     def _exp_dae(self, integrand, n: int, active) -> ca.Function:
@@ -120,9 +133,8 @@ class Integrators:
         F = cache.get(key)
         if F is None:
             dae = self.dae("bridge", n, active)
-            F = cache[key] = self.sim.integrator("bridge_sens", dae, 0.0, [1.0],
-                                                 settings.scaled_options(settings.bridge_span, self.watch),
-                                                 n_hoist=dae.nnz_in(3))
+            opts = tangent_options(self.sim, settings.scaled_options(settings.bridge_span, self.watch))
+            F = cache[key] = self.sim.integrator("bridge_sens", dae, 0.0, [1.0], opts, n_hoist=dae.nnz_in(3))
         return F
 
 
