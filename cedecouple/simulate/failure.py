@@ -9,6 +9,8 @@ import numpy as np
 from ..compiler.conditions import CrossingKind
 from ..errors import SimulationError
 from ..interrupts import interrupted
+from .chatter import chatter_cause
+from .indicators import condition_tolerance
 from .stopping import quiet_stderr
 
 __all__ = ["integration_failure", "bridge_failures"]
@@ -34,7 +36,7 @@ def integration_failure(sim, t0, seg, x, z, p, e, settings, err) -> SimulationEr
              "end, the states get there: the failure lies in what the run integrates beside "
              "them, or in its output grid)")
     cause = (_integrand_cause(m, [(t0, x, z), (reached, xr, zr)], p, e) if "QRHS" in msg
-             else _likely_cause(msg, settings))
+             else _chatter(sim, seg, reached, xr, zr, p, e, settings, msg) or _likely_cause(msg, settings))
     return SimulationError(f"'{m.name}': integration failed {where}. {cause} Integrator said: {msg}")
 
 
@@ -89,6 +91,19 @@ def _integrand_cause(m, points, p, e) -> str:
     of = f" (of the metric{'s' * (len(users) > 1)} {', '.join(repr(u) for u in users[:5])})" if users else ""
     return (f"Likely cause: {what}: output '{name}'{of} is {value} at t = {t:.6g} s{more}; an "
             "overflow, a division by zero, a root or log of a negative number?")
+
+
+def _chatter(sim, seg, t, x, z, p, e, settings, msg) -> str | None:
+    """The cause of a spent step budget where a switch chatters at the last state reached
+    (:mod:`cedecouple.simulate.chatter`), within reach in an output interval; else None."""
+    if "TOO_MUCH_WORK" not in msg or len(seg) < 1:
+        return None
+    horizon = float(np.max(np.diff(np.concatenate([[t], seg])))) if len(seg) > 1 else float(seg[-1] - t)
+    try:
+        tol = condition_tolerance(sim, t, x, z, p, e, settings.rtol, settings.atol)
+        return chatter_cause(sim, t, x, z, p, e, tol, horizon)
+    except (RuntimeError, ValueError, TypeError):  # a diagnosis: never the error itself
+        return None
 
 
 def _likely_cause(msg: str, settings) -> str:
