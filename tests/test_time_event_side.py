@@ -114,3 +114,40 @@ def test_an_fmu_gives_the_left_limit_at_a_time_event_until_its_event_mode(steppe
     finally:
         fmu.terminate()
         fmu.freeInstance()
+
+
+def test_a_ks_stretch_up_to_a_time_event_ends_before_it(stepped, monkeypatch):
+    """A ks_max stretch that ends at a time event integrates the law before it too
+    (``smoothmax.stretches``: tau_b < 0). The step force's smooth maximum over [0, t_s]
+    is exactly 0 (was 0.7e-9..1.3e-9 for these four step times, after 194-216 steps of
+    which 60-69 rejected: the integrand exp(10 f) seen past the step in the last one)."""
+    import casadi as ca
+    from cedecouple.simulate import smoothmax
+    stats, call = [], smoothmax._stretch_call
+
+    def counted(F, x, z, head, shift, log_scale):
+        out = call(F, x, z, head, shift, log_scale)
+        if not isinstance(head, ca.MX):
+            stats.append(F.stats())
+        return out
+    monkeypatch.setattr(smoothmax, "_stretch_call", counted)
+    rho, t_end = 10.0, 0.6
+    for t_s in np.linspace(0.01, 0.55, 200)[19:23]:
+        stats.clear()
+        metrics = {"early": {"ks_max": "push.f.u", "sharpness": rho, "window": [0.0, float(t_s)]},
+                   "whole": {"ks_max": "push.f.u", "sharpness": rho}}
+        r = stepped.simulate(metrics=metrics, params={"step.start_time": t_s}, t_end=t_end, dt=0.01,
+                             rtol=1e-8, atol=1e-10)
+        assert r.metrics["early"] == 0.0
+        assert all(st["netfails"] == 0 and st["nsteps"] < 40 for st in stats[:2])  # the stretches to t_s
+        # (1/rho) log((t_s + (t_end - t_s) e^(rho F)) / t_end) and its derivatives
+        big = math.exp(rho * F)
+        mean = t_s + (t_end - t_s) * big
+        assert abs(r.metrics["whole"] - math.log(mean / t_end) / rho) < 1e-14
+    for method in ("tangents", "replay"):
+        S = stepped.sensitivities(metrics={"whole": metrics["whole"]}, wrt=["step.start_time", "step.height"],
+                                  method=method, params={"step.start_time": t_s}, t_end=t_end, dt=0.01,
+                                  rtol=1e-8, atol=1e-10)
+        g = S.gradient["whole"]
+        assert abs(g["step.start_time"] - (1 - big) / mean / rho) < 1e-12
+        assert abs(g["step.height"] - (t_end - t_s) * big / mean) < 1e-12

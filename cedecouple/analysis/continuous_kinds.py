@@ -385,6 +385,8 @@ class KsMax(SampledKind):
             return shifts[-1]
         window = metric_window(metric, result)  # its edges are fixed times, on a knot too
         edges = tuple(None if moves_with_event(metric, result, edge) else edge for edge in window)
+        if edges[1] is not None and parts[-1][3] < 0:  # an end on a time event: just before it
+            edges = (edges[0], edges[1] + parts[-1][3])
         shift = symbol(shift, always=True)
         parts = [(a, symbol(ta), b, symbol(tb)) for a, ta, b, tb in parts]
         refs = result.knots.refs

@@ -40,7 +40,7 @@ MARGIN = 12 * math.log(10.0)
 
 class Stretch(tuple):
     """(a, tau_a, b, tau_b): from tau_a [s] past knot a to tau_b [s] past knot b, with no
-    crossing or time event between."""
+    crossing or time event between (tau_b < 0: that far before a time event's knot b)."""
 
     __slots__ = ()
 
@@ -76,7 +76,20 @@ def stretches(result, t0: float, t1: float) -> list[Stretch]:
         start, tau_start = j, 0.0
     out.append(Stretch((start, tau_start, b, tau_b)))
     t = kn.t
-    return [s for s in out if (t[s[2]] + s[3]) - (t[s[0]] + s[1]) > 1e-13]
+    return [_short_of_event(result, s) for s in out if (t[s[2]] + s[3]) - (t[s[0]] + s[1]) > 1e-13]
+
+
+def _short_of_event(result, s: Stretch) -> Stretch:
+    """The stretch ``s``, ending just before its end knot where that is a time event
+    (tau_b < 0: :meth:`~cedecouple.simulate.plan.TimeRef.approach`, as the run's own
+    integration to it), so that no step of it sees the law switched on there."""
+    a, tau_a, b, tau_b = s
+    ref = result.knots.refs[b]
+    if tau_b != 0 or b not in _cuts(result)[1]:
+        return s
+    start = float(result.knots.t[a] + tau_a)
+    gap = result.plan.steps[ref[1]].end.approach(start)
+    return s if gap == 0 else Stretch((a, tau_a, b, -gap))
 
 
 def exp_dae(sim, name: str, sense: float, rho: float) -> ca.Function:
