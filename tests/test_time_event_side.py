@@ -2,7 +2,7 @@
 
 A Step's law switches at t >= start_time: the last step of an integration that ended
 exactly at the event saw the new law at its end point (and CVODES rejected it, step
-after step, until the leak fell below the tolerance). The integration now ends a few
+after step, until the leak fell below the tolerance). The integration now ends 4 to 8
 ulps of the event's time before it (``TimeRef.approach``): the state at the event is
 the left limit of the old law's trajectory.
 """
@@ -18,7 +18,7 @@ import pytest
 import cedecouple as cd
 from cedecouple.io.yamlio import load, simulation_options
 from cedecouple.library import Fixed, Mass, SignalForce, Spring, Step
-from cedecouple.simulate.plan import EVENT_SIDE_ULPS, TimeRef
+from cedecouple.simulate.plan import EVENT_SIDE_FRACTION, TimeRef
 
 MODELS = Path(__file__).resolve().parent.parent / "models" / "examples"
 K, T_STEP, F = 100.0, 0.25, 1.0  # N/m, s, N
@@ -72,7 +72,9 @@ def test_a_braked_body_stops_where_the_closed_form_says():
 def test_the_approach_leaves_room_only_where_the_span_allows():
     te = TimeRef.time_event(0, 0.2)
     gap = te.approach(0.1)
-    assert gap == EVENT_SIDE_ULPS * np.spacing(0.2)
+    assert gap == 0.2 * EVENT_SIDE_FRACTION and 4 <= gap / np.spacing(0.2) < 8
+    for t in (1e-3, 0.25, 0.5, 1.0, 3.7, 1e4):  # 4 to 8 ulps, whatever the time
+        assert 4 <= TimeRef.time_event(0, t).approach(0.0) / np.spacing(t) < 8
     assert 0.1 + ((0.2 - 0.1) - gap) < 0.2  # the bridge's last time, as the DAE computes it
     assert te.approach(0.2 - gap) == 0.0  # a span of a few ulps is integrated whole
     assert TimeRef.fixed(0.2).approach(0.1) == 0.0

@@ -257,7 +257,7 @@ class Tangents(PointTangents):
             self.x, self.z = self.plan.XS[pos[-1]], self.plan.ZS[pos[-1]]
             cur, dcur = pts[-1], np.zeros(self.n)
         if not seg.end.is_fixed:
-            T = tb - cur - seg.end.approach(cur)  # as Simulator.advance
+            T = seg.to_end(cur, tb)  # as Simulator.advance
             self.x, self.dx, self.z, self.dz, dqb = self.bridge(cur, dcur, T, dtb - dcur)
             self.dq = self.dq + dqb
             cols.append((dtb[None], self.dx[None], self.dz[None], self.dq[None]))

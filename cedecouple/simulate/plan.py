@@ -19,7 +19,7 @@ import numpy as np
 
 from ..compiler.conditions import Crossing
 
-__all__ = ["TimeRef", "Segment", "CrossingStep", "ActionStep", "Plan", "IntegratorSettings", "Trajectory",
+__all__ = ["EVENT_SIDE_FRACTION", "TimeRef", "Segment", "CrossingStep", "ActionStep", "Plan", "IntegratorSettings", "Trajectory",
            "grid_index", "grid_positions", "merge_close", "points_between", "same_time"]
 
 #: two times at most this far apart [s] are the same detection point: the point nearest
@@ -93,10 +93,12 @@ def merge_close(grid: np.ndarray) -> np.ndarray:
     return grid[keep]
 
 
-#: an integration to a time event t_e ends this many ulps of t_e before it: its last step
-#: evaluates the laws just before t_e, not those switched on at t_e (a Step's), which
-#: would cost it a cascade of rejected steps and put the new law into its end state
-EVENT_SIDE_ULPS = 4
+#: an integration to a time event t_e ends |t_e| times this before it (4 to 8 ulps of t_e;
+#: a power of two, so that the replay's graph computes the same gap from its symbolic t_e,
+#: whichever run it was built for): its last step evaluates the laws just before t_e, not
+#: those switched on at t_e (a Step's), which would cost it a cascade of rejected steps and
+#: put the new law into its end state
+EVENT_SIDE_FRACTION = 2.0 ** -50
 
 
 @dataclass(frozen=True)
@@ -132,11 +134,11 @@ class TimeRef:
 
     def approach(self, start: float) -> float:
         """How far [s] before this time an integration from ``start`` [s] to it ends: at a
-        time event :data:`EVENT_SIDE_ULPS` ulps of its time (where the span allows), so
-        that no step sees the law that starts there (``t >= t_e``); else 0."""
+        time event |t_e| :data:`EVENT_SIDE_FRACTION` (where the span allows), so that no
+        step sees the law that starts there (``t >= t_e``); else 0."""
         if self.kind != "time_event":
             return 0.0
-        gap = EVENT_SIDE_ULPS * float(np.spacing(abs(self.t)))
+        gap = abs(self.t) * EVENT_SIDE_FRACTION
         return gap if self.t - float(start) > 2 * gap else 0.0
 
     def key(self) -> tuple:
@@ -161,6 +163,16 @@ class Segment:
     def times(self) -> np.ndarray:
         """Every point the segment stops at: the inner times, then the end [s]."""
         return np.concatenate((self.inner, (self.end.t,)))
+
+    def to_end(self, cur, t_end):
+        """The duration [s] of the bridge from ``cur`` (its last point before the end) to
+        the end ``t_end`` (numbers, or MX in the replay): to a time event, up to |t_end|
+        :data:`EVENT_SIDE_FRACTION` before it (:meth:`TimeRef.approach`; the replay's
+        graph computes the gap from its own symbolic t_end, to the bits of the run's)."""
+        start = self.times[-2] if len(self.times) > 1 else self.start.t
+        if self.end.approach(start):
+            return t_end - cur - abs(t_end) * EVENT_SIDE_FRACTION
+        return t_end - cur
 
     def key(self) -> tuple:
         return ("segment", self.start.key(), tuple(self.inner), self.end.key())

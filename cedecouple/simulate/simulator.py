@@ -356,9 +356,8 @@ class Simulator:
             x, z = push(self._integrate(lambda w: self.create_integrator(cur, pts, settings, w), x, z, pe,
                                         watch, free, controlled, stats))
             cur = float(pts[-1])
-        if not b_fixed:  # to a time event: up to just before it (TimeRef.approach)
-            T = t_b - cur - segment.end.approach(segment.times[-2] if len(segment.times) > 1 else segment.start.t)
-            push(self.bridge(x, z, pe, cur, T, settings, stats, watch))
+        if not b_fixed:
+            push(self.bridge(x, z, pe, cur, segment.to_end(cur, t_b), settings, stats, watch))
         return self._joined(cols, watch)
 
     def _joined(self, cols, watch):
@@ -493,3 +492,4 @@ class Simulator:
         """The error for an integration that failed on the points ``seg`` after t0
         (:func:`cedecouple.simulate.failure.integration_failure`)."""
         return integration_failure(self, t0, seg, x, z, p, e, settings, err)
+
