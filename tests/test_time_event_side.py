@@ -17,7 +17,9 @@ import pytest
 
 import cedecouple as cd
 from cedecouple.io.yamlio import load, simulation_options
-from cedecouple.library import Fixed, Mass, SignalForce, Spring, Step
+from cedecouple.core.component import Component, Variable
+from cedecouple.core.ports import Flange, RealInput
+from cedecouple.library import Fixed, Gain, Mass, SignalForce, Spring, Step
 from cedecouple.simulate.plan import EVENT_SIDE_FRACTION, TimeRef
 
 MODELS = Path(__file__).resolve().parent.parent / "models" / "examples"
@@ -153,3 +155,38 @@ def test_a_ks_stretch_up_to_a_time_event_ends_before_it(stepped, monkeypatch):
         g = S.gradient["whole"]
         assert abs(g["step.start_time"] - (1 - big) / mean / rho) < 1e-12
         assert abs(g["step.height"] - (t_end - t_s) * big / mean) < 1e-12
+
+
+class CubicForce(Component):
+    """flange.f = -w with w + w^3 = u: an algebraic force (the model is a DAE)."""
+
+    u = RealInput("the signal", unit="N")
+    flange = Flange("driven flange")
+    w = Variable(unit="N", doc="w + w^3 = u")
+
+    def equations(self, x):
+        return {"flange.f = -w": x.flange.f + x.w, "w + w^3 = u": x.w + x.w ** 3 - x.u.u}
+
+
+def test_a_dae_sample_at_a_time_event_is_its_right_limit_throughout():
+    """A Step of 1 through a gain of 2 into w + w^3 = u: at t_s the sample held u = 2 (the
+    law at t_s) beside w = 0 (the algebraic state of the integration up to t_s), which
+    breaks its equation; now w is solved again there, w = 1, as an ODE's sample at t_s is
+    the right limit in every variable."""
+    s = cd.System("cubic")
+    s.add("mass", Mass(m=1.0))
+    s.add("push", CubicForce())
+    s.add("step", Step(height=1.0, start_time=T_STEP))
+    s.add("gain", Gain(k=2.0))
+    s.connect("push.flange", "mass.flange_b")
+    s.connect("step.y", "gain.u")
+    s.connect("gain.y", "push.u")
+    model = s.compile()
+    assert model.alg_names  # a DAE
+    r = model.simulate(t_end=0.5, dt=0.01)
+    w, u = r["push.w"], r["gain.y.u"]
+    assert np.max(np.abs(w + w ** 3 - u)) < 1e-12  # every sample, the one at t_s too
+    at = int(np.flatnonzero(np.abs(r.t - T_STEP) < 1e-12)[0])
+    assert (w[at - 1], w[at], r["mass.v"][at]) == (0.0, pytest.approx(1.0, abs=1e-12), 0.0)
+    after = r.t > T_STEP
+    np.testing.assert_allclose(r["mass.v"][after], 1.0 * (r.t[after] - T_STEP), atol=1e-9)

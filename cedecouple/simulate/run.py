@@ -434,7 +434,7 @@ class Run:
             raise SimulationError(f"internal: output samples at t = {missing[:3]} s were not computed")
         kn = self.knots
         shown = kn.shown_arr
-        values = run_samples(self.sim, kn.t[shown], kn.X[shown], kn.Z[shown], self.p, kn.E[shown])
+        values = run_samples(self.sim, kn.t[shown], kn.X[shown], self.sample_z(shown), self.p, kn.E[shown])
         stats = self.stats
         stats["wall_time"] = _time.perf_counter() - wall
         stats["integrator"] = self.sim.plugin
@@ -465,6 +465,20 @@ class Run:
             stats._fill = partial(solver_counts, self.sim, result.plan, self.watch)
         return result
 
+
+    def sample_z(self, shown) -> np.ndarray:
+        """The algebraic states of the knots ``shown``; at the end of a segment up to a time
+        event solved again there, with the law switched on at it: the sample's right limit,
+        as every variable of an ODE's sample there is (its states are continuous)."""
+        kn, Z = self.knots, self.knots.Z[shown]
+        if not Z.shape[1] or not self.stop_e:
+            return Z
+        ends = {("seg", s, len(self.steps[s].times) - 1) for s in self.stop_e}
+        t, X, E = kn.t[shown], kn.X[shown], kn.E[shown]
+        for i, ref in enumerate(compress(kn.refs, shown)):
+            if tuple(ref) in ends:
+                Z[i] = np.asarray(self.sim.consistent_z(float(t[i]), X[i], Z[i], self.p, E[i])).ravel()
+        return Z
 
 def solver_counts(sim, plan: Plan, watch: Watch) -> dict[str, int]:
     """The solver statistics of the run of ``plan`` (with the quadratures of ``watch``):
