@@ -192,7 +192,8 @@ def test_a_file_including_itself(tmp_path):
 def test_missing_included_file(tmp_path):
     write(tmp_path, "mount.yaml", "components:\n  m: {type: Mass}\n")
     p = write(tmp_path, "x.yaml", "subsystems:\n  m: {file: mounts.yaml}\n")
-    check(error(p), p, 2, "subsystems.m.file", "no such file", suggests="mount.yaml")
+    check(error(p), p, 2, "subsystems.m.file", "mounts.yaml'. Did you mean",
+          suggests="mount.yaml")
 
 
 def test_connection_to_a_port_that_does_not_exist(tmp_path):
@@ -341,6 +342,49 @@ def test_metric_of_an_unknown_name(tmp_path):
 def test_metric_of_an_unknown_event(tmp_path):
     p = write(tmp_path, "x.yaml", BASE + "metrics:\n  t: {event: sensor.fired}\n")
     check(error(p), p, 11, "metrics.t", "no event 'sensor.fired'", "The model has no events")
+
+
+ROBOT = """\
+components:
+  flange: {type: Mass, m: 5 kg}
+  arm: {type: Spring, c: 100 N/m}
+connections:
+  - [arm.flange_b, flange.flange_a]
+expose:
+  base: arm.flange_a
+  flange: flange.flange_b
+"""
+WITH_ROBOT = """\
+subsystems:
+  robot: {file: robot.yaml}
+components:
+  wall: {type: Fixed}
+  body: {type: Mass, m: 1 kg}
+  buffer: {type: Spring, c: 1 N/m}
+connections:
+  - [wall.flange, robot.base]
+  - [robot.flange, buffer.flange_a]
+  - [buffer.flange_b, body.flange_a]
+"""
+
+
+@pytest.mark.parametrize("section, written, wrong, right", [
+    ("outputs:\n  f: -robot.flange.ff\n", "-robot.flange.ff", "robot.flange.ff", "robot.flange.f"),
+    ("outputs:\n  f: -robot.flang.f\n", "-robot.flang.f", "robot.flang.f", "robot.flange.f"),
+    ("metrics:\n  f: {max: robot.flange.ff}\n", None, "robot.flange.ff", "robot.flange.f"),
+])
+def test_a_wrong_name_through_an_exposed_port_is_named_as_written(tmp_path, section, written,
+                                                                  wrong, right):
+    """Not the inner 'robot.flange.flange_b.ff' the loader resolves the port to, and the
+    name through the port suggested first ('robot.flange.f', not the mass's
+    'robot.flange.v')."""
+    write(tmp_path, "robot.yaml", ROBOT)
+    p = write(tmp_path, "x.yaml", WITH_ROBOT + section)
+    kind = section.split(":")[0]
+    msg = error(p)
+    check(msg, p, 12, f"{kind}.f", (f"in '{written}': unknown name '{wrong}'" if written
+                                   else f"no variable or output '{wrong}'"), suggests=right)
+    assert "flange_b" not in msg
 
 
 def test_unknown_simulation_setting(tmp_path):

@@ -51,7 +51,7 @@ from ..core.system import System
 from ..simulate.settings import check_settings, merge_settings
 from .yamlbuild import TOP_KEYS, SystemBuilder
 from .yamlnodes import YamlError, read_text
-from .yamloutputs import SIMULATION_KEYS, _strip_metric
+from .yamloutputs import SIMULATION_KEYS, _strip_metric, exposed_names
 from .yamlsubsystems import _show
 
 __all__ = ["YamlError", "load", "loads", "simulation_options", "locate_error", "source_files",
@@ -195,12 +195,48 @@ def _check_required(system: System, inherited: dict[str, Any]):
                     + "; set it here or from the including file")
 
 
-def _check_declared_unit(system: System, name: str, prefix: str, got, what: str) -> None:
-    """An output's declared ``unit:`` must have the dimension of its expression."""
+def _owner(system: System, prefix: str) -> System:
+    """The (sub)system at the dotted ``prefix`` (``effector.``)."""
     owner = system
     for part in [p for p in prefix.split(".") if p]:
         owner = owner.components.get(part, owner)
+    return owner
+
+
+def _check_declared_unit(system: System, name: str, prefix: str, got, what: str) -> None:
+    """An output's declared ``unit:`` must have the dimension of its expression."""
+    owner = _owner(system, prefix)
     check_output_unit(what, getattr(owner, "output_units", {}).get(name[len(prefix):]), got)
+
+
+def _output_error_as_written(system: System, name: str, prefix: str, spec: str, names: dict,
+                             err: Exception) -> str:
+    """The error of output ``name`` in the names its file wrote, where it wrote some
+    through a subsystem's exposed port (``robot.flange.ff``, not the inner
+    ``robot.flange.flange_b.ff``), its suggestions among those names too
+    (``robot.flange.f`` for ``robot.flang.f``)."""
+    owner, local = _owner(system, prefix), name[len(prefix):]
+    written = getattr(owner, "yaml_written", {}).get(("outputs", local), spec)
+    if not isinstance(err, ExpressionError):
+        return str(err)
+    table = {**names, **{w: names[n] for w, n in exposed_names(owner, names).items()}}
+    try:
+        parse_expression(written, table, what=f"output '{local}'")
+    except ExpressionError as again:
+        return str(again)
+    return str(err)
+
+
+def _metric_error_as_written(system: System, name: str, prefix: str, spec: dict, values: set,
+                             events: set, err: MetricError) -> str:
+    """The error of metric ``name`` in the names its file wrote (as for an output)."""
+    written = getattr(_owner(system, prefix), "yaml_written", {}).get(("metrics", name[len(prefix):]), spec)
+    try:
+        check_metric(parse_metrics({name: (prefix, written)})[name],
+                     values | set(exposed_names(system, values)), events)
+    except MetricError as again:
+        return str(again)
+    return str(err)
 
 
 def _check_system(system: System) -> None:
@@ -235,7 +271,8 @@ def _check_system(system: System) -> None:
                 _check_declared_unit(system, name, prefix, dims[name], what)
             except (ExpressionError, DimensionError) as err:
                 file, line, key = _location(system, name, ("outputs",))
-                raise YamlError(file, line, key, str(err)) from None
+                raise YamlError(file, line, key,
+                                _output_error_as_written(system, name, prefix, spec, names, err)) from None
         table[name] = ca.SX.sym(name)
     values = set(fm.variables) | set(fm.outputs)
     events = set(fm.events)
@@ -251,7 +288,8 @@ def _check_system(system: System) -> None:
             if "t_end" in (getattr(system, "simulation", None) or {}):
                 check_metric_times(m, 0.0, system.simulation["t_end"])
         except MetricError as err:
-            raise YamlError(file, line, key, _strip_metric(str(err))) from None
+            message = _metric_error_as_written(system, name, prefix, spec, values, events, err)
+            raise YamlError(file, line, key, _strip_metric(message)) from None
 
 
 # ---------------------------------------------------------------------------- simulation

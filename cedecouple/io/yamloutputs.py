@@ -22,7 +22,7 @@ from ..core.quantities import to_si
 from ..core.units import UnitError, parse_unit
 from .yamlnodes import Node, NodeReader
 
-__all__ = ["SIMULATION_KEYS", "read_outputs", "read_metrics", "read_simulation"]
+__all__ = ["SIMULATION_KEYS", "read_outputs", "read_metrics", "read_simulation", "exposed_names"]
 
 #: keys of the ``simulation`` section -> unit ("" for counts and tolerances)
 SIMULATION_KEYS = {"t_end": "s", "dt": "s", "n_out": "", "rtol": "", "atol": "", "event_dt": "s",
@@ -63,6 +63,7 @@ def read_outputs(reader: NodeReader, system: System, node: Node, lines: dict) ->
             raise reader.err(enode.line, key, str(err)) from None
         aliases = {n: a for n in used if (a := _alias(system, n))}
         if aliases:
+            _keep_written(system, "outputs", oname, text)
             text = rewrite_names(text, aliases)
         system.outputs[oname] = text
         if unit:
@@ -89,10 +90,13 @@ def read_metrics(reader: NodeReader, system: System, node: Node, lines: dict) ->
         except MetricError as err:
             bad = _metric_key_line(mnode, str(err))
             raise reader.err(bad or line, key, _strip_metric(str(err))) from None
+        written = dict(spec)
         for k in list(spec):
             if (k in KINDS and KINDS[k].target in ("variable", "event")) or k in ("of", "after"):
                 if isinstance(spec[k], str):
                     spec[k] = _alias(system, spec[k].strip()) or spec[k].strip()
+        if spec != written:
+            _keep_written(system, "metrics", mname, written)
         system.metrics[mname] = spec
         lines[("metrics", mname)] = line
 
@@ -158,3 +162,27 @@ def _alias(system: System, name: str) -> str | None:
         return f"{parts[0]}.{inner}." + ".".join(parts[2:])
     inner = _alias(comp, ".".join(parts[1:]))
     return f"{parts[0]}.{inner}" if inner else None
+
+
+def _keep_written(system: System, section: str, name: str, written: Any) -> None:
+    """Keep an output's text or a metric's spec as the file wrote it, before its names
+    were resolved through exposed ports, so that an error can name what the file says."""
+    if not hasattr(system, "yaml_written"):
+        system.yaml_written = {}
+    system.yaml_written[(section, name)] = written
+
+
+def exposed_names(system: System, names, prefix: str = "") -> dict[str, str]:
+    """{name written through a subsystem's exposed port: its inner name} for each of
+    ``names`` (dotted, relative to ``system``) under an exposed port:
+    ``robot.flange.f`` for ``robot.flange.flange_b.f``."""
+    out: dict[str, str] = {}
+    for cname, comp in system.components.items():
+        if not isinstance(comp, System):
+            continue
+        base = f"{prefix}{cname}."
+        for port in comp.exposed_ports:
+            inner = base + comp.resolve_port(port) + "."
+            out.update({base + port + "." + n[len(inner):]: n for n in names if n.startswith(inner)})
+        out.update(exposed_names(comp, names, base))
+    return out

@@ -60,7 +60,7 @@ def read_subsystems(builder, node: Node) -> None:
             near = ""
             if sub_path.parent.is_dir():
                 near = suggest(sub_path.name, [p.name for p in sub_path.parent.glob("*.yaml")])
-            raise builder.err(fnode.line, key + ".file", f"no such file '{_show(sub_path)}'" + near)
+            raise builder.err(fnode.line, key + ".file", f"no such file '{_show(sub_path)}'." + near)
         builder.count_instance(line, key)
         if absolute not in builder.parsed:  # a file included many times is read once
             text = read_text(sub_path, builder.file, fnode.line, key + ".file")
