@@ -69,6 +69,17 @@ def test_a_misplaced_or_missing_file_is_a_usage_error(args, message):
     assert done.returncode in (1, 2) and message in done.stderr and "Traceback" not in done.stderr
 
 
+@pytest.mark.parametrize("words", [["--set", "dead_time=10", "ms"], ["--set", "buffer_stiffness=2", "kN/m"]])
+def test_a_unit_after_a_space_is_named_as_a_unit(words):
+    """'--set dead_time=10 ms' would be 10 s if 'ms' were dropped: a usage error that
+    names the unit and says to write the quantity as one argument."""
+    done = cli("simulate", PUSH, *words)
+    unit = words[-1]
+    assert done.returncode == 2, done.stderr
+    assert f"unrecognized arguments: {unit} ('{unit}' is a unit: write a value and its unit as one argument" in done.stderr
+    assert "is a unit" not in cli("simulate", PUSH, "other.yaml").stderr
+
+
 def test_the_usage_line_shows_file_as_required():
     done = cli("simulate", "--help")
     assert done.returncode == 0

@@ -19,7 +19,7 @@ from ..errors import CedecoupleError, ParameterError, suggest
 from ..simulate.result import json_safe
 from ..simulate.plotting import plot_result  # noqa: F401  (kept for the commands' imports)
 from ..core.quantities import to_si
-from ..core.units import UnitError
+from ..core.units import UnitError, parse_unit
 
 __all__ = ["CliError", "load_system", "compile_system", "parse_sets", "check_parameter", "simulate_args",
            "write_json", "metric_units", "plot_result", "add_run_arguments", "add_set_argument",
@@ -283,12 +283,26 @@ def place_files(args) -> None:
     elif current is None and stray:
         current = stray.pop(0)
     if stray:
-        parser.error(f"unrecognized arguments: {' '.join(stray)}")
+        parser.error(f"unrecognized arguments: {' '.join(stray)}" + _unit_hint(stray))
     if not current:
         parser.error(f"the following arguments are required: {metavar}" + (
             " (after a list option, a file without a .yaml, .yml or .csv suffix is read as an "
             "item: write ./FILE, or put the option after FILE)" if listed else ""))
     setattr(args, dest, current)
+
+
+def _unit_hint(stray: list[str]) -> str:
+    """A note where a left-over token is a unit (``--set orifice_radius=8 mm``: the value
+    was read as 8 m's number, its unit left over)."""
+    for token in stray:
+        if re.fullmatch(r"[A-Za-zµ][\w.^/*()µ-]*", token):
+            try:
+                parse_unit(token)
+            except UnitError:
+                continue
+            return (f" ('{token}' is a unit: write a value and its unit as one argument, without "
+                    "a space (orifice_radius=8mm) or in quotes ('orifice_radius=8 mm'))")
+    return ""
 
 
 class CommandParser(argparse.ArgumentParser):
