@@ -108,3 +108,12 @@ def test_an_input_table_changed_in_place_drives_the_next_run():
     assert first == pytest.approx(0.01, abs=1e-15)
     assert again == pytest.approx(0.03, abs=1e-15)        # it ran the old table: 0.01
     assert model.with_inputs(signals) is model.with_inputs({"base_s": (times, values)})  # still cached
+
+
+def test_the_model_repr_counts_in_the_singular_for_one(oscillator):
+    """'1 event', not '1 events' (robot_pushes_mass has one sensor event, the oscillator
+    none): the counts are the model's own."""
+    one = cd.load(PUSH).compile()
+    assert len(one.event_names) == 1 and repr(one).endswith(f"{len(one.parameter_names)} parameters, 1 event)")
+    assert len(oscillator.event_names) == 0 and repr(oscillator).endswith(" 0 events)")
+    assert f"{oscillator.n_states} states, 0 algebraic" in repr(oscillator)

@@ -145,8 +145,10 @@ class CompiledModel:
         return len(self.alg_names) > 0
 
     def __repr__(self):
-        return (f"Model({self.name!r}: {self.n_states} states, {len(self.alg_names)} algebraic, "
-                f"{len(self.parameter_names)} parameters, {len(self.event_names)} events)")
+        def count(n: int, noun: str) -> str:
+            return f"{n} {noun}" + ("" if n == 1 else "s")
+        return (f"Model({self.name!r}: {count(self.n_states, 'state')}, {len(self.alg_names)} algebraic, "
+                f"{count(len(self.parameter_names), 'parameter')}, {count(len(self.event_names), 'event')})")
 
     # -- parameters ---------------------------------------------------------------
     def parameter_vector(self, params: dict[str, float] | None = None) -> np.ndarray:
