@@ -123,3 +123,30 @@ def test_an_optimisation_warns_for_its_bounds_once_not_for_every_iterate(tmp_pat
     assert len(designs) >= 4 and max(designs) < 450.0   # iterates outside the range, quiet
     with pytest.warns(cd.errors.ParameterWarning, match=r"= 200 N/m is outside"):  # quiet no more
         model.simulate(params={"stiffness": 200.0}, t_end=0.3)
+
+
+def test_a_sweep_and_an_optimisation_over_bare_numbers_meant_in_millimetres_get_the_hint():
+    """'--param orifice_radius=4:12:9' and '--vary orifice_radius=3:15' are metres: the
+    study's one warning asks whether millimetres were meant, as a single value's does,
+    and the refused start names its units (the initial 8 mm against bounds 3 m to 15 m,
+    not '0.008 outside 3..15')."""
+    s = cd.System("r")
+    s.parameter("radius", 0.008, unit="m", typical=(0.001, 0.02))
+    s.add("body", Mass(v0=1.0))
+    s.outputs["reach"] = "body.s + radius"
+    model = s.compile()
+    with pytest.warns(cd.errors.ParameterWarning) as caught:
+        model.sweep(grid={"radius": [4.0, 12.0]}, metrics={"x": {"final": "reach"}},
+                    backend="serial", t_end=0.1, n_out=3)
+    assert [str(w.message) for w in caught] == [
+        "parameter 'radius' is outside its typical range 1 mm to 20 mm at 2 of 2 points (4 m to 12 m)"
+        "; a bare number is in m: did you mean 4 mm to 12 mm?"]
+    with pytest.warns(cd.errors.ParameterWarning, match=r"the bounds 3 m to 15 m reach outside its "
+                      r"typical range 1 mm to 20 mm; a bare number is in m: did you mean 3 mm to 15 mm\?"):
+        model.warn_atypical_bounds(["radius"], [3.0], [15.0])  # as optimize() warns its bounds
+    with pytest.raises(cd.errors.ParameterError) as err:
+        cd.optimize([cd.Scenario(model, {}, metrics={"x": {"final": "reach"}})],
+                    vary={"radius": (3.0, 15.0)}, minimize="x", progress=False)
+    assert str(err.value) == ("design variable 'radius': the initial value 8 mm (the model's value) "
+                              "lies outside its bounds 3 m to 15 m; a bare number is in m: did you "
+                              "mean bounds of 3 mm to 15 mm?")

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.quantities import parse_quantity, to_si
+from ..core.unitformat import format_quantity
 from ..core.units import DimensionError, UnitError
 from ..errors import ParameterError, suggest
 from ..simulate.settings import count
@@ -151,15 +152,22 @@ def start_design(model, names, defaults, initial) -> np.ndarray:
                      else float(defaults[n]) for n in names])
 
 
-def check_start(names, x0, lo, hi, initial) -> None:
-    """The starting design must lie within the bounds (else the report would be false)."""
+def check_start(names, x0, lo, hi, initial, units=None) -> None:
+    """The starting design must lie within the bounds (else the report would be false);
+    ``units``: each design variable's unit, for the message."""
     outside = np.flatnonzero((x0 < lo) | (x0 > hi))
     if outside.size:
         k = int(outside[0])
+        unit = (units or {}).get(names[k], "")
         source = "given" if names[k] in initial else "the model's value"
-        raise ParameterError(f"design variable '{names[k]}': the initial value {x0[k]:g} ({source}) "
-                             f"lies outside its bounds {lo[k]:g}..{hi[k]:g}; widen the bounds or "
-                             "start inside them (initial=..., or --set on the command line)")
+        milli = (f"; a bare number is in {unit}: did you mean bounds of {format_quantity(lo[k] * 1e-3, unit)} "
+                 f"to {format_quantity(hi[k] * 1e-3, unit)}?" if unit and lo[k] * 1e-3 <= x0[k] <= hi[k] * 1e-3
+                 else "")
+        raise ParameterError(f"design variable '{names[k]}': the initial value "
+                             f"{format_quantity(x0[k], unit)} ({source}) lies outside its bounds "
+                             f"{format_quantity(lo[k], unit)} to {format_quantity(hi[k], unit)}"
+                             + (milli or "; widen the bounds or start inside them (initial=..., or "
+                                "--set on the command line)"))
 
 
 def check_solver_settings(max_iter, tol) -> None:

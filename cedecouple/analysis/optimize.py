@@ -107,7 +107,7 @@ def design_problem(scenarios, vary: dict[str, tuple[float, float]], minimize: st
     first = scenarios[0]
     defaults = first.model.all_parameters(first.model.parameter_vector(first.params))
     x0 = start_design(first.model, names, defaults, initial or {})
-    check_start(names, x0, lo, hi, initial or {})
+    check_start(names, x0, lo, hi, initial or {}, first.model.units)
     ev = DesignEvaluator(scenarios, names, lo, hi, needed, log)
     u0 = ev.start(x0)  # evaluated at x0 itself, not at unscaled(scaled(x0))
     v0, _ = ev(u0)

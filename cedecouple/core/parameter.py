@@ -91,10 +91,21 @@ class Parameter:
             return None
         from .unitformat import format_quantity
         unit = "" if self.unit in ("1", "") else self.unit
-        hint = (f"; a bare number is in {unit}: did you mean {format_quantity(v * 1e-3, unit)}?"
-                if unit and lo <= v * 1e-3 <= hi else "")
         return (f"parameter '{flat_name}' = {format_quantity(v, unit)} is outside its typical range "
-                f"{format_quantity(lo, unit)} to {format_quantity(hi, unit)}" + hint)
+                f"{format_quantity(lo, unit)} to {format_quantity(hi, unit)}" + self._milli_hint(v, v))
+
+    def _milli_hint(self, low: float, high: float) -> str:
+        """'; a bare number is in m: did you mean 4 mm to 12 mm?' where ``low``..``high``
+        [SI] is outside the typical range and a thousandth of it inside (the prefix left
+        out), else ''."""
+        from .unitformat import format_quantity
+        unit = "" if self.unit in ("1", "") else self.unit
+        lo, hi = self.typical
+        if not unit or not lo <= low * 1e-3 <= high * 1e-3 <= hi:
+            return ""
+        meant = format_quantity(low * 1e-3, unit) + (
+            "" if low == high else " to " + format_quantity(high * 1e-3, unit))
+        return f"; a bare number is in {unit}: did you mean {meant}?"
 
     def atypical_points(self, flat_name: str, values) -> str | None:
         """One warning for the ``values`` of a study (a sweep's points) outside the
@@ -107,7 +118,8 @@ class Parameter:
         lo, hi = self.typical
         return (f"parameter '{flat_name}' is outside its typical range {format_quantity(lo, unit)} to "
                 f"{format_quantity(hi, unit)} at {len(odd)} of {len(values)} points "
-                f"({format_quantity(min(odd), unit)} to {format_quantity(max(odd), unit)})")
+                f"({format_quantity(min(odd), unit)} to {format_quantity(max(odd), unit)})"
+                + self._milli_hint(min(odd), max(odd)))
 
     def atypical_bounds(self, flat_name: str, lo: float, hi: float) -> str | None:
         """The warning for a design variable's bounds ``lo``..``hi`` reaching outside the
@@ -118,7 +130,8 @@ class Parameter:
         unit = "" if self.unit in ("1", "") else self.unit
         return (f"parameter '{flat_name}': the bounds {format_quantity(lo, unit)} to "
                 f"{format_quantity(hi, unit)} reach outside its typical range "
-                f"{format_quantity(self.typical[0], unit)} to {format_quantity(self.typical[1], unit)}")
+                f"{format_quantity(self.typical[0], unit)} to {format_quantity(self.typical[1], unit)}"
+                + self._milli_hint(lo, hi))
 
     def with_unit(self, unit: str) -> "Parameter":
         """This declaration with another SI-coherent ``unit`` (a component instance's,
