@@ -24,8 +24,8 @@ relative. IPOPT's path here follows its metrics' integration noise: at 1e-8 (gra
 6e-4) it does not converge within MAX_ITER; at 1e-9 it converged in 22 iterations until
 the tangents of a located max were evaluated at the run's own state (a change of ~1e-7
 on this problem, a correction of up to 26 % at a peak just past a stiff touch), after
-which it wandered for its 40 iterations to 34.05 N; at 1e-10 it converges in 22 again, to
-the same optimum, each evaluation about 15 % dearer. WORKERS = 2 simulates the four
+which it wandered for its 40 iterations to 34.05 N; at 1e-10 it converged in 22 again
+(34 now: below), to the same optimum, each evaluation about 15 % dearer. WORKERS = 2 simulates the four
 scenarios of each design point on two processes (the same iterates, bitwise).
 
 Why the mean and not the worst case: the worst scenario is the fixed obstacle with 70 ms,
@@ -36,10 +36,13 @@ worst-case objective is flat; set WORST_CASE = True (or use ``cedecouple optimiz
 --worst-case``) to see it. Writes the optimum as JSON and a before/after plot of the force
 on the flange, and a plot of the iterations.
 
-Result (measured): IPOPT converges in 22 iterations (25 evaluations, each a simulation
-with sensitivities of every scenario: 8.1-8.9 s of wall time with 2 workers and 13.3-14.7 s
-in one process, on the machine at its slower speed, a plain round of the four scenarios
-0.29 s: docs/performance.md) to an orifice radius of 9.09 mm and the smallest
+Result (measured): IPOPT converges in 34 iterations (39 evaluations, each a simulation
+with sensitivities of every scenario: 24.7 s of wall time in one process, a plain round of
+the four scenarios 0.29 s, the second core taken by other work; docs/performance.md). It
+took 22 iterations (25 evaluations: 8.1-8.9 s with 2 workers and 13.3-14.7 s in one process
+at the same round's speed) until an integration up to a time event ended 4 ulps before it
+(765f622): the metrics moved by <= 9e-7, IPOPT's path with them, the optimum by 1e-9. It
+converges to an orifice radius of 9.09 mm and the smallest
 allowed preload, 500 Pa. The mean push peak falls from 28.79 N to 25.49 N (small object
 16.75 -> 11.83 N with either dead time, obstacle 78.38 -> 76.15 N with 70 ms and
 3.28 -> 2.17 N with 10 ms); the pull constraint is active in the small-object 70 ms
