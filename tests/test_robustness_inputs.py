@@ -277,7 +277,8 @@ def test_sweep_names_a_range_end_of_the_wrong_unit(tmp_path, capsys, spec, words
 def test_optimisation_bounds_that_exclude_the_start_are_refused():
     from cedecouple.analysis.optimize import Scenario, optimize
     model = loads(BASE, "m.yaml").compile()
-    with pytest.raises(ParameterError, match=r"initial value 100 \(the model's value\) lies outside"):
+    with pytest.raises(ParameterError, match=r"initial value 100 N/m \(the model's value\) lies outside its "
+                       r"bounds 200 N/m to 300 N/m; widen"):
         optimize([Scenario(model, {}, {"t_end": 0.1})], {"k": (200.0, 300.0)}, "peak", log=False)
 
 
