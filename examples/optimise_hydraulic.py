@@ -36,12 +36,14 @@ worst-case objective is flat; set WORST_CASE = True (or use ``cedecouple optimiz
 --worst-case``) to see it. Writes the optimum as JSON and a before/after plot of the force
 on the flange, and a plot of the iterations.
 
-Result (measured): IPOPT converges in 34 iterations (39 evaluations, each a simulation
-with sensitivities of every scenario: 24.7 s of wall time in one process, a plain round of
-the four scenarios 0.29 s, the second core taken by other work; docs/performance.md). It
-took 22 iterations (25 evaluations: 8.1-8.9 s with 2 workers and 13.3-14.7 s in one process
-at the same round's speed) until an integration up to a time event ended 4 ulps before it
-(765f622): the metrics moved by <= 9e-7, IPOPT's path with them, the optimum by 1e-9. It
+Result (measured): IPOPT converges in 23 iterations (29 evaluations, each a simulation
+with sensitivities of every scenario; 22 and 25 before an integration up to a time event
+ended just before it, which moved the metrics by <= 2e-6 and IPOPT's path with them, not
+the optimum, to 1e-9; 34 and 39 with a first version of that change): 19.6 s in one
+process and 18.7 s with 2 workers on the machine at its slowest (a plain round of the four
+scenarios with the example's metrics 0.49 s, the second core taken), 22-24 plain rounds;
+the 22 iterations took 8.1-8.9 s with 2 workers and 13.3-14.7 s in one process at a
+0.29 s round (docs/performance.md). It
 converges to an orifice radius of 9.09 mm and the smallest
 allowed preload, 500 Pa. The mean push peak falls from 28.79 N to 25.49 N (small object
 16.75 -> 11.83 N with either dead time, obstacle 78.38 -> 76.15 N with 70 ms and
