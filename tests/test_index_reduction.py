@@ -249,7 +249,7 @@ def test_initialization_of_a_reduced_model():
     assert x0["m1.s"] == pytest.approx(0.0, abs=1e-12) and x0["m1.v"] == pytest.approx(0.0, abs=1e-12)
     s = rod_pair()
     s.initial(free=["m2.v"], equations=["m2.v = 0"])
-    with pytest.raises(InitializationError, match=r"'m2\.v': index reduction made it an algebraic"):
+    with pytest.raises(InitializationError, match=r"'m2\.v' is an algebraic variable after index reduction"):
         s.compile()
 
 

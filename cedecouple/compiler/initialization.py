@@ -37,6 +37,7 @@ from .flatten import FlatModel
 from .initial_dimensions import check_equation_dimensions, check_guess_dimension, name_dimensions
 from .knowns import Knowns
 from .sxvectors import _foreign, _vcat
+from .aliases import KNOWN
 from .wellposed import StructuralState
 
 __all__ = ["InitializationSystem", "StartSolver", "initialization_system"]
@@ -74,12 +75,11 @@ def initialization_system(fm: FlatModel, knowns: Knowns, st: StructuralState,
     ``values``: every variable and its expression of (t, x, z, p, e)."""
     decl = fm.initial
     if not (decl["steady"] or decl["equations"] or decl["free"]):
-        _guess(decl.get("guess", {}), [], fm, knowns)  # a guess for a start nothing releases
+        _guess(decl.get("guess", {}), [], fm, knowns, st)  # a guess for a start nothing releases
         return None
     state_names = [st.variables.names[u] for u in st.states]
-    steady_rows = _steady_rows(decl["steady"], state_names)
-    demoted = [st.variables.names[u] for u in st.demoted]
-    released = sorted(set(steady_rows) | set(_free_rows(decl["free"], state_names, demoted)))
+    steady_rows = _steady_rows(decl["steady"], state_names, st)
+    released = sorted(set(steady_rows) | set(_free_rows(decl["free"], state_names, st)))
     X, Z = st.state_vector, solved.algebraic_vector
     W = ca.vertcat(*[ca.SX.sym(f"init:{state_names[r]}") for r in released], Z) if (released or Z.numel()) \
         else ca.SX(0, 1)
@@ -110,7 +110,7 @@ def initialization_system(fm: FlatModel, knowns: Knowns, st: StructuralState,
                                   "which is not a variable, parameter or the time")
     _check_structure(unknown_names, labels, res, W)
     guess = ca.vertcat(x0[released], z0) if W.numel() else ca.SX(0, 1)
-    for k, value in _guess(decl.get("guess", {}), unknown_names, fm, knowns).items():
+    for k, value in _guess(decl.get("guess", {}), unknown_names, fm, knowns, st).items():
         guess[k] = value
     return InitializationSystem(unknown_names, W, guess, labels, res, x_start, W[n_rel:, 0], tuple(steady_rows))
 
@@ -245,7 +245,8 @@ def convergence_excess(init: InitializationSystem, P: ca.SX) -> ca.Function:
     return ca.Function("initialization_excess", [w, p], [worst, step])
 
 
-def _guess(guesses: dict, unknown_names: list[str], fm: FlatModel, knowns: Knowns) -> dict[int, ca.SX]:
+def _guess(guesses: dict, unknown_names: list[str], fm: FlatModel, knowns: Knowns,
+           st: StructuralState) -> dict[int, ca.SX]:
     """{unknown's index: Newton's first iterate [SI], of p} of the declared ``initial``
     guesses (name -> (prefix, number, quantity or expression of parameters)); only
     Newton's unknowns take one: the released states, and a DAE's algebraic variables."""
@@ -254,6 +255,9 @@ def _guess(guesses: dict, unknown_names: list[str], fm: FlatModel, knowns: Known
         if name not in unknown_names:
             known = name in fm.variables and fm.variables[name].is_state
             unknowns = f"Newton's unknowns: {', '.join(unknown_names) or 'none'}"
+            why = _why_not_a_state(name, st)
+            if why:
+                raise InitializationError(f"initial guess '{name}' {why} ({unknowns})")
             raise InitializationError(
                 f"initial guess '{name}': its start value is not released (initial: steady / free), so "
                 f"Newton never starts from it ({unknowns})" if known else
@@ -271,25 +275,55 @@ def _guess(guesses: dict, unknown_names: list[str], fm: FlatModel, knowns: Known
     return out
 
 
-def _steady_rows(prefixes: list[str], state_names: list[str]) -> list[int]:
+def _steady_rows(prefixes: list[str], state_names: list[str], st: StructuralState) -> list[int]:
     rows: list[int] = []
     for prefix in prefixes:
         hit = [r for r, n in enumerate(state_names) if n.startswith(prefix)]
         if not hit:
-            raise InitializationError(f"initial steady '{prefix[:-1] or 'all'}': no state under "
-                                      f"this path. States: {', '.join(state_names) or 'none'}")
+            fates = [(n, _fate(n, st)) for u, n in enumerate(st.variables.names)
+                     if st.variables.declared_state[u] and n.startswith(prefix)]
+            why = "; ".join(f"'{n}' {fate[0]}" for n, fate in fates if fate)
+            raise InitializationError(
+                f"initial steady '{prefix[:-1] or 'all'}': no state under this path"
+                + (f" (the compiler kept none of its states: {why}; make the component "
+                   "whose states are kept steady instead)" if why else "")
+                + f". States: {', '.join(state_names) or 'none'}")
         rows += [r for r in hit if r not in rows]
     return rows
 
 
-def _free_rows(free: list[str], state_names: list[str], demoted: list[str]) -> list[int]:
+def _fate(name: str, st: StructuralState) -> tuple[str, str] | None:
+    """What the compiler made of the declared state ``name`` where it is no state of the
+    model: (what it is, what to do instead); None where it is a state or never was one."""
+    names = st.variables.names
+    u = names.index(name) if name in names else None
+    if u is None or not st.variables.declared_state[u]:
+        return None
+    if u in st.demoted:
+        return ("is an algebraic variable after index reduction (a constraint determines it "
+                "from the states kept)", "release one of the states it follows instead")
+    if u not in st.forest:
+        return None
+    root = st.forest.find(u)[0]
+    if root == KNOWN:
+        return ("is fixed by the model (a position source or a fixed point determines it)",
+                "drop it from the initial section")
+    return (f"is joined rigidly to '{names[root]}' (merged into one state)",
+            f"release '{names[root]}' instead (an initial equation may still name '{name}')")
+
+
+def _why_not_a_state(name: str, st: StructuralState) -> str | None:
+    """:func:`_fate` as the rest of a sentence that starts with the name."""
+    fate = _fate(name, st)
+    return None if fate is None else f"{fate[0]}, so it has no start value of its own; {fate[1]}"
+
+
+def _free_rows(free: list[str], state_names: list[str], st: StructuralState) -> list[int]:
     rows = []
     for name in free:
-        if name in demoted:
-            raise InitializationError(
-                f"initial free '{name}': index reduction made it an algebraic variable (a "
-                "constraint determines it from the states kept), so it has no start value to "
-                f"release; release one of the states it follows instead. States: {', '.join(state_names)}")
+        why = _why_not_a_state(name, st)
+        if why:
+            raise InitializationError(f"initial free '{name}' {why}. States: {', '.join(state_names)}")
         if name not in state_names:
             raise InitializationError(f"initial free '{name}' is not a state."
                                       + suggest(name, state_names)
