@@ -26,14 +26,20 @@ def trapezoid(t, a, d, v_c, t_brake, s0=0.0):
 
     def free(tt):  # no braking
         s = if_else(tt < t1, 0.5 * a * tt ** 2, 0.5 * a * t1 ** 2 + v_c * (tt - t1))
-        return s, fmin(a * tt, v_c)
+        # the velocity switches where the position does (tt < t1), so that at t1 (a time
+        # event) both take the phase that starts there: fmin(a tt, v_c) alone has a time
+        # derivative of a / 2 at the tie, half the acceleration, on a body driven rigidly
+        return s, if_else(tt < t1, fmin(a * tt, v_c), v_c)
 
     s_free, v_free = free(t)
     s_b, v_b = free(t_brake)                              # state when braking starts
     tau = t - t_brake
     t_stop = v_b / d                                      # braking duration [s]
-    s_brk = if_else(tau < t_stop, s_b + v_b * tau - 0.5 * d * tau ** 2, s_b + 0.5 * v_b ** 2 / d)
-    v_brk = if_else(tau < t_stop, v_b - d * tau, 0 * tau)
+    # stopped from t >= t_brake + t_stop, the stop's time event itself (tau < t_stop rounds
+    # either way there: the braking law could still hold at that event)
+    braking = t < t_brake + t_stop
+    s_brk = if_else(braking, s_b + v_b * tau - 0.5 * d * tau ** 2, s_b + 0.5 * v_b ** 2 / d)
+    v_brk = if_else(braking, v_b - d * tau, 0 * tau)
     tpos = t > 0
     s = if_else(t < t_brake, s_free, s_brk)
     v = if_else(t < t_brake, v_free, v_brk)
