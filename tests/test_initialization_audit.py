@@ -3,6 +3,8 @@ audited"): starts against closed forms, their parameter derivatives by both meth
 body driven rigidly through the trapezoidal drive's kinks, and the errors of an
 ``initial:`` section that names a state the compiler did not keep."""
 
+import re
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -187,3 +189,35 @@ def test_the_kept_state_released_instead_starts_the_rod_pair_at_its_closed_form_
     assert x0 == pytest.approx([3.0 / 10.0, 0.0], abs=1e-14)
     x0 = rod_pair(free=["m1.s"], equations=["m2.s = 0.3"]).compile().initial_state()
     assert x0[0] == pytest.approx(0.2, abs=1e-15)
+
+
+SPRING_MASS_YAML = """
+name: spring_mass
+components:
+  wall: {type: Fixed}
+  spring: {type: Spring, c: 400 N/m, s_rel0: 0.1 m}
+  mass: {type: Mass, m: 2 kg, s0: 0.5 m}
+  push: {type: ConstantForce, F: 20 N}
+connections:
+  - [wall.flange, spring.flange_a]
+  - [spring.flange_b, mass.flange_a]
+  - [push.flange, mass.flange_b]
+initial:
+  INITIAL
+"""
+
+
+@pytest.mark.parametrize("initial,message", [
+    ("steady: [mass]\n  equations: ['spring.f = 20']", "over-specified"),
+    ("free: [mass.s, mass.v]\n  equations: ['der(mass.v) = 0']", "under-specified.*no equation determines mass.v"),
+])
+def test_an_initial_section_that_counts_wrong_is_reported_at_its_line(initial, message):
+    """An over- or under-specified initialization of a file is an error at its initial
+    section, as the command line reports it (it was reported at line 1 of the file)."""
+    from cedecouple.io.yamlio import loads, locate_error
+    system = loads(SPRING_MASS_YAML.replace("INITIAL", initial))
+    with pytest.raises(InitializationError) as err:
+        system.compile()
+    assert re.search(rf":13: initial: initialization {message}", str(locate_error(system, err.value)))
+    assert loads(SPRING_MASS_YAML.replace("INITIAL", "steady: [mass]")).compile().initial_state() == \
+        pytest.approx([0.15, 0.0], abs=1e-15)

@@ -23,7 +23,9 @@ INITIAL_KEYS = {"steady": "subsystem or component paths, or 'all'",
 
 
 def read_initial(reader: NodeReader, system, node: Node, lines: dict) -> None:
-    """Read the section into ``system.initial``; record its line in ``lines``."""
+    """Read the section into ``system.initial``; record its line in ``lines`` (the
+    section's own under ``("initial", "")``, each key's under ``("initial", key)``)."""
+    lines[("initial", "")] = node.line
     if node.kind == "scalar" and node.value == "steady":  # initial: steady (the whole system)
         system.initial(steady=["all"])
         lines[("initial", "steady")] = node.line

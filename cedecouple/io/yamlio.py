@@ -147,12 +147,30 @@ def locate_error(system: System, err: Exception) -> YamlError:
         found = _initial_entry(system, key, quoted.group(2), "")
         if found:
             return YamlError(*found, msg)
+    if msg.startswith(("initialization over-specified", "initialization under-specified",
+                       "initial equations depend on")):  # the section as a whole
+        found = _initial_section(system)
+        if found:
+            return YamlError(*found, msg)
     for cand in re.findall(r"'([A-Za-z_][\w]*(?:\.[\w]+)*)'", msg):
         file, line, key = _location(system, cand)
         if key:
             return YamlError(file, line, key, msg)
     file = getattr(system, "yaml_file", system.source or "<python>")
     return YamlError(file, 1, "", msg)
+
+
+def _initial_section(system: System):
+    """(file, line, "initial") of the first ``initial:`` section, the file's own or else
+    a subsystem's (searched depth first); None if no file has one."""
+    lines = getattr(system, "yaml_lines", {})
+    if ("initial", "") in lines:
+        return getattr(system, "yaml_file", system.source), lines[("initial", "")], "initial"
+    for comp in system.components.values():
+        found = _initial_section(comp) if isinstance(comp, System) else None
+        if found:
+            return found
+    return None
 
 
 def _initial_entry(system: System, key: str, text: str, prefix: str):
