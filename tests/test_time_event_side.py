@@ -19,7 +19,8 @@ import cedecouple as cd
 from cedecouple.io.yamlio import load, simulation_options
 from cedecouple.core.component import Component, Variable
 from cedecouple.core.ports import Flange, RealInput
-from cedecouple.library import Fixed, Gain, Mass, SignalForce, Spring, Step
+from cedecouple.library import (Constant, Fixed, Gain, Mass, SignalForce, Spring, SpringDamper, Step,
+                                TrapezoidalDrive)
 from cedecouple.simulate.plan import EVENT_SIDE_FRACTION, TimeRef
 
 MODELS = Path(__file__).resolve().parent.parent / "models" / "examples"
@@ -190,3 +191,41 @@ def test_a_dae_sample_at_a_time_event_is_its_right_limit_throughout():
     assert (w[at - 1], w[at], r["mass.v"][at]) == (0.0, pytest.approx(1.0, abs=1e-12), 0.0)
     after = r.t > T_STEP
     np.testing.assert_allclose(r["mass.v"][after], 1.0 * (r.t[after] - T_STEP), atol=1e-9)
+
+
+def drive_pair():
+    """A trapezoidal drive (a 5, d 9 m/s^2, 1 m/s, braking 70 ms after t = 0.3 s) moves a
+    2 kg body rigidly; a spring-damper (400 N/m, 3 N.s/m) ties a 0.7 kg body to it, at
+    rest at the start. The drive's reaction force is least just before the stop, while
+    the body still brakes at 9 m/s^2 and the spring pulls it back."""
+    s = cd.System("drive_pair")
+    s.add("trig", Constant(k=0.3))
+    s.add("drive", TrapezoidalDrive(a=5.0, d=9.0, v_cruise=1.0, dead_time=0.07))
+    s.add("mass", Mass(m=2.0))
+    s.add("k", SpringDamper(c=400.0, d=3.0, s_rel0=0.2))
+    s.add("m2", Mass(m=0.7, s0=0.25))
+    for a, b in [("trig.y", "drive.trigger"), ("drive.flange", "mass.flange_a"),
+                 ("mass.flange_b", "k.flange_a"), ("k.flange_b", "m2.flange_a")]:
+        s.connect(a, b)
+    s.initial(steady=["m2"])
+    return s.compile()
+
+
+def test_a_min_just_before_a_time_event_moves_with_the_event():
+    """The minimum of the drive's reaction force is its left limit at the drive's stop (a
+    time event): the search offered only the knot's right limit there and found the
+    minimum 6.6e-12 s before the stop as an interior root, whose gradient (both methods)
+    missed the stop time's shift: d/d dead_time 37.1 against -49.6 (central differences),
+    d/d d -3.21 against -2.14. Now the knot's left limit is a candidate, at the knot."""
+    model = drive_pair()
+    run = dict(t_end=0.6, dt=1e-3, rtol=1e-11, atol=1e-13)
+    metrics = {"F_min": {"min": "mass.flange_a.f"}}
+    wrt = ["drive.dead_time", "drive.d"]
+    for method in ("tangents", "replay"):
+        grad = model.sensitivities(metrics=metrics, wrt=wrt, method=method, **run).gradient["F_min"]
+        for name in wrt:
+            p0 = model.defaults[name]
+            h = 1e-4 * p0
+            up, down = (model.simulate(params={name: p0 + sign * h}, metrics=metrics, **run).metrics["F_min"]
+                        for sign in (1, -1))
+            assert grad[name] == pytest.approx((up - down) / (2 * h), rel=1e-4), (method, name)

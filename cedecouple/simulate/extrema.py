@@ -97,6 +97,22 @@ def _rises_inside(va, vb, ra, rb) -> np.ndarray:
     return ((ra > 0) & ((rb < 0) | (vb < va))) | ((rb < 0) & (va < vb))
 
 
+def _time_event_ends(result) -> list[tuple[int, float]]:
+    """(knot, gap [s]) of each knot that ends a segment up to a time event, its state
+    taken the gap before the event (kept on the knots)."""
+    def find():
+        plan = result.plan
+        ends = {("seg", s, len(plan.steps[s].times) - 1): plan.steps[s] for s in getattr(plan, "stop_e", {})}
+        found = []
+        for b, ref in enumerate(result.knots.refs):
+            seg = ends.get(tuple(ref))
+            if seg is not None:
+                gap = seg.end.approach(seg.times[-2] if len(seg.times) > 1 else seg.start.t)
+                found += [(b, gap)] if gap else []
+        return found
+    return kept_on_knots(result.knots, ("time_event_ends",), find)
+
+
 class ExtremumSearch:
     """One extremum search (``sense`` +1: max, -1: min) over the window [t0, t1]."""
 
@@ -159,6 +175,16 @@ class ExtremumSearch:
             if self.best.value > self.chosen.value:
                 self.chosen = self.best
 
+    def offer_left_limits(self) -> None:
+        """:meth:`offer` the left limit at each knot that ends a segment up to a time
+        event: the knot's state is the one just before it (``TimeRef.approach``), its value
+        there (tau = minus the gap) the law's before the event; the knot's own value is the
+        right limit (a drive's reaction force just before its stop, the body's minimum,
+        was found 6.6e-12 s before it as an interior root, whose gradient missed the stop
+        time's shift)."""
+        for b, gap in _time_event_ends(self.result):
+            self.offer(self.at(b, -gap)[0], b, -gap)
+
     def tol(self) -> float:
         return 1e-9 * max(abs(self.best.value), 1e-12)
 
@@ -176,6 +202,7 @@ class ExtremumSearch:
     def run(self) -> Extremum:
         kn, t0, t1 = self.kn, self.t0, self.t1
         self.offer_knots(np.flatnonzero((kn.t >= t0 - 1e-13) & (kn.t <= t1 + 1e-13)))
+        self.offer_left_limits()
         for edge in (t0, t1):  # window edges between knots
             k = kn.index_after(edge)
             if edge - kn.t[k] > 1e-13:
