@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from .plan import time_event_ends
 from .trajectory_points import kept_on_knots, point_integral, point_state, value_and_rate, watched
 from .watch import Watch
 
@@ -101,15 +102,9 @@ def _time_event_ends(result) -> list[tuple[int, float]]:
     """(knot, gap [s]) of each knot that ends a segment up to a time event, its state
     taken the gap before the event (kept on the knots)."""
     def find():
-        plan = result.plan
-        ends = {("seg", s, len(plan.steps[s].times) - 1): plan.steps[s] for s in getattr(plan, "stop_e", {})}
-        found = []
-        for b, ref in enumerate(result.knots.refs):
-            seg = ends.get(tuple(ref))
-            if seg is not None:
-                gap = seg.end.approach(seg.times[-2] if len(seg.times) > 1 else seg.start.t)
-                found += [(b, gap)] if gap else []
-        return found
+        ends = time_event_ends(result.plan.steps, result.knots.refs)
+        gaps = [(b, seg.end.approach(seg.times[-2] if len(seg.times) > 1 else seg.start.t)) for b, seg in ends]
+        return [(b, gap) for b, gap in gaps if gap]
     return kept_on_knots(result.knots, ("time_event_ends",), find)
 
 

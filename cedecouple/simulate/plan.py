@@ -20,7 +20,7 @@ import numpy as np
 from ..compiler.conditions import Crossing
 
 __all__ = ["EVENT_SIDE_FRACTION", "TimeRef", "Segment", "CrossingStep", "ActionStep", "Plan", "IntegratorSettings", "Trajectory",
-           "grid_index", "grid_positions", "merge_close", "points_between", "same_time"]
+           "grid_index", "grid_positions", "merge_close", "points_between", "same_time", "time_event_ends"]
 
 #: two times at most this far apart [s] are the same detection point: the point nearest
 #: a restart, if within it, is that restart's sample (:func:`grid_index`); every other
@@ -176,6 +176,15 @@ class Segment:
 
     def key(self) -> tuple:
         return ("segment", self.start.key(), tuple(self.inner), self.end.key())
+
+
+def time_event_ends(steps, refs) -> list[tuple[int, Segment]]:
+    """(knot, segment) of each knot of ``refs`` (a run's knot references, ``("seg", step,
+    point)`` for a segment's points) that ends a segment of ``steps`` up to a time event:
+    its state is the one :meth:`TimeRef.approach` before the event."""
+    ends = {("seg", s, len(st.inner)): st for s, st in enumerate(steps)
+            if isinstance(st, Segment) and st.end.kind == "time_event"}
+    return [(k, ends[ref]) for k, ref in enumerate(map(tuple, refs)) if ref in ends]
 
 
 @dataclass(frozen=True, eq=False)

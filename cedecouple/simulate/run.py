@@ -28,7 +28,7 @@ from .jumps import also_fired, smooth_first, step_marks
 from .knots import Knots
 from .lookahead import look_ahead
 from .plan import (TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index,
-                   merge_close, points_between)
+                   merge_close, points_between, time_event_ends)
 from .result import Result, fired_events
 from .segment_stops import advance_to_crossing, segment_stops
 from .samples import conditions_at, run_samples
@@ -465,7 +465,6 @@ class Run:
             stats._fill = partial(solver_counts, self.sim, result.plan, self.watch)
         return result
 
-
     def sample_z(self, shown) -> np.ndarray:
         """The algebraic states of the knots ``shown``; at the end of a segment up to a time
         event solved again there, with the law switched on at it: the sample's right limit,
@@ -473,12 +472,13 @@ class Run:
         kn, Z = self.knots, self.knots.Z[shown]
         if not Z.shape[1] or not self.stop_e:
             return Z
-        ends = {("seg", s, len(self.steps[s].times) - 1) for s in self.stop_e}
-        t, X, E = kn.t[shown], kn.X[shown], kn.E[shown]
-        for i, ref in enumerate(compress(kn.refs, shown)):
-            if tuple(ref) in ends:
-                Z[i] = np.asarray(self.sim.consistent_z(float(t[i]), X[i], Z[i], self.p, E[i])).ravel()
+        row = np.cumsum(shown) - 1  # each shown knot's row among the samples
+        for k, _ in time_event_ends(self.steps, kn.refs):
+            if shown[k]:
+                i = row[k]
+                Z[i] = np.asarray(self.sim.consistent_z(float(kn.t[k]), kn.X[k], Z[i], self.p, kn.E[k])).ravel()
         return Z
+
 
 def solver_counts(sim, plan: Plan, watch: Watch) -> dict[str, int]:
     """The solver statistics of the run of ``plan`` (with the quadratures of ``watch``):

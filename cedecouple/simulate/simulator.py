@@ -492,4 +492,3 @@ class Simulator:
         """The error for an integration that failed on the points ``seg`` after t0
         (:func:`cedecouple.simulate.failure.integration_failure`)."""
         return integration_failure(self, t0, seg, x, z, p, e, settings, err)
-

@@ -27,7 +27,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from .plan import Segment
+from .plan import time_event_ends
 from .watch import variable_expression
 
 __all__ = ["MARGIN", "Stretch", "stretches", "window_integral", "exp_integrator", "exp_dae",
@@ -51,9 +51,7 @@ def _cuts(result) -> tuple[np.ndarray, np.ndarray]:
     cached = result.__dict__.get("_stretch_cuts")
     if cached is None:
         kn, plan = result.knots, result.plan
-        ends = {("seg", s, len(st.inner)) for s, st in enumerate(plan.steps)
-                if isinstance(st, Segment) and not st.end.is_fixed}
-        events = np.array([i for i, ref in enumerate(kn.refs) if ref in ends], dtype=int)
+        events = np.array([k for k, _ in time_event_ends(plan.steps, kn.refs)], dtype=int)
         cached = result.__dict__["_stretch_cuts"] = (np.flatnonzero(~kn.joins_arr), events)
     return cached
 
