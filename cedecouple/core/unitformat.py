@@ -100,10 +100,11 @@ def unit_quotient(numerator: str, denominator: str) -> str:
     if num is None or den is None:
         return ""
     dims = tuple(a - b for a, b in zip(num, den))
-    coherent = parse_unit(numerator).factor == parse_unit(denominator).factor  # an SI factor 1
+    den_factor = parse_unit(denominator).factor
+    coherent = parse_unit(numerator).factor == den_factor  # the quotient's factor to SI is 1
     if dims == DIMENSIONLESS and coherent:
         return "1"
-    if den == DIMENSIONLESS and parse_unit(denominator).factor == 1.0:
+    if den == DIMENSIONLESS and den_factor == 1.0:
         return numerator
     if num != DIMENSIONLESS and _simple(numerator) and _simple(denominator):
         return f"{numerator}/{denominator}"

@@ -102,8 +102,7 @@ def _time_event_ends(result) -> list[tuple[int, float]]:
     """(knot, gap [s]) of each knot that ends a segment up to a time event, its state
     taken the gap before the event (kept on the knots)."""
     def find():
-        ends = time_event_ends(result.plan.steps, result.knots.refs)
-        gaps = [(b, seg.end.approach(seg.times[-2] if len(seg.times) > 1 else seg.start.t)) for b, seg in ends]
+        gaps = [(b, seg.end_gap()) for b, seg in time_event_ends(result.plan.steps, result.knots.refs)]
         return [(b, gap) for b, gap in gaps if gap]
     return kept_on_knots(result.knots, ("time_event_ends",), find)
 
@@ -178,7 +177,8 @@ class ExtremumSearch:
         was found 6.6e-12 s before it as an interior root, whose gradient missed the stop
         time's shift)."""
         for b, gap in _time_event_ends(self.result):
-            self.offer(self.at(b, -gap)[0], b, -gap)
+            if self.t0 - 1e-13 <= self.kn.t[b] - gap <= self.t1 + 1e-13:  # else offer() drops it
+                self.offer(self.at(b, -gap)[0], b, -gap)
 
     def tol(self) -> float:
         return 1e-9 * max(abs(self.best.value), 1e-12)

@@ -164,13 +164,17 @@ class Segment:
         """Every point the segment stops at: the inner times, then the end [s]."""
         return np.concatenate((self.inner, (self.end.t,)))
 
+    def end_gap(self) -> float:
+        """How far [s] before its end the segment's integration ends
+        (:meth:`TimeRef.approach` from its last point before the end)."""
+        return self.end.approach(self.times[-2] if len(self.times) > 1 else self.start.t)
+
     def to_end(self, cur, t_end):
         """The duration [s] of the bridge from ``cur`` (its last point before the end) to
         the end ``t_end`` (numbers, or MX in the replay): to a time event, up to |t_end|
-        :data:`EVENT_SIDE_FRACTION` before it (:meth:`TimeRef.approach`; the replay's
-        graph computes the gap from its own symbolic t_end, to the bits of the run's)."""
-        start = self.times[-2] if len(self.times) > 1 else self.start.t
-        if self.end.approach(start):
+        :data:`EVENT_SIDE_FRACTION` before it (:meth:`end_gap`; the replay's graph
+        computes the gap from its own symbolic t_end, to the bits of the run's)."""
+        if self.end_gap():
             return t_end - cur - abs(t_end) * EVENT_SIDE_FRACTION
         return t_end - cur
 

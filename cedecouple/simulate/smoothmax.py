@@ -79,14 +79,12 @@ def stretches(result, t0: float, t1: float) -> list[Stretch]:
 
 def _short_of_event(result, s: Stretch) -> Stretch:
     """The stretch ``s``, ending just before its end knot where that is a time event
-    (tau_b < 0: :meth:`~cedecouple.simulate.plan.TimeRef.approach`, as the run's own
-    integration to it), so that no step of it sees the law switched on there."""
+    (tau_b < 0: :meth:`~cedecouple.simulate.plan.Segment.end_gap`, where the run's own
+    integration to it ended), so that no step of it sees the law switched on there."""
     a, tau_a, b, tau_b = s
-    ref = result.knots.refs[b]
     if tau_b != 0 or b not in _cuts(result)[1]:
         return s
-    start = float(result.knots.t[a] + tau_a)
-    gap = result.plan.steps[ref[1]].end.approach(start)
+    gap = result.plan.steps[result.knots.refs[b][1]].end_gap()
     return s if gap == 0 else Stretch((a, tau_a, b, -gap))
 
 
