@@ -173,7 +173,7 @@ class ExtremumKind(OneSampleKind):
         if shifts is not None and tau != 0:
             tau = ca.MX.sym(f"tau{len(shifts)}")
             shifts.append(tau)
-        return _value_at(graph, ref, tau, metric.of, self._edge(metric, result, found))
+        return _value_at(graph, ref, tau, metric.of, self._edge(metric, result, found), found.tau < 0)
 
     @staticmethod
     def _edge(metric, result, found) -> float | None:
@@ -201,7 +201,7 @@ class ExtremumKind(OneSampleKind):
                                                     self._sample_peak(metric, result))
             return super().structure(metric, result) + extra
         found = _located(metric, result, self.sense)
-        where = None if found is None else (result.knots.refs[found.knot], found.tau == 0,
+        where = None if found is None else (result.knots.refs[found.knot], float(np.sign(found.tau)),
                                             self._edge(metric, result, found),
                                             _kink(metric, result, self.sense, found) is not None)
         return MetricKind.structure(self, metric, result) + (metric.window, metric.after, where,

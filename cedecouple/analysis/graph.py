@@ -98,20 +98,24 @@ class Graph:
         (:mod:`cedecouple.simulate.knots`)."""
         return self.replay.knot(ref)
 
-    def value_at(self, ref: tuple, tau, name: str, at: float | None = None):
+    def value_at(self, ref: tuple, tau, name: str, at: float | None = None, left: bool = False):
         """``name`` at a duration tau [s] (a number or MX) from the knot ``ref``; with
         ``at``, at that fixed time [s] instead (a window's edge, tau past the knot in this
         run): the duration is ``at - t_knot``, so the point does not move with the knot
-        (a crossing's)."""
+        (a crossing's). ``left``: tau < 0, the left limit at a time event's knot, whose
+        state is the one tau before it; at a fixed time it takes the law before the event."""
         if self._points is not None:
-            return self._points.value_at(ref, tau, name, at)
+            return self._points.value_at(ref, tau, name, at, left)
         t, x, z, e, _ = self.knot(ref)
         if isinstance(tau, (int, float)) and tau == 0 and (at is None or not knot_moves(t, self.P)):
             return self._evaluate(name, t, x, z, e)
+        start = t
         if at is not None:  # on a knot that moves: a bridge of length 0 that it does not
+            if left:  # from where the state is, by the law before the event
+                start = t + tau
             tau = at - t
-        xb, zb = self.replay.sim.bridge(x, z, ca.vertcat(self.P, e), t, tau, self.replay.plan.settings)
-        return self._evaluate(name, t + tau, xb, zb, e)
+        xb, zb = self.replay.sim.bridge(x, z, ca.vertcat(self.P, e), start, tau, self.replay.plan.settings)
+        return self._evaluate(name, start + tau, xb, zb, e)
 
     def integral_to(self, ref: tuple, tau, name: str, at: float | None = None):
         """The integral of ``name`` from the start to a duration tau [s] from a knot (with

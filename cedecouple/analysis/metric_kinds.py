@@ -137,8 +137,8 @@ def _at_event(graph, index: int, name: str):
     return graph.at_event(index, name)
 
 
-def _value_at(graph, ref: tuple, tau, name: str, at: float | None = None):
-    return graph.value_at(ref, tau, name, at)
+def _value_at(graph, ref: tuple, tau, name: str, at: float | None = None, left: bool = False):
+    return graph.value_at(ref, tau, name, at, left)
 
 
 def _integral_to(graph, ref: tuple, tau, name: str, at: float | None = None):

@@ -70,8 +70,8 @@ class SampleGraph:
         self.point_syms.append(sym)
         return sym
 
-    def value_at(self, ref, tau, name, at=None):
-        return self._point("value", ref, tau, name, at)
+    def value_at(self, ref, tau, name, at=None, left=False):
+        return self._point("value", ref, tau, name, at, left)
 
     def integral_to(self, ref, tau, name, at=None):
         return self._point("integral", ref, tau, name, at)

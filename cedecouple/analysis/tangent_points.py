@@ -62,9 +62,12 @@ class PointTangents:
         point does not move with a crossing's knot)."""
         return np.zeros(self.n) if at is None else -s.dt
 
-    def value_at(self, ref: tuple, tau: float, name: str, at: float | None = None) -> tuple[float, np.ndarray]:
+    def value_at(self, ref: tuple, tau: float, name: str, at: float | None = None,
+                 left: bool = False) -> tuple[float, np.ndarray]:
         """``name`` at a duration tau [s] from the knot ``ref`` and its tangents (with
-        ``at``: at that fixed time, tau past the knot): at a
+        ``at``: at that fixed time, tau past the knot; ``left``: tau < 0, the left limit
+        at a time event's knot, its state the knot's, at a fixed time by the law before
+        the event, as the replay's :meth:`~cedecouple.analysis.graph.Graph.value_at`): at a
         located extremum, the envelope theorem's dy/dp (one bridge over tau for the
         tangents). It is evaluated at the run's own state there (the search's bridge,
         :func:`~cedecouple.simulate.trajectory_points.point_state`), where dy/dt = 0, not at
@@ -76,7 +79,8 @@ class PointTangents:
         x, dx, z, dz, dt = s.x, s.dx, s.z, s.dz, s.dt
         if tau > 0 or _moves(s, at):  # on a knot that moves: a bridge of length 0
             dT = self._fixed(s, at)
-            _, dx, _, dz, _ = self.bridge_from(s, float(tau), dT)
+            start = TangentPoint(s.t + tau, *_state_and_tangents(s)) if left else s
+            _, dx, _, dz, _ = self.bridge_from(start, max(float(tau), 0.0), dT)
             if tau > 0:
                 x, z = point_state(self.result, self._knot_index[ref], tau)
             dt = s.dt + dT
@@ -196,6 +200,11 @@ def variable_row(model, name: str) -> ca.Function:
         ins = f.sx_in()
         return ca.Function(f"row_{k}", ins, [f.call(ins)[0][i]])
     return model.simulator.shared_function(("variable_row", k), build)
+
+
+def _state_and_tangents(s: TangentPoint) -> tuple:
+    """(x, z, e, dt, dx, dz, de, dq) of a point: all of it but its time."""
+    return s.x, s.z, s.e, s.dt, s.dx, s.dz, s.de, s.dq
 
 
 def _moves(s: TangentPoint, at: float | None) -> bool:

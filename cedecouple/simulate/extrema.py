@@ -177,7 +177,7 @@ class ExtremumSearch:
         was found 6.6e-12 s before it as an interior root, whose gradient missed the stop
         time's shift)."""
         for b, gap in _time_event_ends(self.result):
-            if self.t0 - 1e-13 <= self.kn.t[b] - gap <= self.t1 + 1e-13:  # else offer() drops it
+            if self.t0 < self.kn.t[b] and self.kn.t[b] - gap <= self.t1 + 1e-13:
                 self.offer(self.at(b, -gap)[0], b, -gap)
 
     def tol(self) -> float:
@@ -196,8 +196,8 @@ class ExtremumSearch:
 
     def run(self) -> Extremum:
         kn, t0, t1 = self.kn, self.t0, self.t1
+        self.offer_left_limits()  # first: a tie with the knot's right limit keeps it
         self.offer_knots(np.flatnonzero((kn.t >= t0 - 1e-13) & (kn.t <= t1 + 1e-13)))
-        self.offer_left_limits()
         for edge in (t0, t1):  # window edges between knots
             k = kn.index_after(edge)
             if edge - kn.t[k] > 1e-13:
