@@ -2,21 +2,23 @@
 hydraulic model (``examples/optimise_hydraulic.py``: 2 design variables, 4 scenarios).
 
 Runs the example's problem as the example states it (its scenarios, bounds, objective,
-constraint and workers, imported from the example), without the plot, once with the
-scenarios in this process (``workers=1``) and once on the example's worker processes,
-interleaved (``--pairs N``: N of each, alternating), and reports for each IPOPT's
-iterations, the evaluations (every scenario once, with gradients), the simulations
-(counted in the workers too), the wall time, the CPU time (this process and its
-workers), the load average before and after, and the ratio to one plain round of the 4
-scenarios measured in the same run (the time of an evaluation without gradients). A
-pure-Python control measures how much of the second core the shared machine gives (2.0
-when it is free). Issue 15 asks for under 10 s on this 2-core machine.
+constraint, solver and workers, imported from the example), without the plot, once with
+the scenarios in this process (``workers=1``) and once on the example's worker processes,
+interleaved (``--pairs N``: N of each, alternating; ``--solver sqp ipopt``: each solver
+in every pair), and reports for each the solver's iterations, the evaluations (every
+scenario once, with gradients), the simulations (counted in the workers too), the wall
+time, the CPU time (this process and its workers), the load average before and after,
+and the ratio to one plain round of the 4 scenarios measured in the same run (the time
+of an evaluation without gradients). A pure-Python control measures how much of the
+second core the shared machine gives (2.0 when it is free). Issue 15 asks for under
+10 s on this 2-core machine.
 
     python benchmarks/optimisation_cost.py [--pairs N] [--rtol R ...] [--profile]
-        [--ipopt NAME=VALUE ...] [--initial NAME=VALUE ...]
+        [--solver ipopt|sqp ...] [--solver-options NAME=VALUE ...] [--initial NAME=VALUE ...]
 
-``--ipopt`` and ``--initial`` (IPOPT options, a starting design in SI units) reproduce the
-comparisons of IPOPT's options and starts in docs/performance.md, e.g. ``--ipopt
+``--solver-options`` (the former ``--ipopt``) and ``--initial`` (the solver's options, a
+starting design in SI units) reproduce the comparisons of options and starts in
+docs/performance.md, e.g. ``--solver ipopt --solver-options
 limited_memory_update_type=sr1 --initial orifice_radius=0.005 gas_preload=2e4``.
 """
 
@@ -83,11 +85,12 @@ def cpu_now() -> float:
     return time.process_time() + t.children_user + t.children_system
 
 
-def run(ex, scenarios, workers, initial=None, solver_options=None):
-    """The example's own optimisation (``solve``: its metrics, bounds and constraint)."""
+def run(ex, scenarios, workers, initial=None, solver_options=None, solver=None):
+    """The example's own optimisation (``solve``: its metrics, bounds, constraint and
+    solver, or ``solver``)."""
     return optimize(scenarios, vary=ex.VARY, minimize="peak_push", subject_to=[f"peak_pull <= {ex.PULL_LIMIT}"],
                     max_iter=ex.MAX_ITER, worst_case=ex.WORST_CASE, progress=False, workers=workers,
-                    initial=initial, solver_options=solver_options)
+                    initial=initial, solver_options=solver_options, solver=solver or ex.SOLVER)
 
 
 def assignments(items) -> dict:
@@ -138,7 +141,10 @@ def main(argv=None):
     ap.add_argument("--rtol", type=float, nargs="+", help="also (or only) integrate the scenarios at "
                     "these rtol (atol = rtol/100); default: the example's")
     ap.add_argument("--profile", action="store_true", help="cProfile the serial optimisation")
-    ap.add_argument("--ipopt", nargs="+", metavar="NAME=VALUE", help="IPOPT options (solver_options)")
+    ap.add_argument("--solver", nargs="+", choices=("ipopt", "sqp"), help="the solvers to compare, "
+                    "each in every pair (default: the example's)")
+    ap.add_argument("--solver-options", "--ipopt", dest="ipopt", nargs="+", metavar="NAME=VALUE",
+                    help="the solver's options (solver_options)")
     ap.add_argument("--initial", nargs="+", metavar="NAME=VALUE", help="starting design (SI units)")
     a = ap.parse_args(argv)
     kw = {"initial": assignments(a.initial) or None, "solver_options": assignments(a.ipopt) or None}
@@ -146,8 +152,9 @@ def main(argv=None):
     scenarios = ex.scenarios()
     models = list({id(s.model): s.model for s in scenarios}.values())
     tolerances = a.rtol or [scenarios[0].options["rtol"]]
+    solvers = a.solver or [ex.SOLVER]
     print(f"optimisation cost; nproc {os.cpu_count()}, load {load()}, the example's rtol "
-          f"{scenarios[0].options['rtol']:g}; start {kw['initial'] or 'as the example'}, IPOPT options "
+          f"{scenarios[0].options['rtol']:g}; start {kw['initial'] or 'as the example'}, solver options "
           f"{kw['solver_options'] or 'the defaults'}")
     plain, plain_cpu = plain_round(scenarios)
     own, own_cpu = plain_round(scenarios, metrics=ex.METRICS)
@@ -161,22 +168,24 @@ def main(argv=None):
         for rtol in tolerances:
             for sc in scenarios:
                 sc.options = {**sc.options, "rtol": rtol, "atol": rtol / 100}
-            for workers in (1, ex.WORKERS):
-                profiled = prof if workers == 1 and rtol == tolerances[0] else None
-                rows.append({**measured(ex, scenarios, models, workers, profiled, **kw), "rtol": rtol})
-    print(f"\n| rtol | workers | status | iterations | evaluations | simulations | wall [s] | CPU [s] | "
+            for solver in solvers:
+                for workers in (1, ex.WORKERS):
+                    profiled = prof if workers == 1 and rtol == tolerances[0] and solver == solvers[0] else None
+                    rows.append({**measured(ex, scenarios, models, workers, profiled, solver=solver, **kw),
+                                 "rtol": rtol, "solver": solver})
+    print(f"\n| rtol | solver | workers | status | iterations | evaluations | simulations | wall [s] | CPU [s] | "
           f"rounds (wall) | rounds (CPU) | load before -> after |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
         res = r["res"]
-        print(f"| {r['rtol']:g} | {r['workers']} | {res.status} | {res.iterations} | {res.evaluations} | {r['sims']} | "
+        print(f"| {r['rtol']:g} | {r['solver']} | {r['workers']} | {res.status} | {res.iterations} | {res.evaluations} | {r['sims']} | "
               f"{r['wall']:.1f} | {r['cpu']:.1f} | {r['wall'] / plain:.1f} | {r['cpu'] / plain_cpu:.1f} | "
               f"{r['load']} |")
     print()
-    for rtol in tolerances:
-        same = [r for r in rows if r["rtol"] == rtol]
+    for rtol, solver in ((rtol, solver) for rtol in tolerances for solver in solvers):
+        same = [r for r in rows if r["rtol"] == rtol and r["solver"] == solver]
         res = same[-1]["res"]
-        print(f"rtol {rtol:g}: optimum " + ", ".join(f"{k} = {v:.6g}" for k, v in res.optimum.items())
+        print(f"rtol {rtol:g}, {solver}: optimum " + ", ".join(f"{k} = {v:.6g}" for k, v in res.optimum.items())
               + f"; objective {res.objective:.7g}; the same iterates in every run: "
               f"{all(r['res'].history == same[0]['res'].history for r in same)}")
         n = res.evaluations

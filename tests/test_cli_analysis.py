@@ -124,19 +124,20 @@ def test_sweep_threads_with_the_process_backend_is_refused(tmp_path, capsys):
     assert "--threads runs worker threads" in capsys.readouterr().err
 
 
-def _optimize(out, bound):
+def _optimize(out, bound, solver="ipopt"):
     return main(["optimize", OSC, "--vary", "stiffness=50:1000", "--minimize", "final_position",
                  "--subject-to", f"peak_wall_force <= {bound}", "--json", str(out),
-                 "--quiet-solver", "--max-iter", "40"])
+                 "--quiet-solver", "--max-iter", "40", "--solver", solver])
 
 
-def test_optimize_command_reports_and_writes_json(tmp_path, capsys):
+@pytest.mark.parametrize("solver", ["ipopt", "sqp"])
+def test_optimize_command_reports_and_writes_json(tmp_path, capsys, solver):
     out = tmp_path / "o.json"
     # the stiffness that leaves the mass lowest after 2 s, with the wall force below 3 N
-    assert _optimize(out, 3) == 0
+    assert _optimize(out, 3, solver) == 0
     data = json.loads(out.read_text())
     assert set(data) >= {"optimum", "metrics", "initial", "iterations", "status"}
-    assert data["status"] == "Solve_Succeeded"
+    assert data["status"] == "Solve_Succeeded" and data["solver"] == solver
     assert "status: Solve_Succeeded" in capsys.readouterr().out
     k = data["optimum"]["stiffness"]
     at = data["metrics"]["oscillator"]

@@ -46,15 +46,17 @@ def fine_maxima(model, params, t_end, around=None, **options) -> dict[str, float
             "max_stroke": float(np.max(r["stroke"]))}
 
 
-def test_an_optimum_holds_on_a_fine_grid():
+@pytest.mark.parametrize("solver", ["ipopt", "sqp"])
+def test_an_optimum_holds_on_a_fine_grid(solver):
     """One scenario (small object, 70 ms, until 0.46 s), the orifice radius as design:
-    the least push peak with the pull peak at most 60 N; the constraint is active."""
+    the least push peak with the pull peak at most 60 N; the constraint is active (by
+    either solver)."""
     system = cedecouple.load(PAPER / "hydraulic_small_object.yaml")
     model = system.compile()
     options = simulation_options(system, t_end=0.46, rtol=1e-9, atol=1e-11)
     sc = Scenario(model, {"dead_time": 0.07}, options, name="70ms", metrics=PEAKS)
     res = optimize([sc], vary={"orifice_radius": (0.007, 0.0095)}, minimize="peak_push",
-                   subject_to=["peak_pull <= 60"], max_iter=15, progress=False)
+                   subject_to=["peak_pull <= 60"], max_iter=15, progress=False, solver=solver)
     assert res.success, res.report()
     reported = res.metrics["70ms"]
     assert reported["peak_pull"] == pytest.approx(60.0, rel=AGREE)  # active: the check means something

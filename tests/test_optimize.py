@@ -42,11 +42,13 @@ def peak_stroke(d):
     return V0 / w * np.exp(-z / r * np.arctan(r / z))
 
 
-def test_smallest_damper_that_meets_a_target_stroke(model):
+@pytest.mark.parametrize("solver", ["ipopt", "sqp"])
+def test_smallest_damper_that_meets_a_target_stroke(model, solver):
     target = 0.06
     d_star = brentq(lambda d: peak_stroke(d) - target, 0.1, 19.9, xtol=1e-12)
     res = cd.optimize([cd.Scenario(model, options=OPTS, metrics=SPECS)], vary={"damper.d": (0.5, 15.0)},
-                      minimize="damping", subject_to=[f"stroke <= {target}"], log=False)
+                      minimize="damping", subject_to=[f"stroke <= {target}"], log=False, solver=solver)
+    assert res.solver == solver and f"{solver} iterations" in res.report()
     # the stroke falls as d grows: the least damping that meets the target is d_star
     assert res.success, res.status
     assert res.optimum["damper.d"] == pytest.approx(d_star, rel=1e-5)
@@ -250,16 +252,27 @@ def test_a_failed_scenario_on_a_worker_is_raised_for_the_solver(model, monkeypat
             optimize(scenarios, vary={"damper.d": (0.5, 15.0)}, minimize="stroke", workers=bad, progress=False)
 
 
-def test_solver_options_reach_ipopt(model):
+@pytest.mark.parametrize("solver", ["ipopt", "sqp"])
+def test_solver_options_reach_the_solver(model, solver):
     """solver_options override the defaults: one iteration allowed is one iteration made."""
-    kw = dict(vary={"damper.d": (0.5, 15.0)}, minimize="damping", subject_to=["stroke <= 0.06"], progress=False)
+    kw = dict(vary={"damper.d": (0.5, 15.0)}, minimize="damping", subject_to=["stroke <= 0.06"], progress=False,
+              solver=solver)
     sc = [Scenario(model, options=dict(OPTS, n_out=801), metrics=SPECS)]
     res = optimize(sc, solver_options={"max_iter": 1}, **kw)
     assert res.iterations == 1 and res.status == "Maximum_Iterations_Exceeded"
     assert optimize(sc, max_iter=3, **kw).iterations > 1
+    with pytest.raises(cd.errors.ParameterError, match="refused the solver options.*no_such_option"):
+        optimize(sc, solver_options={"no_such_option": 1}, **kw)
 
 
-def test_a_constraint_bounded_by_zero_is_active_at_the_optimum():
+def test_an_unknown_solver_is_refused_with_the_choices(model):
+    sc = [Scenario(model, options=dict(OPTS, n_out=801), metrics=SPECS)]
+    with pytest.raises(cd.errors.ParameterError, match=r"unknown solver 'sqpp'; choose one of ipopt, sqp"):
+        optimize(sc, vary={"damper.d": (0.5, 15.0)}, minimize="damping", solver="sqpp")
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "sqp"])
+def test_a_constraint_bounded_by_zero_is_active_at_the_optimum(solver):
     """``excess <= 0`` (the stroke past 0.1 m): relative to its bound 0 the excess was
     measured in units of 1e-12, so the binding constraint, 1e-9 m short of 0 at the
     optimum, was not listed as active (and 1e-18 m past it would have been infeasible).
@@ -276,7 +289,7 @@ def test_a_constraint_bounded_by_zero_is_active_at_the_optimum():
     specs = {"excess": {"max": "excess"}, "peak_force": {"max": "spring.f"}}
     options = dict(t_end=0.5, n_out=501, rtol=1e-10, atol=1e-12)
     res = optimize([Scenario(s.compile(), options=options, metrics=specs)], vary={"spring.c": (10.0, 5000.0)},
-                   minimize="peak_force", subject_to=["excess <= 0"], progress=False)
+                   minimize="peak_force", subject_to=["excess <= 0"], progress=False, solver=solver)
     assert res.success, res.status
     assert res.optimum["spring.c"] == pytest.approx(400.0, rel=1e-6)
     assert res.objective == pytest.approx(40.0, rel=1e-6)
@@ -332,7 +345,8 @@ def test_the_first_design_evaluated_is_the_start_bit_for_bit(model, monkeypatch)
         assert res.history[0]["design"]["damper.d"] == x0 and res.initial["damper.d"] == x0
 
 
-def test_trial_designs_that_do_not_simulate_are_counted_quietly(model, monkeypatch, capfd, tmp_path):
+@pytest.mark.parametrize("solver", ["ipopt", "sqp"])
+def test_trial_designs_that_do_not_simulate_are_counted_quietly(model, monkeypatch, capfd, tmp_path, solver):
     """IPOPT's trial designs past d = 4 fail to simulate (made to, here): nothing reaches
     stderr (no traceback, no CasADi warning), IPOPT backtracks to the designs that do,
     and the result counts the failures, names the first and keeps both through its file."""
@@ -351,12 +365,19 @@ def test_trial_designs_that_do_not_simulate_are_counted_quietly(model, monkeypat
     capfd.readouterr()
     res = optimize([Scenario(model, options=dict(OPTS, n_out=401), metrics=SPECS)],
                    vary={"damper.d": (0.5, 15.0)}, initial={"damper.d": 3.0}, minimize="stroke",
-                   subject_to=["damping <= 6"], max_iter=8, progress=False, out=tmp_path / "o.json")
+                   subject_to=["damping <= 6"], max_iter=8, progress=False, out=tmp_path / "o.json",
+                   solver=solver)
     out, err = capfd.readouterr()
     assert err == "" and out == ""
     assert len(raised) >= 2 and res.failed_evaluations == len(raised)
     assert res.failure.startswith("SimulationError: made to fail at d = ")
-    assert 3.0 < res.optimum["damper.d"] <= 4.0 and all(p["design"]["damper.d"] <= 4.0 for p in res.history)
     assert f"{len(raised)} trial designs did not simulate" in res.report()
+    if solver == "ipopt":
+        assert 3.0 < res.optimum["damper.d"] <= 4.0 and all(p["design"]["damper.d"] <= 4.0 for p in res.history)
+    else:  # sqpmethod takes its last trial step when its line search fails, a design that
+        # did not simulate, and stops there: not converged, the best feasible point kept
+        assert not res.converged and np.isnan(res.objective) and res.optimum["damper.d"] > 4.0
+        assert res.best_feasible["design"]["damper.d"] <= 4.0 and "best feasible point" in res.report()
     back = OptimizationResult.read(tmp_path / "o.json")
     assert (back.failed_evaluations, back.failure) == (res.failed_evaluations, res.failure)
+    assert back.solver == solver

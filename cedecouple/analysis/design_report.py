@@ -95,20 +95,22 @@ class OptimizationResult:
 
     ``optimum`` (the final iterate's design), ``objective``, ``metrics`` per scenario;
     ``feasible`` (every constraint holds within :data:`FEASIBILITY_TOL`), ``converged``
-    (IPOPT's ``status`` says so), ``success`` (both); ``violated_constraints`` and
+    (the solver's ``status`` says so), ``success`` (both); ``violated_constraints`` and
     ``active_constraints`` (satisfied, within :data:`ACTIVE_TOL` of their bound) as
     dicts; ``at_bounds``: design variables at a bound; ``best_feasible``: the feasible
     iterate with the lowest objective (None if none was feasible); ``history``: one row per
     iteration; ``units`` of the design variables and metrics; ``failed_evaluations``: how
-    many trial designs did not simulate (IPOPT backtracked from them), ``failure`` the
-    first one's error ("" if none).
+    many trial designs did not simulate (the solver backtracked from them), ``failure`` the
+    first one's error ("" if none); ``solver``: ``"ipopt"`` or ``"sqp"``.
     """
 
     KEYS = ("status", "finished", "converged", "feasible", "success", "optimum", "objective",
             "metrics", "violated_constraints", "active_constraints", "at_bounds", "best_feasible",
             "initial", "metrics_initial", "bounds", "iterations", "evaluations", "wall_time",
-            "units", "history", "minimize", "start", "starts", "failed_evaluations", "failure")
+            "units", "history", "minimize", "start", "starts", "failed_evaluations", "failure",
+            "solver")
     minimize = None  # the objective's metric
+    solver = "ipopt"  # optimize()'s solver (a file written before it was recorded: IPOPT)
     failed_evaluations = 0  # trial designs that did not simulate (a file before them: 0)
     failure = ""  # the first one's error
     start = None  # which start this result is, of several (1, 2, ...; None: one start)
@@ -173,7 +175,7 @@ class OptimizationResult:
                 f"{self.wall_time:.1f} s in all")
         if self.failed_evaluations:
             runs += f"; {self.failed_evaluations} trial designs did not simulate, first: {self.failure[:200]}"
-        lines = [f"status: {self.status} ({verdict}) after {self.iterations} iterations ({runs})"]
+        lines = [f"status: {self.status} ({verdict}) after {self.iterations} {self.solver} iterations ({runs})"]
         w = max(len(n) for n in self.optimum)
         for n, v in self.optimum.items():
             lo, hi = self.bounds[n]
@@ -225,7 +227,7 @@ class OptimizationResult:
 
 
 class IterationLog(ca.Callback):
-    """IPOPT's iteration callback: a table row per iterate, and the checkpoint JSON."""
+    """The solver's iteration callback: a table row per iterate, and the checkpoint JSON."""
 
     def __init__(self, pb, result_fields, out=None, stream=None, start=None, best=None):
         ca.Callback.__init__(self)
@@ -341,8 +343,8 @@ _CHECK = record({"scenario": TEXT, "constraint": TEXT, "value": NUMBER},
 _START = record({"start": COUNT, "status": TEXT, "feasible": FLAG, "objective": NUMBER,
                  "worst_violation": NUMBER, "optimum": mapping(NUMBER), "iterations": COUNT,
                  "evaluations": COUNT}, {"history": listing(_POINT), "chosen": FLAG})
-#: what :meth:`OptimizationResult.write` writes (``minimize``, ``start``, ``starts``, ``failed_evaluations`` and ``failure``,
-#: added later, may be missing)
+#: what :meth:`OptimizationResult.write` writes (``minimize``, ``start``, ``starts``, ``failed_evaluations``, ``failure``
+#: and ``solver``, added later, may be missing)
 _SHAPE = record({"status": TEXT, "finished": FLAG, "optimum": mapping(NUMBER), "objective": NUMBER,
                  "metrics": mapping(mapping(NUMBER)), "feasible": FLAG,
                  "violated_constraints": listing(_CHECK), "active_constraints": listing(_CHECK),
@@ -352,7 +354,7 @@ _SHAPE = record({"status": TEXT, "finished": FLAG, "optimum": mapping(NUMBER), "
                  "wall_time": NUMBER, "units": record({}, {"design": mapping(TEXT), "metrics": mapping(TEXT)}),
                  "history": listing(_POINT)},
                 {"minimize": nullable(TEXT), "start": nullable(COUNT), "starts": nullable(listing(_START)),
-                 "failed_evaluations": COUNT, "failure": TEXT})
+                 "failed_evaluations": COUNT, "failure": TEXT, "solver": TEXT})
 
 
 def _check_saved(data: dict, path) -> None:

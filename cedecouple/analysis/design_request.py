@@ -182,5 +182,18 @@ def check_solver_settings(max_iter, tol) -> None:
         raise ParameterError(f"optimize: tol must be a positive finite number, got {tol!r}")
 
 
+#: the solvers of :func:`~cedecouple.analysis.optimize.optimize`
+SOLVERS = ("ipopt", "sqp")
+
+
+def solver_name(solver) -> str:
+    """``solver`` checked: one of :data:`SOLVERS` (case and surrounding blanks ignored)."""
+    name = solver.strip().lower() if isinstance(solver, str) else solver
+    if name not in SOLVERS:
+        raise ParameterError(f"optimize: unknown solver {solver!r}; choose one of "
+                             f"{', '.join(SOLVERS)}" + suggest(str(solver), list(SOLVERS)))
+    return name
+
+
 def worker_count(workers) -> int:
     return count("optimize: workers", workers, 1)

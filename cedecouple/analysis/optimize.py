@@ -1,4 +1,4 @@
-"""Design optimisation with IPOPT and exact gradients from the sensitivities.
+"""Design optimisation with IPOPT or an SQP method and exact gradients from the sensitivities.
 
 This module holds the request (:class:`Scenario`), the scaled problem
 (:func:`design_problem`, :class:`DesignProblem`) and its solution (:func:`optimize`).
@@ -13,7 +13,10 @@ sensitivities of the metrics it needs (:func:`cedecouple.analysis.sensitivity.se
 cached per design point (IPOPT's objective, constraint and gradient calls at a point
 share one evaluation); with ``workers=N`` the scenarios of a point run on N forked
 processes kept for the whole optimisation (both in :mod:`.design_evaluator`). IPOPT gets
-those exact gradients through a CasADi callback and approximates the Hessian (L-BFGS).
+those exact gradients through a CasADi callback and approximates the Hessian (L-BFGS);
+``solver="sqp"`` hands them to CasADi's SQP method instead (``sqpmethod``, the same
+L-BFGS, its active-set QP solver ``qrqp``), which takes fewer iterations on problems of
+a few design variables whose optimum lies on constraints and bounds.
 A max or min metric is the located extremum of the continuous trajectory,
 differentiable except where the active peak changes from one local peak to another;
 there, bound each peak (``{max: NAME, peak: K, level: L}``, the epigraph form) or use
@@ -34,8 +37,8 @@ from ..files import check_output
 from ..interrupts import interrupted
 from .design_evaluator import DesignEvaluator, MetricsCallback, scenario_workers
 from .design_request import (check_solver_settings, check_start, constraints, design_bounds,
-                             metric_si_unit, parse_constraint, start_design, weights_of,
-                             worker_count)
+                             metric_si_unit, parse_constraint, solver_name, start_design,
+                             weights_of, worker_count)
 from .multistart import best_of_starts, start_designs
 from .design_report import OptimizationResult, IterationLog, default_stream, design_point, per_scenario
 
@@ -183,7 +186,8 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
              worst_case: bool = True, weights=None, initial: dict | None = None,
              max_iter: int = 50, tol: float = 1e-6, log: bool | None = None, *,
              progress: bool | None = None, solver_log: bool = False, out=None,
-             workers: int = 1, solver_options: dict | None = None, starts=1) -> OptimizationResult:
+             workers: int = 1, solver_options: dict | None = None, starts=1,
+             solver: str = "ipopt") -> OptimizationResult:
     """Minimise ``minimize`` over the design variables ``vary`` ({name: (lo, hi)}, numbers
     in the parameters' units or quantities such as ``"3 mm"``).
 
@@ -195,39 +199,40 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
     (default: the first scenario's parameter values). progress: print a table of the
     iterations (iteration, objective, worst relative constraint violation, each design
     variable, feasibility) on stderr (default: when it is a terminal); solver_log: show
-    IPOPT's own log (``log`` is its former name). out: a JSON file rewritten after every
+    the solver's own log (``log`` is its former name). out: a JSON file rewritten after every
     iteration (``status: "running"``, the current and the best feasible design) and at
-    the end, so that an interrupted run keeps its best feasible point. workers: evaluate
-    the scenarios of each design point in this many forked processes (default 1: in this
-    process; at most one per scenario), started once after the first point and kept for
-    the whole optimisation, each holding the compiled models; the result is the same.
-    solver_options: IPOPT options by name (``{"limited_memory_update_type": "sr1"}``),
-    over the defaults (L-BFGS, ``tol``, ``max_iter``, the start kept at the given design).
+    the end, so that an interrupted run keeps its best feasible point. workers: simulate
+    each design point's scenarios on this many forked processes (default 1: in this
+    process; at most one per scenario), kept for the whole run; the result is the same.
+    solver: ``"ipopt"`` (default, interior point) or ``"sqp"`` (CasADi's ``sqpmethod``,
+    active set; docs/analysis.md); solver_options: its options by name, over the defaults
+    (L-BFGS, ``tol``, ``max_iter``, the start kept at the given design).
     starts: solve from this many starting designs (``initial`` and N - 1 spread over the
     design space, the same every run) or from a list of designs, and return the best
     start's result, every start summarised in its ``starts`` (:mod:`.multistart`).
     """
     wall = time.perf_counter()
     workers = worker_count(workers)
+    solver = solver_name(solver)
     check_solver_settings(max_iter, tol)
-    if out is not None:  # refused now, not from IPOPT's callback after the first point
+    if out is not None:  # refused now, not from the solver's callback after the first point
         check_output(out)
-    solver_log = solver_log if log is None else log
     scenarios = _named_scenarios(scenarios)
     names, lo, hi = design_bounds(vary, scenarios[0].model)
     designs = start_designs(starts, names, lo, hi, initial)
     stream = default_stream(progress)
-
     kept = {}  # the constraints' scales of the first start, for every start
 
     def solve_from(design, best=None, start=None, starts=None) -> OptimizationResult:
         pb = design_problem(scenarios, vary, minimize, subject_to, worst_case, weights, design, False,
                             kept.get("scales"))
         kept.setdefault("scales", pb.constraint_scales)
-        hook = IterationLog(pb, _fields(pb, starts), out=out, stream=stream, start=start, best=best)
-        solver = _nlpsol(pb, _ipopt_options(hook, max_iter, tol, solver_log, solver_options), solver_options)
-        sol = _solve(solver, pb, hook, workers, out, wall)
-        return _final_result(solver, sol, pb, hook, out if start is None else None, wall)
+        hook = IterationLog(pb, {**_fields(pb, starts), "solver": solver}, out=out, stream=stream,
+                            start=start, best=best)
+        opts = _OPTIONS[solver](hook, max_iter, tol, solver_log if log is None else log, solver_options)
+        nlp = _nlpsol(pb, solver, opts, solver_options)
+        sol = _solve(nlp, pb, hook, workers, out, wall)
+        return _final_result(nlp, sol, pb, hook, out if start is None else None, wall)
 
     with contextlib.ExitStack() as quiet:  # the bounds warned for once, not every iterate
         for model in dict.fromkeys(sc.model for sc in scenarios):
@@ -239,13 +244,14 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
         return best_of_starts(solve_from, designs, stream, out)
 
 
-def _nlpsol(pb: DesignProblem, opts: dict, solver_options: dict | None):
-    """IPOPT on the problem; an option it refuses is a ParameterError."""
+def _nlpsol(pb: DesignProblem, solver: str, opts: dict, solver_options: dict | None):
+    """The solver (``"ipopt"`` or ``"sqp"``) on the problem with the options ``opts``; an
+    option it refuses is a ParameterError naming the user's ``solver_options``."""
     try:
-        return ca.nlpsol("design", "ipopt", pb.nlp, opts)
-    except RuntimeError as err:  # an unknown IPOPT option, or a value of the wrong kind
+        return ca.nlpsol("design", _PLUGINS[solver], pb.nlp, opts)
+    except RuntimeError as err:  # an unknown option, or a value of the wrong kind
         said = str(err).strip().splitlines()[-1][:200]
-        raise ParameterError(f"optimize: IPOPT refused the solver options "
+        raise ParameterError(f"optimize: {_SOLVER_NAMES[solver]} refused the solver options "
                              f"{sorted(solver_options or {})}: {said}") from None
 
 
@@ -272,6 +278,26 @@ def _ipopt_options(hook, max_iter: int, tol: float, solver_log: bool,
             "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8}
     opts.update({f"ipopt.{name}": value for name, value in (solver_options or {}).items()})
     return opts
+
+
+def _sqp_options(hook, max_iter: int, tol: float, solver_log: bool,
+                 solver_options: dict | None) -> dict:
+    """sqpmethod's options, as :func:`_ipopt_options`: L-BFGS, ``tol`` on the primal and
+    the dual infeasibility, ``max_iter``, the callback, quiet unless ``solver_log``; its QP
+    solver qrqp does not stop the solve on a QP it fails (the line search decides)."""
+    opts = {"hessian_approximation": "limited-memory", "max_iter": int(max_iter), "tol_pr": tol,
+            "tol_du": tol, "iteration_callback": hook, "show_eval_warnings": False, "print_time": False,
+            "print_header": solver_log, "print_iteration": solver_log, "print_status": solver_log,
+            "qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": False,
+                                               "print_info": False, "error_on_fail": False}}
+    opts.update(solver_options or {})
+    return opts
+
+
+#: CasADi's nlpsol plugin and the options of each ``solver`` of :func:`optimize`
+_PLUGINS = {"ipopt": "ipopt", "sqp": "sqpmethod"}
+_SOLVER_NAMES = {"ipopt": "IPOPT", "sqp": "sqpmethod"}
+_OPTIONS = {"ipopt": _ipopt_options, "sqp": _sqp_options}
 
 
 def _solve(solver, pb: DesignProblem, hook, workers: int, out, wall: float) -> dict:

@@ -8,7 +8,7 @@
                      [--scheduler local|ADDRESS] [--resume | --force] [--allow-failures]
     cedecouple optimize FILE [FILE ...] --vary NAME=LO:HI [--vary ...] --minimize METRIC
                      [--subject-to "METRIC <= VALUE" ...] [--each NAME=V1,V2] [--worst-case | --weights W,...]
-                     [--set NAME=VALUE ...] [--max-iter N] [--workers N] [--starts N] [--json OUT]
+                     [--set NAME=VALUE ...] [--max-iter N] [--solver ipopt|sqp] [--workers N] [--starts N] [--json OUT]
                      [--plot OUT.png] [--solver-log] [-q]
 
 START, STOP, LO, HI and the --each values may carry units (``4mm``, ``10ms``), converted to
@@ -32,6 +32,7 @@ import sys
 from .common import (CliError, ListOption, add_file_argument, add_option_argument, add_run_arguments,
                      add_set_argument, apply_options, check_outputs, check_parameter, compile_system,
                      file_backend, load_system, parse_sets, picked, prepare, simulate_args, write_json)
+from ..analysis.design_request import SOLVERS
 from ..core.quantities import to_si
 from ..core.units import UnitError
 
@@ -246,7 +247,8 @@ def _check_plot_metrics(model, args) -> None:
 
 def add_optimize(sub) -> None:
     p = sub.add_parser("optimize", help="optimise design parameters over one or more scenarios",
-                       description="IPOPT with exact gradients from the sensitivities. Several "
+                       description="IPOPT (or an SQP method) with exact gradients from the "
+                                   "sensitivities. Several "
                                    "scenario files share the design variables; the objective is "
                                    "their worst case (default) or a weighted sum.")
     add_file_argument(p, help="YAML scenario files", many=True, dest="files")
@@ -265,7 +267,11 @@ def add_optimize(sub) -> None:
                    "instead (one weight per scenario: --weights 1 2 or --weights 1,2)")
     add_set_argument(p, "fixed parameter values in every scenario")
     add_option_argument(p)
-    p.add_argument("--max-iter", type=int, default=30, metavar="N", help="IPOPT iterations (30)")
+    p.add_argument("--max-iter", type=int, default=30, metavar="N", help="solver iterations (30)")
+    p.add_argument("--solver", choices=SOLVERS, default="ipopt",
+                   help="ipopt (default, interior point) or sqp (CasADi's sqpmethod, active set: "
+                        "for a few design variables with an optimum on constraints or bounds "
+                        "often far fewer iterations)")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="simulate the scenarios of each design point in N forked processes, "
                         "started once and kept for the whole optimisation (default 1: in this "
@@ -278,7 +284,7 @@ def add_optimize(sub) -> None:
                    "iteration (status 'running', the current and the best feasible design)")
     p.add_argument("--plot", metavar="OUT.png", help="plot the objective, the worst violation "
                    "and each design variable against the iteration (one line per start)")
-    p.add_argument("--solver-log", action="store_true", help="also show IPOPT's own log")
+    p.add_argument("--solver-log", action="store_true", help="also show the solver's own log")
     p.add_argument("--quiet-solver", action="store_true", help=argparse.SUPPRESS)  # the former default
     p.add_argument("-q", "--quiet", action="store_true", help="no progress table")
     p.set_defaults(func=run_optimize)
@@ -343,7 +349,7 @@ def run_optimize(args) -> int:
     res = optimize(scenarios, vary, args.minimize, subject_to=args.constraints,
                    worst_case=weights is None, weights=weights, max_iter=args.max_iter,
                    progress=not args.quiet, solver_log=args.solver_log, out=args.json,
-                   workers=args.workers, starts=args.starts)
+                   workers=args.workers, starts=args.starts, solver=args.solver)
     print(res.report())
     if args.json:
         print(f"wrote {args.json}")
