@@ -12,6 +12,7 @@ from .errors import (CedecoupleError, ModelError, ParameterError, PortConnection
                      WellPosednessError)
 from .model import Model
 from .simulate.result import Result
+from .simulate.inputs import rate_of
 from .core.system import System
 from . import library
 from .io.yamlio import load
@@ -24,5 +25,6 @@ __all__ = [
     "Transition", "Model",
     "Result", "library", "CedecoupleError", "ModelError", "ParameterError",
     "PortConnectionError", "SimulationError", "StructuralSingularityError",
-    "WellPosednessError", "UnknownNameError", "load", "optimize", "Scenario", "__version__",
+    "WellPosednessError", "UnknownNameError", "load", "optimize", "Scenario", "rate_of",
+    "__version__",
 ]

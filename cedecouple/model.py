@@ -21,6 +21,7 @@ from .core.component import Component
 from .errors import (MetricWarning, OutputWarning, ParameterError, PortConnectionError,
                      StartWarning, WellPosednessError, suggest, warn)
 from .interrupts import watch
+from .simulate.inputs import RateOf
 from .simulate.plotting import default_plot_names
 
 __all__ = ["Model"]
@@ -60,8 +61,10 @@ class Model(CompiledModel):
 
     def with_inputs(self, signals: dict) -> "Model":
         """A copy of this model whose inputs follow ``signals``: ``{name: function of the
-        CasADi time symbol, number, or table (times [s], values)}``; tables are linear
-        between their points and held outside them. See :mod:`cedecouple.simulate.inputs`."""
+        CasADi time symbol, number, table (times [s], values), linear between its points,
+        table (times, values, rates), the cubic Hermite spline with those slopes, or
+        :func:`~cedecouple.rate_of` another input}``; tables are held outside their range.
+        See :mod:`cedecouple.simulate.inputs`."""
         from .simulate.inputs import bind_inputs
         if not isinstance(signals, Mapping):
             raise ParameterError(f"inputs must map input names to signals (a function of time, a "
@@ -332,6 +335,8 @@ def _signal_key(spec):
     two runs is a new signal, not the model bound to its old values)."""
     if callable(spec):
         return ("function", id(spec))
+    if isinstance(spec, RateOf):
+        return ("rate_of", spec.of)
     try:
         parts = spec if isinstance(spec, tuple) else (spec,)
         return ("values",) + tuple((a.shape, a.tobytes()) for a in

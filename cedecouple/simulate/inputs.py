@@ -3,9 +3,12 @@
 A model's inputs (:meth:`cedecouple.System.input`) are parameters marked as inputs: they
 stay symbolic in every generated function. :func:`bind_inputs` returns a copy of the model
 in which each given input is replaced by an expression of time: a Python function
-evaluated once on the CasADi time symbol (like ``Position``'s ``function``), or a table
-of times [s] and values, interpolated linearly and held constant outside its range (a
-CasADi interpolant: no Python in the right-hand side). Inputs not given keep their
+evaluated once on the CasADi time symbol (like ``Position``'s ``function``), a table of
+times [s] and values, interpolated linearly, or of times, values and rates, the cubic
+Hermite spline through the values with those slopes (:mod:`cedecouple.simulate.tables`:
+CasADi interpolants, no Python in the right-hand side); tables are held constant outside
+their range. :func:`rate_of` makes an input the exact time derivative of another input's
+signal (a velocity that agrees with its position). Inputs not given keep their
 start values. Start values and time events that depend on an input use its value at
 t = 0; a transition's reset (``f_actions``), its value at the instant of the reset.
 """
@@ -20,18 +23,42 @@ import casadi as ca
 import numpy as np
 
 from ..core.component import of_time
+from ..core.dimensions import describe_dimension
 from ..core.quantities import to_si
+from ..core.units import parse_unit, unit_dimension
 from ..errors import ParameterError, suggest
+from .tables import hermite_table, linear_table
 
-__all__ = ["bind_inputs", "signal_expression"]
+__all__ = ["RateOf", "bind_inputs", "rate_of", "signal_expression"]
 
 _LAYOUT = ("t", "X", "Z", "P", "E")
 
 
+@dataclasses.dataclass(frozen=True)
+class RateOf:
+    """The signal of an input that is the exact time derivative [unit/s] of another
+    input's signal (see :func:`rate_of`)."""
+
+    of: str
+
+
+def rate_of(name: str) -> RateOf:
+    """The signal "time derivative of input ``name``'s signal", for another input:
+    ``inputs={"mount_s": (t, s, v), "mount_v": cd.rate_of("mount_s")}`` drives the
+    velocity with the exact rate of the position as interpolated (the spline's
+    derivative for a table with rates, the slope of a linear table, the derivative of a
+    function of time), so the two never disagree. It is converted to the input's unit."""
+    if not isinstance(name, str):
+        raise ParameterError(f"rate_of: expected the name of an input, got {name!r:.40}")
+    return RateOf(name)
+
+
 def signal_expression(name: str, spec, t: ca.SX) -> ca.SX:
     """The expression of time ``t`` for input ``name``: ``spec`` is a function of the
-    CasADi time symbol, a number (constant), or a table ``(times, values)`` (also an
-    ``(n, 2)`` array) with strictly increasing times [s]."""
+    CasADi time symbol, a number (constant), a table ``(times, values)`` (also an
+    ``(n, 2)`` array) with strictly increasing times [s], linear between its points, or
+    ``(times, values, rates)`` (an ``(n, 3)`` array), the cubic Hermite spline through
+    the values with those slopes [unit/s]; tables are held outside their range."""
     if callable(spec):
         return of_time(f"input '{name}'", spec, t, ParameterError)
     if isinstance(spec, (bool, np.bool_)):
@@ -41,23 +68,33 @@ def signal_expression(name: str, spec, t: ca.SX) -> ca.SX:
         if not np.isfinite(value):
             raise ParameterError(f"input '{name}': the value {value} is not finite")
         return ca.SX(value)
+    columns = _table_columns(name, spec)
+    if len(columns) == 3:
+        return hermite_table(name, *columns, t)
+    return linear_table(name, *columns, t)
+
+
+def _table_columns(name: str, spec) -> tuple[np.ndarray, ...]:
+    """(times, values) or (times, values, rates) of a table, checked."""
     try:
-        arr = np.asarray(spec[0] if isinstance(spec, tuple) else spec, dtype=float)
-        if isinstance(spec, tuple) and len(spec) == 2:
-            times, values = np.asarray(spec[0], dtype=float).ravel(), np.asarray(spec[1], dtype=float).ravel()
-        elif arr.ndim == 2 and arr.shape[1] == 2:
-            times, values = arr[:, 0], arr[:, 1]
+        if isinstance(spec, tuple) and len(spec) in (2, 3):
+            columns = tuple(np.asarray(part, dtype=float).ravel() for part in spec)
         else:
-            raise ValueError
+            arr = np.asarray(spec, dtype=float)
+            if arr.ndim != 2 or arr.shape[1] not in (2, 3):
+                raise ValueError
+            columns = tuple(arr.T)
     except (TypeError, ValueError, IndexError):
-        raise ParameterError(f"input '{name}': expected a function of time, a number, or a "
-                             "table (times, values) of numbers") from None
-    if times.size < 2 or times.size != values.size or np.any(np.diff(times) <= 0) \
-            or not np.all(np.isfinite(values)):
+        raise ParameterError(f"input '{name}': expected a function of time, a number, a "
+                             "table (times, values) or (times, values, rates) of numbers, "
+                             "or rate_of(another input)") from None
+    times = columns[0]
+    if times.size < 2 or any(c.size != times.size for c in columns) \
+            or np.any(np.diff(times) <= 0) or not all(np.all(np.isfinite(c)) for c in columns):
+        what = "values" if len(columns) == 2 else "values and rates"
         raise ParameterError(f"input '{name}': the table needs at least two strictly increasing "
-                             "times and as many finite values")
-    table = ca.interpolant(f"input_{name}", "linear", [times], values)
-    return table(ca.fmin(ca.fmax(t, times[0]), times[-1]))
+                             f"times and as many finite {what}")
+    return columns
 
 
 def bind_inputs(model, signals: dict):
@@ -77,7 +114,7 @@ def bind_inputs(model, signals: dict):
     signals = {n: _in_si(model, n, s) for n, s in signals.items()}
     rows = [model.parameter_names.index(n) for n in signals]
     old = ca.vertcat(*[model.P[i] for i in rows])
-    new_t = ca.vertcat(*[signal_expression(n, s, model.t) for n, s in signals.items()])
+    new_t = ca.vertcat(*_expressions(model, signals))
     new_0 = ca.substitute(new_t, model.t, ca.SX(0.0))
     layout = {"t": model.t, "x": model.X, "z": model.Z, "p": model.P, "e": model.E}
     bound = copy.copy(model)
@@ -101,6 +138,59 @@ def bind_inputs(model, signals: dict):
     return bound
 
 
+def _expressions(model, signals: dict) -> list:
+    """The expression of time of each signal; that of a :func:`rate_of` is CasADi's
+    derivative in t of its input's expression (given here or bound before)."""
+    known = {**getattr(model, "bound_inputs", {}), **signals}
+    done: dict = {}
+
+    def expression(name: str, path: tuple) -> ca.SX:
+        if name not in done:
+            spec = known[name]
+            if isinstance(spec, RateOf):
+                _check_rate(model, name, spec.of, known, path + (name,))
+                base = expression(spec.of, path + (name,))
+                done[name] = ca.jacobian(base, model.t) * _rate_factor(model, name, spec.of)
+            else:
+                done[name] = signal_expression(name, spec, model.t)
+        return done[name]
+
+    return [expression(n, ()) for n in signals]
+
+
+def _check_rate(model, name: str, of: str, known: dict, path: tuple) -> None:
+    """``rate_of(of)`` for input ``name`` (reached through ``path``) has a signal to
+    differentiate: an input's, not a number's, and not its own through a cycle."""
+    what = f"input '{name}': rate_of('{of}')"
+    if of in path:
+        cycle = " -> ".join(path[path.index(of):] + (of,))
+        raise ParameterError(f"{what} makes a cycle of rates ({cycle}): one of them needs a "
+                             "signal of its own")
+    inputs = [*getattr(model, "input_names", []), *getattr(model, "bound_inputs", {})]
+    if of not in inputs:
+        raise ParameterError(f"{what}: model '{model.name}' has no input '{of}'."
+                             + suggest(of, inputs) + f" Inputs: {', '.join(inputs)}")
+    if of not in known:
+        raise ParameterError(f"{what}: '{of}' has no signal (it keeps its start value); "
+                             f"give it one in the same inputs")
+    if not isinstance(known[of], RateOf) and np.isscalar(known[of]):
+        raise ParameterError(f"{what}: the signal of '{of}' is the number {known[of]}, whose "
+                             f"rate is 0; give '{name}' the number 0 instead")
+
+
+def _rate_factor(model, name: str, of: str) -> float:
+    """The factor from [unit of input ``of``]/s to the unit of input ``name`` (1 where a
+    unit is not declared); a :class:`ParameterError` if their dimensions differ."""
+    unit_of, unit = (model.free_params[n].decl.unit for n in (of, name))
+    if unit_dimension(unit_of) is None or unit_dimension(unit) is None:
+        return 1.0
+    rate, target = parse_unit(f"({unit_of})/s"), parse_unit(unit)
+    if rate.dims != target.dims:
+        raise ParameterError(f"input '{name}': rate_of('{of}') is in {describe_dimension(rate.dims)}, not "
+                             f"{describe_dimension(target.dims, unit)}")
+    return rate.factor / target.factor
+
+
 def _number(name: str, value) -> float:
     try:
         return float(value)
@@ -110,16 +200,19 @@ def _number(name: str, value) -> float:
 
 def _in_si(model, name: str, spec):
     """``spec`` with its quantity texts as SI numbers: a constant, or the entries of a
-    table ``(times, values)`` (times in s, values in the input's unit)."""
+    table ``(times, values[, rates])`` (times in s, values in the input's unit, rates in
+    it per second)."""
     if isinstance(spec, str):
         return model.parameter_value(name, spec)
-    if not (isinstance(spec, tuple) and len(spec) == 2) or not any(
+    if not (isinstance(spec, tuple) and len(spec) in (2, 3)) or not any(
             isinstance(v, str) for part in spec for v in (part if isinstance(part, (list, tuple)) else ())):
         return spec
-    times, values = ([v for v in part] if isinstance(part, (list, tuple)) else part for part in spec)
-    times = [to_si(v, "s", what=f"input '{name}': time") if isinstance(v, str) else v for v in times]
-    values = [model.parameter_value(name, v) if isinstance(v, str) else v for v in values]
-    return times, values
+    unit = model.free_params[name].decl.unit
+    convert = (lambda v: to_si(v, "s", what=f"input '{name}': time"),
+               lambda v: model.parameter_value(name, v),
+               lambda v: to_si(v, f"({unit})/s" if unit else None, what=f"input '{name}': rate"))
+    return tuple([f(v) if isinstance(v, str) else v for v in part] if isinstance(part, (list, tuple))
+                 else part for f, part in zip(convert, spec))
 
 
 def _sx_function(value) -> bool:
