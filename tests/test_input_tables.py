@@ -2,13 +2,15 @@
 another input (rate_of): against scipy's spline, CasADi's derivatives against scipy's,
 the driven oscillator against its closed form, and the errors of a bad rate_of."""
 
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
 from scipy.interpolate import CubicHermiteSpline
 
 import cedecouple as cd
-from cedecouple.errors import ParameterError
+from cedecouple.errors import ParameterError, SimulationError
 from cedecouple.simulate.tables import hermite_table, linear_table
 from test_inputs import A, K, W, base_driven_oscillator, closed_form
 
@@ -156,3 +158,63 @@ def test_gradients_with_a_hermite_table_are_the_finite_differences(oscillator):
     fd = [oscillator.simulate(params={"spring.c": K + d}, t_end=1.0, inputs=signals, rtol=1e-10,
                               atol=1e-12)["mass.s"][-1] for d in (h, -h)]
     assert S.gradient["x_end"]["spring.c"] == pytest.approx((fd[0] - fd[1]) / (2 * h), rel=1e-5)
+
+
+# ------------------------------------------------- the driven end-effector, 10 ms samples
+
+ROOT = Path(__file__).resolve().parents[1]
+EFFECTOR_METRICS = ["detection_time", "peak_push_force", "max_stroke", "object_final_velocity"]
+STRICT = dict(t_end=0.55, rtol=1e-12, atol=1e-14, max_num_steps=3000)  # the Hermite run needs < 1000
+
+
+@pytest.fixture(scope="module")
+def flange_motion():
+    """The full paper model at rtol 1e-12 (its metrics) and its robot flange's position
+    and velocity every 10 ms."""
+    full = cd.load(ROOT / "models/paper/hydraulic_small_object.yaml").compile()
+    run = full.simulate(t_end=0.55, dt=1e-3, rtol=1e-12, atol=1e-14)
+    t, on = run.t[run.is_sample], run.is_sample
+    every = np.abs(t / 0.01 - np.round(t / 0.01)) < 1e-6
+    motion = [run[n][on][every] for n in ("robot.flange.s", "robot.flange.v")]
+    assert np.allclose(np.diff(t[every]), 0.01)
+    driven = cd.load(ROOT / "models/examples/hydraulic_effector_driven.yaml").compile()
+    return driven, run.metrics, t[every], *motion
+
+
+def test_the_driven_effector_runs_at_rtol_1e12_with_a_hermite_table(flange_motion):
+    """The Hermite table of the flange's position with its velocity as the rates, the
+    velocity its rate_of, runs at rtol 1e-12 in 20 000 steps with the full model's 3
+    switches (linear tables chatter: the next test). Its metrics are the full model's to
+    about the error of the 10 ms spline: 1e-5 m in the position (7e-4 of the 15 mm
+    stroke), 3.5 mm/s in the velocity at the impact (3.4e-3 of its 1.03 m/s), which sets
+    the peak force (3.1e-3 off; the others 2e-5 to 1.1e-4)."""
+    driven, full_metrics, t, s, v = flange_motion
+    r = driven.simulate(inputs={"mount_s": (t, s, v), "mount_v": cd.rate_of("mount_s")}, **STRICT)
+    assert r.stats["switches"] == 3
+    for name, tol in zip(EFFECTOR_METRICS, (1e-3, 1e-2, 1e-3, 1e-3)):
+        assert r.metrics[name] == pytest.approx(full_metrics[name], rel=tol), name
+
+
+@pytest.mark.slow
+def test_linear_tables_of_the_flange_chatter_at_rtol_1e12(flange_motion):
+    """Linear tables of the same position and velocity disagree by up to 25 mm/s: the
+    gripper slides on its forward stop's switch and the run spends the step budget that
+    the Hermite table keeps to (CV_TOO_MUCH_WORK; 598 000 steps, 506 switches at 1e-10)."""
+    driven, _, t, s, v = flange_motion
+    with pytest.raises(SimulationError, match="'effector.forward_stop.touch' chatters"):
+        driven.simulate(inputs={"mount_s": (t, s), "mount_v": (t, v)}, **STRICT)
+
+
+def test_tangents_of_the_driven_effector_are_the_central_differences(flange_motion):
+    """Gradients in orifice_radius by tangents, the mount on a Hermite table and its rate:
+    central differences (h = 1e-6 m of 8 mm) agree to 5e-6 at rtol 1e-11, as for the full
+    model (3e-6)."""
+    driven, _, t, s, v = flange_motion
+    bound = driven.with_inputs({"mount_s": (t, s, v), "mount_v": cd.rate_of("mount_s")})
+    opts = dict(t_end=0.55, rtol=1e-11, atol=1e-13)
+    S = bound.sensitivities(wrt=["orifice_radius"], metrics=EFFECTOR_METRICS, **opts)
+    h = 1e-6
+    runs = [bound.simulate(params={"orifice_radius": 0.008 + d}, **opts).metrics for d in (h, -h)]
+    for name in EFFECTOR_METRICS:
+        fd = (runs[0][name] - runs[1][name]) / (2 * h)
+        assert S.gradient[name]["orifice_radius"] == pytest.approx(fd, rel=5e-5), name

@@ -80,6 +80,7 @@ def chatter_cause(sim, t: float, x, z, p, e, tolerances, horizon: float) -> str 
             "and again, the more often the tighter the tolerance; more steps or a tighter rtol "
             "will not get through it. Look for what holds the state there: inputs that "
             "disagree (a velocity table that is not the slope of its position table: linear "
-            "tables of both differ by up to half a velocity step within each interval), or a "
+            "tables of both differ by up to half a velocity step within each interval: give the "
+            "position its rates, (times, values, rates), and the velocity rate_of(position)), or a "
             "law that jumps at the switch (a damping force at first touch; a continuous law "
             "instead).")
