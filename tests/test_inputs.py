@@ -184,8 +184,10 @@ connections:
 
 def test_the_driven_effector_reproduces_the_full_model(monkeypatch):
     """The end-effector alone, its mount following the robot flange of the full paper
-    model, gives the same force on the mount (to 1e-2 of its peak; docs/fmu.md, whose
-    snippet this runs, says 7e-4) and the same metrics."""
+    model, gives the same force on the mount and the same metrics. docs/fmu.md, whose
+    snippet this runs, gives the position as a Hermite table with the velocity as its
+    rates and the velocity as its rate_of: 4.4e-5 of the peak (0.1 ms samples: the
+    spline's error is O(h^4)); two linear tables, 7e-4, do not pass 2e-4."""
     doc = (ROOT / "docs" / "fmu.md").read_text(encoding="utf-8")
     code = next(c for c in re.findall(r"```python\n(.*?)```", doc, re.S) if "driven.simulate" in c)
     monkeypatch.chdir(ROOT)
@@ -193,7 +195,7 @@ def test_the_driven_effector_reproduces_the_full_model(monkeypatch):
     exec(compile(code, "docs/fmu.md", "exec"), ns)  # the doc's own code
     r, rd, on = ns["run"], ns["r"], ns["on"]
     peak = np.max(np.abs(r["flange_force"]))
-    assert np.max(np.abs(rd["flange_force"][rd.is_sample] - r["flange_force"][on])) < 1e-3 * peak
+    assert np.max(np.abs(rd["flange_force"][rd.is_sample] - r["flange_force"][on])) < 2e-4 * peak
     assert rd.metrics["detection_time"] == pytest.approx(r.metrics["detection_time"], rel=1e-6)
     assert rd.metrics["max_stroke"] == pytest.approx(r.metrics["max_stroke"], rel=1e-4)
 
