@@ -218,3 +218,15 @@ def test_tangents_of_the_driven_effector_are_the_central_differences(flange_moti
     for name in EFFECTOR_METRICS:
         fd = (runs[0][name] - runs[1][name]) / (2 * h)
         assert S.gradient[name]["orifice_radius"] == pytest.approx(fd, rel=5e-5), name
+
+
+def test_a_rate_is_converted_to_its_inputs_unit():
+    """rate_of an input in mm is in mm/s: 1e-3 of it in an input in m/s; deg to rad/s."""
+    from types import SimpleNamespace
+    from cedecouple.simulate.inputs import _rate_factor
+    model = SimpleNamespace(free_params={n: SimpleNamespace(decl=SimpleNamespace(unit=u)) for n, u in
+                                         [("s", "mm"), ("v", "m/s"), ("angle", "deg"), ("w", "rad/s"),
+                                          ("plain", "")]})
+    assert _rate_factor(model, "v", "s") == pytest.approx(1e-3, rel=1e-15)
+    assert _rate_factor(model, "w", "angle") == pytest.approx(np.pi / 180, rel=1e-15)
+    assert _rate_factor(model, "plain", "s") == 1.0  # no declared unit: not converted
