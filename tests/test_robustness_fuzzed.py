@@ -358,7 +358,7 @@ def test_an_input_table_of_quantities_is_read_in_si_and_a_bad_value_is_named():
     for signal, message in [(True, "input 'F': a boolean (True) is not a signal value"),
                             (math.nan, "input 'F': the value nan is not finite"),
                             (([0, 0.5], [[1], 2]), "input 'F': expected a function of time, a number, "
-                                                   "or a table (times, values) of numbers")]:
+                                                   "a table (times, values) or (times, values, rates) of numbers")]:
         with pytest.raises(ParameterError, match=re.escape(message)):
             model.simulate(inputs={"F": signal})
     with pytest.raises(DimensionError, match=r"input 'F': time '0 N' has dimension .*expected s"):
