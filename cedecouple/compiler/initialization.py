@@ -162,7 +162,23 @@ class StartSolver:
         for delta in RETRY_OFFSETS:
             retry = self.solver(guess + delta * ca.fmax(1.0, ca.fabs(guess)), P)
             w = ca.if_else(self.excess(w, P)[0] <= 1.0, w, retry, True)
-        return ca.Function("initialization_solve", [P], [w], ["p"], ["w"])
+        return ca.Function("initialization_solve", [P], [self._polish(w, P)], ["p"], ["w"])
+
+    def _polish(self, w: ca.MX, P: ca.MX) -> ca.MX:
+        """w after the Newton step the rootfinder computed and did not take: where it stops
+        on a step below abstolStep with a residual above abstol (the hydraulic files: 2.6e-18
+        m of the gripper's 1.3 um, der(v) 5e-11 m/s^2 left), as the FMU's Newton takes it;
+        only where Newton converged, the step is finite and no residual grows. At a root the
+        step's derivative in p is the implicit one, -J^-1 dF/dp (differentiable start)."""
+        if not w.numel():
+            return w
+        excess, step = self.excess(w, P)
+        polished = w - step
+        finite = ca.sum1(ca.fabs(step) < ca.inf) == w.numel()  # not NaN or inf (singular J)
+        before, after = ca.mmax(ca.fabs(self.residual(w, P))), ca.mmax(ca.fabs(self.residual(polished, P)))
+        take = ca.logic_and(ca.logic_and(excess <= 1.0, before > NEWTON_OPTIONS["abstol"]),
+                            ca.logic_and(finite, after <= before))
+        return ca.if_else(take, polished, w, True)
 
     def functions(self) -> tuple[ca.Function, ca.Function, ca.Function]:
         """``p -> x0``, ``p -> z0`` through the Newton rootfinder (differentiable in p),
