@@ -78,6 +78,7 @@ def initialization_system(fm: FlatModel, knowns: Knowns, st: StructuralState,
         _guess(decl.get("guess", {}), [], fm, knowns, st)  # a guess for a start nothing releases
         return None
     state_names = [st.variables.names[u] for u in st.states]
+    _released_once(decl["steady"], decl["free"])
     steady_rows = _steady_rows(decl["steady"], state_names, st)
     released = sorted(set(steady_rows) | set(_free_rows(decl["free"], state_names, st)))
     X, Z = st.state_vector, solved.algebraic_vector
@@ -289,6 +290,28 @@ def _guess(guesses: dict, unknown_names: list[str], fm: FlatModel, knowns: Known
             guess = ca.SX(to_si(value, variable.unit if variable else None, what))
         out[unknown_names.index(name)] = guess
     return out
+
+
+def _released_once(steady: list[str], free: list[str]) -> None:
+    """InitializationError where ``steady`` (flat path prefixes, "" for all) or ``free``
+    (state names) releases a start value twice: an entry listed twice, a steady path
+    under another, a free state under a steady path (it was accepted silently)."""
+    label = lambda prefix: prefix[:-1] or "all"  # noqa: E731
+    for k, prefix in enumerate(steady):
+        for other in steady[:k]:
+            if other == prefix:
+                raise InitializationError(f"initial steady '{label(prefix)}' is listed twice; list each path once")
+            if prefix.startswith(other) or other.startswith(prefix):
+                raise InitializationError(
+                    f"initial steady '{label(prefix)}' and steady '{label(other)}' release the same states "
+                    f"(one path is under the other); keep only '{label(min(prefix, other, key=len))}'")
+    for k, name in enumerate(free):
+        if name in free[:k]:
+            raise InitializationError(f"initial free '{name}' is listed twice: a start value is released once")
+        under = next((prefix for prefix in steady if name.startswith(prefix)), None)
+        if under is not None:
+            raise InitializationError(f"initial free '{name}' is released already by steady '{label(under)}' "
+                                      "(which makes its derivative zero); drop it from free")
 
 
 def _steady_rows(prefixes: list[str], state_names: list[str], st: StructuralState) -> list[int]:

@@ -157,7 +157,8 @@ class System:
         the equations have several solutions (a bi-stable spring's stable and neutral
         rests) it picks the one found, and only that. Calls accumulate; the compiler
         solves the initialization system with Newton's method from the guesses and start
-        values (:mod:`cedecouple.compiler.initialization`)."""
+        values (:mod:`cedecouple.compiler.initialization`); a state released twice, or
+        guessed twice, is an error."""
         if guess is not None and not isinstance(guess, Mapping):
             raise ModelError(f"system '{self.name}': initial guess must map released states to "
                              f"values ({{'slider.s': '10 mm'}}), got {type(guess).__name__} {guess!r:.60}")
@@ -169,6 +170,8 @@ class System:
                     to_si(value, None, f"initial guess '{name}'")
                 except UnitError as err:
                     raise ModelError(f"system '{self.name}': {err}") from None
+            if name.strip() in self.initialization["guess"]:
+                raise ModelError(f"system '{self.name}': initial guess '{name.strip()}' is given twice; give one")
             self.initialization["guess"][name.strip()] = value
         for key, items in (("steady", steady), ("equations", equations), ("free", free)):
             items = [items] if isinstance(items, str) else list(items)

@@ -39,11 +39,16 @@ def read_initial(reader: NodeReader, system, node: Node, lines: dict) -> None:
             entries[key] = _guesses(reader, item)
             continue
         items = item.value if item.kind == "seq" else [item]
-        texts = []
+        texts, first = [], {}
         for entry in items:
             if entry.kind != "scalar" or not isinstance(entry.value, str) or not entry.value.strip():
                 raise reader.err(entry.line, f"initial.{key}",
                                  f"expected {INITIAL_KEYS[key]} as text, got {entry!r}")
+            text = entry.value.strip()
+            if text in first:
+                raise reader.err(entry.line, f"initial.{key}", f"initial {key} '{text}' is listed twice "
+                                 f"(first at line {first[text]}); list each once")
+            first[text] = entry.line
             texts.append(entry.value)
         entries[key] = texts
     system.initial(**entries)
