@@ -88,7 +88,9 @@ def test_the_false_alarms_are_gone_and_nothing_else_changes(scenario, grid, stat
     forward-stop condition is -7e-5 m at both ends and its integral of max(0, g) grew by
     1e-18..1e-13 m s; with indicator states 4 (the noise there: up to 1e-11 m s). Since
     the integrations up to a time event end just before it (tests/test_time_event_side.py)
-    the trajectory differs within its tolerance, and the counts are 4 and 3."""
+    the trajectory differs within its tolerance, and the counts were 4 and 3; since the
+    start takes Newton's last step (the gripper exactly at rest, tests/test_start_at_rest.py)
+    they are 3 and 4 again."""
     model = cd.load(MODELS / f"{scenario}.yaml").compile()
     opts = dict(t_end=0.55, indicator_states=states, **grid)
     floored = model.simulate(**opts)
@@ -101,7 +103,7 @@ def test_the_false_alarms_are_gone_and_nothing_else_changes(scenario, grid, stat
     assert floored.metrics == bare.metrics and floored.events == bare.events
     assert np.array_equal(floored.t, bare.t) and np.array_equal(floored["stroke"], bare["stroke"])
     if grid == dict(dt=1e-3):
-        assert bare.stats["excursion_probes"] == (3 if states else 4)
+        assert bare.stats["excursion_probes"] == (4 if states else 3)
         assert floored.stats["excursion_probes"] == 0
 
 
