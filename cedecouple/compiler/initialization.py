@@ -78,6 +78,7 @@ def initialization_system(fm: FlatModel, knowns: Knowns, st: StructuralState,
         _guess(decl.get("guess", {}), [], fm, knowns, st)  # a guess for a start nothing releases
         return None
     state_names = [st.variables.names[u] for u in st.states]
+    _released_once(decl["steady"], decl["free"])
     steady_rows = _steady_rows(decl["steady"], state_names, st)
     released = sorted(set(steady_rows) | set(_free_rows(decl["free"], state_names, st)))
     X, Z = st.state_vector, solved.algebraic_vector
@@ -162,7 +163,23 @@ class StartSolver:
         for delta in RETRY_OFFSETS:
             retry = self.solver(guess + delta * ca.fmax(1.0, ca.fabs(guess)), P)
             w = ca.if_else(self.excess(w, P)[0] <= 1.0, w, retry, True)
-        return ca.Function("initialization_solve", [P], [w], ["p"], ["w"])
+        return ca.Function("initialization_solve", [P], [self._polish(w, P)], ["p"], ["w"])
+
+    def _polish(self, w: ca.MX, P: ca.MX) -> ca.MX:
+        """w after the Newton step the rootfinder computed and did not take: where it stops
+        on a step below abstolStep with a residual above abstol (the hydraulic files: 2.6e-18
+        m of the gripper's 1.3 um, der(v) 5e-11 m/s^2 left), as the FMU's Newton takes it;
+        only where Newton converged, the step is finite and no residual grows. At a root the
+        step's derivative in p is the implicit one, -J^-1 dF/dp (differentiable start)."""
+        if not w.numel():
+            return w
+        excess, step = self.excess(w, P)
+        polished = w - step
+        finite = ca.sum1(ca.fabs(step) < ca.inf) == w.numel()  # not NaN or inf (singular J)
+        before, after = ca.mmax(ca.fabs(self.residual(w, P))), ca.mmax(ca.fabs(self.residual(polished, P)))
+        take = ca.logic_and(ca.logic_and(excess <= 1.0, before > NEWTON_OPTIONS["abstol"]),
+                            ca.logic_and(finite, after <= before))
+        return ca.if_else(take, polished, w, True)
 
     def functions(self) -> tuple[ca.Function, ca.Function, ca.Function]:
         """``p -> x0``, ``p -> z0`` through the Newton rootfinder (differentiable in p),
@@ -273,6 +290,28 @@ def _guess(guesses: dict, unknown_names: list[str], fm: FlatModel, knowns: Known
             guess = ca.SX(to_si(value, variable.unit if variable else None, what))
         out[unknown_names.index(name)] = guess
     return out
+
+
+def _released_once(steady: list[str], free: list[str]) -> None:
+    """InitializationError where ``steady`` (flat path prefixes, "" for all) or ``free``
+    (state names) releases a start value twice: an entry listed twice, a steady path
+    under another, a free state under a steady path (it was accepted silently)."""
+    label = lambda prefix: prefix[:-1] or "all"  # noqa: E731
+    for k, prefix in enumerate(steady):
+        for other in steady[:k]:
+            if other == prefix:
+                raise InitializationError(f"initial steady '{label(prefix)}' is listed twice; list each path once")
+            if prefix.startswith(other) or other.startswith(prefix):
+                raise InitializationError(
+                    f"initial steady '{label(prefix)}' and steady '{label(other)}' release the same states "
+                    f"(one path is under the other); keep only '{label(min(prefix, other, key=len))}'")
+    for k, name in enumerate(free):
+        if name in free[:k]:
+            raise InitializationError(f"initial free '{name}' is listed twice: a start value is released once")
+        under = next((prefix for prefix in steady if name.startswith(prefix)), None)
+        if under is not None:
+            raise InitializationError(f"initial free '{name}' is released already by steady '{label(under)}' "
+                                      "(which makes its derivative zero); drop it from free")
 
 
 def _steady_rows(prefixes: list[str], state_names: list[str], st: StructuralState) -> list[int]:
