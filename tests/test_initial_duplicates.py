@@ -67,9 +67,6 @@ def spring_mass(**initial) -> System:
 
 
 @pytest.mark.parametrize("initial,message", [
-    ({"free": ["mass.s", "mass.s"], "equations": ["der(mass.v) = 0"]}, "initial free 'mass.s' is listed twice"),
-    ({"steady": ["mass", "mass"]}, "initial steady 'mass' is listed twice"),
-    ({"steady": ["all", "mass"]}, "initial steady 'mass' and steady 'all' release the same states"),
     ({"steady": ["mass"], "free": ["mass.v"]}, "initial free 'mass.v' is released already by steady 'mass'"),
 ])
 def test_a_start_value_released_twice_in_python_is_an_initialization_error(initial, message):
@@ -78,17 +75,34 @@ def test_a_start_value_released_twice_in_python_is_an_initialization_error(initi
     assert spring_mass(steady=["mass"]).compile().initial_state() == pytest.approx([REST, 0.0], abs=1e-15)
 
 
-def test_a_state_guessed_twice_is_an_error_naming_it():
-    """Twice by two calls of one system, or by a subsystem and the system above it (the
-    second guess replaced the first)."""
+def test_an_entry_given_twice_to_one_system_is_an_error():
+    with pytest.raises(ModelError, match="initial steady 'mass' is listed twice"):
+        spring_mass(steady=["mass", "mass"])
+    with pytest.raises(ModelError, match="initial free 'mass.s' is listed twice"):
+        spring_mass(free=["mass.s"]).initial(free=["mass.s"])
+
+
+def test_overlapping_steady_paths_release_their_union():
+    """A steady path under another (a subsystem's own and the one of the system above, or
+    'all' with a path) releases each state once, the same start as the outer path alone."""
+    assert spring_mass(steady=["all", "mass"]).compile().initial_state() == pytest.approx([REST, 0.0], abs=1e-15)
+    top = System("top")
+    top.add("rig", spring_mass(steady=["mass"]))
+    top.initial(steady=["rig"])
+    assert top.compile().initial_state() == pytest.approx([REST, 0.0], abs=1e-15)
+
+
+def test_a_state_guessed_twice_by_one_system_is_an_error_the_system_above_overrides():
+    """Twice by two calls of one system: an error (the second guess replaced the first).
+    A guess of the system above a subsystem overrides the subsystem's own, as its
+    parameters do."""
     s = spring_mass(steady=["mass"], guess={"mass.s": 0.2})
     with pytest.raises(ModelError, match="initial guess 'mass.s' is given twice"):
         s.initial(guess={"mass.s": 0.3})
     top = System("top")
     top.add("rig", spring_mass(steady=["mass"], guess={"mass.s": 0.2}))
     top.initial(guess={"rig.mass.s": 0.3})
-    with pytest.raises(InitializationError, match=r"initial guess 'rig.mass.s' is given twice: in 'rig' and in 'top'"):
-        top.compile()
+    assert top.compile().initial_state() == pytest.approx([REST, 0.0], abs=1e-15)
     alone = System("top")
     alone.add("rig", spring_mass(steady=["mass"], guess={"mass.s": 0.2}))
     assert alone.compile().initial_state() == pytest.approx([REST, 0.0], abs=1e-15)

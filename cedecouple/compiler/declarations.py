@@ -7,7 +7,7 @@ from __future__ import annotations
 from typing import Mapping
 
 from ..core.system import System
-from ..errors import InitializationError, ModelError, suggest
+from ..errors import ModelError, suggest
 
 __all__ = ["collect_outputs", "collect_initial", "si_unit", "metric_spec_unit"]
 
@@ -22,12 +22,8 @@ def collect_initial(sys: System, prefix: str, fm) -> None:
         fm.initial["steady"].append(prefix if path == "all" else prefix + path + ".")
     fm.initial["equations"].extend((prefix, text) for text in decl.get("equations", []))
     fm.initial["free"].extend(prefix + name for name in decl.get("free", []))
-    for name, value in decl.get("guess", {}).items():
-        if prefix + name in fm.initial["guess"]:  # a subsystem's guess for the same state
-            first = fm.initial["guess"][prefix + name][0][:-1]
-            raise InitializationError(f"initial guess '{prefix + name}' is given twice: in "
-                                      f"'{first}' and in '{prefix[:-1] or sys.name}'; give one")
-        fm.initial["guess"][prefix + name] = (prefix, value)
+    # the system above a subsystem overrides the subsystem's guesses (collected after them)
+    fm.initial["guess"].update({prefix + name: (prefix, v) for name, v in decl.get("guess", {}).items()})
 
 
 def si_unit(kind: str, name: str, unit: str) -> str:

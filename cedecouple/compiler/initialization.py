@@ -293,18 +293,11 @@ def _guess(guesses: dict, unknown_names: list[str], fm: FlatModel, knowns: Known
 
 
 def _released_once(steady: list[str], free: list[str]) -> None:
-    """InitializationError where ``steady`` (flat path prefixes, "" for all) or ``free``
-    (state names) releases a start value twice: an entry listed twice, a steady path
-    under another, a free state under a steady path (it was accepted silently)."""
+    """InitializationError where ``free`` (state names) releases a start value twice: a
+    state listed twice, or one under a ``steady`` path (flat path prefixes, "" for all),
+    which releases it with its derivative zero (both were accepted silently). Steady paths
+    that overlap (a subsystem's own and the one of the system above) release their union."""
     label = lambda prefix: prefix[:-1] or "all"  # noqa: E731
-    for k, prefix in enumerate(steady):
-        for other in steady[:k]:
-            if other == prefix:
-                raise InitializationError(f"initial steady '{label(prefix)}' is listed twice; list each path once")
-            if prefix.startswith(other) or other.startswith(prefix):
-                raise InitializationError(
-                    f"initial steady '{label(prefix)}' and steady '{label(other)}' release the same states "
-                    f"(one path is under the other); keep only '{label(min(prefix, other, key=len))}'")
     for k, name in enumerate(free):
         if name in free[:k]:
             raise InitializationError(f"initial free '{name}' is listed twice: a start value is released once")

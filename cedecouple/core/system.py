@@ -179,6 +179,9 @@ class System:
                 if not isinstance(item, str) or not item.strip():
                     raise ModelError(f"system '{self.name}': initial {key} entries must be "
                                      f"non-empty text, got {item!r}")
+                if key != "equations" and item.strip() in self.initialization[key]:
+                    raise ModelError(f"system '{self.name}': initial {key} '{item.strip()}' is "
+                                     "listed twice; list it once")
                 self.initialization[key].append(item.strip())
 
     def input(self, name: str, start: float = 0.0, unit: str | None = None, doc: str = ""):
