@@ -61,6 +61,21 @@ def test_start_only_parameters_are_fixed_the_others_tunable(osc_fmu):
     assert var["push"].causality == "input" and var["push"].variability == "continuous"
 
 
+def test_an_input_bound_to_a_signal_is_no_variable_of_the_fmu(tmp_path):
+    """The input 'push' bound to a table (with_inputs): its signal is in the equations, so
+    the FMU has no 'push' (it was a fixed parameter that did nothing when set), and the
+    mass under the table's force moves as in cedecouple."""
+    model = oscillator().with_inputs({"push": ([0.0, 1.0], [0.0, 3.0])})
+    path = model.export_fmu(tmp_path / "pushed.fmu", experiment={"t_end": 1.0, "rtol": 1e-10})
+    assert validate_fmu(str(path)) == []
+    names = {v.name for v in read_model_description(str(path)).modelVariables}
+    assert "push" not in names and {"k", "x_start", "m.s"} <= names
+    r = fmpy.simulate_fmu(str(path), stop_time=1.0, output_interval=0.01, relative_tolerance=1e-10,
+                          output=["m.s"])
+    own = model.simulate(t_eval=np.asarray(r["time"]), rtol=1e-10, atol=1e-12)
+    assert np.max(np.abs(r["m.s"] - own["m.s"][own.is_sample])) < 1e-6
+
+
 def test_the_paper_models_fix_exactly_their_start_values():
     model = cd.load(ROOT / "models/paper/hydraulic_small_object.yaml").compile()
     fixed = [n for n, used in zip(model.parameter_names, runtime_parameters(model)) if not used]

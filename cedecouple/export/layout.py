@@ -185,10 +185,17 @@ def _doc(model, name: str) -> str:
 
 def _add_parameters(lay: FmuLayout, model, inputs: set) -> np.ndarray:
     """The parameters and inputs (block P), ``fixed`` where they act only at the start;
-    returns :func:`runtime_parameters`."""
+    returns :func:`runtime_parameters`. An input bound to a signal
+    (:meth:`~cedecouple.Model.with_inputs`) keeps its slot but is no variable: its signal
+    is compiled into the equations, so nothing reads the slot, and a parameter of that
+    name would do nothing when set."""
     runtime, units, at = runtime_parameters(model), model.units, lay.offsets["P"]
+    bound = set(getattr(model, "bound_inputs", {}))
     for k, n in enumerate(model.parameter_names):
         decl = model.free_params[n].decl
+        if n in bound:
+            lay.p_kind.append(P_KIND_CODES["fixed"])
+            continue
         if n in inputs:
             lay.p_kind.append(P_KIND_CODES["input"])
             lay.variables.append(ScalarVariable(n, at + k, "input", "continuous", None,
