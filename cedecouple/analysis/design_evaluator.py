@@ -21,6 +21,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SimulationError
+from ..interrupts import interrupted
 from .design_space import d_unscaled, log_scaled, scaled, unscaled
 from .sweep import _WORKER, forked_pool
 
@@ -43,6 +44,7 @@ class DesignEvaluator:
         self.count = 0
         self.failed: list[str] = []  # the errors of the iterates that did not simulate
         self.interrupted = False
+        self.error: Exception | None = None  # an evaluation's other error, raised again after the solver
         self.map = self.serial
 
     @property
@@ -99,12 +101,18 @@ class DesignEvaluator:
         return self.cache[key]
 
     def checked(self, u):
-        """:meth:`__call__` from inside the solver, which swallows exceptions: an
-        interrupt (Ctrl-C) is remembered so that
-        :func:`~cedecouple.analysis.optimize.optimize` can raise it again; an iterate
-        that does not simulate (a :class:`~cedecouple.errors.SimulationError`) is counted
-        in ``failed`` and its values are NaN, which IPOPT takes as a failed evaluation
-        and backtracks from, without a traceback or CasADi's warning on stderr."""
+        """:meth:`__call__` from inside the solver, which swallows exceptions (IPOPT) or
+        wraps them in a RuntimeError (sqpmethod): an interrupt (Ctrl-C) is remembered so
+        that :func:`~cedecouple.analysis.optimize.optimize` can raise it again, and every
+        later point is refused at once (the solver's line search would simulate more
+        trial designs after it); another error is kept in ``error`` to be raised as
+        itself; an iterate that does not simulate (a
+        :class:`~cedecouple.errors.SimulationError`) is counted in ``failed`` and its
+        values are NaN, which IPOPT takes as a failed evaluation and backtracks from,
+        without a traceback or CasADi's warning on stderr."""
+        if self.interrupted or interrupted():
+            self.interrupted = True
+            raise KeyboardInterrupt
         try:
             return self(u)
         except KeyboardInterrupt:
@@ -116,6 +124,9 @@ class DesignEvaluator:
             self.cache[np.asarray(u, dtype=float).tobytes()] = (np.full(n_out, np.nan),
                                                                  np.full((n_out, n_in), np.nan))
             return self.cache[np.asarray(u, dtype=float).tobytes()]
+        except Exception as err:
+            self.error = self.error or err
+            raise
 
     def metric_specs(self, sc):
         """What scenario ``sc`` is asked for: the needed metrics by name (its model's own),

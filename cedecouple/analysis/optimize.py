@@ -225,14 +225,14 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
 
     def solve_from(design, best=None, start=None, starts=None) -> OptimizationResult:
         pb = design_problem(scenarios, vary, minimize, subject_to, worst_case, weights, design, False,
-                            kept.get("scales"))
-        kept.setdefault("scales", pb.constraint_scales)
+                            kept.setdefault("scales", None))
+        kept["scales"] = _one_row_at_least(pb, solver).constraint_scales
         hook = IterationLog(pb, {**_fields(pb, starts), "solver": solver}, out=out, stream=stream,
                             start=start, best=best)
         opts = _OPTIONS[solver](hook, max_iter, tol, solver_log if log is None else log, solver_options)
         nlp = _nlpsol(pb, solver, opts, solver_options)
         sol = _solve(nlp, pb, hook, workers, out, wall)
-        return _final_result(nlp, sol, pb, hook, out if start is None else None, wall)
+        return _final_result(nlp, sol, pb, hook, out if start is None else None, wall, _status(nlp, solver, pb, sol, tol))
 
     with contextlib.ExitStack() as quiet:  # the bounds warned for once, not every iterate
         for model in dict.fromkeys(sc.model for sc in scenarios):
@@ -250,9 +250,22 @@ def _nlpsol(pb: DesignProblem, solver: str, opts: dict, solver_options: dict | N
     try:
         return ca.nlpsol("design", _PLUGINS[solver], pb.nlp, opts)
     except RuntimeError as err:  # an unknown option, or a value of the wrong kind
-        said = str(err).strip().splitlines()[-1][:200]
+        lines = str(err).strip().splitlines()  # sqpmethod's ends with its suggestions
+        said = next((line for line in lines if "Unknown option" in line), lines[-1])
+        said = said.split(": ", 1)[-1][:200] if "Unknown option" in said else said[:200]
         raise ParameterError(f"optimize: {_SOLVER_NAMES[solver]} refused the solver options "
                              f"{sorted(solver_options or {})}: {said}") from None
+
+
+def _one_row_at_least(pb: DesignProblem, solver: str) -> DesignProblem:
+    """For sqpmethod, give a problem without constraints one free row (``u[0]``,
+    unbounded, never active): CasADi's sqpmethod (3.8) writes past its memory on a
+    problem without constraints, and the process aborts ("free(): invalid next size")
+    after that solve or a later one. Returns ``pb``."""
+    if solver == "sqp" and pb.nlp["g"].numel() == 0:
+        pb.nlp = {**pb.nlp, "g": pb.nlp["x"][0]}
+        pb.lbg, pb.ubg = [-np.inf], [np.inf]
+    return pb
 
 
 def _fields(pb: DesignProblem, starts: list | None) -> dict:
@@ -301,14 +314,20 @@ _OPTIONS = {"ipopt": _ipopt_options, "sqp": _sqp_options}
 
 
 def _solve(solver, pb: DesignProblem, hook, workers: int, out, wall: float) -> dict:
-    """Run IPOPT from the start design, the scenarios on ``workers`` processes. Ctrl-C
+    """Run the solver from the start design, the scenarios on ``workers`` processes. Ctrl-C
     (here or in an evaluation) writes the last iteration to ``out`` as ``"interrupted"``
-    and raises KeyboardInterrupt; ``wall``: perf_counter() at the start [s]."""
+    and raises KeyboardInterrupt; an evaluation's error that the solver passed on (wrapped
+    in a RuntimeError) is raised as itself; ``wall``: perf_counter() at the start [s]."""
     try:
         with scenario_workers(pb.evaluator, workers):
             sol = solver(x0=pb.x0, lbx=pb.lbx, ubx=pb.ubx, lbg=pb.lbg, ubg=pb.ubg)
     except KeyboardInterrupt:
         pb.evaluator.interrupted = True
+    except RuntimeError:  # sqpmethod passes an evaluation's error on, wrapped
+        if not (pb.evaluator.interrupted or interrupted()):
+            if pb.evaluator.error is not None:
+                raise pb.evaluator.error from None
+            raise
     if pb.evaluator.interrupted or interrupted():  # the checkpoint says so, with the best feasible point
         kept = out is not None and hook.last is not None
         if kept:
@@ -321,19 +340,50 @@ def _solve(solver, pb: DesignProblem, hook, workers: int, out, wall: float) -> d
     return sol
 
 
-def _final_result(solver, sol: dict, pb: DesignProblem, hook, out,
-                  wall: float) -> OptimizationResult:
-    """The result at IPOPT's final design (also the best feasible point if it is feasible
-    and no worse), written to ``out`` if given; ``wall``: perf_counter() at the start [s]."""
+def _final_result(solver, sol: dict, pb: DesignProblem, hook, out, wall: float,
+                  status: str) -> OptimizationResult:
+    """The result at the solver's final design (also the best feasible point if it is
+    feasible and no worse), with ``status``, written to ``out`` if given; ``wall``:
+    perf_counter() at the start [s]."""
     st = solver.stats()
     u_opt = np.asarray(sol["x"]).ravel()[:len(pb.names)]  # as evaluated: in the cache
     point = design_point(pb, u_opt, iteration=int(st.get("iter_count", 0)), start=hook.start)
     hook.keep_if_best(point, ties=True)
-    result = hook.result(point, status=str(st.get("return_status", "unknown")), finished=True,
+    result = hook.result(point, status=status, finished=True,
                          iterations=int(st.get("iter_count", 0)), wall_time=time.perf_counter() - wall)
     if out is not None:
         result.write(out)
     return result
+
+
+def _status(nlp, solver: str, pb: DesignProblem, sol: dict, tol: float) -> str:
+    """The solver's return status; sqpmethod's Solve_Succeeded where :func:`stationary`
+    does not hold is ``"Not_Stationary"`` (not converged)."""
+    status = str(nlp.stats().get("return_status", "unknown"))
+    if solver == "sqp" and status == "Solve_Succeeded" and not stationary(pb, sol, tol):
+        return "Not_Stationary"
+    return status
+
+
+def stationary(pb: DesignProblem, sol: dict, tol: float) -> bool:
+    """Whether the scaled problem's first-order conditions hold at the solver's final
+    point within ``10 * tol``, with its multipliers of the constraints that are active
+    (within 1e-4 of their bound) and of the bounds the design is at (within 1e-6), signs
+    checked. sqpmethod reported Solve_Succeeded at points where the objective still fell
+    (the oscillator's stiffness 548.6 N/m from 400 N/m): after a failed line search its
+    next QP stopped at once on the multipliers carried over, one on a bound the design
+    was not at, and its own test of the Lagrangian's gradient was then 0."""
+    x, g = pb.nlp["x"], pb.nlp["g"]
+    kkt = ca.Function("kkt", [x], [ca.gradient(pb.nlp["f"], x), ca.jacobian(g, x), g])
+    z = np.asarray(sol["x"]).ravel()
+    grad, jac, gz = (np.asarray(a) for a in kkt(z))  # the evaluator's cache: no simulation
+    lam_g = np.asarray(sol["lam_g"]).ravel()
+    near = np.asarray(pb.ubg, dtype=float) - gz.ravel() <= 1e-4
+    lam_g = np.where(near & (lam_g > 0), lam_g, 0.0)
+    r = grad.ravel() + (jac.T @ lam_g if lam_g.size else 0.0)
+    at_lo, at_hi = z - pb.lbx <= 1e-6, pb.ubx - z <= 1e-6
+    r = np.where(at_lo, np.minimum(r, 0.0), np.where(at_hi, np.maximum(r, 0.0), r))
+    return bool(np.all(np.isfinite(r)) and np.max(np.abs(r), initial=0.0) <= 10 * tol)
 
 
 def _units(pb) -> dict:
