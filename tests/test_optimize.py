@@ -198,17 +198,18 @@ def _pid_log(monkeypatch, path):
     monkeypatch.setattr(module.DesignEvaluator, "scenario", logged)
 
 
-def test_scenarios_on_worker_processes_give_the_serial_result_bitwise(model, monkeypatch, tmp_path):
+@pytest.mark.parametrize("solver", ["ipopt", "sqp"])
+def test_scenarios_on_worker_processes_give_the_serial_result_bitwise(model, monkeypatch, tmp_path, solver):
     """workers=2: the same iterates, metrics and optimum as workers=1, to the last bit, and
     the scenarios were simulated in other processes (after the first, serial, point)."""
     scenarios = [Scenario(model, params={"mass.m": m}, options=dict(OPTS, n_out=801), metrics=SPECS)
                  for m in (1.0, 1.3, 1.6)]
     kw = dict(vary={"damper.d": (0.5, 15.0)}, minimize="stroke", subject_to=["damping <= 6"],
-              worst_case=False, max_iter=8, progress=False)
+              worst_case=False, max_iter=8, progress=False, solver=solver)
     serial = optimize(scenarios, **kw)
     _pid_log(monkeypatch, tmp_path / "pids")
     pooled = optimize(scenarios, workers=2, **kw)
-    assert pooled.history == serial.history and len(serial.history) > 3
+    assert pooled.history == serial.history and len(serial.history) >= 3  # sqp: onto the bound in 2
     assert pooled.optimum == serial.optimum and pooled.metrics == serial.metrics
     assert (pooled.iterations, pooled.evaluations) == (serial.iterations, serial.evaluations)
     pids = [int(p) for p in (tmp_path / "pids").read_text().split()]
