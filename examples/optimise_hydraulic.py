@@ -15,17 +15,27 @@ simulations and the sensor events); a max is differentiable as long as the same 
 stays the largest, which holds along this optimisation (the pull peak is the first
 forward-stop impact throughout). It is not smooth, though: at 500 Pa that impact comes
 2.6 ms earlier between 8.875 and 8.925 mm and the pull's slope in the radius then
-quadruples, so IPOPT's first steps overshoot into designs that pull harder than the
-limit and a restoration phase brings it back: most of the iterations below. The smooth
-``ks_max`` would not do for the constraint: it lies below the max (by up to
-ln(T/w)/rho for a peak of width w in a run of length T), so ``ks_max <= 57`` does not
-bound the peak. The scenarios are integrated at RTOL = 1e-10: gradients to about 1e-5
-relative. IPOPT's path here follows its metrics' integration noise: at 1e-8 (gradients to
-6e-4) it does not converge within MAX_ITER; at 1e-9 it converged in 22 iterations until
-the tangents of a located max were evaluated at the run's own state (a change of ~1e-7
-on this problem, a correction of up to 26 % at a peak just past a stiff touch), after
-which it wandered for its 40 iterations to 34.05 N; at 1e-10 it converged in 22 again
-(34 now: below), to the same optimum, each evaluation about 15 % dearer. WORKERS = 2 simulates the four
+quadruples. The smooth ``ks_max`` would not do for the constraint: it lies below the max
+(by up to ln(T/w)/rho for a peak of width w in a run of length T), so ``ks_max <= 57``
+does not bound the peak.
+
+SOLVER = "sqp" hands the problem to CasADi's SQP method (``sqpmethod``, L-BFGS, the
+active-set QP solver qrqp) rather than IPOPT's interior point: the optimum lies on the
+pull constraint and on the preload's lower bound, which an active-set method steps onto,
+while IPOPT's barrier approaches them over many iterations, and IPOPT's first steps
+overshoot the kink into designs that pull harder than the limit, where a restoration
+phase brings it back. From the initial design SQP takes 10 iterations and 15 evaluations
+(each a simulation with sensitivities of every scenario) to the optimum; from three
+other starts (5 mm / 20 kPa, 11 mm / 600 Pa, 3 mm / 100 kPa) 26, 10 and 10 evaluations,
+to the same optimum to 1e-9. IPOPT, from the same four starts: 48 (its 40 iterations
+spent, at 27.09 N), 47, 9 and 45. IPOPT's path follows the metrics' last bits: it took
+29 evaluations from the initial design until the start took Newton's last step, which
+moved the metrics by up to 3e-7 (docs/performance.md). SQP stops at a trial design that
+does not simulate, where IPOPT backtracks from it (docs/analysis.md): here every design
+within the bounds simulates. The scenarios are integrated at RTOL = 1e-10: gradients to
+about 1e-5 relative. At 1e-9 SQP took 10-18 evaluations and went from 5 mm / 20 kPa to
+another local optimum (29.75 N); at 1e-8, 15-23 evaluations, to the optimum within
+8e-7 (IPOPT does not converge within MAX_ITER there). WORKERS = 2 simulates the four
 scenarios of each design point on two processes (the same iterates, bitwise).
 
 Why the mean and not the worst case: the worst scenario is the fixed obstacle with 70 ms,
@@ -36,32 +46,22 @@ worst-case objective is flat; set WORST_CASE = True (or use ``cedecouple optimiz
 --worst-case``) to see it. Writes the optimum as JSON and a before/after plot of the force
 on the flange, and a plot of the iterations.
 
-Result (measured): IPOPT converges in 23 iterations (29 evaluations, each a simulation
-with sensitivities of every scenario; 22 and 25 before an integration up to a time event
-ended just before it, which moved the metrics by <= 2e-6 and IPOPT's path with them, not
-the optimum, to 1e-9; 34 and 39 with a first version of that change): 19.6 s in one
-process and 18.7 s with 2 workers on the machine at its slowest (a plain round of the four
-scenarios with the example's metrics 0.49 s, the second core taken), 22-24 plain rounds;
-the 22 iterations took 8.1-8.9 s with 2 workers and 13.3-14.7 s in one process at a
-0.29 s round (docs/performance.md). It
-converges to an orifice radius of 9.09 mm and the smallest
-allowed preload, 500 Pa. The mean push peak falls from 28.79 N to 25.49 N (small object
+Result (measured): SQP converges in 10 iterations (15 evaluations) in 8.4 s with 2
+workers and 11.8 s in one process on a machine where a plain round of the four scenarios
+with the example's metrics takes 0.51 s (IPOPT: its 40 iterations, 48 evaluations, not
+converged, 24.1 and 44.6 s in the same run; docs/performance.md). It converges to
+an orifice radius of 9.09 mm and the smallest allowed preload, 500 Pa. The mean push peak falls from 28.79 N to 25.49 N (small object
 16.75 -> 11.83 N with either dead time, obstacle 78.38 -> 76.15 N with 70 ms and
 3.28 -> 2.17 N with 10 ms); the pull constraint is active in the small-object 70 ms
 scenario (57.00 N). Simulated again with output every 10 us at rtol 1e-11, the optimum
-pulls with 57.000 N and pushes with the same forces to 1e-6. It is a local optimum, and
-IPOPT's path to it is sensitive: a root finding that moved the located peaks by ~1e-8
-relative (tried, not kept: docs/performance.md) sent IPOPT in 27 iterations to another
-one, 8.43 mm and 733 Pa with a mean push peak of 27.27 N, where the pull limit binds in
-both small-object scenarios; the straight way from there to 9.09 mm / 500 Pa passes
-designs that pull with up to 58.8 N (the feasible set is not convex). Restarted from that
-point IPOPT reaches 25.49 N again (14 iterations). ``optimize(..., starts=6)`` solves from
-the initial design and five more spread over the bounds: they end at three local optima,
-25.49 N (9.09 mm / 500 Pa: starts 1 and 6), 27.27 N (8.43 mm / 733 Pa: starts 4 and 5)
-and 29.75 N (7.85 mm / 1.35 kPa: starts 2 and 3), so the single start's design is the
-best of those found (measured again at RTOL = 1e-10 after the correction above: the same
-three optima from the same starts, 10-22 iterations each, 38 s with 2 workers on a
-machine the other work kept busy).
+pulls with 57.000 N and pushes with the same forces to 1e-6. It is a local optimum;
+``optimize(..., starts=6)`` solves from the initial design and five more spread over the
+bounds: with SQP all six end at this one, 25.49 N (11 to 31
+evaluations each, 63 s with 2 workers on a busy machine). With IPOPT they ended at three
+local optima, 25.49 N (starts 1 and 6), 27.27 N (8.43 mm / 733 Pa, where the pull limit
+binds in both small-object scenarios; the straight way from there to 9.09 mm / 500 Pa
+passes designs that pull with up to 58.8 N: the feasible set is not convex) and 29.75 N
+(7.85 mm / 1.35 kPa; measured before the start took Newton's last step).
 
     python examples/optimise_hydraulic.py [OUT_DIR]       # default: optimise_hydraulic/
 """
@@ -89,7 +89,8 @@ PULL_LIMIT = 57.0  # N: no design may pull the robot harder than the paper's des
 WORST_CASE = False  # False: the mean over the scenarios; True: the worst one
 VARY = {"orifice_radius": (0.002, 0.012), "gas_preload": (500.0, 4e5)}  # bounds [m], [Pa]
 MAX_ITER = 40
-RTOL = 1e-10  # gradients to ~1e-5 relative: IPOPT's path to the optimum needs them (see above)
+RTOL = 1e-10  # gradients to ~1e-5 relative: the solvers' paths to the optimum need them (see above)
+SOLVER = "sqp"  # CasADi's sqpmethod: 15 evaluations here against IPOPT's 29 (see above)
 WORKERS = 2  # the scenarios of each design point on 2 forked processes (the same result as 1)
 
 
@@ -107,7 +108,7 @@ def scenarios():
 def solve(sc):
     """The optimisation over the scenarios ``sc``: an OptimizationResult."""
     return optimize(sc, vary=VARY, minimize="peak_push", subject_to=[f"peak_pull <= {PULL_LIMIT}"],
-                    max_iter=MAX_ITER, worst_case=WORST_CASE, workers=WORKERS)
+                    max_iter=MAX_ITER, worst_case=WORST_CASE, workers=WORKERS, solver=SOLVER)
 
 
 def main(out="optimise_hydraulic"):

@@ -224,9 +224,9 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
     kept = {}  # the constraints' scales of the first start, for every start
 
     def solve_from(design, best=None, start=None, starts=None) -> OptimizationResult:
-        pb = design_problem(scenarios, vary, minimize, subject_to, worst_case, weights, design, False,
-                            kept.setdefault("scales", None))
-        kept["scales"] = _one_row_at_least(pb, solver).constraint_scales
+        pb = _one_row_at_least(design_problem(scenarios, vary, minimize, subject_to, worst_case, weights,
+                                              design, False, kept.get("scales")), solver)
+        kept.setdefault("scales", pb.constraint_scales)
         hook = IterationLog(pb, {**_fields(pb, starts), "solver": solver}, out=out, stream=stream,
                             start=start, best=best)
         opts = _OPTIONS[solver](hook, max_iter, tol, solver_log if log is None else log, solver_options)
