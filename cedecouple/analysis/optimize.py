@@ -232,7 +232,7 @@ def optimize(scenarios, vary: dict[str, tuple], minimize: str, subject_to=(),
         opts = _OPTIONS[solver](hook, max_iter, tol, solver_log if log is None else log, solver_options)
         nlp = _nlpsol(pb, solver, opts, solver_options)
         sol = _solve(nlp, pb, hook, workers, out, wall)
-        return _final_result(nlp, sol, pb, hook, out if start is None else None, wall, _status(nlp, solver, pb, sol, tol))
+        return _final_result(nlp, sol, pb, hook, out if start is None else None, wall, (solver, tol))
 
     with contextlib.ExitStack() as quiet:  # the bounds warned for once, not every iterate
         for model in dict.fromkeys(sc.model for sc in scenarios):
@@ -341,10 +341,11 @@ def _solve(solver, pb: DesignProblem, hook, workers: int, out, wall: float) -> d
 
 
 def _final_result(solver, sol: dict, pb: DesignProblem, hook, out, wall: float,
-                  status: str) -> OptimizationResult:
+                  which: tuple[str, float]) -> OptimizationResult:
     """The result at the solver's final design (also the best feasible point if it is
-    feasible and no worse), with ``status``, written to ``out`` if given; ``wall``:
-    perf_counter() at the start [s]."""
+    feasible and no worse), with its :func:`_status` (``which``: the solver's name and
+    ``tol``), written to ``out`` if given; ``wall``: perf_counter() at the start [s]."""
+    status = _status(solver, which[0], pb, sol, which[1])
     st = solver.stats()
     u_opt = np.asarray(sol["x"]).ravel()[:len(pb.names)]  # as evaluated: in the cache
     point = design_point(pb, u_opt, iteration=int(st.get("iter_count", 0)), start=hook.start)
