@@ -173,8 +173,10 @@ def test_a_dask_sweep_runs_the_model_it_was_given():
         changed.sweep(scheduler="local", **kw)
     blocks = cd.load(path).compile(max_linear_block=0)
     serial, dask = blocks.sweep(backend="serial", **kw), blocks.sweep(scheduler="local", **kw)
-    for a, b in zip(serial.rows, dask.rows):
-        assert a == pytest.approx(b, rel=1e-12, abs=1e-15)
+    for a, b in zip(serial.rows, dask.rows):  # numbers only: pytest 9.2's approx refuses a str
+        assert a.keys() == b.keys() and a["error"] == b["error"] == ""
+        assert [a[k] for k in a if k != "error"] == pytest.approx(
+            [b[k] for k in b if k != "error"], rel=1e-12, abs=1e-15)
 
 
 def test_a_dask_worker_kept_running_compiles_a_file_edited_since(tmp_path, monkeypatch):
