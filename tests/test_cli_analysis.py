@@ -154,6 +154,18 @@ def test_optimize_command_reports_and_writes_json(tmp_path, capsys, solver):
     assert final_position(k) < min(final_position(0.99 * k), final_position(1.01 * k))
 
 
+def test_optimize_command_takes_the_solver_in_any_case(tmp_path, capsys):
+    """--solver SQP is sqp, as solver="SQP" is in Python (it was refused); a solver that
+    is not offered is named with the choices."""
+    out = tmp_path / "o.json"
+    assert _optimize(out, 3, "SQP") == 0
+    data = json.loads(out.read_text())
+    assert data["solver"] == "sqp" and data["status"] == "Solve_Succeeded"
+    capsys.readouterr()
+    assert _optimize(out, 3, "slsqp") == 2
+    assert "invalid choice: 'slsqp' (choose from 'ipopt', 'sqp')" in capsys.readouterr().err
+
+
 def test_optimize_command_reads_a_constraint_bound_with_a_unit(tmp_path, capsys):
     """'peak_wall_force <= 3000 mN' is the constraint '<= 3' (N, the metric's unit): the same
     run, violated at the start (3.44 N); a bound of another dimension is refused naming

@@ -268,10 +268,11 @@ def add_optimize(sub) -> None:
     add_set_argument(p, "fixed parameter values in every scenario")
     add_option_argument(p)
     p.add_argument("--max-iter", type=int, default=30, metavar="N", help="solver iterations (30)")
-    p.add_argument("--solver", choices=SOLVERS, default="ipopt",
-                   help="ipopt (default, interior point) or sqp (CasADi's sqpmethod, active set: "
-                        "for a few design variables with an optimum on constraints or bounds "
-                        "often far fewer iterations)")
+    p.add_argument("--solver", choices=SOLVERS, default="ipopt", type=str.lower,
+                   help="ipopt (default, interior point; where trial designs may fail to "
+                        "simulate) or sqp (CasADi's sqpmethod, active set: often far fewer "
+                        "iterations for a few design variables with the optimum on constraints "
+                        "or bounds)")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="simulate the scenarios of each design point in N forked processes, "
                         "started once and kept for the whole optimisation (default 1: in this "
