@@ -268,8 +268,27 @@ def test_solver_options_reach_the_solver(model, solver):
 
 def test_an_unknown_solver_is_refused_with_the_choices(model):
     sc = [Scenario(model, options=dict(OPTS, n_out=801), metrics=SPECS)]
-    with pytest.raises(cd.errors.ParameterError, match=r"unknown solver 'sqpp'; choose one of ipopt, sqp"):
+    with pytest.raises(cd.errors.ParameterError,
+                       match=r"unknown solver 'sqpp'; choose one of ipopt, sqp\. Did you mean 'sqp'\?$"):
         optimize(sc, vary={"damper.d": (0.5, 15.0)}, minimize="damping", solver="sqpp")
+
+
+@pytest.mark.parametrize("solver, options, said", [
+    ("ipopt", {"lbfgs_memory": 20}, r"IPOPT refused the solver options \['lbfgs_memory'\]: No such "
+     r"IPOPT option: lbfgs_memory; lbfgs_memory is an option of sqpmethod: solver='sqp' takes it$"),
+    ("sqp", {"mu_strategy": "adaptive", "max_iter": 3}, r"sqpmethod refused the solver options "
+     r"\['max_iter', 'mu_strategy'\]: Unknown option: mu_strategy; mu_strategy is an option of "
+     r"IPOPT: solver='ipopt' takes it$"),
+    ("sqp", {"max_iter_ls": "x"}, r"Illegal type for max_iter_ls: OT_STRING cannot be cast to OT_INT\.$"),
+])
+def test_the_other_solvers_options_are_named_with_the_solver_that_takes_them(model, solver, options, said):
+    """solver_options go to the solver chosen: one of the other solver's is named with the
+    solver that takes it (the message named the option only, and IPOPT's carried CasADi's
+    source line); an option of the right solver with a wrong value gets no such hint."""
+    sc = [Scenario(model, options=dict(OPTS, n_out=801), metrics=SPECS)]
+    with pytest.raises(cd.errors.ParameterError, match=said):
+        optimize(sc, vary={"damper.d": (0.5, 15.0)}, minimize="damping", solver=solver,
+                 solver_options=options, progress=False)
 
 
 @pytest.mark.parametrize("solver", ["ipopt", "sqp"])

@@ -191,7 +191,7 @@ def solver_name(solver) -> str:
     name = solver.strip().lower() if isinstance(solver, str) else solver
     if name not in SOLVERS:
         raise ParameterError(f"optimize: unknown solver {solver!r}; choose one of "
-                             f"{', '.join(SOLVERS)}" + suggest(str(solver), list(SOLVERS)))
+                             f"{', '.join(SOLVERS)}." + suggest(str(solver), list(SOLVERS)))
     return name
 
 

@@ -253,8 +253,38 @@ def _nlpsol(pb: DesignProblem, solver: str, opts: dict, solver_options: dict | N
         lines = str(err).strip().splitlines()  # sqpmethod's ends with its suggestions
         said = next((line for line in lines if "Unknown option" in line), lines[-1])
         said = said.split(": ", 1)[-1][:200] if "Unknown option" in said else said[:200]
+        if ".cpp:" in said:  # not CasADi's source file and line
+            said = said.rsplit(".cpp:", 1)[-1].split(": ", 1)[-1]
         raise ParameterError(f"optimize: {_SOLVER_NAMES[solver]} refused the solver options "
-                             f"{sorted(solver_options or {})}: {said}") from None
+                             f"{sorted(solver_options or {})}: {said}"
+                             + _other_solvers_options(solver, solver_options or {})) from None
+
+
+def _other_solvers_options(solver: str, solver_options: dict) -> str:
+    """The options of ``solver_options`` that ``solver`` does not take and the other
+    solver does, named with the ``solver`` that takes them (empty if none)."""
+    other = "sqp" if solver == "ipopt" else "ipopt"
+    theirs = [n for n, v in sorted(solver_options.items())
+              if not _takes(solver, n, v) and _takes(other, n, v)]
+    if not theirs:
+        return ""
+    return (f"; {', '.join(theirs)} {'is an option' if len(theirs) == 1 else 'are options'} "
+            f"of {_SOLVER_NAMES[other]}: solver='{other}' takes "
+            f"{'it' if len(theirs) == 1 else 'them'}")
+
+
+def _takes(solver: str, name: str, value) -> bool:
+    """Whether ``solver`` accepts the option ``name`` with ``value`` (IPOPT checks it on a
+    one-variable problem; sqpmethod by its option list)."""
+    if solver == "sqp":
+        return name in ca.nlpsol_options("sqpmethod")
+    x = ca.SX.sym("x")
+    try:
+        ca.nlpsol("probe", "ipopt", {"x": x, "f": x ** 2},
+                  {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", f"ipopt.{name}": value})
+    except RuntimeError:
+        return False
+    return True
 
 
 def _one_row_at_least(pb: DesignProblem, solver: str) -> DesignProblem:
