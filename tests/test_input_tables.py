@@ -131,8 +131,16 @@ def test_a_rate_of_is_cached_like_a_table(oscillator):
     ({"base_s": "1 cm", "base_v": cd.rate_of("base_s")}, "the signal of 'base_s' is the number 0.01"),
     ({"base_v": lambda t: t, "base_s": cd.rate_of("base_v")},
      r"input 'base_s': rate_of\('base_v'\) is in m/s\^2 \(acceleration\), not m \(length\)"),
-    ({"base_s": ([0, 1], [0, 1], [0])}, "as many finite values and rates"),
-    ({"base_s": ([0, 1], [0, 1], [0, np.nan])}, "as many finite values and rates"),
+    ({"base_s": ([0, 1], [0, 1], [0])}, "as many finite values and rates; it has 2 times, 2 values, 1 rates$"),
+    ({"base_s": ([0, 1, 2], [0, 1], [0, 1, 0])}, "; it has 3 times, 2 values, 3 rates$"),
+    ({"base_s": ([0, 1], [0, 1], [0, np.nan])}, "as many finite values and rates; its rates\\[1\\] is nan$"),
+    ({"base_s": ([0, 2, 1], [0, 1, 2])}, r"as many finite values; its times\[2\] = 1 s does not follow "
+                                         r"times\[1\] = 2 s$"),
+    ({"base_s": ([0], [0], [0])}, "; it has 1 point$"),
+    ({"base_s": ([0, 1], ["0 mm", "1 m/s"])}, r"input 'base_s': value '1 m/s' has dimension m/s \(velocity\), "
+                                               r"expected m \(length\)"),
+    ({"base_s": ([0, 1], [0, 1], [0, "1 mm"])}, r"input 'base_s': rate '1 mm' has dimension m \(length\)"),
+    ({"base_s": "1 m/s"}, r"input 'base_s' '1 m/s' has dimension m/s \(velocity\), expected m"),
     ({"base_s": np.zeros((3, 4))}, r"\(times, values, rates\)"),
 ])
 def test_a_bad_rate_or_rate_table_is_named(oscillator, inputs, words):

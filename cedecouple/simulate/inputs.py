@@ -88,13 +88,31 @@ def _table_columns(name: str, spec) -> tuple[np.ndarray, ...]:
         raise ParameterError(f"input '{name}': expected a function of time, a number, a "
                              "table (times, values) or (times, values, rates) of numbers, "
                              "or rate_of(another input)") from None
-    times = columns[0]
-    if times.size < 2 or any(c.size != times.size for c in columns) \
-            or np.any(np.diff(times) <= 0) or not all(np.all(np.isfinite(c)) for c in columns):
-        what = "values" if len(columns) == 2 else "values and rates"
-        raise ParameterError(f"input '{name}': the table needs at least two strictly increasing "
-                             f"times and as many finite {what}")
+    _check_table(name, columns)
     return columns
+
+
+def _check_table(name: str, columns: tuple[np.ndarray, ...]) -> None:
+    """A ParameterError naming what is wrong with a table's columns (times [s], values,
+    rates): unequal lengths, fewer than two points, times not increasing, a NaN or inf."""
+    labels = ("times", "values", "rates")[:len(columns)]
+    need = (f"input '{name}': the table needs at least two strictly increasing times and "
+            f"as many finite {' and '.join(labels[1:])}")
+    sizes = [c.size for c in columns]
+    if len(set(sizes)) > 1:
+        raise ParameterError(f"{need}; it has " + ", ".join(f"{n} {label}" for n, label
+                                                            in zip(sizes, labels)))
+    if sizes[0] < 2:
+        raise ParameterError(f"{need}; it has {sizes[0]} point")
+    for label, column in zip(labels, columns):
+        bad = np.flatnonzero(~np.isfinite(column))
+        if bad.size:
+            raise ParameterError(f"{need}; its {label}[{bad[0]}] is {column[bad[0]]}")
+    down = np.flatnonzero(np.diff(columns[0]) <= 0)
+    if down.size:
+        i = down[0]
+        raise ParameterError(f"{need}; its times[{i + 1}] = {columns[0][i + 1]:g} s does not "
+                             f"follow times[{i}] = {columns[0][i]:g} s")
 
 
 def bind_inputs(model, signals: dict):
@@ -202,14 +220,14 @@ def _in_si(model, name: str, spec):
     """``spec`` with its quantity texts as SI numbers: a constant, or the entries of a
     table ``(times, values[, rates])`` (times in s, values in the input's unit, rates in
     it per second)."""
+    unit = model.free_params[name].decl.unit
     if isinstance(spec, str):
-        return model.parameter_value(name, spec)
+        return float(to_si(spec, unit, what=f"input '{name}'"))
     if not (isinstance(spec, tuple) and len(spec) in (2, 3)) or not any(
             isinstance(v, str) for part in spec for v in (part if isinstance(part, (list, tuple)) else ())):
         return spec
-    unit = model.free_params[name].decl.unit
     convert = (lambda v: to_si(v, "s", what=f"input '{name}': time"),
-               lambda v: model.parameter_value(name, v),
+               lambda v: to_si(v, unit, what=f"input '{name}': value"),
                lambda v: to_si(v, f"({unit})/s" if unit else None, what=f"input '{name}': rate"))
     return tuple([f(v) if isinstance(v, str) else v for v in part] if isinstance(part, (list, tuple))
                  else part for f, part in zip(convert, spec))
