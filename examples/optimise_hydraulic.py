@@ -90,7 +90,7 @@ WORST_CASE = False  # False: the mean over the scenarios; True: the worst one
 VARY = {"orifice_radius": (0.002, 0.012), "gas_preload": (500.0, 4e5)}  # bounds [m], [Pa]
 MAX_ITER = 40
 RTOL = 1e-10  # gradients to ~1e-5 relative: the solvers' paths to the optimum need them (see above)
-SOLVER = "sqp"  # CasADi's sqpmethod: 15 evaluations here against IPOPT's 29 (see above)
+SOLVER = "sqp"  # CasADi's sqpmethod: 15 evaluations here; IPOPT spends its 40 iterations (see above)
 WORKERS = 2  # the scenarios of each design point on 2 forked processes (the same result as 1)
 
 

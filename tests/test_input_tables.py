@@ -207,7 +207,7 @@ def test_the_driven_effector_runs_at_rtol_1e12_with_a_hermite_table(flange_motio
 def test_linear_tables_of_the_flange_chatter_at_rtol_1e12(flange_motion):
     """Linear tables of the same position and velocity disagree by up to 25 mm/s: the
     gripper slides on its forward stop's switch and the run spends the step budget that
-    the Hermite table keeps to (CV_TOO_MUCH_WORK; 598 000 steps, 506 switches at 1e-10)."""
+    the Hermite table keeps to (CV_TOO_MUCH_WORK; 652 000 steps, 495 switches at 1e-10)."""
     driven, _, t, s, v = flange_motion
     with pytest.raises(SimulationError, match="'effector.forward_stop.touch' chatters"):
         driven.simulate(inputs={"mount_s": (t, s), "mount_v": (t, v)}, **STRICT)

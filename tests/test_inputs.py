@@ -186,7 +186,7 @@ def test_the_driven_effector_reproduces_the_full_model(monkeypatch):
     """The end-effector alone, its mount following the robot flange of the full paper
     model, gives the same force on the mount and the same metrics. docs/fmu.md, whose
     snippet this runs, gives the position as a Hermite table with the velocity as its
-    rates and the velocity as its rate_of: 4.4e-5 of the peak (0.1 ms samples: the
+    rates and the velocity as its rate_of: 4.7e-5 of the peak (0.1 ms samples: the
     spline's error is O(h^4)); two linear tables, 7e-4, do not pass 2e-4."""
     doc = (ROOT / "docs" / "fmu.md").read_text(encoding="utf-8")
     code = next(c for c in re.findall(r"```python\n(.*?)```", doc, re.S) if "driven.simulate" in c)
