@@ -31,8 +31,8 @@ to the same optimum to 1e-9. IPOPT, from the same four starts: 48 (its 40 iterat
 spent, at 27.09 N), 47, 9 and 45. IPOPT's path follows the metrics' last bits: it took
 29 evaluations from the initial design until the start took Newton's last step, which
 moved the metrics by up to 3e-7 (docs/performance.md). SQP stops at a trial design that
-does not simulate, where IPOPT backtracks from it (docs/analysis.md): here every design
-within the bounds simulates. The scenarios are integrated at RTOL = 1e-10: gradients to
+does not simulate, where IPOPT backtracks from it (docs/analysis.md): here SQP's trial
+designs all simulate (one of IPOPT's 48, inside the bounds, did not). The scenarios are integrated at RTOL = 1e-10: gradients to
 about 1e-5 relative. At 1e-9 SQP took 10-18 evaluations and went from 5 mm / 20 kPa to
 another local optimum (29.75 N); at 1e-8, 15-23 evaluations, to the optimum within
 8e-7 (IPOPT does not converge within MAX_ITER there). WORKERS = 2 simulates the four

@@ -1,5 +1,6 @@
 """Design optimisation: a known optimum, the gradient IPOPT gets, an infeasible request."""
 
+import copy
 import os
 
 import casadi as ca
@@ -390,8 +391,12 @@ def test_trial_designs_that_do_not_simulate_are_counted_quietly(model, monkeypat
     out, err = capfd.readouterr()
     assert err == "" and out == ""
     assert len(raised) >= 2 and res.failed_evaluations == len(raised)
-    assert res.failure.startswith("SimulationError: made to fail at d = ")
-    assert f"{len(raised)} trial designs did not simulate" in res.report()
+    # the first failed design named with its error (it was the error alone: which design?)
+    assert res.failure == f"at damper.d = {raised[0]:.6g}: SimulationError: made to fail at d = {raised[0]:g}"
+    assert f"{len(raised)} trial designs did not simulate, first {res.failure}" in res.report()
+    one = copy.copy(res)
+    one.failed_evaluations = 1
+    assert "; 1 trial design did not simulate, first at damper.d" in one.report()
     if solver == "ipopt":
         assert 3.0 < res.optimum["damper.d"] <= 4.0 and all(p["design"]["damper.d"] <= 4.0 for p in res.history)
     else:  # sqpmethod takes its last trial step when its line search fails, a design that

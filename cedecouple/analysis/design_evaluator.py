@@ -119,7 +119,8 @@ class DesignEvaluator:
             self.interrupted = True
             raise
         except SimulationError as err:
-            self.failed.append(f"{type(err).__name__}: {err}")
+            at = ", ".join(f"{n} = {v:.6g}" for n, v in zip(self.names, self.design(u)))
+            self.failed.append(f"at {at}: {type(err).__name__}: {err}")  # the design, in SI
             n_out, n_in = len(self.needed) * len(self.scenarios), len(self.names)
             self.cache[np.asarray(u, dtype=float).tobytes()] = (np.full(n_out, np.nan),
                                                                  np.full((n_out, n_in), np.nan))

@@ -174,7 +174,9 @@ class OptimizationResult:
                 f"{sum(r['evaluations'] for r in self.starts)} simulations per scenario, "
                 f"{self.wall_time:.1f} s in all")
         if self.failed_evaluations:
-            runs += f"; {self.failed_evaluations} trial designs did not simulate, first: {self.failure[:200]}"
+            said = self.failure if len(self.failure) <= 300 else self.failure[:297] + "..."
+            runs += (f"; {self.failed_evaluations} trial design{'s' * (self.failed_evaluations > 1)} "
+                     f"did not simulate, first {said}")
         lines = [f"status: {self.status} ({verdict}) after {self.iterations} {self.solver} iterations ({runs})"]
         w = max(len(n) for n in self.optimum)
         for n, v in self.optimum.items():
