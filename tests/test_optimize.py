@@ -1,5 +1,6 @@
 """Design optimisation: a known optimum, the gradient IPOPT gets, an infeasible request."""
 
+import copy
 import os
 
 import casadi as ca
@@ -268,8 +269,27 @@ def test_solver_options_reach_the_solver(model, solver):
 
 def test_an_unknown_solver_is_refused_with_the_choices(model):
     sc = [Scenario(model, options=dict(OPTS, n_out=801), metrics=SPECS)]
-    with pytest.raises(cd.errors.ParameterError, match=r"unknown solver 'sqpp'; choose one of ipopt, sqp"):
+    with pytest.raises(cd.errors.ParameterError,
+                       match=r"unknown solver 'sqpp'; choose one of ipopt, sqp\. Did you mean 'sqp'\?$"):
         optimize(sc, vary={"damper.d": (0.5, 15.0)}, minimize="damping", solver="sqpp")
+
+
+@pytest.mark.parametrize("solver, options, said", [
+    ("ipopt", {"lbfgs_memory": 20}, r"IPOPT refused the solver options \['lbfgs_memory'\]: No such "
+     r"IPOPT option: lbfgs_memory; lbfgs_memory is an option of sqpmethod: solver='sqp' takes it$"),
+    ("sqp", {"mu_strategy": "adaptive", "max_iter": 3}, r"sqpmethod refused the solver options "
+     r"\['max_iter', 'mu_strategy'\]: Unknown option: mu_strategy; mu_strategy is an option of "
+     r"IPOPT: solver='ipopt' takes it$"),
+    ("sqp", {"max_iter_ls": "x"}, r"Illegal type for max_iter_ls: OT_STRING cannot be cast to OT_INT\.$"),
+])
+def test_the_other_solvers_options_are_named_with_the_solver_that_takes_them(model, solver, options, said):
+    """solver_options go to the solver chosen: one of the other solver's is named with the
+    solver that takes it (the message named the option only, and IPOPT's carried CasADi's
+    source line); an option of the right solver with a wrong value gets no such hint."""
+    sc = [Scenario(model, options=dict(OPTS, n_out=801), metrics=SPECS)]
+    with pytest.raises(cd.errors.ParameterError, match=said):
+        optimize(sc, vary={"damper.d": (0.5, 15.0)}, minimize="damping", solver=solver,
+                 solver_options=options, progress=False)
 
 
 @pytest.mark.parametrize("solver", ["ipopt", "sqp"])
@@ -371,8 +391,12 @@ def test_trial_designs_that_do_not_simulate_are_counted_quietly(model, monkeypat
     out, err = capfd.readouterr()
     assert err == "" and out == ""
     assert len(raised) >= 2 and res.failed_evaluations == len(raised)
-    assert res.failure.startswith("SimulationError: made to fail at d = ")
-    assert f"{len(raised)} trial designs did not simulate" in res.report()
+    # the first failed design named with its error (it was the error alone: which design?)
+    assert res.failure == f"at damper.d = {raised[0]:.6g}: SimulationError: made to fail at d = {raised[0]:g}"
+    assert f"{len(raised)} trial designs did not simulate, first {res.failure}" in res.report()
+    one = copy.copy(res)
+    one.failed_evaluations = 1
+    assert "; 1 trial design did not simulate, first at damper.d" in one.report()
     if solver == "ipopt":
         assert 3.0 < res.optimum["damper.d"] <= 4.0 and all(p["design"]["damper.d"] <= 4.0 for p in res.history)
     else:  # sqpmethod takes its last trial step when its line search fails, a design that
