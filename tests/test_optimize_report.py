@@ -48,6 +48,7 @@ def test_a_feasible_result_lists_its_active_constraint_and_the_table_its_iterati
     assert [c["constraint"] for c in res.active_constraints] == ["stroke <= 0.06"]
     assert res.bounds["damper.d"] == (0.5, 15.0)                       # "0.5 N.s/m" read as a quantity
     assert repr(res).startswith(f"OptimizationResult({res.status}: objective ") and "feasible" in repr(res)
+    assert f"{res.iterations} ipopt iterations" in repr(res)  # the solver it was
     assert "<table" in res._repr_html_() and "active constraints" in res._repr_html_()
     data = json.loads(out.read_text())
     assert data["status"] == res.status and data["finished"] is True and data["feasible"] is True

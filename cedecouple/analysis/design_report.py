@@ -220,7 +220,7 @@ class OptimizationResult:
 
     def __repr__(self):
         return (f"OptimizationResult({self.status}: objective {self.objective:.6g}, "
-                f"{'feasible' if self.feasible else 'infeasible'}, {self.iterations} iterations, "
+                f"{'feasible' if self.feasible else 'infeasible'}, {self.iterations} {self.solver} iterations, "
                 + ", ".join(f"{n}={v:.6g}" for n, v in self.optimum.items()) + ")")
 
     def _repr_html_(self):
