@@ -34,6 +34,25 @@ def test_the_hydraulic_files_start_with_their_steady_rows_at_zero(name):
     assert 1e-7 < x0[model.state_names.index("effector.gripper.s")] < 1e-5  # on the stop, not at 0
 
 
+@pytest.mark.parametrize("name", ["hydraulic_small_object", "hydraulic_fixed_obstacle"])
+def test_the_hydraulic_files_start_at_rest_over_perturbed_parameters(name):
+    """Twelve parameter sets, each with 30 % of the parameters scaled by up to e^0.5 either
+    way: every start solves and its steady rows are at most 1e-12 (before the start took
+    Newton's last step, 27 and 46 of 80 such sets left more, up to 8.8e-11 and 5.7e-10
+    m/s^2)."""
+    model = load(PAPER / f"{name}.yaml").compile()
+    rng = np.random.default_rng(7)
+    p0 = np.asarray(model.parameter_vector(), dtype=float)
+    rows = list(model.initialization.steady_rows)
+    for _ in range(12):
+        p = p0.copy()
+        moved = rng.random(p.size) < 0.3
+        p[moved] *= np.exp(rng.uniform(-0.5, 0.5, moved.sum()))
+        x0, z0 = np.asarray(model.f_x0(p)).ravel(), np.asarray(model.f_z0(p)).ravel()
+        f = np.asarray(model.f_ode(0.0, x0, z0, p, model.no_events())).ravel()
+        assert np.all(np.isfinite(x0)) and np.max(np.abs(f[rows])) <= 1e-12
+
+
 def test_the_start_derivatives_match_central_differences(small_object):
     """d x0 / dp of the released gripper position and gas volume (f_x0's jacobian: the
     rootfinder's implicit derivative through the last step) against central differences
