@@ -31,7 +31,7 @@ REST = 0.1 + 20.0 / 400.0
 @pytest.mark.parametrize("section,line,message", [
     ("  free:\n    - mass.s\n    - mass.s\n  equations: ['der(mass.v) = 0']", 14,
      "initial free 'mass.s' is listed twice (first at line 13)"),
-    ("  steady: [mass, mass]", 12, "initial steady 'mass' is listed twice (first at line 12)"),
+    ("  steady: [mass, mass]", 12, "initial steady 'mass' is listed twice (both on this line)"),
     ("  steady: [mass]\n  guess: {mass.s: 0.2, mass.s: 0.3}", 13, "duplicate key 'mass.s'"),
 ])
 def test_an_entry_listed_twice_in_a_file_is_an_error_at_its_line(section, line, message):

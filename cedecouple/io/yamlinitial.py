@@ -47,7 +47,8 @@ def read_initial(reader: NodeReader, system, node: Node, lines: dict) -> None:
             text = entry.value.strip()
             if text in first:
                 raise reader.err(entry.line, f"initial.{key}", f"initial {key} '{text}' is listed twice "
-                                 f"(first at line {first[text]}); list each once")
+                                 + ("(both on this line)" if first[text] == entry.line
+                                    else f"(first at line {first[text]})") + "; list each once")
             first[text] = entry.line
             texts.append(entry.value)
         entries[key] = texts
