@@ -139,7 +139,8 @@ def test_a_rate_of_is_cached_like_a_table(oscillator):
     ({"base_s": ([0], [0], [0])}, "; it has 1 point$"),
     ({"base_s": ([0, 1], ["0 mm", "1 m/s"])}, r"input 'base_s': value '1 m/s' has dimension m/s \(velocity\), "
                                                r"expected m \(length\)"),
-    ({"base_s": ([0, 1], [0, 1], [0, "1 mm"])}, r"input 'base_s': rate '1 mm' has dimension m \(length\)"),
+    ({"base_s": ([0, 1], [0, 1], [0, "1 mm"])}, r"input 'base_s': rate '1 mm' has dimension m \(length\), "
+                                                r"expected m/s \(velocity\)$"),  # not (m)/s
     ({"base_s": "1 m/s"}, r"input 'base_s' '1 m/s' has dimension m/s \(velocity\), expected m"),
     ({"base_s": np.zeros((3, 4))}, r"\(times, values, rates\)"),
 ])

@@ -228,9 +228,17 @@ def _in_si(model, name: str, spec):
         return spec
     convert = (lambda v: to_si(v, "s", what=f"input '{name}': time"),
                lambda v: to_si(v, unit, what=f"input '{name}': value"),
-               lambda v: to_si(v, f"({unit})/s" if unit else None, what=f"input '{name}': rate"))
+               lambda v: to_si(v, _per_second(unit), what=f"input '{name}': rate"))
     return tuple([f(v) if isinstance(v, str) else v for v in part] if isinstance(part, (list, tuple))
                  else part for f, part in zip(convert, spec))
+
+
+def _per_second(unit: str) -> str | None:
+    """The unit of a rate of ``unit``: ``m/s`` for ``m``, ``(N.m)/s`` where the unit is a
+    product or quotient (None without a unit)."""
+    if not unit:
+        return None
+    return f"{unit}/s" if unit.isalpha() else f"({unit})/s"
 
 
 def _sx_function(value) -> bool:
