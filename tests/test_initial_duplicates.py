@@ -11,19 +11,10 @@ from cedecouple.errors import InitializationError, ModelError
 from cedecouple.io.yamlio import loads, locate_error
 from cedecouple.io.yamlnodes import YamlError
 from cedecouple.library import ConstantForce, Fixed, Mass, Spring
+from test_initialization_audit import SPRING_MASS_YAML  # noqa: E402
 
-SPRING_MASS = """name: spring_mass
-components:
-  wall: {type: Fixed}
-  spring: {type: Spring, c: 400 N/m, s_rel0: 0.1 m}
-  mass: {type: Mass, m: 2 kg, s0: 0.5 m}
-  push: {type: ConstantForce, F: 20 N}
-connections:
-  - [wall.flange, spring.flange_a]
-  - [spring.flange_b, mass.flange_a]
-  - [push.flange, mass.flange_b]
-initial:
-"""
+#: the audit's spring-mass file up to its ``initial:`` line (line 11), for a section after it
+SPRING_MASS = SPRING_MASS_YAML.lstrip("\n").replace("  INITIAL\n", "")
 #: the rest: s = s_rel0 + F / c [m]
 REST = 0.1 + 20.0 / 400.0
 

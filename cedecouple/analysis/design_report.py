@@ -100,7 +100,7 @@ class OptimizationResult:
     dicts; ``at_bounds``: design variables at a bound; ``best_feasible``: the feasible
     iterate with the lowest objective (None if none was feasible); ``history``: one row per
     iteration; ``units`` of the design variables and metrics; ``failed_evaluations``: how
-    many trial designs did not simulate (the solver backtracked from them), ``failure`` the
+    many trial designs did not simulate (IPOPT backtracks from them, SQP stops at one), ``failure`` the
     first one's error ("" if none); ``solver``: ``"ipopt"`` or ``"sqp"``.
     """
 

@@ -79,7 +79,7 @@ class PointTangents:
         x, dx, z, dz, dt = s.x, s.dx, s.z, s.dz, s.dt
         if tau > 0 or _moves(s, at):  # on a knot that moves: a bridge of length 0
             dT = self._fixed(s, at)
-            start = TangentPoint(s.t + tau, *_state_and_tangents(s)) if left else s
+            start = TangentPoint(s.t + tau, s.x, s.z, s.e, s.dt, s.dx, s.dz, s.de, s.dq) if left else s
             _, dx, _, dz, _ = self.bridge_from(start, max(float(tau), 0.0), dT)
             if tau > 0:
                 x, z = point_state(self.result, self._knot_index[ref], tau)
@@ -200,11 +200,6 @@ def variable_row(model, name: str) -> ca.Function:
         ins = f.sx_in()
         return ca.Function(f"row_{k}", ins, [f.call(ins)[0][i]])
     return model.simulator.shared_function(("variable_row", k), build)
-
-
-def _state_and_tangents(s: TangentPoint) -> tuple:
-    """(x, z, e, dt, dx, dz, de, dq) of a point: all of it but its time."""
-    return s.x, s.z, s.e, s.dt, s.dx, s.dz, s.de, s.dq
 
 
 def _moves(s: TangentPoint, at: float | None) -> bool:

@@ -202,7 +202,7 @@ def _rate_factor(model, name: str, of: str) -> float:
     unit_of, unit = (model.free_params[n].decl.unit for n in (of, name))
     if unit_dimension(unit_of) is None or unit_dimension(unit) is None:
         return 1.0
-    rate, target = parse_unit(f"({unit_of})/s"), parse_unit(unit)
+    rate, target = parse_unit(_per_second(unit_of)), parse_unit(unit)
     if rate.dims != target.dims:
         raise ParameterError(f"input '{name}': rate_of('{of}') is in {describe_dimension(rate.dims)}, not "
                              f"{describe_dimension(target.dims, unit)}")
