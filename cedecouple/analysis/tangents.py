@@ -181,11 +181,13 @@ class Tangents(PointTangents):
 
     def _call(self, build, x, z, q, dq, dx, dz, n_out, active):
         """All directions in one integration; one at a time if that fails (the combined
-        error control can stall right after a switch where each direction alone passes)."""
+        error control can stall right after a switch where each direction alone passes).
+        Returns (x, dx, z, dz, dquad, together): ``together`` is False where the directions
+        were integrated one at a time, each along its own trajectory (x, z: the first's)."""
         dq = dq[list(active)]
         with quiet_stderr():  # CasADi's dump of a failing integrator's inputs (~200 lines)
             try:
-                return self._integrate(build(dx.shape[1]), x, z, q, dq, dx, dz, n_out)
+                return self._integrate(build(dx.shape[1]), x, z, q, dq, dx, dz, n_out) + (True,)
             except RuntimeError as err:
                 failed = err
             try:
@@ -203,12 +205,17 @@ class Tangents(PointTangents):
                 "succeeded: a tighter rtol, a smaller max_step or method='replay' may pass")
         return (parts[0][0], np.concatenate([pt[1] for pt in parts], axis=1),
                 parts[0][2], np.concatenate([pt[3] for pt in parts], axis=1),
-                np.concatenate([pt[4] for pt in parts], axis=1))
+                np.concatenate([pt[4] for pt in parts], axis=1), len(parts) == 1)
 
     def bridge_from(self, s: TangentPoint, T: float, dT, extra_T: bool = False):
         """Bridge over a duration T from the point ``s`` (tangents ``s.dt``, ``dT``);
         with ``extra_T`` one more direction: the derivative in T itself (last column).
         Returns (x, dx, z, dz, dquad) at the end (dquad: of the quadratures over T)."""
+        return self._bridge(s, T, dT, extra_T)[:5]
+
+    def _bridge(self, s: TangentPoint, T: float, dT, extra_T: bool = False):
+        """:meth:`bridge_from` and whether its directions were integrated together
+        (:meth:`_call`)."""
         dq = np.vstack([self.dP, s.de, s.dt[None, :], dT[None, :]])
         dx, dz = s.dx, s.dz
         if extra_T:
@@ -219,9 +226,9 @@ class Tangents(PointTangents):
             dz = np.hstack([dz, np.zeros((self.nz, 1))])
         q = np.concatenate([self.p, s.e, [s.t, T]])
         active = self.active + (len(q) - 2, len(q) - 1)
-        x, dxs, z, dzs, dQ = self._call(lambda n: self.ints.bridge(self.plan.settings, n, active),
-                                        s.x, s.z, q, dq, dx, dz, 1, active)
-        return x[:, 0], dxs[:, :, 0], z[:, 0], dzs[:, :, 0], dQ[:, :, 0]
+        x, dxs, z, dzs, dQ, together = self._call(lambda n: self.ints.bridge(self.plan.settings, n, active),
+                                                  s.x, s.z, q, dq, dx, dz, 1, active)
+        return x[:, 0], dxs[:, :, 0], z[:, 0], dzs[:, :, 0], dQ[:, :, 0], together
 
     def bridge(self, t0, dt0, T, dT, extra_T: bool = False):
         """:meth:`bridge_from` the current point at time t0 (tangent dt0)."""
@@ -245,8 +252,8 @@ class Tangents(PointTangents):
         if pts:
             F = lambda n: self.ints.grid(cur, pts, self.plan.settings, n, self.active)  # noqa: E731
             q, dq = np.concatenate([self.p, self.e]), np.vstack([self.dP, self.de])
-            X, dX, Z, dZ, dQ = self._call(F, self.x, self.z, q, dq, self.dx, self.dz, len(pts),
-                                          self.active)
+            X, dX, Z, dZ, dQ, _ = self._call(F, self.x, self.z, q, dq, self.dx, self.dz, len(pts),
+                                             self.active)
             pos = np.searchsorted(self.plan.det, np.asarray(pts) - TIME_MATCH)
             self.DX[pos], self.DZ[pos] = dX.transpose(2, 0, 1), dZ.transpose(2, 0, 1)
             self.DE[pos] = self.de
@@ -297,9 +304,14 @@ class Tangents(PointTangents):
         """A smooth root at ``t* = t_a + T``: ``dT = -(dg/dp at fixed T) / (dg/dT)``, from
         the bridge with one more direction (T itself); (x, dx, z, dz, dquad, dT) just past
         it (dquad: the quadratures' tangents' terms). ``on_root``: :meth:`Plan.root_at_start`,
-        the rates in T then the bridge's to the knot before the root (before the switch)."""
+        the rates in T then the bridge's to the knot before the root (before the switch).
+
+        Where that bridge's directions had to be integrated one at a time (:meth:`_call`),
+        each ends on its own trajectory, within the tolerance of the root but on either side
+        of the switch, so dx/dp and dx/dT do not fit together; the state's tangents are then
+        those of one more bridge whose duration moves by dT (:meth:`_moving_end`)."""
         ta, T = start.t, float(st.duration)
-        xb, dxb, zb, dzb, dqb = self.bridge_from(start, T, np.zeros(self.n), extra_T=True)
+        xb, dxb, zb, dzb, dqb, together = self._bridge(start, T, np.zeros(self.n), extra_T=True)
         rates = (xb, dxb, zb, dzb, dqb) if on_root is None else self.bridge_from(start, on_root, np.zeros(self.n), True)
         sx, sz, sq = (d[:, -1:] for d in rates[1::2] + rates[4:])
         seeds = [np.append(start.dt, 1.0)[None, :], dxb, dzb,
@@ -318,8 +330,22 @@ class Tangents(PointTangents):
             raise SimulationError(f"{st.crossing.kind.value} '{st.crossing.name}' is tangential at "
                                   f"t = {st.time:.9g} s: its time is not differentiable")
         dT = -dg[i, :-1] / slope
+        if not together and on_root is None:
+            return self._moving_end(start, T, dT)
         return (xb, dxb[:, :-1] + sx @ dT[None, :], zb, dzb[:, :-1] + sz @ dT[None, :],
                 (dqb[:, :-1], sq @ dT[None, :]), dT)
+
+    def _moving_end(self, start: TangentPoint, T: float, dT: np.ndarray) -> tuple:
+        """The state just past a root at ``start.t + T`` [s] from one bridge whose duration
+        moves by ``dT`` (tangents), so that each direction's dx/dp and its move with the root
+        come from one trajectory; (x, dx, z, dz, dquad, dT). Moving with the root, the
+        condition's tangent at the end is 0: the switch stays at the bridge's end in every
+        direction. A graze of a 1e6 N/m stop 1 um deep (tests/test_excursion_floor.py) had
+        d/dp of the split bridge end 1.1e-12 m before the wall and d/dT 2.6e-12 m past it:
+        its spring made the rate in T 2.6e-4 m/s^2 too large, which times |dT| = 2.1 s put the
+        velocity just past the touch, and the peak force's gradient, 2.4e-4 off."""
+        x, dx, z, dz, dqb = self.bridge_from(start, T, dT)
+        return x, dx, z, dz, (dqb,), dT
 
     def _time_event_time(self, st: CrossingStep, start: TangentPoint) -> tuple:
         """A crossing fired by the jump of time event ``st.time_event``: its time is the
