@@ -13,6 +13,7 @@ import pytest
 
 import cedecouple as cd
 import cedecouple.simulate.crossings as crossings
+from cedecouple.analysis.tangents import Tangents
 from cedecouple.compiler.conditions import Crossing, CrossingKind
 from cedecouple.core.component import Component, Event, State
 from cedecouple.library import (ConstantForce, Fixed, HuntCrossleyContact, KelvinVoigtStop, Mass, PositionSensor,
@@ -189,7 +190,8 @@ A, VT, V0 = 1.0, 0.01, 0.1513  # deceleration [m/s^2], touch speed [m/s], start 
 def graze(offset: float = 0.0):
     """A 0.01 kg body at 0.1513 m/s, decelerated at 1 m/s^2 by a constant force, grazes an
     elastic Kelvin-Voigt stop (k = 1e6 N/m) placed so that it arrives at 10 mm/s: the touch
-    at (v0 - v_t) / a = 0.1413 s, 1 um deep for 0.314 ms, peak force sqrt(m k) v_t - m a.
+    at (v0 - v_t) / a = 0.1413 s, 1 um deep for 0.314 ms, peak force
+    sqrt((m a)^2 + m k v_t^2) - m a (:func:`graze_peak`; about sqrt(m k) v_t - m a).
     After 0.14 s of free flight the grid integrator's steps are far longer than the
     contact and step over it; the bridge from the last point sees it."""
     L = (V0 ** 2 - VT ** 2) / (2 * A)
@@ -217,17 +219,72 @@ def test_a_graze_the_points_step_over_is_located_at_its_touch(offset, dt):
     touch = r.t[~r.is_sample]
     # to the position's tolerance over the touch speed (2e-9 m / 0.01 m/s at 20 m)
     assert touch == pytest.approx([(V0 - VT) / A] * 2, abs=max(1e-9, 10 * (ATOL + RTOL * offset) / VT))
-    assert r.metrics["peak"] == pytest.approx(math.sqrt(M * K) * VT - M * A, rel=1e-4)
+    # 6e-8 at the origin; 9e-5 at 20 m, where the position's tolerance is 2e-9 m of the 1 um
+    assert r.metrics["peak"] == pytest.approx(graze_peak(VT), rel=1e-6 if offset == 0 else 1e-4)
 
 
-def test_the_peak_of_a_graze_has_the_closed_form_gradient():
-    """d peak / d v0 = sqrt(m k) v0 / v_t (v_t = sqrt(v0^2 - 2 a L)): 1513 N s/m, against
-    central differences too (20 ms output)."""
-    model = graze()
-    opts = dict(t_end=0.3, dt=2e-2, rtol=RTOL, atol=ATOL)
+GRAZE_TOLERANCES = (0.5, 0.7, 1.0, 1.5)  # factors of RTOL and ATOL
+
+
+def graze_gradients(f: float, metrics: dict, wrt=("v0",), **kw):
+    """``graze().sensitivities`` at RTOL and ATOL times ``f`` (20 ms output)."""
+    opts = dict(t_end=0.3, dt=2e-2, rtol=RTOL * f, atol=ATOL * f)
+    return graze().sensitivities(metrics=metrics, wrt=list(wrt), **opts, **kw), opts
+
+
+def graze_peak(v_t: float) -> float:
+    """The peak force [N] of the elastic contact at touch speed v_t [m/s] with the push m a:
+    k times the largest depth of d'' = -(k / m) d - a, d(0) = 0, d'(0) = v_t."""
+    return math.sqrt((M * A) ** 2 + M * K * v_t ** 2) - M * A
+
+
+def graze_peak_gradients(v_t: float) -> dict:
+    """d :func:`graze_peak` / d v0 = m k v0 / sqrt((m a)^2 + m k v_t^2) (v_t = sqrt(v0^2 -
+    2 a L), dv_t/dv0 = v0 / v_t) and d/d k = m v_t^2 / (2 sqrt(...))."""
+    root = math.sqrt((M * A) ** 2 + M * K * v_t ** 2)
+    return {"v0": M * K * V0 / root, "stop.k": M * v_t ** 2 / (2 * root)}
+
+
+@pytest.mark.parametrize("f", GRAZE_TOLERANCES)
+def test_the_peak_of_a_graze_has_the_closed_form_gradient(f):
+    """d peak / d v0 = 1512.924 N s/m (:func:`graze_peak_gradients`) over tolerance factors,
+    and against central differences. At f <= 0.8 the tangents' bridge to the touch (with
+    its extra direction T) stalls and its directions are integrated one at a time, which
+    ended on either side of the contact's kink: the gradient was 2.4e-4 (f 0.5) and 3.4e-4
+    (f 0.7) off, and on the exact value at f >= 0.85 (Tangents._moving_end)."""
     spec = {"peak": {"max": "stop.F"}}
-    S = model.sensitivities(metrics=spec, wrt=["v0"], **opts)
-    assert S.gradient["peak"]["v0"] == pytest.approx(math.sqrt(M * K) * V0 / VT, rel=1e-3)
+    S, opts = graze_gradients(f, spec)
+    assert S.gradient["peak"]["v0"] == pytest.approx(graze_peak_gradients(VT)["v0"], rel=1e-6)
     h = 1e-6
-    rp, rm = (model.simulate(params={"v0": V0 + d}, metrics=spec, **opts).metrics["peak"] for d in (h, -h))
+    rp, rm = (graze().simulate(params={"v0": V0 + d}, metrics=spec, **opts).metrics["peak"] for d in (h, -h))
     assert S.gradient["peak"]["v0"] == pytest.approx((rp - rm) / (2 * h), rel=1e-4)
+
+
+def test_the_peak_of_a_graze_has_the_closed_form_gradient_in_two_directions(monkeypatch):
+    """Two directions (v0 and the stop's k) through the same split bridge: each exact (the
+    touch's bridge is split at f 0.5, so this takes the bridge moving with the root)."""
+    moving = []
+    original = Tangents._moving_end
+    monkeypatch.setattr(Tangents, "_moving_end", lambda self, *a: moving.append(a) or original(self, *a))
+    S, _ = graze_gradients(0.5, {"peak": {"max": "stop.F"}}, ("v0", "stop.k"))
+    assert len(moving) == 1
+    for name, exact in graze_peak_gradients(VT).items():
+        assert S.gradient["peak"][name] == pytest.approx(exact, rel=1e-6)
+
+
+@pytest.mark.parametrize("f", GRAZE_TOLERANCES[:2])
+def test_every_metric_past_a_graze_has_the_exact_gradient(f):
+    """What follows the touch takes its tangents too (the same split bridge put them
+    1.2e-4..3.4e-4 off): the lowest velocity, at the run's end (the window's edge),
+    v(t_end) = -v_t - a (t_end - t* - t_c), and the impulse 2 m v_t - m a t_c, with the
+    contact time t_c = 2 atan(u) / w (w = sqrt(k / m), u = v_t w / a); d/d v0 with
+    dv_t/dv0 = v0 / v_t: 1 - 2 r + 2 r / (1 + u^2) and 2 m r u^2 / (1 + u^2) (r = v0 / v_t).
+    The smooth maximum (ks_max) against the replay."""
+    spec = {"v_low": {"min": "body.v"}, "impulse": {"integral": "stop.F"},
+            "ks": {"ks_max": "stop.F", "sharpness": 0.05}}
+    S, _ = graze_gradients(f, spec)
+    r, u = V0 / VT, VT * math.sqrt(K / M) / A
+    assert S.gradient["v_low"]["v0"] == pytest.approx(1 - 2 * r + 2 * r / (1 + u * u), rel=1e-6)
+    assert S.gradient["impulse"]["v0"] == pytest.approx(2 * M * r * u * u / (1 + u * u), rel=1e-6)
+    replay, _ = graze_gradients(f, {"ks": spec["ks"]}, method="replay")
+    assert S.gradient["ks"]["v0"] == pytest.approx(replay.gradient["ks"]["v0"], rel=1e-6)
