@@ -27,6 +27,11 @@ S0, V0, M, K, C = -0.1, 1.0, 1.0, 1e4, 10.0  # the touch at t* = 0.1 s
 T_STAR = -S0 / V0
 #: output points 20 ms apart, 0.1 s among them, to 20 ms into the contact (force > 0)
 T_EVAL = np.linspace(0.0, 0.12, 7)
+#: the runs whose point lands ulps from the root only by their steps take the model's own
+#: (the condition indicators as quadratures): with the indicators as states the error
+#: test's norm also counts them, and its tolerances are scaled to match, which moves the
+#: steps, and that point, by rounding (simulate/indicators.py)
+DAE_STEPS = {"indicator_states": False}
 
 
 def stop_model(sensor: bool = False) -> cd.Model:
@@ -192,7 +197,8 @@ def with_charging(system: cd.System) -> cd.System:
 def test_a_bracket_on_the_root_with_an_algebraic_state_beside_it(method):
     """The touch's bracket starts on its root while the run also carries the orifice's
     algebraic flow: the touch's gradients against the closed form, the chamber's against
-    the same chamber charged on its own (no crossing there), both methods."""
+    the same chamber charged on its own (no crossing there), both methods, on the
+    model's own steps (:data:`DAE_STEPS`)."""
     s = cd.System("on_point_dae")
     s.add("mass", Mass(m=M, s0=S0, v0=V0))
     s.add("wall", Fixed(s0=0.0))
@@ -204,7 +210,7 @@ def test_a_bracket_on_the_root_with_an_algebraic_state_beside_it(method):
     wrt = ["mass.s0", "mass.v0", "c.k", "orifice.R_o", "gas.V0"]
     metrics = {"v": {"final": "mass.v"}, "V": {"final": "gas.V"}, "inflow": {"integral": "orifice.q"}}
     t_eval = np.array([0.0, 0.05, 0.1, 0.12])
-    S = model.sensitivities(metrics=metrics, wrt=wrt, method=method, t_eval=t_eval, **TOL)
+    S = model.sensitivities(metrics=metrics, wrt=wrt, method=method, t_eval=t_eval, **TOL, **DAE_STEPS)
     assert roots_at_start(S) == [1]
     forms = closed_gradient(["mass.s0", "mass.v0", "c.k"])["v"]
     for p, g in forms.items():
@@ -246,11 +252,12 @@ def test_an_output_point_just_past_the_stick(n_out):
     to (the run stepped over points within tc + 1e-13 of the restart) nor the restart's
     sample (matched only within 1e-13 s): "not computed". Now its sample is the body at
     rest at s = 0.05 m (closed form, to the integration's error) and, bit for bit, the
-    state the run without that point ends with."""
-    plain = sliding().simulate(t_end=0.2, n_out=n_out, **TOL)
+    state the run without that point ends with. Both runs take the model's own steps
+    (:data:`DAE_STEPS`)."""
+    plain = sliding().simulate(t_end=0.2, n_out=n_out, **TOL, **DAE_STEPS)
     t_root = crossings(plain)[0][1]
     t_eval = np.sort(np.append(np.linspace(0.0, 0.2, n_out), t_root + 1e-13))
-    r = sliding().simulate(t_eval=t_eval, **TOL)
+    r = sliding().simulate(t_eval=t_eval, **TOL, **DAE_STEPS)
     assert [name for name, _, _ in crossings(r)] == ["m.stick_forward"]
     on = np.flatnonzero(r.is_sample)
     assert len(on) == n_out + 1

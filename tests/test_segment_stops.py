@@ -17,7 +17,7 @@ from cedecouple.core.component import Component, Parameter, State, Transition
 from cedecouple.simulate.buffers import IntegratorCall
 from cedecouple.simulate.plan import ActionStep, CrossingStep
 from cedecouple.simulate.simulator import Simulator
-from cedecouple.simulate.indicators import LEAVES, SCALE, crossing_stops, left_again, past_crossing, watched_rows
+from cedecouple.simulate.indicators import SCALE, crossed, crossing_stops, watched_rows
 from test_lookahead import CASES, assert_same, dragball, run_with_hints
 
 MODELS = Path(__file__).resolve().parents[1] / "models" / "paper"
@@ -74,17 +74,19 @@ def test_a_ball_bounced_off_the_floor_stops_past_its_next_bounce(monkeypatch):
     assert_same(stopped, without_stops(model, monkeypatch))
 
 
-def test_a_bounce_stops_past_the_touch_or_integrates_again_past_it(monkeypatch):
-    """The hydraulic gripper bounces on its forward stop: the touch condition starts past
-    zero, goes below and comes back. On a 1 ms grid the first bounce stops 1.5 points past
-    its touch (its speed tells how long ago it touched), the second before the point past
-    it (it comes to rest on the stop at once: a trial step lands past its deepest point)
-    and integrates again two points past, as does the touch after the lift (a step from
-    free flight across it); the run is the one without stops, bit for bit."""
+def test_every_stop_of_the_hydraulic_file_lands_past_its_crossing(monkeypatch):
+    """The hydraulic gripper touches its forward stop from free flight after the lift and
+    bounces on it twice. On a 1 ms grid each of these stops lands past the point past
+    its crossing: the clock counts the time since the crossing, which neither a step
+    across the touch nor a contact already ending (its side falling while its indicator
+    still grows) can overstate. Before the clock, the touch after the lift and the second
+    bounce stopped before that point and were integrated again. The run is the one
+    without stops, bit for bit."""
     model = cd.load(MODELS / "hydraulic_small_object.yaml").compile()
     model.test_grid = np.linspace(0.0, 0.55, 551)
     stopped = run_with_hints(model, ())
-    assert stopped.stats["stops_without_crossing"] == 2  # 3 with a stop at the touch itself
+    assert stopped.stats["stops_without_crossing"] == 0
+    assert stopped.stats["stops_past_crossing"] >= 4
     assert_same(stopped, without_stops(model, monkeypatch))
 
 
@@ -119,45 +121,40 @@ def crossing(index, direction):
     (+1, 0.0, 3.0, 3, True), (-1, 0.0, -4.0, 0, True)])   # on zero, going further in: must come back
 def test_each_crossing_is_watched_on_the_side_it_crosses_to(direction, g, rate, row, leaves):
     """Three conditions (rows 0-2: the integrals of max(0, g); 3-5: of max(0, -g)); the
-    first one watched from g_now (and, on zero, its rate): the row and the rule of its
-    crossing, the threshold and t_past carried as SCALE * floor and SCALE * t_past / 2."""
+    first one watched from g_now (and, on zero, its rate): the row and its kind, the
+    threshold carried as SCALE * floor, the clock's limit as SCALE * t_past."""
     stops = crossing_stops(conditions(3), [crossing(0, direction)], [g, 5.0, -5.0], floor=[2e-9, 1, 1],
                            t_past=3e-3, t_stop=0.25, leaving=[rate if g == 0 else np.nan, np.nan, np.nan])
     assert watched_rows(stops) == ((row, leaves),)
-    w, c, t_stop = stops[:6], stops[6:12], stops[12]
-    assert w[row] == SCALE * 2e-9 and t_stop == 0.25
-    assert c[row] == (LEAVES - 3e-3 if leaves else SCALE * 3e-3 / 2)
+    w, kinds, T, t_stop = stops[:6], stops[6:12], stops[12], stops[13]
+    assert w[row] == SCALE * 2e-9 and t_stop == 0.25 and T == SCALE * 3e-3
+    assert kinds[row] == float(leaves) and np.isinf(np.delete(w, row)).all()
 
 
 def test_what_is_not_watched():
-    """A direction-0 crossing on zero, an inactive crossing, and without t_past only the
-    crossings back are watched."""
+    """A direction-0 crossing on zero, an inactive crossing, and without t_past nothing
+    (the clock would never stop the integration): t_stop alone."""
     assert watched_rows(crossing_stops(conditions(2), [crossing(0, 0)], [0.0, 1.0], t_past=1.0)) == ()
     assert watched_rows(crossing_stops(conditions(2), [], [-1.0, 1.0], t_past=1.0)) == ()
     both = [crossing(0, +1), crossing(1, +1)]
-    assert watched_rows(crossing_stops(conditions(2), both, [-1.0, 1.0])) == ((3, True),)
+    assert watched_rows(crossing_stops(conditions(2), both, [-1.0, 1.0])) == ()
     assert watched_rows(crossing_stops(conditions(2), both, [-1.0, 1.0], t_past=1.0)) == ((0, False), (3, True))
 
 
-def test_the_rules_against_a_condition_that_grows_linearly():
-    """g = a tau after a crossing: q = SCALE a tau^2 / 2. past_crossing holds from tau =
-    t_past on (and not before, nor where g is within w / c of zero); left_again t_past
-    after the side fell back through zero at the rate a (at once with t_past = 0), or
-    where it is rising again, and never before it has left."""
-    q, side, w, c, rate, tp = (ca.SX.sym(n) for n in ("q", "side", "w", "c", "rate", "tp"))
-    past = ca.Function("past", [q, side, w, c], [past_crossing(q, side, w, c)])
-    left = ca.Function("left", [q, side, w, rate, tp], [left_again(q, side, w, rate, tp)])
-    a, t_past, floor = 0.4, 2e-3, 1e-12
-    W, C = SCALE * floor, SCALE * t_past / 2
-    at = lambda tau: (SCALE * a * tau ** 2 / 2, a * tau)
-    assert not past(*at(0.99 * t_past), W, C) and past(*at(1.01 * t_past), W, C)
-    assert not past(*at(1.01 * t_past), SCALE * 1e-3, C)  # g within w / c of zero
-    qv = at(t_past)[0]
-    back = lambda tau: (qv, -a * tau, W, -a)  # the side back below zero, falling at a
-    assert not left(*back(0.99 * t_past), t_past) and left(*back(1.01 * t_past), t_past)
-    assert left(*back(0.0), 0.0) and left(*back(1e-9 / a), 0.0) and not left(qv, 1e-9, W, -a, 0.0)
-    assert left(qv, -1e-9, W, a, t_past)  # below zero and rising: past the deepest point
-    assert not left(0.0, -1.0, W, -a, 0.0) and not left(0.0, -1.0, W, a, t_past)  # never on this side
+def test_the_rule_of_a_crossing_and_of_a_crossing_back():
+    """g rises from below zero through a brief contact and falls back below: a row
+    crossing to its side has crossed once its indicator passes w, and stays crossed after
+    the contact ended (its indicator does not fall); a row that must leave its side
+    first has crossed back only while the condition is off that side again, never
+    before its indicator passed w."""
+    q, side, w = (ca.SX.sym(n) for n in ("q", "side", "w"))
+    to = ca.Function("to", [q, side, w], [crossed(q, side, w, False)])
+    back = ca.Function("back", [q, side, w], [crossed(q, side, w, True)])
+    W = SCALE * 1e-12
+    assert not to(0.0, 1.0, W) and not to(0.5 * W, 1.0, W) and to(2 * W, 1.0, W)
+    assert to(2 * W, -1.0, W)  # the contact has ended: still crossed
+    assert back(2 * W, -1e-9, W) and back(2 * W, 0.0, W) and not back(2 * W, 1e-9, W)
+    assert not back(0.5 * W, -1.0, W)  # never on this side
 
 
 class WellBall(Component):

@@ -10,24 +10,27 @@ right-hand side at no extra call.
 
 Scaled by :data:`SCALE`, their contribution to the error test's weighted RMS norm is
 below rounding; the norm averages over all states, so the tolerances are tightened by
-sqrt(n / (n + k)) (:func:`state_tolerances`) to keep the states' own error test that of
-the user's tolerances. The steps are then no longer bitwise those of a run without
-indicators: the results differ from a run with quadrature indicators within the
-integration error (up to ~6e-7 relative on the small-object paper models' metrics,
-1.8e-5 on the 0.04 N pull peak of the fixed obstacle, against an rtol 1e-12 reference as
-close as before). ``simulate(..., indicator_states=False)`` takes quadratures; so does
-every run with ``exact_plan`` (which its differentiable replay, integrating the model's
-DAE alone, must reproduce bitwise). The bridges (segment ends at parameter-dependent
-times, probes) keep quadratures too: they are short. :func:`condition_tolerance` gives
-the conditions' tolerances that set the noise floor of the excursion test
+sqrt(n / (n + k)) (:func:`state_tolerances`; k counts the indicators and the crossing
+clock) to keep the states' own error test that of the user's tolerances. The steps are
+then no longer bitwise those of a run without indicators: the results differ from a run
+with quadrature indicators within the integration error (up to ~6e-7 relative on the
+small-object paper models' metrics, 1.8e-5 on the 0.04 N pull peak of the fixed
+obstacle, against an rtol 1e-12 reference as close as before). ``simulate(...,
+indicator_states=False)`` takes quadratures; so does every run with ``exact_plan``
+(which its differentiable replay, integrating the model's DAE alone, must reproduce
+bitwise). The bridges (segment ends at parameter-dependent times, probes) keep
+quadratures too: they are short. :func:`condition_tolerance` gives the conditions'
+tolerances that set the noise floor of the excursion test
 (:func:`~cedecouple.simulate.crossings.noise_floor`).
 
-As states, the indicators also let the integration see a crossing while it integrates:
-the indicator rows carry the stops of :mod:`cedecouple.simulate.stopping` (a NaN past a
-time, or at a watched crossing: :func:`past_crossing`, :func:`left_again`), which
+As states, the indicators also let the integration see a crossing while it integrates.
+One more state, the crossing clock, counts SCALE times the time since the first watched
+row crossed (:func:`crossed`); its rate is NaN where the clock passes a limit, or past a
+time (the stops of :mod:`cedecouple.simulate.stopping`), which
 :mod:`cedecouple.simulate.segment_stops` uses to end a segment just past its first
-crossing. The stops never change a number: where they do not fire they add 0, and the
-Jacobian's pattern gains only diagonal entries.
+crossing. The stops never change a number: where they do not fire they add 0, the
+clock's rate is read through a function the Jacobian does not see, and nothing reads the
+clock but its own stop (the Jacobian's pattern gains its diagonal entry alone).
 """
 
 from __future__ import annotations
@@ -39,8 +42,8 @@ from .stats import count_integration
 from .stopping import quiet_stderr
 from .watch import Watch, quadrature_expression
 
-__all__ = ["SCALE", "indicator_dae", "crossing_stops", "watched_rows", "integrate_points", "state_tolerances", "n_indicators",
-           "condition_tolerance"]
+__all__ = ["SCALE", "indicator_dae", "crossed", "crossing_stops", "watched_rows", "integrate_points", "state_tolerances",
+           "n_indicators", "n_indicator_states", "condition_tolerance"]
 
 #: factor of the indicator states' rates: their local errors stay ~1e-30 of the states'
 SCALE = 1e-30
@@ -51,41 +54,45 @@ def n_indicators(model) -> int:
     return 2 * len(model.crossings)
 
 
-def indicator_dae(sim, watch_rest, watched: tuple | None = None) -> ca.Function:
-    """The DAE (t, [x; q], z, [p; e], u) -> (ode with the indicator rates appended, alg,
-    the quadratures of ``watch_rest`` (variations, no indicators), -), shared by every
-    thread; with ``watched`` (a tuple, perhaps empty) its p is [p; e; w; c; t_stop].
+def n_indicator_states(model) -> int:
+    """Number of extra states of the indicator DAE: the indicator rows and the crossing
+    clock (:func:`indicator_dae`); none without conditions."""
+    k = n_indicators(model)
+    return k + 1 if k else 0
 
-    Then its indicator rows also end a stopping integration (:mod:`cedecouple.simulate.stopping`):
-    the first is NaN past t_stop [s], and the rows ``watched`` are NaN at a crossing
-    that w and c watch (:func:`crossing_stops`, :func:`past_crossing`, :func:`left_again`; the other rows'
-    entries of w and c are not read). Where they do not stop it, those terms add 0, and
-    they add nothing to the Jacobian's pattern but its diagonal (each row's term depends
-    on its own indicator and on its own condition, as its rate does; a :func:`left_again`
-    row also reads its condition's rate, through :func:`_side_rate`, which the Jacobian
-    does not see): whatever the rows, w, c and t_stop, what is written before the stop is
-    the integration's without stops, bit for bit, and a row watched costs ~10-20
-    operations per evaluation."""
+
+def indicator_dae(sim, watch_rest, watched: tuple | None = None) -> ca.Function:
+    """The DAE (t, [x; q; clock], z, [p; e], u) -> (ode with the indicator rates and the
+    clock's appended, alg, the quadratures of ``watch_rest`` (variations, no
+    indicators), -), shared by every thread; with ``watched`` (a tuple, perhaps empty)
+    its p is [p; e; w; kinds; T; t_stop] (:func:`crossing_stops`).
+
+    Then the clock (SCALE times the time [s] since the first watched row crossed,
+    :func:`crossed`) also ends a stopping integration (:mod:`cedecouple.simulate.stopping`):
+    its rate is NaN where it passes T, or past t_stop [s]. Its rate is read through a
+    function the Jacobian does not see, and nothing else reads the clock: whatever the
+    rows, w, T and t_stop, what is written before the stop is the integration's without
+    stops, bit for bit; a row watched costs a few operations per evaluation."""
     def build():
         m = sim.model
         k = n_indicators(m)
-        q, w, c, t_stop = (ca.SX.sym("indicators", k), ca.SX.sym("thresholds", k),
-                           ca.SX.sym("factors", k), ca.SX.sym("t_stop"))
+        q, clock = ca.SX.sym("indicators", k), ca.SX.sym("clock")
+        w, kinds, T, t_stop = (ca.SX.sym("thresholds", k), ca.SX.sym("kinds", k), ca.SX.sym("T"),
+                               ca.SX.sym("t_stop"))
         ode, alg = sim.dae_function(m.t, m.X, m.Z, ca.vertcat(m.P, m.E), ca.SX(0, 1))[:2]
         g = m.conditions_expr
         side = ca.vertcat(g, -g)  # each indicator's side of its condition
-        rates, p = SCALE * ca.fmax(0, side), ca.vertcat(m.P, m.E)
+        rates, tick, p = SCALE * ca.fmax(0, side), ca.SX(0), ca.vertcat(m.P, m.E)
         if watched is not None:
-            stop = ca.SX.zeros(k)
+            on = ca.SX(0)
             for r, leaves in watched:
-                hit = left_again(q[r], side[r], w[r], _side_rate(m, ode, r), LEAVES - c[r]) if leaves \
-                    else past_crossing(q[r], side[r], w[r], c[r])
-                stop[r] = ca.if_else(hit, np.nan, 0.0)
-            stop[0] = stop[0] + ca.if_else(m.t > t_stop, np.nan, 0.0)
-            rates, p = rates + stop, ca.vertcat(p, w, c, t_stop)
+                on = ca.logic_or(on, crossed(q[r], side[r], w[r], leaves))
+            tick = SCALE * _NOT_DIFFERENTIATED(ca.if_else(on, 1.0, 0.0)) \
+                + ca.if_else(clock > T, np.nan, 0.0) + ca.if_else(m.t > t_stop, np.nan, 0.0)
+            p = ca.vertcat(p, w, kinds, T, t_stop)
         quad = quadrature_expression(m, watch_rest) if watch_rest is not None else ca.SX(0, 1)
-        return ca.Function("dae_ind", [m.t, ca.vertcat(m.X, q), m.Z, p, ca.SX(0, 1)],
-                           [ca.vertcat(ode, rates), alg, quad, ca.SX(0, 1)], ca.dyn_in(), ca.dyn_out())
+        return ca.Function("dae_ind", [m.t, ca.vertcat(m.X, q, clock), m.Z, p, ca.SX(0, 1)],
+                           [ca.vertcat(ode, rates, tick), alg, quad, ca.SX(0, 1)], ca.dyn_in(), ca.dyn_out())
     return sim.shared_function(("dae_ind", watch_rest, watched), build)
 
 
@@ -100,93 +107,59 @@ def _identity_not_differentiated() -> ca.Function:
 _NOT_DIFFERENTIATED = _identity_not_differentiated()
 
 
-def _side_rate(m, ode: ca.SX, row: int) -> ca.SX:
-    """The rate [unit of g / s] of indicator row ``row``'s side of its condition along
-    the trajectory (dg/dx f + dg/dt, signed as the side), as an expression the Jacobian
-    does not see: a stop term reading it leaves the Jacobian's pattern, and so every
-    number of the integration, as they are. 0 for a condition of algebraic states (whose
-    rates the DAE does not give): its row then stops as soon as the side is left."""
-    n = int(m.conditions_expr.numel())
-    g = m.conditions_expr[row % n]
-    if m.Z.numel() and ca.depends_on(g, m.Z):
-        return ca.SX(0)
-    rate = ca.mtimes(ca.jacobian(g, m.X), ode) + ca.jacobian(g, m.t)
-    return _NOT_DIFFERENTIATED(rate if row < n else -rate)
-
-
-#: the factor c of :func:`crossing_stops` at or below which a row is watched for its
-#: condition leaving its side again (:func:`left_again`) instead of crossing to it
-#: (:func:`past_crossing`): c = LEAVES - t_past there
-LEAVES = -1.0
-
-
-def past_crossing(q: ca.SX, side: ca.SX, w: ca.SX, c: ca.SX) -> ca.SX:
+def crossed(q: ca.SX, side: ca.SX, w: ca.SX, leaves: bool) -> ca.SX:
     """Has the condition crossed to this side (q = SCALE * the integral of max(0,
-    side)) a while ago: q > c side > w? With c = SCALE t_past / 2 [s], the time since
-    the crossing that the indicator and the side's value tell, 2 q / (SCALE side),
-    exceeds t_past (exact where the side grows linearly from zero, larger where it
-    grows slower), and the side is more than w / c past zero: a Newton iterate on the
-    surface, whose q and side need not agree, does not stop it."""
-    cs = c * side
-    return ca.logic_and(q > cs, cs > w)
-
-
-def left_again(q: ca.SX, side: ca.SX, w: ca.SX, side_rate: ca.SX, t_past: ca.SX) -> ca.SX:
-    """Has the condition been on this side (its indicator q above w) and left it (the
-    side at or below zero) a while ago: side <= t_past side_rate, i.e. the time since it
-    left that the side's value and rate tell, side / side_rate, is at least t_past [s]
-    (exact where the side falls linearly), or the side is rising again (a contact past
-    its deepest point)? With t_past = 0, at once; a stop that comes before the point past
-    that crossing back is integrated again a few points past it."""
-    return ca.logic_and(ca.logic_and(q > w, side <= 0), side <= t_past * side_rate)
+    side) over the segment): has q passed the threshold w? For a row that must leave
+    its side first (``leaves``: a bounce off an end-stop, watched from the surface), has
+    it been on the side (q above w) and is it off it now (side at or below zero)? The
+    first holds from the crossing on, through a brief contact that has ended; the second
+    only while the condition is across. Neither reads how long ago it crossed, which a
+    trial step across a contact, or a contact already ending, can make q and side
+    overstate."""
+    if leaves:
+        return ca.logic_and(q > w, side <= 0)
+    return q > w
 
 
 def crossing_stops(model, active=(), g_now=None, floor=None, t_past: float = np.inf,
                    t_stop: float = np.inf, leaving=None) -> np.ndarray:
-    """The entries [w; c; t_stop] that :func:`indicator_dae` appends to p (without
-    ``active`` crossings, t_stop alone: a look-ahead's). Each ``active`` crossing is
-    watched from the conditions ``g_now`` at the segment's start: one upwards from below
-    zero on the upper side's row, t_past [s] after it crossed (:func:`past_crossing`);
-    one of direction +1 from at or above zero, which must go below zero first, on the
-    lower side's row, t_past after the condition left that side again (at once where
-    t_past is inf: :func:`left_again`);
-    the same downwards; but one that sits on zero and is ``leaving`` the side it crosses
-    to (a ball just bounced off the floor: its rate [unit of g / s] there, NaN elsewhere)
-    is watched by :func:`past_crossing` on that side's row, whose indicator has gathered
-    nothing yet. ``floor`` [unit of g times s]: the indicators' thresholds
-    (default 0); rows not watched: inf, as every :func:`past_crossing` row where t_past is
-    inf. An integration with them stops at the first step past t_stop [s], or at a
-    watched crossing."""
+    """The entries [w; kinds; T; t_stop] that :func:`indicator_dae` appends to p (without
+    ``active`` crossings, or with t_past inf, no row watched: a look-ahead's t_stop alone).
+    Each ``active`` crossing is watched from the conditions ``g_now`` at the segment's
+    start: one upwards from below zero on the upper side's row (:func:`crossed`); one of
+    direction +1 from at or above zero, which must go below zero first, on the lower
+    side's row, for coming back (kinds 1); the same downwards; but one that sits on zero
+    and is ``leaving`` the side it crosses to (a ball just bounced off the floor: its rate
+    [unit of g / s] there, NaN elsewhere) is watched on that side's row, whose indicator
+    has gathered nothing yet. ``floor`` [unit of g times s]: the indicators' thresholds
+    (default 0); rows not watched: inf. An integration with them stops at the first step
+    past t_stop [s], or t_past [s] after the first watched row crossed (T = SCALE t_past)."""
     n = int(model.conditions_expr.numel())
-    w, c = np.full(2 * n, np.inf), np.zeros(2 * n)
-    if not active:  # no row watched
-        return np.concatenate([w, c, [t_stop]])
+    w, kinds = np.full(2 * n, np.inf), np.zeros(2 * n)
+    if not active or not np.isfinite(t_past):  # no row watched
+        return np.concatenate([w, kinds, [np.inf, t_stop]])
     # the values per condition as floats (the loop reads them one at a time)
     g = np.asarray(g_now, dtype=float).ravel().tolist()
     f = (SCALE * (np.zeros(n) if floor is None else np.asarray(floor, dtype=float).ravel())).tolist()
-    past = SCALE * t_past / 2 if np.isfinite(t_past) else 0.0
-    leave = LEAVES - (t_past if np.isfinite(t_past) else 0.0)
     rate = [np.nan] * n if leaving is None else np.asarray(leaving, dtype=float).ravel().tolist()
     for cr in active:
         i = cr.index
         if cr.direction >= 0:  # upwards: past the upper side, or back from the lower one
-            row, c_row = (i, past) if g[i] < 0 or rate[i] < 0 else (n + i, leave)
+            row, kind = (i, 0.0) if g[i] < 0 or rate[i] < 0 else (n + i, 1.0)
             if g[i] < 0 or cr.direction > 0:
-                w[row], c[row] = f[i], c_row
+                w[row], kinds[row] = f[i], kind
         if cr.direction <= 0:
-            row, c_row = (n + i, past) if g[i] > 0 or rate[i] > 0 else (i, leave)
+            row, kind = (n + i, 0.0) if g[i] > 0 or rate[i] > 0 else (i, 1.0)
             if g[i] > 0 or cr.direction < 0:
-                w[row], c[row] = f[i], c_row
-    if not np.isfinite(t_past):  # no crossing watched past a time
-        w[c > LEAVES] = np.inf
-    return np.concatenate([w, c, [t_stop]])
+                w[row], kinds[row] = f[i], kind
+    return np.concatenate([w, kinds, [SCALE * t_past, t_stop]])
 
 
 def watched_rows(stops) -> tuple[tuple[int, bool], ...]:
     """The indicator rows that ``stops`` (:func:`crossing_stops`) watch: (row, for its
     condition leaving the row's side rather than crossing to it), each."""
-    k = (len(stops) - 1) // 2
-    return tuple((int(r), bool(stops[k + r] <= LEAVES)) for r in np.flatnonzero(np.isfinite(stops[:k])))
+    k = (len(stops) - 2) // 2
+    return tuple((int(r), bool(stops[k + r] > 0.5)) for r in np.flatnonzero(np.isfinite(stops[:k])))
 
 
 def state_tolerances(options: dict, n_states: int, n_extra: int) -> dict:
@@ -224,15 +197,16 @@ def integrate_points(sim, t0, pts, x, z, pe, settings, watch, stats, indicator_s
     far as the states got."""
     m = sim.model
     nx, k = m.n_states, n_indicators(m) if indicator_states else 0
+    n_extra = n_indicator_states(m) if indicator_states else 0
     free, controlled = watch.split() if watch is not None else (None, None)
     first = (Watch(False, free.located, ()) if free.located else None) if indicator_states else free
     watched = watched_rows(stops) if stops is not None and indicator_states else None
     F = sim.create_integrator(t0, pts, settings, first, indicator_states=indicator_states,
                               stopping=stops is not None and not indicator_states, watched=watched)
     p = pe if stops is None else np.concatenate([pe, stops if indicator_states else stops[-1:]])
-    res, n = _call(sim, F, np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(k)]), z, p, stats,
+    res, n = _call(sim, F, np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(n_extra)]), z, p, stats,
                    stops is not None)
-    parts = ([res["xf"][nx:] / SCALE] if k else []) + ([res["qf"]] if first is not None else [])
+    parts = ([res["xf"][nx:nx + k] / SCALE] if k else []) + ([res["qf"]] if first is not None else [])
     if controlled is not None:  # the integrands, error-controlled, on their own
         q_c, n = _integrands_to(sim, t0, pts, n, x, z, pe, settings, controlled, stats,
                                 np.inf if stops is None else float(stops[-1]))

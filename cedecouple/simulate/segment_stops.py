@@ -6,18 +6,18 @@ integrates only to just past where its previous run found the crossing
 (:mod:`cedecouple.simulate.lookahead`); a first run, or one whose crossings moved, had
 to integrate the whole segment. With the condition indicators as states
 (:mod:`cedecouple.simulate.indicators`) the integration itself can tell that a crossing
-has happened, from the indicator of the side the condition crosses to: it stops
-:data:`STOP_SPACINGS` point spacings past a crossing (:func:`~cedecouple.simulate.indicators.past_crossing`),
-or as long past a condition on its far side crossing back, as that condition's value and
-rate tell (:func:`~cedecouple.simulate.indicators.left_again`, for a crossing that must
-leave that side first, as a bounce off an end-stop does). The
-points written before the stop are the whole integration's, bit for bit, so the run's
-numbers do not depend on where, or whether, it stopped.
+has happened, from the indicator of the side the condition crosses to, or, for a
+crossing that must leave that side first (a bounce off an end-stop), from the condition
+being back across (:func:`~cedecouple.simulate.indicators.crossed`); a clock state
+counts the time since, and the integration stops :data:`STOP_SPACINGS` point spacings
+past the first crossing. The points written before the stop are the whole
+integration's, bit for bit, so the run's numbers do not depend on where, or whether, it
+stopped.
 
 A stop whose points show no crossing (the integration stopped before the point past
-it: a brief contact that ended between two points, a Newton iterate on the surface, a
-crossing back; or a NaN of the model's own at a trial state, which ends a stopping
-integration, or a failure) is integrated again up to
+it: a trial step that crossed the clock's limit from before that point, one longer than
+the rest of the stop's half spacing; or a NaN of the model's own at a trial state, which
+ends a stopping integration, or a failure) is integrated again up to
 :data:`~cedecouple.simulate.lookahead.MARGIN` points past the stop, and, if those do not
 show it either, to the segment's end.
 
@@ -41,8 +41,8 @@ from .stopping import can_stop_quietly
 
 __all__ = ["STOP_SPACINGS", "STOP_FLOOR", "segment_stops", "advance_to_crossing", "advance_whole"]
 
-#: a segment's integration stops about this many (largest) point spacings past its first
-#: crossing (:func:`~cedecouple.simulate.indicators.past_crossing`)
+#: a segment's integration stops this many (largest) point spacings past its first
+#: crossing, by the crossing clock (:func:`~cedecouple.simulate.indicators.indicator_dae`)
 STOP_SPACINGS = 1.5
 #: a crossing is watched where its indicator passes this many times its condition's
 #: tolerance times the point spacing (ten times the excursion test's noise floor)

@@ -33,7 +33,7 @@ from .buffers import Evaluator, IntegratorCall
 from .crossings import Located, locate_crossing
 from .failure import bridge_failures, integration_failure
 from .hoist import HoistedIntegrator, hoisted_dae
-from .indicators import indicator_dae, integrate_points, n_indicators, state_tolerances
+from .indicators import indicator_dae, integrate_points, n_indicator_states, n_indicators, state_tolerances
 from .plan import IntegratorSettings, Plan, Segment, spans
 from .result import Result
 from .run import Run, detection_grid, output_grid
@@ -186,7 +186,7 @@ class Simulator:
             dae, options = self.dae_functions(watch)[0], settings.options(watch)
             if indicator_states:
                 dae = indicator_dae(self, watch, watched)
-                options = state_tolerances(options, self.model.n_states, n_indicators(self.model))
+                options = state_tolerances(options, self.model.n_states, n_indicator_states(self.model))
                 if watched is not None:  # it stops (simulate/segment_stops.py, simulate/lookahead.py)
                     options = dict(options, **STOPPING_OPTIONS)
             elif stopping:  # a look-ahead integration (simulate/lookahead.py)
