@@ -207,10 +207,13 @@ def test_the_driven_effector_runs_at_rtol_1e12_with_a_hermite_table(flange_motio
 @pytest.mark.slow
 def test_linear_tables_of_the_flange_chatter_at_rtol_1e12(flange_motion):
     """Linear tables of the same position and velocity disagree by up to 25 mm/s: the
-    gripper slides on its forward stop's switch and the run spends the step budget that
-    the Hermite table keeps to (CV_TOO_MUCH_WORK; 652 000 steps, 495 switches at 1e-10)."""
+    gripper slides on its forward stop's switch, and the run fails within the step budget
+    that the Hermite table keeps to. Either the switch chatters (CV_TOO_MUCH_WORK; 652 000
+    steps, 495 switches at 1e-10), or, on the steps since the crossing clock, the probe for
+    an excursion of the switch fails first (CV_ERR_FAILURE at 0.249 s). Both are a
+    SimulationError that names the switch or the interval."""
     driven, _, t, s, v = flange_motion
-    with pytest.raises(SimulationError, match="'effector.forward_stop.touch' chatters"):
+    with pytest.raises(SimulationError, match="'effector.forward_stop.touch' chatters|locating a crossing"):
         driven.simulate(inputs={"mount_s": (t, s), "mount_v": (t, v)}, **STRICT)
 
 

@@ -25,6 +25,7 @@ from .crossings import (Located, active_crossings, before_each, condition_tolera
                         find_excursion, first_crossing, first_in_bracket, hidden_crossings, noise_floor,
                         room_past)
 from .jumps import also_fired, smooth_first, step_marks
+from .failure import bridge_failures
 from .knots import Knots
 from .lookahead import look_ahead
 from .plan import (TIME_MATCH, ActionStep, CrossingStep, Plan, Segment, TimeRef, Trajectory, grid_index,
@@ -297,8 +298,9 @@ class Run:
         # cross and come back earlier inside it
         for k in hidden_crossings(active, G0, G, dq[up], dq[down], floor_at, self.stats, first=first, last=j):
             t_a, x_a, z_a, q_a = self.interval_start(k, ts, xs, zs, qs)
-            found = find_excursion(self.sim, active, float(t_a), float(ts[k] - t_a), x_a, z_a,
-                                   self.pe(), self.settings, self.watch, self.stats)
+            with bridge_failures(self.model.name, float(t_a), float(ts[k]), self.settings):  # CasADi's: ours
+                found = find_excursion(self.sim, active, float(t_a), float(ts[k] - t_a), x_a, z_a,
+                                       self.pe(), self.settings, self.watch, self.stats)
             if found is not None:
                 t_lo, x_lo, z_lo, q_lo, t_hi, seen = found
                 if k == j and set(seen) <= set(crossed_between(active, G0[:, k], G[:, k])):
@@ -336,11 +338,12 @@ class Run:
         if self.watch.indicators:
             # an earlier crossing hidden before the root found, or (not confirmed) the
             # points stepped over what the bridge sees (a graze after a long free flight)
-            located = first_in_bracket(
-                self.sim, self.active(), located, self.now.t, t_hi, x_lo, z_lo, self.pe(),
-                self.settings, self.watch, self.stats, lambda t_end, seen: self.sim.locate_crossing(
-                    self.active(), self.now.t, t_end, x_lo, z_lo, self.p, self.e, self.settings, self.stats, seen,
-                    beyond=beyond))
+            with bridge_failures(self.model.name, self.now.t, float(t_hi), self.settings):
+                located = first_in_bracket(
+                    self.sim, self.active(), located, self.now.t, t_hi, x_lo, z_lo, self.pe(),
+                    self.settings, self.watch, self.stats, lambda t_end, seen: self.sim.locate_crossing(
+                        self.active(), self.now.t, t_end, x_lo, z_lo, self.p, self.e, self.settings, self.stats,
+                        seen, beyond=beyond))
         located = smooth_first(self, located, x_lo, z_lo)  # a jump with a smooth root: the root first
         self.apply(located, np.asarray(x_lo, dtype=float), np.asarray(z_lo, dtype=float))
 
