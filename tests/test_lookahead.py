@@ -88,3 +88,23 @@ def test_hints_change_no_number_with_integral_metrics(model):
     assert_same(plain, right)
     assert np.array_equal(plain.knots.Q, right.knots.Q) and np.array_equal(plain.knots.t, right.knots.t)
     assert plain.knots.Q.shape[1] > 1 and all(np.isfinite(list(plain.metrics.values())))
+
+
+def test_hints_a_hair_late_are_the_crossings_the_segments_start_on():
+    """Hints from a run of other steps (quadrature indicators after indicator states: the
+    hydraulic file's crossings 1e-10 s apart): a hint just past a segment's start is the
+    crossing the segment starts on, not one to come. Hints 2e-10 s late give the look-aheads
+    and steps of exact hints (before: each segment after a touch integrated 2 points ahead,
+    found nothing there and stopped by itself, 3181 steps instead of 2862), the same run."""
+    from pathlib import Path
+    model = cd.load(Path(__file__).resolve().parents[1] / "models" / "paper" / "hydraulic_small_object.yaml").compile()
+    model.test_grid = np.linspace(0.0, 0.55, 1101)
+    plain = run_with_hints(model, ())
+    crossings = [s.time for s in plain.plan.steps if isinstance(s, CrossingStep)]
+    exact = run_with_hints(model, crossings)
+    late = run_with_hints(model, [t + 2e-10 for t in crossings])
+    assert late.stats["stops_past_crossing"] == exact.stats["stops_past_crossing"] == 0
+    assert late.stats["lookaheads"] == exact.stats["lookaheads"] > 0
+    assert late.stats["nsteps"] == exact.stats["nsteps"]
+    assert_same(exact, late)
+    assert_same(plain, late)

@@ -87,8 +87,9 @@ class Tangents(PointTangents):
         self.e = m.no_events().astype(float)
         self.de = np.zeros((len(self.e), self.n))
         self.dq = np.zeros((self.nq, self.n))
-        self.x, self.dx = self.directional(m.f_x0, [self.p], [dP])
-        z0, self.dz = self.directional(m.f_z0, [self.p], [dP])
+        f_x0, f_z0 = m.start_functions(self.p, self.sim.call_numeric)
+        self.x, self.dx = self.directional(f_x0, [self.p], [dP])
+        z0, self.dz = self.directional(f_z0, [self.p], [dP])
         self.z = plan.ZS[0] if plan.ZS is not None else z0
         if self.nz:  # the run's z at the start is consistent; f_z0 may be only its guess
             self.dz = self._consistent_dz(float(plan.det[0]), np.zeros(self.n))

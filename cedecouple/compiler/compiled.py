@@ -111,15 +111,18 @@ class CompiledModel:
         #: the initialization system (:mod:`~.initialization`) or None (start values only);
         #: with one, f_x0 and f_z0 solve it with a Newton rootfinder (differentiable in p)
         self.initialization = initialization
-        #: f_start: p -> [x0; z0; excess], one solve and its check (:meth:`start_state`)
+        #: f_start: p -> [x0; z0; excess], one solve and its check (:meth:`start_state`);
+        #: f_start_retries, f_x0_first, f_z0_first: :meth:`StartSolver.functions
+        #: <.initialization.StartSolver.functions>` (:meth:`start_vector`)
         if initialization is None:
-            self.f_x0 = ca.Function("x0", [P], [x0], ["p"], ["x0"])
-            self.f_z0 = ca.Function("z0", [P], [z0], ["p"], ["z0"])
-            self.f_start = ca.Function("start", [P], [ca.vertcat(x0, z0, 0)], ["p"], ["start"])
+            self.f_x0 = self.f_x0_first = ca.Function("x0", [P], [x0], ["p"], ["x0"])
+            self.f_z0 = self.f_z0_first = ca.Function("z0", [P], [z0], ["p"], ["z0"])
+            self.f_start = self.f_start_retries = ca.Function("start", [P], [ca.vertcat(x0, z0, 0)], ["p"],
+                                                              ["start"])
         else:
             from .initialization import StartSolver
             self.start_solver = StartSolver(initialization, P)
-            self.f_x0, self.f_z0, self.f_start = self.start_solver.functions()
+            self.__dict__.update(self.start_solver.functions())
         self.f_dep = ca.Function("bound_parameters", [P], [dep_exprs], ["p"], ["pb"])
         self.conditions_expr = conditions
         self.dae = {"x": X, "z": Z, "p": ca.vertcat(P, E), "t": t, "ode": ode, "alg": alg}
@@ -355,7 +358,27 @@ class CompiledModel:
     def initial_state(self, params: dict | None = None) -> np.ndarray:
         """The start state x0 (SI) at ``params``."""
         p = self.parameter_vector(params)
-        return self.start_state(np.asarray(self.f_start(p)).ravel(), p)[0]
+        return self.start_state(self.start_vector(p), p)[0]
+
+    def start_vector(self, p: np.ndarray, call=None) -> np.ndarray:
+        """[x0; z0; excess] at the parameter vector p (:meth:`start_state` reads it):
+        ``f_start``, and ``f_start_retries`` only where its Newton did not converge (the
+        same numbers, bit for bit, where it did). ``call(f, p)``: how to evaluate a
+        function on numbers (default: an ordinary call)."""
+        call = call or (lambda f, v: f(v))
+        start = np.asarray(call(self.f_start, p), dtype=float).ravel()
+        if not start[-1] <= 1.0 and self.f_start_retries is not self.f_start:
+            start = np.asarray(call(self.f_start_retries, p), dtype=float).ravel()
+        return start
+
+    def start_functions(self, p: np.ndarray, call=None) -> tuple[ca.Function, ca.Function]:
+        """(p -> x0, p -> z0) to differentiate at the parameter vector p: from Newton's
+        guess alone where that converges (numbers and derivatives bit for bit those with
+        the retries, at a tenth of their cost), else with the retries (:meth:`start_vector`)."""
+        if self.f_start is self.f_start_retries:
+            return self.f_x0, self.f_z0
+        start = np.asarray((call or (lambda f, v: f(v)))(self.f_start, p), dtype=float).ravel()
+        return (self.f_x0_first, self.f_z0_first) if start[-1] <= 1.0 else (self.f_x0, self.f_z0)
 
     def check_unique_start(self, p: np.ndarray) -> None:
         """:class:`InitializationError` where the start at the parameter vector p is not

@@ -151,16 +151,17 @@ class StartSolver:
                                     [ca.densify(ca.jacobian(init.residual, init.unknowns))])
         self.solve = self._solve_function()
 
-    def _solve_function(self) -> ca.Function:
+    def _solve_function(self, retries: bool = True) -> ca.Function:
         """``p -> w``: Newton from the guess, and where it fails (excess > 1: a Jacobian
         singular at the start values, as an orifice's square law at zero flow), Newton again
         from the guess moved by each of RETRY_OFFSETS (relative, at least absolute) in
         turn; each retry runs only where the ones before failed, and w stays a
-        differentiable function of p (the rootfinder's implicit derivative at its root)."""
+        differentiable function of p (the rootfinder's implicit derivative at its root).
+        Without ``retries``: Newton from the guess alone."""
         P = ca.MX.sym("p", self.guess.size1_in(0))
         guess = self.guess(P)
         w = self.solver(guess, P)
-        for delta in RETRY_OFFSETS:
+        for delta in RETRY_OFFSETS if retries else ():
             retry = self.solver(guess + delta * ca.fmax(1.0, ca.fabs(guess)), P)
             w = ca.if_else(self.excess(w, P)[0] <= 1.0, w, retry, True)
         return ca.Function("initialization_solve", [P], [self._polish(w, P)], ["p"], ["w"])
@@ -181,16 +182,28 @@ class StartSolver:
                             ca.logic_and(finite, after <= before))
         return ca.if_else(take, polished, w, True)
 
-    def functions(self) -> tuple[ca.Function, ca.Function, ca.Function]:
-        """``p -> x0``, ``p -> z0`` through the Newton rootfinder (differentiable in p),
-        and ``p -> [x0; z0; excess]``: one solve with its check, ``excess`` <= 1 where
-        Newton converged (:func:`convergence_excess`); :meth:`report` tells why not."""
+    def functions(self) -> dict[str, ca.Function]:
+        """The start's functions of p, by attribute name of the compiled model: ``f_x0``,
+        ``f_z0`` through the Newton rootfinder (differentiable in p), from the guess and
+        where that fails with the retries; ``f_x0_first``, ``f_z0_first`` the same from the
+        guess alone; ``f_start``, p -> [x0; z0; excess], one solve from the guess with its
+        check (``excess`` <= 1 where Newton converged: :func:`convergence_excess`;
+        :meth:`report` tells why not), and ``f_start_retries`` with the retries too. Where
+        the first solve converges, the retries are not taken: the functions with them give
+        its numbers and derivatives, bit for bit, at ten times the cost (the conditional's
+        branches: 2.6 ms against 0.2 ms on the hydraulic paper files), so a run and its
+        tangents take them only where that solve did not converge
+        (:meth:`~cedecouple.compiler.compiled.CompiledModel.start_vector`)."""
         P = ca.MX.sym("p", self.guess.size1_in(0))
-        w = self.solve(P)
-        x0, z0 = self.start(w, P)
-        return (ca.Function("x0", [P], [x0], ["p"], ["x0"]), ca.Function("z0", [P], [z0], ["p"], ["z0"]),
-                ca.Function("start", [P], [ca.vertcat(ca.vec(x0), ca.vec(z0), self.excess(w, P)[0])],
-                            ["p"], ["start"]))
+        out = {}
+        for first, w in ((True, self._solve_function(retries=False)(P)), (False, self.solve(P))):
+            x0, z0 = self.start(w, P)
+            tail = "_first" if first else ""
+            out["f_x0" + tail] = ca.Function("x0", [P], [x0], ["p"], ["x0"])
+            out["f_z0" + tail] = ca.Function("z0", [P], [z0], ["p"], ["z0"])
+            out["f_start" if first else "f_start_retries"] = ca.Function(
+                "start", [P], [ca.vertcat(ca.vec(x0), ca.vec(z0), self.excess(w, P)[0])], ["p"], ["start"])
+        return out
 
     def report(self, p: np.ndarray) -> str:
         """Why Newton did not converge at the parameter vector p: where it went from the

@@ -307,7 +307,7 @@ def _checked_start(model, lay: FmuLayout) -> list[ca.Function]:
     values."""
     start = _start_functions(model)
     got = generated_start(start, lay.p_start)
-    want = model.start_state(np.asarray(model.f_start(lay.p_start)).ravel(), lay.p_start)[0]
+    want = model.start_state(model.start_vector(lay.p_start), lay.p_start)[0]
     if got is None or not np.allclose(got[0], want, rtol=1e-10, atol=1e-14):
         unknowns = ", ".join(model.initialization.unknown_names)
         raise ExportError(f"model '{model.name}': its initialization system ({unknowns}) "

@@ -258,7 +258,7 @@ def _bind_start(bound, old, new_0) -> None:
                                         for k in ("guess", "residual", "start", "algebraic")})
     bound.initialization = init
     bound.start_solver = StartSolver(init, bound.P)
-    bound.f_x0, bound.f_z0, bound.f_start = bound.start_solver.functions()
+    bound.__dict__.update(bound.start_solver.functions())
 
 
 def _rebuilt(f: ca.Function, layout: dict, old, new_t, new_0) -> ca.Function:

@@ -41,11 +41,21 @@ MARGIN = 2
 MIN_LEFT_OUT = 8
 
 
+#: a hint within this fraction of the segment's first interval past its start is the
+#: crossing the segment starts on, as another kind of run located it (ahead_count)
+SAME_CROSSING = 1e-3
+
+
 def ahead_count(hints, inner: np.ndarray, t_now: float, t_stop: float) -> int | None:
     """How many of a segment's inner points (times ``inner`` [s], from ``t_now`` to
     ``t_stop``) to integrate ahead: up to :data:`MARGIN` points past the first hinted
-    crossing time in the segment; None where there is none or little would be left out."""
-    h = next((h for h in hints if t_now < h < t_stop), None)
+    crossing time in the segment; None where there is none or little would be left out.
+    A hint within :data:`SAME_CROSSING` of the first interval past t_now is the crossing
+    just located, as a run of other steps put it (quadrature indicators after indicator
+    states: 1e-10 s later), not one to come: the next hint counts. (A crossing that does
+    come that soon shows on the points integrated to the next hint all the same.)"""
+    near = t_now + SAME_CROSSING * ((inner[0] if len(inner) else t_stop) - t_now)
+    h = next((h for h in hints if near < h < t_stop), None)
     if h is None:
         return None
     k = int(inner.searchsorted(h, side="right")) + MARGIN

@@ -98,7 +98,7 @@ class Run:
         self.is_out, self.watch = is_out, watch or Watch()
         self.hints = tuple(sim.thread_cache("hints").get("last", ()) if hints is None else hints)
         self.e = m.no_events()
-        self.x, z0 = m.start_state(np.asarray(sim.call_numeric(m.f_start, p), dtype=float).ravel(), p)
+        self.x, z0 = m.start_state(m.start_vector(p, sim.call_numeric), p)
         self.z = sim.consistent_z(float(det[0]), self.x, z0, p, self.e)
         if not np.all(np.isfinite(self.x)):
             raise SimulationError(f"initial state of '{m.name}' is not finite: "

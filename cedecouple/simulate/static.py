@@ -22,7 +22,7 @@ def run_static(sim, grid, p, rtol, atol, wall) -> Result:
     e = m.no_events()
     Z = np.zeros((len(grid), len(m.alg_names)))
     E = np.zeros((len(grid), len(e)))
-    z = m.start_state(np.asarray(m.f_start(p)).ravel(), p)[1]
+    z = m.start_state(m.start_vector(p), p)[1]
     x = np.zeros(0)
     events = [c for c in m.crossings if c.kind is CrossingKind.EVENT]
     g_prev = None
