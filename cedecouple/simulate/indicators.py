@@ -42,11 +42,14 @@ from .stats import count_integration
 from .stopping import quiet_stderr
 from .watch import Watch, quadrature_expression
 
-__all__ = ["SCALE", "indicator_dae", "crossed", "crossing_stops", "watched_rows", "integrate_points", "state_tolerances",
-           "n_indicators", "n_indicator_states", "condition_tolerance"]
+__all__ = ["SCALE", "PAST_STEPS", "indicator_dae", "crossed", "crossing_stops", "watched_rows", "integrate_points",
+           "last_stop", "state_tolerances", "n_indicators", "n_indicator_states", "condition_tolerance"]
 
 #: factor of the indicator states' rates: their local errors stay ~1e-30 of the states'
 SCALE = 1e-30
+#: an integration stopped again past a point by this many of the steps it was taking there
+#: (where a trial step that long ended it before that point)
+PAST_STEPS = 2.0
 
 
 def n_indicators(model) -> int:
@@ -206,10 +209,15 @@ def integrate_points(sim, t0, pts, x, z, pe, settings, watch, stats, indicator_s
     p = pe if stops is None else np.concatenate([pe, stops if indicator_states else stops[-1:]])
     res, n = _call(sim, F, np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(n_extra)]), z, p, stats,
                    stops is not None)
+    # where it stopped early (the counts read only where they are used)
+    reached = _step_at_stop(sim, F) if n < len(pts) and (watched or controlled is not None) else None
+    if watched is not None:
+        sim.thread_cache("stops")["last"] = reached
     parts = ([res["xf"][nx:nx + k] / SCALE] if k else []) + ([res["qf"]] if first is not None else [])
     if controlled is not None:  # the integrands, error-controlled, on their own
         q_c, n = _integrands_to(sim, t0, pts, n, x, z, pe, settings, controlled, stats,
-                                np.inf if stops is None else float(stops[-1]))
+                                np.inf if stops is None else float(stops[-1]),
+                                None if reached is None else reached[1])
         parts.append(q_c)
     xs, zs = res["xf"][:nx, :n], res["zf"][:, :n]
     if watch is None:
@@ -219,16 +227,44 @@ def integrate_points(sim, t0, pts, x, z, pe, settings, watch, stats, indicator_s
     return xs, zs, np.vstack([q[:, :n] for q in parts]) if parts else np.zeros((0, n))
 
 
-def _integrands_to(sim, t0, pts, n, x, z, pe, settings, controlled, stats, t_stop):
+def last_stop(sim) -> tuple[float, float] | None:
+    """Where the calling thread's last stopping grid integration of :func:`integrate_points`
+    that watched rows ended, if it ended early: (the time its integrator had reached at
+    the last point written [s], its step there [s]), or None (it reached every point, or
+    its integrator gave no counts)."""
+    return sim.thread_cache("stops").get("last")
+
+
+def _step_at_stop(sim, F) -> tuple[float, float] | None:
+    """(time [s], step [s]) of the integrator F's last call where it wrote its last
+    point (its counts: ~20 us to read), or None."""
+    try:
+        st = sim.integrator_call(F).stats()
+        t, h = float(st["tcur"]), max(float(st["hcur"]), float(st["hlast"]))
+    except (RuntimeError, KeyError, TypeError):
+        return None
+    return (t, h) if np.isfinite(t) and np.isfinite(h) and h > 0 else None
+
+
+def _integrands_to(sim, t0, pts, n, x, z, pe, settings, controlled, stats, t_stop, step=None):
     """The integrands' own integration over ``pts`` from t0, as far as the states' (their
     n points): (its quadratures, how many points both reached). Where the states stopped,
-    it stops at their t_stop [s], or, where that is inf, at the first step past their
-    first point not reached."""
+    it stops past the states' last point by :data:`PAST_STEPS` of their ``step`` [s]
+    (where known), and not before their t_stop [s] or, where that is inf, their first
+    point not reached; a step of its own that ended it before the states' last point
+    (its steps are not theirs) is passed by integrating it again, once, past that point
+    by :data:`PAST_STEPS` of its own step."""
     if n == 0:
         return np.zeros((controlled.size(0), 0)), 0
     t_q = None if n == len(pts) else t_stop if np.isfinite(t_stop) else float(pts[n])
+    if t_q is not None and step is not None:
+        t_q = max(t_q, float(pts[n - 1]) + PAST_STEPS * step)
     F = sim.create_integrator(t0, pts, settings, controlled, stopping=t_q is not None)
     res, n_q = _call(sim, F, x, z, pe if t_q is None else np.append(pe, t_q), stats, t_q is not None)
+    own = _step_at_stop(sim, F) if n_q < n else None
+    if own is not None:
+        t_q = max(t_q, float(pts[n - 1])) + PAST_STEPS * own[1]
+        res, n_q = _call(sim, F, x, z, np.append(pe, t_q), stats, True)
     return res["qf"], min(n, n_q)
 
 

@@ -14,12 +14,17 @@ past the first crossing. The points written before the stop are the whole
 integration's, bit for bit, so the run's numbers do not depend on where, or whether, it
 stopped.
 
-A stop whose points show no crossing (the integration stopped before the point past
-it: a trial step that crossed the clock's limit from before that point, one longer than
-the rest of the stop's half spacing; or a NaN of the model's own at a trial state, which
-ends a stopping integration, or a failure) is integrated again up to
-:data:`~cedecouple.simulate.lookahead.MARGIN` points past the stop, and, if those do not
-show it either, to the segment's end.
+A stop whose points show no crossing is integrated again, once, and then, if its points
+do not show the crossing either, to the segment's end. The clock counts a trial step
+across the crossing whole (the crossing's time within it is not known), so a step longer
+than its limit ends the integration before the point past the crossing: the free flight
+of a body onto a stop crosses its touch in steps of many point spacings. The integration
+again (:func:`later_stops`) raises the limit by
+:data:`~cedecouple.simulate.indicators.PAST_STEPS` of the step the integrator was taking
+where it wrote its last point; a stop a few points further, by time, would be ended by the
+same trial step (the steps are the same, bit for bit). A NaN of the model's own at a trial
+state also ends a stopping integration, and a failure does: those repeat and end in the
+integration to the segment's end.
 
 An integration to the segment's end that fails is looked at as a stopped one is
 (:func:`advance_whole`): a crossing on the points it reached first ends the segment
@@ -34,12 +39,12 @@ import numpy as np
 
 from ..errors import SimulationError
 from .crossings import condition_tolerances
-from .indicators import crossing_stops, n_indicators
-from .lookahead import MARGIN
+from .indicators import PAST_STEPS, SCALE, crossing_stops, last_stop, n_indicators
 from .plan import Segment
 from .stopping import can_stop_quietly
 
-__all__ = ["STOP_SPACINGS", "STOP_FLOOR", "segment_stops", "advance_to_crossing", "advance_whole"]
+__all__ = ["STOP_SPACINGS", "STOP_FLOOR", "segment_stops", "advance_to_crossing", "advance_whole",
+           "later_stops"]
 
 #: a segment's integration stops this many (largest) point spacings past its first
 #: crossing, by the crossing clock (:func:`~cedecouple.simulate.indicators.indicator_dae`)
@@ -84,14 +89,34 @@ def advance_to_crossing(run, segment: Segment, stops, G_known=None, report: Segm
             run.stats["stops_past_crossing"] += int(n < len(segment.times))
             return xs, zs, qs, bracket, G
         run.stats["stops_without_crossing"] += 1
-        if n + MARGIN < len(segment.times) - 1:
-            ahead = crossing_stops(run.model, t_stop=float(segment.times[n + MARGIN]))
-            xs, zs, qs = run.advance(segment, report=report, stops=ahead)
+        later = later_stops(run, segment, stops)
+        if later is not None:
+            xs, zs, qs = run.advance(segment, report=report, stops=later)
             n, bracket, G = _detect_first(run, segment, xs, zs, qs, G)
-            if bracket is not None:
+            if bracket is not None or n == len(segment.times):
                 return xs, zs, qs, bracket, G
         G_known = G
     return advance_whole(run, segment, G_known, report)
+
+
+def later_stops(run, segment: Segment, stops):
+    """The stops for integrating ``segment`` again where ``stops`` ended it before the
+    point past its crossing: the clock's limit raised by
+    :data:`~cedecouple.simulate.indicators.PAST_STEPS` of the integration's step there
+    (:func:`~cedecouple.simulate.indicators.last_stop`; the clock counts a trial step
+    across the crossing whole, and one longer than the limit ended it); or None where
+    the step is not known, or the raised limit reaches the segment's end (integrated
+    whole, at no more cost)."""
+    where = last_stop(run.sim)
+    if where is None:
+        return None
+    t_reached, step = where
+    t_past = float(stops[-2]) / SCALE + PAST_STEPS * step
+    if t_reached + t_past >= float(segment.times[-1]):
+        return None
+    later = np.array(stops, dtype=float)
+    later[-2] = SCALE * t_past
+    return later
 
 
 def advance_whole(run, segment: Segment, G_known=None, report: Segment | None = None):
