@@ -209,8 +209,8 @@ def integrate_points(sim, t0, pts, x, z, pe, settings, watch, stats, indicator_s
     p = pe if stops is None else np.concatenate([pe, stops if indicator_states else stops[-1:]])
     res, n = _call(sim, F, np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(n_extra)]), z, p, stats,
                    stops is not None)
-    # where it stopped early (the counts read only where they are used)
-    reached = _step_at_stop(sim, F) if n < len(pts) and (watched or controlled is not None) else None
+    # where a segment's stop ended it early (its counts read only there: ~20 us)
+    reached = _step_at_stop(sim, F) if watched and n < len(pts) else None
     if watched is not None:
         sim.thread_cache("stops")["last"] = reached
     parts = ([res["xf"][nx:nx + k] / SCALE] if k else []) + ([res["qf"]] if first is not None else [])
@@ -248,20 +248,21 @@ def _step_at_stop(sim, F) -> tuple[float, float] | None:
 
 def _integrands_to(sim, t0, pts, n, x, z, pe, settings, controlled, stats, t_stop, step=None):
     """The integrands' own integration over ``pts`` from t0, as far as the states' (their
-    n points): (its quadratures, how many points both reached). Where the states stopped,
-    it stops past the states' last point by :data:`PAST_STEPS` of their ``step`` [s]
-    (where known), and not before their t_stop [s] or, where that is inf, their first
-    point not reached; a step of its own that ended it before the states' last point
-    (its steps are not theirs) is passed by integrating it again, once, past that point
-    by :data:`PAST_STEPS` of its own step."""
+    n points): (its quadratures, how many points both reached). Where a look-ahead's
+    t_stop [s] ended the states, it stops there too. Where a segment's stop ended them
+    (t_stop inf), it stops past their last point by :data:`PAST_STEPS` of their ``step``
+    there [s] (else at their first point not reached), and, where a trial step of its own
+    (its steps are not the states') ended it before that point, it is integrated again,
+    once, past that point by :data:`PAST_STEPS` of its own step: the point past the
+    crossing must not be lost."""
     if n == 0:
         return np.zeros((controlled.size(0), 0)), 0
     t_q = None if n == len(pts) else t_stop if np.isfinite(t_stop) else float(pts[n])
-    if t_q is not None and step is not None:
+    if t_q is not None and not np.isfinite(t_stop) and step is not None:
         t_q = max(t_q, float(pts[n - 1]) + PAST_STEPS * step)
     F = sim.create_integrator(t0, pts, settings, controlled, stopping=t_q is not None)
     res, n_q = _call(sim, F, x, z, pe if t_q is None else np.append(pe, t_q), stats, t_q is not None)
-    own = _step_at_stop(sim, F) if n_q < n else None
+    own = _step_at_stop(sim, F) if n_q < n and not np.isfinite(t_stop) else None
     if own is not None:
         t_q = max(t_q, float(pts[n - 1])) + PAST_STEPS * own[1]
         res, n_q = _call(sim, F, x, z, np.append(pe, t_q), stats, True)
