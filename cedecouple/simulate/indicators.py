@@ -42,8 +42,8 @@ from .stats import count_integration
 from .stopping import quiet_stderr
 from .watch import Watch, quadrature_expression
 
-__all__ = ["SCALE", "PAST_STEPS", "indicator_dae", "crossed", "crossing_stops", "watched_rows", "integrate_points",
-           "last_stop", "state_tolerances", "n_indicators", "n_indicator_states", "condition_tolerance"]
+__all__ = ["SCALE", "PAST_STEPS", "indicator_dae", "crossed", "clock_runs", "crossing_stops", "watched_rows",
+           "integrate_points", "last_stop", "state_tolerances", "n_indicators", "n_indicator_states", "condition_tolerance"]
 
 #: factor of the indicator states' rates: their local errors stay ~1e-30 of the states'
 SCALE = 1e-30
@@ -87,9 +87,7 @@ def indicator_dae(sim, watch_rest, watched: tuple | None = None) -> ca.Function:
         side = ca.vertcat(g, -g)  # each indicator's side of its condition
         rates, tick, p = SCALE * ca.fmax(0, side), ca.SX(0), ca.vertcat(m.P, m.E)
         if watched is not None:
-            on = ca.SX(0)
-            for r, leaves in watched:
-                on = ca.logic_or(on, crossed(q[r], side[r], w[r], leaves))
+            on = clock_runs(q, side, w, clock, watched)
             tick = SCALE * _NOT_DIFFERENTIATED(ca.if_else(on, 1.0, 0.0)) \
                 + ca.if_else(clock > T, np.nan, 0.0) + ca.if_else(m.t > t_stop, np.nan, 0.0)
             p = ca.vertcat(p, w, kinds, T, t_stop)
@@ -116,12 +114,29 @@ def crossed(q: ca.SX, side: ca.SX, w: ca.SX, leaves: bool) -> ca.SX:
     its side first (``leaves``: a bounce off an end-stop, watched from the surface), has
     it been on the side (q above w) and is it off it now (side at or below zero)? The
     first holds from the crossing on, through a brief contact that has ended; the second
-    only while the condition is across. Neither reads how long ago it crossed, which a
-    trial step across a contact, or a contact already ending, can make q and side
-    overstate."""
+    only while the condition is across (the clock runs on past it: :func:`clock_runs`).
+    Neither reads how long ago it crossed, which a trial step across a contact, or a
+    contact already ending, can make q and side overstate."""
     if leaves:
         return ca.logic_and(q > w, side <= 0)
     return q > w
+
+
+def clock_runs(q: ca.SX, side: ca.SX, w: ca.SX, clock: ca.SX, watched: tuple) -> ca.SX:
+    """Does the crossing clock run: has one of the ``watched`` rows (row, leaves) crossed
+    (:func:`crossed`), or, where a row that must leave its side first has left it (its
+    q past w), has the clock started already? A bounce's condition back on the stop only
+    briefly (a contact of 0.1 ms, shorter than the clock's limit) and off it again
+    crossed once, when it came back: the clock runs on from there, where it used to
+    pause with the contact and the segment ran on to its end. Rows that cross to their
+    side need no such memory (their q does not fall), and without a row of the other
+    kind the clock runs only while one has crossed (a trial state's clock increment,
+    an indicator's error: a friction limit's indicator can swing far off, is no crossing)."""
+    on, left = ca.SX(0), ca.SX(0)
+    for r, leaves in watched:
+        on = ca.logic_or(on, crossed(q[r], side[r], w[r], leaves))
+        left = ca.logic_or(left, q[r] > w[r]) if leaves else left
+    return ca.logic_or(on, ca.logic_and(left, clock > 0))
 
 
 def crossing_stops(model, active=(), g_now=None, floor=None, t_past: float = np.inf,
