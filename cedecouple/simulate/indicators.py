@@ -42,11 +42,14 @@ from .stats import count_integration
 from .stopping import quiet_stderr
 from .watch import Watch, quadrature_expression
 
-__all__ = ["SCALE", "indicator_dae", "crossed", "crossing_stops", "watched_rows", "integrate_points", "state_tolerances",
-           "n_indicators", "n_indicator_states", "condition_tolerance"]
+__all__ = ["SCALE", "PAST_STEPS", "indicator_dae", "crossed", "clock_runs", "crossing_stops", "watched_rows",
+           "integrate_points", "last_stop", "state_tolerances", "n_indicators", "n_indicator_states", "condition_tolerance"]
 
 #: factor of the indicator states' rates: their local errors stay ~1e-30 of the states'
 SCALE = 1e-30
+#: an integration stopped again past a point by this many of the steps it was taking there
+#: (where a trial step that long ended it before that point)
+PAST_STEPS = 2.0
 
 
 def n_indicators(model) -> int:
@@ -84,9 +87,7 @@ def indicator_dae(sim, watch_rest, watched: tuple | None = None) -> ca.Function:
         side = ca.vertcat(g, -g)  # each indicator's side of its condition
         rates, tick, p = SCALE * ca.fmax(0, side), ca.SX(0), ca.vertcat(m.P, m.E)
         if watched is not None:
-            on = ca.SX(0)
-            for r, leaves in watched:
-                on = ca.logic_or(on, crossed(q[r], side[r], w[r], leaves))
+            on = clock_runs(q, side, w, clock, watched)
             tick = SCALE * _NOT_DIFFERENTIATED(ca.if_else(on, 1.0, 0.0)) \
                 + ca.if_else(clock > T, np.nan, 0.0) + ca.if_else(m.t > t_stop, np.nan, 0.0)
             p = ca.vertcat(p, w, kinds, T, t_stop)
@@ -113,12 +114,29 @@ def crossed(q: ca.SX, side: ca.SX, w: ca.SX, leaves: bool) -> ca.SX:
     its side first (``leaves``: a bounce off an end-stop, watched from the surface), has
     it been on the side (q above w) and is it off it now (side at or below zero)? The
     first holds from the crossing on, through a brief contact that has ended; the second
-    only while the condition is across. Neither reads how long ago it crossed, which a
-    trial step across a contact, or a contact already ending, can make q and side
-    overstate."""
+    only while the condition is across (the clock runs on past it: :func:`clock_runs`).
+    Neither reads how long ago it crossed, which a trial step across a contact, or a
+    contact already ending, can make q and side overstate."""
     if leaves:
         return ca.logic_and(q > w, side <= 0)
     return q > w
+
+
+def clock_runs(q: ca.SX, side: ca.SX, w: ca.SX, clock: ca.SX, watched: tuple) -> ca.SX:
+    """Does the crossing clock run: has one of the ``watched`` rows (row, leaves) crossed
+    (:func:`crossed`), or, where a row that must leave its side first has left it (its
+    q past w), has the clock started already? A bounce's condition back on the stop only
+    briefly (a contact of 0.1 ms, shorter than the clock's limit) and off it again
+    crossed once, when it came back: the clock runs on from there, where it used to
+    pause with the contact and the segment ran on to its end. Rows that cross to their
+    side need no such memory (their q does not fall), and without a row of the other
+    kind the clock runs only while one has crossed (a trial state's clock increment,
+    an indicator's error: a friction limit's indicator can swing far off, is no crossing)."""
+    on, left = ca.SX(0), ca.SX(0)
+    for r, leaves in watched:
+        on = ca.logic_or(on, crossed(q[r], side[r], w[r], leaves))
+        left = ca.logic_or(left, q[r] > w[r]) if leaves else left
+    return ca.logic_or(on, ca.logic_and(left, clock > 0))
 
 
 def crossing_stops(model, active=(), g_now=None, floor=None, t_past: float = np.inf,
@@ -206,10 +224,15 @@ def integrate_points(sim, t0, pts, x, z, pe, settings, watch, stats, indicator_s
     p = pe if stops is None else np.concatenate([pe, stops if indicator_states else stops[-1:]])
     res, n = _call(sim, F, np.concatenate([np.asarray(x, dtype=float).ravel(), np.zeros(n_extra)]), z, p, stats,
                    stops is not None)
+    # where a segment's stop ended it early (its counts read only there: ~20 us)
+    reached = _step_at_stop(sim, F) if watched and n < len(pts) else None
+    if watched is not None:
+        sim.thread_cache("stops")["last"] = reached
     parts = ([res["xf"][nx:nx + k] / SCALE] if k else []) + ([res["qf"]] if first is not None else [])
     if controlled is not None:  # the integrands, error-controlled, on their own
         q_c, n = _integrands_to(sim, t0, pts, n, x, z, pe, settings, controlled, stats,
-                                np.inf if stops is None else float(stops[-1]))
+                                np.inf if stops is None else float(stops[-1]),
+                                None if reached is None else reached[1])
         parts.append(q_c)
     xs, zs = res["xf"][:nx, :n], res["zf"][:, :n]
     if watch is None:
@@ -219,16 +242,45 @@ def integrate_points(sim, t0, pts, x, z, pe, settings, watch, stats, indicator_s
     return xs, zs, np.vstack([q[:, :n] for q in parts]) if parts else np.zeros((0, n))
 
 
-def _integrands_to(sim, t0, pts, n, x, z, pe, settings, controlled, stats, t_stop):
+def last_stop(sim) -> tuple[float, float] | None:
+    """Where the calling thread's last stopping grid integration of :func:`integrate_points`
+    that watched rows ended, if it ended early: (the time its integrator had reached at
+    the last point written [s], its step there [s]), or None (it reached every point, or
+    its integrator gave no counts)."""
+    return sim.thread_cache("stops").get("last")
+
+
+def _step_at_stop(sim, F) -> tuple[float, float] | None:
+    """(time [s], step [s]) of the integrator F's last call where it wrote its last
+    point (its counts: ~20 us to read), or None."""
+    try:
+        st = sim.integrator_call(F).stats()
+        t, h = float(st["tcur"]), max(float(st["hcur"]), float(st["hlast"]))
+    except (RuntimeError, KeyError, TypeError):
+        return None
+    return (t, h) if np.isfinite(t) and np.isfinite(h) and h > 0 else None
+
+
+def _integrands_to(sim, t0, pts, n, x, z, pe, settings, controlled, stats, t_stop, step=None):
     """The integrands' own integration over ``pts`` from t0, as far as the states' (their
-    n points): (its quadratures, how many points both reached). Where the states stopped,
-    it stops at their t_stop [s], or, where that is inf, at the first step past their
-    first point not reached."""
+    n points): (its quadratures, how many points both reached). Where a look-ahead's
+    t_stop [s] ended the states, it stops there too. Where a segment's stop ended them
+    (t_stop inf), it stops past their last point by :data:`PAST_STEPS` of their ``step``
+    there [s] (else at their first point not reached), and, where a trial step of its own
+    (its steps are not the states') ended it before that point, it is integrated again,
+    once, past that point by :data:`PAST_STEPS` of its own step: the point past the
+    crossing must not be lost."""
     if n == 0:
         return np.zeros((controlled.size(0), 0)), 0
     t_q = None if n == len(pts) else t_stop if np.isfinite(t_stop) else float(pts[n])
+    if t_q is not None and not np.isfinite(t_stop) and step is not None:
+        t_q = max(t_q, float(pts[n - 1]) + PAST_STEPS * step)
     F = sim.create_integrator(t0, pts, settings, controlled, stopping=t_q is not None)
     res, n_q = _call(sim, F, x, z, pe if t_q is None else np.append(pe, t_q), stats, t_q is not None)
+    own = _step_at_stop(sim, F) if n_q < n and not np.isfinite(t_stop) else None
+    if own is not None:
+        t_q = max(t_q, float(pts[n - 1])) + PAST_STEPS * own[1]
+        res, n_q = _call(sim, F, x, z, np.append(pe, t_q), stats, True)
     return res["qf"], min(n, n_q)
 
 
