@@ -1,7 +1,10 @@
 """The crossing clock of a segment's stop (cedecouple.simulate.indicators.clock_runs):
 once a bounce's condition has come back to its stop, the clock runs on, through contacts
-back much shorter than its limit, and the segment stops past that crossing; the run is
-the one without stops, bit for bit."""
+back much shorter than its limit, and the segment stops past that crossing; a contact
+resting on its stop is watched for leaving it and coming back
+(cedecouple.simulate.segment_stops). The runs are the ones without stops, bit for bit."""
+
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -12,6 +15,8 @@ from cedecouple.library import Fixed, Force, KelvinVoigtStop, Mass
 from cedecouple.simulate.indicators import SCALE, clock_runs
 from test_lookahead import assert_same, run_with_hints
 from test_segment_stops import bounces
+
+MODELS = Path(__file__).resolve().parents[1] / "models" / "paper"
 
 
 def runs(watched):
@@ -66,4 +71,23 @@ def test_a_segment_after_a_bounce_stops_past_the_next_touch(monkeypatch):
     stopped = run_with_hints(model, ())
     assert len(bounces(stopped)) == 10  # the touches, every ~33 ms
     assert stopped.stats["nsteps"] < 0.6 * plain.stats["nsteps"]
+    assert_same(stopped, plain)
+
+
+def test_a_contact_resting_on_its_stop_is_not_taken_for_one_leaving_it(monkeypatch):
+    """The hydraulic gripper at rtol 1e-5 starts at rest on its forward stop and, after
+    its bounces, rests on it again, a few um deep: within ten tolerances of zero, its
+    depth relaxing slowly. Taken as leaving the stop (its rate is negative), its touch was
+    watched past a crossing on the contact side, whose indicator gathers from the start:
+    the first and the last segment stopped 1.5 spacings in without any crossing and were
+    integrated three times (two stops without crossing, 3172 steps). Leaving means off
+    the side within a spacing at that rate: no stop without crossing, 2694 steps."""
+    model = cd.load(MODELS / "hydraulic_small_object.yaml").compile()
+    model.test_grid = np.linspace(0.0, 0.55, 551)
+    tolerances = dict(rtol=1e-5, atol=1e-7)
+    stopped = run_with_hints(model, (), **tolerances)
+    assert stopped.stats["stops_without_crossing"] == 0 and stopped.stats["stops_past_crossing"] == 3
+    with monkeypatch.context() as patch:
+        patch.setattr(run_module, "segment_stops", lambda run, segment: None)
+        plain = run_with_hints(model, (), **tolerances)
     assert_same(stopped, plain)

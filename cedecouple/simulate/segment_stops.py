@@ -67,10 +67,14 @@ def segment_stops(run, segment: Segment):
     spacing = max(float(times[0]) - run.now.t, float(np.diff(times).max()) if len(times) > 1 else 0.0)
     tolerance = condition_tolerances(run.sim, run.p, run.e, run.settings)
     eps = tolerance(run.now.t, run.x, run.z)
-    on_zero = np.abs(run.g_now()) <= STOP_FLOOR * eps  # just restarted on a crossing, say
+    g = run.g_now()
+    on_zero = np.abs(g) <= STOP_FLOOR * eps  # just restarted on a crossing, say
     rates = run.sim.condition_rates(run.now.t, run.x, run.z, run.p, run.e) if on_zero.any() else 0.0
-    leaving = np.where(on_zero, rates, np.nan)
-    return crossing_stops(run.model, run.active(), run.g_now(), STOP_FLOOR * eps * spacing,
+    # leaving a side: off it within a spacing at that rate (a ball just bounced), so that
+    # the side's indicator gathers at most |g| spacing / 2 first, half its threshold; a
+    # contact resting on its stop, its depth relaxing slowly, is not leaving it
+    leaving = np.where(on_zero & (np.abs(g) <= np.abs(rates) * spacing), rates, np.nan)
+    return crossing_stops(run.model, run.active(), g, STOP_FLOOR * eps * spacing,
                           STOP_SPACINGS * spacing, leaving=leaving)
 
 
