@@ -365,7 +365,7 @@ class CompiledModel:
         ``f_start``, and ``f_start_retries`` only where its Newton did not converge (the
         same numbers, bit for bit, where it did). ``call(f, p)``: how to evaluate a
         function on numbers (default: an ordinary call)."""
-        call = call or (lambda f, v: f(v))
+        call = call or _plain_call
         start = np.asarray(call(self.f_start, p), dtype=float).ravel()
         if not start[-1] <= 1.0 and self.f_start_retries is not self.f_start:
             start = np.asarray(call(self.f_start_retries, p), dtype=float).ravel()
@@ -377,7 +377,7 @@ class CompiledModel:
         the retries, at a tenth of their cost), else with the retries (:meth:`start_vector`)."""
         if self.f_start is self.f_start_retries:
             return self.f_x0, self.f_z0
-        start = np.asarray((call or (lambda f, v: f(v)))(self.f_start, p), dtype=float).ravel()
+        start = np.asarray((call or _plain_call)(self.f_start, p), dtype=float).ravel()
         return (self.f_x0_first, self.f_z0_first) if start[-1] <= 1.0 else (self.f_x0, self.f_z0)
 
     def check_unique_start(self, p: np.ndarray) -> None:
@@ -403,6 +403,11 @@ class CompiledModel:
             raise InitializationError(f"the initialization of '{self.name}' did not converge: "
                                       + self.start_solver.report(p))
         return start[:nx], start[nx:nx + nz]
+
+
+def _plain_call(f: ca.Function, p: np.ndarray):
+    """An ordinary call of ``f`` on the numbers p (the default of :meth:`CompiledModel.start_vector`)."""
+    return f(p)
 
 
 #: the functions whose serialisation :func:`model_digest` hashes

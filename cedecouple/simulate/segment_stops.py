@@ -82,9 +82,9 @@ def advance_to_crossing(run, segment: Segment, stops, G_known=None, report: Segm
     """``run.advance`` over ``segment``, stopped just past its first crossing by ``stops``
     (:func:`segment_stops`, or None): (states, algebraic states, quadratures at the points
     reached, the crossing's bracket for ``run.cross`` or None, the conditions there).
-    Where the points reached show no crossing, the segment is integrated again to
-    :data:`~cedecouple.simulate.lookahead.MARGIN` points past them, and then, if need
-    be, to its end (:func:`advance_whole`). Counts ``stops_past_crossing`` and
+    Where the points reached show no crossing, the segment is integrated again once with
+    the clock's limit raised (:func:`later_stops`), and then, if need be, to its end
+    (:func:`advance_whole`). Counts ``stops_past_crossing`` and
     ``stops_without_crossing`` (an integration that failed is stopped too)."""
     if stops is not None:
         xs, zs, qs = run.advance(segment, report=report, stops=stops)
